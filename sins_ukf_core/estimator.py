@@ -1,0 +1,386 @@
+"""``Estimator``: the one API the study, the ROS nodes and the bag tools use.
+
+It owns a :class:`~sins_ukf_core.nav_model.NavModel` and a
+:class:`~sins_ukf_core.ukf.SigmaPointFilter`, turns time-stamped IMU readings into
+filter steps (``dt`` from the stamps, sub-steps across gaps, re-initialisation across
+long ones), refuses bad input with a counted reason while leaving the state untouched,
+and reports the solution in ECEF, in a local ENU frame anchored at the start point
+(REP 103/105 ``odom``-style world frame) and as geodetic coordinates, each with its
+covariance.
+
+Readings are the IMU's, in body axes: ``accel_b`` specific force in m/s^2 (gravity
+included, REP 145), ``gyro_b`` angular rate relative to inertial space in rad/s.
+Everything broadcasts over an optional leading batch shape (the study runs many
+independent filters as one array); a rejection then applies to the whole batch.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import earth
+from . import quaternion as quat
+from .config import EstimatorConfig
+from .constants import DEG
+from .nav_model import F_B, Q_EB, R_E, V_E, W_IB_B, NavModel, ProcessNoise
+from .ukf import SigmaPointFilter
+
+REJECTION_REASONS = ("non_finite", "stale_stamp", "duplicate_stamp", "bad_covariance", "numerical")
+"""Reasons a reading is refused (state and stamp untouched)."""
+EVENTS = ("saturated", "sub_stepped", "reinitialised")
+"""Things that happen to accepted readings and are counted too."""
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """What ``Estimator.step`` did with a reading.
+
+    ``status``: ``updated`` (predicted and corrected), ``predicted`` (saturated reading:
+    prediction only), ``initialising`` (static levelling is collecting), ``initialised``,
+    ``reinitialised`` (after a gap longer than ``max_gap_s``) or ``rejected`` (``reason``
+    in ``REJECTION_REASONS``; nothing changed).
+    """
+
+    status: str
+    reason: str | None = None
+
+    @property
+    def accepted(self) -> bool:
+        return self.status != "rejected"
+
+    @property
+    def has_solution(self) -> bool:
+        return self.status not in ("rejected", "initialising")
+
+
+@dataclass(frozen=True)
+class NavSolution:
+    """The navigation solution at time ``t`` (s); shapes carry the optional batch shape ``B``.
+
+    ``n`` is the ENU frame at the origin (fixed to the Earth), ``e`` ECEF, ``b`` the body.
+    Covariances of attitude are of the small rotation error about the named frame's axes.
+    """
+
+    t: float
+    r_e: np.ndarray
+    """(B, 3) position, ECEF, m."""
+    v_e: np.ndarray
+    """(B, 3) velocity, ECEF axes, m/s."""
+    q_eb: np.ndarray
+    """(B, 4) attitude, body to ECEF."""
+    lla: np.ndarray
+    """(B, 3) geodetic latitude (rad), longitude (rad), ellipsoidal height (m)."""
+    p_n: np.ndarray
+    """(B, 3) position in the ENU frame at the origin, m."""
+    v_n: np.ndarray
+    """(B, 3) velocity in ENU axes, m/s."""
+    q_nb: np.ndarray
+    """(B, 4) attitude, body to ENU."""
+    v_b: np.ndarray
+    """(B, 3) velocity in body axes, m/s (nav_msgs/Odometry twist.linear)."""
+    w_eb_b: np.ndarray
+    """(B, 3) angular rate of the body relative to the Earth, body axes, rad/s (twist.angular)."""
+    f_b: np.ndarray
+    """(B, 3) estimated specific force, body, m/s^2."""
+    w_ib_b: np.ndarray
+    """(B, 3) estimated angular rate relative to inertial space, body, rad/s."""
+    sensor_errors: np.ndarray | None
+    """28 states: (B, 12) ``[s_a, s_g (fractions), b_a (m/s^2), b_g (rad/s)]``; else None."""
+    covariance: np.ndarray
+    """(B, m, m) error covariance in ``[dr_e, dv_e, dtheta_b, df_b, dw_ib_b, ...]``, m = n_x - 1."""
+    cov_r_e: np.ndarray
+    """(B, 3, 3) position covariance, ECEF axes, m^2."""
+    cov_v_e: np.ndarray
+    """(B, 3, 3) velocity covariance, ECEF axes, (m/s)^2."""
+    cov_theta_e: np.ndarray
+    """(B, 3, 3) rotation-error covariance about ECEF axes, rad^2."""
+    cov_pose_n: np.ndarray
+    """(B, 6, 6) ``[p_n, theta_n]`` covariance (REP 103 order x, y, z, rot X, Y, Z), ENU axes."""
+    cov_twist_b: np.ndarray
+    """(B, 6, 6) ``[v_b, w_eb_b]`` covariance, body axes."""
+    cov_v_n: np.ndarray
+    """(B, 3, 3) velocity covariance, ENU axes, (m/s)^2."""
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """``[v x]`` ``(..., 3, 3)`` of ``(..., 3)``."""
+    zero = np.zeros_like(v[..., 0])
+    return np.stack((np.stack((zero, -v[..., 2], v[..., 1]), -1),
+                     np.stack((v[..., 2], zero, -v[..., 0]), -1),
+                     np.stack((-v[..., 1], v[..., 0], zero), -1)), axis=-2)
+
+
+class Estimator:
+    """Quaternion sigma-point INS filter with the IMU readings as its measurements.
+
+    ``config`` is an :class:`EstimatorConfig`; ``batch_shape`` the leading shape of a
+    batch of independent filters (``()`` for one).
+    """
+
+    def __init__(self, config: EstimatorConfig | None = None, batch_shape: tuple[int, ...] = ()) -> None:
+        self.batch_shape = tuple(batch_shape)
+        self.counters: Counter[str] = Counter()
+        self.configure(config or EstimatorConfig())
+        self.reset()
+
+    # --- configuration -----------------------------------------------------------------
+    def configure(self, config: EstimatorConfig) -> None:
+        """Apply a validated config. Structural changes (states, attitude, integrator, UKF
+        weights, initialisation) take effect at the next :meth:`reset`; noise, ranges and
+        timing at once."""
+        config.validate()
+        self.config = config
+        noise = ProcessNoise(
+            velocity_m_s_per_sqrt_s=config.velocity_random_walk_m_s_per_sqrt_s,
+            attitude_rad_per_sqrt_s=config.attitude_random_walk_rad_per_sqrt_s,
+            specific_force_m_s2_per_sqrt_s=config.specific_force_random_walk_m_s2_per_sqrt_s,
+            angular_rate_rad_s_per_sqrt_s=config.angular_rate_random_walk_rad_s_per_sqrt_s,
+            scale_factor_per_sqrt_s=config.scale_factor_random_walk_per_sqrt_s,
+            accel_bias_m_s2_per_sqrt_s=config.accel_bias_random_walk_m_s2_per_sqrt_s,
+            gyro_bias_rad_s_per_sqrt_s=config.gyro_bias_random_walk_rad_s_per_sqrt_s,
+        )
+        structure = (config.states, config.attitude, config.integrator)
+        if getattr(self, "model", None) is None or structure != self._structure:
+            self._pending_model = NavModel(config.states, config.attitude, config.integrator, noise)
+        else:
+            self._pending_model = None
+            self.model = NavModel(*structure, noise)
+        self._structure_next = structure
+        self._r_default = np.diag([config.accel_noise_std_m_s2**2] * 3 + [config.gyro_noise_std_rad_s**2] * 3)
+
+    def reset(self) -> None:
+        """Forget the state; the next readings initialise the filter as the config says."""
+        if self._pending_model is not None:
+            self.model = self._pending_model
+            self._pending_model = None
+        self._structure = self._structure_next
+        self.filter = SigmaPointFilter(self.model.error_dim, self.model.retract, self.model.local,
+                                       self.config.ukf_alpha, self.config.ukf_beta, self.config.ukf_kappa)
+        self.x: np.ndarray | None = None
+        self.p: np.ndarray | None = None
+        self.t: float | None = None
+        self._levelling: list[tuple[np.ndarray, np.ndarray]] = []
+        c = self.config
+        self.set_origin(c.initial_latitude_deg * DEG, c.initial_longitude_deg * DEG, c.initial_height_m)
+        self._start_r_e = self.origin_r_e
+
+    def set_origin(self, lat_rad: float, lon_rad: float, h_m: float) -> None:
+        """Anchor the ENU output frame at a geodetic point."""
+        self.origin_lla = np.array([lat_rad, lon_rad, h_m], dtype=float)
+        self.origin_r_e = earth.geodetic_to_ecef(lat_rad, lon_rad, h_m)
+        self.c_en = earth.dcm_ecef_from_enu(lat_rad, lon_rad)
+        self.q_en = quat.from_dcm(self.c_en)
+
+    @property
+    def initialised(self) -> bool:
+        return self.x is not None
+
+    @property
+    def covariance_repairs(self) -> int:
+        return self.filter.repairs
+
+    # --- initialisation ----------------------------------------------------------------
+    def initialize(self, t: float, r_e: np.ndarray, v_e: np.ndarray, q_eb: np.ndarray, f_b: np.ndarray,
+                   w_ib_b: np.ndarray, sensor_errors: np.ndarray | None = None,
+                   std_error: np.ndarray | None = None) -> None:
+        """Start the filter from an explicit state (arrays broadcast to the batch shape).
+
+        ``sensor_errors`` (28 states): ``[s_a, s_g, b_a, b_g]`` (12,), zeros by default.
+        ``std_error``: stds ``(m,)`` in ``[dr_e, dv_e, dtheta_b, df_b, dw_ib_b, ...]``;
+        by default from the config (``initial_*_std``) and the measurement noise.
+        """
+        parts = [r_e, v_e, quat.normalize(q_eb), f_b, w_ib_b]
+        if self.model.states == 28:
+            parts.append(np.zeros(12) if sensor_errors is None else sensor_errors)
+        shape = self.batch_shape
+        x = np.concatenate([np.broadcast_to(np.asarray(p, dtype=float), shape + np.shape(p)[-1:])
+                            for p in parts], axis=-1)
+        std = self._default_std() if std_error is None else np.asarray(std_error, dtype=float)
+        self.x = x
+        self.p = self.model.initial_covariance(x, std)
+        self.t = float(t)
+        self._levelling = []
+
+    def _default_std(self) -> np.ndarray:
+        c = self.config
+        std = [c.initial_position_std_m] * 3 + [c.initial_velocity_std_m_s] * 3
+        std += [a * DEG for a in c.initial_attitude_std_deg]
+        std += [c.accel_noise_std_m_s2] * 3 + [c.gyro_noise_std_rad_s] * 3
+        if self.model.states == 28:
+            std += [c.initial_scale_factor_std] * 6 + [c.initial_accel_bias_std_m_s2] * 3
+            std += [c.initial_gyro_bias_std_rad_s] * 3
+        return np.array(std)
+
+    def _initialize_from_readings(self, t: float, r_e: np.ndarray, accel_b: np.ndarray,
+                                  gyro_b: np.ndarray, v_n: np.ndarray, rpy: np.ndarray) -> None:
+        q_eb = quat.multiply(self.q_en, quat.from_rpy(rpy[..., 0], rpy[..., 1], rpy[..., 2]))
+        self.initialize(t, r_e, self.c_en @ v_n if v_n.ndim == 1 else v_n @ self.c_en.T, q_eb,
+                        accel_b, gyro_b)
+
+    def _initialize_from_config(self, t: float, r_e: np.ndarray, accel_b: np.ndarray,
+                                gyro_b: np.ndarray) -> None:
+        c = self.config
+        self._initialize_from_readings(t, r_e, accel_b, gyro_b, np.asarray(c.initial_velocity_enu_m_s),
+                                       np.asarray(c.initial_rpy_deg) * DEG)
+
+    def _level(self, t: float, r_e: np.ndarray) -> None:
+        """Static levelling: roll and pitch from the mean specific force, yaw from the config.
+
+        The Earth rate (15 deg/h) is far below a MEMS gyro's bias, so no gyrocompassing:
+        yaw must come from outside. With 28 states the mean gyro reading less the Earth
+        rate in body axes starts the gyro-bias state.
+        """
+        accel = np.mean([a for a, _ in self._levelling], axis=0)
+        gyro = np.mean([g for _, g in self._levelling], axis=0)
+        roll = np.arctan2(accel[..., 1], accel[..., 2])
+        pitch = np.arctan2(-accel[..., 0], np.hypot(accel[..., 1], accel[..., 2]))
+        yaw = np.broadcast_to(self.config.initial_rpy_deg[2] * DEG, roll.shape)
+        rpy = np.stack((roll, pitch, yaw), axis=-1)
+        self._initialize_from_readings(t, r_e, accel, gyro, np.zeros(3), rpy)
+        if self.model.states == 28:
+            earth_rate_b = quat.rotate(quat.conjugate(self.x[..., Q_EB]), earth.OMEGA_IE_E)
+            self.x[..., 25:28] = gyro - earth_rate_b
+            self.x[..., W_IB_B] = earth_rate_b
+
+    # --- the step ----------------------------------------------------------------------
+    def step(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray, r: np.ndarray | None = None) -> StepResult:
+        """Process one reading stamped ``t`` (s): accel (m/s^2) and gyro (rad/s), shape ``(B, 3)``.
+
+        ``r`` optionally replaces the configured measurement-noise covariance ``(B, 6, 6)``
+        for this reading (``[accel, gyro]`` order, m^2/s^4 and rad^2/s^2).
+        """
+        accel_b = np.asarray(accel_b, dtype=float)
+        gyro_b = np.asarray(gyro_b, dtype=float)
+        if not (math.isfinite(t) and np.isfinite(accel_b).all() and np.isfinite(gyro_b).all()):
+            return self._reject("non_finite")
+        if r is not None:
+            r = np.asarray(r, dtype=float)
+            if r.shape[-2:] != (6, 6) or not np.isfinite(r).all() or np.any(np.diagonal(r, 0, -2, -1) <= 0):
+                return self._reject("bad_covariance")
+        if self.t is not None:
+            dt = t - self.t
+            if dt < 0.0:
+                return self._reject("stale_stamp")
+            if dt == 0.0:
+                return self._reject("duplicate_stamp")
+        c = self.config
+        saturated = bool(np.any(np.abs(accel_b) >= c.accel_range_m_s2)
+                         or np.any(np.abs(gyro_b) >= c.gyro_range_rad_s))
+        if self.x is None:
+            return self._start(t, accel_b, gyro_b, saturated)
+        if dt > c.max_gap_s:
+            self.counters["reinitialised"] += 1
+            self._reinitialise(t, accel_b, gyro_b)
+            return StepResult("reinitialised")
+        x, p = self.x, self.p
+        substeps = max(1, math.ceil(dt / c.max_step_s - 1e-9))
+        if substeps > 1:
+            self.counters["sub_stepped"] += 1
+        h = dt / substeps
+        for _ in range(substeps):
+            x, p = self.filter.predict(x, p, lambda points: self.model.propagate_sigma_points(points, h),
+                                       self.model.process_noise(x, h))
+        if saturated:
+            self.counters["saturated"] += 1
+            status = "predicted"
+        else:
+            y = np.concatenate((accel_b, gyro_b), axis=-1)
+            noise = self._r_default if r is None else r
+            if self.model.states == 16:
+                x, p, _ = self.filter.update_linear(x, p, y - self.model.measure(x),
+                                                    self.model.measurement_matrix, noise)
+            else:
+                x, p, _ = self.filter.update_unscented(x, p, y, self.model.measure, noise)
+            status = "updated"
+        if not (np.isfinite(x).all() and np.isfinite(p).all()):
+            # Finite input overflowed somewhere: keep the last good state.
+            return self._reject("numerical")
+        self.x, self.p, self.t = x, p, float(t)
+        return StepResult(status)
+
+    def _start(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray, saturated: bool) -> StepResult:
+        if saturated:
+            # A clipped reading says nothing reliable about the attitude or the rates.
+            self.counters["saturated"] += 1
+            return StepResult("initialising")
+        if self.config.init_mode == "explicit":
+            self._initialize_from_config(t, self._start_r_e, accel_b, gyro_b)
+            return StepResult("initialised")
+        self._levelling.append((accel_b, gyro_b))
+        self.t = float(t)
+        if len(self._levelling) < self.config.levelling_samples:
+            return StepResult("initialising")
+        self._level(t, self._start_r_e)
+        return StepResult("initialised")
+
+    def _reinitialise(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray) -> None:
+        """Restart after a gap longer than ``max_gap_s``, at the last position and attitude.
+
+        Nothing is known of the motion during the gap, so velocity, rates and their
+        covariance restart from the config as at start-up, the attitude keeps its last
+        value with the initial attitude uncertainty, and the position keeps its value with
+        its last covariance plus the initial one. Static levelling is not repeated: the
+        IMU may be moving now.
+        """
+        x_last, p_pos_last = self.x, self.model.error_covariance(self.x, self.p)[..., 0:3, 0:3]
+        c = self.config
+        v_e = np.asarray(c.initial_velocity_enu_m_s) @ self.c_en.T
+        sensor_errors = x_last[..., 16:28] if self.model.states == 28 else None
+        self.initialize(t, x_last[..., R_E], v_e, x_last[..., Q_EB], accel_b, gyro_b, sensor_errors)
+        # Position comes first in both error coordinates.
+        self.p[..., 0:3, 0:3] += p_pos_last
+
+    def _reject(self, reason: str) -> StepResult:
+        self.counters[reason] += 1
+        return StepResult("rejected", reason)
+
+    # --- the solution ------------------------------------------------------------------
+    def solution(self) -> NavSolution:
+        """The current solution; raises ``RuntimeError`` before initialisation."""
+        if self.x is None:
+            raise RuntimeError("the estimator is not initialised yet")
+        x = self.x
+        r_e, v_e, q_eb = x[..., R_E], x[..., V_E], x[..., Q_EB]
+        f_b, w_ib_b = x[..., F_B], x[..., W_IB_B]
+        cov = self.model.error_covariance(x, self.p)
+        c_ne = self.c_en.T
+        c_eb = quat.to_dcm(q_eb)
+        c_nb = c_ne @ c_eb
+        c_be = np.swapaxes(c_eb, -1, -2)
+        v_b = (c_be @ v_e[..., None])[..., 0]
+        earth_rate_b = (c_be @ earth.OMEGA_IE_E)
+        cov_r = cov[..., 0:3, 0:3]
+        cov_v = cov[..., 3:6, 3:6]
+        cov_th_b = cov[..., 6:9, 6:9]
+        # Pose [p_n, theta_n] and twist [v_b, w_eb_b] are linear in [dr, dv, dtheta_b, df, dw].
+        jac_pose = np.zeros(self.batch_shape + (6, 15))
+        jac_pose[..., 0:3, 0:3] = c_ne
+        jac_pose[..., 3:6, 6:9] = c_nb
+        jac_twist = np.zeros(self.batch_shape + (6, 15))
+        jac_twist[..., 0:3, 3:6] = c_be
+        jac_twist[..., 0:3, 6:9] = _skew(v_b)
+        jac_twist[..., 3:6, 6:9] = -_skew(earth_rate_b)
+        jac_twist[..., 3:6, 12:15] = np.eye(3)
+        cov15 = cov[..., :15, :15]
+        return NavSolution(
+            t=self.t, r_e=r_e, v_e=v_e, q_eb=q_eb,
+            lla=earth.ecef_to_geodetic(r_e),
+            p_n=(r_e - self.origin_r_e) @ self.c_en,
+            v_n=v_e @ self.c_en,
+            q_nb=quat.normalize(quat.multiply(quat.conjugate(self.q_en), q_eb)),
+            v_b=v_b, w_eb_b=w_ib_b - earth_rate_b, f_b=f_b, w_ib_b=w_ib_b,
+            sensor_errors=x[..., 16:28] if self.model.states == 28 else None,
+            covariance=cov, cov_r_e=cov_r, cov_v_e=cov_v,
+            cov_theta_e=c_eb @ cov_th_b @ c_be,
+            cov_pose_n=_sym(jac_pose @ cov15 @ np.swapaxes(jac_pose, -1, -2)),
+            cov_twist_b=_sym(jac_twist @ cov15 @ np.swapaxes(jac_twist, -1, -2)),
+            cov_v_n=c_ne @ cov_v @ self.c_en,
+        )
+
+
+def _sym(m: np.ndarray) -> np.ndarray:
+    return 0.5 * (m + np.swapaxes(m, -1, -2))

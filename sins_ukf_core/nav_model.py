@@ -1,0 +1,274 @@
+"""The strapdown navigation model of the study, as the sigma-point filter sees it.
+
+State (paper.md, "The 16-state filter"; "Real sensors and the 28-state filter"),
+``x`` of shape ``(..., n_x)``:
+
+=========  ========  ===============================================  =========
+slice      symbol    meaning                                          unit
+=========  ========  ===============================================  =========
+0:3        r_e       position, ECEF                                   m
+3:6        v_e       velocity relative to the Earth, ECEF axes        m/s
+6:10       q_eb      attitude, body to ECEF (Hamilton, scalar first)  -
+10:13      f_b       specific force, body axes                        m/s^2
+13:16      w_ib_b    angular rate of the body relative to inertial    rad/s
+16:19      s_a       accelerometer scale-factor errors (28 states)    -
+19:22      s_g       gyro scale-factor errors (28 states)             -
+22:25      b_a       accelerometer biases (28 states)                 m/s^2
+25:28      b_g       gyro biases (28 states)                          rad/s
+=========  ========  ===============================================  =========
+
+Continuous model (the study's eq. 6)::
+
+    dr_e/dt = v_e
+    dv_e/dt = C(q_eb) f_b - 2 Omega_ie v_e + g_e(r_e)
+    dq_eb/dt = 1/2 q_eb o w_eb_b,   w_eb_b = w_ib_b - C(q_eb)^T omega_ie_e
+    df_b/dt = w_f,  dw_ib_b/dt = w_w,  ds/dt = w_s,  db/dt = w_b   (random walks)
+
+``g_e`` is WGS84 normal gravity (gravitation plus centrifugal). The attitude rate uses
+``w_eb_b`` as paper.md decides; because ``q o (C^T w) = w o q`` for a pure quaternion
+``w``, the quaternion equation splits into ``1/2 (q o w_ib_b - omega_ie o q)``, two
+commuting linear maps, so the Earth-rate factor is applied exactly and the body-rate
+factor by the integrator.
+
+Measurements ``y = [accelerometer (m/s^2), gyro (rad/s)]`` in body axes:
+16 states ``y = [f_b, w_ib_b] + v`` (``H = [0 I]``); 28 states eq. 8,
+``y_a = (1 + s_a) f_b + b_a + v_a``, ``y_g = (1 + s_g) w_ib_b + b_g + v_g``.
+
+Error coordinates ``dx`` (the covariance lives there), selectable by ``attitude``:
+
+- ``multiplicative`` (default): ``m = n_x - 1``; the attitude error is a rotation vector
+  ``dtheta_b`` in body axes, ``q_eb = q_hat_eb o exp(dtheta_b)`` (USQUE-style); every
+  other component is additive. The covariance is the honest 15/27-dimensional one, has
+  no structural null direction, and maps straight onto the rotation-error covariance ROS
+  publishes; hence the default.
+- ``additive`` (the paper's): ``m = n_x``; the four quaternion components are ordinary
+  state components, sigma points are renormalised. The norm direction has no physical
+  variance, so a tiny structural variance ``QUATERNION_NORM_VARIANCE`` along ``q`` keeps
+  ``P`` positive definite.
+
+Integrators (``integrator``), both holding ``f_b`` and ``w_ib_b`` constant over a step
+as the random-walk model says:
+
+- ``study``: the study's choice: RK4 for the quaternion, Euler for velocity and position.
+- ``rk4``: classical RK4 on position, velocity and quaternion together (gravity and
+  Coriolis at every stage), 4th order in ``dt``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import earth
+from . import quaternion as quat
+from .constants import OMEGA_IE_RAD_S
+
+ATTITUDE_TREATMENTS = ("multiplicative", "additive")
+INTEGRATORS = ("study", "rk4")
+STATE_SIZES = (16, 28)
+
+QUATERNION_NORM_VARIANCE = 1e-12
+"""Variance given to the (unphysical) quaternion-norm direction in ``additive`` mode."""
+
+R_E, V_E, Q_EB, F_B, W_IB_B = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13), slice(13, 16)
+S_A, S_G, B_A, B_G = slice(16, 19), slice(19, 22), slice(22, 25), slice(25, 28)
+
+
+@dataclass(frozen=True)
+class ProcessNoise:
+    """Continuous-time noise spectral densities, each as the std of its random walk.
+
+    The discrete covariance of a component over ``dt`` is ``(value)^2 * dt``.
+    """
+
+    velocity_m_s_per_sqrt_s: float = 0.0
+    attitude_rad_per_sqrt_s: float = 0.0
+    specific_force_m_s2_per_sqrt_s: float = 0.5
+    angular_rate_rad_s_per_sqrt_s: float = 0.05
+    scale_factor_per_sqrt_s: float = 1e-6
+    accel_bias_m_s2_per_sqrt_s: float = 1e-4
+    gyro_bias_rad_s_per_sqrt_s: float = 1e-6
+
+
+def _rk4_body_factor(w_dt: np.ndarray) -> np.ndarray:
+    """RK4 step of ``dq/dt = 1/2 q o w`` for constant ``w``, as the right factor ``(..., 4)``.
+
+    RK4 on this linear equation is exactly the 4th-order Taylor polynomial of
+    ``exp(1/2 [w] dt)``; with ``p = [0, w dt / 2]``, ``p^2 = -|p|^2``, it is
+    ``[1 - a^2/2 + a^4/24, (1 - a^2/6) w dt / 2]`` with ``a = |w| dt / 2``.
+    """
+    half = 0.5 * w_dt
+    a2 = np.einsum("...i,...i->...", half, half)
+    out = np.empty(w_dt.shape[:-1] + (4,))
+    out[..., 0] = 1.0 - 0.5 * a2 + a2 * a2 / 24.0
+    out[..., 1:] = (1.0 - a2 / 6.0)[..., None] * half
+    return out
+
+
+def _earth_rate_left(q_eb: np.ndarray, dt: float) -> np.ndarray:
+    """``exp(-omega_ie dt) o q_eb``: the exact Earth-rate factor (a rotation about ECEF z)."""
+    half = -0.5 * OMEGA_IE_RAD_S * dt
+    return q_eb @ quat.left_matrix(np.array([math.cos(half), 0.0, 0.0, math.sin(half)])).T
+
+
+Gravity = Callable[[np.ndarray], np.ndarray]
+
+
+def _acceleration_e(r_e: np.ndarray, v_e: np.ndarray, q_eb: np.ndarray, f_b: np.ndarray,
+                    gravity: Gravity) -> np.ndarray:
+    """``dv_e/dt = C(q_eb) f_b - 2 omega_ie x v_e + g_e(r_e)``, m/s^2, ``(..., 3)``."""
+    return quat.rotate(q_eb, f_b) + earth.coriolis_ecef(v_e) + gravity(r_e)
+
+
+def _rk4(r_e: np.ndarray, v_e: np.ndarray, q_eb: np.ndarray, f_b: np.ndarray, w_ib_b: np.ndarray,
+         dt: float, gravity: Gravity) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Classical RK4 of eq. 6 for ``(r_e, v_e, q_eb)`` with ``f_b``, ``w_ib_b`` held over the step."""
+    w_quat = np.concatenate((np.zeros(w_ib_b.shape[:-1] + (1,)), w_ib_b), axis=-1)
+    earth_quat = np.array([0.0, 0.0, 0.0, OMEGA_IE_RAD_S])
+
+    def derivative(r, v, q):
+        return v, _acceleration_e(r, v, q, f_b, gravity), 0.5 * (quat.multiply(q, w_quat) - quat.multiply(earth_quat, q))
+
+    k1 = derivative(r_e, v_e, q_eb)
+    k2 = derivative(r_e + 0.5 * dt * k1[0], v_e + 0.5 * dt * k1[1], q_eb + 0.5 * dt * k1[2])
+    k3 = derivative(r_e + 0.5 * dt * k2[0], v_e + 0.5 * dt * k2[1], q_eb + 0.5 * dt * k2[2])
+    k4 = derivative(r_e + dt * k3[0], v_e + dt * k3[1], q_eb + dt * k3[2])
+    return tuple(state + dt / 6.0 * (a + 2.0 * b + 2.0 * c + d)
+                 for state, a, b, c, d in zip((r_e, v_e, q_eb), k1, k2, k3, k4, strict=True))
+
+
+class NavModel:
+    """Process and measurement model of the 16- or 28-state filter.
+
+    ``states`` is 16 or 28, ``attitude`` one of ``ATTITUDE_TREATMENTS``, ``integrator``
+    one of ``INTEGRATORS``, ``noise`` the process-noise densities.
+    """
+
+    def __init__(self, states: int = 16, attitude: str = "multiplicative", integrator: str = "study",
+                 noise: ProcessNoise | None = None) -> None:
+        if states not in STATE_SIZES:
+            raise ValueError(f"states must be one of {STATE_SIZES}, got {states!r}")
+        if attitude not in ATTITUDE_TREATMENTS:
+            raise ValueError(f"attitude must be one of {ATTITUDE_TREATMENTS}, got {attitude!r}")
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+        self.states = states
+        self.attitude = attitude
+        self.integrator = integrator
+        self.noise = noise or ProcessNoise()
+        self.multiplicative = attitude == "multiplicative"
+        self.error_dim = states - 1 if self.multiplicative else states
+        # Index of the first error component after the attitude block.
+        self._after_attitude = 9 if self.multiplicative else 10
+        self.measurement_matrix = np.zeros((6, self.error_dim))
+        self.measurement_matrix[:, self._after_attitude:self._after_attitude + 6] = np.eye(6)
+        self._q_per_s = np.diag(self._process_noise_diagonal())
+        self._cloud_gravity = earth.LinearisedGravity()
+
+    # --- the manifold ------------------------------------------------------------------
+    def retract(self, x: np.ndarray, dx: np.ndarray) -> np.ndarray:
+        """State ``x`` ``(..., n_x)`` moved by error vectors ``dx`` ``(..., [k,] m)``."""
+        if dx.ndim > x.ndim:
+            x = x[..., None, :]
+        if self.multiplicative:
+            q = quat.multiply(x[..., Q_EB], quat.exp(dx[..., 6:9]))
+            return np.concatenate((x[..., :6] + dx[..., :6], q, x[..., 10:] + dx[..., 9:]), axis=-1)
+        out = x + dx
+        return np.concatenate((out[..., :6], quat.normalize(out[..., Q_EB]), out[..., 10:]), axis=-1)
+
+    def local(self, x_ref: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Error vectors ``(..., k, m)`` of states ``x`` ``(..., k, n_x)`` about ``x_ref`` ``(..., n_x)``."""
+        x_ref = x_ref[..., None, :]
+        if not self.multiplicative:
+            return x - x_ref
+        dtheta = quat.log(quat.multiply(quat.conjugate(x_ref[..., Q_EB]), x[..., Q_EB]))
+        return np.concatenate((x[..., :6] - x_ref[..., :6], dtheta, x[..., 10:] - x_ref[..., 10:]),
+                              axis=-1)
+
+    # --- process -----------------------------------------------------------------------
+    def propagate(self, x: np.ndarray, dt: float, gravity: Gravity = earth.gravity_ecef) -> np.ndarray:
+        """States ``(..., n_x)`` advanced by ``dt`` seconds through eq. 6 (noise-free)."""
+        r_e, v_e, q_eb, f_b, w_ib_b = x[..., R_E], x[..., V_E], x[..., Q_EB], x[..., F_B], x[..., W_IB_B]
+        if self.integrator == "study":
+            a_e = _acceleration_e(r_e, v_e, q_eb, f_b, gravity)
+            q_new = _earth_rate_left(quat.multiply(q_eb, _rk4_body_factor(w_ib_b * dt)), dt)
+            r_new, v_new = r_e + dt * v_e, v_e + dt * a_e
+        else:
+            r_new, v_new, q_new = _rk4(r_e, v_e, q_eb, f_b, w_ib_b, dt, gravity)
+        return np.concatenate((r_new, v_new, quat.normalize(q_new), x[..., 10:]), axis=-1)
+
+    def propagate_sigma_points(self, points: np.ndarray, dt: float) -> np.ndarray:
+        """:meth:`propagate` for a cloud of sigma points ``(..., k, n_x)``, with gravity
+        linearised about the cloud (:class:`earth.LinearisedGravity`)."""
+        return self.propagate(points, dt, self._cloud_gravity)
+
+    def _process_noise_diagonal(self) -> np.ndarray:
+        n = self.noise
+        per_block = [
+            (3, 0.0),
+            (3, n.velocity_m_s_per_sqrt_s**2),
+            (3, n.attitude_rad_per_sqrt_s**2),
+            (3, n.specific_force_m_s2_per_sqrt_s**2),
+            (3, n.angular_rate_rad_s_per_sqrt_s**2),
+        ]
+        if self.states == 28:
+            per_block += [(6, n.scale_factor_per_sqrt_s**2), (3, n.accel_bias_m_s2_per_sqrt_s**2),
+                          (3, n.gyro_bias_rad_s_per_sqrt_s**2)]
+        return np.concatenate([np.full(size, value) for size, value in per_block])
+
+    def process_noise(self, x: np.ndarray, dt: float) -> np.ndarray:
+        """Discrete process-noise covariance ``Q`` ``(..., m, m)`` over ``dt`` at mean ``x`` ``(..., n_x)``."""
+        q = self._q_per_s * dt
+        if self.multiplicative:
+            return q if x.ndim == 1 else np.broadcast_to(q, x.shape[:-1] + q.shape)
+        # Additive: map the 3-D attitude noise onto the quaternion, plus the norm direction.
+        q_eb = x[..., Q_EB]
+        to_quat = 0.5 * quat.left_matrix(q_eb)[..., :, 1:]
+        q_att = q[6:9, 6:9]
+        q_quat = (to_quat @ q_att @ np.swapaxes(to_quat, -1, -2)
+                  + QUATERNION_NORM_VARIANCE * q_eb[..., :, None] * q_eb[..., None, :])
+        full = np.zeros(x.shape[:-1] + (self.error_dim, self.error_dim))
+        full[..., :6, :6] = q[:6, :6]
+        full[..., 6:10, 6:10] = q_quat
+        full[..., 10:, 10:] = q[9:, 9:]
+        return full
+
+    # --- measurement -------------------------------------------------------------------
+    def measure(self, x: np.ndarray) -> np.ndarray:
+        """Noise-free IMU readings ``[accel m/s^2, gyro rad/s]`` ``(..., 6)`` of states ``(..., n_x)``."""
+        if self.states == 16:
+            return x[..., 10:16]
+        return np.concatenate(((1.0 + x[..., S_A]) * x[..., F_B] + x[..., B_A],
+                               (1.0 + x[..., S_G]) * x[..., W_IB_B] + x[..., B_G]), axis=-1)
+
+    # --- outputs -----------------------------------------------------------------------
+    def error_covariance(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Covariance ``(..., n_x - 1, n_x - 1)`` in the multiplicative error coordinates.
+
+        ``[dr_e, dv_e, dtheta_b, ...]``, whatever the filter's own treatment: the additive
+        quaternion covariance is mapped by ``dtheta_b = 2 vec(q_hat^* o dq)``.
+        """
+        if self.multiplicative:
+            return p
+        jac = np.zeros(x.shape[:-1] + (self.states - 1, self.states))
+        jac[..., :6, :6] = np.eye(6)
+        jac[..., 6:9, 6:10] = 2.0 * quat.left_matrix(quat.conjugate(x[..., Q_EB]))[..., 1:, :]
+        jac[..., 9:, 10:] = np.eye(self.states - 10)
+        return jac @ p @ np.swapaxes(jac, -1, -2)
+
+    def initial_covariance(self, x: np.ndarray, std_error: np.ndarray) -> np.ndarray:
+        """Diagonal covariance from stds ``(n_x - 1,)`` in multiplicative error coordinates."""
+        p_err = np.diag(np.asarray(std_error, dtype=float) ** 2)
+        if self.multiplicative:
+            return np.broadcast_to(p_err, x.shape[:-1] + p_err.shape).copy()
+        q_eb = x[..., Q_EB]
+        to_quat = 0.5 * quat.left_matrix(q_eb)[..., :, 1:]
+        full = np.zeros(x.shape[:-1] + (self.states, self.states))
+        full[..., :6, :6] = p_err[:6, :6]
+        full[..., 6:10, 6:10] = (to_quat @ p_err[6:9, 6:9] @ np.swapaxes(to_quat, -1, -2)
+                                 + QUATERNION_NORM_VARIANCE * q_eb[..., :, None] * q_eb[..., None, :])
+        full[..., 10:, 10:] = p_err[9:, 9:]
+        return full

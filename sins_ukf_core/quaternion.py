@@ -1,0 +1,153 @@
+"""Quaternion algebra: the one convention of the project.
+
+Convention (written here once, used everywhere):
+
+- Hamilton product, scalar first: ``q = [w, x, y, z]``, ``i^2 = j^2 = k^2 = ijk = -1``.
+- ``q_ab`` rotates vectors from frame ``b`` to frame ``a``: ``v_a = q_ab o v_b o q_ab^*``,
+  equivalently ``v_a = dcm(q_ab) @ v_b``; so ``q_eb`` maps body to Earth (ECEF) and
+  composition reads ``q_ac = q_ab o q_bc``.
+- Kinematics: ``dq_ab/dt = 1/2 q_ab o [0, omega_ab^b]`` (rate of b relative to a, in b).
+- ``exp``/``log`` map a rotation vector (axis times angle, rad) to a unit quaternion
+  and back, with the angle of ``log`` in [0, pi].
+
+Every function is vectorised over leading axes: a quaternion array has shape
+``(..., 4)``, a vector array ``(..., 3)``, a DCM ``(..., 3, 3)``; leading shapes broadcast.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_SMALL_ANGLE_RAD = 1e-6
+"""Below this angle ``log`` uses the series of ``angle / sin(angle / 2)``."""
+_CONJUGATE_SIGNS = np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton product ``p o q``; shapes ``(..., 4)`` broadcast; returns ``(..., 4)``."""
+    q = np.asarray(q, dtype=float)
+    # As a matrix product L(p) q: a few large numpy calls instead of many small ones.
+    return (left_matrix(p) @ q[..., None])[..., 0]
+
+
+def conjugate(q: np.ndarray) -> np.ndarray:
+    """Conjugate ``[w, -x, -y, -z]`` (the inverse of a unit quaternion); ``(..., 4)``."""
+    return np.asarray(q) * _CONJUGATE_SIGNS
+
+
+def normalize(q: np.ndarray) -> np.ndarray:
+    """Unit quaternion with a non-negative scalar part (the sign is a free choice); ``(..., 4)``."""
+    q = np.asarray(q, dtype=float)
+    norm = np.sqrt(np.einsum("...i,...i->...", q, q))[..., None]
+    return q / np.where(q[..., :1] < 0.0, -norm, norm)
+
+
+def rotate(q_ab: np.ndarray, v_b: np.ndarray) -> np.ndarray:
+    """``v_a = q_ab o v_b o q_ab^*`` for unit ``q_ab`` ``(..., 4)`` and ``v_b`` ``(..., 3)``."""
+    return (to_dcm(q_ab) @ np.asarray(v_b, dtype=float)[..., None])[..., 0]
+
+
+# C_ab is a quadratic form in q: C.flat = (q q^T).flat @ _DCM_FROM_OUTER, one matmul.
+_DCM_FROM_OUTER = np.zeros((16, 9))
+for _row, _terms in enumerate((
+    {(0, 0): 1, (1, 1): 1, (2, 2): -1, (3, 3): -1}, {(1, 2): 2, (0, 3): -2}, {(1, 3): 2, (0, 2): 2},
+    {(1, 2): 2, (0, 3): 2}, {(0, 0): 1, (1, 1): -1, (2, 2): 1, (3, 3): -1}, {(2, 3): 2, (0, 1): -2},
+    {(1, 3): 2, (0, 2): -2}, {(2, 3): 2, (0, 1): 2}, {(0, 0): 1, (1, 1): -1, (2, 2): -1, (3, 3): 1},
+)):
+    for (_i, _j), _coefficient in _terms.items():
+        _DCM_FROM_OUTER[4 * _i + _j, _row] = _coefficient
+
+
+def to_dcm(q_ab: np.ndarray) -> np.ndarray:
+    """Direction-cosine matrix ``C_ab`` with ``v_a = C_ab @ v_b``; unit ``(..., 4)`` -> ``(..., 3, 3)``."""
+    q_ab = np.asarray(q_ab, dtype=float)
+    outer = (q_ab[..., :, None] * q_ab[..., None, :]).reshape(q_ab.shape[:-1] + (16,))
+    return (outer @ _DCM_FROM_OUTER).reshape(q_ab.shape[:-1] + (3, 3))
+
+
+def from_dcm(c_ab: np.ndarray) -> np.ndarray:
+    """Unit quaternion ``q_ab`` of a rotation matrix ``(..., 3, 3)`` (Shepperd's method)."""
+    c = np.asarray(c_ab, dtype=float)
+    trace = c[..., 0, 0] + c[..., 1, 1] + c[..., 2, 2]
+    candidates = np.stack(
+        (
+            np.stack((1 + trace, c[..., 2, 1] - c[..., 1, 2], c[..., 0, 2] - c[..., 2, 0],
+                      c[..., 1, 0] - c[..., 0, 1]), -1),
+            np.stack((c[..., 2, 1] - c[..., 1, 2], 1 + 2 * c[..., 0, 0] - trace,
+                      c[..., 0, 1] + c[..., 1, 0], c[..., 0, 2] + c[..., 2, 0]), -1),
+            np.stack((c[..., 0, 2] - c[..., 2, 0], c[..., 0, 1] + c[..., 1, 0],
+                      1 + 2 * c[..., 1, 1] - trace, c[..., 1, 2] + c[..., 2, 1]), -1),
+            np.stack((c[..., 1, 0] - c[..., 0, 1], c[..., 0, 2] + c[..., 2, 0],
+                      c[..., 1, 2] + c[..., 2, 1], 1 + 2 * c[..., 2, 2] - trace), -1),
+        ),
+        axis=-2,
+    )
+    # The row with the largest diagonal term is the best conditioned.
+    diagonal = np.stack((trace, c[..., 0, 0], c[..., 1, 1], c[..., 2, 2]), -1)
+    best = np.argmax(diagonal, axis=-1)
+    q = np.take_along_axis(candidates, best[..., None, None], axis=-2)[..., 0, :]
+    return normalize(q)
+
+
+def exp(rotvec: np.ndarray) -> np.ndarray:
+    """Unit quaternion of a rotation vector (rad); ``(..., 3)`` -> ``(..., 4)``."""
+    rotvec = np.asarray(rotvec, dtype=float)
+    angle = np.sqrt(np.einsum("...i,...i->...", rotvec, rotvec))
+    out = np.empty(rotvec.shape[:-1] + (4,))
+    out[..., 0] = np.cos(0.5 * angle)
+    # sin(a/2)/a = sinc(a / 2 pi) / 2, with np.sinc exact at zero.
+    out[..., 1:] = (0.5 * np.sinc(angle / (2.0 * np.pi)))[..., None] * rotvec
+    return out
+
+
+def log(q: np.ndarray) -> np.ndarray:
+    """Rotation vector (rad, angle in [0, pi]) of a unit quaternion; ``(..., 4)`` -> ``(..., 3)``."""
+    q = np.asarray(q, dtype=float)
+    w = q[..., :1]
+    u = q[..., 1:]
+    sin_half = np.sqrt(np.einsum("...i,...i->...", u, u))[..., None]
+    # q and -q are the same rotation: take the one with w >= 0 so the angle is at most pi.
+    angle = 2.0 * np.arctan2(sin_half, np.abs(w))
+    small = sin_half < 0.5 * _SMALL_ANGLE_RAD
+    scale = np.where(small, 2.0 / np.where(small, np.abs(w), 1.0), angle / np.where(small, 1.0, sin_half))
+    return np.where(w < 0.0, -scale, scale) * u
+
+
+def from_rpy(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """``q_nb`` of intrinsic z-y'-x'' Euler angles (rad): ``C_nb = Rz(yaw) Ry(pitch) Rx(roll)``.
+
+    This is the ROS (REP 103) convention: for ``n`` = ENU and ``b`` = FLU, yaw is the
+    heading anticlockwise from East, pitch is positive nose-down, roll positive right side down.
+    """
+    half_r, half_p, half_y = 0.5 * np.asarray(roll), 0.5 * np.asarray(pitch), 0.5 * np.asarray(yaw)
+    cr, sr = np.cos(half_r), np.sin(half_r)
+    cp, sp = np.cos(half_p), np.sin(half_p)
+    cy, sy = np.cos(half_y), np.sin(half_y)
+    return np.stack(
+        (
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ),
+        axis=-1,
+    )
+
+
+def to_rpy(q_nb: np.ndarray) -> np.ndarray:
+    """Roll, pitch, yaw (rad) of ``q_nb`` in the convention of :func:`from_rpy`; ``(..., 3)``."""
+    w, x, y, z = np.moveaxis(np.asarray(q_nb), -1, 0)
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.stack((roll, pitch, yaw), axis=-1)
+
+
+_LEFT_INDEX = np.array([[0, 1, 2, 3], [1, 0, 3, 2], [2, 3, 0, 1], [3, 2, 1, 0]])
+_LEFT_SIGNS = np.array([[1.0, -1.0, -1.0, -1.0], [1.0, 1.0, -1.0, 1.0],
+                        [1.0, 1.0, 1.0, -1.0], [1.0, -1.0, 1.0, 1.0]])
+
+
+def left_matrix(q: np.ndarray) -> np.ndarray:
+    """Matrix ``L(q)`` with ``q o p = L(q) @ p``; ``(..., 4)`` -> ``(..., 4, 4)``."""
+    return np.asarray(q, dtype=float)[..., _LEFT_INDEX] * _LEFT_SIGNS

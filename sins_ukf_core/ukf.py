@@ -1,0 +1,156 @@
+"""Scaled unscented (sigma-point) Kalman filter on a manifold, with additive noise.
+
+The mechanics only: the filter knows nothing of navigation. A model supplies
+
+- ``retract(x, dx)``: the state ``x`` ``(..., n_x)`` moved by error vectors ``dx``
+  ``(..., k, m)`` (or ``(..., m)``), returning ``(..., k, n_x)`` (or ``(..., n_x)``);
+- ``local(x_ref, X)``: the inverse, error vectors ``(..., k, m)`` of states
+  ``X`` ``(..., k, n_x)`` about ``x_ref`` ``(..., n_x)``.
+
+The covariance ``P`` ``(..., m, m)`` lives in those error coordinates (``m`` may be
+smaller than ``n_x``, as for a quaternion with a 3-parameter attitude error). Every
+operation broadcasts over leading batch axes, so a batch of independent filters runs
+as one array. Weights follow the scaled unscented transform (Julier 2002; Wan and van
+der Merwe 2000): ``lambda = alpha^2 (m + kappa) - m``, ``2 m + 1`` points.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+Retract = Callable[[np.ndarray, np.ndarray], np.ndarray]
+Local = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+_EIGEN_FLOOR = 1e-12
+"""Smallest eigenvalue kept by the repair, relative to the largest (dimensionless)."""
+
+
+@dataclass(frozen=True)
+class SigmaWeights:
+    """Weights of the scaled unscented transform for an ``m``-dimensional error state."""
+
+    scale: float
+    """``sqrt(m + lambda)``: sigma points sit at ``+-scale`` columns of ``chol(P)``."""
+    mean: np.ndarray
+    """``(2m+1,)`` weights of the mean."""
+    cov: np.ndarray
+    """``(2m+1,)`` weights of the covariance."""
+
+    @classmethod
+    def scaled(cls, m: int, alpha: float, beta: float, kappa: float) -> SigmaWeights:
+        lam = alpha**2 * (m + kappa) - m
+        if m + lam <= 0.0:
+            raise ValueError(f"unscented transform: m + lambda = {m + lam} must be positive "
+                             f"(alpha={alpha}, kappa={kappa}, m={m})")
+        w = np.full(2 * m + 1, 0.5 / (m + lam))
+        w_mean = w.copy()
+        w_mean[0] = lam / (m + lam)
+        w_cov = w.copy()
+        w_cov[0] = lam / (m + lam) + 1.0 - alpha**2 + beta
+        return cls(scale=float(np.sqrt(m + lam)), mean=w_mean, cov=w_cov)
+
+
+def symmetrize(p: np.ndarray) -> np.ndarray:
+    """``(P + P^T) / 2`` over the last two axes."""
+    return 0.5 * (p + np.swapaxes(p, -1, -2))
+
+
+def robust_cholesky(p: np.ndarray) -> tuple[np.ndarray, int]:
+    """Lower Cholesky factor of ``P`` ``(..., m, m)`` and how many matrices needed repair.
+
+    A matrix that is not numerically positive definite is repaired by clipping its
+    eigenvalues to ``1e-12`` of the largest (and to at least ``1e-300``), which leaves a
+    positive definite matrix unchanged up to rounding.
+    """
+    try:
+        return np.linalg.cholesky(p), 0
+    except np.linalg.LinAlgError:
+        pass
+    values, vectors = np.linalg.eigh(symmetrize(p))
+    floor = np.maximum(_EIGEN_FLOOR * np.max(np.abs(values), axis=-1, keepdims=True), 1e-300)
+    broken = np.any(values < floor, axis=-1)
+    values = np.maximum(values, floor)
+    repaired = (vectors * values[..., None, :]) @ np.swapaxes(vectors, -1, -2)
+    return np.linalg.cholesky(symmetrize(repaired)), max(int(np.count_nonzero(broken)), 1)
+
+
+class SigmaPointFilter:
+    """Unscented predict and update steps for a state on a manifold.
+
+    ``retract`` and ``local`` define the manifold (see the module docstring); ``alpha``,
+    ``beta``, ``kappa`` the scaled unscented transform. ``repairs`` counts covariance
+    matrices that needed the Cholesky repair path since construction.
+    """
+
+    def __init__(self, error_dim: int, retract: Retract, local: Local,
+                 alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0) -> None:
+        self.error_dim = error_dim
+        self.retract = retract
+        self.local = local
+        self.weights = SigmaWeights.scaled(error_dim, alpha, beta, kappa)
+        self.repairs = 0
+
+    def sigma_offsets(self, p: np.ndarray) -> np.ndarray:
+        """Error-space offsets ``(..., 2m+1, m)`` of the sigma points of covariance ``P``."""
+        chol, repaired = robust_cholesky(p)
+        self.repairs += repaired
+        columns = self.weights.scale * np.swapaxes(chol, -1, -2)
+        zero = np.zeros(columns.shape[:-2] + (1, self.error_dim))
+        return np.concatenate((zero, columns, -columns), axis=-2)
+
+    def mean_and_spread(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Weighted mean ``(..., n_x)`` of states ``(..., k, n_x)`` and their error offsets from it.
+
+        The mean is taken in the tangent space at the central point (the USQUE
+        construction), which is exact for a vector space and second-order accurate on
+        the rotation group.
+        """
+        centre = points[..., 0, :]
+        offsets = self.local(centre, points)
+        mean_offset = self.weights.mean @ offsets
+        return self.retract(centre, mean_offset), offsets - mean_offset[..., None, :]
+
+    def predict(self, x: np.ndarray, p: np.ndarray, propagate: Callable[[np.ndarray], np.ndarray],
+                q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Propagate ``(x, P)`` through ``propagate`` (acting on ``(..., k, n_x)``), adding noise ``Q``."""
+        points = propagate(self.retract(x, self.sigma_offsets(p)))
+        x_pred, spread = self.mean_and_spread(points)
+        p_pred = np.swapaxes(spread, -1, -2) @ (self.weights.cov[:, None] * spread) + q
+        return x_pred, symmetrize(p_pred)
+
+    def update_linear(self, x: np.ndarray, p: np.ndarray, innovation: np.ndarray,
+                      h: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Kalman update for a measurement linear in the error state, ``y = h(x) + H dx + v``.
+
+        ``innovation`` is ``y - h(x)`` ``(..., p)``, ``h`` the ``(p, m)`` matrix ``H``, ``r`` the
+        noise covariance ``(..., p, p)``. Returns the updated ``x``, ``P`` and the innovation
+        covariance ``S``.
+        """
+        hp = h @ p
+        s = hp @ h.T + r
+        gain_t = np.linalg.solve(s, hp)
+        dx = (innovation[..., None, :] @ gain_t)[..., 0, :]
+        p_new = p - np.swapaxes(gain_t, -1, -2) @ hp
+        return self.retract(x, dx), symmetrize(p_new), s
+
+    def update_unscented(self, x: np.ndarray, p: np.ndarray, y: np.ndarray,
+                         measure: Callable[[np.ndarray], np.ndarray],
+                         r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Unscented update for ``y = measure(x) + v`` (``measure`` on ``(..., k, n_x)``, ``v ~ N(0, R)``).
+
+        Returns the updated ``x``, ``P`` and the innovation covariance ``S``.
+        """
+        offsets = self.sigma_offsets(p)
+        z = measure(self.retract(x, offsets))
+        z_mean = self.weights.mean @ z
+        dz = z - z_mean[..., None, :]
+        weighted = self.weights.cov[:, None] * dz
+        s = np.swapaxes(dz, -1, -2) @ weighted + r
+        pxz = np.swapaxes(offsets, -1, -2) @ weighted
+        gain = np.swapaxes(np.linalg.solve(s, np.swapaxes(pxz, -1, -2)), -1, -2)
+        dx = (gain @ (y - z_mean)[..., None])[..., 0]
+        p_new = p - gain @ s @ np.swapaxes(gain, -1, -2)
+        return self.retract(x, dx), symmetrize(p_new), s
