@@ -41,11 +41,13 @@ class EstimatorConfig:
     attitude: str = field(default="multiplicative", metadata=_meta(
         "attitude treatment in the sigma points: multiplicative (3-parameter error) or additive "
         "(the paper's quaternion components)", choices=ATTITUDE_TREATMENTS))
-    integrator: str = field(default="study", metadata=_meta(
-        "study: RK4 quaternion, Euler velocity and position (the paper's); rk4: RK4 on all",
+    integrator: str = field(default="second_order", metadata=_meta(
+        "study: RK4 quaternion, Euler velocity and position (the paper's); second_order: adds "
+        "a dt^2/2 to position (exact for constant acceleration); rk4: classical RK4 on all",
         choices=INTEGRATORS))
     ukf_alpha: float = field(default=1.0, metadata=_meta("unscented transform spread alpha", 1e-4, 10.0))
-    ukf_beta: float = field(default=2.0, metadata=_meta("unscented transform prior-knowledge beta", 0.0, 10.0))
+    ukf_beta: float = field(default=2.0, metadata=_meta(
+        "unscented transform prior-knowledge beta", 0.0, 10.0))
     ukf_kappa: float = field(default=0.0, metadata=_meta("unscented transform secondary scaling kappa",
                                                          -10.0, 100.0))
 
@@ -183,7 +185,8 @@ def check_value(name: str, value: Any) -> None:
     for item in items:
         if isinstance(item, bool) or not isinstance(item, int | float) or not math.isfinite(item):
             raise ConfigError(f"{name}: expected a finite number, got {item!r}")
-        if (meta["low"] is not None and item < meta["low"]) or (meta["high"] is not None and item > meta["high"]):
+        low, high = meta["low"], meta["high"]
+        if (low is not None and item < low) or (high is not None and item > high):
             raise ConfigError(f"{name}: {item!r} is outside [{meta['low']}, {meta['high']}]")
 
 

@@ -130,7 +130,7 @@ class LinearisedGravity:
 
     def __call__(self, r_e: np.ndarray) -> np.ndarray:
         """Gravity ``(..., k, 3)`` at ECEF points ``(..., k, 3)`` (m), near each other along ``k``."""
-        centre = np.mean(r_e, axis=-2)
+        centre = r_e.sum(axis=-2) * (1.0 / r_e.shape[-2])
         if (self._reference is None or self._reference.shape != centre.shape
                 or np.max(np.abs(centre - self._reference)) > self.refresh_m):
             g = gravity_ecef(centre[..., None, :] + self._STENCIL_M)

@@ -150,6 +150,8 @@ class Estimator:
             self._pending_model = None
             self.model = NavModel(*structure, noise)
         self._structure_next = structure
+        self._ranges = np.array([config.accel_range_m_s2] * 3 + [config.gyro_range_rad_s] * 3)
+        self._smallest_range = min(config.accel_range_m_s2, config.gyro_range_rad_s)
         self._r_default = np.diag([config.accel_noise_std_m_s2**2] * 3 + [config.gyro_noise_std_rad_s**2] * 3)
 
     def reset(self) -> None:
@@ -234,6 +236,7 @@ class Estimator:
         yaw must come from outside. With 28 states the mean gyro reading less the Earth
         rate in body axes starts the gyro-bias state.
         """
+        samples = len(self._levelling)
         accel = np.mean([a for a, _ in self._levelling], axis=0)
         gyro = np.mean([g for _, g in self._levelling], axis=0)
         roll = np.arctan2(accel[..., 1], accel[..., 2])
@@ -245,9 +248,19 @@ class Estimator:
             earth_rate_b = quat.rotate(quat.conjugate(self.x[..., Q_EB]), earth.OMEGA_IE_E)
             self.x[..., 25:28] = gyro - earth_rate_b
             self.x[..., W_IB_B] = earth_rate_b
+            # The window averages the white noise down and the bias drifts little across it;
+            # the gyro-bias block comes last in both error coordinates.
+            c = self.config
+            window_s = t - self._levelling_start_s
+            variance = (c.gyro_noise_std_rad_s**2 / samples
+                        + c.gyro_bias_random_walk_rad_s_per_sqrt_s**2 * window_s)
+            self.p[..., -3:, :] = 0.0
+            self.p[..., :, -3:] = 0.0
+            self.p[..., -3:, -3:] = variance * np.eye(3)
 
     # --- the step ----------------------------------------------------------------------
-    def step(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray, r: np.ndarray | None = None) -> StepResult:
+    def step(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray,
+             r: np.ndarray | None = None) -> StepResult:
         """Process one reading stamped ``t`` (s): accel (m/s^2) and gyro (rad/s), shape ``(B, 3)``.
 
         ``r`` optionally replaces the configured measurement-noise covariance ``(B, 6, 6)``
@@ -255,7 +268,9 @@ class Estimator:
         """
         accel_b = np.asarray(accel_b, dtype=float)
         gyro_b = np.asarray(gyro_b, dtype=float)
-        if not (math.isfinite(t) and np.isfinite(accel_b).all() and np.isfinite(gyro_b).all()):
+        y = np.concatenate((accel_b, gyro_b), axis=-1)
+        magnitude = np.abs(y).max()
+        if not (math.isfinite(t) and math.isfinite(magnitude)):
             return self._reject("non_finite")
         if r is not None:
             r = np.asarray(r, dtype=float)
@@ -268,8 +283,7 @@ class Estimator:
             if dt == 0.0:
                 return self._reject("duplicate_stamp")
         c = self.config
-        saturated = bool(np.any(np.abs(accel_b) >= c.accel_range_m_s2)
-                         or np.any(np.abs(gyro_b) >= c.gyro_range_rad_s))
+        saturated = magnitude >= self._smallest_range and bool(np.any(np.abs(y) >= self._ranges))
         if self.x is None:
             return self._start(t, accel_b, gyro_b, saturated)
         if dt > c.max_gap_s:
@@ -288,7 +302,6 @@ class Estimator:
             self.counters["saturated"] += 1
             status = "predicted"
         else:
-            y = np.concatenate((accel_b, gyro_b), axis=-1)
             noise = self._r_default if r is None else r
             if self.model.states == 16:
                 x, p, _ = self.filter.update_linear(x, p, y - self.model.measure(x),
@@ -296,7 +309,7 @@ class Estimator:
             else:
                 x, p, _ = self.filter.update_unscented(x, p, y, self.model.measure, noise)
             status = "updated"
-        if not (np.isfinite(x).all() and np.isfinite(p).all()):
+        if not (math.isfinite(x.sum()) and math.isfinite(p.sum())):
             # Finite input overflowed somewhere: keep the last good state.
             return self._reject("numerical")
         self.x, self.p, self.t = x, p, float(t)
@@ -311,6 +324,8 @@ class Estimator:
             self._initialize_from_config(t, self._start_r_e, accel_b, gyro_b)
             return StepResult("initialised")
         self._levelling.append((accel_b, gyro_b))
+        if len(self._levelling) == 1:
+            self._levelling_start_s = float(t)
         self.t = float(t)
         if len(self._levelling) < self.config.levelling_samples:
             return StepResult("initialising")
@@ -375,10 +390,10 @@ class Estimator:
             v_b=v_b, w_eb_b=w_ib_b - earth_rate_b, f_b=f_b, w_ib_b=w_ib_b,
             sensor_errors=x[..., 16:28] if self.model.states == 28 else None,
             covariance=cov, cov_r_e=cov_r, cov_v_e=cov_v,
-            cov_theta_e=c_eb @ cov_th_b @ c_be,
+            cov_theta_e=_sym(c_eb @ cov_th_b @ c_be),
             cov_pose_n=_sym(jac_pose @ cov15 @ np.swapaxes(jac_pose, -1, -2)),
             cov_twist_b=_sym(jac_twist @ cov15 @ np.swapaxes(jac_twist, -1, -2)),
-            cov_v_n=c_ne @ cov_v @ self.c_en,
+            cov_v_n=_sym(c_ne @ cov_v @ self.c_en),
         )
 
 

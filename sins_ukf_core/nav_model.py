@@ -27,8 +27,7 @@ Continuous model (the study's eq. 6)::
 ``g_e`` is WGS84 normal gravity (gravitation plus centrifugal). The attitude rate uses
 ``w_eb_b`` as paper.md decides; because ``q o (C^T w) = w o q`` for a pure quaternion
 ``w``, the quaternion equation splits into ``1/2 (q o w_ib_b - omega_ie o q)``, two
-commuting linear maps, so the Earth-rate factor is applied exactly and the body-rate
-factor by the integrator.
+commuting linear maps.
 
 Measurements ``y = [accelerometer (m/s^2), gyro (rad/s)]`` in body axes:
 16 states ``y = [f_b, w_ib_b] + v`` (``H = [0 I]``); 28 states eq. 8,
@@ -46,16 +45,26 @@ Error coordinates ``dx`` (the covariance lives there), selectable by ``attitude`
   variance, so a tiny structural variance ``QUATERNION_NORM_VARIANCE`` along ``q`` keeps
   ``P`` positive definite.
 
-Integrators (``integrator``), both holding ``f_b`` and ``w_ib_b`` constant over a step
-as the random-walk model says:
+Integrators (``integrator``). The state holds ``f_b`` and ``w_ib_b`` constant over a step
+(the random-walk model), so each scheme also decides *what* is constant over the step:
 
 - ``study``: the study's choice: RK4 for the quaternion, Euler for velocity and position.
+  Euler position lags by ``|a| t dt / 2`` under constant acceleration ``a``.
+- ``second_order`` (the default): the study's quaternion and velocity steps, and position
+  ``r + v dt + a dt^2 / 2``: exact whenever the Earth-frame acceleration is constant over a
+  step, whatever the body does (the paper's uniformly accelerated motion).
 - ``rk4``: classical RK4 on position, velocity and quaternion together (gravity and
-  Coriolis at every stage), 4th order in ``dt``.
+  Coriolis at every stage): 4th order for the model as written, which holds ``f_b``
+  constant *in body axes*; a body turning at ``w`` while the Earth-frame specific force is
+  steady then costs ``|w x f| dt / 2`` of acceleration. Right for coordinated turns.
+
+In all three the quaternion's Earth-rate factor is exact and the body factor is RK4, which
+for this linear equation is the 4th-order Taylor polynomial of its exponential.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -67,7 +76,7 @@ from . import quaternion as quat
 from .constants import OMEGA_IE_RAD_S
 
 ATTITUDE_TREATMENTS = ("multiplicative", "additive")
-INTEGRATORS = ("study", "rk4")
+INTEGRATORS = ("study", "second_order", "rk4")
 STATE_SIZES = (16, 28)
 
 QUATERNION_NORM_VARIANCE = 1e-12
@@ -108,10 +117,16 @@ def _rk4_body_factor(w_dt: np.ndarray) -> np.ndarray:
     return out
 
 
+@functools.lru_cache(maxsize=8)
+def _earth_turn_matrix_t(dt: float) -> np.ndarray:
+    """``L(exp(-omega_ie dt))^T``: right-multiplying quaternion rows by it applies the Earth turn."""
+    half = -0.5 * OMEGA_IE_RAD_S * dt
+    return quat.left_matrix(np.array([math.cos(half), 0.0, 0.0, math.sin(half)])).T
+
+
 def _earth_rate_left(q_eb: np.ndarray, dt: float) -> np.ndarray:
     """``exp(-omega_ie dt) o q_eb``: the exact Earth-rate factor (a rotation about ECEF z)."""
-    half = -0.5 * OMEGA_IE_RAD_S * dt
-    return q_eb @ quat.left_matrix(np.array([math.cos(half), 0.0, 0.0, math.sin(half)])).T
+    return q_eb @ _earth_turn_matrix_t(dt)
 
 
 Gravity = Callable[[np.ndarray], np.ndarray]
@@ -130,7 +145,8 @@ def _rk4(r_e: np.ndarray, v_e: np.ndarray, q_eb: np.ndarray, f_b: np.ndarray, w_
     earth_quat = np.array([0.0, 0.0, 0.0, OMEGA_IE_RAD_S])
 
     def derivative(r, v, q):
-        return v, _acceleration_e(r, v, q, f_b, gravity), 0.5 * (quat.multiply(q, w_quat) - quat.multiply(earth_quat, q))
+        q_dot = 0.5 * (quat.multiply(q, w_quat) - quat.multiply(earth_quat, q))
+        return v, _acceleration_e(r, v, q, f_b, gravity), q_dot
 
     k1 = derivative(r_e, v_e, q_eb)
     k2 = derivative(r_e + 0.5 * dt * k1[0], v_e + 0.5 * dt * k1[1], q_eb + 0.5 * dt * k1[2])
@@ -147,7 +163,7 @@ class NavModel:
     one of ``INTEGRATORS``, ``noise`` the process-noise densities.
     """
 
-    def __init__(self, states: int = 16, attitude: str = "multiplicative", integrator: str = "study",
+    def __init__(self, states: int = 16, attitude: str = "multiplicative", integrator: str = "second_order",
                  noise: ProcessNoise | None = None) -> None:
         if states not in STATE_SIZES:
             raise ValueError(f"states must be one of {STATE_SIZES}, got {states!r}")
@@ -173,31 +189,39 @@ class NavModel:
         """State ``x`` ``(..., n_x)`` moved by error vectors ``dx`` ``(..., [k,] m)``."""
         if dx.ndim > x.ndim:
             x = x[..., None, :]
+        out = np.empty(np.broadcast_shapes(x.shape[:-1], dx.shape[:-1]) + (self.states,))
         if self.multiplicative:
-            q = quat.multiply(x[..., Q_EB], quat.exp(dx[..., 6:9]))
-            return np.concatenate((x[..., :6] + dx[..., :6], q, x[..., 10:] + dx[..., 9:]), axis=-1)
-        out = x + dx
-        return np.concatenate((out[..., :6], quat.normalize(out[..., Q_EB]), out[..., 10:]), axis=-1)
+            out[..., :6] = x[..., :6] + dx[..., :6]
+            out[..., Q_EB] = quat.multiply(x[..., Q_EB], quat.exp(dx[..., 6:9]))
+            out[..., 10:] = x[..., 10:] + dx[..., 9:]
+        else:
+            np.add(x, dx, out=out)
+            out[..., Q_EB] = quat.normalize(out[..., Q_EB])
+        return out
 
     def local(self, x_ref: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Error vectors ``(..., k, m)`` of states ``x`` ``(..., k, n_x)`` about ``x_ref`` ``(..., n_x)``."""
         x_ref = x_ref[..., None, :]
         if not self.multiplicative:
             return x - x_ref
-        dtheta = quat.log(quat.multiply(quat.conjugate(x_ref[..., Q_EB]), x[..., Q_EB]))
-        return np.concatenate((x[..., :6] - x_ref[..., :6], dtheta, x[..., 10:] - x_ref[..., 10:]),
-                              axis=-1)
+        out = np.empty(x.shape[:-1] + (self.error_dim,))
+        out[..., :6] = x[..., :6] - x_ref[..., :6]
+        out[..., 6:9] = quat.log(quat.multiply(quat.conjugate(x_ref[..., Q_EB]), x[..., Q_EB]))
+        out[..., 9:] = x[..., 10:] - x_ref[..., 10:]
+        return out
 
     # --- process -----------------------------------------------------------------------
     def propagate(self, x: np.ndarray, dt: float, gravity: Gravity = earth.gravity_ecef) -> np.ndarray:
         """States ``(..., n_x)`` advanced by ``dt`` seconds through eq. 6 (noise-free)."""
         r_e, v_e, q_eb, f_b, w_ib_b = x[..., R_E], x[..., V_E], x[..., Q_EB], x[..., F_B], x[..., W_IB_B]
-        if self.integrator == "study":
+        if self.integrator == "rk4":
+            r_new, v_new, q_new = _rk4(r_e, v_e, q_eb, f_b, w_ib_b, dt, gravity)
+        else:
             a_e = _acceleration_e(r_e, v_e, q_eb, f_b, gravity)
             q_new = _earth_rate_left(quat.multiply(q_eb, _rk4_body_factor(w_ib_b * dt)), dt)
             r_new, v_new = r_e + dt * v_e, v_e + dt * a_e
-        else:
-            r_new, v_new, q_new = _rk4(r_e, v_e, q_eb, f_b, w_ib_b, dt, gravity)
+            if self.integrator == "second_order":
+                r_new = r_new + (0.5 * dt * dt) * a_e
         return np.concatenate((r_new, v_new, quat.normalize(q_new), x[..., 10:]), axis=-1)
 
     def propagate_sigma_points(self, points: np.ndarray, dt: float) -> np.ndarray:
@@ -220,7 +244,7 @@ class NavModel:
         return np.concatenate([np.full(size, value) for size, value in per_block])
 
     def process_noise(self, x: np.ndarray, dt: float) -> np.ndarray:
-        """Discrete process-noise covariance ``Q`` ``(..., m, m)`` over ``dt`` at mean ``x`` ``(..., n_x)``."""
+        """Discrete process-noise covariance ``Q`` ``(..., m, m)`` over ``dt`` at the mean ``x``."""
         q = self._q_per_s * dt
         if self.multiplicative:
             return q if x.ndim == 1 else np.broadcast_to(q, x.shape[:-1] + q.shape)

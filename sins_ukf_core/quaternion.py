@@ -18,15 +18,18 @@ from __future__ import annotations
 
 import numpy as np
 
-_SMALL_ANGLE_RAD = 1e-6
-"""Below this angle ``log`` uses the series of ``angle / sin(angle / 2)``."""
 _CONJUGATE_SIGNS = np.array([1.0, -1.0, -1.0, -1.0])
+_TINY = np.finfo(float).tiny
 
 
 def multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Hamilton product ``p o q``; shapes ``(..., 4)`` broadcast; returns ``(..., 4)``."""
+    p = np.asarray(p, dtype=float)
     q = np.asarray(q, dtype=float)
-    # As a matrix product L(p) q: a few large numpy calls instead of many small ones.
+    # As a matrix product L(p) q: a few large numpy calls instead of many small ones,
+    # and a single matrix product when p is one quaternion.
+    if p.size == 4:
+        return (q @ left_matrix(p.reshape(4)).T).reshape(np.broadcast_shapes(p.shape, q.shape))
     return (left_matrix(p) @ q[..., None])[..., 0]
 
 
@@ -36,10 +39,15 @@ def conjugate(q: np.ndarray) -> np.ndarray:
 
 
 def normalize(q: np.ndarray) -> np.ndarray:
-    """Unit quaternion with a non-negative scalar part (the sign is a free choice); ``(..., 4)``."""
+    """``q / |q|``, ``(..., 4)`` (the sign, free for a rotation, is kept)."""
     q = np.asarray(q, dtype=float)
-    norm = np.sqrt(np.einsum("...i,...i->...", q, q))[..., None]
-    return q / np.where(q[..., :1] < 0.0, -norm, norm)
+    return q / np.sqrt(np.einsum("...i,...i->...", q, q))[..., None]
+
+
+def canonical(q: np.ndarray) -> np.ndarray:
+    """The unit quaternion of the same rotation with a non-negative scalar part; ``(..., 4)``."""
+    q = normalize(q)
+    return np.where(q[..., :1] < 0.0, -q, q)
 
 
 def rotate(q_ab: np.ndarray, v_b: np.ndarray) -> np.ndarray:
@@ -86,17 +94,19 @@ def from_dcm(c_ab: np.ndarray) -> np.ndarray:
     diagonal = np.stack((trace, c[..., 0, 0], c[..., 1, 1], c[..., 2, 2]), -1)
     best = np.argmax(diagonal, axis=-1)
     q = np.take_along_axis(candidates, best[..., None, None], axis=-2)[..., 0, :]
-    return normalize(q)
+    return canonical(q)
 
 
 def exp(rotvec: np.ndarray) -> np.ndarray:
     """Unit quaternion of a rotation vector (rad); ``(..., 3)`` -> ``(..., 4)``."""
     rotvec = np.asarray(rotvec, dtype=float)
-    angle = np.sqrt(np.einsum("...i,...i->...", rotvec, rotvec))
+    angle = np.sqrt(np.einsum("...i,...i->...", rotvec, rotvec))[..., None]
+    half = 0.5 * angle
     out = np.empty(rotvec.shape[:-1] + (4,))
-    out[..., 0] = np.cos(0.5 * angle)
-    # sin(a/2)/a = sinc(a / 2 pi) / 2, with np.sinc exact at zero.
-    out[..., 1:] = (0.5 * np.sinc(angle / (2.0 * np.pi)))[..., None] * rotvec
+    out[..., :1] = np.cos(half)
+    # sin(a/2)/a is accurate in floating point for any a > 0; at a = 0 the vector part is
+    # zero whatever the scale, so the denominator only has to stay non-zero.
+    out[..., 1:] = np.sin(half) / np.maximum(angle, _TINY) * rotvec
     return out
 
 
@@ -106,11 +116,10 @@ def log(q: np.ndarray) -> np.ndarray:
     w = q[..., :1]
     u = q[..., 1:]
     sin_half = np.sqrt(np.einsum("...i,...i->...", u, u))[..., None]
-    # q and -q are the same rotation: take the one with w >= 0 so the angle is at most pi.
+    # q and -q are the same rotation: measure the angle from |w| so it is at most pi, and
+    # flip the axis with the sign of w. At sin_half = 0 the axis u is zero anyway.
     angle = 2.0 * np.arctan2(sin_half, np.abs(w))
-    small = sin_half < 0.5 * _SMALL_ANGLE_RAD
-    scale = np.where(small, 2.0 / np.where(small, np.abs(w), 1.0), angle / np.where(small, 1.0, sin_half))
-    return np.where(w < 0.0, -scale, scale) * u
+    return np.copysign(angle / np.maximum(sin_half, _TINY), w) * u
 
 
 def from_rpy(roll: np.ndarray, pitch: np.ndarray, yaw: np.ndarray) -> np.ndarray:

@@ -1,0 +1,94 @@
+"""Sigma-point filter mechanics against the Kalman filter's closed forms."""
+
+import numpy as np
+import pytest
+
+from sins_ukf_core.ukf import SigmaPointFilter, SigmaWeights, robust_cholesky
+
+
+def vector_space(n, **weights):
+    return SigmaPointFilter(n, lambda x, dx: (x[..., None, :] if dx.ndim > x.ndim else x) + dx,
+                            lambda ref, x: x - ref[..., None, :], **weights)
+
+
+def random_spd(rng, n):
+    a = rng.normal(size=(n, n))
+    return a @ a.T + n * np.eye(n)
+
+
+@pytest.mark.parametrize("weights", [{}, {"alpha": 0.5, "beta": 2.0, "kappa": 1.0}, {"alpha": 1e-3}])
+def test_linear_predict_and_update_equal_the_kalman_filter(weights):
+    rng = np.random.default_rng(0)
+    n, m = 5, 3
+    f = rng.normal(size=(n, n))
+    h = rng.normal(size=(m, n))
+    x, p = rng.normal(size=n), random_spd(rng, n)
+    q, r = random_spd(rng, n) * 0.1, random_spd(rng, m)
+    y = rng.normal(size=m)
+    ukf = vector_space(n, **weights)
+    x_pred, p_pred = ukf.predict(x, p, lambda points: points @ f.T, q)
+    np.testing.assert_allclose(x_pred, f @ x, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(p_pred, f @ p @ f.T + q, rtol=1e-8, atol=1e-8)
+    s = h @ p_pred @ h.T + r
+    k = p_pred @ h.T @ np.linalg.inv(s)
+    x_kf = x_pred + k @ (y - h @ x_pred)
+    p_kf = p_pred - k @ s @ k.T
+    x_u, p_u, s_u = ukf.update_unscented(x_pred, p_pred, y, lambda points: points @ h.T, r)
+    np.testing.assert_allclose(x_u, x_kf, rtol=1e-8, atol=1e-8)
+    np.testing.assert_allclose(p_u, p_kf, rtol=1e-7, atol=1e-7)
+    np.testing.assert_allclose(s_u, s, rtol=1e-8)
+    x_l, p_l, _ = ukf.update_linear(x_pred, p_pred, y - h @ x_pred, h, r)
+    np.testing.assert_allclose(x_l, x_kf, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(p_l, p_kf, rtol=1e-9, atol=1e-9)
+
+
+def test_unscented_transform_captures_second_order_mean():
+    # y = x^2 with x ~ N(mu, s^2) has mean mu^2 + s^2: the UT gets it exactly, linearisation does not.
+    ukf = vector_space(1)
+    mu, var = 2.0, 0.5
+    offsets = ukf.sigma_offsets(np.array([[var]]))
+    points = (mu + offsets) ** 2
+    assert ukf.weights.mean @ points[:, 0] == pytest.approx(mu**2 + var, rel=1e-12)
+
+
+def test_weights_sum_to_one():
+    for m in (3, 15, 27):
+        w = SigmaWeights.scaled(m, 1.0, 2.0, 0.0)
+        assert w.mean.sum() == pytest.approx(1.0)
+        assert w.cov.sum() == pytest.approx(1.0 + (1 - 1.0 + 2.0))
+    with pytest.raises(ValueError, match="m \\+ lambda"):
+        SigmaWeights.scaled(3, 1.0, 2.0, -3.0)
+
+
+def test_batch_equals_independent_filters():
+    rng = np.random.default_rng(1)
+    n = 4
+    f = rng.normal(size=(n, n))
+    xs = rng.normal(size=(3, n))
+    ps = np.stack([random_spd(rng, n) for _ in range(3)])
+    q = 0.1 * np.eye(n)
+    ukf = vector_space(n)
+    x_b, p_b = ukf.predict(xs, ps, lambda points: np.sin(points) @ f.T, q)
+    for i in range(3):
+        x_i, p_i = ukf.predict(xs[i], ps[i], lambda points: np.sin(points) @ f.T, q)
+        np.testing.assert_allclose(x_b[i], x_i, rtol=1e-12)
+        np.testing.assert_allclose(p_b[i], p_i, rtol=1e-12)
+
+
+def test_cholesky_repair_is_counted_and_leaves_pd_matrices_alone():
+    rng = np.random.default_rng(2)
+    good = random_spd(rng, 6)
+    chol, repairs = robust_cholesky(good)
+    assert repairs == 0
+    np.testing.assert_allclose(chol @ chol.T, good, rtol=1e-12)
+    bad = good.copy()
+    bad[0, 0] = -1.0  # indefinite
+    batch = np.stack([good, bad])
+    chol, repairs = robust_cholesky(batch)
+    assert repairs == 1
+    assert np.isfinite(chol).all()
+    np.testing.assert_allclose(chol[0] @ chol[0].T, good, rtol=1e-9)
+    assert np.all(np.linalg.eigvalsh(chol[1] @ chol[1].T) > 0)
+    ukf = vector_space(6)
+    ukf.sigma_offsets(bad)
+    assert ukf.repairs == 1
