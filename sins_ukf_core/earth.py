@@ -132,7 +132,7 @@ class LinearisedGravity:
         """Gravity ``(..., k, 3)`` at ECEF points ``(..., k, 3)`` (m), near each other along ``k``."""
         centre = r_e.sum(axis=-2) * (1.0 / r_e.shape[-2])
         if (self._reference is None or self._reference.shape != centre.shape
-                or np.max(np.abs(centre - self._reference)) > self.refresh_m):
+                or np.abs(centre - self._reference).max() > self.refresh_m):
             g = gravity_ecef(centre[..., None, :] + self._STENCIL_M)
             self._reference = centre
             self._g_ref = g[..., :1, :]

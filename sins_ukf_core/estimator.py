@@ -27,7 +27,7 @@ from . import quaternion as quat
 from .config import EstimatorConfig
 from .constants import DEG
 from .nav_model import F_B, Q_EB, R_E, V_E, W_IB_B, NavModel, ProcessNoise
-from .ukf import SigmaPointFilter
+from .ukf import SigmaPointFilter, symmetrize
 
 REJECTION_REASONS = ("non_finite", "stale_stamp", "duplicate_stamp", "bad_covariance", "numerical")
 """Reasons a reading is refused (state and stamp untouched)."""
@@ -300,12 +300,13 @@ class Estimator:
                                        self.model.process_noise(x, h))
         if saturated:
             self.counters["saturated"] += 1
+            p = symmetrize(p)
             status = "predicted"
         else:
             noise = self._r_default if r is None else r
             if self.model.states == 16:
-                x, p, _ = self.filter.update_linear(x, p, y - self.model.measure(x),
-                                                    self.model.measurement_matrix, noise)
+                x, p, _ = self.filter.update_direct(x, p, y - self.model.measure(x),
+                                                    self.model.measured_components, noise)
             else:
                 x, p, _ = self.filter.update_unscented(x, p, y, self.model.measure, noise)
             status = "updated"

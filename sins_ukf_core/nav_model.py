@@ -102,18 +102,18 @@ class ProcessNoise:
     gyro_bias_rad_s_per_sqrt_s: float = 1e-6
 
 
-def _rk4_body_factor(w_dt: np.ndarray) -> np.ndarray:
-    """RK4 step of ``dq/dt = 1/2 q o w`` for constant ``w``, as the right factor ``(..., 4)``.
+def _rk4_body_factor(w: np.ndarray, dt: float) -> np.ndarray:
+    """RK4 step of ``dq/dt = 1/2 q o w`` for constant ``w`` (rad/s), as the right factor ``(..., 4)``.
 
     RK4 on this linear equation is exactly the 4th-order Taylor polynomial of
     ``exp(1/2 [w] dt)``; with ``p = [0, w dt / 2]``, ``p^2 = -|p|^2``, it is
     ``[1 - a^2/2 + a^4/24, (1 - a^2/6) w dt / 2]`` with ``a = |w| dt / 2``.
     """
-    half = 0.5 * w_dt
-    a2 = np.einsum("...i,...i->...", half, half)
-    out = np.empty(w_dt.shape[:-1] + (4,))
-    out[..., 0] = 1.0 - 0.5 * a2 + a2 * a2 / 24.0
-    out[..., 1:] = (1.0 - a2 / 6.0)[..., None] * half
+    half = w * (0.5 * dt)
+    a2 = (half * half).sum(axis=-1)
+    out = np.empty(w.shape[:-1] + (4,))
+    out[..., 0] = a2 * (a2 * (1.0 / 24.0) - 0.5) + 1.0
+    np.multiply(half, (1.0 - a2 * (1.0 / 6.0))[..., None], out=out[..., 1:])
     return out
 
 
@@ -179,8 +179,8 @@ class NavModel:
         self.error_dim = states - 1 if self.multiplicative else states
         # Index of the first error component after the attitude block.
         self._after_attitude = 9 if self.multiplicative else 10
-        self.measurement_matrix = np.zeros((6, self.error_dim))
-        self.measurement_matrix[:, self._after_attitude:self._after_attitude + 6] = np.eye(6)
+        # 16 states measure the specific-force and rate components directly (H = [0 I]).
+        self.measured_components = slice(self._after_attitude, self._after_attitude + 6)
         self._q_per_s = np.diag(self._process_noise_diagonal())
         self._cloud_gravity = earth.LinearisedGravity()
 
@@ -189,7 +189,7 @@ class NavModel:
         """State ``x`` ``(..., n_x)`` moved by error vectors ``dx`` ``(..., [k,] m)``."""
         if dx.ndim > x.ndim:
             x = x[..., None, :]
-        out = np.empty(np.broadcast_shapes(x.shape[:-1], dx.shape[:-1]) + (self.states,))
+        out = np.empty(dx.shape[:-1] + (self.states,))
         if self.multiplicative:
             out[..., :6] = x[..., :6] + dx[..., :6]
             out[..., Q_EB] = quat.multiply(x[..., Q_EB], quat.exp(dx[..., 6:9]))
@@ -218,7 +218,7 @@ class NavModel:
             r_new, v_new, q_new = _rk4(r_e, v_e, q_eb, f_b, w_ib_b, dt, gravity)
         else:
             a_e = _acceleration_e(r_e, v_e, q_eb, f_b, gravity)
-            q_new = _earth_rate_left(quat.multiply(q_eb, _rk4_body_factor(w_ib_b * dt)), dt)
+            q_new = _earth_rate_left(quat.multiply(q_eb, _rk4_body_factor(w_ib_b, dt)), dt)
             r_new, v_new = r_e + dt * v_e, v_e + dt * a_e
             if self.integrator == "second_order":
                 r_new = r_new + (0.5 * dt * dt) * a_e

@@ -29,7 +29,8 @@ def multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     # As a matrix product L(p) q: a few large numpy calls instead of many small ones,
     # and a single matrix product when p is one quaternion.
     if p.size == 4:
-        return (q @ left_matrix(p.reshape(4)).T).reshape(np.broadcast_shapes(p.shape, q.shape))
+        out = q @ left_matrix(p.reshape(4)).T
+        return out if q.ndim >= p.ndim else out.reshape(p.shape[:-1] + out.shape)
     return (left_matrix(p) @ q[..., None])[..., 0]
 
 
@@ -41,7 +42,7 @@ def conjugate(q: np.ndarray) -> np.ndarray:
 def normalize(q: np.ndarray) -> np.ndarray:
     """``q / |q|``, ``(..., 4)`` (the sign, free for a rotation, is kept)."""
     q = np.asarray(q, dtype=float)
-    return q / np.sqrt(np.einsum("...i,...i->...", q, q))[..., None]
+    return q / np.sqrt((q * q).sum(axis=-1, keepdims=True))
 
 
 def canonical(q: np.ndarray) -> np.ndarray:
@@ -52,7 +53,12 @@ def canonical(q: np.ndarray) -> np.ndarray:
 
 def rotate(q_ab: np.ndarray, v_b: np.ndarray) -> np.ndarray:
     """``v_a = q_ab o v_b o q_ab^*`` for unit ``q_ab`` ``(..., 4)`` and ``v_b`` ``(..., 3)``."""
-    return (to_dcm(q_ab) @ np.asarray(v_b, dtype=float)[..., None])[..., 0]
+    q_ab = np.asarray(q_ab, dtype=float)
+    v_b = np.asarray(v_b, dtype=float)
+    # v_a is trilinear in (q, q, v): one product of the 48 monomials with a constant matrix.
+    outer = q_ab[..., :, None] * q_ab[..., None, :]
+    monomials = outer.reshape(outer.shape[:-2] + (16, 1)) * v_b[..., None, :]
+    return monomials.reshape(monomials.shape[:-2] + (48,)) @ _ROTATE_FROM_MONOMIALS
 
 
 # C_ab is a quadratic form in q: C.flat = (q q^T).flat @ _DCM_FROM_OUTER, one matmul.
@@ -64,6 +70,8 @@ for _row, _terms in enumerate((
 )):
     for (_i, _j), _coefficient in _terms.items():
         _DCM_FROM_OUTER[4 * _i + _j, _row] = _coefficient
+# v_a[l] = sum_{i,j,k} q_i q_j v_k C[ij -> (l, k)]: the DCM's coefficients rearranged.
+_ROTATE_FROM_MONOMIALS = _DCM_FROM_OUTER.reshape(16, 3, 3).transpose(0, 2, 1).reshape(48, 3)
 
 
 def to_dcm(q_ab: np.ndarray) -> np.ndarray:
@@ -100,7 +108,7 @@ def from_dcm(c_ab: np.ndarray) -> np.ndarray:
 def exp(rotvec: np.ndarray) -> np.ndarray:
     """Unit quaternion of a rotation vector (rad); ``(..., 3)`` -> ``(..., 4)``."""
     rotvec = np.asarray(rotvec, dtype=float)
-    angle = np.sqrt(np.einsum("...i,...i->...", rotvec, rotvec))[..., None]
+    angle = np.sqrt((rotvec * rotvec).sum(axis=-1, keepdims=True))
     half = 0.5 * angle
     out = np.empty(rotvec.shape[:-1] + (4,))
     out[..., :1] = np.cos(half)
@@ -115,7 +123,7 @@ def log(q: np.ndarray) -> np.ndarray:
     q = np.asarray(q, dtype=float)
     w = q[..., :1]
     u = q[..., 1:]
-    sin_half = np.sqrt(np.einsum("...i,...i->...", u, u))[..., None]
+    sin_half = np.sqrt((u * u).sum(axis=-1, keepdims=True))
     # q and -q are the same rotation: measure the angle from |w| so it is at most pi, and
     # flip the axis with the sign of w. At sin_half = 0 the axis u is zero anyway.
     angle = 2.0 * np.arctan2(sin_half, np.abs(w))

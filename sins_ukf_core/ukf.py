@@ -118,19 +118,19 @@ class SigmaPointFilter:
         """Propagate ``(x, P)`` through ``propagate`` (acting on ``(..., k, n_x)``), adding noise ``Q``."""
         points = propagate(self.retract(x, self.sigma_offsets(p)))
         x_pred, spread = self.mean_and_spread(points)
-        p_pred = np.swapaxes(spread, -1, -2) @ (self.weights.cov[:, None] * spread) + q
-        return x_pred, symmetrize(p_pred)
+        # Not symmetrised here: Cholesky reads one triangle, and the update symmetrises.
+        return x_pred, np.swapaxes(spread, -1, -2) @ (self.weights.cov[:, None] * spread) + q
 
-    def update_linear(self, x: np.ndarray, p: np.ndarray, innovation: np.ndarray,
-                      h: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Kalman update for a measurement linear in the error state, ``y = h(x) + H dx + v``.
+    def update_direct(self, x: np.ndarray, p: np.ndarray, innovation: np.ndarray, observed: slice,
+                      r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Kalman update for a measurement of error components, ``y = h(x) + dx[observed] + v``.
 
-        ``innovation`` is ``y - h(x)`` ``(..., p)``, ``h`` the ``(p, m)`` matrix ``H``, ``r`` the
-        noise covariance ``(..., p, p)``. Returns the updated ``x``, ``P`` and the innovation
-        covariance ``S``.
+        The linear case ``H = [0 I 0]`` written as a slice, which saves the products with
+        ``H``. ``innovation`` is ``y - h(x)`` ``(..., p)``, ``r`` the noise covariance
+        ``(..., p, p)``. Returns the updated ``x``, ``P`` and the innovation covariance ``S``.
         """
-        hp = h @ p
-        s = hp @ h.T + r
+        hp = p[..., observed, :]
+        s = hp[..., observed] + r
         gain_t = np.linalg.solve(s, hp)
         dx = (innovation[..., None, :] @ gain_t)[..., 0, :]
         p_new = p - np.swapaxes(gain_t, -1, -2) @ hp

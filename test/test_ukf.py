@@ -37,9 +37,23 @@ def test_linear_predict_and_update_equal_the_kalman_filter(weights):
     np.testing.assert_allclose(x_u, x_kf, rtol=1e-8, atol=1e-8)
     np.testing.assert_allclose(p_u, p_kf, rtol=1e-7, atol=1e-7)
     np.testing.assert_allclose(s_u, s, rtol=1e-8)
-    x_l, p_l, _ = ukf.update_linear(x_pred, p_pred, y - h @ x_pred, h, r)
-    np.testing.assert_allclose(x_l, x_kf, rtol=1e-10, atol=1e-10)
-    np.testing.assert_allclose(p_l, p_kf, rtol=1e-9, atol=1e-9)
+
+
+
+def test_direct_update_equals_the_kalman_filter_with_a_selection_matrix():
+    rng = np.random.default_rng(4)
+    n = 7
+    x, p = rng.normal(size=n), random_spd(rng, n)
+    r = random_spd(rng, 3)
+    y = rng.normal(size=3)
+    h = np.zeros((3, n))
+    h[:, 2:5] = np.eye(3)
+    s = h @ p @ h.T + r
+    k = p @ h.T @ np.linalg.inv(s)
+    x_d, p_d, s_d = vector_space(n).update_direct(x, p, y - x[2:5], slice(2, 5), r)
+    np.testing.assert_allclose(x_d, x + k @ (y - x[2:5]), rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(p_d, p - k @ s @ k.T, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(s_d, s, rtol=1e-12)
 
 
 def test_unscented_transform_captures_second_order_mean():

@@ -1,0 +1,115 @@
+"""Median time of one ``Estimator.step`` (16 and 28 states, both attitude treatments) and, in the
+same run, of filterpy's ``UnscentedKalmanFilter`` on the same 16-state model.
+
+    .venv/bin/python bench/bench_step.py [--steps 3000] [--repeats 5]
+
+The data: the paper's uniformly accelerated motion seen by an ideal ADIS16354 at 100 Hz. Each
+configuration is timed over ``--steps`` steps, ``--repeats`` times, interleaved so that machine
+noise hits all alike; the figure is the median over all steps, and the ratio is taken of medians
+from the same run. filterpy gets the same process model (``NavModel.propagate``, additive
+quaternion as in the paper, renormalised by its mean function), the same noise and weights.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from sins_ukf_core import quaternion as quat
+from sins_ukf_core.config import EstimatorConfig
+from sins_ukf_core.estimator import Estimator
+from sins_ukf_core.imu_sim import ImuProfile, SimulatedImu
+from sins_ukf_core.trajectory import UniformAcceleration
+
+RATE_HZ = 100.0
+
+
+def make_data(steps: int):
+    duration = steps / RATE_HZ + 1.0
+    profile = ImuProfile()
+    trajectory = UniformAcceleration(duration_s=duration)
+    data = SimulatedImu(profile, mode="ideal", seed=1).generate(trajectory, duration, output_rate_hz=RATE_HZ)
+    config = dict(initial_latitude_deg=trajectory.lat_deg, initial_longitude_deg=trajectory.lon_deg,
+                  initial_height_m=trajectory.h_m, accel_noise_std_m_s2=profile.accel_noise_std_m_s2(RATE_HZ),
+                  gyro_noise_std_rad_s=profile.gyro_noise_std_rad_s(RATE_HZ))
+    return data, config
+
+
+def time_estimator(data, config: EstimatorConfig, steps: int) -> list[float]:
+    est = Estimator(config)
+    truth = data.truth
+    est.initialize(truth.t[0], truth.r_e[0], truth.v_e[0], truth.q_eb[0], data.accel_b[0], data.gyro_b[0])
+    times = []
+    for k in range(1, steps + 1):
+        t0 = time.perf_counter()
+        est.step(data.t[k], data.accel_b[k], data.gyro_b[k])
+        times.append(time.perf_counter() - t0)
+    assert sum(est.counters.values()) == 0, est.counters
+    return times
+
+
+def time_filterpy(data, config: EstimatorConfig, steps: int) -> list[float]:
+    from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+
+    reference = Estimator(config.replace(attitude="additive"))
+    model = reference.model
+    dt = 1.0 / RATE_HZ
+
+    def mean_with_unit_quaternion(sigmas, weights):
+        x = weights @ sigmas
+        x[6:10] = quat.normalize(x[6:10])
+        return x
+
+    points = MerweScaledSigmaPoints(16, alpha=config.ukf_alpha, beta=config.ukf_beta, kappa=config.ukf_kappa)
+    ukf = UnscentedKalmanFilter(dim_x=16, dim_z=6, dt=dt, hx=lambda x: x[10:16],
+                                fx=lambda x, dt: model.propagate(x, dt), points=points,
+                                x_mean_fn=mean_with_unit_quaternion)
+    truth = data.truth
+    reference.initialize(truth.t[0], truth.r_e[0], truth.v_e[0], truth.q_eb[0], data.accel_b[0], data.gyro_b[0])
+    ukf.x = reference.x.copy()
+    ukf.P = reference.p.copy()
+    ukf.R = reference._r_default
+    ukf.Q = model.process_noise(reference.x, dt)
+    times = []
+    for k in range(1, steps + 1):
+        y = np.concatenate((data.accel_b[k], data.gyro_b[k]))
+        t0 = time.perf_counter()
+        ukf.predict()
+        ukf.update(y)
+        ukf.x[6:10] = quat.normalize(ukf.x[6:10])
+        times.append(time.perf_counter() - t0)
+    return times
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--filterpy-steps", type=int, default=300, help="filterpy is slow: fewer steps")
+    args = parser.parse_args()
+    data, start = make_data(args.steps)
+    configs = {
+        "16 states, multiplicative (default)": EstimatorConfig(**start),
+        "16 states, additive (paper)": EstimatorConfig(**start, attitude="additive"),
+        "28 states, multiplicative (default)": EstimatorConfig(**start, states=28),
+        "28 states, additive (paper)": EstimatorConfig(**start, states=28, attitude="additive"),
+    }
+    samples: dict[str, list[float]] = {name: [] for name in [*configs, "filterpy UKF, 16 states"]}
+    for _ in range(args.repeats):
+        for name, config in configs.items():
+            samples[name] += time_estimator(data, config, args.steps)
+        samples["filterpy UKF, 16 states"] += time_filterpy(data, configs["16 states, additive (paper)"],
+                                                           args.filterpy_steps)
+    medians = {name: float(np.median(values)) * 1e6 for name, values in samples.items()}
+    print(f"median time per step, {args.repeats} interleaved repeats (us):")
+    for name, value in medians.items():
+        print(f"  {name:40s} {value:9.1f}")
+    peer = medians["filterpy UKF, 16 states"]
+    for name in ("16 states, multiplicative (default)", "16 states, additive (paper)"):
+        print(f"  filterpy / {name:29s} {peer / medians[name]:9.1f} x")
+
+
+if __name__ == "__main__":
+    main()
