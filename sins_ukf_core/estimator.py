@@ -166,6 +166,7 @@ class Estimator:
         self.p: np.ndarray | None = None
         self.t: float | None = None
         self._levelling: list[tuple[np.ndarray, np.ndarray]] = []
+        self._restart_from: tuple[np.ndarray, np.ndarray] | None = None
         c = self.config
         self.set_origin(c.initial_latitude_deg * DEG, c.initial_longitude_deg * DEG, c.initial_height_m)
         self._start_r_e = self.origin_r_e
@@ -206,6 +207,7 @@ class Estimator:
         self.p = self.model.initial_covariance(x, std)
         self.t = float(t)
         self._levelling = []
+        self._restart_from = None
 
     def _default_std(self) -> np.ndarray:
         c = self.config
@@ -284,12 +286,12 @@ class Estimator:
                 return self._reject("duplicate_stamp")
         c = self.config
         saturated = magnitude >= self._smallest_range and bool(np.any(np.abs(y) >= self._ranges))
+        if self.x is not None and dt > c.max_gap_s:
+            # Keep what the restart needs; it happens at the first unsaturated reading.
+            self._restart_from = self.x, self.model.error_covariance(self.x, self.p)[..., 0:3, 0:3]
+            self.x = self.p = None
         if self.x is None:
             return self._start(t, accel_b, gyro_b, saturated)
-        if dt > c.max_gap_s:
-            self.counters["reinitialised"] += 1
-            self._reinitialise(t, accel_b, gyro_b)
-            return StepResult("reinitialised")
         x, p = self.x, self.p
         substeps = max(1, math.ceil(dt / c.max_step_s - 1e-9))
         if substeps > 1:
@@ -320,7 +322,12 @@ class Estimator:
         if saturated:
             # A clipped reading says nothing reliable about the attitude or the rates.
             self.counters["saturated"] += 1
+            self.t = float(t)
             return StepResult("initialising")
+        if self._restart_from is not None:
+            self._reinitialise(t, accel_b, gyro_b)
+            self.counters["reinitialised"] += 1
+            return StepResult("reinitialised")
         if self.config.init_mode == "explicit":
             self._initialize_from_config(t, self._start_r_e, accel_b, gyro_b)
             return StepResult("initialised")
@@ -342,7 +349,7 @@ class Estimator:
         its last covariance plus the initial one. Static levelling is not repeated: the
         IMU may be moving now.
         """
-        x_last, p_pos_last = self.x, self.model.error_covariance(self.x, self.p)[..., 0:3, 0:3]
+        x_last, p_pos_last = self._restart_from
         c = self.config
         v_e = np.asarray(c.initial_velocity_enu_m_s) @ self.c_en.T
         sensor_errors = x_last[..., 16:28] if self.model.states == 28 else None

@@ -74,6 +74,7 @@ import numpy as np
 from . import earth
 from . import quaternion as quat
 from .constants import OMEGA_IE_RAD_S
+from .ukf import symmetrize
 
 ATTITUDE_TREATMENTS = ("multiplicative", "additive")
 INTEGRATORS = ("study", "second_order", "rk4")
@@ -258,7 +259,7 @@ class NavModel:
         full[..., :6, :6] = q[:6, :6]
         full[..., 6:10, 6:10] = q_quat
         full[..., 10:, 10:] = q[9:, 9:]
-        return full
+        return symmetrize(full)
 
     # --- measurement -------------------------------------------------------------------
     def measure(self, x: np.ndarray) -> np.ndarray:
@@ -281,7 +282,7 @@ class NavModel:
         jac[..., :6, :6] = np.eye(6)
         jac[..., 6:9, 6:10] = 2.0 * quat.left_matrix(quat.conjugate(x[..., Q_EB]))[..., 1:, :]
         jac[..., 9:, 10:] = np.eye(self.states - 10)
-        return jac @ p @ np.swapaxes(jac, -1, -2)
+        return symmetrize(jac @ p @ np.swapaxes(jac, -1, -2))
 
     def initial_covariance(self, x: np.ndarray, std_error: np.ndarray) -> np.ndarray:
         """Diagonal covariance from stds ``(n_x - 1,)`` in multiplicative error coordinates."""
@@ -295,4 +296,4 @@ class NavModel:
         full[..., 6:10, 6:10] = (to_quat @ p_err[6:9, 6:9] @ np.swapaxes(to_quat, -1, -2)
                                  + QUATERNION_NORM_VARIANCE * q_eb[..., :, None] * q_eb[..., None, :])
         full[..., 10:, 10:] = p_err[9:, 9:]
-        return full
+        return symmetrize(full)

@@ -309,3 +309,20 @@ def test_config_errors_name_the_parameter():
     with pytest.raises(ConfigError, match="initial_rpy_deg"):
         EstimatorConfig.from_dict({"initial_rpy_deg": [0.0, 1.0]})
     assert EstimatorConfig.from_dict({"states": 28, "max_gap_s": 2}).max_gap_s == 2.0
+
+
+# Regressions found by test/test_fuzz_estimator.py.
+
+def test_a_saturated_reading_after_a_long_gap_does_not_restart_the_filter():
+    est, f_b, w_b = started_estimator()
+    assert est.step(3.0, [0.0, 0.0, 3.5e11], w_b).status == "initialising"
+    assert est.counters["saturated"] == 1 and est.counters["reinitialised"] == 0
+    assert est.step(3.01, f_b, w_b).status == "reinitialised"
+    assert np.abs(est.x[10:13] - f_b).max() < 1e-12
+    assert np.linalg.eigvalsh(est.p).min() > 0
+
+
+def test_additive_covariance_is_exactly_symmetric_after_a_restart():
+    est, f_b, w_b = started_estimator(attitude="additive")
+    est.step(3.0, f_b, w_b)
+    np.testing.assert_array_equal(est.p, est.p.T)
