@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -57,61 +58,146 @@ class StepResult:
         return self.status not in ("rejected", "initialising")
 
 
-@dataclass(frozen=True)
 class NavSolution:
     """The navigation solution at time ``t`` (s); shapes carry the optional batch shape ``B``.
 
     ``n`` is the ENU frame at the origin (fixed to the Earth), ``e`` ECEF, ``b`` the body.
     Covariances of attitude are of the small rotation error about the named frame's axes.
+    Every quantity is computed on first access and kept: a caller pays for what it reads
+    (the odometry needs a handful of them, at the IMU rate).
     """
 
-    t: float
-    r_e: np.ndarray
-    """(B, 3) position, ECEF, m."""
-    v_e: np.ndarray
-    """(B, 3) velocity, ECEF axes, m/s."""
-    q_eb: np.ndarray
-    """(B, 4) attitude, body to ECEF."""
-    lla: np.ndarray
-    """(B, 3) geodetic latitude (rad), longitude (rad), ellipsoidal height (m)."""
-    p_n: np.ndarray
-    """(B, 3) position in the ENU frame at the origin, m."""
-    v_n: np.ndarray
-    """(B, 3) velocity in ENU axes, m/s."""
-    q_nb: np.ndarray
-    """(B, 4) attitude, body to ENU."""
-    v_b: np.ndarray
-    """(B, 3) velocity in body axes, m/s (nav_msgs/Odometry twist.linear)."""
-    w_eb_b: np.ndarray
-    """(B, 3) angular rate of the body relative to the Earth, body axes, rad/s (twist.angular)."""
-    f_b: np.ndarray
-    """(B, 3) estimated specific force, body, m/s^2."""
-    w_ib_b: np.ndarray
-    """(B, 3) estimated angular rate relative to inertial space, body, rad/s."""
-    sensor_errors: np.ndarray | None
-    """28 states: (B, 12) ``[s_a, s_g (fractions), b_a (m/s^2), b_g (rad/s)]``; else None."""
-    covariance: np.ndarray
-    """(B, m, m) error covariance in ``[dr_e, dv_e, dtheta_b, df_b, dw_ib_b, ...]``, m = n_x - 1."""
-    cov_r_e: np.ndarray
-    """(B, 3, 3) position covariance, ECEF axes, m^2."""
-    cov_v_e: np.ndarray
-    """(B, 3, 3) velocity covariance, ECEF axes, (m/s)^2."""
-    cov_theta_e: np.ndarray
-    """(B, 3, 3) rotation-error covariance about ECEF axes, rad^2."""
-    cov_pose_n: np.ndarray
-    """(B, 6, 6) ``[p_n, theta_n]`` covariance (REP 103 order x, y, z, rot X, Y, Z), ENU axes."""
-    cov_twist_b: np.ndarray
-    """(B, 6, 6) ``[v_b, w_eb_b]`` covariance, body axes."""
-    cov_v_n: np.ndarray
-    """(B, 3, 3) velocity covariance, ENU axes, (m/s)^2."""
+    def __init__(self, t: float, x: np.ndarray, model: NavModel, p: np.ndarray, origin_r_e: np.ndarray,
+                 c_en: np.ndarray, q_en: np.ndarray) -> None:
+        self.t = t
+        self._x, self._model, self._p = x, model, p
+        self._origin_r_e, self._c_en, self._q_en = origin_r_e, c_en, q_en
+
+    @cached_property
+    def r_e(self) -> np.ndarray:
+        """(B, 3) position, ECEF, m."""
+        return self._x[..., R_E]
+
+    @cached_property
+    def v_e(self) -> np.ndarray:
+        """(B, 3) velocity, ECEF axes, m/s."""
+        return self._x[..., V_E]
+
+    @cached_property
+    def q_eb(self) -> np.ndarray:
+        """(B, 4) attitude, body to ECEF."""
+        return self._x[..., Q_EB]
+
+    @cached_property
+    def f_b(self) -> np.ndarray:
+        """(B, 3) estimated specific force, body, m/s^2."""
+        return self._x[..., F_B]
+
+    @cached_property
+    def w_ib_b(self) -> np.ndarray:
+        """(B, 3) estimated angular rate relative to inertial space, body, rad/s."""
+        return self._x[..., W_IB_B]
+
+    @cached_property
+    def sensor_errors(self) -> np.ndarray | None:
+        """28 states: (B, 12) ``[s_a, s_g (fractions), b_a (m/s^2), b_g (rad/s)]``; else None."""
+        return self._x[..., 16:28] if self._model.states == 28 else None
+
+    @cached_property
+    def lla(self) -> np.ndarray:
+        """(B, 3) geodetic latitude (rad), longitude (rad), ellipsoidal height (m)."""
+        return earth.ecef_to_geodetic(self.r_e)
+
+    @cached_property
+    def p_n(self) -> np.ndarray:
+        """(B, 3) position in the ENU frame at the origin, m."""
+        return (self.r_e - self._origin_r_e) @ self._c_en
+
+    @cached_property
+    def v_n(self) -> np.ndarray:
+        """(B, 3) velocity in ENU axes, m/s."""
+        return self.v_e @ self._c_en
+
+    @cached_property
+    def q_nb(self) -> np.ndarray:
+        """(B, 4) attitude, body to ENU."""
+        return quat.normalize(quat.multiply(quat.conjugate(self._q_en), self.q_eb))
+
+    @cached_property
+    def c_eb(self) -> np.ndarray:
+        """(B, 3, 3) direction cosines, body to ECEF."""
+        return quat.to_dcm(self.q_eb)
+
+    @cached_property
+    def v_b(self) -> np.ndarray:
+        """(B, 3) velocity in body axes, m/s (nav_msgs/Odometry twist.linear)."""
+        return (self.v_e[..., None, :] @ self.c_eb)[..., 0, :]
+
+    @cached_property
+    def earth_rate_b(self) -> np.ndarray:
+        """(B, 3) Earth rate in body axes, rad/s."""
+        return earth.OMEGA_IE_E @ self.c_eb
+
+    @cached_property
+    def w_eb_b(self) -> np.ndarray:
+        """(B, 3) angular rate of the body relative to the Earth, body axes, rad/s (twist.angular)."""
+        return self.w_ib_b - self.earth_rate_b
+
+    @cached_property
+    def covariance(self) -> np.ndarray:
+        """(B, m, m) error covariance in ``[dr_e, dv_e, dtheta_b, df_b, dw_ib_b, ...]``, m = n_x - 1."""
+        return self._model.error_covariance(self._x, self._p)
+
+    @cached_property
+    def cov_r_e(self) -> np.ndarray:
+        """(B, 3, 3) position covariance, ECEF axes, m^2."""
+        return self.covariance[..., 0:3, 0:3]
+
+    @cached_property
+    def cov_v_e(self) -> np.ndarray:
+        """(B, 3, 3) velocity covariance, ECEF axes, (m/s)^2."""
+        return self.covariance[..., 3:6, 3:6]
+
+    @cached_property
+    def cov_theta_e(self) -> np.ndarray:
+        """(B, 3, 3) rotation-error covariance about ECEF axes, rad^2."""
+        return symmetrize(self.c_eb @ self.covariance[..., 6:9, 6:9] @ np.swapaxes(self.c_eb, -1, -2))
+
+    @cached_property
+    def cov_v_n(self) -> np.ndarray:
+        """(B, 3, 3) velocity covariance, ENU axes, (m/s)^2."""
+        return symmetrize(self._c_en.T @ self.cov_v_e @ self._c_en)
+
+    @cached_property
+    def cov_pose_n(self) -> np.ndarray:
+        """(B, 6, 6) ``[p_n, theta_n]`` covariance (REP 103 order x, y, z, rot X, Y, Z), ENU axes."""
+        # Linear in [dr_e, dtheta_b]: p_n = C_ne r_e, theta_n = C_nb dtheta_b.
+        jac = np.zeros(self.c_eb.shape[:-2] + (6, 9))
+        jac[..., 0:3, 0:3] = self._c_en.T
+        jac[..., 3:6, 6:9] = self._c_en.T @ self.c_eb
+        cov = self.covariance[..., :9, :9]
+        return symmetrize(jac @ cov @ np.swapaxes(jac, -1, -2))
+
+    @cached_property
+    def cov_twist_b(self) -> np.ndarray:
+        """(B, 6, 6) ``[v_b, w_eb_b]`` covariance, body axes."""
+        # v_b = C_be v_e: dv_b = C_be dv_e + [v_b x] dtheta_b; w_eb_b = w_ib_b - C_be omega_ie:
+        # dw_eb_b = dw_ib_b - [omega_ie_b x] dtheta_b.
+        jac = np.zeros(self.c_eb.shape[:-2] + (6, 12))
+        jac[..., 0:3, 0:3] = np.swapaxes(self.c_eb, -1, -2)
+        jac[..., 0:3, 3:6] = _skew(self.v_b)
+        jac[..., 3:6, 3:6] = -_skew(self.earth_rate_b)
+        jac[..., 3:6, 9:12] = np.eye(3)
+        cov = self.covariance[..., 3:15, 3:15]
+        return symmetrize(jac @ cov @ np.swapaxes(jac, -1, -2))
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
     """``[v x]`` ``(..., 3, 3)`` of ``(..., 3)``."""
-    zero = np.zeros_like(v[..., 0])
-    return np.stack((np.stack((zero, -v[..., 2], v[..., 1]), -1),
-                     np.stack((v[..., 2], zero, -v[..., 0]), -1),
-                     np.stack((-v[..., 1], v[..., 0], zero), -1)), axis=-2)
+    out = np.zeros(v.shape + (3,))
+    out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    return out
 
 
 class Estimator:
@@ -202,14 +288,15 @@ class Estimator:
         shape = self.batch_shape
         x = np.concatenate([np.broadcast_to(np.asarray(p, dtype=float), shape + np.shape(p)[-1:])
                             for p in parts], axis=-1)
-        std = self._default_std() if std_error is None else np.asarray(std_error, dtype=float)
+        std = self.default_std() if std_error is None else np.asarray(std_error, dtype=float)
         self.x = x
         self.p = self.model.initial_covariance(x, std)
         self.t = float(t)
         self._levelling = []
         self._restart_from = None
 
-    def _default_std(self) -> np.ndarray:
+    def default_std(self) -> np.ndarray:
+        """Initial stds ``(m,)`` in the multiplicative error coordinates, from the config."""
         c = self.config
         std = [c.initial_position_std_m] * 3 + [c.initial_velocity_std_m_s] * 3
         std += [a * DEG for a in c.initial_attitude_std_deg]
@@ -366,44 +453,4 @@ class Estimator:
         """The current solution; raises ``RuntimeError`` before initialisation."""
         if self.x is None:
             raise RuntimeError("the estimator is not initialised yet")
-        x = self.x
-        r_e, v_e, q_eb = x[..., R_E], x[..., V_E], x[..., Q_EB]
-        f_b, w_ib_b = x[..., F_B], x[..., W_IB_B]
-        cov = self.model.error_covariance(x, self.p)
-        c_ne = self.c_en.T
-        c_eb = quat.to_dcm(q_eb)
-        c_nb = c_ne @ c_eb
-        c_be = np.swapaxes(c_eb, -1, -2)
-        v_b = (c_be @ v_e[..., None])[..., 0]
-        earth_rate_b = (c_be @ earth.OMEGA_IE_E)
-        cov_r = cov[..., 0:3, 0:3]
-        cov_v = cov[..., 3:6, 3:6]
-        cov_th_b = cov[..., 6:9, 6:9]
-        # Pose [p_n, theta_n] and twist [v_b, w_eb_b] are linear in [dr, dv, dtheta_b, df, dw].
-        jac_pose = np.zeros(self.batch_shape + (6, 15))
-        jac_pose[..., 0:3, 0:3] = c_ne
-        jac_pose[..., 3:6, 6:9] = c_nb
-        jac_twist = np.zeros(self.batch_shape + (6, 15))
-        jac_twist[..., 0:3, 3:6] = c_be
-        jac_twist[..., 0:3, 6:9] = _skew(v_b)
-        jac_twist[..., 3:6, 6:9] = -_skew(earth_rate_b)
-        jac_twist[..., 3:6, 12:15] = np.eye(3)
-        cov15 = cov[..., :15, :15]
-        return NavSolution(
-            t=self.t, r_e=r_e, v_e=v_e, q_eb=q_eb,
-            lla=earth.ecef_to_geodetic(r_e),
-            p_n=(r_e - self.origin_r_e) @ self.c_en,
-            v_n=v_e @ self.c_en,
-            q_nb=quat.normalize(quat.multiply(quat.conjugate(self.q_en), q_eb)),
-            v_b=v_b, w_eb_b=w_ib_b - earth_rate_b, f_b=f_b, w_ib_b=w_ib_b,
-            sensor_errors=x[..., 16:28] if self.model.states == 28 else None,
-            covariance=cov, cov_r_e=cov_r, cov_v_e=cov_v,
-            cov_theta_e=_sym(c_eb @ cov_th_b @ c_be),
-            cov_pose_n=_sym(jac_pose @ cov15 @ np.swapaxes(jac_pose, -1, -2)),
-            cov_twist_b=_sym(jac_twist @ cov15 @ np.swapaxes(jac_twist, -1, -2)),
-            cov_v_n=_sym(c_ne @ cov_v @ self.c_en),
-        )
-
-
-def _sym(m: np.ndarray) -> np.ndarray:
-    return 0.5 * (m + np.swapaxes(m, -1, -2))
+        return NavSolution(self.t, self.x, self.model, self.p, self.origin_r_e, self.c_en, self.q_en)

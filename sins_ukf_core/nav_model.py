@@ -182,6 +182,10 @@ class NavModel:
         self._after_attitude = 9 if self.multiplicative else 10
         # 16 states measure the specific-force and rate components directly (H = [0 I]).
         self.measured_components = slice(self._after_attitude, self._after_attitude + 6)
+        # Multiplicative: error components to state components, but for the attitude.
+        self._scatter = np.zeros((states - 1, states))
+        self._scatter[:6, :6] = np.eye(6)
+        self._scatter[9:, 10:] = np.eye(states - 10)
         self._q_per_s = np.diag(self._process_noise_diagonal())
         self._cloud_gravity = earth.LinearisedGravity()
 
@@ -190,14 +194,13 @@ class NavModel:
         """State ``x`` ``(..., n_x)`` moved by error vectors ``dx`` ``(..., [k,] m)``."""
         if dx.ndim > x.ndim:
             x = x[..., None, :]
-        out = np.empty(dx.shape[:-1] + (self.states,))
-        if self.multiplicative:
-            out[..., :6] = x[..., :6] + dx[..., :6]
-            out[..., Q_EB] = quat.multiply(x[..., Q_EB], quat.exp(dx[..., 6:9]))
-            out[..., 10:] = x[..., 10:] + dx[..., 9:]
-        else:
-            np.add(x, dx, out=out)
+        if not self.multiplicative:
+            out = x + dx
             out[..., Q_EB] = quat.normalize(out[..., Q_EB])
+            return out
+        # Additive components through a constant scatter matrix, then the attitude.
+        out = x + dx @ self._scatter
+        out[..., Q_EB] = quat.multiply(x[..., Q_EB], quat.exp(dx[..., 6:9]))
         return out
 
     def local(self, x_ref: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -205,10 +208,8 @@ class NavModel:
         x_ref = x_ref[..., None, :]
         if not self.multiplicative:
             return x - x_ref
-        out = np.empty(x.shape[:-1] + (self.error_dim,))
-        out[..., :6] = x[..., :6] - x_ref[..., :6]
+        out = (x - x_ref) @ self._scatter.T
         out[..., 6:9] = quat.log(quat.multiply(quat.conjugate(x_ref[..., Q_EB]), x[..., Q_EB]))
-        out[..., 9:] = x[..., 10:] - x_ref[..., 10:]
         return out
 
     # --- process -----------------------------------------------------------------------

@@ -91,15 +91,16 @@ class SigmaPointFilter:
         self.retract = retract
         self.local = local
         self.weights = SigmaWeights.scaled(error_dim, alpha, beta, kappa)
+        # Rows [0; I; -I] times the scale: the sigma offsets are this times chol(P)^T.
+        eye = np.eye(error_dim)
+        self._pattern = self.weights.scale * np.vstack((np.zeros(error_dim), eye, -eye))
         self.repairs = 0
 
     def sigma_offsets(self, p: np.ndarray) -> np.ndarray:
         """Error-space offsets ``(..., 2m+1, m)`` of the sigma points of covariance ``P``."""
         chol, repaired = robust_cholesky(p)
         self.repairs += repaired
-        columns = self.weights.scale * np.swapaxes(chol, -1, -2)
-        zero = np.zeros(columns.shape[:-2] + (1, self.error_dim))
-        return np.concatenate((zero, columns, -columns), axis=-2)
+        return self._pattern @ np.swapaxes(chol, -1, -2)
 
     def mean_and_spread(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Weighted mean ``(..., n_x)`` of states ``(..., k, n_x)`` and their error offsets from it.

@@ -116,7 +116,7 @@ def profile_config(profile, rate_hz, **extra):
 
 def perturbed_start(est, truth, rng):
     """Start from truth plus an error drawn from the filter's own initial covariance."""
-    std = est._default_std()
+    std = est.default_std()
     err = rng.normal(size=std.shape) * std
     est.initialize(truth.t[0], truth.r_e[0] + err[0:3], truth.v_e[0] + err[3:6],
                    quat.multiply(truth.q_eb[0], quat.exp(err[6:9])), truth.f_b[0] + err[9:12],
