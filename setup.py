@@ -29,6 +29,11 @@ setup(
     entry_points={
         "console_scripts": [
             "sins-ukf-demo = sins_ukf_core.demo:main",
+            "sins-ukf-study = sins_ukf_core.study:main",
+            "estimator = sins_ukf_ros.estimator_node:main",
+            "replay = sins_ukf_ros.replay_node:main",
+            "process_bag = sins_ukf_ros.process_bag:main",
+            "record_sim = sins_ukf_ros.record_sim:main",
         ],
     },
 )

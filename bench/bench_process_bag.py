@@ -1,0 +1,138 @@
+"""Benchmark (not a test): offline processing speed of ``process_bag``, messages per second.
+
+::
+
+    .venv/bin/python bench/bench_process_bag.py [--messages 100000] [--states 16 28] [--storage sqlite3]
+                                                [--workdir DIR] [--breakdown N]
+
+Records a bag of ``--messages`` simulated ADIS16354 readings at 819.2 Hz (``record_sim``, the
+default scenario of ``params/replay.yaml``), then times ``process_bag`` over it with
+``params/estimator.yaml`` and each ``--states``. Target: >= 5000 msg/s with 16 states (an hour of
+819.2 Hz data, 2.95 M messages, in under 10 minutes).
+
+``--breakdown N`` also times the stages of the same pipeline on the first N messages, to show where
+the time goes outside the filter: bag read, decode, IMU copy, the node logic (``EstimatorRunner``:
+core step vs. solution/odometry fields), odometry fill + serialise + write.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from sins_ukf_ros import conversions as cv  # noqa: E402
+from sins_ukf_ros.bag_io import IMU_TYPE, ODOMETRY_TYPE, InputBag, OutputBag, jazzy_typestore  # noqa: E402
+from sins_ukf_ros.estimator_core import EstimatorRunner  # noqa: E402
+from sins_ukf_ros.process_bag import load_node_setup, process  # noqa: E402
+from sins_ukf_ros.record_sim import record  # noqa: E402
+
+RATE_HZ = 819.2
+
+
+def params_with_states(path: Path, states: int) -> Path:
+    text = (ROOT / "params" / "estimator.yaml").read_text()
+    lines = [f"    states: {states}" if line.strip().startswith("states:") else line
+             for line in text.splitlines()]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def breakdown(bag_path: Path, params: Path, n: int, workdir: Path) -> dict[str, float]:
+    """Seconds per stage over the first ``n`` messages (the stages of process_bag's loop)."""
+    from rosbags.convert.converter import default_message
+
+    setup = load_node_setup(params)
+    runner = EstimatorRunner(setup.config, setup.options)
+    ts = jazzy_typestore()
+    odom = default_message(ts, ODOMETRY_TYPE)
+    stages = dict.fromkeys(("read", "decode", "copy_imu", "core_step", "node_output", "write_odometry"), 0.0)
+    clock = time.perf_counter
+    out_path = workdir / "breakdown_out"
+    shutil.rmtree(out_path, ignore_errors=True)
+    with InputBag(bag_path) as bag, OutputBag(out_path, "sqlite3") as out:
+        info = bag.topic("/imu/data", (IMU_TYPE,))
+        c_imu = out.add_topic("/imu/data", IMU_TYPE)
+        c_odom = out.add_topic("/odometry/filtered", ODOMETRY_TYPE)
+        iterator = bag.raw_messages([info])
+        for _ in range(n):
+            t0 = clock()
+            conn, t_ns, raw = next(iterator)
+            t1 = clock()
+            msg = bag.decode(conn, raw, t_ns)
+            t2 = clock()
+            if bag.copies_raw_cdr(conn):
+                out.write_raw(c_imu, t_ns, raw)
+            t3 = clock()
+            result = runner.process(msg)
+            t4 = clock()
+            if result.output is not None:
+                o = result.output
+                cv.fill_odometry(odom, o.odometry, o.stamp_sec, o.stamp_nanosec, setup.world_frame,
+                                 setup.base_link_frame)
+                out.write(c_odom, t_ns, odom)
+            t5 = clock()
+            stages["read"] += t1 - t0
+            stages["decode"] += t2 - t1
+            stages["copy_imu"] += t3 - t2
+            stages["core_step"] += result.step_time_s
+            stages["node_output"] += (t4 - t3) - result.step_time_s
+            stages["write_odometry"] += t5 - t4
+        t0 = clock()
+        out.commit()
+        stages["write_odometry"] += clock() - t0
+    shutil.rmtree(out_path, ignore_errors=True)
+    return stages
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--messages", type=int, default=100_000)
+    parser.add_argument("--states", type=int, nargs="+", default=[16, 28])
+    parser.add_argument("--storage", default="sqlite3", choices=("sqlite3", "mcap"))
+    parser.add_argument("--workdir", type=Path, help="keep the bags here (default: a temporary directory)")
+    parser.add_argument("--breakdown", type=int, default=5000, metavar="N",
+                        help="0: skip the stage breakdown")
+    args = parser.parse_args()
+    workdir = args.workdir or Path(tempfile.mkdtemp(prefix="bench_process_bag."))
+    workdir.mkdir(parents=True, exist_ok=True)
+    bag = workdir / f"sim_{args.messages}"
+    if not bag.exists():
+        t0 = time.perf_counter()
+        record(bag, ROOT / "params" / "replay.yaml", args.storage,
+               {"duration_s": (args.messages - 1) / RATE_HZ, "start_stamp_s": 1_700_000_000.0})
+        print(f"recorded {bag} ({args.messages} IMU messages + truth, {args.storage}) in "
+              f"{time.perf_counter() - t0:.1f} s")
+    for states in args.states:
+        params = params_with_states(workdir / f"estimator_{states}.yaml", states)
+        out = workdir / f"out_{states}"
+        shutil.rmtree(out, ignore_errors=True)
+        t0 = time.perf_counter()
+        summary = process(bag, "/imu/data", params, out, quiet=True)
+        elapsed = time.perf_counter() - t0
+        assert summary.messages == args.messages, summary.messages
+        rate = summary.messages / elapsed
+        hour = 3600 * RATE_HZ / rate
+        print(f"{states} states: {summary.messages} messages in {elapsed:.1f} s = {rate:.0f} msg/s "
+              f"(an hour of 819.2 Hz data would take {hour / 60:.1f} min; target >= 5000 msg/s)")
+        shutil.rmtree(out, ignore_errors=True)
+        if args.breakdown:
+            stages = breakdown(bag, params, min(args.breakdown, args.messages), workdir)
+            total = sum(stages.values())
+            n = min(args.breakdown, args.messages)
+            parts = ", ".join(f"{k} {1e6 * v / n:.0f} us ({100 * v / total:.0f} %)"
+                              for k, v in stages.items())
+            print(f"  per message over the first {n}: {1e6 * total / n:.0f} us = {parts}")
+    if args.workdir is None:
+        shutil.rmtree(workdir, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,202 @@
+# sins_ukf_ros estimator node: the documented default parameter set.
+#
+#   ros2 run sins_ukf_ros estimator --ros-args --params-file params/estimator.yaml
+#
+# Every parameter the node declares is listed, with its unit (in the name), range, whether it can
+# change at run time (ros2 param set) and its default in the code. Values below are the code defaults
+# except where a note says otherwise (the origin and the sensor noise are set for the replay node's
+# simulated ADIS16354, so `replay` + `estimator` with this file agree out of the box).
+# Write floating-point values with a decimal point: ROS parameters are typed, 200 is an integer.
+# Parameters that cannot change at run time are accepted by `ros2 param set` but wait for the
+# `reset` service (the node logs it and lists them under "pending reset for" in /diagnostics);
+# read-only node parameters and invalid values are refused at run time with the reason.
+estimator:
+  ros__parameters:
+    # --- Node: frames, topics, output --------------------------------------------------------------
+    # frame_id of the odometry pose: ENU at the initial geodetic position. Read-only (start-up
+    # only). Default odom.
+    world_frame: odom
+
+    # child_frame_id of the odometry (the IMU body, FLU axes). Read-only (start-up only). Default
+    # base_link.
+    base_link_frame: base_link
+
+    # frame_id of the ECEF odometry (REP 105). Read-only (start-up only). Default earth.
+    earth_frame: earth
+
+    # expected header.frame_id of the IMU; empty: the first message's, latched until reset; messages
+    # from another frame are rejected (frame_id_changed). Read-only (start-up only). Default "".
+    imu_frame_id: ""
+
+    # QoS of imu/data: sensor_data (best effort) or reliable. Read-only (start-up only). Default
+    # sensor_data.
+    qos: sensor_data
+
+    # history depth of the imu/data subscription and of the publishers, messages. Read-only
+    # (start-up only). Default 50.
+    queue_depth: 50
+
+    # use the Imu message's covariances (REP 145) as the measurement noise when given; unknown (all
+    # zeros) blocks use the configured noise. Changes at run time. Default false.
+    use_message_covariance: false
+
+    # publish odometry every N-th processed message (1: every one). Changes at run time. Default 1.
+    publish_divider: 1
+
+    # also publish the ECEF solution on odometry/ecef. Changes at run time. Default false.
+    publish_ecef_odometry: false
+
+    # also publish the geodetic position on fix/filtered. Changes at run time. Default false.
+    publish_navsatfix: false
+
+    # period of /diagnostics, s. Read-only (start-up only). Default 1.0.
+    diagnostics_period_s: 1.0
+
+    # at most one log line per problem kind per this period, s. Read-only (start-up only). Default
+    # 5.0.
+    log_throttle_s: 5.0
+
+    # --- Filter structure --------------------------------------------------------------------------
+    # 16: [r, v, q, f, w]; 28: adds accelerometer/gyro scale factors and biases. One of: 16, 28. Set
+    # at run time: takes effect at the next reset. Default 16.
+    states: 16
+
+    # Attitude treatment in the sigma points: multiplicative (3-parameter error) or additive (the
+    # paper's quaternion components). One of: multiplicative, additive. Set at run time: takes
+    # effect at the next reset. Default multiplicative.
+    attitude: multiplicative
+
+    # Study: RK4 quaternion, Euler velocity and position (the paper's); second_order: adds a dt^2/2
+    # to position (exact for constant acceleration); rk4: classical RK4 on all. One of: study,
+    # second_order, rk4. Set at run time: takes effect at the next reset. Default second_order.
+    integrator: second_order
+
+    # Unscented transform spread alpha. Range [0.0001, 10]. Set at run time: takes effect at the
+    # next reset. Default 1.0.
+    ukf_alpha: 1.0
+
+    # Unscented transform prior-knowledge beta. Range [0, 10]. Set at run time: takes effect at the
+    # next reset. Default 2.0.
+    ukf_beta: 2.0
+
+    # Unscented transform secondary scaling kappa. Range [-10, 100]. Set at run time: takes effect
+    # at the next reset. Default 0.0.
+    ukf_kappa: 0.0
+
+    # --- Initialisation ----------------------------------------------------------------------------
+    # Explicit: from the initial_* values; static_levelling: roll and pitch from the mean of the
+    # first levelling_samples accelerometer readings (the IMU must be still), yaw from
+    # initial_rpy_deg. One of: explicit, static_levelling. Set at run time: takes effect at the next
+    # reset. Default explicit.
+    init_mode: explicit
+
+    # Readings averaged by static levelling. Range [1, 1e+06]. Set at run time: takes effect at the
+    # next reset. Default 100.
+    levelling_samples: 100
+
+    # Geodetic latitude of the start point, deg (also the ENU frame origin). Range [-90, 90]. Set at
+    # run time: takes effect at the next reset. Default 45.0. Set here to the replay node's default
+    # start point (the paper's scenario).
+    initial_latitude_deg: 55.0
+
+    # Longitude of the start point, deg. Range [-180, 180]. Set at run time: takes effect at the
+    # next reset. Default 0.0. Set here to the replay node's default start point (the paper's
+    # scenario).
+    initial_longitude_deg: 37.0
+
+    # Ellipsoidal height of the start point, m. Range [-10000, 1e+07]. Set at run time: takes effect
+    # at the next reset. Default 0.0. Set here to the replay node's default start point (the paper's
+    # scenario).
+    initial_height_m: 200.0
+
+    # Initial velocity in the ENU frame, m/s. 3 values, each in [-10000, 10000]. Set at run time:
+    # takes effect at the next reset. Default [0.0, 0.0, 0.0].
+    initial_velocity_enu_m_s: [0.0, 0.0, 0.0]
+
+    # Initial roll, pitch, yaw of the body in ENU, deg (REP 103: yaw anticlockwise from East). 3
+    # values, each in [-360, 360]. Set at run time: takes effect at the next reset. Default [0.0,
+    # 0.0, 0.0].
+    initial_rpy_deg: [0.0, 0.0, 0.0]
+
+    # Initial position std per axis, m. Range [0, 1e+07]. Set at run time: takes effect at the next
+    # reset. Default 1.0.
+    initial_position_std_m: 1.0
+
+    # Initial velocity std per axis, m/s. Range [0, 10000]. Set at run time: takes effect at the
+    # next reset. Default 0.1.
+    initial_velocity_std_m_s: 0.1
+
+    # Initial attitude error std about body x, y, z, deg. 3 values, each in [0, 180]. Set at run
+    # time: takes effect at the next reset. Default [1.0, 1.0, 5.0].
+    initial_attitude_std_deg: [1.0, 1.0, 5.0]
+
+    # 28 states: initial scale-factor error std (fraction, 0.01 = 1 %). Range [0, 1]. Set at run
+    # time: takes effect at the next reset. Default 0.01.
+    initial_scale_factor_std: 0.01
+
+    # 28 states: initial accelerometer bias std, m/s^2. Range [0, 100]. Set at run time: takes
+    # effect at the next reset. Default 0.1.
+    initial_accel_bias_std_m_s2: 0.1
+
+    # 28 states: initial gyro bias std, rad/s. Range [0, 10]. Set at run time: takes effect at the
+    # next reset. Default 0.01.
+    initial_gyro_bias_std_rad_s: 0.01
+
+    # --- Process noise (continuous random-walk densities) ------------------------------------------
+    # Random walk of the specific-force state (how fast true f_b may change), m/s^2/sqrt(s). Range
+    # [0, 10000]. Changes at run time. Default 0.5.
+    specific_force_random_walk_m_s2_per_sqrt_s: 0.5
+
+    # Random walk of the angular-rate state, rad/s/sqrt(s). Range [0, 1000]. Changes at run time.
+    # Default 0.05.
+    angular_rate_random_walk_rad_s_per_sqrt_s: 0.05
+
+    # Extra velocity noise for unmodelled effects, m/s/sqrt(s). Range [0, 1000]. Changes at run
+    # time. Default 0.0.
+    velocity_random_walk_m_s_per_sqrt_s: 0.0
+
+    # Extra attitude noise for unmodelled effects, rad/sqrt(s). Range [0, 1]. Changes at run time.
+    # Default 0.0.
+    attitude_random_walk_rad_per_sqrt_s: 0.0
+
+    # 28 states: scale-factor random walk, 1/sqrt(s). Range [0, 1]. Changes at run time. Default
+    # 1.0e-06.
+    scale_factor_random_walk_per_sqrt_s: 1.0e-06
+
+    # 28 states: accelerometer bias random walk, m/s^2/sqrt(s). Range [0, 10]. Changes at run time.
+    # Default 0.0001.
+    accel_bias_random_walk_m_s2_per_sqrt_s: 0.0001
+
+    # 28 states: gyro bias random walk, rad/s/sqrt(s). Range [0, 1]. Changes at run time. Default
+    # 1.0e-05.
+    gyro_bias_random_walk_rad_s_per_sqrt_s: 1.0e-05
+
+    # --- Measurement noise and sensor ranges -------------------------------------------------------
+    # Std of one accelerometer reading at the IMU output rate (density x sqrt(rate)), m/s^2. Range
+    # [1e-09, 1000]. Changes at run time. Default 0.05. Set here to the simulated ADIS16354 at 819.2
+    # Hz (params/adis16354.yaml: noise density times sqrt(819.2 Hz)).
+    accel_noise_std_m_s2: 0.073
+
+    # Std of one gyro reading at the IMU output rate, rad/s. Range [1e-12, 100]. Changes at run
+    # time. Default 0.01. Set here to the simulated ADIS16354 at 819.2 Hz (params/adis16354.yaml:
+    # noise density times sqrt(819.2 Hz)).
+    gyro_noise_std_rad_s: 0.025
+
+    # A reading with any accelerometer axis at or beyond this is saturated: predict only, m/s^2.
+    # Range [0.001, 1e+06]. Changes at run time. Default 160.0. Set here to the simulated
+    # ADIS16354's range (+-1.7 g = 16.6713 m/s^2; +-300 deg/s = 5.2359 rad/s).
+    accel_range_m_s2: 16.6713
+
+    # A reading with any gyro axis at or beyond this is saturated: predict only, rad/s. Range
+    # [0.001, 10000]. Changes at run time. Default 35.0. Set here to the simulated ADIS16354's range
+    # (+-1.7 g = 16.6713 m/s^2; +-300 deg/s = 5.2359 rad/s).
+    gyro_range_rad_s: 5.2359
+
+    # --- Timing ------------------------------------------------------------------------------------
+    # Longer intervals are predicted in equal sub-steps no longer than this, s. Range [1e-05, 10].
+    # Changes at run time. Default 0.05.
+    max_step_s: 0.05
+
+    # A gap longer than this re-initialises the filter at its last position, s. Range [0.0001,
+    # 3600]. Changes at run time. Default 1.0.
+    max_gap_s: 1.0

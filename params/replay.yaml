@@ -1,0 +1,129 @@
+# sins_ukf_ros replay node: simulated ADIS16354 readings on imu/data (sensor_msgs/Imu) and the truth on
+# ground_truth/odometry (nav_msgs/Odometry, ENU at the trajectory's start point).
+#
+#   ros2 run sins_ukf_ros replay --ros-args --params-file params/replay.yaml
+#
+# Every parameter is read-only (set at start-up). Write floating-point values with a decimal point.
+# The estimator shares the truth's world frame when its initial_latitude_deg, initial_longitude_deg
+# and initial_height_m equal the trajectory's lat_deg, lon_deg, h_m (params/estimator.yaml does, for
+# the defaults here).
+replay:
+  ros__parameters:
+    # --- Sensor -------------------------------------------------------------------------------------
+    # YAML file of the IMU profile (the keys of params/adis16354.yaml); empty: the built-in ADIS16354
+    # typical figures, the same as params/adis16354.yaml. Default "".
+    imu_profile_file: ""
+
+    # Sensor model: perfect (the truth), ideal (white noise only) or real (plus turn-on and in-run
+    # biases, scale factors, quantisation, saturation). Default real.
+    mode: real
+
+    # Random seed of the simulated errors. Default 1.
+    seed: 1
+
+    # Run index of the random stream: run i of a Monte Carlo batch with this seed. Default 0.
+    run: 0
+
+    # IMU output rate, Hz; 0: the device path (819.2 Hz internal rate, on-chip FIR, decimation, as in
+    # the profile). Other rates sample the truth directly at that rate. Default 0.0.
+    output_rate_hz: 0.0
+
+    # Length of the data, s; 0: the trajectory's duration_s. Default 0.0.
+    duration_s: 0.0
+
+    # --- Trajectory (sins_ukf_core.trajectory; an omitted key keeps the trajectory's default) -------
+    trajectory:
+      # uniform_acceleration (the paper's scenario: constant acceleration in space), stationary or
+      # manoeuvring. Default uniform_acceleration.
+      type: uniform_acceleration
+      # Start point: geodetic latitude, deg. Default 55.0.
+      lat_deg: 55.0
+      # Start point: longitude, deg. Default 37.0.
+      lon_deg: 37.0
+      # Start point: ellipsoidal height, m. Default 200.0.
+      h_m: 200.0
+      # Nominal run length, s. Default 60.0 (uniform_acceleration, stationary), 180.0 (manoeuvring).
+      duration_s: 60.0
+      # uniform_acceleration: initial velocity in ENU, m/s. Default [0.0, 0.0, 0.0].
+      v0_enu_m_s: [0.0, 0.0, 0.0]
+      # uniform_acceleration: constant acceleration in ENU, m/s^2. Default [12.0, 16.0, 0.0] (20 m/s^2).
+      a_enu_m_s2: [12.0, 16.0, 0.0]
+      # uniform_acceleration, stationary: initial roll, pitch, yaw of the FLU body in ENU, deg.
+      # Default [0.0, 0.0, 0.0].
+      rpy0_deg: [0.0, 0.0, 0.0]
+      # uniform_acceleration: constant body rate relative to the Earth, in body, rad/s.
+      # Default [0.0, 0.0, 0.0].
+      w_eb_b_rad_s: [0.0, 0.0, 0.0]
+      # manoeuvring only (unset here; uncomment to use with type: manoeuvring):
+      #   initial_speed_m_s (default 0.0), initial_heading_deg (0.0, from East anticlockwise),
+      #   turn_gravity_m_s2 (9.80665), and pulse lists, flat, 4 numbers per pulse
+      #   (start_s, ramp_s, hold_s, amplitude): accel_pulses_m_s2, turn_rate_pulses_deg_s,
+      #   flight_path_pulses_deg, roll_pulses_deg, pitch_pulses_deg (defaults in trajectory.py).
+      # accel_pulses_m_s2: [20.0, 2.0, 10.0, 2.5, 96.0, 2.0, 6.0, 1.5]
+
+    # --- Timing and stamps --------------------------------------------------------------------------
+    # Pacing: 1.0 real time, 2.0 twice as fast, 0.0 as fast as possible. Default 1.0.
+    rate_factor: 1.0
+
+    # Stamp of simulated time 0, s since the epoch; 0: the ROS clock when publishing starts.
+    # Default 0.0.
+    start_stamp_s: 0.0
+
+    # Wait until imu/data has this many subscribers before publishing (0: do not wait). Default 0.
+    wait_for_subscribers: 0
+
+    # Give up waiting for subscribers after this long and start anyway, s. Default 30.0.
+    wait_timeout_s: 30.0
+
+    # Wait this long before publishing, after the subscribers (discovery of the other direction), s.
+    # Default 0.0.
+    start_delay_s: 0.0
+
+    # End the process after the last message. Default true.
+    exit_when_done: true
+
+    # --- Messages ----------------------------------------------------------------------------------
+    # header.frame_id of the Imu messages. Default imu_link.
+    frame_id: imu_link
+
+    # frame_id of the ground truth: the ENU frame at the trajectory's start point. Default odom.
+    world_frame: odom
+
+    # child_frame_id of the ground truth. Default base_link.
+    base_link_frame: base_link
+
+    # QoS of imu/data: sensor_data (best effort) or reliable. Default sensor_data.
+    qos: sensor_data
+
+    # History depth of the publishers, messages. Default 50.
+    queue_depth: 50
+
+    # Fill the Imu covariances from the simulator's per-sample noise (false: all zeros, "unknown" in
+    # REP 145). Default true.
+    publish_covariance: true
+
+    # Publish ground_truth/odometry. Default true.
+    publish_truth: true
+
+    # Publish the truth with every N-th Imu message (0: never). Default 1.
+    truth_divider: 1
+
+    # --- Bag replay (sins_ukf_ros.bag_source) instead of the simulator ------------------------------
+    # Publish the sensor_msgs/Imu topic of this bag (ROS 1 .bag, ROS 2 bag directory, .db3 or .mcap)
+    # instead of the simulator: recorded stamps, frame_id, readings and covariances, recorded timing
+    # scaled by rate_factor; no truth. Empty: the simulator. Default "".
+    bag: ""
+
+    # bag: its sensor_msgs/Imu topic. Default /imu/data.
+    bag_topic: /imu/data
+
+    # bag: replay it again and again; before each new pass the estimator is reset through
+    # reset_service (the recorded stamps repeat, so they jump back). Default false.
+    loop: false
+
+    # bag with loop: the estimator's std_srvs/Trigger reset service. Default reset.
+    reset_service: reset
+
+    # bag with loop: pause after a pass before the reset, so the estimator has handled every message
+    # of that pass, s. Default 0.5.
+    loop_pause_s: 0.5

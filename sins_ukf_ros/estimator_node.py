@@ -1,0 +1,310 @@
+"""ROS 2 node ``estimator``: IMU messages in, one filter step each, odometry out.
+
+A thin adapter: ROS in, :class:`~sins_ukf_ros.estimator_core.EstimatorRunner` (plain Python,
+all the per-message logic), ROS out. Conversions live in :mod:`sins_ukf_ros.conversions`.
+
+Topics (relative names, remap as usual):
+
+- ``imu/data`` (sub, sensor_msgs/Imu): QoS ``sensor_data`` (best effort) or ``reliable``.
+- ``odometry/filtered`` (pub, nav_msgs/Odometry): pose in ``world_frame`` (ENU at the
+  initial geodetic position), twist in ``base_link_frame``, both covariances, every
+  ``publish_divider``-th processed message, stamped with the IMU message's stamp.
+- ``odometry/ecef`` (pub, nav_msgs/Odometry, when ``publish_ecef_odometry``): the same in
+  ``earth_frame`` (ECEF, REP 105 ``earth``).
+- ``fix/filtered`` (pub, sensor_msgs/NavSatFix, when ``publish_navsatfix``).
+- ``/diagnostics`` (pub, diagnostic_msgs/DiagnosticArray, every ``diagnostics_period_s``).
+- ``set_pose`` (sub, geometry_msgs/PoseWithCovarianceStamped, as robot_localization):
+  re-initialise at that pose in ``world_frame`` at the next IMU message.
+
+Services: ``reset`` (std_srvs/Trigger): forget the state, apply parameters that wait for a
+reset (structure, initialisation, the geodetic origin) and re-initialise from the
+parameters at the next IMU message. To move the origin at run time: set
+``initial_latitude_deg`` etc. (accepted, pending) and call ``reset``.
+
+Parameters: every :class:`~sins_ukf_core.config.EstimatorConfig` field (description and
+range from its metadata; ``params/estimator.yaml`` documents them all) plus the node's own
+(:data:`NODE_PARAMETERS`). Run-time changes are validated and refused with a reason,
+keeping the old values; fields the core marks run-time take effect at once, the others
+are accepted and take effect at the next ``reset``: the node logs that, lists them under
+"pending reset for" in /diagnostics and the ``reset`` response names them (rclpy drops the
+reason of a successful set, so ``ros2 param set`` itself only says "successful").
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import Imu, NavSatFix
+from std_srvs.srv import Trigger
+
+from sins_ukf_core.config import ConfigError, EstimatorConfig, field_metadata
+
+from . import conversions as cv
+from .estimator_core import (
+    RUNNER_OPTION_CHECKS,
+    DiagnosticsReport,
+    EstimatorRunner,
+    RunnerOptions,
+    Throttle,
+)
+
+QOS_CHOICES = ("sensor_data", "reliable")
+
+NODE_PARAMETERS: dict[str, tuple[Any, str, bool]] = {
+    # name: (default, description, read_only)
+    "world_frame": ("odom", "frame_id of the odometry pose: ENU at the initial geodetic position", True),
+    "base_link_frame": ("base_link", "child_frame_id of the odometry (the IMU body, FLU axes)", True),
+    "earth_frame": ("earth", "frame_id of the ECEF odometry (REP 105)", True),
+    "imu_frame_id": ("", "expected header.frame_id of the IMU; empty: the first message's, latched until "
+                     "reset; messages from another frame are rejected (frame_id_changed)", True),
+    "qos": ("sensor_data", "QoS of imu/data: sensor_data (best effort) or reliable", True),
+    "queue_depth": (50, "history depth of the imu/data subscription and of the publishers, messages", True),
+    "use_message_covariance": (False, "use the Imu message's covariances (REP 145) as the measurement "
+                               "noise when given; unknown (all zeros) blocks use the configured noise",
+                               False),
+    "publish_divider": (1, "publish odometry every N-th processed message (1: every one)", False),
+    "publish_ecef_odometry": (False, "also publish the ECEF solution on odometry/ecef", False),
+    "publish_navsatfix": (False, "also publish the geodetic position on fix/filtered", False),
+    "diagnostics_period_s": (1.0, "period of /diagnostics, s", True),
+    "log_throttle_s": (5.0, "at most one log line per problem kind per this period, s", True),
+}
+"""The node's own parameters (the estimator's come from EstimatorConfig)."""
+
+
+def _descriptor(name: str, meta: Any | None = None, description: str = "", read_only: bool = False,
+                type_: Parameter.Type | None = None) -> ParameterDescriptor:
+    descriptor = ParameterDescriptor(name=name, description=description, read_only=read_only)
+    if type_ is not None:
+        descriptor.type = type_.value
+    if meta is None:
+        return descriptor
+    descriptor.description = meta["description"]
+    if meta["runtime"]:
+        descriptor.additional_constraints = "changes at run time"
+    else:
+        descriptor.additional_constraints = "takes effect at the next reset"
+    if meta["choices"] is not None:
+        descriptor.additional_constraints += f"; one of {', '.join(str(c) for c in meta['choices'])}"
+        return descriptor
+    if meta["low"] is None or meta["high"] is None:
+        return descriptor
+    if type_ == Parameter.Type.INTEGER:
+        descriptor.integer_range = [IntegerRange(from_value=int(meta["low"]), to_value=int(meta["high"]),
+                                                 step=1)]
+    elif type_ == Parameter.Type.DOUBLE:
+        descriptor.floating_point_range = [FloatingPointRange(from_value=float(meta["low"]),
+                                                              to_value=float(meta["high"]), step=0.0)]
+    else:
+        descriptor.additional_constraints += (f"; {meta['length']} values, each in "
+                                              f"[{meta['low']}, {meta['high']}]")
+    return descriptor
+
+
+_FIELD_TYPES = {"int": Parameter.Type.INTEGER, "float": Parameter.Type.DOUBLE, "str": Parameter.Type.STRING,
+                "list[float]": Parameter.Type.DOUBLE_ARRAY, "bool": Parameter.Type.BOOL}
+
+
+def config_parameter_types() -> dict[str, Parameter.Type]:
+    """ROS parameter type of each EstimatorConfig field."""
+    hints = typing.get_type_hints(EstimatorConfig)
+    out = {}
+    for f in dataclasses.fields(EstimatorConfig):
+        hint = hints[f.name]
+        key = {int: "int", float: "float", str: "str", bool: "bool"}.get(hint, "list[float]")
+        out[f.name] = _FIELD_TYPES[key]
+    return out
+
+
+def _python_value(value: Any) -> Any:
+    if isinstance(value, list | tuple) or hasattr(value, "tolist"):
+        return [float(v) for v in value]
+    return value
+
+
+class EstimatorNode(Node):
+    """The estimator node; ``kwargs`` go to ``Node`` (tests pass a private ``context``)."""
+
+    def __init__(self, node_name: str = "estimator", **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        defaults = EstimatorConfig().to_dict()
+        self._config_types = config_parameter_types()
+        for name, type_ in self._config_types.items():
+            self.declare_parameter(name, defaults[name],
+                                   _descriptor(name, field_metadata(name), type_=type_))
+        for name, (default, description, read_only) in NODE_PARAMETERS.items():
+            self.declare_parameter(name, default,
+                                   _descriptor(name, description=description, read_only=read_only))
+        values = {name: _python_value(self.get_parameter(name).value) for name in self._config_types}
+        try:
+            config = EstimatorConfig.from_dict(values)
+        except ConfigError as error:
+            raise SystemExit(f"estimator: bad parameters: {error}") from None
+        p = {name: self.get_parameter(name).value for name in NODE_PARAMETERS}
+        for name, check in RUNNER_OPTION_CHECKS.items():
+            problem = check(p[name])
+            if problem:
+                raise SystemExit(f"estimator: bad parameter {name}: {problem}, got {p[name]!r}")
+        if p["qos"] not in QOS_CHOICES:
+            raise SystemExit(f"estimator: bad parameter qos: {p['qos']!r} is not one of "
+                             f"{', '.join(QOS_CHOICES)}")
+        if not (isinstance(p["queue_depth"], int) and p["queue_depth"] >= 1):
+            raise SystemExit(f"estimator: bad parameter queue_depth: {p['queue_depth']!r} (an integer >= 1)")
+        for name in ("diagnostics_period_s", "log_throttle_s"):
+            if not p[name] > 0.0:
+                raise SystemExit(f"estimator: bad parameter {name}: {p[name]!r} (must be > 0)")
+        options = RunnerOptions(use_message_covariance=p["use_message_covariance"],
+                                imu_frame_id=p["imu_frame_id"],
+                                publish_divider=p["publish_divider"],
+                                publish_ecef_odometry=p["publish_ecef_odometry"],
+                                publish_navsatfix=p["publish_navsatfix"])
+        self.runner = EstimatorRunner(config, options)
+        self.diagnostics = DiagnosticsReport(self.runner)
+        self.world_frame, self.base_link_frame = p["world_frame"], p["base_link_frame"]
+        self.earth_frame = p["earth_frame"]
+        self._throttle = Throttle(float(p["log_throttle_s"]))
+
+        depth = int(p["queue_depth"])
+        if p["qos"] == "sensor_data":
+            imu_qos = QoSProfile(depth=depth, reliability=qos_profile_sensor_data.reliability,
+                                 durability=qos_profile_sensor_data.durability,
+                                 history=qos_profile_sensor_data.history)
+        else:
+            imu_qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+        self._depth = depth
+        self.odometry_pub = self.create_publisher(Odometry, "odometry/filtered", depth)
+        self.ecef_pub = None
+        self.fix_pub = None
+        self._ensure_optional_publishers()
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.imu_sub = self.create_subscription(Imu, "imu/data", self._on_imu, imu_qos)
+        self.set_pose_sub = self.create_subscription(PoseWithCovarianceStamped, "set_pose",
+                                                     self._on_set_pose, 10)
+        self.reset_srv = self.create_service(Trigger, "reset", self._on_reset)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.diagnostics_timer = self.create_timer(float(p["diagnostics_period_s"]),
+                                                   self._publish_diagnostics)
+        self._odometry_msg = Odometry()
+        self._ecef_msg = Odometry()
+        self._fix_msg = NavSatFix()
+        c = config
+        self.get_logger().info(
+            f"{c.states} states ({c.attitude}, {c.integrator}), origin {c.initial_latitude_deg} deg, "
+            f"{c.initial_longitude_deg} deg, {c.initial_height_m} m; imu/data QoS {p['qos']} depth {depth}; "
+            f"odometry/filtered in {self.world_frame} -> {self.base_link_frame}")
+
+    def _ensure_optional_publishers(self) -> None:
+        if self.runner.options.publish_ecef_odometry and self.ecef_pub is None:
+            self.ecef_pub = self.create_publisher(Odometry, "odometry/ecef", self._depth)
+        if self.runner.options.publish_navsatfix and self.fix_pub is None:
+            self.fix_pub = self.create_publisher(NavSatFix, "fix/filtered", self._depth)
+
+    # --- IMU in, odometry out ---------------------------------------------------------
+    def _on_imu(self, msg: Imu) -> None:
+        result = self.runner.process(msg)
+        if result.rejected:
+            self._log_problem(result.reason or "rejected", f"rejected an IMU message: {result.reason}")
+        elif result.status == "predicted":
+            self._log_problem("saturated", "saturated IMU reading: prediction only")
+        elif result.status == "reinitialised":
+            self._log_problem("reinitialised", f"gap longer than max_gap_s "
+                              f"({self.runner.config.max_gap_s} s): re-initialised at the last position")
+        out = result.output
+        if out is None:
+            return
+        cv.fill_odometry(self._odometry_msg, out.odometry, out.stamp_sec, out.stamp_nanosec, self.world_frame,
+                         self.base_link_frame)
+        self.odometry_pub.publish(self._odometry_msg)
+        if out.odometry_ecef is not None and self.ecef_pub is not None:
+            cv.fill_odometry(self._ecef_msg, out.odometry_ecef, out.stamp_sec, out.stamp_nanosec,
+                             self.earth_frame, self.base_link_frame)
+            self.ecef_pub.publish(self._ecef_msg)
+        if out.navsatfix is not None and self.fix_pub is not None:
+            cv.fill_navsatfix(self._fix_msg, out.navsatfix, out.stamp_sec, out.stamp_nanosec,
+                              self.base_link_frame)
+            self.fix_pub.publish(self._fix_msg)
+
+    def _log_problem(self, key: str, text: str) -> None:
+        if self._throttle.allow(key):
+            suppressed = self._throttle.take_suppressed(key)
+            if suppressed:
+                text += f" ({suppressed} more since the last report)"
+            self.get_logger().warning(text)
+
+    # --- diagnostics ----------------------------------------------------------------------
+    def _publish_diagnostics(self) -> None:
+        level, message, values = self.diagnostics.report()
+        status = DiagnosticStatus(level=bytes([level]), name=f"{self.get_name()}: sins_ukf estimator",
+                                  message=message, hardware_id=self.runner.frame_id or "imu")
+        status.values = [KeyValue(key=k, value=v) for k, v in values]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.diagnostics_pub.publish(array)
+
+    # --- services and set_pose ----------------------------------------------------------------
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        response.message = self.runner.reset()
+        response.success = True
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_set_pose(self, msg: PoseWithCovarianceStamped) -> None:
+        if msg.header.frame_id not in ("", self.world_frame):
+            self.get_logger().warning(f"set_pose ignored: frame_id {msg.header.frame_id!r} is not the world "
+                                      f"frame {self.world_frame!r}")
+            return
+        pose = msg.pose.pose
+        try:
+            text = self.runner.set_pose([pose.position.x, pose.position.y, pose.position.z],
+                                        cv.quaternion_from_msg(pose.orientation), msg.pose.covariance)
+        except ValueError as error:
+            self.get_logger().warning(f"set_pose ignored: {error}")
+            return
+        self.get_logger().info(text)
+
+    # --- parameters ---------------------------------------------------------------------------
+    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        changes = {}
+        for parameter in parameters:
+            if parameter.name in NODE_PARAMETERS and parameter.name not in RUNNER_OPTION_CHECKS:
+                return SetParametersResult(successful=False,
+                                           reason=f"{parameter.name}: read-only (set it at start-up)")
+            changes[parameter.name] = _python_value(parameter.value)
+        check = self.runner.check_changes(changes)
+        if not check.ok:
+            self.get_logger().warning(f"parameter change refused: {check.reason}")
+            return SetParametersResult(successful=False, reason=check.reason)
+        self.runner.apply_changes(check)
+        self._ensure_optional_publishers()
+        if check.deferred:
+            self.get_logger().info(f"parameter change {check.reason}")
+        return SetParametersResult(successful=True, reason=check.reason)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point of ``ros2 run sins_ukf_ros estimator``."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = EstimatorNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

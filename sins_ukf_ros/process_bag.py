@@ -1,0 +1,570 @@
+"""``process_bag``: run the estimator over the IMU topic of a bag, offline, and write the result as a bag.
+
+::
+
+    process_bag INPUT --imu-topic /imu/data --params params/estimator.yaml --output OUT
+                [--storage sqlite3|mcap] [--truth-topic T] [--csv F] [--plots DIR]
+                [--overwrite] [--quiet]
+
+``INPUT`` is a ROS 2 bag (directory with ``metadata.yaml``, sqlite3 or mcap; or a bare ``.db3`` /
+``.mcap`` file) or a ROS 1 ``.bag`` file. Each IMU message goes through the same per-message logic
+as the estimator node (:mod:`sins_ukf_ros.estimator_core`), configured from the same parameter
+file, and the output bag ``OUT`` (ROS 2; storage ``--storage``, default the input's, sqlite3 for a
+ROS 1 input) holds, at the input's receive times:
+
+- the input IMU topic (copied; a ROS 1 message re-encoded as ROS 2);
+- ``/odometry/filtered`` (nav_msgs/Odometry): what the node publishes for that message;
+- with ``--truth-topic T`` (nav_msgs/Odometry, in the same world frame as the estimate): ``T``
+  copied, and ``/odometry/error`` (nav_msgs/Odometry) at each estimate: position = estimate minus
+  truth (world axes, m), orientation = ``q_est * conj(q_truth)`` (the rotation error about the
+  world axes), twist = estimate minus truth (body axes), covariances those of the estimate, so the
+  error and its own sigma travel together. Truth is interpolated linearly (orientation: nlerp) to
+  the estimate's stamp; stamps outside the truth's span, or in a truth gap longer than
+  ``--truth-max-gap`` seconds, get no error message.
+
+The run is deterministic (same bag, same parameters: byte-identical messages). Every output (bag,
+CSV, plots) is written to a temporary sibling and renamed into place only when the whole run
+succeeds. Exit codes: 0 success, 1 a bad input or option (one line on stderr, ``process_bag:
+error: ...``), 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import math
+import sys
+import time
+import typing
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sins_ukf_core import quaternion as quat
+from sins_ukf_core.config import ConfigError, EstimatorConfig, load_parameter_mapping
+from sins_ukf_ros import conversions as cv
+from sins_ukf_ros.bag_io import (
+    IMU_TYPE,
+    ODOMETRY_TYPE,
+    ROS1,
+    STORAGES,
+    BagError,
+    InputBag,
+    OutputBag,
+    atomic_write_bytes,
+    check_output_path,
+    imu_ros2,
+    jazzy_typestore,
+)
+from sins_ukf_ros.estimator_core import EstimatorRunner, RunnerOptions
+
+PROG = "process_bag"
+ODOMETRY_TOPIC = "/odometry/filtered"
+ERROR_TOPIC = "/odometry/error"
+
+
+@dataclass
+class NodeSetup:
+    """What the estimator node takes from its parameter file (see ``EstimatorNode.__init__``)."""
+
+    config: EstimatorConfig
+    options: RunnerOptions
+    world_frame: str
+    base_link_frame: str
+
+
+def load_node_setup(path: str | Path, section: str = "estimator") -> NodeSetup:
+    """The estimator config, the runner options and the frames from the node's parameter file.
+
+    The file is the node's own (``estimator: ros__parameters: {...}``, or a flat mapping); the
+    node-only keys are the node's :data:`~sins_ukf_ros.estimator_node.NODE_PARAMETERS`, with the
+    node's defaults, and are checked with the node's own checks. Raises ``ConfigError``.
+    """
+    from sins_ukf_ros.estimator_core import RUNNER_OPTION_CHECKS
+    from sins_ukf_ros.estimator_node import NODE_PARAMETERS
+
+    chosen = section if _has_section(path, section) else None
+    data = load_parameter_mapping(path, chosen)
+    config = EstimatorConfig.from_yaml(path, chosen, other_keys=NODE_PARAMETERS)
+    values = {name: data.get(name, default) for name, (default, _, _) in NODE_PARAMETERS.items()}
+    for name, check in RUNNER_OPTION_CHECKS.items():
+        problem = check(values[name])
+        if problem:
+            raise ConfigError(f"{path}: {name}: {problem}, got {values[name]!r}")
+    for name in ("world_frame", "base_link_frame", "imu_frame_id"):
+        if not isinstance(values[name], str):
+            raise ConfigError(f"{path}: {name}: expected a string, got {values[name]!r}")
+    option_names = {f for f in RunnerOptions.__dataclass_fields__}
+    options = RunnerOptions(**{name: values[name] for name in option_names if name in values})
+    return NodeSetup(config, options, values["world_frame"], values["base_link_frame"])
+
+
+def _has_section(path: str | Path, section: str) -> bool:
+    try:
+        import yaml
+
+        with open(path, encoding="utf-8") as stream:
+            raw = yaml.safe_load(stream)
+    except Exception:
+        return False  # load_parameter_mapping reports it properly
+    return isinstance(raw, dict) and isinstance(raw.get(section), dict) and "ros__parameters" in raw[section]
+
+
+@dataclass
+class TruthTrack:
+    """A truth Odometry topic as arrays (header stamps ascending)."""
+
+    t_ns: np.ndarray
+    position: np.ndarray
+    q: np.ndarray
+    linear: np.ndarray
+    angular: np.ndarray
+    frame_id: str
+
+    def at(self, t_ns: int, max_gap_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """Truth interpolated to ``t_ns``; None outside the span or inside a long gap."""
+        t = self.t_ns
+        k = int(np.searchsorted(t, t_ns))
+        if k < len(t) and t[k] == t_ns:
+            return self.position[k], self.q[k], self.linear[k], self.angular[k]
+        if k == 0 or k == len(t) or t[k] - t[k - 1] > max_gap_ns:
+            return None
+        a = (t_ns - t[k - 1]) / (t[k] - t[k - 1])
+        q0, q1 = self.q[k - 1], self.q[k]
+        if np.dot(q0, q1) < 0.0:
+            q1 = -q1
+        lerp = lambda x: (1.0 - a) * x[k - 1] + a * x[k]  # noqa: E731
+        q = quat.normalize((1.0 - a) * q0 + a * q1)
+        return lerp(self.position), q, lerp(self.linear), lerp(self.angular)
+
+
+@dataclass
+class Summary:
+    """What a run did (printed by :meth:`text`)."""
+
+    input: str
+    input_format: str
+    output: str
+    storage: str
+    imu_topic: str
+    messages: int = 0
+    published: int = 0
+    status: Counter[str] = field(default_factory=Counter)
+    rejected: Counter[str] = field(default_factory=Counter)
+    events: Counter[str] = field(default_factory=Counter)
+    first_stamp_ns: int | None = None
+    last_stamp_ns: int | None = None
+    final: cv.OdometryFields | None = None
+    final_lla_deg: tuple[float, float, float] | None = None
+    path_length_m: float = 0.0
+    truth_topic: str | None = None
+    truth_messages: int = 0
+    errors_m: list[np.ndarray] = field(default_factory=list, repr=False)
+    sigmas_m: list[np.ndarray] = field(default_factory=list, repr=False)
+    elapsed_s: float = 0.0
+    frame_note: str | None = None
+
+    @property
+    def rejected_total(self) -> int:
+        return sum(self.rejected.values())
+
+    def text(self) -> str:
+        out = io.StringIO()
+        w = out.write
+        w(f"input:      {self.input} ({self.input_format}), IMU topic {self.imu_topic}\n")
+        w(f"output:     {self.output} ({self.storage})\n")
+        duration = ((self.last_stamp_ns - self.first_stamp_ns) * 1e-9
+                    if self.first_stamp_ns is not None and self.last_stamp_ns is not None else 0.0)
+        rate = self.messages / self.elapsed_s if self.elapsed_s > 0 else float("nan")
+        w(f"messages:   {self.messages} IMU messages over {duration:.3f} s of stamps, processed in "
+          f"{self.elapsed_s:.2f} s ({rate:.0f} msg/s)\n")
+        statuses = ", ".join(f"{k} {v}" for k, v in sorted(self.status.items()))
+        w(f"answered:   {statuses or 'none'}; {self.published} odometry messages published\n")
+        rejected = ", ".join(f"{k} {v}" for k, v in sorted(self.rejected.items())) or "none"
+        w(f"rejected:   {self.rejected_total} ({rejected})\n")
+        events = ", ".join(f"{k} {v}" for k, v in sorted(self.events.items()) if v) or "none"
+        w(f"events:     {events}\n")
+        if self.final is None:
+            w("final:      no solution (the filter never initialised)\n")
+        else:
+            p = self.final.position
+            cov = np.asarray(self.final.pose_covariance).reshape(6, 6)
+            s = np.sqrt(np.diag(cov)[:3])
+            w(f"final:      position ENU [{p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}] m, "
+              f"sigma [{s[0]:.3f}, {s[1]:.3f}, {s[2]:.3f}] m; path length {self.path_length_m:.3f} m\n")
+            if self.final_lla_deg is not None:
+                lat, lon, h = self.final_lla_deg
+                w(f"            lat {lat:.9f} deg, lon {lon:.9f} deg, h {h:.3f} m\n")
+        if self.truth_topic is not None:
+            w(f"truth:      {self.truth_topic}, {self.truth_messages} messages")
+            if self.errors_m:
+                e = np.array(self.errors_m)
+                sig = np.array(self.sigmas_m)
+                norm = np.linalg.norm(e, axis=1)
+                inside = float(np.mean(np.all(np.abs(e) <= 3.0 * sig, axis=1))) * 100.0
+                w(f", {len(e)} compared\n")
+                w(f"error:      final [{e[-1, 0]:.3f}, {e[-1, 1]:.3f}, {e[-1, 2]:.3f}] m "
+                  f"(|e| {norm[-1]:.3f} m), "
+                  f"RMS {math.sqrt(float(np.mean(norm**2))):.3f} m, max {norm.max():.3f} m; "
+                  f"within 3 sigma on all axes {inside:.1f} % of the time\n")
+            else:
+                w(", no estimate within its span\n")
+            if self.frame_note:
+                w(f"note:       {self.frame_note}\n")
+        return out.getvalue()
+
+
+class _Recorder:
+    """Rows for the CSV and series for the plots."""
+
+    COLUMNS = ("stamp_s", "status", "reason", "x_enu_m", "y_enu_m", "z_enu_m", "sigma_x_m", "sigma_y_m",
+               "sigma_z_m", "qx", "qy", "qz", "qw", "vx_b_m_s", "vy_b_m_s", "vz_b_m_s",
+               "truth_x_enu_m", "truth_y_enu_m", "truth_z_enu_m", "err_x_m", "err_y_m", "err_z_m")
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled
+        self.rows: list[str] = []
+        self.t: list[float] = []
+        self.p: list[tuple[float, ...]] = []
+        self.sigma: list[np.ndarray] = []
+        self.truth_t: list[float] = []
+        self.truth_p: list[np.ndarray] = []
+        self.err: list[np.ndarray] = []
+        self.err_sigma: list[np.ndarray] = []
+
+    def add(self, stamp_ns: int, status: str, reason: str | None, fields: cv.OdometryFields | None,
+            sigma: np.ndarray | None, truth_p: np.ndarray | None, err: np.ndarray | None) -> None:
+        if not self.enabled:
+            return
+        t = stamp_ns * 1e-9
+        cells = [f"{t:.9f}", status, reason or ""]
+        if fields is not None and sigma is not None:
+            cells += [repr(v) for v in fields.position] + [repr(float(v)) for v in sigma]
+            cells += [repr(v) for v in fields.orientation] + [repr(v) for v in fields.linear]
+            self.t.append(t)
+            self.p.append(fields.position)
+            self.sigma.append(sigma)
+        else:
+            cells += [""] * 13
+        if truth_p is not None and err is not None and sigma is not None:
+            cells += [repr(float(v)) for v in truth_p] + [repr(float(v)) for v in err]
+            self.truth_t.append(t)
+            self.truth_p.append(truth_p)
+            self.err.append(err)
+            self.err_sigma.append(sigma)
+        else:
+            cells += [""] * 6
+        self.rows.append(",".join(cells))
+
+    def csv_bytes(self) -> bytes:
+        return ("\n".join((",".join(self.COLUMNS), *self.rows)) + "\n").encode()
+
+
+def _plots(recorder: _Recorder, directory: Path, title: str) -> list[Path]:
+    """PNG plots into ``directory`` (each written to a temporary name and renamed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    directory.mkdir(parents=True, exist_ok=True)
+    written = []
+    t = np.array(recorder.t)
+    p = np.array(recorder.p).reshape(-1, 3)
+    sigma = np.array(recorder.sigma).reshape(-1, 3)
+    t0 = t[0] if len(t) else 0.0
+
+    fig, (ax_xy, ax_z) = plt.subplots(1, 2, figsize=(12, 5))
+    ax_xy.plot(p[:, 0], p[:, 1], label="estimate")
+    if recorder.truth_p:
+        tp = np.array(recorder.truth_p)
+        ax_xy.plot(tp[:, 0], tp[:, 1], "--", label="truth")
+        ax_z.plot(np.array(recorder.truth_t) - t0, tp[:, 2], "--", label="truth")
+    ax_xy.set_xlabel("East x, m")
+    ax_xy.set_ylabel("North y, m")
+    ax_xy.set_aspect("equal", adjustable="datalim")
+    ax_xy.set_title("trajectory, ENU (plan view)")
+    ax_xy.legend()
+    ax_z.plot(t - t0, p[:, 2], label="estimate")
+    ax_z.fill_between(t - t0, p[:, 2] - 3 * sigma[:, 2], p[:, 2] + 3 * sigma[:, 2], alpha=0.25,
+                      label="estimate +- 3 sigma")
+    ax_z.set_xlabel(f"time since {t0:.3f} s, s")
+    ax_z.set_ylabel("Up z, m")
+    ax_z.set_title("height")
+    ax_z.legend()
+    fig.suptitle(title)
+    fig.tight_layout()
+    written.append(_save(fig, directory / "trajectory_enu.png"))
+    plt.close(fig)
+
+    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    if recorder.err:
+        te = np.array(recorder.truth_t) - t0
+        e = np.array(recorder.err)
+        s = np.array(recorder.err_sigma)
+        name = "position_error.png"
+        for i, axis in enumerate("xyz"):
+            axes[i].plot(te, e[:, i], label="error (estimate - truth)")
+            axes[i].fill_between(te, -3 * s[:, i], 3 * s[:, i], alpha=0.25, label="+- 3 sigma")
+            axes[i].set_ylabel(f"{axis} (ENU), m")
+        axes[0].set_title("position error with its 3-sigma band")
+    else:
+        name = "position_sigma.png"
+        for i, axis in enumerate("xyz"):
+            axes[i].fill_between(t - t0, -3 * sigma[:, i], 3 * sigma[:, i], alpha=0.25, label="+- 3 sigma")
+            axes[i].set_ylabel(f"{axis} (ENU), m")
+        axes[0].set_title("position 3-sigma band (no truth topic given)")
+    axes[0].legend(loc="upper left")
+    axes[-1].set_xlabel(f"time since {t0:.3f} s, s")
+    fig.suptitle(title)
+    fig.tight_layout()
+    written.append(_save(fig, directory / name))
+    plt.close(fig)
+    return written
+
+
+def _save(fig: Any, path: Path) -> Path:
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=100, metadata={"Software": None})
+    atomic_write_bytes(path, buffer.getvalue())
+    return path
+
+
+def _read_truth(bag: InputBag, info: Any) -> tuple[TruthTrack, list[tuple[Any, int, bytes]]]:
+    raws = list(bag.raw_messages([info]))
+    stamps, pos, qs, lin, ang = [], [], [], [], []
+    frame = ""
+    for conn, t_ns, raw in raws:
+        values = cv.odometry_from_msg(bag.decode(conn, raw, t_ns))
+        numbers = np.concatenate((values["position"], values["q"], values["linear"], values["angular"]))
+        if not np.isfinite(numbers).all() or np.linalg.norm(values["q"]) == 0.0:
+            continue  # a truth sample that cannot be compared with
+        if not frame:
+            frame = str(bag.decode(conn, raw, t_ns).header.frame_id)
+        stamps.append(int(values["stamp_ns"]))
+        pos.append(values["position"])
+        qs.append(quat.normalize(values["q"]))
+        lin.append(values["linear"])
+        ang.append(values["angular"])
+    order = np.argsort(np.array(stamps, dtype=np.int64), kind="stable")
+    arr = lambda x, n: np.array(x, dtype=float).reshape(-1, n)[order]  # noqa: E731
+    track = TruthTrack(np.array(stamps, dtype=np.int64)[order], arr(pos, 3), arr(qs, 4), arr(lin, 3),
+                       arr(ang, 3), frame)
+    return track, raws
+
+
+def _progress(total: int, quiet: bool) -> Any:
+    from tqdm import tqdm
+
+    disable = quiet or not sys.stderr.isatty()
+    return tqdm(total=total, unit="msg", file=sys.stderr, disable=disable, desc=PROG, mininterval=0.5)
+
+
+def process(input_path: str | Path, imu_topic: str, params: str | Path, output: str | Path,
+            storage: str | None = None, truth_topic: str | None = None, csv: str | Path | None = None,
+            plots: str | Path | None = None, overwrite: bool = False, quiet: bool = False,
+            truth_max_gap_s: float = 0.5) -> Summary:
+    """Process a bag (see the module docstring); raises :class:`BagError` / ``ConfigError``."""
+    started = time.perf_counter()
+    output = Path(output)
+    if storage is not None and storage not in STORAGES:
+        raise BagError(f"--storage: unknown storage format {storage!r} (supported: {', '.join(STORAGES)})")
+    setup: NodeSetup = load_node_setup(params)  # before touching any bag: a bad file fails fast
+    with InputBag(input_path) as bag:
+        imu_info = bag.topic(imu_topic, (IMU_TYPE,))
+        truth_info = bag.topic(truth_topic, (ODOMETRY_TYPE,)) if truth_topic is not None else None
+        if storage is None:
+            storage = "sqlite3" if bag.format == ROS1 else bag.format
+        check_output_path(output, overwrite)
+        for extra in (csv, plots):
+            if extra is not None and not Path(extra).parent.is_dir():
+                raise BagError(f"{extra}: parent directory {Path(extra).parent} does not exist")
+        summary = Summary(str(input_path), bag.format, str(output), storage, imu_info.name,
+                          truth_topic=truth_info.name if truth_info else None)
+        runner = EstimatorRunner(setup.config, setup.options)
+        recorder = _Recorder(csv is not None or plots is not None)
+        truth: TruthTrack | None = None
+        truth_raws: list[tuple[Any, int, bytes]] = []
+        if truth_info is not None:
+            truth, truth_raws = _read_truth(bag, truth_info)
+            summary.truth_messages = len(truth_raws)
+        ts = jazzy_typestore()
+        from rosbags.convert.converter import default_message
+
+        odom_msg = default_message(ts, ODOMETRY_TYPE)
+        err_msg = default_message(ts, ODOMETRY_TYPE)
+        max_gap_ns = round(truth_max_gap_s * 1e9)
+        world_frame, child = setup.world_frame, setup.base_link_frame
+        with OutputBag(output, storage, overwrite) as out:
+            c_imu = out.add_topic(imu_info.name, IMU_TYPE)
+            c_odom = out.add_topic(ODOMETRY_TOPIC, ODOMETRY_TYPE)
+            c_truth = c_err = None
+            if truth_info is not None:
+                c_truth = out.add_topic(truth_info.name, ODOMETRY_TYPE)
+                c_err = out.add_topic(ERROR_TOPIC, ODOMETRY_TYPE)
+            truth_next = 0
+            previous_position: np.ndarray | None = None
+            with _progress(imu_info.count, quiet) as bar:
+                for conn, t_ns, raw in bag.raw_messages([imu_info]):
+                    while truth_next < len(truth_raws) and truth_raws[truth_next][1] <= t_ns:
+                        t_conn, t_t, t_raw = truth_raws[truth_next]
+                        _copy(bag, out, c_truth, t_conn, t_t, t_raw)
+                        truth_next += 1
+                    msg = bag.decode(conn, raw, t_ns)
+                    if bag.copies_raw_cdr(conn):
+                        out.write_raw(c_imu, t_ns, raw)
+                    else:
+                        out.write(c_imu, t_ns, imu_ros2(msg))
+                    answer = runner.process(msg)
+                    summary.messages += 1
+                    summary.status[answer.status] += 1
+                    stamp_ns = cv.stamp_to_nanoseconds(msg.header.stamp)
+                    if stamp_ns and not answer.rejected:
+                        summary.first_stamp_ns = stamp_ns if summary.first_stamp_ns is None else min(
+                            summary.first_stamp_ns, stamp_ns)
+                        summary.last_stamp_ns = stamp_ns if summary.last_stamp_ns is None else max(
+                            summary.last_stamp_ns, stamp_ns)
+                    fields = answer.output.odometry if answer.output is not None else None
+                    sigma = truth_p = err = None
+                    if answer.output is not None and fields is not None:
+                        sec, nsec = answer.output.stamp_sec, answer.output.stamp_nanosec
+                        cv.fill_odometry(odom_msg, fields, sec, nsec, world_frame, child)
+                        out.write(c_odom, t_ns, odom_msg)
+                        summary.published += 1
+                        summary.final = fields
+                        position = np.array(fields.position)
+                        if previous_position is not None:
+                            summary.path_length_m += float(np.linalg.norm(position - previous_position))
+                        previous_position = position
+                        sigma = np.sqrt(np.diag(np.asarray(fields.pose_covariance).reshape(6, 6))[:3])
+                        if truth is not None and c_err is not None:
+                            sample = truth.at(stamp_ns, max_gap_ns)
+                            if sample is not None:
+                                truth_p = sample[0]
+                                err_fields = _error_fields(fields, *sample)
+                                err = np.array(err_fields.position)
+                                cv.fill_odometry(err_msg, err_fields, sec, nsec, world_frame, child)
+                                out.write(c_err, t_ns, err_msg)
+                                summary.errors_m.append(err)
+                                summary.sigmas_m.append(sigma)
+                    recorder.add(stamp_ns, answer.status, answer.reason, fields, sigma, truth_p, err)
+                    bar.update(1)
+            while truth_next < len(truth_raws):
+                t_conn, t_t, t_raw = truth_raws[truth_next]
+                _copy(bag, out, c_truth, t_conn, t_t, t_raw)
+                truth_next += 1
+            summary.rejected = Counter({k: v for k, v in runner.rejection_counts().items() if v})
+            summary.events = Counter({k: v for k, v in runner.event_counts().items() if v})
+            if runner.estimator.initialised:
+                lat, lon, h = (float(v) for v in runner.estimator.solution().lla)
+                summary.final_lla_deg = (math.degrees(lat), math.degrees(lon), h)
+            if truth is not None and truth.frame_id and truth.frame_id != world_frame:
+                summary.frame_note = (f"truth frame {truth.frame_id!r} differs from the estimate's "
+                                      f"{world_frame!r}; the error assumes they coincide")
+            # Everything else first: the bag is renamed into place last, only if all succeeded.
+            if csv is not None:
+                atomic_write_bytes(Path(csv), recorder.csv_bytes())
+            if plots is not None and recorder.t:
+                _plots(recorder, Path(plots), f"{Path(input_path).name}: {imu_info.name}")
+            out.commit()
+    summary.elapsed_s = time.perf_counter() - started
+    return summary
+
+
+def _copy(bag: InputBag, out: OutputBag, connection: Any, src_conn: Any, t_ns: int, raw: bytes) -> None:
+    if bag.copies_raw_cdr(src_conn):
+        out.write_raw(connection, t_ns, raw)
+    else:  # ROS 1 Odometry: the same fields in the ROS 2 form
+        from rosbags.convert.converter import default_message
+
+        msg = bag.decode(src_conn, raw, t_ns)
+        values = cv.odometry_from_msg(msg)
+        fields = cv.OdometryFields(
+            position=tuple(values["position"]), orientation=cv.quaternion_to_xyzw(values["q"]),
+            pose_covariance=tuple(values["pose_covariance"].reshape(36)), linear=tuple(values["linear"]),
+            angular=tuple(values["angular"]), twist_covariance=tuple(values["twist_covariance"].reshape(36)))
+        sec, nsec = cv.nanoseconds_to_stamp(int(values["stamp_ns"]))
+        new = cv.fill_odometry(default_message(jazzy_typestore(), ODOMETRY_TYPE), fields, sec, nsec,
+                               msg.header.frame_id, msg.child_frame_id)
+        out.write(connection, t_ns, new)
+
+
+def _error_fields(est: cv.OdometryFields, p_truth: np.ndarray, q_truth: np.ndarray, v_truth: np.ndarray,
+                  w_truth: np.ndarray) -> cv.OdometryFields:
+    """Estimate minus truth, as Odometry numbers (see the module docstring)."""
+    q_est = cv.quaternion_from_xyzw(*est.orientation)
+    dq = quat.normalize(quat.multiply(q_est, quat.conjugate(q_truth)))
+    if dq[0] < 0.0:
+        dq = -dq
+    return cv.OdometryFields(
+        position=tuple(float(v) for v in np.array(est.position) - p_truth),  # type: ignore[arg-type]
+        orientation=cv.quaternion_to_xyzw(dq),
+        pose_covariance=est.pose_covariance,
+        linear=tuple(float(v) for v in np.array(est.linear) - v_truth),  # type: ignore[arg-type]
+        angular=tuple(float(v) for v in np.array(est.angular) - w_truth),  # type: ignore[arg-type]
+        twist_covariance=est.twist_covariance,
+    )
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line (``prog: error: ...``, exit 2)."""
+
+    def error(self, message: str) -> typing.NoReturn:
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineParser(
+        prog=PROG,
+        description="Run the sins_ukf estimator over the IMU topic of a ROS 1 or ROS 2 bag and write a ROS 2 "
+                    "bag with the IMU topic, /odometry/filtered and (with --truth-topic) the truth and "
+                    "/odometry/error.")
+    parser.add_argument("input", help="ROS 2 bag (directory, .db3 or .mcap) or ROS 1 .bag file")
+    parser.add_argument("--imu-topic", default="/imu/data", help="sensor_msgs/Imu topic (default /imu/data)")
+    parser.add_argument("--params", required=True,
+                        help="the estimator node's parameter file (e.g. params/estimator.yaml)")
+    parser.add_argument("--output", "-o", required=True, help="output ROS 2 bag directory (must not exist)")
+    parser.add_argument("--storage", choices=STORAGES,
+                        help="output storage (default: the input's; sqlite3 for a ROS 1 input)")
+    parser.add_argument("--truth-topic", help="nav_msgs/Odometry ground truth in the estimate's world frame")
+    parser.add_argument("--truth-max-gap", type=float, default=0.5, metavar="S",
+                        help="no error across truth gaps longer than this, s (default 0.5)")
+    parser.add_argument("--csv", help="also write one CSV row per IMU message here")
+    parser.add_argument("--plots", help="also write PNG plots into this directory")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing output bag")
+    parser.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no summary")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console entry point; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if not (math.isfinite(args.truth_max_gap) and args.truth_max_gap > 0):
+            raise BagError(f"--truth-max-gap: {args.truth_max_gap!r} must be a positive number of seconds")
+        summary = process(args.input, args.imu_topic, args.params, args.output, args.storage,
+                          args.truth_topic, args.csv, args.plots, args.overwrite, args.quiet,
+                          args.truth_max_gap)
+    except (BagError, ConfigError) as error:
+        print(f"{PROG}: error: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted; no output written", file=sys.stderr)
+        return 130
+    except OSError as error:
+        print(f"{PROG}: error: {error.filename or ''}: {error.strerror or error}", file=sys.stderr)
+        return 1
+    if not args.quiet:
+        sys.stdout.write(summary.text())
+        if summary.messages and summary.published == 0:
+            sys.stdout.write("warning: no odometry was published (see 'answered' and 'rejected')\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

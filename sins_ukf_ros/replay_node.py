@@ -1,0 +1,284 @@
+"""ROS 2 node ``replay``: simulated ADIS16354 readings as sensor_msgs/Imu, with the truth.
+
+Publishes ``imu/data`` (sensor_msgs/Imu, REP 145: specific force including gravity, m/s^2;
+rate rad/s; covariances from the simulator's per-sample noise; orientation absent) and
+``ground_truth/odometry`` (nav_msgs/Odometry in ``world_frame``: ENU at the trajectory's
+start point, which is what the estimator's ``initial_latitude_deg`` etc. must be set to for
+both to share the frame). Stamps are ``start_stamp_s + simulated time``. Pacing: real time
+(``rate_factor`` 1), faster or slower, or as fast as possible (0). With ``exit_when_done``
+the process ends after the last message.
+
+The data source and the publishing loop are separate: :meth:`ReplayNode.publish_item`
+publishes any :class:`~sins_ukf_ros.replay_core.ReplayItem`, :meth:`ReplayNode.run` paces
+an iterator of them; the simulator is one source (:func:`replay_core.simulated_source`).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import rclpy
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.duration import Duration
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import Imu
+from std_srvs.srv import Trigger
+
+from sins_ukf_core.imu_sim import MODES, ImuProfile
+
+from . import conversions as cv
+from .bag_io import BagError
+from .bag_source import BagImuSource
+from .replay_core import TRAJECTORY_KEYS, Pacer, ReplayItem, parse_trajectory, simulated_source
+
+REPLAY_PARAMETERS: dict[str, tuple[Any, str]] = {
+    "imu_profile_file": ("", "YAML file of the IMU profile (keys of params/adis16354.yaml); empty: the "
+                         "built-in ADIS16354 typical figures (the same as params/adis16354.yaml)"),
+    "mode": ("real", f"sensor model: {', '.join(MODES)} (ideal: white noise only; real: biases, scale "
+             "factors, quantisation, saturation)"),
+    "seed": (1, "random seed of the simulated errors"),
+    "run": (0, "run index of the random stream (Monte Carlo run i of that seed)"),
+    "output_rate_hz": (0.0, "IMU output rate, Hz; 0: the device path (819.2 Hz, on-chip FIR and decimation)"),
+    "duration_s": (0.0, "length of the data, s; 0: the trajectory's duration_s"),
+    "rate_factor": (1.0, "pacing: 1 real time, 2 twice as fast, 0 as fast as possible"),
+    "start_stamp_s": (0.0, "stamp of simulated time 0, s; 0: the ROS clock when publishing starts"),
+    "frame_id": ("imu_link", "header.frame_id of the Imu messages"),
+    "world_frame": ("odom", "frame_id of the ground truth (ENU at the trajectory's start point)"),
+    "base_link_frame": ("base_link", "child_frame_id of the ground truth"),
+    "qos": ("sensor_data", "QoS of imu/data: sensor_data (best effort) or reliable"),
+    "queue_depth": (50, "history depth of the publishers, messages"),
+    "publish_covariance": (True, "fill the Imu covariances from the simulator's noise (false: all zeros, "
+                           "unknown per REP 145)"),
+    "publish_truth": (True, "publish ground_truth/odometry"),
+    "truth_divider": (1, "publish the truth with every N-th Imu message"),
+    "wait_for_subscribers": (0, "wait until imu/data has this many subscribers before starting"),
+    "wait_timeout_s": (30.0, "give up waiting for subscribers after this long and start anyway, s"),
+    "start_delay_s": (0.0, "wait this long before publishing (after the subscribers), s"),
+    "exit_when_done": (True, "end the process after the last message"),
+    # Bag replay (sins_ukf_ros.bag_source): instead of the simulator.
+    "bag": ("", "publish the IMU topic of this bag (ROS 1 .bag, ROS 2 bag directory, .db3 or .mcap) "
+            "instead of the simulator: recorded stamps, frame_id, readings and covariances, recorded timing "
+            "scaled by rate_factor; no truth"),
+    "bag_topic": ("/imu/data", "bag: its sensor_msgs/Imu topic"),
+    "loop": (False, "bag: replay it again and again; before each new pass the estimator is reset through "
+             "reset_service (the recorded stamps repeat, so they jump back)"),
+    "reset_service": ("reset", "bag with loop: the estimator's std_srvs/Trigger reset service"),
+    "loop_pause_s": (0.5, "bag with loop: pause after a pass before the reset, so the estimator has handled "
+                     "every message of that pass, s"),
+}
+"""Every replay parameter: default and description (all read-only: set them at start-up)."""
+
+
+class ReplayNode(Node):
+    """The replay node; ``kwargs`` go to ``Node`` (tests pass a private ``context``).
+
+    ``autostart`` False: nothing is published until :meth:`start` (in a thread) or
+    :meth:`publish_item` (lockstep, for tests) is called.
+    """
+
+    def __init__(self, node_name: str = "replay", autostart: bool = True, **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        for name, (default, description) in REPLAY_PARAMETERS.items():
+            self.declare_parameter(name, default,
+                                   ParameterDescriptor(description=description, read_only=True))
+        self.declare_parameter("trajectory.type", "uniform_acceleration", ParameterDescriptor(
+            description="trajectory: uniform_acceleration (the paper's scenario), stationary or manoeuvring",
+            read_only=True))
+        types = {"double": Parameter.Type.DOUBLE, "double_array": Parameter.Type.DOUBLE_ARRAY,
+                 "pulses": Parameter.Type.DOUBLE_ARRAY}
+        for key, kind in TRAJECTORY_KEYS.items():
+            description = "trajectory parameter (sins_ukf_core.trajectory); unset: the trajectory's default"
+            if kind == "pulses":
+                description += "; 4 numbers per pulse: start_s, ramp_s, hold_s, amplitude"
+            self.declare_parameter(f"trajectory.{key}", types[kind],
+                                   ParameterDescriptor(description=description, read_only=True))
+        p = {name: self.get_parameter(name).value for name in REPLAY_PARAMETERS}
+        trajectory_values = {"type": self.get_parameter("trajectory.type").value}
+        for key in TRAJECTORY_KEYS:
+            try:
+                trajectory_values[key] = self.get_parameter(f"trajectory.{key}").value
+            except ParameterUninitializedException:
+                pass  # unset: the trajectory's default
+        try:
+            if p["qos"] not in ("sensor_data", "reliable"):
+                raise ValueError(f"qos: {p['qos']!r} is not sensor_data or reliable")
+            for name in ("rate_factor", "output_rate_hz", "duration_s", "start_stamp_s", "wait_timeout_s",
+                         "start_delay_s", "loop_pause_s"):
+                if not float(p[name]) >= 0.0:
+                    raise ValueError(f"{name}: {p[name]!r} must be >= 0")
+            if int(p["truth_divider"]) < 0 or int(p["queue_depth"]) < 1:
+                raise ValueError("truth_divider must be >= 0 and queue_depth >= 1")
+            profile = ImuProfile.from_yaml(p["imu_profile_file"]) if p["imu_profile_file"] else ImuProfile()
+            if p["bag"]:
+                self.source = BagImuSource(p["bag"], p["bag_topic"])
+            else:
+                self.source = simulated_source(
+                    parse_trajectory(trajectory_values), profile, p["mode"], int(p["seed"]), int(p["run"]),
+                    float(p["output_rate_hz"]) or None, float(p["duration_s"]) or None,
+                    bool(p["publish_covariance"]))
+        except (ValueError, TypeError, OSError, BagError) as error:
+            raise SystemExit(f"replay: bad parameters: {error}") from None
+        self.params = p
+        depth = int(p["queue_depth"])
+        if p["qos"] == "sensor_data":
+            imu_qos = QoSProfile(depth=depth, reliability=qos_profile_sensor_data.reliability,
+                                 durability=qos_profile_sensor_data.durability,
+                                 history=qos_profile_sensor_data.history)
+        else:
+            imu_qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+        self.imu_pub = self.create_publisher(Imu, "imu/data", imu_qos)
+        self.truth_pub = (self.create_publisher(Odometry, "ground_truth/odometry", depth)
+                          if p["publish_truth"] else None)
+        self.frame_id = p["frame_id"]
+        self.world_frame, self.base_link_frame = p["world_frame"], p["base_link_frame"]
+        self.start_stamp_ns: int | None = (round(float(p["start_stamp_s"]) * 1e9) if p["start_stamp_s"] > 0
+                                           else None)
+        self.published = 0
+        self.done = threading.Event()
+        self._stop = threading.Event()
+        self._imu_msg = Imu()
+        self._truth_msg = Odometry()
+        self._thread: threading.Thread | None = None
+        self._reset_client: Any = None
+        if isinstance(self.source, BagImuSource):
+            if p["loop"]:
+                self._reset_client = self.create_client(Trigger, p["reset_service"])
+            self.get_logger().info(
+                f"{len(self.source)} Imu messages from {self.source.path} ({self.source.format}, "
+                f"{self.source.topic}, {self.source.duration_s:.3f} s); rate factor {p['rate_factor']}"
+                f"{', looping' if p['loop'] else ''}")
+            if autostart:
+                self.start()
+            return
+        lat, lon, h = self.source.origin_lla_deg
+        self.get_logger().info(
+            f"{len(self.source)} readings ({p['mode']}, {self.source.data.output_rate_hz:g} Hz, "
+            f"{trajectory_values['type']}), start point {lat} deg, {lon} deg, {h} m; rate factor "
+            f"{p['rate_factor']}")
+        if autostart:
+            self.start()
+
+    def items(self) -> Iterator[ReplayItem]:
+        """The data source (the simulator, or the bag)."""
+        if isinstance(self.source, BagImuSource):
+            return self.source.items(bool(self.params["loop"]))
+        return self.source.items(int(self.params["truth_divider"]))
+
+    def publish_item(self, item: ReplayItem) -> tuple[int, int]:
+        """Publish one item now; returns its stamp ``(sec, nanosec)``."""
+        if item.stamp_ns is not None:
+            stamp_ns = item.stamp_ns
+        else:
+            if self.start_stamp_ns is None:
+                self.start_stamp_ns = self.get_clock().now().nanoseconds - round(item.t_s * 1e9)
+            stamp_ns = self.start_stamp_ns + round(item.t_s * 1e9)
+        sec, nanosec = cv.nanoseconds_to_stamp(stamp_ns)
+        cv.fill_imu(self._imu_msg, item.accel_b, item.gyro_b, sec, nanosec, item.frame_id or self.frame_id,
+                    item.accel_covariance, item.gyro_covariance)
+        self.imu_pub.publish(self._imu_msg)
+        if item.truth is not None and self.truth_pub is not None:
+            cv.fill_odometry(self._truth_msg, item.truth, sec, nanosec, self.world_frame,
+                             self.base_link_frame)
+            self.truth_pub.publish(self._truth_msg)
+        self.published += 1
+        return sec, nanosec
+
+    def run(self, items: Iterator[ReplayItem] | None = None) -> None:
+        """Wait for subscribers as configured, then publish ``items`` (default :meth:`items`) paced."""
+        p = self.params
+        wanted = int(p["wait_for_subscribers"])
+        deadline = time.monotonic() + float(p["wait_timeout_s"])
+        while wanted and self.imu_pub.get_subscription_count() < wanted and not self._stop.is_set():
+            if time.monotonic() > deadline:
+                self.get_logger().warning(f"only {self.imu_pub.get_subscription_count()} of {wanted} "
+                                          "subscribers after wait_timeout_s: starting anyway")
+                break
+            time.sleep(0.02)
+        if float(p["start_delay_s"]) > 0:
+            self._stop.wait(float(p["start_delay_s"]))
+        pacer = Pacer(float(p["rate_factor"]))
+        start = time.monotonic()
+        try:
+            for item in items if items is not None else self.items():
+                if self._stop.is_set() or not rclpy.ok(context=self.context):
+                    break
+                if getattr(item, "reset_before", False):  # bag loop: a new pass, a clean estimator
+                    if not self._reset_estimator():
+                        break
+                    pacer = Pacer(float(p["rate_factor"]))
+                pacer.wait(item.t_s)
+                self.publish_item(item)
+        except BagError as error:  # a bag that turns out corrupt part-way: stop, say why
+            self.get_logger().error(f"bag: {error}; stopped")
+        elapsed = time.monotonic() - start
+        self.get_logger().info(f"published {self.published} Imu messages in {elapsed:.2f} s "
+                               f"({pacer.late} more than 1 ms late)")
+        self.done.set()
+
+    def _reset_estimator(self) -> bool:
+        """Bag loop: let the estimator handle the last pass (all acknowledged, then ``loop_pause_s``:
+        topic and service are separate channels, so a reset must not overtake IMU messages still
+        queued), then call its reset service and wait for the answer; False: give up."""
+        self.imu_pub.wait_for_all_acked(Duration(seconds=5.0))
+        self._stop.wait(float(self.params["loop_pause_s"]))
+        if not self._reset_client.wait_for_service(timeout_sec=10.0):
+            self.get_logger().error(f"loop: no reset service {self.params['reset_service']!r}; stopping")
+            return False
+        future = self._reset_client.call_async(Trigger.Request())
+        deadline = time.monotonic() + 10.0
+        while not future.done() and not self._stop.is_set() and time.monotonic() < deadline:
+            time.sleep(0.005)  # the node is spun by main() (or the test's executor)
+        if not future.done() or future.result() is None or not future.result().success:
+            self.get_logger().error("loop: the estimator reset failed; stopping")
+            return False
+        self.get_logger().info(f"loop: estimator reset ({future.result().message})")
+        return True
+
+    def start(self) -> None:
+        """Run :meth:`run` in a background thread (publishing is thread-safe in rclpy)."""
+        self._thread = threading.Thread(target=self.run, name="replay", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+
+    def destroy_node(self) -> None:
+        self.stop()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point of ``ros2 run sins_ukf_ros replay``."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = ReplayNode()
+        exit_when_done = bool(node.params["exit_when_done"])
+        while rclpy.ok():
+            rclpy.spin_once(node, timeout_sec=0.1)
+            if exit_when_done and node.done.is_set():
+                # Let the last messages reach reliable subscribers before the process goes.
+                end = time.monotonic() + 0.5
+                while time.monotonic() < end:
+                    rclpy.spin_once(node, timeout_sec=0.05)
+                break
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,264 @@
+"""sins_ukf_ros.conversions: stamps, REP 145 Imu input, REP 103 Odometry and NavSatFix output.
+
+Runs against rclpy messages and rosbags' message dataclasses alike (no ROS graph needed).
+"""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from nav_msgs.msg import Odometry
+from rosbags.typesys import Stores, get_typestore
+from sensor_msgs.msg import Imu, NavSatFix
+
+from sins_ukf_core import quaternion as quat
+from sins_ukf_core.config import EstimatorConfig
+from sins_ukf_core.estimator import Estimator
+from sins_ukf_ros import conversions as cv
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+def _rosbags(msgtype: str, **fields):
+    return TYPESTORE.types[msgtype](**fields)
+
+
+def _bag_header(sec: int = 0, nanosec: int = 0, frame_id: str = ""):
+    stamp = _rosbags("builtin_interfaces/msg/Time", sec=sec, nanosec=nanosec)
+    return _rosbags("std_msgs/msg/Header", stamp=stamp, frame_id=frame_id)
+
+
+def _bag_vector(x=0.0, y=0.0, z=0.0):
+    return _rosbags("geometry_msgs/msg/Vector3", x=x, y=y, z=z)
+
+
+def _bag_imu(accel=(0.0, 0.0, 9.8), gyro=(0.0, 0.0, 0.0), accel_cov=None, gyro_cov=None, sec=5, nanosec=7):
+    return _rosbags(
+        "sensor_msgs/msg/Imu", header=_bag_header(sec, nanosec, "imu_link"),
+        orientation=_rosbags("geometry_msgs/msg/Quaternion", x=0.0, y=0.0, z=0.0, w=1.0),
+        orientation_covariance=np.zeros(9), angular_velocity=_bag_vector(*gyro),
+        angular_velocity_covariance=np.zeros(9) if gyro_cov is None else np.asarray(gyro_cov, dtype=float),
+        linear_acceleration=_bag_vector(*accel),
+        linear_acceleration_covariance=(np.zeros(9) if accel_cov is None
+                                        else np.asarray(accel_cov, dtype=float)),
+    )
+
+
+def _bag_odometry():
+    point = _rosbags("geometry_msgs/msg/Point", x=0.0, y=0.0, z=0.0)
+    orientation = _rosbags("geometry_msgs/msg/Quaternion", x=0.0, y=0.0, z=0.0, w=1.0)
+    pose = _rosbags("geometry_msgs/msg/PoseWithCovariance",
+                    pose=_rosbags("geometry_msgs/msg/Pose", position=point, orientation=orientation),
+                    covariance=np.zeros(36))
+    twist = _rosbags("geometry_msgs/msg/TwistWithCovariance",
+                     twist=_rosbags("geometry_msgs/msg/Twist", linear=_bag_vector(), angular=_bag_vector()),
+                     covariance=np.zeros(36))
+    return _rosbags("nav_msgs/msg/Odometry", header=_bag_header(), child_frame_id="", pose=pose, twist=twist)
+
+
+def _solution(yaw_deg: float = 0.0, states: int = 16):
+    config = EstimatorConfig(states=states, initial_rpy_deg=[0.0, 0.0, yaw_deg],
+                             initial_velocity_enu_m_s=[1.0, 2.0, 0.0])
+    estimator = Estimator(config)
+    for k in range(20):
+        estimator.step(0.01 * k, [0.0, 0.0, 9.81], [0.0, 0.0, 0.0])
+    return estimator.solution()
+
+
+# --- stamps --------------------------------------------------------------------------------------
+@pytest.mark.parametrize(("t", "expected"), [
+    (0.0, (0, 0)), (1.5, (1, 500_000_000)), (1.9999999999, (2, 0)), (-0.25, (-1, 750_000_000)),
+    (1_700_000_000.123456789, (1_700_000_000, 123456716)),
+])
+def test_seconds_to_stamp(t, expected):
+    sec, nanosec = cv.seconds_to_stamp(t)
+    assert 0 <= nanosec < 1_000_000_000
+    assert sec == expected[0]
+    assert abs(nanosec - expected[1]) <= 300  # float64 resolution at 1.7e9 s is ~240 ns
+
+
+def test_stamp_round_trip_and_non_finite():
+    stamp = SimpleNamespace(sec=12, nanosec=345_678_901)
+    assert cv.stamp_to_nanoseconds(stamp) == 12_345_678_901
+    assert cv.stamp_to_seconds(stamp) == pytest.approx(12.345678901, abs=1e-12)
+    assert cv.seconds_to_stamp(cv.stamp_to_seconds(stamp)) == (12, 345_678_901)
+    assert cv.nanoseconds_to_stamp(12_345_678_901) == (12, 345_678_901)
+    with pytest.raises(ValueError):
+        cv.seconds_to_stamp(math.nan)
+
+
+def test_quaternion_order_is_swapped_only_here():
+    q = quat.from_rpy(0.0, 0.0, math.pi / 2)  # scalar first
+    x, y, z, w = cv.quaternion_to_xyzw(q)
+    assert (x, y) == (0.0, 0.0)
+    assert z == pytest.approx(math.sin(math.pi / 4)) and w == pytest.approx(math.cos(math.pi / 4))
+    np.testing.assert_allclose(cv.quaternion_from_xyzw(x, y, z, w), q)
+
+
+# --- Imu in (REP 145) -----------------------------------------------------------------------------
+def test_covariance_status():
+    assert cv.covariance_status([-1.0] + [0.0] * 8) == cv.COVARIANCE_ABSENT
+    assert cv.covariance_status([0.0] * 9) == cv.COVARIANCE_UNKNOWN
+    assert cv.covariance_status(cv.imu_covariance(0.1)) == cv.COVARIANCE_GIVEN
+
+
+@pytest.mark.parametrize("flavour", ["rclpy", "rosbags"])
+def test_imu_reading_values_stamp_frame(flavour):
+    accel, gyro = (0.1, -0.2, 9.8), (0.01, 0.02, -0.03)
+    if flavour == "rclpy":
+        msg = cv.fill_imu(Imu(), accel, gyro, 5, 7, "imu_link")
+        msg.orientation.x = math.nan  # ignored
+    else:
+        msg = _bag_imu(accel, gyro)
+    reading = cv.imu_reading_from_msg(msg, use_message_covariance=True)
+    np.testing.assert_array_equal(reading.accel_b, accel)
+    np.testing.assert_array_equal(reading.gyro_b, gyro)
+    assert reading.stamp_ns == 5_000_000_007
+    assert reading.t == pytest.approx(5.000000007, abs=1e-12)
+    assert reading.frame_id == "imu_link"
+    assert reading.r is None  # all-zero covariances: unknown, configured noise
+    assert reading.absent == ()
+
+
+def test_imu_message_covariance_used_only_when_asked():
+    msg = cv.fill_imu(Imu(), (0, 0, 9.8), (0, 0, 0), 1, 0, "imu_link",
+                      cv.imu_covariance([0.1, 0.2, 0.3]), cv.imu_covariance(0.01))
+    assert cv.imu_reading_from_msg(msg, use_message_covariance=False).r is None
+    r = cv.imu_reading_from_msg(msg, use_message_covariance=True).r
+    np.testing.assert_allclose(np.diag(r), [0.01, 0.04, 0.09, 1e-4, 1e-4, 1e-4])
+    assert np.count_nonzero(r - np.diag(np.diag(r))) == 0
+
+
+def test_imu_one_unknown_block_filled_from_configured_noise():
+    msg = _bag_imu(accel_cov=cv.imu_covariance(0.1))
+    assert cv.imu_reading_from_msg(msg, True).r is None  # no default given: configured noise for all
+    r = cv.imu_reading_from_msg(msg, True, accel_noise_std_m_s2=0.5, gyro_noise_std_rad_s=0.02).r
+    np.testing.assert_allclose(np.diag(r), [0.01] * 3 + [4e-4] * 3)
+
+
+def test_imu_absent_field_reported():
+    msg = _bag_imu(gyro_cov=[-1.0] + [0.0] * 8)
+    reading = cv.imu_reading_from_msg(msg, True)
+    assert reading.absent == (cv.GYRO_FIELD,)
+    assert reading.r is None
+
+
+def test_fill_imu_marks_orientation_absent():
+    msg = cv.fill_imu(Imu(), (1, 2, 3), (4, 5, 6), 3, 4, "imu_link", cv.imu_covariance(0.2))
+    assert msg.orientation_covariance[0] == -1.0
+    assert msg.linear_acceleration_covariance[0] == pytest.approx(0.04)
+    assert not np.any(msg.angular_velocity_covariance)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id) == (3, 4, "imu_link")
+
+
+# --- Odometry out (REP 103) ---------------------------------------------------------------------
+def test_symmetric_psd_repairs_and_refuses_nan():
+    m = np.array([[1.0, 2.0], [2.0 + 1e-9, 1.0]])  # eigenvalues 3 and -1
+    repaired = cv.symmetric_psd(m)
+    np.testing.assert_array_equal(repaired, repaired.T)
+    assert np.linalg.eigvalsh(repaired).min() >= -1e-12
+    np.testing.assert_allclose(repaired, [[1.5, 1.5], [1.5, 1.5]], atol=1e-8)
+    with pytest.raises(ValueError):
+        cv.symmetric_psd(np.array([[math.nan]]))
+
+
+def test_odometry_fields_from_estimator_solution():
+    solution = _solution(yaw_deg=90.0)
+    fields = cv.odometry_fields(solution)
+    np.testing.assert_allclose(fields.position, solution.p_n)
+    assert fields.orientation[2] == pytest.approx(math.sin(math.pi / 4), abs=1e-3)
+    assert fields.orientation[3] == pytest.approx(math.cos(math.pi / 4), abs=1e-3)
+    np.testing.assert_allclose(fields.linear, solution.v_b)
+    np.testing.assert_allclose(fields.angular, solution.w_eb_b)
+    for cov in (fields.pose_covariance, fields.twist_covariance):
+        c = np.array(cov).reshape(6, 6)
+        assert np.isfinite(c).all()
+        np.testing.assert_array_equal(c, c.T)
+        assert np.linalg.eigvalsh(c).min() >= -1e-12 * np.abs(c).max()
+    pose = np.array(fields.pose_covariance).reshape(6, 6)
+    np.testing.assert_allclose(pose, solution.cov_pose_n, atol=1e-15)
+
+
+def test_odometry_covariance_rep103_order():
+    """Row-major 6x6 over (x, y, z, rot X, rot Y, rot Z): element [i*6+i] is variance i."""
+    diag = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+    cov = np.diag(diag)
+    cov[0, 5] = cov[5, 0] = 0.5  # x with rotation about Z
+    solution = SimpleNamespace(p_n=np.zeros(3), q_nb=np.array([1.0, 0, 0, 0]), v_b=np.zeros(3),
+                               w_eb_b=np.zeros(3), cov_pose_n=cov, cov_twist_b=np.diag(diag[::-1]))
+    msg = cv.fill_odometry(Odometry(), cv.odometry_fields(solution), 1, 2, "odom", "base_link")
+    for i in range(6):
+        assert msg.pose.covariance[7 * i] == diag[i]
+        assert msg.twist.covariance[7 * i] == diag[5 - i]
+    assert msg.pose.covariance[5] == 0.5 and msg.pose.covariance[30] == 0.5
+    assert msg.pose.pose.orientation.w == 1.0
+
+
+def test_odometry_fields_refuse_non_finite():
+    solution = SimpleNamespace(p_n=np.array([0.0, math.nan, 0.0]), q_nb=np.array([1.0, 0, 0, 0]),
+                               v_b=np.zeros(3), w_eb_b=np.zeros(3), cov_pose_n=np.eye(6),
+                               cov_twist_b=np.eye(6))
+    with pytest.raises(ValueError):
+        cv.odometry_fields(solution)
+    solution.p_n = np.zeros(3)
+    solution.cov_twist_b = np.full((6, 6), math.inf)
+    with pytest.raises(ValueError):
+        cv.odometry_fields(solution)
+
+
+@pytest.mark.parametrize("flavour", ["rclpy", "rosbags"])
+def test_fill_odometry_both_message_flavours(flavour):
+    solution = _solution(yaw_deg=30.0)
+    fields = cv.odometry_fields(solution)
+    msg = Odometry() if flavour == "rclpy" else _bag_odometry()
+    cv.fill_odometry(msg, fields, 17, 123, "odom", "base_link")
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (17, 123)
+    assert (msg.header.frame_id, msg.child_frame_id) == ("odom", "base_link")
+    assert msg.pose.pose.position.x == fields.position[0]
+    assert msg.pose.pose.orientation.z == fields.orientation[2]
+    assert msg.twist.twist.linear.y == fields.linear[1]
+    np.testing.assert_array_equal(np.asarray(msg.pose.covariance), fields.pose_covariance)
+    np.testing.assert_array_equal(np.asarray(msg.twist.covariance), fields.twist_covariance)
+    back = cv.odometry_from_msg(msg)
+    np.testing.assert_allclose(back["q"], solution.q_nb, atol=1e-15)
+    assert back["stamp_ns"] == 17_000_000_123
+
+
+def test_odometry_fields_ecef():
+    solution = _solution(yaw_deg=10.0, states=28)
+    fields = cv.odometry_fields(solution, frame="ecef")
+    np.testing.assert_allclose(fields.position, solution.r_e)
+    q = cv.quaternion_from_xyzw(*fields.orientation)
+    np.testing.assert_allclose(q, solution.q_eb / np.linalg.norm(solution.q_eb), atol=1e-15)
+    pose = np.array(fields.pose_covariance).reshape(6, 6)
+    np.testing.assert_allclose(pose[:3, :3], solution.cov_r_e, rtol=1e-12)
+    np.testing.assert_allclose(pose[3:, 3:], solution.cov_theta_e, rtol=1e-9, atol=1e-18)
+    with pytest.raises(ValueError):
+        cv.odometry_fields(solution, frame="ned")
+
+
+def test_truth_odometry_fields():
+    fields = cv.truth_odometry_fields([1, 2, 3], quat.from_rpy(0.1, 0.2, 0.3), [4, 5, 6], [0, 0, 0.1])
+    assert fields.position == (1.0, 2.0, 3.0)
+    assert not any(fields.pose_covariance)
+
+
+# --- NavSatFix out -------------------------------------------------------------------------------
+def test_navsatfix_fields():
+    solution = _solution()
+    fields = cv.navsatfix_fields(solution)
+    config = EstimatorConfig()
+    assert fields.latitude_deg == pytest.approx(math.degrees(solution.lla[0]), abs=1e-12)
+    assert fields.longitude_deg == pytest.approx(math.degrees(solution.lla[1]), abs=1e-12)
+    assert fields.latitude_deg == pytest.approx(config.initial_latitude_deg, abs=1e-4)  # moved < 1 m
+    assert fields.altitude_m == pytest.approx(solution.lla[2])
+    cov = np.array(fields.position_covariance).reshape(3, 3)
+    # Near the origin, ENU at the position is the ENU frame of the pose covariance.
+    np.testing.assert_allclose(cov, solution.cov_pose_n[:3, :3], rtol=1e-6, atol=1e-12)
+    msg = cv.fill_navsatfix(NavSatFix(), fields, 3, 4, "base_link")
+    assert msg.position_covariance_type == NavSatFix.COVARIANCE_TYPE_KNOWN
+    assert msg.status.status == msg.status.STATUS_FIX
+    assert msg.latitude == fields.latitude_deg and msg.header.frame_id == "base_link"

@@ -1,0 +1,250 @@
+"""The estimator node's plain-Python layer (no ROS graph): per-message logic, bad input,
+parameters, reset, set_pose, diagnostics; and the parameter files."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from sensor_msgs.msg import Imu
+
+from sins_ukf_core import quaternion as quat
+from sins_ukf_core.config import EstimatorConfig, load_parameter_mapping
+from sins_ukf_ros import conversions as cv
+from sins_ukf_ros.estimator_core import (
+    ALL_REJECTION_REASONS,
+    DiagnosticsReport,
+    EstimatorRunner,
+    RunnerOptions,
+)
+from sins_ukf_ros.estimator_node import NODE_PARAMETERS
+from sins_ukf_ros.replay_node import REPLAY_PARAMETERS
+
+PARAMS = Path(__file__).resolve().parents[1] / "params"
+G = 9.81
+
+
+def _imu(k: int, accel=(0.0, 0.0, G), gyro=(0.0, 0.0, 0.0), frame="imu_link", sec=1000, dt_ns=10_000_000):
+    ns = sec * 1_000_000_000 + k * dt_ns
+    return cv.fill_imu(Imu(), accel, gyro, *cv.nanoseconds_to_stamp(ns), frame)
+
+
+def _runner(**options) -> EstimatorRunner:
+    return EstimatorRunner(EstimatorConfig(), RunnerOptions(**options))
+
+
+def test_every_accepted_message_gives_an_output_with_its_stamp():
+    runner = _runner()
+    for k in range(20):
+        result = runner.process(_imu(k))
+        assert result.status == ("initialised" if k == 0 else "updated")
+        assert (result.output.stamp_sec, result.output.stamp_nanosec) == (1000, k * 10_000_000)
+    assert runner.counters["published"] == 20
+    assert runner.median_step_time_s() > 0
+
+
+def test_publish_divider():
+    runner = _runner(publish_divider=3)
+    outputs = [runner.process(_imu(k)).output for k in range(9)]
+    assert [o is not None for o in outputs] == [True, False, False] * 3
+
+
+@pytest.mark.parametrize(("msg_change", "reason"), [
+    (lambda m: setattr(m.linear_acceleration, "y", math.nan), "non_finite"),
+    (lambda m: setattr(m.angular_velocity, "z", math.inf), "non_finite"),
+    (lambda m: setattr(m.header, "frame_id", "other_link"), "frame_id_changed"),
+    (lambda m: (setattr(m.header.stamp, "sec", 0), setattr(m.header.stamp, "nanosec", 0)), "zero_stamp"),
+    (lambda m: setattr(m.header.stamp, "sec", 999), "stale_stamp"),
+    (lambda m: setattr(m.header.stamp, "nanosec", 40_000_000), "duplicate_stamp"),
+    (lambda m: m.angular_velocity_covariance.__setitem__(0, -1.0), "absent_field"),
+])
+def test_bad_input_is_counted_and_changes_nothing(msg_change, reason):
+    runner = _runner()
+    for k in range(5):
+        runner.process(_imu(k))
+    before = runner.estimator.solution()
+    bad = _imu(5)
+    msg_change(bad)
+    result = runner.process(bad)
+    assert result.rejected and result.reason == reason and result.output is None
+    assert runner.rejection_counts()[reason] == 1
+    assert sum(runner.rejection_counts().values()) == 1
+    np.testing.assert_array_equal(runner.estimator.solution().r_e, before.r_e)
+    # and the next good message goes through
+    assert runner.process(_imu(6)).output is not None
+
+
+def test_message_covariance_flag_and_bad_covariance():
+    runner = _runner(use_message_covariance=True)
+    runner.process(_imu(0))
+    msg = _imu(1)
+    msg.linear_acceleration_covariance = np.array([-0.5, 0, 0, 0, -0.5, 0, 0, 0, -0.5])
+    assert runner.process(msg).reason == "bad_covariance"
+    msg = _imu(2)
+    msg.linear_acceleration_covariance = cv.imu_covariance(0.02)
+    assert runner.process(msg).status == "updated"
+
+
+def test_no_nan_reaches_the_output_under_hostile_input():
+    runner = _runner()
+    rng = np.random.default_rng(4)
+    for k in range(300):
+        accel = rng.normal(0, 3, 3) + np.array([0, 0, G])
+        gyro = rng.normal(0, 0.3, 3)
+        if k % 7 == 3:
+            accel[rng.integers(3)] = rng.choice([math.nan, math.inf, -math.inf, 1e300])
+        step = k if k % 11 else k - 3  # some stamps go backwards
+        out = runner.process(_imu(step, accel, gyro)).output
+        if out is not None:
+            for values in (out.odometry.position, out.odometry.orientation, out.odometry.pose_covariance,
+                           out.odometry.linear, out.odometry.angular, out.odometry.twist_covariance):
+                assert np.isfinite(values).all()
+    counts = runner.rejection_counts()
+    assert counts["non_finite"] > 0 and counts["stale_stamp"] + counts["duplicate_stamp"] > 0
+
+
+def test_gap_reinitialises_and_saturation_predicts():
+    runner = _runner()
+    runner.process(_imu(0))
+    runner.process(_imu(1))
+    assert runner.process(_imu(500)).status == "reinitialised"  # 5 s > max_gap_s
+    assert runner.process(_imu(501, accel=(200.0, 0.0, G))).status == "predicted"
+    events = runner.event_counts()
+    assert events["reinitialised"] == 1 and events["saturated"] == 1
+
+
+def test_parameter_changes_runtime_deferred_and_refused():
+    runner = _runner()
+    runner.process(_imu(0))
+    check = runner.check_changes({"accel_noise_std_m_s2": 0.2})
+    assert check.ok and check.deferred == ()
+    runner.apply_changes(check)
+    assert runner.config.accel_noise_std_m_s2 == 0.2
+    # refused, with the reason, old value kept
+    for changes, fragment in (({"accel_noise_std_m_s2": -1.0}, "outside"),
+                              ({"integrator": "euler"}, "not one of"),
+                              ({"initial_rpy_deg": [1.0, 2.0]}, "list of 3"),
+                              ({"publish_divider": 0}, "publish_divider"),
+                              ({"no_such_parameter": 1}, "no_such_parameter")):
+        check = runner.check_changes(changes)
+        assert not check.ok and fragment in check.reason, check.reason
+    assert runner.config.accel_noise_std_m_s2 == 0.2
+    # structural: accepted, waits for reset
+    check = runner.check_changes({"states": 28, "initial_latitude_deg": 10.0})
+    assert check.ok and set(check.deferred) == {"states", "initial_latitude_deg"} and "reset" in check.reason
+    runner.apply_changes(check)
+    assert runner.estimator.model.states == 16
+    assert runner.process(_imu(1)).status == "updated"
+    text = runner.reset()
+    assert "states" in text and runner.deferred == set()
+    assert runner.process(_imu(2)).status == "initialised"
+    assert runner.estimator.model.states == 28
+    assert math.degrees(runner.estimator.solution().lla[0]) == pytest.approx(10.0)
+
+
+def test_reset_restarts_at_the_origin():
+    runner = _runner()
+    for k in range(100):
+        runner.process(_imu(k, accel=(1.0, 0.0, G)))
+    assert runner.estimator.solution().p_n[0] > 0.1
+    runner.reset()
+    assert not runner.estimator.initialised
+    out = runner.process(_imu(100)).output
+    assert np.linalg.norm(out.odometry.position) < 1e-9
+    assert runner.counters["resets"] == 1
+
+
+def test_set_pose():
+    runner = _runner()
+    for k in range(10):
+        runner.process(_imu(k))
+    q = quat.from_rpy(0.0, 0.0, math.radians(90.0))
+    cov = np.zeros(36)
+    cov[0] = cov[7] = cov[14] = 4.0
+    runner.set_pose([10.0, -5.0, 2.0], q, cov)
+    result = runner.process(_imu(10))
+    assert result.status == "initialised"
+    np.testing.assert_allclose(result.output.odometry.position, [10.0, -5.0, 2.0], atol=1e-6)
+    np.testing.assert_allclose(cv.quaternion_from_xyzw(*result.output.odometry.orientation), q, atol=1e-9)
+    pose_cov = np.array(result.output.odometry.pose_covariance).reshape(6, 6)
+    np.testing.assert_allclose(np.diag(pose_cov)[:3], 4.0, rtol=1e-6)
+    with pytest.raises(ValueError):
+        runner.set_pose([0.0, math.nan, 0.0], q)
+    with pytest.raises(ValueError):
+        runner.set_pose([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0])
+
+
+def test_diagnostics_report():
+    now = [0.0]
+    runner = _runner()
+    report = DiagnosticsReport(runner, clock=lambda: now[0])
+    level, _, _ = report.report()
+    assert level == DiagnosticsReport.STALE
+    for k in range(50):
+        runner.process(_imu(k))
+    bad = _imu(50)
+    bad.linear_acceleration.x = math.nan
+    runner.process(bad)
+    now[0] = 2.0
+    level, message, values = report.report()
+    values = dict(values)
+    assert level == DiagnosticsReport.WARN and "rejected" in message
+    assert float(values["input rate (Hz)"]) == pytest.approx(25.5)
+    assert values["rejected: non_finite"] == "1" and values["messages rejected"] == "1"
+    assert all(f"rejected: {r}" in values for r in ALL_REJECTION_REASONS)
+    assert float(values["median step time (ms)"]) > 0
+    runner.process(_imu(51))
+    now[0] = 3.0
+    assert report.report()[0] == DiagnosticsReport.OK
+
+
+# --- parameter files ---------------------------------------------------------------------------
+def _documented_keys(path: Path) -> dict[str, str]:
+    """Each parameter key of a ROS YAML file with the comment block just above it."""
+    keys, comment = {}, []
+    for line in path.read_text(encoding="utf-8").splitlines():
+        stripped = line.strip()
+        if stripped.startswith("#"):
+            comment.append(stripped)
+        elif re.match(r"^[a-z_0-9]+:", stripped) and line.startswith("    "):
+            keys[stripped.split(":")[0]] = " ".join(comment)
+            comment = []
+        elif not stripped:
+            comment = []
+    return keys
+
+
+@pytest.mark.parametrize("name", ["estimator.yaml", "paper_16.yaml", "paper_28.yaml"])
+def test_estimator_parameter_files_cover_and_document_everything(name):
+    path = PARAMS / name
+    config = EstimatorConfig.from_yaml(path, other_keys=NODE_PARAMETERS)
+    values = load_parameter_mapping(path, "estimator")
+    expected = set(EstimatorConfig.field_names()) | set(NODE_PARAMETERS)
+    assert set(values) == expected
+    documented = _documented_keys(path)
+    for key in expected:
+        assert "Default" in documented[key], f"{name}: {key} lacks a documented default"
+    assert (config.states == 28) == (name == "paper_28.yaml")
+    # typed as the node declares them (a float written as 200 would be refused by rclpy)
+    defaults = EstimatorConfig().to_dict()
+    for field in dataclasses.fields(EstimatorConfig):
+        assert type(values[field.name]) is type(defaults[field.name]), field.name
+
+
+def test_replay_parameter_file():
+    path = PARAMS / "replay.yaml"
+    values = yaml.safe_load(path.read_text(encoding="utf-8"))["replay"]["ros__parameters"]
+    assert set(values) - {"trajectory"} == set(REPLAY_PARAMETERS)
+    documented = _documented_keys(path)
+    for key in REPLAY_PARAMETERS:
+        assert "Default" in documented[key], key
+        assert type(values[key]) is type(REPLAY_PARAMETERS[key][0]), key
+    estimator = load_parameter_mapping(PARAMS / "estimator.yaml", "estimator")
+    trajectory = values["trajectory"]
+    origin = tuple(estimator[f"initial_{k}"] for k in ("latitude_deg", "longitude_deg", "height_m"))
+    assert origin == (trajectory["lat_deg"], trajectory["lon_deg"], trajectory["h_m"])

@@ -1,0 +1,159 @@
+"""The package as users get it: ``colcon build`` into a temporary prefix, the executables found
+through ``ament_index_python`` exactly as ``ros2 run`` finds them, and the installed ``replay``
+and ``estimator`` started as processes the way ``ros2 run`` starts them
+(``<prefix>/lib/sins_ukf_ros/<exe> --ros-args --params-file ...``), importing the code from the
+install prefix only.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from nav_msgs.msg import Odometry
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from ros_helpers import domain_id, isolate_environment, ros_context, spin_until
+
+from sins_ukf_ros import conversions as cv
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+ROOT = Path(__file__).resolve().parents[1]
+VENV_BIN = Path(sys.executable).parent
+DOMAIN = domain_id(60)
+PACKAGE = "sins_ukf_ros"
+SKIP = ("build", "install", "log", "out", "__pycache__", "*.egg-info")
+
+
+def _copy_ignore(directory: str, names: list[str]) -> set[str]:
+    """The source tree without virtual environments, VCS data, build products and caches."""
+    ignored = shutil.ignore_patterns(*SKIP)(directory, names)
+    return ignored | {n for n in names if n.startswith(".")}
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory):
+    """Build a copy of the package with colcon; returns (install prefix, environment for its processes)."""
+    workspace = tmp_path_factory.mktemp("colcon_ws")
+    shutil.copytree(ROOT, workspace / "src" / PACKAGE, ignore=_copy_ignore)
+    env = dict(os.environ, PATH=f"{VENV_BIN}{os.pathsep}{os.environ.get('PATH', '')}")
+    env.pop("PYTHONPATH", None)
+    result = subprocess.run(
+        [str(VENV_BIN / "colcon"), "--log-base", str(workspace / "log"), "build", "--base-paths",
+         str(workspace / "src"), "--build-base", str(workspace / "build"), "--install-base",
+         str(workspace / "install")],
+        cwd=workspace, env=env, capture_output=True, text=True, timeout=300, check=False)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    prefix = workspace / "install" / PACKAGE
+    site = prefix / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}" / "site-packages"
+    assert (site / "sins_ukf_core").is_dir() and (site / "sins_ukf_ros").is_dir()
+    # What sourcing install/setup.bash does for this package: the prefix on AMENT_PREFIX_PATH,
+    # its site-packages on PYTHONPATH. Nothing from the source tree.
+    run_env = isolate_environment(DOMAIN) | {"AMENT_PREFIX_PATH": str(prefix), "PYTHONPATH": str(site),
+                                             "PYTHONUNBUFFERED": "1"}
+    return prefix, run_env, workspace
+
+
+def _ros2_run_path(prefix: Path, executable: str) -> Path:
+    """Where ``ros2 run sins_ukf_ros <executable>`` looks: the package's prefix from the ament index."""
+    from ament_index_python.packages import get_package_prefix, get_package_share_directory
+
+    saved = os.environ.get("AMENT_PREFIX_PATH")
+    os.environ["AMENT_PREFIX_PATH"] = str(prefix)
+    try:
+        found = Path(get_package_prefix(PACKAGE))
+        share = Path(get_package_share_directory(PACKAGE))
+    finally:
+        if saved is None:
+            os.environ.pop("AMENT_PREFIX_PATH")
+        else:
+            os.environ["AMENT_PREFIX_PATH"] = saved
+    assert found == prefix
+    assert (share / "package.xml").is_file()
+    assert (found / "share" / "ament_index" / "resource_index" / "packages" / PACKAGE).is_file()
+    path = found / "lib" / PACKAGE / executable
+    assert path.is_file() and os.access(path, os.X_OK), path
+    return path
+
+
+def test_colcon_build_installs_both_executables_and_the_parameter_files(installed):
+    prefix, env, workspace = installed
+    for executable in ("estimator", "replay"):
+        _ros2_run_path(prefix, executable)
+    for name in ("estimator.yaml", "paper_16.yaml", "paper_28.yaml", "replay.yaml", "adis16354.yaml"):
+        assert (prefix / "share" / PACKAGE / "params" / name).is_file()
+    # The installed code is what runs, not the source tree.
+    probe = subprocess.run([sys.executable, "-c", "import sins_ukf_core, sins_ukf_ros.estimator_node as m; "
+                            "print(sins_ukf_core.__file__); print(m.__file__)"],
+                           cwd=workspace, env=env, capture_output=True, text=True, timeout=60, check=True)
+    for line in probe.stdout.split():
+        assert line.startswith(str(prefix)), probe.stdout
+
+
+def test_installed_estimator_refuses_a_bad_parameter(installed):
+    prefix, env, workspace = installed
+    exe = _ros2_run_path(prefix, "estimator")
+    result = subprocess.run([str(exe), "--ros-args", "-p", "integrator:=euler"], cwd=workspace, env=env,
+                            capture_output=True, text=True, timeout=60, check=False)
+    assert result.returncode != 0
+    assert "integrator" in result.stderr and "euler" in result.stderr
+
+
+def test_replay_into_estimator_as_ros2_run_starts_them(installed):
+    prefix, env, workspace = installed
+    share = prefix / "share" / PACKAGE / "params"
+    estimator_cmd = [str(_ros2_run_path(prefix, "estimator")), "--ros-args", "--params-file",
+                     str(share / "estimator.yaml"), "-p", "qos:=reliable", "-p", "queue_depth:=2000"]
+    duration_s = 2.0
+    replay_cmd = [str(_ros2_run_path(prefix, "replay")), "--ros-args", "--params-file",
+                  str(share / "replay.yaml"), "-p", "qos:=reliable", "-p", "queue_depth:=2000",
+                  "-p", f"duration_s:={duration_s}", "-p", "wait_for_subscribers:=1",
+                  "-p", "start_delay_s:=1.0", "-p", "rate_factor:=1.0"]
+    with ros_context(DOMAIN) as (context, executor):
+        listener = rclpy.create_node("listener", context=context)
+        executor.add_node(listener)
+        odometry: list[Odometry] = []
+        truth: dict[tuple[int, int], Odometry] = {}
+        qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+        listener.create_subscription(Odometry, "odometry/filtered", odometry.append, qos)
+        listener.create_subscription(
+            Odometry, "ground_truth/odometry",
+            lambda m: truth.__setitem__((m.header.stamp.sec, m.header.stamp.nanosec), m), qos)
+        estimator = subprocess.Popen(estimator_cmd, cwd=workspace, env=env, stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True)
+        replay = None
+        try:
+            assert spin_until(executor, lambda: listener.count_publishers("odometry/filtered") == 1,
+                              timeout_s=20.0)
+            replay = subprocess.Popen(replay_cmd, cwd=workspace, env=env, stdout=subprocess.PIPE,
+                                      stderr=subprocess.STDOUT, text=True)
+            deadline = time.monotonic() + 60.0
+            while replay.poll() is None and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
+            assert replay.returncode == 0, replay.stdout.read()  # exit_when_done
+            expected = round(819.2 * duration_s) + 1
+            spin_until(executor, lambda: len(odometry) >= expected and len(truth) >= expected, timeout_s=10.0)
+        finally:
+            for process in (replay, estimator):
+                if process is not None and process.poll() is None:
+                    process.terminate()
+            output = estimator.communicate(timeout=20)[0]
+        assert len(truth) == expected, output
+        # Reliable QoS end to end: every Imu message gave its odometry, stamped as the Imu message
+        # (= as the truth), in the frames of estimator.yaml.
+        assert len(odometry) == expected, output
+        assert all((m.header.stamp.sec, m.header.stamp.nanosec) in truth for m in odometry)
+        assert {(m.header.frame_id, m.child_frame_id) for m in odometry} == {("odom", "base_link")}
+        last = cv.odometry_from_msg(odometry[-1])
+        true = cv.odometry_from_msg(truth[(odometry[-1].header.stamp.sec, odometry[-1].header.stamp.nanosec)])
+        assert np.all(np.isfinite(last["pose_covariance"]))
+        # 2 s of 20 m/s^2: 40 m; real sensors into 16 states drift, but not by the whole distance
+        assert np.linalg.norm(true["position"]) > 35.0
+        assert np.linalg.norm(last["position"] - true["position"]) < 10.0

@@ -1,0 +1,264 @@
+"""The estimator and replay nodes in-process (launch-free): topics, stamps, frames, covariances,
+accuracy against the truth, parameters through the parameter services, bad input in
+/diagnostics, reset and set_pose.
+
+Each test has a private rclpy context on this module's own ROS domain with localhost discovery
+(:mod:`ros_helpers`); messages go through the middleware as between separate processes.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from ros_helpers import domain_id, ros_context, spin_until
+from sensor_msgs.msg import Imu
+from std_srvs.srv import Trigger
+
+from sins_ukf_core import quaternion as quat
+from sins_ukf_core.config import load_parameter_mapping
+from sins_ukf_ros import conversions as cv
+from sins_ukf_ros.estimator_node import EstimatorNode
+from sins_ukf_ros.replay_core import simulated_source
+from sins_ukf_ros.replay_node import ReplayNode
+
+pytestmark = pytest.mark.ros
+
+PARAMS = Path(__file__).resolve().parents[1] / "params"
+DOMAIN = domain_id(20)
+RELIABLE = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def _overrides(values: dict) -> list[Parameter]:
+    return [Parameter(name, value=value) for name, value in values.items()]
+
+
+class Harness:
+    """An estimator node and a peer node that feeds it and records what it publishes."""
+
+    def __init__(self, context, executor, **parameters) -> None:
+        self.executor = executor
+        self.node = EstimatorNode(context=context, parameter_overrides=_overrides(parameters))
+        self.peer = rclpy.create_node("peer", context=context)
+        self.odometry: list[Odometry] = []
+        self.diagnostics: list[DiagnosticArray] = []
+        self.truth: dict[tuple[int, int], Odometry] = {}
+        self.peer.create_subscription(Odometry, "odometry/filtered", self.odometry.append, RELIABLE)
+        self.peer.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, 100)
+        self.peer.create_subscription(
+            Odometry, "ground_truth/odometry",
+            lambda m: self.truth.__setitem__((m.header.stamp.sec, m.header.stamp.nanosec), m), RELIABLE)
+        self.imu_pub = self.peer.create_publisher(Imu, "imu/data", RELIABLE)
+        self.set_pose_pub = self.peer.create_publisher(PoseWithCovarianceStamped, "set_pose", 10)
+        self.set_params = self.peer.create_client(SetParameters, "/estimator/set_parameters")
+        self.get_params = self.peer.create_client(GetParameters, "/estimator/get_parameters")
+        self.reset = self.peer.create_client(Trigger, "reset")
+        executor.add_node(self.node)
+        executor.add_node(self.peer)
+        assert spin_until(executor, lambda: self.imu_pub.get_subscription_count() == 1
+                          and self.node.odometry_pub.get_subscription_count() == 1
+                          and self.set_params.service_is_ready() and self.reset.service_is_ready()
+                          and self.set_pose_pub.get_subscription_count() == 1)
+
+    def send(self, msg: Imu, expect_output: bool = True) -> None:
+        """Publish one Imu message and spin until the node has handled it (and its odometry arrived)."""
+        received, published = self.node.runner.counters["received"], len(self.odometry)
+        self.imu_pub.publish(msg)
+        assert spin_until(self.executor, lambda: self.node.runner.counters["received"] > received)
+        if expect_output:
+            assert spin_until(self.executor, lambda: len(self.odometry) > published)
+
+    def call(self, client, request):
+        future = client.call_async(request)
+        assert spin_until(self.executor, future.done)
+        return future.result()
+
+    def set_parameters(self, **values):
+        request = SetParameters.Request(parameters=[p.to_parameter_msg() for p in _overrides(values)])
+        return self.call(self.set_params, request).results
+
+    def latest_diagnostics(self, after: int) -> dict[str, str]:
+        assert spin_until(self.executor, lambda: len(self.diagnostics) > after, timeout_s=3.0)
+        status = self.diagnostics[-1].status[0]
+        return {kv.key: kv.value for kv in status.values}
+
+
+def _imu(k: int, accel=(0.0, 0.0, 9.81), gyro=(0.0, 0.0, 0.0), frame="imu_link", dt_ns=10_000_000) -> Imu:
+    return cv.fill_imu(Imu(), accel, gyro, *cv.nanoseconds_to_stamp(1_700_000_000 * 10**9 + k * dt_ns), frame)
+
+
+def _finite(msg: Odometry) -> bool:
+    d = cv.odometry_from_msg(msg)
+    return all(np.isfinite(v).all() for v in d.values())
+
+
+@pytest.fixture
+def ros():
+    with ros_context(DOMAIN) as (context, executor):
+        yield context, executor
+
+
+def test_odometry_for_every_imu_message_with_stamps_frames_and_growing_covariance(ros):
+    h = Harness(*ros, base_link_frame="imu_body", world_frame="local_enu")
+    source = simulated_source({"type": "stationary", "lat_deg": 45.0, "lon_deg": 0.0, "h_m": 0.0,
+                               "duration_s": 3.0}, mode="ideal", output_rate_hz=50.0)
+    sent = []
+    for item in source.items():
+        stamp_ns = 1_700_000_000 * 10**9 + round(item.t_s * 1e9)
+        sent.append(cv.nanoseconds_to_stamp(stamp_ns))
+        h.send(cv.fill_imu(Imu(), item.accel_b, item.gyro_b, *sent[-1], "imu_link"))
+    assert len(h.odometry) == len(sent) == 151
+    assert [(m.header.stamp.sec, m.header.stamp.nanosec) for m in h.odometry] == sent
+    assert {(m.header.frame_id, m.child_frame_id) for m in h.odometry} == {("local_enu", "imu_body")}
+    position_variance = []
+    for msg in h.odometry:
+        assert _finite(msg)
+        for flat in (msg.pose.covariance, msg.twist.covariance):
+            cov = np.asarray(flat).reshape(6, 6)
+            np.testing.assert_array_equal(cov, cov.T)
+            assert np.linalg.eigvalsh(cov).min() >= -1e-12 * np.abs(cov).max()
+        position_variance.append(np.trace(np.asarray(msg.pose.covariance).reshape(6, 6)[:3, :3]))
+    # Without aiding the position uncertainty only grows.
+    assert np.all(np.diff(position_variance) >= -1e-12)
+    assert position_variance[-1] > 1.3 * position_variance[0]
+
+
+def test_truth_inside_three_sigma_on_the_paper_scenario(ros):
+    context, executor = ros
+    estimator_params = load_parameter_mapping(PARAMS / "paper_16.yaml", "estimator")
+    rate_hz, duration_s = 100.0, 20.0
+    replay = ReplayNode(context=context, autostart=False, parameter_overrides=_overrides(
+        {"mode": "ideal", "output_rate_hz": rate_hz, "duration_s": duration_s, "qos": "reliable",
+         "start_stamp_s": 1_700_000_000.0}))
+    # the measurement noise of the simulated part at this rate
+    estimator_params |= {"accel_noise_std_m_s2": replay.source.data.accel_noise_std_m_s2,
+                         "gyro_noise_std_rad_s": replay.source.data.gyro_noise_std_rad_s}
+    executor.add_node(replay)
+    h = Harness(context, executor, **estimator_params)
+    assert spin_until(executor, lambda: replay.truth_pub.get_subscription_count() == 1)
+    for item in replay.items():
+        received = h.node.runner.counters["received"]
+        count = len(h.odometry)
+        replay.publish_item(item)
+        assert spin_until(executor, lambda received=received, count=count: (
+            h.node.runner.counters["received"] > received and len(h.odometry) > count))
+    assert spin_until(executor, lambda: len(h.truth) == len(h.odometry))
+    assert len(h.odometry) == int(rate_hz * duration_s) + 1
+    inside_position = inside_attitude = 0
+    errors = []
+    for msg in h.odometry:
+        est = cv.odometry_from_msg(msg)
+        true = cv.odometry_from_msg(h.truth[(msg.header.stamp.sec, msg.header.stamp.nanosec)])
+        sigma = np.sqrt(np.diag(est["pose_covariance"]))
+        error = est["position"] - true["position"]
+        # rotation error about the world axes: q_est = exp(theta) o q_true
+        theta = quat.log(quat.multiply(est["q"], quat.conjugate(true["q"])))
+        inside_position += bool(np.all(np.abs(error) <= 3 * sigma[:3]))
+        inside_attitude += bool(np.all(np.abs(theta) <= 3 * sigma[3:]))
+        errors.append(np.linalg.norm(error))
+    n = len(h.odometry)
+    assert inside_position / n >= 0.95, inside_position / n
+    assert inside_attitude / n >= 0.95, inside_attitude / n
+    # not trivially: the filter did move 4 km and its error is non-zero but small
+    assert np.linalg.norm(est["position"]) > 3000.0
+    assert 0.0 < errors[-1] < 0.01 * np.linalg.norm(est["position"])
+
+
+def test_parameters_through_the_parameter_services(ros):
+    h = Harness(*ros)
+    for k in range(3):
+        h.send(_imu(k))
+    # a run-time parameter takes effect at once: the divider halves the output
+    (result,) = h.set_parameters(publish_divider=2)
+    assert result.successful
+    before = len(h.odometry)
+    for k in range(3, 7):
+        h.send(_imu(k), expect_output=False)
+    assert spin_until(h.executor, lambda: len(h.odometry) >= before + 2, timeout_s=1.0)
+    assert len(h.odometry) == before + 2
+    (result,) = h.set_parameters(publish_divider=1, max_gap_s=0.05)[:1]
+    assert result.successful and h.node.runner.config.max_gap_s == 0.05
+    h.send(_imu(20))  # a 0.13 s gap now re-initialises
+    assert h.node.runner.event_counts()["reinitialised"] == 1
+    values = h.call(h.get_params, GetParameters.Request(names=["max_gap_s"])).values
+    assert values[0].double_value == 0.05
+    # refused, with a reason, old value kept
+    for name, value, fragment in (("accel_noise_std_m_s2", -1.0, "accel_noise_std_m_s2"),
+                                  ("integrator", "euler", "not one of"),
+                                  ("initial_rpy_deg", [0.0, 1.0], "list of 3"),
+                                  ("world_frame", "map", "read"),
+                                  ("max_gap_s", 3, "type")):
+        (result,) = h.set_parameters(**{name: value})
+        assert not result.successful and fragment in result.reason, (name, result.reason)
+    assert h.node.runner.config.accel_noise_std_m_s2 == pytest.approx(0.05)
+    assert h.node.get_parameter("integrator").value == h.node.runner.config.integrator
+    # structural: accepted, applied by reset
+    # (rclpy drops the reason of a successful set; the node logs it and lists it in /diagnostics)
+    (result,) = h.set_parameters(states=28)
+    assert result.successful and h.node.runner.deferred == {"states"}
+    assert h.node.runner.estimator.model.states == 16
+    response = h.call(h.reset, Trigger.Request())
+    assert response.success and "applied states" in response.message
+    h.send(_imu(21))
+    assert h.node.runner.estimator.model.states == 28
+
+
+def test_nan_and_out_of_order_counted_in_diagnostics_and_never_published(ros):
+    h = Harness(*ros, diagnostics_period_s=0.2)
+    bad_nan = _imu(3)
+    bad_nan.angular_velocity.y = math.nan
+    h.send(_imu(0))
+    h.send(_imu(1))
+    h.send(_imu(2))
+    h.send(bad_nan, expect_output=False)
+    h.send(_imu(1), expect_output=False)  # older than the last
+    h.send(_imu(2), expect_output=False)  # same as the last
+    h.send(_imu(4, frame="other_link"), expect_output=False)
+    h.send(_imu(5))
+    seen = len(h.diagnostics)
+    values = h.latest_diagnostics(seen)
+    assert values["rejected: non_finite"] == "1"
+    assert values["rejected: stale_stamp"] == "1"
+    assert values["rejected: duplicate_stamp"] == "1"
+    assert values["rejected: frame_id_changed"] == "1"
+    assert values["messages rejected"] == "4"
+    assert values["messages received"] == "8" and values["odometry published"] == "4"
+    assert float(values["median step time (ms)"]) > 0
+    assert "input rate (Hz)" in values and "covariance repairs" in values and "reinitialisations" in values
+    assert len(h.odometry) == 4 and all(_finite(m) for m in h.odometry)
+    status = h.diagnostics[-1].status[0]
+    assert status.hardware_id == "imu_link" and "estimator" in status.name
+
+
+def test_reset_service_and_set_pose(ros):
+    h = Harness(*ros)
+    for k in range(60):
+        h.send(_imu(k, accel=(2.0, 0.0, 9.81)))
+    assert h.odometry[-1].pose.pose.position.x > 0.2
+    response = h.call(h.reset, Trigger.Request())
+    assert response.success and "reset" in response.message
+    h.send(_imu(60))
+    assert abs(h.odometry[-1].pose.pose.position.x) < 1e-9
+    assert h.node.runner.counters["resets"] == 1
+    # set_pose, as robot_localization: the next message starts there
+    pose = PoseWithCovarianceStamped()
+    pose.header.frame_id = "odom"
+    pose.pose.pose.position.x, pose.pose.pose.position.y = 100.0, -20.0
+    q = quat.from_rpy(0.0, 0.0, math.radians(45.0))
+    o = pose.pose.pose.orientation
+    o.x, o.y, o.z, o.w = cv.quaternion_to_xyzw(q)
+    h.set_pose_pub.publish(pose)
+    assert spin_until(h.executor, lambda: h.node.runner.pending_pose is not None)
+    h.send(_imu(61))
+    out = cv.odometry_from_msg(h.odometry[-1])
+    np.testing.assert_allclose(out["position"], [100.0, -20.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(out["q"], q, atol=1e-9)
