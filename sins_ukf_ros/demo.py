@@ -1,0 +1,166 @@
+"""The main job: the replay node's simulated ADIS16354 feeding the estimator node, scored against truth.
+
+    python -m sins_ukf_ros.demo [--duration 20] [--params params/paper_28.yaml]
+                                [--attitude multiplicative] [--replay-params params/replay.yaml]
+                                [--rate-factor 1.0]
+
+Both nodes run in this process on a private rclpy context, in their own ROS domain with
+localhost discovery (so nothing else on the machine sees them or is seen), with reliable QoS
+so every message counts. The replay node publishes ``imu/data`` and ``ground_truth/odometry``
+paced by ``--rate-factor`` (1: real time); the estimator node answers each IMU message on
+``odometry/filtered``; a small scoring node pairs estimate and truth by stamp. At the end it
+prints what was sent, answered and rejected, and the position error: final, RMS and largest,
+and how often the truth lay inside the published 3-sigma bounds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from nav_msgs.msg import Odometry
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from . import conversions as cv
+from .estimator_node import EstimatorNode
+from .replay_node import ReplayNode
+
+PARAMS = Path(__file__).resolve().parent.parent / "params"
+QUEUE_DEPTH = 5000
+
+
+def _share_params() -> Path:
+    """``params/`` of the source tree, or of the installed package (``share/sins_ukf_ros``)."""
+    if PARAMS.is_dir():
+        return PARAMS
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory("sins_ukf_ros")) / "params"
+
+
+class Scorer(Node):
+    """Pairs ``odometry/filtered`` with ``ground_truth/odometry`` by stamp."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("demo_scorer", **kwargs)
+        qos = QoSProfile(depth=QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+        self.estimates: dict[int, dict[str, np.ndarray]] = {}
+        self.truth: dict[int, np.ndarray] = {}
+        self.create_subscription(Odometry, "odometry/filtered", self._on_estimate, qos)
+        self.create_subscription(Odometry, "ground_truth/odometry", self._on_truth, qos)
+
+    def _on_estimate(self, msg: Odometry) -> None:
+        odometry = cv.odometry_from_msg(msg)
+        self.estimates[int(odometry["stamp_ns"])] = odometry
+
+    def _on_truth(self, msg: Odometry) -> None:
+        odometry = cv.odometry_from_msg(msg)
+        self.truth[int(odometry["stamp_ns"])] = odometry["position"]
+
+    def paired(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Stamps (s), position errors (N, 3) m, position stds (N, 3) m, in stamp order."""
+        stamps = sorted(set(self.estimates) & set(self.truth))
+        t = np.array([s * 1e-9 for s in stamps])
+        error = np.array([self.estimates[s]["position"] - self.truth[s] for s in stamps]).reshape(-1, 3)
+        sigma = np.sqrt(np.array([np.diag(self.estimates[s]["pose_covariance"])[:3] for s in stamps]))
+        return t, error, sigma.reshape(-1, 3), np.array(stamps)
+
+
+def run(duration_s: float, params: Path, replay_params: Path, rate_factor: float, mode: str,
+        attitude: str) -> int:
+    domain = 40 + os.getpid() % 50
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    context = Context()
+    rclpy.init(context=context, domain_id=domain)
+    executor = SingleThreadedExecutor(context=context)
+    reliable = ["-p", "qos:=reliable", "-p", f"queue_depth:={QUEUE_DEPTH}"]
+    nodes = []
+    try:
+        estimator = EstimatorNode(context=context, cli_args=[
+            "--ros-args", "--params-file", str(params), *reliable, "-p", f"attitude:={attitude}"])
+        scorer = Scorer(context=context)
+        replay = ReplayNode(context=context, autostart=False, cli_args=[
+            "--ros-args", "--params-file", str(replay_params), *reliable,
+            "-p", f"duration_s:={float(duration_s)}", "-p", f"rate_factor:={float(rate_factor)}",
+            "-p", f"mode:={mode}", "-p", "wait_for_subscribers:=1"])
+        nodes = [estimator, scorer, replay]
+        for node in nodes:
+            executor.add_node(node)
+        started = time.monotonic()
+        replay.start()
+        while not replay.done.is_set():
+            executor.spin_once(timeout_sec=0.05)
+        # Reliable delivery: wait until every published message has been answered (or 5 s of silence).
+        last_change, seen = time.monotonic(), -1
+        while time.monotonic() - last_change < 5.0:
+            executor.spin_once(timeout_sec=0.05)
+            count = len(scorer.estimates) + len(scorer.truth)
+            if count != seen:
+                seen, last_change = count, time.monotonic()
+            if len(scorer.estimates) >= replay.published and len(scorer.truth) >= replay.published:
+                break
+        wall_s = time.monotonic() - started
+        return report(replay, estimator, scorer, wall_s)
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown(context=context)
+
+
+def report(replay: ReplayNode, estimator: EstimatorNode, scorer: Scorer, wall_s: float) -> int:
+    runner = estimator.runner
+    rejected = {reason: count for reason, count in runner.rejection_counts().items() if count}
+    t, error, sigma, _ = scorer.paired()
+    config = runner.config
+    print(f"replay -> estimator: {config.states} states ({config.attitude}, {config.integrator}), "
+          f"{replay.published} IMU messages over {t[-1] - t[0] if len(t) else 0.0:.1f} s of data "
+          f"in {wall_s:.1f} s wall")
+    print(f"  answered {len(scorer.estimates)}, paired with truth {len(t)}, rejected "
+          f"{sum(rejected.values())} {rejected or ''}".rstrip())
+    print(f"  median filter step {1e3 * runner.median_step_time_s():.3f} ms, covariance repairs "
+          f"{runner.estimator.covariance_repairs}")
+    if not len(t):
+        print("  no odometry paired with truth: nothing to score")
+        return 1
+    norm = np.linalg.norm(error, axis=1)
+    inside = np.all(np.abs(error) <= 3 * sigma, axis=1)
+    print(f"  position error (ENU, m): final {norm[-1]:.3f} "
+          f"[{error[-1, 0]:+.3f}, {error[-1, 1]:+.3f}, {error[-1, 2]:+.3f}], "
+          f"RMS {np.sqrt(np.mean(norm**2)):.3f}, largest {norm.max():.3f}")
+    print(f"  final 1-sigma (m): [{sigma[-1, 0]:.3f}, {sigma[-1, 1]:.3f}, {sigma[-1, 2]:.3f}]; "
+          f"truth inside 3 sigma on every axis in {100 * inside.mean():.1f} % of epochs")
+    return 0 if len(t) == replay.published else 1
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    params = _share_params()
+    parser.add_argument("--duration", type=float, default=20.0, help="seconds of data (default 20)")
+    parser.add_argument("--params", type=Path, default=params / "paper_28.yaml",
+                        help="estimator parameter file (default params/paper_28.yaml)")
+    parser.add_argument("--replay-params", type=Path, default=params / "replay.yaml",
+                        help="replay parameter file (default params/replay.yaml)")
+    parser.add_argument("--rate-factor", type=float, default=1.0,
+                        help="1: real time (default); 2: twice as fast; 0: as fast as possible")
+    parser.add_argument("--mode", choices=("real", "ideal", "perfect"), default="real",
+                        help="sensor model of the simulated ADIS16354 (default real: eq. 7)")
+    parser.add_argument("--attitude", choices=("multiplicative", "additive"), default="multiplicative",
+                        help="attitude treatment (default multiplicative: the additive one of the paper "
+                             "under-states the covariance once the attitude is uncertain by degrees)")
+    args = parser.parse_args(argv)
+    sys.exit(run(args.duration, args.params, args.replay_params, args.rate_factor, args.mode,
+                 args.attitude))
+
+
+if __name__ == "__main__":
+    main()
