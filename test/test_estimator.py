@@ -143,7 +143,8 @@ def test_noisy_truth_inside_three_sigma_in_97_percent_of_epochs(attitude):
     assert np.mean(inside) >= 0.97
 
 
-def test_28_states_keep_sensor_errors_within_three_sigma_and_levelling_recovers_gyro_bias():
+@pytest.mark.parametrize("attitude", ["multiplicative", "additive"])
+def test_28_states_keep_sensor_errors_within_three_sigma_and_levelling_recovers_gyro_bias(attitude):
     """On the manoeuvring trajectory with eq. 7 sensors.
 
     Without aiding (no position or velocity measurement) nothing separates a bias from the
@@ -164,7 +165,7 @@ def test_28_states_keep_sensor_errors_within_three_sigma_and_levelling_recovers_
     data = SimulatedImu(profile, mode="real", seed=3).generate(trajectory, trajectory.duration_s,
                                                                 output_rate_hz=rate)
     levelling = 1000  # 10 s of the 20 s rest
-    config = profile_config(profile, rate, states=28, init_mode="static_levelling",
+    config = profile_config(profile, rate, states=28, attitude=attitude, init_mode="static_levelling",
                             levelling_samples=levelling,
                             initial_scale_factor_std=profile.accel_scale_factor_std,
                             initial_accel_bias_std_m_s2=profile.accel_turn_on_bias_std_m_s2,
