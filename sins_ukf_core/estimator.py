@@ -275,12 +275,13 @@ class Estimator:
     # --- initialisation ----------------------------------------------------------------
     def initialize(self, t: float, r_e: np.ndarray, v_e: np.ndarray, q_eb: np.ndarray, f_b: np.ndarray,
                    w_ib_b: np.ndarray, sensor_errors: np.ndarray | None = None,
-                   std_error: np.ndarray | None = None) -> None:
+                   std_error: np.ndarray | None = None, covariance: np.ndarray | None = None) -> None:
         """Start the filter from an explicit state (arrays broadcast to the batch shape).
 
         ``sensor_errors`` (28 states): ``[s_a, s_g, b_a, b_g]`` (12,), zeros by default.
         ``std_error``: stds ``(m,)`` in ``[dr_e, dv_e, dtheta_b, df_b, dw_ib_b, ...]``;
         by default from the config (``initial_*_std``) and the measurement noise.
+        ``covariance``: a full ``(..., m, m)`` covariance in those coordinates instead.
         """
         parts = [r_e, v_e, quat.normalize(q_eb), f_b, w_ib_b]
         if self.model.states == 28:
@@ -288,9 +289,11 @@ class Estimator:
         shape = self.batch_shape
         x = np.concatenate([np.broadcast_to(np.asarray(p, dtype=float), shape + np.shape(p)[-1:])
                             for p in parts], axis=-1)
-        std = self.default_std() if std_error is None else np.asarray(std_error, dtype=float)
+        if covariance is None:
+            std = self.default_std() if std_error is None else np.asarray(std_error, dtype=float)
+            covariance = np.diag(std**2)
         self.x = x
-        self.p = self.model.initial_covariance(x, std)
+        self.p = self.model.filter_covariance(x, covariance)
         self.t = float(t)
         self._levelling = []
         self._restart_from = None
@@ -375,7 +378,7 @@ class Estimator:
         saturated = magnitude >= self._smallest_range and bool(np.any(np.abs(y) >= self._ranges))
         if self.x is not None and dt > c.max_gap_s:
             # Keep what the restart needs; it happens at the first unsaturated reading.
-            self._restart_from = self.x, self.model.error_covariance(self.x, self.p)[..., 0:3, 0:3]
+            self._restart_from = self.x, self.model.error_covariance(self.x, self.p, size=3)
             self.x = self.p = None
         if self.x is None:
             return self._start(t, accel_b, gyro_b, saturated)

@@ -145,7 +145,7 @@ def _rk4(r_e: np.ndarray, v_e: np.ndarray, q_eb: np.ndarray, f_b: np.ndarray, w_
     w_quat = np.concatenate((np.zeros(w_ib_b.shape[:-1] + (1,)), w_ib_b), axis=-1)
     earth_quat = np.array([0.0, 0.0, 0.0, OMEGA_IE_RAD_S])
 
-    def derivative(r, v, q):
+    def derivative(r: np.ndarray, v: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, ...]:
         q_dot = 0.5 * (quat.multiply(q, w_quat) - quat.multiply(earth_quat, q))
         return v, _acceleration_e(r, v, q, f_b, gravity), q_dot
 
@@ -271,30 +271,42 @@ class NavModel:
                                (1.0 + x[..., S_G]) * x[..., W_IB_B] + x[..., B_G]), axis=-1)
 
     # --- outputs -----------------------------------------------------------------------
-    def error_covariance(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """Covariance ``(..., n_x - 1, n_x - 1)`` in the multiplicative error coordinates.
+    def error_covariance(self, x: np.ndarray, p: np.ndarray, size: int | None = None) -> np.ndarray:
+        """Covariance in the multiplicative error coordinates ``[dr_e, dv_e, dtheta_b, ...]``.
 
-        ``[dr_e, dv_e, dtheta_b, ...]``, whatever the filter's own treatment: the additive
-        quaternion covariance is mapped by ``dtheta_b = 2 vec(q_hat^* o dq)``.
+        Whatever the filter's own treatment: the additive quaternion covariance is mapped by
+        ``dtheta_b = 2 vec(q_hat^* o dq)``. ``size`` keeps only the leading block
+        ``(..., size, size)`` (cheaper: ``size=9`` is position, velocity and attitude);
+        default all of ``(..., n_x - 1, n_x - 1)``. ``p`` may itself be a leading block of
+        the filter's covariance if it covers those components (``size + 1`` rows in
+        ``additive`` mode once the attitude is included).
         """
+        size = self.states - 1 if size is None else size
         if self.multiplicative:
-            return p
+            return p[..., :size, :size]
+        jac = self._to_multiplicative(x)[..., :size, :p.shape[-1]]
+        return symmetrize(jac @ p @ np.swapaxes(jac, -1, -2))
+
+    def filter_covariance(self, x: np.ndarray, p_error: np.ndarray) -> np.ndarray:
+        """The inverse of :meth:`error_covariance`: a covariance ``(..., n_x - 1, n_x - 1)`` in the
+        multiplicative error coordinates, in the filter's own (any correlations kept)."""
+        p_error = np.broadcast_to(np.asarray(p_error, dtype=float), x.shape[:-1] + (self.states - 1,) * 2)
+        if self.multiplicative:
+            return np.array(p_error)
+        q_eb = x[..., Q_EB]
+        # dq = 1/2 q_hat o [0, dtheta_b]: the right inverse of the map in error_covariance.
+        jac = np.zeros(x.shape[:-1] + (self.states, self.states - 1))
+        jac[..., :6, :6] = np.eye(6)
+        jac[..., 6:10, 6:9] = 0.5 * quat.left_matrix(q_eb)[..., :, 1:]
+        jac[..., 10:, 9:] = np.eye(self.states - 10)
+        full = jac @ p_error @ np.swapaxes(jac, -1, -2)
+        full[..., 6:10, 6:10] += QUATERNION_NORM_VARIANCE * q_eb[..., :, None] * q_eb[..., None, :]
+        return symmetrize(full)
+
+    def _to_multiplicative(self, x: np.ndarray) -> np.ndarray:
+        """Jacobian ``(..., n_x - 1, n_x)`` from additive to multiplicative error coordinates."""
         jac = np.zeros(x.shape[:-1] + (self.states - 1, self.states))
         jac[..., :6, :6] = np.eye(6)
         jac[..., 6:9, 6:10] = 2.0 * quat.left_matrix(quat.conjugate(x[..., Q_EB]))[..., 1:, :]
         jac[..., 9:, 10:] = np.eye(self.states - 10)
-        return symmetrize(jac @ p @ np.swapaxes(jac, -1, -2))
-
-    def initial_covariance(self, x: np.ndarray, std_error: np.ndarray) -> np.ndarray:
-        """Diagonal covariance from stds ``(n_x - 1,)`` in multiplicative error coordinates."""
-        p_err = np.diag(np.asarray(std_error, dtype=float) ** 2)
-        if self.multiplicative:
-            return np.broadcast_to(p_err, x.shape[:-1] + p_err.shape).copy()
-        q_eb = x[..., Q_EB]
-        to_quat = 0.5 * quat.left_matrix(q_eb)[..., :, 1:]
-        full = np.zeros(x.shape[:-1] + (self.states, self.states))
-        full[..., :6, :6] = p_err[:6, :6]
-        full[..., 6:10, 6:10] = (to_quat @ p_err[6:9, 6:9] @ np.swapaxes(to_quat, -1, -2)
-                                 + QUATERNION_NORM_VARIANCE * q_eb[..., :, None] * q_eb[..., None, :])
-        full[..., 10:, 10:] = p_err[9:, 9:]
-        return symmetrize(full)
+        return jac

@@ -53,7 +53,7 @@ from .config import EstimatorConfig
 from .constants import DEG
 from .estimator import Estimator
 from .imu_sim import ImuData, ImuProfile, SimulatedImu
-from .nav_model import QUATERNION_NORM_VARIANCE, NavModel
+from .nav_model import NavModel
 from .trajectory import trajectory_from_config
 
 __all__ = [
@@ -63,11 +63,9 @@ __all__ = [
     "Study",
     "StudyConfig",
     "attitude_error_b",
-    "filter_covariance",
     "fit_power_law",
     "knee_dt",
     "main",
-    "nav_error_covariance",
     "nees_interval",
 ]
 
@@ -291,44 +289,6 @@ def attitude_error_b(q_hat_eb: np.ndarray, q_true_eb: np.ndarray) -> np.ndarray:
     return quat.log(quat.multiply(quat.conjugate(q_hat_eb), q_true_eb))
 
 
-def nav_error_covariance(model: NavModel, x: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """``[dr_e, dv_e, dtheta_b]`` covariance ``(..., 9, 9)`` of filter covariance ``p``.
-
-    ``x`` ``(..., n_x)`` the state, ``p`` ``(..., k, k)`` the filter's covariance or its leading
-    block with ``k >= 9`` (multiplicative) or ``k >= 10`` (additive). Equals the leading 9x9
-    block of :meth:`NavModel.error_covariance`, for a fraction of its cost.
-    """
-    if model.multiplicative:
-        return p[..., :9, :9]
-    jac = np.zeros(x.shape[:-1] + (9, 10))
-    jac[..., :6, :6] = np.eye(6)
-    jac[..., 6:9, 6:10] = 2.0 * quat.left_matrix(quat.conjugate(x[..., 6:10]))[..., 1:, :]
-    return jac @ p[..., :10, :10] @ np.swapaxes(jac, -1, -2)
-
-
-def filter_covariance(model: NavModel, x: np.ndarray, p_err: np.ndarray) -> np.ndarray:
-    """A covariance in multiplicative error coordinates ``(..., n_x-1, n_x-1)`` in the filter's own.
-
-    The inverse of :meth:`NavModel.error_covariance` (and, for a diagonal ``p_err``, equal to
-    :meth:`NavModel.initial_covariance`). Requires no correlation between the attitude and the
-    other components (true of every prior the study builds). ``x`` ``(..., n_x)``.
-    """
-    if model.multiplicative:
-        return np.array(np.broadcast_to(p_err, x.shape[:-1] + p_err.shape[-2:]))
-    n = model.states
-    q_eb = x[..., 6:10]
-    to_quat = 0.5 * quat.left_matrix(q_eb)[..., :, 1:]
-    p_err = np.broadcast_to(p_err, x.shape[:-1] + p_err.shape[-2:])
-    full = np.zeros(x.shape[:-1] + (n, n))
-    full[..., :6, :6] = p_err[..., :6, :6]
-    full[..., 6:10, 6:10] = (to_quat @ p_err[..., 6:9, 6:9] @ np.swapaxes(to_quat, -1, -2)
-                             + QUATERNION_NORM_VARIANCE * q_eb[..., :, None] * q_eb[..., None, :])
-    full[..., 10:, 10:] = p_err[..., 9:, 9:]
-    full[..., :6, 10:] = p_err[..., :6, 9:]
-    full[..., 10:, :6] = p_err[..., 9:, :6]
-    return full
-
-
 def nees_interval(runs: int, dof: int = 3, probability: float = 0.95) -> tuple[float, float]:
     """Two-sided interval of the average NEES over ``runs`` runs of a consistent filter."""
     tail = 0.5 * (1.0 - probability)
@@ -461,15 +421,12 @@ def epoch_statistics(model: NavModel, x: np.ndarray, p_nav: np.ndarray, p_diag: 
     """Statistics over the runs of ``c`` epochs (columns of :data:`STAT_COLUMNS`, each (c,)).
 
     ``x`` (c, B, n_x) states; ``p_nav`` (c, B, k, k) leading block of the filter covariance
-    (see :func:`nav_error_covariance`); ``p_diag`` (c, B, m) its diagonal; truth ``r_e``,
+    (9 x 9 multiplicative, 10 x 10 additive: see :meth:`NavModel.error_covariance`); ``p_diag``
+    (c, B, m) its diagonal; truth ``r_e``,
     ``v_e`` (c, 3), ``q_eb`` (c, 4); for 28 states the true total biases (c, B, 3).
     """
-    if model.multiplicative:
-        cov_att = p_nav[..., 6:9, 6:9]
-    else:
-        jac = 2.0 * quat.left_matrix(quat.conjugate(x[..., 6:10]))[..., 1:, :]
-        cov_att = jac @ p_nav[..., 6:10, 6:10] @ np.swapaxes(jac, -1, -2)
-    covs = (p_nav[..., 0:3, 0:3], p_nav[..., 3:6, 3:6], cov_att)
+    p_err = model.error_covariance(x, p_nav, size=9)
+    covs = (p_err[..., 0:3, 0:3], p_err[..., 3:6, 3:6], p_err[..., 6:9, 6:9])
     errors = (truth_r_e[:, None, :] - x[..., 0:3], truth_v_e[:, None, :] - x[..., 3:6],
               attitude_error_b(x[..., 6:10], truth_q_eb[:, None, :]))
     out: dict[str, np.ndarray] = {}
@@ -571,8 +528,7 @@ class Study:
                                    est_config.gyro_noise_std_rad_s**2)
         sensor_errors = x0[:, 16:28] if spec.states == 28 else None
         est.initialize(data.t[0], x0[:, 0:3], x0[:, 3:6], x0[:, 6:10], x0[:, 10:13], x0[:, 13:16],
-                       sensor_errors=sensor_errors, std_error=np.sqrt(np.diagonal(p0_err[0])))
-        est.p = filter_covariance(model, est.x, p0_err)
+                       sensor_errors=sensor_errors, covariance=p0_err)
 
         accel = np.ascontiguousarray(np.swapaxes(data.accel_b, 0, 1))
         gyro = np.ascontiguousarray(np.swapaxes(data.gyro_b, 0, 1))
@@ -757,6 +713,22 @@ def plot_nees(results: Mapping[tuple[str, str], BatchResult], interval: tuple[fl
     fig.savefig(path, dpi=120)
 
 
+def _source_version() -> str:
+    """``git`` commit of the source tree and the locally changed files of ``sins_ukf_core``, or ''."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--", "sins_ukf_core"],
+                               capture_output=True, text=True, timeout=5, check=True).stdout
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    modified = sorted(line[3:] for line in dirty.splitlines() if line.strip())
+    return f"{head}{' + local changes to ' + ', '.join(modified) if modified else ''}"
+
+
 def _fmt(value: float, digits: int = 4) -> str:
     if value is None or not math.isfinite(value):
         return "n/a"
@@ -782,7 +754,7 @@ class Reporter:
             f"Config: `{c.source}`; runs {c.runs}, duration {c.duration_s:g} s, seed {c.seed}, "
             f"dt {c.dt_s:g} s (E1-E3, E5).  ",
             f"Machine: {platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
-            f"numpy {np.__version__}.  ",
+            f"numpy {np.__version__}; source {_source_version() or 'unknown'}.  ",
             f"Total wall time: {self.wall_s:.1f} s "
             f"({', '.join(f'{k} {v:.1f} s' for k, v in self.study.experiment_wall_s.items())}).", "",
             "Errors are truth - estimate; RMSE is over the runs of the 3-D error norm at each epoch; "
@@ -993,6 +965,8 @@ class Reporter:
         low, high = nees_interval(runs)
         (self.out / name).mkdir(parents=True, exist_ok=True)
         plot_nees(results, (low, high), self.out / name / "nees.png")
+        for (ref, att), r in results.items():
+            write_csv(r, self.out / name / f"stats_{ref}_{att}.csv", self.config.csv_interval_s)
         self.lines += [f"## {name}: consistency (average NEES over {runs} runs, 3 dof per block)", "",
                        f"95 % interval for a consistent filter: [{low:.3f}, {high:.3f}] (chi2(3N)/N). "
                        "Time average over all epochs, the fraction of epochs inside the interval, and the "
