@@ -247,7 +247,8 @@ class Estimator:
             self._pending_model = None
         self._structure = self._structure_next
         self.filter = SigmaPointFilter(self.model.error_dim, self.model.retract, self.model.local,
-                                       self.config.ukf_alpha, self.config.ukf_beta, self.config.ukf_kappa)
+                                       self.config.ukf_alpha, self.config.ukf_beta, self.config.ukf_kappa,
+                                       project=self.model.project)
         self.x: np.ndarray | None = None
         self.p: np.ndarray | None = None
         self.t: float | None = None

@@ -135,8 +135,13 @@ Gravity = Callable[[np.ndarray], np.ndarray]
 
 def _acceleration_e(r_e: np.ndarray, v_e: np.ndarray, q_eb: np.ndarray, f_b: np.ndarray,
                     gravity: Gravity) -> np.ndarray:
-    """``dv_e/dt = C(q_eb) f_b - 2 omega_ie x v_e + g_e(r_e)``, m/s^2, ``(..., 3)``."""
-    return quat.rotate(q_eb, f_b) + earth.coriolis_ecef(v_e) + gravity(r_e)
+    """``dv_e/dt = C(q_eb) f_b - 2 omega_ie x v_e + g_e(r_e)``, m/s^2, ``(..., 3)``.
+
+    ``q_eb`` need not be a unit quaternion (sigma points of the additive treatment, RK4
+    stages): the rotation's quadratic form scales with ``|q|^2``, which is divided out.
+    """
+    norm2 = (q_eb * q_eb).sum(axis=-1, keepdims=True)
+    return quat.rotate(q_eb, f_b) / norm2 + earth.coriolis_ecef(v_e) + gravity(r_e)
 
 
 def _rk4(r_e: np.ndarray, v_e: np.ndarray, q_eb: np.ndarray, f_b: np.ndarray, w_ib_b: np.ndarray,
@@ -195,9 +200,7 @@ class NavModel:
         if dx.ndim > x.ndim:
             x = x[..., None, :]
         if not self.multiplicative:
-            out = x + dx
-            out[..., Q_EB] = quat.normalize(out[..., Q_EB])
-            return out
+            return x + dx
         # Additive components through a constant scatter matrix, then the attitude.
         out = x + dx @ self._scatter
         out[..., Q_EB] = quat.multiply(x[..., Q_EB], quat.exp(dx[..., 6:9]))
@@ -224,7 +227,13 @@ class NavModel:
             r_new, v_new = r_e + dt * v_e, v_e + dt * a_e
             if self.integrator == "second_order":
                 r_new = r_new + (0.5 * dt * dt) * a_e
-        return np.concatenate((r_new, v_new, quat.normalize(q_new), x[..., 10:]), axis=-1)
+        return np.concatenate((r_new, v_new, q_new, x[..., 10:]), axis=-1)
+
+    def project(self, x: np.ndarray) -> np.ndarray:
+        """``x`` ``(..., n_x)`` with a unit quaternion: the filter applies it to every mean."""
+        out = x.copy()
+        out[..., Q_EB] = quat.normalize(x[..., Q_EB])
+        return out
 
     def propagate_sigma_points(self, points: np.ndarray, dt: float) -> np.ndarray:
         """:meth:`propagate` for a cloud of sigma points ``(..., k, n_x)``, with gravity

@@ -52,7 +52,10 @@ def canonical(q: np.ndarray) -> np.ndarray:
 
 
 def rotate(q_ab: np.ndarray, v_b: np.ndarray) -> np.ndarray:
-    """``v_a = q_ab o v_b o q_ab^*`` for unit ``q_ab`` ``(..., 4)`` and ``v_b`` ``(..., 3)``."""
+    """``v_a = q_ab o v_b o q_ab^*`` for unit ``q_ab`` ``(..., 4)`` and ``v_b`` ``(..., 3)``.
+
+    For a non-unit ``q`` this is ``|q|^2`` times the rotation of ``q / |q|``.
+    """
     q_ab = np.asarray(q_ab, dtype=float)
     v_b = np.asarray(v_b, dtype=float)
     # v_a is trilinear in (q, q, v): one product of the 48 monomials with a constant matrix.

@@ -81,15 +81,20 @@ class SigmaPointFilter:
     """Unscented predict and update steps for a state on a manifold.
 
     ``retract`` and ``local`` define the manifold (see the module docstring); ``alpha``,
-    ``beta``, ``kappa`` the scaled unscented transform. ``repairs`` counts covariance
+    ``beta``, ``kappa`` the scaled unscented transform; ``project`` (default none) maps every
+    mean the filter returns back onto the manifold, for a state embedded in a larger space (a
+    quaternion in R^4). Sigma points are never projected: that would shrink their spread, and
+    with it the covariance, at every step. ``repairs`` counts covariance
     matrices that needed the Cholesky repair path since construction.
     """
 
     def __init__(self, error_dim: int, retract: Retract, local: Local,
-                 alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0) -> None:
+                 alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0,
+                 project: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         self.error_dim = error_dim
         self.retract = retract
         self.local = local
+        self.project = project or (lambda x: x)
         self.weights = SigmaWeights.scaled(error_dim, alpha, beta, kappa)
         # Rows [0; I; -I] times the scale: the sigma offsets are this times chol(P)^T.
         eye = np.eye(error_dim)
@@ -112,7 +117,7 @@ class SigmaPointFilter:
         centre = points[..., 0, :]
         offsets = self.local(centre, points)
         mean_offset = self.weights.mean @ offsets
-        return self.retract(centre, mean_offset), offsets - mean_offset[..., None, :]
+        return self.project(self.retract(centre, mean_offset)), offsets - mean_offset[..., None, :]
 
     def predict(self, x: np.ndarray, p: np.ndarray, propagate: Callable[[np.ndarray], np.ndarray],
                 q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -135,7 +140,7 @@ class SigmaPointFilter:
         gain_t = np.linalg.solve(s, hp)
         dx = (innovation[..., None, :] @ gain_t)[..., 0, :]
         p_new = p - np.swapaxes(gain_t, -1, -2) @ hp
-        return self.retract(x, dx), symmetrize(p_new), s
+        return self.project(self.retract(x, dx)), symmetrize(p_new), s
 
     def update_unscented(self, x: np.ndarray, p: np.ndarray, y: np.ndarray,
                          measure: Callable[[np.ndarray], np.ndarray],
@@ -154,4 +159,4 @@ class SigmaPointFilter:
         gain = np.swapaxes(np.linalg.solve(s, np.swapaxes(pxz, -1, -2)), -1, -2)
         dx = (gain @ (y - z_mean)[..., None])[..., 0]
         p_new = p - gain @ s @ np.swapaxes(gain, -1, -2)
-        return self.retract(x, dx), symmetrize(p_new), s
+        return self.project(self.retract(x, dx)), symmetrize(p_new), s

@@ -327,3 +327,19 @@ def test_additive_covariance_is_exactly_symmetric_after_a_restart():
     est, f_b, w_b = started_estimator(attitude="additive")
     est.step(3.0, f_b, w_b)
     np.testing.assert_array_equal(est.p, est.p.T)
+
+
+@pytest.mark.parametrize("attitude", ["multiplicative", "additive"])
+def test_attitude_covariance_keeps_its_size_when_nothing_informs_it(attitude):
+    # Regression: the additive treatment renormalised every sigma point, which projected the
+    # cloud onto the unit sphere and shrank a 10 deg attitude sigma to 1 deg in 10 s of a
+    # stationary IMU. Now only the mean is projected. Nothing observes the attitude here and
+    # the gyro noise adds to it, so sigma must not fall (and grows only by the gyro noise).
+    est, f_b, w_b = started_estimator(attitude=attitude, initial_attitude_std_deg=[10.0] * 3,
+                                      gyro_noise_std_rad_s=1e-4)
+    start = np.sqrt(np.diag(est.solution().covariance)[6:9])
+    for k in range(1000):
+        est.step(1.02 + 0.01 * k, f_b, w_b)
+    end = np.sqrt(np.diag(est.solution().covariance)[6:9])
+    assert np.all(end >= start * (1 - 1e-6))
+    assert np.all(end < start * 1.01)
