@@ -19,6 +19,10 @@ import yaml
 from .nav_model import ATTITUDE_TREATMENTS, INTEGRATORS, STATE_SIZES
 
 INIT_MODES = ("explicit", "static_levelling")
+MAX_SUBSTEPS_PER_GAP = 10_000
+"""Most sub-steps one reading may cost (``max_gap_s / max_step_s``): the filter sub-steps every gap
+up to ``max_gap_s`` in steps of ``max_step_s``, about 0.2 ms each, so a gap just under 3600 s at
+``max_step_s`` = 0.01 s held one reading for 64 s (measured); a node must not stall like that."""
 
 
 class ConfigError(ValueError):
@@ -159,9 +163,16 @@ class EstimatorConfig:
         return dataclasses.asdict(self)
 
     def validate(self) -> None:
-        """Raise :class:`ConfigError` naming the first field that is out of range."""
+        """Raise :class:`ConfigError` naming the first field that is out of range, or a pair
+        of fields that together are (one message may cost at most ``MAX_SUBSTEPS_PER_GAP``
+        sub-steps)."""
         for f in fields(self):
             check_value(f.name, getattr(self, f.name))
+        substeps = self.max_gap_s / self.max_step_s
+        if substeps > MAX_SUBSTEPS_PER_GAP:
+            raise ConfigError(f"max_gap_s: {self.max_gap_s!r} with max_step_s {self.max_step_s!r} lets one "
+                              f"message cost {substeps:.0f} filter sub-steps (at most "
+                              f"{MAX_SUBSTEPS_PER_GAP}): lower max_gap_s or raise max_step_s")
 
 
 def field_metadata(name: str) -> Mapping[str, Any]:

@@ -310,6 +310,9 @@ def test_config_errors_name_the_parameter():
     with pytest.raises(ConfigError, match="initial_rpy_deg"):
         EstimatorConfig.from_dict({"initial_rpy_deg": [0.0, 1.0]})
     assert EstimatorConfig.from_dict({"states": 28, "max_gap_s": 2}).max_gap_s == 2.0
+    # Each in range, together too costly: one gap would take 360 000 sub-steps.
+    with pytest.raises(ConfigError, match=r"max_gap_s.*max_step_s"):
+        EstimatorConfig.from_dict({"max_gap_s": 3600.0, "max_step_s": 0.01})
 
 
 # Regressions found by test/test_fuzz_estimator.py.

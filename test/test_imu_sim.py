@@ -130,9 +130,11 @@ def test_perfect_mode_returns_the_truth_on_both_paths(short_manoeuvre: Manoeuvri
     for rate in (None, 250.0):
         data = imu.generate(short_manoeuvre, 4.0, output_rate_hz=rate)
         truth = short_manoeuvre.truth(data.t)
-        np.testing.assert_array_equal(data.accel_b, truth.f_b)
-        np.testing.assert_array_equal(data.gyro_b, truth.w_ib_b)
-        np.testing.assert_array_equal(data.truth.f_b, truth.f_b)
+        # The same truth, evaluated over differently shaped arrays: equal to within a couple of
+        # ULP (BLAS kernels may sum in another order), not necessarily bit for bit.
+        np.testing.assert_array_max_ulp(data.accel_b, truth.f_b, maxulp=4)
+        np.testing.assert_array_max_ulp(data.gyro_b, truth.w_ib_b, maxulp=4)
+        np.testing.assert_array_max_ulp(data.truth.f_b, truth.f_b, maxulp=4)
         assert data.accel_noise_std_m_s2 == 0.0 and data.gyro_noise_std_rad_s == 0.0
     assert data.t.shape == (1001,) and data.accel_b.shape == (1001, 3)
     np.testing.assert_allclose(np.diff(data.t), 1 / 250.0, rtol=1e-9)
