@@ -112,7 +112,7 @@ def main() -> None:
     for states in args.states:
         estimator = subprocess.Popen(
             [sys.executable, "-m", "sins_ukf_ros.estimator_node", "--ros-args", "--params-file",
-             str(ROOT / "params" / "estimator.yaml"), "-p", f"states:={states}", "-p", "max_gap_s:=3600.0",
+             str(ROOT / "params" / "estimator.yaml"), "-p", f"states:={states}", "-p", "max_gap_s:=500.0",
              "--log-level", "warn"], env=env, cwd=ROOT)
         context = Context()
         rclpy.init(context=context, domain_id=args.domain)

@@ -67,7 +67,8 @@ def time_filterpy(data, config: EstimatorConfig, steps: int) -> list[float]:
                                 fx=lambda x, dt: model.propagate(x, dt), points=points,
                                 x_mean_fn=mean_with_unit_quaternion)
     truth = data.truth
-    reference.initialize(truth.t[0], truth.r_e[0], truth.v_e[0], truth.q_eb[0], data.accel_b[0], data.gyro_b[0])
+    reference.initialize(truth.t[0], truth.r_e[0], truth.v_e[0], truth.q_eb[0], data.accel_b[0],
+                         data.gyro_b[0])
     ukf.x = reference.x.copy()
     ukf.P = reference.p.copy()
     ukf.R = reference._r_default

@@ -117,24 +117,39 @@ def covariance_status(covariance: Sequence[float]) -> str:
 
 
 def symmetric_psd(matrix: np.ndarray) -> np.ndarray:
-    """The nearest symmetric positive-semidefinite matrix (eigenvalues clipped at zero).
+    """The nearest symmetric positive-semidefinite matrix (eigenvalues clipped at zero); also for a
+    stack ``(..., n, n)``, each matrix on its own.
 
-    Non-finite entries raise ``ValueError``: no covariance with NaN ever reaches a message.
+    The usual case costs one Cholesky (positive definite: returned symmetrised, unchanged
+    otherwise); only when it fails is anything eigen-decomposed. The result is exactly
+    symmetric. Non-finite entries raise ``ValueError``: no covariance with NaN ever reaches a
+    message (nor one that overflows: the result is checked too).
     """
     m = np.asarray(matrix, dtype=float)
     if not np.isfinite(m).all():
         raise ValueError("covariance has non-finite entries")
-    m = 0.5 * (m + m.T)
+    half = 0.5 * m  # halve first: m + m.T could overflow near the float maximum
+    m = half + np.swapaxes(half, -1, -2)
     try:
-        # Fast path (the usual case): positive definite, Cholesky succeeds.
-        np.linalg.cholesky(m)
-        return m
+        # A factor with inf/NaN is a failure too: numpy does not raise when the factorisation
+        # overflows (found by fuzzing: [[1e-300, 0, 1.8e158], [0, 1, 0], [1.8e158, 0, 0]]).
+        if np.isfinite(np.linalg.cholesky(m)).all():
+            return m
     except np.linalg.LinAlgError:
         pass
-    eigenvalues, eigenvectors = np.linalg.eigh(m)
-    if eigenvalues[0] < 0.0:
-        m = (eigenvectors * np.maximum(eigenvalues, 0.0)) @ eigenvectors.T
-        m = 0.5 * (m + m.T)
+    # Decompose each matrix scaled to a largest entry of 1, so nothing overflows inside LAPACK.
+    scale = np.abs(m).max(axis=(-2, -1), keepdims=True)
+    scale = np.where(scale > 0.0, scale, 1.0)
+    eigenvalues, eigenvectors = np.linalg.eigh(m / scale)
+    negative = eigenvalues[..., 0] < 0.0
+    if np.any(negative):
+        weighted = eigenvectors * np.maximum(eigenvalues, 0.0)[..., None, :]
+        clipped = weighted @ np.swapaxes(eigenvectors, -1, -2)
+        half = 0.5 * clipped
+        clipped = (half + np.swapaxes(half, -1, -2)) * scale
+        m = np.where(negative[..., None, None], clipped, m)
+    if not np.isfinite(m).all():
+        raise ValueError("covariance is not finite after the repair (entries near the float maximum)")
     return m
 
 
@@ -268,21 +283,33 @@ class OdometryFields:
     twist_covariance: tuple[float, ...] = field(repr=False)
 
 
-def _finite_tuple(name: str, values: Any, size: int) -> tuple[float, ...]:
+def _sized(name: str, values: Any, size: int) -> np.ndarray:
     a = np.asarray(values, dtype=float).reshape(-1)
     if a.size != size:
         raise ValueError(f"{name}: expected {size} values, got {a.size} (a batched solution?)")
+    return a
+
+
+def _finite_tuple(name: str, values: Any, size: int) -> tuple[float, ...]:
+    a = _sized(name, values, size)
     if not np.isfinite(a).all():
         raise ValueError(f"{name} is not finite")
     return tuple(a.tolist())
 
 
-def _unit_quaternion(name: str, q: Any) -> np.ndarray:
-    q = np.asarray(q, dtype=float).reshape(-1)
-    norm = float(np.linalg.norm(q)) if q.size == 4 else 0.0
-    if not (math.isfinite(norm) and norm > 0.0):
+def _unit_quaternion(name: str, q: Any) -> tuple[float, float, float, float]:
+    """``q`` (scalar first) normalised, as floats; scaled by its largest component first, so that
+    components near the float maximum (whose norm overflows) still give their rotation.
+    ``ValueError`` if not 4 finite values or all zero."""
+    values = q if isinstance(q, list) else np.asarray(q, dtype=float).reshape(-1).tolist()
+    if len(values) != 4 or not all(map(math.isfinite, values)):
         raise ValueError(f"{name} is not a finite non-zero quaternion")
-    return q / norm
+    scale = max(map(abs, values))
+    if not scale > 0.0:
+        raise ValueError(f"{name} is not a finite non-zero quaternion")
+    w, x, y, z = (c / scale for c in values)
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    return w / norm, x / norm, y / norm, z / norm
 
 
 def odometry_fields(solution: Any, frame: str = "enu") -> OdometryFields:
@@ -305,19 +332,34 @@ def odometry_fields(solution: Any, frame: str = "enu") -> OdometryFields:
         # Error coordinates [dr_e, dv_e, dtheta_b, ...]: rotation about ECEF = C_eb dtheta_b.
         jac = np.zeros((6, cov.shape[-1]))
         jac[0:3, 0:3] = np.eye(3)
-        jac[3:6, 6:9] = quat.to_dcm(q_unit)
+        jac[3:6, 6:9] = quat.to_dcm(np.array(q_unit))
         pose_cov = jac @ cov @ jac.T
     else:
         raise ValueError(f"frame must be 'enu' or 'ecef', not {frame!r}")
-    q = _unit_quaternion("orientation", q)
     twist_cov = np.asarray(solution.cov_twist_b, dtype=float).reshape(6, 6)
+    vectors = (("position", position, 3), ("linear velocity", solution.v_b, 3),
+               ("angular velocity", solution.w_eb_b, 3), ("orientation", q, 4))
+    arrays = [_sized(name, values, size) for name, values, size in vectors]
+    covariances = np.empty((2, 6, 6))
+    covariances[0], covariances[1] = pose_cov, twist_cov
+    if not np.isfinite(covariances).all():
+        raise ValueError(f"{'pose' if not np.isfinite(pose_cov).all() else 'twist'} covariance is not finite")
+    # One PSD test (a stacked Cholesky), one finiteness test and one tolist for the whole message.
+    arrays.append(symmetric_psd(covariances).reshape(-1))
+    flat = np.concatenate(arrays)
+    if not np.isfinite(flat).all():
+        bad = next((v[0] for v, a in zip(vectors, arrays, strict=False) if not np.isfinite(a).all()),
+                   "covariance")
+        raise ValueError(f"{bad} is not finite")
+    v = flat.tolist()
+    w, x, y, z = _unit_quaternion("orientation", v[9:13])
     return OdometryFields(
-        position=_finite_tuple("position", position, 3),  # type: ignore[arg-type]
-        orientation=quaternion_to_xyzw(q),
-        pose_covariance=_finite_tuple("pose covariance", symmetric_psd(pose_cov), 36),
-        linear=_finite_tuple("linear velocity", solution.v_b, 3),  # type: ignore[arg-type]
-        angular=_finite_tuple("angular velocity", solution.w_eb_b, 3),  # type: ignore[arg-type]
-        twist_covariance=_finite_tuple("twist covariance", symmetric_psd(twist_cov), 36),
+        position=(v[0], v[1], v[2]),
+        orientation=(x, y, z, w),
+        pose_covariance=tuple(v[13:49]),
+        linear=(v[3], v[4], v[5]),
+        angular=(v[6], v[7], v[8]),
+        twist_covariance=tuple(v[49:85]),
     )
 
 

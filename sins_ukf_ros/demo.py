@@ -155,8 +155,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--mode", choices=("real", "ideal", "perfect"), default="real",
                         help="sensor model of the simulated ADIS16354 (default real: eq. 7)")
     parser.add_argument("--attitude", choices=("multiplicative", "additive"), default="multiplicative",
-                        help="attitude treatment (default multiplicative: the additive one of the paper "
-                             "under-states the covariance once the attitude is uncertain by degrees)")
+                        help="attitude treatment (default multiplicative, the library's; the parameter "
+                             "file's own value is the paper's additive one)")
     args = parser.parse_args(argv)
     sys.exit(run(args.duration, args.params, args.replay_params, args.rate_factor, args.mode,
                  args.attitude))

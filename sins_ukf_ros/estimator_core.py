@@ -140,6 +140,72 @@ RUNNER_OPTION_CHECKS: dict[str, Callable[[Any], str | None]] = {
 }
 """Node options that may change at run time, with their checks (None: valid)."""
 
+QOS_CHOICES = ("sensor_data", "reliable")
+"""Values of the ``qos`` parameter (of the estimator and the replay node)."""
+
+NODE_PARAMETERS: dict[str, tuple[Any, str, bool]] = {
+    # name: (default, description, read_only)
+    "world_frame": ("odom", "frame_id of the odometry pose: ENU at the initial geodetic position", True),
+    "base_link_frame": ("base_link", "child_frame_id of the odometry (the IMU body, FLU axes)", True),
+    "earth_frame": ("earth", "frame_id of the ECEF odometry (REP 105)", True),
+    "imu_frame_id": ("", "expected header.frame_id of the IMU; empty: the first message's, latched until "
+                     "reset; messages from another frame are rejected (frame_id_changed)", True),
+    "qos": ("sensor_data", "QoS of imu/data: sensor_data (best effort) or reliable", True),
+    "queue_depth": (50, "history depth of the imu/data subscription and of the publishers, messages", True),
+    "use_message_covariance": (False, "use the Imu message's covariances (REP 145) as the measurement "
+                               "noise when given; unknown (all zeros) blocks use the configured noise",
+                               False),
+    "publish_divider": (1, "publish odometry every N-th processed message (1: every one)", False),
+    "publish_ecef_odometry": (False, "also publish the ECEF solution on odometry/ecef", False),
+    "publish_navsatfix": (False, "also publish the geodetic position on fix/filtered", False),
+    "diagnostics_period_s": (1.0, "period of /diagnostics, s", True),
+    "log_throttle_s": (5.0, "at most one log line per problem kind per this period, s", True),
+}
+"""The estimator node's own parameters (the estimator's come from EstimatorConfig); ``process_bag``
+reads the same ones from the same file."""
+
+MAX_QUEUE_DEPTH = 1_000_000
+
+MAX_POSE_OFFSET_M = 1e8
+"""Largest ``set_pose`` position component (ENU, m): far beyond anything Earth-bound (the Earth's
+radius is 6.4e6 m), small enough that the ECEF state stays finite."""
+
+def check_node_parameters(values: Mapping[str, Any]) -> None:
+    """Raise :class:`ConfigError` naming the first of the node's own parameters
+    (:data:`NODE_PARAMETERS`) in ``values`` that has the wrong type or is out of range.
+
+    Names not in :data:`NODE_PARAMETERS` are not looked at (the estimator's are checked by
+    ``EstimatorConfig``). An int is accepted where the default is a float (YAML writes 1 for 1.0)."""
+    for name, value in values.items():
+        if name not in NODE_PARAMETERS:
+            continue
+        default = NODE_PARAMETERS[name][0]
+        if isinstance(default, bool):
+            ok = isinstance(value, bool)
+        elif isinstance(default, float):
+            ok = isinstance(value, int | float) and not isinstance(value, bool)
+        else:
+            ok = type(value) is type(default)
+        if not ok:
+            raise ConfigError(f"{name}: expected a {type(default).__name__}, got {value!r}")
+        if name in RUNNER_OPTION_CHECKS:
+            problem = RUNNER_OPTION_CHECKS[name](value)
+            if problem:
+                raise ConfigError(f"{name}: {problem}, got {value!r}")
+    if "qos" in values and values["qos"] not in QOS_CHOICES:
+        raise ConfigError(f"qos: {values['qos']!r} is not one of {', '.join(QOS_CHOICES)}")
+    if "queue_depth" in values and not 1 <= values["queue_depth"] <= MAX_QUEUE_DEPTH:
+        raise ConfigError(f"queue_depth: {values['queue_depth']!r} is outside [1, {MAX_QUEUE_DEPTH}]")
+    for name in ("diagnostics_period_s", "log_throttle_s"):
+        if name in values and not (math.isfinite(values[name]) and values[name] > 0.0):
+            raise ConfigError(f"{name}: {values[name]!r} must be finite and > 0")
+
+
+def runner_options_from_parameters(values: Mapping[str, Any]) -> RunnerOptions:
+    """The :class:`RunnerOptions` of the node's parameters (defaults for those missing)."""
+    names = [f for f in RunnerOptions.__dataclass_fields__ if f in NODE_PARAMETERS]
+    return RunnerOptions(**{name: values.get(name, NODE_PARAMETERS[name][0]) for name in names})
+
 
 class EstimatorRunner:
     """Per-message logic of the estimator node (see the module docstring)."""
@@ -226,18 +292,30 @@ class EstimatorRunner:
         """Re-initialise at the next message at ENU position ``p_n`` (m, world frame) with attitude
         ``q_nb`` (scalar first); ``covariance`` a REP 103 6x6 (36 values; zeros or None: the
         configured initial stds). The velocity restarts from ``initial_velocity_enu_m_s``.
-        Raises ``ValueError`` for a non-finite or degenerate pose. Returns a description."""
+        Raises ``ValueError`` for a non-finite or degenerate pose, a position beyond
+        :data:`MAX_POSE_OFFSET_M` or variances beyond the initial stds the parameters allow.
+        Returns a description."""
         p = np.asarray(p_n, dtype=float).reshape(3)
         q = np.asarray(q_nb, dtype=float).reshape(4)
-        norm = float(np.linalg.norm(q))
-        if not (np.isfinite(p).all() and np.isfinite(q).all() and norm > 1e-6):
+        norm = math.hypot(*q.tolist())  # np.linalg.norm overflows to inf for components above 1.3e154
+        if not (np.isfinite(p).all() and np.isfinite(q).all() and math.isfinite(norm) and norm > 1e-6):
             raise ValueError("set_pose: position and orientation must be finite and the quaternion non-zero")
+        if np.abs(p).max() > MAX_POSE_OFFSET_M:
+            # regression (fuzz): a position of 1.3e308 m overflowed the ECEF state
+            raise ValueError(f"set_pose: position beyond {MAX_POSE_OFFSET_M:g} m of the origin")
         pose = PendingPose(p, q / norm)
         if covariance is not None:
             cov = np.asarray(covariance, dtype=float).reshape(6, 6)
             diag = np.diag(cov)
             if not np.isfinite(diag).all() or np.any(diag < 0):
                 raise ValueError("set_pose: covariance diagonal must be finite and non-negative")
+            # no more than the initial stds the parameters may state (a variance of 9e307 rad^2
+            # overflowed the sigma points: a non-finite output)
+            position_high = float(field_metadata("initial_position_std_m")["high"])
+            attitude_high = float(field_metadata("initial_attitude_std_deg")["high"]) * DEG
+            if np.any(diag[:3] > position_high**2) or np.any(diag[3:] > attitude_high**2):
+                raise ValueError(f"set_pose: covariance diagonal beyond ({position_high:g} m)^2 for position "
+                                 f"or ({attitude_high:g} rad)^2 for rotation")
             if np.any(diag[:3] > 0):
                 default_var = self.config.initial_position_std_m**2
                 pose.position_std_m = np.sqrt(np.where(diag[:3] > 0, diag[:3], default_var))

@@ -23,11 +23,13 @@ parameters at the next IMU message. To move the origin at run time: set
 
 Parameters: every :class:`~sins_ukf_core.config.EstimatorConfig` field (description and
 range from its metadata; ``params/estimator.yaml`` documents them all) plus the node's own
-(:data:`NODE_PARAMETERS`). Run-time changes are validated and refused with a reason,
-keeping the old values; fields the core marks run-time take effect at once, the others
-are accepted and take effect at the next ``reset``: the node logs that, lists them under
-"pending reset for" in /diagnostics and the ``reset`` response names them (rclpy drops the
-reason of a successful set, so ``ros2 param set`` itself only says "successful").
+(:data:`~sins_ukf_ros.estimator_core.NODE_PARAMETERS`). A parameter given that the node does
+not have (a typo) or a bad value ends start-up with a message naming it. Run-time changes are
+validated and refused with a reason, keeping the old values; fields the core marks run-time
+take effect at once, the others are accepted and take effect at the next ``reset``: the node
+logs that, lists them under "pending reset for" in /diagnostics and the ``reset`` response
+names them (rclpy drops the reason of a successful set, so ``ros2 param set`` itself only says
+"successful").
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -52,34 +55,18 @@ from sins_ukf_core.config import ConfigError, EstimatorConfig, field_metadata
 
 from . import conversions as cv
 from .estimator_core import (
+    NODE_PARAMETERS,
     RUNNER_OPTION_CHECKS,
     DiagnosticsReport,
     EstimatorRunner,
-    RunnerOptions,
     Throttle,
+    check_node_parameters,
+    runner_options_from_parameters,
 )
+from .node_parameters import undeclared_overrides
 
-QOS_CHOICES = ("sensor_data", "reliable")
+__all__ = ["NODE_PARAMETERS", "EstimatorNode", "config_parameter_types", "main"]
 
-NODE_PARAMETERS: dict[str, tuple[Any, str, bool]] = {
-    # name: (default, description, read_only)
-    "world_frame": ("odom", "frame_id of the odometry pose: ENU at the initial geodetic position", True),
-    "base_link_frame": ("base_link", "child_frame_id of the odometry (the IMU body, FLU axes)", True),
-    "earth_frame": ("earth", "frame_id of the ECEF odometry (REP 105)", True),
-    "imu_frame_id": ("", "expected header.frame_id of the IMU; empty: the first message's, latched until "
-                     "reset; messages from another frame are rejected (frame_id_changed)", True),
-    "qos": ("sensor_data", "QoS of imu/data: sensor_data (best effort) or reliable", True),
-    "queue_depth": (50, "history depth of the imu/data subscription and of the publishers, messages", True),
-    "use_message_covariance": (False, "use the Imu message's covariances (REP 145) as the measurement "
-                               "noise when given; unknown (all zeros) blocks use the configured noise",
-                               False),
-    "publish_divider": (1, "publish odometry every N-th processed message (1: every one)", False),
-    "publish_ecef_odometry": (False, "also publish the ECEF solution on odometry/ecef", False),
-    "publish_navsatfix": (False, "also publish the geodetic position on fix/filtered", False),
-    "diagnostics_period_s": (1.0, "period of /diagnostics, s", True),
-    "log_throttle_s": (5.0, "at most one log line per problem kind per this period, s", True),
-}
-"""The node's own parameters (the estimator's come from EstimatorConfig)."""
 
 
 def _descriptor(name: str, meta: Any | None = None, description: str = "", read_only: bool = False,
@@ -139,35 +126,27 @@ class EstimatorNode(Node):
         super().__init__(node_name, **kwargs)
         defaults = EstimatorConfig().to_dict()
         self._config_types = config_parameter_types()
-        for name, type_ in self._config_types.items():
-            self.declare_parameter(name, defaults[name],
-                                   _descriptor(name, field_metadata(name), type_=type_))
-        for name, (default, description, read_only) in NODE_PARAMETERS.items():
-            self.declare_parameter(name, default,
-                                   _descriptor(name, description=description, read_only=read_only))
+        try:
+            for name, type_ in self._config_types.items():
+                self.declare_parameter(name, defaults[name],
+                                       _descriptor(name, field_metadata(name), type_=type_))
+            for name, (default, description, read_only) in NODE_PARAMETERS.items():
+                self.declare_parameter(name, default,
+                                       _descriptor(name, description=description, read_only=read_only))
+        except (InvalidParameterTypeException, InvalidParameterValueException) as error:
+            raise SystemExit(f"estimator: bad parameter {name}: {' '.join(str(error).split())}") from None
+        unknown = undeclared_overrides(self)
+        if unknown:
+            raise SystemExit(f"estimator: unknown parameter(s): {', '.join(unknown)} (a typo? see "
+                             f"params/estimator.yaml for the parameters)")
         values = {name: _python_value(self.get_parameter(name).value) for name in self._config_types}
+        p = {name: self.get_parameter(name).value for name in NODE_PARAMETERS}
         try:
             config = EstimatorConfig.from_dict(values)
+            check_node_parameters(p)
         except ConfigError as error:
-            raise SystemExit(f"estimator: bad parameters: {error}") from None
-        p = {name: self.get_parameter(name).value for name in NODE_PARAMETERS}
-        for name, check in RUNNER_OPTION_CHECKS.items():
-            problem = check(p[name])
-            if problem:
-                raise SystemExit(f"estimator: bad parameter {name}: {problem}, got {p[name]!r}")
-        if p["qos"] not in QOS_CHOICES:
-            raise SystemExit(f"estimator: bad parameter qos: {p['qos']!r} is not one of "
-                             f"{', '.join(QOS_CHOICES)}")
-        if not (isinstance(p["queue_depth"], int) and p["queue_depth"] >= 1):
-            raise SystemExit(f"estimator: bad parameter queue_depth: {p['queue_depth']!r} (an integer >= 1)")
-        for name in ("diagnostics_period_s", "log_throttle_s"):
-            if not p[name] > 0.0:
-                raise SystemExit(f"estimator: bad parameter {name}: {p[name]!r} (must be > 0)")
-        options = RunnerOptions(use_message_covariance=p["use_message_covariance"],
-                                imu_frame_id=p["imu_frame_id"],
-                                publish_divider=p["publish_divider"],
-                                publish_ecef_odometry=p["publish_ecef_odometry"],
-                                publish_navsatfix=p["publish_navsatfix"])
+            raise SystemExit(f"estimator: bad parameter: {error}") from None
+        options = runner_options_from_parameters(p)
         self.runner = EstimatorRunner(config, options)
         self.diagnostics = DiagnosticsReport(self.runner)
         self.world_frame, self.base_link_frame = p["world_frame"], p["base_link_frame"]

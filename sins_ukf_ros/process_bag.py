@@ -60,7 +60,13 @@ from sins_ukf_ros.bag_io import (
     imu_ros2,
     jazzy_typestore,
 )
-from sins_ukf_ros.estimator_core import EstimatorRunner, RunnerOptions
+from sins_ukf_ros.estimator_core import (
+    NODE_PARAMETERS,
+    EstimatorRunner,
+    RunnerOptions,
+    check_node_parameters,
+    runner_options_from_parameters,
+)
 
 PROG = "process_bag"
 ODOMETRY_TOPIC = "/odometry/filtered"
@@ -81,25 +87,18 @@ def load_node_setup(path: str | Path, section: str = "estimator") -> NodeSetup:
     """The estimator config, the runner options and the frames from the node's parameter file.
 
     The file is the node's own (``estimator: ros__parameters: {...}``, or a flat mapping); the
-    node-only keys are the node's :data:`~sins_ukf_ros.estimator_node.NODE_PARAMETERS`, with the
+    node-only keys are the node's :data:`~sins_ukf_ros.estimator_core.NODE_PARAMETERS`, with the
     node's defaults, and are checked with the node's own checks. Raises ``ConfigError``.
     """
-    from sins_ukf_ros.estimator_core import RUNNER_OPTION_CHECKS
-    from sins_ukf_ros.estimator_node import NODE_PARAMETERS
-
     chosen = section if _has_section(path, section) else None
     data = load_parameter_mapping(path, chosen)
     config = EstimatorConfig.from_yaml(path, chosen, other_keys=NODE_PARAMETERS)
     values = {name: data.get(name, default) for name, (default, _, _) in NODE_PARAMETERS.items()}
-    for name, check in RUNNER_OPTION_CHECKS.items():
-        problem = check(values[name])
-        if problem:
-            raise ConfigError(f"{path}: {name}: {problem}, got {values[name]!r}")
-    for name in ("world_frame", "base_link_frame", "imu_frame_id"):
-        if not isinstance(values[name], str):
-            raise ConfigError(f"{path}: {name}: expected a string, got {values[name]!r}")
-    option_names = {f for f in RunnerOptions.__dataclass_fields__}
-    options = RunnerOptions(**{name: values[name] for name in option_names if name in values})
+    try:
+        check_node_parameters(values)
+    except ConfigError as error:
+        raise ConfigError(f"{path}: {error}") from None
+    options = runner_options_from_parameters(values)
     return NodeSetup(config, options, values["world_frame"], values["base_link_frame"])
 
 

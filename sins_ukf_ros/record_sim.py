@@ -8,7 +8,7 @@
 
 No ROS graph: the data come from the replay node's own source
 (:func:`sins_ukf_ros.replay_core.simulated_source`, configured by the replay node's parameters,
-:data:`sins_ukf_ros.replay_node.REPLAY_PARAMETERS` and ``trajectory.*``) and are converted with the
+:data:`sins_ukf_ros.replay_core.REPLAY_PARAMETERS` and ``trajectory.*``) and are converted with the
 same functions the node publishes with (:func:`conversions.fill_imu`, :func:`conversions.fill_odometry`),
 so the bag holds what ``ros2 run sins_ukf_ros replay`` would publish:
 
@@ -37,7 +37,13 @@ from sins_ukf_core.imu_sim import ImuProfile
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.bag_io import IMU_TYPE, ODOMETRY_TYPE, STORAGES, BagError, OutputBag, jazzy_typestore
 from sins_ukf_ros.process_bag import OneLineParser
-from sins_ukf_ros.replay_core import TRAJECTORY_KEYS, parse_trajectory, simulated_source
+from sins_ukf_ros.replay_core import (
+    REPLAY_PARAMETERS,
+    TRAJECTORY_KEYS,
+    check_replay_parameters,
+    parse_trajectory,
+    simulated_source,
+)
 
 PROG = "record_sim"
 DEFAULT_START_STAMP_S = 1_700_000_000.0
@@ -48,8 +54,6 @@ def replay_parameters(path: str | Path | None, section: str = "replay") -> dict[
 
     ``trajectory.*`` may be written nested (``trajectory: {type: ...}``) or dotted. Unknown keys
     are an error naming them. Returns the flat mapping (``trajectory.<key>`` keys included)."""
-    from sins_ukf_ros.replay_node import REPLAY_PARAMETERS
-
     values: dict[str, Any] = {name: default for name, (default, _) in REPLAY_PARAMETERS.items()}
     values["trajectory.type"] = "uniform_acceleration"
     if path is None:
@@ -82,10 +86,8 @@ def record(output: str | Path, params: str | Path | None = None, storage: str = 
     p.update({k: v for k, v in (overrides or {}).items() if v is not None})
     trajectory = parse_trajectory({k.split(".", 1)[1]: v for k, v in p.items()
                                    if k.startswith("trajectory.")})
+    check_replay_parameters(p)
     profile = ImuProfile.from_yaml(p["imu_profile_file"]) if p["imu_profile_file"] else ImuProfile()
-    for name in ("output_rate_hz", "duration_s", "start_stamp_s"):
-        if not float(p[name]) >= 0.0:
-            raise ValueError(f"{name}: {p[name]!r} must be >= 0")
     source = simulated_source(trajectory, profile, p["mode"], int(p["seed"]), int(p["run"]),
                               float(p["output_rate_hz"]) or None, float(p["duration_s"]) or None,
                               bool(p["publish_covariance"]))

@@ -24,7 +24,11 @@ import rclpy
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
-from rclpy.exceptions import ParameterUninitializedException
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterUninitializedException,
+)
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -32,49 +36,24 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
-from sins_ukf_core.imu_sim import MODES, ImuProfile
+from sins_ukf_core.imu_sim import ImuProfile
 
 from . import conversions as cv
 from .bag_io import BagError
 from .bag_source import BagImuSource
-from .replay_core import TRAJECTORY_KEYS, Pacer, ReplayItem, parse_trajectory, simulated_source
+from .node_parameters import undeclared_overrides
+from .replay_core import (
+    REPLAY_PARAMETERS,
+    TRAJECTORY_KEYS,
+    Pacer,
+    ReplayItem,
+    check_replay_parameters,
+    parse_trajectory,
+    simulated_source,
+)
 
-REPLAY_PARAMETERS: dict[str, tuple[Any, str]] = {
-    "imu_profile_file": ("", "YAML file of the IMU profile (keys of params/adis16354.yaml); empty: the "
-                         "built-in ADIS16354 typical figures (the same as params/adis16354.yaml)"),
-    "mode": ("real", f"sensor model: {', '.join(MODES)} (ideal: white noise only; real: biases, scale "
-             "factors, quantisation, saturation)"),
-    "seed": (1, "random seed of the simulated errors"),
-    "run": (0, "run index of the random stream (Monte Carlo run i of that seed)"),
-    "output_rate_hz": (0.0, "IMU output rate, Hz; 0: the device path (819.2 Hz, on-chip FIR and decimation)"),
-    "duration_s": (0.0, "length of the data, s; 0: the trajectory's duration_s"),
-    "rate_factor": (1.0, "pacing: 1 real time, 2 twice as fast, 0 as fast as possible"),
-    "start_stamp_s": (0.0, "stamp of simulated time 0, s; 0: the ROS clock when publishing starts"),
-    "frame_id": ("imu_link", "header.frame_id of the Imu messages"),
-    "world_frame": ("odom", "frame_id of the ground truth (ENU at the trajectory's start point)"),
-    "base_link_frame": ("base_link", "child_frame_id of the ground truth"),
-    "qos": ("sensor_data", "QoS of imu/data: sensor_data (best effort) or reliable"),
-    "queue_depth": (50, "history depth of the publishers, messages"),
-    "publish_covariance": (True, "fill the Imu covariances from the simulator's noise (false: all zeros, "
-                           "unknown per REP 145)"),
-    "publish_truth": (True, "publish ground_truth/odometry"),
-    "truth_divider": (1, "publish the truth with every N-th Imu message"),
-    "wait_for_subscribers": (0, "wait until imu/data has this many subscribers before starting"),
-    "wait_timeout_s": (30.0, "give up waiting for subscribers after this long and start anyway, s"),
-    "start_delay_s": (0.0, "wait this long before publishing (after the subscribers), s"),
-    "exit_when_done": (True, "end the process after the last message"),
-    # Bag replay (sins_ukf_ros.bag_source): instead of the simulator.
-    "bag": ("", "publish the IMU topic of this bag (ROS 1 .bag, ROS 2 bag directory, .db3 or .mcap) "
-            "instead of the simulator: recorded stamps, frame_id, readings and covariances, recorded timing "
-            "scaled by rate_factor; no truth"),
-    "bag_topic": ("/imu/data", "bag: its sensor_msgs/Imu topic"),
-    "loop": (False, "bag: replay it again and again; before each new pass the estimator is reset through "
-             "reset_service (the recorded stamps repeat, so they jump back)"),
-    "reset_service": ("reset", "bag with loop: the estimator's std_srvs/Trigger reset service"),
-    "loop_pause_s": (0.5, "bag with loop: pause after a pass before the reset, so the estimator has handled "
-                     "every message of that pass, s"),
-}
-"""Every replay parameter: default and description (all read-only: set them at start-up)."""
+__all__ = ["REPLAY_PARAMETERS", "ReplayNode", "main"]
+
 
 
 class ReplayNode(Node):
@@ -86,20 +65,31 @@ class ReplayNode(Node):
 
     def __init__(self, node_name: str = "replay", autostart: bool = True, **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        for name, (default, description) in REPLAY_PARAMETERS.items():
-            self.declare_parameter(name, default,
-                                   ParameterDescriptor(description=description, read_only=True))
-        self.declare_parameter("trajectory.type", "uniform_acceleration", ParameterDescriptor(
-            description="trajectory: uniform_acceleration (the paper's scenario), stationary or manoeuvring",
-            read_only=True))
-        types = {"double": Parameter.Type.DOUBLE, "double_array": Parameter.Type.DOUBLE_ARRAY,
-                 "pulses": Parameter.Type.DOUBLE_ARRAY}
-        for key, kind in TRAJECTORY_KEYS.items():
-            description = "trajectory parameter (sins_ukf_core.trajectory); unset: the trajectory's default"
-            if kind == "pulses":
-                description += "; 4 numbers per pulse: start_s, ramp_s, hold_s, amplitude"
-            self.declare_parameter(f"trajectory.{key}", types[kind],
-                                   ParameterDescriptor(description=description, read_only=True))
+        name = ""
+        try:
+            for name, (default, description) in REPLAY_PARAMETERS.items():
+                self.declare_parameter(name, default,
+                                       ParameterDescriptor(description=description, read_only=True))
+            name = "trajectory.type"
+            self.declare_parameter(name, "uniform_acceleration", ParameterDescriptor(
+                description="trajectory: uniform_acceleration (the paper's scenario), stationary or "
+                            "manoeuvring", read_only=True))
+            types = {"double": Parameter.Type.DOUBLE, "double_array": Parameter.Type.DOUBLE_ARRAY,
+                     "pulses": Parameter.Type.DOUBLE_ARRAY}
+            for key, kind in TRAJECTORY_KEYS.items():
+                description = ("trajectory parameter (sins_ukf_core.trajectory); unset: the trajectory's "
+                               "default")
+                if kind == "pulses":
+                    description += "; 4 numbers per pulse: start_s, ramp_s, hold_s, amplitude"
+                name = f"trajectory.{key}"
+                self.declare_parameter(name, types[kind],
+                                       ParameterDescriptor(description=description, read_only=True))
+        except (InvalidParameterTypeException, InvalidParameterValueException) as error:
+            raise SystemExit(f"replay: bad parameter {name}: {' '.join(str(error).split())}") from None
+        unknown = undeclared_overrides(self)
+        if unknown:
+            raise SystemExit(f"replay: unknown parameter(s): {', '.join(unknown)} (a typo? see "
+                             f"params/replay.yaml for the parameters)")
         p = {name: self.get_parameter(name).value for name in REPLAY_PARAMETERS}
         trajectory_values = {"type": self.get_parameter("trajectory.type").value}
         for key in TRAJECTORY_KEYS:
@@ -108,14 +98,7 @@ class ReplayNode(Node):
             except ParameterUninitializedException:
                 pass  # unset: the trajectory's default
         try:
-            if p["qos"] not in ("sensor_data", "reliable"):
-                raise ValueError(f"qos: {p['qos']!r} is not sensor_data or reliable")
-            for name in ("rate_factor", "output_rate_hz", "duration_s", "start_stamp_s", "wait_timeout_s",
-                         "start_delay_s", "loop_pause_s"):
-                if not float(p[name]) >= 0.0:
-                    raise ValueError(f"{name}: {p[name]!r} must be >= 0")
-            if int(p["truth_divider"]) < 0 or int(p["queue_depth"]) < 1:
-                raise ValueError("truth_divider must be >= 0 and queue_depth >= 1")
+            check_replay_parameters(p)
             profile = ImuProfile.from_yaml(p["imu_profile_file"]) if p["imu_profile_file"] else ImuProfile()
             if p["bag"]:
                 self.source = BagImuSource(p["bag"], p["bag_topic"])
@@ -125,7 +108,7 @@ class ReplayNode(Node):
                     float(p["output_rate_hz"]) or None, float(p["duration_s"]) or None,
                     bool(p["publish_covariance"]))
         except (ValueError, TypeError, OSError, BagError) as error:
-            raise SystemExit(f"replay: bad parameters: {error}") from None
+            raise SystemExit(f"replay: bad parameter: {error}") from None
         self.params = p
         depth = int(p["queue_depth"])
         if p["qos"] == "sensor_data":

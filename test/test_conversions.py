@@ -165,6 +165,45 @@ def test_symmetric_psd_repairs_and_refuses_nan():
         cv.symmetric_psd(np.array([[math.nan]]))
 
 
+def test_symmetric_psd_keeps_a_positive_definite_matrix_and_repairs_each_of_a_stack_alone():
+    pd = np.array([[4.0, 1.0], [1.0 + 2e-16, 3.0]])
+    out = cv.symmetric_psd(pd)
+    np.testing.assert_array_equal(out, out.T)
+    np.testing.assert_allclose(out, [[4.0, 1.0], [1.0, 3.0]], rtol=0, atol=1e-15)  # only symmetrised
+    indefinite = np.array([[1.0, 2.0], [2.0, 1.0]])
+    stack = cv.symmetric_psd(np.stack((pd, indefinite)))
+    np.testing.assert_array_equal(stack[0], out)  # the PD member untouched by its neighbour's repair
+    np.testing.assert_allclose(stack[1], [[1.5, 1.5], [1.5, 1.5]], atol=1e-12)
+    # regression (nightly fuzz): the Cholesky of this indefinite matrix overflowed without raising, so it
+    # was returned as positive definite
+    wide = cv.symmetric_psd(np.array([[1e-300, 0.0, 3.6e158], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]]))
+    assert np.isfinite(wide).all() and np.linalg.eigvalsh(wide / np.abs(wide).max()).min() >= -1e-12
+    # regression: m + m.T overflowed to inf near the float maximum
+    big = cv.symmetric_psd(np.diag([1e308, 1e308]))
+    assert np.isfinite(big).all() and big[0, 0] == 1e308
+
+
+def test_odometry_fields_name_what_is_not_finite():
+    solution = SimpleNamespace(p_n=np.zeros(3), q_nb=np.array([1.0, 0, 0, 0]),
+                               v_b=np.array([0.0, math.inf, 0]), w_eb_b=np.zeros(3), cov_pose_n=np.eye(6),
+                               cov_twist_b=np.eye(6))
+    with pytest.raises(ValueError, match="linear velocity"):
+        cv.odometry_fields(solution)
+    solution.v_b, solution.q_nb = np.zeros(3), np.zeros(4)
+    with pytest.raises(ValueError, match="orientation"):
+        cv.odometry_fields(solution)
+    solution.q_nb, solution.cov_pose_n = np.array([1.0, 0, 0, 0]), np.full((6, 6), math.nan)
+    with pytest.raises(ValueError, match="pose covariance"):
+        cv.odometry_fields(solution)
+    # a quaternion with huge components is still a rotation (hypot does not overflow)
+    solution.cov_pose_n, solution.q_nb = np.eye(6), np.array([0.0, 0.0, 0.0, 1.3e300])
+    assert cv.odometry_fields(solution).orientation == (0.0, 0.0, 1.0, 0.0)
+    # regression (nightly fuzz): components whose norm overflows gave the zero quaternion
+    solution.q_nb = np.array([0.0, 0.0, 1.2711610061536462e308, 1.2711610061536464e308])
+    np.testing.assert_allclose(cv.odometry_fields(solution).orientation, [0.0, 0.7071067811865475,
+                                                                          0.7071067811865476, 0.0])
+
+
 def test_odometry_fields_from_estimator_solution():
     solution = _solution(yaw_deg=90.0)
     fields = cv.odometry_fields(solution)

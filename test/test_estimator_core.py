@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,16 +17,22 @@ import yaml
 from sensor_msgs.msg import Imu
 
 from sins_ukf_core import quaternion as quat
-from sins_ukf_core.config import EstimatorConfig, load_parameter_mapping
+from sins_ukf_core.config import ConfigError, EstimatorConfig, load_parameter_mapping
+from sins_ukf_core.imu_sim import ImuProfile
+from sins_ukf_core.study import StudyConfig
+from sins_ukf_core.trajectory import trajectory_from_config
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.estimator_core import (
     ALL_REJECTION_REASONS,
+    NODE_PARAMETERS,
     DiagnosticsReport,
     EstimatorRunner,
     RunnerOptions,
+    check_node_parameters,
 )
-from sins_ukf_ros.estimator_node import NODE_PARAMETERS
-from sins_ukf_ros.replay_node import REPLAY_PARAMETERS
+from sins_ukf_ros.process_bag import load_node_setup
+from sins_ukf_ros.record_sim import replay_parameters
+from sins_ukf_ros.replay_core import REPLAY_PARAMETERS, check_replay_parameters, parse_trajectory
 
 PARAMS = Path(__file__).resolve().parents[1] / "params"
 G = 9.81
@@ -179,6 +188,41 @@ def test_set_pose():
         runner.set_pose([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0])
 
 
+def test_set_pose_with_a_huge_quaternion_component():
+    # regression (fuzz): np.linalg.norm overflowed to inf, the pose became the zero quaternion and
+    # the next output was non-finite (counted, not published)
+    runner = _runner()
+    runner.process(_imu(0))
+    runner.set_pose([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.3407807929942597e154])
+    out = runner.process(_imu(1)).output
+    assert out is not None and runner.counters["non_finite_output"] == 0
+    np.testing.assert_allclose(out.odometry.orientation, [0.0, 0.0, 1.0, 0.0], atol=1e-12)  # x, y, z, w
+
+
+def test_set_pose_refuses_a_position_or_covariance_beyond_the_limits():
+    # regression (nightly fuzz): a rotation variance of 9e307 overflowed the sigma points
+    runner = _runner()
+    runner.process(_imu(0))
+    cov = np.zeros(36)
+    cov[35] = 8.98846567431158e307
+    with pytest.raises(ValueError, match="beyond"):
+        runner.set_pose([0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], cov)
+    with pytest.raises(ValueError, match="beyond"):  # regression (fuzz): 1.3e308 m overflowed the state
+        runner.set_pose([0.0, 1.2711610061536462e308, 0.0], [1.0, 0.0, 0.0, 0.0])
+    cov[35] = math.radians(180.0) ** 2  # the largest initial_attitude_std_deg: accepted
+    runner.set_pose([0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], cov)
+    assert runner.process(_imu(1)).output is not None and runner.counters["non_finite_output"] == 0
+
+
+def test_a_gap_that_would_cost_too_many_substeps_is_refused():
+    # found by the fuzz run: max_gap_s 3600 with max_step_s 0.01 held one message 64 s
+    runner = _runner()
+    check = runner.check_changes({"max_gap_s": 3600.0, "max_step_s": 0.01})
+    assert not check.ok and "max_gap_s" in check.reason and "sub-steps" in check.reason
+    assert runner.config.max_gap_s == 1.0
+    assert runner.check_changes({"max_gap_s": 100.0, "max_step_s": 0.01}).ok  # 10 000: the limit
+
+
 def test_diagnostics_report():
     now = [0.0]
     runner = _runner()
@@ -248,3 +292,101 @@ def test_replay_parameter_file():
     trajectory = values["trajectory"]
     origin = tuple(estimator[f"initial_{k}"] for k in ("latitude_deg", "longitude_deg", "height_m"))
     assert origin == (trajectory["lat_deg"], trajectory["lon_deg"], trajectory["h_m"])
+
+
+# Every YAML under params/, by what reads it. A new file fails test_every_parameter_file_is_known
+# until it is listed here (and so validated below).
+ESTIMATOR_FILES = ("estimator.yaml", "paper_16.yaml", "paper_28.yaml", "jackal_bag.yaml")
+REPLAY_FILES = ("replay.yaml",)
+PROFILE_FILES = ("adis16354.yaml",)
+STUDY_FILES = ("study_paper.yaml",)
+
+
+def test_every_parameter_file_is_known():
+    listed = set(ESTIMATOR_FILES + REPLAY_FILES + PROFILE_FILES + STUDY_FILES)
+    assert {p.name for p in PARAMS.glob("*.yaml")} == listed
+
+
+@pytest.mark.parametrize("name", ESTIMATOR_FILES + REPLAY_FILES + PROFILE_FILES + STUDY_FILES)
+def test_every_parameter_file_is_loaded_and_validated(name):
+    """Through the same loaders the programs use (and their checks), so a file that loads here
+    starts the node / the tool."""
+    path = PARAMS / name
+    if name in ESTIMATOR_FILES:
+        setup = load_node_setup(path)  # process_bag's loader: EstimatorConfig + the node's own checks
+        setup.config.validate()
+        check_node_parameters(load_parameter_mapping(path, "estimator"))
+    elif name in REPLAY_FILES:
+        values = replay_parameters(path)  # record_sim's loader; the node checks the same way
+        check_replay_parameters(values)
+        trajectory = parse_trajectory({k.split(".", 1)[1]: v for k, v in values.items()
+                                       if k.startswith("trajectory.")})
+        trajectory_from_config(trajectory)
+    elif name in PROFILE_FILES:
+        ImuProfile.from_yaml(path)
+    else:
+        StudyConfig.from_yaml(path)
+
+
+def _edited(tmp_path: Path, name: str, old: str, new: str) -> Path:
+    text = (PARAMS / name).read_text(encoding="utf-8")
+    assert text.count(old) == 1, old
+    path = tmp_path / name
+    path.write_text(text.replace(old, new), encoding="utf-8")
+    return path
+
+
+# (file, text in it, replacement, the parameter the error must name)
+ESTIMATOR_FILE_ERRORS = [
+    ("\n    max_gap_s: 1.0\n", "\n    max_gap_sec: 1.0\n", "max_gap_sec"),             # typo, estimator field
+    ("\n    publish_navsatfix: false\n", "\n    publish_navsat_fix: false\n", "publish_navsat_fix"),  # node's
+    ("\n    max_gap_s: 1.0\n", "\n    max_gap_s: 7200.0\n", "max_gap_s"),               # out of range
+    ("\n    max_step_s: 0.05\n", "\n    max_step_s: 0.00001\n", "max_gap_s"),           # too many sub-steps
+    ("\n    queue_depth: 50\n", "\n    queue_depth: 0\n", "queue_depth"),
+    ("\n    qos: sensor_data\n", "\n    qos: best_effort\n", "qos"),
+    ("\n    publish_divider: 1\n", "\n    publish_divider: 0\n", "publish_divider"),
+    ("\n    diagnostics_period_s: 1.0\n", "\n    diagnostics_period_s: -1.0\n", "diagnostics_period_s"),
+    ("\n    world_frame: odom\n", "\n    world_frame: 5\n", "world_frame"),              # wrong type
+    ("\n    states: 16\n", "\n    states: 17\n", "states"),
+]
+
+
+@pytest.mark.parametrize(("old", "new", "named"), ESTIMATOR_FILE_ERRORS, ids=[c[2] + ":" + c[1].strip()
+                                                                             for c in ESTIMATOR_FILE_ERRORS])
+def test_process_bag_names_a_bad_parameter_of_the_node_file(tmp_path, old, new, named):
+    path = _edited(tmp_path, "estimator.yaml", old, new)
+    with pytest.raises(ConfigError, match=re.escape(named)):
+        load_node_setup(path)
+
+
+REPLAY_FILE_ERRORS = [
+    ("\n    rate_factor: 1.0\n", "\n    rate_factr: 1.0\n", "rate_factr"),
+    ("\n    rate_factor: 1.0\n", "\n    rate_factor: -2.0\n", "rate_factor"),
+    ("\n    qos: sensor_data\n", "\n    qos: fast\n", "qos"),
+    ("\n    seed: 1\n", "\n    seed: 1.5\n", "seed"),
+    ("\n    queue_depth: 50\n", "\n    queue_depth: 0\n", "queue_depth"),
+    ("\n    mode: real\n", "\n    mode: fancy\n", "mode"),
+]
+
+
+@pytest.mark.parametrize(("old", "new", "named"), REPLAY_FILE_ERRORS, ids=[c[2] + ":" + c[1].strip()
+                                                                           for c in REPLAY_FILE_ERRORS])
+def test_record_sim_names_a_bad_parameter_of_the_replay_file(tmp_path, old, new, named):
+    path = _edited(tmp_path, "replay.yaml", old, new)
+    with pytest.raises(ConfigError, match=re.escape(named)):
+        check_replay_parameters(replay_parameters(path))
+
+
+def test_the_bag_tools_do_not_import_rclpy():
+    """process_bag and record_sim run where ROS is not installed: loading their parameters and
+    the node logic they share must not pull in rclpy."""
+    code = ("import sys\n"
+            "import sins_ukf_ros.process_bag as pb, sins_ukf_ros.record_sim as rs\n"
+            "pb.load_node_setup('params/estimator.yaml')\n"
+            "rs.replay_parameters('params/replay.yaml')\n"
+            "assert 'rclpy' not in sys.modules, sorted(m for m in sys.modules if m.startswith('rclpy'))\n"
+            "print('ok')\n")
+    root = PARAMS.parent
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=root,
+                            env=dict(os.environ, PYTHONPATH=str(root)), timeout=60)
+    assert result.returncode == 0 and result.stdout == "ok\n", result.stderr

@@ -27,7 +27,8 @@ STAMP_STEP = st.one_of(
     st.floats(-1e12, 1e12, allow_nan=False),
 )
 READING = st.tuples(STAMP_STEP, VECTOR, VECTOR, st.booleans())
-COVARIANCE = st.one_of(st.none(), st.lists(st.one_of(st.floats(-1.0, 1.0), ANY_FLOAT), min_size=6, max_size=6))
+COVARIANCE = st.one_of(st.none(),
+                       st.lists(st.one_of(st.floats(-1.0, 1.0), ANY_FLOAT), min_size=6, max_size=6))
 
 
 def check_invariants(est: Estimator) -> None:

@@ -9,6 +9,7 @@ Each test has a private rclpy context on this module's own ROS domain with local
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_helpers import domain_id, ros_context, spin_until
@@ -43,9 +45,12 @@ def _overrides(values: dict) -> list[Parameter]:
 
 
 class Harness:
-    """An estimator node and a peer node that feeds it and records what it publishes."""
+    """An estimator node and a peer node that feeds it and records what it publishes.
 
-    def __init__(self, context, executor, **parameters) -> None:
+    ``context`` and ``executor`` are positional-only, so a node parameter of the same name (a
+    parameter file's ``executor``, say) goes to the node with the others instead of colliding."""
+
+    def __init__(self, context, executor, /, **parameters) -> None:
         self.executor = executor
         self.node = EstimatorNode(context=context, parameter_overrides=_overrides(parameters))
         self.peer = rclpy.create_node("peer", context=context)
@@ -130,6 +135,17 @@ def test_odometry_for_every_imu_message_with_stamps_frames_and_growing_covarianc
     # Without aiding the position uncertainty only grows.
     assert np.all(np.diff(position_variance) >= -1e-12)
     assert position_variance[-1] > 1.3 * position_variance[0]
+
+
+def test_harness_passes_parameters_named_like_its_own_arguments(ros):
+    # regression: Harness(context, executor, **params) with an ``executor`` parameter raised
+    # "got multiple values for argument 'executor'"
+    # ("executor" reaches the node as a parameter, which it does not have: refused, named)
+    with pytest.raises(SystemExit, match=r"unknown parameter\(s\): context, executor"):
+        Harness(*ros, executor="not an executor", context="not a context", publish_divider=2)
+    h = Harness(*ros, publish_divider=2)
+    assert h.executor is ros[1] and h.node.context is ros[0]
+    assert h.node.runner.options.publish_divider == 2
 
 
 def test_truth_inside_three_sigma_on_the_paper_scenario(ros):
@@ -262,3 +278,68 @@ def test_reset_service_and_set_pose(ros):
     out = cv.odometry_from_msg(h.odometry[-1])
     np.testing.assert_allclose(out["position"], [100.0, -20.0, 0.0], atol=1e-6)
     np.testing.assert_allclose(out["q"], q, atol=1e-9)
+
+
+# --- start-up from a parameter file: a typo or a bad value is named, never a silent default ---------
+def _start_with_params_file(node_class, path: Path, **kwargs):
+    """Start ``node_class`` as ``ros2 run ... --ros-args --params-file path`` would (in-process, a
+    private context); returns the node or raises what its start-up raised."""
+    context = Context()
+    rclpy.init(context=context, domain_id=DOMAIN, args=["--ros-args", "--params-file", str(path)])
+    try:
+        node = node_class(context=context, **kwargs)
+        node.destroy_node()
+        return node
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def _edited_params(tmp_path: Path, name: str, old: str, new: str) -> Path:
+    text = (PARAMS / name).read_text(encoding="utf-8")
+    assert text.count(old) == 1, old
+    path = tmp_path / name
+    path.write_text(text.replace(old, new), encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize("name", ["estimator.yaml", "paper_16.yaml", "paper_28.yaml", "jackal_bag.yaml"])
+def test_estimator_starts_from_each_parameter_file(name):
+    _start_with_params_file(EstimatorNode, PARAMS / name)
+
+
+def test_replay_starts_from_its_parameter_file():
+    _start_with_params_file(ReplayNode, PARAMS / "replay.yaml", autostart=False)
+
+
+NODE_START_ERRORS = [
+    # (text in params/estimator.yaml, replacement, what the exit message must name)
+    ("\n    max_gap_s: 1.0\n", "\n    max_gap_sec: 1.0\n", "unknown parameter(s): max_gap_sec"),
+    ("\n    publish_navsatfix: false\n", "\n    publish_navsat_fix: false\n", "publish_navsat_fix"),
+    ("\n    max_gap_s: 1.0\n", "\n    max_gap_s: 7200.0\n", "max_gap_s"),          # out of range
+    ("\n    max_gap_s: 1.0\n", "\n    max_gap_s: 1\n", "max_gap_s"),                # int for a double
+    ("\n    max_step_s: 0.05\n", "\n    max_step_s: 0.00001\n", "sub-steps"),
+    ("\n    queue_depth: 50\n", "\n    queue_depth: 0\n", "queue_depth"),
+    ("\n    qos: sensor_data\n", "\n    qos: best_effort\n", "qos"),
+    ("\n    states: 16\n", "\n    states: 17\n", "states"),
+]
+
+
+@pytest.mark.parametrize(("old", "new", "named"), NODE_START_ERRORS,
+                         ids=[c[1].strip() for c in NODE_START_ERRORS])
+def test_estimator_start_up_names_a_bad_parameter(tmp_path, old, new, named):
+    path = _edited_params(tmp_path, "estimator.yaml", old, new)
+    with pytest.raises(SystemExit, match=re.escape(named)):
+        _start_with_params_file(EstimatorNode, path)
+
+
+@pytest.mark.parametrize(("old", "new", "named"), [
+    ("\n    rate_factor: 1.0\n", "\n    rate_factr: 1.0\n", "unknown parameter(s): rate_factr"),
+    ("\n    rate_factor: 1.0\n", "\n    rate_factor: -2.0\n", "rate_factor"),
+    ("\n    seed: 1\n", "\n    seed: 1.5\n", "seed"),
+    ("\n      type: uniform_acceleration\n", "\n      type: uniform_acceleration\n      lat_degs: 3.0\n",
+     "trajectory.lat_degs"),
+])
+def test_replay_start_up_names_a_bad_parameter(tmp_path, old, new, named):
+    path = _edited_params(tmp_path, "replay.yaml", old, new)
+    with pytest.raises(SystemExit, match=re.escape(named)):
+        _start_with_params_file(ReplayNode, path, autostart=False)
