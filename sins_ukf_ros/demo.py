@@ -4,25 +4,29 @@
                                 [--attitude multiplicative] [--replay-params params/replay.yaml]
                                 [--rate-factor 1.0]
 
-Both nodes run in this process on a private rclpy context, in their own ROS domain with
-localhost discovery (so nothing else on the machine sees them or is seen), with reliable QoS
-so every message counts. The replay node publishes ``imu/data`` and ``ground_truth/odometry``
-paced by ``--rate-factor`` (1: real time); the estimator node answers each IMU message on
-``odometry/filtered``; a small scoring node pairs estimate and truth by stamp. At the end it
-prints what was sent, answered and rejected, and the position error: final, RMS and largest,
-and how often the truth lay inside the published 3-sigma bounds.
+The estimator node runs as its own process, started the way ``ros2 run`` starts it
+(``python -m sins_ukf_ros.estimator_node --ros-args --params-file ...``); the replay node and a
+small scoring node run in this process. All of it in a ROS domain of its own with localhost
+discovery (nothing else on the machine sees it or is seen), reliable QoS so that every message
+counts. The replay node publishes ``imu/data`` and ``ground_truth/odometry`` paced by
+``--rate-factor`` (1: real time); the estimator answers each IMU message on
+``odometry/filtered``; the scorer pairs estimate and truth by stamp and reads the estimator's
+``/diagnostics``. At the end it prints what was sent, answered and rejected, and the position
+error: final, RMS and largest, and how often the truth lay inside the published 3-sigma bounds.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -30,7 +34,6 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from . import conversions as cv
-from .estimator_node import EstimatorNode
 from .replay_node import ReplayNode
 
 PARAMS = Path(__file__).resolve().parent.parent / "params"
@@ -54,8 +57,15 @@ class Scorer(Node):
         qos = QoSProfile(depth=QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
         self.estimates: dict[int, dict[str, np.ndarray]] = {}
         self.truth: dict[int, np.ndarray] = {}
+        self.diagnostics: dict[str, str] = {}
         self.create_subscription(Odometry, "odometry/filtered", self._on_estimate, qos)
         self.create_subscription(Odometry, "ground_truth/odometry", self._on_truth, qos)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name.startswith("estimator"):
+                self.diagnostics = {kv.key: kv.value for kv in status.values}
 
     def _on_estimate(self, msg: Odometry) -> None:
         odometry = cv.odometry_from_msg(msg)
@@ -77,39 +87,57 @@ class Scorer(Node):
 def run(duration_s: float, params: Path, replay_params: Path, rate_factor: float, mode: str,
         attitude: str) -> int:
     domain = 40 + os.getpid() % 50
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    reliable = ["-p", "qos:=reliable", "-p", f"queue_depth:={QUEUE_DEPTH}"]
+    estimator = subprocess.Popen(
+        [sys.executable, "-m", "sins_ukf_ros.estimator_node", "--ros-args", "--params-file", str(params),
+         *reliable, "-p", f"attitude:={attitude}"], env=env)
     context = Context()
     rclpy.init(context=context, domain_id=domain)
     executor = SingleThreadedExecutor(context=context)
-    reliable = ["-p", "qos:=reliable", "-p", f"queue_depth:={QUEUE_DEPTH}"]
     nodes = []
     try:
-        estimator = EstimatorNode(context=context, cli_args=[
-            "--ros-args", "--params-file", str(params), *reliable, "-p", f"attitude:={attitude}"])
         scorer = Scorer(context=context)
         replay = ReplayNode(context=context, autostart=False, cli_args=[
             "--ros-args", "--params-file", str(replay_params), *reliable,
             "-p", f"duration_s:={float(duration_s)}", "-p", f"rate_factor:={float(rate_factor)}",
             "-p", f"mode:={mode}", "-p", "wait_for_subscribers:=1"])
-        nodes = [estimator, scorer, replay]
+        nodes = [scorer, replay]
         for node in nodes:
             executor.add_node(node)
+        # Start once the estimator listens to imu/data and the scorer hears its odometry.
+        deadline = time.monotonic() + 30.0
+        while (replay.imu_pub.get_subscription_count() < 1
+               or scorer.count_publishers("odometry/filtered") < 1):
+            if time.monotonic() > deadline or estimator.poll() is not None:
+                print("demo: the estimator node did not come up", file=sys.stderr)
+                return 1
+            executor.spin_once(timeout_sec=0.05)
         started = time.monotonic()
         replay.start()
         while not replay.done.is_set():
             executor.spin_once(timeout_sec=0.05)
-        # Reliable delivery: wait until every published message has been answered (or 5 s of silence).
+        # Reliable delivery: wait until every message is answered and the diagnostics have
+        # counted them all (or 5 s without progress).
         last_change, seen = time.monotonic(), -1
         while time.monotonic() - last_change < 5.0:
             executor.spin_once(timeout_sec=0.05)
             count = len(scorer.estimates) + len(scorer.truth)
             if count != seen:
                 seen, last_change = count, time.monotonic()
-            if len(scorer.estimates) >= replay.published and len(scorer.truth) >= replay.published:
+            received = int(scorer.diagnostics.get("messages received", -1))
+            if (len(scorer.estimates) >= replay.published and len(scorer.truth) >= replay.published
+                    and received >= replay.published):
                 break
         wall_s = time.monotonic() - started
-        return report(replay, estimator, scorer, wall_s)
+        return report(replay, scorer, wall_s)
     finally:
+        estimator.terminate()
+        try:
+            estimator.wait(timeout=10.0)
+        except subprocess.TimeoutExpired:
+            estimator.kill()
         for node in nodes:
             executor.remove_node(node)
             node.destroy_node()
@@ -117,18 +145,19 @@ def run(duration_s: float, params: Path, replay_params: Path, rate_factor: float
         rclpy.try_shutdown(context=context)
 
 
-def report(replay: ReplayNode, estimator: EstimatorNode, scorer: Scorer, wall_s: float) -> int:
-    runner = estimator.runner
-    rejected = {reason: count for reason, count in runner.rejection_counts().items() if count}
+def report(replay: ReplayNode, scorer: Scorer, wall_s: float) -> int:
+    diagnostics = scorer.diagnostics
+    rejected = {key.split(": ", 1)[1]: value for key, value in diagnostics.items()
+                if key.startswith("rejected: ") and value != "0"}
     t, error, sigma, _ = scorer.paired()
-    config = runner.config
-    print(f"replay -> estimator: {config.states} states ({config.attitude}, {config.integrator}), "
-          f"{replay.published} IMU messages over {t[-1] - t[0] if len(t) else 0.0:.1f} s of data "
-          f"in {wall_s:.1f} s wall")
-    print(f"  answered {len(scorer.estimates)}, paired with truth {len(t)}, rejected "
-          f"{sum(rejected.values())} {rejected or ''}".rstrip())
-    print(f"  median filter step {1e3 * runner.median_step_time_s():.3f} ms, covariance repairs "
-          f"{runner.estimator.covariance_repairs}")
+    print(f"replay -> estimator: {diagnostics.get('states', '?')} states, {replay.published} IMU messages "
+          f"over {t[-1] - t[0] if len(t) else 0.0:.1f} s of data in {wall_s:.1f} s wall")
+    print(f"  estimator received {diagnostics.get('messages received', '?')}, published "
+          f"{diagnostics.get('odometry published', '?')}, rejected "
+          f"{diagnostics.get('messages rejected', '?')} {rejected or ''}".rstrip())
+    print(f"  scorer received {len(scorer.estimates)} odometry, {len(scorer.truth)} truth; paired {len(t)}")
+    print(f"  median filter step {diagnostics.get('median step time (ms)', '?')} ms, covariance repairs "
+          f"{diagnostics.get('covariance repairs', '?')}")
     if not len(t):
         print("  no odometry paired with truth: nothing to score")
         return 1
