@@ -1,5 +1,5 @@
 # Estimator parameters for the real-data example: the Clearpath Jackal bag of robot_localization
-# (/work/shared/data/robot_localization_test2.bag, ROS 1, /imu/data at 50 Hz, frame base_link).
+# (../shared/data/robot_localization_test2.bag beside the repository, ROS 1, /imu/data at 50 Hz, frame base_link).
 #
 #   process_bag robot_localization_test2.bag --imu-topic /imu/data --params params/jackal_bag.yaml \
 #       --output jackal_out

@@ -21,7 +21,8 @@ from sins_ukf_ros.estimator_core import EstimatorRunner, RunnerOptions
 from sins_ukf_ros.process_bag import load_node_setup, main, process
 
 ROOT = Path(__file__).resolve().parents[1]
-JACKAL = Path("/work/shared/data/robot_localization_test2.bag")
+# shared/ stands beside the repository (in CI too: a copy beside the clone).
+JACKAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "robot_localization_test2.bag"
 FORMATS = ("sqlite3", "mcap", "ros1")
 
 PARAMS = """\
