@@ -28,7 +28,7 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "sins-ukf-demo = sins_ukf_core.demo:main",
+            "demo = sins_ukf_ros.demo:main",
             "sins-ukf-study = sins_ukf_core.study:main",
             "estimator = sins_ukf_ros.estimator_node:main",
             "replay = sins_ukf_ros.replay_node:main",
