@@ -170,24 +170,33 @@ MAX_POSE_OFFSET_M = 1e8
 """Largest ``set_pose`` position component (ENU, m): far beyond anything Earth-bound (the Earth's
 radius is 6.4e6 m), small enough that the ECEF state stays finite."""
 
+def check_parameter_types(values: Mapping[str, Any], parameters: Mapping[str, tuple[Any, ...]]) -> None:
+    """Raise :class:`ConfigError` naming the first name of ``parameters`` (name -> (default, ...))
+    in ``values`` whose value is not of its default's type; an int is accepted where the default
+    is a float (YAML writes 1 for 1.0), a float must be finite. Other names are not looked at."""
+    for name, value in values.items():
+        if name not in parameters:
+            continue
+        default = parameters[name][0]
+        if isinstance(default, bool):
+            ok = isinstance(value, bool)
+        elif isinstance(default, float):
+            ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+        else:
+            ok = type(value) is type(default)
+        if not ok:
+            raise ConfigError(f"{name}: expected a {'finite ' * isinstance(default, float)}"
+                              f"{type(default).__name__}, got {value!r}")
+
+
 def check_node_parameters(values: Mapping[str, Any]) -> None:
     """Raise :class:`ConfigError` naming the first of the node's own parameters
     (:data:`NODE_PARAMETERS`) in ``values`` that has the wrong type or is out of range.
 
     Names not in :data:`NODE_PARAMETERS` are not looked at (the estimator's are checked by
-    ``EstimatorConfig``). An int is accepted where the default is a float (YAML writes 1 for 1.0)."""
+    ``EstimatorConfig``)."""
+    check_parameter_types(values, NODE_PARAMETERS)
     for name, value in values.items():
-        if name not in NODE_PARAMETERS:
-            continue
-        default = NODE_PARAMETERS[name][0]
-        if isinstance(default, bool):
-            ok = isinstance(value, bool)
-        elif isinstance(default, float):
-            ok = isinstance(value, int | float) and not isinstance(value, bool)
-        else:
-            ok = type(value) is type(default)
-        if not ok:
-            raise ConfigError(f"{name}: expected a {type(default).__name__}, got {value!r}")
         if name in RUNNER_OPTION_CHECKS:
             problem = RUNNER_OPTION_CHECKS[name](value)
             if problem:

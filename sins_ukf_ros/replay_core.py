@@ -23,7 +23,7 @@ from sins_ukf_core.imu_sim import MODES, ImuData, ImuProfile, SimulatedImu
 from sins_ukf_core.trajectory import trajectory_from_config
 
 from . import conversions as cv
-from .estimator_core import MAX_QUEUE_DEPTH, QOS_CHOICES
+from .estimator_core import MAX_QUEUE_DEPTH, QOS_CHOICES, check_parameter_types
 
 TRAJECTORY_KEYS = {
     # key: ROS parameter type name ("double", "double_array", "pulses")
@@ -79,19 +79,7 @@ def check_replay_parameters(values: Mapping[str, Any]) -> None:
     """Raise :class:`ConfigError` naming the first replay parameter (:data:`REPLAY_PARAMETERS`) in
     ``values`` with the wrong type or out of range (an int is accepted for a float). Other names
     (``trajectory.*``) are checked by :func:`parse_trajectory` and the trajectory itself."""
-    for name, value in values.items():
-        if name not in REPLAY_PARAMETERS:
-            continue
-        default = REPLAY_PARAMETERS[name][0]
-        if isinstance(default, bool):
-            ok = isinstance(value, bool)
-        elif isinstance(default, float):
-            ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-        else:
-            ok = type(value) is type(default)
-        if not ok:
-            raise ConfigError(f"{name}: expected a {'finite ' * isinstance(default, float)}"
-                              f"{type(default).__name__}, got {value!r}")
+    check_parameter_types(values, REPLAY_PARAMETERS)
     for name in ("rate_factor", "output_rate_hz", "duration_s", "start_stamp_s", "wait_timeout_s",
                  "start_delay_s", "loop_pause_s", "truth_divider", "wait_for_subscribers", "seed", "run"):
         if name in values and not values[name] >= 0:
