@@ -199,17 +199,24 @@ class Pulse:
         return self.start_s, up, up + self.hold_s, self.end_s
 
 
+def _step_value(u: np.ndarray) -> np.ndarray:
+    """Raised-cosine step at ramp fraction ``u`` in [0, 1]."""
+    return 0.5 * (1.0 - np.cos(np.pi * u))
+
+
+def _step_integral(t: np.ndarray, t0: float, ramp_s: float, u: np.ndarray) -> np.ndarray:
+    """Integral from -inf of the step (s); past the ramp it grows linearly from ramp_s / 2."""
+    return ramp_s * (0.5 * u - np.sin(np.pi * u) / (2.0 * np.pi)) + np.maximum(t - t0 - ramp_s, 0.0)
+
+
 def _step(t: np.ndarray, t0: float, ramp_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Raised-cosine step from 0 (t <= t0) to 1 (t >= t0 + ramp): value, integral from -inf
     (s), first and second derivative (1/s, 1/s^2); each shaped like ``t``."""
     u = np.clip((t - t0) / ramp_s, 0.0, 1.0)
     inside = (t > t0) & (t < t0 + ramp_s)
-    value = 0.5 * (1.0 - np.cos(np.pi * u))
-    # Past the ramp the step is 1, so its integral grows linearly from ramp_s / 2.
-    integral = ramp_s * (0.5 * u - np.sin(np.pi * u) / (2.0 * np.pi)) + np.maximum(t - t0 - ramp_s, 0.0)
     rate = np.where(inside, 0.5 * np.pi / ramp_s * np.sin(np.pi * u), 0.0)
     rate2 = np.where(inside, 0.5 * (np.pi / ramp_s) ** 2 * np.cos(np.pi * u), 0.0)
-    return value, integral, rate, rate2
+    return _step_value(u), _step_integral(t, t0, ramp_s, u), rate, rate2
 
 
 def _pulse_sum(pulses: Sequence[Pulse],
@@ -225,26 +232,16 @@ def _pulse_sum(pulses: Sequence[Pulse],
     return total[0], total[1], total[2], total[3]
 
 
-def _pulse_value(pulses: Sequence[Pulse], t: np.ndarray) -> np.ndarray:
-    """Sum of pulses at ``t`` (value only)."""
+def _pulse_part(pulses: Sequence[Pulse], t: np.ndarray, integral: bool) -> np.ndarray:
+    """Value (or, with ``integral``, the integral from -inf) alone of a sum of pulses: the cheap
+    path for the quadrature nodes, which need nothing else."""
     total = np.zeros_like(t)
     for p in pulses:
         fall_s = p.start_s + p.ramp_s + p.hold_s
         for t0, sign in ((p.start_s, 1.0), (fall_s, -1.0)):
             u = np.clip((t - t0) / p.ramp_s, 0.0, 1.0)
-            total += sign * p.amplitude * 0.5 * (1.0 - np.cos(np.pi * u))
-    return total
-
-
-def _pulse_integral(pulses: Sequence[Pulse], t: np.ndarray) -> np.ndarray:
-    """Integral from -inf to ``t`` of a sum of pulses."""
-    total = np.zeros_like(t)
-    for p in pulses:
-        fall_s = p.start_s + p.ramp_s + p.hold_s
-        for t0, sign in ((p.start_s, 1.0), (fall_s, -1.0)):
-            u = np.clip((t - t0) / p.ramp_s, 0.0, 1.0)
-            total += sign * p.amplitude * (p.ramp_s * (0.5 * u - np.sin(np.pi * u) / (2.0 * np.pi))
-                                           + np.maximum(t - t0 - p.ramp_s, 0.0))
+            part = _step_integral(t, t0, p.ramp_s, u) if integral else _step_value(u)
+            total += sign * p.amplitude * part
     return total
 
 
@@ -385,9 +382,9 @@ class Manoeuvring:
 
     def _v_n(self, t: np.ndarray) -> np.ndarray:
         # Only the three profiles velocity needs: the quadrature evaluates this at 8 nodes per sample.
-        speed = self.initial_speed_m_s + _pulse_integral(self.accel_pulses, t)
-        heading = self.initial_heading_rad + _pulse_integral(self.turn_rate_pulses, t)
-        gamma = _pulse_value(self.flight_path_pulses, t)
+        speed = self.initial_speed_m_s + _pulse_part(self.accel_pulses, t, integral=True)
+        heading = self.initial_heading_rad + _pulse_part(self.turn_rate_pulses, t, integral=True)
+        gamma = _pulse_part(self.flight_path_pulses, t, integral=False)
         return speed[..., None] * _direction(gamma, heading)
 
     def _integrate_v_n(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
