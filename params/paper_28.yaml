@@ -174,11 +174,11 @@ estimator:
 
     # --- Measurement noise and sensor ranges -------------------------------------------------------
     # Std of one accelerometer reading at the IMU output rate (density x sqrt(rate)), m/s^2. Range
-    # [1e-09, 1000]. Changes at run time. Default 0.05. Set here to the simulated ADIS16354 at 819.2
+    # [1e-06, 1000]. Changes at run time. Default 0.05. Set here to the simulated ADIS16354 at 819.2
     # Hz (params/adis16354.yaml: noise density times sqrt(819.2 Hz)).
     accel_noise_std_m_s2: 0.073
 
-    # Std of one gyro reading at the IMU output rate, rad/s. Range [1e-12, 100]. Changes at run
+    # Std of one gyro reading at the IMU output rate, rad/s. Range [1e-08, 100]. Changes at run
     # time. Default 0.01. Set here to the simulated ADIS16354 at 819.2 Hz (params/adis16354.yaml:
     # noise density times sqrt(819.2 Hz)).
     gyro_noise_std_rad_s: 0.025

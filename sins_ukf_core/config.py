@@ -19,6 +19,11 @@ import yaml
 from .nav_model import ATTITUDE_TREATMENTS, INTEGRATORS, STATE_SIZES
 
 INIT_MODES = ("explicit", "static_levelling")
+MIN_ACCEL_NOISE_STD_M_S2 = 1e-6
+MIN_GYRO_NOISE_STD_RAD_S = 1e-8
+"""The most precise readings the filter accepts (std per reading): far below any MEMS or tactical
+IMU, and far enough above zero that the state's variance stays resolvable beside the others in
+double precision (a gyro variance of 3e-24 made the covariance numerically singular)."""
 MAX_SUBSTEPS_PER_GAP = 10_000
 """Most sub-steps one reading may cost (``max_gap_s / max_step_s``): the filter sub-steps every gap
 up to ``max_gap_s`` in steps of ``max_step_s``, about 0.2 ms each, so a gap just under 3600 s at
@@ -106,9 +111,10 @@ class EstimatorConfig:
     # Measurement noise
     accel_noise_std_m_s2: float = field(default=0.05, metadata=_meta(
         "std of one accelerometer reading at the IMU output rate (density x sqrt(rate)), m/s^2",
-        1e-9, 1e3, runtime=True))
+        MIN_ACCEL_NOISE_STD_M_S2, 1e3, runtime=True))
     gyro_noise_std_rad_s: float = field(default=0.01, metadata=_meta(
-        "std of one gyro reading at the IMU output rate, rad/s", 1e-12, 1e2, runtime=True))
+        "std of one gyro reading at the IMU output rate, rad/s", MIN_GYRO_NOISE_STD_RAD_S, 1e2,
+        runtime=True))
     accel_range_m_s2: float = field(default=160.0, metadata=_meta(
         "a reading with any accelerometer axis at or beyond this is saturated: predict only, m/s^2",
         1e-3, 1e6, runtime=True))

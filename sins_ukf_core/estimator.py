@@ -25,7 +25,7 @@ import numpy as np
 
 from . import earth
 from . import quaternion as quat
-from .config import EstimatorConfig
+from .config import MIN_ACCEL_NOISE_STD_M_S2, MIN_GYRO_NOISE_STD_RAD_S, EstimatorConfig
 from .constants import DEG
 from .nav_model import F_B, Q_EB, R_E, V_E, W_IB_B, NavModel, ProcessNoise
 from .ukf import SigmaPointFilter, symmetrize
@@ -33,6 +33,8 @@ from .ukf import SigmaPointFilter, symmetrize
 REJECTION_REASONS = ("non_finite", "stale_stamp", "duplicate_stamp", "bad_covariance", "numerical")
 """Reasons a reading is refused (state and stamp untouched)."""
 EVENTS = ("saturated", "sub_stepped", "reinitialised")
+_MIN_MEASUREMENT_VARIANCE = np.array([MIN_ACCEL_NOISE_STD_M_S2**2] * 3 + [MIN_GYRO_NOISE_STD_RAD_S**2] * 3)
+"""A reading's own covariance below these (``[accel, gyro]``) is refused as ``bad_covariance``."""
 """Things that happen to accepted readings and are counted too."""
 
 
@@ -367,7 +369,8 @@ class Estimator:
             return self._reject("non_finite")
         if r is not None:
             r = np.asarray(r, dtype=float)
-            if r.shape[-2:] != (6, 6) or not np.isfinite(r).all() or np.any(np.diagonal(r, 0, -2, -1) <= 0):
+            if (r.shape[-2:] != (6, 6) or not np.isfinite(r).all()
+                    or np.any(np.diagonal(r, 0, -2, -1) < _MIN_MEASUREMENT_VARIANCE)):
                 return self._reject("bad_covariance")
         if self.t is not None:
             dt = t - self.t

@@ -346,3 +346,16 @@ def test_attitude_covariance_keeps_its_size_when_nothing_informs_it(attitude):
     end = np.sqrt(np.diag(est.solution().covariance)[6:9])
     assert np.all(end >= start * (1 - 1e-6))
     assert np.all(end < start * 1.01)
+
+
+def test_a_reading_claiming_impossible_precision_is_refused():
+    # Regression (fuzz): a gyro variance of 2.6e-24 rad^2/s^2 made the covariance numerically
+    # singular (an eigenvalue of -3.5e-19 beside variances of order 1).
+    est, f_b, w_b = started_estimator()
+    r = np.diag([1.0, 1.0, 1.0, 1.0, 0.25, 2.6499658766172047e-24])
+    assert est.step(1.02, f_b, w_b, r=r).reason == "bad_covariance"
+    r[5, 5] = 2e-16  # just above the floor, (1e-8 rad/s)^2: accepted
+    assert est.step(1.02, f_b, w_b, r=r).status == "updated"
+    assert np.linalg.eigvalsh(est.p).min() > 0
+    with pytest.raises(ConfigError, match="gyro_noise_std_rad_s"):
+        EstimatorConfig.from_dict({"gyro_noise_std_rad_s": 1e-12})
