@@ -54,6 +54,7 @@ from sins_ukf_ros.estimator_node import EstimatorNode  # noqa: E402
 RELIABLE = QoSProfile(depth=20_000, reliability=ReliabilityPolicy.RELIABLE)
 START_NS = 1_700_000_000 * 10**9
 DT_NS = 10_000_000  # 100 Hz stamps
+MATCH_SETTLE_S = 0.5  # after our side of discovery matched, for the other side (see _matched)
 
 
 def _imu(stamp_ns: int, accel=(0.5, 0.0, 9.81)) -> Imu:
@@ -69,8 +70,8 @@ class Listener:
         self.odometry: list[tuple[float, Odometry]] = []
         self.diagnostics: list[dict[str, str]] = []
         self.levels: list[tuple[int, str]] = []
-        self.node.create_subscription(Odometry, "odometry/filtered",
-                                      lambda m: self.odometry.append((time.perf_counter(), m)), RELIABLE)
+        self.odometry_subscription = self.node.create_subscription(
+            Odometry, "odometry/filtered", lambda m: self.odometry.append((time.perf_counter(), m)), RELIABLE)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
         executor.add_node(self.node)
 
@@ -168,13 +169,24 @@ def _endpoints(listener: Listener) -> set[bytes]:
 def _matched(listener: Listener, pub: Any, old: set[bytes] | frozenset[bytes] = frozenset(),
              timeout_s: float = 30.0) -> bool:
     """A new estimator process is up: its imu/data reader and odometry writer are in the graph (endpoints
-    not in ``old``: a killed process stays in the graph until its DDS lease ends) and our publisher
-    has matched every imu/data reader the graph shows."""
+    not in ``old``: a killed process stays in the graph until its DDS lease ends), our publisher has
+    matched every imu/data reader the graph shows and our odometry reader every odometry writer.
+
+    Matching is per side: the estimator's odometry writer matches our reader when *it* receives our
+    discovery data, which we cannot observe. A reliable writer keeps only what it wrote after it
+    matched, so a first odometry published before that is lost (seen once in CI, 39 of 40). The
+    settle time after our side matched covers the other side's discovery, which arrives in the same
+    exchange, usually within milliseconds."""
     def ready() -> bool:
         new = _endpoints(listener) - old
         readers = listener.node.count_subscribers("imu/data")
-        return len(new) >= 2 and pub.get_subscription_count() == readers
-    return spin_until(listener.executor, ready, timeout_s=timeout_s)
+        writers = listener.node.count_publishers("odometry/filtered")
+        return (len(new) >= 2 and pub.get_subscription_count() == readers
+                and listener.odometry_subscription.get_publisher_count() == writers)
+    if not spin_until(listener.executor, ready, timeout_s=timeout_s):
+        return False
+    listener.spin(MATCH_SETTLE_S)
+    return True
 
 
 def estimator_restart(domain: int, per_life: int = 100, wait_for_death: bool = True) -> dict[str, Any]:

@@ -116,25 +116,29 @@ class LinearisedGravity:
     Sigma-point clouds need gravity at many nearby points every step; the exact model
     (:func:`gravity_ecef`) at each would dominate the filter's cost. This evaluates it,
     and its gradient by forward differences over 1 m, at a reference point, and moves
-    the reference to the cloud's mean whenever that has moved more than ``refresh_m``.
-    The neglected second-order term grows with the square of the offset: about 1e-8
-    m/s^2 at 100 m from the reference, 1e-6 m/s^2 at 1 km.
+    the reference to the cloud's central point whenever that has moved more than
+    ``refresh_m``. The neglected second-order term grows with the square of the offset:
+    about 1e-8 m/s^2 at 100 m from the reference (the default refresh distance), 1e-6
+    m/s^2 at 1 km; normal gravity itself departs from the real field by 1e-4 to 1e-3
+    m/s^2 (gravity anomalies, deflection of the vertical).
     """
 
     _STEP_M = 1.0
     _STENCIL_M = np.vstack((np.zeros(3), _STEP_M * np.eye(3)))
 
-    def __init__(self, refresh_m: float = 10.0) -> None:
+    def __init__(self, refresh_m: float = 100.0) -> None:
         self.refresh_m = refresh_m
         self._reference: np.ndarray | None = None
 
     def __call__(self, r_e: np.ndarray) -> np.ndarray:
-        """Gravity ``(..., k, 3)`` at ECEF points ``(..., k, 3)`` (m), near each other along ``k``."""
-        centre = r_e.sum(axis=-2) * (1.0 / r_e.shape[-2])
+        """Gravity ``(..., k, 3)`` at ECEF points ``(..., k, 3)`` (m), near the first one along ``k``."""
+        centre = r_e[..., 0, :]
         if (self._reference is None or self._reference.shape != centre.shape
                 or np.abs(centre - self._reference).max() > self.refresh_m):
             g = gravity_ecef(centre[..., None, :] + self._STENCIL_M)
-            self._reference = centre
-            self._g_ref = g[..., :1, :]
+            self._reference = centre.copy()
             self._gradient_t = (g[..., 1:, :] - g[..., :1, :]) / self._STEP_M
-        return self._g_ref + (r_e - self._reference[..., None, :]) @ self._gradient_t
+            # g(r) = g_ref + (r - r_ref) G as r G + offset: one product per call. The two terms
+            # are ~20 m/s^2 each, so the cancellation costs ~1e-15 m/s^2.
+            self._offset = g[..., :1, :] - centre[..., None, :] @ self._gradient_t
+        return r_e @ self._gradient_t + self._offset

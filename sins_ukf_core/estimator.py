@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, partial
 
 import numpy as np
 
@@ -392,8 +392,8 @@ class Estimator:
             self.counters["sub_stepped"] += 1
         h = dt / substeps
         for _ in range(substeps):
-            x, p = self.filter.predict(x, p, lambda points: self.model.propagate_sigma_points(points, h),
-                                       self.model.process_noise(x, h))
+            x, p = self.filter.predict_errors(x, p, partial(self.model.propagate_errors, dt=h),
+                                              self.model.process_noise(x, h))
         if saturated:
             self.counters["saturated"] += 1
             p = symmetrize(p)

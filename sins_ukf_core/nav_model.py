@@ -83,6 +83,8 @@ STATE_SIZES = (16, 28)
 QUATERNION_NORM_VARIANCE = 1e-12
 """Variance given to the (unphysical) quaternion-norm direction in ``additive`` mode."""
 
+_EYE_4 = np.eye(4)
+
 R_E, V_E, Q_EB, F_B, W_IB_B = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13), slice(13, 16)
 S_A, S_G, B_A, B_G = slice(16, 19), slice(19, 22), slice(22, 25), slice(25, 28)
 
@@ -191,7 +193,10 @@ class NavModel:
         self._scatter = np.zeros((states - 1, states))
         self._scatter[:6, :6] = np.eye(6)
         self._scatter[9:, 10:] = np.eye(states - 10)
-        self._q_per_s = np.diag(self._process_noise_diagonal())
+        per_s = self._process_noise_diagonal()
+        if not self.multiplicative:  # the quaternion block is filled per step (process_noise)
+            per_s = np.concatenate((per_s[:6], np.zeros(4), per_s[9:]))
+        self._q_per_s = np.diag(per_s)
         self._cloud_gravity = earth.LinearisedGravity()
 
     # --- the manifold ------------------------------------------------------------------
@@ -222,11 +227,10 @@ class NavModel:
         if self.integrator == "rk4":
             r_new, v_new, q_new = _rk4(r_e, v_e, q_eb, f_b, w_ib_b, dt, gravity)
         else:
-            a_e = _acceleration_e(r_e, v_e, q_eb, f_b, gravity)
+            dv_e = dt * _acceleration_e(r_e, v_e, q_eb, f_b, gravity)
             q_new = _earth_rate_left(quat.multiply(q_eb, _rk4_body_factor(w_ib_b, dt)), dt)
-            r_new, v_new = r_e + dt * v_e, v_e + dt * a_e
-            if self.integrator == "second_order":
-                r_new = r_new + (0.5 * dt * dt) * a_e
+            v_new = v_e + dv_e
+            r_new = r_e + dt * (v_e + 0.5 * dv_e if self.integrator == "second_order" else v_e)
         return np.concatenate((r_new, v_new, q_new, x[..., 10:]), axis=-1)
 
     def project(self, x: np.ndarray) -> np.ndarray:
@@ -239,6 +243,43 @@ class NavModel:
         """:meth:`propagate` for a cloud of sigma points ``(..., k, n_x)``, with gravity
         linearised about the cloud (:class:`earth.LinearisedGravity`)."""
         return self.propagate(points, dt, self._cloud_gravity)
+
+    def propagate_errors(self, x: np.ndarray, offsets: np.ndarray,
+                         dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Sigma points ``retract(x, offsets)`` propagated by ``dt``, as the filter's
+        ``predict_errors`` wants them: the central point ``(..., n_x)`` and the others'
+        error vectors about it ``(..., k, m)``; ``offsets[..., 0, :]`` must be zero.
+
+        Equal to ``local(c, propagate_sigma_points(retract(x, offsets)))`` with ``c`` the first
+        point. In the multiplicative treatment with the ``study`` and ``second_order``
+        integrators it is computed without leaving the error coordinates where they cancel:
+        with ``e_i = exp(dtheta_i)`` and the body factor ``d_i`` of each point's rate,
+        ``q_i' = E q_hat e_i d_i`` (``E`` the Earth turn), so the attitude error about the
+        centre is ``log(d_0^* e_i d_i)``, and ``C(q_i) f_i = C(q_hat) C(e_i) f_i``.
+        """
+        if not self.multiplicative or self.integrator == "rk4":
+            points = self.propagate_sigma_points(self.retract(x, offsets), dt)
+            centre = points[..., 0, :]
+            return centre, self.local(centre, points)
+        # Every point's additive components; the attitude slot holds q_hat for all.
+        rows = x[..., None, :] + offsets @ self._scatter
+        e = quat.exp(offsets[..., 6:9])
+        c_eb_t = np.swapaxes(quat.to_dcm(x[..., Q_EB]), -1, -2)
+        a_dt = dt * (quat.rotate(e, rows[..., F_B]) @ c_eb_t + earth.coriolis_ecef(rows[..., V_E])
+                     + self._cloud_gravity(rows[..., R_E]))
+        body = _rk4_body_factor(rows[..., W_IB_B], dt)
+        # log is blind to the norm, so the RK4 factors need not be unit here.
+        theta = quat.log(quat.multiply(quat.conjugate(body[..., :1, :]), quat.multiply(e, body)))
+        if self.integrator == "second_order":
+            rows[..., R_E] += dt * (rows[..., V_E] + 0.5 * a_dt)
+        else:
+            rows[..., R_E] += dt * rows[..., V_E]
+        rows[..., V_E] += a_dt
+        errors = (rows - rows[..., :1, :]) @ self._scatter.T
+        errors[..., 6:9] = theta
+        centre = rows[..., 0, :].copy()
+        centre[..., Q_EB] = _earth_rate_left(quat.multiply(x[..., Q_EB], body[..., 0, :]), dt)
+        return centre, errors
 
     def _process_noise_diagonal(self) -> np.ndarray:
         n = self.noise
@@ -256,20 +297,19 @@ class NavModel:
 
     def process_noise(self, x: np.ndarray, dt: float) -> np.ndarray:
         """Discrete process-noise covariance ``Q`` ``(..., m, m)`` over ``dt`` at the mean ``x``."""
-        q = self._q_per_s * dt
         if self.multiplicative:
+            q = self._q_per_s * dt
             return q if x.ndim == 1 else np.broadcast_to(q, x.shape[:-1] + q.shape)
-        # Additive: map the 3-D attitude noise onto the quaternion, plus the norm direction.
+        # Additive: the isotropic attitude noise (variance a per axis) mapped onto the unit
+        # quaternion by dq = 1/2 q o [0, dtheta], which gives a (I - q q^T) / 4, plus the norm direction.
+        full = self._q_per_s * dt
+        if x.ndim > 1:
+            full = np.array(np.broadcast_to(full, x.shape[:-1] + full.shape))
         q_eb = x[..., Q_EB]
-        to_quat = 0.5 * quat.left_matrix(q_eb)[..., :, 1:]
-        q_att = q[6:9, 6:9]
-        q_quat = (to_quat @ q_att @ np.swapaxes(to_quat, -1, -2)
-                  + QUATERNION_NORM_VARIANCE * q_eb[..., :, None] * q_eb[..., None, :])
-        full = np.zeros(x.shape[:-1] + (self.error_dim, self.error_dim))
-        full[..., :6, :6] = q[:6, :6]
-        full[..., 6:10, 6:10] = q_quat
-        full[..., 10:, 10:] = q[9:, 9:]
-        return symmetrize(full)
+        a = 0.25 * self.noise.attitude_rad_per_sqrt_s**2 * dt
+        outer = q_eb[..., :, None] * q_eb[..., None, :]
+        full[..., 6:10, 6:10] = (QUATERNION_NORM_VARIANCE - a) * outer + a * _EYE_4
+        return full
 
     # --- measurement -------------------------------------------------------------------
     def measure(self, x: np.ndarray) -> np.ndarray:

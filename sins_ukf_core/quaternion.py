@@ -12,9 +12,13 @@ Convention (written here once, used everywhere):
 
 Every function is vectorised over leading axes: a quaternion array has shape
 ``(..., 4)``, a vector array ``(..., 3)``, a DCM ``(..., 3, 3)``; leading shapes broadcast.
+A single quaternion or vector (a filter's mean, at every step) takes a scalar path with the
+same formulas, where numpy's per-call overhead would cost several times the arithmetic.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -26,6 +30,10 @@ def multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Hamilton product ``p o q``; shapes ``(..., 4)`` broadcast; returns ``(..., 4)``."""
     p = np.asarray(p, dtype=float)
     q = np.asarray(q, dtype=float)
+    if p.shape == q.shape == (4,):
+        (a0, a1, a2, a3), (b0, b1, b2, b3) = p.tolist(), q.tolist()
+        return np.array([a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3, a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+                         a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1, a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0])
     # As a matrix product L(p) q: a few large numpy calls instead of many small ones,
     # and a single matrix product when p is one quaternion.
     if p.size == 4:
@@ -42,6 +50,8 @@ def conjugate(q: np.ndarray) -> np.ndarray:
 def normalize(q: np.ndarray) -> np.ndarray:
     """``q / |q|``, ``(..., 4)`` (the sign, free for a rotation, is kept)."""
     q = np.asarray(q, dtype=float)
+    if q.shape == (4,):
+        return q / math.sqrt(q @ q)
     return q / np.sqrt((q * q).sum(axis=-1, keepdims=True))
 
 
@@ -56,12 +66,7 @@ def rotate(q_ab: np.ndarray, v_b: np.ndarray) -> np.ndarray:
 
     For a non-unit ``q`` this is ``|q|^2`` times the rotation of ``q / |q|``.
     """
-    q_ab = np.asarray(q_ab, dtype=float)
-    v_b = np.asarray(v_b, dtype=float)
-    # v_a is trilinear in (q, q, v): one product of the 48 monomials with a constant matrix.
-    outer = q_ab[..., :, None] * q_ab[..., None, :]
-    monomials = outer.reshape(outer.shape[:-2] + (16, 1)) * v_b[..., None, :]
-    return monomials.reshape(monomials.shape[:-2] + (48,)) @ _ROTATE_FROM_MONOMIALS
+    return (to_dcm(q_ab) @ np.asarray(v_b, dtype=float)[..., None])[..., 0]
 
 
 # C_ab is a quadratic form in q: C.flat = (q q^T).flat @ _DCM_FROM_OUTER, one matmul.
@@ -73,8 +78,6 @@ for _row, _terms in enumerate((
 )):
     for (_i, _j), _coefficient in _terms.items():
         _DCM_FROM_OUTER[4 * _i + _j, _row] = _coefficient
-# v_a[l] = sum_{i,j,k} q_i q_j v_k C[ij -> (l, k)]: the DCM's coefficients rearranged.
-_ROTATE_FROM_MONOMIALS = _DCM_FROM_OUTER.reshape(16, 3, 3).transpose(0, 2, 1).reshape(48, 3)
 
 
 def to_dcm(q_ab: np.ndarray) -> np.ndarray:
@@ -111,6 +114,13 @@ def from_dcm(c_ab: np.ndarray) -> np.ndarray:
 def exp(rotvec: np.ndarray) -> np.ndarray:
     """Unit quaternion of a rotation vector (rad); ``(..., 3)`` -> ``(..., 4)``."""
     rotvec = np.asarray(rotvec, dtype=float)
+    if rotvec.shape == (3,):
+        x, y, z = rotvec.tolist()
+        angle = math.sqrt(x * x + y * y + z * z)
+        if math.isfinite(angle):  # else numpy's NaN semantics below, not math's exception
+            half = 0.5 * angle
+            k = math.sin(half) / max(angle, _TINY)
+            return np.array([math.cos(half), k * x, k * y, k * z])
     angle = np.sqrt((rotvec * rotvec).sum(axis=-1, keepdims=True))
     half = 0.5 * angle
     out = np.empty(rotvec.shape[:-1] + (4,))

@@ -20,9 +20,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import lapack
 
 Retract = Callable[[np.ndarray, np.ndarray], np.ndarray]
 Local = Callable[[np.ndarray, np.ndarray], np.ndarray]
+PropagateErrors = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 _EIGEN_FLOOR = 1e-12
 """Smallest eigenvalue kept by the repair, relative to the largest (dimensionless)."""
@@ -65,16 +67,36 @@ def robust_cholesky(p: np.ndarray) -> tuple[np.ndarray, int]:
     eigenvalues to ``1e-12`` of the largest (and to at least ``1e-300``), which leaves a
     positive definite matrix unchanged up to rounding.
     """
-    try:
-        return np.linalg.cholesky(p), 0
-    except np.linalg.LinAlgError:
-        pass
+    if p.ndim == 2:
+        # One matrix: LAPACK directly costs a third of numpy's wrapper, which dominates at this size.
+        chol, info = lapack.dpotrf(p, lower=1, clean=1)
+        if info == 0:
+            return chol, 0
+    else:
+        try:
+            return np.linalg.cholesky(p), 0
+        except np.linalg.LinAlgError:
+            pass
     values, vectors = np.linalg.eigh(symmetrize(p))
     floor = np.maximum(_EIGEN_FLOOR * np.max(np.abs(values), axis=-1, keepdims=True), 1e-300)
     broken = np.any(values < floor, axis=-1)
     values = np.maximum(values, floor)
     repaired = (vectors * values[..., None, :]) @ np.swapaxes(vectors, -1, -2)
     return np.linalg.cholesky(symmetrize(repaired)), max(int(np.count_nonzero(broken)), 1)
+
+
+def solve_positive_definite(s: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``S^-1 B`` for symmetric positive definite ``S`` ``(..., p, p)`` and ``B`` ``(..., p, k)``.
+
+    A single ``S`` goes through LAPACK's Cholesky solver (numpy's wrapper would cost three
+    times the arithmetic); one that is not numerically positive definite, and batches, through
+    the general LU solver.
+    """
+    if s.ndim == 2 and b.ndim == 2:
+        _, x, info = lapack.dposv(s, b, lower=1)
+        if info == 0:
+            return x
+    return np.linalg.solve(s, b)
 
 
 class SigmaPointFilter:
@@ -107,25 +129,35 @@ class SigmaPointFilter:
         self.repairs += repaired
         return self._pattern @ np.swapaxes(chol, -1, -2)
 
-    def mean_and_spread(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Weighted mean ``(..., n_x)`` of states ``(..., k, n_x)`` and their error offsets from it.
+    def predict(self, x: np.ndarray, p: np.ndarray, propagate: Callable[[np.ndarray], np.ndarray],
+                q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Propagate ``(x, P)`` through ``propagate`` (acting on ``(..., k, n_x)``), adding noise ``Q``."""
+        def through_states(x: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            points = propagate(self.retract(x, offsets))
+            centre = points[..., 0, :]
+            return centre, self.local(centre, points)
+        return self.predict_errors(x, p, through_states, q)
+
+    def predict_errors(self, x: np.ndarray, p: np.ndarray, propagate_errors: PropagateErrors,
+                       q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`predict` for a model that propagates sigma points in error coordinates.
+
+        ``propagate_errors(x, offsets)`` takes the mean ``(..., n_x)`` and the sigma offsets
+        ``(..., k, m)`` (the first one zero) and returns the propagated central point
+        ``c`` ``(..., n_x)`` and every propagated point's error about it ``(..., k, m)``:
+        ``local(c, f(retract(x, offsets)))``, which a model can often compute with fewer
+        operations, or with exact cancellations, than through the states.
 
         The mean is taken in the tangent space at the central point (the USQUE
         construction), which is exact for a vector space and second-order accurate on
         the rotation group.
         """
-        centre = points[..., 0, :]
-        offsets = self.local(centre, points)
+        centre, offsets = propagate_errors(x, self.sigma_offsets(p))
         mean_offset = self.weights.mean @ offsets
-        return self.project(self.retract(centre, mean_offset)), offsets - mean_offset[..., None, :]
-
-    def predict(self, x: np.ndarray, p: np.ndarray, propagate: Callable[[np.ndarray], np.ndarray],
-                q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Propagate ``(x, P)`` through ``propagate`` (acting on ``(..., k, n_x)``), adding noise ``Q``."""
-        points = propagate(self.retract(x, self.sigma_offsets(p)))
-        x_pred, spread = self.mean_and_spread(points)
+        spread = offsets - mean_offset[..., None, :]
         # Not symmetrised here: Cholesky reads one triangle, and the update symmetrises.
-        return x_pred, np.swapaxes(spread, -1, -2) @ (self.weights.cov[:, None] * spread) + q
+        return (self.project(self.retract(centre, mean_offset)),
+                np.swapaxes(spread, -1, -2) @ (self.weights.cov[:, None] * spread) + q)
 
     def update_direct(self, x: np.ndarray, p: np.ndarray, innovation: np.ndarray, observed: slice,
                       r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -137,7 +169,7 @@ class SigmaPointFilter:
         """
         hp = p[..., observed, :]
         s = hp[..., observed] + r
-        gain_t = np.linalg.solve(s, hp)
+        gain_t = solve_positive_definite(s, hp)
         dx = (innovation[..., None, :] @ gain_t)[..., 0, :]
         p_new = p - np.swapaxes(gain_t, -1, -2) @ hp
         return self.project(self.retract(x, dx)), symmetrize(p_new), s
@@ -156,7 +188,7 @@ class SigmaPointFilter:
         weighted = self.weights.cov[:, None] * dz
         s = np.swapaxes(dz, -1, -2) @ weighted + r
         pxz = np.swapaxes(offsets, -1, -2) @ weighted
-        gain = np.swapaxes(np.linalg.solve(s, np.swapaxes(pxz, -1, -2)), -1, -2)
+        gain = np.swapaxes(solve_positive_definite(s, np.swapaxes(pxz, -1, -2)), -1, -2)
         dx = (gain @ (y - z_mean)[..., None])[..., 0]
         p_new = p - gain @ s @ np.swapaxes(gain, -1, -2)
         return self.project(self.retract(x, dx)), symmetrize(p_new), s

@@ -1,10 +1,13 @@
-"""Error-coordinate maps of the navigation model: additive <-> multiplicative covariances."""
+"""Error-coordinate maps of the navigation model: additive <-> multiplicative covariances, and the
+sigma-point propagation in error coordinates against the same through the states."""
 
 import numpy as np
 import pytest
 
+from sins_ukf_core import earth
 from sins_ukf_core import quaternion as quat
-from sins_ukf_core.nav_model import QUATERNION_NORM_VARIANCE, NavModel
+from sins_ukf_core.nav_model import INTEGRATORS, QUATERNION_NORM_VARIANCE, NavModel, ProcessNoise
+from sins_ukf_core.ukf import SigmaPointFilter
 
 
 def random_covariance(rng, n, batch=()):
@@ -52,3 +55,39 @@ def test_additive_filter_covariance_maps_attitude_onto_the_quaternion_tangent():
     direction = quat.multiply(x[6:10], np.array([0.0, 0.0, 0.0, 1.0])) * 0.5
     norm_part = QUATERNION_NORM_VARIANCE * np.outer(x[6:10], x[6:10])
     np.testing.assert_allclose(p_q, 0.01 * np.outer(direction, direction) + norm_part, atol=1e-15)
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+@pytest.mark.parametrize(("states", "attitude", "batch"),
+                         [(16, "multiplicative", ()), (28, "multiplicative", (3,)), (16, "additive", (2,))])
+def test_propagation_in_error_coordinates_equals_propagation_through_the_states(integrator, states, attitude,
+                                                                               batch):
+    # A wide cloud (attitude errors of radians, 300 m/s, 2 rad/s) so that a wrong cancellation
+    # or a dropped term shows far above rounding.
+    rng = np.random.default_rng(5)
+    model = NavModel(states, attitude, integrator)
+    x = np.zeros(batch + (states,))
+    x[..., 0:3] = earth.geodetic_to_ecef(0.7, 0.2, 100.0) + 100.0 * rng.standard_normal(batch + (3,))
+    x[..., 3:6] = 50.0 * rng.standard_normal(batch + (3,))
+    x[..., 6:10] = quat.normalize(rng.standard_normal(batch + (4,)))
+    x[..., 10:] = rng.standard_normal(batch + (states - 10,))
+    sigma = SigmaPointFilter(model.error_dim, model.retract, model.local)
+    offsets = sigma.sigma_offsets(0.3 * random_covariance(rng, model.error_dim, batch))
+    dt = 0.05
+    centre, errors = model.propagate_errors(x, offsets, dt)
+    points = model.propagate_sigma_points(model.retract(x, offsets), dt)
+    # ECEF positions are ~6.4e6 m: differences of them round at ~1e-9 m
+    np.testing.assert_allclose(centre, points[..., 0, :], rtol=0, atol=2e-9)
+    np.testing.assert_allclose(errors, model.local(points[..., 0, :], points), rtol=0, atol=2e-9)
+
+
+def test_additive_process_noise_is_the_multiplicative_one_mapped_onto_the_quaternion():
+    rng = np.random.default_rng(6)
+    noise = ProcessNoise(velocity_m_s_per_sqrt_s=0.1, attitude_rad_per_sqrt_s=0.02)
+    additive = NavModel(28, "additive", noise=noise)
+    multiplicative = NavModel(28, "multiplicative", noise=noise)
+    x = random_states(rng, 28, 3)
+    dt = 0.01
+    expected = additive.filter_covariance(x, multiplicative.process_noise(x, dt))
+    np.testing.assert_allclose(additive.process_noise(x, dt), expected, rtol=1e-12, atol=1e-18)
+    np.testing.assert_allclose(additive.process_noise(x[0], dt), expected[0], rtol=1e-12, atol=1e-18)
