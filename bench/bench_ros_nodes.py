@@ -1,12 +1,14 @@
 """Benchmark (not a test): simulated ADIS16354 data at increasing IMU rates into the estimator node.
 
-The estimator runs as its own process, started as ``ros2 run`` would
-(``python -m sins_ukf_ros.estimator_node --ros-args ...``), with its default QoS (sensor data,
-best effort, depth 50: a node that cannot keep up drops messages). This process publishes the
-replay node's messages (:class:`sins_ukf_ros.replay_node.ReplayNode`, paced in real time at
-each rate) and receives the odometry; for every Imu message it records the time from publishing
-it to receiving its odometry (matched by stamp). A rate is sustained when every Imu message
-produced its odometry.
+Three processes, so that none of them measures another's Python: the estimator, started as
+``ros2 run`` would (``python -m sins_ukf_ros.estimator_node --ros-args ...``) with its default QoS
+(sensor data, best effort, depth 50: a node that cannot keep up drops messages); for each rate a
+publisher process running the replay node (:class:`sins_ukf_ros.replay_node.ReplayNode`, paced
+in real time) that records when it published each message; and this process, which receives the
+odometry and records when each arrived. Both clocks are ``time.perf_counter`` (CLOCK_MONOTONIC,
+one clock for every process on the machine); messages are matched by stamp. The receiver takes
+the odometry as raw CDR and reads only the stamp, so its own cost stays far below the node's. A
+rate is sustained when every Imu message produced its odometry.
 
     .venv/bin/python bench/bench_ros_nodes.py [--states 16 28] [--duration 5] [--rates ...]
 
@@ -18,9 +20,10 @@ from __future__ import annotations
 
 import argparse
 import os
+import struct
 import subprocess
 import sys
-import threading
+import tempfile
 import time
 from pathlib import Path
 
@@ -41,6 +44,9 @@ from sins_ukf_ros.replay_node import ReplayNode  # noqa: E402
 
 DEFAULT_RATES = {16: [400.0, 819.2, 1000.0, 1500.0, 2000.0, 2500.0, 3000.0],
                  28: [200.0, 400.0, 819.2, 1000.0, 1500.0, 2000.0]}
+_STAMP = struct.Struct("<iI")
+"""``header.stamp`` (sec, nanosec) at the start of a little-endian CDR Odometry, after the
+4-byte encapsulation header."""
 
 
 def _spin_until(executor, condition, timeout_s):
@@ -50,48 +56,75 @@ def _spin_until(executor, condition, timeout_s):
     return condition()
 
 
-def run_rate(context, executor, listener, reset_client, rate_hz: float, duration_s: float,
-             start_stamp_s: float) -> dict:
+def publish(rate_hz: float, duration_s: float, start_stamp_s: float, out: Path) -> None:
+    """The publisher process: replay at ``rate_hz``, paced; saves stamps and publish times to ``out``."""
+    context = Context()
+    rclpy.init(context=context)
     replay = ReplayNode(f"bench_replay_{int(rate_hz * 10)}", autostart=False, context=context,
                         parameter_overrides=[Parameter("mode", value="ideal"),
                                              Parameter("output_rate_hz", value=float(rate_hz)),
                                              Parameter("duration_s", value=float(duration_s)),
                                              Parameter("publish_truth", value=False),
                                              Parameter("start_stamp_s", value=float(start_stamp_s))])
+    executor = SingleThreadedExecutor(context=context)
     executor.add_node(replay)
-    received: dict[tuple[int, int], float] = {}
-    published: dict[tuple[int, int], float] = {}
+    assert _spin_until(executor, lambda: replay.imu_pub.get_subscription_count() >= 1, 20.0), \
+        "estimator not discovered"
+    time.sleep(0.5)  # the subscriber's side of the match (best effort: nothing is resent)
+    items = list(replay.items())
+    stamps = np.empty((len(items), 2), dtype=np.int64)
+    times = np.empty(len(items))
+    pacer = Pacer(1.0)
+    for k, item in enumerate(items):
+        pacer.wait(item.t_s)
+        times[k] = time.perf_counter()
+        stamps[k] = replay.publish_item(item)
+    np.savez(out, stamps=stamps, times=times)
+    replay.destroy_node()
+    rclpy.try_shutdown(context=context)
 
-    def on_odometry(msg: Odometry) -> None:
-        received[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = time.perf_counter()
 
-    sub = listener.create_subscription(Odometry, "odometry/filtered", on_odometry,
-                                       QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE))
-    assert _spin_until(executor, lambda: replay.imu_pub.get_subscription_count() >= 1
-                       and sub.get_publisher_count() >= 1, 20.0), "estimator not discovered"
+class Receiver:
+    """Arrival times of ``odometry/filtered`` by stamp, from raw CDR, queue drained per wake-up."""
+
+    def __init__(self, node) -> None:
+        self.arrivals: dict[tuple[int, int], float] = {}
+        self.subscription = node.create_subscription(
+            Odometry, "odometry/filtered", self._on_raw,
+            QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE), raw=True)
+
+    def _on_raw(self, data: bytes) -> None:
+        now = time.perf_counter()
+        self.arrivals[_STAMP.unpack_from(data, 4)] = now
+        sub = self.subscription
+        while True:
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, True)
+            if taken is None:
+                return
+            self.arrivals[_STAMP.unpack_from(taken[0], 4)] = time.perf_counter()
+
+
+def run_rate(executor, receiver: Receiver, reset_client, rate_hz: float, duration_s: float,
+             start_stamp_s: float, env: dict) -> dict:
     future = reset_client.call_async(Trigger.Request())
     assert _spin_until(executor, future.done, 10.0)
-    items = list(replay.items())
-
-    def publish_all() -> None:
-        pacer = Pacer(1.0)
-        for item in items:
-            pacer.wait(item.t_s)
-            t = time.perf_counter()
-            stamp = replay.publish_item(item)
-            published[stamp] = t
-
-    thread = threading.Thread(target=publish_all)
-    thread.start()
-    while thread.is_alive():
-        executor.spin_once(timeout_sec=0.005)
-    _spin_until(executor, lambda: len(received) >= len(items), 2.0)
-    executor.remove_node(replay)
-    replay.destroy_node()
-    listener.destroy_subscription(sub)
-    latencies = np.array([received[s] - published[s] for s in published if s in received]) * 1e3
-    return {"rate_hz": rate_hz, "sent": len(items), "received": len(latencies),
-            "drops": len(items) - len(latencies),
+    receiver.arrivals.clear()
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "published.npz"
+        publisher = subprocess.Popen([sys.executable, __file__, "--publish", str(rate_hz), str(duration_s),
+                                      str(start_stamp_s), str(out)], env=env, cwd=ROOT)
+        while publisher.poll() is None:
+            executor.spin_once(timeout_sec=0.005)
+        assert publisher.returncode == 0, f"publisher failed ({publisher.returncode})"
+        published = np.load(out)
+        stamps = [tuple(s) for s in published["stamps"].tolist()]
+        times = published["times"]
+    _spin_until(executor, lambda: len(receiver.arrivals) >= len(stamps), 2.0)
+    latencies = np.array([receiver.arrivals[s] - t for s, t in zip(stamps, times, strict=True)
+                          if s in receiver.arrivals]) * 1e3
+    return {"rate_hz": rate_hz, "sent": len(stamps), "received": len(latencies),
+            "drops": len(stamps) - len(latencies),
             "p50_ms": float(np.percentile(latencies, 50)) if len(latencies) else float("nan"),
             "p99_ms": float(np.percentile(latencies, 99)) if len(latencies) else float("nan"),
             "max_ms": float(latencies.max()) if len(latencies) else float("nan")}
@@ -104,7 +137,13 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=5.0, help="seconds of data per rate")
     parser.add_argument("--rates", type=float, nargs="+", help="IMU rates, Hz (default: per states)")
     parser.add_argument("--domain", type=int, default=90 + os.getpid() % 10)
+    parser.add_argument("--publish", nargs=4, metavar=("RATE", "DURATION", "START", "OUT"),
+                        help=argparse.SUPPRESS)  # the publisher process's role
     args = parser.parse_args()
+    if args.publish:
+        rate, duration, start, out = args.publish
+        publish(float(rate), float(duration), float(start), Path(out))
+        return
     env = dict(os.environ, ROS_DOMAIN_ID=str(args.domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONPATH=str(ROOT))
     os.environ.update(ROS_DOMAIN_ID=str(args.domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
@@ -119,6 +158,7 @@ def main() -> None:
         executor = SingleThreadedExecutor(context=context)
         listener = rclpy.create_node("bench_listener", context=context)
         executor.add_node(listener)
+        receiver = Receiver(listener)
         reset_client = listener.create_client(Trigger, "reset")
         assert _spin_until(executor, reset_client.service_is_ready, 30.0), "estimator did not start"
         best = 0.0
@@ -127,8 +167,8 @@ def main() -> None:
               f"{'max ms':>8}")
         try:
             for index, rate in enumerate(args.rates or DEFAULT_RATES[states]):
-                r = run_rate(context, executor, listener, reset_client, rate, args.duration,
-                             1_800_000_000.0 + 1000.0 * index)
+                r = run_rate(executor, receiver, reset_client, rate, args.duration,
+                             1_800_000_000.0 + 1000.0 * index, env)
                 print(f"{r['rate_hz']:8.1f} {r['sent']:6d} {r['received']:6d} {r['drops']:6d} "
                       f"{r['p50_ms']:8.2f} {r['p99_ms']:8.2f} {r['max_ms']:8.2f}", flush=True)
                 summary.append((states, r))

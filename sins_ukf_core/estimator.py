@@ -19,7 +19,8 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass
-from functools import cached_property, partial
+from functools import partial
+from typing import Any
 
 import numpy as np
 
@@ -60,6 +61,27 @@ class StepResult:
         return self.status not in ("rejected", "initialising")
 
 
+class _ComputedOnce:
+    """A read-only attribute computed on first access and then kept in the instance.
+
+    ``functools.cached_property`` without its per-access lock (Python 3.11 takes one on every
+    first access, which costs more than several of these attributes' arithmetic).
+    """
+
+    def __init__(self, compute: Any) -> None:
+        self.compute = compute
+        self.__doc__ = compute.__doc__
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, instance: Any, owner: type | None = None) -> Any:
+        if instance is None:
+            return self
+        value = instance.__dict__[self.name] = self.compute(instance)
+        return value
+
+
 class NavSolution:
     """The navigation solution at time ``t`` (s); shapes carry the optional batch shape ``B``.
 
@@ -75,131 +97,142 @@ class NavSolution:
         self._x, self._model, self._p = x, model, p
         self._origin_r_e, self._c_en, self._q_en = origin_r_e, c_en, q_en
 
-    @cached_property
+    @_ComputedOnce
     def r_e(self) -> np.ndarray:
         """(B, 3) position, ECEF, m."""
         return self._x[..., R_E]
 
-    @cached_property
+    @_ComputedOnce
     def v_e(self) -> np.ndarray:
         """(B, 3) velocity, ECEF axes, m/s."""
         return self._x[..., V_E]
 
-    @cached_property
+    @_ComputedOnce
     def q_eb(self) -> np.ndarray:
         """(B, 4) attitude, body to ECEF."""
         return self._x[..., Q_EB]
 
-    @cached_property
+    @_ComputedOnce
     def f_b(self) -> np.ndarray:
         """(B, 3) estimated specific force, body, m/s^2."""
         return self._x[..., F_B]
 
-    @cached_property
+    @_ComputedOnce
     def w_ib_b(self) -> np.ndarray:
         """(B, 3) estimated angular rate relative to inertial space, body, rad/s."""
         return self._x[..., W_IB_B]
 
-    @cached_property
+    @_ComputedOnce
     def sensor_errors(self) -> np.ndarray | None:
         """28 states: (B, 12) ``[s_a, s_g (fractions), b_a (m/s^2), b_g (rad/s)]``; else None."""
         return self._x[..., 16:28] if self._model.states == 28 else None
 
-    @cached_property
+    @_ComputedOnce
     def lla(self) -> np.ndarray:
         """(B, 3) geodetic latitude (rad), longitude (rad), ellipsoidal height (m)."""
         return earth.ecef_to_geodetic(self.r_e)
 
-    @cached_property
+    @_ComputedOnce
     def p_n(self) -> np.ndarray:
         """(B, 3) position in the ENU frame at the origin, m."""
         return (self.r_e - self._origin_r_e) @ self._c_en
 
-    @cached_property
+    @_ComputedOnce
     def v_n(self) -> np.ndarray:
         """(B, 3) velocity in ENU axes, m/s."""
         return self.v_e @ self._c_en
 
-    @cached_property
+    @_ComputedOnce
     def q_nb(self) -> np.ndarray:
         """(B, 4) attitude, body to ENU."""
         return quat.normalize(quat.multiply(quat.conjugate(self._q_en), self.q_eb))
 
-    @cached_property
+    @_ComputedOnce
     def c_eb(self) -> np.ndarray:
         """(B, 3, 3) direction cosines, body to ECEF."""
         return quat.to_dcm(self.q_eb)
 
-    @cached_property
+    @_ComputedOnce
     def v_b(self) -> np.ndarray:
         """(B, 3) velocity in body axes, m/s (nav_msgs/Odometry twist.linear)."""
-        return (self.v_e[..., None, :] @ self.c_eb)[..., 0, :]
+        return self.v_e @ self.c_eb if self.v_e.ndim == 1 else (self.v_e[..., None, :] @ self.c_eb)[..., 0, :]
 
-    @cached_property
+    @_ComputedOnce
     def earth_rate_b(self) -> np.ndarray:
         """(B, 3) Earth rate in body axes, rad/s."""
         return earth.OMEGA_IE_E @ self.c_eb
 
-    @cached_property
+    @_ComputedOnce
     def w_eb_b(self) -> np.ndarray:
         """(B, 3) angular rate of the body relative to the Earth, body axes, rad/s (twist.angular)."""
         return self.w_ib_b - self.earth_rate_b
 
-    @cached_property
+    @_ComputedOnce
     def covariance(self) -> np.ndarray:
         """(B, m, m) error covariance in ``[dr_e, dv_e, dtheta_b, df_b, dw_ib_b, ...]``, m = n_x - 1."""
         return self._model.error_covariance(self._x, self._p)
 
-    @cached_property
+    @_ComputedOnce
     def cov_r_e(self) -> np.ndarray:
         """(B, 3, 3) position covariance, ECEF axes, m^2."""
         return self.covariance[..., 0:3, 0:3]
 
-    @cached_property
+    @_ComputedOnce
     def cov_v_e(self) -> np.ndarray:
         """(B, 3, 3) velocity covariance, ECEF axes, (m/s)^2."""
         return self.covariance[..., 3:6, 3:6]
 
-    @cached_property
+    @_ComputedOnce
     def cov_theta_e(self) -> np.ndarray:
         """(B, 3, 3) rotation-error covariance about ECEF axes, rad^2."""
         return symmetrize(self.c_eb @ self.covariance[..., 6:9, 6:9] @ np.swapaxes(self.c_eb, -1, -2))
 
-    @cached_property
+    @_ComputedOnce
     def cov_v_n(self) -> np.ndarray:
         """(B, 3, 3) velocity covariance, ENU axes, (m/s)^2."""
         return symmetrize(self._c_en.T @ self.cov_v_e @ self._c_en)
 
-    @cached_property
-    def cov_pose_n(self) -> np.ndarray:
-        """(B, 6, 6) ``[p_n, theta_n]`` covariance (REP 103 order x, y, z, rot X, Y, Z), ENU axes."""
-        # Linear in [dr_e, dtheta_b]: p_n = C_ne r_e, theta_n = C_nb dtheta_b.
-        jac = np.zeros(self.c_eb.shape[:-2] + (6, 9))
+    @_ComputedOnce
+    def cov_odometry(self) -> np.ndarray:
+        """(B, 12, 12) joint covariance of ``[p_n, theta_n, v_b, w_eb_b]``: the odometry's pose (ENU)
+        and twist (body), each in REP 103 order, with their cross terms; m, rad, m/s, rad/s."""
+        # Linear in [dr_e, dv_e, dtheta_b, df_b, dw_ib_b]: dp_n = C_ne dr_e, dtheta_n = C_nb dtheta_b;
+        # v_b = C_be v_e gives dv_b = C_be dv_e + [v_b x] dtheta_b; w_eb_b = w_ib_b - C_be omega_ie
+        # gives dw_eb_b = dw_ib_b - [omega_ie_b x] dtheta_b.
+        c_be = np.swapaxes(self.c_eb, -1, -2)
+        jac = np.array(np.broadcast_to(_ODOMETRY_JACOBIAN, c_be.shape[:-2] + _ODOMETRY_JACOBIAN.shape))
         jac[..., 0:3, 0:3] = self._c_en.T
         jac[..., 3:6, 6:9] = self._c_en.T @ self.c_eb
-        cov = self.covariance[..., :9, :9]
+        jac[..., 6:9, 3:6] = c_be
+        jac[..., 6:9, 6:9] = _skew(self.v_b)
+        jac[..., 9:12, 6:9] = _skew(-self.earth_rate_b)
+        cov = self._model.error_covariance(self._x, self._p, size=15)
         return symmetrize(jac @ cov @ np.swapaxes(jac, -1, -2))
 
-    @cached_property
+    @_ComputedOnce
+    def cov_pose_n(self) -> np.ndarray:
+        """(B, 6, 6) ``[p_n, theta_n]`` covariance (REP 103 order x, y, z, rot X, Y, Z), ENU axes."""
+        return self.cov_odometry[..., :6, :6]
+
+    @_ComputedOnce
     def cov_twist_b(self) -> np.ndarray:
         """(B, 6, 6) ``[v_b, w_eb_b]`` covariance, body axes."""
-        # v_b = C_be v_e: dv_b = C_be dv_e + [v_b x] dtheta_b; w_eb_b = w_ib_b - C_be omega_ie:
-        # dw_eb_b = dw_ib_b - [omega_ie_b x] dtheta_b.
-        jac = np.zeros(self.c_eb.shape[:-2] + (6, 12))
-        jac[..., 0:3, 0:3] = np.swapaxes(self.c_eb, -1, -2)
-        jac[..., 0:3, 3:6] = _skew(self.v_b)
-        jac[..., 3:6, 3:6] = -_skew(self.earth_rate_b)
-        jac[..., 3:6, 9:12] = np.eye(3)
-        cov = self.covariance[..., 3:15, 3:15]
-        return symmetrize(jac @ cov @ np.swapaxes(jac, -1, -2))
+        return self.cov_odometry[..., 6:, 6:]
+
+
+_ODOMETRY_JACOBIAN = np.zeros((12, 15))
+"""The constant part of ``NavSolution.cov_odometry``'s Jacobian: ``dw_eb_b`` has ``dw_ib_b``."""
+_ODOMETRY_JACOBIAN[9:12, 12:15] = np.eye(3)
+_SKEW_FROM_VECTOR = np.zeros((3, 9))
+"""``[v x]`` flattened row-major is ``v @ _SKEW_FROM_VECTOR``."""
+for _row, _col, _component, _sign in ((0, 1, 2, -1), (0, 2, 1, 1), (1, 2, 0, -1),
+                                      (1, 0, 2, 1), (2, 0, 1, -1), (2, 1, 0, 1)):
+    _SKEW_FROM_VECTOR[_component, 3 * _row + _col] = _sign
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
     """``[v x]`` ``(..., 3, 3)`` of ``(..., 3)``."""
-    out = np.zeros(v.shape + (3,))
-    out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
-    out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
-    return out
+    return (v @ _SKEW_FROM_VECTOR).reshape(v.shape + (3,))
 
 
 class Estimator:

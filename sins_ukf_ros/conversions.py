@@ -22,11 +22,13 @@ Conventions (the project's, stated once):
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.linalg import lapack
 
 from sins_ukf_core import earth
 from sins_ukf_core import quaternion as quat
@@ -116,6 +118,22 @@ def covariance_status(covariance: Sequence[float]) -> str:
     return COVARIANCE_GIVEN
 
 
+def _positive_definite(m: np.ndarray) -> bool:
+    """Whether every matrix of ``m`` ``(..., n, n)`` (finite, symmetric) has a finite Cholesky factor.
+
+    A factor with inf/NaN is a failure too: LAPACK does not report a factorisation that
+    overflows (found by fuzzing: [[1e-300, 0, 1.8e158], [0, 1, 0], [1.8e158, 0, 0]]). One matrix
+    goes to LAPACK directly, at a third of the cost of numpy's wrapper.
+    """
+    if m.ndim == 2:
+        factor, info = lapack.dpotrf(m, lower=1, clean=0)
+        return info == 0 and bool(np.isfinite(factor).all())
+    try:
+        return bool(np.isfinite(np.linalg.cholesky(m)).all())
+    except np.linalg.LinAlgError:
+        return False
+
+
 def symmetric_psd(matrix: np.ndarray) -> np.ndarray:
     """The nearest symmetric positive-semidefinite matrix (eigenvalues clipped at zero); also for a
     stack ``(..., n, n)``, each matrix on its own.
@@ -130,13 +148,8 @@ def symmetric_psd(matrix: np.ndarray) -> np.ndarray:
         raise ValueError("covariance has non-finite entries")
     half = 0.5 * m  # halve first: m + m.T could overflow near the float maximum
     m = half + np.swapaxes(half, -1, -2)
-    try:
-        # A factor with inf/NaN is a failure too: numpy does not raise when the factorisation
-        # overflows (found by fuzzing: [[1e-300, 0, 1.8e158], [0, 1, 0], [1.8e158, 0, 0]]).
-        if np.isfinite(np.linalg.cholesky(m)).all():
-            return m
-    except np.linalg.LinAlgError:
-        pass
+    if _positive_definite(m):
+        return m
     # Decompose each matrix scaled to a largest entry of 1, so nothing overflows inside LAPACK.
     scale = np.abs(m).max(axis=(-2, -1), keepdims=True)
     scale = np.where(scale > 0.0, scale, 1.0)
@@ -194,8 +207,35 @@ def imu_reading_from_msg(msg: Any, use_message_covariance: bool = False,
     field and its covariance are ignored. Values are not checked here (NaN passes through
     for the estimator to reject and count).
     """
-    accel_cov = np.asarray(msg.linear_acceleration_covariance, dtype=float).reshape(-1)
-    gyro_cov = np.asarray(msg.angular_velocity_covariance, dtype=float).reshape(-1)
+    return _imu_reading(stamp_to_nanoseconds(msg.header.stamp), str(msg.header.frame_id),
+                        _vector3(msg.linear_acceleration), _vector3(msg.angular_velocity),
+                        np.asarray(msg.linear_acceleration_covariance, dtype=float).reshape(-1),
+                        np.asarray(msg.angular_velocity_covariance, dtype=float).reshape(-1),
+                        use_message_covariance, accel_noise_std_m_s2, gyro_noise_std_rad_s)
+
+
+def imu_reading_from_cdr(data: bytes | memoryview, use_message_covariance: bool = False,
+                         accel_noise_std_m_s2: float | None = None,
+                         gyro_noise_std_rad_s: float | None = None) -> ImuReading | None:
+    """:func:`imu_reading_from_msg` of a serialised ``sensor_msgs/Imu`` (as rmw delivers it and
+    rosbag2 stores it), read in place: building the Python message costs several times more.
+
+    Returns None for what this does not read (not little-endian CDR, or too short to hold an
+    Imu): the caller deserialises that with a library, which reports what is wrong with it.
+    """
+    layout = _imu_layout(data)
+    if layout is None:
+        return None
+    sec, nanosec, frame_id, start = layout
+    values = np.frombuffer(data, dtype="<f8", count=_IMU_DOUBLES, offset=start)
+    return _imu_reading(sec * NANOSECONDS_PER_SECOND + nanosec, frame_id, values[25:28], values[13:16],
+                        values[28:37], values[16:25], use_message_covariance, accel_noise_std_m_s2,
+                        gyro_noise_std_rad_s)
+
+
+def _imu_reading(stamp_ns: int, frame_id: str, accel_b: np.ndarray, gyro_b: np.ndarray, accel_cov: np.ndarray,
+                 gyro_cov: np.ndarray, use_message_covariance: bool, accel_noise_std_m_s2: float | None,
+                 gyro_noise_std_rad_s: float | None) -> ImuReading:
     accel_status = covariance_status(accel_cov)
     gyro_status = covariance_status(gyro_cov)
     absent = tuple(name for name, status in ((ACCEL_FIELD, accel_status), (GYRO_FIELD, gyro_status))
@@ -217,18 +257,68 @@ def imu_reading_from_msg(msg: Any, use_message_covariance: bool = False,
             r = np.zeros((6, 6))
             r[0:3, 0:3] = blocks[0]
             r[3:6, 3:6] = blocks[1]
-    stamp_ns = stamp_to_nanoseconds(msg.header.stamp)
     return ImuReading(
         t=stamp_ns * 1e-9,
-        accel_b=_vector3(msg.linear_acceleration),
-        gyro_b=_vector3(msg.angular_velocity),
+        accel_b=np.array(accel_b, dtype=float),
+        gyro_b=np.array(gyro_b, dtype=float),
         r=r,
-        frame_id=str(msg.header.frame_id),
+        frame_id=frame_id,
         stamp_ns=stamp_ns,
         absent=absent,
         accel_covariance_status=accel_status,
         gyro_covariance_status=gyro_status,
     )
+
+
+# --- serialised messages (CDR) -----------------------------------------------------------------------
+# Little-endian XCDR1, the encoding rmw implementations publish and rosbag2 stores: a 4-byte
+# encapsulation header, then the fields in order, each aligned to its size relative to the end
+# of that header; a string is a uint32 length (its null terminator included) and its bytes.
+_CDR_HEADER = b"\x00\x01\x00\x00"
+_STAMP = struct.Struct("<iI")
+_LENGTH = struct.Struct("<I")
+_IMU_DOUBLES = 4 + 9 + 3 + 9 + 3 + 9
+"""orientation, its covariance, angular_velocity, its covariance, linear_acceleration, its covariance."""
+_ODOMETRY_DOUBLES = struct.Struct("<85d")
+"""pose.pose (position, orientation x y z w), pose.covariance, twist.twist (linear, angular) and
+twist.covariance."""
+
+
+def _align(offset: int, size: int) -> int:
+    """``offset`` in the payload (after the encapsulation header) rounded up to ``size``."""
+    return offset + (-offset) % size
+
+
+def _imu_layout(data: bytes | memoryview) -> tuple[int, int, str, int] | None:
+    """``(sec, nanosec, frame_id, offset of the first double)`` of a serialised Imu, or None."""
+    if len(data) < 16 or bytes(data[:2]) != _CDR_HEADER[:2]:
+        return None
+    sec, nanosec = _STAMP.unpack_from(data, 4)
+    (length,) = _LENGTH.unpack_from(data, 12)
+    start = 4 + _align(12 + length, 8)
+    if length == 0 or start + 8 * _IMU_DOUBLES > len(data):
+        return None
+    return sec, nanosec, bytes(data[16:15 + length]).decode("utf-8", "replace"), start
+
+
+def _cdr_string(text: str, offset: int) -> tuple[bytes, int]:
+    """A string field written at payload ``offset`` (4-aligned first): its bytes and the end offset."""
+    encoded = text.encode("utf-8")
+    pad = (-offset) % 4
+    out = b"\x00" * pad + _LENGTH.pack(len(encoded) + 1) + encoded + b"\x00"
+    return out, offset + len(out)
+
+
+def odometry_cdr(fields: OdometryFields, stamp_sec: int, stamp_nanosec: int, frame_id: str,
+                 child_frame_id: str) -> bytes:
+    """A ``nav_msgs/Odometry`` serialised (little-endian CDR), as :func:`fill_odometry` would fill
+    it: what a publisher or a bag writer takes as it is, without a Python message."""
+    frame, offset = _cdr_string(str(frame_id), 8)
+    child, offset = _cdr_string(str(child_frame_id), offset)
+    return b"".join((_CDR_HEADER, _STAMP.pack(stamp_sec, stamp_nanosec), frame, child,
+                     b"\x00" * ((-offset) % 8),
+                     _ODOMETRY_DOUBLES.pack(*fields.position, *fields.orientation, *fields.pose_covariance,
+                                            *fields.linear, *fields.angular, *fields.twist_covariance)))
 
 
 # --- sensor_msgs/Imu out ---------------------------------------------------------------------------
@@ -340,12 +430,11 @@ def odometry_fields(solution: Any, frame: str = "enu") -> OdometryFields:
     vectors = (("position", position, 3), ("linear velocity", solution.v_b, 3),
                ("angular velocity", solution.w_eb_b, 3), ("orientation", q, 4))
     arrays = [_sized(name, values, size) for name, values, size in vectors]
-    covariances = np.empty((2, 6, 6))
-    covariances[0], covariances[1] = pose_cov, twist_cov
-    if not np.isfinite(covariances).all():
-        raise ValueError(f"{'pose' if not np.isfinite(pose_cov).all() else 'twist'} covariance is not finite")
-    # One PSD test (a stacked Cholesky), one finiteness test and one tolist for the whole message.
-    arrays.append(symmetric_psd(covariances).reshape(-1))
+    for name, cov in (("pose", pose_cov), ("twist", twist_cov)):
+        if not np.isfinite(cov).all():
+            raise ValueError(f"{name} covariance is not finite")
+        arrays.append(symmetric_psd(cov).reshape(-1))
+    # One finiteness test and one tolist for the whole message.
     flat = np.concatenate(arrays)
     if not np.isfinite(flat).all():
         bad = next((v[0] for v, a in zip(vectors, arrays, strict=False) if not np.isfinite(a).all()),

@@ -3,8 +3,9 @@
 :class:`EstimatorRunner` owns an :class:`~sins_ukf_core.estimator.Estimator` and does what
 the node does per message, so all of it is testable without rclpy:
 
-- converts the message (:mod:`sins_ukf_ros.conversions`, REP 145), refuses what the core
-  cannot judge itself (zero stamp, absent field, a changed ``frame_id``) and passes the
+- converts the message (:mod:`sins_ukf_ros.conversions`, REP 145; a serialised one is read in
+  place), refuses what the core cannot judge itself (a message that does not deserialise,
+  zero stamp, absent field, a changed ``frame_id``) and passes the
   rest to ``Estimator.step``, which refuses NaN, stale and duplicate stamps, bad
   covariances and numerical failures, predicts through saturated readings and
   re-initialises across long gaps;
@@ -41,7 +42,7 @@ from sins_ukf_core.estimator import EVENTS, REJECTION_REASONS, Estimator, StepRe
 
 from . import conversions as cv
 
-NODE_REJECTION_REASONS = ("zero_stamp", "absent_field", "frame_id_changed")
+NODE_REJECTION_REASONS = ("malformed", "zero_stamp", "absent_field", "frame_id_changed")
 """Refusals decided before the core (the message is dropped, nothing changes)."""
 ALL_REJECTION_REASONS = NODE_REJECTION_REASONS + REJECTION_REASONS
 OUTPUT_FAILURES = ("non_finite_output",)
@@ -245,6 +246,23 @@ class EstimatorRunner:
         reading = cv.imu_reading_from_msg(msg, self.options.use_message_covariance,
                                           c.accel_noise_std_m_s2, c.gyro_noise_std_rad_s)
         return self.process_reading(reading)
+
+    def process_serialized(self, data: bytes, deserialize: Callable[[bytes], Any]) -> ProcessResult:
+        """As :meth:`process`, for a serialised Imu (CDR bytes, as a raw subscription or a bag gives
+        it): read in place, or, if it is not little-endian CDR, through ``deserialize``; one that
+        does not deserialise is refused as ``malformed``."""
+        c = self.config
+        reading = cv.imu_reading_from_cdr(data, self.options.use_message_covariance, c.accel_noise_std_m_s2,
+                                          c.gyro_noise_std_rad_s)
+        if reading is not None:
+            self.counters["received"] += 1
+            return self.process_reading(reading)
+        try:
+            msg = deserialize(data)
+        except Exception:  # whatever the library raises for bytes that are not an Imu
+            self.counters["received"] += 1
+            return self._reject("malformed")
+        return self.process(msg)
 
     def process_reading(self, reading: cv.ImuReading) -> ProcessResult:
         """As :meth:`process`, for an already converted reading (``received`` not counted)."""

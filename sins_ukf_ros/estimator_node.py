@@ -48,6 +48,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, NavSatFix
 from std_srvs.srv import Trigger
 
@@ -166,15 +167,13 @@ class EstimatorNode(Node):
         self.fix_pub = None
         self._ensure_optional_publishers()
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.imu_sub = self.create_subscription(Imu, "imu/data", self._on_imu, imu_qos)
+        self.imu_sub = self.create_subscription(Imu, "imu/data", self._on_imu, imu_qos, raw=True)
         self.set_pose_sub = self.create_subscription(PoseWithCovarianceStamped, "set_pose",
                                                      self._on_set_pose, 10)
         self.reset_srv = self.create_service(Trigger, "reset", self._on_reset)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.diagnostics_timer = self.create_timer(float(p["diagnostics_period_s"]),
                                                    self._publish_diagnostics)
-        self._odometry_msg = Odometry()
-        self._ecef_msg = Odometry()
         self._fix_msg = NavSatFix()
         c = config
         self.get_logger().info(
@@ -189,8 +188,29 @@ class EstimatorNode(Node):
             self.fix_pub = self.create_publisher(NavSatFix, "fix/filtered", self._depth)
 
     # --- IMU in, odometry out ---------------------------------------------------------
-    def _on_imu(self, msg: Imu) -> None:
-        result = self.runner.process(msg)
+    def _on_imu(self, data: bytes) -> None:
+        self._process_imu(data)
+        self._drain_imu_queue()
+
+    def _drain_imu_queue(self) -> None:
+        """Process the IMU messages already queued, up to one queue's worth.
+
+        rclpy's executor rebuilds and waits on the node's whole wait set (a dozen parameter
+        services, the timer, ...) for every message it takes, which costs more than the filter
+        step; taking what is already queued here costs one take each. Bounded, so services and
+        the diagnostics timer still run between batches.
+        """
+        subscription = self.imu_sub
+        for _ in range(self._depth):
+            with subscription.handle:
+                taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+            if taken is None:
+                return
+            self._process_imu(taken[0])
+
+    def _process_imu(self, data: bytes) -> None:
+        # Serialised in and out: building the Python messages would cost more than the filter step.
+        result = self.runner.process_serialized(data, _deserialize_imu)
         if result.rejected:
             self._log_problem(result.reason or "rejected", f"rejected an IMU message: {result.reason}")
         elif result.status == "predicted":
@@ -201,13 +221,11 @@ class EstimatorNode(Node):
         out = result.output
         if out is None:
             return
-        cv.fill_odometry(self._odometry_msg, out.odometry, out.stamp_sec, out.stamp_nanosec, self.world_frame,
-                         self.base_link_frame)
-        self.odometry_pub.publish(self._odometry_msg)
+        self.odometry_pub.publish(cv.odometry_cdr(out.odometry, out.stamp_sec, out.stamp_nanosec,
+                                                  self.world_frame, self.base_link_frame))
         if out.odometry_ecef is not None and self.ecef_pub is not None:
-            cv.fill_odometry(self._ecef_msg, out.odometry_ecef, out.stamp_sec, out.stamp_nanosec,
-                             self.earth_frame, self.base_link_frame)
-            self.ecef_pub.publish(self._ecef_msg)
+            self.ecef_pub.publish(cv.odometry_cdr(out.odometry_ecef, out.stamp_sec, out.stamp_nanosec,
+                                                  self.earth_frame, self.base_link_frame))
         if out.navsatfix is not None and self.fix_pub is not None:
             cv.fill_navsatfix(self._fix_msg, out.navsatfix, out.stamp_sec, out.stamp_nanosec,
                               self.base_link_frame)
@@ -268,6 +286,10 @@ class EstimatorNode(Node):
         if check.deferred:
             self.get_logger().info(f"parameter change {check.reason}")
         return SetParametersResult(successful=True, reason=check.reason)
+
+
+def _deserialize_imu(data: bytes) -> Imu:
+    return deserialize_message(data, Imu)
 
 
 def main(args: list[str] | None = None) -> None:

@@ -301,3 +301,75 @@ def test_navsatfix_fields():
     assert msg.position_covariance_type == NavSatFix.COVARIANCE_TYPE_KNOWN
     assert msg.status.status == msg.status.STATUS_FIX
     assert msg.latitude == fields.latitude_deg and msg.header.frame_id == "base_link"
+
+
+# --- serialised messages --------------------------------------------------------------------------
+def _random_imu(rng, frame_id: str) -> Imu:
+    msg = Imu()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = int(rng.integers(0, 2**31)), int(rng.integers(0, 10**9))
+    msg.header.frame_id = frame_id
+    v = rng.standard_normal(37)
+    msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w = v[0:4]
+    msg.orientation_covariance = v[4:13]
+    msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = v[13:16]
+    msg.angular_velocity_covariance = v[16:25]
+    msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = v[25:28]
+    msg.linear_acceleration_covariance = v[28:37]
+    return msg
+
+
+# every frame_id length modulo 8: each padding before the first double
+FRAME_IDS = ["", "a", "ab", "imu", "imu_", "imu_l", "imu_li", "imu_lin", "imu_link", "ünïcode_ø"]
+
+
+@pytest.mark.parametrize("frame_id", FRAME_IDS)
+def test_imu_read_from_cdr_equals_the_deserialised_message(frame_id):
+    from rclpy.serialization import serialize_message
+
+    rng = np.random.default_rng(len(frame_id))
+    msg = _random_imu(rng, frame_id)
+    data = serialize_message(msg)
+    for use_covariance in (False, True):
+        expected = cv.imu_reading_from_msg(msg, use_covariance, 0.1, 0.01)
+        got = cv.imu_reading_from_cdr(data, use_covariance, 0.1, 0.01)
+        assert ((got.stamp_ns, got.frame_id, got.absent)
+                == (expected.stamp_ns, expected.frame_id, expected.absent))
+        np.testing.assert_array_equal(got.accel_b, expected.accel_b)
+        np.testing.assert_array_equal(got.gyro_b, expected.gyro_b)
+        assert (got.r is None) == (expected.r is None) == (not use_covariance)
+        if use_covariance:
+            np.testing.assert_array_equal(got.r, expected.r)
+    # the same bytes through rosbags' own deserialiser (what a bag holds)
+    bag_msg = TYPESTORE.deserialize_cdr(data, "sensor_msgs/msg/Imu")
+    np.testing.assert_array_equal(cv.imu_reading_from_msg(bag_msg).accel_b, got.accel_b)
+
+
+def test_imu_from_cdr_leaves_what_it_does_not_read_to_a_library():
+    from rclpy.serialization import serialize_message
+
+    data = serialize_message(_random_imu(np.random.default_rng(1), "imu_link"))
+    assert cv.imu_reading_from_cdr(data[:-8]) is None  # truncated
+    assert cv.imu_reading_from_cdr(b"\x00\x00" + data[2:]) is None  # big-endian CDR
+    assert cv.imu_reading_from_cdr(b"") is None
+
+
+@pytest.mark.parametrize("frame_id", FRAME_IDS)
+def test_odometry_cdr_deserialises_to_the_filled_message(frame_id):
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    rng = np.random.default_rng(7)
+    v = rng.standard_normal(85)
+    fields = cv.OdometryFields(position=tuple(v[0:3]), orientation=tuple(v[3:7]),
+                               pose_covariance=tuple(v[7:43]), linear=tuple(v[43:46]),
+                               angular=tuple(v[46:49]), twist_covariance=tuple(v[49:85]))
+    child = frame_id[::-1] + "_child"
+    data = cv.odometry_cdr(fields, 1_700_000_000, 123_456_789, frame_id, child)
+    filled = cv.fill_odometry(Odometry(), fields, 1_700_000_000, 123_456_789, frame_id, child)
+    # the same size and the same message (padding bytes are unspecified: Fast CDR leaves them dirty)
+    assert len(data) == len(serialize_message(filled))
+    assert deserialize_message(data, Odometry) == filled
+    back = TYPESTORE.deserialize_cdr(data, "nav_msgs/msg/Odometry")
+    assert (back.header.frame_id, back.child_frame_id) == (frame_id, child)
+    assert back.header.stamp.sec == 1_700_000_000
+    np.testing.assert_array_equal(back.pose.covariance, v[7:43])
+    np.testing.assert_array_equal(back.twist.covariance, v[49:85])

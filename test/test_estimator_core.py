@@ -88,6 +88,35 @@ def test_bad_input_is_counted_and_changes_nothing(msg_change, reason):
     assert runner.process(_imu(6)).output is not None
 
 
+@pytest.mark.parametrize("msg_change", [None, lambda m: setattr(m.header, "frame_id", "other_link"),
+                                        lambda m: setattr(m.linear_acceleration, "y", math.nan)])
+def test_a_serialised_message_is_processed_as_the_message(msg_change):
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    def deserialize(data):
+        return deserialize_message(data, Imu)
+
+    by_message, by_bytes = _runner(), _runner()
+    for k in range(6):
+        msg = _imu(k, accel=(0.1 * k, 0.0, G))
+        if k == 5 and msg_change:
+            msg_change(msg)
+        a, b = by_message.process(msg), by_bytes.process_serialized(serialize_message(msg), deserialize)
+        assert (a.status, a.reason) == (b.status, b.reason)
+        assert (a.output is None) == (b.output is None)
+        if a.output is not None:
+            assert a.output.odometry == b.output.odometry
+    assert by_message.counters == by_bytes.counters
+    # big-endian CDR goes to the library; bytes that are no Imu are counted, never raised
+    data = serialize_message(_imu(6))
+    calls = []
+    by_bytes.process_serialized(b"\x00\x00" + data[2:], lambda d: calls.append(d) or deserialize(data))
+    assert len(calls) == 1
+    result = by_bytes.process_serialized(b"\x00\x01\x00\x00garbage", deserialize)
+    assert result.rejected and result.reason == "malformed"
+    assert by_bytes.rejection_counts()["malformed"] == 1
+
+
 def test_message_covariance_flag_and_bad_covariance():
     runner = _runner(use_message_covariance=True)
     runner.process(_imu(0))
