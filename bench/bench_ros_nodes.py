@@ -8,7 +8,9 @@ in real time) that records when it published each message; and this process, whi
 odometry and records when each arrived. Both clocks are ``time.perf_counter`` (CLOCK_MONOTONIC,
 one clock for every process on the machine); messages are matched by stamp. The receiver takes
 the odometry as raw CDR and reads only the stamp, so its own cost stays far below the node's. A
-rate is sustained when every Imu message produced its odometry.
+rate is sustained when every Imu message produced its odometry. Each rate's stream starts with
+``--warmup`` seconds that are published but not counted: a new publisher joining the graph costs
+the estimator a few hundred milliseconds of discovery work, once, which is not its rate.
 
     .venv/bin/python bench/bench_ros_nodes.py [--states 16 28] [--duration 5] [--rates ...]
 
@@ -19,6 +21,7 @@ and the highest rate sustained.
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import struct
 import subprocess
@@ -72,6 +75,7 @@ def publish(rate_hz: float, duration_s: float, start_stamp_s: float, out: Path) 
         "estimator not discovered"
     time.sleep(0.5)  # the subscriber's side of the match (best effort: nothing is resent)
     items = list(replay.items())
+    gc.freeze()  # as the nodes do (see estimator_node.main): no full collection inside the stream
     stamps = np.empty((len(items), 2), dtype=np.int64)
     times = np.empty(len(items))
     pacer = Pacer(1.0)
@@ -106,20 +110,22 @@ class Receiver:
 
 
 def run_rate(executor, receiver: Receiver, reset_client, rate_hz: float, duration_s: float,
-             start_stamp_s: float, env: dict) -> dict:
+             start_stamp_s: float, env: dict, warmup_s: float) -> dict:
     future = reset_client.call_async(Trigger.Request())
     assert _spin_until(executor, future.done, 10.0)
     receiver.arrivals.clear()
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "published.npz"
-        publisher = subprocess.Popen([sys.executable, __file__, "--publish", str(rate_hz), str(duration_s),
-                                      str(start_stamp_s), str(out)], env=env, cwd=ROOT)
+        publisher = subprocess.Popen([sys.executable, __file__, "--publish", str(rate_hz),
+                                      str(warmup_s + duration_s), str(start_stamp_s), str(out)],
+                                     env=env, cwd=ROOT)
         while publisher.poll() is None:
             executor.spin_once(timeout_sec=0.005)
         assert publisher.returncode == 0, f"publisher failed ({publisher.returncode})"
         published = np.load(out)
-        stamps = [tuple(s) for s in published["stamps"].tolist()]
-        times = published["times"]
+        counted = slice(round(warmup_s * rate_hz), None)
+        stamps = [tuple(s) for s in published["stamps"][counted].tolist()]
+        times = published["times"][counted]
     _spin_until(executor, lambda: len(receiver.arrivals) >= len(stamps), 2.0)
     latencies = np.array([receiver.arrivals[s] - t for s, t in zip(stamps, times, strict=True)
                           if s in receiver.arrivals]) * 1e3
@@ -136,6 +142,7 @@ def main() -> None:
     parser.add_argument("--states", type=int, nargs="+", default=[28, 16], choices=(16, 28))
     parser.add_argument("--duration", type=float, default=5.0, help="seconds of data per rate")
     parser.add_argument("--rates", type=float, nargs="+", help="IMU rates, Hz (default: per states)")
+    parser.add_argument("--warmup", type=float, default=1.0, help="seconds published first, not counted")
     parser.add_argument("--domain", type=int, default=90 + os.getpid() % 10)
     parser.add_argument("--publish", nargs=4, metavar=("RATE", "DURATION", "START", "OUT"),
                         help=argparse.SUPPRESS)  # the publisher process's role
@@ -159,6 +166,7 @@ def main() -> None:
         listener = rclpy.create_node("bench_listener", context=context)
         executor.add_node(listener)
         receiver = Receiver(listener)
+        gc.freeze()
         reset_client = listener.create_client(Trigger, "reset")
         assert _spin_until(executor, reset_client.service_is_ready, 30.0), "estimator did not start"
         best = 0.0
@@ -168,7 +176,7 @@ def main() -> None:
         try:
             for index, rate in enumerate(args.rates or DEFAULT_RATES[states]):
                 r = run_rate(executor, receiver, reset_client, rate, args.duration,
-                             1_800_000_000.0 + 1000.0 * index, env)
+                             1_800_000_000.0 + 1000.0 * index, env, args.warmup)
                 print(f"{r['rate_hz']:8.1f} {r['sent']:6d} {r['received']:6d} {r['drops']:6d} "
                       f"{r['p50_ms']:8.2f} {r['p99_ms']:8.2f} {r['max_ms']:8.2f}", flush=True)
                 summary.append((states, r))

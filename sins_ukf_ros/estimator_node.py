@@ -35,6 +35,7 @@ names them (rclpy drops the reason of a successful set, so ``ros2 param set`` it
 from __future__ import annotations
 
 import dataclasses
+import gc
 import typing
 from typing import Any
 
@@ -298,6 +299,9 @@ def main(args: list[str] | None = None) -> None:
     node = None
     try:
         node = EstimatorNode()
+        # Everything allocated so far (rclpy, numpy, scipy, the node) lives as long as the process:
+        # out of the collector's sight, a full collection no longer stalls the IMU stream for ~20 ms.
+        gc.freeze()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

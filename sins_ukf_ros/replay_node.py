@@ -15,6 +15,7 @@ an iterator of them; the simulator is one source (:func:`replay_core.simulated_s
 
 from __future__ import annotations
 
+import gc
 import threading
 import time
 from collections.abc import Iterator
@@ -246,6 +247,7 @@ def main(args: list[str] | None = None) -> None:
     node = None
     try:
         node = ReplayNode()
+        gc.freeze()  # as the estimator does: no full collection pausing the stream (see its main)
         exit_when_done = bool(node.params["exit_when_done"])
         while rclpy.ok():
             rclpy.spin_once(node, timeout_sec=0.1)
