@@ -452,6 +452,42 @@ def odometry_fields(solution: Any, frame: str = "enu") -> OdometryFields:
     )
 
 
+def odometry_fields_batch(solution: Any) -> list[OdometryFields | None]:
+    """:func:`odometry_fields` (``enu``) of every filter of a batched ``NavSolution`` ``(B, ...)``,
+    vectorised: one entry per filter, the same numbers as the unbatched call, or None for one
+    that needs that call's checks and repairs (not finite, a covariance not positive definite,
+    a degenerate quaternion), which the caller then makes one by one."""
+    pose = solution.cov_pose_n
+    twist = solution.cov_twist_b
+    count = pose.shape[0]
+    half_pose, half_twist = 0.5 * pose, 0.5 * twist
+    flat = np.concatenate((solution.p_n, solution.v_b, solution.w_eb_b, solution.q_nb,
+                           (half_pose + np.swapaxes(half_pose, -1, -2)).reshape(count, 36),
+                           (half_twist + np.swapaxes(half_twist, -1, -2)).reshape(count, 36)), axis=1)
+    ok = np.isfinite(flat).all(axis=1)
+    if ok.all():
+        try:  # one factorisation of each stack; a failure sends the whole batch to the checks
+            ok &= (np.isfinite(np.linalg.cholesky(flat[:, 13:49].reshape(count, 6, 6))).all(axis=(1, 2))
+                   & np.isfinite(np.linalg.cholesky(flat[:, 49:85].reshape(count, 6, 6))).all(axis=(1, 2)))
+        except np.linalg.LinAlgError:
+            ok[:] = False
+    # _unit_quaternion's arithmetic, column by column in its order (the same rounding)
+    q = flat[:, 9:13]
+    with np.errstate(divide="ignore", invalid="ignore"):  # a zero quaternion: not ok, checked one by one
+        scaled = q / np.abs(q).max(axis=1, keepdims=True)
+        w, x, y, z = scaled.T
+        norm = np.sqrt(w * w + x * x + y * y + z * z)
+        unit = (scaled / norm[:, None]).tolist()
+    ok &= norm > 0.0
+    out: list[OdometryFields | None] = []
+    for good, v, (qw, qx, qy, qz) in zip(ok.tolist(), flat.tolist(), unit, strict=True):
+        out.append(OdometryFields(position=(v[0], v[1], v[2]), orientation=(qx, qy, qz, qw),
+                                  pose_covariance=tuple(v[13:49]), linear=(v[3], v[4], v[5]),
+                                  angular=(v[6], v[7], v[8]), twist_covariance=tuple(v[49:85]))
+                   if good else None)
+    return out
+
+
 def fill_odometry(msg: Any, fields: OdometryFields, stamp_sec: int, stamp_nanosec: int, frame_id: str,
                   child_frame_id: str) -> Any:
     """Set the attributes of an existing ``nav_msgs/Odometry``-like message; returns it."""

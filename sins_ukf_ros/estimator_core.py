@@ -38,7 +38,7 @@ import numpy as np
 from sins_ukf_core import quaternion as quat
 from sins_ukf_core.config import ConfigError, EstimatorConfig, check_value, field_metadata
 from sins_ukf_core.constants import DEG
-from sins_ukf_core.estimator import EVENTS, REJECTION_REASONS, Estimator, StepResult
+from sins_ukf_core.estimator import EVENTS, REJECTION_REASONS, Estimator, NavSolution, StepResult
 
 from . import conversions as cv
 
@@ -74,13 +74,26 @@ class Output:
 
 
 @dataclass
+class Snapshot:
+    """The filter state behind one output, for :meth:`EstimatorRunner.output_of` later or in
+    another process: the message stamp (ns), the filter's time ``t`` (s), ``x`` and ``P``."""
+
+    stamp_ns: int
+    t: float
+    x: np.ndarray
+    p: np.ndarray
+
+
+@dataclass
 class ProcessResult:
-    """The fate of one message: the core's ``StepResult`` (or a node-level rejection) and the output."""
+    """The fate of one message: the core's ``StepResult`` (or a node-level rejection) and the output
+    (or, from a runner that defers its outputs, the snapshot to make it from)."""
 
     status: str
     reason: str | None = None
     output: Output | None = None
     step_time_s: float = 0.0
+    snapshot: Snapshot | None = None
 
     @property
     def rejected(self) -> bool:
@@ -221,8 +234,13 @@ class EstimatorRunner:
     """Per-message logic of the estimator node (see the module docstring)."""
 
     def __init__(self, config: EstimatorConfig, options: RunnerOptions | None = None,
-                 clock: Callable[[], float] = time.perf_counter) -> None:
+                 clock: Callable[[], float] = time.perf_counter, defer_output: bool = False) -> None:
+        """``defer_output``: results carry a :class:`Snapshot` instead of the output, for a
+        pipeline that builds outputs elsewhere (``process_bag`` steps in one process and writes
+        in another); ``output_of`` turns a snapshot into exactly the output the runner would
+        have returned."""
         self.options = options or RunnerOptions()
+        self.defer_output = defer_output
         self.estimator = Estimator(config)
         self._clock = clock
         self.counters: Counter[str] = Counter()
@@ -241,7 +259,6 @@ class EstimatorRunner:
     # --- per message -------------------------------------------------------------------
     def process(self, msg: Any) -> ProcessResult:
         """One ``sensor_msgs/Imu``-like message: at most one filter step and one output."""
-        self.counters["received"] += 1
         c = self.config
         reading = cv.imu_reading_from_msg(msg, self.options.use_message_covariance,
                                           c.accel_noise_std_m_s2, c.gyro_noise_std_rad_s)
@@ -255,7 +272,6 @@ class EstimatorRunner:
         reading = cv.imu_reading_from_cdr(data, self.options.use_message_covariance, c.accel_noise_std_m_s2,
                                           c.gyro_noise_std_rad_s)
         if reading is not None:
-            self.counters["received"] += 1
             return self.process_reading(reading)
         try:
             msg = deserialize(data)
@@ -265,7 +281,8 @@ class EstimatorRunner:
         return self.process(msg)
 
     def process_reading(self, reading: cv.ImuReading) -> ProcessResult:
-        """As :meth:`process`, for an already converted reading (``received`` not counted)."""
+        """As :meth:`process`, for an already converted reading."""
+        self.counters["received"] += 1
         if reading.stamp_ns == 0:
             return self._reject("zero_stamp")
         if reading.absent:
@@ -287,19 +304,47 @@ class EstimatorRunner:
         if not result.accepted:
             return ProcessResult(result.status, result.reason, step_time_s=step_time)
         self.counters["processed"] += 1
-        output = None
+        output = snapshot = None
         if result.has_solution:
             self._solutions += 1
             if (self._solutions - 1) % self.options.publish_divider == 0:
-                output = self._output(reading.stamp_ns)
-        return ProcessResult(result.status, result.reason, output, step_time)
+                e = self.estimator
+                if self.defer_output:
+                    snapshot = Snapshot(reading.stamp_ns, float(e.t), e.x, e.p)
+                else:
+                    output = self._output(e.solution(), reading.stamp_ns)
+        return ProcessResult(result.status, result.reason, output, step_time, snapshot)
 
     def _reject(self, reason: str) -> ProcessResult:
         self.counters[reason] += 1
         return ProcessResult("rejected", reason)
 
-    def _output(self, stamp_ns: int) -> Output | None:
-        solution = self.estimator.solution()
+    def output_of(self, snapshot: Snapshot) -> Output | None:
+        """The output of a deferred :class:`Snapshot` (from this runner or another with the same
+        configuration): counted as published (or as a non-finite output) here."""
+        e = self.estimator
+        solution = NavSolution(snapshot.t, snapshot.x, e.model, snapshot.p, e.origin_r_e, e.c_en, e.q_en)
+        return self._output(solution, snapshot.stamp_ns)
+
+    def outputs_of(self, snapshots: Sequence[Snapshot]) -> list[Output | None]:
+        """:meth:`output_of` of many snapshots at once: the ENU odometry of all of them from one
+        batched solution (vectorised, the same numbers); any that fails a check, and the ECEF
+        odometry and NavSatFix when asked for, go through :meth:`output_of` itself."""
+        if not snapshots or self.options.publish_ecef_odometry or self.options.publish_navsatfix:
+            return [self.output_of(snapshot) for snapshot in snapshots]
+        e = self.estimator
+        xs, ps = np.array([s.x for s in snapshots]), np.array([s.p for s in snapshots])
+        batch = NavSolution(0.0, xs, e.model, ps, e.origin_r_e, e.c_en, e.q_en)
+        outputs: list[Output | None] = []
+        for snapshot, fields in zip(snapshots, cv.odometry_fields_batch(batch), strict=True):
+            if fields is None:
+                outputs.append(self.output_of(snapshot))
+                continue
+            self.counters["published"] += 1
+            outputs.append(Output(*cv.nanoseconds_to_stamp(snapshot.stamp_ns), fields))
+        return outputs
+
+    def _output(self, solution: NavSolution, stamp_ns: int) -> Output | None:
         sec, nanosec = cv.nanoseconds_to_stamp(stamp_ns)
         try:
             out = Output(sec, nanosec, cv.odometry_fields(solution, "enu"))

@@ -31,13 +31,17 @@ error: ...``), 130 interrupted.
 from __future__ import annotations
 
 import argparse
+import gc
 import io
+import itertools
 import math
+import multiprocessing
+import queue
 import sys
 import time
 import typing
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -63,7 +67,9 @@ from sins_ukf_ros.bag_io import (
 from sins_ukf_ros.estimator_core import (
     NODE_PARAMETERS,
     EstimatorRunner,
+    ProcessResult,
     RunnerOptions,
+    Snapshot,
     check_node_parameters,
     runner_options_from_parameters,
 )
@@ -356,6 +362,183 @@ def _read_truth(bag: InputBag, info: Any) -> tuple[TruthTrack, list[tuple[Any, i
     return track, raws
 
 
+PIPELINE_MIN_MESSAGES = 20_000
+"""Below this many IMU messages, starting a second process costs more than it saves."""
+PIPELINE_CHUNK = 500
+"""Readings per exchange with the stepping process: large enough to amortise the exchange, small
+enough that both processes stay busy."""
+
+Item = tuple[Any, int, bytes, Any, cv.ImuReading]
+"""``(connection, receive time ns, raw bytes, decoded message or None, reading)`` of one IMU message;
+the message is kept only when it cannot be copied raw (a ROS 1 bag)."""
+
+
+def _readings(bag: InputBag, info: Any, setup: NodeSetup) -> Iterator[Item]:
+    """The IMU messages of ``info`` as readings: CDR read in place where the bag holds Jazzy CDR,
+    else decoded by rosbags (a corrupt message raises as rosbags does)."""
+    options, config = setup.options, setup.config
+    args = (options.use_message_covariance, config.accel_noise_std_m_s2, config.gyro_noise_std_rad_s)
+    for conn, t_ns, raw in bag.raw_messages([info]):
+        reading = cv.imu_reading_from_cdr(raw, *args) if bag.copies_raw_cdr(conn) else None
+        if reading is not None:
+            yield conn, t_ns, raw, None, reading
+            continue
+        msg = bag.decode(conn, raw, t_ns)
+        copied_raw = bag.copies_raw_cdr(conn)
+        yield conn, t_ns, raw, (None if copied_raw else msg), cv.imu_reading_from_msg(msg, *args)
+
+
+@dataclass
+class Totals:
+    """What the stepping runner counted, once all messages went through."""
+
+    rejected: dict[str, int]
+    events: dict[str, int]
+    final_lla: tuple[float, float, float] | None
+
+    @classmethod
+    def of(cls, runner: EstimatorRunner) -> Totals:
+        e = runner.estimator
+        lla = tuple(float(v) for v in e.solution().lla) if e.initialised else None
+        return cls(runner.rejection_counts(), runner.event_counts(), lla)  # type: ignore[arg-type]
+
+
+def _answered(chunks: Iterator[tuple[list[Item], list[ProcessResult]]],
+              runner: EstimatorRunner) -> Iterator[tuple[Item, ProcessResult]]:
+    """Each message with its answer, the outputs of a chunk's snapshots made at once (``runner``)."""
+    for items, results in chunks:
+        outputs = iter(runner.outputs_of([r.snapshot for r in results if r.snapshot is not None]))
+        for item, result in zip(items, results, strict=True):
+            if result.snapshot is not None:
+                result.output = next(outputs)
+            yield item, result
+
+
+class _Steps:
+    """Filter steps in this process, a chunk at a time."""
+
+    def __init__(self, runner: EstimatorRunner) -> None:
+        self._runner = runner
+        self.totals: Totals | None = None
+
+    def __enter__(self) -> _Steps:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        pass
+
+    def answers(self, items: Iterator[Item]) -> Iterator[tuple[Item, ProcessResult]]:
+        return _answered(self._chunks(items), self._runner)
+
+    def _chunks(self, items: Iterator[Item]) -> Iterator[tuple[list[Item], list[ProcessResult]]]:
+        while chunk := list(itertools.islice(items, PIPELINE_CHUNK)):
+            yield chunk, [self._runner.process_reading(item[4]) for item in chunk]
+        self.totals = Totals.of(self._runner)
+
+
+# Chunks cross between the processes as a few arrays and lists, not as objects per message:
+# pickling a dataclass holding small arrays costs several microseconds a message.
+def _pack_readings(readings: list[cv.ImuReading]) -> tuple[Any, ...]:
+    return (np.array([r.t for r in readings]), np.array([r.stamp_ns for r in readings], dtype=np.int64),
+            np.array([r.accel_b for r in readings]), np.array([r.gyro_b for r in readings]),
+            [r.r for r in readings], [r.frame_id for r in readings], [r.absent for r in readings],
+            [r.accel_covariance_status for r in readings], [r.gyro_covariance_status for r in readings])
+
+
+def _unpack_readings(packed: tuple[Any, ...]) -> list[cv.ImuReading]:
+    t, stamps, accel, gyro, *rest = packed
+    return [cv.ImuReading(t_s, a, g, r, frame, stamp, absent, accel_status, gyro_status)
+            for t_s, stamp, a, g, r, frame, absent, accel_status, gyro_status
+            in zip(t.tolist(), stamps.tolist(), accel, gyro, *rest, strict=True)]
+
+
+def _pack_results(results: list[ProcessResult]) -> tuple[Any, ...]:
+    snapshots = [r.snapshot for r in results if r.snapshot is not None]
+    return ([(r.status, r.reason, r.step_time_s) for r in results],
+            [r.snapshot is not None for r in results],
+            [(s.stamp_ns, s.t) for s in snapshots],
+            np.array([s.x for s in snapshots]), np.array([s.p for s in snapshots]))
+
+
+def _unpack_results(packed: tuple[Any, ...]) -> list[ProcessResult]:
+    answers, has_snapshot, stamps, xs, ps = packed
+    snapshots = iter([Snapshot(stamp, t, x, p) for (stamp, t), x, p in zip(stamps, xs, ps, strict=True)])
+    return [ProcessResult(status, reason, None, step_time, next(snapshots) if has else None)
+            for (status, reason, step_time), has in zip(answers, has_snapshot, strict=True)]
+
+
+def _step_worker(setup: NodeSetup, tasks: Any, results: Any) -> None:
+    """The stepping process: chunks of readings in, their results out, ``Totals`` at the end."""
+    gc.freeze()  # what the fork inherited stays: full collections need not walk it (see main)
+    runner = EstimatorRunner(setup.config, setup.options, defer_output=True)
+    try:
+        while (chunk := tasks.get()) is not None:
+            readings = _unpack_readings(chunk)
+            results.put(_pack_results([runner.process_reading(reading) for reading in readings]))
+        results.put(Totals.of(runner))
+    except Exception as error:  # reported by the parent, which owns the terminal
+        results.put(BagError(f"estimator process failed: {type(error).__name__}: {error}"))
+    except KeyboardInterrupt:
+        pass
+
+
+class _PipelinedSteps:
+    """Filter steps in a second process, chunk ``k + 1`` stepping there while this process writes
+    the outputs of chunk ``k``: the filter is sequential, the bag work beside it is not. Queues,
+    not a pipe: each side's sends go out from a feeder thread, so neither blocks the other."""
+
+    def __init__(self, setup: NodeSetup, runner: EstimatorRunner) -> None:
+        self._setup = setup
+        self._runner = runner
+        self.totals: Totals | None = None
+
+    def __enter__(self) -> _PipelinedSteps:
+        methods = multiprocessing.get_all_start_methods()
+        context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+        self._tasks, self._results = context.Queue(), context.Queue()
+        self._process = context.Process(target=_step_worker, args=(self._setup, self._tasks, self._results),
+                                        daemon=True)
+        self._process.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._tasks.cancel_join_thread()  # nothing left to deliver if the worker is gone
+        self._process.join(timeout=5.0)
+        if self._process.is_alive():
+            self._process.kill()
+            self._process.join()
+
+    def _receive(self) -> Any:
+        while True:
+            try:
+                answer = self._results.get(timeout=1.0)
+                break
+            except queue.Empty:
+                if not self._process.is_alive():
+                    raise BagError(f"estimator process ended unexpectedly (exit code "
+                                   f"{self._process.exitcode})") from None
+        if isinstance(answer, BagError):
+            raise answer
+        return answer
+
+    def answers(self, items: Iterator[Item]) -> Iterator[tuple[Item, ProcessResult]]:
+        return _answered(self._chunks(items), self._runner)
+
+    def _chunks(self, items: Iterator[Item]) -> Iterator[tuple[list[Item], list[ProcessResult]]]:
+        pending: list[Item] | None = None
+        while True:
+            chunk = list(itertools.islice(items, PIPELINE_CHUNK))
+            if chunk:
+                self._tasks.put(_pack_readings([item[4] for item in chunk]))
+            if pending is not None:
+                yield pending, _unpack_results(self._receive())
+            if not chunk:
+                break
+            pending = chunk
+        self._tasks.put(None)
+        self.totals = self._receive()
+
+
 def _progress(total: int, quiet: bool) -> Any:
     from tqdm import tqdm
 
@@ -366,8 +549,11 @@ def _progress(total: int, quiet: bool) -> Any:
 def process(input_path: str | Path, imu_topic: str, params: str | Path, output: str | Path,
             storage: str | None = None, truth_topic: str | None = None, csv: str | Path | None = None,
             plots: str | Path | None = None, overwrite: bool = False, quiet: bool = False,
-            truth_max_gap_s: float = 0.5) -> Summary:
-    """Process a bag (see the module docstring); raises :class:`BagError` / ``ConfigError``."""
+            truth_max_gap_s: float = 0.5, pipelined: bool = True) -> Summary:
+    """Process a bag (see the module docstring); raises :class:`BagError` / ``ConfigError``.
+
+    ``pipelined``: filter steps in a second process while this one reads and writes (for bags of
+    at least ``PIPELINE_MIN_MESSAGES``); the output is the same either way."""
     started = time.perf_counter()
     output = Path(output)
     if storage is not None and storage not in STORAGES:
@@ -384,18 +570,14 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
                 raise BagError(f"{extra}: parent directory {Path(extra).parent} does not exist")
         summary = Summary(str(input_path), bag.format, str(output), storage, imu_info.name,
                           truth_topic=truth_info.name if truth_info else None)
-        runner = EstimatorRunner(setup.config, setup.options)
+        # Outputs are made here from the steps' snapshots, wherever the steps run.
+        runner = EstimatorRunner(setup.config, setup.options, defer_output=True)
         recorder = _Recorder(csv is not None or plots is not None)
         truth: TruthTrack | None = None
         truth_raws: list[tuple[Any, int, bytes]] = []
         if truth_info is not None:
             truth, truth_raws = _read_truth(bag, truth_info)
             summary.truth_messages = len(truth_raws)
-        ts = jazzy_typestore()
-        from rosbags.convert.converter import default_message
-
-        odom_msg = default_message(ts, ODOMETRY_TYPE)
-        err_msg = default_message(ts, ODOMETRY_TYPE)
         max_gap_ns = round(truth_max_gap_s * 1e9)
         world_frame, child = setup.world_frame, setup.base_link_frame
         with OutputBag(output, storage, overwrite) as out:
@@ -407,21 +589,22 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
                 c_err = out.add_topic(ERROR_TOPIC, ODOMETRY_TYPE)
             truth_next = 0
             previous_position: np.ndarray | None = None
-            with _progress(imu_info.count, quiet) as bar:
-                for conn, t_ns, raw in bag.raw_messages([imu_info]):
+            readings = _readings(bag, imu_info, setup)
+            stepper = (_PipelinedSteps(setup, runner) if pipelined and imu_info.count >= PIPELINE_MIN_MESSAGES
+                       else _Steps(runner))
+            with _progress(imu_info.count, quiet) as bar, stepper:
+                for (_conn, t_ns, raw, msg, reading), answer in stepper.answers(readings):
                     while truth_next < len(truth_raws) and truth_raws[truth_next][1] <= t_ns:
                         t_conn, t_t, t_raw = truth_raws[truth_next]
                         _copy(bag, out, c_truth, t_conn, t_t, t_raw)
                         truth_next += 1
-                    msg = bag.decode(conn, raw, t_ns)
-                    if bag.copies_raw_cdr(conn):
+                    if msg is None:
                         out.write_raw(c_imu, t_ns, raw)
                     else:
                         out.write(c_imu, t_ns, imu_ros2(msg))
-                    answer = runner.process(msg)
                     summary.messages += 1
                     summary.status[answer.status] += 1
-                    stamp_ns = cv.stamp_to_nanoseconds(msg.header.stamp)
+                    stamp_ns = reading.stamp_ns
                     if stamp_ns and not answer.rejected:
                         summary.first_stamp_ns = stamp_ns if summary.first_stamp_ns is None else min(
                             summary.first_stamp_ns, stamp_ns)
@@ -431,8 +614,7 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
                     sigma = truth_p = err = None
                     if answer.output is not None and fields is not None:
                         sec, nsec = answer.output.stamp_sec, answer.output.stamp_nanosec
-                        cv.fill_odometry(odom_msg, fields, sec, nsec, world_frame, child)
-                        out.write(c_odom, t_ns, odom_msg)
+                        out.write_raw(c_odom, t_ns, cv.odometry_cdr(fields, sec, nsec, world_frame, child))
                         summary.published += 1
                         summary.final = fields
                         position = np.array(fields.position)
@@ -446,8 +628,8 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
                                 truth_p = sample[0]
                                 err_fields = _error_fields(fields, *sample)
                                 err = np.array(err_fields.position)
-                                cv.fill_odometry(err_msg, err_fields, sec, nsec, world_frame, child)
-                                out.write(c_err, t_ns, err_msg)
+                                out.write_raw(c_err, t_ns,
+                                              cv.odometry_cdr(err_fields, sec, nsec, world_frame, child))
                                 summary.errors_m.append(err)
                                 summary.sigmas_m.append(sigma)
                     recorder.add(stamp_ns, answer.status, answer.reason, fields, sigma, truth_p, err)
@@ -456,10 +638,11 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
                 t_conn, t_t, t_raw = truth_raws[truth_next]
                 _copy(bag, out, c_truth, t_conn, t_t, t_raw)
                 truth_next += 1
-            summary.rejected = Counter({k: v for k, v in runner.rejection_counts().items() if v})
-            summary.events = Counter({k: v for k, v in runner.event_counts().items() if v})
-            if runner.estimator.initialised:
-                lat, lon, h = (float(v) for v in runner.estimator.solution().lla)
+            totals = stepper.totals
+            summary.rejected = Counter({k: v for k, v in totals.rejected.items() if v})
+            summary.events = Counter({k: v for k, v in totals.events.items() if v})
+            if totals.final_lla is not None:
+                lat, lon, h = totals.final_lla
                 summary.final_lla_deg = (math.degrees(lat), math.degrees(lon), h)
             if truth is not None and truth.frame_id and truth.frame_id != world_frame:
                 summary.frame_note = (f"truth frame {truth.frame_id!r} differs from the estimate's "
@@ -543,6 +726,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point; returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    # The modules, the typestore and the parameters live as long as the run; frozen, the garbage
+    # collector's full collections no longer walk them, which cost a third of the run time.
+    gc.freeze()
     try:
         if not (math.isfinite(args.truth_max_gap) and args.truth_max_gap > 0):
             raise BagError(f"--truth-max-gap: {args.truth_max_gap!r} must be a positive number of seconds")

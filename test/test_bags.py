@@ -140,6 +140,26 @@ def test_deterministic(tmp_path: Path, params: Path) -> None:
     assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
 
 
+def test_pipelined_equals_one_process(tmp_path: Path, params: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Steps in a second process (long bags) give the bag, the CSV and the summary of one process."""
+    import sins_ukf_ros.process_bag as process_bag
+
+    src = static_bag(tmp_path, "sqlite3", 1300)  # three chunks, the last one partial
+    monkeypatch.setattr(process_bag, "PIPELINE_MIN_MESSAGES", 0)
+    summaries, outputs = [], []
+    for name, pipelined in (("one", False), ("two", True)):
+        summaries.append(process(src, "/imu/data", params, tmp_path / name,
+                                 truth_topic="/ground_truth/odometry", csv=tmp_path / f"{name}.csv",
+                                 quiet=True, pipelined=pipelined))
+        with AnyReader([tmp_path / name]) as reader:
+            outputs.append([(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()])
+    assert outputs[0] == outputs[1] and len(outputs[0]) > 2 * 1300
+    assert (tmp_path / "one.csv").read_bytes() == (tmp_path / "two.csv").read_bytes()
+    one, two = summaries
+    assert (one.messages, one.published, one.status, one.rejected, one.final_lla_deg) == (
+        two.messages, two.published, two.status, two.rejected, two.final_lla_deg)
+
+
 def test_same_as_the_node_logic(tmp_path: Path, params: Path) -> None:
     """The output is what EstimatorRunner (the node's per-message logic) gives for each message."""
     src = static_bag(tmp_path, "sqlite3", 80, with_truth=False)
@@ -157,8 +177,15 @@ def test_same_as_the_node_logic(tmp_path: Path, params: Path) -> None:
     assert len(got) == len(expected) == 61
     for m, f in zip(got, expected, strict=True):
         p = m.pose.pose.position
-        assert (p.x, p.y, p.z) == f.position
-        assert tuple(m.pose.covariance) == f.pose_covariance
+        assert (p.x, p.y, p.z) == f.position  # the state itself: the same steps, bit for bit
+        # process_bag makes the outputs of many messages in one batched computation: the same
+        # formulas, summed in another order by BLAS, so the last bits of a covariance may differ
+        # (relative to the matrix: a small cross term is a difference of large products)
+        for got_cov, want_cov in ((m.pose.covariance, f.pose_covariance),
+                                  (m.twist.covariance, f.twist_covariance)):
+            np.testing.assert_allclose(got_cov, want_cov, rtol=0, atol=1e-12 * np.abs(want_cov).max())
+        q = m.pose.pose.orientation
+        np.testing.assert_allclose((q.x, q.y, q.z, q.w), f.orientation, rtol=0, atol=1e-15)
 
 
 # --- bad content inside a good bag: counted exactly as the node counts it -----------------------------
