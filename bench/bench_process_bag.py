@@ -10,14 +10,17 @@ default scenario of ``params/replay.yaml``), then times ``process_bag`` over it 
 ``params/estimator.yaml`` and each ``--states``. Target: >= 5000 msg/s with 16 states (an hour of
 819.2 Hz data, 2.95 M messages, in under 10 minutes).
 
-``--breakdown N`` also times the stages of the same pipeline on the first N messages, to show where
-the time goes outside the filter: bag read, decode, IMU copy, the node logic (``EstimatorRunner``:
-core step vs. solution/odometry fields), odometry fill + serialise + write.
+``process_bag`` runs the filter steps in a second process while the first reads the bag, makes the
+odometry and writes (bags of 20 000 messages and more), so the figure is that of the slower of the
+two. ``--breakdown N`` times the stages on the first N messages all in one process, to show where
+the time goes: bag read, Imu CDR to reading, IMU copy, core step, odometry fields (batched),
+Odometry CDR + write.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import shutil
 import sys
 import tempfile
@@ -28,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from sins_ukf_ros import conversions as cv  # noqa: E402
-from sins_ukf_ros.bag_io import IMU_TYPE, ODOMETRY_TYPE, InputBag, OutputBag, jazzy_typestore  # noqa: E402
+from sins_ukf_ros.bag_io import IMU_TYPE, ODOMETRY_TYPE, InputBag, OutputBag  # noqa: E402
 from sins_ukf_ros.estimator_core import EstimatorRunner  # noqa: E402
 from sins_ukf_ros.process_bag import load_node_setup, process  # noqa: E402
 from sins_ukf_ros.record_sim import record  # noqa: E402
@@ -45,45 +48,49 @@ def params_with_states(path: Path, states: int) -> Path:
 
 
 def breakdown(bag_path: Path, params: Path, n: int, workdir: Path) -> dict[str, float]:
-    """Seconds per stage over the first ``n`` messages (the stages of process_bag's loop)."""
-    from rosbags.convert.converter import default_message
-
+    """Seconds per stage over the first ``n`` messages, all in this process (``process_bag`` runs
+    the core step in a second process beside the rest): read, Imu CDR to reading, IMU copy, core
+    step (the runner's per-message logic), odometry fields (batched per chunk), Odometry CDR +
+    write."""
     setup = load_node_setup(params)
-    runner = EstimatorRunner(setup.config, setup.options)
-    ts = jazzy_typestore()
-    odom = default_message(ts, ODOMETRY_TYPE)
-    stages = dict.fromkeys(("read", "decode", "copy_imu", "core_step", "node_output", "write_odometry"), 0.0)
+    runner = EstimatorRunner(setup.config, setup.options, defer_output=True)
+    stages = dict.fromkeys(("read", "parse", "copy_imu", "core_step", "odometry_fields", "write_odometry"),
+                           0.0)
     clock = time.perf_counter
     out_path = workdir / "breakdown_out"
     shutil.rmtree(out_path, ignore_errors=True)
+    args = (setup.options.use_message_covariance, setup.config.accel_noise_std_m_s2,
+            setup.config.gyro_noise_std_rad_s)
     with InputBag(bag_path) as bag, OutputBag(out_path, "sqlite3") as out:
         info = bag.topic("/imu/data", (IMU_TYPE,))
         c_imu = out.add_topic("/imu/data", IMU_TYPE)
         c_odom = out.add_topic("/odometry/filtered", ODOMETRY_TYPE)
         iterator = bag.raw_messages([info])
-        for _ in range(n):
-            t0 = clock()
-            conn, t_ns, raw = next(iterator)
-            t1 = clock()
-            msg = bag.decode(conn, raw, t_ns)
-            t2 = clock()
-            if bag.copies_raw_cdr(conn):
+        done = 0
+        while done < n:
+            chunk = []
+            for _ in range(min(500, n - done)):
+                t0 = clock()
+                _, t_ns, raw = next(iterator)
+                t1 = clock()
+                reading = cv.imu_reading_from_cdr(raw, *args)
+                t2 = clock()
                 out.write_raw(c_imu, t_ns, raw)
-            t3 = clock()
-            result = runner.process(msg)
-            t4 = clock()
-            if result.output is not None:
-                o = result.output
-                cv.fill_odometry(odom, o.odometry, o.stamp_sec, o.stamp_nanosec, setup.world_frame,
-                                 setup.base_link_frame)
-                out.write(c_odom, t_ns, odom)
-            t5 = clock()
-            stages["read"] += t1 - t0
-            stages["decode"] += t2 - t1
-            stages["copy_imu"] += t3 - t2
-            stages["core_step"] += result.step_time_s
-            stages["node_output"] += (t4 - t3) - result.step_time_s
-            stages["write_odometry"] += t5 - t4
+                t3 = clock()
+                chunk.append((t_ns, runner.process_reading(reading)))
+                stages["core_step"] += clock() - t3
+                stages["read"] += t1 - t0
+                stages["parse"] += t2 - t1
+                stages["copy_imu"] += t3 - t2
+            t0 = clock()
+            outputs = runner.outputs_of([r.snapshot for _, r in chunk if r.snapshot is not None])
+            t1 = clock()
+            for (t_ns, _), o in zip(chunk, outputs, strict=True):
+                out.write_raw(c_odom, t_ns, cv.odometry_cdr(o.odometry, o.stamp_sec, o.stamp_nanosec,
+                                                            setup.world_frame, setup.base_link_frame))
+            stages["odometry_fields"] += t1 - t0
+            stages["write_odometry"] += clock() - t1
+            done += len(chunk)
         t0 = clock()
         out.commit()
         stages["write_odometry"] += clock() - t0
@@ -113,6 +120,7 @@ def main() -> int:
         params = params_with_states(workdir / f"estimator_{states}.yaml", states)
         out = workdir / f"out_{states}"
         shutil.rmtree(out, ignore_errors=True)
+        gc.freeze()  # as the process_bag command does before it starts
         t0 = time.perf_counter()
         summary = process(bag, "/imu/data", params, out, quiet=True)
         elapsed = time.perf_counter() - t0

@@ -264,8 +264,8 @@ class NavModel:
         # Every point's additive components; the attitude slot holds q_hat for all.
         rows = x[..., None, :] + offsets @ self._scatter
         e = quat.exp(offsets[..., 6:9])
-        c_eb_t = np.swapaxes(quat.to_dcm(x[..., Q_EB]), -1, -2)
-        a_dt = dt * (quat.rotate(e, rows[..., F_B]) @ c_eb_t + earth.coriolis_ecef(rows[..., V_E])
+        q_eb = quat.multiply(x[..., None, Q_EB], e)  # unit: C(q_eb) f = C(q_hat) C(e) f
+        a_dt = dt * (quat.rotate(q_eb, rows[..., F_B]) + earth.coriolis_ecef(rows[..., V_E])
                      + self._cloud_gravity(rows[..., R_E]))
         body = _rk4_body_factor(rows[..., W_IB_B], dt)
         # log is blind to the norm, so the RK4 factors need not be unit here.

@@ -170,7 +170,7 @@ class SigmaPointFilter:
         hp = p[..., observed, :]
         s = hp[..., observed] + r
         gain_t = solve_positive_definite(s, hp)
-        dx = (innovation[..., None, :] @ gain_t)[..., 0, :]
+        dx = innovation @ gain_t if innovation.ndim == 1 else (innovation[..., None, :] @ gain_t)[..., 0, :]
         p_new = p - np.swapaxes(gain_t, -1, -2) @ hp
         return self.project(self.retract(x, dx)), symmetrize(p_new), s
 
