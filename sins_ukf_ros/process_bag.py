@@ -31,6 +31,7 @@ error: ...``), 130 interrupted.
 from __future__ import annotations
 
 import argparse
+import collections
 import gc
 import io
 import itertools
@@ -367,6 +368,8 @@ PIPELINE_MIN_MESSAGES = 20_000
 PIPELINE_CHUNK = 500
 """Readings per exchange with the stepping process: large enough to amortise the exchange, small
 enough that both processes stay busy."""
+PIPELINE_AHEAD = 3
+"""Chunks sent to the stepping process before the first answer is awaited (measured: see _chunks)."""
 
 Item = tuple[Any, int, bytes, Any, cv.ImuReading]
 """``(connection, receive time ns, raw bytes, decoded message or None, reading)`` of one IMU message;
@@ -525,16 +528,16 @@ class _PipelinedSteps:
         return _answered(self._chunks(items), self._runner)
 
     def _chunks(self, items: Iterator[Item]) -> Iterator[tuple[list[Item], list[ProcessResult]]]:
-        pending: list[Item] | None = None
+        pending: collections.deque[list[Item]] = collections.deque()
         while True:
-            chunk = list(itertools.islice(items, PIPELINE_CHUNK))
-            if chunk:
+            # Chunks queued ahead, so the worker does not wait while this process is slow on one
+            # (2 ahead: 5100 msg/s, 3: 5350-5530, 4: 5330 on the 100 000-message benchmark).
+            while len(pending) < PIPELINE_AHEAD and (chunk := list(itertools.islice(items, PIPELINE_CHUNK))):
                 self._tasks.put(_pack_readings([item[4] for item in chunk]))
-            if pending is not None:
-                yield pending, _unpack_results(self._receive())
-            if not chunk:
+                pending.append(chunk)
+            if not pending:
                 break
-            pending = chunk
+            yield pending.popleft(), _unpack_results(self._receive())
         self._tasks.put(None)
         self.totals = self._receive()
 
