@@ -252,10 +252,11 @@ def main(args: list[str] | None = None) -> None:
         while rclpy.ok():
             rclpy.spin_once(node, timeout_sec=0.1)
             if exit_when_done and node.done.is_set():
-                # Let the last messages reach reliable subscribers before the process goes.
-                end = time.monotonic() + 0.5
-                while time.monotonic() < end:
-                    rclpy.spin_once(node, timeout_sec=0.05)
+                # Unacknowledged messages die with the process: let reliable subscribers take
+                # everything first (a slow one had lost a third of the truth after a fixed 0.5 s).
+                for publisher in (node.imu_pub, node.truth_pub):
+                    if publisher is not None:
+                        publisher.wait_for_all_acked(Duration(seconds=10.0))
                 break
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
