@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from param_helpers import PARAMS, edited_params
 from sensor_msgs.msg import Imu
 
 from sins_ukf_core import quaternion as quat
@@ -34,7 +35,6 @@ from sins_ukf_ros.process_bag import load_node_setup
 from sins_ukf_ros.record_sim import replay_parameters
 from sins_ukf_ros.replay_core import REPLAY_PARAMETERS, check_replay_parameters, parse_trajectory
 
-PARAMS = Path(__file__).resolve().parents[1] / "params"
 G = 9.81
 
 
@@ -357,14 +357,6 @@ def test_every_parameter_file_is_loaded_and_validated(name):
         StudyConfig.from_yaml(path)
 
 
-def _edited(tmp_path: Path, name: str, old: str, new: str) -> Path:
-    text = (PARAMS / name).read_text(encoding="utf-8")
-    assert text.count(old) == 1, old
-    path = tmp_path / name
-    path.write_text(text.replace(old, new), encoding="utf-8")
-    return path
-
-
 # (file, text in it, replacement, the parameter the error must name)
 ESTIMATOR_FILE_ERRORS = [
     ("\n    max_gap_s: 1.0\n", "\n    max_gap_sec: 1.0\n", "max_gap_sec"),             # typo, estimator field
@@ -383,7 +375,7 @@ ESTIMATOR_FILE_ERRORS = [
 @pytest.mark.parametrize(("old", "new", "named"), ESTIMATOR_FILE_ERRORS, ids=[c[2] + ":" + c[1].strip()
                                                                              for c in ESTIMATOR_FILE_ERRORS])
 def test_process_bag_names_a_bad_parameter_of_the_node_file(tmp_path, old, new, named):
-    path = _edited(tmp_path, "estimator.yaml", old, new)
+    path = edited_params(tmp_path, "estimator.yaml", old, new)
     with pytest.raises(ConfigError, match=re.escape(named)):
         load_node_setup(path)
 
@@ -401,7 +393,7 @@ REPLAY_FILE_ERRORS = [
 @pytest.mark.parametrize(("old", "new", "named"), REPLAY_FILE_ERRORS, ids=[c[2] + ":" + c[1].strip()
                                                                            for c in REPLAY_FILE_ERRORS])
 def test_record_sim_names_a_bad_parameter_of_the_replay_file(tmp_path, old, new, named):
-    path = _edited(tmp_path, "replay.yaml", old, new)
+    path = edited_params(tmp_path, "replay.yaml", old, new)
     with pytest.raises(ConfigError, match=re.escape(named)):
         check_replay_parameters(replay_parameters(path))
 

@@ -18,6 +18,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
+from param_helpers import PARAMS, edited_params
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.context import Context
 from rclpy.parameter import Parameter
@@ -35,7 +36,6 @@ from sins_ukf_ros.replay_node import ReplayNode
 
 pytestmark = pytest.mark.ros
 
-PARAMS = Path(__file__).resolve().parents[1] / "params"
 DOMAIN = domain_id(20)
 RELIABLE = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -294,14 +294,6 @@ def _start_with_params_file(node_class, path: Path, **kwargs):
         rclpy.try_shutdown(context=context)
 
 
-def _edited_params(tmp_path: Path, name: str, old: str, new: str) -> Path:
-    text = (PARAMS / name).read_text(encoding="utf-8")
-    assert text.count(old) == 1, old
-    path = tmp_path / name
-    path.write_text(text.replace(old, new), encoding="utf-8")
-    return path
-
-
 @pytest.mark.parametrize("name", ["estimator.yaml", "paper_16.yaml", "paper_28.yaml", "jackal_bag.yaml"])
 def test_estimator_starts_from_each_parameter_file(name):
     _start_with_params_file(EstimatorNode, PARAMS / name)
@@ -327,7 +319,7 @@ NODE_START_ERRORS = [
 @pytest.mark.parametrize(("old", "new", "named"), NODE_START_ERRORS,
                          ids=[c[1].strip() for c in NODE_START_ERRORS])
 def test_estimator_start_up_names_a_bad_parameter(tmp_path, old, new, named):
-    path = _edited_params(tmp_path, "estimator.yaml", old, new)
+    path = edited_params(tmp_path, "estimator.yaml", old, new)
     with pytest.raises(SystemExit, match=re.escape(named)):
         _start_with_params_file(EstimatorNode, path)
 
@@ -340,6 +332,6 @@ def test_estimator_start_up_names_a_bad_parameter(tmp_path, old, new, named):
      "trajectory.lat_degs"),
 ])
 def test_replay_start_up_names_a_bad_parameter(tmp_path, old, new, named):
-    path = _edited_params(tmp_path, "replay.yaml", old, new)
+    path = edited_params(tmp_path, "replay.yaml", old, new)
     with pytest.raises(SystemExit, match=re.escape(named)):
         _start_with_params_file(ReplayNode, path, autostart=False)
