@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import gc
 import os
-import struct
 import subprocess
 import sys
 import tempfile
@@ -42,14 +41,13 @@ from std_srvs.srv import Trigger
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from sins_ukf_ros import conversions as cv  # noqa: E402
+from sins_ukf_ros.estimator_node import take_queued  # noqa: E402
 from sins_ukf_ros.replay_core import Pacer  # noqa: E402
 from sins_ukf_ros.replay_node import ReplayNode  # noqa: E402
 
 DEFAULT_RATES = {16: [400.0, 819.2, 1000.0, 1500.0, 2000.0, 2500.0, 3000.0],
                  28: [200.0, 400.0, 819.2, 1000.0, 1500.0, 2000.0]}
-_STAMP = struct.Struct("<iI")
-"""``header.stamp`` (sec, nanosec) at the start of a little-endian CDR Odometry, after the
-4-byte encapsulation header."""
 
 
 def _spin_until(executor, condition, timeout_s):
@@ -98,15 +96,9 @@ class Receiver:
             QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE), raw=True)
 
     def _on_raw(self, data: bytes) -> None:
-        now = time.perf_counter()
-        self.arrivals[_STAMP.unpack_from(data, 4)] = now
-        sub = self.subscription
-        while True:
-            with sub.handle:
-                taken = sub.handle.take_message(sub.msg_type, True)
-            if taken is None:
-                return
-            self.arrivals[_STAMP.unpack_from(taken[0], 4)] = time.perf_counter()
+        self.arrivals[cv.cdr_stamp(data)] = time.perf_counter()
+        for queued in take_queued(self.subscription, 10_000):
+            self.arrivals[cv.cdr_stamp(queued)] = time.perf_counter()
 
 
 def run_rate(executor, receiver: Receiver, reset_client, rate_hz: float, duration_s: float,

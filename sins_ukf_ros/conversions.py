@@ -289,11 +289,17 @@ def _align(offset: int, size: int) -> int:
     return offset + (-offset) % size
 
 
+def cdr_stamp(data: bytes | memoryview) -> tuple[int, int]:
+    """``header.stamp`` ``(sec, nanosec)`` of a serialised message that starts with a
+    ``std_msgs/Header`` (little-endian CDR: Imu, Odometry, ...)."""
+    return _STAMP.unpack_from(data, 4)
+
+
 def _imu_layout(data: bytes | memoryview) -> tuple[int, int, str, int] | None:
     """``(sec, nanosec, frame_id, offset of the first double)`` of a serialised Imu, or None."""
     if len(data) < 16 or bytes(data[:2]) != _CDR_HEADER[:2]:
         return None
-    sec, nanosec = _STAMP.unpack_from(data, 4)
+    sec, nanosec = cdr_stamp(data)
     (length,) = _LENGTH.unpack_from(data, 12)
     start = 4 + _align(12 + length, 8)
     if length == 0 or start + 8 * _IMU_DOUBLES > len(data):

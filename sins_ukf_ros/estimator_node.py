@@ -37,6 +37,7 @@ from __future__ import annotations
 import dataclasses
 import gc
 import typing
+from collections.abc import Iterator
 from typing import Any
 
 import rclpy
@@ -201,13 +202,8 @@ class EstimatorNode(Node):
         step; taking what is already queued here costs one take each. Bounded, so services and
         the diagnostics timer still run between batches.
         """
-        subscription = self.imu_sub
-        for _ in range(self._depth):
-            with subscription.handle:
-                taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
-            if taken is None:
-                return
-            self._process_imu(taken[0])
+        for data in take_queued(self.imu_sub, self._depth):
+            self._process_imu(data)
 
     def _process_imu(self, data: bytes) -> None:
         # Serialised in and out: building the Python messages would cost more than the filter step.
@@ -287,6 +283,17 @@ class EstimatorNode(Node):
         if check.deferred:
             self.get_logger().info(f"parameter change {check.reason}")
         return SetParametersResult(successful=True, reason=check.reason)
+
+
+def take_queued(subscription: Any, limit: int) -> Iterator[Any]:
+    """The messages already queued on ``subscription`` (raw bytes for a raw one), at most ``limit``,
+    taken as the executor takes them but without a wait on the whole node for each."""
+    for _ in range(limit):
+        with subscription.handle:
+            taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+        if taken is None:
+            return
+        yield taken[0]
 
 
 def _deserialize_imu(data: bytes) -> Imu:
