@@ -371,9 +371,9 @@ enough that both processes stay busy."""
 PIPELINE_AHEAD = 3
 """Chunks sent to the stepping process before the first answer is awaited (measured: see _chunks)."""
 
-Item = tuple[Any, int, bytes, Any, cv.ImuReading]
-"""``(connection, receive time ns, raw bytes, decoded message or None, reading)`` of one IMU message;
-the message is kept only when it cannot be copied raw (a ROS 1 bag)."""
+Item = tuple[int, bytes, Any, cv.ImuReading]
+"""``(receive time ns, raw bytes, decoded message or None, reading)`` of one IMU message; the
+message is kept only when it cannot be copied raw (a ROS 1 bag)."""
 
 
 def _readings(bag: InputBag, info: Any, setup: NodeSetup) -> Iterator[Item]:
@@ -382,13 +382,13 @@ def _readings(bag: InputBag, info: Any, setup: NodeSetup) -> Iterator[Item]:
     options, config = setup.options, setup.config
     args = (options.use_message_covariance, config.accel_noise_std_m_s2, config.gyro_noise_std_rad_s)
     for conn, t_ns, raw in bag.raw_messages([info]):
-        reading = cv.imu_reading_from_cdr(raw, *args) if bag.copies_raw_cdr(conn) else None
-        if reading is not None:
-            yield conn, t_ns, raw, None, reading
-            continue
-        msg = bag.decode(conn, raw, t_ns)
-        copied_raw = bag.copies_raw_cdr(conn)
-        yield conn, t_ns, raw, (None if copied_raw else msg), cv.imu_reading_from_msg(msg, *args)
+        copies_raw = bag.copies_raw_cdr(conn)
+        reading = cv.imu_reading_from_cdr(raw, *args) if copies_raw else None
+        msg = None
+        if reading is None:
+            msg = bag.decode(conn, raw, t_ns)
+            reading = cv.imu_reading_from_msg(msg, *args)
+        yield t_ns, raw, (None if copies_raw else msg), reading
 
 
 @dataclass
@@ -435,7 +435,7 @@ class _Steps:
 
     def _chunks(self, items: Iterator[Item]) -> Iterator[tuple[list[Item], list[ProcessResult]]]:
         while chunk := list(itertools.islice(items, PIPELINE_CHUNK)):
-            yield chunk, [self._runner.process_reading(item[4]) for item in chunk]
+            yield chunk, [self._runner.process_reading(item[3]) for item in chunk]
         self.totals = Totals.of(self._runner)
 
 
@@ -533,7 +533,7 @@ class _PipelinedSteps:
             # Chunks queued ahead, so the worker does not wait while this process is slow on one
             # (2 ahead: 5100 msg/s, 3: 5350-5530, 4: 5330 on the 100 000-message benchmark).
             while len(pending) < PIPELINE_AHEAD and (chunk := list(itertools.islice(items, PIPELINE_CHUNK))):
-                self._tasks.put(_pack_readings([item[4] for item in chunk]))
+                self._tasks.put(_pack_readings([item[3] for item in chunk]))
                 pending.append(chunk)
             if not pending:
                 break
@@ -596,7 +596,7 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
             stepper = (_PipelinedSteps(setup, runner) if pipelined and imu_info.count >= PIPELINE_MIN_MESSAGES
                        else _Steps(runner))
             with _progress(imu_info.count, quiet) as bar, stepper:
-                for (_conn, t_ns, raw, msg, reading), answer in stepper.answers(readings):
+                for (t_ns, raw, msg, reading), answer in stepper.answers(readings):
                     while truth_next < len(truth_raws) and truth_raws[truth_next][1] <= t_ns:
                         t_conn, t_t, t_raw = truth_raws[truth_next]
                         _copy(bag, out, c_truth, t_conn, t_t, t_raw)
