@@ -166,6 +166,9 @@ NODE_PARAMETERS: dict[str, tuple[Any, str, bool]] = {
                      "reset; messages from another frame are rejected (frame_id_changed)", True),
     "qos": ("sensor_data", "QoS of imu/data: sensor_data (best effort) or reliable", True),
     "queue_depth": (50, "history depth of the imu/data subscription and of the publishers, messages", True),
+    "imu_thread": (True, "take imu/data in a thread of the node's own that waits on that subscription "
+                   "alone (the executor's wait over all the node's entities costs more than the filter "
+                   "step); false: in the executor, like the other callbacks", True),
     "use_message_covariance": (False, "use the Imu message's covariances (REP 145) as the measurement "
                                "noise when given; unknown (all zeros) blocks use the configured noise",
                                False),
@@ -257,31 +260,44 @@ class EstimatorRunner:
         return self.estimator.config
 
     # --- per message -------------------------------------------------------------------
-    def process(self, msg: Any) -> ProcessResult:
-        """One ``sensor_msgs/Imu``-like message: at most one filter step and one output."""
+    def process(self, msg: Any, defer: bool | None = None) -> ProcessResult:
+        """One ``sensor_msgs/Imu``-like message: at most one filter step and one output (or, with
+        ``defer``, default ``defer_output``, its snapshot)."""
         c = self.config
         reading = cv.imu_reading_from_msg(msg, self.options.use_message_covariance,
                                           c.accel_noise_std_m_s2, c.gyro_noise_std_rad_s)
-        return self.process_reading(reading)
+        return self.process_reading(reading, defer)
 
-    def process_serialized(self, data: bytes, deserialize: Callable[[bytes], Any]) -> ProcessResult:
+    def process_serialized(self, data: bytes, deserialize: Callable[[bytes], Any],
+                           defer: bool | None = None) -> ProcessResult:
         """As :meth:`process`, for a serialised Imu (CDR bytes, as a raw subscription or a bag gives
         it): read in place, or, if it is not little-endian CDR, through ``deserialize``; one that
-        does not deserialise is refused as ``malformed``."""
+        does not deserialise is refused as ``malformed``. ``defer`` overrides ``defer_output``."""
         c = self.config
         reading = cv.imu_reading_from_cdr(data, self.options.use_message_covariance, c.accel_noise_std_m_s2,
                                           c.gyro_noise_std_rad_s)
         if reading is not None:
-            return self.process_reading(reading)
+            return self.process_reading(reading, defer)
         try:
             msg = deserialize(data)
         except Exception:  # whatever the library raises for bytes that are not an Imu
             self.counters["received"] += 1
             return self._reject("malformed")
-        return self.process(msg)
+        return self.process(msg, defer)
 
-    def process_reading(self, reading: cv.ImuReading) -> ProcessResult:
-        """As :meth:`process`, for an already converted reading."""
+    def process_serialized_batch(self, messages: Sequence[bytes],
+                                 deserialize: Callable[[bytes], Any]) -> list[ProcessResult]:
+        """:meth:`process_serialized` of each message in turn, the outputs made at the end from one
+        batched solution (:meth:`outputs_of`): the same results, and for several messages the
+        outputs at a fraction of the cost (a node behind its input catches up faster)."""
+        results = [self.process_serialized(data, deserialize, defer=True) for data in messages]
+        stepped = [result for result in results if result.snapshot is not None]
+        for result, output in zip(stepped, self.outputs_of([r.snapshot for r in stepped]), strict=True):
+            result.output, result.snapshot = output, None
+        return results
+
+    def process_reading(self, reading: cv.ImuReading, defer: bool | None = None) -> ProcessResult:
+        """As :meth:`process`, for an already converted reading; ``defer`` overrides ``defer_output``."""
         self.counters["received"] += 1
         if reading.stamp_ns == 0:
             return self._reject("zero_stamp")
@@ -309,7 +325,7 @@ class EstimatorRunner:
             self._solutions += 1
             if (self._solutions - 1) % self.options.publish_divider == 0:
                 e = self.estimator
-                if self.defer_output:
+                if self.defer_output if defer is None else defer:
                     snapshot = Snapshot(reading.stamp_ns, float(e.t), e.x, e.p)
                 else:
                     output = self._output(e.solution(), reading.stamp_ns)
@@ -330,7 +346,7 @@ class EstimatorRunner:
         """:meth:`output_of` of many snapshots at once: the ENU odometry of all of them from one
         batched solution (vectorised, the same numbers); any that fails a check, and the ECEF
         odometry and NavSatFix when asked for, go through :meth:`output_of` itself."""
-        if not snapshots or self.options.publish_ecef_odometry or self.options.publish_navsatfix:
+        if len(snapshots) < 2 or self.options.publish_ecef_odometry or self.options.publish_navsatfix:
             return [self.output_of(snapshot) for snapshot in snapshots]
         e = self.estimator
         xs, ps = np.array([s.x for s in snapshots]), np.array([s.p for s in snapshots])

@@ -117,6 +117,51 @@ def test_a_serialised_message_is_processed_as_the_message(msg_change):
     assert by_bytes.rejection_counts()["malformed"] == 1
 
 
+@pytest.mark.parametrize("publish_divider", [1, 3])
+def test_a_batch_gives_what_one_message_at_a_time_gives(publish_divider):
+    """process_serialized_batch (the node's IMU path) against process_serialized one by one, on
+    a stream with rejections, a saturated reading and a gap inside batches of every size."""
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    def deserialize(data):
+        return deserialize_message(data, Imu)
+
+    messages = [_imu(k, accel=(0.2 * math.sin(0.3 * k), 0.1, G), gyro=(0.0, 0.01 * k, 0.0))
+                for k in range(60)]
+    messages[7].linear_acceleration.y = math.nan  # non_finite
+    messages[12].header.frame_id = "other_link"  # frame_id_changed
+    messages[20] = _imu(18)  # stale
+    messages[33].angular_velocity.x = 1e4  # saturated: prediction only
+    data = [serialize_message(m) for m in messages] + [b"\x00\x01\x00\x00garbage"]
+    data += [serialize_message(_imu(k, sec=1003)) for k in range(5)]  # after a gap > max_gap_s
+    one, batched = _runner(publish_divider=publish_divider), _runner(publish_divider=publish_divider)
+    expected = [one.process_serialized(d, deserialize) for d in data]
+    got, start = [], 0
+    for size in (1, 2, 3, 5, 7, 10, 1, 40):
+        got += batched.process_serialized_batch(data[start:start + size], deserialize)
+        start += size
+    assert start >= len(data)
+    assert one.counters == batched.counters and one.rejection_counts() == batched.rejection_counts()
+    assert {r.status for r in expected} >= {"rejected", "predicted", "reinitialised", "updated"}
+    assert sum(r.output is not None for r in expected) >= 60 // publish_divider
+    for want, have in zip(expected, got, strict=True):
+        assert (want.status, want.reason) == (have.status, have.reason)
+        assert have.snapshot is None
+        assert (want.output is None) == (have.output is None)
+        if want.output is None:
+            continue
+        w, h = want.output.odometry, have.output.odometry
+        assert (want.output.stamp_sec, want.output.stamp_nanosec) == (have.output.stamp_sec,
+                                                                      have.output.stamp_nanosec)
+        assert w.position == h.position  # the same steps, bit for bit
+        # Outputs of several messages come from one batched solution: the same formulas, summed
+        # in another order by BLAS (see test_bags.test_same_as_the_node_logic).
+        for a, b in ((w.pose_covariance, h.pose_covariance), (w.twist_covariance, h.twist_covariance)):
+            np.testing.assert_allclose(b, a, rtol=0, atol=1e-12 * np.abs(a).max())
+        np.testing.assert_allclose(h.orientation, w.orientation, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(h.linear + h.angular, w.linear + w.angular, rtol=0, atol=1e-12)
+
+
 def test_message_covariance_flag_and_bad_covariance():
     runner = _runner(use_message_covariance=True)
     runner.process(_imu(0))
