@@ -32,6 +32,13 @@ estimator:
     # (start-up only). Default 50.
     queue_depth: 50
 
+    # take imu/data in a thread of the node's own that waits on that subscription alone (rclpy's
+    # executor rebuilds its wait set over all the node's entities for every message, which costs
+    # more than the filter step: this thread about doubles the rate the node sustains); false: in
+    # the executor, like the other callbacks. Not read by process_bag. Read-only (start-up only).
+    # Default true.
+    imu_thread: true
+
     # use the Imu message's covariances (REP 145) as the measurement noise when given; unknown (all
     # zeros) blocks use the configured noise. Changes at run time. Default false.
     use_message_covariance: false

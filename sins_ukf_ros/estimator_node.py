@@ -21,6 +21,13 @@ reset (structure, initialisation, the geodetic origin) and re-initialise from th
 parameters at the next IMU message. To move the origin at run time: set
 ``initial_latitude_deg`` etc. (accepted, pending) and call ``reset``.
 
+Threads: by default (``imu_thread``) ``imu/data`` is taken in a thread of the node's own, which
+waits on that subscription alone; the executor runs everything else. rclpy's executor rebuilds
+its wait set over all of the node's entities for every message it takes, which costs about twice
+the filter step and halved the rate the node sustains. A lock keeps the IMU step, the
+parameter callback, ``reset``, ``set_pose`` and the diagnostics from running at once. With
+``imu_thread`` false the IMU callback runs in the executor like any other.
+
 Parameters: every :class:`~sins_ukf_core.config.EstimatorConfig` field (description and
 range from its metadata; ``params/estimator.yaml`` documents them all) plus the node's own
 (:data:`~sins_ukf_ros.estimator_core.NODE_PARAMETERS`). A parameter given that the node does
@@ -36,6 +43,7 @@ from __future__ import annotations
 
 import dataclasses
 import gc
+import threading
 import typing
 from collections.abc import Iterator
 from typing import Any
@@ -45,8 +53,10 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.callback_groups import CallbackGroup
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -62,14 +72,21 @@ from .estimator_core import (
     RUNNER_OPTION_CHECKS,
     DiagnosticsReport,
     EstimatorRunner,
+    ProcessResult,
     Throttle,
     check_node_parameters,
     runner_options_from_parameters,
 )
 from .node_parameters import undeclared_overrides
 
-__all__ = ["NODE_PARAMETERS", "EstimatorNode", "config_parameter_types", "main"]
+__all__ = ["NODE_PARAMETERS", "EstimatorNode", "SubscriptionThread", "config_parameter_types", "main",
+           "take_queued"]
 
+IMU_BATCH = 10
+"""Most IMU messages stepped before their odometry is made and published: queued messages are
+taken together and their outputs made from one batched solution, about a quarter of the cost
+of each alone (so a node behind its input catches up). Bounded so that the first of a batch
+waits at most nine more steps for its odometry."""
 
 
 def _descriptor(name: str, meta: Any | None = None, description: str = "", read_only: bool = False,
@@ -169,7 +186,15 @@ class EstimatorNode(Node):
         self.fix_pub = None
         self._ensure_optional_publishers()
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.imu_sub = self.create_subscription(Imu, "imu/data", self._on_imu, imu_qos, raw=True)
+        # One lock around the runner: the IMU step may run in a thread of its own (imu_thread).
+        self._runner_lock = threading.Lock()
+        self.imu_thread: SubscriptionThread | None = None
+        if p["imu_thread"]:
+            self.imu_sub = self.create_subscription(Imu, "imu/data", self._on_imu, imu_qos, raw=True,
+                                                    callback_group=NoExecutorGroup())
+            self.imu_thread = SubscriptionThread(self, self.imu_sub, self._process_imu_batch, IMU_BATCH)
+        else:
+            self.imu_sub = self.create_subscription(Imu, "imu/data", self._on_imu, imu_qos, raw=True)
         self.set_pose_sub = self.create_subscription(PoseWithCovarianceStamped, "set_pose",
                                                      self._on_set_pose, 10)
         self.reset_srv = self.create_service(Trigger, "reset", self._on_reset)
@@ -180,8 +205,16 @@ class EstimatorNode(Node):
         c = config
         self.get_logger().info(
             f"{c.states} states ({c.attitude}, {c.integrator}), origin {c.initial_latitude_deg} deg, "
-            f"{c.initial_longitude_deg} deg, {c.initial_height_m} m; imu/data QoS {p['qos']} depth {depth}; "
+            f"{c.initial_longitude_deg} deg, {c.initial_height_m} m; imu/data QoS {p['qos']} depth {depth}"
+            f"{', own thread' if self.imu_thread else ''}; "
             f"odometry/filtered in {self.world_frame} -> {self.base_link_frame}")
+        if self.imu_thread is not None:
+            self.imu_thread.start()
+
+    def destroy_node(self) -> None:
+        if self.imu_thread is not None:
+            self.imu_thread.stop()
+        super().destroy_node()
 
     def _ensure_optional_publishers(self) -> None:
         if self.runner.options.publish_ecef_odometry and self.ecef_pub is None:
@@ -191,23 +224,18 @@ class EstimatorNode(Node):
 
     # --- IMU in, odometry out ---------------------------------------------------------
     def _on_imu(self, data: bytes) -> None:
-        self._process_imu(data)
-        self._drain_imu_queue()
+        # rclpy's executor rebuilds and waits on the node's whole wait set for every message it
+        # takes: what is already queued is taken here, one take each.
+        self._process_imu_batch([data, *take_queued(self.imu_sub, IMU_BATCH - 1)])
 
-    def _drain_imu_queue(self) -> None:
-        """Process the IMU messages already queued, up to one queue's worth.
-
-        rclpy's executor rebuilds and waits on the node's whole wait set (a dozen parameter
-        services, the timer, ...) for every message it takes, which costs more than the filter
-        step; taking what is already queued here costs one take each. Bounded, so services and
-        the diagnostics timer still run between batches.
-        """
-        for data in take_queued(self.imu_sub, self._depth):
-            self._process_imu(data)
-
-    def _process_imu(self, data: bytes) -> None:
+    def _process_imu_batch(self, messages: list[bytes]) -> None:
         # Serialised in and out: building the Python messages would cost more than the filter step.
-        result = self.runner.process_serialized(data, _deserialize_imu)
+        with self._runner_lock:
+            results = self.runner.process_serialized_batch(messages, _deserialize_imu)
+            for result in results:
+                self._publish(result)
+
+    def _publish(self, result: ProcessResult) -> None:
         if result.rejected:
             self._log_problem(result.reason or "rejected", f"rejected an IMU message: {result.reason}")
         elif result.status == "predicted":
@@ -237,9 +265,11 @@ class EstimatorNode(Node):
 
     # --- diagnostics ----------------------------------------------------------------------
     def _publish_diagnostics(self) -> None:
-        level, message, values = self.diagnostics.report()
+        with self._runner_lock:
+            level, message, values = self.diagnostics.report()
+            hardware_id = self.runner.frame_id or "imu"
         status = DiagnosticStatus(level=bytes([level]), name=f"{self.get_name()}: sins_ukf estimator",
-                                  message=message, hardware_id=self.runner.frame_id or "imu")
+                                  message=message, hardware_id=hardware_id)
         status.values = [KeyValue(key=k, value=v) for k, v in values]
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
@@ -247,7 +277,8 @@ class EstimatorNode(Node):
 
     # --- services and set_pose ----------------------------------------------------------------
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        response.message = self.runner.reset()
+        with self._runner_lock:
+            response.message = self.runner.reset()
         response.success = True
         self.get_logger().info(response.message)
         return response
@@ -259,8 +290,9 @@ class EstimatorNode(Node):
             return
         pose = msg.pose.pose
         try:
-            text = self.runner.set_pose([pose.position.x, pose.position.y, pose.position.z],
-                                        cv.quaternion_from_msg(pose.orientation), msg.pose.covariance)
+            with self._runner_lock:
+                text = self.runner.set_pose([pose.position.x, pose.position.y, pose.position.z],
+                                            cv.quaternion_from_msg(pose.orientation), msg.pose.covariance)
         except ValueError as error:
             self.get_logger().warning(f"set_pose ignored: {error}")
             return
@@ -274,12 +306,13 @@ class EstimatorNode(Node):
                 return SetParametersResult(successful=False,
                                            reason=f"{parameter.name}: read-only (set it at start-up)")
             changes[parameter.name] = _python_value(parameter.value)
-        check = self.runner.check_changes(changes)
-        if not check.ok:
-            self.get_logger().warning(f"parameter change refused: {check.reason}")
-            return SetParametersResult(successful=False, reason=check.reason)
-        self.runner.apply_changes(check)
-        self._ensure_optional_publishers()
+        with self._runner_lock:
+            check = self.runner.check_changes(changes)
+            if not check.ok:
+                self.get_logger().warning(f"parameter change refused: {check.reason}")
+                return SetParametersResult(successful=False, reason=check.reason)
+            self.runner.apply_changes(check)
+            self._ensure_optional_publishers()
         if check.deferred:
             self.get_logger().info(f"parameter change {check.reason}")
         return SetParametersResult(successful=True, reason=check.reason)
@@ -294,6 +327,85 @@ def take_queued(subscription: Any, limit: int) -> Iterator[Any]:
         if taken is None:
             return
         yield taken[0]
+
+
+class NoExecutorGroup(CallbackGroup):
+    """The callback group of an entity that a thread of the node waits on itself: an executor
+    never waits on it nor runs its callback (rclpy leaves out of its wait set whatever
+    ``can_execute`` refuses)."""
+
+    def can_execute(self, entity: Any) -> bool:
+        return False
+
+    def beginning_execution(self, entity: Any) -> bool:
+        return False
+
+    def ending_execution(self, entity: Any) -> None:
+        pass
+
+
+class SubscriptionThread:
+    """Takes ``subscription``'s messages in a thread that waits on that subscription alone and
+    hands them to ``handle`` as lists of what was queued, at most ``limit`` at a time.
+
+    The subscription belongs to ``node`` in a :class:`NoExecutorGroup`, so no executor takes its
+    messages too. The wait is the one ``rclpy.wait_for_message`` does (one subscription and a
+    guard condition in an rcl wait set), kept for the thread's life. An exception raised by
+    ``handle`` is not lost with the thread: it is raised again in whatever spins ``node``.
+    """
+
+    WAIT_TIMEOUT_NS = 200_000_000
+    """Longest wait, ns: the thread notices a shut-down context within this even if no wake-up
+    reaches it."""
+
+    def __init__(self, node: Node, subscription: Any, handle: Any, limit: int) -> None:
+        self._node, self._subscription, self._handle, self._limit = node, subscription, handle, limit
+        self._stopping = threading.Event()
+        self._failure: BaseException | None = None
+        never = NoExecutorGroup()
+        self._wake = node.create_guard_condition(lambda: None, callback_group=never)
+        self._report_failure = node.create_guard_condition(self._raise_failure)
+        self._thread = threading.Thread(target=self._run, name=f"{node.get_name()}:{subscription.topic_name}",
+                                        daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop and join the thread (idempotent)."""
+        self._stopping.set()
+        if self._thread.is_alive():
+            self._wake.trigger()
+            self._thread.join()
+
+    @property
+    def alive(self) -> bool:
+        return self._thread.is_alive()
+
+    def _run(self) -> None:
+        context = self._node.context
+        try:
+            wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, context.handle)
+            while not self._stopping.is_set() and context.ok():
+                with self._subscription.handle, self._wake.handle:
+                    wait_set.clear_entities()
+                    wait_set.add_subscription(self._subscription.handle)
+                    wait_set.add_guard_condition(self._wake.handle)
+                    wait_set.wait(self.WAIT_TIMEOUT_NS)
+                if self._stopping.is_set():
+                    return
+                taken = list(take_queued(self._subscription, self._limit))
+                if taken:
+                    self._handle(taken)
+        except Exception as error:  # handed to the spinning thread below
+            if self._stopping.is_set() or not context.ok():
+                return  # shutting down: the handles went away under the wait
+            self._failure = error
+            self._report_failure.trigger()
+
+    def _raise_failure(self) -> None:
+        if self._failure is not None:
+            raise RuntimeError(f"the {self._subscription.topic_name} thread failed") from self._failure
 
 
 def _deserialize_imu(data: bytes) -> Imu:

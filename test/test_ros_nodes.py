@@ -30,7 +30,8 @@ from std_srvs.srv import Trigger
 from sins_ukf_core import quaternion as quat
 from sins_ukf_core.config import load_parameter_mapping
 from sins_ukf_ros import conversions as cv
-from sins_ukf_ros.estimator_node import EstimatorNode
+from sins_ukf_ros.estimator_core import EstimatorRunner
+from sins_ukf_ros.estimator_node import IMU_BATCH, EstimatorNode
 from sins_ukf_ros.replay_core import simulated_source
 from sins_ukf_ros.replay_node import ReplayNode
 
@@ -146,6 +147,61 @@ def test_harness_passes_parameters_named_like_its_own_arguments(ros):
     h = Harness(*ros, publish_divider=2)
     assert h.executor is ros[1] and h.node.context is ros[0]
     assert h.node.runner.options.publish_divider == 2
+
+
+@pytest.mark.parametrize("imu_thread", [True, False])
+def test_a_burst_is_answered_in_order_as_one_message_at_a_time(ros, imu_thread, monkeypatch):
+    """300 messages published at once reach the node queued, so it steps them in batches and
+    makes their odometry together (IMU_BATCH), in its own thread or in the executor: every one
+    answered, in order, with the numbers of the same messages stepped one at a time."""
+    h = Harness(*ros, imu_thread=imu_thread, qos="reliable", queue_depth=1000)
+    assert (h.node.imu_thread is not None) == imu_thread
+    batch_sizes = []
+    step_batch = h.node.runner.process_serialized_batch
+    def recording(messages, deserialize):
+        batch_sizes.append(len(messages))
+        return step_batch(messages, deserialize)
+    monkeypatch.setattr(h.node.runner, "process_serialized_batch", recording)
+    messages = [_imu(k, accel=(0.3 * math.sin(0.1 * k), 0.0, 9.81), gyro=(0.0, 0.0, 0.02), dt_ns=2_000_000)
+                for k in range(300)]
+    for msg in messages:
+        h.imu_pub.publish(msg)
+    assert spin_until(h.executor, lambda: len(h.odometry) == len(messages), timeout_s=20.0), len(h.odometry)
+    assert 1 < max(batch_sizes) <= IMU_BATCH and sum(batch_sizes) == len(messages)
+    reference = EstimatorRunner(h.node.runner.config, h.node.runner.options)
+    expected = [reference.process(msg).output for msg in messages]
+    assert [(m.header.stamp.sec, m.header.stamp.nanosec) for m in h.odometry] == \
+        [(o.stamp_sec, o.stamp_nanosec) for o in expected]
+    for msg, want in zip(h.odometry, (o.odometry for o in expected), strict=True):
+        p = msg.pose.pose.position
+        assert (p.x, p.y, p.z) == want.position
+        np.testing.assert_allclose(msg.pose.covariance, want.pose_covariance, rtol=0,
+                                   atol=1e-12 * np.abs(want.pose_covariance).max())
+
+
+def test_the_imu_thread_alone_takes_the_imu_messages_and_its_failure_is_not_lost(ros, monkeypatch):
+    context, executor = ros
+    h = Harness(context, executor)
+    # The executor never runs the subscription's callback: the thread took every message.
+    monkeypatch.setattr(h.node.imu_sub, "callback",
+                        lambda data: pytest.fail("the executor took an IMU message"))
+    for k in range(20):
+        h.send(_imu(k))
+    assert h.node.runner.counters["published"] == 20
+    # An exception inside the thread is raised where the node spins, not swallowed with the thread.
+    def broken(messages, deserialize):
+        raise ZeroDivisionError("inside the step")
+    monkeypatch.setattr(h.node.runner, "process_serialized_batch", broken)
+    h.imu_pub.publish(_imu(20))
+    with pytest.raises(RuntimeError, match="imu/data thread failed") as failure:
+        spin_until(executor, lambda: False, timeout_s=5.0)
+    assert isinstance(failure.value.__cause__, ZeroDivisionError)
+    assert not h.node.imu_thread.alive
+    # and destroying a node stops its thread
+    other = EstimatorNode(context=context, node_name="other")
+    assert other.imu_thread.alive
+    other.destroy_node()
+    assert not other.imu_thread.alive
 
 
 def test_truth_inside_three_sigma_on_the_paper_scenario(ros):
