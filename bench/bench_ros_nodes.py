@@ -7,15 +7,18 @@ publisher process running the replay node (:class:`sins_ukf_ros.replay_node.Repl
 in real time) that records when it published each message; and this process, which receives the
 odometry and records when each arrived. Both clocks are ``time.perf_counter`` (CLOCK_MONOTONIC,
 one clock for every process on the machine); messages are matched by stamp. The receiver takes
-the odometry as raw CDR and reads only the stamp, so its own cost stays far below the node's. A
+the odometry as raw CDR in a thread of its own and reads only the stamp, so its own cost stays
+far below the node's (about 13 % of a core at 2 kHz, where through the executor it took half a
+core that the node under test then lacked on this 2-core machine). A
 rate is sustained when every Imu message produced its odometry. Each rate's stream starts with
 ``--warmup`` seconds that are published but not counted: a new publisher joining the graph costs
 the estimator a few hundred milliseconds of discovery work, once, which is not its rate.
 
-    .venv/bin/python bench/bench_ros_nodes.py [--states 16 28] [--duration 5] [--rates ...]
+    .venv/bin/python bench/bench_ros_nodes.py [--states 16 28] [--duration 5] [--rates ...] [-p NAME:=VALUE]
 
-Prints, per states and rate: messages, odometry received, drops, latency p50/p99/max (ms),
-and the highest rate sustained.
+Prints, per states and rate: messages, odometry received, drops, latency p50/p99/max (ms), how
+late the publisher itself ran at worst against its real-time schedule (ms), and the highest
+rate sustained.
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from sins_ukf_ros import conversions as cv  # noqa: E402
-from sins_ukf_ros.estimator_node import take_queued  # noqa: E402
+from sins_ukf_ros.estimator_node import NoExecutorGroup, SubscriptionThread  # noqa: E402
 from sins_ukf_ros.replay_core import Pacer  # noqa: E402
 from sins_ukf_ros.replay_node import ReplayNode  # noqa: E402
 
@@ -87,18 +90,24 @@ def publish(rate_hz: float, duration_s: float, start_stamp_s: float, out: Path) 
 
 
 class Receiver:
-    """Arrival times of ``odometry/filtered`` by stamp, from raw CDR, queue drained per wake-up."""
+    """Arrival times of ``odometry/filtered`` by stamp, from raw CDR, taken in a thread of its own
+    (the estimator node's :class:`~sins_ukf_ros.estimator_node.SubscriptionThread`): through
+    rclpy's executor, receiving alone cost half a core at 2 kHz, which this machine's two cores
+    then lacked for the node under test."""
 
     def __init__(self, node) -> None:
         self.arrivals: dict[tuple[int, int], float] = {}
         self.subscription = node.create_subscription(
-            Odometry, "odometry/filtered", self._on_raw,
-            QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE), raw=True)
+            Odometry, "odometry/filtered", lambda _: None,
+            QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE), raw=True,
+            callback_group=NoExecutorGroup())
+        self.thread = SubscriptionThread(node, self.subscription, self._on_raw, 10_000)
+        self.thread.start()
 
-    def _on_raw(self, data: bytes) -> None:
-        self.arrivals[cv.cdr_stamp(data)] = time.perf_counter()
-        for queued in take_queued(self.subscription, 10_000):
-            self.arrivals[cv.cdr_stamp(queued)] = time.perf_counter()
+    def _on_raw(self, messages: list[bytes]) -> None:
+        now = time.perf_counter()
+        for data in messages:
+            self.arrivals[cv.cdr_stamp(data)] = now
 
 
 def run_rate(executor, receiver: Receiver, reset_client, rate_hz: float, duration_s: float,
@@ -111,13 +120,17 @@ def run_rate(executor, receiver: Receiver, reset_client, rate_hz: float, duratio
         publisher = subprocess.Popen([sys.executable, __file__, "--publish", str(rate_hz),
                                       str(warmup_s + duration_s), str(start_stamp_s), str(out)],
                                      env=env, cwd=ROOT)
-        while publisher.poll() is None:
-            executor.spin_once(timeout_sec=0.005)
+        publisher.wait()
         assert publisher.returncode == 0, f"publisher failed ({publisher.returncode})"
         published = np.load(out)
         counted = slice(round(warmup_s * rate_hz), None)
         stamps = [tuple(s) for s in published["stamps"][counted].tolist()]
         times = published["times"][counted]
+        # How far the publisher itself fell behind its schedule (the pacer's clock starts at the
+        # first message): a publisher stall is followed by a burst, which a best-effort queue of
+        # depth 50 may not hold however fast the node is.
+        scheduled = published["times"][0] + np.arange(len(published["times"])) / rate_hz
+        publisher_late_ms = float((published["times"] - scheduled)[counted].max()) * 1e3
     _spin_until(executor, lambda: len(receiver.arrivals) >= len(stamps), 2.0)
     latencies = np.array([receiver.arrivals[s] - t for s, t in zip(stamps, times, strict=True)
                           if s in receiver.arrivals]) * 1e3
@@ -125,7 +138,8 @@ def run_rate(executor, receiver: Receiver, reset_client, rate_hz: float, duratio
             "drops": len(stamps) - len(latencies),
             "p50_ms": float(np.percentile(latencies, 50)) if len(latencies) else float("nan"),
             "p99_ms": float(np.percentile(latencies, 99)) if len(latencies) else float("nan"),
-            "max_ms": float(latencies.max()) if len(latencies) else float("nan")}
+            "max_ms": float(latencies.max()) if len(latencies) else float("nan"),
+            "publisher_late_ms": publisher_late_ms}
 
 
 def main() -> None:
@@ -136,6 +150,8 @@ def main() -> None:
     parser.add_argument("--rates", type=float, nargs="+", help="IMU rates, Hz (default: per states)")
     parser.add_argument("--warmup", type=float, default=1.0, help="seconds published first, not counted")
     parser.add_argument("--domain", type=int, default=90 + os.getpid() % 10)
+    parser.add_argument("-p", dest="estimator_parameters", action="append", default=[], metavar="NAME:=VALUE",
+                        help="an estimator parameter, as ros2 run's -p (repeatable), e.g. imu_thread:=false")
     parser.add_argument("--publish", nargs=4, metavar=("RATE", "DURATION", "START", "OUT"),
                         help=argparse.SUPPRESS)  # the publisher process's role
     args = parser.parse_args()
@@ -151,9 +167,10 @@ def main() -> None:
         estimator = subprocess.Popen(
             [sys.executable, "-m", "sins_ukf_ros.estimator_node", "--ros-args", "--params-file",
              str(ROOT / "params" / "estimator.yaml"), "-p", f"states:={states}", "-p", "max_gap_s:=500.0",
+             *(arg for value in args.estimator_parameters for arg in ("-p", value)),
              "--log-level", "warn"], env=env, cwd=ROOT)
         context = Context()
-        rclpy.init(context=context, domain_id=args.domain)
+        rclpy.init(args=[], context=context, domain_id=args.domain)
         executor = SingleThreadedExecutor(context=context)
         listener = rclpy.create_node("bench_listener", context=context)
         executor.add_node(listener)
@@ -162,21 +179,24 @@ def main() -> None:
         reset_client = listener.create_client(Trigger, "reset")
         assert _spin_until(executor, reset_client.service_is_ready, 30.0), "estimator did not start"
         best = 0.0
-        print(f"\n{states} states (estimator process: params/estimator.yaml, QoS sensor_data depth 50)")
+        print(f"\n{states} states (estimator process: params/estimator.yaml, QoS sensor_data depth 50"
+              f"{''.join(', ' + value for value in args.estimator_parameters)})")
         print(f"{'rate Hz':>8} {'sent':>6} {'recv':>6} {'drops':>6} {'p50 ms':>8} {'p99 ms':>8} "
-              f"{'max ms':>8}")
+              f"{'max ms':>8} {'pub late ms':>11}")
         try:
             for index, rate in enumerate(args.rates or DEFAULT_RATES[states]):
                 r = run_rate(executor, receiver, reset_client, rate, args.duration,
                              1_800_000_000.0 + 1000.0 * index, env, args.warmup)
                 print(f"{r['rate_hz']:8.1f} {r['sent']:6d} {r['received']:6d} {r['drops']:6d} "
-                      f"{r['p50_ms']:8.2f} {r['p99_ms']:8.2f} {r['max_ms']:8.2f}", flush=True)
+                      f"{r['p50_ms']:8.2f} {r['p99_ms']:8.2f} {r['max_ms']:8.2f} {r['publisher_late_ms']:11.2f}",
+                      flush=True)
                 summary.append((states, r))
                 if r["drops"] == 0:
                     best = max(best, rate)
                 elif r["drops"] > 0.05 * r["sent"]:
                     break
         finally:
+            receiver.thread.stop()
             executor.shutdown()
             listener.destroy_node()
             rclpy.try_shutdown(context=context)
