@@ -188,8 +188,8 @@ def main() -> None:
                 r = run_rate(executor, receiver, reset_client, rate, args.duration,
                              1_800_000_000.0 + 1000.0 * index, env, args.warmup)
                 print(f"{r['rate_hz']:8.1f} {r['sent']:6d} {r['received']:6d} {r['drops']:6d} "
-                      f"{r['p50_ms']:8.2f} {r['p99_ms']:8.2f} {r['max_ms']:8.2f} {r['publisher_late_ms']:11.2f}",
-                      flush=True)
+                      f"{r['p50_ms']:8.2f} {r['p99_ms']:8.2f} {r['max_ms']:8.2f} "
+                      f"{r['publisher_late_ms']:11.2f}", flush=True)
                 summary.append((states, r))
                 if r["drops"] == 0:
                     best = max(best, rate)

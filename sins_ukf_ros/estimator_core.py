@@ -167,8 +167,8 @@ NODE_PARAMETERS: dict[str, tuple[Any, str, bool]] = {
     "qos": ("sensor_data", "QoS of imu/data: sensor_data (best effort) or reliable", True),
     "queue_depth": (50, "history depth of the imu/data subscription and of the publishers, messages", True),
     "imu_thread": (True, "take imu/data in a thread of the node's own that waits on that subscription "
-                   "alone (the executor's wait over all the node's entities costs more than the filter "
-                   "step); false: in the executor, like the other callbacks", True),
+                   "alone; false: in the executor, like the other callbacks (rclpy's executor rebuilds "
+                   "its wait set over all the node's entities at every wake-up)", True),
     "use_message_covariance": (False, "use the Imu message's covariances (REP 145) as the measurement "
                                "noise when given; unknown (all zeros) blocks use the configured noise",
                                False),

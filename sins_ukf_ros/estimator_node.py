@@ -23,10 +23,12 @@ parameters at the next IMU message. To move the origin at run time: set
 
 Threads: by default (``imu_thread``) ``imu/data`` is taken in a thread of the node's own, which
 waits on that subscription alone; the executor runs everything else. rclpy's executor rebuilds
-its wait set over all of the node's entities for every message it takes, which costs about twice
-the filter step and halved the rate the node sustains. A lock keeps the IMU step, the
-parameter callback, ``reset``, ``set_pose`` and the diagnostics from running at once. With
-``imu_thread`` false the IMU callback runs in the executor like any other.
+its wait set over all of the node's entities (a dozen: parameter services, ``reset``, the
+timer, ...) at every wake-up, in Python. A lock keeps the IMU steps, the parameter callback,
+``reset``, ``set_pose`` and the diagnostics from running at once. With ``imu_thread`` false the
+IMU callback runs in the executor like any other. Either way, messages found queued are stepped
+together, up to :data:`IMU_BATCH`, and their odometry made from one batched solution, so a node
+that fell behind (a scheduling stall) catches up at several times its input rate.
 
 Parameters: every :class:`~sins_ukf_core.config.EstimatorConfig` field (description and
 range from its metadata; ``params/estimator.yaml`` documents them all) plus the node's own
@@ -83,10 +85,10 @@ __all__ = ["NODE_PARAMETERS", "EstimatorNode", "SubscriptionThread", "config_par
            "take_queued"]
 
 IMU_BATCH = 10
-"""Most IMU messages stepped before their odometry is made and published: queued messages are
-taken together and their outputs made from one batched solution, about a quarter of the cost
-of each alone (so a node behind its input catches up). Bounded so that the first of a batch
-waits at most nine more steps for its odometry."""
+"""Most IMU messages stepped before their odometry is made and published. The outputs of a
+batch of ten cost about a quarter of ten made one by one (14 against 62 us a message, 16
+states); bounded so that the first of a batch waits at most nine more steps (about 1.5 ms)
+for its odometry, and only when ten were already queued."""
 
 
 def _descriptor(name: str, meta: Any | None = None, description: str = "", read_only: bool = False,
@@ -224,8 +226,8 @@ class EstimatorNode(Node):
 
     # --- IMU in, odometry out ---------------------------------------------------------
     def _on_imu(self, data: bytes) -> None:
-        # rclpy's executor rebuilds and waits on the node's whole wait set for every message it
-        # takes: what is already queued is taken here, one take each.
+        # The executor path (imu_thread false): what is already queued is taken here, one take
+        # each, rather than through another wait on the node's whole wait set.
         self._process_imu_batch([data, *take_queued(self.imu_sub, IMU_BATCH - 1)])
 
     def _process_imu_batch(self, messages: list[bytes]) -> None:
