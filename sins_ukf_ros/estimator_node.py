@@ -43,10 +43,13 @@ names them (rclpy drops the reason of a successful set, so ``ros2 param set`` it
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import dataclasses
 import gc
 import threading
 import typing
+import weakref
 from collections.abc import Iterator
 from typing import Any
 
@@ -87,8 +90,8 @@ __all__ = ["NODE_PARAMETERS", "EstimatorNode", "SubscriptionThread", "config_par
 IMU_BATCH = 10
 """Most IMU messages stepped before their odometry is made and published. The outputs of a
 batch of ten cost about a quarter of ten made one by one (14 against 62 us a message, 16
-states); bounded so that the first of a batch waits at most nine more steps (about 1.5 ms)
-for its odometry, and only when ten were already queued."""
+states); bounded so that the first of a batch waits at most nine more steps (about 1.5 ms with
+16 states, 2 ms with 28) for its odometry, and only when ten were already queued."""
 
 
 def _descriptor(name: str, meta: Any | None = None, description: str = "", read_only: bool = False,
@@ -351,9 +354,15 @@ class SubscriptionThread:
     hands them to ``handle`` as lists of what was queued, at most ``limit`` at a time.
 
     The subscription belongs to ``node`` in a :class:`NoExecutorGroup`, so no executor takes its
-    messages too. The wait is the one ``rclpy.wait_for_message`` does (one subscription and a
-    guard condition in an rcl wait set), kept for the thread's life. An exception raised by
-    ``handle`` is not lost with the thread: it is raised again in whatever spins ``node``.
+    messages too. The wait is the one ``rclpy.wait_for_message`` does (the subscription and a
+    guard condition in an rcl wait set), kept for the thread's life, with the subscription's QoS
+    events (incompatible QoS, ...), whose callbacks this thread runs: with Fast DDS a
+    subscription notifies one wait set at a time, so an executor waiting on its events would
+    leave this wait deaf to its messages (seen: 30-150 ms per message). An exception raised by
+    ``handle`` is logged and raised again in whatever spins ``node``.
+
+    An executor must support guard conditions and callback groups: rclpy's experimental
+    ``EventsExecutor`` supports neither (run such a node with ``imu_thread`` false).
     """
 
     WAIT_TIMEOUT_NS = 200_000_000
@@ -364,38 +373,63 @@ class SubscriptionThread:
         self._node, self._subscription, self._handle, self._limit = node, subscription, handle, limit
         self._stopping = threading.Event()
         self._failure: BaseException | None = None
-        never = NoExecutorGroup()
-        self._wake = node.create_guard_condition(lambda: None, callback_group=never)
+        self._events = list(subscription.event_handlers)  # in the subscription's NoExecutorGroup
+        self._wake = node.create_guard_condition(lambda: None, callback_group=NoExecutorGroup())
         self._report_failure = node.create_guard_condition(self._raise_failure)
         self._thread = threading.Thread(target=self._run, name=f"{node.get_name()}:{subscription.topic_name}",
                                         daemon=True)
+        node.context.on_shutdown(self._on_context_shutdown)
 
     def start(self) -> None:
         self._thread.start()
+        _RUNNING_THREADS.add(self)
 
     def stop(self) -> None:
         """Stop and join the thread (idempotent)."""
         self._stopping.set()
         if self._thread.is_alive():
-            self._wake.trigger()
+            self._wake_up()
             self._thread.join()
 
     @property
     def alive(self) -> bool:
         return self._thread.is_alive()
 
+    def join(self, timeout_s: float) -> None:
+        """Wait up to ``timeout_s`` for the thread to end by itself (after a failure, say)."""
+        self._thread.join(timeout_s)
+
+    def _on_context_shutdown(self) -> None:
+        self._stopping.set()
+        self._wake_up()
+
+    def _wake_up(self) -> None:
+        try:
+            self._wake.trigger()
+        except Exception:  # a guard condition gone with its node or context: the wait times out
+            pass
+
     def _run(self) -> None:
         context = self._node.context
         try:
-            wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, context.handle)
+            wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, len(self._events), context.handle)
             while not self._stopping.is_set() and context.ok():
-                with self._subscription.handle, self._wake.handle:
+                # As the executor does: no handle is destroyed while it is waited on.
+                with contextlib.ExitStack() as in_use:
+                    for entity in (self._subscription.handle, self._wake.handle, *self._events):
+                        in_use.enter_context(entity)
                     wait_set.clear_entities()
                     wait_set.add_subscription(self._subscription.handle)
                     wait_set.add_guard_condition(self._wake.handle)
+                    for event in self._events:
+                        event.add_to_wait_set(wait_set)
                     wait_set.wait(self.WAIT_TIMEOUT_NS)
-                if self._stopping.is_set():
-                    return
+                    if self._stopping.is_set():
+                        return
+                    for event in self._events:
+                        taken = event.take_data() if event.is_ready(wait_set) else None
+                        if taken:
+                            event.callback(taken)
                 taken = list(take_queued(self._subscription, self._limit))
                 if taken:
                     self._handle(taken)
@@ -403,11 +437,23 @@ class SubscriptionThread:
             if self._stopping.is_set() or not context.ok():
                 return  # shutting down: the handles went away under the wait
             self._failure = error
+            self._node.get_logger().error(f"the {self._subscription.topic_name} thread failed: {error!r}")
             self._report_failure.trigger()
 
     def _raise_failure(self) -> None:
         if self._failure is not None:
             raise RuntimeError(f"the {self._subscription.topic_name} thread failed") from self._failure
+
+
+_RUNNING_THREADS: weakref.WeakSet[SubscriptionThread] = weakref.WeakSet()
+
+
+@atexit.register
+def _stop_running_threads() -> None:
+    # A daemon thread still inside rcl's wait when the interpreter finalises aborts the process
+    # ("terminate called without an active exception"): stop what a program left running.
+    for thread in list(_RUNNING_THREADS):
+        thread.stop()
 
 
 def _deserialize_imu(data: bytes) -> Imu:

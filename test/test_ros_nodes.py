@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +25,7 @@ from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from ros_helpers import domain_id, ros_context, spin_until
+from ros_helpers import domain_id, isolate_environment, ros_context, spin_until
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
@@ -196,12 +198,45 @@ def test_the_imu_thread_alone_takes_the_imu_messages_and_its_failure_is_not_lost
     with pytest.raises(RuntimeError, match="imu/data thread failed") as failure:
         spin_until(executor, lambda: False, timeout_s=5.0)
     assert isinstance(failure.value.__cause__, ZeroDivisionError)
+    h.node.imu_thread.join(5.0)
     assert not h.node.imu_thread.alive
     # and destroying a node stops its thread
     other = EstimatorNode(context=context, node_name="other")
     assert other.imu_thread.alive
     other.destroy_node()
     assert not other.imu_thread.alive
+
+
+def test_the_imu_subscriptions_qos_events_still_reach_the_executor(ros, capfd):
+    # The thread takes the messages; the QoS event handlers of that subscription stay with the
+    # executor: a best-effort publisher on a reliable subscription is reported, as rclpy does.
+    context, executor = ros
+    node = EstimatorNode(context=context, parameter_overrides=_overrides({"qos": "reliable"}))
+    executor.add_node(node)
+    peer = rclpy.create_node("best_effort_peer", context=context)
+    executor.add_node(peer)
+    peer.create_publisher(Imu, "imu/data", QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    seen = []
+
+    def reported() -> bool:
+        seen.append(capfd.readouterr().err)
+        return "offering incompatible QoS" in "".join(seen)
+    assert spin_until(executor, reported, timeout_s=10.0)
+
+
+@pytest.mark.parametrize("ending", ["", "rclpy.shutdown(context=context)"])
+def test_a_program_that_leaves_the_node_running_exits_cleanly(ending):
+    # A daemon thread still inside rcl's wait at interpreter exit would abort the process (134).
+    script = ("import time, rclpy\n"
+              "from rclpy.context import Context\n"
+              "from sins_ukf_ros.estimator_node import EstimatorNode\n"
+              f"context = Context(); rclpy.init(context=context, domain_id={DOMAIN})\n"
+              "node = EstimatorNode(context=context)\n"
+              "time.sleep(0.3)\n"
+              f"{ending}\n")
+    env = isolate_environment(DOMAIN) | {"PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr[-2000:]
 
 
 def test_truth_inside_three_sigma_on_the_paper_scenario(ros):
