@@ -117,8 +117,11 @@ def test_a_serialised_message_is_processed_as_the_message(msg_change):
     assert by_bytes.rejection_counts()["malformed"] == 1
 
 
-@pytest.mark.parametrize("publish_divider", [1, 3])
-def test_a_batch_gives_what_one_message_at_a_time_gives(publish_divider):
+@pytest.mark.parametrize(("states", "options"), [
+    (16, {}), (16, {"publish_divider": 3}), (28, {}),
+    (16, {"publish_ecef_odometry": True, "publish_navsatfix": True}),  # outputs one by one
+])
+def test_a_batch_gives_what_one_message_at_a_time_gives(states, options):
     """process_serialized_batch (the node's IMU path) against process_serialized one by one, on
     a stream with rejections, a saturated reading and a gap inside batches of every size."""
     from rclpy.serialization import deserialize_message, serialize_message
@@ -134,7 +137,8 @@ def test_a_batch_gives_what_one_message_at_a_time_gives(publish_divider):
     messages[33].angular_velocity.x = 1e4  # saturated: prediction only
     data = [serialize_message(m) for m in messages] + [b"\x00\x01\x00\x00garbage"]
     data += [serialize_message(_imu(k, sec=1003)) for k in range(5)]  # after a gap > max_gap_s
-    one, batched = _runner(publish_divider=publish_divider), _runner(publish_divider=publish_divider)
+    one, batched = (EstimatorRunner(EstimatorConfig(states=states), RunnerOptions(**options))
+                    for _ in range(2))
     expected = [one.process_serialized(d, deserialize) for d in data]
     got, start = [], 0
     for size in (1, 2, 3, 5, 7, 10, 1, 40):
@@ -143,7 +147,7 @@ def test_a_batch_gives_what_one_message_at_a_time_gives(publish_divider):
     assert start >= len(data)
     assert one.counters == batched.counters and one.rejection_counts() == batched.rejection_counts()
     assert {r.status for r in expected} >= {"rejected", "predicted", "reinitialised", "updated"}
-    assert sum(r.output is not None for r in expected) >= 60 // publish_divider
+    assert sum(r.output is not None for r in expected) >= 60 // options.get("publish_divider", 1)
     for want, have in zip(expected, got, strict=True):
         assert (want.status, want.reason) == (have.status, have.reason)
         assert have.snapshot is None
@@ -160,6 +164,9 @@ def test_a_batch_gives_what_one_message_at_a_time_gives(publish_divider):
             np.testing.assert_allclose(b, a, rtol=0, atol=1e-12 * np.abs(a).max())
         np.testing.assert_allclose(h.orientation, w.orientation, rtol=0, atol=1e-15)
         np.testing.assert_allclose(h.linear + h.angular, w.linear + w.angular, rtol=0, atol=1e-12)
+        assert have.output.odometry_ecef == want.output.odometry_ecef
+        assert have.output.navsatfix == want.output.navsatfix
+        assert (want.output.odometry_ecef is not None) == bool(options.get("publish_ecef_odometry"))
 
 
 def test_message_covariance_flag_and_bad_covariance():
