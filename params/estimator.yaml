@@ -38,9 +38,10 @@ estimator:
 
     # take imu/data in a thread of the node's own that waits on that subscription alone; false: in
     # the executor, like the other callbacks (rclpy's executor rebuilds its wait set over all the
-    # node's entities at every wake-up, in Python). Measured on 2 cores, 16 states: both keep up
-    # at 2 kHz; at 2.5 kHz the thread dropped messages in 1 of 8 runs, the executor in 2 of 3
-    # (README, Speed). Not read by process_bag. Read-only (start-up only). Default true.
+    # node's entities at every wake-up, in Python; rclpy's experimental EventsExecutor needs
+    # false). Measured on 2 cores, 16 states: both sustain 2 kHz; at 2.5 kHz the thread dropped
+    # messages in 2 of 14 runs, the executor in 2 of 5 (README, Speed). Not read by process_bag.
+    # Read-only (start-up only). Default true.
     imu_thread: true
 
     # use the Imu message's covariances (REP 145) as the measurement noise when given; unknown (all
