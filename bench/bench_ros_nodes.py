@@ -45,7 +45,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from sins_ukf_ros import conversions as cv  # noqa: E402
-from sins_ukf_ros.estimator_node import NoExecutorGroup, SubscriptionThread  # noqa: E402
+from sins_ukf_ros.estimator_node import SubscriptionThread  # noqa: E402
 from sins_ukf_ros.replay_core import Pacer  # noqa: E402
 from sins_ukf_ros.replay_node import ReplayNode  # noqa: E402
 
@@ -97,11 +97,9 @@ class Receiver:
 
     def __init__(self, node) -> None:
         self.arrivals: dict[tuple[int, int], float] = {}
-        self.subscription = node.create_subscription(
-            Odometry, "odometry/filtered", lambda _: None,
-            QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE), raw=True,
-            callback_group=NoExecutorGroup())
-        self.thread = SubscriptionThread(node, self.subscription, self._on_raw, 10_000)
+        self.thread = SubscriptionThread(node, Odometry, "odometry/filtered",
+                                         QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE),
+                                         self._on_raw, 10_000)
         self.thread.start()
 
     def _on_raw(self, messages: list[bytes]) -> None:

@@ -50,7 +50,7 @@ import gc
 import threading
 import typing
 import weakref
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import rclpy
@@ -195,9 +195,9 @@ class EstimatorNode(Node):
         self._runner_lock = threading.Lock()
         self.imu_thread: SubscriptionThread | None = None
         if p["imu_thread"]:
-            self.imu_sub = self.create_subscription(Imu, "imu/data", self._on_imu, imu_qos, raw=True,
-                                                    callback_group=NoExecutorGroup())
-            self.imu_thread = SubscriptionThread(self, self.imu_sub, self._process_imu_batch, IMU_BATCH)
+            self.imu_thread = SubscriptionThread(self, Imu, "imu/data", imu_qos, self._process_imu_batch,
+                                                 IMU_BATCH)
+            self.imu_sub = self.imu_thread.subscription
         else:
             self.imu_sub = self.create_subscription(Imu, "imu/data", self._on_imu, imu_qos, raw=True)
         self.set_pose_sub = self.create_subscription(PoseWithCovarianceStamped, "set_pose",
@@ -350,11 +350,12 @@ class NoExecutorGroup(CallbackGroup):
 
 
 class SubscriptionThread:
-    """Takes ``subscription``'s messages in a thread that waits on that subscription alone and
-    hands them to ``handle`` as lists of what was queued, at most ``limit`` at a time.
+    """A raw subscription of ``node`` to ``topic`` (``msg_type``, ``qos``) whose messages a thread
+    takes, waiting on that subscription alone, and hands to ``handle`` as lists of what was
+    queued (CDR bytes), at most ``limit`` at a time.
 
-    The subscription belongs to ``node`` in a :class:`NoExecutorGroup`, so no executor takes its
-    messages too. The wait is the one ``rclpy.wait_for_message`` does (the subscription and a
+    The subscription (:attr:`subscription`) is in a :class:`NoExecutorGroup`, so no executor
+    takes its messages too. The wait is the one ``rclpy.wait_for_message`` does (the subscription and a
     guard condition in an rcl wait set), kept for the thread's life, with the subscription's QoS
     events (incompatible QoS, ...), whose callbacks this thread runs: with Fast DDS a
     subscription notifies one wait set at a time, so an executor waiting on its events would
@@ -369,15 +370,19 @@ class SubscriptionThread:
     """Longest wait, ns: the thread notices a shut-down context within this even if no wake-up
     reaches it."""
 
-    def __init__(self, node: Node, subscription: Any, handle: Any, limit: int) -> None:
-        self._node, self._subscription, self._handle, self._limit = node, subscription, handle, limit
+    def __init__(self, node: Node, msg_type: Any, topic: str, qos: QoSProfile | int,
+                 handle: Callable[[list[bytes]], None], limit: int) -> None:
+        # The callback only runs if an executor ignores callback groups: then it still gets there.
+        self.subscription = node.create_subscription(msg_type, topic, lambda data: handle([data]), qos,
+                                                     raw=True, callback_group=NoExecutorGroup())
+        self._node, self._handle, self._limit = node, handle, limit
         self._stopping = threading.Event()
         self._failure: BaseException | None = None
-        self._events = list(subscription.event_handlers)  # in the subscription's NoExecutorGroup
+        self._events = list(self.subscription.event_handlers)  # in its NoExecutorGroup too
         self._wake = node.create_guard_condition(lambda: None, callback_group=NoExecutorGroup())
         self._report_failure = node.create_guard_condition(self._raise_failure)
-        self._thread = threading.Thread(target=self._run, name=f"{node.get_name()}:{subscription.topic_name}",
-                                        daemon=True)
+        self._thread = threading.Thread(target=self._run, daemon=True,
+                                        name=f"{node.get_name()}:{self.subscription.topic_name}")
         node.context.on_shutdown(self._on_context_shutdown)
 
     def start(self) -> None:
@@ -416,10 +421,10 @@ class SubscriptionThread:
             while not self._stopping.is_set() and context.ok():
                 # As the executor does: no handle is destroyed while it is waited on.
                 with contextlib.ExitStack() as in_use:
-                    for entity in (self._subscription.handle, self._wake.handle, *self._events):
+                    for entity in (self.subscription.handle, self._wake.handle, *self._events):
                         in_use.enter_context(entity)
                     wait_set.clear_entities()
-                    wait_set.add_subscription(self._subscription.handle)
+                    wait_set.add_subscription(self.subscription.handle)
                     wait_set.add_guard_condition(self._wake.handle)
                     for event in self._events:
                         event.add_to_wait_set(wait_set)
@@ -430,19 +435,19 @@ class SubscriptionThread:
                         taken = event.take_data() if event.is_ready(wait_set) else None
                         if taken:
                             event.callback(taken)
-                taken = list(take_queued(self._subscription, self._limit))
+                taken = list(take_queued(self.subscription, self._limit))
                 if taken:
                     self._handle(taken)
         except Exception as error:  # handed to the spinning thread below
             if self._stopping.is_set() or not context.ok():
                 return  # shutting down: the handles went away under the wait
             self._failure = error
-            self._node.get_logger().error(f"the {self._subscription.topic_name} thread failed: {error!r}")
+            self._node.get_logger().error(f"the {self.subscription.topic_name} thread failed: {error!r}")
             self._report_failure.trigger()
 
     def _raise_failure(self) -> None:
         if self._failure is not None:
-            raise RuntimeError(f"the {self._subscription.topic_name} thread failed") from self._failure
+            raise RuntimeError(f"the {self.subscription.topic_name} thread failed") from self._failure
 
 
 _RUNNING_THREADS: weakref.WeakSet[SubscriptionThread] = weakref.WeakSet()
