@@ -82,7 +82,7 @@ from .estimator_core import (
     check_node_parameters,
     runner_options_from_parameters,
 )
-from .node_parameters import undeclared_overrides
+from .node_parameters import refuse_undeclared_overrides
 
 __all__ = ["NODE_PARAMETERS", "EstimatorNode", "SubscriptionThread", "config_parameter_types", "main",
            "take_queued"]
@@ -160,10 +160,7 @@ class EstimatorNode(Node):
                                        _descriptor(name, description=description, read_only=read_only))
         except (InvalidParameterTypeException, InvalidParameterValueException) as error:
             raise SystemExit(f"estimator: bad parameter {name}: {' '.join(str(error).split())}") from None
-        unknown = undeclared_overrides(self)
-        if unknown:
-            raise SystemExit(f"estimator: unknown parameter(s): {', '.join(unknown)} (a typo? see "
-                             f"params/estimator.yaml for the parameters)")
+        refuse_undeclared_overrides(self, "estimator", "params/estimator.yaml")
         values = {name: _python_value(self.get_parameter(name).value) for name in self._config_types}
         p = {name: self.get_parameter(name).value for name in NODE_PARAMETERS}
         try:

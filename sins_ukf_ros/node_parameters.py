@@ -22,3 +22,12 @@ def undeclared_overrides(node: Any) -> list[str]:
     return sorted(name for name in overrides
                   if not node.has_parameter(name) and name not in IMPLICIT_PARAMETERS
                   and not name.startswith("qos_overrides."))
+
+
+def refuse_undeclared_overrides(node: Any, program: str, parameter_file: str) -> None:
+    """End start-up (``SystemExit``) naming the overrides ``node`` never declared, if any, and the
+    ``parameter_file`` that lists the parameters of ``program``."""
+    unknown = undeclared_overrides(node)
+    if unknown:
+        raise SystemExit(f"{program}: unknown parameter(s): {', '.join(unknown)} (a typo? see "
+                         f"{parameter_file} for the parameters)")

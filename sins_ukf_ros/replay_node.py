@@ -42,7 +42,7 @@ from sins_ukf_core.imu_sim import ImuProfile
 from . import conversions as cv
 from .bag_io import BagError
 from .bag_source import BagImuSource
-from .node_parameters import undeclared_overrides
+from .node_parameters import refuse_undeclared_overrides
 from .replay_core import (
     REPLAY_PARAMETERS,
     TRAJECTORY_KEYS,
@@ -87,10 +87,7 @@ class ReplayNode(Node):
                                        ParameterDescriptor(description=description, read_only=True))
         except (InvalidParameterTypeException, InvalidParameterValueException) as error:
             raise SystemExit(f"replay: bad parameter {name}: {' '.join(str(error).split())}") from None
-        unknown = undeclared_overrides(self)
-        if unknown:
-            raise SystemExit(f"replay: unknown parameter(s): {', '.join(unknown)} (a typo? see "
-                             f"params/replay.yaml for the parameters)")
+        refuse_undeclared_overrides(self, "replay", "params/replay.yaml")
         p = {name: self.get_parameter(name).value for name in REPLAY_PARAMETERS}
         trajectory_values = {"type": self.get_parameter("trajectory.type").value}
         for key in TRAJECTORY_KEYS:
