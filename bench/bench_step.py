@@ -92,8 +92,8 @@ def main() -> None:
     args = parser.parse_args()
     data, start = make_data(args.steps)
     configs = {
-        "16 states, multiplicative (default)": EstimatorConfig(**start),
-        "16 states, additive (paper)": EstimatorConfig(**start, attitude="additive"),
+        "16 states, multiplicative": EstimatorConfig(**start, states=16),
+        "16 states, additive (paper)": EstimatorConfig(**start, states=16, attitude="additive"),
         "28 states, multiplicative (default)": EstimatorConfig(**start, states=28),
         "28 states, additive (paper)": EstimatorConfig(**start, states=28, attitude="additive"),
     }
@@ -108,7 +108,7 @@ def main() -> None:
     for name, value in medians.items():
         print(f"  {name:40s} {value:9.1f}")
     peer = medians["filterpy UKF, 16 states"]
-    for name in ("16 states, multiplicative (default)", "16 states, additive (paper)"):
+    for name in ("16 states, multiplicative", "16 states, additive (paper)"):
         print(f"  filterpy / {name:29s} {peer / medians[name]:9.1f} x")
 
 

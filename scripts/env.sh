@@ -1,15 +1,37 @@
 #!/usr/bin/env bash
-# Creates .venv (Python 3.11+) with everything the package, its tests and tools need, unless it
-# is already up to date with the requirement files. Safe to run again.
+# Creates .venv (Python 3.11+) with everything the package, its tests and tools need, and the
+# project itself installed in it in development mode, unless both are already up to date (two
+# stamps, so an unchanged venv costs no pip call). Safe to run again.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 python=${PYTHON:-python3}
-stamp=.venv/.requirements.sha256
-wanted=$(cat requirements.txt requirements-ros.txt requirements-dev.txt | sha256sum | cut -d' ' -f1)
-if [ -x .venv/bin/python ] && [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$wanted" ]; then
-  exit 0
+
+requirements_stamp=.venv/.requirements.sha256
+project_stamp=.venv/.project.sha256
+
+wanted_requirements=$(cat requirements.txt requirements-ros.txt requirements-dev.txt | sha256sum | cut -d' ' -f1)
+if ! [ -x .venv/bin/python ] || [ "$(cat "$requirements_stamp" 2>/dev/null)" != "$wanted_requirements" ]; then
+  "$python" -m venv .venv
+  .venv/bin/python -m pip install --quiet --upgrade pip
+  .venv/bin/python -m pip install --quiet -r requirements-dev.txt
+  echo "$wanted_requirements" > "$requirements_stamp"
+  # A (re)created venv may have lost the project: install it again below.
+  rm -f "$project_stamp"
 fi
-"$python" -m venv .venv
-.venv/bin/python -m pip install --quiet --upgrade pip
-.venv/bin/python -m pip install --quiet -r requirements-dev.txt
-echo "$wanted" > "$stamp"
+
+# The project itself, editable: `import sins_ukf_core` works from any directory with
+# .venv/bin/python and the console scripts of setup.py's entry_points land in .venv/bin (pip
+# writes them from the PEP 660 wheel's metadata; setup.cfg's [develop] script_dir, which
+# ament_python needs, applies only to `setup.py develop` and so does not move them). The code is
+# the working tree's, so only setup.py and setup.cfg (entry points, packages) call for a
+# re-install. --no-build-isolation: the backend is .venv's setuptools (requirements-dev.txt),
+# nothing is fetched; --no-deps: the requirements above already hold the dependencies; -qq:
+# errors only (setuptools' notice that folders named like the packages shadow them is what is
+# meant here).
+# The dist-info test catches an install removed behind the stamp's back (pip uninstall).
+wanted_project=$(cat setup.py setup.cfg | sha256sum | cut -d' ' -f1)
+if [ "$(cat "$project_stamp" 2>/dev/null)" != "$wanted_project" ] ||
+   ! compgen -G ".venv/lib/python*/site-packages/sins_ukf_ros-*.dist-info" > /dev/null; then
+  .venv/bin/python -m pip install -qq --no-deps --no-build-isolation --editable .
+  echo "$wanted_project" > "$project_stamp"
+fi

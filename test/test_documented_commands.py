@@ -1,0 +1,564 @@
+"""Every command README.md and docs/*.md give works as written: a documented command that breaks
+(a module renamed, a flag renamed, a script moved, a file it names gone) fails here.
+
+What counts as a command:
+
+- in a fenced ``bash`` / ``sh`` block, every line that is not a comment;
+- in any fenced block, a line after a ``$ `` prompt (``console``, ``text``); in an untagged block
+  also a line that starts with a console script of setup.py or with ``.venv/bin/`` (how
+  docs/study.md writes the study's commands);
+- inline code that starts with ``.venv/bin/`` or ``make ``, or names a ``bench/*.py`` script, which
+  is run as ``.venv/bin/python bench/...`` (the README: "All from ``.venv/bin/python
+  bench/<script>.py``").
+
+A trailing backslash continues a line, a trailing ``# comment`` is not part of the command, and a
+command whose output a console block shows as ``prog: error: ...`` is documented to fail: it must
+fail with that line.
+
+How each is checked: from the root of a fresh copy of the repository (the entries git tracks,
+with their working-tree content; ``.venv`` linked in, ``../shared`` beside it), so whatever a
+command writes (bags, plots, CSV, ``docs/study``) lands in the copy; with ``.venv/bin`` first on
+PATH and no PYTHONPATH (the project must be importable through its install in the venv, not
+through pytest's ``pythonpath``); on a ROS domain of this module's own with localhost discovery.
+The runs are made before the tests, two at a time (they are mostly Python start-up and imports,
+over 40 s of CPU in all), one that starts ROS nodes at a time, each once however many documented
+commands share it. Each ``&&`` step on its own:
+
+- ``bash scripts/env.sh`` is syntax-checked, not run: it could re-install into the venv that runs
+  this test.
+- ``python -m pytest ...`` is collected (``--collect-only``), not run: the suite would run itself.
+- ``make TARGET``: the target must exist (``make -n``), and each command of its recipe is checked
+  as a documented one.
+- ``...`` in place of the arguments: run with ``--help``. ``<name>`` in a path is a pattern: it
+  must match a file.
+- a step in SHORTENED runs with the options given there, each documented option keeping its
+  place and only its value changing, so a renamed one still fails; with ``--help``, every
+  documented option must appear in the help.
+- anything else runs as written and must finish within COMMAND_TIMEOUT_S: a newly documented
+  command that takes longer fails here until SHORTENED says how to shorten it.
+
+Commands that need a real ROS 2 install (NEEDS_ROS_INSTALL) cannot run here; test/test_ros_install.py
+builds the package with colcon and starts its executables as ``ros2 run`` does. Here the
+executables they name must be console scripts of setup.py, the parameter files they name must
+exist under params/, and colcon must offer the options they use.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import os
+import re
+import shlex
+import shutil
+import signal
+import subprocess
+import tempfile
+import threading
+from collections.abc import Iterator, Mapping
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+from ros_helpers import domain_id
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = (ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")))
+VENV_BIN = ROOT / ".venv" / "bin"
+PACKAGE = "sins_ukf_ros"
+# console script name -> module, from setup.py's entry_points
+CONSOLE_SCRIPTS = dict(re.findall(r'"([\w-]+) = ([\w.]+):\w+"',
+                                  (ROOT / "setup.py").read_text(encoding="utf-8")))
+# 1..20 (not 0, the default domain of a user's own nodes): the other ROS test modules take 20..99
+# (test_ros_nodes 20, test_ros_install 40, test_bag_equivalence 60, test_ros_faults 80), each at
+# the same pid offset in one run, so no two of them meet.
+DOMAIN = domain_id(1)
+# Room for a loaded machine: the slowest command here, the demo, takes 3 to 8 s.
+COMMAND_TIMEOUT_S = 30.0
+# The repository's neighbours that documented commands read (../shared/data/...).
+SIBLINGS = ("shared",)
+
+SHELL_LANGUAGES = ("bash", "sh", "shell")
+ENV_SCRIPT = ["bash", "scripts/env.sh"]
+PLACEHOLDER = re.compile(r"<[^<>]+>")
+ERROR_LINE = re.compile(r"^[\w.-]+: error: ")
+NODE_MODULES = ("sins_ukf_ros.demo", "sins_ukf_ros.replay_node", "sins_ukf_ros.estimator_node")
+
+HELP: dict[str, str | None] = {"--help": None}
+SMALL_FULL_STUDY = {"--experiments": "E1", "--runs": "2", "--duration": "1"}
+SMALL_QUICK_STUDY = {"--runs": "2", "--duration": "1"}
+SMALL_SOAK = {"--duration": "2", "--chunk": "1", "--block": "1"}
+SMALL_PROCESS_BAG_BENCH = {"--messages": "1000", "--breakdown": "200", "--states": "16"}
+# Documented steps that take minutes as written, and the option values that make them take
+# seconds (None: an option without a value).
+SHORTENED: dict[str, dict[str, str | None]] = {
+    # 20 s of data in real time -> 1 s as fast as possible
+    ".venv/bin/python -m sins_ukf_ros.demo": {"--duration": "1", "--rate-factor": "0"},
+    # E1-E5, 50 runs of 100 s (430 s) -> E1, 2 runs of 1 s; the quick study -> 2 runs of 1 s
+    ".venv/bin/python -m sins_ukf_core.study --config params/study_paper.yaml --out docs/study":
+        SMALL_FULL_STUDY,
+    "sins-ukf-study --config params/study_paper.yaml --out docs/study": SMALL_FULL_STUDY,
+    ".venv/bin/python -m sins_ukf_core.study --experiments E1,E2 --runs 10 --duration 20 --out out/quick":
+        SMALL_QUICK_STUDY,
+    "sins-ukf-study --experiments E1,E2 --runs 10 --duration 20 --out out/quick": SMALL_QUICK_STUDY,
+    # 10 s of 819.2 Hz data -> 1 s: also the sample_bag the later bag commands read
+    ".venv/bin/python -m sins_ukf_ros.record_sim sample_bag --params params/replay.yaml --duration 10":
+        {"--duration": "1"},
+    "record_sim sample_bag --params params/replay.yaml --duration 10": {"--duration": "1"},
+    # alone, with no estimator to wait for (the replay node waits for a subscriber by default)
+    ".venv/bin/python -m sins_ukf_ros.replay_node --ros-args -p bag:=sample_bag -p rate_factor:=4.0":
+        {"-p wait_for_subscribers": "0"},
+    # the benchmarks (minutes) at the smallest sizes that still go through every stage
+    ".venv/bin/python bench/bench_step.py": {"--steps": "50", "--repeats": "1", "--filterpy-steps": "20"},
+    ".venv/bin/python bench/bench_study.py": {"--repeats": "1", "--runs": "2", "--duration": "1"},
+    ".venv/bin/python bench/bench_process_bag.py": SMALL_PROCESS_BAG_BENCH,
+    ".venv/bin/python bench/bench_process_bag.py --messages 100000 --breakdown 5000": SMALL_PROCESS_BAG_BENCH,
+    # the one-hour soak -> 2 s
+    ".venv/bin/python bench/soak.py": SMALL_SOAK,
+    ".venv/bin/python bench/soak.py --duration 120": SMALL_SOAK,
+    # several ROS processes for minutes, on a fixed --domain; test/test_ros_faults.py runs the
+    # fault scenarios at test sizes
+    ".venv/bin/python bench/bench_ros_nodes.py": HELP,
+    ".venv/bin/python bench/faults.py": HELP,
+}
+
+# Documented commands that need a real ROS 2 install (a workspace, ros2, colcon's setup.bash).
+NEEDS_ROS_INSTALL = (
+    "cd ~/ros2_ws/src && git clone <this repository> sins_ukf && cd ~/ros2_ws",
+    "colcon build --packages-select sins_ukf_ros && source install/setup.bash",
+    "ros2 run sins_ukf_ros estimator --ros-args --params-file "
+    "install/sins_ukf_ros/share/sins_ukf_ros/params/estimator.yaml",
+    "ros2 run sins_ukf_ros replay --ros-args --params-file "
+    "install/sins_ukf_ros/share/sins_ukf_ros/params/replay.yaml",
+    "ros2 run sins_ukf_ros estimator --ros-args --params-file params/estimator.yaml",
+    "ros2 run sins_ukf_ros replay --ros-args -p bag:=sample_bag -p rate_factor:=4.0 "
+    "-p wait_for_subscribers:=1",
+)
+# Where setup.py's data_files put params/*.yaml in an install prefix.
+INSTALLED_PARAMS = f"install/{PACKAGE}/share/{PACKAGE}/params/"
+
+# Documented commands that do not work as written, until the docs are fixed (strict: a fixed one
+# fails here as XPASS, so that its entry goes).
+KNOWN_BROKEN: dict[str, str] = {}
+
+# Files documented commands read that earlier documented commands write (the docs give them in
+# that order), and the command that writes each.
+PRODUCED_BY = {
+    "sample_bag": ".venv/bin/python -m sins_ukf_ros.record_sim sample_bag --params params/replay.yaml "
+                  "--duration 10",
+    "sample_out": ".venv/bin/python -m sins_ukf_ros.process_bag sample_bag --imu-topic /imu/data "
+                  "--params params/estimator.yaml --output sample_out --truth-topic /ground_truth/odometry "
+                  "--csv sample.csv --plots sample_plots",
+}
+# The docs' corrupt input: the Jackal bag cut off after its first 4 KiB, so the header record is
+# there and the index it points to is not (a download that broke off), which gives the message
+# docs/bags.md shows.
+TRUNCATED_BAG = "truncated.bag"
+JACKAL_BAG = ROOT.parent / "shared" / "data" / "robot_localization_test2.bag"
+TRUNCATED_BAG_BYTES = 4096
+PREPARED_INPUTS = (*PRODUCED_BY, TRUNCATED_BAG)
+# Options through which the documented commands name what they write.
+OUTPUT_OPTIONS = ("--output", "-o", "--out", "--csv", "--plots")
+RECORDER_MODULE = "sins_ukf_ros.record_sim"  # its first argument is the bag it writes
+
+
+@dataclass(frozen=True)
+class Documented:
+    """A command as the docs give it: continuation lines joined, no prompt, no trailing comment."""
+
+    text: str
+    where: str  # file:line of its first appearance
+    error: str | None = None  # the error line the docs show it printing
+
+
+def _normalised(text: str) -> str:
+    return " ".join(re.sub(r"\s+#.*$", "", text).split())
+
+
+def _logical_lines(lines: list[str], first_number: int) -> Iterator[tuple[int, str]]:
+    """(line number, line) with each backslash-continued line joined to the next."""
+    number, pending = first_number, ""
+    for offset, line in enumerate(lines):
+        if not pending:
+            number = first_number + offset
+        if line.endswith("\\"):
+            pending += line[:-1] + " "
+        else:
+            yield number, pending + line
+            pending = ""
+
+
+def _block_commands(path: str, language: str, lines: list[str], first_number: int) -> Iterator[Documented]:
+    logical = list(_logical_lines(lines, first_number))
+    for index, (number, line) in enumerate(logical):
+        if line.startswith("$ "):
+            output = []
+            for _, following in logical[index + 1:]:
+                if following.startswith("$ "):
+                    break
+                output.append(following)
+            shown = next((text for text in output if text.strip()), "")
+            yield Documented(_normalised(line[2:]), f"{path}:{number}",
+                             shown if ERROR_LINE.match(shown) else None)
+        elif language in SHELL_LANGUAGES and line.strip() and not line.lstrip().startswith("#"):
+            yield Documented(_normalised(line), f"{path}:{number}")
+        elif language == "" and line.startswith((".venv/bin/", *(f"{name} " for name in CONSOLE_SCRIPTS))):
+            yield Documented(_normalised(line), f"{path}:{number}")
+
+
+def _inline_command(span: str) -> str | None:
+    if span.startswith((".venv/bin/", "make ")):
+        return span
+    if re.fullmatch(r"bench/\S+\.py( .*)?", span):
+        return f".venv/bin/python {span}"
+    return None
+
+
+def _commands_in(doc: Path) -> Iterator[Documented]:
+    path = str(doc.relative_to(ROOT))
+    lines = doc.read_text(encoding="utf-8").splitlines()
+    index = 0
+    while index < len(lines):
+        fence = re.match(r"^```(\S*)\s*$", lines[index])
+        if fence:
+            end = next(i for i in range(index + 1, len(lines)) if lines[i].startswith("```"))
+            yield from _block_commands(path, fence.group(1), lines[index + 1:end], index + 2)
+            index = end + 1
+            continue
+        for span in re.findall(r"`([^`]+)`", lines[index]):
+            command = _inline_command(span)
+            if command is not None:
+                yield Documented(_normalised(command), f"{path}:{index + 1}")
+        index += 1
+
+
+def documented_commands() -> list[Documented]:
+    """Every command of the docs, once each (the first place it appears), in the docs' order."""
+    found: dict[str, Documented] = {}
+    for doc in DOCS:
+        for command in _commands_in(doc):
+            found.setdefault(command.text, command)
+    return list(found.values())
+
+
+COMMANDS = documented_commands()
+
+
+def _steps(text: str) -> list[list[str]]:
+    """The ``&&``-separated steps of a command, each as an argument vector."""
+    steps: list[list[str]] = [[]]
+    for token in shlex.split(text):
+        if token == "&&":
+            steps.append([])
+        else:
+            steps[-1].append(token)
+    return steps
+
+
+def _module(argv: list[str]) -> str | None:
+    """The Python module a step runs (``python -m M`` or a console script), if any."""
+    if argv[1:2] == ["-m"]:
+        return argv[2]
+    return CONSOLE_SCRIPTS.get(argv[0])
+
+
+def _arguments(argv: list[str]) -> list[str]:
+    """The arguments after the program (after ``python -m M`` for a module)."""
+    return argv[3:] if argv[1:2] == ["-m"] else argv[1:]
+
+
+def _shortened(argv: list[str], overrides: Mapping[str, str | None]) -> list[str]:
+    """``argv`` with each option of ``overrides`` set: its value replaced where documented, else
+    appended; ``-p NAME`` is the ROS parameter given as ``-p NAME:=VALUE``."""
+    shortened = list(argv)
+    for option, value in overrides.items():
+        if option.startswith("-p "):
+            setting = f"{option.removeprefix('-p ')}:="
+            documented = [i for i, token in enumerate(shortened) if token.startswith(setting)]
+            if documented:
+                shortened[documented[0]] = f"{setting}{value}"
+            else:
+                shortened += ["-p", f"{setting}{value}"]
+        elif option in shortened:
+            if value is not None:
+                shortened[shortened.index(option) + 1] = value
+        else:
+            shortened += [option] if value is None else [option, value]
+    return shortened
+
+
+def _written(argv: list[str]) -> set[str]:
+    """What a step names as its outputs."""
+    written = {argv[i + 1] for i, token in enumerate(argv[:-1]) if token in OUTPUT_OPTIONS}
+    if _module(argv) == RECORDER_MODULE:
+        written.update([a for a in _arguments(argv) if not a.startswith("-")][:1])
+    return written
+
+
+def _inputs(argv: list[str], documented_error: str | None) -> frozenset[str]:
+    """The prepared files a step's copy gets: those it names (``bag:=NAME`` included) and reads.
+
+    A step the docs show failing gets every prepared file it names, outputs included: the docs
+    show it after the commands that made them, and what it refuses is about them (an output that
+    exists already)."""
+    named = {value for token in argv for value in (token, token.partition(":=")[2])
+             if value in PREPARED_INPUTS}
+    return frozenset(named if documented_error else named - _written(argv))
+
+
+@dataclass(frozen=True)
+class Run:
+    """A program to run from the root of a fresh copy of the repository."""
+
+    argv: tuple[str, ...]
+    assignments: tuple[tuple[str, str], ...] = ()  # NAME=value before the program
+    inputs: frozenset[str] = frozenset()  # the prepared files the copy gets
+
+    @property
+    def starts_ros_nodes(self) -> bool:
+        return _module(list(self.argv)) in NODE_MODULES and "--help" not in self.argv
+
+
+@dataclass(frozen=True)
+class Ran:
+    run: Run
+    workspace: Path
+    returncode: int | None = None
+    stdout: str = ""
+    stderr: str = ""
+    problem: str | None = None  # why there is no exit status
+
+    def report(self) -> str:
+        return (f"ran {shlex.join(self.run.argv)} in {self.workspace}: exit {self.returncode}\n"
+                f"stdout: {self.stdout[-2000:]}\nstderr: {self.stderr[-3000:]}")
+
+
+def _split_assignments(step: list[str]) -> tuple[dict[str, str], list[str]]:
+    """The ``NAME=value`` settings before a step's program, and the rest."""
+    settings = list(itertools.takewhile(lambda token: re.fullmatch(r"[A-Z_][A-Z0-9_]*=.*", token), step))
+    return dict(token.partition("=")[::2] for token in settings), step[len(settings):]
+
+
+def _patterns(argv: list[str]) -> list[str]:
+    return [token for token in argv if PLACEHOLDER.search(token)]
+
+
+def _is_run(argv: list[str]) -> bool:
+    """Whether a step is checked by running it: all but the env script, make and patterns."""
+    return argv != ENV_SCRIPT and argv[0] != "make" and not _patterns(argv)
+
+
+def _run_for(argv: list[str], assignments: Mapping[str, str], documented_error: str | None) -> Run:
+    if argv[-1] == "...":
+        argv = [*argv[:-1], "--help"]
+    if argv[1:3] == ["-m", "pytest"]:
+        argv = [*argv, "--collect-only"]
+    shortened = _shortened(argv, SHORTENED.get(shlex.join(argv), {}))
+    return Run(tuple(shortened), tuple(sorted(assignments.items())), _inputs(argv, documented_error))
+
+
+def _planned_runs(command: Documented) -> Iterator[Run]:
+    """The runs a documented command's check needs (but those of make recipes, known only then)."""
+    if command.text in NEEDS_ROS_INSTALL:
+        return
+    for step in _steps(command.text):
+        assignments, argv = _split_assignments(step)
+        if _is_run(argv):
+            yield _run_for(argv, assignments, command.error)
+
+
+def _producer(name: str) -> Run:
+    (step,) = _steps(PRODUCED_BY[name])
+    return _run_for(step, {}, None)
+
+
+def _environment(assignments: Mapping[str, str]) -> dict[str, str]:
+    env = {name: value for name, value in os.environ.items()
+           if name not in ("PYTHONPATH", "ROS_STATIC_PEERS", "ROS_LOCALHOST_ONLY")}
+    env.update(PATH=f"{VENV_BIN}{os.pathsep}{os.environ.get('PATH', '')}", ROS_DOMAIN_ID=str(DOMAIN),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    return env | dict(assignments)
+
+
+class Runner:
+    """Runs each Run once, in a fresh copy of the repository, and keeps what it did (the demo, the
+    soak, a make recipe's command recur in several documented commands)."""
+
+    def __init__(self, base: Path) -> None:
+        self._base = base
+        listed = subprocess.run(["git", "-C", str(ROOT), "ls-files", "-z"], capture_output=True, text=True,
+                                check=True).stdout
+        # the checkout as cloned: the entries git tracks (dot files are no command's business)
+        self._top_level = sorted({path.split("/")[0] for path in listed.split("\0")
+                                  if path and not path.startswith(".")})
+        self._ran: dict[Run, Ran] = {}
+        self._ran_lock = threading.Lock()
+        # one run that starts nodes at a time: two on one domain would hear each other
+        self._ros_lock = threading.Lock()
+
+    def ran(self, run: Run) -> Ran:
+        with self._ran_lock:
+            done = self._ran.get(run)
+        if done is None:
+            done = self._execute(run)
+            with self._ran_lock:
+                self._ran[run] = done
+        return done
+
+    def _workspace(self, inputs: frozenset[str]) -> Path:
+        base = Path(tempfile.mkdtemp(dir=self._base))
+        root = base / ROOT.name
+        root.mkdir()
+        for name in self._top_level:
+            source = ROOT / name
+            if source.is_dir():
+                shutil.copytree(source, root / name,
+                                ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+            elif source.exists():
+                shutil.copy2(source, root / name)
+        (root / ".venv").symlink_to(ROOT / ".venv")
+        for sibling in SIBLINGS:
+            if (ROOT.parent / sibling).exists():
+                (base / sibling).symlink_to(ROOT.parent / sibling)
+        for name in sorted(inputs):
+            if name == TRUNCATED_BAG:
+                (root / name).write_bytes(JACKAL_BAG.read_bytes()[:TRUNCATED_BAG_BYTES])
+            else:
+                made = self.ran(_producer(name)).workspace / name
+                if made.exists():  # else the producer's own test says why, and this run fails for it
+                    shutil.copytree(made, root / name)
+        return root
+
+    def _execute(self, run: Run) -> Ran:
+        workspace = self._workspace(run.inputs)
+        with self._ros_lock if run.starts_ros_nodes else contextlib.nullcontext():
+            try:
+                # its own session, so that what it starts (the demo's estimator process) goes with it
+                process = subprocess.Popen(run.argv, cwd=workspace, env=_environment(dict(run.assignments)),
+                                           text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                           start_new_session=True)
+            except FileNotFoundError:
+                return Ran(run, workspace, problem="no such program (is .venv set up?)")
+            try:
+                stdout, stderr = process.communicate(timeout=COMMAND_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, signal.SIGKILL)
+                stdout, stderr = process.communicate()
+                return Ran(run, workspace, None, stdout, stderr, problem=(
+                    f"took longer than {COMMAND_TIMEOUT_S:g} s: give it its smallest arguments in SHORTENED"))
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(process.pid, signal.SIGKILL)  # anything it left behind
+            return Ran(run, workspace, process.returncode, stdout, stderr)
+
+
+@pytest.fixture(scope="module")
+def runner(request, tmp_path_factory) -> Runner:
+    """A Runner that has already made every run the selected commands need, two at a time (the
+    machine's two cores; one after the other they take twice as long)."""
+    runner = Runner(tmp_path_factory.mktemp("commands"))
+    selected = [item.callspec.params["command"] for item in request.session.items
+                if item.module is request.module and hasattr(item, "callspec")]
+    runs = list(dict.fromkeys(run for command in selected for run in _planned_runs(command)))
+    # The prepared inputs first: runs that read them copy them from there.
+    for name in sorted({name for run in runs for name in run.inputs} - {TRUNCATED_BAG}):
+        runner.ran(_producer(name))
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        list(pool.map(runner.ran, runs))
+    return runner
+
+
+def _check_step(step: list[str], documented_error: str | None, runner: Runner) -> None:
+    """One step, run or checked as the module docstring says."""
+    assignments, argv = _split_assignments(step)
+    if argv == ENV_SCRIPT:
+        syntax = subprocess.run(["bash", "-n", str(ROOT / "scripts" / "env.sh")], capture_output=True,
+                                text=True, check=False)
+        assert syntax.returncode == 0, syntax.stderr
+    elif argv[0] == "make":
+        _check_make_target(argv, runner)
+    elif _patterns(argv):
+        for token in _patterns(argv):
+            assert list(ROOT.glob(PLACEHOLDER.sub("*", token))), f"{token}: matches no file"
+    else:
+        _check_ran(runner.ran(_run_for(argv, assignments, documented_error)), argv, documented_error)
+
+
+def _check_ran(ran: Ran, documented_argv: list[str], documented_error: str | None) -> None:
+    assert ran.problem is None, f"{shlex.join(ran.run.argv)}: {ran.problem}\n{ran.report()}"
+    if documented_error:
+        assert ran.returncode != 0 and documented_error in ran.stderr.splitlines(), (
+            f"documented to fail with: {documented_error}\n{ran.report()}")
+    else:
+        assert ran.returncode == 0, ran.report()
+    if "--help" in ran.run.argv and "--help" not in documented_argv:
+        for option in (token for token in documented_argv if token.startswith("--")):
+            assert option in ran.stdout, f"{option} is not in the help\n{ran.report()}"
+
+
+def _check_make_target(argv: list[str], runner: Runner) -> None:
+    """The target exists, and each command of its recipe works as a documented command would."""
+    recipe = runner.ran(Run(("make", "-n", *argv[1:])))
+    assert recipe.returncode == 0, recipe.report()
+    for line in recipe.stdout.splitlines():
+        # What a pipe feeds (the soak's `| tee docs/soak.txt`) only keeps a copy of the output.
+        _check_step(shlex.split(line.split("|")[0]), None, runner)
+
+
+def _params_source(path: str) -> Path:
+    """The file under params/ that a parameter file path names, in the source tree or installed."""
+    for prefix in (INSTALLED_PARAMS, "params/"):
+        if path.startswith(prefix):
+            return ROOT / "params" / path.removeprefix(prefix)
+    pytest.fail(f"{path}: neither params/ nor {INSTALLED_PARAMS}")
+
+
+def _check_without_ros(argv: list[str]) -> None:
+    """What can be checked here of a step that needs a ROS 2 install."""
+    match argv:
+        case ["ros2", "run", package, executable, *arguments]:
+            assert package == PACKAGE
+            assert executable in CONSOLE_SCRIPTS, f"{executable}: not a console script of setup.py"
+            for option, value in itertools.pairwise(arguments):
+                if option == "--params-file":
+                    assert _params_source(value).is_file(), f"{value}: no such file under params/"
+        case ["colcon", "build", *arguments]:
+            assert arguments[arguments.index("--packages-select") + 1] == PACKAGE
+            assert f"<name>{PACKAGE}</name>" in (ROOT / "package.xml").read_text(encoding="utf-8")
+            offered = subprocess.run([str(VENV_BIN / "colcon"), "build", "--help"], capture_output=True,
+                                     text=True, timeout=COMMAND_TIMEOUT_S, check=True).stdout
+            for option in (token for token in arguments if token.startswith("--")):
+                assert option in offered, f"colcon build has no {option} (requirements-dev.txt)"
+        case ["git", "clone", *_]:
+            # what the clone gives colcon to find: the package at the repository's top
+            assert (ROOT / "package.xml").is_file() and (ROOT / "setup.py").is_file()
+        case ["source", "install/setup.bash"] | ["cd", _]:
+            pass  # colcon's own output, and the user's workspace
+        case _:
+            pytest.fail(f"{shlex.join(argv)}: nothing known to check without ROS")
+
+
+@pytest.mark.parametrize("command", [
+    pytest.param(command, id=command.text, marks=[
+        *([pytest.mark.ros] if any(run.starts_ros_nodes for run in _planned_runs(command)) else []),
+        *([pytest.mark.xfail(strict=True, reason=KNOWN_BROKEN[command.text])]
+          if command.text in KNOWN_BROKEN else [])])
+    for command in COMMANDS])
+def test_documented_command_works(command: Documented, runner: Runner):
+    for step in _steps(command.text):
+        if command.text in NEEDS_ROS_INSTALL:
+            _check_without_ros(step)
+        else:
+            _check_step(step, command.error, runner)
+
+
+def test_every_doc_gives_commands_and_every_table_entry_is_documented():
+    """The extraction finds the docs' commands, and no table keeps an entry the docs dropped."""
+    sources = {command.where.split(":")[0] for command in COMMANDS}
+    assert sources == {str(doc.relative_to(ROOT)) for doc in DOCS}
+    documented = {command.text for command in COMMANDS}
+    steps = {shlex.join(argv) for command in COMMANDS for argv in _steps(command.text)}
+    assert set(NEEDS_ROS_INSTALL) <= documented
+    assert set(KNOWN_BROKEN) <= documented
+    assert set(PRODUCED_BY.values()) <= documented
+    assert set(SHORTENED) <= steps
