@@ -4,13 +4,16 @@
 #
 # Every parameter the node declares is listed, with its unit (in the name), range, whether it can
 # change at run time (ros2 param set) and its default in the code. Values below are the code defaults
-# except where a note says otherwise (the origin and the sensor noise are set for the replay node's
-# simulated ADIS16354, so `replay` + `estimator` with this file agree out of the box).
+# except where a note says otherwise (the sensor ranges are the simulated ADIS16354's). The defaults
+# match the replay node's: its start point and its ADIS16354's noise, so the two nodes started bare
+# or with their files share the world frame and agree.
 # Write floating-point values with a decimal point: ROS parameters are typed, 200 is an integer.
 # Parameters that cannot change at run time are accepted by `ros2 param set` but wait for the
 # `reset` service (the node logs it and lists them under "pending reset for" in /diagnostics);
 # read-only node parameters and invalid values are refused at run time with the reason.
-estimator:
+# The key /** applies the file to the node whatever its name or namespace (-r __node:=ins,
+# -r __ns:=/robot1).
+/**:
   ros__parameters:
     # --- Node: frames, topics, output --------------------------------------------------------------
     # frame_id of the odometry pose: ENU at the initial geodetic position. Read-only (start-up
@@ -65,9 +68,10 @@ estimator:
     log_throttle_s: 5.0
 
     # --- Filter structure --------------------------------------------------------------------------
-    # 16: [r, v, q, f, w]; 28: adds accelerometer/gyro scale factors and biases. One of: 16, 28. Set
-    # at run time: takes effect at the next reset. Default 16.
-    states: 16
+    # 16: [r, v, q, f, w] (ideal sensors: overconfident on a real one, whose biases it cannot
+    # represent); 28: adds accelerometer/gyro scale factors and biases. One of: 16, 28. Set at run
+    # time: takes effect at the next reset. Default 28.
+    states: 28
 
     # Attitude treatment in the sigma points: multiplicative (3-parameter error) or additive (the
     # paper's quaternion components). One of: multiplicative, additive. Set at run time: takes
@@ -102,19 +106,17 @@ estimator:
     # next reset. Default 100.
     levelling_samples: 100
 
-    # Geodetic latitude of the start point, deg (also the ENU frame origin). Range [-90, 90]. Set at
-    # run time: takes effect at the next reset. Default 45.0. Set here to the replay node's default
-    # start point (the paper's scenario).
+    # Geodetic latitude of the start point, deg (also the ENU frame origin; the default is the
+    # replay node's default start point, the paper's scenario). Range [-90, 90]. Set at run time:
+    # takes effect at the next reset. Default 55.0.
     initial_latitude_deg: 55.0
 
     # Longitude of the start point, deg. Range [-180, 180]. Set at run time: takes effect at the
-    # next reset. Default 0.0. Set here to the replay node's default start point (the paper's
-    # scenario).
+    # next reset. Default 37.0.
     initial_longitude_deg: 37.0
 
     # Ellipsoidal height of the start point, m. Range [-10000, 1e+07]. Set at run time: takes effect
-    # at the next reset. Default 0.0. Set here to the replay node's default start point (the paper's
-    # scenario).
+    # at the next reset. Default 200.0.
     initial_height_m: 200.0
 
     # Initial velocity in the ENU frame, m/s. 3 values, each in [-10000, 10000]. Set at run time:
@@ -180,14 +182,13 @@ estimator:
     gyro_bias_random_walk_rad_s_per_sqrt_s: 1.0e-05
 
     # --- Measurement noise and sensor ranges -------------------------------------------------------
-    # Std of one accelerometer reading at the IMU output rate (density x sqrt(rate)), m/s^2. Range
-    # [1e-06, 1000]. Changes at run time. Default 0.05. Set here to the simulated ADIS16354 at 819.2
-    # Hz (params/adis16354.yaml: noise density times sqrt(819.2 Hz)).
+    # Std of one accelerometer reading at the IMU output rate (density x sqrt(rate)), m/s^2 (the
+    # default: the ADIS16354 at 819.2 Hz, params/adis16354.yaml's noise density times sqrt(819.2 Hz)).
+    # Range [1e-06, 1000]. Changes at run time. Default 0.073.
     accel_noise_std_m_s2: 0.073
 
-    # Std of one gyro reading at the IMU output rate, rad/s. Range [1e-08, 100]. Changes at run
-    # time. Default 0.01. Set here to the simulated ADIS16354 at 819.2 Hz (params/adis16354.yaml:
-    # noise density times sqrt(819.2 Hz)).
+    # Std of one gyro reading at the IMU output rate, rad/s (the default: the ADIS16354 at 819.2 Hz).
+    # Range [1e-08, 100]. Changes at run time. Default 0.025.
     gyro_noise_std_rad_s: 0.025
 
     # A reading with any accelerometer axis at or beyond this is saturated: predict only, m/s^2.

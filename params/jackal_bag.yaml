@@ -5,16 +5,17 @@
 #       --output jackal_out
 #
 # Same parameter names as params/estimator.yaml (documented there); every key not listed keeps the
-# node's default. Only what differs for this robot and its IMU is set:
-estimator:
+# node's default. The key /** applies the file to the node whatever its name or namespace. Only what
+# differs for this robot and its IMU is set:
+/**:
   ros__parameters:
     states: 16
     # The robot stands still for the first ~1.2 s: level from the first second (50 readings); yaw
     # is unknown (no magnetometer, no GNSS), so 0 (body x = East) by convention.
     init_mode: static_levelling
     levelling_samples: 50
-    # Where the bag was recorded is not known; 45 deg N is the code default. Over a minute the
-    # difference in gravity and Earth rate is far below this IMU's noise.
+    # Where the bag was recorded is not known: 45 deg N, mid-latitude. Over a minute the difference
+    # in gravity and Earth rate is far below this IMU's noise.
     initial_latitude_deg: 45.0
     initial_longitude_deg: 0.0
     initial_height_m: 0.0

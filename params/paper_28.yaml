@@ -6,7 +6,8 @@
 #
 # Same parameters as params/estimator.yaml (documented the same way); values differing from the code
 # default carry a note.
-estimator:
+# The key /** applies the file to the node whatever its name or namespace.
+/**:
   ros__parameters:
     # --- Node: frames, topics, output --------------------------------------------------------------
     # frame_id of the odometry pose: ENU at the initial geodetic position. Read-only (start-up
@@ -61,8 +62,9 @@ estimator:
     log_throttle_s: 5.0
 
     # --- Filter structure --------------------------------------------------------------------------
-    # 16: [r, v, q, f, w]; 28: adds accelerometer/gyro scale factors and biases. One of: 16, 28. Set
-    # at run time: takes effect at the next reset. Default 16. The paper's 28 states: adds scale
+    # 16: [r, v, q, f, w] (ideal sensors: overconfident on a real one, whose biases it cannot
+    # represent); 28: adds accelerometer/gyro scale factors and biases. One of: 16, 28. Set at run
+    # time: takes effect at the next reset. Default 28. The paper's 28 states: adds scale
     # factors and biases.
     states: 28
 
@@ -100,19 +102,17 @@ estimator:
     # next reset. Default 100.
     levelling_samples: 100
 
-    # Geodetic latitude of the start point, deg (also the ENU frame origin). Range [-90, 90]. Set at
-    # run time: takes effect at the next reset. Default 45.0. Set here to the replay node's default
-    # start point (the paper's scenario).
+    # Geodetic latitude of the start point, deg (also the ENU frame origin; the default is the
+    # replay node's default start point, the paper's scenario). Range [-90, 90]. Set at run time:
+    # takes effect at the next reset. Default 55.0.
     initial_latitude_deg: 55.0
 
     # Longitude of the start point, deg. Range [-180, 180]. Set at run time: takes effect at the
-    # next reset. Default 0.0. Set here to the replay node's default start point (the paper's
-    # scenario).
+    # next reset. Default 37.0.
     initial_longitude_deg: 37.0
 
     # Ellipsoidal height of the start point, m. Range [-10000, 1e+07]. Set at run time: takes effect
-    # at the next reset. Default 0.0. Set here to the replay node's default start point (the paper's
-    # scenario).
+    # at the next reset. Default 200.0.
     initial_height_m: 200.0
 
     # Initial velocity in the ENU frame, m/s. 3 values, each in [-10000, 10000]. Set at run time:
@@ -181,14 +181,13 @@ estimator:
     gyro_bias_random_walk_rad_s_per_sqrt_s: 4.0e-05
 
     # --- Measurement noise and sensor ranges -------------------------------------------------------
-    # Std of one accelerometer reading at the IMU output rate (density x sqrt(rate)), m/s^2. Range
-    # [1e-06, 1000]. Changes at run time. Default 0.05. Set here to the simulated ADIS16354 at 819.2
-    # Hz (params/adis16354.yaml: noise density times sqrt(819.2 Hz)).
+    # Std of one accelerometer reading at the IMU output rate (density x sqrt(rate)), m/s^2 (the
+    # default: the ADIS16354 at 819.2 Hz, params/adis16354.yaml's noise density times sqrt(819.2 Hz)).
+    # Range [1e-06, 1000]. Changes at run time. Default 0.073.
     accel_noise_std_m_s2: 0.073
 
-    # Std of one gyro reading at the IMU output rate, rad/s. Range [1e-08, 100]. Changes at run
-    # time. Default 0.01. Set here to the simulated ADIS16354 at 819.2 Hz (params/adis16354.yaml:
-    # noise density times sqrt(819.2 Hz)).
+    # Std of one gyro reading at the IMU output rate, rad/s (the default: the ADIS16354 at 819.2 Hz).
+    # Range [1e-08, 100]. Changes at run time. Default 0.025.
     gyro_noise_std_rad_s: 0.025
 
     # A reading with any accelerometer axis at or beyond this is saturated: predict only, m/s^2.

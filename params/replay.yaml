@@ -7,7 +7,8 @@
 # The estimator shares the truth's world frame when its initial_latitude_deg, initial_longitude_deg
 # and initial_height_m equal the trajectory's lat_deg, lon_deg, h_m (params/estimator.yaml does, for
 # the defaults here).
-replay:
+# The key /** applies the file to the node whatever its name or namespace.
+/**:
   ros__parameters:
     # --- Sensor -------------------------------------------------------------------------------------
     # YAML file of the IMU profile (the keys of params/adis16354.yaml); empty: the built-in ADIS16354
@@ -69,15 +70,17 @@ replay:
     # Default 0.0.
     start_stamp_s: 0.0
 
-    # Wait until imu/data has this many subscribers before publishing (0: do not wait). Default 0.
-    wait_for_subscribers: 0
+    # Wait until imu/data has this many subscribers before publishing (0: do not wait: a reading
+    # published before the estimator listens is lost, and the estimator then starts at rest on a
+    # moving vehicle). Default 1.
+    wait_for_subscribers: 1
 
     # Give up waiting for subscribers after this long and start anyway, s. Default 30.0.
     wait_timeout_s: 30.0
 
-    # Wait this long before publishing, after the subscribers (discovery of the other direction), s.
-    # Default 0.0.
-    start_delay_s: 0.0
+    # Wait this long before publishing, after the subscribers, s: the subscriber matches the
+    # publisher a moment after the publisher sees it, and best effort resends nothing. Default 0.5.
+    start_delay_s: 0.5
 
     # End the process after the last message. Default true.
     exit_when_done: true

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -45,8 +46,9 @@ class EstimatorConfig:
     """Configuration of :class:`sins_ukf_core.estimator.Estimator` (see ``params/estimator.yaml``)."""
 
     # Filter structure
-    states: int = field(default=16, metadata=_meta(
-        "16: [r, v, q, f, w]; 28: adds accelerometer/gyro scale factors and biases", choices=STATE_SIZES))
+    states: int = field(default=28, metadata=_meta(
+        "16: [r, v, q, f, w] (ideal sensors: overconfident on a real one, whose biases it cannot "
+        "represent); 28: adds accelerometer/gyro scale factors and biases", choices=STATE_SIZES))
     attitude: str = field(default="multiplicative", metadata=_meta(
         "attitude treatment in the sigma points: multiplicative (3-parameter error) or additive "
         "(the paper's quaternion components)", choices=ATTITUDE_TREATMENTS))
@@ -67,11 +69,12 @@ class EstimatorConfig:
         "initial_rpy_deg", choices=INIT_MODES))
     levelling_samples: int = field(default=100, metadata=_meta(
         "readings averaged by static levelling", 1, 1_000_000))
-    initial_latitude_deg: float = field(default=45.0, metadata=_meta(
-        "geodetic latitude of the start point, deg (also the ENU frame origin)", -90.0, 90.0))
-    initial_longitude_deg: float = field(default=0.0, metadata=_meta(
+    initial_latitude_deg: float = field(default=55.0, metadata=_meta(
+        "geodetic latitude of the start point, deg (also the ENU frame origin; the default is the "
+        "replay node's default start point)", -90.0, 90.0))
+    initial_longitude_deg: float = field(default=37.0, metadata=_meta(
         "longitude of the start point, deg", -180.0, 180.0))
-    initial_height_m: float = field(default=0.0, metadata=_meta(
+    initial_height_m: float = field(default=200.0, metadata=_meta(
         "ellipsoidal height of the start point, m", -1e4, 1e7))
     initial_velocity_enu_m_s: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0], metadata=_meta(
         "initial velocity in the ENU frame, m/s", -1e4, 1e4, length=3))
@@ -109,11 +112,13 @@ class EstimatorConfig:
         "28 states: gyro bias random walk, rad/s/sqrt(s)", 0.0, 1.0, runtime=True))
 
     # Measurement noise
-    accel_noise_std_m_s2: float = field(default=0.05, metadata=_meta(
-        "std of one accelerometer reading at the IMU output rate (density x sqrt(rate)), m/s^2",
+    accel_noise_std_m_s2: float = field(default=0.073, metadata=_meta(
+        "std of one accelerometer reading at the IMU output rate (density x sqrt(rate)), m/s^2 "
+        "(the default: the ADIS16354 at 819.2 Hz)",
         MIN_ACCEL_NOISE_STD_M_S2, 1e3, runtime=True))
-    gyro_noise_std_rad_s: float = field(default=0.01, metadata=_meta(
-        "std of one gyro reading at the IMU output rate, rad/s", MIN_GYRO_NOISE_STD_RAD_S, 1e2,
+    gyro_noise_std_rad_s: float = field(default=0.025, metadata=_meta(
+        "std of one gyro reading at the IMU output rate, rad/s (the default: the ADIS16354 at 819.2 Hz)",
+        MIN_GYRO_NOISE_STD_RAD_S, 1e2,
         runtime=True))
     accel_range_m_s2: float = field(default=160.0, metadata=_meta(
         "a reading with any accelerometer axis at or beyond this is saturated: predict only, m/s^2",
@@ -222,7 +227,17 @@ def _coerce(name: str, value: Any) -> Any:
 
 
 def load_parameter_mapping(path: str | Path, section: str | None = None) -> dict[str, Any]:
-    """The parameters of a YAML file: a flat mapping, or one node's ``ros__parameters``."""
+    """The parameters of a YAML file: a flat mapping, or one node's ``ros__parameters``.
+
+    In the ROS form the top-level keys are node names as ROS 2 reads them (rcl's parameter-file
+    rules): a fully qualified name (``/ns/estimator``), a bare one (``estimator``: rcl puts it
+    in the root namespace), or a pattern with wildcards, ``/**`` for any number of namespace
+    levels and ``*`` for one name token (``/**:`` is every node: the convention for a file
+    meant for one node whatever it is named or wherever it runs).
+    ``section`` is the node's name, fully qualified or bare (bare: the root namespace); every key
+    that matches it contributes, later keys overriding earlier ones, as rcl merges them. Without
+    ``section`` the file must hold exactly one key.
+    """
     path = Path(path)
     try:
         with open(path, encoding="utf-8") as stream:
@@ -241,7 +256,30 @@ def load_parameter_mapping(path: str | Path, section: str | None = None) -> dict
     if section is None:
         if len(nodes) != 1:
             raise ConfigError(f"{path}: several nodes ({', '.join(nodes)}); name one")
-        section = next(iter(nodes))
-    if section not in nodes:
+        return dict(next(iter(nodes.values()))["ros__parameters"] or {})
+    matching = [key for key in nodes if node_name_matches(key, section)]
+    if not matching:
         raise ConfigError(f"{path}: no node {section!r} (has {', '.join(nodes)})")
-    return dict(nodes[section]["ros__parameters"] or {})
+    merged: dict[str, Any] = {}
+    for key in matching:
+        merged.update(nodes[key]["ros__parameters"] or {})
+    return merged
+
+
+def node_name_matches(pattern: str, node: str) -> bool:
+    """Whether a parameter file's node key ``pattern`` applies to the node ``node`` (fully
+    qualified, or bare for the root namespace), by rcl's rules: ``/**`` stands for any number of
+    ``/token`` levels (none included), ``*`` for one token; a key without a leading ``/`` is in
+    the root namespace."""
+    def qualified(name: str) -> str:
+        return name if name.startswith("/") else "/" + name
+    regex = ""
+    rest = qualified(pattern)
+    while rest:
+        if rest.startswith("/**"):
+            regex, rest = regex + "(/[^/]+)*", rest[3:]
+        elif rest[0] == "*":
+            regex, rest = regex + "[^/]+", rest[1:]
+        else:
+            regex, rest = regex + re.escape(rest[0]), rest[1:]
+    return re.fullmatch(regex, qualified(node)) is not None

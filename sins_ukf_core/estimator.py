@@ -34,9 +34,9 @@ from .ukf import SigmaPointFilter, symmetrize
 REJECTION_REASONS = ("non_finite", "stale_stamp", "duplicate_stamp", "bad_covariance", "numerical")
 """Reasons a reading is refused (state and stamp untouched)."""
 EVENTS = ("saturated", "sub_stepped", "reinitialised")
+"""Things that happen to accepted readings and are counted too."""
 _MIN_MEASUREMENT_VARIANCE = np.array([MIN_ACCEL_NOISE_STD_M_S2**2] * 3 + [MIN_GYRO_NOISE_STD_RAD_S**2] * 3)
 """A reading's own covariance below these (``[accel, gyro]``) is refused as ``bad_covariance``."""
-"""Things that happen to accepted readings and are counted too."""
 
 
 @dataclass(frozen=True)

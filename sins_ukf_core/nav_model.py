@@ -102,7 +102,7 @@ class ProcessNoise:
     angular_rate_rad_s_per_sqrt_s: float = 0.05
     scale_factor_per_sqrt_s: float = 1e-6
     accel_bias_m_s2_per_sqrt_s: float = 1e-4
-    gyro_bias_rad_s_per_sqrt_s: float = 1e-6
+    gyro_bias_rad_s_per_sqrt_s: float = 1e-5
 
 
 def _rk4_body_factor(w: np.ndarray, dt: float) -> np.ndarray:

@@ -93,13 +93,21 @@ class NodeSetup:
 def load_node_setup(path: str | Path, section: str = "estimator") -> NodeSetup:
     """The estimator config, the runner options and the frames from the node's parameter file.
 
-    The file is the node's own (``estimator: ros__parameters: {...}``, or a flat mapping); the
+    The file is the node's own (``/**: ros__parameters: {...}`` or any key that applies to a node
+    named ``section``, a file with one node of another name, or a flat mapping); the
     node-only keys are the node's :data:`~sins_ukf_ros.estimator_core.NODE_PARAMETERS`, with the
     node's defaults, and are checked with the node's own checks. Raises ``ConfigError``.
     """
-    chosen = section if _has_section(path, section) else None
-    data = load_parameter_mapping(path, chosen)
-    config = EstimatorConfig.from_yaml(path, chosen, other_keys=NODE_PARAMETERS)
+    try:
+        data = load_parameter_mapping(path, section)
+    except ConfigError as error:
+        if "no node" not in str(error):
+            raise
+        data = load_parameter_mapping(path, None)  # a file written for a node of another name
+    try:
+        config = EstimatorConfig.from_dict({k: v for k, v in data.items() if k not in NODE_PARAMETERS})
+    except ConfigError as error:
+        raise ConfigError(f"{path}: {error}") from None
     values = {name: data.get(name, default) for name, (default, _, _) in NODE_PARAMETERS.items()}
     try:
         check_node_parameters(values)
@@ -107,17 +115,6 @@ def load_node_setup(path: str | Path, section: str = "estimator") -> NodeSetup:
         raise ConfigError(f"{path}: {error}") from None
     options = runner_options_from_parameters(values)
     return NodeSetup(config, options, values["world_frame"], values["base_link_frame"])
-
-
-def _has_section(path: str | Path, section: str) -> bool:
-    try:
-        import yaml
-
-        with open(path, encoding="utf-8") as stream:
-            raw = yaml.safe_load(stream)
-    except Exception:
-        return False  # load_parameter_mapping reports it properly
-    return isinstance(raw, dict) and isinstance(raw.get(section), dict) and "ros__parameters" in raw[section]
 
 
 @dataclass
@@ -129,7 +126,6 @@ class TruthTrack:
     q: np.ndarray
     linear: np.ndarray
     angular: np.ndarray
-    frame_id: str
 
     def at(self, t_ns: int, max_gap_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
         """Truth interpolated to ``t_ns``; None outside the span or inside a long gap."""
@@ -172,7 +168,6 @@ class Summary:
     errors_m: list[np.ndarray] = field(default_factory=list, repr=False)
     sigmas_m: list[np.ndarray] = field(default_factory=list, repr=False)
     elapsed_s: float = 0.0
-    frame_note: str | None = None
 
     @property
     def rejected_total(self) -> int:
@@ -219,8 +214,6 @@ class Summary:
                   f"within 3 sigma on all axes {inside:.1f} % of the time\n")
             else:
                 w(", no estimate within its span\n")
-            if self.frame_note:
-                w(f"note:       {self.frame_note}\n")
         return out.getvalue()
 
 
@@ -340,17 +333,20 @@ def _save(fig: Any, path: Path) -> Path:
     return path
 
 
-def _read_truth(bag: InputBag, info: Any) -> tuple[TruthTrack, list[tuple[Any, int, bytes]]]:
+def _read_truth(bag: InputBag, info: Any,
+                world_frame: str) -> tuple[TruthTrack, list[tuple[Any, int, bytes]]]:
+    """The truth topic ``info`` of ``bag`` as a track, and its raw messages to copy; raises
+    :class:`BagError` if a pose is in another frame than ``world_frame``."""
     raws = list(bag.raw_messages([info]))
     stamps, pos, qs, lin, ang = [], [], [], [], []
-    frame = ""
+    frames: set[str] = set()
     for conn, t_ns, raw in raws:
-        values = cv.odometry_from_msg(bag.decode(conn, raw, t_ns))
+        msg = bag.decode(conn, raw, t_ns)
+        values = cv.odometry_from_msg(msg)
         numbers = np.concatenate((values["position"], values["q"], values["linear"], values["angular"]))
         if not np.isfinite(numbers).all() or np.linalg.norm(values["q"]) == 0.0:
             continue  # a truth sample that cannot be compared with
-        if not frame:
-            frame = str(bag.decode(conn, raw, t_ns).header.frame_id)
+        frames.add(str(msg.header.frame_id))
         stamps.append(int(values["stamp_ns"]))
         pos.append(values["position"])
         qs.append(quat.normalize(values["q"]))
@@ -358,8 +354,14 @@ def _read_truth(bag: InputBag, info: Any) -> tuple[TruthTrack, list[tuple[Any, i
         ang.append(values["angular"])
     order = np.argsort(np.array(stamps, dtype=np.int64), kind="stable")
     arr = lambda x, n: np.array(x, dtype=float).reshape(-1, n)[order]  # noqa: E731
+    if frames - {world_frame}:
+        # Another frame (a robot's wheel odometry, a map): the difference would be reported as an
+        # "error" that measures nothing.
+        raise BagError(f"--truth-topic {info.name}: its poses are in frame(s) "
+                       f"{', '.join(repr(f) for f in sorted(frames))}, the estimate's in {world_frame!r} "
+                       f"(world_frame of --params): a truth must be in the estimator's world frame")
     track = TruthTrack(np.array(stamps, dtype=np.int64)[order], arr(pos, 3), arr(qs, 4), arr(lin, 3),
-                       arr(ang, 3), frame)
+                       arr(ang, 3))
     return track, raws
 
 
@@ -579,7 +581,7 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
         truth: TruthTrack | None = None
         truth_raws: list[tuple[Any, int, bytes]] = []
         if truth_info is not None:
-            truth, truth_raws = _read_truth(bag, truth_info)
+            truth, truth_raws = _read_truth(bag, truth_info, setup.world_frame)
             summary.truth_messages = len(truth_raws)
         max_gap_ns = round(truth_max_gap_s * 1e9)
         world_frame, child = setup.world_frame, setup.base_link_frame
@@ -647,9 +649,6 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
             if totals.final_lla is not None:
                 lat, lon, h = totals.final_lla
                 summary.final_lla_deg = (math.degrees(lat), math.degrees(lon), h)
-            if truth is not None and truth.frame_id and truth.frame_id != world_frame:
-                summary.frame_note = (f"truth frame {truth.frame_id!r} differs from the estimate's "
-                                      f"{world_frame!r}; the error assumes they coincide")
             # Everything else first: the bag is renamed into place last, only if all succeeded.
             if csv is not None:
                 atomic_write_bytes(Path(csv), recorder.csv_bytes())

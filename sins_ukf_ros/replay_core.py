@@ -57,9 +57,13 @@ REPLAY_PARAMETERS: dict[str, tuple[Any, str]] = {
                            "unknown per REP 145)"),
     "publish_truth": (True, "publish ground_truth/odometry"),
     "truth_divider": (1, "publish the truth with every N-th Imu message"),
-    "wait_for_subscribers": (0, "wait until imu/data has this many subscribers before starting"),
+    "wait_for_subscribers": (1, "wait until imu/data has this many subscribers before starting (0: do not "
+                             "wait; a reading published before the estimator listens is lost, and the "
+                             "estimator then starts at rest on a moving vehicle)"),
     "wait_timeout_s": (30.0, "give up waiting for subscribers after this long and start anyway, s"),
-    "start_delay_s": (0.0, "wait this long before publishing (after the subscribers), s"),
+    "start_delay_s": (0.5, "wait this long before publishing (after the subscribers), s: the subscriber "
+                      "matches the publisher a moment after the publisher sees it, and best effort resends "
+                      "nothing"),
     "exit_when_done": (True, "end the process after the last message"),
     # Bag replay (sins_ukf_ros.bag_source): instead of the simulator.
     "bag": ("", "publish the IMU topic of this bag (ROS 1 .bag, ROS 2 bag directory, .db3 or .mcap) "

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from bag_helpers import IMU, ODOM, bag_path, imu_msg, odom_msg, other_msg, static_imu_items, write_bag
+from odometry_helpers import assert_same_odometry_to_rounding
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
@@ -176,16 +177,9 @@ def test_same_as_the_node_logic(tmp_path: Path, params: Path) -> None:
     got = [m for _, m in read_bag(tmp_path / "out")["/odometry/filtered"]]
     assert len(got) == len(expected) == 61
     for m, f in zip(got, expected, strict=True):
-        p = m.pose.pose.position
-        assert (p.x, p.y, p.z) == f.position  # the state itself: the same steps, bit for bit
         # process_bag makes the outputs of many messages in one batched computation: the same
-        # formulas, summed in another order by BLAS, so the last bits of a covariance may differ
-        # (relative to the matrix: a small cross term is a difference of large products)
-        for got_cov, want_cov in ((m.pose.covariance, f.pose_covariance),
-                                  (m.twist.covariance, f.twist_covariance)):
-            np.testing.assert_allclose(got_cov, want_cov, rtol=0, atol=1e-12 * np.abs(want_cov).max())
-        q = m.pose.pose.orientation
-        np.testing.assert_allclose((q.x, q.y, q.z, q.w), f.orientation, rtol=0, atol=1e-15)
+        # formulas as products of other shapes, which BLAS may sum in another order.
+        assert_same_odometry_to_rounding(m, f)
 
 
 # --- bad content inside a good bag: counted exactly as the node counts it -----------------------------
@@ -378,6 +372,19 @@ def test_bad_options(tmp_path: Path, params: Path, good_bags: dict[str, Path]) -
     assert "argument --storage: invalid choice: 'zip'" in result.stderr and "Traceback" not in result.stderr
     result = run_cli(good_bags["mcap"], "--output", tmp_path / "o2")
     assert result.returncode == 2 and "the following arguments are required: --params" in result.stderr
+
+
+def test_a_truth_in_another_frame_is_refused(tmp_path: Path, params: Path) -> None:
+    """A truth topic whose poses are in another frame than the estimator's world frame (a robot's
+    wheel odometry in its own odom frame, a map) would give an "error" that measures nothing."""
+    items = static_imu_items("mcap", 40)
+    truth = [(t, odom_msg("mcap", t, (0.0, 0.0, 0.0), frame_id="wheel_odom")) for t, _ in items]
+    src = write_bag(bag_path(tmp_path, "in", "mcap"), "mcap", {"/imu/data": (IMU, items),
+                                                               "/wheel/odometry": (ODOM, truth)})
+    out = tmp_path / "out"
+    result = run_cli(src, "--params", params, "--output", out, "--truth-topic", "/wheel/odometry")
+    assert_clean_failure(result, out, "--truth-topic /wheel/odometry: its poses are in frame(s) "
+                                      "'wheel_odom', the estimate's in 'odom'")
 
 
 def test_cli_success_and_overwrite(tmp_path: Path, params: Path, good_bags: dict[str, Path]) -> None:

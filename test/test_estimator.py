@@ -338,7 +338,7 @@ def test_attitude_covariance_keeps_its_size_when_nothing_informs_it(attitude):
     # cloud onto the unit sphere and shrank a 10 deg attitude sigma to 1 deg in 10 s of a
     # stationary IMU. Now only the mean is projected. Nothing observes the attitude here and
     # the gyro noise adds to it, so sigma must not fall (and grows only by the gyro noise).
-    est, f_b, w_b = started_estimator(attitude=attitude, initial_attitude_std_deg=[10.0] * 3,
+    est, f_b, w_b = started_estimator(states=16, attitude=attitude, initial_attitude_std_deg=[10.0] * 3,
                                       gyro_noise_std_rad_s=1e-4)
     start = np.sqrt(np.diag(est.solution().covariance)[6:9])
     for k in range(1000):

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from odometry_helpers import assert_same_odometry_to_rounding
 from param_helpers import PARAMS, edited_params
 from sensor_msgs.msg import Imu
 
@@ -33,7 +34,12 @@ from sins_ukf_ros.estimator_core import (
 )
 from sins_ukf_ros.process_bag import load_node_setup
 from sins_ukf_ros.record_sim import replay_parameters
-from sins_ukf_ros.replay_core import REPLAY_PARAMETERS, check_replay_parameters, parse_trajectory
+from sins_ukf_ros.replay_core import (
+    REPLAY_PARAMETERS,
+    check_replay_parameters,
+    parse_trajectory,
+    simulated_source,
+)
 
 G = 9.81
 
@@ -146,6 +152,9 @@ def test_a_batch_gives_what_one_message_at_a_time_gives(states, options):
         start += size
     assert start >= len(data)
     assert one.counters == batched.counters and one.rejection_counts() == batched.rejection_counts()
+    # Both step every message with the same single-filter code: the same state, bit for bit.
+    assert np.array_equal(one.estimator.x, batched.estimator.x)
+    assert np.array_equal(one.estimator.p, batched.estimator.p)
     assert {r.status for r in expected} >= {"rejected", "predicted", "reinitialised", "updated"}
     assert sum(r.output is not None for r in expected) >= 60 // options.get("publish_divider", 1)
     for want, have in zip(expected, got, strict=True):
@@ -154,19 +163,46 @@ def test_a_batch_gives_what_one_message_at_a_time_gives(states, options):
         assert (want.output is None) == (have.output is None)
         if want.output is None:
             continue
-        w, h = want.output.odometry, have.output.odometry
         assert (want.output.stamp_sec, want.output.stamp_nanosec) == (have.output.stamp_sec,
                                                                       have.output.stamp_nanosec)
-        assert w.position == h.position  # the same steps, bit for bit
-        # Outputs of several messages come from one batched solution: the same formulas, summed
-        # in another order by BLAS (see test_bags.test_same_as_the_node_logic).
-        for a, b in ((w.pose_covariance, h.pose_covariance), (w.twist_covariance, h.twist_covariance)):
-            np.testing.assert_allclose(b, a, rtol=0, atol=1e-12 * np.abs(a).max())
-        np.testing.assert_allclose(h.orientation, w.orientation, rtol=0, atol=1e-15)
-        np.testing.assert_allclose(h.linear + h.angular, w.linear + w.angular, rtol=0, atol=1e-12)
+        # Outputs of several messages come from one batched solution: the same formulas as
+        # products of other shapes, which BLAS may sum in another order (odometry_helpers).
+        assert_same_odometry_to_rounding(have.output.odometry, want.output.odometry)
+        # With these outputs enabled every message takes the one-message path: bit for bit.
         assert have.output.odometry_ecef == want.output.odometry_ecef
         assert have.output.navsatfix == want.output.navsatfix
         assert (want.output.odometry_ecef is not None) == bool(options.get("publish_ecef_odometry"))
+
+
+def test_the_bare_estimator_shares_the_bare_replays_frame_and_sensor():
+    """Started with no parameter file, the estimator anchors its world frame where the replay's
+    default scenario starts and expects the replay's default sensor (the ADIS16354 at its 819.2 Hz
+    device rate), so the two nodes started bare agree."""
+    config, replay = EstimatorConfig(), {name: value for name, (value, _) in REPLAY_PARAMETERS.items()}
+    source = simulated_source(parse_trajectory({}), ImuProfile(), replay["mode"], duration_s=0.1)
+    assert (config.initial_latitude_deg, config.initial_longitude_deg, config.initial_height_m) == \
+        source.origin_lla_deg
+    assert source.data.output_rate_hz == pytest.approx(819.2)
+    assert config.accel_noise_std_m_s2 == pytest.approx(source.data.accel_noise_std_m_s2, rel=0.01)
+    assert config.gyro_noise_std_rad_s == pytest.approx(source.data.gyro_noise_std_rad_s, rel=0.01)
+
+
+def test_the_bare_estimator_holds_the_truth_of_the_bare_replays_sensor():
+    """The default filter on the default simulated sensor (real mode: turn-on biases, scale
+    factors, in-run bias, quantisation) through the default 60 s scenario: the truth inside
+    3 sigma at every epoch. The 16-state filter, which has no states for those errors, holds it
+    in only 32 % of the epochs here (30 % at 819.2 Hz, measured); 100 Hz keeps this test short."""
+    source = simulated_source(parse_trajectory({}), ImuProfile(), "real", output_rate_hz=100.0)
+    runner = EstimatorRunner(EstimatorConfig(), RunnerOptions())
+    inside = []
+    for item in source.items(1):
+        stamp = cv.nanoseconds_to_stamp(1_700_000_000 * 10**9 + round(item.t_s * 1e9))
+        msg = cv.fill_imu(Imu(), item.accel_b, item.gyro_b, *stamp, "imu_link", item.accel_covariance,
+                          item.gyro_covariance)
+        odometry = runner.process(msg).output.odometry
+        sigma = np.sqrt(np.diag(np.reshape(odometry.pose_covariance, (6, 6)))[:3])
+        inside.append(np.all(np.abs(np.subtract(odometry.position, item.truth.position)) <= 3 * sigma))
+    assert len(inside) == 6001 and np.mean(inside) == 1.0, np.mean(inside)
 
 
 def test_message_covariance_flag_and_bad_covariance():
@@ -225,15 +261,15 @@ def test_parameter_changes_runtime_deferred_and_refused():
         assert not check.ok and fragment in check.reason, check.reason
     assert runner.config.accel_noise_std_m_s2 == 0.2
     # structural: accepted, waits for reset
-    check = runner.check_changes({"states": 28, "initial_latitude_deg": 10.0})
+    check = runner.check_changes({"states": 16, "initial_latitude_deg": 10.0})
     assert check.ok and set(check.deferred) == {"states", "initial_latitude_deg"} and "reset" in check.reason
     runner.apply_changes(check)
-    assert runner.estimator.model.states == 16
+    assert runner.estimator.model.states == 28
     assert runner.process(_imu(1)).status == "updated"
     text = runner.reset()
     assert "states" in text and runner.deferred == set()
     assert runner.process(_imu(2)).status == "initialised"
-    assert runner.estimator.model.states == 28
+    assert runner.estimator.model.states == 16
     assert math.degrees(runner.estimator.solution().lla[0]) == pytest.approx(10.0)
 
 
@@ -330,18 +366,39 @@ def test_diagnostics_report():
 
 # --- parameter files ---------------------------------------------------------------------------
 def _documented_keys(path: Path) -> dict[str, str]:
-    """Each parameter key of a ROS YAML file with the comment block just above it."""
+    """Each parameter key of a ROS YAML file (under ``ros__parameters``, not nested deeper) with the
+    comment block just above it."""
     keys, comment = {}, []
     for line in path.read_text(encoding="utf-8").splitlines():
         stripped = line.strip()
         if stripped.startswith("#"):
             comment.append(stripped)
-        elif re.match(r"^[a-z_0-9]+:", stripped) and line.startswith("    "):
+        elif re.match(r"^ {4}[a-z_0-9]+:", line):
             keys[stripped.split(":")[0]] = " ".join(comment)
             comment = []
         elif not stripped:
             comment = []
     return keys
+
+
+def _documented_default(comment: str):
+    """The value after "Default" in a parameter's comment block, parsed as YAML."""
+    text = " ".join(line.lstrip("#").strip() for line in comment.split(" # "))
+    match = re.search(r"Default (.+?)\.(?:\s|$)", text.lstrip("# "))
+    assert match, comment
+    return yaml.safe_load(match.group(1))
+
+
+@pytest.mark.parametrize("name", ["estimator.yaml", "paper_16.yaml", "paper_28.yaml", "replay.yaml"])
+def test_the_documented_defaults_are_the_code_defaults(name):
+    """Each parameter file is a manual: the default it states for a parameter is the one the
+    program uses when the parameter is not given (a default changed in the code, not in the
+    files, fails here)."""
+    defaults = (EstimatorConfig().to_dict() | {k: v[0] for k, v in NODE_PARAMETERS.items()}
+                if name != "replay.yaml" else {k: v[0] for k, v in REPLAY_PARAMETERS.items()})
+    documented = _documented_keys(PARAMS / name)
+    for key, default in defaults.items():
+        assert _documented_default(documented[key]) == default, f"{name}: {key}"
 
 
 @pytest.mark.parametrize("name", ["estimator.yaml", "paper_16.yaml", "paper_28.yaml"])
@@ -354,7 +411,7 @@ def test_estimator_parameter_files_cover_and_document_everything(name):
     documented = _documented_keys(path)
     for key in expected:
         assert "Default" in documented[key], f"{name}: {key} lacks a documented default"
-    assert (config.states == 28) == (name == "paper_28.yaml")
+    assert (config.states == 16) == (name == "paper_16.yaml")
     # typed as the node declares them (a float written as 200 would be refused by rclpy)
     defaults = EstimatorConfig().to_dict()
     for field in dataclasses.fields(EstimatorConfig):
@@ -363,7 +420,7 @@ def test_estimator_parameter_files_cover_and_document_everything(name):
 
 def test_replay_parameter_file():
     path = PARAMS / "replay.yaml"
-    values = yaml.safe_load(path.read_text(encoding="utf-8"))["replay"]["ros__parameters"]
+    values = load_parameter_mapping(path, "replay")
     assert set(values) - {"trajectory"} == set(REPLAY_PARAMETERS)
     documented = _documented_keys(path)
     for key in REPLAY_PARAMETERS:
@@ -420,7 +477,7 @@ ESTIMATOR_FILE_ERRORS = [
     ("\n    publish_divider: 1\n", "\n    publish_divider: 0\n", "publish_divider"),
     ("\n    diagnostics_period_s: 1.0\n", "\n    diagnostics_period_s: -1.0\n", "diagnostics_period_s"),
     ("\n    world_frame: odom\n", "\n    world_frame: 5\n", "world_frame"),              # wrong type
-    ("\n    states: 16\n", "\n    states: 17\n", "states"),
+    ("\n    states: 28\n", "\n    states: 17\n", "states"),
 ]
 
 

@@ -8,6 +8,7 @@ install prefix only.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -17,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_helpers import domain_id, isolate_environment, ros_context, spin_until
@@ -157,3 +159,87 @@ def test_replay_into_estimator_as_ros2_run_starts_them(installed):
         # 2 s of 20 m/s^2: 40 m; real sensors into 16 states drift, but not by the whole distance
         assert np.linalg.norm(true["position"]) > 35.0
         assert np.linalg.norm(last["position"] - true["position"]) < 10.0
+
+
+def _run_as_a_user_does(installed, estimator_args: list[str], replay_args: list[str]) -> dict:
+    """Start ``estimator``, then ``replay``, as two ``ros2 run`` processes with these arguments
+    (nothing else: the nodes' own QoS, queue depths and waiting), and listen as a third process
+    would; returns what the replay published, the estimator's last diagnostics and the share of
+    paired epochs with the truth inside 3 sigma on every position axis."""
+    prefix, env, workspace = installed
+    estimator_cmd = [str(_ros2_run_path(prefix, "estimator")), *estimator_args]
+    replay_cmd = [str(_ros2_run_path(prefix, "replay")), *replay_args]
+    with ros_context(DOMAIN) as (context, executor):
+        listener = rclpy.create_node("listener", context=context)
+        executor.add_node(listener)
+        estimates: dict[int, dict] = {}
+        truth: dict[int, np.ndarray] = {}
+        diagnostics: list[dict[str, str]] = []
+
+        def on_estimate(msg: Odometry) -> None:
+            values = cv.odometry_from_msg(msg)
+            estimates[int(values["stamp_ns"])] = values
+
+        def on_truth(msg: Odometry) -> None:
+            values = cv.odometry_from_msg(msg)
+            truth[int(values["stamp_ns"])] = values["position"]
+
+        qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+        listener.create_subscription(Odometry, "odometry/filtered", on_estimate, qos)
+        listener.create_subscription(Odometry, "ground_truth/odometry", on_truth, qos)
+        listener.create_subscription(
+            DiagnosticArray, "/diagnostics",
+            lambda m: diagnostics.extend({kv.key: kv.value for kv in s.values} for s in m.status), 10)
+        estimator = subprocess.Popen(estimator_cmd, cwd=workspace, env=env, stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True)
+        replay = subprocess.Popen(replay_cmd, cwd=workspace, env=env, stdout=subprocess.PIPE,
+                                  stderr=subprocess.STDOUT, text=True)
+        try:
+            deadline = time.monotonic() + 60.0
+            while replay.poll() is None and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
+            replay_log = replay.communicate(timeout=10)[0]
+            assert replay.returncode == 0, replay_log  # exit_when_done
+            published = int(re.search(r"published (\d+) Imu messages", replay_log).group(1))
+            def answered() -> bool:
+                return (bool(diagnostics) and int(diagnostics[-1]["messages received"]) >= published
+                        and len(estimates) >= published)
+            spin_until(executor, answered, timeout_s=10.0)
+        finally:
+            for process in (replay, estimator):
+                if process.poll() is None:
+                    process.terminate()
+            estimator_log = estimator.communicate(timeout=20)[0]
+    paired = sorted(set(estimates) & set(truth))
+    assert paired, estimator_log
+    inside = [np.all(np.abs(estimates[t]["position"] - truth[t])
+                     <= 3 * np.sqrt(np.diag(estimates[t]["pose_covariance"])[:3])) for t in paired]
+    return {"published": published, "diagnostics": diagnostics[-1], "paired": len(paired),
+            "inside": float(np.mean(inside)), "log": estimator_log}
+
+
+DURATION = ["-p", "duration_s:=5.0"]
+"""The one argument added to the documented commands: 5 s of the scenario's 60 (a test's budget)."""
+
+
+@pytest.mark.parametrize("with_files", [False, True], ids=["bare", "readme_params_files"])
+def test_the_two_nodes_as_the_readme_starts_them_agree(installed, with_files):
+    """The README's two commands (``ros2 run ... estimator --params-file estimator.yaml``, then
+    ``... replay --params-file replay.yaml``), and the same two with no parameter file at all:
+    the built-in defaults agree (one world frame, the replay's sensor, a filter whose covariance
+    holds on it), the replay waits for the estimator, so every reading is answered and the truth
+    stays inside 3 sigma."""
+    share = installed[0] / "share" / PACKAGE / "params"
+    estimator_args = ["--ros-args", "--params-file", str(share / "estimator.yaml")] if with_files else []
+    replay_args = (["--ros-args", "--params-file", str(share / "replay.yaml"), *DURATION] if with_files
+                   else ["--ros-args", *DURATION])
+    run = _run_as_a_user_does(installed, estimator_args, replay_args)
+    assert run["published"] == round(819.2 * 5.0) + 1
+    diagnostics = run["diagnostics"]
+    # Sensor-data QoS (best effort) end to end: on an idle machine every reading arrives (measured:
+    # all of them in every run); a loaded one may drop a few, never the start of the run
+    # (the replay waits for the estimator), which is what wrecked the estimate.
+    assert int(diagnostics["messages received"]) >= 0.99 * run["published"], run["log"]
+    assert int(diagnostics["messages rejected"]) == 0 and diagnostics["states"] == "28"
+    assert run["paired"] >= 0.9 * run["published"]
+    assert run["inside"] == 1.0, run["inside"]

@@ -20,6 +20,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
+from odometry_helpers import assert_same_odometry_to_rounding
 from param_helpers import PARAMS, edited_params
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.context import Context
@@ -174,11 +175,11 @@ def test_a_burst_is_answered_in_order_as_one_message_at_a_time(ros, imu_thread, 
     expected = [reference.process(msg).output for msg in messages]
     assert [(m.header.stamp.sec, m.header.stamp.nanosec) for m in h.odometry] == \
         [(o.stamp_sec, o.stamp_nanosec) for o in expected]
+    # The outputs of a batch come from one batched solution: equal to rounding (odometry_helpers).
     for msg, want in zip(h.odometry, (o.odometry for o in expected), strict=True):
-        p = msg.pose.pose.position
-        assert (p.x, p.y, p.z) == want.position
-        np.testing.assert_allclose(msg.pose.covariance, want.pose_covariance, rtol=0,
-                                   atol=1e-12 * np.abs(want.pose_covariance).max())
+        assert_same_odometry_to_rounding(msg, want)
+    # The steps do not depend on the batch: the node's state is the reference's, bit for bit.
+    assert np.array_equal(h.node.runner.estimator.x, reference.estimator.x)
 
 
 def test_the_imu_thread_alone_takes_the_imu_messages_and_its_failure_is_not_lost(ros, monkeypatch):
@@ -299,6 +300,7 @@ def test_parameters_through_the_parameter_services(ros):
     values = h.call(h.get_params, GetParameters.Request(names=["max_gap_s"])).values
     assert values[0].double_value == 0.05
     # refused, with a reason, old value kept
+    noise_before = h.node.runner.config.accel_noise_std_m_s2
     for name, value, fragment in (("accel_noise_std_m_s2", -1.0, "accel_noise_std_m_s2"),
                                   ("integrator", "euler", "not one of"),
                                   ("initial_rpy_deg", [0.0, 1.0], "list of 3"),
@@ -306,17 +308,17 @@ def test_parameters_through_the_parameter_services(ros):
                                   ("max_gap_s", 3, "type")):
         (result,) = h.set_parameters(**{name: value})
         assert not result.successful and fragment in result.reason, (name, result.reason)
-    assert h.node.runner.config.accel_noise_std_m_s2 == pytest.approx(0.05)
+    assert h.node.runner.config.accel_noise_std_m_s2 == noise_before
     assert h.node.get_parameter("integrator").value == h.node.runner.config.integrator
     # structural: accepted, applied by reset
     # (rclpy drops the reason of a successful set; the node logs it and lists it in /diagnostics)
-    (result,) = h.set_parameters(states=28)
+    (result,) = h.set_parameters(states=16)
     assert result.successful and h.node.runner.deferred == {"states"}
-    assert h.node.runner.estimator.model.states == 16
+    assert h.node.runner.estimator.model.states == 28
     response = h.call(h.reset, Trigger.Request())
     assert response.success and "applied states" in response.message
     h.send(_imu(21))
-    assert h.node.runner.estimator.model.states == 28
+    assert h.node.runner.estimator.model.states == 16
 
 
 def test_nan_and_out_of_order_counted_in_diagnostics_and_never_published(ros):
@@ -372,17 +374,35 @@ def test_reset_service_and_set_pose(ros):
 
 
 # --- start-up from a parameter file: a typo or a bad value is named, never a silent default ---------
-def _start_with_params_file(node_class, path: Path, **kwargs):
-    """Start ``node_class`` as ``ros2 run ... --ros-args --params-file path`` would (in-process, a
-    private context); returns the node or raises what its start-up raised."""
+def _start_with_params_file(node_class, path: Path, *ros_args: str, **kwargs):
+    """Start ``node_class`` as ``ros2 run ... --ros-args --params-file path [ros_args]`` would
+    (in-process, a private context); returns the node (destroyed) and its fully qualified name,
+    or raises what its start-up raised."""
     context = Context()
-    rclpy.init(context=context, domain_id=DOMAIN, args=["--ros-args", "--params-file", str(path)])
+    rclpy.init(context=context, domain_id=DOMAIN, args=["--ros-args", "--params-file", str(path), *ros_args])
     try:
         node = node_class(context=context, **kwargs)
+        name = node.get_fully_qualified_name()
         node.destroy_node()
-        return node
+        return node, name
     finally:
         rclpy.try_shutdown(context=context)
+
+
+RENAMED = ("-r", "__ns:=/robot1", "-r", "__node:=ins")
+
+
+def test_a_renamed_node_in_a_namespace_still_reads_its_parameter_file(tmp_path):
+    """The shipped files are keyed ``/**`` (every node, whatever its name): a node started renamed
+    and in a namespace takes their values (keyed by the node's name, rclpy would skip the whole
+    file for it without a word, and the node would run on its defaults)."""
+    path = edited_params(tmp_path, "estimator.yaml", "\n    publish_divider: 1\n",
+                         "\n    publish_divider: 3\n")
+    node, name = _start_with_params_file(EstimatorNode, path, *RENAMED)
+    assert name == "/robot1/ins" and node.runner.options.publish_divider == 3
+    path = edited_params(tmp_path, "replay.yaml", "\n    seed: 1\n", "\n    seed: 7\n")
+    node, name = _start_with_params_file(ReplayNode, path, *RENAMED, autostart=False)
+    assert name == "/robot1/ins" and node.params["seed"] == 7
 
 
 @pytest.mark.parametrize("name", ["estimator.yaml", "paper_16.yaml", "paper_28.yaml", "jackal_bag.yaml"])
@@ -403,7 +423,7 @@ NODE_START_ERRORS = [
     ("\n    max_step_s: 0.05\n", "\n    max_step_s: 0.00001\n", "sub-steps"),
     ("\n    queue_depth: 50\n", "\n    queue_depth: 0\n", "queue_depth"),
     ("\n    qos: sensor_data\n", "\n    qos: best_effort\n", "qos"),
-    ("\n    states: 16\n", "\n    states: 17\n", "states"),
+    ("\n    states: 28\n", "\n    states: 17\n", "states"),
 ]
 
 
