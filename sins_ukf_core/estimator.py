@@ -4,9 +4,9 @@ It owns a :class:`~sins_ukf_core.nav_model.NavModel` and a
 :class:`~sins_ukf_core.ukf.SigmaPointFilter`, turns time-stamped IMU readings into
 filter steps (``dt`` from the stamps, sub-steps across gaps, re-initialisation across
 long ones), refuses bad input with a counted reason while leaving the state untouched,
-and reports the solution in ECEF, in a local ENU frame anchored at the start point
-(REP 103/105 ``odom``-style world frame) and as geodetic coordinates, each with its
-covariance.
+and reports the solution (:class:`~sins_ukf_core.solution.NavSolution`) in ECEF, in a local
+ENU frame anchored at the start point (REP 103/105 ``odom``-style world frame) and as
+geodetic coordinates, each with its covariance.
 
 Readings are the IMU's, in body axes: ``accel_b`` specific force in m/s^2 (gravity
 included, REP 145), ``gyro_b`` angular rate relative to inertial space in rad/s.
@@ -20,7 +20,6 @@ import math
 from collections import Counter
 from dataclasses import dataclass
 from functools import partial
-from typing import Any
 
 import numpy as np
 
@@ -28,8 +27,10 @@ from . import earth
 from . import quaternion as quat
 from .config import MIN_ACCEL_NOISE_STD_M_S2, MIN_GYRO_NOISE_STD_RAD_S, EstimatorConfig
 from .constants import DEG
-from .nav_model import F_B, Q_EB, R_E, V_E, W_IB_B, NavModel, ProcessNoise
-from .ukf import SigmaPointFilter, symmetrize
+from .linalg import symmetrize
+from .nav_model import NavModel, ProcessNoise
+from .solution import NavSolution
+from .ukf import SigmaPointFilter
 
 REJECTION_REASONS = ("non_finite", "stale_stamp", "duplicate_stamp", "bad_covariance", "numerical")
 """Reasons a reading is refused (state and stamp untouched)."""
@@ -59,180 +60,6 @@ class StepResult:
     @property
     def has_solution(self) -> bool:
         return self.status not in ("rejected", "initialising")
-
-
-class _ComputedOnce:
-    """A read-only attribute computed on first access and then kept in the instance.
-
-    ``functools.cached_property`` without its per-access lock (Python 3.11 takes one on every
-    first access, which costs more than several of these attributes' arithmetic).
-    """
-
-    def __init__(self, compute: Any) -> None:
-        self.compute = compute
-        self.__doc__ = compute.__doc__
-
-    def __set_name__(self, owner: type, name: str) -> None:
-        self.name = name
-
-    def __get__(self, instance: Any, owner: type | None = None) -> Any:
-        if instance is None:
-            return self
-        value = instance.__dict__[self.name] = self.compute(instance)
-        return value
-
-
-class NavSolution:
-    """The navigation solution at time ``t`` (s); shapes carry the optional batch shape ``B``.
-
-    ``n`` is the ENU frame at the origin (fixed to the Earth), ``e`` ECEF, ``b`` the body.
-    Covariances of attitude are of the small rotation error about the named frame's axes.
-    Every quantity is computed on first access and kept: a caller pays for what it reads
-    (the odometry needs a handful of them, at the IMU rate).
-    """
-
-    def __init__(self, t: float, x: np.ndarray, model: NavModel, p: np.ndarray, origin_r_e: np.ndarray,
-                 c_en: np.ndarray, q_en: np.ndarray) -> None:
-        self.t = t
-        self._x, self._model, self._p = x, model, p
-        self._origin_r_e, self._c_en, self._q_en = origin_r_e, c_en, q_en
-
-    @_ComputedOnce
-    def r_e(self) -> np.ndarray:
-        """(B, 3) position, ECEF, m."""
-        return self._x[..., R_E]
-
-    @_ComputedOnce
-    def v_e(self) -> np.ndarray:
-        """(B, 3) velocity, ECEF axes, m/s."""
-        return self._x[..., V_E]
-
-    @_ComputedOnce
-    def q_eb(self) -> np.ndarray:
-        """(B, 4) attitude, body to ECEF."""
-        return self._x[..., Q_EB]
-
-    @_ComputedOnce
-    def f_b(self) -> np.ndarray:
-        """(B, 3) estimated specific force, body, m/s^2."""
-        return self._x[..., F_B]
-
-    @_ComputedOnce
-    def w_ib_b(self) -> np.ndarray:
-        """(B, 3) estimated angular rate relative to inertial space, body, rad/s."""
-        return self._x[..., W_IB_B]
-
-    @_ComputedOnce
-    def sensor_errors(self) -> np.ndarray | None:
-        """28 states: (B, 12) ``[s_a, s_g (fractions), b_a (m/s^2), b_g (rad/s)]``; else None."""
-        return self._x[..., 16:28] if self._model.states == 28 else None
-
-    @_ComputedOnce
-    def lla(self) -> np.ndarray:
-        """(B, 3) geodetic latitude (rad), longitude (rad), ellipsoidal height (m)."""
-        return earth.ecef_to_geodetic(self.r_e)
-
-    @_ComputedOnce
-    def p_n(self) -> np.ndarray:
-        """(B, 3) position in the ENU frame at the origin, m."""
-        return (self.r_e - self._origin_r_e) @ self._c_en
-
-    @_ComputedOnce
-    def v_n(self) -> np.ndarray:
-        """(B, 3) velocity in ENU axes, m/s."""
-        return self.v_e @ self._c_en
-
-    @_ComputedOnce
-    def q_nb(self) -> np.ndarray:
-        """(B, 4) attitude, body to ENU."""
-        return quat.normalize(quat.multiply(quat.conjugate(self._q_en), self.q_eb))
-
-    @_ComputedOnce
-    def c_eb(self) -> np.ndarray:
-        """(B, 3, 3) direction cosines, body to ECEF."""
-        return quat.to_dcm(self.q_eb)
-
-    @_ComputedOnce
-    def v_b(self) -> np.ndarray:
-        """(B, 3) velocity in body axes, m/s (nav_msgs/Odometry twist.linear)."""
-        return self.v_e @ self.c_eb if self.v_e.ndim == 1 else (self.v_e[..., None, :] @ self.c_eb)[..., 0, :]
-
-    @_ComputedOnce
-    def earth_rate_b(self) -> np.ndarray:
-        """(B, 3) Earth rate in body axes, rad/s."""
-        return earth.OMEGA_IE_E @ self.c_eb
-
-    @_ComputedOnce
-    def w_eb_b(self) -> np.ndarray:
-        """(B, 3) angular rate of the body relative to the Earth, body axes, rad/s (twist.angular)."""
-        return self.w_ib_b - self.earth_rate_b
-
-    @_ComputedOnce
-    def covariance(self) -> np.ndarray:
-        """(B, m, m) error covariance in ``[dr_e, dv_e, dtheta_b, df_b, dw_ib_b, ...]``, m = n_x - 1."""
-        return self._model.error_covariance(self._x, self._p)
-
-    @_ComputedOnce
-    def cov_r_e(self) -> np.ndarray:
-        """(B, 3, 3) position covariance, ECEF axes, m^2."""
-        return self.covariance[..., 0:3, 0:3]
-
-    @_ComputedOnce
-    def cov_v_e(self) -> np.ndarray:
-        """(B, 3, 3) velocity covariance, ECEF axes, (m/s)^2."""
-        return self.covariance[..., 3:6, 3:6]
-
-    @_ComputedOnce
-    def cov_theta_e(self) -> np.ndarray:
-        """(B, 3, 3) rotation-error covariance about ECEF axes, rad^2."""
-        return symmetrize(self.c_eb @ self.covariance[..., 6:9, 6:9] @ np.swapaxes(self.c_eb, -1, -2))
-
-    @_ComputedOnce
-    def cov_v_n(self) -> np.ndarray:
-        """(B, 3, 3) velocity covariance, ENU axes, (m/s)^2."""
-        return symmetrize(self._c_en.T @ self.cov_v_e @ self._c_en)
-
-    @_ComputedOnce
-    def cov_odometry(self) -> np.ndarray:
-        """(B, 12, 12) joint covariance of ``[p_n, theta_n, v_b, w_eb_b]``: the odometry's pose (ENU)
-        and twist (body), each in REP 103 order, with their cross terms; m, rad, m/s, rad/s."""
-        # Linear in [dr_e, dv_e, dtheta_b, df_b, dw_ib_b]: dp_n = C_ne dr_e, dtheta_n = C_nb dtheta_b;
-        # v_b = C_be v_e gives dv_b = C_be dv_e + [v_b x] dtheta_b; w_eb_b = w_ib_b - C_be omega_ie
-        # gives dw_eb_b = dw_ib_b - [omega_ie_b x] dtheta_b.
-        c_be = np.swapaxes(self.c_eb, -1, -2)
-        jac = np.array(np.broadcast_to(_ODOMETRY_JACOBIAN, c_be.shape[:-2] + _ODOMETRY_JACOBIAN.shape))
-        jac[..., 0:3, 0:3] = self._c_en.T
-        jac[..., 3:6, 6:9] = self._c_en.T @ self.c_eb
-        jac[..., 6:9, 3:6] = c_be
-        jac[..., 6:9, 6:9] = _skew(self.v_b)
-        jac[..., 9:12, 6:9] = _skew(-self.earth_rate_b)
-        cov = self._model.error_covariance(self._x, self._p, size=15)
-        return symmetrize(jac @ cov @ np.swapaxes(jac, -1, -2))
-
-    @_ComputedOnce
-    def cov_pose_n(self) -> np.ndarray:
-        """(B, 6, 6) ``[p_n, theta_n]`` covariance (REP 103 order x, y, z, rot X, Y, Z), ENU axes."""
-        return self.cov_odometry[..., :6, :6]
-
-    @_ComputedOnce
-    def cov_twist_b(self) -> np.ndarray:
-        """(B, 6, 6) ``[v_b, w_eb_b]`` covariance, body axes."""
-        return self.cov_odometry[..., 6:, 6:]
-
-
-_ODOMETRY_JACOBIAN = np.zeros((12, 15))
-"""The constant part of ``NavSolution.cov_odometry``'s Jacobian: ``dw_eb_b`` has ``dw_ib_b``."""
-_ODOMETRY_JACOBIAN[9:12, 12:15] = np.eye(3)
-_SKEW_FROM_VECTOR = np.zeros((3, 9))
-"""``[v x]`` flattened row-major is ``v @ _SKEW_FROM_VECTOR``."""
-for _row, _col, _component, _sign in ((0, 1, 2, -1), (0, 2, 1, 1), (1, 2, 0, -1),
-                                      (1, 0, 2, 1), (2, 0, 1, -1), (2, 1, 0, 1)):
-    _SKEW_FROM_VECTOR[_component, 3 * _row + _col] = _sign
-
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    """``[v x]`` ``(..., 3, 3)`` of ``(..., 3)``."""
-    return (v @ _SKEW_FROM_VECTOR).reshape(v.shape + (3,))
 
 
 class Estimator:
@@ -319,12 +146,13 @@ class Estimator:
         by default from the config (``initial_*_std``) and the measurement noise.
         ``covariance``: a full ``(..., m, m)`` covariance in those coordinates instead.
         """
-        parts = [r_e, v_e, quat.normalize(q_eb), f_b, w_ib_b]
-        if self.model.states == 28:
-            parts.append(np.zeros(12) if sensor_errors is None else sensor_errors)
-        shape = self.batch_shape
-        x = np.concatenate([np.broadcast_to(np.asarray(p, dtype=float), shape + np.shape(p)[-1:])
-                            for p in parts], axis=-1)
+        layout = self.model.layout
+        blocks = {"r_e": r_e, "v_e": v_e, "q_eb": quat.normalize(q_eb), "f_b": f_b, "w_ib_b": w_ib_b}
+        if sensor_errors is not None and "sensor_errors" in layout:
+            blocks["sensor_errors"] = sensor_errors
+        x = np.zeros(self.batch_shape + (layout.state_dim,))
+        for name, value in blocks.items():
+            x[..., layout.state[name]] = value
         if covariance is None:
             std = self.default_std() if std_error is None else np.asarray(std_error, dtype=float)
             covariance = np.diag(std**2)
@@ -337,13 +165,18 @@ class Estimator:
     def default_std(self) -> np.ndarray:
         """Initial stds ``(m,)`` in the multiplicative error coordinates, from the config."""
         c = self.config
-        std = [c.initial_position_std_m] * 3 + [c.initial_velocity_std_m_s] * 3
-        std += [a * DEG for a in c.initial_attitude_std_deg]
-        std += [c.accel_noise_std_m_s2] * 3 + [c.gyro_noise_std_rad_s] * 3
-        if self.model.states == 28:
-            std += [c.initial_scale_factor_std] * 6 + [c.initial_accel_bias_std_m_s2] * 3
-            std += [c.initial_gyro_bias_std_rad_s] * 3
-        return np.array(std)
+        per_axis = {
+            "r_e": c.initial_position_std_m, "v_e": c.initial_velocity_std_m_s,
+            "q_eb": [a * DEG for a in c.initial_attitude_std_deg],
+            "f_b": c.accel_noise_std_m_s2, "w_ib_b": c.gyro_noise_std_rad_s,
+            "s_a": c.initial_scale_factor_std, "s_g": c.initial_scale_factor_std,
+            "b_a": c.initial_accel_bias_std_m_s2, "b_g": c.initial_gyro_bias_std_rad_s,
+        }
+        layout = self.model.multiplicative_layout
+        std = np.empty(layout.error_dim)
+        for block in layout.blocks:
+            std[layout.error[block.name]] = per_axis[block.name]
+        return std
 
     def _initialize_from_readings(self, t: float, r_e: np.ndarray, accel_b: np.ndarray,
                                   gyro_b: np.ndarray, v_n: np.ndarray, rpy: np.ndarray) -> None:
@@ -361,8 +194,8 @@ class Estimator:
         """Static levelling: roll and pitch from the mean specific force, yaw from the config.
 
         The Earth rate (15 deg/h) is far below a MEMS gyro's bias, so no gyrocompassing:
-        yaw must come from outside. With 28 states the mean gyro reading less the Earth
-        rate in body axes starts the gyro-bias state.
+        yaw must come from outside. With a gyro-bias state (28 states) the mean gyro reading
+        less the Earth rate in body axes starts it.
         """
         samples = len(self._levelling)
         accel = np.mean([a for a, _ in self._levelling], axis=0)
@@ -372,19 +205,19 @@ class Estimator:
         yaw = np.broadcast_to(self.config.initial_rpy_deg[2] * DEG, roll.shape)
         rpy = np.stack((roll, pitch, yaw), axis=-1)
         self._initialize_from_readings(t, r_e, accel, gyro, np.zeros(3), rpy)
-        if self.model.states == 28:
-            earth_rate_b = quat.rotate(quat.conjugate(self.x[..., Q_EB]), earth.OMEGA_IE_E)
-            self.x[..., 25:28] = gyro - earth_rate_b
-            self.x[..., W_IB_B] = earth_rate_b
-            # The window averages the white noise down and the bias drifts little across it;
-            # the gyro-bias block comes last in both error coordinates.
+        state, error = self.model.layout.state, self.model.layout.error
+        if "b_g" in state:
+            earth_rate_b = quat.rotate(quat.conjugate(self.x[..., state.q_eb]), earth.OMEGA_IE_E)
+            self.x[..., state.b_g] = gyro - earth_rate_b
+            self.x[..., state.w_ib_b] = earth_rate_b
+            # The window averages the white noise down and the bias drifts little across it.
             c = self.config
             window_s = t - self._levelling_start_s
             variance = (c.gyro_noise_std_rad_s**2 / samples
                         + c.gyro_bias_random_walk_rad_s_per_sqrt_s**2 * window_s)
-            self.p[..., -3:, :] = 0.0
-            self.p[..., :, -3:] = 0.0
-            self.p[..., -3:, -3:] = variance * np.eye(3)
+            self.p[..., error.b_g, :] = 0.0
+            self.p[..., :, error.b_g] = 0.0
+            self.p[..., error.b_g, error.b_g] = variance * np.eye(3)
 
     # --- the step ----------------------------------------------------------------------
     def step(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray,
@@ -398,52 +231,76 @@ class Estimator:
         gyro_b = np.asarray(gyro_b, dtype=float)
         y = np.concatenate((accel_b, gyro_b), axis=-1)
         magnitude = np.abs(y).max()
-        if not (math.isfinite(t) and math.isfinite(magnitude)):
-            return self._reject("non_finite")
-        if r is not None:
-            r = np.asarray(r, dtype=float)
-            if (r.shape[-2:] != (6, 6) or not np.isfinite(r).all()
-                    or np.any(np.diagonal(r, 0, -2, -1) < _MIN_MEASUREMENT_VARIANCE)):
-                return self._reject("bad_covariance")
-        if self.t is not None:
-            dt = t - self.t
-            if dt < 0.0:
-                return self._reject("stale_stamp")
-            if dt == 0.0:
-                return self._reject("duplicate_stamp")
-        c = self.config
+        refusal = self._refusal(t, magnitude, r)
+        if refusal is not None:
+            return self._reject(refusal)
+        r = None if r is None else np.asarray(r, dtype=float)
         saturated = magnitude >= self._smallest_range and bool(np.any(np.abs(y) >= self._ranges))
-        if self.x is not None and dt > c.max_gap_s:
+        if self.x is not None and t - self.t > self.config.max_gap_s:
             # Keep what the restart needs; it happens at the first unsaturated reading.
-            self._restart_from = self.x, self.model.error_covariance(self.x, self.p, size=3)
+            # Position leads both error coordinates: its covariance is the leading block.
+            position_size = self.model.multiplicative_layout.error.r_e.stop
+            self._restart_from = self.x, self.model.error_covariance(self.x, self.p, size=position_size)
             self.x = self.p = None
         if self.x is None:
             return self._start(t, accel_b, gyro_b, saturated)
-        x, p = self.x, self.p
-        substeps = max(1, math.ceil(dt / c.max_step_s - 1e-9))
-        if substeps > 1:
-            self.counters["sub_stepped"] += 1
-        h = dt / substeps
-        for _ in range(substeps):
-            x, p = self.filter.predict_errors(x, p, partial(self.model.propagate_errors, dt=h),
-                                              self.model.process_noise(x, h))
+        x, p = self._predict(self.x, self.p, t - self.t)
         if saturated:
             self.counters["saturated"] += 1
             p = symmetrize(p)
             status = "predicted"
         else:
-            noise = self._r_default if r is None else r
-            if self.model.states == 16:
-                x, p, _ = self.filter.update_direct(x, p, y - self.model.measure(x),
-                                                    self.model.measured_components, noise)
-            else:
-                x, p, _ = self.filter.update_unscented(x, p, y, self.model.measure, noise)
+            x, p = self._correct(x, p, y, self._r_default if r is None else r)
             status = "updated"
         if not (math.isfinite(x.sum()) and math.isfinite(p.sum())):
             # Finite input overflowed somewhere: keep the last good state.
             return self._reject("numerical")
         self.x, self.p, self.t = x, p, float(t)
         return StepResult(status)
+
+    def _refusal(self, t: float, magnitude: float, r: np.ndarray | None) -> str | None:
+        """Why a reading is refused (one of ``REJECTION_REASONS``, checked in this order), or None.
+
+        ``magnitude`` is the largest absolute reading (NaN or inf if any is), ``r`` its own
+        measurement-noise covariance if it has one (array-like, read only once the reading is
+        known finite).
+        """
+        if not (math.isfinite(t) and math.isfinite(magnitude)):
+            return "non_finite"
+        if r is not None:
+            r = np.asarray(r, dtype=float)
+            if (r.shape[-2:] != (6, 6) or not np.isfinite(r).all()
+                    or np.any(np.diagonal(r, 0, -2, -1) < _MIN_MEASUREMENT_VARIANCE)):
+                return "bad_covariance"
+        if self.t is not None:
+            dt = t - self.t
+            if dt < 0.0:
+                return "stale_stamp"
+            if dt == 0.0:
+                return "duplicate_stamp"
+        return None
+
+    def _predict(self, x: np.ndarray, p: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(x, P)`` predicted over ``dt`` (s) in equal sub-steps no longer than ``max_step_s``."""
+        substeps = max(1, math.ceil(dt / self.config.max_step_s - 1e-9))
+        if substeps > 1:
+            self.counters["sub_stepped"] += 1
+        h = dt / substeps
+        for _ in range(substeps):
+            x, p = self.filter.predict_errors(x, p, partial(self.model.propagate_errors, dt=h),
+                                              self.model.process_noise(x, h))
+        return x, p
+
+    def _correct(self, x: np.ndarray, p: np.ndarray, y: np.ndarray,
+                 noise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(x, P)`` updated with the readings ``y`` ``[accel, gyro]`` of covariance ``noise``: the
+        direct update where they measure error components (16 states), else the unscented one."""
+        if self.model.measured_components is not None:
+            x, p, _ = self.filter.update_direct(x, p, y - self.model.measure(x),
+                                                self.model.measured_components, noise)
+        else:
+            x, p, _ = self.filter.update_unscented(x, p, y, self.model.measure, noise)
+        return x, p
 
     def _start(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray, saturated: bool) -> StepResult:
         if saturated:
@@ -479,10 +336,11 @@ class Estimator:
         x_last, p_pos_last = self._restart_from
         c = self.config
         v_e = np.asarray(c.initial_velocity_enu_m_s) @ self.c_en.T
-        sensor_errors = x_last[..., 16:28] if self.model.states == 28 else None
-        self.initialize(t, x_last[..., R_E], v_e, x_last[..., Q_EB], accel_b, gyro_b, sensor_errors)
-        # Position comes first in both error coordinates.
-        self.p[..., 0:3, 0:3] += p_pos_last
+        state, position = self.model.layout.state, self.model.layout.error.r_e
+        sensor_errors = x_last[..., state.sensor_errors] if "sensor_errors" in state else None
+        self.initialize(t, x_last[..., state.r_e], v_e, x_last[..., state.q_eb], accel_b, gyro_b,
+                        sensor_errors)
+        self.p[..., position, position] += p_pos_last
 
     def _reject(self, reason: str) -> StepResult:
         self.counters[reason] += 1

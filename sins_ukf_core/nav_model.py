@@ -1,21 +1,10 @@
 """The strapdown navigation model of the study, as the sigma-point filter sees it.
 
-State (paper.md, "The 16-state filter"; "Real sensors and the 28-state filter"),
-``x`` of shape ``(..., n_x)``:
-
-=========  ========  ===============================================  =========
-slice      symbol    meaning                                          unit
-=========  ========  ===============================================  =========
-0:3        r_e       position, ECEF                                   m
-3:6        v_e       velocity relative to the Earth, ECEF axes        m/s
-6:10       q_eb      attitude, body to ECEF (Hamilton, scalar first)  -
-10:13      f_b       specific force, body axes                        m/s^2
-13:16      w_ib_b    angular rate of the body relative to inertial    rad/s
-16:19      s_a       accelerometer scale-factor errors (28 states)    -
-19:22      s_g       gyro scale-factor errors (28 states)             -
-22:25      b_a       accelerometer biases (28 states)                 m/s^2
-25:28      b_g       gyro biases (28 states)                          rad/s
-=========  ========  ===============================================  =========
+State: the blocks ``r_e`` (position, ECEF, m), ``v_e`` (velocity relative to the Earth, ECEF
+axes, m/s), ``q_eb`` (attitude, body to ECEF), ``f_b`` (specific force, body, m/s^2), ``w_ib_b``
+(angular rate relative to inertial space, body, rad/s) and, for 28 states, the sensor errors
+``s_a``, ``s_g``, ``b_a``, ``b_g``: :mod:`sins_ukf_core.state` says where each one sits, in the
+state ``x`` ``(..., n_x)`` and in the error coordinates.
 
 Continuous model (the study's eq. 6)::
 
@@ -74,19 +63,15 @@ import numpy as np
 from . import earth
 from . import quaternion as quat
 from .constants import OMEGA_IE_RAD_S
-from .ukf import symmetrize
+from .linalg import symmetrize
+from .state import ATTITUDE_TREATMENTS, STATE_SIZES, strapdown_layout
 
-ATTITUDE_TREATMENTS = ("multiplicative", "additive")
 INTEGRATORS = ("study", "second_order", "rk4")
-STATE_SIZES = (16, 28)
 
 QUATERNION_NORM_VARIANCE = 1e-12
 """Variance given to the (unphysical) quaternion-norm direction in ``additive`` mode."""
 
 _EYE_4 = np.eye(4)
-
-R_E, V_E, Q_EB, F_B, W_IB_B = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13), slice(13, 16)
-S_A, S_G, B_A, B_G = slice(16, 19), slice(19, 22), slice(22, 25), slice(25, 28)
 
 
 @dataclass(frozen=True)
@@ -135,15 +120,33 @@ def _earth_rate_left(q_eb: np.ndarray, dt: float) -> np.ndarray:
 Gravity = Callable[[np.ndarray], np.ndarray]
 
 
-def _acceleration_e(r_e: np.ndarray, v_e: np.ndarray, q_eb: np.ndarray, f_b: np.ndarray,
-                    gravity: Gravity) -> np.ndarray:
-    """``dv_e/dt = C(q_eb) f_b - 2 omega_ie x v_e + g_e(r_e)``, m/s^2, ``(..., 3)``.
+def _rotated_specific_force(q_eb: np.ndarray, f_b: np.ndarray) -> np.ndarray:
+    """``C(q_eb) f_b`` (m/s^2, ECEF axes) for a quaternion ``q_eb`` that need not be unit.
 
-    ``q_eb`` need not be a unit quaternion (sigma points of the additive treatment, RK4
-    stages): the rotation's quadratic form scales with ``|q|^2``, which is divided out.
+    Sigma points of the additive treatment and RK4 stages are not unit: the rotation's
+    quadratic form scales with ``|q|^2``, which is divided out.
     """
-    norm2 = (q_eb * q_eb).sum(axis=-1, keepdims=True)
-    return quat.rotate(q_eb, f_b) / norm2 + earth.coriolis_ecef(v_e) + gravity(r_e)
+    return quat.rotate(q_eb, f_b) / (q_eb * q_eb).sum(axis=-1, keepdims=True)
+
+
+def _acceleration_e(r_e: np.ndarray, v_e: np.ndarray, f_e: np.ndarray, gravity: Gravity) -> np.ndarray:
+    """``dv_e/dt = C(q_eb) f_b - 2 omega_ie x v_e + g_e(r_e)``, m/s^2, ``(..., 3)``, of the specific
+    force already rotated into ECEF axes, ``f_e = C(q_eb) f_b``."""
+    return f_e + earth.coriolis_ecef(v_e) + gravity(r_e)
+
+
+def _strapdown_step(r_e: np.ndarray, v_e: np.ndarray, f_e: np.ndarray, w_ib_b: np.ndarray, dt: float,
+                    gravity: Gravity, second_order: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One ``study`` or ``second_order`` step of eq. 6 but for composing the attitude.
+
+    Takes the specific force rotated into ECEF axes ``f_e`` (m/s^2; how it was rotated is the
+    caller's: through the states or about a sigma-point cloud's centre). Returns the new
+    position (m), velocity (m/s) and the RK4 body factor of ``w_ib_b`` over ``dt`` (the right
+    factor of the attitude, :func:`_rk4_body_factor`); the Earth-rate left factor is the caller's.
+    """
+    dv_e = dt * _acceleration_e(r_e, v_e, f_e, gravity)
+    r_new = r_e + dt * (v_e + 0.5 * dv_e if second_order else v_e)
+    return r_new, v_e + dv_e, _rk4_body_factor(w_ib_b, dt)
 
 
 def _rk4(r_e: np.ndarray, v_e: np.ndarray, q_eb: np.ndarray, f_b: np.ndarray, w_ib_b: np.ndarray,
@@ -154,7 +157,7 @@ def _rk4(r_e: np.ndarray, v_e: np.ndarray, q_eb: np.ndarray, f_b: np.ndarray, w_
 
     def derivative(r: np.ndarray, v: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, ...]:
         q_dot = 0.5 * (quat.multiply(q, w_quat) - quat.multiply(earth_quat, q))
-        return v, _acceleration_e(r, v, q, f_b, gravity), q_dot
+        return v, _acceleration_e(r, v, _rotated_specific_force(q, f_b), gravity), q_dot
 
     k1 = derivative(r_e, v_e, q_eb)
     k2 = derivative(r_e + 0.5 * dt * k1[0], v_e + 0.5 * dt * k1[1], q_eb + 0.5 * dt * k1[2])
@@ -168,7 +171,9 @@ class NavModel:
     """Process and measurement model of the 16- or 28-state filter.
 
     ``states`` is 16 or 28, ``attitude`` one of ``ATTITUDE_TREATMENTS``, ``integrator``
-    one of ``INTEGRATORS``, ``noise`` the process-noise densities.
+    one of ``INTEGRATORS``, ``noise`` the process-noise densities. ``layout`` is where each
+    block sits in the state and in this treatment's error coordinates; ``multiplicative_layout``
+    the same in the multiplicative ones, those of :meth:`error_covariance` whatever the treatment.
     """
 
     def __init__(self, states: int = 16, attitude: str = "multiplicative", integrator: str = "second_order",
@@ -183,20 +188,20 @@ class NavModel:
         self.attitude = attitude
         self.integrator = integrator
         self.noise = noise or ProcessNoise()
+        self.layout = strapdown_layout(states, attitude)
+        self.multiplicative_layout = strapdown_layout(states, "multiplicative")
         self.multiplicative = attitude == "multiplicative"
-        self.error_dim = states - 1 if self.multiplicative else states
-        # Index of the first error component after the attitude block.
-        self._after_attitude = 9 if self.multiplicative else 10
-        # 16 states measure the specific-force and rate components directly (H = [0 I]).
-        self.measured_components = slice(self._after_attitude, self._after_attitude + 6)
-        # Multiplicative: error components to state components, but for the attitude.
-        self._scatter = np.zeros((states - 1, states))
-        self._scatter[:6, :6] = np.eye(6)
-        self._scatter[9:, 10:] = np.eye(states - 10)
-        per_s = self._process_noise_diagonal()
-        if not self.multiplicative:  # the quaternion block is filled per step (process_noise)
-            per_s = np.concatenate((per_s[:6], np.zeros(4), per_s[9:]))
-        self._q_per_s = np.diag(per_s)
+        self.error_dim = self.layout.error_dim
+        self._second_order = integrator == "second_order"
+        self._sensor_errors = "sensor_errors" in self.layout
+        # Without sensor errors the readings measure error components directly (H = [0 I]).
+        self.measured_components = None if self._sensor_errors else self.layout.error.measured
+        # The blocks after the attitude are random walks: a step holds them.
+        self._held = slice(self.layout.state.q_eb.stop, None)
+        # Multiplicative error components to state components, but for the attitude; it is also the
+        # constant part of the maps between the additive error coordinates (the state's) and those.
+        self._scatter = self.multiplicative_layout.vector_scatter()
+        self._q_per_s = np.diag(self._process_noise_diagonal())
         self._cloud_gravity = earth.LinearisedGravity()
 
     # --- the manifold ------------------------------------------------------------------
@@ -207,8 +212,9 @@ class NavModel:
         if not self.multiplicative:
             return x + dx
         # Additive components through a constant scatter matrix, then the attitude.
+        q_eb = self.layout.state.q_eb
         out = x + dx @ self._scatter
-        out[..., Q_EB] = quat.multiply(x[..., Q_EB], quat.exp(dx[..., 6:9]))
+        out[..., q_eb] = quat.multiply(x[..., q_eb], quat.exp(dx[..., self.layout.error.q_eb]))
         return out
 
     def local(self, x_ref: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -216,33 +222,30 @@ class NavModel:
         x_ref = x_ref[..., None, :]
         if not self.multiplicative:
             return x - x_ref
+        q_eb = self.layout.state.q_eb
         out = (x - x_ref) @ self._scatter.T
-        out[..., 6:9] = quat.log(quat.multiply(quat.conjugate(x_ref[..., Q_EB]), x[..., Q_EB]))
+        rotation = quat.multiply(quat.conjugate(x_ref[..., q_eb]), x[..., q_eb])
+        out[..., self.layout.error.q_eb] = quat.log(rotation)
         return out
 
     # --- process -----------------------------------------------------------------------
     def propagate(self, x: np.ndarray, dt: float, gravity: Gravity = earth.gravity_ecef) -> np.ndarray:
-        """States ``(..., n_x)`` advanced by ``dt`` seconds through eq. 6 (noise-free)."""
-        r_e, v_e, q_eb, f_b, w_ib_b = x[..., R_E], x[..., V_E], x[..., Q_EB], x[..., F_B], x[..., W_IB_B]
+        """States ``(..., n_x)`` advanced by ``dt`` seconds through eq. 6 (noise-free).
+
+        The reference for :meth:`propagate_errors`, whose fast path shares its arithmetic
+        (:func:`_strapdown_step`) and is checked against it in test/test_nav_model.py.
+        """
+        s = self.layout.state
+        r_e, v_e, q_eb = x[..., s.r_e], x[..., s.v_e], x[..., s.q_eb]
+        f_b, w_ib_b = x[..., s.f_b], x[..., s.w_ib_b]
         if self.integrator == "rk4":
             r_new, v_new, q_new = _rk4(r_e, v_e, q_eb, f_b, w_ib_b, dt, gravity)
         else:
-            dv_e = dt * _acceleration_e(r_e, v_e, q_eb, f_b, gravity)
-            q_new = _earth_rate_left(quat.multiply(q_eb, _rk4_body_factor(w_ib_b, dt)), dt)
-            v_new = v_e + dv_e
-            r_new = r_e + dt * (v_e + 0.5 * dv_e if self.integrator == "second_order" else v_e)
-        return np.concatenate((r_new, v_new, q_new, x[..., 10:]), axis=-1)
-
-    def project(self, x: np.ndarray) -> np.ndarray:
-        """``x`` ``(..., n_x)`` with a unit quaternion: the filter applies it to every mean."""
-        out = x.copy()
-        out[..., Q_EB] = quat.normalize(x[..., Q_EB])
-        return out
-
-    def propagate_sigma_points(self, points: np.ndarray, dt: float) -> np.ndarray:
-        """:meth:`propagate` for a cloud of sigma points ``(..., k, n_x)``, with gravity
-        linearised about the cloud (:class:`earth.LinearisedGravity`)."""
-        return self.propagate(points, dt, self._cloud_gravity)
+            r_new, v_new, body = _strapdown_step(r_e, v_e, _rotated_specific_force(q_eb, f_b), w_ib_b, dt,
+                                                 gravity, self._second_order)
+            q_new = _earth_rate_left(quat.multiply(q_eb, body), dt)
+        # r_e, v_e, q_eb lead the state in this order (state.py).
+        return np.concatenate((r_new, v_new, q_new, x[..., self._held]), axis=-1)
 
     def propagate_errors(self, x: np.ndarray, offsets: np.ndarray,
                          dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -255,45 +258,57 @@ class NavModel:
         integrators it is computed without leaving the error coordinates where they cancel:
         with ``e_i = exp(dtheta_i)`` and the body factor ``d_i`` of each point's rate,
         ``q_i' = E q_hat e_i d_i`` (``E`` the Earth turn), so the attitude error about the
-        centre is ``log(d_0^* e_i d_i)``, and ``C(q_i) f_i = C(q_hat) C(e_i) f_i``.
+        centre is ``log(d_0^* e_i d_i)``, and ``C(q_i) f_i = C(q_hat) C(e_i) f_i``. Position
+        and velocity are :meth:`propagate`'s arithmetic (:func:`_strapdown_step`).
         """
         if not self.multiplicative or self.integrator == "rk4":
             points = self.propagate_sigma_points(self.retract(x, offsets), dt)
             centre = points[..., 0, :]
             return centre, self.local(centre, points)
+        s, theta_slice = self.layout.state, self.layout.error.q_eb
         # Every point's additive components; the attitude slot holds q_hat for all.
         rows = x[..., None, :] + offsets @ self._scatter
-        e = quat.exp(offsets[..., 6:9])
-        q_eb = quat.multiply(x[..., None, Q_EB], e)  # unit: C(q_eb) f = C(q_hat) C(e) f
-        a_dt = dt * (quat.rotate(q_eb, rows[..., F_B]) + earth.coriolis_ecef(rows[..., V_E])
-                     + self._cloud_gravity(rows[..., R_E]))
-        body = _rk4_body_factor(rows[..., W_IB_B], dt)
+        e = quat.exp(offsets[..., theta_slice])
+        # Unit by construction, so C(q_eb) f = C(q_hat) C(e) f needs no division by |q|^2.
+        q_eb = quat.multiply(x[..., None, s.q_eb], e)
+        f_e = quat.rotate(q_eb, rows[..., s.f_b])
+        r_new, v_new, body = _strapdown_step(rows[..., s.r_e], rows[..., s.v_e], f_e, rows[..., s.w_ib_b], dt,
+                                             self._cloud_gravity, self._second_order)
         # log is blind to the norm, so the RK4 factors need not be unit here.
         theta = quat.log(quat.multiply(quat.conjugate(body[..., :1, :]), quat.multiply(e, body)))
-        if self.integrator == "second_order":
-            rows[..., R_E] += dt * (rows[..., V_E] + 0.5 * a_dt)
-        else:
-            rows[..., R_E] += dt * rows[..., V_E]
-        rows[..., V_E] += a_dt
+        rows[..., s.r_e] = r_new
+        rows[..., s.v_e] = v_new
         errors = (rows - rows[..., :1, :]) @ self._scatter.T
-        errors[..., 6:9] = theta
+        errors[..., theta_slice] = theta
         centre = rows[..., 0, :].copy()
-        centre[..., Q_EB] = _earth_rate_left(quat.multiply(x[..., Q_EB], body[..., 0, :]), dt)
+        centre[..., s.q_eb] = _earth_rate_left(quat.multiply(x[..., s.q_eb], body[..., 0, :]), dt)
         return centre, errors
 
+    def project(self, x: np.ndarray) -> np.ndarray:
+        """``x`` ``(..., n_x)`` with a unit quaternion: the filter applies it to every mean."""
+        q_eb = self.layout.state.q_eb
+        out = x.copy()
+        out[..., q_eb] = quat.normalize(x[..., q_eb])
+        return out
+
+    def propagate_sigma_points(self, points: np.ndarray, dt: float) -> np.ndarray:
+        """:meth:`propagate` for a cloud of sigma points ``(..., k, n_x)``, with gravity
+        linearised about the cloud (:class:`earth.LinearisedGravity`)."""
+        return self.propagate(points, dt, self._cloud_gravity)
+
     def _process_noise_diagonal(self) -> np.ndarray:
+        """Process-noise variances per second in the error coordinates. The additive quaternion
+        block is zero here: :meth:`process_noise` fills it at every step, at the mean."""
         n = self.noise
-        per_block = [
-            (3, 0.0),
-            (3, n.velocity_m_s_per_sqrt_s**2),
-            (3, n.attitude_rad_per_sqrt_s**2),
-            (3, n.specific_force_m_s2_per_sqrt_s**2),
-            (3, n.angular_rate_rad_s_per_sqrt_s**2),
-        ]
-        if self.states == 28:
-            per_block += [(6, n.scale_factor_per_sqrt_s**2), (3, n.accel_bias_m_s2_per_sqrt_s**2),
-                          (3, n.gyro_bias_rad_s_per_sqrt_s**2)]
-        return np.concatenate([np.full(size, value) for size, value in per_block])
+        variance = {
+            "r_e": 0.0, "v_e": n.velocity_m_s_per_sqrt_s**2,
+            "q_eb": n.attitude_rad_per_sqrt_s**2 if self.multiplicative else 0.0,
+            "f_b": n.specific_force_m_s2_per_sqrt_s**2, "w_ib_b": n.angular_rate_rad_s_per_sqrt_s**2,
+            "s_a": n.scale_factor_per_sqrt_s**2, "s_g": n.scale_factor_per_sqrt_s**2,
+            "b_a": n.accel_bias_m_s2_per_sqrt_s**2, "b_g": n.gyro_bias_rad_s_per_sqrt_s**2,
+        }
+        return np.concatenate([np.full(b.error_size(self.attitude), variance[b.name])
+                               for b in self.layout.blocks])
 
     def process_noise(self, x: np.ndarray, dt: float) -> np.ndarray:
         """Discrete process-noise covariance ``Q`` ``(..., m, m)`` over ``dt`` at the mean ``x``."""
@@ -305,19 +320,21 @@ class NavModel:
         full = self._q_per_s * dt
         if x.ndim > 1:
             full = np.array(np.broadcast_to(full, x.shape[:-1] + full.shape))
-        q_eb = x[..., Q_EB]
+        q_eb = x[..., self.layout.state.q_eb]
         a = 0.25 * self.noise.attitude_rad_per_sqrt_s**2 * dt
         outer = q_eb[..., :, None] * q_eb[..., None, :]
-        full[..., 6:10, 6:10] = (QUATERNION_NORM_VARIANCE - a) * outer + a * _EYE_4
+        dq = self.layout.error.q_eb
+        full[..., dq, dq] = (QUATERNION_NORM_VARIANCE - a) * outer + a * _EYE_4
         return full
 
     # --- measurement -------------------------------------------------------------------
     def measure(self, x: np.ndarray) -> np.ndarray:
         """Noise-free IMU readings ``[accel m/s^2, gyro rad/s]`` ``(..., 6)`` of states ``(..., n_x)``."""
-        if self.states == 16:
-            return x[..., 10:16]
-        return np.concatenate(((1.0 + x[..., S_A]) * x[..., F_B] + x[..., B_A],
-                               (1.0 + x[..., S_G]) * x[..., W_IB_B] + x[..., B_G]), axis=-1)
+        s = self.layout.state
+        if not self._sensor_errors:
+            return x[..., s.measured]
+        return np.concatenate(((1.0 + x[..., s.s_a]) * x[..., s.f_b] + x[..., s.b_a],
+                               (1.0 + x[..., s.s_g]) * x[..., s.w_ib_b] + x[..., s.b_g]), axis=-1)
 
     # --- outputs -----------------------------------------------------------------------
     def error_covariance(self, x: np.ndarray, p: np.ndarray, size: int | None = None) -> np.ndarray:
@@ -330,7 +347,7 @@ class NavModel:
         the filter's covariance if it covers those components (``size + 1`` rows in
         ``additive`` mode once the attitude is included).
         """
-        size = self.states - 1 if size is None else size
+        size = self.multiplicative_layout.error_dim if size is None else size
         if self.multiplicative:
             return p[..., :size, :size]
         jac = self._to_multiplicative(x)[..., :size, :p.shape[-1]]
@@ -339,23 +356,25 @@ class NavModel:
     def filter_covariance(self, x: np.ndarray, p_error: np.ndarray) -> np.ndarray:
         """The inverse of :meth:`error_covariance`: a covariance ``(..., n_x - 1, n_x - 1)`` in the
         multiplicative error coordinates, in the filter's own (any correlations kept)."""
-        p_error = np.broadcast_to(np.asarray(p_error, dtype=float), x.shape[:-1] + (self.states - 1,) * 2)
+        m = self.multiplicative_layout.error_dim
+        p_error = np.broadcast_to(np.asarray(p_error, dtype=float), x.shape[:-1] + (m, m))
         if self.multiplicative:
             return np.array(p_error)
-        q_eb = x[..., Q_EB]
+        q_eb = x[..., self.layout.state.q_eb]
+        dq, dtheta = self.layout.error.q_eb, self.multiplicative_layout.error.q_eb
         # dq = 1/2 q_hat o [0, dtheta_b]: the right inverse of the map in error_covariance.
-        jac = np.zeros(x.shape[:-1] + (self.states, self.states - 1))
-        jac[..., :6, :6] = np.eye(6)
-        jac[..., 6:10, 6:9] = 0.5 * quat.left_matrix(q_eb)[..., :, 1:]
-        jac[..., 10:, 9:] = np.eye(self.states - 10)
+        # In C order like the other Jacobians (a copy of the transpose would be in Fortran order, and
+        # the products' rounding depends on the memory order).
+        jac = np.array(np.broadcast_to(self._scatter.T, x.shape[:-1] + self._scatter.T.shape), order="C")
+        jac[..., dq, dtheta] = 0.5 * quat.left_matrix(q_eb)[..., :, 1:]
         full = jac @ p_error @ np.swapaxes(jac, -1, -2)
-        full[..., 6:10, 6:10] += QUATERNION_NORM_VARIANCE * q_eb[..., :, None] * q_eb[..., None, :]
+        full[..., dq, dq] += QUATERNION_NORM_VARIANCE * q_eb[..., :, None] * q_eb[..., None, :]
         return symmetrize(full)
 
     def _to_multiplicative(self, x: np.ndarray) -> np.ndarray:
         """Jacobian ``(..., n_x - 1, n_x)`` from additive to multiplicative error coordinates."""
-        jac = np.zeros(x.shape[:-1] + (self.states - 1, self.states))
-        jac[..., :6, :6] = np.eye(6)
-        jac[..., 6:9, 6:10] = 2.0 * quat.left_matrix(quat.conjugate(x[..., Q_EB]))[..., 1:, :]
-        jac[..., 9:, 10:] = np.eye(self.states - 10)
+        jac = np.array(np.broadcast_to(self._scatter, x.shape[:-1] + self._scatter.shape))
+        q_eb = x[..., self.layout.state.q_eb]
+        dtheta, dq = self.multiplicative_layout.error.q_eb, self.layout.error.q_eb
+        jac[..., dtheta, dq] = 2.0 * quat.left_matrix(quat.conjugate(q_eb))[..., 1:, :]
         return jac

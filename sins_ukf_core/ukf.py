@@ -20,14 +20,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import lapack
+
+from .linalg import robust_cholesky, solve_positive_definite, symmetrize
 
 Retract = Callable[[np.ndarray, np.ndarray], np.ndarray]
 Local = Callable[[np.ndarray, np.ndarray], np.ndarray]
 PropagateErrors = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
-
-_EIGEN_FLOOR = 1e-12
-"""Smallest eigenvalue kept by the repair, relative to the largest (dimensionless)."""
 
 
 @dataclass(frozen=True)
@@ -53,50 +51,6 @@ class SigmaWeights:
         w_cov = w.copy()
         w_cov[0] = lam / (m + lam) + 1.0 - alpha**2 + beta
         return cls(scale=float(np.sqrt(m + lam)), mean=w_mean, cov=w_cov)
-
-
-def symmetrize(p: np.ndarray) -> np.ndarray:
-    """``(P + P^T) / 2`` over the last two axes."""
-    return 0.5 * (p + np.swapaxes(p, -1, -2))
-
-
-def robust_cholesky(p: np.ndarray) -> tuple[np.ndarray, int]:
-    """Lower Cholesky factor of ``P`` ``(..., m, m)`` and how many matrices needed repair.
-
-    A matrix that is not numerically positive definite is repaired by clipping its
-    eigenvalues to ``1e-12`` of the largest (and to at least ``1e-300``), which leaves a
-    positive definite matrix unchanged up to rounding.
-    """
-    if p.ndim == 2:
-        # One matrix: LAPACK directly costs a third of numpy's wrapper, which dominates at this size.
-        chol, info = lapack.dpotrf(p, lower=1, clean=1)
-        if info == 0:
-            return chol, 0
-    else:
-        try:
-            return np.linalg.cholesky(p), 0
-        except np.linalg.LinAlgError:
-            pass
-    values, vectors = np.linalg.eigh(symmetrize(p))
-    floor = np.maximum(_EIGEN_FLOOR * np.max(np.abs(values), axis=-1, keepdims=True), 1e-300)
-    broken = np.any(values < floor, axis=-1)
-    values = np.maximum(values, floor)
-    repaired = (vectors * values[..., None, :]) @ np.swapaxes(vectors, -1, -2)
-    return np.linalg.cholesky(symmetrize(repaired)), max(int(np.count_nonzero(broken)), 1)
-
-
-def solve_positive_definite(s: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``S^-1 B`` for symmetric positive definite ``S`` ``(..., p, p)`` and ``B`` ``(..., p, k)``.
-
-    A single ``S`` goes through LAPACK's Cholesky solver (numpy's wrapper would cost three
-    times the arithmetic); one that is not numerically positive definite, and batches, through
-    the general LU solver.
-    """
-    if s.ndim == 2 and b.ndim == 2:
-        _, x, info = lapack.dposv(s, b, lower=1)
-        if info == 0:
-            return x
-    return np.linalg.solve(s, b)
 
 
 class SigmaPointFilter:

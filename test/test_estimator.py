@@ -8,8 +8,10 @@ from sins_ukf_core import quaternion as quat
 from sins_ukf_core.config import ConfigError, EstimatorConfig
 from sins_ukf_core.constants import DEG, OMEGA_IE_RAD_S
 from sins_ukf_core.estimator import Estimator
-from sins_ukf_core.imu_sim import ImuProfile, SimulatedImu
-from sins_ukf_core.trajectory import Manoeuvring, UniformAcceleration, stationary
+from sins_ukf_core.sim.imu import SimulatedImu
+from sins_ukf_core.sim.imu_profile import ImuProfile
+from sins_ukf_core.sim.trajectory import Manoeuvring, UniformAcceleration, stationary
+from sins_ukf_core.state import strapdown_layout
 
 LAT_DEG, LON_DEG, H_M = 45.0, 10.0, 100.0
 START = {"initial_latitude_deg": LAT_DEG, "initial_longitude_deg": LON_DEG, "initial_height_m": H_M}
@@ -118,9 +120,10 @@ def perturbed_start(est, truth, rng):
     """Start from truth plus an error drawn from the filter's own initial covariance."""
     std = est.default_std()
     err = rng.normal(size=std.shape) * std
-    est.initialize(truth.t[0], truth.r_e[0] + err[0:3], truth.v_e[0] + err[3:6],
-                   quat.multiply(truth.q_eb[0], quat.exp(err[6:9])), truth.f_b[0] + err[9:12],
-                   truth.w_ib_b[0] + err[12:15])
+    e = est.model.multiplicative_layout.error
+    est.initialize(truth.t[0], truth.r_e[0] + err[e.r_e], truth.v_e[0] + err[e.v_e],
+                   quat.multiply(truth.q_eb[0], quat.exp(err[e.q_eb])), truth.f_b[0] + err[e.f_b],
+                   truth.w_ib_b[0] + err[e.w_ib_b])
 
 
 @pytest.mark.parametrize("attitude", ["multiplicative", "additive"])
@@ -173,11 +176,12 @@ def test_28_states_keep_sensor_errors_within_three_sigma_and_levelling_recovers_
                             specific_force_random_walk_m_s2_per_sqrt_s=5.0,
                             angular_rate_random_walk_rad_s_per_sqrt_s=1.0)
     est = Estimator(config)
+    state, error = est.model.layout.state, est.model.multiplicative_layout.error
     for k in range(len(data.t)):
         est.step(data.t[k], data.accel_b[k], data.gyro_b[k])
         if k == levelling - 1:
-            gyro_bias_error = est.x[25:28] - data.gyro_bias_b[k]
-            gyro_bias_sigma = np.sqrt(np.diag(est.solution().covariance)[24:27])
+            gyro_bias_error = est.x[state.b_g] - data.gyro_bias_b[k]
+            gyro_bias_sigma = np.sqrt(np.diag(est.solution().covariance)[error.b_g])
     # sigma / sqrt(N) of the white noise; the in-run drift over 10 s is far smaller.
     levelling_accuracy = profile.gyro_noise_std_rad_s(rate) / np.sqrt(levelling)
     assert np.all(np.abs(gyro_bias_error) < 4 * levelling_accuracy)
@@ -185,7 +189,7 @@ def test_28_states_keep_sensor_errors_within_three_sigma_and_levelling_recovers_
     assert np.all(gyro_bias_sigma < 3 * levelling_accuracy)
     s = est.solution()
     truth = np.concatenate((data.accel_scale, data.gyro_scale, data.accel_bias_b[-1], data.gyro_bias_b[-1]))
-    sigma = np.sqrt(np.diag(s.covariance)[15:27])
+    sigma = np.sqrt(np.diag(s.covariance)[error.sensor_errors])
     assert np.all(np.abs(s.sensor_errors - truth) <= 3 * sigma)
     assert est.covariance_repairs == 0
 
@@ -322,7 +326,7 @@ def test_a_saturated_reading_after_a_long_gap_does_not_restart_the_filter():
     assert est.step(3.0, [0.0, 0.0, 3.5e11], w_b).status == "initialising"
     assert est.counters["saturated"] == 1 and est.counters["reinitialised"] == 0
     assert est.step(3.01, f_b, w_b).status == "reinitialised"
-    assert np.abs(est.x[10:13] - f_b).max() < 1e-12
+    assert np.abs(est.x[est.model.layout.state.f_b] - f_b).max() < 1e-12
     assert np.linalg.eigvalsh(est.p).min() > 0
 
 
@@ -340,10 +344,11 @@ def test_attitude_covariance_keeps_its_size_when_nothing_informs_it(attitude):
     # the gyro noise adds to it, so sigma must not fall (and grows only by the gyro noise).
     est, f_b, w_b = started_estimator(states=16, attitude=attitude, initial_attitude_std_deg=[10.0] * 3,
                                       gyro_noise_std_rad_s=1e-4)
-    start = np.sqrt(np.diag(est.solution().covariance)[6:9])
+    theta = est.model.multiplicative_layout.error.q_eb
+    start = np.sqrt(np.diag(est.solution().covariance)[theta])
     for k in range(1000):
         est.step(1.02 + 0.01 * k, f_b, w_b)
-    end = np.sqrt(np.diag(est.solution().covariance)[6:9])
+    end = np.sqrt(np.diag(est.solution().covariance)[theta])
     assert np.all(end >= start * (1 - 1e-6))
     assert np.all(end < start * 1.01)
 
@@ -359,3 +364,39 @@ def test_a_reading_claiming_impossible_precision_is_refused():
     assert np.linalg.eigvalsh(est.p).min() > 0
     with pytest.raises(ConfigError, match="gyro_noise_std_rad_s"):
         EstimatorConfig.from_dict({"gyro_noise_std_rad_s": 1e-12})
+
+
+@pytest.mark.parametrize("states", [16, 28])
+@pytest.mark.parametrize("attitude", ["multiplicative", "additive"])
+def test_each_block_goes_in_and_comes_out_where_the_layout_says(states, attitude):
+    # Distinct values per block: a wrong slice anywhere (initialize, default_std, the solution's
+    # accessors and covariance blocks) mixes two of them and fails here.
+    est = Estimator(EstimatorConfig(**START, states=states, attitude=attitude, initial_position_std_m=2.0,
+                                    initial_velocity_std_m_s=3.0, initial_attitude_std_deg=[4.0, 5.0, 6.0],
+                                    accel_noise_std_m_s2=0.07, gyro_noise_std_rad_s=0.08,
+                                    initial_scale_factor_std=0.09, initial_accel_bias_std_m_s2=0.11,
+                                    initial_gyro_bias_std_rad_s=0.12))
+    r_e = earth.geodetic_to_ecef(0.7, 0.2, 100.0)
+    v_e, f_b, w_ib_b = np.array([1.0, 2.0, 3.0]), np.array([0.1, 0.2, 9.8]), np.array([0.01, 0.02, 0.03])
+    q_eb = quat.exp(np.array([0.3, -0.2, 0.5]))
+    sensor_errors = np.arange(1.0, 13.0) * 1e-3
+    est.initialize(5.0, r_e, v_e, q_eb, f_b, w_ib_b, sensor_errors)
+    s = est.solution()
+    for name, value in (("r_e", r_e), ("v_e", v_e), ("q_eb", q_eb), ("f_b", f_b), ("w_ib_b", w_ib_b)):
+        np.testing.assert_array_equal(getattr(s, name), value)
+    if states == 28:
+        np.testing.assert_array_equal(s.sensor_errors, sensor_errors)
+        for name, value in zip(("s_a", "s_g", "b_a", "b_g"), sensor_errors.reshape(4, 3), strict=True):
+            np.testing.assert_array_equal(est.x[est.model.layout.state[name]], value)
+    else:
+        assert s.sensor_errors is None
+    variances = np.diag(s.covariance)
+    expected = {"r_e": 4.0, "v_e": 9.0, "q_eb": (np.array([4.0, 5.0, 6.0]) * DEG) ** 2, "f_b": 0.07**2,
+                "w_ib_b": 0.08**2, "s_a": 0.09**2, "s_g": 0.09**2, "b_a": 0.11**2, "b_g": 0.12**2}
+    error = strapdown_layout(states, "multiplicative").error
+    for block in est.model.layout.blocks:
+        np.testing.assert_allclose(variances[error[block.name]], expected[block.name], rtol=1e-12)
+    np.testing.assert_allclose(np.diag(s.cov_r_e), 4.0, rtol=1e-12)
+    np.testing.assert_allclose(np.diag(s.cov_v_e), 9.0, rtol=1e-12)
+    np.testing.assert_allclose(np.trace(s.cov_theta_e), np.sum(expected["q_eb"]), rtol=1e-12)
+    np.testing.assert_allclose(np.diag(s.cov_twist_b)[3:], 0.08**2, rtol=1e-6)

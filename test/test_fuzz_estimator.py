@@ -39,7 +39,7 @@ def check_invariants(est: Estimator) -> None:
     assert np.isfinite(p).all()
     np.testing.assert_array_equal(p, p.T)
     assert np.linalg.eigvalsh(p).min() > 0.0
-    assert abs(np.linalg.norm(est.x[6:10]) - 1.0) < 1e-9
+    assert abs(np.linalg.norm(est.x[est.model.layout.state.q_eb]) - 1.0) < 1e-9
 
 
 def run_sequence(config: EstimatorConfig, readings, covariances) -> None:

@@ -1,9 +1,10 @@
-"""Sigma-point filter mechanics against the Kalman filter's closed forms."""
+"""Sigma-point filter mechanics against the Kalman filter's closed forms (the linear algebra under
+them: test_linalg.py)."""
 
 import numpy as np
 import pytest
 
-from sins_ukf_core.ukf import SigmaPointFilter, SigmaWeights, robust_cholesky
+from sins_ukf_core.ukf import SigmaPointFilter, SigmaWeights
 
 
 def vector_space(n, **weights):
@@ -89,20 +90,9 @@ def test_batch_equals_independent_filters():
         np.testing.assert_allclose(p_b[i], p_i, rtol=1e-12)
 
 
-def test_cholesky_repair_is_counted_and_leaves_pd_matrices_alone():
-    rng = np.random.default_rng(2)
-    good = random_spd(rng, 6)
-    chol, repairs = robust_cholesky(good)
-    assert repairs == 0
-    np.testing.assert_allclose(chol @ chol.T, good, rtol=1e-12)
-    bad = good.copy()
+def test_a_covariance_repair_is_counted_by_the_filter():
+    bad = random_spd(np.random.default_rng(2), 6)
     bad[0, 0] = -1.0  # indefinite
-    batch = np.stack([good, bad])
-    chol, repairs = robust_cholesky(batch)
-    assert repairs == 1
-    assert np.isfinite(chol).all()
-    np.testing.assert_allclose(chol[0] @ chol[0].T, good, rtol=1e-9)
-    assert np.all(np.linalg.eigvalsh(chol[1] @ chol[1].T) > 0)
     ukf = vector_space(6)
     ukf.sigma_offsets(bad)
     assert ukf.repairs == 1

@@ -1,0 +1,173 @@
+"""What the filter's state holds, and where: named blocks, their slices in the state and in the
+error coordinates the covariance lives in.
+
+A layout is a list of named :class:`Block` s and an attitude treatment. It is built once (the
+strapdown ones by :func:`strapdown_layout`, cached) and then read like a record, in the manner
+of ukfm's ``STATE(Rot, v, p)``: ``layout.state.q_eb`` is the slice of the attitude quaternion in
+a state vector ``x``, ``layout.error.q_eb`` the slice of its error in an error vector ``dx`` and
+in the covariance. The slices are plain ``slice`` objects, precomputed: indexing with them costs
+what indexing with numbers does.
+
+The strapdown layouts (paper.md, "The 16-state filter"; "Real sensors and the 28-state filter"),
+``x`` of shape ``(..., n_x)``:
+
+=======  =====  ===========  ===============================================  =====
+block    state  error (m.)   meaning                                          unit
+=======  =====  ===========  ===============================================  =====
+r_e      0:3    0:3          position, ECEF                                   m
+v_e      3:6    3:6          velocity relative to the Earth, ECEF axes        m/s
+q_eb     6:10   6:9          attitude, body to ECEF (Hamilton, scalar first)  -
+f_b      10:13  9:12         specific force, body axes                        m/s^2
+w_ib_b   13:16  12:15        angular rate of the body relative to inertial    rad/s
+s_a      16:19  15:18        accelerometer scale-factor errors (28 states)    -
+s_g      19:22  18:21        gyro scale-factor errors (28 states)             -
+b_a      22:25  21:24        accelerometer biases (28 states)                 m/s^2
+b_g      25:28  24:27        gyro biases (28 states)                          rad/s
+=======  =====  ===========  ===============================================  =====
+
+"error (m.)" is the ``multiplicative`` treatment's, where the attitude error is a rotation vector
+``dtheta_b`` of 3 components (``m = n_x - 1``); in the ``additive`` one the error coordinates
+are the state's own (``m = n_x``, the quaternion's 4 components). Groups name a run of
+consecutive blocks: ``measured`` (``f_b`` to ``w_ib_b``, what the IMU reads) and, for 28 states,
+``sensor_errors`` (``s_a`` to ``b_g``).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+ATTITUDE_TREATMENTS = ("multiplicative", "additive")
+"""How the attitude error is parametrised (see :mod:`sins_ukf_core.nav_model`)."""
+
+
+@dataclass(frozen=True)
+class Block:
+    """One named part of the state: ``size`` components of ``meaning`` in ``unit``."""
+
+    name: str
+    size: int
+    meaning: str
+    unit: str
+    rotation: bool = False
+    """A unit quaternion: its error is a 3-component rotation vector in the multiplicative
+    treatment, its own 4 components in the additive one."""
+
+    def error_size(self, attitude: str) -> int:
+        """Components of this block in the error coordinates of ``attitude``."""
+        return 3 if self.rotation and attitude == "multiplicative" else self.size
+
+
+POSITION = Block("r_e", 3, "position, ECEF", "m")
+VELOCITY = Block("v_e", 3, "velocity relative to the Earth, ECEF axes", "m/s")
+ATTITUDE = Block("q_eb", 4, "attitude, body to ECEF (Hamilton, scalar first)", "-", rotation=True)
+SPECIFIC_FORCE = Block("f_b", 3, "specific force, body axes", "m/s^2")
+ANGULAR_RATE = Block("w_ib_b", 3, "angular rate of the body relative to inertial space, body axes", "rad/s")
+ACCEL_SCALE_FACTOR = Block("s_a", 3, "accelerometer scale-factor errors", "-")
+GYRO_SCALE_FACTOR = Block("s_g", 3, "gyro scale-factor errors", "-")
+ACCEL_BIAS = Block("b_a", 3, "accelerometer biases", "m/s^2")
+GYRO_BIAS = Block("b_g", 3, "gyro biases", "rad/s")
+
+STRAPDOWN_BLOCKS: Mapping[int, tuple[Block, ...]] = {
+    16: (POSITION, VELOCITY, ATTITUDE, SPECIFIC_FORCE, ANGULAR_RATE),
+    28: (POSITION, VELOCITY, ATTITUDE, SPECIFIC_FORCE, ANGULAR_RATE,
+         ACCEL_SCALE_FACTOR, GYRO_SCALE_FACTOR, ACCEL_BIAS, GYRO_BIAS),
+}
+"""The strapdown model's states, by their count: with ideal sensors, and with the ADIS16354's errors."""
+STATE_SIZES = tuple(STRAPDOWN_BLOCKS)
+
+
+class Slices:
+    """Read-only named slices into one kind of vector: ``slices.q_eb`` is a ``slice``.
+
+    One attribute per block and per group; ``slices["q_eb"]`` and ``"q_eb" in slices`` for a
+    name held in a variable.
+    """
+
+    def __init__(self, by_name: Mapping[str, slice]) -> None:
+        self.__dict__.update(by_name)
+
+    def __setattr__(self, name: str, value: object) -> None:
+        raise AttributeError(f"a layout's slices are read-only ({name})")
+
+    def __getitem__(self, name: str) -> slice:
+        return self.__dict__[name]
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.__dict__
+
+    def __repr__(self) -> str:
+        return "Slices(" + ", ".join(f"{n}={s.start}:{s.stop}" for n, s in self.__dict__.items()) + ")"
+
+
+def _consecutive(sizes: Iterable[tuple[str, int]]) -> dict[str, slice]:
+    out, start = {}, 0
+    for name, size in sizes:
+        out[name] = slice(start, start + size)
+        start += size
+    return out
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    """The blocks of a state in order, under one attitude treatment.
+
+    ``groups`` are ``(name, first block, last block)``: a name for the run of blocks from
+    ``first`` to ``last``, with a slice like a block's. Derived (not arguments): ``state`` and
+    ``error``, the :class:`Slices` of every block and group in the state ``(..., state_dim)``
+    and in the error coordinates ``(..., error_dim)``.
+    """
+
+    blocks: tuple[Block, ...]
+    attitude: str
+    groups: tuple[tuple[str, str, str], ...] = ()
+    state: Slices = field(init=False, repr=False, compare=False)
+    error: Slices = field(init=False, repr=False, compare=False)
+    state_dim: int = field(init=False)
+    error_dim: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        if self.attitude not in ATTITUDE_TREATMENTS:
+            raise ValueError(f"attitude must be one of {ATTITUDE_TREATMENTS}, got {self.attitude!r}")
+        names = [b.name for b in self.blocks]
+        if len(set(names)) != len(names):
+            raise ValueError(f"block names repeat: {names}")
+        state = _consecutive((b.name, b.size) for b in self.blocks)
+        error = _consecutive((b.name, b.error_size(self.attitude)) for b in self.blocks)
+        for group, first, last in self.groups:
+            ordered = first in names and last in names and names.index(first) <= names.index(last)
+            if group in state or not ordered:
+                raise ValueError(f"group {group!r} needs a name of its own and blocks {first!r} to {last!r}")
+            state[group] = slice(state[first].start, state[last].stop)
+            error[group] = slice(error[first].start, error[last].stop)
+        # Frozen: the derived fields are set once, here.
+        object.__setattr__(self, "state", Slices(state))
+        object.__setattr__(self, "error", Slices(error))
+        object.__setattr__(self, "state_dim", sum(b.size for b in self.blocks))
+        object.__setattr__(self, "error_dim", sum(b.error_size(self.attitude) for b in self.blocks))
+
+    def __contains__(self, name: str) -> bool:
+        """Whether the layout has a block or group of that name."""
+        return name in self.state
+
+    def vector_scatter(self) -> np.ndarray:
+        """``(error_dim, state_dim)`` ones from every non-rotation block's error components to its
+        state components, zeros elsewhere: ``x + dx @ S`` moves each vector block of ``x`` by its
+        error, leaving the rotation's state components as they are (to be composed)."""
+        scatter = np.zeros((self.error_dim, self.state_dim))
+        for b in self.blocks:
+            if not b.rotation:
+                scatter[self.error[b.name], self.state[b.name]] = np.eye(b.size)
+        return scatter
+
+
+@functools.cache
+def strapdown_layout(states: int, attitude: str) -> StateLayout:
+    """The layout of the 16- or 28-state strapdown filter (the table in the module docstring)."""
+    groups = [("measured", "f_b", "w_ib_b")]
+    if states == 28:
+        groups.append(("sensor_errors", "s_a", "b_g"))
+    return StateLayout(STRAPDOWN_BLOCKS[states], attitude, tuple(groups))
