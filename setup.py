@@ -29,7 +29,7 @@ setup(
     entry_points={
         "console_scripts": [
             "demo = sins_ukf_ros.demo:main",
-            "sins-ukf-study = sins_ukf_core.study:main",
+            "sins-ukf-study = sins_ukf_core.study.cli:main",
             "estimator = sins_ukf_ros.estimator_node:main",
             "replay = sins_ukf_ros.replay_node:main",
             "process_bag = sins_ukf_ros.process_bag:main",

@@ -20,8 +20,9 @@ import numpy as np
 from sins_ukf_core import quaternion as quat
 from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_core.estimator import Estimator
-from sins_ukf_core.imu_sim import ImuProfile, SimulatedImu
-from sins_ukf_core.trajectory import UniformAcceleration
+from sins_ukf_core.sim.imu import SimulatedImu
+from sins_ukf_core.sim.imu_profile import ImuProfile
+from sins_ukf_core.sim.trajectory import UniformAcceleration
 
 RATE_HZ = 100.0
 

@@ -19,7 +19,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from sins_ukf_core.study import Study, StudyConfig, _default_config_path
+from sins_ukf_core.study.config import StudyConfig, default_config_path
+from sins_ukf_core.study.runner import Study
 
 TARGET_S = 20.0
 
@@ -29,7 +30,7 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--runs", type=int, default=50)
     parser.add_argument("--duration", type=float, default=100.0)
-    parser.add_argument("--config", type=Path, default=_default_config_path())
+    parser.add_argument("--config", type=Path, default=default_config_path())
     args = parser.parse_args()
     config = StudyConfig.from_yaml(args.config).replace(runs=args.runs, duration_s=args.duration, dt_s=0.01)
     totals, loops, books, sims = [], [], [], []

@@ -39,8 +39,9 @@ sys.path.insert(0, str(ROOT))
 
 from sins_ukf_core.config import EstimatorConfig  # noqa: E402
 from sins_ukf_core.estimator import Estimator  # noqa: E402
-from sins_ukf_core.imu_sim import ImuProfile, SimulatedImu  # noqa: E402
-from sins_ukf_core.trajectory import stationary  # noqa: E402
+from sins_ukf_core.sim.imu import SimulatedImu  # noqa: E402
+from sins_ukf_core.sim.imu_profile import ImuProfile  # noqa: E402
+from sins_ukf_core.sim.trajectory import stationary  # noqa: E402
 
 CHECK_EVERY = 1000
 
@@ -63,6 +64,9 @@ def _mib(kib: int | None) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The soak. Longer than 60 lines because it is one sequential measurement read top to bottom
+    (set-up, the stepping loop with its periodic checks, the report), whose parts share a dozen
+    counters; split, they would pass them all around."""
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--duration", type=float, default=3600.0, help="simulated seconds (default 3600)")

@@ -1,6 +1,6 @@
-# Analog Devices ADIS16354 tri-axis MEMS IMU: the sensor model of sins_ukf_core.imu_sim.
+# Analog Devices ADIS16354 tri-axis MEMS IMU: the sensor model of sins_ukf_core.sim.imu (sim/imu.py).
 #
-# Keys map 1:1 onto sins_ukf_core.imu_sim.ImuProfile (ImuProfile.from_yaml rejects any other key;
+# Keys map 1:1 onto sins_ukf_core.sim.imu_profile.ImuProfile (ImuProfile.from_yaml rejects any other key;
 # an omitted key keeps the default shown here). Units are in the key names, datasheet units:
 #   dps = deg/s, mg = milli-g (1 g = 9.80665 m/s^2), rt_hz = sqrt(Hz), pct = percent.
 # Noise and stability figures are the values typically quoted for this part (no datasheet copy at

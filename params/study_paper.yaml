@@ -3,7 +3,7 @@
 #   sins-ukf-study --config params/study_paper.yaml --out docs/study
 #   sins-ukf-study --experiments E1,E2 --runs 10 --duration 20      # a subset, smaller
 #
-# Read by sins_ukf_core.study (unknown keys are an error naming them). Units are in the key names.
+# Read by sins_ukf_core.study.config (unknown keys are an error naming them). Units are in the key names.
 # `study` holds what every experiment shares; an experiment may override `filter` keys and any of
 # dt_s / sensors / states / sensor_error_prior. Experiments are run in the order given on the
 # command line (default: the order below); E5 reuses the E1-E3 batches of the same invocation.
@@ -15,7 +15,7 @@ study:
   # of 100 s at dt = 0.01 s).
   duration_s: 100.0
   # One seed for everything: the simulator's streams (ideal and real runs of one seed share their
-  # white noise) and the initial-error / calibration draws (study streams, see study.py).
+  # white noise) and the initial-error / calibration draws (study streams, see study/runner.py).
   seed: 20240611
   # Sampling time of E1-E3 and E5, s (the paper's knee, 10 ms).
   dt_s: 0.01

@@ -17,8 +17,9 @@ import yaml
 from scipy.stats import chi2
 
 from sins_ukf_core.constants import DEG, STANDARD_GRAVITY_M_S2
-from sins_ukf_core.imu_sim import ImuProfile, SimulatedImu
-from sins_ukf_core.trajectory import Manoeuvring, UniformAcceleration, stationary
+from sins_ukf_core.sim.imu import SimulatedImu
+from sins_ukf_core.sim.imu_profile import ImuProfile
+from sins_ukf_core.sim.trajectory import Manoeuvring, UniformAcceleration, stationary
 
 YAML_PATH = Path(__file__).resolve().parents[1] / "params" / "adis16354.yaml"
 ALPHA = 1e-6

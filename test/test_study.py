@@ -20,18 +20,12 @@ import yaml
 
 from sins_ukf_core import quaternion as quat
 from sins_ukf_core.constants import DEG
-from sins_ukf_core.study import (
-    PAPER,
-    Reporter,
-    Study,
-    StudyConfig,
-    attitude_error_b,
-    fit_power_law,
-    initial_state,
-    knee_dt,
-    main,
-    nees_interval,
-)
+from sins_ukf_core.study.cli import main
+from sins_ukf_core.study.config import StudyConfig
+from sins_ukf_core.study.paper import PAPER
+from sins_ukf_core.study.report import Reporter
+from sins_ukf_core.study.runner import Study, initial_state
+from sins_ukf_core.study.statistics import attitude_error_b, fit_power_law, knee_dt, nees_interval
 
 PARAMS = Path(__file__).resolve().parents[1] / "params"
 PAPER_YAML = PARAMS / "study_paper.yaml"
@@ -216,7 +210,7 @@ def test_initial_errors_are_distributed_as_the_p0_the_filter_is_given(tmp_path, 
 
 
 def data_sim(config):
-    from sins_ukf_core.imu_sim import SimulatedImu
+    from sins_ukf_core.sim.imu import SimulatedImu
 
     return SimulatedImu(config.profile, "real", config.seed)
 
@@ -231,6 +225,6 @@ def test_power_law_fit_recovers_a_known_exponent():
 
 
 def test_knee_rule_gives_the_papers_ten_milliseconds_on_the_papers_row():
-    assert knee_dt(PAPER["e4_dt_s"], PAPER["e4_rmse_m"], 0.05) == 0.01
+    assert knee_dt(PAPER["e4_dt_s"], PAPER["e4_rmse_m"], 0.05) == PAPER["knee_dt_s"] == 0.01
     # Contiguous from the smallest dt: a later dip back under the tolerance does not count.
     assert knee_dt([0.001, 0.01, 0.1], [1.0, 1.2, 1.01], 0.05) == 0.001

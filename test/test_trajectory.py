@@ -8,7 +8,7 @@ import pytest
 from sins_ukf_core import earth
 from sins_ukf_core import quaternion as quat
 from sins_ukf_core.constants import DEG, OMEGA_IE_RAD_S
-from sins_ukf_core.trajectory import (
+from sins_ukf_core.sim.trajectory import (
     Manoeuvring,
     Truth,
     UniformAcceleration,

@@ -25,14 +25,15 @@ from typing import Any
 
 import numpy as np
 
-from . import earth
-from . import quaternion as quat
-from .constants import DEG, STANDARD_GRAVITY_M_S2
+from .. import earth
+from .. import quaternion as quat
+from ..constants import DEG, STANDARD_GRAVITY_M_S2
 
 __all__ = [
     "TRAJECTORY_TYPES",
     "Manoeuvring",
     "Pulse",
+    "Trajectory",
     "Truth",
     "UniformAcceleration",
     "stationary",
@@ -442,6 +443,7 @@ def _direction(gamma: np.ndarray, heading: np.ndarray) -> np.ndarray:
 
 
 Trajectory = UniformAcceleration | Manoeuvring
+"""Every trajectory type: each gives the :class:`Truth` at any times ``t`` (N,) s by ``truth(t)``."""
 
 TRAJECTORY_TYPES = {
     "uniform_acceleration": (UniformAcceleration, ("lat_deg", "lon_deg", "h_m", "v0_enu_m_s", "a_enu_m_s2",
