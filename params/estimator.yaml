@@ -27,44 +27,43 @@
     # frame_id of the ECEF odometry (REP 105). Read-only (start-up only). Default earth.
     earth_frame: earth
 
-    # expected header.frame_id of the IMU; empty: the first message's, latched until reset; messages
+    # Expected header.frame_id of the IMU; empty: the first message's, latched until reset; messages
     # from another frame are rejected (frame_id_changed). Read-only (start-up only). Default "".
     imu_frame_id: ""
 
-    # QoS of imu/data: sensor_data (best effort) or reliable. Read-only (start-up only). Default
-    # sensor_data.
+    # QoS of imu/data: sensor_data (best effort) or reliable. One of: sensor_data, reliable.
+    # Read-only (start-up only). Default sensor_data.
     qos: sensor_data
 
-    # history depth of the imu/data subscription and of the publishers, messages. Read-only
-    # (start-up only). Default 50.
+    # History depth of the imu/data subscription and of the publishers, messages. Range [1, 1e+06].
+    # Read-only (start-up only). Default 50.
     queue_depth: 50
 
-    # take imu/data in a thread of the node's own that waits on that subscription alone; false: in
+    # Take imu/data in a thread of the node's own that waits on that subscription alone; false: in
     # the executor, like the other callbacks (rclpy's executor rebuilds its wait set over all the
-    # node's entities at every wake-up, in Python; rclpy's experimental EventsExecutor needs
-    # false). Measured on 2 cores, 16 states: both sustain 2 kHz; at 2.5 kHz the thread dropped
-    # messages in 2 of 14 runs, the executor in 2 of 5 (README, Speed). Not read by process_bag.
-    # Read-only (start-up only). Default true.
+    # node's entities at every wake-up; rclpy's experimental EventsExecutor needs false). Read-only
+    # (start-up only). Default true.
     imu_thread: true
 
-    # use the Imu message's covariances (REP 145) as the measurement noise when given; unknown (all
+    # Use the Imu message's covariances (REP 145) as the measurement noise when given; unknown (all
     # zeros) blocks use the configured noise. Changes at run time. Default false.
     use_message_covariance: false
 
-    # publish odometry every N-th processed message (1: every one). Changes at run time. Default 1.
+    # Publish odometry every N-th processed message (1: every one). Range [1, 100000]. Changes at
+    # run time. Default 1.
     publish_divider: 1
 
-    # also publish the ECEF solution on odometry/ecef. Changes at run time. Default false.
+    # Also publish the ECEF solution on odometry/ecef. Changes at run time. Default false.
     publish_ecef_odometry: false
 
-    # also publish the geodetic position on fix/filtered. Changes at run time. Default false.
+    # Also publish the geodetic position on fix/filtered. Changes at run time. Default false.
     publish_navsatfix: false
 
-    # period of /diagnostics, s. Read-only (start-up only). Default 1.0.
+    # Period of /diagnostics, s. Range [0.001, 3600]. Read-only (start-up only). Default 1.0.
     diagnostics_period_s: 1.0
 
-    # at most one log line per problem kind per this period, s. Read-only (start-up only). Default
-    # 5.0.
+    # At most one log line per problem kind per this period, s. Range [0, 86400]. Read-only
+    # (start-up only). Default 5.0.
     log_throttle_s: 5.0
 
     # --- Filter structure --------------------------------------------------------------------------
@@ -78,7 +77,7 @@
     # effect at the next reset. Default multiplicative.
     attitude: multiplicative
 
-    # Study: RK4 quaternion, Euler velocity and position (the paper's); second_order: adds a dt^2/2
+    # study: RK4 quaternion, Euler velocity and position (the paper's); second_order: adds a dt^2/2
     # to position (exact for constant acceleration); rk4: classical RK4 on all. One of: study,
     # second_order, rk4. Set at run time: takes effect at the next reset. Default second_order.
     integrator: second_order
@@ -96,7 +95,7 @@
     ukf_kappa: 0.0
 
     # --- Initialisation ----------------------------------------------------------------------------
-    # Explicit: from the initial_* values; static_levelling: roll and pitch from the mean of the
+    # explicit: from the initial_* values; static_levelling: roll and pitch from the mean of the
     # first levelling_samples accelerometer readings (the IMU must be still), yaw from
     # initial_rpy_deg. One of: explicit, static_levelling. Set at run time: takes effect at the next
     # reset. Default explicit.
@@ -107,8 +106,8 @@
     levelling_samples: 100
 
     # Geodetic latitude of the start point, deg (also the ENU frame origin; the default is the
-    # replay node's default start point, the paper's scenario). Range [-90, 90]. Set at run time:
-    # takes effect at the next reset. Default 55.0.
+    # replay node's default start point). Range [-90, 90]. Set at run time: takes effect at the next
+    # reset. Default 55.0.
     initial_latitude_deg: 55.0
 
     # Longitude of the start point, deg. Range [-180, 180]. Set at run time: takes effect at the
@@ -183,12 +182,11 @@
 
     # --- Measurement noise and sensor ranges -------------------------------------------------------
     # Std of one accelerometer reading at the IMU output rate (density x sqrt(rate)), m/s^2 (the
-    # default: the ADIS16354 at 819.2 Hz, params/adis16354.yaml's noise density times sqrt(819.2 Hz)).
-    # Range [1e-06, 1000]. Changes at run time. Default 0.073.
+    # default: the ADIS16354 at 819.2 Hz). Range [1e-06, 1000]. Changes at run time. Default 0.073.
     accel_noise_std_m_s2: 0.073
 
-    # Std of one gyro reading at the IMU output rate, rad/s (the default: the ADIS16354 at 819.2 Hz).
-    # Range [1e-08, 100]. Changes at run time. Default 0.025.
+    # Std of one gyro reading at the IMU output rate, rad/s (the default: the ADIS16354 at 819.2
+    # Hz). Range [1e-08, 100]. Changes at run time. Default 0.025.
     gyro_noise_std_rad_s: 0.025
 
     # A reading with any accelerometer axis at or beyond this is saturated: predict only, m/s^2.

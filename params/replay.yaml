@@ -11,28 +11,33 @@
 /**:
   ros__parameters:
     # --- Sensor -------------------------------------------------------------------------------------
-    # YAML file of the IMU profile (the keys of params/adis16354.yaml); empty: the built-in ADIS16354
-    # typical figures, the same as params/adis16354.yaml. Default "".
+    # YAML file of the IMU profile (the keys of params/adis16354.yaml); empty: the built-in
+    # ADIS16354 typical figures, the same as params/adis16354.yaml. Read-only (start-up only).
+    # Default "".
     imu_profile_file: ""
 
     # Sensor model: perfect (the truth), ideal (white noise only) or real (plus turn-on and in-run
-    # biases, scale factors, quantisation, saturation). Default real.
+    # biases, scale factors, quantisation, saturation). One of: perfect, ideal, real. Read-only
+    # (start-up only). Default real.
     mode: real
 
-    # Random seed of the simulated errors. Default 1.
+    # Random seed of the simulated errors. At least 0. Read-only (start-up only). Default 1.
     seed: 1
 
-    # Run index of the random stream: run i of a Monte Carlo batch with this seed. Default 0.
+    # Run index of the random stream: run i of a Monte Carlo batch with this seed. At least 0.
+    # Read-only (start-up only). Default 0.
     run: 0
 
-    # IMU output rate, Hz; 0: the device path (819.2 Hz internal rate, on-chip FIR, decimation, as in
-    # the profile). Other rates sample the truth directly at that rate. Default 0.0.
+    # IMU output rate, Hz; 0: the device path (819.2 Hz internal rate, on-chip FIR, decimation, as
+    # in the profile); other rates sample the truth directly at that rate. At least 0. Read-only
+    # (start-up only). Default 0.0.
     output_rate_hz: 0.0
 
-    # Length of the data, s; 0: the trajectory's duration_s. Default 0.0.
+    # Length of the data, s; 0: the trajectory's duration_s. At least 0. Read-only (start-up only).
+    # Default 0.0.
     duration_s: 0.0
 
-    # --- Trajectory (sins_ukf_core.trajectory; an omitted key keeps the trajectory's default) -------
+    # --- Trajectory (sins_ukf_core.sim.trajectory; an omitted key keeps the trajectory's default) ---
     trajectory:
       # uniform_acceleration (the paper's scenario: constant acceleration in space), stationary or
       # manoeuvring. Default uniform_acceleration.
@@ -59,74 +64,83 @@
       #   initial_speed_m_s (default 0.0), initial_heading_deg (0.0, from East anticlockwise),
       #   turn_gravity_m_s2 (9.80665), and pulse lists, flat, 4 numbers per pulse
       #   (start_s, ramp_s, hold_s, amplitude): accel_pulses_m_s2, turn_rate_pulses_deg_s,
-      #   flight_path_pulses_deg, roll_pulses_deg, pitch_pulses_deg (defaults in trajectory.py).
+      #   flight_path_pulses_deg, roll_pulses_deg, pitch_pulses_deg (defaults in sins_ukf_core/sim/trajectory.py).
       # accel_pulses_m_s2: [20.0, 2.0, 10.0, 2.5, 96.0, 2.0, 6.0, 1.5]
 
     # --- Timing and stamps --------------------------------------------------------------------------
-    # Pacing: 1.0 real time, 2.0 twice as fast, 0.0 as fast as possible. Default 1.0.
+    # pacing: 1.0 real time, 2.0 twice as fast, 0.0 as fast as possible. At least 0. Read-only
+    # (start-up only). Default 1.0.
     rate_factor: 1.0
 
-    # Stamp of simulated time 0, s since the epoch; 0: the ROS clock when publishing starts.
-    # Default 0.0.
+    # Stamp of simulated time 0, s since the epoch; 0: the ROS clock when publishing starts. At
+    # least 0. Read-only (start-up only). Default 0.0.
     start_stamp_s: 0.0
 
     # Wait until imu/data has this many subscribers before publishing (0: do not wait: a reading
     # published before the estimator listens is lost, and the estimator then starts at rest on a
-    # moving vehicle). Default 1.
+    # moving vehicle). At least 0. Read-only (start-up only). Default 1.
     wait_for_subscribers: 1
 
-    # Give up waiting for subscribers after this long and start anyway, s. Default 30.0.
+    # Give up waiting for subscribers after this long and start anyway, s. At least 0. Read-only
+    # (start-up only). Default 30.0.
     wait_timeout_s: 30.0
 
     # Wait this long before publishing, after the subscribers, s: the subscriber matches the
-    # publisher a moment after the publisher sees it, and best effort resends nothing. Default 0.5.
+    # publisher a moment after the publisher sees it, and best effort resends nothing. At least 0.
+    # Read-only (start-up only). Default 0.5.
     start_delay_s: 0.5
 
-    # End the process after the last message. Default true.
+    # End the process after the last message. Read-only (start-up only). Default true.
     exit_when_done: true
 
     # --- Messages ----------------------------------------------------------------------------------
-    # header.frame_id of the Imu messages. Default imu_link.
+    # header.frame_id of the Imu messages. Read-only (start-up only). Default imu_link.
     frame_id: imu_link
 
-    # frame_id of the ground truth: the ENU frame at the trajectory's start point. Default odom.
+    # frame_id of the ground truth: the ENU frame at the trajectory's start point. Read-only
+    # (start-up only). Default odom.
     world_frame: odom
 
-    # child_frame_id of the ground truth. Default base_link.
+    # child_frame_id of the ground truth. Read-only (start-up only). Default base_link.
     base_link_frame: base_link
 
-    # QoS of imu/data: sensor_data (best effort) or reliable. Default sensor_data.
+    # QoS of imu/data: sensor_data (best effort) or reliable. One of: sensor_data, reliable.
+    # Read-only (start-up only). Default sensor_data.
     qos: sensor_data
 
-    # History depth of the publishers, messages. Default 50.
+    # History depth of the publishers, messages. Range [1, 1e+06]. Read-only (start-up only).
+    # Default 50.
     queue_depth: 50
 
     # Fill the Imu covariances from the simulator's per-sample noise (false: all zeros, "unknown" in
-    # REP 145). Default true.
+    # REP 145). Read-only (start-up only). Default true.
     publish_covariance: true
 
-    # Publish ground_truth/odometry. Default true.
+    # Publish ground_truth/odometry. Read-only (start-up only). Default true.
     publish_truth: true
 
-    # Publish the truth with every N-th Imu message (0: never). Default 1.
+    # Publish the truth with every N-th Imu message (0: never). At least 0. Read-only (start-up
+    # only). Default 1.
     truth_divider: 1
 
     # --- Bag replay (sins_ukf_ros.bag_source) instead of the simulator ------------------------------
     # Publish the sensor_msgs/Imu topic of this bag (ROS 1 .bag, ROS 2 bag directory, .db3 or .mcap)
     # instead of the simulator: recorded stamps, frame_id, readings and covariances, recorded timing
-    # scaled by rate_factor; no truth. Empty: the simulator. Default "".
+    # scaled by rate_factor; no truth; empty: the simulator. Read-only (start-up only). Default "".
     bag: ""
 
-    # bag: its sensor_msgs/Imu topic. Default /imu/data.
+    # bag: its sensor_msgs/Imu topic. Read-only (start-up only). Default /imu/data.
     bag_topic: /imu/data
 
     # bag: replay it again and again; before each new pass the estimator is reset through
-    # reset_service (the recorded stamps repeat, so they jump back). Default false.
+    # reset_service (the recorded stamps repeat, so they jump back). Read-only (start-up only).
+    # Default false.
     loop: false
 
-    # bag with loop: the estimator's std_srvs/Trigger reset service. Default reset.
+    # Bag with loop: the estimator's std_srvs/Trigger reset service. Read-only (start-up only).
+    # Default reset.
     reset_service: reset
 
-    # bag with loop: pause after a pass before the reset, so the estimator has handled every message
-    # of that pass, s. Default 0.5.
+    # Bag with loop: pause after a pass before the reset, so the estimator has handled every message
+    # of that pass, s. At least 0. Read-only (start-up only). Default 0.5.
     loop_pause_s: 0.5

@@ -1,15 +1,81 @@
-"""What both nodes do with their parameter overrides: refuse the names they never declared.
+"""The nodes' parameters as ROS sees them: declared from the specifications, with their
+descriptors, start-up overrides the node never declared refused, and the ``qos`` choice as a
+QoS profile.
 
-rclpy ignores an override (``--params-file``, ``-p``, ``parameter_overrides``) that the node
-does not declare, so a typo in a parameter file would run with the default, silently.
+Every family is a :class:`~sins_ukf_core.parameters.ParameterSet`; :func:`declare` turns each of
+its fields into a declared ROS parameter (its type from the default, description, range,
+``read_only`` for the start-up-only ones) and returns the family built from the values the node
+got (``--params-file``, ``-p``). rclpy ignores an override that the node does not declare, so a
+typo in a parameter file would run with the default, silently: :func:`declare` refuses it.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+
+from sins_ukf_core.parameters import ConfigError, ParameterSet, Spec
+
 IMPLICIT_PARAMETERS = ("use_sim_time", "start_type_description_service")
 """Parameters rclpy declares itself on every node."""
+
+_TYPES = {bool: Parameter.Type.BOOL, int: Parameter.Type.INTEGER, float: Parameter.Type.DOUBLE,
+          str: Parameter.Type.STRING, list: Parameter.Type.DOUBLE_ARRAY}
+_WHEN_CONSTRAINT = {"runtime": "changes at run time", "reset": "takes effect at the next reset",
+                    "startup": "read-only: set it at start-up"}
+
+
+def descriptor(name: str, spec: Spec) -> ParameterDescriptor:
+    """The ROS descriptor of a parameter: its type, description, range and whether it is read-only."""
+    described = ParameterDescriptor(name=name, type=_TYPES[spec.kind].value, description=spec.description,
+                                    read_only=spec.when == "startup",
+                                    additional_constraints=_WHEN_CONSTRAINT[spec.when])
+    if spec.choices is not None:
+        described.additional_constraints += f"; one of {', '.join(str(c) for c in spec.choices)}"
+    elif spec.kind is list and spec.low is not None:
+        described.additional_constraints += f"; {spec.length} values, each in [{spec.low}, {spec.high}]"
+    elif spec.low is not None and spec.high is not None and spec.kind is int:
+        described.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+    elif spec.low is not None and spec.high is not None and spec.kind is float:
+        described.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
+                                                             to_value=float(spec.high), step=0.0)]
+    elif spec.low is not None:
+        described.additional_constraints += f"; at least {spec.low}"
+    return described
+
+
+def python_value(value: Any) -> Any:
+    """A ROS parameter value as the specifications take it (an array as a list of floats)."""
+    if isinstance(value, list | tuple) or hasattr(value, "tolist"):
+        return [float(v) for v in value]
+    return value
+
+
+def declare(node: Any, program: str, families: tuple[type[ParameterSet], ...]) -> list[Any]:
+    """Declare every parameter of ``families`` on the rclpy ``node`` and return each family built
+    from the node's values. A bad value, or an override the node has not declared (by now: the
+    caller declares its others first), ends start-up (``SystemExit``) with a message naming it."""
+    name = ""
+    try:
+        for family in families:
+            defaults = family.defaults()
+            for name, spec in family.specs().items():
+                node.declare_parameter(name, defaults[name], descriptor(name, spec))
+    except (InvalidParameterTypeException, InvalidParameterValueException) as error:
+        raise SystemExit(f"{program}: bad parameter {name}: {' '.join(str(error).split())}") from None
+    unknown = undeclared_overrides(node)
+    if unknown:
+        raise SystemExit(f"{program}: unknown parameter(s): {', '.join(unknown)} (a typo? see "
+                         f"params/{program}.yaml for the parameters)")
+    try:
+        return [family(**{n: python_value(node.get_parameter(n).value) for n in family.field_names()})
+                for family in families]
+    except ConfigError as error:
+        raise SystemExit(f"{program}: bad parameter: {error}") from None
 
 
 def undeclared_overrides(node: Any) -> list[str]:
@@ -24,10 +90,12 @@ def undeclared_overrides(node: Any) -> list[str]:
                   and not name.startswith("qos_overrides."))
 
 
-def refuse_undeclared_overrides(node: Any, program: str, parameter_file: str) -> None:
-    """End start-up (``SystemExit``) naming the overrides ``node`` never declared, if any, and the
-    ``parameter_file`` that lists the parameters of ``program``."""
-    unknown = undeclared_overrides(node)
-    if unknown:
-        raise SystemExit(f"{program}: unknown parameter(s): {', '.join(unknown)} (a typo? see "
-                         f"{parameter_file} for the parameters)")
+def qos_profile(choice: str, depth: int) -> QoSProfile:
+    """The QoS of a ``qos`` parameter's value (:data:`sins_ukf_ros.params.QOS_CHOICES`) with a
+    history of ``depth``: ``sensor_data`` is rclpy's sensor-data profile (best effort, volatile,
+    keep last) at that depth, ``reliable`` a reliable one."""
+    if choice == "sensor_data":
+        sensor = qos_profile_sensor_data
+        return QoSProfile(depth=depth, reliability=sensor.reliability, durability=sensor.durability,
+                          history=sensor.history)
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)

@@ -17,13 +17,12 @@ import numpy as np
 
 from sins_ukf_core import earth
 from sins_ukf_core import quaternion as quat
-from sins_ukf_core.config import ConfigError
 from sins_ukf_core.constants import DEG
-from sins_ukf_core.imu_sim import MODES, ImuData, ImuProfile, SimulatedImu
-from sins_ukf_core.trajectory import trajectory_from_config
+from sins_ukf_core.sim.imu import ImuData, SimulatedImu
+from sins_ukf_core.sim.imu_profile import ImuProfile
+from sins_ukf_core.sim.trajectory import trajectory_from_config
 
 from . import conversions as cv
-from .estimator_core import MAX_QUEUE_DEPTH, QOS_CHOICES, check_parameter_types
 
 TRAJECTORY_KEYS = {
     # key: ROS parameter type name ("double", "double_array", "pulses")
@@ -35,65 +34,6 @@ TRAJECTORY_KEYS = {
 }
 """Trajectory keys the replay node accepts as ``trajectory.<key>`` parameters (pulses: a flat
 list, 4 numbers per pulse ``start_s, ramp_s, hold_s, amplitude``)."""
-
-
-REPLAY_PARAMETERS: dict[str, tuple[Any, str]] = {
-    "imu_profile_file": ("", "YAML file of the IMU profile (keys of params/adis16354.yaml); empty: the "
-                         "built-in ADIS16354 typical figures (the same as params/adis16354.yaml)"),
-    "mode": ("real", f"sensor model: {', '.join(MODES)} (ideal: white noise only; real: biases, scale "
-             "factors, quantisation, saturation)"),
-    "seed": (1, "random seed of the simulated errors"),
-    "run": (0, "run index of the random stream (Monte Carlo run i of that seed)"),
-    "output_rate_hz": (0.0, "IMU output rate, Hz; 0: the device path (819.2 Hz, on-chip FIR and decimation)"),
-    "duration_s": (0.0, "length of the data, s; 0: the trajectory's duration_s"),
-    "rate_factor": (1.0, "pacing: 1 real time, 2 twice as fast, 0 as fast as possible"),
-    "start_stamp_s": (0.0, "stamp of simulated time 0, s; 0: the ROS clock when publishing starts"),
-    "frame_id": ("imu_link", "header.frame_id of the Imu messages"),
-    "world_frame": ("odom", "frame_id of the ground truth (ENU at the trajectory's start point)"),
-    "base_link_frame": ("base_link", "child_frame_id of the ground truth"),
-    "qos": ("sensor_data", "QoS of imu/data: sensor_data (best effort) or reliable"),
-    "queue_depth": (50, "history depth of the publishers, messages"),
-    "publish_covariance": (True, "fill the Imu covariances from the simulator's noise (false: all zeros, "
-                           "unknown per REP 145)"),
-    "publish_truth": (True, "publish ground_truth/odometry"),
-    "truth_divider": (1, "publish the truth with every N-th Imu message"),
-    "wait_for_subscribers": (1, "wait until imu/data has this many subscribers before starting (0: do not "
-                             "wait; a reading published before the estimator listens is lost, and the "
-                             "estimator then starts at rest on a moving vehicle)"),
-    "wait_timeout_s": (30.0, "give up waiting for subscribers after this long and start anyway, s"),
-    "start_delay_s": (0.5, "wait this long before publishing (after the subscribers), s: the subscriber "
-                      "matches the publisher a moment after the publisher sees it, and best effort resends "
-                      "nothing"),
-    "exit_when_done": (True, "end the process after the last message"),
-    # Bag replay (sins_ukf_ros.bag_source): instead of the simulator.
-    "bag": ("", "publish the IMU topic of this bag (ROS 1 .bag, ROS 2 bag directory, .db3 or .mcap) "
-            "instead of the simulator: recorded stamps, frame_id, readings and covariances, recorded timing "
-            "scaled by rate_factor; no truth"),
-    "bag_topic": ("/imu/data", "bag: its sensor_msgs/Imu topic"),
-    "loop": (False, "bag: replay it again and again; before each new pass the estimator is reset through "
-             "reset_service (the recorded stamps repeat, so they jump back)"),
-    "reset_service": ("reset", "bag with loop: the estimator's std_srvs/Trigger reset service"),
-    "loop_pause_s": (0.5, "bag with loop: pause after a pass before the reset, so the estimator has handled "
-                     "every message of that pass, s"),
-}
-"""Every replay parameter (of the node and of ``record_sim``): default and description (all
-read-only: set them at start-up)."""
-
-def check_replay_parameters(values: Mapping[str, Any]) -> None:
-    """Raise :class:`ConfigError` naming the first replay parameter (:data:`REPLAY_PARAMETERS`) in
-    ``values`` with the wrong type or out of range (an int is accepted for a float). Other names
-    (``trajectory.*``) are checked by :func:`parse_trajectory` and the trajectory itself."""
-    check_parameter_types(values, REPLAY_PARAMETERS)
-    for name in ("rate_factor", "output_rate_hz", "duration_s", "start_stamp_s", "wait_timeout_s",
-                 "start_delay_s", "loop_pause_s", "truth_divider", "wait_for_subscribers", "seed", "run"):
-        if name in values and not values[name] >= 0:
-            raise ConfigError(f"{name}: {values[name]!r} must be >= 0")
-    if "queue_depth" in values and not 1 <= values["queue_depth"] <= MAX_QUEUE_DEPTH:
-        raise ConfigError(f"queue_depth: {values['queue_depth']!r} is outside [1, {MAX_QUEUE_DEPTH}]")
-    if "qos" in values and values["qos"] not in QOS_CHOICES:
-        raise ConfigError(f"qos: {values['qos']!r} is not one of {', '.join(QOS_CHOICES)}")
-    if "mode" in values and values["mode"] not in MODES:
-        raise ConfigError(f"mode: {values['mode']!r} is not one of {', '.join(MODES)}")
 
 
 @dataclass

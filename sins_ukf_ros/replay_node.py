@@ -33,27 +33,19 @@ from rclpy.exceptions import (
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
-from sins_ukf_core.imu_sim import ImuProfile
+from sins_ukf_core.sim.imu_profile import ImuProfile
 
 from . import conversions as cv
-from .bag_io import BagError
-from .bag_source import BagImuSource
-from .node_parameters import refuse_undeclared_overrides
-from .replay_core import (
-    REPLAY_PARAMETERS,
-    TRAJECTORY_KEYS,
-    Pacer,
-    ReplayItem,
-    check_replay_parameters,
-    parse_trajectory,
-    simulated_source,
-)
+from .bags.io import BagError
+from .bags.source import BagImuSource
+from .node_parameters import declare, qos_profile
+from .params import ReplayOptions
+from .replay_core import TRAJECTORY_KEYS, Pacer, ReplayItem, parse_trajectory, simulated_source
 
-__all__ = ["REPLAY_PARAMETERS", "ReplayNode", "main"]
+__all__ = ["ReplayNode", "main"]
 
 
 
@@ -66,62 +58,27 @@ class ReplayNode(Node):
 
     def __init__(self, node_name: str = "replay", autostart: bool = True, **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        name = ""
+        trajectory_values = self._declare_trajectory()
+        (p,) = declare(self, "replay", (ReplayOptions,))
         try:
-            for name, (default, description) in REPLAY_PARAMETERS.items():
-                self.declare_parameter(name, default,
-                                       ParameterDescriptor(description=description, read_only=True))
-            name = "trajectory.type"
-            self.declare_parameter(name, "uniform_acceleration", ParameterDescriptor(
-                description="trajectory: uniform_acceleration (the paper's scenario), stationary or "
-                            "manoeuvring", read_only=True))
-            types = {"double": Parameter.Type.DOUBLE, "double_array": Parameter.Type.DOUBLE_ARRAY,
-                     "pulses": Parameter.Type.DOUBLE_ARRAY}
-            for key, kind in TRAJECTORY_KEYS.items():
-                description = ("trajectory parameter (sins_ukf_core.trajectory); unset: the trajectory's "
-                               "default")
-                if kind == "pulses":
-                    description += "; 4 numbers per pulse: start_s, ramp_s, hold_s, amplitude"
-                name = f"trajectory.{key}"
-                self.declare_parameter(name, types[kind],
-                                       ParameterDescriptor(description=description, read_only=True))
-        except (InvalidParameterTypeException, InvalidParameterValueException) as error:
-            raise SystemExit(f"replay: bad parameter {name}: {' '.join(str(error).split())}") from None
-        refuse_undeclared_overrides(self, "replay", "params/replay.yaml")
-        p = {name: self.get_parameter(name).value for name in REPLAY_PARAMETERS}
-        trajectory_values = {"type": self.get_parameter("trajectory.type").value}
-        for key in TRAJECTORY_KEYS:
-            try:
-                trajectory_values[key] = self.get_parameter(f"trajectory.{key}").value
-            except ParameterUninitializedException:
-                pass  # unset: the trajectory's default
-        try:
-            check_replay_parameters(p)
-            profile = ImuProfile.from_yaml(p["imu_profile_file"]) if p["imu_profile_file"] else ImuProfile()
-            if p["bag"]:
-                self.source = BagImuSource(p["bag"], p["bag_topic"])
+            profile = ImuProfile.from_yaml(p.imu_profile_file) if p.imu_profile_file else ImuProfile()
+            if p.bag:
+                self.source = BagImuSource(p.bag, p.bag_topic)
             else:
-                self.source = simulated_source(
-                    parse_trajectory(trajectory_values), profile, p["mode"], int(p["seed"]), int(p["run"]),
-                    float(p["output_rate_hz"]) or None, float(p["duration_s"]) or None,
-                    bool(p["publish_covariance"]))
+                self.source = simulated_source(parse_trajectory(trajectory_values), profile, p.mode, p.seed,
+                                               p.run, p.output_rate_hz or None, p.duration_s or None,
+                                               p.publish_covariance)
         except (ValueError, TypeError, OSError, BagError) as error:
             raise SystemExit(f"replay: bad parameter: {error}") from None
         self.params = p
-        depth = int(p["queue_depth"])
-        if p["qos"] == "sensor_data":
-            imu_qos = QoSProfile(depth=depth, reliability=qos_profile_sensor_data.reliability,
-                                 durability=qos_profile_sensor_data.durability,
-                                 history=qos_profile_sensor_data.history)
-        else:
-            imu_qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+        depth = p.queue_depth
+        imu_qos = qos_profile(p.qos, depth)
         self.imu_pub = self.create_publisher(Imu, "imu/data", imu_qos)
         self.truth_pub = (self.create_publisher(Odometry, "ground_truth/odometry", depth)
-                          if p["publish_truth"] else None)
-        self.frame_id = p["frame_id"]
-        self.world_frame, self.base_link_frame = p["world_frame"], p["base_link_frame"]
-        self.start_stamp_ns: int | None = (round(float(p["start_stamp_s"]) * 1e9) if p["start_stamp_s"] > 0
-                                           else None)
+                          if p.publish_truth else None)
+        self.frame_id = p.frame_id
+        self.world_frame, self.base_link_frame = p.world_frame, p.base_link_frame
+        self.start_stamp_ns: int | None = round(p.start_stamp_s * 1e9) if p.start_stamp_s > 0 else None
         self.published = 0
         self.done = threading.Event()
         self._stop = threading.Event()
@@ -130,28 +87,56 @@ class ReplayNode(Node):
         self._thread: threading.Thread | None = None
         self._reset_client: Any = None
         if isinstance(self.source, BagImuSource):
-            if p["loop"]:
-                self._reset_client = self.create_client(Trigger, p["reset_service"])
+            if p.loop:
+                self._reset_client = self.create_client(Trigger, p.reset_service)
             self.get_logger().info(
                 f"{len(self.source)} Imu messages from {self.source.path} ({self.source.format}, "
-                f"{self.source.topic}, {self.source.duration_s:.3f} s); rate factor {p['rate_factor']}"
-                f"{', looping' if p['loop'] else ''}")
+                f"{self.source.topic}, {self.source.duration_s:.3f} s); rate factor {p.rate_factor}"
+                f"{', looping' if p.loop else ''}")
             if autostart:
                 self.start()
             return
         lat, lon, h = self.source.origin_lla_deg
         self.get_logger().info(
-            f"{len(self.source)} readings ({p['mode']}, {self.source.data.output_rate_hz:g} Hz, "
+            f"{len(self.source)} readings ({p.mode}, {self.source.data.output_rate_hz:g} Hz, "
             f"{trajectory_values['type']}), start point {lat} deg, {lon} deg, {h} m; rate factor "
-            f"{p['rate_factor']}")
+            f"{p.rate_factor}")
         if autostart:
             self.start()
+
+    def _declare_trajectory(self) -> dict[str, Any]:
+        """Declare ``trajectory.type`` and the ``trajectory.<key>`` parameters (unset: the
+        trajectory's own default, so they are declared without one); returns those given."""
+        types = {"double": Parameter.Type.DOUBLE, "double_array": Parameter.Type.DOUBLE_ARRAY,
+                 "pulses": Parameter.Type.DOUBLE_ARRAY}
+        name = "trajectory.type"
+        try:
+            self.declare_parameter(name, "uniform_acceleration", ParameterDescriptor(
+                description="trajectory: uniform_acceleration (the paper's scenario), stationary or "
+                            "manoeuvring", read_only=True))
+            for key, kind in TRAJECTORY_KEYS.items():
+                description = ("trajectory parameter (sins_ukf_core.sim.trajectory); unset: the "
+                               "trajectory's default")
+                if kind == "pulses":
+                    description += "; 4 numbers per pulse: start_s, ramp_s, hold_s, amplitude"
+                name = f"trajectory.{key}"
+                self.declare_parameter(name, types[kind],
+                                       ParameterDescriptor(description=description, read_only=True))
+        except (InvalidParameterTypeException, InvalidParameterValueException) as error:
+            raise SystemExit(f"replay: bad parameter {name}: {' '.join(str(error).split())}") from None
+        values = {"type": self.get_parameter("trajectory.type").value}
+        for key in TRAJECTORY_KEYS:
+            try:
+                values[key] = self.get_parameter(f"trajectory.{key}").value
+            except ParameterUninitializedException:
+                pass  # unset: the trajectory's default
+        return values
 
     def items(self) -> Iterator[ReplayItem]:
         """The data source (the simulator, or the bag)."""
         if isinstance(self.source, BagImuSource):
-            return self.source.items(bool(self.params["loop"]))
-        return self.source.items(int(self.params["truth_divider"]))
+            return self.source.items(self.params.loop)
+        return self.source.items(self.params.truth_divider)
 
     def publish_item(self, item: ReplayItem) -> tuple[int, int]:
         """Publish one item now; returns its stamp ``(sec, nanosec)``."""
@@ -175,17 +160,17 @@ class ReplayNode(Node):
     def run(self, items: Iterator[ReplayItem] | None = None) -> None:
         """Wait for subscribers as configured, then publish ``items`` (default :meth:`items`) paced."""
         p = self.params
-        wanted = int(p["wait_for_subscribers"])
-        deadline = time.monotonic() + float(p["wait_timeout_s"])
+        wanted = p.wait_for_subscribers
+        deadline = time.monotonic() + p.wait_timeout_s
         while wanted and self.imu_pub.get_subscription_count() < wanted and not self._stop.is_set():
             if time.monotonic() > deadline:
                 self.get_logger().warning(f"only {self.imu_pub.get_subscription_count()} of {wanted} "
                                           "subscribers after wait_timeout_s: starting anyway")
                 break
             time.sleep(0.02)
-        if float(p["start_delay_s"]) > 0:
-            self._stop.wait(float(p["start_delay_s"]))
-        pacer = Pacer(float(p["rate_factor"]))
+        if p.start_delay_s > 0:
+            self._stop.wait(p.start_delay_s)
+        pacer = Pacer(p.rate_factor)
         start = time.monotonic()
         try:
             for item in items if items is not None else self.items():
@@ -194,7 +179,7 @@ class ReplayNode(Node):
                 if getattr(item, "reset_before", False):  # bag loop: a new pass, a clean estimator
                     if not self._reset_estimator():
                         break
-                    pacer = Pacer(float(p["rate_factor"]))
+                    pacer = Pacer(p.rate_factor)
                 pacer.wait(item.t_s)
                 self.publish_item(item)
         except BagError as error:  # a bag that turns out corrupt part-way: stop, say why
@@ -209,9 +194,9 @@ class ReplayNode(Node):
         topic and service are separate channels, so a reset must not overtake IMU messages still
         queued), then call its reset service and wait for the answer; False: give up."""
         self.imu_pub.wait_for_all_acked(Duration(seconds=5.0))
-        self._stop.wait(float(self.params["loop_pause_s"]))
+        self._stop.wait(self.params.loop_pause_s)
         if not self._reset_client.wait_for_service(timeout_sec=10.0):
-            self.get_logger().error(f"loop: no reset service {self.params['reset_service']!r}; stopping")
+            self.get_logger().error(f"loop: no reset service {self.params.reset_service!r}; stopping")
             return False
         future = self._reset_client.call_async(Trigger.Request())
         deadline = time.monotonic() + 10.0
@@ -245,7 +230,7 @@ def main(args: list[str] | None = None) -> None:
     try:
         node = ReplayNode()
         gc.freeze()  # as the estimator does: no full collection pausing the stream (see its main)
-        exit_when_done = bool(node.params["exit_when_done"])
+        exit_when_done = node.params.exit_when_done
         while rclpy.ok():
             rclpy.spin_once(node, timeout_sec=0.1)
             if exit_when_done and node.done.is_set():

@@ -1,0 +1,281 @@
+"""Parameters specified once: each family of them is one dataclass, and each field says it all.
+
+A family (the filter's :class:`~sins_ukf_core.config.EstimatorConfig`, the estimator node's and
+the replay node's options in :mod:`sins_ukf_ros.params`) is a frozen dataclass deriving from
+:class:`ParameterSet` whose fields are declared with :func:`parameter`: name (with its unit in
+it, ``max_gap_s``), default, one-line description, range or choices, and when a change takes
+effect. Everything else is derived from that one table:
+
+- validation and coercion: a parameter set is checked when it is built (``__post_init__``), so
+  one that exists is valid, and a change (``replace``) is checked once, where it is made;
+- loading from a mapping (a YAML file's ``ros__parameters``, ROS parameter values): unknown
+  names are refused with the known ones listed, never silently defaulted;
+- the ROS declarations and descriptors (type, range, read-only), in :mod:`sins_ukf_ros.params`;
+- the manual: the comment above each parameter in the shipped YAML files (:meth:`Spec.manual`),
+  which a test compares with the files.
+
+Values are plain Python: ``bool``, ``int``, ``float``, ``str`` or a list of floats (the ROS
+parameter types). An ``int`` is accepted for a ``float`` (YAML writes ``1`` for ``1.0``), a
+whole ``float`` for an ``int``, a tuple for a list.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import textwrap
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, ClassVar
+
+import yaml
+
+WHEN = ("runtime", "reset", "startup")
+"""When a change takes effect: at once (``ros2 param set``), at the next reset of the filter
+(accepted at run time, applied by the ``reset`` service), or only at start-up (read-only)."""
+_WHEN_TEXT = {"runtime": "Changes at run time.", "reset": "Set at run time: takes effect at the next reset.",
+              "startup": "Read-only (start-up only)."}
+
+
+class ConfigError(ValueError):
+    """A parameter value is unknown, of the wrong type or out of range; the message names it."""
+
+
+@dataclass(frozen=True)
+class Spec:
+    """What one parameter is, beside its name and default (see :func:`parameter`)."""
+
+    description: str
+    kind: type
+    """``bool``, ``int``, ``float``, ``str`` or ``list`` (of floats): from the default."""
+    low: float | None = None
+    high: float | None = None
+    choices: tuple[Any, ...] | None = None
+    length: int | None = None
+    """Lists: the number of values."""
+    when: str = "reset"
+
+    def coerce(self, name: str, value: Any) -> Any:
+        """``value`` as this parameter's type, checked; raises :class:`ConfigError` naming ``name``."""
+        if self.kind is list:
+            if not isinstance(value, list | tuple) or (self.length is not None and len(value) != self.length):
+                raise ConfigError(f"{name}: expected a list of {self.length} numbers, got {value!r}")
+            return [self._number(name, item, float) for item in value]
+        if self.kind is bool:
+            if not isinstance(value, bool):
+                raise ConfigError(f"{name}: expected a bool, got {value!r}")
+            return value
+        if self.kind is str:
+            if not isinstance(value, str):
+                raise ConfigError(f"{name}: expected a str, got {value!r}")
+            return self._chosen(name, value)
+        return self._chosen(name, self._number(name, value, self.kind))
+
+    def _number(self, name: str, value: Any, kind: type) -> int | float:
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            raise ConfigError(f"{name}: expected a finite number, got {value!r}")
+        if kind is int:
+            if not float(value).is_integer():
+                raise ConfigError(f"{name}: expected an integer, got {value!r}")
+            value = int(value)
+        else:
+            value = float(value)
+        if self.choices is None and ((self.low is not None and value < self.low)
+                                     or (self.high is not None and value > self.high)):
+            if self.high is None:
+                raise ConfigError(f"{name}: {value!r} must be >= {_number_text(self.low)}")
+            raise ConfigError(f"{name}: {value!r} is outside [{self.low}, {self.high}]")
+        return value
+
+    def _chosen(self, name: str, value: Any) -> Any:
+        if self.choices is not None and value not in self.choices:
+            raise ConfigError(f"{name}: {value!r} is not one of {list(self.choices)}")
+        return value
+
+    def manual(self, default: Any) -> str:
+        """The parameter's entry in a YAML manual (one paragraph, no comment marks): description,
+        range or choices, when it takes effect, default."""
+        first = self.description.split(" ", 1)[0]
+        # A sentence starts with a capital, unless it starts with a name (frame_id, imu/data, 16:).
+        text = self.description[0].upper() + self.description[1:] if first.isalpha() else self.description
+        parts = [text + "."]
+        if self.choices is not None:
+            parts.append(f"One of: {', '.join(str(c) for c in self.choices)}.")
+        elif self.kind is list and self.low is not None:
+            parts.append(f"{self.length} values, each in [{_number_text(self.low)}, "
+                         f"{_number_text(self.high)}].")
+        elif self.low is not None and self.high is not None:
+            parts.append(f"Range [{_number_text(self.low)}, {_number_text(self.high)}].")
+        elif self.low is not None:
+            parts.append(f"At least {_number_text(self.low)}.")
+        parts.append(_WHEN_TEXT[self.when])
+        parts.append(f"Default {yaml_text(default)}.")
+        return " ".join(parts)
+
+
+def _number_text(value: float | None) -> str:
+    return f"{value:g}"
+
+
+def yaml_text(value: Any) -> str:
+    """``value`` as a YAML file of this project writes it (floats with a decimal point)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, list):
+        return "[" + ", ".join(yaml_text(v) for v in value) + "]"
+    if isinstance(value, float):
+        # With a decimal point, mantissa included: PyYAML (YAML 1.1) reads 1e-06 as a string.
+        mantissa, e, exponent = repr(value).partition("e")
+        return (mantissa if "." in mantissa else mantissa + ".0") + e + exponent
+    if isinstance(value, str):
+        return value if value else '""'
+    return str(value)
+
+
+def parameter(default: Any, description: str, low: float | None = None, high: float | None = None, *,
+              choices: tuple[Any, ...] | None = None, length: int | None = None, when: str = "reset") -> Any:
+    """A dataclass field that is a parameter: its default, a one-line description (unit included
+    where the name does not say it), range ``[low, high]`` or ``choices``, ``length`` for a list,
+    and ``when`` (one of :data:`WHEN`) a change takes effect."""
+    if when not in WHEN:
+        raise ValueError(f"when must be one of {WHEN}, not {when!r}")
+    kind = list if isinstance(default, list) else type(default)
+    spec = Spec(description, kind, low, high, choices, length, when)
+    if isinstance(default, list):
+        frozen = tuple(default)
+        return field(default_factory=lambda: list(frozen), metadata={"spec": spec})
+    return field(default=default, metadata={"spec": spec})
+
+
+class ParameterSet:
+    """Base of a family of parameters (a frozen dataclass of :func:`parameter` fields)."""
+
+    family: ClassVar[str] = "parameter"
+    """How messages name the family: "unknown estimator parameter(s): ..."."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):  # type: ignore[arg-type]
+            object.__setattr__(self, f.name, f.metadata["spec"].coerce(f.name, getattr(self, f.name)))
+        self.validate()
+
+    def validate(self) -> None:
+        """Checks that involve several parameters (raise :class:`ConfigError`); each parameter on
+        its own is checked when the set is built. None by default."""
+
+    @classmethod
+    def specs(cls) -> dict[str, Spec]:
+        return {f.name: f.metadata["spec"] for f in fields(cls)}  # type: ignore[arg-type]
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))  # type: ignore[arg-type]
+
+    @classmethod
+    def defaults(cls) -> dict[str, Any]:
+        return dataclasses.asdict(cls())  # type: ignore[call-overload]
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> Any:
+        """Built from ``values`` (those missing keep their defaults); an unknown name is an error
+        that lists the known ones."""
+        unknown = sorted(set(values) - set(cls.field_names()))
+        if unknown:
+            raise ConfigError(f"unknown {cls.family} parameter(s): {', '.join(unknown)} "
+                              f"(known: {', '.join(sorted(cls.field_names()))})")
+        return cls(**values)
+
+    def replace(self, **changes: Any) -> Any:
+        """A copy with ``changes``, checked (unknown names are an error)."""
+        unknown = sorted(set(changes) - set(self.field_names()))
+        if unknown:
+            raise ConfigError(f"unknown {self.family} parameter(s): {', '.join(unknown)}")
+        return dataclasses.replace(self, **changes)  # type: ignore[type-var]
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)  # type: ignore[call-overload]
+
+
+def split_families(values: Mapping[str, Any], families: tuple[type[ParameterSet], ...],
+                   where: str = "", program: str = "") -> list[Any]:
+    """One parameter set of each of ``families`` from one mapping (a node's parameter file holds
+    several families); a name in none of them is an error naming it ("unknown ``program``
+    parameter(s)"), prefixed by ``where``."""
+    known = {name: family for family in families for name in family.field_names()}
+    unknown = sorted(set(values) - set(known))
+    prefix = f"{where}: " if where else ""
+    if unknown:
+        family = f"{program} " if program else ""
+        raise ConfigError(f"{prefix}unknown {family}parameter(s): {', '.join(unknown)} "
+                          f"(known: {', '.join(sorted(known))})")
+    try:
+        return [family(**{k: v for k, v in values.items() if known[k] is family}) for family in families]
+    except ConfigError as error:
+        raise ConfigError(f"{prefix}{error}") from None
+
+
+def manual_comment(text: str, indent: str = "    ", width: int = 100) -> list[str]:
+    """``text`` as YAML comment lines at ``indent``, wrapped to ``width`` columns."""
+    return textwrap.wrap(text, width=width, initial_indent=indent + "# ", subsequent_indent=indent + "# ",
+                         break_long_words=False, break_on_hyphens=False)
+
+
+# --- parameter files --------------------------------------------------------------------------------
+def load_parameter_mapping(path: str | Path, section: str | None = None) -> dict[str, Any]:
+    """The parameters of a YAML file: a flat mapping, or one node's ``ros__parameters``.
+
+    In the ROS form the top-level keys are node names as ROS 2 reads them (rcl's parameter-file
+    rules): a fully qualified name (``/ns/estimator``), a bare one (``estimator``: rcl puts it
+    in the root namespace), or a pattern with wildcards, ``/**`` for any number of namespace
+    levels and ``*`` for one name token (``/**:`` is every node: the convention for a file
+    meant for one node whatever it is named or wherever it runs). ``section`` is the node's
+    name, fully qualified or bare (bare: the root namespace); every key that matches it
+    contributes, later keys overriding earlier ones, as rcl merges them. Without ``section``,
+    or when no key matches it (a file written for a node of another name), the file must hold
+    exactly one node.
+    """
+    path = Path(path)
+    try:
+        with open(path, encoding="utf-8") as stream:
+            raw = yaml.safe_load(stream)
+    except OSError as error:
+        raise ConfigError(f"{path}: cannot read ({error.strerror})") from None
+    except yaml.YAMLError as error:
+        raise ConfigError(f"{path}: not valid YAML ({error})") from None
+    if raw is None:
+        return {}
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level")
+    nodes = {k: v for k, v in raw.items() if isinstance(v, dict) and "ros__parameters" in v}
+    if not nodes:
+        return raw
+    matching = [key for key in nodes if section is not None and node_name_matches(key, section)]
+    if not matching:
+        if len(nodes) != 1:
+            wanted = f"no node {section!r}" if section is not None else "several nodes"
+            raise ConfigError(f"{path}: {wanted} (has {', '.join(nodes)}); name one")
+        matching = list(nodes)
+    merged: dict[str, Any] = {}
+    for key in matching:
+        merged.update(nodes[key]["ros__parameters"] or {})
+    return merged
+
+
+def node_name_matches(pattern: str, node: str) -> bool:
+    """Whether a parameter file's node key ``pattern`` applies to the node ``node`` (fully
+    qualified, or bare for the root namespace), by rcl's rules: ``/**`` stands for any number of
+    ``/token`` levels (none included), ``*`` for one token; a key without a leading ``/`` is in
+    the root namespace."""
+    def qualified(name: str) -> str:
+        return name if name.startswith("/") else "/" + name
+    regex = ""
+    rest = qualified(pattern)
+    while rest:
+        if rest.startswith("/**"):
+            regex, rest = regex + "(/[^/]+)*", rest[3:]
+        elif rest[0] == "*":
+            regex, rest = regex + "[^/]+", rest[1:]
+        else:
+            regex, rest = regex + re.escape(rest[0]), rest[1:]
+    return re.fullmatch(regex, qualified(node)) is not None

@@ -1,0 +1,248 @@
+"""The nodes' parameters: the estimator node's and the replay node's own families, their ROS
+declarations, and their parameter files, each read once.
+
+Each family is a :class:`~sins_ukf_core.parameters.ParameterSet` (one specification per
+parameter: default, description, range or choices, when it takes effect): the filter's is
+:class:`~sins_ukf_core.config.EstimatorConfig`, the estimator node's own :class:`NodeOptions`,
+the replay node's :class:`ReplayOptions` (``record_sim`` reads the same). From them come the
+checks of a start-up value or a run-time change, the loading of a parameter file
+(:func:`load_estimator_file`, :func:`load_replay_file`), the manuals in ``params/*.yaml``
+(:func:`write_manual`, checked by a test) and the ROS declarations
+(:mod:`sins_ukf_ros.node_parameters`: the one module here that needs rclpy).
+
+Run with ``python -m sins_ukf_ros.params params/*.yaml`` to rewrite the files' manual comments
+from the specifications (values, notes after the generated text and section headers are kept).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar
+
+from sins_ukf_core.config import EstimatorConfig
+from sins_ukf_core.parameters import (
+    ConfigError,
+    ParameterSet,
+    Spec,
+    load_parameter_mapping,
+    manual_comment,
+    parameter,
+    split_families,
+)
+from sins_ukf_core.sim.imu import MODES
+
+QOS_CHOICES = ("sensor_data", "reliable")
+"""Values of the ``qos`` parameter (of the estimator and the replay node)."""
+MAX_QUEUE_DEPTH = 1_000_000
+TRAJECTORY_PREFIX = "trajectory."
+
+
+@dataclass(frozen=True)
+class NodeOptions(ParameterSet):
+    """The estimator node's own parameters (the filter's are :class:`EstimatorConfig`);
+    ``process_bag`` reads the same ones from the same file."""
+
+    family: ClassVar[str] = "estimator node"
+
+    world_frame: str = parameter("odom", "frame_id of the odometry pose: ENU at the initial geodetic "
+                                 "position", when="startup")
+    base_link_frame: str = parameter("base_link", "child_frame_id of the odometry (the IMU body, FLU axes)",
+                                     when="startup")
+    earth_frame: str = parameter("earth", "frame_id of the ECEF odometry (REP 105)", when="startup")
+    imu_frame_id: str = parameter(
+        "", "expected header.frame_id of the IMU; empty: the first message's, latched until reset; "
+        "messages from another frame are rejected (frame_id_changed)", when="startup")
+    qos: str = parameter("sensor_data", "QoS of imu/data: sensor_data (best effort) or reliable",
+                         choices=QOS_CHOICES, when="startup")
+    queue_depth: int = parameter(50, "history depth of the imu/data subscription and of the publishers, "
+                                 "messages", 1, MAX_QUEUE_DEPTH, when="startup")
+    imu_thread: bool = parameter(
+        True, "take imu/data in a thread of the node's own that waits on that subscription alone; false: "
+        "in the executor, like the other callbacks (rclpy's executor rebuilds its wait set over all the "
+        "node's entities at every wake-up; rclpy's experimental EventsExecutor needs false)", when="startup")
+    use_message_covariance: bool = parameter(
+        False, "use the Imu message's covariances (REP 145) as the measurement noise when given; unknown "
+        "(all zeros) blocks use the configured noise", when="runtime")
+    publish_divider: int = parameter(1, "publish odometry every N-th processed message (1: every one)",
+                                     1, 100_000, when="runtime")
+    publish_ecef_odometry: bool = parameter(False, "also publish the ECEF solution on odometry/ecef",
+                                            when="runtime")
+    publish_navsatfix: bool = parameter(False, "also publish the geodetic position on fix/filtered",
+                                        when="runtime")
+    diagnostics_period_s: float = parameter(1.0, "period of /diagnostics, s", 1e-3, 3600.0, when="startup")
+    log_throttle_s: float = parameter(5.0, "at most one log line per problem kind per this period, s",
+                                      0.0, 86_400.0, when="startup")
+
+
+@dataclass(frozen=True)
+class ReplayOptions(ParameterSet):
+    """The replay node's parameters (and ``record_sim``'s), all read-only; the trajectory's are
+    ``trajectory.<key>`` (:data:`sins_ukf_ros.replay_core.TRAJECTORY_KEYS`), checked by the
+    trajectory itself."""
+
+    family: ClassVar[str] = "replay"
+
+    imu_profile_file: str = parameter(
+        "", "YAML file of the IMU profile (the keys of params/adis16354.yaml); empty: the built-in "
+        "ADIS16354 typical figures, the same as params/adis16354.yaml", when="startup")
+    mode: str = parameter(
+        "real", "sensor model: perfect (the truth), ideal (white noise only) or real (plus turn-on and "
+        "in-run biases, scale factors, quantisation, saturation)", choices=MODES, when="startup")
+    seed: int = parameter(1, "random seed of the simulated errors", 0, when="startup")
+    run: int = parameter(0, "run index of the random stream: run i of a Monte Carlo batch with this seed",
+                         0, when="startup")
+    output_rate_hz: float = parameter(
+        0.0, "IMU output rate, Hz; 0: the device path (819.2 Hz internal rate, on-chip FIR, decimation, "
+        "as in the profile); other rates sample the truth directly at that rate", 0.0, when="startup")
+    duration_s: float = parameter(0.0, "length of the data, s; 0: the trajectory's duration_s", 0.0,
+                                  when="startup")
+    rate_factor: float = parameter(1.0, "pacing: 1.0 real time, 2.0 twice as fast, 0.0 as fast as possible",
+                                   0.0, when="startup")
+    start_stamp_s: float = parameter(0.0, "stamp of simulated time 0, s since the epoch; 0: the ROS clock "
+                                     "when publishing starts", 0.0, when="startup")
+    wait_for_subscribers: int = parameter(
+        1, "wait until imu/data has this many subscribers before publishing (0: do not wait: a reading "
+        "published before the estimator listens is lost, and the estimator then starts at rest on a "
+        "moving vehicle)", 0, when="startup")
+    wait_timeout_s: float = parameter(30.0, "give up waiting for subscribers after this long and start "
+                                      "anyway, s", 0.0, when="startup")
+    start_delay_s: float = parameter(
+        0.5, "wait this long before publishing, after the subscribers, s: the subscriber matches the "
+        "publisher a moment after the publisher sees it, and best effort resends nothing", 0.0,
+        when="startup")
+    exit_when_done: bool = parameter(True, "end the process after the last message", when="startup")
+    frame_id: str = parameter("imu_link", "header.frame_id of the Imu messages", when="startup")
+    world_frame: str = parameter("odom", "frame_id of the ground truth: the ENU frame at the trajectory's "
+                                 "start point", when="startup")
+    base_link_frame: str = parameter("base_link", "child_frame_id of the ground truth", when="startup")
+    qos: str = parameter("sensor_data", "QoS of imu/data: sensor_data (best effort) or reliable",
+                         choices=QOS_CHOICES, when="startup")
+    queue_depth: int = parameter(50, "history depth of the publishers, messages", 1, MAX_QUEUE_DEPTH,
+                                 when="startup")
+    publish_covariance: bool = parameter(
+        True, "fill the Imu covariances from the simulator's per-sample noise (false: all zeros, "
+        "\"unknown\" in REP 145)", when="startup")
+    publish_truth: bool = parameter(True, "publish ground_truth/odometry", when="startup")
+    truth_divider: int = parameter(1, "publish the truth with every N-th Imu message (0: never)", 0,
+                                   when="startup")
+    bag: str = parameter(
+        "", "publish the sensor_msgs/Imu topic of this bag (ROS 1 .bag, ROS 2 bag directory, .db3 or .mcap) "
+        "instead of the simulator: recorded stamps, frame_id, readings and covariances, recorded timing "
+        "scaled by rate_factor; no truth; empty: the simulator", when="startup")
+    bag_topic: str = parameter("/imu/data", "bag: its sensor_msgs/Imu topic", when="startup")
+    loop: bool = parameter(False, "bag: replay it again and again; before each new pass the estimator is "
+                           "reset through reset_service (the recorded stamps repeat, so they jump back)",
+                           when="startup")
+    reset_service: str = parameter("reset", "bag with loop: the estimator's std_srvs/Trigger reset service",
+                                   when="startup")
+    loop_pause_s: float = parameter(
+        0.5, "bag with loop: pause after a pass before the reset, so the estimator has handled every "
+        "message of that pass, s", 0.0, when="startup")
+
+
+ESTIMATOR_FAMILIES = (NodeOptions, EstimatorConfig)
+"""What the estimator node's parameter file holds, in the order of its manual."""
+
+
+# --- parameter files ----------------------------------------------------------------------------
+def load_estimator_file(path: str | Path | None, node_name: str = "estimator") -> tuple[EstimatorConfig,
+                                                                                         NodeOptions]:
+    """The filter's configuration and the node's options from the estimator node's parameter file
+    (its ``ros__parameters`` for a node named ``node_name``: ``/**``, the name, or the file's only
+    node), read once; None: the defaults. Raises ``ConfigError`` naming the file and parameter."""
+    values = load_parameter_mapping(path, node_name) if path is not None else {}
+    options, config = split_families(values, ESTIMATOR_FAMILIES, str(path or ""), "estimator")
+    return config, options
+
+
+def load_replay_file(path: str | Path | None, node_name: str = "replay") -> tuple[ReplayOptions,
+                                                                                 dict[str, Any]]:
+    """The replay options and the trajectory's values (``trajectory.<key>``: nested or dotted in
+    the file, returned without the prefix; ``type`` included when given) of the replay node's
+    parameter file, read once; None: the defaults."""
+    values = dict(load_parameter_mapping(path, node_name)) if path is not None else {}
+    trajectory: dict[str, Any] = {}
+    nested = values.pop("trajectory", None)
+    if isinstance(nested, Mapping):
+        trajectory.update(nested)
+    for key in [k for k in values if k.startswith(TRAJECTORY_PREFIX)]:
+        trajectory[key[len(TRAJECTORY_PREFIX):]] = values.pop(key)
+    values.pop("use_sim_time", None)  # rclpy's own, allowed in any node's file
+    (options,) = split_families(values, (ReplayOptions,), str(path or ""), "replay")
+    return options, trajectory
+
+
+# --- the manuals ------------------------------------------------------------------------------------
+def manual_specs(path: str | Path) -> dict[str, tuple[Spec, Any]]:
+    """Every parameter a shipped file documents (by the family its name says it holds: a replay
+    file's ``replay.yaml``, anything else the estimator's), with its default."""
+    families = (ReplayOptions,) if Path(path).name.startswith("replay") else ESTIMATOR_FAMILIES
+    return {name: (spec, family.defaults()[name]) for family in families
+            for name, spec in family.specs().items()}
+
+
+def write_manual(path: str | Path) -> bool:
+    """Rewrite the generated part of each parameter's comment in a parameter file (the paragraph
+    just above its key, up to and including "Default ..."), keeping values, section headers and
+    any note after the generated text; returns whether the file changed."""
+    path = Path(path)
+    specs = manual_specs(path)
+    lines = path.read_text(encoding="utf-8").splitlines()
+    out: list[str] = []
+    comment: list[str] = []
+    for line in lines:
+        stripped = line.strip()
+        if line.startswith("    # ---"):  # a section header: not a parameter's comment
+            out += comment + [line]
+            comment = []
+            continue
+        if stripped.startswith("#") and line.startswith("    #"):
+            comment.append(line)
+            continue
+        key = stripped.split(":", 1)[0]
+        if line.startswith("    ") and not line.startswith("     ") and key in specs:
+            spec, default = specs[key]
+            note = _note_after_default(" ".join(c.strip()[1:].strip() for c in comment))
+            out += manual_comment(spec.manual(default) + (f" {note}" if note else ""))
+        else:
+            out += comment
+        comment = []
+        out.append(line)
+    out += comment
+    text = "\n".join(out) + "\n"
+    changed = text != path.read_text(encoding="utf-8")
+    path.write_text(text, encoding="utf-8")
+    return changed
+
+
+def _note_after_default(comment: str) -> str:
+    """What a parameter's comment says after its generated "Default <value>." (a note on why the
+    file's value differs), or the empty string."""
+    marker = comment.find("Default ")
+    if marker < 0:
+        return ""
+    end = comment.find(". ", marker)
+    return comment[end + 2:].strip() if end >= 0 else ""
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m sins_ukf_ros.params FILE...``: rewrite the files' manual comments."""
+    paths = list(sys.argv[1:] if argv is None else argv)
+    if not paths:
+        print("usage: python -m sins_ukf_ros.params params/FILE.yaml ...", file=sys.stderr)
+        return 2
+    for path in paths:
+        try:
+            changed = write_manual(path)
+        except (OSError, ConfigError) as error:
+            print(f"params: {path}: {error}", file=sys.stderr)
+            return 1
+        print(f"{path}: {'rewritten' if changed else 'up to date'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,231 @@
+"""Parameters: the specifications (one per parameter), the parameter files that are their
+manuals, and the loaders every program uses."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import re
+import shutil
+import subprocess
+import sys
+
+import pytest
+import yaml
+from param_helpers import PARAMS, edited_params
+
+from sins_ukf_core.config import EstimatorConfig
+from sins_ukf_core.parameters import ConfigError, load_parameter_mapping, node_name_matches, yaml_text
+from sins_ukf_core.sim.imu_profile import ImuProfile
+from sins_ukf_core.sim.trajectory import trajectory_from_config
+from sins_ukf_core.study.config import StudyConfig
+from sins_ukf_ros.params import (
+    NodeOptions,
+    ReplayOptions,
+    load_estimator_file,
+    load_replay_file,
+    manual_specs,
+    write_manual,
+)
+from sins_ukf_ros.replay_core import parse_trajectory
+
+MANUALS = ("estimator.yaml", "paper_16.yaml", "paper_28.yaml", "replay.yaml")
+"""The files that document every parameter they hold (the Jackal file sets a few, with reasons)."""
+
+
+# --- the specifications -----------------------------------------------------------------------------
+def test_a_parameter_set_is_checked_when_built_and_when_changed():
+    assert isinstance(EstimatorConfig(max_gap_s=2).max_gap_s, float)
+    assert EstimatorConfig(levelling_samples=100.0).levelling_samples == 100
+    assert EstimatorConfig(initial_rpy_deg=(1, 2, 3)).initial_rpy_deg == [1.0, 2.0, 3.0]
+    for bad, named in (({"states": 17}, "not one of"), ({"max_gap_s": -1.0}, "outside"),
+                       ({"initial_rpy_deg": [0.0, 1.0]}, "list of 3"),
+                       ({"levelling_samples": 1.5}, "integer"),
+                       ({"ukf_alpha": float("nan")}, "finite"), ({"attitude": 3}, "expected a str"),
+                       ({"max_gap_s": 3600.0, "max_step_s": 0.01}, "sub-steps")):
+        with pytest.raises(ConfigError, match=named):
+            EstimatorConfig(**bad)
+        with pytest.raises(ConfigError, match=named):
+            EstimatorConfig().replace(**bad)
+    with pytest.raises(ConfigError, match="unknown estimator parameter"):
+        EstimatorConfig.from_dict({"statse": 16})
+    with pytest.raises(ConfigError, match="expected a bool"):
+        NodeOptions(imu_thread=1)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        EstimatorConfig().states = 16  # type: ignore[misc]
+
+
+def test_a_manual_entry_says_range_when_and_default():
+    spec = EstimatorConfig.specs()["max_gap_s"]
+    assert spec.manual(1.0) == ("A gap longer than this re-initialises the filter at its last position, s. "
+                                "Range [0.0001, 3600]. Changes at run time. Default 1.0.")
+    assert NodeOptions.specs()["qos"].manual("sensor_data").endswith(
+        "One of: sensor_data, reliable. Read-only (start-up only). Default sensor_data.")
+    assert ReplayOptions.specs()["seed"].manual(1).endswith(
+        "At least 0. Read-only (start-up only). Default 1.")
+    # floats as YAML reads them back (PyYAML reads 1e-06 as a string)
+    for value in (1e-6, 0.5, 200.0, [1.0, 5.0], 16, True, "", "odom"):
+        assert yaml.safe_load(yaml_text(value)) == value
+
+
+# --- the files: manuals, values, types ------------------------------------------------------------
+@pytest.mark.parametrize("name", MANUALS)
+def test_each_manual_says_what_the_specification_says(tmp_path, name):
+    """Every parameter of the file's families is in it, each with the comment the specification
+    generates (description, range, when, the code's default; ``python -m sins_ukf_ros.params``
+    writes them), and a value other than the default carries a note saying why."""
+    copy = tmp_path / name
+    shutil.copy(PARAMS / name, copy)
+    assert not write_manual(copy), f"out of date: python -m sins_ukf_ros.params params/{name}"
+    values = load_parameter_mapping(PARAMS / name, "any_node")
+    specs = manual_specs(PARAMS / name)
+    assert set(values) - {"trajectory"} == set(specs)
+    comments = _comments(PARAMS / name)
+    for key, (_, default) in specs.items():
+        if values[key] != default:
+            after = comments[key].split(f"Default {yaml_text(default)}.", 1)[1]
+            assert after.strip(), f"{name}: {key} = {values[key]!r}, not the default, without a note"
+
+
+def _comments(path) -> dict[str, str]:
+    """Each top-level parameter key of a ROS YAML file with the comment block just above it."""
+    keys, comment = {}, []
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if line.startswith("    #") and not line.startswith("    # ---"):
+            comment.append(line.strip()[1:].strip())
+        elif re.match(r"^ {4}[a-z_0-9]+:", line):
+            keys[line.split(":")[0].strip()] = " ".join(comment)
+            comment = []
+        else:
+            comment = []
+    return keys
+
+
+def test_the_files_agree_with_each_other_and_hold_the_documented_configurations():
+    config, _ = load_estimator_file(PARAMS / "estimator.yaml")
+    options, trajectory = load_replay_file(PARAMS / "replay.yaml")
+    assert (config.initial_latitude_deg, config.initial_longitude_deg, config.initial_height_m) == (
+        trajectory["lat_deg"], trajectory["lon_deg"], trajectory["h_m"])
+    assert options == ReplayOptions()  # the replay file is its defaults, documented
+    assert load_estimator_file(PARAMS / "paper_16.yaml")[0].states == 16
+    paper_28 = load_estimator_file(PARAMS / "paper_28.yaml")[0]
+    assert (paper_28.states, paper_28.attitude, paper_28.integrator) == (28, "additive", "study")
+
+
+@pytest.mark.parametrize("name", MANUALS)
+def test_floats_are_written_as_floats(name):
+    """rclpy refuses an integer for a double parameter: 200 where 200.0 is meant stops the node."""
+    values = load_parameter_mapping(PARAMS / name, "any_node")
+    for key, (spec, _) in manual_specs(PARAMS / name).items():
+        if spec.kind is float:
+            assert isinstance(values[key], float), f"{name}: {key} written as {values[key]!r}"
+
+
+# Every YAML under params/, by what reads it. A new file fails test_every_parameter_file_is_known
+# until it is listed here (and so validated below).
+ESTIMATOR_FILES = ("estimator.yaml", "paper_16.yaml", "paper_28.yaml", "jackal_bag.yaml")
+REPLAY_FILES = ("replay.yaml",)
+PROFILE_FILES = ("adis16354.yaml",)
+STUDY_FILES = ("study_paper.yaml",)
+
+
+def test_every_parameter_file_is_known():
+    listed = set(ESTIMATOR_FILES + REPLAY_FILES + PROFILE_FILES + STUDY_FILES)
+    assert {p.name for p in PARAMS.glob("*.yaml")} == listed
+
+
+@pytest.mark.parametrize("name", ESTIMATOR_FILES + REPLAY_FILES + PROFILE_FILES + STUDY_FILES)
+def test_every_parameter_file_is_loaded_and_validated(name):
+    """Through the loaders the programs use, so a file that loads here starts the node or tool."""
+    path = PARAMS / name
+    if name in ESTIMATOR_FILES:
+        load_estimator_file(path)
+    elif name in REPLAY_FILES:
+        _, trajectory = load_replay_file(path)
+        trajectory_from_config(parse_trajectory(trajectory))
+    elif name in PROFILE_FILES:
+        ImuProfile.from_yaml(path)
+    else:
+        StudyConfig.from_yaml(path)
+
+
+# (text in the file, replacement, the parameter the error must name)
+ESTIMATOR_FILE_ERRORS = [
+    ("\n    max_gap_s: 1.0\n", "\n    max_gap_sec: 1.0\n", "max_gap_sec"),             # typo, estimator field
+    ("\n    publish_navsatfix: false\n", "\n    publish_navsat_fix: false\n", "publish_navsat_fix"),  # node's
+    ("\n    max_gap_s: 1.0\n", "\n    max_gap_s: 7200.0\n", "max_gap_s"),               # out of range
+    ("\n    max_step_s: 0.05\n", "\n    max_step_s: 0.00001\n", "max_gap_s"),           # too many sub-steps
+    ("\n    queue_depth: 50\n", "\n    queue_depth: 0\n", "queue_depth"),
+    ("\n    qos: sensor_data\n", "\n    qos: best_effort\n", "qos"),
+    ("\n    publish_divider: 1\n", "\n    publish_divider: 0\n", "publish_divider"),
+    ("\n    diagnostics_period_s: 1.0\n", "\n    diagnostics_period_s: -1.0\n", "diagnostics_period_s"),
+    ("\n    world_frame: odom\n", "\n    world_frame: 5\n", "world_frame"),              # wrong type
+    ("\n    states: 28\n", "\n    states: 17\n", "states"),
+]
+
+
+@pytest.mark.parametrize(("old", "new", "named"), ESTIMATOR_FILE_ERRORS,
+                         ids=[c[2] + ":" + c[1].strip() for c in ESTIMATOR_FILE_ERRORS])
+def test_a_bad_parameter_of_the_estimator_file_is_named(tmp_path, old, new, named):
+    path = edited_params(tmp_path, "estimator.yaml", old, new)
+    with pytest.raises(ConfigError, match=re.escape(named)) as error:
+        load_estimator_file(path)
+    assert str(path) in str(error.value)
+
+
+REPLAY_FILE_ERRORS = [
+    ("\n    rate_factor: 1.0\n", "\n    rate_factr: 1.0\n", "rate_factr"),
+    ("\n    rate_factor: 1.0\n", "\n    rate_factor: -2.0\n", "rate_factor"),
+    ("\n    qos: sensor_data\n", "\n    qos: fast\n", "qos"),
+    ("\n    seed: 1\n", "\n    seed: 1.5\n", "seed"),
+    ("\n    queue_depth: 50\n", "\n    queue_depth: 0\n", "queue_depth"),
+    ("\n    mode: real\n", "\n    mode: fancy\n", "mode"),
+]
+
+
+@pytest.mark.parametrize(("old", "new", "named"), REPLAY_FILE_ERRORS,
+                         ids=[c[2] + ":" + c[1].strip() for c in REPLAY_FILE_ERRORS])
+def test_a_bad_parameter_of_the_replay_file_is_named(tmp_path, old, new, named):
+    path = edited_params(tmp_path, "replay.yaml", old, new)
+    with pytest.raises(ConfigError, match=re.escape(named)):
+        load_replay_file(path)
+
+
+# --- node names in parameter files ---------------------------------------------------------------
+@pytest.mark.parametrize(("pattern", "node", "matches"), [
+    ("/**", "estimator", True), ("/**", "/robot1/ins", True), ("estimator", "estimator", True),
+    ("estimator", "/robot1/estimator", False), ("/**/estimator", "/a/b/estimator", True),
+    ("/**/estimator", "/estimator", True), ("/*/est", "/a/est", True), ("/*/est", "/est", False),
+    ("/robot1/ins", "/robot1/ins", True), ("/robot1/ins", "ins", False),
+])
+def test_node_keys_match_as_rcl_matches_them(pattern, node, matches):
+    assert node_name_matches(pattern, node) == matches
+
+
+def test_a_file_for_several_nodes_gives_each_its_own_and_the_shared_keys(tmp_path):
+    path = tmp_path / "both.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    qos: reliable\n"
+                    "estimator:\n  ros__parameters:\n    states: 16\n"
+                    "replay:\n  ros__parameters:\n    seed: 7\n", encoding="utf-8")
+    assert load_parameter_mapping(path, "estimator") == {"qos": "reliable", "states": 16}
+    assert load_parameter_mapping(path, "replay") == {"qos": "reliable", "seed": 7}
+    assert load_parameter_mapping(path, "/robot1/ins") == {"qos": "reliable"}  # /** is every node
+    path.write_text("estimator:\n  ros__parameters:\n    states: 16\n"
+                    "replay:\n  ros__parameters:\n    seed: 7\n", encoding="utf-8")
+    with pytest.raises(ConfigError, match="no node 'other'"):
+        load_parameter_mapping(path, "other")
+
+
+def test_the_bag_tools_do_not_import_rclpy():
+    """process_bag and record_sim run where ROS is not installed: loading their parameters and
+    the node logic they share must not pull in rclpy."""
+    code = ("import sys\n"
+            "import sins_ukf_ros.process_bag, sins_ukf_ros.record_sim\n"
+            "from sins_ukf_ros.params import load_estimator_file, load_replay_file\n"
+            "load_estimator_file('params/estimator.yaml'); load_replay_file('params/replay.yaml')\n"
+            "assert 'rclpy' not in sys.modules, sorted(m for m in sys.modules if m.startswith('rclpy'))\n"
+            "print('ok')\n")
+    root = PARAMS.parent
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=root,
+                            env=dict(os.environ, PYTHONPATH=str(root)), timeout=60)
+    assert result.returncode == 0 and result.stdout == "ok\n", result.stderr
