@@ -30,11 +30,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from sins_ukf_ros import conversions as cv  # noqa: E402
-from sins_ukf_ros.bag_io import IMU_TYPE, ODOMETRY_TYPE, InputBag, OutputBag  # noqa: E402
-from sins_ukf_ros.estimator_core import EstimatorRunner  # noqa: E402
-from sins_ukf_ros.process_bag import load_node_setup, process  # noqa: E402
-from sins_ukf_ros.record_sim import record  # noqa: E402
+from sins_ukf_ros import cdr  # noqa: E402
+from sins_ukf_ros.bags.io import IMU_TYPE, ODOMETRY_TYPE, InputBag, OutputBag  # noqa: E402
+from sins_ukf_ros.bags.process import process  # noqa: E402
+from sins_ukf_ros.bags.record import record  # noqa: E402
+from sins_ukf_ros.bags.setup import load_node_setup  # noqa: E402
+from sins_ukf_ros.runner import EstimatorRunner  # noqa: E402
 
 RATE_HZ = 819.2
 
@@ -73,7 +74,7 @@ def breakdown(bag_path: Path, params: Path, n: int, workdir: Path) -> dict[str, 
                 t0 = clock()
                 _, t_ns, raw = next(iterator)
                 t1 = clock()
-                reading = cv.imu_reading_from_cdr(raw, *args)
+                reading = cdr.imu_reading_from_cdr(raw, *args)
                 t2 = clock()
                 out.write_raw(c_imu, t_ns, raw)
                 t3 = clock()
@@ -86,7 +87,7 @@ def breakdown(bag_path: Path, params: Path, n: int, workdir: Path) -> dict[str, 
             outputs = runner.outputs_of([r.snapshot for _, r in chunk if r.snapshot is not None])
             t1 = clock()
             for (t_ns, _), o in zip(chunk, outputs, strict=True):
-                out.write_raw(c_odom, t_ns, cv.odometry_cdr(o.odometry, o.stamp_sec, o.stamp_nanosec,
+                out.write_raw(c_odom, t_ns, cdr.odometry_cdr(o.odometry, o.stamp_sec, o.stamp_nanosec,
                                                             setup.world_frame, setup.base_link_frame))
             stages["odometry_fields"] += t1 - t0
             stages["write_odometry"] += clock() - t1

@@ -1,13 +1,16 @@
-"""Test helpers: write small bags with rosbags in ROS 2 sqlite3, ROS 2 mcap and ROS 1 form."""
+"""Test helpers: write small bags with rosbags in ROS 2 sqlite3, ROS 2 mcap and ROS 1 form, damage
+copies of them, and read an output bag back."""
 
 from __future__ import annotations
 
+import shutil
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from rosbags.convert.converter import default_message
+from rosbags.highlevel import AnyReader
 from rosbags.rosbag1 import Writer as Writer1
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
@@ -97,3 +100,49 @@ def static_imu_items(fmt: str, n: int, rate_hz: float = 100.0, start_ns: int = 1
         gyro = 0.001 * rng.standard_normal(3)
         items.append((t_ns, imu_msg(fmt, t_ns, accel, gyro, frame_id)))
     return items
+
+
+def static_bag(directory: Path, fmt: str, n: int = 150, with_truth: bool = True, name: str = "in",
+               extra_imu: Sequence[tuple[int, Any]] = ()) -> Path:
+    """A still, level IMU at 100 Hz (with the ``extra_imu`` messages among them) with a truth at rest
+    at the origin and an unrelated topic."""
+    items = static_imu_items(fmt, n)
+    topics = {"/imu/data": (IMU, items + list(extra_imu)),
+              "/chatter": ("std_msgs/msg/String", [(items[0][0], other_msg(fmt))])}
+    if with_truth:
+        topics["/ground_truth/odometry"] = (ODOM, [(t, odom_msg(fmt, t, (0.0, 0.0, 0.0))) for t, _ in items])
+    return write_bag(bag_path(directory, name, fmt), fmt, topics)
+
+
+def read_bag(path: Path) -> dict[str, list[tuple[int, object]]]:
+    """``{topic: [(receive_ns, message), ...]}`` of a ROS 2 output bag, and ``__types__``:
+    ``{topic: msgtype}``."""
+    out: dict[str, list[tuple[int, object]]] = {}
+    with AnyReader([path], default_typestore=typestore("sqlite3")) as reader:
+        for conn, t_ns, raw in reader.messages():
+            out.setdefault(conn.topic, []).append((t_ns, reader.deserialize(raw, conn.msgtype)))
+        types = {c.topic: c.msgtype for c in reader.connections}
+    out["__types__"] = types  # type: ignore[assignment]
+    return out
+
+
+def truncated(src: Path, directory: Path, fraction: float) -> Path:
+    """A copy of the bag ``src`` in ``directory`` with its storage file cut to ``fraction`` of its size."""
+    dst = directory / ("t_" + src.name)
+    (shutil.copytree if src.is_dir() else shutil.copy)(src, dst)
+    data = dst if dst.is_file() else next(p for p in dst.iterdir() if p.suffix in (".db3", ".mcap"))
+    size = data.stat().st_size
+    with open(data, "r+b") as stream:
+        stream.truncate(int(size * fraction))
+    return dst
+
+
+def corrupted(src: Path, directory: Path) -> Path:
+    """A copy of the ROS 1 bag ``src``, ``directory/corrupt.bag``, with a slice in the middle
+    overwritten: the index is fine, the messages after it are not."""
+    data = bytearray(src.read_bytes())
+    start = int(len(data) * 0.5)
+    data[start:start + len(data) // 10] = b"\xff" * (len(data) // 10)
+    path = directory / "corrupt.bag"
+    path.write_bytes(bytes(data))
+    return path

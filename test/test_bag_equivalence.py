@@ -19,10 +19,10 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_helpers import domain_id, ros_context, spin_until
 
-from sins_ukf_core.config import load_parameter_mapping
+from sins_ukf_core.parameters import load_parameter_mapping
 from sins_ukf_ros import conversions as cv
+from sins_ukf_ros.bags.process import process
 from sins_ukf_ros.estimator_node import EstimatorNode
-from sins_ukf_ros.process_bag import process
 from sins_ukf_ros.replay_core import simulated_source
 from sins_ukf_ros.replay_node import ReplayNode
 

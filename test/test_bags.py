@@ -10,16 +10,31 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from bag_helpers import IMU, ODOM, bag_path, imu_msg, odom_msg, other_msg, static_imu_items, write_bag
+from bag_helpers import (
+    IMU,
+    ODOM,
+    bag_path,
+    corrupted,
+    imu_msg,
+    odom_msg,
+    other_msg,
+    read_bag,
+    static_bag,
+    static_imu_items,
+    truncated,
+    write_bag,
+)
 from odometry_helpers import assert_same_odometry_to_rounding
 from rosbags.highlevel import AnyReader
-from rosbags.typesys import Stores, get_typestore
 
 from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_ros import conversions as cv
-from sins_ukf_ros.bag_io import BagError, InputBag, detect_format
-from sins_ukf_ros.estimator_core import EstimatorRunner, RunnerOptions
-from sins_ukf_ros.process_bag import load_node_setup, main, process
+from sins_ukf_ros.bags.io import BagError, InputBag, detect_format
+from sins_ukf_ros.bags.process import process
+from sins_ukf_ros.bags.setup import load_node_setup
+from sins_ukf_ros.params import NodeOptions
+from sins_ukf_ros.process_bag import main
+from sins_ukf_ros.runner import EstimatorRunner
 
 ROOT = Path(__file__).resolve().parents[1]
 # shared/ stands beside the repository (in CI too: a copy beside the clone).
@@ -47,30 +62,6 @@ def params(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
-def read_bag(path: Path) -> dict[str, list[tuple[int, object]]]:
-    """``{topic: [(receive_ns, message), ...]}`` of a ROS 2 output bag."""
-    out: dict[str, list[tuple[int, object]]] = {}
-    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        for conn, t_ns, raw in reader.messages():
-            out.setdefault(conn.topic, []).append((t_ns, reader.deserialize(raw, conn.msgtype)))
-        types = {c.topic: c.msgtype for c in reader.connections}
-    out["__types__"] = types  # type: ignore[assignment]
-    return out
-
-
-def storage_of(path: Path) -> str:
-    return detect_format(path)
-
-
-def static_bag(tmp_path: Path, fmt: str, n: int = 150, with_truth: bool = True, name: str = "in") -> Path:
-    """A still, level IMU at 100 Hz with a truth at rest at the origin and an unrelated topic."""
-    items = static_imu_items(fmt, n)
-    topics = {"/imu/data": (IMU, items), "/chatter": ("std_msgs/msg/String", [(items[0][0], other_msg(fmt))])}
-    if with_truth:
-        topics["/ground_truth/odometry"] = (ODOM, [(t, odom_msg(fmt, t, (0.0, 0.0, 0.0))) for t, _ in items])
-    return write_bag(bag_path(tmp_path, name, fmt), fmt, topics)
-
-
 # --- round trip in every format ----------------------------------------------------------------------
 @pytest.mark.parametrize("fmt", FORMATS)
 def test_round_trip(tmp_path: Path, params: Path, fmt: str) -> None:
@@ -78,7 +69,7 @@ def test_round_trip(tmp_path: Path, params: Path, fmt: str) -> None:
     src = static_bag(tmp_path, fmt, n)
     out = tmp_path / "out"
     summary = process(src, "/imu/data", params, out, truth_topic="/ground_truth/odometry", quiet=True)
-    assert storage_of(out) == ("sqlite3" if fmt == "ros1" else fmt)  # default: the input's
+    assert detect_format(out) == ("sqlite3" if fmt == "ros1" else fmt)  # default: the input's
     bag = read_bag(out)
     types = bag.pop("__types__")
     assert types == {"/imu/data": IMU, "/odometry/filtered": ODOM, "/ground_truth/odometry": ODOM,
@@ -119,10 +110,10 @@ def test_round_trip(tmp_path: Path, params: Path, fmt: str) -> None:
 def test_storage_option_and_ros1_default(tmp_path: Path, params: Path) -> None:
     src = static_bag(tmp_path, "ros1", 40, with_truth=False)
     process(src, "/imu/data", params, tmp_path / "as_mcap", storage="mcap", quiet=True)
-    assert storage_of(tmp_path / "as_mcap") == "mcap"
+    assert detect_format(tmp_path / "as_mcap") == "mcap"
     src2 = static_bag(tmp_path, "mcap", 40, with_truth=False, name="in2")
     process(src2, "/imu/data", params, tmp_path / "as_sqlite", storage="sqlite3", quiet=True)
-    assert storage_of(tmp_path / "as_sqlite") == "sqlite3"
+    assert detect_format(tmp_path / "as_sqlite") == "sqlite3"
     # A bare storage file (no metadata.yaml) is read too.
     bare = next((tmp_path / "in2").glob("*.mcap"))
     summary = process(bare, "imu/data", params, tmp_path / "from_bare", quiet=True)
@@ -142,11 +133,15 @@ def test_deterministic(tmp_path: Path, params: Path) -> None:
 
 
 def test_pipelined_equals_one_process(tmp_path: Path, params: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """Steps in a second process (long bags) give the bag, the CSV and the summary of one process."""
-    import sins_ukf_ros.process_bag as process_bag
+    """Steps in a second process (long bags) give the bag, the CSV and the summary of one process:
+    the one stepping loop (pipeline.answers) with the steps here or in a worker process."""
+    from sins_ukf_ros.bags import pipeline
 
-    src = static_bag(tmp_path, "sqlite3", 1300)  # three chunks, the last one partial
-    monkeypatch.setattr(process_bag, "PIPELINE_MIN_MESSAGES", 0)
+    t = [t_ns for t_ns, _ in static_imu_items("sqlite3", 1300)]
+    rejected = [(t[600] + 1, imu_msg("sqlite3", t[600] + 1, (math.nan, 0, 9.8), (0, 0, 0))),
+                (t[1050] + 1, imu_msg("sqlite3", 0, (0, 0, 9.8), (0, 0, 0)))]
+    src = static_bag(tmp_path, "sqlite3", 1300, extra_imu=rejected)  # three chunks, the last one partial
+    monkeypatch.setattr(pipeline, "PIPELINE_MIN_MESSAGES", 0)
     summaries, outputs = [], []
     for name, pipelined in (("one", False), ("two", True)):
         summaries.append(process(src, "/imu/data", params, tmp_path / name,
@@ -159,6 +154,7 @@ def test_pipelined_equals_one_process(tmp_path: Path, params: Path, monkeypatch:
     one, two = summaries
     assert (one.messages, one.published, one.status, one.rejected, one.final_lla_deg) == (
         two.messages, two.published, two.status, two.rejected, two.final_lla_deg)
+    assert one.messages == 1302 and one.rejected == {"non_finite": 1, "zero_stamp": 1}
 
 
 def test_same_as_the_node_logic(tmp_path: Path, params: Path) -> None:
@@ -289,18 +285,6 @@ def good_bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     return bags
 
 
-def truncated(src: Path, tmp_path: Path, fraction: float) -> Path:
-    import shutil
-
-    dst = tmp_path / ("t_" + src.name)
-    (shutil.copytree if src.is_dir() else shutil.copy)(src, dst)
-    data = dst if dst.is_file() else next(p for p in dst.iterdir() if p.suffix in (".db3", ".mcap"))
-    size = data.stat().st_size
-    with open(data, "r+b") as stream:
-        stream.truncate(int(size * fraction))
-    return dst
-
-
 BAD_CASES = {
     "missing": (lambda b, t: t / "nope.bag", ["nope.bag: no such file or directory"]),
     "unknown_format": (lambda b, t: _write(t / "x.bin", b"garbage" * 100), ["unknown storage format"]),
@@ -313,7 +297,7 @@ BAD_CASES = {
     "truncated_sqlite3": (lambda b, t: truncated(b["sqlite3"], t, 0.5), ["sqlite3", "malformed"]),
     "truncated_mcap": (lambda b, t: truncated(b["mcap"], t, 0.5), ["mcap", "corrupt or truncated"]),
     "truncated_ros1": (lambda b, t: truncated(b["ros1"], t, 0.5), ["ros1", "corrupt or truncated"]),
-    "corrupt_ros1_mid_run": (lambda b, t: _corrupt(b["ros1"], t), ["corrupt or truncated bag after"]),
+    "corrupt_ros1_mid_run": (lambda b, t: corrupted(b["ros1"], t), ["corrupt or truncated bag after"]),
 }
 
 
@@ -330,14 +314,6 @@ def _mkdir(path: Path) -> Path:
 def _copy(src: Path, dst: Path) -> Path:
     dst.write_bytes(src.read_bytes())
     return dst
-
-
-def _corrupt(src: Path, tmp_path: Path) -> Path:
-    """Overwrite a slice in the middle: the index is fine, the messages after it are not."""
-    data = bytearray(src.read_bytes())
-    start = int(len(data) * 0.5)
-    data[start:start + len(data) // 10] = b"\xff" * (len(data) // 10)
-    return _write(tmp_path / "corrupt.bag", bytes(data))
 
 
 @pytest.mark.parametrize("case", sorted(BAD_CASES))
@@ -401,7 +377,7 @@ def test_cli_success_and_overwrite(tmp_path: Path, params: Path, good_bags: dict
 
 def test_failure_mid_run_leaves_no_output(tmp_path: Path, params: Path, good_bags: dict[str, Path]) -> None:
     """A corrupt message after many good ones: the partial output is removed, nothing is renamed."""
-    src = _corrupt(good_bags["ros1"], tmp_path)
+    src = corrupted(good_bags["ros1"], tmp_path)
     with pytest.raises(BagError, match=r"corrupt or truncated bag after [1-9]"):
         process(src, "/imu/data", params, tmp_path / "out", csv=tmp_path / "c.csv", quiet=True)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["corrupt.bag"]
@@ -421,7 +397,8 @@ def test_runner_options_reach_the_runner(tmp_path: Path) -> None:
                     "    use_message_covariance: true\n    world_frame: map\n    qos: reliable\n")
     setup = load_node_setup(path)
     assert setup.config == EstimatorConfig(states=28)
-    assert setup.options == RunnerOptions(use_message_covariance=True, publish_divider=5)
+    assert setup.options == NodeOptions(use_message_covariance=True, publish_divider=5, world_frame="map",
+                                        qos="reliable")
     assert (setup.world_frame, setup.base_link_frame) == ("map", "base_link")
 
 
@@ -434,7 +411,7 @@ def run_record(*args: str | Path) -> subprocess.CompletedProcess[str]:
 
 @pytest.fixture(scope="module")
 def sim_bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    from sins_ukf_ros.record_sim import record
+    from sins_ukf_ros.bags.record import record
 
     d = tmp_path_factory.mktemp("sim")
     replay_params = ROOT / "params" / "replay.yaml"
@@ -445,7 +422,7 @@ def sim_bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 def test_record_sim_contents(sim_bags: dict[str, Path]) -> None:
-    assert storage_of(sim_bags["real"]) == "mcap"
+    assert detect_format(sim_bags["real"]) == "mcap"
     bag = read_bag(sim_bags["real"])
     assert bag.pop("__types__") == {"/imu/data": IMU, "/ground_truth/odometry": ODOM}
     imu, truth = bag["/imu/data"], bag["/ground_truth/odometry"]
@@ -517,7 +494,7 @@ def test_accuracy_against_recorded_truth(tmp_path: Path, sim_bags: dict[str, Pat
 def test_bag_source_items_timing_and_loop(tmp_path: Path) -> None:
     import itertools
 
-    from sins_ukf_ros.bag_source import BagImuSource
+    from sins_ukf_ros.bags.source import BagImuSource
 
     items = static_imu_items("ros1", 5, rate_hz=50.0)
     items = [(t + (3_000_000 if k == 3 else 0), m) for k, (t, m) in enumerate(items)]  # a late arrival

@@ -3,8 +3,9 @@
 - :func:`detect_format`: ``ros1`` (a ROS 1 ``.bag`` file), ``sqlite3`` or ``mcap`` (a ROS 2 bag
   directory with ``metadata.yaml``, or a bare ``.db3`` / ``.mcap`` file).
 - :class:`InputBag`: opens any of them; :meth:`InputBag.topic` checks a topic is there, of the
-  expected type and not empty; :meth:`InputBag.messages` yields decoded messages. Every failure is
-  a :class:`BagError` with a one-line message naming the bag and the problem.
+  expected type and not empty; :meth:`InputBag.raw_messages` yields a topic's messages as stored,
+  :meth:`InputBag.decode` decodes one. Every failure is a :class:`BagError` with a one-line message
+  naming the bag and the problem.
 - :class:`OutputBag`: writes a ROS 2 bag (``sqlite3`` or ``mcap``) into a temporary sibling
   directory and renames it onto the requested path only in :meth:`OutputBag.commit`; a failed run
   leaves nothing that looks like a bag.

@@ -1,7 +1,7 @@
 """A bag as the replay node's data source: the IMU topic of a ROS 1 or ROS 2 bag, with its timing.
 
 :class:`BagImuSource` opens and checks the bag up front (a one-line
-:class:`~sins_ukf_ros.bag_io.BagError` naming the problem, before anything is published) and
+:class:`~sins_ukf_ros.bags.io.BagError` naming the problem, before anything is published) and
 :meth:`BagImuSource.items` yields :class:`BagReplayItem` (a :class:`~sins_ukf_ros.replay_core.ReplayItem`,
 so the replay node's publishing loop takes them as they are) in recorded order:
 
@@ -30,9 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from . import conversions as cv
-from .bag_io import IMU_TYPE, InputBag
-from .replay_core import ReplayItem
+from sins_ukf_ros import conversions as cv
+from sins_ukf_ros.bags.io import IMU_TYPE, InputBag
+from sins_ukf_ros.replay_core import ReplayItem
 
 
 @dataclass

@@ -1,0 +1,56 @@
+"""What the two bag commands (``process_bag``, ``record_sim``) do alike on the command line: a usage
+error is one line and exit code 2 (:class:`OneLineParser`); a failure is one line on stderr,
+``PROG: error: ...``, and exit code 1, or 130 when interrupted (:func:`reporting_failure`).
+
+Why one line: these commands run in scripts and CI logs, where the line that says what is wrong
+must be the one that is seen; a traceback is for a bug, never for a bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import typing
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line (``prog: error: ...``, exit 2)."""
+
+    def error(self, message: str) -> typing.NoReturn:
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see --help)\n")
+
+
+@dataclass
+class Failure:
+    """The exit code a ``with reporting_failure(...)`` block ended with: 0 if it did not fail."""
+
+    exit_code: int = 0
+
+
+@contextmanager
+def reporting_failure(prog: str, expected: tuple[type[Exception], ...],
+                      one_line: bool = True) -> Iterator[Failure]:
+    """Run the ``with`` block; an ``expected`` error or an ``OSError`` becomes one line on stderr
+    and exit code 1, Ctrl-C exit code 130 (the outputs are written only at the end, so an
+    interrupted run leaves none). Anything else is a bug and raises.
+
+    ``one_line``: the error's message with its line breaks and runs of spaces made single spaces
+    (``record_sim`` does so; ``process_bag`` prints its messages as they are, which for a YAML
+    syntax error in its parameter file are several lines).
+    """
+    failure = Failure()
+    try:
+        yield failure
+    except expected as error:
+        message = " ".join(str(error).split()) if one_line else str(error)
+        print(f"{prog}: error: {message}", file=sys.stderr)
+        failure.exit_code = 1
+    except OSError as error:
+        print(f"{prog}: error: {error.filename or ''}: {error.strerror or error}", file=sys.stderr)
+        failure.exit_code = 1
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted; no output written", file=sys.stderr)
+        failure.exit_code = 130

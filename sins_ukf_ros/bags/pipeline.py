@@ -1,0 +1,249 @@
+"""Stepping the filter over a bag's IMU readings, a chunk at a time, in this process or in a second one.
+
+The filter is sequential (each step needs the one before); the work around it (reading the bag,
+CDR to reading, making the odometry, writing) is not. So a long bag's steps run in a second process
+while this one does the rest, and a short bag's run here, where starting a process would cost more
+than it saves (:func:`steps_for` chooses).
+
+There is one stepping loop, :func:`answers`: it cuts the readings into chunks of
+``PIPELINE_CHUNK``, keeps up to ``steps.ahead`` chunks submitted, and makes the odometry outputs of
+each chunk at once, in this process, from the snapshots the steps return (the runner's batched
+``outputs_of``). Where ``runner.process_reading`` runs is the only thing that differs, behind the
+same three calls (``submit`` a chunk, the ``results`` of the oldest one, the ``totals`` at the end):
+
+- :class:`InProcessSteps`: here, one chunk at a time;
+- :class:`WorkerProcessSteps`: in a worker process, ``PIPELINE_AHEAD`` chunks queued ahead, so the
+  worker steps chunk ``k + 1`` while this process writes the outputs of chunk ``k``.
+
+Either way the answers, and so every output, are the same (test_bags.py
+``test_pipelined_equals_one_process``).
+"""
+
+from __future__ import annotations
+
+import collections
+import gc
+import itertools
+import multiprocessing
+import queue
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from sins_ukf_ros import cdr
+from sins_ukf_ros import conversions as cv
+from sins_ukf_ros.bags.io import BagError, InputBag, TopicInfo
+from sins_ukf_ros.bags.setup import NodeSetup
+from sins_ukf_ros.runner import EstimatorRunner, ProcessResult, Snapshot
+
+PIPELINE_MIN_MESSAGES = 20_000
+"""Below this many IMU messages, starting a second process costs more than it saves."""
+PIPELINE_CHUNK = 500
+"""Readings per chunk: large enough to amortise an exchange with the worker process and to batch
+the outputs, small enough that both processes stay busy."""
+PIPELINE_AHEAD = 3
+"""Chunks queued for the worker process before the first answer is awaited, so it does not wait
+while this process is slow on one (2 ahead: 5100 msg/s, 3: 5350-5530, 4: 5330 on the 100 000-message
+benchmark)."""
+
+Item = tuple[int, bytes, Any, cv.ImuReading]
+"""``(receive time ns, raw bytes, decoded message or None, reading)`` of one IMU message; the
+message is kept only when it cannot be copied raw (a ROS 1 bag)."""
+
+
+def readings(bag: InputBag, info: TopicInfo, setup: NodeSetup) -> Iterator[Item]:
+    """The IMU messages of ``info`` as readings: CDR read in place where the bag holds Jazzy CDR,
+    else decoded by rosbags (a corrupt message raises as rosbags does)."""
+    options, config = setup.options, setup.config
+    args = (options.use_message_covariance, config.accel_noise_std_m_s2, config.gyro_noise_std_rad_s)
+    for conn, t_ns, raw in bag.raw_messages([info]):
+        copies_raw = bag.copies_raw_cdr(conn)
+        reading = cdr.imu_reading_from_cdr(raw, *args) if copies_raw else None
+        msg = None
+        if reading is None:
+            msg = bag.decode(conn, raw, t_ns)
+            reading = cv.imu_reading_from_msg(msg, *args)
+        yield t_ns, raw, (None if copies_raw else msg), reading
+
+
+@dataclass
+class Totals:
+    """What the stepping runner counted, once all messages went through."""
+
+    rejected: dict[str, int]
+    events: dict[str, int]
+    final_lla: tuple[float, float, float] | None
+
+    @classmethod
+    def of(cls, runner: EstimatorRunner) -> Totals:
+        e = runner.estimator
+        lla = tuple(float(v) for v in e.solution().lla) if e.initialised else None
+        return cls(runner.rejection_counts(), runner.event_counts(), lla)  # type: ignore[arg-type]
+
+
+class Steps(Protocol):
+    """Where the filter steps run: chunks of readings in, their results out in the same order."""
+
+    ahead: int
+    """Chunks submitted before the results of the first are asked for."""
+
+    def submit(self, chunk: list[cv.ImuReading]) -> None:
+        """Step ``chunk`` (after every chunk submitted before it)."""
+
+    def results(self) -> list[ProcessResult]:
+        """The results of the oldest submitted chunk not yet returned."""
+
+    def totals(self) -> Totals:
+        """The runner's counts, after the last chunk's results."""
+
+
+def answers(items: Iterator[Item], steps: Steps,
+            runner: EstimatorRunner) -> Iterator[tuple[Item, ProcessResult]]:
+    """Each of ``items`` with its answer, in order; ``steps`` steps them, ``runner`` (configured
+    like the stepping one, outputs deferred) makes the outputs of each chunk's snapshots at once."""
+    in_flight: collections.deque[list[Item]] = collections.deque()
+    while True:
+        while len(in_flight) < steps.ahead and (chunk := list(itertools.islice(items, PIPELINE_CHUNK))):
+            steps.submit([item[3] for item in chunk])
+            in_flight.append(chunk)
+        if not in_flight:
+            return
+        chunk, results = in_flight.popleft(), steps.results()
+        outputs = iter(runner.outputs_of([r.snapshot for r in results if r.snapshot is not None]))
+        for item, result in zip(chunk, results, strict=True):
+            if result.snapshot is not None:
+                result.output = next(outputs)
+            yield item, result
+
+
+def steps_for(messages: int, setup: NodeSetup, runner: EstimatorRunner,
+              pipelined: bool) -> InProcessSteps | WorkerProcessSteps:
+    """A worker process for ``messages`` >= ``PIPELINE_MIN_MESSAGES`` when ``pipelined``, else
+    ``runner`` here (to be entered: a ``with`` block starts and ends the worker)."""
+    if pipelined and messages >= PIPELINE_MIN_MESSAGES:
+        return WorkerProcessSteps(setup)
+    return InProcessSteps(runner)
+
+
+class InProcessSteps:
+    """The steps here, by ``runner``, each chunk as it is submitted."""
+
+    ahead = 1  # nothing runs beside this process: no gain in submitting more
+
+    def __init__(self, runner: EstimatorRunner) -> None:
+        self._runner = runner
+        self._results: collections.deque[list[ProcessResult]] = collections.deque()
+
+    def __enter__(self) -> InProcessSteps:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        pass
+
+    def submit(self, chunk: list[cv.ImuReading]) -> None:
+        self._results.append([self._runner.process_reading(reading) for reading in chunk])
+
+    def results(self) -> list[ProcessResult]:
+        return self._results.popleft()
+
+    def totals(self) -> Totals:
+        return Totals.of(self._runner)
+
+
+class WorkerProcessSteps:
+    """The steps in a worker process with a runner of its own (made from ``setup``), chunks queued
+    ``PIPELINE_AHEAD`` ahead. Queues, not a pipe: each side's sends go out from a feeder thread, so
+    neither blocks the other."""
+
+    ahead = PIPELINE_AHEAD
+
+    def __init__(self, setup: NodeSetup) -> None:
+        self._setup = setup
+
+    def __enter__(self) -> WorkerProcessSteps:
+        methods = multiprocessing.get_all_start_methods()
+        context = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+        self._tasks, self._results = context.Queue(), context.Queue()
+        self._process = context.Process(target=_step_worker, args=(self._setup, self._tasks, self._results),
+                                        daemon=True)
+        self._process.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._tasks.cancel_join_thread()  # nothing left to deliver if the worker is gone
+        self._process.join(timeout=5.0)
+        if self._process.is_alive():
+            self._process.kill()
+            self._process.join()
+
+    def submit(self, chunk: list[cv.ImuReading]) -> None:
+        self._tasks.put(_pack_readings(chunk))
+
+    def results(self) -> list[ProcessResult]:
+        return _unpack_results(self._receive())
+
+    def totals(self) -> Totals:
+        self._tasks.put(None)
+        totals: Totals = self._receive()
+        return totals
+
+    def _receive(self) -> Any:
+        while True:
+            try:
+                answer = self._results.get(timeout=1.0)
+                break
+            except queue.Empty:
+                if not self._process.is_alive():
+                    raise BagError(f"estimator process ended unexpectedly (exit code "
+                                   f"{self._process.exitcode})") from None
+        if isinstance(answer, BagError):
+            raise answer
+        return answer
+
+
+def _step_worker(setup: NodeSetup, tasks: Any, results: Any) -> None:
+    """The worker process: chunks of readings in, their results out, ``Totals`` after ``None``."""
+    gc.freeze()  # what the fork inherited stays: full collections need not walk it (see process_bag.main)
+    runner = EstimatorRunner(setup.config, setup.options, defer_output=True)
+    try:
+        while (chunk := tasks.get()) is not None:
+            readings = _unpack_readings(chunk)
+            results.put(_pack_results([runner.process_reading(reading) for reading in readings]))
+        results.put(Totals.of(runner))
+    except Exception as error:  # reported by the parent, which owns the terminal
+        results.put(BagError(f"estimator process failed: {type(error).__name__}: {error}"))
+    except KeyboardInterrupt:
+        pass
+
+
+# Chunks cross between the processes as a few arrays and lists, not as objects per message:
+# pickling a dataclass holding small arrays costs several microseconds a message.
+def _pack_readings(readings: list[cv.ImuReading]) -> tuple[Any, ...]:
+    return (np.array([r.t for r in readings]), np.array([r.stamp_ns for r in readings], dtype=np.int64),
+            np.array([r.accel_b for r in readings]), np.array([r.gyro_b for r in readings]),
+            [r.r for r in readings], [r.frame_id for r in readings], [r.absent for r in readings],
+            [r.accel_covariance_status for r in readings], [r.gyro_covariance_status for r in readings])
+
+
+def _unpack_readings(packed: tuple[Any, ...]) -> list[cv.ImuReading]:
+    t, stamps, accel, gyro, *rest = packed
+    return [cv.ImuReading(t_s, a, g, r, frame, stamp, absent, accel_status, gyro_status)
+            for t_s, stamp, a, g, r, frame, absent, accel_status, gyro_status
+            in zip(t.tolist(), stamps.tolist(), accel, gyro, *rest, strict=True)]
+
+
+def _pack_results(results: list[ProcessResult]) -> tuple[Any, ...]:
+    snapshots = [r.snapshot for r in results if r.snapshot is not None]
+    return ([(r.status, r.reason, r.step_time_s) for r in results],
+            [r.snapshot is not None for r in results],
+            [(s.stamp_ns, s.t) for s in snapshots],
+            np.array([s.x for s in snapshots]), np.array([s.p for s in snapshots]))
+
+
+def _unpack_results(packed: tuple[Any, ...]) -> list[ProcessResult]:
+    outcomes, has_snapshot, stamps, xs, ps = packed
+    snapshots = iter([Snapshot(stamp, t, x, p) for (stamp, t), x, p in zip(stamps, xs, ps, strict=True)])
+    return [ProcessResult(status, reason, None, step_time, next(snapshots) if has else None)
+            for (status, reason, step_time), has in zip(outcomes, has_snapshot, strict=True)]

@@ -1,0 +1,103 @@
+"""``process_bag --plots DIR``: the PNG figures of a run, from the series of its
+:class:`~sins_ukf_ros.bags.report.SeriesRecorder`.
+
+- ``trajectory_enu.png``: the plan view (East, North) and the height against time, with the truth
+  when there is one and the estimate's 3-sigma band on the height;
+- ``position_error.png`` (with a truth topic): the error on each axis with its 3-sigma band, or
+  ``position_sigma.png`` (without): the band alone.
+
+matplotlib is imported only here, when plots are asked for (it takes a second to import), with the
+Agg backend (no display needed). Each file is written to a temporary name and renamed, without the
+"Software" (matplotlib version) entry in its metadata, so the bytes depend on the run alone.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sins_ukf_ros.bags.io import atomic_write_bytes
+from sins_ukf_ros.bags.report import SeriesRecorder
+
+
+def write_plots(series: SeriesRecorder, directory: Path, title: str) -> list[Path]:
+    """The figures of ``series`` into ``directory`` (made if missing), each titled ``title``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    directory.mkdir(parents=True, exist_ok=True)
+    t = np.array(series.t)
+    p = np.array(series.p).reshape(-1, 3)
+    sigma = np.array(series.sigma).reshape(-1, 3)
+    t0 = t[0] if len(t) else 0.0
+    since = t - t0
+    fig = _trajectory_figure(plt, series, since, p, sigma, t0)
+    written = [_save(plt, fig, title, directory / "trajectory_enu.png")]
+    fig, name = _position_error_figure(plt, series, since, sigma, t0)
+    written.append(_save(plt, fig, title, directory / name))
+    return written
+
+
+def _trajectory_figure(plt: Any, series: SeriesRecorder, since: np.ndarray, p: np.ndarray,
+                       sigma: np.ndarray, t0: float) -> Any:
+    """Plan view and height; ``since``: the estimates' times since ``t0``."""
+    fig, (ax_xy, ax_z) = plt.subplots(1, 2, figsize=(12, 5))
+    ax_xy.plot(p[:, 0], p[:, 1], label="estimate")
+    if series.truth_p:
+        tp = np.array(series.truth_p)
+        ax_xy.plot(tp[:, 0], tp[:, 1], "--", label="truth")
+        ax_z.plot(np.array(series.truth_t) - t0, tp[:, 2], "--", label="truth")
+    ax_xy.set_xlabel("East x, m")
+    ax_xy.set_ylabel("North y, m")
+    ax_xy.set_aspect("equal", adjustable="datalim")
+    ax_xy.set_title("trajectory, ENU (plan view)")
+    ax_xy.legend()
+    ax_z.plot(since, p[:, 2], label="estimate")
+    ax_z.fill_between(since, p[:, 2] - 3 * sigma[:, 2], p[:, 2] + 3 * sigma[:, 2], alpha=0.25,
+                      label="estimate +- 3 sigma")
+    ax_z.set_xlabel(f"time since {t0:.3f} s, s")
+    ax_z.set_ylabel("Up z, m")
+    ax_z.set_title("height")
+    ax_z.legend()
+    return fig
+
+
+def _position_error_figure(plt: Any, series: SeriesRecorder, since: np.ndarray, sigma: np.ndarray,
+                           t0: float) -> tuple[Any, str]:
+    """The error and its band per axis when a truth was compared, else the band alone; and the
+    file name that says which."""
+    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    if series.err:
+        te = np.array(series.truth_t) - t0
+        e = np.array(series.err)
+        s = np.array(series.err_sigma)
+        name = "position_error.png"
+        for i, axis in enumerate("xyz"):
+            axes[i].plot(te, e[:, i], label="error (estimate - truth)")
+            axes[i].fill_between(te, -3 * s[:, i], 3 * s[:, i], alpha=0.25, label="+- 3 sigma")
+            axes[i].set_ylabel(f"{axis} (ENU), m")
+        axes[0].set_title("position error with its 3-sigma band")
+    else:
+        name = "position_sigma.png"
+        for i, axis in enumerate("xyz"):
+            axes[i].fill_between(since, -3 * sigma[:, i], 3 * sigma[:, i], alpha=0.25, label="+- 3 sigma")
+            axes[i].set_ylabel(f"{axis} (ENU), m")
+        axes[0].set_title("position 3-sigma band (no truth topic given)")
+    axes[0].legend(loc="upper left")
+    axes[-1].set_xlabel(f"time since {t0:.3f} s, s")
+    return fig, name
+
+
+def _save(plt: Any, fig: Any, title: str, path: Path) -> Path:
+    fig.suptitle(title)
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=100, metadata={"Software": None})
+    atomic_write_bytes(path, buffer.getvalue())
+    plt.close(fig)
+    return path
