@@ -44,10 +44,10 @@ from std_srvs.srv import Trigger
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from sins_ukf_ros import conversions as cv  # noqa: E402
-from sins_ukf_ros.estimator_node import SubscriptionThread  # noqa: E402
+from sins_ukf_ros import cdr  # noqa: E402
 from sins_ukf_ros.replay_core import Pacer  # noqa: E402
 from sins_ukf_ros.replay_node import ReplayNode  # noqa: E402
+from sins_ukf_ros.subscription_thread import SubscriptionThread  # noqa: E402
 
 DEFAULT_RATES = {16: [400.0, 819.2, 1000.0, 1500.0, 2000.0, 2500.0, 3000.0],
                  28: [200.0, 400.0, 819.2, 1000.0, 1500.0, 2000.0]}
@@ -91,7 +91,7 @@ def publish(rate_hz: float, duration_s: float, start_stamp_s: float, out: Path) 
 
 class Receiver:
     """Arrival times of ``odometry/filtered`` by stamp, from raw CDR, taken in a thread of its own
-    (the estimator node's :class:`~sins_ukf_ros.estimator_node.SubscriptionThread`): through
+    (the estimator node's :class:`~sins_ukf_ros.subscription_thread.SubscriptionThread`): through
     rclpy's executor, receiving alone cost half a core at 2 kHz, which this machine's two cores
     then lacked for the node under test."""
 
@@ -105,7 +105,7 @@ class Receiver:
     def _on_raw(self, messages: list[bytes]) -> None:
         now = time.perf_counter()
         for data in messages:
-            self.arrivals[cv.cdr_stamp(data)] = now
+            self.arrivals[cdr.cdr_stamp(data)] = now
 
 
 def run_rate(executor, receiver: Receiver, reset_client, rate_hz: float, duration_s: float,
@@ -141,6 +141,9 @@ def run_rate(executor, receiver: Receiver, reset_client, rate_hz: float, duratio
 
 
 def main() -> None:
+    """The sweep. Longer than 60 lines because it is one measurement read top to bottom: options,
+    then per state count and rate the estimator process, the publisher process, the receiver, and
+    the table row they make together."""
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--states", type=int, nargs="+", default=[28, 16], choices=(16, 28))

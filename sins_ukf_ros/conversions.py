@@ -22,16 +22,15 @@ Conventions (the project's, stated once):
 from __future__ import annotations
 
 import math
-import struct
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.linalg import lapack
 
 from sins_ukf_core import earth
 from sins_ukf_core import quaternion as quat
+from sins_ukf_core.linalg import cholesky_or_none, nearest_positive_semidefinite, symmetrize
 
 NANOSECONDS_PER_SECOND = 1_000_000_000
 
@@ -118,54 +117,6 @@ def covariance_status(covariance: Sequence[float]) -> str:
     return COVARIANCE_GIVEN
 
 
-def _positive_definite(m: np.ndarray) -> bool:
-    """Whether every matrix of ``m`` ``(..., n, n)`` (finite, symmetric) has a finite Cholesky factor.
-
-    A factor with inf/NaN is a failure too: LAPACK does not report a factorisation that
-    overflows (found by fuzzing: [[1e-300, 0, 1.8e158], [0, 1, 0], [1.8e158, 0, 0]]). One matrix
-    goes to LAPACK directly, at a third of the cost of numpy's wrapper.
-    """
-    if m.ndim == 2:
-        factor, info = lapack.dpotrf(m, lower=1, clean=0)
-        return info == 0 and bool(np.isfinite(factor).all())
-    try:
-        return bool(np.isfinite(np.linalg.cholesky(m)).all())
-    except np.linalg.LinAlgError:
-        return False
-
-
-def symmetric_psd(matrix: np.ndarray) -> np.ndarray:
-    """The nearest symmetric positive-semidefinite matrix (eigenvalues clipped at zero); also for a
-    stack ``(..., n, n)``, each matrix on its own.
-
-    The usual case costs one Cholesky (positive definite: returned symmetrised, unchanged
-    otherwise); only when it fails is anything eigen-decomposed. The result is exactly
-    symmetric. Non-finite entries raise ``ValueError``: no covariance with NaN ever reaches a
-    message (nor one that overflows: the result is checked too).
-    """
-    m = np.asarray(matrix, dtype=float)
-    if not np.isfinite(m).all():
-        raise ValueError("covariance has non-finite entries")
-    half = 0.5 * m  # halve first: m + m.T could overflow near the float maximum
-    m = half + np.swapaxes(half, -1, -2)
-    if _positive_definite(m):
-        return m
-    # Decompose each matrix scaled to a largest entry of 1, so nothing overflows inside LAPACK.
-    scale = np.abs(m).max(axis=(-2, -1), keepdims=True)
-    scale = np.where(scale > 0.0, scale, 1.0)
-    eigenvalues, eigenvectors = np.linalg.eigh(m / scale)
-    negative = eigenvalues[..., 0] < 0.0
-    if np.any(negative):
-        weighted = eigenvectors * np.maximum(eigenvalues, 0.0)[..., None, :]
-        clipped = weighted @ np.swapaxes(eigenvectors, -1, -2)
-        half = 0.5 * clipped
-        clipped = (half + np.swapaxes(half, -1, -2)) * scale
-        m = np.where(negative[..., None, None], clipped, m)
-    if not np.isfinite(m).all():
-        raise ValueError("covariance is not finite after the repair (entries near the float maximum)")
-    return m
-
-
 # --- sensor_msgs/Imu in ----------------------------------------------------------------------------
 @dataclass
 class ImuReading:
@@ -207,35 +158,19 @@ def imu_reading_from_msg(msg: Any, use_message_covariance: bool = False,
     field and its covariance are ignored. Values are not checked here (NaN passes through
     for the estimator to reject and count).
     """
-    return _imu_reading(stamp_to_nanoseconds(msg.header.stamp), str(msg.header.frame_id),
+    return imu_reading(stamp_to_nanoseconds(msg.header.stamp), str(msg.header.frame_id),
                         _vector3(msg.linear_acceleration), _vector3(msg.angular_velocity),
                         np.asarray(msg.linear_acceleration_covariance, dtype=float).reshape(-1),
                         np.asarray(msg.angular_velocity_covariance, dtype=float).reshape(-1),
                         use_message_covariance, accel_noise_std_m_s2, gyro_noise_std_rad_s)
 
 
-def imu_reading_from_cdr(data: bytes | memoryview, use_message_covariance: bool = False,
-                         accel_noise_std_m_s2: float | None = None,
-                         gyro_noise_std_rad_s: float | None = None) -> ImuReading | None:
-    """:func:`imu_reading_from_msg` of a serialised ``sensor_msgs/Imu`` (as rmw delivers it and
-    rosbag2 stores it), read in place: building the Python message costs several times more.
-
-    Returns None for what this does not read (not little-endian CDR, or too short to hold an
-    Imu): the caller deserialises that with a library, which reports what is wrong with it.
-    """
-    layout = _imu_layout(data)
-    if layout is None:
-        return None
-    sec, nanosec, frame_id, start = layout
-    values = np.frombuffer(data, dtype="<f8", count=_IMU_DOUBLES, offset=start)
-    return _imu_reading(sec * NANOSECONDS_PER_SECOND + nanosec, frame_id, values[25:28], values[13:16],
-                        values[28:37], values[16:25], use_message_covariance, accel_noise_std_m_s2,
-                        gyro_noise_std_rad_s)
-
-
-def _imu_reading(stamp_ns: int, frame_id: str, accel_b: np.ndarray, gyro_b: np.ndarray, accel_cov: np.ndarray,
+def imu_reading(stamp_ns: int, frame_id: str, accel_b: np.ndarray, gyro_b: np.ndarray, accel_cov: np.ndarray,
                  gyro_cov: np.ndarray, use_message_covariance: bool, accel_noise_std_m_s2: float | None,
                  gyro_noise_std_rad_s: float | None) -> ImuReading:
+    """The :class:`ImuReading` of an Imu's numbers, however they were read (a message here, CDR
+    bytes in :mod:`sins_ukf_ros.cdr`): covariances 9 row-major values each, REP 145 statuses, the
+    noise ``r`` as :func:`imu_reading_from_msg` says."""
     accel_status = covariance_status(accel_cov)
     gyro_status = covariance_status(gyro_cov)
     absent = tuple(name for name, status in ((ACCEL_FIELD, accel_status), (GYRO_FIELD, gyro_status))
@@ -268,63 +203,6 @@ def _imu_reading(stamp_ns: int, frame_id: str, accel_b: np.ndarray, gyro_b: np.n
         accel_covariance_status=accel_status,
         gyro_covariance_status=gyro_status,
     )
-
-
-# --- serialised messages (CDR) -----------------------------------------------------------------------
-# Little-endian XCDR1, the encoding rmw implementations publish and rosbag2 stores: a 4-byte
-# encapsulation header, then the fields in order, each aligned to its size relative to the end
-# of that header; a string is a uint32 length (its null terminator included) and its bytes.
-_CDR_HEADER = b"\x00\x01\x00\x00"
-_STAMP = struct.Struct("<iI")
-_LENGTH = struct.Struct("<I")
-_IMU_DOUBLES = 4 + 9 + 3 + 9 + 3 + 9
-"""orientation, its covariance, angular_velocity, its covariance, linear_acceleration, its covariance."""
-_ODOMETRY_DOUBLES = struct.Struct("<85d")
-"""pose.pose (position, orientation x y z w), pose.covariance, twist.twist (linear, angular) and
-twist.covariance."""
-
-
-def _align(offset: int, size: int) -> int:
-    """``offset`` in the payload (after the encapsulation header) rounded up to ``size``."""
-    return offset + (-offset) % size
-
-
-def cdr_stamp(data: bytes | memoryview) -> tuple[int, int]:
-    """``header.stamp`` ``(sec, nanosec)`` of a serialised message that starts with a
-    ``std_msgs/Header`` (little-endian CDR: Imu, Odometry, ...)."""
-    return _STAMP.unpack_from(data, 4)
-
-
-def _imu_layout(data: bytes | memoryview) -> tuple[int, int, str, int] | None:
-    """``(sec, nanosec, frame_id, offset of the first double)`` of a serialised Imu, or None."""
-    if len(data) < 16 or bytes(data[:2]) != _CDR_HEADER[:2]:
-        return None
-    sec, nanosec = cdr_stamp(data)
-    (length,) = _LENGTH.unpack_from(data, 12)
-    start = 4 + _align(12 + length, 8)
-    if length == 0 or start + 8 * _IMU_DOUBLES > len(data):
-        return None
-    return sec, nanosec, bytes(data[16:15 + length]).decode("utf-8", "replace"), start
-
-
-def _cdr_string(text: str, offset: int) -> tuple[bytes, int]:
-    """A string field written at payload ``offset`` (4-aligned first): its bytes and the end offset."""
-    encoded = text.encode("utf-8")
-    pad = (-offset) % 4
-    out = b"\x00" * pad + _LENGTH.pack(len(encoded) + 1) + encoded + b"\x00"
-    return out, offset + len(out)
-
-
-def odometry_cdr(fields: OdometryFields, stamp_sec: int, stamp_nanosec: int, frame_id: str,
-                 child_frame_id: str) -> bytes:
-    """A ``nav_msgs/Odometry`` serialised (little-endian CDR), as :func:`fill_odometry` would fill
-    it: what a publisher or a bag writer takes as it is, without a Python message."""
-    frame, offset = _cdr_string(str(frame_id), 8)
-    child, offset = _cdr_string(str(child_frame_id), offset)
-    return b"".join((_CDR_HEADER, _STAMP.pack(stamp_sec, stamp_nanosec), frame, child,
-                     b"\x00" * ((-offset) % 8),
-                     _ODOMETRY_DOUBLES.pack(*fields.position, *fields.orientation, *fields.pose_covariance,
-                                            *fields.linear, *fields.angular, *fields.twist_covariance)))
 
 
 # --- sensor_msgs/Imu out ---------------------------------------------------------------------------
@@ -409,15 +287,24 @@ def _unit_quaternion(name: str, q: Any) -> tuple[float, float, float, float]:
 
 
 def odometry_fields(solution: Any, frame: str = "enu") -> OdometryFields:
-    """The Odometry numbers of a :class:`~sins_ukf_core.estimator.NavSolution` (unbatched).
+    """The Odometry numbers of a :class:`~sins_ukf_core.solution.NavSolution` (unbatched).
 
     ``frame`` ``enu``: pose in the ENU frame at the estimator's origin (``p_n``, ``q_nb``,
     ``cov_pose_n``); ``ecef``: pose in ECEF (``r_e``, ``q_eb``, covariance of position and
     rotation error about the ECEF axes, cross terms included). The twist is in body axes
-    either way (``v_b``, ``w_eb_b``, ``cov_twist_b``). Raises ``ValueError`` if anything is
-    not finite, so a NaN can never be published.
+    either way (``v_b``, ``w_eb_b``, ``cov_twist_b``). A covariance that is not numerically
+    positive definite is repaired to the nearest positive-semidefinite one. Raises
+    ``ValueError`` if anything is not finite, so a NaN can never be published.
+
+    The ENU odometry is the one-row case of :func:`odometry_fields_batch` (the same arithmetic);
+    a row that fails its checks, and the ECEF odometry, take the checked path here.
     """
     if frame == "enu":
+        (fields,) = _odometry_rows(*(np.asarray(a)[None] for a in (
+            solution.p_n, solution.v_b, solution.w_eb_b, solution.q_nb, solution.cov_pose_n,
+            solution.cov_twist_b)))
+        if fields is not None:
+            return fields
         position, q = solution.p_n, solution.q_nb
         pose_cov = np.asarray(solution.cov_pose_n, dtype=float).reshape(6, 6)
     elif frame == "ecef":
@@ -432,14 +319,21 @@ def odometry_fields(solution: Any, frame: str = "enu") -> OdometryFields:
         pose_cov = jac @ cov @ jac.T
     else:
         raise ValueError(f"frame must be 'enu' or 'ecef', not {frame!r}")
-    twist_cov = np.asarray(solution.cov_twist_b, dtype=float).reshape(6, 6)
-    vectors = (("position", position, 3), ("linear velocity", solution.v_b, 3),
-               ("angular velocity", solution.w_eb_b, 3), ("orientation", q, 4))
+    return _checked_odometry_fields(position, q, pose_cov, solution.v_b, solution.w_eb_b,
+                                    np.asarray(solution.cov_twist_b, dtype=float).reshape(6, 6))
+
+
+def _checked_odometry_fields(position: Any, q: Any, pose_cov: np.ndarray, v_b: Any, w_eb_b: Any,
+                             twist_cov: np.ndarray) -> OdometryFields:
+    """:class:`OdometryFields` of one solution, every number checked and the covariances repaired
+    where they are not numerically positive definite; ``ValueError`` names what is not finite."""
+    vectors = (("position", position, 3), ("linear velocity", v_b, 3), ("angular velocity", w_eb_b, 3),
+               ("orientation", q, 4))
     arrays = [_sized(name, values, size) for name, values, size in vectors]
     for name, cov in (("pose", pose_cov), ("twist", twist_cov)):
         if not np.isfinite(cov).all():
             raise ValueError(f"{name} covariance is not finite")
-        arrays.append(symmetric_psd(cov).reshape(-1))
+        arrays.append(nearest_positive_semidefinite(cov).reshape(-1))
     # One finiteness test and one tolist for the whole message.
     flat = np.concatenate(arrays)
     if not np.isfinite(flat).all():
@@ -448,35 +342,34 @@ def odometry_fields(solution: Any, frame: str = "enu") -> OdometryFields:
         raise ValueError(f"{bad} is not finite")
     v = flat.tolist()
     w, x, y, z = _unit_quaternion("orientation", v[9:13])
-    return OdometryFields(
-        position=(v[0], v[1], v[2]),
-        orientation=(x, y, z, w),
-        pose_covariance=tuple(v[13:49]),
-        linear=(v[3], v[4], v[5]),
-        angular=(v[6], v[7], v[8]),
-        twist_covariance=tuple(v[49:85]),
-    )
+    return OdometryFields(position=(v[0], v[1], v[2]), orientation=(x, y, z, w),
+                          pose_covariance=tuple(v[13:49]), linear=(v[3], v[4], v[5]),
+                          angular=(v[6], v[7], v[8]), twist_covariance=tuple(v[49:85]))
 
 
 def odometry_fields_batch(solution: Any) -> list[OdometryFields | None]:
     """:func:`odometry_fields` (``enu``) of every filter of a batched ``NavSolution`` ``(B, ...)``,
-    vectorised: one entry per filter, the same numbers as the unbatched call, or None for one
-    that needs that call's checks and repairs (not finite, a covariance not positive definite,
-    a degenerate quaternion), which the caller then makes one by one."""
-    pose = solution.cov_pose_n
-    twist = solution.cov_twist_b
+    vectorised: one entry per filter, or None for one that needs the checked path (not finite, a
+    covariance not positive definite, a degenerate quaternion), which the caller then makes one
+    by one."""
+    return _odometry_rows(solution.p_n, solution.v_b, solution.w_eb_b, solution.q_nb, solution.cov_pose_n,
+                          solution.cov_twist_b)
+
+
+def _odometry_rows(p_n: np.ndarray, v_b: np.ndarray, w_eb_b: np.ndarray, q_nb: np.ndarray,
+                   pose: np.ndarray, twist: np.ndarray) -> list[OdometryFields | None]:
+    """Rows ``(B, ...)`` of ENU odometry numbers as :class:`OdometryFields`: covariances
+    symmetrised, a row whose covariance is not positive definite, whose numbers are not finite or
+    whose quaternion is zero None (the checked path makes those)."""
     count = pose.shape[0]
-    half_pose, half_twist = 0.5 * pose, 0.5 * twist
-    flat = np.concatenate((solution.p_n, solution.v_b, solution.w_eb_b, solution.q_nb,
-                           (half_pose + np.swapaxes(half_pose, -1, -2)).reshape(count, 36),
-                           (half_twist + np.swapaxes(half_twist, -1, -2)).reshape(count, 36)), axis=1)
+    flat = np.concatenate((p_n, v_b, w_eb_b, q_nb, symmetrize(pose).reshape(count, 36),
+                           symmetrize(twist).reshape(count, 36)), axis=1)
     ok = np.isfinite(flat).all(axis=1)
-    if ok.all():
-        try:  # one factorisation of each stack; a failure sends the whole batch to the checks
-            ok &= (np.isfinite(np.linalg.cholesky(flat[:, 13:49].reshape(count, 6, 6))).all(axis=(1, 2))
-                   & np.isfinite(np.linalg.cholesky(flat[:, 49:85].reshape(count, 6, 6))).all(axis=(1, 2)))
-        except np.linalg.LinAlgError:
-            ok[:] = False
+    if ok.all():  # one factorisation of each stack; a failure sends the whole batch to the checks
+        for block in (flat[:, 13:49], flat[:, 49:85]):
+            matrices = block.reshape(count, 6, 6)
+            factor = cholesky_or_none(matrices[0] if count == 1 else matrices)
+            ok &= factor is not None and bool(np.isfinite(factor).all())
     # _unit_quaternion's arithmetic, column by column in its order (the same rounding)
     q = flat[:, 9:13]
     with np.errstate(divide="ignore", invalid="ignore"):  # a zero quaternion: not ok, checked one by one
@@ -572,7 +465,7 @@ def navsatfix_fields(solution: Any) -> NavSatFixFields:
         latitude_deg=math.degrees(lat),
         longitude_deg=math.degrees(lon),
         altitude_m=h,
-        position_covariance=_finite_tuple("position covariance", symmetric_psd(cov_n), 9),
+        position_covariance=_finite_tuple("position covariance", nearest_positive_semidefinite(cov_n), 9),
     )
 
 

@@ -17,6 +17,7 @@ from sensor_msgs.msg import Imu, NavSatFix
 from sins_ukf_core import quaternion as quat
 from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_core.estimator import Estimator
+from sins_ukf_ros import cdr
 from sins_ukf_ros import conversions as cv
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -155,34 +156,6 @@ def test_fill_imu_marks_orientation_absent():
 
 
 # --- Odometry out (REP 103) ---------------------------------------------------------------------
-def test_symmetric_psd_repairs_and_refuses_nan():
-    m = np.array([[1.0, 2.0], [2.0 + 1e-9, 1.0]])  # eigenvalues 3 and -1
-    repaired = cv.symmetric_psd(m)
-    np.testing.assert_array_equal(repaired, repaired.T)
-    assert np.linalg.eigvalsh(repaired).min() >= -1e-12
-    np.testing.assert_allclose(repaired, [[1.5, 1.5], [1.5, 1.5]], atol=1e-8)
-    with pytest.raises(ValueError):
-        cv.symmetric_psd(np.array([[math.nan]]))
-
-
-def test_symmetric_psd_keeps_a_positive_definite_matrix_and_repairs_each_of_a_stack_alone():
-    pd = np.array([[4.0, 1.0], [1.0 + 2e-16, 3.0]])
-    out = cv.symmetric_psd(pd)
-    np.testing.assert_array_equal(out, out.T)
-    np.testing.assert_allclose(out, [[4.0, 1.0], [1.0, 3.0]], rtol=0, atol=1e-15)  # only symmetrised
-    indefinite = np.array([[1.0, 2.0], [2.0, 1.0]])
-    stack = cv.symmetric_psd(np.stack((pd, indefinite)))
-    np.testing.assert_array_equal(stack[0], out)  # the PD member untouched by its neighbour's repair
-    np.testing.assert_allclose(stack[1], [[1.5, 1.5], [1.5, 1.5]], atol=1e-12)
-    # regression (nightly fuzz): the Cholesky of this indefinite matrix overflowed without raising, so it
-    # was returned as positive definite
-    wide = cv.symmetric_psd(np.array([[1e-300, 0.0, 3.6e158], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]]))
-    assert np.isfinite(wide).all() and np.linalg.eigvalsh(wide / np.abs(wide).max()).min() >= -1e-12
-    # regression: m + m.T overflowed to inf near the float maximum
-    big = cv.symmetric_psd(np.diag([1e308, 1e308]))
-    assert np.isfinite(big).all() and big[0, 0] == 1e308
-
-
 def test_odometry_fields_name_what_is_not_finite():
     solution = SimpleNamespace(p_n=np.zeros(3), q_nb=np.array([1.0, 0, 0, 0]),
                                v_b=np.array([0.0, math.inf, 0]), w_eb_b=np.zeros(3), cov_pose_n=np.eye(6),
@@ -331,7 +304,7 @@ def test_imu_read_from_cdr_equals_the_deserialised_message(frame_id):
     data = serialize_message(msg)
     for use_covariance in (False, True):
         expected = cv.imu_reading_from_msg(msg, use_covariance, 0.1, 0.01)
-        got = cv.imu_reading_from_cdr(data, use_covariance, 0.1, 0.01)
+        got = cdr.imu_reading_from_cdr(data, use_covariance, 0.1, 0.01)
         assert ((got.stamp_ns, got.frame_id, got.absent)
                 == (expected.stamp_ns, expected.frame_id, expected.absent))
         np.testing.assert_array_equal(got.accel_b, expected.accel_b)
@@ -348,9 +321,9 @@ def test_imu_from_cdr_leaves_what_it_does_not_read_to_a_library():
     from rclpy.serialization import serialize_message
 
     data = serialize_message(_random_imu(np.random.default_rng(1), "imu_link"))
-    assert cv.imu_reading_from_cdr(data[:-8]) is None  # truncated
-    assert cv.imu_reading_from_cdr(b"\x00\x00" + data[2:]) is None  # big-endian CDR
-    assert cv.imu_reading_from_cdr(b"") is None
+    assert cdr.imu_reading_from_cdr(data[:-8]) is None  # truncated
+    assert cdr.imu_reading_from_cdr(b"\x00\x00" + data[2:]) is None  # big-endian CDR
+    assert cdr.imu_reading_from_cdr(b"") is None
 
 
 @pytest.mark.parametrize("frame_id", FRAME_IDS)
@@ -363,7 +336,7 @@ def test_odometry_cdr_deserialises_to_the_filled_message(frame_id):
                                pose_covariance=tuple(v[7:43]), linear=tuple(v[43:46]),
                                angular=tuple(v[46:49]), twist_covariance=tuple(v[49:85]))
     child = frame_id[::-1] + "_child"
-    data = cv.odometry_cdr(fields, 1_700_000_000, 123_456_789, frame_id, child)
+    data = cdr.odometry_cdr(fields, 1_700_000_000, 123_456_789, frame_id, child)
     filled = cv.fill_odometry(Odometry(), fields, 1_700_000_000, 123_456_789, frame_id, child)
     # the same size and the same message (padding bytes are unspecified: Fast CDR leaves them dirty)
     assert len(data) == len(serialize_message(filled))

@@ -30,11 +30,12 @@ from hypothesis import strategies as st
 from sensor_msgs.msg import Imu
 
 from sins_ukf_core.config import EstimatorConfig
+from sins_ukf_core.linalg import nearest_positive_semidefinite
 from sins_ukf_ros import conversions as cv
-from sins_ukf_ros.estimator_core import (
+from sins_ukf_ros.params import NodeOptions
+from sins_ukf_ros.runner import (
     ALL_REJECTION_REASONS,
     EstimatorRunner,
-    RunnerOptions,
 )
 
 FAST = settings(deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -132,7 +133,7 @@ def assert_sane_output(out) -> None:
 
 
 def run_messages(config: EstimatorConfig, options: dict, steps, use_rclpy_for_valid: bool = False) -> None:
-    runner = EstimatorRunner(config, RunnerOptions(**options))
+    runner = EstimatorRunner(config, NodeOptions(**options))
     stamp_ns = 1_700_000_000 * NS
     solutions = 0
     for step_ns, accel, gyro, accel_cov, gyro_cov, frame, kind in steps:
@@ -202,7 +203,7 @@ def test_imu_reading_from_an_rclpy_message(accel, gyro, sec, nanosec, accel_cov,
     reading = cv.imu_reading_from_msg(msg, True, 0.05, 0.01)
     assert reading.stamp_ns == sec * NS + nanosec
     np.testing.assert_array_equal(reading.accel_b, np.array(accel, dtype=float))
-    runner = EstimatorRunner(EstimatorConfig(), RunnerOptions(use_message_covariance=True))
+    runner = EstimatorRunner(EstimatorConfig(), NodeOptions(use_message_covariance=True))
     result = runner.process_reading(reading)
     assert result.rejected or result.status in ("initialised", "initialising")
     if result.rejected:
@@ -255,7 +256,7 @@ def test_odometry_fields_of_any_solution(p, q, v, w, pose, twist, full, frame):
 @example(m=np.array([1e-300, 0.0, 3.595386269724632e158, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]).reshape(3, 3))
 def test_symmetric_psd_of_any_matrix(m):
     try:
-        out = cv.symmetric_psd(m)
+        out = nearest_positive_semidefinite(m)
     except ValueError:
         assert not np.isfinite(m).all() or np.abs(m).max() > 1e300
         return
@@ -278,7 +279,7 @@ PARAMETER_VALUES = st.one_of(ANY_FLOAT, SPECIAL, st.integers(-10**12, 10**12), s
 @FAST
 @given(changes=st.dictionaries(PARAMETER_NAMES, PARAMETER_VALUES, min_size=1, max_size=3))
 def test_parameter_checks_never_raise_and_refusals_change_nothing(changes):
-    runner = EstimatorRunner(EstimatorConfig(), RunnerOptions())
+    runner = EstimatorRunner(EstimatorConfig(), NodeOptions())
     before_config, before_options = runner.config.to_dict(), dict(vars(runner.options))
     check = runner.check_changes(changes)
     assert isinstance(check.reason, str) and check.reason
@@ -300,7 +301,7 @@ def test_parameter_checks_never_raise_and_refusals_change_nothing(changes):
 @example(p=(0.0, 0.0, 0.0), q=(0.0, 0.0, 0.0, 1.0), cov=[0.0] * 35 + [8.98846567431158e307])  # regression
 @example(p=(0.0, 1.2711610061536462e308, 1.2711610061536464e308), q=(0.0, 0.0, 0.0, 1.0), cov=None)  # too
 def test_set_pose_with_anything_then_the_next_output_is_sane(p, q, cov):
-    runner = EstimatorRunner(EstimatorConfig(), RunnerOptions())
+    runner = EstimatorRunner(EstimatorConfig(), NodeOptions())
     runner.process(_message(1_700_000_000 * NS, (0.0, 0.0, 9.81), (0.0, 0.0, 0.0), [0.0] * 9, [0.0] * 9,
                             "imu_link"))
     try:

@@ -31,12 +31,12 @@ from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
 from sins_ukf_core import quaternion as quat
-from sins_ukf_core.config import load_parameter_mapping
+from sins_ukf_core.parameters import load_parameter_mapping
 from sins_ukf_ros import conversions as cv
-from sins_ukf_ros.estimator_core import EstimatorRunner
 from sins_ukf_ros.estimator_node import IMU_BATCH, EstimatorNode
 from sins_ukf_ros.replay_core import simulated_source
 from sins_ukf_ros.replay_node import ReplayNode
+from sins_ukf_ros.runner import EstimatorRunner
 
 pytestmark = pytest.mark.ros
 
@@ -402,7 +402,7 @@ def test_a_renamed_node_in_a_namespace_still_reads_its_parameter_file(tmp_path):
     assert name == "/robot1/ins" and node.runner.options.publish_divider == 3
     path = edited_params(tmp_path, "replay.yaml", "\n    seed: 1\n", "\n    seed: 7\n")
     node, name = _start_with_params_file(ReplayNode, path, *RENAMED, autostart=False)
-    assert name == "/robot1/ins" and node.params["seed"] == 7
+    assert name == "/robot1/ins" and node.params.seed == 7
 
 
 @pytest.mark.parametrize("name", ["estimator.yaml", "paper_16.yaml", "paper_28.yaml", "jackal_bag.yaml"])

@@ -1,45 +1,23 @@
 """The estimator node's plain-Python layer (no ROS graph): per-message logic, bad input,
-parameters, reset, set_pose, diagnostics; and the parameter files."""
+parameter changes, reset, set_pose, diagnostics (the parameter files: test_params.py)."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
-import os
-import re
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from odometry_helpers import assert_same_odometry_to_rounding
-from param_helpers import PARAMS, edited_params
 from sensor_msgs.msg import Imu
 
 from sins_ukf_core import quaternion as quat
-from sins_ukf_core.config import ConfigError, EstimatorConfig, load_parameter_mapping
-from sins_ukf_core.imu_sim import ImuProfile
-from sins_ukf_core.study import StudyConfig
-from sins_ukf_core.trajectory import trajectory_from_config
+from sins_ukf_core.config import EstimatorConfig
+from sins_ukf_core.sim.imu_profile import ImuProfile
 from sins_ukf_ros import conversions as cv
-from sins_ukf_ros.estimator_core import (
-    ALL_REJECTION_REASONS,
-    NODE_PARAMETERS,
-    DiagnosticsReport,
-    EstimatorRunner,
-    RunnerOptions,
-    check_node_parameters,
-)
-from sins_ukf_ros.process_bag import load_node_setup
-from sins_ukf_ros.record_sim import replay_parameters
-from sins_ukf_ros.replay_core import (
-    REPLAY_PARAMETERS,
-    check_replay_parameters,
-    parse_trajectory,
-    simulated_source,
-)
+from sins_ukf_ros.diagnostics import DiagnosticsReport
+from sins_ukf_ros.params import NodeOptions, ReplayOptions
+from sins_ukf_ros.replay_core import parse_trajectory, simulated_source
+from sins_ukf_ros.runner import ALL_REJECTION_REASONS, EstimatorRunner
 
 G = 9.81
 
@@ -50,7 +28,7 @@ def _imu(k: int, accel=(0.0, 0.0, G), gyro=(0.0, 0.0, 0.0), frame="imu_link", se
 
 
 def _runner(**options) -> EstimatorRunner:
-    return EstimatorRunner(EstimatorConfig(), RunnerOptions(**options))
+    return EstimatorRunner(EstimatorConfig(), NodeOptions(**options))
 
 
 def test_every_accepted_message_gives_an_output_with_its_stamp():
@@ -143,7 +121,7 @@ def test_a_batch_gives_what_one_message_at_a_time_gives(states, options):
     messages[33].angular_velocity.x = 1e4  # saturated: prediction only
     data = [serialize_message(m) for m in messages] + [b"\x00\x01\x00\x00garbage"]
     data += [serialize_message(_imu(k, sec=1003)) for k in range(5)]  # after a gap > max_gap_s
-    one, batched = (EstimatorRunner(EstimatorConfig(states=states), RunnerOptions(**options))
+    one, batched = (EstimatorRunner(EstimatorConfig(states=states), NodeOptions(**options))
                     for _ in range(2))
     expected = [one.process_serialized(d, deserialize) for d in data]
     got, start = [], 0
@@ -178,8 +156,8 @@ def test_the_bare_estimator_shares_the_bare_replays_frame_and_sensor():
     """Started with no parameter file, the estimator anchors its world frame where the replay's
     default scenario starts and expects the replay's default sensor (the ADIS16354 at its 819.2 Hz
     device rate), so the two nodes started bare agree."""
-    config, replay = EstimatorConfig(), {name: value for name, (value, _) in REPLAY_PARAMETERS.items()}
-    source = simulated_source(parse_trajectory({}), ImuProfile(), replay["mode"], duration_s=0.1)
+    config, replay = EstimatorConfig(), ReplayOptions()
+    source = simulated_source(parse_trajectory({}), ImuProfile(), replay.mode, duration_s=0.1)
     assert (config.initial_latitude_deg, config.initial_longitude_deg, config.initial_height_m) == \
         source.origin_lla_deg
     assert source.data.output_rate_hz == pytest.approx(819.2)
@@ -193,7 +171,7 @@ def test_the_bare_estimator_holds_the_truth_of_the_bare_replays_sensor():
     3 sigma at every epoch. The 16-state filter, which has no states for those errors, holds it
     in only 32 % of the epochs here (30 % at 819.2 Hz, measured); 100 Hz keeps this test short."""
     source = simulated_source(parse_trajectory({}), ImuProfile(), "real", output_rate_hz=100.0)
-    runner = EstimatorRunner(EstimatorConfig(), RunnerOptions())
+    runner = EstimatorRunner(EstimatorConfig(), NodeOptions())
     inside = []
     for item in source.items(1):
         stamp = cv.nanoseconds_to_stamp(1_700_000_000 * 10**9 + round(item.t_s * 1e9))
@@ -362,161 +340,3 @@ def test_diagnostics_report():
     runner.process(_imu(51))
     now[0] = 3.0
     assert report.report()[0] == DiagnosticsReport.OK
-
-
-# --- parameter files ---------------------------------------------------------------------------
-def _documented_keys(path: Path) -> dict[str, str]:
-    """Each parameter key of a ROS YAML file (under ``ros__parameters``, not nested deeper) with the
-    comment block just above it."""
-    keys, comment = {}, []
-    for line in path.read_text(encoding="utf-8").splitlines():
-        stripped = line.strip()
-        if stripped.startswith("#"):
-            comment.append(stripped)
-        elif re.match(r"^ {4}[a-z_0-9]+:", line):
-            keys[stripped.split(":")[0]] = " ".join(comment)
-            comment = []
-        elif not stripped:
-            comment = []
-    return keys
-
-
-def _documented_default(comment: str):
-    """The value after "Default" in a parameter's comment block, parsed as YAML."""
-    text = " ".join(line.lstrip("#").strip() for line in comment.split(" # "))
-    match = re.search(r"Default (.+?)\.(?:\s|$)", text.lstrip("# "))
-    assert match, comment
-    return yaml.safe_load(match.group(1))
-
-
-@pytest.mark.parametrize("name", ["estimator.yaml", "paper_16.yaml", "paper_28.yaml", "replay.yaml"])
-def test_the_documented_defaults_are_the_code_defaults(name):
-    """Each parameter file is a manual: the default it states for a parameter is the one the
-    program uses when the parameter is not given (a default changed in the code, not in the
-    files, fails here)."""
-    defaults = (EstimatorConfig().to_dict() | {k: v[0] for k, v in NODE_PARAMETERS.items()}
-                if name != "replay.yaml" else {k: v[0] for k, v in REPLAY_PARAMETERS.items()})
-    documented = _documented_keys(PARAMS / name)
-    for key, default in defaults.items():
-        assert _documented_default(documented[key]) == default, f"{name}: {key}"
-
-
-@pytest.mark.parametrize("name", ["estimator.yaml", "paper_16.yaml", "paper_28.yaml"])
-def test_estimator_parameter_files_cover_and_document_everything(name):
-    path = PARAMS / name
-    config = EstimatorConfig.from_yaml(path, other_keys=NODE_PARAMETERS)
-    values = load_parameter_mapping(path, "estimator")
-    expected = set(EstimatorConfig.field_names()) | set(NODE_PARAMETERS)
-    assert set(values) == expected
-    documented = _documented_keys(path)
-    for key in expected:
-        assert "Default" in documented[key], f"{name}: {key} lacks a documented default"
-    assert (config.states == 16) == (name == "paper_16.yaml")
-    # typed as the node declares them (a float written as 200 would be refused by rclpy)
-    defaults = EstimatorConfig().to_dict()
-    for field in dataclasses.fields(EstimatorConfig):
-        assert type(values[field.name]) is type(defaults[field.name]), field.name
-
-
-def test_replay_parameter_file():
-    path = PARAMS / "replay.yaml"
-    values = load_parameter_mapping(path, "replay")
-    assert set(values) - {"trajectory"} == set(REPLAY_PARAMETERS)
-    documented = _documented_keys(path)
-    for key in REPLAY_PARAMETERS:
-        assert "Default" in documented[key], key
-        assert type(values[key]) is type(REPLAY_PARAMETERS[key][0]), key
-    estimator = load_parameter_mapping(PARAMS / "estimator.yaml", "estimator")
-    trajectory = values["trajectory"]
-    origin = tuple(estimator[f"initial_{k}"] for k in ("latitude_deg", "longitude_deg", "height_m"))
-    assert origin == (trajectory["lat_deg"], trajectory["lon_deg"], trajectory["h_m"])
-
-
-# Every YAML under params/, by what reads it. A new file fails test_every_parameter_file_is_known
-# until it is listed here (and so validated below).
-ESTIMATOR_FILES = ("estimator.yaml", "paper_16.yaml", "paper_28.yaml", "jackal_bag.yaml")
-REPLAY_FILES = ("replay.yaml",)
-PROFILE_FILES = ("adis16354.yaml",)
-STUDY_FILES = ("study_paper.yaml",)
-
-
-def test_every_parameter_file_is_known():
-    listed = set(ESTIMATOR_FILES + REPLAY_FILES + PROFILE_FILES + STUDY_FILES)
-    assert {p.name for p in PARAMS.glob("*.yaml")} == listed
-
-
-@pytest.mark.parametrize("name", ESTIMATOR_FILES + REPLAY_FILES + PROFILE_FILES + STUDY_FILES)
-def test_every_parameter_file_is_loaded_and_validated(name):
-    """Through the same loaders the programs use (and their checks), so a file that loads here
-    starts the node / the tool."""
-    path = PARAMS / name
-    if name in ESTIMATOR_FILES:
-        setup = load_node_setup(path)  # process_bag's loader: EstimatorConfig + the node's own checks
-        setup.config.validate()
-        check_node_parameters(load_parameter_mapping(path, "estimator"))
-    elif name in REPLAY_FILES:
-        values = replay_parameters(path)  # record_sim's loader; the node checks the same way
-        check_replay_parameters(values)
-        trajectory = parse_trajectory({k.split(".", 1)[1]: v for k, v in values.items()
-                                       if k.startswith("trajectory.")})
-        trajectory_from_config(trajectory)
-    elif name in PROFILE_FILES:
-        ImuProfile.from_yaml(path)
-    else:
-        StudyConfig.from_yaml(path)
-
-
-# (file, text in it, replacement, the parameter the error must name)
-ESTIMATOR_FILE_ERRORS = [
-    ("\n    max_gap_s: 1.0\n", "\n    max_gap_sec: 1.0\n", "max_gap_sec"),             # typo, estimator field
-    ("\n    publish_navsatfix: false\n", "\n    publish_navsat_fix: false\n", "publish_navsat_fix"),  # node's
-    ("\n    max_gap_s: 1.0\n", "\n    max_gap_s: 7200.0\n", "max_gap_s"),               # out of range
-    ("\n    max_step_s: 0.05\n", "\n    max_step_s: 0.00001\n", "max_gap_s"),           # too many sub-steps
-    ("\n    queue_depth: 50\n", "\n    queue_depth: 0\n", "queue_depth"),
-    ("\n    qos: sensor_data\n", "\n    qos: best_effort\n", "qos"),
-    ("\n    publish_divider: 1\n", "\n    publish_divider: 0\n", "publish_divider"),
-    ("\n    diagnostics_period_s: 1.0\n", "\n    diagnostics_period_s: -1.0\n", "diagnostics_period_s"),
-    ("\n    world_frame: odom\n", "\n    world_frame: 5\n", "world_frame"),              # wrong type
-    ("\n    states: 28\n", "\n    states: 17\n", "states"),
-]
-
-
-@pytest.mark.parametrize(("old", "new", "named"), ESTIMATOR_FILE_ERRORS, ids=[c[2] + ":" + c[1].strip()
-                                                                             for c in ESTIMATOR_FILE_ERRORS])
-def test_process_bag_names_a_bad_parameter_of_the_node_file(tmp_path, old, new, named):
-    path = edited_params(tmp_path, "estimator.yaml", old, new)
-    with pytest.raises(ConfigError, match=re.escape(named)):
-        load_node_setup(path)
-
-
-REPLAY_FILE_ERRORS = [
-    ("\n    rate_factor: 1.0\n", "\n    rate_factr: 1.0\n", "rate_factr"),
-    ("\n    rate_factor: 1.0\n", "\n    rate_factor: -2.0\n", "rate_factor"),
-    ("\n    qos: sensor_data\n", "\n    qos: fast\n", "qos"),
-    ("\n    seed: 1\n", "\n    seed: 1.5\n", "seed"),
-    ("\n    queue_depth: 50\n", "\n    queue_depth: 0\n", "queue_depth"),
-    ("\n    mode: real\n", "\n    mode: fancy\n", "mode"),
-]
-
-
-@pytest.mark.parametrize(("old", "new", "named"), REPLAY_FILE_ERRORS, ids=[c[2] + ":" + c[1].strip()
-                                                                           for c in REPLAY_FILE_ERRORS])
-def test_record_sim_names_a_bad_parameter_of_the_replay_file(tmp_path, old, new, named):
-    path = edited_params(tmp_path, "replay.yaml", old, new)
-    with pytest.raises(ConfigError, match=re.escape(named)):
-        check_replay_parameters(replay_parameters(path))
-
-
-def test_the_bag_tools_do_not_import_rclpy():
-    """process_bag and record_sim run where ROS is not installed: loading their parameters and
-    the node logic they share must not pull in rclpy."""
-    code = ("import sys\n"
-            "import sins_ukf_ros.process_bag as pb, sins_ukf_ros.record_sim as rs\n"
-            "pb.load_node_setup('params/estimator.yaml')\n"
-            "rs.replay_parameters('params/replay.yaml')\n"
-            "assert 'rclpy' not in sys.modules, sorted(m for m in sys.modules if m.startswith('rclpy'))\n"
-            "print('ok')\n")
-    root = PARAMS.parent
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=root,
-                            env=dict(os.environ, PYTHONPATH=str(root)), timeout=60)
-    assert result.returncode == 0 and result.stdout == "ok\n", result.stderr

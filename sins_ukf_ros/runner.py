@@ -30,36 +30,27 @@ import statistics
 import time
 from collections import Counter, deque
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from sins_ukf_core import quaternion as quat
-from sins_ukf_core.config import ConfigError, EstimatorConfig, check_value, field_metadata
+from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_core.constants import DEG
-from sins_ukf_core.estimator import EVENTS, REJECTION_REASONS, Estimator, NavSolution, StepResult
+from sins_ukf_core.estimator import EVENTS, REJECTION_REASONS, Estimator, StepResult
+from sins_ukf_core.parameters import ConfigError
+from sins_ukf_core.solution import NavSolution
 
+from . import cdr
 from . import conversions as cv
+from .params import NodeOptions
 
 NODE_REJECTION_REASONS = ("malformed", "zero_stamp", "absent_field", "frame_id_changed")
 """Refusals decided before the core (the message is dropped, nothing changes)."""
 ALL_REJECTION_REASONS = NODE_REJECTION_REASONS + REJECTION_REASONS
 OUTPUT_FAILURES = ("non_finite_output",)
 """A step whose solution was not finite: not published (never seen so far; counted if it happens)."""
-
-
-@dataclass
-class RunnerOptions:
-    """Node options that are not estimator config (each a ROS parameter of the node)."""
-
-    use_message_covariance: bool = False
-    imu_frame_id: str = ""
-    """Expected ``header.frame_id`` of the IMU; empty: the first message's, latched until reset."""
-    publish_divider: int = 1
-    publish_ecef_odometry: bool = False
-    publish_navsatfix: bool = False
-    step_time_window: int = 2000
 
 
 @dataclass
@@ -114,141 +105,39 @@ class PendingPose:
 @dataclass
 class ParameterCheck:
     """Outcome of validating parameter changes: ``ok``, a ``reason`` (also on success: what
-    happens when), the new config, and the names that wait for a reset."""
+    happens when), the new config and node options, and the names that wait for a reset."""
 
     ok: bool
     reason: str
     config: EstimatorConfig | None = None
     deferred: tuple[str, ...] = ()
-    options: dict[str, Any] = field(default_factory=dict)
+    options: NodeOptions | None = None
 
 
-class Throttle:
-    """Allow one event per key per ``period_s`` (wall clock by default); counts what it suppressed."""
-
-    def __init__(self, period_s: float, clock: Callable[[], float] = time.monotonic) -> None:
-        self.period_s = period_s
-        self._clock = clock
-        self._last: dict[str, float] = {}
-        self.suppressed: Counter[str] = Counter()
-
-    def allow(self, key: str) -> bool:
-        now = self._clock()
-        last = self._last.get(key)
-        if last is not None and now - last < self.period_s:
-            self.suppressed[key] += 1
-            return False
-        self._last[key] = now
-        return True
-
-    def take_suppressed(self, key: str) -> int:
-        return self.suppressed.pop(key, 0)
-
-
-RUNNER_OPTION_CHECKS: dict[str, Callable[[Any], str | None]] = {
-    "use_message_covariance": lambda v: None if isinstance(v, bool) else "expected a bool",
-    "publish_divider": lambda v: (None if isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 100_000
-                                  else "expected an integer in [1, 100000]"),
-    "publish_ecef_odometry": lambda v: None if isinstance(v, bool) else "expected a bool",
-    "publish_navsatfix": lambda v: None if isinstance(v, bool) else "expected a bool",
-}
-"""Node options that may change at run time, with their checks (None: valid)."""
-
-QOS_CHOICES = ("sensor_data", "reliable")
-"""Values of the ``qos`` parameter (of the estimator and the replay node)."""
-
-NODE_PARAMETERS: dict[str, tuple[Any, str, bool]] = {
-    # name: (default, description, read_only)
-    "world_frame": ("odom", "frame_id of the odometry pose: ENU at the initial geodetic position", True),
-    "base_link_frame": ("base_link", "child_frame_id of the odometry (the IMU body, FLU axes)", True),
-    "earth_frame": ("earth", "frame_id of the ECEF odometry (REP 105)", True),
-    "imu_frame_id": ("", "expected header.frame_id of the IMU; empty: the first message's, latched until "
-                     "reset; messages from another frame are rejected (frame_id_changed)", True),
-    "qos": ("sensor_data", "QoS of imu/data: sensor_data (best effort) or reliable", True),
-    "queue_depth": (50, "history depth of the imu/data subscription and of the publishers, messages", True),
-    "imu_thread": (True, "take imu/data in a thread of the node's own that waits on that subscription "
-                   "alone; false: in the executor, like the other callbacks (rclpy's executor rebuilds "
-                   "its wait set over all the node's entities at every wake-up)", True),
-    "use_message_covariance": (False, "use the Imu message's covariances (REP 145) as the measurement "
-                               "noise when given; unknown (all zeros) blocks use the configured noise",
-                               False),
-    "publish_divider": (1, "publish odometry every N-th processed message (1: every one)", False),
-    "publish_ecef_odometry": (False, "also publish the ECEF solution on odometry/ecef", False),
-    "publish_navsatfix": (False, "also publish the geodetic position on fix/filtered", False),
-    "diagnostics_period_s": (1.0, "period of /diagnostics, s", True),
-    "log_throttle_s": (5.0, "at most one log line per problem kind per this period, s", True),
-}
-"""The estimator node's own parameters (the estimator's come from EstimatorConfig); ``process_bag``
-reads the same ones from the same file."""
-
-MAX_QUEUE_DEPTH = 1_000_000
+STEP_TIME_WINDOW = 2000
+"""Step times kept for the median in the diagnostics (about 2.4 s at 819.2 Hz)."""
 
 MAX_POSE_OFFSET_M = 1e8
 """Largest ``set_pose`` position component (ENU, m): far beyond anything Earth-bound (the Earth's
 radius is 6.4e6 m), small enough that the ECEF state stays finite."""
 
-def check_parameter_types(values: Mapping[str, Any], parameters: Mapping[str, tuple[Any, ...]]) -> None:
-    """Raise :class:`ConfigError` naming the first name of ``parameters`` (name -> (default, ...))
-    in ``values`` whose value is not of its default's type; an int is accepted where the default
-    is a float (YAML writes 1 for 1.0), a float must be finite. Other names are not looked at."""
-    for name, value in values.items():
-        if name not in parameters:
-            continue
-        default = parameters[name][0]
-        if isinstance(default, bool):
-            ok = isinstance(value, bool)
-        elif isinstance(default, float):
-            ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-        else:
-            ok = type(value) is type(default)
-        if not ok:
-            raise ConfigError(f"{name}: expected a {'finite ' * isinstance(default, float)}"
-                              f"{type(default).__name__}, got {value!r}")
-
-
-def check_node_parameters(values: Mapping[str, Any]) -> None:
-    """Raise :class:`ConfigError` naming the first of the node's own parameters
-    (:data:`NODE_PARAMETERS`) in ``values`` that has the wrong type or is out of range.
-
-    Names not in :data:`NODE_PARAMETERS` are not looked at (the estimator's are checked by
-    ``EstimatorConfig``)."""
-    check_parameter_types(values, NODE_PARAMETERS)
-    for name, value in values.items():
-        if name in RUNNER_OPTION_CHECKS:
-            problem = RUNNER_OPTION_CHECKS[name](value)
-            if problem:
-                raise ConfigError(f"{name}: {problem}, got {value!r}")
-    if "qos" in values and values["qos"] not in QOS_CHOICES:
-        raise ConfigError(f"qos: {values['qos']!r} is not one of {', '.join(QOS_CHOICES)}")
-    if "queue_depth" in values and not 1 <= values["queue_depth"] <= MAX_QUEUE_DEPTH:
-        raise ConfigError(f"queue_depth: {values['queue_depth']!r} is outside [1, {MAX_QUEUE_DEPTH}]")
-    for name in ("diagnostics_period_s", "log_throttle_s"):
-        if name in values and not (math.isfinite(values[name]) and values[name] > 0.0):
-            raise ConfigError(f"{name}: {values[name]!r} must be finite and > 0")
-
-
-def runner_options_from_parameters(values: Mapping[str, Any]) -> RunnerOptions:
-    """The :class:`RunnerOptions` of the node's parameters (defaults for those missing)."""
-    names = [f for f in RunnerOptions.__dataclass_fields__ if f in NODE_PARAMETERS]
-    return RunnerOptions(**{name: values.get(name, NODE_PARAMETERS[name][0]) for name in names})
-
 
 class EstimatorRunner:
     """Per-message logic of the estimator node (see the module docstring)."""
 
-    def __init__(self, config: EstimatorConfig, options: RunnerOptions | None = None,
+    def __init__(self, config: EstimatorConfig, options: NodeOptions | None = None,
                  clock: Callable[[], float] = time.perf_counter, defer_output: bool = False) -> None:
         """``defer_output``: results carry a :class:`Snapshot` instead of the output, for a
         pipeline that builds outputs elsewhere (``process_bag`` steps in one process and writes
         in another); ``output_of`` turns a snapshot into exactly the output the runner would
         have returned."""
-        self.options = options or RunnerOptions()
+        self.options = options or NodeOptions()
         self.defer_output = defer_output
         self.estimator = Estimator(config)
         self._clock = clock
         self.counters: Counter[str] = Counter()
         """Node-level counts: received, processed, published, node rejections, resets, output failures."""
-        self.step_times_s: deque[float] = deque(maxlen=self.options.step_time_window)
+        self.step_times_s: deque[float] = deque(maxlen=STEP_TIME_WINDOW)
         self.epoch_ns: int | None = None
         self.frame_id: str | None = self.options.imu_frame_id or None
         self.pending_pose: PendingPose | None = None
@@ -274,7 +163,7 @@ class EstimatorRunner:
         it): read in place, or, if it is not little-endian CDR, through ``deserialize``; one that
         does not deserialise is refused as ``malformed``. ``defer`` overrides ``defer_output``."""
         c = self.config
-        reading = cv.imu_reading_from_cdr(data, self.options.use_message_covariance, c.accel_noise_std_m_s2,
+        reading = cdr.imu_reading_from_cdr(data, self.options.use_message_covariance, c.accel_noise_std_m_s2,
                                           c.gyro_noise_std_rad_s)
         if reading is not None:
             return self.process_reading(reading, defer)
@@ -399,8 +288,9 @@ class EstimatorRunner:
                 raise ValueError("set_pose: covariance diagonal must be finite and non-negative")
             # no more than the initial stds the parameters may state (a variance of 9e307 rad^2
             # overflowed the sigma points: a non-finite output)
-            position_high = float(field_metadata("initial_position_std_m")["high"])
-            attitude_high = float(field_metadata("initial_attitude_std_deg")["high"]) * DEG
+            specs = EstimatorConfig.specs()
+            position_high = float(specs["initial_position_std_m"].high)
+            attitude_high = float(specs["initial_attitude_std_deg"].high) * DEG
             if np.any(diag[:3] > position_high**2) or np.any(diag[3:] > attitude_high**2):
                 raise ValueError(f"set_pose: covariance diagonal beyond ({position_high:g} m)^2 for position "
                                  f"or ({attitude_high:g} rad)^2 for rotation")
@@ -431,64 +321,52 @@ class EstimatorRunner:
         v_e = e.c_en @ np.asarray(self.config.initial_velocity_enu_m_s, dtype=float)
         std = None
         if pose.position_std_m is not None or pose.attitude_std_rad is not None:
-            std = e.default_std()  # the core's default stds, then overridden
+            std = e.default_std()  # the core's default stds (multiplicative coordinates), overridden
+            error = e.model.multiplicative_layout.error
             if pose.position_std_m is not None:
-                std[0:3] = pose.position_std_m
+                std[error.r_e] = pose.position_std_m
             if pose.attitude_std_rad is not None:
-                std[6:9] = pose.attitude_std_rad
+                std[error.q_eb] = pose.attitude_std_rad
         e.initialize(t, r_e, v_e, q_eb, accel, gyro, std_error=std)
         self.pending_pose = None
         return StepResult("initialised")
 
     # --- parameters ---------------------------------------------------------------------
     def check_changes(self, changes: Mapping[str, Any]) -> ParameterCheck:
-        """Validate parameter changes (estimator fields and run-time node options) without applying.
+        """Validate parameter changes (estimator fields and node options) without applying them.
 
-        Every estimator field may be set; those whose metadata is not ``runtime`` are accepted
-        but take effect at the next reset (the reason says so). Unknown names are refused."""
-        config_changes: dict[str, Any] = {}
-        options: dict[str, Any] = {}
-        for name, value in changes.items():
-            if name in RUNNER_OPTION_CHECKS:
-                problem = RUNNER_OPTION_CHECKS[name](value)
-                if problem:
-                    return ParameterCheck(False, f"{name}: {problem}, got {value!r}")
-                options[name] = value
-                continue
-            try:
-                field_metadata(name)
-            except ConfigError:
+        Every estimator field may be set: one marked ``runtime`` takes effect at once, the others
+        are accepted and take effect at the next reset (the reason says so). Node options marked
+        ``startup`` are read-only; unknown names are refused. Each change is checked once, by its
+        specification, where the new parameter sets are built."""
+        config_specs, option_specs = EstimatorConfig.specs(), NodeOptions.specs()
+        config_changes = {n: v for n, v in changes.items() if n in config_specs}
+        option_changes = {n: v for n, v in changes.items() if n in option_specs}
+        for name in changes:
+            if name in option_specs and option_specs[name].when == "startup":
+                return ParameterCheck(False, f"{name}: read-only (set it at start-up)")
+            if name not in config_specs and name not in option_specs:
                 return ParameterCheck(False, f"{name}: not a parameter that can change at run time")
-            if isinstance(value, tuple):
-                value = list(value)
-            if isinstance(value, list):
-                value = [float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in value]
-            try:
-                check_value(name, value)
-            except ConfigError as error:
-                return ParameterCheck(False, str(error))
-            config_changes[name] = value
         try:
             new_config = self.config.replace(**config_changes)
+            new_options = self.options.replace(**option_changes)
         except ConfigError as error:
             return ParameterCheck(False, str(error))
-        deferred = tuple(sorted(n for n in config_changes
-                                if not field_metadata(n)["runtime"] and config_changes[n] != getattr(
-                                    self.config, n)))
+        deferred = tuple(sorted(n for n in config_changes if config_specs[n].when != "runtime"
+                                and getattr(new_config, n) != getattr(self.config, n)))
         reason = "applied"
         if deferred:
             reason = (f"accepted; {', '.join(deferred)} take(s) effect at the next reset "
                       f"(call the reset service)")
-        return ParameterCheck(True, reason, new_config, deferred, options)
+        return ParameterCheck(True, reason, new_config, deferred, new_options)
 
     def apply_changes(self, check: ParameterCheck) -> None:
         """Apply a successful :meth:`check_changes`."""
-        if not check.ok or check.config is None:
+        if not check.ok or check.config is None or check.options is None:
             raise ValueError("apply_changes: the check failed")
         self.estimator.configure(check.config)
         self.deferred.update(check.deferred)
-        for name, value in check.options.items():
-            setattr(self.options, name, value)
+        self.options = check.options
 
     # --- reset -------------------------------------------------------------------------
     def reset(self) -> str:
@@ -522,68 +400,3 @@ class EstimatorRunner:
 
     def median_step_time_s(self) -> float:
         return statistics.median(self.step_times_s) if self.step_times_s else 0.0
-
-
-class DiagnosticsReport:
-    """The 1 Hz diagnostics of the node as plain (level, message, key/values): the node wraps
-    them in a ``diagnostic_msgs/DiagnosticStatus``. Levels: 0 OK, 1 WARN, 2 ERROR, 3 STALE."""
-
-    OK, WARN, ERROR, STALE = 0, 1, 2, 3
-
-    def __init__(self, runner: EstimatorRunner, clock: Callable[[], float] = time.monotonic) -> None:
-        self.runner = runner
-        self._clock = clock
-        self._last_time = clock()
-        self._last_received = 0
-        self._last_rejected = 0
-        self._last_repairs = 0
-
-    def report(self) -> tuple[int, str, list[tuple[str, str]]]:
-        r = self.runner
-        now = self._clock()
-        elapsed = max(now - self._last_time, 1e-9)
-        received = r.counters["received"]
-        rate = (received - self._last_received) / elapsed
-        rejections = r.rejection_counts()
-        rejected = sum(rejections.values())
-        repairs = r.estimator.covariance_repairs
-        new_rejected = rejected - self._last_rejected
-        new_repairs = repairs - self._last_repairs
-        self._last_time, self._last_received = now, received
-        self._last_rejected, self._last_repairs = rejected, repairs
-        events = r.event_counts()
-        values = [
-            ("input rate (Hz)", f"{rate:.1f}"),
-            ("messages received", str(received)),
-            ("messages processed", str(r.counters["processed"])),
-            ("odometry published", str(r.counters["published"])),
-            ("messages rejected", str(rejected)),
-        ]
-        values += [(f"rejected: {reason}", str(count)) for reason, count in rejections.items()]
-        values += [
-            ("saturated readings", str(events["saturated"])),
-            ("sub-stepped intervals", str(events["sub_stepped"])),
-            ("reinitialisations", str(events["reinitialised"])),
-            ("covariance repairs", str(repairs)),
-            ("non-finite outputs", str(r.counters["non_finite_output"])),
-            ("resets", str(r.counters["resets"])),
-            ("median step time (ms)", f"{1e3 * r.median_step_time_s():.3f}"),
-            ("initialised", str(r.estimator.initialised).lower()),
-            ("states", str(r.estimator.model.states)),
-            ("imu frame_id", r.frame_id or ""),
-            ("pending reset for", ", ".join(sorted(r.deferred))),
-        ]
-        if received == 0:
-            return self.STALE, "no IMU messages yet", values
-        if rate == 0.0:
-            return self.STALE, "no IMU messages in the last period", values
-        if not r.estimator.initialised:
-            return self.WARN, "not initialised", values
-        problems = []
-        if new_rejected:
-            problems.append(f"{new_rejected} message(s) rejected")
-        if new_repairs:
-            problems.append(f"{new_repairs} covariance repair(s)")
-        if problems:
-            return self.WARN, "; ".join(problems) + " in the last period", values
-        return self.OK, "running", values

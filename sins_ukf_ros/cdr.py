@@ -1,0 +1,93 @@
+"""Serialised messages (CDR) read and written in place: the fast path of the IMU in and the
+odometry out, beside the message path of :mod:`sins_ukf_ros.conversions` it must equal
+(test/test_conversions.py checks each against ``rclpy.serialization`` and rosbags).
+
+Why: building the Python message of an Imu, or an Odometry, costs several times the filter
+step at the node's rate; a raw subscription hands over CDR bytes and a raw publisher or a bag
+writer takes them. Only the layout of these two messages is known here; anything else goes
+through a library.
+"""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+from . import conversions as cv
+
+# Little-endian XCDR1, the encoding rmw implementations publish and rosbag2 stores: a 4-byte
+# encapsulation header, then the fields in order, each aligned to its size relative to the end
+# of that header; a string is a uint32 length (its null terminator included) and its bytes.
+_CDR_HEADER = b"\x00\x01\x00\x00"
+_STAMP = struct.Struct("<iI")
+_LENGTH = struct.Struct("<I")
+_IMU_DOUBLES = 4 + 9 + 3 + 9 + 3 + 9
+"""orientation, its covariance, angular_velocity, its covariance, linear_acceleration, its covariance."""
+_ODOMETRY_DOUBLES = struct.Struct("<85d")
+"""pose.pose (position, orientation x y z w), pose.covariance, twist.twist (linear, angular) and
+twist.covariance."""
+
+
+def _align(offset: int, size: int) -> int:
+    """``offset`` in the payload (after the encapsulation header) rounded up to ``size``."""
+    return offset + (-offset) % size
+
+
+def cdr_stamp(data: bytes | memoryview) -> tuple[int, int]:
+    """``header.stamp`` ``(sec, nanosec)`` of a serialised message that starts with a
+    ``std_msgs/Header`` (little-endian CDR: Imu, Odometry, ...)."""
+    return _STAMP.unpack_from(data, 4)
+
+
+def _imu_layout(data: bytes | memoryview) -> tuple[int, int, str, int] | None:
+    """``(sec, nanosec, frame_id, offset of the first double)`` of a serialised Imu, or None."""
+    if len(data) < 16 or bytes(data[:2]) != _CDR_HEADER[:2]:
+        return None
+    sec, nanosec = cdr_stamp(data)
+    (length,) = _LENGTH.unpack_from(data, 12)
+    start = 4 + _align(12 + length, 8)
+    if length == 0 or start + 8 * _IMU_DOUBLES > len(data):
+        return None
+    return sec, nanosec, bytes(data[16:15 + length]).decode("utf-8", "replace"), start
+
+
+def _cdr_string(text: str, offset: int) -> tuple[bytes, int]:
+    """A string field written at payload ``offset`` (4-aligned first): its bytes and the end offset."""
+    encoded = text.encode("utf-8")
+    pad = (-offset) % 4
+    out = b"\x00" * pad + _LENGTH.pack(len(encoded) + 1) + encoded + b"\x00"
+    return out, offset + len(out)
+
+
+def odometry_cdr(fields: cv.OdometryFields, stamp_sec: int, stamp_nanosec: int, frame_id: str,
+                 child_frame_id: str) -> bytes:
+    """A ``nav_msgs/Odometry`` serialised (little-endian CDR), as
+    :func:`~sins_ukf_ros.conversions.fill_odometry` would fill it: what a publisher or a bag writer
+    takes as it is, without a Python message."""
+    frame, offset = _cdr_string(str(frame_id), 8)
+    child, offset = _cdr_string(str(child_frame_id), offset)
+    return b"".join((_CDR_HEADER, _STAMP.pack(stamp_sec, stamp_nanosec), frame, child,
+                     b"\x00" * ((-offset) % 8),
+                     _ODOMETRY_DOUBLES.pack(*fields.position, *fields.orientation, *fields.pose_covariance,
+                                            *fields.linear, *fields.angular, *fields.twist_covariance)))
+
+
+def imu_reading_from_cdr(data: bytes | memoryview, use_message_covariance: bool = False,
+                         accel_noise_std_m_s2: float | None = None,
+                         gyro_noise_std_rad_s: float | None = None) -> cv.ImuReading | None:
+    """:func:`~sins_ukf_ros.conversions.imu_reading_from_msg` of a serialised ``sensor_msgs/Imu``
+    (as rmw delivers it and rosbag2 stores it), read in place: the same arithmetic
+    (:func:`~sins_ukf_ros.conversions.imu_reading`) on the same numbers.
+
+    Returns None for what this does not read (not little-endian CDR, or too short to hold an
+    Imu): the caller deserialises that with a library, which reports what is wrong with it.
+    """
+    layout = _imu_layout(data)
+    if layout is None:
+        return None
+    sec, nanosec, frame_id, start = layout
+    values = np.frombuffer(data, dtype="<f8", count=_IMU_DOUBLES, offset=start)
+    return cv.imu_reading(sec * cv.NANOSECONDS_PER_SECOND + nanosec, frame_id, values[25:28], values[13:16],
+                          values[28:37], values[16:25], use_message_covariance, accel_noise_std_m_s2,
+                          gyro_noise_std_rad_s)

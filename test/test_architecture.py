@@ -1,0 +1,78 @@
+"""The shape the code keeps: imports point down only, no module and no function grows past what a
+newcomer reads at once. Read from the source (ast), nothing is imported or run."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CODE = sorted(path for folder in ("sins_ukf_core", "sins_ukf_ros", "bench")
+              for path in (ROOT / folder).rglob("*.py"))
+MAX_MODULE_LINES = 500
+MAX_FUNCTION_LINES = 60
+LONG_REASON = "Longer than 60 lines because"
+"""A function may be longer if its docstring says why, with these words."""
+
+
+def _imports(path: Path) -> set[str]:
+    """The absolute module names ``path`` imports (relative imports resolved)."""
+    package = ".".join(path.relative_to(ROOT).with_suffix("").parts[:-1])
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parent = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join(parent + ([base] if base else []))
+            names.add(base)
+            names.update(f"{base}.{alias.name}" for alias in node.names)
+    return names
+
+
+def _module(path: Path) -> str:
+    return ".".join(path.relative_to(ROOT).with_suffix("").parts)
+
+
+def _under(name: str, prefix: str) -> bool:
+    return name == prefix or name.startswith(prefix + ".")
+
+
+ROOMS = ("sins_ukf_core.sim", "sins_ukf_core.study")
+FILTER_MODULES = [p for p in CODE if _under(_module(p), "sins_ukf_core")
+                  and not any(_under(_module(p), room) for room in ROOMS)]
+ROS_FREE = [p for p in CODE if _under(_module(p), "sins_ukf_core")] + [
+    p for p in CODE if _module(p) in ("sins_ukf_ros.params", "sins_ukf_ros.runner",
+                                      "sins_ukf_ros.conversions", "sins_ukf_ros.replay_core")
+    or _under(_module(p), "sins_ukf_ros.bags")]
+
+
+@pytest.mark.parametrize("path", FILTER_MODULES, ids=_module)
+def test_the_filter_knows_nothing_of_the_simulator_the_study_or_ros(path):
+    imported = _imports(path)
+    for forbidden in ("sins_ukf_core.sim", "sins_ukf_core.study", "sins_ukf_ros", "rclpy", "rosbags"):
+        assert not any(_under(name, forbidden) for name in imported), f"{_module(path)} imports {forbidden}"
+
+
+@pytest.mark.parametrize("path", ROS_FREE, ids=_module)
+def test_the_core_the_runner_and_the_bag_tools_run_without_rclpy(path):
+    assert not any(_under(name, "rclpy") for name in _imports(path)), f"{_module(path)} imports rclpy"
+    if _under(_module(path), "sins_ukf_core"):
+        assert not any(_under(name, "sins_ukf_ros") for name in _imports(path))
+
+
+@pytest.mark.parametrize("path", CODE, ids=_module)
+def test_modules_and_functions_stay_readable(path):
+    text = path.read_text(encoding="utf-8")
+    assert len(text.splitlines()) <= MAX_MODULE_LINES, f"{_module(path)}: {len(text.splitlines())} lines"
+    for node in ast.walk(ast.parse(text)):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            length = node.end_lineno - node.lineno + 1
+            if length > MAX_FUNCTION_LINES:
+                assert LONG_REASON in (ast.get_docstring(node) or ""), (
+                    f"{_module(path)}.{node.name}: {length} lines; split it or say why in its docstring "
+                    f"({LONG_REASON} ...)")
