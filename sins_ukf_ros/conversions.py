@@ -272,15 +272,25 @@ def _finite_tuple(name: str, values: Any, size: int) -> tuple[float, ...]:
 
 
 def _unit_quaternion(name: str, q: Any) -> tuple[float, float, float, float]:
-    """``q`` (scalar first) normalised, as floats; scaled by its largest component first, so that
-    components near the float maximum (whose norm overflows) still give their rotation.
-    ``ValueError`` if not 4 finite values or all zero."""
+    """``q`` (scalar first) normalised, as floats (:func:`_unit_or_none`); ``ValueError`` naming
+    ``name`` if not 4 finite values or all zero."""
     values = q if isinstance(q, list) else np.asarray(q, dtype=float).reshape(-1).tolist()
-    if len(values) != 4 or not all(map(math.isfinite, values)):
+    unit = _unit_or_none(values) if len(values) == 4 else None
+    if unit is None:
         raise ValueError(f"{name} is not a finite non-zero quaternion")
+    return unit
+
+
+def _unit_or_none(values: list[float]) -> tuple[float, float, float, float] | None:
+    """Four floats (scalar first) normalised, scaled by their largest component first so that
+    components near the float maximum (whose norm overflows) still give their rotation; None if
+    one is not finite or all are zero. Plain floats: for one quaternion a dozen numpy calls cost
+    several times this."""
+    if not all(map(math.isfinite, values)):
+        return None
     scale = max(map(abs, values))
     if not scale > 0.0:
-        raise ValueError(f"{name} is not a finite non-zero quaternion")
+        return None
     w, x, y, z = (c / scale for c in values)
     norm = math.sqrt(w * w + x * x + y * y + z * z)
     return w / norm, x / norm, y / norm, z / norm
@@ -370,20 +380,13 @@ def _odometry_rows(p_n: np.ndarray, v_b: np.ndarray, w_eb_b: np.ndarray, q_nb: n
             matrices = block.reshape(count, 6, 6)
             factor = cholesky_or_none(matrices[0] if count == 1 else matrices)
             ok &= factor is not None and bool(np.isfinite(factor).all())
-    # _unit_quaternion's arithmetic, column by column in its order (the same rounding)
-    q = flat[:, 9:13]
-    with np.errstate(divide="ignore", invalid="ignore"):  # a zero quaternion: not ok, checked one by one
-        scaled = q / np.abs(q).max(axis=1, keepdims=True)
-        w, x, y, z = scaled.T
-        norm = np.sqrt(w * w + x * x + y * y + z * z)
-        unit = (scaled / norm[:, None]).tolist()
-    ok &= norm > 0.0
     out: list[OdometryFields | None] = []
-    for good, v, (qw, qx, qy, qz) in zip(ok.tolist(), flat.tolist(), unit, strict=True):
-        out.append(OdometryFields(position=(v[0], v[1], v[2]), orientation=(qx, qy, qz, qw),
-                                  pose_covariance=tuple(v[13:49]), linear=(v[3], v[4], v[5]),
-                                  angular=(v[6], v[7], v[8]), twist_covariance=tuple(v[49:85]))
-                   if good else None)
+    for good, v in zip(ok.tolist(), flat.tolist(), strict=True):
+        unit = _unit_or_none(v[9:13]) if good else None
+        out.append(None if unit is None else OdometryFields(
+            position=(v[0], v[1], v[2]), orientation=(unit[1], unit[2], unit[3], unit[0]),
+            pose_covariance=tuple(v[13:49]), linear=(v[3], v[4], v[5]), angular=(v[6], v[7], v[8]),
+            twist_covariance=tuple(v[49:85])))
     return out
 
 
