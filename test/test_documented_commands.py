@@ -99,6 +99,7 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     ".venv/bin/python -m sins_ukf_core.study --config params/study_paper.yaml --out docs/study":
         SMALL_FULL_STUDY,
     "sins-ukf-study --config params/study_paper.yaml --out docs/study": SMALL_FULL_STUDY,
+    ".venv/bin/python -m sins_ukf_core.study --config params/study_paper.yaml": SMALL_FULL_STUDY,
     ".venv/bin/python -m sins_ukf_core.study --experiments E1,E2 --runs 10 --duration 20 --out out/quick":
         SMALL_QUICK_STUDY,
     "sins-ukf-study --experiments E1,E2 --runs 10 --duration 20 --out out/quick": SMALL_QUICK_STUDY,
@@ -114,6 +115,8 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     ".venv/bin/python bench/bench_study.py": {"--repeats": "1", "--runs": "2", "--duration": "1"},
     ".venv/bin/python bench/bench_process_bag.py": SMALL_PROCESS_BAG_BENCH,
     ".venv/bin/python bench/bench_process_bag.py --messages 100000 --breakdown 5000": SMALL_PROCESS_BAG_BENCH,
+    ".venv/bin/python bench/bench_process_bag.py --breakdown 0":
+        SMALL_PROCESS_BAG_BENCH | {"--breakdown": "0"},
     # the one-hour soak -> 2 s
     ".venv/bin/python bench/soak.py": SMALL_SOAK,
     ".venv/bin/python bench/soak.py --duration 120": SMALL_SOAK,
@@ -423,7 +426,8 @@ class Runner:
                 (base / sibling).symlink_to(ROOT.parent / sibling)
         for name in sorted(inputs):
             if name == TRUNCATED_BAG:
-                (root / name).write_bytes(JACKAL_BAG.read_bytes()[:TRUNCATED_BAG_BYTES])
+                if JACKAL_BAG.exists():  # else the command's test is skipped (needs_shared_data)
+                    (root / name).write_bytes(JACKAL_BAG.read_bytes()[:TRUNCATED_BAG_BYTES])
             else:
                 made = self.ran(_producer(name)).workspace / name
                 if made.exists():  # else the producer's own test says why, and this run fails for it
@@ -538,6 +542,12 @@ def _check_without_ros(argv: list[str]) -> None:
             pytest.fail(f"{shlex.join(argv)}: nothing known to check without ROS")
 
 
+def _needs_shared_data(command: Documented) -> bool:
+    """Whether a command reads the recordings beside the repository (``../shared/data``): a user's
+    clone has none, and the command's test is then skipped, as test_bags.py's are."""
+    return "../shared/" in command.text or any(TRUNCATED_BAG in run.inputs for run in _planned_runs(command))
+
+
 @pytest.mark.parametrize("command", [
     pytest.param(command, id=command.text, marks=[
         *([pytest.mark.ros] if any(run.starts_ros_nodes for run in _planned_runs(command)) else []),
@@ -545,6 +555,8 @@ def _check_without_ros(argv: list[str]) -> None:
           if command.text in KNOWN_BROKEN else [])])
     for command in COMMANDS])
 def test_documented_command_works(command: Documented, runner: Runner):
+    if _needs_shared_data(command) and not JACKAL_BAG.parent.is_dir():
+        pytest.skip("reads the recordings in ../shared/data, not beside this clone")
     for step in _steps(command.text):
         if command.text in NEEDS_ROS_INSTALL:
             _check_without_ros(step)

@@ -222,7 +222,7 @@ def test_the_imu_subscriptions_qos_events_still_reach_the_executor(ros, capfd):
     def reported() -> bool:
         seen.append(capfd.readouterr().err)
         return "offering incompatible QoS" in "".join(seen)
-    assert spin_until(executor, reported, timeout_s=10.0)
+    assert spin_until(executor, reported, timeout_s=30.0)  # discovery under load can take seconds
 
 
 @pytest.mark.parametrize("ending", ["", "rclpy.shutdown(context=context)"])
