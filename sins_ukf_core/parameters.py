@@ -56,6 +56,8 @@ class Spec:
     length: int | None = None
     """Lists: the number of values."""
     when: str = "reset"
+    above_low: bool = False
+    """The value must be strictly greater than ``low`` (a rate, a time constant: zero is no value)."""
 
     def coerce(self, name: str, value: Any) -> Any:
         """``value`` as this parameter's type, checked; raises :class:`ConfigError` naming ``name``."""
@@ -82,8 +84,10 @@ class Spec:
             value = int(value)
         else:
             value = float(value)
-        if self.choices is None and ((self.low is not None and value < self.low)
-                                     or (self.high is not None and value > self.high)):
+        too_low = self.low is not None and (value <= self.low if self.above_low else value < self.low)
+        if self.choices is None and (too_low or (self.high is not None and value > self.high)):
+            if self.above_low:
+                raise ConfigError(f"{name}: {value!r} is outside ({self.low}, {self.high}]")
             if self.high is None:
                 raise ConfigError(f"{name}: {value!r} must be >= {_number_text(self.low)}")
             raise ConfigError(f"{name}: {value!r} is outside [{self.low}, {self.high}]")
@@ -107,7 +111,8 @@ class Spec:
             parts.append(f"{self.length} values, each in [{_number_text(self.low)}, "
                          f"{_number_text(self.high)}].")
         elif self.low is not None and self.high is not None:
-            parts.append(f"Range [{_number_text(self.low)}, {_number_text(self.high)}].")
+            bracket = "(" if self.above_low else "["
+            parts.append(f"Range {bracket}{_number_text(self.low)}, {_number_text(self.high)}].")
         elif self.low is not None:
             parts.append(f"At least {_number_text(self.low)}.")
         parts.append(_WHEN_TEXT[self.when])
@@ -135,14 +140,16 @@ def yaml_text(value: Any) -> str:
 
 
 def parameter(default: Any, description: str, low: float | None = None, high: float | None = None, *,
-              choices: tuple[Any, ...] | None = None, length: int | None = None, when: str = "reset") -> Any:
+              choices: tuple[Any, ...] | None = None, length: int | None = None, when: str = "reset",
+              above_low: bool = False) -> Any:
     """A dataclass field that is a parameter: its default, a one-line description (unit included
-    where the name does not say it), range ``[low, high]`` or ``choices``, ``length`` for a list,
-    and ``when`` (one of :data:`WHEN`) a change takes effect."""
+    where the name does not say it), range ``[low, high]`` (``(low, high]`` with ``above_low``)
+    or ``choices``, ``length`` for a list, and ``when`` (one of :data:`WHEN`) a change takes
+    effect."""
     if when not in WHEN:
         raise ValueError(f"when must be one of {WHEN}, not {when!r}")
     kind = list if isinstance(default, list) else type(default)
-    spec = Spec(description, kind, low, high, choices, length, when)
+    spec = Spec(description, kind, low, high, choices, length, when, above_low)
     if isinstance(default, list):
         frozen = tuple(default)
         return field(default_factory=lambda: list(frozen), metadata={"spec": spec})

@@ -8,15 +8,14 @@ std of each sampling path follows the white-noise convention and the FIR of
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import ClassVar
 
 import numpy as np
-import yaml
 
 from ..constants import DEG, STANDARD_GRAVITY_M_S2
+from ..parameters import ConfigError, ParameterSet, load_parameter_mapping, parameter
 
 __all__ = ["ImuProfile", "check_output_rate"]
 
@@ -25,99 +24,80 @@ _MG = 1e-3 * STANDARD_GRAVITY_M_S2
 
 
 @dataclass(frozen=True)
-class ImuProfile:
-    """ADIS16354 parameters, 1:1 with ``params/adis16354.yaml`` (documented there; datasheet units).
+class ImuProfile(ParameterSet):
+    """ADIS16354 parameters, 1:1 with ``params/adis16354.yaml`` (documented there; datasheet units),
+    each specified once (:func:`~sins_ukf_core.parameters.parameter`): default, range, description.
 
     Values are typical figures of the part or, for scale factors and biases, of a MEMS datasheet
     of its class; SI values are the properties below.
     """
 
-    gyro_rate_noise_density_dps_per_rt_hz: float = 0.05
-    accel_noise_density_mg_per_rt_hz: float = 0.26
-    gyro_in_run_bias_stability_dps: float = 0.015
-    accel_in_run_bias_stability_mg: float = 0.7
-    bias_correlation_time_s: float = 100.0
-    gyro_turn_on_bias_std_dps: float = 0.5
-    accel_turn_on_bias_std_mg: float = 10.0
-    gyro_scale_factor_std_pct: float = 0.5
-    accel_scale_factor_std_pct: float = 0.5
-    misalignment_std_mrad: float = 0.0
-    gyro_lsb_dps: float = 0.07326
-    accel_lsb_mg: float = 0.4672
-    adc_bits: int = 14
-    gyro_range_dps: float = 300.0
-    accel_range_g: float = 1.7
-    internal_sample_rate_hz: float = 819.2
-    fir_taps: int = 1
-    decimation: int = 1
-    quantisation: bool = True
-    saturation: bool = True
+    family: ClassVar[str] = "IMU profile"
 
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            _check_type(f.name, getattr(self, f.name), f.type)
-        non_negative = ("gyro_rate_noise_density_dps_per_rt_hz", "accel_noise_density_mg_per_rt_hz",
-                        "gyro_in_run_bias_stability_dps", "accel_in_run_bias_stability_mg",
-                        "gyro_turn_on_bias_std_dps", "accel_turn_on_bias_std_mg")
-        for name in non_negative:
-            _check_range(name, getattr(self, name), 0.0, 1e6)
-        _check_range("bias_correlation_time_s", self.bias_correlation_time_s, 1e-6, 1e9, low_open=True)
-        for name in ("gyro_scale_factor_std_pct", "accel_scale_factor_std_pct"):
-            _check_range(name, getattr(self, name), 0.0, 50.0)
-        _check_range("misalignment_std_mrad", self.misalignment_std_mrad, 0.0, 100.0)
-        for name in ("gyro_lsb_dps", "accel_lsb_mg", "gyro_range_dps", "accel_range_g",
-                     "internal_sample_rate_hz"):
-            _check_range(name, getattr(self, name), 0.0, 1e6, low_open=True)
-        _check_range("adc_bits", self.adc_bits, 2, 32)
-        if self.fir_taps not in (1, 2, 4, 8, 16, 32, 64):
-            raise ValueError(f"fir_taps: {self.fir_taps!r} is not a power of 2 in [1, 64]")
-        _check_range("decimation", self.decimation, 1, 1_000_000)
+    gyro_rate_noise_density_dps_per_rt_hz: float = parameter(
+        0.05, "gyro rate noise density, deg/s/sqrt(Hz)", 0.0, 1e6, when="startup")
+    accel_noise_density_mg_per_rt_hz: float = parameter(
+        0.26, "accelerometer noise density, mg/sqrt(Hz)", 0.0, 1e6, when="startup")
+    gyro_in_run_bias_stability_dps: float = parameter(
+        0.015, "gyro in-run bias stability, deg/s (1 sigma of a first-order Gauss-Markov process)",
+        0.0, 1e6, when="startup")
+    accel_in_run_bias_stability_mg: float = parameter(
+        0.7, "accelerometer in-run bias stability, mg (the same Gauss-Markov model)", 0.0, 1e6,
+        when="startup")
+    bias_correlation_time_s: float = parameter(
+        100.0, "correlation time of both Gauss-Markov bias processes, s", 0.0, 1e9, when="startup",
+        above_low=True)
+    gyro_turn_on_bias_std_dps: float = parameter(
+        0.5, "gyro turn-on (run-to-run) bias, deg/s (1 sigma, constant over a run)", 0.0, 1e6,
+        when="startup")
+    accel_turn_on_bias_std_mg: float = parameter(
+        10.0, "accelerometer turn-on (run-to-run) bias, mg (1 sigma, constant over a run)", 0.0, 1e6,
+        when="startup")
+    gyro_scale_factor_std_pct: float = parameter(
+        0.5, "gyro scale-factor error, percent (1 sigma, per axis, constant over a run)", 0.0, 50.0,
+        when="startup")
+    accel_scale_factor_std_pct: float = parameter(
+        0.5, "accelerometer scale-factor error, percent (1 sigma, per axis, constant over a run)",
+        0.0, 50.0, when="startup")
+    misalignment_std_mrad: float = parameter(
+        0.0, "axis misalignment, mrad (1 sigma of each of the six off-diagonal small angles)", 0.0, 100.0,
+        when="startup")
+    gyro_lsb_dps: float = parameter(0.07326, "gyro output resolution, deg/s per LSB", 0.0, 1e6,
+                                    when="startup", above_low=True)
+    accel_lsb_mg: float = parameter(0.4672, "accelerometer output resolution, mg per LSB", 0.0, 1e6,
+                                    when="startup", above_low=True)
+    adc_bits: int = parameter(14, "output word length, bits (two's complement)", 2, 32, when="startup")
+    gyro_range_dps: float = parameter(300.0, "gyro measurement range, +- deg/s", 0.0, 1e6, when="startup",
+                                      above_low=True)
+    accel_range_g: float = parameter(1.7, "accelerometer measurement range, +- g", 0.0, 1e6, when="startup",
+                                     above_low=True)
+    internal_sample_rate_hz: float = parameter(819.2, "internal sample rate, Hz", 0.0, 1e6, when="startup",
+                                               above_low=True)
+    fir_taps: int = parameter(1, "on-chip Bartlett (triangular) FIR averaging taps", when="startup",
+                              choices=(1, 2, 4, 8, 16, 32, 64))
+    decimation: int = parameter(1, "decimation: output rate = internal_sample_rate_hz / decimation", 1,
+                                1_000_000, when="startup")
+    quantisation: bool = parameter(True, "round the outputs to the LSB", when="startup")
+    saturation: bool = parameter(True, "clip at the measurement ranges", when="startup")
+
+    def validate(self) -> None:
+        """Each range must fit the word length in LSBs (each value on its own is checked by its
+        specification)."""
         codes = 2 ** (self.adc_bits - 1)
         for name, range_value, lsb in (("gyro_range_dps", self.gyro_range_dps, self.gyro_lsb_dps),
                                        ("accel_range_g", self.accel_range_g, 1e-3 * self.accel_lsb_mg)):
             if range_value / lsb > codes:
-                raise ValueError(f"{name}: {range_value!r} needs {range_value / lsb:.0f} LSB, more than "
-                                 f"the {self.adc_bits}-bit code range ({codes})")
-
-    # Construction ------------------------------------------------------------------------
-
-    @classmethod
-    def from_dict(cls, values: Mapping[str, Any]) -> ImuProfile:
-        """Profile from a flat mapping; omitted keys keep their defaults, unknown keys are an error."""
-        if not isinstance(values, Mapping):
-            raise TypeError(f"IMU profile: expected a mapping, got {type(values).__name__}")
-        known = [f.name for f in fields(cls)]
-        unknown = sorted(set(values) - set(known))
-        if unknown:
-            raise ValueError(f"{', '.join(unknown)}: unknown IMU profile key(s) (known: {', '.join(known)})")
-        types = {f.name: f.type for f in fields(cls)}
-        coerced = {}
-        for key, value in values.items():
-            # YAML writes 100 for 100.0 and 4.0 for 4: accept those, nothing looser.
-            if types[key] == "float" and isinstance(value, int) and not isinstance(value, bool):
-                value = float(value)
-            elif types[key] == "int" and isinstance(value, float) and value.is_integer():
-                value = int(value)
-            coerced[key] = value
-        return cls(**coerced)
+                raise ConfigError(f"{name}: {range_value!r} needs {range_value / lsb:.0f} LSB, more than "
+                                  f"the {self.adc_bits}-bit code range ({codes})")
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> ImuProfile:
-        """Profile from a YAML file holding a flat mapping (see ``params/adis16354.yaml``)."""
-        path = Path(path)
-        with path.open(encoding="utf-8") as stream:
-            data = yaml.safe_load(stream)
-        if data is None:
-            data = {}
-        if not isinstance(data, Mapping):
-            raise ValueError(f"{path}: expected a mapping at the top level")
+        """Profile from a YAML file holding a flat mapping (see ``params/adis16354.yaml``); an omitted
+        key keeps its default, an unknown one is an error naming it."""
         try:
-            return cls.from_dict(data)
-        except ValueError as error:
-            raise ValueError(f"{path}: {error}") from None
-
-    def to_dict(self) -> dict[str, Any]:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+            return cls.from_dict(load_parameter_mapping(path))
+        except ConfigError as error:
+            raise ConfigError(f"{path}: {error}") from None
 
     # SI views ----------------------------------------------------------------------------
 
@@ -213,26 +193,6 @@ class ImuProfile:
             return math.sqrt(self.internal_sample_rate_hz) * self.fir_noise_factor
         check_output_rate(output_rate_hz)
         return math.sqrt(output_rate_hz)
-
-
-def _check_type(name: str, value: Any, type_name: Any) -> None:
-    type_name = getattr(type_name, "__name__", type_name)
-    if type_name == "bool":
-        ok = isinstance(value, bool | np.bool_)
-    elif type_name == "int":
-        ok = isinstance(value, int | np.integer) and not isinstance(value, bool)
-    else:
-        ok = (isinstance(value, int | float | np.floating | np.integer) and not isinstance(value, bool)
-              and math.isfinite(value))
-    if not ok:
-        raise ValueError(f"{name}: expected {'a finite number' if type_name == 'float' else type_name}, "
-                         f"got {value!r}")
-
-
-def _check_range(name: str, value: float, low: float, high: float, low_open: bool = False) -> None:
-    if value < low or value > high or (low_open and value <= low):
-        interval = f"({low}, {high}]" if low_open else f"[{low}, {high}]"
-        raise ValueError(f"{name}: {value!r} is outside {interval}")
 
 
 def check_output_rate(output_rate_hz: float) -> None:
