@@ -57,14 +57,16 @@ def time_filterpy(data, config: EstimatorConfig, steps: int) -> list[float]:
     reference = Estimator(config.replace(attitude="additive"))
     model = reference.model
     dt = 1.0 / RATE_HZ
+    q_eb, measured = model.layout.state.q_eb, model.layout.state.measured
 
     def mean_with_unit_quaternion(sigmas, weights):
         x = weights @ sigmas
-        x[6:10] = quat.normalize(x[6:10])
+        x[q_eb] = quat.normalize(x[q_eb])
         return x
 
-    points = MerweScaledSigmaPoints(16, alpha=config.ukf_alpha, beta=config.ukf_beta, kappa=config.ukf_kappa)
-    ukf = UnscentedKalmanFilter(dim_x=16, dim_z=6, dt=dt, hx=lambda x: x[10:16],
+    dim = model.layout.state_dim
+    points = MerweScaledSigmaPoints(dim, alpha=config.ukf_alpha, beta=config.ukf_beta, kappa=config.ukf_kappa)
+    ukf = UnscentedKalmanFilter(dim_x=dim, dim_z=6, dt=dt, hx=lambda x: x[measured],
                                 fx=lambda x, dt: model.propagate(x, dt), points=points,
                                 x_mean_fn=mean_with_unit_quaternion)
     truth = data.truth
@@ -80,7 +82,7 @@ def time_filterpy(data, config: EstimatorConfig, steps: int) -> list[float]:
         t0 = time.perf_counter()
         ukf.predict()
         ukf.update(y)
-        ukf.x[6:10] = quat.normalize(ukf.x[6:10])
+        ukf.x[q_eb] = quat.normalize(ukf.x[q_eb])
         times.append(time.perf_counter() - t0)
     return times
 
