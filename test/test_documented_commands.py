@@ -1,7 +1,7 @@
 """Every command README.md and docs/*.md give works as written: a documented command that breaks
 (a module renamed, a flag renamed, a script moved, a file it names gone) fails here.
 
-What counts as a command:
+What counts as a command (test/doc_commands.py finds them):
 
 - in a fenced ``bash`` / ``sh`` block, every line that is not a comment;
 - in any fenced block, a line after a ``$ `` prompt (``console``, ``text``); in an untagged block
@@ -61,15 +61,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from doc_commands import COMMANDS, CONSOLE_SCRIPTS, DOCS, ROOT, Documented, steps
 from ros_helpers import domain_id
 
-ROOT = Path(__file__).resolve().parents[1]
-DOCS = (ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")))
 VENV_BIN = ROOT / ".venv" / "bin"
 PACKAGE = "sins_ukf_ros"
-# console script name -> module, from setup.py's entry_points
-CONSOLE_SCRIPTS = dict(re.findall(r'"([\w-]+) = ([\w.]+):\w+"',
-                                  (ROOT / "setup.py").read_text(encoding="utf-8")))
 # 1..20 (not 0, the default domain of a user's own nodes): the other ROS test modules take 20..99
 # (test_ros_nodes 20, test_ros_install 40, test_bag_equivalence 60, test_ros_faults 80), each at
 # the same pid offset in one run, so no two of them meet.
@@ -79,10 +75,8 @@ COMMAND_TIMEOUT_S = 30.0
 # The repository's neighbours that documented commands read (../shared/data/...).
 SIBLINGS = ("shared",)
 
-SHELL_LANGUAGES = ("bash", "sh", "shell")
 ENV_SCRIPT = ["bash", "scripts/env.sh"]
 PLACEHOLDER = re.compile(r"<[^<>]+>")
-ERROR_LINE = re.compile(r"^[\w.-]+: error: ")
 NODE_MODULES = ("sins_ukf_ros.demo", "sins_ukf_ros.replay_node", "sins_ukf_ros.estimator_node")
 
 HELP: dict[str, str | None] = {"--help": None}
@@ -164,99 +158,6 @@ PREPARED_INPUTS = (*PRODUCED_BY, TRUNCATED_BAG)
 # Options through which the documented commands name what they write.
 OUTPUT_OPTIONS = ("--output", "-o", "--out", "--csv", "--plots")
 RECORDER_MODULE = "sins_ukf_ros.record_sim"  # its first argument is the bag it writes
-
-
-@dataclass(frozen=True)
-class Documented:
-    """A command as the docs give it: continuation lines joined, no prompt, no trailing comment."""
-
-    text: str
-    where: str  # file:line of its first appearance
-    error: str | None = None  # the error line the docs show it printing
-
-
-def _normalised(text: str) -> str:
-    return " ".join(re.sub(r"\s+#.*$", "", text).split())
-
-
-def _logical_lines(lines: list[str], first_number: int) -> Iterator[tuple[int, str]]:
-    """(line number, line) with each backslash-continued line joined to the next."""
-    number, pending = first_number, ""
-    for offset, line in enumerate(lines):
-        if not pending:
-            number = first_number + offset
-        if line.endswith("\\"):
-            pending += line[:-1] + " "
-        else:
-            yield number, pending + line
-            pending = ""
-
-
-def _block_commands(path: str, language: str, lines: list[str], first_number: int) -> Iterator[Documented]:
-    logical = list(_logical_lines(lines, first_number))
-    for index, (number, line) in enumerate(logical):
-        if line.startswith("$ "):
-            output = []
-            for _, following in logical[index + 1:]:
-                if following.startswith("$ "):
-                    break
-                output.append(following)
-            shown = next((text for text in output if text.strip()), "")
-            yield Documented(_normalised(line[2:]), f"{path}:{number}",
-                             shown if ERROR_LINE.match(shown) else None)
-        elif language in SHELL_LANGUAGES and line.strip() and not line.lstrip().startswith("#"):
-            yield Documented(_normalised(line), f"{path}:{number}")
-        elif language == "" and line.startswith((".venv/bin/", *(f"{name} " for name in CONSOLE_SCRIPTS))):
-            yield Documented(_normalised(line), f"{path}:{number}")
-
-
-def _inline_command(span: str) -> str | None:
-    if span.startswith((".venv/bin/", "make ")):
-        return span
-    if re.fullmatch(r"bench/\S+\.py( .*)?", span):
-        return f".venv/bin/python {span}"
-    return None
-
-
-def _commands_in(doc: Path) -> Iterator[Documented]:
-    path = str(doc.relative_to(ROOT))
-    lines = doc.read_text(encoding="utf-8").splitlines()
-    index = 0
-    while index < len(lines):
-        fence = re.match(r"^```(\S*)\s*$", lines[index])
-        if fence:
-            end = next(i for i in range(index + 1, len(lines)) if lines[i].startswith("```"))
-            yield from _block_commands(path, fence.group(1), lines[index + 1:end], index + 2)
-            index = end + 1
-            continue
-        for span in re.findall(r"`([^`]+)`", lines[index]):
-            command = _inline_command(span)
-            if command is not None:
-                yield Documented(_normalised(command), f"{path}:{index + 1}")
-        index += 1
-
-
-def documented_commands() -> list[Documented]:
-    """Every command of the docs, once each (the first place it appears), in the docs' order."""
-    found: dict[str, Documented] = {}
-    for doc in DOCS:
-        for command in _commands_in(doc):
-            found.setdefault(command.text, command)
-    return list(found.values())
-
-
-COMMANDS = documented_commands()
-
-
-def _steps(text: str) -> list[list[str]]:
-    """The ``&&``-separated steps of a command, each as an argument vector."""
-    steps: list[list[str]] = [[]]
-    for token in shlex.split(text):
-        if token == "&&":
-            steps.append([])
-        else:
-            steps[-1].append(token)
-    return steps
 
 
 def _module(argv: list[str]) -> str | None:
@@ -365,14 +266,14 @@ def _planned_runs(command: Documented) -> Iterator[Run]:
     """The runs a documented command's check needs (but those of make recipes, known only then)."""
     if command.text in NEEDS_ROS_INSTALL:
         return
-    for step in _steps(command.text):
+    for step in steps(command.text):
         assignments, argv = _split_assignments(step)
         if _is_run(argv):
             yield _run_for(argv, assignments, command.error)
 
 
 def _producer(name: str) -> Run:
-    (step,) = _steps(PRODUCED_BY[name])
+    (step,) = steps(PRODUCED_BY[name])
     return _run_for(step, {}, None)
 
 
@@ -557,7 +458,7 @@ def _needs_shared_data(command: Documented) -> bool:
 def test_documented_command_works(command: Documented, runner: Runner):
     if _needs_shared_data(command) and not JACKAL_BAG.parent.is_dir():
         pytest.skip("reads the recordings in ../shared/data, not beside this clone")
-    for step in _steps(command.text):
+    for step in steps(command.text):
         if command.text in NEEDS_ROS_INSTALL:
             _check_without_ros(step)
         else:
@@ -569,8 +470,8 @@ def test_every_doc_gives_commands_and_every_table_entry_is_documented():
     sources = {command.where.split(":")[0] for command in COMMANDS}
     assert sources == {str(doc.relative_to(ROOT)) for doc in DOCS}
     documented = {command.text for command in COMMANDS}
-    steps = {shlex.join(argv) for command in COMMANDS for argv in _steps(command.text)}
+    documented_steps = {shlex.join(argv) for command in COMMANDS for argv in steps(command.text)}
     assert set(NEEDS_ROS_INSTALL) <= documented
     assert set(KNOWN_BROKEN) <= documented
     assert set(PRODUCED_BY.values()) <= documented
-    assert set(SHORTENED) <= steps
+    assert set(SHORTENED) <= documented_steps
