@@ -109,69 +109,41 @@ def test_installed_estimator_refuses_a_bad_parameter(installed):
 
 
 def test_replay_into_estimator_as_ros2_run_starts_them(installed):
-    prefix, env, workspace = installed
-    share = prefix / "share" / PACKAGE / "params"
-    estimator_cmd = [str(_ros2_run_path(prefix, "estimator")), "--ros-args", "--params-file",
-                     str(share / "estimator.yaml"), "-p", "qos:=reliable", "-p", "queue_depth:=2000"]
+    share = installed[0] / "share" / PACKAGE / "params"
+    reliable = ["-p", "qos:=reliable", "-p", "queue_depth:=2000"]
     duration_s = 2.0
-    replay_cmd = [str(_ros2_run_path(prefix, "replay")), "--ros-args", "--params-file",
-                  str(share / "replay.yaml"), "-p", "qos:=reliable", "-p", "queue_depth:=2000",
-                  "-p", f"duration_s:={duration_s}", "-p", "wait_for_subscribers:=1",
-                  "-p", "start_delay_s:=1.0", "-p", "rate_factor:=1.0"]
-    with ros_context(DOMAIN) as (context, executor):
-        listener = rclpy.create_node("listener", context=context)
-        executor.add_node(listener)
-        odometry: list[Odometry] = []
-        truth: dict[tuple[int, int], Odometry] = {}
-        qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
-        listener.create_subscription(Odometry, "odometry/filtered", odometry.append, qos)
-        listener.create_subscription(
-            Odometry, "ground_truth/odometry",
-            lambda m: truth.__setitem__((m.header.stamp.sec, m.header.stamp.nanosec), m), qos)
-        estimator = subprocess.Popen(estimator_cmd, cwd=workspace, env=env, stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, text=True)
-        replay = None
-        try:
-            assert spin_until(executor, lambda: listener.count_publishers("odometry/filtered") == 1,
-                              timeout_s=20.0)
-            replay = subprocess.Popen(replay_cmd, cwd=workspace, env=env, stdout=subprocess.PIPE,
-                                      stderr=subprocess.STDOUT, text=True)
-            deadline = time.monotonic() + 60.0
-            while replay.poll() is None and time.monotonic() < deadline:
-                executor.spin_once(timeout_sec=0.05)
-            assert replay.returncode == 0, replay.stdout.read()  # exit_when_done
-            expected = round(819.2 * duration_s) + 1
-            spin_until(executor, lambda: len(odometry) >= expected and len(truth) >= expected, timeout_s=10.0)
-        finally:
-            for process in (replay, estimator):
-                if process is not None and process.poll() is None:
-                    process.terminate()
-            output = estimator.communicate(timeout=20)[0]
-        # Reliable QoS end to end: every Imu message gave its odometry, stamped as the Imu message
-        # (= as the truth), in the frames of estimator.yaml.
-        assert len(odometry) == expected, output
-        # The truth reaches this listener from the replay's first message only if their match
-        # (which the replay does not wait for: it waits for the estimator) was made by then;
-        # from the first truth it got, it got every one, to the last (the replay exits only
-        # when reliable subscribers have acknowledged everything).
-        stamps = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in odometry]
-        first = next(k for k, stamp in enumerate(stamps) if stamp in truth)
-        assert len(truth) >= expected // 2 and all(stamp in truth for stamp in stamps[first:]), (
-            len(truth), first)
-        assert {(m.header.frame_id, m.child_frame_id) for m in odometry} == {("odom", "base_link")}
-        last = cv.odometry_from_msg(odometry[-1])
-        true = cv.odometry_from_msg(truth[(odometry[-1].header.stamp.sec, odometry[-1].header.stamp.nanosec)])
-        assert np.all(np.isfinite(last["pose_covariance"]))
-        # 2 s of 20 m/s^2: 40 m; real sensors into 16 states drift, but not by the whole distance
-        assert np.linalg.norm(true["position"]) > 35.0
-        assert np.linalg.norm(last["position"] - true["position"]) < 10.0
+    run = _run_as_a_user_does(
+        installed, ["--ros-args", "--params-file", str(share / "estimator.yaml"), *reliable],
+        ["--ros-args", "--params-file", str(share / "replay.yaml"), *reliable,
+         "-p", f"duration_s:={duration_s}", "-p", "start_delay_s:=1.0", "-p", "rate_factor:=1.0"])
+    expected = round(819.2 * duration_s) + 1
+    assert run["published"] == expected
+    # Reliable QoS end to end: every Imu message gave its odometry, stamped as the Imu message
+    # (= as the truth), in the frames of estimator.yaml.
+    stamps = sorted(run["estimates"])
+    assert len(stamps) == expected, run["log"]
+    # The truth reaches the listener from the replay's first message only if their match (which
+    # the replay does not wait for: it waits for the estimator) was made by then; from the first
+    # truth it got, it got every one, to the last (the replay exits only when reliable
+    # subscribers have acknowledged everything).
+    truth = run["truth"]
+    first = next(k for k, stamp in enumerate(stamps) if stamp in truth)
+    assert len(truth) >= expected // 2 and all(stamp in truth for stamp in stamps[first:]), (
+        len(truth), first)
+    assert run["frames"] == {("odom", "base_link")}
+    last = run["estimates"][stamps[-1]]
+    assert np.all(np.isfinite(last["pose_covariance"]))
+    # 2 s of 20 m/s^2: 40 m; real sensors drift, but not by the whole distance
+    assert np.linalg.norm(truth[stamps[-1]]) > 35.0
+    assert np.linalg.norm(last["position"] - truth[stamps[-1]]) < 10.0
 
 
 def _run_as_a_user_does(installed, estimator_args: list[str], replay_args: list[str]) -> dict:
     """Start ``estimator``, then ``replay``, as two ``ros2 run`` processes with these arguments
     (nothing else: the nodes' own QoS, queue depths and waiting), and listen as a third process
-    would; returns what the replay published, the estimator's last diagnostics and the share of
-    paired epochs with the truth inside 3 sigma on every position axis."""
+    would; returns what the replay published, the estimator's last diagnostics, the odometry
+    (by stamp, ns) and its frames, the truth positions (by stamp), and the share of paired
+    epochs with the truth inside 3 sigma on every position axis."""
     prefix, env, workspace = installed
     estimator_cmd = [str(_ros2_run_path(prefix, "estimator")), *estimator_args]
     replay_cmd = [str(_ros2_run_path(prefix, "replay")), *replay_args]
@@ -179,12 +151,14 @@ def _run_as_a_user_does(installed, estimator_args: list[str], replay_args: list[
         listener = rclpy.create_node("listener", context=context)
         executor.add_node(listener)
         estimates: dict[int, dict] = {}
+        frames: set[tuple[str, str]] = set()
         truth: dict[int, np.ndarray] = {}
         diagnostics: list[dict[str, str]] = []
 
         def on_estimate(msg: Odometry) -> None:
             values = cv.odometry_from_msg(msg)
             estimates[int(values["stamp_ns"])] = values
+            frames.add((msg.header.frame_id, msg.child_frame_id))
 
         def on_truth(msg: Odometry) -> None:
             values = cv.odometry_from_msg(msg)
@@ -226,7 +200,8 @@ def _run_as_a_user_does(installed, estimator_args: list[str], replay_args: list[
     inside = [np.all(np.abs(estimates[t]["position"] - truth[t])
                      <= 3 * np.sqrt(np.diag(estimates[t]["pose_covariance"])[:3])) for t in paired]
     return {"published": published, "diagnostics": diagnostics[-1], "paired": len(paired),
-            "inside": float(np.mean(inside)), "log": estimator_log}
+            "inside": float(np.mean(inside)), "log": estimator_log, "estimates": estimates,
+            "frames": frames, "truth": truth}
 
 
 DURATION = ["-p", "duration_s:=5.0"]
