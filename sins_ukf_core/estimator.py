@@ -77,10 +77,10 @@ class Estimator:
 
     # --- configuration -----------------------------------------------------------------
     def configure(self, config: EstimatorConfig) -> None:
-        """Apply a validated config. Structural changes (states, attitude, integrator, UKF
-        weights, initialisation) take effect at the next :meth:`reset`; noise, ranges and
+        """Apply a config (valid: an ``EstimatorConfig`` is checked when it is built, so a change
+        is checked once, where it is made). Structural changes (states, attitude, integrator,
+        UKF weights, initialisation) take effect at the next :meth:`reset`; noise, ranges and
         timing at once."""
-        config.validate()
         self.config = config
         noise = ProcessNoise(
             velocity_m_s_per_sqrt_s=config.velocity_random_walk_m_s_per_sqrt_s,
