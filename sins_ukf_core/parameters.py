@@ -187,11 +187,8 @@ class ParameterSet:
     def from_dict(cls, values: Mapping[str, Any]) -> Any:
         """Built from ``values`` (those missing keep their defaults); an unknown name is an error
         that lists the known ones."""
-        unknown = sorted(set(values) - set(cls.field_names()))
-        if unknown:
-            raise ConfigError(f"unknown {cls.family} parameter(s): {', '.join(unknown)} "
-                              f"(known: {', '.join(sorted(cls.field_names()))})")
-        return cls(**values)
+        (built,) = split_families(values, (cls,), program=cls.family)
+        return built
 
     def replace(self, **changes: Any) -> Any:
         """A copy with ``changes``, checked (unknown names are an error)."""
