@@ -11,9 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from .nav_model import INTEGRATORS
+from .mechanization.integrate import SCHEMES as INTEGRATORS
 from .parameters import ConfigError, ParameterSet, parameter
-from .state import ATTITUDE_TREATMENTS, STATE_SIZES
+from .state import ATTITUDE_TREATMENTS, IMU_ROLES, STATE_SIZES, STATES_BY_IMU_ROLE
 
 INIT_MODES = ("explicit", "static_levelling")
 MIN_ACCEL_NOISE_STD_M_S2 = 1e-6
@@ -34,17 +34,28 @@ class EstimatorConfig(ParameterSet):
     family: ClassVar[str] = "estimator"
 
     # Filter structure
+    imu_role: str = parameter("input",
+        "input: the readings drive the strapdown mechanization and an error-state filter estimates "
+        "its errors (15 or 21 states, as production INS do); measurement: the paper's filter, the "
+        "readings are measurements of specific-force and rate states (16 or 28 states)",
+        choices=IMU_ROLES)
     states: int = parameter(
-        28,
-        "16: [r, v, q, f, w] (ideal sensors: overconfident on a real one, whose biases it cannot "
-        "represent); 28: adds accelerometer/gyro scale factors and biases", choices=STATE_SIZES)
+        21,
+        "imu_role input: 15 [r, v, q, b_a, b_g] or 21 (adds accelerometer/gyro scale factors); "
+        "imu_role measurement: 16 [r, v, q, f, w] (ideal sensors: overconfident on a real one) or 28 "
+        "(adds scale factors and biases)", choices=STATE_SIZES)
     attitude: str = parameter("multiplicative",
         "attitude treatment in the sigma points: multiplicative (3-parameter error) or additive "
         "(the paper's quaternion components)", choices=ATTITUDE_TREATMENTS)
     integrator: str = parameter("second_order",
-        "study: RK4 quaternion, Euler velocity and position (the paper's); second_order: adds "
-        "a dt^2/2 to position (exact for constant acceleration); rk4: classical RK4 on all",
+        "second_order: each interval with the two readings that bound it (coning, sculling; second "
+        "order in dt); rk4: classical RK4 with the same readings; study: the paper's (the previous "
+        "reading held, RK4 quaternion, Euler velocity and position; first order, one sample late)",
         choices=INTEGRATORS)
+    sensor_errors_from_imu: bool = parameter(False,
+        "imu_role measurement, 28 states: let the IMU readings move the sensor-error estimates (the "
+        "paper's filter; unobservable from the readings, they drift under fast motion); false: they "
+        "are consider states that only aiding moves")
     ukf_alpha: float = parameter(1.0, "unscented transform spread alpha", 1e-4, 10.0)
     ukf_beta: float = parameter(2.0,
         "unscented transform prior-knowledge beta", 0.0, 10.0)
@@ -123,8 +134,15 @@ class EstimatorConfig(ParameterSet):
         when="runtime")
 
     def validate(self) -> None:
-        """One message may cost at most ``MAX_SUBSTEPS_PER_GAP`` sub-steps (``max_gap_s`` with
-        ``max_step_s``); each parameter on its own is checked by its specification."""
+        """``states`` must be one of the formulation's (``imu_role``), and one message may cost at
+        most ``MAX_SUBSTEPS_PER_GAP`` sub-steps (``max_gap_s`` with ``max_step_s``); each parameter
+        on its own is checked by its specification."""
+        allowed = STATES_BY_IMU_ROLE[self.imu_role]
+        if self.states not in allowed:
+            others = "; ".join(f"imu_role {role} takes {' or '.join(map(str, counts))}"
+                               for role, counts in STATES_BY_IMU_ROLE.items() if role != self.imu_role)
+            raise ConfigError(f"states: {self.states!r} is not a count of imu_role {self.imu_role!r}, which takes "
+                              f"{' or '.join(map(str, allowed))} ({others})")
         substeps = self.max_gap_s / self.max_step_s
         if substeps > MAX_SUBSTEPS_PER_GAP:
             raise ConfigError(f"max_gap_s: {self.max_gap_s!r} with max_step_s {self.max_step_s!r} lets one "

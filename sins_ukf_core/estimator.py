@@ -1,6 +1,6 @@
 """``Estimator``: the one API the study, the ROS nodes and the bag tools use.
 
-It owns a :class:`~sins_ukf_core.nav_model.NavModel` and a
+It owns a model of :mod:`~sins_ukf_core.mechanization` and a
 :class:`~sins_ukf_core.ukf.SigmaPointFilter`, turns time-stamped IMU readings into
 filter steps (``dt`` from the stamps, sub-steps across gaps, re-initialisation across
 long ones), refuses bad input with a counted reason while leaving the state untouched,
@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass
-from functools import partial
 
 import numpy as np
 
@@ -27,8 +26,7 @@ from . import earth
 from . import quaternion as quat
 from .config import MIN_ACCEL_NOISE_STD_M_S2, MIN_GYRO_NOISE_STD_RAD_S, EstimatorConfig
 from .constants import DEG
-from .linalg import symmetrize
-from .nav_model import NavModel, ProcessNoise
+from .mechanization import ProcessNoise, make_model
 from .solution import NavSolution
 from .ukf import SigmaPointFilter
 
@@ -44,8 +42,9 @@ _MIN_MEASUREMENT_VARIANCE = np.array([MIN_ACCEL_NOISE_STD_M_S2**2] * 3 + [MIN_GY
 class StepResult:
     """What ``Estimator.step`` did with a reading.
 
-    ``status``: ``updated`` (predicted and corrected), ``predicted`` (saturated reading:
-    prediction only), ``initialising`` (static levelling is collecting), ``initialised``,
+    ``status``: ``updated`` (the reading used in full: integrated by the input formulation,
+    predicted and corrected by the measurement one), ``predicted`` (saturated reading: the last
+    good reading held, or prediction only), ``initialising`` (static levelling is collecting), ``initialised``,
     ``reinitialised`` (after a gap longer than ``max_gap_s``) or ``rejected`` (``reason``
     in ``REJECTION_REASONS``; nothing changed).
     """
@@ -63,7 +62,8 @@ class StepResult:
 
 
 class Estimator:
-    """Quaternion sigma-point INS filter with the IMU readings as its measurements.
+    """Quaternion sigma-point INS filter, with the IMU readings as the mechanization's input or as
+    the filter's measurements (``imu_role``, :mod:`sins_ukf_core.mechanization`).
 
     ``config`` is an :class:`EstimatorConfig`; ``batch_shape`` the leading shape of a
     batch of independent filters (``()`` for one).
@@ -91,12 +91,15 @@ class Estimator:
             accel_bias_m_s2_per_sqrt_s=config.accel_bias_random_walk_m_s2_per_sqrt_s,
             gyro_bias_rad_s_per_sqrt_s=config.gyro_bias_random_walk_rad_s_per_sqrt_s,
         )
-        structure = (config.states, config.attitude, config.integrator)
+        structure = (config.imu_role, config.states, config.attitude, config.integrator,
+                     config.sensor_errors_from_imu)
+        role, states, attitude, integrator, from_imu = structure
+        model = make_model(role, states, attitude, integrator, noise, sensor_errors_from_imu=from_imu)
         if getattr(self, "model", None) is None or structure != self._structure:
-            self._pending_model = NavModel(config.states, config.attitude, config.integrator, noise)
+            self._pending_model = model
         else:
             self._pending_model = None
-            self.model = NavModel(*structure, noise)
+            self.model = model
         self._structure_next = structure
         self._ranges = np.array([config.accel_range_m_s2] * 3 + [config.gyro_range_rad_s] * 3)
         self._smallest_range = min(config.accel_range_m_s2, config.gyro_range_rad_s)
@@ -141,13 +144,20 @@ class Estimator:
                    std_error: np.ndarray | None = None, covariance: np.ndarray | None = None) -> None:
         """Start the filter from an explicit state (arrays broadcast to the batch shape).
 
-        ``sensor_errors`` (28 states): ``[s_a, s_g, b_a, b_g]`` (12,), zeros by default.
-        ``std_error``: stds ``(m,)`` in ``[dr_e, dv_e, dtheta_b, df_b, dw_ib_b, ...]``;
-        by default from the config (``initial_*_std``) and the measurement noise.
+        ``f_b``, ``w_ib_b``: the specific force and rate at ``t`` (the readings, for the input
+        formulation: they start its first interval). ``sensor_errors``: ``[s_a, s_g, b_a, b_g]``
+        (or ``[b_a, b_g]`` for 15 states), zeros by default. ``std_error``: stds ``(m,)`` in the
+        multiplicative error coordinates (``[dr_e, dv_e, dtheta_b, df_b, dw_ib_b, ...]``, the
+        layout's); by default from the config (``initial_*_std``) and the measurement noise.
         ``covariance``: a full ``(..., m, m)`` covariance in those coordinates instead.
         """
         layout = self.model.layout
-        blocks = {"r_e": r_e, "v_e": v_e, "q_eb": quat.normalize(q_eb), "f_b": f_b, "w_ib_b": w_ib_b}
+        blocks = {"r_e": r_e, "v_e": v_e, "q_eb": quat.normalize(q_eb)}
+        if "reading" in layout:
+            blocks["reading"] = np.concatenate(np.broadcast_arrays(f_b, w_ib_b), axis=-1)
+            blocks["reading_variance"] = np.diagonal(self._r_default)
+        else:
+            blocks["f_b"], blocks["w_ib_b"] = f_b, w_ib_b
         if sensor_errors is not None and "sensor_errors" in layout:
             blocks["sensor_errors"] = sensor_errors
         x = np.zeros(self.batch_shape + (layout.state_dim,))
@@ -175,7 +185,8 @@ class Estimator:
         layout = self.model.multiplicative_layout
         std = np.empty(layout.error_dim)
         for block in layout.blocks:
-            std[layout.error[block.name]] = per_axis[block.name]
+            if not block.carried:
+                std[layout.error[block.name]] = per_axis[block.name]
         return std
 
     def _initialize_from_readings(self, t: float, r_e: np.ndarray, accel_b: np.ndarray,
@@ -209,7 +220,8 @@ class Estimator:
         if "b_g" in state:
             earth_rate_b = quat.rotate(quat.conjugate(self.x[..., state.q_eb]), earth.OMEGA_IE_E)
             self.x[..., state.b_g] = gyro - earth_rate_b
-            self.x[..., state.w_ib_b] = earth_rate_b
+            if "w_ib_b" in state:
+                self.x[..., state.w_ib_b] = earth_rate_b
             # The window averages the white noise down and the bias drifts little across it.
             c = self.config
             window_s = t - self._levelling_start_s
@@ -244,14 +256,15 @@ class Estimator:
             self.x = self.p = None
         if self.x is None:
             return self._start(t, accel_b, gyro_b, saturated)
-        x, p = self._predict(self.x, self.p, t - self.t)
+        dt = t - self.t
+        substeps = max(1, math.ceil(dt / self.config.max_step_s - 1e-9))
+        if substeps > 1:
+            self.counters["sub_stepped"] += 1
         if saturated:
             self.counters["saturated"] += 1
-            p = symmetrize(p)
-            status = "predicted"
-        else:
-            x, p = self._correct(x, p, y, self._r_default if r is None else r)
-            status = "updated"
+        x, p = self.model.advance(self.filter, self.x, self.p, dt, y, self._r_default if r is None else r,
+                                  not saturated, substeps)
+        status = "predicted" if saturated else "updated"
         if not (math.isfinite(x.sum()) and math.isfinite(p.sum())):
             # Finite input overflowed somewhere: keep the last good state.
             return self._reject("numerical")
@@ -279,28 +292,6 @@ class Estimator:
             if dt == 0.0:
                 return "duplicate_stamp"
         return None
-
-    def _predict(self, x: np.ndarray, p: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """``(x, P)`` predicted over ``dt`` (s) in equal sub-steps no longer than ``max_step_s``."""
-        substeps = max(1, math.ceil(dt / self.config.max_step_s - 1e-9))
-        if substeps > 1:
-            self.counters["sub_stepped"] += 1
-        h = dt / substeps
-        for _ in range(substeps):
-            x, p = self.filter.predict_errors(x, p, partial(self.model.propagate_errors, dt=h),
-                                              self.model.process_noise(x, h))
-        return x, p
-
-    def _correct(self, x: np.ndarray, p: np.ndarray, y: np.ndarray,
-                 noise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(x, P)`` updated with the readings ``y`` ``[accel, gyro]`` of covariance ``noise``: the
-        direct update where they measure error components (16 states), else the unscented one."""
-        if self.model.measured_components is not None:
-            x, p, _ = self.filter.update_direct(x, p, y - self.model.measure(x),
-                                                self.model.measured_components, noise)
-        else:
-            x, p, _ = self.filter.update_unscented(x, p, y, self.model.measure, noise)
-        return x, p
 
     def _start(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray, saturated: bool) -> StepResult:
         if saturated:

@@ -2,9 +2,11 @@
 quantity with its covariance, computed on first access.
 
 Frames: ``e`` ECEF, ``b`` the body, ``n`` the ENU frame at the estimator's origin (fixed to the
-Earth; REP 103/105 ``odom``-style world frame). Covariances are the filter's own mapped by
-:meth:`NavModel.error_covariance` into the multiplicative error coordinates, whatever the filter's
-attitude treatment (:mod:`sins_ukf_core.state` says where each block sits).
+Earth; REP 103/105 ``odom``-style world frame). The state and covariance are the model's output
+(:meth:`StrapdownModel.output_state`, :meth:`StrapdownModel.output_covariance`): in the
+multiplicative error coordinates whatever the filter's attitude treatment, with the specific
+force and rate whatever the formulation (:func:`sins_ukf_core.state.output_layout` says where
+each block sits).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import numpy as np
 from . import earth
 from . import quaternion as quat
 from .linalg import symmetrize
-from .nav_model import NavModel
+from .mechanization import StrapdownModel
 from .state import strapdown_layout
 
 
@@ -42,8 +44,8 @@ class _ComputedOnce:
 
 
 _ERROR = strapdown_layout(16, "multiplicative").error
-"""Where the odometry's blocks sit in :meth:`NavModel.error_covariance`: every strapdown layout
-leads with the same ``[dr_e, dv_e, dtheta_b, df_b, dw_ib_b]``."""
+"""Where the odometry's blocks sit in the output covariance: every output layout leads with the
+same ``[dr_e, dv_e, dtheta_b, df_b, dw_ib_b]``."""
 _ODOMETRY_SIZE = _ERROR.w_ib_b.stop
 """The leading error components the odometry depends on."""
 _POSE_P, _POSE_THETA, _TWIST_V, _TWIST_W = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
@@ -66,7 +68,7 @@ def _skew(v: np.ndarray) -> np.ndarray:
 def _state_block(name: str, doc: str) -> _ComputedOnce:
     """A :class:`NavSolution` attribute that is the state's block ``name`` (a view of ``x``)."""
     def compute(solution: NavSolution) -> np.ndarray:
-        return solution._x[..., solution._model.layout.state[name]]
+        return solution.x[..., solution._model.output_layout.state[name]]
     compute.__doc__ = doc
     return _ComputedOnce(compute)
 
@@ -81,11 +83,17 @@ class NavSolution:
     pays for what it reads (the odometry needs a handful of them, at the IMU rate).
     """
 
-    def __init__(self, t: float, x: np.ndarray, model: NavModel, p: np.ndarray, origin_r_e: np.ndarray,
+    def __init__(self, t: float, x: np.ndarray, model: StrapdownModel, p: np.ndarray, origin_r_e: np.ndarray,
                  c_en: np.ndarray, q_en: np.ndarray) -> None:
         self.t = t
         self._x, self._model, self._p = x, model, p
         self._origin_r_e, self._c_en, self._q_en = origin_r_e, c_en, q_en
+
+    @_ComputedOnce
+    def x(self) -> np.ndarray:
+        """(B, n) the model's output state (``output_layout``; the filter's own state for the
+        IMU-as-measurement filters)."""
+        return self._model.output_state(self._x)
 
     r_e = _state_block("r_e", "(B, 3) position, ECEF, m.")
     v_e = _state_block("v_e", "(B, 3) velocity, ECEF axes, m/s.")
@@ -95,9 +103,10 @@ class NavSolution:
 
     @_ComputedOnce
     def sensor_errors(self) -> np.ndarray | None:
-        """28 states: (B, 12) ``[s_a, s_g (fractions), b_a (m/s^2), b_g (rad/s)]``; else None."""
-        state = self._model.layout.state
-        return self._x[..., state.sensor_errors] if "sensor_errors" in state else None
+        """The sensor-error estimates in layout order: (B, 12) ``[s_a, s_g (fractions), b_a (m/s^2),
+        b_g (rad/s)]``, (B, 6) ``[b_a, b_g]`` for 15 states; None for 16."""
+        state = self._model.output_layout.state
+        return self.x[..., state.sensor_errors] if "sensor_errors" in state else None
 
     @_ComputedOnce
     def lla(self) -> np.ndarray:
@@ -142,24 +151,24 @@ class NavSolution:
     @_ComputedOnce
     def covariance(self) -> np.ndarray:
         """(B, m, m) error covariance in ``[dr_e, dv_e, dtheta_b, df_b, dw_ib_b, ...]``, m = n_x - 1."""
-        return self._model.error_covariance(self._x, self._p)
+        return self._model.output_covariance(self._x, self._p)
 
     @_ComputedOnce
     def cov_r_e(self) -> np.ndarray:
         """(B, 3, 3) position covariance, ECEF axes, m^2."""
-        r_e = self._model.multiplicative_layout.error.r_e
+        r_e = self._model.output_layout.error.r_e
         return self.covariance[..., r_e, r_e]
 
     @_ComputedOnce
     def cov_v_e(self) -> np.ndarray:
         """(B, 3, 3) velocity covariance, ECEF axes, (m/s)^2."""
-        v_e = self._model.multiplicative_layout.error.v_e
+        v_e = self._model.output_layout.error.v_e
         return self.covariance[..., v_e, v_e]
 
     @_ComputedOnce
     def cov_theta_e(self) -> np.ndarray:
         """(B, 3, 3) rotation-error covariance about ECEF axes, rad^2."""
-        theta = self._model.multiplicative_layout.error.q_eb
+        theta = self._model.output_layout.error.q_eb
         return symmetrize(self.c_eb @ self.covariance[..., theta, theta] @ np.swapaxes(self.c_eb, -1, -2))
 
     @_ComputedOnce
@@ -181,7 +190,7 @@ class NavSolution:
         jac[..., _TWIST_V, _ERROR.v_e] = c_be
         jac[..., _TWIST_V, _ERROR.q_eb] = _skew(self.v_b)
         jac[..., _TWIST_W, _ERROR.q_eb] = _skew(-self.earth_rate_b)
-        cov = self._model.error_covariance(self._x, self._p, size=_ODOMETRY_SIZE)
+        cov = self._model.output_covariance(self._x, self._p, size=_ODOMETRY_SIZE)
         return symmetrize(jac @ cov @ np.swapaxes(jac, -1, -2))
 
     @_ComputedOnce

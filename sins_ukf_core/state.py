@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 ATTITUDE_TREATMENTS = ("multiplicative", "additive")
-"""How the attitude error is parametrised (see :mod:`sins_ukf_core.nav_model`)."""
+"""How the attitude error is parametrised (see :mod:`sins_ukf_core.mechanization.common`)."""
 
 
 @dataclass(frozen=True)
@@ -55,9 +55,14 @@ class Block:
     rotation: bool = False
     """A unit quaternion: its error is a 3-component rotation vector in the multiplicative
     treatment, its own 4 components in the additive one."""
+    carried: bool = False
+    """Carried along, not estimated: no error components, no covariance (the last IMU reading the
+    input formulation integrated, which the next interval starts from)."""
 
     def error_size(self, attitude: str) -> int:
         """Components of this block in the error coordinates of ``attitude``."""
+        if self.carried:
+            return 0
         return 3 if self.rotation and attitude == "multiplicative" else self.size
 
 
@@ -70,14 +75,30 @@ ACCEL_SCALE_FACTOR = Block("s_a", 3, "accelerometer scale-factor errors", "-")
 GYRO_SCALE_FACTOR = Block("s_g", 3, "gyro scale-factor errors", "-")
 ACCEL_BIAS = Block("b_a", 3, "accelerometer biases", "m/s^2")
 GYRO_BIAS = Block("b_g", 3, "gyro biases", "rad/s")
+ACCEL_READING = Block("accel_b", 3, "last accelerometer reading, body axes (carried)", "m/s^2", carried=True)
+GYRO_READING = Block("gyro_b", 3, "last gyro reading, body axes (carried)", "rad/s", carried=True)
+ACCEL_VARIANCE = Block("accel_var", 3, "its noise variance per axis (carried)", "m^2/s^4", carried=True)
+GYRO_VARIANCE = Block("gyro_var", 3, "its noise variance per axis (carried)", "rad^2/s^2", carried=True)
 
+_NAVIGATION = (POSITION, VELOCITY, ATTITUDE)
+_SCALE_FACTORS = (ACCEL_SCALE_FACTOR, GYRO_SCALE_FACTOR)
+_BIASES = (ACCEL_BIAS, GYRO_BIAS)
+_CARRIED_READING = (ACCEL_READING, GYRO_READING, ACCEL_VARIANCE, GYRO_VARIANCE)
 STRAPDOWN_BLOCKS: Mapping[int, tuple[Block, ...]] = {
-    16: (POSITION, VELOCITY, ATTITUDE, SPECIFIC_FORCE, ANGULAR_RATE),
-    28: (POSITION, VELOCITY, ATTITUDE, SPECIFIC_FORCE, ANGULAR_RATE,
-         ACCEL_SCALE_FACTOR, GYRO_SCALE_FACTOR, ACCEL_BIAS, GYRO_BIAS),
+    16: _NAVIGATION + (SPECIFIC_FORCE, ANGULAR_RATE),
+    28: _NAVIGATION + (SPECIFIC_FORCE, ANGULAR_RATE) + _SCALE_FACTORS + _BIASES,
+    15: _NAVIGATION + _BIASES + _CARRIED_READING,
+    21: _NAVIGATION + _SCALE_FACTORS + _BIASES + _CARRIED_READING,
 }
-"""The strapdown model's states, by their count: with ideal sensors, and with the ADIS16354's errors."""
+"""The strapdown filters' states, by their count (the paper's count of state components for the
+IMU-as-measurement filters, 16 and 28; the error-state count for the IMU-as-input ones, 15 and
+21, as navigation texts count them)."""
 STATE_SIZES = tuple(STRAPDOWN_BLOCKS)
+STATES_BY_IMU_ROLE: Mapping[str, tuple[int, ...]] = {"measurement": (16, 28), "input": (15, 21)}
+"""Which counts each formulation has: the readings as measurements of ``f_b``, ``w_ib_b`` states
+(without or with sensor errors), or as the input of the mechanization (biases, or biases and scale
+factors)."""
+IMU_ROLES = tuple(STATES_BY_IMU_ROLE)
 
 
 class Slices:
@@ -159,15 +180,46 @@ class StateLayout:
         error, leaving the rotation's state components as they are (to be composed)."""
         scatter = np.zeros((self.error_dim, self.state_dim))
         for b in self.blocks:
-            if not b.rotation:
+            if not (b.rotation or b.carried):
+                scatter[self.error[b.name], self.state[b.name]] = np.eye(b.size)
+        return scatter
+
+    def estimated_scatter(self) -> np.ndarray:
+        """``(error_dim, state_dim)`` ones from every estimated block's error components to its state
+        components (the additive treatment's whole map: its errors are the state's own components
+        but for the carried blocks, which have none)."""
+        if self.attitude != "additive":
+            raise ValueError("estimated_scatter is the additive treatment's map")
+        scatter = np.zeros((self.error_dim, self.state_dim))
+        for b in self.blocks:
+            if not b.carried:
                 scatter[self.error[b.name], self.state[b.name]] = np.eye(b.size)
         return scatter
 
 
 @functools.cache
 def strapdown_layout(states: int, attitude: str) -> StateLayout:
-    """The layout of the 16- or 28-state strapdown filter (the table in the module docstring)."""
-    groups = [("measured", "f_b", "w_ib_b")]
-    if states == 28:
-        groups.append(("sensor_errors", "s_a", "b_g"))
-    return StateLayout(STRAPDOWN_BLOCKS[states], attitude, tuple(groups))
+    """The layout of a strapdown filter by its count (the tables in the module docstring)."""
+    blocks = STRAPDOWN_BLOCKS[states]
+    names = [b.name for b in blocks]
+    groups = []
+    if "f_b" in names:
+        groups.append(("measured", "f_b", "w_ib_b"))
+    if "b_g" in names:
+        groups.append(("sensor_errors", "s_a" if "s_a" in names else "b_a", "b_g"))
+    if "accel_b" in names:
+        groups += [("reading", "accel_b", "gyro_b"), ("reading_variance", "accel_var", "gyro_var")]
+    return StateLayout(blocks, attitude, tuple(groups))
+
+
+@functools.cache
+def output_layout(states: int) -> StateLayout:
+    """The layout of the solution a filter reports (:class:`~sins_ukf_core.solution.NavSolution`),
+    multiplicative error coordinates: ``[r_e, v_e, q_eb, f_b, w_ib_b]`` then the sensor errors
+    the filter has. The IMU-as-measurement filters report their own state; an IMU-as-input one
+    reports its last reading corrected by its sensor-error estimates as ``f_b``, ``w_ib_b``."""
+    if states in STATES_BY_IMU_ROLE["measurement"]:
+        return strapdown_layout(states, "multiplicative")
+    sensor = tuple(b for b in STRAPDOWN_BLOCKS[states] if b in _SCALE_FACTORS + _BIASES)
+    groups = [("measured", "f_b", "w_ib_b"), ("sensor_errors", sensor[0].name, "b_g")]
+    return StateLayout(_NAVIGATION + (SPECIFIC_FORCE, ANGULAR_RATE) + sensor, "multiplicative", tuple(groups))

@@ -129,10 +129,14 @@ class SigmaPointFilter:
         return self.project(self.retract(x, dx)), symmetrize(p_new), s
 
     def update_unscented(self, x: np.ndarray, p: np.ndarray, y: np.ndarray,
-                         measure: Callable[[np.ndarray], np.ndarray],
-                         r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                         measure: Callable[[np.ndarray], np.ndarray], r: np.ndarray,
+                         consider: slice | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Unscented update for ``y = measure(x) + v`` (``measure`` on ``(..., k, n_x)``, ``v ~ N(0, R)``).
 
+        ``consider``: error components this measurement must not move (Schmidt's consider
+        states): their rows of the gain are zero, so their estimate and covariance stay as they
+        are, and the covariance takes the form that holds for any gain,
+        ``P - K Pxz^T - Pxz K^T + K S K^T``, which keeps their correlations with the rest right.
         Returns the updated ``x``, ``P`` and the innovation covariance ``S``.
         """
         offsets = self.sigma_offsets(p)
@@ -143,6 +147,11 @@ class SigmaPointFilter:
         s = np.swapaxes(dz, -1, -2) @ weighted + r
         pxz = np.swapaxes(offsets, -1, -2) @ weighted
         gain = np.swapaxes(solve_positive_definite(s, np.swapaxes(pxz, -1, -2)), -1, -2)
+        if consider is None:
+            p_new = p - gain @ s @ np.swapaxes(gain, -1, -2)
+        else:
+            gain[..., consider, :] = 0.0
+            k_pzx = gain @ np.swapaxes(pxz, -1, -2)
+            p_new = p - k_pzx - np.swapaxes(k_pzx, -1, -2) + gain @ s @ np.swapaxes(gain, -1, -2)
         dx = (gain @ (y - z_mean)[..., None])[..., 0]
-        p_new = p - gain @ s @ np.swapaxes(gain, -1, -2)
         return self.project(self.retract(x, dx)), symmetrize(p_new), s

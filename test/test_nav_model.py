@@ -10,7 +10,7 @@ import pytest
 from sins_ukf_core import earth
 from sins_ukf_core import quaternion as quat
 from sins_ukf_core import state as state_module
-from sins_ukf_core.nav_model import INTEGRATORS, QUATERNION_NORM_VARIANCE, NavModel, ProcessNoise
+from sins_ukf_core.mechanization import INTEGRATORS, QUATERNION_NORM_VARIANCE, MeasurementModel, ProcessNoise
 from sins_ukf_core.state import (
     ACCEL_BIAS,
     ACCEL_SCALE_FACTOR,
@@ -136,7 +136,7 @@ def test_the_model_reads_and_writes_each_block_by_its_name(states, attitude):
                          specific_force_m_s2_per_sqrt_s=d["f_b"], angular_rate_rad_s_per_sqrt_s=d["w_ib_b"],
                          scale_factor_per_sqrt_s=d["s_a"], accel_bias_m_s2_per_sqrt_s=d["b_a"],
                          gyro_bias_rad_s_per_sqrt_s=d["b_g"])
-    model = NavModel(states, attitude, noise=noise)
+    model = MeasurementModel(states, attitude, noise=noise)
     s, v = model.layout.state, BLOCK_VALUES
     x = np.zeros(states)
     for block in model.layout.blocks:
@@ -161,7 +161,7 @@ def test_the_model_reads_and_writes_each_block_by_its_name(states, attitude):
 @pytest.mark.parametrize("states", [16, 28])
 def test_error_covariance_of_a_leading_block_equals_the_full_map(states):
     rng = np.random.default_rng(1)
-    model = NavModel(states, "additive")
+    model = MeasurementModel(states, "additive")
     x = random_states(rng, states, 5)
     p = random_covariance(rng, states, (5,))
     full = model.error_covariance(x, p)
@@ -169,7 +169,7 @@ def test_error_covariance_of_a_leading_block_equals_the_full_map(states):
     nav, nav_additive = model.multiplicative_layout.error.q_eb.stop, model.layout.error.q_eb.stop
     np.testing.assert_allclose(model.error_covariance(x, p[..., :nav_additive, :nav_additive], size=nav),
                                full[..., :nav, :nav], rtol=1e-12, atol=1e-12)
-    multiplicative = NavModel(states, "multiplicative")
+    multiplicative = MeasurementModel(states, "multiplicative")
     leading = multiplicative.error_covariance(x, p[..., 1:, 1:], size=nav)
     np.testing.assert_array_equal(leading, p[..., 1:nav + 1, 1:nav + 1])
 
@@ -177,7 +177,7 @@ def test_error_covariance_of_a_leading_block_equals_the_full_map(states):
 @pytest.mark.parametrize("attitude", ["additive", "multiplicative"])
 def test_filter_covariance_inverts_error_covariance_correlations_included(attitude):
     rng = np.random.default_rng(2)
-    model = NavModel(28, attitude)
+    model = MeasurementModel(28, attitude)
     x = random_states(rng, 28, 4)
     p_err = random_covariance(rng, 27, (4,))
     np.testing.assert_allclose(model.error_covariance(x, model.filter_covariance(x, p_err)), p_err,
@@ -186,7 +186,7 @@ def test_filter_covariance_inverts_error_covariance_correlations_included(attitu
 
 def test_additive_filter_covariance_maps_attitude_onto_the_quaternion_tangent():
     # dtheta = 0.1 rad about body z: dq = 1/2 q o [0, 0, 0, 0.1]; its variance lies along that direction.
-    model = NavModel(16, "additive")
+    model = MeasurementModel(16, "additive")
     q_eb, theta = model.layout.state.q_eb, model.multiplicative_layout.error.q_eb
     x = np.zeros(16)
     x[q_eb] = quat.exp(np.array([0.3, -0.2, 0.5]))
@@ -206,7 +206,7 @@ def test_propagation_in_error_coordinates_equals_propagation_through_the_states(
     # A wide cloud (attitude errors of radians, 300 m/s, 2 rad/s) so that a wrong cancellation
     # or a dropped term shows far above rounding.
     rng = np.random.default_rng(5)
-    model = NavModel(states, attitude, integrator)
+    model = MeasurementModel(states, attitude, integrator)
     s = model.layout.state
     x = np.zeros(batch + (states,))
     x[..., s.r_e] = earth.geodetic_to_ecef(0.7, 0.2, 100.0) + 100.0 * rng.standard_normal(batch + (3,))
@@ -226,8 +226,8 @@ def test_propagation_in_error_coordinates_equals_propagation_through_the_states(
 def test_additive_process_noise_is_the_multiplicative_one_mapped_onto_the_quaternion():
     rng = np.random.default_rng(6)
     noise = ProcessNoise(velocity_m_s_per_sqrt_s=0.1, attitude_rad_per_sqrt_s=0.02)
-    additive = NavModel(28, "additive", noise=noise)
-    multiplicative = NavModel(28, "multiplicative", noise=noise)
+    additive = MeasurementModel(28, "additive", noise=noise)
+    multiplicative = MeasurementModel(28, "multiplicative", noise=noise)
     x = random_states(rng, 28, 3)
     dt = 0.01
     expected = additive.filter_covariance(x, multiplicative.process_noise(x, dt))

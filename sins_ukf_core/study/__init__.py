@@ -10,6 +10,6 @@ documented there) and selected by name. The modules, each importing only those a
 - ``figures`` and ``report``: the CSVs, PNGs, ``report.md`` and ``summary.json``;
 - ``cli``: the command line (``python -m sins_ukf_core.study`` runs it).
 
-It stands on the filter (estimator, nav_model, config) and the simulator (``sins_ukf_core.sim``);
+It stands on the filter (estimator, mechanization, config) and the simulator (``sins_ukf_core.sim``);
 no filter module imports it.
 """

@@ -11,7 +11,7 @@ Per epoch, over the runs of a batch:
 Errors are ``truth - estimate`` in the multiplicative coordinates of the library:
 ``dr_e``, ``dv_e`` (ECEF, m and m/s) and ``dtheta_b = log(q_hat^* o q_true)`` (body axes, rad),
 so ``q_true = q_hat o exp(dtheta_b)``; the additive-quaternion covariance is mapped onto
-``dtheta_b`` as :meth:`NavModel.error_covariance` does.
+``dtheta_b`` as :meth:`StrapdownModel.error_covariance` does.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from scipy.stats import chi2
 
 from .. import quaternion as quat
 from ..constants import DEG
-from ..nav_model import NavModel
+from ..mechanization import StrapdownModel
 from ..state import strapdown_layout
 
 __all__ = ["STAT_COLUMNS", "STAT_COLUMNS_28", "attitude_error_b", "epoch_statistics", "fit_power_law",
@@ -89,14 +89,14 @@ def _nees(e: np.ndarray, cov: np.ndarray) -> np.ndarray:
     return np.einsum("...i,...i->...", e, solved).mean(axis=-1)
 
 
-def epoch_statistics(model: NavModel, x: np.ndarray, p_nav: np.ndarray, p_diag: np.ndarray,
+def epoch_statistics(model: StrapdownModel, x: np.ndarray, p_nav: np.ndarray, p_diag: np.ndarray,
                      truth_r_e: np.ndarray, truth_v_e: np.ndarray, truth_q_eb: np.ndarray,
                      accel_bias_b: np.ndarray | None = None,
                      gyro_bias_b: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Statistics over the runs of ``c`` epochs (columns of :data:`STAT_COLUMNS`, each (c,)).
 
     ``x`` (c, B, n_x) states; ``p_nav`` (c, B, k, k) leading block of the filter covariance
-    (9 x 9 multiplicative, 10 x 10 additive: see :meth:`NavModel.error_covariance`); ``p_diag``
+    (9 x 9 multiplicative, 10 x 10 additive: see :meth:`StrapdownModel.error_covariance`); ``p_diag``
     (c, B, m) its diagonal; truth ``r_e``,
     ``v_e`` (c, 3), ``q_eb`` (c, 4); for 28 states the true total biases (c, B, 3).
     """

@@ -1,0 +1,31 @@
+"""The strapdown mechanizations: how the IMU readings drive the filter.
+
+- :mod:`.measurement`: the paper's formulation, the readings as measurements of ``f_b``,
+  ``w_ib_b`` states (16 and 28 states);
+- :mod:`.input`: the production formulation, the readings as the input of the strapdown
+  integration and an error-state filter over it (15 and 21 states);
+- :mod:`.integrate`: the interval integration both use (``study``, ``second_order``, ``rk4``);
+- :mod:`.common`: the manifold, error-coordinate maps, process noise and sigma-cloud propagation
+  they share.
+"""
+
+from __future__ import annotations
+
+from ..state import IMU_ROLES, STATES_BY_IMU_ROLE
+from .common import QUATERNION_NORM_VARIANCE, ProcessNoise, StrapdownModel
+from .input import InputModel
+from .integrate import SCHEMES as INTEGRATORS
+from .measurement import MeasurementModel
+
+__all__ = ["IMU_ROLES", "INTEGRATORS", "QUATERNION_NORM_VARIANCE", "STATES_BY_IMU_ROLE", "InputModel",
+           "MeasurementModel", "ProcessNoise", "StrapdownModel", "make_model"]
+
+
+def make_model(imu_role: str, states: int, attitude: str = "multiplicative", integrator: str = "second_order",
+               noise: ProcessNoise | None = None, sensor_errors_from_imu: bool = False) -> StrapdownModel:
+    """The model of a formulation (``imu_role``, one of ``IMU_ROLES``) with ``states`` states."""
+    if imu_role == "measurement":
+        return MeasurementModel(states, attitude, integrator, noise, sensor_errors_from_imu)
+    if imu_role == "input":
+        return InputModel(states, attitude, integrator, noise)
+    raise ValueError(f"imu_role must be one of {IMU_ROLES}, got {imu_role!r}")

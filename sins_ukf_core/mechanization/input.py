@@ -1,0 +1,143 @@
+"""The production formulation: the IMU readings are the input of the strapdown mechanization.
+
+The mechanization integrates each interval with the two readings that bound it, corrected by the
+estimated sensor errors (:mod:`.integrate`: coning, sculling, second order in ``dt``), and the
+sigma-point filter estimates the errors of what it integrates: position, velocity, attitude and
+the sensor errors, 15 states ``[dr_e, dv_e, dtheta_b, db_a, db_g]`` or 21 with the scale factors
+``[ds_a, ds_g]`` (the order in the state: :mod:`sins_ukf_core.state`). The readings are not
+estimated: their noise is process noise, and the state carries the last reading and its variance
+(the next interval starts from it; the solution reports it corrected).
+
+Sensor model (eq. 8 without the noise, inverted): ``f_b = (y_a - b_a) / (1 + s_a)``,
+``w_ib_b = (y_g - b_g) / (1 + s_g)``; each sigma point corrects the readings with its own sensor
+errors, so their uncertainty reaches position, velocity and attitude through the integration.
+Unaided, nothing updates the filter: the sensor-error estimates stay where they started and
+their uncertainty grows into the rest, which is what an unobservable error should do.
+
+Reading noise as process noise. A reading's white noise of std ``sigma`` (per axis, at the
+output rate) enters each interval ``T`` through the trapezoid of its two bounding readings;
+summed over many intervals that is a random walk of density ``sigma sqrt(T)``: velocity
+``C(q) R_a C(q)^T T h`` (ECEF axes) and attitude ``R_g T h`` (body axes) over a step ``h``.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import numpy as np
+
+from .. import quaternion as quat
+from ..linalg import symmetrize
+from ..state import STATES_BY_IMU_ROLE
+from ..ukf import SigmaPointFilter
+from .common import ProcessNoise, StrapdownModel
+
+
+class InputModel(StrapdownModel):
+    """The 15- or 21-state error-state filter driven by the IMU readings (the module docstring)."""
+
+    imu_role = "input"
+    roles_states = STATES_BY_IMU_ROLE["input"]
+
+    def __init__(self, states: int = 21, attitude: str = "multiplicative", integrator: str = "second_order",
+                 noise: ProcessNoise | None = None) -> None:
+        super().__init__(states, attitude, integrator, noise)
+        self._scale_factors = "s_a" in self.layout
+        out = self.output_layout.error
+        # The output's error components that are this filter's own, in order (all but df_b, dw_ib_b).
+        own = self.multiplicative_layout.error
+        self._own_rows = np.r_[out.r_e.start:out.q_eb.stop, out.sensor_errors]
+        self._own_columns = np.r_[own.r_e.start:own.q_eb.stop, own.sensor_errors]
+
+    # --- the readings ------------------------------------------------------------------
+    def corrected(self, rows: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Readings ``y`` ``[accel, gyro]`` ``(..., 6)`` corrected by the sensor errors of states
+        ``rows``: ``(f_b, w_ib_b)`` ``(..., 3)`` each."""
+        s = self.layout.state
+        f_b, w_ib_b = y[..., :3] - rows[..., s.b_a], y[..., 3:] - rows[..., s.b_g]
+        if self._scale_factors:
+            f_b, w_ib_b = f_b / (1.0 + rows[..., s.s_a]), w_ib_b / (1.0 + rows[..., s.s_g])
+        return f_b, w_ib_b
+
+    def interval_readings(self, rows: np.ndarray, start: np.ndarray,
+                          end: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The raw readings ``start``, ``end`` ``(..., 6)`` at the interval's bounds, corrected."""
+        f0, w0 = self.corrected(rows, start)
+        f1, w1 = self.corrected(rows, end)
+        return f0, f1, w0, w1
+
+    def carry(self, x: np.ndarray, end: np.ndarray) -> None:
+        """The propagated state carries the reading that ended the interval."""
+        x[..., self.layout.state.reading] = end
+
+    # --- a step ------------------------------------------------------------------------
+    def reading_noise(self, x: np.ndarray, dt: float, imu_density: np.ndarray) -> np.ndarray:
+        """Process noise ``(..., m, m)`` over ``dt`` (s): the random walks and the readings' noise.
+
+        ``imu_density`` ``(..., 6, 6)``: the readings' covariance times their interval, ``R T``.
+        """
+        q = np.array(np.broadcast_to(self.process_noise(x, dt), x.shape[:-1] + (self.error_dim,) * 2))
+        c_eb = quat.to_dcm(x[..., self.layout.state.q_eb])
+        v, theta = self.layout.error.v_e, self.multiplicative_layout.error.q_eb
+        q[..., v, v] += dt * (c_eb @ imu_density[..., :3, :3] @ np.swapaxes(c_eb, -1, -2))
+        attitude = dt * imu_density[..., 3:, 3:]
+        if self.multiplicative:
+            q[..., theta, theta] += attitude
+        else:
+            # dq = 1/2 q o [0, dtheta]: the body-axis noise mapped onto the quaternion.
+            jac = 0.5 * quat.left_matrix(x[..., self.layout.state.q_eb])[..., :, 1:]
+            dq = self.layout.error.q_eb
+            q[..., dq, dq] += jac @ attitude @ np.swapaxes(jac, -1, -2)
+        return q
+
+    def advance(self, filt: SigmaPointFilter, x: np.ndarray, p: np.ndarray, dt: float, y: np.ndarray,
+                r: np.ndarray, use_reading: bool, substeps: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(x, P)`` at the reading's time, ``dt`` (s) after ``x``'s: the interval from the carried
+        reading to ``y`` (of covariance ``r``), in ``substeps`` equal steps with the readings
+        linear between; ``use_reading`` false (a saturated reading): the carried one held."""
+        s = self.layout.state
+        y_start = x[..., s.reading]
+        y_end = np.broadcast_to(y, y_start.shape) if use_reading else y_start
+        density = r * dt
+        h = dt / substeps
+        for j in range(substeps):
+            start = y_start + (y_end - y_start) * (j / substeps)
+            end = y_end if j == substeps - 1 else y_start + (y_end - y_start) * ((j + 1) / substeps)
+            x, p = filt.predict_errors(x, p, partial(self.propagate_errors, dt=h, start=start, end=end),
+                                       self.reading_noise(x, h, density))
+        x[..., s.reading_variance] = np.diagonal(r, 0, -2, -1)
+        return x, symmetrize(p)
+
+    # --- outputs -----------------------------------------------------------------------
+    def output_state(self, x: np.ndarray) -> np.ndarray:
+        """``[r_e, v_e, q_eb, f_b, w_ib_b, sensor errors]``: the carried reading, corrected."""
+        s = self.layout.state
+        f_b, w_ib_b = self.corrected(x, x[..., s.reading])
+        return np.concatenate((x[..., :s.q_eb.stop], f_b, w_ib_b, x[..., s.sensor_errors]), axis=-1)
+
+    def output_covariance(self, x: np.ndarray, p: np.ndarray, size: int | None = None) -> np.ndarray:
+        """The solution's covariance: the filter's, with ``df_b``, ``dw_ib_b`` of the corrected
+        reading, ``-(db + f ds) / (1 + s) - n / (1 + s)`` (``n`` the reading's noise, its carried
+        variance per axis), and their correlations with the rest."""
+        s, own, out = self.layout.state, self.multiplicative_layout.error, self.output_layout.error
+        m_out = self.output_layout.error_dim
+        size = m_out if size is None else size
+        jac = np.zeros(x.shape[:-1] + (m_out, own.sensor_errors.stop))
+        jac[..., self._own_rows, self._own_columns] = 1.0
+        f_b, w_ib_b = self.corrected(x, x[..., s.reading])
+        gain = np.ones(x.shape[:-1] + (6,))
+        if self._scale_factors:
+            gain = 1.0 / (1.0 + x[..., s.sensor_errors][..., :6])
+        rates = np.concatenate((f_b, w_ib_b), axis=-1)
+        axes = np.arange(3)
+        for rows, bias, scale, first in ((out.f_b, own.b_a, "s_a", 0), (out.w_ib_b, own.b_g, "s_g", 3)):
+            jac[..., rows.start + axes, bias.start + axes] = -gain[..., first:first + 3]
+            if self._scale_factors:
+                jac[..., rows.start + axes, own[scale].start + axes] = -(rates * gain)[..., first:first + 3]
+        jac = jac[..., :size, :]
+        cov = jac @ self.error_covariance(x, p) @ np.swapaxes(jac, -1, -2)
+        noise = x[..., s.reading_variance] * gain * gain
+        measured = np.arange(out.measured.start, min(out.measured.stop, size))
+        cov[..., measured, measured] += noise[..., measured - out.measured.start]
+        return symmetrize(cov)
+
