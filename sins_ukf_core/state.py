@@ -8,8 +8,8 @@ a state vector ``x``, ``layout.error.q_eb`` the slice of its error in an error v
 in the covariance. The slices are plain ``slice`` objects, precomputed: indexing with them costs
 what indexing with numbers does.
 
-The strapdown layouts (paper.md, "The 16-state filter"; "Real sensors and the 28-state filter"),
-``x`` of shape ``(..., n_x)``:
+The IMU-as-measurement layouts (the paper's 16- and 28-state filters), ``x`` of shape
+``(..., n_x)``:
 
 =======  =====  ===========  ===============================================  =====
 block    state  error (m.)   meaning                                          unit
@@ -25,11 +25,33 @@ b_a      22:25  21:24        accelerometer biases (28 states)                 m/
 b_g      25:28  24:27        gyro biases (28 states)                          rad/s
 =======  =====  ===========  ===============================================  =====
 
+The IMU-as-input layouts (15 and 21 error states; the scale factors only in 21, the biases and
+the carried blocks then 6 components later, as in the 28-state layout):
+
+=========  =====  ===========  ===============================================  =========
+block      state  error (m.)   meaning (21 states)                              unit
+=========  =====  ===========  ===============================================  =========
+r_e        0:3    0:3          position, ECEF                                   m
+v_e        3:6    3:6          velocity relative to the Earth, ECEF axes        m/s
+q_eb       6:10   6:9          attitude, body to ECEF (Hamilton, scalar first)  -
+s_a        10:13  9:12         accelerometer scale-factor errors                -
+s_g        13:16  12:15        gyro scale-factor errors                         -
+b_a        16:19  15:18        accelerometer biases                             m/s^2
+b_g        19:22  18:21        gyro biases                                      rad/s
+accel_b    22:25  -            last accelerometer reading, body axes (carried)  m/s^2
+gyro_b     25:28  -            last gyro reading, body axes (carried)           rad/s
+accel_var  28:31  -            its noise variance per axis (carried)            m^2/s^4
+gyro_var   31:34  -            its noise variance per axis (carried)            rad^2/s^2
+=========  =====  ===========  ===============================================  =========
+
 "error (m.)" is the ``multiplicative`` treatment's, where the attitude error is a rotation vector
-``dtheta_b`` of 3 components (``m = n_x - 1``); in the ``additive`` one the error coordinates
-are the state's own (``m = n_x``, the quaternion's 4 components). Groups name a run of
-consecutive blocks: ``measured`` (``f_b`` to ``w_ib_b``, what the IMU reads) and, for 28 states,
-``sensor_errors`` (``s_a`` to ``b_g``).
+``dtheta_b`` of 3 components; in the ``additive`` one the error coordinates are the state's own
+but for the carried blocks (the quaternion's 4 components). Carried blocks are not estimated:
+the input formulation's last reading, which starts its next interval, and its noise. Groups name
+a run of consecutive blocks: ``measured`` (``f_b`` to ``w_ib_b``, what the IMU reads),
+``sensor_errors`` (``s_a`` or ``b_a`` to ``b_g``), ``reading`` (``accel_b``, ``gyro_b``) and
+``reading_variance``. :func:`output_layout` is what the solution reports, the same for both
+formulations: ``[r_e, v_e, q_eb, f_b, w_ib_b]`` then the sensor errors.
 """
 
 from __future__ import annotations

@@ -93,7 +93,7 @@ class SigmaPointFilter:
         return self.predict_errors(x, p, through_states, q)
 
     def predict_errors(self, x: np.ndarray, p: np.ndarray, propagate_errors: PropagateErrors,
-                       q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                       q: np.ndarray, about_centre: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`predict` for a model that propagates sigma points in error coordinates.
 
         ``propagate_errors(x, offsets)`` takes the mean ``(..., n_x)`` and the sigma offsets
@@ -104,9 +104,15 @@ class SigmaPointFilter:
 
         The mean is taken in the tangent space at the central point (the USQUE
         construction), which is exact for a vector space and second-order accurate on
-        the rotation group.
+        the rotation group. ``about_centre``: the error-state filter's prediction instead: the
+        mean is the propagated central point itself (the nominal the model integrates) and the
+        covariance the points' second moment about it, which holds the weighted mean's offset
+        from it as spread rather than moving the estimate by it.
         """
         centre, offsets = propagate_errors(x, self.sigma_offsets(p))
+        if about_centre:
+            weighted = self.weights.cov[:, None] * offsets
+            return self.project(centre), np.swapaxes(offsets, -1, -2) @ weighted + q
         mean_offset = self.weights.mean @ offsets
         spread = offsets - mean_offset[..., None, :]
         # Not symmetrised here: Cholesky reads one triangle, and the update symmetrises.

@@ -191,7 +191,8 @@ class StrapdownModel:
             r_new, v_new, body = integrate.held_step(r_e, v_e, quat.rotate(q_eb, f0), w0, dt, self._cloud_gravity)
         else:
             phi, increments_b = integrate.body_increments(f0, f1, w0, w1, dt)
-            increments_e = quat.rotate(q_eb[..., None, :], increments_b)
+            # Rows of increments times C^T: both rotated by one product per point.
+            increments_e = increments_b @ np.swapaxes(quat.to_dcm(q_eb), -1, -2)
             r_new, v_new = integrate.second_order_translation(r_e, v_e, increments_e, dt, self._cloud_gravity)
             body = quat.exp(phi)
         # log is blind to the norm, so the RK4 factors need not be unit here.

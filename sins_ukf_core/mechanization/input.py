@@ -8,6 +8,15 @@ the sensor errors, 15 states ``[dr_e, dv_e, dtheta_b, db_a, db_g]`` or 21 with t
 estimated: their noise is process noise, and the state carries the last reading and its variance
 (the next interval starts from it; the solution reports it corrected).
 
+The estimate is the mechanization's own: each prediction keeps the propagated central sigma
+point (the nominal, integrated with the current sensor-error estimates) as the mean and takes
+the covariance about it (``SigmaPointFilter.predict_errors(about_centre=True)``), as an
+error-state filter does. The weighted mean of the points would move the estimate by their
+spread's nonlinearity instead: with a 1 % gyro scale-factor uncertainty at 8 rad/s the attitude
+spread reaches tens of degrees in seconds, and its weighted mean drifts from the nominal by a
+degree while nothing has been observed (measured: 0.59 deg after 10 s at 8 rad/s for 21 states,
+0.000 deg about the centre).
+
 Sensor model (eq. 8 without the noise, inverted): ``f_b = (y_a - b_a) / (1 + s_a)``,
 ``w_ib_b = (y_g - b_g) / (1 + s_g)``; each sigma point corrects the readings with its own sensor
 errors, so their uncertainty reaches position, velocity and attitude through the integration.
@@ -76,10 +85,16 @@ class InputModel(StrapdownModel):
 
         ``imu_density`` ``(..., 6, 6)``: the readings' covariance times their interval, ``R T``.
         """
-        q = np.array(np.broadcast_to(self.process_noise(x, dt), x.shape[:-1] + (self.error_dim,) * 2))
-        c_eb = quat.to_dcm(x[..., self.layout.state.q_eb])
+        q = self.process_noise(x, dt)
+        if not q.flags.writeable:  # the multiplicative batch's broadcast view
+            q = np.array(q)
         v, theta = self.layout.error.v_e, self.multiplicative_layout.error.q_eb
-        q[..., v, v] += dt * (c_eb @ imu_density[..., :3, :3] @ np.swapaxes(c_eb, -1, -2))
+        accel = imu_density[..., :3, :3]
+        if not _isotropic(accel):
+            # Body-axis noise seen in ECEF axes; an isotropic one is the same in any axes.
+            c_eb = quat.to_dcm(x[..., self.layout.state.q_eb])
+            accel = c_eb @ accel @ np.swapaxes(c_eb, -1, -2)
+        q[..., v, v] += dt * accel
         attitude = dt * imu_density[..., 3:, 3:]
         if self.multiplicative:
             q[..., theta, theta] += attitude
@@ -97,14 +112,17 @@ class InputModel(StrapdownModel):
         linear between; ``use_reading`` false (a saturated reading): the carried one held."""
         s = self.layout.state
         y_start = x[..., s.reading]
-        y_end = np.broadcast_to(y, y_start.shape) if use_reading else y_start
+        if not use_reading:
+            y_end = y_start
+        else:  # np.broadcast_to costs more than the arithmetic it saves on one filter
+            y_end = y if y.shape == y_start.shape else np.broadcast_to(y, y_start.shape)
         density = r * dt
         h = dt / substeps
         for j in range(substeps):
-            start = y_start + (y_end - y_start) * (j / substeps)
+            start = y_start if j == 0 else y_start + (y_end - y_start) * (j / substeps)
             end = y_end if j == substeps - 1 else y_start + (y_end - y_start) * ((j + 1) / substeps)
             x, p = filt.predict_errors(x, p, partial(self.propagate_errors, dt=h, start=start, end=end),
-                                       self.reading_noise(x, h, density))
+                                       self.reading_noise(x, h, density), about_centre=True)
         x[..., s.reading_variance] = np.diagonal(r, 0, -2, -1)
         return x, symmetrize(p)
 
@@ -141,3 +159,11 @@ class InputModel(StrapdownModel):
         cov[..., measured, measured] += noise[..., measured - out.measured.start]
         return symmetrize(cov)
 
+
+def _isotropic(block: np.ndarray) -> bool:
+    """Whether every matrix of a stack of 3x3 covariances is a multiple of the identity."""
+    if block.ndim == 2:
+        (a, b, c), (d, e, f), (g, h, i) = block.tolist()
+        return a == e == i and b == c == d == f == g == h == 0.0
+    diagonal = np.diagonal(block, 0, -2, -1)
+    return bool(np.all(diagonal == diagonal[..., :1]) and np.all(block == diagonal[..., :1, None] * np.eye(3)))

@@ -30,7 +30,8 @@ Increments of the linear readings (``a = w dt``, ``g = f dt`` at each end, body 
 - ``dv_b = int C_b0b(t) f dt = nu + dtheta x nu / 2 + (a0 x g1 + g0 x a1) / 12
   + dtheta x (dtheta x nu) / 6`` (rotation compensation, sculling, and the second-order
   rotation term that keeps a steady turn at 3rd-order local error), ``dtheta = (a0 + a1) / 2``,
-  ``nu = (g0 + g1) / 2``;
+  ``nu = (g0 + g1) / 2``; the sculling term is also ``(dtheta x dg - da x nu) / 12`` with
+  ``da = a1 - a0``, ``dg = g1 - g0``, and the coning term ``dtheta x da / 12``;
 - the specific force turns with the Earth during the interval: ``dv_e = (I - dt/2 [omega_ie x])
   C(q0) dv_b``;
 - position ``r1 = r0 + dt (v0 + v1) / 2 - dt^2 (a_e1 - a_e0) / 12``: the trapezoid, exact for
@@ -116,12 +117,11 @@ def held_step(r_e: np.ndarray, v_e: np.ndarray, f_e: np.ndarray, w0_ib_b: np.nda
     return r_e + dt * v_e, v_e + dv_e, rk4_body_factor(w0_ib_b, dt)
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a x b`` over the last axis (``np.cross`` costs several times this on small arrays)."""
-    return (a[..., _NEXT] * b[..., _AFTER_NEXT]) - (a[..., _AFTER_NEXT] * b[..., _NEXT])
-
-
-_NEXT, _AFTER_NEXT = [1, 2, 0], [2, 0, 1]
+_SKEW_FROM_VECTOR = np.zeros((3, 9))
+"""``[v x]`` flattened row-major is ``v @ _SKEW_FROM_VECTOR``."""
+for _row, _col, _component, _sign in ((0, 1, 2, -1), (0, 2, 1, 1), (1, 2, 0, -1),
+                                      (1, 0, 2, 1), (2, 0, 1, -1), (2, 1, 0, 1)):
+    _SKEW_FROM_VECTOR[_component, 3 * _row + _col] = _sign
 
 
 def body_increments(f0_b: np.ndarray, f1_b: np.ndarray, w0_ib_b: np.ndarray, w1_ib_b: np.ndarray,
@@ -131,21 +131,30 @@ def body_increments(f0_b: np.ndarray, f1_b: np.ndarray, w0_ib_b: np.ndarray, w1_
     Returns the rotation vector ``phi`` (rad) from the body at ``t0`` to the body at
     ``t0 + dt`` and, stacked ``(..., 2, 3)``, the velocity increment ``dv_b`` (m/s) and the change
     of the specific force over the interval seen in the start's axes (m/s^2), the module
-    docstring's formulas.
+    docstring's formulas. Written with ``dtheta``, ``nu`` and the differences ``da = a1 - a0``,
+    ``dg = g1 - g0``, in which the coning term is ``dtheta x da / 12`` and the sculling term
+    ``(dtheta x dg - da x nu) / 12``; every product with ``[dtheta x]`` is one matrix product.
     """
-    a0, a1 = w0_ib_b * dt, w1_ib_b * dt
-    g0, g1 = f0_b * dt, f1_b * dt
-    dtheta = 0.5 * (a0 + a1)
-    nu = 0.5 * (g0 + g1)
-    # One call for the four first-order cross products: a0 x a1, a0 x g1, g0 x a1, dtheta x nu.
-    crosses = _cross(np.stack((a0, a0, g0, dtheta), axis=-2), np.stack((a1, g1, a1, nu), axis=-2))
-    phi = dtheta + crosses[..., 0, :] * (1.0 / 12.0)
-    dtheta_x_nu = crosses[..., 3, :]
-    second = _cross(np.stack((dtheta, dtheta), axis=-2), np.stack((dtheta_x_nu, f1_b), axis=-2))
+    half = 0.5 * dt
+    dtheta = (w0_ib_b + w1_ib_b) * half
+    nu = (f0_b + f1_b) * half
+    delta_a = (w1_ib_b - w0_ib_b) * dt
+    skew = (dtheta @ _SKEW_FROM_VECTOR).reshape(dtheta.shape + (3,))
+    # [dtheta x] times the columns [da, nu, f1, f0] (filled in place: np.stack costs several
+    # times these four copies on arrays this small); then times its own nu column.
+    columns = np.empty(dtheta.shape + (4,))
+    columns[..., 0], columns[..., 1], columns[..., 2], columns[..., 3] = delta_a, nu, f1_b, f0_b
+    products = skew @ columns
+    skew_nu = products[..., 1:2]
+    twice = (skew @ skew_nu)[..., 0]
+    products = np.swapaxes(products, -1, -2)
+    phi = dtheta + products[..., 0, :] * (1.0 / 12.0)
+    # da x nu: da is the rates' change over the interval, nu the mean specific force.
+    a_x_nu = (delta_a @ _SKEW_FROM_VECTOR).reshape(delta_a.shape + (3,)) @ nu[..., None]
     out = np.empty(phi.shape[:-1] + (2, 3))
-    out[..., 0, :] = (nu + 0.5 * dtheta_x_nu + (crosses[..., 1, :] + crosses[..., 2, :]) * (1.0 / 12.0)
-                      + second[..., 0, :] * (1.0 / 6.0))
-    out[..., 1, :] = f1_b - f0_b + second[..., 1, :]
+    out[..., 0, :] = (nu + 0.5 * products[..., 1, :] + (dt / 12.0) * (products[..., 2, :] - products[..., 3, :])
+                      + twice * (1.0 / 6.0) - a_x_nu[..., 0] * (1.0 / 12.0))
+    out[..., 1, :] = f1_b - f0_b + products[..., 2, :]
     return phi, out
 
 
