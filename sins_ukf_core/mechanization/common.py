@@ -182,19 +182,23 @@ class StrapdownModel:
         s, theta_slice = self.layout.state, self.layout.error.q_eb
         # Every point's additive components; the attitude slot holds q_hat for all.
         rows = x[..., None, :] + offsets @ self._scatter
-        e = quat.exp(offsets[..., theta_slice])
-        # Unit by construction, so C(q_eb) f = C(q_hat) C(e) f needs no division by |q|^2.
-        q_eb = quat.multiply(x[..., None, s.q_eb], e)
         f0, f1, w0, w1 = self.interval_readings(rows, start[..., None, :], end[..., None, :])
         r_e, v_e = rows[..., s.r_e], rows[..., s.v_e]
         if self.integrator == "study":
+            e = quat.exp(offsets[..., theta_slice])
+            # Unit by construction, so C(q_eb) f = C(q_hat) C(e) f needs no division by |q|^2.
+            q_eb = quat.multiply(x[..., None, s.q_eb], e)
             r_new, v_new, body = integrate.held_step(r_e, v_e, quat.rotate(q_eb, f0), w0, dt, self._cloud_gravity)
         else:
             phi, increments_b = integrate.body_increments(f0, f1, w0, w1, dt)
+            # The attitude offsets' and the body rotations' exponentials in one call.
+            k = offsets.shape[-2]
+            both = quat.exp(np.concatenate((offsets[..., theta_slice], phi), axis=-2))
+            e, body = both[..., :k, :], both[..., k:, :]
+            q_eb = quat.multiply(x[..., None, s.q_eb], e)
             # Rows of increments times C^T: both rotated by one product per point.
             increments_e = increments_b @ np.swapaxes(quat.to_dcm(q_eb), -1, -2)
             r_new, v_new = integrate.second_order_translation(r_e, v_e, increments_e, dt, self._cloud_gravity)
-            body = quat.exp(phi)
         # log is blind to the norm, so the RK4 factors need not be unit here.
         theta = quat.log(quat.multiply(quat.conjugate(body[..., :1, :]), quat.multiply(e, body)))
         rows[..., s.r_e] = r_new
