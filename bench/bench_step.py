@@ -1,13 +1,16 @@
-"""Median time of one ``Estimator.step`` (16 and 28 states, both attitude treatments) and, in the
-same run, of filterpy's ``UnscentedKalmanFilter`` on the same 16-state model.
+"""Median time of one ``Estimator.step`` for both formulations and, in the same run, of filterpy's
+``UnscentedKalmanFilter`` on the paper's 16-state model.
 
     .venv/bin/python bench/bench_step.py [--steps 3000] [--repeats 5]
 
 The data: the paper's uniformly accelerated motion seen by an ideal ADIS16354 at 100 Hz. Each
 configuration is timed over ``--steps`` steps, ``--repeats`` times, interleaved so that machine
 noise hits all alike; the figure is the median over all steps, and the ratio is taken of medians
-from the same run. filterpy gets the same process model (``NavModel.propagate``, additive
-quaternion as in the paper, renormalised by its mean function), the same noise and weights.
+from the same run. The configurations: each formulation's default (``second_order``,
+multiplicative) at both state counts, beside the budget the mechanization issue set, and the
+paper's filter (``study`` integrator, additive quaternion). filterpy gets the paper's process
+model (``MeasurementModel.propagate``, additive quaternion, renormalised by its mean function),
+the same noise and weights.
 """
 
 from __future__ import annotations
@@ -25,6 +28,10 @@ from sins_ukf_core.sim.imu_profile import ImuProfile
 from sins_ukf_core.sim.trajectory import UniformAcceleration
 
 RATE_HZ = 100.0
+FILTERPY = "filterpy UKF, paper's 16 states"
+BUDGET_US = {"input, 15 states": 120.0, "input, 21 states (default)": 200.0, "measurement, 16 states": 150.0,
+             "measurement, 28 states": 300.0}
+"""The mechanization issue's budgets per step, us."""
 
 
 def make_data(steps: int):
@@ -54,10 +61,11 @@ def time_estimator(data, config: EstimatorConfig, steps: int) -> list[float]:
 def time_filterpy(data, config: EstimatorConfig, steps: int) -> list[float]:
     from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
-    reference = Estimator(config.replace(attitude="additive"))
+    reference = Estimator(config)
     model = reference.model
     dt = 1.0 / RATE_HZ
     q_eb, measured = model.layout.state.q_eb, model.layout.state.measured
+    held = np.zeros(6)  # the study integrator holds the rates: no offsets at the interval's ends
 
     def mean_with_unit_quaternion(sigmas, weights):
         x = weights @ sigmas
@@ -67,7 +75,7 @@ def time_filterpy(data, config: EstimatorConfig, steps: int) -> list[float]:
     dim = model.layout.state_dim
     points = MerweScaledSigmaPoints(dim, alpha=config.ukf_alpha, beta=config.ukf_beta, kappa=config.ukf_kappa)
     ukf = UnscentedKalmanFilter(dim_x=dim, dim_z=6, dt=dt, hx=lambda x: x[measured],
-                                fx=lambda x, dt: model.propagate(x, dt), points=points,
+                                fx=lambda x, dt: model.propagate(x, dt, held, held), points=points,
                                 x_mean_fn=mean_with_unit_quaternion)
     truth = data.truth
     reference.initialize(truth.t[0], truth.r_e[0], truth.v_e[0], truth.q_eb[0], data.accel_b[0],
@@ -94,26 +102,30 @@ def main() -> None:
     parser.add_argument("--filterpy-steps", type=int, default=300, help="filterpy is slow: fewer steps")
     args = parser.parse_args()
     data, start = make_data(args.steps)
+    paper = dict(imu_role="measurement", integrator="study", attitude="additive")
     configs = {
-        "16 states, multiplicative": EstimatorConfig(**start, states=16),
-        "16 states, additive (paper)": EstimatorConfig(**start, states=16, attitude="additive"),
-        "28 states, multiplicative (default)": EstimatorConfig(**start, states=28),
-        "28 states, additive (paper)": EstimatorConfig(**start, states=28, attitude="additive"),
+        "input, 15 states": EstimatorConfig(**start, imu_role="input", states=15),
+        "input, 21 states (default)": EstimatorConfig(**start, imu_role="input", states=21),
+        "measurement, 16 states": EstimatorConfig(**start, imu_role="measurement", states=16),
+        "measurement, 28 states": EstimatorConfig(**start, imu_role="measurement", states=28),
+        "paper's 16 states (study, additive)": EstimatorConfig(**start, states=16, **paper),
+        "paper's 28 states (study, additive)": EstimatorConfig(**start, states=28, **paper,
+                                                               sensor_errors_from_imu=True),
     }
-    samples: dict[str, list[float]] = {name: [] for name in [*configs, "filterpy UKF, 16 states"]}
+    samples: dict[str, list[float]] = {name: [] for name in [*configs, FILTERPY]}
     for _ in range(args.repeats):
         for name, config in configs.items():
             samples[name] += time_estimator(data, config, args.steps)
-        samples["filterpy UKF, 16 states"] += time_filterpy(data, configs["16 states, additive (paper)"],
-                                                           args.filterpy_steps)
+        paper_16 = configs["paper's 16 states (study, additive)"]
+        samples[FILTERPY] += time_filterpy(data, paper_16, args.filterpy_steps)
     medians = {name: float(np.median(values)) * 1e6 for name, values in samples.items()}
     print(f"median time per step, {args.repeats} interleaved repeats (us):")
     for name, value in medians.items():
-        print(f"  {name:40s} {value:9.1f}")
-    peer = medians["filterpy UKF, 16 states"]
-    for name in ("16 states, multiplicative", "16 states, additive (paper)"):
-        print(f"  filterpy / {name:29s} {peer / medians[name]:9.1f} x")
-
+        budget = f"(budget {BUDGET_US[name]:.0f})" if name in BUDGET_US else ""
+        print(f"  {name:40s} {value:9.1f} {budget}")
+    peer = medians[FILTERPY]
+    for name in configs:
+        print(f"  filterpy / {name:37s} {peer / medians[name]:9.1f} x")
 
 if __name__ == "__main__":
     main()

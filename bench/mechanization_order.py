@@ -52,8 +52,8 @@ def attitude_error_deg(q_true: np.ndarray, q_est: np.ndarray) -> float:
 
 def start_config(truth: Truth, extra: dict) -> EstimatorConfig:
     lat, lon, h = np.asarray(truth.lla[0])
-    return EstimatorConfig(initial_latitude_deg=float(np.degrees(lat)), initial_longitude_deg=float(np.degrees(lon)),
-                           initial_height_m=float(h), **extra)
+    return EstimatorConfig(initial_latitude_deg=float(np.degrees(lat)),
+                           initial_longitude_deg=float(np.degrees(lon)), initial_height_m=float(h), **extra)
 
 
 def run_filter(truth: Truth, extra: dict) -> tuple[Estimator, int]:
@@ -68,7 +68,8 @@ def run_filter(truth: Truth, extra: dict) -> tuple[Estimator, int]:
 
 def kernel_table(duration_s: float) -> list[str]:
     trajectory = Manoeuvring(duration_s=duration_s)
-    rows = ["| scheme | 100 Hz | 200 Hz | 400 Hz | ratio 100/200 | ratio 200/400 |", "|---|---|---|---|---|---|"]
+    rows = ["| scheme | 100 Hz | 200 Hz | 400 Hz | ratio 100/200 | ratio 200/400 |",
+            "|---|---|---|---|---|---|"]
     for scheme in SCHEMES:
         errors = []
         for rate in (100.0, 200.0, 400.0):
@@ -87,7 +88,8 @@ def kernel_table(duration_s: float) -> list[str]:
 
 def filter_table(duration_s: float) -> list[str]:
     trajectory = Manoeuvring(duration_s=duration_s)
-    rows = ["| filter | integrator | 100 Hz error (3 sigma) | 200 Hz error (3 sigma) | ratio |", "|---|---|---|---|---|"]
+    rows = ["| filter | integrator | 100 Hz error (3 sigma) | 200 Hz error (3 sigma) | ratio |",
+            "|---|---|---|---|---|"]
     for name, formulation in FORMULATIONS.items():
         for integrator in ("second_order", "study"):
             cells, errors = [], []
@@ -99,7 +101,8 @@ def filter_table(duration_s: float) -> list[str]:
                 errors.append(error)
                 cells.append(f"{1000 * error:.2f} mm ({3000 * np.sqrt(np.trace(s.cov_r_e)):.0f} mm)"
                              + (f", {refused} refused" if refused else ""))
-            rows.append(f"| {name} | {integrator} | " + " | ".join(cells) + f" | {ratio(errors[0], errors[1])} |")
+            rows.append(f"| {name} | {integrator} | " + " | ".join(cells)
+                        + f" | {ratio(errors[0], errors[1])} |")
     return rows
 
 

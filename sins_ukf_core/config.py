@@ -141,8 +141,8 @@ class EstimatorConfig(ParameterSet):
         if self.states not in allowed:
             others = "; ".join(f"imu_role {role} takes {' or '.join(map(str, counts))}"
                                for role, counts in STATES_BY_IMU_ROLE.items() if role != self.imu_role)
-            raise ConfigError(f"states: {self.states!r} is not a count of imu_role {self.imu_role!r}, which takes "
-                              f"{' or '.join(map(str, allowed))} ({others})")
+            raise ConfigError(f"states: {self.states!r} is not a count of imu_role {self.imu_role!r}, which "
+                              f"takes {' or '.join(map(str, allowed))} ({others})")
         substeps = self.max_gap_s / self.max_step_s
         if substeps > MAX_SUBSTEPS_PER_GAP:
             raise ConfigError(f"max_gap_s: {self.max_gap_s!r} with max_step_s {self.max_step_s!r} lets one "

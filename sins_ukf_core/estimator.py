@@ -44,7 +44,8 @@ class StepResult:
 
     ``status``: ``updated`` (the reading used in full: integrated by the input formulation,
     predicted and corrected by the measurement one), ``predicted`` (saturated reading: the last
-    good reading held, or prediction only), ``initialising`` (static levelling is collecting), ``initialised``,
+    good reading held, or prediction only), ``initialising`` (static levelling is collecting),
+    ``initialised``,
     ``reinitialised`` (after a gap longer than ``max_gap_s``) or ``rejected`` (``reason``
     in ``REJECTION_REASONS``; nothing changed).
     """

@@ -6,7 +6,7 @@ import pytest
 from sins_ukf_core import earth
 from sins_ukf_core import quaternion as quat
 from sins_ukf_core.config import ConfigError, EstimatorConfig
-from sins_ukf_core.constants import DEG, OMEGA_IE_RAD_S
+from sins_ukf_core.constants import DEG
 from sins_ukf_core.estimator import Estimator
 from sins_ukf_core.sim.imu import SimulatedImu
 from sins_ukf_core.sim.imu_profile import ImuProfile
@@ -15,11 +15,19 @@ from sins_ukf_core.state import strapdown_layout
 
 LAT_DEG, LON_DEG, H_M = 45.0, 10.0, 100.0
 START = {"initial_latitude_deg": LAT_DEG, "initial_longitude_deg": LON_DEG, "initial_height_m": H_M}
-# Noise-free data: the filter is told the readings are almost exact and the start is known.
+# Noise-free data: the filter is told the readings are almost exact, the sensors perfect (tiny
+# sensor-error priors and random walks) and the start known. Tight, so that the sigma-point cloud
+# stays where the motion is nearly linear and the estimate is the integration of the readings:
+# with the default sensor-error random walks the 28-state measurement filter's mean moves by
+# their spread's nonlinearity, nearly twice the integration error itself on the accelerated run
+# below (which is what the tests here measure).
 NOISE_FREE = START | {"accel_noise_std_m_s2": 1e-4, "gyro_noise_std_rad_s": 1e-6,
                       "initial_position_std_m": 1e-3, "initial_velocity_std_m_s": 1e-3,
                       "initial_attitude_std_deg": [1e-3] * 3, "initial_scale_factor_std": 1e-6,
-                      "initial_accel_bias_std_m_s2": 1e-5, "initial_gyro_bias_std_rad_s": 1e-7}
+                      "initial_accel_bias_std_m_s2": 1e-5, "initial_gyro_bias_std_rad_s": 1e-7,
+                      "scale_factor_random_walk_per_sqrt_s": 1e-9,
+                      "accel_bias_random_walk_m_s2_per_sqrt_s": 1e-7,
+                      "gyro_bias_random_walk_rad_s_per_sqrt_s": 1e-7}
 
 
 def start_at_truth(estimator, truth):
@@ -30,15 +38,18 @@ def attitude_error_rad(q_true, q_est):
     return np.linalg.norm(quat.log(quat.multiply(quat.conjugate(q_true), q_est)), axis=-1)
 
 
-@pytest.mark.parametrize(("states", "attitude", "integrator"), [
-    (16, "multiplicative", "second_order"), (16, "additive", "second_order"), (16, "multiplicative", "study"),
-    (16, "multiplicative", "rk4"), (28, "multiplicative", "second_order"), (28, "additive", "study"),
+@pytest.mark.parametrize(("imu_role", "states", "attitude", "integrator"), [
+    ("measurement", 16, "multiplicative", "second_order"), ("measurement", 16, "additive", "second_order"),
+    ("measurement", 16, "multiplicative", "study"), ("measurement", 16, "multiplicative", "rk4"),
+    ("measurement", 28, "multiplicative", "second_order"), ("measurement", 28, "additive", "study"),
+    ("input", 21, "multiplicative", "second_order"), ("input", 15, "additive", "study"),
 ])
-def test_stationary_noise_free_imu_keeps_position_within_centimetres(states, attitude, integrator):
+def test_stationary_noise_free_imu_keeps_position_within_centimetres(imu_role, states, attitude, integrator):
     dt, duration = 0.01, 60.0
     trajectory = stationary(LAT_DEG, LON_DEG, H_M, rpy0_deg=(5.0, -3.0, 40.0))
     truth = trajectory.truth(np.arange(0, duration + dt / 2, dt))
-    est = Estimator(EstimatorConfig(states=states, attitude=attitude, integrator=integrator, **NOISE_FREE))
+    est = Estimator(EstimatorConfig(imu_role=imu_role, states=states, attitude=attitude,
+                                    integrator=integrator, **NOISE_FREE))
     start_at_truth(est, truth)
     worst = 0.0
     for k in range(1, len(truth.t)):
@@ -61,52 +72,63 @@ def accelerated_truth():
     return dt, duration, trajectory.truth(np.arange(0, duration + dt / 2, dt))
 
 
-def run_noise_free(truth, **config):
+def run_noise_free(truth, vectors=False, **config):
+    """Final position (m), velocity (m/s) and attitude (rad) errors of a filter started at the truth
+    (the position and velocity errors as ECEF vectors with ``vectors``, else their norms)."""
     est = Estimator(EstimatorConfig(**NOISE_FREE, **config))
     start_at_truth(est, truth)
     for k in range(1, len(truth.t)):
         est.step(truth.t[k], truth.f_b[k], truth.w_ib_b[k])
     s = est.solution()
+    if vectors:
+        return s.r_e - truth.r_e[-1], s.v_e - truth.v_e[-1], float(attitude_error_rad(truth.q_eb[-1], s.q_eb))
     return (float(np.linalg.norm(s.r_e - truth.r_e[-1])), float(np.linalg.norm(s.v_e - truth.v_e[-1])),
             float(attitude_error_rad(truth.q_eb[-1], s.q_eb)))
 
 
+# The old default (the paper's formulation, 28 states) and the new one (the IMU as input, 21).
+FORMULATIONS = [("measurement", 28), ("input", 21)]
+
+
 @pytest.mark.parametrize("attitude", ["multiplicative", "additive"])
-def test_study_integrator_lags_by_the_euler_position_term(accelerated_truth, attitude):
+@pytest.mark.parametrize(("imu_role", "states"), FORMULATIONS)
+def test_study_integrator_lags_by_the_euler_position_term(accelerated_truth, imu_role, states, attitude):
     # Euler position under constant Earth-frame acceleration a: r_k = r0 + sum v_j dt misses
     # a dt^2 / 2 per step, so |e_r(T)| = |a| T dt / 2, while the velocity step is exact.
     dt, duration, truth = accelerated_truth
-    e_r, e_v, _ = run_noise_free(truth, attitude=attitude, integrator="study")
+    e_r, e_v, _ = run_noise_free(truth, imu_role=imu_role, states=states, attitude=attitude,
+                                 integrator="study")
     bound = 0.5 * np.linalg.norm(A_ENU) * duration * dt
     assert 0.97 * bound < e_r < 1.03 * bound
     assert e_v < 0.01
 
 
-@pytest.mark.parametrize("attitude", ["multiplicative", "additive"])
-def test_second_order_integrator_is_exact_but_for_the_earth_rate_hold(accelerated_truth, attitude):
-    # Exact for constant Earth-frame acceleration. What remains: the gyro state holds w_ib_b over
-    # a step, but its Earth-rate part C_be omega_ie turns at |w_eb| in body axes, an attitude
-    # error growing at omega_ie |w_eb| dt / 2 per second; through |f| it gives a position error
-    # |f| omega_ie |w_eb| dt T^3 / 12 (theta = c t, v = |f| c t^2 / 2, r = |f| c t^3 / 6, halved
-    # because the tilt turns with the body). Bounds below are twice those.
-    dt, duration, truth = accelerated_truth
-    e_r, _, e_att = run_noise_free(truth, attitude=attitude, integrator="second_order")
-    rate = OMEGA_IE_RAD_S * np.linalg.norm(W_EB_B) * dt / 2
-    f_max = np.linalg.norm(truth.f_b, axis=1).max()
-    assert e_att < 2 * rate * duration
-    assert e_r < 2 * f_max * rate * duration**3 / 6
+@pytest.mark.parametrize(("integrator", "imu_role", "states", "attitude"), [
+    ("second_order", "measurement", 28, "multiplicative"), ("second_order", "input", 21, "additive"),
+    ("rk4", "measurement", 28, "additive"), ("rk4", "input", 21, "multiplicative"),
+])
+def test_second_order_and_rk4_pay_only_the_linear_interpolation_of_the_readings(
+        accelerated_truth, integrator, imu_role, states, attitude):
+    """Both integrate each interval exactly but for taking the readings linear between samples.
 
-
-@pytest.mark.parametrize("attitude", ["multiplicative", "additive"])
-def test_rk4_pays_the_body_frame_hold_of_specific_force(accelerated_truth, attitude):
-    # RK4 integrates eq. 6 with f_b held in body axes over a step; the body turns at w while the
-    # Earth-frame specific force is steady, so each step misses C (w x f_b) dt / 2 of acceleration,
-    # a constant Earth-frame vector here: |e_v| = |w x f| T dt / 2, |e_r| = |w x f| T^2 dt / 4.
+    Here the Earth-frame specific force F is nearly steady (the acceleration is; Coriolis and
+    gravity change it by under 1 %) and the body turns at a constant rate w, so in body axes
+    f_b(t) = exp(-[w x] t) f_b(0): f'' = w x (w x f). Over one interval h the linear
+    interpolant misses int (f_lin - f) dt = h^3 f'' / 12 (the trapezoid's error), and the rest of
+    both schemes is exact to higher order in h (second_order's rotation vector is exact for a
+    constant rate; its velocity increment, expanded in a = w h, is h (f + [a x]^2 f / 12): the
+    same term). In ECEF axes that error, C_eb w x (w x f), is constant (C_eb w and F are), so it adds
+    up: e_v = T h^2 |w x (w x f)| / 12 along C_eb(0) w x (w x f_b(0)), and its integral
+    e_r = T^2 h^2 |w x (w x f)| / 24. Bounds 1 %: what this neglects, F's own change (Coriolis
+    grows to 0.09 m/s^2 at 600 m/s and gravity turns by 0.14 m/s^2 over the 9 km run, so w x F'
+    is ~0.3 % of w x (w x f)) and the next order in |w| h = 1e-3 (measured: rk4 within 0.12 %).
+    """
     dt, duration, truth = accelerated_truth
-    e_r, e_v, _ = run_noise_free(truth, attitude=attitude, integrator="rk4")
-    w_cross_f = np.linalg.norm(np.cross(W_EB_B, truth.f_b[0]))
-    assert 0.9 < e_v / (w_cross_f * duration * dt / 2) < 1.1
-    assert 0.9 < e_r / (w_cross_f * duration**2 * dt / 4) < 1.1
+    e_r, e_v, _ = run_noise_free(truth, imu_role=imu_role, states=states, attitude=attitude,
+                                 integrator=integrator, vectors=True)
+    w_x_w_x_f = quat.rotate(truth.q_eb[0], np.cross(W_EB_B, np.cross(W_EB_B, truth.f_b[0])))
+    np.testing.assert_allclose(e_v, duration * dt**2 / 12 * w_x_w_x_f, rtol=0.01)
+    np.testing.assert_allclose(e_r, duration**2 * dt**2 / 24 * w_x_w_x_f, rtol=0.01)
 
 
 def profile_config(profile, rate_hz, **extra):
@@ -116,25 +138,34 @@ def profile_config(profile, rate_hz, **extra):
                            initial_attitude_std_deg=[0.2, 0.2, 0.5], **extra)
 
 
-def perturbed_start(est, truth, rng):
-    """Start from truth plus an error drawn from the filter's own initial covariance."""
+def perturbed_start(est, data, rng):
+    """Start from truth plus an error drawn from the filter's own initial covariance.
+
+    The measurement formulation estimates the rates: they start at the truth plus their error.
+    The input one integrates the readings: its first interval starts at the first reading.
+    """
+    truth = data.truth
     std = est.default_std()
     err = rng.normal(size=std.shape) * std
     e = est.model.multiplicative_layout.error
+    if "f_b" in e:
+        f_b, w_ib_b = truth.f_b[0] + err[e.f_b], truth.w_ib_b[0] + err[e.w_ib_b]
+    else:
+        f_b, w_ib_b = data.accel_b[0], data.gyro_b[0]
     est.initialize(truth.t[0], truth.r_e[0] + err[e.r_e], truth.v_e[0] + err[e.v_e],
-                   quat.multiply(truth.q_eb[0], quat.exp(err[e.q_eb])), truth.f_b[0] + err[e.f_b],
-                   truth.w_ib_b[0] + err[e.w_ib_b])
+                   quat.multiply(truth.q_eb[0], quat.exp(err[e.q_eb])), f_b, w_ib_b)
 
 
 @pytest.mark.parametrize("attitude", ["multiplicative", "additive"])
-def test_noisy_truth_inside_three_sigma_in_97_percent_of_epochs(attitude):
+@pytest.mark.parametrize(("imu_role", "states"), FORMULATIONS)
+def test_noisy_truth_inside_three_sigma_in_97_percent_of_epochs(imu_role, states, attitude):
     rate, duration = 100.0, 60.0
     profile = ImuProfile()
     trajectory = UniformAcceleration(LAT_DEG, LON_DEG, H_M, w_eb_b_rad_s=(0.0, 0.0, 0.02),
                                      duration_s=duration)
     data = SimulatedImu(profile, mode="ideal", seed=11).generate(trajectory, duration, output_rate_hz=rate)
-    est = Estimator(profile_config(profile, rate, attitude=attitude))
-    perturbed_start(est, data.truth, np.random.default_rng(5))
+    est = Estimator(profile_config(profile, rate, imu_role=imu_role, states=states, attitude=attitude))
+    perturbed_start(est, data, np.random.default_rng(5))
     inside = []
     for k in range(1, len(data.t)):
         est.step(data.t[k], data.accel_b[k], data.gyro_b[k])
@@ -148,7 +179,8 @@ def test_noisy_truth_inside_three_sigma_in_97_percent_of_epochs(attitude):
 
 @pytest.mark.parametrize("attitude", ["multiplicative", "additive"])
 def test_28_states_keep_sensor_errors_within_three_sigma_and_levelling_recovers_gyro_bias(attitude):
-    """On the manoeuvring trajectory with eq. 7 sensors.
+    """On the manoeuvring trajectory with eq. 7 sensors, the paper's 28-state filter (the IMU
+    readings as measurements, and their update moves the sensor-error estimates too).
 
     Without aiding (no position or velocity measurement) nothing separates a bias from the
     specific-force or rate state: only their sum is measured. So the scale factors and
@@ -168,7 +200,8 @@ def test_28_states_keep_sensor_errors_within_three_sigma_and_levelling_recovers_
     data = SimulatedImu(profile, mode="real", seed=3).generate(trajectory, trajectory.duration_s,
                                                                 output_rate_hz=rate)
     levelling = 1000  # 10 s of the 20 s rest
-    config = profile_config(profile, rate, states=28, attitude=attitude, init_mode="static_levelling",
+    config = profile_config(profile, rate, imu_role="measurement", states=28, sensor_errors_from_imu=True,
+                            attitude=attitude, init_mode="static_levelling",
                             levelling_samples=levelling,
                             initial_scale_factor_std=profile.accel_scale_factor_std,
                             initial_accel_bias_std_m_s2=profile.accel_turn_on_bias_std_m_s2,
@@ -313,7 +346,15 @@ def test_config_errors_name_the_parameter():
         EstimatorConfig.from_dict({"attitude": "euler"})
     with pytest.raises(ConfigError, match="initial_rpy_deg"):
         EstimatorConfig.from_dict({"initial_rpy_deg": [0.0, 1.0]})
-    assert EstimatorConfig.from_dict({"states": 28, "max_gap_s": 2}).max_gap_s == 2.0
+    config = EstimatorConfig.from_dict({"imu_role": "measurement", "states": 28, "max_gap_s": 2})
+    assert config.max_gap_s == 2.0
+    # A count belongs to a formulation: the message says which counts each one takes.
+    with pytest.raises(ConfigError, match=r"states: 28 .*'input'.*15 or 21.*measurement takes 16 or 28"):
+        EstimatorConfig.from_dict({"states": 28})
+    with pytest.raises(ConfigError, match=r"states: 15 .*'measurement'"):
+        EstimatorConfig.from_dict({"imu_role": "measurement", "states": 15})
+    with pytest.raises(ConfigError, match="imu_role"):
+        EstimatorConfig.from_dict({"imu_role": "output"})
     # Each in range, together too costly: one gap would take 360 000 sub-steps.
     with pytest.raises(ConfigError, match=r"max_gap_s.*max_step_s"):
         EstimatorConfig.from_dict({"max_gap_s": 3600.0, "max_step_s": 0.01})
@@ -321,12 +362,15 @@ def test_config_errors_name_the_parameter():
 
 # Regressions found by test/test_fuzz_estimator.py.
 
-def test_a_saturated_reading_after_a_long_gap_does_not_restart_the_filter():
-    est, f_b, w_b = started_estimator()
+@pytest.mark.parametrize(("imu_role", "states"), FORMULATIONS)
+def test_a_saturated_reading_after_a_long_gap_does_not_restart_the_filter(imu_role, states):
+    est, f_b, w_b = started_estimator(imu_role=imu_role, states=states)
     assert est.step(3.0, [0.0, 0.0, 3.5e11], w_b).status == "initialising"
     assert est.counters["saturated"] == 1 and est.counters["reinitialised"] == 0
     assert est.step(3.01, f_b, w_b).status == "reinitialised"
-    assert np.abs(est.x[est.model.layout.state.f_b] - f_b).max() < 1e-12
+    # The restart takes the good reading (the specific-force state, or the reading the input
+    # formulation carries, corrected by zero sensor errors), not the saturated one.
+    assert np.abs(est.solution().f_b - f_b).max() < 1e-12
     assert np.linalg.eigvalsh(est.p).min() > 0
 
 
@@ -337,13 +381,17 @@ def test_additive_covariance_is_exactly_symmetric_after_a_restart():
 
 
 @pytest.mark.parametrize("attitude", ["multiplicative", "additive"])
-def test_attitude_covariance_keeps_its_size_when_nothing_informs_it(attitude):
+@pytest.mark.parametrize(("imu_role", "states"), [("measurement", 16), ("input", 15)])
+def test_attitude_covariance_keeps_its_size_when_nothing_informs_it(imu_role, states, attitude):
     # Regression: the additive treatment renormalised every sigma point, which projected the
     # cloud onto the unit sphere and shrank a 10 deg attitude sigma to 1 deg in 10 s of a
     # stationary IMU. Now only the mean is projected. Nothing observes the attitude here and
     # the gyro noise adds to it, so sigma must not fall (and grows only by the gyro noise).
-    est, f_b, w_b = started_estimator(states=16, attitude=attitude, initial_attitude_std_deg=[10.0] * 3,
-                                      gyro_noise_std_rad_s=1e-4)
+    # The input formulation's gyro bias would grow it too (0.01 rad/s by default): a tiny prior
+    # keeps the check on the cloud's projection.
+    est, f_b, w_b = started_estimator(imu_role=imu_role, states=states, attitude=attitude,
+                                      initial_attitude_std_deg=[10.0] * 3, gyro_noise_std_rad_s=1e-4,
+                                      initial_gyro_bias_std_rad_s=1e-7)
     theta = est.model.multiplicative_layout.error.q_eb
     start = np.sqrt(np.diag(est.solution().covariance)[theta])
     for k in range(1000):
@@ -366,16 +414,20 @@ def test_a_reading_claiming_impossible_precision_is_refused():
         EstimatorConfig.from_dict({"gyro_noise_std_rad_s": 1e-12})
 
 
+# Distinct stds per block (the config's initial_* and noise values).
+DISTINCT_STDS = {"initial_position_std_m": 2.0, "initial_velocity_std_m_s": 3.0,
+                 "initial_attitude_std_deg": [4.0, 5.0, 6.0], "accel_noise_std_m_s2": 0.07,
+                 "gyro_noise_std_rad_s": 0.08, "initial_scale_factor_std": 0.09,
+                 "initial_accel_bias_std_m_s2": 0.11, "initial_gyro_bias_std_rad_s": 0.12}
+
+
 @pytest.mark.parametrize("states", [16, 28])
 @pytest.mark.parametrize("attitude", ["multiplicative", "additive"])
 def test_each_block_goes_in_and_comes_out_where_the_layout_says(states, attitude):
     # Distinct values per block: a wrong slice anywhere (initialize, default_std, the solution's
     # accessors and covariance blocks) mixes two of them and fails here.
-    est = Estimator(EstimatorConfig(**START, states=states, attitude=attitude, initial_position_std_m=2.0,
-                                    initial_velocity_std_m_s=3.0, initial_attitude_std_deg=[4.0, 5.0, 6.0],
-                                    accel_noise_std_m_s2=0.07, gyro_noise_std_rad_s=0.08,
-                                    initial_scale_factor_std=0.09, initial_accel_bias_std_m_s2=0.11,
-                                    initial_gyro_bias_std_rad_s=0.12))
+    est = Estimator(EstimatorConfig(**START, imu_role="measurement", states=states, attitude=attitude,
+                                    **DISTINCT_STDS))
     r_e = earth.geodetic_to_ecef(0.7, 0.2, 100.0)
     v_e, f_b, w_ib_b = np.array([1.0, 2.0, 3.0]), np.array([0.1, 0.2, 9.8]), np.array([0.01, 0.02, 0.03])
     q_eb = quat.exp(np.array([0.3, -0.2, 0.5]))
@@ -400,3 +452,47 @@ def test_each_block_goes_in_and_comes_out_where_the_layout_says(states, attitude
     np.testing.assert_allclose(np.diag(s.cov_v_e), 9.0, rtol=1e-12)
     np.testing.assert_allclose(np.trace(s.cov_theta_e), np.sum(expected["q_eb"]), rtol=1e-12)
     np.testing.assert_allclose(np.diag(s.cov_twist_b)[3:], 0.08**2, rtol=1e-6)
+
+
+@pytest.mark.parametrize("states", [15, 21])
+@pytest.mark.parametrize("attitude", ["multiplicative", "additive"])
+def test_each_block_goes_in_and_comes_out_where_the_layout_says_with_the_imu_as_input(states, attitude):
+    # The same for the IMU-as-input filters, whose solution reports the carried reading corrected
+    # by the sensor-error estimates (eq. 8 inverted: f = (y_a - b_a) / (1 + s_a)) as f_b, w_ib_b,
+    # with the variance of that correction: for one axis
+    # (sigma_b^2 + f^2 sigma_s^2 + sigma_noise^2) / (1 + s)^2 (the partials of f in b, s and y).
+    est = Estimator(EstimatorConfig(**START, imu_role="input", states=states, attitude=attitude,
+                                    **DISTINCT_STDS))
+    r_e = earth.geodetic_to_ecef(0.7, 0.2, 100.0)
+    v_e, accel, gyro = np.array([1.0, 2.0, 3.0]), np.array([0.1, 0.2, 9.8]), np.array([0.01, 0.02, 0.03])
+    q_eb = quat.exp(np.array([0.3, -0.2, 0.5]))
+    names = ("s_a", "s_g", "b_a", "b_g") if states == 21 else ("b_a", "b_g")
+    sensor_errors = np.arange(1.0, 1.0 + 3 * len(names)) * 1e-3
+    value = dict(zip(names, sensor_errors.reshape(-1, 3), strict=True))
+    est.initialize(5.0, r_e, v_e, q_eb, accel, gyro, sensor_errors)
+    state = est.model.layout.state
+    np.testing.assert_array_equal(est.x[state.reading], np.concatenate((accel, gyro)))
+    np.testing.assert_array_equal(est.x[state.reading_variance], [0.07**2] * 3 + [0.08**2] * 3)
+    for name in names:
+        np.testing.assert_array_equal(est.x[state[name]], value[name])
+    s_a, s_g = value.get("s_a", np.zeros(3)), value.get("s_g", np.zeros(3))
+    f_b, w_ib_b = (accel - value["b_a"]) / (1.0 + s_a), (gyro - value["b_g"]) / (1.0 + s_g)
+    s = est.solution()
+    for name, expected_value in (("r_e", r_e), ("v_e", v_e), ("q_eb", q_eb)):
+        np.testing.assert_array_equal(getattr(s, name), expected_value)
+    np.testing.assert_allclose(s.f_b, f_b, rtol=1e-15)
+    np.testing.assert_allclose(s.w_ib_b, w_ib_b, rtol=1e-15)
+    np.testing.assert_array_equal(s.sensor_errors, sensor_errors)
+    scale_std = 0.09 if states == 21 else 0.0
+    expected = {"r_e": 4.0, "v_e": 9.0, "q_eb": (np.array([4.0, 5.0, 6.0]) * DEG) ** 2,
+                "f_b": (0.11**2 + (f_b * scale_std) ** 2 + 0.07**2) / (1.0 + s_a) ** 2,
+                "w_ib_b": (0.12**2 + (w_ib_b * scale_std) ** 2 + 0.08**2) / (1.0 + s_g) ** 2,
+                "s_a": 0.09**2, "s_g": 0.09**2, "b_a": 0.11**2, "b_g": 0.12**2}
+    variances = np.diag(s.covariance)
+    error = est.model.output_layout.error
+    assert [b.name for b in est.model.output_layout.blocks] == ["r_e", "v_e", "q_eb", "f_b", "w_ib_b", *names]
+    for block in est.model.output_layout.blocks:
+        np.testing.assert_allclose(variances[error[block.name]], expected[block.name], rtol=1e-12)
+    np.testing.assert_allclose(np.diag(s.cov_r_e), 4.0, rtol=1e-12)
+    np.testing.assert_allclose(np.trace(s.cov_theta_e), np.sum(expected["q_eb"]), rtol=1e-12)
+    np.testing.assert_allclose(np.diag(s.cov_twist_b)[3:], expected["w_ib_b"], rtol=1e-6)

@@ -96,3 +96,43 @@ def test_a_covariance_repair_is_counted_by_the_filter():
     ukf = vector_space(6)
     ukf.sigma_offsets(bad)
     assert ukf.repairs == 1
+
+
+def test_consider_update_leaves_the_consider_states_alone_and_is_schmidts_kalman_update():
+    # A linear problem, so that the Schmidt-Kalman filter is written out here by hand: states
+    # 0:3 are updated, 3:5 are consider states. Its gain is the Kalman gain with the consider
+    # rows zeroed, and since that gain is not optimal the covariance needs the Joseph form,
+    # which holds for any gain.
+    rng = np.random.default_rng(7)
+    n, m = 5, 3
+    consider = slice(3, 5)
+    h = rng.normal(size=(m, n))
+    x, p = rng.normal(size=n), random_spd(rng, n)
+    r = random_spd(rng, m)
+    y = rng.normal(size=m)
+    s = h @ p @ h.T + r
+    k = p @ h.T @ np.linalg.inv(s)
+    k[consider] = 0.0
+    x_schmidt = x + k @ (y - h @ x)
+    i_kh = np.eye(n) - k @ h
+    p_schmidt = i_kh @ p @ i_kh.T + k @ r @ k.T
+    ukf = vector_space(n)
+    x_c, p_c, s_c = ukf.update_unscented(x, p, y, lambda points: points @ h.T, r, consider=consider)
+    # The consider block's estimate and covariance: the very same numbers.
+    np.testing.assert_array_equal(x_c[consider], x[consider])
+    np.testing.assert_array_equal(p_c[consider, consider], p[consider, consider])
+    np.testing.assert_allclose(x_c, x_schmidt, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(p_c, p_schmidt, rtol=1e-8, atol=1e-8)
+    np.testing.assert_allclose(s_c, s, rtol=1e-8)
+    # The updated block is the standard update's marginal: the consider states still inform it
+    # through their correlations, only they are not moved.
+    x_std, p_std, _ = ukf.update_unscented(x, p, y, lambda points: points @ h.T, r)
+    updated = slice(0, 3)
+    np.testing.assert_allclose(x_c[updated], x_std[updated], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(p_c[updated, updated], p_std[updated, updated], rtol=1e-12, atol=1e-12)
+    # Symmetric and positive definite; and never more confident than the full update, which
+    # uses the measurement for the consider states too.
+    np.testing.assert_array_equal(p_c, p_c.T)
+    assert np.linalg.eigvalsh(p_c).min() > 0
+    assert np.linalg.eigvalsh(p_c - p_std).min() > -1e-12
+    assert np.all(np.diag(p_std)[consider] < np.diag(p)[consider])  # what the full update would take

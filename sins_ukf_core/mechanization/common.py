@@ -149,8 +149,8 @@ class StrapdownModel:
         """
         s = self.layout.state
         f0, f1, w0, w1 = self.interval_readings(x, start, end)
-        r_new, v_new, q_new = integrate.integrate(self.integrator, x[..., s.r_e], x[..., s.v_e], x[..., s.q_eb],
-                                                  f0, f1, w0, w1, dt, gravity)
+        r_new, v_new, q_new = integrate.integrate(self.integrator, x[..., s.r_e], x[..., s.v_e],
+                                                  x[..., s.q_eb], f0, f1, w0, w1, dt, gravity)
         # r_e, v_e, q_eb lead the state in this order (state.py).
         out = np.concatenate((r_new, v_new, q_new, x[..., s.q_eb.stop:]), axis=-1)
         self.carry(out, end)
@@ -188,7 +188,8 @@ class StrapdownModel:
             e = quat.exp(offsets[..., theta_slice])
             # Unit by construction, so C(q_eb) f = C(q_hat) C(e) f needs no division by |q|^2.
             q_eb = quat.multiply(x[..., None, s.q_eb], e)
-            r_new, v_new, body = integrate.held_step(r_e, v_e, quat.rotate(q_eb, f0), w0, dt, self._cloud_gravity)
+            f_e = quat.rotate(q_eb, f0)
+            r_new, v_new, body = integrate.held_step(r_e, v_e, f_e, w0, dt, self._cloud_gravity)
         else:
             phi, increments_b = integrate.body_increments(f0, f1, w0, w1, dt)
             # The attitude offsets' and the body rotations' exponentials in one call.

@@ -166,4 +166,5 @@ def _isotropic(block: np.ndarray) -> bool:
         (a, b, c), (d, e, f), (g, h, i) = block.tolist()
         return a == e == i and b == c == d == f == g == h == 0.0
     diagonal = np.diagonal(block, 0, -2, -1)
-    return bool(np.all(diagonal == diagonal[..., :1]) and np.all(block == diagonal[..., :1, None] * np.eye(3)))
+    multiple = diagonal[..., :1, None] * np.eye(3)
+    return bool(np.all(diagonal == diagonal[..., :1]) and np.all(block == multiple))

@@ -152,8 +152,8 @@ def body_increments(f0_b: np.ndarray, f1_b: np.ndarray, w0_ib_b: np.ndarray, w1_
     # da x nu: da is the rates' change over the interval, nu the mean specific force.
     a_x_nu = (delta_a @ _SKEW_FROM_VECTOR).reshape(delta_a.shape + (3,)) @ nu[..., None]
     out = np.empty(phi.shape[:-1] + (2, 3))
-    out[..., 0, :] = (nu + 0.5 * products[..., 1, :] + (dt / 12.0) * (products[..., 2, :] - products[..., 3, :])
-                      + twice * (1.0 / 6.0) - a_x_nu[..., 0] * (1.0 / 12.0))
+    sculling = (dt / 12.0) * (products[..., 2, :] - products[..., 3, :]) - a_x_nu[..., 0] * (1.0 / 12.0)
+    out[..., 0, :] = nu + 0.5 * products[..., 1, :] + sculling + twice * (1.0 / 6.0)
     out[..., 1, :] = f1_b - f0_b + products[..., 2, :]
     return phi, out
 
@@ -171,7 +171,9 @@ def second_order_translation(r_e: np.ndarray, v_e: np.ndarray, increments_e: np.
     # which is dt/4 of the Coriolis map (-2 omega_ie x).
     dv_e = dv_e + (0.25 * dt) * earth.coriolis_ecef(dv_e)
     g_mid = gravity(r_e + (0.5 * dt) * v_e)
-    v_mid = v_e + 0.5 * (dv_e + dt * g_mid)
+    # The velocity at the interval's middle, Coriolis's own half step included (without it the
+    # Coriolis term is first order: (2 omega_ie)^2 |v| dt^2 / 2 per step).
+    v_mid = v_e + 0.5 * (dv_e + dt * (g_mid + earth.coriolis_ecef(v_e)))
     v_new = v_e + dv_e + dt * (g_mid + earth.coriolis_ecef(v_mid))
     r_new = r_e + (0.5 * dt) * (v_e + v_new) - (dt * dt / 12.0) * increments_e[..., 1, :]
     return r_new, v_new
