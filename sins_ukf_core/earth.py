@@ -100,12 +100,13 @@ def gravity_ecef(r_e: np.ndarray) -> np.ndarray:
     return -gamma[..., None] * up
 
 
-_CORIOLIS_T = 2.0 * OMEGA_IE_RAD_S * np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+CORIOLIS_MATRIX_T = 2.0 * OMEGA_IE_RAD_S * np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+"""The Coriolis map in row form: ``coriolis_ecef(v_e) = v_e @ CORIOLIS_MATRIX_T`` (1/s)."""
 
 
 def coriolis_ecef(v_e: np.ndarray) -> np.ndarray:
     """Coriolis acceleration ``-2 omega_ie^e x v_e`` (m/s^2) of an ECEF velocity ``(..., 3)`` (m/s)."""
-    return np.asarray(v_e, dtype=float) @ _CORIOLIS_T
+    return np.asarray(v_e, dtype=float) @ CORIOLIS_MATRIX_T
 
 
 
@@ -132,13 +133,21 @@ class LinearisedGravity:
 
     def __call__(self, r_e: np.ndarray) -> np.ndarray:
         """Gravity ``(..., k, 3)`` at ECEF points ``(..., k, 3)`` (m), near the first one along ``k``."""
-        centre = r_e[..., 0, :]
+        self.refer_to(r_e[..., 0, :])
+        return r_e @ self._gradient_t + self._offset
+
+    def refer_to(self, centre: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The linear model about to be used near ``centre`` ``(..., 3)`` (moved there if it was
+        farther than ``refresh_m``): its reference point ``(..., 1, 3)`` (m), the gravity there
+        ``(..., 1, 3)`` (m/s^2) and the gradient as rows, ``g(r) = g_ref + (r - r_ref) G``
+        ``(..., 3, 3)`` (1/s^2). The arrays are replaced, never changed, when the reference moves."""
         if (self._reference is None or self._reference.shape != centre.shape
                 or np.abs(centre - self._reference).max() > self.refresh_m):
             g = gravity_ecef(centre[..., None, :] + self._STENCIL_M)
             self._reference = centre.copy()
+            self._gravity_at_reference = g[..., :1, :]
             self._gradient_t = (g[..., 1:, :] - g[..., :1, :]) / self._STEP_M
             # g(r) = g_ref + (r - r_ref) G as r G + offset: one product per call. The two terms
             # are ~20 m/s^2 each, so the cancellation costs ~1e-15 m/s^2.
             self._offset = g[..., :1, :] - centre[..., None, :] @ self._gradient_t
-        return r_e @ self._gradient_t + self._offset
+        return self._reference[..., None, :], self._gravity_at_reference, self._gradient_t

@@ -282,20 +282,23 @@ def test_the_input_model_reads_and_writes_each_block_by_its_name(states, attitud
     np.testing.assert_allclose(moved[s.r_e], v["r_e"] + 0.01 * v["v_e"], rtol=0, atol=1e-3)
     check_process_noise_by_block(model, x)
     # The readings' noise, R T per axis, is a random walk of velocity (ECEF axes) and attitude
-    # (body axes): a body-axis accelerometer noise that is not isotropic turns with C_eb.
-    density = np.diag([1.0, 2.0, 3.0, 4.0, 5.0, 6.0]) * 1e-6
-    dt = 0.01
-    added = model.reading_noise(x, dt, density) - model.process_noise(x, dt)
-    error = model.multiplicative_layout.error
-    if attitude == "additive":
-        added = model.error_covariance(x, added, size=error.q_eb.stop)
-    c_eb = quat.to_dcm(v["q_eb"])
-    # The process noise subtracted above is ~1e-4 (0.2^2 dt): its rounding, ~1e-20, stays in the
-    # difference (and in the additive treatment goes through the quaternion and back).
-    np.testing.assert_allclose(added[error.v_e, error.v_e], dt * c_eb @ density[:3, :3] @ c_eb.T, rtol=1e-12,
-                               atol=1e-19)
-    np.testing.assert_allclose(added[error.q_eb, error.q_eb], dt * density[3:, 3:], rtol=1e-9, atol=1e-19)
-    assert np.abs(added[error.r_e]).max() == 0.0
+    # (body axes): a body-axis accelerometer noise that is not isotropic turns with C_eb; an
+    # isotropic one (the configured noise; one filter, multiplicative: a cached pattern) does not.
+    dt, interval = 0.01, 0.005
+    for r in (np.diag([1.0, 2.0, 3.0, 4.0, 5.0, 6.0]) * 2e-4, np.diag([3.0, 3.0, 3.0, 4.0, 5.0, 6.0]) * 2e-4):
+        density = r * interval
+        for _ in range(2):  # the second call of the same covariance is the cached one
+            added = model.reading_noise(x, dt, r, interval) - model.process_noise(x, dt)
+        error = model.multiplicative_layout.error
+        if attitude == "additive":
+            added = model.error_covariance(x, added, size=error.q_eb.stop)
+        c_eb = quat.to_dcm(v["q_eb"])
+        # The process noise subtracted above is ~1e-4 (0.2^2 dt): its rounding, ~1e-20, stays in the
+        # difference (and in the additive treatment goes through the quaternion and back).
+        np.testing.assert_allclose(added[error.v_e, error.v_e], dt * c_eb @ density[:3, :3] @ c_eb.T,
+                                   rtol=1e-12, atol=1e-19)
+        np.testing.assert_allclose(added[error.q_eb, error.q_eb], dt * density[3:, 3:], rtol=1e-9, atol=1e-19)
+        assert np.abs(added[error.r_e]).max() == 0.0
 
 
 @pytest.mark.parametrize("states", STATE_SIZES)

@@ -57,6 +57,8 @@ class InputModel(StrapdownModel):
         own = self.multiplicative_layout.error
         self._own_rows = np.r_[out.r_e.start:out.q_eb.stop, out.sensor_errors]
         self._own_columns = np.r_[own.r_e.start:own.q_eb.stop, own.sensor_errors]
+        self._pattern_of: np.ndarray | None = None  # the covariance _pattern was made from
+        self._pattern: np.ndarray | None = None
 
     # --- the readings ------------------------------------------------------------------
     def corrected(self, rows: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -80,22 +82,32 @@ class InputModel(StrapdownModel):
         x[..., self.layout.state.reading] = end
 
     # --- a step ------------------------------------------------------------------------
-    def reading_noise(self, x: np.ndarray, dt: float, imu_density: np.ndarray) -> np.ndarray:
+    def reading_noise(self, x: np.ndarray, dt: float, r: np.ndarray, interval_s: float) -> np.ndarray:
         """Process noise ``(..., m, m)`` over ``dt`` (s): the random walks and the readings' noise.
 
-        ``imu_density`` ``(..., 6, 6)``: the readings' covariance times their interval, ``R T``.
+        ``r`` ``(..., 6, 6)``: the readings' covariance; ``interval_s``: the interval between the
+        readings, which turns it into a density, ``R T``. One filter in the multiplicative
+        treatment with isotropic accelerometer noise (the configured one) takes a cached pattern:
+        that noise is the same in any axes, and the gyro's is in body axes already.
         """
+        density_dt = interval_s * dt
+        if x.ndim == 1 and self.multiplicative:
+            if r is not self._pattern_of:
+                self._pattern = self._reading_pattern(r) if _isotropic(r[:3, :3]) else None
+                self._pattern_of = r
+            if self._pattern is not None:
+                return self._q_per_s * dt + self._pattern * density_dt
         q = self.process_noise(x, dt)
         if not q.flags.writeable:  # the multiplicative batch's broadcast view
             q = np.array(q)
         v, theta = self.layout.error.v_e, self.multiplicative_layout.error.q_eb
-        accel = imu_density[..., :3, :3]
+        accel = r[..., :3, :3]
         if not _isotropic(accel):
             # Body-axis noise seen in ECEF axes; an isotropic one is the same in any axes.
             c_eb = quat.to_dcm(x[..., self.layout.state.q_eb])
             accel = c_eb @ accel @ np.swapaxes(c_eb, -1, -2)
-        q[..., v, v] += dt * accel
-        attitude = dt * imu_density[..., 3:, 3:]
+        q[..., v, v] += density_dt * accel
+        attitude = density_dt * r[..., 3:, 3:]
         if self.multiplicative:
             q[..., theta, theta] += attitude
         else:
@@ -104,6 +116,13 @@ class InputModel(StrapdownModel):
             dq = self.layout.error.q_eb
             q[..., dq, dq] += jac @ attitude @ np.swapaxes(jac, -1, -2)
         return q
+
+    def _reading_pattern(self, r: np.ndarray) -> np.ndarray:
+        """The readings' covariance ``(6, 6)`` placed on velocity and attitude ``(m, m)``."""
+        pattern = np.zeros((self.error_dim, self.error_dim))
+        v, theta = self.layout.error.v_e, self.layout.error.q_eb
+        pattern[v, v], pattern[theta, theta] = r[:3, :3], r[3:, 3:]
+        return pattern
 
     def advance(self, filt: SigmaPointFilter, x: np.ndarray, p: np.ndarray, dt: float, y: np.ndarray,
                 r: np.ndarray, use_reading: bool, substeps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -116,13 +135,12 @@ class InputModel(StrapdownModel):
             y_end = y_start
         else:  # np.broadcast_to costs more than the arithmetic it saves on one filter
             y_end = y if y.shape == y_start.shape else np.broadcast_to(y, y_start.shape)
-        density = r * dt
         h = dt / substeps
         for j in range(substeps):
             start = y_start if j == 0 else y_start + (y_end - y_start) * (j / substeps)
             end = y_end if j == substeps - 1 else y_start + (y_end - y_start) * ((j + 1) / substeps)
             x, p = filt.predict_errors(x, p, partial(self.propagate_errors, dt=h, start=start, end=end),
-                                       self.reading_noise(x, h, density), about_centre=True)
+                                       self.reading_noise(x, h, r, dt), about_centre=True)
         x[..., s.reading_variance] = np.diagonal(r, 0, -2, -1)
         return x, symmetrize(p)
 

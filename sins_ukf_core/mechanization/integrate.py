@@ -179,6 +179,45 @@ def second_order_translation(r_e: np.ndarray, v_e: np.ndarray, increments_e: np.
     return r_new, v_new
 
 
+@functools.lru_cache(maxsize=16)
+def _linear_translation_map(dt: float, gradient_key: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`linear_translation`'s matrix ``M`` ``(12, 6)`` for one gradient (its bytes, a
+    ``(3, 3)`` row-form gradient), and the map ``H`` ``(3, 6)`` of the reference's gravity.
+
+    :func:`second_order_translation` with ``g(r) = g_ref + (r - r_ref) G`` and the Coriolis map
+    ``x -> x Ct`` is linear: with ``E = I + dt/4 Ct``, ``K = dt I + dt^2/2 Ct``,
+    ``v1 = (r - r_ref) G K + v (I + dt Ct + dt^2/2 Ct^2 + dt/2 G K) + dv E (I + dt/2 Ct) + g_ref K``
+    and ``r1 - r = dt/2 (v + v1) - dt^2/12 change``.
+    """
+    gradient = np.frombuffer(gradient_key).reshape(3, 3)
+    eye, ct = np.eye(3), earth.CORIOLIS_MATRIX_T
+    k = dt * eye + 0.5 * dt * dt * ct
+    to_velocity = (gradient @ k, eye + dt * ct + 0.5 * dt * dt * ct @ ct + 0.5 * dt * gradient @ k,
+                   (eye + 0.25 * dt * ct) @ (eye + 0.5 * dt * ct), np.zeros((3, 3)))
+    to_position = (0.5 * dt * to_velocity[0], 0.5 * dt * (eye + to_velocity[1]), 0.5 * dt * to_velocity[2],
+                   -(dt * dt / 12.0) * eye)
+    matrix = np.vstack([np.hstack(pair) for pair in zip(to_position, to_velocity, strict=True)])
+    return matrix, np.hstack((0.5 * dt * k, k))
+
+
+def linear_translation(r_e: np.ndarray, v_e: np.ndarray, increments_e: np.ndarray, dt: float,
+                       reference: tuple[np.ndarray, np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`second_order_translation` for a sigma-point cloud ``(..., k, 3)`` under a gravity
+    linear in position (``reference``: :meth:`earth.LinearisedGravity.refer_to`'s point, gravity
+    and gradient, one filter's: ``(1, 3)``, ``(1, 3)``, ``(3, 3)``): the same arithmetic folded
+    into one matrix product, cached per step length and gradient. Checked against
+    :func:`second_order_translation` in test/test_nav_model.py (the fast path of every step)."""
+    r_ref, g_ref, gradient = reference
+    matrix, gravity_map = _linear_translation_map(dt, gradient.tobytes())
+    stacked = np.empty(r_e.shape[:-1] + (12,))
+    stacked[..., :3] = r_e - r_ref
+    stacked[..., 3:6] = v_e
+    stacked[..., 6:9] = increments_e[..., 0, :]
+    stacked[..., 9:] = increments_e[..., 1, :]
+    out = stacked @ matrix + g_ref @ gravity_map
+    return r_e + out[..., :3], out[..., 3:]
+
+
 def second_order_step(r_e: np.ndarray, v_e: np.ndarray, q_eb: np.ndarray, f0_b: np.ndarray, f1_b: np.ndarray,
                       w0_ib_b: np.ndarray, w1_ib_b: np.ndarray, dt: float,
                       gravity: Gravity) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
