@@ -2,13 +2,15 @@
 
 ::
 
-    .venv/bin/python bench/bench_process_bag.py [--messages 100000] [--states 16 28] [--storage sqlite3]
-                                                [--workdir DIR] [--breakdown N]
+    .venv/bin/python bench/bench_process_bag.py [--messages 100000] [--states 21 15 16 28]
+                                                [--storage sqlite3] [--workdir DIR] [--breakdown N]
 
 Records a bag of ``--messages`` simulated ADIS16354 readings at 819.2 Hz (``record_sim``, the
 default scenario of ``params/replay.yaml``), then times ``process_bag`` over it with
-``params/estimator.yaml`` and each ``--states``. Target: >= 5000 msg/s with 16 states (an hour of
-819.2 Hz data, 2.95 M messages, in under 10 minutes).
+``params/estimator.yaml`` and each ``--states``, with the ``imu_role`` that count belongs to (15,
+21: the readings as the mechanization's input, 21 the default; 16, 28: as measurements).
+Target: >= 5000 msg/s with 16 states (an hour of 819.2 Hz data, 2.95 M messages, in under 10
+minutes).
 
 ``process_bag`` runs the filter steps in a second process while the first reads the bag, makes the
 odometry and writes (bags of 20 000 messages and more), so the figure is that of the slower of the
@@ -30,20 +32,26 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from sins_ukf_core.state import STATE_SIZES  # noqa: E402
 from sins_ukf_ros import cdr  # noqa: E402
 from sins_ukf_ros.bags.io import IMU_TYPE, ODOMETRY_TYPE, InputBag, OutputBag  # noqa: E402
 from sins_ukf_ros.bags.process import process  # noqa: E402
 from sins_ukf_ros.bags.record import record  # noqa: E402
 from sins_ukf_ros.bags.setup import load_node_setup  # noqa: E402
+from sins_ukf_ros.params import filter_parameters  # noqa: E402
 from sins_ukf_ros.runner import EstimatorRunner  # noqa: E402
 
 RATE_HZ = 819.2
 
 
 def params_with_states(path: Path, states: int) -> Path:
-    text = (ROOT / "params" / "estimator.yaml").read_text()
-    lines = [f"    states: {states}" if line.strip().startswith("states:") else line
-             for line in text.splitlines()]
+    """``params/estimator.yaml`` with the filter of ``states`` states: its ``imu_role`` and
+    ``states`` values replaced (a comment line starts with ``#``, so no key of it matches)."""
+    selected = filter_parameters(states)
+    lines = []
+    for line in (ROOT / "params" / "estimator.yaml").read_text().splitlines():
+        key = line.strip().split(":", 1)[0]
+        lines.append(f"    {key}: {selected[key]}" if key in selected else line)
     path.write_text("\n".join(lines) + "\n")
     return path
 
@@ -102,7 +110,8 @@ def breakdown(bag_path: Path, params: Path, n: int, workdir: Path) -> dict[str, 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--messages", type=int, default=100_000)
-    parser.add_argument("--states", type=int, nargs="+", default=[16, 28])
+    parser.add_argument("--states", type=int, nargs="+", default=[21, 15, 16, 28], choices=STATE_SIZES,
+                        help="state counts, each with its imu_role (default: all four, the default 21 first)")
     parser.add_argument("--storage", default="sqlite3", choices=("sqlite3", "mcap"))
     parser.add_argument("--workdir", type=Path, help="keep the bags here (default: a temporary directory)")
     parser.add_argument("--breakdown", type=int, default=5000, metavar="N",
@@ -128,7 +137,8 @@ def main() -> int:
         assert summary.messages == args.messages, summary.messages
         rate = summary.messages / elapsed
         hour = 3600 * RATE_HZ / rate
-        print(f"{states} states: {summary.messages} messages in {elapsed:.1f} s = {rate:.0f} msg/s "
+        print(f"{states} states (imu_role {filter_parameters(states)['imu_role']}): {summary.messages} "
+              f"messages in {elapsed:.1f} s = {rate:.0f} msg/s "
               f"(an hour of 819.2 Hz data would take {hour / 60:.1f} min; target >= 5000 msg/s)")
         shutil.rmtree(out, ignore_errors=True)
         if args.breakdown:

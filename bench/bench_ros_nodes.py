@@ -14,11 +14,13 @@ rate is sustained when every Imu message produced its odometry. Each rate's stre
 ``--warmup`` seconds that are published but not counted: a new publisher joining the graph costs
 the estimator a few hundred milliseconds of discovery work, once, which is not its rate.
 
-    .venv/bin/python bench/bench_ros_nodes.py [--states 16 28] [--duration 5] [--rates ...] [-p NAME:=VALUE]
+    .venv/bin/python bench/bench_ros_nodes.py [--states 21 15 28 16] [--duration 5] [--rates ...]
+                                              [-p NAME:=VALUE]
 
-Prints, per states and rate: messages, odometry received, drops, latency p50/p99/max (ms), how
-late the publisher itself ran at worst against its real-time schedule (ms), and the highest
-rate sustained.
+Each ``--states`` runs with the ``imu_role`` that count belongs to (15, 21: the readings as the
+mechanization's input, 21 the default; 16, 28: as the filter's measurements). Prints, per states
+and rate: messages, odometry received, drops, latency p50/p99/max (ms), how late the publisher
+itself ran at worst against its real-time schedule (ms), and the highest rate sustained.
 """
 
 from __future__ import annotations
@@ -44,13 +46,19 @@ from std_srvs.srv import Trigger
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from sins_ukf_core.state import STATE_SIZES  # noqa: E402
 from sins_ukf_ros import cdr  # noqa: E402
+from sins_ukf_ros.params import filter_parameters  # noqa: E402
 from sins_ukf_ros.replay_core import Pacer  # noqa: E402
 from sins_ukf_ros.replay_node import ReplayNode  # noqa: E402
 from sins_ukf_ros.subscription_thread import SubscriptionThread  # noqa: E402
 
+# The input formulation's step costs about what the 16-state one does (both ~0.2 ms here), the
+# 28-state one half as much again: the sweeps start lower and stop sooner for the dearer filters.
 DEFAULT_RATES = {16: [400.0, 819.2, 1000.0, 1500.0, 2000.0, 2500.0, 3000.0],
-                 28: [200.0, 400.0, 819.2, 1000.0, 1500.0, 2000.0]}
+                 28: [200.0, 400.0, 819.2, 1000.0, 1500.0, 2000.0],
+                 15: [400.0, 819.2, 1000.0, 1500.0, 2000.0, 2500.0, 3000.0],
+                 21: [200.0, 400.0, 819.2, 1000.0, 1500.0, 2000.0, 2500.0]}
 
 
 def _spin_until(executor, condition, timeout_s):
@@ -146,7 +154,8 @@ def main() -> None:
     the table row they make together."""
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--states", type=int, nargs="+", default=[28, 16], choices=(16, 28))
+    parser.add_argument("--states", type=int, nargs="+", default=[21, 15, 28, 16], choices=STATE_SIZES,
+                        help="state counts, each with its imu_role (default: all four, the default 21 first)")
     parser.add_argument("--duration", type=float, default=5.0, help="seconds of data per rate")
     parser.add_argument("--rates", type=float, nargs="+", help="IMU rates, Hz (default: per states)")
     parser.add_argument("--warmup", type=float, default=1.0, help="seconds published first, not counted")
@@ -165,9 +174,11 @@ def main() -> None:
     os.environ.update(ROS_DOMAIN_ID=str(args.domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     summary = []
     for states in args.states:
+        role = filter_parameters(states)["imu_role"]
         estimator = subprocess.Popen(
             [sys.executable, "-m", "sins_ukf_ros.estimator_node", "--ros-args", "--params-file",
-             str(ROOT / "params" / "estimator.yaml"), "-p", f"states:={states}", "-p", "max_gap_s:=500.0",
+             str(ROOT / "params" / "estimator.yaml"), "-p", f"imu_role:={role}", "-p", f"states:={states}",
+             "-p", "max_gap_s:=500.0",
              *(arg for value in args.estimator_parameters for arg in ("-p", value)),
              "--log-level", "warn"], env=env, cwd=ROOT)
         context = Context()
@@ -180,8 +191,8 @@ def main() -> None:
         reset_client = listener.create_client(Trigger, "reset")
         assert _spin_until(executor, reset_client.service_is_ready, 30.0), "estimator did not start"
         best = 0.0
-        print(f"\n{states} states (estimator process: params/estimator.yaml, QoS sensor_data depth 50"
-              f"{''.join(', ' + value for value in args.estimator_parameters)})")
+        print(f"\n{states} states, imu_role {role} (estimator process: params/estimator.yaml, QoS "
+              f"sensor_data depth 50{''.join(', ' + value for value in args.estimator_parameters)})")
         print(f"{'rate Hz':>8} {'sent':>6} {'recv':>6} {'drops':>6} {'p50 ms':>8} {'p99 ms':>8} "
               f"{'max ms':>8} {'pub late ms':>11}")
         try:

@@ -1,5 +1,9 @@
 """Soak run (not a test): an hour of simulated ADIS16354 at 819.2 Hz through the 28-state filter.
 
+The 28-state filter: the IMU readings as its measurements (imu_role measurement, the paper's
+formulation), its other parameters the defaults; ``--states`` picks another, with the imu_role
+its count belongs to (15 or 21: the readings as the mechanization's input, 21 the node's default).
+
     .venv/bin/python bench/soak.py                    # 3600 s, ~2.9 M steps (about 15 min of CPU)
     .venv/bin/python bench/soak.py --duration 120     # a quick check
     make soak                                         # the full run into docs/soak.txt
@@ -42,6 +46,8 @@ from sins_ukf_core.estimator import Estimator  # noqa: E402
 from sins_ukf_core.sim.imu import SimulatedImu  # noqa: E402
 from sins_ukf_core.sim.imu_profile import ImuProfile  # noqa: E402
 from sins_ukf_core.sim.trajectory import stationary  # noqa: E402
+from sins_ukf_core.state import STATE_SIZES  # noqa: E402
+from sins_ukf_ros.params import filter_parameters  # noqa: E402
 
 CHECK_EVERY = 1000
 
@@ -72,7 +78,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=3600.0, help="simulated seconds (default 3600)")
     parser.add_argument("--chunk", type=float, default=60.0, help="seconds generated at a time (default 60)")
     parser.add_argument("--block", type=float, default=600.0, help="report every this many seconds (600)")
-    parser.add_argument("--states", type=int, choices=(16, 28), default=28)
+    parser.add_argument("--states", type=int, choices=STATE_SIZES, default=28,
+                        help="state count, with its imu_role (default 28: the readings as measurements)")
     parser.add_argument("--mode", choices=("ideal", "real"), default="real")
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args(argv)
@@ -90,8 +97,9 @@ def main(argv: list[str] | None = None) -> int:
     accel, gyro = data.accel_b[:n_chunk].copy(), data.gyro_b[:n_chunk].copy()
     t_chunk = data.t[:n_chunk].copy()
     truth = data.truth
+    selected = filter_parameters(args.states)
     config = EstimatorConfig(
-        states=args.states, initial_latitude_deg=trajectory.lat_deg, initial_longitude_deg=trajectory.lon_deg,
+        **selected, initial_latitude_deg=trajectory.lat_deg, initial_longitude_deg=trajectory.lon_deg,
         initial_height_m=trajectory.h_m, accel_noise_std_m_s2=data.accel_noise_std_m_s2,
         gyro_noise_std_rad_s=data.gyro_noise_std_rad_s)
     del data
@@ -101,7 +109,8 @@ def main(argv: list[str] | None = None) -> int:
     total = math.floor(args.duration * rate + 1e-9)  # readings after the initial one
     block_steps = round(args.block * rate)
     print(f"soak: {args.duration:g} s of simulated ADIS16354 ({args.mode} mode, device path {rate:g} Hz, "
-          f"seed {args.seed}) through the {args.states}-state filter: {total} steps; chunk {period_s:g} s "
+          f"seed {args.seed}) through the {args.states}-state filter (imu_role {selected['imu_role']}): "
+          f"{total} steps; chunk {period_s:g} s "
           f"({n_chunk} readings) replayed with offset stamps; stationary at {trajectory.lat_deg} deg, "
           f"{trajectory.lon_deg} deg, {trajectory.h_m} m")
     memory_start = memory_kib()

@@ -7,10 +7,16 @@
 # except where a note says otherwise (the sensor ranges are the simulated ADIS16354's). The defaults
 # match the replay node's: its start point and its ADIS16354's noise, so the two nodes started bare
 # or with their files share the world frame and agree.
+# The filter is the IMU-as-input one (imu_role input, 21 states: the readings drive the strapdown
+# mechanization, an error-state filter estimates its errors); params/paper_16.yaml and
+# params/paper_28.yaml are the paper's, the readings as measurements (imu_role measurement).
 # Write floating-point values with a decimal point: ROS parameters are typed, 200 is an integer.
 # Parameters that cannot change at run time are accepted by `ros2 param set` but wait for the
 # `reset` service (the node logs it and lists them under "pending reset for" in /diagnostics);
-# read-only node parameters and invalid values are refused at run time with the reason.
+# read-only node parameters and invalid values are refused at run time with the reason. imu_role
+# and states select the filter together (each count belongs to one imu_role): to change both, send
+# them in one request to the node's set_parameters_atomically service (ros2 param set sends one
+# parameter per request, and either alone is refused as a count of the other formulation).
 # The key /** applies the file to the node whatever its name or namespace (-r __node:=ins,
 # -r __ns:=/robot1).
 /**:
@@ -67,20 +73,35 @@
     log_throttle_s: 5.0
 
     # --- Filter structure --------------------------------------------------------------------------
-    # 16: [r, v, q, f, w] (ideal sensors: overconfident on a real one, whose biases it cannot
-    # represent); 28: adds accelerometer/gyro scale factors and biases. One of: 16, 28. Set at run
-    # time: takes effect at the next reset. Default 28.
-    states: 28
+    # input: the readings drive the strapdown mechanization and an error-state filter estimates its
+    # errors (15 or 21 states, as production INS do); measurement: the paper's filter, the readings
+    # are measurements of specific-force and rate states (16 or 28 states). One of: measurement,
+    # input. Set at run time: takes effect at the next reset. Default input.
+    imu_role: input
+
+    # imu_role input: 15 [r, v, q, b_a, b_g] or 21 (adds accelerometer/gyro scale factors); imu_role
+    # measurement: 16 [r, v, q, f, w] (ideal sensors: overconfident on a real one) or 28 (adds scale
+    # factors and biases). One of: 15, 16, 21, 28. Set at run time: takes effect at the next reset.
+    # Default 21.
+    states: 21
 
     # Attitude treatment in the sigma points: multiplicative (3-parameter error) or additive (the
     # paper's quaternion components). One of: multiplicative, additive. Set at run time: takes
     # effect at the next reset. Default multiplicative.
     attitude: multiplicative
 
-    # study: RK4 quaternion, Euler velocity and position (the paper's); second_order: adds a dt^2/2
-    # to position (exact for constant acceleration); rk4: classical RK4 on all. One of: study,
-    # second_order, rk4. Set at run time: takes effect at the next reset. Default second_order.
+    # second_order: each interval with the two readings that bound it (coning, sculling; second
+    # order in dt); rk4: classical RK4 with the same readings; study: the paper's (the previous
+    # reading held, RK4 quaternion, Euler velocity and position; first order, one sample late). One
+    # of: study, second_order, rk4. Set at run time: takes effect at the next reset. Default
+    # second_order.
     integrator: second_order
+
+    # imu_role measurement, 28 states: let the IMU readings move the sensor-error estimates (the
+    # paper's filter; unobservable from the readings, they drift under fast motion); false: they are
+    # consider states that only aiding moves. Set at run time: takes effect at the next reset.
+    # Default false.
+    sensor_errors_from_imu: false
 
     # Unscented transform spread alpha. Range [0.0001, 10]. Set at run time: takes effect at the
     # next reset. Default 1.0.
@@ -139,25 +160,25 @@
     # time: takes effect at the next reset. Default [1.0, 1.0, 5.0].
     initial_attitude_std_deg: [1.0, 1.0, 5.0]
 
-    # 28 states: initial scale-factor error std (fraction, 0.01 = 1 %). Range [0, 1]. Set at run
-    # time: takes effect at the next reset. Default 0.01.
+    # 21 and 28 states: initial scale-factor error std (fraction, 0.01 = 1 %). Range [0, 1]. Set at
+    # run time: takes effect at the next reset. Default 0.01.
     initial_scale_factor_std: 0.01
 
-    # 28 states: initial accelerometer bias std, m/s^2. Range [0, 100]. Set at run time: takes
-    # effect at the next reset. Default 0.1.
+    # 15, 21 and 28 states: initial accelerometer bias std, m/s^2. Range [0, 100]. Set at run time:
+    # takes effect at the next reset. Default 0.1.
     initial_accel_bias_std_m_s2: 0.1
 
-    # 28 states: initial gyro bias std, rad/s. Range [0, 10]. Set at run time: takes effect at the
-    # next reset. Default 0.01.
+    # 15, 21 and 28 states: initial gyro bias std, rad/s. Range [0, 10]. Set at run time: takes
+    # effect at the next reset. Default 0.01.
     initial_gyro_bias_std_rad_s: 0.01
 
     # --- Process noise (continuous random-walk densities) ------------------------------------------
-    # Random walk of the specific-force state (how fast true f_b may change), m/s^2/sqrt(s). Range
-    # [0, 10000]. Changes at run time. Default 0.5.
+    # imu_role measurement: random walk of the specific-force state (how fast true f_b may change),
+    # m/s^2/sqrt(s). Range [0, 10000]. Changes at run time. Default 0.5.
     specific_force_random_walk_m_s2_per_sqrt_s: 0.5
 
-    # Random walk of the angular-rate state, rad/s/sqrt(s). Range [0, 1000]. Changes at run time.
-    # Default 0.05.
+    # imu_role measurement: random walk of the angular-rate state, rad/s/sqrt(s). Range [0, 1000].
+    # Changes at run time. Default 0.05.
     angular_rate_random_walk_rad_s_per_sqrt_s: 0.05
 
     # Extra velocity noise for unmodelled effects, m/s/sqrt(s). Range [0, 1000]. Changes at run
@@ -168,16 +189,16 @@
     # Default 0.0.
     attitude_random_walk_rad_per_sqrt_s: 0.0
 
-    # 28 states: scale-factor random walk, 1/sqrt(s). Range [0, 1]. Changes at run time. Default
-    # 1.0e-06.
+    # 21 and 28 states: scale-factor random walk, 1/sqrt(s). Range [0, 1]. Changes at run time.
+    # Default 1.0e-06.
     scale_factor_random_walk_per_sqrt_s: 1.0e-06
 
-    # 28 states: accelerometer bias random walk, m/s^2/sqrt(s). Range [0, 10]. Changes at run time.
-    # Default 0.0001.
+    # 15, 21 and 28 states: accelerometer bias random walk, m/s^2/sqrt(s). Range [0, 10]. Changes at
+    # run time. Default 0.0001.
     accel_bias_random_walk_m_s2_per_sqrt_s: 0.0001
 
-    # 28 states: gyro bias random walk, rad/s/sqrt(s). Range [0, 1]. Changes at run time. Default
-    # 1.0e-05.
+    # 15, 21 and 28 states: gyro bias random walk, rad/s/sqrt(s). Range [0, 1]. Changes at run time.
+    # Default 1.0e-05.
     gyro_bias_random_walk_rad_s_per_sqrt_s: 1.0e-05
 
     # --- Measurement noise and sensor ranges -------------------------------------------------------

@@ -9,6 +9,10 @@
 # differs for this robot and its IMU is set:
 /**:
   ros__parameters:
+    # The 16-state filter this example has run from the start: the readings are measurements of
+    # its specific-force and rate states (imu_role measurement), not the node's default (the
+    # 21-state filter with the readings as the mechanization's input), so it stays that filter.
+    imu_role: measurement
     states: 16
     # The robot stands still for the first ~1.2 s: level from the first second (50 readings); yaw
     # is unknown (no magnetometer, no GNSS), so 0 (body x = East) by convention.

@@ -1,7 +1,8 @@
 # The paper's 16-state configuration: state [r_e, v_e, q_eb, f_b, w_ib_b], the IMU readings as linear
-# measurements, additive quaternion sigma points, RK4 on the quaternion and Euler on the rest, the
-# ADIS16354 noise at 819.2 Hz, the scenario's start point (uniformly accelerated motion, 55 N 37 E,
-# 200 m). For ideal sensors (replay mode: ideal); on real sensors it drifts (the paper's 5.38x).
+# measurements (imu_role: measurement), additive quaternion sigma points, RK4 on the quaternion and
+# Euler on the rest, the ADIS16354 noise at 819.2 Hz, the scenario's start point (uniformly
+# accelerated motion, 55 N 37 E, 200 m). For ideal sensors (replay mode: ideal); on real sensors it
+# drifts (the paper's 5.38x).
 #
 #   ros2 run sins_ukf_ros estimator --ros-args --params-file params/paper_16.yaml
 #
@@ -62,9 +63,17 @@
     log_throttle_s: 5.0
 
     # --- Filter structure --------------------------------------------------------------------------
-    # 16: [r, v, q, f, w] (ideal sensors: overconfident on a real one, whose biases it cannot
-    # represent); 28: adds accelerometer/gyro scale factors and biases. One of: 16, 28. Set at run
-    # time: takes effect at the next reset. Default 28. Set here: the paper's 16 states.
+    # input: the readings drive the strapdown mechanization and an error-state filter estimates its
+    # errors (15 or 21 states, as production INS do); measurement: the paper's filter, the readings
+    # are measurements of specific-force and rate states (16 or 28 states). One of: measurement,
+    # input. Set at run time: takes effect at the next reset. Default input. Set here: the paper's
+    # formulation: the readings are measurements of the specific-force and rate states.
+    imu_role: measurement
+
+    # imu_role input: 15 [r, v, q, b_a, b_g] or 21 (adds accelerometer/gyro scale factors); imu_role
+    # measurement: 16 [r, v, q, f, w] (ideal sensors: overconfident on a real one) or 28 (adds scale
+    # factors and biases). One of: 15, 16, 21, 28. Set at run time: takes effect at the next reset.
+    # Default 21. Set here: the paper's 16 states.
     states: 16
 
     # Attitude treatment in the sigma points: multiplicative (3-parameter error) or additive (the
@@ -72,11 +81,18 @@
     # effect at the next reset. Default multiplicative. The paper's quaternion components.
     attitude: additive
 
-    # study: RK4 quaternion, Euler velocity and position (the paper's); second_order: adds a dt^2/2
-    # to position (exact for constant acceleration); rk4: classical RK4 on all. One of: study,
-    # second_order, rk4. Set at run time: takes effect at the next reset. Default second_order. The
-    # paper's integration.
+    # second_order: each interval with the two readings that bound it (coning, sculling; second
+    # order in dt); rk4: classical RK4 with the same readings; study: the paper's (the previous
+    # reading held, RK4 quaternion, Euler velocity and position; first order, one sample late). One
+    # of: study, second_order, rk4. Set at run time: takes effect at the next reset. Default
+    # second_order. The paper's integration.
     integrator: study
+
+    # imu_role measurement, 28 states: let the IMU readings move the sensor-error estimates (the
+    # paper's filter; unobservable from the readings, they drift under fast motion); false: they are
+    # consider states that only aiding moves. Set at run time: takes effect at the next reset.
+    # Default false.
+    sensor_errors_from_imu: false
 
     # Unscented transform spread alpha. Range [0.0001, 10]. Set at run time: takes effect at the
     # next reset. Default 1.0.
@@ -136,25 +152,25 @@
     # from a known attitude.
     initial_attitude_std_deg: [0.5, 0.5, 0.5]
 
-    # 28 states: initial scale-factor error std (fraction, 0.01 = 1 %). Range [0, 1]. Set at run
-    # time: takes effect at the next reset. Default 0.01.
+    # 21 and 28 states: initial scale-factor error std (fraction, 0.01 = 1 %). Range [0, 1]. Set at
+    # run time: takes effect at the next reset. Default 0.01.
     initial_scale_factor_std: 0.01
 
-    # 28 states: initial accelerometer bias std, m/s^2. Range [0, 100]. Set at run time: takes
-    # effect at the next reset. Default 0.1.
+    # 15, 21 and 28 states: initial accelerometer bias std, m/s^2. Range [0, 100]. Set at run time:
+    # takes effect at the next reset. Default 0.1.
     initial_accel_bias_std_m_s2: 0.1
 
-    # 28 states: initial gyro bias std, rad/s. Range [0, 10]. Set at run time: takes effect at the
-    # next reset. Default 0.01.
+    # 15, 21 and 28 states: initial gyro bias std, rad/s. Range [0, 10]. Set at run time: takes
+    # effect at the next reset. Default 0.01.
     initial_gyro_bias_std_rad_s: 0.01
 
     # --- Process noise (continuous random-walk densities) ------------------------------------------
-    # Random walk of the specific-force state (how fast true f_b may change), m/s^2/sqrt(s). Range
-    # [0, 10000]. Changes at run time. Default 0.5.
+    # imu_role measurement: random walk of the specific-force state (how fast true f_b may change),
+    # m/s^2/sqrt(s). Range [0, 10000]. Changes at run time. Default 0.5.
     specific_force_random_walk_m_s2_per_sqrt_s: 0.5
 
-    # Random walk of the angular-rate state, rad/s/sqrt(s). Range [0, 1000]. Changes at run time.
-    # Default 0.05.
+    # imu_role measurement: random walk of the angular-rate state, rad/s/sqrt(s). Range [0, 1000].
+    # Changes at run time. Default 0.05.
     angular_rate_random_walk_rad_s_per_sqrt_s: 0.05
 
     # Extra velocity noise for unmodelled effects, m/s/sqrt(s). Range [0, 1000]. Changes at run
@@ -165,16 +181,16 @@
     # Default 0.0.
     attitude_random_walk_rad_per_sqrt_s: 0.0
 
-    # 28 states: scale-factor random walk, 1/sqrt(s). Range [0, 1]. Changes at run time. Default
-    # 1.0e-06.
+    # 21 and 28 states: scale-factor random walk, 1/sqrt(s). Range [0, 1]. Changes at run time.
+    # Default 1.0e-06.
     scale_factor_random_walk_per_sqrt_s: 1.0e-06
 
-    # 28 states: accelerometer bias random walk, m/s^2/sqrt(s). Range [0, 10]. Changes at run time.
-    # Default 0.0001.
+    # 15, 21 and 28 states: accelerometer bias random walk, m/s^2/sqrt(s). Range [0, 10]. Changes at
+    # run time. Default 0.0001.
     accel_bias_random_walk_m_s2_per_sqrt_s: 0.0001
 
-    # 28 states: gyro bias random walk, rad/s/sqrt(s). Range [0, 1]. Changes at run time. Default
-    # 1.0e-05.
+    # 15, 21 and 28 states: gyro bias random walk, rad/s/sqrt(s). Range [0, 1]. Changes at run time.
+    # Default 1.0e-05.
     gyro_bias_random_walk_rad_s_per_sqrt_s: 1.0e-05
 
     # --- Measurement noise and sensor ranges -------------------------------------------------------

@@ -1,5 +1,6 @@
 # The paper's 28-state configuration: the 16 states plus accelerometer and gyro scale factors and biases
-# (the IMU readings as nonlinear measurements, eq. 8), additive quaternion sigma points, the paper's
+# (the IMU readings as nonlinear measurements, eq. 8: imu_role measurement, and the update moves the
+# sensor-error estimates too: sensor_errors_from_imu), additive quaternion sigma points, the paper's
 # integration, the simulated ADIS16354 (real mode) at 819.2 Hz, the scenario's start point.
 #
 #   ros2 run sins_ukf_ros estimator --ros-args --params-file params/paper_28.yaml
@@ -61,10 +62,17 @@
     log_throttle_s: 5.0
 
     # --- Filter structure --------------------------------------------------------------------------
-    # 16: [r, v, q, f, w] (ideal sensors: overconfident on a real one, whose biases it cannot
-    # represent); 28: adds accelerometer/gyro scale factors and biases. One of: 16, 28. Set at run
-    # time: takes effect at the next reset. Default 28. The paper's 28 states: adds scale factors
-    # and biases.
+    # input: the readings drive the strapdown mechanization and an error-state filter estimates its
+    # errors (15 or 21 states, as production INS do); measurement: the paper's filter, the readings
+    # are measurements of specific-force and rate states (16 or 28 states). One of: measurement,
+    # input. Set at run time: takes effect at the next reset. Default input. Set here: the paper's
+    # formulation: the readings are measurements of the specific-force and rate states (eq. 8).
+    imu_role: measurement
+
+    # imu_role input: 15 [r, v, q, b_a, b_g] or 21 (adds accelerometer/gyro scale factors); imu_role
+    # measurement: 16 [r, v, q, f, w] (ideal sensors: overconfident on a real one) or 28 (adds scale
+    # factors and biases). One of: 15, 16, 21, 28. Set at run time: takes effect at the next reset.
+    # Default 21. The paper's 28 states: adds scale factors and biases.
     states: 28
 
     # Attitude treatment in the sigma points: multiplicative (3-parameter error) or additive (the
@@ -72,11 +80,19 @@
     # effect at the next reset. Default multiplicative. The paper's quaternion components.
     attitude: additive
 
-    # study: RK4 quaternion, Euler velocity and position (the paper's); second_order: adds a dt^2/2
-    # to position (exact for constant acceleration); rk4: classical RK4 on all. One of: study,
-    # second_order, rk4. Set at run time: takes effect at the next reset. Default second_order. The
-    # paper's integration.
+    # second_order: each interval with the two readings that bound it (coning, sculling; second
+    # order in dt); rk4: classical RK4 with the same readings; study: the paper's (the previous
+    # reading held, RK4 quaternion, Euler velocity and position; first order, one sample late). One
+    # of: study, second_order, rk4. Set at run time: takes effect at the next reset. Default
+    # second_order. The paper's integration.
     integrator: study
+
+    # imu_role measurement, 28 states: let the IMU readings move the sensor-error estimates (the
+    # paper's filter; unobservable from the readings, they drift under fast motion); false: they are
+    # consider states that only aiding moves. Set at run time: takes effect at the next reset.
+    # Default false. Set here: the paper's 28-state filter: the IMU update moves the scale-factor
+    # and bias estimates too.
+    sensor_errors_from_imu: true
 
     # Unscented transform spread alpha. Range [0.0001, 10]. Set at run time: takes effect at the
     # next reset. Default 1.0.
@@ -136,26 +152,27 @@
     # from a known attitude.
     initial_attitude_std_deg: [0.5, 0.5, 0.5]
 
-    # 28 states: initial scale-factor error std (fraction, 0.01 = 1 %). Range [0, 1]. Set at run
-    # time: takes effect at the next reset. Default 0.01. Set here: the simulated ADIS16354's 0.5 %.
+    # 21 and 28 states: initial scale-factor error std (fraction, 0.01 = 1 %). Range [0, 1]. Set at
+    # run time: takes effect at the next reset. Default 0.01. Set here: the simulated ADIS16354's
+    # 0.5 %.
     initial_scale_factor_std: 0.005
 
-    # 28 states: initial accelerometer bias std, m/s^2. Range [0, 100]. Set at run time: takes
-    # effect at the next reset. Default 0.1. Set here: about the simulated turn-on bias (10 mg),
-    # rounded up.
+    # 15, 21 and 28 states: initial accelerometer bias std, m/s^2. Range [0, 100]. Set at run time:
+    # takes effect at the next reset. Default 0.1. Set here: about the simulated turn-on bias (10
+    # mg), rounded up.
     initial_accel_bias_std_m_s2: 0.1
 
-    # 28 states: initial gyro bias std, rad/s. Range [0, 10]. Set at run time: takes effect at the
-    # next reset. Default 0.01. Set here: the simulated turn-on bias (0.5 deg/s).
+    # 15, 21 and 28 states: initial gyro bias std, rad/s. Range [0, 10]. Set at run time: takes
+    # effect at the next reset. Default 0.01. Set here: the simulated turn-on bias (0.5 deg/s).
     initial_gyro_bias_std_rad_s: 0.0087
 
     # --- Process noise (continuous random-walk densities) ------------------------------------------
-    # Random walk of the specific-force state (how fast true f_b may change), m/s^2/sqrt(s). Range
-    # [0, 10000]. Changes at run time. Default 0.5.
+    # imu_role measurement: random walk of the specific-force state (how fast true f_b may change),
+    # m/s^2/sqrt(s). Range [0, 10000]. Changes at run time. Default 0.5.
     specific_force_random_walk_m_s2_per_sqrt_s: 0.5
 
-    # Random walk of the angular-rate state, rad/s/sqrt(s). Range [0, 1000]. Changes at run time.
-    # Default 0.05.
+    # imu_role measurement: random walk of the angular-rate state, rad/s/sqrt(s). Range [0, 1000].
+    # Changes at run time. Default 0.05.
     angular_rate_random_walk_rad_s_per_sqrt_s: 0.05
 
     # Extra velocity noise for unmodelled effects, m/s/sqrt(s). Range [0, 1000]. Changes at run
@@ -166,17 +183,17 @@
     # Default 0.0.
     attitude_random_walk_rad_per_sqrt_s: 0.0
 
-    # 28 states: scale-factor random walk, 1/sqrt(s). Range [0, 1]. Changes at run time. Default
-    # 1.0e-06.
+    # 21 and 28 states: scale-factor random walk, 1/sqrt(s). Range [0, 1]. Changes at run time.
+    # Default 1.0e-06.
     scale_factor_random_walk_per_sqrt_s: 1.0e-06
 
-    # 28 states: accelerometer bias random walk, m/s^2/sqrt(s). Range [0, 10]. Changes at run time.
-    # Default 0.0001. Set here: the simulated in-run stability 0.7 mg as a Gauss-Markov process, tau
-    # 100 s: sigma sqrt(2 / tau).
+    # 15, 21 and 28 states: accelerometer bias random walk, m/s^2/sqrt(s). Range [0, 10]. Changes at
+    # run time. Default 0.0001. Set here: the simulated in-run stability 0.7 mg as a Gauss-Markov
+    # process, tau 100 s: sigma sqrt(2 / tau).
     accel_bias_random_walk_m_s2_per_sqrt_s: 0.001
 
-    # 28 states: gyro bias random walk, rad/s/sqrt(s). Range [0, 1]. Changes at run time. Default
-    # 1.0e-05. Set here: 0.015 deg/s, tau 100 s, as above.
+    # 15, 21 and 28 states: gyro bias random walk, rad/s/sqrt(s). Range [0, 1]. Changes at run time.
+    # Default 1.0e-05. Set here: 0.015 deg/s, tau 100 s, as above.
     gyro_bias_random_walk_rad_s_per_sqrt_s: 4.0e-05
 
     # --- Measurement noise and sensor ranges -------------------------------------------------------

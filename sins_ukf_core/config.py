@@ -87,28 +87,30 @@ class EstimatorConfig(ParameterSet):
     initial_attitude_std_deg: list[float] = parameter([1.0, 1.0, 5.0],
         "initial attitude error std about body x, y, z, deg", 0.0, 180.0, length=3)
     initial_scale_factor_std: float = parameter(0.01,
-        "28 states: initial scale-factor error std (fraction, 0.01 = 1 %)", 0.0, 1.0)
+        "21 and 28 states: initial scale-factor error std (fraction, 0.01 = 1 %)", 0.0, 1.0)
     initial_accel_bias_std_m_s2: float = parameter(0.1,
-        "28 states: initial accelerometer bias std, m/s^2", 0.0, 100.0)
+        "15, 21 and 28 states: initial accelerometer bias std, m/s^2", 0.0, 100.0)
     initial_gyro_bias_std_rad_s: float = parameter(0.01,
-        "28 states: initial gyro bias std, rad/s", 0.0, 10.0)
+        "15, 21 and 28 states: initial gyro bias std, rad/s", 0.0, 10.0)
 
     # Process noise (continuous densities)
     specific_force_random_walk_m_s2_per_sqrt_s: float = parameter(0.5,
-        "random walk of the specific-force state (how fast true f_b may change), m/s^2/sqrt(s)",
+        "imu_role measurement: random walk of the specific-force state (how fast true f_b may change), "
+        "m/s^2/sqrt(s)",
         0.0, 1e4, when="runtime")
     angular_rate_random_walk_rad_s_per_sqrt_s: float = parameter(0.05,
-        "random walk of the angular-rate state, rad/s/sqrt(s)", 0.0, 1e3, when="runtime")
+        "imu_role measurement: random walk of the angular-rate state, rad/s/sqrt(s)", 0.0, 1e3,
+        when="runtime")
     velocity_random_walk_m_s_per_sqrt_s: float = parameter(0.0,
         "extra velocity noise for unmodelled effects, m/s/sqrt(s)", 0.0, 1e3, when="runtime")
     attitude_random_walk_rad_per_sqrt_s: float = parameter(0.0,
         "extra attitude noise for unmodelled effects, rad/sqrt(s)", 0.0, 1.0, when="runtime")
     scale_factor_random_walk_per_sqrt_s: float = parameter(1e-6,
-        "28 states: scale-factor random walk, 1/sqrt(s)", 0.0, 1.0, when="runtime")
+        "21 and 28 states: scale-factor random walk, 1/sqrt(s)", 0.0, 1.0, when="runtime")
     accel_bias_random_walk_m_s2_per_sqrt_s: float = parameter(1e-4,
-        "28 states: accelerometer bias random walk, m/s^2/sqrt(s)", 0.0, 10.0, when="runtime")
+        "15, 21 and 28 states: accelerometer bias random walk, m/s^2/sqrt(s)", 0.0, 10.0, when="runtime")
     gyro_bias_random_walk_rad_s_per_sqrt_s: float = parameter(1e-5,
-        "28 states: gyro bias random walk, rad/s/sqrt(s)", 0.0, 1.0, when="runtime")
+        "15, 21 and 28 states: gyro bias random walk, rad/s/sqrt(s)", 0.0, 1.0, when="runtime")
 
     # Measurement noise
     accel_noise_std_m_s2: float = parameter(0.073,

@@ -115,7 +115,7 @@ STRAPDOWN_BLOCKS: Mapping[int, tuple[Block, ...]] = {
 """The strapdown filters' states, by their count (the paper's count of state components for the
 IMU-as-measurement filters, 16 and 28; the error-state count for the IMU-as-input ones, 15 and
 21, as navigation texts count them)."""
-STATE_SIZES = tuple(STRAPDOWN_BLOCKS)
+STATE_SIZES = tuple(sorted(STRAPDOWN_BLOCKS))
 STATES_BY_IMU_ROLE: Mapping[str, tuple[int, ...]] = {"measurement": (16, 28), "input": (15, 21)}
 """Which counts each formulation has: the readings as measurements of ``f_b``, ``w_ib_b`` states
 (without or with sensor errors), or as the input of the mechanization (biases, or biases and scale

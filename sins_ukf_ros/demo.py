@@ -1,6 +1,6 @@
 """The main job: the replay node's simulated ADIS16354 feeding the estimator node, scored against truth.
 
-    python -m sins_ukf_ros.demo [--duration 20] [--params params/paper_28.yaml]
+    python -m sins_ukf_ros.demo [--duration 20] [--params params/estimator.yaml]
                                 [--attitude multiplicative] [--replay-params params/replay.yaml]
                                 [--rate-factor 1.0]
 
@@ -150,7 +150,8 @@ def report(replay: ReplayNode, scorer: Scorer, wall_s: float) -> int:
     rejected = {key.split(": ", 1)[1]: value for key, value in diagnostics.items()
                 if key.startswith("rejected: ") and value != "0"}
     t, error, sigma, _ = scorer.paired()
-    print(f"replay -> estimator: {diagnostics.get('states', '?')} states, {replay.published} IMU messages "
+    print(f"replay -> estimator: {diagnostics.get('states', '?')} states (imu_role "
+          f"{diagnostics.get('imu_role', '?')}), {replay.published} IMU messages "
           f"over {t[-1] - t[0] if len(t) else 0.0:.1f} s of data in {wall_s:.1f} s wall")
     print(f"  estimator received {diagnostics.get('messages received', '?')}, published "
           f"{diagnostics.get('odometry published', '?')}, rejected "
@@ -175,8 +176,9 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     params = _share_params()
     parser.add_argument("--duration", type=float, default=20.0, help="seconds of data (default 20)")
-    parser.add_argument("--params", type=Path, default=params / "paper_28.yaml",
-                        help="estimator parameter file (default params/paper_28.yaml)")
+    parser.add_argument("--params", type=Path, default=params / "estimator.yaml",
+                        help="estimator parameter file (default params/estimator.yaml, the node's defaults; "
+                             "params/paper_28.yaml is the study's 28-state filter)")
     parser.add_argument("--replay-params", type=Path, default=params / "replay.yaml",
                         help="replay parameter file (default params/replay.yaml)")
     parser.add_argument("--rate-factor", type=float, default=1.0,

@@ -79,6 +79,7 @@ class DiagnosticsReport:
             ("median step time (ms)", f"{1e3 * r.median_step_time_s():.3f}"),
             ("initialised", str(r.estimator.initialised).lower()),
             ("states", str(r.estimator.model.states)),
+            ("imu_role", r.estimator.model.imu_role),
             ("imu frame_id", r.frame_id or ""),
             ("pending reset for", ", ".join(sorted(r.deferred))),
         ]

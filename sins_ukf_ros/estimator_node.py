@@ -71,9 +71,10 @@ __all__ = ["EstimatorNode", "main"]
 
 IMU_BATCH = 10
 """Most IMU messages stepped before their odometry is made and published. The outputs of a
-batch of ten cost about a quarter of ten made one by one (14 against 62 us a message, 16
-states); bounded so that the first of a batch waits at most nine more steps (about 1.5 ms with
-16 states, 2 ms with 28) for its odometry, and only when ten were already queued."""
+batch of ten cost about a quarter of ten made one by one (15 against 60 us a message with 16
+states, 24 against 108 with the default 21, whose solution maps the covariance once more);
+bounded so that the first of a batch waits at most nine more steps (about 1.5 ms with 16 or 21
+states, 2.2 ms with 28) for its odometry, and only when ten were already queued."""
 
 
 class EstimatorNode(Node):
@@ -112,8 +113,9 @@ class EstimatorNode(Node):
         self._fix_msg = NavSatFix()
         c = config
         self.get_logger().info(
-            f"{c.states} states ({c.attitude}, {c.integrator}), origin {c.initial_latitude_deg} deg, "
-            f"{c.initial_longitude_deg} deg, {c.initial_height_m} m; imu/data QoS {options.qos} depth {depth}"
+            f"{c.states} states, imu_role {c.imu_role} ({c.attitude}, {c.integrator}), origin "
+            f"{c.initial_latitude_deg} deg, {c.initial_longitude_deg} deg, {c.initial_height_m} m; "
+            f"imu/data QoS {options.qos} depth {depth}"
             f"{', own thread' if self.imu_thread else ''}; "
             f"odometry/filtered in {self.world_frame} -> {self.base_link_frame}")
         if self.imu_thread is not None:

@@ -41,6 +41,7 @@ from sins_ukf_core.constants import DEG
 from sins_ukf_core.estimator import EVENTS, REJECTION_REASONS, Estimator, StepResult
 from sins_ukf_core.parameters import ConfigError
 from sins_ukf_core.solution import NavSolution
+from sins_ukf_core.state import IMU_ROLES, STATE_SIZES, STATES_BY_IMU_ROLE
 
 from . import cdr
 from . import conversions as cv
@@ -49,6 +50,8 @@ from .params import NodeOptions
 NODE_REJECTION_REASONS = ("malformed", "zero_stamp", "absent_field", "frame_id_changed")
 """Refusals decided before the core (the message is dropped, nothing changes)."""
 ALL_REJECTION_REASONS = NODE_REJECTION_REASONS + REJECTION_REASONS
+FORMULATION_PARAMETERS = frozenset({"imu_role", "states"})
+"""The parameters that select the filter together (each count belongs to one ``imu_role``)."""
 OUTPUT_FAILURES = ("non_finite_output",)
 """A step whose solution was not finite: not published (never seen so far; counted if it happens)."""
 
@@ -303,11 +306,11 @@ class EstimatorRunner:
                 default = np.asarray(self.config.initial_attitude_std_deg) * DEG
                 pose.attitude_std_rad = np.where(diag[3:] > 0, np.sqrt(diag[3:]), default)
         self.pending_pose = pose
-        self.estimator.reset()
-        self.counters["resets"] += 1
+        applied = self._reset_estimator()
         rpy = np.degrees(quat.to_rpy(pose.q_nb))
         return (f"pose set: position {np.round(p, 3).tolist()} m, roll/pitch/yaw "
-                f"{np.round(rpy, 2).tolist()} deg; the filter re-initialises at the next IMU message")
+                f"{np.round(rpy, 2).tolist()} deg; the filter re-initialises at the next IMU "
+                f"message{applied}")
 
     def _initialise_from_pose(self, t: float, reading: cv.ImuReading) -> StepResult:
         accel, gyro = np.asarray(reading.accel_b, float), np.asarray(reading.gyro_b, float)
@@ -351,7 +354,7 @@ class EstimatorRunner:
             new_config = self.config.replace(**config_changes)
             new_options = self.options.replace(**option_changes)
         except ConfigError as error:
-            return ParameterCheck(False, str(error))
+            return ParameterCheck(False, str(error) + self._formulation_hint(config_changes))
         deferred = tuple(sorted(n for n in config_changes if config_specs[n].when != "runtime"
                                 and getattr(new_config, n) != getattr(self.config, n)))
         reason = "applied"
@@ -359,6 +362,21 @@ class EstimatorRunner:
             reason = (f"accepted; {', '.join(deferred)} take(s) effect at the next reset "
                       f"(call the reset service)")
         return ParameterCheck(True, reason, new_config, deferred, new_options)
+
+    def _formulation_hint(self, changes: Mapping[str, Any]) -> str:
+        """What to do when a change of ``imu_role`` or ``states`` alone was refused because the
+        other no longer matches it (a count belongs to one formulation, ``EstimatorConfig.validate``):
+        ``ros2 param set`` sends one parameter per request, and either of the two alone is then
+        refused, so moving to the other formulation takes one request with both. Empty otherwise."""
+        if len(FORMULATION_PARAMETERS & changes.keys()) != 1:
+            return ""
+        role = changes.get("imu_role", self.config.imu_role)
+        states = changes.get("states", self.config.states)
+        # Compared with ==, never hashed: a refused value may be of any type (a list).
+        if role not in IMU_ROLES or states not in STATE_SIZES or states in STATES_BY_IMU_ROLE[role]:
+            return ""  # refused for another reason
+        return ("; imu_role and states change together: set both in one request to the node's "
+                "set_parameters_atomically service (ros2 param set sends one at a time), then call reset")
 
     def apply_changes(self, check: ParameterCheck) -> None:
         """Apply a successful :meth:`check_changes`."""
@@ -372,21 +390,25 @@ class EstimatorRunner:
     def reset(self) -> str:
         """Forget the state and re-initialise at the next message from the parameters
         (structural changes take effect now); keeps the counters. Returns a description."""
-        applied = sorted(self.deferred)
-        self.deferred.clear()
-        self.estimator.reset()
         self.pending_pose = None
+        applied = self._reset_estimator()
         self.epoch_ns = None
         self.frame_id = self.options.imu_frame_id or None
         self._solutions = 0
-        self.counters["resets"] += 1
         c = self.config
-        text = (f"reset: {c.states} states, origin {c.initial_latitude_deg:.7f} deg, "
+        return (f"reset: {c.states} states, imu_role {c.imu_role}, origin {c.initial_latitude_deg:.7f} deg, "
                 f"{c.initial_longitude_deg:.7f} deg, {c.initial_height_m:.3f} m; initialises at the next IMU "
-                f"message ({c.init_mode})")
-        if applied:
-            text += f"; applied {', '.join(applied)}"
-        return text
+                f"message ({c.init_mode}){applied}")
+
+    def _reset_estimator(self) -> str:
+        """``Estimator.reset``, which applies the structural changes that waited for it (``reset`` and
+        ``set_pose`` both re-initialise through it): they are no longer pending. Counted; returns
+        ``"; applied <names>"``, or the empty string if none waited."""
+        applied = sorted(self.deferred)
+        self.deferred.clear()
+        self.estimator.reset()
+        self.counters["resets"] += 1
+        return f"; applied {', '.join(applied)}" if applied else ""
 
     # --- diagnostics --------------------------------------------------------------------
     def rejection_counts(self) -> dict[str, int]:

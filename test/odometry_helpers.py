@@ -21,7 +21,11 @@ products involved (``u`` = ``eps / 2``, unit roundoff; a sum of ``n`` products i
   covariance entry times ``|J|^2`` (rotation blocks of norm 1, ``[v_b x]`` of the body velocity,
   small here): :data:`COVARIANCE_ULPS` ulp of the largest entry covers that with a margin
   of about 30 for ``|J|``. A small cross term is a difference of large products, so the
-  bound is relative to the matrix, not to the entry.
+  bound is relative to the matrix, not to the entry. With the IMU as the mechanization's input
+  (15, 21 states) the ``P`` here is itself a product ``J_1 P_f J_1^T`` (``output_covariance``:
+  the filter's own components, and the corrected readings from their biases and scale
+  factors), each row of ``J_1`` with at most two non-zero entries, so at most 4 non-zero
+  products an entry: ``2 * 4 u`` more, 38 against 30, which leaves a margin of about 27.
 
 Anything beyond these is a real divergence (another state, another formula), not rounding.
 The states behind the outputs are compared bit for bit where both paths step with the same

@@ -57,25 +57,25 @@ def sim_bag(path: Path, fmt: str, duration_s: float = 2.0, bad: bool = True) -> 
     return write_bag(path, fmt, {"/imu/data": (IMU, items)}), len(items)
 
 
-def offline(bag: Path, out: Path) -> list[Odometry]:
+def offline(bag: Path, out: Path, params: Path = PARAMS) -> list[Odometry]:
     from rosbags.highlevel import AnyReader
 
-    process(bag, "/imu/data", PARAMS, out, quiet=True)
+    process(bag, "/imu/data", params, out, quiet=True)
     with AnyReader([out]) as reader:
         conns = [c for c in reader.connections if c.topic == "/odometry/filtered"]
         return [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(conns)]
 
 
-def estimator_overrides() -> list[Parameter]:
-    values = load_parameter_mapping(PARAMS, "estimator")
+def estimator_overrides(params: Path) -> list[Parameter]:
+    values = load_parameter_mapping(params, "estimator")
     values.update(qos="reliable", queue_depth=DEPTH)
     return [Parameter(k, value=v) for k, v in values.items()]
 
 
-def online(bag: Path, expected: int, loop: bool = False,
-           timeout_s: float = 60.0) -> tuple[list[Odometry], dict[str, int]]:
+def online(bag: Path, expected: int, loop: bool = False, timeout_s: float = 60.0,
+           params: Path = PARAMS) -> tuple[list[Odometry], dict[str, int]]:
     with ros_context(DOMAIN) as (context, executor):
-        estimator = EstimatorNode(context=context, parameter_overrides=estimator_overrides())
+        estimator = EstimatorNode(context=context, parameter_overrides=estimator_overrides(params))
         peer = rclpy.create_node("collector", context=context)
         received: list[Odometry] = []
         peer.create_subscription(Odometry, "odometry/filtered", received.append, RELIABLE)
@@ -111,13 +111,16 @@ def assert_same(a: list, b: list) -> None:
             np.testing.assert_allclose(fx[key], fy[key], rtol=1e-12, atol=1e-12, err_msg=key)
 
 
-@pytest.mark.parametrize("fmt", ["mcap", "ros1"])
-def test_offline_equals_online(tmp_path: Path, fmt: str) -> None:
+@pytest.mark.parametrize(("fmt", "params"), [("mcap", "estimator.yaml"), ("ros1", "estimator.yaml"),
+                                           ("mcap", "paper_28.yaml")])
+def test_offline_equals_online(tmp_path: Path, fmt: str, params: str) -> None:
+    """With the default filter (the IMU as the mechanization's input) and the paper's 28-state
+    one (the IMU as measurements)."""
     name = "sim.bag" if fmt == "ros1" else "sim"
     bag, n = sim_bag(tmp_path / name, fmt)
-    want = offline(bag, tmp_path / "out")
+    want = offline(bag, tmp_path / "out", ROOT / "params" / params)
     assert n == 206 and len(want) == 201  # every good reading has odometry (the first initialises)
-    got, counts = online(bag, len(want))
+    got, counts = online(bag, len(want), params=ROOT / "params" / params)
     assert_same(want, got)
     assert {k: v for k, v in counts.items() if v} == {"non_finite": 1, "zero_stamp": 1, "duplicate_stamp": 1,
                                                       "stale_stamp": 1, "frame_id_changed": 1}

@@ -25,6 +25,7 @@ from bag_helpers import (
     write_bag,
 )
 from odometry_helpers import assert_same_odometry_to_rounding
+from param_helpers import FILTERS
 from rosbags.highlevel import AnyReader
 
 from sins_ukf_core.config import EstimatorConfig
@@ -44,7 +45,8 @@ FORMATS = ("sqlite3", "mcap", "ros1")
 PARAMS = """\
 estimator:
   ros__parameters:
-    states: 16
+    imu_role: {imu_role}
+    states: {states}
     init_mode: static_levelling
     levelling_samples: 20
     initial_latitude_deg: 45.0
@@ -53,22 +55,38 @@ estimator:
     world_frame: odom
     base_link_frame: base_link
 """
+PARAMS_FILTER = {"imu_role": "measurement", "states": 16}
+"""The filter of ``params``: the one these tests were written for (what they check of the bag
+tools does not depend on it; the tests of ``filter_params`` run every filter)."""
+
+
+def _params_file(directory: Path, selected: dict[str, object]) -> Path:
+    path = directory / "estimator.yaml"
+    path.write_text(PARAMS.format(**selected))
+    return path
 
 
 @pytest.fixture(scope="module")
 def params(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    path = tmp_path_factory.mktemp("params") / "estimator.yaml"
-    path.write_text(PARAMS)
-    return path
+    return _params_file(tmp_path_factory.mktemp("params"), PARAMS_FILTER)
+
+
+@pytest.fixture(scope="module", params=FILTERS, ids=lambda f: f"{f['imu_role']}_{f['states']}")
+def filter_params(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``params`` with each filter: both formulations (the IMU as measurements, 16 and 28 states;
+    as the mechanization's input, 15 and 21, whose odometry comes from the state through
+    ``output_state`` and ``output_covariance``), for the tests of what the bag tools compute."""
+    return _params_file(tmp_path_factory.mktemp("params"), request.param)
 
 
 # --- round trip in every format ----------------------------------------------------------------------
 @pytest.mark.parametrize("fmt", FORMATS)
-def test_round_trip(tmp_path: Path, params: Path, fmt: str) -> None:
+def test_round_trip(tmp_path: Path, filter_params: Path, fmt: str) -> None:
     n = 150
     src = static_bag(tmp_path, fmt, n)
     out = tmp_path / "out"
-    summary = process(src, "/imu/data", params, out, truth_topic="/ground_truth/odometry", quiet=True)
+    summary = process(src, "/imu/data", filter_params, out, truth_topic="/ground_truth/odometry",
+                      quiet=True)
     assert detect_format(out) == ("sqlite3" if fmt == "ros1" else fmt)  # default: the input's
     bag = read_bag(out)
     types = bag.pop("__types__")
@@ -132,7 +150,8 @@ def test_deterministic(tmp_path: Path, params: Path) -> None:
     assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
 
 
-def test_pipelined_equals_one_process(tmp_path: Path, params: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_pipelined_equals_one_process(tmp_path: Path, filter_params: Path,
+                                      monkeypatch: pytest.MonkeyPatch) -> None:
     """Steps in a second process (long bags) give the bag, the CSV and the summary of one process:
     the one stepping loop (pipeline.answers) with the steps here or in a worker process."""
     from sins_ukf_ros.bags import pipeline
@@ -144,7 +163,7 @@ def test_pipelined_equals_one_process(tmp_path: Path, params: Path, monkeypatch:
     monkeypatch.setattr(pipeline, "PIPELINE_MIN_MESSAGES", 0)
     summaries, outputs = [], []
     for name, pipelined in (("one", False), ("two", True)):
-        summaries.append(process(src, "/imu/data", params, tmp_path / name,
+        summaries.append(process(src, "/imu/data", filter_params, tmp_path / name,
                                  truth_topic="/ground_truth/odometry", csv=tmp_path / f"{name}.csv",
                                  quiet=True, pipelined=pipelined))
         with AnyReader([tmp_path / name]) as reader:
@@ -157,11 +176,11 @@ def test_pipelined_equals_one_process(tmp_path: Path, params: Path, monkeypatch:
     assert one.messages == 1302 and one.rejected == {"non_finite": 1, "zero_stamp": 1}
 
 
-def test_same_as_the_node_logic(tmp_path: Path, params: Path) -> None:
+def test_same_as_the_node_logic(tmp_path: Path, filter_params: Path) -> None:
     """The output is what EstimatorRunner (the node's per-message logic) gives for each message."""
     src = static_bag(tmp_path, "sqlite3", 80, with_truth=False)
-    process(src, "/imu/data", params, tmp_path / "out", quiet=True)
-    setup = load_node_setup(params)
+    process(src, "/imu/data", filter_params, tmp_path / "out", quiet=True)
+    setup = load_node_setup(filter_params)
     runner = EstimatorRunner(setup.config, setup.options)
     expected = []
     with InputBag(src) as reader:
@@ -197,14 +216,14 @@ def bad_content_items(fmt: str) -> list[tuple[int, object]]:
 
 
 @pytest.mark.parametrize("fmt", ["mcap", "ros1"])
-def test_bad_content_is_counted_like_the_node(tmp_path: Path, params: Path, fmt: str) -> None:
+def test_bad_content_is_counted_like_the_node(tmp_path: Path, filter_params: Path, fmt: str) -> None:
     items = bad_content_items(fmt)
     src = write_bag(bag_path(tmp_path, "bad", fmt), fmt, {"/imu/data": (IMU, items)})
-    summary = process(src, "/imu/data", params, tmp_path / "out", quiet=True)
+    summary = process(src, "/imu/data", filter_params, tmp_path / "out", quiet=True)
     assert summary.messages == len(items) == 67
     assert dict(summary.rejected) == {"non_finite": 2, "zero_stamp": 1, "duplicate_stamp": 1,
                                       "stale_stamp": 1, "frame_id_changed": 1, "absent_field": 1}
-    setup = load_node_setup(params)
+    setup = load_node_setup(filter_params)
     runner = EstimatorRunner(setup.config, setup.options)
     for _, msg in items:
         runner.process(msg)
@@ -393,10 +412,11 @@ def test_main_in_process(tmp_path: Path, params: Path, good_bags: dict[str, Path
 
 def test_runner_options_reach_the_runner(tmp_path: Path) -> None:
     path = tmp_path / "p.yaml"
-    path.write_text("estimator:\n  ros__parameters:\n    states: 28\n    publish_divider: 5\n"
-                    "    use_message_covariance: true\n    world_frame: map\n    qos: reliable\n")
+    path.write_text("estimator:\n  ros__parameters:\n    imu_role: measurement\n    states: 28\n"
+                    "    publish_divider: 5\n    use_message_covariance: true\n    world_frame: map\n"
+                    "    qos: reliable\n")
     setup = load_node_setup(path)
-    assert setup.config == EstimatorConfig(states=28)
+    assert setup.config == EstimatorConfig(imu_role="measurement", states=28)
     assert setup.options == NodeOptions(use_message_covariance=True, publish_divider=5, world_frame="map",
                                         qos="reliable")
     assert (setup.world_frame, setup.base_link_frame) == ("map", "base_link")
@@ -467,20 +487,29 @@ def test_record_sim_bad_input(tmp_path: Path) -> None:
         assert not (tmp_path / "o").exists() and not list(tmp_path.glob(".o.*"))
 
 
+@pytest.mark.parametrize("params", ["estimator.yaml", "paper_16.yaml", "paper_28.yaml"])
 @pytest.mark.parametrize("kind", ["perfect", "real"])
-def test_accuracy_against_recorded_truth(tmp_path: Path, sim_bags: dict[str, Path], kind: str) -> None:
-    """The node's parameters (params/estimator.yaml: the replay start point, the ADIS16354 noise) on
-    the simulated stream: the error against the recorded truth stays inside its 3-sigma band, is a
-    small fraction of the 40 m travelled, and /odometry/error is exactly estimate minus truth."""
+def test_accuracy_against_recorded_truth(tmp_path: Path, sim_bags: dict[str, Path], kind: str,
+                                         params: str) -> None:
+    """The node's parameter files (the replay start point, the ADIS16354 noise; estimator.yaml the
+    default filter, the IMU as the mechanization's input, and the paper's filters, the IMU as
+    measurements) on the simulated stream: the error against the recorded truth stays inside its
+    3-sigma band, is a small fraction of the 40 m travelled, and /odometry/error is exactly
+    estimate minus truth. On the perfect sensor (100 Hz) what is left is the integrator's: the
+    paper's ``study`` scheme (its files) lags by ``|a| t dt / 2`` = 0.2 m after 2 s at 20 m/s^2,
+    under 0.25 m; ``second_order`` (estimator.yaml) is exact for the scenario's constant
+    acceleration, which leaves gravity's change beyond its value at each interval's middle and
+    rounding (0.1 um measured): under 0.1 mm."""
     out = tmp_path / "out"
-    summary = process(sim_bags[kind], "/imu/data", ROOT / "params" / "estimator.yaml", out,
+    summary = process(sim_bags[kind], "/imu/data", ROOT / "params" / params, out,
                       truth_topic="/ground_truth/odometry", quiet=True)
     assert summary.rejected_total == 0 and summary.published == summary.messages
     e = np.array(summary.errors_m)
     s = np.array(summary.sigmas_m)
     assert len(e) == summary.messages
     assert np.all(np.abs(e) <= 3 * s)
-    assert np.linalg.norm(e[-1]) < {"perfect": 0.25, "real": 1.5}[kind]
+    perfect = 1e-4 if params == "estimator.yaml" else 0.25
+    assert np.linalg.norm(e[-1]) < {"perfect": perfect, "real": 1.5}[kind]
     assert 39.0 < summary.path_length_m < 42.0
     bag = read_bag(out)
     odom, truth, err = bag["/odometry/filtered"], bag["/ground_truth/odometry"], bag["/odometry/error"]

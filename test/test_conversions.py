@@ -17,8 +17,10 @@ from sensor_msgs.msg import Imu, NavSatFix
 from sins_ukf_core import quaternion as quat
 from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_core.estimator import Estimator
+from sins_ukf_core.state import STATE_SIZES
 from sins_ukf_ros import cdr
 from sins_ukf_ros import conversions as cv
+from sins_ukf_ros.params import filter_parameters
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
@@ -61,7 +63,7 @@ def _bag_odometry():
 
 
 def _solution(yaw_deg: float = 0.0, states: int = 16):
-    config = EstimatorConfig(states=states, initial_rpy_deg=[0.0, 0.0, yaw_deg],
+    config = EstimatorConfig(**filter_parameters(states), initial_rpy_deg=[0.0, 0.0, yaw_deg],
                              initial_velocity_enu_m_s=[1.0, 2.0, 0.0])
     estimator = Estimator(config)
     for k in range(20):
@@ -177,8 +179,9 @@ def test_odometry_fields_name_what_is_not_finite():
                                                                           0.7071067811865476, 0.0])
 
 
-def test_odometry_fields_from_estimator_solution():
-    solution = _solution(yaw_deg=90.0)
+@pytest.mark.parametrize("states", STATE_SIZES)
+def test_odometry_fields_from_estimator_solution(states):
+    solution = _solution(yaw_deg=90.0, states=states)
     fields = cv.odometry_fields(solution)
     np.testing.assert_allclose(fields.position, solution.p_n)
     assert fields.orientation[2] == pytest.approx(math.sin(math.pi / 4), abs=1e-3)

@@ -111,6 +111,8 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     ".venv/bin/python bench/bench_process_bag.py --messages 100000 --breakdown 5000": SMALL_PROCESS_BAG_BENCH,
     ".venv/bin/python bench/bench_process_bag.py --breakdown 0":
         SMALL_PROCESS_BAG_BENCH | {"--breakdown": "0"},
+    # the mechanization's cases: a 60 s manoeuvre and 10 s spins -> 2 s and 0.5 s
+    ".venv/bin/python bench/mechanization_order.py": {"--duration": "2", "--spin-s": "0.5"},
     # the one-hour soak -> 2 s
     ".venv/bin/python bench/soak.py": SMALL_SOAK,
     ".venv/bin/python bench/soak.py --duration 120": SMALL_SOAK,

@@ -13,6 +13,7 @@ import math
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from param_helpers import FILTERS
 
 from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_core.estimator import REJECTION_REASONS, Estimator
@@ -64,17 +65,23 @@ def run_sequence(config: EstimatorConfig, readings, covariances) -> None:
 FUZZ_SETTINGS = settings(deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
+# Every filter: the IMU as the mechanization's input (15, 21 states) or as measurements (16, 28),
+# the 28-state one with and without the IMU update of its sensor errors.
+FILTER = st.sampled_from(FILTERS)
+
+
 @FUZZ_SETTINGS
 @given(readings=st.lists(READING, min_size=1, max_size=25), covariances=st.lists(COVARIANCE, max_size=25),
-       states=st.sampled_from([16, 28]), attitude=st.sampled_from(["multiplicative", "additive"]))
-def test_step_survives_anything(readings, covariances, states, attitude):
-    run_sequence(EstimatorConfig(states=states, attitude=attitude), readings,
+       filter_=FILTER, from_imu=st.booleans(), attitude=st.sampled_from(["multiplicative", "additive"]))
+def test_step_survives_anything(readings, covariances, filter_, from_imu, attitude):
+    run_sequence(EstimatorConfig(**filter_, sensor_errors_from_imu=from_imu, attitude=attitude), readings,
                  covariances + [None] * (len(readings) - len(covariances)))
 
 
 @FUZZ_SETTINGS
 @given(readings=st.lists(READING, min_size=1, max_size=25),
-       init_mode=st.sampled_from(["explicit", "static_levelling"]))
-def test_levelling_and_gaps_survive_anything(readings, init_mode):
-    config = EstimatorConfig(init_mode=init_mode, levelling_samples=3, max_step_s=0.01, max_gap_s=0.5)
+       init_mode=st.sampled_from(["explicit", "static_levelling"]), filter_=FILTER)
+def test_levelling_and_gaps_survive_anything(readings, init_mode, filter_):
+    config = EstimatorConfig(**filter_, init_mode=init_mode, levelling_samples=3, max_step_s=0.01,
+                             max_gap_s=0.5)
     run_sequence(config, readings, [None] * len(readings))

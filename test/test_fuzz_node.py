@@ -27,6 +27,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
+from param_helpers import FILTERS
 from sensor_msgs.msg import Imu
 
 from sins_ukf_core.config import EstimatorConfig
@@ -80,11 +81,14 @@ OPTIONS = st.fixed_dictionaries({
     "use_message_covariance": st.booleans(), "publish_ecef_odometry": st.booleans(),
     "publish_navsatfix": st.booleans(),
 })
+# Every filter: both formulations (IMU as input 15, 21; as measurements 16, 28), and for 28 the
+# IMU update of the sensor errors or not.
 CONFIG = st.fixed_dictionaries({
-    "states": st.sampled_from([16, 28]), "attitude": st.sampled_from(["multiplicative", "additive"]),
+    "filter": st.sampled_from(FILTERS),
+    "sensor_errors_from_imu": st.booleans(), "attitude": st.sampled_from(["multiplicative", "additive"]),
     "init_mode": st.sampled_from(["explicit", "static_levelling"]),
     "max_step_s": st.sampled_from([0.01, 0.05]), "max_gap_s": st.sampled_from([0.5, 1.0, 5.0]),
-}).map(lambda d: EstimatorConfig(levelling_samples=3, **d))
+}).map(lambda d: EstimatorConfig(levelling_samples=3, **d.pop("filter"), **d))
 
 
 def _message(stamp_ns: int, accel, gyro, accel_cov, gyro_cov, frame: str, nanosec_overflow: bool = False):
@@ -268,12 +272,13 @@ def test_symmetric_psd_of_any_matrix(m):
 
 
 PARAMETER_NAMES = st.sampled_from(
-    ["accel_noise_std_m_s2", "max_gap_s", "states", "integrator", "initial_rpy_deg", "publish_divider",
-     "use_message_covariance", "initial_latitude_deg", "gyro_range_rad_s", "no_such_parameter",
-     "world_frame", "levelling_samples", "max_step_s"])
+    ["accel_noise_std_m_s2", "max_gap_s", "states", "imu_role", "integrator", "initial_rpy_deg",
+     "publish_divider", "use_message_covariance", "initial_latitude_deg", "gyro_range_rad_s",
+     "no_such_parameter", "world_frame", "levelling_samples", "max_step_s", "sensor_errors_from_imu"])
 PARAMETER_VALUES = st.one_of(ANY_FLOAT, SPECIAL, st.integers(-10**12, 10**12), st.booleans(),
                              st.text(max_size=5), st.lists(ANY_FLOAT, max_size=4), st.none(),
-                             st.sampled_from(["rk4", "16", "euler", 1e-5, 3600.0]))
+                             st.sampled_from(["rk4", "16", "euler", 1e-5, 3600.0, "measurement", "input",
+                                              15, 16, 21, 28]))
 
 
 @FAST

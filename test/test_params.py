@@ -22,6 +22,7 @@ from sins_ukf_core.study.config import StudyConfig
 from sins_ukf_ros.params import (
     NodeOptions,
     ReplayOptions,
+    filter_parameters,
     load_estimator_file,
     load_replay_file,
     manual_specs,
@@ -107,9 +108,28 @@ def test_the_files_agree_with_each_other_and_hold_the_documented_configurations(
     assert (config.initial_latitude_deg, config.initial_longitude_deg, config.initial_height_m) == (
         trajectory["lat_deg"], trajectory["lon_deg"], trajectory["h_m"])
     assert options == ReplayOptions()  # the replay file is its defaults, documented
-    assert load_estimator_file(PARAMS / "paper_16.yaml")[0].states == 16
+    # the node's default filter: the readings as the mechanization's input
+    assert (config.imu_role, config.states) == (EstimatorConfig().imu_role, EstimatorConfig().states)
+    # the paper's filters: the readings as measurements, and for 28 states the IMU update moves
+    # the sensor errors too
+    paper_16 = load_estimator_file(PARAMS / "paper_16.yaml")[0]
+    assert (paper_16.imu_role, paper_16.states, paper_16.attitude, paper_16.integrator) == (
+        "measurement", 16, "additive", "study")
     paper_28 = load_estimator_file(PARAMS / "paper_28.yaml")[0]
-    assert (paper_28.states, paper_28.attitude, paper_28.integrator) == (28, "additive", "study")
+    assert (paper_28.imu_role, paper_28.states, paper_28.attitude, paper_28.integrator,
+            paper_28.sensor_errors_from_imu) == ("measurement", 28, "additive", "study", True)
+    # the Jackal example keeps the filter it was written for
+    jackal = load_estimator_file(PARAMS / "jackal_bag.yaml")[0]
+    assert (jackal.imu_role, jackal.states) == ("measurement", 16)
+
+
+def test_a_state_count_names_its_formulation():
+    assert filter_parameters(21) == {"imu_role": "input", "states": 21}
+    assert filter_parameters(15) == {"imu_role": "input", "states": 15}
+    assert filter_parameters(16) == {"imu_role": "measurement", "states": 16}
+    assert filter_parameters(28) == {"imu_role": "measurement", "states": 28}
+    with pytest.raises(ConfigError, match="states: 17 is a count of no imu_role"):
+        filter_parameters(17)
 
 
 @pytest.mark.parametrize("name", MANUALS)
@@ -160,7 +180,9 @@ ESTIMATOR_FILE_ERRORS = [
     ("\n    publish_divider: 1\n", "\n    publish_divider: 0\n", "publish_divider"),
     ("\n    diagnostics_period_s: 1.0\n", "\n    diagnostics_period_s: -1.0\n", "diagnostics_period_s"),
     ("\n    world_frame: odom\n", "\n    world_frame: 5\n", "world_frame"),              # wrong type
-    ("\n    states: 28\n", "\n    states: 17\n", "states"),
+    ("\n    states: 21\n", "\n    states: 17\n", "states"),
+    ("\n    states: 21\n", "\n    states: 16\n", "imu_role 'input'"),  # a count of the other formulation
+    ("\n    imu_role: input\n", "\n    imu_role: paper\n", "imu_role"),
 ]
 
 

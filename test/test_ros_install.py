@@ -24,6 +24,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_helpers import domain_id, isolate_environment, ros_context, spin_until
 
 from sins_ukf_ros import conversions as cv
+from sins_ukf_ros.params import load_estimator_file
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -108,12 +109,15 @@ def test_installed_estimator_refuses_a_bad_parameter(installed):
     assert "integrator" in result.stderr and "euler" in result.stderr
 
 
-def test_replay_into_estimator_as_ros2_run_starts_them(installed):
+@pytest.mark.parametrize("name", ["estimator.yaml", "paper_16.yaml", "paper_28.yaml"])
+def test_replay_into_estimator_as_ros2_run_starts_them(installed, name):
+    """The installed parameter files' filters: the default (the IMU as the mechanization's input)
+    and the paper's two (the IMU as measurements), each through the two installed processes."""
     share = installed[0] / "share" / PACKAGE / "params"
     reliable = ["-p", "qos:=reliable", "-p", "queue_depth:=2000"]
     duration_s = 2.0
     run = _run_as_a_user_does(
-        installed, ["--ros-args", "--params-file", str(share / "estimator.yaml"), *reliable],
+        installed, ["--ros-args", "--params-file", str(share / name), *reliable],
         ["--ros-args", "--params-file", str(share / "replay.yaml"), *reliable,
          "-p", f"duration_s:={duration_s}", "-p", "start_delay_s:=1.0", "-p", "rate_factor:=1.0"])
     expected = round(819.2 * duration_s) + 1
@@ -131,6 +135,9 @@ def test_replay_into_estimator_as_ros2_run_starts_them(installed):
     assert len(truth) >= expected // 2 and all(stamp in truth for stamp in stamps[first:]), (
         len(truth), first)
     assert run["frames"] == {("odom", "base_link")}
+    config, _ = load_estimator_file(share / name)  # the file's filter is the one that ran
+    diagnostics = run["diagnostics"]
+    assert (diagnostics["imu_role"], diagnostics["states"]) == (config.imu_role, str(config.states))
     last = run["estimates"][stamps[-1]]
     assert np.all(np.isfinite(last["pose_covariance"]))
     # 2 s of 20 m/s^2: 40 m; real sensors drift, but not by the whole distance
@@ -226,7 +233,9 @@ def test_the_two_nodes_as_the_readme_starts_them_agree(installed, with_files):
     # all of them in every run); a loaded one may drop a few, never the start of the run
     # (the replay waits for the estimator), which is what wrecked the estimate.
     assert int(diagnostics["messages received"]) >= 0.99 * run["published"], run["log"]
-    assert int(diagnostics["messages rejected"]) == 0 and diagnostics["states"] == "28"
+    assert int(diagnostics["messages rejected"]) == 0
+    # the default filter, with the file or without: 21 states, the IMU as the mechanization's input
+    assert (diagnostics["imu_role"], diagnostics["states"]) == ("input", "21")
     # The truth and the odometry the listener paired (it matches the replay's truth publisher a
     # moment after the replay starts, so it may miss the first few): all inside 3 sigma.
     assert run["paired"] >= 0.5 * run["published"]

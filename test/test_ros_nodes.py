@@ -12,6 +12,7 @@ import math
 import re
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -22,10 +23,11 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from odometry_helpers import assert_same_odometry_to_rounding
 from param_helpers import PARAMS, edited_params
-from rcl_interfaces.srv import GetParameters, SetParameters
+from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
 from rclpy.context import Context
+from rclpy.event_handler import QoSSubscriptionEventType
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSPolicyKind, QoSProfile, ReliabilityPolicy
 from ros_helpers import domain_id, isolate_environment, ros_context, spin_until
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
@@ -34,6 +36,7 @@ from sins_ukf_core import quaternion as quat
 from sins_ukf_core.parameters import load_parameter_mapping
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.estimator_node import IMU_BATCH, EstimatorNode
+from sins_ukf_ros.params import load_estimator_file
 from sins_ukf_ros.replay_core import simulated_source
 from sins_ukf_ros.replay_node import ReplayNode
 from sins_ukf_ros.runner import EstimatorRunner
@@ -69,6 +72,8 @@ class Harness:
         self.imu_pub = self.peer.create_publisher(Imu, "imu/data", RELIABLE)
         self.set_pose_pub = self.peer.create_publisher(PoseWithCovarianceStamped, "set_pose", 10)
         self.set_params = self.peer.create_client(SetParameters, "/estimator/set_parameters")
+        self.set_params_atomically = self.peer.create_client(SetParametersAtomically,
+                                                             "/estimator/set_parameters_atomically")
         self.get_params = self.peer.create_client(GetParameters, "/estimator/get_parameters")
         self.reset = self.peer.create_client(Trigger, "reset")
         executor.add_node(self.node)
@@ -94,6 +99,11 @@ class Harness:
     def set_parameters(self, **values):
         request = SetParameters.Request(parameters=[p.to_parameter_msg() for p in _overrides(values)])
         return self.call(self.set_params, request).results
+
+    def set_parameters_atomically(self, **values):
+        request = SetParametersAtomically.Request(
+            parameters=[p.to_parameter_msg() for p in _overrides(values)])
+        return self.call(self.set_params_atomically, request).result
 
     def latest_diagnostics(self, after: int) -> dict[str, str]:
         assert spin_until(self.executor, lambda: len(self.diagnostics) > after, timeout_s=3.0)
@@ -209,20 +219,37 @@ def test_the_imu_thread_alone_takes_the_imu_messages_and_its_failure_is_not_lost
 
 
 def test_the_imu_subscriptions_qos_events_still_reach_the_executor(ros, capfd):
-    # The thread takes the messages; the QoS event handlers of that subscription stay with the
-    # executor: a best-effort publisher on a reliable subscription is reported, as rclpy does.
+    """The thread takes the messages and runs the QoS event handlers of that subscription too
+    (:mod:`sins_ukf_ros.subscription_thread`): a best-effort publisher on a reliable subscription
+    reaches rclpy's handler, in that thread, and its warning reaches stderr, as rclpy does it.
+
+    The handler is watched, not polled for through ``capfd``: pytest's ``readouterr`` reads the
+    captured file, then truncates it, and a line the thread writes in between is lost (about one
+    run in twelve, with a fragment of it left over at times), so the test waited for a line that
+    had come and gone. Waiting until rclpy's own handler has returned, then reading once, sees
+    every line written before (a line lost then could only be written after it)."""
     context, executor = ros
     node = EstimatorNode(context=context, parameter_overrides=_overrides({"qos": "reliable"}))
     executor.add_node(node)
+    (incompatible_qos,) = [handler for handler in node.imu_sub.event_handlers if handler.event_type
+                           == QoSSubscriptionEventType.RCL_SUBSCRIPTION_REQUESTED_INCOMPATIBLE_QOS]
+    rclpy_handler = incompatible_qos.callback
+    handled = []  # (thread, event), appended once rclpy's handler has logged the event
+
+    def watched(event) -> None:
+        rclpy_handler(event)
+        handled.append((threading.current_thread(), event))
+    incompatible_qos.callback = watched  # before the publisher exists: no event can come earlier
     peer = rclpy.create_node("best_effort_peer", context=context)
     executor.add_node(peer)
     peer.create_publisher(Imu, "imu/data", QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
-    seen = []
-
-    def reported() -> bool:
-        seen.append(capfd.readouterr().err)
-        return "offering incompatible QoS" in "".join(seen)
-    assert spin_until(executor, reported, timeout_s=30.0)  # discovery under load can take seconds
+    assert spin_until(executor, lambda: handled, timeout_s=10.0)
+    thread, event = handled[0]
+    # not the executor, which spins in this thread
+    assert thread is not threading.current_thread() and node.imu_thread.alive
+    assert event.last_policy_kind == QoSPolicyKind.RELIABILITY
+    warning = "New publisher discovered on topic 'imu/data', offering incompatible QoS"
+    assert warning in capfd.readouterr().err
 
 
 @pytest.mark.parametrize("ending", ["", "rclpy.shutdown(context=context)"])
@@ -240,9 +267,12 @@ def test_a_program_that_leaves_the_node_running_exits_cleanly(ending):
     assert done.returncode == 0, done.stderr[-2000:]
 
 
-def test_truth_inside_three_sigma_on_the_paper_scenario(ros):
+@pytest.mark.parametrize("name", ["paper_16.yaml", "estimator.yaml"])
+def test_truth_inside_three_sigma_on_the_paper_scenario(ros, name):
+    """The paper's 16-state filter (the IMU as measurements) and the default (as the
+    mechanization's input) through the node on ideal sensors: the truth inside 3 sigma."""
     context, executor = ros
-    estimator_params = load_parameter_mapping(PARAMS / "paper_16.yaml", "estimator")
+    estimator_params = load_parameter_mapping(PARAMS / name, "estimator")
     rate_hz, duration_s = 100.0, 20.0
     replay = ReplayNode(context=context, autostart=False, parameter_overrides=_overrides(
         {"mode": "ideal", "output_rate_hz": rate_hz, "duration_s": duration_s, "qos": "reliable",
@@ -312,13 +342,26 @@ def test_parameters_through_the_parameter_services(ros):
     assert h.node.get_parameter("integrator").value == h.node.runner.config.integrator
     # structural: accepted, applied by reset
     # (rclpy drops the reason of a successful set; the node logs it and lists it in /diagnostics)
-    (result,) = h.set_parameters(states=16)
+    (result,) = h.set_parameters(states=15)
     assert result.successful and h.node.runner.deferred == {"states"}
-    assert h.node.runner.estimator.model.states == 28
+    assert h.node.runner.estimator.model.states == 21
     response = h.call(h.reset, Trigger.Request())
     assert response.success and "applied states" in response.message
     h.send(_imu(21))
-    assert h.node.runner.estimator.model.states == 16
+    assert h.node.runner.estimator.model.states == 15
+    # the other formulation: imu_role and states together, in one atomic request (set_parameters
+    # applies each parameter on its own, and either alone is refused, saying so)
+    for result in h.set_parameters(imu_role="measurement", states=28):
+        assert not result.successful and "set_parameters_atomically" in result.reason, result.reason
+    result = h.set_parameters_atomically(imu_role="measurement", states=28)
+    assert result.successful and h.node.runner.deferred == {"imu_role", "states"}
+    response = h.call(h.reset, Trigger.Request())
+    assert response.success and "28 states, imu_role measurement" in response.message
+    assert "applied imu_role, states" in response.message
+    h.send(_imu(22))
+    model = h.node.runner.estimator.model
+    assert (model.imu_role, model.states) == ("measurement", 28)
+    assert [h.node.get_parameter(name).value for name in ("imu_role", "states")] == ["measurement", 28]
 
 
 def test_nan_and_out_of_order_counted_in_diagnostics_and_never_published(ros):
@@ -343,6 +386,7 @@ def test_nan_and_out_of_order_counted_in_diagnostics_and_never_published(ros):
     assert values["messages received"] == "8" and values["odometry published"] == "4"
     assert float(values["median step time (ms)"]) > 0
     assert "input rate (Hz)" in values and "covariance repairs" in values and "reinitialisations" in values
+    assert (values["states"], values["imu_role"]) == ("21", "input")  # the running filter: the default
     assert len(h.odometry) == 4 and all(_finite(m) for m in h.odometry)
     status = h.diagnostics[-1].status[0]
     assert status.hardware_id == "imu_link" and "estimator" in status.name
@@ -406,8 +450,15 @@ def test_a_renamed_node_in_a_namespace_still_reads_its_parameter_file(tmp_path):
 
 
 @pytest.mark.parametrize("name", ["estimator.yaml", "paper_16.yaml", "paper_28.yaml", "jackal_bag.yaml"])
-def test_estimator_starts_from_each_parameter_file(name):
-    _start_with_params_file(EstimatorNode, PARAMS / name)
+def test_estimator_starts_from_each_parameter_file(name, capfd):
+    """And its start-up line says which filter runs: the formulation (imu_role), the state count,
+    the attitude treatment and the integrator of the file."""
+    capfd.readouterr()
+    node, _ = _start_with_params_file(EstimatorNode, PARAMS / name)
+    config, _ = load_estimator_file(PARAMS / name)
+    assert node.runner.config == config
+    filter_ = f"{config.states} states, imu_role {config.imu_role} ({config.attitude}, {config.integrator})"
+    assert f"{filter_}, origin " in capfd.readouterr().err
 
 
 def test_replay_starts_from_its_parameter_file():
@@ -423,7 +474,8 @@ NODE_START_ERRORS = [
     ("\n    max_step_s: 0.05\n", "\n    max_step_s: 0.00001\n", "sub-steps"),
     ("\n    queue_depth: 50\n", "\n    queue_depth: 0\n", "queue_depth"),
     ("\n    qos: sensor_data\n", "\n    qos: best_effort\n", "qos"),
-    ("\n    states: 28\n", "\n    states: 17\n", "states"),
+    ("\n    states: 21\n", "\n    states: 17\n", "states"),
+    ("\n    states: 21\n", "\n    states: 16\n", "imu_role 'input'"),  # a count of the other formulation
 ]
 
 

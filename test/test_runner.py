@@ -15,7 +15,7 @@ from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_core.sim.imu_profile import ImuProfile
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.diagnostics import DiagnosticsReport
-from sins_ukf_ros.params import NodeOptions, ReplayOptions
+from sins_ukf_ros.params import NodeOptions, ReplayOptions, filter_parameters
 from sins_ukf_ros.replay_core import parse_trajectory, simulated_source
 from sins_ukf_ros.runner import ALL_REJECTION_REASONS, EstimatorRunner
 
@@ -104,10 +104,14 @@ def test_a_serialised_message_is_processed_as_the_message(msg_change):
 @pytest.mark.parametrize(("states", "options"), [
     (16, {}), (16, {"publish_divider": 3}), (28, {}),
     (16, {"publish_ecef_odometry": True, "publish_navsatfix": True}),  # outputs one by one
+    (21, {}), (21, {"publish_divider": 3}), (15, {}),
+    (21, {"publish_ecef_odometry": True, "publish_navsatfix": True}),
 ])
 def test_a_batch_gives_what_one_message_at_a_time_gives(states, options):
     """process_serialized_batch (the node's IMU path) against process_serialized one by one, on
-    a stream with rejections, a saturated reading and a gap inside batches of every size."""
+    a stream with rejections, a saturated reading and a gap inside batches of every size; for
+    both formulations (16, 28: the readings as measurements; 15, 21: as the mechanization's input,
+    whose solution is made from the state through output_state and output_covariance)."""
     from rclpy.serialization import deserialize_message, serialize_message
 
     def deserialize(data):
@@ -121,7 +125,7 @@ def test_a_batch_gives_what_one_message_at_a_time_gives(states, options):
     messages[33].angular_velocity.x = 1e4  # saturated: prediction only
     data = [serialize_message(m) for m in messages] + [b"\x00\x01\x00\x00garbage"]
     data += [serialize_message(_imu(k, sec=1003)) for k in range(5)]  # after a gap > max_gap_s
-    one, batched = (EstimatorRunner(EstimatorConfig(states=states), NodeOptions(**options))
+    one, batched = (EstimatorRunner(EstimatorConfig(**filter_parameters(states)), NodeOptions(**options))
                     for _ in range(2))
     expected = [one.process_serialized(d, deserialize) for d in data]
     got, start = [], 0
@@ -165,13 +169,17 @@ def test_the_bare_estimator_shares_the_bare_replays_frame_and_sensor():
     assert config.gyro_noise_std_rad_s == pytest.approx(source.data.gyro_noise_std_rad_s, rel=0.01)
 
 
-def test_the_bare_estimator_holds_the_truth_of_the_bare_replays_sensor():
-    """The default filter on the default simulated sensor (real mode: turn-on biases, scale
-    factors, in-run bias, quantisation) through the default 60 s scenario: the truth inside
-    3 sigma at every epoch. The 16-state filter, which has no states for those errors, holds it
-    in only 32 % of the epochs here (30 % at 819.2 Hz, measured); 100 Hz keeps this test short."""
+@pytest.mark.parametrize("states", [None, 15, 28])
+def test_the_bare_estimator_holds_the_truth_of_the_bare_replays_sensor(states):
+    """The default filter (None: 21 states, the readings as the mechanization's input), and the
+    other filters with sensor-error states (15: biases only; 28: the readings as measurements),
+    on the default simulated sensor (real mode: turn-on biases, scale factors, in-run bias,
+    quantisation) through the default 60 s scenario: the truth inside 3 sigma at every epoch. The
+    16-state filter, which has no states for those errors, holds it in only 32 % of the epochs
+    here (30 % at 819.2 Hz, measured); 100 Hz keeps this test short."""
     source = simulated_source(parse_trajectory({}), ImuProfile(), "real", output_rate_hz=100.0)
-    runner = EstimatorRunner(EstimatorConfig(), NodeOptions())
+    config = EstimatorConfig() if states is None else EstimatorConfig(**filter_parameters(states))
+    runner = EstimatorRunner(config, NodeOptions())
     inside = []
     for item in source.items(1):
         stamp = cv.nanoseconds_to_stamp(1_700_000_000 * 10**9 + round(item.t_s * 1e9))
@@ -239,16 +247,39 @@ def test_parameter_changes_runtime_deferred_and_refused():
         assert not check.ok and fragment in check.reason, check.reason
     assert runner.config.accel_noise_std_m_s2 == 0.2
     # structural: accepted, waits for reset
-    check = runner.check_changes({"states": 16, "initial_latitude_deg": 10.0})
+    check = runner.check_changes({"states": 15, "initial_latitude_deg": 10.0})
     assert check.ok and set(check.deferred) == {"states", "initial_latitude_deg"} and "reset" in check.reason
     runner.apply_changes(check)
-    assert runner.estimator.model.states == 28
+    assert runner.estimator.model.states == 21
     assert runner.process(_imu(1)).status == "updated"
     text = runner.reset()
-    assert "states" in text and runner.deferred == set()
+    assert "15 states, imu_role input" in text and "applied initial_latitude_deg, states" in text
+    assert runner.deferred == set()
     assert runner.process(_imu(2)).status == "initialised"
-    assert runner.estimator.model.states == 16
+    assert runner.estimator.model.states == 15
     assert math.degrees(runner.estimator.solution().lla[0]) == pytest.approx(10.0)
+
+
+def test_the_formulation_changes_with_imu_role_and_states_together():
+    """A count belongs to one imu_role: either parameter alone is refused (ros2 param set sends
+    one at a time), with what to do; both in one change wait for the reset like any structure."""
+    runner = _runner()
+    runner.process(_imu(0))
+    for alone in ({"states": 28}, {"imu_role": "measurement"}):
+        check = runner.check_changes(alone)
+        assert not check.ok and "is not a count of imu_role" in check.reason
+        assert "set both in one request to the node's set_parameters_atomically service" in check.reason
+    # refused for another reason: no advice about the pair
+    for other in ({"states": 17}, {"states": 28, "imu_role": "input"}, {"imu_role": "paper"}):
+        check = runner.check_changes(other)
+        assert not check.ok and "set_parameters_atomically" not in check.reason, check.reason
+    check = runner.check_changes({"imu_role": "measurement", "states": 28})
+    assert check.ok and check.deferred == ("imu_role", "states")
+    runner.apply_changes(check)
+    assert runner.process(_imu(1)).status == "updated" and runner.estimator.model.imu_role == "input"
+    assert "28 states, imu_role measurement" in runner.reset()
+    assert runner.process(_imu(2)).status == "initialised"
+    assert (runner.estimator.model.imu_role, runner.estimator.model.states) == ("measurement", 28)
 
 
 def test_reset_restarts_at_the_origin():
@@ -263,13 +294,21 @@ def test_reset_restarts_at_the_origin():
     assert runner.counters["resets"] == 1
 
 
-def test_set_pose():
-    runner = _runner()
+@pytest.mark.parametrize(("states", "attitude"), [(15, "multiplicative"), (21, "multiplicative"),
+                                                 (21, "additive"), (16, "multiplicative"),
+                                                 (28, "multiplicative"), (28, "additive")])
+def test_set_pose(states, attitude):
+    """The pose and its stds reach the odometry in every formulation: the position and attitude
+    stds replace those blocks of the configured ones, in the multiplicative error coordinates the
+    input formulation's carried reading has no part of."""
+    runner = EstimatorRunner(EstimatorConfig(**filter_parameters(states), attitude=attitude), NodeOptions())
     for k in range(10):
         runner.process(_imu(k))
     q = quat.from_rpy(0.0, 0.0, math.radians(90.0))
     cov = np.zeros(36)
     cov[0] = cov[7] = cov[14] = 4.0
+    # the same variance about every axis, so it is the same about the world's and the body's
+    cov[21] = cov[28] = cov[35] = math.radians(2.0) ** 2
     runner.set_pose([10.0, -5.0, 2.0], q, cov)
     result = runner.process(_imu(10))
     assert result.status == "initialised"
@@ -277,10 +316,30 @@ def test_set_pose():
     np.testing.assert_allclose(cv.quaternion_from_xyzw(*result.output.odometry.orientation), q, atol=1e-9)
     pose_cov = np.array(result.output.odometry.pose_covariance).reshape(6, 6)
     np.testing.assert_allclose(np.diag(pose_cov)[:3], 4.0, rtol=1e-6)
+    np.testing.assert_allclose(np.diag(pose_cov)[3:], math.radians(2.0) ** 2, rtol=1e-6)
+    # the other blocks keep the configured stds: the velocity's, in body axes (at rest, no rotation term)
+    twist_cov = np.array(result.output.odometry.twist_covariance).reshape(6, 6)
+    np.testing.assert_allclose(np.diag(twist_cov)[:3], runner.config.initial_velocity_std_m_s ** 2, rtol=1e-6)
     with pytest.raises(ValueError):
         runner.set_pose([0.0, math.nan, 0.0], q)
     with pytest.raises(ValueError):
         runner.set_pose([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0])
+
+
+def test_set_pose_applies_what_waited_for_a_reset():
+    """set_pose re-initialises as reset does, so structural changes waiting for a reset take
+    effect there too, and are then no longer listed as pending (regression: the diagnostics still
+    said "pending reset for: states" of a filter already running with them)."""
+    runner = _runner()
+    runner.process(_imu(0))
+    runner.apply_changes(runner.check_changes({"states": 15}))
+    assert runner.deferred == {"states"}
+    text = runner.set_pose([0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0])
+    assert text.endswith("; applied states") and runner.deferred == set()
+    assert runner.process(_imu(1)).status == "initialised" and runner.estimator.model.states == 15
+    assert dict(DiagnosticsReport(runner).report()[2])["pending reset for"] == ""
+    assert runner.counters["resets"] == 1
+    assert not runner.reset().endswith("applied states")  # nothing left to apply
 
 
 def test_set_pose_with_a_huge_quaternion_component():
@@ -337,6 +396,7 @@ def test_diagnostics_report():
     assert values["rejected: non_finite"] == "1" and values["messages rejected"] == "1"
     assert all(f"rejected: {r}" in values for r in ALL_REJECTION_REASONS)
     assert float(values["median step time (ms)"]) > 0
+    assert (values["states"], values["imu_role"]) == ("21", "input")  # the default filter
     runner.process(_imu(51))
     now[0] = 3.0
     assert report.report()[0] == DiagnosticsReport.OK

@@ -199,12 +199,8 @@ class StrapdownModel:
             q_eb = quat.multiply(x[..., None, s.q_eb], e)
             # Rows of increments times C^T: both rotated by one product per point.
             increments_e = increments_b @ np.swapaxes(quat.to_dcm(q_eb), -1, -2)
-            if x.ndim == 1:
-                reference = self._cloud_gravity.refer_to(r_e[..., 0, :])
-                r_new, v_new = integrate.linear_translation(r_e, v_e, increments_e, dt, reference)
-            else:
-                r_new, v_new = integrate.second_order_translation(r_e, v_e, increments_e, dt,
-                                                                  self._cloud_gravity)
+            reference = self._cloud_gravity.refer_to(r_e[..., 0, :])
+            r_new, v_new = integrate.linear_translation(r_e, v_e, increments_e, dt, reference)
         # log is blind to the norm, so the RK4 factors need not be unit here.
         theta = quat.log(quat.multiply(quat.conjugate(body[..., :1, :]), quat.multiply(e, body)))
         rows[..., s.r_e] = r_new

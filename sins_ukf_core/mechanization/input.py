@@ -55,8 +55,20 @@ class InputModel(StrapdownModel):
         out = self.output_layout.error
         # The output's error components that are this filter's own, in order (all but df_b, dw_ib_b).
         own = self.multiplicative_layout.error
-        self._own_rows = np.r_[out.r_e.start:out.q_eb.stop, out.sensor_errors]
-        self._own_columns = np.r_[own.r_e.start:own.q_eb.stop, own.sensor_errors]
+        own_rows = np.r_[out.r_e.start:out.q_eb.stop, out.sensor_errors]
+        own_columns = np.r_[own.r_e.start:own.q_eb.stop, own.sensor_errors]
+        # The Jacobian from this filter's error coordinates to the output's: ones for its own
+        # components; the corrected reading's rows [df_b, dw_ib_b] (6) take -gain on the biases'
+        # columns and -rate * gain on the scale factors', filled in at each call.
+        self._output_jacobian = np.zeros((self.output_layout.error_dim, own.sensor_errors.stop))
+        self._output_jacobian[own_rows, own_columns] = 1.0
+        reading_rows = np.arange(out.measured.start, out.measured.stop)
+        self._bias_entries = (reading_rows, np.r_[own.b_a, own.b_g])
+        self._scale_entries = (reading_rows, np.r_[own.s_a, own.s_g]) if self._scale_factors else None
+        shape = self._output_jacobian.shape
+        self._bias_flat = np.ravel_multi_index(self._bias_entries, shape)
+        self._scale_flat = (None if self._scale_entries is None
+                            else np.ravel_multi_index(self._scale_entries, shape))
         self._pattern_of: np.ndarray | None = None  # the covariance _pattern was made from
         self._pattern: np.ndarray | None = None
 
@@ -141,7 +153,8 @@ class InputModel(StrapdownModel):
             end = y_end if j == substeps - 1 else y_start + (y_end - y_start) * ((j + 1) / substeps)
             x, p = filt.predict_errors(x, p, partial(self.propagate_errors, dt=h, start=start, end=end),
                                        self.reading_noise(x, h, r, dt), about_centre=True)
-        x[..., s.reading_variance] = np.diagonal(r, 0, -2, -1)
+        if use_reading:  # a held reading keeps its variance
+            x[..., s.reading_variance] = np.diagonal(r, 0, -2, -1)
         return x, symmetrize(p)
 
     # --- outputs -----------------------------------------------------------------------
@@ -155,26 +168,29 @@ class InputModel(StrapdownModel):
         """The solution's covariance: the filter's, with ``df_b``, ``dw_ib_b`` of the corrected
         reading, ``-(db + f ds) / (1 + s) - n / (1 + s)`` (``n`` the reading's noise, its carried
         variance per axis), and their correlations with the rest."""
-        s, own, out = self.layout.state, self.multiplicative_layout.error, self.output_layout.error
-        m_out = self.output_layout.error_dim
-        size = m_out if size is None else size
-        jac = np.zeros(x.shape[:-1] + (m_out, own.sensor_errors.stop))
-        jac[..., self._own_rows, self._own_columns] = 1.0
-        f_b, w_ib_b = self.corrected(x, x[..., s.reading])
-        gain = np.ones(x.shape[:-1] + (6,))
-        if self._scale_factors:
-            gain = 1.0 / (1.0 + x[..., s.sensor_errors][..., :6])
-        rates = np.concatenate((f_b, w_ib_b), axis=-1)
-        axes = np.arange(3)
-        for rows, bias, scale, first in ((out.f_b, own.b_a, "s_a", 0), (out.w_ib_b, own.b_g, "s_g", 3)):
-            jac[..., rows.start + axes, bias.start + axes] = -gain[..., first:first + 3]
-            if self._scale_factors:
-                jac[..., rows.start + axes, own[scale].start + axes] = -(rates * gain)[..., first:first + 3]
+        s, out = self.layout.state, self.output_layout.error
+        size = self.output_layout.error_dim if size is None else size
+        gain = 1.0 / (1.0 + x[..., s.sensor_errors][..., :6]) if self._scale_factors else 1.0
+        if x.ndim == 1:  # one filter: flat indices cost a fraction of the fancy ones
+            jac = self._output_jacobian.copy()
+            jac.flat[self._bias_flat] = -gain
+        else:
+            jac = np.array(np.broadcast_to(self._output_jacobian, x.shape[:-1] + self._output_jacobian.shape))
+            jac[(..., *self._bias_entries)] = -gain
+        if self._scale_entries is not None:
+            f_b, w_ib_b = self.corrected(x, x[..., s.reading])
+            scale = -np.concatenate((f_b, w_ib_b), axis=-1) * gain
+            if x.ndim == 1:
+                jac.flat[self._scale_flat] = scale
+            else:
+                jac[(..., *self._scale_entries)] = scale
         jac = jac[..., :size, :]
         cov = jac @ self.error_covariance(x, p) @ np.swapaxes(jac, -1, -2)
-        noise = x[..., s.reading_variance] * gain * gain
-        measured = np.arange(out.measured.start, min(out.measured.stop, size))
-        cov[..., measured, measured] += noise[..., measured - out.measured.start]
+        # The reading's own noise on the reading's rows that the block keeps.
+        kept = min(out.measured.stop, size) - out.measured.start
+        if kept > 0:
+            rows = np.arange(out.measured.start, out.measured.start + kept)
+            cov[..., rows, rows] += (x[..., s.reading_variance] * gain * gain)[..., :kept]
         return symmetrize(cov)
 
 

@@ -179,36 +179,64 @@ def second_order_translation(r_e: np.ndarray, v_e: np.ndarray, increments_e: np.
     return r_new, v_new
 
 
-@functools.lru_cache(maxsize=16)
-def _linear_translation_map(dt: float, gradient_key: bytes) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`linear_translation`'s matrix ``M`` ``(12, 6)`` for one gradient (its bytes, a
-    ``(3, 3)`` row-form gradient), and the map ``H`` ``(3, 6)`` of the reference's gravity.
+@functools.lru_cache(maxsize=4)
+def _translation_polynomial(shape: tuple[int, ...], gradient_key: bytes) -> np.ndarray:
+    """:func:`linear_translation`'s matrix as a polynomial in the step length, for one gradient or
+    a stack of them (their bytes and ``shape``, ``(..., 3, 3)`` row-form gradients ``G``):
+    coefficients ``(5, ..., 12, 6)``, lowest power first.
 
     :func:`second_order_translation` with ``g(r) = g_ref + (r - r_ref) G`` and the Coriolis map
-    ``x -> x Ct`` is linear: with ``E = I + dt/4 Ct``, ``K = dt I + dt^2/2 Ct``,
-    ``v1 = (r - r_ref) G K + v (I + dt Ct + dt^2/2 Ct^2 + dt/2 G K) + dv E (I + dt/2 Ct) + g_ref K``
-    and ``r1 - r = dt/2 (v + v1) - dt^2/12 change``.
+    ``x -> x Ct`` is linear: with ``K = dt I + dt^2/2 Ct``,
+    ``v1 = (r - r_ref) G K + v (I + dt Ct + dt^2/2 Ct^2 + dt/2 G K)
+    + dv (I + dt/4 Ct)(I + dt/2 Ct) + g_ref K`` and ``r1 - r = dt/2 (v + v1) - dt^2/12 change``.
+    Expanded in powers of ``dt`` (exactly: nothing is truncated), so that a step length that
+    changes from reading to reading (time-stamp jitter) costs a Horner evaluation, not a rebuild.
     """
-    gradient = np.frombuffer(gradient_key).reshape(3, 3)
-    eye, ct = np.eye(3), earth.CORIOLIS_MATRIX_T
-    k = dt * eye + 0.5 * dt * dt * ct
-    to_velocity = (gradient @ k, eye + dt * ct + 0.5 * dt * dt * ct @ ct + 0.5 * dt * gradient @ k,
-                   (eye + 0.25 * dt * ct) @ (eye + 0.5 * dt * ct), np.zeros((3, 3)))
-    to_position = (0.5 * dt * to_velocity[0], 0.5 * dt * (eye + to_velocity[1]), 0.5 * dt * to_velocity[2],
-                   -(dt * dt / 12.0) * eye)
-    matrix = np.vstack([np.hstack(pair) for pair in zip(to_position, to_velocity, strict=True)])
-    return matrix, np.hstack((0.5 * dt * k, k))
+    g = np.frombuffer(gradient_key).reshape(shape)
+    ct = earth.CORIOLIS_MATRIX_T
+    eye, zero = np.broadcast_to(np.eye(3), shape), np.zeros(shape)
+    # Velocity blocks (rows r - r_ref, v, dv, change) by power of dt.
+    velocity = [(zero, eye, eye, zero), (g, ct + zero, 0.75 * ct + zero, zero),
+                (0.5 * g @ ct, 0.5 * (ct @ ct + g), 0.125 * ct @ ct + zero, zero),
+                (zero, 0.25 * g @ ct, zero, zero), (zero, zero, zero, zero)]
+    # Position blocks: dt/2 (v + v1) - dt^2/12 change, one power of dt up.
+    position = [(zero, zero, zero, zero), tuple(0.5 * (b + (eye if i == 1 else zero))
+                                                for i, b in enumerate(velocity[0]))]
+    position += [tuple(0.5 * block for block in velocity[n]) for n in (1, 2, 3)]
+    position[2] = position[2][:3] + (-eye / 12.0,)
+    return np.array([np.concatenate([np.concatenate(pair, axis=-1) for pair in zip(position[n], velocity[n],
+                                                                                    strict=True)], axis=-2)
+                     for n in range(5)])
+
+
+_GRAVITY_POLYNOMIAL = np.array([np.zeros((3, 6)), np.hstack((np.zeros((3, 3)), np.eye(3))),
+                                np.hstack((0.5 * np.eye(3), 0.5 * earth.CORIOLIS_MATRIX_T)),
+                                np.hstack((0.25 * earth.CORIOLIS_MATRIX_T, np.zeros((3, 3))))])
+"""``[dt/2 K, K]``, the map of the reference's gravity, by power of dt (``K = dt I + dt^2/2 Ct``)."""
+
+
+@functools.lru_cache(maxsize=16)
+def _linear_translation_map(dt: float, shape: tuple[int, ...],
+                            gradient_key: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """The matrix of :func:`_translation_polynomial` and the gravity map at step length ``dt`` (Horner)."""
+    matrix = _translation_polynomial(shape, gradient_key)
+    m, h = matrix[-1], _GRAVITY_POLYNOMIAL[-1]
+    for coefficient in matrix[-2::-1]:
+        m = coefficient + dt * m
+    for coefficient in _GRAVITY_POLYNOMIAL[-2::-1]:
+        h = coefficient + dt * h
+    return m, h
 
 
 def linear_translation(r_e: np.ndarray, v_e: np.ndarray, increments_e: np.ndarray, dt: float,
                        reference: tuple[np.ndarray, np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`second_order_translation` for a sigma-point cloud ``(..., k, 3)`` under a gravity
-    linear in position (``reference``: :meth:`earth.LinearisedGravity.refer_to`'s point, gravity
-    and gradient, one filter's: ``(1, 3)``, ``(1, 3)``, ``(3, 3)``): the same arithmetic folded
+    """:func:`second_order_translation` for sigma-point clouds ``(..., k, 3)`` under a gravity
+    linear in position (``reference``: :meth:`earth.LinearisedGravity.refer_to`'s points ``(..., 1,
+    3)``, gravity there ``(..., 1, 3)`` and gradients ``(..., 3, 3)``): the same arithmetic folded
     into one matrix product, cached per step length and gradient. Checked against
     :func:`second_order_translation` in test/test_nav_model.py (the fast path of every step)."""
     r_ref, g_ref, gradient = reference
-    matrix, gravity_map = _linear_translation_map(dt, gradient.tobytes())
+    matrix, gravity_map = _linear_translation_map(dt, gradient.shape, gradient.tobytes())
     stacked = np.empty(r_e.shape[:-1] + (12,))
     stacked[..., :3] = r_e - r_ref
     stacked[..., 3:6] = v_e
