@@ -20,7 +20,8 @@ __all__ = ["build_parser", "main"]
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sins-ukf-study", description=(
-        "Reproduce the paper's Monte Carlo study (E1-E5): CSVs, figures and report.md in --out."))
+        "Reproduce the paper's Monte Carlo study (E1-E5) and compare the formulations (E6): CSVs, "
+        "figures and report.md in --out."))
     parser.add_argument("--config", type=Path, default=None,
                         help="study YAML (default: params/study_paper.yaml)")
     parser.add_argument("--experiments", default=None,

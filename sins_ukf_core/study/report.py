@@ -1,4 +1,4 @@
-"""The study's outputs: per-epoch CSVs, the figures, ``report.md`` (E1-E5, ours beside the
+"""The study's outputs: per-epoch CSVs, the figures, ``report.md`` (E1-E6, ours beside the
 paper's numbers) and ``summary.json`` (the same numbers, machine-readable).
 """
 
@@ -9,15 +9,16 @@ import json
 import math
 import os
 import platform
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .comparison import comparison_section
 from .figures import plot_e4, plot_nees, plot_rmse
 from .paper import PAPER
-from .runner import BatchResult, Study
+from .runner import BatchResult, Study, SweepResult
 from .statistics import fit_power_law, knee_dt, nees_interval
 
 __all__ = ["Reporter", "write_csv"]
@@ -34,20 +35,8 @@ def write_csv(result: BatchResult, path: Path, interval_s: float) -> None:
     np.savetxt(path, table, delimiter=",", header=",".join(names), comments="", fmt="%.9g")
 
 
-def _source_version() -> str:
-    """``git`` commit of the source tree and the locally changed files of ``sins_ukf_core``, or ''."""
-    import subprocess
-
-    root = Path(__file__).resolve().parents[2]
-    try:
-        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True, timeout=5, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--", "sins_ukf_core"],
-                               capture_output=True, text=True, timeout=5, check=True).stdout
-    except (OSError, subprocess.SubprocessError):
-        return ""
-    modified = sorted(line[3:] for line in dirty.splitlines() if line.strip())
-    return f"{head}{' + local changes to ' + ', '.join(modified) if modified else ''}"
+def _row(label: str, cells: Sequence[str]) -> str:
+    return f"| {label} | " + " | ".join(cells) + " |"
 
 
 def _fmt(value: float, digits: int = 4) -> str:
@@ -73,9 +62,9 @@ class Reporter:
             "# Study report", "",
             f"Command: `{self.command}`  ",
             f"Config: `{c.source}`; runs {c.runs}, duration {c.duration_s:g} s, seed {c.seed}, "
-            f"dt {c.dt_s:g} s (E1-E3, E5).  ",
+            f"dt {c.dt_s:g} s (E1-E3, E5, E6).  ",
             f"Machine: {platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
-            f"numpy {np.__version__}; source {_source_version() or 'unknown'}.  ",
+            f"numpy {np.__version__}; source {self.study.source_version or 'unknown'}.  ",
             f"Total wall time: {self.wall_s:.1f} s "
             f"({', '.join(f'{k} {v:.1f} s' for k, v in self.study.experiment_wall_s.items())}).", "",
             "Errors are truth - estimate; RMSE is over the runs of the 3-D error norm at each epoch; "
@@ -94,6 +83,14 @@ class Reporter:
                 self._section_e4(name, value)
             elif kind == "consistency":
                 self._section_e5(name, value)
+            elif kind == "comparison":
+                for (scenario, sensors, formulation), result in value.items():
+                    write_csv(result, self.out / name / f"stats_{scenario}_{sensors}_{formulation}.csv",
+                              c.csv_interval_s)
+                lines, self.summary["e6"] = comparison_section(
+                    name, value, self.out, c.experiments[name].get("pairs", []),
+                    self.study.experiment_wall_s.get(name, 0.0))
+                self.lines += lines
         text = "\n".join(self.lines) + "\n"
         (self.out / "report.md").write_text(text, encoding="utf-8")
         self.summary["wall_s"] = self.wall_s
@@ -234,76 +231,124 @@ class Reporter:
                                         "local": [[a, b, p] for a, b, p in local],
                                         "sigma_exponent": sigma_exponent}
 
-    def _section_e4(self, name: str, by_dt: Mapping[float, BatchResult]) -> None:
+    def _section_e4(self, name: str, sweep: SweepResult) -> None:
+        """E4: the paper's sampling-time table with ours beside it (the filter's own integrator),
+        the same sweep with each other integrator, and the noise-free integration error's order."""
+        own = next(iter(sweep.batches))
+        by_dt = sweep.batches[own]
         dts = sorted(by_dt)
         rmse = [by_dt[d].final("pos_rmse_m") for d in dts]
-        se = [by_dt[d].final_pos_rmse_se_m() for d in dts]
         wall = [by_dt[d].step_wall_s for d in dts]
         tol = self.config.knee_tolerance
         ours_knee = knee_dt(dts, rmse, tol)
         paper_knee = knee_dt(PAPER["e4_dt_s"], PAPER["e4_rmse_m"], tol)
-        lag, along_f, along_f_se, lag_along_f = self._euler_lag(dts, by_dt)
-        for d in dts:
-            write_csv(by_dt[d], self.out / name / f"stats_dt_{d:g}.csv", max(self.config.csv_interval_s, d))
-        plot_e4(dts, rmse, se, wall, self.out / name / "e4_sampling_time.png")
-
-        def row(label: str, cells: Sequence[str]) -> str:
-            return f"| {label} | " + " | ".join(cells) + " |"
-
+        lag, lag_along_f = self._euler_lag(dts, by_dt)
+        for integrator, batches in sweep.batches.items():
+            suffix = "" if integrator == own else f"_{integrator}"
+            for d, result in batches.items():
+                write_csv(result, self.out / name / f"stats_dt_{d:g}{suffix}.csv",
+                          max(self.config.csv_interval_s, d))
+        plot_e4(sweep, self.out / name / "e4_sampling_time.png")
         ref = dts.index(0.01) if 0.01 in dts else 0
         paper = dict(zip(PAPER["e4_dt_s"], zip(PAPER["e4_rmse_m"], PAPER["e4_time_s"], strict=True),
                          strict=True))
-        nan2 = (math.nan, math.nan)
-        p_rmse = [paper.get(d, nan2)[0] for d in dts]
-        p_time = [paper.get(d, nan2)[1] for d in dts]
-        rows = [row("dt, s", [f"{d:g}" for d in dts]), "|---|" + "---|" * len(dts),
-                row("paper: position RMSE, m", [_fmt(v, 6) for v in p_rmse]),
-                row("ours: position RMSE at end, m",
-                    [f"{v:.4g} +- {e:.2g}" for v, e in zip(rmse, se, strict=True)]),
-                row("ours: Euler position lag a T dt / 2, m", [_fmt(v, 3) for v in lag]),
-                row("ours: mean error along f at end, m",
-                    [f"{v:.3g} +- {e:.2g}" for v, e in zip(along_f, along_f_se, strict=True)]),
-                row("ours: Euler lag along f, m", [_fmt(v, 3) for v in lag_along_f]),
-                row("paper: RMSE / RMSE(0.01)", [_fmt(v / paper[0.01][0], 4) for v in p_rmse]),
-                row("ours: RMSE / RMSE(0.01)", [_fmt(v / rmse[ref], 4) for v in rmse]),
-                row("paper: run time, s", [_fmt(v, 6) for v in p_time]),
-                row("ours: filter loop wall time, s", [f"{v:.2f}" for v in wall]),
-                row("paper: time / time(0.01)", [_fmt(v / paper[0.01][1], 3) for v in p_time]),
-                row("ours: time / time(0.01)", [_fmt(v / wall[ref], 3) for v in wall])]
-        self.lines += [f"## {name}: sampling time (16 states, ideal sensors, study integrator)", "",
-                       f"Statistic: RMSE over the {by_dt[dts[0]].runs} runs of the 3-D position error at "
-                       f"the last epoch (t = {by_dt[dts[0]].t_s[-1]:g} s), +- its standard error (delta "
-                       "method). Different dt use different noise samples (direct path at 1/dt), so "
-                       "differences below about two standard errors are not resolved. Wall time: the "
-                       "filter loop of the whole batch (all runs at once).", "", *rows, "",
-                       f"Knee rule: the largest dt such that every dt up to it keeps the RMSE within "
-                       f"{100 * tol:g} % of the RMSE at the smallest dt. Paper's row: **{paper_knee:g} s**; "
-                       f"ours: **{ours_knee:g} s**.", "", f"![E4]({name}/e4_sampling_time.png)", ""]
-        self.summary["e4"] = {"dt_s": dts, "final_pos_rmse_m": rmse, "final_pos_rmse_se_m": se,
-                              "wall_s": wall, "knee_dt_s": ours_knee, "paper_knee_dt_s": paper_knee,
-                              "euler_lag_m": lag, "mean_error_along_f_m": along_f,
-                              "mean_error_along_f_se_m": along_f_se, "euler_lag_along_f_m": lag_along_f}
+        p_rmse = [paper.get(d, (math.nan, math.nan))[0] for d in dts]
+        p_time = [paper.get(d, (math.nan, math.nan))[1] for d in dts]
+        own_rows = self._e4_batch_rows(own, by_dt, dts)
+        rows = [_row("dt, s", [f"{d:g}" for d in dts]), "|---|" + "---|" * len(dts),
+                _row("paper: position RMSE, m", [_fmt(v, 6) for v in p_rmse]), *own_rows[:2],
+                _row(f"ours, {own}: Euler position lag a T dt / 2, m", [_fmt(v, 3) for v in lag]),
+                _row(f"ours, {own}: Euler lag along f, m", [_fmt(v, 3) for v in lag_along_f]),
+                _row("paper: RMSE / RMSE(0.01)", [_fmt(v / paper[0.01][0], 4) for v in p_rmse]),
+                _row(f"ours, {own}: RMSE / RMSE(0.01)", [_fmt(v / rmse[ref], 4) for v in rmse]),
+                _row("paper: run time, s", [_fmt(v, 6) for v in p_time]),
+                own_rows[2],
+                _row("paper: time / time(0.01)", [_fmt(v / paper[0.01][1], 3) for v in p_time]),
+                _row(f"ours, {own}: time / time(0.01)", [_fmt(v / wall[ref], 3) for v in wall])]
+        for integrator, batches in list(sweep.batches.items())[1:]:
+            rows += self._e4_batch_rows(integrator, batches, dts)
+        rows += self._e4_noise_free_rows(sweep, dts)
+        runs, t_end = by_dt[dts[0]].runs, by_dt[dts[0]].t_s[-1]
+        self.lines += [f"## {name}: sampling time (16 states, ideal sensors; {own} integrator, "
+                       f"{', '.join(list(sweep.batches)[1:]) or 'no other'} beside it)", "",
+                       f"Statistic: RMSE over the {runs} runs of the 3-D position error at the last epoch "
+                       f"(t = {t_end:g} s), +- its standard error (delta method). Different dt use different "
+                       "noise samples (direct path at 1/dt), so differences below about two standard errors "
+                       "are not resolved. Mean error along f: the end-of-run error along the specific force, "
+                       "where attitude errors cannot reach, so a deterministic integration error shows. "
+                       "Wall time: the filter loop of the whole batch (all runs at once); '-': not run. "
+                       "Noise-free: the integration alone from the true start with exact readings (no "
+                       f"filter, no noise), its end position error over {self.config.duration_s:g} s; order: "
+                       "log2 of the error at dt over the error at dt / 2, 1 for a first-order scheme, 2 for "
+                       f"a second-order one (computed in {sweep.noise_free_wall_s:.1f} s).", "", *rows, "",
+                       f"Knee rule ({own} integrator): the largest dt such that every dt up to it keeps the "
+                       f"RMSE within {100 * tol:g} % of the RMSE at the smallest dt. Paper's row: "
+                       f"**{paper_knee:g} s**; ours: **{ours_knee:g} s**.", "",
+                       f"![E4]({name}/e4_sampling_time.png)", ""]
+        self.summary["e4"] = {"dt_s": dts, "knee_dt_s": ours_knee, "paper_knee_dt_s": paper_knee,
+                              "euler_lag_m": lag, "euler_lag_along_f_m": lag_along_f,
+                              "integrators": {i: self._e4_summary(b) for i, b in sweep.batches.items()},
+                              "noise_free_dt_s": sweep.noise_free_dt_s, "noise_free_m": sweep.noise_free_m,
+                              "noise_free_wall_s": sweep.noise_free_wall_s}
+
+    @staticmethod
+    def _e4_batch_rows(integrator: str, batches: Mapping[float, BatchResult],
+                       dts: Sequence[float]) -> list[str]:
+        """RMSE at the end, mean error along f and wall time of one integrator's sweep ('-' where
+        it did not run)."""
+        def cells(text: Callable[[BatchResult], str]) -> list[str]:
+            return [text(batches[d]) if d in batches else "-" for d in dts]
+
+        return [_row(f"ours, {integrator}: position RMSE at end, m",
+                     cells(lambda r: f"{r.final('pos_rmse_m'):.4g} +- {r.final_pos_rmse_se_m():.2g}")),
+                _row(f"ours, {integrator}: mean error along f at end, m",
+                     cells(lambda r: "{:.3g} +- {:.2g}".format(*r.mean_error_along_f()))),
+                _row(f"ours, {integrator}: filter loop wall time, s",
+                     cells(lambda r: f"{r.step_wall_s:.2f}"))]
+
+    @staticmethod
+    def _e4_noise_free_rows(sweep: SweepResult, dts: Sequence[float]) -> list[str]:
+        """The noise-free integration error of every integrator on every scenario in the columns
+        ``dts`` ('-' where not computed), and its order from halving dt, ``log2(e(dt) / e(dt/2))``
+        where ``dt/2`` was computed too (1: first order, 2: second)."""
+        rows = []
+        for scenario, by_integrator in sweep.noise_free_m.items():
+            for integrator, errors in by_integrator.items():
+                error = dict(zip(sweep.noise_free_dt_s, errors, strict=True))
+                halves = {d: next((e for h, e in error.items() if math.isclose(2.0 * h, d)), None)
+                          for d in error}
+                # n/a where an error is zero (no motion yet: nothing to integrate wrongly).
+                order = {d: _fmt(math.log2(error[d] / half), 3) if error[d] > 0 < half else "n/a"
+                         for d, half in halves.items() if half is not None}
+                rows += [_row(f"noise-free, {scenario}, {integrator}: end position error, m",
+                              [_fmt(error[d], 3) if d in error else "-" for d in dts]),
+                         _row(f"noise-free, {scenario}, {integrator}: order (halving dt)",
+                              [order.get(d, "-") for d in dts])]
+        return rows
+
+    @staticmethod
+    def _e4_summary(batches: Mapping[float, BatchResult]) -> dict[str, list[float]]:
+        dts = sorted(batches)
+        along = [batches[d].mean_error_along_f() for d in dts]
+        return {"dt_s": dts, "final_pos_rmse_m": [batches[d].final("pos_rmse_m") for d in dts],
+                "final_pos_rmse_se_m": [batches[d].final_pos_rmse_se_m() for d in dts],
+                "wall_s": [batches[d].step_wall_s for d in dts],
+                "mean_error_along_f_m": [a for a, _ in along],
+                "mean_error_along_f_se_m": [e for _, e in along]}
 
     def _euler_lag(self, dts: Sequence[float], by_dt: Mapping[float, BatchResult]) -> tuple[list[float], ...]:
-        """E4's deterministic Euler position lag ``a T dt / 2`` (m) per dt, the mean end-of-run
-        position error along the specific force with its standard error, and the lag along it."""
+        """E4's deterministic Euler position lag ``a T dt / 2`` (m) per dt of the study integrator
+        on the paper's constant acceleration, and its component along the specific force."""
         accel = getattr(self.study.trajectory, "a_n", None)
         a = float(np.linalg.norm(accel)) if accel is not None else math.nan
         lag = [a * float(by_dt[d].t_s[-1]) * d / 2.0 for d in dts]
-        # Attitude errors move the position only across the specific force (e x f), so along f the
-        # noise is small and the deterministic Euler lag (along the acceleration) shows.
-        along_f, along_f_se, lag_along_f = [], [], []
         c_en = getattr(self.study.trajectory, "c_en", None)
+        lag_along_f = []
         for d, lag_d in zip(dts, lag, strict=True):
-            r = by_dt[d]
-            u = r.final_f_e_m_s2 / np.linalg.norm(r.final_f_e_m_s2)
-            values = r.final_pos_err_e_m @ u
-            along_f.append(float(np.mean(values)))
-            along_f_se.append(float(np.std(values, ddof=1) / math.sqrt(len(values))) if len(values) > 1
-                              else math.nan)
+            f_e = by_dt[d].final_f_e_m_s2
             a_unit = (c_en @ accel) / a if c_en is not None and a > 0 else np.full(3, math.nan)
-            lag_along_f.append(lag_d * float(a_unit @ u))
-        return lag, along_f, along_f_se, lag_along_f
+            lag_along_f.append(lag_d * float(a_unit @ f_e) / float(np.linalg.norm(f_e)))
+        return lag, lag_along_f
 
     def _section_e5(self, name: str, results: Mapping[tuple[str, str], BatchResult]) -> None:
         runs = next(iter(results.values())).runs

@@ -8,10 +8,9 @@ Each *batch* experiment runs ``runs`` independent filters as one
 Per-epoch bookkeeping is buffered: the step loop only copies ``x`` and the needed parts of
 ``P`` into chunk buffers; statistics are computed vectorised per chunk.
 
-Random streams: the simulator's (seed, see :mod:`sins_ukf_core.sim.imu`), plus the study's own,
-run ``i`` drawing from ``SeedSequence(seed, spawn_key=(i, 1000 + purpose))`` (initial errors,
-calibration residuals), so run ``i`` is the same whatever the number of runs, and E1/E2/E3 share
-noise, initial errors and (E2/E3) sensor errors.
+Random streams: the simulator's (seed, see :mod:`sins_ukf_core.sim.imu`), plus the study's own
+for the start (:mod:`.initial`), so run ``i`` is the same whatever the number of runs, and
+E1/E2/E3/E6 share noise, initial errors and (E2/E3/E6 real) sensor errors.
 """
 
 from __future__ import annotations
@@ -22,6 +21,7 @@ import time
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -29,20 +29,17 @@ from tqdm import tqdm
 
 from .. import quaternion as quat
 from ..config import EstimatorConfig
-from ..constants import DEG
 from ..estimator import Estimator
 from ..sim.imu import ImuData, SimulatedImu
 from ..sim.imu_profile import ImuProfile
 from ..sim.trajectory import trajectory_from_config
 from ..state import strapdown_layout
-from .config import SENSOR_ERROR_PRIORS, BatchSpec, StudyConfig, StudyConfigError
-from .statistics import STAT_COLUMNS, STAT_COLUMNS_28, epoch_statistics
+from .config import PAPER_SCENARIO, SENSOR_ERROR_PRIORS, BatchSpec, StudyConfig, StudyConfigError
+from .initial import initial_state
+from .noise_free import integration_errors_m
+from .statistics import STAT_COLUMNS, STAT_COLUMNS_SENSOR_ERRORS, epoch_statistics
 
-__all__ = ["BatchResult", "Study", "initial_state"]
-
-_PURPOSE_INITIAL_ERROR = 1000
-_PURPOSE_CALIBRATION = 1001
-
+__all__ = ["BatchResult", "Study", "SweepResult", "source_version"]
 
 @dataclass
 class BatchResult:
@@ -87,95 +84,14 @@ class BatchResult:
         rmse = math.sqrt(float(np.mean(e2)))
         return float(np.std(e2, ddof=1)) / (2.0 * rmse * math.sqrt(len(e2)))
 
-
-def _study_normal(seed: int, runs: int, purpose: int, size: int) -> np.ndarray:
-    """Standard normals ``(runs, size)``, run ``i`` from ``SeedSequence(seed, spawn_key=(i, purpose))``."""
-    return np.stack([np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(i, purpose)))
-                     .standard_normal(size) for i in range(runs)])
-
-
-def _sensor_error_spreads(profile: ImuProfile) -> dict[str, float]:
-    """Run-to-run spreads of the simulator's eq. 7 errors at t = 0 (1 sigma, SI)."""
-    return {
-        "accel_scale": profile.accel_scale_factor_std,
-        "gyro_scale": profile.gyro_scale_factor_std,
-        "accel_bias_m_s2": math.hypot(profile.accel_turn_on_bias_std_m_s2, profile.accel_bias_stability_m_s2),
-        "gyro_bias_rad_s": math.hypot(profile.gyro_turn_on_bias_std_rad_s, profile.gyro_bias_stability_rad_s),
-    }
-
-
-def _sensor_error_prior(config: StudyConfig, spec: BatchSpec,
-                        data: ImuData) -> tuple[dict[str, float], dict[str, np.ndarray]]:
-    """The 28-state filter's prior on the eq. 7 errors at t = 0: its std per error (SI) and each
-    run's estimate (runs, 3). ``calibrated``: the truth plus a residual of
-    ``calibration_residual_fraction`` of the run-to-run spread; ``none``: zero, the whole spread."""
-    runs = data.accel_b.shape[0]
-    spread = _sensor_error_spreads(config.profile)
-    true_errors = {"accel_scale": data.accel_scale, "gyro_scale": data.gyro_scale,
-                   "accel_bias_m_s2": data.accel_bias_b[:, 0, :],
-                   "gyro_bias_rad_s": data.gyro_bias_b[:, 0, :]}
-    if spec.sensor_error_prior == "calibrated":
-        fraction = config.calibration_residual_fraction
-        residual = _study_normal(config.seed, runs, _PURPOSE_CALIBRATION, 12)
-        prior_std = {k: fraction * v for k, v in spread.items()}
-        estimate = {k: true_errors[k] + prior_std[k] * residual[:, 3 * i:3 * i + 3]
-                    for i, k in enumerate(spread)}
-    else:
-        prior_std = dict(spread)
-        estimate = {k: np.zeros((runs, 3)) for k in spread}
-    return prior_std, estimate
-
-
-def initial_state(config: StudyConfig, spec: BatchSpec, data: ImuData, r_accel: float,
-                  r_gyro: float) -> tuple[np.ndarray, np.ndarray]:
-    """Start state ``(B, n_x)`` and its covariance ``(B, m, m)`` in multiplicative error coordinates.
-
-    Navigation states: truth minus an error drawn from ``N(0, P0)`` (so ``truth - estimate``
-    is that draw). ``f_b``, ``w_ib_b`` from the first reading, corrected by the sensor-error
-    prior: ``f = (y - b_hat) / (1 + s_hat)``, whose error ``-(e_s f + e_b + n) / (1 + s_hat)``
-    gives the P0 rows and its correlations with the sensor-error states. ``r_accel``,
-    ``r_gyro``: the per-sample noise variances of the readings.
-    """
-    runs = data.accel_b.shape[0]
-    truth = data.truth
-    std = config.initial_std
-    layout = strapdown_layout(spec.states, "multiplicative")
-    err = layout.error
-    nav = slice(err.r_e.start, err.q_eb.stop)
-    nav_std = np.array([std["position_m"]] * 3 + [std["velocity_m_s"]] * 3 + [std["attitude_deg"] * DEG] * 3)
-    e_nav = _study_normal(config.seed, runs, _PURPOSE_INITIAL_ERROR, nav.stop - nav.start) * nav_std
-    r_e = truth.r_e[0] - e_nav[:, err.r_e]
-    v_e = truth.v_e[0] - e_nav[:, err.v_e]
-    q_eb = quat.multiply(truth.q_eb[0], quat.exp(-e_nav[:, err.q_eb]))
-    y_a, y_g = data.accel_b[:, 0, :], data.gyro_b[:, 0, :]
-    m = layout.error_dim
-    diagonal = np.arange(m)
-    p0 = np.zeros((runs, m, m))
-    p0[:, diagonal[nav], diagonal[nav]] = nav_std**2
-    if "sensor_errors" not in layout:
-        p0[:, diagonal[err.f_b], diagonal[err.f_b]] = r_accel
-        p0[:, diagonal[err.w_ib_b], diagonal[err.w_ib_b]] = r_gyro
-        return np.concatenate((r_e, v_e, q_eb, y_a, y_g), axis=-1), p0
-    prior_std, estimate = _sensor_error_prior(config, spec, data)
-    gain_a, gain_g = 1.0 + estimate["accel_scale"], 1.0 + estimate["gyro_scale"]
-    f_b = (y_a - estimate["accel_bias_m_s2"]) / gain_a
-    w_ib_b = (y_g - estimate["gyro_bias_rad_s"]) / gain_g
-    for rate_hat, gain, r_noise, s_key, b_key, blocks in (
-            (f_b, gain_a, r_accel, "accel_scale", "accel_bias_m_s2", ("f_b", "s_a", "b_a")),
-            (w_ib_b, gain_g, r_gyro, "gyro_scale", "gyro_bias_rad_s", ("w_ib_b", "s_g", "b_g"))):
-        var_s, var_b = prior_std[s_key] ** 2, prior_std[b_key] ** 2
-        i_rate, i_s, i_b = (err[block].start for block in blocks)
-        for axis in range(3):
-            a, s, b = i_rate + axis, i_s + axis, i_b + axis
-            g = gain[:, axis]
-            p0[:, a, a] = (rate_hat[:, axis] ** 2 * var_s + var_b + r_noise) / g**2
-            p0[:, a, s] = p0[:, s, a] = -rate_hat[:, axis] * var_s / g
-            p0[:, a, b] = p0[:, b, a] = -var_b / g
-            p0[:, s, s] = var_s
-            p0[:, b, b] = var_b
-    sensor = np.concatenate([estimate[k] for k in ("accel_scale", "gyro_scale", "accel_bias_m_s2",
-                                                   "gyro_bias_rad_s")], axis=-1)
-    return np.concatenate((r_e, v_e, q_eb, f_b, w_ib_b, sensor), axis=-1), p0
+    def mean_error_along_f(self) -> tuple[float, float]:
+        """Mean over the runs of the last epoch's position error along the specific force (m), and
+        its standard error. Attitude errors move the position only across the specific force
+        (``e x f``), so along it the noise is small and a deterministic integration error (the
+        Euler lag, along the acceleration) shows."""
+        values = self.final_pos_err_e_m @ (self.final_f_e_m_s2 / np.linalg.norm(self.final_f_e_m_s2))
+        se = float(np.std(values, ddof=1)) / math.sqrt(len(values)) if len(values) > 1 else math.nan
+        return float(np.mean(values)), se
 
 
 @dataclass
@@ -191,41 +107,97 @@ class _LoopOutcome:
     per_step_s: list[float] = field(default_factory=list)
 
 
+@dataclass
+class SweepResult:
+    """E4: the Monte Carlo batches by integrator and ``dt``, and the noise-free integration errors.
+
+    ``batches`` integrator -> dt (s) -> batch (the filter's own integrator first, over the whole
+    sweep); ``noise_free_m`` scenario -> integrator -> end position error (m) of the integration
+    alone at each of ``noise_free_dt_s`` (:func:`.noise_free.integration_errors_m`), which took
+    ``noise_free_wall_s``.
+    """
+
+    batches: dict[str, dict[float, BatchResult]]
+    noise_free_dt_s: list[float]
+    noise_free_m: dict[str, dict[str, list[float]]]
+    noise_free_wall_s: float
+
+
 class Study:
     """Runs the experiments of a :class:`StudyConfig`, caching batches and data by spec."""
 
     def __init__(self, config: StudyConfig, progress: bool = True) -> None:
         self.config = config
         self.progress = progress
-        self.trajectory = trajectory_from_config(config.trajectory | {"duration_s": config.duration_s})
-        self.results: dict[tuple[str, str], BatchResult] = {}
+        self.trajectories = {name: trajectory_from_config(config.scenario_trajectory(name))
+                             for name in (PAPER_SCENARIO, *config.scenarios)}
+        self.trajectory = self.trajectories[PAPER_SCENARIO]
+        self.results: dict[str, BatchResult] = {}
         self.experiment_wall_s: dict[str, float] = {}
-        self._data: dict[tuple[str, float], tuple[ImuData, float]] = {}
+        # Taken now: the filter's modules are imported by then, so a commit made while the study
+        # runs does not change what it runs (and must not change what the report says it ran).
+        self.source_version = source_version()
+        self._data: dict[tuple[str, str, float, int], tuple[ImuData, float]] = {}
 
     # Specs -----------------------------------------------------------------------------------
-    def batch_spec(self, name: str, attitude: str | None = None, dt_s: float | None = None) -> BatchSpec:
-        """The batch of experiment ``name`` (optionally with another attitude treatment or dt)."""
+    def batch_spec(self, name: str, attitude: str | None = None, dt_s: float | None = None,
+                   integrator: str | None = None) -> BatchSpec:
+        """The batch of experiment ``name`` (optionally with another attitude treatment, dt or
+        integrator)."""
         c = self.config
         exp = c.experiments[name]
         filt = dict(c.filter) | dict(exp.get("filter", {}))
-        states = int(exp.get("states", filt.pop("states", 16)))
-        filt.pop("states", None)
-        prior = exp.get("sensor_error_prior", "none")
+        if "states" in exp:
+            filt["states"] = exp["states"]
+        if attitude is not None:
+            filt["attitude"] = attitude
+        if integrator is not None:
+            filt["integrator"] = integrator
+        return self._spec(name, filt, str(exp.get("sensors", "ideal")), exp.get("sensor_error_prior", "none"),
+                          float(dt_s or exp.get("dt_s", c.dt_s)), c.runs, PAPER_SCENARIO)
+
+    def comparison_specs(self, name: str) -> dict[tuple[str, str, str], BatchSpec]:
+        """E6's batches, ``(scenario, sensors, formulation) -> spec``: each formulation's keys over
+        the scenario's filter keys, over the experiment's, over ``study.filter``."""
+        c = self.config
+        exp = c.experiments[name]
+        # An experiment's runs are at most the study's (so --runs makes every experiment smaller).
+        runs = min(int(exp.get("runs", c.runs)), c.runs)
+        specs = {}
+        for scenario in exp["scenarios"]:
+            for sensors in exp["sensors"]:
+                for formulation, keys in exp["formulations"].items():
+                    filt = (dict(c.filter) | dict(exp.get("filter", {})) | c.scenario_filter(scenario)
+                            | dict(keys))
+                    specs[scenario, sensors, formulation] = self._spec(
+                        f"{name} {scenario}/{sensors}/{formulation}", filt, str(sensors),
+                        exp.get("sensor_error_prior", "none"), float(exp.get("dt_s", c.dt_s)), runs, scenario)
+        return specs
+
+    @staticmethod
+    def _spec(name: str, filt: dict[str, Any], sensors: str, prior: str, dt_s: float, runs: int,
+              scenario: str) -> BatchSpec:
+        """A :class:`BatchSpec` from resolved filter keys; where a structural key is missing, the
+        paper's (measurement, 16 states, additive, study)."""
         if prior not in SENSOR_ERROR_PRIORS:
-            raise StudyConfigError(f"experiments.{name}.sensor_error_prior: {prior!r} is not one of "
+            raise StudyConfigError(f"{name}: sensor_error_prior {prior!r} is not one of "
                                    f"{SENSOR_ERROR_PRIORS}")
-        att = attitude or filt.pop("attitude", "additive")
-        filt.pop("attitude", None)
-        integrator = filt.pop("integrator", "study")
-        return BatchSpec(name=name, sensors=str(exp.get("sensors", "ideal")), states=states, attitude=att,
-                         integrator=integrator, dt_s=float(dt_s or exp.get("dt_s", c.dt_s)),
-                         sensor_error_prior=prior, filter_overrides=tuple(sorted(filt.items())))
+        filt = dict(filt)
+        structure = {key: filt.pop(key, default) for key, default in (
+            ("imu_role", "measurement"), ("states", 16), ("attitude", "additive"), ("integrator", "study"))}
+        return BatchSpec(name=name, sensors=sensors, states=int(structure["states"]),
+                         attitude=structure["attitude"], integrator=structure["integrator"], dt_s=dt_s,
+                         runs=runs, sensor_error_prior=prior, filter_overrides=tuple(sorted(filt.items())),
+                         imu_role=structure["imu_role"], scenario=scenario)
 
     def estimator_config(self, spec: BatchSpec, sim: SimulatedImu) -> EstimatorConfig:
+        """The batch's filter: its spec's keys, R from the simulator's per-sample noise at ``1/dt``,
+        and the ENU origin at the scenario's start."""
         rate = 1.0 / spec.dt_s
-        t = self.config.trajectory
+        t = self.config.scenario_trajectory(spec.scenario)
         values = dict(spec.filter_overrides) | {
-            "states": spec.states, "attitude": spec.attitude, "integrator": spec.integrator,
+            "imu_role": spec.imu_role, "states": spec.states, "attitude": spec.attitude,
+            "integrator": spec.integrator,
             "accel_noise_std_m_s2": sim.accel_noise_std_m_s2(rate),
             "gyro_noise_std_rad_s": sim.gyro_noise_std_rad_s(rate),
             # One filter step per reading: no sub-steps at any of the study's dt.
@@ -236,16 +208,19 @@ class Study:
         }
         return EstimatorConfig.from_dict(values)
 
-    def data(self, sensors: str, dt_s: float) -> tuple[ImuData, float]:
-        """Simulated readings of all runs (direct path at ``1/dt``) and the time it took, cached
-        while small (E2 and E3 share one data set)."""
-        key = (sensors, dt_s)
+    def data(self, sensors: str, dt_s: float, scenario: str = PAPER_SCENARIO,
+             runs: int | None = None) -> tuple[ImuData, float]:
+        """Simulated readings of ``runs`` runs (default the study's) of a scenario (direct path at
+        ``1/dt``) and the time it took, cached while small (E2 and E3 share one data set). Run
+        ``i`` is the same whatever the number of runs (the simulator's streams)."""
+        c = self.config
+        runs = c.runs if runs is None else runs
+        key = (scenario, sensors, dt_s, runs)
         if key in self._data:
             return self._data[key][0], 0.0
-        c = self.config
         tic = time.perf_counter()
-        data = SimulatedImu(c.profile, sensors, c.seed).generate_batch(self.trajectory, c.duration_s, c.runs,
-                                                                        output_rate_hz=1.0 / dt_s)
+        data = SimulatedImu(c.profile, sensors, c.seed).generate_batch(
+            self.trajectories[scenario], c.duration_s, runs, output_rate_hz=1.0 / dt_s)
         wall = time.perf_counter() - tic
         if data.accel_b.size <= 3 * 2_000_000:
             self._data[key] = (data, wall)
@@ -254,10 +229,11 @@ class Study:
     # The batch -------------------------------------------------------------------------------
     def run_batch(self, spec: BatchSpec) -> BatchResult:
         """Run (or fetch) one batch: all runs through one batched :class:`Estimator`."""
-        key = (spec.label, spec.attitude)
+        # Every field of the spec: two batches share a result only if they are the same batch.
+        key = repr(spec)
         if key in self.results:
             return self.results[key]
-        data, data_wall = self.data(spec.sensors, spec.dt_s)
+        data, data_wall = self.data(spec.sensors, spec.dt_s, spec.scenario, spec.runs)
         est = self._started_estimator(spec, data)
         loop = self._filter_loop(spec, est, data)
         truth = data.truth
@@ -282,8 +258,10 @@ class Study:
                                    est_config.gyro_noise_std_rad_s**2)
         state = strapdown_layout(spec.states, spec.attitude).state
         sensor_errors = x0[:, state.sensor_errors] if "sensor_errors" in state else None
-        est.initialize(data.t[0], x0[:, state.r_e], x0[:, state.v_e], x0[:, state.q_eb], x0[:, state.f_b],
-                       x0[:, state.w_ib_b], sensor_errors=sensor_errors, covariance=p0_err)
+        # The input formulation's f_b, w_ib_b arguments are the raw first reading it carries.
+        rates = x0[:, state.reading] if "reading" in state else x0[:, state.measured]
+        est.initialize(data.t[0], x0[:, state.r_e], x0[:, state.v_e], x0[:, state.q_eb], rates[:, :3],
+                       rates[:, 3:], sensor_errors=sensor_errors, covariance=p0_err)
         return est
 
     def _filter_loop(self, spec: BatchSpec, est: Estimator, data: ImuData) -> _LoopOutcome:
@@ -294,15 +272,15 @@ class Study:
         accel = np.ascontiguousarray(np.swapaxes(data.accel_b, 0, 1))
         gyro = np.ascontiguousarray(np.swapaxes(data.gyro_b, 0, 1))
         t, truth = data.t, data.truth
-        bias_a = np.swapaxes(data.accel_bias_b, 0, 1) if spec.states == 28 else None
-        bias_g = np.swapaxes(data.gyro_bias_b, 0, 1) if spec.states == 28 else None
+        bias_a = np.swapaxes(data.accel_bias_b, 0, 1) if spec.has_sensor_errors else None
+        bias_g = np.swapaxes(data.gyro_bias_b, 0, 1) if spec.has_sensor_errors else None
         # The position, velocity and attitude block of P, in the filter's own error coordinates.
         k_nav = strapdown_layout(model.states, model.attitude).error.q_eb.stop
         chunk = self.config.chunk_epochs
-        x_buf = np.empty((chunk, runs, model.states))
+        x_buf = np.empty((chunk, runs, model.layout.state_dim))
         p_buf = np.empty((chunk, runs, k_nav, k_nav))
         d_buf = np.empty((chunk, runs, model.error_dim))
-        columns = STAT_COLUMNS + (STAT_COLUMNS_28 if spec.states == 28 else ())
+        columns = STAT_COLUMNS + (STAT_COLUMNS_SENSOR_ERRORS if spec.has_sensor_errors else ())
         out = _LoopOutcome(stats={name: np.empty(n) for name in columns})
         bar = tqdm(total=n - 1, desc=spec.label, unit="step", disable=not self.progress, leave=True,
                    mininterval=1.0, file=sys.stderr, dynamic_ncols=True)
@@ -336,8 +314,10 @@ class Study:
 
     # Experiments -----------------------------------------------------------------------------
     def run(self, names: Sequence[str]) -> dict[str, Any]:
-        """Run experiments by name, in the given order; returns ``name -> result``
-        (a :class:`BatchResult` for batch experiments, a dict for the others)."""
+        """Run experiments by name, in the given order; returns ``name -> result``: a
+        :class:`BatchResult` for a batch experiment, a :class:`SweepResult` for a sampling-time
+        one, and ``key -> BatchResult`` for the others (``(experiment, attitude)`` for
+        consistency, ``(scenario, sensors, formulation)`` for comparison)."""
         out: dict[str, Any] = {}
         for name in names:
             if name not in self.config.experiments:
@@ -348,16 +328,60 @@ class Study:
             if exp["kind"] == "batch":
                 out[name] = self.run_batch(self.batch_spec(name))
             elif exp["kind"] == "sampling_time":
-                dts = [float(v) for v in exp["dt_values_s"]]
-                out[name] = {dt: self.run_batch(self.batch_spec(name, dt_s=dt)) for dt in dts}
-                for dt in dts:
-                    self._data.pop((self.batch_spec(name, dt_s=dt).sensors, dt), None)
+                out[name] = self.run_sweep(name)
+            elif exp["kind"] == "comparison":
+                out[name] = {key: self.run_batch(spec) for key, spec in self.comparison_specs(name).items()}
             else:
                 treatments = exp.get("attitude_treatments", ["additive", "multiplicative"])
                 out[name] = {(ref, att): self.run_batch(self.batch_spec(ref, attitude=att))
                              for ref in exp["experiments"] for att in treatments}
             self.experiment_wall_s[name] = time.perf_counter() - tic
         return out
+
+    def run_sweep(self, name: str) -> SweepResult:
+        """E4: the batches over ``dt_values_s`` with the filter's integrator, over each of
+        ``other_integrators``' own dt list with that one, then the noise-free integration error of
+        every integrator at each ``noise_free_dt_values_s`` (default ``dt_values_s``) on each of
+        ``noise_free_scenarios``."""
+        exp = self.config.experiments[name]
+        dts = [float(v) for v in exp["dt_values_s"]]
+        others = exp.get("other_integrators", {})
+        sweeps = {self.batch_spec(name).integrator: dts} | {
+            integrator: [float(v) for v in values] for integrator, values in others.items()}
+        batches = {integrator: {dt: self.run_batch(self.batch_spec(name, dt_s=dt, integrator=integrator))
+                                for dt in values} for integrator, values in sweeps.items()}
+        # One rate's data is not needed again (E1's is regenerated if E5 needs it): free the memory.
+        sensors = self.batch_spec(name).sensors
+        for dt in {dt for values in sweeps.values() for dt in values}:
+            self._data.pop((PAPER_SCENARIO, sensors, dt, self.config.runs), None)
+        tic = time.perf_counter()
+        noise_free_dts = [float(v) for v in exp.get("noise_free_dt_values_s", dts)]
+        scenarios = list(exp.get("noise_free_scenarios", []))
+        noise_free: dict[str, dict[str, list[float]]] = {scenario: {} for scenario in scenarios}
+        if scenarios:
+            for integrator in sweeps:
+                errors = np.array([integration_errors_m([self.trajectories[s] for s in scenarios], integrator,
+                                                        dt, self.config.duration_s) for dt in noise_free_dts])
+                for j, scenario in enumerate(scenarios):
+                    noise_free[scenario][integrator] = [float(v) for v in errors[:, j]]
+        return SweepResult(batches=batches, noise_free_dt_s=noise_free_dts, noise_free_m=noise_free,
+                           noise_free_wall_s=time.perf_counter() - tic)
+
+
+def source_version() -> str:
+    """``git`` commit of the source tree and the locally changed files of ``sins_ukf_core``, or ''."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--", "sins_ukf_core"],
+                               capture_output=True, text=True, timeout=5, check=True).stdout
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    modified = sorted(line[3:] for line in dirty.splitlines() if line.strip())
+    return f"{head}{' + local changes to ' + ', '.join(modified) if modified else ''}"
 
 
 def _readings_at_range(profile: ImuProfile, data: ImuData) -> int:

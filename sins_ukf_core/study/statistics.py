@@ -27,14 +27,15 @@ from ..constants import DEG
 from ..mechanization import StrapdownModel
 from ..state import strapdown_layout
 
-__all__ = ["STAT_COLUMNS", "STAT_COLUMNS_28", "attitude_error_b", "epoch_statistics", "fit_power_law",
-           "knee_dt", "nees_interval"]
+__all__ = ["STAT_COLUMNS", "STAT_COLUMNS_SENSOR_ERRORS", "attitude_error_b", "epoch_statistics",
+           "fit_power_law", "knee_dt", "nees_interval"]
 
 STAT_COLUMNS = ("pos_rmse_m", "pos_err_std_m", "pos_sigma_m", "vel_rmse_m_s", "vel_err_std_m_s",
                 "vel_sigma_m_s", "att_rmse_deg", "att_err_std_deg", "att_sigma_deg",
                 "nees_pos", "nees_vel", "nees_att")
-STAT_COLUMNS_28 = ("accel_bias_err_rms_m_s2", "accel_bias_sigma_m_s2", "gyro_bias_err_rms_deg_s",
-                   "gyro_bias_sigma_deg_s")
+STAT_COLUMNS_SENSOR_ERRORS = ("accel_bias_err_rms_m_s2", "accel_bias_sigma_m_s2",
+                              "gyro_bias_err_rms_deg_s", "gyro_bias_sigma_deg_s")
+"""The bias columns of a filter with sensor-error states (15, 21, 28)."""
 
 
 def attitude_error_b(q_hat_eb: np.ndarray, q_true_eb: np.ndarray) -> np.ndarray:
@@ -98,7 +99,8 @@ def epoch_statistics(model: StrapdownModel, x: np.ndarray, p_nav: np.ndarray, p_
     ``x`` (c, B, n_x) states; ``p_nav`` (c, B, k, k) leading block of the filter covariance
     (9 x 9 multiplicative, 10 x 10 additive: see :meth:`StrapdownModel.error_covariance`); ``p_diag``
     (c, B, m) its diagonal; truth ``r_e``,
-    ``v_e`` (c, 3), ``q_eb`` (c, 4); for 28 states the true total biases (c, B, 3).
+    ``v_e`` (c, 3), ``q_eb`` (c, 4); for a filter with sensor-error states (15, 21, 28) the true
+    total biases (c, B, 3).
     """
     layout = strapdown_layout(model.states, model.attitude)
     state = layout.state
