@@ -97,6 +97,7 @@ class StrapdownModel:
         self._multiplicative_from_additive = np.ascontiguousarray(self._additive_from_multiplicative.T)
         self._q_per_s = np.diag(self._process_noise_diagonal())
         self._cloud_gravity = earth.LinearisedGravity()
+        self._translation = integrate.LinearTranslation()
 
     # --- the manifold ------------------------------------------------------------------
     def retract(self, x: np.ndarray, dx: np.ndarray) -> np.ndarray:
@@ -200,7 +201,7 @@ class StrapdownModel:
             # Rows of increments times C^T: both rotated by one product per point.
             increments_e = increments_b @ np.swapaxes(quat.to_dcm(q_eb), -1, -2)
             reference = self._cloud_gravity.refer_to(r_e[..., 0, :])
-            r_new, v_new = integrate.linear_translation(r_e, v_e, increments_e, dt, reference)
+            r_new, v_new = self._translation(r_e, v_e, increments_e, dt, reference)
         # log is blind to the norm, so the RK4 factors need not be unit here.
         theta = quat.log(quat.multiply(quat.conjugate(body[..., :1, :]), quat.multiply(e, body)))
         rows[..., s.r_e] = r_new

@@ -215,11 +215,9 @@ _GRAVITY_POLYNOMIAL = np.array([np.zeros((3, 6)), np.hstack((np.zeros((3, 3)), n
 """``[dt/2 K, K]``, the map of the reference's gravity, by power of dt (``K = dt I + dt^2/2 Ct``)."""
 
 
-@functools.lru_cache(maxsize=16)
-def _linear_translation_map(dt: float, shape: tuple[int, ...],
-                            gradient_key: bytes) -> tuple[np.ndarray, np.ndarray]:
+def _linear_translation_map(dt: float, gradient: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The matrix of :func:`_translation_polynomial` and the gravity map at step length ``dt`` (Horner)."""
-    matrix = _translation_polynomial(shape, gradient_key)
+    matrix = _translation_polynomial(gradient.shape, gradient.tobytes())
     m, h = matrix[-1], _GRAVITY_POLYNOMIAL[-1]
     for coefficient in matrix[-2::-1]:
         m = coefficient + dt * m
@@ -228,22 +226,34 @@ def _linear_translation_map(dt: float, shape: tuple[int, ...],
     return m, h
 
 
-def linear_translation(r_e: np.ndarray, v_e: np.ndarray, increments_e: np.ndarray, dt: float,
-                       reference: tuple[np.ndarray, np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+class LinearTranslation:
     """:func:`second_order_translation` for sigma-point clouds ``(..., k, 3)`` under a gravity
-    linear in position (``reference``: :meth:`earth.LinearisedGravity.refer_to`'s points ``(..., 1,
-    3)``, gravity there ``(..., 1, 3)`` and gradients ``(..., 3, 3)``): the same arithmetic folded
-    into one matrix product, cached per step length and gradient. Checked against
-    :func:`second_order_translation` in test/test_nav_model.py (the fast path of every step)."""
-    r_ref, g_ref, gradient = reference
-    matrix, gravity_map = _linear_translation_map(dt, gradient.shape, gradient.tobytes())
-    stacked = np.empty(r_e.shape[:-1] + (12,))
-    stacked[..., :3] = r_e - r_ref
-    stacked[..., 3:6] = v_e
-    stacked[..., 6:9] = increments_e[..., 0, :]
-    stacked[..., 9:] = increments_e[..., 1, :]
-    out = stacked @ matrix + g_ref @ gravity_map
-    return r_e + out[..., :3], out[..., 3:]
+    linear in position: the same arithmetic folded into one matrix product.
+
+    Called with a :meth:`earth.LinearisedGravity.refer_to` reference (points ``(..., 1, 3)``,
+    gravity there ``(..., 1, 3)``, gradients ``(..., 3, 3)``), whose arrays are replaced, never
+    changed, when it moves: the matrix is kept while the gradient array and the step length stay
+    the same (one filter's cloud steps at the IMU rate with one reference for many steps).
+    Checked against :func:`second_order_translation` in test/test_nav_model.py.
+    """
+
+    def __init__(self) -> None:
+        self._key: tuple[np.ndarray, float] | None = None
+        self._maps: tuple[np.ndarray, np.ndarray] | None = None
+
+    def __call__(self, r_e: np.ndarray, v_e: np.ndarray, increments_e: np.ndarray, dt: float,
+                 reference: tuple[np.ndarray, np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        r_ref, g_ref, gradient = reference
+        if self._key is None or self._key[0] is not gradient or self._key[1] != dt:
+            self._key, self._maps = (gradient, dt), _linear_translation_map(dt, gradient)
+        matrix, gravity_map = self._maps
+        stacked = np.empty(r_e.shape[:-1] + (12,))
+        stacked[..., :3] = r_e - r_ref
+        stacked[..., 3:6] = v_e
+        stacked[..., 6:9] = increments_e[..., 0, :]
+        stacked[..., 9:] = increments_e[..., 1, :]
+        out = stacked @ matrix + g_ref @ gravity_map
+        return r_e + out[..., :3], out[..., 3:]
 
 
 def second_order_step(r_e: np.ndarray, v_e: np.ndarray, q_eb: np.ndarray, f0_b: np.ndarray, f1_b: np.ndarray,
