@@ -190,7 +190,7 @@ def _translation_polynomial(shape: tuple[int, ...], gradient_key: bytes) -> np.n
     ``v1 = (r - r_ref) G K + v (I + dt Ct + dt^2/2 Ct^2 + dt/2 G K)
     + dv (I + dt/4 Ct)(I + dt/2 Ct) + g_ref K`` and ``r1 - r = dt/2 (v + v1) - dt^2/12 change``.
     Expanded in powers of ``dt`` (exactly: nothing is truncated), so that a step length that
-    changes from reading to reading (time-stamp jitter) costs a Horner evaluation, not a rebuild.
+    changes from reading to reading (time-stamp jitter) costs one product, not a rebuild.
     """
     g = np.frombuffer(gradient_key).reshape(shape)
     ct = earth.CORIOLIS_MATRIX_T
@@ -213,17 +213,7 @@ _GRAVITY_POLYNOMIAL = np.array([np.zeros((3, 6)), np.hstack((np.zeros((3, 3)), n
                                 np.hstack((0.5 * np.eye(3), 0.5 * earth.CORIOLIS_MATRIX_T)),
                                 np.hstack((0.25 * earth.CORIOLIS_MATRIX_T, np.zeros((3, 3))))])
 """``[dt/2 K, K]``, the map of the reference's gravity, by power of dt (``K = dt I + dt^2/2 Ct``)."""
-
-
-def _linear_translation_map(dt: float, gradient: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The matrix of :func:`_translation_polynomial` and the gravity map at step length ``dt`` (Horner)."""
-    matrix = _translation_polynomial(gradient.shape, gradient.tobytes())
-    m, h = matrix[-1], _GRAVITY_POLYNOMIAL[-1]
-    for coefficient in matrix[-2::-1]:
-        m = coefficient + dt * m
-    for coefficient in _GRAVITY_POLYNOMIAL[-2::-1]:
-        h = coefficient + dt * h
-    return m, h
+_GRAVITY_COEFFICIENTS = _GRAVITY_POLYNOMIAL.reshape(4, -1)
 
 
 class LinearTranslation:
@@ -232,27 +222,33 @@ class LinearTranslation:
 
     Called with a :meth:`earth.LinearisedGravity.refer_to` reference (points ``(..., 1, 3)``,
     gravity there ``(..., 1, 3)``, gradients ``(..., 3, 3)``), whose arrays are replaced, never
-    changed, when it moves: the matrix is kept while the gradient array and the step length stay
-    the same (one filter's cloud steps at the IMU rate with one reference for many steps).
-    Checked against :func:`second_order_translation` in test/test_nav_model.py.
+    changed, when it moves: the polynomial coefficients are kept while the gradient array stays
+    the same, and the matrix while the step length does too; a new step length (time stamps
+    jitter) costs one product of its powers with the coefficients. Checked against
+    :func:`second_order_translation` in test/test_nav_model.py.
     """
 
     def __init__(self) -> None:
-        self._key: tuple[np.ndarray, float] | None = None
-        self._maps: tuple[np.ndarray, np.ndarray] | None = None
+        self._gradient: np.ndarray | None = None
+        self._dt: float | None = None
 
     def __call__(self, r_e: np.ndarray, v_e: np.ndarray, increments_e: np.ndarray, dt: float,
                  reference: tuple[np.ndarray, np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         r_ref, g_ref, gradient = reference
-        if self._key is None or self._key[0] is not gradient or self._key[1] != dt:
-            self._key, self._maps = (gradient, dt), _linear_translation_map(dt, gradient)
-        matrix, gravity_map = self._maps
+        if gradient is not self._gradient:
+            self._gradient, self._dt = gradient, None
+            self._coefficients = _translation_polynomial(gradient.shape, gradient.tobytes()).reshape(5, -1)
+        if dt != self._dt:
+            self._dt = dt
+            powers = np.array([1.0, dt, dt * dt, dt * dt * dt, dt * dt * dt * dt])
+            self._matrix = (powers @ self._coefficients).reshape(gradient.shape[:-2] + (12, 6))
+            self._gravity_map = (powers[:4] @ _GRAVITY_COEFFICIENTS).reshape(3, 6)
         stacked = np.empty(r_e.shape[:-1] + (12,))
         stacked[..., :3] = r_e - r_ref
         stacked[..., 3:6] = v_e
         stacked[..., 6:9] = increments_e[..., 0, :]
         stacked[..., 9:] = increments_e[..., 1, :]
-        out = stacked @ matrix + g_ref @ gravity_map
+        out = stacked @ self._matrix + g_ref @ self._gravity_map
         return r_e + out[..., :3], out[..., 3:]
 
 
