@@ -108,11 +108,14 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     ".venv/bin/python bench/bench_step.py": {"--steps": "50", "--repeats": "1", "--filterpy-steps": "20"},
     ".venv/bin/python bench/bench_study.py": {"--repeats": "1", "--runs": "2", "--duration": "1"},
     ".venv/bin/python bench/bench_process_bag.py": SMALL_PROCESS_BAG_BENCH,
-    ".venv/bin/python bench/bench_process_bag.py --messages 100000 --breakdown 5000": SMALL_PROCESS_BAG_BENCH,
     ".venv/bin/python bench/bench_process_bag.py --breakdown 0":
         SMALL_PROCESS_BAG_BENCH | {"--breakdown": "0"},
+    ".venv/bin/python bench/bench_process_bag.py --states 21 16":
+        {"--messages": "1000", "--breakdown": "200"},
     # the mechanization's cases: a 60 s manoeuvre and 10 s spins -> 2 s and 0.5 s
     ".venv/bin/python bench/mechanization_order.py": {"--duration": "2", "--spin-s": "0.5"},
+    # every formulation on the real recordings' windows (two minutes) -> two windows each
+    ".venv/bin/python bench/formulations_real_data.py": {"--windows": "2"},
     # the one-hour soak -> 2 s
     ".venv/bin/python bench/soak.py": SMALL_SOAK,
     ".venv/bin/python bench/soak.py --duration 120": SMALL_SOAK,
@@ -134,6 +137,9 @@ NEEDS_ROS_INSTALL = (
     "ros2 run sins_ukf_ros replay --ros-args -p bag:=sample_bag -p rate_factor:=4.0 "
     "-p wait_for_subscribers:=1",
 )
+# Documented commands that read ../shared/data without naming it (a script that finds it beside the
+# repository).
+READS_SHARED_DATA = (".venv/bin/python bench/formulations_real_data.py",)
 # Where setup.py's data_files put params/*.yaml in an install prefix.
 INSTALLED_PARAMS = f"install/{PACKAGE}/share/{PACKAGE}/params/"
 
@@ -448,7 +454,8 @@ def _check_without_ros(argv: list[str]) -> None:
 def _needs_shared_data(command: Documented) -> bool:
     """Whether a command reads the recordings beside the repository (``../shared/data``): a user's
     clone has none, and the command's test is then skipped, as test_bags.py's are."""
-    return "../shared/" in command.text or any(TRUNCATED_BAG in run.inputs for run in _planned_runs(command))
+    return ("../shared/" in command.text or command.text in READS_SHARED_DATA
+            or any(TRUNCATED_BAG in run.inputs for run in _planned_runs(command)))
 
 
 @pytest.mark.parametrize("command", [

@@ -29,8 +29,9 @@ Sensor-error states and the IMU update (``sensor_errors_from_imu``). In eq. 8 th
 do not determine ``s`` and ``b``: ``f_b`` and ``w_ib_b`` are free random walks, so any ``s``,
 ``b`` fits the readings as well as any other. Only the random-walk model's statistics (how fast
 the true rates may change) tie them, and a manoeuvre that the model does not expect then moves
-them: the scale factors run away under fast rotation (docs/study.md, "Why the sensor errors drift
-in the paper's formulation"). By default the IMU update therefore treats them as *consider*
+them: the scale factors run away under fast rotation (docs/mechanization.md, "What the
+readings cannot tell"; docs/study.md, "Why the sensor errors drift in the paper's formulation").
+By default the IMU update therefore treats them as *consider*
 states (Schmidt): it leaves their estimates and covariance as they are and updates only their
 correlations with the rest, so their uncertainty still enters every other estimate; aiding
 measurements, which do observe them, update them in full. ``sensor_errors_from_imu: true`` is the
