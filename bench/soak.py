@@ -1,8 +1,8 @@
-"""Soak run (not a test): an hour of simulated ADIS16354 at 819.2 Hz through the 28-state filter.
+"""Soak run (not a test): an hour of simulated ADIS16354 at 819.2 Hz through the default filter.
 
-The 28-state filter: the IMU readings as its measurements (imu_role measurement, the paper's
-formulation), its other parameters the defaults; ``--states`` picks another, with the imu_role
-its count belongs to (15 or 21: the readings as the mechanization's input, 21 the node's default).
+The default filter: the IMU readings as the mechanization's input, 21 states (the node's
+default), its other parameters the defaults; ``--states`` picks another, with the imu_role its
+count belongs to (16 or 28: the readings as the filter's measurements, the paper's formulation).
 
     .venv/bin/python bench/soak.py                    # 3600 s, ~2.9 M steps (about 15 min of CPU)
     .venv/bin/python bench/soak.py --duration 120     # a quick check
@@ -78,8 +78,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=3600.0, help="simulated seconds (default 3600)")
     parser.add_argument("--chunk", type=float, default=60.0, help="seconds generated at a time (default 60)")
     parser.add_argument("--block", type=float, default=600.0, help="report every this many seconds (600)")
-    parser.add_argument("--states", type=int, choices=STATE_SIZES, default=28,
-                        help="state count, with its imu_role (default 28: the readings as measurements)")
+    parser.add_argument("--states", type=int, choices=STATE_SIZES, default=21,
+                        help="state count, with its imu_role (default 21: the readings as the input)")
     parser.add_argument("--mode", choices=("ideal", "real"), default="real")
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args(argv)

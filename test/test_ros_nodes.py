@@ -218,7 +218,7 @@ def test_the_imu_thread_alone_takes_the_imu_messages_and_its_failure_is_not_lost
     assert not other.imu_thread.alive
 
 
-def test_the_imu_subscriptions_qos_events_still_reach_the_executor(ros, capfd):
+def test_the_imu_subscriptions_qos_events_reach_rclpys_handler_in_the_imu_thread(ros, capfd):
     """The thread takes the messages and runs the QoS event handlers of that subscription too
     (:mod:`sins_ukf_ros.subscription_thread`): a best-effort publisher on a reliable subscription
     reaches rclpy's handler, in that thread, and its warning reaches stderr, as rclpy does it.
