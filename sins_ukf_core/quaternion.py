@@ -181,3 +181,17 @@ _LEFT_SIGNS = np.array([[1.0, -1.0, -1.0, -1.0], [1.0, 1.0, -1.0, 1.0],
 def left_matrix(q: np.ndarray) -> np.ndarray:
     """Matrix ``L(q)`` with ``q o p = L(q) @ p``; ``(..., 4)`` -> ``(..., 4, 4)``."""
     return np.asarray(q, dtype=float)[..., _LEFT_INDEX] * _LEFT_SIGNS
+
+
+# [v x] flattened row-major is v @ _SKEW_FROM_VECTOR: one product for any stack of vectors.
+_SKEW_FROM_VECTOR = np.zeros((3, 9))
+for _row, _col, _component, _sign in ((0, 1, 2, -1), (0, 2, 1, 1), (1, 2, 0, -1),
+                                      (1, 0, 2, 1), (2, 0, 1, -1), (2, 1, 0, 1)):
+    _SKEW_FROM_VECTOR[_component, 3 * _row + _col] = _sign
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """The cross-product matrix ``[v x]`` (``[v x] u = v x u``), ``(..., 3)`` -> ``(..., 3, 3)``:
+    the generator of the rotation vectors :func:`exp` and :func:`log` map."""
+    v = np.asarray(v, dtype=float)
+    return (v @ _SKEW_FROM_VECTOR).reshape(v.shape + (3,))

@@ -53,17 +53,6 @@ _POSE_P, _POSE_THETA, _TWIST_V, _TWIST_W = slice(0, 3), slice(3, 6), slice(6, 9)
 _ODOMETRY_JACOBIAN = np.zeros((12, _ODOMETRY_SIZE))
 """The constant part of ``NavSolution.cov_odometry``'s Jacobian: ``dw_eb_b`` has ``dw_ib_b``."""
 _ODOMETRY_JACOBIAN[_TWIST_W, _ERROR.w_ib_b] = np.eye(3)
-_SKEW_FROM_VECTOR = np.zeros((3, 9))
-"""``[v x]`` flattened row-major is ``v @ _SKEW_FROM_VECTOR``."""
-for _row, _col, _component, _sign in ((0, 1, 2, -1), (0, 2, 1, 1), (1, 2, 0, -1),
-                                      (1, 0, 2, 1), (2, 0, 1, -1), (2, 1, 0, 1)):
-    _SKEW_FROM_VECTOR[_component, 3 * _row + _col] = _sign
-
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    """``[v x]`` ``(..., 3, 3)`` of ``(..., 3)``."""
-    return (v @ _SKEW_FROM_VECTOR).reshape(v.shape + (3,))
-
 
 def _state_block(name: str, doc: str) -> _ComputedOnce:
     """A :class:`NavSolution` attribute that is the state's block ``name`` (a view of ``x``)."""
@@ -188,8 +177,8 @@ class NavSolution:
         jac[..., _POSE_P, _ERROR.r_e] = self._c_en.T
         jac[..., _POSE_THETA, _ERROR.q_eb] = self._c_en.T @ self.c_eb
         jac[..., _TWIST_V, _ERROR.v_e] = c_be
-        jac[..., _TWIST_V, _ERROR.q_eb] = _skew(self.v_b)
-        jac[..., _TWIST_W, _ERROR.q_eb] = _skew(-self.earth_rate_b)
+        jac[..., _TWIST_V, _ERROR.q_eb] = quat.skew(self.v_b)
+        jac[..., _TWIST_W, _ERROR.q_eb] = quat.skew(-self.earth_rate_b)
         cov = self._model.output_covariance(self._x, self._p, size=_ODOMETRY_SIZE)
         return symmetrize(jac @ cov @ np.swapaxes(jac, -1, -2))
 

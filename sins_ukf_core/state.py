@@ -123,6 +123,17 @@ factors)."""
 IMU_ROLES = tuple(STATES_BY_IMU_ROLE)
 
 
+def imu_role_of(states: int) -> str:
+    """The formulation a state count belongs to (:data:`STATES_BY_IMU_ROLE`); ``ValueError`` for
+    a count of none."""
+    for role, counts in STATES_BY_IMU_ROLE.items():
+        if states in counts:
+            return role
+    known = "; ".join(f"imu_role {role}: {' or '.join(map(str, counts))}"
+                      for role, counts in STATES_BY_IMU_ROLE.items())
+    raise ValueError(f"states: {states!r} is a count of no imu_role ({known})")
+
+
 class Slices:
     """Read-only named slices into one kind of vector: ``slices.q_eb`` is a ``slice``.
 
@@ -240,7 +251,7 @@ def output_layout(states: int) -> StateLayout:
     multiplicative error coordinates: ``[r_e, v_e, q_eb, f_b, w_ib_b]`` then the sensor errors
     the filter has. The IMU-as-measurement filters report their own state; an IMU-as-input one
     reports its last reading corrected by its sensor-error estimates as ``f_b``, ``w_ib_b``."""
-    if states in STATES_BY_IMU_ROLE["measurement"]:
+    if imu_role_of(states) == "measurement":
         return strapdown_layout(states, "multiplicative")
     sensor = tuple(b for b in STRAPDOWN_BLOCKS[states] if b in _SCALE_FACTORS + _BIASES)
     groups = [("measured", "f_b", "w_ib_b"), ("sensor_errors", sensor[0].name, "b_g")]

@@ -33,7 +33,7 @@ from sins_ukf_core.parameters import (
     split_families,
 )
 from sins_ukf_core.sim.imu import MODES
-from sins_ukf_core.state import STATES_BY_IMU_ROLE
+from sins_ukf_core.state import imu_role_of
 
 QOS_CHOICES = ("sensor_data", "reliable")
 """Values of the ``qos`` parameter (of the estimator and the replay node)."""
@@ -150,16 +150,14 @@ ESTIMATOR_FAMILIES = (NodeOptions, EstimatorConfig)
 
 def filter_parameters(states: int) -> dict[str, Any]:
     """The estimator parameters that select the filter of ``states`` states (one of
-    ``STATE_SIZES``): the count and the ``imu_role`` it is a count of. Each count belongs to one
-    formulation (:data:`~sins_ukf_core.state.STATES_BY_IMU_ROLE`), and a configuration must name
-    both (``EstimatorConfig.validate``); for what names a filter by its count alone (the
-    benchmarks' ``--states``, the tests)."""
-    roles = [role for role, counts in STATES_BY_IMU_ROLE.items() if states in counts]
-    if not roles:
-        counts = "; ".join(f"imu_role {role}: {' or '.join(map(str, c))}"
-                           for role, c in STATES_BY_IMU_ROLE.items())
-        raise ConfigError(f"states: {states!r} is a count of no imu_role ({counts})")
-    return {"imu_role": roles[0], "states": states}
+    ``STATE_SIZES``): the count and the ``imu_role`` it is a count of
+    (:func:`~sins_ukf_core.state.imu_role_of`), which a configuration must both name
+    (``EstimatorConfig.validate``); for what names a filter by its count alone (the benchmarks'
+    ``--states``, the tests)."""
+    try:
+        return {"imu_role": imu_role_of(states), "states": states}
+    except ValueError as error:
+        raise ConfigError(str(error)) from None
 
 
 # --- parameter files ----------------------------------------------------------------------------

@@ -85,3 +85,15 @@ def test_vectorised_broadcast():
     assert out.shape == (4, 5, 3)
     np.testing.assert_allclose(out[2, 3], quat.to_dcm(q[2, 3]) @ v[3], atol=1e-14)
     assert quat.multiply(q[0, 0], q).shape == (4, 5, 4)
+
+
+def test_skew_is_the_cross_product_matrix_and_generates_the_rotation():
+    rng = np.random.default_rng(2)
+    v, u = rng.normal(size=(4, 3)), rng.normal(size=(4, 3))
+    k = quat.skew(v)
+    assert k.shape == (4, 3, 3)
+    np.testing.assert_allclose((k @ u[..., None])[..., 0], np.cross(v, u), rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(k, -np.swapaxes(k, -1, -2))
+    # For a small rotation vector, C(exp(v)) = I + [v x] to first order.
+    small = 1e-7 * v[0]
+    np.testing.assert_allclose(quat.to_dcm(quat.exp(small)), np.eye(3) + quat.skew(small), rtol=0, atol=1e-13)

@@ -62,13 +62,12 @@ class InputModel(StrapdownModel):
         # columns and -rate * gain on the scale factors', filled in at each call.
         self._output_jacobian = np.zeros((self.output_layout.error_dim, own.sensor_errors.stop))
         self._output_jacobian[own_rows, own_columns] = 1.0
-        reading_rows = np.arange(out.measured.start, out.measured.stop)
-        self._bias_entries = (reading_rows, np.r_[own.b_a, own.b_g])
-        self._scale_entries = (reading_rows, np.r_[own.s_a, own.s_g]) if self._scale_factors else None
-        shape = self._output_jacobian.shape
-        self._bias_flat = np.ravel_multi_index(self._bias_entries, shape)
-        self._scale_flat = (None if self._scale_entries is None
-                            else np.ravel_multi_index(self._scale_entries, shape))
+        # Those entries as indices into the flattened Jacobian (flat indices cost a fraction of
+        # the fancy ones, and one row of them serves a batch).
+        reading_rows, shape = np.arange(out.measured.start, out.measured.stop), self._output_jacobian.shape
+        self._bias_flat = np.ravel_multi_index((reading_rows, np.r_[own.b_a, own.b_g]), shape)
+        self._scale_flat = (np.ravel_multi_index((reading_rows, np.r_[own.s_a, own.s_g]), shape)
+                            if self._scale_factors else None)
         self._pattern_of: np.ndarray | None = None  # the covariance _pattern was made from
         self._pattern: np.ndarray | None = None
 
@@ -171,19 +170,13 @@ class InputModel(StrapdownModel):
         s, out = self.layout.state, self.output_layout.error
         size = self.output_layout.error_dim if size is None else size
         gain = 1.0 / (1.0 + x[..., s.sensor_errors][..., :6]) if self._scale_factors else 1.0
-        if x.ndim == 1:  # one filter: flat indices cost a fraction of the fancy ones
-            jac = self._output_jacobian.copy()
-            jac.flat[self._bias_flat] = -gain
-        else:
-            jac = np.array(np.broadcast_to(self._output_jacobian, x.shape[:-1] + self._output_jacobian.shape))
-            jac[(..., *self._bias_entries)] = -gain
-        if self._scale_entries is not None:
+        jac = (self._output_jacobian.copy() if x.ndim == 1 else
+               np.array(np.broadcast_to(self._output_jacobian, x.shape[:-1] + self._output_jacobian.shape)))
+        flat = jac.reshape(x.shape[:-1] + (-1,))  # a view: jac is contiguous
+        flat[..., self._bias_flat] = -gain
+        if self._scale_flat is not None:
             f_b, w_ib_b = self.corrected(x, x[..., s.reading])
-            scale = -np.concatenate((f_b, w_ib_b), axis=-1) * gain
-            if x.ndim == 1:
-                jac.flat[self._scale_flat] = scale
-            else:
-                jac[(..., *self._scale_entries)] = scale
+            flat[..., self._scale_flat] = -np.concatenate((f_b, w_ib_b), axis=-1) * gain
         jac = jac[..., :size, :]
         cov = jac @ self.error_covariance(x, p) @ np.swapaxes(jac, -1, -2)
         # The reading's own noise on the reading's rows that the block keeps.

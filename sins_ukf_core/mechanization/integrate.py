@@ -117,13 +117,6 @@ def held_step(r_e: np.ndarray, v_e: np.ndarray, f_e: np.ndarray, w0_ib_b: np.nda
     return r_e + dt * v_e, v_e + dv_e, rk4_body_factor(w0_ib_b, dt)
 
 
-_SKEW_FROM_VECTOR = np.zeros((3, 9))
-"""``[v x]`` flattened row-major is ``v @ _SKEW_FROM_VECTOR``."""
-for _row, _col, _component, _sign in ((0, 1, 2, -1), (0, 2, 1, 1), (1, 2, 0, -1),
-                                      (1, 0, 2, 1), (2, 0, 1, -1), (2, 1, 0, 1)):
-    _SKEW_FROM_VECTOR[_component, 3 * _row + _col] = _sign
-
-
 def body_increments(f0_b: np.ndarray, f1_b: np.ndarray, w0_ib_b: np.ndarray, w1_ib_b: np.ndarray,
                     dt: float) -> tuple[np.ndarray, np.ndarray]:
     """The ``second_order`` scheme's body-axis quantities of one interval, ``(..., 3)`` each.
@@ -139,7 +132,7 @@ def body_increments(f0_b: np.ndarray, f1_b: np.ndarray, w0_ib_b: np.ndarray, w1_
     dtheta = (w0_ib_b + w1_ib_b) * half
     nu = (f0_b + f1_b) * half
     delta_a = (w1_ib_b - w0_ib_b) * dt
-    skew = (dtheta @ _SKEW_FROM_VECTOR).reshape(dtheta.shape + (3,))
+    skew = quat.skew(dtheta)
     # [dtheta x] times the columns [da, nu, f1, f0] (filled in place: np.stack costs several
     # times these four copies on arrays this small); then times its own nu column.
     columns = np.empty(dtheta.shape + (4,))
@@ -150,7 +143,7 @@ def body_increments(f0_b: np.ndarray, f1_b: np.ndarray, w0_ib_b: np.ndarray, w1_
     products = np.swapaxes(products, -1, -2)
     phi = dtheta + products[..., 0, :] * (1.0 / 12.0)
     # da x nu: da is the rates' change over the interval, nu the mean specific force.
-    a_x_nu = (delta_a @ _SKEW_FROM_VECTOR).reshape(delta_a.shape + (3,)) @ nu[..., None]
+    a_x_nu = quat.skew(delta_a) @ nu[..., None]
     out = np.empty(phi.shape[:-1] + (2, 3))
     sculling = (dt / 12.0) * (products[..., 2, :] - products[..., 3, :]) - a_x_nu[..., 0] * (1.0 / 12.0)
     out[..., 0, :] = nu + 0.5 * products[..., 1, :] + sculling + twice * (1.0 / 6.0)
@@ -209,11 +202,13 @@ def _translation_polynomial(shape: tuple[int, ...], gradient_key: bytes) -> np.n
                      for n in range(5)])
 
 
-_GRAVITY_POLYNOMIAL = np.array([np.zeros((3, 6)), np.hstack((np.zeros((3, 3)), np.eye(3))),
-                                np.hstack((0.5 * np.eye(3), 0.5 * earth.CORIOLIS_MATRIX_T)),
-                                np.hstack((0.25 * earth.CORIOLIS_MATRIX_T, np.zeros((3, 3))))])
-"""``[dt/2 K, K]``, the map of the reference's gravity, by power of dt (``K = dt I + dt^2/2 Ct``)."""
-_GRAVITY_COEFFICIENTS = _GRAVITY_POLYNOMIAL.reshape(4, -1)
+_GRAVITY_COEFFICIENTS = np.array([
+    np.zeros((3, 6)), np.hstack((np.zeros((3, 3)), np.eye(3))),
+    np.hstack((0.5 * np.eye(3), 0.5 * earth.CORIOLIS_MATRIX_T)),
+    np.hstack((0.25 * earth.CORIOLIS_MATRIX_T, np.zeros((3, 3)))),
+]).reshape(4, -1)
+"""``[dt/2 K, K]``, the map of the reference's gravity, by power of dt (``K = dt I + dt^2/2 Ct``),
+each power's ``(3, 6)`` flattened."""
 
 
 class LinearTranslation:
