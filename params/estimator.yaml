@@ -115,6 +115,13 @@
     # at the next reset. Default 0.0.
     ukf_kappa: 0.0
 
+    # auto: the compiled filter step (numba) where it is installed and covers the configuration
+    # (every one but integrator rk4), else the numpy one (the node's start-up line and diagnostics
+    # say which runs, and why); numpy: always the numpy reference (the same results to rounding,
+    # several times slower). One of: auto, numpy. Set at run time: takes effect at the next reset.
+    # Default auto.
+    step_backend: auto
+
     # --- Initialisation ----------------------------------------------------------------------------
     # explicit: from the initial_* values; static_levelling: roll and pitch from the mean of the
     # first levelling_samples accelerometer readings (the IMU must be still), yaw from

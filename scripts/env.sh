@@ -35,3 +35,7 @@ if [ "$(cat "$project_stamp" 2>/dev/null)" != "$wanted_project" ] ||
   .venv/bin/python -m pip install -qq --no-deps --no-build-isolation --editable .
   echo "$wanted_project" > "$project_stamp"
 fi
+
+# The compiled filter step (numba): compiled once here (about 30 s) and cached beside the source,
+# so that no test, benchmark or node start pays for it; a second run only loads it (about 1 s).
+.venv/bin/python -m sins_ukf_core.compiled

@@ -16,6 +16,7 @@ from .parameters import ConfigError, ParameterSet, parameter
 from .state import ATTITUDE_TREATMENTS, IMU_ROLES, STATE_SIZES, STATES_BY_IMU_ROLE
 
 INIT_MODES = ("explicit", "static_levelling")
+STEP_BACKENDS = ("auto", "numpy")
 MIN_ACCEL_NOISE_STD_M_S2 = 1e-6
 MIN_GYRO_NOISE_STD_RAD_S = 1e-8
 """The most precise readings the filter accepts (std per reading): far below any MEMS or tactical
@@ -60,6 +61,12 @@ class EstimatorConfig(ParameterSet):
     ukf_beta: float = parameter(2.0,
         "unscented transform prior-knowledge beta", 0.0, 10.0)
     ukf_kappa: float = parameter(0.0, "unscented transform secondary scaling kappa", -10.0, 100.0)
+    step_backend: str = parameter("auto",
+        "auto: the compiled filter step (numba) where it is installed and covers the configuration "
+        "(every one but integrator rk4), else the numpy one (the node's start-up line and "
+        "diagnostics say which runs, and why); numpy: always the numpy reference (the same results "
+        "to rounding, several times slower)",
+        choices=STEP_BACKENDS)
 
     # Initialisation
     init_mode: str = parameter("explicit",

@@ -130,6 +130,7 @@ class LinearisedGravity:
     def __init__(self, refresh_m: float = 100.0) -> None:
         self.refresh_m = refresh_m
         self._reference: np.ndarray | None = None
+        self._model: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def __call__(self, r_e: np.ndarray) -> np.ndarray:
         """Gravity ``(..., k, 3)`` at ECEF points ``(..., k, 3)`` (m), near the first one along ``k``."""
@@ -150,4 +151,11 @@ class LinearisedGravity:
             # g(r) = g_ref + (r - r_ref) G as r G + offset: one product per call. The two terms
             # are ~20 m/s^2 each, so the cancellation costs ~1e-15 m/s^2.
             self._offset = g[..., :1, :] - centre[..., None, :] @ self._gradient_t
-        return self._reference[..., None, :], self._gravity_at_reference, self._gradient_t
+            self._model = self._reference[..., None, :], self._gravity_at_reference, self._gradient_t
+        return self._model
+
+    def current(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The model in use, the tuple :meth:`refer_to` returns (the same object until the reference
+        moves), without moving it; None before the first :meth:`refer_to`. The compiled filter step
+        reads it, and asks for a move where it must."""
+        return self._model

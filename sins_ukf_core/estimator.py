@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import earth
+from . import compiled, earth
 from . import quaternion as quat
 from .config import MIN_ACCEL_NOISE_STD_M_S2, MIN_GYRO_NOISE_STD_RAD_S, EstimatorConfig
 from .constants import DEG
@@ -93,14 +93,15 @@ class Estimator:
             gyro_bias_rad_s_per_sqrt_s=config.gyro_bias_random_walk_rad_s_per_sqrt_s,
         )
         structure = (config.imu_role, config.states, config.attitude, config.integrator,
-                     config.sensor_errors_from_imu)
-        role, states, attitude, integrator, from_imu = structure
+                     config.sensor_errors_from_imu, config.step_backend)
+        role, states, attitude, integrator, from_imu, _ = structure
         model = make_model(role, states, attitude, integrator, noise, sensor_errors_from_imu=from_imu)
         if getattr(self, "model", None) is None or structure != self._structure:
             self._pending_model = model
         else:
             self._pending_model = None
             self.model = model
+            self._bind_step()
         self._structure_next = structure
         self._ranges = np.array([config.accel_range_m_s2] * 3 + [config.gyro_range_rad_s] * 3)
         self._smallest_range = min(config.accel_range_m_s2, config.gyro_range_rad_s)
@@ -115,6 +116,7 @@ class Estimator:
         self.filter = SigmaPointFilter(self.model.error_dim, self.model.retract, self.model.local,
                                        self.config.ukf_alpha, self.config.ukf_beta, self.config.ukf_kappa,
                                        project=self.model.project)
+        self._bind_step()
         self.x: np.ndarray | None = None
         self.p: np.ndarray | None = None
         self.t: float | None = None
@@ -123,6 +125,19 @@ class Estimator:
         c = self.config
         self.set_origin(c.initial_latitude_deg * DEG, c.initial_longitude_deg * DEG, c.initial_height_m)
         self._start_r_e = self.origin_r_e
+
+    def _bind_step(self) -> None:
+        """The model's step, compiled where the config and the install allow (:mod:`.compiled`)."""
+        self._advance = self.model.advance_finite
+        self.step_backend, self.step_backend_reason = "numpy", "step_backend: numpy"
+        if self.config.step_backend == "auto":
+            gap = compiled.coverage_gap(self.model)
+            kernel = compiled.load() if gap is None else None
+            if kernel is not None:
+                self._advance = compiled.CompiledStep(self.model, self.filter, kernel).advance
+                self.step_backend, self.step_backend_reason = "compiled", "numba"
+            else:
+                self.step_backend_reason = gap or compiled.unavailable_reason()
 
     def set_origin(self, lat_rad: float, lon_rad: float, h_m: float) -> None:
         """Anchor the ENU output frame at a geodetic point."""
@@ -263,12 +278,13 @@ class Estimator:
             self.counters["sub_stepped"] += 1
         if saturated:
             self.counters["saturated"] += 1
-        x, p = self.model.advance(self.filter, self.x, self.p, dt, y, self._r_default if r is None else r,
-                                  not saturated, substeps)
-        status = "predicted" if saturated else "updated"
-        if not (math.isfinite(x.sum()) and math.isfinite(p.sum())):
+        advanced = self._advance(self.filter, self.x, self.p, dt, y, self._r_default if r is None else r,
+                                 not saturated, substeps)
+        if advanced is None:
             # Finite input overflowed somewhere: keep the last good state.
             return self._reject("numerical")
+        x, p = advanced
+        status = "predicted" if saturated else "updated"
         self.x, self.p, self.t = x, p, float(t)
         return StepResult(status)
 

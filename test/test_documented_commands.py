@@ -122,6 +122,7 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     # several ROS processes for minutes, on a fixed --domain; test/test_ros_faults.py runs the
     # fault scenarios at test sizes
     ".venv/bin/python bench/bench_ros_nodes.py": HELP,
+    ".venv/bin/python bench/bench_startup.py": HELP,
     ".venv/bin/python bench/faults.py": HELP,
 }
 
@@ -325,8 +326,10 @@ class Runner:
         for name in self._top_level:
             source = ROOT / name
             if source.is_dir():
-                shutil.copytree(source, root / name,
-                                ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+                # numba's cache of the compiled filter step (*.nbi, *.nbc in __pycache__) comes
+                # along, as scripts/env.sh leaves it in a clone: it is valid for a copy whose sources
+                # keep their modification times (copy2), and without it every run would compile.
+                shutil.copytree(source, root / name, ignore=shutil.ignore_patterns("*.pyc", "*.egg-info"))
             elif source.exists():
                 shutil.copy2(source, root / name)
         (root / ".venv").symlink_to(ROOT / ".venv")

@@ -17,6 +17,7 @@ maps below leave them as they are.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +26,7 @@ from .. import earth
 from .. import quaternion as quat
 from ..linalg import symmetrize
 from ..state import ATTITUDE_TREATMENTS, STATE_SIZES, StateLayout, output_layout, strapdown_layout
+from ..ukf import SigmaPointFilter
 from . import integrate
 from .integrate import SCHEMES
 
@@ -96,7 +98,8 @@ class StrapdownModel:
         self._additive_from_multiplicative = np.ascontiguousarray(self._additive_scatter @ self._scatter.T)
         self._multiplicative_from_additive = np.ascontiguousarray(self._additive_from_multiplicative.T)
         self._q_per_s = np.diag(self._process_noise_diagonal())
-        self._cloud_gravity = earth.LinearisedGravity()
+        # The sigma-point clouds' gravity, linearised about the central point (the compiled step shares it).
+        self.cloud_gravity = earth.LinearisedGravity()
         self._translation = integrate.LinearTranslation()
 
     # --- the manifold ------------------------------------------------------------------
@@ -161,7 +164,7 @@ class StrapdownModel:
                                end: np.ndarray) -> np.ndarray:
         """:meth:`propagate` for a cloud of sigma points ``(..., k, n_x)`` (``start``, ``end`` of the
         batch ``(..., 6)``), with gravity linearised about the cloud (:class:`earth.LinearisedGravity`)."""
-        return self.propagate(points, dt, start[..., None, :], end[..., None, :], self._cloud_gravity)
+        return self.propagate(points, dt, start[..., None, :], end[..., None, :], self.cloud_gravity)
 
     def propagate_errors(self, x: np.ndarray, offsets: np.ndarray, dt: float, start: np.ndarray,
                          end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -190,7 +193,7 @@ class StrapdownModel:
             # Unit by construction, so C(q_eb) f = C(q_hat) C(e) f needs no division by |q|^2.
             q_eb = quat.multiply(x[..., None, s.q_eb], e)
             f_e = quat.rotate(q_eb, f0)
-            r_new, v_new, body = integrate.held_step(r_e, v_e, f_e, w0, dt, self._cloud_gravity)
+            r_new, v_new, body = integrate.held_step(r_e, v_e, f_e, w0, dt, self.cloud_gravity)
         else:
             phi, increments_b = integrate.body_increments(f0, f1, w0, w1, dt)
             # The attitude offsets' and the body rotations' exponentials in one call.
@@ -200,7 +203,7 @@ class StrapdownModel:
             q_eb = quat.multiply(x[..., None, s.q_eb], e)
             # Rows of increments times C^T: both rotated by one product per point.
             increments_e = increments_b @ np.swapaxes(quat.to_dcm(q_eb), -1, -2)
-            reference = self._cloud_gravity.refer_to(r_e[..., 0, :])
+            reference = self.cloud_gravity.refer_to(r_e[..., 0, :])
             r_new, v_new = self._translation(r_e, v_e, increments_e, dt, reference)
         # log is blind to the norm, so the RK4 factors need not be unit here.
         theta = quat.log(quat.multiply(quat.conjugate(body[..., :1, :]), quat.multiply(e, body)))
@@ -212,6 +215,20 @@ class StrapdownModel:
         centre[..., s.q_eb] = integrate.earth_turn_left(quat.multiply(x[..., s.q_eb], body[..., 0, :]), dt)
         self.carry(centre, end)
         return centre, errors
+
+    def advance(self, filt: SigmaPointFilter, x: np.ndarray, p: np.ndarray, dt: float, y: np.ndarray,
+                r: np.ndarray, use_reading: bool, substeps: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(x, P)`` at the reading ``y`` (of covariance ``r``), ``dt`` seconds after ``x``'s, in
+        ``substeps`` prediction steps; ``use_reading`` false for a saturated reading. The subclass's."""
+        raise NotImplementedError
+
+    def advance_finite(self, filt: SigmaPointFilter, x: np.ndarray, p: np.ndarray, dt: float,
+                       y: np.ndarray, r: np.ndarray, use_reading: bool,
+                       substeps: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """:meth:`advance`, or None where finite input overflowed somewhere (the estimator then keeps
+        its last good state)."""
+        x, p = self.advance(filt, x, p, dt, y, r, use_reading, substeps)
+        return (x, p) if math.isfinite(x.sum()) and math.isfinite(p.sum()) else None
 
     # --- process noise -----------------------------------------------------------------
     def _process_noise_diagonal(self) -> np.ndarray:

@@ -1,0 +1,229 @@
+"""The compiled filter step: the models' ``advance`` through numba, with the numpy code as the
+reference and the fallback.
+
+Why numba: the numpy step is bound by per-call overhead (about 150 numpy calls on arrays of 31 to
+55 sigma points, microseconds each for nanoseconds of arithmetic), and numba compiles the same
+scalar arithmetic from Python source, without a compiler on the user's machine: it is one wheel on
+PyPI (and ``python3-numba`` on Ubuntu), and a missing or broken install costs only speed. A C++
+extension would need a build step in every install (colcon or pip) and a second language.
+
+- :mod:`.cloud`: one filter's sigma-point cloud through the interval integration;
+- :mod:`.step`: the filter's prediction and IMU update, each model's ``advance``, over a batch.
+
+Coverage: both formulations (``imu_role``), every state count, both attitude treatments, the
+``study`` and ``second_order`` integrators. The ``rk4`` integrator (a reference scheme) and a batch
+reading that needs sub-steps take the numpy code. The kernels are typed on arrays only, so one
+compilation serves every configuration; numba caches it on disk (``cache=True``: in
+``__pycache__`` beside the source, or the user's cache directory where that is read-only), and
+:func:`load` then costs the import (about 1 s) instead of the compilation (about 30 s). A node
+calls :func:`compile_elsewhere` instead, which never compiles in the node's process.
+
+Equivalence with the numpy reference (test/test_compiled.py): the same formulas in the same order,
+so the two differ by rounding only (BLAS kernels and the order of sums differ).
+"""
+
+from __future__ import annotations
+
+import logging
+import subprocess
+import sys
+import threading
+
+import numpy as np
+
+from ..mechanization import StrapdownModel
+from ..ukf import SigmaPointFilter
+
+_LOG = logging.getLogger(__name__)
+
+_lock = threading.Lock()
+_elsewhere_lock = threading.Lock()
+_kernel = None
+_unavailable: str | None = None
+
+
+def load():
+    """The compiled kernel module (:mod:`.step`), compiled or read from numba's cache on first use;
+    None if it cannot be had (or :func:`compile_elsewhere` left it to another process), with the
+    reason in :func:`unavailable_reason` (logged once)."""
+    global _kernel, _unavailable
+    with _lock:
+        if _kernel is None and _unavailable is None:
+            try:
+                from . import step
+                _warm_up(step)
+                # Every call has the warm-up's signature (CompiledStep makes it so): a call of
+                # another would be a compilation of seconds in the middle of a run, never wanted.
+                step.advance_batch.disable_compile()
+                _kernel = step
+            except Exception as error:
+                _unavailable = f"{type(error).__name__}: {error}"
+                _LOG.warning("compiled filter step unavailable, using numpy: %s", _unavailable)
+        return _kernel
+
+
+def cached() -> bool:
+    """Whether numba's cache holds the compiled step for these sources on this machine, so that
+    :func:`load` reads it (about a second) instead of compiling it (about 30 s). False where numba
+    is missing, and where its cache cannot be read as numba 0.59 to 0.68 write it."""
+    try:
+        from . import step
+        dispatcher = step.advance_batch
+        cache, codegen = dispatcher._cache, dispatcher.targetctx.codegen()
+        return any(cache._index_key(key[0], codegen) == key for key in cache._cache_file._load_index())
+    except Exception:
+        return False
+
+
+def compile_elsewhere() -> None:
+    """For a process that must answer at once (a node): load the step now if it is cached, else
+    leave this process on the numpy step and compile it in a child process of low priority, for
+    the next start. A compilation here would hold the interpreter for about 30 s, and one in a
+    thread of this process stalls the IMU subscription enough to lose readings (measured: 6 % at
+    819.2 Hz on two cores)."""
+    global _unavailable
+    with _elsewhere_lock:  # one decision, and at most one child, per process
+        if _kernel is not None or _unavailable is not None or cached():
+            load()
+            return
+        try:
+            from . import step  # noqa: F401 - numba and the kernels import: only compiling is missing
+        except Exception:
+            load()  # which records why
+            return
+        with _lock:
+            _unavailable = ("not compiled yet on this machine: the numpy step runs now, and a child "
+                            "process compiles it for the next start (python -m sins_ukf_core.compiled)")
+        subprocess.Popen([sys.executable, "-m", "sins_ukf_core.compiled", "--nice"], stdin=subprocess.DEVNULL,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+
+
+def unavailable_reason() -> str | None:
+    """Why :func:`load` found no compiled step (None if it did, or was not tried yet)."""
+    return _unavailable
+
+
+def _warm_up(step) -> None:
+    """Compile (or load from the cache) the one signature every model uses, on a tiny problem."""
+    from ..mechanization import InputModel
+
+    model = InputModel(15)
+    filt = SigmaPointFilter(model.error_dim, model.retract, model.local)
+    compiled = CompiledStep(model, filt, step)
+    x = np.zeros(model.layout.state_dim)
+    x[model.layout.state.r_e] = (6378137.0, 0.0, 0.0)
+    x[model.layout.state.q_eb] = (1.0, 0.0, 0.0, 0.0)
+    compiled.advance(filt, x, np.eye(model.error_dim), 0.01, np.zeros(6), np.eye(6), True, 1)
+
+
+def coverage_gap(model: StrapdownModel) -> str | None:
+    """Why the compiled step does not cover ``model`` (None if it does)."""
+    if model.integrator not in ("study", "second_order"):
+        return f"integrator {model.integrator!r} (a reference scheme) has no compiled step"
+    return None
+
+
+def make_spec(model: StrapdownModel) -> np.ndarray:
+    """The integer spec of :data:`.cloud.SPEC_FIELDS` for ``model``."""
+    state, error = model.layout.state, model.layout.error
+    consider = getattr(model, "consider", None)
+    fields = {
+        "input": model.imu_role == "input", "second_order": model.integrator == "second_order",
+        "multiplicative": model.multiplicative, "state_dim": model.layout.state_dim,
+        "error_dim": model.error_dim,
+        "f_b": state.f_b.start if "f_b" in state else -1, "s_a": state.s_a.start if "s_a" in state else -1,
+        "b_a": state.b_a.start if "b_a" in state else -1,
+        "reading": state.reading.start if "reading" in state else -1,
+        "consider_start": consider.start if consider is not None else -1,
+        "consider_stop": consider.stop if consider is not None else -1,
+        "direct": getattr(model, "measured_components", None) is not None,
+    }
+    assert error.r_e.start == 0 and state.q_eb == slice(6, 10), "the kernels read r_e, v_e, q_eb first"
+    from .cloud import SPEC_FIELDS
+    return np.array([int(fields[name]) for name in SPEC_FIELDS], dtype=np.int64)
+
+
+def _plain(a: np.ndarray) -> np.ndarray:
+    return a if a.flags.c_contiguous and a.flags.writeable else np.array(a, order="C")
+
+
+class CompiledStep:
+    """A model's ``advance_finite`` through the compiled kernel, same signature and results (to
+    rounding).
+
+    ``filt`` gives the sigma weights. A step the kernel refuses (a covariance that needs the
+    positive-definite repair; a batch reading with sub-steps) runs the model's numpy ``advance``,
+    which repairs and counts as it always does.
+    """
+
+    def __init__(self, model: StrapdownModel, filt: SigmaPointFilter, kernel) -> None:
+        self.model = model
+        self._kernel = kernel
+        self._spec = make_spec(model)
+        w = filt.weights
+        # The per-second process-noise diagonal (the additive quaternion block is filled at the mean)
+        # and the attitude random walk's density; the sigma scale and weights: advance_batch's params.
+        diagonal = np.diagonal(model.process_noise(np.zeros(model.layout.state_dim), 1.0)).copy()
+        if not model.multiplicative:
+            diagonal[model.layout.error.q_eb] = 0.0
+        self._params = np.concatenate(([model.cloud_gravity.refresh_m], diagonal,
+                                       [model.noise.attitude_rad_per_sqrt_s], np.full_like(w.mean, w.scale),
+                                       w.mean, w.cov))
+        self._gravity_model: object = ()  # what _gravity was read from (never the model's own)
+        self._gravity: tuple = ()
+        self.numpy_steps = 0
+        """Steps handed to the numpy reference (repairs, batch sub-steps)."""
+
+    def advance(self, filt: SigmaPointFilter, x: np.ndarray, p: np.ndarray, dt: float, y: np.ndarray,
+                r: np.ndarray, use_reading: bool, substeps: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """``model.advance_finite(filt, x, p, dt, y, r, use_reading, substeps)``, compiled."""
+        batch = x.shape[:-1]
+        if batch and substeps > 1:
+            return self._numpy(filt, x, p, dt, y, r, use_reading, substeps)
+        n, m = x.shape[-1], p.shape[-1]
+        if batch:
+            count = x.size // n
+            xs, ps = x.reshape(count, n), p.reshape(count, m, m)
+            ys, rs = np.broadcast_to(y, (count, 6)), np.broadcast_to(r, (count, 6, 6))
+        else:
+            count, xs, ps = 1, x.reshape(1, n), p.reshape(1, m, m)
+            ys, rs = y.reshape(1, 6), r.reshape(1, 6, 6)
+        # The one signature compiled: writable C-contiguous arrays (a read-only or strided one is
+        # another type to numba, which would compile it anew, about 30 s, in the middle of a run).
+        xs, ps, ys, rs = _plain(xs), _plain(ps), _plain(ys), _plain(rs)
+        x_out, p_out, moved_to = np.empty((count, n)), np.empty((count, m, m)), np.empty((count, 3))
+        gravity = self.model.cloud_gravity
+        self._params[0] = gravity.refresh_m
+        for _ in range(substeps + 1):
+            if gravity.current() is not self._gravity_model:
+                self._read_gravity(count)
+            try:
+                status = self._kernel.advance_batch(self._spec, self._params, xs, ps, float(dt), ys, rs,
+                                                    bool(use_reading), int(substeps), *self._gravity, x_out,
+                                                    p_out, moved_to)
+            except TypeError as error:  # a signature not compiled (disable_compile): a defect here
+                if self.numpy_steps == 0:
+                    _LOG.warning("compiled filter step refused its arguments, numpy step instead: %s", error)
+                break
+            if status == self._kernel.OK:
+                return x_out.reshape(x.shape), p_out.reshape(p.shape)
+            if status == self._kernel.NOT_FINITE:
+                return None
+            if status != self._kernel.REFERENCE_MOVED:
+                break
+            gravity.refer_to(moved_to.reshape(batch + (3,)))
+        return self._numpy(filt, x, p, dt, y, r, use_reading, substeps)
+
+    def _read_gravity(self, count: int) -> None:
+        """The clouds' gravity model as the kernel takes it: ``(count, 15)``, each filter's reference
+        point, gravity there and gradient, and whether there is one for this batch (else zeros, and
+        the kernel asks for one)."""
+        model = self._gravity_model = self.model.cloud_gravity.current()
+        if model is None or model[0].size != 3 * count:
+            self._gravity = np.zeros((count, 15)), False
+        else:
+            self._gravity = np.concatenate([a.reshape(count, -1) for a in model], axis=1), True
+
+    def _numpy(self, filt, x, p, dt, y, r, use_reading, substeps):
+        self.numpy_steps += 1
+        return self.model.advance_finite(filt, x, p, dt, y, r, use_reading, substeps)

@@ -1,0 +1,40 @@
+"""``python -m sins_ukf_core.compiled [--nice]``: compile the filter step now (or load it from
+numba's cache) and say how long it took, so that no estimator pays for it later (``scripts/env.sh``
+runs this). A node starting where it is not cached starts it with ``--nice``: at the lowest CPU
+priority beside the node, and only one such child at a time per installed copy of the package
+(several nodes started together would otherwise each compile it)."""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from . import load, unavailable_reason
+
+
+def main() -> int:
+    if "--nice" in sys.argv[1:]:
+        os.nice(19)
+        package = hashlib.sha256(str(Path(__file__).resolve().parent).encode()).hexdigest()[:16]
+        lock_path = Path(tempfile.gettempdir()) / f"sins_ukf_compile_{package}.lock"
+        lock = open(lock_path, "w")  # held (and the lock with it) until the process ends
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return 0  # another child is compiling it
+    start = time.perf_counter()
+    kernel = load()
+    if kernel is None:
+        print(f"compiled filter step unavailable, the numpy one will run: {unavailable_reason()}")
+        return 0
+    print(f"compiled filter step ready in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

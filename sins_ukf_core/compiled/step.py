@@ -1,0 +1,391 @@
+"""Compiled (numba) filter step: a model's ``advance`` (prediction through the sigma points, the
+random walks' and the readings' noise, the IMU update) for a batch of filters, one at a time.
+
+The arithmetic of :class:`~sins_ukf_core.ukf.SigmaPointFilter` and of the models'
+``advance`` (:mod:`sins_ukf_core.mechanization.measurement`, :mod:`~sins_ukf_core.mechanization.input`)
+in the same order; the matrix products go through numpy's ``@`` (BLAS), the rest is scalar code.
+What the numpy reference does that is rare and costly stays there: a step whose covariance needs
+the positive-definite repair returns :data:`CHOLESKY_FAILED` untouched, for the caller to run the
+reference. Gravity is linearised about a reference the caller keeps
+(:class:`~sins_ukf_core.earth.LinearisedGravity`); a step that would move it returns
+:data:`REFERENCE_MOVED` with the positions to move it to, and is run again.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .cloud import (
+    CONSIDER_START,
+    CONSIDER_STOP,
+    DIRECT,
+    ERROR_DIM,
+    F_B,
+    INPUT,
+    MULTIPLICATIVE,
+    READING,
+    S_A,
+    SECOND_ORDER,
+    STATE_DIM,
+    inline,
+    kernel,
+    propagate_cloud,
+    qexp,
+    qmul,
+    rotate,
+    vec3,
+    vec4,
+)
+
+SOURCES_SHA256 = "7fa9690d41cf51ce"
+"""The first 16 hex digits of the SHA-256 of ``cloud.py`` then ``../constants.py``, whose code and
+constants the functions here compile in. numba's cache sees only changes to the file a cached
+function is in, so this line changes with them and takes this file's cache along
+(test/test_compiled.py keeps it up to date)."""
+OK, CHOLESKY_FAILED, REFERENCE_MOVED, NOT_FINITE = 0, 1, 2, 3
+"""What :func:`advance_batch` returns."""
+_QUATERNION_NORM_VARIANCE = 1e-12  # mechanization.common.QUATERNION_NORM_VARIANCE, checked by the tests
+
+
+@kernel
+def cholesky(p, out):
+    """Lower Cholesky factor of ``p`` (its lower triangle read) into ``out``; False if ``p`` is not
+    numerically positive definite (a pivot not positive, or not finite)."""
+    n = p.shape[0]
+    for j in range(n):
+        s = p[j, j]
+        for k in range(j):
+            s -= out[j, k] * out[j, k]
+        if not s > 0.0 or not math.isfinite(s):
+            return False
+        d = math.sqrt(s)
+        out[j, j] = d
+        for i in range(j + 1, n):
+            t = p[i, j]
+            for k in range(j):
+                t -= out[i, k] * out[j, k]
+            out[i, j] = t / d
+        for i in range(j):
+            out[i, j] = 0.0
+    return True
+
+
+@kernel
+def sigma_offsets(p, scale, offsets, factor):
+    """The sigma offsets ``(2m+1, m)``: zero, then ``+-scale`` times the columns of ``chol(P)``."""
+    m = p.shape[0]
+    if not cholesky(p, factor):
+        return False
+    offsets[0, :] = 0.0
+    for i in range(m):
+        for j in range(m):
+            offsets[1 + i, j] = scale * factor[j, i]
+            offsets[1 + m + i, j] = -scale * factor[j, i]
+    return True
+
+
+@kernel
+def project(x):
+    """The quaternion of ``x`` made unit, in place."""
+    norm = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
+    for i in range(6, 10):
+        x[i] = x[i] / norm
+
+
+@kernel
+def symmetrize(p):
+    half = 0.5 * p
+    return half + half.T
+
+
+@kernel
+def solve_positive_definite(s, b):
+    """``S^-1 B`` through the Cholesky factor of ``S``; None where ``S`` is not positive definite."""
+    n, k = b.shape
+    factor = np.zeros((n, n))
+    if not cholesky(s, factor):
+        return None
+    out = b.copy()
+    for c in range(k):
+        for i in range(n):
+            t = out[i, c]
+            for j in range(i):
+                t -= factor[i, j] * out[j, c]
+            out[i, c] = t / factor[i, i]
+        for i in range(n - 1, -1, -1):
+            t = out[i, c]
+            for j in range(i + 1, n):
+                t -= factor[j, i] * out[j, c]
+            out[i, c] = t / factor[i, i]
+    return out
+
+
+@kernel
+def process_noise(spec, x, q_per_s, attitude_density, h, reading_r, interval_s):
+    """Process noise over ``h`` (s) at the mean ``x``: ``StrapdownModel.process_noise``, plus the
+    readings' noise ``reading_r`` ``(6, 6)`` as density ``R interval_s`` (input role,
+    ``InputModel.reading_noise``)."""
+    m = spec[ERROR_DIM]
+    q = np.zeros((m, m))
+    for i in range(m):
+        q[i, i] = q_per_s[i] * h
+    q_eb = vec4(x, 6)
+    if spec[MULTIPLICATIVE] == 0:
+        a = 0.25 * attitude_density * attitude_density * h
+        for i in range(4):
+            for j in range(4):
+                q[6 + i, 6 + j] = (_QUATERNION_NORM_VARIANCE - a) * q_eb[i] * q_eb[j] + (a if i == j else 0.0)
+    if spec[INPUT] == 0:
+        return q
+    density_h = interval_s * h
+    accel = reading_r[:3, :3].copy()
+    if not (accel[0, 0] == accel[1, 1] == accel[2, 2] and accel[0, 1] == accel[0, 2] == accel[1, 0] == 0.0
+            and accel[1, 2] == accel[2, 0] == accel[2, 1] == 0.0):
+        c = np.empty((3, 3))
+        for j in range(3):
+            column = rotate(q_eb, (1.0 if j == 0 else 0.0, 1.0 if j == 1 else 0.0, 1.0 if j == 2 else 0.0))
+            for i in range(3):
+                c[i, j] = column[i]
+        accel = c @ accel @ c.T
+    for i in range(3):
+        for j in range(3):
+            q[3 + i, 3 + j] += density_h * accel[i, j]
+    gyro = density_h * reading_r[3:, 3:]
+    if spec[MULTIPLICATIVE]:
+        for i in range(3):
+            for j in range(3):
+                q[6 + i, 6 + j] += gyro[i, j]
+    else:
+        # dq = 1/2 q o [0, dtheta]: the columns of L(q) after the first, halved.
+        w, qx, qy, qz = q_eb
+        jac = 0.5 * np.array([[-qx, -qy, -qz], [w, -qz, qy], [qz, w, -qx], [-qy, qx, w]])
+        block = jac @ gyro @ jac.T
+        for i in range(4):
+            for j in range(4):
+                q[6 + i, 6 + j] += block[i, j]
+    return q
+
+
+@inline
+def retract(spec, x, dx, out):
+    """``StrapdownModel.retract`` of one error vector ``dx`` into ``out`` (not projected)."""
+    n, m = spec[STATE_DIM], spec[ERROR_DIM]
+    a = 3 if spec[MULTIPLICATIVE] else 4
+    for i in range(n):
+        out[i] = x[i]
+    for i in range(6):
+        out[i] = x[i] + dx[i]
+    if a == 3:
+        q = qmul(vec4(x, 6), qexp(vec3(dx, 6)))
+        for i in range(4):
+            out[6 + i] = q[i]
+    else:
+        for i in range(4):
+            out[6 + i] = x[6 + i] + dx[6 + i]
+    for j in range(6 + a, m):
+        out[j + 4 - a] = x[j + 4 - a] + dx[j]
+
+
+@kernel
+def retract_projected(spec, x, dx):
+    out = np.empty(spec[STATE_DIM])
+    retract(spec, x, dx, out)
+    project(out)
+    return out
+
+
+@kernel
+def predict(spec, weights, x, p, h, start, end, q, about_centre, reference, refresh_m, moved_to):
+    """``SigmaPointFilter.predict_errors`` through :func:`propagate_cloud`: ``(status, x, P)``.
+
+    ``weights`` ``(3, 2m+1)``: the sigma scale (its first entry), the mean weights, the covariance
+    weights. ``reference``: ``(r_ref, g_ref, gradient, known)`` of the linearised gravity; the
+    position it must be near is the centre's start (or, additive ``second_order``, its
+    mid-interval point, where the numpy path evaluates it first); farther than ``refresh_m``, or
+    not ``known``, the step stops with :data:`REFERENCE_MOVED` and that position in ``moved_to``.
+    """
+    r_ref, g_ref, gradient, known = reference
+    half = 0.5 * h if spec[MULTIPLICATIVE] == 0 and spec[SECOND_ORDER] == 1 else 0.0
+    far = not known
+    for i in range(3):
+        moved_to[i] = x[i] + half * x[3 + i]
+        far = far or abs(moved_to[i] - r_ref[i]) > refresh_m
+    if far:
+        return REFERENCE_MOVED, x, p
+    m, n = spec[ERROR_DIM], spec[STATE_DIM]
+    offsets, factor = np.empty((2 * m + 1, m)), np.empty((m, m))
+    if not sigma_offsets(p, weights[0, 0], offsets, factor):
+        return CHOLESKY_FAILED, x, p
+    centre, errors = np.empty(n), np.empty((2 * m + 1, m))
+    propagate_cloud(spec, x, offsets, h, start, end, r_ref, g_ref, gradient, centre, errors)
+    w_cov = weights[2]
+    if about_centre:
+        weighted = errors * w_cov.reshape(-1, 1)
+        project(centre)
+        return OK, centre, errors.T @ weighted + q
+    mean_offset = weights[1] @ errors
+    spread = errors - mean_offset.reshape(1, -1)
+    return OK, retract_projected(spec, centre, mean_offset), spread.T @ (spread * w_cov.reshape(-1, 1)) + q
+
+
+@kernel
+def update_direct(spec, x, p, y, r):
+    """``SigmaPointFilter.update_direct`` for the readings measuring ``f_b``, ``w_ib_b`` (16 states)."""
+    first = spec[F_B] - 4 + (3 if spec[MULTIPLICATIVE] else 4)  # f_b's error index
+    hp = p[first:first + 6, :].copy()
+    s = hp[:, first:first + 6] + r
+    gain_t = solve_positive_definite(s, hp)
+    if gain_t is None:
+        return CHOLESKY_FAILED, x, p
+    innovation = np.empty(6)
+    for i in range(6):
+        innovation[i] = y[i] - x[spec[F_B] + i]
+    return OK, retract_projected(spec, x, innovation @ gain_t), symmetrize(p - gain_t.T @ hp)
+
+
+@kernel
+def measure(spec, x, offsets, z):
+    """``MeasurementModel.measure`` of the 28-state points ``retract(x, offsets[k])`` into ``z[k]``:
+    ``(1 + s) f + b`` for both sensors (the components it reads are additive in either treatment;
+    the arrays read by index, see :func:`.cloud.propagate_cloud`)."""
+    f, s = spec[F_B], spec[S_A]
+    shift = 4 - (3 if spec[MULTIPLICATIVE] else 4)  # state index less error index past the attitude
+    for k in range(offsets.shape[0]):
+        for i in range(6):
+            scale = 1.0 + (x[s + i] + offsets[k, s + i - shift])
+            bias = x[s + 6 + i] + offsets[k, s + 6 + i - shift]
+            z[k, i] = scale * (x[f + i] + offsets[k, f + i - shift]) + bias
+
+
+@kernel
+def update_unscented(spec, weights, x, p, y, r):
+    """``SigmaPointFilter.update_unscented`` with eq. 8 (28 states), the consider states' gain zero."""
+    m = spec[ERROR_DIM]
+    offsets, factor = np.empty((2 * m + 1, m)), np.empty((m, m))
+    if not sigma_offsets(p, weights[0, 0], offsets, factor):
+        return CHOLESKY_FAILED, x, p
+    z = np.empty((2 * m + 1, 6))
+    measure(spec, x, offsets, z)
+    z_mean = weights[1] @ z
+    dz = z - z_mean.reshape(1, -1)
+    weighted = dz * weights[2].reshape(-1, 1)
+    s = dz.T @ weighted + r
+    pxz = offsets.T @ weighted
+    gain_t = solve_positive_definite(s, pxz.T.copy())
+    if gain_t is None:
+        return CHOLESKY_FAILED, x, p
+    gain = gain_t.T.copy()
+    if spec[CONSIDER_START] < 0:
+        p_new = p - gain @ s @ gain.T
+    else:
+        gain[spec[CONSIDER_START]:spec[CONSIDER_STOP], :] = 0.0
+        k_pzx = gain @ pxz.T
+        p_new = p - k_pzx - k_pzx.T + gain @ s @ gain.T
+    return OK, retract_projected(spec, x, gain @ (y - z_mean)), symmetrize(p_new)
+
+
+@kernel
+def advance_measurement(spec, weights, noise, x, p, dt, y, r, use_reading, substeps, reference,
+                        refresh_m, moved_to):
+    """``MeasurementModel.advance`` of one filter: ``(status, x, P)``; ``noise`` ``(m + 1,)`` is the
+    per-second process-noise diagonal and the attitude random walk's density."""
+    h = dt / substeps
+    zero = np.zeros(6)
+    q_per_s, density = noise[:-1], noise[-1]
+    status = OK
+    if spec[SECOND_ORDER] == 0:
+        for _ in range(substeps):
+            q = process_noise(spec, x, q_per_s, density, h, r, 0.0)
+            status, x, p = predict(spec, weights, x, p, h, zero, zero, q, False, reference, refresh_m,
+                                   moved_to)
+            if status != OK:
+                return status, x, p
+        if not use_reading:
+            return OK, x, symmetrize(p)
+        if spec[DIRECT]:
+            return update_direct(spec, x, p, y, r)
+        return update_unscented(spec, weights, x, p, y, r)
+    p = p + process_noise(spec, x, q_per_s, density, dt, r, 0.0)
+    change = np.zeros(6)
+    if use_reading:
+        before = x[spec[F_B]:spec[F_B] + 6].copy()
+        if spec[DIRECT]:
+            status, x, p = update_direct(spec, x, p, y, r)
+        else:
+            status, x, p = update_unscented(spec, weights, x, p, y, r)
+        if status != OK:
+            return status, x, p
+        change = x[spec[F_B]:spec[F_B] + 6] - before
+    no_noise = np.zeros((spec[ERROR_DIM], spec[ERROR_DIM]))
+    for j in range(substeps):
+        start, end = change * ((j - substeps) / substeps), change * ((j + 1 - substeps) / substeps)
+        status, x, p = predict(spec, weights, x, p, h, start, end, no_noise, True, reference, refresh_m,
+                               moved_to)
+        if status != OK:
+            return status, x, p
+    return OK, x, symmetrize(p)
+
+
+@kernel
+def advance_input(spec, weights, noise, x, p, dt, y, r, use_reading, substeps, reference, refresh_m,
+                  moved_to):
+    """``InputModel.advance`` of one filter: ``(status, x, P)``."""
+    h = dt / substeps
+    reading = spec[READING]
+    y_start = x[reading:reading + 6].copy()
+    y_end = y.copy() if use_reading else y_start
+    q_per_s, density = noise[:-1], noise[-1]
+    for j in range(substeps):
+        start = y_start if j == 0 else y_start + (y_end - y_start) * (j / substeps)
+        end = y_end if j == substeps - 1 else y_start + (y_end - y_start) * ((j + 1) / substeps)
+        q = process_noise(spec, x, q_per_s, density, h, r, dt)
+        status, x, p = predict(spec, weights, x, p, h, start, end, q, True, reference, refresh_m, moved_to)
+        if status != OK:
+            return status, x, p
+    if use_reading:
+        for i in range(6):
+            x[reading + 6 + i] = r[i, i]
+    return OK, x, symmetrize(p)
+
+
+@kernel
+def advance_batch(spec, params, x, p, dt, y, r, use_reading, substeps, gravity, known, x_out, p_out,
+                  moved_to):
+    """Every filter of a batch (``x`` ``(B, n_x)``, ``P`` ``(B, m, m)``, ``y`` ``(B, 6)``, ``r``
+    ``(B, 6, 6)``) advanced into ``x_out``, ``p_out``.
+
+    ``params``: the gravity reference's refresh distance (m), the ``noise`` of
+    :func:`advance_measurement` and the ``weights`` of :func:`predict`, flattened (few arguments:
+    numba's dispatch checks each one's type at every call). ``gravity`` ``(B, 15)``: each filter's
+    reference point, gravity there and gradient (row-major), ``known`` whether there is one.
+
+    Returns :data:`OK`, :data:`NOT_FINITE` (finite input overflowed somewhere: the outputs hold inf
+    or NaN), or the first other status met (the outputs then incomplete). For
+    :data:`REFERENCE_MOVED` every filter is run to its first check, so that ``moved_to`` ``(B, 3)``
+    holds the positions the whole batch's reference moves to, as the numpy path moves it: at
+    once, for all filters, when one of them is too far.
+    """
+    m = p.shape[-1]
+    refresh_m, noise, weights = params[0], params[1:m + 2], params[m + 2:].reshape(3, 2 * m + 1)
+    moved = False
+    for b in range(x.shape[0]):
+        reference = (gravity[b, 0:3], gravity[b, 3:6], gravity[b, 6:15].reshape(3, 3), known)
+        if spec[INPUT]:
+            status, xb, pb = advance_input(spec, weights, noise, x[b].copy(), p[b], dt, y[b], r[b],
+                                           use_reading, substeps, reference, refresh_m, moved_to[b])
+        else:
+            status, xb, pb = advance_measurement(spec, weights, noise, x[b].copy(), p[b], dt, y[b], r[b],
+                                                 use_reading, substeps, reference, refresh_m, moved_to[b])
+        if status == CHOLESKY_FAILED:
+            return status
+        if status == REFERENCE_MOVED:
+            moved = True
+        elif not moved:
+            x_out[b] = xb
+            p_out[b] = pb
+    if moved:
+        return REFERENCE_MOVED
+    # The estimator's check of the result, here where it costs a loop instead of two numpy sums.
+    return OK if np.isfinite(x_out).all() and np.isfinite(p_out).all() else NOT_FINITE
