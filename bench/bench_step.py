@@ -1,16 +1,21 @@
-"""Median time of one ``Estimator.step`` for both formulations and, in the same run, of filterpy's
-``UnscentedKalmanFilter`` on the paper's 16-state model.
+"""Median time of one ``Estimator.step`` with the compiled step and with the numpy one, for both
+formulations, and in the same run of filterpy's ``UnscentedKalmanFilter`` on the paper's 16-state
+model.
 
     .venv/bin/python bench/bench_step.py [--steps 3000] [--repeats 5]
 
 The data: the paper's uniformly accelerated motion seen by an ideal ADIS16354 at 100 Hz. Each
-configuration is timed over ``--steps`` steps, ``--repeats`` times, interleaved so that machine
-noise hits all alike; the figure is the median over all steps, and the ratio is taken of medians
-from the same run. The configurations: each formulation's default (``second_order``,
+configuration is timed over ``--steps`` steps, ``--repeats`` times, with each backend
+(``step_backend`` ``auto``, which is the compiled step here, and ``numpy``), interleaved so that
+machine noise hits all alike; the figure is the median over all steps, and the ratios are taken of
+medians from the same run. The configurations: each formulation's default (``second_order``,
 multiplicative) at both state counts, beside the budget the mechanization issue set, and the
 paper's filter (``study`` integrator, additive quaternion). filterpy gets the paper's process
 model (``MeasurementModel.propagate``, additive quaternion, renormalised by its mean function),
-the same noise and weights.
+the same noise and weights; its ratio is taken to the compiled step of that model. Last, the
+late-measurement case of the compiled-step issue: a fix 100 ms late at 819.2 Hz means re-running
+82 readings of the 28-state filter from a saved state (the whole re-run, median of
+``20 * --repeats``).
 """
 
 from __future__ import annotations
@@ -32,6 +37,8 @@ FILTERPY = "filterpy UKF, paper's 16 states"
 BUDGET_US = {"input, 15 states": 120.0, "input, 21 states (default)": 200.0, "measurement, 16 states": 150.0,
              "measurement, 28 states": 300.0}
 """The mechanization issue's budgets per step, us."""
+LATE_S, LATE_RATE_HZ = 0.1, 819.2
+"""A fix this late (s), at this IMU rate (Hz): the compiled-step issue's replay case (<= 5 ms)."""
 
 
 def make_data(steps: int):
@@ -45,8 +52,10 @@ def make_data(steps: int):
     return data, config
 
 
-def time_estimator(data, config: EstimatorConfig, steps: int) -> list[float]:
-    est = Estimator(config)
+def time_estimator(data, config: EstimatorConfig, steps: int, backend: str) -> list[float]:
+    est = Estimator(config.replace(step_backend=backend))
+    if backend == "auto" and est.step_backend != "compiled":
+        raise SystemExit(f"no compiled step: {est.step_backend_reason}")
     truth = data.truth
     est.initialize(truth.t[0], truth.r_e[0], truth.v_e[0], truth.q_eb[0], data.accel_b[0], data.gyro_b[0])
     times = []
@@ -55,6 +64,36 @@ def time_estimator(data, config: EstimatorConfig, steps: int) -> list[float]:
         est.step(data.t[k], data.accel_b[k], data.gyro_b[k])
         times.append(time.perf_counter() - t0)
     assert sum(est.counters.values()) == 0, est.counters
+    return times
+
+
+def time_late_fix(backend: str, repeats: int) -> list[float]:
+    """Seconds to re-run the readings of a fix that arrives ``LATE_S`` late at ``LATE_RATE_HZ``:
+    the 28-state filter (the dearest, IMU as measurements) taken back to its state at the fix's
+    time and stepped again through every reading since, as late-measurement replay will."""
+    profile = ImuProfile()
+    trajectory = UniformAcceleration(duration_s=10.0)
+    imu = SimulatedImu(profile, mode="ideal", seed=2)
+    data = imu.generate(trajectory, 10.0, output_rate_hz=LATE_RATE_HZ)
+    config = EstimatorConfig(imu_role="measurement", states=28, step_backend=backend,
+                             initial_latitude_deg=trajectory.lat_deg,
+                             initial_longitude_deg=trajectory.lon_deg, initial_height_m=trajectory.h_m,
+                             accel_noise_std_m_s2=profile.accel_noise_std_m_s2(LATE_RATE_HZ),
+                             gyro_noise_std_rad_s=profile.gyro_noise_std_rad_s(LATE_RATE_HZ))
+    est = Estimator(config)
+    truth = data.truth
+    est.initialize(truth.t[0], truth.r_e[0], truth.v_e[0], truth.q_eb[0], data.accel_b[0], data.gyro_b[0])
+    late = round(LATE_S * LATE_RATE_HZ)
+    for k in range(1, 1000):
+        est.step(data.t[k], data.accel_b[k], data.gyro_b[k])
+    checkpoint = est.x.copy(), est.p.copy(), est.t
+    times = []
+    for _ in range(repeats):
+        est.x, est.p, est.t = checkpoint[0].copy(), checkpoint[1].copy(), checkpoint[2]
+        t0 = time.perf_counter()
+        for k in range(1000, 1000 + late):
+            est.step(data.t[k], data.accel_b[k], data.gyro_b[k])
+        times.append(time.perf_counter() - t0)
     return times
 
 
@@ -112,20 +151,30 @@ def main() -> None:
         "paper's 28 states (study, additive)": EstimatorConfig(**start, states=28, **paper,
                                                                sensor_errors_from_imu=True),
     }
-    samples: dict[str, list[float]] = {name: [] for name in [*configs, FILTERPY]}
+    backends = {"compiled": "auto", "numpy": "numpy"}
+    samples: dict[tuple[str, str], list[float]] = {(name, b): [] for name in configs for b in backends}
+    samples[FILTERPY, "numpy"] = []
     for _ in range(args.repeats):
         for name, config in configs.items():
-            samples[name] += time_estimator(data, config, args.steps)
+            for backend, value in backends.items():
+                samples[name, backend] += time_estimator(data, config, args.steps, value)
         paper_16 = configs["paper's 16 states (study, additive)"]
-        samples[FILTERPY] += time_filterpy(data, paper_16, args.filterpy_steps)
-    medians = {name: float(np.median(values)) * 1e6 for name, values in samples.items()}
+        samples[FILTERPY, "numpy"] += time_filterpy(data, paper_16, args.filterpy_steps)
+    medians = {key: float(np.median(values)) * 1e6 for key, values in samples.items()}
     print(f"median time per step, {args.repeats} interleaved repeats (us):")
-    for name, value in medians.items():
-        budget = f"(budget {BUDGET_US[name]:.0f})" if name in BUDGET_US else ""
-        print(f"  {name:40s} {value:9.1f} {budget}")
-    peer = medians[FILTERPY]
+    print(f"  {'configuration':38s} {'compiled':>9s} {'numpy':>9s} {'numpy/compiled':>15s} {'budget':>7s}")
     for name in configs:
-        print(f"  filterpy / {name:37s} {peer / medians[name]:9.1f} x")
+        fast, slow = medians[name, "compiled"], medians[name, "numpy"]
+        budget = f"{BUDGET_US[name]:7.0f}" if name in BUDGET_US else ""
+        print(f"  {name:38s} {fast:9.1f} {slow:9.1f} {slow / fast:14.1f}x {budget}")
+    peer, paper = medians[FILTERPY, "numpy"], medians["paper's 16 states (study, additive)", "compiled"]
+    print(f"  {FILTERPY:38s} {peer:9.1f}: {peer / paper:.0f}x the compiled step of the same model")
+    late = {backend: 1e3 * float(np.median(time_late_fix(value, 20 * args.repeats)))
+            for backend, value in backends.items()}
+    print(f"a fix {1e3 * LATE_S:.0f} ms late at {LATE_RATE_HZ} Hz, 28 states: its "
+          f"{round(LATE_S * LATE_RATE_HZ)} readings re-run in {late['compiled']:.2f} ms compiled, "
+          f"{late['numpy']:.2f} ms numpy (median of {20 * args.repeats})")
+
 
 if __name__ == "__main__":
     main()

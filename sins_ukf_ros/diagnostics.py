@@ -80,6 +80,7 @@ class DiagnosticsReport:
             ("initialised", str(r.estimator.initialised).lower()),
             ("states", str(r.estimator.model.states)),
             ("imu_role", r.estimator.model.imu_role),
+            ("filter step", f"{r.estimator.step_backend} ({r.estimator.step_backend_reason})"),
             ("imu frame_id", r.frame_id or ""),
             ("pending reset for", ", ".join(sorted(r.deferred))),
         ]

@@ -59,6 +59,8 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu, NavSatFix
 from std_srvs.srv import Trigger
 
+from sins_ukf_core import compiled
+
 from . import cdr
 from . import conversions as cv
 from .diagnostics import DiagnosticsReport, Throttle
@@ -83,6 +85,9 @@ class EstimatorNode(Node):
     def __init__(self, node_name: str = "estimator", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         options, config = declare(self, "estimator", ESTIMATOR_FAMILIES)
+        if config.step_backend == "auto":
+            # The first IMU message must not wait for a first compilation: it is done elsewhere.
+            compiled.compile_elsewhere()
         self.runner = EstimatorRunner(config, options)
         self.diagnostics = DiagnosticsReport(self.runner)
         self.world_frame, self.base_link_frame = options.world_frame, options.base_link_frame
@@ -117,7 +122,8 @@ class EstimatorNode(Node):
             f"{c.initial_latitude_deg} deg, {c.initial_longitude_deg} deg, {c.initial_height_m} m; "
             f"imu/data QoS {options.qos} depth {depth}"
             f"{', own thread' if self.imu_thread else ''}; "
-            f"odometry/filtered in {self.world_frame} -> {self.base_link_frame}")
+            f"odometry/filtered in {self.world_frame} -> {self.base_link_frame}; filter step "
+            f"{self.runner.estimator.step_backend} ({self.runner.estimator.step_backend_reason})")
         if self.imu_thread is not None:
             self.imu_thread.start()
 
@@ -229,6 +235,9 @@ def _deserialize_imu(data: bytes) -> Imu:
 
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run sins_ukf_ros estimator``."""
+    # The compiled step's cache read (or its compilation's hand-off) overlaps rclpy's start-up;
+    # the node takes its result (step_backend auto), or leaves it (numpy).
+    threading.Thread(target=compiled.compile_elsewhere, name="compiled step", daemon=True).start()
     rclpy.init(args=args)
     node = None
     try:

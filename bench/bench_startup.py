@@ -1,0 +1,133 @@
+"""Benchmark (not a test): how soon a freshly started estimator node answers, with numba's cache
+warm and cold.
+
+The estimator starts as ``ros2 run`` would (``python -m sins_ukf_ros.estimator_node``, the
+default filter, 21 states) while this process publishes IMU readings at ``--rate`` from the same
+instant, the IMU at rest; it records when the first odometry arrives and which filter step the
+node's first diagnostics report. Warm: the cache that ``scripts/env.sh`` filled (the node loads
+the compiled step before it subscribes). Cold: ``NUMBA_CACHE_DIR`` set to an empty folder, as at
+the first start after an install: the node runs the numpy step and a child process compiles the
+compiled one for the next start; the benchmark waits for that child and reports how long it took.
+Readings published before the node's subscription exists reach nobody.
+
+    .venv/bin/python bench/bench_startup.py [--repeats 3] [--rate 819.2] [--timeout 90]
+
+Target (the compiled-step issue): the first answer within 2 s of the start.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import Imu
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGET_S = 2.0
+
+
+def _compiling_children() -> list[int]:
+    """Pids of the child processes a node started to compile the step (``--nice``)."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        try:
+            argv = (entry / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if b"sins_ukf_core.compiled" in argv and b"--nice" in argv:
+            pids.append(int(entry.name))
+    return pids
+
+
+def start_once(rate_hz: float, timeout_s: float, cache_dir: str | None, domain: int) -> tuple[float, str]:
+    """Seconds from the estimator's start to its first odometry (nan if not within ``timeout_s``)
+    and the filter step its first diagnostics report."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = cache_dir
+    context = Context()
+    rclpy.init(args=[], context=context, domain_id=domain)
+    node = rclpy.create_node("bench_startup", context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    publisher = node.create_publisher(Imu, "imu/data", qos_profile_sensor_data)
+    seen: dict[str, float | str] = {}
+
+    def on_odometry(_msg: Odometry) -> None:
+        seen.setdefault("odometry", time.perf_counter() - start)
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            for pair in status.values:
+                if pair.key == "filter step":
+                    seen.setdefault("step", pair.value)
+
+    node.create_subscription(Odometry, "odometry/filtered", on_odometry, 10)
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 10)
+    msg = Imu()
+    msg.header.frame_id = "imu_link"
+    msg.linear_acceleration.z = 9.81
+    start = time.perf_counter()
+    estimator = subprocess.Popen([sys.executable, "-m", "sins_ukf_ros.estimator_node", "--ros-args",
+                                  "--log-level", "warn"], env=env, cwd=ROOT)
+    try:
+        k = 0
+        while time.perf_counter() - start < timeout_s and not {"odometry", "step"} <= seen.keys():
+            stamp_ns = 1_700_000_000_000_000_000 + round(k * 1e9 / rate_hz)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+            publisher.publish(msg)
+            k += 1
+            executor.spin_once(timeout_sec=0.0)
+            time.sleep(max(0.0, start + k / rate_hz - time.perf_counter()))
+    finally:
+        estimator.terminate()
+        estimator.wait(timeout=20)
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    return float(seen.get("odometry", float("nan"))), str(seen.get("step", "(no diagnostics)"))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--rate", type=float, default=819.2, help="IMU rate, Hz")
+    parser.add_argument("--timeout", type=float, default=30.0, help="seconds to wait for each start")
+    parser.add_argument("--domain", type=int, default=80 + os.getpid() % 10)
+    args = parser.parse_args()
+    met = True
+    for cache in ("warm", "cold"):
+        answers = []
+        for _ in range(args.repeats):
+            with tempfile.TemporaryDirectory() as empty:
+                first, step = start_once(args.rate, args.timeout, empty if cache == "cold" else None,
+                                         args.domain)
+                waited = time.perf_counter()
+                while _compiling_children() and time.perf_counter() - waited < 300.0:
+                    time.sleep(0.5)
+                child = (f", its child compiled for {time.perf_counter() - waited:.0f} s more"
+                         if cache == "cold" else "")
+            answers.append(first)
+            print(f"{cache} cache: first odometry {first:.2f} s after the start, filter step {step}{child}",
+                  flush=True)
+        first = statistics.median(answers)
+        met = met and first <= TARGET_S
+        print(f"{cache} cache, {args.repeats} starts: median first odometry {first:.2f} s after the start "
+              f"(target <= {TARGET_S:g} s)")
+    return 0 if met else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
