@@ -62,6 +62,10 @@ class StepResult:
         return self.status not in ("rejected", "initialising")
 
 
+_UPDATED, _PREDICTED = StepResult("updated"), StepResult("predicted")
+"""The two results of an accepted step (frozen: one of each serves every step)."""
+
+
 class Estimator:
     """Quaternion sigma-point INS filter, with the IMU readings as the mechanization's input or as
     the filter's measurements (``imu_role``, :mod:`sins_ukf_core.mechanization`).
@@ -284,9 +288,8 @@ class Estimator:
             # Finite input overflowed somewhere: keep the last good state.
             return self._reject("numerical")
         x, p = advanced
-        status = "predicted" if saturated else "updated"
         self.x, self.p, self.t = x, p, float(t)
-        return StepResult(status)
+        return _PREDICTED if saturated else _UPDATED
 
     def _refusal(self, t: float, magnitude: float, r: np.ndarray | None) -> str | None:
         """Why a reading is refused (one of ``REJECTION_REASONS``, checked in this order), or None.

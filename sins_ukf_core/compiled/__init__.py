@@ -171,6 +171,7 @@ class CompiledStep:
                                        w.mean, w.cov))
         self._gravity_model: object = ()  # what _gravity was read from (never the model's own)
         self._gravity: tuple = ()
+        self._moved_to = np.empty((0, 3))  # scratch: where the kernel asks the gravity reference to move
         self.numpy_steps = 0
         """Steps handed to the numpy reference (repairs, batch sub-steps)."""
 
@@ -188,30 +189,37 @@ class CompiledStep:
         else:
             count, xs, ps = 1, x.reshape(1, n), p.reshape(1, m, m)
             ys, rs = y.reshape(1, 6), r.reshape(1, 6, 6)
-        # The one signature compiled: writable C-contiguous arrays (a read-only or strided one is
-        # another type to numba, which would compile it anew, about 30 s, in the middle of a run).
-        xs, ps, ys, rs = _plain(xs), _plain(ps), _plain(ys), _plain(rs)
-        x_out, p_out, moved_to = np.empty((count, n)), np.empty((count, m, m)), np.empty((count, 3))
+        x_out, p_out = np.empty((count, n)), np.empty((count, m, m))
+        if self._moved_to.shape[0] != count:
+            self._moved_to = np.empty((count, 3))
         gravity = self.model.cloud_gravity
         self._params[0] = gravity.refresh_m
-        for _ in range(substeps + 1):
+        arguments = [xs, ps, ys, rs]
+        for _ in range(substeps + 2):
             if gravity.current() is not self._gravity_model:
                 self._read_gravity(count)
             try:
-                status = self._kernel.advance_batch(self._spec, self._params, xs, ps, float(dt), ys, rs,
-                                                    bool(use_reading), int(substeps), *self._gravity, x_out,
-                                                    p_out, moved_to)
-            except TypeError as error:  # a signature not compiled (disable_compile): a defect here
-                if self.numpy_steps == 0:
-                    _LOG.warning("compiled filter step refused its arguments, numpy step instead: %s", error)
-                break
+                status = self._kernel.advance_batch(self._spec, self._params, *arguments[:2], float(dt),
+                                                    *arguments[2:], bool(use_reading), int(substeps),
+                                                    *self._gravity, x_out, p_out, self._moved_to)
+            except TypeError as error:
+                # Only writable C-contiguous arrays have the one signature compiled (a read-only or
+                # strided array is another type to numba): such an argument is copied once, and a
+                # refusal after that is a defect here.
+                plain = [_plain(a) for a in arguments]
+                if all(a is b for a, b in zip(plain, arguments, strict=True)):
+                    if self.numpy_steps == 0:
+                        _LOG.warning("compiled filter step refused its arguments, numpy step: %s", error)
+                    break
+                arguments = plain
+                continue
             if status == self._kernel.OK:
                 return x_out.reshape(x.shape), p_out.reshape(p.shape)
             if status == self._kernel.NOT_FINITE:
                 return None
             if status != self._kernel.REFERENCE_MOVED:
                 break
-            gravity.refer_to(moved_to.reshape(batch + (3,)))
+            gravity.refer_to(self._moved_to.reshape(batch + (3,)))
         return self._numpy(filt, x, p, dt, y, r, use_reading, substeps)
 
     def _read_gravity(self, count: int) -> None:

@@ -52,7 +52,8 @@ _QUATERNION_NORM_VARIANCE = 1e-12  # mechanization.common.QUATERNION_NORM_VARIAN
 @kernel
 def cholesky(p, out):
     """Lower Cholesky factor of ``p`` (its lower triangle read) into ``out``; False if ``p`` is not
-    numerically positive definite (a pivot not positive, or not finite)."""
+    numerically positive definite (a pivot not positive, or not finite). For the small innovation
+    covariance, where LAPACK's call costs more than the loop."""
     n = p.shape[0]
     for j in range(n):
         s = p[j, j]
@@ -73,10 +74,13 @@ def cholesky(p, out):
 
 
 @kernel
-def sigma_offsets(p, scale, offsets, factor):
-    """The sigma offsets ``(2m+1, m)``: zero, then ``+-scale`` times the columns of ``chol(P)``."""
+def sigma_offsets(p, scale, offsets):
+    """The sigma offsets ``(2m+1, m)``: zero, then ``+-scale`` times the columns of ``chol(P)``
+    (LAPACK's, as the numpy step's); False if ``P`` is not numerically positive definite."""
     m = p.shape[0]
-    if not cholesky(p, factor):
+    try:
+        factor = np.linalg.cholesky(p)
+    except Exception:  # numba's LinAlgError: not positive definite, or not finite
         return False
     offsets[0, :] = 0.0
     for i in range(m):
@@ -96,29 +100,38 @@ def project(x):
 
 @kernel
 def symmetrize(p):
-    half = 0.5 * p
-    return half + half.T
+    """``linalg.symmetrize`` in place: each pair ``0.5 p_ij + 0.5 p_ji``, the same sum either way
+    round (bit for bit numpy's ``half + half.T``). Returns ``p``."""
+    n = p.shape[0]
+    for i in range(n):
+        for j in range(i):
+            value = 0.5 * p[i, j] + 0.5 * p[j, i]
+            p[i, j] = value
+            p[j, i] = value
+    return p
 
 
 @kernel
-def solve_positive_definite(s, b):
-    """``S^-1 B`` through the Cholesky factor of ``S``; None where ``S`` is not positive definite."""
-    n, k = b.shape
+def solve_positive_definite(s, b_t):
+    """``(S^-1 B)^T`` for ``B^T`` ``b_t`` ``(k, n)`` (one right-hand side a row) through the Cholesky
+    factor of ``S``; None where ``S`` is not positive definite. Rows in, rows out: neither the
+    update's cross-covariance nor its gain is transposed or copied for it."""
+    k, n = b_t.shape
     factor = np.zeros((n, n))
     if not cholesky(s, factor):
         return None
-    out = b.copy()
+    out = b_t.copy()
     for c in range(k):
         for i in range(n):
-            t = out[i, c]
+            t = out[c, i]
             for j in range(i):
-                t -= factor[i, j] * out[j, c]
-            out[i, c] = t / factor[i, i]
+                t -= factor[i, j] * out[c, j]
+            out[c, i] = t / factor[i, i]
         for i in range(n - 1, -1, -1):
-            t = out[i, c]
+            t = out[c, i]
             for j in range(i + 1, n):
-                t -= factor[j, i] * out[j, c]
-            out[i, c] = t / factor[i, i]
+                t -= factor[j, i] * out[c, j]
+            out[c, i] = t / factor[i, i]
     return out
 
 
@@ -215,8 +228,8 @@ def predict(spec, weights, x, p, h, start, end, q, about_centre, reference, refr
     if far:
         return REFERENCE_MOVED, x, p
     m, n = spec[ERROR_DIM], spec[STATE_DIM]
-    offsets, factor = np.empty((2 * m + 1, m)), np.empty((m, m))
-    if not sigma_offsets(p, weights[0, 0], offsets, factor):
+    offsets = np.empty((2 * m + 1, m))
+    if not sigma_offsets(p, weights[0, 0], offsets):
         return CHOLESKY_FAILED, x, p
     centre, errors = np.empty(n), np.empty((2 * m + 1, m))
     propagate_cloud(spec, x, offsets, h, start, end, r_ref, g_ref, gradient, centre, errors)
@@ -236,13 +249,13 @@ def update_direct(spec, x, p, y, r):
     first = spec[F_B] - 4 + (3 if spec[MULTIPLICATIVE] else 4)  # f_b's error index
     hp = p[first:first + 6, :].copy()
     s = hp[:, first:first + 6] + r
-    gain_t = solve_positive_definite(s, hp)
-    if gain_t is None:
+    gain = solve_positive_definite(s, hp.T.copy())  # (m, 6): the transpose of S^-1 hp
+    if gain is None:
         return CHOLESKY_FAILED, x, p
     innovation = np.empty(6)
     for i in range(6):
         innovation[i] = y[i] - x[spec[F_B] + i]
-    return OK, retract_projected(spec, x, innovation @ gain_t), symmetrize(p - gain_t.T @ hp)
+    return OK, retract_projected(spec, x, gain @ innovation), symmetrize(p - gain @ hp)
 
 
 @kernel
@@ -263,8 +276,8 @@ def measure(spec, x, offsets, z):
 def update_unscented(spec, weights, x, p, y, r):
     """``SigmaPointFilter.update_unscented`` with eq. 8 (28 states), the consider states' gain zero."""
     m = spec[ERROR_DIM]
-    offsets, factor = np.empty((2 * m + 1, m)), np.empty((m, m))
-    if not sigma_offsets(p, weights[0, 0], offsets, factor):
+    offsets = np.empty((2 * m + 1, m))
+    if not sigma_offsets(p, weights[0, 0], offsets):
         return CHOLESKY_FAILED, x, p
     z = np.empty((2 * m + 1, 6))
     measure(spec, x, offsets, z)
@@ -273,10 +286,9 @@ def update_unscented(spec, weights, x, p, y, r):
     weighted = dz * weights[2].reshape(-1, 1)
     s = dz.T @ weighted + r
     pxz = offsets.T @ weighted
-    gain_t = solve_positive_definite(s, pxz.T.copy())
-    if gain_t is None:
+    gain = solve_positive_definite(s, pxz)
+    if gain is None:
         return CHOLESKY_FAILED, x, p
-    gain = gain_t.T.copy()
     if spec[CONSIDER_START] < 0:
         p_new = p - gain @ s @ gain.T
     else:
