@@ -262,7 +262,9 @@ class Estimator:
         accel_b = np.asarray(accel_b, dtype=float)
         gyro_b = np.asarray(gyro_b, dtype=float)
         y = np.concatenate((accel_b, gyro_b), axis=-1)
-        magnitude = np.abs(y).max()
+        # The largest |reading|, NaN if any is NaN (both reductions are then NaN): two reductions
+        # cost half of np.abs(y).max(), which makes a copy first.
+        magnitude = max(y.max(), -y.min())
         refusal = self._refusal(t, magnitude, r)
         if refusal is not None:
             return self._reject(refusal)

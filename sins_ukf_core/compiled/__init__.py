@@ -187,8 +187,7 @@ class CompiledStep:
             xs, ps = x.reshape(count, n), p.reshape(count, m, m)
             ys, rs = np.broadcast_to(y, (count, 6)), np.broadcast_to(r, (count, 6, 6))
         else:
-            count, xs, ps = 1, x.reshape(1, n), p.reshape(1, m, m)
-            ys, rs = y.reshape(1, 6), r.reshape(1, 6, 6)
+            count, xs, ps, ys, rs = 1, x[None], p[None], y[None], r[None]
         x_out, p_out = np.empty((count, n)), np.empty((count, m, m))
         if self._moved_to.shape[0] != count:
             self._moved_to = np.empty((count, 3))
@@ -214,7 +213,7 @@ class CompiledStep:
                 arguments = plain
                 continue
             if status == self._kernel.OK:
-                return x_out.reshape(x.shape), p_out.reshape(p.shape)
+                return (x_out.reshape(x.shape), p_out.reshape(p.shape)) if batch else (x_out[0], p_out[0])
             if status == self._kernel.NOT_FINITE:
                 return None
             if status != self._kernel.REFERENCE_MOVED:
