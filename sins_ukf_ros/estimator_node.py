@@ -235,9 +235,6 @@ def _deserialize_imu(data: bytes) -> Imu:
 
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run sins_ukf_ros estimator``."""
-    # The compiled step's cache read (or its compilation's hand-off) overlaps rclpy's start-up;
-    # the node takes its result (step_backend auto), or leaves it (numpy).
-    threading.Thread(target=compiled.compile_elsewhere, name="compiled step", daemon=True).start()
     rclpy.init(args=args)
     node = None
     try:

@@ -83,13 +83,13 @@ def compile_elsewhere() -> None:
     819.2 Hz on two cores)."""
     global _unavailable
     with _elsewhere_lock:  # one decision, and at most one child, per process
-        if _kernel is not None or _unavailable is not None or cached():
-            load()
-            return
         try:
-            from . import step  # noqa: F401 - numba and the kernels import: only compiling is missing
+            from . import step  # noqa: F401 - numba and the kernels import
         except Exception:
             load()  # which records why
+            return
+        if _kernel is not None or _unavailable is not None or cached():
+            load()
             return
         with _lock:
             _unavailable = ("not compiled yet on this machine: the numpy step runs now, and a child "
@@ -163,10 +163,7 @@ class CompiledStep:
         w = filt.weights
         # The per-second process-noise diagonal (the additive quaternion block is filled at the mean)
         # and the attitude random walk's density; the sigma scale and weights: advance_batch's params.
-        diagonal = np.diagonal(model.process_noise(np.zeros(model.layout.state_dim), 1.0)).copy()
-        if not model.multiplicative:
-            diagonal[model.layout.error.q_eb] = 0.0
-        self._params = np.concatenate(([model.cloud_gravity.refresh_m], diagonal,
+        self._params = np.concatenate(([model.cloud_gravity.refresh_m], model.process_noise_diagonal(),
                                        [model.noise.attitude_rad_per_sqrt_s], np.full_like(w.mean, w.scale),
                                        w.mean, w.cov))
         self._gravity_model: object = ()  # what _gravity was read from (never the model's own)

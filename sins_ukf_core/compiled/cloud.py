@@ -9,8 +9,9 @@ tuples of floats (numba keeps them in registers); a model's constants come as a 
 (:data:`SPEC_FIELDS`, built by :func:`sins_ukf_core.compiled.make_spec`).
 
 The state is always ``[r_e, v_e, q_eb, estimated..., carried...]`` (:mod:`sins_ukf_core.state`):
-``ESTIMATED`` is where the estimated blocks start in the state, ``6 + a`` in the error coordinates
-(``a`` the attitude error's size, 3 or 4).
+the estimated blocks start at 10 in the state and at ``6 + a`` in the error coordinates (``a`` the
+attitude error's size, 3 or 4), so past the attitude a state index is its error index plus
+``4 - a``.
 """
 
 from __future__ import annotations
@@ -22,8 +23,6 @@ from numba import njit
 
 from ..constants import OMEGA_IE_RAD_S
 
-ESTIMATED = 10
-"""Where the blocks after the attitude start in the state."""
 SPEC_FIELDS = ("input", "second_order", "multiplicative", "state_dim", "error_dim", "f_b", "s_a", "b_a",
                "reading", "consider_start", "consider_stop", "direct")
 """The integer spec, by position: the IMU as input (1) or measurement (0); the scheme (1
@@ -306,4 +305,5 @@ def propagate_cloud(spec, x, offsets, h, start, end, r_ref, g_ref, gradient, cen
             for i in range(4):
                 errors[k, 6 + i] = q_new[i] - centre[6 + i]
         for j in range(6 + a, m):
+            # Not offsets[k, j]: the numpy path rounds the point's component first, as here.
             errors[k, j] = (x[j + shift] + offsets[k, j]) - x[j + shift]

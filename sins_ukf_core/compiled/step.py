@@ -39,14 +39,16 @@ from .cloud import (
     vec4,
 )
 
-SOURCES_SHA256 = "7fa9690d41cf51ce"
+SOURCES_SHA256 = "b4ec00ab80d6a7f8"
 """The first 16 hex digits of the SHA-256 of ``cloud.py`` then ``../constants.py``, whose code and
 constants the functions here compile in. numba's cache sees only changes to the file a cached
 function is in, so this line changes with them and takes this file's cache along
 (test/test_compiled.py keeps it up to date)."""
 OK, CHOLESKY_FAILED, REFERENCE_MOVED, NOT_FINITE = 0, 1, 2, 3
 """What :func:`advance_batch` returns."""
-_QUATERNION_NORM_VARIANCE = 1e-12  # mechanization.common.QUATERNION_NORM_VARIANCE, checked by the tests
+_QUATERNION_NORM_VARIANCE = 1e-12
+"""``mechanization.common.QUATERNION_NORM_VARIANCE``, copied: numba compiles a global in as a
+constant, and its cache would not see a change in common.py (test/test_compiled.py keeps them equal)."""
 
 
 @kernel
@@ -375,9 +377,9 @@ def advance_batch(spec, params, x, p, dt, y, r, use_reading, substeps, gravity, 
 
     Returns :data:`OK`, :data:`NOT_FINITE` (finite input overflowed somewhere: the outputs hold inf
     or NaN), or the first other status met (the outputs then incomplete). For
-    :data:`REFERENCE_MOVED` every filter is run to its first check, so that ``moved_to`` ``(B, 3)``
-    holds the positions the whole batch's reference moves to, as the numpy path moves it: at
-    once, for all filters, when one of them is too far.
+    :data:`REFERENCE_MOVED` every filter is run (through its first check at least), so that
+    ``moved_to`` ``(B, 3)`` holds the positions the whole batch's reference moves to, as the numpy
+    path moves it: at once, for all filters, when one of them is too far.
     """
     m = p.shape[-1]
     refresh_m, noise, weights = params[0], params[1:m + 2], params[m + 2:].reshape(3, 2 * m + 1)

@@ -97,7 +97,7 @@ class StrapdownModel:
         # C order (the products' rounding depends on the memory order).
         self._additive_from_multiplicative = np.ascontiguousarray(self._additive_scatter @ self._scatter.T)
         self._multiplicative_from_additive = np.ascontiguousarray(self._additive_from_multiplicative.T)
-        self._q_per_s = np.diag(self._process_noise_diagonal())
+        self._q_per_s = np.diag(self.process_noise_diagonal())
         # The sigma-point clouds' gravity, linearised about the central point (the compiled step shares it).
         self.cloud_gravity = earth.LinearisedGravity()
         self._translation = integrate.LinearTranslation()
@@ -231,7 +231,7 @@ class StrapdownModel:
         return (x, p) if math.isfinite(x.sum()) and math.isfinite(p.sum()) else None
 
     # --- process noise -----------------------------------------------------------------
-    def _process_noise_diagonal(self) -> np.ndarray:
+    def process_noise_diagonal(self) -> np.ndarray:
         """Process-noise variances per second in the error coordinates. The additive quaternion
         block is zero here: :meth:`process_noise` fills it at every step, at the mean."""
         n = self.noise
