@@ -227,3 +227,168 @@
     # A gap longer than this re-initialises the filter at its last position, s. Range [0.0001,
     # 3600]. Changes at run time. Default 1.0.
     max_gap_s: 1.0
+
+    # --- IMU mounting -----------------------------------------------------------------------------
+    # Rotation of the IMU's axes in base_link's: roll, pitch, yaw (deg, applied yaw first as in
+    # initial_rpy_deg); readings are turned into base_link axes, so the attitude published is
+    # base_link's (e.g. 180 0 0 for an IMU mounted z down under an FLU base_link). 3 values, each in
+    # [-360, 360]. Set at run time: takes effect at the next reset. Default [0.0, 0.0, 0.0].
+    imu_rotation_rpy_deg: [0.0, 0.0, 0.0]
+
+    # The IMU's position in base_link axes from base_link's origin, m; the state is the IMU's point,
+    # every sensor's lever arm is taken from it. 3 values, each in [-100, 100]. Set at run time:
+    # takes effect at the next reset. Default [0.0, 0.0, 0.0].
+    imu_lever_arm_m: [0.0, 0.0, 0.0]
+
+    # --- Aiding: timing and robustness ------------------------------------------------------------
+    # An aiding measurement stamped up to this much older than the newest IMU reading is applied at
+    # its own time (the readings since are run again from the state kept then); older ones are
+    # refused as too_old (0 keeps no history); one stamped ahead of the IMU waits for it, up to this
+    # or max_gap_s, whichever is longer (further: too_new), s. Range [0, 10]. Set at run time: takes
+    # effect at the next reset. Default 1.0.
+    history_s: 1.0
+
+    # An aiding update is refused (gated) when its innovation's squared Mahalanobis distance exceeds
+    # the chi-square quantile of this probability for its dimension (0.9995: 3 dof at 17.7); 1
+    # disables the gate. Range [0.5, 1]. Changes at run time. Default 0.9995.
+    gating_probability: 0.9995
+
+    # A sensor that has disagreed with the filter for this long (an innovation beyond its 95 %
+    # quantile, and since then none inside it; a disagreeing sensor must be inside it to pass) is
+    # believed again: its measurements widen the covariance along the least state error that
+    # explains them until it agrees (a lasting change: the estimate, not the sensor, was wrong);
+    # outliers shorter than this are refused, s. Range [0, 3600]. Changes at run time. Default 10.0.
+    gate_recovery_s: 10.0
+
+    # --- Aiding: GNSS -----------------------------------------------------------------------------
+    # config: the filter starts at initial_latitude_deg/longitude/height; first_fix: at the first
+    # GNSS fix (IMU readings wait for it), with the fix's covariance. One of: config, first_fix. Set
+    # at run time: takes effect at the next reset. Default config.
+    init_position: config
+
+    # Origin of the ENU world frame: config (initial_latitude_deg/longitude/height) or first_fix.
+    # One of: config, first_fix. Set at run time: takes effect at the next reset. Default config.
+    datum: config
+
+    # GNSS antenna position in base_link axes from base_link's origin, m. 3 values, each in [-100,
+    # 100]. Set at run time: takes effect at the next reset. Default [0.0, 0.0, 0.0].
+    gnss_lever_arm_m: [0.0, 0.0, 0.0]
+
+    # Fix std East, North, Up used when the receiver gives no covariance, m. 3 values, each in
+    # [0.001, 10000]. Changes at run time. Default [2.0, 2.0, 4.0].
+    gnss_default_std_m: [2.0, 2.0, 4.0]
+
+    # The receiver's fix covariance is multiplied by this (receivers misstate it by 10x either way).
+    # Range [0.0001, 10000]. Changes at run time. Default 1.0.
+    gnss_covariance_scale: 1.0
+
+    # No fix std per axis is taken below this, m. Range [0, 1000]. Changes at run time. Default 0.0.
+    gnss_std_floor_m: 0.0
+
+    # GNSS velocity std per axis used when the receiver gives none, m/s. Range [0.0001, 1000].
+    # Changes at run time. Default 0.2.
+    gnss_velocity_default_std_m_s: 0.2
+
+    # The GNSS velocity covariance is multiplied by this. Range [0.0001, 10000]. Changes at run
+    # time. Default 1.0.
+    gnss_velocity_covariance_scale: 1.0
+
+    # No GNSS velocity std per axis is taken below this, m/s. Range [0, 1000]. Changes at run time.
+    # Default 0.0.
+    gnss_velocity_std_floor_m_s: 0.0
+
+    # Align the heading once to the GNSS course over ground (ENU velocity) when the horizontal speed
+    # first exceeds course_min_speed_m_s (only for a vehicle that heads where it goes). Changes at
+    # run time. Default false.
+    heading_from_course: false
+
+    # Horizontal speed above which the course over ground aligns the heading, m/s. Range [0.1,
+    # 1000]. Changes at run time. Default 3.0.
+    course_min_speed_m_s: 3.0
+
+    # Std of a yaw measurement (dual-antenna heading) given without one, deg. Range [0.001, 180].
+    # Changes at run time. Default 2.0.
+    heading_default_std_deg: 2.0
+
+    # --- Aiding: wheel odometry and the vehicle constraint ----------------------------------------
+    # The odometer's point (e.g. the rear axle's centre) in base_link axes from base_link's origin,
+    # m; the non-holonomic constraint holds there too. 3 values, each in [-100, 100]. Set at run
+    # time: takes effect at the next reset. Default [0.0, 0.0, 0.0].
+    wheel_lever_arm_m: [0.0, 0.0, 0.0]
+
+    # Wheel velocity std per axis used when the source gives none, m/s. Range [0.0001, 1000].
+    # Changes at run time. Default 0.1.
+    wheel_default_std_m_s: 0.1
+
+    # The wheel odometry's velocity covariance is multiplied by this. Range [0.0001, 10000]. Changes
+    # at run time. Default 1.0.
+    wheel_covariance_scale: 1.0
+
+    # No wheel velocity std per axis is taken below this, m/s. Range [0, 1000]. Changes at run time.
+    # Default 0.0.
+    wheel_std_floor_m_s: 0.0
+
+    # Ground vehicles: the non-holonomic constraint, zero lateral and vertical velocity at the
+    # wheel_lever_arm_m point, applied every nhc_interval_s while moving. Changes at run time.
+    # Default false.
+    nhc_enabled: false
+
+    # non-holonomic constraint std, lateral and vertical, m/s. 2 values, each in [0.0001, 100].
+    # Changes at run time. Default [0.1, 0.1].
+    nhc_std_m_s: [0.1, 0.1]
+
+    # Time between non-holonomic constraint updates, s. Range [0.001, 10]. Changes at run time.
+    # Default 0.1.
+    nhc_interval_s: 0.1
+
+    # --- Aiding: stationary periods ---------------------------------------------------------------
+    # zero-velocity updates while the stationarity detector (SHOE, a likelihood-ratio test on
+    # specific force and rate) says the IMU is at rest. Changes at run time. Default false.
+    zupt_enabled: false
+
+    # Zero angular-rate updates (the window's mean gyro reading against the Earth rate) at rest: the
+    # gyro biases become observable. Changes at run time. Default false.
+    zaru_enabled: false
+
+    # Readings in the stationarity detector's trailing window. Range [2, 10000]. Set at run time:
+    # takes effect at the next reset. Default 10.
+    stationary_window: 10
+
+    # SHOE threshold gamma: at rest when the statistic is below this (its mean at rest is about 3
+    # (sa^2/stationary_accel_std^2 + sg^2/stationary_gyro_std^2) for reading noises sa, sg). Range
+    # [1e-06, 1e+12]. Changes at run time. Default 300000.0.
+    stationary_threshold: 300000.0
+
+    # The detector's accelerometer noise std sigma_a (a weight, not the reading noise), m/s^2. Range
+    # [1e-06, 100]. Changes at run time. Default 0.01.
+    stationary_accel_std_m_s2: 0.01
+
+    # The detector's gyro noise std sigma_w (a weight), rad/s. Range [1e-08, 10]. Changes at run
+    # time. Default 0.0017.
+    stationary_gyro_std_rad_s: 0.0017
+
+    # zero-velocity update std per axis, m/s. Range [1e-05, 10]. Changes at run time. Default 0.01.
+    zupt_std_m_s: 0.01
+
+    # Zero angular-rate update std per axis (motion the detector lets through), rad/s. Range [1e-08,
+    # 1]. Changes at run time. Default 0.001.
+    zaru_std_rad_s: 0.001
+
+    # Gravity as the tilt reference while quasi-static (mean |f| near g, low rate over the
+    # stationary_window), every gravity_tilt_interval_s. Changes at run time. Default false.
+    gravity_tilt_enabled: false
+
+    # gravity_tilt_enabled: the window is quasi-static when its mean |f| is within this of g, m/s^2.
+    # Range [0.0001, 10]. Changes at run time. Default 0.1.
+    gravity_tilt_accel_tolerance_m_s2: 0.1
+
+    # gravity_tilt_enabled: and when every rate reading of the window is below this, rad/s. Range
+    # [1e-05, 10]. Changes at run time. Default 0.05.
+    gravity_tilt_rate_tolerance_rad_s: 0.05
+
+    # Gravity update std per axis (the accelerations the detector lets through), m/s^2. Range
+    # [0.0001, 10]. Changes at run time. Default 0.1.
+    gravity_tilt_std_m_s2: 0.1
+
+    # Time between gravity updates, s. Range [0.001, 10]. Changes at run time. Default 0.1.
+    gravity_tilt_interval_s: 0.1

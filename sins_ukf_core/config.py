@@ -16,6 +16,7 @@ from .parameters import ConfigError, ParameterSet, parameter
 from .state import ATTITUDE_TREATMENTS, IMU_ROLES, STATE_SIZES, STATES_BY_IMU_ROLE
 
 INIT_MODES = ("explicit", "static_levelling")
+POSITION_SOURCES = ("config", "first_fix")
 STEP_BACKENDS = ("auto", "numpy")
 MIN_ACCEL_NOISE_STD_M_S2 = 1e-6
 MIN_GYRO_NOISE_STD_RAD_S = 1e-8
@@ -141,6 +142,124 @@ class EstimatorConfig(ParameterSet):
     max_gap_s: float = parameter(1.0,
         "a gap longer than this re-initialises the filter at its last position, s", 1e-4, 3600.0,
         when="runtime")
+
+    # IMU mounting
+    imu_rotation_rpy_deg: list[float] = parameter([0.0, 0.0, 0.0],
+        "rotation of the IMU's axes in base_link's: roll, pitch, yaw (deg, applied yaw first as in "
+        "initial_rpy_deg); readings are turned into base_link axes, so the attitude published is "
+        "base_link's (e.g. 180 0 0 for an IMU mounted z down under an FLU base_link)",
+        -360.0, 360.0, length=3)
+    imu_lever_arm_m: list[float] = parameter([0.0, 0.0, 0.0],
+        "the IMU's position in base_link axes from base_link's origin, m; the state is the IMU's "
+        "point, every sensor's lever arm is taken from it", -100.0, 100.0, length=3)
+
+    # Aiding: timing and robustness
+    history_s: float = parameter(1.0,
+        "an aiding measurement stamped up to this much older than the newest IMU reading is applied "
+        "at its own time (the readings since are run again from the state kept then); older ones "
+        "are refused as too_old (0 keeps no history); one stamped ahead of the IMU waits for it, "
+        "up to this or max_gap_s, whichever is longer (further: too_new), s", 0.0, 10.0)
+    gating_probability: float = parameter(0.9995,
+        "an aiding update is refused (gated) when its innovation's squared Mahalanobis distance "
+        "exceeds the chi-square quantile of this probability for its dimension (0.9995: 3 dof at "
+        "17.7); 1 disables the gate", 0.5, 1.0, when="runtime")
+    gate_recovery_s: float = parameter(10.0,
+        "a sensor that has disagreed with the filter for this long (an innovation beyond its 95 % "
+        "quantile, and since then none inside it; a disagreeing sensor must be inside it to pass) is "
+        "believed again: its measurements widen the covariance along the least state error that "
+        "explains them until it agrees (a lasting change: the estimate, not the sensor, was wrong); "
+        "outliers shorter than this are refused, s", 0.0, 3600.0, when="runtime")
+
+    # Aiding: GNSS
+    init_position: str = parameter("config",
+        "config: the filter starts at initial_latitude_deg/longitude/height; first_fix: at the "
+        "first GNSS fix (IMU readings wait for it), with the fix's covariance",
+        choices=POSITION_SOURCES)
+    datum: str = parameter("config",
+        "origin of the ENU world frame: config (initial_latitude_deg/longitude/height) or first_fix",
+        choices=POSITION_SOURCES)
+    gnss_lever_arm_m: list[float] = parameter([0.0, 0.0, 0.0],
+        "GNSS antenna position in base_link axes from base_link's origin, m", -100.0, 100.0, length=3)
+    gnss_default_std_m: list[float] = parameter([2.0, 2.0, 4.0],
+        "fix std East, North, Up used when the receiver gives no covariance, m", 1e-3, 1e4, length=3,
+        when="runtime")
+    gnss_covariance_scale: float = parameter(1.0,
+        "the receiver's fix covariance is multiplied by this (receivers misstate it by 10x either way)",
+        1e-4, 1e4, when="runtime")
+    gnss_std_floor_m: float = parameter(0.0,
+        "no fix std per axis is taken below this, m", 0.0, 1e3, when="runtime")
+    gnss_velocity_default_std_m_s: float = parameter(0.2,
+        "GNSS velocity std per axis used when the receiver gives none, m/s", 1e-4, 1e3, when="runtime")
+    gnss_velocity_covariance_scale: float = parameter(1.0,
+        "the GNSS velocity covariance is multiplied by this", 1e-4, 1e4, when="runtime")
+    gnss_velocity_std_floor_m_s: float = parameter(0.0,
+        "no GNSS velocity std per axis is taken below this, m/s", 0.0, 1e3, when="runtime")
+    heading_from_course: bool = parameter(False,
+        "align the heading once to the GNSS course over ground (ENU velocity) when the horizontal "
+        "speed first exceeds course_min_speed_m_s (only for a vehicle that heads where it goes)",
+        when="runtime")
+    course_min_speed_m_s: float = parameter(3.0,
+        "horizontal speed above which the course over ground aligns the heading, m/s", 0.1, 1e3,
+        when="runtime")
+    heading_default_std_deg: float = parameter(2.0,
+        "std of a yaw measurement (dual-antenna heading) given without one, deg", 1e-3, 180.0,
+        when="runtime")
+
+    # Aiding: wheel odometry and the vehicle constraint
+    wheel_lever_arm_m: list[float] = parameter([0.0, 0.0, 0.0],
+        "the odometer's point (e.g. the rear axle's centre) in base_link axes from base_link's "
+        "origin, m; the non-holonomic constraint holds there too", -100.0, 100.0, length=3)
+    wheel_default_std_m_s: float = parameter(0.1,
+        "wheel velocity std per axis used when the source gives none, m/s", 1e-4, 1e3, when="runtime")
+    wheel_covariance_scale: float = parameter(1.0,
+        "the wheel odometry's velocity covariance is multiplied by this", 1e-4, 1e4, when="runtime")
+    wheel_std_floor_m_s: float = parameter(0.0,
+        "no wheel velocity std per axis is taken below this, m/s", 0.0, 1e3, when="runtime")
+    nhc_enabled: bool = parameter(False,
+        "ground vehicles: the non-holonomic constraint, zero lateral and vertical velocity at the "
+        "wheel_lever_arm_m point, applied every nhc_interval_s while moving", when="runtime")
+    nhc_std_m_s: list[float] = parameter([0.1, 0.1],
+        "non-holonomic constraint std, lateral and vertical, m/s", 1e-4, 1e2, length=2, when="runtime")
+    nhc_interval_s: float = parameter(0.1,
+        "time between non-holonomic constraint updates, s", 1e-3, 10.0, when="runtime")
+
+    # Aiding: stationary periods
+    zupt_enabled: bool = parameter(False,
+        "zero-velocity updates while the stationarity detector (SHOE, a likelihood-ratio test on "
+        "specific force and rate) says the IMU is at rest", when="runtime")
+    zaru_enabled: bool = parameter(False,
+        "zero angular-rate updates (the window's mean gyro reading against the Earth rate) at rest: "
+        "the gyro biases become observable", when="runtime")
+    stationary_window: int = parameter(10,
+        "readings in the stationarity detector's trailing window", 2, 10_000)
+    stationary_threshold: float = parameter(3e5,
+        "SHOE threshold gamma: at rest when the statistic is below this (its mean at rest is about "
+        "3 (sa^2/stationary_accel_std^2 + sg^2/stationary_gyro_std^2) for reading noises sa, sg)",
+        1e-6, 1e12, when="runtime")
+    stationary_accel_std_m_s2: float = parameter(0.01,
+        "the detector's accelerometer noise std sigma_a (a weight, not the reading noise), m/s^2",
+        1e-6, 1e2, when="runtime")
+    stationary_gyro_std_rad_s: float = parameter(0.0017,
+        "the detector's gyro noise std sigma_w (a weight), rad/s", 1e-8, 10.0, when="runtime")
+    zupt_std_m_s: float = parameter(0.01,
+        "zero-velocity update std per axis, m/s", 1e-5, 10.0, when="runtime")
+    zaru_std_rad_s: float = parameter(0.001,
+        "zero angular-rate update std per axis (motion the detector lets through), rad/s", 1e-8, 1.0,
+        when="runtime")
+    gravity_tilt_enabled: bool = parameter(False,
+        "gravity as the tilt reference while quasi-static (mean |f| near g, low rate over the "
+        "stationary_window), every gravity_tilt_interval_s", when="runtime")
+    gravity_tilt_accel_tolerance_m_s2: float = parameter(0.1,
+        "gravity_tilt_enabled: the window is quasi-static when its mean |f| is within this of g, "
+        "m/s^2", 1e-4, 10.0, when="runtime")
+    gravity_tilt_rate_tolerance_rad_s: float = parameter(0.05,
+        "gravity_tilt_enabled: and when every rate reading of the window is below this, rad/s",
+        1e-5, 10.0, when="runtime")
+    gravity_tilt_std_m_s2: float = parameter(0.1,
+        "gravity update std per axis (the accelerations the detector lets through), m/s^2", 1e-4,
+        10.0, when="runtime")
+    gravity_tilt_interval_s: float = parameter(0.1,
+        "time between gravity updates, s", 1e-3, 10.0, when="runtime")
 
     def validate(self) -> None:
         """``states`` must be one of the formulation's (``imu_role``), and one message may cost at

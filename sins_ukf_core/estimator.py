@@ -17,8 +17,7 @@ independent filters as one array); a rejection then applies to the whole batch.
 from __future__ import annotations
 
 import math
-from collections import Counter
-from dataclasses import dataclass
+from collections import Counter, deque
 
 import numpy as np
 
@@ -26,8 +25,15 @@ from . import compiled, earth
 from . import quaternion as quat
 from .config import MIN_ACCEL_NOISE_STD_M_S2, MIN_GYRO_NOISE_STD_RAD_S, EstimatorConfig
 from .constants import DEG
+from .gate import Gate, observation_refusal
+from .initialisation import Initialisation
+from .measurements import AidingSensors, Observation
+from .measurements.heading import course_over_ground, turned_to_heading
+from .measurements.schedule import SelfAiding
 from .mechanization import ProcessNoise, make_model
+from .results import FuseResult, StepResult
 from .solution import NavSolution
+from .timeline import Step, Timeline
 from .ukf import SigmaPointFilter
 
 REJECTION_REASONS = ("non_finite", "stale_stamp", "duplicate_stamp", "bad_covariance", "numerical")
@@ -38,35 +44,10 @@ _MIN_MEASUREMENT_VARIANCE = np.array([MIN_ACCEL_NOISE_STD_M_S2**2] * 3 + [MIN_GY
 """A reading's own covariance below these (``[accel, gyro]``) is refused as ``bad_covariance``."""
 
 
-@dataclass(frozen=True)
-class StepResult:
-    """What ``Estimator.step`` did with a reading.
-
-    ``status``: ``updated`` (the reading used in full: integrated by the input formulation,
-    predicted and corrected by the measurement one), ``predicted`` (saturated reading: the last
-    good reading held, or prediction only), ``initialising`` (static levelling is collecting),
-    ``initialised``,
-    ``reinitialised`` (after a gap longer than ``max_gap_s``) or ``rejected`` (``reason``
-    in ``REJECTION_REASONS``; nothing changed).
-    """
-
-    status: str
-    reason: str | None = None
-
-    @property
-    def accepted(self) -> bool:
-        return self.status != "rejected"
-
-    @property
-    def has_solution(self) -> bool:
-        return self.status not in ("rejected", "initialising")
-
-
 _UPDATED, _PREDICTED = StepResult("updated"), StepResult("predicted")
 """The two results of an accepted step (frozen: one of each serves every step)."""
 
-
-class Estimator:
+class Estimator(Initialisation):
     """Quaternion sigma-point INS filter, with the IMU readings as the mechanization's input or as
     the filter's measurements (``imu_role``, :mod:`sins_ukf_core.mechanization`).
 
@@ -77,6 +58,11 @@ class Estimator:
     def __init__(self, config: EstimatorConfig | None = None, batch_shape: tuple[int, ...] = ()) -> None:
         self.batch_shape = tuple(batch_shape)
         self.counters: Counter[str] = Counter()
+        self.gate = Gate(config or EstimatorConfig(), self.batch_shape)
+        # Per sensor: ``received`` and each of ``AIDING_REFUSALS`` and ``AIDING_OUTCOMES``; the last
+        # innovation's normalised size.
+        self.aiding_counters = self.gate.counters
+        self.last_innovation = self.gate.last_innovation
         self.configure(config or EstimatorConfig())
         self.reset()
 
@@ -110,6 +96,11 @@ class Estimator:
         self._ranges = np.array([config.accel_range_m_s2] * 3 + [config.gyro_range_rad_s] * 3)
         self._smallest_range = min(config.accel_range_m_s2, config.gyro_range_rad_s)
         self._r_default = np.diag([config.accel_noise_std_m_s2**2] * 3 + [config.gyro_noise_std_rad_s**2] * 3)
+        rotation = np.asarray(config.imu_rotation_rpy_deg) * DEG
+        # Readings to base_link axes: f_b = C_bi f_i (None for the identity, the common case).
+        self._c_bi = None if not rotation.any() else quat.to_dcm(quat.from_rpy(*rotation))
+        self.aiding = AidingSensors(config)
+        self.gate.configure(config)
 
     def reset(self) -> None:
         """Forget the state; the next readings initialise the filter as the config says."""
@@ -129,6 +120,13 @@ class Estimator:
         c = self.config
         self.set_origin(c.initial_latitude_deg * DEG, c.initial_longitude_deg * DEG, c.initial_height_m)
         self._start_r_e = self.origin_r_e
+        self._start_position_cov_e: np.ndarray | None = None
+        self._awaiting_fix = c.init_position == "first_fix"
+        self._awaiting_datum = c.datum == "first_fix"
+        self._heading_aligned = False
+        self.timeline = Timeline()
+        self.gate.reset()
+        self.self_aiding = SelfAiding(c, self.batch_shape, self.aiding.constraint)
 
     def _bind_step(self) -> None:
         """The model's step, compiled where the config and the install allow (:mod:`.compiled`)."""
@@ -158,106 +156,17 @@ class Estimator:
     def covariance_repairs(self) -> int:
         return self.filter.repairs
 
-    # --- initialisation ----------------------------------------------------------------
-    def initialize(self, t: float, r_e: np.ndarray, v_e: np.ndarray, q_eb: np.ndarray, f_b: np.ndarray,
-                   w_ib_b: np.ndarray, sensor_errors: np.ndarray | None = None,
-                   std_error: np.ndarray | None = None, covariance: np.ndarray | None = None) -> None:
-        """Start the filter from an explicit state (arrays broadcast to the batch shape).
-
-        ``f_b``, ``w_ib_b``: the specific force and rate at ``t`` (the readings, for the input
-        formulation: they start its first interval). ``sensor_errors``: ``[s_a, s_g, b_a, b_g]``
-        (or ``[b_a, b_g]`` for 15 states), zeros by default. ``std_error``: stds ``(m,)`` in the
-        multiplicative error coordinates (``[dr_e, dv_e, dtheta_b, df_b, dw_ib_b, ...]``, the
-        layout's); by default from the config (``initial_*_std``) and the measurement noise.
-        ``covariance``: a full ``(..., m, m)`` covariance in those coordinates instead.
-        """
-        layout = self.model.layout
-        blocks = {"r_e": r_e, "v_e": v_e, "q_eb": quat.normalize(q_eb)}
-        if "reading" in layout:
-            blocks["reading"] = np.concatenate(np.broadcast_arrays(f_b, w_ib_b), axis=-1)
-            blocks["reading_variance"] = np.diagonal(self._r_default)
-        else:
-            blocks["f_b"], blocks["w_ib_b"] = f_b, w_ib_b
-        if sensor_errors is not None and "sensor_errors" in layout:
-            blocks["sensor_errors"] = sensor_errors
-        x = np.zeros(self.batch_shape + (layout.state_dim,))
-        for name, value in blocks.items():
-            x[..., layout.state[name]] = value
-        if covariance is None:
-            std = self.default_std() if std_error is None else np.asarray(std_error, dtype=float)
-            covariance = np.diag(std**2)
-        self.x = x
-        self.p = self.model.filter_covariance(x, covariance)
-        self.t = float(t)
-        self._levelling = []
-        self._restart_from = None
-
-    def default_std(self) -> np.ndarray:
-        """Initial stds ``(m,)`` in the multiplicative error coordinates, from the config."""
-        c = self.config
-        per_axis = {
-            "r_e": c.initial_position_std_m, "v_e": c.initial_velocity_std_m_s,
-            "q_eb": [a * DEG for a in c.initial_attitude_std_deg],
-            "f_b": c.accel_noise_std_m_s2, "w_ib_b": c.gyro_noise_std_rad_s,
-            "s_a": c.initial_scale_factor_std, "s_g": c.initial_scale_factor_std,
-            "b_a": c.initial_accel_bias_std_m_s2, "b_g": c.initial_gyro_bias_std_rad_s,
-        }
-        layout = self.model.multiplicative_layout
-        std = np.empty(layout.error_dim)
-        for block in layout.blocks:
-            if not block.carried:
-                std[layout.error[block.name]] = per_axis[block.name]
-        return std
-
-    def _initialize_from_readings(self, t: float, r_e: np.ndarray, accel_b: np.ndarray,
-                                  gyro_b: np.ndarray, v_n: np.ndarray, rpy: np.ndarray) -> None:
-        q_eb = quat.multiply(self.q_en, quat.from_rpy(rpy[..., 0], rpy[..., 1], rpy[..., 2]))
-        self.initialize(t, r_e, self.c_en @ v_n if v_n.ndim == 1 else v_n @ self.c_en.T, q_eb,
-                        accel_b, gyro_b)
-
-    def _initialize_from_config(self, t: float, r_e: np.ndarray, accel_b: np.ndarray,
-                                gyro_b: np.ndarray) -> None:
-        c = self.config
-        self._initialize_from_readings(t, r_e, accel_b, gyro_b, np.asarray(c.initial_velocity_enu_m_s),
-                                       np.asarray(c.initial_rpy_deg) * DEG)
-
-    def _level(self, t: float, r_e: np.ndarray) -> None:
-        """Static levelling: roll and pitch from the mean specific force, yaw from the config.
-
-        The Earth rate (15 deg/h) is far below a MEMS gyro's bias, so no gyrocompassing:
-        yaw must come from outside. With a gyro-bias state (28 states) the mean gyro reading
-        less the Earth rate in body axes starts it.
-        """
-        samples = len(self._levelling)
-        accel = np.mean([a for a, _ in self._levelling], axis=0)
-        gyro = np.mean([g for _, g in self._levelling], axis=0)
-        roll = np.arctan2(accel[..., 1], accel[..., 2])
-        pitch = np.arctan2(-accel[..., 0], np.hypot(accel[..., 1], accel[..., 2]))
-        yaw = np.broadcast_to(self.config.initial_rpy_deg[2] * DEG, roll.shape)
-        rpy = np.stack((roll, pitch, yaw), axis=-1)
-        self._initialize_from_readings(t, r_e, accel, gyro, np.zeros(3), rpy)
-        state, error = self.model.layout.state, self.model.layout.error
-        if "b_g" in state:
-            earth_rate_b = quat.rotate(quat.conjugate(self.x[..., state.q_eb]), earth.OMEGA_IE_E)
-            self.x[..., state.b_g] = gyro - earth_rate_b
-            if "w_ib_b" in state:
-                self.x[..., state.w_ib_b] = earth_rate_b
-            # The window averages the white noise down and the bias drifts little across it.
-            c = self.config
-            window_s = t - self._levelling_start_s
-            variance = (c.gyro_noise_std_rad_s**2 / samples
-                        + c.gyro_bias_random_walk_rad_s_per_sqrt_s**2 * window_s)
-            self.p[..., error.b_g, :] = 0.0
-            self.p[..., :, error.b_g] = 0.0
-            self.p[..., error.b_g, error.b_g] = variance * np.eye(3)
-
     # --- the step ----------------------------------------------------------------------
     def step(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray,
              r: np.ndarray | None = None) -> StepResult:
-        """Process one reading stamped ``t`` (s): accel (m/s^2) and gyro (rad/s), shape ``(B, 3)``.
+        """Process one reading stamped ``t`` (s): accel (m/s^2) and gyro (rad/s), shape ``(B, 3)``,
+        in the IMU's axes (turned into base_link's by ``imu_rotation_rpy_deg``).
 
         ``r`` optionally replaces the configured measurement-noise covariance ``(B, 6, 6)``
-        for this reading (``[accel, gyro]`` order, m^2/s^4 and rad^2/s^2).
+        for this reading (``[accel, gyro]`` order, m^2/s^4 and rad^2/s^2). Aiding measurements
+        stamped inside the reading's interval are applied at their stamps on the way (the
+        interval is split there), and the readings' own aiding (zero velocity, gravity, the
+        vehicle constraint) at its end.
         """
         accel_b = np.asarray(accel_b, dtype=float)
         gyro_b = np.asarray(gyro_b, dtype=float)
@@ -269,7 +178,16 @@ class Estimator:
         if refusal is not None:
             return self._reject(refusal)
         r = None if r is None else np.asarray(r, dtype=float)
+        # Saturation is the sensor's, per axis of the sensor: checked before the mounting rotation.
         saturated = magnitude >= self._smallest_range and bool(np.any(np.abs(y) >= self._ranges))
+        if self._c_bi is not None:
+            accel_b, gyro_b = accel_b @ self._c_bi.T, gyro_b @ self._c_bi.T
+            y = np.concatenate((accel_b, gyro_b), axis=-1)
+            if r is not None:
+                turn = np.kron(np.eye(2), self._c_bi)
+                r = turn @ r @ turn.T
+        if self.x is None and self._awaiting_fix:
+            return StepResult("initialising")
         if self.x is not None and t - self.t > self.config.max_gap_s:
             # Keep what the restart needs; it happens at the first unsaturated reading.
             # Position leads both error coordinates: its covariance is the leading block.
@@ -278,20 +196,146 @@ class Estimator:
             self.x = self.p = None
         if self.x is None:
             return self._start(t, accel_b, gyro_b, saturated)
-        dt = t - self.t
-        substeps = max(1, math.ceil(dt / self.config.max_step_s - 1e-9))
-        if substeps > 1:
+        if t - self.t > self.config.max_step_s:
             self.counters["sub_stepped"] += 1
         if saturated:
             self.counters["saturated"] += 1
-        advanced = self._advance(self.filter, self.x, self.p, dt, y, self._r_default if r is None else r,
-                                 not saturated, substeps)
-        if advanced is None:
+        aids = self.timeline.due(t)
+        self_aids = (self.self_aiding.observations(t, accel_b, gyro_b)
+                     if self.self_aiding.active and not saturated else [])
+        aids = aids + self_aids
+        if not self._run_step(t, y, self._r_default if r is None else r, not saturated, aids, counting=True):
             # Finite input overflowed somewhere: keep the last good state.
             return self._reject("numerical")
-        x, p = advanced
-        self.x, self.p, self.t = x, p, float(t)
+        self.timeline.consume(len(aids) - len(self_aids))
         return _PREDICTED if saturated else _UPDATED
+
+    def _run_step(self, t: float, y: np.ndarray, r: np.ndarray, use_reading: bool, aids: list[Observation],
+                  counting: bool | Observation) -> bool:
+        """Advance from the state at ``self.t`` to the reading ``y`` at ``t``, applying ``aids``
+        (stamped in ``(self.t, t]``, in order) at their stamps on the way; kept in the history.
+        ``counting``: count the aids' outcomes (True), or only this one's (a replay counts each
+        observation once, the first time). False (nothing changed) where finite input overflowed."""
+        x, p, t_now, t_start = self.x, self.p, self.t, self.t
+        for obs in aids:
+            if obs.t > t_now:
+                advanced = self._advance_part(x, p, t_now, obs.t, t_start, t, y, r, use_reading)
+                if advanced is None:
+                    return False
+                (x, p), t_now = advanced, obs.t
+            x, p = self.gate.apply(self.filter, self.model, obs, x, p, counting is True or obs is counting)
+        if t_now < t:
+            advanced = self._advance_part(x, p, t_now, t, t_start, t, y, r, use_reading)
+            if advanced is None:
+                return False
+            x, p = advanced
+        step = Step(t_start, self.x, self.p, t, y, r, use_reading, list(aids))
+        self.timeline.record(step, self.config.history_s)
+        self.x, self.p, self.t = x, p, float(t)
+        return True
+
+    def _advance_part(self, x: np.ndarray, p: np.ndarray, t_from: float, t_to: float, t_start: float,
+                      t_end: float, y: np.ndarray, r: np.ndarray,
+                      use_reading: bool) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(x, P)`` from ``t_from`` to ``t_to``: the whole of the reading interval
+        ``[t_start, t_end]`` of ``y`` (covariance ``r``), or a part of it split at a measurement.
+
+        A part of the input formulation integrates to the reading interpolated at ``t_to`` (the
+        integration takes the readings as linear across the interval), with ``r`` scaled by
+        ``interval / part`` so the parts' reading noise sums to the whole interval's (``R T h``
+        per part). A part of the measurement formulation before the reading's stamp predicts
+        only: the reading is used once, at its stamp.
+        """
+        dt = t_to - t_from
+        substeps = max(1, math.ceil(dt / self.config.max_step_s - 1e-9))
+        final = t_to == t_end
+        if t_from == t_start and final:
+            return self._advance(self.filter, x, p, dt, y, r, use_reading, substeps)
+        if self.model.imu_role == "measurement":
+            return self._advance(self.filter, x, p, dt, y, r, use_reading and final, substeps)
+        reading = self.model.layout.state.reading
+        y_part = y if final else x[..., reading] + (y - x[..., reading]) * (dt / (t_end - t_from))
+        advanced = self._advance(self.filter, x, p, dt, y_part, r * ((t_end - t_start) / dt), use_reading,
+                                 substeps)
+        if advanced is not None and use_reading:
+            x, p = advanced
+            x = x.copy()
+            x[..., self.model.layout.state.reading_variance] = np.diagonal(r, 0, -2, -1)
+            advanced = x, p
+        return advanced
+
+    # --- aiding ------------------------------------------------------------------------
+    def fuse(self, obs: Observation) -> FuseResult:
+        """Apply an aiding measurement (:mod:`sins_ukf_core.measurements`; ``self.aiding`` builds
+        them from the configuration) at its own stamp.
+
+        At the newest reading's stamp: at once. Ahead of it: kept until a reading passes it, then
+        applied inside that reading's interval (pending). Behind it by up to ``history_s``: the
+        state kept before the reading whose interval holds the stamp is restored and the readings
+        since are run again with the measurement in its place (applied late), which gives what
+        in-order arrival would have. Every update is gated (``gating_probability``) and a refused
+        one leaves the state exactly as it was.
+        """
+        counts = self.aiding_counters[obs.sensor]
+        counts["received"] += 1
+        refusal = observation_refusal(obs)
+        if refusal is None and self.x is None:
+            refusal = "not_initialised"
+            if obs.sensor == "gnss_position" and (self._awaiting_fix or self._awaiting_datum):
+                self._take_first_fix(obs)
+        wait_s = max(self.config.history_s, self.config.max_gap_s)
+        if refusal is None and obs.t > self.t and obs.t - self.t > wait_s:
+            refusal = "too_new"
+        covered = obs.t >= self.t or self.timeline.covers(obs.t, self.t, self.config.history_s)
+        if refusal is None and not covered:
+            refusal = "too_old"
+        if refusal is not None:
+            counts[refusal] += 1
+            return FuseResult("rejected", refusal)
+        if self.config.heading_from_course and not self._heading_aligned and obs.sensor == "gnss_velocity":
+            self._align_to_course(obs)
+        if obs.t > self.t:
+            self.timeline.wait(obs)
+            counts["pending"] += 1
+            return FuseResult("pending")
+        if obs.t == self.t:
+            self.x, self.p = self.gate.apply(self.filter, self.model, obs, self.x, self.p, counting=True)
+            self.timeline.applied_now(obs)
+        elif not self._replay(obs):
+            counts["numerical"] += 1
+            return FuseResult("rejected", "numerical")
+        else:
+            counts["applied_late"] += 1
+        return self.gate.last_outcome
+
+    def _replay(self, obs: Observation) -> bool:
+        """Run the readings since ``obs.t`` again from the state kept before them, with ``obs`` at its
+        stamp. False (everything as it was) where a re-run step overflowed."""
+        kept, now = list(self.timeline.steps), (self.x, self.p, self.t)
+        redo = self.timeline.rewind(obs)
+        self.x, self.p, self.t = redo[0].x, redo[0].p, redo[0].t_start
+        for step in redo:
+            if not self._run_step(step.t, step.y, step.r, step.use_reading, step.aids, counting=obs):
+                self.timeline.steps = deque(kept)
+                self.x, self.p, self.t = now
+                return False
+        return True
+
+    def align_heading(self, yaw_rad: np.ndarray, std_rad: np.ndarray) -> None:
+        """Turn the estimate about the local vertical to the yaw ``yaw_rad`` (ENU, rad) with std
+        ``std_rad`` (rad) (:func:`~sins_ukf_core.measurements.heading.turned_to_heading`). Clears
+        the history: a replay from before would undo it."""
+        if self.x is None:
+            raise RuntimeError("the estimator is not initialised yet")
+        self.x, self.p = turned_to_heading(self.model, self.x, self.p, yaw_rad, std_rad)
+        self.timeline.steps.clear()
+        self._heading_aligned = True
+
+    def _align_to_course(self, obs: Observation) -> None:
+        """Align the heading once to the course over ground of a GNSS velocity (``heading_from_course``)."""
+        yaw, std = course_over_ground(obs.y, float(np.sqrt(np.max(np.diagonal(obs.r, 0, -2, -1)))))
+        if np.all(np.hypot(obs.y[..., 0], obs.y[..., 1]) > self.config.course_min_speed_m_s):
+            self.align_heading(yaw, std)
 
     def _refusal(self, t: float, magnitude: float, r: np.ndarray | None) -> str | None:
         """Why a reading is refused (one of ``REJECTION_REASONS``, checked in this order), or None.
@@ -314,46 +358,6 @@ class Estimator:
             if dt == 0.0:
                 return "duplicate_stamp"
         return None
-
-    def _start(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray, saturated: bool) -> StepResult:
-        if saturated:
-            # A clipped reading says nothing reliable about the attitude or the rates.
-            self.counters["saturated"] += 1
-            self.t = float(t)
-            return StepResult("initialising")
-        if self._restart_from is not None:
-            self._reinitialise(t, accel_b, gyro_b)
-            self.counters["reinitialised"] += 1
-            return StepResult("reinitialised")
-        if self.config.init_mode == "explicit":
-            self._initialize_from_config(t, self._start_r_e, accel_b, gyro_b)
-            return StepResult("initialised")
-        self._levelling.append((accel_b, gyro_b))
-        if len(self._levelling) == 1:
-            self._levelling_start_s = float(t)
-        self.t = float(t)
-        if len(self._levelling) < self.config.levelling_samples:
-            return StepResult("initialising")
-        self._level(t, self._start_r_e)
-        return StepResult("initialised")
-
-    def _reinitialise(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray) -> None:
-        """Restart after a gap longer than ``max_gap_s``, at the last position and attitude.
-
-        Nothing is known of the motion during the gap, so velocity, rates and their
-        covariance restart from the config as at start-up, the attitude keeps its last
-        value with the initial attitude uncertainty, and the position keeps its value with
-        its last covariance plus the initial one. Static levelling is not repeated: the
-        IMU may be moving now.
-        """
-        x_last, p_pos_last = self._restart_from
-        c = self.config
-        v_e = np.asarray(c.initial_velocity_enu_m_s) @ self.c_en.T
-        state, position = self.model.layout.state, self.model.layout.error.r_e
-        sensor_errors = x_last[..., state.sensor_errors] if "sensor_errors" in state else None
-        self.initialize(t, x_last[..., state.r_e], v_e, x_last[..., state.q_eb], accel_b, gyro_b,
-                        sensor_errors)
-        self.p[..., position, position] += p_pos_last
 
     def _reject(self, reason: str) -> StepResult:
         self.counters[reason] += 1

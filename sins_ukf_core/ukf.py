@@ -134,6 +134,20 @@ class SigmaPointFilter:
         p_new = p - np.swapaxes(gain_t, -1, -2) @ hp
         return self.project(self.retract(x, dx)), symmetrize(p_new), s
 
+    def innovate(self, x: np.ndarray, p: np.ndarray, y: np.ndarray,
+                 measure: Callable[[np.ndarray], np.ndarray], r: np.ndarray) -> Innovation:
+        """The unscented transform of a measurement ``y = measure(x) + v``, ``v ~ N(0, R)``, before
+        any gain: the innovation, its covariance and the cross covariance (:class:`Innovation`).
+        ``measure`` acts on sigma points ``(..., k, n_x)`` and returns ``(..., k, p)``."""
+        offsets = self.sigma_offsets(p)
+        z = measure(self.retract(x, offsets))
+        z_mean = self.weights.mean @ z
+        dz = z - z_mean[..., None, :]
+        weighted = self.weights.cov[:, None] * dz
+        s = np.swapaxes(dz, -1, -2) @ weighted + r
+        pxz = np.swapaxes(offsets, -1, -2) @ weighted
+        return Innovation(y - z_mean, s, pxz, r)
+
     def update_unscented(self, x: np.ndarray, p: np.ndarray, y: np.ndarray,
                          measure: Callable[[np.ndarray], np.ndarray], r: np.ndarray,
                          consider: slice | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -145,13 +159,8 @@ class SigmaPointFilter:
         ``P - K Pxz^T - Pxz K^T + K S K^T``, which keeps their correlations with the rest right.
         Returns the updated ``x``, ``P`` and the innovation covariance ``S``.
         """
-        offsets = self.sigma_offsets(p)
-        z = measure(self.retract(x, offsets))
-        z_mean = self.weights.mean @ z
-        dz = z - z_mean[..., None, :]
-        weighted = self.weights.cov[:, None] * dz
-        s = np.swapaxes(dz, -1, -2) @ weighted + r
-        pxz = np.swapaxes(offsets, -1, -2) @ weighted
+        nu = self.innovate(x, p, y, measure, r)
+        s, pxz = nu.s, nu.pxz
         gain = np.swapaxes(solve_positive_definite(s, np.swapaxes(pxz, -1, -2)), -1, -2)
         if consider is None:
             p_new = p - gain @ s @ np.swapaxes(gain, -1, -2)
@@ -159,5 +168,51 @@ class SigmaPointFilter:
             gain[..., consider, :] = 0.0
             k_pzx = gain @ np.swapaxes(pxz, -1, -2)
             p_new = p - k_pzx - np.swapaxes(k_pzx, -1, -2) + gain @ s @ np.swapaxes(gain, -1, -2)
-        dx = (gain @ (y - z_mean)[..., None])[..., 0]
+        dx = (gain @ nu.innovation[..., None])[..., 0]
         return self.project(self.retract(x, dx)), symmetrize(p_new), s
+
+    def correct(self, x: np.ndarray, p: np.ndarray, nu: Innovation,
+                accept: np.ndarray | bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """``(x, P)`` corrected by an :meth:`innovate` d measurement, where ``accept`` (the batch's
+        shape, or one bool) holds; elsewhere left exactly as they were (a gated measurement)."""
+        gain = np.swapaxes(solve_positive_definite(nu.s, np.swapaxes(nu.pxz, -1, -2)), -1, -2)
+        p_new = symmetrize(p - gain @ nu.s @ np.swapaxes(gain, -1, -2))
+        x_new = self.project(self.retract(x, (gain @ nu.innovation[..., None])[..., 0]))
+        if np.ndim(accept) == 0:
+            return (x_new, p_new) if accept else (x, p)
+        return (np.where(accept[..., None], x_new, x), np.where(accept[..., None, None], p_new, p))
+
+
+@dataclass(frozen=True)
+class Innovation:
+    """A measurement's unscented transform (:meth:`SigmaPointFilter.innovate`), shapes ``(..., p)``."""
+
+    innovation: np.ndarray
+    """``y - z_mean``: the measurement less the points' weighted mean prediction."""
+    s: np.ndarray
+    """``(..., p, p)`` its covariance, ``R`` included."""
+    pxz: np.ndarray
+    """``(..., m, p)`` the cross covariance of the state's errors and the prediction."""
+    r: np.ndarray
+    """``(..., p, p)`` the measurement's noise covariance."""
+
+    def mahalanobis_squared(self) -> np.ndarray:
+        """``nu^T S^-1 nu`` ``(...,)``: chi-square distributed with ``p`` degrees of freedom when the
+        filter's covariance and ``R`` are right."""
+        nu = self.innovation[..., None]
+        return (np.swapaxes(nu, -1, -2) @ solve_positive_definite(self.s, nu))[..., 0, 0]
+
+    def explaining_error(self, p: np.ndarray) -> np.ndarray | None:
+        """``(..., m)`` the state error that explains the innovation with the least change, each
+        component weighted by its own variance: ``D H^T (H D H^T)^-1 nu`` with ``D = diag(P)`` and
+        ``H = Pxz^T P^-1`` the points' linearisation of the prediction. Not the regression of the
+        state on the prediction (``P`` in place of ``D``): that would move every state correlated
+        with the measured ones, a velocity by the correlation it built during an outage, when the
+        measurement is all that says anything. None where ``P`` or ``H D H^T`` is singular."""
+        try:
+            h = np.swapaxes(np.linalg.solve(p, self.pxz), -1, -2)
+            d = np.diagonal(p, 0, -2, -1)
+            dh_t = d[..., :, None] * np.swapaxes(h, -1, -2)
+            return (dh_t @ np.linalg.solve(h @ dh_t, self.innovation[..., None]))[..., 0]
+        except np.linalg.LinAlgError:
+            return None

@@ -119,6 +119,10 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     # the one-hour soak -> 2 s
     ".venv/bin/python bench/soak.py": SMALL_SOAK,
     ".venv/bin/python bench/soak.py --duration 120": SMALL_SOAK,
+    # every filter's GNSS update and late fix, 50 repeats -> 1
+    ".venv/bin/python bench/bench_aiding.py": {"--repeats": "1"},
+    # E7, 50 runs of 180 s for 12 batches (6 min) -> 2 runs of 5 s
+    ".venv/bin/python -m sins_ukf_core.study.aided --out docs/study/E7": {"--runs": "2", "--duration": "5"},
     # several ROS processes for minutes, on a fixed --domain; test/test_ros_faults.py runs the
     # fault scenarios at test sizes
     ".venv/bin/python bench/bench_ros_nodes.py": HELP,

@@ -133,6 +133,23 @@ class StrapdownModel:
         out[..., q_eb] = quat.normalize(x[..., q_eb])
         return out
 
+    # --- what aiding measurements read -------------------------------------------------
+    def body_rates(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The specific force ``f_b`` (m/s^2) and inertial rate ``w_ib_b`` (rad/s), body axes,
+        ``(..., 3)`` each, that states ``rows`` ``(..., n_x)`` hold at their time. The subclass's."""
+        raise NotImplementedError
+
+    def reading_of(self, rows: np.ndarray, f_b: np.ndarray, w_ib_b: np.ndarray) -> np.ndarray:
+        """The noise-free readings ``[accel, gyro]`` ``(..., 6)`` of true ``f_b``, ``w_ib_b``
+        ``(..., 3)`` through the sensor errors of states ``rows`` (eq. 8; the ideal sensor where the
+        state has none): what a zero-rate or gravity update compares the mean reading with."""
+        if "b_g" not in self.layout:
+            return np.concatenate(np.broadcast_arrays(f_b, w_ib_b), axis=-1)
+        s = self.layout.state
+        if "s_a" in self.layout:
+            f_b, w_ib_b = (1.0 + rows[..., s.s_a]) * f_b, (1.0 + rows[..., s.s_g]) * w_ib_b
+        return np.concatenate((f_b + rows[..., s.b_a], w_ib_b + rows[..., s.b_g]), axis=-1)
+
     # --- propagation -------------------------------------------------------------------
     def interval_readings(self, rows: np.ndarray, start: np.ndarray,
                           end: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

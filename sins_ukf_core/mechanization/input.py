@@ -81,6 +81,10 @@ class InputModel(StrapdownModel):
             f_b, w_ib_b = f_b / (1.0 + rows[..., s.s_a]), w_ib_b / (1.0 + rows[..., s.s_g])
         return f_b, w_ib_b
 
+    def body_rates(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The carried (last) reading corrected by each state's sensor errors."""
+        return self.corrected(rows, rows[..., self.layout.state.reading])
+
     def interval_readings(self, rows: np.ndarray, start: np.ndarray,
                           end: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The raw readings ``start``, ``end`` ``(..., 6)`` at the interval's bounds, corrected."""

@@ -77,13 +77,17 @@ class MeasurementModel(StrapdownModel):
         at_start, at_end = measured + start, measured + end
         return at_start[..., :3], at_end[..., :3], at_start[..., 3:], at_end[..., 3:]
 
+    def body_rates(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The states' own ``f_b``, ``w_ib_b``."""
+        s = self.layout.state
+        return rows[..., s.f_b], rows[..., s.w_ib_b]
+
     def measure(self, x: np.ndarray) -> np.ndarray:
         """Noise-free IMU readings ``[accel m/s^2, gyro rad/s]`` ``(..., 6)`` of states ``(..., n_x)``."""
         s = self.layout.state
         if not self._sensor_errors:
             return x[..., s.measured]
-        return np.concatenate(((1.0 + x[..., s.s_a]) * x[..., s.f_b] + x[..., s.b_a],
-                               (1.0 + x[..., s.s_g]) * x[..., s.w_ib_b] + x[..., s.b_g]), axis=-1)
+        return self.reading_of(x, x[..., s.f_b], x[..., s.w_ib_b])
 
     def correct(self, filt: SigmaPointFilter, x: np.ndarray, p: np.ndarray, y: np.ndarray,
                 r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

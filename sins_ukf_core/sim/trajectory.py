@@ -28,17 +28,10 @@ import numpy as np
 from .. import earth
 from .. import quaternion as quat
 from ..constants import DEG, STANDARD_GRAVITY_M_S2
+from .trajectory_aided import CONFIG_SCALAR_KEYS, CONFIG_TYPES, GroundVehicle, StopAndGo
 
-__all__ = [
-    "TRAJECTORY_TYPES",
-    "Manoeuvring",
-    "Pulse",
-    "Trajectory",
-    "Truth",
-    "UniformAcceleration",
-    "stationary",
-    "trajectory_from_config",
-]
+__all__ = ["TRAJECTORY_TYPES", "GroundVehicle", "Manoeuvring", "Pulse", "StopAndGo", "Trajectory", "Truth",
+           "UniformAcceleration", "stationary", "trajectory_from_config"]
 
 
 @dataclass(frozen=True)
@@ -442,7 +435,7 @@ def _direction(gamma: np.ndarray, heading: np.ndarray) -> np.ndarray:
     return np.stack((cg * np.cos(heading), cg * np.sin(heading), np.sin(gamma)), axis=-1)
 
 
-Trajectory = UniformAcceleration | Manoeuvring
+Trajectory = UniformAcceleration | Manoeuvring | StopAndGo | GroundVehicle
 """Every trajectory type: each gives the :class:`Truth` at any times ``t`` (N,) s by ``truth(t)``."""
 
 TRAJECTORY_TYPES = {
@@ -453,19 +446,19 @@ TRAJECTORY_TYPES = {
                                   "initial_heading_deg", "accel_pulses_m_s2", "turn_rate_pulses_deg_s",
                                   "flight_path_pulses_deg", "roll_pulses_deg", "pitch_pulses_deg",
                                   "turn_gravity_m_s2")),
+    **CONFIG_TYPES,  # stop_and_go, ground_vehicle (trajectory_aided)
 }
 """Config ``type`` -> (constructor, accepted keys)."""
 
 _SCALAR_KEYS = frozenset(("lat_deg", "lon_deg", "h_m", "duration_s", "initial_speed_m_s",
-                          "initial_heading_deg", "turn_gravity_m_s2"))
+                          "initial_heading_deg", "turn_gravity_m_s2")) | CONFIG_SCALAR_KEYS
 
 
 def trajectory_from_config(config: Mapping[str, Any]) -> Trajectory:
     """Build a trajectory from a plain dict.
 
-    ``type`` (required): ``uniform_acceleration``, ``stationary`` or ``manoeuvring``; the other
-    keys are the constructor's keyword parameters (units in their names), any omitted one keeps
-    its default:
+    ``type`` (required): one of :data:`TRAJECTORY_TYPES`; the other keys are the constructor's
+    keyword parameters (units in their names), any omitted one keeps its default:
 
     - uniform_acceleration: lat_deg, lon_deg, h_m, v0_enu_m_s [3], a_enu_m_s2 [3], rpy0_deg [3],
       w_eb_b_rad_s [3], duration_s;
@@ -473,7 +466,8 @@ def trajectory_from_config(config: Mapping[str, Any]) -> Trajectory:
     - manoeuvring: lat_deg, lon_deg, h_m, duration_s, initial_speed_m_s, initial_heading_deg,
       accel_pulses_m_s2, turn_rate_pulses_deg_s, flight_path_pulses_deg, roll_pulses_deg,
       pitch_pulses_deg (lists of [start_s, ramp_s, hold_s, amplitude] or mappings with those
-      keys), turn_gravity_m_s2.
+      keys), turn_gravity_m_s2;
+    - stop_and_go, ground_vehicle: see :class:`StopAndGo`, :class:`GroundVehicle`.
 
     Raises ValueError naming an unknown key, a missing or unknown type, or a bad value.
     """

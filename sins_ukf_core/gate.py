@@ -1,0 +1,141 @@
+"""The aiding updates' gate: each innovation's Mahalanobis distance against a chi-square quantile,
+per sensor, with a bounded recovery for a sensor that keeps disagreeing, and the counters.
+
+A sensor whose innovation falls beyond the 95 % quantile of its chi-square distribution is
+*disagreeing* from that stamp on, until one falls inside it; while it disagrees it must be inside
+that quantile to pass (a marginal acceptance after seconds of gating, the covariance grown
+meanwhile, would pull every correlated state by a jump the motion model cannot explain). Once it
+has disagreed for ``gate_recovery_s`` the estimate, not the sensor, is taken to be wrong: its
+measurements widen the covariance along the least state error that explains them
+(:meth:`~sins_ukf_core.ukf.Innovation.explaining_error`; the innovation's covariance grows by
+``nu nu^T``) and are applied, until it agrees. Outliers shorter than ``gate_recovery_s`` are
+refused; a lasting change is accepted ``gate_recovery_s`` after it began.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter, defaultdict
+from functools import partial
+
+import numpy as np
+from scipy.stats import chi2
+
+from .config import EstimatorConfig
+from .measurements import Observation
+from .mechanization import StrapdownModel
+from .results import FuseResult
+from .ukf import SigmaPointFilter
+
+AIDING_REFUSALS = ("non_finite", "bad_covariance", "not_initialised", "too_old", "too_new", "numerical")
+"""Reasons an aiding measurement is refused before the gate (state untouched)."""
+AIDING_OUTCOMES = ("applied", "gated", "recovered", "applied_late", "pending", "substituted")
+"""What happens to the others, counted per sensor (``recovered``: applied after ``gate_recovery_s``
+of gating; ``applied_late``: applied at its stamp from the history; ``pending``: stamped ahead of
+the IMU, waiting for it; ``substituted``: given no covariance, the configured default used)."""
+
+
+def observation_refusal(obs: Observation) -> str | None:
+    """Why an observation is refused before any update (one of ``AIDING_REFUSALS``), or None."""
+    y, r = np.asarray(obs.y), np.asarray(obs.r)
+    if not (math.isfinite(obs.t) and np.isfinite(y).all()):
+        return "non_finite"
+    size = y.shape[-1] if y.ndim else 0
+    if not 1 <= size <= 6 or r.shape[-2:] != (size, size) or not np.isfinite(r).all():
+        return "bad_covariance"
+    try:
+        np.linalg.cholesky(r)
+    except np.linalg.LinAlgError:
+        return "bad_covariance"
+    return None
+
+
+
+class Gate:
+    """The gate's thresholds (from the config), its per-sensor state over a batch of ``batch_shape``
+    filters, and the per-sensor counters (``received``, each of ``AIDING_REFUSALS`` and
+    ``AIDING_OUTCOMES``) and last normalised innovations."""
+
+    def __init__(self, config: EstimatorConfig, batch_shape: tuple[int, ...]) -> None:
+        self.batch_shape = batch_shape
+        self.counters: defaultdict[str, Counter[str]] = defaultdict(Counter)
+        self.last_innovation: dict[str, float] = {}
+        """Per sensor: the last innovation's normalised size ``sqrt(d^2 / p)`` (first filter of a batch)."""
+        self.last_outcome = FuseResult("rejected", "numerical")
+        self.configure(config)
+        self.reset()
+
+    def configure(self, config: EstimatorConfig) -> None:
+        self.recovery_s = config.gate_recovery_s
+        self._gates = {size: (math.inf if config.gating_probability >= 1.0
+                              else float(chi2.ppf(config.gating_probability, size))) for size in range(1, 7)}
+        # An innovation this typical (the 95 % quantile) means the sensor and the filter agree.
+        self._agreements = {size: float(chi2.ppf(0.95, size)) for size in range(1, 7)}
+
+    def reset(self) -> None:
+        """Forget every sensor's disagreement (the counters stay)."""
+        self._gated_since: dict[str, np.ndarray] = {}
+        self._recovering: dict[str, np.ndarray] = {}
+
+    def apply(self, filt: SigmaPointFilter, model: StrapdownModel, obs: Observation, x: np.ndarray,
+              p: np.ndarray, counting: bool) -> tuple[np.ndarray, np.ndarray]:
+        """``(x, P)`` updated by one observation where its gate passes (or its sensor recovers), else
+        as they were; ``counting`` false when the history is being run again (counted the first time)."""
+        counts = self.counters[obs.sensor]
+        try:
+            nu = filt.innovate(x, p, obs.y, partial(obs.predict, model), obs.r)
+            d2 = nu.mahalanobis_squared()
+        except (np.linalg.LinAlgError, ValueError):
+            d2 = None
+        if d2 is None or not np.isfinite(d2).all():
+            if counting:
+                counts["numerical"] += 1
+            self.last_outcome = FuseResult("rejected", "numerical")
+            return x, p
+        wanted = True if obs.where is None else obs.where
+        since = self._gated_since.get(obs.sensor)
+        if since is None:
+            since = self._gated_since[obs.sensor] = np.full(self.batch_shape, np.nan)
+            self._recovering[obs.sensor] = np.zeros(self.batch_shape, dtype=bool)
+        recovering = self._recovering[obs.sensor]
+        # A sensor that disagrees must agree to pass: a marginal acceptance after seconds of gating
+        # (the covariance grown meanwhile) would pull every correlated state by a jump that the motion
+        # model cannot explain, and leave a velocity error for the recovery to undo.
+        gate = np.where(np.isnan(since), self._gates[obs.size], self._agreements[obs.size])
+        accept = (d2 <= gate) & wanted
+        gated = wanted & ~accept
+        # Once believed again, the sensor stays believed until it agrees with the filter: the first
+        # widened update fixes what it measures, the others' errors (a velocity pulled by a marginal
+        # acceptance on the way) take a few more.
+        recover = gated & (recovering | (obs.t - since >= self.recovery_s))
+        if np.any(recover):
+            error = nu.explaining_error(p)
+            if error is not None:
+                # The sensor has disagreed for gate_recovery_s: the estimate is what is wrong. Widen its
+                # covariance along the error that explains the innovation, so the update believes it
+                # (S grows by nu nu^T, d^2 becomes d^2 / (1 + d^2)).
+                widen = error[..., :, None] * error[..., None, :]
+                p = p + (widen if np.ndim(recover) == 0 else np.where(recover[..., None, None], widen, 0.0))
+                nu = filt.innovate(x, p, obs.y, partial(obs.predict, model), obs.r)
+                accept, gated = accept | recover, gated & ~recover
+        x_new, p_new = filt.correct(x, p, nu, accept)
+        if not (math.isfinite(x_new.sum()) and math.isfinite(p_new.sum())):
+            if counting:
+                counts["numerical"] += 1
+            self.last_outcome = FuseResult("rejected", "numerical")
+            return x, p
+        agree = accept & ~recover & (d2 <= self._agreements[obs.size])
+        since[...] = np.where(agree | recover, np.nan,
+                              np.where(wanted & ~agree & np.isnan(since), obs.t, since))
+        recovering[...] = (recovering | recover) & ~agree
+        normalised = float(np.sqrt(np.ravel(d2)[0] / obs.size))
+        self.last_innovation[obs.sensor] = normalised
+        if counting:
+            counts["applied"] += int(np.sum(accept & ~recover))
+            counts["recovered"] += int(np.sum(recover))
+            counts["gated"] += int(np.sum(gated))
+        status = ("recovered" if np.ravel(recover)[0] else "applied" if np.ravel(accept)[0]
+                  else "gated" if np.ravel(gated)[0] else "not_for_this_filter")
+        self.last_outcome = FuseResult(status, None, normalised)
+        return x_new, p_new
+

@@ -1,0 +1,96 @@
+"""Aiding measurements: one small model per sensor, each an :class:`~.base.Observation` factory.
+
+- :mod:`.gnss`: antenna position (geodetic fix, ENU covariance) and velocity (ENU);
+- :mod:`.velocity`: body velocity from wheel odometry (forward speed or the full vector), and the
+  non-holonomic constraint of a ground vehicle;
+- :mod:`.zero_motion`: zero velocity and zero angular rate at rest;
+- :mod:`.gravity`: gravity as the tilt reference while quasi-static;
+- :mod:`.heading`: a yaw measurement, and the course over ground.
+
+:class:`AidingSensors` builds them from an :class:`~sins_ukf_core.config.EstimatorConfig`: the lever
+arms from base_link's origin become lever arms from the IMU (the state's point), and each
+sensor's declared covariance passes its scale and floor, or its default where it has none.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..config import EstimatorConfig
+from ..constants import DEG
+from .base import Observation, covariance_with_floor
+from .gnss import GnssPosition, GnssVelocity
+from .gravity import gravity_tilt
+from .heading import course_over_ground, heading
+from .velocity import BodyVelocity, non_holonomic
+from .zero_motion import zero_angular_rate, zero_velocity
+
+__all__ = ["AidingSensors", "BodyVelocity", "GnssPosition", "GnssVelocity", "Observation",
+           "course_over_ground", "gravity_tilt", "heading", "non_holonomic", "zero_angular_rate",
+           "zero_velocity"]
+
+
+class AidingSensors:
+    """The aiding models of a configuration, and the observations a user hands the estimator.
+
+    Each method returns an :class:`Observation` for :meth:`Estimator.fuse`; a covariance of None
+    means the source gave none (a NavSatFix with ``COVARIANCE_TYPE_UNKNOWN``): the configured
+    default std is used, and ``substituted`` counts it per sensor.
+    """
+
+    def __init__(self, config: EstimatorConfig) -> None:
+        self.config = config
+        imu = np.asarray(config.imu_lever_arm_m)
+        self.gnss_position = GnssPosition(np.asarray(config.gnss_lever_arm_m) - imu)
+        self.gnss_velocity = GnssVelocity(np.asarray(config.gnss_lever_arm_m) - imu)
+        self.wheel = BodyVelocity(np.asarray(config.wheel_lever_arm_m) - imu)
+        self.constraint = BodyVelocity(np.asarray(config.wheel_lever_arm_m) - imu, sensor="non_holonomic")
+        self.substituted: dict[str, int] = {}
+
+    def _covariance(self, sensor: str, cov: np.ndarray | None, default_std: np.ndarray, size: int,
+                    scale: float, floor: float) -> np.ndarray:
+        if cov is None:
+            self.substituted[sensor] = self.substituted.get(sensor, 0) + 1
+            return np.diag(np.broadcast_to(np.asarray(default_std, float) ** 2, (size,)))
+        return covariance_with_floor(cov, scale, floor)
+
+    def fix(self, t: float, lat_rad: float, lon_rad: float, h_m: float,
+            covariance_enu_m2: np.ndarray | None = None) -> Observation:
+        """A GNSS fix of the antenna (geodetic, rad and m) with its ENU covariance (m^2) or None."""
+        c = self.config
+        cov = self._covariance("gnss_position", covariance_enu_m2, c.gnss_default_std_m, 3,
+                               c.gnss_covariance_scale, c.gnss_std_floor_m)
+        return self.gnss_position.observation(t, lat_rad, lon_rad, h_m, cov)
+
+    def velocity_enu(self, t: float, v_enu_m_s: np.ndarray, lat_rad: float, lon_rad: float,
+                     covariance: np.ndarray | None = None) -> Observation:
+        """A GNSS velocity of the antenna, ENU (m/s), with its covariance ((m/s)^2) or None."""
+        c = self.config
+        cov = self._covariance("gnss_velocity", covariance, c.gnss_velocity_default_std_m_s, 3,
+                               c.gnss_velocity_covariance_scale, c.gnss_velocity_std_floor_m_s)
+        return self.gnss_velocity.observation(t, v_enu_m_s, cov, lat_rad, lon_rad)
+
+    def wheel_velocity(self, t: float, v_b_m_s: np.ndarray, covariance: np.ndarray | None = None,
+                       axes: tuple[int, ...] = (0, 1, 2)) -> Observation:
+        """Wheel odometry: body velocity components ``axes`` at the odometer (m/s), covariance or None."""
+        c = self.config
+        cov = self._covariance("wheel_velocity", covariance, c.wheel_default_std_m_s, len(axes),
+                               c.wheel_covariance_scale, c.wheel_std_floor_m_s)
+        return self.wheel.observation(t, v_b_m_s, cov, axes)
+
+    def wheel_speed(self, t: float, speed_m_s: float, std_m_s: float | None = None) -> Observation:
+        """A forward wheel speed (m/s) with its std, or the configured default."""
+        c = self.config
+        std = c.wheel_default_std_m_s if std_m_s is None else max(std_m_s * c.wheel_covariance_scale**0.5,
+                                                                  c.wheel_std_floor_m_s)
+        return self.wheel.forward_speed(t, speed_m_s, std)
+
+    def non_holonomic(self, t: float, batch_shape: tuple[int, ...] = ()) -> Observation:
+        lateral, vertical = self.config.nhc_std_m_s
+        return non_holonomic(self.constraint, t, lateral, vertical, batch_shape)
+
+    def heading(self, t: float, yaw_rad: float, lat_rad: float, lon_rad: float,
+                std_rad: float | None = None) -> Observation:
+        """A yaw measurement (ENU, rad) with its std (rad) or the configured default."""
+        std = self.config.heading_default_std_deg * DEG if std_rad is None else std_rad
+        return heading(t, yaw_rad, std, lat_rad, lon_rad)

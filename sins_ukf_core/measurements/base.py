@@ -1,0 +1,104 @@
+"""What every aiding measurement is: an :class:`Observation` at its own stamp, and the navigation
+quantities its prediction reads off a sigma point.
+
+An observation says what was measured (``y`` ``(..., p)``, its noise ``r`` ``(..., p, p)``), when
+(``t``, s, the IMU's clock) and how the state predicts it (``predict(nav, rows)``: the
+:class:`~sins_ukf_core.mechanization.StrapdownModel` and sigma points ``(..., k, n_x)`` in,
+predictions ``(..., k, p)`` out). The filter (:meth:`SigmaPointFilter.innovate`) does the rest, so
+a measurement model is a few lines: what it measures, in which frame, with which lever arm. The
+state's point is the IMU's (its axes are base_link's after the mounting rotation): a lever arm is
+from the IMU to the sensor, in body axes, m.
+
+A prediction that is an angle returns its difference from the measurement, wrapped, and the
+observation's ``y`` is then zero: the points' mean of a wrapped difference is right across
++-180 deg, the mean of the angles themselves is not.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import earth
+from .. import quaternion as quat
+from ..mechanization import StrapdownModel
+
+Predict = Callable[[StrapdownModel, np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class Observation:
+    """One aiding measurement (the module docstring): ``sensor`` names it in the counters and the
+    gate, ``t`` its stamp (s), ``y`` ``(..., p)``, ``r`` ``(..., p, p)``, ``predict`` its model;
+    ``where`` (the batch's shape, bool) the filters of a batch it is for (None: all of them; a
+    stationarity detector decides per filter)."""
+
+    sensor: str
+    t: float
+    y: np.ndarray
+    r: np.ndarray
+    predict: Predict
+    where: np.ndarray | None = None
+
+    @property
+    def size(self) -> int:
+        return int(np.shape(self.y)[-1])
+
+
+def position_e(nav: StrapdownModel, rows: np.ndarray) -> np.ndarray:
+    """``(..., 3)`` ECEF position of the IMU point, m."""
+    return rows[..., nav.layout.state.r_e]
+
+
+def velocity_e(nav: StrapdownModel, rows: np.ndarray) -> np.ndarray:
+    """``(..., 3)`` velocity relative to the Earth, ECEF axes, m/s."""
+    return rows[..., nav.layout.state.v_e]
+
+
+def attitude_eb(nav: StrapdownModel, rows: np.ndarray) -> np.ndarray:
+    """``(..., 4)`` attitude, body to ECEF (the sigma points' quaternions are unit: retract makes them so)."""
+    return rows[..., nav.layout.state.q_eb]
+
+
+def rate_eb_b(nav: StrapdownModel, rows: np.ndarray) -> np.ndarray:
+    """``(..., 3)`` angular rate of the body relative to the Earth, body axes, rad/s:
+    ``w_ib_b - C_be omega_ie``, ``w_ib_b`` as the state holds it (:meth:`StrapdownModel.body_rates`)."""
+    _, w_ib_b = nav.body_rates(rows)
+    return w_ib_b - quat.rotate(quat.conjugate(attitude_eb(nav, rows)), earth.OMEGA_IE_E)
+
+
+def lever_arm_velocity_b(nav: StrapdownModel, rows: np.ndarray, lever_arm_b_m: np.ndarray) -> np.ndarray:
+    """``(..., 3)`` velocity relative to the Earth of the point ``lever_arm_b_m`` from the IMU,
+    body axes, m/s: ``C_be v_e + w_eb_b x l``."""
+    q_be = quat.conjugate(attitude_eb(nav, rows))
+    v_b = quat.rotate(q_be, velocity_e(nav, rows))
+    if not np.any(lever_arm_b_m):
+        return v_b
+    return v_b + np.cross(rate_eb_b(nav, rows), lever_arm_b_m)
+
+
+def covariance_with_floor(cov: np.ndarray, scale: float, std_floor: float) -> np.ndarray:
+    """A sensor's declared covariance ``(..., p, p)`` times ``scale``, its diagonal raised to at
+    least ``std_floor``^2 (receivers misstate theirs by 10x either way: the two knobs say by how
+    much to trust it). Raising a diagonal entry keeps the matrix positive definite."""
+    cov = np.array(cov, dtype=float) * scale
+    diagonal = np.diagonal(cov, 0, -2, -1)
+    raise_by = np.maximum(std_floor**2 - diagonal, 0.0)
+    if np.any(raise_by):
+        cov += raise_by[..., None] * np.eye(cov.shape[-1])
+    return cov
+
+
+def wrap_angle(angle_rad: np.ndarray) -> np.ndarray:
+    """Angles in ``[-pi, pi)``, rad."""
+    return (angle_rad + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def per_axis(variance: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """A variance per filter ``(...)`` or per filter and axis ``(..., p)`` as ``shape`` ``(..., p)``."""
+    variance = np.asarray(variance, float)
+    if variance.ndim == len(shape) - 1:
+        variance = variance[..., None]
+    return np.broadcast_to(variance, shape)

@@ -1,0 +1,88 @@
+"""The estimator's short memory: the readings of the last ``history_s`` with the state before
+each, so that a measurement stamped in the past is applied at its own time, and the measurements
+stamped ahead of the newest reading, waiting for it.
+
+Each reading is kept as a :class:`Step`: the state and covariance before it (references, not
+copies: the filter never changes an array in place once it is the state), the reading and its
+covariance, and the observations applied inside its interval ``(t_start, t]`` in order (the
+readings' own, zero velocity and the like, included: a replay applies them again without asking
+the detectors twice). A replay restores the state before the step whose interval holds the late
+stamp and runs the steps again, the late observation in its place: the same arithmetic in the
+same order as if it had arrived in time, so the result is the same to the bit.
+"""
+
+from __future__ import annotations
+
+import bisect
+from collections import deque
+
+import numpy as np
+
+from .measurements import Observation
+
+
+class Step:
+    """One reading as the history keeps it (the module docstring)."""
+
+    __slots__ = ("aids", "p", "r", "t", "t_start", "use_reading", "x", "y")
+
+    def __init__(self, t_start: float, x: np.ndarray, p: np.ndarray, t: float, y: np.ndarray, r: np.ndarray,
+                 use_reading: bool, aids: list[Observation]) -> None:
+        self.t_start, self.x, self.p, self.t = t_start, x, p, t
+        self.y, self.r, self.use_reading, self.aids = y, r, use_reading, aids
+
+
+class Timeline:
+    """The kept steps (oldest first) and the waiting observations (in stamp order)."""
+
+    def __init__(self) -> None:
+        self.steps: deque[Step] = deque()
+        self.pending: list[Observation] = []
+
+    def record(self, step: Step, history_s: float) -> None:
+        """Keep ``step``, and forget the steps that ended more than ``history_s`` before it."""
+        if history_s <= 0.0:
+            return
+        self.steps.append(step)
+        oldest = step.t - history_s
+        while self.steps[0].t < oldest:
+            self.steps.popleft()
+
+    def covers(self, t: float, now: float, history_s: float) -> bool:
+        """Whether a stamp ``t`` behind the newest reading (``now``) falls in a kept step's interval."""
+        return bool(self.steps) and now - t <= history_s and t > self.steps[0].t_start
+
+    def rewind(self, obs: Observation) -> list[Step]:
+        """Take off the steps from the one whose interval holds ``obs.t`` on, and return them to be
+        run again, ``obs`` among the first one's observations."""
+        index = bisect.bisect_left([step.t for step in self.steps], obs.t)
+        redo = [self.steps.pop() for _ in range(len(self.steps) - index)][::-1]
+        first = redo[0]
+        aids = list(first.aids)
+        bisect.insort(aids, obs, key=lambda o: o.t)
+        redo[0] = Step(first.t_start, first.x, first.p, first.t, first.y, first.r, first.use_reading, aids)
+        return redo
+
+    def applied_now(self, obs: Observation) -> None:
+        """``obs`` was applied at the newest reading's stamp: a replay must apply it there again."""
+        if self.steps:
+            self.steps[-1].aids.append(obs)
+
+    def wait(self, obs: Observation) -> None:
+        bisect.insort(self.pending, obs, key=lambda o: o.t)
+
+    def due(self, t: float) -> list[Observation]:
+        """The waiting observations stamped at or before ``t`` (s), in order (still waiting)."""
+        count = 0
+        while count < len(self.pending) and self.pending[count].t <= t:
+            count += 1
+        return self.pending[:count] if count else []
+
+    def consume(self, count: int) -> None:
+        """The first ``count`` waiting observations have been applied."""
+        del self.pending[:count]
+
+    def restart(self, t: float) -> None:
+        """The filter (re)started at ``t``: nothing before can be replayed, nothing stamped before applies."""
+        self.steps.clear()
+        self.pending = [obs for obs in self.pending if obs.t > t]
