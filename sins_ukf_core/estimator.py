@@ -33,7 +33,7 @@ from .measurements.schedule import SelfAiding
 from .mechanization import ProcessNoise, make_model
 from .results import FuseResult, StepResult
 from .solution import NavSolution
-from .timeline import Step, Timeline
+from .timeline import Timeline
 from .ukf import SigmaPointFilter
 
 REJECTION_REASONS = ("non_finite", "stale_stamp", "duplicate_stamp", "bad_covariance", "numerical")
@@ -58,7 +58,7 @@ class Estimator(Initialisation):
     def __init__(self, config: EstimatorConfig | None = None, batch_shape: tuple[int, ...] = ()) -> None:
         self.batch_shape = tuple(batch_shape)
         self.counters: Counter[str] = Counter()
-        self.gate = Gate(config or EstimatorConfig(), self.batch_shape)
+        self.gate = Gate(self.batch_shape)
         # Per sensor: ``received`` and each of ``AIDING_REFUSALS`` and ``AIDING_OUTCOMES``; the last
         # innovation's normalised size.
         self.aiding_counters = self.gate.counters
@@ -99,7 +99,7 @@ class Estimator(Initialisation):
         rotation = np.asarray(config.imu_rotation_rpy_deg) * DEG
         # Readings to base_link axes: f_b = C_bi f_i (None for the identity, the common case).
         self._c_bi = None if not rotation.any() else quat.to_dcm(quat.from_rpy(*rotation))
-        self.aiding = AidingSensors(config)
+        self.aiding = AidingSensors(config, self.gate.counters)
         self.gate.configure(config)
 
     def reset(self) -> None:
@@ -126,7 +126,7 @@ class Estimator(Initialisation):
         self._heading_aligned = False
         self.timeline = Timeline()
         self.gate.reset()
-        self.self_aiding = SelfAiding(c, self.batch_shape, self.aiding.constraint)
+        self.self_aiding = SelfAiding(c, self.batch_shape, self.aiding)
 
     def _bind_step(self) -> None:
         """The model's step, compiled where the config and the install allow (:mod:`.compiled`)."""
@@ -196,7 +196,7 @@ class Estimator(Initialisation):
             self.x = self.p = None
         if self.x is None:
             return self._start(t, accel_b, gyro_b, saturated)
-        if t - self.t > self.config.max_step_s:
+        if math.ceil((t - self.t) / self.config.max_step_s - 1e-9) > 1:
             self.counters["sub_stepped"] += 1
         if saturated:
             self.counters["saturated"] += 1
@@ -229,8 +229,7 @@ class Estimator(Initialisation):
             if advanced is None:
                 return False
             x, p = advanced
-        step = Step(t_start, self.x, self.p, t, y, r, use_reading, list(aids))
-        self.timeline.record(step, self.config.history_s)
+        self.timeline.record(t_start, self.x, self.p, t, y, r, use_reading, aids, self.config.history_s)
         self.x, self.p, self.t = x, p, float(t)
         return True
 
@@ -286,8 +285,8 @@ class Estimator(Initialisation):
         wait_s = max(self.config.history_s, self.config.max_gap_s)
         if refusal is None and obs.t > self.t and obs.t - self.t > wait_s:
             refusal = "too_new"
-        covered = obs.t >= self.t or self.timeline.covers(obs.t, self.t, self.config.history_s)
-        if refusal is None and not covered:
+        if refusal is None and obs.t < self.t and not self.timeline.covers(obs.t, self.t,
+                                                                         self.config.history_s):
             refusal = "too_old"
         if refusal is not None:
             counts[refusal] += 1

@@ -25,7 +25,7 @@ from .config import EstimatorConfig
 from .measurements import Observation
 from .mechanization import StrapdownModel
 from .results import FuseResult
-from .ukf import SigmaPointFilter
+from .ukf import Innovation, SigmaPointFilter
 
 AIDING_REFUSALS = ("non_finite", "bad_covariance", "not_initialised", "too_old", "too_new", "numerical")
 """Reasons an aiding measurement is refused before the gate (state untouched)."""
@@ -56,13 +56,13 @@ class Gate:
     filters, and the per-sensor counters (``received``, each of ``AIDING_REFUSALS`` and
     ``AIDING_OUTCOMES``) and last normalised innovations."""
 
-    def __init__(self, config: EstimatorConfig, batch_shape: tuple[int, ...]) -> None:
+    def __init__(self, batch_shape: tuple[int, ...]) -> None:
+        """Thresholds come with :meth:`configure`, which must be called before :meth:`apply`."""
         self.batch_shape = batch_shape
         self.counters: defaultdict[str, Counter[str]] = defaultdict(Counter)
         self.last_innovation: dict[str, float] = {}
         """Per sensor: the last innovation's normalised size ``sqrt(d^2 / p)`` (first filter of a batch)."""
         self.last_outcome = FuseResult("rejected", "numerical")
-        self.configure(config)
         self.reset()
 
     def configure(self, config: EstimatorConfig) -> None:
@@ -109,14 +109,11 @@ class Gate:
         # acceptance on the way) take a few more.
         recover = gated & (recovering | (obs.t - since >= self.recovery_s))
         if np.any(recover):
-            error = nu.explaining_error(p)
-            if error is not None:
-                # The sensor has disagreed for gate_recovery_s: the estimate is what is wrong. Widen its
-                # covariance along the error that explains the innovation, so the update believes it
-                # (S grows by nu nu^T, d^2 becomes d^2 / (1 + d^2)).
-                widen = error[..., :, None] * error[..., None, :]
-                p = p + (widen if np.ndim(recover) == 0 else np.where(recover[..., None, None], widen, 0.0))
-                nu = filt.innovate(x, p, obs.y, partial(obs.predict, model), obs.r)
+            widened = _widened(filt, model, obs, x, p, nu, recover)
+            if widened is None:
+                recover = np.zeros_like(recover)
+            else:
+                p, nu = widened
                 accept, gated = accept | recover, gated & ~recover
         x_new, p_new = filt.correct(x, p, nu, accept)
         if not (math.isfinite(x_new.sum()) and math.isfinite(p_new.sum())):
@@ -139,3 +136,17 @@ class Gate:
         self.last_outcome = FuseResult(status, None, normalised)
         return x_new, p_new
 
+
+
+def _widened(filt: SigmaPointFilter, model: StrapdownModel, obs: Observation, x: np.ndarray, p: np.ndarray,
+             nu: Innovation, recover: np.ndarray) -> tuple[np.ndarray, Innovation] | None:
+    """The sensor has disagreed for gate_recovery_s: the estimate is what is wrong. ``P`` widened,
+    where ``recover``, along the error that explains the innovation, so the update believes it
+    (``S`` grows by ``nu nu^T``, ``d^2`` becomes ``d^2 / (1 + d^2)``), and the innovation formed
+    again with it; None where no error explains it (:meth:`Innovation.explaining_error`)."""
+    error = nu.explaining_error(p)
+    if error is None:
+        return None
+    widen = error[..., :, None] * error[..., None, :]
+    p = p + (widen if np.ndim(recover) == 0 else np.where(recover[..., None, None], widen, 0.0))
+    return p, filt.innovate(x, p, obs.y, partial(obs.predict, model), obs.r)

@@ -10,6 +10,7 @@ from . import earth
 from . import quaternion as quat
 from .constants import DEG
 from .measurements import Observation
+from .measurements.gnss import fix_of
 from .results import StepResult
 
 
@@ -119,8 +120,7 @@ class Initialisation:
 
     def _take_first_fix(self, obs: Observation) -> None:
         """Start position and/or ENU origin from the first fix (``init_position``, ``datum``)."""
-        fix_e = obs.predict.keywords["fix_e"][..., 0, :]
-        c_ne = obs.predict.keywords["c_ne"]
+        fix_e, c_ne = fix_of(obs)
         lat, lon, h = earth.ecef_to_geodetic(fix_e)
         if self._awaiting_datum:
             self.set_origin(float(np.ravel(lat)[0]), float(np.ravel(lon)[0]), float(np.ravel(h)[0]))

@@ -39,12 +39,14 @@ class Timeline:
         self.steps: deque[Step] = deque()
         self.pending: list[Observation] = []
 
-    def record(self, step: Step, history_s: float) -> None:
-        """Keep ``step``, and forget the steps that ended more than ``history_s`` before it."""
+    def record(self, t_start: float, x: np.ndarray, p: np.ndarray, t: float, y: np.ndarray, r: np.ndarray,
+               use_reading: bool, aids: list[Observation], history_s: float) -> None:
+        """Keep a reading as a :class:`Step` (its arguments), and forget the steps that ended more than
+        ``history_s`` before it; nothing at all where ``history_s`` is 0."""
         if history_s <= 0.0:
             return
-        self.steps.append(step)
-        oldest = step.t - history_s
+        self.steps.append(Step(t_start, x, p, t, y, r, use_reading, list(aids)))
+        oldest = t - history_s
         while self.steps[0].t < oldest:
             self.steps.popleft()
 

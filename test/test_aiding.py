@@ -111,7 +111,8 @@ def test_stamps_outside_the_history_are_refused_and_change_nothing():
     x, p, t = est.x, est.p, est.t
     cov = np.eye(3)
     assert est.fuse(est.aiding.fix(t - 0.6, *lla, cov)).reason == "too_old"
-    assert est.fuse(est.aiding.fix(t + 0.6, *lla, cov)).reason == "too_new"
+    # Ahead of the IMU a measurement waits up to history_s or max_gap_s (1 s), whichever is longer.
+    assert est.fuse(est.aiding.fix(t + 1.1, *lla, cov)).reason == "too_new"
     pending = est.fuse(est.aiding.fix(t + 0.3, *lla, cov))
     assert pending.status == "pending"
     assert est.x is x and est.p is p and est.t == t

@@ -14,6 +14,8 @@ sensor's declared covariance passes its scale and floor, or its default where it
 
 from __future__ import annotations
 
+from collections import Counter, defaultdict
+
 import numpy as np
 
 from ..config import EstimatorConfig
@@ -35,22 +37,31 @@ class AidingSensors:
 
     Each method returns an :class:`Observation` for :meth:`Estimator.fuse`; a covariance of None
     means the source gave none (a NavSatFix with ``COVARIANCE_TYPE_UNKNOWN``): the configured
-    default std is used, and ``substituted`` counts it per sensor.
+    default std is used, and ``counters[sensor]["substituted"]`` counts it.
     """
 
-    def __init__(self, config: EstimatorConfig) -> None:
+    def __init__(self, config: EstimatorConfig,
+                 counters: defaultdict[str, Counter[str]] | None = None) -> None:
+        """``counters``: per-sensor counters to count ``substituted`` in (the estimator's, which
+        outlive a change of configuration); by default its own."""
         self.config = config
+        self.counters = defaultdict(Counter) if counters is None else counters
         imu = np.asarray(config.imu_lever_arm_m)
         self.gnss_position = GnssPosition(np.asarray(config.gnss_lever_arm_m) - imu)
         self.gnss_velocity = GnssVelocity(np.asarray(config.gnss_lever_arm_m) - imu)
         self.wheel = BodyVelocity(np.asarray(config.wheel_lever_arm_m) - imu)
         self.constraint = BodyVelocity(np.asarray(config.wheel_lever_arm_m) - imu, sensor="non_holonomic")
-        self.substituted: dict[str, int] = {}
+
+    @property
+    def substituted(self) -> dict[str, int]:
+        """Per sensor, how many observations were given the configured default covariance."""
+        return {sensor: counts["substituted"] for sensor, counts in self.counters.items()
+                if counts["substituted"]}
 
     def _covariance(self, sensor: str, cov: np.ndarray | None, default_std: np.ndarray, size: int,
                     scale: float, floor: float) -> np.ndarray:
         if cov is None:
-            self.substituted[sensor] = self.substituted.get(sensor, 0) + 1
+            self.counters[sensor]["substituted"] += 1
             return np.diag(np.broadcast_to(np.asarray(default_std, float) ** 2, (size,)))
         return covariance_with_floor(cov, scale, floor)
 
@@ -81,9 +92,10 @@ class AidingSensors:
     def wheel_speed(self, t: float, speed_m_s: float, std_m_s: float | None = None) -> Observation:
         """A forward wheel speed (m/s) with its std, or the configured default."""
         c = self.config
-        std = c.wheel_default_std_m_s if std_m_s is None else max(std_m_s * c.wheel_covariance_scale**0.5,
-                                                                  c.wheel_std_floor_m_s)
-        return self.wheel.forward_speed(t, speed_m_s, std)
+        declared = None if std_m_s is None else np.array([[std_m_s**2]])
+        variance = self._covariance("wheel_velocity", declared, c.wheel_default_std_m_s, 1,
+                                    c.wheel_covariance_scale, c.wheel_std_floor_m_s)
+        return self.wheel.forward_speed(t, speed_m_s, float(np.sqrt(variance[0, 0])))
 
     def non_holonomic(self, t: float, batch_shape: tuple[int, ...] = ()) -> Observation:
         lateral, vertical = self.config.nhc_std_m_s
@@ -92,5 +104,6 @@ class AidingSensors:
     def heading(self, t: float, yaw_rad: float, lat_rad: float, lon_rad: float,
                 std_rad: float | None = None) -> Observation:
         """A yaw measurement (ENU, rad) with its std (rad) or the configured default."""
-        std = self.config.heading_default_std_deg * DEG if std_rad is None else std_rad
-        return heading(t, yaw_rad, std, lat_rad, lon_rad)
+        variance = self._covariance("heading", None if std_rad is None else np.array([[std_rad**2]]),
+                                    self.config.heading_default_std_deg * DEG, 1, 1.0, 0.0)
+        return heading(t, yaw_rad, float(np.sqrt(variance[0, 0])), lat_rad, lon_rad)

@@ -48,6 +48,13 @@ class GnssPosition:
         return offset_e @ np.swapaxes(c_ne, -1, -2)
 
 
+def fix_of(obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+    """The fix an observation of :class:`GnssPosition` compares with: its ECEF position ``(..., 3)``
+    m and ``C_ne`` at it ``(..., 3, 3)`` (a start or a datum is taken from it)."""
+    keywords = obs.predict.keywords
+    return keywords["fix_e"][..., 0, :], keywords["c_ne"]
+
+
 @dataclass(frozen=True)
 class GnssVelocity:
     """Antenna velocity relative to the Earth, ENU axes; ``lever_arm_b_m`` as :class:`GnssPosition`."""

@@ -10,24 +10,27 @@ late measurement applies them again without asking the detectors twice.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..config import EstimatorConfig
 from ..detectors import QuasiStaticDetector, StationarityDetector
 from .base import Observation
 from .gravity import gravity_tilt
-from .velocity import BodyVelocity, non_holonomic
 from .zero_motion import zero_angular_rate, zero_velocity
+
+if TYPE_CHECKING:
+    from . import AidingSensors
 
 
 class SelfAiding:
     """Detectors and schedules of a configuration for a batch of ``batch_shape`` filters."""
 
-    def __init__(self, config: EstimatorConfig, batch_shape: tuple[int, ...],
-                 constraint: BodyVelocity) -> None:
+    def __init__(self, config: EstimatorConfig, batch_shape: tuple[int, ...], sensors: AidingSensors) -> None:
         self.config = config
         self.batch_shape = batch_shape
-        self.constraint = constraint
+        self.sensors = sensors
         c = config
         self.stationary = (StationarityDetector(c.stationary_window, c.stationary_threshold,
                                                 c.stationary_accel_std_m_s2, c.stationary_gyro_std_rad_s)
@@ -65,8 +68,7 @@ class SelfAiding:
                                 None if level.all() else level))
         if c.nhc_enabled and t - self._last_nhc_s >= c.nhc_interval_s:
             self._last_nhc_s = t
-            lateral, vertical = c.nhc_std_m_s
-            out.append(non_holonomic(self.constraint, t, lateral, vertical, self.batch_shape))
+            out.append(self.sensors.non_holonomic(t, self.batch_shape))
         return out
 
 

@@ -32,14 +32,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import EstimatorConfig
 from ..estimator import Estimator
 from ..sim.aiding import GnssReceiver, WheelOdometer
 from ..sim.imu import SimulatedImu
 from ..sim.trajectory import GroundVehicle, Manoeuvring, trajectory_from_config
 from ..state import strapdown_layout
 from .config import StudyConfig
-from .initial import initial_state
 from .runner import Study
 from .statistics import attitude_error_b, nees_interval
 
@@ -87,7 +85,7 @@ def run_scenario(study: Study, name: str, scenario: Scenario, formulation: str, 
     traj = scenario.trajectory
     config = config.replace(initial_latitude_deg=traj.lat_deg, initial_longitude_deg=traj.lon_deg,
                             initial_height_m=traj.h_m)
-    est = _started(study, spec, config, data)
+    est = study._started_estimator(spec, data, config)
     observations = _observations(est, scenario, duration_s, runs, c.seed)
     layout = strapdown_layout(spec.states, spec.attitude)
     truth = data.truth
@@ -106,18 +104,6 @@ def run_scenario(study: Study, name: str, scenario: Scenario, formulation: str, 
     row = _statistics(est, data, truth, samples, layout, runs)
     row.update(scenario=name, filter=formulation, runs=runs, wall_s=round(time.perf_counter() - tic, 1))
     return row
-
-
-def _started(study: Study, spec, config: EstimatorConfig, data) -> Estimator:
-    est = Estimator(config, batch_shape=(data.accel_b.shape[0],))
-    x0, p0 = initial_state(study.config, spec, data, config.accel_noise_std_m_s2**2,
-                           config.gyro_noise_std_rad_s**2)
-    state = strapdown_layout(spec.states, spec.attitude).state
-    errors = x0[:, state.sensor_errors] if "sensor_errors" in state else None
-    rates = x0[:, state.reading] if "reading" in state else x0[:, state.measured]
-    est.initialize(data.t[0], x0[:, state.r_e], x0[:, state.v_e], x0[:, state.q_eb], rates[:, :3],
-                   rates[:, 3:], sensor_errors=errors, covariance=p0)
-    return est
 
 
 def _observations(est: Estimator, scenario: Scenario, duration_s: float, runs: int, seed: int) -> list:

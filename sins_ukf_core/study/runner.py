@@ -249,10 +249,13 @@ class Study:
         self.results[key] = result
         return result
 
-    def _started_estimator(self, spec: BatchSpec, data: ImuData) -> Estimator:
-        """The batch's filters, initialised at the first epoch from :func:`initial_state`."""
+    def _started_estimator(self, spec: BatchSpec, data: ImuData,
+                           est_config: EstimatorConfig | None = None) -> Estimator:
+        """The batch's filters, initialised at the first epoch from :func:`initial_state`;
+        ``est_config`` replaces :meth:`estimator_config`'s (E7 adds its aiding keys to it)."""
         c = self.config
-        est_config = self.estimator_config(spec, SimulatedImu(c.profile, spec.sensors, c.seed))
+        if est_config is None:
+            est_config = self.estimator_config(spec, SimulatedImu(c.profile, spec.sensors, c.seed))
         est = Estimator(est_config, batch_shape=(data.accel_b.shape[0],))
         x0, p0_err = initial_state(c, spec, data, est_config.accel_noise_std_m_s2**2,
                                    est_config.gyro_noise_std_rad_s**2)
