@@ -3,7 +3,7 @@
 #
 # Topics:
 #   in  /imu/data                          sensor_msgs/Imu, frame base_link: rates and specific force step
-#                                          the filter (its orientation is not fused)
+#                                          the filter; its orientation's yaw is fused as the heading
 #   in  /jackal_velocity_controller/odom   nav_msgs/Odometry: twist vx, vy, vz with their variances
 #                                          (1e-3 (m/s)^2) as a body-velocity measurement at base_link;
 #                                          its yaw rate (variance 0.03) has no model in the core
@@ -11,8 +11,7 @@
 #   .venv/bin/python -m sins_ukf_ros.process_bag ../shared/data/robot_localization_test2.bag \
 #       --params params/jackal_bag.yaml --wheel-topic /jackal_velocity_controller/odom --output jackal_out
 #
-# Every key not listed keeps the node's default. Each value states its reason. The IMU's own
-# orientation (its yaw) has no input in the node: only the initial yaw is taken from it.
+# Every key not listed keeps the node's default. Each value states its reason.
 /**:
   ros__parameters:
     # No GNSS on this robot; its wheel odometry is on /jackal_velocity_controller/odom (--wheel-topic),
@@ -26,19 +25,22 @@
     states: 16
     # The robot stands still for the first ~1.2 s (odometry speed 0.004 m/s): level on the first
     # second (50 readings); the levelling window also starts the gyro biases (the z gyro reads 0.044
-    # rad/s at rest). Yaw: the IMU's own orientation at its first message (20.738 deg, printed by
-    # the script), the frame robot_localization's output is in (it fuses that absolute yaw).
+    # rad/s at rest). The yaw is not set here: the IMU's first orientation sets it (20.7 deg,
+    # heading_align_first), the frame robot_localization's output is in.
     init_mode: static_levelling
     levelling_samples: 50
-    initial_rpy_deg: [0.0, 0.0, 20.738]
+    # robot_localization fuses the IMU's absolute yaw (its orientation) all along: the same here, with
+    # the message's yaw variance (std 0.005 rad), at the default 10 Hz (every message, interval 0,
+    # ends 0.002 m from the 10 Hz result).
+    use_imu_orientation: true
     # Where the bag was recorded is not known: 45 deg N (gravity and Earth rate only).
     initial_latitude_deg: 45.0
     initial_longitude_deg: 0.0
     initial_height_m: 0.0
     initial_position_std_m: 0.01
     initial_velocity_std_m_s: 0.01
-    # Levelling tilt is good to ~0.3 deg with this accelerometer; yaw from the IMU's orientation,
-    # whose stated std is 0.005 rad (0.29 deg): 0.5 deg.
+    # Levelling tilt is good to ~0.3 deg with this accelerometer (the yaw's is the first orientation's,
+    # 0.005 rad).
     initial_attitude_std_deg: [0.5, 0.5, 0.5]
     # A consumer MEMS IMU (no datasheet in the bag): accelerometer bias 0.1 m/s^2; gyro bias 0.05
     # rad/s (the z gyro reads 0.044 rad/s at rest); scale factors 1 % (default).

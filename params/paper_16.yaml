@@ -103,6 +103,26 @@
     # Default 1000.0.
     wheel_unmeasured_variance_m2_s2: 1000.0
 
+    # Fuse the yaw of imu/data's own orientation (an AHRS's, ENU per REP 145) as base_link's
+    # heading, with the message's yaw variance (the configured heading_default_std_deg where its
+    # covariance is all zeros); the first one sets the yaw (heading_align_first). Off by default:
+    # many IMUs publish no orientation, or one whose yaw is only integrated rate (relative,
+    # drifting: no heading reference), and a magnetometer's yaw is wrong near steel. Changes at run
+    # time. Default false.
+    use_imu_orientation: false
+
+    # The IMU's orientation is fused at most once per this interval (the first due one after it), s:
+    # an AHRS's yaw errors are correlated over seconds (its own filter, magnetic disturbances), so
+    # taken at every reading they would overstate its information; 0: every message, as
+    # robot_localization fuses it. Range [0, 3600]. Changes at run time. Default 0.1.
+    imu_orientation_interval_s: 0.1
+
+    # Added to the IMU orientation's yaw (anticlockwise) so that it reads 0 facing true East, deg:
+    # 90 for an IMU that reads 0 facing north, minus the magnetic declination (east positive) for a
+    # yaw referenced to magnetic north (robot_localization's navsat_transform yaw_offset and
+    # magnetic_declination_radians together). Range [-360, 360]. Changes at run time. Default 0.0.
+    imu_yaw_offset_deg: 0.0
+
     # Period of /diagnostics, s. Range [0.001, 3600]. Read-only (start-up only). Default 1.0.
     diagnostics_period_s: 1.0
 
@@ -371,9 +391,15 @@
     # 1000]. Changes at run time. Default 3.0.
     course_min_speed_m_s: 3.0
 
-    # Std of a yaw measurement (dual-antenna heading) given without one, deg. Range [0.001, 180].
-    # Changes at run time. Default 2.0.
+    # Std of a yaw measurement (dual-antenna heading, an AHRS's orientation) given without one, deg.
+    # Range [0.001, 180]. Changes at run time. Default 2.0.
     heading_default_std_deg: 2.0
+
+    # The first yaw measurement after each initialisation sets the heading (the estimate turned
+    # about the vertical to it, its std the measurement's) instead of updating it: an initial yaw
+    # far from the measured one would otherwise be gated for good. Changes at run time. Default
+    # true.
+    heading_align_first: true
 
     # --- Aiding: wheel odometry and the vehicle constraint ----------------------------------------
     # The odometer's point (e.g. the rear axle's centre) in base_link axes from base_link's origin,

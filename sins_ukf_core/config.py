@@ -215,8 +215,12 @@ class EstimatorConfig(ParameterSet):
         "horizontal speed above which the course over ground aligns the heading, m/s", 0.1, 1e3,
         when="runtime")
     heading_default_std_deg: float = parameter(2.0,
-        "std of a yaw measurement (dual-antenna heading) given without one, deg", 1e-3, 180.0,
-        when="runtime")
+        "std of a yaw measurement (dual-antenna heading, an AHRS's orientation) given without one, deg",
+        1e-3, 180.0, when="runtime")
+    heading_align_first: bool = parameter(True,
+        "the first yaw measurement after each initialisation sets the heading (the estimate turned "
+        "about the vertical to it, its std the measurement's) instead of updating it: an initial yaw "
+        "far from the measured one would otherwise be gated for good", when="runtime")
 
     # Aiding: wheel odometry and the vehicle constraint
     wheel_lever_arm_m: list[float] = parameter([0.0, 0.0, 0.0],

@@ -28,7 +28,7 @@ from .constants import DEG
 from .gate import Gate, observation_refusal
 from .initialisation import Initialisation
 from .measurements import AidingSensors, Observation
-from .measurements.heading import course_over_ground, turned_to_heading
+from .measurements.heading import course_over_ground, turned_to_heading, turned_to_observed_heading, yaw_enu
 from .measurements.schedule import SelfAiding
 from .mechanization import ProcessNoise, make_model
 from .results import FuseResult, StepResult
@@ -42,6 +42,10 @@ EVENTS = ("saturated", "sub_stepped", "reinitialised")
 """Things that happen to accepted readings and are counted too."""
 _MIN_MEASUREMENT_VARIANCE = np.array([MIN_ACCEL_NOISE_STD_M_S2**2] * 3 + [MIN_GYRO_NOISE_STD_RAD_S**2] * 3)
 """A reading's own covariance below these (``[accel, gyro]``) is refused as ``bad_covariance``."""
+_ALIGNING_YAW_VARIANCE_RAD2 = (math.pi / 3.0) ** 2
+"""A yaw measurement aligns the heading only if its std is below 60 deg (rad^2): one less sure says
+too little to set a yaw by (turned to it, the yaw's variance would be that measurement's: a yaw of
+1e38 rad^2 made the sigma points non-finite), and is fused as an update instead."""
 
 
 _UPDATED, _PREDICTED = StepResult("updated"), StepResult("predicted")
@@ -241,6 +245,12 @@ class Estimator(Initialisation):
             return np.asarray(accel, dtype=float), np.asarray(gyro, dtype=float)
         return np.asarray(accel, dtype=float) @ self._c_bi.T, np.asarray(gyro, dtype=float) @ self._c_bi.T
 
+    def base_link_yaw(self, q_n_imu: np.ndarray) -> float:
+        """base_link's yaw (ENU, rad, REP 103) of an attitude of the IMU's axes in a local ENU frame
+        (``q_n_imu``, Hamilton, scalar first: an AHRS's orientation): ``yaw(C_ni C_bi^T)``."""
+        c_ni = quat.to_dcm(np.asarray(q_n_imu, dtype=float))
+        return float(yaw_enu(c_ni if self._c_bi is None else c_ni @ self._c_bi.T))
+
     def _run_step(self, t: float, y: np.ndarray, r: np.ndarray, use_reading: bool, aids: list[Observation],
                   counting: bool | Observation, substeps: int | None = None) -> bool:
         """Advance from the state at ``self.t`` to the reading ``y`` at ``t``, applying ``aids``
@@ -350,8 +360,12 @@ class Estimator(Initialisation):
         if refusal is not None:
             counts[refusal] += 1
             return FuseResult("rejected", refusal)
-        if self.config.heading_from_course and not self._heading_aligned and obs.sensor == "gnss_velocity":
-            return self._fuse_aligning(obs)
+        if not self._heading_aligned:
+            if self.config.heading_from_course and obs.sensor == "gnss_velocity":
+                return self._fuse_aligning(obs)
+            if (self.config.heading_align_first and obs.sensor == "heading" and obs.t == self.t
+                    and np.all(obs.r[..., 0, 0] < _ALIGNING_YAW_VARIANCE_RAD2)):
+                return self._align_to(obs)
         return self._fuse_checked(obs)
 
     def _fuse_checked(self, obs: Observation) -> FuseResult:
@@ -396,9 +410,21 @@ class Estimator(Initialisation):
         the history: a replay from before would undo it."""
         if self.x is None:
             raise RuntimeError("the estimator is not initialised yet")
-        self.x, self.p = turned_to_heading(self.model, self.x, self.p, yaw_rad, std_rad)
+        self._set_aligned(*turned_to_heading(self.model, self.x, self.p, yaw_rad, std_rad))
+
+    def _set_aligned(self, x: np.ndarray, p: np.ndarray) -> None:
+        self.x, self.p = x, p
         self.timeline.steps.clear()
         self._heading_aligned = True
+
+    def _align_to(self, obs: Observation) -> FuseResult:
+        """The first yaw measurement at the newest reading's stamp (``heading_align_first``), one that
+        says where the yaw is (variance below :data:`_ALIGNING_YAW_VARIANCE_RAD2`): the estimate
+        turned to it as :meth:`align_heading` turns it, nothing updated (the turn is what an update
+        from a far larger variance gives; updating as well would count the measurement twice)."""
+        self._set_aligned(*turned_to_observed_heading(self.model, self.x, self.p, obs))
+        self.aiding_counters[obs.sensor]["aligned"] += 1
+        return FuseResult("aligned")
 
     def _fuse_aligning(self, obs: Observation) -> FuseResult:
         """A GNSS velocity before the heading is aligned (``heading_from_course``): fast enough, its

@@ -27,6 +27,14 @@ Conventions:
   convention: 1e6 or more where a wheel odometer says nothing, as for the lateral and vertical
   velocity of a differential drive) and is left out; all zeros means the covariance is unknown
   (every component measured, the configured wheel std substituted). The angular twist is not used.
+- Imu ``orientation`` (REP 145), with ``use_imu_orientation``: the IMU axes' attitude in a local
+  ENU frame (``x, y, z, w``), its covariance about the fixed axes (rad^2, row-major; element 8 the
+  yaw's), element 0 of -1 meaning no orientation. An AHRS's yaw is fused as base_link's heading,
+  plus ``imu_yaw_offset_deg`` (for a yaw that is not zero facing East). A zero quaternion (the
+  field's default, a driver that never fills it) is no orientation; one whose norm is off by more
+  than :data:`QUATERNION_NORM_TOLERANCE` is not a rotation; anything between is normalised
+  (drivers publish float32-rounded quaternions); a yaw variance beyond
+  :data:`UNMEASURED_YAW_VARIANCE_RAD2` is an unmeasured yaw.
 """
 
 from __future__ import annotations
@@ -37,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from .conversions import stamp_to_nanoseconds
+from .conversions import COVARIANCE_ABSENT, covariance_status, quaternion_from_xyzw, stamp_to_nanoseconds
 
 FIX, GNSS_VELOCITY, WHEEL_ODOMETRY = "fix", "gnss_velocity", "wheel_odometry"
 AIDING_INPUTS = {FIX: "gnss_position", GNSS_VELOCITY: "gnss_velocity", WHEEL_ODOMETRY: "wheel_velocity"}
@@ -46,12 +54,25 @@ AIDING_INPUTS = {FIX: "gnss_position", GNSS_VELOCITY: "gnss_velocity", WHEEL_ODO
 ``<input>_qos``, and the runner's method, ``process_<input>``."""
 AIDING_TOPICS = {FIX: "fix", GNSS_VELOCITY: "gnss/vel", WHEEL_ODOMETRY: "wheel/odometry"}
 """The estimator node's topic of each aiding input (relative: remappable)."""
+IMU_ORIENTATION = "imu_orientation"
+"""The Imu messages' own orientation, its yaw fused as a heading: an aiding input without a topic of
+its own (``imu/data``'s messages carry it)."""
+AIDING_SENSORS = {**AIDING_INPUTS, IMU_ORIENTATION: "heading"}
+"""Every aiding input, the IMU orientation included, and its core sensor."""
+AIDING_LABELS = {**AIDING_TOPICS, IMU_ORIENTATION: "imu/data orientation"}
+"""What the diagnostics and summaries call each aiding input."""
 AIDING_INPUT_REFUSALS = ("zero_stamp", "stale_stamp", "no_fix", "out_of_range", "bad_covariance_type",
-                         "unexpected_frame", "unmeasured")
+                         "unexpected_frame", "unmeasured", "no_orientation", "not_a_rotation")
 """Reasons an aiding message is refused before the core (nothing changes): a zero stamp, one at or
 before its sensor's last, a NavSatFix without a fix, a latitude, longitude or altitude outside the
 Earth's, a covariance type NavSatFix does not define, an odometry twist in a frame that is not the
-odometer's, one that measures no component."""
+odometer's, one that measures no component (an odometry twist, an orientation's yaw), an Imu
+without an orientation, an orientation quaternion that is not of unit norm."""
+QUATERNION_NORM_TOLERANCE = 0.01
+"""An Imu orientation whose quaternion's norm is off 1 by more than this is ``not_a_rotation``."""
+UNMEASURED_YAW_VARIANCE_RAD2 = math.pi**2
+"""An Imu orientation whose yaw variance exceeds this (a std beyond 180 deg) measures no yaw:
+``unmeasured`` (drivers of IMUs without a magnetometer mark it so, with 1e6 or float32's largest)."""
 
 NAVSAT_STATUS_UNKNOWN = -2
 NAVSAT_STATUS_NO_FIX = -1
@@ -157,3 +178,32 @@ def wheel_reading_from_msg(msg: Any, unmeasured_variance_m2_s2: float) -> Veloci
         block = block[np.ix_(axes, axes)]
     return VelocityReading(stamp_to_nanoseconds(msg.header.stamp), str(msg.child_frame_id), v[list(axes)],
                            block, axes, None if axes else "unmeasured")
+
+
+@dataclass
+class OrientationReading:
+    """An Imu's orientation as the core takes it: ``q_n_imu`` the IMU axes' attitude in a local ENU
+    frame (Hamilton, scalar first, unit), ``yaw_variance_rad2`` the message's yaw variance or None
+    (unknown: the configured heading std), ``refusal`` as :class:`FixReading`."""
+
+    q_n_imu: np.ndarray
+    yaw_variance_rad2: float | None
+    refusal: str | None = None
+
+
+def orientation_reading(orientation: np.ndarray) -> OrientationReading:
+    """The :class:`OrientationReading` of an Imu's ``orientation`` and its covariance (13 values:
+    ``x, y, z, w``, then 9 row-major; the module docstring). A non-finite quaternion or variance is
+    passed on: the core refuses it and counts it."""
+    q = quaternion_from_xyzw(*orientation[:4])
+    covariance = orientation[4:13]
+    norm = math.hypot(*q.tolist())
+    refusal = None
+    if covariance_status(covariance) == COVARIANCE_ABSENT or norm == 0.0:
+        refusal = "no_orientation"
+    elif abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+        refusal = "not_a_rotation"
+    variance = float(covariance[8]) if np.any(covariance) else None
+    if refusal is None and variance is not None and variance > UNMEASURED_YAW_VARIANCE_RAD2:
+        refusal = "unmeasured"
+    return OrientationReading(q / norm if refusal is None else q, variance, refusal)

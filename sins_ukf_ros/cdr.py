@@ -94,7 +94,8 @@ def tf_message_cdr(pose: cv.OdometryFields, stamp_sec: int, stamp_nanosec: int, 
 
 def imu_reading_from_cdr(data: bytes | memoryview, use_message_covariance: bool = False,
                          accel_noise_std_m_s2: float | None = None,
-                         gyro_noise_std_rad_s: float | None = None) -> cv.ImuReading | None:
+                         gyro_noise_std_rad_s: float | None = None,
+                         with_orientation: bool = False) -> cv.ImuReading | None:
     """:func:`~sins_ukf_ros.conversions.imu_reading_from_msg` of a serialised ``sensor_msgs/Imu``
     (as rmw delivers it and rosbag2 stores it), read in place: the same arithmetic
     (:func:`~sins_ukf_ros.conversions.imu_reading`) on the same numbers.
@@ -109,4 +110,4 @@ def imu_reading_from_cdr(data: bytes | memoryview, use_message_covariance: bool 
     values = np.frombuffer(data, dtype="<f8", count=_IMU_DOUBLES, offset=start)
     return cv.imu_reading(sec * cv.NANOSECONDS_PER_SECOND + nanosec, frame_id, values[25:28], values[13:16],
                           values[28:37], values[16:25], use_message_covariance, accel_noise_std_m_s2,
-                          gyro_noise_std_rad_s)
+                          gyro_noise_std_rad_s, values[0:13].copy() if with_orientation else None)

@@ -16,8 +16,9 @@ Conventions (the project's, stated once):
 - ``sensor_msgs/Imu`` (REP 145): ``linear_acceleration`` is the specific force including
   gravity, m/s^2; ``angular_velocity`` rad/s; a covariance whose element 0 is -1 means
   that field is absent; all zeros means its covariance is unknown. The ``orientation``
-  field is ignored on input (this filter estimates attitude itself from the rates and
-  specific force) and published as absent (``orientation_covariance[0] = -1``).
+  field is read only when asked (``use_imu_orientation``: an AHRS's yaw as a heading,
+  :mod:`sins_ukf_ros.aiding_conversions`; the filter estimates attitude itself from the rates
+  and specific force) and published as absent (``orientation_covariance[0] = -1``).
 """
 
 from __future__ import annotations
@@ -129,7 +130,8 @@ class ImuReading:
     configured noise; ``frame_id`` of the header. ``stamp_ns`` the exact stamp in integer
     nanoseconds; ``absent`` names the fields the message marks absent (REP 145 element 0
     of their covariance is -1: such a reading cannot be used); ``accel_covariance_status``
-    and ``gyro_covariance_status`` are ``absent``, ``unknown`` or ``given``.
+    and ``gyro_covariance_status`` are ``absent``, ``unknown`` or ``given``; ``orientation``
+    the message's orientation ``x, y, z, w`` and its 9 covariance values, when asked for.
     """
 
     t: float
@@ -141,6 +143,7 @@ class ImuReading:
     absent: tuple[str, ...] = ()
     accel_covariance_status: str = COVARIANCE_UNKNOWN
     gyro_covariance_status: str = COVARIANCE_UNKNOWN
+    orientation: np.ndarray | None = None
 
 
 def _vector3(v: Any) -> np.ndarray:
@@ -149,29 +152,34 @@ def _vector3(v: Any) -> np.ndarray:
 
 def imu_reading_from_msg(msg: Any, use_message_covariance: bool = False,
                          accel_noise_std_m_s2: float | None = None,
-                         gyro_noise_std_rad_s: float | None = None) -> ImuReading:
+                         gyro_noise_std_rad_s: float | None = None, with_orientation: bool = False
+                         ) -> ImuReading:
     """An :class:`ImuReading` of a ``sensor_msgs/Imu``-like message (REP 145).
 
     ``r`` is set only when ``use_message_covariance`` is true and at least one of the two
     covariances is given; a block that is unknown is then filled from
     ``accel_noise_std_m_s2`` / ``gyro_noise_std_rad_s`` (the configured noise), and if that
     is not passed ``r`` stays None (the configured noise for both). The ``orientation``
-    field and its covariance are ignored. Values are not checked here (NaN passes through
-    for the estimator to reject and count).
+    field and its covariance are read with ``with_orientation`` alone. Values are not checked
+    here (NaN passes through for the estimator to reject and count).
     """
+    orientation = None
+    if with_orientation:
+        o = msg.orientation
+        orientation = np.array([o.x, o.y, o.z, o.w, *np.ravel(msg.orientation_covariance)], dtype=float)
     return imu_reading(stamp_to_nanoseconds(msg.header.stamp), str(msg.header.frame_id),
                         _vector3(msg.linear_acceleration), _vector3(msg.angular_velocity),
                         np.asarray(msg.linear_acceleration_covariance, dtype=float).reshape(-1),
                         np.asarray(msg.angular_velocity_covariance, dtype=float).reshape(-1),
-                        use_message_covariance, accel_noise_std_m_s2, gyro_noise_std_rad_s)
+                        use_message_covariance, accel_noise_std_m_s2, gyro_noise_std_rad_s, orientation)
 
 
 def imu_reading(stamp_ns: int, frame_id: str, accel_b: np.ndarray, gyro_b: np.ndarray, accel_cov: np.ndarray,
                  gyro_cov: np.ndarray, use_message_covariance: bool, accel_noise_std_m_s2: float | None,
-                 gyro_noise_std_rad_s: float | None) -> ImuReading:
+                 gyro_noise_std_rad_s: float | None, orientation: np.ndarray | None = None) -> ImuReading:
     """The :class:`ImuReading` of an Imu's numbers, however they were read (a message here, CDR
     bytes in :mod:`sins_ukf_ros.cdr`): covariances 9 row-major values each, REP 145 statuses, the
-    noise ``r`` as :func:`imu_reading_from_msg` says."""
+    noise ``r`` as :func:`imu_reading_from_msg` says; ``orientation`` passed on as it is."""
     accel_status = covariance_status(accel_cov)
     gyro_status = covariance_status(gyro_cov)
     absent = tuple(name for name, status in ((ACCEL_FIELD, accel_status), (GYRO_FIELD, gyro_status))
@@ -203,6 +211,7 @@ def imu_reading(stamp_ns: int, frame_id: str, accel_b: np.ndarray, gyro_b: np.nd
         absent=absent,
         accel_covariance_status=accel_status,
         gyro_covariance_status=gyro_status,
+        orientation=orientation,
     )
 
 

@@ -11,14 +11,15 @@ from collections.abc import Callable
 
 from sins_ukf_core.gate import AIDING_REFUSALS
 
-from .aiding_conversions import AIDING_INPUT_REFUSALS, AIDING_INPUTS, AIDING_TOPICS
+from .aiding_conversions import AIDING_INPUT_REFUSALS, AIDING_LABELS, AIDING_SENSORS
 from .runner import EstimatorRunner
 
 AIDING_OUTCOME_LABELS = (
     ("applied", "applied"), ("gated", "gated"),
     ("recovered", "recovered (believed again after gate_recovery_s)"),
     ("applied_late", "late (decided from the history)"),
-    ("pending", "waited for the IMU (stamped ahead)"), ("substituted", "covariance substituted"))
+    ("pending", "waited for the IMU (stamped ahead)"), ("substituted", "covariance substituted"),
+    ("aligned", "aligned the heading (the first after initialisation)"))
 """The core's per-sensor counts an aiding input's status shows (key, what it says)."""
 
 
@@ -68,7 +69,7 @@ class DiagnosticsReport:
     def report(self) -> tuple[int, str, list[tuple[str, str]]]:
         level, message, values = self._filter_report()
         for kind, input_level, input_message, input_values in self._aiding_reports():
-            topic = AIDING_TOPICS[kind]
+            topic = AIDING_LABELS[kind]
             values += [(f"{topic}: {key}", value) for key, value in input_values]
             if input_level == self.WARN and level in (self.OK, self.WARN):
                 message = f"{topic}: {input_message}" + ("" if level == self.OK else f"; {message}")
@@ -136,11 +137,11 @@ class DiagnosticsReport:
         behind the newest IMU reading's, s: a sensor that stopped grows old)."""
         r = self.runner
         reports = []
-        for kind, sensor in AIDING_INPUTS.items():
+        for kind, sensor in AIDING_SENSORS.items():
             if not getattr(r.options, f"use_{kind}"):
                 continue
             node, core = r.aiding_counters[kind], r.estimator.aiding_counters[sensor]
-            received, applied = node["received"], core["applied"] + core["recovered"]
+            received, applied = node["received"], core["applied"] + core["recovered"] + core["aligned"]
             innovation, age = r.estimator.last_innovation.get(sensor), r.aiding_age_s(kind)
             values = [("messages received", str(received))]
             values += [(label, str(core[key])) for key, label in AIDING_OUTCOME_LABELS]

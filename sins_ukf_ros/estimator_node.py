@@ -151,8 +151,11 @@ class EstimatorNode(Node):
             f"odometry/filtered{' and /tf' if self.tf_broadcaster else ''} in {self.world_frame} -> "
             f"{self.base_link_frame}; filter step "
             f"{self.runner.estimator.step_backend} ({self.runner.estimator.step_backend_reason})")
-        aiding = ", ".join(f"{acv.AIDING_TOPICS[kind]} (QoS {getattr(options, kind + '_qos')})"
-                           for kind in self.aiding_subs)
+        inputs = [f"{acv.AIDING_TOPICS[kind]} (QoS {getattr(options, kind + '_qos')})"
+                  for kind in self.aiding_subs]
+        if options.use_imu_orientation:
+            inputs.append(acv.AIDING_LABELS[acv.IMU_ORIENTATION])
+        aiding = ", ".join(inputs)
         self.get_logger().info(f"aiding: {aiding or 'none'}; {self.runner.world_origin()}")
         if self.imu_thread is not None:
             self.imu_thread.start()

@@ -105,6 +105,22 @@ class NodeOptions(ParameterSet):
     wheel_unmeasured_variance_m2_s2: float = parameter(
         1e3, "a wheel odometry twist component whose variance exceeds this is taken as not measured and "
         "left out (drivers mark those with 1e6 or more), (m/s)^2", 1e-6, 1e12, when="runtime")
+    use_imu_orientation: bool = parameter(
+        False, "fuse the yaw of imu/data's own orientation (an AHRS's, ENU per REP 145) as base_link's "
+        "heading, with the message's yaw variance (the configured heading_default_std_deg where its "
+        "covariance is all zeros); the first one sets the yaw (heading_align_first). Off by default: "
+        "many IMUs publish no orientation, or one whose yaw is only integrated rate (relative, drifting: "
+        "no heading reference), and a magnetometer's yaw is wrong near steel", when="runtime")
+    imu_orientation_interval_s: float = parameter(
+        0.1, "the IMU's orientation is fused at most once per this interval (the first due one after "
+        "it), s: an AHRS's yaw errors are correlated over seconds (its own filter, magnetic "
+        "disturbances), so taken at every reading they would overstate its information; 0: every "
+        "message, as robot_localization fuses it", 0.0, 3600.0, when="runtime")
+    imu_yaw_offset_deg: float = parameter(
+        0.0, "added to the IMU orientation's yaw (anticlockwise) so that it reads 0 facing true East, "
+        "deg: 90 for an IMU that reads 0 facing north, minus the magnetic declination (east positive) "
+        "for a yaw referenced to magnetic north (robot_localization's navsat_transform yaw_offset and "
+        "magnetic_declination_radians together)", -360.0, 360.0, when="runtime")
     diagnostics_period_s: float = parameter(1.0, "period of /diagnostics, s", 1e-3, 3600.0, when="startup")
     log_throttle_s: float = parameter(5.0, "at most one log line per problem kind per this period, s",
                                       0.0, 86_400.0, when="startup")

@@ -20,7 +20,8 @@ the node does per message, so all of it is testable without rclpy:
   :meth:`reset`;
 - holds a pending initial pose (:meth:`set_pose`) used at the next initialisation;
 - takes the aiding messages (:meth:`process_fix`, :meth:`process_gnss_velocity`,
-  :meth:`process_wheel_odometry`, in :mod:`sins_ukf_ros.runner_aiding`; the conversions in
+  :meth:`process_wheel_odometry`, and with ``use_imu_orientation`` the IMU messages' own
+  orientation, :meth:`process_imu_orientation`, in :mod:`sins_ukf_ros.runner_aiding`; the conversions in
   :mod:`sins_ukf_ros.aiding_conversions`), refuses what the core cannot judge (a zero stamp, one
   at or before that sensor's last, no fix, a place off the Earth, an odometry frame that is not
   the odometer's: ``aiding_conversions.AIDING_INPUT_REFUSALS``, counted per input in
@@ -168,8 +169,8 @@ class EstimatorRunner(AidingInputs):
         """One ``sensor_msgs/Imu``-like message: at most one filter step and one output (or, with
         ``defer``, default ``defer_output``, its snapshot)."""
         c = self.config
-        reading = cv.imu_reading_from_msg(msg, self.options.use_message_covariance,
-                                          c.accel_noise_std_m_s2, c.gyro_noise_std_rad_s)
+        reading = cv.imu_reading_from_msg(msg, self.options.use_message_covariance, c.accel_noise_std_m_s2,
+                                          c.gyro_noise_std_rad_s, self.options.use_imu_orientation)
         return self.process_reading(reading, defer)
 
     def process_serialized(self, data: bytes, deserialize: Callable[[bytes], Any],
@@ -179,7 +180,7 @@ class EstimatorRunner(AidingInputs):
         does not deserialise is refused as ``malformed``. ``defer`` overrides ``defer_output``."""
         c = self.config
         reading = cdr.imu_reading_from_cdr(data, self.options.use_message_covariance, c.accel_noise_std_m_s2,
-                                          c.gyro_noise_std_rad_s)
+                                          c.gyro_noise_std_rad_s, self.options.use_imu_orientation)
         if reading is not None:
             return self.process_reading(reading, defer)
         try:
@@ -219,6 +220,8 @@ class EstimatorRunner(AidingInputs):
             result = self._initialise_from_pose(t, reading)
         else:
             result = self.estimator.step(t, reading.accel_b, reading.gyro_b, reading.r)
+        if reading.orientation is not None and result.accepted and self.options.use_imu_orientation:
+            self.process_imu_orientation(reading)
         step_time = self._clock() - start
         self.step_times_s.append(step_time)
         if not result.accepted:

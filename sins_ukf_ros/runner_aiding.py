@@ -2,7 +2,8 @@
 :class:`~sins_ukf_ros.runner.EstimatorRunner` that takes the aiding messages (a base class, for the
 one job, as the core's ``Initialisation`` is ``Estimator``'s; the attributes are the runner's).
 
-Per input (``aiding_conversions.AIDING_INPUTS``): the message converted
+Per input (``aiding_conversions.AIDING_SENSORS``: the three aiding topics, and the Imu messages'
+own orientation with ``use_imu_orientation``): the message converted
 (:mod:`sins_ukf_ros.aiding_conversions`), refused before the core with a counted reason where the
 core cannot judge it (:data:`~sins_ukf_ros.aiding_conversions.AIDING_INPUT_REFUSALS`: a zero
 stamp; a stamp at or before the last one of that input that the core took, since a sensor's time
@@ -24,6 +25,7 @@ from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_core.measurements import Observation
 
 from . import aiding_conversions as acv
+from .conversions import ImuReading
 
 _HEIGHT = EstimatorConfig.specs()["initial_height_m"]
 _HEIGHT_RANGE_M = (float(_HEIGHT.low), float(_HEIGHT.high))
@@ -53,7 +55,7 @@ class AidingInputs:
     def _start_aiding(self) -> None:
         self.aiding_counters: defaultdict[str, Counter[str]] = defaultdict(Counter)
         """Per aiding input: received, and the refusals before the core; the core counts the rest per
-        sensor (``Estimator.aiding_counters``, keyed by ``AIDING_INPUTS``' sensor)."""
+        sensor (``Estimator.aiding_counters``, keyed by ``AIDING_SENSORS``' sensor)."""
         self.aiding_frame_ids: dict[str, str] = {}
         """Per aiding input, the last message's frame (a fix's ``header.frame_id``, an odometry's
         ``child_frame_id``)."""
@@ -107,6 +109,27 @@ class AidingInputs:
             variance = float(wheel.covariance[0, 0])
             return e.aiding.wheel_speed(t, float(v_b[0]), math.sqrt(variance) if variance >= 0 else math.nan)
         return self._fuse(acv.WHEEL_ODOMETRY, wheel.stamp_ns, wheel.frame_id, refusal, observation)
+
+    def process_imu_orientation(self, reading: ImuReading) -> AidingResult | None:
+        """The orientation of an Imu reading just stepped (input ``imu_orientation``): its yaw
+        (``imu_yaw_offset_deg`` added) fused as base_link's heading at the reading's stamp, with the
+        message's yaw variance. At most one per ``imu_orientation_interval_s``: None for one not due
+        (not counted; ``received`` counts the due ones)."""
+        options, e = self.options, self.estimator
+        last = self._aiding_stamps_ns.get(acv.IMU_ORIENTATION)
+        if last is not None and reading.stamp_ns - last < options.imu_orientation_interval_s * 1e9:
+            return None
+        assert reading.orientation is not None
+        orientation = acv.orientation_reading(reading.orientation)
+        def observation(t: float) -> Observation:
+            lat, lon = (e.solution().lla if e.initialised else e.origin_lla)[:2]
+            yaw = e.base_link_yaw(orientation.q_n_imu) + math.radians(options.imu_yaw_offset_deg)
+            variance = orientation.yaw_variance_rad2
+            # a negative variance becomes a NaN std, which the core refuses as a bad covariance
+            std = None if variance is None else math.sqrt(variance) if variance >= 0 else math.nan
+            return e.aiding.heading(t, yaw, lat, lon, std)
+        return self._fuse(acv.IMU_ORIENTATION, reading.stamp_ns, reading.frame_id, orientation.refusal,
+                          observation)
 
     def wheel_frames(self) -> tuple[str, ...]:
         """The ``child_frame_id`` wheel odometry may have: ``wheel_frame_id`` (where set) and

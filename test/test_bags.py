@@ -278,6 +278,24 @@ def test_jackal_bag_end_to_end(tmp_path: Path) -> None:
     assert bag["/imu/data"][0][1].header.frame_id == "base_link"
 
 
+ROBOT_LOCALIZATION_FINAL_M = (1.0438, 3.4940, 0.7260)
+"""robot_localization's UKF regression value for this bag (its test2, the same sensors), within 0.2351 m."""
+
+
+@pytest.mark.skipif(not JACKAL.exists(), reason="shared data not present")
+def test_jackal_bag_with_odometry_and_imu_heading_ends_where_robot_localization_does(tmp_path: Path) -> None:
+    # The README's command: the wheel odometry's twist and the IMU's own yaw, as robot_localization
+    # fuses them; its final position within its own test's tolerance (the README gives the figure).
+    params = ROOT / "params" / "jackal_bag.yaml"
+    summary = process(JACKAL, "/imu/data", params, tmp_path / "jackal", quiet=True,
+                      topics={"wheel_odometry": "/jackal_velocity_controller/odom"})
+    assert summary.final is not None
+    assert math.dist(summary.final.position, ROBOT_LOCALIZATION_FINAL_M) <= 0.2351
+    heading = summary.aiding_sensors["heading"]
+    assert heading["aligned"] == 1 and heading["applied"] > 500 and not heading.get("gated")
+    assert "aiding:     imu_orientation /imu/data orientation: received" in summary.text()
+
+
 # --- bad input: one line, non-zero exit, no traceback, nothing left behind -------------------------------
 def run_cli(*args: str | Path) -> subprocess.CompletedProcess[str]:
     env = dict(os.environ, PYTHONPATH=str(ROOT))

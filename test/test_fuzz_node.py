@@ -221,6 +221,42 @@ def test_imu_reading_from_an_rclpy_message(accel, gyro, sec, nanosec, accel_cov,
     assert_sane_output(result.output)
 
 
+def _unit(q):
+    norm = math.sqrt(sum(c * c for c in q))
+    return tuple(c / norm for c in q)
+
+
+QUATERNION = st.one_of(
+    st.tuples(AXIS, AXIS, AXIS, AXIS),  # anything, NaN, inf and zero included
+    st.tuples(*[st.floats(-1.0, 1.0)] * 4).filter(lambda q: sum(c * c for c in q) > 0.01).map(_unit))
+
+
+# each example runs up to 20 heading updates: a third of the others' examples
+@settings(FAST, max_examples=max(settings().max_examples // 3, 1))
+@given(orientations=st.lists(st.tuples(QUATERNION, st.lists(COV_ENTRY, min_size=9, max_size=9)),
+                             min_size=1, max_size=20),
+       interval=st.sampled_from([0.0, 0.02]))
+def test_runner_survives_any_imu_orientation(orientations, interval):
+    # use_imu_orientation: any orientation and covariance beside readings at rest; each reading is
+    # stepped, each due orientation refused before the core or judged by it, counted either way.
+    runner = EstimatorRunner(EstimatorConfig(), NodeOptions(use_imu_orientation=True,
+                                                            imu_orientation_interval_s=interval))
+    for k, (q, cov) in enumerate(orientations):
+        msg = _message(1_700_000_000 * NS + k * 10_000_000, (0.0, 0.0, 9.81), (0.0, 0.0, 0.0), [0.0] * 9,
+                       [0.0] * 9, "imu_link")
+        msg.orientation = SimpleNamespace(x=q[0], y=q[1], z=q[2], w=q[3])
+        msg.orientation_covariance = np.asarray(cov, dtype=float)
+        result = runner.process(msg)
+        assert not result.rejected
+        assert_sane_output(result.output)
+        counts = runner.aiding_counters["imu_orientation"]
+        event("orientation " + ", ".join(sorted(k for k, v in counts.items() if v and k != "received")))
+    node, core = runner.aiding_counters["imu_orientation"], runner.estimator.aiding_counters["heading"]
+    assert node["received"] == sum(node[reason] for reason in AIDING_INPUT_REFUSALS) + core["received"]
+    assert np.isfinite(runner.estimator.x).all() and np.isfinite(runner.estimator.p).all()
+    assert runner.counters["non_finite_output"] == 0
+
+
 MATRIX_ENTRY = st.one_of(st.floats(-2.0, 2.0), ANY_FLOAT, SPECIAL)
 
 

@@ -478,12 +478,38 @@ def test_estimator_heading_moves_yaw_the_right_way(imu_role, states):
     # Yaw std 5 deg (about body z = up for a level body), measurement std 5 deg: the update is linear
     # in the multiplicative attitude error for a level body (roll/pitch errors leave the yaw exactly),
     # so the yaw moves half way: 30 -> 27.5 deg; 179 toward -179 (181) -> 180 deg, across the wrap.
-    est = _estimator(imu_role, states, initial_rpy_deg=[0.0, 0.0, 30.0])
+    est = _estimator(imu_role, states, initial_rpy_deg=[0.0, 0.0, 30.0], heading_align_first=False)
     assert est.fuse(est.aiding.heading(0.0, 25.0 * D, LAT, LON, std_rad=5.0 * D)).status == "applied"
     assert _yaw_deg(est) == pytest.approx(27.5, abs=1e-3)
-    est = _estimator(imu_role, states, initial_rpy_deg=[0.0, 0.0, 179.0])
+    est = _estimator(imu_role, states, initial_rpy_deg=[0.0, 0.0, 179.0], heading_align_first=False)
     assert est.fuse(est.aiding.heading(0.0, -179.0 * D, LAT, LON, std_rad=5.0 * D)).status == "applied"
     assert (_yaw_deg(est) - 179.0 + 180.0) % 360.0 - 180.0 == pytest.approx(1.0, abs=1e-3)
+
+
+@pytest.mark.parametrize(("imu_role", "states"), FORMULATIONS, ids=IDS)
+def test_the_first_heading_aligns_and_the_next_updates(imu_role, states):
+    # heading_align_first: 160 deg away from the configured 30, across the wrap: the yaw becomes the
+    # measured -130 deg, its std the measurement's 2 deg; the
+    # next one, 4 deg off at std 2 deg, is an update moving it by 4 * 4 / (4 + 4) = 2 deg.
+    est = _estimator(imu_role, states, initial_rpy_deg=[0.0, 0.0, 30.0])
+    assert est.fuse(est.aiding.heading(0.0, -130.0 * D, LAT, LON, std_rad=2.0 * D)).status == "aligned"
+    assert _yaw_deg(est) == pytest.approx(-130.0, abs=1e-9)
+    assert est.aiding_counters["heading"]["aligned"] == 1
+    assert est.fuse(est.aiding.heading(0.0, -126.0 * D, LAT, LON, std_rad=2.0 * D)).status == "applied"
+    assert _yaw_deg(est) == pytest.approx(-128.0, abs=1e-3)
+    # one less sure than 60 deg sets no yaw: it is an update (by 60 * 5^2 / (5^2 + 90^2): 0.185 deg)
+    est = _estimator(imu_role, states, initial_rpy_deg=[0.0, 0.0, 30.0])
+    assert est.fuse(est.aiding.heading(0.0, 90.0 * D, LAT, LON, std_rad=90.0 * D)).status == "applied"
+    assert _yaw_deg(est) == pytest.approx(30.185, abs=1e-3)
+    # only one at the newest reading's stamp aligns: a late one is judged (this one 100 deg off, 19
+    # sigma: gated)
+    est = _estimator(imu_role, states, initial_rpy_deg=[0.0, 0.0, 30.0])
+    gamma = float(earth.normal_gravity_magnitude(LAT, H))
+    gyro = c_nb_hand(0.0, 0.0, 30.0 * D).T @ earth_rate_n(LAT)
+    for t in (0.01, 0.02):
+        est.step(t, np.array([0.0, 0.0, gamma]), gyro)
+    late = est.fuse(est.aiding.heading(0.015, -70.0 * D, LAT, LON, std_rad=2.0 * D))
+    assert late.status == "gated" and _yaw_deg(est) == pytest.approx(30.0, abs=1e-6)
 
 
 # --- 7. covariance handling ----------------------------------------------------------------------

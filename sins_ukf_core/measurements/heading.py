@@ -1,5 +1,6 @@
 """Heading: the yaw of the body's x axis in the local ENU frame (REP 103: anticlockwise from East,
-rad), from a dual-antenna receiver or a compass, or from the GNSS course over ground.
+rad), from a dual-antenna receiver, a compass or an AHRS's orientation, or from the GNSS course
+over ground.
 
 Predicted as ``yaw(C_ne C_eb)`` with ``C_ne`` the ENU frame at ``lat``, ``lon`` (the estimate's
 position), and returned as its wrapped difference from the measured yaw (the observation's ``y``
@@ -57,16 +58,32 @@ def course_over_ground(v_enu_m_s: np.ndarray, velocity_std_m_s: float) -> tuple[
 def turned_to_heading(nav: StrapdownModel, x: np.ndarray, p: np.ndarray, yaw_rad: np.ndarray,
                       std_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(x, P)`` turned about the local vertical to the yaw ``yaw_rad`` (ENU at the estimate's
-    position, rad) with std ``std_rad``: attitude and velocity turn together (the velocity was
+    position, rad) with std ``std_rad`` (:func:`turned_by`)."""
+    s = nav.layout.state
+    lla = earth.ecef_to_geodetic(x[..., s.r_e])
+    c_en = earth.dcm_ecef_from_enu(lla[..., 0], lla[..., 1])
+    c_nb = np.swapaxes(c_en, -1, -2) @ quat.to_dcm(x[..., s.q_eb])
+    return turned_by(nav, x, p, wrap_angle(np.asarray(yaw_rad) - yaw_enu(c_nb)), std_rad)
+
+
+def turned_to_observed_heading(nav: StrapdownModel, x: np.ndarray, p: np.ndarray,
+                               obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+    """``(x, P)`` turned to the yaw a :func:`heading` observation measured, with its std: the turn
+    is minus the wrapped difference it predicts at ``x`` itself."""
+    difference = obs.predict(nav, x[..., None, :])[..., 0, 0]
+    return turned_by(nav, x, p, -difference, np.sqrt(obs.r[..., 0, 0]))
+
+
+def turned_by(nav: StrapdownModel, x: np.ndarray, p: np.ndarray, turn_rad: np.ndarray,
+              std_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(x, P)`` turned about the local vertical by ``turn_rad`` (anticlockwise seen from above,
+    rad), the yaw then known to ``std_rad``: attitude and velocity turn together (the velocity was
     integrated in the wrong heading), the yaw's variance becomes ``std^2`` and its correlations
     are dropped (in the multiplicative error coordinates, whatever the filter's treatment)."""
     s, mult = nav.layout.state, nav.multiplicative_layout.error
     lla = earth.ecef_to_geodetic(x[..., s.r_e])
-    c_en = earth.dcm_ecef_from_enu(lla[..., 0], lla[..., 1])
-    up_e = c_en[..., :, 2]
-    c_nb = np.swapaxes(c_en, -1, -2) @ quat.to_dcm(x[..., s.q_eb])
-    turn = wrap_angle(np.asarray(yaw_rad) - yaw_enu(c_nb))
-    q_turn = quat.exp(turn[..., None] * up_e)
+    up_e = earth.dcm_ecef_from_enu(lla[..., 0], lla[..., 1])[..., :, 2]
+    q_turn = quat.exp(np.asarray(turn_rad)[..., None] * up_e)
     p_error = nav.error_covariance(x, p)
     x = x.copy()
     x[..., s.q_eb] = quat.normalize(quat.multiply(q_turn, x[..., s.q_eb]))

@@ -97,7 +97,8 @@ def inputs(bag: InputBag, imu: TopicInfo, aiding: dict[str, TopicInfo], setup: N
     outage made on purpose). IMU CDR is read in place where the bag holds Jazzy CDR, else decoded
     by rosbags (a corrupt message raises as rosbags does)."""
     options, config = setup.options, setup.config
-    args = (options.use_message_covariance, config.accel_noise_std_m_s2, config.gyro_noise_std_rad_s)
+    args = (options.use_message_covariance, config.accel_noise_std_m_s2, config.gyro_noise_std_rad_s,
+            options.use_imu_orientation)
     kinds = {info.name: kind for kind, info in aiding.items()}
     for conn, t_ns, raw in bag.raw_messages([imu, *aiding.values()]):
         if withheld is not None and withheld(conn.topic, t_ns):

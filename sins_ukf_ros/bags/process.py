@@ -30,7 +30,14 @@ from rosbags.convert.converter import default_message
 from sins_ukf_core import earth
 from sins_ukf_ros import cdr
 from sins_ukf_ros import conversions as cv
-from sins_ukf_ros.aiding_conversions import AIDING_INPUTS, AIDING_TOPICS, FIX, GNSS_VELOCITY, WHEEL_ODOMETRY
+from sins_ukf_ros.aiding_conversions import (
+    AIDING_INPUTS,
+    AIDING_TOPICS,
+    FIX,
+    GNSS_VELOCITY,
+    IMU_ORIENTATION,
+    WHEEL_ODOMETRY,
+)
 from sins_ukf_ros.bags.io import (
     IMU_TYPE,
     NAVSATFIX_TYPE,
@@ -100,6 +107,8 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
         summary = Summary(str(input_path), bag.format, str(output), storage, imu_info.name,
                           truth_topic=truth_info.name if truth_info else None)
         summary.aiding_topics = {kind: info.name for kind, info in aiding.items()} | absent
+        if setup.options.use_imu_orientation:
+            summary.aiding_topics[IMU_ORIENTATION] = f"{imu_info.name} orientation"
         summary.drops, summary.start_ns = list(drops), bag.start_ns
         # Outputs are made here from the steps' snapshots, wherever the steps run.
         runner = EstimatorRunner(setup.config, setup.options, defer_output=True)

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from sins_ukf_ros import conversions as cv
-from sins_ukf_ros.aiding_conversions import AIDING_INPUTS
+from sins_ukf_ros.aiding_conversions import AIDING_SENSORS
 
 
 @dataclass
@@ -156,7 +156,7 @@ class Summary:
                 continue
             inputs = dict(self.aiding_inputs.get(kind, {}))
             received = inputs.pop("received", 0)
-            core = dict(self.aiding_sensors.get(AIDING_INPUTS[kind], {}))
+            core = dict(self.aiding_sensors.get(AIDING_SENSORS[kind], {}))
             core.pop("received", None)
             counts = ", ".join(f"{k} {v}" for k, v in sorted({**inputs, **core}.items()) if v) or "none"
             w(f"aiding:     {kind} {topic}: received {received}; {counts}\n")
