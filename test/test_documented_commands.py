@@ -119,6 +119,8 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     # the one-hour soak -> 2 s
     ".venv/bin/python bench/soak.py": SMALL_SOAK,
     ".venv/bin/python bench/soak.py --duration 120": SMALL_SOAK,
+    # the car's fixes' correlation, the whole 60 s bag four times (40 s) -> its first 20 s
+    ".venv/bin/python bench/gnss_correlation.py": {"--first-s": "20"},
     # every filter's GNSS update and late fix, 50 repeats -> 1
     ".venv/bin/python bench/bench_aiding.py": {"--repeats": "1"},
     # E7, 50 runs of 180 s for 12 batches (6 min) -> 2 runs of 5 s
@@ -144,7 +146,8 @@ NEEDS_ROS_INSTALL = (
 )
 # Documented commands that read ../shared/data without naming it (a script that finds it beside the
 # repository).
-READS_SHARED_DATA = (".venv/bin/python bench/formulations_real_data.py",)
+READS_SHARED_DATA = (".venv/bin/python bench/formulations_real_data.py",
+                     ".venv/bin/python bench/gnss_correlation.py")
 # Where setup.py's data_files put params/*.yaml in an install prefix.
 INSTALLED_PARAMS = f"install/{PACKAGE}/share/{PACKAGE}/params/"
 
