@@ -15,10 +15,12 @@
   ros__parameters:
     # No GNSS on a foot: no aiding topic at all.
     use_fix: false
-    # Default filter (IMU as the mechanization's input, 21 states): the foot turns at up to 9.7 rad/s,
-    # so gyro scale-factor states earn their place.
+    # The IMU as the mechanization's input, 15 states (biases, no scale factors): ZUPTs alone say next
+    # to nothing of a scale factor in a 40 s walk, and the uncertainty of unobservable scale-factor
+    # states only feeds the heading's drift. Measured on the three trials (the recipe's error): 0.053
+    # / 0.067 / 0.842 m at 15 states, 0.055 / 0.071 / 0.843 m with the default 21.
     imu_role: input
-    states: 21
+    states: 15
     # The foot stands still for 0.2-3.1 s at the start of every trial (VICON and gyro quiet); the
     # authors level from the first 20 accelerometer samples (META rmse_recipe): the same here. Yaw is
     # unobservable and the recipe rotates the track about the vertical, so yaw 0 by convention.
@@ -36,12 +38,11 @@
     # covers the standing sway. Yaw: a convention, not known.
     initial_attitude_std_deg: [0.5, 0.5, 5.0]
     # 3DM-GX3-25 datasheet figures: accelerometer initial bias +-0.002 g (0.02 m/s^2), gyro initial
-    # bias +-0.25 deg/s (0.0044 rad/s; the static starts show 0.002-0.006 rad/s means), scale factor
-    # stability +-0.05 % (prior 0.1 %, misalignment included). In-run stabilities (0.04 mg, 18 deg/h)
-    # are far below the default random walks, which are kept.
+    # bias +-0.25 deg/s (0.0044 rad/s; the static starts show 0.002-0.006 rad/s means); its scale
+    # factor stability (+-0.05 %) has no state at 15. In-run stabilities (0.04 mg, 18 deg/h) are far
+    # below the default random walks, which are kept.
     initial_accel_bias_std_m_s2: 0.02
     initial_gyro_bias_std_rad_s: 0.0044
-    initial_scale_factor_std: 0.001
     # The pyshoe authors' EKF process noise (META imu.noise_figures: 0.5 m/s^2, 0.5 deg/s per reading).
     # The white noise measured on the 3.1 s static start of 2017-11-22-11-22-03 (second differences,
     # MAD) is 0.020-0.033 m/s^2 and 0.0074-0.0084 rad/s, but a foot's swing (impacts to 64 m/s^2,
