@@ -79,7 +79,7 @@ from . import cdr
 from . import conversions as cv
 from .diagnostics import DiagnosticsReport, Throttle
 from .node_parameters import declare, python_value, qos_profile
-from .params import ESTIMATOR_FAMILIES
+from .params import ESTIMATOR_FAMILIES, NodeOptions
 from .runner import EstimatorRunner, ProcessResult
 from .runner_aiding import AidingResult
 from .subscription_thread import SubscriptionThread, take_queued
@@ -129,15 +129,7 @@ class EstimatorNode(Node):
             self.imu_sub = self.create_subscription(Imu, "imu/data", self._on_imu, imu_qos, raw=True)
         self.set_pose_sub = self.create_subscription(PoseWithCovarianceStamped, "set_pose",
                                                      self._on_set_pose, 10)
-        self.aiding_subs = {}
-        for kind, msg_type, process in ((acv.FIX, NavSatFix, self.runner.process_fix),
-                                        (acv.GNSS_VELOCITY, TwistWithCovarianceStamped,
-                                         self.runner.process_gnss_velocity),
-                                        (acv.WHEEL_ODOMETRY, Odometry, self.runner.process_wheel_odometry)):
-            if getattr(options, f"use_{kind}"):
-                self.aiding_subs[kind] = self.create_subscription(
-                    msg_type, acv.AIDING_TOPICS[kind], partial(self._on_aiding, kind, process),
-                    qos_profile(getattr(options, f"{kind}_qos"), depth))
+        aiding = self._subscribe_aiding(options)
         self.reset_srv = self.create_service(Trigger, "reset", self._on_reset)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.diagnostics_timer = self.create_timer(options.diagnostics_period_s, self._publish_diagnostics)
@@ -151,14 +143,27 @@ class EstimatorNode(Node):
             f"odometry/filtered{' and /tf' if self.tf_broadcaster else ''} in {self.world_frame} -> "
             f"{self.base_link_frame}; filter step "
             f"{self.runner.estimator.step_backend} ({self.runner.estimator.step_backend_reason})")
+        self.get_logger().info(f"aiding: {aiding or 'none'}; {self.runner.world_origin()}")
+        if self.imu_thread is not None:
+            self.imu_thread.start()
+
+    def _subscribe_aiding(self, options: NodeOptions) -> str:
+        """Subscribe to the aiding topics the parameters turn on (``aiding_subs``); returns what is
+        fused, for the log (the IMU's orientation has no subscription: imu/data carries it)."""
+        self.aiding_subs = {}
+        for kind, msg_type, process in ((acv.FIX, NavSatFix, self.runner.process_fix),
+                                        (acv.GNSS_VELOCITY, TwistWithCovarianceStamped,
+                                         self.runner.process_gnss_velocity),
+                                        (acv.WHEEL_ODOMETRY, Odometry, self.runner.process_wheel_odometry)):
+            if getattr(options, f"use_{kind}"):
+                self.aiding_subs[kind] = self.create_subscription(
+                    msg_type, acv.AIDING_TOPICS[kind], partial(self._on_aiding, kind, process),
+                    qos_profile(getattr(options, f"{kind}_qos"), options.queue_depth))
         inputs = [f"{acv.AIDING_TOPICS[kind]} (QoS {getattr(options, kind + '_qos')})"
                   for kind in self.aiding_subs]
         if options.use_imu_orientation:
             inputs.append(acv.AIDING_LABELS[acv.IMU_ORIENTATION])
-        aiding = ", ".join(inputs)
-        self.get_logger().info(f"aiding: {aiding or 'none'}; {self.runner.world_origin()}")
-        if self.imu_thread is not None:
-            self.imu_thread.start()
+        return ", ".join(inputs)
 
     def destroy_node(self) -> None:
         if self.imu_thread is not None:
