@@ -487,6 +487,17 @@ def test_estimator_heading_moves_yaw_the_right_way(imu_role, states):
 
 
 @pytest.mark.parametrize(("imu_role", "states"), FORMULATIONS, ids=IDS)
+def test_a_heading_far_off_is_judged_by_its_own_size_across_the_wrap(imu_role, states):
+    # 160 deg off (30 against -130) at a 5 deg yaw std and 2 deg measurement std: 160 / sqrt(29) =
+    # 30 sigma, gated; the sigma points spread the yaw across +-180 deg, which must not shrink it.
+    est = _estimator(imu_role, states, initial_rpy_deg=[0.0, 0.0, 30.0], heading_align_first=False)
+    result = est.fuse(est.aiding.heading(0.0, -130.0 * D, LAT, LON, std_rad=2.0 * D))
+    assert result.status == "gated"
+    assert result.normalised_innovation == pytest.approx(160.0 / 29**0.5, rel=0.02)
+    assert _yaw_deg(est) == pytest.approx(30.0, abs=1e-9)
+
+
+@pytest.mark.parametrize(("imu_role", "states"), FORMULATIONS, ids=IDS)
 def test_the_first_heading_aligns_and_the_next_updates(imu_role, states):
     # heading_align_first: 160 deg away from the configured 30, across the wrap: the yaw becomes the
     # measured -130 deg, its std the measurement's 2 deg; the

@@ -43,7 +43,14 @@ def heading(t: float, yaw_rad: np.ndarray, std_rad: float, lat_rad: float, lon_r
 def _predict_yaw_difference(nav: StrapdownModel, rows: np.ndarray, yaw: np.ndarray,
                             c_ne: np.ndarray) -> np.ndarray:
     c_nb = c_ne @ quat.to_dcm(attitude_eb(nav, rows))
-    return wrap_angle(yaw_enu(c_nb) - yaw)[..., None]
+    difference = wrap_angle(yaw_enu(c_nb) - yaw)
+    # Points whose differences straddle +-pi would wrap apart (+179 and -179 deg average to 0, not
+    # 180, and spread as if 358 deg apart): each is taken on the branch nearest the points' circular
+    # mean, so their mean and spread are the angles' own (a 160 deg error at a 5 deg yaw std was an
+    # innovation of 3 sigma instead of 30, and passed the gate).
+    centre = np.arctan2(np.sin(difference).mean(-1, keepdims=True),
+                        np.cos(difference).mean(-1, keepdims=True))
+    return (centre + wrap_angle(difference - centre))[..., None]
 
 
 def course_over_ground(v_enu_m_s: np.ndarray, velocity_std_m_s: float) -> tuple[np.ndarray, np.ndarray]:
