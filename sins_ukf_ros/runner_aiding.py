@@ -49,6 +49,12 @@ class AidingResult:
         return self.status == "rejected"
 
 
+def _std(variance: float) -> float:
+    """The std of a message's variance; a negative one becomes NaN, which the core refuses as a bad
+    covariance rather than this hiding it."""
+    return math.sqrt(variance) if variance >= 0 else math.nan
+
+
 class AidingInputs:
     """The aiding messages of :class:`~sins_ukf_ros.runner.EstimatorRunner` (the module docstring)."""
 
@@ -83,8 +89,7 @@ class AidingInputs:
         vel = acv.gnss_velocity_reading_from_msg(msg)
         e = self.estimator
         def observation(t: float) -> Observation:
-            lat, lon = (e.solution().lla if e.initialised else e.origin_lla)[:2]
-            return e.aiding.velocity_enu(t, vel.v_m_s, lat, lon, vel.covariance)
+            return e.aiding.velocity_enu(t, vel.v_m_s, *self._enu_axes_at(), vel.covariance)
         return self._fuse(acv.GNSS_VELOCITY, vel.stamp_ns, vel.frame_id, vel.refusal, observation)
 
     def process_wheel_odometry(self, msg: Any) -> AidingResult:
@@ -104,10 +109,8 @@ class AidingInputs:
                 v_b = v_b + np.cross(e.solution().w_eb_b, lever_b)[list(wheel.axes)]
             if wheel.axes != (0,):
                 return e.aiding.wheel_velocity(t, v_b, wheel.covariance, wheel.axes)
-            # the forward speed alone: its covariance is known (an unknown one measures every axis);
-            # a negative variance becomes a NaN std, which the core refuses as a bad covariance
-            variance = float(wheel.covariance[0, 0])
-            return e.aiding.wheel_speed(t, float(v_b[0]), math.sqrt(variance) if variance >= 0 else math.nan)
+            # the forward speed alone: its covariance is known (an unknown one measures every axis)
+            return e.aiding.wheel_speed(t, float(v_b[0]), _std(float(wheel.covariance[0, 0])))
         return self._fuse(acv.WHEEL_ODOMETRY, wheel.stamp_ns, wheel.frame_id, refusal, observation)
 
     def process_imu_orientation(self, reading: ImuReading) -> AidingResult | None:
@@ -122,14 +125,19 @@ class AidingInputs:
         assert reading.orientation is not None
         orientation = acv.orientation_reading(reading.orientation)
         def observation(t: float) -> Observation:
-            lat, lon = (e.solution().lla if e.initialised else e.origin_lla)[:2]
             yaw = e.base_link_yaw(orientation.q_n_imu) + math.radians(options.imu_yaw_offset_deg)
             variance = orientation.yaw_variance_rad2
-            # a negative variance becomes a NaN std, which the core refuses as a bad covariance
-            std = None if variance is None else math.sqrt(variance) if variance >= 0 else math.nan
-            return e.aiding.heading(t, yaw, lat, lon, std)
+            std = None if variance is None else _std(variance)
+            return e.aiding.heading(t, yaw, *self._enu_axes_at(), std)
         return self._fuse(acv.IMU_ORIENTATION, reading.stamp_ns, reading.frame_id, orientation.refusal,
                           observation)
+
+    def _enu_axes_at(self) -> tuple[float, float]:
+        """Latitude and longitude (rad) of the ENU axes a velocity or a yaw is measured in: the
+        estimated position's, or the origin's before the filter starts."""
+        e = self.estimator
+        lat, lon = (e.solution().lla if e.initialised else e.origin_lla)[:2]
+        return float(lat), float(lon)
 
     def wheel_frames(self) -> tuple[str, ...]:
         """The ``child_frame_id`` wheel odometry may have: ``wheel_frame_id`` (where set) and

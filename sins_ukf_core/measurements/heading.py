@@ -65,12 +65,10 @@ def course_over_ground(v_enu_m_s: np.ndarray, velocity_std_m_s: float) -> tuple[
 def turned_to_heading(nav: StrapdownModel, x: np.ndarray, p: np.ndarray, yaw_rad: np.ndarray,
                       std_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(x, P)`` turned about the local vertical to the yaw ``yaw_rad`` (ENU at the estimate's
-    position, rad) with std ``std_rad`` (:func:`turned_by`)."""
-    s = nav.layout.state
-    lla = earth.ecef_to_geodetic(x[..., s.r_e])
-    c_en = earth.dcm_ecef_from_enu(lla[..., 0], lla[..., 1])
-    c_nb = np.swapaxes(c_en, -1, -2) @ quat.to_dcm(x[..., s.q_eb])
-    return turned_by(nav, x, p, wrap_angle(np.asarray(yaw_rad) - yaw_enu(c_nb)), std_rad)
+    position, rad) with std ``std_rad`` (:func:`_turned_by`)."""
+    c_en = _enu_at(nav, x)
+    c_nb = np.swapaxes(c_en, -1, -2) @ quat.to_dcm(x[..., nav.layout.state.q_eb])
+    return _turned_by(nav, x, p, wrap_angle(np.asarray(yaw_rad) - yaw_enu(c_nb)), std_rad, c_en)
 
 
 def turned_to_observed_heading(nav: StrapdownModel, x: np.ndarray, p: np.ndarray,
@@ -78,18 +76,24 @@ def turned_to_observed_heading(nav: StrapdownModel, x: np.ndarray, p: np.ndarray
     """``(x, P)`` turned to the yaw a :func:`heading` observation measured, with its std: the turn
     is minus the wrapped difference it predicts at ``x`` itself."""
     difference = obs.predict(nav, x[..., None, :])[..., 0, 0]
-    return turned_by(nav, x, p, -difference, np.sqrt(obs.r[..., 0, 0]))
+    return _turned_by(nav, x, p, -difference, np.sqrt(obs.r[..., 0, 0]), _enu_at(nav, x))
 
 
-def turned_by(nav: StrapdownModel, x: np.ndarray, p: np.ndarray, turn_rad: np.ndarray,
-              std_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(x, P)`` turned about the local vertical by ``turn_rad`` (anticlockwise seen from above,
-    rad), the yaw then known to ``std_rad``: attitude and velocity turn together (the velocity was
-    integrated in the wrong heading), the yaw's variance becomes ``std^2`` and its correlations
-    are dropped (in the multiplicative error coordinates, whatever the filter's treatment)."""
+def _enu_at(nav: StrapdownModel, x: np.ndarray) -> np.ndarray:
+    """``C_en`` of the ENU frame at the state's position."""
+    lla = earth.ecef_to_geodetic(x[..., nav.layout.state.r_e])
+    return earth.dcm_ecef_from_enu(lla[..., 0], lla[..., 1])
+
+
+def _turned_by(nav: StrapdownModel, x: np.ndarray, p: np.ndarray, turn_rad: np.ndarray,
+               std_rad: np.ndarray, c_en: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(x, P)`` turned about the local vertical (``c_en``'s up, at the state's position) by
+    ``turn_rad`` (anticlockwise seen from above, rad), the yaw then known to ``std_rad``: attitude
+    and velocity turn together (the velocity was integrated in the wrong heading), the yaw's
+    variance becomes ``std^2`` and its correlations are dropped (in the multiplicative error
+    coordinates, whatever the filter's treatment)."""
     s, mult = nav.layout.state, nav.multiplicative_layout.error
-    lla = earth.ecef_to_geodetic(x[..., s.r_e])
-    up_e = earth.dcm_ecef_from_enu(lla[..., 0], lla[..., 1])[..., :, 2]
+    up_e = c_en[..., :, 2]
     q_turn = quat.exp(np.asarray(turn_rad)[..., None] * up_e)
     p_error = nav.error_covariance(x, p)
     x = x.copy()
