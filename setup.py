@@ -34,6 +34,7 @@ setup(
             "replay = sins_ukf_ros.replay_node:main",
             "process_bag = sins_ukf_ros.process_bag:main",
             "record_sim = sins_ukf_ros.record_sim:main",
+            "sins-ukf-allan = sins_ukf_ros.allan:main",
         ],
     },
 )

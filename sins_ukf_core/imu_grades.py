@@ -25,8 +25,16 @@ from dataclasses import dataclass
 
 from .constants import DEG, STANDARD_GRAVITY_M_S2
 
-_MG = 1e-3 * STANDARD_GRAVITY_M_S2
+MG_M_S2 = 1e-3 * STANDARD_GRAVITY_M_S2
 """One milli-g in m/s^2 (data-sheet convention, standard gravity)."""
+_MG = MG_M_S2
+
+
+def gauss_markov_random_walk(instability: float, correlation_time_s: float) -> float:
+    """The driving white noise of a first-order Gauss-Markov process of steady-state std
+    ``instability`` and correlation time ``correlation_time_s``: ``sigma sqrt(2 / tau)``, in the
+    instability's unit per sqrt(s) (the filter's bias random walk, see the module docstring)."""
+    return instability * math.sqrt(2.0 / correlation_time_s)
 
 
 @dataclass(frozen=True)
@@ -48,7 +56,7 @@ class ImuGrade:
     source: str
 
     def _random_walk(self, instability: float) -> float:
-        return instability * math.sqrt(2.0 / self.bias_correlation_time_s)
+        return gauss_markov_random_walk(instability, self.bias_correlation_time_s)
 
     def estimator_defaults(self) -> dict[str, float]:
         """The estimator parameters this profile sets (their names in ``EstimatorConfig``, SI)."""
