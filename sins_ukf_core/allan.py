@@ -23,11 +23,13 @@ time ``T_c``, Allan variance ``sigma^2 (2 / x) (1 - (3 - 4 e^-x + e^-2x) / (2 x)
 model (:mod:`sins_ukf_core.sim.imu`, :mod:`sins_ukf_core.imu_grades`: the data sheet's in-run
 bias instability as such a process), and what many MEMS parts show in place of a flat floor. A
 flat floor fitted to a hump misses it both ways (on the simulated ADIS16354 the flicker-only fit
-put the accelerometer's floor at a quarter of its sigma, its white noise 4 % low).
+put the accelerometer's floor at a quarter of its sigma, its white noise 4 % low). It enters the
+fit only where the five power laws cannot follow the curve (GAUSS_MARKOV_MISFIT).
 
 The fit: the terms are independent, so the Allan variance is their sum and linear in the squared
 coefficients; for each ``T_c`` of a log grid (TC_PER_DECADE a decade, from the shortest tau to
-a tenth of the longest, so that the hump's peak and its fall are inside the record) the six are
+a tenth of the longest, so that the hump's peak and its fall are inside the record; then refined
+between the best one's neighbours) the six are
 found by non-negative least squares on the relative residual ``(model - measured) / measured``
 (to first order the residual of the log-log curve, so every decade counts alike), each point
 weighted by the inverse of its relative error ``1 / sqrt(2 (T / tau - 1))`` (the usual
@@ -39,8 +41,9 @@ share and comes out high, and the region edges must be chosen by hand. Why not t
 tangents (a line of the term's slope touching the curve, read at one tau): one point carries that
 tau's statistical error, the lowest of them picks a low fluctuation, and the other terms lift the
 curve where the tangent touches. A term's **region** is where it carries at least half the fitted
-variance; a term without one inside the measured taus is **not resolved** by this recording (its
-coefficient is reported but is not evidence: the record is too short or the term too small).
+variance; a term without one inside the measured taus, or that the fit does without at almost no
+cost (RESOLVED_DELTA), is **not resolved** by this recording (its coefficient is reported but is
+not evidence: the record is too short or the term too small).
 
 What the estimator takes (:func:`estimator_fragment`): the per-reading noise std is the white
 noise density times the square root of the sample rate (``accel_noise_std_m_s2``,
@@ -62,7 +65,7 @@ from dataclasses import dataclass, replace
 
 import allantools
 import numpy as np
-from scipy.optimize import nnls
+from scipy.optimize import minimize_scalar, nnls
 
 from .constants import DEG
 from .imu_grades import MG_M_S2 as _MG
@@ -72,6 +75,23 @@ TERMS = ("quantisation", "white", "bias_instability", "rate_random_walk", "rate_
 """The noise terms: the five power laws in the order of their slopes (-1 to +1), then the
 Gauss-Markov bias."""
 TC_PER_DECADE = 20
+RESOLVED_DELTA = 25.0
+"""A term is resolved only if the fit without it is worse by this much in weighted squared residual
+(each point weighted by its own error). Were the points independent, 9 would be a three-sigma
+change for one parameter; at TAUS_PER_DECADE they are not (neighbours share most of their
+averages: about three independent a decade), and on white noise alone (21 axes, 10 min and 1 h at
+50 Hz) terms that are not there took up to 20 (a flicker floor at the last two taus of 10 min,
+quantisation at the first of 1 h). The Gauss-Markov biases of the simulated ADIS16354 over 4 h
+took 88-1900."""
+GAUSS_MARKOV_MISFIT = 2.0
+GAUSS_MARKOV_GAIN = 0.5
+"""The Gauss-Markov term is tried only when the five power laws leave a weighted squared residual
+over GAUSS_MARKOV_MISFIT per point (about 1 where the model holds: each point is weighted by its
+own error), and kept only if it brings that below GAUSS_MARKOV_GAIN of it. Without the test it
+took, unresolved, part of the rate random walk of flicker-and-random-walk data (measured: the rate
+random walk down to 0.78 of the simulated one); with it, it stays out of those (their residual is
+0.9-1.05 per point) and comes in on the simulated ADIS16354 (2.6-4.4 per point over 4 h, halved
+by the term or better)."""
 BIAS_INSTABILITY_FACTOR = math.sqrt(2.0 * math.log(2.0) / math.pi)
 """0.664: flicker noise's flat Allan deviation is this times its bias instability B."""
 MIN_SAMPLES = 64
@@ -97,14 +117,18 @@ def gauss_markov_avar(tau_s: np.ndarray, correlation_time_s: float) -> np.ndarra
     return 2.0 / x * bracket
 
 
-def _columns(tau_s: np.ndarray, correlation_time_s: float) -> np.ndarray:
-    """Each term's Allan variance per unit squared coefficient at ``tau_s``, (len(tau), 6)."""
+def _columns(tau_s: np.ndarray, correlation_time_s: float | None) -> np.ndarray:
+    """Each term's Allan variance per unit squared coefficient at ``tau_s``, (len(tau), 6); the
+    Gauss-Markov column zero when ``correlation_time_s`` is None."""
     tau = np.asarray(tau_s, dtype=float)
+    gauss_markov = (np.zeros_like(tau) if correlation_time_s is None
+                    else gauss_markov_avar(tau, correlation_time_s))
     return np.stack([3.0 / tau**2, 1.0 / tau, np.full_like(tau, BIAS_INSTABILITY_FACTOR**2), tau / 3.0,
-                     tau**2 / 2.0, gauss_markov_avar(tau, correlation_time_s)], axis=-1)
+                     tau**2 / 2.0, gauss_markov], axis=-1)
 
 
-def term_adev(term: str, coefficient: float, correlation_time_s: float, tau_s: np.ndarray) -> np.ndarray:
+def term_adev(term: str, coefficient: float, correlation_time_s: float | None,
+              tau_s: np.ndarray) -> np.ndarray:
     """The Allan deviation of ``term`` alone at ``tau_s``: a power law's straight line on the log-log
     plot (its asymptote), the Gauss-Markov bias's hump."""
     return coefficient * np.sqrt(_columns(tau_s, correlation_time_s)[:, TERMS.index(term)])
@@ -114,14 +138,15 @@ def term_adev(term: str, coefficient: float, correlation_time_s: float, tau_s: n
 class AxisNoise:
     """One axis: ``tau_s`` (s), its Allan deviation ``adev`` (the readings' unit), the relative
     error of each point, the fitted ``coefficients`` (term -> SI value, see the module table; the
-    Gauss-Markov one its steady-state std), the Gauss-Markov ``correlation_time_s`` and each term's
+    Gauss-Markov one its steady-state std), the Gauss-Markov ``correlation_time_s`` (None when the
+    fit has no such term) and each term's
     ``regions`` (term -> (first, last) tau in s where it dominates, or None)."""
 
     tau_s: np.ndarray
     adev: np.ndarray
     relative_error: np.ndarray
     coefficients: dict[str, float]
-    correlation_time_s: float
+    correlation_time_s: float | None
     regions: dict[str, tuple[float, float] | None]
 
     def resolved(self, term: str) -> bool:
@@ -165,40 +190,80 @@ def _taus(samples: int, rate_hz: float) -> np.ndarray:
     return m / rate_hz
 
 
-def _nnls_fit(tau_s: np.ndarray, avar: np.ndarray, weight: np.ndarray,
-              correlation_time_s: float) -> tuple[np.ndarray, float]:
-    """The six squared coefficients for one ``correlation_time_s`` and the weighted residual norm."""
+def _weight(tau_s: np.ndarray, avar: np.ndarray, duration_s: float) -> np.ndarray:
+    """Each point's weight in the fit: the inverse of its Allan variance's relative error (twice the
+    deviation's), over the variance (so the residual is relative)."""
+    return 1.0 / (avar * 2.0 * relative_error(tau_s, duration_s))
+
+
+def _nnls_fit(tau_s: np.ndarray, avar: np.ndarray, weight: np.ndarray, correlation_time_s: float | None,
+              without: str | None = None) -> tuple[np.ndarray, float]:
+    """The six squared coefficients for one ``correlation_time_s`` (None: no Gauss-Markov term),
+    with the term ``without`` left out if given, and the sum of the squared weighted residuals."""
     design = _columns(tau_s, correlation_time_s) * weight[:, None]
-    scale = np.linalg.norm(design, axis=0)  # columns span dozens of decades: solve them at unit size
-    solution, residual = nnls(design / scale, avar * weight)
-    return solution / scale, float(residual)
+    if without is not None:
+        design[:, TERMS.index(without)] = 0.0
+    keep = np.flatnonzero(design.any(axis=0))
+    scale = np.linalg.norm(design[:, keep], axis=0)  # columns span dozens of decades: solve at unit size
+    solution, residual = nnls(design[:, keep] / scale, avar * weight)
+    squared = np.zeros(len(TERMS))
+    squared[keep] = solution / scale
+    return squared, float(residual) ** 2
 
 
-def fit_terms(tau_s: np.ndarray, adev: np.ndarray, duration_s: float) -> tuple[dict[str, float], float]:
-    """The six coefficients (term -> SI) and the Gauss-Markov correlation time (s) of the Allan
-    deviation ``adev`` at ``tau_s`` of a record of ``duration_s`` (the fit of the module docstring).
-    """
+def _gauss_markov_fit(tau: np.ndarray, avar: np.ndarray,
+                      weight: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """The six squared coefficients with the Gauss-Markov term, its correlation time (s) and the
+    squared residual: a log grid of T_c (module docstring), then a bounded search between the best
+    point's neighbours (the grid's step alone is 12 % in T_c)."""
+    low, high = math.log10(tau[0]), math.log10(max(tau[0], 0.1 * tau[-1]))
+    grid = np.linspace(low, high, max(2, int(TC_PER_DECADE * (high - low)) + 1))
+    residuals = [_nnls_fit(tau, avar, weight, 10.0**g)[1] for g in grid]
+    best = int(np.argmin(residuals))
+    bounds = (grid[max(best - 1, 0)], grid[min(best + 1, len(grid) - 1)])
+    found = minimize_scalar(lambda g: _nnls_fit(tau, avar, weight, 10.0**g)[1], bounds=bounds,
+                            method="bounded", options={"xatol": 1e-3})
+    correlation_time_s = 10.0 ** (found.x if found.fun < residuals[best] else grid[best])
+    squared, residual = _nnls_fit(tau, avar, weight, correlation_time_s)
+    return squared, correlation_time_s, residual
+
+
+def fit_terms(tau_s: np.ndarray, adev: np.ndarray,
+              duration_s: float) -> tuple[dict[str, float], float | None]:
+    """The six coefficients (term -> SI) and the Gauss-Markov correlation time (s, None without that
+    term) of the Allan deviation ``adev`` at ``tau_s`` of a record of ``duration_s`` (the fit of the
+    module docstring, the Gauss-Markov term only where GAUSS_MARKOV_MISFIT says)."""
     tau = np.asarray(tau_s, dtype=float)
     avar = np.asarray(adev, dtype=float) ** 2
-    # A variance's relative error is twice the deviation's.
-    weight = 1.0 / (avar * 2.0 * relative_error(tau, duration_s))
-    low, high = math.log10(tau[0]), math.log10(max(tau[0], 0.1 * tau[-1]))
-    grid = np.logspace(low, high, max(1, int(TC_PER_DECADE * (high - low)) + 1))
-    fits = [(*_nnls_fit(tau, avar, weight, tc), tc) for tc in grid]
-    squared, _, correlation_time_s = min(fits, key=lambda fit: fit[1])
-    coefficients = {term: float(math.sqrt(c)) for term, c in zip(TERMS, squared, strict=True)}
-    return coefficients, float(correlation_time_s)
+    weight = _weight(tau, avar, duration_s)
+    squared, residual = _nnls_fit(tau, avar, weight, None)
+    correlation_time_s = None
+    if residual > GAUSS_MARKOV_MISFIT * len(tau):
+        with_gm, tc, residual_gm = _gauss_markov_fit(tau, avar, weight)
+        if residual_gm < GAUSS_MARKOV_GAIN * residual:
+            squared, correlation_time_s = with_gm, float(tc)
+    return {term: float(math.sqrt(c)) for term, c in zip(TERMS, squared, strict=True)}, correlation_time_s
 
 
-def dominant_regions(tau_s: np.ndarray, coefficients: dict[str, float],
-                     correlation_time_s: float) -> dict[str, tuple[float, float] | None]:
+def dominant_regions(tau_s: np.ndarray, adev: np.ndarray, duration_s: float,
+                     coefficients: dict[str, float],
+                     correlation_time_s: float | None) -> dict[str, tuple[float, float] | None]:
     """Per term, the first and last of ``tau_s`` where it carries at least half the fitted Allan
-    variance; None where it never does."""
+    variance; None where it never does, or where leaving it out of the fit raises the weighted
+    squared residual by less than RESOLVED_DELTA (the measurement cannot tell it is there)."""
+    avar = np.asarray(adev, dtype=float) ** 2
+    weight = _weight(tau_s, avar, duration_s)
+    squared = np.array([coefficients[t] ** 2 for t in TERMS])
+    residual = float(np.sum(((_columns(tau_s, correlation_time_s) @ squared - avar) * weight) ** 2))
     parts = _columns(tau_s, correlation_time_s) * np.array([coefficients[t] ** 2 for t in TERMS])
     total = parts.sum(axis=1)
     regions: dict[str, tuple[float, float] | None] = {}
     for j, term in enumerate(TERMS):
         where = np.flatnonzero(parts[:, j] >= 0.5 * total)
+        if where.size and term != "gauss_markov":  # that one has passed GAUSS_MARKOV_GAIN already
+            _, without = _nnls_fit(tau_s, avar, weight, correlation_time_s, without=term)
+            if without - residual < RESOLVED_DELTA:
+                where = where[:0]
         regions[term] = (float(tau_s[where[0]]), float(tau_s[where[-1]])) if where.size else None
     return regions
 
@@ -215,7 +280,7 @@ def analyse_axis(y: np.ndarray, rate_hz: float) -> AxisNoise:
         raise ValueError("the readings do not vary: no Allan deviation (a constant or saturated axis?)")
     coefficients, correlation_time_s = fit_terms(tau, adev, duration_s)
     return AxisNoise(tau, adev, relative_error(tau, duration_s), coefficients, correlation_time_s,
-                     dominant_regions(tau, coefficients, correlation_time_s))
+                     dominant_regions(tau, adev, duration_s, coefficients, correlation_time_s))
 
 
 def analyse_triad(y: np.ndarray, rate_hz: float) -> TriadNoise:
@@ -250,12 +315,15 @@ def bias_random_walk(triad: TriadNoise, correlation_time_s: float) -> float | No
     walks = []
     for axis in triad.axes:
         c = axis.coefficients
-        parts = [(c["rate_random_walk"], "rate_random_walk"),
-                 (gauss_markov_random_walk(c["gauss_markov"], axis.correlation_time_s), "gauss_markov"),
-                 (gauss_markov_random_walk(c["bias_instability"], correlation_time_s), "bias_instability")]
-        resolved = [value for value, term in parts if axis.resolved(term)]
-        if resolved:
-            walks.append(math.sqrt(sum(value**2 for value in resolved)))
+        parts = []
+        if axis.resolved("rate_random_walk"):
+            parts.append(c["rate_random_walk"])
+        if axis.resolved("gauss_markov"):
+            parts.append(gauss_markov_random_walk(c["gauss_markov"], axis.correlation_time_s))
+        if axis.resolved("bias_instability"):
+            parts.append(gauss_markov_random_walk(c["bias_instability"], correlation_time_s))
+        if parts:
+            walks.append(math.sqrt(sum(value**2 for value in parts)))
     return max(walks) if walks else None
 
 

@@ -116,7 +116,7 @@ def summary(triads: dict[str, allan.TriadNoise], sampling: allan.Sampling) -> st
                 value, unit = allan.navigation_units(term, axis.coefficients[term], gyro)
                 region = axis.regions[term]
                 where = f"tau {region[0]:.3g}-{region[1]:.3g} s" if region else "not resolved"
-                if term == "gauss_markov":
+                if term == "gauss_markov" and axis.correlation_time_s is not None:
                     where = f"T_c {axis.correlation_time_s:.3g} s, {where}"
                 parts.append(f"{_NAMES[term][0 if gyro else 1]} {value:.4g} {unit} ({where})")
             lines.append(f"{name} {axis_name}: " + "; ".join(parts))
