@@ -83,15 +83,19 @@ averages: about three independent a decade), and on white noise alone (21 axes, 
 50 Hz) terms that are not there took up to 20 (a flicker floor at the last two taus of 10 min,
 quantisation at the first of 1 h). The Gauss-Markov biases of the simulated ADIS16354 over 4 h
 took 88-1900."""
-GAUSS_MARKOV_MISFIT = 2.0
-GAUSS_MARKOV_GAIN = 0.5
+PRECISE_ERROR = 0.1
+GAUSS_MARKOV_MISFIT = 2.5
+GAUSS_MARKOV_GAIN = 0.25
 """The Gauss-Markov term is tried only when the five power laws leave a weighted squared residual
-over GAUSS_MARKOV_MISFIT per point (about 1 where the model holds: each point is weighted by its
-own error), and kept only if it brings that below GAUSS_MARKOV_GAIN of it. Without the test it
-took, unresolved, part of the rate random walk of flicker-and-random-walk data (measured: the rate
-random walk down to 0.78 of the simulated one); with it, it stays out of those (their residual is
-0.9-1.05 per point) and comes in on the simulated ADIS16354 (2.6-4.4 per point over 4 h, halved
-by the term or better)."""
+over GAUSS_MARKOV_MISFIT per point on the precise points (relative error at most PRECISE_ERROR:
+about 1 per point where the model holds, each point weighted by its own error), and kept only if it
+brings that below GAUSS_MARKOV_GAIN of it. The longer taus are left out of the test: their few,
+correlated averages wander, and a Gauss-Markov hump fitted to the wander took (judged on all
+points) up to a third of the rate random walk of white + flicker + random-walk records. Measured
+(the probes of test/test_allan.py): such records left 0.06-1.73 per precise point (54 axes, 11 h
+and 12 days), white noise alone 0.16-1.31 (18 axes, 1 h); the simulated ADIS16354 over 4 h left
+1.65-5.0 on the gyro (7 of 9 axes kept the term, the other two were fitted as floor and random
+walk) and 43-56 on the accelerometer, cut to 0.16 of that or less by the term."""
 BIAS_INSTABILITY_FACTOR = math.sqrt(2.0 * math.log(2.0) / math.pi)
 """0.664: flicker noise's flat Allan deviation is this times its bias instability B."""
 MIN_SAMPLES = 64
@@ -236,11 +240,17 @@ def fit_terms(tau_s: np.ndarray, adev: np.ndarray,
     tau = np.asarray(tau_s, dtype=float)
     avar = np.asarray(adev, dtype=float) ** 2
     weight = _weight(tau, avar, duration_s)
-    squared, residual = _nnls_fit(tau, avar, weight, None)
+    precise = relative_error(tau, duration_s) <= PRECISE_ERROR
+
+    def misfit(squared: np.ndarray, tc: float | None) -> float:
+        return float(np.sum(((_columns(tau, tc) @ squared - avar) * weight)[precise] ** 2))
+
+    squared, _ = _nnls_fit(tau, avar, weight, None)
     correlation_time_s = None
-    if residual > GAUSS_MARKOV_MISFIT * len(tau):
-        with_gm, tc, residual_gm = _gauss_markov_fit(tau, avar, weight)
-        if residual_gm < GAUSS_MARKOV_GAIN * residual:
+    power_laws = misfit(squared, None)
+    if precise.any() and power_laws > GAUSS_MARKOV_MISFIT * np.count_nonzero(precise):
+        with_gm, tc, _ = _gauss_markov_fit(tau, avar, weight)
+        if misfit(with_gm, tc) < GAUSS_MARKOV_GAIN * power_laws:
             squared, correlation_time_s = with_gm, float(tc)
     return {term: float(math.sqrt(c)) for term, c in zip(TERMS, squared, strict=True)}, correlation_time_s
 

@@ -2,7 +2,8 @@
 
 ::
 
-    python -m sins_ukf_ros.allan_sim OUTPUT.csv [--hours H] [--rate HZ] [--seed N] [--mode ideal|real]
+    python -m sins_ukf_ros.allan_sim --output OUTPUT.csv [--hours H] [--rate HZ] [--seed N]
+                                     [--mode ideal|real]
 
 :class:`sins_ukf_core.sim.imu.SimulatedImu` (the default profile, the ADIS16354's figures) on a
 stationary trajectory, on the direct path at ``--rate`` (default 10 Hz: the white noise is a
@@ -24,7 +25,7 @@ from sins_ukf_ros.allan_io import Recording, write_csv
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="allan_sim", description=__doc__.splitlines()[0])
-    parser.add_argument("output", help="CSV file to write")
+    parser.add_argument("--output", required=True, help="CSV file to write")
     parser.add_argument("--hours", type=float, default=4.0, help="record length, h (default 4)")
     parser.add_argument("--rate", type=float, default=10.0, help="output rate, Hz (default 10)")
     parser.add_argument("--seed", type=int, default=1, help="random seed (default 1)")

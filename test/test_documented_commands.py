@@ -181,6 +181,9 @@ PRODUCED_BY = {
     "foot.csv": ".venv/bin/python -m sins_ukf_ros.process_bag ../shared/data/pyshoe/2017-11-22-11-22-03 "
                 "--params params/foot_pyshoe.yaml --output foot_out --truth-topic /ground_truth/odometry "
                 "--truth-local-frame vicon --csv foot.csv",
+    # docs/allan.md: 4 h of the simulated ADIS16354 at rest (about 3 s), which sins-ukf-allan reads
+    "still_adis16354.csv": ".venv/bin/python -m sins_ukf_ros.allan_sim --output still_adis16354.csv "
+                           "--hours 4 --rate 10",
 }
 # The docs' corrupt input: the Jackal bag cut off after its first 4 KiB, so the header record is
 # there and the index it points to is not (a download that broke off), which gives the message
