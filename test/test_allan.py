@@ -3,8 +3,8 @@ estimator fragment it writes, and the command on a bag and on a CSV file.
 
 Two known IMUs: the project's simulator (:class:`SimulatedImu`, the ADIS16354 profile: white noise
 plus quantisation, a first-order Gauss-Markov in-run bias of the profile's sigma and correlation
-time) and, for the terms that simulator has not (a flicker floor, a rate random walk), a test-side
-generator of white + flicker + random-walk rate noise with the ADIS16354 gyro's density and bias
+time) and, for the terms that simulator has not (a flicker floor, a rate random walk),
+:func:`sins_ukf_core.sim.power_law.power_law_rate_noise` with the ADIS16354 gyro's density and bias
 instability. The records are long (100 h, 12 days) at reduced rates so that the terms are known
 to a few percent (the Allan deviation's relative error at tau is about 1 / sqrt(2 (T / tau - 1))).
 """
@@ -26,6 +26,7 @@ from sins_ukf_core.imu_grades import ADIS16354
 from sins_ukf_core.parameters import load_parameter_mapping
 from sins_ukf_core.sim.imu import SimulatedImu
 from sins_ukf_core.sim.imu_profile import ImuProfile
+from sins_ukf_core.sim.power_law import power_law_rate_noise
 from sins_ukf_core.sim.trajectory import stationary
 from sins_ukf_ros import allan as allan_cli
 from sins_ukf_ros.allan_io import CSV_COLUMNS, Recording, write_csv
@@ -66,17 +67,6 @@ def test_the_simulated_adis16354s_white_noise_and_gauss_markov_bias_are_recovere
             assert not axis.resolved("bias_instability")
 
 
-def _flicker(rng: np.random.Generator, n: int, rate_hz: float, instability: float) -> np.ndarray:
-    """Flicker rate noise of bias instability B: two-sided PSD B^2 / (2 pi f) (IEEE 952), shaped in
-    the frequency domain (numpy's unnormalised FFT: E|X_k|^2 = n fs S(f_k))."""
-    f = np.fft.rfftfreq(n, 1.0 / rate_hz)
-    psd = np.zeros_like(f)
-    psd[1:] = instability**2 / (2.0 * np.pi * f[1:])
-    unit = rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)
-    spectrum = np.sqrt(n * rate_hz * psd / 2.0) * unit
-    return np.fft.irfft(spectrum, n)
-
-
 def test_white_noise_flicker_floor_and_rate_random_walk_are_recovered():
     rate_hz, duration_s = 0.5, 1.0e6
     n = int(rate_hz * duration_s)
@@ -85,8 +75,7 @@ def test_white_noise_flicker_floor_and_rate_random_walk_are_recovered():
     # The random walk meets the 0.664 B floor at 200 s: the floor spans 25-200 s, the walk beyond.
     walk = allan.BIAS_INSTABILITY_FACTOR * floor * math.sqrt(3.0 / 200.0)
     rng = np.random.default_rng(7)
-    y = np.stack([white * math.sqrt(rate_hz) * rng.standard_normal(n) + _flicker(rng, n, rate_hz, floor)
-                  + np.cumsum(walk / math.sqrt(rate_hz) * rng.standard_normal(n)) for _ in range(3)], axis=1)
+    y = np.stack([power_law_rate_noise(rng, n, rate_hz, white, floor, walk) for _ in range(3)], axis=1)
     triad = allan.analyse_triad(y, rate_hz)
     for axis_name, axis in zip("xyz", triad.axes, strict=True):
         for term, expected in (("white", white), ("bias_instability", floor), ("rate_random_walk", walk)):

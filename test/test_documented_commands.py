@@ -143,6 +143,10 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     ".venv/bin/python bench/faults.py": HELP,
     # the filter's faults table, 18 scenarios of 90 s beside their clean runs (20 s) -> 40 s runs
     ".venv/bin/python bench/faults.py --table": {"--duration": "40"},
+    # docs/allan.md's record lengths, 4 seeds of records up to 300 h (about a minute) -> 1 seed up
+    # to 5 h
+    ".venv/bin/python bench/allan_record_length.py --seeds 4 --max-hours 300":
+        {"--seeds": "1", "--max-hours": "5"},
 }
 
 # Documented commands that need a real ROS 2 install (a workspace, ros2, colcon's setup.bash).
