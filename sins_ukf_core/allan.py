@@ -27,20 +27,21 @@ put the accelerometer's floor at a quarter of its sigma, its white noise 4 % low
 fit only where the five power laws cannot follow the curve (GAUSS_MARKOV_MISFIT).
 
 The fit: the terms are independent, so the Allan variance is their sum and linear in the squared
-coefficients; for each ``T_c`` of a log grid (TC_PER_DECADE a decade, from the shortest tau to
-a tenth of the longest, so that the hump's peak and its fall are inside the record; then refined
-between the best one's neighbours) the six are
-found by non-negative least squares on the relative residual ``(model - measured) / measured``
-(to first order the residual of the log-log curve, so every decade counts alike), each point
-weighted by the inverse of its relative error ``1 / sqrt(2 (T / tau - 1))`` (the usual
-equivalent-degrees-of-freedom approximation; the correlation between overlapping estimates is
-ignored), and the ``T_c`` of the least residual is kept. This is least squares on the log-log
-curve with each term held to its slope, all regions at once. Why not a straight line per region:
-the regions overlap, so a line fitted where white noise meets the floor takes the neighbour's
-share and comes out high, and the region edges must be chosen by hand. Why not the IEEE-952
-tangents (a line of the term's slope touching the curve, read at one tau): one point carries that
-tau's statistical error, the lowest of them picks a low fluctuation, and the other terms lift the
-curve where the tangent touches. A term's **region** is where it carries at least half the fitted
+coefficients. The five power laws are found by non-negative least squares on the relative residual
+``(model - measured) / measured`` (to first order the residual of the log-log curve, so every
+decade counts alike), each point weighted by the inverse of its relative error
+``1 / sqrt(2 (T / tau - 1))`` (the usual equivalent-degrees-of-freedom approximation; the
+correlation between overlapping estimates is ignored). Where they leave the curve unexplained
+(GAUSS_MARKOV_MISFIT), the six are fitted the same way for each ``T_c`` of a log grid
+(TC_PER_DECADE a decade, from the shortest tau to a tenth of the longest, so that the hump's peak
+and its fall are inside the record; then refined between the best one's neighbours), and the
+``T_c`` of the least residual is kept. This is least squares on the log-log curve with each term
+held to its slope, all regions at once. Why not a straight line per region: the regions overlap,
+so a line fitted where white noise meets the floor takes the neighbour's share and comes out high,
+and the region edges must be chosen by hand. Why not the IEEE-952 tangents (a line of the term's
+slope touching the curve, read at one tau): one point carries that tau's statistical error, the
+lowest of them picks a low fluctuation, and the other terms lift the curve where the tangent
+touches. A term's **region** is where it carries at least half the fitted
 variance; a term without one inside the measured taus, or that the fit does without at almost no
 cost (RESOLVED_DELTA), is **not resolved** by this recording (its coefficient is reported but is
 not evidence: the record is too short or the term too small).
@@ -92,7 +93,8 @@ about 1 per point where the model holds, each point weighted by its own error), 
 brings that below GAUSS_MARKOV_GAIN of it. The longer taus are left out of the test: their few,
 correlated averages wander, and a Gauss-Markov hump fitted to the wander took (judged on all
 points) up to a third of the rate random walk of white + flicker + random-walk records. Measured
-(the probes of test/test_allan.py): such records left 0.06-1.73 per precise point (54 axes, 11 h
+(probes made while choosing these; bench/allan_record_length.py gives the resulting spread): such
+records left 0.06-1.73 per precise point (54 axes, 11 h
 and 12 days), white noise alone 0.16-1.31 (18 axes, 1 h); the simulated ADIS16354 over 4 h left
 1.65-5.0 on the gyro (7 of 9 axes kept the term, the other two were fitted as floor and random
 walk) and 43-56 on the accelerometer, cut to 0.16 of that or less by the term."""
