@@ -341,13 +341,16 @@ def bias_random_walk(triad: TriadNoise, correlation_time_s: float) -> float | No
 
 def estimator_fragment(gyro: TriadNoise, accel: TriadNoise, correlation_time_s: float) -> dict[str, float]:
     """The estimator parameters (``EstimatorConfig`` names, SI) the recording gives: the reading
-    noises at the recording's rate and the bias random walks (left out where not resolved)."""
+    noises at the recording's rate and the bias random walks, each left out where no axis resolves
+    its terms (a reading noise of 0 is no figure: on readings filtered inside the sensor, or an IMU
+    that moved, the white noise may not show at all)."""
     fragment = {}
     keys = ((accel, "accel_noise_std_m_s2", "accel_bias_random_walk_m_s2_per_sqrt_s"),
             (gyro, "gyro_noise_std_rad_s", "gyro_bias_random_walk_rad_s_per_sqrt_s"))
     for triad, noise_key, walk_key in keys:
-        white = triad.largest("white", resolved_only=False)
-        fragment[noise_key] = white * math.sqrt(triad.rate_hz)
+        white = triad.largest("white")
+        if white is not None:
+            fragment[noise_key] = white * math.sqrt(triad.rate_hz)
         walk = bias_random_walk(triad, correlation_time_s)
         if walk is not None:
             fragment[walk_key] = walk
@@ -362,16 +365,19 @@ def _instability(triad: TriadNoise) -> float | None:
 
 
 def profile_entry(gyro: TriadNoise, accel: TriadNoise, base: ImuGrade, source: str) -> ImuGrade:
-    """An :class:`ImuGrade` with the recording's rate, noise densities, bias instabilities
-    (:func:`_instability`, ``base``'s where not resolved) and correlation time (the gyro's
+    """An :class:`ImuGrade` with the recording's rate, noise densities and bias instabilities
+    (:func:`_instability`; each ``base``'s where no axis resolves it) and correlation time (the gyro's
     Gauss-Markov one, else the accelerometer's, else ``base``'s: a profile has one for both), and
     ``base``'s turn-on biases and scale factors (a still recording cannot give those)."""
     gyro_b, accel_b = _instability(gyro), _instability(accel)
+    gyro_n, accel_n = gyro.largest("white"), accel.largest("white")
     timed = gyro.largest_axis("gauss_markov") or accel.largest_axis("gauss_markov")
     return replace(
         base, output_rate_hz=gyro.rate_hz,
-        gyro_noise_density_dps_per_rt_hz=gyro.largest("white", resolved_only=False) / DEG,
-        accel_noise_density_mg_per_rt_hz=accel.largest("white", resolved_only=False) / _MG,
+        gyro_noise_density_dps_per_rt_hz=(base.gyro_noise_density_dps_per_rt_hz if gyro_n is None
+                                          else gyro_n / DEG),
+        accel_noise_density_mg_per_rt_hz=(base.accel_noise_density_mg_per_rt_hz if accel_n is None
+                                          else accel_n / _MG),
         gyro_bias_instability_dps=base.gyro_bias_instability_dps if gyro_b is None else gyro_b / DEG,
         accel_bias_instability_mg=base.accel_bias_instability_mg if accel_b is None else accel_b / _MG,
         bias_correlation_time_s=base.bias_correlation_time_s if timed is None else timed.correlation_time_s,

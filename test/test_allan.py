@@ -119,6 +119,23 @@ def test_a_short_record_resolves_no_random_walk_and_the_fragment_leaves_it_out()
     _close(fragment["gyro_noise_std_rad_s"], data.gyro_noise_std_rad_s, "gyro noise")
 
 
+def test_a_rate_random_walk_alone_gives_its_walk_and_no_reading_noise():
+    # No white noise to resolve (the curve rises from the first tau): the fragment must not claim
+    # a reading noise of 0, which the estimator would refuse; the walk is the random walk itself.
+    rate_hz, n, walk = 10.0, 36_000, 1e-4
+    rng = np.random.default_rng(4)
+    y = np.stack([power_law_rate_noise(rng, n, rate_hz, 0.0, 0.0, walk) for _ in range(3)], axis=1)
+    triad = allan.analyse_triad(y, rate_hz)
+    assert all(axis.resolved("rate_random_walk") and not axis.resolved("white") for axis in triad.axes)
+    fragment = allan.estimator_fragment(triad, triad, 100.0)
+    assert set(fragment) == {"gyro_bias_random_walk_rad_s_per_sqrt_s",
+                             "accel_bias_random_walk_m_s2_per_sqrt_s"}
+    _close(fragment["gyro_bias_random_walk_rad_s_per_sqrt_s"], walk, "random walk")
+    EstimatorConfig.from_dict(fragment)
+    entry = allan.profile_entry(triad, triad, ADIS16354, "test")
+    assert entry.gyro_noise_density_dps_per_rt_hz == ADIS16354.gyro_noise_density_dps_per_rt_hz
+
+
 def test_relative_error_and_sampling_checks():
     assert allan.relative_error(np.array([1.0]), 51.0)[0] == pytest.approx(0.1)
     t = np.arange(1000) * 0.01
