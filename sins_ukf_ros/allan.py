@@ -28,7 +28,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from sins_ukf_core import allan
+from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_core.imu_grades import IMU_GRADES
+from sins_ukf_core.parameters import ConfigError
 from sins_ukf_ros import allan_outputs
 from sins_ukf_ros.allan_io import Recording, RecordingError, read_bag, read_csv
 from sins_ukf_ros.bags.cli import OneLineParser, reporting_failure
@@ -74,6 +76,11 @@ def run(args: object) -> str:
         raise ValueError(f"--correlation-time: {correlation_time_s!r} must be positive")
     source = Path(args.input).name
     fragment = allan.estimator_fragment(triads["gyro"], triads["accel"], correlation_time_s)
+    try:  # a file the estimator refuses is no output (a moving IMU gives figures out of its ranges)
+        EstimatorConfig.from_dict(fragment)
+    except ConfigError as error:
+        raise ConfigError(f"the figures are outside what the estimator takes, was the IMU still? "
+                          f"({error})") from None
     grade = allan.profile_entry(triads["gyro"], triads["accel"], base,
                                 f"sins-ukf-allan on {source}; base profile {args.base_profile}")
     out = Path(args.out)
@@ -87,7 +94,7 @@ def run(args: object) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    with reporting_failure(PROG, (BagError, RecordingError, ValueError)) as failure:
+    with reporting_failure(PROG, (BagError, RecordingError, ValueError, ConfigError)) as failure:
         text = run(args)
         if not args.quiet:
             print(text)

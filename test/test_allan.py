@@ -199,6 +199,19 @@ def test_the_command_on_a_csv_file_and_its_errors(tmp_path, capsys):
     assert not (tmp_path / "y").exists()
 
 
+def test_figures_the_estimator_refuses_are_an_error_not_a_file(tmp_path, capsys):
+    # A "still" recording of an IMU shaken by 20 m/s^2 steps each second: its bias random walk is
+    # beyond the estimator's range (10 m/s^2/sqrt(s)).
+    rec = _still_recording(300.0, 20.0)
+    steps = 20.0 * np.repeat(np.random.default_rng(1).integers(-1, 2, (300, 3)), 20, axis=0)
+    csv = tmp_path / "shaken.csv"
+    write_csv(csv, Recording(rec.t_s, rec.accel_b + np.vstack([steps, steps[:1]]), rec.gyro_b))
+    assert allan_cli.main([str(csv), "--out", str(tmp_path / "out")]) == 1
+    stderr = capsys.readouterr().err
+    assert "was the IMU still?" in stderr and "accel_bias_random_walk_m_s2_per_sqrt_s" in stderr, stderr
+    assert not (tmp_path / "out").exists()
+
+
 def test_the_module_runs_as_a_script():
     done = subprocess.run([sys.executable, "-m", "sins_ukf_ros.allan", "--help"], capture_output=True,
                           text=True, timeout=60)
