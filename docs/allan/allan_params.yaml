@@ -2,8 +2,9 @@
 # Reading noises: the white-noise density of the largest axis x sqrt(the recording's rate), so for
 # an IMU read at that rate. Bias random walks: sqrt(K^2 + 2 sigma^2 / T_c + 2 B^2 / tau_c) of the
 # terms an axis resolves (rate random walk K, Gauss-Markov sigma with its T_c, flicker floor B
-# with tau_c = 100 s), the largest axis'; absent when none is resolved (the recording is too
-# short): the imu_profile's value then stays. Use as a second --params-file after the robot's own,
+# with tau_c = 100 s), the largest axis'. A key is absent when no axis resolves its terms (too
+# short a recording; for the reading noise, readings filtered inside the sensor or an IMU that
+# moved): the imu_profile's value then stays. Use as a second --params-file after the robot's own,
 # or copy the keys into it.
 /**:
   ros__parameters:
