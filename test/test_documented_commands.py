@@ -145,6 +145,8 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     ".venv/bin/python bench/faults.py --table": {"--duration": "40"},
 }
 
+# Where setup.py's data_files put params/*.yaml in an install prefix.
+INSTALLED_PARAMS = f"install/{PACKAGE}/share/{PACKAGE}/params/"
 # Documented commands that need a real ROS 2 install (a workspace, ros2, colcon's setup.bash).
 NEEDS_ROS_INSTALL = (
     "cd ~/ros2_ws/src && git clone <this repository> sins_ukf && cd ~/ros2_ws",
@@ -156,6 +158,19 @@ NEEDS_ROS_INSTALL = (
     "ros2 run sins_ukf_ros estimator --ros-args --params-file params/estimator.yaml",
     "ros2 run sins_ukf_ros replay --ros-args -p bag:=sample_bag -p rate_factor:=4.0 "
     "-p wait_for_subscribers:=1",
+    # docs/ros.md's: each run as written by test_ros2_cli.py, with the vendored Jazzy command line
+    f"cp {INSTALLED_PARAMS}estimator.yaml my_robot.yaml",
+    "ros2 launch sins_ukf_ros estimator.launch.py params_file:=my_robot.yaml imu_topic:=/imu/data_raw "
+    "fix_topic:=/gps/fix",
+    "ros2 launch sins_ukf_ros estimator.launch.py params_file:=my_robot.yaml namespace:=robot1 "
+    "imu_topic:=imu_raw fix_topic:=/gnss/fix use_sim_time:=true log_level:=warn",
+    "ros2 launch sins_ukf_ros replay_demo.launch.py",
+    "ros2 pkg executables sins_ukf_ros",
+    "ros2 topic echo --once /odometry/filtered",
+    "ros2 topic hz /odometry/filtered",
+    "ros2 param get /estimator states",
+    "ros2 param set /estimator publish_divider 8",
+    "ros2 param dump /estimator",
 )
 # Documented commands that read ../shared/data without naming it (a script that finds it beside the
 # repository).
@@ -163,8 +178,6 @@ READS_SHARED_DATA = (".venv/bin/python bench/formulations_real_data.py",
                      ".venv/bin/python bench/gnss_correlation.py",
                      ".venv/bin/python bench/truth_coverage.py",
                      ".venv/bin/python bench/truth_coverage.py --config 78825ca")
-# Where setup.py's data_files put params/*.yaml in an install prefix.
-INSTALLED_PARAMS = f"install/{PACKAGE}/share/{PACKAGE}/params/"
 
 # Documented commands that do not work as written, until the docs are fixed (strict: a fixed one
 # fails here as XPASS, so that its entry goes).
@@ -470,6 +483,13 @@ def _check_without_ros(argv: list[str]) -> None:
             for option, value in itertools.pairwise(arguments):
                 if option == "--params-file":
                     assert _params_source(value).is_file(), f"{value}: no such file under params/"
+        case ["ros2", "launch", package, launch_file, *_]:
+            assert package == PACKAGE and (ROOT / "launch" / launch_file).is_file(), launch_file
+            assert '"launch/*.launch.py"' in (ROOT / "setup.py").read_text(encoding="utf-8")
+        case ["ros2", "pkg" | "topic" | "param", *_]:
+            pass  # run by test_ros2_cli.py against a running estimator
+        case ["cp", source, _]:
+            assert _params_source(source).is_file(), f"{source}: no such file under params/"
         case ["colcon", "build", *arguments]:
             assert arguments[arguments.index("--packages-select") + 1] == PACKAGE
             assert f"<name>{PACKAGE}</name>" in (ROOT / "package.xml").read_text(encoding="utf-8")

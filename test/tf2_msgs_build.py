@@ -30,7 +30,7 @@ import subprocess
 import sys
 import sysconfig
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -55,23 +55,24 @@ PACKAGE_XML = """<?xml version="1.0"?>
 """
 
 CMAKELISTS = """cmake_minimum_required(VERSION 3.8)
-project(tf2_msgs)
+project({name})
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
-find_package(geometry_msgs REQUIRED)
+{find_dependencies}
 # The wheels' exported Python targets carry the include directories of the machine that built
 # them (/opt/python/...), which CMake refuses as missing; rosidl_generator_py adds this machine's
 # Python and NumPy headers itself.
 get_directory_property(imported IMPORTED_TARGETS)
-foreach(target ${imported})
+foreach(target ${{imported}})
   if(target MATCHES "__rosidl_generator_py$")
-    set_target_properties(${target} PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "")
+    set_target_properties(${{target}} PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "")
   endif()
 endforeach()
-rosidl_generate_interfaces(${PROJECT_NAME} "msg/TFMessage.msg" DEPENDENCIES geometry_msgs)
+rosidl_generate_interfaces(${{PROJECT_NAME}} {files} DEPENDENCIES {dependencies})
 ament_export_dependencies(rosidl_default_runtime)
 ament_package()
 """
+"""The CMakeLists.txt of an interface package built here (:func:`colcon_build_interfaces`)."""
 
 CMAKE_ARGS = (
     "-DBUILD_TESTING=OFF",
@@ -94,44 +95,65 @@ def missing_toolchain() -> str | None:
     return None
 
 
-def cache_key() -> str:
-    """The hash that names a build: this recipe, the ROS distributions' versions, the Python ABI."""
+def cache_key(*sources: str) -> str:
+    """The hash that names a build: this recipe (and the texts of ``sources``: another build's
+    recipe and inputs), the ROS distributions' versions, the Python ABI."""
     ros = sorted(f"{d.metadata['Name']}=={d.version}" for d in importlib.metadata.distributions()
                  if d.metadata["Name"].lower().startswith("ros-"))
-    text = "\n".join([Path(__file__).read_text(encoding="utf-8"), *ros, sys.version,
+    text = "\n".join([Path(__file__).read_text(encoding="utf-8"), *sources, *ros, sys.version,
                       str(sysconfig.get_config_var("EXT_SUFFIX"))])
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def build(cache_root: Path) -> Path:
-    """The install prefix of tf2_msgs under ``cache_root``, built first if it is not there (the
-    other keys' builds are removed then)."""
-    prefix = cache_root / cache_key()
+    """The install prefix of tf2_msgs under ``cache_root``, built first if it is not there."""
+    return cached_prefix(cache_root, cache_key(), lambda work: colcon_build_interfaces(
+        work, "tf2_msgs", PACKAGE_XML, {"msg/TFMessage.msg": MESSAGE}, ("geometry_msgs",)))
+
+
+def cached_prefix(cache_root: Path, key: str, make: Callable[[Path], Path]) -> Path:
+    """``cache_root/key``, made first by ``make(work)`` if it is not there: ``make`` gets a new
+    directory under ``cache_root`` and returns the finished prefix inside it, which is renamed into
+    place (so an interrupted or concurrent build never leaves a half-built entry); the other keys'
+    entries are removed then."""
+    prefix = cache_root / key
     if prefix.is_dir():
         return prefix
     work = Path(tempfile.mkdtemp(prefix="building-", dir=cache_root))
     try:
-        source = work / "src" / "tf2_msgs"
-        (source / "msg").mkdir(parents=True)
-        (source / "msg" / "TFMessage.msg").write_text(MESSAGE, encoding="utf-8")
-        (source / "package.xml").write_text(PACKAGE_XML, encoding="utf-8")
-        (source / "CMakeLists.txt").write_text(CMAKELISTS, encoding="utf-8")
-        result = subprocess.run(_colcon_command(work), cwd=work, env=_build_environment(),
-                                capture_output=True, text=True, timeout=BUILD_TIMEOUT_S, check=False)
-        if result.returncode != 0:
-            raise RuntimeError(f"colcon build of tf2_msgs failed (exit {result.returncode}):\n"
-                               f"{result.stdout[-4000:]}\n{result.stderr[-4000:]}")
+        made = make(work)
         for stale in cache_root.iterdir():
             if stale.name != prefix.name and not stale.name.startswith("building-"):
                 shutil.rmtree(stale, ignore_errors=True)
         try:
-            (work / "install").rename(prefix)
+            made.rename(prefix)
         except OSError:
             if not prefix.is_dir():  # not a concurrent build that finished first
                 raise
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return prefix
+
+
+def colcon_build_interfaces(work: Path, name: str, package_xml: str, definitions: dict[str, str],
+                            dependencies: tuple[str, ...]) -> Path:
+    """``colcon build`` in ``work`` of the interface package ``name`` (its package.xml, and each
+    definition file's text by its path in the package: ``msg/X.msg``, ``srv/Y.srv``) against the
+    ROS wheels' ``dependencies``; returns the merged install prefix."""
+    source = work / "src" / name
+    for path, text in definitions.items():
+        (source / path).parent.mkdir(parents=True, exist_ok=True)
+        (source / path).write_text(text, encoding="utf-8")
+    (source / "package.xml").write_text(package_xml, encoding="utf-8")
+    (source / "CMakeLists.txt").write_text(CMAKELISTS.format(
+        name=name, files=" ".join(f'"{path}"' for path in definitions), dependencies=" ".join(dependencies),
+        find_dependencies="\n".join(f"find_package({d} REQUIRED)" for d in dependencies)), encoding="utf-8")
+    result = subprocess.run(_colcon_command(work), cwd=work, env=_build_environment(),
+                            capture_output=True, text=True, timeout=BUILD_TIMEOUT_S, check=False)
+    if result.returncode != 0:
+        raise RuntimeError(f"colcon build of {name} failed (exit {result.returncode}):\n"
+                           f"{result.stdout[-4000:]}\n{result.stderr[-4000:]}")
+    return work / "install"
 
 
 def _colcon_command(work: Path) -> list[str]:

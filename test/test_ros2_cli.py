@@ -1,0 +1,340 @@
+"""The package through the real ROS 2 command line, the user's commands as docs/ros.md gives them:
+``ros2 run``, ``ros2 launch`` of the installed launch files, ``ros2 param get/set/dump``,
+``ros2 topic echo/hz``.
+
+The command line is Jazzy's own, from the vendored sources beside the repository, installed once
+into a cached test prefix (:mod:`ros2cli_build`), and the package is laid out as colcon installs it
+(``<workspace>/install/sins_ukf_ros``, from setup.py's data_files and console scripts), so the
+commands run from the workspace as a user types them. Where ``../shared`` is absent (a user's
+clone) the module skips and says why. One started estimator (fed by the replay) serves the
+param and topic tests; the launch tests start their own. Each command is run as typed (split as the
+shell splits it), and stopped, where it runs until stopped, with SIGINT to its process group: a
+Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import selectors
+import shlex
+import signal
+import subprocess
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+import rclpy
+import ros2cli_build
+import yaml
+from doc_commands import COMMANDS as DOCUMENTED
+from load_helpers import load_factor, scaled
+from nav_msgs.msg import Odometry
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from ros_helpers import domain_id, isolate_environment, ros_context, spin_until
+
+from sins_ukf_ros import conversions as cv
+
+UNAVAILABLE = ros2cli_build.unavailable()
+pytestmark = [pytest.mark.ros, pytest.mark.slow,
+              pytest.mark.skipif(UNAVAILABLE is not None, reason=UNAVAILABLE or "")]
+
+ROOT = Path(__file__).resolve().parents[1]
+DOMAIN = domain_id()
+"""The shared estimator's domain (its param and topic tests)."""
+LAUNCH_DOMAIN = domain_id()
+"""The launch tests' domain: their nodes, named as the shared one is, must not meet it."""
+INSTALLED = "install/sins_ukf_ros/share/sins_ukf_ros"
+ESTIMATOR = f"ros2 run sins_ukf_ros estimator --ros-args --params-file {INSTALLED}/params/estimator.yaml"
+FEED = ("ros2 run sins_ukf_ros replay --ros-args -p trajectory.type:=stationary "
+        "-p trajectory.duration_s:=600.0")
+"""The shared estimator's input: the replay at rest for 10 min, data for as long as the tests last."""
+COPY_PARAMS = f"cp {INSTALLED}/params/estimator.yaml my_robot.yaml"
+ROBOT_EDIT = ("publish_divider: 1", "publish_divider: 2")
+"""The test's edit of the robot's copy, as a user edits it: seen in the node, the file applies."""
+QUICK_START = ("ros2 launch sins_ukf_ros estimator.launch.py params_file:=my_robot.yaml "
+               "imu_topic:=/imu/data_raw fix_topic:=/gps/fix")
+NAMESPACED = ("ros2 launch sins_ukf_ros estimator.launch.py params_file:=my_robot.yaml namespace:=robot1 "
+              "imu_topic:=imu_raw fix_topic:=/gnss/fix use_sim_time:=true log_level:=warn")
+DEMO_LAUNCH = "ros2 launch sins_ukf_ros replay_demo.launch.py"
+SHORTER = " duration_s:=5.0"
+"""Added to the documented demo: 5 s of the scenario's 60."""
+RATE_HZ = 819.2
+"""The replay's IMU rate (the ADIS16354 device path), and so the estimator's odometry's."""
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """The user's workspace (``install/sins_ukf_ros`` in it) and the environment a sourced Jazzy
+    install and workspace give; commands run from it as typed (split as the shell splits them)."""
+
+    path: Path
+    env: dict[str, str]
+
+    def in_domain(self, domain: int) -> Workspace:
+        return Workspace(self.path, self.env | {"ROS_DOMAIN_ID": str(domain)})
+
+    def run(self, command: str, timeout_s: float = 30.0) -> subprocess.CompletedProcess:
+        """``command`` to its end."""
+        return subprocess.run(shlex.split(command), cwd=self.path, env=self.env, capture_output=True,
+                              text=True, timeout=scaled(timeout_s), check=False)
+
+    def start(self, command: str) -> subprocess.Popen:
+        """``command`` started in a process group of its own (for :func:`_interrupt`)."""
+        return subprocess.Popen(shlex.split(command), cwd=self.path, env=self.env, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True, start_new_session=True)
+
+
+@pytest.fixture(scope="module")
+def workspace(pytestconfig, tmp_path_factory):
+    """The workspace, with the vendored command line built or taken from the cache; the daemons
+    the commands start (one per domain) are stopped after."""
+    cache = getattr(pytestconfig, "cache", None)
+    root = tmp_path_factory.mktemp("ros2cli") if cache is None else cache.mkdir("ros2cli")
+    cli = ros2cli_build.build(root)
+    work = tmp_path_factory.mktemp("ros2_ws")
+    package = ros2cli_build.package_prefix(work / "install" / "sins_ukf_ros")
+    ws = Workspace(work, ros2cli_build.environment(cli, package, isolate_environment(DOMAIN) | {
+        "ROS_LOG_DIR": str(work / "log")}))
+    yield ws
+    for domain in (DOMAIN, LAUNCH_DOMAIN):
+        ws.in_domain(domain).run("ros2 daemon stop", 60.0)
+
+
+def _interrupt(process: subprocess.Popen, timeout_s: float = 20.0) -> str:
+    """Ctrl-C ``process`` (SIGINT to its process group, as a terminal sends it) and return what
+    it printed; it must end on its own."""
+    if process.poll() is None:
+        os.killpg(process.pid, signal.SIGINT)
+    return process.communicate(timeout=scaled(timeout_s))[0]
+
+
+def _lines_until(process: subprocess.Popen, pattern: str, count: int, timeout_s: float) -> list[str]:
+    """The lines ``process`` prints until ``count`` of them match ``pattern`` (or its end, or the
+    timeout): the matching ones."""
+    found: list[str] = []
+    deadline = time.monotonic() + scaled(timeout_s)
+    with selectors.DefaultSelector() as selector:
+        selector.register(process.stdout, selectors.EVENT_READ)
+        while len(found) < count and time.monotonic() < deadline:
+            if selector.select(timeout=0.1):
+                line = process.stdout.readline()
+                if not line:
+                    break
+                if re.search(pattern, line):
+                    found.append(line)
+    return found
+
+
+@pytest.fixture(scope="module")
+def estimator(workspace):
+    """The documented estimator, fed by the replay (``FEED``), both through ``ros2 run``; yields
+    the estimator's process once its odometry flows."""
+    node = workspace.start(ESTIMATOR)
+    replay = workspace.start(FEED)
+    try:
+        # As a user waits for the nodes to come up: ``topic echo`` of a topic not seen yet ends at
+        # once ("Could not determine the type"). The verbs ask the ROS 2 daemon, which the first
+        # of them starts and which discovers the graph afresh: until it has, they see nothing.
+        deadline = time.monotonic() + scaled(30.0)
+        while "/odometry/filtered" not in workspace.run("ros2 topic list").stdout.split():
+            assert time.monotonic() < deadline and node.poll() is None and replay.poll() is None
+            time.sleep(0.2)
+        echo = workspace.run("ros2 topic echo --once /odometry/filtered", 60.0)
+        assert echo.returncode == 0 and replay.poll() is None, _interrupt(replay) + _interrupt(node)
+        yield node
+    finally:
+        replay_log = _interrupt(replay)
+        estimator_log = _interrupt(node)
+    assert node.returncode == 0, estimator_log
+    assert replay.returncode == 0, replay_log
+
+
+def test_ros2_run_finds_the_package_s_executables(workspace):
+    listed = workspace.run("ros2 pkg executables sins_ukf_ros")
+    assert listed.returncode == 0, listed.stderr
+    assert {"sins_ukf_ros estimator", "sins_ukf_ros replay", "sins_ukf_ros process_bag"} <= set(
+        listed.stdout.splitlines())
+
+
+def test_launch_show_args_lists_the_estimator_s_arguments(workspace):
+    shown = workspace.run("ros2 launch sins_ukf_ros estimator.launch.py --show-args")
+    assert shown.returncode == 0, shown.stderr
+    listed = set(re.findall(r"^    '(\w+)':", shown.stdout, re.MULTILINE))
+    assert listed == {"params_file", "namespace", "imu_topic", "fix_topic", "gnss_vel_topic",
+                      "wheel_odom_topic", "odom_topic", "use_sim_time", "log_level"}
+
+
+def test_topic_echo_once_gives_one_odometry_message_in_the_file_s_frames(workspace, estimator):
+    echo = workspace.run("ros2 topic echo --once /odometry/filtered")
+    assert echo.returncode == 0, echo.stderr
+    # echo reports the middleware's lost messages (a busy machine) on stdout too: not the message's
+    text = re.sub(r"^(A message was lost!!!|\t.*)\n", "", echo.stdout, flags=re.MULTILINE)
+    message = yaml.safe_load(text.split("\n---")[0])
+    # estimator.yaml's frames (world_frame, base_link_frame)
+    assert (message["header"]["frame_id"], message["child_frame_id"]) == ("odom", "base_link")
+    covariance = message["pose"]["covariance"]
+    assert len(covariance) == 36 and all(covariance[7 * k] > 0 for k in range(6))
+
+
+def _rate(workspace, topic: str) -> float:
+    """The last of two ``average rate`` lines ``ros2 topic hz`` prints (one a second), Hz."""
+    hz = workspace.start(f"ros2 topic hz {topic}")
+    try:
+        lines = _lines_until(hz, r"average rate:", 2, 30.0)
+    finally:
+        output = _interrupt(hz)
+    assert len(lines) == 2, output
+    return float(lines[-1].split(":")[1])
+
+
+def test_topic_hz_sees_the_imu_rate(workspace, estimator):
+    # Every reading gives its odometry (publish_divider 1). At 819 Hz hz's own Python subscriber
+    # loses messages when the machine is busy (measured 786-819 Hz beside other jobs, 535 Hz at a
+    # load average of 11 on 2 cores), so the lower bound is the load factor's; the exact count is
+    # the divider test's, at a rate hz keeps up with.
+    assert 0.75 * RATE_HZ / load_factor() < _rate(workspace, "/odometry/filtered") < 1.05 * RATE_HZ
+
+
+def test_param_get_gives_the_file_s_values(workspace, estimator):
+    got = workspace.run("ros2 param get /estimator states")
+    assert got.returncode == 0, got.stderr
+    assert got.stdout.strip() == "Integer value is: 21"
+    got = workspace.run("ros2 param get /estimator world_frame")
+    assert got.stdout.strip() == "String value is: odom"
+
+
+def _divider(workspace) -> str:
+    return workspace.run("ros2 param get /estimator publish_divider").stdout.strip()
+
+
+def test_param_set_takes_effect_and_a_bad_value_is_refused_with_the_reason(workspace, estimator):
+    try:
+        changed = workspace.run("ros2 param set /estimator publish_divider 8")
+        assert changed.stdout.strip() == "Set parameter successful", changed.stdout + changed.stderr
+        assert _divider(workspace) == "Integer value is: 8"
+        # every 8th reading's odometry: 102.4 Hz
+        assert 0.9 * RATE_HZ / 8 < _rate(workspace, "/odometry/filtered") < 1.05 * RATE_HZ / 8
+        refused = workspace.run("ros2 param set /estimator publish_divider 0")
+        # on stderr, exit status 0 (Jazzy's ros2param); the reason is the parameter's range
+        assert refused.stderr.strip() == ("Setting parameter failed: Parameter publish_divider out of range. "
+                                          "Min: 1, Max: 100000, value: 0"), refused.stdout + refused.stderr
+        assert _divider(workspace) == "Integer value is: 8"
+    finally:
+        workspace.run("ros2 param set /estimator publish_divider 1")
+
+
+def test_param_dump_gives_back_every_value_of_the_file(workspace, estimator):
+    dumped = workspace.run("ros2 param dump /estimator")
+    assert dumped.returncode == 0, dumped.stderr
+    values = yaml.safe_load(dumped.stdout)["/estimator"]["ros__parameters"]
+    given = yaml.safe_load((ROOT / "params" / "estimator.yaml").read_text(encoding="utf-8"))
+    given = given["/**"]["ros__parameters"]
+    assert len(given) > 100
+    assert {name: values.get(name) for name in given} == given
+    assert values["use_sim_time"] is False
+
+
+def _node_graph(name: str, namespace: str, expected: set[str], timeout_s: float) -> tuple[dict, dict]:
+    """(subscribed topics, published topics) of the node in the launch tests' domain, each name ->
+    types, as the graph shows them to a third process, once the ``expected`` topics are among them
+    (or the timeout)."""
+    with ros_context(LAUNCH_DOMAIN) as (context, executor):
+        probe = rclpy.create_node("probe", context=context)
+        executor.add_node(probe)
+
+        def graph() -> tuple[dict, dict]:
+            if (name, namespace) not in probe.get_node_names_and_namespaces():
+                return {}, {}
+            return (dict(probe.get_subscriber_names_and_types_by_node(name, namespace)),
+                    dict(probe.get_publisher_names_and_types_by_node(name, namespace)))
+
+        spin_until(executor, lambda: expected <= set().union(*graph()), timeout_s=timeout_s)
+        return graph()
+
+
+@pytest.mark.parametrize(("command", "node", "topics", "sim_time", "info_logged"), [
+    # absolute topic names, taken as given
+    (QUICK_START, "/estimator", ("/imu/data_raw", "/gps/fix", "/odometry/filtered"), "False", True),
+    # in a namespace: a relative name resolves in it, an absolute one does not; /clock's time;
+    # log_level:=warn, so none of the node's INFO lines (its start-up lines)
+    (NAMESPACED, "/robot1/estimator", ("/robot1/imu_raw", "/gnss/fix", "/robot1/odometry/filtered"),
+     "True", False),
+], ids=["quick_start", "namespaced"])
+def test_estimator_launch_with_the_robot_s_file_and_topics(workspace, command, node, topics, sim_time,
+                                                           info_logged):
+    """The quick start for a robot: its own copy of the parameter file (edited: the edit is seen
+    in the node), the launch with its topics; the node subscribes to them and to nothing else."""
+    ws = workspace.in_domain(LAUNCH_DOMAIN)
+    assert ws.run(COPY_PARAMS).returncode == 0
+    robot_file = ws.path / "my_robot.yaml"
+    robot_file.write_text(robot_file.read_text(encoding="utf-8").replace(*ROBOT_EDIT), encoding="utf-8")
+    imu, fix, odometry = topics
+    namespace, _, name = node.rpartition("/")
+    launch = ws.start(command)
+    try:
+        subscribed, published = _node_graph(name, namespace or "/", {imu, fix, odometry}, 30.0)
+        divider = ws.run(f"ros2 param get {node} publish_divider")
+        use_sim_time = ws.run(f"ros2 param get {node} use_sim_time")
+    finally:
+        output = _interrupt(launch)
+    assert launch.returncode == 0, output
+    assert subscribed.get(imu) == ["sensor_msgs/msg/Imu"], (subscribed, published)
+    assert subscribed.get(fix) == ["sensor_msgs/msg/NavSatFix"], subscribed
+    assert not {f"{namespace}/imu/data", f"{namespace}/fix"} & set(subscribed), subscribed
+    assert published.get(odometry) == ["nav_msgs/msg/Odometry"], published
+    assert divider.stdout.strip() == "Integer value is: 2", divider.stdout + divider.stderr
+    assert use_sim_time.stdout.strip() == f"Boolean value is: {sim_time}"
+    assert ("[estimator-1] [INFO]" in output) == info_logged and "process started" in output, output
+
+
+def test_replay_demo_launch_publishes_the_estimate_while_the_replay_runs(workspace):
+    """The demo's launch: the estimator answers the replay's readings on /odometry/filtered, and
+    the launch ends by itself once the replay is done."""
+    with ros_context(LAUNCH_DOMAIN) as (context, executor):
+        listener = rclpy.create_node("listener", context=context)
+        executor.add_node(listener)
+        estimates: dict[int, dict] = {}
+        truth: dict[int, object] = {}
+        qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+        listener.create_subscription(Odometry, "/odometry/filtered", lambda m: estimates.setdefault(
+            cv.odometry_from_msg(m)["stamp_ns"], cv.odometry_from_msg(m)), qos)
+        listener.create_subscription(Odometry, "/ground_truth/odometry", lambda m: truth.setdefault(
+            cv.odometry_from_msg(m)["stamp_ns"], cv.odometry_from_msg(m)["position"]), qos)
+        launch = workspace.in_domain(LAUNCH_DOMAIN).start(DEMO_LAUNCH + SHORTER)
+        deadline = time.monotonic() + scaled(60.0)
+        while launch.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        spin_until(executor, lambda: False, timeout_s=0.5)  # what is still on the way
+        output = _interrupt(launch)
+    assert launch.returncode == 0, output
+    published = int(re.search(r"published (\d+) Imu messages", output).group(1))
+    assert published == round(RATE_HZ * 5.0) + 1
+    received, answered = map(int, re.search(r"(\d+) IMU messages received, (\d+) odometry published",
+                                            output).groups())
+    # The wiring: the estimator got the replay's readings and answered each. How many a busy
+    # machine loses on the way (sensor-data QoS, best effort) is not this test's subject but
+    # test_ros_install's and test_ros_losses': 3963 of 4097 arrived here at a load average of 16 on
+    # 2 cores, every one of 4097 on a quieter one.
+    assert received >= 0.5 * published and answered == received, output
+    assert "[estimator-1] [INFO]" in output  # the default log level: its start-up lines
+    # the listener matches the estimator a moment after it starts: most, not all
+    assert len(estimates) >= 0.5 * published, len(estimates)
+    last = max(set(estimates) & set(truth))
+    error_m = sum((a - b) ** 2 for a, b in zip(estimates[last]["position"], truth[last], strict=True)) ** 0.5
+    assert error_m < 10.0  # 5 s of 20 m/s^2 (250 m travelled), as test_ros_install's bound
+
+
+def test_the_docs_ros2_commands_are_the_ones_run_here():
+    """Each ``ros2`` / ``cp`` command docs/ros.md gives is one these tests run (the demo with
+    ``SHORTER`` added, as said there)."""
+    run_here = {ESTIMATOR, COPY_PARAMS, QUICK_START, NAMESPACED, DEMO_LAUNCH,
+                "ros2 pkg executables sins_ukf_ros",
+                "ros2 launch sins_ukf_ros estimator.launch.py --show-args",
+                "ros2 topic echo --once /odometry/filtered", "ros2 topic hz /odometry/filtered",
+                "ros2 param get /estimator states", "ros2 param set /estimator publish_divider 8",
+                "ros2 param dump /estimator"}
+    documented = {c.text for c in DOCUMENTED if c.where.startswith("docs/ros.md")
+                  and c.text.startswith(("ros2 ", "cp "))}
+    assert documented and documented <= run_here, documented - run_here
