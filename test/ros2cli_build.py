@@ -27,6 +27,7 @@ import importlib.util
 import json
 import os
 import shutil
+import stat
 import subprocess
 import sys
 from collections.abc import Mapping
@@ -83,7 +84,9 @@ def _make(work: Path) -> Path:
         ("rcl_interfaces",))
     copies = work / "vendor"
     for name in PURE_PYTHON:  # setuptools writes build/ and *.egg-info beside each setup.py
-        shutil.copytree(VENDOR / name, copies / name)
+        shutil.copytree(VENDOR / name, copies / name, copy_function=shutil.copyfile)
+    for path in (copies, *copies.rglob("*")):  # writable where ../shared is not (CI's copy)
+        path.chmod(path.stat().st_mode | stat.S_IWUSR)
     result = subprocess.run(
         [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
          "--no-warn-script-location", "--prefix", str(prefix), *(str(copies / n) for n in PURE_PYTHON)],

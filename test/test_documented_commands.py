@@ -38,9 +38,11 @@ commands share it. Each ``&&`` step on its own:
   command that takes longer fails here until SHORTENED says how to shorten it.
 
 Commands that need a real ROS 2 install (NEEDS_ROS_INSTALL) cannot run here; test/test_ros_install.py
-builds the package with colcon and starts its executables as ``ros2 run`` does. Here the
-executables they name must be console scripts of setup.py, the parameter files they name must
-exist under params/, and colcon must offer the options they use.
+builds the package with colcon and starts its executables as ``ros2 run`` does, and
+test/test_ros2_cli.py runs docs/ros.md's ``ros2`` commands as written with the vendored Jazzy
+command line. Here the executables they name must be console scripts of setup.py, the parameter
+files they name must exist under params/, the launch files under launch/, and colcon must offer
+the options they use.
 """
 
 from __future__ import annotations

@@ -127,6 +127,18 @@ def _lines_until(process: subprocess.Popen, pattern: str, count: int, timeout_s:
     return found
 
 
+def _wait_listed(ws: Workspace, command: str, name: str, running: tuple[subprocess.Popen, ...]) -> None:
+    """Run ``command`` (``ros2 topic list``, ``ros2 node list``) until it lists ``name``, as a
+    user waits for the nodes to come up: the verbs ask the ROS 2 daemon, which the first of them
+    starts and which discovers the graph afresh, and until it has they see nothing ("Node not
+    found")."""
+    deadline = time.monotonic() + scaled(30.0)
+    while name not in ws.run(command).stdout.split():
+        assert time.monotonic() < deadline, f"{command}: no {name}"
+        assert all(process.poll() is None for process in running), [_interrupt(p) for p in running]
+        time.sleep(0.2)
+
+
 @pytest.fixture(scope="module")
 def estimator(workspace):
     """The documented estimator, fed by the replay (``FEED``), both through ``ros2 run``; yields
@@ -134,15 +146,10 @@ def estimator(workspace):
     node = workspace.start(ESTIMATOR)
     replay = workspace.start(FEED)
     try:
-        # As a user waits for the nodes to come up: ``topic echo`` of a topic not seen yet ends at
-        # once ("Could not determine the type"). The verbs ask the ROS 2 daemon, which the first
-        # of them starts and which discovers the graph afresh: until it has, they see nothing.
-        deadline = time.monotonic() + scaled(30.0)
-        while "/odometry/filtered" not in workspace.run("ros2 topic list").stdout.split():
-            assert time.monotonic() < deadline and node.poll() is None and replay.poll() is None
-            time.sleep(0.2)
+        # ``topic echo`` of a topic not seen yet ends at once ("Could not determine the type")
+        _wait_listed(workspace, "ros2 topic list", "/odometry/filtered", (node, replay))
         echo = workspace.run("ros2 topic echo --once /odometry/filtered", 60.0)
-        assert echo.returncode == 0 and replay.poll() is None, _interrupt(replay) + _interrupt(node)
+        assert echo.returncode == 0 and replay.poll() is None, (echo.stdout, echo.stderr, replay.poll())
         yield node
     finally:
         replay_log = _interrupt(replay)
@@ -274,6 +281,7 @@ def test_estimator_launch_with_the_robot_s_file_and_topics(workspace, command, n
     namespace, _, name = node.rpartition("/")
     launch = ws.start(command)
     try:
+        _wait_listed(ws, "ros2 node list", node, (launch,))
         subscribed, published = _node_graph(name, namespace or "/", {imu, fix, odometry}, 30.0)
         divider = ws.run(f"ros2 param get {node} publish_divider")
         use_sim_time = ws.run(f"ros2 param get {node} use_sim_time")
