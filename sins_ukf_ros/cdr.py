@@ -27,6 +27,8 @@ _IMU_DOUBLES = 4 + 9 + 3 + 9 + 3 + 9
 _ODOMETRY_DOUBLES = struct.Struct("<85d")
 """pose.pose (position, orientation x y z w), pose.covariance, twist.twist (linear, angular) and
 twist.covariance."""
+_POSE_DOUBLES = struct.Struct("<43d")
+"""pose.pose and pose.covariance: the first 43 of :data:`_ODOMETRY_DOUBLES`."""
 
 
 def _align(offset: int, size: int) -> int:
@@ -71,6 +73,29 @@ def odometry_cdr(fields: cv.OdometryFields, stamp_sec: int, stamp_nanosec: int, 
                      b"\x00" * ((-offset) % 8),
                      _ODOMETRY_DOUBLES.pack(*fields.position, *fields.orientation, *fields.pose_covariance,
                                             *fields.linear, *fields.angular, *fields.twist_covariance)))
+
+
+def odometry_position_from_cdr(data: bytes | memoryview) -> tuple[int, tuple[float, ...],
+                                                                   tuple[float, ...]] | None:
+    """``(stamp ns, pose.pose.position (x, y, z), the position's variances (the diagonal's first
+    three))`` of a serialised ``nav_msgs/Odometry`` (little-endian CDR, m and m^2), read in place:
+    what a scorer of thousands of messages a second needs, for a fraction of a deserialisation.
+    None for what this does not read (not little-endian CDR, or too short)."""
+    if len(data) < 16 or bytes(data[:2]) != _CDR_HEADER[:2]:
+        return None
+    sec, nanosec = cdr_stamp(data)
+    offset = 8
+    for _ in range(2):  # header.frame_id, then child_frame_id
+        offset = _align(offset, 4)
+        if 4 + offset + 4 > len(data):
+            return None
+        (length,) = _LENGTH.unpack_from(data, 4 + offset)
+        offset += 4 + length
+    start = 4 + _align(offset, 8)
+    if start + _ODOMETRY_DOUBLES.size > len(data):
+        return None
+    values = _POSE_DOUBLES.unpack_from(data, start)
+    return sec * cv.NANOSECONDS_PER_SECOND + nanosec, values[0:3], values[7:43:7][:3]
 
 
 _COUNT_AND_STAMP = struct.Struct("<IiI")

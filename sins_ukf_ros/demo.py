@@ -44,12 +44,24 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from . import aiding_conversions as acv
-from . import conversions as cv
+from . import cdr
+from .demo_checks import FlowControl, PartCounts, shortfalls
+from .replay_core import AidingItem
 from .replay_node import ReplayNode
 from .ros_domain import domain_for_run
 
 PARAMS = Path(__file__).resolve().parent.parent / "params"
 QUEUE_DEPTH = 5000
+MAX_IN_FLIGHT = 400
+"""IMU messages the replay may be ahead of the odometry and truth the scorer has (0.49 s at 819.2 Hz):
+far below every history's depth, so none overflows (:mod:`.demo_checks`), and below the 1 s an
+aiding message may be stamped ahead of the estimator's newest IMU reading (``max(history_s,
+max_gap_s)``; beyond it, refused as ``too_new``: measured with 1000, 10 of 149 fixes at
+``--rate-factor 0`` beside two busy processes)."""
+START_TIMEOUT_S = 60.0
+"""How long the estimator node may take to come up (a start on a busy machine imports for seconds)."""
+SETTLE_S = 5.0
+"""At the end, how long to wait for the last answers without any arriving, s."""
 DEFAULT_DURATION_S = {"unaided": 20.0, "aided": 30.0}
 AIDING_TOPICS = ("fix", "gnss/vel", "wheel/odometry")
 
@@ -92,16 +104,19 @@ def _share_params() -> Path:
 
 
 class Scorer(Node):
-    """Pairs ``odometry/filtered`` with ``ground_truth/odometry`` by stamp."""
+    """Pairs ``odometry/filtered`` with ``ground_truth/odometry`` by stamp. Raw subscriptions, read
+    in place (:func:`~sins_ukf_ros.cdr.odometry_position_from_cdr`): two deserialised Odometry
+    messages per IMU reading cost more than the rest of this process under load."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__("demo_scorer", **kwargs)
         qos = QoSProfile(depth=QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-        self.estimates: dict[int, dict[str, np.ndarray]] = {}
-        self.truth: dict[int, np.ndarray] = {}
+        self.estimates: dict[int, tuple[tuple[float, ...], tuple[float, ...]]] = {}
+        """Per stamp (ns): ENU position (m) and its variances (m^2)."""
+        self.truth: dict[int, tuple[float, ...]] = {}
         self.diagnostics: dict[str, str] = {}
-        self.create_subscription(Odometry, "odometry/filtered", self._on_estimate, qos)
-        self.create_subscription(Odometry, "ground_truth/odometry", self._on_truth, qos)
+        self.create_subscription(Odometry, "odometry/filtered", self._on_estimate, qos, raw=True)
+        self.create_subscription(Odometry, "ground_truth/odometry", self._on_truth, qos, raw=True)
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:  # the last report of the estimator
@@ -109,26 +124,36 @@ class Scorer(Node):
             if status.name.startswith("estimator"):
                 self.diagnostics = {kv.key: kv.value for kv in status.values}
 
-    def _on_estimate(self, msg: Odometry) -> None:
-        odometry = cv.odometry_from_msg(msg)
-        self.estimates[int(odometry["stamp_ns"])] = odometry
+    def _on_estimate(self, data: bytes) -> None:
+        stamp_ns, position, variances = cdr.odometry_position_from_cdr(data)
+        self.estimates[stamp_ns] = position, variances
 
-    def _on_truth(self, msg: Odometry) -> None:
-        odometry = cv.odometry_from_msg(msg)
-        self.truth[int(odometry["stamp_ns"])] = odometry["position"]
+    def _on_truth(self, data: bytes) -> None:
+        stamp_ns, position, _ = cdr.odometry_position_from_cdr(data)
+        self.truth[stamp_ns] = position
+
+    def answered(self) -> int:
+        """IMU messages whose odometry and truth have both arrived (at most: they may not pair)."""
+        return min(len(self.estimates), len(self.truth))
 
     def paired(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Stamps (s), position errors (N, 3) m, position stds (N, 3) m, in stamp order."""
         stamps = sorted(set(self.estimates) & set(self.truth))
         t = np.array([s * 1e-9 for s in stamps])
-        error = np.array([self.estimates[s]["position"] - self.truth[s] for s in stamps]).reshape(-1, 3)
-        sigma = np.sqrt(np.array([np.diag(self.estimates[s]["pose_covariance"])[:3] for s in stamps]))
-        return t, error, sigma.reshape(-1, 3), np.array(stamps)
+        error = np.array([self.estimates[s][0] for s in stamps]).reshape(-1, 3) - np.array(
+            [self.truth[s] for s in stamps]).reshape(-1, 3)
+        sigma = np.sqrt(np.array([self.estimates[s][1] for s in stamps]).reshape(-1, 3))
+        return t, error, sigma, np.array(stamps)
+
+
+class PartFailedError(Exception):
+    """A part that did not answer and score every IMU message: the message says what and why."""
 
 
 def run(part: Part, duration_s: float, params: Path, rate_factor: float, mode: str,
-        attitude: str) -> dict[str, float] | None:
-    """Run ``part`` (an estimator process; replay, scorer here): its figures, None if it failed."""
+        attitude: str) -> dict[str, float]:
+    """Run ``part`` (an estimator process; replay, scorer here): its figures; raises
+    :class:`PartFailedError` saying what fell short and why."""
     domain = domain_for_run()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
@@ -149,32 +174,16 @@ def run(part: Part, duration_s: float, params: Path, rate_factor: float, mode: s
         nodes = [scorer, replay]
         for node in nodes:
             executor.add_node(node)
-        # Start once the estimator listens to imu/data and the scorer hears its odometry.
-        deadline = time.monotonic() + 30.0
-        while (replay.imu_pub.get_subscription_count() < 1
-               or scorer.count_publishers("odometry/filtered") < 1):
-            if time.monotonic() > deadline or estimator.poll() is not None:
-                print("demo: the estimator node did not come up", file=sys.stderr)
-                return None
-            executor.spin_once(timeout_sec=0.05)
+        _wait_for_estimator(executor, replay, scorer, estimator)
+        flow = FlowControl(lambda: replay.published - scorer.answered(), MAX_IN_FLIGHT)
         started = time.monotonic()
-        replay.start()
-        while not replay.done.is_set():
+        replay.start(flow.items(replay.items(), lambda item: not isinstance(item, AidingItem)))
+        while not replay.done.is_set() and estimator.poll() is None:
             executor.spin_once(timeout_sec=0.05)
-        # Reliable delivery: wait until every message is answered and the diagnostics have
-        # counted them all (or 5 s without progress).
-        last_change, seen = time.monotonic(), -1
-        while time.monotonic() - last_change < 5.0:
-            executor.spin_once(timeout_sec=0.05)
-            count = len(scorer.estimates) + len(scorer.truth)
-            if count != seen:
-                seen, last_change = count, time.monotonic()
-            received = int(scorer.diagnostics.get("messages received", -1))
-            if (len(scorer.estimates) >= replay.published and len(scorer.truth) >= replay.published
-                    and received >= replay.published):
-                break
+        replay.stop()
+        _wait_for_answers(executor, replay, scorer, estimator)
         wall_s = time.monotonic() - started
-        return report(part, replay, scorer, wall_s)
+        return report(part, replay, scorer, wall_s, flow, estimator.poll())
     finally:
         estimator.terminate()
         try:
@@ -188,29 +197,86 @@ def run(part: Part, duration_s: float, params: Path, rate_factor: float, mode: s
         rclpy.try_shutdown(context=context)
 
 
-def report(part: Part, replay: ReplayNode, scorer: Scorer, wall_s: float) -> dict[str, float] | None:
-    """Print the part's counts and errors; returns its figures (m, %), None if nothing paired or
-    not every IMU message was answered."""
+def _wait_for_estimator(executor: SingleThreadedExecutor, replay: ReplayNode, scorer: Scorer,
+                        estimator: subprocess.Popen) -> None:
+    """Until the estimator listens to imu/data and the scorer hears its odometry; raises
+    :class:`PartFailedError` if it ends or is not there within :data:`START_TIMEOUT_S`."""
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while (replay.imu_pub.get_subscription_count() < 1
+           or scorer.count_publishers("odometry/filtered") < 1):
+        if estimator.poll() is not None:
+            raise PartFailedError(f"the estimator process ended at start-up (exit code "
+                                  f"{estimator.returncode}): its own messages above say why")
+        if time.monotonic() > deadline:
+            raise PartFailedError(f"the estimator node did not come up within {START_TIMEOUT_S:g} s (no "
+                                  "subscriber on imu/data, or no publisher on odometry/filtered)")
+        executor.spin_once(timeout_sec=0.05)
+
+
+def _wait_for_answers(executor: SingleThreadedExecutor, replay: ReplayNode, scorer: Scorer,
+                      estimator: subprocess.Popen) -> None:
+    """Reliable delivery: until every message is answered and the diagnostics have counted them all
+    (or :data:`SETTLE_S` without progress, or the estimator ended)."""
+    last_change, seen = time.monotonic(), None
+    while time.monotonic() - last_change < SETTLE_S and estimator.poll() is None:
+        executor.spin_once(timeout_sec=0.05)
+        received = int(scorer.diagnostics.get("messages received", -1))
+        counts = (len(scorer.estimates), len(scorer.truth), received)
+        if counts != seen:
+            seen, last_change = counts, time.monotonic()
+        if (len(scorer.estimates) >= replay.published and len(scorer.truth) >= replay.published
+                and received >= replay.published):
+            break
+
+
+def _counts(replay: ReplayNode, scorer: Scorer, paired: int, flow: FlowControl,
+            estimator_exit: int | None) -> PartCounts:
     diagnostics = scorer.diagnostics
+
+    def count(key: str) -> int | None:
+        return int(diagnostics[key]) if key in diagnostics else None
+
     rejected = {key.split(": ", 1)[1]: value for key, value in diagnostics.items()
                 if key.startswith("rejected: ") and value != "0"}
+    return PartCounts(replay.published, count("messages received"), count("odometry published"),
+                      count("messages rejected"), len(scorer.estimates), len(scorer.truth), paired,
+                      estimator_exit, rejected, flow.gave_up)
+
+
+def report(part: Part, replay: ReplayNode, scorer: Scorer, wall_s: float, flow: FlowControl,
+           estimator_exit: int | None = None) -> dict[str, float]:
+    """Print the part's counts and errors; returns its figures (m, %). Raises :class:`PartFailedError`
+    (after the counts) when not every IMU message was answered and paired, saying why."""
+    diagnostics = scorer.diagnostics
     t, error, sigma, _ = scorer.paired()
     aiding = "".join(f", {n} {acv.AIDING_TOPICS[kind]}" for kind, n in replay.aiding_published.items())
+    counts = _counts(replay, scorer, len(t), flow, estimator_exit)
     print(f"{part.name}: replay -> estimator: {diagnostics.get('states', '?')} states (imu_role "
           f"{diagnostics.get('imu_role', '?')}), {replay.published} IMU messages{aiding} "
           f"over {t[-1] - t[0] if len(t) else 0.0:.1f} s of data in {wall_s:.1f} s wall")
     print(f"  estimator received {diagnostics.get('messages received', '?')}, published "
           f"{diagnostics.get('odometry published', '?')}, rejected "
-          f"{diagnostics.get('messages rejected', '?')} {rejected or ''}".rstrip())
+          f"{diagnostics.get('messages rejected', '?')} {counts.rejected_by_reason or ''}".rstrip())
     for topic in AIDING_TOPICS if replay.aiding_published else ():
         print(f"  {topic}: received {diagnostics.get(f'{topic}: messages received', '?')}, applied "
               f"{diagnostics.get(f'{topic}: applied', '?')}, gated {diagnostics.get(f'{topic}: gated', '?')}")
     print(f"  scorer received {len(scorer.estimates)} odometry, {len(scorer.truth)} truth; paired {len(t)}")
     print(f"  median filter step {diagnostics.get('median step time (ms)', '?')} ms, covariance repairs "
           f"{diagnostics.get('covariance repairs', '?')}")
+    pacing = flow.summary(t[-1] - t[0] if len(t) else 0.0, wall_s)
+    if pacing:
+        print(pacing)
+    problems = shortfalls(counts, QUEUE_DEPTH)
     if not len(t):
-        print("  no odometry paired with truth: nothing to score")
-        return None
+        raise PartFailedError("no odometry paired with truth, nothing to score: " + "; ".join(problems))
+    figures = _figures(part, t, error, sigma)
+    if problems:
+        raise PartFailedError("not every IMU message was answered and scored: " + "; ".join(problems))
+    return figures
+
+
+def _figures(part: Part, t: np.ndarray, error: np.ndarray, sigma: np.ndarray) -> dict[str, float]:
+    """Print and return the position errors (m) and how often truth was inside 3 sigma (%)."""
     norm = np.linalg.norm(error, axis=1)
     inside = np.all(np.abs(error) <= 3 * sigma, axis=1)
     figures = {"final": norm[-1], "rms": np.sqrt(np.mean(norm**2)), "largest": norm.max(),
@@ -222,7 +288,7 @@ def report(part: Part, replay: ReplayNode, scorer: Scorer, wall_s: float) -> dic
           f"truth inside 3 sigma on every axis in {figures['inside']:.1f} % of epochs")
     if part.outage_s is not None:
         figures.update(_outage_figures(part.outage_s, t - t[0], norm, sigma, inside))
-    return figures if len(t) == replay.published else None
+    return figures
 
 
 def _outage_figures(outage_s: tuple[float, float], t_s: np.ndarray, norm: np.ndarray, sigma: np.ndarray,
@@ -280,10 +346,12 @@ def main(argv: list[str] | None = None) -> None:
     figures = {}
     for name in args.parts:
         duration = args.duration if args.duration is not None else DEFAULT_DURATION_S[name]
-        result = run(parts[name], duration, args.params, args.rate_factor, args.mode, args.attitude)
-        if result is None:
+        try:
+            figures[name] = run(parts[name], duration, args.params, args.rate_factor, args.mode,
+                                args.attitude)
+        except PartFailedError as failure:
+            print(f"demo: the {name} part failed: {failure}", file=sys.stderr)
             sys.exit(1)
-        figures[name] = result
     if len(figures) > 1:
         summary(figures)
 

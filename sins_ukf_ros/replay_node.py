@@ -246,14 +246,15 @@ class ReplayNode(Node):
         self.get_logger().info(f"loop: estimator reset ({future.result().message})")
         return True
 
-    def start(self) -> None:
-        """Run :meth:`run` in a background thread (publishing is thread-safe in rclpy)."""
-        self._thread = threading.Thread(target=self._run_in_thread, name="replay", daemon=True)
+    def start(self, items: Iterator[ReplayItem | AidingItem] | None = None) -> None:
+        """Run :meth:`run` of ``items`` (default :meth:`items`) in a background thread (publishing
+        is thread-safe in rclpy)."""
+        self._thread = threading.Thread(target=self._run_in_thread, args=(items,), name="replay", daemon=True)
         self._thread.start()
 
-    def _run_in_thread(self) -> None:
+    def _run_in_thread(self, items: Iterator[ReplayItem | AidingItem] | None) -> None:
         try:
-            self.run()
+            self.run(items)
         except Exception:
             if rclpy.ok(context=self.context):
                 raise

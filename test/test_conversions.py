@@ -349,3 +349,24 @@ def test_odometry_cdr_deserialises_to_the_filled_message(frame_id):
     assert back.header.stamp.sec == 1_700_000_000
     np.testing.assert_array_equal(back.pose.covariance, v[7:43])
     np.testing.assert_array_equal(back.twist.covariance, v[49:85])
+
+
+@pytest.mark.parametrize("frame_id", FRAME_IDS)
+def test_odometry_position_from_cdr_reads_what_rclpy_serialised(frame_id):
+    from rclpy.serialization import serialize_message
+
+    rng = np.random.default_rng(8)
+    v = rng.standard_normal(85)
+    fields = cv.OdometryFields(position=tuple(v[0:3]), orientation=tuple(v[3:7]),
+                               pose_covariance=tuple(v[7:43]), linear=tuple(v[43:46]),
+                               angular=tuple(v[46:49]), twist_covariance=tuple(v[49:85]))
+    child = frame_id + "_c" * len(frame_id)  # the second string's length moves the doubles' alignment
+    filled = cv.fill_odometry(Odometry(), fields, 1_700_000_000, 123_456_789, frame_id, child)
+    data = serialize_message(filled)
+    stamp_ns, position, variances = cdr.odometry_position_from_cdr(data)
+    assert stamp_ns == 1_700_000_000_123_456_789
+    assert position == tuple(v[0:3])
+    assert variances == (v[7], v[7 + 7], v[7 + 14])  # the 6x6's diagonal, x y z
+    assert cdr.odometry_position_from_cdr(data[:-8]) is None  # truncated
+    assert cdr.odometry_position_from_cdr(b"\x00\x00" + data[2:]) is None  # big-endian CDR
+    assert cdr.odometry_position_from_cdr(b"") is None
