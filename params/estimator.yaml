@@ -140,6 +140,21 @@
     # (start-up only). Default 5.0.
     log_throttle_s: 5.0
 
+    # Warn on the console when no IMU message has arrived on imu/data (its resolved name) for this
+    # long, at start-up or after a stream stopped, again at doubling intervals while it lasts, s; 0:
+    # never. Range [0, 3600]. Read-only (start-up only). Default 5.0.
+    imu_timeout_s: 5.0
+
+    # Warn on the console when the IMU rate (from the stamps, over 2 s) moves by more than this
+    # fraction from the rate it had (then the new reference), fraction. Range [0.01, 100]. Read-only
+    # (start-up only). Default 0.2.
+    imu_rate_tolerance: 0.2
+
+    # Period of a one-line status on the console (IMU rate, received and rejected, health, the
+    # published position and attitude 1-sigma), s; 0: no status line. Range [0, 86400]. Read-only
+    # (start-up only). Default 10.0.
+    status_period_s: 10.0
+
     # --- Filter structure --------------------------------------------------------------------------
     # input: the readings drive the strapdown mechanization and an error-state filter estimates its
     # errors (15 or 21 states, as production INS do); measurement: the paper's filter, the readings

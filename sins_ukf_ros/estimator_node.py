@@ -80,6 +80,7 @@ from sins_ukf_core import compiled
 from . import aiding_conversions as acv
 from . import cdr, stop_signal
 from . import conversions as cv
+from .console import CHECK_PERIOD_S, WARNING, ConsoleWatch
 from .diagnostics import DiagnosticsReport, Throttle
 from .node_parameters import declare, python_value, qos_profile
 from .params import ESTIMATOR_FAMILIES, NodeOptions
@@ -139,16 +140,11 @@ class EstimatorNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.diagnostics_timer = self.create_timer(options.diagnostics_period_s, self._publish_diagnostics)
         self._fix_msg = NavSatFix()
-        c = config
-        self.get_logger().info(
-            f"{c.states} states, imu_role {c.imu_role} ({c.attitude}, {c.integrator}), origin "
-            f"{c.initial_latitude_deg} deg, {c.initial_longitude_deg} deg, {c.initial_height_m} m; "
-            f"imu/data QoS {options.qos} depth {depth}"
-            f"{', own thread' if self.imu_thread else ''}; "
-            f"odometry/filtered{' and /tf' if self.tf_broadcaster else ''} in {self.world_frame} -> "
-            f"{self.base_link_frame}; filter step "
-            f"{self.runner.estimator.step_backend} ({self.runner.estimator.step_backend_reason})")
-        self.get_logger().info(f"aiding: {aiding or 'none'}; {self.runner.world_origin()}")
+        imu_topic = self.imu_sub.topic_name  # resolved: namespace and remapping applied
+        self.console = ConsoleWatch(self.runner, imu_topic, options.imu_timeout_s, options.imu_rate_tolerance,
+                                    options.status_period_s)
+        self.console_timer = self.create_timer(CHECK_PERIOD_S, self._console_check)
+        self._log_start(options, aiding)
         if self.imu_thread is not None:
             self.imu_thread.start()
 
@@ -164,11 +160,46 @@ class EstimatorNode(Node):
                 self.aiding_subs[kind] = self.create_subscription(
                     msg_type, acv.AIDING_TOPICS[kind], partial(self._on_aiding, kind, process),
                     qos_profile(getattr(options, f"{kind}_qos"), options.queue_depth))
-        inputs = [f"{acv.AIDING_TOPICS[kind]} (QoS {getattr(options, kind + '_qos')})"
+        inputs = [f"{self.aiding_subs[kind].topic_name} (QoS {getattr(options, kind + '_qos')})"
                   for kind in self.aiding_subs]
         if options.use_imu_orientation:
             inputs.append(acv.AIDING_LABELS[acv.IMU_ORIENTATION])
         return ", ".join(inputs)
+
+    def _log_start(self, options: NodeOptions, aiding: str) -> None:
+        """The start-up lines: the filter, the resolved topics (namespace and remapping applied)."""
+        c, e = self.runner.config, self.runner.estimator
+        self.get_logger().info(
+            f"{c.states} states, imu_role {c.imu_role} ({c.attitude}, {c.integrator}), origin "
+            f"{c.initial_latitude_deg} deg, {c.initial_longitude_deg} deg, {c.initial_height_m} m; "
+            f"{self.imu_sub.topic_name} QoS {options.qos} depth {self._depth}"
+            f"{', own thread' if self.imu_thread else ''}; {self.odometry_pub.topic_name}"
+            f"{' and /tf' if self.tf_broadcaster else ''} in {self.world_frame} -> {self.base_link_frame}; "
+            f"filter step {e.step_backend} ({e.step_backend_reason})")
+        self.get_logger().info(f"aiding: {aiding or 'none'}; {self.runner.world_origin()}")
+        self.get_logger().info(self._topics())
+
+    def _topics(self) -> str:
+        """The start-up line of the resolved names (namespace and remapping applied) the node
+        subscribes to, publishes and serves."""
+        subscribed = [self.imu_sub, *self.aiding_subs.values(), self.set_pose_sub]
+        published = [self.odometry_pub, self.ecef_pub, self.fix_pub, self.diagnostics_pub]
+        names = [f"{p.topic_name}" for p in published if p is not None]
+        if self.tf_broadcaster is not None:
+            names.append("/tf")
+        return (f"subscribes to {', '.join(sub.topic_name for sub in subscribed)}; publishes "
+                f"{', '.join(names)}; service {self.resolve_service_name(self.reset_srv.srv_name)}")
+
+    def _console_check(self) -> None:
+        # Under the lock: the counters move in the IMU thread.
+        with self._runner_lock:
+            lines = self.console.check()
+        logger = self.get_logger()
+        for level, text in lines:
+            if level == WARNING:  # two call sites: rclpy refuses two severities from one
+                logger.warning(text)
+            else:
+                logger.info(text)
 
     def destroy_node(self) -> None:
         if self.imu_thread is not None:

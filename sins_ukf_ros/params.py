@@ -124,6 +124,16 @@ class NodeOptions(ParameterSet):
     diagnostics_period_s: float = parameter(1.0, "period of /diagnostics, s", 1e-3, 3600.0, when="startup")
     log_throttle_s: float = parameter(5.0, "at most one log line per problem kind per this period, s",
                                       0.0, 86_400.0, when="startup")
+    imu_timeout_s: float = parameter(
+        5.0, "warn on the console when no IMU message has arrived on imu/data (its resolved name) for this "
+        "long, at start-up or after a stream stopped, again at doubling intervals while it lasts, s; 0: "
+        "never", 0.0, 3600.0, when="startup")
+    imu_rate_tolerance: float = parameter(
+        0.2, "warn on the console when the IMU rate (from the stamps, over 2 s) moves by more than this "
+        "fraction from the rate it had (then the new reference), fraction", 0.01, 100.0, when="startup")
+    status_period_s: float = parameter(
+        10.0, "period of a one-line status on the console (IMU rate, received and rejected, health, the "
+        "published position and attitude 1-sigma), s; 0: no status line", 0.0, 86_400.0, when="startup")
 
 
 @dataclass(frozen=True)

@@ -157,6 +157,8 @@ class EstimatorRunner(AidingInputs):
         """Node-level counts: received, processed, published, node rejections, resets, output failures."""
         self.step_times_s: deque[float] = deque(maxlen=STEP_TIME_WINDOW)
         self.epoch_ns: int | None = None
+        self.last_stamp_ns: int | None = None
+        """The stamp of the last IMU message received with one (ns; not reset: the console's rate)."""
         self.frame_id: str | None = self.options.imu_frame_id or None
         self.pending_pose: PendingPose | None = None
         self.deferred: set[str] = set()
@@ -214,6 +216,7 @@ class EstimatorRunner(AidingInputs):
         self.counters["received"] += 1
         if reading.stamp_ns == 0:
             return self._reject("zero_stamp")
+        self.last_stamp_ns = reading.stamp_ns
         if reading.absent:
             return self._reject("absent_field")
         if self.frame_id is None:
