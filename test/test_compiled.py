@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -216,17 +217,66 @@ def test_the_kernels_cache_goes_stale_with_the_files_it_compiles_in():
 
 def test_a_node_where_the_step_is_not_cached_runs_numpy_and_compiles_it_in_a_child(monkeypatch):
     """compile_elsewhere (the node's start): nothing compiles in this process; a child process at
-    low priority does, for the next start."""
+    low priority does, for the next start, told to end with this process."""
     started = []
+
+    class Child:
+        pid = 4242
+
+        def poll(self):
+            return None
+
+    def popen(argv, **kwargs):
+        started.append(argv)
+        return Child()
+
     monkeypatch.setattr(compiled, "_kernel", None)
     monkeypatch.setattr(compiled, "_unavailable", None)
+    monkeypatch.setattr(compiled, "_child", None)
     monkeypatch.setattr(compiled, "cached", lambda: False)
-    monkeypatch.setattr(compiled.subprocess, "Popen", lambda argv, **kwargs: started.append(argv))
+    monkeypatch.setattr(compiled.subprocess, "Popen", popen)
+    monkeypatch.setattr(compiled.atexit, "register", lambda function: None)
     compiled.compile_elsewhere()
-    assert started == [[sys.executable, "-m", "sins_ukf_core.compiled", "--nice"]]
+    assert started == [[sys.executable, "-m", "sins_ukf_core.compiled", "--nice", "--parent",
+                        str(os.getpid())]]
     est = Estimator(EstimatorConfig())
     assert est.step_backend == "numpy"
-    assert "next start" in est.step_backend_reason
+    assert "next start" in est.step_backend_reason and "pid 4242" in est.step_backend_reason
+    assert "stopped with this process if unfinished" in est.step_backend_reason
+
+
+def test_the_background_compile_never_outlives_its_parent(tmp_path):
+    """A parent that starts the child as compile_elsewhere does (a cold cache: it compiles for tens of
+    seconds) and exits at once: the child is gone within seconds, and the parent said so; one that is
+    killed (no exit handler) takes its child with it too (the parent-death signal)."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    code = ("import sys; from sins_ukf_core import compiled; compiled.compile_elsewhere(); "
+            "print(compiled._child.pid, flush=True); "
+            "sys.stdin.readline() if sys.argv[1] == 'wait' else None")
+    for how in ("exit", "kill"):
+        parent = subprocess.Popen([sys.executable, "-c", code, "wait" if how == "kill" else "exit"],
+                                  env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True)
+        child_pid = int(parent.stdout.readline())
+        if how == "kill":
+            time.sleep(1.0)  # the child is up and has asked for the signal
+            parent.kill()
+        _, stderr = parent.communicate(timeout=60)
+        if how == "exit":
+            assert f"stopped the unfinished compilation of the filter step (pid {child_pid})" in stderr
+        deadline = time.monotonic() + 10.0
+        while _running(child_pid) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not _running(child_pid), f"the compile outlived its parent ({how})"
+
+
+def _running(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie, ended and not yet reaped by init, does not)."""
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
 
 
 @pytest.mark.parametrize("cache", ["warm", "cold"])

@@ -24,7 +24,9 @@ so the two differ by rounding only (BLAS kernels and the order of sums differ).
 
 from __future__ import annotations
 
+import atexit
 import logging
+import os
 import subprocess
 import sys
 import threading
@@ -40,6 +42,7 @@ _lock = threading.Lock()
 _elsewhere_lock = threading.Lock()
 _kernel = None
 _unavailable: str | None = None
+_child: subprocess.Popen | None = None
 
 
 def load():
@@ -80,8 +83,15 @@ def compile_elsewhere() -> None:
     leave this process on the numpy step and compile it in a child process of low priority, for
     the next start. A compilation here would hold the interpreter for about 30 s, and one in a
     thread of this process stalls the IMU subscription enough to lose readings (measured: 6 % at
-    819.2 Hz on two cores)."""
-    global _unavailable
+    819.2 Hz on two cores).
+
+    The child never outlives this process: it was started in a session of its own and so ran on
+    after the node had exited (about 80 s, at the lowest priority on a busy 2-core machine, seen by
+    a user as a stray process); now this process stops it at exit (:func:`stop_compiling`, saying
+    so), and the child ends itself if this process dies without that (``--parent``: the kernel's
+    parent-death signal). An unfinished compilation starts again at the next start; ``python -m
+    sins_ukf_core.compiled`` (``scripts/env.sh`` runs it) does it once, in the foreground."""
+    global _unavailable, _child
     with _elsewhere_lock:  # one decision, and at most one child, per process
         try:
             from . import step  # noqa: F401 - numba and the kernels import
@@ -91,11 +101,34 @@ def compile_elsewhere() -> None:
         if _kernel is not None or _unavailable is not None or cached():
             load()
             return
+        # Its own session: a Ctrl-C on the node's terminal reaches the node, which stops the child.
+        _child = subprocess.Popen([sys.executable, "-m", "sins_ukf_core.compiled", "--nice", "--parent",
+                                   str(os.getpid())], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL, start_new_session=True)
         with _lock:
-            _unavailable = ("not compiled yet on this machine: the numpy step runs now, and a child "
-                            "process compiles it for the next start (python -m sins_ukf_core.compiled)")
-        subprocess.Popen([sys.executable, "-m", "sins_ukf_core.compiled", "--nice"], stdin=subprocess.DEVNULL,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+            _unavailable = (f"not compiled yet on this machine: the numpy step runs now, and a child "
+                            f"process (pid {_child.pid}, lowest priority) compiles it for the next start, "
+                            "stopped with this process if unfinished; python -m sins_ukf_core.compiled "
+                            "compiles it once (about 30 s)")
+        atexit.register(stop_compiling)
+
+
+def stop_compiling() -> str | None:
+    """Stop the child :func:`compile_elsewhere` started, if it still runs, and say so on stderr;
+    returns what it said (None: no child, or it had finished)."""
+    child = _child
+    if child is None or child.poll() is not None:
+        return None
+    child.terminate()
+    try:
+        child.wait(timeout=5.0)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        child.wait()
+    text = (f"sins_ukf_core.compiled: stopped the unfinished compilation of the filter step (pid "
+            f"{child.pid}); the next start tries again, or compile it once: python -m sins_ukf_core.compiled")
+    print(text, file=sys.stderr, flush=True)
+    return text
 
 
 def unavailable_reason() -> str | None:

@@ -1,14 +1,17 @@
-"""``python -m sins_ukf_core.compiled [--nice]``: compile the filter step now (or load it from
-numba's cache) and say how long it took, so that no estimator pays for it later (``scripts/env.sh``
-runs this). A node starting where it is not cached starts it with ``--nice``: at the lowest CPU
-priority beside the node, and only one such child at a time per installed copy of the package
-(several nodes started together would otherwise each compile it)."""
+"""``python -m sins_ukf_core.compiled [--nice] [--parent PID]``: compile the filter step now (or load
+it from numba's cache) and say how long it took, so that no estimator pays for it later
+(``scripts/env.sh`` runs this). A node starting where it is not cached starts it with ``--nice``:
+at the lowest CPU priority beside the node, and only one such child at a time per installed copy of
+the package (several nodes started together would otherwise each compile it); and with
+``--parent``: it ends when that process (the node) does."""
 
 from __future__ import annotations
 
+import ctypes
 import fcntl
 import hashlib
 import os
+import signal
 import sys
 import tempfile
 import time
@@ -16,9 +19,28 @@ from pathlib import Path
 
 from . import load, unavailable_reason
 
+PR_SET_PDEATHSIG = 1
+"""prctl's option: the signal this process gets when its parent dies (linux/prctl.h)."""
+
+
+def _end_with_parent(parent_pid: int) -> None:
+    """Have the kernel end this process (SIGTERM) when its parent dies, however it dies (Linux's
+    ``PR_SET_PDEATHSIG``; elsewhere nothing: the parent's exit handler stops it), and end now if the
+    parent is already gone."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent_pid:
+        sys.exit(0)
+
 
 def main() -> int:
-    if "--nice" in sys.argv[1:]:
+    args = sys.argv[1:]
+    if "--parent" in args:
+        _end_with_parent(int(args[args.index("--parent") + 1]))
+    if "--nice" in args:
         os.nice(19)
         package = hashlib.sha256(str(Path(__file__).resolve().parent).encode()).hexdigest()[:16]
         lock_path = Path(tempfile.gettempdir()) / f"sins_ukf_compile_{package}.lock"
