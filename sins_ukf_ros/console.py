@@ -9,7 +9,8 @@ not only on ``/diagnostics``:
   :data:`MAX_REPEAT_S`) while it lasts, and once when messages come again;
 - the IMU rate, from the messages' stamps (the sensor's own clock: the arrival times of a node that
   catches up in batches would jitter by far more than a real change) over windows of
-  :data:`RATE_WINDOW_S`, moving by more than ``imu_rate_tolerance`` (a fraction) from the rate it had:
+  :data:`RATE_WINDOW_S`, moving by more than ``imu_rate_tolerance`` (a fraction) from the rate it had,
+  in two windows in a row that agree (one may straddle the change):
   a rate that falls (a driver that drops readings, a best-effort link that loses them) or jumps (a
   second publisher on the topic, a driver reconfigured); the new rate is then the reference, so one
   change is one warning;
@@ -77,6 +78,7 @@ class ConsoleWatch:
         self.rate_hz: float | None = None
         """The IMU rate of the last complete window, Hz (None: none measured yet)."""
         self._reference_hz: float | None = None
+        self._candidate_hz: float | None = None
         self._events = self._event_counts()
         self._next_status = now + status_period_s
         self._status_received, self._status_rejected = 0, 0
@@ -135,11 +137,15 @@ class ConsoleWatch:
                 or sample[2] <= start_stamp):
             return []
         rate = self.rate_hz = count / ((sample[2] - start_stamp) * 1e-9)
-        reference = self._reference_hz
+        reference, candidate = self._reference_hz, self._candidate_hz
         if reference is None:
             self._reference_hz = rate
             return []
+        self._candidate_hz = None
         if abs(rate - reference) <= self.tolerance * reference:
+            return []
+        if candidate is None or abs(rate - candidate) > self.tolerance * candidate:
+            self._candidate_hz = rate  # the window may straddle the change: the next one confirms
             return []
         self._reference_hz = rate
         change = "fell" if rate < reference else "jumped"
