@@ -22,10 +22,11 @@ whole ``float`` for an ``int``, a tuple for a list.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import re
 import textwrap
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, ClassVar
@@ -225,7 +226,8 @@ class ParameterSet:
         """A copy with ``changes``, checked (unknown names are an error)."""
         unknown = sorted(set(changes) - set(self.field_names()))
         if unknown:
-            raise ConfigError(f"unknown {self.family} parameter(s): {', '.join(unknown)}")
+            raise ConfigError(f"unknown {self.family} parameter(s): {', '.join(unknown)}"
+                              f"{nearest_names(unknown, self.field_names())}")
         # A value that came from its default_from follows it (a new imu_profile gives new noises).
         rederived = {name: None for name in self.derived if name not in changes}
         return dataclasses.replace(self, **rederived, **changes)  # type: ignore[type-var]
@@ -244,12 +246,23 @@ def split_families(values: Mapping[str, Any], families: tuple[type[ParameterSet]
     prefix = f"{where}: " if where else ""
     if unknown:
         family = f"{program} " if program else ""
-        raise ConfigError(f"{prefix}unknown {family}parameter(s): {', '.join(unknown)} "
-                          f"(known: {', '.join(sorted(known))})")
+        raise ConfigError(f"{prefix}unknown {family}parameter(s): {', '.join(unknown)}"
+                          f"{nearest_names(unknown, known)}")
     try:
         return [family(**{k: v for k, v in values.items() if known[k] is family}) for family in families]
     except ConfigError as error:
         raise ConfigError(f"{prefix}{error}") from None
+
+
+def nearest_names(unknown: Sequence[str], known: Iterable[str]) -> str:
+    """What to say after a list of unknown parameter names: the nearest known name of each that has
+    one (``difflib``'s closest match, similarity at least 0.6), e.g. `` (did you mean max_gap_s for
+    max_gap_sec?)``; the empty string if none is near. The whole list of known names (over a hundred,
+    2 kB) told a user nothing."""
+    known = sorted(known)
+    guesses = [f"{close[0]} for {name}" for name in unknown
+               if (close := difflib.get_close_matches(name, known, n=1, cutoff=0.6))]
+    return f" (did you mean {', '.join(guesses)}?)" if guesses else ""
 
 
 def manual_comment(text: str, indent: str = "    ", width: int = 100) -> list[str]:

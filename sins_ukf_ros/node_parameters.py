@@ -18,7 +18,7 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
-from sins_ukf_core.parameters import ConfigError, ParameterSet, Spec
+from sins_ukf_core.parameters import ConfigError, ParameterSet, Spec, nearest_names
 
 IMPLICIT_PARAMETERS = ("use_sim_time", "start_type_description_service")
 """Parameters rclpy declares itself on every node."""
@@ -64,19 +64,39 @@ def declare(node: Any, program: str, families: tuple[type[ParameterSet], ...]) -
         for family in families:
             defaults = family.defaults()
             for name, spec in family.specs().items():
+                _conform_override(node, program, name, spec)
                 node.declare_parameter(name, _default(node, family, name, spec, defaults[name]),
                                        descriptor(name, spec))
     except (InvalidParameterTypeException, InvalidParameterValueException) as error:
         raise SystemExit(f"{program}: bad parameter {name}: {' '.join(str(error).split())}") from None
     unknown = undeclared_overrides(node)
     if unknown:
-        raise SystemExit(f"{program}: unknown parameter(s): {', '.join(unknown)} (a typo? see "
-                         f"params/{program}.yaml for the parameters)")
+        nearest = nearest_names(unknown, [name for family in families for name in family.field_names()])
+        raise SystemExit(f"{program}: unknown parameter(s): {', '.join(unknown)}{nearest} "
+                         f"(params/{program}.yaml lists the parameters)")
     try:
         return [family(**{n: python_value(node.get_parameter(n).value) for n in family.field_names()})
                 for family in families]
     except ConfigError as error:
         raise SystemExit(f"{program}: bad parameter: {error}") from None
+
+
+def _conform_override(node: Any, program: str, name: str, spec: Spec) -> None:
+    """The same verdict on a value as ``process_bag`` gives on the same file: the specification's
+    (:meth:`~sins_ukf_core.parameters.Spec.coerce`), not rclpy's types. ROS takes ``1`` for an
+    INTEGER and refuses it for a DOUBLE parameter (``accel_noise_std_m_s2: 1`` ended the node's
+    start-up, and ``process_bag`` took it), so an override the specification accepts is given to
+    rclpy as the type the parameter is declared with (an integer as a double, an integer array as
+    a double array, a whole double as an integer); one it refuses ends start-up with its reason."""
+    overrides = getattr(node, "_parameter_overrides", None)
+    given = overrides.get(name) if overrides else None
+    if given is None or given.type_ == _TYPES[spec.kind] or given.type_ == Parameter.Type.NOT_SET:
+        return
+    try:
+        value = spec.coerce(name, python_value(given.value))
+    except ConfigError as error:
+        raise SystemExit(f"{program}: bad parameter {error}") from None
+    overrides[name] = Parameter(name, _TYPES[spec.kind], value)
 
 
 def _default(node: Any, family: type[ParameterSet], name: str, spec: Spec, default: Any) -> Any:

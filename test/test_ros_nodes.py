@@ -33,7 +33,7 @@ from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
 from sins_ukf_core import quaternion as quat
-from sins_ukf_core.parameters import load_parameter_mapping
+from sins_ukf_core.parameters import ConfigError, load_parameter_mapping
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.estimator_node import IMU_BATCH, EstimatorNode
 from sins_ukf_ros.params import load_estimator_file
@@ -470,7 +470,9 @@ NODE_START_ERRORS = [
     ("\n    max_gap_s: 1.0\n", "\n    max_gap_sec: 1.0\n", "unknown parameter(s): max_gap_sec"),
     ("\n    publish_navsatfix: false\n", "\n    publish_navsat_fix: false\n", "publish_navsat_fix"),
     ("\n    max_gap_s: 1.0\n", "\n    max_gap_s: 7200.0\n", "max_gap_s"),          # out of range
-    ("\n    max_gap_s: 1.0\n", "\n    max_gap_s: 1\n", "max_gap_s"),                # int for a double
+    ("\n    max_gap_s: 1.0\n", "\n    max_gap_s: 7200\n", "max_gap_s"),             # out of range, an integer
+    ("\n    queue_depth: 50\n", "\n    queue_depth: 50.5\n", "queue_depth"),      # not a whole number
+    ("\n    publish_tf: false\n", "\n    publish_tf: 1\n", "publish_tf"),          # a number for a bool
     ("\n    max_step_s: 0.05\n", "\n    max_step_s: 0.00001\n", "sub-steps"),
     ("\n    queue_depth: 50\n", "\n    queue_depth: 0\n", "queue_depth"),
     ("\n    qos: sensor_data\n", "\n    qos: best_effort\n", "qos"),
@@ -485,6 +487,45 @@ def test_estimator_start_up_names_a_bad_parameter(tmp_path, old, new, named):
     path = edited_params(tmp_path, "estimator.yaml", old, new)
     with pytest.raises(SystemExit, match=re.escape(named)):
         _start_with_params_file(EstimatorNode, path)
+
+
+SAME_VERDICT = [
+    # (text in params/estimator.yaml, replacement): what process_bag's loader takes, the node takes
+    ("\n    max_gap_s: 1.0\n", "\n    max_gap_s: 1.0\n    accel_noise_std_m_s2: 1\n"),  # integer for double
+    ("\n    max_gap_s: 1.0\n", "\n    max_gap_s: 2\n"),
+    ("\n    queue_depth: 50\n", "\n    queue_depth: 60.0\n"),                    # whole double for integer
+    ("\n    imu_lever_arm_m: [0.0, 0.0, 0.0]\n", "\n    imu_lever_arm_m: [0, 1, 0]\n"),  # integers in a list
+]
+
+
+@pytest.mark.parametrize(("old", "new"), SAME_VERDICT, ids=[c[1].strip() for c in SAME_VERDICT])
+def test_the_node_takes_what_process_bag_takes_from_the_same_file(tmp_path, old, new):
+    """Issue 28: ``accel_noise_std_m_s2: 1`` was taken by process_bag and refused by the node
+    (rclpy: INTEGER is not DOUBLE). Both now judge by the specification: the same values."""
+    path = edited_params(tmp_path, "estimator.yaml", old, new)
+    config, options = load_estimator_file(path)
+    node, _ = _start_with_params_file(EstimatorNode, path)
+    assert node.runner.config == config and node.runner.options == options
+    assert (config, options) != load_estimator_file(PARAMS / "estimator.yaml")  # the edit took effect
+
+
+@pytest.mark.parametrize(("old", "new", "named"), NODE_START_ERRORS,
+                         ids=[c[1].strip() for c in NODE_START_ERRORS])
+def test_process_bag_refuses_what_the_node_refuses(tmp_path, old, new, named):
+    path = edited_params(tmp_path, "estimator.yaml", old, new)
+    with pytest.raises(ConfigError, match=re.escape(named.split("parameter(s): ")[-1])):
+        load_estimator_file(path)
+
+
+def test_an_unknown_parameter_is_told_the_nearest_known_one(tmp_path):
+    path = edited_params(tmp_path, "estimator.yaml", "\n    max_gap_s: 1.0\n", "\n    max_gap_sec: 1.0\n")
+    with pytest.raises(SystemExit) as stop:
+        _start_with_params_file(EstimatorNode, path)
+    message = str(stop.value)
+    assert "unknown parameter(s): max_gap_sec (did you mean max_gap_s for max_gap_sec?)" in message
+    assert len(message) < 200  # not the list of every name (2.2 kB)
+    with pytest.raises(ConfigError, match=re.escape("(did you mean max_gap_s for max_gap_sec?)")):
+        load_estimator_file(path)
 
 
 @pytest.mark.parametrize(("old", "new", "named"), [
