@@ -215,6 +215,8 @@ def test_truth_kinds_give_the_same_error(sim: dict[str, Path]) -> None:
         errors[topic] = np.array(summary.errors_m)
         kinds = {"/truth/earth": "earth", "/truth/fix": "geodetic", "/truth/vicon": "local"}
         assert summary.truth_kind == kinds.get(topic, "world")
+        # a local truth's errors say how they differ from a recipe error (the foot trials')
+        assert ("bench/score_pyshoe.py" in summary.text()) is (topic == "/truth/vicon")
     world = errors["/ground_truth/odometry"]
     np.testing.assert_allclose(errors["/truth/earth"], world, atol=1e-6)
     np.testing.assert_allclose(errors["/truth/fix"], world, atol=1e-3)  # through geodetic and back

@@ -49,27 +49,52 @@ def write_plots(series: SeriesRecorder, directory: Path, title: str) -> list[Pat
     return written
 
 
+COLOURS = {"estimate": "C0", "truth": "C1", "fixes": "C2"}
+"""One colour per source in every panel (the plan view's and the height's fixes had differed)."""
+ASPECT_LIMIT = 5.0
+"""The plan view is drawn to scale when its extents (East, North) differ by at most this factor;
+beyond, a 1 km straight track drawn to scale is a sliver a few pixels wide, so each axis gets its
+own scale and the title says so."""
+
+
+def plan_view_to_scale(xy: np.ndarray) -> bool:
+    """Whether the plan view of the points ``xy`` ((N, 2) East, North, m) is drawn with equal axes
+    (:data:`ASPECT_LIMIT`)."""
+    if len(xy) == 0:
+        return True
+    extent = np.ptp(xy, axis=0)
+    small, large = float(extent.min()), float(extent.max())
+    return large <= ASPECT_LIMIT * small or large == 0.0  # standing still: nothing to stretch
+
+
 def _trajectory_figure(plt: Any, series: SeriesRecorder, since: np.ndarray, p: np.ndarray,
                        sigma: np.ndarray, t0: float) -> Any:
     """Plan view and height; ``since``: the estimates' times since ``t0``."""
     fig, (ax_xy, ax_z) = plt.subplots(1, 2, figsize=(12, 5))
-    ax_xy.plot(p[:, 0], p[:, 1], label="estimate")
+    ax_xy.plot(p[:, 0], p[:, 1], color=COLOURS["estimate"], label="estimate")
+    shown = [p[:, :2]]
     if series.truth_p:
         tp = np.array(series.truth_p)
-        ax_xy.plot(tp[:, 0], tp[:, 1], "--", label="truth")
-        ax_z.plot(np.array(series.truth_t) - t0, tp[:, 2], "--", label="truth")
+        ax_xy.plot(tp[:, 0], tp[:, 1], "--", color=COLOURS["truth"], label="truth")
+        ax_z.plot(np.array(series.truth_t) - t0, tp[:, 2], "--", color=COLOURS["truth"], label="truth")
+        shown.append(tp[:, :2])
     if series.fixes_p:
         fp = np.array(series.fixes_p)
-        ax_xy.plot(fp[:, 0], fp[:, 1], ".", markersize=3, label="GNSS fixes (raw)")
-        ax_z.plot(np.array(series.fixes_t) - t0, fp[:, 2], ".", markersize=3, label="GNSS fixes (raw)")
+        ax_xy.plot(fp[:, 0], fp[:, 1], ".", markersize=3, color=COLOURS["fixes"], label="GNSS fixes (raw)")
+        ax_z.plot(np.array(series.fixes_t) - t0, fp[:, 2], ".", markersize=3, color=COLOURS["fixes"],
+                  label="GNSS fixes (raw)")
+        shown.append(fp[:, :2])
     ax_xy.set_xlabel("East x, m")
     ax_xy.set_ylabel("North y, m")
-    ax_xy.set_aspect("equal", adjustable="datalim")
-    ax_xy.set_title("trajectory, ENU (plan view)")
+    if plan_view_to_scale(np.concatenate(shown)):
+        ax_xy.set_aspect("equal", adjustable="datalim")
+        ax_xy.set_title("trajectory, ENU (plan view)")
+    else:
+        ax_xy.set_title("trajectory, ENU (plan view; East and North NOT to the same scale)")
     ax_xy.legend()
-    ax_z.plot(since, p[:, 2], label="estimate")
+    ax_z.plot(since, p[:, 2], color=COLOURS["estimate"], label="estimate")
     ax_z.fill_between(since, p[:, 2] - 3 * sigma[:, 2], p[:, 2] + 3 * sigma[:, 2], alpha=0.25,
-                      label="estimate +- 3 sigma")
+                      color=COLOURS["estimate"], label="estimate +- 3 sigma")
     ax_z.set_xlabel(f"time since {t0:.3f} s, s")
     ax_z.set_ylabel("Up z, m")
     ax_z.set_title("height")

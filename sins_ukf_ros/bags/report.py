@@ -148,6 +148,8 @@ class Summary:
                   f"every axis {stats['inside_3_sigma_percent']:.1f} % of epochs\n")
                 w(f"            final [{e[-1, 0]:.3f}, {e[-1, 1]:.3f}, {e[-1, 2]:.3f}] m "
                   f"(|e| {np.linalg.norm(e[-1]):.3f} m)\n")
+                if self.truth_kind == "local":
+                    w(LOCAL_TRUTH_NOTE)
                 for line in self._outage_ends(e):
                     w(line)
             else:
@@ -186,6 +188,16 @@ class Summary:
                          f"(sigma E, N {sig[k, 0]:.3f}, {sig[k, 1]:.3f} m), "
                          f"largest inside {np.linalg.norm(e[inside, :2], axis=1).max():.3f} m\n")
         return lines
+
+
+LOCAL_TRUTH_NOTE = (
+    "            (a local truth: its axes are taken as ENU, its yaw against ENU is not known, so these\n"
+    "            errors include that heading difference; the foot trials' figures README.md quotes are\n"
+    "            their authors' recipe error, bench/score_pyshoe.py on --csv, which first rotates the\n"
+    "            estimate about the vertical onto the truth)\n")
+"""What the summary says under a ``local`` truth's errors (``--truth-local-frame``): how they differ
+from the figure the README gives for such a run (issue 28: the foot trial's summary said
+"horizontal RMSE 1.816 m", the README 0.053 m from another script, without a word on why)."""
 
 
 def error_statistics(errors_m: np.ndarray, sigmas_m: np.ndarray) -> dict[str, float]:
