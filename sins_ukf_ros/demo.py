@@ -60,6 +60,8 @@ max_gap_s)``; beyond it, refused as ``too_new``: measured with 1000, 10 of 149 f
 ``--rate-factor 0`` beside two busy processes)."""
 START_TIMEOUT_S = 60.0
 """How long the estimator node may take to come up (a start on a busy machine imports for seconds)."""
+_TOO_OLD = (" (too_old: taken more than history_s after the IMU readings of their stamps: the "
+            "estimator's executor, which takes the aiding, behind its IMU thread on a busy machine)")
 SETTLE_S = 5.0
 """At the end, how long to wait for the last answers without any arriving, s."""
 DEFAULT_DURATION_S = {"unaided": 20.0, "aided": 30.0}
@@ -215,17 +217,19 @@ def _wait_for_estimator(executor: SingleThreadedExecutor, replay: ReplayNode, sc
 
 def _wait_for_answers(executor: SingleThreadedExecutor, replay: ReplayNode, scorer: Scorer,
                       estimator: subprocess.Popen) -> None:
-    """Reliable delivery: until every message is answered and the diagnostics have counted them all
-    (or :data:`SETTLE_S` without progress, or the estimator ended)."""
+    """Reliable delivery: until every message is answered and the diagnostics have counted them all,
+    the aiding messages too (or :data:`SETTLE_S` without progress, or the estimator ended)."""
     last_change, seen = time.monotonic(), None
     while time.monotonic() - last_change < SETTLE_S and estimator.poll() is None:
         executor.spin_once(timeout_sec=0.05)
         received = int(scorer.diagnostics.get("messages received", -1))
-        counts = (len(scorer.estimates), len(scorer.truth), received)
+        aiding = [int(scorer.diagnostics.get(f"{acv.AIDING_TOPICS[kind]}: messages received", -1)) >= n
+                  for kind, n in replay.aiding_published.items()]
+        counts = (len(scorer.estimates), len(scorer.truth), received, sum(aiding))
         if counts != seen:
             seen, last_change = counts, time.monotonic()
         if (len(scorer.estimates) >= replay.published and len(scorer.truth) >= replay.published
-                and received >= replay.published):
+                and received >= replay.published and all(aiding)):
             break
 
 
@@ -258,8 +262,11 @@ def report(part: Part, replay: ReplayNode, scorer: Scorer, wall_s: float, flow: 
           f"{diagnostics.get('odometry published', '?')}, rejected "
           f"{diagnostics.get('messages rejected', '?')} {counts.rejected_by_reason or ''}".rstrip())
     for topic in AIDING_TOPICS if replay.aiding_published else ():
+        refused = {key.rsplit(": ", 1)[1]: int(value) for key, value in diagnostics.items()
+                   if key.startswith(f"{topic}: refused: ") and value != "0"}
         print(f"  {topic}: received {diagnostics.get(f'{topic}: messages received', '?')}, applied "
-              f"{diagnostics.get(f'{topic}: applied', '?')}, gated {diagnostics.get(f'{topic}: gated', '?')}")
+              f"{diagnostics.get(f'{topic}: applied', '?')}, gated {diagnostics.get(f'{topic}: gated', '?')}"
+              f"{f', refused {refused}' if refused else ''}{_TOO_OLD if 'too_old' in refused else ''}")
     print(f"  scorer received {len(scorer.estimates)} odometry, {len(scorer.truth)} truth; paired {len(t)}")
     print(f"  median filter step {diagnostics.get('median step time (ms)', '?')} ms, covariance repairs "
           f"{diagnostics.get('covariance repairs', '?')}")
