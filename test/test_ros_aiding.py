@@ -127,7 +127,8 @@ def test_the_node_takes_the_aiding_inputs_its_parameters_name_on_relative_topics
     assert set(default.aiding_subs) == {"fix"}  # use_fix by default, the others asked for
     assert default.aiding_subs["fix"].qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
     started = capfd.readouterr().err
-    assert "aiding: fix (QoS sensor_data); world frame origin: 55.0000000 deg, 37.0000000 deg" in started
+    # the resolved name (namespace and remapping applied: issue 28)
+    assert "aiding: /fix (QoS sensor_data); world frame origin: 55.0000000 deg, 37.0000000 deg" in started
     default.destroy_node()
     node = EstimatorNode(context=context, node_name="ins", namespace="/robot1", parameter_overrides=[
         Parameter("use_fix", value=False), Parameter("use_gnss_velocity", value=True),
