@@ -89,7 +89,8 @@ def compile_elsewhere() -> None:
     after the node had exited (about 80 s, at the lowest priority on a busy 2-core machine, seen by
     a user as a stray process); now this process stops it at exit (:func:`stop_compiling`, saying
     so), and the child ends itself if this process dies without that (``--parent``: the kernel's
-    parent-death signal). An unfinished compilation starts again at the next start; ``python -m
+    parent-death signal, which Linux sends when the *thread* that started the child ends: the nodes
+start it from their main thread). An unfinished compilation starts again at the next start; ``python -m
     sins_ukf_core.compiled`` (``scripts/env.sh`` runs it) does it once, in the foreground."""
     global _unavailable, _child
     with _elsewhere_lock:  # one decision, and at most one child, per process
