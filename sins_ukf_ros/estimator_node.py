@@ -41,6 +41,11 @@ IMU callback runs in the executor like any other. Either way, messages found que
 together, up to :data:`IMU_BATCH`, and their odometry made from one batched solution, so a node
 that fell behind (a scheduling stall) catches up at several times its input rate.
 
+Console: the start-up lines name the resolved topics (namespace and remapping applied); then
+:class:`~sins_ukf_ros.console.ConsoleWatch`, on a timer, warns when no IMU message arrives
+(``imu_timeout_s``), when the IMU rate moves (``imu_rate_tolerance``) and on each decision of the
+health monitor, and logs a one-line status every ``status_period_s``.
+
 Parameters: every :class:`~sins_ukf_core.config.EstimatorConfig` field plus the node's own
 (:class:`~sins_ukf_ros.params.NodeOptions`), declared from their specifications
 (``params/estimator.yaml`` is their manual). A parameter given that the node does
