@@ -71,7 +71,7 @@ def declare(node: Any, program: str, families: tuple[type[ParameterSet], ...]) -
         raise SystemExit(f"{program}: bad parameter {name}: {' '.join(str(error).split())}") from None
     unknown = undeclared_overrides(node)
     if unknown:
-        nearest = nearest_names(unknown, [name for family in families for name in family.field_names()])
+        nearest = nearest_names(unknown, node.list_parameters([], 0).names)  # every declared name
         raise SystemExit(f"{program}: unknown parameter(s): {', '.join(unknown)}{nearest} "
                          f"(params/{program}.yaml lists the parameters)")
     try:
@@ -97,6 +97,20 @@ def _conform_override(node: Any, program: str, name: str, spec: Spec) -> None:
     except ConfigError as error:
         raise SystemExit(f"{program}: bad parameter {error}") from None
     overrides[name] = Parameter(name, _TYPES[spec.kind], value)
+
+
+def conform_number_override(node: Any, name: str, declared: Parameter.Type) -> None:
+    """For a parameter declared by type alone (the replay's ``trajectory.*``): an integer override
+    of a DOUBLE (or an integer array of a DOUBLE_ARRAY) given to rclpy as doubles, as the
+    parameter files' loaders take it (``trajectory.lat_deg: 55``)."""
+    overrides = getattr(node, "_parameter_overrides", None)
+    given = overrides.get(name) if overrides else None
+    if given is None:
+        return
+    if declared == Parameter.Type.DOUBLE and given.type_ == Parameter.Type.INTEGER:
+        overrides[name] = Parameter(name, declared, float(given.value))
+    elif declared == Parameter.Type.DOUBLE_ARRAY and given.type_ == Parameter.Type.INTEGER_ARRAY:
+        overrides[name] = Parameter(name, declared, [float(v) for v in given.value])
 
 
 def _default(node: Any, family: type[ParameterSet], name: str, spec: Spec, default: Any) -> Any:

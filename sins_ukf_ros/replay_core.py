@@ -21,6 +21,7 @@ import numpy as np
 from sins_ukf_core import earth
 from sins_ukf_core import quaternion as quat
 from sins_ukf_core.constants import DEG
+from sins_ukf_core.parameters import nearest_names
 from sins_ukf_core.sim.aiding import GnssFixes, GnssReceiver, WheelOdometer, WheelSpeeds
 from sins_ukf_core.sim.imu import ImuData, SimulatedImu
 from sins_ukf_core.sim.imu_profile import ImuProfile
@@ -75,7 +76,8 @@ def parse_trajectory(values: Mapping[str, Any]) -> dict[str, Any]:
             continue
         kind = TRAJECTORY_KEYS.get(key)
         if kind is None:
-            raise ValueError(f"trajectory.{key}: unknown key (known: type, {', '.join(TRAJECTORY_KEYS)})")
+            nearest = nearest_names([key], ["type", *TRAJECTORY_KEYS])
+            raise ValueError(f"trajectory.{key}: unknown key{nearest}")
         if kind == "pulses":
             flat = [float(v) for v in value]
             if len(flat) % 4:

@@ -50,7 +50,7 @@ from . import conversions as cv
 from . import stop_signal
 from .bags.io import BagError
 from .bags.source import BagImuSource
-from .node_parameters import declare, qos_profile
+from .node_parameters import conform_number_override, declare, qos_profile
 from .params import ReplayOptions
 from .replay_core import (
     TRAJECTORY_KEYS,
@@ -148,6 +148,7 @@ class ReplayNode(Node):
                 if kind == "pulses":
                     description += "; 4 numbers per pulse: start_s, ramp_s, hold_s, amplitude"
                 name = f"trajectory.{key}"
+                conform_number_override(self, name, types[kind])
                 self.declare_parameter(name, types[kind],
                                        ParameterDescriptor(description=description, read_only=True))
         except (InvalidParameterTypeException, InvalidParameterValueException) as error:

@@ -36,7 +36,7 @@ from sins_ukf_core import quaternion as quat
 from sins_ukf_core.parameters import ConfigError, load_parameter_mapping
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.estimator_node import IMU_BATCH, EstimatorNode
-from sins_ukf_ros.params import load_estimator_file
+from sins_ukf_ros.params import load_estimator_file, load_replay_file
 from sins_ukf_ros.replay_core import simulated_source
 from sins_ukf_ros.replay_node import ReplayNode
 from sins_ukf_ros.runner import EstimatorRunner
@@ -515,6 +515,13 @@ def test_process_bag_refuses_what_the_node_refuses(tmp_path, old, new, named):
     path = edited_params(tmp_path, "estimator.yaml", old, new)
     with pytest.raises(ConfigError, match=re.escape(named.split("parameter(s): ")[-1])):
         load_estimator_file(path)
+
+
+def test_the_replay_takes_an_integer_trajectory_value_as_its_file_loader_does(tmp_path):
+    path = edited_params(tmp_path, "replay.yaml", "\n      lat_deg: 55.0\n", "\n      lat_deg: 54\n")
+    _, trajectory = load_replay_file(path)
+    node, _ = _start_with_params_file(ReplayNode, path, autostart=False)
+    assert trajectory["lat_deg"] == 54 and node.source.origin_lla_deg[0] == 54.0
 
 
 def test_an_unknown_parameter_is_told_the_nearest_known_one(tmp_path):
