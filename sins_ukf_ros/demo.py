@@ -22,6 +22,11 @@ counts. The replay node publishes ``imu/data`` and ``ground_truth/odometry`` pac
 ``/diagnostics``. At the end of a part it prints what was sent, answered and rejected, and the position
 error: final, RMS and largest, and how often the truth lay inside the published 3-sigma bounds;
 in the aided part also each aiding input's counts, and the largest error inside the outage.
+
+On a machine too busy for real time the replay waits for the estimator and the scorer rather than
+overflow a queue (:class:`~sins_ukf_ros.demo_checks.FlowControl`), and says so. A part that does not
+answer and score every IMU message ends the demo with exit code 1 and the causes
+(:func:`~sins_ukf_ros.demo_checks.shortfalls`); it never ends silently.
 """
 
 from __future__ import annotations
