@@ -65,8 +65,8 @@ max_gap_s)``; beyond it, refused as ``too_new``: measured with 1000, 10 of 149 f
 ``--rate-factor 0`` beside two busy processes)."""
 START_TIMEOUT_S = 60.0
 """How long the estimator node may take to come up (a start on a busy machine imports for seconds)."""
-_TOO_OLD = (" (too_old: taken more than history_s after the IMU readings of their stamps: the "
-            "estimator's executor, which takes the aiding, behind its IMU thread on a busy machine)")
+_TOO_OLD = (" (too_old: they reached the filter more than history_s after the IMU readings of their "
+            "stamps; seen on a busy machine, where the estimator's aiding path falls behind its IMU path)")
 SETTLE_S = 5.0
 """At the end, how long to wait for the last answers without any arriving, s."""
 DEFAULT_DURATION_S = {"unaided": 20.0, "aided": 30.0}
