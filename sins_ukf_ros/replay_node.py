@@ -50,7 +50,7 @@ from . import conversions as cv
 from . import stop_signal
 from .bags.io import BagError
 from .bags.source import BagImuSource
-from .node_parameters import declare, qos_profile
+from .node_parameters import conform_number_override, declare, qos_profile
 from .params import ReplayOptions
 from .replay_core import (
     TRAJECTORY_KEYS,
@@ -148,6 +148,7 @@ class ReplayNode(Node):
                 if kind == "pulses":
                     description += "; 4 numbers per pulse: start_s, ramp_s, hold_s, amplitude"
                 name = f"trajectory.{key}"
+                conform_number_override(self, name, types[kind])
                 self.declare_parameter(name, types[kind],
                                        ParameterDescriptor(description=description, read_only=True))
         except (InvalidParameterTypeException, InvalidParameterValueException) as error:
@@ -246,14 +247,15 @@ class ReplayNode(Node):
         self.get_logger().info(f"loop: estimator reset ({future.result().message})")
         return True
 
-    def start(self) -> None:
-        """Run :meth:`run` in a background thread (publishing is thread-safe in rclpy)."""
-        self._thread = threading.Thread(target=self._run_in_thread, name="replay", daemon=True)
+    def start(self, items: Iterator[ReplayItem | AidingItem] | None = None) -> None:
+        """Run :meth:`run` of ``items`` (default :meth:`items`) in a background thread (publishing
+        is thread-safe in rclpy)."""
+        self._thread = threading.Thread(target=self._run_in_thread, args=(items,), name="replay", daemon=True)
         self._thread.start()
 
-    def _run_in_thread(self) -> None:
+    def _run_in_thread(self, items: Iterator[ReplayItem | AidingItem] | None) -> None:
         try:
-            self.run()
+            self.run(items)
         except Exception:
             if rclpy.ok(context=self.context):
                 raise
