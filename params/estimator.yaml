@@ -633,3 +633,32 @@
 
     # Time between gravity updates, s. Range [0.001, 10]. Changes at run time. Default 0.1.
     gravity_tilt_interval_s: 0.1
+
+    # Gravity as a continuous tilt reference, in motion too (the readings averaged over each
+    # gravity_continuous_interval_s, their noise growing with |f| - g, the rate and their scatter:
+    # sins_ukf_core/measurements/gravity.py): always; never; auto: on with init_mode
+    # static_levelling (an AHRS's start: a handheld device, a robot) until an absolute aiding is
+    # configured or received (init_position or datum first_fix, heading_from_course or nhc_enabled
+    # set, or since the last reset a GNSS fix, GNSS velocity or wheel velocity received), off from
+    # then on and with an explicit start (a vehicle's sustained accelerations are not gravity).
+    # While on, it replaces the quasi-static gravity update. One of: auto, always, never. Changes at
+    # run time. Default auto.
+    gravity_continuous_mode: auto
+
+    # Time between continuous gravity updates (the readings between them are averaged), s. Range
+    # [0.0001, 10]. Changes at run time. Default 0.02.
+    gravity_continuous_interval_s: 0.02
+
+    # How long the motion's evidence is held and over how long successive continuous gravity updates
+    # are taken to share one acceleration (their correlated noise is multiplied by memory /
+    # interval), s. Range [0.001, 100]. Changes at run time. Default 0.2.
+    gravity_continuous_memory_s: 0.2
+
+    # The speed that turns the rate into an acceleration in the continuous gravity noise (a point
+    # moving at this speed on a path turning at |w| accelerates by speed |w|), m/s. Range [0, 100].
+    # Changes at run time. Default 0.3.
+    gravity_continuous_speed_m_s: 0.3
+
+    # Continuous gravity: std per axis of the accelerations the readings do not show (the least
+    # correlated noise), m/s^2. Range [0.0001, 10]. Changes at run time. Default 0.05.
+    gravity_continuous_floor_std_m_s2: 0.05

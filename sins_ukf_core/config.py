@@ -20,6 +20,8 @@ INIT_MODES = ("explicit", "static_levelling")
 POSITION_SOURCES = ("config", "first_fix")
 COVARIANCE_POLICIES = ("reject", "clamp")
 STEP_BACKENDS = ("auto", "numpy")
+GRAVITY_CONTINUOUS_MODES = ("auto", "always", "never")
+"""``gravity_continuous_mode`` (not on/off: YAML 1.1 reads those as booleans)."""
 MIN_ACCEL_NOISE_STD_M_S2 = 1e-6
 MIN_GYRO_NOISE_STD_RAD_S = 1e-8
 """The most precise readings the filter accepts (std per reading): far below any MEMS or tactical
@@ -378,6 +380,30 @@ class EstimatorConfig(ParameterSet):
         10.0, when="runtime")
     gravity_tilt_interval_s: float = parameter(0.1,
         "time between gravity updates, s", 1e-3, 10.0, when="runtime")
+    gravity_continuous_mode: str = parameter("auto",
+        "gravity as a continuous tilt reference, in motion too (the readings averaged over each "
+        "gravity_continuous_interval_s, their noise growing with |f| - g, the rate and their scatter: "
+        "sins_ukf_core/measurements/gravity.py): always; never; auto: on with init_mode static_levelling "
+        "(an AHRS's start: a handheld device, a robot) until an absolute aiding is configured or received "
+        "(init_position or datum first_fix, heading_from_course or nhc_enabled set, or since the last "
+        "reset a GNSS fix, GNSS velocity or wheel velocity received), off from then on and with an "
+        "explicit start (a vehicle's sustained accelerations are not gravity). While on, it replaces the "
+        "quasi-static gravity update", choices=GRAVITY_CONTINUOUS_MODES,
+        when="runtime")
+    gravity_continuous_interval_s: float = parameter(0.02,
+        "time between continuous gravity updates (the readings between them are averaged), s",
+        1e-4, 10.0, when="runtime")
+    gravity_continuous_memory_s: float = parameter(0.2,
+        "how long the motion's evidence is held and over how long successive continuous gravity "
+        "updates are taken to share one acceleration (their correlated noise is multiplied by memory / "
+        "interval), s", 1e-3, 100.0, when="runtime")
+    gravity_continuous_speed_m_s: float = parameter(0.3,
+        "the speed that turns the rate into an acceleration in the continuous gravity noise (a point "
+        "moving at this speed on a path turning at |w| accelerates by speed |w|), m/s", 0.0, 100.0,
+        when="runtime")
+    gravity_continuous_floor_std_m_s2: float = parameter(0.05,
+        "continuous gravity: std per axis of the accelerations the readings do not show (the least "
+        "correlated noise), m/s^2", 1e-4, 10.0, when="runtime")
 
     @classmethod
     def derived_default(cls, name: str, source: str) -> float:

@@ -60,6 +60,9 @@ too little to set a yaw by (turned to it, the yaw's variance would be that measu
 1e38 rad^2 made the sigma points non-finite), and is fused as an update instead."""
 
 
+_ABSOLUTE_AIDING = frozenset(("gnss_position", "gnss_velocity", "wheel_velocity"))
+"""Sensors whose measurement turns ``gravity_continuous_mode: auto`` off (:mod:`.measurements.schedule`)."""
+
 _UPDATED, _PREDICTED = StepResult("updated"), StepResult("predicted")
 """The two results of an accepted step (frozen: one of each serves every step)."""
 
@@ -365,6 +368,8 @@ class Estimator(Initialisation, ClockWatch):
         """
         counts = self.aiding_counters[obs.sensor]
         counts["received"] += 1
+        if obs.sensor in _ABSOLUTE_AIDING:
+            self.self_aiding.absolute_aiding()
         obs, refusal, clamped = checked_observation(obs, self.batch_shape, self.config.covariance_policy)
         if clamped:
             counts["clamped"] += 1

@@ -50,7 +50,8 @@ re-based, :mod:`.clock`)."""
 
 
 _GATE_GROUPS = {"wheel_velocity": "wheel", "zero_velocity": "constraint", "zero_angular_rate": "constraint",
-                "gravity_tilt": "constraint", "non_holonomic": "constraint"}
+                "gravity_tilt": "constraint", "gravity_continuous": "constraint",
+                "non_holonomic": "constraint"}
 """Which gating probability a sensor's updates take (``gating_probability`` for the others)."""
 
 
@@ -150,7 +151,8 @@ class Gate:
         suspect, refusals, recover, p, nu = self._forced(filt, model, obs, x, p, nu, gated, recover, counting)
         accept, gated = accept | recover, gated & ~recover
         consider = None if obs.consider_at is None else obs.consider_at(model, x, p)
-        x_new, p_new = filt.correct(x, p, nu, accept, consider)
+        projection = None if obs.projection_at is None else obs.projection_at(model, x, p)
+        x_new, p_new = filt.correct(x, p, nu, accept, consider, projection)
         if not (math.isfinite(x_new.sum()) and math.isfinite(p_new.sum())):
             if counting:
                 counts["numerical"] += 1

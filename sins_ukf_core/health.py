@@ -54,8 +54,8 @@ from .mechanization import StrapdownModel
 HEALTH_EVENTS = ("inconsistent", "inflated", "consistent_again", "reinitialised_by_health", "ceiling_applied")
 """The monitor's decisions, counted in :attr:`HealthMonitor.counters`."""
 HEALTH_STATES = ("consistent", "in_doubt")
-_UNMONITORED = frozenset(("zero_velocity", "zero_angular_rate", "gravity_tilt", "non_holonomic",
-                          "wheel_velocity"))
+_UNMONITORED = frozenset(("zero_velocity", "zero_angular_rate", "gravity_tilt", "gravity_continuous",
+                          "non_holonomic", "wheel_velocity"))
 """The readings' own constraints (their detector or the vehicle model decides when they hold) and
 wheel odometry (slips and spins are its outliers: on a clean simulated drive with wheel speed its
 gate forced 8 to 23 recoveries in 200 s, measured; they say nothing of the inertial solution)."""

@@ -171,16 +171,23 @@ class SigmaPointFilter:
         return self.project(self.retract(x, dx)), symmetrize(p_new), s
 
     def correct(self, x: np.ndarray, p: np.ndarray, nu: Innovation, accept: np.ndarray | bool = True,
-                consider: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                consider: np.ndarray | None = None,
+                projection: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """``(x, P)`` corrected by an :meth:`innovate` d measurement, where ``accept`` (the batch's
         shape, or one bool) holds; elsewhere left exactly as they were (a gated measurement).
         ``consider`` ``(..., m)`` bool (None: none): error components this update must not move, as
-        :meth:`update_unscented`'s, chosen per filter of a batch."""
+        :meth:`update_unscented`'s, chosen per filter of a batch. ``projection`` ``(..., m, m)``
+        (None: none): the gain becomes ``projection K``, so the update moves the error only within
+        the projection's range (consider directions rather than components: an idempotent ``I - u
+        u^T`` leaves the error along ``u`` alone), the covariance again the any-gain form."""
         gain = np.swapaxes(solve_positive_definite(nu.s, np.swapaxes(nu.pxz, -1, -2)), -1, -2)
-        if consider is None:
+        if consider is None and projection is None:
             p_new = symmetrize(p - gain @ nu.s @ np.swapaxes(gain, -1, -2))
         else:
-            gain = np.where(consider[..., :, None], 0.0, gain)
+            if consider is not None:
+                gain = np.where(consider[..., :, None], 0.0, gain)
+            if projection is not None:
+                gain = projection @ gain
             p_new = symmetrize(_any_gain_update(p, gain, nu))
         # P - K S K^T cancels where the measurement is far more precise than the state (R << P):
         # what rounding leaves not positive definite is repaired as the prediction's is, and counted.

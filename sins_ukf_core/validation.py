@@ -55,6 +55,12 @@ SYMMETRY_TOLERANCE = 1e-9
 """A covariance is symmetric when ``|R - R^T| <= SYMMETRY_TOLERANCE * max|R|`` entrywise."""
 
 
+GRAVITY_CONTINUOUS_MAX_STD_M_S2 = 100.0
+"""The largest std a continuous gravity update states per axis, m/s^2 (about 10 g: beyond it an
+update says nothing of the tilt; the adaptive std is capped here, so a violent shake gives a
+harmless update instead of a refused one)."""
+
+
 def _std_range(name: str, unit: float = 1.0) -> tuple[float, float]:
     """The range ``(low, high)`` the configuration allows the std parameter ``name``, times ``unit``."""
     spec = EstimatorConfig.specs()[name]
@@ -70,6 +76,7 @@ SENSOR_STD_BOUNDS: dict[str, tuple[float, float]] = {
     "zero_velocity": _std_range("zupt_std_m_s"),
     "zero_angular_rate": _std_range("zaru_std_rad_s"),
     "gravity_tilt": _std_range("gravity_tilt_std_m_s2"),
+    "gravity_continuous": (0.0, GRAVITY_CONTINUOUS_MAX_STD_M_S2),  # its std is adaptive, capped there
 }
 """Per aiding sensor (the key of ``Estimator.aiding_counters``): the stds (its units: m, m/s, rad,
 m/s^2) its covariance may state, the range of the std the configuration gives it. An observation

@@ -207,7 +207,11 @@ def test_28_states_keep_sensor_errors_within_three_sigma_and_levelling_recovers_
                             initial_accel_bias_std_m_s2=profile.accel_turn_on_bias_std_m_s2,
                             initial_gyro_bias_std_rad_s=profile.gyro_turn_on_bias_std_rad_s,
                             specific_force_random_walk_m_s2_per_sqrt_s=5.0,
-                            angular_rate_random_walk_rad_s_per_sqrt_s=1.0)
+                            angular_rate_random_walk_rad_s_per_sqrt_s=1.0,
+                            # A flight: its turns and accelerations hold the specific force off gravity
+                            # for seconds (continuous gravity, auto with static levelling, is for a
+                            # handheld device's motion, not a vehicle's); the test is of the readings alone.
+                            gravity_continuous_mode="never")
     est = Estimator(config)
     state, error = est.model.layout.state, est.model.multiplicative_layout.error
     for k in range(len(data.t)):

@@ -39,7 +39,9 @@ class Observation:
     the model to use at the estimate ``(nav, x, P)`` of the update, for a model whose valid
     linearisation depends on what the state knows (a body velocity at rest:
     :mod:`.velocity`); ``consider_at`` (None: none) the error components, ``(..., m)`` bool, that the
-    update at ``(nav, x, P)`` must not move (:meth:`SigmaPointFilter.correct`)."""
+    update at ``(nav, x, P)`` must not move (:meth:`SigmaPointFilter.correct`); ``projection_at``
+    (None: none) the map ``(..., m, m)`` the update's gain is projected by, for error directions
+    rather than components it must not move (gravity and the vertical: :mod:`.gravity`)."""
 
     sensor: str
     t: float
@@ -50,6 +52,7 @@ class Observation:
     refusal: str | None = None
     predict_at: Callable[[StrapdownModel, np.ndarray, np.ndarray], Predict] | None = None
     consider_at: Callable[[StrapdownModel, np.ndarray, np.ndarray], np.ndarray | None] | None = None
+    projection_at: Callable[[StrapdownModel, np.ndarray, np.ndarray], np.ndarray] | None = None
 
     @property
     def size(self) -> int:

@@ -1,6 +1,21 @@
 """The aiding the IMU readings give themselves: zero velocity and zero rate while a stationarity
-detector says the IMU is at rest, gravity as the tilt reference while quasi-static, and the ground
-vehicle's non-holonomic constraint at a fixed interval.
+detector says the IMU is at rest, gravity as the tilt reference while quasi-static or, continuous,
+all the time with a noise that grows with the motion (:class:`~.gravity.ContinuousGravity`), and the
+ground vehicle's non-holonomic constraint at a fixed interval.
+
+The continuous gravity update's rule (``gravity_continuous_mode``): ``always``, ``never``, or ``auto``: on
+where the filter levels itself at rest (``init_mode: static_levelling``) and nothing absolute aids
+it, an AHRS's case (a handheld device, a robot without GNSS), off from the moment something does.
+A vehicle's braking, climbs and turns hold the specific force off gravity's direction for seconds
+(a horizontal acceleration leaves ``|f|`` near ``g``: no reading shows it), which no weighting from
+the readings can tell from a tilt; with GNSS or wheels those bound the tilt better than gravity
+seen through the motion. So ``auto`` is off when the configuration names such aiding
+(``init_position`` or ``datum`` ``first_fix``, ``heading_from_course``, ``nhc_enabled``), when the
+start is explicit (a known state handed in: a simulation, a vehicle, a replay; measured: on a
+simulated flight, levelled, the 28-state sensor errors left 3 sigma with it on), and from the
+first GNSS fix, GNSS velocity or wheel velocity received after a reset (refused or not: it says
+the sensor is there; :meth:`SelfAiding.absolute_aiding`). While it is on, the quasi-static update
+is not made: it would count the same gravity twice.
 
 :class:`SelfAiding` sees every accepted reading (body axes, after the mounting rotation) and
 returns the observations due at its stamp; the estimator applies them after the reading, like any
@@ -18,7 +33,7 @@ import numpy as np
 from ..config import EstimatorConfig
 from ..detectors import QuasiStaticDetector, StationarityDetector
 from .base import Observation
-from .gravity import gravity_tilt
+from .gravity import ContinuousGravity, gravity_continuous, gravity_tilt
 from .zero_motion import zero_angular_rate, zero_velocity
 
 if TYPE_CHECKING:
@@ -41,13 +56,32 @@ class SelfAiding:
                              if c.gravity_tilt_enabled else None)
         self._last_nhc_s = -np.inf
         self._last_tilt_s = -np.inf
-        # Whether any of them can be due (asked at every reading).
-        self.active = self.stationary is not None or self.quasi_static is not None or c.nhc_enabled
+        aided = (c.init_position == "first_fix" or c.datum == "first_fix" or c.heading_from_course
+                 or c.nhc_enabled or c.init_mode != "static_levelling")
+        wanted = c.gravity_continuous_mode == "always" or (c.gravity_continuous_mode == "auto" and not aided)
+        self.continuous = (ContinuousGravity(c.gravity_continuous_interval_s, c.gravity_continuous_memory_s,
+                                             c.gravity_continuous_speed_m_s,
+                                             c.gravity_continuous_floor_std_m_s2) if wanted else None)
+        self._set_active()
+
+    def _set_active(self) -> None:
+        """Whether any of them can be due (asked at every reading)."""
+        self.active = (self.stationary is not None or self.quasi_static is not None or self.config.nhc_enabled
+                       or self.continuous is not None)
+
+    def absolute_aiding(self) -> None:
+        """A GNSS or wheel measurement was fused: ``gravity_continuous_mode`` auto turns the
+        continuous gravity update off until the next reset (the module docstring)."""
+        if self.continuous is not None and self.config.gravity_continuous_mode == "auto":
+            self.continuous = None
+            self._set_active()
 
     def shift(self, delta_s: float) -> None:
         """The filter's time moved by ``delta_s`` (s) onto a clock that stepped: the schedule too."""
         self._last_nhc_s += delta_s
         self._last_tilt_s += delta_s
+        if self.continuous is not None:
+            self.continuous.shift(delta_s)
 
     def observations(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray) -> list[Observation]:
         """What is due at the reading stamped ``t`` (s), ``accel_b`` (m/s^2), ``gyro_b`` (rad/s)."""
@@ -62,7 +96,11 @@ class SelfAiding:
                     window = self.stationary.window
                     variance = c.gyro_noise_std_rad_s**2 / window + c.zaru_std_rad_s**2
                     out.append(_for(zero_angular_rate(t, self.stationary.mean_gyro_b, variance), where))
-        if self.quasi_static is not None:
+        if self.continuous is not None:
+            due = self.continuous.update(t, accel_b, gyro_b)
+            if due is not None:
+                out.append(gravity_continuous(t, *due))
+        elif self.quasi_static is not None:
             level = np.asarray(self.quasi_static.update(accel_b, gyro_b))
             if level.any() and t - self._last_tilt_s >= c.gravity_tilt_interval_s:
                 self._last_tilt_s = t

@@ -195,7 +195,9 @@ class Study:
         and the ENU origin at the scenario's start."""
         rate = 1.0 / spec.dt_s
         t = self.config.scenario_trajectory(spec.scenario)
-        values = dict(spec.filter_overrides) | {
+        # The paper's filter has no gravity aiding (its experiments are INS-only error growth): continuous
+        # gravity, on by default without absolute aiding, only where a batch's keys ask for it.
+        values = {"gravity_continuous_mode": "never"} | dict(spec.filter_overrides) | {
             "imu_role": spec.imu_role, "states": spec.states, "attitude": spec.attitude,
             "integrator": spec.integrator,
             "accel_noise_std_m_s2": sim.accel_noise_std_m_s2(rate),
