@@ -1,6 +1,6 @@
 """Attitude on a handheld IMU with optical truth (BROAD): our filter against Madgwick and gyro integration.
 
-    .venv/bin/python bench/attitude_broad.py [--data ../shared/data/broad] [--only 02,16]
+    .venv/bin/python bench/attitude_broad.py [--data ../shared/data/broad] [--only 02,16] [--max-s S]
 
 For each trial of ``--data`` (``<trial>.npz``, BROAD's arrays; what they hold and where they come
 from: that folder's README), prints the tilt RMS and heading RMS (deg) of:
@@ -62,7 +62,10 @@ def load(path: Path) -> dict[str, np.ndarray]:
 
 def scored_epochs(trial: dict[str, np.ndarray]) -> np.ndarray:
     fs = trial["fs"]
-    end = min(len(trial["acc"]) - 1, int(np.flatnonzero(trial["movement"])[-1] + AFTER_MOVEMENT_S * fs))
+    moving = np.flatnonzero(trial["movement"])
+    end = len(trial["acc"]) - 1
+    if moving.size:
+        end = min(end, int(moving[-1] + AFTER_MOVEMENT_S * fs))
     k = np.arange(int(REST_S * fs), end + 1, SCORE_EVERY)
     return k[np.isfinite(trial["truth"][k]).all(axis=1)]
 
@@ -164,6 +167,8 @@ def main(argv: list[str] | None = None) -> int:
     shared = Path(__file__).resolve().parents[1] / ".." / "shared"
     parser.add_argument("--data", type=Path, default=shared / "data" / "broad")
     parser.add_argument("--only", default="", help="comma-separated trial number prefixes (02,16)")
+    parser.add_argument("--max-s", type=float, default=None,
+                        help="only the first this many seconds of each trial (a quick check), s")
     args = parser.parse_args(argv)
     paths = sorted(args.data.glob("*.npz"))
     if args.only:
@@ -175,7 +180,11 @@ def main(argv: list[str] | None = None) -> int:
           "median heading sigma, deg | tilt in 3 sigma, % | heading in 3 sigma, % |")
     print("|---|---|---|---|---|---|---|---|")
     for path in paths:
-        for row in trial_rows(path.stem.split("_")[0], load(path)):
+        trial = load(path)
+        if args.max_s is not None:
+            keep = int(args.max_s * trial["fs"])
+            trial = {key: value[:keep] if np.ndim(value) else value for key, value in trial.items()}
+        for row in trial_rows(path.stem.split("_")[0], trial):
             print(row, flush=True)
     return 0
 

@@ -112,6 +112,8 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     # the benchmarks (minutes) at the smallest sizes that still go through every stage
     ".venv/bin/python bench/bench_step.py": {"--steps": "50", "--repeats": "1", "--filterpy-steps": "20"},
     ".venv/bin/python bench/bench_study.py": {"--repeats": "1", "--runs": "2", "--duration": "1"},
+    # both BROAD trials (about 1 min) -> the first 15 s of one (10 s levelling, 5 s scored)
+    ".venv/bin/python bench/attitude_broad.py": {"--only": "02", "--max-s": "15"},
     ".venv/bin/python bench/bench_process_bag.py": SMALL_PROCESS_BAG_BENCH,
     ".venv/bin/python bench/bench_process_bag.py --breakdown 0":
         SMALL_PROCESS_BAG_BENCH | {"--breakdown": "0"},
