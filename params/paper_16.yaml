@@ -638,9 +638,10 @@
     # static_levelling (an AHRS's start: a handheld device, a robot) until an absolute aiding is
     # configured or received (init_position or datum first_fix, heading_from_course or nhc_enabled
     # set, or since the last reset a GNSS fix, GNSS velocity or wheel velocity received), off from
-    # then on and with an explicit start (a vehicle's sustained accelerations are not gravity).
-    # While on, it replaces the quasi-static gravity update. One of: auto, always, never. Changes at
-    # run time. Default auto. The paper's filter has no gravity aiding: the study reproduces its
+    # then on and with an explicit start (a vehicle's sustained accelerations are not gravity) or
+    # imu_role measurement (which does not follow hand motion at its default random walks). While
+    # on, it replaces the quasi-static gravity update. One of: auto, always, never. Changes at run
+    # time. Default auto. The paper's filter has no gravity aiding: the study reproduces its
     # INS-only figures.
     gravity_continuous_mode: never
 

@@ -12,7 +12,10 @@ the readings can tell from a tilt; with GNSS or wheels those bound the tilt bett
 seen through the motion. So ``auto`` is off when the configuration names such aiding
 (``init_position`` or ``datum`` ``first_fix``, ``heading_from_course``, ``nhc_enabled``), when the
 start is explicit (a known state handed in: a simulation, a vehicle, a replay; measured: on a
-simulated flight, levelled, the 28-state sensor errors left 3 sigma with it on), and from the
+simulated flight, levelled, the 28-state sensor errors left 3 sigma with it on), in the
+measurement formulation (``imu_role: measurement``: on simulated hand motion it loses the attitude
+with or without the update, tilt RMS 51 / 25 deg, and with it 13 % of epochs in 3 sigma instead of
+72 %: its default rate random walks do not follow 3.6 rad/s), and from the
 first GNSS fix, GNSS velocity or wheel velocity received after a reset (refused or not: it says
 the sensor is there; :meth:`SelfAiding.absolute_aiding`). While it is on, the quasi-static update
 is not made: it would count the same gravity twice.
@@ -56,9 +59,10 @@ class SelfAiding:
                              if c.gravity_tilt_enabled else None)
         self._last_nhc_s = -np.inf
         self._last_tilt_s = -np.inf
-        aided = (c.init_position == "first_fix" or c.datum == "first_fix" or c.heading_from_course
-                 or c.nhc_enabled or c.init_mode != "static_levelling")
-        wanted = c.gravity_continuous_mode == "always" or (c.gravity_continuous_mode == "auto" and not aided)
+        # auto's rule (the module docstring): an AHRS's case, no absolute aiding named.
+        ahrs_like = not (c.init_position == "first_fix" or c.datum == "first_fix" or c.heading_from_course
+                         or c.nhc_enabled or c.init_mode != "static_levelling" or c.imu_role == "measurement")
+        wanted = c.gravity_continuous_mode == "always" or (c.gravity_continuous_mode == "auto" and ahrs_like)
         self.continuous = (ContinuousGravity(c.gravity_continuous_interval_s, c.gravity_continuous_memory_s,
                                              c.gravity_continuous_speed_m_s,
                                              c.gravity_continuous_floor_std_m_s2) if wanted else None)
