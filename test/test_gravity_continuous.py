@@ -3,6 +3,8 @@ and the filter on simulated handheld motion (tilt bounded in motion, the sigma c
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -10,7 +12,7 @@ from sins_ukf_core import quaternion as quat
 from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_core.constants import DEG, STANDARD_GRAVITY_M_S2
 from sins_ukf_core.estimator import Estimator
-from sins_ukf_core.measurements.gravity import ContinuousGravity
+from sins_ukf_core.measurements.gravity import ContinuousGravity, gravity_continuous
 from sins_ukf_core.sim.imu import SimulatedImu
 from sins_ukf_core.sim.trajectory_handheld import Handheld
 
@@ -169,3 +171,32 @@ def test_continuous_gravity_bounds_the_tilt_in_motion_and_its_sigma_covers_the_e
     assert np.mean(aided["heading"] <= 3.0 * aided["heading_sigma"]) >= 0.95
     # Not by a useless sigma: the tilt's stays near its error's size.
     assert np.median(aided["tilt_sigma"]) < 3.0 * np.sqrt(np.mean(aided["tilt"] ** 2))
+
+
+def test_a_gravity_update_moves_the_tilt_and_not_the_heading_or_the_vertical_gyro_bias():
+    """With the heading correlated to the roll (as rotations under a gyro-bias prior make it), a
+    reading tilted by 1 deg turns the roll and, through the full gain, the heading and the z gyro
+    bias too; the projected update leaves both where they were."""
+    est = Estimator(EstimatorConfig(init_mode="explicit", gravity_continuous_mode="never"))
+    est.step(0.0, np.array([0.0, 0.0, G]), np.zeros(3))
+    error = est.model.layout.error
+    roll_e, yaw_e = error.q_eb.start, error.q_eb.start + 2
+    bias_z = error.b_g.start + 2
+    p = est.p.copy()
+    p[roll_e, yaw_e] = p[yaw_e, roll_e] = 0.9 * np.sqrt(p[roll_e, roll_e] * p[yaw_e, yaw_e])
+    p[bias_z, roll_e] = p[roll_e, bias_z] = 0.5 * np.sqrt(p[bias_z, bias_z] * p[roll_e, roll_e])
+    x0, tilted = est.x.copy(), G * np.array([0.0, np.sin(DEG), np.cos(DEG)])
+    moved = {}
+    for projected in (True, False):
+        est.x, est.p = x0.copy(), p.copy()
+        obs = gravity_continuous(est.t, tilted, 0.01)
+        if not projected:
+            obs = dataclasses.replace(obs, projection_at=None)
+        assert est.fuse(obs).status == "applied"
+        rpy = quat.to_rpy(est.solution().q_nb)
+        moved[projected] = rpy, est.x[est.model.layout.state.b_g][2]
+    rpy0 = quat.to_rpy(quat.multiply(quat.conjugate(est.q_en), x0[est.model.layout.state.q_eb]))
+    (rpy_p, bias_p), (rpy_f, bias_f) = moved[True], moved[False]
+    assert abs(rpy_p[0] - rpy0[0]) > 0.5 * DEG and abs(rpy_f[0] - rpy0[0]) > 0.5 * DEG
+    assert abs(rpy_p[2] - rpy0[2]) < 1e-3 * DEG and abs(bias_p - x0[est.model.layout.state.b_g][2]) < 1e-9
+    assert abs(rpy_f[2] - rpy0[2]) > 0.1 * DEG and abs(bias_f - x0[est.model.layout.state.b_g][2]) > 1e-5
