@@ -640,25 +640,27 @@
     # set, or since the last reset a GNSS fix, GNSS velocity or wheel velocity received), off from
     # then on and with an explicit start (a vehicle's sustained accelerations are not gravity) or
     # imu_role measurement (which does not follow hand motion at its default random walks). While
-    # on, it replaces the quasi-static gravity update. One of: auto, always, never. Changes at run
-    # time. Default auto. The paper's filter has no gravity aiding: the study reproduces its
-    # INS-only figures.
+    # on, it replaces the quasi-static gravity update. One of: auto, always, never. Set at run time:
+    # takes effect at the next reset. Default auto. The paper's filter has no gravity aiding: the
+    # study reproduces its INS-only figures.
     gravity_continuous_mode: never
 
     # Time between continuous gravity updates (the readings between them are averaged), s. Range
-    # [0.0001, 10]. Changes at run time. Default 0.02.
+    # [0.0001, 10]. Set at run time: takes effect at the next reset. Default 0.02.
     gravity_continuous_interval_s: 0.02
 
     # How long the motion's evidence is held and over how long successive continuous gravity updates
     # are taken to share one acceleration (their correlated noise is multiplied by memory /
-    # interval), s. Range [0.001, 100]. Changes at run time. Default 0.2.
+    # interval), s. Range [0.001, 100]. Set at run time: takes effect at the next reset. Default
+    # 0.2.
     gravity_continuous_memory_s: 0.2
 
     # The speed that turns the rate into an acceleration in the continuous gravity noise (a point
     # moving at this speed on a path turning at |w| accelerates by speed |w|), m/s. Range [0, 100].
-    # Changes at run time. Default 0.3.
+    # Set at run time: takes effect at the next reset. Default 0.3.
     gravity_continuous_speed_m_s: 0.3
 
     # Continuous gravity: std per axis of the accelerations the readings do not show (the least
-    # correlated noise), m/s^2. Range [0.0001, 10]. Changes at run time. Default 0.05.
+    # correlated noise), m/s^2. Range [0.0001, 10]. Set at run time: takes effect at the next reset.
+    # Default 0.05.
     gravity_continuous_floor_std_m_s2: 0.05

@@ -390,21 +390,21 @@ class EstimatorConfig(ParameterSet):
         "explicit start (a vehicle's sustained accelerations are not gravity) or imu_role measurement "
         "(which does not follow hand motion at its default random walks). While on, it replaces the "
         "quasi-static gravity update", choices=GRAVITY_CONTINUOUS_MODES,
-        when="runtime")
+        when="reset")
     gravity_continuous_interval_s: float = parameter(0.02,
         "time between continuous gravity updates (the readings between them are averaged), s",
-        1e-4, 10.0, when="runtime")
+        1e-4, 10.0, when="reset")
     gravity_continuous_memory_s: float = parameter(0.2,
         "how long the motion's evidence is held and over how long successive continuous gravity "
         "updates are taken to share one acceleration (their correlated noise is multiplied by memory / "
-        "interval), s", 1e-3, 100.0, when="runtime")
+        "interval), s", 1e-3, 100.0, when="reset")
     gravity_continuous_speed_m_s: float = parameter(0.3,
         "the speed that turns the rate into an acceleration in the continuous gravity noise (a point "
         "moving at this speed on a path turning at |w| accelerates by speed |w|), m/s", 0.0, 100.0,
-        when="runtime")
+        when="reset")
     gravity_continuous_floor_std_m_s2: float = parameter(0.05,
         "continuous gravity: std per axis of the accelerations the readings do not show (the least "
-        "correlated noise), m/s^2", 1e-4, 10.0, when="runtime")
+        "correlated noise), m/s^2", 1e-4, 10.0, when="reset")
 
     @classmethod
     def derived_default(cls, name: str, source: str) -> float:
