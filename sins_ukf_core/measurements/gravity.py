@@ -112,8 +112,8 @@ class ContinuousGravity:
     lets each acceleration it mistakes for gravity turn the heading. Its gain is projected off the
     vertical for the attitude and the gyro rates and biases (Schmidt's consider along a direction, the
     covariance in the form that holds for any gain, so what it does not move keeps its honest
-    variance). Measured on BROAD's fast-translation trial: heading RMS 19 deg with the full gain,
-    0.5 deg projected (unaided 0.5); the tilt 2.1 and 2.8 deg (unaided 3.9).
+    variance). Measured on BROAD's fast-translation trial (bench/attitude_broad.py): heading RMS
+    19 deg with the full gain, 0.5 deg projected (unaided 0.5); the tilt 2.1 and 2.8 deg (unaided 3.9).
     """
 
     def __init__(self, interval_s: float, memory_s: float, speed_m_s: float, floor_std_m_s2: float,

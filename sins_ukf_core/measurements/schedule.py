@@ -33,7 +33,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .. import earth
 from ..config import EstimatorConfig
+from ..constants import DEG
 from ..detectors import QuasiStaticDetector, StationarityDetector
 from .base import Observation
 from .gravity import ContinuousGravity, gravity_continuous, gravity_tilt
@@ -63,9 +65,11 @@ class SelfAiding:
         ahrs_like = not (c.init_position == "first_fix" or c.datum == "first_fix" or c.heading_from_course
                          or c.nhc_enabled or c.init_mode != "static_levelling" or c.imu_role == "measurement")
         wanted = c.gravity_continuous_mode == "always" or (c.gravity_continuous_mode == "auto" and ahrs_like)
+        # |f| - g against the site's normal gravity (0.03 m/s^2 from 9.80665 at the equator).
+        site_g = float(earth.normal_gravity_magnitude(c.initial_latitude_deg * DEG, c.initial_height_m))
         self.continuous = (ContinuousGravity(c.gravity_continuous_interval_s, c.gravity_continuous_memory_s,
                                              c.gravity_continuous_speed_m_s,
-                                             c.gravity_continuous_floor_std_m_s2) if wanted else None)
+                                             c.gravity_continuous_floor_std_m_s2, site_g) if wanted else None)
         self._set_active()
 
     def _set_active(self) -> None:
