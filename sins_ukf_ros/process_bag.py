@@ -7,7 +7,7 @@ result as a bag.
                 [--fix-topic T] [--gnss-velocity-topic T] [--wheel-topic T]
                 [--drop TOPIC:START-END ...] [--storage sqlite3|mcap]
                 [--truth-topic T [--truth-local-frame FRAME]] [--csv F] [--plots DIR] [--tum F]
-                [--overwrite] [--quiet]
+                [--reorder-window S] [--overwrite] [--quiet]
 
 ``INPUT`` is a ROS 2 bag (directory with ``metadata.yaml``, sqlite3 or mcap; or a bare ``.db3`` /
 ``.mcap`` file) or a ROS 1 ``.bag`` file. Each IMU message goes through the same per-message logic
@@ -16,9 +16,12 @@ so does each aiding message of the inputs the file's ``use_fix``, ``use_gnss_vel
 ``use_wheel_odometry`` turn on (the runner's ``process_fix``, ``process_gnss_velocity``,
 ``process_wheel_odometry``), on the node's topics made absolute (``/fix``, ``/gnss/vel``,
 ``/wheel/odometry``) or the ``--*-topic`` flags' (an input that is on but whose default topic the
-bag has not is reported, as a node would hear nothing on it). All of them in the bag's receive
-order, as a node subscribed to them sees them; the core places each aiding message at its own
-header stamp (late ones from its history, early ones pending). ``--drop TOPIC:START-END`` withholds
+bag has not is reported, as a node would hear nothing on it). All of them in header-stamp order
+where a message is stamped at most ``--reorder-window`` seconds (default: the parameter file's
+``history_s``) before its receive time, else in the bag's receive order, as a node subscribed to
+them sees them (:mod:`sins_ukf_ros.bags.ordering`; ``--reorder-window 0``: receive order
+throughout); the core places each aiding message at its own header stamp (one still late from its
+history, counted as replayed; early ones pending). ``--drop TOPIC:START-END`` withholds
 that topic's messages received from START to END seconds after the bag's first receive time (an
 outage made in a real recording). The output bag ``OUT`` (ROS 2; storage ``--storage``, default the
 input's, sqlite3 for a ROS 1 input) holds, at the input's receive times:
@@ -94,6 +97,9 @@ def build_parser() -> argparse.ArgumentParser:
                              "origin is put on the estimate's first compared position (position only)")
     parser.add_argument("--truth-max-gap", type=float, default=0.5, metavar="S",
                         help="no error across truth gaps longer than this, s (default 0.5)")
+    parser.add_argument("--reorder-window", type=float, metavar="S",
+                        help="take messages stamped up to S s before their receipt in stamp order "
+                             "(default: the parameter file's history_s; 0: receive order, as a node)")
     parser.add_argument("--csv", help="also write one CSV row per IMU message here")
     parser.add_argument("--plots", help="also write PNG plots into this directory")
     parser.add_argument("--tum", help="also write the estimate as a TUM trajectory here, the truth beside it "
@@ -132,7 +138,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         summary = process(args.input, args.imu_topic, args.params, args.output, args.storage,
                           args.truth_topic, args.csv, args.plots, args.overwrite, args.quiet,
                           args.truth_max_gap, topics=topics, drops=args.drop, tum=args.tum,
-                          truth_local_frame=args.truth_local_frame)
+                          truth_local_frame=args.truth_local_frame, reorder_window_s=args.reorder_window)
     if failure.exit_code:
         return failure.exit_code
     if not args.quiet:

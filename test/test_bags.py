@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -416,9 +417,11 @@ def test_cli_success_and_overwrite(tmp_path: Path, params: Path, good_bags: dict
     result = run_cli(good_bags["ros1"], "--params", params, "--output", out)
     assert result.returncode == 0, result.stderr
     assert "messages:   400 IMU messages" in result.stdout
-    assert "sqlite3" in result.stdout and result.stderr == ""  # no progress bar when not a tty
+    # not a terminal: no bar, a plain progress line (here only the last: a short bag)
+    assert "sqlite3" in result.stdout and re.fullmatch(
+        r"process_bag: 400 of 400 messages \(100 %\), \d+ msg/s\n", result.stderr), result.stderr
     result = run_cli(good_bags["ros1"], "--params", params, "--output", out, "--overwrite", "--quiet")
-    assert result.returncode == 0 and result.stdout == ""
+    assert result.returncode == 0 and result.stdout == "" and result.stderr == ""
     assert len(read_bag(out)["/imu/data"]) == 400
     assert not list(tmp_path.glob(".out*"))
 

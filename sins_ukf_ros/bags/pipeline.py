@@ -19,8 +19,9 @@ same three calls (``submit`` a chunk, the ``results`` of the oldest one, the ``t
 Either way the answers, and so every output, are the same (test_bags.py
 ``test_pipelined_equals_one_process``, test_bags_aiding.py for the aiding messages).
 
-Aiding messages (:class:`AidingItem`) travel in the same chunks as the IMU readings, in the bag's
-receive order (what a live node subscribed to both topics sees), as Jazzy CDR bytes; wherever the
+Aiding messages (:class:`AidingItem`) travel in the same chunks as the IMU readings, in the order
+:func:`inputs` gives (header-stamp order within a window, :mod:`sins_ukf_ros.bags.ordering`, or
+the bag's receive order, what a live node subscribed to both topics sees), as Jazzy CDR bytes; wherever the
 steps run they are deserialised there and given to the runner's own ``process_<input>`` method
 (:mod:`sins_ukf_ros.runner_aiding`), as the node gives them.
 """
@@ -43,6 +44,7 @@ import numpy as np
 from sins_ukf_ros import cdr
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.bags.io import BagError, InputBag, TopicInfo, jazzy_typestore
+from sins_ukf_ros.bags.ordering import StampOrder
 from sins_ukf_ros.bags.setup import NodeSetup
 from sins_ukf_ros.runner import EstimatorRunner, ProcessResult, Snapshot
 from sins_ukf_ros.runner_aiding import AidingResult
@@ -94,11 +96,28 @@ Answer = ProcessResult | AidingAnswer
 
 
 def inputs(bag: InputBag, imu: TopicInfo, aiding: dict[str, TopicInfo], setup: NodeSetup,
-           withheld: Any = None) -> Iterator[Input]:
+           withheld: Any = None, order: StampOrder | None = None) -> Iterator[Input]:
     """The IMU messages of ``imu`` as readings and the messages of each ``aiding`` input (by input
-    name), merged in the bag's receive order; ``withheld(topic, t_ns)`` true drops a message (an
-    outage made on purpose). IMU CDR is read in place where the bag holds Jazzy CDR, else decoded
-    by rosbags (a corrupt message raises as rosbags does)."""
+    name), merged in the bag's receive order, or with ``order`` in its stamp order
+    (:mod:`sins_ukf_ros.bags.ordering`: out of receive order within its window);
+    ``withheld(topic, t_ns)`` true drops a message (an outage made on purpose, by receive time)."""
+    received = _received(bag, imu, aiding, setup, withheld)
+    if order is None:
+        yield from received
+        return
+    for item in received:
+        if isinstance(item, AidingItem):
+            sec, nanosec = cdr.cdr_stamp(item.data)
+            yield from order.push(item.t_ns, sec * 1_000_000_000 + nanosec, False, item.topic, item)
+        else:
+            yield from order.push(item[0], item[3].stamp_ns, True, imu.name, item)
+    yield from order.flush()
+
+
+def _received(bag: InputBag, imu: TopicInfo, aiding: dict[str, TopicInfo], setup: NodeSetup,
+              withheld: Any) -> Iterator[Input]:
+    """:func:`inputs` in receive order. IMU CDR is read in place where the bag holds Jazzy CDR, else
+    decoded by rosbags (a corrupt message raises as rosbags does)."""
     options, config = setup.options, setup.config
     args = (options.use_message_covariance, config.accel_noise_std_m_s2, config.gyro_noise_std_rad_s,
             options.use_imu_orientation)

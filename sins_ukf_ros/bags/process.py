@@ -18,6 +18,7 @@ The order of the work, each step failing before anything is written where it can
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from collections.abc import Mapping, Sequence
@@ -55,6 +56,7 @@ from sins_ukf_ros.bags.io import (
     imu_ros2,
     jazzy_typestore,
 )
+from sins_ukf_ros.bags.ordering import StampOrder
 from sins_ukf_ros.bags.pipeline import AidingAnswer, AidingItem, Answer, Input, answers, inputs, steps_for
 from sins_ukf_ros.bags.plots import write_plots
 from sins_ukf_ros.bags.report import SeriesRecorder, Summary
@@ -84,18 +86,22 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
             plots: str | Path | None = None, overwrite: bool = False, quiet: bool = False,
             truth_max_gap_s: float = 0.5, pipelined: bool = True, *,
             topics: Mapping[str, str] | None = None, drops: Sequence[Drop] = (),
-            tum: str | Path | None = None, truth_local_frame: str | None = None) -> Summary:
+            tum: str | Path | None = None, truth_local_frame: str | None = None,
+            reorder_window_s: float | None = None) -> Summary:
     """Process a bag (see :mod:`sins_ukf_ros.process_bag`); raises :class:`BagError` / ``ConfigError``.
 
     ``pipelined``: filter steps in a second process while this one reads and writes (for bags of
     at least ``PIPELINE_MIN_MESSAGES`` messages); the output is the same either way. ``topics``:
     the bag topic of an aiding input (``fix``, ``gnss_velocity``, ``wheel_odometry``), instead of
-    the node's topic made absolute. ``drops``: messages of a topic withheld in a window."""
+    the node's topic made absolute. ``drops``: messages of a topic withheld in a window.
+    ``reorder_window_s``: the stamp merge's window (:mod:`~sins_ukf_ros.bags.ordering`; None: the
+    file's ``history_s``, 0: receive order, as a node)."""
     started = time.perf_counter()
     output = Path(output)
     if storage is not None and storage not in STORAGES:
         raise BagError(f"--storage: unknown storage format {storage!r} (supported: {', '.join(STORAGES)})")
     setup = load_node_setup(params)  # before touching any bag: a bad file fails fast
+    order = _stamp_order(setup, reorder_window_s)
     with InputBag(input_path) as bag:
         imu_info = bag.topic(imu_topic, (IMU_TYPE,))
         aiding, absent = aiding_topics(bag, setup, topics or {})
@@ -121,18 +127,29 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
                                    round(truth_max_gap_s * 1e9))
             count = imu_info.count + sum(info.count for info in aiding.values())
             steps = steps_for(count, setup, runner, pipelined)
-            items = inputs(bag, imu_info, aiding, setup, _withholder(drops, bag.start_ns, summary))
+            items = inputs(bag, imu_info, aiding, setup, _withholder(drops, bag.start_ns, summary), order)
             with _progress(count, quiet) as bar, steps:
                 for item, answer in answers(items, steps, runner):
                     writer.write(item, answer)
                     bar.update(1)
                 totals = steps.totals()
             writer.copy_truth_until(math.inf)  # what was received after the last IMU message
+            summary.count_order(order)
             summary.count_totals(totals.rejected, totals.events, totals.final_lla, totals.aiding_inputs,
                                  totals.aiding_sensors, totals.health)
             _finish(out, series, csv, plots, tum, f"{Path(input_path).name}: {imu_info.name}")
     summary.elapsed_s = time.perf_counter() - started
     return summary
+
+
+def _stamp_order(setup: NodeSetup, window_s: float | None) -> StampOrder | None:
+    """The merge of ``--reorder-window`` (None: the file's ``history_s``: what a node would apply
+    late from its history is taken in order, what it would refuse as too old stays in receive order
+    and is refused the same; 0: none, receive order)."""
+    window_s = setup.config.history_s if window_s is None else window_s
+    if not (math.isfinite(window_s) and window_s >= 0):
+        raise BagError(f"--reorder-window: {window_s!r} must be a number of seconds >= 0")
+    return StampOrder(round(window_s * 1e9)) if window_s > 0 else None
 
 
 def aiding_topics(bag: InputBag, setup: NodeSetup, topics: Mapping[str, str]
@@ -202,11 +219,55 @@ def tum_paths(tum: str | Path) -> tuple[Path, Path]:
 
 
 def _progress(total: int, quiet: bool) -> Any:
-    """A progress bar on stderr, only when that is a terminal (and not ``quiet``)."""
+    """Progress on stderr: a tqdm bar on a terminal; elsewhere (a log, a pipe, CI) a plain line every
+    ``PROGRESS_INTERVAL_S`` and one at the end (:class:`_ProgressLines`); nothing when ``quiet``."""
+    if quiet or not sys.stderr.isatty():
+        return _ProgressLines(total, None if quiet else sys.stderr)
     from tqdm import tqdm
 
-    disable = quiet or not sys.stderr.isatty()
-    return tqdm(total=total, unit="msg", file=sys.stderr, disable=disable, desc=PROG, mininterval=0.5)
+    try:
+        size = os.get_terminal_size(sys.stderr.fileno())
+    except (OSError, ValueError):
+        size = os.terminal_size((0, 0))
+    # A terminal that reports no size (a fresh pseudo-terminal, `script`, some CI runners) gets from
+    # tqdm a bar of width 0 on row 0 of 0, which it never prints: 80 x 24 there.
+    return tqdm(total=total, unit="msg", file=sys.stderr, desc=PROG, mininterval=0.5,
+                ncols=None if size.columns > 0 else 80, nrows=None if size.lines > 0 else 24)
+
+
+PROGRESS_INTERVAL_S = 10.0
+"""Seconds between two plain progress lines off a terminal."""
+
+
+class _ProgressLines:
+    """tqdm's ``update`` and context, as ``process_bag: N of TOTAL messages (P %), R msg/s`` lines
+    on ``stream`` (None: silent)."""
+
+    def __init__(self, total: int, stream: Any) -> None:
+        self._total, self._stream, self._done = total, stream, 0
+        self._start = self._last = time.perf_counter()
+
+    def __enter__(self) -> _ProgressLines:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if exc[0] is None:
+            self._line(time.perf_counter())
+
+    def update(self, n: int) -> None:
+        self._done += n
+        if self._stream is not None and (now := time.perf_counter()) - self._last >= PROGRESS_INTERVAL_S:
+            self._line(now)
+
+    def _line(self, now: float) -> None:
+        if self._stream is None:
+            return
+        self._last = now
+        share = 100.0 * self._done / self._total if self._total else 100.0
+        rate = self._done / (now - self._start) if now > self._start else 0.0
+        self._stream.write(f"{PROG}: {self._done} of {self._total} messages ({share:.0f} %), "
+                           f"{rate:.0f} msg/s\n")
+        self._stream.flush()
 
 
 def _finish(out: OutputBag, series: SeriesRecorder, csv: str | Path | None, plots: str | Path | None,

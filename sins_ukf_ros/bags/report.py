@@ -62,12 +62,27 @@ class Summary:
     start_ns: int = 0
     """The bag's first receive time (the drop windows' zero)."""
     elapsed_s: float = 0.0
+    reorder_window_s: float = 0.0
+    """``--reorder-window``: messages stamped up to this before their receipt taken in stamp order
+    (0: receive order)."""
+    reordered: Counter[str] = field(default_factory=Counter)
+    """Messages taken before one received earlier, by topic (:mod:`sins_ukf_ros.bags.ordering`)."""
 
     def count_error(self, receive_ns: int, error_m: np.ndarray, sigma_m: np.ndarray) -> None:
         """One compared epoch: the position error (world axes, m) and the estimate's sigma."""
         self.errors_m.append(error_m)
         self.sigmas_m.append(sigma_m)
         self.error_receive_ns.append(receive_ns)
+
+    def count_order(self, order: Any) -> None:
+        """The stamp merge's window and what it reordered (``order`` None: receive order)."""
+        if order is not None:
+            self.reorder_window_s, self.reordered = order.window_ns * 1e-9, Counter(order.reordered)
+
+    @property
+    def replayed(self) -> int:
+        """Aiding measurements applied late (the readings since their stamp run again), all sensors."""
+        return sum(counts.get("applied_late", 0) for counts in self.aiding_sensors.values())
 
     @property
     def rejected_total(self) -> int:
@@ -126,6 +141,7 @@ class Summary:
         decisions = ", ".join(f"{k} {v}" for k, v in sorted(self.health.items())) or "no decisions"
         w(f"health:     {self.health_state} at the end; {decisions}\n")
         self._aiding_text(w)
+        self._order_text(w)
         if self.final is None:
             w("final:      no solution (the filter never initialised)\n")
         else:
@@ -170,6 +186,16 @@ class Summary:
         for topic, start, end in self.drops:
             w(f"withheld:   {topic} {start:g}-{end:g} s from the start: {self.withheld[topic]} messages "
               f"in all on that topic\n")
+
+    def _order_text(self, w: Any) -> None:
+        """How the messages met the filter: the merge's window and count, the late ones replayed."""
+        if not self.aiding_topics:
+            return
+        moved = ", ".join(f"{topic} {n}" for topic, n in sorted(self.reordered.items()))
+        order = (f"by header stamp within {self.reorder_window_s:g} s of receipt: "
+                 f"{sum(self.reordered.values())} reordered ({moved or 'none'})"
+                 if self.reorder_window_s > 0 else "receive order (no reordering)")
+        w(f"order:      {order}; {self.replayed} aiding messages replayed (applied late)\n")
 
     def _outage_ends(self, e: np.ndarray) -> list[str]:
         """For each ``--drop`` window, the horizontal error of the last compared epoch received inside it."""
