@@ -21,13 +21,28 @@ odometry and writes (bags of 20 000 messages and more), so the figure is that of
 two. ``--breakdown N`` times the stages on the first N messages all in one process, to show where
 the time goes: bag read, Imu CDR to reading, IMU copy, core step, odometry fields (batched),
 Odometry CDR + write.
+
+Real-recording mode (``--recording car|jackal|foot``, issue 26 item 4): the documented command on
+that recording of ``../shared/data`` with its parameter file (:data:`RECORDINGS`), run ``--repeats``
+times as a user runs it (``python -m sins_ukf_ros.process_bag``, a fresh interpreter); printed per
+run the summary's start-up, processing and finishing; then, in this process on the same
+recording's IMU messages, the IMU step's own cost (the median of the runner's per-reading step
+time with no aiding input on: :func:`imu_step_cost`), and the per-IMU-message overhead of the run:
+processing time per IMU message less that step (reading, decoding, the aiding messages' decode and
+updates, the merge, the outputs' encoding and writing), as a multiple of the step (target <= 5x).
+``--profile`` adds the run's cProfile (in this process, the biggest costs by own time).
 """
 
 from __future__ import annotations
 
 import argparse
+import cProfile
 import gc
+import pstats
+import re
 import shutil
+import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -114,6 +129,111 @@ def breakdown(bag_path: Path, params: Path, n: int, workdir: Path) -> dict[str, 
     return stages
 
 
+DATA = ROOT.parent / "shared" / "data"
+RECORDINGS = {
+    "car": ("comma2k19_ex1", "car_comma2k19.yaml", ["--truth-topic", "/ground_truth/odometry"]),
+    "jackal": ("robot_localization_test2.bag", "jackal_bag.yaml",
+               ["--wheel-topic", "/jackal_velocity_controller/odom"]),
+    "foot": ("pyshoe/2017-11-22-11-22-03", "foot_pyshoe.yaml",
+             ["--truth-topic", "/ground_truth/odometry", "--truth-local-frame", "vicon"]),
+}
+"""A recording's bag (under ``../shared/data``), its parameter file and its command's options (as
+the README and docs/results.md run them)."""
+
+
+def imu_step_cost(bag_path: Path, params: Path, n: int = 3000) -> float:
+    """The median seconds of the runner's step over the recording's first ``n`` IMU readings, with
+    the parameter file's filter and no aiding input (the fixes' and wheels' updates are the run's
+    aiding cost, not the step's)."""
+    from sins_ukf_ros.aiding_conversions import AIDING_INPUTS
+    from sins_ukf_ros.bags.pipeline import inputs
+
+    setup = load_node_setup(params)
+    options = setup.options.replace(**{f"use_{kind}": False for kind in (*AIDING_INPUTS, "imu_orientation")})
+    runner = EstimatorRunner(setup.config, options)
+    with InputBag(bag_path) as bag:
+        info = bag.topic("/imu/data", (IMU_TYPE,))
+        times = []
+        for item in inputs(bag, info, {}, setup):
+            times.append(runner.process_reading(item[3]).step_time_s)
+            if len(times) >= n:
+                break
+    return statistics.median(times[100:])  # past the start (initialisation, levelling)
+
+
+def recording_mode(name: str, repeats: int, profile: bool, workdir: Path) -> None:
+    """The real-recording mode of the module docstring."""
+    bag_name, params_name, extra = RECORDINGS[name]
+    bag, params = DATA / bag_name, ROOT / "params" / params_name
+    command = [sys.executable, "-m", "sins_ukf_ros.process_bag", str(bag), "--params", str(params),
+               "--output", str(workdir / "out"), "--overwrite", *extra]
+    print("command: " + " ".join(command[2:]))
+    runs = []
+    for _ in range(repeats):
+        result = subprocess.run(command, capture_output=True, text=True, check=True, cwd=ROOT)
+        found = re.search(r"(\d+) IMU messages.*\n.*start-up ([\d.]+) s, processing ([\d.]+) s, "
+                          r"finishing ([\d.]+) s", result.stdout)
+        assert found is not None, result.stdout
+        runs.append((int(found.group(1)), *map(float, found.groups()[1:])))
+        print(f"  {runs[-1][0]} IMU messages: start-up {runs[-1][1]:.2f} s, processing {runs[-1][2]:.2f} s, "
+              f"finishing {runs[-1][3]:.2f} s", flush=True)
+    step_s = imu_step_cost(bag, params)
+    n = runs[0][0]
+    startup, processing, finishing = (statistics.median(r[k] for r in runs) for k in (1, 2, 3))
+    per_message = processing / n
+    overhead = per_message - step_s
+    print(f"{name}: median start-up {startup:.2f} s, processing {processing:.2f} s ({n / processing:.0f} "
+          f"IMU msg/s), finishing {finishing:.2f} s; per IMU message {1e6 * per_message:.0f} us = IMU step "
+          f"{1e6 * step_s:.0f} us (median, this process) + overhead {1e6 * overhead:.0f} us = "
+          f"{overhead / step_s:.1f}x the step (target <= 5x)")
+    if profile:
+        profiler = cProfile.Profile()
+        profiler.enable()
+        process(bag, "/imu/data", params, workdir / "profiled", overwrite=True, quiet=True,
+                **_options(extra))
+        profiler.disable()
+        stats = pstats.Stats(profiler)
+        _print_groups(stats, n)
+        stats.sort_stats("tottime").print_stats(15)
+
+
+PROFILE_GROUPS = {
+    "measurement updates (fixes, wheels, NHC: Gate.apply)": ("gate.py", "apply"),
+    "compiled IMU step kernel (CompiledStep.advance)": ("compiled/__init__.py", "advance"),
+    "runner per reading (process_reading, updates inside)": ("runner.py", "process_reading"),
+    "aiding messages (runner's process_<input>, updates inside)": ("pipeline.py", "fuse_aiding"),
+    "bag read (InputBag.raw_messages)": ("bags/io.py", "raw_messages"),
+    "IMU decode (imu_reading_from_cdr)": ("cdr.py", "imu_reading_from_cdr"),
+    "odometry fields (runner.outputs_of)": ("runner.py", "outputs_of"),
+    "output write (_AnswerWriter.write, encode and write)": ("bags/process.py", "write"),
+    "stamp merge (StampOrder.push)": ("ordering.py", "push"),
+}
+"""The profile's cumulative time of these functions (file suffix, name), shown per IMU message;
+they nest (the updates run inside the runner's calls), so they do not add up."""
+
+
+def _print_groups(stats: pstats.Stats, n: int) -> None:
+    total = max(ct for (_, _, _, ct, _) in stats.stats.values())  # type: ignore[attr-defined]
+    print(f"profile (cProfile inflates every Python call; shares of the run {total:.1f} s):")
+    for label, (suffix, function) in PROFILE_GROUPS.items():
+        cumulative = sum(ct for (file, _, name), (_, _, _, ct, _) in stats.stats.items()  # type: ignore[attr-defined]
+                         if file.endswith(suffix) and name == function)
+        print(f"  {label}: {1e6 * cumulative / n:.0f} us per IMU message ({100 * cumulative / total:.0f} %)")
+
+
+def _options(extra: list[str]) -> dict[str, object]:
+    """``process()``'s keywords for a recording's command options."""
+    flags = dict(zip(extra[::2], extra[1::2], strict=True))
+    options: dict[str, object] = {}
+    if "--truth-topic" in flags:
+        options["truth_topic"] = flags["--truth-topic"]
+    if "--truth-local-frame" in flags:
+        options["truth_local_frame"] = flags["--truth-local-frame"]
+    if "--wheel-topic" in flags:
+        options["topics"] = {"wheel_odometry": flags["--wheel-topic"]}
+    return options
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--messages", type=int, default=100_000)
@@ -125,9 +245,18 @@ def main() -> int:
                         help="0: skip the stage breakdown")
     parser.add_argument("--aiding", action="store_true",
                         help="also fixes at 10 Hz and wheel odometry at 50 Hz, fused (no breakdown)")
+    parser.add_argument("--recording", choices=tuple(RECORDINGS),
+                        help="the real-recording mode (module docstring) instead of the simulated bag")
+    parser.add_argument("--repeats", type=int, default=3, help="runs of the recording's command")
+    parser.add_argument("--profile", action="store_true", help="with --recording: a cProfile run too")
     args = parser.parse_args()
     workdir = args.workdir or Path(tempfile.mkdtemp(prefix="bench_process_bag."))
     workdir.mkdir(parents=True, exist_ok=True)
+    if args.recording is not None:
+        recording_mode(args.recording, args.repeats, args.profile, workdir)
+        if args.workdir is None:
+            shutil.rmtree(workdir, ignore_errors=True)
+        return 0
     bag = workdir / f"sim_{args.messages}{'_aiding' if args.aiding else ''}"
     if not bag.exists():
         t0 = time.perf_counter()

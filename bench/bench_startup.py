@@ -1,5 +1,14 @@
 """Benchmark (not a test): how soon a freshly started estimator node answers, with numba's cache
-warm and cold.
+warm and cold; and how long ``process_bag`` takes before its first message.
+
+``process_bag`` (``--only process_bag``): the command as a user types it on a bag (``--bag``,
+default the car recording ``../shared/data/comma2k19_ex1`` with ``params/car_comma2k19.yaml``; a
+1 s simulated bag where that is absent), ``--repeats`` times after one warm-up run; printed: the
+summary's ``time:`` line (start-up from the command's first line to its first message: imports,
+parameters, the bag's index, the truth, the filter with its compiled step loaded; processing;
+finishing) and the command's wall time. The children run without ``PYTHONDONTWRITEBYTECODE``
+(a user's interpreter writes its bytecode once; with it set every module is compiled from source
+at every start, about 0.7 s more here).
 
 The estimator starts as ``ros2 run`` would (``python -m sins_ukf_ros.estimator_node``, the
 default filter, 21 states) while this process publishes IMU readings at ``--rate`` from the same
@@ -11,14 +20,17 @@ compiled one for the next start; the benchmark waits for that child and reports 
 Readings published before the node's subscription exists reach nobody.
 
     .venv/bin/python bench/bench_startup.py [--repeats 3] [--rate 819.2] [--timeout 90]
+        [--only node|process_bag] [--bag BAG --params YAML]
 
-Target (the compiled-step issue): the first answer within 2 s of the start.
+Target (the compiled-step issue, issue 26 item 3): the first answer within 2 s of the start; the
+same for process_bag's start-up.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import re
 import statistics
 import subprocess
 import sys
@@ -102,6 +114,38 @@ def start_once(rate_hz: float, timeout_s: float, cache_dir: str | None, domain: 
     return float(seen.get("odometry", float("nan"))), str(seen.get("step", "(no diagnostics)"))
 
 
+CAR = ROOT.parent / "shared" / "data" / "comma2k19_ex1"
+
+
+def process_bag_startups(bag: Path | None, params: Path | None, repeats: int) -> list[float]:
+    """``process_bag``'s start-up (s) in ``repeats`` runs after a warm-up one, each printed."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPATH"] = str(ROOT)
+    with tempfile.TemporaryDirectory() as directory:
+        if bag is None and CAR.is_dir():
+            bag, params = CAR, ROOT / "params" / "car_comma2k19.yaml"
+        elif bag is None:
+            bag, params = Path(directory) / "sim", ROOT / "params" / "estimator.yaml"
+            subprocess.run([sys.executable, "-m", "sins_ukf_ros.record_sim", str(bag), "--params",
+                            str(ROOT / "params" / "replay.yaml"), "--duration", "1"], check=True, env=env,
+                           cwd=ROOT, capture_output=True)
+        startups = []
+        for k in range(repeats + 1):
+            start = time.perf_counter()
+            result = subprocess.run([sys.executable, "-m", "sins_ukf_ros.process_bag", str(bag), "--params",
+                                     str(params), "--output", str(Path(directory) / "out"), "--overwrite"],
+                                    env=env, cwd=ROOT, capture_output=True, text=True, check=True)
+            wall = time.perf_counter() - start
+            line = re.search(r"^time: .*$", result.stdout, re.M)
+            found = re.search(r"start-up ([\d.]+) s", result.stdout)
+            if k == 0 or line is None or found is None:
+                continue  # the warm-up: bytecode written, files in the page cache
+            startups.append(float(found.group(1)))
+            print(f"process_bag {bag.name}: {line.group(0)[6:].strip()}; the command {wall:.2f} s in all",
+                  flush=True)
+    return startups
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
@@ -109,11 +153,23 @@ def main() -> int:
     parser.add_argument("--timeout", type=float, default=30.0, help="seconds to wait for each start")
     parser.add_argument("--domain", type=int, help="ROS domain id (default: ROS_DOMAIN_ID, else a free one "
                         "reserved for this run: sins_ukf_ros.ros_domain)")
+    parser.add_argument("--only", choices=("node", "process_bag"), help="one of the two (default both)")
+    parser.add_argument("--caches", nargs="+", choices=("warm", "cold"), default=["warm", "cold"],
+                        help="the node's starts to time (default both; cold waits for a compilation)")
+    parser.add_argument("--bag", type=Path, help="process_bag's input (default: the car recording)")
+    parser.add_argument("--params", type=Path, help="its parameter file (with --bag)")
     args = parser.parse_args()
+    met = True
+    if args.only != "node":
+        startups = process_bag_startups(args.bag, args.params, args.repeats)
+        first = statistics.median(startups)
+        met = first <= TARGET_S
+        print(f"process_bag, {len(startups)} runs: median start-up {first:.2f} s (target <= {TARGET_S:g} s)")
+        if args.only == "process_bag":
+            return 0 if met else 1
     if args.domain is None:
         args.domain = domain_for_run()
-    met = True
-    for cache in ("warm", "cold"):
+    for cache in args.caches:
         answers = []
         for _ in range(args.repeats):
             with tempfile.TemporaryDirectory() as empty:

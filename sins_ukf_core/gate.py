@@ -24,8 +24,8 @@ from collections import Counter, defaultdict
 from functools import partial
 
 import numpy as np
-from scipy.stats import chi2
 
+from .chi2 import chi2_quantile
 from .config import EstimatorConfig
 from .health import CovarianceCeilings, HealthMonitor
 from .measurements import Observation
@@ -60,8 +60,7 @@ _AGREEING = np.float64(np.nan)
 
 def _quantiles(probability: float) -> dict[int, float]:
     """The chi-square quantiles of ``probability`` by dimension (1 to 6); inf for 1, no gate."""
-    return {size: math.inf if probability >= 1.0 else float(chi2.ppf(probability, size))
-            for size in range(1, 7)}
+    return {size: chi2_quantile(probability, size) for size in range(1, 7)}
 
 
 class Gate:
@@ -89,7 +88,7 @@ class Gate:
             ("default", config.gating_probability), ("wheel", config.wheel_gating_probability),
             ("constraint", config.constraint_gating_probability))}
         # An innovation this typical (the 95 % quantile) means the sensor and the filter agree.
-        self._agreements = {size: float(chi2.ppf(0.95, size)) for size in range(1, 7)}
+        self._agreements = {size: chi2_quantile(0.95, size) for size in range(1, 7)}
 
     def reset(self) -> None:
         """Forget every sensor's disagreement and the monitor's evidence (the counters stay)."""

@@ -44,8 +44,8 @@ from collections import Counter
 from typing import NamedTuple
 
 import numpy as np
-from scipy.stats import chi2
 
+from .chi2 import chi2_quantile
 from .config import EstimatorConfig
 from .constants import DEG
 from .linalg import EIGEN_FLOOR, symmetrize
@@ -95,7 +95,7 @@ class HealthMonitor:
         self.reinit_s = config.health_reinit_s
         self.agreements_needed = config.health_agreements
         self.refusal_run = config.health_refusal_run
-        self._change_bounds = {size: float(chi2.ppf(config.gating_probability, size)) for size in range(1, 7)}
+        self._change_bounds = {size: chi2_quantile(config.gating_probability, size) for size in range(1, 7)}
         self._bounds = {}
         self._priors: dict[int, np.ndarray] = {}
         self._config = config
@@ -113,7 +113,7 @@ class HealthMonitor:
     def _bound(self, dof: int) -> float:
         """The window's ``sum d^2`` beyond which it is inconsistent, for ``dof`` summed dimensions."""
         if dof not in self._bounds:
-            self._bounds[dof] = float(chi2.ppf(self.probability, dof))
+            self._bounds[dof] = chi2_quantile(self.probability, dof)
         return self._bounds[dof]
 
     def monitors(self, obs) -> bool:

@@ -28,6 +28,11 @@ from .constants import DEG, STANDARD_GRAVITY_M_S2
 _MG = 1e-3 * STANDARD_GRAVITY_M_S2
 """One milli-g in m/s^2 (data-sheet convention, standard gravity)."""
 
+SIMULATION_MODES = ("perfect", "ideal", "real")
+"""Which of a part's errors the simulator applies (:class:`sins_ukf_core.sim.imu.SimulatedImu`'s
+``mode``: none, noise only, all). Defined here, beside the figures, so that the nodes' parameter
+tables can offer the choice without importing the simulator (and scipy.signal) at start-up."""
+
 
 @dataclass(frozen=True)
 class ImuGrade:

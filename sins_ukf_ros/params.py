@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from sins_ukf_core.config import EstimatorConfig
+from sins_ukf_core.imu_grades import SIMULATION_MODES
 from sins_ukf_core.parameters import (
     ConfigError,
     ParameterSet,
@@ -32,7 +33,6 @@ from sins_ukf_core.parameters import (
     parameter,
     split_families,
 )
-from sins_ukf_core.sim.imu import MODES
 from sins_ukf_core.state import imu_role_of
 
 QOS_CHOICES = ("sensor_data", "reliable")
@@ -139,7 +139,7 @@ class ReplayOptions(ParameterSet):
         "ADIS16354 typical figures, the same as params/adis16354.yaml", when="startup")
     mode: str = parameter(
         "real", "sensor model: perfect (the truth), ideal (white noise only) or real (plus turn-on and "
-        "in-run biases, scale factors, quantisation, saturation)", choices=MODES, when="startup")
+        "in-run biases, scale factors, quantisation, saturation)", choices=SIMULATION_MODES, when="startup")
     seed: int = parameter(1, "random seed of the simulated errors", 0, when="startup")
     run: int = parameter(0, "run index of the random stream: run i of a Monte Carlo batch with this seed",
                          0, when="startup")

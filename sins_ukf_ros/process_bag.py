@@ -57,16 +57,21 @@ This module is the command line; the work is :func:`sins_ukf_ros.bags.process.pr
 
 from __future__ import annotations
 
-import argparse
-import gc
-import math
-import sys
-from collections.abc import Sequence
+import time
 
-from sins_ukf_core.parameters import ConfigError
-from sins_ukf_ros.bags.cli import OneLineParser, reporting_failure
-from sins_ukf_ros.bags.io import STORAGES, BagError
-from sins_ukf_ros.bags.process import AIDING_FLAGS, PROG, process
+STARTED = time.perf_counter()
+"""The command's start, before its imports: the summary's start-up counts them."""
+
+import argparse  # noqa: E402
+import gc  # noqa: E402
+import math  # noqa: E402
+import sys  # noqa: E402
+from collections.abc import Sequence  # noqa: E402
+
+from sins_ukf_core.parameters import ConfigError  # noqa: E402
+from sins_ukf_ros.bags.cli import OneLineParser, reporting_failure  # noqa: E402
+from sins_ukf_ros.bags.io import STORAGES, BagError  # noqa: E402
+from sins_ukf_ros.bags.process import AIDING_FLAGS, PROG, process  # noqa: E402
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -138,7 +143,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         summary = process(args.input, args.imu_topic, args.params, args.output, args.storage,
                           args.truth_topic, args.csv, args.plots, args.overwrite, args.quiet,
                           args.truth_max_gap, topics=topics, drops=args.drop, tum=args.tum,
-                          truth_local_frame=args.truth_local_frame, reorder_window_s=args.reorder_window)
+                          truth_local_frame=args.truth_local_frame, reorder_window_s=args.reorder_window,
+                          command_started=STARTED)
     if failure.exit_code:
         return failure.exit_code
     if not args.quiet:

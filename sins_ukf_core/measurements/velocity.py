@@ -44,17 +44,17 @@ from dataclasses import dataclass, field
 from functools import partial
 
 import numpy as np
-from scipy.stats import chi2
 
 from .. import quaternion as quat
+from ..chi2 import chi2_quantile
 from ..mechanization import StrapdownModel
 from ..validation import variance_of_std
 from .base import Observation, Predict, lever_arm_velocity_b
 
 _OBSERVABLE_PROBABILITY = 0.9973
 """The velocity counts as known to differ from zero outside its 3-sigma region about zero."""
-_OBSERVABLE_LIMIT = float(chi2.ppf(_OBSERVABLE_PROBABILITY, 3))
-_CONSIDER_LIMITS = {size: float(chi2.ppf(_OBSERVABLE_PROBABILITY, size)) for size in (1, 2)}
+_OBSERVABLE_LIMIT = chi2_quantile(_OBSERVABLE_PROBABILITY, 3)
+_CONSIDER_LIMITS = {size: chi2_quantile(_OBSERVABLE_PROBABILITY, size) for size in (1, 2)}
 
 
 @dataclass(frozen=True)

@@ -46,12 +46,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import lfilter
 
+from ..imu_grades import SIMULATION_MODES
 from .imu_profile import ImuProfile, check_output_rate
 from .trajectory import Trajectory, Truth
 
 __all__ = ["MODES", "ImuData", "SimulatedImu"]
 
-MODES = ("perfect", "ideal", "real")
+MODES = SIMULATION_MODES
 
 _SOURCE_ACCEL_NOISE, _SOURCE_GYRO_NOISE, _SOURCE_CONSTANT, _SOURCE_ACCEL_GM, _SOURCE_GYRO_GM = range(5)
 

@@ -57,7 +57,16 @@ from sins_ukf_ros.bags.io import (
     jazzy_typestore,
 )
 from sins_ukf_ros.bags.ordering import StampOrder
-from sins_ukf_ros.bags.pipeline import AidingAnswer, AidingItem, Answer, Input, answers, inputs, steps_for
+from sins_ukf_ros.bags.pipeline import (
+    AidingAnswer,
+    AidingItem,
+    Answer,
+    Input,
+    Totals,
+    answers,
+    inputs,
+    steps_for,
+)
 from sins_ukf_ros.bags.plots import write_plots
 from sins_ukf_ros.bags.report import SeriesRecorder, Summary
 from sins_ukf_ros.bags.setup import NodeSetup, load_node_setup
@@ -87,7 +96,7 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
             truth_max_gap_s: float = 0.5, pipelined: bool = True, *,
             topics: Mapping[str, str] | None = None, drops: Sequence[Drop] = (),
             tum: str | Path | None = None, truth_local_frame: str | None = None,
-            reorder_window_s: float | None = None) -> Summary:
+            reorder_window_s: float | None = None, command_started: float | None = None) -> Summary:
     """Process a bag (see :mod:`sins_ukf_ros.process_bag`); raises :class:`BagError` / ``ConfigError``.
 
     ``pipelined``: filter steps in a second process while this one reads and writes (for bags of
@@ -95,7 +104,8 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
     the bag topic of an aiding input (``fix``, ``gnss_velocity``, ``wheel_odometry``), instead of
     the node's topic made absolute. ``drops``: messages of a topic withheld in a window.
     ``reorder_window_s``: the stamp merge's window (:mod:`~sins_ukf_ros.bags.ordering`; None: the
-    file's ``history_s``, 0: receive order, as a node)."""
+    file's ``history_s``, 0: receive order, as a node). ``command_started``: the command's
+    ``time.perf_counter()`` at its first line, for a start-up that counts the imports."""
     started = time.perf_counter()
     output = Path(output)
     if storage is not None and storage not in STORAGES:
@@ -110,12 +120,9 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
                       else None)
         storage = storage or ("sqlite3" if bag.format == ROS1 else bag.format)
         _check_output_paths(output, overwrite, csv, plots, tum)
-        summary = Summary(str(input_path), bag.format, str(output), storage, imu_info.name,
-                          truth_topic=truth_info.name if truth_info else None)
-        summary.aiding_topics = {kind: info.name for kind, info in aiding.items()} | absent
-        if setup.options.use_imu_orientation:
-            summary.aiding_topics[IMU_ORIENTATION] = f"{imu_info.name} orientation"
-        summary.drops, summary.start_ns = list(drops), bag.start_ns
+        summary = _new_summary(input_path, bag, output, storage, imu_info, truth_info, drops)
+        summary.aiding_topics = {kind: info.name for kind, info in aiding.items()} | absent | (
+            {IMU_ORIENTATION: f"{imu_info.name} orientation"} if setup.options.use_imu_orientation else {})
         # Outputs are made here from the steps' snapshots, wherever the steps run.
         runner = EstimatorRunner(setup.config, setup.options, defer_output=True)
         series = SeriesRecorder(csv is not None or plots is not None or tum is not None)
@@ -129,16 +136,34 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
             steps = steps_for(count, setup, runner, pipelined)
             items = inputs(bag, imu_info, aiding, setup, _withholder(drops, bag.start_ns, summary), order)
             with _progress(count, quiet) as bar, steps:
+                summary.startup_s = (ready := time.perf_counter()) - (started if command_started is None
+                                                                       else command_started)
                 for item, answer in answers(items, steps, runner):
                     writer.write(item, answer)
                     bar.update(1)
                 totals = steps.totals()
+            summary.processing_s = (done := time.perf_counter()) - ready
             writer.copy_truth_until(math.inf)  # what was received after the last IMU message
-            summary.count_order(order)
-            summary.count_totals(totals.rejected, totals.events, totals.final_lla, totals.aiding_inputs,
-                                 totals.aiding_sensors, totals.health)
+            _count(summary, order, totals)
             _finish(out, series, csv, plots, tum, f"{Path(input_path).name}: {imu_info.name}")
+    summary.finishing_s = time.perf_counter() - done
     summary.elapsed_s = time.perf_counter() - started
+    return summary
+
+
+def _count(summary: Summary, order: StampOrder | None, totals: Totals) -> None:
+    """What the merge and the stepping runner counted, into the summary."""
+    summary.count_order(order)
+    summary.count_totals(totals.rejected, totals.events, totals.final_lla, totals.aiding_inputs,
+                         totals.aiding_sensors, totals.health)
+
+
+def _new_summary(input_path: str | Path, bag: InputBag, output: Path, storage: str, imu_info: TopicInfo,
+                 truth_info: TopicInfo | None, drops: Sequence[Drop]) -> Summary:
+    """The run's summary before any message: what is read, where it goes, the drop windows."""
+    summary = Summary(str(input_path), bag.format, str(output), storage, imu_info.name,
+                      truth_topic=truth_info.name if truth_info else None)
+    summary.drops, summary.start_ns = list(drops), bag.start_ns
     return summary
 
 

@@ -62,6 +62,14 @@ class Summary:
     start_ns: int = 0
     """The bag's first receive time (the drop windows' zero)."""
     elapsed_s: float = 0.0
+    """The whole run's wall time, s; its parts:"""
+    startup_s: float = 0.0
+    """Before the first message: the command's imports (when it gives its start), the parameters,
+    the bag's index, the truth read whole, the filter with its compiled step loaded, s."""
+    processing_s: float = 0.0
+    """The messages: read, decoded, stepped, fused, their outputs encoded and written, s."""
+    finishing_s: float = 0.0
+    """After the last message: the CSV, TUM files, plots and the bag's commit, s."""
     reorder_window_s: float = 0.0
     """``--reorder-window``: messages stamped up to this before their receipt taken in stamp order
     (0: receive order)."""
@@ -129,9 +137,11 @@ class Summary:
         w(f"output:     {self.output} ({self.storage})\n")
         duration = ((self.last_stamp_ns - self.first_stamp_ns) * 1e-9
                     if self.first_stamp_ns is not None and self.last_stamp_ns is not None else 0.0)
-        rate = self.messages / self.elapsed_s if self.elapsed_s > 0 else float("nan")
+        rate = self.messages / self.processing_s if self.processing_s > 0 else float("nan")
         w(f"messages:   {self.messages} IMU messages over {duration:.3f} s of stamps, processed in "
-          f"{self.elapsed_s:.2f} s ({rate:.0f} msg/s)\n")
+          f"{self.processing_s:.2f} s ({rate:.0f} msg/s)\n")
+        w(f"time:       start-up {self.startup_s:.2f} s, processing {self.processing_s:.2f} s, finishing "
+          f"{self.finishing_s:.2f} s\n")
         statuses = ", ".join(f"{k} {v}" for k, v in sorted(self.status.items()))
         w(f"answered:   {statuses or 'none'}; {self.published} odometry messages published\n")
         rejected = ", ".join(f"{k} {v}" for k, v in sorted(self.rejected.items())) or "none"
