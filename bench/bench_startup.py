@@ -68,7 +68,8 @@ def _compiling_children() -> list[int]:
 def start_once(rate_hz: float, timeout_s: float, cache_dir: str | None, domain: int) -> tuple[float, str]:
     """Seconds from the estimator's start to its first odometry (nan if not within ``timeout_s``)
     and the filter step its first diagnostics report."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}  # as process_bag's
+    env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     if cache_dir is not None:
         env["NUMBA_CACHE_DIR"] = cache_dir
     context = Context()

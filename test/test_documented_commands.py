@@ -140,6 +140,10 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     # fault scenarios at test sizes
     ".venv/bin/python bench/bench_ros_nodes.py": HELP,
     ".venv/bin/python bench/bench_startup.py": HELP,
+    # the car's command three times and its imu step (30 s) -> once; process_bag's start-up, four
+    # runs of the car (30 s) -> its options only
+    ".venv/bin/python bench/bench_process_bag.py --recording car --repeats 3": {"--repeats": "1"},
+    ".venv/bin/python bench/bench_startup.py --only process_bag --repeats 3": HELP,
     ".venv/bin/python bench/faults.py": HELP,
     # the filter's faults table, 18 scenarios of 90 s beside their clean runs (20 s) -> 40 s runs
     ".venv/bin/python bench/faults.py --table": {"--duration": "40"},
@@ -162,7 +166,9 @@ NEEDS_ROS_INSTALL = (
 READS_SHARED_DATA = (".venv/bin/python bench/formulations_real_data.py",
                      ".venv/bin/python bench/gnss_correlation.py",
                      ".venv/bin/python bench/truth_coverage.py",
-                     ".venv/bin/python bench/truth_coverage.py --config 78825ca")
+                     ".venv/bin/python bench/truth_coverage.py --config 78825ca",
+                     ".venv/bin/python bench/bench_process_bag.py --recording car --repeats 3",
+                     ".venv/bin/python bench/bench_startup.py --only process_bag --repeats 3")
 # Where setup.py's data_files put params/*.yaml in an install prefix.
 INSTALLED_PARAMS = f"install/{PACKAGE}/share/{PACKAGE}/params/"
 
