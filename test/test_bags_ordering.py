@@ -5,6 +5,7 @@ later than the window still replayed; the summary's counts; the progress output.
 
 from __future__ import annotations
 
+import copy
 import io
 import os
 import pty
@@ -37,20 +38,23 @@ def _released(order: StampOrder, pushes: list[tuple[int, int, bool, str]]) -> li
     return out + list(order.flush())
 
 
-def test_stamp_order_sorts_within_its_window_and_keeps_the_rest_in_receive_order() -> None:
-    # IMU every 10 ms at its stamp; a fix stamped 250 ms before its receipt (inside a 500 ms
-    # window), one stamped 700 ms before (outside: receive order), one stamped ahead (receive order)
+def test_stamp_order_sorts_within_its_window_and_places_the_rest_by_their_topics_latency() -> None:
+    # IMU every 10 ms at its stamp. Topic f: a message stamped 250 ms before its receipt (inside a
+    # 500 ms window: at its stamp), then one stamped ahead of its receipt and one 700 ms before it
+    # (outside: at their receive time less f's latency, 250 ms). Topic g, no latency seen: a
+    # message stamped 700 ms before its receipt goes where it was received.
     pushes = [(k * 10 * MS, k * 10 * MS, True, f"i{k}") for k in range(100)]
-    pushes += [(300 * MS + 1, 50 * MS + 5, False, "f_late"), (800 * MS + 1, 100 * MS, False, "f_very_late"),
-               (400 * MS + 1, 600 * MS, False, "f_ahead")]
+    pushes += [(300 * MS + 1, 50 * MS + 5, False, "f_late"), (400 * MS + 1, 600 * MS, False, "f_ahead"),
+               (800 * MS + 1, 100 * MS, False, "f_very_late"), (900 * MS + 1, 200 * MS, False, "g_very_late")]
     pushes.sort(key=lambda p: p[0])
     order = StampOrder(500 * MS)
     out = _released(order, pushes)
     assert out.index("f_late") == out.index("i5") + 1  # between the readings stamped 50 and 60 ms
-    assert out.index("f_very_late") == out.index("i80") + 1  # where it was received
-    assert out.index("f_ahead") == out.index("i40") + 1
+    assert out.index("f_ahead") == out.index("i15") + 1  # received at 400 ms, less 250
+    assert out.index("f_very_late") == out.index("i55") + 1  # received at 800 ms, less 250
+    assert out.index("g_very_late") == out.index("i90") + 1  # where it was received
     assert [x for x in out if x[0] == "i"] == [f"i{k}" for k in range(100)]
-    assert order.reordered == {"f": 1}
+    assert order.reordered == {"f": 3}
 
 
 def test_stamp_order_keeps_the_imu_in_its_own_order_and_puts_a_reading_first_on_a_tie() -> None:
@@ -88,9 +92,14 @@ def bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     types = {"/imu/data": IMU, "/wheel/odometry": ODOM, "/fix": NAVSATFIX_TYPE,
              "/ground_truth/odometry": ODOM}
 
-    def variant(name: str, delay_ns: dict[int, int], default_ns: int) -> Path:
-        topics = {topic: (types[topic], [(t + (delay_ns.get(k, default_ns) if topic == "/fix" else 0), m)
-                                         for k, (t, m) in enumerate(messages[topic])]) for topic in types}
+    def variant(name: str, delay_ns: dict[int, int], default_ns: int, stamp_shift_ns: int = 0) -> Path:
+        fixes = []
+        for k, (t, m) in enumerate(messages["/fix"]):
+            if 30 <= k < 60 and stamp_shift_ns:  # the receiver's clock off for 3 s
+                m = copy.deepcopy(m)
+                m.header.stamp.sec += stamp_shift_ns // 1_000_000_000
+            fixes.append((t + delay_ns.get(k, default_ns), m))
+        topics = {topic: (types[topic], fixes if topic == "/fix" else messages[topic]) for topic in types}
         return write_bag(directory / name, "sqlite3", topics)
 
     values = dict(load_parameter_mapping(ROOT / "params" / "estimator.yaml", "estimator"))
@@ -99,7 +108,8 @@ def bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     params.write_text(yaml.safe_dump({"/**": {"ros__parameters": values}}))
     return {"dir": directory, "params": params, "in_order": variant("in_order", {}, 0),
             "late": variant("late", {}, 250 * MS),
-            "one_later": variant("one_later", {k: 600 * MS for k in range(50, 100)}, 250 * MS)}
+            "one_later": variant("one_later", {k: 600 * MS for k in range(50, 100)}, 250 * MS),
+            "clock": variant("clock", {}, 250 * MS, -5_000_000_000)}
 
 
 def _run(bags: dict[str, Path], name: str, **options: object) -> tuple[object, list[tuple[int, bytes]]]:
@@ -150,15 +160,30 @@ def _same_final(a: object, b: object) -> None:
 def test_a_fix_later_than_the_window_is_still_replayed(bags: dict[str, Path]) -> None:
     in_order, odometry_in_order = _run(bags, "in_order")
     summary, odometry = _run(bags, "one_later", reorder_window_s=0.5)
-    # the first 50 fixes (250 ms late) taken in stamp order; of the 50 later than the window, 49
-    # applied late from the history and the last at once (it comes after the last reading)
-    assert summary.reordered == {"/fix": 50} and summary.replayed == 49
+    # the first 50 fixes (250 ms late) taken in stamp order; the 50 later than the window placed
+    # by the topic's latency, 350 ms late (600 - 250 ms): 46 of them ahead of readings received
+    # before them (the last 4 come after the last reading), 49 applied late from the history and
+    # the last at once
+    assert summary.reordered == {"/fix": 96} and summary.replayed == 49
     assert summary.aiding_sensors["gnss_position"]["applied"] == 100
     _same_final(summary, in_order)
     # the estimates published up to the first late fix's stamp (reading 510, published before the
     # fix at its stamp is applied) are those of the bag in order, the next one not
     differs = np.nonzero(np.abs(_positions(odometry) - _positions(odometry_in_order)).max(axis=1) > 1e-9)[0]
     assert differs.min() == 511, differs
+
+
+def test_a_fix_clock_off_by_seconds_stays_in_receive_order(bags: dict[str, Path]) -> None:
+    """Fixes stamped 5 s behind their receipt (a receiver's clock step, 3 s long) are outside the
+    window: they meet the filter where they were received, so the clock checks see the jump as a
+    node does and count it the same as in receive order."""
+    ordered, _ = _run(bags, "clock")
+    node_like, _ = _run(bags, "clock", reorder_window_s=0.0)
+    counts = [{k: v for k, v in s.aiding_sensors["gnss_position"].items() if k.startswith("clock")}
+              for s in (ordered, node_like)]
+    assert counts[0] == counts[1] and counts[0].get("clock_jump", 0) > 0, counts
+    assert ordered.reordered["/fix"] >= 60 and ordered.replayed < node_like.replayed
+    np.testing.assert_allclose(ordered.final_lla_deg[:2], node_like.final_lla_deg[:2], rtol=0, atol=1e-5)
 
 
 def test_the_output_bag_keeps_receive_times(bags: dict[str, Path]) -> None:

@@ -10,17 +10,27 @@ filtered as if they had arrived in order, and costs no replay.
 
 The rule, each message given a sort key:
 
-- an aiding message stamped inside ``[receive - window, receive]`` sorts at its stamp; stamped
-  outside it (later than the window: really late; ahead of its receive time; a clock jump) at its
-  receive time, so it meets the filter in receive order exactly as a live node's would (applied
-  late from the history, pending, or refused as ``too_old`` / ``clock_jump``: :mod:`sins_ukf_core.clock`);
-- an IMU reading sorts by the same rule, but never before the IMU reading received before it:
-  the readings keep their own receive order, so the clock checks see the IMU's stamps and
-  arrival times (``arrival_s``, the bag's log time) as a node does;
+- a message stamped inside ``[receive - window, receive]`` sorts at its stamp, and its topic's
+  latency (receive time less stamp) is noted; one stamped outside it (later than the window:
+  really late; ahead of its receive time; a clock jump) sorts at its receive time less its
+  topic's last latency (0 before any): where it would have been had it come with its topic's
+  usual latency. So it meets the filter as a live node's would, relative to its own topic: still
+  late by what it lost beyond the usual (applied late from the history, counted as replayed), or
+  refused as ``too_old`` / ``clock_jump`` (:mod:`sins_ukf_core.clock`), whose re-basing learns a
+  clock step's offset against the lag the source's stamps had before it: at its receive time
+  instead, a fix source 0.25 s late stepping by 5 s was re-based 0.25 s wrong and its fixes gated
+  after it (measured on a simulated bag, 53 of 100 gated);
+- but never before the message of its own topic received before it: each topic keeps its own
+  receive order, as a node's subscription delivers it. So the clock checks see the IMU's stamps
+  and arrival times (``arrival_s``, the bag's log time) as a node does, and a source whose clock
+  steps (stamps seconds off, kept in receive order by the rule above) is not interleaved with
+  its own messages from before or after the step (measured on a simulated bag whose fixes' clock
+  is 5 s off for 3 s: without this, 6 ``clock_jump`` refusals instead of a node's 4);
 - equal keys: the IMU reading first (an aiding message at a reading's own stamp is then applied at
   once, as at the reading), then receive order.
 
-Every key lies in ``[receive - window, receive]``, so once a message received at ``R`` has been
+Every key lies in ``[receive - window, receive]`` (the topic's previous key is at most its own
+receive time, earlier than this one's), so once a message received at ``R`` has been
 read, no later one can sort before ``R - window``: the messages with smaller keys are released,
 and none is held longer than ``window`` of receive time. A message released before one received
 earlier is counted as reordered (per topic).
@@ -44,7 +54,10 @@ class StampOrder:
         self.reordered: Counter[str] = Counter()
         """Messages released before one received earlier, by topic."""
         self._heap: list[tuple[int, int, int, str, Any]] = []
-        self._imu_key: int | None = None
+        self._latency: dict[str, int] = {}
+        """Each topic's last latency inside the window (receive time less stamp), ns."""
+        self._last_key: dict[str, int] = {}
+        """Each topic's last key: none of its messages sorts before the one received before it."""
         self._received = 0
         self._released: set[int] = set()
         self._oldest_held = 0
@@ -52,10 +65,12 @@ class StampOrder:
 
     def push(self, receive_ns: int, stamp_ns: int, imu: bool, topic: str, item: Any) -> Iterator[Any]:
         """Take one message (receive order), yield those it lets go (sorted order)."""
-        key = stamp_ns if receive_ns - self.window_ns <= stamp_ns <= receive_ns else receive_ns
-        if imu:
-            key = key if self._imu_key is None else max(key, self._imu_key)
-            self._imu_key = key
+        if receive_ns - self.window_ns <= stamp_ns <= receive_ns:
+            key = stamp_ns
+            self._latency[topic] = receive_ns - stamp_ns
+        else:
+            key = receive_ns - self._latency.get(topic, 0)
+        key = self._last_key[topic] = max(key, self._last_key.get(topic, key))
         heapq.heappush(self._heap, (key, 0 if imu else 1, self._received, topic, item))
         self._received += 1
         yield from self._release(receive_ns - self.window_ns)
