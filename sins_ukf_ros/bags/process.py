@@ -147,7 +147,6 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
             _count(summary, order, totals)
             _finish(out, series, csv, plots, tum, f"{Path(input_path).name}: {imu_info.name}")
     summary.finishing_s = time.perf_counter() - done
-    summary.elapsed_s = time.perf_counter() - started
     return summary
 
 

@@ -61,8 +61,6 @@ class Summary:
     """``--drop`` windows: topic, start, end (s from the bag's start)."""
     start_ns: int = 0
     """The bag's first receive time (the drop windows' zero)."""
-    elapsed_s: float = 0.0
-    """The whole run's wall time, s; its parts:"""
     startup_s: float = 0.0
     """Before the first message: the command's imports (when it gives its start), the parameters,
     the bag's index, the truth read whole, the filter with its compiled step loaded, s."""
