@@ -36,6 +36,11 @@ def gauss_markov_random_walk(instability: float, correlation_time_s: float) -> f
     instability's unit per sqrt(s) (the filter's bias random walk, see the module docstring)."""
     return instability * math.sqrt(2.0 / correlation_time_s)
 
+SIMULATION_MODES = ("perfect", "ideal", "real")
+"""Which of a part's errors the simulator applies (:class:`sins_ukf_core.sim.imu.SimulatedImu`'s
+``mode``: none, noise only, all). Defined here, beside the figures, so that the nodes' parameter
+tables can offer the choice without importing the simulator (and scipy.signal) at start-up."""
+
 
 @dataclass(frozen=True)
 class ImuGrade:
