@@ -24,7 +24,7 @@ from sins_ukf_core.constants import DEG
 from sins_ukf_core.sim.aiding import GnssFixes, GnssReceiver, WheelOdometer, WheelSpeeds
 from sins_ukf_core.sim.imu import ImuData, SimulatedImu
 from sins_ukf_core.sim.imu_profile import ImuProfile
-from sins_ukf_core.sim.trajectory import trajectory_from_config
+from sins_ukf_core.sim.trajectories import trajectory_from_config
 
 from . import aiding_conversions as acv
 from . import conversions as cv

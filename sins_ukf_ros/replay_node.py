@@ -143,7 +143,7 @@ class ReplayNode(Node):
                 description="trajectory: uniform_acceleration (the paper's scenario), stationary or "
                             "manoeuvring", read_only=True))
             for key, kind in TRAJECTORY_KEYS.items():
-                description = ("trajectory parameter (sins_ukf_core.sim.trajectory); unset: the "
+                description = ("trajectory parameter (sins_ukf_core.sim.trajectories); unset: the "
                                "trajectory's default")
                 if kind == "pulses":
                     description += "; 4 numbers per pulse: start_s, ramp_s, hold_s, amplitude"

@@ -17,7 +17,8 @@ from sins_ukf_core.estimator import Estimator
 from sins_ukf_core.sim.aiding import GnssReceiver, WheelOdometer
 from sins_ukf_core.sim.faults import start_config
 from sins_ukf_core.sim.imu import SimulatedImu
-from sins_ukf_core.sim.trajectory import GroundVehicle, Manoeuvring
+from sins_ukf_core.sim.trajectory import Manoeuvring
+from sins_ukf_core.sim.trajectory_aided import GroundVehicle
 
 RATE_HZ = 100.0
 
@@ -371,7 +372,7 @@ def test_zero_velocity_updates_bound_a_walk():
     for true zero velocity, they also make the filter overconfident (85 % of epochs inside 3 sigma
     when measured). Gated, as the filter is honest here, those are refused (several hundred of
     them): the error stays under 3 m and the truth inside 3 sigma in >= 90 % of epochs."""
-    from sins_ukf_core.sim.trajectory import StopAndGo
+    from sins_ukf_core.sim.trajectory_aided import StopAndGo
     trajectory = StopAndGo(duration_s=120.0, pitch_deg=10.0)
     imu = SimulatedImu(mode="real", seed=11)
     imu_data = imu.generate(trajectory, 120.0, output_rate_hz=200.0)

@@ -78,3 +78,75 @@ def test_modules_and_functions_stay_readable(path):
                 assert LONG_REASON in (ast.get_docstring(node) or ""), (
                     f"{_module(path)}.{node.name}: {length} lines; split it or say why in its docstring "
                     f"({LONG_REASON} ...)")
+
+
+def _module_name(path: Path) -> str:
+    """The importable name of ``path``: a package's ``__init__.py`` is the package."""
+    name = _module(path)
+    return name.removesuffix(".__init__")
+
+
+def _import_graph() -> dict[str, set[str]]:
+    """Each module of the packages -> the modules of the packages it imports, wherever in it (a
+    function-level import is as much an import as one at the top: it only runs later). ``from X
+    import a`` is an import of ``X.a`` when that is a module, else of ``X`` (the package's
+    ``__init__`` or the module that defines ``a``); ``import X.Y`` of ``X.Y``. Imports under ``if
+    TYPE_CHECKING:`` are left out: they name types for annotations and never run."""
+    modules = {_module_name(path): path for path in CODE}
+    graph = {}
+    for name, path in modules.items():
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        typing_only = {id(inner) for node in ast.walk(tree) if isinstance(node, ast.If)
+                       and ast.unparse(node.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING")
+                       for inner in ast.walk(node)}
+        targets = set()
+        for node in (node for node in ast.walk(tree) if id(node) not in typing_only):
+            if isinstance(node, ast.Import):
+                targets.update(alias.name for alias in node.names)
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    parts = package.split(".")
+                    base = ".".join(parts[: len(parts) - node.level + 1] + ([base] if base else []))
+                targets.update(f"{base}.{alias.name}" if f"{base}.{alias.name}" in modules else base
+                               for alias in node.names)
+        graph[name] = {target for target in targets if target in modules and target != name}
+    return graph
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str]:
+    """One import cycle of ``graph`` (its modules in order, the first repeated at the end), or []:
+    a depth-first search that meets a module still on its path."""
+    done: set[str] = set()
+    for root in sorted(graph):
+        path, stack = [], [(root, iter(sorted(graph[root])))]
+        on_path = {root}
+        path.append(root)
+        while stack:
+            module, targets = stack[-1]
+            target = next(targets, None)
+            if target is None:
+                stack.pop()
+                on_path.discard(path.pop())
+                done.add(module)
+            elif target in on_path:
+                return path[path.index(target):] + [target]
+            elif target not in done:
+                stack.append((target, iter(sorted(graph[target]))))
+                on_path.add(target)
+                path.append(target)
+    return []
+
+
+def test_no_module_imports_itself_through_others():
+    """No import circle: ``a`` imports ``b`` imports ``a`` makes their import order matter (one of
+    them sees the other half-initialised) and hides which one builds on which."""
+    cycle = _cycle(_import_graph())
+    assert not cycle, " -> ".join(cycle)
+
+
+def test_the_cycle_search_finds_a_circle():
+    """The search itself: a circle three modules round is found, a diamond is not a circle."""
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == ["a", "b", "c", "a"]
+    assert _cycle({"a": {"b", "c"}, "b": {"d"}, "c": {"d"}, "d": set()}) == []

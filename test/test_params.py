@@ -19,7 +19,7 @@ from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_core.imu_grades import IMU_GRADES
 from sins_ukf_core.parameters import ConfigError, load_parameter_mapping, node_name_matches, yaml_text
 from sins_ukf_core.sim.imu_profile import ImuProfile
-from sins_ukf_core.sim.trajectory import trajectory_from_config
+from sins_ukf_core.sim.trajectories import trajectory_from_config
 from sins_ukf_core.study.config import StudyConfig
 from sins_ukf_ros.params import (
     NodeOptions,

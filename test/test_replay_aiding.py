@@ -18,7 +18,7 @@ from ros_helpers import domain_id, ros_context, spin_until
 
 from sins_ukf_core import earth
 from sins_ukf_core.constants import DEG
-from sins_ukf_core.sim.trajectory import TRAJECTORY_TYPES
+from sins_ukf_core.sim.trajectories import TRAJECTORY_TYPES
 from sins_ukf_ros import aiding_conversions as acv
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.estimator_node import EstimatorNode

@@ -8,12 +8,12 @@ import pytest
 from sins_ukf_core import earth
 from sins_ukf_core import quaternion as quat
 from sins_ukf_core.constants import DEG, OMEGA_IE_RAD_S
+from sins_ukf_core.sim.trajectories import trajectory_from_config
 from sins_ukf_core.sim.trajectory import (
     Manoeuvring,
     Truth,
     UniformAcceleration,
     stationary,
-    trajectory_from_config,
 )
 
 LAT_DEG, LON_DEG, H_M = 55.0, 37.0, 200.0

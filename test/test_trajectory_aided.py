@@ -13,14 +13,9 @@ import pytest
 from sins_ukf_core import earth
 from sins_ukf_core import quaternion as quat
 from sins_ukf_core.constants import DEG, STANDARD_GRAVITY_M_S2
-from sins_ukf_core.sim.trajectory import (
-    TRAJECTORY_TYPES,
-    GroundVehicle,
-    Manoeuvring,
-    StopAndGo,
-    Truth,
-    trajectory_from_config,
-)
+from sins_ukf_core.sim.trajectories import TRAJECTORY_TYPES, trajectory_from_config
+from sins_ukf_core.sim.trajectory import Manoeuvring, Truth
+from sins_ukf_core.sim.trajectory_aided import GroundVehicle, StopAndGo
 
 LAT_DEG, LON_DEG, H_M = 48.0, 11.0, 520.0
 

@@ -47,7 +47,8 @@ import numpy as np
 from scipy.signal import lfilter
 
 from .imu_profile import ImuProfile, check_output_rate
-from .trajectory import Trajectory, Truth
+from .trajectories import Trajectory
+from .trajectory import Truth
 
 __all__ = ["MODES", "ImuData", "SimulatedImu"]
 

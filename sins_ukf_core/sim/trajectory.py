@@ -14,6 +14,9 @@ with ``g_e`` = :func:`earth.gravity_ecef`), so a filter fed noise-free data has 
 Body frame: FLU (x forward, y left, z up); attitude angles follow :func:`quaternion.from_rpy`
 (``C_nb = Rz(yaw) Ry(pitch) Rx(roll)``, yaw anticlockwise from East, pitch positive nose down,
 roll positive right side down).
+
+The aided-navigation trajectories are in :mod:`.trajectory_aided` (built on this module's
+helpers); every type by its configuration name, in :mod:`.trajectories`.
 """
 
 from __future__ import annotations
@@ -28,10 +31,8 @@ import numpy as np
 from .. import earth
 from .. import quaternion as quat
 from ..constants import DEG, STANDARD_GRAVITY_M_S2
-from .trajectory_aided import CONFIG_SCALAR_KEYS, CONFIG_TYPES, GroundVehicle, StopAndGo
 
-__all__ = ["TRAJECTORY_TYPES", "GroundVehicle", "Manoeuvring", "Pulse", "StopAndGo", "Trajectory", "Truth",
-           "UniformAcceleration", "stationary", "trajectory_from_config"]
+__all__ = ["Manoeuvring", "Pulse", "Truth", "UniformAcceleration", "stationary"]
 
 
 @dataclass(frozen=True)
@@ -433,60 +434,3 @@ def _direction(gamma: np.ndarray, heading: np.ndarray) -> np.ndarray:
     """Unit ENU vector of flight-path angle and heading (rad), shape ``gamma.shape + (3,)``."""
     cg = np.cos(gamma)
     return np.stack((cg * np.cos(heading), cg * np.sin(heading), np.sin(gamma)), axis=-1)
-
-
-Trajectory = UniformAcceleration | Manoeuvring | StopAndGo | GroundVehicle
-"""Every trajectory type: each gives the :class:`Truth` at any times ``t`` (N,) s by ``truth(t)``."""
-
-TRAJECTORY_TYPES = {
-    "uniform_acceleration": (UniformAcceleration, ("lat_deg", "lon_deg", "h_m", "v0_enu_m_s", "a_enu_m_s2",
-                                                   "rpy0_deg", "w_eb_b_rad_s", "duration_s")),
-    "stationary": (stationary, ("lat_deg", "lon_deg", "h_m", "rpy0_deg", "duration_s")),
-    "manoeuvring": (Manoeuvring, ("lat_deg", "lon_deg", "h_m", "duration_s", "initial_speed_m_s",
-                                  "initial_heading_deg", "accel_pulses_m_s2", "turn_rate_pulses_deg_s",
-                                  "flight_path_pulses_deg", "roll_pulses_deg", "pitch_pulses_deg",
-                                  "turn_gravity_m_s2")),
-    **CONFIG_TYPES,  # stop_and_go, ground_vehicle (trajectory_aided)
-}
-"""Config ``type`` -> (constructor, accepted keys)."""
-
-_SCALAR_KEYS = frozenset(("lat_deg", "lon_deg", "h_m", "duration_s", "initial_speed_m_s",
-                          "initial_heading_deg", "turn_gravity_m_s2")) | CONFIG_SCALAR_KEYS
-
-
-def trajectory_from_config(config: Mapping[str, Any]) -> Trajectory:
-    """Build a trajectory from a plain dict.
-
-    ``type`` (required): one of :data:`TRAJECTORY_TYPES`; the other keys are the constructor's
-    keyword parameters (units in their names), any omitted one keeps its default:
-
-    - uniform_acceleration: lat_deg, lon_deg, h_m, v0_enu_m_s [3], a_enu_m_s2 [3], rpy0_deg [3],
-      w_eb_b_rad_s [3], duration_s;
-    - stationary: lat_deg, lon_deg, h_m, rpy0_deg [3], duration_s;
-    - manoeuvring: lat_deg, lon_deg, h_m, duration_s, initial_speed_m_s, initial_heading_deg,
-      accel_pulses_m_s2, turn_rate_pulses_deg_s, flight_path_pulses_deg, roll_pulses_deg,
-      pitch_pulses_deg (lists of [start_s, ramp_s, hold_s, amplitude] or mappings with those
-      keys), turn_gravity_m_s2;
-    - stop_and_go, ground_vehicle: see :class:`StopAndGo`, :class:`GroundVehicle`.
-
-    Raises ValueError naming an unknown key, a missing or unknown type, or a bad value.
-    """
-    if not isinstance(config, Mapping):
-        raise TypeError(f"trajectory config: expected a mapping, got {type(config).__name__}")
-    if "type" not in config:
-        raise ValueError(f"type: missing (one of {', '.join(TRAJECTORY_TYPES)})")
-    kind = config["type"]
-    if kind not in TRAJECTORY_TYPES:
-        raise ValueError(f"type: {kind!r} is not one of {', '.join(TRAJECTORY_TYPES)}")
-    constructor, keys = TRAJECTORY_TYPES[kind]
-    params = {k: v for k, v in config.items() if k != "type"}
-    unknown = sorted(set(params) - set(keys))
-    if unknown:
-        raise ValueError(f"{', '.join(unknown)}: unknown key(s) for trajectory type {kind!r} "
-                         f"(known: {', '.join(keys)})")
-    for key, value in params.items():
-        if key in _SCALAR_KEYS and (isinstance(value, bool) or not isinstance(value, int | float)):
-            raise ValueError(f"{key}: expected a number, got {value!r}")
-        if key not in _SCALAR_KEYS and not isinstance(value, list | tuple):
-            raise ValueError(f"{key}: expected a list, got {value!r}")
-    return constructor(**params)

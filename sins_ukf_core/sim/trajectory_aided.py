@@ -10,35 +10,25 @@ Both are exact, in the fixed East-North-Up frame ``n`` at the start point like t
   velocity is along the body x axis at every instant (no sideslip, no vertical velocity: what a
   non-holonomic constraint assumes).
 
-:mod:`.trajectory` imports this module to register these types, so its helpers are imported
-here at call time (:func:`_base`) rather than at import time.
+Both build on :mod:`.trajectory`'s start-point checks, ENU frame, pulses and ideal IMU readings;
+:mod:`.trajectories` registers them by name.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from types import ModuleType
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from .. import quaternion as quat
 from ..constants import DEG, STANDARD_GRAVITY_M_S2
-
-if TYPE_CHECKING:
-    from .trajectory import Truth
+from . import trajectory as base
+from .trajectory import Truth
 
 __all__ = ["CONFIG_SCALAR_KEYS", "CONFIG_TYPES", "DEFAULT_DRIVE_ACCEL_PULSES_M_S2",
            "DEFAULT_DRIVE_TURN_RATE_PULSES_DEG_S", "GroundVehicle", "StopAndGo"]
-
-
-def _base() -> ModuleType:
-    """:mod:`.trajectory` (its start-point checks, ENU frame and ideal IMU readings), imported late:
-    it imports this module."""
-    from . import trajectory
-
-    return trajectory
 
 
 def _finite(name: str, value: float, low: float = -math.inf, low_open: bool = False) -> float:
@@ -107,7 +97,6 @@ class StopAndGo:
                  duration_s: float = 120.0, initial_heading_deg: float = 0.0, initial_rest_s: float = 0.0,
                  stance_s: float = 0.5, swing_s: float = 0.7, stride_m: float = 1.4, lift_m: float = 0.1,
                  pitch_deg: float = 20.0, turn_deg_per_stride: float = 10.0) -> None:
-        base = _base()
         base._check_start(lat_deg, lon_deg, h_m)
         self.lat_deg, self.lon_deg, self.h_m = float(lat_deg), float(lon_deg), float(h_m)
         self.duration_s = _finite("duration_s", duration_s, 0.0, low_open=True)
@@ -181,7 +170,7 @@ class StopAndGo:
         # w_nb_b of C_nb = Rz(yaw) Ry(pitch) (roll 0): Ry^T [0, 0, yaw_dot] + [0, pitch_dot, 0].
         w_nb_b = np.column_stack((-np.sin(pitch) * heading_dot, pitch_dot, np.cos(pitch) * heading_dot))
         q_nb = quat.from_rpy(np.zeros_like(pitch), pitch, heading)
-        return _base()._truth_from_kinematics(t, self.r0_e + p_n @ self.c_en.T, v_n @ self.c_en.T,
+        return base._truth_from_kinematics(t, self.r0_e + p_n @ self.c_en.T, v_n @ self.c_en.T,
                                               a_n @ self.c_en.T, quat.multiply(self.q_en, q_nb), w_nb_b)
 
 
@@ -222,7 +211,6 @@ class GroundVehicle:
                  accel_pulses_m_s2: Sequence[Any] = DEFAULT_DRIVE_ACCEL_PULSES_M_S2,
                  turn_rate_pulses_deg_s: Sequence[Any] = DEFAULT_DRIVE_TURN_RATE_PULSES_DEG_S,
                  turn_lean_fraction: float = 0.0) -> None:
-        base = _base()
         self.initial_rest_s = _finite("initial_rest_s", initial_rest_s, 0.0)
         lean = _finite("turn_lean_fraction", turn_lean_fraction, 0.0)
         if lean > 1.0:
@@ -263,7 +251,7 @@ CONFIG_TYPES = {
                                        "initial_heading_deg", "accel_pulses_m_s2", "turn_rate_pulses_deg_s",
                                        "turn_lean_fraction")),
 }
-"""Config ``type`` -> (constructor, accepted keys), merged into :data:`.trajectory.TRAJECTORY_TYPES`."""
+"""Config ``type`` -> (constructor, accepted keys), merged into :data:`.trajectories.TRAJECTORY_TYPES`."""
 
 CONFIG_SCALAR_KEYS = frozenset(("initial_rest_s", "stance_s", "swing_s", "stride_m", "lift_m", "pitch_deg",
                                 "turn_deg_per_stride", "turn_lean_fraction"))

@@ -10,7 +10,7 @@ sensor-error prior, and E6's filter keys over ``study.filter``'s, so the bias ra
 study's, matched to the simulated in-run biases; with the manoeuvring random walks for the
 measurement formulation: :func:`filter_keys`). Scenarios: the paper's uniform acceleration and
 the manoeuvring flight with GNSS at 1 Hz (1.5 m horizontal, 3 m vertical, white), and a ground vehicle
-(:class:`~sins_ukf_core.sim.trajectory.GroundVehicle`) that adds wheel speed at 20 Hz (0.05 m/s)
+(:class:`~sins_ukf_core.sim.trajectory_aided.GroundVehicle`) that adds wheel speed at 20 Hz (0.05 m/s)
 and the non-holonomic constraint. Every scenario loses GNSS for 10, 30 and 60 s (``OUTAGES_S``).
 
 Reported per scenario and filter (:data:`COLUMNS`): RMSE over runs and epochs of position (3-D and
@@ -36,7 +36,9 @@ import numpy as np
 from ..estimator import Estimator
 from ..sim.aiding import GnssReceiver, WheelOdometer
 from ..sim.imu import SimulatedImu
-from ..sim.trajectory import GroundVehicle, Manoeuvring, trajectory_from_config
+from ..sim.trajectories import trajectory_from_config
+from ..sim.trajectory import Manoeuvring
+from ..sim.trajectory_aided import GroundVehicle
 from ..state import strapdown_layout
 from .config import StudyConfig
 from .runner import Study

@@ -18,7 +18,7 @@ import yaml
 
 from ..config import EstimatorConfig
 from ..sim.imu_profile import ImuProfile
-from ..sim.trajectory import trajectory_from_config
+from ..sim.trajectories import trajectory_from_config
 from ..state import strapdown_layout
 
 __all__ = ["PAPER_SCENARIO", "SENSOR_ERROR_PRIORS", "BatchSpec", "StudyConfig", "StudyConfigError",

@@ -18,7 +18,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..mechanization import integrate
-from ..sim.trajectory import Trajectory
+from ..sim.trajectories import Trajectory
 
 __all__ = ["integration_errors_m"]
 

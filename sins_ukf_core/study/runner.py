@@ -32,7 +32,7 @@ from ..config import EstimatorConfig
 from ..estimator import Estimator
 from ..sim.imu import ImuData, SimulatedImu
 from ..sim.imu_profile import ImuProfile
-from ..sim.trajectory import trajectory_from_config
+from ..sim.trajectories import trajectory_from_config
 from ..state import strapdown_layout
 from .config import PAPER_SCENARIO, SENSOR_ERROR_PRIORS, BatchSpec, StudyConfig, StudyConfigError
 from .initial import initial_state
