@@ -20,7 +20,7 @@
     use_wheel_odometry: true
     # The 16-state filter this example has run from the start (the readings as measurements). The
     # node's default 21-state filter (readings as the mechanization's input) ends 34 m from the
-    # reference on this bag with the same inputs (README "Real recordings": a core finding).
+    # reference on this bag with the same inputs (docs/results.md "Real recordings": a core finding).
     imu_role: measurement
     states: 16
     # The robot stands still for the first ~1.2 s (odometry speed 0.004 m/s): level on the first

@@ -293,8 +293,9 @@ ROBOT_LOCALIZATION_FINAL_M = (1.0438, 3.4940, 0.7260)
 
 @pytest.mark.skipif(not JACKAL.exists(), reason="shared data not present")
 def test_jackal_bag_with_odometry_and_imu_heading_ends_where_robot_localization_does(tmp_path: Path) -> None:
-    # The README's command: the wheel odometry's twist and the IMU's own yaw, as robot_localization
-    # fuses them; its final position within its own test's tolerance (the README gives the figure).
+    # docs/results.md's command (Real recordings): the wheel odometry's twist and the IMU's own
+    # yaw, as robot_localization fuses them; its final position within its own test's tolerance
+    # (docs/results.md gives the figure).
     params = ROOT / "params" / "jackal_bag.yaml"
     summary = process(JACKAL, "/imu/data", params, tmp_path / "jackal", quiet=True,
                       topics={"wheel_odometry": "/jackal_velocity_controller/odom"})

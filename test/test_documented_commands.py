@@ -154,6 +154,9 @@ NEEDS_ROS_INSTALL = (
     "ros2 run sins_ukf_ros replay --ros-args --params-file "
     "install/sins_ukf_ros/share/sins_ukf_ros/params/replay.yaml",
     "ros2 run sins_ukf_ros estimator --ros-args --params-file params/estimator.yaml",
+    "ros2 run sins_ukf_ros estimator --ros-args --params-file params/estimator.yaml "
+    "-r imu/data:=/imu/data_raw",
+    "ros2 run sins_ukf_ros estimator --ros-args --params-file params/paper_16.yaml",
     "ros2 run sins_ukf_ros replay --ros-args -p bag:=sample_bag -p rate_factor:=4.0 "
     "-p wait_for_subscribers:=1",
 )
@@ -519,3 +522,13 @@ def test_every_doc_gives_commands_and_every_table_entry_is_documented():
     assert set(KNOWN_BROKEN) <= documented
     assert set(PRODUCED_BY.values()) <= documented
     assert set(SHORTENED) <= documented_steps
+
+
+README_MAX_BYTES = 12_000
+
+
+def test_the_readme_is_a_short_users_guide():
+    """README.md is what a user opens first: what it is, the commands, a quick start, where the
+    docs are; results, history and deep dives live in docs/ and CHANGELOG.md (issue 25)."""
+    size = len((ROOT / "README.md").read_bytes())
+    assert size <= README_MAX_BYTES, f"README.md: {size} bytes, at most {README_MAX_BYTES}"

@@ -245,11 +245,11 @@ DURATION = ["-p", "duration_s:=5.0"]
 
 @pytest.mark.parametrize("with_files", [False, True], ids=["bare", "readme_params_files"])
 def test_the_two_nodes_as_the_readme_starts_them_agree(installed, with_files):
-    """The README's two commands (``ros2 run ... estimator --params-file estimator.yaml``, then
-    ``... replay --params-file replay.yaml``), and the same two with no parameter file at all:
-    the built-in defaults agree (one world frame, the replay's sensor, a filter whose covariance
-    holds on it), the replay waits for the estimator, so every reading is answered and the truth
-    stays inside 3 sigma."""
+    """The documented two commands (``ros2 run ... estimator --params-file estimator.yaml``,
+    the README's, then docs/nodes.md's ``... replay --params-file replay.yaml``), and the same
+    two with no parameter file at all: the built-in defaults agree (one world frame, the replay's
+    sensor, a filter whose covariance holds on it), the replay waits for the estimator, so every
+    reading is answered and the truth stays inside 3 sigma."""
     share = installed[0] / "share" / PACKAGE / "params"
     estimator_args = ["--ros-args", "--params-file", str(share / "estimator.yaml")] if with_files else []
     replay_args = (["--ros-args", "--params-file", str(share / "replay.yaml"), *DURATION] if with_files
