@@ -10,6 +10,12 @@
 # The filter is the IMU-as-input one (imu_role input, 21 states: the readings drive the strapdown
 # mechanization, an error-state filter estimates its errors); params/paper_16.yaml and
 # params/paper_28.yaml are the paper's, the readings as measurements (imu_role measurement).
+# Overlays: a file may state only what differs from another, naming it with base_file: NAME under
+# ros__parameters (a path relative to the overlay's own directory; a base may be an overlay
+# itself). Its base's values come first and the overlay's win, key by key; the estimator and
+# replay nodes (they pass rcl the base's --params-file before the overlay's), process_bag and the
+# Python loaders all read it so. params/paper_16.yaml and params/paper_28.yaml are overlays of
+# this file.
 # Write floating-point values with a decimal point: ROS parameters are typed, 200 is an integer.
 # Parameters that cannot change at run time are accepted by `ros2 param set` but wait for the
 # `reset` service (the node logs it and lists them under "pending reset for" in /diagnostics);

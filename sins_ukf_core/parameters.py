@@ -259,8 +259,17 @@ def manual_comment(text: str, indent: str = "    ", width: int = 100) -> list[st
 
 
 # --- parameter files --------------------------------------------------------------------------------
+BASE_KEY = "base_file"
+"""The key of an overlay: a parameter file that states only what differs from another (its
+``base_file``, a path relative to the overlay's own directory); see :func:`load_parameter_mapping`."""
+
+
 def load_parameter_mapping(path: str | Path, section: str | None = None) -> dict[str, Any]:
     """The parameters of a YAML file: a flat mapping, or one node's ``ros__parameters``.
+
+    An overlay (a file whose parameters hold :data:`BASE_KEY`) gives its base's parameters (read
+    the same way, for the same ``section``; a base may be an overlay itself) with its own in
+    their place where it sets them, key by key; the key itself is not a parameter and is left out.
 
     In the ROS form the top-level keys are node names as ROS 2 reads them (rcl's parameter-file
     rules): a fully qualified name (``/ns/estimator``), a bare one (``estimator``: rcl puts it
@@ -272,7 +281,44 @@ def load_parameter_mapping(path: str | Path, section: str | None = None) -> dict
     or when no key matches it (a file written for a node of another name), the file must hold
     exactly one node.
     """
-    path = Path(path)
+    chain = parameter_file_chain(path)
+    merged: dict[str, Any] = {}
+    for link in chain:
+        merged.update(_file_parameters(link, section))
+    merged.pop(BASE_KEY, None)
+    return merged
+
+
+def parameter_file_chain(path: str | Path) -> list[Path]:
+    """The files an overlay stands on, its deepest base first and ``path`` last (``[path]`` for a
+    file that is no overlay): each one's :data:`BASE_KEY`, resolved relative to the directory of
+    the file naming it. Raises ``ConfigError`` on a base that is missing, not a file name, or
+    that leads back to a file of the chain."""
+    chain = [Path(path)]
+    while True:
+        bases = [values[BASE_KEY] for values in _sections(chain[0]).values() if BASE_KEY in values]
+        if not bases:
+            return chain
+        base = bases[0]
+        if not isinstance(base, str) or not base or any(other != base for other in bases):
+            raise ConfigError(f"{chain[0]}: {BASE_KEY}: expected one file name, "
+                              f"got {', '.join(map(repr, bases))}")
+        base_path = chain[0].parent / base
+        if any(base_path.resolve() == link.resolve() for link in chain):
+            raise ConfigError(f"{chain[0]}: {BASE_KEY}: {base} leads back to {chain[-1]}")
+        chain.insert(0, base_path)
+
+
+def _sections(path: Path) -> dict[str, dict[str, Any]]:
+    """The parameter mappings of a YAML file by node key (``""`` for a flat file)."""
+    raw = _read_yaml(path)
+    nodes = {k: v["ros__parameters"] for k, v in raw.items()
+             if isinstance(v, dict) and "ros__parameters" in v}
+    return {k: v for k, v in (nodes or {"": raw}).items() if isinstance(v, dict)}
+
+
+def _read_yaml(path: Path) -> dict[str, Any]:
+    """A YAML file's top-level mapping (``{}`` for an empty file)."""
     try:
         with open(path, encoding="utf-8") as stream:
             raw = yaml.safe_load(stream)
@@ -284,6 +330,12 @@ def load_parameter_mapping(path: str | Path, section: str | None = None) -> dict
         return {}
     if not isinstance(raw, dict):
         raise ConfigError(f"{path}: expected a mapping at the top level")
+    return raw
+
+
+def _file_parameters(path: Path, section: str | None) -> dict[str, Any]:
+    """One file's own parameters for the node ``section`` (see :func:`load_parameter_mapping`)."""
+    raw = _read_yaml(path)
     nodes = {k: v for k, v in raw.items() if isinstance(v, dict) and "ros__parameters" in v}
     if not nodes:
         return raw

@@ -82,7 +82,7 @@ from . import cdr, stop_signal
 from . import conversions as cv
 from .diagnostics import DiagnosticsReport, Throttle
 from .node_parameters import declare, python_value, qos_profile
-from .params import ESTIMATOR_FAMILIES, NodeOptions
+from .params import ESTIMATOR_FAMILIES, NodeOptions, with_parameter_overlays
 from .runner import EstimatorRunner, ProcessResult
 from .runner_aiding import AidingResult
 from .subscription_thread import SubscriptionThread, take_queued
@@ -314,7 +314,7 @@ def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run sins_ukf_ros estimator``. SIGINT and SIGTERM alike: the node
     stops, says so with its counts, and the process exits with 0 (:mod:`.stop_signal`)."""
     stop = stop_signal.install()
-    rclpy.init(args=args)
+    rclpy.init(args=with_parameter_overlays(sys.argv if args is None else args))
     node = None
     try:
         node = EstimatorNode()

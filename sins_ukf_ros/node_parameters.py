@@ -18,7 +18,7 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
-from sins_ukf_core.parameters import ConfigError, ParameterSet, Spec
+from sins_ukf_core.parameters import BASE_KEY, ConfigError, ParameterSet, Spec
 
 IMPLICIT_PARAMETERS = ("use_sim_time", "start_type_description_service")
 """Parameters rclpy declares itself on every node."""
@@ -97,10 +97,11 @@ def undeclared_overrides(node: Any) -> list[str]:
 
     Call after the node has declared its parameters. Reads rclpy's
     ``Node._parameter_overrides`` (Jazzy has no public accessor); ``qos_overrides.*`` are left
-    to rclpy."""
+    to rclpy, and an overlay's ``base_file`` is no parameter (its bases are given to rcl before it:
+    :func:`sins_ukf_ros.params.with_parameter_overlays`)."""
     overrides = getattr(node, "_parameter_overrides", {}) or {}
     return sorted(name for name in overrides
-                  if not node.has_parameter(name) and name not in IMPLICIT_PARAMETERS
+                  if not node.has_parameter(name) and name not in (*IMPLICIT_PARAMETERS, BASE_KEY)
                   and not name.startswith("qos_overrides."))
 
 

@@ -30,6 +30,7 @@ from sins_ukf_core.parameters import (
     load_parameter_mapping,
     manual_comment,
     parameter,
+    parameter_file_chain,
     split_families,
 )
 from sins_ukf_core.sim.imu import MODES
@@ -298,6 +299,27 @@ def load_replay_file(path: str | Path | None, node_name: str = "replay") -> tupl
     values.pop("use_sim_time", None)  # rclpy's own, allowed in any node's file
     (options,) = split_families(values, (ReplayOptions,), str(path or ""), "replay")
     return options, trajectory
+
+
+def with_parameter_overlays(args: Sequence[str]) -> list[str]:
+    """A node's command line with each ``--params-file`` that is an overlay (one with
+    :data:`~sins_ukf_core.parameters.BASE_KEY`) preceded by the files it stands on, deepest base
+    first: rcl reads no ``base_file``, but it merges several parameter files in order, a later
+    one's values winning, which is what an overlay means. So ``ros2 run ... --params-file
+    params/paper_16.yaml`` starts the node with what :func:`load_estimator_file` reads from that
+    file, ``-p`` values still winning over both. A file that cannot be read is left to rcl, whose
+    message names it."""
+    out: list[str] = []
+    for index, arg in enumerate(args):
+        if index > 0 and args[index - 1] == "--params-file":
+            try:
+                chain = parameter_file_chain(arg)
+            except ConfigError:
+                chain = [Path(arg)]
+            for base in chain[:-1]:
+                out += [str(base), "--params-file"]
+        out.append(arg)
+    return out
 
 
 # --- the manuals ------------------------------------------------------------------------------------

@@ -51,7 +51,7 @@ from . import stop_signal
 from .bags.io import BagError
 from .bags.source import BagImuSource
 from .node_parameters import declare, qos_profile
-from .params import ReplayOptions
+from .params import ReplayOptions, with_parameter_overlays
 from .replay_core import (
     TRAJECTORY_KEYS,
     AidingItem,
@@ -273,7 +273,7 @@ class ReplayNode(Node):
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run sins_ukf_ros replay``; SIGINT and SIGTERM as the estimator's."""
     stop = stop_signal.install()
-    rclpy.init(args=args)
+    rclpy.init(args=with_parameter_overlays(sys.argv if args is None else args))
     node = None
     try:
         node = ReplayNode()

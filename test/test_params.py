@@ -33,8 +33,11 @@ from sins_ukf_ros.params import (
 )
 from sins_ukf_ros.replay_core import parse_trajectory
 
-MANUALS = ("estimator.yaml", "paper_16.yaml", "paper_28.yaml", "replay.yaml")
+MANUALS = ("estimator.yaml", "replay.yaml")
 """The files that document every parameter they hold (the Jackal file sets a few, with reasons)."""
+OVERLAYS = ("paper_16.yaml", "paper_28.yaml")
+"""Overlays of estimator.yaml: each documents the parameters it sets as the manual does
+(test/test_param_overlays.py)."""
 
 
 # --- the specifications -----------------------------------------------------------------------------
@@ -139,7 +142,7 @@ def test_a_state_count_names_its_formulation():
         filter_parameters(17)
 
 
-@pytest.mark.parametrize("name", MANUALS)
+@pytest.mark.parametrize("name", MANUALS + OVERLAYS)
 def test_floats_are_written_as_floats(name):
     """rclpy refuses an integer for a double parameter: 200 where 200.0 is meant stops the node."""
     values = load_parameter_mapping(PARAMS / name, "any_node")

@@ -36,7 +36,7 @@ from sins_ukf_core import quaternion as quat
 from sins_ukf_core.parameters import load_parameter_mapping
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.estimator_node import IMU_BATCH, EstimatorNode
-from sins_ukf_ros.params import load_estimator_file
+from sins_ukf_ros.params import load_estimator_file, with_parameter_overlays
 from sins_ukf_ros.replay_core import simulated_source
 from sins_ukf_ros.replay_node import ReplayNode
 from sins_ukf_ros.runner import EstimatorRunner
@@ -423,7 +423,8 @@ def _start_with_params_file(node_class, path: Path, *ros_args: str, **kwargs):
     (in-process, a private context); returns the node (destroyed) and its fully qualified name,
     or raises what its start-up raised."""
     context = Context()
-    rclpy.init(context=context, domain_id=DOMAIN, args=["--ros-args", "--params-file", str(path), *ros_args])
+    rclpy.init(context=context, domain_id=DOMAIN,
+               args=with_parameter_overlays(["--ros-args", "--params-file", str(path), *ros_args]))
     try:
         node = node_class(context=context, **kwargs)
         name = node.get_fully_qualified_name()
