@@ -28,3 +28,7 @@ STANDARD_GRAVITY_M_S2 = 9.80665
 """Conventional g (for converting mg and g figures of datasheets), m/s^2."""
 DEG = 0.017453292519943295
 """One degree in radians."""
+QUATERNION_NORM_VARIANCE = 1e-12
+"""Variance given to the (unphysical) quaternion-norm direction in ``additive`` mode. Here, among
+the constants the compiled step compiles in (its cache follows this file's hash), so that
+:mod:`sins_ukf_core.mechanization.common` and :mod:`sins_ukf_core.compiled.step` share one copy."""

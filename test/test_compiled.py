@@ -16,6 +16,7 @@ its sigma in one step at these rates).
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -28,7 +29,6 @@ from sins_ukf_core import compiled
 from sins_ukf_core import quaternion as quat
 from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_core.estimator import Estimator
-from sins_ukf_core.mechanization import QUATERNION_NORM_VARIANCE
 from sins_ukf_core.sim.trajectory import Manoeuvring, Truth
 
 pytestmark = pytest.mark.skipif(compiled.load() is None, reason=f"no numba: {compiled.unavailable_reason()}")
@@ -196,22 +196,35 @@ def test_rk4_and_a_missing_numba_take_the_numpy_step_and_say_why(monkeypatch):
     assert est.step(truth.t[1], truth.f_b[1], truth.w_ib_b[1]).status == "updated"
 
 
-def test_the_kernels_constants_are_the_models():
-    from sins_ukf_core.compiled import step
-    assert step._QUATERNION_NORM_VARIANCE == QUATERNION_NORM_VARIANCE
-
-
 def test_the_kernels_cache_goes_stale_with_the_files_it_compiles_in():
     """numba's cache checks only the file of the cached function (step.py): its fingerprint of the
-    others must follow them, or an edit to cloud.py would run stale cached code."""
-    import hashlib
-    from pathlib import Path
-
+    others must follow them, or an edit to cloud.py would run stale cached code. The build writes
+    it (``python -m sins_ukf_core.compiled``, run by scripts/env.sh)."""
     from sins_ukf_core.compiled import step
-    root = Path(step.__file__).parent
-    sources = (root / "cloud.py").read_bytes() + (root.parent / "constants.py").read_bytes()
-    wanted = hashlib.sha256(sources).hexdigest()[:16]
-    assert step.SOURCES_SHA256 == wanted, f"set SOURCES_SHA256 = \"{wanted}\" in {step.__file__}"
+    assert step.SOURCES_SHA256 == compiled.sources_sha256(), (
+        "stale: run python -m sins_ukf_core.compiled (scripts/env.sh does) to rewrite it")
+
+
+def test_the_build_rewrites_a_stale_sources_hash(tmp_path):
+    """On a copy of the package's files: an edit to cloud.py (or constants.py) changes the hash,
+    refresh_sources_hash writes the new one into step.py (nothing else), and then has nothing to do."""
+    folder = tmp_path / "sins_ukf_core" / "compiled"
+    folder.mkdir(parents=True)
+    for name in ("step.py", "cloud.py"):
+        shutil.copy(compiled.HERE / name, folder / name)
+    shutil.copy(compiled.HERE.parent / "constants.py", folder.parent / "constants.py")
+    before = (folder / "step.py").read_text(encoding="utf-8")
+    assert not compiled.refresh_sources_hash(folder)
+    with open(folder.parent / "constants.py", "a", encoding="utf-8") as stream:
+        stream.write("\n# an edit\n")
+    new_hash = compiled.sources_sha256(folder)
+    assert new_hash != compiled.sources_sha256()
+    assert compiled.refresh_sources_hash(folder)
+    after = (folder / "step.py").read_text(encoding="utf-8")
+    assert f'SOURCES_SHA256 = "{new_hash}"' in after
+    assert [a for a, b in zip(before.splitlines(), after.splitlines(), strict=True) if a != b] == [
+        line for line in before.splitlines() if line.startswith("SOURCES_SHA256 = ")]
+    assert not compiled.refresh_sources_hash(folder)
 
 
 def test_a_node_where_the_step_is_not_cached_runs_numpy_and_compiles_it_in_a_child(monkeypatch):

@@ -24,10 +24,13 @@ so the two differ by rounding only (BLAS kernels and the order of sums differ).
 
 from __future__ import annotations
 
+import hashlib
 import logging
+import re
 import subprocess
 import sys
 import threading
+from pathlib import Path
 
 import numpy as np
 
@@ -35,6 +38,37 @@ from ..mechanization import StrapdownModel
 from ..ukf import SigmaPointFilter
 
 _LOG = logging.getLogger(__name__)
+
+HERE = Path(__file__).resolve().parent
+COMPILED_IN = ("cloud.py", "../constants.py")
+"""The files, relative to this folder, whose code and constants :mod:`.step`'s functions compile
+in beside their own (numba's cache does not see them change; :data:`.step.SOURCES_SHA256` does)."""
+_HASH_LINE = re.compile(r'^SOURCES_SHA256 = "[0-9a-f]*"$', re.MULTILINE)
+
+
+def sources_sha256(folder: Path = HERE) -> str:
+    """The first 16 hex digits of the SHA-256 of :data:`COMPILED_IN`'s files, in that order."""
+    return hashlib.sha256(b"".join((folder / name).read_bytes() for name in COMPILED_IN)).hexdigest()[:16]
+
+
+def refresh_sources_hash(folder: Path = HERE) -> bool:
+    """Write :func:`sources_sha256` into ``step.py``'s ``SOURCES_SHA256`` line where it is stale
+    (``python -m sins_ukf_core.compiled`` does, before compiling: the build keeps it, not a hand);
+    returns whether it changed. An installed copy that cannot be written is left as it is (it
+    holds the hash of the sources it was built from)."""
+    path = folder / "step.py"
+    text = path.read_text(encoding="utf-8")
+    wanted = f'SOURCES_SHA256 = "{sources_sha256(folder)}"'
+    if len(_HASH_LINE.findall(text)) != 1:
+        raise RuntimeError(f"{path}: expected one SOURCES_SHA256 line")
+    updated = _HASH_LINE.sub(wanted, text)
+    if updated == text:
+        return False
+    try:
+        path.write_text(updated, encoding="utf-8")
+    except OSError:
+        return False
+    return True
 
 _lock = threading.Lock()
 _elsewhere_lock = threading.Lock()

@@ -1,7 +1,9 @@
 """``python -m sins_ukf_core.compiled [--nice]``: compile the filter step now (or load it from
 numba's cache) and say how long it took, so that no estimator pays for it later (``scripts/env.sh``
-runs this). A node starting where it is not cached starts it with ``--nice``: at the lowest CPU
-priority beside the node, and only one such child at a time per installed copy of the package
+runs this). First it brings ``step.py``'s ``SOURCES_SHA256`` up to date with the files it compiles
+in (:func:`~sins_ukf_core.compiled.refresh_sources_hash`), which takes a stale cache along. A
+node starting where it is not cached starts it with ``--nice``: at the lowest CPU priority beside
+the node, and only one such child at a time per installed copy of the package
 (several nodes started together would otherwise each compile it)."""
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from . import load, unavailable_reason
+from . import load, refresh_sources_hash, unavailable_reason
 
 
 def main() -> int:
@@ -27,6 +29,8 @@ def main() -> int:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             return 0  # another child is compiling it
+    if refresh_sources_hash():
+        print("step.py: SOURCES_SHA256 brought up to date with the sources it compiles in")
     start = time.perf_counter()
     kernel = load()
     if kernel is None:

@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from ..constants import QUATERNION_NORM_VARIANCE
 from .cloud import (
     CONSIDER_START,
     CONSIDER_STOP,
@@ -39,16 +40,15 @@ from .cloud import (
     vec4,
 )
 
-SOURCES_SHA256 = "b4ec00ab80d6a7f8"
-"""The first 16 hex digits of the SHA-256 of ``cloud.py`` then ``../constants.py``, whose code and
-constants the functions here compile in. numba's cache sees only changes to the file a cached
-function is in, so this line changes with them and takes this file's cache along
-(test/test_compiled.py keeps it up to date)."""
+SOURCES_SHA256 = "d0aa0f5945e82d1e"
+""":func:`sins_ukf_core.compiled.sources_sha256` of the files whose code and constants the
+functions here compile in (``cloud.py``, ``../constants.py``). numba's cache sees only changes to
+the file a cached function is in, so this line changes with them and takes this file's cache
+along. Written by the build, never by hand: ``python -m sins_ukf_core.compiled`` (which
+scripts/env.sh runs) rewrites it when it is stale, before compiling; test/test_compiled.py fails
+while it is."""
 OK, CHOLESKY_FAILED, REFERENCE_MOVED, NOT_FINITE = 0, 1, 2, 3
 """What :func:`advance_batch` returns."""
-_QUATERNION_NORM_VARIANCE = 1e-12
-"""``mechanization.common.QUATERNION_NORM_VARIANCE``, copied: numba compiles a global in as a
-constant, and its cache would not see a change in common.py (test/test_compiled.py keeps them equal)."""
 
 
 @kernel
@@ -151,7 +151,7 @@ def process_noise(spec, x, q_per_s, attitude_density, h, reading_r, interval_s):
         a = 0.25 * attitude_density * attitude_density * h
         for i in range(4):
             for j in range(4):
-                q[6 + i, 6 + j] = (_QUATERNION_NORM_VARIANCE - a) * q_eb[i] * q_eb[j] + (a if i == j else 0.0)
+                q[6 + i, 6 + j] = (QUATERNION_NORM_VARIANCE - a) * q_eb[i] * q_eb[j] + (a if i == j else 0.0)
     if spec[INPUT] == 0:
         return q
     density_h = interval_s * h

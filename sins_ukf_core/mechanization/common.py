@@ -24,14 +24,12 @@ import numpy as np
 
 from .. import earth
 from .. import quaternion as quat
+from ..constants import QUATERNION_NORM_VARIANCE
 from ..linalg import symmetrize
 from ..state import ATTITUDE_TREATMENTS, STATE_SIZES, StateLayout, output_layout, strapdown_layout
 from ..ukf import SigmaPointFilter
 from . import integrate
 from .integrate import SCHEMES
-
-QUATERNION_NORM_VARIANCE = 1e-12
-"""Variance given to the (unphysical) quaternion-norm direction in ``additive`` mode."""
 
 _EYE_4 = np.eye(4)
 
