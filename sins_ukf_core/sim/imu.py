@@ -48,7 +48,8 @@ from scipy.signal import lfilter
 
 from ..imu_grades import SIMULATION_MODES
 from .imu_profile import ImuProfile, check_output_rate
-from .trajectory import Trajectory, Truth
+from .trajectories import Trajectory
+from .trajectory import Truth
 
 __all__ = ["MODES", "ImuData", "SimulatedImu"]
 
