@@ -77,6 +77,9 @@ class HealthState(NamedTuple):
     agreed: dict
     fixes: tuple = ()
     velocity: object = None
+    previous_velocity: object = None
+    """The GNSS velocity before ``velocity``: their difference is the acceleration a restart in
+    motion takes out of the specific force (:meth:`~sins_ukf_core.estimator.Estimator`)."""
 
 
 class HealthMonitor:
@@ -161,11 +164,11 @@ class HealthMonitor:
         if not self.monitors(obs):
             return p
         s = self.state
-        fixes, velocity = s.fixes, s.velocity
+        fixes, velocity, previous = s.fixes, s.velocity, s.previous_velocity
         if obs.sensor == "gnss_position":
             fixes = (s.fixes + (obs,))[-3:]
         elif obs.sensor == "gnss_velocity":
-            velocity = obs
+            velocity, previous = obs, s.velocity
         normal = accept & ~recover
         window = s.windows.get(obs.sensor, ())
         if np.any(normal):
@@ -191,7 +194,7 @@ class HealthMonitor:
             window = ()
         self.state = HealthState(doubt_since, due, s.windows | {obs.sensor: window},
                                  s.agreements | {obs.sensor: run}, s.refusals | {obs.sensor: refusals},
-                                 s.agreed | {obs.sensor: agreed}, fixes, velocity)
+                                 s.agreed | {obs.sensor: agreed}, fixes, velocity, previous)
         if counting:
             self.counters["inconsistent"] += int(np.sum(start))
             self.counters["inflated"] += int(np.sum(evidence))
@@ -228,8 +231,10 @@ class HealthMonitor:
         move with it."""
         s = self.state
         moved = [dataclasses.replace(obs, t=obs.t + delta_s) for obs in s.fixes]
-        velocity = None if s.velocity is None else dataclasses.replace(s.velocity, t=s.velocity.t + delta_s)
-        self.state = s._replace(doubt_since=s.doubt_since + delta_s, fixes=tuple(moved), velocity=velocity)
+        velocity, previous = (None if v is None else dataclasses.replace(v, t=v.t + delta_s)
+                              for v in (s.velocity, s.previous_velocity))
+        self.state = s._replace(doubt_since=s.doubt_since + delta_s, fixes=tuple(moved), velocity=velocity,
+                                previous_velocity=previous)
 
     def reinitialised(self) -> None:
         """The estimator re-initialised the filters due: they are in doubt from now, afresh."""
@@ -237,7 +242,7 @@ class HealthMonitor:
         due = s.reinit_due
         self.counters["reinitialised_by_health"] += int(np.sum(due))
         self.state = HealthState(np.where(due, np.nan, s.doubt_since), np.zeros_like(due), {}, {}, {},
-                                 s.agreed, s.fixes, s.velocity)
+                                 s.agreed, s.fixes, s.velocity, s.previous_velocity)
 
 
 def _per_component(model: StrapdownModel, std_by_block: dict, default: float) -> np.ndarray:

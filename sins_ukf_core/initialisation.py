@@ -257,13 +257,10 @@ class Initialisation:
         rpy = quat.to_rpy(quat.multiply(quat.conjugate(self.q_en), x_old[..., self.model.layout.state.q_eb]))
         unknown = c.health_unknown_angle_std_deg * DEG
         std_rpy = np.broadcast_to(unknown, rpy.shape).copy()
-        levelled = np.stack((np.arctan2(mean_f[..., 1], mean_f[..., 2]),
-                             np.arctan2(-mean_f[..., 0], np.hypot(mean_f[..., 1], mean_f[..., 2]))), axis=-1)
         # In motion the specific force is gravity and the acceleration, but the diverged estimate's
-        # tilt is worth less (a 3 rad/s burst turned it 170 deg): gravity's, with an unknown angle's std.
-        rpy[..., :2] = levelled
-        levelled_std = np.asarray(c.initial_attitude_std_deg[:2]) * DEG
-        std_rpy[..., :2] = np.where(still[..., None], levelled_std, unknown)
+        # tilt is worth less (a 3 rad/s burst turned it 170 deg): gravity's, less the acceleration
+        # where it is known (_restart_tilt).
+        rpy[..., :2], std_rpy[..., :2] = self._restart_tilt(mean_f, mean_w, v_enu, velocity_cov, still)
         # The course is the heading only where the vehicle goes where it points: a ground vehicle
         # (heading_from_course, or the non-holonomic constraint); a flight's or a handheld device's
         # course says nothing of its yaw (on the paper's flight it turned filters tens of degrees off).
@@ -278,6 +275,59 @@ class Initialisation:
         self.gate.state = ({}, self.gate.health.state)
         self.gate.health.reinitialised()
         self._heading_aligned = False
+
+    def _restart_tilt(self, mean_f: np.ndarray, mean_w: np.ndarray, v_enu: np.ndarray | None,
+                      velocity_cov: np.ndarray, still: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(roll, pitch)`` (rad, ``(..., 2)``) and their stds for a restart, from gravity: the mean
+        specific force of the kept readings (``mean_f`` m/s^2, ``mean_w`` rad/s, base_link axes) less
+        the vehicle's own acceleration where it is known.
+
+        Still: the initial roll and pitch stds. A ground vehicle moving faster than
+        ``course_min_speed_m_s`` (``heading_from_course`` or ``nhc_enabled``: its velocity is along
+        its x axis, ``v_b = (u, 0, 0)``) accelerates by ``a_b = (du/dt, w_z u, -w_y u)``: the turn's
+        share from the gyro's mean rate and the GNSS speed ``u`` (its std from the velocity's
+        covariance and the gyro's turn-on bias), ``du/dt`` from the last two GNSS velocities (no older than ``health_reinit_s``,
+        their difference's std); each angle whose acceleration is so known gets the initial std and
+        its acceleration's, ``sigma_a / g``; any other in motion ``health_unknown_angle_std_deg``.
+        Measured (1 s gyro burst driving at 15 m/s with GNSS velocity, seeds 1 and 2): left in, the
+        turn's 2.2 m/s^2 tilted the restart 13 deg; its 60 deg std made the first velocity update
+        after it a sigma-point step far outside the linear range, which left the tilt 1-6 deg off
+        with a std of 1.4 deg and the truth outside 3 sigma for 11-17 s more.
+        """
+        c = self.config
+        unknown = c.health_unknown_angle_std_deg * DEG
+        levelled_std = np.asarray(c.initial_attitude_std_deg[:2]) * DEG
+        std = np.where(still[..., None], levelled_std, unknown) + np.zeros(mean_f.shape[:-1] + (2,))
+        up_b = np.array(mean_f, dtype=float)
+        if v_enu is not None and (c.heading_from_course or c.nhc_enabled):
+            speed = np.linalg.norm(v_enu, axis=-1)
+            speed_std = float(np.sqrt(np.max(velocity_cov)))
+            turning = ~still & (np.hypot(v_enu[..., 0], v_enu[..., 1]) > c.course_min_speed_m_s)
+            up_b[..., 1] -= np.where(turning, mean_w[..., 2] * speed, 0.0)
+            up_b[..., 2] += np.where(turning, mean_w[..., 1] * speed, 0.0)
+            turn_std = np.hypot(mean_w[..., 2] * speed_std, speed * c.initial_gyro_bias_std_rad_s)
+            roll_std = np.hypot(levelled_std[0], turn_std / STANDARD_GRAVITY_M_S2)
+            std[..., 0] = np.where(turning, roll_std, std[..., 0])
+            rate = self._speed_rate()
+            if rate is not None:
+                up_b[..., 0] -= np.where(turning, rate[0], 0.0)
+                pitch_std = np.hypot(levelled_std[1], rate[1] / STANDARD_GRAVITY_M_S2)
+                std[..., 1] = np.where(turning, pitch_std, std[..., 1])
+        levelled = np.stack((np.arctan2(up_b[..., 1], up_b[..., 2]),
+                             np.arctan2(-up_b[..., 0], np.hypot(up_b[..., 1], up_b[..., 2]))), axis=-1)
+        return levelled, std
+
+    def _speed_rate(self) -> tuple[np.ndarray, float] | None:
+        """``(du/dt, its std)`` (m/s^2) from the last two GNSS velocities, when both are no older than
+        ``health_reinit_s`` and distinct in time; else None."""
+        state, limit = self.gate.health.state, self.config.health_reinit_s
+        last, before = state.velocity, state.previous_velocity
+        if last is None or before is None or self.t - before.t > limit or not last.t > before.t:
+            return None
+        dt = last.t - before.t
+        rate = (np.linalg.norm(last.y, axis=-1) - np.linalg.norm(before.y, axis=-1)) / dt
+        std = float(np.sqrt(np.max(last.r) + np.max(before.r))) / dt
+        return rate, std
 
     def _restart_at(self, due: np.ndarray, r_e: np.ndarray, position_cov: np.ndarray, v_e: np.ndarray,
                     velocity_cov: np.ndarray, rpy: np.ndarray, std_rpy: np.ndarray,
