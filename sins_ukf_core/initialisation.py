@@ -284,11 +284,14 @@ class Initialisation:
 
         Still: the initial roll and pitch stds. A ground vehicle moving faster than
         ``course_min_speed_m_s`` (``heading_from_course`` or ``nhc_enabled``: its velocity is along
-        its x axis, ``v_b = (u, 0, 0)``) accelerates by ``a_b = (du/dt, w_z u, -w_y u)``: the turn's
-        share from the gyro's mean rate and the GNSS speed ``u`` (its std from the velocity's
-        covariance and the gyro's turn-on bias), ``du/dt`` from the last two GNSS velocities (no older than ``health_reinit_s``,
-        their difference's std); each angle whose acceleration is so known gets the initial std and
-        its acceleration's, ``sigma_a / g``; any other in motion ``health_unknown_angle_std_deg``.
+        its x axis, ``v_b = (u, 0, 0)``) with the last two GNSS velocities no older than
+        ``health_reinit_s`` accelerates by ``a_b = (du/dt, w_z u, -w_y u)``: ``du/dt`` from those
+        two velocities' speeds, the turn from the gyro's mean rate and the GNSS speed ``u``; roll
+        and pitch get the initial stds and their acceleration's over g (the speed's std times the
+        turn rate and the gyro's turn-on bias times the speed; the speed difference's std). Any
+        other restart in motion: gravity alone, ``health_unknown_angle_std_deg`` (with wheel speed
+        and fixes only, the speed from the fixes' polynomial is 3.8 m/s uncertain and no speed change
+        is known: tried, taking out the turn alone did not shorten the wheel cases' transients).
         Measured (1 s gyro burst driving at 15 m/s with GNSS velocity, seeds 1 and 2): left in, the
         turn's 2.2 m/s^2 tilted the restart 13 deg; its 60 deg std made the first velocity update
         after it a sigma-point step far outside the linear range, which left the tilt 1-6 deg off
@@ -299,20 +302,19 @@ class Initialisation:
         levelled_std = np.asarray(c.initial_attitude_std_deg[:2]) * DEG
         std = np.where(still[..., None], levelled_std, unknown) + np.zeros(mean_f.shape[:-1] + (2,))
         up_b = np.array(mean_f, dtype=float)
-        if v_enu is not None and (c.heading_from_course or c.nhc_enabled):
+        rate = self._speed_rate()
+        if rate is not None and v_enu is not None and (c.heading_from_course or c.nhc_enabled):
             speed = np.linalg.norm(v_enu, axis=-1)
             speed_std = float(np.sqrt(np.max(velocity_cov)))
-            turning = ~still & (np.hypot(v_enu[..., 0], v_enu[..., 1]) > c.course_min_speed_m_s)
-            up_b[..., 1] -= np.where(turning, mean_w[..., 2] * speed, 0.0)
-            up_b[..., 2] += np.where(turning, mean_w[..., 1] * speed, 0.0)
+            moving = ~still & (np.hypot(v_enu[..., 0], v_enu[..., 1]) > c.course_min_speed_m_s)
+            a_b = np.stack(np.broadcast_arrays(rate[0], mean_w[..., 2] * speed, -mean_w[..., 1] * speed),
+                           axis=-1)
+            up_b -= np.where(moving[..., None], a_b, 0.0)
             turn_std = np.hypot(mean_w[..., 2] * speed_std, speed * c.initial_gyro_bias_std_rad_s)
-            roll_std = np.hypot(levelled_std[0], turn_std / STANDARD_GRAVITY_M_S2)
-            std[..., 0] = np.where(turning, roll_std, std[..., 0])
-            rate = self._speed_rate()
-            if rate is not None:
-                up_b[..., 0] -= np.where(turning, rate[0], 0.0)
-                pitch_std = np.hypot(levelled_std[1], rate[1] / STANDARD_GRAVITY_M_S2)
-                std[..., 1] = np.where(turning, pitch_std, std[..., 1])
+            g = STANDARD_GRAVITY_M_S2
+            known_std = np.stack(np.broadcast_arrays(np.hypot(levelled_std[0], turn_std / g),
+                                                     np.hypot(levelled_std[1], rate[1] / g)), axis=-1)
+            std = np.where(moving[..., None], known_std, std)
         levelled = np.stack((np.arctan2(up_b[..., 1], up_b[..., 2]),
                              np.arctan2(-up_b[..., 0], np.hypot(up_b[..., 1], up_b[..., 2]))), axis=-1)
         return levelled, std

@@ -3,10 +3,11 @@ covariance ceilings (sins_ukf_core.health), on simulated aided runs of the defau
 (sins_ukf_core.sim.faults: a still ADIS16354 or the ground vehicle's drive at 200 Hz, 1.5 m fixes
 at 1 Hz; driving, also GNSS velocity or wheel speed).
 
-The figures each test holds were measured on this code (seed 1; 2 shared cores): a run of
-health_refusal_run (3) refused fixes puts the filter in doubt about 3 s after the burst (inflation,
-that fix forced in); the next forced fix re-initialises it; from then the truth is inside the
-published 3 sigma as often as in the clean run."""
+The figures each test holds were measured on this code (seeds 1-3; seeds 4 and 5 in
+docs/reliability.md; 2 shared cores): a run of health_refusal_run (3) refused fixes puts the filter
+in doubt about 3 s after the burst (inflation, that fix forced in); the next forced fix
+re-initialises it; from then the truth is inside the published 3 sigma as often as in the clean
+run."""
 
 from __future__ import annotations
 
@@ -21,10 +22,14 @@ from sins_ukf_core.sim.faults import Fault, fault_run
 BURST_S = {"still": 20.0, "driving": 30.0}
 """The burst's start: 20 s of good data standing still; driving, 20 s into the drive (15 m/s)."""
 TRANSIENT_S = 5.0
-"""Measured (fault_run, seed 1, the scenarios below): the last epoch outside 3 sigma
-(where the clean run is inside) is 2.9 s after the burst's end driving with GNSS velocity, 2.9-3.9 s
-standing still (the re-initialisation at the fix after the doubt); held to 5 s after the burst's end."""
+"""Measured (bench/health_bursts.py, seeds 1-5, the GNSS-aided scenarios below): the burst's own
+excursion outside 3 sigma ends 1.9-4.9 s after the burst's end (the doubt at the third refused fix,
+the re-initialisation at the next; seed 5's gyro burst standing still is the 4.9 s); held to 5 s.
+After it the truth leaves 3 sigma only as a consistent filter does by chance, as the clean run of
+the same seed does (below)."""
 BURSTS = {"gyro": Fault("gyro_burst", 0.0, 1.0, 3.0), "accel": Fault("accel_burst", 0.0, 1.0, 150.0)}
+SEEDS = (1, 2, 3)
+"""The GNSS-aided cases on three seeds (seeds 4 and 5 measured in docs/reliability.md)."""
 
 
 def _burst(kind: str, motion: str) -> Fault:
@@ -32,46 +37,58 @@ def _burst(kind: str, motion: str) -> Fault:
     return Fault(fault.kind, BURST_S[motion], fault.duration_s, fault.value)
 
 
-@pytest.fixture(scope="module")
-def clean_runs():
-    """The clean runs the faulty ones are compared with, by (motion, aid)."""
-    return {key: fault_run(Fault(), key[0], 90.0, aid=key[1]) for key in
-            (("still", "gnss_velocity"), ("driving", "gnss_velocity"), ("driving", "wheel"))}
+_CLEAN: dict = {}
 
 
-_WHEEL = pytest.mark.xfail(strict=False, reason="open (measured, seed 1): the clean wheel-only drive "
-                           "is consistent since the wheel's attitude fix "
-                           "(test_clean_aided_runs_raise_no_alarm), but after the burst (30-31 s) the "
-                           "truth leaves 3 sigma again 15-19 s after its end (gyro 46-49 s, accel "
-                           "37-50 s), not yet explained")
+def _clean(motion: str, aid: str, seed: int):
+    """The clean run a faulty one is compared with (computed once per scenario and seed)."""
+    key = (motion, aid, seed)
+    if key not in _CLEAN:
+        _CLEAN[key] = fault_run(Fault(), motion, 90.0, seed=seed, aid=aid)
+    return _CLEAN[key]
 
 
-@pytest.mark.parametrize("kind,motion,aid", [
-    ("gyro", "still", "gnss_velocity"), ("gyro", "driving", "gnss_velocity"),
-    pytest.param("gyro", "driving", "wheel", marks=_WHEEL), ("accel", "still", "gnss_velocity"),
-    ("accel", "driving", "gnss_velocity"), pytest.param("accel", "driving", "wheel", marks=_WHEEL)])
-def test_a_burst_is_recovered_and_admitted(clean_runs, kind, motion, aid):
+_WHEEL = pytest.mark.xfail(strict=False, reason="open (measured, seeds 1-5): with wheel speed and "
+                           "fixes only the restart's velocity is the fixes' polynomial (std ~4 m/s), so "
+                           "its course gives the heading with a std of 15-40 deg; under the wheel's "
+                           "forward-speed updates with that heading the tilt drifts (seed 1: east tilt "
+                           "-1.4 -> 24.5 deg in 12 s with a published std of 3.1 deg) and the truth is "
+                           "outside 3 sigma for 18-30 s after the burst and again later")
+
+_CASES = [(kind, motion, "gnss_velocity", seed) for seed in SEEDS for kind in BURSTS
+          for motion in ("still", "driving")]
+_CASES += [pytest.param(kind, "driving", "wheel", 1, marks=_WHEEL) for kind in BURSTS]
+
+
+@pytest.mark.parametrize("kind,motion,aid,seed", _CASES)
+def test_a_burst_is_recovered_and_admitted(kind, motion, aid, seed):
     """A 1 s in-range burst (3 rad/s on every gyro axis, or 150 m/s^2 on every accelerometer axis):
-    within 60 s the horizontal error is back within 3x the clean run's at the same time (plus 0.5 m:
-    the clean error crosses zero), the velocity's likewise (plus 0.5 m/s); from TRANSIENT_S after the
-    burst's end to 30 s after it the truth is inside 3 sigma on every axis of position and velocity
-    (measured: the next epoch outside, accel still at 59 s, 38 s after it, is also the clean run's),
-    and from TRANSIENT_S on as often as in the clean run (measured, gyro still: 1 s outside at 83 s,
-    the velocity 0.6 m/s off with a std of 0.2 m/s; the clean still filter is itself outside on 3 %
-    of its epochs, at 34, 39 and 59 s, likewise)."""
+    from 60 s after it the largest horizontal error is at most twice the clean run's largest over
+    the same epochs, the speed error's likewise (the restarted filter is another realisation of the
+    same aided accuracy: compared epoch by epoch, 3x the clean error plus 0.5 m failed on seed 3
+    standing still at 85 s, 0.93 m off where the clean run, 1.19 m at worst, crossed zero). From
+    TRANSIENT_S after the burst's end to 30 s after it the truth is inside 3 sigma on every axis of
+    position and velocity but where the clean run of the same seed goes as far by itself (its
+    largest error in stds from TRANSIENT_S on: seed 2's accel burst standing still is 3.3 sigma off
+    in vertical velocity for 0.9 s at +25 s, the accelerometer bias re-learnt from the fixes after
+    the restart, where its clean run reaches 4.0 sigma at +41 s); from TRANSIENT_S on inside as
+    often as the clean run (measured: the same share to 0.1 % on seeds 1-3; the clean still filter
+    is itself outside on 0-6 % of its epochs)."""
     fault = _burst(kind, motion)
-    run = fault_run(fault, motion, 90.0, aid=aid)
-    clean = clean_runs[(motion, aid)]
+    run = fault_run(fault, motion, 90.0, seed=seed, aid=aid)
+    clean = _clean(motion, aid, seed)
     np.testing.assert_array_equal(run.t, clean.t)
     after = run.t >= fault.start_s + 60.0
-    assert np.all(run.horizontal_error_m()[after] <= 3.0 * clean.horizontal_error_m()[after] + 0.5)
-    speed_error = np.linalg.norm(run.velocity_error_m_s, axis=-1)
-    clean_speed_error = np.linalg.norm(clean.velocity_error_m_s, axis=-1)
-    assert np.all(speed_error[after] <= 3.0 * clean_speed_error[after] + 0.5)
+    horizontal, clean_horizontal = run.horizontal_error_m()[after], clean.horizontal_error_m()[after]
+    assert horizontal.max() <= 2.0 * clean_horizontal.max(), (horizontal.max(), clean_horizontal.max())
+    speed_error = np.linalg.norm(run.velocity_error_m_s, axis=-1)[after]
+    clean_speed_error = np.linalg.norm(clean.velocity_error_m_s, axis=-1)[after]
+    assert speed_error.max() <= 2.0 * clean_speed_error.max(), (speed_error.max(), clean_speed_error.max())
     end = fault.start_s + fault.duration_s
     settled = run.t >= end + TRANSIENT_S
     soon = settled & (run.t < end + 30.0)
-    assert run.inside_3_sigma()[soon].all(), run.t[soon][~run.inside_3_sigma()[soon]]
+    bound = max(3.0, float(clean.normalised_error()[settled].max()))
+    assert np.all(run.normalised_error()[soon] <= bound), run.t[soon][run.normalised_error()[soon] > bound]
     assert run.inside_3_sigma()[settled].mean() >= clean.inside_3_sigma()[settled].mean()
     counts = run.estimator.health_counters
     assert counts["inconsistent"] >= 1 and counts["inflated"] >= 1

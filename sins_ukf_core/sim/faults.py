@@ -82,10 +82,15 @@ class FaultRun:
     start_r_e: np.ndarray
     """The truth's first position, ECEF (m): where the datum belongs."""
 
+    def normalised_error(self) -> np.ndarray:
+        """(N,) the largest error in published stds, ``|error| / std``, over the ENU axes of position
+        and velocity."""
+        return np.maximum(np.max(np.abs(self.position_error_m) / self.position_std_m, axis=-1),
+                          np.max(np.abs(self.velocity_error_m_s) / self.velocity_std_m_s, axis=-1))
+
     def inside_3_sigma(self) -> np.ndarray:
         """(N,) whether the truth is inside 3 sigma on every ENU axis of position and velocity."""
-        return (np.all(np.abs(self.position_error_m) <= 3.0 * self.position_std_m, axis=-1)
-                & np.all(np.abs(self.velocity_error_m_s) <= 3.0 * self.velocity_std_m_s, axis=-1))
+        return self.normalised_error() <= 3.0
 
     def horizontal_error_m(self) -> np.ndarray:
         """(N,) horizontal position error, m."""
