@@ -49,11 +49,12 @@ def _clean(motion: str, aid: str, seed: int):
 
 
 _WHEEL = pytest.mark.xfail(strict=False, reason="open (measured, seeds 1-5): with wheel speed and "
-                           "fixes only the restart's velocity is the fixes' polynomial (std ~4 m/s), so "
-                           "its course gives the heading with a std of 15-40 deg; under the wheel's "
-                           "forward-speed updates with that heading the tilt drifts (seed 1: east tilt "
-                           "-1.4 -> 24.5 deg in 12 s with a published std of 3.1 deg) and the truth is "
-                           "outside 3 sigma for 18-30 s after the burst and again later")
+                           "fixes only the restart's heading is the course of the fixes' polynomial "
+                           "velocity (std 38 deg, seed 1) and its roll and pitch gravity's with the turn "
+                           "in them (std 60 deg); the wheel's forward-speed updates then drive the tilt "
+                           "off and overconfident (seed 1: 18.9 deg off with a published std of 2.4 deg "
+                           "13 s after the burst), doubt and restart follow again; outside 3 sigma for "
+                           "21-30 s after the burst and later (docs/reliability.md)")
 
 _CASES = [(kind, motion, "gnss_velocity", seed) for seed in SEEDS for kind in BURSTS
           for motion in ("still", "driving")]
