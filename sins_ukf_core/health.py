@@ -80,6 +80,9 @@ class HealthState(NamedTuple):
     previous_velocity: object = None
     """The GNSS velocity before ``velocity``: their difference is the acceleration a restart in
     motion takes out of the specific force (:meth:`~sins_ukf_core.estimator.Estimator`)."""
+    wheel_speeds: tuple = ()
+    """``(t, speed, variance)`` of the wheel's forward speeds of the last ``history_s`` (s, m/s,
+    (m/s)^2): without GNSS velocity, the restart's speed and its change over the kept readings."""
 
 
 class HealthMonitor:
@@ -98,6 +101,7 @@ class HealthMonitor:
         self.reinit_s = config.health_reinit_s
         self.agreements_needed = config.health_agreements
         self.refusal_run = config.health_refusal_run
+        self.history_s = config.history_s
         self._change_bounds = {size: float(chi2.ppf(config.gating_probability, size)) for size in range(1, 7)}
         self._bounds = {}
         self._priors: dict[int, np.ndarray] = {}
@@ -161,6 +165,8 @@ class HealthMonitor:
         ``recover``, ``agree`` the gate's masks over the batch; ``suspect`` and ``refusals``
         :meth:`suspects`', ``suspect`` already inflated before the update); returns ``P`` (updated
         where ``accept``), inflated where the window's test says so."""
+        if self.enabled and obs.sensor == "wheel_velocity":
+            self._keep_wheel_speed(obs)
         if not self.monitors(obs):
             return p
         s = self.state
@@ -194,7 +200,8 @@ class HealthMonitor:
             window = ()
         self.state = HealthState(doubt_since, due, s.windows | {obs.sensor: window},
                                  s.agreements | {obs.sensor: run}, s.refusals | {obs.sensor: refusals},
-                                 s.agreed | {obs.sensor: agreed}, fixes, velocity, previous)
+                                 s.agreed | {obs.sensor: agreed}, fixes, velocity, previous,
+                                 s.wheel_speeds)
         if counting:
             self.counters["inconsistent"] += int(np.sum(start))
             self.counters["inflated"] += int(np.sum(evidence))
@@ -202,6 +209,17 @@ class HealthMonitor:
         if not np.any(windowed):
             return p
         return self.inflated(model, p, windowed)
+
+    def _keep_wheel_speed(self, obs) -> None:
+        """Keep a wheel reading's forward speed (body x, where it measures it) of the last
+        ``history_s``."""
+        axes = list(obs.predict.keywords.get("axes", ()))
+        if 0 not in axes:
+            return
+        i = axes.index(0)
+        kept = tuple(w for w in self.state.wheel_speeds if w[0] >= obs.t - self.history_s)
+        speed = (obs.t, np.asarray(obs.y)[..., i], np.asarray(obs.r)[..., i, i])
+        self.state = self.state._replace(wheel_speeds=kept + (speed,))
 
     def priors(self, model: StrapdownModel) -> np.ndarray:
         """``(m,)`` the least variances inflation leaves, in the filter's error coordinates (0 where
@@ -233,8 +251,9 @@ class HealthMonitor:
         moved = [dataclasses.replace(obs, t=obs.t + delta_s) for obs in s.fixes]
         velocity, previous = (None if v is None else dataclasses.replace(v, t=v.t + delta_s)
                               for v in (s.velocity, s.previous_velocity))
+        wheel = tuple((t + delta_s, speed, variance) for t, speed, variance in s.wheel_speeds)
         self.state = s._replace(doubt_since=s.doubt_since + delta_s, fixes=tuple(moved), velocity=velocity,
-                                previous_velocity=previous)
+                                previous_velocity=previous, wheel_speeds=wheel)
 
     def reinitialised(self) -> None:
         """The estimator re-initialised the filters due: they are in doubt from now, afresh."""
@@ -242,7 +261,7 @@ class HealthMonitor:
         due = s.reinit_due
         self.counters["reinitialised_by_health"] += int(np.sum(due))
         self.state = HealthState(np.where(due, np.nan, s.doubt_since), np.zeros_like(due), {}, {}, {},
-                                 s.agreed, s.fixes, s.velocity, s.previous_velocity)
+                                 s.agreed, s.fixes, s.velocity, s.previous_velocity, s.wheel_speeds)
 
 
 def _per_component(model: StrapdownModel, std_by_block: dict, default: float) -> np.ndarray:

@@ -284,14 +284,13 @@ class Initialisation:
 
         Still: the initial roll and pitch stds. A ground vehicle moving faster than
         ``course_min_speed_m_s`` (``heading_from_course`` or ``nhc_enabled``: its velocity is along
-        its x axis, ``v_b = (u, 0, 0)``) with the last two GNSS velocities no older than
-        ``health_reinit_s`` accelerates by ``a_b = (du/dt, w_z u, -w_y u)``: ``du/dt`` from those
-        two velocities' speeds, the turn from the gyro's mean rate and the GNSS speed ``u``; roll
-        and pitch get the initial stds and their acceleration's over g (the speed's std times the
-        turn rate and the gyro's turn-on bias times the speed; the speed difference's std). Any
-        other restart in motion: gravity alone, ``health_unknown_angle_std_deg`` (with wheel speed
-        and fixes only, the speed from the fixes' polynomial is 3.8 m/s uncertain and no speed change
-        is known: tried, taking out the turn alone did not shorten the wheel cases' transients).
+        its x axis, ``v_b = (u, 0, 0)``) accelerates by ``a_b = (du/dt, w_z u, -w_y u)``: ``u`` and
+        ``du/dt`` from :meth:`_speed_rate` (GNSS velocities, else the wheel's speeds), the turn from
+        the gyro's mean rate; roll and pitch get the initial stds and their acceleration's over g
+        (the speed's std times the turn rate and the gyro's turn-on bias times the speed; the speed
+        change's std). Any other restart in motion: gravity alone, ``health_unknown_angle_std_deg``
+        (the fixes' polynomial speed, 3.8 m/s uncertain, with no speed change: tried, taking out
+        the turn alone did not shorten the wheel cases' transients).
         Measured (1 s gyro burst driving at 15 m/s with GNSS velocity, seeds 1 and 2): left in, the
         turn's 2.2 m/s^2 tilted the restart 13 deg; its 60 deg std made the first velocity update
         after it a sigma-point step far outside the linear range, which left the tilt 1-6 deg off
@@ -302,34 +301,40 @@ class Initialisation:
         levelled_std = np.asarray(c.initial_attitude_std_deg[:2]) * DEG
         std = np.where(still[..., None], levelled_std, unknown) + np.zeros(mean_f.shape[:-1] + (2,))
         up_b = np.array(mean_f, dtype=float)
-        rate = self._speed_rate()
-        if rate is not None and v_enu is not None and (c.heading_from_course or c.nhc_enabled):
-            speed = np.linalg.norm(v_enu, axis=-1)
-            speed_std = float(np.sqrt(np.max(velocity_cov)))
-            moving = ~still & (np.hypot(v_enu[..., 0], v_enu[..., 1]) > c.course_min_speed_m_s)
-            a_b = np.stack(np.broadcast_arrays(rate[0], mean_w[..., 2] * speed, -mean_w[..., 1] * speed),
+        known = self._speed_rate(v_enu, velocity_cov)
+        if known is not None and (c.heading_from_course or c.nhc_enabled):
+            speed, speed_std, rate, rate_std = known
+            moving = ~still & (np.abs(speed) > c.course_min_speed_m_s)
+            a_b = np.stack(np.broadcast_arrays(rate, mean_w[..., 2] * speed, -mean_w[..., 1] * speed),
                            axis=-1)
             up_b -= np.where(moving[..., None], a_b, 0.0)
             turn_std = np.hypot(mean_w[..., 2] * speed_std, speed * c.initial_gyro_bias_std_rad_s)
             g = STANDARD_GRAVITY_M_S2
             known_std = np.stack(np.broadcast_arrays(np.hypot(levelled_std[0], turn_std / g),
-                                                     np.hypot(levelled_std[1], rate[1] / g)), axis=-1)
+                                                     np.hypot(levelled_std[1], rate_std / g)), axis=-1)
             std = np.where(moving[..., None], known_std, std)
         levelled = np.stack((np.arctan2(up_b[..., 1], up_b[..., 2]),
                              np.arctan2(-up_b[..., 0], np.hypot(up_b[..., 1], up_b[..., 2]))), axis=-1)
         return levelled, std
 
-    def _speed_rate(self) -> tuple[np.ndarray, float] | None:
-        """``(du/dt, its std)`` (m/s^2) from the last two GNSS velocities, when both are no older than
-        ``health_reinit_s`` and distinct in time; else None."""
+    def _speed_rate(self, v_enu: np.ndarray | None, velocity_cov: np.ndarray) -> tuple | None:
+        """``(u, its std, du/dt, its std)`` (m/s, m/s^2) of a restart in motion: from the last two
+        GNSS velocities when both are no older than ``health_reinit_s`` (``u`` the restart's
+        velocity ``v_enu``'s speed, its std from ``velocity_cov``); else from the wheel's forward
+        speeds of the last ``history_s`` (the newest, and its change since the oldest); else None."""
         state, limit = self.gate.health.state, self.config.health_reinit_s
         last, before = state.velocity, state.previous_velocity
-        if last is None or before is None or self.t - before.t > limit or not last.t > before.t:
+        if (v_enu is not None and last is not None and before is not None and self.t - before.t <= limit
+                and last.t > before.t):
+            dt = last.t - before.t
+            rate = (np.linalg.norm(last.y, axis=-1) - np.linalg.norm(before.y, axis=-1)) / dt
+            return (np.linalg.norm(v_enu, axis=-1), float(np.sqrt(np.max(velocity_cov))), rate,
+                    float(np.sqrt(np.max(last.r) + np.max(before.r))) / dt)
+        wheel = state.wheel_speeds
+        if len(wheel) < 2 or self.t - wheel[-1][0] > limit or not wheel[-1][0] > wheel[0][0]:
             return None
-        dt = last.t - before.t
-        rate = (np.linalg.norm(last.y, axis=-1) - np.linalg.norm(before.y, axis=-1)) / dt
-        std = float(np.sqrt(np.max(last.r) + np.max(before.r))) / dt
-        return rate, std
+        (t0, u0, var0), (t1, u1, var1) = wheel[0], wheel[-1]
+        return u1, np.sqrt(var1), (u1 - u0) / (t1 - t0), np.sqrt(var0 + var1) / (t1 - t0)
 
     def _restart_at(self, due: np.ndarray, r_e: np.ndarray, position_cov: np.ndarray, v_e: np.ndarray,
                     velocity_cov: np.ndarray, rpy: np.ndarray, std_rpy: np.ndarray,

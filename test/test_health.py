@@ -50,11 +50,11 @@ def _clean(motion: str, aid: str, seed: int):
 
 _WHEEL = pytest.mark.xfail(strict=False, reason="open (measured, seeds 1-5): with wheel speed and "
                            "fixes only the restart's heading is the course of the fixes' polynomial "
-                           "velocity (std 38 deg, seed 1) and its roll and pitch gravity's with the turn "
-                           "in them (std 60 deg); the wheel's forward-speed updates then drive the tilt "
-                           "off and overconfident (seed 1: 18.9 deg off with a published std of 2.4 deg "
-                           "13 s after the burst), doubt and restart follow again; outside 3 sigma for "
-                           "21-30 s after the burst and later (docs/reliability.md)")
+                           "velocity (std 38 deg, seed 1; its tilt now from the wheel's speed and its "
+                           "change, 0.9 deg off); the wheel's forward-speed updates then drive the tilt "
+                           "off and overconfident (seed 1: 7.6-9.7 deg off with a published std of "
+                           "1.4-1.8 deg 18-21 s after the burst); the transient is 25-30 s on seeds 1 "
+                           "and 3, 2-4 s on seeds 2 (accel), 4 and 5 (docs/reliability.md)")
 
 _CASES = [(kind, motion, "gnss_velocity", seed) for seed in SEEDS for kind in BURSTS
           for motion in ("still", "driving")]
