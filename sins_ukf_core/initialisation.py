@@ -220,7 +220,8 @@ class Initialisation:
 
         Position: the latest fix with its covariance (and the antenna's lever arm in it, as the
         first fix). Velocity: :meth:`_velocity_for_restart`. Attitude: roll and pitch from the mean
-        specific force of the kept readings (the history), with the initial roll and pitch stds when
+        specific force of the kept readings (the history; :meth:`_restart_tilt`: less a ground
+        vehicle's own acceleration where it is known), with the initial roll and pitch stds when
         they are quasi-static (their mean rate below ``gravity_tilt_rate_tolerance_rad_s``, their
         mean ``|f|`` within ``gravity_tilt_accel_tolerance_m_s2`` and three turn-on biases of g,
         the restart's speed below ``course_min_speed_m_s`` or three of its stds), else
@@ -294,7 +295,8 @@ class Initialisation:
         Measured (1 s gyro burst driving at 15 m/s with GNSS velocity, seeds 1 and 2): left in, the
         turn's 2.2 m/s^2 tilted the restart 13 deg; its 60 deg std made the first velocity update
         after it a sigma-point step far outside the linear range, which left the tilt 1-6 deg off
-        with a std of 1.4 deg and the truth outside 3 sigma for 11-17 s more.
+        with a std of 1.4 deg and the truth outside 3 sigma for 11-17 s more. With wheel speed and
+        fixes only (seed 1): 19.7 deg off with a std of 18 deg before, 0.9 deg with 1.6 now.
         """
         c = self.config
         unknown = c.health_unknown_angle_std_deg * DEG
