@@ -220,7 +220,8 @@ class Initialisation:
 
         Position: the latest fix with its covariance (and the antenna's lever arm in it, as the
         first fix). Velocity: :meth:`_velocity_for_restart`. Attitude: roll and pitch from the mean
-        specific force of the kept readings (the history), with the initial roll and pitch stds when
+        specific force of the kept readings (the history; :meth:`_restart_tilt`: less a ground
+        vehicle's own acceleration where it is known), with the initial roll and pitch stds when
         they are quasi-static (their mean rate below ``gravity_tilt_rate_tolerance_rad_s``, their
         mean ``|f|`` within ``gravity_tilt_accel_tolerance_m_s2`` and three turn-on biases of g,
         the restart's speed below ``course_min_speed_m_s`` or three of its stds), else
@@ -257,13 +258,10 @@ class Initialisation:
         rpy = quat.to_rpy(quat.multiply(quat.conjugate(self.q_en), x_old[..., self.model.layout.state.q_eb]))
         unknown = c.health_unknown_angle_std_deg * DEG
         std_rpy = np.broadcast_to(unknown, rpy.shape).copy()
-        levelled = np.stack((np.arctan2(mean_f[..., 1], mean_f[..., 2]),
-                             np.arctan2(-mean_f[..., 0], np.hypot(mean_f[..., 1], mean_f[..., 2]))), axis=-1)
         # In motion the specific force is gravity and the acceleration, but the diverged estimate's
-        # tilt is worth less (a 3 rad/s burst turned it 170 deg): gravity's, with an unknown angle's std.
-        rpy[..., :2] = levelled
-        levelled_std = np.asarray(c.initial_attitude_std_deg[:2]) * DEG
-        std_rpy[..., :2] = np.where(still[..., None], levelled_std, unknown)
+        # tilt is worth less (a 3 rad/s burst turned it 170 deg): gravity's, less the acceleration
+        # where it is known (_restart_tilt).
+        rpy[..., :2], std_rpy[..., :2] = self._restart_tilt(mean_f, mean_w, v_enu, velocity_cov, still)
         # The course is the heading only where the vehicle goes where it points: a ground vehicle
         # (heading_from_course, or the non-holonomic constraint); a flight's or a handheld device's
         # course says nothing of its yaw (on the paper's flight it turned filters tens of degrees off).
@@ -278,6 +276,67 @@ class Initialisation:
         self.gate.state = ({}, self.gate.health.state)
         self.gate.health.reinitialised()
         self._heading_aligned = False
+
+    def _restart_tilt(self, mean_f: np.ndarray, mean_w: np.ndarray, v_enu: np.ndarray | None,
+                      velocity_cov: np.ndarray, still: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(roll, pitch)`` (rad, ``(..., 2)``) and their stds for a restart, from gravity: the mean
+        specific force of the kept readings (``mean_f`` m/s^2, ``mean_w`` rad/s, base_link axes) less
+        the vehicle's own acceleration where it is known.
+
+        Still: the initial roll and pitch stds. A ground vehicle moving faster than
+        ``course_min_speed_m_s`` (``heading_from_course`` or ``nhc_enabled``: its velocity is along
+        its x axis, ``v_b = (u, 0, 0)``) accelerates by ``a_b = (du/dt, w_z u, -w_y u)``: ``u`` and
+        ``du/dt`` from :meth:`_speed_rate` (GNSS velocities, else the wheel's speeds), the turn from
+        the gyro's mean rate; roll and pitch get the initial stds and their acceleration's over g
+        (the speed's std times the turn rate and the gyro's turn-on bias times the speed; the speed
+        change's std). Any other restart in motion: gravity alone, ``health_unknown_angle_std_deg``
+        (the fixes' polynomial speed, 3.8 m/s uncertain, with no speed change: tried, taking out
+        the turn alone did not shorten the wheel cases' transients).
+        Measured (1 s gyro burst driving at 15 m/s with GNSS velocity, seeds 1 and 2): left in, the
+        turn's 2.2 m/s^2 tilted the restart 13 deg; its 60 deg std made the first velocity update
+        after it a sigma-point step far outside the linear range, which left the tilt 1-6 deg off
+        with a std of 1.4 deg and the truth outside 3 sigma for 11-17 s more. With wheel speed and
+        fixes only (seed 1): 19.7 deg off with a std of 18 deg before, 0.9 deg with 1.6 now.
+        """
+        c = self.config
+        unknown = c.health_unknown_angle_std_deg * DEG
+        levelled_std = np.asarray(c.initial_attitude_std_deg[:2]) * DEG
+        std = np.where(still[..., None], levelled_std, unknown) + np.zeros(mean_f.shape[:-1] + (2,))
+        up_b = np.array(mean_f, dtype=float)
+        known = self._speed_rate(v_enu, velocity_cov)
+        if known is not None and (c.heading_from_course or c.nhc_enabled):
+            speed, speed_std, rate, rate_std = known
+            moving = ~still & (np.abs(speed) > c.course_min_speed_m_s)
+            a_b = np.stack(np.broadcast_arrays(rate, mean_w[..., 2] * speed, -mean_w[..., 1] * speed),
+                           axis=-1)
+            up_b -= np.where(moving[..., None], a_b, 0.0)
+            turn_std = np.hypot(mean_w[..., 2] * speed_std, speed * c.initial_gyro_bias_std_rad_s)
+            g = STANDARD_GRAVITY_M_S2
+            known_std = np.stack(np.broadcast_arrays(np.hypot(levelled_std[0], turn_std / g),
+                                                     np.hypot(levelled_std[1], rate_std / g)), axis=-1)
+            std = np.where(moving[..., None], known_std, std)
+        levelled = np.stack((np.arctan2(up_b[..., 1], up_b[..., 2]),
+                             np.arctan2(-up_b[..., 0], np.hypot(up_b[..., 1], up_b[..., 2]))), axis=-1)
+        return levelled, std
+
+    def _speed_rate(self, v_enu: np.ndarray | None, velocity_cov: np.ndarray) -> tuple | None:
+        """``(u, its std, du/dt, its std)`` (m/s, m/s^2) of a restart in motion: from the last two
+        GNSS velocities when both are no older than ``health_reinit_s`` (``u`` the restart's
+        velocity ``v_enu``'s speed, its std from ``velocity_cov``); else from the wheel's forward
+        speeds of the last ``history_s`` (the newest, and its change since the oldest); else None."""
+        state, limit = self.gate.health.state, self.config.health_reinit_s
+        last, before = state.velocity, state.previous_velocity
+        if (v_enu is not None and last is not None and before is not None and self.t - before.t <= limit
+                and last.t > before.t):
+            dt = last.t - before.t
+            rate = (np.linalg.norm(last.y, axis=-1) - np.linalg.norm(before.y, axis=-1)) / dt
+            return (np.linalg.norm(v_enu, axis=-1), float(np.sqrt(np.max(velocity_cov))), rate,
+                    float(np.sqrt(np.max(last.r) + np.max(before.r))) / dt)
+        wheel = state.wheel_speeds
+        if len(wheel) < 2 or self.t - wheel[-1][0] > limit or not wheel[-1][0] > wheel[0][0]:
+            return None
+        (t0, u0, var0), (t1, u1, var1) = wheel[0], wheel[-1]
+        return u1, np.sqrt(var1), (u1 - u0) / (t1 - t0), np.sqrt(var0 + var1) / (t1 - t0)
 
     def _restart_at(self, due: np.ndarray, r_e: np.ndarray, position_cov: np.ndarray, v_e: np.ndarray,
                     velocity_cov: np.ndarray, rpy: np.ndarray, std_rpy: np.ndarray,
