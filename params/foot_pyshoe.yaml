@@ -9,8 +9,7 @@
 #       --output foot_out --truth-topic /ground_truth/odometry --truth-local-frame vicon --csv foot.csv
 #   .venv/bin/python bench/score_pyshoe.py foot.csv --meta ../shared/data/pyshoe/<trial>/META.yaml
 #
-# Every key not listed keeps the node's default. Each value states its reason. ZUPT is a constraint
-# update: constraint_gating_probability's default 1 leaves it ungated, as in the authors' EKF.
+# Every key not listed keeps the node's default. Each value states its reason.
 /**:
   ros__parameters:
     # No GNSS on a foot: no aiding topic at all.
@@ -55,6 +54,14 @@
     # ins_demos.py: W 5, sigma_a 0.00098 m/s^2, sigma_w 8.7266463e-5 rad/s, gamma 1e7 for walking) and
     # their ZUPT std 0.01 m/s. Not the per-trial optimum they searched against VICON.
     zupt_enabled: true
+    # The detector above, not one sized from the noise: a foot never stands as still as the noise
+    # (its stances roll at 0.01-0.6 rad/s), and the authors' figures come with theirs.
+    stationary_sizing: given
+    # Ungated, as the authors' EKF: a foot's stance starts with the swing's velocity error, which
+    # the process noise does not explain, so the gate refuses true stances and each refusal withholds
+    # the rest of its stance (measured at the default 0.99999: 34 stances of 2017-11-22-11-49-29
+    # contradicted, the track lost, 42 m).
+    zero_motion_gating_probability: 1.0
     stationary_window: 5
     stationary_threshold: 10000000.0
     stationary_accel_std_m_s2: 0.00098

@@ -399,10 +399,10 @@
     # time. Default 0.9995.
     wheel_gating_probability: 0.9995
 
-    # The same for the readings' own aiding: zero velocity, zero angular rate, gravity tilt and the
-    # non-holonomic constraint; 1 (no gate): their detector or the vehicle model decides when they
-    # hold, and a gate would refuse a stance exactly when the drift it should stop is large. Range
-    # [0.5, 1]. Changes at run time. Default 1.0.
+    # The same for the readings' own aiding other than zero motion: gravity tilt and the
+    # non-holonomic constraint (zero velocity and rate: zero_motion_gating_probability); 1 (no
+    # gate): their detector or the vehicle model decides when they hold. Range [0.5, 1]. Changes at
+    # run time. Default 1.0.
     constraint_gating_probability: 1.0
 
     # A sensor that has disagreed with the filter for this long (an update gated, and since then no
@@ -593,17 +593,17 @@
     # takes effect at the next reset. Default 10.
     stationary_window: 10
 
-    # SHOE threshold gamma: at rest when the statistic is below this (its mean at rest is about 3
-    # (sa^2/stationary_accel_std^2 + sg^2/stationary_gyro_std^2) for reading noises sa, sg). Range
-    # [1e-06, 1e+12]. Changes at run time. Default 300000.0.
+    # stationary_sizing given: SHOE threshold gamma: at rest when the statistic is below this (its
+    # mean at rest is about 3 (sa^2/stationary_accel_std^2 + sg^2/stationary_gyro_std^2) for reading
+    # noises sa, sg). Range [1e-06, 1e+12]. Changes at run time. Default 300000.0.
     stationary_threshold: 300000.0
 
-    # The detector's accelerometer noise std sigma_a (a weight, not the reading noise), m/s^2. Range
-    # [1e-06, 100]. Changes at run time. Default 0.01.
+    # stationary_sizing given: the detector's accelerometer noise std sigma_a (a weight, not the
+    # reading noise), m/s^2. Range [1e-06, 100]. Changes at run time. Default 0.01.
     stationary_accel_std_m_s2: 0.01
 
-    # The detector's gyro noise std sigma_w (a weight), rad/s. Range [1e-08, 10]. Changes at run
-    # time. Default 0.0017.
+    # stationary_sizing given: the detector's gyro noise std sigma_w (a weight), rad/s. Range
+    # [1e-08, 10]. Changes at run time. Default 0.0017.
     stationary_gyro_std_rad_s: 0.0017
 
     # zero-velocity update std per axis, m/s. Range [1e-05, 10]. Changes at run time. Default 0.01.
@@ -631,3 +631,23 @@
 
     # Time between gravity updates, s. Range [0.001, 10]. Changes at run time. Default 0.1.
     gravity_tilt_interval_s: 0.1
+
+    # noise: the stationarity detector's sigma_a and sigma_w are the reading noises
+    # (accel_noise_std_m_s2, gyro_noise_std_rad_s: the profile's, or the rest noise measured) and
+    # its threshold the stationary_probability quantile of its statistic at rest with the profile's
+    # turn-on biases (initial_*_bias_std); given: stationary_threshold, stationary_accel_std_m_s2
+    # and stationary_gyro_std_rad_s as set (a detector tuned on data, e.g. a foot's). One of: noise,
+    # given. Changes at run time. Default noise.
+    stationary_sizing: noise
+
+    # stationary_sizing noise: the share of still windows the detector calls still (its threshold:
+    # this quantile of the statistic at rest). Range [0.5, 0.999999]. Changes at run time. Default
+    # 0.999.
+    stationary_probability: 0.999
+
+    # The gate of the zero-velocity and zero-rate updates (chi-square quantile of this probability:
+    # 3 dof at 25.9); one refused is the innovations contradicting the detector: counted
+    # contradicted, and that update is withheld (counted withheld) for the rest of the detected
+    # interval, never forced in; 1 disables the gate (the detector alone decides). Range [0.5, 1].
+    # Changes at run time. Default 0.99999.
+    zero_motion_gating_probability: 0.99999

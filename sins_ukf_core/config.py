@@ -20,6 +20,7 @@ INIT_MODES = ("explicit", "static_levelling")
 POSITION_SOURCES = ("config", "first_fix")
 COVARIANCE_POLICIES = ("reject", "clamp")
 STEP_BACKENDS = ("auto", "numpy")
+STATIONARY_SIZINGS = ("noise", "given")
 MIN_ACCEL_NOISE_STD_M_S2 = 1e-6
 MIN_GYRO_NOISE_STD_RAD_S = 1e-8
 """The most precise readings the filter accepts (std per reading): far below any MEMS or tactical
@@ -216,9 +217,9 @@ class EstimatorConfig(ParameterSet):
         "the same for wheel odometry (slips and spins are its outliers); 1 disables the gate (as "
         "robot_localization's default, for a filter tuned loosely)", 0.5, 1.0, when="runtime")
     constraint_gating_probability: float = parameter(1.0,
-        "the same for the readings' own aiding: zero velocity, zero angular rate, gravity tilt and "
-        "the non-holonomic constraint; 1 (no gate): their detector or the vehicle model decides when "
-        "they hold, and a gate would refuse a stance exactly when the drift it should stop is large",
+        "the same for the readings' own aiding other than zero motion: gravity tilt and the "
+        "non-holonomic constraint (zero velocity and rate: zero_motion_gating_probability); 1 (no "
+        "gate): their detector or the vehicle model decides when they hold",
         0.5, 1.0, when="runtime")
     gate_recovery_s: float = parameter(10.0,
         "a sensor that has disagreed with the filter for this long (an update gated, and since then "
@@ -351,14 +352,17 @@ class EstimatorConfig(ParameterSet):
     stationary_window: int = parameter(10,
         "readings in the stationarity detector's trailing window", 2, 10_000)
     stationary_threshold: float = parameter(3e5,
-        "SHOE threshold gamma: at rest when the statistic is below this (its mean at rest is about "
+        "stationary_sizing given: SHOE threshold gamma: at rest when the statistic is below this "
+        "(its mean at rest is about "
         "3 (sa^2/stationary_accel_std^2 + sg^2/stationary_gyro_std^2) for reading noises sa, sg)",
         1e-6, 1e12, when="runtime")
     stationary_accel_std_m_s2: float = parameter(0.01,
-        "the detector's accelerometer noise std sigma_a (a weight, not the reading noise), m/s^2",
+        "stationary_sizing given: the detector's accelerometer noise std sigma_a (a weight, not the "
+        "reading noise), m/s^2",
         1e-6, 1e2, when="runtime")
     stationary_gyro_std_rad_s: float = parameter(0.0017,
-        "the detector's gyro noise std sigma_w (a weight), rad/s", 1e-8, 10.0, when="runtime")
+        "stationary_sizing given: the detector's gyro noise std sigma_w (a weight), rad/s", 1e-8, 10.0,
+        when="runtime")
     zupt_std_m_s: float = parameter(0.01,
         "zero-velocity update std per axis, m/s", 1e-5, 10.0, when="runtime")
     zaru_std_rad_s: float = parameter(0.001,
@@ -378,6 +382,22 @@ class EstimatorConfig(ParameterSet):
         10.0, when="runtime")
     gravity_tilt_interval_s: float = parameter(0.1,
         "time between gravity updates, s", 1e-3, 10.0, when="runtime")
+    stationary_sizing: str = parameter("noise",
+        "noise: the stationarity detector's sigma_a and sigma_w are the reading noises "
+        "(accel_noise_std_m_s2, gyro_noise_std_rad_s: the profile's, or the rest noise measured) and "
+        "its threshold the stationary_probability quantile of its statistic at rest with the "
+        "profile's turn-on biases (initial_*_bias_std); given: stationary_threshold, "
+        "stationary_accel_std_m_s2 and stationary_gyro_std_rad_s as set (a detector tuned on data, "
+        "e.g. a foot's)", choices=STATIONARY_SIZINGS, when="runtime")
+    stationary_probability: float = parameter(0.999,
+        "stationary_sizing noise: the share of still windows the detector calls still (its "
+        "threshold: this quantile of the statistic at rest)", 0.5, 0.999999, when="runtime")
+    zero_motion_gating_probability: float = parameter(0.99999,
+        "the gate of the zero-velocity and zero-rate updates (chi-square quantile of this "
+        "probability: 3 dof at 25.9); one refused is the innovations contradicting the detector: "
+        "counted contradicted, and that update is withheld (counted withheld) for the rest of the "
+        "detected interval, never forced in; 1 disables the gate (the detector alone decides)",
+        0.5, 1.0, when="runtime")
 
     @classmethod
     def derived_default(cls, name: str, source: str) -> float:

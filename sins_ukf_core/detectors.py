@@ -296,6 +296,18 @@ class StationarityDetector(_TrailingWindow):
         super().__init__(window)
         self._k_a = 1.0 / (self.window * self.accel_std_m_s2**2)
         self._k_w = 1.0 / (self.window * self.gyro_std_rad_s**2)
+        self._offset_w: tuple[float, float, float] | np.ndarray = (0.0, 0.0, 0.0)
+
+    def refer_to(self, gravity_m_s2: float | np.ndarray, gyro_offset_b: np.ndarray, threshold: float) -> None:
+        """Judge rest against readings taken at rest (a levelling window's means): ``|a_bar|``
+        against ``gravity_m_s2`` (m/s^2; the accelerometer's bias along gravity included), the rates
+        less ``gyro_offset_b`` (rad/s, body axes; the gyro bias and the Earth rate), with
+        ``threshold``: the biases no longer enter ``T``, so the threshold need not cover them.
+        ``sum ||w_k - b||^2 = Q_w - 2 b . S_w + W ||b||^2`` keeps the statistic O(1)."""
+        self.gravity_m_s2 = gravity_m_s2 if np.ndim(gravity_m_s2) else float(gravity_m_s2)
+        offset = np.asarray(gyro_offset_b, dtype=float)
+        self._offset_w = tuple(offset.tolist()) if offset.shape == (3,) else offset
+        self.threshold = _positive("threshold", threshold)
 
     def reset(self) -> None:
         super().reset()
@@ -323,11 +335,13 @@ class StationarityDetector(_TrailingWindow):
         return self._update_other(accel_b, gyro_b)
 
     def _statistic(self, sums: list) -> float:
-        sx, sy, sz, _, _, _, qa, qw = sums
+        sx, sy, sz, wx, wy, wz, qa, qw = sums
         s2 = sx * sx + sy * sy + sz * sz
         spread = max(qa - s2 / self.window, 0.0)
         mag = math.sqrt(s2) / self.window - self.gravity_m_s2
-        return self._k_a * (spread + self.window * mag * mag) + self._k_w * qw
+        bx, by, bz = self._offset_w
+        rot = max(qw - 2.0 * (bx * wx + by * wy + bz * wz) + self.window * (bx * bx + by * by + bz * bz), 0.0)
+        return self._k_a * (spread + self.window * mag * mag) + self._k_w * rot
 
     def _batch_row(self, a: np.ndarray, w: np.ndarray) -> np.ndarray:
         return np.concatenate((a, w, np.einsum("...i,...i->...", a, a)[..., None],
@@ -345,7 +359,10 @@ class StationarityDetector(_TrailingWindow):
         s2 = np.einsum("...i,...i->...", s, s)
         spread = np.maximum(sums[..., 6] - s2 / self.window, 0.0)
         mag = np.sqrt(s2) / self.window - self.gravity_m_s2
-        return self._k_a * (spread + self.window * mag * mag) + self._k_w * sums[..., 7]
+        b = np.asarray(self._offset_w)
+        rot = np.maximum(sums[..., 7] - 2.0 * np.einsum("...i,...i->...", b, sums[..., 3:6])
+                         + self.window * np.einsum("...i,...i->...", b, b), 0.0)
+        return self._k_a * (spread + self.window * mag * mag) + self._k_w * rot
 
 
 def _batch_readings(batch_shape: tuple[int, ...], accel_b: object, gyro_b: object

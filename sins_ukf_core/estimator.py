@@ -149,7 +149,7 @@ class Estimator(Initialisation, ClockWatch):
         self.timeline = Timeline()
         self._reset_clock()
         self.gate.reset()
-        self.self_aiding = SelfAiding(c, self.batch_shape, self.aiding)
+        self.self_aiding = SelfAiding(c, self.batch_shape, self.aiding, self.gate)
 
     def _set_ceilings(self) -> None:
         """The covariance ceilings of the model in use (:class:`~sins_ukf_core.health.CovarianceCeilings`),

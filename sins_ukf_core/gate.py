@@ -39,17 +39,20 @@ AIDING_REFUSALS = ("non_finite", "out_of_range", "bad_covariance", "not_initiali
 fix beyond the Earth's latitudes, longitudes or ``fix_height_range_m``, :mod:`.validation`;
 ``clock_jump``: its stamp far off the IMU's timeline, :mod:`.clock`)."""
 AIDING_OUTCOMES = ("applied", "gated", "recovered", "applied_late", "pending", "aligned",
-                   "not_for_this_filter", "substituted", "clamped", "clock_rebased")
+                   "not_for_this_filter", "substituted", "clamped", "clock_rebased", "contradicted",
+                   "withheld")
 """What happens to the others, counted per sensor (``recovered``: applied after ``gate_recovery_s``
 of gating; ``applied_late``: applied at its stamp from the history; ``pending``: stamped ahead of
 the IMU, waiting for it; ``aligned``: a late GNSS velocity whose course turned the heading;
 ``not_for_this_filter``: its ``where`` left out every filter; ``substituted``: given no covariance,
 the configured default used; ``clamped``: its covariance's stds clamped into their bounds,
 ``covariance_policy: clamp``; ``clock_rebased``: the source's clock found offset, its stamps
-re-based, :mod:`.clock`)."""
+re-based, :mod:`.clock`; ``contradicted``: a zero-motion update refused by its gate, the detector's
+decision contradicted; ``withheld``: a zero-motion update not made, its interval contradicted,
+:mod:`.measurements.schedule`)."""
 
 
-_GATE_GROUPS = {"wheel_velocity": "wheel", "zero_velocity": "constraint", "zero_angular_rate": "constraint",
+_GATE_GROUPS = {"wheel_velocity": "wheel", "zero_velocity": "zero_motion", "zero_angular_rate": "zero_motion",
                 "gravity_tilt": "constraint", "non_holonomic": "constraint"}
 """Which gating probability a sensor's updates take (``gating_probability`` for the others)."""
 
@@ -87,12 +90,15 @@ class Gate:
         self.recovery_s = config.gate_recovery_s
         self._gates = {group: _quantiles(probability) for group, probability in (
             ("default", config.gating_probability), ("wheel", config.wheel_gating_probability),
-            ("constraint", config.constraint_gating_probability))}
+            ("constraint", config.constraint_gating_probability),
+            ("zero_motion", config.zero_motion_gating_probability))}
         # An innovation this typical (the 95 % quantile) means the sensor and the filter agree.
         self._agreements = {size: float(chi2.ppf(0.95, size)) for size in range(1, 7)}
 
     def reset(self) -> None:
         """Forget every sensor's disagreement and the monitor's evidence (the counters stay)."""
+        self._refused: dict[str, np.ndarray] = {}
+        """Per zero-motion sensor, the filters whose update was refused since :meth:`take_refused`."""
         self._sensors: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         """Per sensor that has been gated: since when it disagrees (NaN: it does not), per filter of the
         batch, and whether it is recovering. Replaced, never changed in place, so the history keeps
@@ -147,6 +153,12 @@ class Gate:
         # widened update fixes what it measures, the others' errors (a velocity pulled by a marginal
         # acceptance on the way) take a few more.
         recover = gated & (recovering | (obs.t - since >= self.recovery_s))
+        if _GATE_GROUPS.get(obs.sensor) == "zero_motion":
+            # A refusal contradicts the detector: the update is withheld for the rest of its interval
+            # (schedule.SelfAiding), never forced in, and starts no disagreement.
+            recover = np.zeros_like(gated)
+            if counting:
+                self._refused[obs.sensor] = self._refused.get(obs.sensor, False) | gated
         suspect, refusals, recover, p, nu = self._forced(filt, model, obs, x, p, nu, gated, recover, counting)
         accept, gated = accept | recover, gated & ~recover
         consider = None if obs.consider_at is None else obs.consider_at(model, x, p)
@@ -159,7 +171,8 @@ class Gate:
         agree = accept & ~recover & (d2 <= self._agreements[obs.size])
         p_new = self.health.observe(model, obs, d2, accept, recover, agree, suspect, refusals, p_new,
                                     counting)
-        since_now = np.where(agree | recover, np.nan, np.where(gated & np.isnan(since), obs.t, since))
+        opens = gated & np.isnan(since) & (_GATE_GROUPS.get(obs.sensor) != "zero_motion")
+        since_now = np.where(agree | recover, np.nan, np.where(opens, obs.t, since))
         recovering_now = (recovering | recover) & ~agree
         if np.any(~np.isnan(since_now)) or np.any(recovering_now):
             self._sensors = self._sensors | {obs.sensor: (since_now, recovering_now)}
@@ -174,6 +187,11 @@ class Gate:
         self.last_outcome = FuseResult(status, None, normalised)
         return x_new, p_new, bool(np.any(accept))
 
+
+    def take_refused(self, sensor: str) -> np.ndarray:
+        """The filters (batch shape, bool) whose ``sensor`` update was refused since the last call."""
+        refused = self._refused.pop(sensor, False)
+        return np.broadcast_to(refused, self.batch_shape).copy()
 
     def _forced(self, filt: SigmaPointFilter, model: StrapdownModel, obs: Observation, x: np.ndarray,
                 p: np.ndarray, nu: Innovation, refused: np.ndarray, recover: np.ndarray, counting: bool

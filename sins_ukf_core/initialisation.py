@@ -125,6 +125,7 @@ class Initialisation:
         yaw = np.broadcast_to(self.config.initial_rpy_deg[2] * DEG, roll.shape)
         rpy = np.stack((roll, pitch, yaw), axis=-1)
         self._initialize_from_readings(t, r_e, accel, gyro, np.zeros(3), rpy)
+        self.self_aiding.levelled(accel, gyro, samples)
         state, error = self.model.layout.state, self.model.layout.error
         if "b_g" in state:
             earth_rate_b = quat.rotate(quat.conjugate(self.x[..., state.q_eb]), earth.OMEGA_IE_E)

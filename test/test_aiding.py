@@ -365,12 +365,15 @@ def test_zero_velocity_updates_bound_a_walk():
     200 Hz and no other aiding: with the stationarity detector's ZUPT and ZARU the horizontal error
     stays within a few metres over the walk; without them it grows to hundreds.
 
-    By default the detector alone decides (``constraint_gating_probability`` 1): its false
+    With the old fixed detector (``stationary_sizing`` given: 3e5 on 0.01 m/s^2 and 0.0017 rad/s)
+    and no gate (``zero_motion_gating_probability`` 1) the detector alone decides: its false
     detections at the stances' edges, where the foot still moves, cost a little, and the error
     stays under 3 % of the distance walked (foot-mounted MEMS INS are quoted at 0.3-3 %); taken
     for true zero velocity, they also make the filter overconfident (85 % of epochs inside 3 sigma
-    when measured). Gated, as the filter is honest here, those are refused (several hundred of
-    them): the error stays under 3 m and the truth inside 3 sigma in >= 90 % of epochs."""
+    when measured). Gated, as the filter is honest here, those are refused (about a hundred
+    stances contradicted, each withheld for the rest of its interval): the error stays under 3 m
+    and the truth inside 3 sigma in >= 90 % of epochs. (The default, the detector sized from the
+    noise: 1.1 m and 100 %, measured; test/test_stance.py.)"""
     from sins_ukf_core.sim.trajectory import StopAndGo
     trajectory = StopAndGo(duration_s=120.0, pitch_deg=10.0)
     imu = SimulatedImu(mode="real", seed=11)
@@ -380,7 +383,7 @@ def test_zero_velocity_updates_bound_a_walk():
     for zupt, gate in ((False, 1.0), (True, 1.0), (True, 0.9995)):
         est = Estimator(config_for(trajectory, imu_data, zupt_enabled=zupt, zaru_enabled=zupt,
                                    stationary_window=10, imu_role="input", states=15,
-                                   constraint_gating_probability=gate))
+                                   stationary_sizing="given", zero_motion_gating_probability=gate))
         samples = run(est, imu_data, [], every=200)
         errors, inside = horizontal_errors(est, imu_data, samples)
         final[zupt] = errors[-1]
@@ -389,5 +392,5 @@ def test_zero_velocity_updates_bound_a_walk():
             if gate < 1.0:
                 assert inside.mean() >= 0.9, inside.mean()
             assert est.self_aiding.stationary.stationary_count > 0.3 * len(imu_data.t)
-            assert (est.aiding_counters["zero_velocity"]["gated"] > 100) == (gate < 1.0)
+            assert (est.aiding_counters["zero_velocity"]["contradicted"] > 50) == (gate < 1.0)
     assert final[False] > 50.0, final

@@ -14,28 +14,43 @@ import dataclasses
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy.stats import chi2
 
+from .. import earth
 from ..config import EstimatorConfig
+from ..constants import DEG
 from ..detectors import QuasiStaticDetector, StationarityDetector
 from .base import Observation
 from .gravity import gravity_tilt
 from .zero_motion import zero_angular_rate, zero_velocity
 
 if TYPE_CHECKING:
+    from ..gate import Gate
     from . import AidingSensors
+
+ZERO_MOTION = ("zero_velocity", "zero_angular_rate")
+"""The updates a stationarity detector makes, each withheld for the rest of a detected interval once
+its gate refuses it there (``zero_motion_gating_probability``)."""
 
 
 class SelfAiding:
     """Detectors and schedules of a configuration for a batch of ``batch_shape`` filters."""
 
-    def __init__(self, config: EstimatorConfig, batch_shape: tuple[int, ...], sensors: AidingSensors) -> None:
+    def __init__(self, config: EstimatorConfig, batch_shape: tuple[int, ...], sensors: AidingSensors,
+                 gate: Gate | None = None) -> None:
+        """``gate``: the estimator's, whose refusals of the zero-motion updates withhold them for the
+        rest of their detected interval (none: never withheld)."""
         self.config = config
         self.batch_shape = batch_shape
         self.sensors = sensors
         c = config
-        self.stationary = (StationarityDetector(c.stationary_window, c.stationary_threshold,
-                                                c.stationary_accel_std_m_s2, c.stationary_gyro_std_rad_s)
+        self.gate = gate
+        gravity_m_s2 = float(earth.normal_gravity_magnitude(c.initial_latitude_deg * DEG, c.initial_height_m))
+        self.stationary = (StationarityDetector(c.stationary_window, *detector_sizing(c), gravity_m_s2)
                            if c.zupt_enabled or c.zaru_enabled else None)
+        # Per zero-motion update: withheld for the rest of the detected interval (per filter), its
+        # gate having refused it there (contradicted).
+        self._withheld = {sensor: np.zeros(batch_shape, dtype=bool) for sensor in ZERO_MOTION}
         self.quasi_static = (QuasiStaticDetector(c.stationary_window, c.gravity_tilt_accel_tolerance_m_s2,
                                                  c.gravity_tilt_rate_tolerance_rad_s)
                              if c.gravity_tilt_enabled else None)
@@ -54,14 +69,12 @@ class SelfAiding:
         c, out = self.config, []
         if self.stationary is not None:
             still = np.asarray(self.stationary.update(accel_b, gyro_b))
-            if still.any():
-                where = None if still.all() else still
-                if c.zupt_enabled:
-                    out.append(_for(zero_velocity(t, c.zupt_std_m_s, self.batch_shape), where))
-                if c.zaru_enabled:
-                    window = self.stationary.window
-                    variance = c.gyro_noise_std_rad_s**2 / window + c.zaru_std_rad_s**2
-                    out.append(_for(zero_angular_rate(t, self.stationary.mean_gyro_b, variance), where))
+            if c.zupt_enabled and (where := self._allowed("zero_velocity", still)) is not False:
+                out.append(_for(zero_velocity(t, c.zupt_std_m_s, self.batch_shape), where))
+            if c.zaru_enabled and (where := self._allowed("zero_angular_rate", still)) is not False:
+                window = self.stationary.window
+                variance = c.gyro_noise_std_rad_s**2 / window + c.zaru_std_rad_s**2
+                out.append(_for(zero_angular_rate(t, self.stationary.mean_gyro_b, variance), where))
         if self.quasi_static is not None:
             level = np.asarray(self.quasi_static.update(accel_b, gyro_b))
             if level.any() and t - self._last_tilt_s >= c.gravity_tilt_interval_s:
@@ -73,6 +86,62 @@ class SelfAiding:
             self._last_nhc_s = t
             out.append(self.sensors.non_holonomic(t, self.batch_shape))
         return out
+
+
+    def levelled(self, mean_accel_b: np.ndarray, mean_gyro_b: np.ndarray, samples: int) -> None:
+        """Static levelling's window (means over ``samples`` readings at rest, body axes, m/s^2 and
+        rad/s) becomes the noise-sized detector's reference of rest: its turn-on biases measured, the
+        threshold covers the white noise and the means' own (``1 / samples`` of a reading's variance
+        per axis), and a turn above a few noise stds is seen (:func:`detector_sizing`)."""
+        if self.stationary is None or self.config.stationary_sizing != "noise":
+            return
+        c = self.config
+        p, w = c.stationary_probability, c.stationary_window
+        threshold = (chi2.ppf(p, 6 * w - 2) / w + (chi2.ppf(p, 1) + chi2.ppf(p, 3)) / samples)
+        self.stationary.refer_to(np.linalg.norm(mean_accel_b, axis=-1), mean_gyro_b, float(threshold))
+
+    def _allowed(self, sensor: str, still: np.ndarray) -> np.ndarray | bool | None:
+        """Where the zero-motion update ``sensor`` is made at this reading: the detector's ``still``
+        less the filters whose interval it was refused in (the gate's refusals since the last
+        reading, each counted ``contradicted``, start a withholding; a reading called moving ends it;
+        each update withheld is counted ``withheld``). None: every filter; False: none."""
+        counts = self.sensors.counters[sensor]
+        refused = (np.zeros(self.batch_shape, dtype=bool) if self.gate is None
+                   else self.gate.take_refused(sensor))
+        counts["contradicted"] += int(np.count_nonzero(refused))
+        self._withheld[sensor] = withheld = (self._withheld[sensor] | refused) & still
+        counts["withheld"] += int(np.count_nonzero(withheld))
+        allowed = still & ~withheld
+        if not allowed.any():
+            return False
+        return None if allowed.all() else allowed
+
+
+def detector_sizing(config: EstimatorConfig) -> tuple[float, float, float]:
+    """The SHOE detector's ``(threshold, sigma_a, sigma_w)`` (dimensionless, m/s^2, rad/s) of a
+    configuration: as set (``stationary_sizing`` given), or from the IMU's noise (noise).
+
+    From the noise: ``sigma_a``, ``sigma_w`` are the reading noises per axis (``accel_noise_std_m_s2``,
+    ``gyro_noise_std_rad_s``: the profile's figures at its rate, or what a rest window measured).
+    At rest with white noise of exactly those stds, ``W T`` is chi-square with ``6 W - 2`` degrees of
+    freedom (:class:`~sins_ukf_core.detectors.StationarityDetector`); the biases add their squares
+    over the sigmas: the accelerometer's along gravity (``|a_bar| - g``, one axis), the gyro's on all
+    three. The threshold is the ``stationary_probability`` quantile of that at rest, each bias taken
+    at the same quantile of its turn-on std (``initial_*_bias_std``; chi-square with 1 and 3 dof), so
+    a real stance passes with at least that probability and a rate, or a spread of the specific
+    force, that the noise and the biases do not explain fails. Static levelling measures the biases
+    (:meth:`SelfAiding.levelled`) and the threshold drops to the noise's; before it (or without it), a
+    turn slower than the bias is not seen here: the zero-rate update's gate, with the filter's bias
+    estimate, refuses it.
+    """
+    c = config
+    if c.stationary_sizing == "given":
+        return c.stationary_threshold, c.stationary_accel_std_m_s2, c.stationary_gyro_std_rad_s
+    p, w = c.stationary_probability, c.stationary_window
+    sigma_a, sigma_w = c.accel_noise_std_m_s2, c.gyro_noise_std_rad_s
+    biases = (chi2.ppf(p, 1) * (c.initial_accel_bias_std_m_s2 / sigma_a) ** 2
+              + chi2.ppf(p, 3) * (c.initial_gyro_bias_std_rad_s / sigma_w) ** 2)
+    return float(chi2.ppf(p, 6 * w - 2) / w + biases), sigma_a, sigma_w
 
 
 def _for(observation: Observation, where: np.ndarray | None) -> Observation:

@@ -1,0 +1,163 @@
+"""Self-aiding that never fires in motion (issue 24, item 1): the stationarity detector sized from the
+IMU's noise, and zero-motion updates gated, a contradicted detector decision withheld for the rest of
+its interval and counted.
+
+The scene: an IMU that turns in place, slowly (a handheld device panned, a robot turning on the spot),
+with short pauses between the turns. Its velocity is zero throughout (a ZUPT is right everywhere); its
+rate is not (a ZARU during a turn tells the gyro bias states the turn is a bias)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from sins_ukf_core import quaternion as quat
+from sins_ukf_core.config import EstimatorConfig
+from sins_ukf_core.detectors import StationarityDetector
+from sins_ukf_core.estimator import Estimator
+from sins_ukf_core.imu_grades import IMU_GRADES
+from sins_ukf_core.measurements.schedule import detector_sizing
+from sins_ukf_core.sim.faults import start_config
+from sins_ukf_core.sim.imu import SimulatedImu
+from sins_ukf_core.sim.trajectory import StopAndGo
+
+RATE_HZ = 200.0
+
+
+def _turning_in_place(seed: int = 3, duration_s: float = 20.0):
+    """2 s at rest, then turns of 20 deg over 4 s (5 deg/s on average, about 9 at the peak) with
+    0.5 s pauses between, the IMU's position fixed; real ADIS16354 readings at 200 Hz."""
+    trajectory = StopAndGo(duration_s=duration_s, initial_rest_s=2.0, stance_s=0.5, swing_s=4.0, stride_m=0.0,
+                           lift_m=0.0, pitch_deg=0.0, turn_deg_per_stride=20.0)
+    imu_data = SimulatedImu(mode="real", seed=seed).generate(trajectory, duration_s, output_rate_hz=RATE_HZ)
+    return trajectory, imu_data
+
+
+def _config(trajectory, imu_data, **overrides) -> EstimatorConfig:
+    values = dict(zupt_enabled=True, zaru_enabled=True, imu_role="input", states=15,
+                  init_mode="static_levelling", levelling_samples=200)
+    return start_config(trajectory, imu_data, **(values | overrides))
+
+
+def _true_rate_rad_s(imu_data) -> np.ndarray:
+    """|w_eb_b| per reading (rad/s): the body's rate relative to the Earth, less its rate."""
+    truth = imu_data.truth
+    earth_rate_b = quat.rotate(quat.conjugate(truth.q_eb), np.array([0.0, 0.0, 7.292115e-5]))
+    return np.linalg.norm(truth.w_ib_b - earth_rate_b, axis=-1)
+
+
+def _zaru_applied(est: Estimator, imu_data) -> np.ndarray:
+    """Per reading, whether a zero-rate update was applied at it (the counter's step)."""
+    counts = est.aiding_counters["zero_angular_rate"]
+    applied = np.zeros(len(imu_data.t), dtype=bool)
+    for k, t in enumerate(imu_data.t):
+        before = counts["applied"]
+        est.step(t, imu_data.accel_b[k], imu_data.gyro_b[k])
+        applied[k] = counts["applied"] > before
+    return applied
+
+
+def test_the_detector_sized_from_the_noise_passes_rest_at_its_probability():
+    """White noise of the reading stds and biases within the profile's turn-on stds: the share of
+    still windows called still is at least ``stationary_probability`` (less a sampling margin); the
+    old fixed default (3e5 on 0.01 m/s^2 and 0.0017 rad/s), sized for no sensor in particular, calls
+    the same IMU turning at 0.5 rad/s (28 deg/s) still, which the noise-sized one calls moving."""
+    config = EstimatorConfig(imu_profile="adis16354", stationary_window=10)
+    threshold, sigma_a, sigma_w = detector_sizing(config)
+    assert (sigma_a, sigma_w) == (config.accel_noise_std_m_s2, config.gyro_noise_std_rad_s)
+    biases = (chi2.ppf(0.999, 1) * (config.initial_accel_bias_std_m_s2 / sigma_a) ** 2
+              + chi2.ppf(0.999, 3) * (config.initial_gyro_bias_std_rad_s / sigma_w) ** 2)
+    expected = chi2.ppf(0.999, 58) / 10 + biases
+    assert threshold == pytest.approx(expected)
+    rng = np.random.default_rng(5)
+    n = 20_000
+    still_share = {}
+    for sizing in ("noise", "given"):
+        for turn_rad_s in (0.0, 0.5):
+            threshold, sigma_a, sigma_w = detector_sizing(config.replace(stationary_sizing=sizing))
+            detector = StationarityDetector(10, threshold, sigma_a, sigma_w)
+            bias_a = rng.normal(0.0, config.initial_accel_bias_std_m_s2, 3)
+            bias_w = rng.normal(0.0, config.initial_gyro_bias_std_rad_s, 3) + [0.0, 0.0, turn_rad_s]
+            noise_a = rng.normal(0.0, config.accel_noise_std_m_s2, (n, 3))
+            accel = np.array([0.0, 0.0, 9.80665]) + bias_a + noise_a
+            gyro = bias_w + rng.normal(0.0, config.gyro_noise_std_rad_s, (n, 3))
+            decisions = [detector.update(a, w) for a, w in zip(accel, gyro, strict=True)]
+            still_share[sizing, turn_rad_s] = np.mean(decisions[9:])
+    assert still_share["noise", 0.0] >= 0.995, still_share
+    assert still_share["noise", 0.5] <= 0.01, still_share
+    assert still_share["given", 0.5] >= 0.99, still_share
+
+
+def test_no_zero_rate_update_while_the_rate_exceeds_what_the_noise_explains():
+    """Turning in place with pauses, the default detector and gate: no ZARU is applied at a reading
+    whose window holds a rate beyond what the update's own noise and the bias prior explain (the
+    gate's quantile of ``sigma_g^2 / W + zaru_std^2 + sigma_bg^2``), while the pauses' real rest
+    passes (ZARUs applied in them). With the old fixed detector and no gate (``stationary_sizing``
+    given, ``zero_motion_gating_probability`` 1) ZARUs land in the turns and the gyro z bias takes
+    them: its error ends several times the default's (the test can fail). What neither sees, rates
+    of 0.01-0.03 rad/s at a turn's start, moves the bias a little (measured 0.004 rad/s here)."""
+    trajectory, imu_data = _turning_in_place()
+    rate = _true_rate_rad_s(imu_data)
+    window = EstimatorConfig().stationary_window
+    # The largest true rate in each reading's trailing window (what a ZARU at that reading averages).
+    peak = np.array([rate[max(0, k - window + 1):k + 1].max() for k in range(len(rate))])
+    applied_in_turns, bias_errors = {}, {}
+    for gate in (None, 1.0):
+        overrides = ({} if gate is None
+                     else {"zero_motion_gating_probability": gate, "stationary_sizing": "given"})
+        config = _config(trajectory, imu_data, **overrides)
+        est = Estimator(config)
+        applied = _zaru_applied(est, imu_data)
+        explained = np.sqrt(chi2.ppf(config.zero_motion_gating_probability if gate is None else 0.99999, 3)
+                            * (config.gyro_noise_std_rad_s**2 / window + config.zaru_std_rad_s**2
+                               + config.initial_gyro_bias_std_rad_s**2))
+        applied_in_turns[gate] = int(np.count_nonzero(applied & (peak > explained)))
+        started = np.arange(len(peak)) >= config.levelling_samples + window
+        at_rest = (peak < 1e-9) & started
+        assert np.count_nonzero(applied & at_rest) > 0.5 * np.count_nonzero(at_rest), gate
+        bias_errors[gate] = abs(est.solution().sensor_errors[-1] - imu_data.gyro_bias_b[-1, 2])
+        if gate is None:
+            assert applied_in_turns[gate] == 0
+            counts = est.aiding_counters["zero_angular_rate"]
+            assert counts["contradicted"] > 0 and counts["withheld"] > counts["contradicted"]
+    assert applied_in_turns[1.0] > 100, applied_in_turns
+    assert bias_errors[1.0] > 3.0 * bias_errors[None], bias_errors
+
+
+def test_a_contradicted_stance_is_counted_and_withheld_for_its_interval():
+    """A detector too loose for this IMU (the old fixed default: ``stationary_sizing`` given) calls
+    the slow turns still. Gated, each such decision the ZARU's innovation contradicts is counted
+    (``contradicted``) and the update withheld for the rest of that interval (``withheld``, one per
+    reading; here the detector never says moving, so that is the rest of the run: the cost of a
+    detector blind to the motion), never forced in. Ungated, the turns go into the bias: its error
+    is several times larger. (Gated, the first turn's start, before the gate refuses, still moves
+    it: 0.0015 rad/s here, several of its sigmas; measured, not hidden.)"""
+    trajectory, imu_data = _turning_in_place(seed=4)
+    errors = {}
+    for gate in (None, 1.0):
+        ungated = {} if gate is None else {"zero_motion_gating_probability": gate}
+        overrides = {"stationary_sizing": "given"} | ungated
+        est = Estimator(_config(trajectory, imu_data, **overrides))
+        for k, t in enumerate(imu_data.t):
+            est.step(t, imu_data.accel_b[k], imu_data.gyro_b[k])
+        sol = est.solution()
+        errors[gate] = sol.sensor_errors[-1] - imu_data.gyro_bias_b[-1, 2], np.sqrt(sol.covariance[-1, -1])
+        counts = est.aiding_counters["zero_angular_rate"]
+        if gate is None:
+            # The loose detector never calls these turns moving: one interval, contradicted at its
+            # first turn, the ZARU withheld from then on.
+            assert counts["contradicted"] >= 1
+            assert counts["withheld"] > 0.5 * len(imu_data.t)
+            assert counts["recovered"] == 0
+        else:
+            assert counts["contradicted"] == counts["withheld"] == 0
+    assert abs(errors[1.0][0]) > 3.0 * abs(errors[None][0]), errors
+
+
+def test_the_profiles_give_a_detector_each():
+    """Every profile sizes a finite detector whose threshold is at least the rest quantile."""
+    for name in IMU_GRADES:
+        threshold, sigma_a, sigma_w = detector_sizing(EstimatorConfig(imu_profile=name))
+        assert np.isfinite(threshold) and threshold >= chi2.ppf(0.999, 58) / 10
+        assert sigma_a > 0 and sigma_w > 0
