@@ -653,3 +653,29 @@
     # interval, never forced in; 1 disables the gate (the detector alone decides). Range [0.5, 1].
     # Changes at run time. Default 0.99999.
     zero_motion_gating_probability: 0.99999
+
+    # A foot's fast gait: the stationarity threshold becomes this times the least statistic of the
+    # last stationary_adaptive_window readings (a stride's valley), no less than the threshold and
+    # no more than stationary_threshold_max; 0: a fixed threshold. Range [0, 1e+06]. Changes at run
+    # time. Default 0.0.
+    stationary_adaptive_ratio: 0.0
+
+    # stationary_adaptive_ratio: readings over which the valley is taken (longer than a stride).
+    # Range [1, 100000]. Changes at run time. Default 300.
+    stationary_adaptive_window: 300
+
+    # stationary_adaptive_ratio: the adapted threshold's ceiling (continuous motion's valley rises
+    # without end). Range [1e-06, 1e+12]. Changes at run time. Default 1000000000000.0.
+    stationary_threshold_max: 1000000000000.0
+
+    # Static levelling starts the gyro bias states at the window's mean rate (less the Earth's);
+    # false: at zero with initial_gyro_bias_std_rad_s (a window too short to tell a bias from
+    # motion, a foot's 0.1 s). Set at run time: takes effect at the next reset. Default true.
+    levelling_gyro_bias: true
+
+    # A reading at or beyond accel_range_m_s2 or gyro_range_rad_s (counted saturated): hold predicts
+    # with the last good reading and makes no self-aiding update at it; inflate uses it with each
+    # clipped axis's variance raised by its range squared (the excess is unknown, the rest of the
+    # reading good: a foot's heel strike clips one axis for a reading or two). One of: hold,
+    # inflate. Changes at run time. Default hold.
+    saturation_policy: hold

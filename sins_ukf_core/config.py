@@ -21,6 +21,7 @@ POSITION_SOURCES = ("config", "first_fix")
 COVARIANCE_POLICIES = ("reject", "clamp")
 STEP_BACKENDS = ("auto", "numpy")
 STATIONARY_SIZINGS = ("noise", "given")
+SATURATION_POLICIES = ("hold", "inflate")
 MIN_ACCEL_NOISE_STD_M_S2 = 1e-6
 MIN_GYRO_NOISE_STD_RAD_S = 1e-8
 """The most precise readings the filter accepts (std per reading): far below any MEMS or tactical
@@ -398,6 +399,27 @@ class EstimatorConfig(ParameterSet):
         "counted contradicted, and that update is withheld (counted withheld) for the rest of the "
         "detected interval, never forced in; 1 disables the gate (the detector alone decides)",
         0.5, 1.0, when="runtime")
+    stationary_adaptive_ratio: float = parameter(0.0,
+        "a foot's fast gait: the stationarity threshold becomes this times the least statistic of "
+        "the last stationary_adaptive_window readings (a stride's valley), no less than the "
+        "threshold and no more than stationary_threshold_max; 0: a fixed threshold", 0.0, 1e6,
+        when="runtime")
+    stationary_adaptive_window: int = parameter(300,
+        "stationary_adaptive_ratio: readings over which the valley is taken (longer than a stride)",
+        1, 100_000, when="runtime")
+    stationary_threshold_max: float = parameter(1e12,
+        "stationary_adaptive_ratio: the adapted threshold's ceiling (continuous motion's valley "
+        "rises without end)", 1e-6, 1e12, when="runtime")
+    saturation_policy: str = parameter("hold",
+        "a reading at or beyond accel_range_m_s2 or gyro_range_rad_s (counted saturated): hold "
+        "predicts with the last good reading and makes no self-aiding update at it; inflate uses it "
+        "with each clipped axis's variance raised by its range squared (the excess is unknown, "
+        "the rest of the reading good: a foot's heel strike clips one axis for a reading or two)",
+        choices=SATURATION_POLICIES, when="runtime")
+    levelling_gyro_bias: bool = parameter(True,
+        "static levelling starts the gyro bias states at the window's mean rate (less the Earth's); "
+        "false: at zero with initial_gyro_bias_std_rad_s (a window too short to tell a bias from "
+        "motion, a foot's 0.1 s)")
 
     @classmethod
     def derived_default(cls, name: str, source: str) -> float:

@@ -32,6 +32,7 @@ of the batch shape, each filter deciding on its own readings.
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 
@@ -297,6 +298,24 @@ class StationarityDetector(_TrailingWindow):
         self._k_a = 1.0 / (self.window * self.accel_std_m_s2**2)
         self._k_w = 1.0 / (self.window * self.gyro_std_rad_s**2)
         self._offset_w: tuple[float, float, float] | np.ndarray = (0.0, 0.0, 0.0)
+        self._adaptive: tuple[float, float] | None = None
+
+    def adapt(self, ratio: float, window: int, ceiling: float) -> None:
+        """An adaptive threshold: ``min(max(threshold, ratio * T_min), ceiling)``, ``T_min`` the least
+        statistic of the trailing ``window`` decisions (a stride's valley: a fast gait's stances never
+        get as still as a slow one's, so their valley is higher; the ceiling keeps continuous motion,
+        whose valley keeps rising, from being called still). ``ratio`` 0: a fixed threshold."""
+        self._adaptive = None if ratio == 0.0 else (_positive("ratio", ratio), _positive("ceiling", ceiling))
+        self._recent = deque(maxlen=int(window))
+
+    def _decide(self, t: float | np.ndarray) -> bool | np.ndarray:
+        """``T < gamma``, gamma fixed or adapted (:meth:`adapt`)."""
+        if self._adaptive is None:
+            return t < self.threshold
+        ratio, ceiling = self._adaptive
+        self._recent.append(t)
+        valley = np.min(self._recent, axis=0) if self.batch_shape else min(self._recent)
+        return t < np.minimum(np.maximum(self.threshold, ratio * valley), ceiling)
 
     def refer_to(self, gravity_m_s2: float | np.ndarray, gyro_offset_b: np.ndarray, threshold: float) -> None:
         """Judge rest against readings taken at rest (a levelling window's means): ``|a_bar|``
@@ -311,6 +330,8 @@ class StationarityDetector(_TrailingWindow):
 
     def reset(self) -> None:
         super().reset()
+        if getattr(self, "_recent", None) is not None:
+            self._recent.clear()
         self.statistic: float | np.ndarray = math.inf
         """The last ``T`` (dimensionless; ``(*batch_shape,)`` for a batch); inf before a full window."""
 
@@ -326,7 +347,7 @@ class StationarityDetector(_TrailingWindow):
             if not math.isfinite(t):
                 t = self._statistic(self._resum())
             self.statistic = t
-            decision = t < self.threshold
+            decision = bool(self._decide(t))
             if decision:
                 self.stationary_count += 1
             else:
@@ -352,7 +373,7 @@ class StationarityDetector(_TrailingWindow):
         if not np.isfinite(t).all():
             t = self._batch_statistic(self._resum())
         self.statistic = t
-        return t < self.threshold
+        return self._decide(t)
 
     def _batch_statistic(self, sums: np.ndarray) -> np.ndarray:
         s = sums[..., :3]

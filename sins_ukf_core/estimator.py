@@ -219,6 +219,9 @@ class Estimator(Initialisation, ClockWatch):
         self._on_timeline(t, arrival_s)
         # Saturation is the sensor's, per axis of the sensor: checked before the mounting rotation.
         saturated = magnitude >= self._smallest_range and bool(np.any(np.abs(y) >= self._ranges))
+        if saturated and self.config.saturation_policy == "inflate":
+            self.counters["saturated"] += 1
+            r, saturated = self._inflated(y, r), False
         if self._c_bi is not None:
             accel_b, gyro_b = self.base_link_axes(accel_b, gyro_b)
             y = np.concatenate((accel_b, gyro_b), axis=-1)
@@ -253,6 +256,14 @@ class Estimator(Initialisation, ClockWatch):
             self.timeline.consume(waited)
             self._health_check()
         return _PREDICTED if saturated else _UPDATED
+
+    def _inflated(self, y: np.ndarray, r: np.ndarray | None) -> np.ndarray:
+        """``saturation_policy`` inflate: the reading's covariance (sensor axes) with each clipped
+        axis's variance raised by its range squared: the true value lies beyond the range by an
+        unknown amount, taken as up to the range again (a heel strike past a 63.6 m/s^2 accelerometer)."""
+        base = self._r_default if r is None else np.asarray(r, dtype=float)
+        clipped = np.abs(y) >= self._ranges
+        return base + (clipped * self._ranges**2)[..., None] * np.eye(6)
 
     def _substeps(self, dt: float) -> int:
         """Equal sub-steps of an interval of ``dt`` (s), none longer than ``max_step_s``."""

@@ -152,13 +152,8 @@ class Gate:
         # Once believed again, the sensor stays believed until it agrees with the filter: the first
         # widened update fixes what it measures, the others' errors (a velocity pulled by a marginal
         # acceptance on the way) take a few more.
-        recover = gated & (recovering | (obs.t - since >= self.recovery_s))
-        if _GATE_GROUPS.get(obs.sensor) == "zero_motion":
-            # A refusal contradicts the detector: the update is withheld for the rest of its interval
-            # (schedule.SelfAiding), never forced in, and starts no disagreement.
-            recover = np.zeros_like(gated)
-            if counting:
-                self._refused[obs.sensor] = self._refused.get(obs.sensor, False) | gated
+        zero_motion = self._zero_motion(obs, gated, counting)  # never recovered: withheld instead
+        recover = gated & (recovering | (obs.t - since >= self.recovery_s)) & (not zero_motion)
         suspect, refusals, recover, p, nu = self._forced(filt, model, obs, x, p, nu, gated, recover, counting)
         accept, gated = accept | recover, gated & ~recover
         consider = None if obs.consider_at is None else obs.consider_at(model, x, p)
@@ -171,8 +166,8 @@ class Gate:
         agree = accept & ~recover & (d2 <= self._agreements[obs.size])
         p_new = self.health.observe(model, obs, d2, accept, recover, agree, suspect, refusals, p_new,
                                     counting)
-        opens = gated & np.isnan(since) & (_GATE_GROUPS.get(obs.sensor) != "zero_motion")
-        since_now = np.where(agree | recover, np.nan, np.where(opens, obs.t, since))
+        since_now = np.where(agree | recover, np.nan, np.where(gated & np.isnan(since) & (not zero_motion),
+                                                              obs.t, since))
         recovering_now = (recovering | recover) & ~agree
         if np.any(~np.isnan(since_now)) or np.any(recovering_now):
             self._sensors = self._sensors | {obs.sensor: (since_now, recovering_now)}
@@ -187,6 +182,17 @@ class Gate:
         self.last_outcome = FuseResult(status, None, normalised)
         return x_new, p_new, bool(np.any(accept))
 
+
+    def _zero_motion(self, obs: Observation, gated: np.ndarray, counting: bool) -> bool:
+        """Whether ``obs`` is a zero-motion update; its refusals kept for :meth:`take_refused`. A
+        refusal contradicts the detector: the update is withheld for the rest of its interval
+        (:class:`~sins_ukf_core.measurements.schedule.SelfAiding`), never forced in, and starts no
+        disagreement."""
+        if _GATE_GROUPS.get(obs.sensor) != "zero_motion":
+            return False
+        if counting:
+            self._refused[obs.sensor] = self._refused.get(obs.sensor, False) | gated
+        return True
 
     def take_refused(self, sensor: str) -> np.ndarray:
         """The filters (batch shape, bool) whose ``sensor`` update was refused since the last call."""

@@ -127,7 +127,9 @@ class Initialisation:
         self._initialize_from_readings(t, r_e, accel, gyro, np.zeros(3), rpy)
         self.self_aiding.levelled(accel, gyro, samples)
         state, error = self.model.layout.state, self.model.layout.error
-        if "b_g" in state:
+        if "b_g" in state and not self.config.levelling_gyro_bias:
+            self.x[..., state.b_g] = 0.0  # its prior (initial_gyro_bias_std_rad_s) is already in P
+        elif "b_g" in state:
             earth_rate_b = quat.rotate(quat.conjugate(self.x[..., state.q_eb]), earth.OMEGA_IE_E)
             self.x[..., state.b_g] = gyro - earth_rate_b
             if "w_ib_b" in state:

@@ -161,3 +161,75 @@ def test_the_profiles_give_a_detector_each():
         threshold, sigma_a, sigma_w = detector_sizing(EstimatorConfig(imu_profile=name))
         assert np.isfinite(threshold) and threshold >= chi2.ppf(0.999, 58) / 10
         assert sigma_a > 0 and sigma_w > 0
+
+
+# --- the foot (issue 24, item 5): an adaptive threshold, the levelled gyro bias, saturation ------------
+def _shoe_readings(rng, n: int, gyro_std_rad_s: float) -> tuple[np.ndarray, np.ndarray]:
+    accel = np.array([0.0, 0.0, 9.80665]) + rng.normal(0.0, 0.01, (n, 3))
+    return accel, rng.normal(0.0, gyro_std_rad_s, (n, 3))
+
+
+def test_an_adaptive_threshold_finds_a_fast_gaits_stances_and_not_continuous_motion():
+    """Strides of a swing (rates of 3 rad/s) and a stance that never gets still (0.05 rad/s of
+    roll, T about 25 times the fixed threshold): the fixed threshold finds no stance; adapted to
+    10 times the last 300 readings' least T it finds most of every stance and no swing. Continuous
+    motion at the stance's level with no swing between: the ceiling keeps it moving."""
+    rng = np.random.default_rng(8)
+    sigma_a, sigma_w = 0.01, 0.01
+    accel, gyro, stance = [], [], []
+    for _ in range(6):
+        for n, std, still in ((100, 3.0, False), (40, 0.05, True)):
+            a, w = _shoe_readings(rng, n, std)
+            accel.append(a), gyro.append(w), stance.append(np.full(n, still))
+    accel, gyro, stance = np.concatenate(accel), np.concatenate(gyro), np.concatenate(stance)
+    decisions = {}
+    for ratio in (0.0, 10.0):
+        detector = StationarityDetector(5, 1.0, sigma_a, sigma_w)
+        detector.adapt(ratio, 300, 200.0)
+        decisions[ratio] = np.array([detector.update(a, w) for a, w in zip(accel, gyro, strict=True)])
+    assert not decisions[0.0].any()
+    assert decisions[10.0][stance].mean() > 0.6 and not decisions[10.0][~stance].any()
+    detector = StationarityDetector(5, 1.0, sigma_a, sigma_w)
+    detector.adapt(10.0, 300, 20.0)
+    a, w = _shoe_readings(rng, 2000, 0.05)
+    assert not any(detector.update(x, y) for x, y in zip(a, w, strict=True))
+
+
+def _levelled(**overrides) -> Estimator:
+    config = EstimatorConfig(init_mode="static_levelling", levelling_samples=20, imu_role="input", states=15,
+                             **overrides)
+    est = Estimator(config)
+    rng = np.random.default_rng(2)
+    for k in range(21):
+        est.step(0.005 * k, np.array([0.0, 0.0, 9.81]) + rng.normal(0.0, 0.01, 3),
+                 np.array([0.0, 0.0, 0.008]) + rng.normal(0.0, 0.007, 3))
+    return est
+
+
+def test_levelling_may_leave_the_gyro_bias_to_its_prior():
+    """A 0.1 s levelling window whose z rate reads 0.008 rad/s (a foot moving a little: pyshoe
+    2017-11-22-11-49-29 read that, where its still periods read below 0.002): by default the bias
+    starts there; ``levelling_gyro_bias`` false starts it at zero with its prior std."""
+    taken = _levelled()
+    layout = taken.model.layout
+    assert taken.x[layout.state.b_g][2] == pytest.approx(0.008, abs=0.005)
+    prior = _levelled(levelling_gyro_bias=False, initial_gyro_bias_std_rad_s=0.002)
+    assert np.all(prior.x[prior.model.layout.state.b_g] == 0.0)
+    b_g = prior.model.layout.error.b_g
+    assert np.sqrt(np.diag(prior.p[b_g, b_g])) == pytest.approx([0.002] * 3, rel=0.05)
+
+
+def test_a_clipped_reading_is_counted_and_inflates_its_step():
+    """An accelerometer axis at its range: ``hold`` predicts with the last good reading; ``inflate``
+    uses the reading with that axis's variance raised by the range squared: the velocity variance
+    grows by about (range dt)^2 on it, counted ``saturated`` either way."""
+    grown = {}
+    for policy in ("hold", "inflate"):
+        est = _levelled(accel_range_m_s2=63.6, saturation_policy=policy)
+        v = est.model.layout.error.v_e
+        before = np.trace(est.p[v, v])
+        est.step(0.105, np.array([63.6, 0.0, 9.81]), np.zeros(3))
+        grown[policy] = np.trace(est.p[v, v]) - before
+        assert est.counters["saturated"] == 1
+    assert grown["inflate"] == pytest.approx((63.6 * 0.005) ** 2, rel=0.2)
+    assert grown["hold"] < 1e-3 * grown["inflate"]

@@ -48,6 +48,9 @@ class SelfAiding:
         gravity_m_s2 = float(earth.normal_gravity_magnitude(c.initial_latitude_deg * DEG, c.initial_height_m))
         self.stationary = (StationarityDetector(c.stationary_window, *detector_sizing(c), gravity_m_s2)
                            if c.zupt_enabled or c.zaru_enabled else None)
+        if self.stationary is not None:
+            self.stationary.adapt(c.stationary_adaptive_ratio, c.stationary_adaptive_window,
+                                  c.stationary_threshold_max)
         # Per zero-motion update: withheld for the rest of the detected interval (per filter), its
         # gate having refused it there (contradicted).
         self._withheld = {sensor: np.zeros(batch_shape, dtype=bool) for sensor in ZERO_MOTION}
