@@ -18,7 +18,8 @@
     # to nothing of a scale factor in a 40 s walk, and the uncertainty of unobservable scale-factor
     # states only feeds the heading's drift. Measured on the three trials (the recipe's error): 0.053
     # / 0.067 / 0.842 m at 15 states, 0.055 / 0.071 / 0.843 m with the default 21 (before imu_profile
-    # and the levelling floor; now 0.050 / 0.095 / 0.885 m and 0.050 / 0.096 / 0.886 m).
+    # and the levelling floor; then 0.050 / 0.095 / 0.885 m and 0.050 / 0.096 / 0.886 m; with this
+    # file as it is now at 15 states: docs/results.md, the foot section).
     imu_role: input
     states: 15
     # The foot stands still for 0.2-3.1 s at the start of every trial (VICON and gyro quiet); the

@@ -233,3 +233,21 @@ def test_a_clipped_reading_is_counted_and_inflates_its_step():
         assert est.counters["saturated"] == 1
     assert grown["inflate"] == pytest.approx((63.6 * 0.005) ** 2, rel=0.2)
     assert grown["hold"] < 1e-3 * grown["inflate"]
+
+
+def test_a_levelled_reference_takes_the_biases_out_of_the_statistic():
+    """``refer_to``: the streaming statistic against a measured gravity magnitude and gyro offset is
+    the paper's statistic (:func:`shoe_statistic`) of the readings less that offset, at that
+    magnitude, to rounding."""
+    from sins_ukf_core.detectors import shoe_statistic
+    rng = np.random.default_rng(9)
+    accel = np.array([0.1, -0.2, 9.9]) + rng.normal(0.0, 0.02, (50, 3))
+    offset = np.array([0.01, -0.02, 0.015])
+    gyro = offset + rng.normal(0.0, 0.005, (50, 3))
+    detector = StationarityDetector(10, 50.0, 0.02, 0.005)
+    detector.refer_to(9.902, offset, 12.0)
+    for a, w in zip(accel, gyro, strict=True):
+        detector.update(a, w)
+    expected = shoe_statistic(accel[-10:], gyro[-10:] - offset, 0.02, 0.005, 9.902)
+    assert detector.statistic == pytest.approx(float(expected), rel=1e-9)
+    assert detector.threshold == 12.0
