@@ -8,6 +8,9 @@ rate is not (a ZARU during a turn tells the gyro bias states the turn is a bias)
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.stats import chi2
@@ -251,3 +254,37 @@ def test_a_levelled_reference_takes_the_biases_out_of_the_statistic():
     expected = shoe_statistic(accel[-10:], gyro[-10:] - offset, 0.02, 0.005, 9.902)
     assert detector.statistic == pytest.approx(float(expected), rel=1e-9)
     assert detector.threshold == 12.0
+
+
+PYSHOE = Path(__file__).resolve().parents[2] / "shared" / "data" / "pyshoe"
+TRIALS = {"2017-11-22-11-22-03": 0.032, "2017-11-22-11-49-29": 0.047, "2017-11-27-11-24-07": 0.085}
+"""The trials and the authors' best figure on each (META.yaml, baselines.authors_best_rmse_m), m."""
+
+
+_MISSED = pytest.mark.xfail(strict=True, reason="measured 0.071 m against 0.047: heading, docs/results.md")
+
+
+@pytest.mark.skipif(not PYSHOE.is_dir(), reason="the pyshoe recordings (../shared/data/pyshoe) are not here")
+@pytest.mark.parametrize("trial", [pytest.param(name, marks=[_MISSED] if name.endswith("11-49-29") else [])
+                                   for name in TRIALS])
+def test_the_foot_file_meets_the_authors_figure(trial):
+    """params/foot_pyshoe.yaml, one configuration, on each shared trial: the authors' recipe
+    (bench/score_pyshoe.py) at or below their best figure (measured 0.026 / 0.071 / 0.065 m against
+    0.032 / 0.047 / 0.085; the second is not met, docs/results.md)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    from score_pyshoe import pyshoe_error
+    from test_detectors import load_pyshoe
+
+    from sins_ukf_core.parameters import load_parameter_mapping
+    t, accel, gyro, truth = load_pyshoe(PYSHOE / trial)
+    values = load_parameter_mapping(Path(__file__).resolve().parents[1] / "params" / "foot_pyshoe.yaml")
+    est = Estimator(EstimatorConfig.from_dict({k: v for k, v in values.items()
+                                               if k in EstimatorConfig.field_names()}))
+    estimate, kept = [], []
+    for k in range(len(t)):
+        est.step(t[k], accel[k], gyro[k])
+        if est.initialised:
+            estimate.append(est.solution().p_n)
+            kept.append(k)
+    assert est.counters["saturated"] == (2 if trial == "2017-11-27-11-24-07" else 0)
+    assert pyshoe_error(np.array(estimate), truth[kept]) <= TRIALS[trial]
