@@ -422,10 +422,10 @@
     # time. Default 0.9995.
     wheel_gating_probability: 0.9995
 
-    # The same for the readings' own aiding: zero velocity, zero angular rate, gravity tilt and the
-    # non-holonomic constraint; 1 (no gate): their detector or the vehicle model decides when they
-    # hold, and a gate would refuse a stance exactly when the drift it should stop is large. Range
-    # [0.5, 1]. Changes at run time. Default 1.0.
+    # The same for the readings' own aiding other than zero motion: gravity tilt and the
+    # non-holonomic constraint (zero velocity and rate: zero_motion_gating_probability); 1 (no
+    # gate): their detector or the vehicle model decides when they hold. Range [0.5, 1]. Changes at
+    # run time. Default 1.0.
     constraint_gating_probability: 1.0
 
     # A sensor that has disagreed with the filter for this long (an update gated, and since then no
@@ -616,17 +616,17 @@
     # takes effect at the next reset. Default 10.
     stationary_window: 10
 
-    # SHOE threshold gamma: at rest when the statistic is below this (its mean at rest is about 3
-    # (sa^2/stationary_accel_std^2 + sg^2/stationary_gyro_std^2) for reading noises sa, sg). Range
-    # [1e-06, 1e+12]. Changes at run time. Default 300000.0.
+    # stationary_sizing given: SHOE threshold gamma: at rest when the statistic is below this (its
+    # mean at rest is about 3 (sa^2/stationary_accel_std^2 + sg^2/stationary_gyro_std^2) for reading
+    # noises sa, sg). Range [1e-06, 1e+12]. Changes at run time. Default 300000.0.
     stationary_threshold: 300000.0
 
-    # The detector's accelerometer noise std sigma_a (a weight, not the reading noise), m/s^2. Range
-    # [1e-06, 100]. Changes at run time. Default 0.01.
+    # stationary_sizing given: the detector's accelerometer noise std sigma_a (a weight, not the
+    # reading noise), m/s^2. Range [1e-06, 100]. Changes at run time. Default 0.01.
     stationary_accel_std_m_s2: 0.01
 
-    # The detector's gyro noise std sigma_w (a weight), rad/s. Range [1e-08, 10]. Changes at run
-    # time. Default 0.0017.
+    # stationary_sizing given: the detector's gyro noise std sigma_w (a weight), rad/s. Range
+    # [1e-08, 10]. Changes at run time. Default 0.0017.
     stationary_gyro_std_rad_s: 0.0017
 
     # zero-velocity update std per axis, m/s. Range [1e-05, 10]. Changes at run time. Default 0.01.
@@ -686,3 +686,49 @@
     # correlated noise), m/s^2. Range [0.0001, 10]. Set at run time: takes effect at the next reset.
     # Default 0.05.
     gravity_continuous_floor_std_m_s2: 0.05
+
+    # noise: the stationarity detector's sigma_a and sigma_w are the reading noises
+    # (accel_noise_std_m_s2, gyro_noise_std_rad_s: the profile's, or the rest noise measured) and
+    # its threshold the stationary_probability quantile of its statistic at rest with the profile's
+    # turn-on biases (initial_*_bias_std); given: stationary_threshold, stationary_accel_std_m_s2
+    # and stationary_gyro_std_rad_s as set (a detector tuned on data, e.g. a foot's). One of: noise,
+    # given. Changes at run time. Default noise.
+    stationary_sizing: noise
+
+    # stationary_sizing noise: the share of still windows the detector calls still (its threshold:
+    # this quantile of the statistic at rest). Range [0.5, 0.999999]. Changes at run time. Default
+    # 0.999.
+    stationary_probability: 0.999
+
+    # The gate of the zero-velocity and zero-rate updates (chi-square quantile of this probability:
+    # 3 dof at 25.9); one refused is the innovations contradicting the detector: counted
+    # contradicted, and that update is withheld (counted withheld) for the rest of the detected
+    # interval, never forced in; 1 disables the gate (the detector alone decides). Range [0.5, 1].
+    # Changes at run time. Default 0.99999.
+    zero_motion_gating_probability: 0.99999
+
+    # A foot's fast gait: the stationarity threshold becomes this times the least statistic of the
+    # last stationary_adaptive_window readings (a stride's valley), no less than the threshold and
+    # no more than stationary_threshold_max; 0: a fixed threshold. Range [0, 1e+06]. Changes at run
+    # time. Default 0.0.
+    stationary_adaptive_ratio: 0.0
+
+    # stationary_adaptive_ratio: readings over which the valley is taken (longer than a stride).
+    # Range [1, 100000]. Changes at run time. Default 300.
+    stationary_adaptive_window: 300
+
+    # stationary_adaptive_ratio: the adapted threshold's ceiling (continuous motion's valley rises
+    # without end). Range [1e-06, 1e+12]. Changes at run time. Default 1000000000000.0.
+    stationary_threshold_max: 1000000000000.0
+
+    # Static levelling starts the gyro bias states at the window's mean rate (less the Earth's);
+    # false: at zero with initial_gyro_bias_std_rad_s (a window too short to tell a bias from
+    # motion, a foot's 0.1 s). Set at run time: takes effect at the next reset. Default true.
+    levelling_gyro_bias: true
+
+    # A reading at or beyond accel_range_m_s2 or gyro_range_rad_s (counted saturated): hold predicts
+    # with the last good reading and makes no self-aiding update at it; inflate uses it with each
+    # clipped axis's variance raised by its range squared (the excess is unknown, the rest of the
+    # reading good: a foot's heel strike clips one axis for a reading or two). One of: hold,
+    # inflate. Changes at run time. Default hold.
+    saturation_policy: hold

@@ -22,6 +22,8 @@ COVARIANCE_POLICIES = ("reject", "clamp")
 STEP_BACKENDS = ("auto", "numpy")
 GRAVITY_CONTINUOUS_MODES = ("auto", "always", "never")
 """``gravity_continuous_mode`` (not on/off: YAML 1.1 reads those as booleans)."""
+STATIONARY_SIZINGS = ("noise", "given")
+SATURATION_POLICIES = ("hold", "inflate")
 MIN_ACCEL_NOISE_STD_M_S2 = 1e-6
 MIN_GYRO_NOISE_STD_RAD_S = 1e-8
 """The most precise readings the filter accepts (std per reading): far below any MEMS or tactical
@@ -218,9 +220,9 @@ class EstimatorConfig(ParameterSet):
         "the same for wheel odometry (slips and spins are its outliers); 1 disables the gate (as "
         "robot_localization's default, for a filter tuned loosely)", 0.5, 1.0, when="runtime")
     constraint_gating_probability: float = parameter(1.0,
-        "the same for the readings' own aiding: zero velocity, zero angular rate, gravity tilt and "
-        "the non-holonomic constraint; 1 (no gate): their detector or the vehicle model decides when "
-        "they hold, and a gate would refuse a stance exactly when the drift it should stop is large",
+        "the same for the readings' own aiding other than zero motion: gravity tilt and the "
+        "non-holonomic constraint (zero velocity and rate: zero_motion_gating_probability); 1 (no "
+        "gate): their detector or the vehicle model decides when they hold",
         0.5, 1.0, when="runtime")
     gate_recovery_s: float = parameter(10.0,
         "a sensor that has disagreed with the filter for this long (an update gated, and since then "
@@ -353,14 +355,17 @@ class EstimatorConfig(ParameterSet):
     stationary_window: int = parameter(10,
         "readings in the stationarity detector's trailing window", 2, 10_000)
     stationary_threshold: float = parameter(3e5,
-        "SHOE threshold gamma: at rest when the statistic is below this (its mean at rest is about "
+        "stationary_sizing given: SHOE threshold gamma: at rest when the statistic is below this "
+        "(its mean at rest is about "
         "3 (sa^2/stationary_accel_std^2 + sg^2/stationary_gyro_std^2) for reading noises sa, sg)",
         1e-6, 1e12, when="runtime")
     stationary_accel_std_m_s2: float = parameter(0.01,
-        "the detector's accelerometer noise std sigma_a (a weight, not the reading noise), m/s^2",
+        "stationary_sizing given: the detector's accelerometer noise std sigma_a (a weight, not the "
+        "reading noise), m/s^2",
         1e-6, 1e2, when="runtime")
     stationary_gyro_std_rad_s: float = parameter(0.0017,
-        "the detector's gyro noise std sigma_w (a weight), rad/s", 1e-8, 10.0, when="runtime")
+        "stationary_sizing given: the detector's gyro noise std sigma_w (a weight), rad/s", 1e-8, 10.0,
+        when="runtime")
     zupt_std_m_s: float = parameter(0.01,
         "zero-velocity update std per axis, m/s", 1e-5, 10.0, when="runtime")
     zaru_std_rad_s: float = parameter(0.001,
@@ -405,6 +410,43 @@ class EstimatorConfig(ParameterSet):
     gravity_continuous_floor_std_m_s2: float = parameter(0.05,
         "continuous gravity: std per axis of the accelerations the readings do not show (the least "
         "correlated noise), m/s^2", 1e-4, 10.0, when="reset")
+    stationary_sizing: str = parameter("noise",
+        "noise: the stationarity detector's sigma_a and sigma_w are the reading noises "
+        "(accel_noise_std_m_s2, gyro_noise_std_rad_s: the profile's, or the rest noise measured) and "
+        "its threshold the stationary_probability quantile of its statistic at rest with the "
+        "profile's turn-on biases (initial_*_bias_std); given: stationary_threshold, "
+        "stationary_accel_std_m_s2 and stationary_gyro_std_rad_s as set (a detector tuned on data, "
+        "e.g. a foot's)", choices=STATIONARY_SIZINGS, when="runtime")
+    stationary_probability: float = parameter(0.999,
+        "stationary_sizing noise: the share of still windows the detector calls still (its "
+        "threshold: this quantile of the statistic at rest)", 0.5, 0.999999, when="runtime")
+    zero_motion_gating_probability: float = parameter(0.99999,
+        "the gate of the zero-velocity and zero-rate updates (chi-square quantile of this "
+        "probability: 3 dof at 25.9); one refused is the innovations contradicting the detector: "
+        "counted contradicted, and that update is withheld (counted withheld) for the rest of the "
+        "detected interval, never forced in; 1 disables the gate (the detector alone decides)",
+        0.5, 1.0, when="runtime")
+    stationary_adaptive_ratio: float = parameter(0.0,
+        "a foot's fast gait: the stationarity threshold becomes this times the least statistic of "
+        "the last stationary_adaptive_window readings (a stride's valley), no less than the "
+        "threshold and no more than stationary_threshold_max; 0: a fixed threshold", 0.0, 1e6,
+        when="runtime")
+    stationary_adaptive_window: int = parameter(300,
+        "stationary_adaptive_ratio: readings over which the valley is taken (longer than a stride)",
+        1, 100_000, when="runtime")
+    stationary_threshold_max: float = parameter(1e12,
+        "stationary_adaptive_ratio: the adapted threshold's ceiling (continuous motion's valley "
+        "rises without end)", 1e-6, 1e12, when="runtime")
+    saturation_policy: str = parameter("hold",
+        "a reading at or beyond accel_range_m_s2 or gyro_range_rad_s (counted saturated): hold "
+        "predicts with the last good reading and makes no self-aiding update at it; inflate uses it "
+        "with each clipped axis's variance raised by its range squared (the excess is unknown, "
+        "the rest of the reading good: a foot's heel strike clips one axis for a reading or two)",
+        choices=SATURATION_POLICIES, when="runtime")
+    levelling_gyro_bias: bool = parameter(True,
+        "static levelling starts the gyro bias states at the window's mean rate (less the Earth's); "
+        "false: at zero with initial_gyro_bias_std_rad_s (a window too short to tell a bias from "
+        "motion, a foot's 0.1 s)")
 
     @classmethod
     def derived_default(cls, name: str, source: str) -> float:

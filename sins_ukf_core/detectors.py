@@ -32,6 +32,7 @@ of the batch shape, each filter deciding on its own readings.
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 
@@ -296,9 +297,41 @@ class StationarityDetector(_TrailingWindow):
         super().__init__(window)
         self._k_a = 1.0 / (self.window * self.accel_std_m_s2**2)
         self._k_w = 1.0 / (self.window * self.gyro_std_rad_s**2)
+        self._offset_w: tuple[float, float, float] | np.ndarray = (0.0, 0.0, 0.0)
+        self._adaptive: tuple[float, float] | None = None
+
+    def adapt(self, ratio: float, window: int, ceiling: float) -> None:
+        """An adaptive threshold: ``min(max(threshold, ratio * T_min), ceiling)``, ``T_min`` the least
+        statistic of the trailing ``window`` decisions (a stride's valley: a fast gait's stances never
+        get as still as a slow one's, so their valley is higher; the ceiling keeps continuous motion,
+        whose valley keeps rising, from being called still). ``ratio`` 0: a fixed threshold."""
+        self._adaptive = None if ratio == 0.0 else (_positive("ratio", ratio), _positive("ceiling", ceiling))
+        self._recent = deque(maxlen=int(window))
+
+    def _decide(self, t: float | np.ndarray) -> bool | np.ndarray:
+        """``T < gamma``, gamma fixed or adapted (:meth:`adapt`)."""
+        if self._adaptive is None:
+            return t < self.threshold
+        ratio, ceiling = self._adaptive
+        self._recent.append(t)
+        valley = np.min(self._recent, axis=0) if self.batch_shape else min(self._recent)
+        return t < np.minimum(np.maximum(self.threshold, ratio * valley), ceiling)
+
+    def refer_to(self, gravity_m_s2: float | np.ndarray, gyro_offset_b: np.ndarray, threshold: float) -> None:
+        """Judge rest against readings taken at rest (a levelling window's means): ``|a_bar|``
+        against ``gravity_m_s2`` (m/s^2; the accelerometer's bias along gravity included), the rates
+        less ``gyro_offset_b`` (rad/s, body axes; the gyro bias and the Earth rate), with
+        ``threshold``: the biases no longer enter ``T``, so the threshold need not cover them.
+        ``sum ||w_k - b||^2 = Q_w - 2 b . S_w + W ||b||^2`` keeps the statistic O(1)."""
+        self.gravity_m_s2 = gravity_m_s2 if np.ndim(gravity_m_s2) else float(gravity_m_s2)
+        offset = np.asarray(gyro_offset_b, dtype=float)
+        self._offset_w = tuple(offset.tolist()) if offset.shape == (3,) else offset
+        self.threshold = _positive("threshold", threshold)
 
     def reset(self) -> None:
         super().reset()
+        if getattr(self, "_recent", None) is not None:
+            self._recent.clear()
         self.statistic: float | np.ndarray = math.inf
         """The last ``T`` (dimensionless; ``(*batch_shape,)`` for a batch); inf before a full window."""
 
@@ -314,7 +347,7 @@ class StationarityDetector(_TrailingWindow):
             if not math.isfinite(t):
                 t = self._statistic(self._resum())
             self.statistic = t
-            decision = t < self.threshold
+            decision = bool(self._decide(t))
             if decision:
                 self.stationary_count += 1
             else:
@@ -323,11 +356,13 @@ class StationarityDetector(_TrailingWindow):
         return self._update_other(accel_b, gyro_b)
 
     def _statistic(self, sums: list) -> float:
-        sx, sy, sz, _, _, _, qa, qw = sums
+        sx, sy, sz, wx, wy, wz, qa, qw = sums
         s2 = sx * sx + sy * sy + sz * sz
         spread = max(qa - s2 / self.window, 0.0)
         mag = math.sqrt(s2) / self.window - self.gravity_m_s2
-        return self._k_a * (spread + self.window * mag * mag) + self._k_w * qw
+        bx, by, bz = self._offset_w
+        rot = max(qw - 2.0 * (bx * wx + by * wy + bz * wz) + self.window * (bx * bx + by * by + bz * bz), 0.0)
+        return self._k_a * (spread + self.window * mag * mag) + self._k_w * rot
 
     def _batch_row(self, a: np.ndarray, w: np.ndarray) -> np.ndarray:
         return np.concatenate((a, w, np.einsum("...i,...i->...", a, a)[..., None],
@@ -338,14 +373,17 @@ class StationarityDetector(_TrailingWindow):
         if not np.isfinite(t).all():
             t = self._batch_statistic(self._resum())
         self.statistic = t
-        return t < self.threshold
+        return self._decide(t)
 
     def _batch_statistic(self, sums: np.ndarray) -> np.ndarray:
         s = sums[..., :3]
         s2 = np.einsum("...i,...i->...", s, s)
         spread = np.maximum(sums[..., 6] - s2 / self.window, 0.0)
         mag = np.sqrt(s2) / self.window - self.gravity_m_s2
-        return self._k_a * (spread + self.window * mag * mag) + self._k_w * sums[..., 7]
+        b = np.asarray(self._offset_w)
+        rot = np.maximum(sums[..., 7] - 2.0 * np.einsum("...i,...i->...", b, sums[..., 3:6])
+                         + self.window * np.einsum("...i,...i->...", b, b), 0.0)
+        return self._k_a * (spread + self.window * mag * mag) + self._k_w * rot
 
 
 def _batch_readings(batch_shape: tuple[int, ...], accel_b: object, gyro_b: object

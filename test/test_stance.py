@@ -1,0 +1,290 @@
+"""Self-aiding that never fires in motion (issue 24, item 1): the stationarity detector sized from the
+IMU's noise, and zero-motion updates gated, a contradicted detector decision withheld for the rest of
+its interval and counted.
+
+The scene: an IMU that turns in place, slowly (a handheld device panned, a robot turning on the spot),
+with short pauses between the turns. Its velocity is zero throughout (a ZUPT is right everywhere); its
+rate is not (a ZARU during a turn tells the gyro bias states the turn is a bias)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from sins_ukf_core import quaternion as quat
+from sins_ukf_core.config import EstimatorConfig
+from sins_ukf_core.detectors import StationarityDetector
+from sins_ukf_core.estimator import Estimator
+from sins_ukf_core.imu_grades import IMU_GRADES
+from sins_ukf_core.measurements.schedule import detector_sizing
+from sins_ukf_core.sim.faults import start_config
+from sins_ukf_core.sim.imu import SimulatedImu
+from sins_ukf_core.sim.trajectory_aided import StopAndGo
+
+RATE_HZ = 200.0
+
+
+def _turning_in_place(seed: int = 3, duration_s: float = 20.0):
+    """2 s at rest, then turns of 20 deg over 4 s (5 deg/s on average, about 9 at the peak) with
+    0.5 s pauses between, the IMU's position fixed; real ADIS16354 readings at 200 Hz."""
+    trajectory = StopAndGo(duration_s=duration_s, initial_rest_s=2.0, stance_s=0.5, swing_s=4.0, stride_m=0.0,
+                           lift_m=0.0, pitch_deg=0.0, turn_deg_per_stride=20.0)
+    imu_data = SimulatedImu(mode="real", seed=seed).generate(trajectory, duration_s, output_rate_hz=RATE_HZ)
+    return trajectory, imu_data
+
+
+def _config(trajectory, imu_data, **overrides) -> EstimatorConfig:
+    values = dict(zupt_enabled=True, zaru_enabled=True, imu_role="input", states=15,
+                  init_mode="static_levelling", levelling_samples=200)
+    return start_config(trajectory, imu_data, **(values | overrides))
+
+
+def _true_rate_rad_s(imu_data) -> np.ndarray:
+    """|w_eb_b| per reading (rad/s): the body's rate relative to the Earth, less its rate."""
+    truth = imu_data.truth
+    earth_rate_b = quat.rotate(quat.conjugate(truth.q_eb), np.array([0.0, 0.0, 7.292115e-5]))
+    return np.linalg.norm(truth.w_ib_b - earth_rate_b, axis=-1)
+
+
+def _zaru_applied(est: Estimator, imu_data) -> np.ndarray:
+    """Per reading, whether a zero-rate update was applied at it (the counter's step)."""
+    counts = est.aiding_counters["zero_angular_rate"]
+    applied = np.zeros(len(imu_data.t), dtype=bool)
+    for k, t in enumerate(imu_data.t):
+        before = counts["applied"]
+        est.step(t, imu_data.accel_b[k], imu_data.gyro_b[k])
+        applied[k] = counts["applied"] > before
+    return applied
+
+
+def test_the_detector_sized_from_the_noise_passes_rest_at_its_probability():
+    """White noise of the reading stds and biases within the profile's turn-on stds: the share of
+    still windows called still is at least ``stationary_probability`` (less a sampling margin); the
+    old fixed default (3e5 on 0.01 m/s^2 and 0.0017 rad/s), sized for no sensor in particular, calls
+    the same IMU turning at 0.5 rad/s (28 deg/s) still, which the noise-sized one calls moving."""
+    config = EstimatorConfig(imu_profile="adis16354", stationary_window=10)
+    threshold, sigma_a, sigma_w = detector_sizing(config)
+    assert (sigma_a, sigma_w) == (config.accel_noise_std_m_s2, config.gyro_noise_std_rad_s)
+    biases = (chi2.ppf(0.999, 1) * (config.initial_accel_bias_std_m_s2 / sigma_a) ** 2
+              + chi2.ppf(0.999, 3) * (config.initial_gyro_bias_std_rad_s / sigma_w) ** 2)
+    expected = chi2.ppf(0.999, 58) / 10 + biases
+    assert threshold == pytest.approx(expected)
+    rng = np.random.default_rng(5)
+    n = 20_000
+    still_share = {}
+    for sizing in ("noise", "given"):
+        for turn_rad_s in (0.0, 0.5):
+            threshold, sigma_a, sigma_w = detector_sizing(config.replace(stationary_sizing=sizing))
+            detector = StationarityDetector(10, threshold, sigma_a, sigma_w)
+            bias_a = rng.normal(0.0, config.initial_accel_bias_std_m_s2, 3)
+            bias_w = rng.normal(0.0, config.initial_gyro_bias_std_rad_s, 3) + [0.0, 0.0, turn_rad_s]
+            noise_a = rng.normal(0.0, config.accel_noise_std_m_s2, (n, 3))
+            accel = np.array([0.0, 0.0, 9.80665]) + bias_a + noise_a
+            gyro = bias_w + rng.normal(0.0, config.gyro_noise_std_rad_s, (n, 3))
+            decisions = [detector.update(a, w) for a, w in zip(accel, gyro, strict=True)]
+            still_share[sizing, turn_rad_s] = np.mean(decisions[9:])
+    assert still_share["noise", 0.0] >= 0.995, still_share
+    assert still_share["noise", 0.5] <= 0.01, still_share
+    assert still_share["given", 0.5] >= 0.99, still_share
+
+
+def test_no_zero_rate_update_while_the_rate_exceeds_what_the_noise_explains():
+    """Turning in place with pauses, the default detector and gate: no ZARU is applied at a reading
+    whose window holds a rate beyond what the update's own noise and the bias prior explain (the
+    gate's quantile of ``sigma_g^2 / W + zaru_std^2 + sigma_bg^2``), while the pauses' real rest
+    passes (ZARUs applied in them). With the old fixed detector and no gate (``stationary_sizing``
+    given, ``zero_motion_gating_probability`` 1) ZARUs land in the turns and the gyro z bias takes
+    them: its error ends several times the default's (the test can fail). What neither sees, rates
+    of 0.01-0.03 rad/s at a turn's start, moves the bias a little (measured 0.004 rad/s here)."""
+    trajectory, imu_data = _turning_in_place()
+    rate = _true_rate_rad_s(imu_data)
+    window = EstimatorConfig().stationary_window
+    # The largest true rate in each reading's trailing window (what a ZARU at that reading averages).
+    peak = np.array([rate[max(0, k - window + 1):k + 1].max() for k in range(len(rate))])
+    applied_in_turns, bias_errors = {}, {}
+    for gate in (None, 1.0):
+        overrides = ({} if gate is None
+                     else {"zero_motion_gating_probability": gate, "stationary_sizing": "given"})
+        config = _config(trajectory, imu_data, **overrides)
+        est = Estimator(config)
+        applied = _zaru_applied(est, imu_data)
+        explained = np.sqrt(chi2.ppf(config.zero_motion_gating_probability if gate is None else 0.99999, 3)
+                            * (config.gyro_noise_std_rad_s**2 / window + config.zaru_std_rad_s**2
+                               + config.initial_gyro_bias_std_rad_s**2))
+        applied_in_turns[gate] = int(np.count_nonzero(applied & (peak > explained)))
+        started = np.arange(len(peak)) >= config.levelling_samples + window
+        at_rest = (peak < 1e-9) & started
+        assert np.count_nonzero(applied & at_rest) > 0.5 * np.count_nonzero(at_rest), gate
+        bias_errors[gate] = abs(est.solution().sensor_errors[-1] - imu_data.gyro_bias_b[-1, 2])
+        if gate is None:
+            assert applied_in_turns[gate] == 0
+            counts = est.aiding_counters["zero_angular_rate"]
+            assert counts["contradicted"] > 0 and counts["withheld"] > counts["contradicted"]
+    assert applied_in_turns[1.0] > 100, applied_in_turns
+    assert bias_errors[1.0] > 3.0 * bias_errors[None], bias_errors
+
+
+def test_a_contradicted_stance_is_counted_and_withheld_for_its_interval():
+    """A detector too loose for this IMU (the old fixed default: ``stationary_sizing`` given) calls
+    the slow turns still. Gated, each such decision the ZARU's innovation contradicts is counted
+    (``contradicted``) and the update withheld for the rest of that interval (``withheld``, one per
+    reading; here the detector never says moving, so that is the rest of the run: the cost of a
+    detector blind to the motion), never forced in. Ungated, the turns go into the bias: its error
+    is several times larger. (Gated, the first turn's start, before the gate refuses, still moves
+    it: 0.0015 rad/s here, several of its sigmas; measured, not hidden.)"""
+    trajectory, imu_data = _turning_in_place(seed=4)
+    errors = {}
+    for gate in (None, 1.0):
+        ungated = {} if gate is None else {"zero_motion_gating_probability": gate}
+        overrides = {"stationary_sizing": "given"} | ungated
+        est = Estimator(_config(trajectory, imu_data, **overrides))
+        for k, t in enumerate(imu_data.t):
+            est.step(t, imu_data.accel_b[k], imu_data.gyro_b[k])
+        sol = est.solution()
+        errors[gate] = sol.sensor_errors[-1] - imu_data.gyro_bias_b[-1, 2], np.sqrt(sol.covariance[-1, -1])
+        counts = est.aiding_counters["zero_angular_rate"]
+        if gate is None:
+            # The loose detector never calls these turns moving: one interval, contradicted at its
+            # first turn, the ZARU withheld from then on.
+            assert counts["contradicted"] >= 1
+            assert counts["withheld"] > 0.5 * len(imu_data.t)
+            assert counts["recovered"] == 0
+        else:
+            assert counts["contradicted"] == counts["withheld"] == 0
+    assert abs(errors[1.0][0]) > 3.0 * abs(errors[None][0]), errors
+
+
+def test_the_profiles_give_a_detector_each():
+    """Every profile sizes a finite detector whose threshold is at least the rest quantile."""
+    for name in IMU_GRADES:
+        threshold, sigma_a, sigma_w = detector_sizing(EstimatorConfig(imu_profile=name))
+        assert np.isfinite(threshold) and threshold >= chi2.ppf(0.999, 58) / 10
+        assert sigma_a > 0 and sigma_w > 0
+
+
+# --- the foot (issue 24, item 5): an adaptive threshold, the levelled gyro bias, saturation ------------
+def _shoe_readings(rng, n: int, gyro_std_rad_s: float) -> tuple[np.ndarray, np.ndarray]:
+    accel = np.array([0.0, 0.0, 9.80665]) + rng.normal(0.0, 0.01, (n, 3))
+    return accel, rng.normal(0.0, gyro_std_rad_s, (n, 3))
+
+
+def test_an_adaptive_threshold_finds_a_fast_gaits_stances_and_not_continuous_motion():
+    """Strides of a swing (rates of 3 rad/s) and a stance that never gets still (0.05 rad/s of
+    roll, T about 25 times the fixed threshold): the fixed threshold finds no stance; adapted to
+    10 times the last 300 readings' least T it finds most of every stance and no swing. Continuous
+    motion at the stance's level with no swing between: the ceiling keeps it moving."""
+    rng = np.random.default_rng(8)
+    sigma_a, sigma_w = 0.01, 0.01
+    accel, gyro, stance = [], [], []
+    for _ in range(6):
+        for n, std, still in ((100, 3.0, False), (40, 0.05, True)):
+            a, w = _shoe_readings(rng, n, std)
+            accel.append(a), gyro.append(w), stance.append(np.full(n, still))
+    accel, gyro, stance = np.concatenate(accel), np.concatenate(gyro), np.concatenate(stance)
+    decisions = {}
+    for ratio in (0.0, 10.0):
+        detector = StationarityDetector(5, 1.0, sigma_a, sigma_w)
+        detector.adapt(ratio, 300, 200.0)
+        decisions[ratio] = np.array([detector.update(a, w) for a, w in zip(accel, gyro, strict=True)])
+    assert not decisions[0.0].any()
+    assert decisions[10.0][stance].mean() > 0.6 and not decisions[10.0][~stance].any()
+    detector = StationarityDetector(5, 1.0, sigma_a, sigma_w)
+    detector.adapt(10.0, 300, 20.0)
+    a, w = _shoe_readings(rng, 2000, 0.05)
+    assert not any(detector.update(x, y) for x, y in zip(a, w, strict=True))
+
+
+def _levelled(**overrides) -> Estimator:
+    config = EstimatorConfig(init_mode="static_levelling", levelling_samples=20, imu_role="input", states=15,
+                             **overrides)
+    est = Estimator(config)
+    rng = np.random.default_rng(2)
+    for k in range(21):
+        est.step(0.005 * k, np.array([0.0, 0.0, 9.81]) + rng.normal(0.0, 0.01, 3),
+                 np.array([0.0, 0.0, 0.008]) + rng.normal(0.0, 0.007, 3))
+    return est
+
+
+def test_levelling_may_leave_the_gyro_bias_to_its_prior():
+    """A 0.1 s levelling window whose z rate reads 0.008 rad/s (a foot moving a little: pyshoe
+    2017-11-22-11-49-29 read that, where its still periods read below 0.002): by default the bias
+    starts there; ``levelling_gyro_bias`` false starts it at zero with its prior std."""
+    taken = _levelled()
+    layout = taken.model.layout
+    assert taken.x[layout.state.b_g][2] == pytest.approx(0.008, abs=0.005)
+    prior = _levelled(levelling_gyro_bias=False, initial_gyro_bias_std_rad_s=0.002)
+    assert np.all(prior.x[prior.model.layout.state.b_g] == 0.0)
+    b_g = prior.model.layout.error.b_g
+    assert np.sqrt(np.diag(prior.p[b_g, b_g])) == pytest.approx([0.002] * 3, rel=0.05)
+
+
+def test_a_clipped_reading_is_counted_and_inflates_its_step():
+    """An accelerometer axis at its range: ``hold`` predicts with the last good reading; ``inflate``
+    uses the reading with that axis's variance raised by the range squared: the velocity variance
+    grows by about (range dt)^2 on it, counted ``saturated`` either way."""
+    grown = {}
+    for policy in ("hold", "inflate"):
+        est = _levelled(accel_range_m_s2=63.6, saturation_policy=policy)
+        v = est.model.layout.error.v_e
+        before = np.trace(est.p[v, v])
+        est.step(0.105, np.array([63.6, 0.0, 9.81]), np.zeros(3))
+        grown[policy] = np.trace(est.p[v, v]) - before
+        assert est.counters["saturated"] == 1
+    assert grown["inflate"] == pytest.approx((63.6 * 0.005) ** 2, rel=0.2)
+    assert grown["hold"] < 1e-3 * grown["inflate"]
+
+
+def test_a_levelled_reference_takes_the_biases_out_of_the_statistic():
+    """``refer_to``: the streaming statistic against a measured gravity magnitude and gyro offset is
+    the paper's statistic (:func:`shoe_statistic`) of the readings less that offset, at that
+    magnitude, to rounding."""
+    from sins_ukf_core.detectors import shoe_statistic
+    rng = np.random.default_rng(9)
+    accel = np.array([0.1, -0.2, 9.9]) + rng.normal(0.0, 0.02, (50, 3))
+    offset = np.array([0.01, -0.02, 0.015])
+    gyro = offset + rng.normal(0.0, 0.005, (50, 3))
+    detector = StationarityDetector(10, 50.0, 0.02, 0.005)
+    detector.refer_to(9.902, offset, 12.0)
+    for a, w in zip(accel, gyro, strict=True):
+        detector.update(a, w)
+    expected = shoe_statistic(accel[-10:], gyro[-10:] - offset, 0.02, 0.005, 9.902)
+    assert detector.statistic == pytest.approx(float(expected), rel=1e-9)
+    assert detector.threshold == 12.0
+
+
+PYSHOE = Path(__file__).resolve().parents[2] / "shared" / "data" / "pyshoe"
+TRIALS = {"2017-11-22-11-22-03": 0.032, "2017-11-22-11-49-29": 0.047, "2017-11-27-11-24-07": 0.085}
+"""The trials and the authors' best figure on each (META.yaml, baselines.authors_best_rmse_m), m."""
+
+
+_MISSED = pytest.mark.xfail(strict=True, reason="measured 0.071 m against 0.047: heading, docs/results.md")
+
+
+@pytest.mark.skipif(not PYSHOE.is_dir(), reason="the pyshoe recordings (../shared/data/pyshoe) are not here")
+@pytest.mark.parametrize("trial", [pytest.param(name, marks=[_MISSED] if name.endswith("11-49-29") else [])
+                                   for name in TRIALS])
+def test_the_foot_file_meets_the_authors_figure(trial):
+    """params/foot_pyshoe.yaml, one configuration, on each shared trial: the authors' recipe
+    (bench/score_pyshoe.py) at or below their best figure (measured 0.026 / 0.071 / 0.065 m against
+    0.032 / 0.047 / 0.085; the second is not met, docs/results.md)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    from score_pyshoe import pyshoe_error
+    from test_detectors import load_pyshoe
+
+    from sins_ukf_core.parameters import load_parameter_mapping
+    t, accel, gyro, truth = load_pyshoe(PYSHOE / trial)
+    values = load_parameter_mapping(Path(__file__).resolve().parents[1] / "params" / "foot_pyshoe.yaml")
+    est = Estimator(EstimatorConfig.from_dict({k: v for k, v in values.items()
+                                               if k in EstimatorConfig.field_names()}))
+    estimate, kept = [], []
+    for k in range(len(t)):
+        est.step(t[k], accel[k], gyro[k])
+        if est.initialised:
+            estimate.append(est.solution().p_n)
+            kept.append(k)
+    assert est.counters["saturated"] == (2 if trial == "2017-11-27-11-24-07" else 0)
+    assert pyshoe_error(np.array(estimate), truth[kept]) <= TRIALS[trial]
