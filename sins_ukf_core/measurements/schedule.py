@@ -83,9 +83,9 @@ class SelfAiding:
         ahrs_like = not (c.init_position == "first_fix" or c.datum == "first_fix" or c.heading_from_course
                          or c.nhc_enabled or c.init_mode != "static_levelling" or c.imu_role == "measurement")
         wanted = c.gravity_continuous_mode == "always" or (c.gravity_continuous_mode == "auto" and ahrs_like)
-        self.continuous = (ContinuousGravity(c.gravity_continuous_interval_s, c.gravity_continuous_memory_s,
-                                             c.gravity_continuous_speed_m_s,
-                                             c.gravity_continuous_floor_std_m_s2, gravity_m_s2) if wanted else None)
+        self.continuous = (ContinuousGravity(
+            c.gravity_continuous_interval_s, c.gravity_continuous_memory_s, c.gravity_continuous_speed_m_s,
+            c.gravity_continuous_floor_std_m_s2, gravity_m_s2) if wanted else None)
         self._set_active()
 
     def _set_active(self) -> None:
