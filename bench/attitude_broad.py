@@ -9,8 +9,10 @@ from: that folder's README), prints the tilt RMS and heading RMS (deg) of:
   names), from the first reading (it levels itself at rest);
 - plain gyro integration, the rest window's mean gyro reading removed as the bias, started from the
   rest window's levelled attitude;
-- our filter unaided (``gravity_continuous_mode: never``) and with its default self-aiding (the
-  defaults, so ``auto``: continuous gravity on), both with the reading noises measured from the
+- our filter unaided (``gravity_continuous_mode: never``), with its default self-aiding (the
+  defaults, so ``auto``: continuous gravity on), and with ZUPT and ZARU on as well (their detector
+  sized from the noise and their gate at its defaults: the configuration issue 24 found 2-12 times
+  worse than unaided), each with the reading noises measured from the
   trial's rest window (the std per axis, averaged over the axes), static levelling over that window,
   the site's latitude and longitude; nothing else set per trial;
 
@@ -115,7 +117,7 @@ def gyro_integration(trial: dict[str, np.ndarray]) -> np.ndarray:
 
 
 def ours(trial: dict[str, np.ndarray], epochs: np.ndarray, **overrides) -> dict[str, np.ndarray]:
-    """Our filter's ``q_nb``, tilt and heading sigma (rad) at ``epochs``, and its gravity counters."""
+    """Our filter's ``q_nb``, tilt and heading sigma (rad) at ``epochs``, and its self-aiding counters."""
     accel_std, gyro_std = rest_noise(trial)
     n = int(REST_S * trial["fs"])
     noises = {"accel_noise_std_m_s2": accel_std, "gyro_noise_std_rad_s": gyro_std}
@@ -134,7 +136,8 @@ def ours(trial: dict[str, np.ndarray], epochs: np.ndarray, **overrides) -> dict[
             tilt_sigma.append(np.sqrt(theta[0, 0] + theta[1, 1]))
             heading_sigma.append(np.sqrt(theta[2, 2]))
     return {"q": np.array(q), "tilt_sigma": np.array(tilt_sigma), "heading_sigma": np.array(heading_sigma),
-            "counts": dict(est.aiding_counters.get("gravity_continuous", {}))}
+            "counts": {sensor: dict(counts) for sensor, counts in est.aiding_counters.items()
+                       if sensor in ("gravity_continuous", "zero_velocity", "zero_angular_rate")}}
 
 
 def trial_rows(name: str, trial: dict[str, np.ndarray]) -> list[str]:
@@ -146,7 +149,8 @@ def trial_rows(name: str, trial: dict[str, np.ndarray]) -> list[str]:
         tilt, heading = errors_deg(q, truth)
         rows.append(f"| {name} | {label} | {_rms(tilt):.2f} | {_rms(heading):.2f} | | | | |")
     for label, overrides in (("ours, unaided", {"gravity_continuous_mode": "never"}),
-                             ("ours, default self-aiding", {})):
+                             ("ours, default self-aiding", {}),
+                             ("ours, + ZUPT and ZARU", {"zupt_enabled": True, "zaru_enabled": True})):
         run = ours(trial, epochs, **overrides)
         tilt, heading = errors_deg(run["q"], truth)
         ts, hs = run["tilt_sigma"] / DEG, run["heading_sigma"] / DEG
@@ -154,7 +158,7 @@ def trial_rows(name: str, trial: dict[str, np.ndarray]) -> list[str]:
                     f"{np.median(hs):.2f} | {100 * np.mean(tilt <= 3 * ts):.1f} | "
                     f"{100 * np.mean(heading <= 3 * hs):.1f} |")
         if run["counts"]:
-            print(f"{name} {label}: gravity_continuous {run['counts']}", file=sys.stderr)
+            print(f"{name} {label}: {run['counts']}", file=sys.stderr)
     return rows
 
 
