@@ -136,10 +136,7 @@ class Gate:
         except (np.linalg.LinAlgError, ValueError):
             d2 = None
         if d2 is None or not np.isfinite(d2).all():
-            if counting:
-                counts["numerical"] += 1
-            self.last_outcome = FuseResult("rejected", "numerical")
-            return x, p, False
+            return self._numerical(counts, x, p, counting)
         wanted = True if obs.where is None else obs.where
         since, recovering = self._sensors.get(obs.sensor, (_AGREEING, False))
         # A sensor that disagrees must agree to pass: a marginal acceptance after seconds of gating
@@ -160,10 +157,7 @@ class Gate:
         projection = None if obs.projection_at is None else obs.projection_at(model, x, p)
         x_new, p_new = filt.correct(x, p, nu, accept, consider, projection)
         if not (math.isfinite(x_new.sum()) and math.isfinite(p_new.sum())):
-            if counting:
-                counts["numerical"] += 1
-            self.last_outcome = FuseResult("rejected", "numerical")
-            return x, p, False
+            return self._numerical(counts, x, p, counting)
         agree = accept & ~recover & (d2 <= self._agreements[obs.size])
         p_new = self.health.observe(model, obs, d2, accept, recover, agree, suspect, refusals, p_new,
                                     counting)
@@ -183,6 +177,14 @@ class Gate:
         self.last_outcome = FuseResult(status, None, normalised)
         return x_new, p_new, bool(np.any(accept))
 
+    def _numerical(self, counts: dict, x: np.ndarray, p: np.ndarray,
+                   counting: bool) -> tuple[np.ndarray, np.ndarray, bool]:
+        """A measurement the arithmetic could not take (a failed factorisation, a non-finite
+        innovation or result): refused as ``numerical``, ``(x, P)`` left as they were."""
+        if counting:
+            counts["numerical"] += 1
+        self.last_outcome = FuseResult("rejected", "numerical")
+        return x, p, False
 
     def _zero_motion(self, obs: Observation, gated: np.ndarray, counting: bool) -> bool:
         """Whether ``obs`` is a zero-motion update; its refusals kept for :meth:`take_refused`. A
