@@ -211,6 +211,13 @@
     # Default auto.
     step_backend: auto
 
+    # sampled: each reading is the rate and specific force at its stamp; interval_mean: their means
+    # over the interval that ends at the stamp (an IMU that outputs delta-angles and
+    # delta-velocities over dt, or averages internally; taken as samples they act half a reading
+    # late): needs integrator second_order or rk4. One of: sampled, interval_mean. Set at run time:
+    # takes effect at the next reset. Default sampled.
+    imu_output: sampled
+
     # --- Initialisation ----------------------------------------------------------------------------
     # explicit: from the initial_* values; static_levelling: roll and pitch from the mean of the
     # first levelling_samples accelerometer readings (the IMU must be still), yaw from

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from .imu_grades import IMU_GRADES
+from .mechanization.integrate import IMU_OUTPUTS
 from .mechanization.integrate import SCHEMES as INTEGRATORS
 from .parameters import ConfigError, ParameterSet, parameter
 from .state import ATTITUDE_TREATMENTS, IMU_ROLES, STATE_SIZES, STATES_BY_IMU_ROLE
@@ -74,6 +75,11 @@ class EstimatorConfig(ParameterSet):
         "diagnostics say which runs, and why); numpy: always the numpy reference (the same results "
         "to rounding, several times slower)",
         choices=STEP_BACKENDS)
+    imu_output: str = parameter("sampled",
+        "sampled: each reading is the rate and specific force at its stamp; interval_mean: their means "
+        "over the interval that ends at the stamp (an IMU that outputs delta-angles and "
+        "delta-velocities over dt, or averages internally; taken as samples they act half a reading "
+        "late): needs integrator second_order or rk4", choices=IMU_OUTPUTS)
 
     # Initialisation
     init_mode: str = parameter("explicit",
@@ -464,6 +470,9 @@ class EstimatorConfig(ParameterSet):
                                for role, counts in STATES_BY_IMU_ROLE.items() if role != self.imu_role)
             raise ConfigError(f"states: {self.states!r} is not a count of imu_role {self.imu_role!r}, which "
                               f"takes {' or '.join(map(str, allowed))} ({others})")
+        if self.imu_output == "interval_mean" and self.integrator == "study":
+            raise ConfigError("imu_output: interval_mean needs integrator second_order or rk4 (study holds "
+                              "the start's reading, with no interval to fit the means to)")
         low_m, high_m = self.fix_height_range_m
         if not low_m < high_m:
             raise ConfigError(f"fix_height_range_m: {self.fix_height_range_m!r} is not a range (lowest "

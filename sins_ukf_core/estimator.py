@@ -102,9 +102,10 @@ class Estimator(Initialisation, ClockWatch):
             gyro_bias_rad_s_per_sqrt_s=config.gyro_bias_random_walk_rad_s_per_sqrt_s,
         )
         structure = (config.imu_role, config.states, config.attitude, config.integrator,
-                     config.sensor_errors_from_imu, config.step_backend)
-        role, states, attitude, integrator, from_imu, _ = structure
-        model = make_model(role, states, attitude, integrator, noise, sensor_errors_from_imu=from_imu)
+                     config.sensor_errors_from_imu, config.step_backend, config.imu_output)
+        role, states, attitude, integrator, from_imu, _, output = structure
+        model = make_model(role, states, attitude, integrator, noise, sensor_errors_from_imu=from_imu,
+                           imu_output=output)
         if getattr(self, "model", None) is None or structure != self._structure:
             self._pending_model = model
         else:
@@ -293,6 +294,9 @@ class Estimator(Initialisation, ClockWatch):
         (nothing changed) where finite input overflowed."""
         x, p, t_now, t_start = self.x, self.p, self.t, self.t
         gate_before, gravity_before = self.gate.state, self.model.cloud_gravity.saved
+        y_given = y  # the history keeps the reading as it came (a replay begins the interval again)
+        if use_reading:  # interval means: the interval's bound samples (the model's begin_interval)
+            x, y = self.model.begin_interval(x, y)
         if not aids:
             # Most readings: the whole interval in one call, as _advance_part would make it.
             advanced = self._advance(self.filter, x, p, t - t_start, y, r, use_reading,
@@ -330,8 +334,10 @@ class Estimator(Initialisation, ClockWatch):
                 if advanced is None:
                     return False
                 x, p = advanced
-        self.timeline.record(t_start, self.x, self.p, t, y, r, use_reading, aids, gate_before, gravity_before,
-                             self.config.history_s)
+        self.timeline.record(t_start, self.x, self.p, t, y_given, r, use_reading, aids, gate_before,
+                             gravity_before, self.config.history_s)
+        if use_reading:
+            x = self.model.end_interval(x, y_given)
         self.x, self.p, self.t = x, self.ceilings.bound(p, counting is True), float(t)
         return True
 

@@ -303,3 +303,14 @@ def test_cached_tells_a_warm_cache_from_a_cold_one(cache, tmp_path):
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60,
                          check=True).stdout.strip()
     assert out == str(cache == "warm")
+
+
+@pytest.mark.parametrize("motion", MOTIONS)
+@pytest.mark.parametrize(("imu_role", "states"), FORMULATIONS)
+def test_interval_means_take_the_compiled_step_to_rounding(imu_role, states, motion):
+    """``imu_output: interval_mean``: the input role's kernel takes the bound samples the model makes,
+    the measurement role's shifts its interval itself; sub-steps too (on the manoeuvres, 3 a reading)."""
+    settings = {"max_step_s": 0.007} if motion == "manoeuvring" else {}
+    fast, reference = pair(MOTIONS[motion], imu_role=imu_role, states=states, imu_output="interval_mean",
+                           **settings)
+    run(fast, reference, 200, MOTIONS[motion])

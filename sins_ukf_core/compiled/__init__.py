@@ -11,12 +11,15 @@ extension would need a build step in every install (colcon or pip) and a second 
 - :mod:`.step`: the filter's prediction and IMU update, each model's ``advance``, over a batch.
 
 Coverage: both formulations (``imu_role``), every state count, both attitude treatments, the
-``study`` and ``second_order`` integrators. The ``rk4`` integrator (a reference scheme) and a batch
-reading that needs sub-steps take the numpy code. The kernels are typed on arrays only, so one
-compilation serves every configuration; numba caches it on disk (``cache=True``: in
-``__pycache__`` beside the source, or the user's cache directory where that is read-only), and
-:func:`load` then costs the import (about 1 s) instead of the compilation (about 30 s). A node
-calls :func:`compile_elsewhere` instead, which never compiles in the node's process.
+``study`` and ``second_order`` integrators, both ``imu_output`` (interval means reach the input
+role's kernel as the bound samples the model's ``begin_interval`` makes of them; the measurement
+role's kernel shifts its interval as ``MeasurementModel.advance`` does). The ``rk4`` integrator (a
+reference scheme) and a batch reading that needs sub-steps take the numpy code. The kernels are
+typed on arrays only, so one compilation serves every configuration; numba caches it on disk
+(``cache=True``: in ``__pycache__`` beside the source, or the user's cache directory where that
+is read-only), and :func:`load` then costs the import (about 1 s) instead of the compilation
+(about 30 s). A node calls :func:`compile_elsewhere` instead, which never compiles in the node's
+process.
 
 Equivalence with the numpy reference (test/test_compiled.py): the same formulas in the same order,
 so the two differ by rounding only (BLAS kernels and the order of sums differ).
@@ -205,6 +208,7 @@ def make_spec(model: StrapdownModel) -> np.ndarray:
         "consider_start": consider.start if consider is not None else -1,
         "consider_stop": consider.stop if consider is not None else -1,
         "direct": getattr(model, "measured_components", None) is not None,
+        "interval_mean": model.imu_output == "interval_mean",
     }
     assert error.r_e.start == 0 and state.q_eb == slice(6, 10), "the kernels read r_e, v_e, q_eb first"
     from .cloud import SPEC_FIELDS

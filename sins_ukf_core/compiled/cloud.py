@@ -24,14 +24,16 @@ from numba import njit
 from ..constants import OMEGA_IE_RAD_S
 
 SPEC_FIELDS = ("input", "second_order", "multiplicative", "state_dim", "error_dim", "f_b", "s_a", "b_a",
-               "reading", "consider_start", "consider_stop", "direct")
+               "reading", "consider_start", "consider_stop", "direct", "interval_mean")
 """The integer spec, by position: the IMU as input (1) or measurement (0); the scheme (1
 ``second_order``, 0 ``study``); the attitude treatment; the dimensions; the state index of ``f_b``
 (measurement role), ``s_a`` and ``b_a`` and of the carried reading (-1 where absent; ``w_ib_b``,
 ``s_g``, ``b_g`` follow 3 later, the reading's variance 6 later); the error slice of the consider
-states (-1, -1 for none); whether the IMU update is the direct one (16 states)."""
+states (-1, -1 for none); whether the IMU update is the direct one (16 states); whether the
+readings are interval means (``imu_output``; the measurement role's interval shifts by half the
+update's change, the input role's readings come converted)."""
 (INPUT, SECOND_ORDER, MULTIPLICATIVE, STATE_DIM, ERROR_DIM, F_B, S_A, B_A, READING, CONSIDER_START,
- CONSIDER_STOP, DIRECT) = range(len(SPEC_FIELDS))
+ CONSIDER_STOP, DIRECT, INTERVAL_MEAN) = range(len(SPEC_FIELDS))
 kernel = njit(cache=True, error_model="numpy")
 """How every function here is compiled: cached on disk, and numpy's floating-point semantics (a
 division by zero gives inf or NaN, which the estimator then refuses as ``numerical``, where

@@ -25,6 +25,7 @@ from .cloud import (
     ERROR_DIM,
     F_B,
     INPUT,
+    INTERVAL_MEAN,
     MULTIPLICATIVE,
     READING,
     S_A,
@@ -40,7 +41,7 @@ from .cloud import (
     vec4,
 )
 
-SOURCES_SHA256 = "d0aa0f5945e82d1e"
+SOURCES_SHA256 = "465c4de66ba61339"
 """:func:`sins_ukf_core.compiled.sources_sha256` of the files whose code and constants the
 functions here compile in (``cloud.py``, ``../constants.py``). numba's cache sees only changes to
 the file a cached function is in, so this line changes with them and takes this file's cache
@@ -323,7 +324,9 @@ def advance_measurement(spec, weights, noise, x, p, dt, y, r, use_reading, subst
         return update_unscented(spec, weights, x, p, y, r)
     p = p + process_noise(spec, x, q_per_s, density, dt, r, 0.0)
     change = np.zeros(6)
+    shift = 0.0
     if use_reading:
+        shift = 0.5 if spec[INTERVAL_MEAN] else 0.0
         before = x[spec[F_B]:spec[F_B] + 6].copy()
         if spec[DIRECT]:
             status, x, p = update_direct(spec, x, p, y, r)
@@ -334,7 +337,8 @@ def advance_measurement(spec, weights, noise, x, p, dt, y, r, use_reading, subst
         change = x[spec[F_B]:spec[F_B] + 6] - before
     no_noise = np.zeros((spec[ERROR_DIM], spec[ERROR_DIM]))
     for j in range(substeps):
-        start, end = change * ((j - substeps) / substeps), change * ((j + 1 - substeps) / substeps)
+        start = change * ((j - substeps) / substeps + shift)
+        end = change * ((j + 1 - substeps) / substeps + shift)
         status, x, p = predict(spec, weights, x, p, h, start, end, no_noise, True, reference, refresh_m,
                                moved_to)
         if status != OK:

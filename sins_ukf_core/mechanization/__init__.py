@@ -14,18 +14,21 @@ from __future__ import annotations
 from ..state import IMU_ROLES, STATES_BY_IMU_ROLE
 from .common import QUATERNION_NORM_VARIANCE, ProcessNoise, StrapdownModel
 from .input import InputModel
+from .integrate import IMU_OUTPUTS
 from .integrate import SCHEMES as INTEGRATORS
 from .measurement import MeasurementModel
 
-__all__ = ["IMU_ROLES", "INTEGRATORS", "QUATERNION_NORM_VARIANCE", "STATES_BY_IMU_ROLE", "InputModel",
-           "MeasurementModel", "ProcessNoise", "StrapdownModel", "make_model"]
+__all__ = ["IMU_OUTPUTS", "IMU_ROLES", "INTEGRATORS", "QUATERNION_NORM_VARIANCE", "STATES_BY_IMU_ROLE",
+           "InputModel", "MeasurementModel", "ProcessNoise", "StrapdownModel", "make_model"]
 
 
 def make_model(imu_role: str, states: int, attitude: str = "multiplicative", integrator: str = "second_order",
-               noise: ProcessNoise | None = None, sensor_errors_from_imu: bool = False) -> StrapdownModel:
-    """The model of a formulation (``imu_role``, one of ``IMU_ROLES``) with ``states`` states."""
+               noise: ProcessNoise | None = None, sensor_errors_from_imu: bool = False,
+               imu_output: str = "sampled") -> StrapdownModel:
+    """The model of a formulation (``imu_role``, one of ``IMU_ROLES``) with ``states`` states, of
+    readings that are ``imu_output`` (one of ``IMU_OUTPUTS``)."""
     if imu_role == "measurement":
-        return MeasurementModel(states, attitude, integrator, noise, sensor_errors_from_imu)
+        return MeasurementModel(states, attitude, integrator, noise, sensor_errors_from_imu, imu_output)
     if imu_role == "input":
-        return InputModel(states, attitude, integrator, noise)
+        return InputModel(states, attitude, integrator, noise, imu_output)
     raise ValueError(f"imu_role must be one of {IMU_ROLES}, got {imu_role!r}")

@@ -29,7 +29,7 @@ from ..linalg import symmetrize
 from ..state import ATTITUDE_TREATMENTS, STATE_SIZES, StateLayout, output_layout, strapdown_layout
 from ..ukf import SigmaPointFilter
 from . import integrate
-from .integrate import SCHEMES
+from .integrate import IMU_OUTPUTS, SCHEMES
 
 _EYE_4 = np.eye(4)
 
@@ -56,7 +56,8 @@ class StrapdownModel:
 
     ``states`` selects the layout (:func:`~sins_ukf_core.state.strapdown_layout`), ``attitude``
     one of ``ATTITUDE_TREATMENTS``, ``integrator`` one of :data:`integrate.SCHEMES`, ``noise``
-    the process-noise densities. ``layout`` is where each block sits in the state and in this
+    the process-noise densities, ``imu_output`` one of :data:`integrate.IMU_OUTPUTS` (interval means
+    need an interval scheme, not ``study``). ``layout`` is where each block sits in the state and in this
     treatment's error coordinates; ``multiplicative_layout`` the same in the multiplicative ones,
     those of :meth:`error_covariance` whatever the treatment; ``output_layout`` the solution's.
     A subclass supplies ``imu_role``, the readings of an interval (:meth:`interval_readings`)
@@ -67,7 +68,13 @@ class StrapdownModel:
     roles_states: tuple[int, ...] = ()
 
     def __init__(self, states: int, attitude: str = "multiplicative", integrator: str = "second_order",
-                 noise: ProcessNoise | None = None) -> None:
+                 noise: ProcessNoise | None = None, imu_output: str = "sampled") -> None:
+        if imu_output not in IMU_OUTPUTS:
+            raise ValueError(f"imu_output must be one of {IMU_OUTPUTS}, got {imu_output!r}")
+        if imu_output == "interval_mean" and integrator == "study":
+            # study holds the start's reading: it has no interval profile to fit the means to.
+            raise ValueError("imu_output interval_mean needs integrator second_order or rk4, got study")
+        self.imu_output = imu_output
         if states not in STATE_SIZES or states not in self.roles_states:
             raise ValueError(f"states must be one of {self.roles_states} with the IMU as {self.imu_role}, "
                              f"got {states!r}")
@@ -154,6 +161,16 @@ class StrapdownModel:
         """``(f0_b, f1_b, w0_ib_b, w1_ib_b)`` ``(..., 3)`` of states ``rows`` over an interval whose
         bounds ``start``, ``end`` ``(..., 6)`` the subclass defines."""
         raise NotImplementedError
+
+    def begin_interval(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The state and reading to advance ``x`` with, through an interval whose reading is ``y``
+        (``imu_output``): the subclass's where a reading is not a point sample to it; as they are here."""
+        return x, y
+
+    def end_interval(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The state ``x`` advanced through the interval of reading ``y`` (:meth:`begin_interval`),
+        as the next interval starts from it: as it is here."""
+        return x
 
     def carry(self, x: np.ndarray, end: np.ndarray) -> None:
         """Write into the propagated state ``x`` what it carries from the interval's end (in place)."""

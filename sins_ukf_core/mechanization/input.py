@@ -27,6 +27,11 @@ Reading noise as process noise. A reading's white noise of std ``sigma`` (per ax
 output rate) enters each interval ``T`` through the trapezoid of its two bounding readings;
 summed over many intervals that is a random walk of density ``sigma sqrt(T)``: velocity
 ``C(q) R_a C(q)^T T h`` (ECEF axes) and attitude ``R_g T h`` (body axes) over a step ``h``.
+
+Readings that are interval means (``imu_output: interval_mean``): the estimator hands each
+interval to :meth:`InputModel.begin_interval`, which turns the carried mean and the new one into
+the interval's bound samples, and takes the state back through :meth:`InputModel.end_interval`,
+which carries the mean again; ``advance`` and the compiled step see point samples.
 """
 
 from __future__ import annotations
@@ -39,6 +44,7 @@ from .. import quaternion as quat
 from ..linalg import symmetrize
 from ..state import STATES_BY_IMU_ROLE
 from ..ukf import SigmaPointFilter
+from . import integrate
 from .common import ProcessNoise, StrapdownModel
 
 
@@ -49,8 +55,8 @@ class InputModel(StrapdownModel):
     roles_states = STATES_BY_IMU_ROLE["input"]
 
     def __init__(self, states: int = 21, attitude: str = "multiplicative", integrator: str = "second_order",
-                 noise: ProcessNoise | None = None) -> None:
-        super().__init__(states, attitude, integrator, noise)
+                 noise: ProcessNoise | None = None, imu_output: str = "sampled") -> None:
+        super().__init__(states, attitude, integrator, noise, imu_output)
         self._scale_factors = "s_a" in self.layout
         out = self.output_layout.error
         # The output's error components that are this filter's own, in order (all but df_b, dw_ib_b).
@@ -91,6 +97,32 @@ class InputModel(StrapdownModel):
         f0, w0 = self.corrected(rows, start)
         f1, w1 = self.corrected(rows, end)
         return f0, f1, w0, w1
+
+    def begin_interval(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Interval means (``imu_output``): a copy of ``x`` carrying the interval's start sample
+        ``x0`` instead of the last mean, and its end sample ``x1`` as the reading to advance to
+        (:func:`.integrate.interval_mean_bounds`), so the interval's integration, sub-steps and
+        parts split at a measurement (each to the line between them) see point samples; sampled
+        readings pass as they are. The readings' noise keeps its density: a mean's white noise
+        of std ``sigma`` enters its own interval as ``sigma T`` exactly, variance ``R T h`` (the
+        module docstring), now without the trapezoid's correlation between intervals."""
+        if self.imu_output == "sampled":
+            return x, y
+        reading = self.layout.state.reading
+        x0, x1 = integrate.interval_mean_bounds(x[..., reading], y)
+        x = x.copy()
+        x[..., reading] = x0
+        return x, x1
+
+    def end_interval(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Interval means: ``x`` carrying the interval's mean reading ``y`` (the next interval's
+        ``y_before``) instead of its end sample; so the solution's ``f_b``, ``w_ib_b`` are the
+        last interval's means, as the IMU gave them."""
+        if self.imu_output == "sampled":
+            return x
+        x = x.copy()
+        x[..., self.layout.state.reading] = y
+        return x
 
     def carry(self, x: np.ndarray, end: np.ndarray) -> None:
         """The propagated state carries the reading that ended the interval."""

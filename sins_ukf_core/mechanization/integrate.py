@@ -56,8 +56,30 @@ from ..constants import OMEGA_IE_RAD_S
 
 SCHEMES = ("study", "second_order", "rk4")
 """The interval integrations, by their parameter value (``integrator``)."""
+IMU_OUTPUTS = ("sampled", "interval_mean")
+"""What a reading is, by its parameter value (``imu_output``): the rate and specific force at its
+stamp, or their means over the interval that ends there (:func:`interval_mean_bounds`)."""
 
 Gravity = Callable[[np.ndarray], np.ndarray]
+
+
+def interval_mean_bounds(y_before: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rates and specific forces ``(x0, x1)`` ``(..., k)`` at the bounds of an interval whose
+    reading ``y`` is their mean over it, ``y_before`` the mean over the interval before (of the same
+    length): the line through both means at their intervals' middles, ``x0 = (y_before + y) / 2``,
+    ``x1 = (3 y - y_before) / 2``.
+
+    Its mean over the interval is ``y`` exactly, so the ``second_order`` scheme's ``dtheta`` and
+    ``nu`` are the measured increments ``y dt``, and its coning term ``dtheta x da / 12`` the
+    classic two-sample ``a_before x a / 12`` (``a = y dt``). The slope, ``(y - y_before) / dt``, is
+    that of the rate at the bound ``t0`` (an error ``O(dt)``), which enters only the coning, sculling
+    and curvature terms, each already ``O(dt^2)`` per unit time: the local error stays ``O(dt^3)``,
+    second order. Taken as point samples, the means act half an interval late: first order.
+    Unequal intervals keep the exact mean and the order (the slope then has a relative error of
+    the intervals' relative difference): the intervals' lengths are not in the state.
+    """
+    x0 = 0.5 * (y_before + y)
+    return x0, y + (y - x0)
 
 
 def rk4_body_factor(w: np.ndarray, dt: float) -> np.ndarray:

@@ -25,6 +25,13 @@ The order of a step decides the order in ``dt``:
   the manoeuvring trajectory, 28 states, default priors, exact readings: 769 m off after 60 s
   with the weighted mean, 4.9 m about the centre).
 
+Readings that are interval means (``imu_output: interval_mean``, ``second_order`` and ``rk4``): the
+``f_b``, ``w_ib_b`` states are then the means over the interval that ends at their time (the
+measurement model, eq. 8, unchanged: a mean reading measures the mean rate), and the interval is
+integrated with the line through the previous and the new mean at their intervals' middles
+(:func:`.integrate.interval_mean_bounds`): from ``m - change / 2`` to ``m + change / 2``, whose mean
+over the interval is the new mean ``m``. The random walk's model is the same for a mean.
+
 Sensor-error states and the IMU update (``sensor_errors_from_imu``). In eq. 8 the readings alone
 do not determine ``s`` and ``b``: ``f_b`` and ``w_ib_b`` are free random walks, so any ``s``,
 ``b`` fits the readings as well as any other. Only the random-walk model's statistics (how fast
@@ -60,8 +67,9 @@ class MeasurementModel(StrapdownModel):
     roles_states = STATES_BY_IMU_ROLE["measurement"]
 
     def __init__(self, states: int = 16, attitude: str = "multiplicative", integrator: str = "second_order",
-                 noise: ProcessNoise | None = None, sensor_errors_from_imu: bool = False) -> None:
-        super().__init__(states, attitude, integrator, noise)
+                 noise: ProcessNoise | None = None, sensor_errors_from_imu: bool = False,
+                 imu_output: str = "sampled") -> None:
+        super().__init__(states, attitude, integrator, noise, imu_output)
         self._sensor_errors = "sensor_errors" in self.layout
         # Without sensor errors the readings measure error components directly (H = [0 I]).
         self.measured_components = None if self._sensor_errors else self.layout.error.measured
@@ -111,13 +119,17 @@ class MeasurementModel(StrapdownModel):
                                            self.process_noise(x, h))
             return self.correct(filt, x, p, y, r) if use_reading else (x, symmetrize(p))
         p = p + self.process_noise(x, dt)
-        change = zero
+        change, shift = zero, 0.0
         if use_reading:
             before = x[..., self.layout.state.measured]
             x, p = self.correct(filt, x, p, y, r)
             change = x[..., self.layout.state.measured] - before
+            # Interval means: the states are the last interval's means, the interval's line through
+            # them and the previous ones runs from m - change / 2 to m + change / 2.
+            shift = 0.5 if self.imu_output == "interval_mean" else 0.0
         for j in range(substeps):
-            start, end = change * ((j - substeps) / substeps), change * ((j + 1 - substeps) / substeps)
+            start = change * ((j - substeps) / substeps + shift)
+            end = change * ((j + 1 - substeps) / substeps + shift)
             x, p = filt.predict_errors(x, p, partial(self.propagate_errors, dt=h, start=start, end=end), 0.0,
                                        about_centre=True)
         return x, symmetrize(p)

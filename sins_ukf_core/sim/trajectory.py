@@ -72,6 +72,24 @@ class Truth:
         return earth.ecef_to_geodetic(self.r_e)
 
 
+def interval_means(trajectory: Any, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """What an IMU that outputs interval means reads at stamps ``t`` ``(N,)`` (s, equally spaced
+    ``dt`` apart): the means of the true specific force (m/s^2) and rate (rad/s) over the interval
+    ``[t_k - dt, t_k]`` that ends at each stamp (delta-velocity and delta-angle over ``dt``),
+    ``(N, 3)`` each, of any trajectory with ``truth(t)``.
+
+    By 8-point Gauss-Legendre quadrature on each interval: exact for polynomials of degree 15, so
+    for these smooth profiles far below the integration errors the means are used to measure, but
+    in the few intervals that straddle a pulse's breakpoint (where a higher derivative jumps)."""
+    dt = float(t[1] - t[0])
+    nodes = (np.asarray(t)[:, None] + 0.5 * dt * (_GL_NODES - 1.0)).ravel()
+    at_nodes = trajectory.truth(nodes)
+    weights = 0.5 * _GL_WEIGHTS
+    mean = [np.einsum("n,knj->kj", weights, a.reshape(len(t), len(_GL_NODES), 3))
+            for a in (at_nodes.f_b, at_nodes.w_ib_b)]
+    return mean[0], mean[1]
+
+
 def _truth_from_kinematics(t: np.ndarray, r_e: np.ndarray, v_e: np.ndarray, a_e: np.ndarray,
                            q_eb: np.ndarray, w_eb_b: np.ndarray) -> Truth:
     """Ideal IMU readings of an exact ECEF motion; all arrays (N, ...) as in :class:`Truth`."""
