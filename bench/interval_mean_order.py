@@ -23,7 +23,7 @@ import argparse
 import itertools
 
 import numpy as np
-from mechanization_order import FORMULATIONS, NEARLY_EXACT, start_config
+from mechanization_order import FORMULATIONS, NEARLY_EXACT, ratio, start_config
 
 from sins_ukf_core.estimator import Estimator
 from sins_ukf_core.mechanization import integrate
@@ -62,7 +62,7 @@ def filter_error_m(trajectory, formulation: dict, output: str, rate_hz: float, d
 
 def row(name: str, errors: list[float]) -> str:
     cells = [f"{1000 * e:.4g} mm" for e in errors]
-    ratios = [f"{a / b:.2f}" for a, b in itertools.pairwise(errors)]
+    ratios = [ratio(a, b) for a, b in itertools.pairwise(errors)]
     return f"| {name} | " + " | ".join(cells) + " | " + " / ".join(ratios) + " |"
 
 
