@@ -9,7 +9,8 @@ An IMU that outputs the mean rate and specific force over the interval ending at
    manoeuvring trajectory (``--duration`` s), the means fed as means
    (``integrate.interval_mean_bounds``) and as point samples: final position error at 25 to
    200 Hz and the ratio of each halving of dt (test/test_interval_mean.py measures the same on
-   fast coning);
+   fast coning); and the same on stamps jittered by +-5 % of dt, with the line's slope also from
+   the true interval lengths (which the estimator does not have);
 2. each formulation's filter in its default configuration, nearly-exact noise settings (those of
    bench/mechanization_order.py), on the manoeuvring trajectory, ``imu_output: interval_mean`` and
    ``sampled``: the same.
@@ -32,22 +33,31 @@ from sins_ukf_core.sim.trajectory import Manoeuvring, interval_means
 OUTPUTS = ("interval_mean", "sampled")
 
 
-def readings(trajectory, rate_hz: float, duration_s: float):
-    """The truth at stamps ``-dt, 0, dt, ...`` and its interval means ``(N, 6)`` ending there."""
-    t = np.arange(-1, round(duration_s * rate_hz) + 1) / rate_hz
+def readings(trajectory, rate_hz: float, duration_s: float, jitter: float = 0.0):
+    """The truth at stamps ``-dt, 0, dt, ...`` (after the first two, each moved by a uniform draw
+    of ``+-jitter / 2`` of ``dt``, seed 1) and its interval means ``(N, 6)`` ending there."""
+    n = round(duration_s * rate_hz)
+    moved = jitter * np.random.default_rng(1).uniform(-0.5, 0.5, n)
+    t = (np.arange(-1, n + 1) + np.concatenate(([0.0, 0.0], moved))) / rate_hz
     f_b, w_ib_b = interval_means(trajectory, t)
     return trajectory.truth(t), np.concatenate((f_b, w_ib_b), axis=-1)
 
 
-def kernel_error_m(trajectory, output: str, rate_hz: float, duration_s: float) -> float:
-    truth, y = readings(trajectory, rate_hz, duration_s)
+def kernel_error_m(trajectory, output: str, rate_hz: float, duration_s: float, jitter: float = 0.0) -> float:
+    """``output``: ``interval_mean``, ``sampled``, or ``true_lengths`` (interval means with the
+    line's slope from the true interval lengths, ``(y - y_before) / ((dt + dt_before) / 2)``)."""
+    truth, y = readings(trajectory, rate_hz, duration_s, jitter)
     r, v, q = truth.r_e[1], truth.v_e[1], truth.q_eb[1]
     for k in range(2, len(y)):
+        dt, dt_before = truth.t[k] - truth.t[k - 1], truth.t[k - 1] - truth.t[k - 2]
         if output == "interval_mean":
             x0, x1 = integrate.interval_mean_bounds(y[k - 1], y[k])
+        elif output == "true_lengths":
+            half = (y[k] - y[k - 1]) * (dt / (dt + dt_before))
+            x0, x1 = y[k] - half, y[k] + half
         else:
             x0, x1 = y[k - 1], y[k]
-        r, v, q = integrate.integrate("second_order", r, v, q, x0[:3], x1[:3], x0[3:], x1[3:], 1.0 / rate_hz)
+        r, v, q = integrate.integrate("second_order", r, v, q, x0[:3], x1[:3], x0[3:], x1[3:], dt)
     return float(np.linalg.norm(r - truth.r_e[-1]))
 
 
@@ -81,6 +91,9 @@ def main() -> None:
     for output in OUTPUTS:
         lines.append(row(f"manoeuvring {args.duration:g} s, {output}",
                          [kernel_error_m(manoeuvring, output, rate, args.duration) for rate in rates]))
+    for output in ("interval_mean", "true_lengths", "sampled"):
+        lines.append(row(f"the same, stamps jittered +-5 %, {output}",
+                         [kernel_error_m(manoeuvring, output, rate, args.duration, 0.1) for rate in rates]))
     print("\n".join(lines))
     print(f"\n## The filters, manoeuvring {args.duration:g} s, exact interval means, final position error\n")
     lines = header("filter, imu_output", rates)

@@ -75,8 +75,11 @@ def interval_mean_bounds(y_before: np.ndarray, y: np.ndarray) -> tuple[np.ndarra
     that of the rate at the bound ``t0`` (an error ``O(dt)``), which enters only the coning, sculling
     and curvature terms, each already ``O(dt^2)`` per unit time: the local error stays ``O(dt^3)``,
     second order. Taken as point samples, the means act half an interval late: first order.
-    Unequal intervals keep the exact mean and the order (the slope then has a relative error of
-    the intervals' relative difference): the intervals' lengths are not in the state.
+    Unequal intervals keep the exact mean; the slope then has a relative error of the intervals'
+    relative difference (their lengths are not in the state). Measured on the manoeuvring
+    trajectory with stamps jittered by +-5 % of dt: four to five orders of magnitude below the
+    means taken as samples, and the slope from the true lengths changes it by at most a third;
+    but the error stops falling with dt at 3 to 5 um, source not found (docs/mechanization.md).
     """
     x0 = 0.5 * (y_before + y)
     return x0, y + (y - x0)

@@ -73,16 +73,18 @@ class Truth:
 
 
 def interval_means(trajectory: Any, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """What an IMU that outputs interval means reads at stamps ``t`` ``(N,)`` (s, equally spaced
-    ``dt`` apart): the means of the true specific force (m/s^2) and rate (rad/s) over the interval
-    ``[t_k - dt, t_k]`` that ends at each stamp (delta-velocity and delta-angle over ``dt``),
-    ``(N, 3)`` each, of any trajectory with ``truth(t)``.
+    """What an IMU that outputs interval means reads at stamps ``t`` ``(N,)`` (s, increasing): the
+    means of the true specific force (m/s^2) and rate (rad/s) over the interval that ends at each
+    stamp, from the stamp before (the first: as long as the second), ``(N, 3)`` each: its
+    delta-velocity and delta-angle over the interval, divided by it. Of any trajectory with
+    ``truth(t)``.
 
     By 8-point Gauss-Legendre quadrature on each interval: exact for polynomials of degree 15, so
     for these smooth profiles far below the integration errors the means are used to measure, but
     in the few intervals that straddle a pulse's breakpoint (where a higher derivative jumps)."""
-    dt = float(t[1] - t[0])
-    nodes = (np.asarray(t)[:, None] + 0.5 * dt * (_GL_NODES - 1.0)).ravel()
+    t = np.asarray(t, dtype=float)
+    start = np.concatenate(([2.0 * t[0] - t[1]], t[:-1]))
+    nodes = (start[:, None] + 0.5 * (t - start)[:, None] * (_GL_NODES + 1.0)).ravel()
     at_nodes = trajectory.truth(nodes)
     weights = 0.5 * _GL_WEIGHTS
     mean = [np.einsum("n,knj->kj", weights, a.reshape(len(t), len(_GL_NODES), 3))
