@@ -26,6 +26,7 @@ from test_mechanization import (
 )
 
 from sins_ukf_core import quaternion as quat
+from sins_ukf_core.chi2 import chi2_quantile
 from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_core.estimator import Estimator
 from sins_ukf_core.mechanization import InputModel, MeasurementModel, integrate
@@ -127,6 +128,33 @@ def test_each_formulation_on_interval_means_is_second_order_and_first_order_as_s
         assert 1.8 <= coarse[0] / fine[0] <= 2.2, sampled
     assert max(worst for _, worst in mean) <= 3.0, mean
     assert all(m[0] < s[0] / 1000.0 for m, s in zip(mean, sampled, strict=True)), (mean, sampled)
+
+
+@pytest.mark.parametrize(("imu_role", "states"), [("input", 15), ("measurement", 16)])
+def test_the_covariance_admits_the_noise_of_mean_readings(imu_role, states):
+    """A mean reading's white noise is a density over its interval (``R T h``, as for samples): 200
+    filters through 2 s of the manoeuvres' turn at 100 Hz, each fed exact interval means plus its own
+    white noise (0.05 m/s^2, 1e-4 rad/s, as configured): the mean NEES per dimension of velocity
+    and of position at the end inside chi-square's two-sided 99.9 % interval for 600 dimensions
+    (0.82 to 1.20). Measured: input 1.04 and 1.01, measurement 1.03 and 1.00; told an accelerometer
+    noise variance twice the true one, 0.52 both (checked by hand: this test then fails)."""
+    count, rate_hz, sigma = 200, 100, np.array([0.05] * 3 + [1e-4] * 3)
+    truth, y = interval_means(MANOEUVRING, 38.0 + np.arange(-1, 2 * rate_hz + 1) / rate_hz)
+    noisy = y[:, None, :] + sigma * np.random.default_rng(3).standard_normal((len(y), count, 6))
+    config = TIGHT | {"accel_noise_std_m_s2": sigma[0], "gyro_noise_std_rad_s": sigma[3]}
+    est = Estimator(EstimatorConfig(imu_role=imu_role, states=states, imu_output="interval_mean", **config),
+                    (count,))
+    start = [np.broadcast_to(a[1], (count, a.shape[-1])) for a in (truth.r_e, truth.v_e, truth.q_eb)]
+    est.initialize(truth.t[1], *start, noisy[1, :, :3], noisy[1, :, 3:])
+    for k in range(2, len(y)):
+        est.step(truth.t[k], noisy[k, :, :3], noisy[k, :, 3:])
+    s = est.solution()
+    dof = 3 * count
+    low, high = chi2_quantile(0.0005, dof) / dof, chi2_quantile(0.9995, dof) / dof
+    for estimate, true, cov in ((s.v_e, truth.v_e[-1], s.cov_v_e), (s.r_e, truth.r_e[-1], s.cov_r_e)):
+        error = estimate - true
+        nees = float(np.einsum("bi,bij,bj->", error, np.linalg.inv(cov), error)) / dof
+        assert low <= nees <= high, (nees, low, high)
 
 
 # --- the switch ---------------------------------------------------------------------------------
