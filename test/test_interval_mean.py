@@ -157,6 +157,31 @@ def test_the_covariance_admits_the_noise_of_mean_readings(imu_role, states):
         assert low <= nees <= high, (nees, low, high)
 
 
+def test_an_interval_split_at_a_measurement_follows_the_same_line():
+    """Input formulation: a fix inside every interval (0.3 of it before the reading; 100 m std, so
+    it barely moves the state) splits each interval in two parts, which must follow the line of the
+    interval's bound samples as the unsplit interval does. 5 s of the manoeuvres' turn at 50 Hz:
+    the split run within 10 um of the unsplit one (measured 0.37 um; with the bound samples made
+    only for unsplit intervals, 14.5 cm). The measurement formulation predicts a part before the
+    reading's stamp with the rates held, for samples as for means (measured: 4.1 and 6.1 cm here)."""
+    rate_hz = 50
+    t = 38.0 + np.arange(-1, 5 * rate_hz + 1) / rate_hz
+    truth, y = interval_means(MANOEUVRING, t)
+    inside = MANOEUVRING.truth(t - 0.3 / rate_hz)
+    finals = []
+    for split in (False, True):
+        est = Estimator(EstimatorConfig(imu_role="input", states=15, imu_output="interval_mean", **TIGHT))
+        est.initialize(truth.t[1], truth.r_e[1], truth.v_e[1], truth.q_eb[1], y[1, :3], y[1, 3:])
+        for k in range(2, len(t)):
+            if split:
+                est.fuse(est.aiding.fix(inside.t[k], *inside.lla[k], np.eye(3) * 1e4))
+            assert est.step(t[k], y[k, :3], y[k, 3:]).status == "updated"
+        finals.append(est.solution().r_e)
+    assert est.aiding_counters["gnss_position"]["applied"] == len(t) - 2
+    assert np.linalg.norm(finals[1] - finals[0]) < 1e-5
+    assert np.linalg.norm(finals[0] - truth.r_e[-1]) < 1e-5  # the unsplit run itself: measured 0.96 um
+
+
 # --- the switch ---------------------------------------------------------------------------------
 
 def test_sampled_readings_pass_the_interval_hooks_untouched():
