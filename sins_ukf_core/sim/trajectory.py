@@ -72,6 +72,26 @@ class Truth:
         return earth.ecef_to_geodetic(self.r_e)
 
 
+def interval_means(trajectory: Any, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """What an IMU that outputs interval means reads at stamps ``t`` ``(N,)`` (s, increasing): the
+    means of the true specific force (m/s^2) and rate (rad/s) over the interval that ends at each
+    stamp, from the stamp before (the first: as long as the second), ``(N, 3)`` each: its
+    delta-velocity and delta-angle over the interval, divided by it. Of any trajectory with
+    ``truth(t)``.
+
+    By 8-point Gauss-Legendre quadrature on each interval: exact for polynomials of degree 15, so
+    for these smooth profiles far below the integration errors the means are used to measure, but
+    in the few intervals that straddle a pulse's breakpoint (where a higher derivative jumps)."""
+    t = np.asarray(t, dtype=float)
+    start = np.concatenate(([2.0 * t[0] - t[1]], t[:-1]))
+    nodes = (start[:, None] + 0.5 * (t - start)[:, None] * (_GL_NODES + 1.0)).ravel()
+    at_nodes = trajectory.truth(nodes)
+    weights = 0.5 * _GL_WEIGHTS
+    mean = [np.einsum("n,knj->kj", weights, a.reshape(len(t), len(_GL_NODES), 3))
+            for a in (at_nodes.f_b, at_nodes.w_ib_b)]
+    return mean[0], mean[1]
+
+
 def _truth_from_kinematics(t: np.ndarray, r_e: np.ndarray, v_e: np.ndarray, a_e: np.ndarray,
                            q_eb: np.ndarray, w_eb_b: np.ndarray) -> Truth:
     """Ideal IMU readings of an exact ECEF motion; all arrays (N, ...) as in :class:`Truth`."""
