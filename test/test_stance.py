@@ -199,8 +199,10 @@ def test_an_adaptive_threshold_finds_a_fast_gaits_stances_and_not_continuous_mot
 
 
 def _levelled(**overrides) -> Estimator:
+    """Levelled, then one reading on: no other aiding (the continuous gravity, on by default after
+    static levelling, would move the biases at that reading)."""
     config = EstimatorConfig(init_mode="static_levelling", levelling_samples=20, imu_role="input", states=15,
-                             **overrides)
+                             gravity_continuous_mode="never", **overrides)
     est = Estimator(config)
     rng = np.random.default_rng(2)
     for k in range(21):
