@@ -163,12 +163,14 @@ class Estimator(Initialisation, ClockWatch):
     def _bind_step(self) -> None:
         """The model's step, compiled where the config and the install allow (:mod:`.compiled`)."""
         self._advance = self.model.advance_finite
+        self._updates = self.filter  # the aiding's innovate and correct: the gate's (compiled.update)
         self.step_backend, self.step_backend_reason = "numpy", "step_backend: numpy"
         if self.config.step_backend == "auto":
             gap = compiled.coverage_gap(self.model)
             kernel = compiled.load() if gap is None else None
             if kernel is not None:
                 self._advance = compiled.CompiledStep(self.model, self.filter, kernel).advance
+                self._updates = compiled.CompiledUpdate(self.model, self.filter, kernel)
                 self.step_backend, self.step_backend_reason = "compiled", "numba"
             else:
                 self.step_backend_reason = gap or compiled.unavailable_reason()
@@ -311,7 +313,7 @@ class Estimator(Initialisation, ClockWatch):
                     return False
                 x_at, p_at = advanced
                 reached = t_now, obs.t, x_at, p_at
-            x_new, p_new, applied = self.gate.apply(self.filter, self.model, obs, x_at, p_at,
+            x_new, p_new, applied = self.gate.apply(self._updates, self.model, obs, x_at, p_at,
                                                     counting is True or obs is counting)
             if obs is counting:
                 self._counted_outcome = self.gate.last_outcome
@@ -414,7 +416,7 @@ class Estimator(Initialisation, ClockWatch):
             counts["pending"] += 1
             return FuseResult("pending")
         if obs.t == self.t:
-            self.x, self.p, _ = self.gate.apply(self.filter, self.model, obs, self.x, self.p, counting=True)
+            self.x, self.p, _ = self.gate.apply(self._updates, self.model, obs, self.x, self.p, counting=True)
             self.timeline.applied_now(obs)
             outcome = self.gate.last_outcome
         elif not self._replay(obs):

@@ -155,3 +155,132 @@ def test_the_unscented_update_and_its_measurement_are_the_filters(sensor_errors_
     _assert_covariance_close(p_fast, p_ref)
     sensor = model.layout.state.sensor_errors
     assert np.array_equal(x_fast[sensor], x[sensor]) != sensor_errors_from_imu  # consider: unmoved
+
+
+# --- The aiding's measurement updates (sins_ukf_core.compiled.update) ------------------------------
+# Tolerances as above (rounding only): the innovation, S and Pxz within 1e-7 of their scales
+# (sqrt(S_ii S_jj), sqrt(P_ii S_jj)), d^2 within 1e-9 relative (measured: at most 1e-12 here).
+
+
+def _updates(est: Estimator):
+    from sins_ukf_core.compiled.update import CompiledUpdate
+    return CompiledUpdate(est.model, est.filter, compiled.load())
+
+
+def _observations(est: Estimator) -> dict:
+    """One of each kind of input, each away from the estimate (a 1 m / 0.3 m/s disagreement)."""
+    import dataclasses
+
+    from sins_ukf_core import earth
+    from sins_ukf_core.measurements import AidingSensors
+    from sins_ukf_core.measurements.zero_motion import zero_velocity
+    sensors = AidingSensors(est.config.replace(gnss_lever_arm_m=(0.4, -0.2, 1.1),
+                                               wheel_lever_arm_m=(-0.8, 0.3, -0.2)))
+    t = est.t
+    wheel = sensors.wheel_speed(t, float(np.linalg.norm(est.x[3:6])) + 0.3, 0.05)
+    nhc = sensors.non_holonomic(t)
+    v_enu = est.c_en.T @ est.x[3:6] + np.array([0.3, -0.2, 0.1])
+    observations = {"fix": sensors.fix(t, *earth.ecef_to_geodetic(est.x[:3] + 1.0), np.diag([1.0, 2.0, 4.0])),
+                    "gnss velocity": sensors.velocity_enu(t, v_enu, 0.1, 0.2, np.eye(3) * 0.01),
+                    "wheel speed": wheel, "NHC": nhc, "ZUPT": zero_velocity(t, 5.0)}
+    return {kind: dataclasses.replace(obs, predict=obs.predict_at(est.model, est.x, est.p), predict_at=None)
+            if obs.predict_at is not None else obs for kind, obs in observations.items()}
+
+
+KINDS = ("fix", "gnss velocity", "wheel speed", "NHC", "ZUPT")
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize(("imu_role", "states", "attitude"), [("input", 21, "multiplicative"),
+                                                                ("input", 15, "additive"),
+                                                                ("measurement", 28, "multiplicative")])
+def test_the_compiled_innovation_is_the_filters(kind, imu_role, states, attitude):
+    """The sigma points, the model's predictions on them (the model's own numpy code, lever arms
+    and all), the innovation, ``S``, ``Pxz`` and ``d^2``, against ``SigmaPointFilter.innovate``."""
+    from functools import partial
+    est = _filter(imu_role=imu_role, states=states, attitude=attitude)
+    obs = _observations(est)[kind]
+    measure = partial(obs.predict, est.model)
+    reference = est.filter.innovate(est.x, est.p, obs.y, measure, obs.r)
+    fast = _updates(est).innovate(est.x, est.p, obs.y, measure, obs.r)
+    s_scale = np.sqrt(np.diag(reference.s))
+    _assert_within(fast.innovation - reference.innovation, 1e-7 * s_scale)
+    _assert_within(fast.s - reference.s, 1e-7 * s_scale[:, None] * s_scale[None, :])
+    p_scale = np.sqrt(np.diag(est.p))
+    _assert_within(fast.pxz - reference.pxz, 1e-7 * p_scale[:, None] * s_scale[None, :])
+    np.testing.assert_allclose(fast.mahalanobis_squared(), reference.mahalanobis_squared(), rtol=1e-9)
+    assert np.abs(reference.innovation).max() > 0.05  # a disagreement: the comparison means something
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("constrained", [None, "consider", "projection"])
+def test_the_compiled_correction_is_the_filters(kind, constrained):
+    """The gain, its consider rows or projection, the covariance update and the retraction, against
+    ``SigmaPointFilter.correct``; a refused update leaves the state as it was, bit for bit."""
+    from functools import partial
+    est = _filter(imu_role="input", states=21)
+    obs = _observations(est)[kind]
+    m = est.p.shape[0]
+    consider = projection = None
+    if constrained == "consider":
+        consider = np.zeros(m, dtype=bool)
+        consider[6:9] = True
+    elif constrained == "projection":
+        u = np.zeros(m)
+        u[2], u[8] = 0.6, 0.8
+        projection = np.eye(m) - np.outer(u, u)
+    updates = _updates(est)
+    measure = partial(obs.predict, est.model)
+    reference = est.filter.innovate(est.x, est.p, obs.y, measure, obs.r)
+    fast = updates.innovate(est.x, est.p, obs.y, measure, obs.r)
+    x_ref, p_ref = est.filter.correct(est.x, est.p, reference, True, consider, projection)
+    x_fast, p_fast = updates.correct(est.x, est.p, fast, True, consider, projection)
+    assert updates.numpy_updates == 0
+    _assert_state_close(x_fast, x_ref)
+    _assert_covariance_close(p_fast, p_ref)
+    assert not np.allclose(x_fast, est.x)
+    if consider is not None:
+        assert np.array_equal(x_fast[6:10], est.x[6:10])  # the consider states unmoved
+    x_kept, p_kept = updates.correct(est.x, est.p, fast, False, consider, projection)
+    assert np.array_equal(x_kept, est.x) and np.array_equal(p_kept, est.p)
+
+
+def test_a_batch_is_corrected_filter_by_filter():
+    """Two filters, the second's covariance four times the first's and only the first accepted:
+    each as the numpy reference updates it."""
+    from functools import partial
+    est = _filter(imu_role="input", states=21)
+    obs = _observations(est)["fix"]
+    x = np.stack((est.x, est.x))
+    p = np.stack((est.p, 4.0 * est.p))
+    y, r = np.broadcast_to(obs.y, (2, 3)), np.broadcast_to(obs.r, (2, 3, 3))
+    fix_e, c_ne = obs.predict.keywords["fix_e"], obs.predict.keywords["c_ne"]
+    measure = partial(obs.predict.func, est.model, fix_e=fix_e[None], c_ne=c_ne[None])
+    accept = np.array([True, False])
+    updates = _updates(est)
+    reference = est.filter.innovate(x, p, y, measure, r)
+    fast = updates.innovate(x, p, y, measure, r)
+    np.testing.assert_allclose(fast.mahalanobis_squared(), reference.mahalanobis_squared(), rtol=1e-9)
+    x_ref, p_ref = est.filter.correct(x, p, reference, accept)
+    x_fast, p_fast = updates.correct(x, p, fast, accept)
+    for b in range(2):
+        _assert_state_close(x_fast[b], x_ref[b])
+        _assert_covariance_close(p_fast[b], p_ref[b])
+    assert np.array_equal(x_fast[1], x[1]) and not np.allclose(x_fast[0], x[0])
+
+
+def test_what_the_kernels_refuse_the_reference_repairs_and_counts():
+    """A covariance that is not positive definite: the kernels refuse it, the numpy reference
+    repairs it (``repairs`` counted) and ``numpy_updates`` counts the hand-over."""
+    from functools import partial
+    est = _filter(imu_role="input", states=21)
+    obs = _observations(est)["fix"]
+    p = est.p.copy()
+    p[4, 4] = -p[4, 4]
+    updates = _updates(est)
+    repairs = est.filter.repairs
+    nu = updates.innovate(est.x, p, obs.y, partial(obs.predict, est.model), obs.r)
+    assert updates.numpy_updates == 1 and est.filter.repairs == repairs + 1
+    assert type(nu).__name__ == "Innovation"
+    x_new, p_new = updates.correct(est.x, p, nu)
+    assert np.isfinite(x_new).all() and np.all(np.linalg.eigvalsh(p_new) > 0.0)

@@ -8,7 +8,9 @@ PyPI (and ``python3-numba`` on Ubuntu), and a missing or broken install costs on
 extension would need a build step in every install (colcon or pip) and a second language.
 
 - :mod:`.cloud`: one filter's sigma-point cloud through the interval integration;
-- :mod:`.step`: the filter's prediction and IMU update, each model's ``advance``, over a batch.
+- :mod:`.step`: the filter's prediction and IMU update, each model's ``advance``, over a batch;
+  and the aiding's measurement updates' arithmetic (the sigma points, the moments, the correction);
+- :mod:`.update`: those updates for every measurement model, the models kept in numpy.
 
 Coverage: both formulations (``imu_role``), every state count, both attitude treatments, the
 ``study`` and ``second_order`` integrators. The ``rk4`` integrator (a reference scheme) and a batch
@@ -91,7 +93,8 @@ def load():
                 _warm_up(step)
                 # Every call has the warm-up's signature (CompiledStep makes it so): a call of
                 # another would be a compilation of seconds in the middle of a run, never wanted.
-                step.advance_batch.disable_compile()
+                for dispatcher in (step.advance_batch, step.sigma_points, step.moments, step.correct):
+                    dispatcher.disable_compile()
                 _kernel = step
             except Exception as error:
                 _unavailable = f"{type(error).__name__}: {error}"
@@ -182,6 +185,11 @@ def _warm_up(step) -> None:
     x[model.layout.state.r_e] = (6378137.0, 0.0, 0.0)
     x[model.layout.state.q_eb] = (1.0, 0.0, 0.0, 0.0)
     compiled.advance(filt, x, np.eye(model.error_dim), 0.01, np.zeros(6), np.eye(6), True, 1)
+    # The measurement updates' kernels, likewise (the consider and projection arguments given).
+    updates = CompiledUpdate(model, filt, step)
+    p = np.eye(model.error_dim)
+    nu = updates.innovate(x, p, np.zeros(3), lambda rows: rows[..., :3], np.eye(3))
+    updates.correct(x, p, nu, True, np.zeros(model.error_dim, dtype=bool), np.eye(model.error_dim))
 
 
 def coverage_gap(model: StrapdownModel) -> str | None:
@@ -299,3 +307,6 @@ class CompiledStep:
     def _numpy(self, filt, x, p, dt, y, r, use_reading, substeps):
         self.numpy_steps += 1
         return self.model.advance_finite(filt, x, p, dt, y, r, use_reading, substeps)
+
+
+from .update import CompiledUpdate  # noqa: E402 - it takes make_spec from here

@@ -403,3 +403,88 @@ def advance_batch(spec, params, x, p, dt, y, r, use_reading, substeps, gravity, 
         return REFERENCE_MOVED
     # The estimator's check of the result, here where it costs a loop instead of two numpy sums.
     return OK if np.isfinite(x_out).all() and np.isfinite(p_out).all() else NOT_FINITE
+
+
+# --- The aiding's measurement updates (sins_ukf_core.compiled.update drives them) --------------
+
+
+@kernel
+def sigma_points(spec, scale, x, p, offsets, points):
+    """Each filter's sigma offsets ``offsets[b]`` ``(2m+1, m)`` (:func:`sigma_offsets`) and points
+    ``points[b]`` ``(2m+1, n_x)``, ``retract(x[b], offsets[b, k])`` (not projected, as
+    ``SigmaPointFilter.innovate``'s); False if a covariance is not numerically positive definite."""
+    for b in range(x.shape[0]):
+        if not sigma_offsets(p[b], scale, offsets[b]):
+            return False
+        for k in range(offsets.shape[1]):
+            retract(spec, x[b], offsets[b, k], points[b, k])
+    return True
+
+
+@kernel
+def moments(weights, offsets, z, y, r, innovation, s, pxz, d2):
+    """``SigmaPointFilter.innovate`` after the model: from the points' predictions ``z[b]``
+    ``(2m+1, p)``, the innovation ``y - z_mean``, its covariance ``S`` (``R`` included), the cross
+    covariance ``Pxz`` ``(m, p)`` and ``d^2 = nu^T S^-1 nu`` (``Innovation.mahalanobis_squared``,
+    through ``S``'s Cholesky factor); False if an ``S`` is not numerically positive definite."""
+    w_mean, w_cov = weights[1], weights[2]
+    size = z.shape[2]
+    factor = np.empty((size, size))
+    for b in range(z.shape[0]):
+        z_mean = w_mean @ z[b]
+        dz = z[b] - z_mean.reshape(1, -1)
+        weighted = dz * w_cov.reshape(-1, 1)
+        s[b] = dz.T @ weighted + r[b]
+        pxz[b] = offsets[b].T @ weighted
+        if not cholesky(s[b], factor):
+            return False
+        # The forward substitution L w = nu, then d^2 = |w|^2.
+        w = np.empty(size)
+        total = 0.0
+        for i in range(size):
+            innovation[b, i] = y[b, i] - z_mean[i]
+            t = innovation[b, i]
+            for j in range(i):
+                t -= factor[i, j] * w[j]
+            w[i] = t / factor[i, i]
+            total += w[i] * w[i]
+        d2[b] = total
+    return True
+
+
+@kernel
+def correct(spec, x, p, innovation, s, pxz, accept, any_gain, consider, projection, x_out, p_out):
+    """``SigmaPointFilter.correct`` of each filter where ``accept[b]`` (elsewhere ``x``, ``P`` copied
+    as they were): the gain ``K = Pxz S^-1``, its rows zero where ``consider[b]`` (``(B, m)`` bool)
+    and projected by ``projection[b]`` (``(B, m, m)``; an empty first axis: none), the covariance
+    ``P - K S K^T`` or, ``any_gain`` (the reference's choice for the whole batch where it was given
+    consider states or a projection), ``P - K Pxz^T - Pxz K^T + K S K^T``, symmetrised. Returns
+    :data:`OK`, or :data:`CHOLESKY_FAILED` where an ``S`` or an updated ``P`` is not numerically
+    positive definite (the reference repairs and counts that: the caller runs it)."""
+    m = p.shape[1]
+    for b in range(x.shape[0]):
+        gain = solve_positive_definite(s[b], pxz[b])  # (m, p): the transpose of S^-1 Pxz^T
+        if gain is None:
+            return CHOLESKY_FAILED
+        for i in range(m):
+            if consider[b, i]:
+                gain[i, :] = 0.0
+        if projection.shape[0] > 0:
+            gain = projection[b] @ gain
+        if any_gain:
+            k_pzx = gain @ pxz[b].T
+            p_new = p[b] - k_pzx - k_pzx.T + gain @ s[b] @ gain.T
+        else:
+            p_new = p[b] - gain @ s[b] @ gain.T
+        symmetrize(p_new)
+        try:
+            np.linalg.cholesky(p_new)
+        except Exception:  # numba's LinAlgError: the reference repairs it
+            return CHOLESKY_FAILED
+        if accept[b]:
+            x_out[b] = retract_projected(spec, x[b], gain @ innovation[b])
+            p_out[b] = p_new
+        else:
+            x_out[b] = x[b]
+            p_out[b] = p[b]
+    return OK

@@ -1,0 +1,102 @@
+"""What one measurement update costs beside the IMU step of the same filter, in the same run: a GNSS
+fix, a wheel speed, the non-holonomic constraint and a ZUPT, each applied at the newest reading
+(no replay), and the ratio of each to the step.
+
+    .venv/bin/python bench/bench_updates.py [--repeats 200] [--profile]
+
+The data: the manoeuvring trajectory seen by a real ADIS16354 at 200 Hz, the default filter
+(``input``, 21 states, or ``--states``) started at the truth and run for 1 s. Then the readings go
+on, and after every reading one of the updates comes in turn (a fix of the truth 1 m off on each
+ECEF axis; the truth's forward speed; the constraint's zeros; a ZUPT with a std so wide it passes
+the gate while moving), each timed as its ``Estimator.fuse`` call, the step as its
+``Estimator.step`` call. Figures are medians over ``--repeats`` of each. ``--profile``: cProfile
+of the fix updates instead, the top entries by own time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import pstats
+import time
+from collections import Counter
+
+import numpy as np
+
+from sins_ukf_core import earth
+from sins_ukf_core import quaternion as quat
+from sins_ukf_core.config import EstimatorConfig
+from sins_ukf_core.estimator import Estimator
+from sins_ukf_core.measurements.zero_motion import zero_velocity
+from sins_ukf_core.sim.imu import SimulatedImu
+from sins_ukf_core.sim.trajectory import Manoeuvring
+
+RATE_HZ = 200.0
+KINDS = ("fix", "wheel speed", "NHC", "ZUPT")
+
+
+def observation(est: Estimator, data, kind: str, k: int):
+    """The ``kind`` update at reading ``k`` (stamped at it)."""
+    t, truth = data.t[k], data.truth
+    if kind == "fix":
+        return est.aiding.fix(t, *earth.ecef_to_geodetic(truth.r_e[k] + 1.0), np.eye(3))
+    if kind == "wheel speed":
+        v_b = quat.rotate(quat.conjugate(truth.q_eb[k]), truth.v_e[k])
+        return est.aiding.wheel_speed(t, float(v_b[0]), 0.05)
+    if kind == "NHC":
+        return est.aiding.non_holonomic(t)
+    return zero_velocity(t, 10.0)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeats", type=int, default=200)
+    parser.add_argument("--states", type=int, default=21)
+    parser.add_argument("--profile", action="store_true")
+    args = parser.parse_args()
+    warm = round(1.0 * RATE_HZ)
+    readings = warm + args.repeats * len(KINDS) + 1
+    duration = readings / RATE_HZ
+    data = SimulatedImu(mode="real", seed=1).generate(Manoeuvring(duration_s=max(10.0, duration)), duration,
+                                                      output_rate_hz=RATE_HZ)
+    config = EstimatorConfig(imu_role=states_role(args.states), states=args.states,
+                             accel_noise_std_m_s2=data.accel_noise_std_m_s2,
+                             gyro_noise_std_rad_s=data.gyro_noise_std_rad_s)
+    est = Estimator(config)
+    truth = data.truth
+    est.initialize(truth.t[0], truth.r_e[0], truth.v_e[0], truth.q_eb[0], data.accel_b[0], data.gyro_b[0])
+    for k in range(1, warm):
+        est.step(data.t[k], data.accel_b[k], data.gyro_b[k])
+    steps, updates, statuses = [], {kind: [] for kind in KINDS}, {kind: Counter() for kind in KINDS}
+    profiler = cProfile.Profile() if args.profile else None
+    for k in range(warm, readings - 1):
+        tic = time.perf_counter()
+        est.step(data.t[k], data.accel_b[k], data.gyro_b[k])
+        steps.append(time.perf_counter() - tic)
+        kind = KINDS[(k - warm) % len(KINDS)]
+        obs = observation(est, data, kind, k)
+        if profiler is not None and kind == "fix":
+            profiler.enable()
+        tic = time.perf_counter()
+        result = est.fuse(obs)
+        updates[kind].append(time.perf_counter() - tic)
+        if profiler is not None:
+            profiler.disable()
+        statuses[kind][result.status] += 1
+    step = np.median(steps)
+    print(f"{config.imu_role}, {args.states} states, {est.step_backend} step; "
+          f"medians of {args.repeats} (us):")
+    print(f"  {'IMU step':12s} {1e6 * step:8.1f}")
+    for kind, times in updates.items():
+        print(f"  {kind:12s} {1e6 * np.median(times):8.1f}   {np.median(times) / step:5.1f}x the step   "
+              + ", ".join(f"{status} {n}" for status, n in sorted(statuses[kind].items())))
+    if profiler is not None:
+        pstats.Stats(profiler).sort_stats("tottime").print_stats(25)
+
+
+def states_role(states: int) -> str:
+    return "input" if states in (15, 21) else "measurement"
+
+
+if __name__ == "__main__":
+    main()

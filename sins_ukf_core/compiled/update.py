@@ -1,0 +1,135 @@
+"""The aiding's measurement updates through the compiled kernels, every measurement model as it is.
+
+:class:`CompiledUpdate` has :class:`~sins_ukf_core.ukf.SigmaPointFilter`'s ``innovate`` and
+``correct`` (the gate, :mod:`sins_ukf_core.gate`, calls nothing else of the filter), with the
+filter's arithmetic in :mod:`.step`'s kernels: :func:`.step.sigma_points` (the Cholesky factor, the
+offsets and ``retract`` of every point), :func:`.step.moments` (the points' mean prediction, the
+innovation, ``S``, ``Pxz`` and the Mahalanobis distance ``d^2``) and :func:`.step.correct` (the gain,
+its consider rows and projection, the covariance update, its symmetrising and its check).
+
+How the models stay one copy: between the first two kernels the observation's own ``predict``
+(:mod:`sins_ukf_core.measurements`, numpy, vectorised over the sigma points ``(..., 2m+1, n_x)``)
+runs once on the points the kernel made. Every model is a function of the points, and everything
+around it is the filter's mechanics, the same for every kind of input; so no model is written
+twice, a new model is compiled with nothing to do, and whatever the model is (linear in the state
+or not: a lever arm, a rotation into body axes) it is evaluated exactly as the numpy path does. What
+stays in numpy is the model's own cost: measured (``bench/bench_updates.py``'s pieces), about 5 us
+for a fix (a subtraction and a product with ``C_ne``), about 30 us for a body velocity (quaternion
+rotations and the lever arm's rate on 43 x 3 arrays); the filter's part was 60-100 us for
+``innovate`` and 30 us for ``correct`` (21 states), the kernels' about 10 us together. Compiling the
+models as well would need them in the subset of Python numba compiles (no ``partial``, no
+broadcasting of a batch), which is the second copy the models must not have.
+
+What the kernels refuse (a covariance or an ``S`` that is not numerically positive definite) goes
+to the filter's numpy methods, which repair and count it (``SigmaPointFilter.repairs``), and is
+counted in :attr:`CompiledUpdate.numpy_updates`. Equivalence with the numpy reference: the same
+formulas in the same order (test/test_compiled_kernels.py, kernel by kernel; the tolerance is the
+step's, rounding only).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..mechanization import StrapdownModel
+from ..ukf import Innovation, SigmaPointFilter
+from . import make_spec
+
+
+class CompiledInnovation(Innovation):
+    """An :class:`~sins_ukf_core.ukf.Innovation` the kernels formed, with its ``d^2`` already
+    computed (from ``S``'s Cholesky factor, as the numpy ``mahalanobis_squared`` does)."""
+
+    def __init__(self, innovation: np.ndarray, s: np.ndarray, pxz: np.ndarray, r: np.ndarray,
+                 d2: np.ndarray, flat: tuple[np.ndarray, ...]) -> None:
+        super().__init__(innovation, s, pxz, r)
+        object.__setattr__(self, "_d2", d2)
+        object.__setattr__(self, "flat", flat)
+
+    def mahalanobis_squared(self) -> np.ndarray:
+        return self._d2
+
+
+def _plain(a: np.ndarray, dtype=np.float64) -> np.ndarray:
+    """``a`` as the kernels' one compiled signature takes it: C-contiguous, writable, of ``dtype``."""
+    if type(a) is np.ndarray and a.dtype == dtype and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=dtype, order="C")
+
+
+def _rows(a: np.ndarray, batch: tuple[int, ...], count: int, shape: tuple[int, ...], dtype=np.float64
+          ) -> np.ndarray:
+    """``a`` broadcast to ``batch + shape`` as ``(count,) + shape`` for the kernels (:func:`_plain`);
+    a single filter's without a numpy call but the view."""
+    if not batch and np.shape(a) == shape:
+        return _plain(a, dtype)[None]
+    return _plain(np.broadcast_to(a, batch + shape).reshape((count,) + shape), dtype)
+
+
+class CompiledUpdate:
+    """``filt``'s ``innovate`` and ``correct`` for ``model``'s state, compiled (the module docstring)."""
+
+    def __init__(self, model: StrapdownModel, filt: SigmaPointFilter, kernel) -> None:
+        self.filter = filt
+        self._kernel = kernel
+        self._spec = make_spec(model)
+        w = filt.weights
+        self._scale = float(w.scale)
+        self._weights = np.stack((np.full_like(w.mean, w.scale), w.mean, w.cov))
+        self._no_projection = np.empty((0, model.error_dim, model.error_dim))
+        self._nothing_considered = np.zeros((1, model.error_dim), dtype=np.bool_)
+        self.numpy_updates = 0
+        """Innovations and corrections handed to the numpy reference (a repair needed)."""
+
+    def innovate(self, x: np.ndarray, p: np.ndarray, y: np.ndarray, measure, r: np.ndarray) -> Innovation:
+        """``SigmaPointFilter.innovate``: the sigma points and the moments compiled, ``measure`` as it is."""
+        batch, n, m = x.shape[:-1], x.shape[-1], p.shape[-1]
+        count, k = math.prod(batch), 2 * m + 1
+        offsets, points = np.empty((count, k, m)), np.empty((count, k, n))
+        if not self._kernel.sigma_points(self._spec, self._scale, _rows(x, batch, count, (n,)),
+                                         _rows(p, batch, count, (m, m)), offsets, points):
+            return self._numpy_innovate(x, p, y, measure, r)
+        z = measure(points[0] if not batch else points.reshape(batch + (k, n)))
+        size = z.shape[-1]
+        nu, s, pxz, d2 = np.empty((count, size)), np.empty((count, size, size)), np.empty((count, m, size)), \
+            np.empty(count)
+        if not self._kernel.moments(self._weights, offsets, _rows(z, batch, count, (k, size)),
+                                    _rows(y, batch, count, (size,)), _rows(r, batch, count, (size, size)),
+                                    nu, s, pxz, d2):
+            return self._numpy_innovate(x, p, y, measure, r)
+        if not batch:
+            return CompiledInnovation(nu[0], s[0], pxz[0], r, d2[0], (nu, s, pxz))
+        return CompiledInnovation(nu.reshape(batch + (size,)), s.reshape(batch + (size, size)),
+                                  pxz.reshape(batch + (m, size)), r, d2.reshape(batch), (nu, s, pxz))
+
+    def correct(self, x: np.ndarray, p: np.ndarray, nu: Innovation, accept: np.ndarray | bool = True,
+                consider: np.ndarray | None = None,
+                projection: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``SigmaPointFilter.correct``, compiled for an innovation :meth:`innovate` formed."""
+        if not isinstance(nu, CompiledInnovation):
+            return self.filter.correct(x, p, nu, accept, consider, projection)
+        batch, n, m = x.shape[:-1], x.shape[-1], p.shape[-1]
+        count = math.prod(batch)
+        considered = (self._no_consider(count) if consider is None
+                      else _rows(consider, batch, count, (m,), np.bool_))
+        projected = self._no_projection if projection is None else _rows(projection, batch, count, (m, m))
+        x_out, p_out = np.empty((count, n)), np.empty((count, m, m))
+        xs, ps = _rows(x, batch, count, (n,)), _rows(p, batch, count, (m, m))
+        status = self._kernel.correct(self._spec, xs, ps, *nu.flat, _rows(accept, batch, count, (), np.bool_),
+                                      consider is not None or projection is not None, considered, projected,
+                                      x_out, p_out)
+        if status != self._kernel.OK:
+            self.numpy_updates += 1
+            return self.filter.correct(x, p, nu, accept, consider, projection)
+        return (x_out[0], p_out[0]) if not batch else (x_out.reshape(x.shape), p_out.reshape(p.shape))
+
+    def _no_consider(self, count: int) -> np.ndarray:
+        if self._nothing_considered.shape[0] != count:
+            self._nothing_considered = np.zeros((count, self.filter.error_dim), dtype=np.bool_)
+        return self._nothing_considered
+
+    def _numpy_innovate(self, x, p, y, measure, r) -> Innovation:
+        self.numpy_updates += 1
+        return self.filter.innovate(x, p, y, measure, r)
