@@ -129,6 +129,46 @@ def test_a_batch_of_filters_is_the_numpy_batch_to_rounding(imu_role, states):
     run(fast, reference, 200)
 
 
+def _aids(est: Estimator, k: int, batch_shape) -> list:
+    """The aiding at MANOEUVRING's reading ``k``: a wheel speed 0.2 m/s off the truth's, the
+    constraint; every 10th reading a fix 1.5 m off, every 10th from the 5th a GNSS velocity."""
+    from sins_ukf_core import earth
+    truth, t = MANOEUVRING.truth, MANOEUVRING.truth.t[k]
+    v_b = quat.rotate(quat.conjugate(truth.q_eb[k]), truth.v_e[k])
+    lat, lon, h = earth.ecef_to_geodetic(truth.r_e[k] + np.array([1.5, 0.0, 0.0]))
+    aids = [est.aiding.wheel_speed(t, float(v_b[0]) + 0.2, 0.05), est.aiding.non_holonomic(t, batch_shape)]
+    if k % 10 == 0:
+        aids.append(est.aiding.fix(t, lat, lon, h, np.eye(3)))
+    if k % 10 == 5:
+        v_enu = earth.dcm_ecef_from_enu(lat, lon).T @ truth.v_e[k]
+        aids.append(est.aiding.velocity_enu(t, v_enu, lat, lon, 0.01 * np.eye(3)))
+    return aids
+
+
+@pytest.mark.parametrize("batch_shape", [(), (2,)])
+@pytest.mark.parametrize(("imu_role", "states"), [("input", 21), ("measurement", 28)])
+def test_aided_the_compiled_updates_are_the_numpy_ones_to_rounding(imu_role, states, batch_shape):
+    """Fixes (with a lever arm, 1.5 m off the truth on one axis), wheel speeds 0.2 m/s off, the
+    non-holonomic constraint and a GNSS velocity between the readings (50 Hz): every update through
+    the compiled kernels (:mod:`sins_ukf_core.compiled.update`) and through numpy, the same
+    outcomes, the states within the step's tolerance, none handed to numpy."""
+    fast, reference = pair(MANOEUVRING, batch_shape, imu_role=imu_role, states=states,
+                           gnss_lever_arm_m=(0.5, -0.3, 1.2), wheel_lever_arm_m=(-1.0, 0.0, -0.3))
+    truth = MANOEUVRING.truth
+    for k in range(1, 201):
+        for est in (fast, reference):
+            est.step(truth.t[k], MANOEUVRING.accel_b[k], MANOEUVRING.gyro_b[k])
+        for fast_obs, reference_obs in zip(_aids(fast, k, batch_shape), _aids(reference, k, batch_shape),
+                                           strict=True):
+            assert fast.fuse(fast_obs).status == reference.fuse(reference_obs).status
+        if k % 25 == 0:
+            assert_equivalent(fast, reference)
+    assert fast._updates.numpy_updates == 0
+    assert dict(fast.gate.counters["gnss_position"]) == dict(reference.gate.counters["gnss_position"])
+    assert fast.gate.counters["gnss_position"]["applied"] > 0
+    assert fast.gate.counters["wheel_velocity"]["applied"] > 0
+
+
 @pytest.mark.parametrize(("imu_role", "states"), FORMULATIONS)
 def test_the_gravity_reference_moves_as_the_numpy_one_does(imu_role, states):
     """With a 2 m refresh distance the reference moves every few steps (the kernel asks, the
