@@ -9,8 +9,12 @@ The data: the manoeuvring trajectory seen by a real ADIS16354 at 200 Hz, the def
 on, and after every reading one of the updates comes in turn (a fix of the truth 1 m off on each
 ECEF axis; the truth's forward speed; the constraint's zeros; a ZUPT with a std so wide it passes
 the gate while moving), each timed as its ``Estimator.fuse`` call, the step as its
-``Estimator.step`` call. Figures are medians over ``--repeats`` of each. ``--profile``: cProfile
-of the fix updates instead, the top entries by own time.
+``Estimator.step`` call; twice, interleaved reading by reading: with the compiled updates
+(:mod:`sins_ukf_core.compiled.update`, the default where the step is compiled) and with the numpy
+reference's (``SigmaPointFilter.innovate`` and ``correct``), both filters on the compiled step.
+Figures are medians over ``--repeats`` of each; each ratio is to the compiled filter's step in the
+same run. ``--profile``: cProfile of the compiled filter's fix updates too, the top entries by own
+time.
 """
 
 from __future__ import annotations
@@ -62,36 +66,48 @@ def main() -> None:
     config = EstimatorConfig(imu_role=states_role(args.states), states=args.states,
                              accel_noise_std_m_s2=data.accel_noise_std_m_s2,
                              gyro_noise_std_rad_s=data.gyro_noise_std_rad_s)
+    filters = {"compiled": started(config, data, warm), "numpy": started(config, data, warm)}
+    filters["numpy"]._updates = filters["numpy"].filter  # the reference's updates, the same compiled step
+    steps = {path: [] for path in filters}
+    updates = {(path, kind): [] for path in filters for kind in KINDS}
+    statuses = {key: Counter() for key in updates}
+    profiler = cProfile.Profile() if args.profile else None
+    for k in range(warm, readings - 1):
+        kind = KINDS[(k - warm) % len(KINDS)]
+        for path, est in filters.items():  # interleaved: machine noise hits both alike
+            tic = time.perf_counter()
+            est.step(data.t[k], data.accel_b[k], data.gyro_b[k])
+            steps[path].append(time.perf_counter() - tic)
+            obs = observation(est, data, kind, k)
+            if profiler is not None and kind == "fix" and path == "compiled":
+                profiler.enable()
+            tic = time.perf_counter()
+            result = est.fuse(obs)
+            updates[path, kind].append(time.perf_counter() - tic)
+            if profiler is not None:
+                profiler.disable()
+            statuses[path, kind][result.status] += 1
+    step = np.median(steps["compiled"])
+    print(f"{config.imu_role}, {args.states} states, {filters['compiled'].step_backend} step; "
+          f"medians of {args.repeats} (us), the ratio to the step of the same run:")
+    print(f"  {'IMU step':12s} {1e6 * step:8.1f}          (numpy updates' filter: "
+          f"{1e6 * np.median(steps['numpy']):.1f})")
+    print(f"  {'update':12s} {'compiled':>8s} {'ratio':>6s} {'numpy':>8s} {'ratio':>6s}   outcomes")
+    for kind in KINDS:
+        fast, slow = (np.median(updates[path, kind]) for path in filters)
+        print(f"  {kind:12s} {1e6 * fast:8.1f} {fast / step:5.1f}x {1e6 * slow:8.1f} {slow / step:5.1f}x   "
+              + ", ".join(f"{status} {n}" for status, n in sorted(statuses["compiled", kind].items())))
+    if profiler is not None:
+        pstats.Stats(profiler).sort_stats("tottime").print_stats(25)
+
+
+def started(config: EstimatorConfig, data, readings: int) -> Estimator:
     est = Estimator(config)
     truth = data.truth
     est.initialize(truth.t[0], truth.r_e[0], truth.v_e[0], truth.q_eb[0], data.accel_b[0], data.gyro_b[0])
-    for k in range(1, warm):
+    for k in range(1, readings):
         est.step(data.t[k], data.accel_b[k], data.gyro_b[k])
-    steps, updates, statuses = [], {kind: [] for kind in KINDS}, {kind: Counter() for kind in KINDS}
-    profiler = cProfile.Profile() if args.profile else None
-    for k in range(warm, readings - 1):
-        tic = time.perf_counter()
-        est.step(data.t[k], data.accel_b[k], data.gyro_b[k])
-        steps.append(time.perf_counter() - tic)
-        kind = KINDS[(k - warm) % len(KINDS)]
-        obs = observation(est, data, kind, k)
-        if profiler is not None and kind == "fix":
-            profiler.enable()
-        tic = time.perf_counter()
-        result = est.fuse(obs)
-        updates[kind].append(time.perf_counter() - tic)
-        if profiler is not None:
-            profiler.disable()
-        statuses[kind][result.status] += 1
-    step = np.median(steps)
-    print(f"{config.imu_role}, {args.states} states, {est.step_backend} step; "
-          f"medians of {args.repeats} (us):")
-    print(f"  {'IMU step':12s} {1e6 * step:8.1f}")
-    for kind, times in updates.items():
-        print(f"  {kind:12s} {1e6 * np.median(times):8.1f}   {np.median(times) / step:5.1f}x the step   "
-              + ", ".join(f"{status} {n}" for status, n in sorted(statuses[kind].items())))
-    if profiler is not None:
-        pstats.Stats(profiler).sort_stats("tottime").print_stats(25)
+    return est
 
 
 def states_role(states: int) -> str:

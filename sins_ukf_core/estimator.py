@@ -170,7 +170,8 @@ class Estimator(Initialisation, ClockWatch):
             kernel = compiled.load() if gap is None else None
             if kernel is not None:
                 self._advance = compiled.CompiledStep(self.model, self.filter, kernel).advance
-                self._updates = compiled.CompiledUpdate(self.model, self.filter, kernel)
+                self._updates = compiled.CompiledUpdate(compiled.make_spec(self.model), self.filter,
+                                                        kernel)
                 self.step_backend, self.step_backend_reason = "compiled", "numba"
             else:
                 self.step_backend_reason = gap or compiled.unavailable_reason()

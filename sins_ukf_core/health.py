@@ -177,7 +177,7 @@ class HealthMonitor:
             velocity, previous = obs, s.velocity
         normal = accept & ~recover
         window = s.windows.get(obs.sensor, ())
-        if np.any(normal):
+        if np.count_nonzero(normal):  # not np.any: see gate.Gate.apply
             window = (window + ((np.where(normal, d2, 0.0), obs.size),))[-self.window:]
         windowed = (len(window) == self.window
                     and sum(w for w, _ in window) > self._bound(sum(size for _, size in window)))
@@ -196,17 +196,17 @@ class HealthMonitor:
         # escalate at once; else when the doubt has lasted health_reinit_s.
         due = ((~np.isnan(doubt_since) & (obs.t - doubt_since >= self.reinit_s) & accept)
                | (in_doubt & ((suspect & accept) | (normal & ~agree))) | s.reinit_due)
-        if np.any(start):
+        if np.count_nonzero(start):
             window = ()
         self.state = HealthState(doubt_since, due, s.windows | {obs.sensor: window},
                                  s.agreements | {obs.sensor: run}, s.refusals | {obs.sensor: refusals},
                                  s.agreed | {obs.sensor: agreed}, fixes, velocity, previous,
                                  s.wheel_speeds)
         if counting:
-            self.counters["inconsistent"] += int(np.sum(start))
-            self.counters["inflated"] += int(np.sum(evidence))
-            self.counters["consistent_again"] += int(np.sum(consistent_again))
-        if not np.any(windowed):
+            self.counters["inconsistent"] += np.count_nonzero(start)
+            self.counters["inflated"] += np.count_nonzero(evidence)
+            self.counters["consistent_again"] += np.count_nonzero(consistent_again)
+        if not np.count_nonzero(windowed):
             return p
         return self.inflated(model, p, windowed)
 

@@ -164,7 +164,7 @@ def test_the_unscented_update_and_its_measurement_are_the_filters(sensor_errors_
 
 def _updates(est: Estimator):
     from sins_ukf_core.compiled.update import CompiledUpdate
-    return CompiledUpdate(est.model, est.filter, compiled.load())
+    return CompiledUpdate(compiled.make_spec(est.model), est.filter, compiled.load())
 
 
 def _observations(est: Estimator) -> dict:

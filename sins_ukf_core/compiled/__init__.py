@@ -40,6 +40,7 @@ import numpy as np
 
 from ..mechanization import StrapdownModel
 from ..ukf import SigmaPointFilter
+from .update import CompiledUpdate
 
 _LOG = logging.getLogger(__name__)
 
@@ -186,7 +187,7 @@ def _warm_up(step) -> None:
     x[model.layout.state.q_eb] = (1.0, 0.0, 0.0, 0.0)
     compiled.advance(filt, x, np.eye(model.error_dim), 0.01, np.zeros(6), np.eye(6), True, 1)
     # The measurement updates' kernels, likewise (the consider and projection arguments given).
-    updates = CompiledUpdate(model, filt, step)
+    updates = CompiledUpdate(make_spec(model), filt, step)
     p = np.eye(model.error_dim)
     nu = updates.innovate(x, p, np.zeros(3), lambda rows: rows[..., :3], np.eye(3))
     updates.correct(x, p, nu, True, np.zeros(model.error_dim, dtype=bool), np.eye(model.error_dim))
@@ -308,5 +309,3 @@ class CompiledStep:
         self.numpy_steps += 1
         return self.model.advance_finite(filt, x, p, dt, y, r, use_reading, substeps)
 
-
-from .update import CompiledUpdate  # noqa: E402 - it takes make_spec from here

@@ -33,9 +33,7 @@ import math
 
 import numpy as np
 
-from ..mechanization import StrapdownModel
 from ..ukf import Innovation, SigmaPointFilter
-from . import make_spec
 
 
 class CompiledInnovation(Innovation):
@@ -69,17 +67,18 @@ def _rows(a: np.ndarray, batch: tuple[int, ...], count: int, shape: tuple[int, .
 
 
 class CompiledUpdate:
-    """``filt``'s ``innovate`` and ``correct`` for ``model``'s state, compiled (the module docstring)."""
+    """``filt``'s ``innovate`` and ``correct`` for the state of the model whose
+    :func:`~sins_ukf_core.compiled.make_spec` is ``spec``, compiled (the module docstring)."""
 
-    def __init__(self, model: StrapdownModel, filt: SigmaPointFilter, kernel) -> None:
+    def __init__(self, spec: np.ndarray, filt: SigmaPointFilter, kernel) -> None:
         self.filter = filt
         self._kernel = kernel
-        self._spec = make_spec(model)
+        self._spec = spec
         w = filt.weights
         self._scale = float(w.scale)
         self._weights = np.stack((np.full_like(w.mean, w.scale), w.mean, w.cov))
-        self._no_projection = np.empty((0, model.error_dim, model.error_dim))
-        self._nothing_considered = np.zeros((1, model.error_dim), dtype=np.bool_)
+        self._no_projection = np.empty((0, filt.error_dim, filt.error_dim))
+        self._nothing_considered = np.zeros((1, filt.error_dim), dtype=np.bool_)
         self.numpy_updates = 0
         """Innovations and corrections handed to the numpy reference (a repair needed)."""
 

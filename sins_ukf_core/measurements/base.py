@@ -86,7 +86,7 @@ def lever_arm_velocity_b(nav: StrapdownModel, rows: np.ndarray, lever_arm_b_m: n
     body axes, m/s: ``C_be v_e + w_eb_b x l``."""
     q_be = quat.conjugate(attitude_eb(nav, rows))
     v_b = quat.rotate(q_be, velocity_e(nav, rows))
-    if not np.any(lever_arm_b_m):
+    if not np.count_nonzero(lever_arm_b_m):
         return v_b
     return v_b + np.cross(rate_eb_b(nav, rows), lever_arm_b_m)
 

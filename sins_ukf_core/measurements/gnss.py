@@ -49,7 +49,7 @@ class GnssPosition:
                 c_ne: np.ndarray) -> np.ndarray:
         """``(..., k, 3)`` the antenna's offset from the fix, ENU at the fix, m."""
         offset_e = position_e(nav, rows) - fix_e
-        if np.any(self.lever_arm_b_m):
+        if np.count_nonzero(self.lever_arm_b_m):
             offset_e = offset_e + quat.rotate(attitude_eb(nav, rows), self.lever_arm_b_m)
         return offset_e @ np.swapaxes(c_ne, -1, -2)
 
@@ -79,7 +79,7 @@ class GnssVelocity:
     def predict(self, nav: StrapdownModel, rows: np.ndarray, c_ne: np.ndarray) -> np.ndarray:
         """``(..., k, 3)`` the antenna's velocity, ENU, m/s."""
         v_e = velocity_e(nav, rows)
-        if np.any(self.lever_arm_b_m):
+        if np.count_nonzero(self.lever_arm_b_m):
             arm_b = np.cross(rate_eb_b(nav, rows), self.lever_arm_b_m)
             v_e = v_e + quat.rotate(attitude_eb(nav, rows), arm_b)
         return v_e @ np.swapaxes(c_ne, -1, -2)

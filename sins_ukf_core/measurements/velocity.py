@@ -87,7 +87,7 @@ class BodyVelocity:
         """``(..., k, len(axes))`` the point's body velocity components, m/s; where ``frozen`` (the
         batch's shape, or None: nowhere) every sigma point takes the centre's (the first point's)
         attitude (the module docstring)."""
-        if frozen is not None and np.any(frozen):
+        if frozen is not None and np.count_nonzero(frozen):
             q = nav.layout.state.q_eb
             rows = rows.copy()
             centre = np.broadcast_to(rows[..., :1, q], rows[..., q].shape)
@@ -98,7 +98,7 @@ class BodyVelocity:
         """The prediction at the estimate ``x`` with covariance ``p``: the attitude frozen where
         :func:`attitude_observable` says the velocity cannot observe it."""
         frozen = ~attitude_observable(nav, x, p)
-        return partial(self.predict, axes=axes, frozen=frozen if np.any(frozen) else None)
+        return partial(self.predict, axes=axes, frozen=frozen if np.count_nonzero(frozen) else None)
 
 
 def attitude_observable(nav: StrapdownModel, x: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -132,7 +132,7 @@ def attitude_considered(nav: StrapdownModel, x: np.ndarray, p: np.ndarray,
     v = v_b[..., others]
     d2 = (v[..., None, :] @ np.linalg.solve(cov, v[..., :, None]))[..., 0, 0]
     weak = d2 <= _CONSIDER_LIMITS[len(others)]
-    if not np.any(weak):
+    if not np.count_nonzero(weak):
         return None
     mask = np.zeros(np.shape(weak) + (p.shape[-1],), dtype=bool)
     mask[..., nav.layout.error.q_eb] = np.asarray(weak)[..., None]
