@@ -138,6 +138,8 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     ".venv/bin/python bench/truth_coverage.py --config 78825ca": HELP,
     # every filter's GNSS update and late fix, 50 repeats -> 1
     ".venv/bin/python bench/bench_aiding.py": {"--repeats": "1"},
+    # each update beside the step, 200 of each (5 s) -> 5
+    ".venv/bin/python bench/bench_updates.py": {"--repeats": "5"},
     # E7, 50 runs of 180 s for 12 batches (6 min) -> 2 runs of 5 s
     ".venv/bin/python -m sins_ukf_core.study.aided --out docs/study/E7": {"--runs": "2", "--duration": "5"},
     # several ROS processes for minutes, on a fixed --domain; test/test_ros_faults.py runs the

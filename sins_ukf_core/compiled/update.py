@@ -12,13 +12,20 @@ How the models stay one copy: between the first two kernels the observation's ow
 runs once on the points the kernel made. Every model is a function of the points, and everything
 around it is the filter's mechanics, the same for every kind of input; so no model is written
 twice, a new model is compiled with nothing to do, and whatever the model is (linear in the state
-or not: a lever arm, a rotation into body axes) it is evaluated exactly as the numpy path does. What
-stays in numpy is the model's own cost: measured (``bench/bench_updates.py``'s pieces), about 5 us
-for a fix (a subtraction and a product with ``C_ne``), about 30 us for a body velocity (quaternion
-rotations and the lever arm's rate on 43 x 3 arrays); the filter's part was 60-100 us for
-``innovate`` and 30 us for ``correct`` (21 states), the kernels' about 10 us together. Compiling the
-models as well would need them in the subset of Python numba compiles (no ``partial``, no
-broadcasting of a batch), which is the second copy the models must not have.
+or not: a lever arm, a rotation into body axes) it is evaluated exactly as the numpy path does. The
+issue's suggestion, a generic compiled update for the models linear in the state, is this without
+the restriction: a model's outputs on the points are all the kernels need, linear or not.
+
+Measured (``bench/bench_updates.py``, docs/performance.md; 21 states, a loaded 2-core machine): the
+kernels take 7-9 us each; ``innovate`` of a fix about 16 us against numpy's 120, ``correct`` 6-7 us
+against 34-44. Alone that does not reach the issue's target (each update <= 2x the 31-33 us IMU
+step): a whole fix update went from 6.8-7.0x the step to 4.9-5.0x, a wheel speed from 8.1-8.4x to
+5.9-6.3x, what is left being Python outside the filter's arithmetic (the input's validation, the
+gate's and health monitor's decisions) and the models' own numpy, about 5 us for a fix (a
+subtraction and a product with ``C_ne``) and 60-70 us for a body velocity (its sigma points' body
+velocity with the lever arm's rate; the consider test at the estimate). Compiling the models as
+well would need them in the subset of Python numba compiles (no ``partial``, no broadcasting of a
+batch): the second copy the models must not have.
 
 What the kernels refuse (a covariance or an ``S`` that is not numerically positive definite) goes
 to the filter's numpy methods, which repair and count it (``SigmaPointFilter.repairs``), and is
