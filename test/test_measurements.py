@@ -32,7 +32,7 @@ from sins_ukf_core.measurements import (
     zero_angular_rate,
     zero_velocity,
 )
-from sins_ukf_core.measurements.base import covariance_with_floor
+from sins_ukf_core.measurements.base import covariance_with_floor, cross
 from sins_ukf_core.mechanization import make_model
 
 D = math.pi / 180.0
@@ -595,3 +595,15 @@ def test_aiding_lever_arms_are_from_the_imu():
     obs = aiding.fix(0.0, LAT, LON, H, np.eye(3))
     np.testing.assert_allclose(obs.predict(nav, rows_for(nav, [Point(rpy_deg=(0, 0, 90))])), [[-3, 0.5, 2.8]],
                                atol=1e-6)
+
+
+def test_the_models_cross_product_is_numpys_bit_for_bit():
+    """``base.cross`` (the lever arm's ``w x l`` on every sigma point) against ``np.cross``: the same
+    products and differences, so equal to the last bit, for one vector, 43 points and a batch of
+    them, either way round; and the right-hand rule (x cross y is z)."""
+    rng = np.random.default_rng(5)
+    for shape in ((3,), (43, 3), (2, 43, 3)):
+        a, b = 10.0 * rng.standard_normal(shape), rng.standard_normal(3)
+        assert np.array_equal(cross(a, b), np.cross(a, b))
+        assert np.array_equal(cross(b, a), np.cross(b, a))
+    assert np.array_equal(cross(np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])), [0.0, 0.0, 1.0])

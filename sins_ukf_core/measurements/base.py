@@ -88,7 +88,16 @@ def lever_arm_velocity_b(nav: StrapdownModel, rows: np.ndarray, lever_arm_b_m: n
     v_b = quat.rotate(q_be, velocity_e(nav, rows))
     if not np.count_nonzero(lever_arm_b_m):
         return v_b
-    return v_b + np.cross(rate_eb_b(nav, rows), lever_arm_b_m)
+    return v_b + cross(rate_eb_b(nav, rows), lever_arm_b_m)
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` of 3-vectors ``(..., 3)`` (broadcast): ``np.cross``'s products and differences in its
+    order, so bit for bit its result, without its per-call cost (about 8 us on 43 sigma points,
+    three times the arithmetic's)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
 
 
 def covariance_with_floor(cov: np.ndarray, scale: float, std_floor: float) -> np.ndarray:

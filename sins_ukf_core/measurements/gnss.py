@@ -19,7 +19,7 @@ from .. import earth
 from .. import quaternion as quat
 from ..mechanization import StrapdownModel
 from ..validation import geodetic_refusal
-from .base import Observation, attitude_eb, position_e, rate_eb_b, velocity_e
+from .base import Observation, attitude_eb, cross, position_e, rate_eb_b, velocity_e
 
 
 @dataclass(frozen=True)
@@ -80,6 +80,6 @@ class GnssVelocity:
         """``(..., k, 3)`` the antenna's velocity, ENU, m/s."""
         v_e = velocity_e(nav, rows)
         if np.count_nonzero(self.lever_arm_b_m):
-            arm_b = np.cross(rate_eb_b(nav, rows), self.lever_arm_b_m)
+            arm_b = cross(rate_eb_b(nav, rows), self.lever_arm_b_m)
             v_e = v_e + quat.rotate(attitude_eb(nav, rows), arm_b)
         return v_e @ np.swapaxes(c_ne, -1, -2)
