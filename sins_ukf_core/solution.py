@@ -69,7 +69,9 @@ def lever_arm_offset_e(c_eb: np.ndarray, w_eb_b: np.ndarray,
     ``c_eb`` (B, 3, 3) the attitude, ``w_eb_b`` (B, 3) the body's rate relative to the Earth
     (rad/s): the IMU's point is base_link's origin plus these.
     """
-    offset_b = np.stack((lever_b, np.cross(w_eb_b, lever_b)), axis=-1)
+    # lever_b is one arm (3,) for a batch of attitudes too (the node's batched outputs): broadcast it.
+    lever = np.broadcast_to(lever_b, np.shape(w_eb_b))
+    offset_b = np.stack((lever, np.cross(w_eb_b, lever)), axis=-1)
     offset_e = c_eb @ offset_b
     return offset_e[..., 0], offset_e[..., 1]
 
