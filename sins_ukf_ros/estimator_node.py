@@ -87,6 +87,7 @@ from . import cdr, stop_signal
 from . import conversions as cv
 from .console import CHECK_PERIOD_S, WARNING, ConsoleWatch
 from .diagnostics import DiagnosticsReport, Throttle
+from .frames_node import NodeFrames
 from .node_parameters import declare, python_value, qos_profile
 from .params import ESTIMATOR_FAMILIES, NodeOptions, with_parameter_overlays
 from .runner import EstimatorRunner, ProcessResult
@@ -141,6 +142,7 @@ class EstimatorNode(Node):
         self.set_pose_sub = self.create_subscription(PoseWithCovarianceStamped, "set_pose",
                                                      self._on_set_pose, 10)
         aiding = self._subscribe_aiding(options)
+        self.frames = NodeFrames(self, self.runner, self._runner_lock, options)
         self.reset_srv = self.create_service(Trigger, "reset", self._on_reset)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.diagnostics_timer = self.create_timer(options.diagnostics_period_s, self._publish_diagnostics)
@@ -193,7 +195,8 @@ class EstimatorNode(Node):
         if self.tf_broadcaster is not None:
             names.append("/tf")
         return (f"subscribes to {', '.join(sub.topic_name for sub in subscribed)}; publishes "
-                f"{', '.join(names)}; service {self.resolve_service_name(self.reset_srv.srv_name)}")
+                f"{', '.join(names)}; service {self.resolve_service_name(self.reset_srv.srv_name)}"
+                f"{''.join('; ' + name for name in self.frames.names())}")
 
     def _console_check(self) -> None:
         # Under the lock: the counters move in the IMU thread.
@@ -250,13 +253,19 @@ class EstimatorNode(Node):
                               f"({self.runner.config.max_gap_s} s): re-initialised at the last position")
         elif result.status == "rebased":
             self._log_problem("rebased", "the IMU's clock stepped: re-based onto the new clock, state kept")
+        elif result.status == "waiting_for_mounting" and self.runner.mounting is not None:
+            self._log_problem("mounting", self.runner.mounting.waiting_text(
+                self.runner.frame_id, self.runner.counters["waiting_for_mounting"]))
         out = result.output
         if out is None:
             return
+        if self.runner.mounting is not None and (news := self.frames.mounting_news()) is not None:
+            self.get_logger().info(news)
         self.odometry_pub.publish(cdr.odometry_cdr(out.odometry, out.stamp_sec, out.stamp_nanosec,
                                                   self.world_frame, self.base_link_frame))
-        if self.tf_broadcaster is not None and self.runner.options.publish_tf:
-            self.tf_broadcaster.publish(out.odometry, out.stamp_sec, out.stamp_nanosec)
+        tf = self.tf_broadcaster if self.runner.options.publish_tf else None
+        if not self.frames.publish(out, tf) and tf is not None:
+            tf.publish(out.odometry, out.stamp_sec, out.stamp_nanosec)
         if out.odometry_ecef is not None and self.ecef_pub is not None:
             self.ecef_pub.publish(cdr.odometry_cdr(out.odometry_ecef, out.stamp_sec, out.stamp_nanosec,
                                                   self.earth_frame, self.base_link_frame))
@@ -296,6 +305,7 @@ class EstimatorNode(Node):
             level, message, values = self.diagnostics.report()
             if self.tf_broadcaster is not None:
                 values.append(("tf", self.tf_broadcaster.status))
+            values.extend(self.frames.diagnostics())
             hardware_id = self.runner.frame_id or "imu"
         status = DiagnosticStatus(level=bytes([level]), name=f"{self.get_name()}: sins_ukf estimator",
                                   message=message, hardware_id=hardware_id)

@@ -60,6 +60,7 @@ from . import cdr
 from . import conversions as cv
 from .params import NodeOptions
 from .runner_aiding import AidingInputs
+from .tf_mounting import TfMounting
 
 NODE_REJECTION_REASONS = ("malformed", "zero_stamp", "absent_field", "frame_id_changed")
 """Refusals decided before the core (the message is dropped, nothing changes)."""
@@ -163,6 +164,9 @@ class EstimatorRunner(AidingInputs):
         self.pending_pose: PendingPose | None = None
         self.deferred: set[str] = set()
         self._solutions = 0
+        self.mounting = (TfMounting(self.options.base_link_frame) if self.options.mounting_source == "tf"
+                         else None)
+        """With ``mounting_source`` tf: the transform from /tf_static, awaited before the first step."""
         self._start_aiding()
 
     @property
@@ -223,6 +227,9 @@ class EstimatorRunner(AidingInputs):
             self.frame_id = reading.frame_id
         elif reading.frame_id != self.frame_id:
             return self._reject("frame_id_changed")
+        if self.mounting is not None and self.mounting.resolved is None and not self._take_mounting():
+            self.counters["waiting_for_mounting"] += 1
+            return ProcessResult("waiting_for_mounting")
         if self.epoch_ns is None:
             self.epoch_ns = reading.stamp_ns
         t = (reading.stamp_ns - self.epoch_ns) * 1e-9
@@ -250,6 +257,23 @@ class EstimatorRunner(AidingInputs):
                 else:
                     output = self._output(e.solution(), reading.stamp_ns)
         return ProcessResult(result.status, result.reason, output, step_time, snapshot)
+
+    def _take_mounting(self) -> bool:
+        """With ``mounting_source`` tf: the mounting from ``base_link_frame -> frame_id`` once the
+        static transforms connect them, checked as the two parameters are (a lever arm beyond their
+        range is refused, the reason kept for the console) and applied at once: no step has run yet,
+        so there is no state it would have to wait for a reset to change. False while it is not known."""
+        assert self.mounting is not None
+        found = self.mounting.lookup(self.frame_id or "")
+        if found is None:
+            return False
+        check = self.check_changes({"imu_rotation_rpy_deg": found[0], "imu_lever_arm_m": found[1]})
+        if not check.ok or check.config is None:
+            self.mounting.refused = check.reason
+            return False
+        self.estimator.configure(check.config)
+        self.mounting.resolved = found
+        return True
 
     def _reject(self, reason: str) -> ProcessResult:
         self.counters[reason] += 1

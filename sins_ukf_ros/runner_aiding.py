@@ -171,9 +171,14 @@ class AidingInputs:
         return AidingResult(result.status, result.reason, result.normalised_innovation,
                             self.world_origin() if moved else None)
 
+    @property
+    def origin_known(self) -> bool:
+        """Whether the world frame has its origin (with ``datum: first_fix``, only once a fix set it)."""
+        return self.config.datum != "first_fix" or self._origin_from_fix
+
     def world_origin(self) -> str:
         """The world frame's origin (the ENU frame of the odometry) and what set it."""
-        if self.config.datum == "first_fix" and not self._origin_from_fix:
+        if not self.origin_known:
             return "world frame origin: the first fix (datum first_fix), none yet"
         lat, lon, h = self.estimator.origin_lla
         source = "the first fix" if self._origin_from_fix else "initial_latitude_deg/longitude_deg/height_m"

@@ -34,6 +34,13 @@ TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=Reli
 """The QoS of tf2_ros's TransformBroadcaster (rclcpp's DynamicBroadcasterQoS, rclpy's
 ``QoSProfile(depth=100)``), which its TransformListener subscribes with."""
 
+TF_STATIC_TOPIC = "/tf_static"
+TF_STATIC_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""The QoS of tf2_ros's static transform listener (and of its StaticTransformBroadcaster, latched):
+a subscriber that comes late still gets what was published."""
+
+
 def tf_message_type() -> type | None:
     """``tf2_msgs.msg.TFMessage``, or None where tf2_msgs cannot be imported."""
     try:
@@ -65,14 +72,15 @@ class TfBroadcaster:
                 f"ros-jazzy-tf2-msgs, or source an install that has it): {self.world_frame} -> "
                 f"{self.base_link_frame} is not broadcast on {TF_TOPIC}")
 
-    def publish(self, pose: cv.OdometryFields, stamp_sec: int, stamp_nanosec: int) -> bool:
-        """Broadcast ``pose`` (the odometry's, world frame) at that stamp; False if there is no
-        publisher (counted)."""
+    def publish(self, pose: cv.OdometryFields, stamp_sec: int, stamp_nanosec: int,
+                frames: tuple[str, str] | None = None) -> bool:
+        """Broadcast ``pose`` (the odometry's, world frame; or of ``frames`` = (parent, child)) at
+        that stamp; False if there is no publisher (counted)."""
         if self.publisher is None:
             self.not_sent += 1
             return False
-        self.publisher.publish(cdr.tf_message_cdr(pose, stamp_sec, stamp_nanosec, self.world_frame,
-                                              self.base_link_frame))
+        parent, child = frames or (self.world_frame, self.base_link_frame)
+        self.publisher.publish(cdr.tf_message_cdr(pose, stamp_sec, stamp_nanosec, parent, child))
         self.sent += 1
         return True
 

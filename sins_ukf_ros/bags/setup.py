@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from sins_ukf_core.config import EstimatorConfig
+from sins_ukf_core.parameters import ConfigError
 from sins_ukf_ros.params import NodeOptions, load_estimator_file
 
 
@@ -34,4 +35,9 @@ def load_node_setup(path: str | Path, section: str = "estimator") -> NodeSetup:
     ``/**`` key, a key for a node named ``section``, the file's one node of another name, or a
     flat mapping). Raises ``ConfigError`` naming the file and the parameter."""
     config, options = load_estimator_file(path, section)
+    if options.mounting_source != "parameters":
+        # The bag tools read no /tf_static: a run that waited for it would step nothing.
+        raise ConfigError(f"{path}: mounting_source {options.mounting_source}: the bag tools take the "
+                          "IMU's mounting from imu_rotation_rpy_deg and imu_lever_arm_m (mounting_source "
+                          "parameters, with the values the robot's /tf_static gives)")
     return NodeSetup(config, options)
