@@ -68,8 +68,9 @@ class OdomFrame:
     def __init__(self) -> None:
         self.t_mo = np.zeros(3)
         self.yaw_mo = 0.0
-        self._last: tuple[int, np.ndarray, np.ndarray, np.ndarray] | None = None
-        """The previous output: stamp (ns), odom position, ``q_ob``, base_link velocity in odom axes."""
+        self._last: tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        """The previous output: stamp (ns), odom position, ``q_ob``, base_link velocity in odom axes,
+        base_link's rate (body axes)."""
 
     def update(self, fields: cv.OdometryFields, stamp_ns: int) -> cv.OdometryFields:
         """base_link in odom at this output (``fields``: base_link in map, the filter's)."""
@@ -78,9 +79,12 @@ class OdomFrame:
         q_mb = np.array([w, x, y, z])
         v_b, w_b = np.asarray(fields.linear, dtype=float), np.asarray(fields.angular, dtype=float)
         if self._last is not None and stamp_ns > self._last[0]:
-            stamp0, p0, q0, v0_o = self._last
+            stamp0, p0, q0, v0_o, w0_b = self._last
             dt = (stamp_ns - stamp0) * 1e-9
-            q_pred = quat.multiply(q0, quat.exp(w_b * dt))  # the rate over the interval, body axes
+            # the rate over the interval, body axes: the trapezoid, as the filter's own step takes
+            # the readings at both ends (the end's alone left map -> odom a yaw jitter of the rate
+            # noise times dt, a translation jitter of that times the distance from the datum)
+            q_pred = quat.multiply(q0, quat.exp(0.5 * (w0_b + w_b) * dt))
             yaw_mo = quat.to_rpy(q_mb)[2] - quat.to_rpy(q_pred)[2]
             self.yaw_mo = float(np.arctan2(np.sin(yaw_mo), np.cos(yaw_mo)))
             q_ob = quat.multiply(_yaw_quaternion(-self.yaw_mo), q_mb)
@@ -90,7 +94,7 @@ class OdomFrame:
             q_mo = _yaw_quaternion(self.yaw_mo)
             q_ob = quat.multiply(quat.conjugate(q_mo), q_mb)
             p_ob = quat.rotate(quat.conjugate(q_mo), p_mb - self.t_mo)
-        self._last = (stamp_ns, p_ob, q_ob, quat.rotate(q_ob, v_b))
+        self._last = (stamp_ns, p_ob, q_ob, quat.rotate(q_ob, v_b), w_b)
         return cv.OdometryFields(tuple(float(v) for v in p_ob),
                                  (float(q_ob[1]), float(q_ob[2]), float(q_ob[3]), float(q_ob[0])),
                                  self._pose_covariance_in_odom(fields.pose_covariance),
