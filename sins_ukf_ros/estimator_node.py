@@ -16,6 +16,10 @@ Topics (relative names, remap as usual):
   each odometry message's pose and stamp (:mod:`sins_ukf_ros.tf`); without tf2_msgs one warning,
   nothing broadcast, the count in /diagnostics.
 - ``/diagnostics`` (pub, diagnostic_msgs/DiagnosticArray, every ``diagnostics_period_s``).
+- With ``odom_frame`` (REP 105 for Nav2, :mod:`sins_ukf_ros.frames_node`): ``odometry/local`` (pub,
+  nav_msgs/Odometry, continuous, in ``odom_frame``) and, with ``publish_tf``, ``world_frame ->
+  odom_frame -> base_link_frame`` on ``/tf``; with ``mounting_source`` tf, ``/tf_static`` (sub) for
+  the IMU's mounting; ``fromLL`` / ``toLL`` (robot_localization's services, where importable).
 - ``set_pose`` (sub, geometry_msgs/PoseWithCovarianceStamped, as robot_localization):
   re-initialise at that pose in ``world_frame`` at the next IMU message.
 - Aiding (sub, each when its ``use_*`` parameter says so, QoS ``<input>_qos``): ``fix``

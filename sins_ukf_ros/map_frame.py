@@ -85,7 +85,8 @@ class OdomFrame:
             # the readings at both ends (the end's alone left map -> odom a yaw jitter of the rate
             # noise times dt, a translation jitter of that times the distance from the datum)
             q_pred = quat.multiply(q0, quat.exp(0.5 * (w0_b + w_b) * dt))
-            yaw_mo = quat.to_rpy(q_mb)[2] - quat.to_rpy(q_pred)[2]
+            yaw_mb, yaw_pred = quat.to_rpy(np.stack((q_mb, q_pred)))[:, 2]  # one call: it is most of the cost
+            yaw_mo = yaw_mb - yaw_pred
             self.yaw_mo = float(np.arctan2(np.sin(yaw_mo), np.cos(yaw_mo)))
             q_ob = quat.multiply(_yaw_quaternion(-self.yaw_mo), q_mb)
             p_ob = p0 + 0.5 * dt * (v0_o + quat.rotate(q_ob, v_b))  # trapezoid of the velocity
