@@ -225,6 +225,7 @@ def test_a_drive_keeps_odom_continuous_and_puts_the_corrections_in_map_to_odom(i
                 transforms.setdefault((t.header.stamp.sec, t.header.stamp.nanosec), {})[
                     (t.header.frame_id, t.child_frame_id)] = t.transform
         map_jump, odom_excess, map_to_odom, between_fixes = [], [], [], []
+        turn_excess, yaw_excess, map_yaw_excess = [], [], []
         stamps_ns = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in drive.map]
         for k, (m, o) in enumerate(zip(drive.map, drive.odom, strict=True)):
             assert (m.header.frame_id, o.header.frame_id, o.child_frame_id) == ("map", "odom", "base_link")
@@ -236,6 +237,8 @@ def test_a_drive_keeps_odom_continuous_and_puts_the_corrections_in_map_to_odom(i
             p_ob, q_ob = _pose(o)
             assert (t_ob.translation.x, t_ob.translation.y, t_ob.translation.z) == tuple(p_ob)
             p_mb, q_mb = _pose(m)  # map -> odom -> base_link is the filter's pose
+            # odom's roll and pitch are the filter's (gravity's; map -> odom is a yaw)
+            np.testing.assert_allclose(quat.to_rpy(q_ob)[:2], quat.to_rpy(q_mb)[:2], atol=1e-9)
             np.testing.assert_allclose(p_mo + quat.rotate(q_mo, p_ob), p_mb, atol=1e-6)
             np.testing.assert_allclose(quat.to_dcm(quat.multiply(q_mo, q_ob)), quat.to_dcm(q_mb), atol=1e-9)
             map_to_odom.append(p_mo)
@@ -247,6 +250,16 @@ def test_a_drive_keeps_odom_continuous_and_puts_the_corrections_in_map_to_odom(i
                 speed = max(speeds)
                 allowed = speed * dt + 1e-3
                 odom_excess.append(np.linalg.norm(p_ob - _pose(drive.odom[k - 1])[0]) - allowed)
+                # its heading turns by what the rate allows; a roll or pitch correction shows (odom keeps
+                # the filter's, gravity's): measured, reported
+                rates = [np.linalg.norm(cv.odometry_from_msg(x)["angular"]) for x in (o, drive.odom[k - 1])]
+                q_prev = _pose(drive.odom[k - 1])[1]
+                yaw_step = quat.to_rpy(q_ob)[2] - quat.to_rpy(q_prev)[2]
+                yaw_excess.append(abs(math.remainder(yaw_step, 2 * math.pi)) - max(rates) * dt)
+                turn = np.linalg.norm(quat.log(quat.multiply(quat.conjugate(q_prev), q_ob)))
+                turn_excess.append(turn - max(rates) * dt)
+                map_yaw_step = quat.to_rpy(q_mb)[2] - quat.to_rpy(_pose(drive.map[k - 1])[1])[2]
+                map_yaw_excess.append(abs(math.remainder(map_yaw_step, 2 * math.pi)) - max(rates) * dt)
                 map_jump.append(np.linalg.norm(p_mb - _pose(drive.map[k - 1])[0]) - allowed)
                 # a fix stamped with the previous reading arrives after that reading's output: its
                 # correction shows in this one
@@ -254,8 +267,12 @@ def test_a_drive_keeps_odom_continuous_and_puts_the_corrections_in_map_to_odom(i
                     between_fixes.append(np.linalg.norm(p_mo - map_to_odom[-2]))
         print(f"odom: largest step beyond the motion {max(odom_excess):.4f} m; map: {max(map_jump):.3f} m; "
               f"map -> odom moved {np.round(map_to_odom[-1] - map_to_odom[0], 3)} m over {fixes} fixes, "
-              f"at most {max(between_fixes):.2e} m between two")
+              f"at most {max(between_fixes):.2e} m between two; beyond the rate x interval, odom's heading "
+              f"{max(yaw_excess):.2e} rad, attitude {max(turn_excess):.2e} rad; map's heading "
+              f"{max(map_yaw_excess):.2e} rad")
         assert max(odom_excess) <= 0.0, max(odom_excess)
+        assert max(yaw_excess) <= 0.0, max(yaw_excess)  # odom's heading: no jump
+        assert max(map_yaw_excess) > 1e-3, max(map_yaw_excess)  # map's did
         assert max(map_jump) > 1.0, max(map_jump)  # the map pose did jump: the test sees jumps
         # map -> odom moves at the fixes: between two, by the residue of integrating the twist where the
         # filter integrated the readings (measured 1.4e-6 m a step; with the end's rate alone, not the
