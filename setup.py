@@ -34,6 +34,7 @@ setup(
             "estimator = sins_ukf_ros.estimator_node:main",
             "replay = sins_ukf_ros.replay_node:main",
             "process_bag = sins_ukf_ros.process_bag:main",
+            "sins-ukf-fleet = sins_ukf_ros.fleet:main",
             "record_sim = sins_ukf_ros.record_sim:main",
             "sins-ukf-allan = sins_ukf_ros.allan:main",
         ],

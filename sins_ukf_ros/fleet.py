@@ -1,0 +1,144 @@
+"""``sins-ukf-fleet``: many bags through the estimator, each as ``process_bag`` would process it
+alone, as tasks on Dask distributed (docs/fleet.md).
+
+::
+
+    sins-ukf-fleet INPUTS... --params P --output DIR [--scheduler tcp://HOST:8786] [--workers N]
+                   [--imu-topic T] [--fix-topic T] [--gnss-velocity-topic T] [--wheel-topic T]
+                   [--truth-topic T [--truth-local-frame FRAME]] [--reorder-window S]
+                   [--storage sqlite3|mcap] [--csv] [--tum] [--quiet]
+
+``INPUTS``: bags (a ``.bag``, ``.mcap`` or ``.db3`` file, a ROS 2 bag folder), folders of bags
+(searched below), globs (quoted). By default an embedded ``LocalCluster`` of ``--workers`` worker
+processes (default one per core), one thread each; ``--scheduler`` runs the tasks on an existing
+cluster, unchanged (its workers must see the same paths). Per bag and in the table, what
+:mod:`sins_ukf_ros.bags.fleet` describes: ``DIR/<name>/bag`` and (``--csv``, ``--tum``) its CSV
+and TUM files, byte for byte what ``process_bag`` writes for it; ``DIR/manifest.json`` (a re-run
+skips the bags it records unchanged); ``DIR/fleet.csv``, one row per bag.
+
+A bad bag fails alone: its error on stderr (``sins-ukf-fleet: error: NAME (INPUT): ...``) and in
+its row, the others go on. Exit code 0 when every bag was processed or skipped, 1 when one failed
+or on a bad input or option (no bag found, an unreadable parameter file: before any task), 130 /
+143 interrupted / terminated (the bags finished by then stay in the manifest).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from sins_ukf_core.cluster import dask_client
+from sins_ukf_core.parameters import ConfigError
+from sins_ukf_ros.bags.cli import OneLineParser, reporting_failure
+from sins_ukf_ros.bags.fleet import (
+    TABLE,
+    BagJob,
+    BagResult,
+    Manifest,
+    bag_name,
+    expand_inputs,
+    run_bag,
+    write_table,
+)
+from sins_ukf_ros.bags.io import STORAGES, BagError
+from sins_ukf_ros.bags.process import AIDING_FLAGS
+from sins_ukf_ros.bags.setup import load_node_setup
+
+PROG = "sins-ukf-fleet"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineParser(prog=PROG, description="Process many bags as process_bag would each alone, as "
+                           "tasks on Dask distributed; a manifest makes a re-run skip the finished ones.")
+    parser.add_argument("inputs", nargs="+", metavar="INPUT", help="bag, folder of bags, or (quoted) glob")
+    parser.add_argument("--params", required=True, help="the estimator node's parameter file")
+    parser.add_argument("--output", "-o", required=True, help="output folder (created; reused by a re-run)")
+    parser.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://HOST:8786")
+    parser.add_argument("--workers", type=int,
+                        help="embedded cluster's worker processes (default: one per core)")
+    parser.add_argument("--imu-topic", default="/imu/data", help="sensor_msgs/Imu topic (default /imu/data)")
+    for flag in AIDING_FLAGS.values():
+        parser.add_argument(flag, help=f"as process_bag {flag}")
+    parser.add_argument("--truth-topic", help="as process_bag --truth-topic")
+    parser.add_argument("--truth-local-frame", metavar="FRAME", help="as process_bag --truth-local-frame")
+    parser.add_argument("--reorder-window", type=float, metavar="S", help="as process_bag --reorder-window")
+    parser.add_argument("--storage", choices=STORAGES, help="output storage (default: each input's)")
+    parser.add_argument("--csv", action="store_true", help="also DIR/<name>/<name>.csv per bag")
+    parser.add_argument("--tum", action="store_true", help="also DIR/<name>/<name>.tum (and _truth) per bag")
+    parser.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no summary line")
+    return parser
+
+
+def jobs(args: argparse.Namespace, manifest: Manifest) -> list[BagJob]:
+    """One job per bag the inputs name; :class:`BagError` for two bags of one name."""
+    topics = {kind: topic for kind, flag in AIDING_FLAGS.items()
+              if (topic := getattr(args, flag[2:].replace("-", "_")))}
+    options = {"imu_topic": args.imu_topic, "storage": args.storage, "truth_topic": args.truth_topic,
+               "truth_local_frame": args.truth_local_frame, "reorder_window_s": args.reorder_window,
+               "topics": topics}
+    out, params = str(Path(args.output).resolve()), str(Path(args.params).resolve())
+    named: dict[str, Path] = {}
+    for bag in expand_inputs(args.inputs):
+        name = bag_name(bag)
+        if name in named:
+            raise BagError(f"{bag} and {named[name]}: two bags named {name!r} would share "
+                           f"{args.output}/{name}")
+        named[name] = bag
+    return [BagJob(name, str(bag), params, out, options, args.csv, args.tum, manifest.recorded(name))
+            for name, bag in named.items()]
+
+
+def run(client: Any, todo: Sequence[BagJob], manifest: Manifest, quiet: bool) -> list[BagResult]:
+    """Every job as a task; each finished bag into the manifest as it comes; a task that raised (a
+    bug, a worker lost) a failed result with its error. Results in the jobs' order."""
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    futures = {client.submit(run_bag, job, key=f"bag-{job.name}-{job.recorded or 'new'}", pure=False): job
+               for job in todo}
+    done: dict[str, BagResult] = {}
+    with tqdm(total=len(todo), unit="bag", desc=PROG, file=sys.stderr, disable=quiet) as bar:
+        for future in as_completed(futures):
+            job = futures[future]
+            try:
+                result = future.result()
+            except Exception as error:  # any task failure is that bag's, reported
+                result = BagResult(job.name, job.input, "failed", error=f"{type(error).__name__}: {error}")
+            if result.status == "processed":
+                manifest.record(result)
+            done[job.name] = result
+            bar.update(1)
+    return [done[job.name] for job in todo]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console entry point; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    results: list[BagResult] = []
+    with reporting_failure(PROG, (BagError, ConfigError, ValueError), one_line=True) as failure:
+        load_node_setup(args.params)  # a bad parameter file fails here, not once per bag
+        out = Path(args.output)
+        out.mkdir(parents=True, exist_ok=True)
+        manifest = Manifest(out)
+        todo = jobs(args, manifest)
+        with dask_client(args.scheduler, args.workers) as client:
+            results = run(client, todo, manifest, args.quiet)
+        write_table(out / TABLE, results, manifest)
+    if failure.exit_code:
+        return failure.exit_code
+    for result in results:
+        if result.status == "failed":
+            print(f"{PROG}: error: {result.name} ({result.input}): {result.error}", file=sys.stderr)
+    counts = {status: sum(r.status == status for r in results)
+              for status in ("processed", "skipped", "failed")}
+    if not args.quiet:
+        print(f"{PROG}: {len(results)} bags: " + ", ".join(f"{n} {s}" for s, n in counts.items())
+              + f"; table {out / TABLE}")
+    return 1 if counts["failed"] else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
