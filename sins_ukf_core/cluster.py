@@ -29,8 +29,9 @@ def default_workers() -> int:
 def dask_client(scheduler: str | None = None, workers: int | None = None) -> Iterator[Any]:
     """A ``distributed.Client``: on ``scheduler`` (``tcp://HOST:8786``, the cluster used unchanged:
     its workers, its threads), else on an embedded ``LocalCluster`` of ``workers`` processes
-    (default :func:`default_workers`), one thread each, no dashboard (it needs bokeh), closed at
-    the end of the block."""
+    (default :func:`default_workers`), one thread each, closed at the end of the block; its
+    HTTP server (health checks, the dashboard when bokeh is installed) on a free port, not on
+    8787, which another cluster on the machine may hold."""
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -40,6 +41,6 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     n = workers if workers is not None else default_workers()
     if n < 1:
         raise ValueError(f"--workers {n}: at least one worker")
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
             Client(cluster) as client:
         yield client

@@ -1,0 +1,219 @@
+"""sins-ukf-fleet (issue 29 items 3 and 5) on the real engine: a ``dask scheduler`` and two ``dask
+worker`` processes of the venv's Dask command line on localhost (random ports, torn down after,
+even on a failure), and the embedded LocalCluster. Six short bags (1.5-3 s at 100 Hz, in the three
+formats, with a truth), one of them corrupt: each good bag's odometry, CSV and TUM byte for byte
+what ``process_bag`` writes for it alone; the corrupt one reported with its error while the
+others finish; a re-run skips the finished ones (their outputs untouched) and tries the corrupt
+one again."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from bag_helpers import IMU, ODOM, bag_path, corrupted, odom_msg, static_imu_items, typestore, write_bag
+from load_helpers import scaled
+from rosbags.highlevel import AnyReader
+
+from sins_ukf_ros import fleet, process_bag
+from sins_ukf_ros.bags.fleet import BagJob, content_hash, expand_inputs, run_bag
+from sins_ukf_ros.bags.io import BagError
+
+pytestmark = pytest.mark.slow
+DASK = Path(sys.executable).with_name("dask")
+PARAMS = """\
+estimator:
+  ros__parameters:
+    imu_role: measurement
+    states: 16
+    init_mode: static_levelling
+    levelling_samples: 20
+    initial_latitude_deg: 45.0
+    accel_noise_std_m_s2: 0.02
+    gyro_noise_std_rad_s: 0.002
+    world_frame: odom
+    base_link_frame: base_link
+"""
+GOOD = {"a": ("sqlite3", 150), "b": ("mcap", 200), "c": ("ros1", 250), "d": ("sqlite3", 300),
+        "e": ("mcap", 180)}
+"""The good bags: name -> format, IMU messages at 100 Hz (each with its own noise)."""
+TRUTH = "/ground_truth/odometry"
+
+
+def _bag(directory: Path, name: str, fmt: str, n: int, seed: int) -> Path:
+    items = static_imu_items(fmt, n, seed=seed)
+    return write_bag(bag_path(directory, name, fmt), fmt, {
+        "/imu/data": (IMU, items), TRUTH: (ODOM, [(t, odom_msg(fmt, t, (0.0, 0.0, 0.0))) for t, _ in items])})
+
+
+@pytest.fixture(scope="module")
+def fleet_inputs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """A folder of the five good bags and the corrupt one (a ROS 1 bag damaged mid-run), and the
+    parameter file."""
+    root = tmp_path_factory.mktemp("fleet")
+    bags = root / "bags"
+    bags.mkdir()
+    for seed, (name, (fmt, n)) in enumerate(GOOD.items()):
+        _bag(bags, name, fmt, n, seed)
+    scratch = root / "scratch"
+    scratch.mkdir()
+    corrupted(_bag(scratch, "z", "ros1", 400, 9), bags)
+    params = root / "estimator.yaml"
+    params.write_text(PARAMS)
+    return bags, params
+
+
+@pytest.fixture(scope="module")
+def serial(fleet_inputs: tuple[Path, Path], tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``process_bag`` on each good bag alone, into ``serial/<name>/`` as the fleet lays it out."""
+    bags, params = fleet_inputs
+    out = tmp_path_factory.mktemp("serial")
+    for name in GOOD:
+        (out / name).mkdir()
+        bag = bag_path(bags, name, GOOD[name][0])
+        assert process_bag.main([str(bag), "--params", str(params), "--output", str(out / name / "bag"),
+                                 "--truth-topic", TRUTH, "--csv", str(out / name / f"{name}.csv"),
+                                 "--tum", str(out / name / f"{name}.tum"), "--quiet"]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def scheduler(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    """A real Dask scheduler and two single-thread workers on localhost, random ports (port 0),
+    as subprocesses of the venv's ``dask`` command; all of them ended after the module, whatever
+    happened."""
+    folder = tmp_path_factory.mktemp("dask")
+    file = folder / "scheduler.json"
+    common = ["--host", "127.0.0.1", "--no-dashboard"]
+    logs = [open(folder / f"{name}.log", "wb") for name in ("scheduler", "worker0", "worker1")]
+    processes = [subprocess.Popen([str(DASK), "scheduler", "--port", "0", "--scheduler-file", str(file),
+                                   *common], cwd=folder, stdout=subprocess.DEVNULL, stderr=logs[0])]
+    try:
+        deadline = time.monotonic() + scaled(30.0)
+        while not file.is_file() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert file.is_file(), (folder / "scheduler.log").read_text()
+        address = json.loads(file.read_text())["address"]
+        for k in range(2):
+            processes.append(subprocess.Popen(
+                [str(DASK), "worker", address, "--nthreads", "1", "--name", f"w{k}", *common], cwd=folder,
+                stdout=subprocess.DEVNULL, stderr=logs[1 + k]))
+        from distributed import Client
+
+        with Client(address, timeout=scaled(30.0)) as client:
+            client.wait_for_workers(2, timeout=scaled(60.0))
+        yield address
+    finally:
+        for process in processes[::-1]:
+            process.terminate()
+        for process in processes:
+            try:
+                process.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+        for log in logs:
+            log.close()
+
+
+def _odometry(bag: Path) -> list[tuple[int, bytes]]:
+    """The output bag's ``/odometry/filtered`` as receive time and CDR bytes."""
+    with AnyReader([bag], default_typestore=typestore("sqlite3")) as reader:
+        connections = [c for c in reader.connections if c.topic == "/odometry/filtered"]
+        return [(t_ns, bytes(raw)) for _, t_ns, raw in reader.messages(connections=connections)]
+
+
+def _table(out: Path) -> dict[str, dict[str, str]]:
+    with open(out / "fleet.csv", newline="") as stream:
+        return {row["bag"]: row for row in csv.DictReader(stream)}
+
+
+def _fleet(bags: Path, params: Path, out: Path, *extra: str) -> int:
+    return fleet.main([str(bags), "--params", str(params), "--output", str(out), "--truth-topic", TRUTH,
+                       "--csv", "--tum", "--quiet", *extra])
+
+
+def _assert_equal_to_serial(out: Path, serial: Path, names: list[str]) -> None:
+    for name in names:
+        odometry = _odometry(out / name / "bag")
+        assert len(odometry) > 50
+        assert odometry == _odometry(serial / name / "bag"), name
+        for file in (f"{name}.csv", f"{name}.tum", f"{name}_truth.tum"):
+            assert (out / name / file).read_bytes() == (serial / name / file).read_bytes(), file
+
+
+def test_fleet_on_a_real_scheduler_equals_serial_reports_the_corrupt_bag_and_resumes(
+        fleet_inputs, serial, scheduler, tmp_path, capsys):
+    bags, params = fleet_inputs
+    out = tmp_path / "out"
+    tic = time.perf_counter()
+    assert _fleet(bags, params, out, "--scheduler", scheduler) == 1  # one bag failed
+    wall = time.perf_counter() - tic
+    err = capsys.readouterr().err
+    assert "sins-ukf-fleet: error: corrupt (" in err and "corrupt or truncated bag" in err
+    _assert_equal_to_serial(out, serial, list(GOOD))
+    table = _table(out)
+    assert sorted(table) == sorted([*GOOD, "corrupt"])
+    assert table["corrupt"]["status"] == "failed" and "corrupt or truncated" in table["corrupt"]["error"]
+    assert not (out / "corrupt" / "bag").exists()  # a failed bag leaves no output
+    for name, (_, n) in GOOD.items():
+        row = table[name]
+        assert row["status"] == "processed" and int(row["imu_messages"]) == n
+        # Truth at rest at the origin, a still IMU: the error is the estimate's, tiny, and inside 3 sigma.
+        assert float(row["horizontal_rmse_m"]) < 0.05 and float(row["inside_3_sigma_percent"]) > 90.0
+        assert abs(float(row["duration_s"]) - (n - 1) * 0.01) < 1e-6
+    assert sorted(json.loads((out / "manifest.json").read_text())["bags"]) == sorted(GOOD)
+    assert wall < scaled(20.0)
+
+    stamps = {name: (out / name / "bag").stat().st_mtime_ns for name in GOOD}
+    assert _fleet(bags, params, out, "--scheduler", scheduler) == 1
+    assert "corrupt or truncated" in capsys.readouterr().err  # tried again, failed again
+    table = _table(out)
+    assert {name: table[name]["status"] for name in GOOD} == dict.fromkeys(GOOD, "skipped")
+    assert table["a"]["imu_messages"] == "150"  # a skipped bag's row from the manifest
+    assert {name: (out / name / "bag").stat().st_mtime_ns for name in GOOD} == stamps
+
+
+def test_fleet_on_the_embedded_cluster_equals_serial(fleet_inputs, serial, tmp_path):
+    bags, params = fleet_inputs
+    some = tmp_path / "some"
+    some.mkdir()
+    for name in ("a", "c"):
+        source = bag_path(bags, name, GOOD[name][0])
+        (shutil.copytree if source.is_dir() else shutil.copy)(source, some / source.name)
+    assert _fleet(some, params, tmp_path / "out") == 0  # the default: one worker process per core
+    _assert_equal_to_serial(tmp_path / "out", serial, ["a", "c"])
+
+
+def test_a_changed_input_or_option_is_processed_again(fleet_inputs, tmp_path):
+    bags, params = fleet_inputs
+    bag = bag_path(bags, "a", GOOD["a"][0])
+    job = BagJob("a", str(bag), str(params), str(tmp_path), {"imu_topic": "/imu/data"})
+    first = run_bag(job)
+    assert first.status == "processed"
+    assert run_bag(BagJob(**{**job.__dict__, "recorded": first.hash})).status == "skipped"
+    other = BagJob(**{**job.__dict__, "recorded": first.hash, "options": {"imu_topic": "/imu/data",
+                                                                           "truth_topic": TRUTH}})
+    assert run_bag(other).status == "processed"
+    changed = tmp_path / "params.yaml"
+    changed.write_text(PARAMS.replace("0.02", "0.03"))
+    assert content_hash([bag, changed]) != content_hash([bag, params])
+
+
+def test_inputs_files_folders_and_globs(fleet_inputs, tmp_path):
+    bags, params = fleet_inputs
+    found = expand_inputs([str(bags)])
+    assert [p.name for p in found] == ["a", "b", "c.bag", "corrupt.bag", "d", "e"]
+    assert expand_inputs([str(bags / "*.bag"), str(bags / "c.bag")]) == [bags / "c.bag", bags / "corrupt.bag"]
+    with pytest.raises(BagError, match="no bag there"):
+        expand_inputs([str(tmp_path)])
+    (tmp_path / "c.mcap").write_bytes(b"")
+    assert fleet.main([str(bags / "c.bag"), str(tmp_path / "c.mcap"), "--params", str(params), "--output",
+                       str(tmp_path / "o")]) == 1  # two bags named c
