@@ -1,10 +1,10 @@
-"""sins-ukf-fleet (issue 29 items 3 and 5) on the real engine: a ``dask scheduler`` and two ``dask
-worker`` processes of the venv's Dask command line on localhost (random ports, torn down after,
-even on a failure), and the embedded LocalCluster. Six short bags (1.5-3 s at 100 Hz, in the three
-formats, with a truth), one of them corrupt: each good bag's odometry, CSV and TUM byte for byte
-what ``process_bag`` writes for it alone; the corrupt one reported with its error while the
-others finish; a re-run skips the finished ones (their outputs untouched) and tries the corrupt
-one again."""
+"""sins-ukf-fleet and the study's batches as tasks (issue 29 items 3-5) on the real engine: a ``dask
+scheduler`` and two ``dask worker`` processes (no nanny: one process each) of the venv's Dask
+command line on localhost (random ports, torn down after, even on a failure), and the embedded
+LocalCluster. Six short bags (1.5-3 s at 100 Hz, in the three formats, with a truth), one of them
+corrupt: each good bag's odometry, CSV and TUM byte for byte what ``process_bag`` writes for it
+alone; the corrupt one reported with its error while the others finish; a re-run skips the finished
+ones (their outputs untouched) and tries the corrupt one again."""
 
 from __future__ import annotations
 
@@ -22,6 +22,10 @@ from bag_helpers import IMU, ODOM, bag_path, corrupted, odom_msg, static_imu_ite
 from load_helpers import scaled
 from rosbags.highlevel import AnyReader
 
+from sins_ukf_core.study import cli as study_cli
+from sins_ukf_core.study.config import StudyConfig, default_config_path
+from sins_ukf_core.study.distributed import run_batches
+from sins_ukf_core.study.runner import Study
 from sins_ukf_ros import fleet, process_bag
 from sins_ukf_ros.bags.fleet import BagJob, content_hash, expand_inputs, run_bag
 from sins_ukf_ros.bags.io import BagError
@@ -103,8 +107,8 @@ def scheduler(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
         address = json.loads(file.read_text())["address"]
         for k in range(2):
             processes.append(subprocess.Popen(
-                [str(DASK), "worker", address, "--nthreads", "1", "--name", f"w{k}", *common], cwd=folder,
-                stdout=subprocess.DEVNULL, stderr=logs[1 + k]))
+                [str(DASK), "worker", address, "--nthreads", "1", "--name", f"w{k}", "--no-nanny", *common],
+                cwd=folder, stdout=subprocess.DEVNULL, stderr=logs[1 + k]))
         from distributed import Client
 
         with Client(address, timeout=scaled(30.0)) as client:
@@ -217,3 +221,34 @@ def test_inputs_files_folders_and_globs(fleet_inputs, tmp_path):
     (tmp_path / "c.mcap").write_bytes(b"")
     assert fleet.main([str(bags / "c.bag"), str(tmp_path / "c.mcap"), "--params", str(params), "--output",
                        str(tmp_path / "o")]) == 1  # two bags named c
+
+
+def test_study_batches_on_a_real_scheduler_give_the_serial_figures(scheduler, tmp_path, capsys):
+    """Issue 29 item 4: the Monte Carlo batches of E1 and E5 (which runs E1, E2, E3 and
+    E3_uncalibrated with both attitude treatments, E1's additive one shared) as tasks: every CSV
+    and every figure byte for byte the serial run's."""
+    common = ["--experiments", "E1,E5", "--runs", "2", "--duration", "1", "--no-progress"]
+    assert study_cli.main([*common, "--out", str(tmp_path / "serial")]) == 0
+    assert study_cli.main([*common, "--out", str(tmp_path / "dask"), "--scheduler", scheduler]) == 0
+    capsys.readouterr()
+    files = sorted(p.relative_to(tmp_path / "serial") for p in (tmp_path / "serial").rglob("*")
+                   if p.suffix in (".csv", ".png"))
+    assert len(files) >= 4 and sorted(p.relative_to(tmp_path / "dask") for p in (tmp_path / "dask").rglob("*")
+                                      if p.suffix in (".csv", ".png")) == files
+    for file in files:
+        assert (tmp_path / "dask" / file).read_bytes() == (tmp_path / "serial" / file).read_bytes(), file
+
+
+def test_run_batches_fills_the_study_from_the_cluster(scheduler):
+    from distributed import Client
+
+    config = StudyConfig.from_yaml(default_config_path()).replace(runs=2, duration_s=1.0)
+    study = Study(config, progress=False)
+    with Client(scheduler) as client:
+        assert run_batches(study, ["E1", "E5"], client) == 8  # E1 is E5's additive E1: once
+    assert len(study.results) == 8
+    cached = dict(study.results)
+    results = study.run(["E1", "E5"])
+    assert results["E1"] is cached[repr(study.batch_spec("E1"))]  # the cluster's, not run again here
+    specs = study._consistency_specs("E5")
+    assert all(results["E5"][key] is cached[repr(spec)] for key, spec in specs.items())

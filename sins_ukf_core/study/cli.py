@@ -33,6 +33,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="output folder (default out/study)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--list", action="store_true", help="list the experiments and exit")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run the Monte Carlo batches as tasks on this Dask scheduler (tcp://HOST:8786)")
+    parser.add_argument("--workers", type=int, metavar="N",
+                        help="run them on an embedded Dask cluster of N worker processes (docs/fleet.md)")
     return parser
 
 
@@ -60,6 +64,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     tic = time.perf_counter()
     study = Study(config, progress=not args.no_progress)
+    if args.scheduler is not None or args.workers is not None:
+        _run_on_cluster(study, names, args.scheduler, args.workers)
     results = study.run(names)
     wall = time.perf_counter() - tic
     command = shlex.join(["sins-ukf-study", *argv])
@@ -67,3 +73,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(text)
     print(f"wrote {args.out}/report.md ({wall:.1f} s)")
     return 0
+
+
+def _run_on_cluster(study: Study, names: Sequence[str], scheduler: str | None, workers: int | None) -> None:
+    """Every batch of ``names`` as a task on Dask (:mod:`.distributed`), imported only here: a
+    serial study does not import Dask."""
+    from ..cluster import dask_client
+    from .distributed import run_batches
+
+    with dask_client(scheduler, workers) as client:
+        run_batches(study, names, client)

@@ -337,11 +337,40 @@ class Study:
             elif exp["kind"] == "comparison":
                 out[name] = {key: self.run_batch(spec) for key, spec in self.comparison_specs(name).items()}
             else:
-                treatments = exp.get("attitude_treatments", ["additive", "multiplicative"])
-                out[name] = {(ref, att): self.run_batch(self.batch_spec(ref, attitude=att))
-                             for ref in exp["experiments"] for att in treatments}
+                out[name] = {key: self.run_batch(spec) for key, spec in self._consistency_specs(name).items()}
             self.experiment_wall_s[name] = time.perf_counter() - tic
         return out
+
+    def experiment_specs(self, name: str) -> list[BatchSpec]:
+        """Every batch experiment ``name`` runs (:meth:`run`), in its order: what a cluster can run
+        beforehand as independent tasks (``sins-ukf-study --scheduler``), each batch's result
+        depending only on its spec and the config (the runs' streams are seeded by run index)."""
+        kind = self.config.experiments[name]["kind"]
+        if kind == "batch":
+            return [self.batch_spec(name)]
+        if kind == "sampling_time":
+            return [spec for by_dt in self._sweep_specs(name).values() for spec in by_dt.values()]
+        if kind == "comparison":
+            return list(self.comparison_specs(name).values())
+        return list(self._consistency_specs(name).values())
+
+    def _consistency_specs(self, name: str) -> dict[tuple[str, str], BatchSpec]:
+        """E5's batches, ``(experiment, attitude) -> spec``: each referenced experiment with each
+        attitude treatment."""
+        exp = self.config.experiments[name]
+        treatments = exp.get("attitude_treatments", ["additive", "multiplicative"])
+        return {(ref, att): self.batch_spec(ref, attitude=att)
+                for ref in exp["experiments"] for att in treatments}
+
+    def _sweep_specs(self, name: str) -> dict[str, dict[float, BatchSpec]]:
+        """E4's batches, ``integrator -> dt -> spec``: the filter's own integrator over
+        ``dt_values_s`` first, then each of ``other_integrators`` over its own dt list."""
+        exp = self.config.experiments[name]
+        others = exp.get("other_integrators", {})
+        sweeps = {self.batch_spec(name).integrator: [float(v) for v in exp["dt_values_s"]]} | {
+            integrator: [float(v) for v in values] for integrator, values in others.items()}
+        return {integrator: {dt: self.batch_spec(name, dt_s=dt, integrator=integrator) for dt in values}
+                for integrator, values in sweeps.items()}
 
     def run_sweep(self, name: str) -> SweepResult:
         """E4: the batches over ``dt_values_s`` with the filter's integrator, over each of
@@ -350,11 +379,9 @@ class Study:
         ``noise_free_scenarios``."""
         exp = self.config.experiments[name]
         dts = [float(v) for v in exp["dt_values_s"]]
-        others = exp.get("other_integrators", {})
-        sweeps = {self.batch_spec(name).integrator: dts} | {
-            integrator: [float(v) for v in values] for integrator, values in others.items()}
-        batches = {integrator: {dt: self.run_batch(self.batch_spec(name, dt_s=dt, integrator=integrator))
-                                for dt in values} for integrator, values in sweeps.items()}
+        sweeps = self._sweep_specs(name)
+        batches = {integrator: {dt: self.run_batch(spec) for dt, spec in by_dt.items()}
+                   for integrator, by_dt in sweeps.items()}
         # One rate's data is not needed again (E1's is regenerated if E5 needs it): free the memory.
         sensors = self.batch_spec(name).sensors
         for dt in {dt for values in sweeps.values() for dt in values}:
