@@ -57,7 +57,8 @@ def expand_inputs(inputs: Iterable[str]) -> list[Path]:
         if not bags:
             raise BagError(f"{text}: no bag there (a .bag/.mcap/.db3 file, a ROS 2 bag folder, or a folder "
                            f"or glob of them)")
-        found += [bag.resolve() for bag in bags]
+        # Absolute, not resolved: a bag reached through a symbolic link keeps the link's name.
+        found += [Path(os.path.abspath(bag)) for bag in bags]
     return list(dict.fromkeys(found))
 
 
