@@ -57,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--params", required=True, help="the estimator node's parameter file")
     parser.add_argument("--output", "-o", required=True, help="output folder (created; reused by a re-run)")
     parser.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://HOST:8786")
-    parser.add_argument("--workers", type=int,
+    parser.add_argument("--workers", type=_positive,
                         help="embedded cluster's worker processes (default: one per core)")
     parser.add_argument("--imu-topic", default="/imu/data", help="sensor_msgs/Imu topic (default /imu/data)")
     for flag in AIDING_FLAGS.values():
@@ -70,6 +70,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--tum", action="store_true", help="also DIR/<name>/<name>.tum (and _truth) per bag")
     parser.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no summary line")
     return parser
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a number of worker processes, at least 1")
+    return value
 
 
 def jobs(args: argparse.Namespace, manifest: Manifest) -> list[BagJob]:
@@ -97,8 +107,8 @@ def run(client: Any, todo: Sequence[BagJob], manifest: Manifest, quiet: bool) ->
     from distributed import as_completed
     from tqdm import tqdm
 
-    futures = {client.submit(run_bag, job, key=f"bag-{job.name}-{job.recorded or 'new'}", pure=False): job
-               for job in todo}
+    # pure=False: a key of its own per submission, never another client's result for the same bag.
+    futures = {client.submit(run_bag, job, pure=False): job for job in todo}
     done: dict[str, BagResult] = {}
     with tqdm(total=len(todo), unit="bag", desc=PROG, file=sys.stderr, disable=quiet) as bar:
         for future in as_completed(futures):
@@ -118,12 +128,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point; returns the exit code."""
     args = build_parser().parse_args(argv)
     results: list[BagResult] = []
-    with reporting_failure(PROG, (BagError, ConfigError, ValueError), one_line=True) as failure:
+    with reporting_failure(PROG, (BagError, ConfigError), one_line=True) as failure:
         load_node_setup(args.params)  # a bad parameter file fails here, not once per bag
         out = Path(args.output)
-        out.mkdir(parents=True, exist_ok=True)
         manifest = Manifest(out)
-        todo = jobs(args, manifest)
+        todo = jobs(args, manifest)  # every input found before DIR is made
+        out.mkdir(parents=True, exist_ok=True)
         with dask_client(args.scheduler, args.workers) as client:
             results = run(client, todo, manifest, args.quiet)
         write_table(out / TABLE, results, manifest)

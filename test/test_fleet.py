@@ -221,6 +221,8 @@ def test_inputs_files_folders_and_globs(fleet_inputs, tmp_path):
     (tmp_path / "c.mcap").write_bytes(b"")
     assert fleet.main([str(bags / "c.bag"), str(tmp_path / "c.mcap"), "--params", str(params), "--output",
                        str(tmp_path / "o")]) == 1  # two bags named c
+    assert fleet.main([str(tmp_path / "none"), "--params", str(params), "--output", str(tmp_path / "o")]) == 1
+    assert not (tmp_path / "o").exists()  # refused before DIR is made
 
 
 def test_study_batches_on_a_real_scheduler_give_the_serial_figures(scheduler, tmp_path, capsys):
