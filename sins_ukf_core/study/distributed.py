@@ -44,6 +44,15 @@ def run_batches(study: Study, names: Sequence[str], client: Any) -> int:
     return len(specs)
 
 
+_WORKER_STUDY: dict[str, Study] = {}
+"""A worker's study (one at a time, by the config's repr): the batches it runs share its simulated
+data as the serial run's share theirs (E2, E3 and E3_uncalibrated one data set)."""
+
+
 def _batch(config: StudyConfig, spec: BatchSpec) -> BatchResult:
     """One batch on a worker, as :meth:`Study.run_batch` runs it in the serial study."""
-    return Study(config, progress=False).run_batch(spec)
+    key = repr(config)
+    if key not in _WORKER_STUDY:
+        _WORKER_STUDY.clear()
+        _WORKER_STUDY[key] = Study(config, progress=False)
+    return _WORKER_STUDY[key].run_batch(spec)
