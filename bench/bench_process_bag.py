@@ -145,11 +145,12 @@ def imu_step_cost(bag_path: Path, params: Path, n: int = 3000) -> float:
     """The median seconds of the runner's step over the recording's first ``n`` IMU readings, with
     the parameter file's filter and no aiding input (the fixes' and wheels' updates are the run's
     aiding cost, not the step's)."""
-    from sins_ukf_ros.aiding_conversions import AIDING_INPUTS
+    from sins_ukf_ros import inputs as input_registry
     from sins_ukf_ros.bags.pipeline import inputs
 
     setup = load_node_setup(params)
-    options = setup.options.replace(**{f"use_{kind}": False for kind in (*AIDING_INPUTS, "imu_orientation")})
+    options = setup.options.replace(**{f"use_{kind}": False for kind in input_registry.kinds()
+                                       if hasattr(setup.options, f"use_{kind}")})
     runner = EstimatorRunner(setup.config, options)
     with InputBag(bag_path) as bag:
         info = bag.topic("/imu/data", (IMU_TYPE,))

@@ -14,7 +14,7 @@ aiding topics only; the start state is the parameter file's, as in every run of 
 
 What it measures, per setting of the fix std (``gnss_default_std_m``, every other parameter the
 file's), the filter run as ``process_bag`` runs it (the same ``inputs``, ``EstimatorRunner`` and its
-``process_fix`` / ``process_wheel_odometry``, in this process), each fix's innovation ``nu`` (fix
+``process_input``, in this process), each fix's innovation ``nu`` (fix
 minus the predicted antenna position, ENU at the fix, m) and its predicted covariance ``S``, taken
 in the core's gate when the fix is first decided (``Gate.apply`` wrapped on the instance: the
 decision is the core's own; a late fix is decided in its history replay, at its own stamp):

@@ -49,20 +49,6 @@ from sins_ukf_core.validation import geodetic_refusal
 
 from .conversions import COVARIANCE_ABSENT, covariance_status, quaternion_from_xyzw, stamp_to_nanoseconds
 
-FIX, GNSS_VELOCITY, WHEEL_ODOMETRY = "fix", "gnss_velocity", "wheel_odometry"
-AIDING_INPUTS = {FIX: "gnss_position", GNSS_VELOCITY: "gnss_velocity", WHEEL_ODOMETRY: "wheel_velocity"}
-"""Each aiding input and the core sensor it feeds (the key of ``Estimator.aiding_counters`` and
-``Estimator.last_innovation``). An input's name names its parameters, ``use_<input>`` and
-``<input>_qos``, and the runner's method, ``process_<input>``."""
-AIDING_TOPICS = {FIX: "fix", GNSS_VELOCITY: "gnss/vel", WHEEL_ODOMETRY: "wheel/odometry"}
-"""The estimator node's topic of each aiding input (relative: remappable)."""
-IMU_ORIENTATION = "imu_orientation"
-"""The Imu messages' own orientation, its yaw fused as a heading: an aiding input without a topic of
-its own (``imu/data``'s messages carry it)."""
-AIDING_SENSORS = {**AIDING_INPUTS, IMU_ORIENTATION: "heading"}
-"""Every aiding input, the IMU orientation included, and its core sensor."""
-AIDING_LABELS = {**AIDING_TOPICS, IMU_ORIENTATION: "imu/data orientation"}
-"""What the diagnostics and summaries call each aiding input."""
 AIDING_INPUT_REFUSALS = ("zero_stamp", "stale_stamp", "no_fix", "out_of_range", "bad_covariance_type",
                          "unexpected_frame", "unmeasured", "no_orientation", "not_a_rotation")
 """Reasons an aiding message is refused before the core (nothing changes): a zero stamp, one at or
@@ -113,6 +99,12 @@ class VelocityReading:
     covariance: np.ndarray | None
     axes: tuple[int, ...] = (0, 1, 2)
     refusal: str | None = None
+
+
+def std_of_variance(variance: float) -> float:
+    """The std of a message's variance; a negative one becomes NaN, which the core refuses as a bad
+    covariance rather than this hiding it."""
+    return math.sqrt(variance) if variance >= 0 else math.nan
 
 
 def _vector3(v: Any) -> np.ndarray:

@@ -48,7 +48,6 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from . import aiding_conversions as acv
 from . import cdr
 from .demo_checks import FlowControl, PartCounts, shortfalls
 from .replay_core import AidingItem
@@ -228,7 +227,7 @@ def _wait_for_answers(executor: SingleThreadedExecutor, replay: ReplayNode, scor
     while time.monotonic() - last_change < SETTLE_S and estimator.poll() is None:
         executor.spin_once(timeout_sec=0.05)
         received = int(scorer.diagnostics.get("messages received", -1))
-        aiding = [int(scorer.diagnostics.get(f"{acv.AIDING_TOPICS[kind]}: messages received", -1)) >= n
+        aiding = [int(scorer.diagnostics.get(f"{replay.aiding_topics[kind]}: messages received", -1)) >= n
                   for kind, n in replay.aiding_published.items()]
         counts = (len(scorer.estimates), len(scorer.truth), received, sum(aiding))
         if counts != seen:
@@ -258,7 +257,7 @@ def report(part: Part, replay: ReplayNode, scorer: Scorer, wall_s: float, flow: 
     (after the counts) when not every IMU message was answered and paired, saying why."""
     diagnostics = scorer.diagnostics
     t, error, sigma, _ = scorer.paired()
-    aiding = "".join(f", {n} {acv.AIDING_TOPICS[kind]}" for kind, n in replay.aiding_published.items())
+    aiding = "".join(f", {n} {replay.aiding_topics[kind]}" for kind, n in replay.aiding_published.items())
     counts = _counts(replay, scorer, len(t), flow, estimator_exit)
     print(f"{part.name}: replay -> estimator: {diagnostics.get('states', '?')} states (imu_role "
           f"{diagnostics.get('imu_role', '?')}), {replay.published} IMU messages{aiding} "

@@ -12,7 +12,7 @@ from collections.abc import Callable
 from sins_ukf_core.gate import AIDING_REFUSALS
 from sins_ukf_core.health import HEALTH_EVENTS
 
-from .aiding_conversions import AIDING_INPUT_REFUSALS, AIDING_LABELS, AIDING_SENSORS
+from .aiding_conversions import AIDING_INPUT_REFUSALS
 from .runner import EstimatorRunner
 
 AIDING_OUTCOME_LABELS = (
@@ -74,8 +74,7 @@ class DiagnosticsReport:
 
     def report(self) -> tuple[int, str, list[tuple[str, str]]]:
         level, message, values = self._filter_report()
-        for kind, input_level, input_message, input_values in self._aiding_reports():
-            topic = AIDING_LABELS[kind]
+        for topic, input_level, input_message, input_values in self._aiding_reports():
             values += [(f"{topic}: {key}", value) for key, value in input_values]
             if input_level == self.WARN and level in (self.OK, self.WARN):
                 message = f"{topic}: {input_message}" + ("" if level == self.OK else f"; {message}")
@@ -152,7 +151,7 @@ class DiagnosticsReport:
         return self.OK, "running"
 
     def _aiding_reports(self) -> list[tuple[str, int, str, list[tuple[str, str]]]]:
-        """Each aiding input the node takes (its ``use_<input>`` parameter) as (the input, its level,
+        """Each input instance the node takes (on by its parameters) as (its topic or label, its level,
         message and key/values), for :meth:`report` to join: messages received, what the filter
         did with them (applied, gated, recovered, decided late, waited, covariance substituted), each
         refusal by reason (before the core, then the core's), the last innovation's normalised size
@@ -160,9 +159,10 @@ class DiagnosticsReport:
         behind the newest IMU reading's, s: a sensor that stopped grows old)."""
         r = self.runner
         reports = []
-        for kind, sensor in AIDING_SENSORS.items():
-            if not getattr(r.options, f"use_{kind}"):
+        for kind, instance in r.input_instances().items():
+            if not instance.enabled:
                 continue
+            sensor = instance.sensor
             node, core = r.aiding_counters[kind], r.estimator.aiding_counters[sensor]
             received, applied = node["received"], core["applied"] + core["recovered"] + core["aligned"]
             innovation, age = r.estimator.last_innovation.get(sensor), r.aiding_age_s(kind)
@@ -183,7 +183,7 @@ class DiagnosticsReport:
                 level, message = self.WARN, "none applied in the last period (see refused and gated)"
             else:
                 level, message = self.OK, "fused"
-            reports.append((kind, level, message, values))
+            reports.append((instance.display(), level, message, values))
         return reports
 
 

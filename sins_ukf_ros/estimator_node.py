@@ -18,12 +18,12 @@ Topics (relative names, remap as usual):
 - ``/diagnostics`` (pub, diagnostic_msgs/DiagnosticArray, every ``diagnostics_period_s``).
 - ``set_pose`` (sub, geometry_msgs/PoseWithCovarianceStamped, as robot_localization):
   re-initialise at that pose in ``world_frame`` at the next IMU message.
-- Aiding (sub, each when its ``use_*`` parameter says so, QoS ``<input>_qos``): ``fix``
-  (sensor_msgs/NavSatFix, ``use_fix``, on by default), ``gnss/vel``
-  (geometry_msgs/TwistWithCovarianceStamped, ENU, ``use_gnss_velocity``) and ``wheel/odometry``
-  (nav_msgs/Odometry, its twist, ``use_wheel_odometry``): each message fused at its stamp
-  (:mod:`sins_ukf_ros.runner_aiding`), or refused and counted (in /diagnostics, under the topic's
-  name).
+- Aiding (sub, one per input instance its parameters turn on, QoS ``<input>_qos``; the kinds,
+  their message types and topics in :mod:`sins_ukf_ros.inputs`): ``fix`` (sensor_msgs/NavSatFix,
+  ``use_fix``, on by default), ``gnss/vel`` (geometry_msgs/TwistWithCovarianceStamped, ENU,
+  ``use_gnss_velocity``) and ``wheel/odometry`` (nav_msgs/Odometry, its twist,
+  ``use_wheel_odometry``): each message fused at its stamp (:mod:`sins_ukf_ros.runner_aiding`), or
+  refused and counted (in /diagnostics, under the topic's name).
 
 Services: ``reset`` (std_srvs/Trigger): forget the state, apply parameters that wait for a
 reset (structure, initialisation, the geodetic origin) and re-initialise from the
@@ -63,13 +63,12 @@ import gc
 import sys
 import threading
 import time
-from collections.abc import Callable
 from functools import partial
 from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseWithCovarianceStamped, TwistWithCovarianceStamped
+from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
@@ -82,15 +81,13 @@ from std_srvs.srv import Trigger
 
 from sins_ukf_core import compiled
 
-from . import aiding_conversions as acv
 from . import cdr, stop_signal
 from . import conversions as cv
 from .console import CHECK_PERIOD_S, WARNING, ConsoleWatch
 from .diagnostics import DiagnosticsReport, Throttle
-from .node_parameters import declare, python_value, qos_profile
+from .node_parameters import declare, message_class, python_value, qos_profile
 from .params import ESTIMATOR_FAMILIES, NodeOptions, with_parameter_overlays
 from .runner import EstimatorRunner, ProcessResult
-from .runner_aiding import AidingResult
 from .subscription_thread import SubscriptionThread, take_queued
 from .tf import TfBroadcaster
 
@@ -154,22 +151,22 @@ class EstimatorNode(Node):
             self.imu_thread.start()
 
     def _subscribe_aiding(self, options: NodeOptions) -> str:
-        """Subscribe to the aiding topics the parameters turn on (``aiding_subs``); returns what is
-        fused, for the log (the IMU's orientation has no subscription: imu/data carries it)."""
+        """Subscribe to the topic of each input instance the parameters turn on
+        (:mod:`sins_ukf_ros.inputs`; ``aiding_subs``); returns what is fused, for the log (an input
+        without a topic, the IMU's orientation, has no subscription: imu/data carries it)."""
         self.aiding_subs = {}
-        for kind, msg_type, process in ((acv.FIX, NavSatFix, self.runner.process_fix),
-                                        (acv.GNSS_VELOCITY, TwistWithCovarianceStamped,
-                                         self.runner.process_gnss_velocity),
-                                        (acv.WHEEL_ODOMETRY, Odometry, self.runner.process_wheel_odometry)):
-            if getattr(options, f"use_{kind}"):
-                self.aiding_subs[kind] = self.create_subscription(
-                    msg_type, acv.AIDING_TOPICS[kind], partial(self._on_aiding, kind, process),
-                    qos_profile(getattr(options, f"{kind}_qos"), options.queue_depth))
-        inputs = [f"{self.aiding_subs[kind].topic_name} (QoS {getattr(options, kind + '_qos')})"
-                  for kind in self.aiding_subs]
-        if options.use_imu_orientation:
-            inputs.append(acv.AIDING_LABELS[acv.IMU_ORIENTATION])
-        return ", ".join(inputs)
+        fused = []
+        for name, instance in self.runner.input_instances().items():
+            if not instance.enabled:
+                continue
+            if instance.topic is None:
+                fused.append(instance.display())
+                continue
+            self.aiding_subs[name] = self.create_subscription(
+                message_class(instance.kind.msgtype), instance.topic, partial(self._on_aiding, name),
+                qos_profile(instance.qos, options.queue_depth))
+            fused.append(f"{self.aiding_subs[name].topic_name} (QoS {instance.qos})")
+        return ", ".join(fused)
 
     def _log_start(self, options: NodeOptions, aiding: str) -> None:
         """The start-up lines: the filter, the resolved topics (namespace and remapping applied)."""
@@ -266,19 +263,20 @@ class EstimatorNode(Node):
             self.fix_pub.publish(self._fix_msg)
 
     # --- aiding in ------------------------------------------------------------------------
-    def _on_aiding(self, kind: str, process: Callable[[Any], AidingResult], msg: Any) -> None:
+    def _on_aiding(self, name: str, msg: Any) -> None:
         # In the executor: under the lock the IMU steps take in their thread.
         with self._runner_lock:
-            result = process(msg)
-            frame_id = self.runner.aiding_frame_ids.get(kind, "")
-            expected = self.runner.wheel_frames()
-        topic = acv.AIDING_TOPICS[kind]
+            result = self.runner.process_input(name, msg)
+            frame_id = self.runner.aiding_frame_ids.get(name, "")
+            instance = self.runner.input_instances()[name]
+            expected = instance.kind.frames(self.runner) if instance.kind.frames is not None else ()
+        topic = instance.display()
         if result.rejected:
             hint = (f" (child_frame_id {frame_id!r}, expected one of {', '.join(expected)})"
                     if result.reason == "unexpected_frame" else "")
-            self._log_problem(f"{kind} {result.reason}", f"refused a {topic} message: {result.reason}{hint}")
+            self._log_problem(f"{name} {result.reason}", f"refused a {topic} message: {result.reason}{hint}")
         elif result.status == "gated":
-            self._log_problem(f"{kind} gated", f"{topic}: measurement gated (normalised innovation "
+            self._log_problem(f"{name} gated", f"{topic}: measurement gated (normalised innovation "
                               f"{result.normalised_innovation:.1f})")
         if result.origin is not None:
             self.get_logger().info(result.origin)

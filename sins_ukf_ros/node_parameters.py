@@ -11,6 +11,7 @@ typo in a parameter file would run with the default, silently: :func:`declare` r
 
 from __future__ import annotations
 
+import importlib
 from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -148,3 +149,9 @@ def qos_profile(choice: str, depth: int) -> QoSProfile:
         return QoSProfile(depth=depth, reliability=sensor.reliability, durability=sensor.durability,
                           history=sensor.history)
     return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def message_class(msgtype: str) -> type:
+    """The rclpy message class of an input kind's ``pkg/msg/Type`` (:mod:`sins_ukf_ros.inputs`)."""
+    package, _, name = msgtype.rpartition("/")
+    return getattr(importlib.import_module(package.replace("/", ".")), name)

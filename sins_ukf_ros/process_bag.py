@@ -13,8 +13,8 @@ result as a bag.
 ``.mcap`` file) or a ROS 1 ``.bag`` file. Each IMU message goes through the same per-message logic
 as the estimator node (:mod:`sins_ukf_ros.runner`), configured from the same parameter file, and
 so does each aiding message of the inputs the file's ``use_fix``, ``use_gnss_velocity``,
-``use_wheel_odometry`` turn on (the runner's ``process_fix``, ``process_gnss_velocity``,
-``process_wheel_odometry``), on the node's topics made absolute (``/fix``, ``/gnss/vel``,
+``use_wheel_odometry`` turn on (the runner's ``process_input``; each input kind, its flag, topic and
+type declared in :mod:`sins_ukf_ros.inputs`), on the node's topics made absolute (``/fix``, ``/gnss/vel``,
 ``/wheel/odometry``) or the ``--*-topic`` flags' (an input that is on but whose default topic the
 bag has not is reported, as a node would hear nothing on it). All of them in header-stamp order
 where a message is stamped at most ``--reorder-window`` seconds (default: the parameter file's
@@ -69,9 +69,10 @@ import sys  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 
 from sins_ukf_core.parameters import ConfigError  # noqa: E402
+from sins_ukf_ros import inputs  # noqa: E402
 from sins_ukf_ros.bags.cli import OneLineParser, reporting_failure  # noqa: E402
 from sins_ukf_ros.bags.io import STORAGES, BagError  # noqa: E402
-from sins_ukf_ros.bags.process import AIDING_FLAGS, PROG, process  # noqa: E402
+from sins_ukf_ros.bags.process import PROG, process  # noqa: E402
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -87,11 +88,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--output", "-o", required=True, help="output ROS 2 bag directory (must not exist)")
     parser.add_argument("--storage", choices=STORAGES,
                         help="output storage (default: the input's; sqlite3 for a ROS 1 input)")
-    parser.add_argument("--fix-topic", help="sensor_msgs/NavSatFix topic, with use_fix (default /fix)")
-    parser.add_argument("--gnss-velocity-topic", help="geometry_msgs/TwistWithCovarianceStamped topic, with "
-                        "use_gnss_velocity (default /gnss/vel)")
-    parser.add_argument("--wheel-topic", help="nav_msgs/Odometry wheel odometry topic, with "
-                        "use_wheel_odometry (default /wheel/odometry)")
+    for kind in inputs.kinds().values():
+        if kind.flag is not None:
+            parser.add_argument(kind.flag, dest=f"topic_of_{kind.name}",
+                                help=f"{kind.msgtype.replace('/msg/', '/')} topic of {kind.name}, with "
+                                     f"{kind.enable_parameter} (default /{kind.topic})")
     parser.add_argument("--drop", action="append", default=[], type=_drop, metavar="TOPIC:START-END",
                         help="withhold TOPIC's messages received START to END s after the bag's start "
                              "(repeatable)")
@@ -138,8 +139,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     with reporting_failure(PROG, (BagError, ConfigError), one_line=False) as failure:
         if not (math.isfinite(args.truth_max_gap) and args.truth_max_gap > 0):
             raise BagError(f"--truth-max-gap: {args.truth_max_gap!r} must be a positive number of seconds")
-        topics = {kind: topic for kind, flag in AIDING_FLAGS.items()
-                  if (topic := getattr(args, flag[2:].replace("-", "_")))}
+        topics = {kind: topic for kind in inputs.kinds()
+                  if (topic := getattr(args, f"topic_of_{kind}", None))}
         summary = process(args.input, args.imu_topic, args.params, args.output, args.storage,
                           args.truth_topic, args.csv, args.plots, args.overwrite, args.quiet,
                           args.truth_max_gap, topics=topics, drops=args.drop, tum=args.tum,

@@ -27,9 +27,12 @@ from sins_ukf_core.sim.imu import ImuData, SimulatedImu
 from sins_ukf_core.sim.imu_profile import ImuProfile
 from sins_ukf_core.sim.trajectories import trajectory_from_config
 
-from . import aiding_conversions as acv
 from . import conversions as cv
+from . import inputs
+from .inputs.simulated import UNMEASURED_VARIANCE, AidingItem, twist_covariance
 from .params import ReplayOptions
+
+__all__ = ["UNMEASURED_VARIANCE", "AidingItem", "twist_covariance"]  # where the replay's users find them
 
 TRAJECTORY_KEYS = {
     # key: ROS parameter type name ("double", "double_array", "pulses")
@@ -108,55 +111,10 @@ def truth_in_enu(data: ImuData, lat_deg: float, lon_deg: float, h_m: float) -> d
     }
 
 
-UNMEASURED_VARIANCE = 1e6
-"""Variance of a component a sensor does not measure (the drivers' convention: a differential
-drive's lateral and vertical speed, a twist's rates): the estimator leaves it out
-(``wheel_unmeasured_variance_m2_s2``)."""
-
-
-@dataclass
-class AidingItem:
-    """One simulated aiding message to publish: ``t_s`` data time (s, as :class:`ReplayItem`'s),
-    ``kind`` the input (:data:`~sins_ukf_ros.aiding_conversions.AIDING_TOPICS`), ``fields`` its
-    numbers: for ``fix`` a :class:`~sins_ukf_ros.conversions.NavSatFixFields` (the antenna,
-    DIAGONAL_KNOWN); for ``gnss_velocity`` an :class:`~sins_ukf_ros.conversions.OdometryFields`
-    whose twist is the message's (the antenna's velocity in ENU at the fix, m/s; its pose is not
-    published); for ``wheel_odometry`` the Odometry's (the odometer point's velocity in base_link
-    axes, forward only: ``vy``, ``vz`` and the rates at :data:`UNMEASURED_VARIANCE`; no pose:
-    zero with that variance). ``child_frame_id`` the wheel odometry's, else None."""
-
-    t_s: float
-    kind: str
-    fields: cv.NavSatFixFields | cv.OdometryFields
-    child_frame_id: str | None = None
-
-
 def fill_aiding(msg: Any, item: AidingItem, sec: int, nanosec: int, p: ReplayOptions) -> Any:
     """The message of a simulated aiding item, as the replay node publishes it and record_sim
-    records it: a NavSatFix in ``fix_frame_id``, wheel odometry in ``world_frame`` with the item's
-    ``child_frame_id``, a GNSS velocity (the twist of the item's fields) in ``fix_frame_id``."""
-    if item.kind == acv.FIX:
-        return cv.fill_navsatfix(msg, item.fields, sec, nanosec, p.fix_frame_id)
-    if item.kind == acv.WHEEL_ODOMETRY:
-        return cv.fill_odometry(msg, item.fields, sec, nanosec, p.world_frame, item.child_frame_id)
-    cv.set_stamp(msg.header.stamp, sec, nanosec)
-    msg.header.frame_id = p.fix_frame_id
-    twist = msg.twist.twist
-    twist.linear.x, twist.linear.y, twist.linear.z = item.fields.linear
-    twist.angular.x, twist.angular.y, twist.angular.z = item.fields.angular
-    msg.twist.covariance = np.array(item.fields.twist_covariance, dtype=float)
-    return msg
-
-
-def twist_covariance(linear_variances: Sequence[float]) -> tuple[float, ...]:
-    """36 values row-major over (vx, vy, vz, wx, wy, wz): diagonal, the three linear variances
-    given ((m/s)^2), the rates not measured (:data:`UNMEASURED_VARIANCE`)."""
-    return tuple(np.diag([*map(float, linear_variances), *(UNMEASURED_VARIANCE,) * 3]).reshape(-1).tolist())
-
-
-NAVSAT_SERVICE_GPS = 1
-"""``sensor_msgs/NavSatStatus.SERVICE_GPS``."""
-_NO_POSE_COVARIANCE = tuple(np.diag([UNMEASURED_VARIANCE] * 6).reshape(-1).tolist())
+    records it (its kind's ``fill``, :mod:`sins_ukf_ros.inputs`)."""
+    return inputs.kind(item.kind).fill(msg, item, sec, nanosec, p)
 
 
 def spans(name: str, flat: Sequence[float]) -> list[tuple[float, float]]:
@@ -205,47 +163,14 @@ class SimulatedAiding:
     speeds: WheelSpeeds | None
     wheel_frame_id: str
 
+    def kinds(self) -> list[inputs.InputKind]:
+        """The input kinds this run simulates messages of (each kind's ``simulate`` says)."""
+        return [k for k in inputs.kinds().values() if k.simulate is not None and k.simulate(self) is not None]
+
     def items(self) -> Iterator[AidingItem]:
-        """Every message in data-time order (a fix before its velocity at the same epoch)."""
-        return heapq.merge(self._fix_items(), self._velocity_items(), self._wheel_items(),
-                           key=lambda item: item.t_s)
-
-    def _fix_items(self) -> Iterator[AidingItem]:
-        f = self.fixes
-        if f is None or not self.publish_fix:
-            return
-        for k in range(len(f.t)):
-            lat, lon, h = f.lla[k]
-            covariance = tuple(f.covariance_enu_m2[k].reshape(-1).tolist())
-            yield AidingItem(float(f.t[k]), acv.FIX, cv.NavSatFixFields(
-                math.degrees(lat), math.degrees(lon), float(h), covariance,
-                acv.COVARIANCE_TYPE_DIAGONAL_KNOWN, cv.NAVSAT_STATUS_FIX, NAVSAT_SERVICE_GPS))
-
-    def _velocity_items(self) -> Iterator[AidingItem]:
-        f = self.fixes
-        if f is None or not self.publish_gnss_velocity:
-            return
-        for k in range(len(f.t)):
-            yield AidingItem(float(f.t[k]), acv.GNSS_VELOCITY, _twist_fields(
-                f.v_enu_m_s[k], np.diag(f.velocity_covariance_enu[k])))
-
-    def _wheel_items(self) -> Iterator[AidingItem]:
-        w = self.speeds
-        if w is None:
-            return
-        variances = (w.std_m_s**2, UNMEASURED_VARIANCE, UNMEASURED_VARIANCE)
-        for k in range(len(w.t)):
-            yield AidingItem(float(w.t[k]), acv.WHEEL_ODOMETRY,
-                             _twist_fields((float(w.speed_m_s[k]), 0.0, 0.0), variances), self.wheel_frame_id)
-
-
-
-def _twist_fields(linear_m_s: Sequence[float], linear_variances: Sequence[float]) -> cv.OdometryFields:
-    """Odometry numbers of a measured velocity: no pose (zero, :data:`UNMEASURED_VARIANCE`), the
-    linear twist with those variances, the rates zero and not measured."""
-    return cv.OdometryFields((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), _NO_POSE_COVARIANCE,
-                             tuple(float(v) for v in linear_m_s), (0.0, 0.0, 0.0),  # type: ignore[arg-type]
-                             twist_covariance(linear_variances))
+        """Every message in data-time order (a fix before its velocity at the same epoch: the kinds'
+        order in the registry)."""
+        return heapq.merge(*(k.simulate(self) for k in self.kinds()), key=lambda item: item.t_s)
 
 
 def simulated_aiding(trajectory: Any, duration_s: float, p: ReplayOptions, seed: int = 1,

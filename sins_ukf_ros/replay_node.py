@@ -28,7 +28,6 @@ from collections.abc import Iterator
 from typing import Any
 
 import rclpy
-from geometry_msgs.msg import TwistWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
@@ -40,17 +39,16 @@ from rclpy.exceptions import (
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import Imu, NavSatFix
+from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
 
 from sins_ukf_core.sim.imu_profile import ImuProfile
 
-from . import aiding_conversions as acv
 from . import conversions as cv
 from . import stop_signal
 from .bags.io import BagError
 from .bags.source import BagImuSource
-from .node_parameters import conform_number_override, declare, qos_profile
+from .node_parameters import conform_number_override, declare, message_class, qos_profile
 from .params import ReplayOptions, with_parameter_overlays
 from .replay_core import (
     TRAJECTORY_KEYS,
@@ -95,13 +93,11 @@ class ReplayNode(Node):
                           if p.publish_truth else None)
         # The aiding topics, each where the source has messages for it (the simulator, as asked).
         aiding = getattr(self.source, "aiding", None)
-        wanted = {acv.FIX: aiding is not None and aiding.publish_fix,
-                  acv.GNSS_VELOCITY: aiding is not None and aiding.publish_gnss_velocity,
-                  acv.WHEEL_ODOMETRY: aiding is not None and aiding.speeds is not None}
-        self.aiding_msgs = {acv.FIX: NavSatFix(), acv.GNSS_VELOCITY: TwistWithCovarianceStamped(),
-                            acv.WHEEL_ODOMETRY: Odometry()}
-        self.aiding_pubs = {kind: self.create_publisher(type(self.aiding_msgs[kind]), acv.AIDING_TOPICS[kind],
-                                                        imu_qos) for kind, on in wanted.items() if on}
+        simulated = aiding.kinds() if aiding is not None else []
+        self.aiding_topics = {k.name: k.topic for k in simulated}
+        self.aiding_msgs = {k.name: message_class(k.msgtype)() for k in simulated}
+        self.aiding_pubs = {k.name: self.create_publisher(type(self.aiding_msgs[k.name]), k.topic, imu_qos)
+                            for k in simulated}
         self.aiding_published: Counter[str] = Counter()
         self.frame_id = p.frame_id
         self.world_frame, self.base_link_frame = p.world_frame, p.base_link_frame
@@ -124,7 +120,7 @@ class ReplayNode(Node):
                 self.start()
             return
         lat, lon, h = self.source.origin_lla_deg
-        aiding_topics = ", ".join(acv.AIDING_TOPICS[kind] for kind in self.aiding_pubs)
+        aiding_topics = ", ".join(self.aiding_topics.values())
         self.get_logger().info(
             f"{len(self.source)} readings ({p.mode}, {self.source.data.output_rate_hz:g} Hz, "
             f"{trajectory_values['type']}), start point {lat} deg, {lon} deg, {h} m; rate factor "
@@ -222,7 +218,7 @@ class ReplayNode(Node):
         except BagError as error:  # a bag that turns out corrupt part-way: stop, say why
             self.get_logger().error(f"bag: {error}; stopped")
         elapsed = time.monotonic() - start
-        aiding = "".join(f", {n} {acv.AIDING_TOPICS[kind]}" for kind, n in self.aiding_published.items())
+        aiding = "".join(f", {n} {self.aiding_topics[kind]}" for kind, n in self.aiding_published.items())
         if rclpy.ok(context=self.context):  # else a stop signal, which main() reports (no /rosout now)
             self.get_logger().info(f"published {self.published} Imu messages{aiding} in {elapsed:.2f} s "
                                    f"({pacer.late} more than 1 ms late)")

@@ -21,10 +21,10 @@ the node does per message, so all of it is testable without rclpy:
   (:meth:`apply_changes`): run-time fields at once, structural ones at the next
   :meth:`reset`;
 - holds a pending initial pose (:meth:`set_pose`) used at the next initialisation;
-- takes the aiding messages (:meth:`process_fix`, :meth:`process_gnss_velocity`,
-  :meth:`process_wheel_odometry`, and with ``use_imu_orientation`` the IMU messages' own
-  orientation, :meth:`process_imu_orientation`, in :mod:`sins_ukf_ros.runner_aiding`; the conversions in
-  :mod:`sins_ukf_ros.aiding_conversions`), refuses what the core cannot judge (a zero stamp, one
+- takes the aiding messages (:meth:`process_input` of an input instance, and those without a topic
+  of their own, the IMU messages' own orientation, from each reading stepped, in
+  :mod:`sins_ukf_ros.runner_aiding`; each kind declared in :mod:`sins_ukf_ros.inputs`),
+  refuses what the core cannot judge (a zero stamp, one
   at or before that sensor's last, no fix, a place off the Earth, an odometry frame that is not
   the odometer's: ``aiding_conversions.AIDING_INPUT_REFUSALS``, counted per input in
   ``aiding_counters``) and passes the rest to ``Estimator.fuse``, which applies, gates, keeps
@@ -232,8 +232,8 @@ class EstimatorRunner(AidingInputs):
         else:
             arrival_s = reading.receive_s if receive_s is None else receive_s
             result = self.estimator.step(t, reading.accel_b, reading.gyro_b, reading.r, arrival_s=arrival_s)
-        if reading.orientation is not None and result.accepted and self.options.use_imu_orientation:
-            self.process_imu_orientation(reading)
+        if result.accepted:
+            self.process_imu_inputs(reading)
         step_time = self._clock() - start
         self.step_times_s.append(step_time)
         self.counters["processed"] += result.released

@@ -2,8 +2,8 @@
 :class:`~sins_ukf_ros.runner.EstimatorRunner` that takes the aiding messages (a base class, for the
 one job, as the core's ``Initialisation`` is ``Estimator``'s; the attributes are the runner's).
 
-Per input (``aiding_conversions.AIDING_SENSORS``: the three aiding topics, and the Imu messages'
-own orientation with ``use_imu_orientation``): the message converted
+Per input instance (:mod:`sins_ukf_ros.inputs`: the registered kinds, each on where its parameters
+turn it on; the kinds declare what their messages are): the message converted by its kind
 (:mod:`sins_ukf_ros.aiding_conversions`), refused before the core with a counted reason where the
 core cannot judge it (:data:`~sins_ukf_ros.aiding_conversions.AIDING_INPUT_REFUSALS`: a zero
 stamp; a stamp at or before the last one of that input that the core took, since a sensor's time
@@ -19,12 +19,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from sins_ukf_core.measurements import Observation
 
-from . import aiding_conversions as acv
+from . import inputs
 from .conversions import ImuReading
+from .inputs import InputInstance
 
 
 @dataclass
@@ -44,25 +43,22 @@ class AidingResult:
         return self.status == "rejected"
 
 
-def _std(variance: float) -> float:
-    """The std of a message's variance; a negative one becomes NaN, which the core refuses as a bad
-    covariance rather than this hiding it."""
-    return math.sqrt(variance) if variance >= 0 else math.nan
-
-
 class AidingInputs:
     """The aiding messages of :class:`~sins_ukf_ros.runner.EstimatorRunner` (the module docstring)."""
 
     def _start_aiding(self) -> None:
         self.aiding_counters: defaultdict[str, Counter[str]] = defaultdict(Counter)
         """Per aiding input: received, and the refusals before the core; the core counts the rest per
-        sensor (``Estimator.aiding_counters``, keyed by ``AIDING_SENSORS``' sensor)."""
+        sensor (``Estimator.aiding_counters``, keyed by the input kind's sensor)."""
         self.aiding_frame_ids: dict[str, str] = {}
         """Per aiding input, the last message's frame (a fix's ``header.frame_id``, an odometry's
         ``child_frame_id``)."""
         self._aiding_stamps_ns: dict[str, int] = {}  # the last stamp of each input the core took
         self._aiding_seen_ns: dict[str, int] = {}  # the last stamp received on each input
         self._origin_from_fix = False
+        self._instances: dict[str, InputInstance] = {}
+        self._instances_of: Any = None  # the options _instances were built from
+        self._imu_fed: list[InputInstance] = []  # those of _instances on and without a topic
 
     def _reset_aiding(self) -> None:
         """At a reset: the stamps may start again (a bag played once more), the datum is the next fix's."""
@@ -70,78 +66,43 @@ class AidingInputs:
         self._aiding_seen_ns.clear()
         self._origin_from_fix = False
 
-    def process_fix(self, msg: Any) -> AidingResult:
-        """A ``sensor_msgs/NavSatFix``-like message (input ``fix``), fused at its stamp: the antenna's
-        position (``gnss_lever_arm_m``), its covariance as the message's type says."""
-        fix = acv.fix_reading_from_msg(msg, self.config.fix_height_range_m)
-        def observation(t: float) -> Observation:
-            return self.estimator.aiding.fix(t, fix.lat_rad, fix.lon_rad, fix.h_m, fix.covariance_enu_m2)
-        return self._fuse(acv.FIX, fix.stamp_ns, fix.frame_id, fix.refusal, observation)
+    def input_instances(self) -> dict[str, InputInstance]:
+        """The configured input instances by name (:func:`sins_ukf_ros.inputs.instances` of the
+        current options; built again when the options are replaced)."""
+        if self._instances_of is not self.options:
+            self._instances = inputs.instances(self.options)
+            self._instances_of = self.options
+            self._imu_fed = [i for i in self._instances.values() if i.enabled and i.kind.msgtype is None]
+        return self._instances
 
-    def process_gnss_velocity(self, msg: Any) -> AidingResult:
-        """A receiver's ``geometry_msgs/TwistWithCovarianceStamped`` (input ``gnss_velocity``): the
-        antenna's ENU velocity, in the ENU axes at the estimated position."""
-        vel = acv.gnss_velocity_reading_from_msg(msg)
-        e = self.estimator
-        def observation(t: float) -> Observation:
-            return e.aiding.velocity_enu(t, vel.v_m_s, *self._enu_axes_at(), vel.covariance)
-        return self._fuse(acv.GNSS_VELOCITY, vel.stamp_ns, vel.frame_id, vel.refusal, observation)
+    def process_input(self, name: str, msg: Any) -> AidingResult | None:
+        """A message of input instance ``name`` (its kind's ``process``: converted, refused with a
+        counted reason or fused at its stamp); KeyError for an instance not configured."""
+        instance = self.input_instances()[name]
+        return instance.kind.process(self, msg, instance)
 
-    def process_wheel_odometry(self, msg: Any) -> AidingResult:
-        """A wheel odometer's ``nav_msgs/Odometry`` (input ``wheel_odometry``): the twist's measured
-        components at the odometer's point (``wheel_lever_arm_m``): the forward speed alone as a wheel
-        speed, more as a body velocity. ``child_frame_id`` must be ``wheel_frame_id`` (the twist is
-        that point's) or ``base_link_frame`` (its origin's twist ``v``, carried to the point ``l`` as
-        ``v + w_eb_b x l`` with the estimated rate ``w_eb_b``); another is ``unexpected_frame``."""
-        wheel = acv.wheel_reading_from_msg(msg, self.options.wheel_unmeasured_variance_m2_s2)
-        refusal = wheel.refusal
-        if refusal is None and wheel.frame_id not in self.wheel_frames():
-            refusal = "unexpected_frame"
-        e = self.estimator
-        def observation(t: float) -> Observation:
-            v_b, lever_b = wheel.v_m_s, np.asarray(self.config.wheel_lever_arm_m)
-            if wheel.frame_id != self.options.wheel_frame_id and lever_b.any() and e.initialised:
-                v_b = v_b + np.cross(e.solution().w_eb_b, lever_b)[list(wheel.axes)]
-            if wheel.axes != (0,):
-                return e.aiding.wheel_velocity(t, v_b, wheel.covariance, wheel.axes)
-            # the forward speed alone: its covariance is known (an unknown one measures every axis)
-            return e.aiding.wheel_speed(t, float(v_b[0]), _std(float(wheel.covariance[0, 0])))
-        return self._fuse(acv.WHEEL_ODOMETRY, wheel.stamp_ns, wheel.frame_id, refusal, observation)
+    def process_imu_inputs(self, reading: ImuReading) -> None:
+        """The inputs without a topic of their own that are on (the Imu messages' own orientation),
+        given an Imu reading just stepped."""
+        self.input_instances()
+        for instance in self._imu_fed:
+            instance.kind.process(self, reading, instance)
 
-    def process_imu_orientation(self, reading: ImuReading) -> AidingResult | None:
-        """The orientation of an Imu reading just stepped (input ``imu_orientation``): its yaw
-        (``imu_yaw_offset_deg`` added) fused as base_link's heading at the reading's stamp, with the
-        message's yaw variance. At most one per ``imu_orientation_interval_s``: None for one not due
-        (not counted; ``received`` counts the due ones)."""
-        options, e = self.options, self.estimator
-        last = self._aiding_stamps_ns.get(acv.IMU_ORIENTATION)
-        if last is not None and reading.stamp_ns - last < options.imu_orientation_interval_s * 1e9:
-            return None
-        assert reading.orientation is not None
-        orientation = acv.orientation_reading(reading.orientation)
-        def observation(t: float) -> Observation:
-            yaw = e.base_link_yaw(orientation.q_n_imu) + math.radians(options.imu_yaw_offset_deg)
-            variance = orientation.yaw_variance_rad2
-            std = None if variance is None else _std(variance)
-            return e.aiding.heading(t, yaw, *self._enu_axes_at(), std)
-        return self._fuse(acv.IMU_ORIENTATION, reading.stamp_ns, reading.frame_id, orientation.refusal,
-                          observation)
+    def last_fused_stamp_ns(self, name: str) -> int | None:
+        """The stamp (ns) of the last message of input ``name`` the core took, or None."""
+        return self._aiding_stamps_ns.get(name)
 
-    def _enu_axes_at(self) -> tuple[float, float]:
+    def enu_axes_at(self) -> tuple[float, float]:
         """Latitude and longitude (rad) of the ENU axes a velocity or a yaw is measured in: the
         estimated position's, or the origin's before the filter starts."""
         e = self.estimator
         lat, lon = (e.solution().lla if e.initialised else e.origin_lla)[:2]
         return float(lat), float(lon)
 
-    def wheel_frames(self) -> tuple[str, ...]:
-        """The ``child_frame_id`` wheel odometry may have: ``wheel_frame_id`` (where set) and
-        ``base_link_frame``."""
-        return tuple(frame for frame in (self.options.wheel_frame_id, self.options.base_link_frame) if frame)
-
-    def _fuse(self, kind: str, stamp_ns: int, frame_id: str, refusal: str | None,
-              observation: Callable[[float], Observation]) -> AidingResult:
-        """Count an aiding message of input ``kind``, refuse it (a zero stamp, one at or up to
+    def fuse_input(self, kind: str, stamp_ns: int, frame_id: str, refusal: str | None,
+                   observation: Callable[[float], Observation]) -> AidingResult:
+        """For an input kind's ``process``: count an aiding message of input instance ``kind``,
+        refuse it (a zero stamp, one at or up to
         ``clock_jump_s`` before that input's last, ``refusal``) or fuse ``observation(t)``, ``t`` its
         stamp in the runner's seconds (an aiding message may be the first stamp seen)."""
         counts = self.aiding_counters[kind]

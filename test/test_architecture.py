@@ -51,7 +51,7 @@ ROS_FREE = [p for p in CODE if _under(_module(p), "sins_ukf_core")] + [
                                       "sins_ukf_ros.aiding_conversions", "sins_ukf_ros.cdr",
                                       "sins_ukf_ros.replay_core", "sins_ukf_ros.demo_checks",
                                       "sins_ukf_ros.console")
-    or _under(_module(p), "sins_ukf_ros.bags")]
+    or _under(_module(p), "sins_ukf_ros.bags") or _under(_module(p), "sins_ukf_ros.inputs")]
 
 
 @pytest.mark.parametrize("path", FILTER_MODULES, ids=_module)

@@ -4,8 +4,8 @@ Targets (all plain Python, no ROS graph): ``conversions.imu_reading_from_msg``,
 ``EstimatorRunner.process`` / ``process_reading`` (what the estimator node and ``process_bag``
 run per message), ``conversions.odometry_fields`` / ``navsatfix_fields`` on arbitrary
 solutions, ``EstimatorRunner.check_changes`` / ``set_pose`` with arbitrary values, and the aiding
-messages amid the IMU stream (``process_fix``, ``process_gnss_velocity``,
-``process_wheel_odometry``: NaN and absurd fixes, fixes 10 km off, stamps back on one sensor, zero,
+messages amid the IMU stream (``process_input`` of ``fix``, ``gnss_velocity``,
+``wheel_odometry``: NaN and absurd fixes, fixes 10 km off, stamps back on one sensor, zero,
 an hour off, covariances of -1, zeros or anything with any covariance type, NO_FIX and undefined
 statuses, odometry in frames that are not the odometer's or measuring nothing).
 
@@ -39,7 +39,8 @@ from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_core.gate import AIDING_REFUSALS
 from sins_ukf_core.linalg import nearest_positive_semidefinite
 from sins_ukf_ros import conversions as cv
-from sins_ukf_ros.aiding_conversions import AIDING_INPUT_REFUSALS, AIDING_INPUTS
+from sins_ukf_ros import inputs
+from sins_ukf_ros.aiding_conversions import AIDING_INPUT_REFUSALS
 from sins_ukf_ros.params import NodeOptions
 from sins_ukf_ros.runner import (
     ALL_REJECTION_REASONS,
@@ -96,6 +97,9 @@ CONFIG = st.fixed_dictionaries({
     "init_mode": st.sampled_from(["explicit", "static_levelling"]),
     "max_step_s": st.sampled_from([0.01, 0.05]), "max_gap_s": st.sampled_from([0.5, 1.0, 5.0]),
 }).map(lambda d: EstimatorConfig(levelling_samples=3, **d.pop("filter"), **d))
+
+AIDING_INPUTS = {k.name: k.sensor for k in inputs.kinds().values() if k.topic is not None}
+"""The input kinds with a topic and the core sensor each feeds."""
 
 
 def _message(stamp_ns: int, accel, gyro, accel_cov, gyro_cov, frame: str, nanosec_overflow: bool = False):
@@ -433,8 +437,6 @@ def _aiding_message(kind: str, stamp_ns: int, lla, fix_cov, cov_type: int, statu
 
 def run_aided(config: EstimatorConfig, wheel_frame_id: str, steps) -> None:
     runner = EstimatorRunner(config, NodeOptions(wheel_frame_id=wheel_frame_id))
-    process = {"fix": runner.process_fix, "gnss_velocity": runner.process_gnss_velocity,
-               "wheel_odometry": runner.process_wheel_odometry}
     stamp_ns = 1_700_000_000 * NS
     for kind, step in steps:
         if kind == "imu":
@@ -448,7 +450,7 @@ def run_aided(config: EstimatorConfig, wheel_frame_id: str, steps) -> None:
         core_before = runner.estimator.aiding_counters[sensor]["received"]
         x_before = runner.estimator.x
         msg_stamp = 0 if stamp_kind == "zero" else max(stamp_ns + offset_ns, 1)
-        result = process[kind](_aiding_message(kind, msg_stamp, *fields))
+        result = runner.process_input(kind, _aiding_message(kind, msg_stamp, *fields))
         core_received = runner.estimator.aiding_counters[sensor]["received"] - core_before
         if result.rejected and result.reason in AIDING_INPUT_REFUSALS:
             assert core_received == 0 and runner.estimator.x is x_before

@@ -21,6 +21,7 @@ from sins_ukf_core.constants import DEG
 from sins_ukf_core.sim.trajectories import TRAJECTORY_TYPES
 from sins_ukf_ros import aiding_conversions as acv
 from sins_ukf_ros import conversions as cv
+from sins_ukf_ros import inputs
 from sins_ukf_ros.estimator_node import EstimatorNode
 from sins_ukf_ros.params import ReplayOptions
 from sins_ukf_ros.replay_core import (
@@ -37,6 +38,9 @@ DOMAIN = domain_id()
 RELIABLE = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 ACCEL_ENU = np.array([12.0, 16.0, 0.0])  # the paper's scenario: p_n = a t^2 / 2 from rest, body x East
 ALL_AIDING = {"publish_fix": True, "publish_gnss_velocity": True, "publish_wheel_odometry": True}
+
+TOPIC_INPUTS = {k.name: k.sensor for k in inputs.kinds().values() if k.topic is not None}
+"""The input kinds with a topic and the core sensor each feeds."""
 
 
 def _source(duration_s: float = 3.0, rate_hz: float = 100.0, trajectory: dict | None = None, **options):
@@ -71,7 +75,7 @@ def test_aiding_comes_at_its_rates_interleaved_in_stamp_order():
     t = [item.t_s for item in items]
     assert t == sorted(t)
     kinds = _by_kind(items)
-    for kind, rate_hz in ((acv.FIX, 5.0), (acv.GNSS_VELOCITY, 5.0), (acv.WHEEL_ODOMETRY, 20.0)):
+    for kind, rate_hz in (("fix", 5.0), ("gnss_velocity", 5.0), ("wheel_odometry", 20.0)):
         expected = np.arange(1, round(3.0 * rate_hz) + 1) / rate_hz
         np.testing.assert_allclose([item.t_s for item in kinds[kind]], expected, rtol=0, atol=1e-12)
     for k, item in enumerate(items):
@@ -85,12 +89,12 @@ def test_outages_remove_exactly_the_epochs_inside():
     the receiver's velocity goes with its fixes, the wheel odometry has outages of its own."""
     kinds = _by_kind(_source(2.95, fix_rate_hz=10.0, wheel_rate_hz=10.0, fix_outages_s=[1.0, 1.5, 2.0, 2.2],
                              wheel_outages_s=[0.5, 0.8], **ALL_AIDING).items())
-    fix_t = np.array([item.t_s for item in kinds[acv.FIX]])
+    fix_t = np.array([item.t_s for item in kinds["fix"]])
     assert len(fix_t) == 29 - 6 - 3
     for start, end in ((1.0, 1.5), (2.0, 2.2)):
         assert not np.any((fix_t >= start - 1e-9) & (fix_t <= end + 1e-9))
-    np.testing.assert_array_equal([item.t_s for item in kinds[acv.GNSS_VELOCITY]], fix_t)
-    assert len(kinds[acv.WHEEL_ODOMETRY]) == 29 - 4
+    np.testing.assert_array_equal([item.t_s for item in kinds["gnss_velocity"]], fix_t)
+    assert len(kinds["wheel_odometry"]) == 29 - 4
 
 
 def test_messages_carry_the_truth_and_the_declared_covariances():
@@ -106,7 +110,7 @@ def test_messages_carry_the_truth_and_the_declared_covariances():
     noisy = _by_kind(source.items())
     lat0, lon0, h0 = source.origin_lla_deg[0] * DEG, source.origin_lla_deg[1] * DEG, source.origin_lla_deg[2]
     r0_e, c_en = earth.geodetic_to_ecef(lat0, lon0, h0), earth.dcm_ecef_from_enu(lat0, lon0)
-    for item, noisy_item in zip(exact[acv.FIX], noisy[acv.FIX], strict=True):
+    for item, noisy_item in zip(exact["fix"], noisy["fix"], strict=True):
         f = item.fields
         r_e = earth.geodetic_to_ecef(f.latitude_deg * DEG, f.longitude_deg * DEG, f.altitude_m)
         p_n = (r_e - r0_e) @ c_en
@@ -115,14 +119,14 @@ def test_messages_carry_the_truth_and_the_declared_covariances():
         assert (n.position_covariance_type, n.status, n.service) == (acv.COVARIANCE_TYPE_DIAGONAL_KNOWN, 0, 1)
         np.testing.assert_array_equal(np.reshape(n.position_covariance, (3, 3)),
                                       np.diag([fix_std[0]**2, fix_std[0]**2, fix_std[1]**2]))
-    for fix, item, noisy_item in zip(exact[acv.FIX], exact[acv.GNSS_VELOCITY], noisy[acv.GNSS_VELOCITY],
+    for fix, item, noisy_item in zip(exact["fix"], exact["gnss_velocity"], noisy["gnss_velocity"],
                                      strict=True):
         # in ENU at the fix, turned from the start's by the tens of metres travelled (~5e-6 rad)
         c_en_fix = earth.dcm_ecef_from_enu(fix.fields.latitude_deg * DEG, fix.fields.longitude_deg * DEG)
         np.testing.assert_allclose(item.fields.linear, c_en_fix.T @ c_en @ (ACCEL_ENU * item.t_s), atol=1e-9)
         np.testing.assert_array_equal(np.reshape(noisy_item.fields.twist_covariance, (6, 6)),
                                       np.diag([velocity_std**2] * 3 + [UNMEASURED_VARIANCE] * 3))
-    for item, noisy_item in zip(exact[acv.WHEEL_ODOMETRY], noisy[acv.WHEEL_ODOMETRY], strict=True):
+    for item, noisy_item in zip(exact["wheel_odometry"], noisy["wheel_odometry"], strict=True):
         np.testing.assert_allclose(item.fields.linear, [(1 + scale) * ACCEL_ENU[0] * item.t_s, 0.0, 0.0],
                                    atol=1e-9)
         n = noisy_item.fields
@@ -132,7 +136,7 @@ def test_messages_carry_the_truth_and_the_declared_covariances():
         np.testing.assert_array_equal(np.reshape(n.pose_covariance, (6, 6)), UNMEASURED_VARIANCE * np.eye(6))
     # the noise is there, at about the declared size
     errors = [np.linalg.norm(np.subtract(a.fields.linear, b.fields.linear))
-              for a, b in zip(exact[acv.GNSS_VELOCITY], noisy[acv.GNSS_VELOCITY], strict=True)]
+              for a, b in zip(exact["gnss_velocity"], noisy["gnss_velocity"], strict=True)]
     assert 0.0 < np.mean(errors) < 5 * velocity_std
 
 
@@ -140,7 +144,7 @@ def test_a_run_draws_errors_of_its_own():
     def fixes(run):
         source = simulated_source(parse_trajectory({}), mode="perfect", run=run, output_rate_hz=100.0,
                                   duration_s=1.0, aiding=ReplayOptions(publish_fix=True))
-        return [item.fields.latitude_deg for item in _by_kind(source.items())[acv.FIX]]
+        return [item.fields.latitude_deg for item in _by_kind(source.items())["fix"]]
     assert fixes(0) != fixes(1) and fixes(1) == fixes(1)
 
 
@@ -206,8 +210,8 @@ def test_the_estimator_takes_and_applies_the_replays_aiding(ros):
         assert spin_until(executor, lambda before=before: received() > before)
     assert spin_until(executor, lambda: len(odometry) == replay.published == len(truth))
     published = replay.aiding_published
-    assert published == {acv.FIX: 60 - 11, acv.GNSS_VELOCITY: 60 - 11, acv.WHEEL_ODOMETRY: 300}
-    for kind, sensor in acv.AIDING_INPUTS.items():
+    assert published == {"fix": 60 - 11, "gnss_velocity": 60 - 11, "wheel_odometry": 300}
+    for kind, sensor in TOPIC_INPUTS.items():
         assert runner.aiding_counters[kind]["received"] == published[kind]
         core = runner.estimator.aiding_counters[sensor]
         assert core["applied"] + core["recovered"] + core["gated"] == published[kind], (kind, dict(core))

@@ -57,6 +57,18 @@ def _odometry(stamp_ns: int, v_b=(0.0, 0.0, 0.0), variances=(0.01, UNMEASURED, U
     return msg
 
 
+def fuse_fix(runner: EstimatorRunner, msg):
+    return runner.process_input("fix", msg)
+
+
+def fuse_gnss_velocity(runner: EstimatorRunner, msg):
+    return runner.process_input("gnss_velocity", msg)
+
+
+def fuse_wheel_odometry(runner: EstimatorRunner, msg):
+    return runner.process_input("wheel_odometry", msg)
+
+
 def _runner(steps: int = 50, gyro=(0.0, 0.0, 0.0), options=None, **config) -> EstimatorRunner:
     """A runner at rest at the configured origin, ``steps`` IMU readings at 100 Hz from ``T0_NS``."""
     runner = EstimatorRunner(EstimatorConfig(**config), NodeOptions(**(options or {})))
@@ -96,7 +108,7 @@ def test_a_fix_with_a_covariance_is_the_observation_of_that_covariance_in_enu(mo
     seen, x = _spy(runner, monkeypatch), runner.estimator.x
     lat, lon, h = 55.0001, 37.0002, 201.5
     covariance = (4.0, 1.0, 0.0, 1.0, 9.0, 0.5, 0.0, 0.5, 16.0)
-    result = runner.process_fix(_fix(NOW_NS, lat, lon, h, covariance, kind))
+    result = fuse_fix(runner, _fix(NOW_NS, lat, lon, h, covariance, kind))
     assert result.status == "applied"
     (obs,) = seen
     assert obs.sensor == "gnss_position" and obs.t == pytest.approx(0.49, abs=1e-12)
@@ -118,7 +130,7 @@ def test_a_fix_of_unknown_covariance_gets_the_configured_std_counted_substituted
     # COVARIANCE_TYPE_UNKNOWN, whatever the array holds (a -1 in element 0 included)
     runner = _runner(gnss_default_std_m=[2.0, 3.0, 5.0])
     seen = _spy(runner, monkeypatch)
-    result = runner.process_fix(_fix(NOW_NS, covariance=covariance, kind=NavSatFix.COVARIANCE_TYPE_UNKNOWN))
+    result = fuse_fix(runner, _fix(NOW_NS, covariance=covariance, kind=NavSatFix.COVARIANCE_TYPE_UNKNOWN))
     assert result.status == "applied"
     np.testing.assert_array_equal(seen[0].r, np.diag([4.0, 9.0, 25.0]))
     counts = runner.estimator.aiding_counters["gnss_position"]
@@ -143,13 +155,13 @@ def _assert_refused(runner: EstimatorRunner, result, kind: str, reason: str, x_b
 def test_a_fix_the_core_cannot_judge_is_refused_before_it_and_counted(change, reason):
     runner = _runner()
     x = runner.estimator.x
-    _assert_refused(runner, runner.process_fix(_fix(NOW_NS, **change)), "fix", reason, x)
+    _assert_refused(runner, fuse_fix(runner, _fix(NOW_NS, **change)), "fix", reason, x)
     assert runner.estimator.aiding_counters["gnss_position"]["received"] == 0  # never reached the core
 
 
 def test_status_unknown_is_taken_as_robot_localization_takes_it():
     runner = _runner()
-    assert runner.process_fix(_fix(NOW_NS, status=NavSatStatus.STATUS_UNKNOWN)).status == "applied"
+    assert fuse_fix(runner, _fix(NOW_NS, status=NavSatStatus.STATUS_UNKNOWN)).status == "applied"
 
 
 @pytest.mark.parametrize(("change", "reason"), [
@@ -160,7 +172,7 @@ def test_status_unknown_is_taken_as_robot_localization_takes_it():
 def test_what_the_core_judges_reaches_it_and_is_counted_there(change, reason):
     runner = _runner()
     x = runner.estimator.x
-    result = runner.process_fix(_fix(NOW_NS, **change))
+    result = fuse_fix(runner, _fix(NOW_NS, **change))
     assert result.rejected and result.reason == reason
     assert runner.estimator.aiding_counters["gnss_position"][reason] == 1
     np.testing.assert_array_equal(runner.estimator.x, x)
@@ -169,23 +181,23 @@ def test_what_the_core_judges_reaches_it_and_is_counted_there(change, reason):
 def test_stamps_per_sensor_a_zero_or_backward_stamp_is_refused_and_a_far_one_does_not_block():
     runner = _runner()
     x = runner.estimator.x
-    _assert_refused(runner, runner.process_fix(_fix(0)), "fix", "zero_stamp", x)
-    assert runner.process_fix(_fix(NOW_NS - 100_000_000)).status == "applied"  # 0.1 s late: from the history
+    _assert_refused(runner, fuse_fix(runner, _fix(0)), "fix", "zero_stamp", x)
+    assert fuse_fix(runner, _fix(NOW_NS - 100_000_000)).status == "applied"  # 0.1 s late: from the history
     x = runner.estimator.x
-    _assert_refused(runner, runner.process_fix(_fix(NOW_NS - 100_000_000)), "fix", "stale_stamp", x)
-    assert runner.process_fix(_fix(NOW_NS - 200_000_000)).reason == "stale_stamp"
+    _assert_refused(runner, fuse_fix(runner, _fix(NOW_NS - 100_000_000)), "fix", "stale_stamp", x)
+    assert fuse_fix(runner, _fix(NOW_NS - 200_000_000)).reason == "stale_stamp"
     assert runner.aiding_counters["fix"]["stale_stamp"] == 2
     # another sensor's time is its own: an odometry stamped before the last fix is taken
-    assert runner.process_wheel_odometry(_odometry(NOW_NS - 150_000_000)).status == "applied"
+    assert fuse_wheel_odometry(runner, _odometry(NOW_NS - 150_000_000)).status == "applied"
     # a stamp an hour ahead is refused by the core (a suspected clock jump) and holds back nothing
-    assert runner.process_fix(_fix(NOW_NS + 3600 * NS)).reason == "clock_jump"
-    assert runner.process_fix(_fix(NOW_NS)).status == "applied"
+    assert fuse_fix(runner, _fix(NOW_NS + 3600 * NS)).reason == "clock_jump"
+    assert fuse_fix(runner, _fix(NOW_NS)).status == "applied"
     assert runner.aiding_counters["fix"]["received"] == 6
     # a reset starts the stamps again (a bag played once more)
     runner.reset()
     for k in range(5):
         runner.process(_imu(k))
-    assert runner.process_fix(_fix(T0_NS + 40_000_000)).status == "applied"
+    assert fuse_fix(runner, _fix(T0_NS + 40_000_000)).status == "applied"
 
 
 # --- wheel odometry --------------------------------------------------------------------------------
@@ -197,7 +209,7 @@ def _moving_runner(**config) -> EstimatorRunner:
 def test_odometry_that_measures_only_the_forward_speed_is_a_wheel_speed(monkeypatch):
     runner = _moving_runner()
     seen, x = _spy(runner, monkeypatch), runner.estimator.x
-    assert runner.process_wheel_odometry(_odometry(NOW_NS, v_b=(1.05, 7.0, -3.0))).status == "applied"
+    assert fuse_wheel_odometry(runner, _odometry(NOW_NS, v_b=(1.05, 7.0, -3.0))).status == "applied"
     (obs,) = seen
     assert obs.sensor == "wheel_velocity"
     np.testing.assert_array_equal(obs.y, [1.05])  # vy, vz (variance 1e6) left out, whatever they say
@@ -210,7 +222,7 @@ def test_odometry_that_measures_more_is_the_body_velocity_of_those_axes(monkeypa
     runner = _moving_runner()
     seen, x = _spy(runner, monkeypatch), runner.estimator.x
     msg = _odometry(NOW_NS, v_b=(1.0, 2.0, 9.0), variances=(0.01, 0.04, UNMEASURED), off_diagonal=0.005)
-    assert runner.process_wheel_odometry(msg).status == "applied"
+    assert fuse_wheel_odometry(runner, msg).status == "applied"
     (obs,) = seen
     np.testing.assert_array_equal(obs.y, [1.0, 2.0])
     np.testing.assert_allclose(obs.r, [[0.01, 0.005], [0.005, 0.04]], rtol=1e-12)
@@ -223,7 +235,7 @@ def test_odometry_of_unknown_covariance_measures_every_axis_with_the_configured_
     seen = _spy(runner, monkeypatch)
     msg = _odometry(NOW_NS, v_b=(1.0, 2.0, 0.0))
     msg.twist.covariance = np.zeros(36)
-    assert runner.process_wheel_odometry(msg).status == "applied"
+    assert fuse_wheel_odometry(runner, msg).status == "applied"
     np.testing.assert_array_equal(seen[0].y, [1.0, 2.0, 0.0])
     np.testing.assert_allclose(seen[0].r, 0.09 * np.eye(3), rtol=1e-12)
     assert runner.estimator.aiding_counters["wheel_velocity"]["substituted"] == 1
@@ -232,16 +244,16 @@ def test_odometry_of_unknown_covariance_measures_every_axis_with_the_configured_
 def test_odometry_in_an_unexpected_frame_or_measuring_nothing_is_refused():
     runner = _runner(options={"wheel_frame_id": "rear_axle"})
     x = runner.estimator.x
-    _assert_refused(runner, runner.process_wheel_odometry(_odometry(NOW_NS, child="odom")), "wheel_odometry",
+    _assert_refused(runner, fuse_wheel_odometry(runner, _odometry(NOW_NS, child="odom")), "wheel_odometry",
                     "unexpected_frame", x)
     unmeasured = _odometry(NOW_NS, variances=(UNMEASURED, UNMEASURED, UNMEASURED))
-    _assert_refused(runner, runner.process_wheel_odometry(unmeasured), "wheel_odometry", "unmeasured", x)
+    _assert_refused(runner, fuse_wheel_odometry(runner, unmeasured), "wheel_odometry", "unmeasured", x)
     assert runner.estimator.aiding_counters["wheel_velocity"]["received"] == 0
-    assert runner.process_wheel_odometry(_odometry(NOW_NS, child="rear_axle")).status == "applied"
-    assert runner.process_wheel_odometry(_odometry(NOW_NS + 1, child="base_link")).status == "pending"
+    assert fuse_wheel_odometry(runner, _odometry(NOW_NS, child="rear_axle")).status == "applied"
+    assert fuse_wheel_odometry(runner, _odometry(NOW_NS + 1, child="base_link")).status == "pending"
     # with no wheel frame configured, an empty child_frame_id is not taken for one
     runner = _runner()
-    assert runner.process_wheel_odometry(_odometry(NOW_NS, child="")).reason == "unexpected_frame"
+    assert fuse_wheel_odometry(runner, _odometry(NOW_NS, child="")).reason == "unexpected_frame"
 
 
 def test_base_link_odometry_is_carried_to_the_odometer_point_with_the_estimated_rate(monkeypatch):
@@ -251,8 +263,8 @@ def test_base_link_odometry_is_carried_to_the_odometer_point_with_the_estimated_
     runner = _runner(gyro=(0.0, 0.0, 0.5), wheel_lever_arm_m=[0.0, 0.4, 0.0],
                      options={"wheel_frame_id": "rear_axle"})
     seen = _spy(runner, monkeypatch)
-    runner.process_wheel_odometry(_odometry(NOW_NS, v_b=(1.0, 0.0, 0.0)))
-    runner.process_wheel_odometry(_odometry(NOW_NS + 1, v_b=(1.0, 0.0, 0.0), child="rear_axle"))
+    fuse_wheel_odometry(runner, _odometry(NOW_NS, v_b=(1.0, 0.0, 0.0)))
+    fuse_wheel_odometry(runner, _odometry(NOW_NS + 1, v_b=(1.0, 0.0, 0.0), child="rear_axle"))
     # the estimated rate: the reading less the Earth's rate (7.3e-5 rad/s) in body axes
     np.testing.assert_allclose(seen[0].y, [0.8], atol=1e-4)
     np.testing.assert_array_equal(seen[1].y, [1.0])
@@ -267,10 +279,10 @@ def test_a_gnss_velocity_is_the_enu_observation_with_its_covariance(monkeypatch)
     cov = np.zeros((6, 6))
     cov[:3, :3] = [[0.01, 0.002, 0.0], [0.002, 0.02, 0.0], [0.0, 0.0, 0.09]]
     msg.twist.covariance = cov.reshape(-1)
-    assert runner.process_gnss_velocity(msg).status == "applied"
+    assert fuse_gnss_velocity(runner, msg).status == "applied"
     msg = _stamp(msg, NOW_NS + 1)
     msg.twist.covariance = np.zeros(36)
-    assert runner.process_gnss_velocity(msg).status == "pending"
+    assert fuse_gnss_velocity(runner, msg).status == "pending"
     first, unknown = seen
     assert first.sensor == "gnss_velocity"
     np.testing.assert_array_equal(first.y, [1.0, 2.0, 0.0])
@@ -286,12 +298,12 @@ def test_a_gnss_velocity_is_the_enu_observation_with_its_covariance(monkeypatch)
 def test_the_first_fix_sets_the_datum_before_any_imu_message_and_says_so():
     runner = EstimatorRunner(EstimatorConfig(datum="first_fix", init_position="first_fix"), NodeOptions())
     assert "the first fix (datum first_fix), none yet" in runner.world_origin()
-    result = runner.process_fix(_fix(T0_NS, 45.5, 9.25, 120.0))
+    result = fuse_fix(runner, _fix(T0_NS, 45.5, 9.25, 120.0))
     assert result.reason == "not_initialised" and result.origin is not None  # the core waits for the IMU
     assert "45.5000000 deg, 9.2500000 deg, 120.000 m (the first fix)" in result.origin
     np.testing.assert_allclose(runner.estimator.origin_lla, [math.radians(45.5), math.radians(9.25), 120.0])
     assert runner.epoch_ns == T0_NS  # the first stamp seen
-    assert runner.process_fix(_fix(T0_NS + 1, 46.0, 9.0, 0.0)).origin is None  # once
+    assert fuse_fix(runner, _fix(T0_NS + 1, 46.0, 9.0, 0.0)).origin is None  # once
     out = runner.process(_imu(1)).output
     np.testing.assert_allclose(out.odometry.position, [0.0, 0.0, 0.0], atol=1e-6)  # started at that fix
     assert "initial_latitude_deg" in EstimatorRunner(EstimatorConfig(), NodeOptions()).world_origin()
@@ -306,8 +318,8 @@ def test_diagnostics_of_each_aiding_input_the_node_takes():
     assert values["fix: messages received"] == values["wheel/odometry: messages received"] == "0"
     assert not any(key.startswith("gnss/vel") for key in values)
     assert values["fix: age of the last message (s)"] == ""
-    runner.process_fix(_fix(NOW_NS - 200_000_000, kind=NavSatFix.COVARIANCE_TYPE_UNKNOWN))
-    runner.process_fix(_fix(NOW_NS, status=-1))
+    fuse_fix(runner, _fix(NOW_NS - 200_000_000, kind=NavSatFix.COVARIANCE_TYPE_UNKNOWN))
+    fuse_fix(runner, _fix(NOW_NS, status=-1))
     for k in range(50, 150):  # the fixes stop, the IMU runs on for one second
         runner.process(_imu(k))
     now[0] = 1.0
@@ -323,7 +335,7 @@ def test_diagnostics_of_each_aiding_input_the_node_takes():
     assert float(values["age of the last message (s)"]) == pytest.approx(1.0, abs=1e-9)
     assert values["frame_id"] == "gnss_antenna"
     # a period of nothing but refusals warns
-    runner.process_fix(_fix(T0_NS + 149 * 10_000_000, status=-1))
+    fuse_fix(runner, _fix(T0_NS + 149 * 10_000_000, status=-1))
     runner.process(_imu(150))
     now[0] = 2.0
     level, message, _ = report.report()

@@ -245,7 +245,7 @@ test_fuzz_node): an asymmetric one reaches the core as its average, judged as an
 def test_a_bad_fix_covariance_in_a_navsatfix_is_refused_by_the_core(name):
     runner = _runner()
     before = _snapshot(runner.estimator)
-    result = runner.process_fix(_fix(19, covariance=BAD_3X3[name].reshape(-1)))
+    result = runner.process_input("fix", _fix(19, covariance=BAD_3X3[name].reshape(-1)))
     assert (result.status, result.reason) == ("rejected", "bad_covariance")
     assert runner.estimator.aiding_counters["gnss_position"]["bad_covariance"] == 1
     _assert_untouched(runner.estimator, before)
@@ -266,7 +266,7 @@ def test_an_asymmetric_message_covariance_is_judged_by_its_average():
     before = _snapshot(runner.estimator)
     # upper triangle 3, lower -1: the average has off-diagonals 1 beside variances 1, not positive definite
     garbled = np.eye(3) + 3.0 * np.triu(np.ones((3, 3)), 1) - np.tril(np.ones((3, 3)), -1)
-    result = runner.process_fix(_fix(19, covariance=garbled.reshape(-1)))
+    result = runner.process_input("fix", _fix(19, covariance=garbled.reshape(-1)))
     assert (result.status, result.reason) == ("rejected", "bad_covariance")
     _assert_untouched(runner.estimator, before)
 
@@ -275,7 +275,7 @@ def test_an_asymmetric_message_covariance_is_judged_by_its_average():
 def test_a_navsatfix_beyond_the_earth_moves_no_origin(lat_deg, h):
     runner = EstimatorRunner(EstimatorConfig(datum="first_fix"), NodeOptions())
     origin = runner.estimator.origin_lla.copy()
-    result = runner.process_fix(_fix(0, lat_deg, h))
+    result = runner.process_input("fix", _fix(0, lat_deg, h))
     assert (result.status, result.reason, result.origin) == ("rejected", "out_of_range", None)
     assert runner.aiding_counters["fix"]["out_of_range"] == 1
     np.testing.assert_array_equal(runner.estimator.origin_lla, origin)
@@ -290,7 +290,7 @@ def test_a_negative_wheel_variance_in_an_odometry_message_is_refused():
     msg.child_frame_id = "base_link"
     msg.twist.twist.linear.x = 1.0
     msg.twist.covariance = np.diag([-0.01, 1e6, 1e6, 1e6, 1e6, 1e3]).reshape(-1)
-    result = runner.process_wheel_odometry(msg)
+    result = runner.process_input("wheel_odometry", msg)
     assert (result.status, result.reason) == ("rejected", "bad_covariance")
     assert runner.estimator.aiding_counters["wheel_velocity"]["bad_covariance"] == 1
     _assert_untouched(runner.estimator, before)

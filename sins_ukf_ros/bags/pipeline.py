@@ -22,8 +22,9 @@ Either way the answers, and so every output, are the same (test_bags.py
 Aiding messages (:class:`AidingItem`) travel in the same chunks as the IMU readings, in the order
 :func:`inputs` gives (header-stamp order within a window, :mod:`sins_ukf_ros.bags.ordering`, or
 the bag's receive order, what a live node subscribed to both topics sees), as Jazzy CDR bytes; wherever the
-steps run they are deserialised there and given to the runner's own ``process_<input>`` method
-(:mod:`sins_ukf_ros.runner_aiding`), as the node gives them.
+steps run they are deserialised there (rosbags' typestore, to the message's own type) and given to
+the runner's ``process_input`` (:mod:`sins_ukf_ros.runner_aiding`; the kind's conversion,
+:mod:`sins_ukf_ros.inputs`), as the node gives them.
 """
 
 from __future__ import annotations
@@ -67,8 +68,8 @@ message is kept only when it cannot be copied raw (a ROS 1 bag)."""
 
 @dataclass
 class AidingItem:
-    """One aiding message: its receive time (ns), bag topic, aiding input (``fix``,
-    ``gnss_velocity``, ``wheel_odometry``: :data:`~sins_ukf_ros.aiding_conversions.AIDING_INPUTS`),
+    """One aiding message: its receive time (ns), bag topic, input instance (``fix``,
+    ``gnss_velocity``, ``wheel_odometry``, ...: :func:`sins_ukf_ros.inputs.instances`),
     its bytes as Jazzy CDR and their type."""
 
     t_ns: int
@@ -140,8 +141,8 @@ def _received(bag: InputBag, imu: TopicInfo, aiding: dict[str, TopicInfo], setup
 
 
 def fuse_aiding(runner: EstimatorRunner, item: AidingItem) -> AidingAnswer:
-    """``item`` through the runner's ``process_<input>`` (the node's per-message logic)."""
-    result = getattr(runner, f"process_{item.kind}")(item.message())
+    """``item`` through the runner's ``process_input`` (the node's per-message logic)."""
+    result = runner.process_input(item.kind, item.message())
     origin = runner.estimator.origin_lla
     return AidingAnswer(result, tuple(float(v) for v in origin) if result.origin is not None else None)
 

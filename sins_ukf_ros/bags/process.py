@@ -28,17 +28,9 @@ from typing import Any
 import numpy as np
 from rosbags.convert.converter import default_message
 
-from sins_ukf_core import earth
 from sins_ukf_ros import cdr
 from sins_ukf_ros import conversions as cv
-from sins_ukf_ros.aiding_conversions import (
-    AIDING_INPUTS,
-    AIDING_TOPICS,
-    FIX,
-    GNSS_VELOCITY,
-    IMU_ORIENTATION,
-    WHEEL_ODOMETRY,
-)
+from sins_ukf_ros import inputs as input_registry
 from sins_ukf_ros.bags.io import (
     IMU_TYPE,
     NAVSATFIX_TYPE,
@@ -46,7 +38,6 @@ from sins_ukf_ros.bags.io import (
     ROS1,
     STORAGES,
     TF_TYPE,
-    TWIST_COVARIANCE_TYPE,
     BagError,
     InputBag,
     OutputBag,
@@ -81,10 +72,6 @@ NAVSATFIX_TOPIC = "/fix/filtered"
 TF_TOPIC = "/tf"
 ERROR_TOPIC = "/odometry/error"
 """The node's outputs (its relative topic names made absolute) and the error against the truth."""
-AIDING_TYPES = {FIX: NAVSATFIX_TYPE, GNSS_VELOCITY: TWIST_COVARIANCE_TYPE, WHEEL_ODOMETRY: ODOMETRY_TYPE}
-"""The message type of each aiding input, as the node subscribes to it."""
-AIDING_FLAGS = {FIX: "--fix-topic", GNSS_VELOCITY: "--gnss-velocity-topic", WHEEL_ODOMETRY: "--wheel-topic"}
-"""The command-line flag that names each aiding input's bag topic."""
 
 Drop = tuple[str, float, float]
 """``--drop``: a topic and a window, start and end in seconds from the bag's first receive time."""
@@ -101,7 +88,7 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
 
     ``pipelined``: filter steps in a second process while this one reads and writes (for bags of
     at least ``PIPELINE_MIN_MESSAGES`` messages); the output is the same either way. ``topics``:
-    the bag topic of an aiding input (``fix``, ``gnss_velocity``, ``wheel_odometry``), instead of
+    the bag topic of an input instance (``fix``, ``gnss_velocity``, ``wheel_odometry``), instead of
     the node's topic made absolute. ``drops``: messages of a topic withheld in a window.
     ``reorder_window_s``: the stamp merge's window (:mod:`~sins_ukf_ros.bags.ordering`; None: the
     file's ``history_s``, 0: receive order, as a node). ``command_started``: the command's
@@ -121,8 +108,10 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
         storage = storage or ("sqlite3" if bag.format == ROS1 else bag.format)
         _check_output_paths(output, overwrite, csv, plots, tum)
         summary = _new_summary(input_path, bag, output, storage, imu_info, truth_info, drops)
-        summary.aiding_topics = {kind: info.name for kind, info in aiding.items()} | absent | (
-            {IMU_ORIENTATION: f"{imu_info.name} orientation"} if setup.options.use_imu_orientation else {})
+        summary.aiding_topics = {kind: info.name for kind, info in aiding.items()} | absent | {
+            name: f"{imu_info.name} orientation" for name, instance in runner_instances(setup).items()
+            if instance.enabled and instance.topic is None}
+        summary.aiding_sensor_of = {name: i.sensor for name, i in runner_instances(setup).items()}
         # Outputs are made here from the steps' snapshots, wherever the steps run.
         runner = EstimatorRunner(setup.config, setup.options, defer_output=True)
         series = SeriesRecorder(csv is not None or plots is not None or tum is not None)
@@ -176,25 +165,33 @@ def _stamp_order(setup: NodeSetup, window_s: float | None) -> StampOrder | None:
     return StampOrder(round(window_s * 1e9)) if window_s > 0 else None
 
 
+def runner_instances(setup: NodeSetup) -> dict[str, input_registry.InputInstance]:
+    """The input instances of the parameter file (:func:`sins_ukf_ros.inputs.instances`)."""
+    return input_registry.instances(setup.options)
+
+
 def aiding_topics(bag: InputBag, setup: NodeSetup, topics: Mapping[str, str]
                   ) -> tuple[dict[str, TopicInfo], dict[str, str]]:
-    """The aiding inputs to fuse: those the parameter file's ``use_<input>`` turns on, each on
-    ``topics[input]`` or else the node's topic made absolute (``/fix``, ``/gnss/vel``,
-    ``/wheel/odometry``); and those that are on but whose default topic the bag has not (or holds
-    no message on), as a live node would subscribe and hear nothing: ``{input: "topic (not in
-    the bag)"}``. A topic named in ``topics`` must be there, of the input's type."""
+    """The input instances with a topic to fuse (:mod:`sins_ukf_ros.inputs`): those the parameter
+    file turns on (``use_<input>``), each on ``topics[input]`` or else the node's topic made absolute
+    (``/fix``, ``/gnss/vel``, ``/wheel/odometry``); and those that are on but whose default topic the
+    bag has not (or holds no message on), as a live node would subscribe and hear nothing: ``{input:
+    "topic (not in the bag)"}``. A topic named in ``topics`` must be there, of the input's type."""
     fused, absent = {}, {}
-    for kind in AIDING_INPUTS:
-        if not getattr(setup.options, f"use_{kind}"):
-            if kind in topics:
-                raise BagError(f"{AIDING_FLAGS[kind]} {topics[kind]}: use_{kind} is false in the parameter "
-                               f"file, so that input is not fused")
+    for name, instance in runner_instances(setup).items():
+        if instance.topic is None:
             continue
-        name = topics.get(kind) or "/" + AIDING_TOPICS[kind]
-        if kind not in topics and (name not in bag.topics() or bag.topics()[name].count == 0):
-            absent[kind] = f"{name} (not in the bag)"
+        if not instance.enabled:
+            if name in topics:
+                flag = instance.kind.flag or name
+                raise BagError(f"{flag} {topics[name]}: {instance.kind.enable_parameter} is false in the "
+                               f"parameter file, so that input is not fused")
             continue
-        fused[kind] = bag.topic(name, (AIDING_TYPES[kind],))
+        topic = topics.get(name) or "/" + instance.topic
+        if name not in topics and (topic not in bag.topics() or bag.topics()[topic].count == 0):
+            absent[name] = f"{topic} (not in the bag)"
+            continue
+        fused[name] = bag.topic(topic, (instance.kind.msgtype,))
     return fused, absent
 
 
@@ -372,11 +369,9 @@ class _AnswerWriter:
         stamp_ns = cv.stamp_to_nanoseconds(msg.header.stamp)
         result = answer.result
         self._series.add_innovation(item.kind, stamp_ns, result.normalised_innovation, result.status)
-        if item.kind == FIX and not result.rejected:
-            e = self._runner.estimator
-            lat, lon = math.radians(msg.latitude), math.radians(msg.longitude)
-            r_e = earth.geodetic_to_ecef(lat, lon, msg.altitude)
-            self._series.add_fix(stamp_ns, e.c_en.T @ (r_e - e.origin_r_e))
+        position = self._runner.input_instances()[item.kind].kind.world_position
+        if position is not None and not result.rejected:
+            self._series.add_fix(stamp_ns, position(self._runner, msg))
 
     def _write_outputs(self, t_ns: int, stamp_ns: int, output: Output, fields: cv.OdometryFields
                        ) -> tuple[np.ndarray, tuple[np.ndarray, Any] | None, np.ndarray | None]:

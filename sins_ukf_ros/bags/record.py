@@ -21,21 +21,11 @@ from typing import Any
 from rosbags.convert.converter import default_message
 
 from sins_ukf_core.sim.imu_profile import ImuProfile
-from sins_ukf_ros import aiding_conversions as acv
 from sins_ukf_ros import conversions as cv
-from sins_ukf_ros.bags.io import (
-    IMU_TYPE,
-    NAVSATFIX_TYPE,
-    ODOMETRY_TYPE,
-    TWIST_COVARIANCE_TYPE,
-    OutputBag,
-    jazzy_typestore,
-)
+from sins_ukf_ros import inputs
+from sins_ukf_ros.bags.io import IMU_TYPE, ODOMETRY_TYPE, OutputBag, jazzy_typestore
 from sins_ukf_ros.params import load_replay_file
 from sins_ukf_ros.replay_core import AidingItem, fill_aiding, parse_trajectory, simulated_source
-
-AIDING_MESSAGE_TYPES = {acv.FIX: NAVSATFIX_TYPE, acv.GNSS_VELOCITY: TWIST_COVARIANCE_TYPE,
-                        acv.WHEEL_ODOMETRY: ODOMETRY_TYPE}
 
 DEFAULT_START_STAMP_S = 1_700_000_000.0
 """Stamp of simulated time 0 when the parameter file's ``start_stamp_s`` is 0 (= "the ROS clock",
@@ -57,7 +47,8 @@ def record(output: str | Path, params: str | Path | None = None, storage: str = 
     imu_msg = default_message(ts, IMU_TYPE)
     truth_msg = default_message(ts, ODOMETRY_TYPE)
     counts = {imu_topic: 0, truth_topic: 0}
-    aiding_msgs = {kind: default_message(ts, msgtype) for kind, msgtype in AIDING_MESSAGE_TYPES.items()}
+    kinds = inputs.kinds()
+    aiding_msgs = {name: default_message(ts, k.msgtype) for name, k in kinds.items() if k.fill is not None}
     with OutputBag(output, storage, overwrite) as out:
         c_imu = out.add_topic(imu_topic, IMU_TYPE)
         c_truth = out.add_topic(truth_topic, ODOMETRY_TYPE) if p.publish_truth else None
@@ -67,9 +58,9 @@ def record(output: str | Path, params: str | Path | None = None, storage: str = 
             stamp_ns = stamp_ns if stamp_ns is not None else start_ns + round(item.t_s * 1e9)
             sec, nanosec = cv.nanoseconds_to_stamp(stamp_ns)
             if isinstance(item, AidingItem):
-                topic = "/" + acv.AIDING_TOPICS[item.kind]
+                topic = "/" + kinds[item.kind].topic
                 if topic not in c_aiding:
-                    c_aiding[topic] = out.add_topic(topic, AIDING_MESSAGE_TYPES[item.kind])
+                    c_aiding[topic] = out.add_topic(topic, kinds[item.kind].msgtype)
                     counts[topic] = 0
                 msg = fill_aiding(aiding_msgs[item.kind], item, sec, nanosec, p)
                 out.write(c_aiding[topic], stamp_ns, msg)

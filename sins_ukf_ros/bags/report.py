@@ -20,7 +20,6 @@ from typing import Any
 import numpy as np
 
 from sins_ukf_ros import conversions as cv
-from sins_ukf_ros.aiding_conversions import AIDING_SENSORS
 
 
 @dataclass
@@ -55,6 +54,8 @@ class Summary:
     """Aiding input fused -> its bag topic."""
     aiding_inputs: dict[str, dict[str, int]] = field(default_factory=dict)
     aiding_sensors: dict[str, dict[str, int]] = field(default_factory=dict)
+    aiding_sensor_of: dict[str, str] = field(default_factory=dict)
+    """Per input instance, the core sensor it feeds (the key of ``aiding_sensors``)."""
     withheld: Counter[str] = field(default_factory=Counter)
     """Messages dropped by ``--drop``, by topic."""
     drops: list[tuple[str, float, float]] = field(default_factory=list)
@@ -189,7 +190,7 @@ class Summary:
                 continue
             inputs = dict(self.aiding_inputs.get(kind, {}))
             received = inputs.pop("received", 0)
-            core = dict(self.aiding_sensors.get(AIDING_SENSORS[kind], {}))
+            core = dict(self.aiding_sensors.get(self.aiding_sensor_of.get(kind, kind), {}))
             core.pop("received", None)
             counts = ", ".join(f"{k} {v}" for k, v in sorted({**inputs, **core}.items()) if v) or "none"
             w(f"aiding:     {kind} {topic}: received {received}; {counts}\n")

@@ -1,0 +1,58 @@
+"""The input registry: every aiding input kind the estimator takes, each declared once in a module
+of its own (:mod:`.kind` says what a kind declares; docs/inputs.md, "Adding an input kind").
+
+The estimator node (its subscriptions), the runner
+(:meth:`~sins_ukf_ros.runner_aiding.AidingInputs.process_input`), ``process_bag`` (the bag topics,
+their types, the command-line flags), the diagnostics and the summaries iterate over :func:`kinds`
+and :func:`instances`; nothing else names an input kind.
+
+Built in: :mod:`.fix`, :mod:`.gnss_velocity`, :mod:`.wheel_odometry`, :mod:`.imu_orientation`. A kind
+from outside the package: ``register(InputKind(...))`` before the node or ``process_bag`` starts, or
+a module named in the ``sins_ukf.inputs`` entry point group (imported at the first :func:`kinds`).
+"""
+
+from __future__ import annotations
+
+import importlib
+from importlib.metadata import entry_points
+from typing import Any
+
+from . import fix, gnss_velocity, imu_orientation, wheel_odometry
+from .kind import REGISTRY, InputInstance, InputKind, register, unregister
+
+__all__ = ["ENTRY_POINT_GROUP", "InputInstance", "InputKind", "instances", "kind", "kinds", "register",
+           "unregister"]
+
+ENTRY_POINT_GROUP = "sins_ukf.inputs"
+"""The entry point group whose modules register input kinds from outside the package."""
+
+for _module in (fix, gnss_velocity, wheel_odometry, imu_orientation):
+    register(_module.KIND, replace=True)
+_loaded_entry_points = False
+
+
+def kinds() -> dict[str, InputKind]:
+    """Every registered kind by name (the entry points' modules imported at the first call)."""
+    global _loaded_entry_points
+    if not _loaded_entry_points:
+        _loaded_entry_points = True
+        for point in entry_points(group=ENTRY_POINT_GROUP):
+            importlib.import_module(point.value.partition(":")[0])
+    return dict(REGISTRY)
+
+
+def kind(name: str) -> InputKind:
+    """The kind ``name``; KeyError naming the registered ones."""
+    registered = kinds()
+    if name not in registered:
+        raise KeyError(f"unknown input kind {name!r} (registered: {', '.join(registered)})")
+    return registered[name]
+
+
+def instances(options: Any) -> dict[str, InputInstance]:
+    """The input instances node ``options`` describe, by name: one per registered kind, named as
+    the kind, on where its ``use_<kind>`` option is true (a kind without that option is off), on
+    the kind's default topic with ``<kind>_qos``."""
+    return {k.name: InputInstance(k.name, k, k.topic, bool(getattr(options, k.enable_parameter, False)),
+                                  getattr(options, k.qos_parameter, "sensor_data"))
+            for k in kinds().values()}

@@ -1,0 +1,56 @@
+"""Input kind ``fix``: a GNSS receiver's ``sensor_msgs/NavSatFix`` (the antenna's geodetic position),
+fused as the core's ``gnss_position`` at the antenna (``gnss_lever_arm_m``), its covariance as the
+message's type says (:func:`~sins_ukf_ros.aiding_conversions.fix_reading_from_msg`)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+
+from sins_ukf_core import earth
+from sins_ukf_core.measurements import Observation
+
+from .. import aiding_conversions as acv
+from .. import conversions as cv
+from .kind import InputInstance, InputKind
+from .simulated import NAVSAT_SERVICE_GPS, AidingItem
+
+
+def process(runner: Any, msg: Any, instance: InputInstance) -> Any:
+    """A NavSatFix-like message, fused at its stamp."""
+    fix = acv.fix_reading_from_msg(msg, runner.config.fix_height_range_m)
+
+    def observation(t: float) -> Observation:
+        return runner.estimator.aiding.fix(t, fix.lat_rad, fix.lon_rad, fix.h_m, fix.covariance_enu_m2)
+    return runner.fuse_input(instance.name, fix.stamp_ns, fix.frame_id, fix.refusal, observation)
+
+
+def world_position(runner: Any, msg: Any) -> np.ndarray:
+    """The fix's place in the world frame (ENU at the origin, m), for the plots."""
+    e = runner.estimator
+    r_e = earth.geodetic_to_ecef(math.radians(msg.latitude), math.radians(msg.longitude), msg.altitude)
+    return e.c_en.T @ (r_e - e.origin_r_e)
+
+
+def simulate(aiding: Any) -> Iterator[AidingItem] | None:
+    """The simulated receiver's fixes (where ``publish_fix``): the antenna's, DIAGONAL_KNOWN."""
+    f = aiding.fixes
+    if f is None or not aiding.publish_fix:
+        return None
+    return (AidingItem(float(f.t[k]), KIND.name, cv.NavSatFixFields(
+        math.degrees(f.lla[k][0]), math.degrees(f.lla[k][1]), float(f.lla[k][2]),
+        tuple(f.covariance_enu_m2[k].reshape(-1).tolist()), acv.COVARIANCE_TYPE_DIAGONAL_KNOWN,
+        cv.NAVSAT_STATUS_FIX, NAVSAT_SERVICE_GPS)) for k in range(len(f.t)))
+
+
+def fill(msg: Any, item: AidingItem, sec: int, nanosec: int, p: Any) -> Any:
+    """A simulated fix's NavSatFix, in ``fix_frame_id``."""
+    return cv.fill_navsatfix(msg, item.fields, sec, nanosec, p.fix_frame_id)
+
+
+KIND = InputKind("fix", "gnss_position", process, msgtype="sensor_msgs/msg/NavSatFix", topic="fix",
+                 flag="--fix-topic", world_position=world_position, simulate=simulate, fill=fill,
+                 summary="GNSS position (NavSatFix), its covariance by its type")

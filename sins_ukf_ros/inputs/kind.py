@@ -1,0 +1,113 @@
+"""What an input kind declares, and the registry of them (:mod:`sins_ukf_ros.inputs`).
+
+An *input kind* is one sort of aiding message (a GNSS fix, a wheel odometer's twist, ...). Its
+module declares once, in one :class:`InputKind`: the ROS message type (as the bag tools name it,
+``pkg/msg/Type``; the node imports the class from it), the default topic, the core sensor it feeds
+(the key of ``Estimator.aiding_counters`` and ``Estimator.last_innovation``), the node parameters
+that turn it on and set its QoS, the frames its messages may come in, the command-line flag of
+``process_bag`` and its ``process`` function: the message converted, refused with a counted reason
+where only its conventions can judge it, and the rest handed to the runner's
+:meth:`~sins_ukf_ros.runner_aiding.AidingInputs.fuse_input` as an observation the core's
+measurement models build.
+
+Nothing here imports a kind's module (no import circle): :mod:`sins_ukf_ros.inputs` registers the
+built-in ones, and a kind from outside the package registers itself with :func:`register` (or
+through the ``sins_ukf.inputs`` entry point group, whose modules are imported at the first
+:func:`sins_ukf_ros.inputs.kinds`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+Process = Callable[[Any, Any, "InputInstance"], Any]
+"""``process(runner, message, instance) -> AidingResult``: one message of an instance of the kind
+through an :class:`~sins_ukf_ros.runner.EstimatorRunner` (duck-typed: this module imports no runner)."""
+
+
+@dataclass(frozen=True)
+class InputKind:
+    """One input kind (the module docstring). ``msgtype`` None: the kind has no topic of its own
+    (the IMU's own orientation, carried by ``imu/data``); it is then fed by the runner's IMU step."""
+
+    name: str
+    """The kind's name; also its default instance's (``fix``, ``wheel_odometry``), whose
+    parameters are ``use_<name>`` and ``<name>_qos``."""
+    sensor: str
+    """The core sensor it feeds (``gnss_position``, ``wheel_velocity``, ...)."""
+    process: Process
+    msgtype: str | None = None
+    """``pkg/msg/Type`` as rosbags names it (the node's class: ``pkg.msg.Type``)."""
+    topic: str | None = None
+    """The node's default topic (relative: remappable)."""
+    label: str | None = None
+    """What the diagnostics and summaries call it where it has no topic."""
+    flag: str | None = None
+    """``process_bag``'s flag naming the kind's bag topic (``--fix-topic``)."""
+    frames: Callable[[Any], tuple[str, ...]] | None = None
+    """``frames(runner)``: the frames its messages may come in, for the node's log of a refusal."""
+    world_position: Callable[[Any, Any], Any] | None = None
+    """``world_position(runner, message)``: where a position input's message puts the sensor, in the
+    world frame (ENU, m), for process_bag's plots; None for an input that measures no position."""
+    simulate: Callable[[Any], Any] | None = None
+    """``simulate(aiding)``: the kind's simulated messages (an iterator of
+    :class:`~sins_ukf_ros.inputs.simulated.AidingItem` in data-time order) from a run's simulated
+    sensors (:class:`~sins_ukf_ros.replay_core.SimulatedAiding`), or None where the replay options
+    do not ask for them; None: the kind has no simulator."""
+    fill: Callable[[Any, Any, int, int, Any], Any] | None = None
+    """``fill(msg, item, sec, nanosec, replay_options)``: the message of one simulated item."""
+    summary: str = ""
+    """One line for the docs' table of input kinds."""
+
+    @property
+    def enable_parameter(self) -> str:
+        return f"use_{self.name}"
+
+    @property
+    def qos_parameter(self) -> str:
+        return f"{self.name}_qos"
+
+    def display(self) -> str:
+        """Its topic, or its label where it has none."""
+        return self.topic if self.topic is not None else (self.label or self.name)
+
+
+@dataclass(frozen=True)
+class InputInstance:
+    """One configured source of a kind: its ``name`` (the key of the runner's counters), its kind,
+    its topic (relative, remappable) and whether it is on."""
+
+    name: str
+    kind: InputKind
+    topic: str | None
+    enabled: bool
+    qos: str = "sensor_data"
+
+    @property
+    def sensor(self) -> str:
+        return self.kind.sensor
+
+    def display(self) -> str:
+        return self.topic if self.topic is not None else self.kind.display()
+
+
+REGISTRY: dict[str, InputKind] = {}
+"""Every registered kind by name, in registration order (the built-in ones first)."""
+
+
+def register(kind: InputKind, replace: bool = False) -> InputKind:
+    """Add ``kind`` to the registry; ValueError for a name taken (unless ``replace``) or a kind
+    with a topic but no message type. Returns it (a module's ``KIND = register(InputKind(...))``)."""
+    if kind.name in REGISTRY and not replace:
+        raise ValueError(f"input kind {kind.name!r} is registered already")
+    if kind.topic is not None and kind.msgtype is None:
+        raise ValueError(f"input kind {kind.name!r}: a topic needs a message type")
+    REGISTRY[kind.name] = kind
+    return kind
+
+
+def unregister(name: str) -> None:
+    """Remove a kind (a test's own, registered for the test)."""
+    REGISTRY.pop(name, None)
