@@ -161,6 +161,13 @@
     # (start-up only). Default 10.0.
     status_period_s: 10.0
 
+    # More input instances, beside the single-input ones (use_fix etc.): names separated by commas
+    # ("vio, gps2"), each configured by <name>.kind (an input kind: fix, gnss_velocity,
+    # wheel_odometry, or one registered from outside, docs/inputs.md), <name>.topic (relative:
+    # remappable) and optionally <name>.qos (sensor_data or reliable); each is counted, gated and
+    # reported on its own. Read-only (start-up only). Default "".
+    inputs: ""
+
     # --- Filter structure --------------------------------------------------------------------------
     # input: the readings drive the strapdown mechanization and an error-state filter estimates its
     # errors (15 or 21 states, as production INS do); measurement: the paper's filter, the readings

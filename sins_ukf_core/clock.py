@@ -299,9 +299,9 @@ class ClockWatch:
         refused (``refusal``)."""
         if refusal is not None:
             return obs, refusal
-        clock = self.source_clocks.get(obs.sensor)
+        clock = self.source_clocks.get(obs.key)
         if clock is None:
-            clock = self.source_clocks[obs.sensor] = SourceClock()
+            clock = self.source_clocks[obs.key] = SourceClock()
         if clock.offset_s:
             obs = replace(obs, t=obs.t - clock.offset_s)
         c = self.config
@@ -320,5 +320,5 @@ class ClockWatch:
         shift = statistics.median(clock.off) - clock.lag_s
         clock.offset_s += shift
         clock.off.clear()
-        self.aiding_counters[obs.sensor]["clock_rebased"] += 1
+        self.aiding_counters[obs.key]["clock_rebased"] += 1
         return replace(obs, t=obs.t - shift), None

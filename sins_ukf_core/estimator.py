@@ -377,7 +377,7 @@ class Estimator(Initialisation, ClockWatch):
         in-order arrival would have. Every update is gated (``gating_probability``) and a refused
         one leaves the state exactly as it was. Stamps far off the timeline: :mod:`.clock`.
         """
-        counts = self.aiding_counters[obs.sensor]
+        counts = self.aiding_counters[obs.key]
         counts["received"] += 1
         if obs.sensor in _ABSOLUTE_AIDING:
             self.self_aiding.absolute_aiding()
@@ -408,7 +408,7 @@ class Estimator(Initialisation, ClockWatch):
 
     def _fuse_checked(self, obs: Observation) -> FuseResult:
         """:meth:`fuse` of an observation that passed its refusals: at once, pending, or late."""
-        counts = self.aiding_counters[obs.sensor]
+        counts = self.aiding_counters[obs.key]
         if obs.t > self.t:
             self.timeline.wait(obs)
             counts["pending"] += 1
@@ -432,7 +432,7 @@ class Estimator(Initialisation, ClockWatch):
     def _replay(self, obs: Observation) -> bool:
         """Run the readings since ``obs.t`` again from the state kept before them, with ``obs`` at its
         stamp. False where a re-run step overflowed: everything as it was, its count by the re-run too."""
-        gravity, counts = self.model.cloud_gravity, self.aiding_counters[obs.sensor]
+        gravity, counts = self.model.cloud_gravity, self.aiding_counters[obs.key]
         kept, now = list(self.timeline.steps), (self.x, self.p, self.t, self.gate.state, gravity.saved)
         counted, innovations = counts.copy(), dict(self.last_innovation)
         redo = self.timeline.rewind(obs)

@@ -126,7 +126,7 @@ class Gate:
         """``(x, P, applied)``: ``(x, P)`` updated by one observation where its gate passes (or its
         sensor recovers), else as they were, and whether any filter of the batch was updated;
         ``counting`` false when the history is being run again (counted the first time)."""
-        counts = self.counters[obs.sensor]
+        counts = self.counters[obs.key]
         if obs.predict_at is not None:
             # The model at this estimate, for the gate, the recovery and the update alike.
             obs = dataclasses.replace(obs, predict=obs.predict_at(model, x, p), predict_at=None)
@@ -136,12 +136,9 @@ class Gate:
         except (np.linalg.LinAlgError, ValueError):
             d2 = None
         if d2 is None or not np.isfinite(d2).all():
-            if counting:
-                counts["numerical"] += 1
-            self.last_outcome = FuseResult("rejected", "numerical")
-            return x, p, False
+            return self._numerical(counts, counting, x, p)
         wanted = True if obs.where is None else obs.where
-        since, recovering = self._sensors.get(obs.sensor, (_AGREEING, False))
+        since, recovering = self._sensors.get(obs.key, (_AGREEING, False))
         # A sensor that disagrees must agree to pass: a marginal acceptance after seconds of gating
         # (the covariance grown meanwhile) would pull every correlated state by a jump that the motion
         # model cannot explain, and leave a velocity error for the recovery to undo.
@@ -160,10 +157,7 @@ class Gate:
         projection = None if obs.projection_at is None else obs.projection_at(model, x, p)
         x_new, p_new = filt.correct(x, p, nu, accept, consider, projection)
         if not (math.isfinite(x_new.sum()) and math.isfinite(p_new.sum())):
-            if counting:
-                counts["numerical"] += 1
-            self.last_outcome = FuseResult("rejected", "numerical")
-            return x, p, False
+            return self._numerical(counts, counting, x, p)
         agree = accept & ~recover & (d2 <= self._agreements[obs.size])
         p_new = self.health.observe(model, obs, d2, accept, recover, agree, suspect, refusals, p_new,
                                     counting)
@@ -171,17 +165,25 @@ class Gate:
                                                               obs.t, since))
         recovering_now = (recovering | recover) & ~agree
         if np.any(~np.isnan(since_now)) or np.any(recovering_now):
-            self._sensors = self._sensors | {obs.sensor: (since_now, recovering_now)}
-        elif obs.sensor in self._sensors:
-            self._sensors = {sensor: value for sensor, value in self._sensors.items() if sensor != obs.sensor}
+            self._sensors = self._sensors | {obs.key: (since_now, recovering_now)}
+        elif obs.key in self._sensors:
+            self._sensors = {sensor: value for sensor, value in self._sensors.items() if sensor != obs.key}
         normalised = float(np.sqrt(np.ravel(d2)[0] / obs.size))
-        self.last_innovation[obs.sensor] = normalised
+        self.last_innovation[obs.key] = normalised
         if counting:
             _count(counts, accept, recover, gated, wanted)
         status = ("recovered" if np.ravel(recover)[0] else "applied" if np.ravel(accept)[0]
                   else "gated" if np.ravel(gated)[0] else "not_for_this_filter")
         self.last_outcome = FuseResult(status, None, normalised)
         return x_new, p_new, bool(np.any(accept))
+
+    def _numerical(self, counts: Counter[str], counting: bool, x: np.ndarray,
+                   p: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        """:meth:`apply`'s answer to an update that cannot be computed: refused, the state unchanged."""
+        if counting:
+            counts["numerical"] += 1
+        self.last_outcome = FuseResult("rejected", "numerical")
+        return x, p, False
 
 
     def _zero_motion(self, obs: Observation, gated: np.ndarray, counting: bool) -> bool:
@@ -192,7 +194,7 @@ class Gate:
         if _GATE_GROUPS.get(obs.sensor) != "zero_motion":
             return False
         if counting:
-            self._refused[obs.sensor] = self._refused.get(obs.sensor, False) | gated
+            self._refused[obs.key] = self._refused.get(obs.key, False) | gated
         return True
 
     def take_refused(self, sensor: str) -> np.ndarray:

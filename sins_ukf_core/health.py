@@ -132,8 +132,8 @@ class HealthMonitor:
         test over the batch, ``nu`` its innovation): the run zero where it was accepted or has never
         been; the innovation and ``S`` the first refused one's."""
         s = self.state
-        agreed = s.agreed.get(obs.sensor, False)
-        run_before, first, first_s = s.refusals.get(obs.sensor, (0, nu.innovation, nu.s))
+        agreed = s.agreed.get(obs.key, False)
+        run_before, first, first_s = s.refusals.get(obs.key, (0, nu.innovation, nu.s))
         run = np.where(refused & agreed, run_before + 1, 0)
         starts = run == 1
         return (run, np.where(starts[..., None], nu.innovation, first),
@@ -176,19 +176,19 @@ class HealthMonitor:
         elif obs.sensor == "gnss_velocity":
             velocity, previous = obs, s.velocity
         normal = accept & ~recover
-        window = s.windows.get(obs.sensor, ())
+        window = s.windows.get(obs.key, ())
         if np.any(normal):
             window = (window + ((np.where(normal, d2, 0.0), obs.size),))[-self.window:]
         windowed = (len(window) == self.window
                     and sum(w for w, _ in window) > self._bound(sum(size for _, size in window)))
-        run = np.where(agree & normal, s.agreements.get(obs.sensor, 0) + 1, 0)
+        run = np.where(agree & normal, s.agreements.get(obs.key, 0) + 1, 0)
         in_doubt = ~np.isnan(s.doubt_since)
         windowed = windowed & normal
         evidence = (suspect & accept) | windowed
         start = evidence & ~in_doubt
         refusal_run, first, first_s = refusals
         refusals = (np.where(suspect, 0, refusal_run), first, first_s)
-        agreed = s.agreed.get(obs.sensor, False) | normal
+        agreed = s.agreed.get(obs.key, False) | normal
         consistent_again = in_doubt & (run >= self.agreements_needed) & ~evidence
         doubt_since = np.where(start, obs.t, np.where(consistent_again, np.nan, s.doubt_since))
         # Inflation did not restore consistency when, in doubt, an update is suspect again or is
@@ -198,9 +198,9 @@ class HealthMonitor:
                | (in_doubt & ((suspect & accept) | (normal & ~agree))) | s.reinit_due)
         if np.any(start):
             window = ()
-        self.state = HealthState(doubt_since, due, s.windows | {obs.sensor: window},
-                                 s.agreements | {obs.sensor: run}, s.refusals | {obs.sensor: refusals},
-                                 s.agreed | {obs.sensor: agreed}, fixes, velocity, previous,
+        self.state = HealthState(doubt_since, due, s.windows | {obs.key: window},
+                                 s.agreements | {obs.key: run}, s.refusals | {obs.key: refusals},
+                                 s.agreed | {obs.key: agreed}, fixes, velocity, previous,
                                  s.wheel_speeds)
         if counting:
             self.counters["inconsistent"] += int(np.sum(start))

@@ -68,7 +68,7 @@ class Initialisation:
         # Nothing before a (re)start can be replayed, and nothing stamped before it applies: what
         # waited for a reading before it is too old now.
         for obs in self.timeline.restart(self.t):
-            self.aiding_counters[obs.sensor]["too_old"] += 1
+            self.aiding_counters[obs.key]["too_old"] += 1
         if self._start_position_cov_e is not None:
             position = self.model.layout.error.r_e
             self.p[..., position, :] = 0.0
@@ -415,7 +415,7 @@ class Initialisation:
         estimate turned to it as :meth:`align_heading` turns it, nothing updated (the turn is what an
         update from a far larger variance gives; updating as well would count the measurement twice)."""
         self._set_aligned(*turned_to_observed_heading(self.model, self.x, self.p, obs))
-        self.aiding_counters[obs.sensor]["aligned"] += 1
+        self.aiding_counters[obs.key]["aligned"] += 1
         return FuseResult("aligned")
 
     def _fuse_aligning(self, obs: Observation) -> FuseResult:
@@ -431,7 +431,7 @@ class Initialisation:
         before = self.x, self.p, deque(self.timeline.steps), self.gate.state
         self.align_heading(yaw, std)
         if obs.t < self.t:
-            self.aiding_counters[obs.sensor]["aligned"] += 1
+            self.aiding_counters[obs.key]["aligned"] += 1
             return FuseResult("aligned")
         result = self._fuse_checked(obs)
         if result.status in ("rejected", "gated"):

@@ -85,7 +85,7 @@ from . import cdr, stop_signal
 from . import conversions as cv
 from .console import CHECK_PERIOD_S, WARNING, ConsoleWatch
 from .diagnostics import DiagnosticsReport, Throttle
-from .node_parameters import declare, message_class, python_value, qos_profile
+from .node_parameters import declare, declare_input_instances, message_class, python_value, qos_profile
 from .params import ESTIMATOR_FAMILIES, NodeOptions, with_parameter_overlays
 from .runner import EstimatorRunner, ProcessResult
 from .subscription_thread import SubscriptionThread, take_queued
@@ -106,7 +106,9 @@ class EstimatorNode(Node):
 
     def __init__(self, node_name: str = "estimator", **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
+        settings = declare_input_instances(self, "estimator")
         options, config = declare(self, "estimator", ESTIMATOR_FAMILIES)
+        options = options.with_input_settings(settings)
         if config.step_backend == "auto":
             # The first IMU message must not wait for a first compilation: it is done elsewhere.
             compiled.compile_elsewhere()

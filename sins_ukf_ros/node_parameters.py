@@ -12,6 +12,7 @@ typo in a parameter file would run with the default, silently: :func:`declare` r
 from __future__ import annotations
 
 import importlib
+from types import SimpleNamespace
 from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -20,6 +21,9 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 from sins_ukf_core.parameters import BASE_KEY, ConfigError, ParameterSet, Spec, nearest_names
+
+from . import inputs
+from .params import INPUT_SETTINGS, input_instance_settings
 
 IMPLICIT_PARAMETERS = ("use_sim_time", "start_type_description_service")
 """Parameters rclpy declares itself on every node."""
@@ -155,3 +159,27 @@ def message_class(msgtype: str) -> type:
     """The rclpy message class of an input kind's ``pkg/msg/Type`` (:mod:`sins_ukf_ros.inputs`)."""
     package, _, name = msgtype.rpartition("/")
     return getattr(importlib.import_module(package.replace("/", ".")), name)
+
+
+def declare_input_instances(node: Any, program: str) -> dict[str, dict[str, str]]:
+    """Declare the settings (``<name>.kind``, ``.topic``, ``.qos``: read-only strings) of each input
+    instance the ``inputs`` override names, before :func:`declare` looks for undeclared overrides;
+    returns them, checked (:func:`sins_ukf_ros.params.input_instance_settings`), or ends start-up
+    (``SystemExit``) naming the bad one."""
+    overrides = getattr(node, "_parameter_overrides", {}) or {}
+    names = overrides["inputs"].value if "inputs" in overrides else ""
+    if not isinstance(names, str):
+        raise SystemExit(f"{program}: bad parameter inputs: expected a string of names, got {names!r}")
+    values = {}
+    for name in (n.strip() for n in names.split(",") if n.strip()):
+        for setting, default in INPUT_SETTINGS.items():
+            key = f"{name}.{setting}"
+            described = ParameterDescriptor(name=key, type=Parameter.Type.STRING.value, read_only=True,
+                                            description=f"input instance {name}: its {setting}")
+            values[key] = node.declare_parameter(key, default or "", described).value
+    try:
+        settings = input_instance_settings(values, names)[0]
+        inputs.instances(SimpleNamespace(input_settings=settings))  # each kind registered, with a topic
+    except ConfigError as error:
+        raise SystemExit(f"{program}: bad parameter: {error}") from None
+    return settings

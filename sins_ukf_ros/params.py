@@ -16,6 +16,7 @@ from the specifications (values, notes after the generated text and section head
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -135,6 +136,68 @@ class NodeOptions(ParameterSet):
     status_period_s: float = parameter(
         10.0, "period of a one-line status on the console (IMU rate, received and rejected, health, the "
         "published position and attitude 1-sigma), s; 0: no status line", 0.0, 86_400.0, when="startup")
+    inputs: str = parameter(
+        "", "more input instances, beside the single-input ones (use_fix etc.): names separated by commas "
+        "(\"vio, gps2\"), each configured by <name>.kind (an input kind: fix, gnss_velocity, "
+        "wheel_odometry, or one registered from outside, docs/inputs.md), <name>.topic (relative: "
+        "remappable) and optionally <name>.qos (sensor_data or reliable); each is counted, gated and "
+        "reported on its own", when="startup")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not hasattr(self, "_input_settings"):
+            object.__setattr__(self, "_input_settings", {})
+
+    @property
+    def input_settings(self) -> dict[str, dict[str, str]]:
+        """Per instance named in ``inputs``, its ``<name>.*`` settings (``kind``, ``topic``, ``qos``)."""
+        return self._input_settings  # type: ignore[attr-defined]
+
+    def with_input_settings(self, settings: Mapping[str, Mapping[str, str]]) -> NodeOptions:
+        """A copy with the instances' settings (checked: :func:`input_instance_settings`)."""
+        copy = dataclasses.replace(self)
+        object.__setattr__(copy, "_input_settings", {name: dict(v) for name, v in settings.items()})
+        return copy
+
+    def replace(self, **changes: Any) -> NodeOptions:
+        return super().replace(**changes).with_input_settings(self.input_settings)
+
+
+INPUT_SETTINGS = {"kind": None, "topic": None, "qos": "sensor_data"}
+"""The settings of an input instance named in ``inputs`` (``<name>.<setting>``) and their defaults
+(None: required)."""
+
+
+def input_instance_settings(values: Mapping[str, Any], names: str) -> tuple[dict[str, dict[str, str]],
+                                                                           dict[str, Any]]:
+    """The ``<name>.<setting>`` entries of ``values`` for each name of ``inputs`` (a nested mapping
+    under the name, as a YAML file writes them, or dotted keys), checked, and the rest of ``values``.
+    ConfigError for a missing kind or topic, an unknown setting or QoS, a name used twice."""
+    listed = [n.strip() for n in names.split(",") if n.strip()]
+    if len(set(listed)) != len(listed):
+        raise ConfigError(f"inputs: a name is listed twice in {names!r}")
+    settings: dict[str, dict[str, str]] = {name: {} for name in listed}
+    rest = {}
+    for key, value in values.items():
+        name, _, setting = key.partition(".")
+        if name in settings and isinstance(value, Mapping) and not setting:
+            settings[name].update({str(k): v for k, v in value.items()})
+        elif name in settings and setting:
+            settings[name][setting] = value
+        else:
+            rest[key] = value
+    for name, given in settings.items():
+        unknown = sorted(set(given) - set(INPUT_SETTINGS))
+        if unknown:
+            raise ConfigError(f"{name}.{unknown[0]}: not a setting of an input instance "
+                              f"(those are {', '.join(INPUT_SETTINGS)})")
+        for setting, default in INPUT_SETTINGS.items():
+            value = given.setdefault(setting, default)
+            if not isinstance(value, str) or not value:
+                raise ConfigError(f"{name}.{setting}: expected a non-empty string, got {value!r}")
+        if given["qos"] not in QOS_CHOICES:
+            raise ConfigError(f"{name}.qos: {given['qos']!r} is not one of {list(QOS_CHOICES)}")
+    return settings, rest
 
 
 @dataclass(frozen=True)
@@ -290,8 +353,12 @@ def load_estimator_file(path: str | Path | None, node_name: str = "estimator") -
     (its ``ros__parameters`` for a node named ``node_name``: ``/**``, the name, or the file's only
     node), read once; None: the defaults. Raises ``ConfigError`` naming the file and parameter."""
     values = load_parameter_mapping(path, node_name) if path is not None else {}
+    try:
+        settings, values = input_instance_settings(values, values.get("inputs", "") or "")
+    except (ConfigError, AttributeError) as error:  # AttributeError: inputs not a string
+        raise ConfigError(f"{path}: inputs: {error}") from None
     options, config = split_families(values, ESTIMATOR_FAMILIES, str(path or ""), "estimator")
-    return config, options
+    return config, options.with_input_settings(settings)
 
 
 def load_replay_file(path: str | Path | None, node_name: str = "replay") -> tuple[ReplayOptions,

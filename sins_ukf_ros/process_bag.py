@@ -15,7 +15,8 @@ as the estimator node (:mod:`sins_ukf_ros.runner`), configured from the same par
 so does each aiding message of the inputs the file's ``use_fix``, ``use_gnss_velocity``,
 ``use_wheel_odometry`` turn on (the runner's ``process_input``; each input kind, its flag, topic and
 type declared in :mod:`sins_ukf_ros.inputs`), on the node's topics made absolute (``/fix``, ``/gnss/vel``,
-``/wheel/odometry``) or the ``--*-topic`` flags' (an input that is on but whose default topic the
+``/wheel/odometry``) or the ``--*-topic`` flags', and each instance the file's ``inputs`` names on its
+``<name>.topic`` made absolute (docs/inputs.md; an input that is on but whose default topic the
 bag has not is reported, as a node would hear nothing on it). All of them in header-stamp order
 where a message is stamped at most ``--reorder-window`` seconds (default: the parameter file's
 ``history_s``) before its receive time, else in the bag's receive order, as a node subscribed to

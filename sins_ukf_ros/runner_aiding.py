@@ -59,6 +59,7 @@ class AidingInputs:
         self._instances: dict[str, InputInstance] = {}
         self._instances_of: Any = None  # the options _instances were built from
         self._imu_fed: list[InputInstance] = []  # those of _instances on and without a topic
+        self.input_instances()  # an unknown kind in inputs fails here, at start-up
 
     def _reset_aiding(self) -> None:
         """At a reset: the stamps may start again (a bag played once more), the datum is the next fix's."""

@@ -9,11 +9,14 @@
 
 :class:`AidingSensors` builds them from an :class:`~sins_ukf_core.config.EstimatorConfig`: the lever
 arms from base_link's origin become lever arms from the IMU (the state's point), and each
-sensor's declared covariance passes its scale and floor, or its default where it has none.
+sensor's declared covariance passes its scale and floor, or its default where it has none. A
+sensor with several sources (two odometers) names each one past the first (``source``): each is
+counted and gated on its own (:attr:`Observation.key`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections import Counter, defaultdict
 
 import numpy as np
@@ -60,56 +63,65 @@ class AidingSensors:
                 if counts["substituted"]}
 
     def _covariance(self, sensor: str, cov: np.ndarray | None, default_std: np.ndarray, size: int,
-                    scale: float, floor: float) -> np.ndarray:
+                    scale: float, floor: float, source: str = "") -> np.ndarray:
         if cov is None:
-            self.counters[sensor]["substituted"] += 1
+            self.counters[f"{sensor}:{source}" if source else sensor]["substituted"] += 1
             return np.diag(np.broadcast_to(np.asarray(default_std, float) ** 2, (size,)))
         return covariance_with_floor(cov, scale, floor)
 
     def fix(self, t: float, lat_rad: float, lon_rad: float, h_m: float,
-            covariance_enu_m2: np.ndarray | None = None) -> Observation:
-        """A GNSS fix of the antenna (geodetic, rad and m) with its ENU covariance (m^2) or None."""
+            covariance_enu_m2: np.ndarray | None = None, source: str = "") -> Observation:
+        """A GNSS fix of the antenna (geodetic, rad and m) with its ENU covariance (m^2) or None;
+        ``source`` the receiver where there are several (:attr:`Observation.key`)."""
         c = self.config
         cov = self._covariance("gnss_position", covariance_enu_m2, c.gnss_default_std_m, 3,
-                               c.gnss_covariance_scale, c.gnss_std_floor_m)
-        return self.gnss_position.observation(t + c.gnss_time_offset_s, lat_rad, lon_rad, h_m, cov,
-                                              c.fix_height_range_m)
+                               c.gnss_covariance_scale, c.gnss_std_floor_m, source)
+        return _from(source, self.gnss_position.observation(t + c.gnss_time_offset_s, lat_rad, lon_rad, h_m,
+                                                            cov, c.fix_height_range_m))
 
     def velocity_enu(self, t: float, v_enu_m_s: np.ndarray, lat_rad: float, lon_rad: float,
-                     covariance: np.ndarray | None = None) -> Observation:
+                     covariance: np.ndarray | None = None, source: str = "") -> Observation:
         """A GNSS velocity of the antenna, ENU (m/s), with its covariance ((m/s)^2) or None."""
         c = self.config
         cov = self._covariance("gnss_velocity", covariance, c.gnss_velocity_default_std_m_s, 3,
-                               c.gnss_velocity_covariance_scale, c.gnss_velocity_std_floor_m_s)
-        return self.gnss_velocity.observation(t + c.gnss_time_offset_s, v_enu_m_s, cov, lat_rad, lon_rad)
+                               c.gnss_velocity_covariance_scale, c.gnss_velocity_std_floor_m_s, source)
+        return _from(source, self.gnss_velocity.observation(t + c.gnss_time_offset_s, v_enu_m_s, cov,
+                                                            lat_rad, lon_rad))
 
     def wheel_velocity(self, t: float, v_b_m_s: np.ndarray, covariance: np.ndarray | None = None,
-                       axes: tuple[int, ...] = (0, 1, 2)) -> Observation:
+                       axes: tuple[int, ...] = (0, 1, 2), source: str = "") -> Observation:
         """Wheel odometry: body velocity components ``axes`` at the odometer (m/s), covariance or None."""
         c = self.config
         cov = self._covariance("wheel_velocity", covariance, c.wheel_default_std_m_s, len(axes),
-                               c.wheel_covariance_scale, c.wheel_std_floor_m_s)
+                               c.wheel_covariance_scale, c.wheel_std_floor_m_s, source)
         scale = c.wheel_speed_scale
-        return self.wheel.observation(t, np.asarray(v_b_m_s, float) * scale, cov * scale**2, axes)
+        return _from(source, self.wheel.observation(t, np.asarray(v_b_m_s, float) * scale, cov * scale**2,
+                                                    axes))
 
-    def wheel_speed(self, t: float, speed_m_s: float, std_m_s: float | None = None) -> Observation:
+    def wheel_speed(self, t: float, speed_m_s: float, std_m_s: float | None = None,
+                    source: str = "") -> Observation:
         """A forward wheel speed (m/s) with its std, or the configured default."""
         c = self.config
         declared = None if std_m_s is None else variance_of_std([[std_m_s]])
         variance = self._covariance("wheel_velocity", declared, c.wheel_default_std_m_s, 1,
-                                    c.wheel_covariance_scale, c.wheel_std_floor_m_s)
+                                    c.wheel_covariance_scale, c.wheel_std_floor_m_s, source)
         scale = c.wheel_speed_scale
-        return self.wheel.forward_speed(t, np.asarray(speed_m_s, float) * scale,
-                                        scale * float(np.sqrt(variance[0, 0])))
+        return _from(source, self.wheel.forward_speed(t, np.asarray(speed_m_s, float) * scale,
+                                                      scale * float(np.sqrt(variance[0, 0]))))
 
     def non_holonomic(self, t: float, batch_shape: tuple[int, ...] = ()) -> Observation:
         lateral, vertical = self.config.nhc_std_m_s
         return non_holonomic(self.constraint, t, lateral, vertical, batch_shape)
 
     def heading(self, t: float, yaw_rad: float, lat_rad: float, lon_rad: float,
-                std_rad: float | None = None) -> Observation:
+                std_rad: float | None = None, source: str = "") -> Observation:
         """A yaw measurement (ENU, rad) with its std (rad) or the configured default."""
         declared = None if std_rad is None else variance_of_std([[std_rad]])
         default_std = self.config.heading_default_std_deg * DEG
-        variance = self._covariance("heading", declared, default_std, 1, 1.0, 0.0)
-        return heading(t, yaw_rad, float(np.sqrt(variance[0, 0])), lat_rad, lon_rad)
+        variance = self._covariance("heading", declared, default_std, 1, 1.0, 0.0, source)
+        return _from(source, heading(t, yaw_rad, float(np.sqrt(variance[0, 0])), lat_rad, lon_rad))
+
+
+def _from(source: str, obs: Observation) -> Observation:
+    """``obs`` of ``source`` (:attr:`Observation.key`); as it is for a sensor's first source."""
+    return dataclasses.replace(obs, source=source) if source else obs

@@ -30,8 +30,9 @@ Predict = Callable[[StrapdownModel, np.ndarray], np.ndarray]
 
 @dataclass(frozen=True)
 class Observation:
-    """One aiding measurement (the module docstring): ``sensor`` names it in the counters and the
-    gate, ``t`` its stamp (s), ``y`` ``(..., p)``, ``r`` ``(..., p, p)``, ``predict`` its model;
+    """One aiding measurement (the module docstring): ``sensor`` names what it measures (and with
+    ``source``, :attr:`key`, its counters and gate), ``t`` its stamp (s), ``y`` ``(..., p)``,
+    ``r`` ``(..., p, p)``, ``predict`` its model;
     ``where`` (the batch's shape, bool) the filters of a batch it is for (None: all of them; a
     stationarity detector decides per filter); ``refusal`` why its builder already knows it cannot
     be used (``out_of_range``: a fix outside the Earth's ranges, :mod:`sins_ukf_core.validation`),
@@ -53,6 +54,16 @@ class Observation:
     predict_at: Callable[[StrapdownModel, np.ndarray, np.ndarray], Predict] | None = None
     consider_at: Callable[[StrapdownModel, np.ndarray, np.ndarray], np.ndarray | None] | None = None
     projection_at: Callable[[StrapdownModel, np.ndarray, np.ndarray], np.ndarray] | None = None
+    source: str = ""
+    """The source it came from where a sensor has several (a second odometer): empty for the
+    sensor's one (or first) source."""
+
+    @property
+    def key(self) -> str:
+        """What its counters, gate state, innovations and clock are kept under: ``sensor`` for its
+        sensor's first source, ``sensor:source`` for another (each source gated and counted on its
+        own); what it measures, and so its model's policy, is ``sensor``'s."""
+        return f"{self.sensor}:{self.source}" if self.source else self.sensor
 
     @property
     def size(self) -> int:

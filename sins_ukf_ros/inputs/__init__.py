@@ -17,6 +17,8 @@ import importlib
 from importlib.metadata import entry_points
 from typing import Any
 
+from sins_ukf_core.parameters import ConfigError
+
 from . import fix, gnss_velocity, imu_orientation, wheel_odometry
 from .kind import REGISTRY, InputInstance, InputKind, register, unregister
 
@@ -52,7 +54,21 @@ def kind(name: str) -> InputKind:
 def instances(options: Any) -> dict[str, InputInstance]:
     """The input instances node ``options`` describe, by name: one per registered kind, named as
     the kind, on where its ``use_<kind>`` option is true (a kind without that option is off), on
-    the kind's default topic with ``<kind>_qos``."""
-    return {k.name: InputInstance(k.name, k, k.topic, bool(getattr(options, k.enable_parameter, False)),
-                                  getattr(options, k.qos_parameter, "sensor_data"))
-            for k in kinds().values()}
+    the kind's default topic with ``<kind>_qos``; then one per name of ``inputs``, on, of its
+    ``<name>.kind`` on ``<name>.topic`` with ``<name>.qos`` (``options.input_settings``).
+    ConfigError for an unknown kind, one without a topic, or a name that is a kind's."""
+    registered = kinds()
+    found = {k.name: InputInstance(k.name, k, k.topic, bool(getattr(options, k.enable_parameter, False)),
+                                   getattr(options, k.qos_parameter, "sensor_data"))
+             for k in registered.values()}
+    for name, settings in getattr(options, "input_settings", {}).items():
+        if name in found:
+            raise ConfigError(f"inputs: {name!r} is an input kind's own instance (use_{name}); name it "
+                              f"otherwise")
+        if settings["kind"] not in registered or registered[settings["kind"]].topic is None:
+            topical = [k.name for k in registered.values() if k.topic is not None]
+            raise ConfigError(f"{name}.kind: {settings['kind']!r} is not an input kind with a topic "
+                              f"(registered: {', '.join(topical)})")
+        found[name] = InputInstance(name, registered[settings["kind"]], settings["topic"], True,
+                                    settings["qos"], name)
+    return found

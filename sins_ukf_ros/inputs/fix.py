@@ -24,7 +24,8 @@ def process(runner: Any, msg: Any, instance: InputInstance) -> Any:
     fix = acv.fix_reading_from_msg(msg, runner.config.fix_height_range_m)
 
     def observation(t: float) -> Observation:
-        return runner.estimator.aiding.fix(t, fix.lat_rad, fix.lon_rad, fix.h_m, fix.covariance_enu_m2)
+        return runner.estimator.aiding.fix(t, fix.lat_rad, fix.lon_rad, fix.h_m, fix.covariance_enu_m2,
+                                           instance.source)
     return runner.fuse_input(instance.name, fix.stamp_ns, fix.frame_id, fix.refusal, observation)
 
 

@@ -23,7 +23,8 @@ def process(runner: Any, msg: Any, instance: InputInstance) -> Any:
     vel = acv.gnss_velocity_reading_from_msg(msg)
 
     def observation(t: float) -> Observation:
-        return runner.estimator.aiding.velocity_enu(t, vel.v_m_s, *runner.enu_axes_at(), vel.covariance)
+        return runner.estimator.aiding.velocity_enu(t, vel.v_m_s, *runner.enu_axes_at(), vel.covariance,
+                                                    instance.source)
     return runner.fuse_input(instance.name, vel.stamp_ns, vel.frame_id, vel.refusal, observation)
 
 

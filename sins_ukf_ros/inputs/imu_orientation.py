@@ -31,7 +31,7 @@ def process(runner: Any, reading: Any, instance: InputInstance) -> Any:
         yaw = e.base_link_yaw(orientation.q_n_imu) + math.radians(options.imu_yaw_offset_deg)
         variance = orientation.yaw_variance_rad2
         std = None if variance is None else std_of_variance(variance)
-        return e.aiding.heading(t, yaw, *runner.enu_axes_at(), std)
+        return e.aiding.heading(t, yaw, *runner.enu_axes_at(), std, instance.source)
     return runner.fuse_input(instance.name, reading.stamp_ns, reading.frame_id, orientation.refusal,
                              observation)
 

@@ -77,17 +77,22 @@ class InputKind:
 @dataclass(frozen=True)
 class InputInstance:
     """One configured source of a kind: its ``name`` (the key of the runner's counters), its kind,
-    its topic (relative, remappable) and whether it is on."""
+    its topic (relative, remappable), whether it is on, its QoS, and ``source``: empty for the
+    kind's own instance (named as the kind, turned on by ``use_<kind>``), the name for one listed in
+    ``inputs``, whose observations the core then counts and gates on their own
+    (``Observation.key``)."""
 
     name: str
     kind: InputKind
     topic: str | None
     enabled: bool
     qos: str = "sensor_data"
+    source: str = ""
 
     @property
     def sensor(self) -> str:
-        return self.kind.sensor
+        """The core's key of its counters, gate and innovations (``Observation.key``)."""
+        return f"{self.kind.sensor}:{self.source}" if self.source else self.kind.sensor
 
     def display(self) -> str:
         return self.topic if self.topic is not None else self.kind.display()

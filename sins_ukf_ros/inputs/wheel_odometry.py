@@ -42,9 +42,10 @@ def process(runner: Any, msg: Any, instance: InputInstance) -> Any:
         if wheel.frame_id != runner.options.wheel_frame_id and lever_b.any() and e.initialised:
             v_b = v_b + np.cross(e.solution().w_eb_b, lever_b)[list(wheel.axes)]
         if wheel.axes != (0,):
-            return e.aiding.wheel_velocity(t, v_b, wheel.covariance, wheel.axes)
+            return e.aiding.wheel_velocity(t, v_b, wheel.covariance, wheel.axes, instance.source)
         # the forward speed alone: its covariance is known (an unknown one measures every axis)
-        return e.aiding.wheel_speed(t, float(v_b[0]), acv.std_of_variance(float(wheel.covariance[0, 0])))
+        std = acv.std_of_variance(float(wheel.covariance[0, 0]))
+        return e.aiding.wheel_speed(t, float(v_b[0]), std, instance.source)
     return runner.fuse_input(instance.name, wheel.stamp_ns, wheel.frame_id, refusal, observation)
 
 
