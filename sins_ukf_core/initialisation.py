@@ -76,6 +76,29 @@ class Initialisation:
             self.p[..., position, position] = self._start_position_cov_e
             self._start_position_cov_e = None
 
+    def initialize_at_pose(self, t: float, p_n: np.ndarray, q_nb: np.ndarray, v_n: np.ndarray,
+                           f_b: np.ndarray, w_b: np.ndarray, position_std_m: np.ndarray | None = None,
+                           attitude_std_rad: np.ndarray | None = None) -> None:
+        """:meth:`initialize` at a pose in the world frame (ENU at the origin): position ``p_n`` (m),
+        attitude ``q_nb`` (Hamilton, scalar first), velocity ``v_n`` (m/s), with the reading ``f_b``,
+        ``w_b`` in base_link axes; ``position_std_m`` and ``attitude_std_rad`` (3,), where given,
+        replace the configured initial stds (the attitude's about the body axes)."""
+        r_e = self.origin_r_e + self.c_en @ p_n
+        q_eb = quat.multiply(self.q_en, q_nb)
+        std = None
+        if position_std_m is not None or attitude_std_rad is not None:
+            std = self.default_std()  # the core's default stds (multiplicative coordinates), overridden
+            error = self.model.multiplicative_layout.error
+            if position_std_m is not None:
+                std[error.r_e] = position_std_m
+            if attitude_std_rad is not None:
+                std[error.q_eb] = attitude_std_rad
+        self.initialize(t, r_e, self.c_en @ v_n, q_eb, f_b, w_b, std_error=std)
+
+    def world_position(self, lat_rad: float, lon_rad: float, h_m: float) -> np.ndarray:
+        """A geodetic point (rad, m) in the world frame: ENU at the origin, m."""
+        return self.c_en.T @ (earth.geodetic_to_ecef(lat_rad, lon_rad, h_m) - self.origin_r_e)
+
     def default_std(self) -> np.ndarray:
         """Initial stds ``(m,)`` in the multiplicative error coordinates, from the config."""
         c = self.config

@@ -91,7 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="output storage (default: the input's; sqlite3 for a ROS 1 input)")
     for kind in inputs.kinds().values():
         if kind.flag is not None:
-            parser.add_argument(kind.flag, dest=f"topic_of_{kind.name}",
+            parser.add_argument(kind.flag, dest=f"topic_of_{kind.name}", metavar="TOPIC",
                                 help=f"{kind.msgtype.replace('/msg/', '/')} topic of {kind.name}, with "
                                      f"{kind.enable_parameter} (default /{kind.topic})")
     parser.add_argument("--drop", action="append", default=[], type=_drop, metavar="TOPIC:START-END",

@@ -338,18 +338,9 @@ class EstimatorRunner(AidingInputs):
         accel, gyro = e.base_link_axes(accel, gyro)
         pose = self.pending_pose
         assert pose is not None
-        r_e = e.origin_r_e + e.c_en @ pose.p_n
-        q_eb = quat.multiply(e.q_en, pose.q_nb)
-        v_e = e.c_en @ np.asarray(self.config.initial_velocity_enu_m_s, dtype=float)
-        std = None
-        if pose.position_std_m is not None or pose.attitude_std_rad is not None:
-            std = e.default_std()  # the core's default stds (multiplicative coordinates), overridden
-            error = e.model.multiplicative_layout.error
-            if pose.position_std_m is not None:
-                std[error.r_e] = pose.position_std_m
-            if pose.attitude_std_rad is not None:
-                std[error.q_eb] = pose.attitude_std_rad
-        e.initialize(t, r_e, v_e, q_eb, accel, gyro, std_error=std)
+        v_n = np.asarray(self.config.initial_velocity_enu_m_s, dtype=float)
+        e.initialize_at_pose(t, pose.p_n, pose.q_nb, v_n, accel, gyro, pose.position_std_m,
+                             pose.attitude_std_rad)
         self.pending_pose = None
         return StepResult("initialised")
 

@@ -10,7 +10,6 @@ from typing import Any
 
 import numpy as np
 
-from sins_ukf_core import earth
 from sins_ukf_core.measurements import Observation
 
 from .. import aiding_conversions as acv
@@ -31,9 +30,8 @@ def process(runner: Any, msg: Any, instance: InputInstance) -> Any:
 
 def world_position(runner: Any, msg: Any) -> np.ndarray:
     """The fix's place in the world frame (ENU at the origin, m), for the plots."""
-    e = runner.estimator
-    r_e = earth.geodetic_to_ecef(math.radians(msg.latitude), math.radians(msg.longitude), msg.altitude)
-    return e.c_en.T @ (r_e - e.origin_r_e)
+    return runner.estimator.world_position(math.radians(msg.latitude), math.radians(msg.longitude),
+                                           msg.altitude)
 
 
 def simulate(aiding: Any) -> Iterator[AidingItem] | None:
