@@ -131,7 +131,7 @@ class Gate:
         """``(x, P, applied)``: ``(x, P)`` updated by one observation where its gate passes (or its
         sensor recovers), else as they were, and whether any filter of the batch was updated;
         ``counting`` false when the history is being run again (counted the first time)."""
-        counts = self.counters[obs.sensor]
+        counts = self.counters[obs.key]
         if obs.predict_at is not None:
             # The model at this estimate, for the gate, the recovery and the update alike.
             obs = dataclasses.replace(obs, predict=obs.predict_at(model, x, p), predict_at=None)
@@ -143,7 +143,7 @@ class Gate:
         if d2 is None or np.count_nonzero(~np.isfinite(d2)):
             return self._numerical(counts, x, p, counting)
         wanted = True if obs.where is None else obs.where
-        since, recovering = self._sensors.get(obs.sensor, (_AGREEING, False))
+        since, recovering = self._sensors.get(obs.key, (_AGREEING, False))
         # A sensor that disagrees must agree to pass: a marginal acceptance after seconds of gating
         # (the covariance grown meanwhile) would pull every correlated state by a jump that the motion
         # model cannot explain, and leave a velocity error for the recovery to undo.
@@ -170,10 +170,10 @@ class Gate:
                                                               obs.t, since))
         recovering_now = (recovering | recover) & ~agree
         if np.count_nonzero(~np.isnan(since_now)) or np.count_nonzero(recovering_now):
-            self._sensors = self._sensors | {obs.sensor: (since_now, recovering_now)}
-        elif obs.sensor in self._sensors:
-            self._sensors = {sensor: value for sensor, value in self._sensors.items() if sensor != obs.sensor}
-        self.last_innovation[obs.sensor] = normalised = float(np.sqrt(np.ravel(d2)[0] / obs.size))
+            self._sensors = self._sensors | {obs.key: (since_now, recovering_now)}
+        elif obs.key in self._sensors:
+            self._sensors = {sensor: value for sensor, value in self._sensors.items() if sensor != obs.key}
+        self.last_innovation[obs.key] = normalised = float(np.sqrt(np.ravel(d2)[0] / obs.size))
         if counting:
             _count(counts, accept, recover, gated, wanted)
         status = ("recovered" if np.ravel(recover)[0] else "applied" if np.ravel(accept)[0]
@@ -198,7 +198,7 @@ class Gate:
         if _GATE_GROUPS.get(obs.sensor) != "zero_motion":
             return False
         if counting:
-            self._refused[obs.sensor] = self._refused.get(obs.sensor, False) | gated
+            self._refused[obs.key] = self._refused.get(obs.key, False) | gated
         return True
 
     def take_refused(self, sensor: str) -> np.ndarray:

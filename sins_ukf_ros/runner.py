@@ -21,10 +21,10 @@ the node does per message, so all of it is testable without rclpy:
   (:meth:`apply_changes`): run-time fields at once, structural ones at the next
   :meth:`reset`;
 - holds a pending initial pose (:meth:`set_pose`) used at the next initialisation;
-- takes the aiding messages (:meth:`process_fix`, :meth:`process_gnss_velocity`,
-  :meth:`process_wheel_odometry`, and with ``use_imu_orientation`` the IMU messages' own
-  orientation, :meth:`process_imu_orientation`, in :mod:`sins_ukf_ros.runner_aiding`; the conversions in
-  :mod:`sins_ukf_ros.aiding_conversions`), refuses what the core cannot judge (a zero stamp, one
+- takes the aiding messages (:meth:`process_input` of an input instance, and those without a topic
+  of their own, the IMU messages' own orientation, from each reading stepped, in
+  :mod:`sins_ukf_ros.runner_aiding`; each kind declared in :mod:`sins_ukf_ros.inputs`),
+  refuses what the core cannot judge (a zero stamp, one
   at or before that sensor's last, no fix, a place off the Earth, an odometry frame that is not
   the odometer's: ``aiding_conversions.AIDING_INPUT_REFUSALS``, counted per input in
   ``aiding_counters``) and passes the rest to ``Estimator.fuse``, which applies, gates, keeps
@@ -239,8 +239,8 @@ class EstimatorRunner(AidingInputs):
         else:
             arrival_s = reading.receive_s if receive_s is None else receive_s
             result = self.estimator.step(t, reading.accel_b, reading.gyro_b, reading.r, arrival_s=arrival_s)
-        if reading.orientation is not None and result.accepted and self.options.use_imu_orientation:
-            self.process_imu_orientation(reading)
+        if result.accepted:
+            self.process_imu_inputs(reading)
         step_time = self._clock() - start
         self.step_times_s.append(step_time)
         self.counters["processed"] += result.released
@@ -362,18 +362,9 @@ class EstimatorRunner(AidingInputs):
         accel, gyro = e.base_link_axes(accel, gyro)
         pose = self.pending_pose
         assert pose is not None
-        r_e = e.origin_r_e + e.c_en @ pose.p_n
-        q_eb = quat.multiply(e.q_en, pose.q_nb)
-        v_e = e.c_en @ np.asarray(self.config.initial_velocity_enu_m_s, dtype=float)
-        std = None
-        if pose.position_std_m is not None or pose.attitude_std_rad is not None:
-            std = e.default_std()  # the core's default stds (multiplicative coordinates), overridden
-            error = e.model.multiplicative_layout.error
-            if pose.position_std_m is not None:
-                std[error.r_e] = pose.position_std_m
-            if pose.attitude_std_rad is not None:
-                std[error.q_eb] = pose.attitude_std_rad
-        e.initialize(t, r_e, v_e, q_eb, accel, gyro, std_error=std)
+        v_n = np.asarray(self.config.initial_velocity_enu_m_s, dtype=float)
+        e.initialize_at_pose(t, pose.p_n, pose.q_nb, v_n, accel, gyro, pose.position_std_m,
+                             pose.attitude_std_rad)
         self.pending_pose = None
         return StepResult("initialised")
 

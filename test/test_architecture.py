@@ -52,7 +52,7 @@ ROS_FREE = [p for p in CODE if _under(_module(p), "sins_ukf_core")] + [
                                       "sins_ukf_ros.replay_core", "sins_ukf_ros.demo_checks",
                                       "sins_ukf_ros.console", "sins_ukf_ros.tf_mounting",
                                       "sins_ukf_ros.map_frame", "sins_ukf_ros.geo_service")
-    or _under(_module(p), "sins_ukf_ros.bags")]
+    or _under(_module(p), "sins_ukf_ros.bags") or _under(_module(p), "sins_ukf_ros.inputs")]
 
 
 @pytest.mark.parametrize("path", FILTER_MODULES, ids=_module)
