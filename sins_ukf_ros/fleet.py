@@ -32,6 +32,7 @@ from typing import Any
 
 from sins_ukf_core.cluster import dask_client
 from sins_ukf_core.parameters import ConfigError
+from sins_ukf_ros import inputs
 from sins_ukf_ros.bags.cli import OneLineParser, reporting_failure
 from sins_ukf_ros.bags.fleet import (
     TABLE,
@@ -44,7 +45,6 @@ from sins_ukf_ros.bags.fleet import (
     write_table,
 )
 from sins_ukf_ros.bags.io import STORAGES, BagError
-from sins_ukf_ros.bags.process import AIDING_FLAGS
 from sins_ukf_ros.bags.setup import load_node_setup
 
 PROG = "sins-ukf-fleet"
@@ -60,8 +60,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--workers", type=_positive,
                         help="embedded cluster's worker processes (default: one per core)")
     parser.add_argument("--imu-topic", default="/imu/data", help="sensor_msgs/Imu topic (default /imu/data)")
-    for flag in AIDING_FLAGS.values():
-        parser.add_argument(flag, help=f"as process_bag {flag}")
+    for kind in inputs.kinds().values():
+        if kind.flag is not None:
+            parser.add_argument(kind.flag, dest=f"topic_of_{kind.name}", metavar="TOPIC",
+                                help=f"as process_bag {kind.flag}")
     parser.add_argument("--truth-topic", help="as process_bag --truth-topic")
     parser.add_argument("--truth-local-frame", metavar="FRAME", help="as process_bag --truth-local-frame")
     parser.add_argument("--reorder-window", type=float, metavar="S", help="as process_bag --reorder-window")
@@ -84,8 +86,7 @@ def _positive(text: str) -> int:
 
 def jobs(args: argparse.Namespace, manifest: Manifest) -> list[BagJob]:
     """One job per bag the inputs name; :class:`BagError` for two bags of one name."""
-    topics = {kind: topic for kind, flag in AIDING_FLAGS.items()
-              if (topic := getattr(args, flag[2:].replace("-", "_")))}
+    topics = {kind: topic for kind in inputs.kinds() if (topic := getattr(args, f"topic_of_{kind}", None))}
     options = {"imu_topic": args.imu_topic, "storage": args.storage, "truth_topic": args.truth_topic,
                "truth_local_frame": args.truth_local_frame, "reorder_window_s": args.reorder_window,
                "topics": topics}
