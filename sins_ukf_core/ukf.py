@@ -110,14 +110,33 @@ class SigmaPointFilter:
         from it as spread rather than moving the estimate by it.
         """
         centre, offsets = propagate_errors(x, self.sigma_offsets(p))
+        return self._predicted(centre, offsets, q, about_centre)[:2]
+
+    def predict_errors_cross(self, x: np.ndarray, p: np.ndarray, propagate_errors: PropagateErrors,
+                             q: np.ndarray, about_centre: bool = False
+                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`predict_errors` and the cross covariance ``C`` ``(..., m, m)`` of the error before
+        (about ``x``) and the predicted error (about the predicted mean), from the same sigma points:
+        ``sum_i w_i s_i e_i^T`` with ``s_i`` the offsets (their weighted mean is zero) and ``e_i`` the
+        propagated points' errors about the predicted mean (the unscented Rauch-Tung-Striebel
+        smoother's ``C_k``, Saerkkae 2008)."""
+        offsets = self.sigma_offsets(p)
+        centre, errors = propagate_errors(x, offsets)
+        x_new, p_new, spread = self._predicted(centre, errors, q, about_centre)
+        return x_new, p_new, np.swapaxes(offsets, -1, -2) @ (self.weights.cov[:, None] * spread)
+
+    def _predicted(self, centre: np.ndarray, offsets: np.ndarray, q: np.ndarray,
+                   about_centre: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The predicted mean and covariance of propagated points (``centre`` and their errors about
+        it, ``offsets``), and the points' errors about that mean (:meth:`predict_errors`)."""
         if about_centre:
             weighted = self.weights.cov[:, None] * offsets
-            return self.project(centre), np.swapaxes(offsets, -1, -2) @ weighted + q
+            return self.project(centre), np.swapaxes(offsets, -1, -2) @ weighted + q, offsets
         mean_offset = self.weights.mean @ offsets
         spread = offsets - mean_offset[..., None, :]
         # Not symmetrised here: Cholesky reads one triangle, and the update symmetrises.
         return (self.project(self.retract(centre, mean_offset)),
-                np.swapaxes(spread, -1, -2) @ (self.weights.cov[:, None] * spread) + q)
+                np.swapaxes(spread, -1, -2) @ (self.weights.cov[:, None] * spread) + q, spread)
 
     def update_direct(self, x: np.ndarray, p: np.ndarray, innovation: np.ndarray, observed: slice,
                       r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

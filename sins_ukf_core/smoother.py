@@ -1,0 +1,256 @@
+"""Forward-backward smoothing: the unscented Rauch-Tung-Striebel smoother (Saerkkae 2008) over the
+error state of the sigma-point filter, for post-processing a whole recording.
+
+The forward pass is the filter as it runs live (:class:`SmoothingEstimator` is an
+:class:`~sins_ukf_core.estimator.Estimator`, same steps, same updates, same results). After every
+reading interval ``k -> k+1`` (``t_k`` to ``t_{k+1}``, s) it stores one :class:`Transition`:
+
+- the filtered state ``x_k`` and covariance ``P_k``: the state at ``t_k`` after every update at
+  that stamp (an aiding update fused at once, a heading alignment, the covariance ceilings);
+- the predicted ``x^-_{k+1}``, ``P^-_{k+1}``: ``x_k`` propagated over the interval with the
+  interval's reading and no update, in numpy, from the sigma points of ``P_k``;
+- the cross covariance ``C_k`` of the error at ``k`` and the predicted error at ``k+1``,
+  ``sum_i w_i s_i e_i^T`` over the same sigma points
+  (:meth:`~sins_ukf_core.ukf.SigmaPointFilter.predict_errors_cross`). An interval of several
+  sub-steps chains them, ``C = C_1 (P^-_1)^-1 C_2 ...`` (the composition of their statistical
+  linearisations).
+
+Where the cross covariance comes from: the compiled step (:mod:`.compiled`) returns only the
+mean and covariance, and its sigma points stay inside the kernel; so the prediction is computed
+a second time in numpy from the same ``(x_k, P_k)`` (the same Cholesky factor, the same
+integration: the compiled step's equivalence with this numpy code is test/test_compiled.py's).
+That numpy prediction costs about what the numpy step does, which is most of the forward+backward
+time (docs/smoother.md has the figures).
+
+Error state. The covariances live in the filter's error coordinates about each step's own
+nominal (:meth:`~sins_ukf_core.mechanization.StrapdownModel.retract`, multiplicative by default:
+``dr_e`` m and ``dv_e`` m/s in ECEF axes, ``dtheta_b`` rad as a rotation vector in body axes with
+``q_eb = q_hat_eb o exp(dtheta_b)``, the sensor errors additive in their units). The prediction's
+mean is its central point (the error-state filter's nominal, ``about_centre``), so the predicted
+error mean is zero about ``x^-_{k+1}``. The backward step, from the smoothed ``x^s_{k+1}``,
+``P^s_{k+1}``::
+
+    G_k     = C_k (P^-_{k+1})^-1
+    dx      = G_k local(x^-_{k+1}, x^s_{k+1})       (the smoothed state's error about the prediction)
+    x^s_k   = retract(x_k, dx)
+    P^s_k   = P_k + G_k (P^s_{k+1} - P^-_{k+1}) G_k^T
+
+``P^s_{k+1}`` is held in the coordinates about the filtered nominal at ``k+1`` and ``P^-_{k+1}`` in
+those about the predicted one; the two nominals differ by the update at ``k+1`` (a rotation of the
+update's size, where there is one), and the Jacobian between the two tangent spaces is taken as
+the identity, as the filter's own update does (it retracts its correction without a reset
+Jacobian). The attitude correction is a rotation in body axes at ``t_k``, never a sum of quaternions.
+
+Aiding inside an interval: the filtered value at ``k+1`` holds it, the prediction does not; an
+update at ``t_a`` inside ``(t_k, t_{k+1}]`` (at most one reading interval, 5 ms at 200 Hz) is thus
+taken as if it were at ``t_{k+1}`` by the backward pass only. A late measurement re-runs the kept
+history (:meth:`Estimator._replay`): the transitions it re-runs are dropped and stored again.
+A restart across a long gap (``max_gap_s``) ends a segment: each is smoothed on its own, its last
+state the last prediction (the filtered state before the gap is not kept).
+
+Memory: :class:`TransitionStore` keeps the newest transitions in memory (at least ``history_s``
+of them, for a replay) and writes the rest to disk in chunks of ``chunk`` transitions; the
+backward pass reads them newest chunk first and writes the smoothed states, a chunk at a time, for
+:meth:`TransitionStore.smoothed` to give them back oldest first. ``Transition.nbytes`` is the
+cost of one step (``3 m^2 + 2 n + 2`` doubles: 11.2 kB at 21 states).
+
+The input formulation (15 and 21 states) only: the measurement formulation's step updates with
+the reading *before* it propagates (``imu_role: measurement``, ``second_order``), so its one-step
+prediction is not the filter's; :class:`SmoothingEstimator` refuses it with a clear error.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .config import EstimatorConfig
+from .estimator import Estimator
+from .linalg import solve_positive_definite, symmetrize
+from .measurements import Observation
+from .ukf import SigmaPointFilter
+
+
+class CrossCovarianceFilter(SigmaPointFilter):
+    """A :class:`SigmaPointFilter` whose predictions also give the cross covariance, chained over
+    the predictions since :meth:`begin` (one reading interval's sub-steps)."""
+
+    def begin(self) -> None:
+        self.cross: np.ndarray | None = None
+        self.predicted: tuple[np.ndarray, np.ndarray] | None = None
+
+    def predict_errors(self, x, p, propagate_errors, q, about_centre=False):
+        x_new, p_new, cross = self.predict_errors_cross(x, p, propagate_errors, q, about_centre)
+        if self.cross is None:
+            self.cross = cross
+        else:  # C_1 (P^-_1)^-1 C_2: the earlier sub-steps' linearisation composed with this one's
+            self.cross = self.cross @ solve_positive_definite(self.predicted[1], cross)
+        self.predicted = x_new, p_new
+        return x_new, p_new
+
+
+@dataclass
+class Transition:
+    """One reading interval as the backward pass needs it (the module docstring), errors in the
+    filter's coordinates (``m``), states ``(n,)``."""
+
+    t_from: float
+    t_to: float
+    x: np.ndarray
+    p: np.ndarray
+    x_pred: np.ndarray
+    p_pred: np.ndarray
+    cross: np.ndarray
+
+    @property
+    def nbytes(self) -> int:
+        return 16 + sum(a.nbytes for a in (self.x, self.p, self.x_pred, self.p_pred, self.cross))
+
+
+_FIELDS = ("t_from", "t_to", "x", "p", "x_pred", "p_pred", "cross")
+
+
+class TransitionStore:
+    """The transitions of a forward pass, newest in memory, the rest on disk (module docstring).
+
+    ``folder``: where the chunks go (None: a temporary folder, removed by :meth:`close`);
+    ``chunk``: transitions per file; ``keep_s``: how far back (s) a replay may rewrite."""
+
+    def __init__(self, folder: str | Path | None = None, chunk: int = 4096, keep_s: float = 1.0) -> None:
+        self._own = folder is None
+        self.folder = Path(tempfile.mkdtemp(prefix="sins_ukf_smoother_") if folder is None else folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.chunk, self.keep_s = int(chunk), float(keep_s)
+        self.recent: list[Transition] = []
+        self.files: list[Path] = []
+        self.count = 0
+        """Transitions stored (a replay's rewritten ones once)."""
+        self.rewritten = 0
+        """Transitions a replay dropped and stored again."""
+        self.peak_recent = 0
+
+    def add(self, step: Transition) -> None:
+        """Store a transition; one starting at or before the newest's end (a replay) first drops
+        those it re-runs."""
+        if self.recent and step.t_from < self.recent[-1].t_to:
+            keep = [s for s in self.recent if s.t_from < step.t_from]
+            if not keep and self.files:
+                raise RuntimeError(f"smoother: a replay from t={step.t_from} s reaches transitions already "
+                                   f"on disk (keep_s={self.keep_s} s is shorter than the history)")
+            self.rewritten += len(self.recent) - len(keep)
+            self.recent = keep
+        self.recent.append(step)
+        self.count += 1
+        self.peak_recent = max(self.peak_recent, len(self.recent))
+        if len(self.recent) >= 2 * self.chunk and self.recent[self.chunk - 1].t_to < step.t_to - self.keep_s:
+            self._write(self.recent[:self.chunk], f"forward_{len(self.files):06d}.npz")
+            self.recent = self.recent[self.chunk:]
+
+    def _write(self, steps: list[Transition], name: str) -> None:
+        path = self.folder / name
+        np.savez(path, **{f: np.array([getattr(s, f) for s in steps]) for f in _FIELDS})
+        self.files.append(path)
+
+    def backward(self) -> Iterator[list[Transition]]:
+        """The stored transitions in chunks, newest chunk first, each oldest first."""
+        yield self.recent
+        for path in reversed(self.files):
+            with np.load(path) as data:
+                arrays = [data[f] for f in _FIELDS]
+            yield [Transition(float(a), float(b), *rest) for a, b, *rest in zip(*arrays, strict=True)]
+
+    def close(self) -> None:
+        """Remove the chunks (and the folder, when it was made here)."""
+        if self._own:
+            shutil.rmtree(self.folder, ignore_errors=True)
+        else:
+            for path in self.folder.glob("*.npz"):
+                path.unlink()
+
+
+@dataclass(frozen=True)
+class Smoothed:
+    """A smoothed state ``x`` ``(n,)`` and covariance ``p`` ``(m, m)`` (the filter's error
+    coordinates) at ``t`` (s)."""
+
+    t: float
+    x: np.ndarray
+    p: np.ndarray
+
+
+def backward_step(filt: SigmaPointFilter, step: Transition, later: Smoothed) -> Smoothed:
+    """The unscented RTS step (module docstring) from the smoothed state at ``step.t_to``."""
+    gain = np.swapaxes(solve_positive_definite(step.p_pred, np.swapaxes(step.cross, -1, -2)), -1, -2)
+    dx = gain @ filt.local(step.x_pred, later.x[None, :])[0]
+    x = filt.project(filt.retract(step.x, dx))
+    p = symmetrize(step.p + gain @ (later.p - step.p_pred) @ gain.T)
+    return Smoothed(step.t_from, x, p)
+
+
+def smooth(filt: SigmaPointFilter, store: TransitionStore, final: Smoothed | None) -> Iterator[Smoothed]:
+    """The smoothed states, newest first: from ``final`` (the filter's last state, at the newest
+    transition's end), back through every stored transition. A transition that does not end where
+    the later one starts ends a segment, which starts again from its own prediction."""
+    later = final
+    if final is not None:
+        yield final
+    for steps in store.backward():
+        for step in reversed(steps):
+            if later is None or later.t != step.t_to:
+                later = Smoothed(step.t_to, step.x_pred, step.p_pred)
+                yield later
+            later = backward_step(filt, step, later)
+            yield later
+
+
+class SmoothingEstimator(Estimator):
+    """An :class:`Estimator` that stores what the backward pass needs after every reading interval
+    (:class:`TransitionStore`), and smooths at the end (:meth:`smoothed`). The forward results are
+    the estimator's own, unchanged."""
+
+    def __init__(self, config: EstimatorConfig | None = None, store: TransitionStore | None = None) -> None:
+        config = config or EstimatorConfig()
+        if config.imu_role != "input":
+            raise ValueError("smoother: the input formulation only (imu_role: input, 15 or 21 states); the "
+                             "measurement formulation updates before it propagates (sins_ukf_core.smoother)")
+        super().__init__(config)
+        self.store = store or TransitionStore(keep_s=max(config.history_s, 0.0) + 1.0)
+        self.prediction_time_s = 0.0
+
+    def reset(self) -> None:
+        super().reset()
+        self._cross_filter = CrossCovarianceFilter(self.model.error_dim, self.model.retract, self.model.local,
+                                                   self.config.ukf_alpha, self.config.ukf_beta,
+                                                   self.config.ukf_kappa, project=self.model.project)
+
+    def _run_step(self, t: float, y: np.ndarray, r: np.ndarray, use_reading: bool, aids: list[Observation],
+                  counting: bool | Observation, substeps: int | None = None) -> bool:
+        x, p, t_from = self.x, self.p, self.t
+        if not super()._run_step(t, y, r, use_reading, aids, counting, substeps):
+            return False
+        self.store.add(self._transition(t_from, x, p, t, y, r, use_reading))
+        return True
+
+    def _transition(self, t_from: float, x: np.ndarray, p: np.ndarray, t: float, y: np.ndarray,
+                    r: np.ndarray, use_reading: bool) -> Transition:
+        """The numpy prediction of ``(x, P)`` from ``t_from`` over the reading interval to ``t``, with
+        its cross covariance; gravity's linearisation as the forward step left it."""
+        filt, gravity = self._cross_filter, self.model.cloud_gravity
+        saved, repairs = gravity.saved, filt.repairs
+        filt.begin()
+        self.model.advance(filt, x, p, t - t_from, y, r, use_reading, self._substeps(t - t_from))
+        gravity.restore(saved)
+        self.filter.repairs += filt.repairs - repairs
+        x_pred, p_pred = filt.predicted
+        return Transition(float(t_from), float(t), x, p, x_pred, p_pred, filt.cross)
+
+    def smoothed(self) -> Iterator[Smoothed]:
+        """The smoothed states, newest first (:func:`smooth`), the last one the filter's own."""
+        final = None if self.x is None else Smoothed(float(self.t), self.x, self.p)
+        return smooth(self.filter, self.store, final)
+
