@@ -51,7 +51,7 @@ state the last prediction (the filtered state before the gap is not kept).
 Memory: :class:`TransitionStore` keeps the newest transitions in memory (at least ``history_s``
 of them, for a replay) and writes the rest to disk in chunks of ``chunk`` transitions; the
 backward pass reads them newest chunk first and writes the smoothed states, a chunk at a time, for
-:meth:`TransitionStore.smoothed` to give them back oldest first. ``Transition.nbytes`` is the
+:meth:`SmoothingEstimator.smoothed_in_order` to give them back oldest first. ``Transition.nbytes`` is the
 cost of one step (``3 m^2 + 2 n + 2`` doubles: 11.2 kB at 21 states).
 
 The input formulation (15 and 21 states) only: the measurement formulation's step updates with
@@ -69,6 +69,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import compiled
 from .config import EstimatorConfig
 from .estimator import Estimator
 from .linalg import solve_positive_definite, symmetrize
@@ -132,6 +133,7 @@ class TransitionStore:
         """Transitions stored (a replay's rewritten ones once)."""
         self.rewritten = 0
         """Transitions a replay dropped and stored again."""
+        self.bytes_per_transition = 0
         self.peak_recent = 0
 
     def add(self, step: Transition) -> None:
@@ -146,6 +148,7 @@ class TransitionStore:
             self.recent = keep
         self.recent.append(step)
         self.count += 1
+        self.bytes_per_transition = step.nbytes
         self.peak_recent = max(self.peak_recent, len(self.recent))
         if len(self.recent) >= 2 * self.chunk and self.recent[self.chunk - 1].t_to < step.t_to - self.keep_s:
             self._write(self.recent[:self.chunk], f"forward_{len(self.files):06d}.npz")
@@ -156,13 +159,21 @@ class TransitionStore:
         np.savez(path, **{f: np.array([getattr(s, f) for s in steps]) for f in _FIELDS})
         self.files.append(path)
 
-    def backward(self) -> Iterator[list[Transition]]:
-        """The stored transitions in chunks, newest chunk first, each oldest first."""
-        yield self.recent
+    def backward(self) -> Iterator[dict[str, np.ndarray]]:
+        """The stored transitions in chunks, newest chunk first, each as arrays (``_FIELDS``, a
+        leading axis of transitions, oldest first)."""
+        if self.recent:
+            yield {f: np.array([getattr(s, f) for s in self.recent]) for f in _FIELDS}
         for path in reversed(self.files):
             with np.load(path) as data:
-                arrays = [data[f] for f in _FIELDS]
-            yield [Transition(float(a), float(b), *rest) for a, b, *rest in zip(*arrays, strict=True)]
+                yield {f: data[f] for f in _FIELDS}
+
+    def write_smoothed(self, batch: list[Smoothed], index: int) -> Path:
+        """A chunk of smoothed states (newest first) on disk, for :meth:`SmoothingEstimator.smoothed_in_order`."""
+        path = self.folder / f"smoothed_{index:06d}.npz"
+        np.savez(path, t=np.array([s.t for s in batch]), x=np.array([s.x for s in batch]),
+                 p=np.array([s.p for s in batch]))
+        return path
 
     def close(self) -> None:
         """Remove the chunks (and the folder, when it was made here)."""
@@ -183,29 +194,64 @@ class Smoothed:
     p: np.ndarray
 
 
-def backward_step(filt: SigmaPointFilter, step: Transition, later: Smoothed) -> Smoothed:
-    """The unscented RTS step (module docstring) from the smoothed state at ``step.t_to``."""
-    gain = np.swapaxes(solve_positive_definite(step.p_pred, np.swapaxes(step.cross, -1, -2)), -1, -2)
-    dx = gain @ filt.local(step.x_pred, later.x[None, :])[0]
-    x = filt.project(filt.retract(step.x, dx))
-    p = symmetrize(step.p + gain @ (later.p - step.p_pred) @ gain.T)
-    return Smoothed(step.t_from, x, p)
-
-
 def smooth(filt: SigmaPointFilter, store: TransitionStore, final: Smoothed | None) -> Iterator[Smoothed]:
     """The smoothed states, newest first: from ``final`` (the filter's last state, at the newest
-    transition's end), back through every stored transition. A transition that does not end where
-    the later one starts ends a segment, which starts again from its own prediction."""
-    later = final
+    transition's end), back through every stored transition (:func:`backward_chunk`). A transition
+    that does not end where the later one starts ends a segment, which starts again from its own
+    prediction."""
+    later = None
     if final is not None:
         yield final
-    for steps in store.backward():
-        for step in reversed(steps):
-            if later is None or later.t != step.t_to:
-                later = Smoothed(step.t_to, step.x_pred, step.p_pred)
-                yield later
-            later = backward_step(filt, step, later)
-            yield later
+        later = _Later(final.t, final.x, np.zeros(final.p.shape[-1]), final.p)
+    for chunk in store.backward():
+        later, smoothed = backward_chunk(filt, chunk, later)
+        yield from smoothed
+
+
+@dataclass(frozen=True)
+class _Later:
+    """The smoothed state at ``t`` as the backward recursion carries it: the error ``dx`` about the
+    filtered state ``x`` there, and the covariance ``p``."""
+
+    t: float
+    x: np.ndarray
+    dx: np.ndarray
+    p: np.ndarray
+
+
+def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray],
+                   later: _Later | None) -> tuple[_Later | None, list[Smoothed]]:
+    """The unscented RTS steps (module docstring) over one chunk of transitions, newest first, from
+    the smoothed state at the chunk's end: the recursion on the error ``dx`` and ``P``, the states
+    retracted at the end in one call. The gains ``G = C (P^-)^-1`` of the chunk are solved at once
+    (``P^-`` positive definite: the filter's Cholesky factored it). Where the filtered state at an
+    interval's end is its prediction (no update there) the smoothed error about one is the error
+    about the other, and ``local(retract(...))`` is skipped."""
+    gains = np.swapaxes(np.linalg.solve(c["p_pred"], np.swapaxes(c["cross"], -1, -2)), -1, -2)
+    n = len(gains)
+    dx, ps, out = np.empty((n, gains.shape[-1])), np.empty(gains.shape), []
+    # Whether the filtered state at each interval's end (the next one's start) is its prediction.
+    unchanged = np.append(np.all(c["x"][1:] == c["x_pred"][:-1], axis=-1), False)
+    for k in range(n - 1, -1, -1):
+        x_pred = c["x_pred"][k]
+        if later is None or later.t != c["t_to"][k]:
+            later = _Later(float(c["t_to"][k]), x_pred, np.zeros(len(dx[k])), c["p_pred"][k])
+            out.append(Smoothed(later.t, x_pred, later.p))
+        if (unchanged[k] and later.t == c["t_from"][k + 1]) or np.array_equal(later.x, x_pred):
+            d = later.dx
+        else:
+            d = filt.local(x_pred, filt.retract(later.x, later.dx)[None, :])[0]
+        dx[k] = gains[k] @ d
+        ps[k] = c["p"][k] + gains[k] @ (later.p - c["p_pred"][k]) @ gains[k].T
+        later = _Later(float(c["t_from"][k]), c["x"][k], dx[k], ps[k])
+        out.append(None)
+    xs, ps = filt.project(filt.retract(c["x"], dx)), symmetrize(ps)
+    k = n
+    for i, item in enumerate(out):
+        if item is None:
+            k -= 1
+            out[i] = Smoothed(float(c["t_from"][k]), xs[k], ps[k])
+    return later, out
 
 
 class SmoothingEstimator(Estimator):
@@ -220,7 +266,8 @@ class SmoothingEstimator(Estimator):
                              "measurement formulation updates before it propagates (sins_ukf_core.smoother)")
         super().__init__(config)
         self.store = store or TransitionStore(keep_s=max(config.history_s, 0.0) + 1.0)
-        self.prediction_time_s = 0.0
+        self.numpy_predictions = 0
+        """Transitions predicted in numpy (the step's backend is, or the kernel handed it over)."""
 
     def reset(self) -> None:
         super().reset()
@@ -236,21 +283,73 @@ class SmoothingEstimator(Estimator):
         self.store.add(self._transition(t_from, x, p, t, y, r, use_reading))
         return True
 
+    def _bind_step(self) -> None:
+        """The forward step as the estimator binds it; where it is compiled, through
+        :meth:`_advance_keeping`, which asks the kernel for the cross covariance too."""
+        super()._bind_step()
+        self._cross_step, self._last_advance = None, None
+        if self.step_backend == "compiled":
+            self._cross_step = compiled.CompiledStep(self.model, self.filter, compiled.load())
+            self._forward_advance, self._advance = self._advance, self._advance_keeping
+
+    def _advance_keeping(self, filt: SigmaPointFilter, x: np.ndarray, p: np.ndarray, dt: float,
+                         y: np.ndarray, r: np.ndarray, use_reading: bool,
+                         substeps: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """The compiled forward step, its cross covariance kept with its inputs (:meth:`_transition`
+        takes it when the call covered the whole interval); where the kernel hands the step over, the
+        estimator's own step, as without smoothing."""
+        cross = np.empty((self.model.error_dim,) * 2)
+        advanced = self._cross_step.advance(filt, x, p, dt, y, r, use_reading, substeps, cross)
+        if advanced is None:
+            self._last_advance = None
+            return self._forward_advance(filt, x, p, dt, y, r, use_reading, substeps)
+        self._last_advance = x, dt, y, advanced, cross
+        return advanced
+
     def _transition(self, t_from: float, x: np.ndarray, p: np.ndarray, t: float, y: np.ndarray,
                     r: np.ndarray, use_reading: bool) -> Transition:
-        """The numpy prediction of ``(x, P)`` from ``t_from`` over the reading interval to ``t``, with
-        its cross covariance; gravity's linearisation as the forward step left it."""
-        filt, gravity = self._cross_filter, self.model.cloud_gravity
-        saved, repairs = gravity.saved, filt.repairs
-        filt.begin()
-        self.model.advance(filt, x, p, t - t_from, y, r, use_reading, self._substeps(t - t_from))
+        """The prediction of ``(x, P)`` from ``t_from`` over the reading interval to ``t`` with its
+        cross covariance: the forward step's own where it made the interval in one compiled call (no
+        update inside it), else a compiled prediction, else (numpy backend, or the kernel handed the
+        step over) numpy's; gravity's linearisation left as the forward step left it."""
+        dt, last = t - t_from, self._last_advance
+        self._last_advance = None
+        if last is not None and last[0] is x and last[1] == dt and last[2] is y:
+            return Transition(float(t_from), float(t), x, p, last[3][0], last[3][1], last[4])
+        gravity, substeps = self.model.cloud_gravity, self._substeps(dt)
+        saved, predicted = gravity.saved, None
+        cross = np.empty((self.model.error_dim,) * 2)
+        if self._cross_step is not None:
+            predicted = self._cross_step.advance(self.filter, x, p, dt, y, r, use_reading, substeps, cross)
+        if predicted is None:
+            filt = self._cross_filter
+            repairs = filt.repairs
+            filt.begin()
+            self.model.advance(filt, x, p, dt, y, r, use_reading, substeps)
+            self.filter.repairs += filt.repairs - repairs
+            self.numpy_predictions += 1
+            predicted, cross = filt.predicted, filt.cross
         gravity.restore(saved)
-        self.filter.repairs += filt.repairs - repairs
-        x_pred, p_pred = filt.predicted
-        return Transition(float(t_from), float(t), x, p, x_pred, p_pred, filt.cross)
+        return Transition(float(t_from), float(t), x, p, predicted[0], predicted[1], cross)
 
     def smoothed(self) -> Iterator[Smoothed]:
         """The smoothed states, newest first (:func:`smooth`), the last one the filter's own."""
         final = None if self.x is None else Smoothed(float(self.t), self.x, self.p)
         return smooth(self.filter, self.store, final)
+
+    def smoothed_in_order(self) -> Iterator[Smoothed]:
+        """:meth:`smoothed` oldest first: the backward pass's output written to the store's folder a
+        chunk at a time, then read back (memory: one chunk)."""
+        files, batch = [], []
+        for s in self.smoothed():
+            batch.append(s)
+            if len(batch) == self.store.chunk:
+                files.append(self.store.write_smoothed(batch, len(files)))
+                batch = []
+        yield from reversed(batch)
+        for path in reversed(files):
+            with np.load(path) as data:
+                t, x, p = data["t"], data["x"], data["p"]
+            for k in range(len(t) - 1, -1, -1):
+                yield Smoothed(float(t[k]), x[k], p[k])
 

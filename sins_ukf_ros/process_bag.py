@@ -7,7 +7,7 @@ result as a bag.
                 [--fix-topic T] [--gnss-velocity-topic T] [--wheel-topic T]
                 [--drop TOPIC:START-END ...] [--storage sqlite3|mcap]
                 [--truth-topic T [--truth-local-frame FRAME]] [--csv F] [--plots DIR] [--tum F]
-                [--reorder-window S] [--overwrite] [--quiet]
+                [--reorder-window S] [--smooth] [--overwrite] [--quiet]
 
 ``INPUT`` is a ROS 2 bag (directory with ``metadata.yaml``, sqlite3 or mcap; or a bare ``.db3`` /
 ``.mcap`` file) or a ROS 1 ``.bag`` file. Each IMU message goes through the same per-message logic
@@ -109,6 +109,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--plots", help="also write PNG plots into this directory")
     parser.add_argument("--tum", help="also write the estimate as a TUM trajectory here, the truth beside it "
                         "(stem + _truth)")
+    parser.add_argument("--smooth", action="store_true",
+                        help="also run the forward-backward smoother: /odometry/smoothed, with --tum a "
+                             "FILE_smoothed trajectory, with --plots both (docs/smoother.md)")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing output bag")
     parser.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no summary")
     return parser
@@ -144,7 +147,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                           args.truth_topic, args.csv, args.plots, args.overwrite, args.quiet,
                           args.truth_max_gap, topics=topics, drops=args.drop, tum=args.tum,
                           truth_local_frame=args.truth_local_frame, reorder_window_s=args.reorder_window,
-                          command_started=STARTED)
+                          command_started=STARTED, smooth=args.smooth)
     if failure.exit_code:
         return failure.exit_code
     if not args.quiet:

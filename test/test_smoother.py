@@ -7,10 +7,19 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_aiding import config_for, fixes_as_observations, simulated
 
+from sins_ukf_core import compiled, earth
+from sins_ukf_core import quaternion as quat
+from sins_ukf_core.chi2 import chi2_quantile
+from sins_ukf_core.estimator import Estimator
+from sins_ukf_core.mechanization import InputModel
+from sins_ukf_core.sim.aiding import GnssReceiver
+from sins_ukf_core.sim.trajectory_aided import GroundVehicle
 from sins_ukf_core.smoother import (
     CrossCovarianceFilter,
     Smoothed,
+    SmoothingEstimator,
     Transition,
     TransitionStore,
     smooth,
@@ -75,7 +84,7 @@ def test_unscented_rts_equals_the_closed_form_on_a_linear_model(about_centre, tm
         x, p = filt.update_unscented(x_pred, p_pred, y, lambda pts: pts[..., :2], r)[:2]
     assert len(store.files) >= 6  # the chunks did go to disk
     out = list(smooth(filt, store, Smoothed(len(ys) * DT_S, x, p)))[::-1]
-    x_cf, p_cf, x_f, p_f = _closed_form(f, q, h, r, x0, p0, ys)
+    x_cf, p_cf, _, p_f = _closed_form(f, q, h, r, x0, p0, ys)
     np.testing.assert_allclose([s.x for s in out], x_cf, rtol=0, atol=1e-9)
     np.testing.assert_allclose([s.p for s in out], p_cf, rtol=0, atol=1e-10)
     np.testing.assert_allclose([s.t for s in out], DT_S * np.arange(61), atol=1e-12)
@@ -101,3 +110,88 @@ def test_a_replay_rewrites_the_transitions_it_re_runs(tmp_path):
     assert store.rewritten == 2 and [s.x[0] for s in store.recent] == [0.0, 0.0, 1.0]
     with pytest.raises(RuntimeError, match="already on disk"):
         store.add(step(0.05, 0.1))
+
+
+# --- the cross covariance of the compiled step ----------------------------------------------
+
+
+@pytest.mark.parametrize("states", [15, 21])
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_the_compiled_cross_covariance_is_the_numpy_one_to_rounding(states, substeps):
+    """The kernel's cross covariance (``advance_batch``'s ``cross_out``) equals the numpy
+    prediction's (``predict_errors_cross``, sub-steps chained) from the same ``(x, P)``, turning at
+    1 rad/s and accelerating, with correlations in ``P``; both are far from zero."""
+    kernel = compiled.load()
+    if kernel is None:
+        pytest.skip(f"no compiled step: {compiled.unavailable_reason()}")
+    model = InputModel(states)
+    filt = CrossCovarianceFilter(model.error_dim, model.retract, model.local, project=model.project)
+    x = np.zeros(model.layout.state_dim)
+    s = model.layout.state
+    x[s.r_e], x[s.v_e] = earth.geodetic_to_ecef(0.8, 0.2, 100.0), (10.0, -5.0, 2.0)
+    x[s.q_eb] = quat.from_rpy(0.1, -0.2, 0.7)
+    x[s.reading] = (0.5, -1.0, 9.9, 0.3, -0.6, 1.0)
+    rng = np.random.default_rng(5)
+    m = model.error_dim
+    root = np.diag(np.linspace(0.01, 1.0, m)) + 0.02 * rng.standard_normal((m, m))
+    p = root @ root.T
+    y, r = np.array([1.5, 0.5, 9.7, 0.1, 0.2, 1.1]), np.diag([1e-4] * 3 + [1e-6] * 3)
+    cross = np.empty_like(p)
+    fast = compiled.CompiledStep(model, filt, kernel).advance(filt, x, p, 0.03, y, r, True, substeps, cross)
+    filt.begin()
+    model.advance(filt, x, p, 0.03, y, r, True, substeps)
+    # test_compiled's criterion: within 1e-7 of the scale sqrt(P_ii P_jj) (rows: the error before,
+    # columns: the predicted one, for the cross covariance).
+    before, after = np.sqrt(np.diag(p)), np.sqrt(np.diag(filt.predicted[1]))
+    np.testing.assert_array_less(np.abs(fast[1] - filt.predicted[1]), 1e-7 * np.outer(after, after))
+    np.testing.assert_array_less(np.abs(cross - filt.cross), 1e-7 * np.outer(before, after))
+    assert np.abs(cross).max() > 0.1
+
+
+# --- a simulated aided drive with a GNSS outage ---------------------------------------------
+
+
+def test_a_60_s_gnss_outage_smoothed():
+    """A ground vehicle (turns, accelerations) aided by 1 Hz fixes that stop for 60 s (60 to 120 s),
+    21 states: the smoothed position RMSE inside the outage is at most a third of the
+    forward one; the smoothed covariance is nowhere larger than the forward one (``P_f - P_s``
+    positive semidefinite at every reading, to rounding); the smoothed position's NEES (3 degrees of
+    freedom) is inside its 95 % interval at no fewer than 90 % of the readings (test_consistency's
+    rule; 95 % expected). The forward results are the plain estimator's, bit for bit."""
+    trajectory, duration, outage = GroundVehicle(), 150.0, (60.0, 120.0)
+    imu_data, _ = simulated(trajectory, duration)
+    fixes = GnssReceiver(outages_s=[outage]).fixes(trajectory, duration, seed=7)
+    config = config_for(trajectory, imu_data)
+    est, plain = SmoothingEstimator(config), Estimator(config)
+    forward = {}
+    for e in (est, plain):
+        pending = sorted(fixes_as_observations(e, fixes), key=lambda o: o.t)
+        for k, t in enumerate(imu_data.t):
+            while pending and pending[0].t <= t:
+                e.fuse(pending.pop(0))
+            e.step(t, imu_data.accel_b[k], imu_data.gyro_b[k])
+            if e is est and est.initialised:
+                forward[float(t)] = (k, est.x, est.p)
+    np.testing.assert_array_equal(est.x, plain.x)
+    np.testing.assert_array_equal(est.p, plain.p)
+    assert est.numpy_predictions == 0 or est.step_backend == "numpy"
+    low, high = chi2_quantile(0.025, 3), chi2_quantile(0.975, 3)
+    squared = {"forward": [], "smoothed": []}
+    inside, larger, count = 0, 0, 0
+    for s in est.smoothed():
+        k, x_f, p_f = forward[s.t]
+        errors = {name: est.solution_of(s.t, x, p).r_e - imu_data.truth.r_e[k]
+                  for name, x, p in (("forward", x_f, p_f), ("smoothed", s.x, s.p))}
+        if outage[0] < s.t < outage[1]:
+            for name, error in errors.items():
+                squared[name].append(error @ error)
+        larger += np.linalg.eigvalsh(p_f - s.p).min() < -1e-9 * np.abs(p_f).max()
+        error = errors["smoothed"]
+        nees = error @ np.linalg.solve(est.solution_of(s.t, s.x, s.p).cov_r_e, error)
+        inside += low <= nees <= high
+        count += 1
+    assert count == len(forward)
+    rmse = {name: float(np.sqrt(np.mean(v))) for name, v in squared.items()}
+    assert rmse["smoothed"] <= rmse["forward"] / 3.0, rmse
+    assert larger == 0
+    assert inside >= 0.9 * count, inside / count

@@ -182,6 +182,8 @@ def _warm_up(step) -> None:
     x[model.layout.state.r_e] = (6378137.0, 0.0, 0.0)
     x[model.layout.state.q_eb] = (1.0, 0.0, 0.0, 0.0)
     compiled.advance(filt, x, np.eye(model.error_dim), 0.01, np.zeros(6), np.eye(6), True, 1)
+    compiled.advance(filt, x, np.eye(model.error_dim), 0.01, np.zeros(6), np.eye(6), True, 2,
+                     cross=np.empty((model.error_dim, model.error_dim)))
 
 
 def coverage_gap(model: StrapdownModel) -> str | None:
@@ -241,11 +243,17 @@ class CompiledStep:
         """Steps handed to the numpy reference (repairs, batch sub-steps)."""
 
     def advance(self, filt: SigmaPointFilter, x: np.ndarray, p: np.ndarray, dt: float, y: np.ndarray,
-                r: np.ndarray, use_reading: bool, substeps: int) -> tuple[np.ndarray, np.ndarray] | None:
-        """``model.advance_finite(filt, x, p, dt, y, r, use_reading, substeps)``, compiled."""
+                r: np.ndarray, use_reading: bool, substeps: int,
+                cross: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray] | None:
+        """``model.advance_finite(filt, x, p, dt, y, r, use_reading, substeps)``, compiled.
+
+        ``cross`` ``(m, m)`` (one filter of the input role; None: not wanted) receives the cross
+        covariance of the prediction (the smoother's, :mod:`sins_ukf_core.smoother`); where the
+        kernel cannot give it (it hands the step to numpy) the result is None, for the caller to
+        compute it its own way."""
         batch = x.shape[:-1]
         if batch and substeps > 1:
-            return self._numpy(filt, x, p, dt, y, r, use_reading, substeps)
+            return None if cross is not None else self._numpy(filt, x, p, dt, y, r, use_reading, substeps)
         n, m = x.shape[-1], p.shape[-1]
         if batch:
             count = x.size // n
@@ -254,6 +262,7 @@ class CompiledStep:
         else:
             count, xs, ps, ys, rs = 1, x[None], p[None], y[None], r[None]
         x_out, p_out = np.empty((count, n)), np.empty((count, m, m))
+        cross_out = np.empty((count, 0, 0)) if cross is None else cross[None]  # empty: none wanted
         if self._moved_to.shape[0] != count:
             self._moved_to = np.empty((count, 3))
         gravity = self.model.cloud_gravity
@@ -265,7 +274,8 @@ class CompiledStep:
             try:
                 status = self._kernel.advance_batch(self._spec, self._params, *arguments[:2], float(dt),
                                                     *arguments[2:], bool(use_reading), int(substeps),
-                                                    *self._gravity, x_out, p_out, self._moved_to)
+                                                    *self._gravity, x_out, p_out, self._moved_to,
+                                                    cross_out)
             except TypeError as error:
                 # Only writable C-contiguous arrays have the one signature compiled (a read-only or
                 # strided array is another type to numba): such an argument is copied once, and a
@@ -284,7 +294,7 @@ class CompiledStep:
             if status != self._kernel.REFERENCE_MOVED:
                 break
             gravity.refer_to(self._moved_to.reshape(batch + (3,)))
-        return self._numpy(filt, x, p, dt, y, r, use_reading, substeps)
+        return None if cross is not None else self._numpy(filt, x, p, dt, y, r, use_reading, substeps)
 
     def _read_gravity(self, count: int) -> None:
         """The clouds' gravity model as the kernel takes it: ``(count, 15)``, each filter's reference

@@ -212,8 +212,10 @@ def retract_projected(spec, x, dx):
 
 
 @kernel
-def predict(spec, weights, x, p, h, start, end, q, about_centre, reference, refresh_m, moved_to):
-    """``SigmaPointFilter.predict_errors`` through :func:`propagate_cloud`: ``(status, x, P)``.
+def predict(spec, weights, x, p, h, start, end, q, about_centre, reference, refresh_m, moved_to, cross):
+    """``SigmaPointFilter.predict_errors`` through :func:`propagate_cloud`: ``(status, x, P)``; where
+    ``cross`` is ``(m, m)`` (not empty) it receives ``predict_errors_cross``'s cross covariance of
+    the offsets and the predicted errors (the smoother's, :mod:`sins_ukf_core.smoother`).
 
     ``weights`` ``(3, 2m+1)``: the sigma scale (its first entry), the mean weights, the covariance
     weights. ``reference``: ``(r_ref, g_ref, gradient, known)`` of the linearised gravity; the
@@ -238,11 +240,16 @@ def predict(spec, weights, x, p, h, start, end, q, about_centre, reference, refr
     w_cov = weights[2]
     if about_centre:
         weighted = errors * w_cov.reshape(-1, 1)
+        if cross.shape[0] > 0:
+            cross[:, :] = offsets.T @ weighted
         project(centre)
         return OK, centre, errors.T @ weighted + q
     mean_offset = weights[1] @ errors
     spread = errors - mean_offset.reshape(1, -1)
-    return OK, retract_projected(spec, centre, mean_offset), spread.T @ (spread * w_cov.reshape(-1, 1)) + q
+    weighted = spread * w_cov.reshape(-1, 1)
+    if cross.shape[0] > 0:
+        cross[:, :] = offsets.T @ weighted
+    return OK, retract_projected(spec, centre, mean_offset), spread.T @ weighted + q
 
 
 @kernel
@@ -313,7 +320,7 @@ def advance_measurement(spec, weights, noise, x, p, dt, y, r, use_reading, subst
         for _ in range(substeps):
             q = process_noise(spec, x, q_per_s, density, h, r, 0.0)
             status, x, p = predict(spec, weights, x, p, h, zero, zero, q, False, reference, refresh_m,
-                                   moved_to)
+                                   moved_to, np.empty((0, 0)))
             if status != OK:
                 return status, x, p
         if not use_reading:
@@ -336,7 +343,7 @@ def advance_measurement(spec, weights, noise, x, p, dt, y, r, use_reading, subst
     for j in range(substeps):
         start, end = change * ((j - substeps) / substeps), change * ((j + 1 - substeps) / substeps)
         status, x, p = predict(spec, weights, x, p, h, start, end, no_noise, True, reference, refresh_m,
-                               moved_to)
+                               moved_to, np.empty((0, 0)))
         if status != OK:
             return status, x, p
     return OK, x, symmetrize(p)
@@ -344,8 +351,9 @@ def advance_measurement(spec, weights, noise, x, p, dt, y, r, use_reading, subst
 
 @kernel
 def advance_input(spec, weights, noise, x, p, dt, y, r, use_reading, substeps, reference, refresh_m,
-                  moved_to):
-    """``InputModel.advance`` of one filter: ``(status, x, P)``."""
+                  moved_to, cross):
+    """``InputModel.advance`` of one filter: ``(status, x, P)``; ``cross`` as :func:`predict`'s,
+    over the sub-steps chained as ``CrossCovarianceFilter`` does: ``C_1 (P^-_1)^-1 C_2 ...``."""
     h = dt / substeps
     reading = spec[READING]
     y_start = x[reading:reading + 6].copy()
@@ -355,7 +363,18 @@ def advance_input(spec, weights, noise, x, p, dt, y, r, use_reading, substeps, r
         start = y_start if j == 0 else y_start + (y_end - y_start) * (j / substeps)
         end = y_end if j == substeps - 1 else y_start + (y_end - y_start) * ((j + 1) / substeps)
         q = process_noise(spec, x, q_per_s, density, h, r, dt)
-        status, x, p = predict(spec, weights, x, p, h, start, end, q, True, reference, refresh_m, moved_to)
+        if j == 0 or cross.shape[0] == 0:
+            status, x, p = predict(spec, weights, x, p, h, start, end, q, True, reference, refresh_m,
+                                   moved_to, cross)
+        else:
+            p_before, step_cross = p, np.empty_like(cross)
+            status, x, p = predict(spec, weights, x, p, h, start, end, q, True, reference, refresh_m,
+                                   moved_to, step_cross)
+            if status == OK:
+                chained = solve_positive_definite(p_before, step_cross.T.copy())  # ((P^-)^-1 C_j)^T
+                if chained is None:
+                    return CHOLESKY_FAILED, x, p
+                cross[:, :] = cross @ chained.T
         if status != OK:
             return status, x, p
     if use_reading:
@@ -366,7 +385,7 @@ def advance_input(spec, weights, noise, x, p, dt, y, r, use_reading, substeps, r
 
 @kernel
 def advance_batch(spec, params, x, p, dt, y, r, use_reading, substeps, gravity, known, x_out, p_out,
-                  moved_to):
+                  moved_to, cross_out):
     """Every filter of a batch (``x`` ``(B, n_x)``, ``P`` ``(B, m, m)``, ``y`` ``(B, 6)``, ``r``
     ``(B, 6, 6)``) advanced into ``x_out``, ``p_out``.
 
@@ -374,6 +393,8 @@ def advance_batch(spec, params, x, p, dt, y, r, use_reading, substeps, gravity, 
     :func:`advance_measurement` and the ``weights`` of :func:`predict`, flattened (few arguments:
     numba's dispatch checks each one's type at every call). ``gravity`` ``(B, 15)``: each filter's
     reference point, gravity there and gradient (row-major), ``known`` whether there is one.
+    ``cross_out`` ``(B, m, m)``: the input role's cross covariances (:func:`advance_input`), or
+    ``(B, 0, 0)`` for none.
 
     Returns :data:`OK`, :data:`NOT_FINITE` (finite input overflowed somewhere: the outputs hold inf
     or NaN), or the first other status met (the outputs then incomplete). For
@@ -388,7 +409,8 @@ def advance_batch(spec, params, x, p, dt, y, r, use_reading, substeps, gravity, 
         reference = (gravity[b, 0:3], gravity[b, 3:6], gravity[b, 6:15].reshape(3, 3), known)
         if spec[INPUT]:
             status, xb, pb = advance_input(spec, weights, noise, x[b].copy(), p[b], dt, y[b], r[b],
-                                           use_reading, substeps, reference, refresh_m, moved_to[b])
+                                           use_reading, substeps, reference, refresh_m, moved_to[b],
+                                           cross_out[b])
         else:
             status, xb, pb = advance_measurement(spec, weights, noise, x[b].copy(), p[b], dt, y[b], r[b],
                                                  use_reading, substeps, reference, refresh_m, moved_to[b])

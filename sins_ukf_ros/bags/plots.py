@@ -27,8 +27,10 @@ from sins_ukf_ros.bags.io import atomic_write_bytes
 from sins_ukf_ros.bags.report import SeriesRecorder
 
 
-def write_plots(series: SeriesRecorder, directory: Path, title: str) -> list[Path]:
-    """The figures of ``series`` into ``directory`` (made if missing), each titled ``title``."""
+def write_plots(series: SeriesRecorder, directory: Path, title: str,
+                smoothed: SeriesRecorder | None = None) -> list[Path]:
+    """The figures of ``series`` into ``directory`` (made if missing), each titled ``title``; with
+    ``smoothed`` (``process_bag --smooth``) its trajectory and errors beside the forward ones."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -41,15 +43,19 @@ def write_plots(series: SeriesRecorder, directory: Path, title: str) -> list[Pat
     t0 = t[0] if len(t) else 0.0
     since = t - t0
     fig = _trajectory_figure(plt, series, since, p, sigma, t0)
+    if smoothed is not None and smoothed.t:
+        _add_smoothed_trajectory(fig, smoothed, t0)
     written = [_save(plt, fig, title, directory / "trajectory_enu.png")]
     fig, name = _position_error_figure(plt, series, since, sigma, t0)
+    if smoothed is not None and smoothed.err:
+        _add_smoothed_errors(fig, smoothed, t0)
     written.append(_save(plt, fig, title, directory / name))
     if series.innovations:
         written.append(_save(plt, _innovations_figure(plt, series, t0), title, directory / "innovations.png"))
     return written
 
 
-COLOURS = {"estimate": "C0", "truth": "C1", "fixes": "C2"}
+COLOURS = {"estimate": "C0", "truth": "C1", "fixes": "C2", "smoothed": "C3"}
 """One colour per source in every panel (the plan view's and the height's fixes had differed)."""
 ASPECT_LIMIT = 5.0
 """The plan view is drawn to scale when its extents (East, North) differ by at most this factor;
@@ -100,6 +106,27 @@ def _trajectory_figure(plt: Any, series: SeriesRecorder, since: np.ndarray, p: n
     ax_z.set_title("height")
     ax_z.legend()
     return fig
+
+
+def _add_smoothed_trajectory(fig: Any, smoothed: SeriesRecorder, t0: float) -> None:
+    """The smoothed plan view and height on the trajectory figure's two panels."""
+    ax_xy, ax_z = fig.axes[:2]
+    p = np.array(smoothed.p).reshape(-1, 3)
+    ax_xy.plot(p[:, 0], p[:, 1], color=COLOURS["smoothed"], label="smoothed")
+    ax_z.plot(np.array(smoothed.t) - t0, p[:, 2], color=COLOURS["smoothed"], label="smoothed")
+    ax_xy.legend()
+    ax_z.legend()
+
+
+def _add_smoothed_errors(fig: Any, smoothed: SeriesRecorder, t0: float) -> None:
+    """The smoothed error and its 3-sigma band (dashed) on each axis's panel."""
+    te = np.array(smoothed.truth_t) - t0
+    e, s = np.array(smoothed.err), np.array(smoothed.err_sigma)
+    for i, ax in enumerate(fig.axes[:3]):
+        ax.plot(te, e[:, i], color=COLOURS["smoothed"], label="smoothed error")
+        ax.plot(te, 3 * s[:, i], "--", color=COLOURS["smoothed"], linewidth=0.8, label="smoothed +- 3 sigma")
+        ax.plot(te, -3 * s[:, i], "--", color=COLOURS["smoothed"], linewidth=0.8)
+    fig.axes[0].legend(loc="upper left")
 
 
 def _position_error_figure(plt: Any, series: SeriesRecorder, since: np.ndarray, sigma: np.ndarray,

@@ -29,6 +29,7 @@ import numpy as np
 from rosbags.convert.converter import default_message
 
 from sins_ukf_core import earth
+from sins_ukf_core.smoother import SmoothingEstimator
 from sins_ukf_ros import cdr
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.aiding_conversions import (
@@ -70,6 +71,7 @@ from sins_ukf_ros.bags.pipeline import (
 from sins_ukf_ros.bags.plots import write_plots
 from sins_ukf_ros.bags.report import SeriesRecorder, Summary
 from sins_ukf_ros.bags.setup import NodeSetup, load_node_setup
+from sins_ukf_ros.bags.smoothed import SmoothedOutputs, smoothed_tum_path
 from sins_ukf_ros.bags.truth import TruthTopic, copy_truth_message, error_fields, read_truth
 from sins_ukf_ros.runner import EstimatorRunner, Output
 
@@ -96,7 +98,8 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
             truth_max_gap_s: float = 0.5, pipelined: bool = True, *,
             topics: Mapping[str, str] | None = None, drops: Sequence[Drop] = (),
             tum: str | Path | None = None, truth_local_frame: str | None = None,
-            reorder_window_s: float | None = None, command_started: float | None = None) -> Summary:
+            reorder_window_s: float | None = None, command_started: float | None = None,
+            smooth: bool = False) -> Summary:
     """Process a bag (see :mod:`sins_ukf_ros.process_bag`); raises :class:`BagError` / ``ConfigError``.
 
     ``pipelined``: filter steps in a second process while this one reads and writes (for bags of
@@ -105,7 +108,8 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
     the node's topic made absolute. ``drops``: messages of a topic withheld in a window.
     ``reorder_window_s``: the stamp merge's window (:mod:`~sins_ukf_ros.bags.ordering`; None: the
     file's ``history_s``, 0: receive order, as a node). ``command_started``: the command's
-    ``time.perf_counter()`` at its first line, for a start-up that counts the imports."""
+    ``time.perf_counter()`` at its first line, for a start-up that counts the imports. ``smooth``:
+    the forward-backward smoother's outputs too (:mod:`sins_ukf_ros.bags.smoothed`; steps here)."""
     started = time.perf_counter()
     output = Path(output)
     if storage is not None and storage not in STORAGES:
@@ -120,11 +124,16 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
                       else None)
         storage = storage or ("sqlite3" if bag.format == ROS1 else bag.format)
         _check_output_paths(output, overwrite, csv, plots, tum)
+        if smooth and setup.config.imu_role != "input":
+            raise BagError("--smooth: the smoother covers the input formulation only (imu_role: input, 15 or "
+                           f"21 states); {params} has imu_role {setup.config.imu_role}")
         summary = _new_summary(input_path, bag, output, storage, imu_info, truth_info, drops)
         summary.aiding_topics = {kind: info.name for kind, info in aiding.items()} | absent | (
             {IMU_ORIENTATION: f"{imu_info.name} orientation"} if setup.options.use_imu_orientation else {})
         # Outputs are made here from the steps' snapshots, wherever the steps run.
         runner = EstimatorRunner(setup.config, setup.options, defer_output=True)
+        if smooth:
+            runner.estimator = SmoothingEstimator(setup.config)
         series = SeriesRecorder(csv is not None or plots is not None or tum is not None)
         truth = read_truth(bag, truth_info, setup, truth_local_frame) if truth_info is not None else None
         if truth is not None:
@@ -132,8 +141,11 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
         with OutputBag(output, storage, overwrite) as out:
             writer = _AnswerWriter(bag, out, runner, imu_info, aiding, truth, setup, summary, series,
                                    round(truth_max_gap_s * 1e9))
+            smoothed = (SmoothedOutputs(out, ODOMETRY_TYPE, (setup.world_frame, setup.base_link_frame), truth,
+                                        round(truth_max_gap_s * 1e9), series.enabled) if smooth else None)
+            writer.smoothed = smoothed
             count = imu_info.count + sum(info.count for info in aiding.values())
-            steps = steps_for(count, setup, runner, pipelined)
+            steps = steps_for(count, setup, runner, pipelined and not smooth)
             items = inputs(bag, imu_info, aiding, setup, _withholder(drops, bag.start_ns, summary), order)
             with _progress(count, quiet) as bar, steps:
                 summary.startup_s = (ready := time.perf_counter()) - (started if command_started is None
@@ -145,7 +157,10 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
             summary.processing_s = (done := time.perf_counter()) - ready
             writer.copy_truth_until(math.inf)  # what was received after the last IMU message
             _count(summary, order, totals)
-            _finish(out, series, csv, plots, tum, f"{Path(input_path).name}: {imu_info.name}")
+            if smoothed is not None:
+                smoothed.write(runner.estimator)
+                summary.smoothed_text = smoothed.text(runner.estimator, summary.drops, summary.start_ns)
+            _finish(out, series, csv, plots, tum, f"{Path(input_path).name}: {imu_info.name}", smoothed)
     summary.finishing_s = time.perf_counter() - done
     return summary
 
@@ -295,15 +310,17 @@ class _ProgressLines:
 
 
 def _finish(out: OutputBag, series: SeriesRecorder, csv: str | Path | None, plots: str | Path | None,
-            tum: str | Path | None, title: str) -> None:
+            tum: str | Path | None, title: str, smoothed: SmoothedOutputs | None = None) -> None:
     """The CSV, TUM files and plots, then the bag: renamed into place last, only if all else succeeded."""
     if csv is not None:
         atomic_write_bytes(Path(csv), series.csv_bytes())
     if tum is not None:
         for path, data in zip(tum_paths(tum), series.tum_bytes(), strict=True):
             atomic_write_bytes(path, data)
+        if smoothed is not None:
+            atomic_write_bytes(smoothed_tum_path(tum), smoothed.series.tum_bytes()[0])
     if plots is not None and series.t:
-        write_plots(series, Path(plots), title)
+        write_plots(series, Path(plots), title, None if smoothed is None else smoothed.series)
     out.commit()
 
 
@@ -321,6 +338,8 @@ class _AnswerWriter:
         self._max_gap_ns = truth_max_gap_ns
         self._truth = truth
         self._truth_copied = 0
+        self.smoothed: SmoothedOutputs | None = None
+        """``--smooth``: where the published readings are noted for the smoothed outputs."""
         self._imu_topic = out.add_topic(imu_info.name, IMU_TYPE)
         self._aiding_topics = {info.name: out.add_topic(info.name, info.msgtype) for info in aiding.values()}
         self._odometry_topic = out.add_topic(ODOMETRY_TOPIC, ODOMETRY_TYPE)
@@ -356,6 +375,8 @@ class _AnswerWriter:
             self._out.write(self._imu_topic, t_ns, imu_ros2(msg))
         self._summary.count_answer(answer.status, answer.rejected, reading.stamp_ns)
         fields = answer.output.odometry if answer.output is not None else None
+        if fields is not None and self.smoothed is not None:
+            self.smoothed.note(self._runner, t_ns, reading.stamp_ns)
         sigma = truth = err = None
         if answer.output is not None and fields is not None:
             sigma, truth, err = self._write_outputs(t_ns, reading.stamp_ns, answer.output, fields)

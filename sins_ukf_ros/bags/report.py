@@ -73,6 +73,8 @@ class Summary:
     (0: receive order)."""
     reordered: Counter[str] = field(default_factory=Counter)
     """Messages taken before one received earlier, by topic (:mod:`sins_ukf_ros.bags.ordering`)."""
+    smoothed_text: str = ""
+    """``--smooth``: the smoother's lines (:meth:`sins_ukf_ros.bags.smoothed.SmoothedOutputs.text`)."""
 
     def count_error(self, receive_ns: int, error_m: np.ndarray, sigma_m: np.ndarray) -> None:
         """One compared epoch: the position error (world axes, m) and the estimate's sigma."""
@@ -178,6 +180,7 @@ class Summary:
                     w(line)
             else:
                 w(", no estimate within its span\n")
+        w(self.smoothed_text)
         return out.getvalue()
 
     def _aiding_text(self, w: Any) -> None:
