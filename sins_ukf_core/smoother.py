@@ -169,7 +169,8 @@ class TransitionStore:
                 yield {f: data[f] for f in _FIELDS}
 
     def write_smoothed(self, batch: list[Smoothed], index: int) -> Path:
-        """A chunk of smoothed states (newest first) on disk, for :meth:`SmoothingEstimator.smoothed_in_order`."""
+        """A chunk of smoothed states (newest first) on disk, for
+        :meth:`SmoothingEstimator.smoothed_in_order`."""
         path = self.folder / f"smoothed_{index:06d}.npz"
         np.savez(path, t=np.array([s.t for s in batch]), x=np.array([s.x for s in batch]),
                  p=np.array([s.p for s in batch]))

@@ -29,7 +29,6 @@ import numpy as np
 from rosbags.convert.converter import default_message
 
 from sins_ukf_core import earth
-from sins_ukf_core.smoother import SmoothingEstimator
 from sins_ukf_ros import cdr
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.aiding_conversions import (
@@ -71,7 +70,7 @@ from sins_ukf_ros.bags.pipeline import (
 from sins_ukf_ros.bags.plots import write_plots
 from sins_ukf_ros.bags.report import SeriesRecorder, Summary
 from sins_ukf_ros.bags.setup import NodeSetup, load_node_setup
-from sins_ukf_ros.bags.smoothed import SmoothedOutputs, smoothed_tum_path
+from sins_ukf_ros.bags.smoothed import SmoothedOutputs, deferring_runner, smoothed_tum_path
 from sins_ukf_ros.bags.truth import TruthTopic, copy_truth_message, error_fields, read_truth
 from sins_ukf_ros.runner import EstimatorRunner, Output
 
@@ -97,9 +96,8 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
             plots: str | Path | None = None, overwrite: bool = False, quiet: bool = False,
             truth_max_gap_s: float = 0.5, pipelined: bool = True, *,
             topics: Mapping[str, str] | None = None, drops: Sequence[Drop] = (),
-            tum: str | Path | None = None, truth_local_frame: str | None = None,
-            reorder_window_s: float | None = None, command_started: float | None = None,
-            smooth: bool = False) -> Summary:
+            tum: str | Path | None = None, truth_local_frame: str | None = None, smooth: bool = False,
+            reorder_window_s: float | None = None, command_started: float | None = None) -> Summary:
     """Process a bag (see :mod:`sins_ukf_ros.process_bag`); raises :class:`BagError` / ``ConfigError``.
 
     ``pipelined``: filter steps in a second process while this one reads and writes (for bags of
@@ -108,8 +106,7 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
     the node's topic made absolute. ``drops``: messages of a topic withheld in a window.
     ``reorder_window_s``: the stamp merge's window (:mod:`~sins_ukf_ros.bags.ordering`; None: the
     file's ``history_s``, 0: receive order, as a node). ``command_started``: the command's
-    ``time.perf_counter()`` at its first line, for a start-up that counts the imports. ``smooth``:
-    the forward-backward smoother's outputs too (:mod:`sins_ukf_ros.bags.smoothed`; steps here)."""
+    ``time.perf_counter()`` at its first line (a start-up counting the imports). ``smooth``: .smoothed."""
     started = time.perf_counter()
     output = Path(output)
     if storage is not None and storage not in STORAGES:
@@ -124,26 +121,18 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
                       else None)
         storage = storage or ("sqlite3" if bag.format == ROS1 else bag.format)
         _check_output_paths(output, overwrite, csv, plots, tum)
-        if smooth and setup.config.imu_role != "input":
-            raise BagError("--smooth: the smoother covers the input formulation only (imu_role: input, 15 or "
-                           f"21 states); {params} has imu_role {setup.config.imu_role}")
         summary = _new_summary(input_path, bag, output, storage, imu_info, truth_info, drops)
         summary.aiding_topics = {kind: info.name for kind, info in aiding.items()} | absent | (
             {IMU_ORIENTATION: f"{imu_info.name} orientation"} if setup.options.use_imu_orientation else {})
         # Outputs are made here from the steps' snapshots, wherever the steps run.
-        runner = EstimatorRunner(setup.config, setup.options, defer_output=True)
-        if smooth:
-            runner.estimator = SmoothingEstimator(setup.config)
+        runner = deferring_runner(setup.config, setup.options, params, smooth)
         series = SeriesRecorder(csv is not None or plots is not None or tum is not None)
         truth = read_truth(bag, truth_info, setup, truth_local_frame) if truth_info is not None else None
         if truth is not None:
             summary.truth_messages, summary.truth_kind = len(truth.messages), truth.kind
         with OutputBag(output, storage, overwrite) as out:
             writer = _AnswerWriter(bag, out, runner, imu_info, aiding, truth, setup, summary, series,
-                                   round(truth_max_gap_s * 1e9))
-            smoothed = (SmoothedOutputs(out, ODOMETRY_TYPE, (setup.world_frame, setup.base_link_frame), truth,
-                                        round(truth_max_gap_s * 1e9), series.enabled) if smooth else None)
-            writer.smoothed = smoothed
+                                   round(truth_max_gap_s * 1e9), smooth)
             count = imu_info.count + sum(info.count for info in aiding.values())
             steps = steps_for(count, setup, runner, pipelined and not smooth)
             items = inputs(bag, imu_info, aiding, setup, _withholder(drops, bag.start_ns, summary), order)
@@ -157,10 +146,9 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
             summary.processing_s = (done := time.perf_counter()) - ready
             writer.copy_truth_until(math.inf)  # what was received after the last IMU message
             _count(summary, order, totals)
-            if smoothed is not None:
-                smoothed.write(runner.estimator)
-                summary.smoothed_text = smoothed.text(runner.estimator, summary.drops, summary.start_ns)
-            _finish(out, series, csv, plots, tum, f"{Path(input_path).name}: {imu_info.name}", smoothed)
+            writer.finish_smoothing()
+            _finish(out, series, csv, plots, tum, f"{Path(input_path).name}: {imu_info.name}",
+                    writer.smoothed)
     summary.finishing_s = time.perf_counter() - done
     return summary
 
@@ -331,14 +319,15 @@ class _AnswerWriter:
 
     def __init__(self, bag: InputBag, out: OutputBag, runner: EstimatorRunner, imu_info: TopicInfo,
                  aiding: dict[str, TopicInfo], truth: TruthTopic | None, setup: NodeSetup, summary: Summary,
-                 series: SeriesRecorder, truth_max_gap_ns: int) -> None:
+                 series: SeriesRecorder, truth_max_gap_ns: int, smooth: bool = False) -> None:
         self._bag, self._out, self._runner, self._summary, self._series = bag, out, runner, summary, series
         self._frames = (setup.world_frame, setup.base_link_frame)
         self._earth_frame = setup.options.earth_frame
         self._max_gap_ns = truth_max_gap_ns
         self._truth = truth
         self._truth_copied = 0
-        self.smoothed: SmoothedOutputs | None = None
+        self.smoothed = (SmoothedOutputs(out, ODOMETRY_TYPE, self._frames, truth, truth_max_gap_ns,
+                                         series.enabled) if smooth else None)
         """``--smooth``: where the published readings are noted for the smoothed outputs."""
         self._imu_topic = out.add_topic(imu_info.name, IMU_TYPE)
         self._aiding_topics = {info.name: out.add_topic(info.name, info.msgtype) for info in aiding.values()}
@@ -353,6 +342,12 @@ class _AnswerWriter:
         if truth is not None:
             self._truth_topic = out.add_topic(truth.name, truth.msgtype)
             self._error_topic = out.add_topic(ERROR_TOPIC, ODOMETRY_TYPE)
+
+    def finish_smoothing(self) -> None:
+        """``--smooth``: the backward pass's outputs written, its lines into the summary."""
+        if self.smoothed is not None:
+            self.smoothed.write(self._runner.estimator)
+            self._summary.smoothed_text = self.smoothed.text(self._runner.estimator, self._summary)
 
     def copy_truth_until(self, t_ns: float) -> None:
         """The truth messages received up to ``t_ns`` not copied yet, in receive order."""

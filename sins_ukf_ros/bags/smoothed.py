@@ -18,13 +18,29 @@ from typing import Any
 
 import numpy as np
 
-from sins_ukf_core.smoother import SmoothingEstimator
+from sins_ukf_core.smoother import Smoothed, SmoothingEstimator
 from sins_ukf_ros import cdr
 from sins_ukf_ros import conversions as cv
+from sins_ukf_ros.bags.io import BagError
 from sins_ukf_ros.bags.report import SeriesRecorder, error_statistics
 from sins_ukf_ros.bags.truth import TruthTopic, error_fields
+from sins_ukf_ros.runner import EstimatorRunner
 
 SMOOTHED_TOPIC = "/odometry/smoothed"
+
+
+def deferring_runner(config: Any, options: Any, params: Any, smooth: bool) -> EstimatorRunner:
+    """The runner ``process_bag`` steps with (outputs deferred); with ``smooth`` its estimator a
+    :class:`SmoothingEstimator`, and a :class:`BagError` for a measurement-formulation file (the
+    smoother covers the input one)."""
+    if not smooth:
+        return EstimatorRunner(config, options, defer_output=True)
+    if config.imu_role != "input":
+        raise BagError(f"--smooth: the smoother covers the input formulation only (imu_role: input, 15 or 21 "
+                       f"states); {params} has imu_role {config.imu_role}")
+    runner = EstimatorRunner(config, options, defer_output=True)
+    runner.estimator = SmoothingEstimator(config)
+    return runner
 
 
 def smoothed_tum_path(tum: str | Path) -> Path:
@@ -54,24 +70,36 @@ class SmoothedOutputs:
         filter time, as the runner made it, keyed to both."""
         self._published[(stamp_ns - runner.epoch_ns) * 1e-9] = (t_ns, stamp_ns)
 
-    def write(self, estimator: SmoothingEstimator) -> None:
+    def write(self, estimator: SmoothingEstimator, batch: int = 1024) -> None:
         """The backward pass, oldest state first, each published reading's into the bag (and the
-        series, and the truth comparison)."""
+        series, and the truth comparison); the odometry made ``batch`` states at a time as the
+        runner's ``outputs_of`` makes it (one that fails the batch's checks through the checked path)."""
         import time
 
         started = time.perf_counter()
+        kept: list[Smoothed] = []
         for s in estimator.smoothed_in_order():
-            times = self._published.get(s.t)
-            if times is None:
-                continue
-            try:
-                fields = cv.odometry_fields(estimator.solution_of(s.t, s.x, s.p), "enu")
-            except ValueError:
-                self.non_finite += 1
-                continue
-            self._write_one(estimator, *times, fields)
+            if s.t in self._published:
+                kept.append(s)
+            if len(kept) == batch:
+                self._write_batch(estimator, kept)
+                kept = []
+        self._write_batch(estimator, kept)
         self.backward_s = time.perf_counter() - started
         estimator.store.close()
+
+    def _write_batch(self, estimator: SmoothingEstimator, kept: list[Smoothed]) -> None:
+        if not kept:
+            return
+        solution = estimator.solution_of(0.0, np.array([s.x for s in kept]), np.array([s.p for s in kept]))
+        for s, fields in zip(kept, cv.odometry_fields_batch(solution), strict=True):
+            if fields is None:
+                try:
+                    fields = cv.odometry_fields(estimator.solution_of(s.t, s.x, s.p), "enu")
+                except ValueError:
+                    self.non_finite += 1
+                    continue
+            self._write_one(estimator, *self._published[s.t], fields)
 
     def _write_one(self, estimator: SmoothingEstimator, t_ns: int, stamp_ns: int,
                    fields: cv.OdometryFields) -> None:
@@ -87,36 +115,45 @@ class SmoothedOutputs:
             self.errors_m.append(err)
             self.sigmas_m.append(sigma)
             self.receive_ns.append(t_ns)
-        self.series.add(stamp_ns, "smoothed", None, fields, sigma, None if sample is None else sample[0], err,
-                        None if sample is None else sample[1])
+        truth_p, truth_q = (None, None) if sample is None else (sample[0], sample[1])
+        self.series.add(stamp_ns, "smoothed", None, fields, sigma, truth_p, err, truth_q)
 
-    def text(self, estimator: SmoothingEstimator, drops: list[tuple[str, float, float]], start_ns: int) -> str:
+    def text(self, estimator: SmoothingEstimator, summary: Any) -> str:
         """The summary's lines: what was written, the store's size, the smoothed error and, per
-        ``--drop`` window, its middle and end."""
+        ``--drop`` window, the forward and smoothed horizontal errors at its middle and end (the last
+        compared epoch at or before each, receive time from the bag's start as ``--drop``'s)."""
         store = estimator.store
-        per_step = 0 if not store.count else estimator.store.bytes_per_transition
         lines = [f"smoothed:   {SMOOTHED_TOPIC} {self.written} messages ({self.non_finite} not finite); "
-                 f"{store.count} transitions of {per_step / 1e3:.1f} kB ({store.rewritten} rewritten by "
-                 f"replays), {len(store.files)} chunks on disk; backward pass {self.backward_s:.2f} s\n"]
+                 f"{store.count} transitions of {store.bytes_per_transition / 1e3:.1f} kB "
+                 f"({store.rewritten} rewritten by replays), {len(store.files)} chunks on disk; backward "
+                 f"pass {self.backward_s:.2f} s\n"]
         if self.errors_m:
             e, sig = np.array(self.errors_m), np.array(self.sigmas_m)
             stats = error_statistics(e, sig)
             lines.append(f"smoothed error: horizontal RMSE {stats['horizontal_rmse_m']:.3f} m, 3D RMSE "
-                         f"{stats['rmse_3d_m']:.3f} m, largest {stats['max_3d_m']:.3f} m; truth inside 3 sigma "
-                         f"on every axis {stats['inside_3_sigma_percent']:.1f} % of epochs\n")
-            t = (np.array(self.receive_ns, dtype=np.int64) - start_ns) * 1e-9
-            for topic, start, end in drops:
-                lines += [_at(topic, start, end, label, when, t, e, sig)
-                          for label, when in (("middle", 0.5 * (start + end)), ("end", end))]
-        return "".join(line for line in lines if line)
+                         f"{stats['rmse_3d_m']:.3f} m, largest {stats['max_3d_m']:.3f} m; truth inside 3 "
+                         f"sigma on every axis {stats['inside_3_sigma_percent']:.1f} % of epochs\n")
+            both = {"forward": (summary.error_receive_ns, summary.errors_m, summary.sigmas_m),
+                    "smoothed": (self.receive_ns, e, sig)}
+            for topic, start, end in summary.drops:
+                for label, when in (("middle", 0.5 * (start + end)), ("end", end)):
+                    parts = [_at(name, when, start, summary.start_ns, *series)
+                             for name, series in both.items()]
+                    if all(parts):
+                        lines.append(f"smoothed outage: {topic} {start:g}-{end:g} s, its {label}: "
+                                     f"{'; '.join(parts)}\n")
+        return "".join(lines)
 
 
-def _at(topic: str, start: float, end: float, label: str, when: float, t: np.ndarray, e: np.ndarray,
-        sig: np.ndarray) -> str:
-    """The smoothed horizontal error at the last compared epoch at or before ``when`` inside a window."""
+def _at(name: str, when: float, start: float, start_ns: int, receive_ns: list[int], errors: Any,
+        sigmas: Any) -> str:
+    """``name``'s horizontal error at its last compared epoch in ``[start, when]`` (s from the bag's
+    start), or "" where there is none."""
+    t = (np.array(receive_ns, dtype=np.int64) - start_ns) * 1e-9
     inside = np.nonzero((t >= start) & (t <= when))[0]
     if not len(inside):
         return ""
     k = int(inside[-1])
-    return (f"smoothed outage: {topic} {start:g}-{end:g} s: at its {label} (t = {t[k]:.2f} s) horizontal "
-            f"error {math.hypot(e[k, 0], e[k, 1]):.3f} m (sigma E, N {sig[k, 0]:.3f}, {sig[k, 1]:.3f} m)\n")
+    e, sig = np.asarray(errors[k]), np.asarray(sigmas[k])
+    return (f"{name} {math.hypot(e[0], e[1]):.3f} m at t = {t[k]:.2f} s (sigma E, N {sig[0]:.3f}, "
+            f"{sig[1]:.3f} m)")
