@@ -148,7 +148,8 @@ class TransitionStore:
             self.recent = keep
         self.recent.append(step)
         self.count += 1
-        self.bytes_per_transition = step.nbytes
+        if not self.bytes_per_transition:  # the same for every transition of a model
+            self.bytes_per_transition = step.nbytes
         self.peak_recent = max(self.peak_recent, len(self.recent))
         if len(self.recent) >= 2 * self.chunk and self.recent[self.chunk - 1].t_to < step.t_to - self.keep_s:
             self._write(self.recent[:self.chunk], f"forward_{len(self.files):06d}.npz")
@@ -204,8 +205,9 @@ def smooth(filt: SigmaPointFilter, store: TransitionStore, final: Smoothed | Non
     if final is not None:
         yield final
         later = _Later(final.t, final.x, np.zeros(final.p.shape[-1]), final.p)
+    run = _compiled_run() or backward_run_numpy
     for chunk in store.backward():
-        later, smoothed = backward_chunk(filt, chunk, later)
+        later, smoothed = backward_chunk(filt, chunk, later, run)
         yield from smoothed
 
 
@@ -220,39 +222,59 @@ class _Later:
     p: np.ndarray
 
 
-def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray],
-                   later: _Later | None) -> tuple[_Later | None, list[Smoothed]]:
+def backward_run_numpy(gains: np.ndarray, p: np.ndarray, p_pred: np.ndarray, d_end: np.ndarray,
+                       p_end: np.ndarray, dx_out: np.ndarray, p_out: np.ndarray) -> None:
+    """:func:`sins_ukf_core.compiled.smoothing.backward_run` in numpy (the reference, and the
+    fallback without numba)."""
+    d, p_next = d_end, p_end
+    for k in range(len(gains) - 1, -1, -1):
+        dx_out[k] = d = gains[k] @ d
+        p_out[k] = p_next = p[k] + gains[k] @ (p_next - p_pred[k]) @ gains[k].T
+
+
+def _compiled_run():
+    """The compiled backward run, or None where numba is missing or broken (the numpy one runs)."""
+    try:
+        from .compiled.smoothing import backward_run
+    except Exception:
+        return None
+    return backward_run
+
+
+def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Later | None,
+                   run=backward_run_numpy) -> tuple[_Later | None, list[Smoothed]]:
     """The unscented RTS steps (module docstring) over one chunk of transitions, newest first, from
-    the smoothed state at the chunk's end: the recursion on the error ``dx`` and ``P``, the states
-    retracted at the end in one call. The gains ``G = C (P^-)^-1`` of the chunk are solved at once
-    (``P^-`` positive definite: the filter's Cholesky factored it). Where the filtered state at an
-    interval's end is its prediction (no update there) the smoothed error about one is the error
-    about the other, and ``local(retract(...))`` is skipped."""
+    the smoothed state at the chunk's end; ``run``: the recursion over a run of transitions whose
+    ends are their predictions (:func:`backward_run_numpy` or the compiled one). The gains ``G = C
+    (P^-)^-1`` of the chunk are solved at once (``P^-`` positive definite: the filter's Cholesky
+    factored it). Where a transition ends at another state than its prediction (an update there),
+    the smoothed error about the prediction is ``local(x^-, retract(x, dx))``; a transition that
+    does not end where the later one starts ends a segment, which starts from its prediction."""
     gains = np.swapaxes(np.linalg.solve(c["p_pred"], np.swapaxes(c["cross"], -1, -2)), -1, -2)
     n = len(gains)
     dx, ps, out = np.empty((n, gains.shape[-1])), np.empty(gains.shape), []
-    # Whether the filtered state at each interval's end (the next one's start) is its prediction.
-    unchanged = np.append(np.all(c["x"][1:] == c["x_pred"][:-1], axis=-1), False)
-    for k in range(n - 1, -1, -1):
-        x_pred = c["x_pred"][k]
-        if later is None or later.t != c["t_to"][k]:
-            later = _Later(float(c["t_to"][k]), x_pred, np.zeros(len(dx[k])), c["p_pred"][k])
-            out.append(Smoothed(later.t, x_pred, later.p))
-        if (unchanged[k] and later.t == c["t_from"][k + 1]) or np.array_equal(later.x, x_pred):
-            d = later.dx
-        else:
-            d = filt.local(x_pred, filt.retract(later.x, later.dx)[None, :])[0]
-        dx[k] = gains[k] @ d
-        ps[k] = c["p"][k] + gains[k] @ (later.p - c["p_pred"][k]) @ gains[k].T
-        later = _Later(float(c["t_from"][k]), c["x"][k], dx[k], ps[k])
-        out.append(None)
+    # Whether each transition's end (the next one's start) is its prediction, in time and state.
+    joined = np.append((c["t_to"][:-1] == c["t_from"][1:])
+                       & np.all(c["x"][1:] == c["x_pred"][:-1], axis=-1), False)
+    k_end = n - 1
+    while k_end >= 0:
+        x_pred = c["x_pred"][k_end]
+        if later is None or later.t != c["t_to"][k_end]:
+            later = _Later(float(c["t_to"][k_end]), x_pred, np.zeros(dx.shape[-1]), c["p_pred"][k_end])
+            out.append((later.t, x_pred, later.p))
+        d = (later.dx if np.array_equal(later.x, x_pred) else
+             filt.local(x_pred, filt.retract(later.x, later.dx)[None, :])[0])
+        k0 = k_end
+        while k0 > 0 and joined[k0 - 1]:
+            k0 -= 1
+        run(gains[k0:k_end + 1], c["p"][k0:k_end + 1], c["p_pred"][k0:k_end + 1], np.ascontiguousarray(d),
+            np.ascontiguousarray(later.p), dx[k0:k_end + 1], ps[k0:k_end + 1])
+        out.extend(range(k_end, k0 - 1, -1))
+        later = _Later(float(c["t_from"][k0]), c["x"][k0], dx[k0], ps[k0])
+        k_end = k0 - 1
     xs, ps = filt.project(filt.retract(c["x"], dx)), symmetrize(ps)
-    k = n
-    for i, item in enumerate(out):
-        if item is None:
-            k -= 1
-            out[i] = Smoothed(float(c["t_from"][k]), xs[k], ps[k])
-    return later, out
+    return later, [Smoothed(*item) if isinstance(item, tuple) else
+                   Smoothed(float(c["t_from"][item]), xs[item], ps[item]) for item in out]
 
 
 class SmoothingEstimator(Estimator):

@@ -39,8 +39,8 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict:
     params = _params(directory, "fix.yaml")
     common = {"quiet": True, "truth_topic": "/ground_truth/odometry", "drops": [GAP]}
     plain = process(bag, "/imu/data", params, directory / "plain", **common)
-    smoothed = process(bag, "/imu/data", params, directory / "smoothed", smooth=True, tum=directory / "run.tum",
-                       plots=directory / "plots", **common)
+    smoothed = process(bag, "/imu/data", params, directory / "smoothed", smooth=True,
+                       tum=directory / "run.tum", plots=directory / "plots", **common)
     return {"dir": directory, "bag": bag, "plain": plain, "smoothed": smoothed}
 
 
