@@ -16,8 +16,6 @@ import argparse
 import resource
 import time
 
-import numpy as np
-
 from sins_ukf_core.estimator import Estimator
 from sins_ukf_core.sim.aiding import GnssReceiver
 from sins_ukf_core.sim.faults import start_config
@@ -58,7 +56,7 @@ def main() -> None:
         times["forward alone"].append(forward(Estimator, config, imu_data, observations_of)[1])
         est, seconds = forward(SmoothingEstimator, config, imu_data, observations_of)
         times["smoothing forward"].append(seconds)
-        on_disk = sum(path.stat().st_size for path in est.store.files)
+        on_disk = est.store.disk_bytes()
         started = time.process_time()
         count = sum(1 for _ in est.smoothed_in_order())
         times["backward"].append(time.process_time() - started)
@@ -72,11 +70,11 @@ def main() -> None:
     print(f"forward+backward / forward alone: {total / best['forward alone']:.2f}")
     per = est.store.bytes_per_transition
     print(f"store: {per / 1e3:.1f} kB a transition, {on_disk / 1e6:.0f} MB on disk, "
-          f"{len(est.store.files)} chunks, at most {est.store.peak_recent} in memory "
-          f"({est.store.peak_recent * per / 1e6:.0f} MB); one hour at 200 Hz: {720000 * per / 1e9:.2f} GB on disk")
+          f"{len(est.store.files)} chunks, at most {est.store.peak_in_memory} in memory "
+          f"({est.store.peak_in_memory * per / 1e6:.0f} MB); one hour at 200 Hz: {720000 * per / 1e9:.2f} GB "
+          "on disk")
     print(f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3:.0f} MB "
-          f"(before the runs {rss_before / 1e3:.0f} MB); numpy predictions {est.numpy_predictions}, "
-          )
+          f"(before the runs {rss_before / 1e3:.0f} MB); numpy predictions {est.numpy_predictions}")
 
 
 if __name__ == "__main__":

@@ -120,69 +120,82 @@ class TransitionStore:
     """The transitions of a forward pass, newest in memory, the rest on disk (module docstring).
 
     ``folder``: where the chunks go (None: a temporary folder, removed by :meth:`close`);
-    ``chunk``: transitions per file; ``keep_s``: how far back (s) a replay may rewrite."""
+    ``chunk``: transitions per file; ``keep_s``: how far back (s) a replay may rewrite. In memory
+    the transitions are rows of preallocated arrays (``2 chunk`` of them: the oldest ``chunk`` go to
+    disk, one ``.npy`` file per field, when they ended more than ``keep_s`` before the newest)."""
 
     def __init__(self, folder: str | Path | None = None, chunk: int = 4096, keep_s: float = 1.0) -> None:
         self._own = folder is None
         self.folder = Path(tempfile.mkdtemp(prefix="sins_ukf_smoother_") if folder is None else folder)
         self.folder.mkdir(parents=True, exist_ok=True)
         self.chunk, self.keep_s = int(chunk), float(keep_s)
-        self.recent: list[Transition] = []
+        self._rows: dict[str, np.ndarray] = {}
+        self.in_memory = 0
+        """Rows of the arrays in use (the newest transitions, oldest first)."""
         self.files: list[Path] = []
+        """Each chunk on disk, as the prefix of its files (``prefix_FIELD.npy``), oldest first."""
         self.count = 0
         """Transitions stored (a replay's rewritten ones once)."""
         self.rewritten = 0
         """Transitions a replay dropped and stored again."""
         self.bytes_per_transition = 0
-        self.peak_recent = 0
+        self.peak_in_memory = 0
 
     def add(self, step: Transition) -> None:
-        """Store a transition; one starting at or before the newest's end (a replay) first drops
-        those it re-runs."""
-        if self.recent and step.t_from < self.recent[-1].t_to:
-            keep = [s for s in self.recent if s.t_from < step.t_from]
-            if not keep and self.files:
+        """Store a transition; one starting before the newest's end (a replay) first drops those it
+        re-runs (from its start on)."""
+        if not self._rows:
+            self._rows = {f: np.empty((2 * self.chunk,) + np.shape(getattr(step, f))) for f in _FIELDS}
+            self.bytes_per_transition = step.nbytes
+        n, rows = self.in_memory, self._rows
+        if n and step.t_from < rows["t_to"][n - 1]:
+            keep = int(np.searchsorted(rows["t_from"][:n], step.t_from, side="left"))
+            if keep == 0 and self.files:
                 raise RuntimeError(f"smoother: a replay from t={step.t_from} s reaches transitions already "
                                    f"on disk (keep_s={self.keep_s} s is shorter than the history)")
-            self.rewritten += len(self.recent) - len(keep)
-            self.recent = keep
-        self.recent.append(step)
+            self.rewritten += n - keep
+            n = keep
+        for f in _FIELDS:
+            rows[f][n] = getattr(step, f)
+        self.in_memory = n = n + 1
         self.count += 1
-        if not self.bytes_per_transition:  # the same for every transition of a model
-            self.bytes_per_transition = step.nbytes
-        self.peak_recent = max(self.peak_recent, len(self.recent))
-        if len(self.recent) >= 2 * self.chunk and self.recent[self.chunk - 1].t_to < step.t_to - self.keep_s:
-            self._write(self.recent[:self.chunk], f"forward_{len(self.files):06d}.npz")
-            self.recent = self.recent[self.chunk:]
+        self.peak_in_memory = max(self.peak_in_memory, n)
+        if n == len(rows["t_to"]):
+            if rows["t_to"][self.chunk - 1] < step.t_to - self.keep_s:
+                self._write_oldest()
+            else:  # a history longer than a chunk: more rows rather than a replay that cannot run
+                self._rows = {f: np.concatenate((a, np.empty_like(a))) for f, a in rows.items()}
 
-    def _write(self, steps: list[Transition], name: str) -> None:
-        path = self.folder / name
-        np.savez(path, **{f: np.array([getattr(s, f) for s in steps]) for f in _FIELDS})
-        self.files.append(path)
+    def _write_oldest(self) -> None:
+        prefix = self.folder / f"forward_{len(self.files):06d}"
+        for f, a in self._rows.items():
+            np.save(f"{prefix}_{f}.npy", a[:self.chunk])
+            a[:len(a) - self.chunk] = a[self.chunk:].copy()
+        self.files.append(prefix)
+        self.in_memory -= self.chunk
+
+    def recent(self) -> dict[str, np.ndarray]:
+        """The transitions in memory, as arrays (views), oldest first."""
+        return {f: a[:self.in_memory] for f, a in self._rows.items()}
 
     def backward(self) -> Iterator[dict[str, np.ndarray]]:
         """The stored transitions in chunks, newest chunk first, each as arrays (``_FIELDS``, a
         leading axis of transitions, oldest first)."""
-        if self.recent:
-            yield {f: np.array([getattr(s, f) for s in self.recent]) for f in _FIELDS}
-        for path in reversed(self.files):
-            with np.load(path) as data:
-                yield {f: data[f] for f in _FIELDS}
+        if self.in_memory:
+            yield self.recent()
+        for prefix in reversed(self.files):
+            yield {f: np.load(f"{prefix}_{f}.npy") for f in _FIELDS}
 
-    def write_smoothed(self, batch: list[Smoothed], index: int) -> Path:
-        """A chunk of smoothed states (newest first) on disk, for
-        :meth:`SmoothingEstimator.smoothed_in_order`."""
-        path = self.folder / f"smoothed_{index:06d}.npz"
-        np.savez(path, t=np.array([s.t for s in batch]), x=np.array([s.x for s in batch]),
-                 p=np.array([s.p for s in batch]))
-        return path
+    def disk_bytes(self) -> int:
+        """What the store's folder holds on disk (the chunks, and smoothed chunks being read back)."""
+        return sum(path.stat().st_size for path in self.folder.glob("*.npy"))
 
     def close(self) -> None:
         """Remove the chunks (and the folder, when it was made here)."""
         if self._own:
             shutil.rmtree(self.folder, ignore_errors=True)
         else:
-            for path in self.folder.glob("*.npz"):
+            for path in self.folder.glob("*.npy"):
                 path.unlink()
 
 
@@ -205,10 +218,19 @@ def smooth(filt: SigmaPointFilter, store: TransitionStore, final: Smoothed | Non
     if final is not None:
         yield final
         later = _Later(final.t, final.x, np.zeros(final.p.shape[-1]), final.p)
+    for t, x, p in smooth_chunks(filt, store, later):
+        for k in range(len(t)):
+            yield Smoothed(float(t[k]), x[k], p[k])
+
+
+def smooth_chunks(filt: SigmaPointFilter, store: TransitionStore,
+                  later: _Later | None) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """:func:`smooth`'s states a chunk at a time, as arrays ``(t, x, p)``, newest first (the final
+    state not included)."""
     run = _compiled_run() or backward_run_numpy
     for chunk in store.backward():
-        later, smoothed = backward_chunk(filt, chunk, later, run)
-        yield from smoothed
+        later, arrays = backward_chunk(filt, chunk, later, run)
+        yield arrays
 
 
 @dataclass(frozen=True)
@@ -242,7 +264,7 @@ def _compiled_run():
 
 
 def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Later | None,
-                   run=backward_run_numpy) -> tuple[_Later | None, list[Smoothed]]:
+                   run=backward_run_numpy) -> tuple[_Later | None, tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """The unscented RTS steps (module docstring) over one chunk of transitions, newest first, from
     the smoothed state at the chunk's end; ``run``: the recursion over a run of transitions whose
     ends are their predictions (:func:`backward_run_numpy` or the compiled one). The gains ``G = C
@@ -250,7 +272,8 @@ def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Lat
     factored it). Where a transition ends at another state than its prediction (an update there),
     the smoothed error about the prediction is ``local(x^-, retract(x, dx))``; a transition that
     does not end where the later one starts ends a segment, which starts from its prediction."""
-    gains = np.swapaxes(np.linalg.solve(c["p_pred"], np.swapaxes(c["cross"], -1, -2)), -1, -2)
+    gains = np.ascontiguousarray(np.swapaxes(np.linalg.solve(c["p_pred"], np.swapaxes(c["cross"], -1, -2)),
+                                             -1, -2))
     n = len(gains)
     dx, ps, out = np.empty((n, gains.shape[-1])), np.empty(gains.shape), []
     # Whether each transition's end (the next one's start) is its prediction, in time and state.
@@ -273,8 +296,10 @@ def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Lat
         later = _Later(float(c["t_from"][k0]), c["x"][k0], dx[k0], ps[k0])
         k_end = k0 - 1
     xs, ps = filt.project(filt.retract(c["x"], dx)), symmetrize(ps)
-    return later, [Smoothed(*item) if isinstance(item, tuple) else
-                   Smoothed(float(c["t_from"][item]), xs[item], ps[item]) for item in out]
+    if len(out) == n:  # no segment ends in the chunk: the rows in reverse
+        return later, (c["t_from"][::-1], xs[::-1], ps[::-1])
+    rows = [(c["t_from"][item], xs[item], ps[item]) if not isinstance(item, tuple) else item for item in out]
+    return later, tuple(np.array(column) for column in zip(*rows, strict=True))
 
 
 class SmoothingEstimator(Estimator):
@@ -361,18 +386,19 @@ class SmoothingEstimator(Estimator):
         return smooth(self.filter, self.store, final)
 
     def smoothed_in_order(self) -> Iterator[Smoothed]:
-        """:meth:`smoothed` oldest first: the backward pass's output written to the store's folder a
-        chunk at a time, then read back (memory: one chunk)."""
-        files, batch = [], []
-        for s in self.smoothed():
-            batch.append(s)
-            if len(batch) == self.store.chunk:
-                files.append(self.store.write_smoothed(batch, len(files)))
-                batch = []
-        yield from reversed(batch)
-        for path in reversed(files):
-            with np.load(path) as data:
-                t, x, p = data["t"], data["x"], data["p"]
+        """:meth:`smoothed` oldest first: the backward pass's chunks written to the store's folder,
+        then read back newest file first (memory: a chunk or two)."""
+        final = None if self.x is None else _Later(float(self.t), self.x, np.zeros(self.p.shape[-1]), self.p)
+        names = []
+        for index, arrays in enumerate(smooth_chunks(self.filter, self.store, final)):
+            names.append(self.store.folder / f"smoothed_{index:06d}")
+            for name, a in zip("txp", arrays, strict=True):
+                np.save(f"{names[-1]}_{name}.npy", a)
+        for prefix in reversed(names):
+            t, x, p = (np.load(f"{prefix}_{name}.npy") for name in "txp")
             for k in range(len(t) - 1, -1, -1):
                 yield Smoothed(float(t[k]), x[k], p[k])
-
+            for name in "txp":
+                Path(f"{prefix}_{name}.npy").unlink()
+        if final is not None:
+            yield Smoothed(final.t, final.x, final.p)

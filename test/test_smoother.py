@@ -92,7 +92,7 @@ def test_unscented_rts_equals_the_closed_form_on_a_linear_model(about_centre, tm
     assert min(reduction) > -1e-12 and max(np.trace(pf - s.p) for pf, s in zip(p_f[:-1], out[:-1],
                                                                               strict=True)) > 0.1
     store.close()
-    assert not list((tmp_path / "chunks").glob("*.npz"))
+    assert not list((tmp_path / "chunks").glob("*.npy"))
 
 
 def test_a_replay_rewrites_the_transitions_it_re_runs(tmp_path):
@@ -105,9 +105,11 @@ def test_a_replay_rewrites_the_transitions_it_re_runs(tmp_path):
         return Transition(t0, t1, zero + value, eye, zero, eye, eye)
     for k in range(10):
         store.add(step(0.1 * k, 0.1 * (k + 1)))
-    assert len(store.files) == 3 and len(store.recent) == 4
-    store.add(step(store.recent[2].t_from, 0.95, 1.0))
-    assert store.rewritten == 2 and [s.x[0] for s in store.recent] == [0.0, 0.0, 1.0]
+    # Full at 0.4 s with the oldest chunk ending at 0.2 s, inside keep_s: more rows; from then on
+    # the oldest two go to disk each time the eight rows fill (at 0.8 and 1.0 s).
+    assert len(store.files) == 2 and store.in_memory == 6 and store.recent()["t_from"][0] == 0.4
+    store.add(step(store.recent()["t_from"][2], 0.95, 1.0))
+    assert store.rewritten == 4 and list(store.recent()["x"][:, 0]) == [0.0, 0.0, 1.0]
     with pytest.raises(RuntimeError, match="already on disk"):
         store.add(step(0.05, 0.1))
 

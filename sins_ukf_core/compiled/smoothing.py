@@ -7,8 +7,6 @@ the fallback without numba."""
 
 from __future__ import annotations
 
-import numpy as np
-
 from .cloud import kernel
 
 
