@@ -47,6 +47,10 @@ input's, sqlite3 for a ROS 1 input) holds, at the input's receive times:
 stem with ``_truth`` (``run.tum``, ``run_truth.tum``): ``timestamp tx ty tz qx qy qz qw``, for
 evo (``evo_ape tum run_truth.tum run.tum``).
 
+``--smooth`` also runs the forward-backward smoother (docs/smoother.md): ``/odometry/smoothed``
+beside ``/odometry/filtered``, with ``--tum F`` the smoothed trajectory in ``F``'s stem with
+``_smoothed``, with ``--plots`` both; the input formulation only (``imu_role: input``).
+
 The run is deterministic (same bag, same parameters: byte-identical messages). Every output (bag,
 CSV, plots) is written to a temporary sibling and renamed into place only when the whole run
 succeeds. Exit codes: 0 success, 1 a bad input or option (one line on stderr, ``process_bag:

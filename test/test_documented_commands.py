@@ -125,6 +125,8 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     ".venv/bin/python bench/bench_process_bag.py --states 16 --aiding": {"--messages": "1000"},
     # the mechanization's cases: a 60 s manoeuvre and 10 s spins -> 2 s and 0.5 s
     ".venv/bin/python bench/mechanization_order.py": {"--duration": "2", "--spin-s": "0.5"},
+    # the smoother's cost, 600 s at 200 Hz (about 20 s of CPU, 1.3 GB on disk) -> 5 s
+    ".venv/bin/python bench/bench_smoother.py --duration 600 --rate 200 --repeat 1": {"--duration": "5"},
     # every formulation on the real recordings' windows (two minutes) -> two windows each
     ".venv/bin/python bench/formulations_real_data.py": {"--windows": "2"},
     # the one-hour soak -> 2 s

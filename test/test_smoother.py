@@ -197,3 +197,33 @@ def test_a_60_s_gnss_outage_smoothed():
     assert rmse["smoothed"] <= rmse["forward"] / 3.0, rmse
     assert larger == 0
     assert inside >= 0.9 * count, inside / count
+
+
+def test_segments_are_smoothed_each_on_its_own(tmp_path):
+    """Transitions that do not join (a restart across a long gap) end a segment: the earlier one is
+    smoothed from its last prediction, exactly as alone, and nothing of the later one reaches it."""
+    f, q, h = _constant_velocity()
+    r = np.diag([4.0, 1.0])
+    filt = CrossCovarianceFilter(4, lambda x, dx: x + dx, lambda ref, x: x - ref[..., None, :], alpha=0.5)
+
+    def segment(store, t0, x, p, n, seed):
+        rng = np.random.default_rng(seed)
+        for k in range(n):
+            filt.begin()
+            x_pred, p_pred = filt.predict_errors(x, p, lambda x, o: (f @ x, o @ f.T), q)
+            store.add(Transition(t0 + k * DT_S, t0 + (k + 1) * DT_S, x, p, x_pred, p_pred, filt.cross))
+            y = h @ x_pred + rng.standard_normal(2)
+            x, p = filt.update_unscented(x_pred, p_pred, y, lambda pts: pts[..., :2], r)[:2]
+        return x, p
+    x0, p0 = np.array([0.0, 0.0, 1.0, -0.5]), np.eye(4)
+    both, alone = TransitionStore(tmp_path / "both", chunk=8), TransitionStore(tmp_path / "alone", chunk=8)
+    for store in (both, alone):
+        segment(store, 0.0, x0, p0, 30, 1)
+    x, p = segment(both, 100.0, x0 + 5.0, 2.0 * p0, 20, 2)
+    smoothed = list(smooth(filt, both, Smoothed(102.0, x, p)))[::-1]
+    last = alone.recent()
+    reference = list(smooth(filt, alone, Smoothed(3.0, last["x_pred"][-1], last["p_pred"][-1])))[::-1]
+    assert [s.t for s in smoothed[:31]] == [s.t for s in reference]
+    np.testing.assert_array_equal(np.array([s.x for s in smoothed[:31]]), np.array([s.x for s in reference]))
+    np.testing.assert_array_equal(np.array([s.p for s in smoothed[:31]]), np.array([s.p for s in reference]))
+    assert len(smoothed) == 31 + 21 and smoothed[31].t == 100.0
