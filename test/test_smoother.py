@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_aiding import config_for, fixes_as_observations, simulated
+from test_aiding import config_for, fixes_as_observations, run, simulated
 
 from sins_ukf_core import compiled, earth
 from sins_ukf_core import quaternion as quat
@@ -15,6 +15,7 @@ from sins_ukf_core.chi2 import chi2_quantile
 from sins_ukf_core.estimator import Estimator
 from sins_ukf_core.mechanization import InputModel
 from sins_ukf_core.sim.aiding import GnssReceiver
+from sins_ukf_core.sim.trajectory import Manoeuvring
 from sins_ukf_core.sim.trajectory_aided import GroundVehicle
 from sins_ukf_core.smoother import (
     CrossCovarianceFilter,
@@ -227,3 +228,24 @@ def test_segments_are_smoothed_each_on_its_own(tmp_path):
     np.testing.assert_array_equal(np.array([s.x for s in smoothed[:31]]), np.array([s.x for s in reference]))
     np.testing.assert_array_equal(np.array([s.p for s in smoothed[:31]]), np.array([s.p for s in reference]))
     assert len(smoothed) == 31 + 21 and smoothed[31].t == 100.0
+
+
+def test_late_measurements_rewrite_the_transitions_they_re_run():
+    """Fixes fused 0.25 s late (each replays the history since its stamp) give exactly the smoothed
+    trajectory of their in-order arrival: the replays drop the transitions they re-run and store
+    them again (counted), so nothing of the state before the late fix is left in the store."""
+    trajectory = Manoeuvring(duration_s=10.0)
+    imu_data, _ = simulated(trajectory, 4.0)
+    fixes = GnssReceiver(rate_hz=2.0).fixes(trajectory, 3.5, seed=3)
+    smoothed, stores = [], []
+    for delay in (0.0, 0.25):
+        est = SmoothingEstimator(config_for(trajectory, imu_data))
+        run(est, imu_data, fixes_as_observations(est, fixes), delay)
+        assert est.aiding_counters["gnss_position"]["applied_late"] == (len(fixes.t) if delay else 0)
+        smoothed.append(list(est.smoothed_in_order()))
+        stores.append(est.store)
+    assert stores[0].rewritten == 0 and stores[1].rewritten >= 20 * len(fixes.t)
+    assert stores[1].count == stores[0].count + stores[1].rewritten
+    assert [s.t for s in smoothed[1]] == [s.t for s in smoothed[0]]
+    np.testing.assert_array_equal(np.array([s.x for s in smoothed[1]]), np.array([s.x for s in smoothed[0]]))
+    np.testing.assert_array_equal(np.array([s.p for s in smoothed[1]]), np.array([s.p for s in smoothed[0]]))
