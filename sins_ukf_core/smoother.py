@@ -140,23 +140,30 @@ class TransitionStore:
         """Transitions a replay dropped and stored again."""
         self.bytes_per_transition = 0
         self.peak_in_memory = 0
+        self._last: Transition | None = None
 
     def add(self, step: Transition) -> None:
         """Store a transition; one starting before the newest's end (a replay) first drops those it
         re-runs (from its start on)."""
         if not self._rows:
             self._rows = {f: np.empty((2 * self.chunk,) + np.shape(getattr(step, f))) for f in _FIELDS}
+            self._rows["joined"] = np.zeros(2 * self.chunk, dtype=bool)
             self.bytes_per_transition = step.nbytes
-        n, rows = self.in_memory, self._rows
+        n, rows, last = self.in_memory, self._rows, self._last
         if n and step.t_from < rows["t_to"][n - 1]:
             keep = int(np.searchsorted(rows["t_from"][:n], step.t_from, side="left"))
             if keep == 0 and self.files:
                 raise RuntimeError(f"smoother: a replay from t={step.t_from} s reaches transitions already "
                                    f"on disk (keep_s={self.keep_s} s is shorter than the history)")
             self.rewritten += n - keep
-            n = keep
+            n, last = keep, None
         for f in _FIELDS:
             rows[f][n] = getattr(step, f)
+        # Its start the previous transition's prediction, the very arrays (no update between): the
+        # start need not go to disk (:meth:`_write_oldest`).
+        rows["joined"][n] = last is not None and step.x is last.x_pred and step.p is last.p_pred and \
+            step.t_from == last.t_to
+        self._last = step
         self.in_memory = n = n + 1
         self.count += 1
         self.peak_in_memory = max(self.peak_in_memory, n)
@@ -167,16 +174,23 @@ class TransitionStore:
                 self._rows = {f: np.concatenate((a, np.empty_like(a))) for f, a in rows.items()}
 
     def _write_oldest(self) -> None:
-        prefix = self.folder / f"forward_{len(self.files):06d}"
-        for f, a in self._rows.items():
-            np.save(f"{prefix}_{f}.npy", a[:self.chunk])
-            a[:len(a) - self.chunk] = a[self.chunk:].copy()
+        """The oldest chunk to disk: every field, but the start (``x``, ``p``) only of the transitions
+        that do not start at the previous one's prediction (a third less: most intervals have no
+        update), the chunk's first always; then the rows moved up."""
+        prefix, rows, c = self.folder / f"forward_{len(self.files):06d}", self._rows, self.chunk
+        joined = rows["joined"][:c].copy()
+        joined[0] = False
+        for f, a in rows.items():
+            kept = a[:c][~joined] if f in ("x", "p") else joined if f == "joined" else a[:c]
+            np.save(f"{prefix}_{f}.npy", kept)
+        for a in rows.values():
+            a[:len(a) - c] = a[c:].copy()
         self.files.append(prefix)
-        self.in_memory -= self.chunk
+        self.in_memory -= c
 
     def recent(self) -> dict[str, np.ndarray]:
         """The transitions in memory, as arrays (views), oldest first."""
-        return {f: a[:self.in_memory] for f, a in self._rows.items()}
+        return {f: self._rows[f][:self.in_memory] for f in _FIELDS}
 
     def backward(self) -> Iterator[dict[str, np.ndarray]]:
         """The stored transitions in chunks, newest chunk first, each as arrays (``_FIELDS``, a
@@ -184,7 +198,14 @@ class TransitionStore:
         if self.in_memory:
             yield self.recent()
         for prefix in reversed(self.files):
-            yield {f: np.load(f"{prefix}_{f}.npy") for f in _FIELDS}
+            chunk = {f: np.load(f"{prefix}_{f}.npy") for f in (*_FIELDS, "joined")}
+            joined = chunk.pop("joined")
+            for start, predicted in (("x", "x_pred"), ("p", "p_pred")):
+                full = np.empty_like(chunk[predicted])
+                full[~joined] = chunk[start]
+                full[joined] = chunk[predicted][np.nonzero(joined)[0] - 1]
+                chunk[start] = full
+            yield chunk
 
     def disk_bytes(self) -> int:
         """What the store's folder holds on disk (the chunks, and smoothed chunks being read back)."""

@@ -249,3 +249,30 @@ def test_late_measurements_rewrite_the_transitions_they_re_run():
     assert [s.t for s in smoothed[1]] == [s.t for s in smoothed[0]]
     np.testing.assert_array_equal(np.array([s.x for s in smoothed[1]]), np.array([s.x for s in smoothed[0]]))
     np.testing.assert_array_equal(np.array([s.p for s in smoothed[1]]), np.array([s.p for s in smoothed[0]]))
+
+
+def test_starts_that_are_the_previous_prediction_are_not_written_twice(tmp_path):
+    """A transition that starts at the previous one's prediction (the same arrays: no update
+    between) goes to disk without its start, which is read back from that prediction: smoothed
+    through chunks of 4 on disk, the trajectory is the one smoothed all in memory, bit for bit, and
+    the chunks are smaller by those starts."""
+    f, q, h = _constant_velocity()
+    filt = CrossCovarianceFilter(4, lambda x, dx: x + dx, lambda ref, x: x - ref[..., None, :], alpha=0.5)
+    stores = TransitionStore(tmp_path / "disk", chunk=4, keep_s=0.0), TransitionStore(tmp_path / "memory")
+    rng = np.random.default_rng(4)
+    x, p = np.zeros(4), np.eye(4)
+    for k in range(40):
+        filt.begin()
+        x_pred, p_pred = filt.predict_errors(x, p, lambda x, o: (f @ x, o @ f.T), q)
+        for store in stores:
+            store.add(Transition(k * DT_S, (k + 1) * DT_S, x, p, x_pred, p_pred, filt.cross))
+        x, p = x_pred, p_pred
+        if k % 5 == 4:  # an update every fifth interval
+            y = h @ x_pred + rng.standard_normal(2)
+            x, p = filt.update_unscented(x_pred, p_pred, y, lambda pts: pts[..., :2], np.eye(2))[:2]
+    disk, memory = (list(smooth(filt, store, Smoothed(4.0, x, p))) for store in stores)
+    assert len(stores[0].files) == 9 and stores[1].files == []
+    np.testing.assert_array_equal(np.array([s.x for s in disk]), np.array([s.x for s in memory]))
+    np.testing.assert_array_equal(np.array([s.p for s in disk]), np.array([s.p for s in memory]))
+    written = np.load(f"{stores[0].files[1]}_x.npy")
+    assert len(written) == 2  # of 4: the chunk's first, and the one after an update
