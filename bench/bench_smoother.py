@@ -71,8 +71,8 @@ def main() -> None:
     per = est.store.bytes_per_transition
     print(f"store: {per / 1e3:.1f} kB a transition, {on_disk / 1e6:.0f} MB on disk, "
           f"{len(est.store.files)} chunks, at most {est.store.peak_in_memory} in memory "
-          f"({est.store.peak_in_memory * per / 1e6:.0f} MB); one hour at 200 Hz: {720000 * per / 1e9:.2f} GB "
-          "on disk")
+          f"({est.store.peak_in_memory * per / 1e6:.0f} MB); one hour at this rate: "
+          f"{on_disk * 3600.0 / args.duration / 1e9:.2f} GB on disk")
     print(f"peak RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3:.0f} MB "
           f"(before the runs {rss_before / 1e3:.0f} MB); numpy predictions {est.numpy_predictions}")
 

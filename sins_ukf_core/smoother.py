@@ -8,19 +8,21 @@ reading interval ``k -> k+1`` (``t_k`` to ``t_{k+1}``, s) it stores one :class:`
 - the filtered state ``x_k`` and covariance ``P_k``: the state at ``t_k`` after every update at
   that stamp (an aiding update fused at once, a heading alignment, the covariance ceilings);
 - the predicted ``x^-_{k+1}``, ``P^-_{k+1}``: ``x_k`` propagated over the interval with the
-  interval's reading and no update, in numpy, from the sigma points of ``P_k``;
+  interval's reading and no update, from the sigma points of ``P_k`` (the filter's own prediction);
 - the cross covariance ``C_k`` of the error at ``k`` and the predicted error at ``k+1``,
   ``sum_i w_i s_i e_i^T`` over the same sigma points
   (:meth:`~sins_ukf_core.ukf.SigmaPointFilter.predict_errors_cross`). An interval of several
   sub-steps chains them, ``C = C_1 (P^-_1)^-1 C_2 ...`` (the composition of their statistical
   linearisations).
 
-Where the cross covariance comes from: the compiled step (:mod:`.compiled`) returns only the
-mean and covariance, and its sigma points stay inside the kernel; so the prediction is computed
-a second time in numpy from the same ``(x_k, P_k)`` (the same Cholesky factor, the same
-integration: the compiled step's equivalence with this numpy code is test/test_compiled.py's).
-That numpy prediction costs about what the numpy step does, which is most of the forward+backward
-time (docs/smoother.md has the figures).
+Where the cross covariance comes from: the compiled step's kernel writes it from the sigma points
+it propagates (:meth:`~sins_ukf_core.compiled.CompiledStep.advance`'s ``cross``; equal to the numpy
+``predict_errors_cross`` to test/test_compiled.py's tolerance, test/test_smoother.py). An interval
+the forward step made in one call (no update inside it: most) keeps that call's prediction and
+cross covariance; one with an update inside it is predicted once more from its start, without the
+update (one more compiled call); where the kernel hands a step to numpy (a covariance that needs
+the repair, the ``rk4`` integrator, no numba) the prediction is numpy's
+(:class:`CrossCovarianceFilter`), counted in ``SmoothingEstimator.numpy_predictions``.
 
 Error state. The covariances live in the filter's error coordinates about each step's own
 nominal (:meth:`~sins_ukf_core.mechanization.StrapdownModel.retract`, multiplicative by default:
@@ -49,10 +51,13 @@ A restart across a long gap (``max_gap_s``) ends a segment: each is smoothed on 
 state the last prediction (the filtered state before the gap is not kept).
 
 Memory: :class:`TransitionStore` keeps the newest transitions in memory (at least ``history_s``
-of them, for a replay) and writes the rest to disk in chunks of ``chunk`` transitions; the
-backward pass reads them newest chunk first and writes the smoothed states, a chunk at a time, for
-:meth:`SmoothingEstimator.smoothed_in_order` to give them back oldest first. ``Transition.nbytes`` is the
-cost of one step (``3 m^2 + 2 n + 2`` doubles: 11.2 kB at 21 states).
+of them, for a replay) and writes the rest to disk in chunks of ``chunk`` transitions, without the
+start of one that starts at the previous one's prediction; the backward pass reads them newest
+chunk first and writes the smoothed states, a chunk at a time, for
+:meth:`SmoothingEstimator.smoothed_in_order` to give them back oldest first. ``Transition.nbytes``
+is the cost of one step in memory (``3 m^2 + 2 n + 2`` doubles: 11.1 kB at 21 states; about 7 kB
+of it on disk). The backward recursion over the intervals without an update is compiled
+(:mod:`.compiled.smoothing`; :func:`backward_run_numpy` without numba).
 
 The input formulation (15 and 21 states) only: the measurement formulation's step updates with
 the reading *before* it propagates (``imu_role: measurement``, ``second_order``), so its one-step
