@@ -281,9 +281,13 @@ def backward_run_numpy(gains: np.ndarray, p: np.ndarray, p_pred: np.ndarray, d_e
 
 
 def _compiled_run():
-    """The compiled backward run, or None where numba is missing or broken (the numpy one runs)."""
+    """The compiled backward run, or None where numba is missing or broken (the numpy one runs):
+    tried on a one-step run first, so that a kernel that cannot compile falls back here too."""
     try:
         from .compiled.smoothing import backward_run
+
+        eye = np.eye(2)[None]
+        backward_run(eye, eye, eye, np.zeros(2), np.eye(2), np.empty((1, 2)), np.empty((1, 2, 2)))
     except Exception:
         return None
     return backward_run

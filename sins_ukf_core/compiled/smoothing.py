@@ -7,6 +7,8 @@ the fallback without numba."""
 
 from __future__ import annotations
 
+import numpy as np
+
 from .cloud import kernel
 
 
@@ -18,8 +20,8 @@ def backward_run(gains, p, p_pred, d_end, p_end, dx_out, p_out):
     d = d_end.copy()
     p_next = p_end.copy()
     for k in range(gains.shape[0] - 1, -1, -1):
-        g = gains[k]
-        dx_out[k] = g @ d
-        p_out[k] = p[k] + g @ (p_next - p_pred[k]) @ g.T
-        d = dx_out[k].copy()
-        p_next = p_out[k].copy()
+        g = np.ascontiguousarray(gains[k])  # contiguous operands: numba's @ calls BLAS on those
+        d = g @ d
+        p_next = p[k] + g @ (p_next - p_pred[k]) @ np.ascontiguousarray(g.T)
+        dx_out[k] = d
+        p_out[k] = p_next
