@@ -61,6 +61,7 @@ from sins_ukf_ros.bags.pipeline import (
 from sins_ukf_ros.bags.plots import write_plots
 from sins_ukf_ros.bags.report import SeriesRecorder, Summary
 from sins_ukf_ros.bags.setup import NodeSetup, load_node_setup
+from sins_ukf_ros.bags.smoothed import SmoothedOutputs, deferring_runner, smoothed_tum_path
 from sins_ukf_ros.bags.truth import TruthTopic, copy_truth_message, error_fields, read_truth
 from sins_ukf_ros.runner import EstimatorRunner, Output
 
@@ -82,7 +83,7 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
             plots: str | Path | None = None, overwrite: bool = False, quiet: bool = False,
             truth_max_gap_s: float = 0.5, pipelined: bool = True, *,
             topics: Mapping[str, str] | None = None, drops: Sequence[Drop] = (),
-            tum: str | Path | None = None, truth_local_frame: str | None = None,
+            tum: str | Path | None = None, truth_local_frame: str | None = None, smooth: bool = False,
             reorder_window_s: float | None = None, command_started: float | None = None) -> Summary:
     """Process a bag (see :mod:`sins_ukf_ros.process_bag`); raises :class:`BagError` / ``ConfigError``.
 
@@ -92,7 +93,7 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
     the node's topic made absolute. ``drops``: messages of a topic withheld in a window.
     ``reorder_window_s``: the stamp merge's window (:mod:`~sins_ukf_ros.bags.ordering`; None: the
     file's ``history_s``, 0: receive order, as a node). ``command_started``: the command's
-    ``time.perf_counter()`` at its first line, for a start-up that counts the imports."""
+    ``time.perf_counter()`` at its first line (a start-up counting the imports). ``smooth``: .smoothed."""
     started = time.perf_counter()
     output = Path(output)
     if storage is not None and storage not in STORAGES:
@@ -113,16 +114,16 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
             if instance.enabled and instance.topic is None}
         summary.aiding_sensor_of = {name: i.sensor for name, i in runner_instances(setup).items()}
         # Outputs are made here from the steps' snapshots, wherever the steps run.
-        runner = EstimatorRunner(setup.config, setup.options, defer_output=True)
+        runner = deferring_runner(setup.config, setup.options, params, smooth)
         series = SeriesRecorder(csv is not None or plots is not None or tum is not None)
         truth = read_truth(bag, truth_info, setup, truth_local_frame) if truth_info is not None else None
         if truth is not None:
             summary.truth_messages, summary.truth_kind = len(truth.messages), truth.kind
         with OutputBag(output, storage, overwrite) as out:
             writer = _AnswerWriter(bag, out, runner, imu_info, aiding, truth, setup, summary, series,
-                                   round(truth_max_gap_s * 1e9))
+                                   round(truth_max_gap_s * 1e9), smooth)
             count = imu_info.count + sum(info.count for info in aiding.values())
-            steps = steps_for(count, setup, runner, pipelined)
+            steps = steps_for(count, setup, runner, pipelined and not smooth)
             items = inputs(bag, imu_info, aiding, setup, _withholder(drops, bag.start_ns, summary), order)
             with _progress(count, quiet) as bar, steps:
                 summary.startup_s = (ready := time.perf_counter()) - (started if command_started is None
@@ -134,7 +135,9 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
             summary.processing_s = (done := time.perf_counter()) - ready
             writer.copy_truth_until(math.inf)  # what was received after the last IMU message
             _count(summary, order, totals)
-            _finish(out, series, csv, plots, tum, f"{Path(input_path).name}: {imu_info.name}")
+            writer.finish_smoothing()
+            _finish(out, series, csv, plots, tum, f"{Path(input_path).name}: {imu_info.name}",
+                    writer.smoothed)
     summary.finishing_s = time.perf_counter() - done
     return summary
 
@@ -292,15 +295,17 @@ class _ProgressLines:
 
 
 def _finish(out: OutputBag, series: SeriesRecorder, csv: str | Path | None, plots: str | Path | None,
-            tum: str | Path | None, title: str) -> None:
+            tum: str | Path | None, title: str, smoothed: SmoothedOutputs | None = None) -> None:
     """The CSV, TUM files and plots, then the bag: renamed into place last, only if all else succeeded."""
     if csv is not None:
         atomic_write_bytes(Path(csv), series.csv_bytes())
     if tum is not None:
         for path, data in zip(tum_paths(tum), series.tum_bytes(), strict=True):
             atomic_write_bytes(path, data)
+        if smoothed is not None:
+            atomic_write_bytes(smoothed_tum_path(tum), smoothed.series.tum_bytes()[0])
     if plots is not None and series.t:
-        write_plots(series, Path(plots), title)
+        write_plots(series, Path(plots), title, None if smoothed is None else smoothed.series)
     out.commit()
 
 
@@ -311,13 +316,16 @@ class _AnswerWriter:
 
     def __init__(self, bag: InputBag, out: OutputBag, runner: EstimatorRunner, imu_info: TopicInfo,
                  aiding: dict[str, TopicInfo], truth: TruthTopic | None, setup: NodeSetup, summary: Summary,
-                 series: SeriesRecorder, truth_max_gap_ns: int) -> None:
+                 series: SeriesRecorder, truth_max_gap_ns: int, smooth: bool = False) -> None:
         self._bag, self._out, self._runner, self._summary, self._series = bag, out, runner, summary, series
         self._frames = (setup.world_frame, setup.base_link_frame)
         self._earth_frame = setup.options.earth_frame
         self._max_gap_ns = truth_max_gap_ns
         self._truth = truth
         self._truth_copied = 0
+        self.smoothed = (SmoothedOutputs(out, ODOMETRY_TYPE, self._frames, truth, truth_max_gap_ns,
+                                         series.enabled) if smooth else None)
+        """``--smooth``: where the published readings are noted for the smoothed outputs."""
         self._imu_topic = out.add_topic(imu_info.name, IMU_TYPE)
         self._aiding_topics = {info.name: out.add_topic(info.name, info.msgtype) for info in aiding.values()}
         self._odometry_topic = out.add_topic(ODOMETRY_TOPIC, ODOMETRY_TYPE)
@@ -331,6 +339,12 @@ class _AnswerWriter:
         if truth is not None:
             self._truth_topic = out.add_topic(truth.name, truth.msgtype)
             self._error_topic = out.add_topic(ERROR_TOPIC, ODOMETRY_TYPE)
+
+    def finish_smoothing(self) -> None:
+        """``--smooth``: the backward pass's outputs written, its lines into the summary."""
+        if self.smoothed is not None:
+            self.smoothed.write(self._runner.estimator)
+            self._summary.smoothed_text = self.smoothed.text(self._runner.estimator, self._summary)
 
     def copy_truth_until(self, t_ns: float) -> None:
         """The truth messages received up to ``t_ns`` not copied yet, in receive order."""
@@ -353,6 +367,8 @@ class _AnswerWriter:
             self._out.write(self._imu_topic, t_ns, imu_ros2(msg))
         self._summary.count_answer(answer.status, answer.rejected, reading.stamp_ns)
         fields = answer.output.odometry if answer.output is not None else None
+        if fields is not None and self.smoothed is not None:
+            self.smoothed.note(self._runner, t_ns, reading.stamp_ns)
         sigma = truth = err = None
         if answer.output is not None and fields is not None:
             sigma, truth, err = self._write_outputs(t_ns, reading.stamp_ns, answer.output, fields)

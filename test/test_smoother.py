@@ -1,0 +1,278 @@
+"""The forward-backward smoother (:mod:`sins_ukf_core.smoother`): the unscented RTS pass equals the
+closed-form Rauch-Tung-Striebel smoother on a linear-Gaussian model; the transitions' store on disk
+and its replay rewriting; a simulated aided drive with a 60 s GNSS outage (RMSE inside the outage,
+covariance never above the forward one, NEES inside its interval)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_aiding import config_for, fixes_as_observations, run, simulated
+
+from sins_ukf_core import compiled, earth
+from sins_ukf_core import quaternion as quat
+from sins_ukf_core.chi2 import chi2_quantile
+from sins_ukf_core.estimator import Estimator
+from sins_ukf_core.mechanization import InputModel
+from sins_ukf_core.sim.aiding import GnssReceiver
+from sins_ukf_core.sim.trajectory import Manoeuvring
+from sins_ukf_core.sim.trajectory_aided import GroundVehicle
+from sins_ukf_core.smoother import (
+    CrossCovarianceFilter,
+    Smoothed,
+    SmoothingEstimator,
+    Transition,
+    TransitionStore,
+    smooth,
+)
+
+DT_S = 0.1
+
+
+def _constant_velocity() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A 2-D constant-velocity model ``[x, y, vx, vy]`` (m, m/s): ``F``, ``Q`` (white
+    acceleration of 0.5 m/s^2/sqrt(Hz)) over ``DT_S``, and ``H`` (the position)."""
+    f = np.eye(4)
+    f[0, 2] = f[1, 3] = DT_S
+    q_1d = 0.25 * np.array([[DT_S**3 / 3.0, DT_S**2 / 2.0], [DT_S**2 / 2.0, DT_S]])
+    q = np.kron(q_1d, np.eye(2))
+    return f, q, np.eye(2, 4)
+
+
+def _closed_form(f, q, h, r, x0, p0, ys):
+    """The textbook Kalman filter (predict, then update with ``ys[k]`` at step ``k >= 1``) and
+    RTS smoother: the smoothed means and covariances at every step."""
+    xs, ps, xp, pp = [x0], [p0], [], []
+    for y in ys:
+        x_pred, p_pred = f @ xs[-1], f @ ps[-1] @ f.T + q
+        k = p_pred @ h.T @ np.linalg.inv(h @ p_pred @ h.T + r)
+        xp.append(x_pred), pp.append(p_pred)
+        xs.append(x_pred + k @ (y - h @ x_pred)), ps.append((np.eye(4) - k @ h) @ p_pred)
+    x_s, p_s = [xs[-1]], [ps[-1]]
+    for k in range(len(ys) - 1, -1, -1):
+        g = ps[k] @ f.T @ np.linalg.inv(pp[k])
+        x_s.insert(0, xs[k] + g @ (x_s[0] - xp[k]))
+        p_s.insert(0, ps[k] + g @ (p_s[0] - pp[k]) @ g.T)
+    return np.array(x_s), np.array(p_s), np.array(xs), np.array(ps)
+
+
+@pytest.mark.parametrize("about_centre", [False, True])
+def test_unscented_rts_equals_the_closed_form_on_a_linear_model(about_centre, tmp_path):
+    """Through the generic sigma-point filter (vector space: retract is +, local is -), the stored
+    transitions (on disk in chunks of 7) smoothed backwards equal the closed-form RTS smoother to
+    rounding: the unscented transform is exact for a linear model, and so is its cross covariance.
+    The smoothed covariance is at or below the filtered one and strictly below it before the end."""
+    f, q, h = _constant_velocity()
+    r = np.diag([4.0, 1.0])
+    rng = np.random.default_rng(3)
+    x0, p0 = np.array([0.0, 0.0, 1.0, -0.5]), np.diag([1.0, 1.0, 0.5, 0.5])
+    truth, ys = rng.multivariate_normal(x0, p0), []
+    for _ in range(60):
+        truth = f @ truth + rng.multivariate_normal(np.zeros(4), q)
+        ys.append(h @ truth + rng.multivariate_normal(np.zeros(2), r))
+    filt = CrossCovarianceFilter(4, lambda x, dx: x + dx, lambda ref, x: x - ref[..., None, :],
+                                 alpha=0.5, beta=2.0, kappa=0.0)
+
+    def propagate_errors(x, offsets):
+        return f @ x, offsets @ f.T
+
+    store = TransitionStore(tmp_path / "chunks", chunk=7, keep_s=0.0)
+    x, p = x0, p0
+    for k, y in enumerate(ys):
+        filt.begin()
+        x_pred, p_pred = filt.predict_errors(x, p, propagate_errors, q, about_centre=about_centre)
+        store.add(Transition(k * DT_S, (k + 1) * DT_S, x, p, x_pred, p_pred, filt.cross))
+        x, p = filt.update_unscented(x_pred, p_pred, y, lambda pts: pts[..., :2], r)[:2]
+    assert len(store.files) >= 6  # the chunks did go to disk
+    out = list(smooth(filt, store, Smoothed(len(ys) * DT_S, x, p)))[::-1]
+    x_cf, p_cf, _, p_f = _closed_form(f, q, h, r, x0, p0, ys)
+    np.testing.assert_allclose([s.x for s in out], x_cf, rtol=0, atol=1e-9)
+    np.testing.assert_allclose([s.p for s in out], p_cf, rtol=0, atol=1e-10)
+    np.testing.assert_allclose([s.t for s in out], DT_S * np.arange(61), atol=1e-12)
+    reduction = [np.linalg.eigvalsh(pf - s.p).min() for pf, s in zip(p_f, out, strict=True)]
+    assert min(reduction) > -1e-12 and max(np.trace(pf - s.p) for pf, s in zip(p_f[:-1], out[:-1],
+                                                                              strict=True)) > 0.1
+    store.close()
+    assert not list((tmp_path / "chunks").glob("*.npy"))
+
+
+def test_a_replay_rewrites_the_transitions_it_re_runs(tmp_path):
+    """A transition that starts before the newest one's end (a late measurement's re-run) drops the
+    ones from its start on, counted; one reaching what is already on disk is a clear error."""
+    store = TransitionStore(tmp_path, chunk=2, keep_s=0.25)
+    eye, zero = np.eye(2), np.zeros(2)
+
+    def step(t0, t1, value=0.0):
+        return Transition(t0, t1, zero + value, eye, zero, eye, eye)
+    for k in range(10):
+        store.add(step(0.1 * k, 0.1 * (k + 1)))
+    # Full at 0.4 s with the oldest chunk ending at 0.2 s, inside keep_s: more rows; from then on
+    # the oldest two go to disk each time the eight rows fill (at 0.8 and 1.0 s).
+    assert len(store.files) == 2 and store.in_memory == 6 and store.recent()["t_from"][0] == 0.4
+    store.add(step(store.recent()["t_from"][2], 0.95, 1.0))
+    assert store.rewritten == 4 and list(store.recent()["x"][:, 0]) == [0.0, 0.0, 1.0]
+    with pytest.raises(RuntimeError, match="already on disk"):
+        store.add(step(0.05, 0.1))
+
+
+# --- the cross covariance of the compiled step ----------------------------------------------
+
+
+@pytest.mark.parametrize("states", [15, 21])
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_the_compiled_cross_covariance_is_the_numpy_one_to_rounding(states, substeps):
+    """The kernel's cross covariance (``advance_batch``'s ``cross_out``) equals the numpy
+    prediction's (``predict_errors_cross``, sub-steps chained) from the same ``(x, P)``, turning at
+    1 rad/s and accelerating, with correlations in ``P``; both are far from zero."""
+    kernel = compiled.load()
+    if kernel is None:
+        pytest.skip(f"no compiled step: {compiled.unavailable_reason()}")
+    model = InputModel(states)
+    filt = CrossCovarianceFilter(model.error_dim, model.retract, model.local, project=model.project)
+    x = np.zeros(model.layout.state_dim)
+    s = model.layout.state
+    x[s.r_e], x[s.v_e] = earth.geodetic_to_ecef(0.8, 0.2, 100.0), (10.0, -5.0, 2.0)
+    x[s.q_eb] = quat.from_rpy(0.1, -0.2, 0.7)
+    x[s.reading] = (0.5, -1.0, 9.9, 0.3, -0.6, 1.0)
+    rng = np.random.default_rng(5)
+    m = model.error_dim
+    root = np.diag(np.linspace(0.01, 1.0, m)) + 0.02 * rng.standard_normal((m, m))
+    p = root @ root.T
+    y, r = np.array([1.5, 0.5, 9.7, 0.1, 0.2, 1.1]), np.diag([1e-4] * 3 + [1e-6] * 3)
+    cross = np.empty_like(p)
+    fast = compiled.CompiledStep(model, filt, kernel).advance(filt, x, p, 0.03, y, r, True, substeps, cross)
+    filt.begin()
+    model.advance(filt, x, p, 0.03, y, r, True, substeps)
+    # test_compiled's criterion: within 1e-7 of the scale sqrt(P_ii P_jj) (rows: the error before,
+    # columns: the predicted one, for the cross covariance).
+    before, after = np.sqrt(np.diag(p)), np.sqrt(np.diag(filt.predicted[1]))
+    np.testing.assert_array_less(np.abs(fast[1] - filt.predicted[1]), 1e-7 * np.outer(after, after))
+    np.testing.assert_array_less(np.abs(cross - filt.cross), 1e-7 * np.outer(before, after))
+    assert np.abs(cross).max() > 0.1
+
+
+# --- a simulated aided drive with a GNSS outage ---------------------------------------------
+
+
+def test_a_60_s_gnss_outage_smoothed():
+    """A ground vehicle (turns, accelerations) aided by 1 Hz fixes that stop for 60 s (60 to 120 s),
+    21 states: the smoothed position RMSE inside the outage is at most a third of the
+    forward one; the smoothed covariance is nowhere larger than the forward one (``P_f - P_s``
+    positive semidefinite at every reading, to rounding); the smoothed position's NEES (3 degrees of
+    freedom) is inside its 95 % interval at no fewer than 90 % of the readings (test_consistency's
+    rule; 95 % expected). The forward results are the plain estimator's, bit for bit."""
+    trajectory, duration, outage = GroundVehicle(), 150.0, (60.0, 120.0)
+    imu_data, _ = simulated(trajectory, duration)
+    fixes = GnssReceiver(outages_s=[outage]).fixes(trajectory, duration, seed=7)
+    config = config_for(trajectory, imu_data)
+    est, plain = SmoothingEstimator(config), Estimator(config)
+    forward = {}
+    for e in (est, plain):
+        pending = sorted(fixes_as_observations(e, fixes), key=lambda o: o.t)
+        for k, t in enumerate(imu_data.t):
+            while pending and pending[0].t <= t:
+                e.fuse(pending.pop(0))
+            e.step(t, imu_data.accel_b[k], imu_data.gyro_b[k])
+            if e is est and est.initialised:
+                forward[float(t)] = (k, est.x, est.p)
+    np.testing.assert_array_equal(est.x, plain.x)
+    np.testing.assert_array_equal(est.p, plain.p)
+    assert est.numpy_predictions == 0 or est.step_backend == "numpy"
+    low, high = chi2_quantile(0.025, 3), chi2_quantile(0.975, 3)
+    squared = {"forward": [], "smoothed": []}
+    inside, larger, count = 0, 0, 0
+    for s in est.smoothed():
+        k, x_f, p_f = forward[s.t]
+        errors = {name: est.solution_of(s.t, x, p).r_e - imu_data.truth.r_e[k]
+                  for name, x, p in (("forward", x_f, p_f), ("smoothed", s.x, s.p))}
+        if outage[0] < s.t < outage[1]:
+            for name, error in errors.items():
+                squared[name].append(error @ error)
+        larger += np.linalg.eigvalsh(p_f - s.p).min() < -1e-9 * np.abs(p_f).max()
+        error = errors["smoothed"]
+        nees = error @ np.linalg.solve(est.solution_of(s.t, s.x, s.p).cov_r_e, error)
+        inside += low <= nees <= high
+        count += 1
+    assert count == len(forward)
+    rmse = {name: float(np.sqrt(np.mean(v))) for name, v in squared.items()}
+    assert rmse["smoothed"] <= rmse["forward"] / 3.0, rmse
+    assert larger == 0
+    assert inside >= 0.9 * count, inside / count
+
+
+def test_segments_are_smoothed_each_on_its_own(tmp_path):
+    """Transitions that do not join (a restart across a long gap) end a segment: the earlier one is
+    smoothed from its last prediction, exactly as alone, and nothing of the later one reaches it."""
+    f, q, h = _constant_velocity()
+    r = np.diag([4.0, 1.0])
+    filt = CrossCovarianceFilter(4, lambda x, dx: x + dx, lambda ref, x: x - ref[..., None, :], alpha=0.5)
+
+    def segment(store, t0, x, p, n, seed):
+        rng = np.random.default_rng(seed)
+        for k in range(n):
+            filt.begin()
+            x_pred, p_pred = filt.predict_errors(x, p, lambda x, o: (f @ x, o @ f.T), q)
+            store.add(Transition(t0 + k * DT_S, t0 + (k + 1) * DT_S, x, p, x_pred, p_pred, filt.cross))
+            y = h @ x_pred + rng.standard_normal(2)
+            x, p = filt.update_unscented(x_pred, p_pred, y, lambda pts: pts[..., :2], r)[:2]
+        return x, p
+    x0, p0 = np.array([0.0, 0.0, 1.0, -0.5]), np.eye(4)
+    both, alone = TransitionStore(tmp_path / "both", chunk=8), TransitionStore(tmp_path / "alone", chunk=8)
+    for store in (both, alone):
+        segment(store, 0.0, x0, p0, 30, 1)
+    x, p = segment(both, 100.0, x0 + 5.0, 2.0 * p0, 20, 2)
+    smoothed = list(smooth(filt, both, Smoothed(102.0, x, p)))[::-1]
+    last = alone.recent()
+    reference = list(smooth(filt, alone, Smoothed(3.0, last["x_pred"][-1], last["p_pred"][-1])))[::-1]
+    assert [s.t for s in smoothed[:31]] == [s.t for s in reference]
+    np.testing.assert_array_equal(np.array([s.x for s in smoothed[:31]]), np.array([s.x for s in reference]))
+    np.testing.assert_array_equal(np.array([s.p for s in smoothed[:31]]), np.array([s.p for s in reference]))
+    assert len(smoothed) == 31 + 21 and smoothed[31].t == 100.0
+
+
+def test_late_measurements_rewrite_the_transitions_they_re_run():
+    """Fixes fused 0.25 s late (each replays the history since its stamp) give exactly the smoothed
+    trajectory of their in-order arrival: the replays drop the transitions they re-run and store
+    them again (counted), so nothing of the state before the late fix is left in the store."""
+    trajectory = Manoeuvring(duration_s=10.0)
+    imu_data, _ = simulated(trajectory, 4.0)
+    fixes = GnssReceiver(rate_hz=2.0).fixes(trajectory, 3.5, seed=3)
+    smoothed, stores = [], []
+    for delay in (0.0, 0.25):
+        est = SmoothingEstimator(config_for(trajectory, imu_data))
+        run(est, imu_data, fixes_as_observations(est, fixes), delay)
+        assert est.aiding_counters["gnss_position"]["applied_late"] == (len(fixes.t) if delay else 0)
+        smoothed.append(list(est.smoothed_in_order()))
+        stores.append(est.store)
+    assert stores[0].rewritten == 0 and stores[1].rewritten >= 20 * len(fixes.t)
+    assert stores[1].count == stores[0].count + stores[1].rewritten
+    assert [s.t for s in smoothed[1]] == [s.t for s in smoothed[0]]
+    np.testing.assert_array_equal(np.array([s.x for s in smoothed[1]]), np.array([s.x for s in smoothed[0]]))
+    np.testing.assert_array_equal(np.array([s.p for s in smoothed[1]]), np.array([s.p for s in smoothed[0]]))
+
+
+def test_starts_that_are_the_previous_prediction_are_not_written_twice(tmp_path):
+    """A transition that starts at the previous one's prediction (the same arrays: no update
+    between) goes to disk without its start, which is read back from that prediction: smoothed
+    through chunks of 4 on disk, the trajectory is the one smoothed all in memory, bit for bit, and
+    the chunks are smaller by those starts."""
+    f, q, h = _constant_velocity()
+    filt = CrossCovarianceFilter(4, lambda x, dx: x + dx, lambda ref, x: x - ref[..., None, :], alpha=0.5)
+    stores = TransitionStore(tmp_path / "disk", chunk=4, keep_s=0.0), TransitionStore(tmp_path / "memory")
+    rng = np.random.default_rng(4)
+    x, p = np.zeros(4), np.eye(4)
+    for k in range(40):
+        filt.begin()
+        x_pred, p_pred = filt.predict_errors(x, p, lambda x, o: (f @ x, o @ f.T), q)
+        for store in stores:
+            store.add(Transition(k * DT_S, (k + 1) * DT_S, x, p, x_pred, p_pred, filt.cross))
+        x, p = x_pred, p_pred
+        if k % 5 == 4:  # an update every fifth interval
+            y = h @ x_pred + rng.standard_normal(2)
+            x, p = filt.update_unscented(x_pred, p_pred, y, lambda pts: pts[..., :2], np.eye(2))[:2]
+    disk, memory = (list(smooth(filt, store, Smoothed(4.0, x, p))) for store in stores)
+    assert len(stores[0].files) == 9 and stores[1].files == []
+    np.testing.assert_array_equal(np.array([s.x for s in disk]), np.array([s.x for s in memory]))
+    np.testing.assert_array_equal(np.array([s.p for s in disk]), np.array([s.p for s in memory]))
+    written = np.load(f"{stores[0].files[1]}_x.npy")
+    assert len(written) == 2  # of 4: the chunk's first, and the one after an update
