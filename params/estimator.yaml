@@ -162,12 +162,10 @@
     status_period_s: 10.0
 
     # Where the IMU's mounting comes from: parameters (imu_rotation_rpy_deg, imu_lever_arm_m) or tf:
-    # the static transform base_link_frame -> the IMU messages' frame_id on /tf_static (a URDF's,
-    # through robot_state_publisher), as robot_localization reads it; the filter waits for it (IMU
-    # messages counted as waiting_for_mounting, a console warning) and takes it once, before its
-    # first step. A choice rather than unset parameters: a ROS parameter always has a value, and 0 0
-    # 0 is a mounting (the IMU at base_link) a robot may have. One of: parameters, tf. Read-only
-    # (start-up only). Default parameters.
+    # the static transform base_link_frame -> the IMU messages' frame_id on /tf_static (a URDF's),
+    # as robot_localization reads it; the filter waits for it (IMU messages counted as
+    # waiting_for_mounting, a console warning) and takes it once, before its first step. One of:
+    # parameters, tf. Read-only (start-up only). Default parameters.
     mounting_source: parameters
 
     # For a navigation stack with GNSS fused (REP 105, Nav2): the frame of a continuous pose
