@@ -146,3 +146,22 @@ def corrupted(src: Path, directory: Path) -> Path:
     path = directory / "corrupt.bag"
     path.write_bytes(bytes(data))
     return path
+
+
+BAG_PARAMS = """\
+estimator:
+  ros__parameters:
+    imu_role: {imu_role}
+    states: {states}
+    init_mode: static_levelling
+    levelling_samples: 20
+    initial_latitude_deg: 45.0
+    accel_noise_std_m_s2: 0.02
+    gyro_noise_std_rad_s: 0.002
+    world_frame: odom
+    base_link_frame: base_link
+"""
+PARAMS_FILTER = {"imu_role": "measurement", "states": 16}
+"""The filter of ``BAG_PARAMS`` (a still IMU at 45 deg latitude, as :func:`static_imu_items` writes
+it) the bag tests were written for (what they check of the bag tools does not depend on it; the
+tests of ``filter_params`` run every filter)."""

@@ -5,6 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import yaml
+
+from sins_ukf_core.parameters import load_parameter_mapping
 from sins_ukf_core.state import STATES_BY_IMU_ROLE
 
 PARAMS = Path(__file__).resolve().parents[1] / "params"
@@ -20,4 +23,14 @@ def edited_params(tmp_path: Path, name: str, old: str, new: str) -> Path:
     assert text.count(old) == 1, old
     path = tmp_path / name
     path.write_text(text.replace(old, new), encoding="utf-8")
+    return path
+
+
+def estimator_params_with(directory: Path, name: str, **options: Any) -> Path:
+    """params/estimator.yaml with ``options`` set (the node's options and the filter's), written as
+    ``directory / name``."""
+    values = dict(load_parameter_mapping(PARAMS / "estimator.yaml", "estimator"))
+    values.update(options)
+    path = directory / name
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": values}}))
     return path

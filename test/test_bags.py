@@ -12,8 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from bag_helpers import (
+    BAG_PARAMS,
     IMU,
     ODOM,
+    PARAMS_FILTER,
     bag_path,
     corrupted,
     imu_msg,
@@ -44,27 +46,11 @@ ROOT = Path(__file__).resolve().parents[1]
 JACKAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "robot_localization_test2.bag"
 FORMATS = ("sqlite3", "mcap", "ros1")
 
-PARAMS = """\
-estimator:
-  ros__parameters:
-    imu_role: {imu_role}
-    states: {states}
-    init_mode: static_levelling
-    levelling_samples: 20
-    initial_latitude_deg: 45.0
-    accel_noise_std_m_s2: 0.02
-    gyro_noise_std_rad_s: 0.002
-    world_frame: odom
-    base_link_frame: base_link
-"""
-PARAMS_FILTER = {"imu_role": "measurement", "states": 16}
-"""The filter of ``params``: the one these tests were written for (what they check of the bag
-tools does not depend on it; the tests of ``filter_params`` run every filter)."""
 
 
 def _params_file(directory: Path, selected: dict[str, object]) -> Path:
     path = directory / "estimator.yaml"
-    path.write_text(PARAMS.format(**selected))
+    path.write_text(BAG_PARAMS.format(**selected))
     return path
 
 

@@ -10,14 +10,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from bag_helpers import IMU, ODOM, read_bag, typestore, write_bag
+from param_helpers import estimator_params_with
 from rosbags.convert.converter import default_message
 from rosbags.highlevel import AnyReader
 
 from sins_ukf_core import earth
 from sins_ukf_core import quaternion as quat
-from sins_ukf_core.parameters import load_parameter_mapping
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.bags.io import NAVSATFIX_TYPE, TF_TYPE, BagError
 from sins_ukf_ros.bags.process import process, tum_paths
@@ -26,15 +25,6 @@ from sins_ukf_ros.bags.record import record
 ROOT = Path(__file__).resolve().parents[1]
 DURATION_S = 20.0
 ORIGIN = (55.0, 37.0, 200.0)  # params/replay.yaml's trajectory start = params/estimator.yaml's origin
-
-
-def _params(directory: Path, name: str, **options: object) -> Path:
-    """params/estimator.yaml with ``options`` set (the node's options and the filter's)."""
-    values = dict(load_parameter_mapping(ROOT / "params" / "estimator.yaml", "estimator"))
-    values.update(options)
-    path = directory / name
-    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": values}}))
-    return path
 
 
 @pytest.fixture(scope="module")
@@ -46,9 +36,10 @@ def sim(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
            {"duration_s": DURATION_S, "output_rate_hz": 100.0, "publish_fix": True,
             "publish_wheel_odometry": True})
     return {"bag": bag, "dir": directory,
-            "fused": _params(directory, "fused.yaml", use_wheel_odometry=True, publish_navsatfix=True,
-                             publish_ecef_odometry=True, publish_tf=True),
-            "imu_only": _params(directory, "imu_only.yaml", use_fix=False)}
+            "fused": estimator_params_with(directory, "fused.yaml", use_wheel_odometry=True,
+                                           publish_navsatfix=True, publish_ecef_odometry=True,
+                                           publish_tf=True),
+            "imu_only": estimator_params_with(directory, "imu_only.yaml", use_fix=False)}
 
 
 def _messages(path: Path) -> list[tuple[str, int, bytes]]:

@@ -9,10 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from bag_helpers import read_bag
+from param_helpers import estimator_params_with
 
-from sins_ukf_core.parameters import load_parameter_mapping
 from sins_ukf_ros.bags.io import BagError
 from sins_ukf_ros.bags.process import process
 from sins_ukf_ros.bags.record import record
@@ -22,21 +21,13 @@ ROOT = Path(__file__).resolve().parent.parent
 GAP = ("/fix", 5.0, 15.0)
 
 
-def _params(directory: Path, name: str, **options: object) -> Path:
-    values = dict(load_parameter_mapping(ROOT / "params" / "estimator.yaml", "estimator"))
-    values.update(options)
-    path = directory / name
-    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": values}}))
-    return path
-
-
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict:
     directory = tmp_path_factory.mktemp("smooth")
     bag = directory / "sim"
     record(bag, ROOT / "params" / "replay.yaml", "sqlite3",
            {"duration_s": 20.0, "output_rate_hz": 100.0, "publish_fix": True})
-    params = _params(directory, "fix.yaml")
+    params = estimator_params_with(directory, "fix.yaml")
     common = {"quiet": True, "truth_topic": "/ground_truth/odometry", "drops": [GAP]}
     plain = process(bag, "/imu/data", params, directory / "plain", **common)
     smoothed = process(bag, "/imu/data", params, directory / "smoothed", smooth=True,
@@ -81,6 +72,6 @@ def test_the_summary_tum_and_plots_say_both(runs) -> None:
 
 
 def test_the_measurement_formulation_is_refused(runs) -> None:
-    params = _params(runs["dir"], "m16.yaml", imu_role="measurement", states=16)
+    params = estimator_params_with(runs["dir"], "m16.yaml", imu_role="measurement", states=16)
     with pytest.raises(BagError, match="input formulation only"):
         process(runs["bag"], "/imu/data", params, runs["dir"] / "m16", quiet=True, smooth=True)

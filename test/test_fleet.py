@@ -18,7 +18,18 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from bag_helpers import IMU, ODOM, bag_path, corrupted, odom_msg, static_imu_items, typestore, write_bag
+from bag_helpers import (
+    BAG_PARAMS,
+    IMU,
+    ODOM,
+    PARAMS_FILTER,
+    bag_path,
+    corrupted,
+    odom_msg,
+    static_imu_items,
+    typestore,
+    write_bag,
+)
 from load_helpers import scaled
 from rosbags.highlevel import AnyReader
 
@@ -32,19 +43,7 @@ from sins_ukf_ros.bags.io import BagError
 
 pytestmark = pytest.mark.slow
 DASK = Path(sys.executable).with_name("dask")
-PARAMS = """\
-estimator:
-  ros__parameters:
-    imu_role: measurement
-    states: 16
-    init_mode: static_levelling
-    levelling_samples: 20
-    initial_latitude_deg: 45.0
-    accel_noise_std_m_s2: 0.02
-    gyro_noise_std_rad_s: 0.002
-    world_frame: odom
-    base_link_frame: base_link
-"""
+PARAMS = BAG_PARAMS.format(**PARAMS_FILTER)
 GOOD = {"a": ("sqlite3", 150), "b": ("mcap", 200), "c": ("ros1", 250), "d": ("sqlite3", 300),
         "e": ("mcap", 180)}
 """The good bags: name -> format, IMU messages at 100 Hz (each with its own noise)."""
