@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..constants import OMEGA_IE_RAD_S
+from ..constants import OMEGA_IE_RAD_S, QUATERNION_NORM_VARIANCE
 
 SPEC_FIELDS = ("input", "second_order", "multiplicative", "state_dim", "error_dim", "f_b", "s_a", "b_a",
                "reading", "consider_start", "consider_stop", "direct", "interval_mean")
@@ -309,3 +309,49 @@ def propagate_cloud(spec, x, offsets, h, start, end, r_ref, g_ref, gradient, cen
         for j in range(6 + a, m):
             # Not offsets[k, j]: the numpy path rounds the point's component first, as here.
             errors[k, j] = (x[j + shift] + offsets[k, j]) - x[j + shift]
+
+
+@kernel
+def process_noise(spec, x, q_per_s, attitude_density, h, reading_r, interval_s):
+    """Process noise over ``h`` (s) at the mean ``x``: ``StrapdownModel.process_noise``, plus the
+    readings' noise ``reading_r`` ``(6, 6)`` as density ``R interval_s`` (input role,
+    ``InputModel.reading_noise``)."""
+    m = spec[ERROR_DIM]
+    q = np.zeros((m, m))
+    for i in range(m):
+        q[i, i] = q_per_s[i] * h
+    q_eb = vec4(x, 6)
+    if spec[MULTIPLICATIVE] == 0:
+        a = 0.25 * attitude_density * attitude_density * h
+        for i in range(4):
+            for j in range(4):
+                q[6 + i, 6 + j] = (QUATERNION_NORM_VARIANCE - a) * q_eb[i] * q_eb[j] + (a if i == j else 0.0)
+    if spec[INPUT] == 0:
+        return q
+    density_h = interval_s * h
+    accel = reading_r[:3, :3].copy()
+    if not (accel[0, 0] == accel[1, 1] == accel[2, 2] and accel[0, 1] == accel[0, 2] == accel[1, 0] == 0.0
+            and accel[1, 2] == accel[2, 0] == accel[2, 1] == 0.0):
+        c = np.empty((3, 3))
+        for j in range(3):
+            column = rotate(q_eb, (1.0 if j == 0 else 0.0, 1.0 if j == 1 else 0.0, 1.0 if j == 2 else 0.0))
+            for i in range(3):
+                c[i, j] = column[i]
+        accel = c @ accel @ c.T
+    for i in range(3):
+        for j in range(3):
+            q[3 + i, 3 + j] += density_h * accel[i, j]
+    gyro = density_h * reading_r[3:, 3:]
+    if spec[MULTIPLICATIVE]:
+        for i in range(3):
+            for j in range(3):
+                q[6 + i, 6 + j] += gyro[i, j]
+    else:
+        # dq = 1/2 q o [0, dtheta]: the columns of L(q) after the first, halved.
+        w, qx, qy, qz = q_eb
+        jac = 0.5 * np.array([[-qx, -qy, -qz], [w, -qz, qy], [qz, w, -qx], [-qy, qx, w]])
+        block = jac @ gyro @ jac.T
+        for i in range(4):
+            for j in range(4):
+                q[6 + i, 6 + j] += block[i, j]
+    return q

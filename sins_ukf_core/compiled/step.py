@@ -17,7 +17,6 @@ import math
 
 import numpy as np
 
-from ..constants import QUATERNION_NORM_VARIANCE
 from .cloud import (
     CONSIDER_START,
     CONSIDER_STOP,
@@ -33,15 +32,15 @@ from .cloud import (
     STATE_DIM,
     inline,
     kernel,
+    process_noise,
     propagate_cloud,
     qexp,
     qmul,
-    rotate,
     vec3,
     vec4,
 )
 
-SOURCES_SHA256 = "465c4de66ba61339"
+SOURCES_SHA256 = "ea6a474f71533880"
 """:func:`sins_ukf_core.compiled.sources_sha256` of the files whose code and constants the
 functions here compile in (``cloud.py``, ``../constants.py``). numba's cache sees only changes to
 the file a cached function is in, so this line changes with them and takes this file's cache
@@ -136,52 +135,6 @@ def solve_positive_definite(s, b_t):
                 t -= factor[j, i] * out[c, j]
             out[c, i] = t / factor[i, i]
     return out
-
-
-@kernel
-def process_noise(spec, x, q_per_s, attitude_density, h, reading_r, interval_s):
-    """Process noise over ``h`` (s) at the mean ``x``: ``StrapdownModel.process_noise``, plus the
-    readings' noise ``reading_r`` ``(6, 6)`` as density ``R interval_s`` (input role,
-    ``InputModel.reading_noise``)."""
-    m = spec[ERROR_DIM]
-    q = np.zeros((m, m))
-    for i in range(m):
-        q[i, i] = q_per_s[i] * h
-    q_eb = vec4(x, 6)
-    if spec[MULTIPLICATIVE] == 0:
-        a = 0.25 * attitude_density * attitude_density * h
-        for i in range(4):
-            for j in range(4):
-                q[6 + i, 6 + j] = (QUATERNION_NORM_VARIANCE - a) * q_eb[i] * q_eb[j] + (a if i == j else 0.0)
-    if spec[INPUT] == 0:
-        return q
-    density_h = interval_s * h
-    accel = reading_r[:3, :3].copy()
-    if not (accel[0, 0] == accel[1, 1] == accel[2, 2] and accel[0, 1] == accel[0, 2] == accel[1, 0] == 0.0
-            and accel[1, 2] == accel[2, 0] == accel[2, 1] == 0.0):
-        c = np.empty((3, 3))
-        for j in range(3):
-            column = rotate(q_eb, (1.0 if j == 0 else 0.0, 1.0 if j == 1 else 0.0, 1.0 if j == 2 else 0.0))
-            for i in range(3):
-                c[i, j] = column[i]
-        accel = c @ accel @ c.T
-    for i in range(3):
-        for j in range(3):
-            q[3 + i, 3 + j] += density_h * accel[i, j]
-    gyro = density_h * reading_r[3:, 3:]
-    if spec[MULTIPLICATIVE]:
-        for i in range(3):
-            for j in range(3):
-                q[6 + i, 6 + j] += gyro[i, j]
-    else:
-        # dq = 1/2 q o [0, dtheta]: the columns of L(q) after the first, halved.
-        w, qx, qy, qz = q_eb
-        jac = 0.5 * np.array([[-qx, -qy, -qz], [w, -qz, qy], [qz, w, -qx], [-qy, qx, w]])
-        block = jac @ gyro @ jac.T
-        for i in range(4):
-            for j in range(4):
-                q[6 + i, 6 + j] += block[i, j]
-    return q
 
 
 @inline

@@ -93,7 +93,8 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
     the node's topic made absolute. ``drops``: messages of a topic withheld in a window.
     ``reorder_window_s``: the stamp merge's window (:mod:`~sins_ukf_ros.bags.ordering`; None: the
     file's ``history_s``, 0: receive order, as a node). ``command_started``: the command's
-    ``time.perf_counter()`` at its first line (a start-up counting the imports). ``smooth``: .smoothed."""
+    ``time.perf_counter()`` at its first line (a start-up counting the imports). ``smooth``: also the
+    forward-backward smoother's ``/odometry/smoothed`` (:mod:`~sins_ukf_ros.bags.smoothed`)."""
     started = time.perf_counter()
     output = Path(output)
     if storage is not None and storage not in STORAGES:
@@ -109,10 +110,7 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
         storage = storage or ("sqlite3" if bag.format == ROS1 else bag.format)
         _check_output_paths(output, overwrite, csv, plots, tum)
         summary = _new_summary(input_path, bag, output, storage, imu_info, truth_info, drops)
-        summary.aiding_topics = {kind: info.name for kind, info in aiding.items()} | absent | {
-            name: f"{imu_info.name} orientation" for name, instance in runner_instances(setup).items()
-            if instance.enabled and instance.topic is None}
-        summary.aiding_sensor_of = {name: i.sensor for name, i in runner_instances(setup).items()}
+        _name_inputs(summary, setup, aiding, absent, imu_info)
         # Outputs are made here from the steps' snapshots, wherever the steps run.
         runner = deferring_runner(setup.config, setup.options, params, smooth)
         series = SeriesRecorder(csv is not None or plots is not None or tum is not None)
@@ -140,6 +138,16 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
                     writer.smoothed)
     summary.finishing_s = time.perf_counter() - done
     return summary
+
+
+def _name_inputs(summary: Summary, setup: Any, aiding: Mapping[str, Any], absent: Mapping[str, str],
+                 imu_info: Any) -> None:
+    """The summary's name of each input instance (its bag topic, or the IMU topic's orientation for
+    one without a topic of its own) and the core sensor each feeds."""
+    summary.aiding_topics = {kind: info.name for kind, info in aiding.items()} | dict(absent) | {
+        name: f"{imu_info.name} orientation" for name, instance in runner_instances(setup).items()
+        if instance.enabled and instance.topic is None}
+    summary.aiding_sensor_of = {name: i.sensor for name, i in runner_instances(setup).items()}
 
 
 def _count(summary: Summary, order: StampOrder | None, totals: Totals) -> None:
