@@ -139,6 +139,23 @@ def _wait_listed(ws: Workspace, command: str, name: str, running: tuple[subproce
         time.sleep(0.2)
 
 
+ECHO_ONCE = "ros2 topic echo --once /odometry/filtered"
+
+
+def _echo_once(ws: Workspace) -> subprocess.CompletedProcess:
+    """``ros2 topic echo --once`` of the odometry, run again (as a user would) while it cannot yet
+    determine the topic's type: echo's own node discovers the graph afresh, and on a loaded machine
+    it may not have seen the publisher by the time it looks, although the daemon lists the topic
+    (measured: a fresh clone's CI beside two busy processes)."""
+    deadline = time.monotonic() + scaled(30.0)
+    while True:
+        echo = ws.run(ECHO_ONCE, 60.0)
+        if echo.returncode == 0 or "Could not determine the type" not in echo.stderr \
+                or time.monotonic() > deadline:
+            return echo
+        time.sleep(0.5)
+
+
 @pytest.fixture(scope="module")
 def estimator(workspace):
     """The documented estimator, fed by the replay (``FEED``), both through ``ros2 run``; yields
@@ -148,7 +165,7 @@ def estimator(workspace):
     try:
         # ``topic echo`` of a topic not seen yet ends at once ("Could not determine the type")
         _wait_listed(workspace, "ros2 topic list", "/odometry/filtered", (node, replay))
-        echo = workspace.run("ros2 topic echo --once /odometry/filtered", 60.0)
+        echo = _echo_once(workspace)
         assert echo.returncode == 0 and replay.poll() is None, (echo.stdout, echo.stderr, replay.poll())
         yield node
     finally:
@@ -174,7 +191,7 @@ def test_launch_show_args_lists_the_estimator_s_arguments(workspace):
 
 
 def test_topic_echo_once_gives_one_odometry_message_in_the_file_s_frames(workspace, estimator):
-    echo = workspace.run("ros2 topic echo --once /odometry/filtered")
+    echo = _echo_once(workspace)
     assert echo.returncode == 0, echo.stderr
     # echo reports the middleware's lost messages (a busy machine) on stdout too: not the message's
     text = re.sub(r"^(A message was lost!!!|\t.*)\n", "", echo.stdout, flags=re.MULTILINE)
