@@ -179,7 +179,7 @@ class Gate:
         status = ("recovered" if np.ravel(recover)[0] else "applied" if np.ravel(accept)[0]
                   else "gated" if np.ravel(gated)[0] else "not_for_this_filter")
         self.last_outcome = FuseResult(status, None, normalised)
-        return x_new, p_new, np.count_nonzero(accept) > 0
+        return x_new, p_new, bool(np.count_nonzero(accept))
 
     def _numerical(self, counts: dict, x: np.ndarray, p: np.ndarray,
                    counting: bool) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -232,9 +232,9 @@ class Gate:
 def _count(counts: Counter[str], accept: np.ndarray, recover: np.ndarray, gated: np.ndarray,
            wanted: np.ndarray | bool) -> None:
     """One observation's outcomes over the batch, in its sensor's counters."""
-    counts["applied"] += np.count_nonzero(accept & ~recover)
-    counts["recovered"] += np.count_nonzero(recover)
-    counts["gated"] += np.count_nonzero(gated)
+    counts["applied"] += int(np.count_nonzero(accept & ~recover))
+    counts["recovered"] += int(np.count_nonzero(recover))
+    counts["gated"] += int(np.count_nonzero(gated))
     if not np.count_nonzero(wanted):
         counts["not_for_this_filter"] += 1
 

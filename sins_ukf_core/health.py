@@ -203,9 +203,9 @@ class HealthMonitor:
                                  s.agreed | {obs.key: agreed}, fixes, velocity, previous,
                                  s.wheel_speeds)
         if counting:
-            self.counters["inconsistent"] += np.count_nonzero(start)
-            self.counters["inflated"] += np.count_nonzero(evidence)
-            self.counters["consistent_again"] += np.count_nonzero(consistent_again)
+            self.counters["inconsistent"] += int(np.count_nonzero(start))
+            self.counters["inflated"] += int(np.count_nonzero(evidence))
+            self.counters["consistent_again"] += int(np.count_nonzero(consistent_again))
         if not np.count_nonzero(windowed):
             return p
         return self.inflated(model, p, windowed)

@@ -182,7 +182,7 @@ def summary_row(summary: Summary) -> dict[str, Any]:
         stats = error_statistics(np.array(s.errors_m), np.array(s.sigmas_m))
         row |= {"compared": len(s.errors_m), "horizontal_rmse_m": stats["horizontal_rmse_m"],
                 "rmse_3d_m": stats["rmse_3d_m"], "inside_3_sigma_percent": stats["inside_3_sigma_percent"]}
-    # Counters may hold numpy integers (np.count_nonzero over a 0-d mask gives one): the manifest is JSON.
+    # The manifest is JSON: any numpy scalar a summary field holds as a Python number.
     return {key: value.item() if isinstance(value, np.generic) else value for key, value in row.items()}
 
 
