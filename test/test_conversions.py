@@ -329,15 +329,20 @@ def test_imu_from_cdr_leaves_what_it_does_not_read_to_a_library():
     assert cdr.imu_reading_from_cdr(b"") is None
 
 
+def _random_odometry_fields(seed: int) -> tuple[np.ndarray, cv.OdometryFields]:
+    """85 standard-normal numbers and the odometry fields filled from them in order (position,
+    orientation, pose covariance, linear and angular velocity, twist covariance)."""
+    v = np.random.default_rng(seed).standard_normal(85)
+    return v, cv.OdometryFields(position=tuple(v[0:3]), orientation=tuple(v[3:7]),
+                                pose_covariance=tuple(v[7:43]), linear=tuple(v[43:46]),
+                                angular=tuple(v[46:49]), twist_covariance=tuple(v[49:85]))
+
+
 @pytest.mark.parametrize("frame_id", FRAME_IDS)
 def test_odometry_cdr_deserialises_to_the_filled_message(frame_id):
     from rclpy.serialization import deserialize_message, serialize_message
 
-    rng = np.random.default_rng(7)
-    v = rng.standard_normal(85)
-    fields = cv.OdometryFields(position=tuple(v[0:3]), orientation=tuple(v[3:7]),
-                               pose_covariance=tuple(v[7:43]), linear=tuple(v[43:46]),
-                               angular=tuple(v[46:49]), twist_covariance=tuple(v[49:85]))
+    v, fields = _random_odometry_fields(7)
     child = frame_id[::-1] + "_child"
     data = cdr.odometry_cdr(fields, 1_700_000_000, 123_456_789, frame_id, child)
     filled = cv.fill_odometry(Odometry(), fields, 1_700_000_000, 123_456_789, frame_id, child)
@@ -355,11 +360,7 @@ def test_odometry_cdr_deserialises_to_the_filled_message(frame_id):
 def test_odometry_position_from_cdr_reads_what_rclpy_serialised(frame_id):
     from rclpy.serialization import serialize_message
 
-    rng = np.random.default_rng(8)
-    v = rng.standard_normal(85)
-    fields = cv.OdometryFields(position=tuple(v[0:3]), orientation=tuple(v[3:7]),
-                               pose_covariance=tuple(v[7:43]), linear=tuple(v[43:46]),
-                               angular=tuple(v[46:49]), twist_covariance=tuple(v[49:85]))
+    v, fields = _random_odometry_fields(8)
     child = frame_id + "_c" * len(frame_id)  # the second string's length moves the doubles' alignment
     filled = cv.fill_odometry(Odometry(), fields, 1_700_000_000, 123_456_789, frame_id, child)
     data = serialize_message(filled)
