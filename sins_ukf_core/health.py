@@ -136,6 +136,10 @@ class HealthMonitor:
         run_before, first, first_s = s.refusals.get(obs.key, (0, nu.innovation, nu.s))
         run = np.where(refused & agreed, run_before + 1, 0)
         starts = run == 1
+        if not np.count_nonzero(starts) and np.shape(first) == np.shape(nu.innovation):
+            # No run starts (the usual accepted update): the first refused ones as they were (never
+            # changed in place: shared), not copied by np.where.
+            return run, first, first_s
         return (run, np.where(starts[..., None], nu.innovation, first),
                 np.where(starts[..., None, None], nu.s, first_s))
 
@@ -154,9 +158,12 @@ class HealthMonitor:
         if not self.monitors(obs):
             return np.zeros(np.shape(refused), dtype=bool), None
         refusals = run, first, first_s = self._refusals(obs, refused, nu)
+        long = run >= self.refusal_run
+        if not np.count_nonzero(long):  # no run long enough: how far the innovation moved is not asked
+            return recover | long, refusals
         change = (nu.innovation - first)[..., None]
         moved = (np.swapaxes(change, -1, -2) @ np.linalg.solve(nu.s + first_s, change))[..., 0, 0]
-        return recover | ((run >= self.refusal_run) & (moved > self._change_bounds[obs.size])), refusals
+        return recover | (long & (moved > self._change_bounds[obs.size])), refusals
 
     def observe(self, model: StrapdownModel, obs, d2: np.ndarray, accept: np.ndarray, recover: np.ndarray,
                 agree: np.ndarray, suspect: np.ndarray, refusals: tuple | None, p: np.ndarray,

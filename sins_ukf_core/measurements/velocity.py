@@ -47,6 +47,7 @@ import numpy as np
 
 from .. import quaternion as quat
 from ..chi2 import chi2_quantile
+from ..linalg import solve_positive_definite
 from ..mechanization import StrapdownModel
 from ..validation import variance_of_std
 from .base import Observation, Predict, lever_arm_velocity_b
@@ -108,7 +109,7 @@ def attitude_observable(nav: StrapdownModel, x: np.ndarray, p: np.ndarray) -> np
     rotation moves no velocity component: the attitude's effect through the estimate is noise."""
     v_e = x[..., nav.layout.state.v_e]
     dv = nav.layout.error.v_e
-    d2 = (v_e[..., None, :] @ np.linalg.solve(p[..., dv, dv], v_e[..., :, None]))[..., 0, 0]
+    d2 = (v_e[..., None, :] @ solve_positive_definite(p[..., dv, dv], v_e[..., :, None]))[..., 0, 0]
     return d2 > _OBSERVABLE_LIMIT
 
 
@@ -130,7 +131,7 @@ def attitude_considered(nav: StrapdownModel, x: np.ndarray, p: np.ndarray,
     jacobian = np.concatenate((c_be, quat.skew(v_b)), axis=-1)[..., others, :]
     cov = jacobian @ p_v_theta @ np.swapaxes(jacobian, -1, -2)
     v = v_b[..., others]
-    d2 = (v[..., None, :] @ np.linalg.solve(cov, v[..., :, None]))[..., 0, 0]
+    d2 = (v[..., None, :] @ solve_positive_definite(cov, v[..., :, None]))[..., 0, 0]
     weak = d2 <= _CONSIDER_LIMITS[len(others)]
     if not np.count_nonzero(weak):
         return None

@@ -37,7 +37,7 @@ import os
 import queue
 import signal
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -77,9 +77,15 @@ class AidingItem:
     kind: str
     data: bytes
     msgtype: str
+    _message: Any = field(default=None, init=False, repr=False, compare=False)
 
     def message(self) -> Any:
-        return jazzy_typestore().deserialize_cdr(self.data, self.msgtype)
+        """The message, decoded once (the runner fuses it, the writer then reads its stamp and
+        place: an Odometry decodes in about 11 us, measured). Only the fields above
+        cross to the stepping process (``_pack_inputs``), never the decoded message."""
+        if self._message is None:
+            self._message = jazzy_typestore().deserialize_cdr(self.data, self.msgtype)
+        return self._message
 
 
 @dataclass
