@@ -18,7 +18,6 @@ refused; a lasting change is accepted ``gate_recovery_s`` after it began.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections import Counter, defaultdict
 from functools import partial
@@ -132,11 +131,11 @@ class Gate:
         sensor recovers), else as they were, and whether any filter of the batch was updated;
         ``counting`` false when the history is being run again (counted the first time)."""
         counts = self.counters[obs.key]
-        if obs.predict_at is not None:
-            # The model at this estimate, for the gate, the recovery and the update alike.
-            obs = dataclasses.replace(obs, predict=obs.predict_at(model, x, p), predict_at=None)
+        # The model at this estimate where it has one, for the gate, the recovery and the update
+        # alike (not a copy of obs with it: dataclasses.replace took 5.4 us, timeit).
+        measure = partial(obs.predict if obs.predict_at is None else obs.predict_at(model, x, p), model)
         try:
-            nu = filt.innovate(x, p, obs.y, partial(obs.predict, model), obs.r)
+            nu = filt.innovate(x, p, obs.y, measure, obs.r)
             d2 = nu.mahalanobis_squared()
         except (np.linalg.LinAlgError, ValueError):
             d2 = None
@@ -156,7 +155,8 @@ class Gate:
         # acceptance on the way) take a few more.
         zero_motion = self._zero_motion(obs, gated, counting)  # never recovered: withheld instead
         recover = gated & (recovering | (obs.t - since >= self.recovery_s)) & (not zero_motion)
-        suspect, refusals, recover, p, nu = self._forced(filt, model, obs, x, p, nu, gated, recover, counting)
+        suspect, refusals, recover, p, nu = self._forced(filt, model, obs, measure, x, p, nu, gated, recover,
+                                                         counting)
         accept, gated = accept | recover, gated & ~recover
         consider = None if obs.consider_at is None else obs.consider_at(model, x, p)
         projection = None if obs.projection_at is None else obs.projection_at(model, x, p)
@@ -206,23 +206,24 @@ class Gate:
         refused = self._refused.pop(sensor, False)
         return np.broadcast_to(refused, self.batch_shape).copy()
 
-    def _forced(self, filt: SigmaPointFilter, model: StrapdownModel, obs: Observation, x: np.ndarray,
-                p: np.ndarray, nu: Innovation, refused: np.ndarray, recover: np.ndarray, counting: bool
-                ) -> tuple[np.ndarray, tuple | None, np.ndarray, np.ndarray, Innovation]:
+    def _forced(self, filt: SigmaPointFilter, model: StrapdownModel, obs: Observation, measure,
+                x: np.ndarray, p: np.ndarray, nu: Innovation, refused: np.ndarray, recover: np.ndarray,
+                counting: bool) -> tuple[np.ndarray, tuple | None, np.ndarray, np.ndarray, Innovation]:
         """``(suspect, refusals, recover, P, nu)``: the monitor's evidence before the update (a
         forced recovery, a run of refusals: :meth:`~sins_ukf_core.health.HealthMonitor.suspects`,
         with the sensor's run of refusals ``refused`` makes) inflates the states that can explain
         it, and is forced in with the recoveries (:func:`_widened`); none where no error explains
-        the innovation (``P`` and ``nu`` as they came)."""
+        the innovation (``P`` and ``nu`` as they came). ``measure``: the observation's model on the
+        sigma points, as :meth:`apply` innovated with it."""
         suspect, refusals = self.health.suspects(obs, refused, recover, nu)
         p_in, nu_in = p, nu
         if np.count_nonzero(suspect):
             p = self.health.inflated(model, p, suspect)
-            nu = filt.innovate(x, p, obs.y, partial(obs.predict, model), obs.r)
+            nu = filt.innovate(x, p, obs.y, measure, obs.r)
             recover = recover | suspect
         if not np.count_nonzero(recover):
             return suspect, refusals, recover, p, nu
-        widened = _widened(filt, model, obs, x, p, nu, recover, self.ceilings, counting)
+        widened = _widened(filt, model, obs, measure, x, p, nu, recover, self.ceilings, counting)
         if widened is None:
             nothing = np.zeros_like(recover)
             return nothing, refusals, nothing, p_in, nu_in
@@ -239,8 +240,8 @@ def _count(counts: Counter[str], accept: np.ndarray, recover: np.ndarray, gated:
         counts["not_for_this_filter"] += 1
 
 
-def _widened(filt: SigmaPointFilter, model: StrapdownModel, obs: Observation, x: np.ndarray, p: np.ndarray,
-             nu: Innovation, recover: np.ndarray, ceilings: CovarianceCeilings | None,
+def _widened(filt: SigmaPointFilter, model: StrapdownModel, obs: Observation, measure, x: np.ndarray,
+             p: np.ndarray, nu: Innovation, recover: np.ndarray, ceilings: CovarianceCeilings | None,
              counting: bool) -> tuple[np.ndarray, Innovation] | None:
     """The sensor has disagreed for gate_recovery_s: the estimate is what is wrong. ``P`` widened,
     where ``recover``, along the error that explains the innovation, so the update believes it
@@ -255,4 +256,4 @@ def _widened(filt: SigmaPointFilter, model: StrapdownModel, obs: Observation, x:
     p = p + (widen if np.ndim(recover) == 0 else np.where(recover[..., None, None], widen, 0.0))
     if ceilings is not None:
         p = ceilings.bound(p, counting)
-    return p, filt.innovate(x, p, obs.y, partial(obs.predict, model), obs.r)
+    return p, filt.innovate(x, p, obs.y, measure, obs.r)

@@ -224,7 +224,8 @@ class HealthMonitor:
         if 0 not in axes:
             return
         i = axes.index(0)
-        kept = tuple(w for w in self.state.wheel_speeds if w[0] >= obs.t - self.history_s)
+        oldest = obs.t - self.history_s
+        kept = tuple([w for w in self.state.wheel_speeds if w[0] >= oldest])
         speed = (obs.t, np.asarray(obs.y)[..., i], np.asarray(obs.r)[..., i, i])
         self.state = self.state._replace(wheel_speeds=kept + (speed,))
 

@@ -237,7 +237,7 @@ class Initialisation:
 
     def _health_check(self) -> None:
         """After an update: re-initialise the filters the monitor found in doubt for too long."""
-        if self.x is not None and np.any(self.gate.health.state.reinit_due):
+        if self.x is not None and np.count_nonzero(self.gate.health.state.reinit_due):
             self._reinitialise_by_health()
 
     def _reinitialise_by_health(self) -> None:

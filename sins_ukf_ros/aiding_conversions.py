@@ -119,7 +119,7 @@ def _linear_block(covariance: Any) -> np.ndarray | None:
     if c.size != 36:
         return None
     block = c.reshape(6, 6)[:3, :3]
-    return None if not np.any(block) else 0.5 * (block + block.T)
+    return None if not np.count_nonzero(block) else 0.5 * (block + block.T)
 
 
 def fix_reading_from_msg(msg: Any, height_range_m: tuple[float, float]) -> FixReading:

@@ -114,7 +114,7 @@ def covariance_status(covariance: Sequence[float]) -> str:
         return COVARIANCE_UNKNOWN
     if c[0] == -1.0:
         return COVARIANCE_ABSENT
-    if not np.any(c):
+    if not np.count_nonzero(c):  # not np.any: 9 values, its reduction costs several times the count
         return COVARIANCE_UNKNOWN
     return COVARIANCE_GIVEN
 

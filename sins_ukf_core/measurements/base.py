@@ -123,7 +123,7 @@ def covariance_with_floor(cov: np.ndarray, scale: float, std_floor: float) -> np
         return cov
     diagonal = np.diagonal(cov, 0, -2, -1)
     raise_by = np.where(diagonal >= 0.0, np.maximum(std_floor**2 - diagonal, 0.0), 0.0)
-    if np.any(raise_by):
+    if np.count_nonzero(raise_by):
         cov += raise_by[..., None] * np.eye(cov.shape[-1])
     return cov
 
