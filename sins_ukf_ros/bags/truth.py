@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -69,12 +70,20 @@ class TruthTrack:
         if k == 0 or k == len(t) or t[k] - t[k - 1] > max_gap_ns:
             return None
         a = (t_ns - t[k - 1]) / (t[k] - t[k - 1])
-        q0, q1 = self.q[k - 1], self.q[k]
-        if np.dot(q0, q1) < 0.0:
-            q1 = -q1
-        lerp = lambda x: (1.0 - a) * x[k - 1] + a * x[k]  # noqa: E731
-        q = quat.normalize((1.0 - a) * q0 + a * q1)
-        return lerp(self.position), q, lerp(self.linear), lerp(self.angular)
+        after = self._rows[k]
+        if np.dot(self.q[k - 1], self.q[k]) < 0.0:
+            after = after * _NEGATED_Q  # the nearer of q and -q: negation and 1.0 are exact
+        # Every component's (1 - a) x_0 + a x_1 in one operation, the same numbers as four.
+        row = (1.0 - a) * self._rows[k - 1] + a * after
+        return row[0:3], quat.normalize(row[3:7]), row[7:10], row[10:13]
+
+    @cached_property
+    def _rows(self) -> np.ndarray:
+        """``(n, 13)``: position, ``q``, linear, angular side by side."""
+        return np.concatenate((self.position, self.q, self.linear, self.angular), axis=-1)
+
+
+_NEGATED_Q = np.array([1.0] * 3 + [-1.0] * 4 + [1.0] * 6)
 
 
 @dataclass
