@@ -185,7 +185,9 @@ class HealthMonitor:
         normal = accept & ~recover
         window = s.windows.get(obs.key, ())
         if np.count_nonzero(normal):  # not np.any: see gate.Gate.apply
-            window = (window + ((np.where(normal, d2, 0.0), obs.size),))[-self.window:]
+            # [()]: one filter's d^2 a numpy scalar, not a 0-d array: the window's sum below is the same
+            # float64 additions in the same order, a tenth of the cost (a batch's stays an array)
+            window = (window + ((np.where(normal, d2, 0.0)[()], obs.size),))[-self.window:]
         windowed = (len(window) == self.window
                     and sum(w for w, _ in window) > self._bound(sum(size for _, size in window)))
         run = np.where(agree & normal, s.agreements.get(obs.key, 0) + 1, 0)
