@@ -29,7 +29,9 @@ run the summary's start-up, processing and finishing; then, in this process on t
 recording's IMU messages, the IMU step's own cost (the median of the runner's per-reading step
 time with no aiding input on: :func:`imu_step_cost`), and the per-IMU-message overhead of the run:
 processing time per IMU message less that step (reading, decoding, the aiding messages' decode and
-updates, the merge, the outputs' encoding and writing), as a multiple of the step (target <= 5x).
+updates, the merge, the outputs' encoding and writing), as a multiple of the step (target <= 5x);
+and the same from the command's CPU time (user and system, start-up included), which a loaded
+machine inflates less than the wall clock (that counts the waits for a core).
 ``--profile`` adds the run's cProfile (in this process, the biggest costs by own time).
 """
 
@@ -40,6 +42,7 @@ import cProfile
 import gc
 import pstats
 import re
+import resource
 import shutil
 import statistics
 import subprocess
@@ -171,22 +174,29 @@ def recording_mode(name: str, repeats: int, profile: bool, workdir: Path) -> Non
     print("command: " + " ".join(command[2:]))
     runs = []
     for _ in range(repeats):
+        used = _children_cpu_s()
         result = subprocess.run(command, capture_output=True, text=True, check=True, cwd=ROOT)
+        cpu_s = _children_cpu_s() - used
         found = re.search(r"(\d+) IMU messages.*\n.*start-up ([\d.]+) s, processing ([\d.]+) s, "
                           r"finishing ([\d.]+) s", result.stdout)
         assert found is not None, result.stdout
-        runs.append((int(found.group(1)), *map(float, found.groups()[1:])))
+        runs.append((int(found.group(1)), *map(float, found.groups()[1:]), cpu_s))
         print(f"  {runs[-1][0]} IMU messages: start-up {runs[-1][1]:.2f} s, processing {runs[-1][2]:.2f} s, "
-              f"finishing {runs[-1][3]:.2f} s", flush=True)
+              f"finishing {runs[-1][3]:.2f} s; the command's CPU time {cpu_s:.2f} s", flush=True)
     step_s = imu_step_cost(bag, params)
     n = runs[0][0]
-    startup, processing, finishing = (statistics.median(r[k] for r in runs) for k in (1, 2, 3))
+    startup, processing, finishing, cpu = (statistics.median(r[k] for r in runs) for k in (1, 2, 3, 4))
     per_message = processing / n
     overhead = per_message - step_s
     print(f"{name}: median start-up {startup:.2f} s, processing {processing:.2f} s ({n / processing:.0f} "
           f"IMU msg/s), finishing {finishing:.2f} s; per IMU message {1e6 * per_message:.0f} us = IMU step "
           f"{1e6 * step_s:.0f} us (median, this process) + overhead {1e6 * overhead:.0f} us = "
           f"{overhead / step_s:.1f}x the step (target <= 5x)")
+    # On a loaded machine the wall clock counts the time the run waited for a core; its CPU time
+    # does not (its start-up included, so this overstates the overhead).
+    cpu_overhead = cpu / n - step_s
+    print(f"{name}: median CPU time {cpu:.2f} s, start-up included: {1e6 * cpu / n:.0f} us per IMU message, "
+          f"overhead {1e6 * cpu_overhead:.0f} us = {cpu_overhead / step_s:.1f}x the step")
     if profile:
         profiler = cProfile.Profile()
         profiler.enable()
@@ -196,6 +206,12 @@ def recording_mode(name: str, repeats: int, profile: bool, workdir: Path) -> Non
         stats = pstats.Stats(profiler)
         _print_groups(stats, n)
         stats.sort_stats("tottime").print_stats(15)
+
+
+def _children_cpu_s() -> float:
+    """User and system CPU seconds of this process's finished children."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 PROFILE_GROUPS = {
