@@ -23,6 +23,7 @@ from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_core.constants import DEG
 from sins_ukf_core.estimator import Estimator
 from sins_ukf_core.parameters import ConfigError
+from sins_ukf_core.validation import check_covariance
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.params import NodeOptions
 from sins_ukf_ros.runner import EstimatorRunner
@@ -306,3 +307,33 @@ def test_set_pose_refuses_or_clamps_a_position_std_beyond_1e5_m():
     np.testing.assert_array_equal(clamping.pending_pose.position_std_m, [1e5] * 3)
     clamping.process(_imu(20))
     assert np.linalg.eigvalsh(clamping.estimator.p).min() > 0.0
+
+
+def test_a_single_variance_has_the_general_paths_verdict() -> None:
+    """check_covariance's plain-float path for one filter's (1, 1) covariance (validation._check_variance,
+    taken with plain-float bounds) against the general path (taken with numpy-float bounds, which
+    the fast path does not accept): the same refusal, the same clamping, the same covariance, for
+    variances across the whole float range, at and around the bounds, zero, negative, NaN, inf."""
+    floor, ceiling = 1e-4, 1e3  # wheel_default_std_m_s's range, m/s
+    edges = [floor * floor, ceiling * ceiling]
+    variances = [0.0, -0.0, -1.0, math.nan, math.inf, -math.inf, 5e-324, 2.2e-308, 1e-300,
+                 1.7976931348623157e308,
+                 *edges, *(np.nextafter(e, 0.0) for e in edges), *(np.nextafter(e, math.inf) for e in edges),
+                 *np.geomspace(1e-12, 1e9, 200).tolist()]
+    seen = set()
+    for variance in variances:
+        r = np.array([[variance]])
+        for bounds in ((floor, ceiling), (floor, None), (0.0, None)):
+            for policy in ("refuse", "clamp"):
+                fast = check_covariance(r, bounds[0], bounds[1], policy)
+                general = check_covariance(r, np.float64(bounds[0]),
+                                           None if bounds[1] is None else np.float64(bounds[1]), policy)
+                assert (fast.refusal, fast.clamped) == (general.refusal, general.clamped), \
+                    (variance, bounds, policy)
+                if general.covariance is None:
+                    assert fast.covariance is None
+                else:
+                    assert fast.covariance.tobytes() == general.covariance.tobytes()
+                    assert (fast.covariance is r) == (general.covariance is r)
+                seen.add((general.refusal, general.clamped))
+    assert seen == {(None, False), ("bad_covariance", False), (None, True)}  # every outcome met
