@@ -112,8 +112,9 @@ def check_covariance(r: np.ndarray, floor_std: np.ndarray | float, ceiling_std: 
     ``policy`` one of :data:`COVARIANCE_POLICIES`. The covariance returned is ``r`` itself unless
     clamped (a valid covariance is passed on bit for bit)."""
     r = np.asarray(r, dtype=float)
-    if r.shape == (1, 1) and type(floor_std) is float and (ceiling_std is None or type(ceiling_std) is float):
-        checked = _check_variance(r, floor_std, ceiling_std, policy)
+    if (r.ndim == 2 and r.shape[0] == r.shape[1] <= 6 and type(floor_std) is float
+            and (ceiling_std is None or type(ceiling_std) is float)):
+        checked = _check_diagonal(r, floor_std, ceiling_std, policy)
         if checked is not None:
             return checked
     if r.ndim < 2 or r.size == 0 or not np.isfinite(r).all():
@@ -140,18 +141,23 @@ def check_covariance(r: np.ndarray, floor_std: np.ndarray | float, ceiling_std: 
     return Checked(correlation * (bounded[..., :, None] * bounded[..., None, :]), clamped=True)
 
 
-def _check_variance(r: np.ndarray, floor_std: float, ceiling_std: float | None,
+def _check_diagonal(r: np.ndarray, floor_std: float, ceiling_std: float | None,
                     policy: str) -> Checked | None:
-    """:func:`check_covariance` of one filter's ``(1, 1)`` covariance with plain-float bounds (a wheel
-    speed's, every update), in plain floats: its variance alone decides (symmetric, its correlation
-    1 and that one's Cholesky factor 1 wherever the variance is finite and positive); the bounds
-    squared as numpy squares them (``x * x``). None where it is to be clamped: the general path
-    does that. The same verdict as the general path, tested (test_validation.py), at about a
-    twentieth of its cost (2.3 against 41 us, timeit, one run at load 7)."""
-    variance = float(r[0, 0])
-    if not (math.isfinite(variance) and variance > 0.0):
+    """:func:`check_covariance` of one filter's diagonal covariance of up to 6 rows with plain-float
+    bounds (a wheel speed's, the constraints' and ZUPTs': every update), in plain floats: its
+    variances alone decide (symmetric; its correlation the identity, whose Cholesky factor is the
+    identity, wherever every variance is finite and positive), the bounds squared as numpy squares
+    them (``x * x``). None where an off-diagonal entry is not zero (NaN included) or a variance is
+    to be clamped: the general path judges those. The same verdict as the general path, tested
+    (test_validation.py), at a fifth to a seventh of its cost (5.1-5.5 against 24-36 us for one to
+    three variances, timeit, one run at load 9.7)."""
+    rows = r.tolist()
+    variances = [row[i] for i, row in enumerate(rows)]
+    if any(value != 0.0 for i, row in enumerate(rows) for j, value in enumerate(row) if i != j):
+        return None
+    if not all(math.isfinite(v) and v > 0.0 for v in variances):
         return _BAD
-    if ceiling_std is None or floor_std * floor_std <= variance <= ceiling_std * ceiling_std:
+    if ceiling_std is None or all(floor_std * floor_std <= v <= ceiling_std * ceiling_std for v in variances):
         return Checked(r)
     return _BAD if policy != "clamp" else None
 

@@ -309,31 +309,39 @@ def test_set_pose_refuses_or_clamps_a_position_std_beyond_1e5_m():
     assert np.linalg.eigvalsh(clamping.estimator.p).min() > 0.0
 
 
-def test_a_single_variance_has_the_general_paths_verdict() -> None:
-    """check_covariance's plain-float path for one filter's (1, 1) covariance (validation._check_variance,
-    taken with plain-float bounds) against the general path (taken with numpy-float bounds, which
-    the fast path does not accept): the same refusal, the same clamping, the same covariance, for
-    variances across the whole float range, at and around the bounds, zero, negative, NaN, inf."""
+def test_a_diagonal_covariance_has_the_general_paths_verdict() -> None:
+    """check_covariance's plain-float path for one filter's diagonal covariance
+    (validation._check_diagonal, taken with plain-float bounds) against the general path (taken with
+    numpy-float bounds, which the fast path does not accept): the same refusal, the same clamping,
+    the same covariance, for variances across the whole float range, at and around the bounds, zero,
+    negative, NaN, inf, on 1 to 3 axes, and with off-diagonal entries (zero, -0.0, small, NaN)."""
     floor, ceiling = 1e-4, 1e3  # wheel_default_std_m_s's range, m/s
     edges = [floor * floor, ceiling * ceiling]
     variances = [0.0, -0.0, -1.0, math.nan, math.inf, -math.inf, 5e-324, 2.2e-308, 1e-300,
                  1.7976931348623157e308,
                  *edges, *(np.nextafter(e, 0.0) for e in edges), *(np.nextafter(e, math.inf) for e in edges),
-                 *np.geomspace(1e-12, 1e9, 200).tolist()]
+                 *np.geomspace(1e-12, 1e9, 60).tolist()]
+    rng = np.random.default_rng(3)
+    matrices = [np.array([[v]]) for v in variances]
+    for size in (2, 3):
+        for _ in range(300):
+            r = np.diag(rng.choice(np.array(variances), size))
+            if rng.random() < 0.3:  # an off-diagonal pair: the general path's to judge
+                r[0, 1] = r[1, 0] = rng.choice([-0.0, 1e-3, math.nan])
+            matrices.append(r)
     seen = set()
-    for variance in variances:
-        r = np.array([[variance]])
+    for r in matrices:
         for bounds in ((floor, ceiling), (floor, None), (0.0, None)):
             for policy in ("refuse", "clamp"):
                 fast = check_covariance(r, bounds[0], bounds[1], policy)
                 general = check_covariance(r, np.float64(bounds[0]),
                                            None if bounds[1] is None else np.float64(bounds[1]), policy)
-                assert (fast.refusal, fast.clamped) == (general.refusal, general.clamped), \
-                    (variance, bounds, policy)
+                assert (fast.refusal, fast.clamped) == (general.refusal, general.clamped), (r, bounds, policy)
                 if general.covariance is None:
                     assert fast.covariance is None
                 else:
                     assert fast.covariance.tobytes() == general.covariance.tobytes()
                     assert (fast.covariance is r) == (general.covariance is r)
-                seen.add((general.refusal, general.clamped))
-    assert seen == {(None, False), ("bad_covariance", False), (None, True)}  # every outcome met
+                seen.add((r.shape[0], general.refusal, general.clamped))
+    outcomes = {(None, False), ("bad_covariance", False), (None, True)}
+    assert seen == {(size, *outcome) for size in (1, 2, 3) for outcome in outcomes}  # every outcome met
