@@ -43,7 +43,7 @@ def gravity_continuous(t: float, mean_accel_b: np.ndarray, variance_m2_s4: np.nd
     accelerometer reading ``(..., 3)`` m/s^2 (body axes at ``t``) with its variance per axis
     ``(...)`` (m/s^2)^2; predicted as :func:`gravity_tilt` predicts it."""
     return dataclasses.replace(gravity_tilt(t, mean_accel_b, variance_m2_s4), sensor="gravity_continuous",
-                               projection_at=_off_the_vertical)
+                               projection_at=off_the_vertical)
 
 
 
@@ -54,15 +54,17 @@ not a rotation vector and are left unprojected), the rate state of the measureme
 gyro biases."""
 
 
-def _off_the_vertical(nav: StrapdownModel, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+def off_the_vertical(nav: StrapdownModel, x: np.ndarray, p: np.ndarray,
+                      blocks: tuple[str, ...] = _LEVELLED_BLOCKS) -> np.ndarray:
     """``(..., m, m)``: the gain projection of a continuous gravity update (:class:`ContinuousGravity`):
-    identity but for ``I - u u^T`` on each of :data:`_LEVELLED_BLOCKS`, ``u`` the vertical in body axes
+    identity but for ``I - u u^T`` on each of ``blocks`` (:data:`_LEVELLED_BLOCKS`; a
+    zero-velocity update's: the gyro biases alone, :mod:`.zero_motion`), ``u`` the vertical in body axes
     (gravity's direction at the estimate)."""
     g_b = quat.rotate(quat.conjugate(attitude_eb(nav, x)), earth.gravity_ecef(position_e(nav, x)))
     u = g_b / np.linalg.norm(g_b, axis=-1, keepdims=True)
     off = np.eye(3) - u[..., :, None] * u[..., None, :]
     projection = np.array(np.broadcast_to(np.eye(p.shape[-1]), p.shape))
-    for name in _LEVELLED_BLOCKS:
+    for name in blocks:
         if name in nav.layout.error:
             block = nav.layout.error[name]
             if block.stop - block.start == 3:
@@ -106,7 +108,7 @@ class ContinuousGravity:
     refuse it then. The readings' own evidence does not depend on the estimate. The filter's gate
     (``constraint_gating_probability``) still applies on top.
 
-    What it moves (:func:`_off_the_vertical`): gravity says nothing of the heading nor of the gyro
+    What it moves (:func:`off_the_vertical`): gravity says nothing of the heading nor of the gyro
     bias about the vertical (whose effect is a heading drift); an update moves them only through the
     correlations an unaided stretch builds from the priors (a 0.5 deg/s turn-on gyro bias), and so
     lets each acceleration it mistakes for gravity turn the heading. Its gain is projected off the

@@ -18,12 +18,34 @@ from .. import earth
 from .. import quaternion as quat
 from ..mechanization import StrapdownModel
 from .base import Observation, attitude_eb, per_axis, velocity_e
+from .gravity import off_the_vertical
 
 
 def zero_velocity(t: float, std_m_s: float, batch_shape: tuple[int, ...] = ()) -> Observation:
-    """ZUPT at ``t`` with this std per axis, m/s."""
+    """ZUPT at ``t`` with this std per axis, m/s.
+
+    It does not move the gyro bias along the vertical (body axes at the estimate: the gain projected
+    off it there, as the continuous gravity update's, :func:`~.gravity.off_the_vertical`). A zero
+    velocity says how the tilt drifted; a bias about the vertical reaches the tilt only through the
+    heading and the Earth's rate (gyrocompassing: 4e-5 rad/s at 52 deg latitude, far below a MEMS
+    gyro's bias instability) or the horizontal specific force the heading turns, so the heading and
+    that bias are unobservable through it, and a model that takes those couplings as exact lets every
+    unmodelled tilt drift (the horizontal biases' wander, the accelerometer's) steer the bias, which
+    the heading then integrates. Measured on BROAD's trial 02 (bench/attitude_broad.py's setting,
+    ZUPT alone): in its first 40 s at rest the vertical bias moved by 0.05 deg/s and the heading by
+    2.7 deg; projected, heading RMS 2.94 -> 0.92 deg (unaided 0.92). The attitude itself is not
+    projected: after a foot's swing the ZUPT does observe the heading (the pyshoe trials 0.07 / 0.30 /
+    0.27 m with it projected too). What a rotation between stances makes observable along today's
+    vertical is given up (a foot's swing pitches it): measured on the three pyshoe trials with
+    params/foot_pyshoe.yaml, 0.027 / 0.069 / 0.066 -> 0.028 / 0.056 / 0.089 m (projecting only a
+    stance's held ZUPTs, not its first, gave 0.027 / 0.100 / 0.070 m)."""
     r = np.broadcast_to(std_m_s**2 * np.eye(3), batch_shape + (3, 3))
-    return Observation("zero_velocity", float(t), np.zeros(batch_shape + (3,)), r, _predict_velocity)
+    return Observation("zero_velocity", float(t), np.zeros(batch_shape + (3,)), r, _predict_velocity,
+                       projection_at=_gyro_bias_off_the_vertical)
+
+
+def _gyro_bias_off_the_vertical(nav: StrapdownModel, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+    return off_the_vertical(nav, x, p, ("b_g",))
 
 
 def _predict_velocity(nav: StrapdownModel, rows: np.ndarray) -> np.ndarray:
