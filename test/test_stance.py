@@ -118,7 +118,8 @@ def test_no_zero_rate_update_while_the_rate_exceeds_what_the_noise_explains():
         applied_in_turns[gate] = int(np.count_nonzero(applied & (peak > explained)))
         started = np.arange(len(peak)) >= config.levelling_samples + window
         at_rest = (peak < 1e-9) & started
-        assert np.count_nonzero(applied & at_rest) > 0.5 * np.count_nonzero(at_rest), gate
+        # One ZARU per window of a still run (disjoint windows): at most 1 / W of the rest readings.
+        assert np.count_nonzero(applied & at_rest) > 0.5 * np.count_nonzero(at_rest) / window, gate
         bias_errors[gate] = abs(est.solution().sensor_errors[-1] - imu_data.gyro_bias_b[-1, 2])
         if gate is None:
             assert applied_in_turns[gate] == 0
@@ -176,6 +177,30 @@ def test_a_zupt_does_not_steer_the_gyro_bias_about_the_vertical():
                 levelled = est.solution().sensor_errors[-1]
         assert est.aiding_counters["zero_velocity"]["applied"] > 1000
         assert abs(est.solution().sensor_errors[-1] - levelled) < 1e-4, gravity
+
+
+def test_the_zero_rate_updates_publish_the_gyro_bias_std_their_readings_support():
+    """At rest, tilted, ZARU alone, six seeds of the real ADIS16354 at 200 Hz for 20 s: the gyro
+    bias error over its published std has an RMS near 1 (measured 1.04). Made at every reading on
+    overlapping windows, each reading counted W = 10 times, it was 2.17: a std too small by about
+    sqrt(W) for the same error (the test can fail)."""
+    from sins_ukf_core.sim.faults import start_config as start
+    from sins_ukf_core.sim.trajectory import stationary
+    ratios = []
+    for seed in range(6):
+        trajectory = stationary(rpy0_deg=(20.0, -30.0, 40.0), duration_s=20.0)
+        imu_data = SimulatedImu(mode="real", seed=seed).generate(trajectory, 20.0, output_rate_hz=RATE_HZ)
+        est = Estimator(start(trajectory, imu_data, zaru_enabled=True, imu_role="input", states=15,
+                              init_mode="static_levelling", levelling_samples=200,
+                              gravity_continuous_mode="never"))
+        for k, t in enumerate(imu_data.t):
+            est.step(t, imu_data.accel_b[k], imu_data.gyro_b[k])
+        sol = est.solution()
+        # 15 states: the gyro biases are the last three, of the state and of its covariance.
+        error = sol.sensor_errors[-3:] - imu_data.gyro_bias_b[-1]
+        ratios.append(error / np.sqrt(np.diag(sol.covariance)[-3:]))
+    rms = float(np.sqrt(np.mean(np.square(ratios))))
+    assert 0.6 < rms < 1.5, rms
 
 
 def test_the_profiles_give_a_detector_each():

@@ -74,6 +74,7 @@ class SelfAiding:
         # Per zero-motion update: withheld for the rest of the detected interval (per filter), its
         # gate having refused it there (contradicted).
         self._withheld = {sensor: np.zeros(batch_shape, dtype=bool) for sensor in ZERO_MOTION}
+        self._still_run = np.zeros(batch_shape, dtype=int)
         self.quasi_static = (QuasiStaticDetector(c.stationary_window, c.gravity_tilt_accel_tolerance_m_s2,
                                                  c.gravity_tilt_rate_tolerance_rad_s)
                              if c.gravity_tilt_enabled else None)
@@ -114,7 +115,10 @@ class SelfAiding:
             still = np.asarray(self.stationary.update(accel_b, gyro_b))
             if c.zupt_enabled and (where := self._allowed("zero_velocity", still)) is not False:
                 out.append(_for(zero_velocity(t, c.zupt_std_m_s, self.batch_shape), where))
-            if c.zaru_enabled and (where := self._allowed("zero_angular_rate", still)) is not False:
+            # Readings called still in a row (per filter): a ZARU at every W-th, on disjoint windows.
+            self._still_run = np.where(still, self._still_run + 1, 0)
+            if c.zaru_enabled and (
+                    where := self._zaru_due(self._allowed("zero_angular_rate", still))) is not False:
                 window = self.stationary.window
                 variance = c.gyro_noise_std_rad_s**2 / window + c.zaru_std_rad_s**2
                 out.append(_for(zero_angular_rate(t, self.stationary.mean_gyro_b, variance), where))
@@ -162,6 +166,25 @@ class SelfAiding:
             return False
         return None if allowed.all() else allowed
 
+
+    def _zaru_due(self, allowed: np.ndarray | bool | None) -> np.ndarray | bool | None:
+        """Where a ZARU is made at this reading (``allowed`` as :meth:`_allowed` returns it): at every
+        ``stationary_window``-th reading of a still run, so that each update's window mean holds
+        readings no other update has used. Its variance is one window's mean's (``sigma_g^2 / W``);
+        made at every reading, successive windows would share W - 1 of their W readings and the
+        filter would take each reading's information W times: the published gyro bias std too
+        small by sqrt(W) (3.2 at the default 10; simulated at rest, the bias error over its std
+        2.17 RMS, on disjoint windows 1.04: test_stance.py). The heading on BROAD with ZUPT and ZARU
+        barely moves (1.24 / 0.72 -> 1.23 / 0.73 deg, bench/attitude_broad.py)."""
+        due = (self._still_run > 0) & (self._still_run % self.stationary.window == 0)
+        if allowed is None:
+            allowed = np.ones(self.batch_shape, dtype=bool)
+        elif allowed is False:
+            return False
+        made = allowed & due
+        if not made.any():
+            return False
+        return None if made.all() else made
 
 def detector_sizing(config: EstimatorConfig) -> tuple[float, float, float]:
     """The SHOE detector's ``(threshold, sigma_a, sigma_w)`` (dimensionless, m/s^2, rad/s) of a
