@@ -10,6 +10,9 @@
 #   .venv/bin/python bench/score_pyshoe.py foot.csv --meta ../shared/data/pyshoe/<trial>/META.yaml
 #
 # Every key not listed keeps the node's default. Each value states its reason.
+# The figures in these comments were measured before the ZUPT stopped moving the gyro bias along the
+# vertical (sins_ukf_core/measurements/zero_motion.py); with it, this file gives 0.028 / 0.056 / 0.089 m
+# (docs/results.md, the foot section).
 /**:
   ros__parameters:
     # No GNSS on a foot: no aiding topic at all.
