@@ -124,7 +124,9 @@ def test_no_zero_rate_update_while_the_rate_exceeds_what_the_noise_explains():
         if gate is None:
             assert applied_in_turns[gate] == 0
             counts = est.aiding_counters["zero_angular_rate"]
-            assert counts["contradicted"] > 0 and counts["withheld"] > counts["contradicted"]
+            # Refused at a turn's start; the detector calls the turn moving within the next W readings,
+            # before another ZARU falls, so here nothing is left to withhold (the next test withholds).
+            assert counts["contradicted"] > 0
     assert applied_in_turns[1.0] > 100, applied_in_turns
     assert bias_errors[1.0] > 3.0 * bias_errors[None], bias_errors
 
@@ -132,11 +134,12 @@ def test_no_zero_rate_update_while_the_rate_exceeds_what_the_noise_explains():
 def test_a_contradicted_stance_is_counted_and_withheld_for_its_interval():
     """A detector too loose for this IMU (the old fixed default: ``stationary_sizing`` given) calls
     the slow turns still. Gated, each such decision the ZARU's innovation contradicts is counted
-    (``contradicted``) and the update withheld for the rest of that interval (``withheld``, one per
-    reading; here the detector never says moving, so that is the rest of the run: the cost of a
-    detector blind to the motion), never forced in. Ungated, the turns go into the bias: its error
-    is several times larger. (Gated, the first turn's start, before the gate refuses, still moves
-    it: 0.0015 rad/s here, several of its sigmas; measured, not hidden.)"""
+    (``contradicted``) and the update withheld for the rest of that interval (``withheld``, one
+    per update it would have made, every W readings; here the detector never says moving, so that
+    is the rest of the run: the cost of a detector blind to the motion), never forced in. Ungated,
+    the turns go into the bias: its error is several times larger. (Gated, the first turn's start,
+    before the gate refuses, still moves it: 0.0015 rad/s here, several of its sigmas; measured,
+    not hidden.)"""
     trajectory, imu_data = _turning_in_place(seed=4)
     errors = {}
     for gate in (None, 1.0):
@@ -152,7 +155,8 @@ def test_a_contradicted_stance_is_counted_and_withheld_for_its_interval():
             # The loose detector never calls these turns moving: one interval, contradicted at its
             # first turn, the ZARU withheld from then on.
             assert counts["contradicted"] >= 1
-            assert counts["withheld"] > 0.5 * len(imu_data.t)
+            # One ZARU falls every W readings of a still run: so does each withheld one.
+            assert counts["withheld"] > 0.5 * len(imu_data.t) / est.config.stationary_window
             assert counts["recovered"] == 0
         else:
             assert counts["contradicted"] == counts["withheld"] == 0

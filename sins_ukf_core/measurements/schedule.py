@@ -118,7 +118,7 @@ class SelfAiding:
             # Readings called still in a row (per filter): a ZARU at every W-th, on disjoint windows.
             self._still_run = np.where(still, self._still_run + 1, 0)
             if c.zaru_enabled and (
-                    where := self._zaru_due(self._allowed("zero_angular_rate", still))) is not False:
+                    where := self._allowed("zero_angular_rate", still, self._zaru_due())) is not False:
                 window = self.stationary.window
                 variance = c.gyro_noise_std_rad_s**2 / window + c.zaru_std_rad_s**2
                 out.append(_for(zero_angular_rate(t, self.stationary.mean_gyro_b, variance), where))
@@ -150,8 +150,10 @@ class SelfAiding:
         threshold = (chi2_quantile(p, 6 * w - 2) / w + (chi2_quantile(p, 1) + chi2_quantile(p, 3)) / samples)
         self.stationary.refer_to(np.linalg.norm(mean_accel_b, axis=-1), mean_gyro_b, float(threshold))
 
-    def _allowed(self, sensor: str, still: np.ndarray) -> np.ndarray | bool | None:
+    def _allowed(self, sensor: str, still: np.ndarray,
+                 due: np.ndarray | None = None) -> np.ndarray | bool | None:
         """Where the zero-motion update ``sensor`` is made at this reading: the detector's ``still``
+        (and ``due``, per filter, where the update falls at this reading: None, at every still one)
         less the filters whose interval it was refused in (the gate's refusals since the last
         reading, each counted ``contradicted``, start a withholding; a reading called moving ends it;
         each update withheld is counted ``withheld``). None: every filter; False: none."""
@@ -160,31 +162,24 @@ class SelfAiding:
                    else self.gate.take_refused(sensor))
         counts["contradicted"] += int(np.count_nonzero(refused))
         self._withheld[sensor] = withheld = (self._withheld[sensor] | refused) & still
-        counts["withheld"] += int(np.count_nonzero(withheld))
-        allowed = still & ~withheld
+        made = still if due is None else still & due
+        counts["withheld"] += int(np.count_nonzero(withheld & made))
+        allowed = made & ~withheld
         if not allowed.any():
             return False
         return None if allowed.all() else allowed
 
-
-    def _zaru_due(self, allowed: np.ndarray | bool | None) -> np.ndarray | bool | None:
-        """Where a ZARU is made at this reading (``allowed`` as :meth:`_allowed` returns it): at every
+    def _zaru_due(self) -> np.ndarray:
+        """Per filter, whether a ZARU falls at this reading (if allowed, :meth:`_allowed`): at every
         ``stationary_window``-th reading of a still run, so that each update's window mean holds
         readings no other update has used. Its variance is one window's mean's (``sigma_g^2 / W``);
         made at every reading, successive windows would share W - 1 of their W readings and the
         filter would take each reading's information W times: the published gyro bias std too
         small by sqrt(W) (3.2 at the default 10; simulated at rest, the bias error over its std
         2.17 RMS, on disjoint windows 1.04: test_stance.py). The heading on BROAD with ZUPT and ZARU
-        barely moves (1.24 / 0.72 -> 1.23 / 0.73 deg, bench/attitude_broad.py)."""
-        due = (self._still_run > 0) & (self._still_run % self.stationary.window == 0)
-        if allowed is None:
-            allowed = np.ones(self.batch_shape, dtype=bool)
-        elif allowed is False:
-            return False
-        made = allowed & due
-        if not made.any():
-            return False
-        return None if made.all() else made
+        barely moves (1.24 / 0.71 -> 1.23 / 0.73 deg, bench/attitude_broad.py)."""
+        return (self._still_run > 0) & (self._still_run % self.stationary.window == 0)
+
 
 def detector_sizing(config: EstimatorConfig) -> tuple[float, float, float]:
     """The SHOE detector's ``(threshold, sigma_a, sigma_w)`` (dimensionless, m/s^2, rad/s) of a
