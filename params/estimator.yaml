@@ -176,10 +176,11 @@
     odom_frame: ""
 
     # More input instances, beside the single-input ones (use_fix etc.): names separated by commas
-    # ("vio, gps2"), each configured by <name>.kind (an input kind: fix, gnss_velocity,
-    # wheel_odometry, or one registered from outside, docs/inputs.md), <name>.topic (relative:
-    # remappable) and optionally <name>.qos (sensor_data or reliable); each is counted, gated and
-    # reported on its own. Read-only (start-up only). Default "".
+    # ("vio, gps2"), each configured by <name>.kind (an input kind: docs/inputs.md lists the
+    # built-in ones, pose among them, and how to register one), <name>.topic (relative: remappable),
+    # optionally <name>.qos (sensor_data or reliable) and its kind's own settings (a pose's
+    # <name>.mode, <name>.lever_arm_m, ...: docs/inputs.md); each is counted, gated and reported on
+    # its own. Read-only (start-up only). Default "".
     inputs: ""
 
     # --- Filter structure --------------------------------------------------------------------------

@@ -60,7 +60,7 @@ too little to set a yaw by (turned to it, the yaw's variance would be that measu
 1e38 rad^2 made the sigma points non-finite), and is fused as an update instead."""
 
 
-_ABSOLUTE_AIDING = frozenset(("gnss_position", "gnss_velocity", "wheel_velocity"))
+_ABSOLUTE_AIDING = frozenset(("gnss_position", "gnss_velocity", "wheel_velocity", "pose"))
 """Sensors whose measurement turns ``gravity_continuous_mode: auto`` off (:mod:`.measurements.schedule`)."""
 
 _UPDATED, _PREDICTED = StepResult("updated"), StepResult("predicted")

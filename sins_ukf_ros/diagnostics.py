@@ -168,7 +168,8 @@ class DiagnosticsReport:
             innovation, age = r.estimator.last_innovation.get(sensor), r.aiding_age_s(kind)
             values = [("messages received", str(received))]
             values += [(label, str(core[key])) for key, label in AIDING_OUTCOME_LABELS]
-            values += [(f"refused: {reason}", str(node[reason])) for reason in AIDING_INPUT_REFUSALS]
+            values += [(f"refused: {reason}", str(node[reason]))
+                       for reason in (*AIDING_INPUT_REFUSALS, *instance.kind.refusals)]
             values += [(f"refused: {reason}", str(core[reason])) for reason in AIDING_REFUSALS]
             values += [("last normalised innovation", "" if innovation is None else f"{innovation:.3f}"),
                        ("age of the last message (s)", "" if age is None else f"{age:.3f}"),

@@ -161,11 +161,12 @@ def message_class(msgtype: str) -> type:
     return getattr(importlib.import_module(package.replace("/", ".")), name)
 
 
-def declare_input_instances(node: Any, program: str) -> dict[str, dict[str, str]]:
-    """Declare the settings (``<name>.kind``, ``.topic``, ``.qos``: read-only strings) of each input
-    instance the ``inputs`` override names, before :func:`declare` looks for undeclared overrides;
-    returns them, checked (:func:`sins_ukf_ros.params.input_instance_settings`), or ends start-up
-    (``SystemExit``) naming the bad one."""
+def declare_input_instances(node: Any, program: str) -> dict[str, dict[str, Any]]:
+    """Declare the settings (``<name>.kind``, ``.topic``, ``.qos``: read-only strings, and those of
+    its kind's :attr:`~sins_ukf_ros.inputs.InputKind.settings` with their types and ranges) of each
+    input instance the ``inputs`` override names, before :func:`declare` looks for undeclared
+    overrides; returns them, checked (:func:`sins_ukf_ros.params.input_instance_settings`, the
+    kind's), or ends start-up (``SystemExit``) naming the bad one."""
     overrides = getattr(node, "_parameter_overrides", {}) or {}
     names = overrides["inputs"].value if "inputs" in overrides else ""
     if not isinstance(names, str):
@@ -177,9 +178,30 @@ def declare_input_instances(node: Any, program: str) -> dict[str, dict[str, str]
             described = ParameterDescriptor(name=key, type=Parameter.Type.STRING.value, read_only=True,
                                             description=f"input instance {name}: its {setting}")
             values[key] = node.declare_parameter(key, default or "", described).value
+        values.update(_declare_kind_settings(node, program, name, values[f"{name}.kind"]))
     try:
         settings = input_instance_settings(values, names)[0]
         inputs.instances(SimpleNamespace(input_settings=settings))  # each kind registered, with a topic
     except ConfigError as error:
         raise SystemExit(f"{program}: bad parameter: {error}") from None
     return settings
+
+
+def _declare_kind_settings(node: Any, program: str, name: str, kind_name: str) -> dict[str, Any]:
+    """Declare instance ``name``'s settings of its kind (``<name>.<field>`` of the kind's
+    :attr:`~sins_ukf_ros.inputs.InputKind.settings`, default the family's) and return their values;
+    none for a kind not registered (its error is the instances')."""
+    kind = inputs.kinds().get(kind_name)
+    family = None if kind is None else kind.settings
+    if family is None:
+        return {}
+    values, defaults = {}, family.defaults()
+    for field_name, spec in family.specs().items():
+        key = f"{name}.{field_name}"
+        _conform_override(node, program, key, spec)
+        try:
+            declared = node.declare_parameter(key, defaults[field_name], descriptor(key, spec))
+        except (InvalidParameterTypeException, InvalidParameterValueException) as error:
+            raise SystemExit(f"{program}: bad parameter {key}: {' '.join(str(error).split())}") from None
+        values[key] = python_value(declared.value)
+    return values

@@ -150,10 +150,11 @@ class NodeOptions(ParameterSet):
         when="startup")
     inputs: str = parameter(
         "", "more input instances, beside the single-input ones (use_fix etc.): names separated by commas "
-        "(\"vio, gps2\"), each configured by <name>.kind (an input kind: fix, gnss_velocity, "
-        "wheel_odometry, or one registered from outside, docs/inputs.md), <name>.topic (relative: "
-        "remappable) and optionally <name>.qos (sensor_data or reliable); each is counted, gated and "
-        "reported on its own", when="startup")
+        "(\"vio, gps2\"), each configured by <name>.kind (an input kind: docs/inputs.md lists the "
+        "built-in ones, pose among them, and how to register one), <name>.topic (relative: remappable), "
+        "optionally <name>.qos (sensor_data or reliable) and its kind's own settings (a pose's "
+        "<name>.mode, <name>.lever_arm_m, ...: docs/inputs.md); each is counted, gated and reported on "
+        "its own", when="startup")
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -161,11 +162,12 @@ class NodeOptions(ParameterSet):
             object.__setattr__(self, "_input_settings", {})
 
     @property
-    def input_settings(self) -> dict[str, dict[str, str]]:
-        """Per instance named in ``inputs``, its ``<name>.*`` settings (``kind``, ``topic``, ``qos``)."""
+    def input_settings(self) -> dict[str, dict[str, Any]]:
+        """Per instance named in ``inputs``, its ``<name>.*`` settings (``kind``, ``topic``, ``qos``
+        and its kind's own)."""
         return self._input_settings  # type: ignore[attr-defined]
 
-    def with_input_settings(self, settings: Mapping[str, Mapping[str, str]]) -> NodeOptions:
+    def with_input_settings(self, settings: Mapping[str, Mapping[str, Any]]) -> NodeOptions:
         """A copy with the instances' settings (checked: :func:`input_instance_settings`)."""
         copy = dataclasses.replace(self)
         object.__setattr__(copy, "_input_settings", {name: dict(v) for name, v in settings.items()})
@@ -176,19 +178,21 @@ class NodeOptions(ParameterSet):
 
 
 INPUT_SETTINGS = {"kind": None, "topic": None, "qos": "sensor_data"}
-"""The settings of an input instance named in ``inputs`` (``<name>.<setting>``) and their defaults
-(None: required)."""
+"""The settings every input instance named in ``inputs`` has (``<name>.<setting>``) and their
+defaults (None: required); the rest of its ``<name>.*`` are its kind's own, checked by the kind
+(:func:`sins_ukf_ros.inputs.kind_settings`)."""
 
 
-def input_instance_settings(values: Mapping[str, Any], names: str) -> tuple[dict[str, dict[str, str]],
+def input_instance_settings(values: Mapping[str, Any], names: str) -> tuple[dict[str, dict[str, Any]],
                                                                            dict[str, Any]]:
     """The ``<name>.<setting>`` entries of ``values`` for each name of ``inputs`` (a nested mapping
     under the name, as a YAML file writes them, or dotted keys), checked, and the rest of ``values``.
-    ConfigError for a missing kind or topic, an unknown setting or QoS, a name used twice."""
+    ConfigError for a missing kind or topic, an unknown QoS, a name used twice (a setting of the
+    kind's own is checked by the kind, when the instances are made)."""
     listed = [n.strip() for n in names.split(",") if n.strip()]
     if len(set(listed)) != len(listed):
         raise ConfigError(f"inputs: a name is listed twice in {names!r}")
-    settings: dict[str, dict[str, str]] = {name: {} for name in listed}
+    settings: dict[str, dict[str, Any]] = {name: {} for name in listed}
     rest = {}
     for key, value in values.items():
         name, _, setting = key.partition(".")
@@ -199,10 +203,6 @@ def input_instance_settings(values: Mapping[str, Any], names: str) -> tuple[dict
         else:
             rest[key] = value
     for name, given in settings.items():
-        unknown = sorted(set(given) - set(INPUT_SETTINGS))
-        if unknown:
-            raise ConfigError(f"{name}.{unknown[0]}: not a setting of an input instance "
-                              f"(those are {', '.join(INPUT_SETTINGS)})")
         for setting, default in INPUT_SETTINGS.items():
             value = given.setdefault(setting, default)
             if not isinstance(value, str) or not value:

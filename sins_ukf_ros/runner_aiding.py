@@ -55,6 +55,9 @@ class AidingInputs:
         ``child_frame_id``)."""
         self._aiding_stamps_ns: dict[str, int] = {}  # the last stamp of each input the core took
         self._aiding_seen_ns: dict[str, int] = {}  # the last stamp received on each input
+        self.input_memory: dict[str, Any] = {}
+        """Per input instance, what its kind keeps from one message to the next (a differential
+        pose's previous pose); forgotten at a reset, as the stamps are."""
         self._origin_from_fix = False
         self._instances: dict[str, InputInstance] = {}
         self._instances_of: Any = None  # the options _instances were built from
@@ -65,6 +68,7 @@ class AidingInputs:
         """At a reset: the stamps may start again (a bag played once more), the datum is the next fix's."""
         self._aiding_stamps_ns.clear()
         self._aiding_seen_ns.clear()
+        self.input_memory.clear()
         self._origin_from_fix = False
 
     def input_instances(self) -> dict[str, InputInstance]:

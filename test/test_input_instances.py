@@ -5,6 +5,7 @@ is not in the package (:func:`sins_ukf_ros.inputs.register`), run through ``proc
 
 from __future__ import annotations
 
+import copy
 import importlib.util
 import sys
 from pathlib import Path
@@ -12,8 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rclpy
-from bag_helpers import IMU, bag_path, static_imu_items, typestore, write_bag
+import yaml
+from bag_helpers import IMU, ODOM, bag_path, read_bag, static_imu_items, typestore, write_bag
 from nav_msgs.msg import Odometry
+from param_helpers import estimator_params_with
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_helpers import domain_id, ros_context, spin_until
@@ -25,6 +28,8 @@ from sins_ukf_core.parameters import ConfigError
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros import inputs
 from sins_ukf_ros.bags.process import process
+from sins_ukf_ros.bags.record import record
+from sins_ukf_ros.bags.setup import load_node_setup
 from sins_ukf_ros.diagnostics import DiagnosticsReport
 from sins_ukf_ros.estimator_node import EstimatorNode
 from sins_ukf_ros.params import NodeOptions, load_estimator_file
@@ -97,13 +102,17 @@ def test_the_parameter_file_names_the_instances(tmp_path: Path) -> None:
                                               "qos": "sensor_data"}}
     assert options.replace(publish_tf=True).input_settings == options.input_settings  # kept by a change
     for text, error in (("    vio:\n      kind: wheel_odometry\n", "vio.topic: expected a non-empty string"),
-                        ("    vio:\n      kind: w\n      topic: t\n      rate: 3\n",
-                         "vio.rate: not a setting"),
                         ("    vio:\n      kind: wheel_odometry\n      topic: t\n      qos: fast\n",
                          "vio.qos: 'fast' is not one of")):
         path.write_text("estimator:\n  ros__parameters:\n    inputs: 'vio'\n" + text)
         with pytest.raises(ConfigError, match=error):
             load_estimator_file(path)
+    # a setting beyond kind, topic and qos is the kind's: wheel_odometry has none (process_bag's loader)
+    path.write_text("estimator:\n  ros__parameters:\n    inputs: 'vio'\n"
+                    "    vio:\n      kind: wheel_odometry\n      topic: t\n      rate: 3\n")
+    with pytest.raises(ConfigError, match=r"p\.yaml: vio\.rate: not a setting of an input instance of kind "
+                                          r"wheel_odometry \(those are kind, topic, qos\)"):
+        load_node_setup(path)
     sonar = {"vio": {"kind": "sonar", "topic": "t", "qos": "reliable"}}
     with pytest.raises(ConfigError, match=r"vio\.kind: 'sonar' is not an input kind with a topic"):
         inputs.instances(NodeOptions().with_input_settings(sonar))
@@ -172,6 +181,59 @@ def test_a_kind_from_outside_the_package_runs_through_process_bag(tmp_path: Path
     core = summary.aiding_sensors["wheel_velocity:odometer"]
     assert core["received"] == len(speeds) and core["applied"] > 0.9 * len(speeds)
     assert "aiding:     odometer /odometer/speed: received 30" in summary.text()
+
+
+def _visual_odometry(truth: list, bias_m_s: float = 0.0) -> list:
+    """A visual odometry made of the simulated truth's twist (base_link's velocity, body axes): the
+    three linear components measured (0.05 m/s, plus ``bias_m_s`` on the forward one from 8 to 12 s),
+    the rates not, in base_link."""
+    out, start_ns = [], truth[0][0]
+    for t_ns, msg in truth:
+        vio = copy.deepcopy(msg)
+        if 8e9 <= t_ns - start_ns < 12e9:
+            vio.twist.twist.linear.x += bias_m_s
+        vio.twist.covariance = np.diag([0.0025] * 3 + [UNMEASURED] * 3).reshape(-1)
+        out.append((t_ns, vio))
+    return out[::5]  # 20 Hz
+
+
+def test_process_bag_fuses_two_odometers(tmp_path: Path) -> None:
+    """A simulated ground vehicle's wheel odometry (forward speed, 50 Hz) and a visual odometry beside
+    it (the truth's body velocity at 20 Hz), and a third that reads 2 m/s fast for 4 s: each read
+    from its own topic, counted on its own ``aiding:`` line; the two that agree all applied, the third gated
+    while it is fast and only then; the position better with the second odometer than with the
+    wheels alone (measured 2.0 against 8.9 m RMS horizontally)."""
+    replay = tmp_path / "replay.yaml"
+    replay.write_text(yaml.safe_dump({"/**": {"ros__parameters": {
+        "trajectory": {"type": "ground_vehicle", "initial_rest_s": 2.0}}}}))
+    record(tmp_path / "sim", replay, "sqlite3",
+           {"duration_s": 20.0, "output_rate_hz": 100.0, "publish_wheel_odometry": True})
+    messages = read_bag(tmp_path / "sim")
+    truth = messages["/ground_truth/odometry"]
+    bag = write_bag(tmp_path / "two", "sqlite3", {
+        "/imu/data": (IMU, messages["/imu/data"]), "/wheel/odometry": (ODOM, messages["/wheel/odometry"]),
+        "/ground_truth/odometry": (ODOM, truth), "/vio/odometry": (ODOM, _visual_odometry(truth)),
+        "/fast/odometry": (ODOM, _visual_odometry(truth, 2.0))})
+    wheels = estimator_params_with(tmp_path, "wheels.yaml", use_fix=False, use_wheel_odometry=True)
+    both = estimator_params_with(tmp_path, "both.yaml", use_fix=False, use_wheel_odometry=True,
+                                 inputs="vio, fast", vio={"kind": "wheel_odometry", "topic": "vio/odometry"},
+                                 fast={"kind": "wheel_odometry", "topic": "fast/odometry"})
+    truth_topic = "/ground_truth/odometry"
+    alone = process(bag, "/imu/data", wheels, tmp_path / "wheels", quiet=True, truth_topic=truth_topic)
+    summary = process(bag, "/imu/data", both, tmp_path / "both", quiet=True, truth_topic=truth_topic)
+    assert summary.aiding_topics == {"wheel_odometry": "/wheel/odometry", "vio": "/vio/odometry",
+                                     "fast": "/fast/odometry"}
+    core = summary.aiding_sensors
+    assert core["wheel_velocity"]["received"] == len(messages["/wheel/odometry"]) == 1000
+    assert core["wheel_velocity:vio"]["received"] == core["wheel_velocity:fast"]["received"] == 401
+    assert core["wheel_velocity"]["applied"] == 1000 and core["wheel_velocity:vio"]["applied"] == 401, core
+    # the 80 messages of the 4 s it is 2 m/s fast gated (shorter than gate_recovery_s), the rest applied
+    assert 75 <= core["wheel_velocity:fast"]["gated"] <= 80 and core["wheel_velocity:fast"]["applied"] >= 320
+    assert core["wheel_velocity"]["gated"] == core["wheel_velocity:vio"]["gated"] == 0, core
+    for name, topic in summary.aiding_topics.items():
+        assert f"aiding:     {name} {topic}: received" in summary.text()
+    rms = [float(np.sqrt(np.mean(np.sum(np.square(s.errors_m), axis=1)))) for s in (alone, summary)]
+    assert rms[1] < 0.5 * rms[0], rms
 
 
 @pytest.mark.ros

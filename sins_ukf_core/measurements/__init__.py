@@ -5,7 +5,9 @@
   non-holonomic constraint of a ground vehicle;
 - :mod:`.zero_motion`: zero velocity and zero angular rate at rest;
 - :mod:`.gravity`: gravity as the tilt reference while quasi-static;
-- :mod:`.heading`: a yaw measurement, and the course over ground.
+- :mod:`.heading`: a yaw measurement, and the course over ground;
+- :mod:`.pose`: a point's position and the body's attitude in the world frame, absolute or
+  differential (two poses as a body velocity).
 
 :class:`AidingSensors` builds them from an :class:`~sins_ukf_core.config.EstimatorConfig`: the lever
 arms from base_link's origin become lever arms from the IMU (the state's point), and each
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections import Counter, defaultdict
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -28,12 +31,13 @@ from .base import Observation, covariance_with_floor
 from .gnss import GnssPosition, GnssVelocity
 from .gravity import gravity_tilt
 from .heading import course_over_ground, heading
+from .pose import PoseSample, WorldPose, pose_change_velocity
 from .velocity import BodyVelocity, non_holonomic
 from .zero_motion import zero_angular_rate, zero_velocity
 
-__all__ = ["AidingSensors", "BodyVelocity", "GnssPosition", "GnssVelocity", "Observation",
-           "course_over_ground", "gravity_tilt", "heading", "non_holonomic", "zero_angular_rate",
-           "zero_velocity"]
+__all__ = ["AidingSensors", "BodyVelocity", "GnssPosition", "GnssVelocity", "Observation", "PoseSample",
+           "WorldPose", "course_over_ground", "gravity_tilt", "heading", "non_holonomic",
+           "pose_change_velocity", "zero_angular_rate", "zero_velocity"]
 
 
 class AidingSensors:
@@ -50,11 +54,16 @@ class AidingSensors:
         outlive a change of configuration); by default its own."""
         self.config = config
         self.counters = defaultdict(Counter) if counters is None else counters
-        imu = np.asarray(config.imu_lever_arm_m)
-        self.gnss_position = GnssPosition(np.asarray(config.gnss_lever_arm_m) - imu)
-        self.gnss_velocity = GnssVelocity(np.asarray(config.gnss_lever_arm_m) - imu)
-        self.wheel = BodyVelocity(np.asarray(config.wheel_lever_arm_m) - imu)
-        self.constraint = BodyVelocity(np.asarray(config.wheel_lever_arm_m) - imu, sensor="non_holonomic")
+        self.gnss_position = GnssPosition(self.lever_arm_from_imu(config.gnss_lever_arm_m))
+        self.gnss_velocity = GnssVelocity(self.lever_arm_from_imu(config.gnss_lever_arm_m))
+        wheel_b = self.lever_arm_from_imu(config.wheel_lever_arm_m)
+        self.wheel = BodyVelocity(wheel_b)
+        self.constraint = BodyVelocity(wheel_b, sensor="non_holonomic")
+
+    def lever_arm_from_imu(self, lever_arm_m: Sequence[float]) -> np.ndarray:
+        """A sensor's lever arm from the IMU (the state's point; body axes, m) of its lever arm from
+        base_link's origin (``*_lever_arm_m``, base_link axes, m)."""
+        return np.asarray(lever_arm_m, float) - np.asarray(self.config.imu_lever_arm_m, float)
 
     @property
     def substituted(self) -> dict[str, int]:

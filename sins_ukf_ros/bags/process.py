@@ -105,8 +105,7 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
         imu_info = bag.topic(imu_topic, (IMU_TYPE,))
         aiding, absent = aiding_topics(bag, setup, topics or {})
         _check_drops(bag, [imu_info, *aiding.values()], drops)
-        truth_info = (bag.topic(truth_topic, (ODOMETRY_TYPE, NAVSATFIX_TYPE)) if truth_topic is not None
-                      else None)
+        truth_info = _truth_topic(bag, truth_topic, aiding)
         storage = storage or ("sqlite3" if bag.format == ROS1 else bag.format)
         _check_output_paths(output, overwrite, csv, plots, tum)
         summary = _new_summary(input_path, bag, output, storage, imu_info, truth_info, drops)
@@ -204,6 +203,20 @@ def aiding_topics(bag: InputBag, setup: NodeSetup, topics: Mapping[str, str]
             continue
         fused[name] = bag.topic(topic, (instance.kind.msgtype,))
     return fused, absent
+
+
+def _truth_topic(bag: InputBag, truth_topic: str | None, aiding: Mapping[str, TopicInfo]) -> TopicInfo | None:
+    """The truth's topic (None: none). :class:`BagError` for two input instances on one topic, or
+    the truth's topic fused as an input: process_bag hands each topic's messages to one input and
+    copies each topic once."""
+    truth = bag.topic(truth_topic, (ODOMETRY_TYPE, NAVSATFIX_TYPE)) if truth_topic is not None else None
+    taken: dict[str, str] = {} if truth is None else {truth.name: "--truth-topic"}
+    for name, info in aiding.items():
+        if info.name in taken:
+            raise BagError(f"{name} and {taken[info.name]} are both on {info.name}: process_bag fuses a "
+                           f"topic as one input (copy it to a topic of its own)")
+        taken[info.name] = name
+    return truth
 
 
 def _check_drops(bag: InputBag, fused: list[TopicInfo], drops: Sequence[Drop]) -> None:

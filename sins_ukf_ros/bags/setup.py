@@ -11,6 +11,7 @@ from pathlib import Path
 
 from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_core.parameters import ConfigError
+from sins_ukf_ros import inputs
 from sins_ukf_ros.params import NodeOptions, load_estimator_file
 
 
@@ -33,8 +34,13 @@ class NodeSetup:
 def load_node_setup(path: str | Path, section: str = "estimator") -> NodeSetup:
     """The estimator config and the node's options from the node's parameter file (its
     ``/**`` key, a key for a node named ``section``, the file's one node of another name, or a
-    flat mapping). Raises ``ConfigError`` naming the file and the parameter."""
+    flat mapping). Raises ``ConfigError`` naming the file and the parameter (an input instance's
+    kind and its settings checked by the registry, :func:`sins_ukf_ros.inputs.instances`)."""
     config, options = load_estimator_file(path, section)
+    try:
+        inputs.instances(options)
+    except ConfigError as error:
+        raise ConfigError(f"{path}: {error}") from None
     if options.mounting_source != "parameters":
         # The bag tools read no /tf_static: a run that waited for it would step nothing.
         raise ConfigError(f"{path}: mounting_source {options.mounting_source}: the bag tools take the "

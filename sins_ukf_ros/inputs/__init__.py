@@ -6,7 +6,8 @@ The estimator node (its subscriptions), the runner
 their types, the command-line flags), the diagnostics and the summaries iterate over :func:`kinds`
 and :func:`instances`; nothing else names an input kind.
 
-Built in: :mod:`.fix`, :mod:`.gnss_velocity`, :mod:`.wheel_odometry`, :mod:`.imu_orientation`. A kind
+Built in: :mod:`.fix`, :mod:`.gnss_velocity`, :mod:`.wheel_odometry`, :mod:`.imu_orientation`,
+:mod:`.pose` (``pose`` and ``odometry_pose``). A kind
 from outside the package: ``register(InputKind(...))`` before the node or ``process_bag`` starts, or
 a module named in the ``sins_ukf.inputs`` entry point group (imported at the first :func:`kinds`).
 """
@@ -19,17 +20,19 @@ from typing import Any
 
 from sins_ukf_core.parameters import ConfigError
 
-from . import fix, gnss_velocity, imu_orientation, wheel_odometry
+from ..params import INPUT_SETTINGS
+from . import fix, gnss_velocity, imu_orientation, pose, wheel_odometry
 from .kind import REGISTRY, InputInstance, InputKind, register, unregister
 
-__all__ = ["ENTRY_POINT_GROUP", "InputInstance", "InputKind", "instances", "kind", "kinds", "register",
-           "unregister"]
+__all__ = ["ENTRY_POINT_GROUP", "InputInstance", "InputKind", "instances", "kind",
+           "kind_settings", "kinds", "register", "unregister"]
 
 ENTRY_POINT_GROUP = "sins_ukf.inputs"
 """The entry point group whose modules register input kinds from outside the package."""
 
-for _module in (fix, gnss_velocity, wheel_odometry, imu_orientation):
-    register(_module.KIND, replace=True)
+for _kind in (fix.KIND, gnss_velocity.KIND, wheel_odometry.KIND, imu_orientation.KIND, pose.KIND,
+              pose.ODOMETRY_KIND):
+    register(_kind, replace=True)
 _loaded_entry_points = False
 
 
@@ -54,12 +57,14 @@ def kind(name: str) -> InputKind:
 def instances(options: Any) -> dict[str, InputInstance]:
     """The input instances node ``options`` describe, by name: one per registered kind, named as
     the kind, on where its ``use_<kind>`` option is true (a kind without that option is off), on
-    the kind's default topic with ``<kind>_qos``; then one per name of ``inputs``, on, of its
-    ``<name>.kind`` on ``<name>.topic`` with ``<name>.qos`` (``options.input_settings``).
-    ConfigError for an unknown kind, one without a topic, or a name that is a kind's."""
+    the kind's default topic with ``<kind>_qos`` and its settings' defaults; then one per name of
+    ``inputs``, on, of its ``<name>.kind`` on ``<name>.topic`` with ``<name>.qos`` and the kind's
+    settings from the rest of ``<name>.*`` (``options.input_settings``). ConfigError for an
+    unknown kind, one without a topic, a name that is a kind's, a setting the kind has not."""
     registered = kinds()
     found = {k.name: InputInstance(k.name, k, k.topic, bool(getattr(options, k.enable_parameter, False)),
-                                   getattr(options, k.qos_parameter, "sensor_data"))
+                                   getattr(options, k.qos_parameter, "sensor_data"),
+                                   settings=None if k.settings is None else k.settings())
              for k in registered.values()}
     for name, settings in getattr(options, "input_settings", {}).items():
         if name in found:
@@ -69,6 +74,25 @@ def instances(options: Any) -> dict[str, InputInstance]:
             topical = [k.name for k in registered.values() if k.topic is not None]
             raise ConfigError(f"{name}.kind: {settings['kind']!r} is not an input kind with a topic "
                               f"(registered: {', '.join(topical)})")
-        found[name] = InputInstance(name, registered[settings["kind"]], settings["topic"], True,
-                                    settings["qos"], name)
+        kind = registered[settings["kind"]]
+        found[name] = InputInstance(name, kind, settings["topic"], True, settings["qos"], name,
+                                    kind_settings(name, kind, settings))
     return found
+
+
+def kind_settings(name: str, kind: InputKind, settings: dict[str, Any]) -> Any:
+    """Instance ``name``'s settings of its kind (:attr:`InputKind.settings`) from its ``<name>.*``
+    beyond ``kind``, ``topic`` and ``qos``, checked; None for a kind without settings. ConfigError
+    naming ``<name>.<setting>`` for one the kind has not or a bad value."""
+    own = {key: value for key, value in settings.items() if key not in INPUT_SETTINGS}
+    known = () if kind.settings is None else kind.settings.field_names()
+    unknown = sorted(set(own) - set(known))
+    if unknown:
+        raise ConfigError(f"{name}.{unknown[0]}: not a setting of an input instance of kind {kind.name} "
+                          f"(those are {', '.join((*INPUT_SETTINGS, *known))})")
+    if kind.settings is None:
+        return None
+    try:
+        return kind.settings(**own)
+    except ConfigError as error:
+        raise ConfigError(f"{name}.{error}") from None

@@ -22,6 +22,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from sins_ukf_core.parameters import ParameterSet
+
 Process = Callable[[Any, Any, "InputInstance"], Any]
 """``process(runner, message, instance) -> AidingResult``: one message of an instance of the kind
 through an :class:`~sins_ukf_ros.runner.EstimatorRunner` (duck-typed: this module imports no runner)."""
@@ -60,6 +62,15 @@ class InputKind:
     """``fill(msg, item, sec, nanosec, replay_options)``: the message of one simulated item."""
     summary: str = ""
     """One line for the docs' table of input kinds."""
+    refusals: tuple[str, ...] = ()
+    """The reasons its ``process`` may refuse a message for beyond
+    :data:`~sins_ukf_ros.aiding_conversions.AIDING_INPUT_REFUSALS` (counted per instance and shown in
+    ``/diagnostics`` as those are)."""
+    settings: type[ParameterSet] | None = None
+    """The kind's own parameters, per instance: a :class:`~sins_ukf_core.parameters.ParameterSet`
+    family whose fields an instance named in ``inputs`` sets as ``<name>.<field>`` (beside
+    ``kind``, ``topic``, ``qos``; the node declares them with their types and ranges), each
+    instance's built and checked in :attr:`InputInstance.settings`; None: none."""
 
     @property
     def enable_parameter(self) -> str:
@@ -88,6 +99,9 @@ class InputInstance:
     enabled: bool
     qos: str = "sensor_data"
     source: str = ""
+    settings: Any = None
+    """Its kind's own parameters (an instance of :attr:`InputKind.settings`, the defaults for the
+    kind's own instance), or None for a kind without any."""
 
     @property
     def sensor(self) -> str:
