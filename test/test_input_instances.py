@@ -183,6 +183,35 @@ def test_a_kind_from_outside_the_package_runs_through_process_bag(tmp_path: Path
     assert "aiding:     odometer /odometer/speed: received 30" in summary.text()
 
 
+def test_a_kind_from_an_entry_point_runs_through_process_bag(tmp_path: Path, monkeypatch) -> None:
+    """No edit to the package and no import by the user: a distribution on the path (its
+    ``.dist-info`` with an ``entry_points.txt``) names its module in the ``sins_ukf.inputs`` group;
+    the registry imports it at its first use, and process_bag fuses its instance."""
+    name = "entry_point_speedometer"
+    (tmp_path / "speed_kind.py").write_text(FAKE_KIND.replace("test_speedometer", name))
+    info = tmp_path / "speed_kind-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: speed-kind\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(f"[{inputs.ENTRY_POINT_GROUP}]\nspeedometer = speed_kind\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(inputs, "_loaded_entry_points", False)  # as in a fresh process
+    assert name not in inputs.REGISTRY
+    try:
+        items = static_imu_items("sqlite3", 300)
+        speeds = [(t_ns, _speed_msg(t_ns, 0.0)) for t_ns, _ in items[::10]]
+        bag = write_bag(bag_path(tmp_path, "in", "sqlite3"), "sqlite3",
+                        {"/imu/data": (IMU, items), "/odometer/speed": (TWIST, speeds)})
+        params = tmp_path / "p.yaml"
+        params.write_text("estimator:\n  ros__parameters:\n    use_fix: false\n    inputs: 'odometer'\n"
+                          f"    odometer:\n      kind: {name}\n      topic: odometer/speed\n")
+        summary = process(bag, "/imu/data", params, tmp_path / "out", quiet=True)
+        assert name in inputs.REGISTRY and sys.modules["speed_kind"].KIND is inputs.kind(name)
+        assert summary.aiding_sensors["wheel_velocity:odometer"]["applied"] > 0.9 * len(speeds)
+    finally:
+        inputs.unregister(name)
+        sys.modules.pop("speed_kind", None)
+
+
 def _visual_odometry(truth: list, bias_m_s: float = 0.0) -> list:
     """A visual odometry made of the simulated truth's twist (base_link's velocity, body axes): the
     three linear components measured (0.05 m/s, plus ``bias_m_s`` on the forward one from 8 to 12 s),

@@ -135,3 +135,15 @@ def test_instances_follow_the_single_input_parameters() -> None:
     assert not got["fix"].enabled and got["wheel_odometry"].enabled and not got["gnss_velocity"].enabled
     assert (got["wheel_odometry"].topic, got["wheel_odometry"].qos) == ("wheel/odometry", "reliable")
     assert got["imu_orientation"].topic is None
+
+
+def test_docs_list_every_kind_and_each_setting_of_a_kind() -> None:
+    """docs/inputs.md has a row per built-in kind and, for a kind with settings of its own, a row per
+    setting with its manual text (what the node's descriptor and the loader's checks say)."""
+    text = (ROOT / "docs" / "inputs.md").read_text(encoding="utf-8")
+    for kind in inputs.kinds().values():
+        assert f"| `{kind.name}` |" in text, kind.name
+        if kind.settings is not None:
+            defaults = kind.settings.defaults()
+            for name, spec in kind.settings.specs().items():
+                assert f"| `{name}` | {spec.manual(defaults[name])} |" in text, name
