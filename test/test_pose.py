@@ -2,7 +2,7 @@
 against closed forms (a lever arm at a yaw of 90 deg, a known rotation residual), the rotation
 vector's branch across 180 deg, the differential velocity of a circle, and the filter on the
 manoeuvring trajectory aided by absolute poses and by differential ones in a frame that is not the
-world's.
+world's; on real data, BROAD's optical attitude as an attitude-only pose of a handheld IMU.
 
 Frames (REP 103): ENU world, FLU body; yaw anticlockwise from East, so at yaw 90 deg the body x axis
 points North and y West.
@@ -11,18 +11,21 @@ points North and y West.
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 
 import numpy as np
 import pytest
 from test_aiding import config_for, run, simulated
 
 from sins_ukf_core import quaternion as quat
+from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_core.constants import DEG
 from sins_ukf_core.estimator import Estimator
 from sins_ukf_core.measurements import BodyVelocity, PoseSample, WorldPose, pose_change_velocity
 from sins_ukf_core.measurements.pose import nearest_branch
 from sins_ukf_core.sim.trajectory import Manoeuvring
 
+ROOT = Path(__file__).resolve().parents[1]
 P_N = np.array([10.0, -4.0, 2.0])
 Q_NB = quat.from_rpy(0.0, 0.0, 90.0 * DEG)
 
@@ -163,3 +166,50 @@ def test_differential_poses_in_a_frame_of_their_own_bound_the_velocity() -> None
     alone = Estimator(est.config)
     position_alone, _, _ = _errors(alone, imu_data, run(alone, imu_data, []))
     assert np.linalg.norm(position_alone[-1]) > 1000.0
+
+
+BROAD = ROOT.parent / "shared" / "data" / "broad" / "16_undisturbed_fast_translation_B.npz"
+BROAD_SITE = {"initial_latitude_deg": 52.51, "initial_longitude_deg": 13.32, "initial_height_m": 50.0}
+
+
+def _broad_attitude_errors(trial: dict, rest: int, end: int, with_poses: bool) -> np.ndarray:
+    """Our filter over BROAD readings ``[0, end)``, started by static levelling over the ``rest``
+    readings at the optical reference's yaw there, with (or without) the optical attitude as a pose
+    (attitude only, 0.5 deg) once a second; the total attitude error (deg) against the reference at
+    every 5th reading after the rest, where the reference is present."""
+    acc, gyr, truth, fs = trial["imu_acc"], trial["imu_gyr"], trial["opt_quat"], float(trial["fs"])
+    yaw_deg = float(quat.to_rpy(truth[np.flatnonzero(np.isfinite(truth[:rest, 0]))[0]])[2]) / DEG
+    est = Estimator(EstimatorConfig(
+        init_mode="static_levelling", levelling_samples=rest, initial_rpy_deg=[0.0, 0.0, yaw_deg],
+        accel_noise_std_m_s2=float(np.sqrt(acc[:rest].var(axis=0).mean())),
+        gyro_noise_std_rad_s=float(np.sqrt(gyr[:rest].var(axis=0).mean())), **BROAD_SITE))
+    model, every = WorldPose(), round(fs)
+    covariance = np.diag([1.0] * 3 + [(0.5 * DEG) ** 2] * 3)
+    errors = []
+    for k in range(end):
+        t = k / fs
+        est.step(t, acc[k], gyr[k])
+        if with_poses and k > rest and k % every == 0 and np.isfinite(truth[k]).all():
+            obs = model.observation(t, np.zeros(3), truth[k], covariance, est.origin_r_e, est.c_en, (3, 4, 5))
+            assert est.fuse(obs).status == "applied"
+        if k > rest and k % 5 == 0 and np.isfinite(truth[k]).all():
+            turn = quat.multiply(est.solution().q_nb, quat.conjugate(truth[k]))
+            errors.append(np.linalg.norm(quat.log(turn)) / DEG)
+    return np.array(errors)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not BROAD.exists(), reason="the shared BROAD recording is not here")
+def test_optical_attitude_as_a_pose_on_a_real_handheld_imu() -> None:
+    """BROAD's fast-translation trial (a myon IMU moved by hand, optical reference, 187 s): its
+    optical attitude fused once a second as an attitude-only pose (components 3-5, 0.5 deg) holds
+    the total attitude error at every 5th reading, between the updates, to 1 deg RMS (measured 0.68,
+    largest 2.49: the gyro lags the reference by 4.2 ms) where the filter alone, from the same start
+    and with its gravity aiding, is 2.68 deg RMS (largest 6.81)."""
+    with np.load(BROAD) as trial:
+        trial = dict(trial)
+    rest, end = round(10.0 * float(trial["fs"])), len(trial["imu_acc"])
+    aided = _broad_attitude_errors(trial, rest, end, with_poses=True)
+    alone = _broad_attitude_errors(trial, rest, end, with_poses=False)
+    assert np.sqrt(np.mean(aided**2)) < 1.0 and aided.max() < 3.0
+    assert np.sqrt(np.mean(alone**2)) > 2.0
