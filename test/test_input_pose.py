@@ -97,6 +97,33 @@ def test_absolute_poses_are_fused_and_each_refusal_is_counted() -> None:
     assert result.status == "gated", result  # 5 m off, with 0.1 m stated
 
 
+def test_garbled_poses_are_refused_and_counted_never_fused() -> None:
+    """A NaN position, a NaN in the covariance, a NaN quaternion, a covariance of the wrong size: each
+    refused with its reason (the core's ``non_finite`` and ``bad_covariance``, the instance's
+    ``not_a_rotation`` and ``bad_covariance_type``), the state finite; in differential mode too."""
+    for mode in ("absolute", "differential"):
+        runner = _runner(_mocap(mode=mode))
+        bad_covariance = COVARIANCE.copy()
+        bad_covariance[0, 0] = np.nan
+        reasons = []
+        garbled = ({}, {"p": (np.nan, 0.0, 0.0)}, {"covariance": bad_covariance},
+                   {"q_wxyz": (np.nan, 0.0, 0.0, 0.0)}, {"covariance": np.eye(5)})
+        for k, variant in enumerate(garbled):
+            runner.process(_imu(50 + k))
+            msg = _pose(NOW_NS + (k + 1) * 10_000_000, **variant)
+            reasons.append(runner.process_input("mocap", msg).reason)
+        assert runner.aiding_counters["mocap"]["received"] == 5
+        core = runner.estimator.aiding_counters["pose:mocap"]
+        if mode == "absolute":
+            assert reasons == [None, "non_finite", "bad_covariance", "not_a_rotation", "bad_covariance_type"]
+            assert core["applied"] == 1
+        else:  # the first starts; the NaN position spoils its pair and the next; the rest are the instance's
+            assert reasons == ["no_previous_pose", "non_finite", "non_finite", "not_a_rotation",
+                               "bad_covariance_type"]
+            assert core["applied"] == 0
+        assert np.all(np.isfinite(runner.estimator.x)) and np.all(np.isfinite(runner.estimator.p))
+
+
 def test_an_absolute_pose_waits_for_the_datum_of_a_first_fix() -> None:
     runner = _runner(_mocap(), EstimatorConfig(datum="first_fix"))
     assert runner.process_input("mocap", _pose(NOW_NS)).reason == "no_datum"
