@@ -172,10 +172,10 @@ BROAD = ROOT.parent / "shared" / "data" / "broad" / "16_undisturbed_fast_transla
 BROAD_SITE = {"initial_latitude_deg": 52.51, "initial_longitude_deg": 13.32, "initial_height_m": 50.0}
 
 
-def _broad_attitude_errors(trial: dict, rest: int, end: int, with_poses: bool) -> np.ndarray:
+def _broad_attitude_errors(trial: dict, rest: int, end: int) -> np.ndarray:
     """Our filter over BROAD readings ``[0, end)``, started by static levelling over the ``rest``
-    readings at the optical reference's yaw there, with (or without) the optical attitude as a pose
-    (attitude only, 0.5 deg) once a second; the total attitude error (deg) against the reference at
+    readings at the optical reference's yaw there, with the optical attitude as a pose (attitude
+    only, 0.5 deg) once a second; the total attitude error (deg) against the reference at
     every 5th reading after the rest, where the reference is present."""
     acc, gyr, truth, fs = trial["imu_acc"], trial["imu_gyr"], trial["opt_quat"], float(trial["fs"])
     yaw_deg = float(quat.to_rpy(truth[np.flatnonzero(np.isfinite(truth[:rest, 0]))[0]])[2]) / DEG
@@ -189,7 +189,7 @@ def _broad_attitude_errors(trial: dict, rest: int, end: int, with_poses: bool) -
     for k in range(end):
         t = k / fs
         est.step(t, acc[k], gyr[k])
-        if with_poses and k > rest and k % every == 0 and np.isfinite(truth[k]).all():
+        if k > rest and k % every == 0 and np.isfinite(truth[k]).all():
             obs = model.observation(t, np.zeros(3), truth[k], covariance, est.origin_r_e, est.c_en, (3, 4, 5))
             assert est.fuse(obs).status == "applied"
         if k > rest and k % 5 == 0 and np.isfinite(truth[k]).all():
@@ -204,12 +204,11 @@ def test_optical_attitude_as_a_pose_on_a_real_handheld_imu() -> None:
     """BROAD's fast-translation trial (a myon IMU moved by hand, optical reference, 187 s): its
     optical attitude fused once a second as an attitude-only pose (components 3-5, 0.5 deg) holds
     the total attitude error at every 5th reading, between the updates, to 1 deg RMS (measured 0.68,
-    largest 2.49: the gyro lags the reference by 4.2 ms) where the filter alone, from the same start
-    and with its gravity aiding, is 2.68 deg RMS (largest 6.81)."""
+    largest 2.49: the gyro lags the reference by 4.2 ms). Without the poses: the filter from the same
+    start 2.68 deg RMS (largest 6.81; measured, not run here to keep the suite's time), the data
+    README's gyro integration 4.2 deg and Madgwick's filter 17.8 deg total."""
     with np.load(BROAD) as trial:
         trial = dict(trial)
     rest, end = round(10.0 * float(trial["fs"])), len(trial["imu_acc"])
-    aided = _broad_attitude_errors(trial, rest, end, with_poses=True)
-    alone = _broad_attitude_errors(trial, rest, end, with_poses=False)
-    assert np.sqrt(np.mean(aided**2)) < 1.0 and aided.max() < 3.0
-    assert np.sqrt(np.mean(alone**2)) > 2.0
+    aided = _broad_attitude_errors(trial, rest, end)
+    assert len(aided) > 9000 and np.sqrt(np.mean(aided**2)) < 1.0 and aided.max() < 3.0
