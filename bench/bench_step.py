@@ -2,7 +2,7 @@
 formulations, and in the same run of filterpy's ``UnscentedKalmanFilter`` on the paper's 16-state
 model.
 
-    .venv/bin/python bench/bench_step.py [--steps 3000] [--repeats 5]
+    .venv/bin/python bench/bench_step.py [--steps 3000] [--repeats 5] [--calibration]
 
 The data: the paper's uniformly accelerated motion seen by an ideal ADIS16354 at 100 Hz. Each
 configuration is timed over ``--steps`` steps, ``--repeats`` times, with each backend
@@ -15,7 +15,9 @@ model (``MeasurementModel.propagate``, additive quaternion, renormalised by its 
 the same noise and weights; its ratio is taken to the compiled step of that model. Last, the
 late-measurement case of the compiled-step issue: a fix 100 ms late at 819.2 Hz means re-running
 82 readings of the 28-state filter from a saved state (the whole re-run, median of
-``20 * --repeats``).
+``20 * --repeats``). ``--calibration``: only the default beside it with every calibration state
+on (:data:`ALL_CALIBRATION`, :mod:`sins_ukf_core.calibration`), and the cost they add (issue 27's
+budget: at most 40 %).
 """
 
 from __future__ import annotations
@@ -37,6 +39,10 @@ FILTERPY = "filterpy UKF, paper's 16 states"
 BUDGET_US = {"input, 15 states": 120.0, "input, 21 states (default)": 200.0, "measurement, 16 states": 150.0,
              "measurement, 28 states": 300.0}
 """The mechanization issue's budgets per step, us."""
+ALL_CALIBRATION = dict(calibrate_wheel_scale_std=0.05, calibrate_gnss_lever_arm_std_m=0.5)
+"""Every calibration state on (an odometer scale and the antenna's lever arm: 4 error components)."""
+CALIBRATION_BUDGET = 0.40
+"""The most the calibration states may add to the compiled step's cost (issue 27)."""
 LATE_S, LATE_RATE_HZ = 0.1, 819.2
 """A fix this late (s), at this IMU rate (Hz): the compiled-step issue's replay case (<= 5 ms)."""
 
@@ -139,8 +145,13 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--filterpy-steps", type=int, default=300, help="filterpy is slow: fewer steps")
+    parser.add_argument("--calibration", action="store_true",
+                        help="only the default and the default with every calibration state on")
     args = parser.parse_args()
     data, start = make_data(args.steps)
+    if args.calibration:
+        calibration_cost(data, start, args.steps, args.repeats)
+        return
     paper = dict(imu_role="measurement", integrator="study", attitude="additive")
     configs = {
         "input, 15 states": EstimatorConfig(**start, imu_role="input", states=15),
@@ -174,6 +185,24 @@ def main() -> None:
     print(f"a fix {1e3 * LATE_S:.0f} ms late at {LATE_RATE_HZ} Hz, 28 states: its "
           f"{round(LATE_S * LATE_RATE_HZ)} readings re-run in {late['compiled']:.2f} ms compiled, "
           f"{late['numpy']:.2f} ms numpy (median of {20 * args.repeats})")
+
+
+def calibration_cost(data, start: dict, steps: int, repeats: int) -> None:
+    """The compiled step of the default (21 states) without and with :data:`ALL_CALIBRATION`,
+    interleaved, and what the calibration states add."""
+    configs = {"input, 21 states (default)": EstimatorConfig(**start),
+               "the same, every calibration state on": EstimatorConfig(**start, **ALL_CALIBRATION)}
+    samples: dict[str, list[float]] = {name: [] for name in configs}
+    for _ in range(repeats):
+        for name, config in configs.items():
+            samples[name] += time_estimator(data, config, steps, "auto")
+    medians = {name: float(np.median(values)) * 1e6 for name, values in samples.items()}
+    print(f"median time per step, compiled, {repeats} interleaved repeats (us):")
+    for name, config in configs.items():
+        print(f"  {name:38s} {medians[name]:9.1f}  ({Estimator(config).model.error_dim} error states)")
+    base, calibrated = medians.values()
+    added = calibrated / base - 1.0
+    print(f"calibration states add {100 * added:.0f} % (budget {100 * CALIBRATION_BUDGET:.0f} %)")
 
 
 if __name__ == "__main__":

@@ -11,10 +11,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
+from .calibration import CalibrationParameters
 from .imu_grades import IMU_GRADES
 from .mechanization.integrate import IMU_OUTPUTS
 from .mechanization.integrate import SCHEMES as INTEGRATORS
-from .parameters import ConfigError, ParameterSet, parameter
+from .parameters import ConfigError, parameter
 from .state import ATTITUDE_TREATMENTS, IMU_ROLES, STATE_SIZES, STATES_BY_IMU_ROLE
 
 INIT_MODES = ("explicit", "static_levelling")
@@ -37,8 +38,9 @@ up to ``max_gap_s`` in steps of ``max_step_s``, about 0.2 ms each, so a gap just
 
 
 @dataclass(frozen=True)
-class EstimatorConfig(ParameterSet):
-    """Configuration of :class:`sins_ukf_core.estimator.Estimator` (see ``params/estimator.yaml``)."""
+class EstimatorConfig(CalibrationParameters):
+    """Configuration of :class:`sins_ukf_core.estimator.Estimator` (see ``params/estimator.yaml``);
+    the calibration states' parameters are :class:`~sins_ukf_core.calibration.CalibrationParameters`'."""
 
     family: ClassVar[str] = "estimator"
 
@@ -473,6 +475,7 @@ class EstimatorConfig(ParameterSet):
         if self.imu_output == "interval_mean" and self.integrator == "study":
             raise ConfigError("imu_output: interval_mean needs integrator second_order or rk4 (study holds "
                               "the start's reading, with no interval to fit the means to)")
+        self.validate_calibration()
         low_m, high_m = self.fix_height_range_m
         if not low_m < high_m:
             raise ConfigError(f"fix_height_range_m: {self.fix_height_range_m!r} is not a range (lowest "

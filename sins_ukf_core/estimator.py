@@ -24,6 +24,7 @@ import numpy as np
 
 from . import compiled, earth
 from . import quaternion as quat
+from .calibration import calibrations_of
 from .clock import ClockWatch, Held
 from .config import EstimatorConfig
 from .constants import DEG
@@ -102,10 +103,11 @@ class Estimator(Initialisation, ClockWatch):
             gyro_bias_rad_s_per_sqrt_s=config.gyro_bias_random_walk_rad_s_per_sqrt_s,
         )
         structure = (config.imu_role, config.states, config.attitude, config.integrator,
-                     config.sensor_errors_from_imu, config.step_backend, config.imu_output)
-        role, states, attitude, integrator, from_imu, _, output = structure
+                     config.sensor_errors_from_imu, config.step_backend, config.imu_output,
+                     calibrations_of(config))
+        role, states, attitude, integrator, from_imu, _, output, calibration = structure
         model = make_model(role, states, attitude, integrator, noise, sensor_errors_from_imu=from_imu,
-                           imu_output=output)
+                           imu_output=output, calibration=calibration)
         if getattr(self, "model", None) is None or structure != self._structure:
             self._pending_model = model
         else:

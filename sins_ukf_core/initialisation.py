@@ -108,7 +108,7 @@ class Initialisation:
             "f_b": c.accel_noise_std_m_s2, "w_ib_b": c.gyro_noise_std_rad_s,
             "s_a": c.initial_scale_factor_std, "s_g": c.initial_scale_factor_std,
             "b_a": c.initial_accel_bias_std_m_s2, "b_g": c.initial_gyro_bias_std_rad_s,
-        }
+        } | {cal.name: cal.prior_std for cal in self.model.calibration}
         layout = self.model.multiplicative_layout
         std = np.empty(layout.error_dim)
         for block in layout.blocks:
@@ -212,8 +212,9 @@ class Initialisation:
         Nothing is known of the motion during the gap, so velocity, rates and their
         covariance restart from the config as at start-up, the attitude keeps its last
         value with the initial attitude uncertainty, and the position keeps its value with
-        its last covariance plus the initial one. Static levelling is not repeated: the
-        IMU may be moving now.
+        its last covariance plus the initial one; the sensor errors and calibration states keep
+        their values with their initial stds. Static levelling is not repeated: the IMU may be
+        moving now.
         """
         x_last, p_pos_last = self._restart_from
         c = self.config
@@ -222,6 +223,8 @@ class Initialisation:
         sensor_errors = x_last[..., state.sensor_errors] if "sensor_errors" in state else None
         self.initialize(t, x_last[..., state.r_e], v_e, x_last[..., state.q_eb], accel_b, gyro_b,
                         sensor_errors, point="imu")
+        if "calibration" in state:  # kept, as the sensor errors are, with their prior std again
+            self.x[..., state.calibration] = x_last[..., state.calibration]
         self.p[..., position, position] += p_pos_last
 
 

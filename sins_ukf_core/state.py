@@ -44,6 +44,11 @@ accel_var  28:31  -            its noise variance per axis (carried)            
 gyro_var   31:34  -            its noise variance per axis (carried)            rad^2/s^2
 =========  =====  ===========  ===============================================  =========
 
+Calibration states (opt-in, :mod:`sins_ukf_core.calibration`) sit between ``b_g`` and ``accel_b``:
+their error components are appended to the 15 or 21 (``wheel_velocity.scale`` at 21 of a 21-state
+filter, and so on, in the order :func:`~sins_ukf_core.calibration.calibrations_of` gives), the
+carried blocks move back by their size in the state, and the group ``calibration`` names the run.
+
 "error (m.)" is the ``multiplicative`` treatment's, where the attitude error is a rotation vector
 ``dtheta_b`` of 3 components; in the ``additive`` one the error coordinates are the state's own
 but for the carried blocks (the quaternion's 4 components). Carried blocks are not estimated:
@@ -231,9 +236,18 @@ class StateLayout:
 
 
 @functools.cache
-def strapdown_layout(states: int, attitude: str) -> StateLayout:
-    """The layout of a strapdown filter by its count (the tables in the module docstring)."""
+def strapdown_layout(states: int, attitude: str, calibration: tuple[Block, ...] = ()) -> StateLayout:
+    """The layout of a strapdown filter by its count (the tables in the module docstring), with the
+    ``calibration`` blocks (:mod:`sins_ukf_core.calibration`; IMU-as-input counts only) after the
+    sensor errors and before the carried blocks: their error components follow the sensor errors'
+    (15 or 21 on), and every estimated block is one run in the state as in the error coordinates
+    (the compiled step reads them so), the layout without calibration unchanged."""
     blocks = STRAPDOWN_BLOCKS[states]
+    if calibration:
+        if imu_role_of(states) != "input":
+            raise ValueError("calibration states: imu_role input (15 or 21 states) only")
+        carried = next(i for i, b in enumerate(blocks) if b.carried)
+        blocks = blocks[:carried] + tuple(calibration) + blocks[carried:]
     names = [b.name for b in blocks]
     groups = []
     if "f_b" in names:
@@ -242,6 +256,8 @@ def strapdown_layout(states: int, attitude: str) -> StateLayout:
         groups.append(("sensor_errors", "s_a" if "s_a" in names else "b_a", "b_g"))
     if "accel_b" in names:
         groups += [("reading", "accel_b", "gyro_b"), ("reading_variance", "accel_var", "gyro_var")]
+    if calibration:
+        groups.append(("calibration", calibration[0].name, calibration[-1].name))
     return StateLayout(blocks, attitude, tuple(groups))
 
 

@@ -21,6 +21,7 @@ from collections import Counter, defaultdict
 
 import numpy as np
 
+from ..calibration import GNSS_OWNER, LEVER_ARM, WHEEL_SCALE, calibrations_of, state_name
 from ..config import EstimatorConfig
 from ..constants import DEG
 from ..validation import variance_of_std
@@ -51,8 +52,10 @@ class AidingSensors:
         self.config = config
         self.counters = defaultdict(Counter) if counters is None else counters
         imu = np.asarray(config.imu_lever_arm_m)
-        self.gnss_position = GnssPosition(np.asarray(config.gnss_lever_arm_m) - imu)
-        self.gnss_velocity = GnssVelocity(np.asarray(config.gnss_lever_arm_m) - imu)
+        self.calibration = calibrations_of(config)
+        lever = state_name(self.calibration, GNSS_OWNER, LEVER_ARM)
+        self.gnss_position = GnssPosition(np.asarray(config.gnss_lever_arm_m) - imu, lever_arm_state=lever)
+        self.gnss_velocity = GnssVelocity(np.asarray(config.gnss_lever_arm_m) - imu, lever_arm_state=lever)
         self.wheel = BodyVelocity(np.asarray(config.wheel_lever_arm_m) - imu)
         self.constraint = BodyVelocity(np.asarray(config.wheel_lever_arm_m) - imu, sensor="non_holonomic")
 
@@ -96,7 +99,7 @@ class AidingSensors:
                                c.wheel_covariance_scale, c.wheel_std_floor_m_s, source)
         scale = c.wheel_speed_scale
         return _from(source, self.wheel.observation(t, np.asarray(v_b_m_s, float) * scale, cov * scale**2,
-                                                    axes))
+                                                    axes, self._scale_state(source)))
 
     def wheel_speed(self, t: float, speed_m_s: float, std_m_s: float | None = None,
                     source: str = "") -> Observation:
@@ -107,7 +110,13 @@ class AidingSensors:
                                     c.wheel_covariance_scale, c.wheel_std_floor_m_s, source)
         scale = c.wheel_speed_scale
         return _from(source, self.wheel.forward_speed(t, np.asarray(speed_m_s, float) * scale,
-                                                      scale * float(np.sqrt(variance[0, 0]))))
+                                                      scale * float(np.sqrt(variance[0, 0])),
+                                                      self._scale_state(source)))
+
+    def _scale_state(self, source: str) -> str | None:
+        """The odometer scale-factor state of the wheel source ``source`` (None: not estimated)."""
+        return state_name(self.calibration, f"wheel_velocity:{source}" if source else "wheel_velocity",
+                          WHEEL_SCALE)
 
     def non_holonomic(self, t: float, batch_shape: tuple[int, ...] = ()) -> Observation:
         lateral, vertical = self.config.nhc_std_m_s

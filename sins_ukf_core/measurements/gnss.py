@@ -1,7 +1,8 @@
 """GNSS: the antenna's position (a geodetic fix) and its velocity (ENU).
 
 Both are predicted at the antenna, ``lever_arm_b_m`` from the IMU in body axes, and compared in
-the ENU frame at the fix, the frame of a NavSatFix's covariance (m^2, East-North-Up):
+the ENU frame at the fix, the frame of a NavSatFix's covariance (m^2, East-North-Up); the lever arm
+is the configured one plus the lever-arm error state where it is estimated:
 
 - position: ``C_ne(fix) (r_e + C_eb l - r_fix_e)``, measured as zero (the fix's own ECEF position
   is subtracted before anything else, so the ECEF coordinates' 6e6 m never meet the centimetres);
@@ -17,6 +18,7 @@ import numpy as np
 
 from .. import earth
 from .. import quaternion as quat
+from ..calibration import state_of
 from ..mechanization import StrapdownModel
 from ..validation import geodetic_refusal
 from .base import Observation, attitude_eb, cross, position_e, rate_eb_b, velocity_e
@@ -24,10 +26,13 @@ from .base import Observation, attitude_eb, cross, position_e, rate_eb_b, veloci
 
 @dataclass(frozen=True)
 class GnssPosition:
-    """Antenna position fixes; ``lever_arm_b_m`` from the IMU to the antenna, body axes, m."""
+    """Antenna position fixes; ``lever_arm_b_m`` from the IMU to the antenna, body axes, m, plus
+    the lever-arm error state ``lever_arm_state`` where the layout has it (None: none;
+    :mod:`sins_ukf_core.calibration`)."""
 
     lever_arm_b_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     sensor: str = "gnss_position"
+    lever_arm_state: str | None = None
 
     def observation(self, t: float, lat_rad: np.ndarray, lon_rad: np.ndarray, h_m: np.ndarray,
                     covariance_enu_m2: np.ndarray,
@@ -49,9 +54,21 @@ class GnssPosition:
                 c_ne: np.ndarray) -> np.ndarray:
         """``(..., k, 3)`` the antenna's offset from the fix, ENU at the fix, m."""
         offset_e = position_e(nav, rows) - fix_e
-        if np.count_nonzero(self.lever_arm_b_m):
-            offset_e = offset_e + quat.rotate(attitude_eb(nav, rows), self.lever_arm_b_m)
+        lever_b = lever_arm(nav, rows, self.lever_arm_b_m, self.lever_arm_state)
+        if lever_b is not None:
+            offset_e = offset_e + quat.rotate(attitude_eb(nav, rows), lever_b)
         return offset_e @ np.swapaxes(c_ne, -1, -2)
+
+
+def lever_arm(nav: StrapdownModel, rows: np.ndarray, lever_arm_b_m: np.ndarray,
+              state: str | None) -> np.ndarray | None:
+    """The antenna's lever arm from the IMU, body axes, m: the configured one plus the error state
+    ``state`` of each point where the layout has it (``(..., k, 3)``), the configured one alone
+    otherwise, None where that is zero (nothing to add)."""
+    error_b = state_of(nav, rows, state)
+    if error_b is not None:
+        return lever_arm_b_m + error_b
+    return lever_arm_b_m if np.count_nonzero(lever_arm_b_m) else None
 
 
 def fix_of(obs: Observation) -> tuple[np.ndarray, np.ndarray]:
@@ -63,10 +80,21 @@ def fix_of(obs: Observation) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class GnssVelocity:
-    """Antenna velocity relative to the Earth, ENU axes; ``lever_arm_b_m`` as :class:`GnssPosition`."""
+    """Antenna velocity relative to the Earth, ENU axes; ``lever_arm_b_m`` as :class:`GnssPosition`.
+
+    The lever-arm error state ``dl``, where estimated, enters as ``w_known x dl``: ``w_eb_b`` is the
+    last gyro reading, whose noise the sigma points do not carry, and an update through
+    ``w_eb_b x dl`` took that noise for a lever arm, the total lever arm pulled towards zero length
+    as the fit of noise alone (measured: still, then straight, 0.02 m/s velocities at 5 Hz beside
+    5 cm fixes took a correctly configured 1.1 m lever arm's estimate 0.6 m off in x and 0.7 m in z
+    in 10 s; as a consider state of the velocity update the same, through its correlation with
+    the position; read at its estimate for every point, wrong in the turns, where the velocity
+    does see it). So only the axes of the rate known to differ from zero (:func:`known_rate`) take
+    part: a car's turn observes ``dl`` x and y, nothing observes its z but a roll or pitch rate."""
 
     lever_arm_b_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     sensor: str = "gnss_velocity"
+    lever_arm_state: str | None = None
 
     def observation(self, t: float, v_enu_m_s: np.ndarray, covariance_enu: np.ndarray, lat_rad: np.ndarray,
                     lon_rad: np.ndarray) -> Observation:
@@ -79,7 +107,19 @@ class GnssVelocity:
     def predict(self, nav: StrapdownModel, rows: np.ndarray, c_ne: np.ndarray) -> np.ndarray:
         """``(..., k, 3)`` the antenna's velocity, ENU, m/s."""
         v_e = velocity_e(nav, rows)
-        if np.count_nonzero(self.lever_arm_b_m):
-            arm_b = cross(rate_eb_b(nav, rows), self.lever_arm_b_m)
+        error_b = state_of(nav, rows, self.lever_arm_state)
+        if np.count_nonzero(self.lever_arm_b_m) or error_b is not None:
+            w_eb_b = rate_eb_b(nav, rows)
+            arm_b = cross(w_eb_b, self.lever_arm_b_m)
+            if error_b is not None:
+                arm_b = arm_b + cross(w_eb_b * known_rate(nav, rows, w_eb_b), error_b)
             v_e = v_e + quat.rotate(attitude_eb(nav, rows), arm_b)
         return v_e @ np.swapaxes(c_ne, -1, -2)
+
+
+def known_rate(nav: StrapdownModel, rows: np.ndarray, w_eb_b: np.ndarray) -> np.ndarray:
+    """``(..., 1, 3)`` ones on the axes where the centre's (the first point's) rate ``w_eb_b``
+    ``(..., k, 3)`` rad/s is beyond 3 stds of its reading's noise (the carried gyro variance), zeros
+    elsewhere: the axes on which the rate is a measured rotation rather than the reading's noise."""
+    gyro_variance = rows[..., :1, nav.layout.state.reading_variance][..., 3:]
+    return (w_eb_b[..., :1, :] ** 2 > 9.0 * gyro_variance).astype(float)

@@ -46,6 +46,7 @@ from functools import partial
 import numpy as np
 
 from .. import quaternion as quat
+from ..calibration import state_of
 from ..chi2 import chi2_quantile
 from ..mechanization import StrapdownModel
 from ..validation import variance_of_std
@@ -65,40 +66,54 @@ class BodyVelocity:
     sensor: str = "wheel_velocity"
 
     def observation(self, t: float, v_b_m_s: np.ndarray, covariance: np.ndarray,
-                    axes: tuple[int, ...] = (0, 1, 2)) -> Observation:
+                    axes: tuple[int, ...] = (0, 1, 2), scale_state: str | None = None) -> Observation:
         """Components ``axes`` of the body velocity: ``v_b_m_s`` ``(..., len(axes))`` m/s with
-        covariance ``(..., len(axes), len(axes))`` (m/s)^2."""
+        covariance ``(..., len(axes), len(axes))`` (m/s)^2; ``scale_state`` the source's odometer
+        scale-factor state (:mod:`sins_ukf_core.calibration`), None for none."""
         v = np.asarray(v_b_m_s, float)
         if v.shape[-1:] != (len(axes),):
             raise ValueError(f"wheel velocity: components {v.shape[-1:] or 'none'} for axes {tuple(axes)}")
         return Observation(self.sensor, float(t), v, np.asarray(covariance, float),
-                           partial(self.predict, axes=list(axes)),
-                           predict_at=partial(self.predict_at, axes=list(axes)),
+                           partial(self.predict, axes=list(axes), scale_state=scale_state),
+                           predict_at=partial(self.predict_at, axes=list(axes), scale_state=scale_state),
                            consider_at=partial(attitude_considered, axes=list(axes)))
 
-    def forward_speed(self, t: float, speed_m_s: np.ndarray, std_m_s: float) -> Observation:
+    def forward_speed(self, t: float, speed_m_s: np.ndarray, std_m_s: float,
+                      scale_state: str | None = None) -> Observation:
         """A wheel speed (m/s, along body x; ``(...)`` for a batch) with its std (negative: refused)."""
         speed = np.asarray(speed_m_s, float)[..., None]
         variance = variance_of_std(std_m_s)  # inf, not OverflowError, for an absurd std: refused
-        return self.observation(t, speed, np.full(speed.shape + (1,), variance), axes=(0,))
+        return self.observation(t, speed, np.full(speed.shape + (1,), variance), axes=(0,),
+                                scale_state=scale_state)
 
     def predict(self, nav: StrapdownModel, rows: np.ndarray, axes: list[int],
-                frozen: np.ndarray | None = None) -> np.ndarray:
-        """``(..., k, len(axes))`` the point's body velocity components, m/s; where ``frozen`` (the
-        batch's shape, or None: nowhere) every sigma point takes the centre's (the first point's)
-        attitude (the module docstring)."""
+                frozen: np.ndarray | None = None, scale_state: str | None = None) -> np.ndarray:
+        """``(..., k, len(axes))`` the point's body velocity components, m/s, times ``1 + s`` where
+        the layout has the scale-factor state ``scale_state``; where ``frozen`` (the batch's shape,
+        or None: nowhere) every sigma point takes the centre's (the first point's) attitude (the
+        module docstring) and scale factor: at rest a scale moves no speed either, and the sigma
+        points read one from the estimate's velocity noise (measured: 9.5 s still, speeds at 20 Hz,
+        moved the scale's estimate from 0 to -2.7 %, its std from 5 % to 4.8 %)."""
+        frozen_blocks = [nav.layout.state.q_eb]
+        if scale_state is not None and scale_state in nav.layout:
+            frozen_blocks.append(nav.layout.state[scale_state])
         if frozen is not None and np.count_nonzero(frozen):
-            q = nav.layout.state.q_eb
             rows = rows.copy()
-            centre = np.broadcast_to(rows[..., :1, q], rows[..., q].shape)
-            rows[..., q] = np.where(np.reshape(frozen, np.shape(frozen) + (1, 1)), centre, rows[..., q])
-        return lever_arm_velocity_b(nav, rows, self.lever_arm_b_m)[..., axes]
+            where = np.reshape(frozen, np.shape(frozen) + (1, 1))
+            for block in frozen_blocks:
+                centre = np.broadcast_to(rows[..., :1, block], rows[..., block].shape)
+                rows[..., block] = np.where(where, centre, rows[..., block])
+        v_b = lever_arm_velocity_b(nav, rows, self.lever_arm_b_m)[..., axes]
+        scale = state_of(nav, rows, scale_state)
+        return v_b if scale is None else v_b * (1.0 + scale)
 
-    def predict_at(self, nav: StrapdownModel, x: np.ndarray, p: np.ndarray, axes: list[int]) -> Predict:
+    def predict_at(self, nav: StrapdownModel, x: np.ndarray, p: np.ndarray, axes: list[int],
+                   scale_state: str | None = None) -> Predict:
         """The prediction at the estimate ``x`` with covariance ``p``: the attitude frozen where
         :func:`attitude_observable` says the velocity cannot observe it."""
         frozen = ~attitude_observable(nav, x, p)
-        return partial(self.predict, axes=axes, frozen=frozen if np.count_nonzero(frozen) else None)
+        return partial(self.predict, axes=axes, frozen=frozen if np.count_nonzero(frozen) else None,
+                       scale_state=scale_state)
 
 
 def attitude_observable(nav: StrapdownModel, x: np.ndarray, p: np.ndarray) -> np.ndarray:

@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+from ..calibration import Calibration
 from ..state import IMU_ROLES, STATES_BY_IMU_ROLE
 from .common import QUATERNION_NORM_VARIANCE, ProcessNoise, StrapdownModel
 from .input import InputModel
@@ -24,11 +25,14 @@ __all__ = ["IMU_OUTPUTS", "IMU_ROLES", "INTEGRATORS", "QUATERNION_NORM_VARIANCE"
 
 def make_model(imu_role: str, states: int, attitude: str = "multiplicative", integrator: str = "second_order",
                noise: ProcessNoise | None = None, sensor_errors_from_imu: bool = False,
-               imu_output: str = "sampled") -> StrapdownModel:
+               imu_output: str = "sampled", calibration: tuple[Calibration, ...] = ()) -> StrapdownModel:
     """The model of a formulation (``imu_role``, one of ``IMU_ROLES``) with ``states`` states, of
-    readings that are ``imu_output`` (one of ``IMU_OUTPUTS``)."""
+    readings that are ``imu_output`` (one of ``IMU_OUTPUTS``), with the ``calibration`` states
+    (:mod:`sins_ukf_core.calibration`; the input role's only)."""
     if imu_role == "measurement":
+        if calibration:
+            raise ValueError("calibration states: imu_role input only")
         return MeasurementModel(states, attitude, integrator, noise, sensor_errors_from_imu, imu_output)
     if imu_role == "input":
-        return InputModel(states, attitude, integrator, noise, imu_output)
+        return InputModel(states, attitude, integrator, noise, imu_output, calibration)
     raise ValueError(f"imu_role must be one of {IMU_ROLES}, got {imu_role!r}")

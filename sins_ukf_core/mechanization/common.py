@@ -24,6 +24,7 @@ import numpy as np
 
 from .. import earth
 from .. import quaternion as quat
+from ..calibration import Calibration
 from ..constants import QUATERNION_NORM_VARIANCE
 from ..linalg import symmetrize
 from ..state import ATTITUDE_TREATMENTS, STATE_SIZES, StateLayout, output_layout, strapdown_layout
@@ -57,9 +58,11 @@ class StrapdownModel:
     ``states`` selects the layout (:func:`~sins_ukf_core.state.strapdown_layout`), ``attitude``
     one of ``ATTITUDE_TREATMENTS``, ``integrator`` one of :data:`integrate.SCHEMES`, ``noise``
     the process-noise densities, ``imu_output`` one of :data:`integrate.IMU_OUTPUTS` (interval means
-    need an interval scheme, not ``study``). ``layout`` is where each block sits in the state and in this
-    treatment's error coordinates; ``multiplicative_layout`` the same in the multiplicative ones,
-    those of :meth:`error_covariance` whatever the treatment; ``output_layout`` the solution's.
+    need an interval scheme, not ``study``), ``calibration`` the calibration states
+    (:mod:`sins_ukf_core.calibration`; the input role only). ``layout`` is where each block sits in
+    the state and in this treatment's error coordinates; ``multiplicative_layout`` the same in the
+    multiplicative ones, those of :meth:`error_covariance` whatever the treatment; ``output_layout``
+    the solution's.
     A subclass supplies ``imu_role``, the readings of an interval (:meth:`interval_readings`)
     and what it does with a reading (``advance``).
     """
@@ -68,7 +71,8 @@ class StrapdownModel:
     roles_states: tuple[int, ...] = ()
 
     def __init__(self, states: int, attitude: str = "multiplicative", integrator: str = "second_order",
-                 noise: ProcessNoise | None = None, imu_output: str = "sampled") -> None:
+                 noise: ProcessNoise | None = None, imu_output: str = "sampled",
+                 calibration: tuple[Calibration, ...] = ()) -> None:
         if imu_output not in IMU_OUTPUTS:
             raise ValueError(f"imu_output must be one of {IMU_OUTPUTS}, got {imu_output!r}")
         if imu_output == "interval_mean" and integrator == "study":
@@ -86,8 +90,10 @@ class StrapdownModel:
         self.attitude = attitude
         self.integrator = integrator
         self.noise = noise or ProcessNoise()
-        self.layout: StateLayout = strapdown_layout(states, attitude)
-        self.multiplicative_layout: StateLayout = strapdown_layout(states, "multiplicative")
+        self.calibration = tuple(calibration)
+        blocks = tuple(c.block for c in self.calibration)
+        self.layout: StateLayout = strapdown_layout(states, attitude, blocks)
+        self.multiplicative_layout: StateLayout = strapdown_layout(states, "multiplicative", blocks)
         self.output_layout: StateLayout = output_layout(states)
         self.multiplicative = attitude == "multiplicative"
         self.error_dim = self.layout.error_dim
@@ -96,7 +102,7 @@ class StrapdownModel:
         self._scatter = self.multiplicative_layout.vector_scatter()
         # The additive treatment's error components are the state's own but for carried blocks;
         # without any, retract and local skip the product with this identity.
-        self._additive_scatter = strapdown_layout(states, "additive").estimated_scatter()
+        self._additive_scatter = strapdown_layout(states, "additive", blocks).estimated_scatter()
         self._carries = self._additive_scatter.shape[0] < self.layout.state_dim
         # The constant parts of the maps between additive and multiplicative error coordinates, in
         # C order (the products' rounding depends on the memory order).
@@ -273,7 +279,7 @@ class StrapdownModel:
             "f_b": n.specific_force_m_s2_per_sqrt_s**2, "w_ib_b": n.angular_rate_rad_s_per_sqrt_s**2,
             "s_a": n.scale_factor_per_sqrt_s**2, "s_g": n.scale_factor_per_sqrt_s**2,
             "b_a": n.accel_bias_m_s2_per_sqrt_s**2, "b_g": n.gyro_bias_rad_s_per_sqrt_s**2,
-        }
+        } | {c.name: c.random_walk_per_sqrt_s**2 for c in self.calibration}
         return np.concatenate([np.full(b.error_size(self.attitude), variance.get(b.name, 0.0))
                                for b in self.layout.blocks])
 

@@ -41,6 +41,7 @@ from functools import partial
 import numpy as np
 
 from .. import quaternion as quat
+from ..calibration import Calibration
 from ..linalg import symmetrize
 from ..state import STATES_BY_IMU_ROLE
 from ..ukf import SigmaPointFilter
@@ -55,8 +56,9 @@ class InputModel(StrapdownModel):
     roles_states = STATES_BY_IMU_ROLE["input"]
 
     def __init__(self, states: int = 21, attitude: str = "multiplicative", integrator: str = "second_order",
-                 noise: ProcessNoise | None = None, imu_output: str = "sampled") -> None:
-        super().__init__(states, attitude, integrator, noise, imu_output)
+                 noise: ProcessNoise | None = None, imu_output: str = "sampled",
+                 calibration: tuple[Calibration, ...] = ()) -> None:
+        super().__init__(states, attitude, integrator, noise, imu_output, calibration)
         self._scale_factors = "s_a" in self.layout
         out = self.output_layout.error
         # The output's error components that are this filter's own, in order (all but df_b, dw_ib_b).
@@ -214,7 +216,8 @@ class InputModel(StrapdownModel):
             f_b, w_ib_b = self.corrected(x, x[..., s.reading])
             flat[..., self._scale_flat] = -np.concatenate((f_b, w_ib_b), axis=-1) * gain
         jac = jac[..., :size, :]
-        cov = jac @ self.error_covariance(x, p) @ np.swapaxes(jac, -1, -2)
+        # Only the components the solution reports (the calibration states' past them are not).
+        cov = jac @ self.error_covariance(x, p, self._output_jacobian.shape[-1]) @ np.swapaxes(jac, -1, -2)
         # The reading's own noise on the reading's rows that the block keeps.
         kept = min(out.measured.stop, size) - out.measured.start
         if kept > 0:

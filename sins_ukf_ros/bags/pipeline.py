@@ -42,6 +42,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from sins_ukf_core.calibration import described, estimates
 from sins_ukf_ros import cdr
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.bags.io import BagError, InputBag, TopicInfo, jazzy_typestore
@@ -167,6 +168,9 @@ class Totals:
     health: tuple[str, dict[str, int]] = ("consistent", {})
     """The health monitor's state at the end and its decisions' counts (``Estimator.health``,
     ``Estimator.health_counters``)."""
+    calibration: tuple[tuple[str, str], ...] = ()
+    """Each calibration state's final estimate with its sigma, as text
+    (:func:`sins_ukf_core.calibration.described`)."""
 
     @classmethod
     def of(cls, runner: EstimatorRunner) -> Totals:
@@ -175,8 +179,9 @@ class Totals:
         inputs = {k: dict(v) for k, v in runner.aiding_counters.items()}
         sensors = {k: dict(v) for k, v in e.aiding_counters.items()}
         health = (e.health, dict(e.health_counters))
+        calibration = tuple(described(estimates(e.model, e.x, e.p)))
         return cls(runner.rejection_counts(), runner.event_counts(), lla, inputs, sensors,  # type: ignore[arg-type]
-                   health)
+                   health, calibration)
 
 
 class Steps(Protocol):

@@ -155,6 +155,7 @@ def _count(summary: Summary, order: StampOrder | None, totals: Totals) -> None:
     summary.count_order(order)
     summary.count_totals(totals.rejected, totals.events, totals.final_lla, totals.aiding_inputs,
                          totals.aiding_sensors, totals.health)
+    summary.calibration = list(totals.calibration)
 
 
 def _new_summary(input_path: str | Path, bag: InputBag, output: Path, storage: str, imu_info: TopicInfo,

@@ -58,6 +58,8 @@ class Summary:
     """Per input instance, the core sensor it feeds (the key of ``aiding_sensors``)."""
     withheld: Counter[str] = field(default_factory=Counter)
     """Messages dropped by ``--drop``, by topic."""
+    calibration: list[tuple[str, str]] = field(default_factory=list)
+    """Each calibration state's final estimate and sigma, as text (:mod:`sins_ukf_core.calibration`)."""
     drops: list[tuple[str, float, float]] = field(default_factory=list)
     """``--drop`` windows: topic, start, end (s from the bag's start)."""
     start_ns: int = 0
@@ -152,6 +154,8 @@ class Summary:
         decisions = ", ".join(f"{k} {v}" for k, v in sorted(self.health.items())) or "no decisions"
         w(f"health:     {self.health_state} at the end; {decisions}\n")
         self._aiding_text(w)
+        for name, text in self.calibration:
+            w(f"calibrated: {name} {text}\n")
         self._order_text(w)
         if self.final is None:
             w("final:      no solution (the filter never initialised)\n")

@@ -1,0 +1,161 @@
+"""Calibration states: what a user cannot measure by hand, estimated online as extra error states.
+
+Each is opt-in (its prior std, a ``calibrate_*`` parameter, above zero), a constant with a random
+walk (its process noise, ``calibrate_*_random_walk_*``), and belongs to an *owner*: the input
+whose measurement model reads it. The owner is named as the measurement's counters are
+(:attr:`~sins_ukf_core.measurements.Observation.key`: ``wheel_velocity`` for a sensor's first
+source, ``wheel_velocity:rear`` for another) or by the device it describes (``gnss`` the antenna,
+shared by the fix and the GNSS velocity). A state's block is named ``owner.quantity``
+(``wheel_velocity.scale``, ``gnss.lever_arm_b``) in the filter's layout (:mod:`.state`), so a
+measurement model finds its own by name (:func:`state_of`) and one that has none reads nothing:
+the models and the filter's arithmetic without calibration are exactly what they were.
+
+The seam for a new input (a barometer's pressure bias): a :class:`Calibration` row in
+:func:`calibrations_of` from its parameters, and its measurement model reading
+``state_of(nav, rows, name)``. The propagation needs nothing: every block after the attitude is
+held through the interval (:meth:`~sins_ukf_core.mechanization.StrapdownModel.propagate`, the
+compiled step alike), its uncertainty growing by its random walk.
+
+========================  ====  =====  ============================================================
+state                     size  unit   model
+========================  ====  =====  ============================================================
+``<wheel key>.scale``     1     -      the odometer reads ``(1 + s) v_b`` (after ``wheel_speed_scale``)
+``gnss.lever_arm_b``      3     m      the antenna is at ``gnss_lever_arm_m + dl``, base_link axes
+========================  ====  =====  ============================================================
+
+Only the IMU-as-input formulation (15 or 21 states) carries them (the configuration refuses them
+with ``imu_role: measurement``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .parameters import ConfigError, ParameterSet, parameter
+from .state import Block
+
+WHEEL_SCALE = "scale"
+LEVER_ARM = "lever_arm_b"
+GNSS_OWNER = "gnss"
+"""The GNSS antenna, owner of the lever-arm state that both its fixes and velocities read."""
+
+
+@dataclass(frozen=True)
+class CalibrationParameters(ParameterSet):
+    """The calibration states' rows of the estimator's parameter table: a base of
+    :class:`~sins_ukf_core.config.EstimatorConfig`, which holds them as its own (one flat set, one
+    manual, ``params/estimator.yaml``); kept here beside the states they make."""
+
+    calibrate_wheel_scale_std: float = parameter(0.0,
+        "prior std of an odometer scale-factor state s per source of calibrate_wheel_scale_keys (the "
+        "odometer reads (1 + s) v after wheel_speed_scale), fraction; 0: no such state (imu_role input "
+        "only)", 0.0, 0.5)
+    calibrate_wheel_scale_random_walk_per_sqrt_s: float = parameter(1e-5,
+        "random walk of each odometer scale-factor state (tyre wear, load), 1/sqrt(s)", 0.0, 1.0)
+    calibrate_wheel_scale_keys: str = parameter("wheel_velocity",
+        "the wheel sources that get a scale-factor state, comma-separated, named as their counters are: "
+        "wheel_velocity for the first (or only) source, wheel_velocity:NAME for the source NAME")
+    calibrate_gnss_lever_arm_std_m: float = parameter(0.0,
+        "prior std per axis of a GNSS antenna lever-arm error state (base_link axes, added to "
+        "gnss_lever_arm_m in the fix and GNSS velocity models), m; 0: no such state (imu_role input "
+        "only)", 0.0, 10.0)
+    calibrate_gnss_lever_arm_random_walk_m_per_sqrt_s: float = parameter(1e-5,
+        "random walk of the lever-arm error state per axis, m/sqrt(s)", 0.0, 1.0)
+
+
+    def validate_calibration(self) -> None:
+        """Calibration states need the IMU-as-input formulation (``ConfigError`` otherwise)."""
+        calibrated = self.calibrate_wheel_scale_std > 0.0 or self.calibrate_gnss_lever_arm_std_m > 0.0
+        if calibrated and getattr(self, "imu_role", "input") != "input":
+            raise ConfigError("calibrate_*: calibration states need imu_role input (15 or 21 states)")
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """One calibration state: ``size`` components of ``quantity`` of ``owner`` in ``unit``, its prior
+    std and its random walk (``unit`` per sqrt(s))."""
+
+    owner: str
+    quantity: str
+    size: int
+    unit: str
+    meaning: str
+    prior_std: float
+    random_walk_per_sqrt_s: float
+
+    @property
+    def name(self) -> str:
+        """The block's name in the layout: ``owner.quantity``."""
+        return f"{self.owner}.{self.quantity}"
+
+    @property
+    def block(self) -> Block:
+        return Block(self.name, self.size, self.meaning, self.unit)
+
+
+def wheel_keys(config: CalibrationParameters) -> tuple[str, ...]:
+    """The wheel sources (their observation keys) ``calibrate_wheel_scale_keys`` names, in order."""
+    return tuple(key.strip() for key in config.calibrate_wheel_scale_keys.split(",") if key.strip())
+
+
+def calibrations_of(config: CalibrationParameters) -> tuple[Calibration, ...]:
+    """The calibration states an :class:`~sins_ukf_core.config.EstimatorConfig` turns on, in the
+    layout's order: the odometer scales (one per key of ``calibrate_wheel_scale_keys``), then the
+    antenna's lever arm."""
+    out = []
+    if config.calibrate_wheel_scale_std > 0.0:
+        std, walk = config.calibrate_wheel_scale_std, config.calibrate_wheel_scale_random_walk_per_sqrt_s
+        meaning = "odometer scale-factor error: it reads (1 + s) v"
+        out += [Calibration(key, WHEEL_SCALE, 1, "-", meaning, std, walk) for key in wheel_keys(config)]
+    if config.calibrate_gnss_lever_arm_std_m > 0.0:
+        out.append(Calibration(GNSS_OWNER, LEVER_ARM, 3, "m",
+                               "GNSS antenna lever-arm error, base_link axes (added to gnss_lever_arm_m)",
+                               config.calibrate_gnss_lever_arm_std_m,
+                               config.calibrate_gnss_lever_arm_random_walk_m_per_sqrt_s))
+    return tuple(out)
+
+
+def state_name(calibrations: tuple[Calibration, ...], owner: str, quantity: str) -> str | None:
+    """The block name of ``owner``'s ``quantity`` where it is estimated, else None."""
+    name = f"{owner}.{quantity}"
+    return name if any(c.name == name for c in calibrations) else None
+
+
+def state_of(nav: Any, rows: np.ndarray, name: str | None) -> np.ndarray | None:
+    """``rows[..., block]`` of the calibration block ``name`` in the model ``nav``'s layout, or None
+    (no name, or a layout without it: the model reads no calibration)."""
+    if name is None or name not in nav.layout:
+        return None
+    return rows[..., nav.layout.state[name]]
+
+
+def estimates(model: Any, x: np.ndarray | None, p: np.ndarray | None
+              ) -> list[tuple[str, np.ndarray, np.ndarray, str]]:
+    """Each calibration state of ``model`` at the estimate ``x`` with covariance ``p`` (the filter's
+    error coordinates): ``(name, value, std, unit)``, value and std ``(..., size)``; none before the
+    filter starts (``x`` None)."""
+    if x is None or p is None:
+        return []
+    out = []
+    for c in getattr(model, "calibration", ()):
+        state, error = model.layout.state[c.name], model.layout.error[c.name]
+        std = np.sqrt(np.diagonal(p, 0, -2, -1)[..., error])
+        out.append((c.name, np.array(x[..., state]), std, c.unit))
+    return out
+
+
+def described(estimates_: list[tuple[str, np.ndarray, np.ndarray, str]]) -> list[tuple[str, str]]:
+    """:func:`estimates` of one filter as ``(name, "value +- std unit")`` text: a scale factor in
+    percent, a lever arm per axis in m, as the diagnostics and ``process_bag``'s summary print them."""
+    out = []
+    for name, value, std, unit in estimates_:
+        if unit == "-":
+            text = f"{100 * value[0]:+.3f} +- {100 * std[0]:.3f} %"
+        else:
+            text = (f"[{', '.join(f'{v:+.3f}' for v in value)}] +- [{', '.join(f'{s:.3f}' for s in std)}] "
+                    f"{unit}")
+        out.append((name, text))
+    return out

@@ -1,0 +1,210 @@
+"""Calibration states (:mod:`sins_ukf_core.calibration`) on the simulated drive: each one alone, with
+an injected value the configuration does not know, is found within 3 sigma and a stated accuracy,
+and the calibrated run's position error is below the uncalibrated run's with the wrong value; a
+state the motion does not excite stays at its prior. The layout, the compiled step and the
+figures of a run without calibration are those of before."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from sins_ukf_core.calibration import estimates
+from sins_ukf_core.config import ConfigError, EstimatorConfig
+from sins_ukf_core.estimator import Estimator
+from sins_ukf_core.sim.aiding import GnssReceiver, WheelOdometer
+from sins_ukf_core.sim.faults import start_config
+from sins_ukf_core.sim.imu import SimulatedImu
+from sins_ukf_core.sim.trajectory_aided import GroundVehicle
+from sins_ukf_core.state import strapdown_layout
+
+RATE_HZ = 100.0
+IMU_MODE = "real"
+LEVER_ARM_ACCURACY_M = np.array([0.15, 0.05])
+"""The stated accuracy of the lever arm's forward and lateral components on the lever-arm drive, m:
+the forward one is weakly observable (with the odometer, a forward offset of the antenna looks
+like an along-track distance offset, which follows the path through the turns: it ends at
+0.234 +- 0.079 m for 0.3 m after 70 s, 0.309 +- 0.073 m after 125 s), the lateral one well
+(0.212 +- 0.018 m for 0.2 m)."""
+MANOEUVRES = {"specific_force_random_walk_m_s2_per_sqrt_s": 5.0,
+              "angular_rate_random_walk_rad_s_per_sqrt_s": 1.0}
+
+
+def drive(duration_s: float, receiver: GnssReceiver, odometer: WheelOdometer | None, velocity: bool = False,
+          **config):
+    """The default ground-vehicle drive (10 s still, then turns and a stop from about 77 to 90 s),
+    real ADIS16354 readings at 100 Hz, the receiver's fixes and the odometer's speeds with the
+    constraint; returns the estimator at the end, the horizontal error of base_link (m) and the
+    time (s) of every 10th reading; ``velocity``: the receiver's velocities too."""
+    trajectory = GroundVehicle()
+    imu_data = SimulatedImu(mode=IMU_MODE, seed=1).generate(trajectory, duration_s, output_rate_hz=RATE_HZ)
+    est = Estimator(start_config(trajectory, imu_data, nhc_enabled=odometer is not None,
+                                 **(MANOEUVRES | config)))
+    fixes = receiver.fixes(trajectory, duration_s, seed=7)
+    observations = [est.aiding.fix(t, *lla, cov) for t, lla, cov in
+                    zip(fixes.t, fixes.lla, fixes.covariance_enu_m2, strict=True)]
+    if velocity:
+        observations += [est.aiding.velocity_enu(t, v, *lla[:2], cov) for t, v, lla, cov in
+                         zip(fixes.t, fixes.v_enu_m_s, fixes.lla, fixes.velocity_covariance_enu, strict=True)]
+    if odometer is not None:
+        wheel = odometer.speeds(trajectory, duration_s, seed=8)
+        observations += [est.aiding.wheel_speed(t, v, wheel.std_m_s)
+                         for t, v in zip(wheel.t, wheel.speed_m_s, strict=True)]
+    observations.sort(key=lambda o: o.t)
+    errors, times = [], []
+    for k, t in enumerate(imu_data.t):
+        while observations and observations[0].t <= t:
+            est.fuse(observations.pop(0))
+        est.step(t, imu_data.accel_b[k], imu_data.gyro_b[k])
+        if est.initialised and k % 10 == 0:
+            error_n = (est.solution().r_e - imu_data.truth.r_e[k]) @ est.c_en
+            errors.append(np.hypot(error_n[0], error_n[1]))
+            times.append(t)
+    return est, np.array(errors), np.array(times)
+
+
+def estimate(est: Estimator, name: str) -> tuple[np.ndarray, np.ndarray]:
+    found = {n: (value, std) for n, value, std, _ in estimates(est.model, est.x, est.p)}
+    return found[name]
+
+
+# --- the layout and the configuration -------------------------------------------------------------
+
+
+def test_calibration_states_follow_the_sensor_errors_and_leave_the_layout_without_them_unchanged():
+    est = Estimator(EstimatorConfig(calibrate_wheel_scale_std=0.05, calibrate_gnss_lever_arm_std_m=0.5))
+    layout, plain = est.model.layout, strapdown_layout(21, "multiplicative")
+    assert layout.error["wheel_velocity.scale"] == slice(21, 22)
+    assert layout.error["gnss.lever_arm_b"] == slice(22, 25)
+    assert layout.state["wheel_velocity.scale"] == slice(22, 23)
+    assert layout.state.reading == slice(plain.state.reading.start + 4, plain.state.reading.stop + 4)
+    for name in ("r_e", "v_e", "q_eb", "s_a", "s_g", "b_a", "b_g"):
+        assert layout.state[name] == plain.state[name] and layout.error[name] == plain.error[name]
+    assert est.model.error_dim == 25 and est.step_backend == "compiled"
+    assert Estimator(EstimatorConfig()).model.layout == plain
+
+
+def test_calibration_needs_the_input_formulation():
+    with pytest.raises(ConfigError, match="imu_role input"):
+        EstimatorConfig(imu_role="measurement", states=16, calibrate_wheel_scale_std=0.05)
+
+
+def test_one_scale_state_per_named_wheel_source():
+    est = Estimator(EstimatorConfig(calibrate_wheel_scale_std=0.05,
+                                    calibrate_wheel_scale_keys="wheel_velocity, wheel_velocity:rear"))
+    assert "wheel_velocity.scale" in est.model.layout and "wheel_velocity:rear.scale" in est.model.layout
+    front = est.aiding.wheel_speed(1.0, 2.0, 0.1)
+    rear = est.aiding.wheel_speed(1.0, 2.0, 0.1, source="rear")
+    other = est.aiding.wheel_speed(1.0, 2.0, 0.1, source="left")
+    assert front.predict.keywords["scale_state"] == "wheel_velocity.scale"
+    assert rear.predict.keywords["scale_state"] == "wheel_velocity:rear.scale"
+    assert other.predict.keywords["scale_state"] is None
+
+
+# --- the odometer's scale factor --------------------------------------------------------------------
+
+
+def test_the_odometer_scale_factor_is_found_and_bounds_the_outage():
+    """A 3 % odometer scale error; fixes (1.5 m) until 100 s, then 25 s on wheel and constraint
+    alone: the scale state (prior 5 %) ends within 3 sigma and 0.3 % of 0.03, and the horizontal
+    error at the end of the outage is below a third of the uncalibrated run's, which integrates
+    the 3 % into the 25 s at up to 15 m/s."""
+    receiver = GnssReceiver(outages_s=[(100.0, 130.0)])
+    odometer = WheelOdometer(rate_hz=20.0, scale_error=0.03)
+    calibrated, errors, times = drive(125.0, receiver, odometer, calibrate_wheel_scale_std=0.05)
+    _, errors_wrong, _ = drive(125.0, receiver, odometer)
+    value, std = estimate(calibrated, "wheel_velocity.scale")
+    assert abs(value[0] - 0.03) <= 3.0 * std[0] and abs(value[0] - 0.03) < 0.003, (value, std)
+    assert std[0] < 0.003
+    end = np.argmin(np.abs(times - 124.9))
+    assert errors[end] < errors_wrong[end] / 3.0, (errors[end], errors_wrong[end])
+
+
+def test_the_scale_factor_stays_at_its_prior_while_still():
+    """The first 10 s are still: a zero speed says nothing of a scale, so its estimate and std stay."""
+    odometer = WheelOdometer(rate_hz=20.0, scale_error=0.03)
+    est, _, _ = drive(9.5, GnssReceiver(), odometer, calibrate_wheel_scale_std=0.05)
+    value, std = estimate(est, "wheel_velocity.scale")
+    assert abs(value[0]) < 1e-3 and std[0] == pytest.approx(0.05, rel=1e-3), (value, std)
+
+
+# --- the antenna's lever arm ------------------------------------------------------------------------
+
+
+def lever_arm_drive(duration_s: float, velocity: bool = False, injected=(0.3, 0.2, 0.0), **config):
+    """Fixes of 5 cm (RTK-like) at 5 Hz of an antenna ``injected`` (m, base_link axes) off the
+    configured lever arm, wheel speeds and the constraint (:func:`drive`)."""
+    configured = np.array([0.5, 0.0, 1.0])
+    receiver = GnssReceiver(rate_hz=5.0, horizontal_std_m=0.05, vertical_std_m=0.1, velocity_std_m_s=0.02,
+                            lever_arm_b_m=tuple(configured + np.asarray(injected)))
+    return drive(duration_s, receiver, WheelOdometer(rate_hz=20.0), velocity,
+                 gnss_lever_arm_m=list(configured), **config)
+
+
+def test_the_lever_arm_error_is_found_through_the_turns():
+    """The antenna 0.3 m further forward and 0.2 m further left than configured; 70 s with two
+    turns of 72 deg: the horizontal components of the lever-arm state (prior 0.5 m) end within
+    3 sigma and LEVER_ARM_ACCURACY_M of the injected error, and base_link's horizontal RMSE after
+    the first turn is below half the uncalibrated run's (which carries the 0.3 m into the
+    position). The vertical component, which a level drive never separates from the height,
+    keeps most of its prior std."""
+    injected = np.array([0.3, 0.2, 0.0])
+    calibrated, errors, times = lever_arm_drive(70.0, calibrate_gnss_lever_arm_std_m=0.5)
+    _, errors_wrong, _ = lever_arm_drive(70.0)
+    value, std = estimate(calibrated, "gnss.lever_arm_b")
+    miss = np.abs(value - injected)
+    assert np.all(miss[:2] <= 3.0 * std[:2]) and np.all(miss[:2] < LEVER_ARM_ACCURACY_M), (value, std)
+    assert std[2] > 0.6 * 0.5 and miss[2] <= 3.0 * std[2], (value, std)
+    after = times > 35.0
+    rmse, rmse_wrong = (float(np.sqrt(np.mean(e[after] ** 2))) for e in (errors, errors_wrong))
+    assert rmse < 0.5 * rmse_wrong, (rmse, rmse_wrong)
+
+
+def test_gnss_velocity_at_rest_leaves_the_vertical_lever_arm_at_its_prior():
+    """10 s still with 0.02 m/s GNSS velocities beside the fixes, the lever arm right: the rate in
+    ``w x dl`` is the gyro's noise, and the vertical component (unobservable without a roll or
+    pitch rate) stays near zero with most of its prior std (taking ``w x dl`` with the raw rate
+    drove it to -0.69 m, std 0.21 m: the fit of the noise shortening the 1 m vertical lever arm)."""
+    est, _, _ = lever_arm_drive(9.9, velocity=True, injected=(0.0, 0.0, 0.0),
+                                calibrate_gnss_lever_arm_std_m=0.5)
+    value, std = estimate(est, "gnss.lever_arm_b")
+    assert abs(value[2]) < 0.2 and std[2] > 0.6 * 0.5, (value, std)
+
+
+# --- where the estimates are reported -----------------------------------------------------------------
+
+
+def test_the_summary_and_the_diagnostics_report_each_estimate_with_its_sigma(tmp_path):
+    """A still bag through ``process_bag`` with both states on: the summary prints each state's
+    estimate and sigma (at rest nothing moves them: zero, with the priors 5 % and 0.5 m), and the
+    node's diagnostics show the same; without calibration neither has a calibration line."""
+    from bag_helpers import BAG_PARAMS, PARAMS_FILTER, static_bag
+
+    from sins_ukf_ros.bags.process import process
+    from sins_ukf_ros.diagnostics import DiagnosticsReport
+    from sins_ukf_ros.params import NodeOptions
+    from sins_ukf_ros.runner import EstimatorRunner
+
+    params = tmp_path / "estimator.yaml"
+    params.write_text(BAG_PARAMS.format(imu_role="input", states=21) + "    calibrate_wheel_scale_std: 0.05\n"
+                      "    calibrate_gnss_lever_arm_std_m: 0.5\n")
+    text = process(static_bag(tmp_path, "mcap", 60), "/imu/data", params, tmp_path / "out", quiet=True).text()
+    zero = r"[+-]0\.000"  # the rounding of the propagation may leave -1e-12
+    assert re.search(rf"\ncalibrated: wheel_velocity\.scale {zero} \+- 5\.000 %\n", text), text
+    lever = rf"\[{zero}, {zero}, {zero}\] \+- \[0\.500, 0\.500, 0\.500\] m"
+    assert re.search(rf"\ncalibrated: gnss\.lever_arm_b {lever}\n", text), text
+    plain = tmp_path / "plain.yaml"
+    plain.write_text(BAG_PARAMS.format(**PARAMS_FILTER))
+    assert "calibrated:" not in process(static_bag(tmp_path, "mcap", 60, name="plain"), "/imu/data", plain,
+                                        tmp_path / "plain_out", quiet=True).text()
+
+    config = EstimatorConfig(calibrate_wheel_scale_std=0.05, calibrate_gnss_lever_arm_std_m=0.5)
+    runner = EstimatorRunner(config, NodeOptions())
+    assert not [key for key, _ in DiagnosticsReport(runner).report()[2] if key.startswith("calibration")]
+    runner.estimator.initialize(0.0, np.array([6378137.0, 0.0, 0.0]), np.zeros(3), np.array([1.0, 0, 0, 0]),
+                                np.array([0.0, 0.0, 9.8]), np.zeros(3))
+    values = dict(DiagnosticsReport(runner).report()[2])
+    assert values["calibration: wheel_velocity.scale"] == "+0.000 +- 5.000 %"
+    assert values["calibration: gnss.lever_arm_b"] == "[+0.000, +0.000, +0.000] +- [0.500, 0.500, 0.500] m"
