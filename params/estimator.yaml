@@ -784,3 +784,13 @@
     # Random walk of the lever-arm error state per axis, m/sqrt(s). Range [0, 1]. Set at run time:
     # takes effect at the next reset. Default 1.0e-05.
     calibrate_gnss_lever_arm_random_walk_m_per_sqrt_s: 1.0e-05
+
+    # Prior std per axis of a mounting misalignment state: three small angles (a rotation vector)
+    # turning the filter's body axes (the IMU's, after imu_rotation_rpy_deg) into base_link's, read
+    # by the wheel velocity, the constraint and the GNSS lever arms, deg; 0: no such state (imu_role
+    # input only). Range [0, 30]. Set at run time: takes effect at the next reset. Default 0.0.
+    calibrate_mounting_std_deg: 0.0
+
+    # Random walk of the mounting misalignment state per axis, deg/sqrt(s). Range [0, 10]. Set at
+    # run time: takes effect at the next reset. Default 0.0001.
+    calibrate_mounting_random_walk_deg_per_sqrt_s: 0.0001

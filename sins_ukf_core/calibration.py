@@ -21,6 +21,9 @@ state                     size  unit   model
 ========================  ====  =====  ============================================================
 ``<wheel key>.scale``     1     -      the odometer reads ``(1 + s) v_b`` (after ``wheel_speed_scale``)
 ``gnss.lever_arm_b``      3     m      the antenna is at ``gnss_lever_arm_m + dl``, base_link axes
+``imu.mounting``          3     rad    base_link axes are the body axes turned by ``exp(mu)``:
+                                       ``v_base = C(mu) v_body`` for the wheel velocity, the
+                                       constraint and the lever arms (``l_body = C(mu)^T l``)
 ========================  ====  =====  ============================================================
 
 Only the IMU-as-input formulation (15 or 21 states) carries them (the configuration refuses them
@@ -39,8 +42,12 @@ from .state import Block
 
 WHEEL_SCALE = "scale"
 LEVER_ARM = "lever_arm_b"
+MOUNTING = "mounting"
 GNSS_OWNER = "gnss"
 """The GNSS antenna, owner of the lever-arm state that both its fixes and velocities read."""
+IMU_OWNER = "imu"
+"""The IMU, owner of the mounting misalignment every base_link-axes measurement reads."""
+_DEG = 0.017453292519943295
 
 
 @dataclass(frozen=True)
@@ -64,11 +71,19 @@ class CalibrationParameters(ParameterSet):
         "only)", 0.0, 10.0)
     calibrate_gnss_lever_arm_random_walk_m_per_sqrt_s: float = parameter(1e-5,
         "random walk of the lever-arm error state per axis, m/sqrt(s)", 0.0, 1.0)
+    calibrate_mounting_std_deg: float = parameter(0.0,
+        "prior std per axis of a mounting misalignment state: three small angles (a rotation vector) "
+        "turning the filter's body axes (the IMU's, after imu_rotation_rpy_deg) into base_link's, read "
+        "by the wheel velocity, the constraint and the GNSS lever arms, deg; 0: no such state "
+        "(imu_role input only)", 0.0, 30.0)
+    calibrate_mounting_random_walk_deg_per_sqrt_s: float = parameter(1e-4,
+        "random walk of the mounting misalignment state per axis, deg/sqrt(s)", 0.0, 10.0)
 
 
     def validate_calibration(self) -> None:
         """Calibration states need the IMU-as-input formulation (``ConfigError`` otherwise)."""
-        calibrated = self.calibrate_wheel_scale_std > 0.0 or self.calibrate_gnss_lever_arm_std_m > 0.0
+        calibrated = max(self.calibrate_wheel_scale_std, self.calibrate_gnss_lever_arm_std_m,
+                         self.calibrate_mounting_std_deg) > 0.0
         if calibrated and getattr(self, "imu_role", "input") != "input":
             raise ConfigError("calibrate_*: calibration states need imu_role input (15 or 21 states)")
 
@@ -103,8 +118,8 @@ def wheel_keys(config: CalibrationParameters) -> tuple[str, ...]:
 
 def calibrations_of(config: CalibrationParameters) -> tuple[Calibration, ...]:
     """The calibration states an :class:`~sins_ukf_core.config.EstimatorConfig` turns on, in the
-    layout's order: the odometer scales (one per key of ``calibrate_wheel_scale_keys``), then the
-    antenna's lever arm."""
+    layout's order: the odometer scales (one per key of ``calibrate_wheel_scale_keys``), the
+    antenna's lever arm, the mounting misalignment."""
     out = []
     if config.calibrate_wheel_scale_std > 0.0:
         std, walk = config.calibrate_wheel_scale_std, config.calibrate_wheel_scale_random_walk_per_sqrt_s
@@ -115,6 +130,11 @@ def calibrations_of(config: CalibrationParameters) -> tuple[Calibration, ...]:
                                "GNSS antenna lever-arm error, base_link axes (added to gnss_lever_arm_m)",
                                config.calibrate_gnss_lever_arm_std_m,
                                config.calibrate_gnss_lever_arm_random_walk_m_per_sqrt_s))
+    if config.calibrate_mounting_std_deg > 0.0:
+        out.append(Calibration(IMU_OWNER, MOUNTING, 3, "rad",
+                               "mounting misalignment: the rotation vector from the body axes to base_link's",
+                               config.calibrate_mounting_std_deg * _DEG,
+                               config.calibrate_mounting_random_walk_deg_per_sqrt_s * _DEG))
     return tuple(out)
 
 
@@ -154,6 +174,9 @@ def described(estimates_: list[tuple[str, np.ndarray, np.ndarray, str]]) -> list
     for name, value, std, unit in estimates_:
         if unit == "-":
             text = f"{100 * value[0]:+.3f} +- {100 * std[0]:.3f} %"
+        elif unit == "rad":  # small angles, read in degrees
+            text = (f"[{', '.join(f'{v / _DEG:+.3f}' for v in value)}] +- "
+                    f"[{', '.join(f'{s / _DEG:.3f}' for s in std)}] deg")
         else:
             text = (f"[{', '.join(f'{v:+.3f}' for v in value)}] +- [{', '.join(f'{s:.3f}' for s in std)}] "
                     f"{unit}")

@@ -6,13 +6,16 @@ figures of a run without calibration are those of before."""
 
 from __future__ import annotations
 
+import dataclasses
 import re
 
 import numpy as np
 import pytest
 
+from sins_ukf_core import quaternion as quat
 from sins_ukf_core.calibration import estimates
 from sins_ukf_core.config import ConfigError, EstimatorConfig
+from sins_ukf_core.constants import DEG
 from sins_ukf_core.estimator import Estimator
 from sins_ukf_core.sim.aiding import GnssReceiver, WheelOdometer
 from sins_ukf_core.sim.faults import start_config
@@ -33,15 +36,22 @@ MANOEUVRES = {"specific_force_random_walk_m_s2_per_sqrt_s": 5.0,
 
 
 def drive(duration_s: float, receiver: GnssReceiver, odometer: WheelOdometer | None, velocity: bool = False,
-          **config):
+          mounted_rpy_deg=(0.0, 0.0, 0.0), **config):
     """The default ground-vehicle drive (10 s still, then turns and a stop from about 77 to 90 s),
     real ADIS16354 readings at 100 Hz, the receiver's fixes and the odometer's speeds with the
     constraint; returns the estimator at the end, the horizontal error of base_link (m) and the
-    time (s) of every 10th reading; ``velocity``: the receiver's velocities too."""
+    time (s) of every 10th reading; ``velocity``: the receiver's velocities too. ``mounted_rpy_deg``:
+    the IMU's true mounting (its readings are ``C_bi^T`` times base_link's, ``C_bi`` of these
+    angles, as ``imu_rotation_rpy_deg`` says it), started at the IMU axes' true attitude."""
     trajectory = GroundVehicle()
     imu_data = SimulatedImu(mode=IMU_MODE, seed=1).generate(trajectory, duration_s, output_rate_hz=RATE_HZ)
+    q_bi = quat.from_rpy(*(np.asarray(mounted_rpy_deg) * DEG))
+    c_bi = quat.to_dcm(q_bi)
+    imu_data = dataclasses.replace(imu_data, accel_b=imu_data.accel_b @ c_bi, gyro_b=imu_data.gyro_b @ c_bi)
+    q_ni = quat.multiply(quat.multiply(quat.conjugate(trajectory.q_en), imu_data.truth.q_eb[0]), q_bi)
+    start = {"initial_rpy_deg": list(quat.to_rpy(q_ni) / DEG)} if np.any(mounted_rpy_deg) else {}
     est = Estimator(start_config(trajectory, imu_data, nhc_enabled=odometer is not None,
-                                 **(MANOEUVRES | config)))
+                                 **(MANOEUVRES | start | config)))
     fixes = receiver.fixes(trajectory, duration_s, seed=7)
     observations = [est.aiding.fix(t, *lla, cov) for t, lla, cov in
                     zip(fixes.t, fixes.lla, fixes.covariance_enu_m2, strict=True)]
@@ -173,12 +183,47 @@ def test_gnss_velocity_at_rest_leaves_the_vertical_lever_arm_at_its_prior():
     assert abs(value[2]) < 0.2 and std[2] > 0.6 * 0.5, (value, std)
 
 
+# --- the mounting misalignment ---------------------------------------------------------------------
+
+
+def test_the_mounting_misalignment_is_found_by_the_constraint_and_the_wheel():
+    """The IMU mounted 2 / 1 / 3 deg (roll, pitch, yaw) off base_link, configured as aligned; fixes
+    until 100 s, then 25 s of wheel and constraint alone: pitch and yaw of the mounting state
+    (prior 3 deg) end within 3 sigma and 0.3 deg of the injected angles (the constraint's vertical
+    and lateral zeros see them at speed); the roll, which no forward motion of a level car turns
+    into a measured component, stays within 3 sigma of its prior's zero with most of its std;
+    the error at the end of the outage is below 0.8 of the uncalibrated run's (measured: 6.2 m
+    against 10.2 m, 5.2 m for an aligned IMU)."""
+    receiver = GnssReceiver(outages_s=[(100.0, 130.0)])
+    injected_deg = np.array([2.0, 1.0, 3.0])
+    runs = {cal: drive(125.0, receiver, WheelOdometer(rate_hz=20.0), mounted_rpy_deg=injected_deg,
+                       calibrate_mounting_std_deg=cal) for cal in (3.0, 0.0)}
+    value, std = (a / DEG for a in estimate(runs[3.0][0], "imu.mounting"))
+    miss = np.abs(value - injected_deg)
+    assert np.all(miss <= 3.0 * std) and np.all(miss[1:] < 0.3), (value, std)
+    assert std[0] > 0.8 * 3.0, (value, std)
+    (_, errors, times), (_, errors_wrong, _) = runs[3.0], runs[0.0]
+    end = np.argmin(np.abs(times - 124.9))
+    assert errors[end] < 0.8 * errors_wrong[end], (errors[end], errors_wrong[end])
+
+
+def test_the_mounting_roll_stays_at_its_prior_on_a_straight_drive():
+    """10 s still and 14 s accelerating straight ahead (the first turn starts at 25 s) with an
+    aligned IMU: the roll misalignment stays within a tenth of its prior std (3 deg) of zero and
+    keeps 95 % of that std (measured: -0.22 +- 2.93 deg), while the yaw, seen by the constraint
+    at speed, is known better already (0.66 deg)."""
+    est, _, _ = drive(24.0, GnssReceiver(), WheelOdometer(rate_hz=20.0), calibrate_mounting_std_deg=3.0)
+    value, std = (a / DEG for a in estimate(est, "imu.mounting"))
+    assert abs(value[0]) < 0.3 and std[0] > 0.95 * 3.0, (value, std)
+    assert std[2] < 0.5 * 3.0, (value, std)
+
+
 # --- where the estimates are reported -----------------------------------------------------------------
 
 
 def test_the_summary_and_the_diagnostics_report_each_estimate_with_its_sigma(tmp_path):
-    """A still bag through ``process_bag`` with both states on: the summary prints each state's
-    estimate and sigma (at rest nothing moves them: zero, with the priors 5 % and 0.5 m), and the
+    """A still bag through ``process_bag`` with every state on: the summary prints each state's
+    estimate and sigma (at rest nothing moves them: zero, with the priors 5 %, 0.5 m, 3 deg), and the
     node's diagnostics show the same; without calibration neither has a calibration line."""
     from bag_helpers import BAG_PARAMS, PARAMS_FILTER, static_bag
 
@@ -189,12 +234,14 @@ def test_the_summary_and_the_diagnostics_report_each_estimate_with_its_sigma(tmp
 
     params = tmp_path / "estimator.yaml"
     params.write_text(BAG_PARAMS.format(imu_role="input", states=21) + "    calibrate_wheel_scale_std: 0.05\n"
-                      "    calibrate_gnss_lever_arm_std_m: 0.5\n")
+                      "    calibrate_gnss_lever_arm_std_m: 0.5\n    calibrate_mounting_std_deg: 3.0\n")
     text = process(static_bag(tmp_path, "mcap", 60), "/imu/data", params, tmp_path / "out", quiet=True).text()
     zero = r"[+-]0\.000"  # the rounding of the propagation may leave -1e-12
     assert re.search(rf"\ncalibrated: wheel_velocity\.scale {zero} \+- 5\.000 %\n", text), text
     lever = rf"\[{zero}, {zero}, {zero}\] \+- \[0\.500, 0\.500, 0\.500\] m"
     assert re.search(rf"\ncalibrated: gnss\.lever_arm_b {lever}\n", text), text
+    mounting = rf"\[{zero}, {zero}, {zero}\] \+- \[3\.000, 3\.000, 3\.000\] deg"
+    assert re.search(rf"\ncalibrated: imu\.mounting {mounting}\n", text), text
     plain = tmp_path / "plain.yaml"
     plain.write_text(BAG_PARAMS.format(**PARAMS_FILTER))
     assert "calibrated:" not in process(static_bag(tmp_path, "mcap", 60, name="plain"), "/imu/data", plain,

@@ -21,7 +21,7 @@ from collections import Counter, defaultdict
 
 import numpy as np
 
-from ..calibration import GNSS_OWNER, LEVER_ARM, WHEEL_SCALE, calibrations_of, state_name
+from ..calibration import GNSS_OWNER, IMU_OWNER, LEVER_ARM, MOUNTING, WHEEL_SCALE, calibrations_of, state_name
 from ..config import EstimatorConfig
 from ..constants import DEG
 from ..validation import variance_of_std
@@ -54,10 +54,13 @@ class AidingSensors:
         imu = np.asarray(config.imu_lever_arm_m)
         self.calibration = calibrations_of(config)
         lever = state_name(self.calibration, GNSS_OWNER, LEVER_ARM)
-        self.gnss_position = GnssPosition(np.asarray(config.gnss_lever_arm_m) - imu, lever_arm_state=lever)
-        self.gnss_velocity = GnssVelocity(np.asarray(config.gnss_lever_arm_m) - imu, lever_arm_state=lever)
-        self.wheel = BodyVelocity(np.asarray(config.wheel_lever_arm_m) - imu)
-        self.constraint = BodyVelocity(np.asarray(config.wheel_lever_arm_m) - imu, sensor="non_holonomic")
+        mounting = state_name(self.calibration, IMU_OWNER, MOUNTING)
+        gnss_b = np.asarray(config.gnss_lever_arm_m) - imu
+        wheel_b = np.asarray(config.wheel_lever_arm_m) - imu
+        self.gnss_position = GnssPosition(gnss_b, lever_arm_state=lever, mounting_state=mounting)
+        self.gnss_velocity = GnssVelocity(gnss_b, lever_arm_state=lever, mounting_state=mounting)
+        self.wheel = BodyVelocity(wheel_b, mounting_state=mounting)
+        self.constraint = BodyVelocity(wheel_b, sensor="non_holonomic", mounting_state=mounting)
 
     @property
     def substituted(self) -> dict[str, int]:

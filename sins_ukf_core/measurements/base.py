@@ -23,6 +23,7 @@ import numpy as np
 
 from .. import earth
 from .. import quaternion as quat
+from ..calibration import state_of
 from ..mechanization import StrapdownModel
 
 Predict = Callable[[StrapdownModel, np.ndarray], np.ndarray]
@@ -92,14 +93,33 @@ def rate_eb_b(nav: StrapdownModel, rows: np.ndarray) -> np.ndarray:
     return w_ib_b - quat.rotate(quat.conjugate(attitude_eb(nav, rows)), earth.OMEGA_IE_E)
 
 
-def lever_arm_velocity_b(nav: StrapdownModel, rows: np.ndarray, lever_arm_b_m: np.ndarray) -> np.ndarray:
+def lever_arm_velocity_b(nav: StrapdownModel, rows: np.ndarray, lever_arm_b_m: np.ndarray,
+                         turn: np.ndarray | None = None) -> np.ndarray:
     """``(..., 3)`` velocity relative to the Earth of the point ``lever_arm_b_m`` from the IMU,
-    body axes, m/s: ``C_be v_e + w_eb_b x l``."""
+    body axes, m/s: ``C_be v_e + w_eb_b x l``; with a mounting ``turn`` (:func:`mounting_turn`),
+    in base_link axes, the lever arm too: ``C(mu) C_be v_e + (C(mu) w_eb_b) x l``."""
     q_be = quat.conjugate(attitude_eb(nav, rows))
     v_b = quat.rotate(q_be, velocity_e(nav, rows))
+    if turn is not None:
+        v_b = (turn @ v_b[..., None])[..., 0]
     if not np.count_nonzero(lever_arm_b_m):
         return v_b
-    return v_b + cross(rate_eb_b(nav, rows), lever_arm_b_m)
+    w_eb_b = rate_eb_b(nav, rows)
+    if turn is not None:
+        w_eb_b = (turn @ w_eb_b[..., None])[..., 0]
+    return v_b + cross(w_eb_b, lever_arm_b_m)
+
+
+def mounting_turn(nav: StrapdownModel, rows: np.ndarray, state: str | None) -> np.ndarray | None:
+    """``C(mu)`` ``(..., k, 3, 3)``, body axes to base_link's, of the mounting misalignment state
+    ``state`` of each point where the layout has it (:mod:`sins_ukf_core.calibration`), else None."""
+    mu = state_of(nav, rows, state)
+    return None if mu is None else quat.to_dcm(quat.exp(mu))
+
+
+def to_body(turn: np.ndarray | None, vector: np.ndarray) -> np.ndarray:
+    """A base_link-axes vector ``(..., 3)`` in body axes, ``C(mu)^T v`` (itself without a turn)."""
+    return vector if turn is None else (np.swapaxes(turn, -1, -2) @ vector[..., None])[..., 0]
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:

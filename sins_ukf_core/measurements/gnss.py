@@ -21,7 +21,7 @@ from .. import quaternion as quat
 from ..calibration import state_of
 from ..mechanization import StrapdownModel
 from ..validation import geodetic_refusal
-from .base import Observation, attitude_eb, cross, position_e, rate_eb_b, velocity_e
+from .base import Observation, attitude_eb, cross, mounting_turn, position_e, rate_eb_b, to_body, velocity_e
 
 
 @dataclass(frozen=True)
@@ -33,6 +33,9 @@ class GnssPosition:
     lever_arm_b_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     sensor: str = "gnss_position"
     lever_arm_state: str | None = None
+    mounting_state: str | None = None
+    """The mounting misalignment state (None: none): the lever arm is then base_link's, turned into
+    the body axes by it (:func:`~.base.to_body`)."""
 
     def observation(self, t: float, lat_rad: np.ndarray, lon_rad: np.ndarray, h_m: np.ndarray,
                     covariance_enu_m2: np.ndarray,
@@ -56,6 +59,7 @@ class GnssPosition:
         offset_e = position_e(nav, rows) - fix_e
         lever_b = lever_arm(nav, rows, self.lever_arm_b_m, self.lever_arm_state)
         if lever_b is not None:
+            lever_b = to_body(mounting_turn(nav, rows, self.mounting_state), lever_b)
             offset_e = offset_e + quat.rotate(attitude_eb(nav, rows), lever_b)
         return offset_e @ np.swapaxes(c_ne, -1, -2)
 
@@ -95,6 +99,7 @@ class GnssVelocity:
     lever_arm_b_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     sensor: str = "gnss_velocity"
     lever_arm_state: str | None = None
+    mounting_state: str | None = None
 
     def observation(self, t: float, v_enu_m_s: np.ndarray, covariance_enu: np.ndarray, lat_rad: np.ndarray,
                     lon_rad: np.ndarray) -> Observation:
@@ -109,10 +114,10 @@ class GnssVelocity:
         v_e = velocity_e(nav, rows)
         error_b = state_of(nav, rows, self.lever_arm_state)
         if np.count_nonzero(self.lever_arm_b_m) or error_b is not None:
-            w_eb_b = rate_eb_b(nav, rows)
-            arm_b = cross(w_eb_b, self.lever_arm_b_m)
+            w_eb_b, turn = rate_eb_b(nav, rows), mounting_turn(nav, rows, self.mounting_state)
+            arm_b = cross(w_eb_b, to_body(turn, self.lever_arm_b_m))
             if error_b is not None:
-                arm_b = arm_b + cross(w_eb_b * known_rate(nav, rows, w_eb_b), error_b)
+                arm_b = arm_b + cross(w_eb_b * known_rate(nav, rows, w_eb_b), to_body(turn, error_b))
             v_e = v_e + quat.rotate(attitude_eb(nav, rows), arm_b)
         return v_e @ np.swapaxes(c_ne, -1, -2)
 

@@ -50,7 +50,7 @@ from ..calibration import state_of
 from ..chi2 import chi2_quantile
 from ..mechanization import StrapdownModel
 from ..validation import variance_of_std
-from .base import Observation, Predict, lever_arm_velocity_b
+from .base import Observation, Predict, lever_arm_velocity_b, mounting_turn
 
 _OBSERVABLE_PROBABILITY = 0.9973
 """The velocity counts as known to differ from zero outside its 3-sigma region about zero."""
@@ -64,6 +64,10 @@ class BodyVelocity:
 
     lever_arm_b_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     sensor: str = "wheel_velocity"
+    mounting_state: str | None = None
+    """The mounting misalignment state (:mod:`sins_ukf_core.calibration`; None: none): the
+    components are then base_link's, the body velocity turned by it, and ``lever_arm_b_m`` in
+    base_link axes."""
 
     def observation(self, t: float, v_b_m_s: np.ndarray, covariance: np.ndarray,
                     axes: tuple[int, ...] = (0, 1, 2), scale_state: str | None = None) -> Observation:
@@ -88,22 +92,25 @@ class BodyVelocity:
 
     def predict(self, nav: StrapdownModel, rows: np.ndarray, axes: list[int],
                 frozen: np.ndarray | None = None, scale_state: str | None = None) -> np.ndarray:
-        """``(..., k, len(axes))`` the point's body velocity components, m/s, times ``1 + s`` where
-        the layout has the scale-factor state ``scale_state``; where ``frozen`` (the batch's shape,
-        or None: nowhere) every sigma point takes the centre's (the first point's) attitude (the
-        module docstring) and scale factor: at rest a scale moves no speed either, and the sigma
-        points read one from the estimate's velocity noise (measured: 9.5 s still, speeds at 20 Hz,
-        moved the scale's estimate from 0 to -2.7 %, its std from 5 % to 4.8 %)."""
+        """``(..., k, len(axes))`` the point's body velocity components, m/s (base_link's where the
+        layout has the mounting state), times ``1 + s`` where it has the scale-factor state
+        ``scale_state``; where ``frozen`` (the batch's shape, or None: nowhere) every sigma point
+        takes the centre's (the first point's) attitude (the module docstring), scale factor and
+        mounting: at rest they move no speed either, and the sigma points read them from the
+        estimate's velocity noise (measured: 9.5 s still, speeds at 20 Hz, moved the scale's
+        estimate from 0 to -2.7 %, its std from 5 % to 4.8 %)."""
         frozen_blocks = [nav.layout.state.q_eb]
-        if scale_state is not None and scale_state in nav.layout:
-            frozen_blocks.append(nav.layout.state[scale_state])
+        for name in (scale_state, self.mounting_state):
+            if name is not None and name in nav.layout:
+                frozen_blocks.append(nav.layout.state[name])
         if frozen is not None and np.count_nonzero(frozen):
             rows = rows.copy()
             where = np.reshape(frozen, np.shape(frozen) + (1, 1))
             for block in frozen_blocks:
                 centre = np.broadcast_to(rows[..., :1, block], rows[..., block].shape)
                 rows[..., block] = np.where(where, centre, rows[..., block])
-        v_b = lever_arm_velocity_b(nav, rows, self.lever_arm_b_m)[..., axes]
+        turn = mounting_turn(nav, rows, self.mounting_state)
+        v_b = lever_arm_velocity_b(nav, rows, self.lever_arm_b_m, turn)[..., axes]
         scale = state_of(nav, rows, scale_state)
         return v_b if scale is None else v_b * (1.0 + scale)
 
