@@ -794,3 +794,13 @@
     # Random walk of the mounting misalignment state per axis, deg/sqrt(s). Range [0, 10]. Set at
     # run time: takes effect at the next reset. Default 0.0001.
     calibrate_mounting_random_walk_deg_per_sqrt_s: 0.0001
+
+    # Prior std of a GNSS time offset state tau (after gnss_time_offset_s; positive: the fix holds
+    # where the antenna is tau later than stamped, to first order p + tau v), s; 0: no such state
+    # (imu_role input only). Range [0, 1]. Set at run time: takes effect at the next reset. Default
+    # 0.0.
+    calibrate_gnss_time_offset_std_s: 0.0
+
+    # Random walk of the GNSS time offset state, s/sqrt(s). Range [0, 1]. Set at run time: takes
+    # effect at the next reset. Default 1.0e-05.
+    calibrate_gnss_time_offset_random_walk_s_per_sqrt_s: 1.0e-05

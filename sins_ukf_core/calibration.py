@@ -24,6 +24,7 @@ state                     size  unit   model
 ``imu.mounting``          3     rad    base_link axes are the body axes turned by ``exp(mu)``:
                                        ``v_base = C(mu) v_body`` for the wheel velocity, the
                                        constraint and the lever arms (``l_body = C(mu)^T l``)
+``gnss.time_offset``      1     s      the fix holds the antenna at ``t + tau``: ``p + tau v``
 ========================  ====  =====  ============================================================
 
 Only the IMU-as-input formulation (15 or 21 states) carries them (the configuration refuses them
@@ -43,6 +44,7 @@ from .state import Block
 WHEEL_SCALE = "scale"
 LEVER_ARM = "lever_arm_b"
 MOUNTING = "mounting"
+TIME_OFFSET = "time_offset"
 GNSS_OWNER = "gnss"
 """The GNSS antenna, owner of the lever-arm state that both its fixes and velocities read."""
 IMU_OWNER = "imu"
@@ -78,12 +80,18 @@ class CalibrationParameters(ParameterSet):
         "(imu_role input only)", 0.0, 30.0)
     calibrate_mounting_random_walk_deg_per_sqrt_s: float = parameter(1e-4,
         "random walk of the mounting misalignment state per axis, deg/sqrt(s)", 0.0, 10.0)
+    calibrate_gnss_time_offset_std_s: float = parameter(0.0,
+        "prior std of a GNSS time offset state tau (after gnss_time_offset_s; positive: the fix holds "
+        "where the antenna is tau later than stamped, to first order p + tau v), s; 0: no such state "
+        "(imu_role input only)", 0.0, 1.0)
+    calibrate_gnss_time_offset_random_walk_s_per_sqrt_s: float = parameter(1e-5,
+        "random walk of the GNSS time offset state, s/sqrt(s)", 0.0, 1.0)
 
 
     def validate_calibration(self) -> None:
         """Calibration states need the IMU-as-input formulation (``ConfigError`` otherwise)."""
         calibrated = max(self.calibrate_wheel_scale_std, self.calibrate_gnss_lever_arm_std_m,
-                         self.calibrate_mounting_std_deg) > 0.0
+                         self.calibrate_mounting_std_deg, self.calibrate_gnss_time_offset_std_s) > 0.0
         if calibrated and getattr(self, "imu_role", "input") != "input":
             raise ConfigError("calibrate_*: calibration states need imu_role input (15 or 21 states)")
 
@@ -119,7 +127,7 @@ def wheel_keys(config: CalibrationParameters) -> tuple[str, ...]:
 def calibrations_of(config: CalibrationParameters) -> tuple[Calibration, ...]:
     """The calibration states an :class:`~sins_ukf_core.config.EstimatorConfig` turns on, in the
     layout's order: the odometer scales (one per key of ``calibrate_wheel_scale_keys``), the
-    antenna's lever arm, the mounting misalignment."""
+    antenna's lever arm, the mounting misalignment, the GNSS time offset."""
     out = []
     if config.calibrate_wheel_scale_std > 0.0:
         std, walk = config.calibrate_wheel_scale_std, config.calibrate_wheel_scale_random_walk_per_sqrt_s
@@ -135,6 +143,11 @@ def calibrations_of(config: CalibrationParameters) -> tuple[Calibration, ...]:
                                "mounting misalignment: the rotation vector from the body axes to base_link's",
                                config.calibrate_mounting_std_deg * _DEG,
                                config.calibrate_mounting_random_walk_deg_per_sqrt_s * _DEG))
+    if config.calibrate_gnss_time_offset_std_s > 0.0:
+        out.append(Calibration(GNSS_OWNER, TIME_OFFSET, 1, "s",
+                               "GNSS time offset: the fix holds the antenna this much later than stamped",
+                               config.calibrate_gnss_time_offset_std_s,
+                               config.calibrate_gnss_time_offset_random_walk_s_per_sqrt_s))
     return tuple(out)
 
 
@@ -174,6 +187,8 @@ def described(estimates_: list[tuple[str, np.ndarray, np.ndarray, str]]) -> list
     for name, value, std, unit in estimates_:
         if unit == "-":
             text = f"{100 * value[0]:+.3f} +- {100 * std[0]:.3f} %"
+        elif unit == "s":
+            text = f"{1e3 * value[0]:+.1f} +- {1e3 * std[0]:.1f} ms"
         elif unit == "rad":  # small angles, read in degrees
             text = (f"[{', '.join(f'{v / _DEG:+.3f}' for v in value)}] +- "
                     f"[{', '.join(f'{s / _DEG:.3f}' for s in std)}] deg")

@@ -36,13 +36,14 @@ MANOEUVRES = {"specific_force_random_walk_m_s2_per_sqrt_s": 5.0,
 
 
 def drive(duration_s: float, receiver: GnssReceiver, odometer: WheelOdometer | None, velocity: bool = False,
-          mounted_rpy_deg=(0.0, 0.0, 0.0), **config):
+          mounted_rpy_deg=(0.0, 0.0, 0.0), fix_late_s: float = 0.0, **config):
     """The default ground-vehicle drive (10 s still, then turns and a stop from about 77 to 90 s),
     real ADIS16354 readings at 100 Hz, the receiver's fixes and the odometer's speeds with the
     constraint; returns the estimator at the end, the horizontal error of base_link (m) and the
     time (s) of every 10th reading; ``velocity``: the receiver's velocities too. ``mounted_rpy_deg``:
     the IMU's true mounting (its readings are ``C_bi^T`` times base_link's, ``C_bi`` of these
-    angles, as ``imu_rotation_rpy_deg`` says it), started at the IMU axes' true attitude."""
+    angles, as ``imu_rotation_rpy_deg`` says it), started at the IMU axes' true attitude.
+    ``fix_late_s``: each fix stamped that much before the instant it holds."""
     trajectory = GroundVehicle()
     imu_data = SimulatedImu(mode=IMU_MODE, seed=1).generate(trajectory, duration_s, output_rate_hz=RATE_HZ)
     q_bi = quat.from_rpy(*(np.asarray(mounted_rpy_deg) * DEG))
@@ -53,7 +54,7 @@ def drive(duration_s: float, receiver: GnssReceiver, odometer: WheelOdometer | N
     est = Estimator(start_config(trajectory, imu_data, nhc_enabled=odometer is not None,
                                  **(MANOEUVRES | start | config)))
     fixes = receiver.fixes(trajectory, duration_s, seed=7)
-    observations = [est.aiding.fix(t, *lla, cov) for t, lla, cov in
+    observations = [est.aiding.fix(t - fix_late_s, *lla, cov) for t, lla, cov in
                     zip(fixes.t, fixes.lla, fixes.covariance_enu_m2, strict=True)]
     if velocity:
         observations += [est.aiding.velocity_enu(t, v, *lla[:2], cov) for t, v, lla, cov in
@@ -84,15 +85,18 @@ def estimate(est: Estimator, name: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_calibration_states_follow_the_sensor_errors_and_leave_the_layout_without_them_unchanged():
-    est = Estimator(EstimatorConfig(calibrate_wheel_scale_std=0.05, calibrate_gnss_lever_arm_std_m=0.5))
+    est = Estimator(EstimatorConfig(calibrate_wheel_scale_std=0.05, calibrate_gnss_lever_arm_std_m=0.5,
+                                    calibrate_mounting_std_deg=3.0, calibrate_gnss_time_offset_std_s=0.2))
     layout, plain = est.model.layout, strapdown_layout(21, "multiplicative")
     assert layout.error["wheel_velocity.scale"] == slice(21, 22)
     assert layout.error["gnss.lever_arm_b"] == slice(22, 25)
+    assert layout.error["imu.mounting"] == slice(25, 28)
+    assert layout.error["gnss.time_offset"] == slice(28, 29)
     assert layout.state["wheel_velocity.scale"] == slice(22, 23)
-    assert layout.state.reading == slice(plain.state.reading.start + 4, plain.state.reading.stop + 4)
+    assert layout.state.reading == slice(plain.state.reading.start + 8, plain.state.reading.stop + 8)
     for name in ("r_e", "v_e", "q_eb", "s_a", "s_g", "b_a", "b_g"):
         assert layout.state[name] == plain.state[name] and layout.error[name] == plain.error[name]
-    assert est.model.error_dim == 25 and est.step_backend == "compiled"
+    assert est.model.error_dim == 29 and est.step_backend == "compiled"
     assert Estimator(EstimatorConfig()).model.layout == plain
 
 
@@ -218,12 +222,42 @@ def test_the_mounting_roll_stays_at_its_prior_on_a_straight_drive():
     assert std[2] < 0.5 * 3.0, (value, std)
 
 
+# --- the GNSS time offset --------------------------------------------------------------------------
+
+
+def test_the_gnss_time_offset_is_found_while_driving():
+    """Every fix stamped 80 ms before the instant it holds (0.5 m fixes at 1 Hz, wheel speed and
+    the constraint), 70 s: the time offset state (prior 200 ms) ends within 3 sigma and 20 ms of
+    80 ms, and base_link's horizontal RMSE while driving is below half the uncalibrated run's
+    (measured: 77 +- 11 ms; 0.41 m against 1.28 m, the 80 ms at up to 15 m/s)."""
+    receiver = GnssReceiver(horizontal_std_m=0.5, vertical_std_m=1.0)
+    runs = {cal: drive(70.0, receiver, WheelOdometer(rate_hz=20.0), fix_late_s=0.08,
+                       calibrate_gnss_time_offset_std_s=cal) for cal in (0.2, 0.0)}
+    value, std = estimate(runs[0.2][0], "gnss.time_offset")
+    miss = abs(value[0] - 0.08)
+    assert miss <= 3.0 * std[0] and miss < 0.02, (value, std)
+    (_, errors, times), (_, errors_wrong, _) = runs[0.2], runs[0.0]
+    moving = times > 30.0
+    rmse, rmse_wrong = (float(np.sqrt(np.mean(e[moving] ** 2))) for e in (errors, errors_wrong))
+    assert rmse < 0.5 * rmse_wrong, (rmse, rmse_wrong)
+
+
+def test_the_time_offset_stays_at_its_prior_while_still():
+    """The first 9.5 s are still, fixes alone: an offset moves no fix of a still antenna, so the
+    state keeps its zero and its prior std (read through the velocity estimate's noise, as the
+    sigma points would without the freeze at rest, it went to -135 +- 175 ms)."""
+    est, _, _ = drive(9.5, GnssReceiver(horizontal_std_m=0.5, vertical_std_m=1.0), None, fix_late_s=0.08,
+                      calibrate_gnss_time_offset_std_s=0.2)
+    value, std = estimate(est, "gnss.time_offset")
+    assert abs(value[0]) < 0.01 and std[0] > 0.99 * 0.2, (value, std)
+
+
 # --- where the estimates are reported -----------------------------------------------------------------
 
 
 def test_the_summary_and_the_diagnostics_report_each_estimate_with_its_sigma(tmp_path):
     """A still bag through ``process_bag`` with every state on: the summary prints each state's
-    estimate and sigma (at rest nothing moves them: zero, with the priors 5 %, 0.5 m, 3 deg), and the
+    estimate and sigma (at rest nothing moves them: zero, with the priors 5 %, 0.5 m, 3 deg, 200 ms), and the
     node's diagnostics show the same; without calibration neither has a calibration line."""
     from bag_helpers import BAG_PARAMS, PARAMS_FILTER, static_bag
 
@@ -234,7 +268,8 @@ def test_the_summary_and_the_diagnostics_report_each_estimate_with_its_sigma(tmp
 
     params = tmp_path / "estimator.yaml"
     params.write_text(BAG_PARAMS.format(imu_role="input", states=21) + "    calibrate_wheel_scale_std: 0.05\n"
-                      "    calibrate_gnss_lever_arm_std_m: 0.5\n    calibrate_mounting_std_deg: 3.0\n")
+                      "    calibrate_gnss_lever_arm_std_m: 0.5\n    calibrate_mounting_std_deg: 3.0\n"
+                      "    calibrate_gnss_time_offset_std_s: 0.2\n")
     text = process(static_bag(tmp_path, "mcap", 60), "/imu/data", params, tmp_path / "out", quiet=True).text()
     zero = r"[+-]0\.000"  # the rounding of the propagation may leave -1e-12
     assert re.search(rf"\ncalibrated: wheel_velocity\.scale {zero} \+- 5\.000 %\n", text), text
@@ -242,6 +277,7 @@ def test_the_summary_and_the_diagnostics_report_each_estimate_with_its_sigma(tmp
     assert re.search(rf"\ncalibrated: gnss\.lever_arm_b {lever}\n", text), text
     mounting = rf"\[{zero}, {zero}, {zero}\] \+- \[3\.000, 3\.000, 3\.000\] deg"
     assert re.search(rf"\ncalibrated: imu\.mounting {mounting}\n", text), text
+    assert re.search(r"\ncalibrated: gnss\.time_offset [+-]0\.0 \+- 200\.0 ms\n", text), text
     plain = tmp_path / "plain.yaml"
     plain.write_text(BAG_PARAMS.format(**PARAMS_FILTER))
     assert "calibrated:" not in process(static_bag(tmp_path, "mcap", 60, name="plain"), "/imu/data", plain,

@@ -21,7 +21,16 @@ from collections import Counter, defaultdict
 
 import numpy as np
 
-from ..calibration import GNSS_OWNER, IMU_OWNER, LEVER_ARM, MOUNTING, WHEEL_SCALE, calibrations_of, state_name
+from ..calibration import (
+    GNSS_OWNER,
+    IMU_OWNER,
+    LEVER_ARM,
+    MOUNTING,
+    TIME_OFFSET,
+    WHEEL_SCALE,
+    calibrations_of,
+    state_name,
+)
 from ..config import EstimatorConfig
 from ..constants import DEG
 from ..validation import variance_of_std
@@ -57,7 +66,9 @@ class AidingSensors:
         mounting = state_name(self.calibration, IMU_OWNER, MOUNTING)
         gnss_b = np.asarray(config.gnss_lever_arm_m) - imu
         wheel_b = np.asarray(config.wheel_lever_arm_m) - imu
-        self.gnss_position = GnssPosition(gnss_b, lever_arm_state=lever, mounting_state=mounting)
+        offset = state_name(self.calibration, GNSS_OWNER, TIME_OFFSET)
+        self.gnss_position = GnssPosition(gnss_b, lever_arm_state=lever, mounting_state=mounting,
+                                          time_offset_state=offset)
         self.gnss_velocity = GnssVelocity(gnss_b, lever_arm_state=lever, mounting_state=mounting)
         self.wheel = BodyVelocity(wheel_b, mounting_state=mounting)
         self.constraint = BodyVelocity(wheel_b, sensor="non_holonomic", mounting_state=mounting)

@@ -21,7 +21,18 @@ from .. import quaternion as quat
 from ..calibration import state_of
 from ..mechanization import StrapdownModel
 from ..validation import geodetic_refusal
-from .base import Observation, attitude_eb, cross, mounting_turn, position_e, rate_eb_b, to_body, velocity_e
+from .base import (
+    Observation,
+    Predict,
+    attitude_eb,
+    cross,
+    mounting_turn,
+    position_e,
+    rate_eb_b,
+    to_body,
+    velocity_e,
+)
+from .velocity import attitude_observable
 
 
 @dataclass(frozen=True)
@@ -36,6 +47,11 @@ class GnssPosition:
     mounting_state: str | None = None
     """The mounting misalignment state (None: none): the lever arm is then base_link's, turned into
     the body axes by it (:func:`~.base.to_body`)."""
+    time_offset_state: str | None = None
+    """The time offset state ``tau`` (None: none): the fix holds the antenna at ``t + tau``, to first
+    order ``p + tau v`` (its velocity's). Where the velocity is not known to differ from zero
+    (:func:`~.velocity.attitude_observable`) every sigma point takes the centre's ``tau``: at rest an
+    offset moves nothing, and the points would read one from the velocity estimate's noise."""
 
     def observation(self, t: float, lat_rad: np.ndarray, lon_rad: np.ndarray, h_m: np.ndarray,
                     covariance_enu_m2: np.ndarray,
@@ -50,18 +66,38 @@ class GnssPosition:
         predict = partial(self.predict, fix_e=fix_e[..., None, :], c_ne=c_ne)
         # The measurement is the fix itself, carried by predict: a fix that is not finite shows in y.
         y = np.where(np.isfinite(fix_e), 0.0, np.nan)
+        predict_at = None
+        if self.time_offset_state is not None:
+            predict_at = partial(self.predict_at, fix_e=fix_e[..., None, :], c_ne=c_ne)
         return Observation(self.sensor, float(t), y, np.asarray(covariance_enu_m2, float), predict,
-                           refusal=refusal)
+                           refusal=refusal, predict_at=predict_at)
 
     def predict(self, nav: StrapdownModel, rows: np.ndarray, fix_e: np.ndarray,
-                c_ne: np.ndarray) -> np.ndarray:
-        """``(..., k, 3)`` the antenna's offset from the fix, ENU at the fix, m."""
+                c_ne: np.ndarray, frozen: np.ndarray | None = None) -> np.ndarray:
+        """``(..., k, 3)`` the antenna's offset from the fix, ENU at the fix, m; ``frozen`` (the
+        batch's shape, or None: nowhere) where every point takes the centre's time offset."""
         offset_e = position_e(nav, rows) - fix_e
         lever_b = lever_arm(nav, rows, self.lever_arm_b_m, self.lever_arm_state)
         if lever_b is not None:
             lever_b = to_body(mounting_turn(nav, rows, self.mounting_state), lever_b)
             offset_e = offset_e + quat.rotate(attitude_eb(nav, rows), lever_b)
+        tau = state_of(nav, rows, self.time_offset_state)
+        if tau is not None:
+            if frozen is not None:
+                tau = np.where(np.reshape(frozen, np.shape(frozen) + (1, 1)), tau[..., :1, :], tau)
+            v_e = velocity_e(nav, rows)
+            if lever_b is not None:
+                v_e = v_e + quat.rotate(attitude_eb(nav, rows), cross(rate_eb_b(nav, rows), lever_b))
+            offset_e = offset_e + tau * v_e
         return offset_e @ np.swapaxes(c_ne, -1, -2)
+
+    def predict_at(self, nav: StrapdownModel, x: np.ndarray, p: np.ndarray, fix_e: np.ndarray,
+                   c_ne: np.ndarray) -> Predict:
+        """The prediction at the estimate ``x`` with covariance ``p``: the time offset frozen where
+        the velocity is not known to differ from zero (:attr:`time_offset_state`)."""
+        frozen = ~attitude_observable(nav, x, p)
+        frozen_or_none = frozen if np.count_nonzero(frozen) else None
+        return partial(self.predict, fix_e=fix_e, c_ne=c_ne, frozen=frozen_or_none)
 
 
 def lever_arm(nav: StrapdownModel, rows: np.ndarray, lever_arm_b_m: np.ndarray,
