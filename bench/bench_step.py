@@ -39,8 +39,10 @@ FILTERPY = "filterpy UKF, paper's 16 states"
 BUDGET_US = {"input, 15 states": 120.0, "input, 21 states (default)": 200.0, "measurement, 16 states": 150.0,
              "measurement, 28 states": 300.0}
 """The mechanization issue's budgets per step, us."""
-ALL_CALIBRATION = dict(calibrate_wheel_scale_std=0.05, calibrate_gnss_lever_arm_std_m=0.5)
-"""Every calibration state on (an odometer scale and the antenna's lever arm: 4 error components)."""
+ALL_CALIBRATION = dict(calibrate_wheel_scale_std=0.05, calibrate_gnss_lever_arm_std_m=0.5,
+                       calibrate_mounting_std_deg=3.0, calibrate_gnss_time_offset_std_s=0.2)
+"""Every calibration state on: an odometer scale, the antenna's lever arm, the mounting misalignment
+and the GNSS time offset, 8 error components (29 in all)."""
 CALIBRATION_BUDGET = 0.40
 """The most the calibration states may add to the compiled step's cost (issue 27)."""
 LATE_S, LATE_RATE_HZ = 0.1, 819.2

@@ -37,7 +37,8 @@ MANOEUVRES = {"specific_force_random_walk_m_s2_per_sqrt_s": 5.0,
 
 def drive(duration_s: float, receiver: GnssReceiver, odometer: WheelOdometer | None, velocity: bool = False,
           mounted_rpy_deg=(0.0, 0.0, 0.0), fix_late_s: float = 0.0, **config):
-    """The default ground-vehicle drive (10 s still, then turns and a stop from about 77 to 90 s),
+    """The default ground-vehicle drive (10 s still, up to 15 m/s, turns of 90 deg at 25 s and back
+    at 50 s, a stop from 79.5 to 90 s, up to 20 m/s by 102 s),
     real ADIS16354 readings at 100 Hz, the receiver's fixes and the odometer's speeds with the
     constraint; returns the estimator at the end, the horizontal error of base_link (m) and the
     time (s) of every 10th reading; ``velocity``: the receiver's velocities too. ``mounted_rpy_deg``:
@@ -159,7 +160,7 @@ def lever_arm_drive(duration_s: float, velocity: bool = False, injected=(0.3, 0.
 
 def test_the_lever_arm_error_is_found_through_the_turns():
     """The antenna 0.3 m further forward and 0.2 m further left than configured; 70 s with two
-    turns of 72 deg: the horizontal components of the lever-arm state (prior 0.5 m) end within
+    turns of 90 deg: the horizontal components of the lever-arm state (prior 0.5 m) end within
     3 sigma and LEVER_ARM_ACCURACY_M of the injected error, and base_link's horizontal RMSE after
     the first turn is below half the uncalibrated run's (which carries the 0.3 m into the
     position). The vertical component, which a level drive never separates from the height,

@@ -113,6 +113,7 @@ SHORTENED: dict[str, dict[str, str | None]] = {
         {"-p wait_for_subscribers": "0"},
     # the benchmarks (minutes) at the smallest sizes that still go through every stage
     ".venv/bin/python bench/bench_step.py": {"--steps": "50", "--repeats": "1", "--filterpy-steps": "20"},
+    ".venv/bin/python bench/bench_step.py --calibration": {"--steps": "50", "--repeats": "1"},
     ".venv/bin/python bench/bench_study.py": {"--repeats": "1", "--runs": "2", "--duration": "1"},
     # both BROAD trials (about 1 min) -> the first 15 s of one (10 s levelling, 5 s scored)
     ".venv/bin/python bench/attitude_broad.py": {"--only": "02", "--max-s": "15"},
