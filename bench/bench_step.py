@@ -40,9 +40,10 @@ BUDGET_US = {"input, 15 states": 120.0, "input, 21 states (default)": 200.0, "me
              "measurement, 28 states": 300.0}
 """The mechanization issue's budgets per step, us."""
 ALL_CALIBRATION = dict(calibrate_wheel_scale_std=0.05, calibrate_gnss_lever_arm_std_m=0.5,
-                       calibrate_mounting_std_deg=3.0, calibrate_gnss_time_offset_std_s=0.2)
-"""Every calibration state on: an odometer scale, the antenna's lever arm, the mounting misalignment
-and the GNSS time offset, 8 error components (29 in all)."""
+                       calibrate_mounting_std_deg=3.0, calibrate_gnss_time_offset_std_s=0.2,
+                       calibrate_wheel_time_offset_std_s=0.2)
+"""Every calibration state on, for one odometer: its scale and time offset, the antenna's lever arm,
+the mounting misalignment and the GNSS time offset, 9 error components (30 in all)."""
 CALIBRATION_BUDGET = 0.40
 """The most the calibration states may add to the compiled step's cost (issue 27)."""
 LATE_S, LATE_RATE_HZ = 0.1, 819.2

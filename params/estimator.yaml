@@ -761,20 +761,21 @@
     # inflate. Changes at run time. Default hold.
     saturation_policy: hold
 
-    # --- Calibration states (docs/calibration.md) ----------------------------------------------------
-    # Prior std of an odometer scale-factor state s per source of calibrate_wheel_scale_keys (the
-    # odometer reads (1 + s) v after wheel_speed_scale), fraction; 0: no such state (imu_role input
-    # only). Range [0, 0.5]. Set at run time: takes effect at the next reset. Default 0.0.
+    # --- Calibration states (docs/calibration.md) -----------------------------------------------------
+    # Prior std of an odometer scale-factor state s per source of calibrate_wheel_keys (the odometer
+    # reads (1 + s) v after wheel_speed_scale), fraction; 0: no such state (imu_role input only).
+    # Range [0, 0.5]. Set at run time: takes effect at the next reset. Default 0.0.
     calibrate_wheel_scale_std: 0.0
 
     # Random walk of each odometer scale-factor state (tyre wear, load), 1/sqrt(s). Range [0, 1].
     # Set at run time: takes effect at the next reset. Default 1.0e-05.
     calibrate_wheel_scale_random_walk_per_sqrt_s: 1.0e-05
 
-    # The wheel sources that get a scale-factor state, comma-separated, named as their counters are:
-    # wheel_velocity for the first (or only) source, wheel_velocity:NAME for the source NAME. Set at
-    # run time: takes effect at the next reset. Default wheel_velocity.
-    calibrate_wheel_scale_keys: wheel_velocity
+    # The wheel sources that get the wheel calibration states (scale factor, time offset),
+    # comma-separated, named as their counters are: wheel_velocity for the first (or only) source,
+    # wheel_velocity:NAME for the source NAME. Set at run time: takes effect at the next reset.
+    # Default wheel_velocity.
+    calibrate_wheel_keys: wheel_velocity
 
     # Prior std per axis of a GNSS antenna lever-arm error state (base_link axes, added to
     # gnss_lever_arm_m in the fix and GNSS velocity models), m; 0: no such state (imu_role input
@@ -804,3 +805,13 @@
     # Random walk of the GNSS time offset state, s/sqrt(s). Range [0, 1]. Set at run time: takes
     # effect at the next reset. Default 1.0e-05.
     calibrate_gnss_time_offset_random_walk_s_per_sqrt_s: 1.0e-05
+
+    # Prior std of a time offset state tau per source of calibrate_wheel_keys (positive: the reading
+    # holds the velocity tau later than stamped, to first order v + tau dv/dt), s; 0: no such state
+    # (imu_role input only). Range [0, 1]. Set at run time: takes effect at the next reset. Default
+    # 0.0.
+    calibrate_wheel_time_offset_std_s: 0.0
+
+    # Random walk of each wheel time offset state, s/sqrt(s). Range [0, 1]. Set at run time: takes
+    # effect at the next reset. Default 1.0e-05.
+    calibrate_wheel_time_offset_random_walk_s_per_sqrt_s: 1.0e-05

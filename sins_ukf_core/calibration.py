@@ -25,6 +25,7 @@ state                     size  unit   model
                                        ``v_base = C(mu) v_body`` for the wheel velocity, the
                                        constraint and the lever arms (``l_body = C(mu)^T l``)
 ``gnss.time_offset``      1     s      the fix holds the antenna at ``t + tau``: ``p + tau v``
+``<wheel key>.time_offset`` 1   s      the odometer reads ``v_b`` at ``t + tau``: ``v_b + tau dv_b/dt``
 ========================  ====  =====  ============================================================
 
 Only the IMU-as-input formulation (15 or 21 states) carries them (the configuration refuses them
@@ -59,14 +60,15 @@ class CalibrationParameters(ParameterSet):
     manual, ``params/estimator.yaml``); kept here beside the states they make."""
 
     calibrate_wheel_scale_std: float = parameter(0.0,
-        "prior std of an odometer scale-factor state s per source of calibrate_wheel_scale_keys (the "
+        "prior std of an odometer scale-factor state s per source of calibrate_wheel_keys (the "
         "odometer reads (1 + s) v after wheel_speed_scale), fraction; 0: no such state (imu_role input "
         "only)", 0.0, 0.5)
     calibrate_wheel_scale_random_walk_per_sqrt_s: float = parameter(1e-5,
         "random walk of each odometer scale-factor state (tyre wear, load), 1/sqrt(s)", 0.0, 1.0)
-    calibrate_wheel_scale_keys: str = parameter("wheel_velocity",
-        "the wheel sources that get a scale-factor state, comma-separated, named as their counters are: "
-        "wheel_velocity for the first (or only) source, wheel_velocity:NAME for the source NAME")
+    calibrate_wheel_keys: str = parameter("wheel_velocity",
+        "the wheel sources that get the wheel calibration states (scale factor, time offset), "
+        "comma-separated, named as their counters are: wheel_velocity for the first (or only) source, "
+        "wheel_velocity:NAME for the source NAME")
     calibrate_gnss_lever_arm_std_m: float = parameter(0.0,
         "prior std per axis of a GNSS antenna lever-arm error state (base_link axes, added to "
         "gnss_lever_arm_m in the fix and GNSS velocity models), m; 0: no such state (imu_role input "
@@ -86,12 +88,19 @@ class CalibrationParameters(ParameterSet):
         "(imu_role input only)", 0.0, 1.0)
     calibrate_gnss_time_offset_random_walk_s_per_sqrt_s: float = parameter(1e-5,
         "random walk of the GNSS time offset state, s/sqrt(s)", 0.0, 1.0)
+    calibrate_wheel_time_offset_std_s: float = parameter(0.0,
+        "prior std of a time offset state tau per source of calibrate_wheel_keys (positive: the reading "
+        "holds the velocity tau later than stamped, to first order v + tau dv/dt), s; 0: no such state "
+        "(imu_role input only)", 0.0, 1.0)
+    calibrate_wheel_time_offset_random_walk_s_per_sqrt_s: float = parameter(1e-5,
+        "random walk of each wheel time offset state, s/sqrt(s)", 0.0, 1.0)
 
 
     def validate_calibration(self) -> None:
         """Calibration states need the IMU-as-input formulation (``ConfigError`` otherwise)."""
         calibrated = max(self.calibrate_wheel_scale_std, self.calibrate_gnss_lever_arm_std_m,
-                         self.calibrate_mounting_std_deg, self.calibrate_gnss_time_offset_std_s) > 0.0
+                         self.calibrate_mounting_std_deg, self.calibrate_gnss_time_offset_std_s,
+                         self.calibrate_wheel_time_offset_std_s) > 0.0
         if calibrated and getattr(self, "imu_role", "input") != "input":
             raise ConfigError("calibrate_*: calibration states need imu_role input (15 or 21 states)")
 
@@ -120,14 +129,15 @@ class Calibration:
 
 
 def wheel_keys(config: CalibrationParameters) -> tuple[str, ...]:
-    """The wheel sources (their observation keys) ``calibrate_wheel_scale_keys`` names, in order."""
-    return tuple(key.strip() for key in config.calibrate_wheel_scale_keys.split(",") if key.strip())
+    """The wheel sources (their observation keys) ``calibrate_wheel_keys`` names, in order."""
+    return tuple(key.strip() for key in config.calibrate_wheel_keys.split(",") if key.strip())
 
 
 def calibrations_of(config: CalibrationParameters) -> tuple[Calibration, ...]:
     """The calibration states an :class:`~sins_ukf_core.config.EstimatorConfig` turns on, in the
-    layout's order: the odometer scales (one per key of ``calibrate_wheel_scale_keys``), the
-    antenna's lever arm, the mounting misalignment, the GNSS time offset."""
+    layout's order: the odometer scales (one per key of ``calibrate_wheel_keys``), the
+    antenna's lever arm, the mounting misalignment, the GNSS time offset, the wheel sources' time
+    offsets."""
     out = []
     if config.calibrate_wheel_scale_std > 0.0:
         std, walk = config.calibrate_wheel_scale_std, config.calibrate_wheel_scale_random_walk_per_sqrt_s
@@ -148,6 +158,11 @@ def calibrations_of(config: CalibrationParameters) -> tuple[Calibration, ...]:
                                "GNSS time offset: the fix holds the antenna this much later than stamped",
                                config.calibrate_gnss_time_offset_std_s,
                                config.calibrate_gnss_time_offset_random_walk_s_per_sqrt_s))
+    if config.calibrate_wheel_time_offset_std_s > 0.0:
+        std = config.calibrate_wheel_time_offset_std_s
+        walk = config.calibrate_wheel_time_offset_random_walk_s_per_sqrt_s
+        meaning = "odometry time offset: the reading holds the velocity this much later than stamped"
+        out += [Calibration(key, TIME_OFFSET, 1, "s", meaning, std, walk) for key in wheel_keys(config)]
     return tuple(out)
 
 

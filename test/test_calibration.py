@@ -36,7 +36,7 @@ MANOEUVRES = {"specific_force_random_walk_m_s2_per_sqrt_s": 5.0,
 
 
 def drive(duration_s: float, receiver: GnssReceiver, odometer: WheelOdometer | None, velocity: bool = False,
-          mounted_rpy_deg=(0.0, 0.0, 0.0), fix_late_s: float = 0.0, **config):
+          mounted_rpy_deg=(0.0, 0.0, 0.0), fix_late_s: float = 0.0, wheel_late_s: float = 0.0, **config):
     """The default ground-vehicle drive (10 s still, up to 15 m/s, turns of 90 deg at 25 s and back
     at 50 s, a stop from 79.5 to 90 s, up to 20 m/s by 102 s),
     real ADIS16354 readings at 100 Hz, the receiver's fixes and the odometer's speeds with the
@@ -44,7 +44,8 @@ def drive(duration_s: float, receiver: GnssReceiver, odometer: WheelOdometer | N
     time (s) of every 10th reading; ``velocity``: the receiver's velocities too. ``mounted_rpy_deg``:
     the IMU's true mounting (its readings are ``C_bi^T`` times base_link's, ``C_bi`` of these
     angles, as ``imu_rotation_rpy_deg`` says it), started at the IMU axes' true attitude.
-    ``fix_late_s``: each fix stamped that much before the instant it holds."""
+    ``fix_late_s``, ``wheel_late_s``: each fix, each wheel speed stamped that much before the
+    instant it holds."""
     trajectory = GroundVehicle()
     imu_data = SimulatedImu(mode=IMU_MODE, seed=1).generate(trajectory, duration_s, output_rate_hz=RATE_HZ)
     q_bi = quat.from_rpy(*(np.asarray(mounted_rpy_deg) * DEG))
@@ -62,7 +63,7 @@ def drive(duration_s: float, receiver: GnssReceiver, odometer: WheelOdometer | N
                          zip(fixes.t, fixes.v_enu_m_s, fixes.lla, fixes.velocity_covariance_enu, strict=True)]
     if odometer is not None:
         wheel = odometer.speeds(trajectory, duration_s, seed=8)
-        observations += [est.aiding.wheel_speed(t, v, wheel.std_m_s)
+        observations += [est.aiding.wheel_speed(t - wheel_late_s, v, wheel.std_m_s)
                          for t, v in zip(wheel.t, wheel.speed_m_s, strict=True)]
     observations.sort(key=lambda o: o.t)
     errors, times = [], []
@@ -87,17 +88,19 @@ def estimate(est: Estimator, name: str) -> tuple[np.ndarray, np.ndarray]:
 
 def test_calibration_states_follow_the_sensor_errors_and_leave_the_layout_without_them_unchanged():
     est = Estimator(EstimatorConfig(calibrate_wheel_scale_std=0.05, calibrate_gnss_lever_arm_std_m=0.5,
-                                    calibrate_mounting_std_deg=3.0, calibrate_gnss_time_offset_std_s=0.2))
+                                    calibrate_mounting_std_deg=3.0, calibrate_gnss_time_offset_std_s=0.2,
+                                    calibrate_wheel_time_offset_std_s=0.2))
     layout, plain = est.model.layout, strapdown_layout(21, "multiplicative")
     assert layout.error["wheel_velocity.scale"] == slice(21, 22)
     assert layout.error["gnss.lever_arm_b"] == slice(22, 25)
     assert layout.error["imu.mounting"] == slice(25, 28)
     assert layout.error["gnss.time_offset"] == slice(28, 29)
+    assert layout.error["wheel_velocity.time_offset"] == slice(29, 30)
     assert layout.state["wheel_velocity.scale"] == slice(22, 23)
-    assert layout.state.reading == slice(plain.state.reading.start + 8, plain.state.reading.stop + 8)
+    assert layout.state.reading == slice(plain.state.reading.start + 9, plain.state.reading.stop + 9)
     for name in ("r_e", "v_e", "q_eb", "s_a", "s_g", "b_a", "b_g"):
         assert layout.state[name] == plain.state[name] and layout.error[name] == plain.error[name]
-    assert est.model.error_dim == 29 and est.step_backend == "compiled"
+    assert est.model.error_dim == 30 and est.step_backend == "compiled"
     assert Estimator(EstimatorConfig()).model.layout == plain
 
 
@@ -108,7 +111,7 @@ def test_calibration_needs_the_input_formulation():
 
 def test_one_scale_state_per_named_wheel_source():
     est = Estimator(EstimatorConfig(calibrate_wheel_scale_std=0.05,
-                                    calibrate_wheel_scale_keys="wheel_velocity, wheel_velocity:rear"))
+                                    calibrate_wheel_keys="wheel_velocity, wheel_velocity:rear"))
     assert "wheel_velocity.scale" in est.model.layout and "wheel_velocity:rear.scale" in est.model.layout
     front = est.aiding.wheel_speed(1.0, 2.0, 0.1)
     rear = est.aiding.wheel_speed(1.0, 2.0, 0.1, source="rear")
@@ -253,12 +256,60 @@ def test_the_time_offset_stays_at_its_prior_while_still():
     assert abs(value[0]) < 0.01 and std[0] > 0.99 * 0.2, (value, std)
 
 
+def test_the_wheel_time_offset_is_found_in_the_speed_changes():
+    """Every wheel speed stamped 80 ms before the instant it holds; fixes (1.5 m, 1 Hz) but for
+    88 to 103 s, the acceleration from the stop to 20 m/s, which the wheel and the constraint
+    carry alone: the wheel's time offset state (prior 200 ms) ends within 3 sigma and 20 ms of
+    80 ms, and the horizontal error at the end of the outage is below 0.7 of the uncalibrated
+    run's (measured: 69 +- 7 ms; 0.68 m against 1.21 m: 80 ms of a 2 m/s^2 acceleration)."""
+    receiver = GnssReceiver(outages_s=[(88.0, 103.0)])
+    runs = {cal: drive(103.0, receiver, WheelOdometer(rate_hz=20.0), wheel_late_s=0.08,
+                       calibrate_wheel_time_offset_std_s=cal) for cal in (0.2, 0.0)}
+    value, std = estimate(runs[0.2][0], "wheel_velocity.time_offset")
+    miss = abs(value[0] - 0.08)
+    assert miss <= 3.0 * std[0] and miss < 0.02, (value, std)
+    (_, errors, times), (_, errors_wrong, _) = runs[0.2], runs[0.0]
+    end = np.argmin(np.abs(times - 102.9))
+    assert errors[end] < 0.7 * errors_wrong[end], (errors[end], errors_wrong[end])
+
+
+def test_the_wheel_time_offset_stays_at_its_prior_while_still():
+    """9.5 s still with wheel speeds stamped 80 ms early: a still wheel reads zero whenever it is
+    stamped, so the state keeps its zero and its prior std."""
+    est, _, _ = drive(9.5, GnssReceiver(), WheelOdometer(rate_hz=20.0), wheel_late_s=0.08,
+                      calibrate_wheel_time_offset_std_s=0.2)
+    value, std = estimate(est, "wheel_velocity.time_offset")
+    assert abs(value[0]) < 0.01 and std[0] > 0.99 * 0.2, (value, std)
+
+
+def test_a_restart_after_a_gap_keeps_the_calibration_with_its_prior_std():
+    """A gap past ``max_gap_s`` restarts the filter at its last position: the calibration states keep
+    their values (as the sensor errors do) and take their prior stds again."""
+    est = Estimator(EstimatorConfig(calibrate_wheel_scale_std=0.05, calibrate_gnss_lever_arm_std_m=0.5,
+                                    max_gap_s=1.0, clock_jump_s=10.0))
+    still = np.array([0.0, 0.0, 9.81])
+    est.initialize(0.0, np.array([6378137.0, 0.0, 0.0]), np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]),
+                   still, np.zeros(3))
+    layout = est.model.layout
+    est.x[layout.state["wheel_velocity.scale"]] = 0.03
+    est.x[layout.state["gnss.lever_arm_b"]] = (0.3, 0.2, 0.1)
+    est.p[layout.error.calibration, layout.error.calibration] *= 0.01
+    est.step(0.01, still, np.zeros(3))
+    assert est.step(2.01, still, np.zeros(3)).status != "rejected"
+    assert est.counters["reinitialised"] == 1
+    found = {name: (value, std) for name, value, std, _ in estimates(est.model, est.x, est.p)}
+    np.testing.assert_allclose(found["wheel_velocity.scale"][0], [0.03])
+    np.testing.assert_allclose(found["gnss.lever_arm_b"][0], [0.3, 0.2, 0.1])
+    np.testing.assert_allclose(found["wheel_velocity.scale"][1], [0.05])
+    np.testing.assert_allclose(found["gnss.lever_arm_b"][1], [0.5, 0.5, 0.5])
+
+
 # --- where the estimates are reported -----------------------------------------------------------------
 
 
 def test_the_summary_and_the_diagnostics_report_each_estimate_with_its_sigma(tmp_path):
     """A still bag through ``process_bag`` with every state on: the summary prints each state's
-    estimate and sigma (at rest nothing moves them: zero, with the priors 5 %, 0.5 m, 3 deg, 200 ms), and the
+    estimate and sigma (at rest nothing moves them: zero, with their priors), and the
     node's diagnostics show the same; without calibration neither has a calibration line."""
     from bag_helpers import BAG_PARAMS, PARAMS_FILTER, static_bag
 
@@ -270,7 +321,8 @@ def test_the_summary_and_the_diagnostics_report_each_estimate_with_its_sigma(tmp
     params = tmp_path / "estimator.yaml"
     params.write_text(BAG_PARAMS.format(imu_role="input", states=21) + "    calibrate_wheel_scale_std: 0.05\n"
                       "    calibrate_gnss_lever_arm_std_m: 0.5\n    calibrate_mounting_std_deg: 3.0\n"
-                      "    calibrate_gnss_time_offset_std_s: 0.2\n")
+                      "    calibrate_gnss_time_offset_std_s: 0.2\n"
+                      "    calibrate_wheel_time_offset_std_s: 0.1\n")
     text = process(static_bag(tmp_path, "mcap", 60), "/imu/data", params, tmp_path / "out", quiet=True).text()
     zero = r"[+-]0\.000"  # the rounding of the propagation may leave -1e-12
     assert re.search(rf"\ncalibrated: wheel_velocity\.scale {zero} \+- 5\.000 %\n", text), text
@@ -279,6 +331,7 @@ def test_the_summary_and_the_diagnostics_report_each_estimate_with_its_sigma(tmp
     mounting = rf"\[{zero}, {zero}, {zero}\] \+- \[3\.000, 3\.000, 3\.000\] deg"
     assert re.search(rf"\ncalibrated: imu\.mounting {mounting}\n", text), text
     assert re.search(r"\ncalibrated: gnss\.time_offset [+-]0\.0 \+- 200\.0 ms\n", text), text
+    assert re.search(r"\ncalibrated: wheel_velocity\.time_offset [+-]0\.0 \+- 100\.0 ms\n", text), text
     plain = tmp_path / "plain.yaml"
     plain.write_text(BAG_PARAMS.format(**PARAMS_FILTER))
     assert "calibrated:" not in process(static_bag(tmp_path, "mcap", 60, name="plain"), "/imu/data", plain,

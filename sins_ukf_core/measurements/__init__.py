@@ -113,7 +113,7 @@ class AidingSensors:
                                c.wheel_covariance_scale, c.wheel_std_floor_m_s, source)
         scale = c.wheel_speed_scale
         return _from(source, self.wheel.observation(t, np.asarray(v_b_m_s, float) * scale, cov * scale**2,
-                                                    axes, self._scale_state(source)))
+                                                    axes, *self._wheel_states(source)))
 
     def wheel_speed(self, t: float, speed_m_s: float, std_m_s: float | None = None,
                     source: str = "") -> Observation:
@@ -125,12 +125,13 @@ class AidingSensors:
         scale = c.wheel_speed_scale
         return _from(source, self.wheel.forward_speed(t, np.asarray(speed_m_s, float) * scale,
                                                       scale * float(np.sqrt(variance[0, 0])),
-                                                      self._scale_state(source)))
+                                                      *self._wheel_states(source)))
 
-    def _scale_state(self, source: str) -> str | None:
-        """The odometer scale-factor state of the wheel source ``source`` (None: not estimated)."""
-        return state_name(self.calibration, f"wheel_velocity:{source}" if source else "wheel_velocity",
-                          WHEEL_SCALE)
+    def _wheel_states(self, source: str) -> tuple[str | None, str | None]:
+        """The odometer scale-factor and time-offset states of the wheel source ``source`` (None: not
+        estimated)."""
+        key = f"wheel_velocity:{source}" if source else "wheel_velocity"
+        return state_name(self.calibration, key, WHEEL_SCALE), state_name(self.calibration, key, TIME_OFFSET)
 
     def non_holonomic(self, t: float, batch_shape: tuple[int, ...] = ()) -> Observation:
         lateral, vertical = self.config.nhc_std_m_s

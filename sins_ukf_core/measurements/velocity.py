@@ -45,12 +45,13 @@ from functools import partial
 
 import numpy as np
 
+from .. import earth
 from .. import quaternion as quat
 from ..calibration import state_of
 from ..chi2 import chi2_quantile
 from ..mechanization import StrapdownModel
 from ..validation import variance_of_std
-from .base import Observation, Predict, lever_arm_velocity_b, mounting_turn
+from .base import Observation, Predict, cross, lever_arm_velocity_b, mounting_turn, rate_eb_b
 
 _OBSERVABLE_PROBABILITY = 0.9973
 """The velocity counts as known to differ from zero outside its 3-sigma region about zero."""
@@ -70,37 +71,42 @@ class BodyVelocity:
     base_link axes."""
 
     def observation(self, t: float, v_b_m_s: np.ndarray, covariance: np.ndarray,
-                    axes: tuple[int, ...] = (0, 1, 2), scale_state: str | None = None) -> Observation:
+                    axes: tuple[int, ...] = (0, 1, 2), scale_state: str | None = None,
+                    offset_state: str | None = None) -> Observation:
         """Components ``axes`` of the body velocity: ``v_b_m_s`` ``(..., len(axes))`` m/s with
-        covariance ``(..., len(axes), len(axes))`` (m/s)^2; ``scale_state`` the source's odometer
-        scale-factor state (:mod:`sins_ukf_core.calibration`), None for none."""
+        covariance ``(..., len(axes), len(axes))`` (m/s)^2; ``scale_state`` and ``offset_state`` the
+        source's odometer scale-factor and time-offset states (:mod:`sins_ukf_core.calibration`),
+        None for none."""
         v = np.asarray(v_b_m_s, float)
         if v.shape[-1:] != (len(axes),):
             raise ValueError(f"wheel velocity: components {v.shape[-1:] or 'none'} for axes {tuple(axes)}")
+        states = {"scale_state": scale_state, "offset_state": offset_state}
         return Observation(self.sensor, float(t), v, np.asarray(covariance, float),
-                           partial(self.predict, axes=list(axes), scale_state=scale_state),
-                           predict_at=partial(self.predict_at, axes=list(axes), scale_state=scale_state),
+                           partial(self.predict, axes=list(axes), **states),
+                           predict_at=partial(self.predict_at, axes=list(axes), **states),
                            consider_at=partial(attitude_considered, axes=list(axes)))
 
     def forward_speed(self, t: float, speed_m_s: np.ndarray, std_m_s: float,
-                      scale_state: str | None = None) -> Observation:
+                      scale_state: str | None = None, offset_state: str | None = None) -> Observation:
         """A wheel speed (m/s, along body x; ``(...)`` for a batch) with its std (negative: refused)."""
         speed = np.asarray(speed_m_s, float)[..., None]
         variance = variance_of_std(std_m_s)  # inf, not OverflowError, for an absurd std: refused
         return self.observation(t, speed, np.full(speed.shape + (1,), variance), axes=(0,),
-                                scale_state=scale_state)
+                                scale_state=scale_state, offset_state=offset_state)
 
     def predict(self, nav: StrapdownModel, rows: np.ndarray, axes: list[int],
-                frozen: np.ndarray | None = None, scale_state: str | None = None) -> np.ndarray:
+                frozen: np.ndarray | None = None, scale_state: str | None = None,
+                offset_state: str | None = None) -> np.ndarray:
         """``(..., k, len(axes))`` the point's body velocity components, m/s (base_link's where the
-        layout has the mounting state), times ``1 + s`` where it has the scale-factor state
+        layout has the mounting state), ``tau`` later where it has the time-offset state
+        ``offset_state`` (:func:`later`), times ``1 + s`` where it has the scale-factor state
         ``scale_state``; where ``frozen`` (the batch's shape, or None: nowhere) every sigma point
-        takes the centre's (the first point's) attitude (the module docstring), scale factor and
-        mounting: at rest they move no speed either, and the sigma points read them from the
-        estimate's velocity noise (measured: 9.5 s still, speeds at 20 Hz, moved the scale's
-        estimate from 0 to -2.7 %, its std from 5 % to 4.8 %)."""
+        takes the centre's (the first point's) attitude (the module docstring), scale factor,
+        offset and mounting: at rest they move no speed either, and the sigma points read them
+        from the estimate's velocity noise (measured: 9.5 s still, speeds at 20 Hz, moved the
+        scale's estimate from 0 to -2.7 %, its std from 5 % to 4.8 %)."""
         frozen_blocks = [nav.layout.state.q_eb]
-        for name in (scale_state, self.mounting_state):
+        for name in (scale_state, offset_state, self.mounting_state):
             if name is not None and name in nav.layout:
                 frozen_blocks.append(nav.layout.state[name])
         if frozen is not None and np.count_nonzero(frozen):
@@ -110,17 +116,37 @@ class BodyVelocity:
                 centre = np.broadcast_to(rows[..., :1, block], rows[..., block].shape)
                 rows[..., block] = np.where(where, centre, rows[..., block])
         turn = mounting_turn(nav, rows, self.mounting_state)
-        v_b = lever_arm_velocity_b(nav, rows, self.lever_arm_b_m, turn)[..., axes]
+        v_b = lever_arm_velocity_b(nav, rows, self.lever_arm_b_m, turn)
+        tau = state_of(nav, rows, offset_state)
+        if tau is not None:
+            v_b = v_b + tau * later(nav, rows, turn)
+        v_b = v_b[..., axes]
         scale = state_of(nav, rows, scale_state)
         return v_b if scale is None else v_b * (1.0 + scale)
 
     def predict_at(self, nav: StrapdownModel, x: np.ndarray, p: np.ndarray, axes: list[int],
-                   scale_state: str | None = None) -> Predict:
+                   scale_state: str | None = None, offset_state: str | None = None) -> Predict:
         """The prediction at the estimate ``x`` with covariance ``p``: the attitude frozen where
         :func:`attitude_observable` says the velocity cannot observe it."""
         frozen = ~attitude_observable(nav, x, p)
         return partial(self.predict, axes=axes, frozen=frozen if np.count_nonzero(frozen) else None,
-                       scale_state=scale_state)
+                       scale_state=scale_state, offset_state=offset_state)
+
+
+def later(nav: StrapdownModel, rows: np.ndarray, turn: np.ndarray | None) -> np.ndarray:
+    """``(..., k, 3)`` the rate of change of the body velocity ``v_b = C_be v_e`` at the IMU, m/s^2,
+    body axes (base_link's with a mounting ``turn``): ``d v_b / dt = f_b + C_be (g + a_cor) -
+    w_eb_b x v_b``, so that a reading ``tau`` late holds ``v_b + tau dv_b/dt`` to first order (the
+    lever arm's own change, ``dw x l``, left out). Gravity is the centre's (the points lie metres
+    apart, where it differs by 1e-6 of itself)."""
+    s = nav.layout.state
+    q_be = quat.conjugate(rows[..., s.q_eb])
+    f_b, _ = nav.body_rates(rows)
+    v_e = rows[..., s.v_e]
+    g_e = earth.gravity_ecef(rows[..., :1, s.r_e])
+    v_b = quat.rotate(q_be, v_e)
+    rate_b = f_b + quat.rotate(q_be, g_e + earth.coriolis_ecef(v_e)) - cross(rate_eb_b(nav, rows), v_b)
+    return rate_b if turn is None else (turn @ rate_b[..., None])[..., 0]
 
 
 def attitude_observable(nav: StrapdownModel, x: np.ndarray, p: np.ndarray) -> np.ndarray:
