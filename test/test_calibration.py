@@ -1,13 +1,15 @@
 """Calibration states (:mod:`sins_ukf_core.calibration`) on the simulated drive: each one alone, with
 an injected value the configuration does not know, is found within 3 sigma and a stated accuracy,
-and the calibrated run's position error is below the uncalibrated run's with the wrong value; a
-state the motion does not excite stays at its prior. The layout, the compiled step and the
+the calibrated run's position error is below the uncalibrated run's with the wrong value and its
+covariance admits it (the truth inside 3 sigma); a state the motion does not excite stays at its
+prior. The layout, the compiled step and the
 figures of a run without calibration are those of before."""
 
 from __future__ import annotations
 
 import dataclasses
 import re
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -31,8 +33,20 @@ the forward one is weakly observable (with the odometer, a forward offset of the
 like an along-track distance offset, which follows the path through the turns: it ends at
 0.234 +- 0.079 m for 0.3 m after 70 s, 0.309 +- 0.073 m after 125 s), the lateral one well
 (0.212 +- 0.018 m for 0.2 m)."""
+CONSISTENT = 0.95
+"""The least share of a calibrated run's epochs with the truth inside 3 sigma on every ENU axis
+(measured: 100 % in each calibrated run, 0.3 to 93 % in the uncalibrated ones)."""
 MANOEUVRES = {"specific_force_random_walk_m_s2_per_sqrt_s": 5.0,
               "angular_rate_random_walk_rad_s_per_sqrt_s": 1.0}
+
+
+class Drive(NamedTuple):
+    """A :func:`drive`'s outcome."""
+
+    est: Estimator
+    errors_m: np.ndarray
+    times_s: np.ndarray
+    inside_3_sigma: float
 
 
 def drive(duration_s: float, receiver: GnssReceiver, odometer: WheelOdometer | None, velocity: bool = False,
@@ -41,7 +55,8 @@ def drive(duration_s: float, receiver: GnssReceiver, odometer: WheelOdometer | N
     at 50 s, a stop from 79.5 to 90 s, up to 20 m/s by 102 s),
     real ADIS16354 readings at 100 Hz, the receiver's fixes and the odometer's speeds with the
     constraint; returns the estimator at the end, the horizontal error of base_link (m) and the
-    time (s) of every 10th reading; ``velocity``: the receiver's velocities too. ``mounted_rpy_deg``:
+    time (s) of every 10th reading, and the share of those where the truth is inside 3 sigma on
+    every ENU axis (:class:`Drive`); ``velocity``: the receiver's velocities too. ``mounted_rpy_deg``:
     the IMU's true mounting (its readings are ``C_bi^T`` times base_link's, ``C_bi`` of these
     angles, as ``imu_rotation_rpy_deg`` says it), started at the IMU axes' true attitude.
     ``fix_late_s``, ``wheel_late_s``: each fix, each wheel speed stamped that much before the
@@ -66,16 +81,19 @@ def drive(duration_s: float, receiver: GnssReceiver, odometer: WheelOdometer | N
         observations += [est.aiding.wheel_speed(t - wheel_late_s, v, wheel.std_m_s)
                          for t, v in zip(wheel.t, wheel.speed_m_s, strict=True)]
     observations.sort(key=lambda o: o.t)
-    errors, times = [], []
+    errors, times, inside = [], [], []
     for k, t in enumerate(imu_data.t):
         while observations and observations[0].t <= t:
             est.fuse(observations.pop(0))
         est.step(t, imu_data.accel_b[k], imu_data.gyro_b[k])
         if est.initialised and k % 10 == 0:
-            error_n = (est.solution().r_e - imu_data.truth.r_e[k]) @ est.c_en
+            solution = est.solution()
+            error_n = (solution.r_e - imu_data.truth.r_e[k]) @ est.c_en
+            std_n = np.sqrt(np.diag(est.c_en.T @ solution.cov_r_e @ est.c_en))
             errors.append(np.hypot(error_n[0], error_n[1]))
             times.append(t)
-    return est, np.array(errors), np.array(times)
+            inside.append(bool(np.all(np.abs(error_n) <= 3.0 * std_n)))
+    return Drive(est, np.array(errors), np.array(times), float(np.mean(inside)))
 
 
 def estimate(est: Estimator, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -131,19 +149,20 @@ def test_the_odometer_scale_factor_is_found_and_bounds_the_outage():
     the 3 % into the 25 s at up to 15 m/s."""
     receiver = GnssReceiver(outages_s=[(100.0, 130.0)])
     odometer = WheelOdometer(rate_hz=20.0, scale_error=0.03)
-    calibrated, errors, times = drive(125.0, receiver, odometer, calibrate_wheel_scale_std=0.05)
-    _, errors_wrong, _ = drive(125.0, receiver, odometer)
+    calibrated, errors, times, inside = drive(125.0, receiver, odometer, calibrate_wheel_scale_std=0.05)
+    _, errors_wrong, _, _ = drive(125.0, receiver, odometer)
     value, std = estimate(calibrated, "wheel_velocity.scale")
     assert abs(value[0] - 0.03) <= 3.0 * std[0] and abs(value[0] - 0.03) < 0.003, (value, std)
     assert std[0] < 0.003
     end = np.argmin(np.abs(times - 124.9))
     assert errors[end] < errors_wrong[end] / 3.0, (errors[end], errors_wrong[end])
+    assert inside >= CONSISTENT, inside
 
 
 def test_the_scale_factor_stays_at_its_prior_while_still():
     """The first 10 s are still: a zero speed says nothing of a scale, so its estimate and std stay."""
     odometer = WheelOdometer(rate_hz=20.0, scale_error=0.03)
-    est, _, _ = drive(9.5, GnssReceiver(), odometer, calibrate_wheel_scale_std=0.05)
+    est, _, _, _ = drive(9.5, GnssReceiver(), odometer, calibrate_wheel_scale_std=0.05)
     value, std = estimate(est, "wheel_velocity.scale")
     assert abs(value[0]) < 1e-3 and std[0] == pytest.approx(0.05, rel=1e-3), (value, std)
 
@@ -169,8 +188,8 @@ def test_the_lever_arm_error_is_found_through_the_turns():
     position). The vertical component, which a level drive never separates from the height,
     keeps most of its prior std."""
     injected = np.array([0.3, 0.2, 0.0])
-    calibrated, errors, times = lever_arm_drive(70.0, calibrate_gnss_lever_arm_std_m=0.5)
-    _, errors_wrong, _ = lever_arm_drive(70.0)
+    calibrated, errors, times, inside = lever_arm_drive(70.0, calibrate_gnss_lever_arm_std_m=0.5)
+    _, errors_wrong, _, _ = lever_arm_drive(70.0)
     value, std = estimate(calibrated, "gnss.lever_arm_b")
     miss = np.abs(value - injected)
     assert np.all(miss[:2] <= 3.0 * std[:2]) and np.all(miss[:2] < LEVER_ARM_ACCURACY_M), (value, std)
@@ -178,6 +197,7 @@ def test_the_lever_arm_error_is_found_through_the_turns():
     after = times > 35.0
     rmse, rmse_wrong = (float(np.sqrt(np.mean(e[after] ** 2))) for e in (errors, errors_wrong))
     assert rmse < 0.5 * rmse_wrong, (rmse, rmse_wrong)
+    assert inside >= CONSISTENT, inside
 
 
 def test_gnss_velocity_at_rest_leaves_the_vertical_lever_arm_at_its_prior():
@@ -185,7 +205,7 @@ def test_gnss_velocity_at_rest_leaves_the_vertical_lever_arm_at_its_prior():
     ``w x dl`` is the gyro's noise, and the vertical component (unobservable without a roll or
     pitch rate) stays near zero with most of its prior std (taking ``w x dl`` with the raw rate
     drove it to -0.69 m, std 0.21 m: the fit of the noise shortening the 1 m vertical lever arm)."""
-    est, _, _ = lever_arm_drive(9.9, velocity=True, injected=(0.0, 0.0, 0.0),
+    est, _, _, _ = lever_arm_drive(9.9, velocity=True, injected=(0.0, 0.0, 0.0),
                                 calibrate_gnss_lever_arm_std_m=0.5)
     value, std = estimate(est, "gnss.lever_arm_b")
     assert abs(value[2]) < 0.2 and std[2] > 0.6 * 0.5, (value, std)
@@ -210,9 +230,10 @@ def test_the_mounting_misalignment_is_found_by_the_constraint_and_the_wheel():
     miss = np.abs(value - injected_deg)
     assert np.all(miss <= 3.0 * std) and np.all(miss[1:] < 0.3), (value, std)
     assert std[0] > 0.8 * 3.0, (value, std)
-    (_, errors, times), (_, errors_wrong, _) = runs[3.0], runs[0.0]
+    (_, errors, times, inside), (_, errors_wrong, _, _) = runs[3.0], runs[0.0]
     end = np.argmin(np.abs(times - 124.9))
     assert errors[end] < 0.8 * errors_wrong[end], (errors[end], errors_wrong[end])
+    assert inside >= CONSISTENT, inside
 
 
 def test_the_mounting_roll_stays_at_its_prior_on_a_straight_drive():
@@ -220,7 +241,7 @@ def test_the_mounting_roll_stays_at_its_prior_on_a_straight_drive():
     aligned IMU: the roll misalignment stays within a tenth of its prior std (3 deg) of zero and
     keeps 95 % of that std (measured: -0.22 +- 2.93 deg), while the yaw, seen by the constraint
     at speed, is known better already (0.66 deg)."""
-    est, _, _ = drive(24.0, GnssReceiver(), WheelOdometer(rate_hz=20.0), calibrate_mounting_std_deg=3.0)
+    est, _, _, _ = drive(24.0, GnssReceiver(), WheelOdometer(rate_hz=20.0), calibrate_mounting_std_deg=3.0)
     value, std = (a / DEG for a in estimate(est, "imu.mounting"))
     assert abs(value[0]) < 0.3 and std[0] > 0.95 * 3.0, (value, std)
     assert std[2] < 0.5 * 3.0, (value, std)
@@ -240,17 +261,18 @@ def test_the_gnss_time_offset_is_found_while_driving():
     value, std = estimate(runs[0.2][0], "gnss.time_offset")
     miss = abs(value[0] - 0.08)
     assert miss <= 3.0 * std[0] and miss < 0.02, (value, std)
-    (_, errors, times), (_, errors_wrong, _) = runs[0.2], runs[0.0]
+    (_, errors, times, inside), (_, errors_wrong, _, _) = runs[0.2], runs[0.0]
     moving = times > 30.0
     rmse, rmse_wrong = (float(np.sqrt(np.mean(e[moving] ** 2))) for e in (errors, errors_wrong))
     assert rmse < 0.5 * rmse_wrong, (rmse, rmse_wrong)
+    assert inside >= CONSISTENT, inside
 
 
 def test_the_time_offset_stays_at_its_prior_while_still():
     """The first 9.5 s are still, fixes alone: an offset moves no fix of a still antenna, so the
     state keeps its zero and its prior std (read through the velocity estimate's noise, as the
     sigma points would without the freeze at rest, it went to -135 +- 175 ms)."""
-    est, _, _ = drive(9.5, GnssReceiver(horizontal_std_m=0.5, vertical_std_m=1.0), None, fix_late_s=0.08,
+    est, _, _, _ = drive(9.5, GnssReceiver(horizontal_std_m=0.5, vertical_std_m=1.0), None, fix_late_s=0.08,
                       calibrate_gnss_time_offset_std_s=0.2)
     value, std = estimate(est, "gnss.time_offset")
     assert abs(value[0]) < 0.01 and std[0] > 0.99 * 0.2, (value, std)
@@ -268,15 +290,16 @@ def test_the_wheel_time_offset_is_found_in_the_speed_changes():
     value, std = estimate(runs[0.2][0], "wheel_velocity.time_offset")
     miss = abs(value[0] - 0.08)
     assert miss <= 3.0 * std[0] and miss < 0.02, (value, std)
-    (_, errors, times), (_, errors_wrong, _) = runs[0.2], runs[0.0]
+    (_, errors, times, inside), (_, errors_wrong, _, _) = runs[0.2], runs[0.0]
     end = np.argmin(np.abs(times - 102.9))
     assert errors[end] < 0.7 * errors_wrong[end], (errors[end], errors_wrong[end])
+    assert inside >= CONSISTENT, inside
 
 
 def test_the_wheel_time_offset_stays_at_its_prior_while_still():
     """9.5 s still with wheel speeds stamped 80 ms early: a still wheel reads zero whenever it is
     stamped, so the state keeps its zero and its prior std."""
-    est, _, _ = drive(9.5, GnssReceiver(), WheelOdometer(rate_hz=20.0), wheel_late_s=0.08,
+    est, _, _, _ = drive(9.5, GnssReceiver(), WheelOdometer(rate_hz=20.0), wheel_late_s=0.08,
                       calibrate_wheel_time_offset_std_s=0.2)
     value, std = estimate(est, "wheel_velocity.time_offset")
     assert abs(value[0]) < 0.01 and std[0] > 0.99 * 0.2, (value, std)
