@@ -16,17 +16,22 @@ The seam for a new input (a barometer's pressure bias): a :class:`Calibration` r
 held through the interval (:meth:`~sins_ukf_core.mechanization.StrapdownModel.propagate`, the
 compiled step alike), its uncertainty growing by its random walk.
 
-========================  ====  =====  ============================================================
-state                     size  unit   model
-========================  ====  =====  ============================================================
-``<wheel key>.scale``     1     -      the odometer reads ``(1 + s) v_b`` (after ``wheel_speed_scale``)
-``gnss.lever_arm_b``      3     m      the antenna is at ``gnss_lever_arm_m + dl``, base_link axes
-``imu.mounting``          3     rad    base_link axes are the body axes turned by ``exp(mu)``:
-                                       ``v_base = C(mu) v_body`` for the wheel velocity, the
-                                       constraint and the lever arms (``l_body = C(mu)^T l``)
-``gnss.time_offset``      1     s      the fix holds the antenna at ``t + tau``: ``p + tau v``
-``<wheel key>.time_offset`` 1   s      the odometer reads ``v_b`` at ``t + tau``: ``v_b + tau dv_b/dt``
-========================  ====  =====  ============================================================
+=============================  ====  =====  =======================================================
+state                          size  unit   model
+=============================  ====  =====  =======================================================
+``<wheel key>.scale``          1     -      the odometer reads ``(1 + s) v_b`` (after
+                                            ``wheel_speed_scale``)
+``gnss.lever_arm_b``           3     m      the antenna is at ``gnss_lever_arm_m + dl``, base_link
+                                            axes
+``imu.mounting``               3     rad    base_link axes are the body axes turned by
+                                            ``exp(mu)``: ``v_base = C(mu) v_body`` for the wheel
+                                            velocity, the constraint and the lever arms
+                                            (``l_body = C(mu)^T l``)
+``gnss.time_offset``           1     s      the fix holds the antenna at ``t + tau``:
+                                            ``p + tau v``
+``<wheel key>.time_offset``    1     s      the odometer reads ``v_b`` at ``t + tau``:
+                                            ``v_b + tau dv_b/dt``
+=============================  ====  =====  =======================================================
 
 Only the IMU-as-input formulation (15 or 21 states) carries them (the configuration refuses them
 with ``imu_role: measurement``).
@@ -39,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from .constants import DEG
 from .parameters import ConfigError, ParameterSet, parameter
 from .state import Block
 
@@ -50,7 +56,6 @@ GNSS_OWNER = "gnss"
 """The GNSS antenna, owner of the lever-arm state that both its fixes and velocities read."""
 IMU_OWNER = "imu"
 """The IMU, owner of the mounting misalignment every base_link-axes measurement reads."""
-_DEG = 0.017453292519943295
 
 
 @dataclass(frozen=True)
@@ -151,8 +156,8 @@ def calibrations_of(config: CalibrationParameters) -> tuple[Calibration, ...]:
     if config.calibrate_mounting_std_deg > 0.0:
         out.append(Calibration(IMU_OWNER, MOUNTING, 3, "rad",
                                "mounting misalignment: the rotation vector from the body axes to base_link's",
-                               config.calibrate_mounting_std_deg * _DEG,
-                               config.calibrate_mounting_random_walk_deg_per_sqrt_s * _DEG))
+                               config.calibrate_mounting_std_deg * DEG,
+                               config.calibrate_mounting_random_walk_deg_per_sqrt_s * DEG))
     if config.calibrate_gnss_time_offset_std_s > 0.0:
         out.append(Calibration(GNSS_OWNER, TIME_OFFSET, 1, "s",
                                "GNSS time offset: the fix holds the antenna this much later than stamped",
@@ -205,8 +210,8 @@ def described(estimates_: list[tuple[str, np.ndarray, np.ndarray, str]]) -> list
         elif unit == "s":
             text = f"{1e3 * value[0]:+.1f} +- {1e3 * std[0]:.1f} ms"
         elif unit == "rad":  # small angles, read in degrees
-            text = (f"[{', '.join(f'{v / _DEG:+.3f}' for v in value)}] +- "
-                    f"[{', '.join(f'{s / _DEG:.3f}' for s in std)}] deg")
+            text = (f"[{', '.join(f'{v / DEG:+.3f}' for v in value)}] +- "
+                    f"[{', '.join(f'{s / DEG:.3f}' for s in std)}] deg")
         else:
             text = (f"[{', '.join(f'{v:+.3f}' for v in value)}] +- [{', '.join(f'{s:.3f}' for s in std)}] "
                     f"{unit}")
