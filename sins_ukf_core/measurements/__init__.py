@@ -24,6 +24,16 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..calibration import (
+    GNSS_OWNER,
+    IMU_OWNER,
+    LEVER_ARM,
+    MOUNTING,
+    TIME_OFFSET,
+    WHEEL_SCALE,
+    calibrations_of,
+    state_name,
+)
 from ..config import EstimatorConfig
 from ..constants import DEG
 from ..validation import variance_of_std
@@ -54,11 +64,17 @@ class AidingSensors:
         outlive a change of configuration); by default its own."""
         self.config = config
         self.counters = defaultdict(Counter) if counters is None else counters
-        self.gnss_position = GnssPosition(self.lever_arm_from_imu(config.gnss_lever_arm_m))
-        self.gnss_velocity = GnssVelocity(self.lever_arm_from_imu(config.gnss_lever_arm_m))
+        self.calibration = calibrations_of(config)
+        lever = state_name(self.calibration, GNSS_OWNER, LEVER_ARM)
+        mounting = state_name(self.calibration, IMU_OWNER, MOUNTING)
+        gnss_b = self.lever_arm_from_imu(config.gnss_lever_arm_m)
         wheel_b = self.lever_arm_from_imu(config.wheel_lever_arm_m)
-        self.wheel = BodyVelocity(wheel_b)
-        self.constraint = BodyVelocity(wheel_b, sensor="non_holonomic")
+        offset = state_name(self.calibration, GNSS_OWNER, TIME_OFFSET)
+        self.gnss_position = GnssPosition(gnss_b, lever_arm_state=lever, mounting_state=mounting,
+                                          time_offset_state=offset)
+        self.gnss_velocity = GnssVelocity(gnss_b, lever_arm_state=lever, mounting_state=mounting)
+        self.wheel = BodyVelocity(wheel_b, mounting_state=mounting)
+        self.constraint = BodyVelocity(wheel_b, sensor="non_holonomic", mounting_state=mounting)
 
     def lever_arm_from_imu(self, lever_arm_m: Sequence[float]) -> np.ndarray:
         """A sensor's lever arm from the IMU (the state's point; body axes, m) of its lever arm from
@@ -105,7 +121,7 @@ class AidingSensors:
                                c.wheel_covariance_scale, c.wheel_std_floor_m_s, source)
         scale = c.wheel_speed_scale
         return _from(source, self.wheel.observation(t, np.asarray(v_b_m_s, float) * scale, cov * scale**2,
-                                                    axes))
+                                                    axes, *self._wheel_states(source)))
 
     def wheel_speed(self, t: float, speed_m_s: float, std_m_s: float | None = None,
                     source: str = "") -> Observation:
@@ -116,7 +132,14 @@ class AidingSensors:
                                     c.wheel_covariance_scale, c.wheel_std_floor_m_s, source)
         scale = c.wheel_speed_scale
         return _from(source, self.wheel.forward_speed(t, np.asarray(speed_m_s, float) * scale,
-                                                      scale * float(np.sqrt(variance[0, 0]))))
+                                                      scale * float(np.sqrt(variance[0, 0])),
+                                                      *self._wheel_states(source)))
+
+    def _wheel_states(self, source: str) -> tuple[str | None, str | None]:
+        """The odometer scale-factor and time-offset states of the wheel source ``source`` (None: not
+        estimated)."""
+        key = f"wheel_velocity:{source}" if source else "wheel_velocity"
+        return state_name(self.calibration, key, WHEEL_SCALE), state_name(self.calibration, key, TIME_OFFSET)
 
     def non_holonomic(self, t: float, batch_shape: tuple[int, ...] = ()) -> Observation:
         lateral, vertical = self.config.nhc_std_m_s

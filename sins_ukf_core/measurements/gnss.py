@@ -1,7 +1,8 @@
 """GNSS: the antenna's position (a geodetic fix) and its velocity (ENU).
 
 Both are predicted at the antenna, ``lever_arm_b_m`` from the IMU in body axes, and compared in
-the ENU frame at the fix, the frame of a NavSatFix's covariance (m^2, East-North-Up):
+the ENU frame at the fix, the frame of a NavSatFix's covariance (m^2, East-North-Up); the lever arm
+is the configured one plus the lever-arm error state where it is estimated:
 
 - position: ``C_ne(fix) (r_e + C_eb l - r_fix_e)``, measured as zero (the fix's own ECEF position
   is subtracted before anything else, so the ECEF coordinates' 6e6 m never meet the centimetres);
@@ -17,17 +18,40 @@ import numpy as np
 
 from .. import earth
 from .. import quaternion as quat
+from ..calibration import state_of
 from ..mechanization import StrapdownModel
 from ..validation import geodetic_refusal
-from .base import Observation, attitude_eb, cross, position_e, rate_eb_b, velocity_e
+from .base import (
+    Observation,
+    Predict,
+    attitude_eb,
+    cross,
+    mounting_turn,
+    position_e,
+    rate_eb_b,
+    to_body,
+    velocity_e,
+)
+from .velocity import attitude_observable
 
 
 @dataclass(frozen=True)
 class GnssPosition:
-    """Antenna position fixes; ``lever_arm_b_m`` from the IMU to the antenna, body axes, m."""
+    """Antenna position fixes; ``lever_arm_b_m`` from the IMU to the antenna, body axes, m, plus
+    the lever-arm error state ``lever_arm_state`` where the layout has it (None: none;
+    :mod:`sins_ukf_core.calibration`)."""
 
     lever_arm_b_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     sensor: str = "gnss_position"
+    lever_arm_state: str | None = None
+    mounting_state: str | None = None
+    """The mounting misalignment state (None: none): the lever arm is then base_link's, turned into
+    the body axes by it (:func:`~.base.to_body`)."""
+    time_offset_state: str | None = None
+    """The time offset state ``tau`` (None: none): the fix holds the antenna at ``t + tau``, to first
+    order ``p + tau v`` (its velocity's). Where the velocity is not known to differ from zero
+    (:func:`~.velocity.attitude_observable`) every sigma point takes the centre's ``tau``: at rest an
+    offset moves nothing, and the points would read one from the velocity estimate's noise."""
 
     def observation(self, t: float, lat_rad: np.ndarray, lon_rad: np.ndarray, h_m: np.ndarray,
                     covariance_enu_m2: np.ndarray,
@@ -42,16 +66,49 @@ class GnssPosition:
         predict = partial(self.predict, fix_e=fix_e[..., None, :], c_ne=c_ne)
         # The measurement is the fix itself, carried by predict: a fix that is not finite shows in y.
         y = np.where(np.isfinite(fix_e), 0.0, np.nan)
+        predict_at = None
+        if self.time_offset_state is not None:
+            predict_at = partial(self.predict_at, fix_e=fix_e[..., None, :], c_ne=c_ne)
         return Observation(self.sensor, float(t), y, np.asarray(covariance_enu_m2, float), predict,
-                           refusal=refusal)
+                           refusal=refusal, predict_at=predict_at)
 
     def predict(self, nav: StrapdownModel, rows: np.ndarray, fix_e: np.ndarray,
-                c_ne: np.ndarray) -> np.ndarray:
-        """``(..., k, 3)`` the antenna's offset from the fix, ENU at the fix, m."""
+                c_ne: np.ndarray, frozen: np.ndarray | None = None) -> np.ndarray:
+        """``(..., k, 3)`` the antenna's offset from the fix, ENU at the fix, m; ``frozen`` (the
+        batch's shape, or None: nowhere) where every point takes the centre's time offset."""
         offset_e = position_e(nav, rows) - fix_e
-        if np.count_nonzero(self.lever_arm_b_m):
-            offset_e = offset_e + quat.rotate(attitude_eb(nav, rows), self.lever_arm_b_m)
+        lever_b = lever_arm(nav, rows, self.lever_arm_b_m, self.lever_arm_state)
+        if lever_b is not None:
+            lever_b = to_body(mounting_turn(nav, rows, self.mounting_state), lever_b)
+            offset_e = offset_e + quat.rotate(attitude_eb(nav, rows), lever_b)
+        tau = state_of(nav, rows, self.time_offset_state)
+        if tau is not None:
+            if frozen is not None:
+                tau = np.where(np.reshape(frozen, np.shape(frozen) + (1, 1)), tau[..., :1, :], tau)
+            v_e = velocity_e(nav, rows)
+            if lever_b is not None:
+                v_e = v_e + quat.rotate(attitude_eb(nav, rows), cross(rate_eb_b(nav, rows), lever_b))
+            offset_e = offset_e + tau * v_e
         return offset_e @ np.swapaxes(c_ne, -1, -2)
+
+    def predict_at(self, nav: StrapdownModel, x: np.ndarray, p: np.ndarray, fix_e: np.ndarray,
+                   c_ne: np.ndarray) -> Predict:
+        """The prediction at the estimate ``x`` with covariance ``p``: the time offset frozen where
+        the velocity is not known to differ from zero (:attr:`time_offset_state`)."""
+        frozen = ~attitude_observable(nav, x, p)
+        frozen_or_none = frozen if np.count_nonzero(frozen) else None
+        return partial(self.predict, fix_e=fix_e, c_ne=c_ne, frozen=frozen_or_none)
+
+
+def lever_arm(nav: StrapdownModel, rows: np.ndarray, lever_arm_b_m: np.ndarray,
+              state: str | None) -> np.ndarray | None:
+    """The antenna's lever arm from the IMU, body axes, m: the configured one plus the error state
+    ``state`` of each point where the layout has it (``(..., k, 3)``), the configured one alone
+    otherwise, None where that is zero (nothing to add)."""
+    error_b = state_of(nav, rows, state)
+    if error_b is not None:
+        return lever_arm_b_m + error_b
+    return lever_arm_b_m if np.count_nonzero(lever_arm_b_m) else None
 
 
 def fix_of(obs: Observation) -> tuple[np.ndarray, np.ndarray]:
@@ -63,10 +120,22 @@ def fix_of(obs: Observation) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class GnssVelocity:
-    """Antenna velocity relative to the Earth, ENU axes; ``lever_arm_b_m`` as :class:`GnssPosition`."""
+    """Antenna velocity relative to the Earth, ENU axes; ``lever_arm_b_m`` as :class:`GnssPosition`.
+
+    The lever-arm error state ``dl``, where estimated, enters as ``w_known x dl``: ``w_eb_b`` is the
+    last gyro reading, whose noise the sigma points do not carry, and an update through
+    ``w_eb_b x dl`` took that noise for a lever arm, the total lever arm pulled towards zero length
+    as the fit of noise alone (measured: still, then straight, 0.02 m/s velocities at 5 Hz beside
+    5 cm fixes took a correctly configured 1.1 m lever arm's estimate 0.6 m off in x and 0.7 m in z
+    in 10 s; as a consider state of the velocity update the same, through its correlation with
+    the position; read at its estimate for every point, wrong in the turns, where the velocity
+    does see it). So only the axes of the rate known to differ from zero (:func:`known_rate`) take
+    part: a car's turn observes ``dl`` x and y, nothing observes its z but a roll or pitch rate."""
 
     lever_arm_b_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     sensor: str = "gnss_velocity"
+    lever_arm_state: str | None = None
+    mounting_state: str | None = None
 
     def observation(self, t: float, v_enu_m_s: np.ndarray, covariance_enu: np.ndarray, lat_rad: np.ndarray,
                     lon_rad: np.ndarray) -> Observation:
@@ -79,7 +148,19 @@ class GnssVelocity:
     def predict(self, nav: StrapdownModel, rows: np.ndarray, c_ne: np.ndarray) -> np.ndarray:
         """``(..., k, 3)`` the antenna's velocity, ENU, m/s."""
         v_e = velocity_e(nav, rows)
-        if np.count_nonzero(self.lever_arm_b_m):
-            arm_b = cross(rate_eb_b(nav, rows), self.lever_arm_b_m)
+        error_b = state_of(nav, rows, self.lever_arm_state)
+        if np.count_nonzero(self.lever_arm_b_m) or error_b is not None:
+            w_eb_b, turn = rate_eb_b(nav, rows), mounting_turn(nav, rows, self.mounting_state)
+            arm_b = cross(w_eb_b, to_body(turn, self.lever_arm_b_m))
+            if error_b is not None:
+                arm_b = arm_b + cross(w_eb_b * known_rate(nav, rows, w_eb_b), to_body(turn, error_b))
             v_e = v_e + quat.rotate(attitude_eb(nav, rows), arm_b)
         return v_e @ np.swapaxes(c_ne, -1, -2)
+
+
+def known_rate(nav: StrapdownModel, rows: np.ndarray, w_eb_b: np.ndarray) -> np.ndarray:
+    """``(..., 1, 3)`` ones on the axes where the centre's (the first point's) rate ``w_eb_b``
+    ``(..., k, 3)`` rad/s is beyond 3 stds of its reading's noise (the carried gyro variance), zeros
+    elsewhere: the axes on which the rate is a measured rotation rather than the reading's noise."""
+    gyro_variance = rows[..., :1, nav.layout.state.reading_variance][..., 3:]
+    return (w_eb_b[..., :1, :] ** 2 > 9.0 * gyro_variance).astype(float)
