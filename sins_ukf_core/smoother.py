@@ -59,15 +59,26 @@ is the cost of one step in memory (``3 m^2 + 2 n + 2`` doubles: 11.1 kB at 21 st
 of it on disk). The backward recursion over the intervals without an update is compiled
 (:mod:`.compiled.smoothing`; :func:`backward_run_numpy` without numba).
 
-The input formulation (15 and 21 states) only: the measurement formulation's step updates with
-the reading *before* it propagates (``imu_role: measurement``, ``second_order``), so its one-step
-prediction is not the filter's; :class:`SmoothingEstimator` refuses it with a clear error.
+The measurement formulation (16 and 28 states, ``imu_role: measurement``) is smoothed over the
+filter's own sequence of predictions and updates, re-run in numpy (the compiled kernel gives no
+cross covariance for it; counted in ``numpy_predictions``). Its ``study`` step predicts, then
+updates with the reading at ``t_{k+1}``: one transition, the IMU update at its end as an aiding
+update is. Its ``second_order`` (and ``rk4``) step adds the process noise ``Q``, updates with the
+reading, then propagates position, velocity and attitude without noise: two transitions, ``x_k ->
+(x_k, P_k + Q)`` (cross covariance ``P_k``) and, from the updated state ``u`` (an *inner* node:
+position, velocity and attitude still at ``t_k``, the rates at ``t_{k+1}``; smoothed through, not
+given out), its propagation to ``t_{k+1}`` with the sigma points' cross covariance. On a linear
+model that is the closed-form RTS smoother over the updated nodes (test/test_smoother.py).
+
+Where the filter adds uncertainty at an update on purpose (a Schmidt consider update: the wheel
+speed's ``attitude_considered``, the 28-state IMU update of the sensor errors; the gate's recovery
+widening) its covariance there is not below the prediction, which the RTS step assumes; the
+backward pass takes the excess as process noise entering at that node
+(:func:`widened_predictions`, counted in ``TransitionStore.widened``).
 """
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -79,150 +90,45 @@ from .config import EstimatorConfig
 from .estimator import Estimator
 from .linalg import solve_positive_definite, symmetrize
 from .measurements import Observation
+from .transitions import Transition, TransitionStore
 from .ukf import SigmaPointFilter
 
 
 class CrossCovarianceFilter(SigmaPointFilter):
     """A :class:`SigmaPointFilter` whose predictions also give the cross covariance, chained over
-    the predictions since :meth:`begin` (one reading interval's sub-steps)."""
+    the predictions since :meth:`begin` (one reading interval's sub-steps); ``start`` is the first
+    prediction's ``(x, P)``, and ``prior`` the ``(x, P)`` an update met before any prediction (the
+    measurement formulation's IMU update, which comes first in its ``second_order`` step), None
+    where there was none."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.begin()
 
     def begin(self) -> None:
         self.cross: np.ndarray | None = None
         self.predicted: tuple[np.ndarray, np.ndarray] | None = None
+        self.start: tuple[np.ndarray, np.ndarray] | None = None
+        self.prior: tuple[np.ndarray, np.ndarray] | None = None
+
+    def update_direct(self, x, p, *args, **kwargs):
+        if self.predicted is None and self.prior is None:
+            self.prior = x, p
+        return super().update_direct(x, p, *args, **kwargs)
+
+    def update_unscented(self, x, p, *args, **kwargs):
+        if self.predicted is None and self.prior is None:
+            self.prior = x, p
+        return super().update_unscented(x, p, *args, **kwargs)
 
     def predict_errors(self, x, p, propagate_errors, q, about_centre=False):
         x_new, p_new, cross = self.predict_errors_cross(x, p, propagate_errors, q, about_centre)
         if self.cross is None:
-            self.cross = cross
+            self.start, self.cross = (x, p), cross
         else:  # C_1 (P^-_1)^-1 C_2: the earlier sub-steps' linearisation composed with this one's
             self.cross = self.cross @ solve_positive_definite(self.predicted[1], cross)
         self.predicted = x_new, p_new
         return x_new, p_new
-
-
-@dataclass
-class Transition:
-    """One reading interval as the backward pass needs it (the module docstring), errors in the
-    filter's coordinates (``m``), states ``(n,)``."""
-
-    t_from: float
-    t_to: float
-    x: np.ndarray
-    p: np.ndarray
-    x_pred: np.ndarray
-    p_pred: np.ndarray
-    cross: np.ndarray
-
-    @property
-    def nbytes(self) -> int:
-        return 16 + sum(a.nbytes for a in (self.x, self.p, self.x_pred, self.p_pred, self.cross))
-
-
-_FIELDS = ("t_from", "t_to", "x", "p", "x_pred", "p_pred", "cross")
-
-
-class TransitionStore:
-    """The transitions of a forward pass, newest in memory, the rest on disk (module docstring).
-
-    ``folder``: where the chunks go (None: a temporary folder, removed by :meth:`close`);
-    ``chunk``: transitions per file; ``keep_s``: how far back (s) a replay may rewrite. In memory
-    the transitions are rows of preallocated arrays (``2 chunk`` of them: the oldest ``chunk`` go to
-    disk, one ``.npy`` file per field, when they ended more than ``keep_s`` before the newest)."""
-
-    def __init__(self, folder: str | Path | None = None, chunk: int = 4096, keep_s: float = 1.0) -> None:
-        self._own = folder is None
-        self.folder = Path(tempfile.mkdtemp(prefix="sins_ukf_smoother_") if folder is None else folder)
-        self.folder.mkdir(parents=True, exist_ok=True)
-        self.chunk, self.keep_s = int(chunk), float(keep_s)
-        self._rows: dict[str, np.ndarray] = {}
-        self.in_memory = 0
-        """Rows of the arrays in use (the newest transitions, oldest first)."""
-        self.files: list[Path] = []
-        """Each chunk on disk, as the prefix of its files (``prefix_FIELD.npy``), oldest first."""
-        self.count = 0
-        """Transitions stored (a replay's rewritten ones once)."""
-        self.rewritten = 0
-        """Transitions a replay dropped and stored again."""
-        self.bytes_per_transition = 0
-        self.peak_in_memory = 0
-        self._last: Transition | None = None
-
-    def add(self, step: Transition) -> None:
-        """Store a transition; one starting before the newest's end (a replay) first drops those it
-        re-runs (from its start on)."""
-        if not self._rows:
-            self._rows = {f: np.empty((2 * self.chunk,) + np.shape(getattr(step, f))) for f in _FIELDS}
-            self._rows["joined"] = np.zeros(2 * self.chunk, dtype=bool)
-            self.bytes_per_transition = step.nbytes
-        n, rows, last = self.in_memory, self._rows, self._last
-        if n and step.t_from < rows["t_to"][n - 1]:
-            keep = int(np.searchsorted(rows["t_from"][:n], step.t_from, side="left"))
-            if keep == 0 and self.files:
-                raise RuntimeError(f"smoother: a replay from t={step.t_from} s reaches transitions already "
-                                   f"on disk (keep_s={self.keep_s} s is shorter than the history)")
-            self.rewritten += n - keep
-            n, last = keep, None
-        for f in _FIELDS:
-            rows[f][n] = getattr(step, f)
-        # Its start the previous transition's prediction, the very arrays (no update between): the
-        # start need not go to disk (:meth:`_write_oldest`).
-        rows["joined"][n] = last is not None and step.x is last.x_pred and step.p is last.p_pred and \
-            step.t_from == last.t_to
-        self._last = step
-        self.in_memory = n = n + 1
-        self.count += 1
-        self.peak_in_memory = max(self.peak_in_memory, n)
-        if n == len(rows["t_to"]):
-            if rows["t_to"][self.chunk - 1] < step.t_to - self.keep_s:
-                self._write_oldest()
-            else:  # a history longer than a chunk: more rows rather than a replay that cannot run
-                self._rows = {f: np.concatenate((a, np.empty_like(a))) for f, a in rows.items()}
-
-    def _write_oldest(self) -> None:
-        """The oldest chunk to disk: every field, but the start (``x``, ``p``) only of the transitions
-        that do not start at the previous one's prediction (a third less: most intervals have no
-        update), the chunk's first always; then the rows moved up."""
-        prefix, rows, c = self.folder / f"forward_{len(self.files):06d}", self._rows, self.chunk
-        joined = rows["joined"][:c].copy()
-        joined[0] = False
-        for f, a in rows.items():
-            kept = a[:c][~joined] if f in ("x", "p") else joined if f == "joined" else a[:c]
-            np.save(f"{prefix}_{f}.npy", kept)
-        for a in rows.values():
-            a[:len(a) - c] = a[c:].copy()
-        self.files.append(prefix)
-        self.in_memory -= c
-
-    def recent(self) -> dict[str, np.ndarray]:
-        """The transitions in memory, as arrays (views), oldest first."""
-        return {f: self._rows[f][:self.in_memory] for f in _FIELDS}
-
-    def backward(self) -> Iterator[dict[str, np.ndarray]]:
-        """The stored transitions in chunks, newest chunk first, each as arrays (``_FIELDS``, a
-        leading axis of transitions, oldest first)."""
-        if self.in_memory:
-            yield self.recent()
-        for prefix in reversed(self.files):
-            chunk = {f: np.load(f"{prefix}_{f}.npy") for f in (*_FIELDS, "joined")}
-            joined = chunk.pop("joined")
-            for start, predicted in (("x", "x_pred"), ("p", "p_pred")):
-                full = np.empty_like(chunk[predicted])
-                full[~joined] = chunk[start]
-                full[joined] = chunk[predicted][np.nonzero(joined)[0] - 1]
-                chunk[start] = full
-            yield chunk
-
-    def disk_bytes(self) -> int:
-        """What the store's folder holds on disk (the chunks, and smoothed chunks being read back)."""
-        return sum(path.stat().st_size for path in self.folder.glob("*.npy"))
-
-    def close(self) -> None:
-        """Remove the chunks (and the folder, when it was made here)."""
-        if self._own:
-            shutil.rmtree(self.folder, ignore_errors=True)
-        else:
-            for path in self.folder.glob("*.npy"):
-                path.unlink()
 
 
 @dataclass(frozen=True)
@@ -243,7 +149,7 @@ def smooth(filt: SigmaPointFilter, store: TransitionStore, final: Smoothed | Non
     later = None
     if final is not None:
         yield final
-        later = _Later(final.t, final.x, np.zeros(final.p.shape[-1]), final.p)
+        later = _Later(final.t, final.x, np.zeros(final.p.shape[-1]), final.p, final.p)
     for t, x, p in smooth_chunks(filt, store, later):
         for k in range(len(t)):
             yield Smoothed(float(t[k]), x[k], p[k])
@@ -254,20 +160,23 @@ def smooth_chunks(filt: SigmaPointFilter, store: TransitionStore,
     """:func:`smooth`'s states a chunk at a time, as arrays ``(t, x, p)``, newest first (the final
     state not included)."""
     run = _compiled_run() or backward_run_numpy
+    store.widened = 0
     for chunk in store.backward():
-        later, arrays = backward_chunk(filt, chunk, later, run)
+        later, arrays, widened = backward_chunk(filt, chunk, later, run)
+        store.widened += widened
         yield arrays
 
 
 @dataclass(frozen=True)
 class _Later:
     """The smoothed state at ``t`` as the backward recursion carries it: the error ``dx`` about the
-    filtered state ``x`` there, and the covariance ``p``."""
+    filtered state ``x`` there, and the covariance ``p``; ``p_filtered``: the filtered one there."""
 
     t: float
     x: np.ndarray
     dx: np.ndarray
     p: np.ndarray
+    p_filtered: np.ndarray
 
 
 def backward_run_numpy(gains: np.ndarray, p: np.ndarray, p_pred: np.ndarray, d_end: np.ndarray,
@@ -293,43 +202,75 @@ def _compiled_run():
     return backward_run
 
 
+def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray,
+                        later: _Later | None) -> tuple[np.ndarray, int]:
+    """The chunk's predicted covariances, each one that the filtered covariance where it ends
+    exceeds in some direction raised by that excess (its positive eigen-part), and how many.
+
+    The RTS step assumes ``P_{k+1} <= P^-_{k+1}`` (an update only removes uncertainty); the filter
+    breaks that where it adds uncertainty at an update on purpose: a Schmidt consider update
+    (``attitude_considered``, the measurement formulation's IMU update of the sensor errors: its
+    covariance is not below the prior in the matrix sense, docs/smoother.md), the gate's recovery
+    widening. The excess is taken as process noise that entered at the node, which is what it
+    is to the filter: with it ``P_{k+1} <= P^-_{k+1}`` holds, and the smoothed covariance is never
+    above the filtered one. Only where the transition does not end at its prediction (an update)."""
+    n = len(c["t_to"])
+    follows = np.append(c["t_to"][:-1] == c["t_from"][1:], later is not None and later.t == c["t_to"][-1])
+    ends = np.nonzero(~joined & follows)[0]
+    if not len(ends):
+        return c["p_pred"], 0
+    after = np.array([c["p"][k + 1] if k + 1 < n else later.p_filtered for k in ends])
+    w, v = np.linalg.eigh(after - c["p_pred"][ends])
+    grow = w[:, -1] > 0.0
+    if not grow.any():
+        return c["p_pred"], 0
+    p_pred, v = c["p_pred"].copy(), v[grow]
+    p_pred[ends[grow]] += (v * np.maximum(w[grow], 0.0)[:, None, :]) @ np.swapaxes(v, -1, -2)
+    return p_pred, int(np.count_nonzero(grow))
+
+
 def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Later | None,
-                   run=backward_run_numpy) -> tuple[_Later | None, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+                   run=backward_run_numpy) -> tuple[_Later | None, tuple[np.ndarray, ...], int]:
     """The unscented RTS steps (module docstring) over one chunk of transitions, newest first, from
     the smoothed state at the chunk's end; ``run``: the recursion over a run of transitions whose
     ends are their predictions (:func:`backward_run_numpy` or the compiled one). The gains ``G = C
     (P^-)^-1`` of the chunk are solved at once (``P^-`` positive definite: the filter's Cholesky
     factored it). Where a transition ends at another state than its prediction (an update there),
     the smoothed error about the prediction is ``local(x^-, retract(x, dx))``; a transition that
-    does not end where the later one starts ends a segment, which starts from its prediction."""
-    gains = np.ascontiguousarray(np.swapaxes(np.linalg.solve(c["p_pred"], np.swapaxes(c["cross"], -1, -2)),
-                                             -1, -2))
-    n = len(gains)
-    dx, ps, out = np.empty((n, gains.shape[-1])), np.empty(gains.shape), []
+    does not end where the later one starts ends a segment, which starts from its prediction. The
+    predicted covariances as :func:`widened_predictions` makes them (their count returned too)."""
     # Whether each transition's end (the next one's start) is its prediction, in time and state.
     joined = np.append((c["t_to"][:-1] == c["t_from"][1:])
                        & np.all(c["x"][1:] == c["x_pred"][:-1], axis=-1), False)
+    p_pred, widened = widened_predictions(c, joined, later)
+    gains = np.ascontiguousarray(np.swapaxes(np.linalg.solve(p_pred, np.swapaxes(c["cross"], -1, -2)),
+                                             -1, -2))
+    n = len(gains)
+    dx, ps, out = np.empty((n, gains.shape[-1])), np.empty(gains.shape), []
     k_end = n - 1
     while k_end >= 0:
         x_pred = c["x_pred"][k_end]
         if later is None or later.t != c["t_to"][k_end]:
-            later = _Later(float(c["t_to"][k_end]), x_pred, np.zeros(dx.shape[-1]), c["p_pred"][k_end])
+            start = p_pred[k_end]
+            later = _Later(float(c["t_to"][k_end]), x_pred, np.zeros(dx.shape[-1]), start, start)
             out.append((later.t, x_pred, later.p))
         d = (later.dx if np.array_equal(later.x, x_pred) else
              filt.local(x_pred, filt.retract(later.x, later.dx)[None, :])[0])
         k0 = k_end
         while k0 > 0 and joined[k0 - 1]:
             k0 -= 1
-        run(gains[k0:k_end + 1], c["p"][k0:k_end + 1], c["p_pred"][k0:k_end + 1], np.ascontiguousarray(d),
+        run(gains[k0:k_end + 1], c["p"][k0:k_end + 1], p_pred[k0:k_end + 1], np.ascontiguousarray(d),
             np.ascontiguousarray(later.p), dx[k0:k_end + 1], ps[k0:k_end + 1])
         out.extend(range(k_end, k0 - 1, -1))
-        later = _Later(float(c["t_from"][k0]), c["x"][k0], dx[k0], ps[k0])
+        later = _Later(float(c["t_from"][k0]), c["x"][k0], dx[k0], ps[k0], c["p"][k0])
         k_end = k0 - 1
     xs, ps = filt.project(filt.retract(c["x"], dx)), symmetrize(ps)
-    if len(out) == n:  # no segment ends in the chunk: the rows in reverse
-        return later, (c["t_from"][::-1], xs[::-1], ps[::-1])
-    rows = [(c["t_from"][item], xs[item], ps[item]) if not isinstance(item, tuple) else item for item in out]
-    return later, tuple(np.array(column) for column in zip(*rows, strict=True))
+    if len(out) == n:  # no segment ends in the chunk: the rows in reverse, inner nodes left out
+        given = slice(None, None, -1) if not c["inner"].any() else np.nonzero(~c["inner"])[0][::-1]
+        return later, (c["t_from"][given], xs[given], ps[given]), widened
+    rows = [item if isinstance(item, tuple) else (c["t_from"][item], xs[item], ps[item])
+            for item in out if isinstance(item, tuple) or not c["inner"][item]]
+    return later, tuple(np.array(column) for column in zip(*rows, strict=True)), widened
 
 
 class SmoothingEstimator(Estimator):
@@ -339,9 +280,6 @@ class SmoothingEstimator(Estimator):
 
     def __init__(self, config: EstimatorConfig | None = None, store: TransitionStore | None = None) -> None:
         config = config or EstimatorConfig()
-        if config.imu_role != "input":
-            raise ValueError("smoother: the input formulation only (imu_role: input, 15 or 21 states); the "
-                             "measurement formulation updates before it propagates (sins_ukf_core.smoother)")
         super().__init__(config)
         self.store = store or TransitionStore(keep_s=max(config.history_s, 0.0) + 1.0)
         self.numpy_predictions = 0
@@ -358,7 +296,8 @@ class SmoothingEstimator(Estimator):
         x, p, t_from = self.x, self.p, self.t
         if not super()._run_step(t, y, r, use_reading, aids, counting, substeps):
             return False
-        self.store.add(self._transition(t_from, x, p, t, y, r, use_reading))
+        for step in self._transition(t_from, x, p, t, y, r, use_reading):
+            self.store.add(step)
         return True
 
     def _bind_step(self) -> None:
@@ -376,39 +315,71 @@ class SmoothingEstimator(Estimator):
         """The compiled forward step, its cross covariance kept with its inputs (:meth:`_transition`
         takes it when the call covered the whole interval); where the kernel hands the step over, the
         estimator's own step, as without smoothing."""
-        cross = np.empty((self.model.error_dim,) * 2)
+        cross = np.empty((self.model.error_dim,) * 2) if self.model.imu_role == "input" else None
         advanced = self._cross_step.advance(filt, x, p, dt, y, r, use_reading, substeps, cross)
-        if advanced is None:
+        if advanced is None and cross is not None:
             self._last_advance = None
             return self._forward_advance(filt, x, p, dt, y, r, use_reading, substeps)
         self._last_advance = x, dt, y, advanced, cross
         return advanced
 
     def _transition(self, t_from: float, x: np.ndarray, p: np.ndarray, t: float, y: np.ndarray,
-                    r: np.ndarray, use_reading: bool) -> Transition:
+                    r: np.ndarray, use_reading: bool) -> list[Transition]:
         """The prediction of ``(x, P)`` from ``t_from`` over the reading interval to ``t`` with its
         cross covariance: the forward step's own where it made the interval in one compiled call (no
         update inside it), else a compiled prediction, else (numpy backend, or the kernel handed the
-        step over) numpy's; gravity's linearisation left as the forward step left it."""
+        step over) numpy's; gravity's linearisation left as the forward step left it. The
+        measurement formulation's: :meth:`_measurement_transitions`."""
         dt, last = t - t_from, self._last_advance
         self._last_advance = None
-        if last is not None and last[0] is x and last[1] == dt and last[2] is y:
-            return Transition(float(t_from), float(t), x, p, last[3][0], last[3][1], last[4])
-        gravity, substeps = self.model.cloud_gravity, self._substeps(dt)
-        saved, predicted = gravity.saved, None
-        cross = np.empty((self.model.error_dim,) * 2)
+        own = last[3] if last is not None and last[0] is x and last[1] == dt and last[2] is y else None
+        gravity = self.model.cloud_gravity
+        saved = gravity.saved
+        if self.model.imu_role == "measurement":
+            steps = self._measurement_transitions(float(t_from), x, p, float(t), y, r, use_reading, own)
+            gravity.restore(saved)
+            return steps
+        if own is not None:
+            return [Transition(float(t_from), float(t), x, p, own[0], own[1], last[4])]
+        predicted, cross = None, np.empty((self.model.error_dim,) * 2)
         if self._cross_step is not None:
-            predicted = self._cross_step.advance(self.filter, x, p, dt, y, r, use_reading, substeps, cross)
+            predicted = self._cross_step.advance(self.filter, x, p, dt, y, r, use_reading, self._substeps(dt),
+                                                 cross)
         if predicted is None:
-            filt = self._cross_filter
-            repairs = filt.repairs
-            filt.begin()
-            self.model.advance(filt, x, p, dt, y, r, use_reading, substeps)
-            self.filter.repairs += filt.repairs - repairs
-            self.numpy_predictions += 1
+            filt = self._numpy_prediction(x, p, dt, y, r, use_reading)
             predicted, cross = filt.predicted, filt.cross
         gravity.restore(saved)
-        return Transition(float(t_from), float(t), x, p, predicted[0], predicted[1], cross)
+        return [Transition(float(t_from), float(t), x, p, predicted[0], predicted[1], cross)]
+
+    def _measurement_transitions(self, t_from: float, x: np.ndarray, p: np.ndarray, t: float, y: np.ndarray,
+                                 r: np.ndarray, use_reading: bool,
+                                 own: tuple[np.ndarray, np.ndarray] | None) -> list[Transition]:
+        """The measurement formulation's interval as the filter makes it (module docstring), its
+        step re-run in numpy (the kernel gives no cross covariance for this formulation): ``study``
+        predicts, then updates with the reading at ``t`` (one transition, the update at its end, as
+        an aiding update); ``second_order`` adds the process noise, updates with the reading, then
+        propagates without noise: two transitions, ``(x, P) -> (x, P + Q)`` (cross covariance
+        ``P``) and, from the updated state (an inner node), its propagation to ``t``, the forward
+        step's own result (``own``) where it made the interval in one call."""
+        filt = self._numpy_prediction(x, p, t - t_from, y, r, use_reading)
+        first = filt.prior or filt.start
+        if first[1] is p:
+            return [Transition(t_from, t, x, p, *filt.predicted, filt.cross)]
+        predicted = filt.predicted if own is None else own
+        return [Transition(t_from, t_from, x, p, first[0], first[1], p),
+                Transition(t_from, t, *filt.start, *predicted, filt.cross, inner=True)]
+
+    def _numpy_prediction(self, x: np.ndarray, p: np.ndarray, dt: float, y: np.ndarray, r: np.ndarray,
+                          use_reading: bool) -> CrossCovarianceFilter:
+        """The model's step from ``(x, P)`` over ``dt`` (s) in numpy through the cross-covariance
+        filter (its repairs counted as the forward filter's), counted in ``numpy_predictions``."""
+        filt = self._cross_filter
+        repairs = filt.repairs
+        filt.begin()
+        self.model.advance(filt, x, p, dt, y, r, use_reading, self._substeps(dt))
+        self.filter.repairs += filt.repairs - repairs
+        self.numpy_predictions += 1
+        return filt
 
     def smoothed(self) -> Iterator[Smoothed]:
         """The smoothed states, newest first (:func:`smooth`), the last one the filter's own."""
@@ -418,7 +389,8 @@ class SmoothingEstimator(Estimator):
     def smoothed_in_order(self) -> Iterator[Smoothed]:
         """:meth:`smoothed` oldest first: the backward pass's chunks written to the store's folder,
         then read back newest file first (memory: a chunk or two)."""
-        final = None if self.x is None else _Later(float(self.t), self.x, np.zeros(self.p.shape[-1]), self.p)
+        final = (None if self.x is None else
+                 _Later(float(self.t), self.x, np.zeros(self.p.shape[-1]), self.p, self.p))
         names = []
         for index, arrays in enumerate(smooth_chunks(self.filter, self.store, final)):
             names.append(self.store.folder / f"smoothed_{index:06d}")

@@ -1,6 +1,6 @@
 """``process_bag --smooth`` (:mod:`sins_ukf_ros.bags.smoothed`) on a simulated bag with a fix
 outage: ``/odometry/smoothed`` beside an unchanged ``/odometry/filtered``, the smoothed TUM file and
-plots, the summary's lines; a measurement-formulation file refused."""
+plots, the summary's lines; the measurement formulation (paper_16.yaml) likewise."""
 
 from __future__ import annotations
 
@@ -12,7 +12,6 @@ import pytest
 from bag_helpers import read_bag
 from param_helpers import estimator_params_with
 
-from sins_ukf_ros.bags.io import BagError
 from sins_ukf_ros.bags.process import process
 from sins_ukf_ros.bags.record import record
 from sins_ukf_ros.bags.smoothed import SMOOTHED_TOPIC, smoothed_tum_path
@@ -71,7 +70,24 @@ def test_the_summary_tum_and_plots_say_both(runs) -> None:
         "innovations.png", "position_error.png", "trajectory_enu.png"]
 
 
-def test_the_measurement_formulation_is_refused(runs) -> None:
-    params = estimator_params_with(runs["dir"], "m16.yaml", imu_role="measurement", states=16)
-    with pytest.raises(BagError, match="input formulation only"):
-        process(runs["bag"], "/imu/data", params, runs["dir"] / "m16", quiet=True, smooth=True)
+def test_the_measurement_formulation_smoothed_end_to_end(runs) -> None:
+    """paper_16.yaml (the measurement formulation, 16 states, its ``study`` step) with ``--smooth``:
+    a ``/odometry/smoothed`` message for every forward one, the forward ones those of the run
+    without ``--smooth``, the smoothed position variances nowhere above the forward ones and below
+    them inside the outage."""
+    common = {"quiet": True, "drops": [GAP]}
+    params = ROOT / "params" / "paper_16.yaml"
+    plain = read_bag(process(runs["bag"], "/imu/data", params, runs["dir"] / "p16", **common) and
+                     runs["dir"] / "p16")
+    process(runs["bag"], "/imu/data", params, runs["dir"] / "p16s", smooth=True, **common)
+    smooth = read_bag(runs["dir"] / "p16s")
+    forward, smoothed = smooth["/odometry/filtered"], smooth[SMOOTHED_TOPIC]
+    assert [(t, m.pose.covariance[0]) for t, m in forward] == [(t, m.pose.covariance[0])
+                                                              for t, m in plain["/odometry/filtered"]]
+    assert len(forward) > 1000 and [t for t, _ in smoothed] == [t for t, _ in forward]
+    var_f = np.array([np.diag(np.reshape(m.pose.covariance, (6, 6)))[:3] for _, m in forward])
+    var_s = np.array([np.diag(np.reshape(m.pose.covariance, (6, 6)))[:3] for _, m in smoothed])
+    assert np.all(var_s <= var_f * (1.0 + 1e-9))
+    t = (np.array([t for t, _ in forward]) - forward[0][0]) * 1e-9
+    middle = np.argmin(np.abs(t - 10.0))
+    assert var_s[middle, 0] < 0.5 * var_f[middle, 0], (var_s[middle], var_f[middle])

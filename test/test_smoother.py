@@ -96,6 +96,38 @@ def test_unscented_rts_equals_the_closed_form_on_a_linear_model(about_centre, tm
     assert not list((tmp_path / "chunks").glob("*.npy"))
 
 
+def test_an_update_before_a_noiseless_propagation_smoothed_through_inner_nodes(tmp_path):
+    """The measurement formulation's order (module docstring): the process noise, the update, then a
+    propagation without noise, stored as two transitions a step (the second from an inner node,
+    through a sigma-point prediction): smoothed, the states given out are one a step and equal the
+    closed-form RTS smoother's over the updated nodes propagated (``A_k = F B_k``), to rounding."""
+    f, q, h = _constant_velocity()
+    r = np.diag([4.0, 1.0])
+    rng = np.random.default_rng(8)
+    a0, p0 = np.array([0.0, 0.0, 1.0, -0.5]), np.diag([1.0, 1.0, 0.5, 0.5])
+    truth, ys = rng.multivariate_normal(a0, p0), []
+    for _ in range(40):
+        truth = f @ (truth + rng.multivariate_normal(np.zeros(4), q))
+        ys.append(h @ np.linalg.solve(f, truth) + rng.multivariate_normal(np.zeros(2), r))
+    filt = CrossCovarianceFilter(4, lambda x, dx: x + dx, lambda ref, x: x - ref[..., None, :], alpha=0.5)
+    store = TransitionStore(tmp_path, chunk=5, keep_s=0.0)
+    a, p = a0, p0
+    for k, y in enumerate(ys):
+        noisy = p + q
+        store.add(Transition(k * DT_S, k * DT_S, a, p, a, noisy, p))
+        b, p_b = filt.update_unscented(a, noisy, y, lambda pts: pts[..., :2], r)[:2]
+        filt.begin()
+        a, p = filt.predict_errors(b, p_b, lambda x, o: (f @ x, o @ f.T), 0.0, about_centre=True)
+        store.add(Transition(k * DT_S, (k + 1) * DT_S, b, p_b, a, p, filt.cross, inner=True))
+    out = list(smooth(filt, store, Smoothed(len(ys) * DT_S, a, p)))[::-1]
+    f_inv = np.linalg.inv(f)
+    x_cf, p_cf, _, _ = _closed_form(f, q, h, r, f_inv @ a0, f_inv @ p0 @ f_inv.T, ys)
+    np.testing.assert_allclose([s.t for s in out], DT_S * np.arange(41), atol=1e-12)
+    np.testing.assert_allclose([s.x for s in out], x_cf @ f.T, rtol=0, atol=1e-9)
+    np.testing.assert_allclose([s.p for s in out], f @ p_cf @ f.T, rtol=0, atol=1e-9)
+    assert len(store.files) >= 10
+
+
 def test_a_replay_rewrites_the_transitions_it_re_runs(tmp_path):
     """A transition that starts before the newest one's end (a late measurement's re-run) drops the
     ones from its start on, counted; one reaching what is already on disk is a clear error."""
@@ -154,17 +186,32 @@ def test_the_compiled_cross_covariance_is_the_numpy_one_to_rounding(states, subs
 # --- a simulated aided drive with a GNSS outage ---------------------------------------------
 
 
-def test_a_60_s_gnss_outage_smoothed():
-    """A ground vehicle (turns, accelerations) aided by 1 Hz fixes that stop for 60 s (60 to 120 s),
-    21 states: the smoothed position RMSE inside the outage is at most a third of the
+OUTAGE_CASES = {
+    # The input formulation's (21 states): 150 s, the readings with the simulated sensor errors.
+    "input-21": (150.0, (60.0, 120.0), "real", {}),
+    # The measurement formulation's 16 states carry no sensor errors: readings with white noise only
+    # ("ideal"). paper_16.yaml's step (study, additive: predict, then the IMU update, one transition a
+    # reading) and the default one (second_order: the IMU update before the propagation, two).
+    "measurement-16-study": (100.0, (20.0, 80.0), "ideal",
+                             {"imu_role": "measurement", "states": 16, "integrator": "study",
+                              "attitude": "additive"}),
+    "measurement-16-second_order": (100.0, (20.0, 80.0), "ideal", {"imu_role": "measurement", "states": 16}),
+}
+
+
+@pytest.mark.parametrize("case", OUTAGE_CASES)
+def test_a_60_s_gnss_outage_smoothed(case):
+    """A ground vehicle (turns, accelerations) aided by 1 Hz fixes that stop for 60 s, in each
+    formulation: the smoothed position RMSE inside the outage is at most a third of the
     forward one; the smoothed covariance is nowhere larger than the forward one (``P_f - P_s``
     positive semidefinite at every reading, to rounding); the smoothed position's NEES (3 degrees of
     freedom) is inside its 95 % interval at no fewer than 90 % of the readings (test_consistency's
     rule; 95 % expected). The forward results are the plain estimator's, bit for bit."""
-    trajectory, duration, outage = GroundVehicle(), 150.0, (60.0, 120.0)
-    imu_data, _ = simulated(trajectory, duration)
+    duration, outage, mode, options = OUTAGE_CASES[case]
+    trajectory = GroundVehicle()
+    imu_data, _ = simulated(trajectory, duration, mode=mode)
     fixes = GnssReceiver(outages_s=[outage]).fixes(trajectory, duration, seed=7)
-    config = config_for(trajectory, imu_data)
+    config = config_for(trajectory, imu_data, **options)
     est, plain = SmoothingEstimator(config), Estimator(config)
     forward = {}
     for e in (est, plain):
@@ -177,7 +224,8 @@ def test_a_60_s_gnss_outage_smoothed():
                 forward[float(t)] = (k, est.x, est.p)
     np.testing.assert_array_equal(est.x, plain.x)
     np.testing.assert_array_equal(est.p, plain.p)
-    assert est.numpy_predictions == 0 or est.step_backend == "numpy"
+    if config.imu_role == "input":
+        assert est.numpy_predictions == 0 or est.step_backend == "numpy"
     low, high = chi2_quantile(0.025, 3), chi2_quantile(0.975, 3)
     squared = {"forward": [], "smoothed": []}
     inside, larger, count = 0, 0, 0
@@ -193,7 +241,7 @@ def test_a_60_s_gnss_outage_smoothed():
         nees = error @ np.linalg.solve(est.solution_of(s.t, s.x, s.p).cov_r_e, error)
         inside += low <= nees <= high
         count += 1
-    assert count == len(forward)
+    assert count == len(forward)  # one smoothed state a reading (the inner nodes not given out)
     rmse = {name: float(np.sqrt(np.mean(v))) for name, v in squared.items()}
     assert rmse["smoothed"] <= rmse["forward"] / 3.0, rmse
     assert larger == 0

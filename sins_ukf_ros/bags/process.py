@@ -112,7 +112,7 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
         summary = _new_summary(input_path, bag, output, storage, imu_info, truth_info, drops)
         _name_inputs(summary, setup, aiding, absent, imu_info)
         # Outputs are made here from the steps' snapshots, wherever the steps run.
-        runner = deferring_runner(setup.config, setup.options, params, smooth)
+        runner = deferring_runner(setup.config, setup.options, smooth)
         series = SeriesRecorder(csv is not None or plots is not None or tum is not None)
         truth = read_truth(bag, truth_info, setup, truth_local_frame) if truth_info is not None else None
         if truth is not None:

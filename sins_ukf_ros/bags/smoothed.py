@@ -21,7 +21,6 @@ import numpy as np
 from sins_ukf_core.smoother import Smoothed, SmoothingEstimator
 from sins_ukf_ros import cdr
 from sins_ukf_ros import conversions as cv
-from sins_ukf_ros.bags.io import BagError
 from sins_ukf_ros.bags.report import SeriesRecorder, error_statistics
 from sins_ukf_ros.bags.truth import TruthTopic, error_fields
 from sins_ukf_ros.runner import EstimatorRunner
@@ -29,15 +28,11 @@ from sins_ukf_ros.runner import EstimatorRunner
 SMOOTHED_TOPIC = "/odometry/smoothed"
 
 
-def deferring_runner(config: Any, options: Any, params: Any, smooth: bool) -> EstimatorRunner:
+def deferring_runner(config: Any, options: Any, smooth: bool) -> EstimatorRunner:
     """The runner ``process_bag`` steps with (outputs deferred); with ``smooth`` its estimator a
-    :class:`SmoothingEstimator`, and a :class:`BagError` for a measurement-formulation file (the
-    smoother covers the input one)."""
+    :class:`SmoothingEstimator` (either formulation)."""
     if not smooth:
         return EstimatorRunner(config, options, defer_output=True)
-    if config.imu_role != "input":
-        raise BagError(f"--smooth: the smoother covers the input formulation only (imu_role: input, 15 or 21 "
-                       f"states); {params} has imu_role {config.imu_role}")
     runner = EstimatorRunner(config, options, defer_output=True)
     runner.estimator = SmoothingEstimator(config)
     return runner

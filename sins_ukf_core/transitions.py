@@ -1,0 +1,144 @@
+"""The smoother's store of the forward pass (:mod:`sins_ukf_core.smoother`): one
+:class:`Transition` a reading interval (two in the measurement formulation's ``second_order``
+step), the newest in memory, the rest in chunks on disk (:class:`TransitionStore`)."""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass
+class Transition:
+    """One reading interval as the backward pass needs it (:mod:`.smoother`), errors in the
+    filter's coordinates (``m``), states ``(n,)``; ``inner``: its start is a node inside a reading
+    interval (the measurement formulation's state after its IMU update, :mod:`.smoother`), smoothed
+    through but not given out."""
+
+    t_from: float
+    t_to: float
+    x: np.ndarray
+    p: np.ndarray
+    x_pred: np.ndarray
+    p_pred: np.ndarray
+    cross: np.ndarray
+    inner: bool = False
+
+    @property
+    def nbytes(self) -> int:
+        return 17 + sum(a.nbytes for a in (self.x, self.p, self.x_pred, self.p_pred, self.cross))
+
+
+_FIELDS = ("t_from", "t_to", "x", "p", "x_pred", "p_pred", "cross", "inner")
+
+
+class TransitionStore:
+    """The transitions of a forward pass, newest in memory, the rest on disk (:mod:`.smoother`).
+
+    ``folder``: where the chunks go (None: a temporary folder, removed by :meth:`close`);
+    ``chunk``: transitions per file; ``keep_s``: how far back (s) a replay may rewrite. In memory
+    the transitions are rows of preallocated arrays (``2 chunk`` of them: the oldest ``chunk`` go to
+    disk, one ``.npy`` file per field, when they ended more than ``keep_s`` before the newest)."""
+
+    def __init__(self, folder: str | Path | None = None, chunk: int = 4096, keep_s: float = 1.0) -> None:
+        self._own = folder is None
+        self.folder = Path(tempfile.mkdtemp(prefix="sins_ukf_smoother_") if folder is None else folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.chunk, self.keep_s = int(chunk), float(keep_s)
+        self._rows: dict[str, np.ndarray] = {}
+        self.in_memory = 0
+        """Rows of the arrays in use (the newest transitions, oldest first)."""
+        self.files: list[Path] = []
+        """Each chunk on disk, as the prefix of its files (``prefix_FIELD.npy``), oldest first."""
+        self.count = 0
+        """Transitions stored (a replay's rewritten ones once)."""
+        self.rewritten = 0
+        """Transitions a replay dropped and stored again."""
+        self.widened = 0
+        """Predictions the last backward pass widened (:func:`widened_predictions`)."""
+        self.bytes_per_transition = 0
+        self.peak_in_memory = 0
+        self._last: Transition | None = None
+
+    def add(self, step: Transition) -> None:
+        """Store a transition; one starting before the newest's end (a replay) first drops those it
+        re-runs (from its start on)."""
+        if not self._rows:
+            self._rows = {f: np.empty((2 * self.chunk,) + np.shape(getattr(step, f)),
+                                      dtype=np.asarray(getattr(step, f)).dtype) for f in _FIELDS}
+            self._rows["joined"] = np.zeros(2 * self.chunk, dtype=bool)
+            self.bytes_per_transition = step.nbytes
+        n, rows, last = self.in_memory, self._rows, self._last
+        if n and step.t_from < rows["t_to"][n - 1]:
+            keep = int(np.searchsorted(rows["t_from"][:n], step.t_from, side="left"))
+            if keep == 0 and self.files:
+                raise RuntimeError(f"smoother: a replay from t={step.t_from} s reaches transitions already "
+                                   f"on disk (keep_s={self.keep_s} s is shorter than the history)")
+            self.rewritten += n - keep
+            n, last = keep, None
+        for f in _FIELDS:
+            rows[f][n] = getattr(step, f)
+        # Its start the previous transition's prediction, the very arrays (no update between): the
+        # start need not go to disk (:meth:`_write_oldest`).
+        rows["joined"][n] = last is not None and step.x is last.x_pred and step.p is last.p_pred and \
+            step.t_from == last.t_to
+        self._last = step
+        self.in_memory = n = n + 1
+        self.count += 1
+        self.peak_in_memory = max(self.peak_in_memory, n)
+        if n == len(rows["t_to"]):
+            if rows["t_to"][self.chunk - 1] < step.t_to - self.keep_s:
+                self._write_oldest()
+            else:  # a history longer than a chunk: more rows rather than a replay that cannot run
+                self._rows = {f: np.concatenate((a, np.empty_like(a))) for f, a in rows.items()}
+
+    def _write_oldest(self) -> None:
+        """The oldest chunk to disk: every field, but the start (``x``, ``p``) only of the transitions
+        that do not start at the previous one's prediction (a third less: most intervals have no
+        update), the chunk's first always; then the rows moved up."""
+        prefix, rows, c = self.folder / f"forward_{len(self.files):06d}", self._rows, self.chunk
+        joined = rows["joined"][:c].copy()
+        joined[0] = False
+        for f, a in rows.items():
+            kept = a[:c][~joined] if f in ("x", "p") else joined if f == "joined" else a[:c]
+            np.save(f"{prefix}_{f}.npy", kept)
+        for a in rows.values():
+            a[:len(a) - c] = a[c:].copy()
+        self.files.append(prefix)
+        self.in_memory -= c
+
+    def recent(self) -> dict[str, np.ndarray]:
+        """The transitions in memory, as arrays (views), oldest first."""
+        return {f: self._rows[f][:self.in_memory] for f in _FIELDS}
+
+    def backward(self) -> Iterator[dict[str, np.ndarray]]:
+        """The stored transitions in chunks, newest chunk first, each as arrays (``_FIELDS``, a
+        leading axis of transitions, oldest first)."""
+        if self.in_memory:
+            yield self.recent()
+        for prefix in reversed(self.files):
+            chunk = {f: np.load(f"{prefix}_{f}.npy") for f in (*_FIELDS, "joined")}
+            joined = chunk.pop("joined")
+            for start, predicted in (("x", "x_pred"), ("p", "p_pred")):
+                full = np.empty_like(chunk[predicted])
+                full[~joined] = chunk[start]
+                full[joined] = chunk[predicted][np.nonzero(joined)[0] - 1]
+                chunk[start] = full
+            yield chunk
+
+    def disk_bytes(self) -> int:
+        """What the store's folder holds on disk (the chunks, and smoothed chunks being read back)."""
+        return sum(path.stat().st_size for path in self.folder.glob("*.npy"))
+
+    def close(self) -> None:
+        """Remove the chunks (and the folder, when it was made here)."""
+        if self._own:
+            shutil.rmtree(self.folder, ignore_errors=True)
+        else:
+            for path in self.folder.glob("*.npy"):
+                path.unlink()
