@@ -7,13 +7,15 @@ fixes, 21 states.
     .venv/bin/python bench/bench_smoother.py --duration 240 --rate 200
 
 CPU time (``time.process_time``), not wall time: the machine is shared. Each pass is run
-``--repeat`` times, alternately, and the smallest time kept.
+``--repeat`` times, alternately; the smallest time is printed, and the ratio of each repeat's
+forward+backward to its forward alone (the median of those with more than one).
 """
 
 from __future__ import annotations
 
 import argparse
 import resource
+import statistics
 import time
 
 from sins_ukf_core.estimator import Estimator
@@ -67,7 +69,10 @@ def main() -> None:
     for name, seconds in best.items():
         print(f"{name:18s} {seconds:7.2f} s CPU ({1e6 * seconds / steps:6.1f} us a reading)")
     total = best["smoothing forward"] + best["backward"]
-    print(f"forward+backward / forward alone: {total / best['forward alone']:.2f}")
+    ratios = [(forward_s + backward_s) / alone_s
+              for alone_s, forward_s, backward_s in zip(*times.values(), strict=True)]
+    print(f"forward+backward / forward alone: {total / best['forward alone']:.2f} (best times); each "
+          f"repeat's {', '.join(f'{r:.2f}' for r in ratios)}, median {statistics.median(ratios):.2f}")
     per = est.store.bytes_per_transition
     print(f"store: {per / 1e3:.1f} kB a transition, {on_disk / 1e6:.0f} MB on disk, "
           f"{len(est.store.files)} chunks, at most {est.store.peak_in_memory} in memory "

@@ -57,7 +57,7 @@ chunk first and writes the smoothed states, a chunk at a time, for
 :meth:`SmoothingEstimator.smoothed_in_order` to give them back oldest first. ``Transition.nbytes``
 is the cost of one step in memory (``3 m^2 + 2 n + 2`` doubles: 11.1 kB at 21 states; about 7 kB
 of it on disk). The backward recursion over the intervals without an update is compiled
-(:mod:`.compiled.smoothing`; :func:`backward_run_numpy` without numba).
+(:func:`.compiled.step.backward_run`; :func:`backward_run_numpy` without numba).
 
 The measurement formulation (16 and 28 states, ``imu_role: measurement``) is smoothed over the
 filter's own sequence of predictions and updates, re-run in numpy (the compiled kernel gives no
@@ -81,6 +81,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
+from itertools import chain
 from pathlib import Path
 
 import numpy as np
@@ -179,33 +180,34 @@ class _Later:
     p_filtered: np.ndarray
 
 
-def backward_run_numpy(gains: np.ndarray, p: np.ndarray, p_pred: np.ndarray, d_end: np.ndarray,
-                       p_end: np.ndarray, dx_out: np.ndarray, p_out: np.ndarray) -> None:
-    """:func:`sins_ukf_core.compiled.smoothing.backward_run` in numpy (the reference, and the
-    fallback without numba)."""
+def backward_run_numpy(gains_t: np.ndarray, p: np.ndarray, p_pred: np.ndarray, p_pred_last: np.ndarray,
+                       d_end: np.ndarray, p_end: np.ndarray, dx_out: np.ndarray, p_out: np.ndarray) -> None:
+    """:func:`sins_ukf_core.compiled.step.backward_run` in numpy (the reference, and the fallback
+    without numba)."""
     d, p_next = d_end, p_end
-    for k in range(len(gains) - 1, -1, -1):
-        dx_out[k] = d = gains[k] @ d
-        p_out[k] = p_next = p[k] + gains[k] @ (p_next - p_pred[k]) @ gains[k].T
+    for k in range(len(gains_t) - 1, -1, -1):
+        g = gains_t[k].T
+        prior = p_pred_last if k == len(gains_t) - 1 else p_pred[k]
+        dx_out[k] = d = g @ d
+        p_out[k] = p_next = symmetrize(p[k] + g @ (p_next - prior) @ gains_t[k])
 
 
 def _compiled_run():
-    """The compiled backward run, or None where numba is missing or broken (the numpy one runs):
-    tried on a one-step run first, so that a kernel that cannot compile falls back here too."""
-    try:
-        from .compiled.smoothing import backward_run
+    """The compiled backward run, or None where the compiled step is unavailable (the numpy one
+    runs)."""
+    kernel = compiled.load()
+    return None if kernel is None else kernel.backward_run
 
-        eye = np.eye(2)[None]
-        backward_run(eye, eye, eye, np.zeros(2), np.eye(2), np.empty((1, 2)), np.empty((1, 2, 2)))
-    except Exception:
-        return None
-    return backward_run
+
+GROWTH_FLOOR = 1e-12
+"""Excess of a filtered covariance over its prediction taken as rounding, relative to the
+prediction's largest entry (dimensionless): below it nothing is widened (:func:`widened_predictions`)."""
 
 
 def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray,
-                        later: _Later | None) -> tuple[np.ndarray, int]:
-    """The chunk's predicted covariances, each one that the filtered covariance where it ends
-    exceeds in some direction raised by that excess (its positive eigen-part), and how many.
+                        later: _Later | None) -> dict[int, np.ndarray]:
+    """The chunk's predicted covariances that the filtered covariance where they end exceeds in
+    some direction, each raised by that excess (its positive eigen-part), by transition index.
 
     The RTS step assumes ``P_{k+1} <= P^-_{k+1}`` (an update only removes uncertainty); the filter
     breaks that where it adds uncertainty at an update on purpose: a Schmidt consider update
@@ -218,59 +220,62 @@ def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray,
     follows = np.append(c["t_to"][:-1] == c["t_from"][1:], later is not None and later.t == c["t_to"][-1])
     ends = np.nonzero(~joined & follows)[0]
     if not len(ends):
-        return c["p_pred"], 0
+        return {}
+    before = c["p_pred"][ends]
     after = np.array([c["p"][k + 1] if k + 1 < n else later.p_filtered for k in ends])
-    w, v = np.linalg.eigh(after - c["p_pred"][ends])
-    grow = w[:, -1] > 0.0
+    w, v = np.linalg.eigh(after - before)
+    grow = w[:, -1] > GROWTH_FLOOR * np.abs(before).max(axis=(-2, -1))
     if not grow.any():
-        return c["p_pred"], 0
-    p_pred, v = c["p_pred"].copy(), v[grow]
-    p_pred[ends[grow]] += (v * np.maximum(w[grow], 0.0)[:, None, :]) @ np.swapaxes(v, -1, -2)
-    return p_pred, int(np.count_nonzero(grow))
+        return {}
+    v = v[grow]
+    widened = before[grow] + (v * np.maximum(w[grow], 0.0)[:, None, :]) @ np.swapaxes(v, -1, -2)
+    return dict(zip(ends[grow].tolist(), widened, strict=True))
 
 
 def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Later | None,
                    run=backward_run_numpy) -> tuple[_Later | None, tuple[np.ndarray, ...], int]:
     """The unscented RTS steps (module docstring) over one chunk of transitions, newest first, from
     the smoothed state at the chunk's end; ``run``: the recursion over a run of transitions whose
-    ends are their predictions (:func:`backward_run_numpy` or the compiled one). The gains ``G = C
-    (P^-)^-1`` of the chunk are solved at once (``P^-`` positive definite: the filter's Cholesky
-    factored it). Where a transition ends at another state than its prediction (an update there),
-    the smoothed error about the prediction is ``local(x^-, retract(x, dx))``; a transition that
-    does not end where the later one starts ends a segment, which starts from its prediction. The
-    predicted covariances as :func:`widened_predictions` makes them (their count returned too)."""
+    ends are their predictions (:func:`backward_run_numpy` or the compiled one), with the gains
+    ``G = C (P^-)^-1`` of the chunk solved at once (LAPACK, as ``G^T``). Where a transition ends
+    at another state than its prediction (an update there), the smoothed error about the
+    prediction is ``local(x^-, retract(x, dx))`` and its ``P^-`` as :func:`widened_predictions`
+    makes it (how many returned too); a transition that does not end where the later one starts
+    ends a segment, which starts from its prediction."""
     # Whether each transition's end (the next one's start) is its prediction, in time and state.
     joined = np.append((c["t_to"][:-1] == c["t_from"][1:])
                        & np.all(c["x"][1:] == c["x_pred"][:-1], axis=-1), False)
-    p_pred, widened = widened_predictions(c, joined, later)
-    gains = np.ascontiguousarray(np.swapaxes(np.linalg.solve(p_pred, np.swapaxes(c["cross"], -1, -2)),
-                                             -1, -2))
-    n = len(gains)
-    dx, ps, out = np.empty((n, gains.shape[-1])), np.empty(gains.shape), []
+    widened = widened_predictions(c, joined, later)
+    gains_t = np.linalg.solve(c["p_pred"], np.swapaxes(c["cross"], -1, -2))  # G^T = (P^-)^-1 C^T
+    for k, p_pred in widened.items():
+        gains_t[k] = np.linalg.solve(p_pred, c["cross"][k].T)
+    n, m = c["p"].shape[:2]
+    dx, ps, out = np.empty((n, m)), np.empty((n, m, m)), []
     k_end = n - 1
     while k_end >= 0:
         x_pred = c["x_pred"][k_end]
         if later is None or later.t != c["t_to"][k_end]:
-            start = p_pred[k_end]
-            later = _Later(float(c["t_to"][k_end]), x_pred, np.zeros(dx.shape[-1]), start, start)
+            start = c["p_pred"][k_end]
+            later = _Later(float(c["t_to"][k_end]), x_pred, np.zeros(m), start, start)
             out.append((later.t, x_pred, later.p))
         d = (later.dx if np.array_equal(later.x, x_pred) else
              filt.local(x_pred, filt.retract(later.x, later.dx)[None, :])[0])
         k0 = k_end
         while k0 > 0 and joined[k0 - 1]:
             k0 -= 1
-        run(gains[k0:k_end + 1], c["p"][k0:k_end + 1], p_pred[k0:k_end + 1], np.ascontiguousarray(d),
-            np.ascontiguousarray(later.p), dx[k0:k_end + 1], ps[k0:k_end + 1])
+        run(gains_t[k0:k_end + 1], c["p"][k0:k_end + 1], c["p_pred"][k0:k_end + 1],
+            widened.get(k_end, c["p_pred"][k_end]), np.ascontiguousarray(d), np.ascontiguousarray(later.p),
+            dx[k0:k_end + 1], ps[k0:k_end + 1])
         out.extend(range(k_end, k0 - 1, -1))
         later = _Later(float(c["t_from"][k0]), c["x"][k0], dx[k0], ps[k0], c["p"][k0])
         k_end = k0 - 1
-    xs, ps = filt.project(filt.retract(c["x"], dx)), symmetrize(ps)
+    xs = filt.project(filt.retract(c["x"], dx))
     if len(out) == n:  # no segment ends in the chunk: the rows in reverse, inner nodes left out
         given = slice(None, None, -1) if not c["inner"].any() else np.nonzero(~c["inner"])[0][::-1]
-        return later, (c["t_from"][given], xs[given], ps[given]), widened
+        return later, (c["t_from"][given], xs[given], ps[given]), len(widened)
     rows = [item if isinstance(item, tuple) else (c["t_from"][item], xs[item], ps[item])
             for item in out if isinstance(item, tuple) or not c["inner"][item]]
-    return later, tuple(np.array(column) for column in zip(*rows, strict=True)), widened
+    return later, tuple(np.array(column) for column in zip(*rows, strict=True)), len(widened)
 
 
 class SmoothingEstimator(Estimator):
@@ -386,21 +391,34 @@ class SmoothingEstimator(Estimator):
         final = None if self.x is None else Smoothed(float(self.t), self.x, self.p)
         return smooth(self.filter, self.store, final)
 
-    def smoothed_in_order(self) -> Iterator[Smoothed]:
-        """:meth:`smoothed` oldest first: the backward pass's chunks written to the store's folder,
-        then read back newest file first (memory: a chunk or two)."""
+    def smoothed_in_order(self, memory_chunks: int = 32) -> Iterator[Smoothed]:
+        """:meth:`smoothed` oldest first. The backward pass gives its chunks newest first: the last
+        ``memory_chunks`` it gives (the oldest, given out first) are kept in memory, the ones before
+        them written to the store's folder and read back, newest file first, once those are out.
+        Memory: that many smoothed chunks, 3.9 kB a reading at 21 states (500 MB for 32 chunks of
+        4096: ten minutes at 200 Hz never written; an hour's first 50 minutes are); writing and
+        reading them back is a third of the backward pass's time where they do not fit."""
         final = (None if self.x is None else
                  _Later(float(self.t), self.x, np.zeros(self.p.shape[-1]), self.p, self.p))
-        names = []
-        for index, arrays in enumerate(smooth_chunks(self.filter, self.store, final)):
-            names.append(self.store.folder / f"smoothed_{index:06d}")
-            for name, a in zip("txp", arrays, strict=True):
-                np.save(f"{names[-1]}_{name}.npy", a)
-        for prefix in reversed(names):
-            t, x, p = (np.load(f"{prefix}_{name}.npy") for name in "txp")
+        chunks, names = [], []
+        for arrays in smooth_chunks(self.filter, self.store, final):
+            chunks.append(arrays)
+            if len(chunks) > memory_chunks:
+                names.append(self.store.folder / f"smoothed_{len(names):06d}")
+                for name, a in zip("txp", chunks.pop(0), strict=True):
+                    np.save(f"{names[-1]}_{name}.npy", a)
+        for t, x, p in chain(reversed(chunks), _read_back(names)):  # lazily: a file at a time
             for k in range(len(t) - 1, -1, -1):
                 yield Smoothed(float(t[k]), x[k], p[k])
-            for name in "txp":
-                Path(f"{prefix}_{name}.npy").unlink()
         if final is not None:
             yield Smoothed(final.t, final.x, final.p)
+
+
+def _read_back(names: list[Path]) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The smoothed chunks :meth:`SmoothingEstimator.smoothed_in_order` wrote, newest file first,
+    each removed once read."""
+    for prefix in reversed(names):
+        arrays = tuple(np.load(f"{prefix}_{name}.npy") for name in "txp")
+        for name in "txp":
+            Path(f"{prefix}_{name}.npy").unlink()
+        yield arrays

@@ -108,7 +108,7 @@ class TransitionStore:
             kept = a[:c][~joined] if f in ("x", "p") else joined if f == "joined" else a[:c]
             np.save(f"{prefix}_{f}.npy", kept)
         for a in rows.values():
-            a[:len(a) - c] = a[c:].copy()
+            a[:len(a) - c] = a[c:]  # numpy buffers the overlap (rows of more than two chunks)
         self.files.append(prefix)
         self.in_memory -= c
 

@@ -23,6 +23,7 @@ from sins_ukf_core.smoother import (
     SmoothingEstimator,
     Transition,
     TransitionStore,
+    backward_run_numpy,
     smooth,
 )
 
@@ -181,6 +182,52 @@ def test_the_compiled_cross_covariance_is_the_numpy_one_to_rounding(states, subs
     np.testing.assert_array_less(np.abs(fast[1] - filt.predicted[1]), 1e-7 * np.outer(after, after))
     np.testing.assert_array_less(np.abs(cross - filt.cross), 1e-7 * np.outer(before, after))
     assert np.abs(cross).max() > 0.1
+
+
+def test_the_compiled_backward_run_is_the_numpy_one_to_rounding():
+    """The kernel's recursion (``compiled.step.backward_run``) equals :func:`backward_run_numpy` on
+    a run of 50 random 21-state transitions (gains, covariances, a widened last ``P^-``), and both
+    move the state and covariance (a wrong index or transpose would not agree)."""
+    kernel = compiled.load()
+    if kernel is None:
+        pytest.skip(f"no compiled step: {compiled.unavailable_reason()}")
+    rng = np.random.default_rng(6)
+    n, m = 50, 21
+    a = np.eye(m) + 0.1 * rng.standard_normal((n, m, m))
+    p = a @ np.swapaxes(a, -1, -2)
+    p_pred = p + 0.1 * np.eye(m)
+    gains_t = np.linalg.solve(p_pred, np.swapaxes(0.9 * p @ np.swapaxes(a, -1, -2), -1, -2))
+    args = (gains_t, p, p_pred, p_pred[-1] + 0.2 * np.eye(m), rng.standard_normal(m), 0.5 * p[-1])
+    outputs = []
+    for recursion in (kernel.backward_run, backward_run_numpy):
+        dx, ps = np.empty((n, m)), np.empty((n, m, m))
+        recursion(*args, dx, ps)
+        outputs.append((dx, ps))
+    (dx_c, ps_c), (dx_n, ps_n) = outputs
+    np.testing.assert_allclose(dx_c, dx_n, rtol=0, atol=1e-12 * np.abs(dx_n).max())
+    np.testing.assert_allclose(ps_c, ps_n, rtol=0, atol=1e-12 * np.abs(ps_n).max())
+    np.testing.assert_array_equal(ps_c, np.swapaxes(ps_c, -1, -2))
+    assert np.abs(ps_n - p).max() > 0.01 and np.abs(dx_n[0]).max() > 0.01
+
+
+def test_smoothed_in_order_through_disk_is_the_smoothed_trajectory_reversed(tmp_path):
+    """``smoothed_in_order`` with its chunks written to disk and read back (one kept in memory;
+    transitions in chunks of 64 on disk too) gives :meth:`smoothed`'s states, oldest first, bit for
+    bit, and leaves no smoothed file behind."""
+    trajectory = Manoeuvring(duration_s=10.0)
+    imu_data, _ = simulated(trajectory, 4.0)
+    fixes = GnssReceiver(rate_hz=2.0).fixes(trajectory, 3.5, seed=3)
+    est = SmoothingEstimator(config_for(trajectory, imu_data),
+                             store=TransitionStore(tmp_path, chunk=64, keep_s=0.5))
+    run(est, imu_data, fixes_as_observations(est, fixes))
+    assert len(est.store.files) >= 4
+    newest_first = list(est.smoothed())
+    in_order = list(est.smoothed_in_order(memory_chunks=1))
+    assert not list(tmp_path.glob("smoothed_*"))
+    assert [s.t for s in in_order] == [s.t for s in newest_first[::-1]]
+    for field in ("x", "p"):
+        np.testing.assert_array_equal(np.array([getattr(s, field) for s in in_order]),
+                                      np.array([getattr(s, field) for s in newest_first[::-1]]))
 
 
 # --- a simulated aided drive with a GNSS outage ---------------------------------------------

@@ -192,6 +192,9 @@ def _warm_up(step) -> None:
     # The smoother's cross-covariance output, likewise.
     compiled.advance(filt, x, np.eye(model.error_dim), 0.01, np.zeros(6), np.eye(6), True, 2,
                      cross=np.empty((model.error_dim, model.error_dim)))
+    # The smoother's backward recursion (sins_ukf_core.smoother), likewise.
+    eye = np.eye(2)[None]
+    step.backward_run(eye, eye, eye, np.eye(2), np.zeros(2), np.eye(2), np.empty((1, 2)), np.empty((1, 2, 2)))
     # The measurement updates' kernels, likewise (the consider and projection arguments given).
     updates = CompiledUpdate(make_spec(model), filt, step)
     p = np.eye(model.error_dim)

@@ -467,3 +467,26 @@ def correct(spec, x, p, innovation, s, pxz, accept, any_gain, consider, projecti
             x_out[b] = x[b]
             p_out[b] = p[b]
     return OK
+
+
+# --- The smoother's backward recursion (sins_ukf_core.smoother) --------------------------------
+
+
+@kernel
+def backward_run(gains_t, p, p_pred, p_pred_last, d_end, p_end, dx_out, p_out):
+    """The Rauch-Tung-Striebel steps over a run of transitions whose ends are their predictions,
+    from the last down to the first: ``dx_k = G_k d``, ``P^s_k = P_k + G_k (P^s - P^-_k) G_k^T``
+    (symmetrized), then ``d = dx_k``, ``P^s = P^s_k``. ``gains_t``: the ``G_k^T`` (LAPACK's batch
+    solve's rows, used as they are); the last transition's ``P^-`` is ``p_pred_last`` (it may be
+    widened); ``d_end``, ``p_end``: the smoothed error about its prediction and the covariance
+    there. Python's loop (~20 us of interpreter a step for ~4 us of arithmetic) is what it saves."""
+    d = d_end.copy()
+    p_next = p_end.copy()
+    last = gains_t.shape[0] - 1
+    for k in range(last, -1, -1):
+        g_t = gains_t[k]
+        g = np.ascontiguousarray(g_t.T)  # contiguous operands: numba's @ calls BLAS on those
+        d = g @ d
+        p_next = symmetrize(p[k] + g @ (p_next - (p_pred_last if k == last else p_pred[k])) @ g_t)
+        dx_out[k] = d
+        p_out[k] = p_next

@@ -120,8 +120,8 @@ class SmoothedOutputs:
         store = estimator.store
         lines = [f"smoothed:   {SMOOTHED_TOPIC} {self.written} messages ({self.non_finite} not finite); "
                  f"{store.count} transitions of {store.bytes_per_transition / 1e3:.1f} kB "
-                 f"({store.rewritten} rewritten by replays), {len(store.files)} chunks on disk; backward "
-                 f"pass {self.backward_s:.2f} s\n"]
+                 f"({store.rewritten} rewritten by replays, {store.widened} predictions widened), "
+                 f"{len(store.files)} chunks on disk; backward pass {self.backward_s:.2f} s\n"]
         if self.errors_m:
             e, sig = np.array(self.errors_m), np.array(self.sigmas_m)
             stats = error_statistics(e, sig)
