@@ -222,7 +222,9 @@ def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray,
     if not len(ends):
         return {}
     before = c["p_pred"][ends]
-    after = np.array([c["p"][k + 1] if k + 1 < n else later.p_filtered for k in ends])
+    after = c["p"][np.minimum(ends + 1, n - 1)]
+    if ends[-1] == n - 1:
+        after[-1] = later.p_filtered
     w, v = np.linalg.eigh(after - before)
     grow = w[:, -1] > GROWTH_FLOOR * np.abs(before).max(axis=(-2, -1))
     if not grow.any():
@@ -247,8 +249,9 @@ def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Lat
                        & np.all(c["x"][1:] == c["x_pred"][:-1], axis=-1), False)
     widened = widened_predictions(c, joined, later)
     gains_t = np.linalg.solve(c["p_pred"], np.swapaxes(c["cross"], -1, -2))  # G^T = (P^-)^-1 C^T
-    for k, p_pred in widened.items():
-        gains_t[k] = np.linalg.solve(p_pred, c["cross"][k].T)
+    if widened:
+        ends, raised = list(widened), np.array(list(widened.values()))
+        gains_t[ends] = np.linalg.solve(raised, np.swapaxes(c["cross"][ends], -1, -2))
     n, m = c["p"].shape[:2]
     dx, ps, out = np.empty((n, m)), np.empty((n, m, m)), []
     k_end = n - 1

@@ -129,6 +129,9 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     ".venv/bin/python bench/interval_mean_order.py": {"--duration": "2"},
     # the smoother's cost, 600 s at 200 Hz (about 20 s of CPU, 1.3 GB on disk) -> 5 s
     ".venv/bin/python bench/bench_smoother.py --duration 600 --rate 200 --repeat 1": {"--duration": "5"},
+    # the same at 60 s, three repeats for the median (20 s) -> 5 s, once
+    ".venv/bin/python bench/bench_smoother.py --duration 60 --rate 200 --repeat 3":
+        {"--duration": "5", "--repeat": "1"},
     # every formulation on the real recordings' windows (two minutes) -> two windows each
     ".venv/bin/python bench/formulations_real_data.py": {"--windows": "2"},
     # the one-hour soak -> 2 s
