@@ -53,8 +53,9 @@ state the last prediction (the filtered state before the gap is not kept).
 Memory: :class:`TransitionStore` keeps the newest transitions in memory (at least ``history_s``
 of them, for a replay) and writes the rest to disk in chunks of ``chunk`` transitions, without the
 start of one that starts at the previous one's prediction; the backward pass reads them newest
-chunk first and writes the smoothed states, a chunk at a time, for
-:meth:`SmoothingEstimator.smoothed_in_order` to give them back oldest first. ``Transition.nbytes``
+chunk first, and :meth:`SmoothingEstimator.smoothed_in_order` keeps the last smoothed chunks it
+gets in memory (the oldest states) and writes the ones before to disk, to give them all back
+oldest first. ``Transition.nbytes``
 is the cost of one step in memory (``3 m^2 + 2 n + 2`` doubles: 11.1 kB at 21 states; about 7 kB
 of it on disk). The backward recursion over the intervals without an update is compiled
 (:func:`.compiled.step.backward_run`; :func:`backward_run_numpy` without numba).
@@ -291,7 +292,8 @@ class SmoothingEstimator(Estimator):
         super().__init__(config)
         self.store = store or TransitionStore(keep_s=max(config.history_s, 0.0) + 1.0)
         self.numpy_predictions = 0
-        """Transitions predicted in numpy (the step's backend is, or the kernel handed it over)."""
+        """Intervals predicted in numpy (the step's backend is, or the kernel handed it over; in the
+        measurement formulation, every one)."""
 
     def reset(self) -> None:
         super().reset()
