@@ -34,7 +34,7 @@ from .measurements import AidingSensors, Observation
 from .measurements.heading import yaw_enu
 from .measurements.schedule import SelfAiding
 from .mechanization import ProcessNoise, make_model
-from .results import FuseResult, StepResult
+from .results import Counting, FuseResult, StepResult, StepRun
 from .solution import NavSolution
 from .timeline import Timeline
 from .ukf import SigmaPointFilter
@@ -65,6 +65,9 @@ _ABSOLUTE_AIDING = frozenset(("gnss_position", "gnss_velocity", "wheel_velocity"
 
 _UPDATED, _PREDICTED = StepResult("updated"), StepResult("predicted")
 """The two results of an accepted step (frozen: one of each serves every step)."""
+_FIRST_RUN, _OVERFLOWED, _ADVANCED = Counting(), StepRun(False), StepRun(True)
+"""A reading's first step, which counts every outcome; a filter step that overflowed, and one that
+advanced with no observation of its own to report (frozen, shared)."""
 
 class Estimator(Initialisation, ClockWatch):
     """Quaternion sigma-point INS filter, with the IMU readings as the mechanization's input or as
@@ -255,7 +258,8 @@ class Estimator(Initialisation, ClockWatch):
         waited = len(aids)
         if self.self_aiding.active and not saturated:
             aids = aids + self.self_aiding.observations(t, accel_b, gyro_b)
-        if not self._run_step(t, y, self._r_default if r is None else r, not saturated, aids, True, substeps):
+        if not self._run_step(t, y, self._r_default if r is None else r, not saturated, aids, _FIRST_RUN,
+                              substeps).advanced:
             # Finite input overflowed somewhere: keep the last good state.
             self._refused_on_timeline(t)
             return self._reject("numerical")
@@ -289,12 +293,12 @@ class Estimator(Initialisation, ClockWatch):
         return float(yaw_enu(c_ni if self._c_bi is None else c_ni @ self._c_bi.T))
 
     def _run_step(self, t: float, y: np.ndarray, r: np.ndarray, use_reading: bool, aids: list[Observation],
-                  counting: bool | Observation, substeps: int | None = None) -> bool:
+                  counting: Counting, substeps: int | None = None) -> StepRun:
         """Advance from the state at ``self.t`` to the reading ``y`` at ``t``, applying ``aids``
         (stamped in ``(self.t, t]``, in order) at their stamps on the way; kept in the history.
-        ``counting``: count the aids' outcomes (True), or only this one's (a replay counts each
-        observation once, the first time). ``substeps``: the whole interval's, where known. False
-        (nothing changed) where finite input overflowed."""
+        ``counting``: whose outcomes to count (a replay counts each observation once, the first
+        time), and so which outcome the result carries. ``substeps``: the whole interval's, where
+        known. Not ``advanced`` (nothing changed) where finite input overflowed."""
         x, p, t_now, t_start = self.x, self.p, self.t, self.t
         gate_before, gravity_before = self.gate.state, self.model.cloud_gravity.saved
         y_given = y  # the history keeps the reading as it came (a replay begins the interval again)
@@ -305,23 +309,23 @@ class Estimator(Initialisation, ClockWatch):
             advanced = self._advance(self.filter, x, p, t - t_start, y, r, use_reading,
                                      substeps or self._substeps(t - t_start))
             if advanced is None:
-                return False
+                return _OVERFLOWED
             x, p = advanced
             t_now = t
-        reached = None  # the last part advanced: (its start, its end, x, P there)
+        reached, outcome = None, None  # the last part advanced: (its start, its end, x, P there)
         gravity = self.model.cloud_gravity
         for obs in aids:
             x_at, p_at, linearised = x, p, gravity.saved
             if obs.t > t_now:
                 advanced = self._advance_part(x, p, t_now, obs.t, t_start, t, y, r, use_reading)
                 if advanced is None:
-                    return False
+                    return _OVERFLOWED
                 x_at, p_at = advanced
                 reached = t_now, obs.t, x_at, p_at
             x_new, p_new, applied = self.gate.apply(self._updates, self.model, obs, x_at, p_at,
-                                                    counting is True or obs is counting)
-            if obs is counting:
-                self._counted_outcome = self.gate.last_outcome
+                                                    counting.counts(obs))
+            if obs is counting.only:
+                outcome = self.gate.last_outcome
             if applied:
                 # The interval is split only where an update is made: a refused one leaves the state
                 # as if it had never come (in a batch, a filter that refused what others took is split),
@@ -335,14 +339,14 @@ class Estimator(Initialisation, ClockWatch):
             else:
                 advanced = self._advance_part(x, p, t_now, t, t_start, t, y, r, use_reading)
                 if advanced is None:
-                    return False
+                    return _OVERFLOWED
                 x, p = advanced
         self.timeline.record(t_start, self.x, self.p, t, y_given, r, use_reading, aids, gate_before,
                              gravity_before, self.config.history_s)
         if use_reading:
             x = self.model.end_interval(x, y_given)
-        self.x, self.p, self.t = x, self.ceilings.bound(p, counting is True), float(t)
-        return True
+        self.x, self.p, self.t = x, self.ceilings.bound(p, counting.everything), float(t)
+        return _ADVANCED if outcome is None else StepRun(True, outcome)
 
     def _advance_part(self, x: np.ndarray, p: np.ndarray, t_from: float, t_to: float, t_start: float,
                       t_end: float, y: np.ndarray, r: np.ndarray,
@@ -426,37 +430,41 @@ class Estimator(Initialisation, ClockWatch):
             self.x, self.p, _ = self.gate.apply(self._updates, self.model, obs, self.x, self.p, counting=True)
             self.timeline.applied_now(obs)
             outcome = self.gate.last_outcome
-        elif not self._replay(obs):
-            counts["numerical"] += 1
-            return FuseResult("rejected", "numerical")
         else:
             # Its own outcome: the replay has applied later observations since.
-            outcome = self._counted_outcome
+            outcome = self._replay(obs)
+            if outcome is None:
+                counts["numerical"] += 1
+                return FuseResult("rejected", "numerical")
             if outcome.status in ("applied", "recovered"):
                 counts["applied_late"] += 1
         if outcome.status in ("applied", "recovered"):
             self._health_check()
         return outcome
 
-    def _replay(self, obs: Observation) -> bool:
+    def _replay(self, obs: Observation) -> FuseResult | None:
         """Run the readings since ``obs.t`` again from the state kept before them, with ``obs`` at its
-        stamp. False where a re-run step overflowed: everything as it was, its count by the re-run too."""
+        stamp: its own update outcome. None where a re-run step overflowed: everything as it was, its
+        count by the re-run too."""
         gravity, counts = self.model.cloud_gravity, self.aiding_counters[obs.key]
         kept, now = list(self.timeline.steps), (self.x, self.p, self.t, self.gate.state, gravity.saved)
         counted, innovations = counts.copy(), dict(self.last_innovation)
         redo = self.timeline.rewind(obs)
         self.x, self.p, self.t, self.gate.state = redo[0].x, redo[0].p, redo[0].t_start, redo[0].gate
         gravity.restore(redo[0].gravity)
+        counting, outcome = Counting(obs), None
         for step in redo:
-            if not self._run_step(step.t, step.y, step.r, step.use_reading, step.aids, counting=obs):
+            run = self._run_step(step.t, step.y, step.r, step.use_reading, step.aids, counting)
+            outcome = outcome if run.outcome is None else run.outcome
+            if not run.advanced:
                 self.timeline.steps = deque(kept)
                 self.x, self.p, self.t, self.gate.state, saved = now
                 gravity.restore(saved)
                 counts -= counts - counted
                 self.last_innovation.clear()
                 self.last_innovation.update(innovations)
-                return False
-        return True
+                return None
+        return outcome
 
     def _refusal(self, t: float, magnitude: float, r: np.ndarray | None) -> tuple[str | None, Checked | None]:
         """Why a reading is refused for itself (``non_finite``, ``bad_covariance``; the stamp next), or

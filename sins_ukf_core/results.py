@@ -1,9 +1,15 @@
 """What the estimator's two entry points report: :class:`StepResult` for an IMU reading
-(``Estimator.step``), :class:`FuseResult` for an aiding measurement (``Estimator.fuse``)."""
+(``Estimator.step``), :class:`FuseResult` for an aiding measurement (``Estimator.fuse``); and the
+bookkeeping of one filter step inside them: whose outcomes it counts (:class:`Counting`) and what
+it did (:class:`StepRun`)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .measurements import Observation
 
 
 @dataclass(frozen=True)
@@ -48,3 +54,31 @@ class FuseResult:
     status: str
     reason: str | None = None
     normalised_innovation: float | None = None
+
+
+@dataclass(frozen=True)
+class Counting:
+    """Whose update outcomes one filter step over a reading interval counts: every aid's (``only``
+    None: the reading is stepped for the first time), or one observation's alone (a replay runs the
+    readings since a late observation's stamp again; the others were counted when first applied)."""
+
+    only: Observation | None = None
+
+    @property
+    def everything(self) -> bool:
+        """Whether this is a first run, which counts everything (the covariance ceilings' too)."""
+        return self.only is None
+
+    def counts(self, obs: Observation) -> bool:
+        """Whether ``obs``'s update outcome is counted in this run."""
+        return self.only is None or obs is self.only
+
+
+@dataclass(frozen=True)
+class StepRun:
+    """What one filter step over a reading interval did: ``advanced`` False where finite input
+    overflowed (nothing changed); ``outcome`` the update outcome of :attr:`Counting.only` where it
+    was among the step's aids, else None."""
+
+    advanced: bool
+    outcome: FuseResult | None = None

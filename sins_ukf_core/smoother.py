@@ -79,6 +79,7 @@ from .config import EstimatorConfig
 from .estimator import Estimator
 from .linalg import solve_positive_definite, symmetrize
 from .measurements import Observation
+from .results import Counting, StepRun
 from .ukf import SigmaPointFilter
 
 
@@ -354,12 +355,12 @@ class SmoothingEstimator(Estimator):
                                                    self.config.ukf_kappa, project=self.model.project)
 
     def _run_step(self, t: float, y: np.ndarray, r: np.ndarray, use_reading: bool, aids: list[Observation],
-                  counting: bool | Observation, substeps: int | None = None) -> bool:
+                  counting: Counting, substeps: int | None = None) -> StepRun:
         x, p, t_from = self.x, self.p, self.t
-        if not super()._run_step(t, y, r, use_reading, aids, counting, substeps):
-            return False
-        self.store.add(self._transition(t_from, x, p, t, y, r, use_reading))
-        return True
+        run = super()._run_step(t, y, r, use_reading, aids, counting, substeps)
+        if run.advanced:
+            self.store.add(self._transition(t_from, x, p, t, y, r, use_reading))
+        return run
 
     def _bind_step(self) -> None:
         """The forward step as the estimator binds it; where it is compiled, through
