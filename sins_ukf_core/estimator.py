@@ -30,12 +30,13 @@ from .constants import DEG
 from .gate import Gate
 from .health import CovarianceCeilings
 from .initialisation import Initialisation
-from .measurements import AidingSensors, Observation
+from .measurements import AidingSensors, Observation, Role
 from .measurements.heading import yaw_enu
 from .measurements.schedule import SelfAiding
 from .mechanization import ProcessNoise, make_model
 from .results import Counting, FuseResult, StepResult, StepRun
 from .solution import NavSolution
+from .startup import Startup
 from .timeline import Timeline
 from .ukf import SigmaPointFilter
 from .validation import (
@@ -54,15 +55,6 @@ EVENTS = ("saturated", "sub_stepped", "reinitialised", "clamped", "clock_rebased
 """Things that happen to accepted readings and are counted too (``clamped``: its own covariance's
 stds clamped into their bounds, ``covariance_policy: clamp``, :mod:`.validation`; the last two:
 :mod:`.clock`)."""
-_ALIGNING_YAW_VARIANCE_RAD2 = (math.pi / 3.0) ** 2
-"""A yaw measurement aligns the heading only if its std is below 60 deg (rad^2): one less sure says
-too little to set a yaw by (turned to it, the yaw's variance would be that measurement's: a yaw of
-1e38 rad^2 made the sigma points non-finite), and is fused as an update instead."""
-
-
-_ABSOLUTE_AIDING = frozenset(("gnss_position", "gnss_velocity", "wheel_velocity"))
-"""Sensors whose measurement turns ``gravity_continuous_mode: auto`` off (:mod:`.measurements.schedule`)."""
-
 _UPDATED, _PREDICTED = StepResult("updated"), StepResult("predicted")
 """The two results of an accepted step (frozen: one of each serves every step)."""
 _FIRST_RUN, _OVERFLOWED, _ADVANCED = Counting(), StepRun(False), StepRun(True)
@@ -148,11 +140,7 @@ class Estimator(Initialisation, ClockWatch):
         self._restart_from: tuple[np.ndarray, np.ndarray] | None = None
         c = self.config
         self.set_origin(c.initial_latitude_deg * DEG, c.initial_longitude_deg * DEG, c.initial_height_m)
-        self._start_r_e, self._start_point = self.origin_r_e, "base_link"
-        self._start_position_cov_e: np.ndarray | None = None
-        self._awaiting_fix = c.init_position == "first_fix"
-        self._awaiting_datum = c.datum == "first_fix"
-        self._heading_aligned = False
+        self.startup = Startup.of(c, self.origin_r_e)
         self.timeline = Timeline()
         self._reset_clock()
         self.gate.reset()
@@ -246,7 +234,7 @@ class Estimator(Initialisation, ClockWatch):
             self.x = self.p = None
         if self.x is None:
             # Waiting for the first fix (only ever before the first start), or starting.
-            if self._awaiting_fix:
+            if self.startup.awaiting_fix:
                 return StepResult("initialising")
             return self._start(t, accel_b, gyro_b, saturated)
         substeps = self._substeps(t - self.t)
@@ -392,15 +380,16 @@ class Estimator(Initialisation, ClockWatch):
         """
         counts = self.aiding_counters[obs.key]
         counts["received"] += 1
-        if obs.sensor in _ABSOLUTE_AIDING:
+        if Role.ABSOLUTE in obs.role:
             self.self_aiding.absolute_aiding()
         obs, refusal, clamped = checked_observation(obs, self.batch_shape, self.config.covariance_policy)
         if clamped:
             counts["clamped"] += 1
         if refusal is None and self.x is None:
             refusal = "not_initialised"
-            if obs.sensor == "gnss_position" and (self._awaiting_fix or self._awaiting_datum):
-                self._take_first_fix(obs)
+            datum = self.startup.first_fix(obs, self.aiding.gnss_position.lever_arm_b_m)
+            if datum is not None:
+                self.set_origin(*datum)
         obs, refusal = self._source_time(obs, refusal)
         wait_s = max(self.config.history_s, self.config.max_gap_s)
         if refusal is None and obs.t > self.t and obs.t - self.t > wait_s:
@@ -411,12 +400,11 @@ class Estimator(Initialisation, ClockWatch):
         if refusal is not None:
             counts[refusal] += 1
             return FuseResult("rejected", refusal)
-        if not self._heading_aligned:
-            if self.config.heading_from_course and obs.sensor == "gnss_velocity":
-                return self._fuse_aligning(obs)
-            if (self.config.heading_align_first and obs.sensor == "heading" and obs.t == self.t
-                    and np.all(obs.r[..., 0, 0] < _ALIGNING_YAW_VARIANCE_RAD2)):
-                return self._align_to(obs)
+        alignment = self.startup.alignment(obs, self.t, self.config)
+        if alignment == "course":
+            return self._fuse_aligning(obs)
+        if alignment == "yaw":
+            return self._align_to(obs)
         return self._fuse_checked(obs)
 
     def _fuse_checked(self, obs: Observation) -> FuseResult:

@@ -69,12 +69,12 @@ class Initialisation:
         # waited for a reading before it is too old now.
         for obs in self.timeline.restart(self.t):
             self.aiding_counters[obs.key]["too_old"] += 1
-        if self._start_position_cov_e is not None:
+        position_cov_e = self.startup.take_position_cov()
+        if position_cov_e is not None:
             position = self.model.layout.error.r_e
             self.p[..., position, :] = 0.0
             self.p[..., :, position] = 0.0
-            self.p[..., position, position] = self._start_position_cov_e
-            self._start_position_cov_e = None
+            self.p[..., position, position] = position_cov_e
 
     def initialize_at_pose(self, t: float, p_n: np.ndarray, q_nb: np.ndarray, v_n: np.ndarray,
                            f_b: np.ndarray, w_b: np.ndarray, position_std_m: np.ndarray | None = None,
@@ -120,7 +120,7 @@ class Initialisation:
                                   gyro_b: np.ndarray, v_n: np.ndarray, rpy: np.ndarray) -> None:
         q_eb = quat.multiply(self.q_en, quat.from_rpy(rpy[..., 0], rpy[..., 1], rpy[..., 2]))
         self.initialize(t, r_e, self.c_en @ v_n if v_n.ndim == 1 else v_n @ self.c_en.T, q_eb,
-                        accel_b, gyro_b, point=self._start_point)
+                        accel_b, gyro_b, point=self.startup.point)
 
     def _initialize_from_config(self, t: float, r_e: np.ndarray, accel_b: np.ndarray,
                                 gyro_b: np.ndarray) -> None:
@@ -168,22 +168,6 @@ class Initialisation:
             self.p[..., :, error.b_g] = 0.0
             self.p[..., error.b_g, error.b_g] = variance * np.eye(3)
 
-    def _take_first_fix(self, obs: Observation) -> None:
-        """Start position and/or ENU origin from the first fix (``init_position``, ``datum``)."""
-        fix_e, c_ne = fix_of(obs)
-        lat, lon, h = earth.ecef_to_geodetic(fix_e)
-        if self._awaiting_datum:
-            self.set_origin(float(np.ravel(lat)[0]), float(np.ravel(lon)[0]), float(np.ravel(h)[0]))
-            self._awaiting_datum = False
-        if self._awaiting_fix:
-            # The IMU's point at the antenna: the attitude that would carry the lever arm between
-            # them is not known yet, so its length goes into the position's uncertainty.
-            lever = float(np.linalg.norm(self.aiding.gnss_position.lever_arm_b_m))
-            c_en = np.swapaxes(c_ne, -1, -2)
-            self._start_r_e, self._start_point = fix_e, "imu"
-            self._start_position_cov_e = symmetrize(c_en @ obs.r @ c_ne) + lever**2 * np.eye(3)
-            self._awaiting_fix = False
-
     def _start(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray, saturated: bool) -> StepResult:
         if saturated:
             # A clipped reading says nothing reliable about the attitude or the rates.
@@ -195,7 +179,7 @@ class Initialisation:
             self.counters["reinitialised"] += 1
             return StepResult("reinitialised")
         if self.config.init_mode == "explicit":
-            self._initialize_from_config(t, self._start_r_e, accel_b, gyro_b)
+            self._initialize_from_config(t, self.startup.r_e, accel_b, gyro_b)
             return StepResult("initialised")
         self._levelling.append((accel_b, gyro_b))
         if len(self._levelling) == 1:
@@ -203,7 +187,7 @@ class Initialisation:
         self.t = float(t)
         if len(self._levelling) < self.config.levelling_samples:
             return StepResult("initialising")
-        self._level(t, self._start_r_e)
+        self._level(t, self.startup.r_e)
         return StepResult("initialised")
 
     def _reinitialise(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray) -> None:
@@ -301,7 +285,7 @@ class Initialisation:
         self.x = np.where(np.asarray(due)[..., None], self.x, x_old)
         self.gate.state = ({}, self.gate.health.state)
         self.gate.health.reinitialised()
-        self._heading_aligned = False
+        self.startup.heading_aligned = False
 
     def _restart_tilt(self, mean_f: np.ndarray, mean_w: np.ndarray, v_enu: np.ndarray | None,
                       velocity_cov: np.ndarray, still: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -430,11 +414,11 @@ class Initialisation:
     def _set_aligned(self, x: np.ndarray, p: np.ndarray) -> None:
         self.x, self.p = x, p
         self.timeline.steps.clear()
-        self._heading_aligned = True
+        self.startup.heading_aligned = True
 
     def _align_to(self, obs: Observation) -> FuseResult:
         """The first yaw measurement at the newest reading's stamp (``heading_align_first``), one that
-        says where the yaw is (variance below the estimator's ``_ALIGNING_YAW_VARIANCE_RAD2``): the
+        says where the yaw is (variance below :data:`~sins_ukf_core.startup.ALIGNING_YAW_VARIANCE_RAD2`): the
         estimate turned to it as :meth:`align_heading` turns it, nothing updated (the turn is what an
         update from a far larger variance gives; updating as well would count the measurement twice)."""
         self._set_aligned(*turned_to_observed_heading(self.model, self.x, self.p, obs))
@@ -459,7 +443,7 @@ class Initialisation:
         result = self._fuse_checked(obs)
         if result.status in ("rejected", "gated"):
             self.x, self.p, self.timeline.steps, self.gate.state = before
-            self._heading_aligned = False
+            self.startup.heading_aligned = False
         return result
 
 

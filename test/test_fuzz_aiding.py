@@ -28,7 +28,7 @@ Invariants after every call (step or fuse):
   its own stamp, and a later observation of the same sensor that the replay applies again is then
   judged as in-order arrival would have judged it, which may differ from the first time; and with
   ``heading_from_course`` the first fast GNSS velocity turns the heading whatever its update does
-  (``Estimator._align_to_course``); those two are not held to it (a refusal is);
+  (``Estimator._fuse_aligning``); those two are not held to it (a refusal is);
 - each fuse's status is the one its counters record: ``received`` and exactly one of the refusals,
   ``pending``, or the gate's outcome (``applied``, ``gated``, ``recovered``; plus ``applied_late``
   for one applied at a replayed stamp), nothing else, no other sensor's;
@@ -328,12 +328,12 @@ class Run:
         # Observations of the same sensor at or after this one's stamp, that a replay applies again.
         rejudged = late and any(aid.sensor == obs.sensor and aid.t >= obs.t
                                 for step in est.timeline.steps for aid in step.aids)
-        aligned = est._heading_aligned
+        aligned = est.startup.heading_aligned
         result = est.fuse(obs)
         # heading_from_course: the first fast GNSS velocity turns the heading to its course whatever
-        # its own update then does, gated or pending included (Estimator._align_to_course); a refusal
+        # its own update then does, gated or pending included (Estimator._fuse_aligning); a refusal
         # is still held to the state untouched.
-        turned = est._heading_aligned and not aligned
+        turned = est.startup.heading_aligned and not aligned
         assert result.status in STATUSES, result
         expected = Counter({"received": 1})
         if result.status == "rejected":

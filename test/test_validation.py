@@ -146,7 +146,7 @@ def test_a_negative_floor_raised_variance_is_still_refused():
 ])
 def test_a_negative_std_is_refused_never_taken_by_its_absolute_value(make):
     est = _moving()
-    est._heading_aligned = True  # a heading is then an update, not the first alignment
+    est.startup.heading_aligned = True  # a heading is then an update, not the first alignment
     before = _snapshot(est)
     obs = make(est)
     result = est.fuse(obs)
@@ -165,7 +165,7 @@ def test_a_fix_beyond_the_earth_is_refused_and_sets_no_datum_and_no_start(lat, h
     counts = est.aiding_counters["gnss_position"]
     assert counts["out_of_range"] == 1 and counts["not_initialised"] == 0
     np.testing.assert_array_equal(est.origin_lla, origin)
-    assert est._awaiting_fix and est._awaiting_datum
+    assert est.startup.awaiting_fix and est.startup.awaiting_datum
     assert est.step(0.0, *_reading(0)).status == "initialising"  # still waiting for a fix
     # the next good fix sets both
     good = est.fuse(est.aiding.fix(0.005, 10.0 * DEG, 20.0 * DEG, 50.0, np.eye(3)))
@@ -189,7 +189,7 @@ def test_a_first_fix_of_covariance_1e16_starts_nothing_or_starts_positive_defini
     origin = refused.origin_lla.copy()
     assert refused.fuse(refused.aiding.fix(0.0, LAT, LON, H, 1e16 * np.eye(3))).reason == "bad_covariance"
     np.testing.assert_array_equal(refused.origin_lla, origin)
-    assert refused._awaiting_fix and refused._awaiting_datum
+    assert refused.startup.awaiting_fix and refused.startup.awaiting_datum
     clamped = Estimator(EstimatorConfig(init_position="first_fix", covariance_policy="clamp"))
     assert clamped.fuse(clamped.aiding.fix(0.0, LAT, LON, H, 1e16 * np.eye(3))).reason == "not_initialised"
     assert clamped.aiding_counters["gnss_position"]["clamped"] == 1

@@ -24,14 +24,14 @@ import numpy as np
 from ..config import EstimatorConfig
 from ..constants import DEG
 from ..validation import variance_of_std
-from .base import Observation, covariance_with_floor
+from .base import Observation, Role, covariance_with_floor
 from .gnss import GnssPosition, GnssVelocity
 from .gravity import gravity_tilt
 from .heading import course_over_ground, heading
 from .velocity import BodyVelocity, non_holonomic
 from .zero_motion import zero_angular_rate, zero_velocity
 
-__all__ = ["AidingSensors", "BodyVelocity", "GnssPosition", "GnssVelocity", "Observation",
+__all__ = ["AidingSensors", "BodyVelocity", "GnssPosition", "GnssVelocity", "Observation", "Role",
            "course_over_ground", "gravity_tilt", "heading", "non_holonomic", "zero_angular_rate",
            "zero_velocity"]
 
@@ -54,7 +54,8 @@ class AidingSensors:
         self.gnss_position = GnssPosition(np.asarray(config.gnss_lever_arm_m) - imu)
         self.gnss_velocity = GnssVelocity(np.asarray(config.gnss_lever_arm_m) - imu)
         self.wheel = BodyVelocity(np.asarray(config.wheel_lever_arm_m) - imu)
-        self.constraint = BodyVelocity(np.asarray(config.wheel_lever_arm_m) - imu, sensor="non_holonomic")
+        self.constraint = BodyVelocity(np.asarray(config.wheel_lever_arm_m) - imu, sensor="non_holonomic",
+                                       role=Role.NONE)
 
     @property
     def substituted(self) -> dict[str, int]:

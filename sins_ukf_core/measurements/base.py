@@ -16,6 +16,7 @@ observation's ``y`` is then zero: the points' mean of a wrapped difference is ri
 
 from __future__ import annotations
 
+import enum
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -26,6 +27,24 @@ from .. import quaternion as quat
 from ..mechanization import StrapdownModel
 
 Predict = Callable[[StrapdownModel, np.ndarray], np.ndarray]
+
+
+class Role(enum.Flag):
+    """What an observation is to the estimator beyond an update, declared by the model that builds
+    it, so that the estimator and its start-up (:mod:`sins_ukf_core.startup`) act on what an
+    observation does, never on its sensor's name."""
+
+    NONE = 0
+    ABSOLUTE = enum.auto()
+    """An absolute aiding of the motion (a position or a velocity): it turns
+    ``gravity_continuous_mode: auto`` off (:mod:`.schedule`)."""
+    FIX = enum.auto()
+    """A position fix (:func:`.gnss.fix_of` reads it): it may set the datum and the start position
+    (``datum``, ``init_position``: ``first_fix``)."""
+    COURSE = enum.auto()
+    """A velocity over ground (ENU) whose course may align the heading once (``heading_from_course``)."""
+    YAW = enum.auto()
+    """A yaw measurement that may align the heading once (``heading_align_first``)."""
 
 
 @dataclass(frozen=True)
@@ -57,6 +76,8 @@ class Observation:
     source: str = ""
     """The source it came from where a sensor has several (a second odometer): empty for the
     sensor's one (or first) source."""
+    role: Role = Role.NONE
+    """What it is beyond an update (:class:`Role`; its model declares it)."""
 
     @property
     def key(self) -> str:

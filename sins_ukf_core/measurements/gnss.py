@@ -19,7 +19,7 @@ from .. import earth
 from .. import quaternion as quat
 from ..mechanization import StrapdownModel
 from ..validation import geodetic_refusal
-from .base import Observation, attitude_eb, cross, position_e, rate_eb_b, velocity_e
+from .base import Observation, Role, attitude_eb, cross, position_e, rate_eb_b, velocity_e
 
 
 @dataclass(frozen=True)
@@ -43,7 +43,7 @@ class GnssPosition:
         # The measurement is the fix itself, carried by predict: a fix that is not finite shows in y.
         y = np.where(np.isfinite(fix_e), 0.0, np.nan)
         return Observation(self.sensor, float(t), y, np.asarray(covariance_enu_m2, float), predict,
-                           refusal=refusal)
+                           refusal=refusal, role=Role.ABSOLUTE | Role.FIX)
 
     def predict(self, nav: StrapdownModel, rows: np.ndarray, fix_e: np.ndarray,
                 c_ne: np.ndarray) -> np.ndarray:
@@ -74,7 +74,8 @@ class GnssVelocity:
         or the estimate's: the axes turn 1.6e-4 rad per km), covariance ``(..., 3, 3)`` (m/s)^2."""
         c_ne = np.swapaxes(earth.dcm_ecef_from_enu(lat_rad, lon_rad), -1, -2)
         return Observation(self.sensor, float(t), np.asarray(v_enu_m_s, float),
-                           np.asarray(covariance_enu, float), partial(self.predict, c_ne=c_ne))
+                           np.asarray(covariance_enu, float), partial(self.predict, c_ne=c_ne),
+                           role=Role.ABSOLUTE | Role.COURSE)
 
     def predict(self, nav: StrapdownModel, rows: np.ndarray, c_ne: np.ndarray) -> np.ndarray:
         """``(..., k, 3)`` the antenna's velocity, ENU, m/s."""

@@ -23,7 +23,7 @@ from .. import quaternion as quat
 from ..linalg import symmetrize
 from ..mechanization import StrapdownModel
 from ..validation import variance_of_std
-from .base import Observation, attitude_eb, wrap_angle
+from .base import Observation, Role, attitude_eb, wrap_angle
 
 
 def yaw_enu(c_nb: np.ndarray) -> np.ndarray:
@@ -39,7 +39,7 @@ def heading(t: float, yaw_rad: np.ndarray, std_rad: float, lat_rad: float, lon_r
     r = np.broadcast_to(variance_of_std([[std_rad]]), yaw.shape + (1, 1))
     # The measured yaw is carried by predict: one that is not finite shows in y.
     return Observation("heading", float(t), np.where(np.isfinite(yaw), 0.0, np.nan)[..., None], r,
-                       partial(_predict_yaw_difference, yaw=yaw[..., None], c_ne=c_ne))
+                       partial(_predict_yaw_difference, yaw=yaw[..., None], c_ne=c_ne), role=Role.YAW)
 
 
 def _predict_yaw_difference(nav: StrapdownModel, rows: np.ndarray, yaw: np.ndarray,

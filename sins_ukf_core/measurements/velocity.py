@@ -49,7 +49,7 @@ from .. import quaternion as quat
 from ..chi2 import chi2_quantile
 from ..mechanization import StrapdownModel
 from ..validation import variance_of_std
-from .base import Observation, Predict, lever_arm_velocity_b
+from .base import Observation, Predict, Role, lever_arm_velocity_b
 
 _OBSERVABLE_PROBABILITY = 0.9973
 """The velocity counts as known to differ from zero outside its 3-sigma region about zero."""
@@ -59,10 +59,12 @@ _CONSIDER_LIMITS = {size: chi2_quantile(_OBSERVABLE_PROBABILITY, size) for size 
 
 @dataclass(frozen=True)
 class BodyVelocity:
-    """Velocity components at ``lever_arm_b_m`` (from the IMU, body axes, m), body axes."""
+    """Velocity components at ``lever_arm_b_m`` (from the IMU, body axes, m), body axes; ``role``
+    its observations' (:class:`~.base.Role`: an odometer's measure the motion, a constraint's do not)."""
 
     lever_arm_b_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     sensor: str = "wheel_velocity"
+    role: Role = Role.ABSOLUTE
 
     def observation(self, t: float, v_b_m_s: np.ndarray, covariance: np.ndarray,
                     axes: tuple[int, ...] = (0, 1, 2)) -> Observation:
@@ -74,7 +76,7 @@ class BodyVelocity:
         return Observation(self.sensor, float(t), v, np.asarray(covariance, float),
                            partial(self.predict, axes=list(axes)),
                            predict_at=partial(self.predict_at, axes=list(axes)),
-                           consider_at=partial(attitude_considered, axes=list(axes)))
+                           consider_at=partial(attitude_considered, axes=list(axes)), role=self.role)
 
     def forward_speed(self, t: float, speed_m_s: np.ndarray, std_m_s: float) -> Observation:
         """A wheel speed (m/s, along body x; ``(...)`` for a batch) with its std (negative: refused)."""
