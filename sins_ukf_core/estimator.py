@@ -22,7 +22,7 @@ from collections import Counter, deque
 
 import numpy as np
 
-from . import compiled, earth
+from . import compiled
 from . import quaternion as quat
 from .clock import ClockWatch, Held
 from .config import EstimatorConfig
@@ -47,6 +47,7 @@ from .validation import (
     checked_observation,
     largest_magnitude,
 )
+from .world import WorldFrame
 
 REJECTION_REASONS = ("non_finite", "stale_stamp", "duplicate_stamp", "bad_covariance", "numerical",
                      "clock_jump")
@@ -58,8 +59,7 @@ stds clamped into their bounds, ``covariance_policy: clamp``, :mod:`.validation`
 _UPDATED, _PREDICTED = StepResult("updated"), StepResult("predicted")
 """The two results of an accepted step (frozen: one of each serves every step)."""
 _FIRST_RUN, _OVERFLOWED, _ADVANCED = Counting(), StepRun(False), StepRun(True)
-"""A reading's first step, which counts every outcome; a filter step that overflowed, and one that
-advanced with no observation of its own to report (frozen, shared)."""
+"""A reading's first run (counts everything); a step that overflowed; one with no outcome to report."""
 
 class Estimator(Initialisation, ClockWatch):
     """Quaternion sigma-point INS filter, with the IMU readings as the mechanization's input or as
@@ -169,11 +169,10 @@ class Estimator(Initialisation, ClockWatch):
                 self.step_backend_reason = gap or compiled.unavailable_reason()
 
     def set_origin(self, lat_rad: float, lon_rad: float, h_m: float) -> None:
-        """Anchor the ENU output frame at a geodetic point."""
-        self.origin_lla = np.array([lat_rad, lon_rad, h_m], dtype=float)
-        self.origin_r_e = earth.geodetic_to_ecef(lat_rad, lon_rad, h_m)
-        self.c_en = earth.dcm_ecef_from_enu(lat_rad, lon_rad)
-        self.q_en = quat.from_dcm(self.c_en)
+        """Anchor the ENU output frame (:attr:`world`; its parts as the filter reads them) at a point."""
+        self.world = WorldFrame.at(lat_rad, lon_rad, h_m)
+        w = self.world
+        self.origin_lla, self.origin_r_e, self.c_en, self.q_en = w.origin_lla, w.origin_r_e, w.c_en, w.q_en
 
     @property
     def initialised(self) -> bool:
@@ -182,6 +181,16 @@ class Estimator(Initialisation, ClockWatch):
     @property
     def covariance_repairs(self) -> int:
         return self.filter.repairs
+
+    @property
+    def imu_role(self) -> str:
+        """The IMU's role in the model in use (a change of ``imu_role`` waits for :meth:`reset`)."""
+        return self.model.imu_role
+
+    @property
+    def filter_states(self) -> int:
+        """The state count of the model in use (``filter_states``; a change waits for :meth:`reset`)."""
+        return self.model.states
 
     # --- the step ----------------------------------------------------------------------
     def step(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray,

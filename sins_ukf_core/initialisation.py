@@ -83,8 +83,8 @@ class Initialisation:
         attitude ``q_nb`` (Hamilton, scalar first), velocity ``v_n`` (m/s), with the reading ``f_b``,
         ``w_b`` in base_link axes; ``position_std_m`` and ``attitude_std_rad`` (3,), where given,
         replace the configured initial stds (the attitude's about the body axes)."""
-        r_e = self.origin_r_e + self.c_en @ p_n
-        q_eb = quat.multiply(self.q_en, q_nb)
+        r_e = self.world.ecef_of(p_n)
+        q_eb = self.world.attitude_in_ecef(q_nb)
         std = None
         if position_std_m is not None or attitude_std_rad is not None:
             std = self.default_std()  # the core's default stds (multiplicative coordinates), overridden
@@ -97,7 +97,7 @@ class Initialisation:
 
     def world_position(self, lat_rad: float, lon_rad: float, h_m: float) -> np.ndarray:
         """A geodetic point (rad, m) in the world frame: ENU at the origin, m."""
-        return self.c_en.T @ (earth.geodetic_to_ecef(lat_rad, lon_rad, h_m) - self.origin_r_e)
+        return self.world.geodetic_position(lat_rad, lon_rad, h_m)
 
     def default_std(self) -> np.ndarray:
         """Initial stds ``(m,)`` in the multiplicative error coordinates, from the config."""

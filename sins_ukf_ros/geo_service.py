@@ -59,8 +59,8 @@ class GeoServices:
                                             "answered with NaN")
             return None
         self.answered += 1
-        e = self._runner.estimator
-        return e.origin_r_e.copy(), e.c_en.copy()
+        world = self._runner.estimator.world  # frozen: a datum taken later makes another
+        return world.origin_r_e, world.c_en
 
     def _from_ll(self, request: Any, response: Any) -> Any:
         with self._lock:

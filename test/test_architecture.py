@@ -152,3 +152,74 @@ def test_the_cycle_search_finds_a_circle():
     """The search itself: a circle three modules round is found, a diamond is not a circle."""
     assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == ["a", "b", "c", "a"]
     assert _cycle({"a": {"b", "c"}, "b": {"d"}, "c": {"d"}, "d": set()}) == []
+
+
+ROS_LAYER = [p for p in CODE if _under(_module(p), "sins_ukf_ros")]
+ESTIMATOR_INTERNALS = frozenset({"model", "filter", "gate", "timeline", "startup", "self_aiding", "ceilings",
+                                 "c_en", "q_en", "origin_r_e"})
+"""Attributes of the estimator that are its own workings, not its API: the ROS layer asks for what it
+needs through public operations (``world`` for the frame's conversions, ``imu_role`` and
+``filter_states`` for the model in use, ``initialize_at_pose``, ...)."""
+
+
+def _estimator_touches(source: str) -> list[str]:
+    """``name.attr`` of each underscore or internal attribute (:data:`ESTIMATOR_INTERNALS`) read or
+    written on an estimator in ``source``: on ``<anything>.estimator``, on a name bound to one (``e =
+    self.estimator``, also in a tuple), on a parameter or name annotated ``Estimator`` or named
+    ``estimator``, or on a name bound to a call of a class named ``*Estimator``."""
+    tree = ast.parse(source)
+
+    def is_estimator(node: ast.AST) -> bool:
+        if isinstance(node, ast.Attribute):
+            return node.attr == "estimator"
+        if isinstance(node, ast.Call):
+            func = node.func
+            return (func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", "")).endswith(
+                "Estimator")
+        return False
+
+    names = {"estimator"}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Assign):
+            for target in node.targets:
+                values = node.value.elts if isinstance(node.value, ast.Tuple) else []
+                pairs = ([(target, node.value)] if not isinstance(target, ast.Tuple) else
+                         zip(target.elts, values, strict=False))
+                names.update(t.id for t, v in pairs if isinstance(t, ast.Name) and is_estimator(v))
+        elif isinstance(node, ast.arg | ast.AnnAssign) and node.annotation is not None:
+            if ast.unparse(node.annotation).strip("'\"").endswith("Estimator"):
+                target = node.arg if isinstance(node, ast.arg) else getattr(node.target, "id", "")
+                names.add(target)
+    touched = []
+    for node in ast.walk(tree):
+        internal = isinstance(node, ast.Attribute) and (node.attr.startswith("_")
+                                                        or node.attr in ESTIMATOR_INTERNALS)
+        if internal:
+            base = node.value
+            if is_estimator(base) or (isinstance(base, ast.Name) and base.id in names):
+                touched.append(f"{ast.unparse(base)}.{node.attr}")
+    return touched
+
+
+@pytest.mark.parametrize("path", ROS_LAYER, ids=_module)
+def test_the_ros_layer_touches_no_internal_of_the_estimator(path):
+    """The runner, the node and the bag tools use the estimator's public operations only (issue 25
+    item 4): its underscore attributes and its workings (:data:`ESTIMATOR_INTERNALS`) stay its own."""
+    touched = _estimator_touches(path.read_text(encoding="utf-8"))
+    assert not touched, f"{_module(path)} touches {', '.join(sorted(set(touched)))}"
+
+
+def test_the_estimator_scan_finds_each_way_of_reaching_in():
+    """The scan itself: each way of reaching an internal is found, a public attribute is not."""
+    source = """
+e = self.runner.estimator
+options, est = runner.options, runner.estimator
+fresh = SmoothingEstimator(config)
+def at(t, e2: Estimator, other: int):
+    return e2._replay, other.model
+a = e.c_en, est.model, fresh._counted_outcome, runner.estimator.q_en, estimator.gate
+b = e.world, est.solution(), runner.estimator.t, runner.model
+"""
+    assert sorted(_estimator_touches(source)) == sorted([
+        "e2._replay", "e.c_en", "est.model", "fresh._counted_outcome", "runner.estimator.q_en",
+        "estimator.gate"])

@@ -105,10 +105,11 @@ class TruthTopic:
             if self.local_offset_m is None:
                 self.local_offset_m = np.asarray(p_est, dtype=float) - p
             return p + self.local_offset_m, None, None, None
-        p_n = e.c_en.T @ (p - e.origin_r_e)
+        world = e.world
+        p_n = world.position_of(p)
         if self.kind == "geodetic":
             return p_n, None, None, None
-        return p_n, quat.normalize(quat.multiply(quat.conjugate(e.q_en), q)), v, w
+        return p_n, quat.normalize(world.attitude_of(q)), v, w
 
 
 def truth_kind(info: TopicInfo, frames: set[str], setup: NodeSetup, local_frame: str | None) -> str:
