@@ -29,7 +29,7 @@ FILTERS = (("input", 15), ("input", 21), ("measurement", 16), ("measurement", 28
 
 
 def started(role: str, states: int, data, readings: int) -> Estimator:
-    est = Estimator(EstimatorConfig(imu_role=role, states=states,
+    est = Estimator(EstimatorConfig(imu_role=role, filter_states=states,
                                     accel_noise_std_m_s2=data.accel_noise_std_m_s2,
                                     gyro_noise_std_rad_s=data.gyro_noise_std_rad_s))
     truth = data.truth

@@ -28,7 +28,7 @@ def main() -> None:
     args = parser.parse_args()
     accel, gyro = np.array([0.1, 0.0, 9.81]), np.array([0.0, 0.0, 0.01])
     for states in (16, 28):
-        est = Estimator(EstimatorConfig(states=states))
+        est = Estimator(EstimatorConfig(filter_states=states))
         solutions = []
         for k in range(args.messages + 20):
             est.step(k * 0.01, accel, gyro)

@@ -211,8 +211,8 @@ def main() -> None:
         role = filter_parameters(states)["imu_role"]
         estimator = subprocess.Popen(
             [sys.executable, "-m", "sins_ukf_ros.estimator_node", "--ros-args", "--params-file",
-             str(ROOT / "params" / "estimator.yaml"), "-p", f"imu_role:={role}", "-p", f"states:={states}",
-             "-p", "max_gap_s:=500.0",
+             str(ROOT / "params" / "estimator.yaml"), "-p", f"imu_role:={role}", "-p",
+             f"filter_states:={states}", "-p", "max_gap_s:=500.0",
              *(arg for value in (*(AIDED_ESTIMATOR if args.aided else ()), *args.estimator_parameters)
                for arg in ("-p", value)),
              "--log-level", "warn"], env=env, cwd=ROOT)

@@ -75,7 +75,7 @@ def time_late_fix(backend: str, repeats: int) -> list[float]:
     trajectory = UniformAcceleration(duration_s=10.0)
     imu = SimulatedImu(profile, mode="ideal", seed=2)
     data = imu.generate(trajectory, 10.0, output_rate_hz=LATE_RATE_HZ)
-    config = EstimatorConfig(imu_role="measurement", states=28, step_backend=backend,
+    config = EstimatorConfig(imu_role="measurement", filter_states=28, step_backend=backend,
                              initial_latitude_deg=trajectory.lat_deg,
                              initial_longitude_deg=trajectory.lon_deg, initial_height_m=trajectory.h_m,
                              accel_noise_std_m_s2=profile.accel_noise_std_m_s2(LATE_RATE_HZ),
@@ -143,12 +143,12 @@ def main() -> None:
     data, start = make_data(args.steps)
     paper = dict(imu_role="measurement", integrator="study", attitude="additive")
     configs = {
-        "input, 15 states": EstimatorConfig(**start, imu_role="input", states=15),
-        "input, 21 states (default)": EstimatorConfig(**start, imu_role="input", states=21),
-        "measurement, 16 states": EstimatorConfig(**start, imu_role="measurement", states=16),
-        "measurement, 28 states": EstimatorConfig(**start, imu_role="measurement", states=28),
-        "paper's 16 states (study, additive)": EstimatorConfig(**start, states=16, **paper),
-        "paper's 28 states (study, additive)": EstimatorConfig(**start, states=28, **paper,
+        "input, 15 states": EstimatorConfig(**start, imu_role="input", filter_states=15),
+        "input, 21 states (default)": EstimatorConfig(**start, imu_role="input", filter_states=21),
+        "measurement, 16 states": EstimatorConfig(**start, imu_role="measurement", filter_states=16),
+        "measurement, 28 states": EstimatorConfig(**start, imu_role="measurement", filter_states=28),
+        "paper's 16 states (study, additive)": EstimatorConfig(**start, filter_states=16, **paper),
+        "paper's 28 states (study, additive)": EstimatorConfig(**start, filter_states=28, **paper,
                                                                sensor_errors_from_imu=True),
     }
     backends = {"compiled": "auto", "numpy": "numpy"}

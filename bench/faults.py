@@ -312,9 +312,9 @@ def burst(domain: int, size: int = 10_000, probes: int = 50) -> dict[str, Any]:
 INVALID_CHANGES = [
     ("max_gap_s", 7200.0), ("max_gap_s", 3600.0), ("accel_noise_std_m_s2", -1.0), ("integrator", "euler"),
     ("initial_rpy_deg", [0.0, 1.0]), ("publish_divider", 0), ("qos", "reliable"), ("max_gap_s", math.nan),
-    ("gyro_noise_std_rad_s", math.inf), ("states", 17),
+    ("gyro_noise_std_rad_s", math.inf), ("filter_states", 17),
     # half of a change of formulation: each count belongs to one imu_role, so alone either is refused
-    ("states", 28), ("imu_role", "measurement"),
+    ("filter_states", 28), ("imu_role", "measurement"),
 ]
 """Changes ``invalid_parameters`` sets one at a time, every fifth message (12 in its 60)."""
 

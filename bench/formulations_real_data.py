@@ -66,14 +66,14 @@ from sins_ukf_core.estimator import Estimator
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"  # ../shared/data from the repository
 
 _SECOND, _STUDY = dict(integrator="second_order"), dict(integrator="study")
-_MEAS_28, _PAPER = dict(states=28, sensor_errors_from_imu=False), dict(states=28, sensor_errors_from_imu=True)
+_MEAS_28, _PAPER = (dict(filter_states=28, sensor_errors_from_imu=from_imu) for from_imu in (False, True))
 CONFIGS = {label: dict(attitude="multiplicative", **kw) for label, kw in {
-    "input 15": dict(imu_role="input", states=15, **_SECOND),
-    "input 21": dict(imu_role="input", states=21, **_SECOND),
-    "meas 16": dict(imu_role="measurement", states=16, **_SECOND),
+    "input 15": dict(imu_role="input", filter_states=15, **_SECOND),
+    "input 21": dict(imu_role="input", filter_states=21, **_SECOND),
+    "meas 16": dict(imu_role="measurement", filter_states=16, **_SECOND),
     "meas 28": dict(imu_role="measurement", **_MEAS_28, **_SECOND),
     "meas 28 paper": dict(imu_role="measurement", **_PAPER, **_SECOND),
-    "meas 16 study": dict(imu_role="measurement", states=16, **_STUDY),
+    "meas 16 study": dict(imu_role="measurement", filter_states=16, **_STUDY),
     "meas 28 study": dict(imu_role="measurement", **_MEAS_28, **_STUDY),
     "meas 28 paper study": dict(imu_role="measurement", **_PAPER, **_STUDY),
 }.items()}

@@ -30,10 +30,10 @@ from sins_ukf_core.mechanization.integrate import SCHEMES, integrate
 from sins_ukf_core.sim.trajectory import Manoeuvring, Truth
 
 FORMULATIONS = {
-    "input, 15 states": dict(imu_role="input", states=15),
-    "input, 21 states (default)": dict(imu_role="input", states=21),
-    "measurement, 16 states": dict(imu_role="measurement", states=16),
-    "measurement, 28 states": dict(imu_role="measurement", states=28),
+    "input, 15 states": dict(imu_role="input", filter_states=15),
+    "input, 21 states (default)": dict(imu_role="input", filter_states=21),
+    "measurement, 16 states": dict(imu_role="measurement", filter_states=16),
+    "measurement, 28 states": dict(imu_role="measurement", filter_states=28),
 }
 NEARLY_EXACT = dict(accel_noise_std_m_s2=1e-4, gyro_noise_std_rad_s=1e-6, initial_position_std_m=0.01,
                     initial_velocity_std_m_s=0.001, initial_attitude_std_deg=[0.001] * 3)
@@ -124,7 +124,7 @@ def spinning_truth(rate_rad_s: float, duration_s: float, hz: float = 200.0) -> T
 
 def spin_table(duration_s: float) -> list[str]:
     configs = FORMULATIONS | {"measurement, 28 states, sensor_errors_from_imu (the paper's)":
-                              dict(imu_role="measurement", states=28, sensor_errors_from_imu=True)}
+                              dict(imu_role="measurement", filter_states=28, sensor_errors_from_imu=True)}
     rows = ["| filter | 8 rad/s: attitude error, sensor errors / sigma | 20 rad/s |", "|---|---|---|"]
     for name, config in configs.items():
         cells = []

@@ -89,7 +89,7 @@ RUNS = (
     # of the Jackal (the file keeps its 16 states: this misses robot_localization's 0.2351 m)
     Run("jackal21", "robot_localization_test2.bag", "jackal_bag.yaml",
         topics={"wheel_odometry": "/jackal_velocity_controller/odom"},
-        removed=("imu_role", "states", "initial_accel_bias_std_m_s2", "initial_gyro_bias_std_rad_s"),
+        removed=("imu_role", "filter_states", "initial_accel_bias_std_m_s2", "initial_gyro_bias_std_rad_s"),
         changed={"imu_profile": "consumer_mems"}),
     *(Run(f"foot{k + 1}", f"pyshoe/{trial}", "foot_pyshoe.yaml", "/ground_truth/odometry", "vicon")
       for k, trial in enumerate(FOOT_TRIALS)),

@@ -21,7 +21,7 @@
     # (not carried from base_link's origin with the rate).
     wheel_frame_id: base_link
     imu_role: input
-    states: 21   # accelerometer scale factors: the phone's z reads ~1.5 % low (META caveats)
+    filter_states: 21   # accelerometer scale factors: the phone's z reads ~1.5 % low (META caveats)
     # No static period (the car drives at 8 m/s from the first sample): start in motion from the
     # reference's initial state given in META.yaml initial_truth (README: the allowed alternative to a
     # moving alignment; the core has no alignment from a course without a GNSS velocity).

@@ -20,7 +20,7 @@
 # Parameters that cannot change at run time are accepted by `ros2 param set` but wait for the
 # `reset` service (the node logs it and lists them under "pending reset for" in /diagnostics);
 # read-only node parameters and invalid values are refused at run time with the reason. imu_role
-# and states select the filter together (each count belongs to one imu_role): to change both, send
+# and filter_states select the filter together (each count belongs to one imu_role): to change both, send
 # them in one request to the node's set_parameters_atomically service (ros2 param set sends one
 # parameter per request, and either alone is refused as a count of the other formulation).
 # The key /** applies the file to the node whatever its name or namespace (-r __node:=ins,
@@ -189,11 +189,12 @@
     # input. Set at run time: takes effect at the next reset. Default input.
     imu_role: input
 
-    # imu_role input: 15 [r, v, q, b_a, b_g] or 21 (adds accelerometer/gyro scale factors); imu_role
-    # measurement: 16 [r, v, q, f, w] (ideal sensors: overconfident on a real one) or 28 (adds scale
+    # The filter's states by their count (formerly states): imu_role input, its error states: 15 [r,
+    # v, q, b_a, b_g] or 21 (adds accelerometer/gyro scale factors); imu_role measurement, its state
+    # components: 16 [r, v, q, f, w] (ideal sensors: overconfident on a real one) or 28 (adds scale
     # factors and biases). One of: 15, 16, 21, 28. Set at run time: takes effect at the next reset.
     # Default 21.
-    states: 21
+    filter_states: 21
 
     # Attitude treatment in the sigma points: multiplicative (3-parameter error) or additive (the
     # paper's quaternion components). One of: multiplicative, additive. Set at run time: takes

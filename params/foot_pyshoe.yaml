@@ -21,7 +21,7 @@
     # and the levelling floor; then 0.050 / 0.095 / 0.885 m and 0.050 / 0.096 / 0.886 m; with this
     # file as it is now at 15 states: docs/results.md, the foot section).
     imu_role: input
-    states: 15
+    filter_states: 15
     # The foot stands still for 0.2-3.1 s at the start of every trial (VICON and gyro quiet); the
     # authors level from the first 20 accelerometer samples (META rmse_recipe): the same here. Yaw is
     # unobservable and the recipe rotates the track about the vertical, so yaw 0 by convention.

@@ -22,7 +22,7 @@
     # node's default 21-state filter (readings as the mechanization's input) ends 34 m from the
     # reference on this bag with the same inputs (docs/results.md "Real recordings": a core finding).
     imu_role: measurement
-    states: 16
+    filter_states: 16
     # The robot stands still for the first ~1.2 s (odometry speed 0.004 m/s): level on the first
     # second (50 readings); the levelling window also starts the gyro biases (the z gyro reads 0.044
     # rad/s at rest). The yaw is not set here: the IMU's first orientation sets it (20.7 deg,

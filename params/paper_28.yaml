@@ -23,11 +23,12 @@
     # formulation: the readings are measurements of the specific-force and rate states (eq. 8).
     imu_role: measurement
 
-    # imu_role input: 15 [r, v, q, b_a, b_g] or 21 (adds accelerometer/gyro scale factors); imu_role
-    # measurement: 16 [r, v, q, f, w] (ideal sensors: overconfident on a real one) or 28 (adds scale
+    # The filter's states by their count (formerly states): imu_role input, its error states: 15 [r,
+    # v, q, b_a, b_g] or 21 (adds accelerometer/gyro scale factors); imu_role measurement, its state
+    # components: 16 [r, v, q, f, w] (ideal sensors: overconfident on a real one) or 28 (adds scale
     # factors and biases). One of: 15, 16, 21, 28. Set at run time: takes effect at the next reset.
     # Default 21. The paper's 28 states: adds scale factors and biases.
-    states: 28
+    filter_states: 28
 
     # Attitude treatment in the sigma points: multiplicative (3-parameter error) or additive (the
     # paper's quaternion components). One of: multiplicative, additive. Set at run time: takes

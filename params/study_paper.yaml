@@ -95,13 +95,13 @@ study:
 
   # Filter settings common to all experiments (EstimatorConfig keys). R is not set here: it is
   # the simulator's per-sample noise at dt (density * sqrt(1/dt), plus LSB^2/12 in real mode).
-  # E1-E5 are the paper's filter exactly (imu_role, states, attitude, integrator and
+  # E1-E5 are the paper's filter exactly (imu_role, filter_states, attitude, integrator and
   # sensor_errors_from_imu below; the library's defaults are the input formulation, 21 states,
   # multiplicative, second_order, consider states); E6 sets its own.
   filter:
     # The paper's formulation: the IMU readings are measurements of f_b, w_ib_b states.
     imu_role: measurement
-    states: 16
+    filter_states: 16
     # The paper's: the four quaternion components as ordinary sigma-point coordinates. (The
     # library default is multiplicative; E5 compares both.)
     attitude: additive
@@ -194,10 +194,10 @@ experiments:
       integrator: second_order
       sensor_errors_from_imu: false
     formulations:
-      input_15: {imu_role: input, states: 15}
-      input_21: {imu_role: input, states: 21}
-      measurement_16: {imu_role: measurement, states: 16}
-      measurement_28: {imu_role: measurement, states: 28}
+      input_15: {imu_role: input, filter_states: 15}
+      input_21: {imu_role: input, filter_states: 21}
+      measurement_16: {imu_role: measurement, filter_states: 16}
+      measurement_28: {imu_role: measurement, filter_states: 28}
     # Compared ratio by ratio: the same sensor-error model in both formulations (21 against 28:
     # s_a, s_g, b_a, b_g), and each formulation's smallest filter (15 against 16: biases against
     # none, so on real sensors this pair compares sensor models too).

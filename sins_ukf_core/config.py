@@ -41,6 +41,7 @@ class EstimatorConfig(ParameterSet):
     """Configuration of :class:`sins_ukf_core.estimator.Estimator` (see ``params/estimator.yaml``)."""
 
     family: ClassVar[str] = "estimator"
+    renamed: ClassVar[dict[str, str]] = {"states": "filter_states"}  # a count of different things per role
 
     # Filter structure
     imu_role: str = parameter("input",
@@ -48,11 +49,12 @@ class EstimatorConfig(ParameterSet):
         "its errors (15 or 21 states, as production INS do); measurement: the paper's filter, the "
         "readings are measurements of specific-force and rate states (16 or 28 states)",
         choices=IMU_ROLES)
-    states: int = parameter(
+    filter_states: int = parameter(
         21,
-        "imu_role input: 15 [r, v, q, b_a, b_g] or 21 (adds accelerometer/gyro scale factors); "
-        "imu_role measurement: 16 [r, v, q, f, w] (ideal sensors: overconfident on a real one) or 28 "
-        "(adds scale factors and biases)", choices=STATE_SIZES)
+        "the filter's states by their count (formerly states): imu_role input, its error states: 15 [r, v, "
+        "q, b_a, b_g] or 21 (adds accelerometer/gyro scale factors); imu_role measurement, its state "
+        "components: 16 [r, v, q, f, w] (ideal sensors: overconfident on a real one) or 28 (adds scale "
+        "factors and biases)", choices=STATE_SIZES)
     attitude: str = parameter("multiplicative",
         "attitude treatment in the sigma points: multiplicative (3-parameter error) or additive "
         "(the paper's quaternion components)", choices=ATTITUDE_TREATMENTS)
@@ -460,16 +462,16 @@ class EstimatorConfig(ParameterSet):
         return IMU_GRADES[source].estimator_defaults()[name]
 
     def validate(self) -> None:
-        """``states`` must be one of the formulation's (``imu_role``), ``fix_height_range_m`` a range,
+        """``filter_states`` must be one of the formulation's (``imu_role``), ``fix_height_range_m`` a range,
         one message may cost at most ``MAX_SUBSTEPS_PER_GAP`` sub-steps (``max_gap_s`` with
         ``max_step_s``), and no ceiling is below its initial std; each parameter on its own is checked
         by its specification."""
         allowed = STATES_BY_IMU_ROLE[self.imu_role]
-        if self.states not in allowed:
+        if self.filter_states not in allowed:
             others = "; ".join(f"imu_role {role} takes {' or '.join(map(str, counts))}"
                                for role, counts in STATES_BY_IMU_ROLE.items() if role != self.imu_role)
-            raise ConfigError(f"states: {self.states!r} is not a count of imu_role {self.imu_role!r}, which "
-                              f"takes {' or '.join(map(str, allowed))} ({others})")
+            raise ConfigError(f"filter_states: {self.filter_states!r} is not a count of imu_role "
+                              f"{self.imu_role!r}, which takes {' or '.join(map(str, allowed))} ({others})")
         if self.imu_output == "interval_mean" and self.integrator == "study":
             raise ConfigError("imu_output: interval_mean needs integrator second_order or rk4 (study holds "
                               "the start's reading, with no interval to fit the means to)")

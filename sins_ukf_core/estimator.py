@@ -96,7 +96,7 @@ class Estimator(Initialisation, ClockWatch):
             accel_bias_m_s2_per_sqrt_s=config.accel_bias_random_walk_m_s2_per_sqrt_s,
             gyro_bias_rad_s_per_sqrt_s=config.gyro_bias_random_walk_rad_s_per_sqrt_s,
         )
-        structure = (config.imu_role, config.states, config.attitude, config.integrator,
+        structure = (config.imu_role, config.filter_states, config.attitude, config.integrator,
                      config.sensor_errors_from_imu, config.step_backend, config.imu_output)
         role, states, attitude, integrator, from_imu, _, output = structure
         model = make_model(role, states, attitude, integrator, noise, sensor_errors_from_imu=from_imu,

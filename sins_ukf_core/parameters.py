@@ -26,6 +26,7 @@ import difflib
 import math
 import re
 import textwrap
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -167,11 +168,27 @@ def parameter(default: Any, description: str, low: float | None = None, high: fl
     return field(default=default, metadata={"spec": spec})
 
 
-class ParameterSet:
-    """Base of a family of parameters (a frozen dataclass of :func:`parameter` fields)."""
+class RenamedParameterWarning(FutureWarning):
+    """A parameter given by its old name (:attr:`ParameterSet.renamed`): taken under its new one."""
+
+
+class _TakesOldNames(type):
+    """A family built with an old name of a renamed parameter (``EstimatorConfig(states=21)``) is
+    built with the new one (:func:`current_names`, warned of)."""
+
+    def __call__(cls, *args: Any, **values: Any) -> Any:
+        return super().__call__(*args, **current_names(values, (cls,)))  # type: ignore[arg-type]
+
+
+class ParameterSet(metaclass=_TakesOldNames):
+    """Base of a family of parameters (a frozen dataclass of :func:`parameter` fields); an old name
+    of a renamed parameter (:attr:`renamed`) is read as the new one, warned of."""
 
     family: ClassVar[str] = "parameter"
     """How messages name the family: "unknown estimator parameter(s): ..."."""
+    renamed: ClassVar[Mapping[str, str]] = {}
+    """Old name -> new name of each renamed parameter: a file or a change that still says the old one
+    is taken under the new one, with a :class:`RenamedParameterWarning` (:func:`current_names`)."""
 
     def __post_init__(self) -> None:
         derived = []
@@ -187,6 +204,13 @@ class ParameterSet:
         # Not a field: which values came from their default_from, so that replace() derives them again.
         object.__setattr__(self, "_derived", frozenset(name for name, _ in derived))
         self.validate()
+
+    def __getattr__(self, name: str) -> Any:
+        new = type(self).renamed.get(name)
+        if new is None:
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        warnings.warn(f"{name} is now called {new}", RenamedParameterWarning, stacklevel=2)
+        return getattr(self, new)
 
     @classmethod
     def derived_default(cls, name: str, source: Any) -> Any:
@@ -224,6 +248,7 @@ class ParameterSet:
 
     def replace(self, **changes: Any) -> Any:
         """A copy with ``changes``, checked (unknown names are an error)."""
+        changes = current_names(changes, (type(self),))
         unknown = sorted(set(changes) - set(self.field_names()))
         if unknown:
             raise ConfigError(f"unknown {self.family} parameter(s): {', '.join(unknown)}"
@@ -241,9 +266,10 @@ def split_families(values: Mapping[str, Any], families: tuple[type[ParameterSet]
     """One parameter set of each of ``families`` from one mapping (a node's parameter file holds
     several families); a name in none of them is an error naming it ("unknown ``program``
     parameter(s)"), prefixed by ``where``."""
+    prefix = f"{where}: " if where else ""
+    values = current_names(values, families, prefix)
     known = {name: family for family in families for name in family.field_names()}
     unknown = sorted(set(values) - set(known))
-    prefix = f"{where}: " if where else ""
     if unknown:
         family = f"{program} " if program else ""
         raise ConfigError(f"{prefix}unknown {family}parameter(s): {', '.join(unknown)}"
@@ -252,6 +278,24 @@ def split_families(values: Mapping[str, Any], families: tuple[type[ParameterSet]
         return [family(**{k: v for k, v in values.items() if known[k] is family}) for family in families]
     except ConfigError as error:
         raise ConfigError(f"{prefix}{error}") from None
+
+
+def current_names(values: Mapping[str, Any], families: tuple[type[ParameterSet], ...],
+                  prefix: str = "") -> dict[str, Any]:
+    """``values`` with each old name of ``families``' renamed parameters (:attr:`ParameterSet.renamed`)
+    replaced by its new one, each warned of (:class:`RenamedParameterWarning`); both names given is an
+    error (``prefix`` begins its message)."""
+    renamed = {old: new for family in families for old, new in family.renamed.items()}
+    current = {}
+    for name, value in values.items():
+        new = renamed.get(name)
+        if new is not None:
+            if new in values:
+                raise ConfigError(f"{prefix}{name} and {new} both given ({name} is {new}'s old name)")
+            warnings.warn(f"{prefix}parameter {name} is now called {new}: {name} is taken as {new} and will "
+                          "go; rename it", RenamedParameterWarning, stacklevel=3)
+        current[name if new is None else new] = value
+    return current
 
 
 def nearest_names(unknown: Sequence[str], known: Iterable[str]) -> str:

@@ -180,7 +180,7 @@ class EstimatorNode(Node):
         """The start-up lines: the filter, the resolved topics (namespace and remapping applied)."""
         c, e = self.runner.config, self.runner.estimator
         self.get_logger().info(
-            f"{c.states} states, imu_role {c.imu_role} ({c.attitude}, {c.integrator}), origin "
+            f"{c.filter_states} states, imu_role {c.imu_role} ({c.attitude}, {c.integrator}), origin "
             f"{c.initial_latitude_deg} deg, {c.initial_longitude_deg} deg, {c.initial_height_m} m; "
             f"{self.imu_sub.topic_name} QoS {options.qos} depth {self._depth}"
             f"{', own thread' if self.imu_thread else ''}; {self.odometry_pub.topic_name}"

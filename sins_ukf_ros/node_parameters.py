@@ -65,6 +65,7 @@ def declare(node: Any, program: str, families: tuple[type[ParameterSet], ...]) -
     from the node's values. A bad value, or an override the node has not declared (by now: the
     caller declares its others first), ends start-up (``SystemExit``) with a message naming it."""
     name = ""
+    _take_renamed(node, program, families)
     try:
         for family in families:
             defaults = family.defaults()
@@ -84,6 +85,21 @@ def declare(node: Any, program: str, families: tuple[type[ParameterSet], ...]) -
                 for family in families]
     except ConfigError as error:
         raise SystemExit(f"{program}: bad parameter: {error}") from None
+
+
+def _take_renamed(node: Any, program: str, families: tuple[type[ParameterSet], ...]) -> None:
+    """An override under the old name of a renamed parameter (``states`` in a file written before it
+    was ``filter_states``: :attr:`~sins_ukf_core.parameters.ParameterSet.renamed`) is taken under the
+    new name, with a warning on the log; both names given ends start-up."""
+    overrides = getattr(node, "_parameter_overrides", None)
+    for old, new in ((o, n) for family in families for o, n in family.renamed.items()):
+        given = overrides.pop(old, None) if overrides else None
+        if given is None:
+            continue
+        if new in overrides:
+            raise SystemExit(f"{program}: {old} and {new} both given ({old} is {new}'s old name)")
+        node.get_logger().warning(f"parameter {old} is now called {new}: taken as {new}; rename it")
+        overrides[new] = Parameter(new, given.type_, given.value)
 
 
 def _conform_override(node: Any, program: str, name: str, spec: Spec) -> None:

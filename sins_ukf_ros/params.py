@@ -353,7 +353,7 @@ def filter_parameters(states: int) -> dict[str, Any]:
     (``EstimatorConfig.validate``); for what names a filter by its count alone (the benchmarks'
     ``--states``, the tests)."""
     try:
-        return {"imu_role": imu_role_of(states), "states": states}
+        return {"imu_role": imu_role_of(states), "filter_states": states}
     except ValueError as error:
         raise ConfigError(str(error)) from None
 

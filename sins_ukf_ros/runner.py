@@ -51,7 +51,7 @@ from sins_ukf_core import quaternion as quat
 from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_core.constants import DEG
 from sins_ukf_core.estimator import EVENTS, REJECTION_REASONS, Estimator, StepResult
-from sins_ukf_core.parameters import ConfigError
+from sins_ukf_core.parameters import ConfigError, current_names
 from sins_ukf_core.solution import NavSolution
 from sins_ukf_core.state import IMU_ROLES, STATE_SIZES, STATES_BY_IMU_ROLE
 from sins_ukf_core.validation import checked_pose_variances
@@ -65,7 +65,7 @@ from .tf_mounting import TfMounting
 NODE_REJECTION_REASONS = ("malformed", "zero_stamp", "absent_field", "frame_id_changed")
 """Refusals decided before the core (the message is dropped, nothing changes)."""
 ALL_REJECTION_REASONS = NODE_REJECTION_REASONS + REJECTION_REASONS
-FORMULATION_PARAMETERS = frozenset({"imu_role", "states"})
+FORMULATION_PARAMETERS = frozenset({"imu_role", "filter_states"})
 """The parameters that select the filter together (each count belongs to one ``imu_role``)."""
 OUTPUT_FAILURES = ("non_finite_output",)
 """A step whose solution was not finite: not published (never seen so far; counted if it happens)."""
@@ -377,6 +377,7 @@ class EstimatorRunner(AidingInputs):
         estimator fields (``imu_profile``) marked ``startup`` are read-only; unknown names are
         refused. Each change is checked once, by its specification, where the new parameter sets are
         built."""
+        changes = current_names(changes, (EstimatorConfig,))  # an old name, taken as the new one
         config_specs, option_specs = EstimatorConfig.specs(), NodeOptions.specs()
         config_changes = {n: v for n, v in changes.items() if n in config_specs}
         option_changes = {n: v for n, v in changes.items() if n in option_specs}
@@ -400,18 +401,18 @@ class EstimatorRunner(AidingInputs):
         return ParameterCheck(True, reason, new_config, deferred, new_options)
 
     def _formulation_hint(self, changes: Mapping[str, Any]) -> str:
-        """What to do when a change of ``imu_role`` or ``states`` alone was refused because the
+        """What to do when a change of ``imu_role`` or ``filter_states`` alone was refused because the
         other no longer matches it (a count belongs to one formulation, ``EstimatorConfig.validate``):
         ``ros2 param set`` sends one parameter per request, and either of the two alone is then
         refused, so moving to the other formulation takes one request with both. Empty otherwise."""
         if len(FORMULATION_PARAMETERS & changes.keys()) != 1:
             return ""
         role = changes.get("imu_role", self.config.imu_role)
-        states = changes.get("states", self.config.states)
+        states = changes.get("filter_states", self.config.filter_states)
         # Compared with ==, never hashed: a refused value may be of any type (a list).
         if role not in IMU_ROLES or states not in STATE_SIZES or states in STATES_BY_IMU_ROLE[role]:
             return ""  # refused for another reason
-        return ("; imu_role and states change together: set both in one request to the node's "
+        return ("; imu_role and filter_states change together: set both in one request to the node's "
                 "set_parameters_atomically service (ros2 param set sends one at a time), then call reset")
 
     def apply_changes(self, check: ParameterCheck) -> None:
@@ -433,9 +434,9 @@ class EstimatorRunner(AidingInputs):
         self._solutions = 0
         self._reset_aiding()
         c = self.config
-        return (f"reset: {c.states} states, imu_role {c.imu_role}, origin {c.initial_latitude_deg:.7f} deg, "
-                f"{c.initial_longitude_deg:.7f} deg, {c.initial_height_m:.3f} m; initialises at the next IMU "
-                f"message ({c.init_mode}){applied}")
+        return (f"reset: {c.filter_states} states, imu_role {c.imu_role}, origin "
+                f"{c.initial_latitude_deg:.7f} deg, {c.initial_longitude_deg:.7f} deg, "
+                f"{c.initial_height_m:.3f} m; initialises at the next IMU message ({c.init_mode}){applied}")
 
     def _reset_estimator(self) -> str:
         """``Estimator.reset``, which applies the structural changes that waited for it (``reset`` and

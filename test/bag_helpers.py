@@ -152,7 +152,7 @@ BAG_PARAMS = """\
 estimator:
   ros__parameters:
     imu_role: {imu_role}
-    states: {states}
+    filter_states: {filter_states}
     init_mode: static_levelling
     levelling_samples: 20
     initial_latitude_deg: 45.0
@@ -161,7 +161,7 @@ estimator:
     world_frame: odom
     base_link_frame: base_link
 """
-PARAMS_FILTER = {"imu_role": "measurement", "states": 16}
+PARAMS_FILTER = {"imu_role": "measurement", "filter_states": 16}
 """The filter of ``BAG_PARAMS`` (a still IMU at 45 deg latitude, as :func:`static_imu_items` writes
 it) the bag tests were written for (what they check of the bag tools does not depend on it; the
 tests of ``filter_params`` run every filter)."""

@@ -12,7 +12,8 @@ from sins_ukf_core.state import STATES_BY_IMU_ROLE
 
 PARAMS = Path(__file__).resolve().parents[1] / "params"
 FILTERS: tuple[dict[str, Any], ...] = tuple(
-    {"imu_role": role, "states": states} for role, counts in STATES_BY_IMU_ROLE.items() for states in counts)
+    {"imu_role": role, "filter_states": states}
+    for role, counts in STATES_BY_IMU_ROLE.items() for states in counts)
 """Every filter, as the estimator parameters that select it: each formulation (the IMU readings
 as measurements, or as the mechanization's input) with each of its state counts."""
 

@@ -70,7 +70,7 @@ def horizontal_errors(est: Estimator, imu_data, samples):
 # --- stamps -------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("filter_", FILTERS, ids=lambda f: f"{f['imu_role']}-{f['states']}")
+@pytest.mark.parametrize("filter_", FILTERS, ids=lambda f: f"{f['imu_role']}-{f['filter_states']}")
 def test_late_measurement_equals_in_order_arrival(filter_):
     """A fix and a wheel speed fused 0.25 s late (history) leave exactly the state and covariance
     that their in-order arrival gives: the same readings, split at the same stamps, in the same order."""
@@ -146,7 +146,7 @@ def test_bad_observations_are_refused_and_leave_the_state_untouched():
         np.testing.assert_array_equal(est.p, p)
 
 
-@pytest.mark.parametrize("filter_", FILTERS, ids=lambda f: f"{f['imu_role']}-{f['states']}")
+@pytest.mark.parametrize("filter_", FILTERS, ids=lambda f: f"{f['imu_role']}-{f['filter_states']}")
 def test_a_gated_measurement_inside_an_interval_leaves_the_state_as_if_it_had_not_come(filter_):
     """A fix 1 km off, stamped between two readings (waiting for the second, or late from the
     history), is gated; the interval is then not split at its stamp, so the state is the one the
@@ -240,8 +240,9 @@ def test_out_of_order_arrival_through_the_gate_and_its_recovery_equals_in_order(
 # --- whole runs ---------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("filter_", [{"imu_role": "input", "states": 21}, {"imu_role": "input", "states": 15},
-                                     {"imu_role": "measurement", "states": 28}],
+@pytest.mark.parametrize("filter_", [{"imu_role": "input", "filter_states": 21},
+                                     {"imu_role": "input", "filter_states": 15},
+                                     {"imu_role": "measurement", "filter_states": 28}],
                          ids=["input-21", "input-15", "measurement-28"])
 def test_gnss_aided_run_beats_the_fixes_and_is_honest(filter_):
     """120 s of the manoeuvring trajectory, real ADIS16354 readings, fixes at 1 Hz (1.5 m horizontal,
@@ -383,7 +384,7 @@ def test_zero_velocity_updates_bound_a_walk():
     final = {}
     for zupt, gate in ((False, 1.0), (True, 1.0), (True, 0.9995)):
         est = Estimator(config_for(trajectory, imu_data, zupt_enabled=zupt, zaru_enabled=zupt,
-                                   stationary_window=10, imu_role="input", states=15,
+                                   stationary_window=10, imu_role="input", filter_states=15,
                                    stationary_sizing="given", zero_motion_gating_probability=gate))
         samples = run(est, imu_data, [], every=200)
         errors, inside = horizontal_errors(est, imu_data, samples)

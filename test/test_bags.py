@@ -59,7 +59,7 @@ def params(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return _params_file(tmp_path_factory.mktemp("params"), PARAMS_FILTER)
 
 
-@pytest.fixture(scope="module", params=FILTERS, ids=lambda f: f"{f['imu_role']}_{f['states']}")
+@pytest.fixture(scope="module", params=FILTERS, ids=lambda f: f"{f['imu_role']}_{f['filter_states']}")
 def filter_params(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Path:
     """``params`` with each filter: both formulations (the IMU as measurements, 16 and 28 states;
     as the mechanization's input, 15 and 21, whose odometry comes from the state through
@@ -431,11 +431,11 @@ def test_main_in_process(tmp_path: Path, params: Path, good_bags: dict[str, Path
 
 def test_runner_options_reach_the_runner(tmp_path: Path) -> None:
     path = tmp_path / "p.yaml"
-    path.write_text("estimator:\n  ros__parameters:\n    imu_role: measurement\n    states: 28\n"
+    path.write_text("estimator:\n  ros__parameters:\n    imu_role: measurement\n    filter_states: 28\n"
                     "    publish_divider: 5\n    use_message_covariance: true\n    world_frame: map\n"
                     "    qos: reliable\n")
     setup = load_node_setup(path)
-    assert setup.config == EstimatorConfig(imu_role="measurement", states=28)
+    assert setup.config == EstimatorConfig(imu_role="measurement", filter_states=28)
     assert setup.options == NodeOptions(use_message_covariance=True, publish_divider=5, world_frame="map",
                                         qos="reliable")
     assert (setup.world_frame, setup.base_link_frame) == ("map", "base_link")

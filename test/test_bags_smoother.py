@@ -72,6 +72,6 @@ def test_the_summary_tum_and_plots_say_both(runs) -> None:
 
 
 def test_the_measurement_formulation_is_refused(runs) -> None:
-    params = estimator_params_with(runs["dir"], "m16.yaml", imu_role="measurement", states=16)
+    params = estimator_params_with(runs["dir"], "m16.yaml", imu_role="measurement", filter_states=16)
     with pytest.raises(BagError, match="input formulation only"):
         process(runs["bag"], "/imu/data", params, runs["dir"] / "m16", quiet=True, smooth=True)

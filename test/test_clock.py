@@ -308,7 +308,7 @@ def started_config():
 
 # --- a replay's overflow is counted once ----------------------------------------------------------
 def test_an_overflow_in_a_replay_counts_the_observation_once(monkeypatch):
-    est, f_b, w_b = started_estimator(states=21)
+    est, f_b, w_b = started_estimator(filter_states=21)
     for k in range(2, 40):
         est.step(1.0 + 0.01 * k, f_b, w_b)
     x, p, t = est.x, est.p, est.t

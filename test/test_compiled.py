@@ -113,7 +113,7 @@ def run(fast, reference, steps, motion=MANOEUVRING, every=25, numpy_steps=0, **s
 @pytest.mark.parametrize(("imu_role", "states", "attitude", "integrator"), CONFIGURATIONS)
 def test_the_compiled_step_is_the_numpy_step_to_rounding(imu_role, states, attitude, integrator, motion):
     """Every covered configuration, over 8 s of the manoeuvres and 4 s of the coning motion."""
-    fast, reference = pair(MOTIONS[motion], imu_role=imu_role, states=states, attitude=attitude,
+    fast, reference = pair(MOTIONS[motion], imu_role=imu_role, filter_states=states, attitude=attitude,
                            integrator=integrator)
     run(fast, reference, 400 if motion == "manoeuvring" else 800, MOTIONS[motion])
     assert fast.covariance_repairs == reference.covariance_repairs == 0
@@ -123,7 +123,7 @@ def test_the_compiled_step_is_the_numpy_step_to_rounding(imu_role, states, attit
 def test_a_batch_of_filters_is_the_numpy_batch_to_rounding(imu_role, states):
     """Three filters at different starts: each compiled filter reads its own row of the batch's
     gravity reference, which the batch moves as one."""
-    fast, reference = pair(MANOEUVRING, (3,), imu_role=imu_role, states=states)
+    fast, reference = pair(MANOEUVRING, (3,), imu_role=imu_role, filter_states=states)
     for est in (fast, reference):
         est.x[..., :3] += np.array([[0.0, 0.0, 0.0], [30.0, -20.0, 10.0], [-60.0, 40.0, 5.0]])
     run(fast, reference, 200)
@@ -152,7 +152,7 @@ def test_aided_the_compiled_updates_are_the_numpy_ones_to_rounding(imu_role, sta
     non-holonomic constraint and a GNSS velocity between the readings (50 Hz): every update through
     the compiled kernels (:mod:`sins_ukf_core.compiled.update`) and through numpy, the same
     outcomes, the states within the step's tolerance, none handed to numpy."""
-    fast, reference = pair(MANOEUVRING, batch_shape, imu_role=imu_role, states=states,
+    fast, reference = pair(MANOEUVRING, batch_shape, imu_role=imu_role, filter_states=states,
                            gnss_lever_arm_m=(0.5, -0.3, 1.2), wheel_lever_arm_m=(-1.0, 0.0, -0.3))
     truth = MANOEUVRING.truth
     for k in range(1, 201):
@@ -173,7 +173,7 @@ def test_aided_the_compiled_updates_are_the_numpy_ones_to_rounding(imu_role, sta
 def test_the_gravity_reference_moves_as_the_numpy_one_does(imu_role, states):
     """With a 2 m refresh distance the reference moves every few steps (the kernel asks, the
     wrapper moves it and runs the step again); the moves and the results match numpy's."""
-    fast, reference = pair(imu_role=imu_role, states=states)
+    fast, reference = pair(imu_role=imu_role, filter_states=states)
     moves = []
     for est in (fast, reference):
         est.model.cloud_gravity.refresh_m = 2.0
@@ -195,7 +195,7 @@ def test_the_gravity_reference_moves_as_the_numpy_one_does(imu_role, states):
 def test_sub_steps_saturation_and_a_readings_own_covariance(imu_role, states):
     """A gap sub-stepped, a saturated reading (predict only), and per-reading covariances with
     body-axis accelerometer noise that is not isotropic (rotated into ECEF by the input model)."""
-    fast, reference = pair(imu_role=imu_role, states=states, max_step_s=0.007, accel_range_m_s2=9.0)
+    fast, reference = pair(imu_role=imu_role, filter_states=states, max_step_s=0.007, accel_range_m_s2=9.0)
     r = np.diag([0.003, 0.002, 0.004, 2e-5, 3e-5, 4e-5])
     r[0, 1] = r[1, 0] = 0.001
     run(fast, reference, 150, r=r)
@@ -204,7 +204,7 @@ def test_sub_steps_saturation_and_a_readings_own_covariance(imu_role, states):
 
 
 def test_a_covariance_that_needs_repair_takes_the_numpy_step():
-    fast, reference = pair(imu_role="input", states=21)
+    fast, reference = pair(imu_role="input", filter_states=21)
     for est in (fast, reference):
         est.p[0, 0] = -1.0
     run(fast, reference, 5, numpy_steps=1)
@@ -215,7 +215,7 @@ def test_a_covariance_that_needs_repair_takes_the_numpy_step():
 def test_a_result_that_is_not_finite_is_none_on_both_paths(imu_role, states):
     """The estimator refuses such a step as ``numerical`` and keeps its state; the compiled step
     checks the result itself (a NaN velocity stands in for finite input that overflowed)."""
-    fast, reference = pair(imu_role=imu_role, states=states)
+    fast, reference = pair(imu_role=imu_role, filter_states=states)
     x = reference.x.copy()
     x[3] = np.nan
     y = np.concatenate((MANOEUVRING.accel_b[1], MANOEUVRING.gyro_b[1]))
@@ -351,6 +351,6 @@ def test_interval_means_take_the_compiled_step_to_rounding(imu_role, states, mot
     """``imu_output: interval_mean``: the input role's kernel takes the bound samples the model makes,
     the measurement role's shifts its interval itself; sub-steps too (on the manoeuvres, 3 a reading)."""
     settings = {"max_step_s": 0.007} if motion == "manoeuvring" else {}
-    fast, reference = pair(MOTIONS[motion], imu_role=imu_role, states=states, imu_output="interval_mean",
-                           **settings)
+    fast, reference = pair(MOTIONS[motion], imu_role=imu_role, filter_states=states,
+                           imu_output="interval_mean", **settings)
     run(fast, reference, 200, MOTIONS[motion])

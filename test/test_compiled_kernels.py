@@ -75,7 +75,7 @@ def test_sigma_offsets_are_the_filters(states):
     the product's rounding; and a covariance that is not positive definite is refused (numpy's
     reference repairs it, counted; the kernel leaves that to it)."""
     _, step = _kernels()
-    est = _filter(imu_role="input" if states in (15, 21) else "measurement", states=states)
+    est = _filter(imu_role="input" if states in (15, 21) else "measurement", filter_states=states)
     m = est.p.shape[0]
     offsets = np.empty((2 * m + 1, m))
     assert step.sigma_offsets(est.p, est.filter.weights.scale, offsets)
@@ -94,7 +94,7 @@ def test_propagating_a_cloud_is_the_models_propagate_errors(imu_role, states, at
     (the carried reading to the next one for the input role; an update's change for the
     measurement role's second-order scheme), gravity linearised about the same reference."""
     cloud, _ = _kernels()
-    est = _filter(imu_role=imu_role, states=states, attitude=attitude, integrator=integrator)
+    est = _filter(imu_role=imu_role, filter_states=states, attitude=attitude, integrator=integrator)
     model, x, p = est.model, est.x.copy(), est.p
     offsets = est.filter.sigma_offsets(p)
     if imu_role == "input":
@@ -120,7 +120,7 @@ def test_propagating_a_cloud_is_the_models_propagate_errors(imu_role, states, at
 def test_the_direct_update_is_the_filters():
     """16 states: the readings measure the f_b and w_ib_b error components (H = [0 I])."""
     _, step = _kernels()
-    est = _filter(imu_role="measurement", states=16)
+    est = _filter(imu_role="measurement", filter_states=16)
     model, x, p = est.model, est.x.copy(), est.p.copy()
     y = model.measure(x) + np.array([0.05, -0.03, 0.02, 1e-3, -2e-3, 5e-4])
     r = np.diag([0.0025, 0.0025, 0.0025, 2.5e-5, 2.5e-5, 2.5e-5])
@@ -137,7 +137,7 @@ def test_the_unscented_update_and_its_measurement_are_the_filters(sensor_errors_
     """28 states, eq. 8's readings ``(1 + s) f + b``: the points' predicted readings, then the
     update, with the sensor errors as consider states (the default) and estimated."""
     _, step = _kernels()
-    est = _filter(imu_role="measurement", states=28, sensor_errors_from_imu=sensor_errors_from_imu)
+    est = _filter(imu_role="measurement", filter_states=28, sensor_errors_from_imu=sensor_errors_from_imu)
     model, x, p = est.model, est.x.copy(), est.p.copy()
     spec = compiled.make_spec(model)
     offsets = est.filter.sigma_offsets(p)
@@ -198,7 +198,7 @@ def test_the_compiled_innovation_is_the_filters(kind, imu_role, states, attitude
     """The sigma points, the model's predictions on them (the model's own numpy code, lever arms
     and all), the innovation, ``S``, ``Pxz`` and ``d^2``, against ``SigmaPointFilter.innovate``."""
     from functools import partial
-    est = _filter(imu_role=imu_role, states=states, attitude=attitude)
+    est = _filter(imu_role=imu_role, filter_states=states, attitude=attitude)
     obs = _observations(est)[kind]
     measure = partial(obs.predict, est.model)
     reference = est.filter.innovate(est.x, est.p, obs.y, measure, obs.r)
@@ -218,7 +218,7 @@ def test_the_compiled_correction_is_the_filters(kind, constrained):
     """The gain, its consider rows or projection, the covariance update and the retraction, against
     ``SigmaPointFilter.correct``; a refused update leaves the state as it was, bit for bit."""
     from functools import partial
-    est = _filter(imu_role="input", states=21)
+    est = _filter(imu_role="input", filter_states=21)
     obs = _observations(est)[kind]
     m = est.p.shape[0]
     consider = projection = None
@@ -249,7 +249,7 @@ def test_a_batch_is_corrected_filter_by_filter():
     """Two filters, the second's covariance four times the first's and only the first accepted:
     each as the numpy reference updates it."""
     from functools import partial
-    est = _filter(imu_role="input", states=21)
+    est = _filter(imu_role="input", filter_states=21)
     obs = _observations(est)["fix"]
     x = np.stack((est.x, est.x))
     p = np.stack((est.p, 4.0 * est.p))
@@ -273,7 +273,7 @@ def test_what_the_kernels_refuse_the_reference_repairs_and_counts():
     """A covariance that is not positive definite: the kernels refuse it, the numpy reference
     repairs it (``repairs`` counted) and ``numpy_updates`` counts the hand-over."""
     from functools import partial
-    est = _filter(imu_role="input", states=21)
+    est = _filter(imu_role="input", filter_states=21)
     obs = _observations(est)["fix"]
     p = est.p.copy()
     p[4, 4] = -p[4, 4]

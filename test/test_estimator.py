@@ -48,7 +48,7 @@ def test_stationary_noise_free_imu_keeps_position_within_centimetres(imu_role, s
     dt, duration = 0.01, 60.0
     trajectory = stationary(LAT_DEG, LON_DEG, H_M, rpy0_deg=(5.0, -3.0, 40.0))
     truth = trajectory.truth(np.arange(0, duration + dt / 2, dt))
-    est = Estimator(EstimatorConfig(imu_role=imu_role, states=states, attitude=attitude,
+    est = Estimator(EstimatorConfig(imu_role=imu_role, filter_states=states, attitude=attitude,
                                     integrator=integrator, **NOISE_FREE))
     start_at_truth(est, truth)
     worst = 0.0
@@ -96,7 +96,7 @@ def test_study_integrator_lags_by_the_euler_position_term(accelerated_truth, imu
     # Euler position under constant Earth-frame acceleration a: r_k = r0 + sum v_j dt misses
     # a dt^2 / 2 per step, so |e_r(T)| = |a| T dt / 2, while the velocity step is exact.
     dt, duration, truth = accelerated_truth
-    e_r, e_v, _ = run_noise_free(truth, imu_role=imu_role, states=states, attitude=attitude,
+    e_r, e_v, _ = run_noise_free(truth, imu_role=imu_role, filter_states=states, attitude=attitude,
                                  integrator="study")
     bound = 0.5 * np.linalg.norm(A_ENU) * duration * dt
     assert 0.97 * bound < e_r < 1.03 * bound
@@ -124,7 +124,7 @@ def test_second_order_and_rk4_pay_only_the_linear_interpolation_of_the_readings(
     is ~0.3 % of w x (w x f)) and the next order in |w| h = 1e-3 (measured: rk4 within 0.12 %).
     """
     dt, duration, truth = accelerated_truth
-    e_r, e_v, _ = run_noise_free(truth, imu_role=imu_role, states=states, attitude=attitude,
+    e_r, e_v, _ = run_noise_free(truth, imu_role=imu_role, filter_states=states, attitude=attitude,
                                  integrator=integrator, vectors=True)
     w_x_w_x_f = quat.rotate(truth.q_eb[0], np.cross(W_EB_B, np.cross(W_EB_B, truth.f_b[0])))
     np.testing.assert_allclose(e_v, duration * dt**2 / 12 * w_x_w_x_f, rtol=0.01)
@@ -164,7 +164,7 @@ def test_noisy_truth_inside_three_sigma_in_97_percent_of_epochs(imu_role, states
     trajectory = UniformAcceleration(LAT_DEG, LON_DEG, H_M, w_eb_b_rad_s=(0.0, 0.0, 0.02),
                                      duration_s=duration)
     data = SimulatedImu(profile, mode="ideal", seed=11).generate(trajectory, duration, output_rate_hz=rate)
-    est = Estimator(profile_config(profile, rate, imu_role=imu_role, states=states, attitude=attitude))
+    est = Estimator(profile_config(profile, rate, imu_role=imu_role, filter_states=states, attitude=attitude))
     perturbed_start(est, data, np.random.default_rng(5))
     inside = []
     for k in range(1, len(data.t)):
@@ -200,8 +200,8 @@ def test_28_states_keep_sensor_errors_within_three_sigma_and_levelling_recovers_
     data = SimulatedImu(profile, mode="real", seed=3).generate(trajectory, trajectory.duration_s,
                                                                 output_rate_hz=rate)
     levelling = 1000  # 10 s of the 20 s rest
-    config = profile_config(profile, rate, imu_role="measurement", states=28, sensor_errors_from_imu=True,
-                            attitude=attitude, init_mode="static_levelling",
+    config = profile_config(profile, rate, imu_role="measurement", filter_states=28,
+                            sensor_errors_from_imu=True, attitude=attitude, init_mode="static_levelling",
                             levelling_samples=levelling,
                             initial_scale_factor_std=profile.accel_scale_factor_std,
                             initial_accel_bias_std_m_s2=profile.accel_turn_on_bias_std_m_s2,
@@ -265,7 +265,8 @@ def test_static_levelling_leaves_the_gyro_bias_no_surer_than_its_prior(states, e
         output_rate_hz=rate)
     extra = {} if explicit is None else {"initial_gyro_bias_std_rad_s": explicit}
     config = profile_config(profile, rate, init_mode="static_levelling", levelling_samples=samples,
-                            imu_role="measurement" if states == 28 else "input", states=states, **extra)
+                            imu_role="measurement" if states == 28 else "input", filter_states=states,
+                            **extra)
     est = Estimator(config)
     for k in range(samples):
         est.step(data.t[k], data.accel_b[k], data.gyro_b[k])
@@ -385,13 +386,13 @@ def test_config_errors_name_the_parameter():
         EstimatorConfig.from_dict({"attitude": "euler"})
     with pytest.raises(ConfigError, match="initial_rpy_deg"):
         EstimatorConfig.from_dict({"initial_rpy_deg": [0.0, 1.0]})
-    config = EstimatorConfig.from_dict({"imu_role": "measurement", "states": 28, "max_gap_s": 2})
+    config = EstimatorConfig.from_dict({"imu_role": "measurement", "filter_states": 28, "max_gap_s": 2})
     assert config.max_gap_s == 2.0
     # A count belongs to a formulation: the message says which counts each one takes.
     with pytest.raises(ConfigError, match=r"states: 28 .*'input'.*15 or 21.*measurement takes 16 or 28"):
-        EstimatorConfig.from_dict({"states": 28})
+        EstimatorConfig.from_dict({"filter_states": 28})
     with pytest.raises(ConfigError, match=r"states: 15 .*'measurement'"):
-        EstimatorConfig.from_dict({"imu_role": "measurement", "states": 15})
+        EstimatorConfig.from_dict({"imu_role": "measurement", "filter_states": 15})
     with pytest.raises(ConfigError, match="imu_role"):
         EstimatorConfig.from_dict({"imu_role": "output"})
     # Each in range, together too costly: one gap would take 360 000 sub-steps.
@@ -403,7 +404,7 @@ def test_config_errors_name_the_parameter():
 
 @pytest.mark.parametrize(("imu_role", "states"), FORMULATIONS)
 def test_a_saturated_reading_after_a_long_gap_does_not_restart_the_filter(imu_role, states):
-    est, f_b, w_b = started_estimator(imu_role=imu_role, states=states, clock_jump_s=10.0)  # not held
+    est, f_b, w_b = started_estimator(imu_role=imu_role, filter_states=states, clock_jump_s=10.0)  # not held
     assert est.step(3.0, [0.0, 0.0, 3.5e11], w_b).status == "initialising"
     assert est.counters["saturated"] == 1 and est.counters["reinitialised"] == 0
     assert est.step(3.01, f_b, w_b).status == "reinitialised"
@@ -428,7 +429,7 @@ def test_attitude_covariance_keeps_its_size_when_nothing_informs_it(imu_role, st
     # the gyro noise adds to it, so sigma must not fall (and grows only by the gyro noise).
     # The input formulation's gyro bias would grow it too (0.01 rad/s by default): a tiny prior
     # keeps the check on the cloud's projection.
-    est, f_b, w_b = started_estimator(imu_role=imu_role, states=states, attitude=attitude,
+    est, f_b, w_b = started_estimator(imu_role=imu_role, filter_states=states, attitude=attitude,
                                       initial_attitude_std_deg=[10.0] * 3, gyro_noise_std_rad_s=1e-4,
                                       initial_gyro_bias_std_rad_s=1e-7)
     theta = est.model.multiplicative_layout.error.q_eb
@@ -465,7 +466,7 @@ DISTINCT_STDS = {"initial_position_std_m": 2.0, "initial_velocity_std_m_s": 3.0,
 def test_each_block_goes_in_and_comes_out_where_the_layout_says(states, attitude):
     # Distinct values per block: a wrong slice anywhere (initialize, default_std, the solution's
     # accessors and covariance blocks) mixes two of them and fails here.
-    est = Estimator(EstimatorConfig(**START, imu_role="measurement", states=states, attitude=attitude,
+    est = Estimator(EstimatorConfig(**START, imu_role="measurement", filter_states=states, attitude=attitude,
                                     **DISTINCT_STDS))
     r_e = earth.geodetic_to_ecef(0.7, 0.2, 100.0)
     v_e, f_b, w_ib_b = np.array([1.0, 2.0, 3.0]), np.array([0.1, 0.2, 9.8]), np.array([0.01, 0.02, 0.03])
@@ -500,7 +501,7 @@ def test_each_block_goes_in_and_comes_out_where_the_layout_says_with_the_imu_as_
     # by the sensor-error estimates (eq. 8 inverted: f = (y_a - b_a) / (1 + s_a)) as f_b, w_ib_b,
     # with the variance of that correction: for one axis
     # (sigma_b^2 + f^2 sigma_s^2 + sigma_noise^2) / (1 + s)^2 (the partials of f in b, s and y).
-    est = Estimator(EstimatorConfig(**START, imu_role="input", states=states, attitude=attitude,
+    est = Estimator(EstimatorConfig(**START, imu_role="input", filter_states=states, attitude=attitude,
                                     **DISTINCT_STDS))
     r_e = earth.geodetic_to_ecef(0.7, 0.2, 100.0)
     v_e, accel, gyro = np.array([1.0, 2.0, 3.0]), np.array([0.1, 0.2, 9.8]), np.array([0.01, 0.02, 0.03])

@@ -327,7 +327,7 @@ def test_symmetric_psd_of_any_matrix(m):
 
 
 PARAMETER_NAMES = st.sampled_from(
-    ["accel_noise_std_m_s2", "max_gap_s", "states", "imu_role", "integrator", "initial_rpy_deg",
+    ["accel_noise_std_m_s2", "max_gap_s", "filter_states", "imu_role", "integrator", "initial_rpy_deg",
      "publish_divider", "use_message_covariance", "initial_latitude_deg", "gyro_range_rad_s",
      "no_such_parameter", "world_frame", "levelling_samples", "max_step_s", "sensor_errors_from_imu"])
 PARAMETER_VALUES = st.one_of(ANY_FLOAT, SPECIAL, st.integers(-10**12, 10**12), st.booleans(),
@@ -494,7 +494,7 @@ _REST = ("imu", (10_000_000, (0.0, 0.0, 9.81), (0.0, 0.0, 0.0), [0.0] * 9, [0.0]
     _aid("fix", status=-1), _aid("fix", stamp="zero"), _aid("gnss_velocity", 3600 * NS), _REST])
 # found by the nightly run: a late odometry whose innovation overflows is refused (numerical) after the
 # readings since its stamp were run again, their intervals split at it: the state is not the one before
-@example(config=EstimatorConfig(imu_role="measurement", states=16, max_step_s=0.01, max_gap_s=0.5),
+@example(config=EstimatorConfig(imu_role="measurement", filter_states=16, max_step_s=0.01, max_gap_s=0.5),
          wheel_frame_id="", steps=[("imu", (1_000_000, (0.0, 0.0, 6.0), *_REST[1][2:]))] * 11 + [
              _aid("wheel_odometry", -379, v=(0.0, 0.0, 1.9e153), twist_cov=np.zeros((6, 6)))])
 def test_runner_survives_any_aiding_messages_amid_the_imu_stream(config, wheel_frame_id, steps):

@@ -87,7 +87,7 @@ def test_auto_is_on_for_a_self_levelled_start_without_absolute_aiding_and_off_ot
     assert Estimator(EstimatorConfig(**LEVELLING)).self_aiding.continuous is not None
     for aided in ({"init_position": "first_fix"}, {"datum": "first_fix"}, {"heading_from_course": True},
                   {"nhc_enabled": True}, {"init_mode": "explicit"},
-                  {"imu_role": "measurement", "states": 28}):
+                  {"imu_role": "measurement", "filter_states": 28}):
         assert Estimator(EstimatorConfig(**LEVELLING | aided)).self_aiding.continuous is None, aided
     never = EstimatorConfig(**LEVELLING, gravity_continuous_mode="never")
     assert Estimator(never).self_aiding.continuous is None

@@ -90,7 +90,7 @@ def filter_errors(trajectory, imu_role, states, imu_output, rate_hz, duration_s)
     interval means, processed as ``imu_output``."""
     dt = 1.0 / rate_hz
     truth, y = interval_means(trajectory, np.arange(-1, round(duration_s * rate_hz) + 1) * dt)
-    est = Estimator(EstimatorConfig(imu_role=imu_role, states=states, imu_output=imu_output, **TIGHT))
+    est = Estimator(EstimatorConfig(imu_role=imu_role, filter_states=states, imu_output=imu_output, **TIGHT))
     est.initialize(truth.t[1], truth.r_e[1], truth.v_e[1], truth.q_eb[1], y[1, :3], y[1, 3:])
     worst, every = 0.0, round(duration_s * rate_hz) // 10
     for k in range(2, len(truth)):
@@ -142,8 +142,8 @@ def test_the_covariance_admits_the_noise_of_mean_readings(imu_role, states):
     truth, y = interval_means(MANOEUVRING, 38.0 + np.arange(-1, 2 * rate_hz + 1) / rate_hz)
     noisy = y[:, None, :] + sigma * np.random.default_rng(3).standard_normal((len(y), count, 6))
     config = TIGHT | {"accel_noise_std_m_s2": sigma[0], "gyro_noise_std_rad_s": sigma[3]}
-    est = Estimator(EstimatorConfig(imu_role=imu_role, states=states, imu_output="interval_mean", **config),
-                    (count,))
+    est = Estimator(EstimatorConfig(imu_role=imu_role, filter_states=states, imu_output="interval_mean",
+                                    **config), (count,))
     start = [np.broadcast_to(a[1], (count, a.shape[-1])) for a in (truth.r_e, truth.v_e, truth.q_eb)]
     est.initialize(truth.t[1], *start, noisy[1, :, :3], noisy[1, :, 3:])
     for k in range(2, len(y)):
@@ -170,7 +170,8 @@ def test_an_interval_split_at_a_measurement_follows_the_same_line():
     inside = MANOEUVRING.truth(t - 0.3 / rate_hz)
     finals = []
     for split in (False, True):
-        est = Estimator(EstimatorConfig(imu_role="input", states=15, imu_output="interval_mean", **TIGHT))
+        est = Estimator(EstimatorConfig(imu_role="input", filter_states=15, imu_output="interval_mean",
+                                        **TIGHT))
         est.initialize(truth.t[1], truth.r_e[1], truth.v_e[1], truth.q_eb[1], y[1, :3], y[1, 3:])
         for k in range(2, len(t)):
             if split:

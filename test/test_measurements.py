@@ -196,7 +196,7 @@ def test_gnss_position_batch_per_filter_fixes(nav):
 
 
 def _estimator(imu_role, states, **config):
-    cfg = EstimatorConfig(imu_role=imu_role, states=states, init_mode="explicit", step_backend="numpy",
+    cfg = EstimatorConfig(imu_role=imu_role, filter_states=states, init_mode="explicit", step_backend="numpy",
                           initial_latitude_deg=LAT / D, initial_longitude_deg=LON / D, initial_height_m=H,
                           initial_position_std_m=1.0, initial_attitude_std_deg=[1.0, 1.0, 5.0], **config)
     est = Estimator(cfg)

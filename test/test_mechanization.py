@@ -176,7 +176,7 @@ def manoeuvring_run(imu_role, states, integrator, rate_hz):
     read the same runs)."""
     dt = 1.0 / rate_hz
     truth = MANOEUVRING.truth(np.arange(round(60.0 * rate_hz) + 1) * dt)
-    est = Estimator(EstimatorConfig(imu_role=imu_role, states=states, integrator=integrator, **TIGHT))
+    est = Estimator(EstimatorConfig(imu_role=imu_role, filter_states=states, integrator=integrator, **TIGHT))
     est.initialize(truth.t[0], truth.r_e[0], truth.v_e[0], truth.q_eb[0], truth.f_b[0], truth.w_ib_b[0])
     worst = 0.0
     for k in range(1, len(truth)):
@@ -247,7 +247,7 @@ def unaided_run(case, imu_role, states, sensor_errors_from_imu=False):
     dt = 1.0 / rate_hz
     truth = trajectory.truth(np.arange(round(duration_s * rate_hz) + 1) * dt)
     start = {"initial_latitude_deg": LAT_DEG, "initial_longitude_deg": LON_DEG, "initial_height_m": H_M}
-    est = Estimator(EstimatorConfig(imu_role=imu_role, states=states,
+    est = Estimator(EstimatorConfig(imu_role=imu_role, filter_states=states,
                                     sensor_errors_from_imu=sensor_errors_from_imu, **start))
     est.initialize(truth.t[0], truth.r_e[0], truth.v_e[0], truth.q_eb[0], truth.f_b[0], truth.w_ib_b[0])
     error = est.model.multiplicative_layout.error

@@ -30,7 +30,7 @@ def test_outputs_are_base_links_origin_in_closed_form():
     """Body yawed 90 deg (x north, y west), turning left at 0.5 rad/s, IMU 1 m ahead of the
     origin and moving east at 1 m/s: the origin is 1 m south of the IMU, and the turn moves the
     IMU 0.5 m/s west relative to it, so the origin moves east at 1.5 m/s."""
-    est = Estimator(EstimatorConfig(imu_role="measurement", states=28, imu_lever_arm_m=[1.0, 0.0, 0.0],
+    est = Estimator(EstimatorConfig(imu_role="measurement", filter_states=28, imu_lever_arm_m=[1.0, 0.0, 0.0],
                                     initial_latitude_deg=LAT / DEG, initial_longitude_deg=LON / DEG,
                                     initial_height_m=H))
     q_eb = quat.multiply(est.q_en, quat.from_rpy(0.0, 0.0, 90.0 * DEG))
@@ -51,7 +51,7 @@ def test_output_covariance_is_the_linearised_map_of_the_state_covariance():
     ``J`` the origin's position and velocity differentiated numerically along each error direction
     (``model.retract``), for a full, correlated ``P`` and a turning, tilted body."""
     lever_b = np.array([0.8, -0.3, 0.5])
-    est = Estimator(EstimatorConfig(imu_role="measurement", states=28, imu_lever_arm_m=list(lever_b)))
+    est = Estimator(EstimatorConfig(imu_role="measurement", filter_states=28, imu_lever_arm_m=list(lever_b)))
     q_eb = quat.multiply(est.q_en, quat.from_rpy(0.2, -0.3, 1.1))
     rng = np.random.default_rng(4)
     m = est.model.error_dim

@@ -24,11 +24,11 @@ PAPER_FILTER = {"imu_role": "measurement", "attitude": "additive", "integrator":
                 "gyro_noise_std_rad_s": 0.025, "gravity_continuous_mode": "never"}
 DIFFERENCES = {
     "paper_16.yaml": PAPER_FILTER | {
-        "states": 16, "initial_scale_factor_std": 0.01, "initial_accel_bias_std_m_s2": 0.1,
+        "filter_states": 16, "initial_scale_factor_std": 0.01, "initial_accel_bias_std_m_s2": 0.1,
         "initial_gyro_bias_std_rad_s": 0.01, "accel_bias_random_walk_m_s2_per_sqrt_s": 0.0001,
         "gyro_bias_random_walk_rad_s_per_sqrt_s": 1.0e-05},
     "paper_28.yaml": PAPER_FILTER | {
-        "states": 28, "sensor_errors_from_imu": True, "initial_scale_factor_std": 0.005,
+        "filter_states": 28, "sensor_errors_from_imu": True, "initial_scale_factor_std": 0.005,
         "initial_accel_bias_std_m_s2": 0.1, "initial_gyro_bias_std_rad_s": 0.0087,
         "accel_bias_random_walk_m_s2_per_sqrt_s": 0.001, "gyro_bias_random_walk_rad_s_per_sqrt_s": 4.0e-05},
 }
@@ -86,18 +86,19 @@ def _write(path, text):
 def test_a_base_is_found_beside_the_overlay_and_may_be_an_overlay_itself(tmp_path, monkeypatch):
     """Resolved relative to the file naming it (not the working directory); a chain is read
     deepest base first, each later file's values winning, key by key."""
-    _write(tmp_path / "a" / "base.yaml", "/**:\n  ros__parameters:\n    qos: reliable\n    states: 16\n"
-           "    imu_role: measurement\n")
+    _write(tmp_path / "a" / "base.yaml", "/**:\n  ros__parameters:\n    qos: reliable\n"
+           "    filter_states: 16\n    imu_role: measurement\n")
     _write(tmp_path / "a" / "b" / "middle.yaml",
-           "/**:\n  ros__parameters:\n    base_file: ../base.yaml\n    states: 28\n    queue_depth: 7\n")
+           "/**:\n  ros__parameters:\n    base_file: ../base.yaml\n    filter_states: 28\n"
+           "    queue_depth: 7\n")
     top = _write(tmp_path / "c" / "top.yaml", "/**:\n  ros__parameters:\n    base_file: ../a/b/middle.yaml\n"
                  "    queue_depth: 9\n")
     monkeypatch.chdir(tmp_path / "a" / "b")  # a base path taken from here would miss
-    assert load_parameter_mapping(top, "estimator") == {"qos": "reliable", "states": 28,
+    assert load_parameter_mapping(top, "estimator") == {"qos": "reliable", "filter_states": 28,
                                                         "imu_role": "measurement", "queue_depth": 9}
     assert [p.name for p in parameter_file_chain(top)] == ["base.yaml", "middle.yaml", "top.yaml"]
     config, options = load_estimator_file(top)
-    assert (config.states, options.qos, options.queue_depth) == (28, "reliable", 9)
+    assert (config.filter_states, options.qos, options.queue_depth) == (28, "reliable", 9)
 
 
 def test_a_bad_base_is_named(tmp_path):

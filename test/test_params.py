@@ -45,7 +45,7 @@ def test_a_parameter_set_is_checked_when_built_and_when_changed():
     assert isinstance(EstimatorConfig(max_gap_s=2).max_gap_s, float)
     assert EstimatorConfig(levelling_samples=100.0).levelling_samples == 100
     assert EstimatorConfig(initial_rpy_deg=(1, 2, 3)).initial_rpy_deg == [1.0, 2.0, 3.0]
-    for bad, named in (({"states": 17}, "not one of"), ({"max_gap_s": -1.0}, "outside"),
+    for bad, named in (({"filter_states": 17}, "not one of"), ({"max_gap_s": -1.0}, "outside"),
                        ({"initial_rpy_deg": [0.0, 1.0]}, "list of 3"),
                        ({"levelling_samples": 1.5}, "integer"),
                        ({"ukf_alpha": float("nan")}, "finite"), ({"attitude": 3}, "expected a str"),
@@ -59,7 +59,7 @@ def test_a_parameter_set_is_checked_when_built_and_when_changed():
     with pytest.raises(ConfigError, match="expected a bool"):
         NodeOptions(imu_thread=1)
     with pytest.raises(dataclasses.FrozenInstanceError):
-        EstimatorConfig().states = 16  # type: ignore[misc]
+        EstimatorConfig().filter_states = 16  # type: ignore[misc]
 
 
 def test_a_manual_entry_says_range_when_and_default():
@@ -119,25 +119,26 @@ def test_the_files_agree_with_each_other_and_hold_the_documented_configurations(
         trajectory["lat_deg"], trajectory["lon_deg"], trajectory["h_m"])
     assert options == ReplayOptions()  # the replay file is its defaults, documented
     # the node's default filter: the readings as the mechanization's input
-    assert (config.imu_role, config.states) == (EstimatorConfig().imu_role, EstimatorConfig().states)
+    default = EstimatorConfig()
+    assert (config.imu_role, config.filter_states) == (default.imu_role, default.filter_states)
     # the paper's filters: the readings as measurements, and for 28 states the IMU update moves
     # the sensor errors too
     paper_16 = load_estimator_file(PARAMS / "paper_16.yaml")[0]
-    assert (paper_16.imu_role, paper_16.states, paper_16.attitude, paper_16.integrator) == (
+    assert (paper_16.imu_role, paper_16.filter_states, paper_16.attitude, paper_16.integrator) == (
         "measurement", 16, "additive", "study")
     paper_28 = load_estimator_file(PARAMS / "paper_28.yaml")[0]
-    assert (paper_28.imu_role, paper_28.states, paper_28.attitude, paper_28.integrator,
+    assert (paper_28.imu_role, paper_28.filter_states, paper_28.attitude, paper_28.integrator,
             paper_28.sensor_errors_from_imu) == ("measurement", 28, "additive", "study", True)
     # the Jackal example keeps the filter it was written for
     jackal = load_estimator_file(PARAMS / "jackal_bag.yaml")[0]
-    assert (jackal.imu_role, jackal.states) == ("measurement", 16)
+    assert (jackal.imu_role, jackal.filter_states) == ("measurement", 16)
 
 
 def test_a_state_count_names_its_formulation():
-    assert filter_parameters(21) == {"imu_role": "input", "states": 21}
-    assert filter_parameters(15) == {"imu_role": "input", "states": 15}
-    assert filter_parameters(16) == {"imu_role": "measurement", "states": 16}
-    assert filter_parameters(28) == {"imu_role": "measurement", "states": 28}
+    assert filter_parameters(21) == {"imu_role": "input", "filter_states": 21}
+    assert filter_parameters(15) == {"imu_role": "input", "filter_states": 15}
+    assert filter_parameters(16) == {"imu_role": "measurement", "filter_states": 16}
+    assert filter_parameters(28) == {"imu_role": "measurement", "filter_states": 28}
     with pytest.raises(ConfigError, match="states: 17 is a count of no imu_role"):
         filter_parameters(17)
 
@@ -191,8 +192,8 @@ ESTIMATOR_FILE_ERRORS = [
     ("\n    publish_divider: 1\n", "\n    publish_divider: 0\n", "publish_divider"),
     ("\n    diagnostics_period_s: 1.0\n", "\n    diagnostics_period_s: -1.0\n", "diagnostics_period_s"),
     ("\n    world_frame: odom\n", "\n    world_frame: 5\n", "world_frame"),              # wrong type
-    ("\n    states: 21\n", "\n    states: 17\n", "states"),
-    ("\n    states: 21\n", "\n    states: 16\n", "imu_role 'input'"),  # a count of the other formulation
+    ("\n    filter_states: 21\n", "\n    filter_states: 17\n", "filter_states"),
+    ("\n    filter_states: 21\n", "\n    filter_states: 16\n", "imu_role 'input'"),  # the other role's
     ("\n    imu_role: input\n", "\n    imu_role: paper\n", "imu_role"),
 ]
 
@@ -238,12 +239,12 @@ def test_node_keys_match_as_rcl_matches_them(pattern, node, matches):
 def test_a_file_for_several_nodes_gives_each_its_own_and_the_shared_keys(tmp_path):
     path = tmp_path / "both.yaml"
     path.write_text("/**:\n  ros__parameters:\n    qos: reliable\n"
-                    "estimator:\n  ros__parameters:\n    states: 16\n"
+                    "estimator:\n  ros__parameters:\n    filter_states: 16\n"
                     "replay:\n  ros__parameters:\n    seed: 7\n", encoding="utf-8")
-    assert load_parameter_mapping(path, "estimator") == {"qos": "reliable", "states": 16}
+    assert load_parameter_mapping(path, "estimator") == {"qos": "reliable", "filter_states": 16}
     assert load_parameter_mapping(path, "replay") == {"qos": "reliable", "seed": 7}
     assert load_parameter_mapping(path, "/robot1/ins") == {"qos": "reliable"}  # /** is every node
-    path.write_text("estimator:\n  ros__parameters:\n    states: 16\n"
+    path.write_text("estimator:\n  ros__parameters:\n    filter_states: 16\n"
                     "replay:\n  ros__parameters:\n    seed: 7\n", encoding="utf-8")
     with pytest.raises(ConfigError, match="no node 'other'"):
         load_parameter_mapping(path, "other")

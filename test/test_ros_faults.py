@@ -76,7 +76,7 @@ def test_invalid_parameters_at_run_time():
     assert all(v.startswith("refused: ") for v in refusals.values()), refusals
     assert "sub-steps" in refusals["max_gap_s=3600.0"] and "read-only" in refusals["qos='reliable'"]
     # half a change of formulation (the default's imu_role input takes 15 or 21 states)
-    assert "not a count of imu_role 'input'" in refusals["states=28"]
+    assert "not a count of imu_role 'input'" in refusals["filter_states=28"]
     assert "not a count of imu_role 'measurement'" in refusals["imu_role='measurement'"]
     assert out["parameters unchanged"] and out["config unchanged"]
     assert out["odometry / sent"] == "60 / 60" and out["all finite"]

@@ -153,7 +153,7 @@ def test_replay_into_estimator_as_ros2_run_starts_them(installed, name):
     assert run["frames"] == {("odom", "base_link")}
     config, _ = load_estimator_file(share / name)  # the file's filter is the one that ran
     diagnostics = run["diagnostics"]
-    assert (diagnostics["imu_role"], diagnostics["states"]) == (config.imu_role, str(config.states))
+    assert (diagnostics["imu_role"], diagnostics["states"]) == (config.imu_role, str(config.filter_states))
     last = run["estimates"][stamps[-1]]
     assert np.all(np.isfinite(last["pose_covariance"]))
     # 2 s of 20 m/s^2: 40 m; real sensors drift, but not by the whole distance

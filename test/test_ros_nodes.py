@@ -342,26 +342,26 @@ def test_parameters_through_the_parameter_services(ros):
     assert h.node.get_parameter("integrator").value == h.node.runner.config.integrator
     # structural: accepted, applied by reset
     # (rclpy drops the reason of a successful set; the node logs it and lists it in /diagnostics)
-    (result,) = h.set_parameters(states=15)
-    assert result.successful and h.node.runner.deferred == {"states"}
+    (result,) = h.set_parameters(filter_states=15)
+    assert result.successful and h.node.runner.deferred == {"filter_states"}
     assert h.node.runner.estimator.model.states == 21
     response = h.call(h.reset, Trigger.Request())
-    assert response.success and "applied states" in response.message
+    assert response.success and "applied filter_states" in response.message
     h.send(_imu(21))
     assert h.node.runner.estimator.model.states == 15
     # the other formulation: imu_role and states together, in one atomic request (set_parameters
     # applies each parameter on its own, and either alone is refused, saying so)
-    for result in h.set_parameters(imu_role="measurement", states=28):
+    for result in h.set_parameters(imu_role="measurement", filter_states=28):
         assert not result.successful and "set_parameters_atomically" in result.reason, result.reason
-    result = h.set_parameters_atomically(imu_role="measurement", states=28)
-    assert result.successful and h.node.runner.deferred == {"imu_role", "states"}
+    result = h.set_parameters_atomically(imu_role="measurement", filter_states=28)
+    assert result.successful and h.node.runner.deferred == {"imu_role", "filter_states"}
     response = h.call(h.reset, Trigger.Request())
     assert response.success and "28 states, imu_role measurement" in response.message
-    assert "applied imu_role, states" in response.message
+    assert "applied filter_states, imu_role" in response.message
     h.send(_imu(22))
     model = h.node.runner.estimator.model
     assert (model.imu_role, model.states) == ("measurement", 28)
-    assert [h.node.get_parameter(name).value for name in ("imu_role", "states")] == ["measurement", 28]
+    assert [h.node.get_parameter(name).value for name in ("imu_role", "filter_states")] == ["measurement", 28]
 
 
 def test_nan_and_out_of_order_counted_in_diagnostics_and_never_published(ros):
@@ -458,7 +458,8 @@ def test_estimator_starts_from_each_parameter_file(name, capfd):
     node, _ = _start_with_params_file(EstimatorNode, PARAMS / name)
     config, _ = load_estimator_file(PARAMS / name)
     assert node.runner.config == config
-    filter_ = f"{config.states} states, imu_role {config.imu_role} ({config.attitude}, {config.integrator})"
+    filter_ = (f"{config.filter_states} states, imu_role {config.imu_role} ({config.attitude}, "
+               f"{config.integrator})")
     assert f"{filter_}, origin " in capfd.readouterr().err
 
 
@@ -477,8 +478,8 @@ NODE_START_ERRORS = [
     ("\n    max_step_s: 0.05\n", "\n    max_step_s: 0.00001\n", "sub-steps"),
     ("\n    queue_depth: 50\n", "\n    queue_depth: 0\n", "queue_depth"),
     ("\n    qos: sensor_data\n", "\n    qos: best_effort\n", "qos"),
-    ("\n    states: 21\n", "\n    states: 17\n", "states"),
-    ("\n    states: 21\n", "\n    states: 16\n", "imu_role 'input'"),  # a count of the other formulation
+    ("\n    filter_states: 21\n", "\n    filter_states: 17\n", "filter_states"),
+    ("\n    filter_states: 21\n", "\n    filter_states: 16\n", "imu_role 'input'"),  # the other role's
 ]
 
 

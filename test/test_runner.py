@@ -252,13 +252,14 @@ def test_parameter_changes_runtime_deferred_and_refused():
         assert not check.ok and fragment in check.reason, check.reason
     assert runner.config.accel_noise_std_m_s2 == 0.2
     # structural: accepted, waits for reset
-    check = runner.check_changes({"states": 15, "initial_latitude_deg": 10.0})
-    assert check.ok and set(check.deferred) == {"states", "initial_latitude_deg"} and "reset" in check.reason
+    check = runner.check_changes({"filter_states": 15, "initial_latitude_deg": 10.0})
+    assert check.ok and set(check.deferred) == {"filter_states", "initial_latitude_deg"}
+    assert "reset" in check.reason
     runner.apply_changes(check)
     assert runner.estimator.model.states == 21
     assert runner.process(_imu(1)).status == "updated"
     text = runner.reset()
-    assert "15 states, imu_role input" in text and "applied initial_latitude_deg, states" in text
+    assert "15 states, imu_role input" in text and "applied filter_states, initial_latitude_deg" in text
     assert runner.deferred == set()
     assert runner.process(_imu(2)).status == "initialised"
     assert runner.estimator.model.states == 15
@@ -270,16 +271,16 @@ def test_the_formulation_changes_with_imu_role_and_states_together():
     one at a time), with what to do; both in one change wait for the reset like any structure."""
     runner = _runner()
     runner.process(_imu(0))
-    for alone in ({"states": 28}, {"imu_role": "measurement"}):
+    for alone in ({"filter_states": 28}, {"imu_role": "measurement"}):
         check = runner.check_changes(alone)
         assert not check.ok and "is not a count of imu_role" in check.reason
         assert "set both in one request to the node's set_parameters_atomically service" in check.reason
     # refused for another reason: no advice about the pair
-    for other in ({"states": 17}, {"states": 28, "imu_role": "input"}, {"imu_role": "paper"}):
+    for other in ({"filter_states": 17}, {"filter_states": 28, "imu_role": "input"}, {"imu_role": "paper"}):
         check = runner.check_changes(other)
         assert not check.ok and "set_parameters_atomically" not in check.reason, check.reason
-    check = runner.check_changes({"imu_role": "measurement", "states": 28})
-    assert check.ok and check.deferred == ("imu_role", "states")
+    check = runner.check_changes({"imu_role": "measurement", "filter_states": 28})
+    assert check.ok and check.deferred == ("filter_states", "imu_role")
     runner.apply_changes(check)
     assert runner.process(_imu(1)).status == "updated" and runner.estimator.model.imu_role == "input"
     assert "28 states, imu_role measurement" in runner.reset()
@@ -337,14 +338,14 @@ def test_set_pose_applies_what_waited_for_a_reset():
     said "pending reset for: states" of a filter already running with them)."""
     runner = _runner()
     runner.process(_imu(0))
-    runner.apply_changes(runner.check_changes({"states": 15}))
-    assert runner.deferred == {"states"}
+    runner.apply_changes(runner.check_changes({"filter_states": 15}))
+    assert runner.deferred == {"filter_states"}
     text = runner.set_pose([0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0])
-    assert text.endswith("; applied states") and runner.deferred == set()
+    assert text.endswith("; applied filter_states") and runner.deferred == set()
     assert runner.process(_imu(1)).status == "initialised" and runner.estimator.model.states == 15
     assert dict(DiagnosticsReport(runner).report()[2])["pending reset for"] == ""
     assert runner.counters["resets"] == 1
-    assert not runner.reset().endswith("applied states")  # nothing left to apply
+    assert not runner.reset().endswith("applied filter_states")  # nothing left to apply
 
 
 def test_set_pose_with_a_huge_quaternion_component():

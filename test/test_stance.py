@@ -38,7 +38,7 @@ def _turning_in_place(seed: int = 3, duration_s: float = 20.0):
 
 
 def _config(trajectory, imu_data, **overrides) -> EstimatorConfig:
-    values = dict(zupt_enabled=True, zaru_enabled=True, imu_role="input", states=15,
+    values = dict(zupt_enabled=True, zaru_enabled=True, imu_role="input", filter_states=15,
                   init_mode="static_levelling", levelling_samples=200)
     return start_config(trajectory, imu_data, **(values | overrides))
 
@@ -201,8 +201,8 @@ def test_an_adaptive_threshold_finds_a_fast_gaits_stances_and_not_continuous_mot
 def _levelled(**overrides) -> Estimator:
     """Levelled, then one reading on: no other aiding (the continuous gravity, on by default after
     static levelling, would move the biases at that reading)."""
-    config = EstimatorConfig(init_mode="static_levelling", levelling_samples=20, imu_role="input", states=15,
-                             gravity_continuous_mode="never", **overrides)
+    config = EstimatorConfig(init_mode="static_levelling", levelling_samples=20, imu_role="input",
+                             filter_states=15, gravity_continuous_mode="never", **overrides)
     est = Estimator(config)
     rng = np.random.default_rng(2)
     for k in range(21):

@@ -187,7 +187,7 @@ def test_e1_to_e5_run_the_papers_filter_and_e6_the_recommended_ones(tmp_path):
     for (scenario, _, formulation), spec in specs.items():
         est = study.estimator_config(spec, data_sim(config))
         expected = raw["experiments"]["E6"]["formulations"][formulation]
-        assert (est.imu_role, est.states) == (expected["imu_role"], expected["states"])
+        assert (est.imu_role, est.filter_states) == (expected["imu_role"], expected["filter_states"])
         assert (est.attitude, est.integrator, est.sensor_errors_from_imu) == (
             "multiplicative", "second_order", False)
         rate_walk = raw["study"]["scenarios"]["manoeuvring"]["filter"] if scenario == "manoeuvring" \
@@ -214,7 +214,8 @@ def test_e7_resolves_its_filter_keys_as_e6_over_the_studys():
             raw["study"]["scenarios"]["manoeuvring"]["filter"]["specific_force_random_walk_m_s2_per_sqrt_s"]
         assert (keys["attitude"], keys["integrator"], keys["sensor_errors_from_imu"]) == (
             "multiplicative", "second_order", False)
-        assert (keys["imu_role"], keys["states"]) == (structure["imu_role"], structure["states"])
+        assert (keys["imu_role"], keys["filter_states"]) == (structure["imu_role"],
+                                                             structure["filter_states"])
 
 
 def test_outputs_are_written_with_the_papers_numbers_beside_ours(reduced):

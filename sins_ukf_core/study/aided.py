@@ -48,10 +48,10 @@ OUTAGES_S = ((40.0, 50.0), (70.0, 100.0), (115.0, 175.0))
 """GNSS outages (start, end), s: 10, 30 and 60 s."""
 CALIBRATION_CHECK_S = 40.0
 """The end of the first GNSS period: where the sensor errors have been observable longest before an outage."""
-FORMULATIONS = {"input_15": {"imu_role": "input", "states": 15},
-                "input_21": {"imu_role": "input", "states": 21},
-                "measurement_16": {"imu_role": "measurement", "states": 16},
-                "measurement_28": {"imu_role": "measurement", "states": 28}}
+FORMULATIONS = {"input_15": {"imu_role": "input", "filter_states": 15},
+                "input_21": {"imu_role": "input", "filter_states": 21},
+                "measurement_16": {"imu_role": "measurement", "filter_states": 16},
+                "measurement_28": {"imu_role": "measurement", "filter_states": 28}}
 SCENARIOS = ("paper", "manoeuvring", "ground")
 COLUMNS = ("scenario", "filter", "runs", "pos_rmse_m", "horizontal_rmse_m", "vel_rmse_m_s", "att_rmse_deg",
            "outage_10s_max_m", "outage_30s_max_m", "outage_60s_max_m", "nees_pos_mean", "nees_inside_share",

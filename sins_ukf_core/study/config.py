@@ -38,7 +38,7 @@ EXPERIMENT_KEYS = ("description", "kind", "sensors", "states", "sensor_error_pri
                    "experiments",
                    "attitude_treatments", "runs", "scenarios", "formulations", "pairs")
 SCENARIO_KEYS = ("trajectory", "filter")
-FORMULATION_KEYS = ("imu_role", "states")
+FORMULATION_KEYS = ("imu_role", "filter_states")
 INITIAL_STD_KEYS = ("position_m", "velocity_m_s", "attitude_deg")
 # Set by the study itself from the profile, dt and the experiment: not YAML filter keys.
 _FILTER_KEYS_OWNED = ("accel_noise_std_m_s2", "gyro_noise_std_rad_s", "max_step_s")

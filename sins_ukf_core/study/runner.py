@@ -147,8 +147,8 @@ class Study:
         c = self.config
         exp = c.experiments[name]
         filt = dict(c.filter) | dict(exp.get("filter", {}))
-        if "states" in exp:
-            filt["states"] = exp["states"]
+        if "states" in exp:  # the experiment's shorthand for its filter's filter_states
+            filt["filter_states"] = exp["states"]
         if attitude is not None:
             filt["attitude"] = attitude
         if integrator is not None:
@@ -184,8 +184,9 @@ class Study:
                                    f"{SENSOR_ERROR_PRIORS}")
         filt = dict(filt)
         structure = {key: filt.pop(key, default) for key, default in (
-            ("imu_role", "measurement"), ("states", 16), ("attitude", "additive"), ("integrator", "study"))}
-        return BatchSpec(name=name, sensors=sensors, states=int(structure["states"]),
+            ("imu_role", "measurement"), ("filter_states", 16), ("attitude", "additive"),
+            ("integrator", "study"))}
+        return BatchSpec(name=name, sensors=sensors, states=int(structure["filter_states"]),
                          attitude=structure["attitude"], integrator=structure["integrator"], dt_s=dt_s,
                          runs=runs, sensor_error_prior=prior, filter_overrides=tuple(sorted(filt.items())),
                          imu_role=structure["imu_role"], scenario=scenario)
@@ -198,7 +199,7 @@ class Study:
         # The paper's filter has no gravity aiding (its experiments are INS-only error growth): continuous
         # gravity, on by default without absolute aiding, only where a batch's keys ask for it.
         values = {"gravity_continuous_mode": "never"} | dict(spec.filter_overrides) | {
-            "imu_role": spec.imu_role, "states": spec.states, "attitude": spec.attitude,
+            "imu_role": spec.imu_role, "filter_states": spec.states, "attitude": spec.attitude,
             "integrator": spec.integrator,
             "accel_noise_std_m_s2": sim.accel_noise_std_m_s2(rate),
             "gyro_noise_std_rad_s": sim.gyro_noise_std_rad_s(rate),
