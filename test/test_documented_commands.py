@@ -189,7 +189,7 @@ NEEDS_ROS_INSTALL = (
     "ros2 pkg executables sins_ukf_ros",
     "ros2 topic echo --once /odometry/filtered",
     "ros2 topic hz /odometry/filtered",
-    "ros2 param get /estimator states",
+    "ros2 param get /estimator filter_states",
     "ros2 param set /estimator publish_divider 8",
     "ros2 param dump /estimator",
 )

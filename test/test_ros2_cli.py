@@ -222,7 +222,7 @@ def test_topic_hz_sees_the_imu_rate(workspace, estimator):
 
 
 def test_param_get_gives_the_file_s_values(workspace, estimator):
-    got = workspace.run("ros2 param get /estimator states")
+    got = workspace.run("ros2 param get /estimator filter_states")
     assert got.returncode == 0, got.stderr
     assert got.stdout.strip() == "Integer value is: 21"
     got = workspace.run("ros2 param get /estimator world_frame")
@@ -358,7 +358,7 @@ def test_the_docs_ros2_commands_are_the_ones_run_here():
                 "ros2 pkg executables sins_ukf_ros",
                 "ros2 launch sins_ukf_ros estimator.launch.py --show-args",
                 "ros2 topic echo --once /odometry/filtered", "ros2 topic hz /odometry/filtered",
-                "ros2 param get /estimator states", "ros2 param set /estimator publish_divider 8",
+                "ros2 param get /estimator filter_states", "ros2 param set /estimator publish_divider 8",
                 "ros2 param dump /estimator"}
     documented = {c.text for c in DOCUMENTED if c.where.startswith("docs/ros.md")
                   and c.text.startswith(("ros2 ", "cp "))}
