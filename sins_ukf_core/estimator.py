@@ -22,7 +22,7 @@ from collections import Counter, deque
 
 import numpy as np
 
-from . import compiled, earth
+from . import compiled
 from . import quaternion as quat
 from .calibration import calibrations_of
 from .clock import ClockWatch, Held
@@ -31,12 +31,13 @@ from .constants import DEG
 from .gate import Gate
 from .health import CovarianceCeilings
 from .initialisation import Initialisation
-from .measurements import AidingSensors, Observation
+from .measurements import AidingSensors, Observation, Role
 from .measurements.heading import yaw_enu
 from .measurements.schedule import SelfAiding
 from .mechanization import ProcessNoise, make_model
-from .results import FuseResult, StepResult
+from .results import Counting, FuseResult, StepResult, StepRun
 from .solution import NavSolution
+from .startup import Startup
 from .timeline import Timeline
 from .ukf import SigmaPointFilter
 from .validation import (
@@ -47,6 +48,7 @@ from .validation import (
     checked_observation,
     largest_magnitude,
 )
+from .world import WorldFrame
 
 REJECTION_REASONS = ("non_finite", "stale_stamp", "duplicate_stamp", "bad_covariance", "numerical",
                      "clock_jump")
@@ -55,17 +57,10 @@ EVENTS = ("saturated", "sub_stepped", "reinitialised", "clamped", "clock_rebased
 """Things that happen to accepted readings and are counted too (``clamped``: its own covariance's
 stds clamped into their bounds, ``covariance_policy: clamp``, :mod:`.validation`; the last two:
 :mod:`.clock`)."""
-_ALIGNING_YAW_VARIANCE_RAD2 = (math.pi / 3.0) ** 2
-"""A yaw measurement aligns the heading only if its std is below 60 deg (rad^2): one less sure says
-too little to set a yaw by (turned to it, the yaw's variance would be that measurement's: a yaw of
-1e38 rad^2 made the sigma points non-finite), and is fused as an update instead."""
-
-
-_ABSOLUTE_AIDING = frozenset(("gnss_position", "gnss_velocity", "wheel_velocity", "pose"))
-"""Sensors whose measurement turns ``gravity_continuous_mode: auto`` off (:mod:`.measurements.schedule`)."""
-
 _UPDATED, _PREDICTED = StepResult("updated"), StepResult("predicted")
 """The two results of an accepted step (frozen: one of each serves every step)."""
+_FIRST_RUN, _OVERFLOWED, _ADVANCED = Counting(), StepRun(False), StepRun(True)
+"""A reading's first run (counts everything); a step that overflowed; one with no outcome to report."""
 
 class Estimator(Initialisation, ClockWatch):
     """Quaternion sigma-point INS filter, with the IMU readings as the mechanization's input or as
@@ -102,7 +97,7 @@ class Estimator(Initialisation, ClockWatch):
             accel_bias_m_s2_per_sqrt_s=config.accel_bias_random_walk_m_s2_per_sqrt_s,
             gyro_bias_rad_s_per_sqrt_s=config.gyro_bias_random_walk_rad_s_per_sqrt_s,
         )
-        structure = (config.imu_role, config.states, config.attitude, config.integrator,
+        structure = (config.imu_role, config.filter_states, config.attitude, config.integrator,
                      config.sensor_errors_from_imu, config.step_backend, config.imu_output,
                      calibrations_of(config))
         role, states, attitude, integrator, from_imu, _, output, calibration = structure
@@ -147,11 +142,7 @@ class Estimator(Initialisation, ClockWatch):
         self._restart_from: tuple[np.ndarray, np.ndarray] | None = None
         c = self.config
         self.set_origin(c.initial_latitude_deg * DEG, c.initial_longitude_deg * DEG, c.initial_height_m)
-        self._start_r_e, self._start_point = self.origin_r_e, "base_link"
-        self._start_position_cov_e: np.ndarray | None = None
-        self._awaiting_fix = c.init_position == "first_fix"
-        self._awaiting_datum = c.datum == "first_fix"
-        self._heading_aligned = False
+        self.startup = Startup.of(c, self.origin_r_e)
         self.timeline = Timeline()
         self._reset_clock()
         self.gate.reset()
@@ -180,11 +171,10 @@ class Estimator(Initialisation, ClockWatch):
                 self.step_backend_reason = gap or compiled.unavailable_reason()
 
     def set_origin(self, lat_rad: float, lon_rad: float, h_m: float) -> None:
-        """Anchor the ENU output frame at a geodetic point."""
-        self.origin_lla = np.array([lat_rad, lon_rad, h_m], dtype=float)
-        self.origin_r_e = earth.geodetic_to_ecef(lat_rad, lon_rad, h_m)
-        self.c_en = earth.dcm_ecef_from_enu(lat_rad, lon_rad)
-        self.q_en = quat.from_dcm(self.c_en)
+        """Anchor the ENU output frame (:attr:`world`; its parts as the filter reads them) at a point."""
+        self.world = WorldFrame.at(lat_rad, lon_rad, h_m)
+        w = self.world
+        self.origin_lla, self.origin_r_e, self.c_en, self.q_en = w.origin_lla, w.origin_r_e, w.c_en, w.q_en
 
     @property
     def initialised(self) -> bool:
@@ -193,6 +183,16 @@ class Estimator(Initialisation, ClockWatch):
     @property
     def covariance_repairs(self) -> int:
         return self.filter.repairs
+
+    @property
+    def imu_role(self) -> str:
+        """The IMU's role in the model in use (a change of ``imu_role`` waits for :meth:`reset`)."""
+        return self.model.imu_role
+
+    @property
+    def filter_states(self) -> int:
+        """The state count of the model in use (``filter_states``; a change waits for :meth:`reset`)."""
+        return self.model.states
 
     # --- the step ----------------------------------------------------------------------
     def step(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray,
@@ -245,7 +245,7 @@ class Estimator(Initialisation, ClockWatch):
             self.x = self.p = None
         if self.x is None:
             # Waiting for the first fix (only ever before the first start), or starting.
-            if self._awaiting_fix:
+            if self.startup.awaiting_fix:
                 return StepResult("initialising")
             return self._start(t, accel_b, gyro_b, saturated)
         substeps = self._substeps(t - self.t)
@@ -257,7 +257,8 @@ class Estimator(Initialisation, ClockWatch):
         waited = len(aids)
         if self.self_aiding.active and not saturated:
             aids = aids + self.self_aiding.observations(t, accel_b, gyro_b)
-        if not self._run_step(t, y, self._r_default if r is None else r, not saturated, aids, True, substeps):
+        if not self._run_step(t, y, self._r_default if r is None else r, not saturated, aids, _FIRST_RUN,
+                              substeps).advanced:
             # Finite input overflowed somewhere: keep the last good state.
             self._refused_on_timeline(t)
             return self._reject("numerical")
@@ -291,12 +292,12 @@ class Estimator(Initialisation, ClockWatch):
         return float(yaw_enu(c_ni if self._c_bi is None else c_ni @ self._c_bi.T))
 
     def _run_step(self, t: float, y: np.ndarray, r: np.ndarray, use_reading: bool, aids: list[Observation],
-                  counting: bool | Observation, substeps: int | None = None) -> bool:
+                  counting: Counting, substeps: int | None = None) -> StepRun:
         """Advance from the state at ``self.t`` to the reading ``y`` at ``t``, applying ``aids``
         (stamped in ``(self.t, t]``, in order) at their stamps on the way; kept in the history.
-        ``counting``: count the aids' outcomes (True), or only this one's (a replay counts each
-        observation once, the first time). ``substeps``: the whole interval's, where known. False
-        (nothing changed) where finite input overflowed."""
+        ``counting``: whose outcomes to count (a replay counts each observation once, the first
+        time), and so which outcome the result carries. ``substeps``: the whole interval's, where
+        known. Not ``advanced`` (nothing changed) where finite input overflowed."""
         x, p, t_now, t_start = self.x, self.p, self.t, self.t
         gate_before, gravity_before = self.gate.state, self.model.cloud_gravity.saved
         y_given = y  # the history keeps the reading as it came (a replay begins the interval again)
@@ -307,23 +308,23 @@ class Estimator(Initialisation, ClockWatch):
             advanced = self._advance(self.filter, x, p, t - t_start, y, r, use_reading,
                                      substeps or self._substeps(t - t_start))
             if advanced is None:
-                return False
+                return _OVERFLOWED
             x, p = advanced
             t_now = t
-        reached = None  # the last part advanced: (its start, its end, x, P there)
+        reached, outcome = None, None  # the last part advanced: (its start, its end, x, P there)
         gravity = self.model.cloud_gravity
         for obs in aids:
             x_at, p_at, linearised = x, p, gravity.saved
             if obs.t > t_now:
                 advanced = self._advance_part(x, p, t_now, obs.t, t_start, t, y, r, use_reading)
                 if advanced is None:
-                    return False
+                    return _OVERFLOWED
                 x_at, p_at = advanced
                 reached = t_now, obs.t, x_at, p_at
             x_new, p_new, applied = self.gate.apply(self._updates, self.model, obs, x_at, p_at,
-                                                    counting is True or obs is counting)
-            if obs is counting:
-                self._counted_outcome = self.gate.last_outcome
+                                                    counting.counts(obs))
+            if obs is counting.only:
+                outcome = self.gate.last_outcome
             if applied:
                 # The interval is split only where an update is made: a refused one leaves the state
                 # as if it had never come (in a batch, a filter that refused what others took is split),
@@ -337,14 +338,14 @@ class Estimator(Initialisation, ClockWatch):
             else:
                 advanced = self._advance_part(x, p, t_now, t, t_start, t, y, r, use_reading)
                 if advanced is None:
-                    return False
+                    return _OVERFLOWED
                 x, p = advanced
         self.timeline.record(t_start, self.x, self.p, t, y_given, r, use_reading, aids, gate_before,
                              gravity_before, self.config.history_s)
         if use_reading:
             x = self.model.end_interval(x, y_given)
-        self.x, self.p, self.t = x, self.ceilings.bound(p, counting is True), float(t)
-        return True
+        self.x, self.p, self.t = x, self.ceilings.bound(p, counting.everything), float(t)
+        return _ADVANCED if outcome is None else StepRun(True, outcome)
 
     def _advance_part(self, x: np.ndarray, p: np.ndarray, t_from: float, t_to: float, t_start: float,
                       t_end: float, y: np.ndarray, r: np.ndarray,
@@ -390,15 +391,16 @@ class Estimator(Initialisation, ClockWatch):
         """
         counts = self.aiding_counters[obs.key]
         counts["received"] += 1
-        if obs.sensor in _ABSOLUTE_AIDING:
+        if Role.ABSOLUTE in obs.role:
             self.self_aiding.absolute_aiding()
         obs, refusal, clamped = checked_observation(obs, self.batch_shape, self.config.covariance_policy)
         if clamped:
             counts["clamped"] += 1
         if refusal is None and self.x is None:
             refusal = "not_initialised"
-            if obs.sensor == "gnss_position" and (self._awaiting_fix or self._awaiting_datum):
-                self._take_first_fix(obs)
+            datum = self.startup.first_fix(obs, self.aiding.gnss_position.lever_arm_b_m)
+            if datum is not None:
+                self.set_origin(*datum)
         obs, refusal = self._source_time(obs, refusal)
         wait_s = max(self.config.history_s, self.config.max_gap_s)
         if refusal is None and obs.t > self.t and obs.t - self.t > wait_s:
@@ -409,12 +411,11 @@ class Estimator(Initialisation, ClockWatch):
         if refusal is not None:
             counts[refusal] += 1
             return FuseResult("rejected", refusal)
-        if not self._heading_aligned:
-            if self.config.heading_from_course and obs.sensor == "gnss_velocity":
-                return self._fuse_aligning(obs)
-            if (self.config.heading_align_first and obs.sensor == "heading" and obs.t == self.t
-                    and np.all(obs.r[..., 0, 0] < _ALIGNING_YAW_VARIANCE_RAD2)):
-                return self._align_to(obs)
+        alignment = self.startup.alignment(obs, self.t, self.config)
+        if alignment == "course":
+            return self._fuse_aligning(obs)
+        if alignment == "yaw":
+            return self._align_to(obs)
         return self._fuse_checked(obs)
 
     def _fuse_checked(self, obs: Observation) -> FuseResult:
@@ -428,37 +429,41 @@ class Estimator(Initialisation, ClockWatch):
             self.x, self.p, _ = self.gate.apply(self._updates, self.model, obs, self.x, self.p, counting=True)
             self.timeline.applied_now(obs)
             outcome = self.gate.last_outcome
-        elif not self._replay(obs):
-            counts["numerical"] += 1
-            return FuseResult("rejected", "numerical")
         else:
             # Its own outcome: the replay has applied later observations since.
-            outcome = self._counted_outcome
+            outcome = self._replay(obs)
+            if outcome is None:
+                counts["numerical"] += 1
+                return FuseResult("rejected", "numerical")
             if outcome.status in ("applied", "recovered"):
                 counts["applied_late"] += 1
         if outcome.status in ("applied", "recovered"):
             self._health_check()
         return outcome
 
-    def _replay(self, obs: Observation) -> bool:
+    def _replay(self, obs: Observation) -> FuseResult | None:
         """Run the readings since ``obs.t`` again from the state kept before them, with ``obs`` at its
-        stamp. False where a re-run step overflowed: everything as it was, its count by the re-run too."""
+        stamp: its own update outcome. None where a re-run step overflowed: everything as it was, its
+        count by the re-run too."""
         gravity, counts = self.model.cloud_gravity, self.aiding_counters[obs.key]
         kept, now = list(self.timeline.steps), (self.x, self.p, self.t, self.gate.state, gravity.saved)
         counted, innovations = counts.copy(), dict(self.last_innovation)
         redo = self.timeline.rewind(obs)
         self.x, self.p, self.t, self.gate.state = redo[0].x, redo[0].p, redo[0].t_start, redo[0].gate
         gravity.restore(redo[0].gravity)
+        counting, outcome = Counting(obs), None
         for step in redo:
-            if not self._run_step(step.t, step.y, step.r, step.use_reading, step.aids, counting=obs):
+            run = self._run_step(step.t, step.y, step.r, step.use_reading, step.aids, counting)
+            outcome = outcome if run.outcome is None else run.outcome
+            if not run.advanced:
                 self.timeline.steps = deque(kept)
                 self.x, self.p, self.t, self.gate.state, saved = now
                 gravity.restore(saved)
                 counts -= counts - counted
                 self.last_innovation.clear()
                 self.last_innovation.update(innovations)
-                return False
-        return True
+                return None
+        return outcome
 
     def _refusal(self, t: float, magnitude: float, r: np.ndarray | None) -> tuple[str | None, Checked | None]:
         """Why a reading is refused for itself (``non_finite``, ``bad_covariance``; the stamp next), or

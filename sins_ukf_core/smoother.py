@@ -93,6 +93,7 @@ from .estimator import Estimator
 from .linalg import solve_positive_definite, symmetrize
 from .measurements import Observation
 from .transitions import Transition, TransitionStore
+from .results import Counting, StepRun
 from .ukf import SigmaPointFilter
 
 
@@ -302,13 +303,13 @@ class SmoothingEstimator(Estimator):
                                                    self.config.ukf_kappa, project=self.model.project)
 
     def _run_step(self, t: float, y: np.ndarray, r: np.ndarray, use_reading: bool, aids: list[Observation],
-                  counting: bool | Observation, substeps: int | None = None) -> bool:
+                  counting: Counting, substeps: int | None = None) -> StepRun:
         x, p, t_from = self.x, self.p, self.t
-        if not super()._run_step(t, y, r, use_reading, aids, counting, substeps):
-            return False
-        for step in self._transition(t_from, x, p, t, y, r, use_reading):
-            self.store.add(step)
-        return True
+        run = super()._run_step(t, y, r, use_reading, aids, counting, substeps)
+        if run.advanced:
+            for step in self._transition(t_from, x, p, t, y, r, use_reading):
+                self.store.add(step)
+        return run
 
     def _bind_step(self) -> None:
         """The forward step as the estimator binds it; where it is compiled, through

@@ -124,7 +124,7 @@ def test_calibration_states_follow_the_sensor_errors_and_leave_the_layout_withou
 
 def test_calibration_needs_the_input_formulation():
     with pytest.raises(ConfigError, match="imu_role input"):
-        EstimatorConfig(imu_role="measurement", states=16, calibrate_wheel_scale_std=0.05)
+        EstimatorConfig(imu_role="measurement", filter_states=16, calibrate_wheel_scale_std=0.05)
 
 
 def test_one_scale_state_per_named_wheel_source():
@@ -342,7 +342,7 @@ def test_the_summary_and_the_diagnostics_report_each_estimate_with_its_sigma(tmp
     from sins_ukf_ros.runner import EstimatorRunner
 
     params = tmp_path / "estimator.yaml"
-    params.write_text(BAG_PARAMS.format(imu_role="input", states=21) + "    calibrate_wheel_scale_std: 0.05\n"
+    params.write_text(BAG_PARAMS.format(imu_role="input", filter_states=21) + "    calibrate_wheel_scale_std: 0.05\n"
                       "    calibrate_gnss_lever_arm_std_m: 0.5\n    calibrate_mounting_std_deg: 3.0\n"
                       "    calibrate_gnss_time_offset_std_s: 0.2\n"
                       "    calibrate_wheel_time_offset_std_s: 0.1\n")

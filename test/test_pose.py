@@ -39,7 +39,7 @@ def _at_pose() -> Estimator:
 
 def _residual(est: Estimator, model: WorldPose, p_w: np.ndarray, q_wb: np.ndarray,
               components: tuple[int, ...] = (0, 1, 2, 3, 4, 5)) -> np.ndarray:
-    obs = model.observation(0.0, p_w, q_wb, np.eye(6), est.origin_r_e, est.c_en, components)
+    obs = model.observation(0.0, p_w, q_wb, np.eye(6), est.world, components)
     np.testing.assert_array_equal(obs.y, np.zeros(len(components)))
     return obs.predict(est.model, est.x[None, :])[0]
 
@@ -118,7 +118,7 @@ def _pose_run(differential: bool, duration_s: float = 60.0):
                         for a, b in itertools.pairwise(samples)]
     else:
         model = WorldPose(lever_b)
-        observations = [model.observation(s.t, s.p_m, s.q, s.covariance, est.origin_r_e, est.c_en)
+        observations = [model.observation(s.t, s.p_m, s.q, s.covariance, est.world)
                         for s in samples]
     return est, imu_data, run(est, imu_data, observations), observations
 
@@ -190,7 +190,7 @@ def _broad_attitude_errors(trial: dict, rest: int, end: int) -> np.ndarray:
         t = k / fs
         est.step(t, acc[k], gyr[k])
         if k > rest and k % every == 0 and np.isfinite(truth[k]).all():
-            obs = model.observation(t, np.zeros(3), truth[k], covariance, est.origin_r_e, est.c_en, (3, 4, 5))
+            obs = model.observation(t, np.zeros(3), truth[k], covariance, est.world, (3, 4, 5))
             assert est.fuse(obs).status == "applied"
         if k > rest and k % 5 == 0 and np.isfinite(truth[k]).all():
             turn = quat.multiply(est.solution().q_nb, quat.conjugate(truth[k]))

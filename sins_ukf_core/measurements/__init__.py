@@ -37,7 +37,7 @@ from ..calibration import (
 from ..config import EstimatorConfig
 from ..constants import DEG
 from ..validation import variance_of_std
-from .base import Observation, covariance_with_floor
+from .base import Observation, Role, covariance_with_floor
 from .gnss import GnssPosition, GnssVelocity
 from .gravity import gravity_tilt
 from .heading import course_over_ground, heading
@@ -46,7 +46,7 @@ from .velocity import BodyVelocity, non_holonomic
 from .zero_motion import zero_angular_rate, zero_velocity
 
 __all__ = ["AidingSensors", "BodyVelocity", "GnssPosition", "GnssVelocity", "Observation", "PoseSample",
-           "WorldPose", "course_over_ground", "gravity_tilt", "heading", "non_holonomic",
+           "Role", "WorldPose", "course_over_ground", "gravity_tilt", "heading", "non_holonomic",
            "pose_change_velocity", "zero_angular_rate", "zero_velocity"]
 
 
@@ -74,7 +74,8 @@ class AidingSensors:
                                           time_offset_state=offset)
         self.gnss_velocity = GnssVelocity(gnss_b, lever_arm_state=lever, mounting_state=mounting)
         self.wheel = BodyVelocity(wheel_b, mounting_state=mounting)
-        self.constraint = BodyVelocity(wheel_b, sensor="non_holonomic", mounting_state=mounting)
+        self.constraint = BodyVelocity(wheel_b, sensor="non_holonomic", mounting_state=mounting,
+                                       role=Role.NONE)
 
     def lever_arm_from_imu(self, lever_arm_m: Sequence[float]) -> np.ndarray:
         """A sensor's lever arm from the IMU (the state's point; body axes, m) of its lever arm from

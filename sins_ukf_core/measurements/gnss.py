@@ -24,6 +24,7 @@ from ..validation import geodetic_refusal
 from .base import (
     Observation,
     Predict,
+    Role,
     attitude_eb,
     cross,
     mounting_turn,
@@ -70,7 +71,7 @@ class GnssPosition:
         if self.time_offset_state is not None:
             predict_at = partial(self.predict_at, fix_e=fix_e[..., None, :], c_ne=c_ne)
         return Observation(self.sensor, float(t), y, np.asarray(covariance_enu_m2, float), predict,
-                           refusal=refusal, predict_at=predict_at)
+                           refusal=refusal, predict_at=predict_at, role=Role.ABSOLUTE | Role.FIX)
 
     def predict(self, nav: StrapdownModel, rows: np.ndarray, fix_e: np.ndarray,
                 c_ne: np.ndarray, frozen: np.ndarray | None = None) -> np.ndarray:
@@ -143,7 +144,8 @@ class GnssVelocity:
         or the estimate's: the axes turn 1.6e-4 rad per km), covariance ``(..., 3, 3)`` (m/s)^2."""
         c_ne = np.swapaxes(earth.dcm_ecef_from_enu(lat_rad, lon_rad), -1, -2)
         return Observation(self.sensor, float(t), np.asarray(v_enu_m_s, float),
-                           np.asarray(covariance_enu, float), partial(self.predict, c_ne=c_ne))
+                           np.asarray(covariance_enu, float), partial(self.predict, c_ne=c_ne),
+                           role=Role.ABSOLUTE | Role.COURSE)
 
     def predict(self, nav: StrapdownModel, rows: np.ndarray, c_ne: np.ndarray) -> np.ndarray:
         """``(..., k, 3)`` the antenna's velocity, ENU, m/s."""

@@ -38,7 +38,8 @@ import numpy as np
 from .. import quaternion as quat
 from ..linalg import symmetrize
 from ..mechanization import StrapdownModel
-from .base import Observation, attitude_eb, position_e
+from ..world import WorldFrame
+from .base import Observation, Role, attitude_eb, position_e
 from .velocity import BodyVelocity
 
 
@@ -50,23 +51,21 @@ class WorldPose:
     sensor: str = "pose"
 
     def observation(self, t: float, p_w_m: np.ndarray, q_wb: np.ndarray, covariance: np.ndarray,
-                    origin_r_e: np.ndarray, c_en: np.ndarray,
-                    components: tuple[int, ...] = (0, 1, 2, 3, 4, 5)) -> Observation:
+                    world: WorldFrame, components: tuple[int, ...] = (0, 1, 2, 3, 4, 5)) -> Observation:
         """A pose at ``t`` (s): the point's position ``p_w_m`` (3,) m and the body's attitude
-        ``q_wb`` (Hamilton, scalar first, unit) in the world frame whose origin is ``origin_r_e``
-        (ECEF, m) and whose axes are ``c_en`` (ENU to ECEF); ``covariance`` (6, 6) over position
+        ``q_wb`` (Hamilton, scalar first, unit) in the world frame ``world`` (ENU at the datum,
+        :class:`~sins_ukf_core.world.WorldFrame`); ``covariance`` (6, 6) over position
         (m^2) and the rotation vector (rad^2), world axes; ``components`` those measured (0-2 the
         position's x, y, z, 3-5 the rotation's: a planar localiser measures 0, 1 and 5)."""
-        measured_e = np.asarray(origin_r_e, float) + np.asarray(c_en, float) @ np.asarray(p_w_m, float)
-        q_ew = quat.from_dcm(np.asarray(c_en, float))
-        q_eb_measured = quat.multiply(q_ew, np.asarray(q_wb, float))
+        measured_e = world.ecef_of(np.asarray(p_w_m, float))
+        q_eb_measured = world.attitude_in_ecef(np.asarray(q_wb, float))
         chosen = list(components)
-        predict = partial(self.predict, measured_e=measured_e, c_ne=np.asarray(c_en, float).T,
+        predict = partial(self.predict, measured_e=measured_e, c_ne=world.c_en.T,
                           q_eb_measured=q_eb_measured, components=chosen)
         # The measurement is carried by predict: one that is not finite shows in y.
         finite = np.isfinite(measured_e).all() and np.isfinite(q_eb_measured).all()
         return Observation(self.sensor, float(t), np.full(len(chosen), 0.0 if finite else np.nan),
-                           np.asarray(covariance, float)[np.ix_(chosen, chosen)], predict)
+                           np.asarray(covariance, float)[np.ix_(chosen, chosen)], predict, role=Role.ABSOLUTE)
 
     def predict(self, nav: StrapdownModel, rows: np.ndarray, measured_e: np.ndarray, c_ne: np.ndarray,
                 q_eb_measured: np.ndarray, components: list[int]) -> np.ndarray:

@@ -52,7 +52,7 @@ from ..chi2 import chi2_quantile
 from ..linalg import solve_positive_definite
 from ..mechanization import StrapdownModel
 from ..validation import variance_of_std
-from .base import Observation, Predict, cross, lever_arm_velocity_b, mounting_turn, rate_eb_b
+from .base import Observation, Predict, Role, cross, lever_arm_velocity_b, mounting_turn, rate_eb_b
 
 _OBSERVABLE_PROBABILITY = 0.9973
 """The velocity counts as known to differ from zero outside its 3-sigma region about zero."""
@@ -62,7 +62,8 @@ _CONSIDER_LIMITS = {size: chi2_quantile(_OBSERVABLE_PROBABILITY, size) for size 
 
 @dataclass(frozen=True)
 class BodyVelocity:
-    """Velocity components at ``lever_arm_b_m`` (from the IMU, body axes, m), body axes."""
+    """Velocity components at ``lever_arm_b_m`` (from the IMU, body axes, m), body axes; ``role``
+    its observations' (:class:`~.base.Role`: an odometer's measure the motion, a constraint's do not)."""
 
     lever_arm_b_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     sensor: str = "wheel_velocity"
@@ -70,6 +71,7 @@ class BodyVelocity:
     """The mounting misalignment state (:mod:`sins_ukf_core.calibration`; None: none): the
     components are then base_link's, the body velocity turned by it, and ``lever_arm_b_m`` in
     base_link axes."""
+    role: Role = Role.ABSOLUTE
 
     def observation(self, t: float, v_b_m_s: np.ndarray, covariance: np.ndarray,
                     axes: tuple[int, ...] = (0, 1, 2), scale_state: str | None = None,
@@ -85,7 +87,7 @@ class BodyVelocity:
         return Observation(self.sensor, float(t), v, np.asarray(covariance, float),
                            partial(self.predict, axes=list(axes), **states),
                            predict_at=partial(self.predict_at, axes=list(axes), **states),
-                           consider_at=partial(attitude_considered, axes=list(axes)))
+                           consider_at=partial(attitude_considered, axes=list(axes)), role=self.role)
 
     def forward_speed(self, t: float, speed_m_s: np.ndarray, std_m_s: float,
                       scale_state: str | None = None, offset_state: str | None = None) -> Observation:

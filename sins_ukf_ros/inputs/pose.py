@@ -130,7 +130,7 @@ def process(runner: Any, msg: Any, instance: InputInstance) -> Any:
 
     def observation(t: float) -> Observation:
         model = WorldPose(e.aiding.lever_arm_from_imu(settings.lever_arm_m), KIND.sensor)
-        obs = model.observation(t, reading.p_m, reading.q, covariance, e.origin_r_e, e.c_en,
+        obs = model.observation(t, reading.p_m, reading.q, covariance, e.world,
                                 reading.components)
         return dataclasses.replace(obs, source=instance.source)
     return runner.fuse_input(instance.name, reading.stamp_ns, reading.frame_id, refusal, observation)
