@@ -240,9 +240,9 @@ OUTAGE_CASES = {
     # ("ideal"). paper_16.yaml's step (study, additive: predict, then the IMU update, one transition a
     # reading) and the default one (second_order: the IMU update before the propagation, two).
     "measurement-16-study": (100.0, (20.0, 80.0), "ideal",
-                             {"imu_role": "measurement", "states": 16, "integrator": "study",
+                             {"imu_role": "measurement", "filter_states": 16, "integrator": "study",
                               "attitude": "additive"}),
-    "measurement-16-second_order": (100.0, (20.0, 80.0), "ideal", {"imu_role": "measurement", "states": 16}),
+    "measurement-16-second_order": (100.0, (20.0, 80.0), "ideal", {"imu_role": "measurement", "filter_states": 16}),
 }
 
 

@@ -172,7 +172,7 @@ def test_a_zupt_does_not_steer_the_gyro_bias_about_the_vertical():
     heading a minute), with or without the continuous gravity update."""
     trajectory, imu_data = _turning_in_place()
     for gravity in ("never", "auto"):
-        est = Estimator(_config(trajectory, imu_data, zaru_enabled=False, states=21,
+        est = Estimator(_config(trajectory, imu_data, zaru_enabled=False, filter_states=21,
                                 gravity_continuous_mode=gravity))
         levelled = None
         for k, t in enumerate(imu_data.t):
@@ -194,7 +194,7 @@ def test_the_zero_rate_updates_publish_the_gyro_bias_std_their_readings_support(
     for seed in range(6):
         trajectory = stationary(rpy0_deg=(20.0, -30.0, 40.0), duration_s=20.0)
         imu_data = SimulatedImu(mode="real", seed=seed).generate(trajectory, 20.0, output_rate_hz=RATE_HZ)
-        est = Estimator(start(trajectory, imu_data, zaru_enabled=True, imu_role="input", states=15,
+        est = Estimator(start(trajectory, imu_data, zaru_enabled=True, imu_role="input", filter_states=15,
                               init_mode="static_levelling", levelling_samples=200,
                               gravity_continuous_mode="never"))
         for k, t in enumerate(imu_data.t):
