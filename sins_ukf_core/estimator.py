@@ -18,7 +18,7 @@ independent filters as one array); a rejection then applies to the whole batch.
 from __future__ import annotations
 
 import math
-from collections import Counter, deque
+from collections import Counter
 
 import numpy as np
 
@@ -30,6 +30,7 @@ from .constants import DEG
 from .gate import Gate
 from .health import CovarianceCeilings
 from .initialisation import Initialisation
+from .late import LateMeasurements
 from .measurements import AidingSensors, Observation
 from .measurements.heading import yaw_enu
 from .measurements.schedule import SelfAiding
@@ -66,7 +67,7 @@ _ABSOLUTE_AIDING = frozenset(("gnss_position", "gnss_velocity", "wheel_velocity"
 _UPDATED, _PREDICTED = StepResult("updated"), StepResult("predicted")
 """The two results of an accepted step (frozen: one of each serves every step)."""
 
-class Estimator(Initialisation, ClockWatch):
+class Estimator(Initialisation, ClockWatch, LateMeasurements):
     """Quaternion sigma-point INS filter, with the IMU readings as the mechanization's input or as
     the filter's measurements (``imu_role``, :mod:`sins_ukf_core.mechanization`).
 
@@ -154,6 +155,7 @@ class Estimator(Initialisation, ClockWatch):
         self._reset_clock()
         self.gate.reset()
         self.self_aiding = SelfAiding(c, self.batch_shape, self.aiding, self.gate)
+        self._forget_late()
 
     def _set_ceilings(self) -> None:
         """The covariance ceilings of the model in use (:class:`~sins_ukf_core.health.CovarianceCeilings`),
@@ -289,12 +291,12 @@ class Estimator(Initialisation, ClockWatch):
         return float(yaw_enu(c_ni if self._c_bi is None else c_ni @ self._c_bi.T))
 
     def _run_step(self, t: float, y: np.ndarray, r: np.ndarray, use_reading: bool, aids: list[Observation],
-                  counting: bool | Observation, substeps: int | None = None) -> bool:
+                  counting: bool | tuple[Observation, ...], substeps: int | None = None) -> bool:
         """Advance from the state at ``self.t`` to the reading ``y`` at ``t``, applying ``aids``
         (stamped in ``(self.t, t]``, in order) at their stamps on the way; kept in the history.
-        ``counting``: count the aids' outcomes (True), or only this one's (a replay counts each
-        observation once, the first time). ``substeps``: the whole interval's, where known. False
-        (nothing changed) where finite input overflowed."""
+        ``counting``: count the aids' outcomes (True), or only these late ones' (a re-run counts each
+        observation once, the first time: :mod:`.late`). ``substeps``: the whole interval's, where
+        known. False (nothing changed) where finite input overflowed."""
         x, p, t_now, t_start = self.x, self.p, self.t, self.t
         gate_before, gravity_before = self.gate.state, self.model.cloud_gravity.saved
         y_given = y  # the history keeps the reading as it came (a replay begins the interval again)
@@ -318,10 +320,11 @@ class Estimator(Initialisation, ClockWatch):
                     return False
                 x_at, p_at = advanced
                 reached = t_now, obs.t, x_at, p_at
+            late = counting is not True and any(obs is o for o in counting)
             x_new, p_new, applied = self.gate.apply(self._updates, self.model, obs, x_at, p_at,
-                                                    counting is True or obs is counting)
-            if obs is counting:
-                self._counted_outcome = self.gate.last_outcome
+                                                    counting is True or late)
+            if late:
+                self._late_outcomes[id(obs)] = self.gate.last_outcome
             if applied:
                 # The interval is split only where an update is made: a refused one leaves the state
                 # as if it had never come (in a batch, a filter that refused what others took is split),
@@ -339,6 +342,8 @@ class Estimator(Initialisation, ClockWatch):
                 x, p = advanced
         self.timeline.record(t_start, self.x, self.p, t, y_given, r, use_reading, aids, gate_before,
                              gravity_before, self.config.history_s)
+        if counting is True and self._catch_up is not None:
+            self._follow_live()
         if use_reading:
             x = self.model.end_interval(x, y_given)
         self.x, self.p, self.t = x, self.ceilings.bound(p, counting is True), float(t)
@@ -424,39 +429,21 @@ class Estimator(Initialisation, ClockWatch):
             return FuseResult("pending")
         if obs.t == self.t:
             self.x, self.p, _ = self.gate.apply(self._updates, self.model, obs, self.x, self.p, counting=True)
-            self.timeline.applied_now(obs)
+            self._applied_now(obs)
             outcome = self.gate.last_outcome
+        elif self.catch_up_steps > 0:
+            return self._catch_up_with(obs)
         elif not self._replay(obs):
             counts["numerical"] += 1
             return FuseResult("rejected", "numerical")
         else:
             # Its own outcome: the replay has applied later observations since.
-            outcome = self._counted_outcome
+            outcome = self._late_outcomes.pop(id(obs))
             if outcome.status in ("applied", "recovered"):
                 counts["applied_late"] += 1
         if outcome.status in ("applied", "recovered"):
             self._health_check()
         return outcome
-
-    def _replay(self, obs: Observation) -> bool:
-        """Run the readings since ``obs.t`` again from the state kept before them, with ``obs`` at its
-        stamp. False where a re-run step overflowed: everything as it was, its count by the re-run too."""
-        gravity, counts = self.model.cloud_gravity, self.aiding_counters[obs.key]
-        kept, now = list(self.timeline.steps), (self.x, self.p, self.t, self.gate.state, gravity.saved)
-        counted, innovations = counts.copy(), dict(self.last_innovation)
-        redo = self.timeline.rewind(obs)
-        self.x, self.p, self.t, self.gate.state = redo[0].x, redo[0].p, redo[0].t_start, redo[0].gate
-        gravity.restore(redo[0].gravity)
-        for step in redo:
-            if not self._run_step(step.t, step.y, step.r, step.use_reading, step.aids, counting=obs):
-                self.timeline.steps = deque(kept)
-                self.x, self.p, self.t, self.gate.state, saved = now
-                gravity.restore(saved)
-                counts -= counts - counted
-                self.last_innovation.clear()
-                self.last_innovation.update(innovations)
-                return False
-        return True
 
     def _refusal(self, t: float, magnitude: float, r: np.ndarray | None) -> tuple[str | None, Checked | None]:
         """Why a reading is refused for itself (``non_finite``, ``bad_covariance``; the stamp next), or

@@ -354,7 +354,7 @@ class SmoothingEstimator(Estimator):
                                                    self.config.ukf_kappa, project=self.model.project)
 
     def _run_step(self, t: float, y: np.ndarray, r: np.ndarray, use_reading: bool, aids: list[Observation],
-                  counting: bool | Observation, substeps: int | None = None) -> bool:
+                  counting: bool | tuple[Observation, ...], substeps: int | None = None) -> bool:
         x, p, t_from = self.x, self.p, self.t
         if not super()._run_step(t, y, r, use_reading, aids, counting, substeps):
             return False

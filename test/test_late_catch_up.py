@@ -1,0 +1,137 @@
+"""Late measurements caught up over the following readings (``sins_ukf_core.late``, the estimator
+node's policy): no re-run inside the call that brings one, a bounded number of re-run steps per
+reading, and once caught up the in-order filter's state and covariance to the bit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from param_helpers import FILTERS
+from test_aiding import config_for, fixes_as_observations, simulated
+
+from sins_ukf_core.estimator import Estimator
+from sins_ukf_core.sim.aiding import GnssReceiver, WheelOdometer
+from sins_ukf_core.sim.trajectory import Manoeuvring
+
+BUDGET = 3
+"""Re-run steps a catch-up may take per reading in these tests (the node's default)."""
+
+
+def _counting_steps(est: Estimator) -> list[int]:
+    """Count the filter steps (``_run_step``: a live reading or a re-run one) in ``calls[0]``."""
+    calls = [0]
+    run_step = est._run_step
+
+    def counted(*args, **kwargs):
+        calls[0] += 1
+        return run_step(*args, **kwargs)
+
+    est._run_step = counted
+    return calls
+
+
+def _observations(est: Estimator, trajectory, duration_s: float):
+    fixes = GnssReceiver(rate_hz=2.0).fixes(trajectory, duration_s, seed=3)
+    wheel = WheelOdometer(rate_hz=5.0).speeds(trajectory, duration_s, seed=4)
+    return fixes_as_observations(est, fixes) + [est.aiding.wheel_speed(t, v, 0.1)
+                                                for t, v in zip(wheel.t, wheel.speed_m_s, strict=True)]
+
+
+def _run(est: Estimator, imu_data, arrivals, budget: int | None):
+    """Feed the readings and the ``(arrival time, observation)`` pairs; with a ``budget``, catch up
+    after each reading by at most that many steps. Returns the most steps any one call ran (the
+    reading's step and its catch-up; a ``fuse``)."""
+    calls, worst = _counting_steps(est), {"fuse": 0, "reading": 0}
+    pending = sorted(arrivals, key=lambda a: a[0])
+    for k, t in enumerate(imu_data.t):
+        while pending and pending[0][0] <= t:
+            calls[0] = 0
+            est.fuse(pending.pop(0)[1])
+            worst["fuse"] = max(worst["fuse"], calls[0])
+        calls[0] = 0
+        est.step(t, imu_data.accel_b[k], imu_data.gyro_b[k])
+        if budget is not None:
+            est.catch_up(budget)
+        worst["reading"] = max(worst["reading"], calls[0])
+    return worst
+
+
+@pytest.mark.parametrize("filter_", FILTERS, ids=lambda f: f"{f['imu_role']}-{f['states']}")
+def test_caught_up_late_measurements_give_the_in_order_filter_with_bounded_work(filter_):
+    """Fixes and wheel speeds 0.25 s late (25 readings), several in flight at once: no step inside
+    ``fuse``, at most one plus the budget per reading, and once caught up exactly the state and
+    covariance of in-order arrival, each applied late and counted once."""
+    trajectory = Manoeuvring(duration_s=10.0)
+    imu_data, _ = simulated(trajectory, 4.0)
+    config = config_for(trajectory, imu_data, **filter_)
+    results = {}
+    for case, delay_s, budget in (("in order", 0.0, None), ("replayed", 0.25, None),
+                                  ("caught up", 0.25, BUDGET)):
+        est = Estimator(config)
+        if budget is not None:
+            est.catch_up_steps = budget
+        observations = _observations(est, trajectory, 3.5)
+        # delay 0: before the first reading past its stamp (the pending path), as test_aiding's run
+        arrivals = [(o.t + delay_s if delay_s else o.t - 1e-9, o) for o in observations]
+        worst = _run(est, imu_data, arrivals, budget)
+        est.catch_up(10**6)  # the last ones: caught up over readings that never came
+        counts = est.aiding_counters
+        results[case] = est.x, est.p, dict(counts["gnss_position"]), dict(counts["wheel_velocity"]), worst
+        if budget is not None:  # several in flight at once: merged into catch-ups in progress
+            c = est.catch_up_counts
+            assert c["forked"] == c["completed"] > 0 and c["merged"] > 0 and c["abandoned"] == 0
+    x0, p0, fix0, wheel0, _ = results["in order"]
+    x1, p1, fix1, wheel1, worst1 = results["replayed"]
+    x2, p2, fix2, wheel2, worst2 = results["caught up"]
+    assert worst1["fuse"] >= 25  # the replay re-runs the 25 readings inside fuse (what the bound forbids)
+    assert worst2 == {"fuse": 0, "reading": 1 + BUDGET}
+    for counts in (fix1, fix2, wheel1, wheel2):
+        assert counts["applied_late"] == counts["applied"] == counts["received"]
+    assert fix0["applied"] == fix1["applied"] and wheel0["applied"] == wheel1["applied"]
+    np.testing.assert_array_equal(x1, x0)
+    np.testing.assert_array_equal(p1, p0)
+    np.testing.assert_array_equal(x2, x0)
+    np.testing.assert_array_equal(p2, p0)
+
+
+def test_a_later_stamp_first_then_an_earlier_one_behind_the_shadow_merge_into_one_catch_up():
+    """A fix 0.30 s late forks a catch-up; after it has run some steps a wheel speed 0.35 s late
+    (stamped before the shadow's time) makes the shadow rewind its own history; one catch-up, both
+    applied late, and the in-order result to the bit."""
+    trajectory = Manoeuvring(duration_s=10.0)
+    imu_data, _ = simulated(trajectory, 2.0)
+    config = config_for(trajectory, imu_data)
+    results = []
+    for late in (False, True):
+        est = Estimator(config)
+        est.catch_up_steps = 2
+        fix = fixes_as_observations(est, GnssReceiver(rate_hz=1.0).fixes(trajectory, 1.05, seed=3))[0]
+        wheel = est.aiding.wheel_speed(0.905, 1.0, 0.1)
+        # in order: before the first reading past each stamp; late: fix at 1.30 s, wheel at 1.34 s
+        arrivals = ([(1.30, fix), (1.34, wheel)] if late
+                    else [(fix.t - 1e-9, fix), (wheel.t - 1e-9, wheel)])
+        _run(est, imu_data, arrivals, 2)
+        est.catch_up(10**6)
+        results.append((est.x, est.p, dict(est.catch_up_counts)))
+    (x0, p0, _), (x1, p1, counted) = results
+    assert counted["forked"] == 1 and counted["merged"] == 1 and counted["completed"] == 1
+    assert counted.get("abandoned", 0) == 0
+    np.testing.assert_array_equal(x1, x0)
+    np.testing.assert_array_equal(p1, p0)
+
+
+def test_a_reset_under_a_catch_up_drops_it_and_counts_the_measurement():
+    """The history the shadow was to join is gone: dropped, ``abandoned``, the fix ``too_old``; the
+    restarted filter is not replaced by the old shadow."""
+    trajectory = Manoeuvring(duration_s=10.0)
+    imu_data, _ = simulated(trajectory, 1.2)
+    est = Estimator(config_for(trajectory, imu_data))
+    est.catch_up_steps = 1
+    for k in range(100):
+        est.step(imu_data.t[k], imu_data.accel_b[k], imu_data.gyro_b[k])
+    fix = fixes_as_observations(est, GnssReceiver(rate_hz=2.0).fixes(trajectory, 0.6, seed=3))[0]
+    assert est.fuse(fix).status == "catching_up" and est.catching_up
+    est.reset()
+    assert not est.catching_up and est.catch_up(10**6) == 0
+    assert est.catch_up_counts["abandoned"] == 1 and est.aiding_counters["gnss_position"]["too_old"] == 1
+    assert est.x is None
