@@ -15,13 +15,17 @@ rate is sustained when every Imu message produced its odometry. Each rate's stre
 the estimator a few hundred milliseconds of discovery work, once, which is not its rate.
 
     .venv/bin/python bench/bench_ros_nodes.py [--states 21 15 28 16] [--duration 5] [--rates ...]
-                                              [--aided] [-p NAME:=VALUE]
+                                              [--aided [--fix-delay S]] [-p NAME:=VALUE]
 
 ``--aided``: the replay drives a car (``ground_vehicle``) and also publishes GNSS fixes at 10 Hz
 and wheel odometry at 50 Hz among the Imu messages (its ``publish_fix``,
 ``publish_wheel_odometry``), which the estimator fuses (``use_fix``, ``use_wheel_odometry``); the
 latency is still the Imu messages' (an aiding message publishes no odometry), and the counts of
-applied aiding messages are printed from the estimator's ``/diagnostics``.
+applied aiding messages are printed from the estimator's ``/diagnostics``. ``--fix-delay S``: each
+fix is published S seconds after its stamp (a receiver's latency; the stamp kept), so that the node
+applies it late, from its history (``late_catch_up_steps``: caught up over the following IMU
+messages, counted in /diagnostics' "late catch-ups"). Each row also gives the 1-minute load average
+at its end (the machine's other jobs).
 
 Each ``--states`` runs with the ``imu_role`` that count belongs to (15, 21: the readings as the
 mechanization's input, 21 the default; 16, 28: as the filter's measurements). Prints, per states
@@ -32,7 +36,9 @@ itself ran at worst against its real-time schedule (ms), and the highest rate su
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import gc
+import heapq
 import os
 import subprocess
 import sys
@@ -55,6 +61,7 @@ sys.path.insert(0, str(ROOT))
 
 from sins_ukf_core.state import STATE_SIZES  # noqa: E402
 from sins_ukf_ros import cdr  # noqa: E402
+from sins_ukf_ros.inputs.simulated import AidingItem  # noqa: E402
 from sins_ukf_ros.params import filter_parameters  # noqa: E402
 from sins_ukf_ros.replay_core import Pacer, ReplayItem  # noqa: E402
 from sins_ukf_ros.replay_node import ReplayNode  # noqa: E402
@@ -73,6 +80,25 @@ AIDED_REPLAY = {"trajectory.type": "ground_vehicle", "trajectory.initial_rest_s"
 AIDED_ESTIMATOR = ("use_fix:=true", "use_wheel_odometry:=true")
 
 
+@dataclasses.dataclass
+class DelayedAiding(AidingItem):
+    """An aiding item published ``delay_s`` after its stamp ``stamp_ns`` (the replay node publishes an
+    item's own ``stamp_ns`` where it has one)."""
+
+    stamp_ns: int | None = None
+
+
+def delayed_fixes(items: list, start_stamp_ns: int, delay_s: float) -> list:
+    """``items`` with each fix moved ``delay_s`` later in the publishing order, its stamp kept."""
+    if delay_s <= 0.0:
+        return items
+    fixes = [DelayedAiding(item.t_s + delay_s, item.kind, item.fields, item.child_frame_id,
+                           start_stamp_ns + round(item.t_s * 1e9))
+             for item in items if isinstance(item, AidingItem) and item.kind == "fix"]
+    rest = [item for item in items if not (isinstance(item, AidingItem) and item.kind == "fix")]
+    return list(heapq.merge(rest, fixes, key=lambda item: item.t_s))
+
+
 def _spin_until(executor, condition, timeout_s):
     deadline = time.monotonic() + timeout_s
     while not condition() and time.monotonic() < deadline:
@@ -80,9 +106,10 @@ def _spin_until(executor, condition, timeout_s):
     return condition()
 
 
-def publish(rate_hz: float, duration_s: float, start_stamp_s: float, out: Path, aided: bool) -> None:
-    """The publisher process: replay at ``rate_hz`` (with the aiding of ``--aided``), paced; saves the
-    Imu messages' stamps and publish times to ``out``."""
+def publish(rate_hz: float, duration_s: float, start_stamp_s: float, out: Path, aided: bool,
+            fix_delay_s: float = 0.0) -> None:
+    """The publisher process: replay at ``rate_hz`` (with the aiding of ``--aided``, each fix
+    ``fix_delay_s`` after its stamp), paced; saves the Imu messages' stamps and publish times to ``out``."""
     context = Context()
     rclpy.init(context=context)
     values = {"mode": "ideal", "output_rate_hz": float(rate_hz), "duration_s": float(duration_s),
@@ -94,7 +121,7 @@ def publish(rate_hz: float, duration_s: float, start_stamp_s: float, out: Path, 
     assert _spin_until(executor, lambda: replay.imu_pub.get_subscription_count() >= 1, 20.0), \
         "estimator not discovered"
     time.sleep(0.5)  # the subscriber's side of the match (best effort: nothing is resent)
-    items = list(replay.items())
+    items = delayed_fixes(list(replay.items()), replay.start_stamp_ns, fix_delay_s)
     gc.freeze()  # as the nodes do (see estimator_node.main): no full collection inside the stream
     imu = sum(isinstance(item, ReplayItem) for item in items)
     stamps = np.empty((imu, 2), dtype=np.int64)
@@ -135,8 +162,10 @@ class Receiver:
     def aiding_counts(self) -> str:
         """Received and applied of the fixes and the wheel odometry, as /diagnostics counts them."""
         d = self.diagnostics
-        return "; ".join(f"{topic}: received {d.get(topic + ': messages received', '?')}, applied "
-                         f"{d.get(topic + ': applied', '?')}" for topic in ("fix", "wheel/odometry"))
+        counts = "; ".join(f"{topic}: received {d.get(topic + ': messages received', '?')}, applied "
+                           f"{d.get(topic + ': applied', '?')}" for topic in ("fix", "wheel/odometry"))
+        late = "late catch-ups (forked, merged, completed, abandoned)"
+        return f"{counts}; {late}: {d.get(late, '?')}"
 
     def _on_raw(self, messages: list[bytes]) -> None:
         now = time.perf_counter()
@@ -145,7 +174,7 @@ class Receiver:
 
 
 def run_rate(executor, receiver: Receiver, reset_client, rate_hz: float, duration_s: float,
-             start_stamp_s: float, env: dict, warmup_s: float, aided: bool) -> dict:
+             start_stamp_s: float, env: dict, warmup_s: float, aided: bool, fix_delay_s: float) -> dict:
     future = reset_client.call_async(Trigger.Request())
     assert _spin_until(executor, future.done, 10.0)
     receiver.arrivals.clear()
@@ -153,7 +182,8 @@ def run_rate(executor, receiver: Receiver, reset_client, rate_hz: float, duratio
         out = Path(tmp) / "published.npz"
         publisher = subprocess.Popen([sys.executable, __file__, "--publish", str(rate_hz),
                                       str(warmup_s + duration_s), str(start_stamp_s), str(out),
-                                      *(["--aided"] if aided else [])], env=env, cwd=ROOT)
+                                      *(["--aided"] if aided else []), "--fix-delay", str(fix_delay_s)],
+                                     env=env, cwd=ROOT)
         publisher.wait()
         assert publisher.returncode == 0, f"publisher failed ({publisher.returncode})"
         published = np.load(out)
@@ -173,7 +203,7 @@ def run_rate(executor, receiver: Receiver, reset_client, rate_hz: float, duratio
             "p50_ms": float(np.percentile(latencies, 50)) if len(latencies) else float("nan"),
             "p99_ms": float(np.percentile(latencies, 99)) if len(latencies) else float("nan"),
             "max_ms": float(latencies.max()) if len(latencies) else float("nan"),
-            "publisher_late_ms": publisher_late_ms}
+            "publisher_late_ms": publisher_late_ms, "load_1min": os.getloadavg()[0]}
 
 
 def main() -> None:
@@ -190,6 +220,8 @@ def main() -> None:
     parser.add_argument("--aided", action="store_true",
                         help="a car, with GNSS fixes at 10 Hz and wheel odometry at 50 Hz among the Imu "
                              "messages")
+    parser.add_argument("--fix-delay", type=float, default=0.0, metavar="S",
+                        help="with --aided: publish each fix S seconds after its stamp (applied late)")
     parser.add_argument("--domain", type=int, help="ROS domain id (default: ROS_DOMAIN_ID, else a free one "
                         "reserved for this run: sins_ukf_ros.ros_domain)")
     parser.add_argument("-p", dest="estimator_parameters", action="append", default=[], metavar="NAME:=VALUE",
@@ -199,7 +231,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.publish:
         rate, duration, start, out = args.publish
-        publish(float(rate), float(duration), float(start), Path(out), args.aided)
+        publish(float(rate), float(duration), float(start), Path(out), args.aided, args.fix_delay)
         return
     if args.domain is None:
         args.domain = domain_for_run()
@@ -228,16 +260,17 @@ def main() -> None:
         best = 0.0
         print(f"\n{states} states, imu_role {role} (estimator process: params/estimator.yaml, QoS "
               f"sensor_data depth 50{''.join(', ' + value for value in args.estimator_parameters)})"
-              f"{'; aided: fix 10 Hz, wheel/odometry 50 Hz' if args.aided else ''}")
+              f"{'; aided: fix 10 Hz, wheel/odometry 50 Hz' if args.aided else ''}"
+              f"{f', fixes {args.fix_delay * 1e3:g} ms late' if args.aided and args.fix_delay else ''}")
         print(f"{'rate Hz':>8} {'sent':>6} {'recv':>6} {'drops':>6} {'p50 ms':>8} {'p99 ms':>8} "
-              f"{'max ms':>8} {'pub late ms':>11}")
+              f"{'max ms':>8} {'pub late ms':>11} {'load':>5}")
         try:
             for index, rate in enumerate(args.rates or DEFAULT_RATES[states]):
                 r = run_rate(executor, receiver, reset_client, rate, args.duration,
-                             1_800_000_000.0 + 1000.0 * index, env, args.warmup, args.aided)
+                             1_800_000_000.0 + 1000.0 * index, env, args.warmup, args.aided, args.fix_delay)
                 print(f"{r['rate_hz']:8.1f} {r['sent']:6d} {r['received']:6d} {r['drops']:6d} "
                       f"{r['p50_ms']:8.2f} {r['p99_ms']:8.2f} {r['max_ms']:8.2f} "
-                      f"{r['publisher_late_ms']:11.2f}", flush=True)
+                      f"{r['publisher_late_ms']:11.2f} {r['load_1min']:5.2f}", flush=True)
                 if args.aided:  # the counts so far (they survive the resets), after one more report
                     _spin_until(executor, lambda: False, 1.2)
                     print(f"         {receiver.aiding_counts()}")

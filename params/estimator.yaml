@@ -182,6 +182,10 @@
     # reported on its own. Read-only (start-up only). Default "".
     inputs: ""
 
+    # Readings a late aiding message re-runs per IMU message (docs/ros.md); 0: all in its callback.
+    # Range [0, 1000]. Read-only (start-up only). Default 3.
+    late_catch_up_steps: 3
+
     # --- Filter structure --------------------------------------------------------------------------
     # input: the readings drive the strapdown mechanization and an error-state filter estimates its
     # errors (15 or 21 states, as production INS do); measurement: the paper's filter, the readings

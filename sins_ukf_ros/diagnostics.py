@@ -95,7 +95,7 @@ class DiagnosticsReport:
         new_lost, self._last_lost = self.lost_in_transport - self._last_lost, self.lost_in_transport
         self._last_time, self._last_received = now, received
         self._last_rejected, self._last_repairs = rejected, repairs
-        events = r.event_counts()
+        events, late = r.event_counts(), r.estimator.catch_up_counts
         values = [
             ("input rate (Hz)", f"{rate:.1f}"),
             ("messages received", str(received)),
@@ -113,6 +113,8 @@ class DiagnosticsReport:
             ("missed readings", str(events["missed_readings"])),
             ("held (suspected clock jump)", str(r.estimator.held_readings)),
             ("covariance repairs", str(repairs)),
+            ("late catch-ups (forked, merged, completed, abandoned)",
+             ", ".join(str(late[event]) for event in ("forked", "merged", "completed", "abandoned"))),
             ("non-finite outputs", str(r.counters["non_finite_output"])),
             ("resets", str(r.counters["resets"])),
             ("median step time (ms)", f"{1e3 * r.median_step_time_s():.3f}"),

@@ -38,9 +38,11 @@ Threads: by default (``imu_thread``) ``imu/data`` is taken in a thread of the no
 waits on that subscription alone; the executor runs everything else. rclpy's executor rebuilds
 its wait set over all of the node's entities (a dozen: parameter services, ``reset``, the
 timer, ...) at every wake-up, in Python. A lock keeps the IMU steps, the aiding messages, the
-parameter callback, ``reset``, ``set_pose`` and the diagnostics from running at once (an aiding
-message applied late re-runs up to ``history_s`` of IMU steps under it: the IMU thread waits, its
-messages queue, and it catches up in batches). With ``imu_thread`` false the
+parameter callback, ``reset``, ``set_pose`` and the diagnostics from running at once. An aiding
+message applied late does not re-run the IMU steps since its stamp under it: it is caught up over
+the following IMU messages, ``late_catch_up_steps`` re-run steps after each batch's odometry is
+published (:mod:`sins_ukf_core.late`), so the IMU thread never waits for a whole re-run. With
+``imu_thread`` false the
 IMU callback runs in the executor like any other. Either way, messages found queued are stepped
 together, up to :data:`IMU_BATCH`, and their odometry made from one batched solution, so a node
 that fell behind (a scheduling stall) catches up at several times its input rate.
@@ -117,7 +119,7 @@ class EstimatorNode(Node):
         if config.step_backend == "auto":
             # The first IMU message must not wait for a first compilation: it is done elsewhere.
             compiled.compile_elsewhere()
-        self.runner = EstimatorRunner(config, options)
+        self.runner = EstimatorRunner(config, options, catch_up=True)
         self.diagnostics = DiagnosticsReport(self.runner)
         self.world_frame, self.base_link_frame = options.world_frame, options.base_link_frame
         self.earth_frame = options.earth_frame
@@ -245,6 +247,8 @@ class EstimatorNode(Node):
             results = self.runner.process_serialized_batch(messages, _deserialize_imu, time.monotonic())
             for result in results:
                 self._publish(result)
+            # After their odometry is out: a late aiding message's re-run, a bounded part of it.
+            self.runner.catch_up(len(messages))
 
     def _publish(self, result: ProcessResult) -> None:
         if result.rejected:

@@ -49,7 +49,6 @@ class NodeOptions(ParameterSet):
     ``process_bag`` reads the same ones from the same file."""
 
     family: ClassVar[str] = "estimator node"
-
     world_frame: str = parameter("odom", "frame_id of the odometry pose: ENU at the initial geodetic "
                                  "position", when="startup")
     base_link_frame: str = parameter("base_link", "child_frame_id of the odometry (the IMU body, FLU axes)",
@@ -154,6 +153,8 @@ class NodeOptions(ParameterSet):
         "wheel_odometry, or one registered from outside, docs/inputs.md), <name>.topic (relative: "
         "remappable) and optionally <name>.qos (sensor_data or reliable); each is counted, gated and "
         "reported on its own", when="startup")
+    late_catch_up_steps: int = parameter(3, "readings a late aiding message re-runs per IMU message "
+                                         "(docs/ros.md); 0: all in its callback", 0, 1000, when="startup")
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -176,8 +177,7 @@ class NodeOptions(ParameterSet):
 
 
 INPUT_SETTINGS = {"kind": None, "topic": None, "qos": "sensor_data"}
-"""The settings of an input instance named in ``inputs`` (``<name>.<setting>``) and their defaults
-(None: required)."""
+"""An input instance's settings (``<name>.<setting>`` of a name in ``inputs``), defaults (None: required)."""
 
 
 def input_instance_settings(values: Mapping[str, Any], names: str) -> tuple[dict[str, dict[str, str]],

@@ -145,14 +145,18 @@ class EstimatorRunner(AidingInputs):
     part is :class:`~sins_ukf_ros.runner_aiding.AidingInputs`)."""
 
     def __init__(self, config: EstimatorConfig, options: NodeOptions | None = None,
-                 clock: Callable[[], float] = time.perf_counter, defer_output: bool = False) -> None:
+                 clock: Callable[[], float] = time.perf_counter, defer_output: bool = False,
+                 catch_up: bool = False) -> None:
         """``defer_output``: results carry a :class:`Snapshot` instead of the output, for a
         pipeline that builds outputs elsewhere (``process_bag`` steps in one process and writes
         in another); ``output_of`` turns a snapshot into exactly the output the runner would
-        have returned."""
+        have returned. ``catch_up`` (the node's): a late aiding message is caught up over the
+        following IMU messages, ``late_catch_up_steps`` re-run steps each (:meth:`catch_up`), not
+        re-run at once; offline (``process_bag``) every output has all it could, at once."""
         self.options = options or NodeOptions()
         self.defer_output = defer_output
         self.estimator = Estimator(config)
+        self.estimator.catch_up_steps = self.options.late_catch_up_steps if catch_up else 0
         self._clock = clock
         self.counters: Counter[str] = Counter()
         """Node-level counts: received, processed, published, node rejections, resets, output failures."""
@@ -257,6 +261,12 @@ class EstimatorRunner(AidingInputs):
                 else:
                     output = self._output(e.solution(), reading.stamp_ns)
         return ProcessResult(result.status, result.reason, output, step_time, snapshot)
+
+    def catch_up(self, messages: int) -> int:
+        """A late aiding message's catch-up in progress (``sins_ukf_core.late``) advanced by its
+        budget for ``messages`` IMU messages just processed; the node runs it once their odometry
+        is published, so that no output waits for a re-run. Returns the steps run."""
+        return self.estimator.catch_up(self.estimator.catch_up_steps * messages)
 
     def _take_mounting(self) -> bool:
         """With ``mounting_source`` tf: the mounting from ``base_link_frame -> frame_id`` once the

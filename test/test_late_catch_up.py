@@ -135,3 +135,41 @@ def test_a_reset_under_a_catch_up_drops_it_and_counts_the_measurement():
     assert not est.catching_up and est.catch_up(10**6) == 0
     assert est.catch_up_counts["abandoned"] == 1 and est.aiding_counters["gnss_position"]["too_old"] == 1
     assert est.x is None
+
+
+def test_the_node_runner_catches_up_a_late_fix_over_the_following_imu_messages():
+    """The node's runner (``catch_up``): a fix 0.3 s late runs no step in its callback, each IMU
+    message then at most one plus ``late_catch_up_steps``, and once caught up the state of the
+    runner that replays at once (``process_bag``'s), to the bit; /diagnostics counts the catch-up."""
+    from test_runner_aiding import _fix, _imu
+
+    from sins_ukf_core.config import EstimatorConfig
+    from sins_ukf_ros.diagnostics import DiagnosticsReport
+    from sins_ukf_ros.params import NodeOptions
+    from sins_ukf_ros.runner import EstimatorRunner
+
+    fix = _fix(1000 * 1_000_000_000 + 200_000_000, lat=55.00001)  # at reading 20, about 1 m north
+    states = []
+    for catch_up in (False, True):
+        options = NodeOptions(late_catch_up_steps=BUDGET)
+        runner = EstimatorRunner(EstimatorConfig(), options, catch_up=catch_up)
+        calls = _counting_steps(runner.estimator)
+        for k in range(50):
+            runner.process(_imu(k))
+        calls[0] = 0
+        assert runner.process_input("fix", fix).status == ("catching_up" if catch_up else "applied")
+        assert calls[0] == (0 if catch_up else 30)
+        worst = 0
+        for k in range(50, 80):
+            calls[0] = 0
+            runner.process(_imu(k))
+            runner.catch_up(1)
+            worst = max(worst, calls[0])
+        assert worst == (1 + BUDGET if catch_up else 1)
+        assert not runner.estimator.catching_up
+        assert runner.estimator.aiding_counters["gnss_position"]["applied_late"] == 1
+        states.append((runner.estimator.x, runner.estimator.p))
+    np.testing.assert_array_equal(states[1][0], states[0][0])
+    np.testing.assert_array_equal(states[1][1], states[0][1])
+    _, _, values = DiagnosticsReport(runner).report()
+    assert dict(values)["late catch-ups (forked, merged, completed, abandoned)"] == "1, 0, 1, 0"

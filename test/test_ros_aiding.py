@@ -143,20 +143,23 @@ def test_the_node_takes_the_aiding_inputs_its_parameters_name_on_relative_topics
 def test_fixes_and_wheel_odometry_fused_amid_the_imu_stream(ros):
     """At rest at the origin, fixes 3 m East and 2 m South (std 0.5 m) at 5 Hz and a standing wheel
     odometer at 10 Hz, each a little late: the estimate goes where the fixes are, the velocity stays
-    near zero, every fix and odometry applied, and /diagnostics says so per input."""
+    near zero, every fix and odometry applied, and /diagnostics says so per input. Two IMU messages
+    after the last fix: the node catches a late one up over the IMU messages that follow it
+    (``late_catch_up_steps``), and none would follow the last one otherwise."""
     h = AidedHarness(*ros, use_wheel_odometry=True, initial_position_std_m=10.0)
-    for k in range(150):  # 3 s
+    for k in range(152):  # 3 s
         h.imu(k)
-        if k % 5 == 4:
+        if k % 5 == 4 and k < 150:
             h.aiding("wheel_odometry", _wheel(k - 2))
-        if k % 10 == 9:
+        if k % 10 == 9 and k < 150:
             h.aiding("fix", _fix(k - 3, 3.0, -2.0))
     runner = h.node.runner
     fix_counts = runner.estimator.aiding_counters["gnss_position"]
     wheel_counts = runner.estimator.aiding_counters["wheel_velocity"]
     assert fix_counts["received"] == fix_counts["applied"] == fix_counts["applied_late"] == 15
     assert wheel_counts["received"] == wheel_counts["applied"] == 30
-    assert len(h.odometry) == 150 and all(_finite(m) for m in h.odometry)
+    assert not runner.estimator.catching_up
+    assert len(h.odometry) == 152 and all(_finite(m) for m in h.odometry)
     last = cv.odometry_from_msg(h.odometry[-1])
     np.testing.assert_allclose(last["position"][:2], [3.0, -2.0], atol=0.3)
     assert np.all(np.sqrt(np.diag(last["pose_covariance"])[:2]) < 0.5)  # the fixes' std, averaged down
@@ -165,7 +168,7 @@ def test_fixes_and_wheel_odometry_fused_amid_the_imu_stream(ros):
     fix, wheel = inputs["fix"], inputs["wheel/odometry"]
     assert fix["messages received"] == fix["applied"] == "15" and fix["frame_id"] == "gnss_antenna"
     assert wheel["messages received"] == wheel["applied"] == "30"
-    assert float(fix["age of the last message (s)"]) == pytest.approx(0.06, abs=1e-6)  # 3 readings behind
+    assert float(fix["age of the last message (s)"]) == pytest.approx(0.10, abs=1e-6)  # 5 readings behind
     assert "gnss/vel" not in inputs
 
 
