@@ -105,6 +105,7 @@ def test_colcon_build_installs_both_executables_and_the_parameter_files(installe
         assert (prefix / "share" / PACKAGE / "params" / name).is_file()
     for name in ("estimator.launch.py", "replay_demo.launch.py"):  # where `ros2 launch` looks
         assert (prefix / "share" / PACKAGE / "launch" / name).is_file()
+    assert (prefix / "share" / PACKAGE / "rviz" / "sins_ukf.rviz").is_file()  # docs/ros.md's rviz2 -d
     # The installed code is what runs, not the source tree.
     probe = subprocess.run([sys.executable, "-c", "import sins_ukf_core, sins_ukf_ros.estimator_node as m; "
                             "print(sins_ukf_core.__file__); print(m.__file__)"],
