@@ -183,8 +183,8 @@
     inputs: ""
 
     # Readings a late aiding message re-runs per IMU message (docs/ros.md); 0: all in its callback.
-    # Range [0, 1000]. Read-only (start-up only). Default 3.
-    late_catch_up_steps: 3
+    # Range [0, 1000]. Read-only (start-up only). Default 8.
+    late_catch_up_steps: 8
 
     # --- Filter structure --------------------------------------------------------------------------
     # input: the readings drive the strapdown mechanization and an error-state filter estimates its

@@ -153,7 +153,7 @@ class NodeOptions(ParameterSet):
         "wheel_odometry, or one registered from outside, docs/inputs.md), <name>.topic (relative: "
         "remappable) and optionally <name>.qos (sensor_data or reliable); each is counted, gated and "
         "reported on its own", when="startup")
-    late_catch_up_steps: int = parameter(3, "readings a late aiding message re-runs per IMU message "
+    late_catch_up_steps: int = parameter(8, "readings a late aiding message re-runs per IMU message "
                                          "(docs/ros.md); 0: all in its callback", 0, 1000, when="startup")
 
     def __post_init__(self) -> None:

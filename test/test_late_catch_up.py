@@ -14,7 +14,7 @@ from sins_ukf_core.sim.aiding import GnssReceiver, WheelOdometer
 from sins_ukf_core.sim.trajectory import Manoeuvring
 
 BUDGET = 3
-"""Re-run steps a catch-up may take per reading in these tests (the node's default)."""
+"""Re-run steps a catch-up may take per reading in these tests (the node's default is 8)."""
 
 
 def _counting_steps(est: Estimator) -> list[int]:
