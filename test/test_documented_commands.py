@@ -149,6 +149,12 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     # several ROS processes for minutes, on a fixed --domain; test/test_ros_faults.py runs the
     # fault scenarios at test sizes
     ".venv/bin/python bench/bench_ros_nodes.py": HELP,
+    ".venv/bin/python bench/bench_ros_nodes.py --states 21 --rates 819.2 1000 --aided --fix-delay 0.1 "
+    "--duration 20": HELP,
+    ".venv/bin/python bench/bench_ros_nodes.py --states 21 --rates 819.2 --aided --fix-delay 0.1 "
+    "--duration 20 -p late_catch_up_steps:=0": HELP,
+    # a late fix's cost, 10 s of a car at 819.2 Hz twice (10 s) -> 2 s
+    ".venv/bin/python bench/bench_late.py": {"--duration": "2"},
     ".venv/bin/python bench/bench_startup.py": HELP,
     # the car's command three times and its imu step (30 s) -> once; process_bag's start-up, four
     # runs of the car (30 s) -> its options only
