@@ -24,6 +24,7 @@ from sensor_msgs.msg import Imu, NavSatFix
 from sins_ukf_core import earth
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.estimator_node import EstimatorNode
+from sins_ukf_ros.params import NodeOptions
 
 pytestmark = pytest.mark.ros
 
@@ -140,6 +141,38 @@ def test_the_node_takes_the_aiding_inputs_its_parameters_name_on_relative_topics
     node.destroy_node()
 
 
+def _count_steps_per_callback(runner) -> dict[str, float]:
+    """The most filter steps (live or re-run) one aiding message's processing ran, and one IMU
+    batch's (its steps and the catch-up after them) per message of the batch, filled in as the
+    node calls the runner."""
+    most, calls = {"aiding": 0, "imu": 0}, {"steps": 0, "batch": 1}
+    run_step, process_input = runner.estimator._run_step, runner.process_input
+    batch, catch_up = runner.process_serialized_batch, runner.catch_up
+
+    def counted(*args, **kwargs):
+        calls["steps"] += 1
+        return run_step(*args, **kwargs)
+
+    def aiding(*args, **kwargs):
+        calls["steps"] = 0
+        result = process_input(*args, **kwargs)
+        most["aiding"] = max(most["aiding"], calls["steps"])
+        return result
+
+    def imu(messages, *args, **kwargs):
+        calls["steps"], calls["batch"] = 0, len(messages)
+        return batch(messages, *args, **kwargs)
+
+    def after(messages):
+        run = catch_up(messages)
+        most["imu"] = max(most["imu"], calls["steps"] / calls["batch"])
+        return run
+
+    runner.estimator._run_step, runner.process_input = counted, aiding
+    runner.process_serialized_batch, runner.catch_up = imu, after
+    return most
+
+
 def test_fixes_and_wheel_odometry_fused_amid_the_imu_stream(ros):
     """At rest at the origin, fixes 3 m East and 2 m South (std 0.5 m) at 5 Hz and a standing wheel
     odometer at 10 Hz, each a little late: the estimate goes where the fixes are, the velocity stays
@@ -147,6 +180,7 @@ def test_fixes_and_wheel_odometry_fused_amid_the_imu_stream(ros):
     after the last fix: the node catches a late one up over the IMU messages that follow it
     (``late_catch_up_steps``), and none would follow the last one otherwise."""
     h = AidedHarness(*ros, use_wheel_odometry=True, initial_position_std_m=10.0)
+    most = _count_steps_per_callback(h.node.runner)
     for k in range(152):  # 3 s
         h.imu(k)
         if k % 5 == 4 and k < 150:
@@ -158,7 +192,10 @@ def test_fixes_and_wheel_odometry_fused_amid_the_imu_stream(ros):
     wheel_counts = runner.estimator.aiding_counters["wheel_velocity"]
     assert fix_counts["received"] == fix_counts["applied"] == fix_counts["applied_late"] == 15
     assert wheel_counts["received"] == wheel_counts["applied"] == 30
-    assert not runner.estimator.catching_up
+    assert not runner.estimator.catching_up and runner.estimator.catch_up_counts["forked"] > 0
+    # No re-run inside an aiding callback; re-runs after IMU messages, at most 1 + late_catch_up_steps
+    # steps per message (the fixes are 3 readings late: fewer than the budget to re-run).
+    assert most["aiding"] == 0 and 1 < most["imu"] <= 1 + NodeOptions().late_catch_up_steps
     assert len(h.odometry) == 152 and all(_finite(m) for m in h.odometry)
     last = cv.odometry_from_msg(h.odometry[-1])
     np.testing.assert_allclose(last["position"][:2], [3.0, -2.0], atol=0.3)
