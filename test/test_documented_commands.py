@@ -155,6 +155,7 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     "--duration 20 -p late_catch_up_steps:=0": HELP,
     # a late fix's cost, 10 s of a car at 819.2 Hz twice (10 s) -> 2 s
     ".venv/bin/python bench/bench_late.py": {"--duration": "2"},
+    ".venv/bin/python bench/bench_late.py --delay 0 --budgets 0": {"--duration": "2"},
     ".venv/bin/python bench/bench_startup.py": HELP,
     # the car's command three times and its imu step (30 s) -> once; process_bag's start-up, four
     # runs of the car (30 s) -> its options only
