@@ -85,6 +85,7 @@ class LateMeasurements:
         for step in redo:
             if not self._run_step(step.t, step.y, step.r, step.use_reading, step.aids, counting=(obs,)):
                 self._load(now, kept)
+                self._late_outcomes.pop(id(obs), None)  # an id may be reused once obs is gone
                 counts -= counts - counted
                 self.last_innovation.clear()
                 self.last_innovation.update(innovations)
@@ -177,6 +178,7 @@ class LateMeasurements:
         are counted ``reason``."""
         for obs in self._catch_up.uncounted:
             self.aiding_counters[obs.key][reason] += 1
+            self._late_outcomes.pop(id(obs), None)  # the failed step's, if it held obs
         self._catch_up = None
         self.catch_up_counts["abandoned"] += 1
 

@@ -173,3 +173,28 @@ def test_the_node_runner_catches_up_a_late_fix_over_the_following_imu_messages()
     np.testing.assert_array_equal(states[1][1], states[0][1])
     _, _, values = DiagnosticsReport(runner).report()
     assert dict(values)["late catch-ups (forked, merged, completed, abandoned)"] == "1, 0, 1, 0"
+
+
+def test_a_re_run_step_that_overflows_drops_the_catch_up_and_leaves_the_live_filter():
+    """Finite input that overflows in a re-run step (simulated: the step's advance fails): the
+    shadow is dropped, ``abandoned``, the fix counted ``numerical``, the live state untouched."""
+    trajectory = Manoeuvring(duration_s=10.0)
+    imu_data, _ = simulated(trajectory, 1.2)
+    est = Estimator(config_for(trajectory, imu_data))
+    est.catch_up_steps = 4
+    for k in range(100):
+        est.step(imu_data.t[k], imu_data.accel_b[k], imu_data.gyro_b[k])
+    fix = fixes_as_observations(est, GnssReceiver(rate_hz=2.0).fixes(trajectory, 0.6, seed=3))[0]
+    assert est.fuse(fix).status == "catching_up"
+    live = est.x, est.p, est.t, est.timeline.steps
+    advance = est._advance
+    est._advance = lambda *args: None  # as the step reports an overflow
+    assert est.catch_up(4) == 1
+    est._advance = advance
+    assert all(now is then for now, then in zip((est.x, est.p, est.t, est.timeline.steps), live, strict=True))
+    assert not est.catching_up
+    assert est.catch_up_counts["abandoned"] == 1
+    counts = est.aiding_counters["gnss_position"]
+    assert counts["numerical"] == 1 and counts.get("applied_late", 0) == 0 and not est._late_outcomes
+    est.step(imu_data.t[100], imu_data.accel_b[100], imu_data.gyro_b[100])
+    assert est.t == imu_data.t[100]
