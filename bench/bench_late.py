@@ -5,7 +5,8 @@ each fused ``--delay`` seconds after its stamp (applied late, from the history).
 ``late_catch_up_steps`` budget (0: the replay at once, inside ``fuse``; n: the node's catch-up,
 ``sins_ukf_core.late``, n re-run steps after each reading) it prints the time of each ``fuse``
 call and of each reading's work (its step and, with a budget, the catch-up after it), p50 / p99 /
-max in ms, and the catch-up counts. The node's IMU callback does the reading's work; the fix's
+max in ms, the total of both (s: what the catch-up costs in all, its re-run of the live readings
+since the fork included), and the catch-up counts. The node's IMU callback does the reading's work; the fix's
 callback, under the same lock, the ``fuse``: either delays the next odometry by its time.
 
     .venv/bin/python bench/bench_late.py [--duration 10] [--delay 0.1] [--budgets 0 8]
@@ -32,6 +33,7 @@ from sins_ukf_core.sim.trajectory_aided import GroundVehicle
 
 def run(budget: int, imu, config, fixes, delay_s: float) -> tuple[np.ndarray, np.ndarray, Estimator]:
     """The readings and the late fixes through one estimator; (reading work, fuse) times in ms."""
+    # every reading timed (the first 10 % too: the totals); the percentiles skip the first 10 %
     est = Estimator(config)
     est.catch_up_steps = budget
     pending = [est.aiding.fix(t, *lla, cov)
@@ -46,7 +48,7 @@ def run(budget: int, imu, config, fixes, delay_s: float) -> tuple[np.ndarray, np
         est.step(t, imu.accel_b[k], imu.gyro_b[k])
         est.catch_up(budget)
         readings.append(time.perf_counter() - start)
-    return np.array(readings[len(readings) // 10:]) * 1e3, np.array(fuses) * 1e3, est
+    return np.array(readings) * 1e3, np.array(fuses) * 1e3, est
 
 
 def main() -> None:
@@ -63,13 +65,15 @@ def main() -> None:
     run(args.budgets[0], imu, config, fixes, args.delay)  # warm-up: the compiled kernels' first calls
     gc.freeze()
     print(f"{len(imu.t)} readings at 819.2 Hz, {len(fixes.t)} fixes {args.delay * 1e3:g} ms late, 21 states")
-    print(f"{'budget':>6} {'reading p50':>11} {'p99':>7} {'max':>7} {'fuse p50':>9} {'p99':>7} {'max':>7}  "
-          "counts")
+    print(f"{'budget':>6} {'reading p50':>11} {'p99':>7} {'max':>7} {'fuse p50':>9} {'p99':>7} {'max':>7} "
+          f"{'total s':>7}  counts")
     for budget in args.budgets:
-        readings, fuses, est = run(budget, imu, config, fixes, args.delay)
+        all_readings, fuses, est = run(budget, imu, config, fixes, args.delay)
+        readings = all_readings[len(all_readings) // 10:]
         r, f = np.percentile(readings, [50, 99]), np.percentile(fuses, [50, 99])
+        total_s = (all_readings.sum() + fuses.sum()) * 1e-3
         print(f"{budget:6d} {r[0]:11.3f} {r[1]:7.3f} {readings.max():7.2f} {f[0]:9.3f} {f[1]:7.3f} "
-              f"{fuses.max():7.2f}  {dict(est.catch_up_counts)}, applied late "
+              f"{fuses.max():7.2f} {total_s:7.3f}  {dict(est.catch_up_counts)}, applied late "
               f"{est.aiding_counters['gnss_position']['applied_late']}", flush=True)
 
 
