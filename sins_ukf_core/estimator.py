@@ -18,7 +18,7 @@ independent filters as one array); a rejection then applies to the whole batch.
 from __future__ import annotations
 
 import math
-from collections import Counter, deque
+from collections import Counter
 
 import numpy as np
 
@@ -31,6 +31,7 @@ from .constants import DEG
 from .gate import Gate
 from .health import CovarianceCeilings
 from .initialisation import Initialisation
+from .late import LateMeasurements
 from .measurements import AidingSensors, Observation, Role
 from .measurements.heading import yaw_enu
 from .measurements.schedule import SelfAiding
@@ -62,7 +63,7 @@ _UPDATED, _PREDICTED = StepResult("updated"), StepResult("predicted")
 _FIRST_RUN, _OVERFLOWED, _ADVANCED = Counting(), StepRun(False), StepRun(True)
 """A reading's first run (counts everything); a step that overflowed; one with no outcome to report."""
 
-class Estimator(Initialisation, ClockWatch):
+class Estimator(Initialisation, ClockWatch, LateMeasurements):
     """Quaternion sigma-point INS filter, with the IMU readings as the mechanization's input or as
     the filter's measurements (``imu_role``, :mod:`sins_ukf_core.mechanization`).
 
@@ -147,6 +148,7 @@ class Estimator(Initialisation, ClockWatch):
         self._reset_clock()
         self.gate.reset()
         self.self_aiding = SelfAiding(c, self.batch_shape, self.aiding, self.gate)
+        self._forget_late()
 
     def _set_ceilings(self) -> None:
         """The covariance ceilings of the model in use (:class:`~sins_ukf_core.health.CovarianceCeilings`),
@@ -295,9 +297,9 @@ class Estimator(Initialisation, ClockWatch):
                   counting: Counting, substeps: int | None = None) -> StepRun:
         """Advance from the state at ``self.t`` to the reading ``y`` at ``t``, applying ``aids``
         (stamped in ``(self.t, t]``, in order) at their stamps on the way; kept in the history.
-        ``counting``: whose outcomes to count (a replay counts each observation once, the first
-        time), and so which outcome the result carries. ``substeps``: the whole interval's, where
-        known. Not ``advanced`` (nothing changed) where finite input overflowed."""
+        ``counting``: whose outcomes to count (a re-run counts each late observation once, the first
+        time: :mod:`.late`), and so which outcomes the result carries. ``substeps``: the whole
+        interval's, where known. Not ``advanced`` (nothing changed) where finite input overflowed."""
         x, p, t_now, t_start = self.x, self.p, self.t, self.t
         gate_before, gravity_before = self.gate.state, self.model.cloud_gravity.saved
         y_given = y  # the history keeps the reading as it came (a replay begins the interval again)
@@ -311,7 +313,7 @@ class Estimator(Initialisation, ClockWatch):
                 return _OVERFLOWED
             x, p = advanced
             t_now = t
-        reached, outcome = None, None  # the last part advanced: (its start, its end, x, P there)
+        reached, late = None, []  # the last part advanced: (its start, its end, x, P there)
         gravity = self.model.cloud_gravity
         for obs in aids:
             x_at, p_at, linearised = x, p, gravity.saved
@@ -321,10 +323,10 @@ class Estimator(Initialisation, ClockWatch):
                     return _OVERFLOWED
                 x_at, p_at = advanced
                 reached = t_now, obs.t, x_at, p_at
-            x_new, p_new, applied = self.gate.apply(self._updates, self.model, obs, x_at, p_at,
-                                                    counting.counts(obs))
-            if obs is counting.only:
-                outcome = self.gate.last_outcome
+            counted = counting.counts(obs)
+            x_new, p_new, applied = self.gate.apply(self._updates, self.model, obs, x_at, p_at, counted)
+            if counted and not counting.everything:
+                late.append((obs, self.gate.last_outcome))
             if applied:
                 # The interval is split only where an update is made: a refused one leaves the state
                 # as if it had never come (in a batch, a filter that refused what others took is split),
@@ -342,10 +344,12 @@ class Estimator(Initialisation, ClockWatch):
                 x, p = advanced
         self.timeline.record(t_start, self.x, self.p, t, y_given, r, use_reading, aids, gate_before,
                              gravity_before, self.config.history_s)
+        if counting.everything and self._catch_up is not None:
+            self._follow_live()
         if use_reading:
             x = self.model.end_interval(x, y_given)
         self.x, self.p, self.t = x, self.ceilings.bound(p, counting.everything), float(t)
-        return _ADVANCED if outcome is None else StepRun(True, outcome)
+        return StepRun(True, tuple(late)) if late else _ADVANCED
 
     def _advance_part(self, x: np.ndarray, p: np.ndarray, t_from: float, t_to: float, t_start: float,
                       t_end: float, y: np.ndarray, r: np.ndarray,
@@ -427,8 +431,10 @@ class Estimator(Initialisation, ClockWatch):
             return FuseResult("pending")
         if obs.t == self.t:
             self.x, self.p, _ = self.gate.apply(self._updates, self.model, obs, self.x, self.p, counting=True)
-            self.timeline.applied_now(obs)
+            self._applied_now(obs)
             outcome = self.gate.last_outcome
+        elif self.catch_up_steps > 0:
+            return self._catch_up_with(obs)
         else:
             # Its own outcome: the replay has applied later observations since.
             outcome = self._replay(obs)
@@ -439,30 +445,6 @@ class Estimator(Initialisation, ClockWatch):
                 counts["applied_late"] += 1
         if outcome.status in ("applied", "recovered"):
             self._health_check()
-        return outcome
-
-    def _replay(self, obs: Observation) -> FuseResult | None:
-        """Run the readings since ``obs.t`` again from the state kept before them, with ``obs`` at its
-        stamp: its own update outcome. None where a re-run step overflowed: everything as it was, its
-        count by the re-run too."""
-        gravity, counts = self.model.cloud_gravity, self.aiding_counters[obs.key]
-        kept, now = list(self.timeline.steps), (self.x, self.p, self.t, self.gate.state, gravity.saved)
-        counted, innovations = counts.copy(), dict(self.last_innovation)
-        redo = self.timeline.rewind(obs)
-        self.x, self.p, self.t, self.gate.state = redo[0].x, redo[0].p, redo[0].t_start, redo[0].gate
-        gravity.restore(redo[0].gravity)
-        counting, outcome = Counting(obs), None
-        for step in redo:
-            run = self._run_step(step.t, step.y, step.r, step.use_reading, step.aids, counting)
-            outcome = outcome if run.outcome is None else run.outcome
-            if not run.advanced:
-                self.timeline.steps = deque(kept)
-                self.x, self.p, self.t, self.gate.state, saved = now
-                gravity.restore(saved)
-                counts -= counts - counted
-                self.last_innovation.clear()
-                self.last_innovation.update(innovations)
-                return None
         return outcome
 
     def _refusal(self, t: float, magnitude: float, r: np.ndarray | None) -> tuple[str | None, Checked | None]:

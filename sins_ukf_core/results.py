@@ -59,10 +59,11 @@ class FuseResult:
 @dataclass(frozen=True)
 class Counting:
     """Whose update outcomes one filter step over a reading interval counts: every aid's (``only``
-    None: the reading is stepped for the first time), or one observation's alone (a replay runs the
-    readings since a late observation's stamp again; the others were counted when first applied)."""
+    None: the reading is stepped for the first time), or only those of the late observations in
+    ``only`` (a re-run of the readings since a late observation's stamp, at once or caught up over
+    the following readings, :mod:`.late`; the others were counted when first applied)."""
 
-    only: Observation | None = None
+    only: tuple[Observation, ...] | None = None
 
     @property
     def everything(self) -> bool:
@@ -71,14 +72,14 @@ class Counting:
 
     def counts(self, obs: Observation) -> bool:
         """Whether ``obs``'s update outcome is counted in this run."""
-        return self.only is None or obs is self.only
+        return self.only is None or any(obs is late for late in self.only)
 
 
 @dataclass(frozen=True)
 class StepRun:
     """What one filter step over a reading interval did: ``advanced`` False where finite input
-    overflowed (nothing changed); ``outcome`` the update outcome of :attr:`Counting.only` where it
-    was among the step's aids, else None."""
+    overflowed (nothing changed); ``late`` the update outcome of each of :attr:`Counting.only`
+    among the step's aids, in their order (empty on a first run)."""
 
     advanced: bool
-    outcome: FuseResult | None = None
+    late: tuple[tuple[Observation, FuseResult], ...] = ()

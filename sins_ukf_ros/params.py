@@ -49,7 +49,6 @@ class NodeOptions(ParameterSet):
     ``process_bag`` reads the same ones from the same file."""
 
     family: ClassVar[str] = "estimator node"
-
     world_frame: str = parameter("odom", "frame_id of the odometry pose: ENU at the initial geodetic "
                                  "position", when="startup")
     base_link_frame: str = parameter("base_link", "child_frame_id of the odometry (the IMU body, FLU axes)",
@@ -155,6 +154,8 @@ class NodeOptions(ParameterSet):
         "optionally <name>.qos (sensor_data or reliable) and its kind's own settings (a pose's "
         "<name>.mode, <name>.lever_arm_m, ...: docs/inputs.md); each is counted, gated and reported on "
         "its own", when="startup")
+    late_catch_up_steps: int = parameter(8, "readings a late aiding message re-runs per IMU message "
+                                         "(docs/ros.md); 0: all in its callback", 0, 1000, when="startup")
 
     def __post_init__(self) -> None:
         super().__post_init__()
