@@ -24,7 +24,7 @@ import numpy as np
 
 from . import compiled
 from . import quaternion as quat
-from .calibration import calibrations_of
+from .calibration import calibrations_of, estimates
 from .clock import ClockWatch, Held
 from .config import EstimatorConfig
 from .constants import DEG
@@ -195,6 +195,10 @@ class Estimator(Initialisation, ClockWatch, LateMeasurements):
     def filter_states(self) -> int:
         """The state count of the model in use (``filter_states``; a change waits for :meth:`reset`)."""
         return self.model.states
+
+    def calibration_estimates(self) -> list[tuple[str, np.ndarray, np.ndarray, str]]:
+        """Each calibration state's ``(name, value, std, unit)`` now (:func:`.calibration.estimates`)."""
+        return estimates(self.model, self.x, self.p)
 
     # --- the step ----------------------------------------------------------------------
     def step(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray,

@@ -92,8 +92,8 @@ from .config import EstimatorConfig
 from .estimator import Estimator
 from .linalg import solve_positive_definite, symmetrize
 from .measurements import Observation
-from .transitions import Transition, TransitionStore
 from .results import Counting, StepRun
+from .transitions import Transition, TransitionStore
 from .ukf import SigmaPointFilter
 
 

@@ -9,7 +9,7 @@ import time
 from collections import Counter
 from collections.abc import Callable
 
-from sins_ukf_core.calibration import described, estimates
+from sins_ukf_core.calibration import described
 from sins_ukf_core.gate import AIDING_REFUSALS
 from sins_ukf_core.health import HEALTH_EVENTS
 
@@ -128,7 +128,7 @@ class DiagnosticsReport:
         ]
         values += _health_values(r.estimator)
         e = r.estimator
-        values += [(f"calibration: {name}", text) for name, text in described(estimates(e.model, e.x, e.p))]
+        values += [(f"calibration: {name}", text) for name, text in described(e.calibration_estimates())]
         level, message = self._filter_level(received, rate, new_rejected, new_repairs, new_lost)
         return level, message, values
 

@@ -342,7 +342,8 @@ def test_the_summary_and_the_diagnostics_report_each_estimate_with_its_sigma(tmp
     from sins_ukf_ros.runner import EstimatorRunner
 
     params = tmp_path / "estimator.yaml"
-    params.write_text(BAG_PARAMS.format(imu_role="input", filter_states=21) + "    calibrate_wheel_scale_std: 0.05\n"
+    params.write_text(BAG_PARAMS.format(imu_role="input", filter_states=21)
+                      + "    calibrate_wheel_scale_std: 0.05\n"
                       "    calibrate_gnss_lever_arm_std_m: 0.5\n    calibrate_mounting_std_deg: 3.0\n"
                       "    calibrate_gnss_time_offset_std_s: 0.2\n"
                       "    calibrate_wheel_time_offset_std_s: 0.1\n")

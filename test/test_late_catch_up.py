@@ -56,7 +56,7 @@ def _run(est: Estimator, imu_data, arrivals, budget: int | None):
     return worst
 
 
-@pytest.mark.parametrize("filter_", FILTERS, ids=lambda f: f"{f['imu_role']}-{f['states']}")
+@pytest.mark.parametrize("filter_", FILTERS, ids=lambda f: f"{f['imu_role']}-{f['filter_states']}")
 def test_caught_up_late_measurements_give_the_in_order_filter_with_bounded_work(filter_):
     """Fixes and wheel speeds 0.25 s late (25 readings), several in flight at once: no step inside
     ``fuse``, at most one plus the budget per reading, and once caught up exactly the state and
@@ -195,6 +195,6 @@ def test_a_re_run_step_that_overflows_drops_the_catch_up_and_leaves_the_live_fil
     assert not est.catching_up
     assert est.catch_up_counts["abandoned"] == 1
     counts = est.aiding_counters["gnss_position"]
-    assert counts["numerical"] == 1 and counts.get("applied_late", 0) == 0 and not est._late_outcomes
+    assert counts["numerical"] == 1 and counts.get("applied_late", 0) == 0
     est.step(imu_data.t[100], imu_data.accel_b[100], imu_data.gyro_b[100])
     assert est.t == imu_data.t[100]

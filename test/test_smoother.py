@@ -242,7 +242,8 @@ OUTAGE_CASES = {
     "measurement-16-study": (100.0, (20.0, 80.0), "ideal",
                              {"imu_role": "measurement", "filter_states": 16, "integrator": "study",
                               "attitude": "additive"}),
-    "measurement-16-second_order": (100.0, (20.0, 80.0), "ideal", {"imu_role": "measurement", "filter_states": 16}),
+    "measurement-16-second_order": (100.0, (20.0, 80.0), "ideal",
+                                    {"imu_role": "measurement", "filter_states": 16}),
 }
 
 

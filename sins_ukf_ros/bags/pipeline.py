@@ -42,7 +42,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from sins_ukf_core.calibration import described, estimates
+from sins_ukf_core.calibration import described
 from sins_ukf_ros import cdr
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.bags.io import BagError, InputBag, TopicInfo, jazzy_typestore
@@ -185,7 +185,7 @@ class Totals:
         inputs = {k: dict(v) for k, v in runner.aiding_counters.items()}
         sensors = {k: dict(v) for k, v in e.aiding_counters.items()}
         health = (e.health, dict(e.health_counters))
-        calibration = tuple(described(estimates(e.model, e.x, e.p)))
+        calibration = tuple(described(e.calibration_estimates()))
         return cls(runner.rejection_counts(), runner.event_counts(), lla, inputs, sensors,  # type: ignore[arg-type]
                    health, calibration)
 
