@@ -9,6 +9,7 @@ ones (their outputs untouched) and tries the corrupt one again."""
 from __future__ import annotations
 
 import csv
+import importlib.metadata
 import json
 import shutil
 import subprocess
@@ -33,11 +34,13 @@ from bag_helpers import (
 from load_helpers import scaled
 from rosbags.highlevel import AnyReader
 
+from sins_ukf_core.compiled import step as compiled_step
 from sins_ukf_core.study import cli as study_cli
 from sins_ukf_core.study.config import StudyConfig, default_config_path
 from sins_ukf_core.study.distributed import run_batches
 from sins_ukf_core.study.runner import Study
 from sins_ukf_ros import fleet, process_bag
+from sins_ukf_ros.bags import fleet as bags_fleet
 from sins_ukf_ros.bags.fleet import BagJob, content_hash, expand_inputs, run_bag
 from sins_ukf_ros.bags.io import BagError
 
@@ -208,6 +211,32 @@ def test_a_changed_input_or_option_is_processed_again(fleet_inputs, tmp_path):
     changed = tmp_path / "params.yaml"
     changed.write_text(PARAMS.replace("0.02", "0.03"))
     assert content_hash([bag, changed]) != content_hash([bag, params])
+
+
+def test_a_code_change_processes_the_bag_again(fleet_inputs, tmp_path, monkeypatch):
+    """Gap 2: the manifest's hash takes in the code: after a filter update a re-run must not skip."""
+    bags, params = fleet_inputs
+    bag = bag_path(bags, "a", GOOD["a"][0])
+    job = BagJob("a", str(bag), str(params), str(tmp_path), {"imu_topic": "/imu/data"})
+    first = run_bag(job)
+    assert first.status == "processed"
+    again = BagJob(**{**job.__dict__, "recorded": first.hash})
+    assert run_bag(again).status == "skipped"
+    monkeypatch.setattr(bags_fleet, "code_digest", lambda: "another version of the code")
+    second = run_bag(again)
+    assert second.status == "processed" and second.hash != first.hash
+    monkeypatch.undo()
+    # What the digest is made of: the package's version, the kernels' hash, the source files.
+    digest = bags_fleet.code_digest()
+    assert digest == bags_fleet.code_digest() and digest.startswith("0.1.0+")
+    for module, name, value in ((compiled_step, "SOURCES_SHA256", "0000000000000000"),
+                                (importlib.metadata, "version", lambda _: "0.1.1")):
+        bags_fleet.code_digest.cache_clear()
+        with monkeypatch.context() as patch:
+            patch.setattr(module, name, value)
+            assert bags_fleet.code_digest() != digest, name
+    bags_fleet.code_digest.cache_clear()
+    assert bags_fleet.code_digest() == digest
 
 
 def test_inputs_files_folders_and_globs(fleet_inputs, tmp_path):

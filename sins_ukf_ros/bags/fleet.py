@@ -12,13 +12,16 @@ are refused).
 The manifest (``DIR/manifest.json``) records each bag that finished with the SHA-256 of its input
 (every file of a bag folder, by relative path), of the parameter file and of the options: a
 re-run skips a bag whose hash is unchanged and reprocesses one whose input, parameters or
-options changed. A failed bag is not recorded, so a re-run tries it again. The code's version is
-not in the hash: after an update of the filter, start with an empty DIR (or delete the manifest).
+options changed, or whose code changed: the hash takes in :func:`code_digest` (the package's
+version, the compiled kernels' ``SOURCES_SHA256`` and every source file of ``sins_ukf_core`` and
+``sins_ukf_ros``), so after an update of the filter a re-run processes every bag again. A failed
+bag is not recorded, so a re-run tries it again.
 """
 
 from __future__ import annotations
 
 import csv
+import functools
 import glob
 import hashlib
 import io
@@ -99,6 +102,31 @@ def content_hash(paths: Iterable[Path], extra: str = "") -> str:
     return digest.hexdigest()
 
 
+@functools.cache
+def code_digest() -> str:
+    """What the processing code is, for the manifest's hash, computed once per process (a worker's
+    own: the code that processes the bag): the package's version, the compiled kernels'
+    :data:`~sins_ukf_core.compiled.step.SOURCES_SHA256` and the SHA-256 of every ``.py`` file of
+    ``sins_ukf_core`` and ``sins_ukf_ros`` (by relative path; about 120 files, 1.4 MB, a few ms).
+    Every source file, not only the filter's: a change anywhere (a conversion, a default) may
+    change an output, and a needless re-run costs time where a wrong skip costs a wrong result."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    import sins_ukf_core
+    from sins_ukf_core.compiled.step import SOURCES_SHA256
+
+    try:
+        package = version("sins_ukf_ros")
+    except PackageNotFoundError:  # a source tree on the path, not installed
+        package = "not installed"
+    root = Path(sins_ukf_core.__file__).resolve().parent.parent
+    files = sorted(p for name in ("sins_ukf_core", "sins_ukf_ros") for p in (root / name).rglob("*.py"))
+    digest = hashlib.sha256(f"sins_ukf_ros {package} kernels {SOURCES_SHA256}".encode())
+    for file in files:
+        digest.update(str(file.relative_to(root)).encode() + b"\0" + file.read_bytes())
+    return f"{package}+{SOURCES_SHA256}+{digest.hexdigest()[:16]}"
+
+
 @dataclass(frozen=True)
 class BagJob:
     """One bag's task: what :func:`run_bag` needs, picklable (paths absolute: a worker may run
@@ -139,7 +167,8 @@ def run_bag(job: BagJob) -> BagResult:
     tic = time.perf_counter()
     result = BagResult(job.name, job.input, "failed")
     try:
-        options = json.dumps(dict(job.options), sort_keys=True) + f"csv={job.csv} tum={job.tum}"
+        options = json.dumps(dict(job.options), sort_keys=True) + f"csv={job.csv} tum={job.tum} " \
+            f"code={code_digest()}"
         result.hash = content_hash([Path(job.input), Path(job.params)], options)
         if job.recorded == result.hash:
             result.status = "skipped"
