@@ -35,6 +35,7 @@ from load_helpers import scaled
 from rosbags.highlevel import AnyReader
 
 from sins_ukf_core.compiled import step as compiled_step
+from sins_ukf_core.study import aided
 from sins_ukf_core.study import cli as study_cli
 from sins_ukf_core.study.config import StudyConfig, default_config_path
 from sins_ukf_core.study.distributed import run_batches
@@ -282,3 +283,21 @@ def test_run_batches_fills_the_study_from_the_cluster(scheduler):
     assert results["E1"] is cached[repr(study.batch_spec("E1"))]  # the cluster's, not run again here
     specs = study._consistency_specs("E5")
     assert all(results["E5"][key] is cached[repr(spec)] for key, spec in specs.items())
+
+
+def test_e7_rows_on_a_real_scheduler_are_the_serial_rows(scheduler, tmp_path, capsys):
+    """Gap 1: E7 (the aided Monte Carlo, its own command) on the same task path as the study's
+    batches: the table the cluster's tasks give is the serial one but for the timing column."""
+    common = ["--config", str(default_config_path()), "--runs", "2", "--duration", "3",
+              "--scenarios", "paper,ground", "--filters", "input_15,measurement_16"]
+    tables = {}
+    for where, extra in (("serial", []), ("dask", ["--scheduler", scheduler])):
+        assert aided.main([*common, "--out", str(tmp_path / where), *extra]) == 0
+        with open(tmp_path / where / "aided.csv", newline="") as stream:
+            tables[where] = [{k: v for k, v in row.items() if k != "wall_s"}
+                             for row in csv.DictReader(stream)]
+    capsys.readouterr()
+    assert [(row["scenario"], row["filter"]) for row in tables["serial"]] == [
+        (scenario, name) for scenario in ("paper", "ground") for name in ("input_15", "measurement_16")]
+    assert all(float(row["pos_rmse_m"]) > 0.1 for row in tables["serial"])
+    assert tables["dask"] == tables["serial"]

@@ -3,6 +3,7 @@ constraint) bound the drift that E1-E6 measure unaided, through outages of 10, 3
 
     .venv/bin/python -m sins_ukf_core.study.aided --out docs/study/E7            # 50 runs, ~6 min
     .venv/bin/python -m sins_ukf_core.study.aided --runs 5 --duration 60 --out /tmp/e7
+    .venv/bin/python -m sins_ukf_core.study.aided --out docs/study/E7 --workers 2   # or --scheduler ADDR
 
 Data: the study's ADIS16354 (``params/study_paper.yaml``: profile, seed, real sensors at
 ``dt_s``), its runs started as E6 starts them (:func:`.initial.initial_state`, the calibrated
@@ -19,6 +20,14 @@ error inside it; the position NEES (mean over runs, averaged over epochs) and th
 whose NEES is inside its 95 % interval; and for the filters with sensor-error states, the share
 of runs whose estimate of each kind is within 3 sigma of the simulated value at the end of the
 first GNSS period (40 s, where they are observable) and at the end.
+
+Each row (a scenario and a filter: one batch of ``runs`` filters) is one call of :func:`row`, in
+the serial run as on a cluster (``--workers N``, ``--scheduler ADDR``: :func:`.distributed.run_tasks`,
+the path of the study's batches), and depends only on the study's config and its arguments (the
+readings, the starts and the GNSS and wheel noise from streams seeded by the study's seed), so a
+cluster's table is the serial one but for ``wall_s``. E7 is not among ``sins-ukf-study``'s
+experiments because its batch is not theirs: observations fused between the steps, statistics
+sampled from the solutions at 10 Hz, a row of :data:`COLUMNS` rather than per-epoch statistics.
 """
 
 from __future__ import annotations
@@ -28,6 +37,8 @@ import csv
 import math
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -120,6 +131,38 @@ def run_scenario(study: Study, name: str, scenario: Scenario, formulation: str, 
     return row
 
 
+def row(study: Study, name: str, formulation: str, runs: int, duration_s: float) -> dict[str, object]:
+    """The row of scenario ``name`` and ``formulation``: :func:`run_scenario` on :func:`scenarios`'."""
+    return run_scenario(study, name, scenarios(study.config, duration_s)[name], formulation, runs, duration_s)
+
+
+def _row_on_worker(config: StudyConfig, name: str, formulation: str, runs: int,
+                   duration_s: float) -> dict[str, object]:
+    from .distributed import worker_study
+
+    return row(worker_study(config), name, formulation, runs, duration_s)
+
+
+def rows(study: Study, cells: list[tuple[str, str]], runs: int, duration_s: float,
+         client: object | None = None) -> Iterator[dict[str, object]]:
+    """The rows of ``cells`` (scenario, formulation), in their order: here one after another, or
+    with ``client`` as tasks on its cluster (yielded in order as they finish)."""
+    if client is None:
+        for name, formulation in cells:
+            yield row(study, name, formulation, runs, duration_s)
+        return
+    from .distributed import run_tasks
+
+    done: dict[int, dict[str, object]] = {}
+    arguments = [(study.config, name, formulation, runs, duration_s) for name, formulation in cells]
+    given = 0
+    for i, result in run_tasks(client, _row_on_worker, arguments, progress=False, desc="E7"):
+        done[i] = result
+        while given in done:
+            yield done.pop(given)
+            given += 1
+
+
 def _observations(est: Estimator, scenario: Scenario, duration_s: float, runs: int, seed: int) -> list:
     fixes = GnssReceiver(outages_s=OUTAGES_S).fixes(scenario.trajectory, duration_s, seed=seed + 7, runs=runs)
     out = [est.aiding.fix(t, *np.moveaxis(fixes.lla[:, i], -1, 0), fixes.covariance_enu_m2[i])
@@ -190,22 +233,33 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--scenarios", default=",".join(SCENARIOS))
     parser.add_argument("--filters", default=",".join(FORMULATIONS))
+    parser.add_argument("--scheduler", metavar="ADDRESS", help="the rows as tasks on this Dask scheduler")
+    parser.add_argument("--workers", type=int, metavar="N", help="on an embedded cluster of N workers")
     args = parser.parse_args(argv)
     study = Study(StudyConfig.from_yaml(args.config), progress=False)
     args.out.mkdir(parents=True, exist_ok=True)
-    table = scenarios(study.config, args.duration)
-    rows = []
-    for name in args.scenarios.split(","):
-        for formulation in args.filters.split(","):
-            row = run_scenario(study, name, table[name], formulation, args.runs, args.duration)
-            print(" ".join(f"{key}={row[key]}" for key in COLUMNS), file=sys.stderr, flush=True)
-            rows.append(row)
+    cells = [(name, formulation) for name in args.scenarios.split(",")
+             for formulation in args.filters.split(",")]
+    table = []
+    with _client(args.scheduler, args.workers) as client:
+        for line in rows(study, cells, args.runs, args.duration, client):
+            print(" ".join(f"{key}={line[key]}" for key in COLUMNS), file=sys.stderr, flush=True)
+            table.append(line)
     with open(args.out / "aided.csv", "w", newline="", encoding="utf-8") as f:
         writer = csv.DictWriter(f, fieldnames=COLUMNS)
         writer.writeheader()
-        writer.writerows(rows)
+        writer.writerows(table)
     print(f"wrote {args.out / 'aided.csv'}")
     return 0
+
+
+def _client(scheduler: str | None, workers: int | None) -> AbstractContextManager[object | None]:
+    """A Dask client when asked for a cluster (Dask imported only then), else None."""
+    if scheduler is None and workers is None:
+        return nullcontext(None)
+    from ..cluster import dask_client
+
+    return dask_client(scheduler, workers)
 
 
 if __name__ == "__main__":
