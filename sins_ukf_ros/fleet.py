@@ -104,12 +104,18 @@ def jobs(args: argparse.Namespace, manifest: Manifest) -> list[BagJob]:
 
 def run(client: Any, todo: Sequence[BagJob], manifest: Manifest, quiet: bool) -> list[BagResult]:
     """Every job as a task; each finished bag into the manifest as it comes; a task that raised (a
-    bug, a worker lost) a failed result with its error. Results in the jobs' order."""
+    bug, or ``KilledWorker``: its bag was running on more workers that died than
+    ``distributed.scheduler.allowed-failures``, 3 by default) a failed result with its error.
+    A worker that dies mid-bag is the scheduler's to handle: it runs the bag again on another
+    worker, and any finished result the dead worker held is computed again, so nothing is lost;
+    the workers lost (those there at the start and not at the end) are said on stderr. Results
+    in the jobs' order."""
     from distributed import as_completed
     from tqdm import tqdm
 
     # pure=False: a key of its own per submission, never another client's result for the same bag.
     futures = {client.submit(run_bag, job, pure=False): job for job in todo}
+    workers = set(client.scheduler_info()["workers"])
     done: dict[str, BagResult] = {}
     with tqdm(total=len(todo), unit="bag", desc=PROG, file=sys.stderr, disable=quiet) as bar:
         for future in as_completed(futures):
@@ -122,6 +128,10 @@ def run(client: Any, todo: Sequence[BagJob], manifest: Manifest, quiet: bool) ->
                 manifest.record(result)
             done[job.name] = result
             bar.update(1)
+    lost = workers - set(client.scheduler_info()["workers"])
+    if lost:
+        print(f"{PROG}: {len(lost)} of {len(workers)} workers lost during the run (the scheduler ran their "
+              f"bags again on the others): {', '.join(sorted(lost))}", file=sys.stderr)
     return [done[job.name] for job in todo]
 
 

@@ -14,8 +14,10 @@ import json
 import shutil
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -42,7 +44,7 @@ from sins_ukf_core.study.distributed import run_batches
 from sins_ukf_core.study.runner import Study
 from sins_ukf_ros import fleet, process_bag
 from sins_ukf_ros.bags import fleet as bags_fleet
-from sins_ukf_ros.bags.fleet import BagJob, content_hash, expand_inputs, run_bag
+from sins_ukf_ros.bags.fleet import BagJob, Manifest, content_hash, expand_inputs, run_bag
 from sins_ukf_ros.bags.io import BagError
 
 pytestmark = pytest.mark.slow
@@ -91,15 +93,15 @@ def serial(fleet_inputs: tuple[Path, Path], tmp_path_factory: pytest.TempPathFac
     return out
 
 
-@pytest.fixture(scope="module")
-def scheduler(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    """A real Dask scheduler and two single-thread workers on localhost, random ports (port 0),
-    as subprocesses of the venv's ``dask`` command; all of them ended after the module, whatever
-    happened."""
-    folder = tmp_path_factory.mktemp("dask")
+@contextmanager
+def dask_cluster(folder: Path, workers: int = 2) -> Iterator[tuple[str, list[subprocess.Popen]]]:
+    """A real Dask scheduler and ``workers`` single-thread workers (``w0``, ``w1``, ...) on
+    localhost, random ports (port 0), as subprocesses of the venv's ``dask`` command: its address
+    and the worker processes; all of them ended at the end, whatever happened."""
     file = folder / "scheduler.json"
     common = ["--host", "127.0.0.1", "--no-dashboard"]
-    logs = [open(folder / f"{name}.log", "wb") for name in ("scheduler", "worker0", "worker1")]
+    names = ["scheduler", *(f"worker{k}" for k in range(workers))]
+    logs = [open(folder / f"{name}.log", "wb") for name in names]
     processes = [subprocess.Popen([str(DASK), "scheduler", "--port", "0", "--scheduler-file", str(file),
                                    *common], cwd=folder, stdout=subprocess.DEVNULL, stderr=logs[0])]
     try:
@@ -108,19 +110,19 @@ def scheduler(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
             time.sleep(0.1)
         assert file.is_file(), (folder / "scheduler.log").read_text()
         address = json.loads(file.read_text())["address"]
-        for k in range(2):
+        for k in range(workers):
             processes.append(subprocess.Popen(
                 [str(DASK), "worker", address, "--nthreads", "1", "--name", f"w{k}", "--no-nanny", *common],
                 cwd=folder, stdout=subprocess.DEVNULL, stderr=logs[1 + k]))
         from distributed import Client
 
         with Client(address, timeout=scaled(30.0)) as client:
-            client.wait_for_workers(2, timeout=scaled(60.0))
-        yield address
+            client.wait_for_workers(workers, timeout=scaled(60.0))
+        yield address, processes[1:]
     finally:
+        # The workers first, while their scheduler is there: without it one spends 5 s trying to reach it.
         for process in processes[::-1]:
             process.terminate()
-        for process in processes:
             try:
                 process.wait(timeout=5)
             except subprocess.TimeoutExpired:
@@ -128,6 +130,13 @@ def scheduler(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
                 process.wait()
         for log in logs:
             log.close()
+
+
+@pytest.fixture(scope="module")
+def scheduler(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    """The module's cluster (:func:`dask_cluster`): a scheduler and two workers."""
+    with dask_cluster(tmp_path_factory.mktemp("dask")) as (address, _):
+        yield address
 
 
 def _odometry(bag: Path) -> list[tuple[int, bytes]]:
@@ -188,6 +197,46 @@ def test_fleet_on_a_real_scheduler_equals_serial_reports_the_corrupt_bag_and_res
     assert {name: (out / name / "bag").stat().st_mtime_ns for name in GOOD} == stamps
 
 
+def test_a_worker_killed_mid_bag_loses_nothing(fleet_inputs, serial, tmp_path, capsys):
+    """Gap 4: a worker process killed (SIGKILL) while it processes a bag: the scheduler runs its
+    bag again on the other worker, every good bag ends processed and equal to serial, the fleet
+    says a worker was lost, the corrupt bag is still the only failure."""
+    from distributed import Client
+
+    bags, params = fleet_inputs
+    (tmp_path / "dask").mkdir()
+    with dask_cluster(tmp_path / "dask") as (address, workers):
+        killed: list[str] = []
+
+        def kill_the_first_busy_worker() -> None:
+            with Client(address, timeout=scaled(30.0)) as client:
+                deadline = time.monotonic() + scaled(60.0)
+                while time.monotonic() < deadline:
+                    busy = [w for w, keys in client.processing().items() if keys]
+                    if busy:
+                        time.sleep(0.3)  # into the bag: the worker's first one starts by loading the filter
+                        name = client.scheduler_info()["workers"][busy[0]]["name"]
+                        workers[int(name[1:])].kill()
+                        killed.append(name)
+                        return
+                    time.sleep(0.02)
+
+        killer = threading.Thread(target=kill_the_first_busy_worker)
+        killer.start()
+        try:
+            assert _fleet(bags, params, tmp_path / "out", "--scheduler", address) == 1
+        finally:
+            killer.join()
+    err = capsys.readouterr().err
+    assert len(killed) == 1
+    assert "1 of 2 workers lost during the run" in err
+    table = _table(tmp_path / "out")
+    assert {name: row["status"] for name, row in table.items()} == dict.fromkeys(GOOD, "processed") | {
+        "corrupt": "failed"}
+    _assert_equal_to_serial(tmp_path / "out", serial, list(GOOD))
+    assert sorted(json.loads((tmp_path / "out" / "manifest.json").read_text())["bags"]) == sorted(GOOD)
+
+
 def test_fleet_on_the_embedded_cluster_equals_serial(fleet_inputs, serial, tmp_path):
     bags, params = fleet_inputs
     some = tmp_path / "some"
@@ -238,6 +287,40 @@ def test_a_code_change_processes_the_bag_again(fleet_inputs, tmp_path, monkeypat
             assert bags_fleet.code_digest() != digest, name
     bags_fleet.code_digest.cache_clear()
     assert bags_fleet.code_digest() == digest
+
+
+MANIFEST_WRITER = """
+import sys
+from pathlib import Path
+from sins_ukf_ros.bags.cli import reporting_failure
+from sins_ukf_ros.bags.fleet import BagResult, Manifest
+manifest = Manifest(Path(sys.argv[1]))
+row = {f"column_{k}": k + 0.5 for k in range(40)}
+manifest.bags = {f"bag{i:05d}": {"input": "/in", "hash": "0", "row": row} for i in range(4000)}
+with reporting_failure("writer", ()) as failure:
+    manifest.record(BagResult("first", "/in", "processed", "1", row))
+    print("ready", flush=True)
+    i = 0
+    while True:  # a manifest of about 4 MB rewritten whole, again and again, until the SIGTERM
+        manifest.record(BagResult(f"more{i}", "/in", "processed", str(i), row))
+        i += 1
+sys.exit(failure.exit_code)
+"""
+
+
+@pytest.mark.parametrize("delay_s", [0.0, 0.13])
+def test_a_sigterm_mid_write_leaves_a_valid_manifest(tmp_path, delay_s):
+    """Gap 4: the manifest is written through a temporary sibling and a rename: a fleet terminated
+    while it rewrites the manifest leaves the previous one or the new one, whole, never a part."""
+    writer = subprocess.Popen([sys.executable, "-c", MANIFEST_WRITER, str(tmp_path)], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+    assert writer.stdout.readline() == "ready\n", writer.stderr.read()
+    time.sleep(delay_s)
+    writer.terminate()
+    assert writer.wait(timeout=scaled(30.0)) == 143, writer.stderr.read()
+    bags = Manifest(tmp_path).bags  # a BagError on a partial or empty file
+    assert len(bags) >= 4001 and "first" in bags
+    assert all(entry["row"]["column_39"] == 39.5 for entry in bags.values())
 
 
 def test_inputs_files_folders_and_globs(fleet_inputs, tmp_path):
