@@ -26,7 +26,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+import time
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -70,6 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--storage", choices=STORAGES, help="output storage (default: each input's)")
     parser.add_argument("--csv", action="store_true", help="also DIR/<name>/<name>.csv per bag")
     parser.add_argument("--tum", action="store_true", help="also DIR/<name>/<name>.tum (and _truth) per bag")
+    parser.add_argument("--bag-timeout", type=float, metavar="S",
+                        help="a bag still running S s after it started fails as timed out (default: none)")
     parser.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no summary line")
     return parser
 
@@ -102,37 +105,81 @@ def jobs(args: argparse.Namespace, manifest: Manifest) -> list[BagJob]:
             for name, bag in named.items()]
 
 
-def run(client: Any, todo: Sequence[BagJob], manifest: Manifest, quiet: bool) -> list[BagResult]:
+def run(client: Any, todo: Sequence[BagJob], manifest: Manifest, quiet: bool,
+        bag_timeout_s: float | None = None) -> list[BagResult]:
     """Every job as a task; each finished bag into the manifest as it comes; a task that raised (a
     bug, or ``KilledWorker``: its bag was running on more workers that died than
     ``distributed.scheduler.allowed-failures``, 3 by default) a failed result with its error.
     A worker that dies mid-bag is the scheduler's to handle: it runs the bag again on another
     worker, and any finished result the dead worker held is computed again, so nothing is lost;
-    the workers lost (those there at the start and not at the end) are said on stderr. Results
-    in the jobs' order."""
-    from distributed import as_completed
+    the workers lost (those there at the start and not at the end) are said on stderr. A bag
+    still executing ``bag_timeout_s`` after it started (:func:`_finished`) fails as timed out.
+    Results in the jobs' order."""
     from tqdm import tqdm
 
     # pure=False: a key of its own per submission, never another client's result for the same bag.
     futures = {client.submit(run_bag, job, pure=False): job for job in todo}
-    workers = set(client.scheduler_info()["workers"])
+    workers, restarted = set(client.scheduler_info()["workers"]), set()
     done: dict[str, BagResult] = {}
     with tqdm(total=len(todo), unit="bag", desc=PROG, file=sys.stderr, disable=quiet) as bar:
-        for future in as_completed(futures):
-            job = futures[future]
-            try:
-                result = future.result()
-            except Exception as error:  # any task failure is that bag's, reported
-                result = BagResult(job.name, job.input, "failed", error=f"{type(error).__name__}: {error}")
+        for job, result in _finished(client, futures, bag_timeout_s, restarted):
             if result.status == "processed":
                 manifest.record(result)
             done[job.name] = result
             bar.update(1)
-    lost = workers - set(client.scheduler_info()["workers"])
+    lost = workers - restarted - set(client.scheduler_info()["workers"])
     if lost:
         print(f"{PROG}: {len(lost)} of {len(workers)} workers lost during the run (the scheduler ran their "
               f"bags again on the others): {', '.join(sorted(lost))}", file=sys.stderr)
     return [done[job.name] for job in todo]
+
+
+POLL_S = 1.0
+"""With ``--bag-timeout``: how often the client asks the workers which bags they are executing."""
+
+
+def _finished(client: Any, futures: dict[Any, BagJob], timeout_s: float | None,
+              restarted: set[str]) -> Iterator[tuple[BagJob, BagResult]]:
+    """Each job with its result as its task ends. With ``timeout_s``: a bag a worker has been
+    executing for longer (measured from when the client first saw it executing, every
+    :data:`POLL_S`; a bag queued behind another is not counted) fails as timed out, its task is
+    cancelled and its worker restarted by its nanny (a thread stuck in a read cannot be stopped
+    otherwise; its address into ``restarted``), which sends the bags queued on it to the others."""
+    from distributed import wait
+
+    pending, started = set(futures), {}
+    while pending:
+        try:
+            ended, pending = wait(pending, POLL_S if timeout_s else None, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            ended = set()
+        for future in ended:
+            yield futures[future], _result(future, futures[future])
+        if not timeout_s or not pending:
+            continue
+        now = time.monotonic()
+        executing = {key: worker for worker, keys in client.run(_executing).items() for key in keys}
+        for future in [f for f in pending if f.key in executing]:
+            if now - started.setdefault(future.key, now) > timeout_s:
+                pending.discard(future)
+                future.cancel()
+                client.restart_workers([executing[future.key]], raise_for_error=False)
+                restarted.add(executing[future.key])
+                job = futures[future]
+                yield job, BagResult(job.name, job.input, "failed", error=f"timed out: still running after "
+                                     f"{timeout_s:g} s (--bag-timeout); its worker restarted")
+
+
+def _executing(dask_worker: Any) -> list[str]:
+    """The keys of the tasks a worker is executing (run there by ``client.run``)."""
+    return [task.key for task in dask_worker.state.executing]
+
+
+def _result(future: Any, job: BagJob) -> BagResult:
+    try:
+        return future.result()
+    except Exception as error:  # any task failure is that bag's, reported
+        return BagResult(job.name, job.input, "failed", error=f"{type(error).__name__}: {error}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -146,7 +193,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         todo = jobs(args, manifest)  # every input found before DIR is made
         out.mkdir(parents=True, exist_ok=True)
         with dask_client(args.scheduler, args.workers) as client:
-            results = run(client, todo, manifest, args.quiet)
+            results = run(client, todo, manifest, args.quiet, args.bag_timeout)
         write_table(out / TABLE, results, manifest)
     if failure.exit_code:
         return failure.exit_code

@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import importlib.metadata
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -36,6 +37,7 @@ from bag_helpers import (
 from load_helpers import scaled
 from rosbags.highlevel import AnyReader
 
+from sins_ukf_core.cluster import dask_client
 from sins_ukf_core.compiled import step as compiled_step
 from sins_ukf_core.study import aided
 from sins_ukf_core.study import cli as study_cli
@@ -235,6 +237,30 @@ def test_a_worker_killed_mid_bag_loses_nothing(fleet_inputs, serial, tmp_path, c
         "corrupt": "failed"}
     _assert_equal_to_serial(tmp_path / "out", serial, list(GOOD))
     assert sorted(json.loads((tmp_path / "out" / "manifest.json").read_text())["bags"]) == sorted(GOOD)
+
+
+def test_a_hanging_bag_times_out_and_the_others_go_on(fleet_inputs, serial, tmp_path, capsys):
+    """Gap 4: a bag whose reading never returns (a FIFO nobody writes: open() blocks) on the
+    embedded cluster with ``bag_timeout_s``: it fails as timed out, its worker is restarted, the
+    other bags are processed as alone; without the timeout the fleet would wait for ever."""
+    bags, params = fleet_inputs
+    fifo = tmp_path / "hang.bag"
+    os.mkfifo(fifo)
+    out = tmp_path / "out"
+    options = {"imu_topic": "/imu/data", "truth_topic": TRUTH}
+    jobs = [BagJob("hang", str(fifo), str(params), str(out), options, True, True)] + [
+        BagJob(name, str(bag_path(bags, name, GOOD[name][0])), str(params), str(out), options, True, True)
+        for name in ("a", "c")]
+    manifest = Manifest(out)
+    out.mkdir()
+    with dask_client(workers=2) as client:
+        results = fleet.run(client, jobs, manifest, True, bag_timeout_s=2.0)
+        assert len(client.scheduler_info()["workers"]) == 2  # the stuck one restarted
+    assert [r.status for r in results] == ["failed", "processed", "processed"]
+    assert results[0].error.startswith("timed out: still running after 2 s")
+    assert "workers lost" not in capsys.readouterr().err  # a restart is not a loss
+    _assert_equal_to_serial(out, serial, ["a", "c"])
+    assert sorted(manifest.bags) == ["a", "c"]
 
 
 def test_fleet_on_the_embedded_cluster_equals_serial(fleet_inputs, serial, tmp_path):
