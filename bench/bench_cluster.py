@@ -8,7 +8,9 @@ load average before and after.
 Per mode: ``start`` (the cluster up, its workers' imports), ``tasks`` (submission to the last
 result), ``compute`` (the tasks' compute time summed over workers, from the task stream),
 ``first`` (the slowest worker's first task: it loads the compiled step, the others' do not) and
-``idle`` (workers x tasks - compute: the scheduler, the transfers, the load imbalance at the end).
+``idle`` (workers x tasks - compute: the scheduler, the transfers, the load imbalance at the end),
+the workers' CPU time (the busiest one's: the wall time on cores of their own) and the data
+simulation (each worker simulates the data sets its batches need; the serial run once).
 Not a test: timings depend on the machine and its load (2 shared cores here).
 """
 
@@ -39,7 +41,7 @@ def _cluster(config: StudyConfig, names: list[str], workers: int) -> str:
         with get_task_stream(client) as stream:
             batches = run_batches(study, names, client)
         tasks = time.perf_counter() - started
-        cpu = sum(client.run(_process_cpu_s).values())
+        cpus = list(client.run(_process_cpu_s).values())
     computes = [(t["worker"], s["stop"] - s["start"], s["start"])
                 for t in stream.data for s in t["startstops"] if s["action"] == "compute"]
     compute = sum(c for _, c, _ in computes)
@@ -47,7 +49,8 @@ def _cluster(config: StudyConfig, names: list[str], workers: int) -> str:
                 for worker in {w for w, _, _ in computes})
     return (f"{workers} worker(s): start {started - tic:.1f} s, {batches} tasks {tasks:.1f} s, compute "
             f"{compute:.1f} s (largest {max(c for _, c, _ in computes):.1f} s, first {first:.1f} s), "
-            f"idle {workers * tasks - compute:.1f} worker-s; workers' CPU {cpu:.1f} s, simulation "
+            f"idle {workers * tasks - compute:.1f} worker-s; workers' CPU {sum(cpus):.1f} s (the busiest "
+            f"{max(cpus):.1f} s), simulation "
             f"{_simulation_s(study):.1f} s")
 
 
