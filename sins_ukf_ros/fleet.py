@@ -6,7 +6,7 @@ alone, as tasks on Dask distributed (docs/fleet.md).
     sins-ukf-fleet INPUTS... --params P --output DIR [--scheduler tcp://HOST:8786] [--workers N]
                    [--imu-topic T] [--fix-topic T] [--gnss-velocity-topic T] [--wheel-topic T]
                    [--truth-topic T [--truth-local-frame FRAME]] [--reorder-window S]
-                   [--storage sqlite3|mcap] [--csv] [--tum] [--quiet]
+                   [--storage sqlite3|mcap] [--csv] [--tum] [--bag-timeout S] [--quiet]
 
 ``INPUTS``: bags (a ``.bag``, ``.mcap`` or ``.db3`` file, a ROS 2 bag folder), folders of bags
 (searched below), globs (quoted). By default an embedded ``LocalCluster`` of ``--workers`` worker
@@ -25,6 +25,7 @@ or on a bad input or option (no bag found, an unreadable parameter file: before 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from collections.abc import Iterator, Sequence
@@ -71,7 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--storage", choices=STORAGES, help="output storage (default: each input's)")
     parser.add_argument("--csv", action="store_true", help="also DIR/<name>/<name>.csv per bag")
     parser.add_argument("--tum", action="store_true", help="also DIR/<name>/<name>.tum (and _truth) per bag")
-    parser.add_argument("--bag-timeout", type=float, metavar="S",
+    parser.add_argument("--bag-timeout", type=_seconds, metavar="S",
                         help="a bag still running S s after it started fails as timed out (default: none)")
     parser.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no summary line")
     return parser
@@ -84,6 +85,16 @@ def _positive(text: str) -> int:
         value = 0
     if value < 1:
         raise argparse.ArgumentTypeError(f"{text!r}: expected a number of worker processes, at least 1")
+    return value
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not value > 0.0 or not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a time in seconds, more than 0")
     return value
 
 

@@ -122,14 +122,17 @@ def dask_cluster(folder: Path, workers: int = 2) -> Iterator[tuple[str, list[sub
             client.wait_for_workers(workers, timeout=scaled(60.0))
         yield address, processes[1:]
     finally:
-        # The workers first, while their scheduler is there: without it one spends 5 s trying to reach it.
-        for process in processes[::-1]:
-            process.terminate()
-            try:
-                process.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
+        # The workers first (together), while their scheduler is there: without it a worker spends 5 s
+        # trying to reach it.
+        for group in (processes[1:], processes[:1]):
+            for process in group:
+                process.terminate()
+            for process in group:
+                try:
+                    process.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    process.kill()
+                    process.wait()
         for log in logs:
             log.close()
 
@@ -349,7 +352,7 @@ def test_a_sigterm_mid_write_leaves_a_valid_manifest(tmp_path, delay_s):
     assert all(entry["row"]["column_39"] == 39.5 for entry in bags.values())
 
 
-def test_inputs_files_folders_and_globs(fleet_inputs, tmp_path):
+def test_inputs_files_folders_and_globs(fleet_inputs, tmp_path, capsys):
     bags, params = fleet_inputs
     found = expand_inputs([str(bags)])
     assert [p.name for p in found] == ["a", "b", "c.bag", "corrupt.bag", "d", "e"]
@@ -361,6 +364,11 @@ def test_inputs_files_folders_and_globs(fleet_inputs, tmp_path):
                        str(tmp_path / "o")]) == 1  # two bags named c
     assert fleet.main([str(tmp_path / "none"), "--params", str(params), "--output", str(tmp_path / "o")]) == 1
     assert not (tmp_path / "o").exists()  # refused before DIR is made
+    for bad in ("0", "-1", "nan", "inf", "soon"):
+        with pytest.raises(SystemExit) as exit_:
+            fleet.main([str(bags), "--params", str(params), "-o", str(tmp_path / "o"), "--bag-timeout", bad])
+        assert exit_.value.code == 2
+    assert "expected a time in seconds, more than 0" in capsys.readouterr().err
 
 
 def test_study_batches_on_a_real_scheduler_give_the_serial_figures(scheduler, tmp_path, capsys):
