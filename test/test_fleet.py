@@ -257,10 +257,18 @@ def test_a_hanging_bag_times_out_and_the_others_go_on(fleet_inputs, serial, tmp_
     manifest = Manifest(out)
     out.mkdir()
     with dask_client(workers=2) as client:
-        results = fleet.run(client, jobs, manifest, True, bag_timeout_s=2.0)
+        # A good bag on each worker first, without a timeout: a worker's first bag loads the
+        # filter (2-4 s under load); the timeout then need only exceed a bag's own time.
+        def warm_up(dask_worker: object) -> str:
+            out_dir = str(tmp_path / "warm" / str(dask_worker.name))
+            return run_bag(BagJob(**{**jobs[1].__dict__, "out_dir": out_dir})).status
+
+        assert list(client.run(warm_up).values()) == ["processed"] * 2
+        timeout_s = round(scaled(2.0))
+        results = fleet.run(client, jobs, manifest, True, bag_timeout_s=timeout_s)
         assert len(client.scheduler_info()["workers"]) == 2  # the stuck one restarted
-    assert [r.status for r in results] == ["failed", "processed", "processed"]
-    assert results[0].error.startswith("timed out: still running after 2 s")
+    assert [r.status for r in results] == ["failed", "processed", "processed"], [r.error for r in results]
+    assert results[0].error.startswith(f"timed out: still running after {timeout_s} s")
     assert "workers lost" not in capsys.readouterr().err  # a restart is not a loss
     _assert_equal_to_serial(out, serial, ["a", "c"])
     assert sorted(manifest.bags) == ["a", "c"]
