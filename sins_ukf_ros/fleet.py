@@ -37,6 +37,7 @@ from sins_ukf_core.parameters import ConfigError
 from sins_ukf_ros import inputs
 from sins_ukf_ros.bags.cli import OneLineParser, reporting_failure
 from sins_ukf_ros.bags.fleet import (
+    MANIFEST,
     TABLE,
     BagJob,
     BagResult,
@@ -197,7 +198,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point; returns the exit code."""
     args = build_parser().parse_args(argv)
     results: list[BagResult] = []
-    with reporting_failure(PROG, (BagError, ConfigError), one_line=True) as failure:
+    kept = f"the bags finished are in {Path(args.output) / MANIFEST}; a re-run skips them"
+    with reporting_failure(PROG, (BagError, ConfigError), one_line=True, kept=kept) as failure:
         load_node_setup(args.params)  # a bad parameter file fails here, not once per bag
         out = Path(args.output)
         manifest = Manifest(out)

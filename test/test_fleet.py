@@ -334,7 +334,7 @@ from sins_ukf_ros.bags.fleet import BagResult, Manifest
 manifest = Manifest(Path(sys.argv[1]))
 row = {f"column_{k}": k + 0.5 for k in range(40)}
 manifest.bags = {f"bag{i:05d}": {"input": "/in", "hash": "0", "row": row} for i in range(4000)}
-with reporting_failure("writer", ()) as failure:
+with reporting_failure("writer", (), kept="the manifest whole") as failure:
     manifest.record(BagResult("first", "/in", "processed", "1", row))
     print("ready", flush=True)
     i = 0
@@ -355,6 +355,7 @@ def test_a_sigterm_mid_write_leaves_a_valid_manifest(tmp_path, delay_s):
     time.sleep(delay_s)
     writer.terminate()
     assert writer.wait(timeout=scaled(30.0)) == 143, writer.stderr.read()
+    assert writer.stderr.read().endswith("writer: terminated (SIGTERM); the manifest whole\n")
     bags = Manifest(tmp_path).bags  # a BagError on a partial or empty file
     assert len(bags) >= 4001 and "first" in bags
     assert all(entry["row"]["column_39"] == 39.5 for entry in bags.values())

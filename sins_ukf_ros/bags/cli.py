@@ -45,8 +45,8 @@ class Failure:
 
 
 @contextmanager
-def reporting_failure(prog: str, expected: tuple[type[Exception], ...],
-                      one_line: bool = True) -> Iterator[Failure]:
+def reporting_failure(prog: str, expected: tuple[type[Exception], ...], one_line: bool = True,
+                      kept: str = "no output written") -> Iterator[Failure]:
     """Run the ``with`` block; an ``expected`` error or an ``OSError`` becomes one line on stderr
     and exit code 1, Ctrl-C (SIGINT) exit code 130, SIGTERM exit code 143 (128 + the signal, as a
     shell reports a process the signal ended); the outputs are written only at the end, so an
@@ -54,7 +54,8 @@ def reporting_failure(prog: str, expected: tuple[type[Exception], ...],
 
     ``one_line``: the error's message with its line breaks and runs of spaces made single spaces
     (``record_sim`` does so; ``process_bag`` prints its messages as they are, which for a YAML
-    syntax error in its parameter file are several lines).
+    syntax error in its parameter file are several lines). ``kept``: what an interruption leaves,
+    said after it (``sins-ukf-fleet`` keeps the bags it finished).
     """
     failure = Failure()
     main_thread = threading.current_thread() is threading.main_thread()  # signal() works there only
@@ -69,10 +70,10 @@ def reporting_failure(prog: str, expected: tuple[type[Exception], ...],
         print(f"{prog}: error: {error.filename or ''}: {error.strerror or error}", file=sys.stderr)
         failure.exit_code = 1
     except Terminated:
-        print(f"{prog}: terminated (SIGTERM); no output written", file=sys.stderr)
+        print(f"{prog}: terminated (SIGTERM); {kept}", file=sys.stderr)
         failure.exit_code = 128 + signal.SIGTERM
     except KeyboardInterrupt:
-        print(f"{prog}: interrupted; no output written", file=sys.stderr)
+        print(f"{prog}: interrupted; {kept}", file=sys.stderr)
         failure.exit_code = 130
     finally:
         if main_thread:
