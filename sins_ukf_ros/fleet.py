@@ -17,8 +17,10 @@ and TUM files, byte for byte what ``process_bag`` writes for it; ``DIR/manifest.
 skips the bags it records unchanged); ``DIR/fleet.csv``, one row per bag.
 
 A bad bag fails alone: its error on stderr (``sins-ukf-fleet: error: NAME (INPUT): ...``) and in
-its row, the others go on. Exit code 0 when every bag was processed or skipped, 1 when one failed
-or on a bad input or option (no bag found, an unreadable parameter file: before any task), 130 /
+its row, the others go on; so does one still running after ``--bag-timeout`` seconds (its worker
+restarted), and a worker lost mid-bag loses nothing (the scheduler runs its bag again;
+:func:`run`). Exit code 0 when every bag was processed or skipped, 1 when one failed or on a bad
+input or option (no bag found, an unreadable parameter file: before any task), 130 /
 143 interrupted / terminated (the bags finished by then stay in the manifest).
 """
 

@@ -147,6 +147,7 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     # the study serially and on 1 and 2 workers, 24 batches of 20 runs of 20 s (4 min here) -> E1's
     ".venv/bin/python bench/bench_cluster.py --experiments E1,E2,E3,E5,E6 --runs 20 --duration 20":
         {"--experiments": "E1", "--runs": "2", "--duration": "1"},
+    ".venv/bin/python bench/bench_cluster.py": {"--experiments": "E1", "--runs": "2", "--duration": "1"},
     # E7, 50 runs of 180 s for 12 batches (6 min) -> 2 runs of 5 s
     ".venv/bin/python -m sins_ukf_core.study.aided --out docs/study/E7": {"--runs": "2", "--duration": "5"},
     # several ROS processes for minutes, on a fixed --domain; test/test_ros_faults.py runs the
