@@ -10,12 +10,6 @@ Why one worker *process* per core with one thread each: the work (a bag through 
 Monte Carlo batch) is Python and numba code that holds the GIL between numpy calls; threads in
 one process would take turns, processes run side by side. Each task is independent and
 deterministic, so which worker runs it does not change its result.
-
-Why the embedded cluster's workers run without Dask's statistical profiler
-(``distributed.worker.profile.enabled``): it samples every worker thread's stack every 10 ms
-and walks it, which cost the study's batches 15 % more CPU in their worker (bench/bench_cluster.py,
-docs/fleet.md: 28.2 s against 24.9 s for the same 24 tasks; 22.2 s serially); it feeds only the
-dashboard's profile page. An existing cluster (``scheduler``) keeps its own configuration.
 """
 
 from __future__ import annotations
@@ -38,7 +32,6 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     (default :func:`default_workers`), one thread each, closed at the end of the block; its
     HTTP server (health checks, the dashboard when bokeh is installed) on a free port, not on
     8787, which another cluster on the machine may hold."""
-    import dask
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -48,7 +41,6 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     n = workers if workers is not None else default_workers()
     if n < 1:
         raise ValueError(f"--workers {n}: at least one worker")
-    with dask.config.set({"distributed.worker.profile.enabled": False}):  # the workers take it at start
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0")
-    with cluster, Client(cluster) as client:
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
+            Client(cluster) as client:
         yield client
