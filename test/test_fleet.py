@@ -9,12 +9,16 @@ ones (their outputs untouched) and tries the corrupt one again."""
 from __future__ import annotations
 
 import csv
+import importlib.metadata
 import json
+import os
 import shutil
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -33,12 +37,16 @@ from bag_helpers import (
 from load_helpers import scaled
 from rosbags.highlevel import AnyReader
 
+from sins_ukf_core.cluster import dask_client
+from sins_ukf_core.compiled import step as compiled_step
+from sins_ukf_core.study import aided
 from sins_ukf_core.study import cli as study_cli
 from sins_ukf_core.study.config import StudyConfig, default_config_path
 from sins_ukf_core.study.distributed import run_batches
 from sins_ukf_core.study.runner import Study
 from sins_ukf_ros import fleet, process_bag
-from sins_ukf_ros.bags.fleet import BagJob, content_hash, expand_inputs, run_bag
+from sins_ukf_ros.bags import fleet as bags_fleet
+from sins_ukf_ros.bags.fleet import BagJob, Manifest, content_hash, expand_inputs, run_bag
 from sins_ukf_ros.bags.io import BagError
 
 pytestmark = pytest.mark.slow
@@ -87,15 +95,15 @@ def serial(fleet_inputs: tuple[Path, Path], tmp_path_factory: pytest.TempPathFac
     return out
 
 
-@pytest.fixture(scope="module")
-def scheduler(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    """A real Dask scheduler and two single-thread workers on localhost, random ports (port 0),
-    as subprocesses of the venv's ``dask`` command; all of them ended after the module, whatever
-    happened."""
-    folder = tmp_path_factory.mktemp("dask")
+@contextmanager
+def dask_cluster(folder: Path, workers: int = 2) -> Iterator[tuple[str, list[subprocess.Popen]]]:
+    """A real Dask scheduler and ``workers`` single-thread workers (``w0``, ``w1``, ...) on
+    localhost, random ports (port 0), as subprocesses of the venv's ``dask`` command: its address
+    and the worker processes; all of them ended at the end, whatever happened."""
     file = folder / "scheduler.json"
     common = ["--host", "127.0.0.1", "--no-dashboard"]
-    logs = [open(folder / f"{name}.log", "wb") for name in ("scheduler", "worker0", "worker1")]
+    names = ["scheduler", *(f"worker{k}" for k in range(workers))]
+    logs = [open(folder / f"{name}.log", "wb") for name in names]
     processes = [subprocess.Popen([str(DASK), "scheduler", "--port", "0", "--scheduler-file", str(file),
                                    *common], cwd=folder, stdout=subprocess.DEVNULL, stderr=logs[0])]
     try:
@@ -104,26 +112,36 @@ def scheduler(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
             time.sleep(0.1)
         assert file.is_file(), (folder / "scheduler.log").read_text()
         address = json.loads(file.read_text())["address"]
-        for k in range(2):
+        for k in range(workers):
             processes.append(subprocess.Popen(
                 [str(DASK), "worker", address, "--nthreads", "1", "--name", f"w{k}", "--no-nanny", *common],
                 cwd=folder, stdout=subprocess.DEVNULL, stderr=logs[1 + k]))
         from distributed import Client
 
         with Client(address, timeout=scaled(30.0)) as client:
-            client.wait_for_workers(2, timeout=scaled(60.0))
-        yield address
+            client.wait_for_workers(workers, timeout=scaled(60.0))
+        yield address, processes[1:]
     finally:
-        for process in processes[::-1]:
-            process.terminate()
-        for process in processes:
-            try:
-                process.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
+        # The workers first (together), while their scheduler is there: without it a worker spends 5 s
+        # trying to reach it.
+        for group in (processes[1:], processes[:1]):
+            for process in group:
+                process.terminate()
+            for process in group:
+                try:
+                    process.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    process.kill()
+                    process.wait()
         for log in logs:
             log.close()
+
+
+@pytest.fixture(scope="module")
+def scheduler(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    """The module's cluster (:func:`dask_cluster`): a scheduler and two workers."""
+    with dask_cluster(tmp_path_factory.mktemp("dask")) as (address, _):
+        yield address
 
 
 def _odometry(bag: Path) -> list[tuple[int, bytes]]:
@@ -184,6 +202,78 @@ def test_fleet_on_a_real_scheduler_equals_serial_reports_the_corrupt_bag_and_res
     assert {name: (out / name / "bag").stat().st_mtime_ns for name in GOOD} == stamps
 
 
+def test_a_worker_killed_mid_bag_loses_nothing(fleet_inputs, serial, tmp_path, capsys):
+    """Gap 4: a worker process killed (SIGKILL) while it processes a bag: the scheduler runs its
+    bag again on the other worker, every good bag ends processed and equal to serial, the fleet
+    says a worker was lost, the corrupt bag is still the only failure."""
+    from distributed import Client
+
+    bags, params = fleet_inputs
+    (tmp_path / "dask").mkdir()
+    with dask_cluster(tmp_path / "dask") as (address, workers):
+        killed: list[str] = []
+
+        def kill_the_first_busy_worker() -> None:
+            with Client(address, timeout=scaled(30.0)) as client:
+                deadline = time.monotonic() + scaled(60.0)
+                while time.monotonic() < deadline:
+                    busy = [w for w, keys in client.processing().items() if keys]
+                    if busy:
+                        time.sleep(0.3)  # into the bag: the worker's first one starts by loading the filter
+                        name = client.scheduler_info()["workers"][busy[0]]["name"]
+                        workers[int(name[1:])].kill()
+                        killed.append(name)
+                        return
+                    time.sleep(0.02)
+
+        killer = threading.Thread(target=kill_the_first_busy_worker)
+        killer.start()
+        try:
+            assert _fleet(bags, params, tmp_path / "out", "--scheduler", address) == 1
+        finally:
+            killer.join()
+    err = capsys.readouterr().err
+    assert len(killed) == 1
+    assert "1 of 2 workers lost during the run" in err
+    table = _table(tmp_path / "out")
+    assert {name: row["status"] for name, row in table.items()} == dict.fromkeys(GOOD, "processed") | {
+        "corrupt": "failed"}
+    _assert_equal_to_serial(tmp_path / "out", serial, list(GOOD))
+    assert sorted(json.loads((tmp_path / "out" / "manifest.json").read_text())["bags"]) == sorted(GOOD)
+
+
+def test_a_hanging_bag_times_out_and_the_others_go_on(fleet_inputs, serial, tmp_path, capsys):
+    """Gap 4: a bag whose reading never returns (a FIFO nobody writes: open() blocks) on the
+    embedded cluster with ``bag_timeout_s``: it fails as timed out, its worker is restarted, the
+    other bags are processed as alone; without the timeout the fleet would wait for ever."""
+    bags, params = fleet_inputs
+    fifo = tmp_path / "hang.bag"
+    os.mkfifo(fifo)
+    out = tmp_path / "out"
+    options = {"imu_topic": "/imu/data", "truth_topic": TRUTH}
+    jobs = [BagJob("hang", str(fifo), str(params), str(out), options, True, True)] + [
+        BagJob(name, str(bag_path(bags, name, GOOD[name][0])), str(params), str(out), options, True, True)
+        for name in ("a", "c")]
+    manifest = Manifest(out)
+    out.mkdir()
+    with dask_client(workers=2) as client:
+        # A good bag on each worker first, without a timeout: a worker's first bag loads the
+        # filter (2-4 s under load); the timeout then need only exceed a bag's own time.
+        def warm_up(dask_worker: object) -> str:
+            out_dir = str(tmp_path / "warm" / str(dask_worker.name))
+            return run_bag(BagJob(**{**jobs[1].__dict__, "out_dir": out_dir})).status
+
+        assert list(client.run(warm_up).values()) == ["processed"] * 2
+        timeout_s = round(scaled(2.0))
+        results = fleet.run(client, jobs, manifest, True, bag_timeout_s=timeout_s)
+        assert len(client.scheduler_info()["workers"]) == 2  # the stuck one restarted
+    assert [r.status for r in results] == ["failed", "processed", "processed"], [r.error for r in results]
+    assert results[0].error.startswith(f"timed out: still running after {timeout_s} s")
+    assert "workers lost" not in capsys.readouterr().err  # a restart is not a loss
+    _assert_equal_to_serial(out, serial, ["a", "c"])
+    assert sorted(manifest.bags) == ["a", "c"]
+
+
 def test_fleet_on_the_embedded_cluster_equals_serial(fleet_inputs, serial, tmp_path):
     bags, params = fleet_inputs
     some = tmp_path / "some"
@@ -210,7 +300,68 @@ def test_a_changed_input_or_option_is_processed_again(fleet_inputs, tmp_path):
     assert content_hash([bag, changed]) != content_hash([bag, params])
 
 
-def test_inputs_files_folders_and_globs(fleet_inputs, tmp_path):
+def test_a_code_change_processes_the_bag_again(fleet_inputs, tmp_path, monkeypatch):
+    """Gap 2: the manifest's hash takes in the code: after a filter update a re-run must not skip."""
+    bags, params = fleet_inputs
+    bag = bag_path(bags, "a", GOOD["a"][0])
+    job = BagJob("a", str(bag), str(params), str(tmp_path), {"imu_topic": "/imu/data"})
+    first = run_bag(job)
+    assert first.status == "processed"
+    again = BagJob(**{**job.__dict__, "recorded": first.hash})
+    assert run_bag(again).status == "skipped"
+    monkeypatch.setattr(bags_fleet, "code_digest", lambda: "another version of the code")
+    second = run_bag(again)
+    assert second.status == "processed" and second.hash != first.hash
+    monkeypatch.undo()
+    # What the digest is made of: the package's version, the kernels' hash, the source files.
+    digest = bags_fleet.code_digest()
+    assert digest == bags_fleet.code_digest() and digest.startswith("0.1.0+")
+    for module, name, value in ((compiled_step, "SOURCES_SHA256", "0000000000000000"),
+                                (importlib.metadata, "version", lambda _: "0.1.1")):
+        bags_fleet.code_digest.cache_clear()
+        with monkeypatch.context() as patch:
+            patch.setattr(module, name, value)
+            assert bags_fleet.code_digest() != digest, name
+    bags_fleet.code_digest.cache_clear()
+    assert bags_fleet.code_digest() == digest
+
+
+MANIFEST_WRITER = """
+import sys
+from pathlib import Path
+from sins_ukf_ros.bags.cli import reporting_failure
+from sins_ukf_ros.bags.fleet import BagResult, Manifest
+manifest = Manifest(Path(sys.argv[1]))
+row = {f"column_{k}": k + 0.5 for k in range(40)}
+manifest.bags = {f"bag{i:05d}": {"input": "/in", "hash": "0", "row": row} for i in range(4000)}
+with reporting_failure("writer", (), kept="the manifest whole") as failure:
+    manifest.record(BagResult("first", "/in", "processed", "1", row))
+    print("ready", flush=True)
+    i = 0
+    while True:  # a manifest of about 4 MB rewritten whole, again and again, until the SIGTERM
+        manifest.record(BagResult(f"more{i}", "/in", "processed", str(i), row))
+        i += 1
+sys.exit(failure.exit_code)
+"""
+
+
+@pytest.mark.parametrize("delay_s", [0.0, 0.13])
+def test_a_sigterm_mid_write_leaves_a_valid_manifest(tmp_path, delay_s):
+    """Gap 4: the manifest is written through a temporary sibling and a rename: a fleet terminated
+    while it rewrites the manifest leaves the previous one or the new one, whole, never a part."""
+    writer = subprocess.Popen([sys.executable, "-c", MANIFEST_WRITER, str(tmp_path)], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+    assert writer.stdout.readline() == "ready\n", writer.stderr.read()
+    time.sleep(delay_s)
+    writer.terminate()
+    assert writer.wait(timeout=scaled(30.0)) == 143, writer.stderr.read()
+    assert writer.stderr.read().endswith("writer: terminated (SIGTERM); the manifest whole\n")
+    bags = Manifest(tmp_path).bags  # a BagError on a partial or empty file
+    assert len(bags) >= 4001 and "first" in bags
+    assert all(entry["row"]["column_39"] == 39.5 for entry in bags.values())
+
+
+def test_inputs_files_folders_and_globs(fleet_inputs, tmp_path, capsys):
     bags, params = fleet_inputs
     found = expand_inputs([str(bags)])
     assert [p.name for p in found] == ["a", "b", "c.bag", "corrupt.bag", "d", "e"]
@@ -222,6 +373,11 @@ def test_inputs_files_folders_and_globs(fleet_inputs, tmp_path):
                        str(tmp_path / "o")]) == 1  # two bags named c
     assert fleet.main([str(tmp_path / "none"), "--params", str(params), "--output", str(tmp_path / "o")]) == 1
     assert not (tmp_path / "o").exists()  # refused before DIR is made
+    for bad in ("0", "-1", "nan", "inf", "soon"):
+        with pytest.raises(SystemExit) as exit_:
+            fleet.main([str(bags), "--params", str(params), "-o", str(tmp_path / "o"), "--bag-timeout", bad])
+        assert exit_.value.code == 2
+    assert "expected a time in seconds, more than 0" in capsys.readouterr().err
 
 
 def test_study_batches_on_a_real_scheduler_give_the_serial_figures(scheduler, tmp_path, capsys):
@@ -253,3 +409,21 @@ def test_run_batches_fills_the_study_from_the_cluster(scheduler):
     assert results["E1"] is cached[repr(study.batch_spec("E1"))]  # the cluster's, not run again here
     specs = study._consistency_specs("E5")
     assert all(results["E5"][key] is cached[repr(spec)] for key, spec in specs.items())
+
+
+def test_e7_rows_on_a_real_scheduler_are_the_serial_rows(scheduler, tmp_path, capsys):
+    """Gap 1: E7 (the aided Monte Carlo, its own command) on the same task path as the study's
+    batches: the table the cluster's tasks give is the serial one but for the timing column."""
+    common = ["--config", str(default_config_path()), "--runs", "2", "--duration", "3",
+              "--scenarios", "paper,ground", "--filters", "input_15,measurement_16"]
+    tables = {}
+    for where, extra in (("serial", []), ("dask", ["--scheduler", scheduler])):
+        assert aided.main([*common, "--out", str(tmp_path / where), *extra]) == 0
+        with open(tmp_path / where / "aided.csv", newline="") as stream:
+            tables[where] = [{k: v for k, v in row.items() if k != "wall_s"}
+                             for row in csv.DictReader(stream)]
+    capsys.readouterr()
+    assert [(row["scenario"], row["filter"]) for row in tables["serial"]] == [
+        (scenario, name) for scenario in ("paper", "ground") for name in ("input_15", "measurement_16")]
+    assert all(float(row["pos_rmse_m"]) > 0.1 for row in tables["serial"])
+    assert tables["dask"] == tables["serial"]
