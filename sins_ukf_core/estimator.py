@@ -24,7 +24,7 @@ import numpy as np
 
 from . import compiled, earth
 from . import quaternion as quat
-from .calibration import calibrations_of
+from .calibration import Calibration, calibrations_of
 from .clock import ClockWatch, Held
 from .config import EstimatorConfig
 from .constants import DEG
@@ -72,11 +72,15 @@ class Estimator(Initialisation, ClockWatch):
     the filter's measurements (``imu_role``, :mod:`sins_ukf_core.mechanization`).
 
     ``config`` is an :class:`EstimatorConfig`; ``batch_shape`` the leading shape of a
-    batch of independent filters (``()`` for one).
+    batch of independent filters (``()`` for one); ``calibration`` calibration states beyond those
+    the config turns on (:mod:`.calibration`: an input instance's own, a barometer's bias), after them
+    in the layout.
     """
 
-    def __init__(self, config: EstimatorConfig | None = None, batch_shape: tuple[int, ...] = ()) -> None:
+    def __init__(self, config: EstimatorConfig | None = None, batch_shape: tuple[int, ...] = (),
+                 calibration: tuple[Calibration, ...] = ()) -> None:
         self.batch_shape = tuple(batch_shape)
+        self.input_calibration = tuple(calibration)
         self.counters: Counter[str] = Counter()
         self.gate = Gate(self.batch_shape)
         # Per sensor: ``received`` and each of ``AIDING_REFUSALS`` and ``AIDING_OUTCOMES``; the last
@@ -104,7 +108,7 @@ class Estimator(Initialisation, ClockWatch):
         )
         structure = (config.imu_role, config.states, config.attitude, config.integrator,
                      config.sensor_errors_from_imu, config.step_backend, config.imu_output,
-                     calibrations_of(config))
+                     calibrations_of(config) + self.input_calibration)
         role, states, attitude, integrator, from_imu, _, output, calibration = structure
         model = make_model(role, states, attitude, integrator, noise, sensor_errors_from_imu=from_imu,
                            imu_output=output, calibration=calibration)

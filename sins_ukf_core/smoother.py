@@ -287,9 +287,10 @@ class SmoothingEstimator(Estimator):
     (:class:`TransitionStore`), and smooths at the end (:meth:`smoothed`). The forward results are
     the estimator's own, unchanged."""
 
-    def __init__(self, config: EstimatorConfig | None = None, store: TransitionStore | None = None) -> None:
+    def __init__(self, config: EstimatorConfig | None = None, store: TransitionStore | None = None,
+                 calibration: tuple = ()) -> None:
         config = config or EstimatorConfig()
-        super().__init__(config)
+        super().__init__(config, calibration=calibration)
         self.store = store or TransitionStore(keep_s=max(config.history_s, 0.0) + 1.0)
         self.numpy_predictions = 0
         """Intervals predicted in numpy (the step's backend is, or the kernel handed it over; in the

@@ -56,7 +56,7 @@ from sins_ukf_core.solution import NavSolution
 from sins_ukf_core.state import IMU_ROLES, STATE_SIZES, STATES_BY_IMU_ROLE
 from sins_ukf_core.validation import checked_pose_variances
 
-from . import cdr
+from . import cdr, inputs
 from . import conversions as cv
 from .params import NodeOptions
 from .runner_aiding import AidingInputs
@@ -152,7 +152,8 @@ class EstimatorRunner(AidingInputs):
         have returned."""
         self.options = options or NodeOptions()
         self.defer_output = defer_output
-        self.estimator = Estimator(config)
+        self.estimator = Estimator(config, calibration=inputs.calibrations(inputs.instances(self.options),
+                                                                           config.imu_role))
         self._clock = clock
         self.counters: Counter[str] = Counter()
         """Node-level counts: received, processed, published, node rejections, resets, output failures."""

@@ -34,7 +34,7 @@ def deferring_runner(config: Any, options: Any, smooth: bool) -> EstimatorRunner
     if not smooth:
         return EstimatorRunner(config, options, defer_output=True)
     runner = EstimatorRunner(config, options, defer_output=True)
-    runner.estimator = SmoothingEstimator(config)
+    runner.estimator = SmoothingEstimator(config, calibration=runner.estimator.input_calibration)
     return runner
 
 

@@ -7,7 +7,7 @@ their types, the command-line flags), the diagnostics and the summaries iterate 
 and :func:`instances`; nothing else names an input kind.
 
 Built in: :mod:`.fix`, :mod:`.gnss_velocity`, :mod:`.wheel_odometry`, :mod:`.imu_orientation`,
-:mod:`.pose` (``pose`` and ``odometry_pose``). A kind
+:mod:`.pose` (``pose`` and ``odometry_pose``), :mod:`.barometer`. A kind
 from outside the package: ``register(InputKind(...))`` before the node or ``process_bag`` starts, or
 a module named in the ``sins_ukf.inputs`` entry point group (imported at the first :func:`kinds`).
 """
@@ -21,17 +21,17 @@ from typing import Any
 from sins_ukf_core.parameters import ConfigError
 
 from ..params import INPUT_SETTINGS
-from . import fix, gnss_velocity, imu_orientation, pose, wheel_odometry
+from . import barometer, fix, gnss_velocity, imu_orientation, pose, wheel_odometry
 from .kind import REGISTRY, InputInstance, InputKind, register, unregister
 
-__all__ = ["ENTRY_POINT_GROUP", "InputInstance", "InputKind", "instances", "kind",
+__all__ = ["ENTRY_POINT_GROUP", "InputInstance", "InputKind", "calibrations", "instances", "kind",
            "kind_settings", "kinds", "register", "unregister"]
 
 ENTRY_POINT_GROUP = "sins_ukf.inputs"
 """The entry point group whose modules register input kinds from outside the package."""
 
 for _kind in (fix.KIND, gnss_velocity.KIND, wheel_odometry.KIND, imu_orientation.KIND, pose.KIND,
-              pose.ODOMETRY_KIND):
+              pose.ODOMETRY_KIND, barometer.KIND):
     register(_kind, replace=True)
 _loaded_entry_points = False
 
@@ -96,3 +96,19 @@ def kind_settings(name: str, kind: InputKind, settings: dict[str, Any]) -> Any:
         return kind.settings(**own)
     except ConfigError as error:
         raise ConfigError(f"{name}.{error}") from None
+
+
+def calibrations(found: dict[str, InputInstance], imu_role: str = "input") -> tuple[Any, ...]:
+    """The calibration states the instances ``found`` that are on own (:attr:`InputKind.calibrations`),
+    in their order, for the estimator's layout; ConfigError naming the instance where there are some
+    and ``imu_role`` is not ``input`` (calibration states need the IMU-as-input formulation)."""
+    out: list[Any] = []
+    for instance in found.values():
+        if instance.enabled and instance.kind.calibrations is not None:
+            own = tuple(instance.kind.calibrations(instance))
+            if own and imu_role != "input":
+                names = ", ".join(c.name for c in own)
+                raise ConfigError(f"{instance.name}: its calibration states ({names}) need imu_role input "
+                                  f"(15 or 21 states)")
+            out += own
+    return tuple(out)

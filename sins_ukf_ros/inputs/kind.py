@@ -71,6 +71,11 @@ class InputKind:
     family whose fields an instance named in ``inputs`` sets as ``<name>.<field>`` (beside
     ``kind``, ``topic``, ``qos``; the node declares them with their types and ranges), each
     instance's built and checked in :attr:`InputInstance.settings`; None: none."""
+    calibrations: Callable[[InputInstance], tuple[Any, ...]] | None = None
+    """``calibrations(instance)``: the calibration states an instance of the kind owns (each a
+    :class:`~sins_ukf_core.calibration.Calibration` whose owner is ``instance.sensor``: a
+    barometer's pressure bias), from its settings; the estimator's layout gets them at start-up
+    (:func:`sins_ukf_ros.inputs.calibrations`). None: none."""
 
     @property
     def enable_parameter(self) -> str:
