@@ -66,7 +66,7 @@ def test_the_prediction_is_the_layer_between_the_reference_and_the_sensor() -> N
     assert predicted == pytest.approx(by_hand * 95_000 / 95_020, abs=0.05)
 
 
-def _true_pressure(h_m: np.ndarray, t_s: np.ndarray, datum_height_m: float) -> np.ndarray:
+def true_pressure(h_m: np.ndarray, t_s: np.ndarray, datum_height_m: float) -> np.ndarray:
     """The simulated atmosphere (the module docstring), Pa, at ellipsoidal heights ``h_m``."""
     surface_pa = DATUM_PRESSURE_PA + BIAS_PA + DRIFT_PA_S * t_s
     temperature_k = 288.15 - 0.0065 * 44_330.77 * (1.0 - (surface_pa / 101_325.0) ** 0.190263)
@@ -89,7 +89,7 @@ def _run(with_barometer: bool):
         truth, rng = imu_data.truth, np.random.default_rng(7)
         for k in range(5, len(truth.t), 10):
             h_m = earth.ecef_to_geodetic(truth.r_e[k])[2]
-            p = _true_pressure(h_m, truth.t[k], datum_height_m) + rng.normal(0.0, NOISE_PA)
+            p = true_pressure(h_m, truth.t[k], datum_height_m) + rng.normal(0.0, NOISE_PA)
             observations.append(model.observation(float(truth.t[k]), float(p), NOISE_PA**2, reference))
     samples = run(est, imu_data, observations)
     return est, imu_data, samples
