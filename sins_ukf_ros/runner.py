@@ -390,6 +390,7 @@ class EstimatorRunner(AidingInputs):
         try:
             new_config = self.config.replace(**config_changes)
             new_options = self.options.replace(**option_changes)
+            inputs.calibrations(self.input_instances(), new_config.imu_role)  # states an instance owns
         except ConfigError as error:
             return ParameterCheck(False, str(error) + self._formulation_hint(config_changes))
         deferred = tuple(sorted(n for n in config_changes if config_specs[n].when != "runtime"

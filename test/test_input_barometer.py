@@ -118,7 +118,8 @@ def test_no_reference_before_the_filter_runs_nor_a_datum_before_its_fix() -> Non
 
 def test_the_settings_are_checked_and_the_bias_state_is_optional() -> None:
     """``bias_prior_std_pa: 0``: no state (the layout as without the barometer); a bias state with
-    ``imu_role: measurement``, an unknown setting or a value out of range: a ConfigError naming it."""
+    ``imu_role: measurement`` (at start-up, or a change to it at run time), an unknown setting or a
+    value out of range: a ConfigError naming it (the change refused)."""
     plain = EstimatorRunner(EstimatorConfig(), NodeOptions())
     runner = _runner(_baro(bias_prior_std_pa=0.0))
     assert BIAS not in runner.estimator.model.layout
@@ -129,6 +130,8 @@ def test_the_settings_are_checked_and_the_bias_state_is_optional() -> None:
                         NodeOptions().with_input_settings(_baro()))
     EstimatorRunner(EstimatorConfig(imu_role="measurement", states=16),
                     NodeOptions().with_input_settings(_baro(bias_prior_std_pa=0.0)))
+    check = _runner(_baro(), steps=0).check_changes({"imu_role": "measurement", "states": 16})
+    assert not check.ok and "baro: its calibration states" in check.reason, check
     for settings, error in (({"default_std_pa": 0.0}, r"baro\.default_std_pa"),
                             ({"sea_level_pa": 1.0}, r"baro\.sea_level_pa: not a setting")):
         with pytest.raises(ConfigError, match=error):
