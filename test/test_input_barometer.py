@@ -65,13 +65,14 @@ def _height_m(runner: EstimatorRunner) -> float:
 
 
 def test_readings_are_fused_relative_to_the_first_and_each_refusal_is_counted() -> None:
-    """The first reading is the reference (``reference``, not fused); the same pressure again is
-    applied; a variance of 0 gets the default std (``substituted``); a NaN, a negative pressure, a
-    negative, a NaN and a huge variance are refused and counted; ten readings 5 Pa lower lift the
+    """The first reading is the reference (``reference``, not fused), at the port's height (0.5 m
+    above the IMU); the same pressure again is applied with no innovation to speak of; a variance
+    of 0 gets the default std (``substituted``); a NaN, a negative pressure, a negative, a NaN and
+    a huge variance are refused and counted; ten readings 5 Pa lower lift the
     estimate (at rest, most of it is taken as a bias) so that the two explain the 5 Pa: the bias
     less 11.8 Pa/m (rho g at 99 kPa, 287 K) times the lift within 2.5 Pa of -5 Pa. The bias state
     is the instance's."""
-    runner = _runner(_baro())
+    runner = _runner(_baro(lever_arm_m=[0.2, 0.0, 0.5]))
     layout = runner.estimator.model.layout
     assert BIAS in layout and layout.state[BIAS].stop - layout.state[BIAS].start == 1
     cases = [(99_000.0, 4.0), (99_000.0, 4.0), (99_000.0, 0.0), (float("nan"), 4.0), (-5.0, 4.0),
@@ -82,6 +83,8 @@ def test_readings_are_fused_relative_to_the_first_and_each_refusal_is_counted() 
         msg = _reading(NOW_NS + (k + 1) * 10_000_000, pressure_pa, variance_pa2)
         result = runner.process_input("baro", msg)
         answers.append(result.reason or result.status)
+        if k == 1:  # the reference's own pressure: predicted at the port's height as the reference was
+            assert result.normalised_innovation < 0.01, result
     assert answers == ["reference", "applied", "applied", "non_finite_pressure", "non_positive_pressure",
                        "absurd_variance", "absurd_variance", "absurd_variance"]
     node, core = runner.aiding_counters["baro"], runner.estimator.aiding_counters["barometer:baro"]
