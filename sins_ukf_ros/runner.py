@@ -56,7 +56,7 @@ from sins_ukf_core.solution import NavSolution
 from sins_ukf_core.state import IMU_ROLES, STATE_SIZES, STATES_BY_IMU_ROLE
 from sins_ukf_core.validation import checked_pose_variances
 
-from . import cdr
+from . import cdr, inputs
 from . import conversions as cv
 from .params import NodeOptions
 from .runner_aiding import AidingInputs
@@ -155,7 +155,8 @@ class EstimatorRunner(AidingInputs):
         re-run at once; offline (``process_bag``) every output has all it could, at once."""
         self.options = options or NodeOptions()
         self.defer_output = defer_output
-        self.estimator = Estimator(config)
+        self.estimator = Estimator(config, calibration=inputs.calibrations(inputs.instances(self.options),
+                                                                           config.imu_role))
         self.estimator.catch_up_steps = self.options.late_catch_up_steps if catch_up else 0
         self._clock = clock
         self.counters: Counter[str] = Counter()
@@ -400,6 +401,7 @@ class EstimatorRunner(AidingInputs):
         try:
             new_config = self.config.replace(**config_changes)
             new_options = self.options.replace(**option_changes)
+            inputs.calibrations(self.input_instances(), new_config.imu_role)  # states an instance owns
         except ConfigError as error:
             return ParameterCheck(False, str(error) + self._formulation_hint(config_changes))
         deferred = tuple(sorted(n for n in config_changes if config_specs[n].when != "runtime"
