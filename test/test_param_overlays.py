@@ -124,3 +124,31 @@ def test_the_nodes_command_line_gives_rcl_the_bases_first():
         "-p", "qos:=reliable", "--params-file", "missing.yaml"]
     plain = ["--ros-args", "--params-file", str(PARAMS / "estimator.yaml")]
     assert with_parameter_overlays(plain) == plain
+
+
+# What the calibrated car sets over the car's file (docs/calibration.md): the nominal mounting,
+# scale and time offset, the start's attitude std widened by the mounting prior, three states on.
+CAR_CALIBRATED = {"imu_rotation_rpy_deg": [180.0, 0.0, 0.0], "gnss_time_offset_s": 0.0,
+                  "wheel_speed_scale": 1.0, "initial_attitude_std_deg": [5.0, 5.0, 5.1],
+                  "calibrate_wheel_scale_std": 0.05, "calibrate_mounting_std_deg": 5.0,
+                  "calibrate_gnss_time_offset_std_s": 0.2}
+
+
+def test_the_calibrated_car_is_the_car_from_nominal_values_with_its_states_on():
+    """Every other value is the hand-set car's, to the bit; what it sets is documented as the
+    manual does, each with its reason, and differs from the car's file."""
+    name = "car_comma2k19_calibrated.yaml"
+    config, options = load_estimator_file(PARAMS / name)
+    base_config, base_options = load_estimator_file(PARAMS / "car_comma2k19.yaml")
+    assert options == base_options
+    assert config == base_config.replace(**CAR_CALIBRATED)
+    own = _own_values(PARAMS / name)
+    assert own.pop(BASE_KEY) == "car_comma2k19.yaml"
+    assert own == CAR_CALIBRATED
+    assert not [key for key in own if getattr(base_config, key) == own[key]]
+    specs, comments = manual_specs(PARAMS / name), _comments(PARAMS / name)
+    for key in own:
+        spec, default = specs[key]
+        manual = spec.manual(default)
+        assert manual.rsplit("Default ", 1)[0] in comments[key], key
+        assert comments[key].split("Set here:", 1)[1].strip(), f"{key} without a note"
