@@ -130,7 +130,9 @@ class GnssVelocity:
     in 10 s; as a consider state of the velocity update the same, through its correlation with
     the position; read at its estimate for every point, wrong in the turns, where the velocity
     does see it). So only the axes of the rate known to differ from zero (:func:`known_rate`) take
-    part: a car's turn observes ``dl`` x and y, nothing observes its z but a roll or pitch rate."""
+    part: a car's turn observes ``dl`` x and y, nothing observes its z but a roll or pitch rate.
+    That still biases ``dl`` (the axes are chosen by the same noisy reading; measured in
+    docs/calibration.md): the lever-arm state is not for use with GNSS velocity yet."""
 
     lever_arm_b_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     sensor: str = "gnss_velocity"
