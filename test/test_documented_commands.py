@@ -200,6 +200,7 @@ NEEDS_ROS_INSTALL = (
 # Documented commands that read ../shared/data without naming it (a script that finds it beside the
 # repository).
 READS_SHARED_DATA = (".venv/bin/python bench/formulations_real_data.py",
+                     ".venv/bin/python bench/car_lag.py",
                      ".venv/bin/python bench/gnss_correlation.py",
                      ".venv/bin/python bench/truth_coverage.py",
                      ".venv/bin/python bench/truth_coverage.py --config 78825ca",
