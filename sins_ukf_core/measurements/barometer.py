@@ -107,13 +107,19 @@ class Barometer:
 
     def height_m(self, nav: StrapdownModel, rows: np.ndarray) -> np.ndarray:
         """``(..., k)`` the sensor point's ellipsoidal height, m."""
-        point_e = position_e(nav, rows)
-        if np.count_nonzero(self.lever_arm_b_m):
-            point_e = point_e + quat.rotate(attitude_eb(nav, rows), self.lever_arm_b_m)
-        return earth.ecef_to_geodetic(point_e)[..., 2]
+        return point_height_m(position_e(nav, rows), attitude_eb(nav, rows), self.lever_arm_b_m)
 
     def predict(self, nav: StrapdownModel, rows: np.ndarray, reference: PressureReference) -> np.ndarray:
         """``(..., k, 1)`` the pressure each point predicts, Pa."""
         bias = state_of(nav, rows, self.bias_state)
         bias_pa = 0.0 if bias is None else bias[..., 0]
         return reference.pressure_at(self.height_m(nav, rows), bias_pa)[..., None]
+
+
+def point_height_m(r_e: np.ndarray, q_eb: np.ndarray, lever_arm_b_m: np.ndarray) -> np.ndarray:
+    """The ellipsoidal height (m) of the point ``lever_arm_b_m`` (body axes, m) from a body at
+    ``r_e`` (ECEF, m) with attitude ``q_eb``: ``(...)`` for ``(..., 3)`` and ``(..., 4)``."""
+    point_e = r_e
+    if np.count_nonzero(lever_arm_b_m):
+        point_e = point_e + quat.rotate(q_eb, lever_arm_b_m)
+    return earth.ecef_to_geodetic(point_e)[..., 2]

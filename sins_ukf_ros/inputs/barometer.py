@@ -33,9 +33,11 @@ import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
+import numpy as np
+
 from sins_ukf_core.calibration import Calibration
 from sins_ukf_core.measurements import Observation
-from sins_ukf_core.measurements.barometer import PRESSURE_BIAS, Barometer, PressureReference
+from sins_ukf_core.measurements.barometer import PRESSURE_BIAS, Barometer, PressureReference, point_height_m
 from sins_ukf_core.parameters import ParameterSet, parameter
 
 from .. import conversions as cv
@@ -108,7 +110,8 @@ def _reference(runner: Any, instance: InputInstance, model: Barometer, pressure_
         return None, "no_reference"
     if stamp_ns == 0:  # refused by the runner: not a reading to refer to
         return None, None
-    height_m = float(model.height_m(e.model, e.x[None, :])[0])
+    now = e.solution()  # base_link's origin and attitude: the port from there (lever_arm_m, base_link)
+    height_m = float(point_height_m(now.r_e, now.q_eb, np.asarray(s.lever_arm_m, float)))
     runner.input_memory[instance.name] = PressureReference.isa(pressure_pa, height_m, s.temperature_offset_k)
     return runner.input_memory[instance.name], "reference"
 
