@@ -27,6 +27,7 @@ import numpy as np
 from .chi2 import chi2_quantile
 from .config import EstimatorConfig
 from .health import CovarianceCeilings, HealthMonitor
+from .masks import decisions_for
 from .measurements import Observation
 from .mechanization import StrapdownModel
 from .results import FuseResult
@@ -61,9 +62,8 @@ _AGREEING = np.float64(np.nan)
 """``since`` of a sensor that agrees (every filter of a batch: it broadcasts)."""
 
 
-# np.count_nonzero where np.any or np.sum would do, here and in the health monitor: the masks are 0-d
-# or a batch's few filters, where np.any's reduction machinery costs some 20 times the count
-# (measured 3-7 us against 0.2 us a call, a dozen calls an update).
+# The masks below and the health monitor's are written against self._ops (:mod:`.masks`): numpy's
+# over a batch, plain Python for one filter (numpy's dispatch on 0-d masks cost 20-35 us an update).
 
 
 def _quantiles(probability: float) -> dict[int, float]:
@@ -79,6 +79,7 @@ class Gate:
     def __init__(self, batch_shape: tuple[int, ...]) -> None:
         """Thresholds come with :meth:`configure`, which must be called before :meth:`apply`."""
         self.batch_shape = batch_shape
+        self._ops = decisions_for(batch_shape)
         self.counters: defaultdict[str, Counter[str]] = defaultdict(Counter)
         self.last_innovation: dict[str, float] = {}
         """Per sensor: the last innovation's normalised size ``sqrt(d^2 / p)`` (first filter of a batch)."""
@@ -130,16 +131,16 @@ class Gate:
         """``(x, P, applied)``: ``(x, P)`` updated by one observation where its gate passes (or its
         sensor recovers), else as they were, and whether any filter of the batch was updated;
         ``counting`` false when the history is being run again (counted the first time)."""
-        counts = self.counters[obs.key]
+        counts, ops = self.counters[obs.key], self._ops
         # The model at this estimate where it has one, for the gate, the recovery and the update
         # alike (not a copy of obs with it: dataclasses.replace took 5.4 us, timeit).
         measure = partial(obs.predict if obs.predict_at is None else obs.predict_at(model, x, p), model)
         try:
             nu = filt.innovate(x, p, obs.y, measure, obs.r)
-            d2 = nu.mahalanobis_squared()
+            d2 = ops.number(nu.mahalanobis_squared())
         except (np.linalg.LinAlgError, ValueError):
             d2 = None
-        if d2 is None or np.count_nonzero(~np.isfinite(d2)):
+        if d2 is None or not ops.finite(d2):
             return self._numerical(counts, x, p, counting)
         wanted = True if obs.where is None else obs.where
         since, recovering = self._sensors.get(obs.key, (_AGREEING, False))
@@ -147,9 +148,9 @@ class Gate:
         # (the covariance grown meanwhile) would pull every correlated state by a jump that the motion
         # model cannot explain, and leave a velocity error for the recovery to undo.
         gates = self._gates[_GATE_GROUPS.get(obs.sensor, "default")]
-        gate = np.where(np.isnan(since), gates[obs.size], self._agreements[obs.size])
+        gate = ops.where(ops.isnan(since), gates[obs.size], self._agreements[obs.size])
         accept = (d2 <= gate) & wanted
-        gated = wanted & ~accept
+        gated = wanted & ops.negated(accept)
         # Once believed again, the sensor stays believed until it agrees with the filter: the first
         # widened update fixes what it measures, the others' errors (a velocity pulled by a marginal
         # acceptance on the way) take a few more.
@@ -157,29 +158,34 @@ class Gate:
         recover = gated & (recovering | (obs.t - since >= self.recovery_s)) & (not zero_motion)
         suspect, refusals, recover, p, nu = self._forced(filt, model, obs, measure, x, p, nu, gated, recover,
                                                          counting)
-        accept, gated = accept | recover, gated & ~recover
+        accept, gated = accept | recover, gated & ops.negated(recover)
         consider = None if obs.consider_at is None else obs.consider_at(model, x, p)
         projection = None if obs.projection_at is None else obs.projection_at(model, x, p)
         x_new, p_new = filt.correct(x, p, nu, accept, consider, projection)
         if not (math.isfinite(x_new.sum()) and math.isfinite(p_new.sum())):
             return self._numerical(counts, x, p, counting)
-        agree = accept & ~recover & (d2 <= self._agreements[obs.size])
+        agree = accept & ops.negated(recover) & (d2 <= self._agreements[obs.size])
         p_new = self.health.observe(model, obs, d2, accept, recover, agree, suspect, refusals, p_new,
                                     counting)
-        since_now = np.where(agree | recover, np.nan, np.where(gated & np.isnan(since) & (not zero_motion),
-                                                              obs.t, since))
-        recovering_now = (recovering | recover) & ~agree
-        if np.count_nonzero(~np.isnan(since_now)) or np.count_nonzero(recovering_now):
+        since_now = ops.where(agree | recover, np.nan,
+                              ops.where(gated & ops.isnan(since) & (not zero_motion), obs.t, since))
+        recovering_now = (recovering | recover) & ops.negated(agree)
+        if ops.count(ops.negated(ops.isnan(since_now))) or ops.count(recovering_now):
             self._sensors = self._sensors | {obs.key: (since_now, recovering_now)}
         elif obs.key in self._sensors:
             self._sensors = {sensor: value for sensor, value in self._sensors.items() if sensor != obs.key}
-        self.last_innovation[obs.key] = normalised = float(np.sqrt(np.ravel(d2)[0] / obs.size))
+        # math.sqrt: IEEE's correctly rounded square root, as np.sqrt
+        self.last_innovation[obs.key] = normalised = math.sqrt(ops.first(d2) / obs.size)
         if counting:
-            _count(counts, accept, recover, gated, wanted)
-        status = ("recovered" if np.ravel(recover)[0] else "applied" if np.ravel(accept)[0]
-                  else "gated" if np.ravel(gated)[0] else "not_for_this_filter")
+            counts["applied"] += ops.count(accept & ops.negated(recover))
+            counts["recovered"] += ops.count(recover)
+            counts["gated"] += ops.count(gated)
+            if not ops.count(wanted):
+                counts["not_for_this_filter"] += 1
+        status = ("recovered" if ops.first(recover) else "applied" if ops.first(accept)
+                  else "gated" if ops.first(gated) else "not_for_this_filter")
         self.last_outcome = FuseResult(status, None, normalised)
-        return x_new, p_new, bool(np.count_nonzero(accept))
+        return x_new, p_new, bool(ops.count(accept))
 
     def _numerical(self, counts: dict, x: np.ndarray, p: np.ndarray,
                    counting: bool) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -217,27 +223,17 @@ class Gate:
         sigma points, as :meth:`apply` innovated with it."""
         suspect, refusals = self.health.suspects(obs, refused, recover, nu)
         p_in, nu_in = p, nu
-        if np.count_nonzero(suspect):
+        if self._ops.count(suspect):
             p = self.health.inflated(model, p, suspect)
             nu = filt.innovate(x, p, obs.y, measure, obs.r)
             recover = recover | suspect
-        if not np.count_nonzero(recover):
+        if not self._ops.count(recover):
             return suspect, refusals, recover, p, nu
         widened = _widened(filt, model, obs, measure, x, p, nu, recover, self.ceilings, counting)
         if widened is None:
-            nothing = np.zeros_like(recover)
+            nothing = self._ops.none(recover)
             return nothing, refusals, nothing, p_in, nu_in
         return suspect, refusals, recover, *widened
-
-
-def _count(counts: Counter[str], accept: np.ndarray, recover: np.ndarray, gated: np.ndarray,
-           wanted: np.ndarray | bool) -> None:
-    """One observation's outcomes over the batch, in its sensor's counters."""
-    counts["applied"] += int(np.count_nonzero(accept & ~recover))
-    counts["recovered"] += int(np.count_nonzero(recover))
-    counts["gated"] += int(np.count_nonzero(gated))
-    if not np.count_nonzero(wanted):
-        counts["not_for_this_filter"] += 1
 
 
 def _widened(filt: SigmaPointFilter, model: StrapdownModel, obs: Observation, measure, x: np.ndarray,

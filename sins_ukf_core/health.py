@@ -49,6 +49,7 @@ from .chi2 import chi2_quantile
 from .config import EstimatorConfig
 from .constants import DEG
 from .linalg import EIGEN_FLOOR, symmetrize
+from .masks import decisions_for
 from .mechanization import StrapdownModel
 
 HEALTH_EVENTS = ("inconsistent", "inflated", "consistent_again", "reinitialised_by_health", "ceiling_applied")
@@ -90,6 +91,8 @@ class HealthMonitor:
 
     def __init__(self, batch_shape: tuple[int, ...]) -> None:
         self.batch_shape = batch_shape
+        self._ops = decisions_for(batch_shape)
+        """The decisions' operations (:mod:`.masks`: numpy's over a batch, Python's for one filter)."""
         self.counters: Counter[str] = Counter()
         self._bounds: dict[int, float] = {}
         self.reset()
@@ -131,17 +134,16 @@ class HealthMonitor:
         """``(run, innovation, S)`` of ``obs``'s sensor with this decision (``refused`` the gate's
         test over the batch, ``nu`` its innovation): the run zero where it was accepted or has never
         been; the innovation and ``S`` the first refused one's."""
-        s = self.state
+        s, ops = self.state, self._ops
         agreed = s.agreed.get(obs.key, False)
         run_before, first, first_s = s.refusals.get(obs.key, (0, nu.innovation, nu.s))
-        run = np.where(refused & agreed, run_before + 1, 0)
+        run = ops.where(refused & agreed, run_before + 1, 0)
         starts = run == 1
-        if not np.count_nonzero(starts) and np.shape(first) == np.shape(nu.innovation):
+        if not ops.count(starts) and np.shape(first) == np.shape(nu.innovation):
             # No run starts (the usual accepted update): the first refused ones as they were (never
             # changed in place: shared), not copied by np.where.
             return run, first, first_s
-        return (run, np.where(starts[..., None], nu.innovation, first),
-                np.where(starts[..., None, None], nu.s, first_s))
+        return run, ops.select(starts, nu.innovation, first, 1), ops.select(starts, nu.s, first_s, 2)
 
     def suspects(self, obs, refused: np.ndarray, recover: np.ndarray, nu) -> tuple[np.ndarray, tuple | None]:
         """Where the estimate, not the sensor, is suspect, before the update (the gate then forces
@@ -156,10 +158,10 @@ class HealthMonitor:
         sensor's run of refusals with this decision (:meth:`_refusals`, for :meth:`observe`; None
         when not monitored)."""
         if not self.monitors(obs):
-            return np.zeros(np.shape(refused), dtype=bool), None
+            return self._ops.none(refused), None
         refusals = run, first, first_s = self._refusals(obs, refused, nu)
         long = run >= self.refusal_run
-        if not np.count_nonzero(long):  # no run long enough: how far the innovation moved is not asked
+        if not self._ops.count(long):  # no run long enough: how far the innovation moved is not asked
             return recover | long, refusals
         change = (nu.innovation - first)[..., None]
         moved = (np.swapaxes(change, -1, -2) @ np.linalg.solve(nu.s + first_s, change))[..., 0, 0]
@@ -176,46 +178,46 @@ class HealthMonitor:
             self._keep_wheel_speed(obs)
         if not self.monitors(obs):
             return p
-        s = self.state
+        s, ops = self.state, self._ops
         fixes, velocity, previous = s.fixes, s.velocity, s.previous_velocity
         if obs.sensor == "gnss_position":
             fixes = (s.fixes + (obs,))[-3:]
         elif obs.sensor == "gnss_velocity":
             velocity, previous = obs, s.velocity
-        normal = accept & ~recover
+        normal = accept & ops.negated(recover)
         window = s.windows.get(obs.key, ())
-        if np.count_nonzero(normal):  # not np.any: see gate.Gate.apply
-            # [()]: one filter's d^2 a numpy scalar, not a 0-d array: the window's sum below is the same
-            # float64 additions in the same order, a tenth of the cost (a batch's stays an array)
-            window = (window + ((np.where(normal, d2, 0.0)[()], obs.size),))[-self.window:]
+        if ops.count(normal):
+            # one filter's d^2 a float, not a 0-d array: the window's sum below is the same float64
+            # additions in the same order, a tenth of the cost (a batch's stays an array)
+            window = (window + ((ops.where(normal, d2, 0.0), obs.size),))[-self.window:]
         windowed = (len(window) == self.window
                     and sum(w for w, _ in window) > self._bound(sum(size for _, size in window)))
-        run = np.where(agree & normal, s.agreements.get(obs.key, 0) + 1, 0)
-        in_doubt = ~np.isnan(s.doubt_since)
+        run = ops.where(agree & normal, s.agreements.get(obs.key, 0) + 1, 0)
+        in_doubt = ops.negated(ops.isnan(s.doubt_since))
         windowed = windowed & normal
         evidence = (suspect & accept) | windowed
-        start = evidence & ~in_doubt
+        start = evidence & ops.negated(in_doubt)
         refusal_run, first, first_s = refusals
-        refusals = (np.where(suspect, 0, refusal_run), first, first_s)
+        refusals = (ops.where(suspect, 0, refusal_run), first, first_s)
         agreed = s.agreed.get(obs.key, False) | normal
-        consistent_again = in_doubt & (run >= self.agreements_needed) & ~evidence
-        doubt_since = np.where(start, obs.t, np.where(consistent_again, np.nan, s.doubt_since))
+        consistent_again = in_doubt & (run >= self.agreements_needed) & ops.negated(evidence)
+        doubt_since = ops.where(start, obs.t, ops.where(consistent_again, np.nan, s.doubt_since))
         # Inflation did not restore consistency when, in doubt, an update is suspect again or is
         # accepted without agreeing (beyond the gate's 95 % quantile with the inflated covariance):
         # escalate at once; else when the doubt has lasted health_reinit_s.
-        due = ((~np.isnan(doubt_since) & (obs.t - doubt_since >= self.reinit_s) & accept)
-               | (in_doubt & ((suspect & accept) | (normal & ~agree))) | s.reinit_due)
-        if np.count_nonzero(start):
+        due = ((ops.negated(ops.isnan(doubt_since)) & (obs.t - doubt_since >= self.reinit_s) & accept)
+               | (in_doubt & ((suspect & accept) | (normal & ops.negated(agree)))) | s.reinit_due)
+        if ops.count(start):
             window = ()
         self.state = HealthState(doubt_since, due, s.windows | {obs.key: window},
                                  s.agreements | {obs.key: run}, s.refusals | {obs.key: refusals},
                                  s.agreed | {obs.key: agreed}, fixes, velocity, previous,
                                  s.wheel_speeds)
         if counting:
-            self.counters["inconsistent"] += int(np.count_nonzero(start))
-            self.counters["inflated"] += int(np.count_nonzero(evidence))
-            self.counters["consistent_again"] += int(np.count_nonzero(consistent_again))
-        if not np.count_nonzero(windowed):
+            self.counters["inconsistent"] += ops.count(start)
+            self.counters["inflated"] += ops.count(evidence)
+            self.counters["consistent_again"] += ops.count(consistent_again)
+        if not ops.count(windowed):
             return p
         return self.inflated(model, p, windowed)
 

@@ -1,0 +1,81 @@
+"""The gate's and health monitor's decisions for one filter in plain Python (sins_ukf_core.masks
+SCALARS) decide as numpy's (ARRAYS) bit for bit: each operation over the values a decision meets
+(bools, numpy's bool scalars and 0-d arrays, floats with NaN, infinities and signed zeros), and
+whole faulted runs (a gyro burst standing still: refusals, the health monitor's doubt, its
+inflation and re-initialisation, the gate's recovery; a drive with wheel speeds and NHC) whose
+every published estimate, std and counter is the same with either."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from sins_ukf_core.masks import ARRAYS, SCALARS, decisions_for
+from sins_ukf_core.sim.faults import Fault, fault_run
+
+MASKS = (True, False, np.True_, np.False_, np.array(True), np.array(False))
+NUMBERS = (0.0, -0.0, 1.5, -2.0, 1e300, math.inf, -math.inf, math.nan, np.float64(3.25), np.array(7.0),
+           np.float64(np.nan))
+
+
+def _same(a, b) -> bool:
+    """Equal as the decisions use them: the same value, a NaN for a NaN, the same sign of zero."""
+    a, b = np.asarray(a), np.asarray(b)
+    floats = a.dtype.kind == "f" and b.dtype.kind == "f"
+    return (a.shape == b.shape and np.array_equal(a, b, equal_nan=floats)
+            and bool(np.all(np.signbit(a) == np.signbit(b))))
+
+
+def test_one_filter_takes_the_scalar_decisions_and_a_batch_numpys():
+    assert decisions_for(()) is SCALARS
+    assert decisions_for((2,)) is ARRAYS and decisions_for((1,)) is ARRAYS
+
+
+@pytest.mark.parametrize("mask", MASKS)
+def test_mask_operations_agree(mask):
+    assert SCALARS.negated(mask) == bool(ARRAYS.negated(mask))
+    assert SCALARS.count(mask) == ARRAYS.count(mask)
+    assert SCALARS.first(mask) == ARRAYS.first(mask)
+    assert SCALARS.none(mask) == ARRAYS.none(mask) and ARRAYS.none(mask).shape == ()
+    for a, b in itertools.product(NUMBERS, repeat=2):
+        assert _same(SCALARS.where(mask, a, b), ARRAYS.where(mask, a, b)), (mask, a, b)
+    innovation, first = np.arange(3.0), -np.arange(3.0)
+    assert _same(SCALARS.select(mask, innovation, first, 1), ARRAYS.select(mask, innovation, first, 1))
+
+
+@pytest.mark.parametrize("value", NUMBERS)
+def test_number_operations_agree(value):
+    assert SCALARS.isnan(value) == bool(ARRAYS.isnan(value))
+    assert SCALARS.finite(value) == ARRAYS.finite(value)
+    assert _same(SCALARS.number(value), ARRAYS.number(value))
+    assert type(SCALARS.number(value)) is float
+    for gate in NUMBERS:
+        assert (SCALARS.number(value) <= gate) == bool(ARRAYS.number(value) <= gate)
+
+
+def _run(monkeypatch, decisions, motion: str, aid: str, fault: Fault):
+    with monkeypatch.context() as patch:
+        for module in ("sins_ukf_core.gate", "sins_ukf_core.health"):
+            patch.setattr(f"{module}.decisions_for", lambda batch_shape: decisions)
+        return fault_run(fault, motion, 40.0, seed=1, aid=aid)
+
+
+@pytest.mark.parametrize("motion,aid,fault", [
+    ("still", "gnss_velocity", Fault("gyro_burst", 20.0, 1.0, 3.0)),
+    ("driving", "wheel", Fault("accel_burst", 20.0, 1.0, 150.0)),
+])
+def test_faulted_runs_are_the_same_with_either(monkeypatch, motion, aid, fault):
+    fast, reference = (_run(monkeypatch, decisions, motion, aid, fault) for decisions in (SCALARS, ARRAYS))
+    assert fast.estimator.gate._ops is SCALARS and reference.estimator.gate._ops is ARRAYS
+    for name in ("position_error_m", "position_std_m", "velocity_error_m_s", "velocity_std_m_s"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(reference, name), err_msg=name)
+    assert fast.estimator.health_counters == reference.estimator.health_counters
+    assert {k: dict(v) for k, v in fast.estimator.aiding_counters.items()} == \
+        {k: dict(v) for k, v in reference.estimator.aiding_counters.items()}
+    # the runs meet what the decisions decide: refusals, and the monitor's doubt
+    counters = fast.estimator.aiding_counters
+    assert sum(c["gated"] for c in counters.values()) >= 1
+    assert fast.estimator.health_counters["inconsistent"] >= 1
