@@ -63,7 +63,9 @@ def off_the_vertical(nav: StrapdownModel, x: np.ndarray, p: np.ndarray,
     g_b = quat.rotate(quat.conjugate(attitude_eb(nav, x)), earth.gravity_ecef(position_e(nav, x)))
     u = g_b / np.linalg.norm(g_b, axis=-1, keepdims=True)
     off = np.eye(3) - u[..., :, None] * u[..., None, :]
-    projection = np.array(np.broadcast_to(np.eye(p.shape[-1]), p.shape))
+    # one filter's identity without np.broadcast_to's copy (4-5 us, a ZUPT's every update)
+    identity = np.eye(p.shape[-1])
+    projection = identity if p.ndim == 2 else np.array(np.broadcast_to(identity, p.shape))
     for name in blocks:
         if name in nav.layout.error:
             block = nav.layout.error[name]
