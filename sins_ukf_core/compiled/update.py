@@ -73,6 +73,11 @@ def _rows(a: np.ndarray, batch: tuple[int, ...], count: int, shape: tuple[int, .
     return _plain(np.broadcast_to(a, batch + shape).reshape((count,) + shape), dtype)
 
 
+_ONE_FILTER_ACCEPT = {True: np.ones(1, dtype=np.bool_), False: np.zeros(1, dtype=np.bool_)}
+"""One filter's decision as the kernel takes it (only read), for the gate's plain bool
+(:mod:`sins_ukf_core.masks`): a 1-element array made once, not by ``np.array`` each update (1.8 us)."""
+
+
 class CompiledUpdate:
     """``filt``'s ``innovate`` and ``correct`` for the state of the model whose
     :func:`~sins_ukf_core.compiled.make_spec` is ``spec``, compiled (the module docstring)."""
@@ -123,7 +128,9 @@ class CompiledUpdate:
         projected = self._no_projection if projection is None else _rows(projection, batch, count, (m, m))
         x_out, p_out = np.empty((count, n)), np.empty((count, m, m))
         xs, ps = _rows(x, batch, count, (n,)), _rows(p, batch, count, (m, m))
-        status = self._kernel.correct(self._spec, xs, ps, *nu.flat, _rows(accept, batch, count, (), np.bool_),
+        accepted = (_ONE_FILTER_ACCEPT[accept] if not batch and type(accept) is bool
+                    else _rows(accept, batch, count, (), np.bool_))
+        status = self._kernel.correct(self._spec, xs, ps, *nu.flat, accepted,
                                       consider is not None or projection is not None, considered, projected,
                                       x_out, p_out)
         if status != self._kernel.OK:
