@@ -131,7 +131,8 @@ class Gate:
         """``(x, P, applied)``: ``(x, P)`` updated by one observation where its gate passes (or its
         sensor recovers), else as they were, and whether any filter of the batch was updated;
         ``counting`` false when the history is being run again (counted the first time)."""
-        counts, ops = self.counters[obs.key], self._ops
+        key, size, ops = obs.key, obs.size, self._ops  # properties: read once
+        counts = self.counters[key]
         # The model at this estimate where it has one, for the gate, the recovery and the update
         # alike (not a copy of obs with it: dataclasses.replace took 5.4 us, timeit).
         measure = partial(obs.predict if obs.predict_at is None else obs.predict_at(model, x, p), model)
@@ -143,12 +144,12 @@ class Gate:
         if d2 is None or not ops.finite(d2):
             return self._numerical(counts, x, p, counting)
         wanted = True if obs.where is None else obs.where
-        since, recovering = self._sensors.get(obs.key, (_AGREEING, False))
+        since, recovering = self._sensors.get(key, (_AGREEING, False))
         # A sensor that disagrees must agree to pass: a marginal acceptance after seconds of gating
         # (the covariance grown meanwhile) would pull every correlated state by a jump that the motion
         # model cannot explain, and leave a velocity error for the recovery to undo.
         gates = self._gates[_GATE_GROUPS.get(obs.sensor, "default")]
-        gate = ops.where(ops.isnan(since), gates[obs.size], self._agreements[obs.size])
+        gate = ops.where(ops.isnan(since), gates[size], self._agreements[size])
         accept = (d2 <= gate) & wanted
         gated = wanted & ops.negated(accept)
         # Once believed again, the sensor stays believed until it agrees with the filter: the first
@@ -164,18 +165,18 @@ class Gate:
         x_new, p_new = filt.correct(x, p, nu, accept, consider, projection)
         if not (math.isfinite(x_new.sum()) and math.isfinite(p_new.sum())):
             return self._numerical(counts, x, p, counting)
-        agree = accept & ops.negated(recover) & (d2 <= self._agreements[obs.size])
+        agree = accept & ops.negated(recover) & (d2 <= self._agreements[size])
         p_new = self.health.observe(model, obs, d2, accept, recover, agree, suspect, refusals, p_new,
                                     counting)
         since_now = ops.where(agree | recover, np.nan,
                               ops.where(gated & ops.isnan(since) & (not zero_motion), obs.t, since))
         recovering_now = (recovering | recover) & ops.negated(agree)
         if ops.count(ops.negated(ops.isnan(since_now))) or ops.count(recovering_now):
-            self._sensors = self._sensors | {obs.key: (since_now, recovering_now)}
-        elif obs.key in self._sensors:
-            self._sensors = {sensor: value for sensor, value in self._sensors.items() if sensor != obs.key}
+            self._sensors = self._sensors | {key: (since_now, recovering_now)}
+        elif key in self._sensors:
+            self._sensors = {sensor: value for sensor, value in self._sensors.items() if sensor != key}
         # math.sqrt: IEEE's correctly rounded square root, as np.sqrt
-        self.last_innovation[obs.key] = normalised = math.sqrt(ops.first(d2) / obs.size)
+        self.last_innovation[key] = normalised = math.sqrt(ops.first(d2) / size)
         if counting:
             counts["applied"] += ops.count(accept & ops.negated(recover))
             counts["recovered"] += ops.count(recover)

@@ -178,28 +178,28 @@ class HealthMonitor:
             self._keep_wheel_speed(obs)
         if not self.monitors(obs):
             return p
-        s, ops = self.state, self._ops
+        s, ops, key = self.state, self._ops, obs.key
         fixes, velocity, previous = s.fixes, s.velocity, s.previous_velocity
         if obs.sensor == "gnss_position":
             fixes = (s.fixes + (obs,))[-3:]
         elif obs.sensor == "gnss_velocity":
             velocity, previous = obs, s.velocity
         normal = accept & ops.negated(recover)
-        window = s.windows.get(obs.key, ())
+        window = s.windows.get(key, ())
         if ops.count(normal):
             # one filter's d^2 a float, not a 0-d array: the window's sum below is the same float64
             # additions in the same order, a tenth of the cost (a batch's stays an array)
             window = (window + ((ops.where(normal, d2, 0.0), obs.size),))[-self.window:]
         windowed = (len(window) == self.window
                     and sum(w for w, _ in window) > self._bound(sum(size for _, size in window)))
-        run = ops.where(agree & normal, s.agreements.get(obs.key, 0) + 1, 0)
+        run = ops.where(agree & normal, s.agreements.get(key, 0) + 1, 0)
         in_doubt = ops.negated(ops.isnan(s.doubt_since))
         windowed = windowed & normal
         evidence = (suspect & accept) | windowed
         start = evidence & ops.negated(in_doubt)
         refusal_run, first, first_s = refusals
         refusals = (ops.where(suspect, 0, refusal_run), first, first_s)
-        agreed = s.agreed.get(obs.key, False) | normal
+        agreed = s.agreed.get(key, False) | normal
         consistent_again = in_doubt & (run >= self.agreements_needed) & ops.negated(evidence)
         doubt_since = ops.where(start, obs.t, ops.where(consistent_again, np.nan, s.doubt_since))
         # Inflation did not restore consistency when, in doubt, an update is suspect again or is
@@ -209,9 +209,9 @@ class HealthMonitor:
                | (in_doubt & ((suspect & accept) | (normal & ops.negated(agree)))) | s.reinit_due)
         if ops.count(start):
             window = ()
-        self.state = HealthState(doubt_since, due, s.windows | {obs.key: window},
-                                 s.agreements | {obs.key: run}, s.refusals | {obs.key: refusals},
-                                 s.agreed | {obs.key: agreed}, fixes, velocity, previous,
+        self.state = HealthState(doubt_since, due, s.windows | {key: window},
+                                 s.agreements | {key: run}, s.refusals | {key: refusals},
+                                 s.agreed | {key: agreed}, fixes, velocity, previous,
                                  s.wheel_speeds)
         if counting:
             self.counters["inconsistent"] += ops.count(start)
