@@ -178,11 +178,7 @@ class Gate:
         # math.sqrt: IEEE's correctly rounded square root, as np.sqrt
         self.last_innovation[key] = normalised = math.sqrt(ops.first(d2) / size)
         if counting:
-            counts["applied"] += ops.count(accept & ops.negated(recover))
-            counts["recovered"] += ops.count(recover)
-            counts["gated"] += ops.count(gated)
-            if not ops.count(wanted):
-                counts["not_for_this_filter"] += 1
+            _count(ops, counts, accept, recover, gated, wanted)
         status = ("recovered" if ops.first(recover) else "applied" if ops.first(accept)
                   else "gated" if ops.first(gated) else "not_for_this_filter")
         self.last_outcome = FuseResult(status, None, normalised)
@@ -235,6 +231,16 @@ class Gate:
             nothing = self._ops.none(recover)
             return nothing, refusals, nothing, p_in, nu_in
         return suspect, refusals, recover, *widened
+
+
+def _count(ops, counts: Counter[str], accept: np.ndarray, recover: np.ndarray, gated: np.ndarray,
+           wanted: np.ndarray | bool) -> None:
+    """One observation's outcomes over the batch, in its sensor's counters (``ops``: :mod:`.masks`)."""
+    counts["applied"] += ops.count(accept & ops.negated(recover))
+    counts["recovered"] += ops.count(recover)
+    counts["gated"] += ops.count(gated)
+    if not ops.count(wanted):
+        counts["not_for_this_filter"] += 1
 
 
 def _widened(filt: SigmaPointFilter, model: StrapdownModel, obs: Observation, measure, x: np.ndarray,
