@@ -190,7 +190,8 @@ class HealthMonitor:
             # one filter's d^2 a float, not a 0-d array: the window's sum below is the same float64
             # additions in the same order, a tenth of the cost (a batch's stays an array)
             window = (window + ((ops.where(normal, d2, 0.0), obs.size),))[-self.window:]
-        windowed = (len(window) == self.window
+        # health_probability 1 (the default) is the test off: its bound is inf, the sums not made
+        windowed = (len(window) == self.window and self.probability < 1.0
                     and sum(w for w, _ in window) > self._bound(sum(size for _, size in window)))
         run = ops.where(agree & normal, s.agreements.get(key, 0) + 1, 0)
         in_doubt = ops.negated(ops.isnan(s.doubt_since))

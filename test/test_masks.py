@@ -56,19 +56,23 @@ def test_number_operations_agree(value):
         assert (SCALARS.number(value) <= gate) == bool(ARRAYS.number(value) <= gate)
 
 
-def _run(monkeypatch, decisions, motion: str, aid: str, fault: Fault):
+def _run(monkeypatch, decisions, motion: str, aid: str, fault: Fault, overrides: dict):
     with monkeypatch.context() as patch:
         for module in ("sins_ukf_core.gate", "sins_ukf_core.health"):
             patch.setattr(f"{module}.decisions_for", lambda batch_shape: decisions)
-        return fault_run(fault, motion, 40.0, seed=1, aid=aid)
+        return fault_run(fault, motion, 40.0, seed=1, aid=aid, **overrides)
 
 
-@pytest.mark.parametrize("motion,aid,fault", [
-    ("still", "gnss_velocity", Fault("gyro_burst", 20.0, 1.0, 3.0)),
-    ("driving", "wheel", Fault("accel_burst", 20.0, 1.0, 150.0)),
+@pytest.mark.parametrize("motion,aid,fault,overrides", [
+    ("still", "gnss_velocity", Fault("gyro_burst", 20.0, 1.0, 3.0), {}),
+    # the window's test on (off by default): measured, it finds a second inconsistency and its
+    # consistency again (inconsistent 2, inflated 2, consistent_again 1; 1, 1, 0 with it off)
+    ("still", "gnss_velocity", Fault("gyro_burst", 20.0, 1.0, 3.0), {"health_probability": 0.5}),
+    ("driving", "wheel", Fault("accel_burst", 20.0, 1.0, 150.0), {}),
 ])
-def test_faulted_runs_are_the_same_with_either(monkeypatch, motion, aid, fault):
-    fast, reference = (_run(monkeypatch, decisions, motion, aid, fault) for decisions in (SCALARS, ARRAYS))
+def test_faulted_runs_are_the_same_with_either(monkeypatch, motion, aid, fault, overrides):
+    fast, reference = (_run(monkeypatch, decisions, motion, aid, fault, overrides)
+                       for decisions in (SCALARS, ARRAYS))
     assert fast.estimator.gate._ops is SCALARS and reference.estimator.gate._ops is ARRAYS
     for name in ("position_error_m", "position_std_m", "velocity_error_m_s", "velocity_std_m_s"):
         np.testing.assert_array_equal(getattr(fast, name), getattr(reference, name), err_msg=name)
@@ -79,3 +83,5 @@ def test_faulted_runs_are_the_same_with_either(monkeypatch, motion, aid, fault):
     counters = fast.estimator.aiding_counters
     assert sum(c["gated"] for c in counters.values()) >= 1
     assert fast.estimator.health_counters["inconsistent"] >= 1
+    if overrides:
+        assert fast.estimator.health_counters["consistent_again"] >= 1
