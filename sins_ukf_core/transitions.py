@@ -35,6 +35,37 @@ class Transition:
 
 
 _FIELDS = ("t_from", "t_to", "x", "p", "x_pred", "p_pred", "cross", "inner")
+_SYMMETRIC = ("p", "p_pred")
+"""The fields that are covariances: on disk as their upper triangles where symmetric to the bit."""
+
+
+def _triangle_indices(m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For ``(m, m)`` matrices flattened row-major: where their upper triangle's entries are, row by
+    row, where the mirrored (lower) ones are, and for each of the ``m^2`` entries its place in the
+    upper triangle."""
+    rows, cols = np.triu_indices(m)
+    place = np.empty((m, m), dtype=np.intp)
+    place[rows, cols] = place[cols, rows] = np.arange(len(rows))
+    return rows * m + cols, cols * m + rows, place.ravel()
+
+
+def upper_triangles(a: np.ndarray) -> np.ndarray:
+    """The upper triangles ``(k, m (m + 1) / 2)``, row by row, of matrices ``a`` ``(k, m, m)`` that
+    are all symmetric bit for bit (the filter's covariances are: its steps end in ``symmetrize``),
+    so that :func:`symmetric_from` gives them back exactly; ``a`` itself where one is not (the
+    numpy path's prediction before an update, say): nothing is lost either way, and the
+    covariances take 48 % less disk (m = 21: 231 of 441 entries)."""
+    upper, lower, _ = _triangle_indices(a.shape[-1])
+    flat = a.reshape(len(a), -1)
+    kept = np.take(flat, upper, axis=1)
+    return kept if np.array_equal(kept, np.take(flat, lower, axis=1)) else a
+
+
+def symmetric_from(stored: np.ndarray, m: int) -> np.ndarray:
+    """The ``(k, m, m)`` matrices :func:`upper_triangles` stored (as they are where it kept them whole)."""
+    if stored.ndim == 3:
+        return stored
+    return np.take(stored, _triangle_indices(m)[2], axis=1).reshape(len(stored), m, m)
 
 
 class TransitionStore:
@@ -43,7 +74,8 @@ class TransitionStore:
     ``folder``: where the chunks go (None: a temporary folder, removed by :meth:`close`);
     ``chunk``: transitions per file; ``keep_s``: how far back (s) a replay may rewrite. In memory
     the transitions are rows of preallocated arrays (``2 chunk`` of them: the oldest ``chunk`` go to
-    disk, one ``.npy`` file per field, when they ended more than ``keep_s`` before the newest)."""
+    disk, one ``.npy`` file per field, the covariances as their upper triangles
+    (:func:`upper_triangles`), when they ended more than ``keep_s`` before the newest)."""
 
     def __init__(self, folder: str | Path | None = None, chunk: int = 4096, keep_s: float = 1.0) -> None:
         self._own = folder is None
@@ -106,7 +138,7 @@ class TransitionStore:
         joined[0] = False
         for f, a in rows.items():
             kept = a[:c][~joined] if f in ("x", "p") else joined if f == "joined" else a[:c]
-            np.save(f"{prefix}_{f}.npy", kept)
+            np.save(f"{prefix}_{f}.npy", upper_triangles(kept) if f in _SYMMETRIC else kept)
         for a in rows.values():
             a[:len(a) - c] = a[c:]  # numpy buffers the overlap (rows of more than two chunks)
         self.files.append(prefix)
@@ -123,6 +155,8 @@ class TransitionStore:
             yield self.recent()
         for prefix in reversed(self.files):
             chunk = {f: np.load(f"{prefix}_{f}.npy") for f in (*_FIELDS, "joined")}
+            for f in _SYMMETRIC:
+                chunk[f] = symmetric_from(chunk[f], chunk["cross"].shape[-1])
             joined = chunk.pop("joined")
             for start, predicted in (("x", "x_pred"), ("p", "p_pred")):
                 full = np.empty_like(chunk[predicted])

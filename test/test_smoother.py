@@ -13,6 +13,7 @@ from sins_ukf_core import compiled, earth
 from sins_ukf_core import quaternion as quat
 from sins_ukf_core.chi2 import chi2_quantile
 from sins_ukf_core.estimator import Estimator
+from sins_ukf_core.linalg import symmetrize
 from sins_ukf_core.mechanization import InputModel
 from sins_ukf_core.sim.aiding import GnssReceiver
 from sins_ukf_core.sim.trajectory import Manoeuvring
@@ -26,6 +27,7 @@ from sins_ukf_core.smoother import (
     backward_run_numpy,
     smooth,
 )
+from sins_ukf_core.transitions import symmetric_from, upper_triangles
 
 DT_S = 0.1
 
@@ -148,6 +150,24 @@ def test_a_replay_rewrites_the_transitions_it_re_runs(tmp_path):
         store.add(step(0.05, 0.1))
 
 
+def test_symmetric_covariances_go_to_disk_as_upper_triangles_and_come_back_exactly():
+    """A chunk of covariances symmetric to the bit is kept as its upper triangles (231 of 441 entries
+    at m = 21) and rebuilt exactly; one a last bit off symmetric keeps the whole chunk as it is."""
+    rng = np.random.default_rng(2)
+    a = rng.standard_normal((5, 21, 21))
+    a = a @ np.swapaxes(a, -1, -2)
+    a = 0.5 * a + 0.5 * np.swapaxes(a, -1, -2)
+    kept = upper_triangles(a)
+    assert kept.shape == (5, 231)
+    np.testing.assert_array_equal(kept[2, :21], a[2, 0])  # row 0 of the third, whole
+    np.testing.assert_array_equal(kept[2, 21:41], a[2, 1, 1:])
+    np.testing.assert_array_equal(symmetric_from(kept, 21), a)
+    off = a.copy()
+    off[3, 4, 7] = np.nextafter(off[3, 4, 7], np.inf)
+    assert upper_triangles(off) is off
+    np.testing.assert_array_equal(symmetric_from(off, 21), off)
+
+
 # --- the cross covariance of the compiled step ----------------------------------------------
 
 
@@ -213,7 +233,7 @@ def test_the_compiled_backward_run_is_the_numpy_one_to_rounding():
 def test_smoothed_in_order_through_disk_is_the_smoothed_trajectory_reversed(tmp_path):
     """``smoothed_in_order`` with its chunks written to disk and read back (one kept in memory;
     transitions in chunks of 64 on disk too) gives :meth:`smoothed`'s states, oldest first, bit for
-    bit, and leaves no smoothed file behind."""
+    bit, and leaves no smoothed file behind; the predicted covariances went to disk as upper triangles."""
     trajectory = Manoeuvring(duration_s=10.0)
     imu_data, _ = simulated(trajectory, 4.0)
     fixes = GnssReceiver(rate_hz=2.0).fixes(trajectory, 3.5, seed=3)
@@ -221,6 +241,8 @@ def test_smoothed_in_order_through_disk_is_the_smoothed_trajectory_reversed(tmp_
                              store=TransitionStore(tmp_path, chunk=64, keep_s=0.5))
     run(est, imu_data, fixes_as_observations(est, fixes))
     assert len(est.store.files) >= 4
+    m = est.p.shape[-1]  # the predicted covariances on disk as their upper triangles
+    assert np.load(f"{est.store.files[0]}_p_pred.npy").shape == (64, m * (m + 1) // 2)
     newest_first = list(est.smoothed())
     in_order = list(est.smoothed_in_order(memory_chunks=1))
     assert not list(tmp_path.glob("smoothed_*"))
@@ -350,7 +372,7 @@ def test_starts_that_are_the_previous_prediction_are_not_written_twice(tmp_path)
     """A transition that starts at the previous one's prediction (the same arrays: no update
     between) goes to disk without its start, which is read back from that prediction: smoothed
     through chunks of 4 on disk, the trajectory is the one smoothed all in memory, bit for bit, and
-    the chunks are smaller by those starts."""
+    the chunks are smaller by those starts (and the symmetric covariances by their lower triangles)."""
     f, q, h = _constant_velocity()
     filt = CrossCovarianceFilter(4, lambda x, dx: x + dx, lambda ref, x: x - ref[..., None, :], alpha=0.5)
     stores = TransitionStore(tmp_path / "disk", chunk=4, keep_s=0.0), TransitionStore(tmp_path / "memory")
@@ -359,6 +381,7 @@ def test_starts_that_are_the_previous_prediction_are_not_written_twice(tmp_path)
     for k in range(40):
         filt.begin()
         x_pred, p_pred = filt.predict_errors(x, p, lambda x, o: (f @ x, o @ f.T), q)
+        p_pred = symmetrize(p_pred)  # as the filter's steps end: on disk as upper triangles
         for store in stores:
             store.add(Transition(k * DT_S, (k + 1) * DT_S, x, p, x_pred, p_pred, filt.cross))
         x, p = x_pred, p_pred
@@ -371,3 +394,5 @@ def test_starts_that_are_the_previous_prediction_are_not_written_twice(tmp_path)
     np.testing.assert_array_equal(np.array([s.p for s in disk]), np.array([s.p for s in memory]))
     written = np.load(f"{stores[0].files[1]}_x.npy")
     assert len(written) == 2  # of 4: the chunk's first, and the one after an update
+    assert np.load(f"{stores[0].files[1]}_p_pred.npy").shape == (4, 10)
+    assert np.load(f"{stores[0].files[1]}_p.npy").shape == (2, 10)
