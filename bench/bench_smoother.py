@@ -2,7 +2,7 @@
 (``Estimator``) against the smoothing forward pass plus the backward pass
 (``SmoothingEstimator``, ``smoothed_in_order`` consumed), the peak resident memory and what the
 transitions' store wrote to disk, on a simulated car (``GroundVehicle``) at ``--rate`` Hz with 1 Hz
-fixes, 21 states.
+fixes, 21 states (the measurement formulation's 16 or 28 with ``--imu-role measurement --states``).
 
     .venv/bin/python bench/bench_smoother.py --duration 240 --rate 200
 
@@ -42,12 +42,16 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=240.0, help="s of simulated drive")
     parser.add_argument("--rate", type=float, default=200.0, help="IMU rate, Hz")
     parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("--imu-role", default="input", choices=("input", "measurement"))
+    parser.add_argument("--states", type=int, default=21)
+    parser.add_argument("--integrator", default="second_order", choices=("second_order", "study"))
     args = parser.parse_args()
     trajectory = GroundVehicle(duration_s=args.duration + 1.0)
     imu_data = SimulatedImu(mode="real", seed=1).generate(trajectory, args.duration, output_rate_hz=args.rate)
     fixes = GnssReceiver().fixes(trajectory, args.duration, seed=7)
     config = start_config(trajectory, imu_data, specific_force_random_walk_m_s2_per_sqrt_s=5.0,
-                          angular_rate_random_walk_rad_s_per_sqrt_s=1.0)
+                          angular_rate_random_walk_rad_s_per_sqrt_s=1.0, imu_role=args.imu_role,
+                          states=args.states, integrator=args.integrator)
 
     def observations_of(est):
         return [est.aiding.fix(t, *lla, cov) for t, lla, cov in
@@ -65,7 +69,8 @@ def main() -> None:
         est.store.close()
     best = {name: min(values) for name, values in times.items()}
     steps = len(imu_data.t)
-    print(f"{steps} readings ({args.duration:g} s at {args.rate:g} Hz), 21 states, {count} smoothed states")
+    print(f"{steps} readings ({args.duration:g} s at {args.rate:g} Hz), {args.imu_role} formulation, "
+          f"{args.states} states, {args.integrator}, {count} smoothed states")
     for name, seconds in best.items():
         print(f"{name:18s} {seconds:7.2f} s CPU ({1e6 * seconds / steps:6.1f} us a reading)")
     total = best["smoothing forward"] + best["backward"]

@@ -16,8 +16,9 @@ reading interval ``k -> k+1`` (``t_k`` to ``t_{k+1}``, s) it stores one :class:`
   linearisations).
 
 Where the cross covariance comes from: the compiled step's kernel writes it from the sigma points
-it propagates (:meth:`~sins_ukf_core.compiled.CompiledStep.advance`'s ``cross``; equal to the numpy
-``predict_errors_cross`` to test/test_compiled.py's tolerance, test/test_smoother.py). An interval
+it propagates (:meth:`~sins_ukf_core.compiled.CompiledStep.advance`'s ``cross``, and in the
+measurement formulation its ``inner`` node; equal to the numpy ``predict_errors_cross`` to
+test/test_compiled.py's tolerance, test/test_smoother.py, test/test_compiled_kernels.py). An interval
 the forward step made in one call (no update inside it: most) keeps that call's prediction and
 cross covariance; one with an update inside it is predicted once more from its start, without the
 update (one more compiled call); where the kernel hands a step to numpy (a covariance that needs
@@ -61,8 +62,9 @@ its covariance's upper triangle). The backward recursion over the intervals with
 compiled (:func:`.compiled.step.backward_run`; :func:`backward_run_numpy` without numba).
 
 The measurement formulation (16 and 28 states, ``imu_role: measurement``) is smoothed over the
-filter's own sequence of predictions and updates, re-run in numpy (the compiled kernel gives no
-cross covariance for it; counted in ``numpy_predictions``). Its ``study`` step predicts, then
+filter's own sequence of predictions and updates, from what the compiled step writes besides its
+result (:func:`.compiled.step.advance_measurement`: the cross covariance, the node its predictions
+start from, ``P + Q``; numpy's step where there is none). Its ``study`` step predicts, then
 updates with the reading at ``t_{k+1}``: one transition, the IMU update at its end as an aiding
 update is. Its ``second_order`` (and ``rk4``) step adds the process noise ``Q``, updates with the
 reading, then propagates position, velocity and attitude without noise: two transitions, ``x_k ->
@@ -325,13 +327,22 @@ class SmoothingEstimator(Estimator):
         """The compiled forward step, its cross covariance kept with its inputs (:meth:`_transition`
         takes it when the call covered the whole interval); where the kernel hands the step over, the
         estimator's own step, as without smoothing."""
-        cross = np.empty((self.model.error_dim,) * 2) if self.model.imu_role == "input" else None
-        advanced = self._cross_step.advance(filt, x, p, dt, y, r, use_reading, substeps, cross)
-        if advanced is None and cross is not None:
+        cross, inner = self._smoothing_outputs()
+        advanced = self._cross_step.advance(filt, x, p, dt, y, r, use_reading, substeps, cross, inner)
+        if advanced is None:
             self._last_advance = None
             return self._forward_advance(filt, x, p, dt, y, r, use_reading, substeps)
-        self._last_advance = x, dt, y, advanced, cross
+        self._last_advance = x, dt, y, advanced, cross, inner
         return advanced
+
+    def _smoothing_outputs(self) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
+        """What the compiled step writes for the smoother besides its result: the cross covariance
+        ``(m, m)``, and in the measurement formulation the inner node and ``P + Q``
+        (:meth:`.compiled.CompiledStep.advance`'s ``inner``)."""
+        m = self.model.error_dim
+        if self.model.imu_role == "input":
+            return np.empty((m, m)), None
+        return np.empty((m, m)), (np.empty(self.model.layout.state_dim), np.empty((2, m, m)))
 
     def _transition(self, t_from: float, x: np.ndarray, p: np.ndarray, t: float, y: np.ndarray,
                     r: np.ndarray, use_reading: bool) -> list[Transition]:
@@ -345,39 +356,46 @@ class SmoothingEstimator(Estimator):
         own = last[3] if last is not None and last[0] is x and last[1] == dt and last[2] is y else None
         gravity = self.model.cloud_gravity
         saved = gravity.saved
-        if self.model.imu_role == "measurement":
-            steps = self._measurement_transitions(float(t_from), x, p, float(t), y, r, use_reading, own)
-            gravity.restore(saved)
-            return steps
         if own is not None:
-            return [Transition(float(t_from), float(t), x, p, own[0], own[1], last[4])]
-        predicted, cross = None, np.empty((self.model.error_dim,) * 2)
-        if self._cross_step is not None:
-            predicted = self._cross_step.advance(self.filter, x, p, dt, y, r, use_reading, self._substeps(dt),
-                                                 cross)
-        if predicted is None:
+            predicted, cross, inner = own, last[4], last[5]
+        else:
+            predicted, (cross, inner) = None, self._smoothing_outputs()
+            if self._cross_step is not None:
+                predicted = self._cross_step.advance(self.filter, x, p, dt, y, r, use_reading,
+                                                     self._substeps(dt), cross, inner)
+        if self.model.imu_role == "measurement":
+            steps = self._measurement_transitions(float(t_from), x, p, float(t), y, r, use_reading,
+                                                  None if predicted is None else (predicted, cross, inner))
+        elif predicted is None:
             filt = self._numpy_prediction(x, p, dt, y, r, use_reading)
-            predicted, cross = filt.predicted, filt.cross
+            steps = [Transition(float(t_from), float(t), x, p, *filt.predicted, filt.cross)]
+        else:
+            steps = [Transition(float(t_from), float(t), x, p, predicted[0], predicted[1], cross)]
         gravity.restore(saved)
-        return [Transition(float(t_from), float(t), x, p, predicted[0], predicted[1], cross)]
+        return steps
 
     def _measurement_transitions(self, t_from: float, x: np.ndarray, p: np.ndarray, t: float, y: np.ndarray,
                                  r: np.ndarray, use_reading: bool,
-                                 own: tuple[np.ndarray, np.ndarray] | None) -> list[Transition]:
-        """The measurement formulation's interval as the filter makes it (module docstring), its
-        step re-run in numpy (the kernel gives no cross covariance for this formulation): ``study``
-        predicts, then updates with the reading at ``t`` (one transition, the update at its end, as
-        an aiding update); ``second_order`` adds the process noise, updates with the reading, then
-        propagates without noise: two transitions, ``(x, P) -> (x, P + Q)`` (cross covariance
-        ``P``) and, from the updated state (an inner node), its propagation to ``t``, the forward
-        step's own result (``own``) where it made the interval in one call."""
+                                 compiled_step: tuple | None) -> list[Transition]:
+        """The measurement formulation's interval as the filter makes it (module docstring):
+        ``study`` predicts, then updates with the reading at ``t`` (one transition, the update at its
+        end, as an aiding update); ``second_order`` adds the process noise, updates with the reading,
+        then propagates without noise: two transitions, ``(x, P) -> (x, P + Q)`` (cross covariance
+        ``P``) and, from the updated state (an inner node), its propagation to ``t``.
+        ``compiled_step``: the compiled step's ``(result, cross, inner)``
+        (:meth:`_smoothing_outputs`); None: the step re-run in numpy."""
+        if compiled_step is not None:
+            predicted, cross, (inner_x, inner_p) = compiled_step
+            if self.model.integrator == "study":
+                return [Transition(t_from, t, x, p, inner_x, inner_p[0], cross)]
+            return [Transition(t_from, t_from, x, p, x, inner_p[1], p),
+                    Transition(t_from, t, inner_x, inner_p[0], *predicted, cross, inner=True)]
         filt = self._numpy_prediction(x, p, t - t_from, y, r, use_reading)
         first = filt.prior or filt.start
         if first[1] is p:
             return [Transition(t_from, t, x, p, *filt.predicted, filt.cross)]
-        predicted = filt.predicted if own is None else own
         return [Transition(t_from, t_from, x, p, first[0], first[1], p),
-                Transition(t_from, t, *filt.start, *predicted, filt.cross, inner=True)]
+                Transition(t_from, t, *filt.start, *filt.predicted, filt.cross, inner=True)]
 
     def _numpy_prediction(self, x: np.ndarray, p: np.ndarray, dt: float, y: np.ndarray, r: np.ndarray,
                           use_reading: bool) -> CrossCovarianceFilter:

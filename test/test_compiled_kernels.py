@@ -284,3 +284,38 @@ def test_what_the_kernels_refuse_the_reference_repairs_and_counts():
     assert type(nu).__name__ == "Innovation"
     x_new, p_new = updates.correct(est.x, p, nu)
     assert np.isfinite(x_new).all() and np.all(np.linalg.eigvalsh(p_new) > 0.0)
+
+
+@pytest.mark.parametrize("substeps", [1, 3])
+@pytest.mark.parametrize("integrator", ["study", "second_order"])
+@pytest.mark.parametrize("states", [16, 28])
+def test_the_measurement_steps_smoother_outputs_are_the_filters(states, integrator, substeps):
+    """The measurement formulation's step with the smoother's outputs (``advance_measurement``'s
+    ``cross``, ``inner_x``, ``inner_p``) against the numpy step through ``CrossCovarianceFilter``:
+    the step's result, the predictions' chained cross covariance, the node they start from
+    (``second_order``: after the IMU update; ``study``: the prediction before it) and ``P + Q``;
+    the cross covariance far from zero and, ``second_order``, the update far from the prior."""
+    from sins_ukf_core.smoother import CrossCovarianceFilter
+    est = _filter(imu_role="measurement", states=states, integrator=integrator)
+    model, x, p = est.model, est.x.copy(), est.p.copy()
+    m, config = model.error_dim, est.config
+    filt = CrossCovarianceFilter(m, model.retract, model.local, config.ukf_alpha, config.ukf_beta,
+                                 config.ukf_kappa, project=model.project)
+    y = model.measure(x) + np.array([0.05, -0.03, 0.02, 1e-3, -2e-3, 5e-4])
+    r = np.diag([0.0025, 0.0025, 0.0025, 2.5e-5, 2.5e-5, 2.5e-5])
+    cross, inner = np.full((m, m), np.nan), (np.full(len(x), np.nan), np.full((2, m, m), np.nan))
+    step = compiled.CompiledStep(model, filt, compiled.load())
+    fast = step.advance(filt, x, p, STEP_S, y, r, True, substeps, cross, inner)
+    filt.begin()
+    reference = model.advance(filt, x, p, STEP_S, y, r, True, substeps)
+    _assert_state_close(fast[0], reference[0])
+    _assert_covariance_close(fast[1], reference[1])
+    node = filt.predicted if integrator == "study" else filt.start
+    _assert_state_close(inner[0], node[0])
+    _assert_covariance_close(inner[1][0], node[1])
+    before, after = np.sqrt(np.diag(filt.start[1])), np.sqrt(np.diag(filt.predicted[1]))
+    _assert_within(cross - filt.cross, 1e-7 * np.outer(before, after))
+    assert np.abs(filt.cross / np.outer(before, after)).max() > 0.5  # correlations, not rounding
+    if integrator == "second_order":
+        _assert_covariance_close(inner[1][1], filt.prior[1])
+        assert np.abs(inner[1][0] - inner[1][1]).max() > 1e-3 * np.abs(inner[1][1]).max()

@@ -293,8 +293,7 @@ def test_a_60_s_gnss_outage_smoothed(case):
                 forward[float(t)] = (k, est.x, est.p)
     np.testing.assert_array_equal(est.x, plain.x)
     np.testing.assert_array_equal(est.p, plain.p)
-    if config.imu_role == "input":
-        assert est.numpy_predictions == 0 or est.step_backend == "numpy"
+    assert est.numpy_predictions == 0 or est.step_backend == "numpy"  # the kernel gave every transition
     low, high = chi2_quantile(0.025, 3), chi2_quantile(0.975, 3)
     squared = {"forward": [], "smoothed": []}
     inside, larger, count = 0, 0, 0

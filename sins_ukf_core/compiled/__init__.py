@@ -260,14 +260,15 @@ class CompiledStep:
         """Steps handed to the numpy reference (repairs, batch sub-steps)."""
 
     def advance(self, filt: SigmaPointFilter, x: np.ndarray, p: np.ndarray, dt: float, y: np.ndarray,
-                r: np.ndarray, use_reading: bool, substeps: int,
-                cross: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray] | None:
+                r: np.ndarray, use_reading: bool, substeps: int, cross: np.ndarray | None = None,
+                inner: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray] | None:
         """``model.advance_finite(filt, x, p, dt, y, r, use_reading, substeps)``, compiled.
 
-        ``cross`` ``(m, m)`` (one filter of the input role; None: not wanted) receives the cross
-        covariance of the prediction (the smoother's, :mod:`sins_ukf_core.smoother`); where the
-        kernel cannot give it (it hands the step to numpy) the result is None, for the caller to
-        compute it its own way."""
+        ``cross`` ``(m, m)`` (one filter; None: not wanted) receives the cross covariance of the
+        prediction (the smoother's, :mod:`sins_ukf_core.smoother`); the measurement role's also
+        ``inner``, ``(n_x,)`` and ``(2, m, m)``: the state its predictions start from and ``P + Q``
+        (:func:`.step.advance_measurement`). Where the kernel cannot give them (it hands the step to
+        numpy) the result is None, for the caller to compute them its own way."""
         batch = x.shape[:-1]
         if batch and substeps > 1:
             return None if cross is not None else self._numpy(filt, x, p, dt, y, r, use_reading, substeps)
@@ -280,6 +281,8 @@ class CompiledStep:
             count, xs, ps, ys, rs = 1, x[None], p[None], y[None], r[None]
         x_out, p_out = np.empty((count, n)), np.empty((count, m, m))
         cross_out = np.empty((count, 0, 0)) if cross is None else cross[None]  # empty: none wanted
+        inner_out = (np.empty((count, 0)), np.empty((count, 0, 0, 0))) if inner is None else \
+            (inner[0][None], inner[1][None])
         if self._moved_to.shape[0] != count:
             self._moved_to = np.empty((count, 3))
         gravity = self.model.cloud_gravity
@@ -292,7 +295,7 @@ class CompiledStep:
                 status = self._kernel.advance_batch(self._spec, self._params, *arguments[:2], float(dt),
                                                     *arguments[2:], bool(use_reading), int(substeps),
                                                     *self._gravity, x_out, p_out, self._moved_to,
-                                                    cross_out)
+                                                    cross_out, *inner_out)
             except TypeError as error:
                 # Only writable C-contiguous arrays have the one signature compiled (a read-only or
                 # strided array is another type to numba): such an argument is copied once, and a

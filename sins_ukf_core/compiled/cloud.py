@@ -12,6 +12,10 @@ The state is always ``[r_e, v_e, q_eb, estimated..., carried...]`` (:mod:`sins_u
 the estimated blocks start at 10 in the state and at ``6 + a`` in the error coordinates (``a`` the
 attitude error's size, 3 or 4), so past the attitude a state index is its error index plus
 ``4 - a``.
+
+At its end, the small dense algebra the steps in :mod:`.step` share (a Cholesky factor and a
+solve through it, for the small innovation covariances and the smoother's chained cross
+covariance).
 """
 
 from __future__ import annotations
@@ -355,3 +359,54 @@ def process_noise(spec, x, q_per_s, attitude_density, h, reading_r, interval_s):
             for j in range(4):
                 q[6 + i, 6 + j] += block[i, j]
     return q
+
+
+# --- Small dense algebra (the updates' innovation covariances, the smoother's chaining) -----
+
+
+@kernel
+def cholesky(p, out):
+    """Lower Cholesky factor of ``p`` (its lower triangle read) into ``out``; False if ``p`` is not
+    numerically positive definite (a pivot not positive, or not finite). For the small innovation
+    covariance, where LAPACK's call costs more than the loop."""
+    n = p.shape[0]
+    for j in range(n):
+        s = p[j, j]
+        for k in range(j):
+            s -= out[j, k] * out[j, k]
+        if not s > 0.0 or not math.isfinite(s):
+            return False
+        d = math.sqrt(s)
+        out[j, j] = d
+        for i in range(j + 1, n):
+            t = p[i, j]
+            for k in range(j):
+                t -= out[i, k] * out[j, k]
+            out[i, j] = t / d
+        for i in range(j):
+            out[i, j] = 0.0
+    return True
+
+
+@kernel
+def solve_positive_definite(s, b_t):
+    """``(S^-1 B)^T`` for ``B^T`` ``b_t`` ``(k, n)`` (one right-hand side a row) through the Cholesky
+    factor of ``S``; None where ``S`` is not positive definite. Rows in, rows out: neither the
+    update's cross-covariance nor its gain is transposed or copied for it."""
+    k, n = b_t.shape
+    factor = np.zeros((n, n))
+    if not cholesky(s, factor):
+        return None
+    out = b_t.copy()
+    for c in range(k):
+        for i in range(n):
+            t = out[c, i]
+            for j in range(i):
+                t -= factor[i, j] * out[c, j]
+            out[c, i] = t / factor[i, i]
+        for i in range(n - 1, -1, -1):
+            t = out[c, i]
+            for j in range(i + 1, n):
+                t -= factor[j, i] * out[c, j]
+            out[c, i] = t / factor[i, i]
+    return out

@@ -30,17 +30,19 @@ from .cloud import (
     S_A,
     SECOND_ORDER,
     STATE_DIM,
+    cholesky,
     inline,
     kernel,
     process_noise,
     propagate_cloud,
     qexp,
     qmul,
+    solve_positive_definite,
     vec3,
     vec4,
 )
 
-SOURCES_SHA256 = "ea6a474f71533880"
+SOURCES_SHA256 = "6f35171cad9a4cd4"
 """:func:`sins_ukf_core.compiled.sources_sha256` of the files whose code and constants the
 functions here compile in (``cloud.py``, ``../constants.py``). numba's cache sees only changes to
 the file a cached function is in, so this line changes with them and takes this file's cache
@@ -49,30 +51,6 @@ scripts/env.sh runs) rewrites it when it is stale, before compiling; test/test_c
 while it is."""
 OK, CHOLESKY_FAILED, REFERENCE_MOVED, NOT_FINITE = 0, 1, 2, 3
 """What :func:`advance_batch` returns."""
-
-
-@kernel
-def cholesky(p, out):
-    """Lower Cholesky factor of ``p`` (its lower triangle read) into ``out``; False if ``p`` is not
-    numerically positive definite (a pivot not positive, or not finite). For the small innovation
-    covariance, where LAPACK's call costs more than the loop."""
-    n = p.shape[0]
-    for j in range(n):
-        s = p[j, j]
-        for k in range(j):
-            s -= out[j, k] * out[j, k]
-        if not s > 0.0 or not math.isfinite(s):
-            return False
-        d = math.sqrt(s)
-        out[j, j] = d
-        for i in range(j + 1, n):
-            t = p[i, j]
-            for k in range(j):
-                t -= out[i, k] * out[j, k]
-            out[i, j] = t / d
-        for i in range(j):
-            out[i, j] = 0.0
-    return True
 
 
 @kernel
@@ -111,30 +89,6 @@ def symmetrize(p):
             p[i, j] = value
             p[j, i] = value
     return p
-
-
-@kernel
-def solve_positive_definite(s, b_t):
-    """``(S^-1 B)^T`` for ``B^T`` ``b_t`` ``(k, n)`` (one right-hand side a row) through the Cholesky
-    factor of ``S``; None where ``S`` is not positive definite. Rows in, rows out: neither the
-    update's cross-covariance nor its gain is transposed or copied for it."""
-    k, n = b_t.shape
-    factor = np.zeros((n, n))
-    if not cholesky(s, factor):
-        return None
-    out = b_t.copy()
-    for c in range(k):
-        for i in range(n):
-            t = out[c, i]
-            for j in range(i):
-                t -= factor[i, j] * out[c, j]
-            out[c, i] = t / factor[i, i]
-        for i in range(n - 1, -1, -1):
-            t = out[c, i]
-            for j in range(i + 1, n):
-                t -= factor[j, i] * out[c, j]
-            out[c, i] = t / factor[i, i]
-    return out
 
 
 @inline
@@ -262,27 +216,59 @@ def update_unscented(spec, weights, x, p, y, r):
 
 
 @kernel
+def predict_chained(spec, weights, x, p, h, start, end, q, about_centre, reference, refresh_m, moved_to,
+                    cross, first):
+    """:func:`predict`, its cross covariance (where ``cross`` is not empty) chained onto the earlier
+    sub-steps' in ``cross`` unless ``first``, as ``CrossCovarianceFilter`` does: ``C_1 (P^-_1)^-1
+    C_2 ...`` (``p`` is ``P^-`` of the sub-step before)."""
+    if first or cross.shape[0] == 0:
+        return predict(spec, weights, x, p, h, start, end, q, about_centre, reference, refresh_m, moved_to,
+                       cross)
+    step_cross = np.empty_like(cross)
+    status, x_new, p_new = predict(spec, weights, x, p, h, start, end, q, about_centre, reference, refresh_m,
+                                   moved_to, step_cross)
+    if status == OK:
+        chained = solve_positive_definite(p, step_cross.T.copy())  # ((P^-)^-1 C_j)^T
+        if chained is None:
+            return CHOLESKY_FAILED, x_new, p_new
+        cross[:, :] = cross @ chained.T
+    return status, x_new, p_new
+
+
+@kernel
 def advance_measurement(spec, weights, noise, x, p, dt, y, r, use_reading, substeps, reference,
-                        refresh_m, moved_to):
+                        refresh_m, moved_to, cross, inner_x, inner_p):
     """``MeasurementModel.advance`` of one filter: ``(status, x, P)``; ``noise`` ``(m + 1,)`` is the
-    per-second process-noise diagonal and the attitude random walk's density."""
+    per-second process-noise diagonal and the attitude random walk's density.
+
+    Where ``cross`` is ``(m, m)`` (not empty), the smoother's transitions
+    (:meth:`sins_ukf_core.smoother.SmoothingEstimator._measurement_transitions`): ``cross`` the
+    predictions' cross covariance, chained (:func:`predict_chained`); ``inner_x``, ``inner_p[0]``
+    the state the predictions start from (``second_order``: after the IMU update) or, ``study``,
+    the prediction before it; ``inner_p[1]`` (``second_order``) ``P + Q``."""
     h = dt / substeps
     zero = np.zeros(6)
     q_per_s, density = noise[:-1], noise[-1]
     status = OK
+    smoothing = cross.shape[0] > 0
     if spec[SECOND_ORDER] == 0:
-        for _ in range(substeps):
+        for j in range(substeps):
             q = process_noise(spec, x, q_per_s, density, h, r, 0.0)
-            status, x, p = predict(spec, weights, x, p, h, zero, zero, q, False, reference, refresh_m,
-                                   moved_to, np.empty((0, 0)))
+            status, x, p = predict_chained(spec, weights, x, p, h, zero, zero, q, False, reference, refresh_m,
+                                           moved_to, cross, j == 0)
             if status != OK:
                 return status, x, p
+        if smoothing:
+            inner_x[:] = x
+            inner_p[0] = p
         if not use_reading:
             return OK, x, symmetrize(p)
         if spec[DIRECT]:
             return update_direct(spec, x, p, y, r)
         return update_unscented(spec, weights, x, p, y, r)
     p = p + process_noise(spec, x, q_per_s, density, dt, r, 0.0)
+    if smoothing:
+        inner_p[1] = p
     change = np.zeros(6)
     shift = 0.0
     if use_reading:
@@ -295,12 +281,15 @@ def advance_measurement(spec, weights, noise, x, p, dt, y, r, use_reading, subst
         if status != OK:
             return status, x, p
         change = x[spec[F_B]:spec[F_B] + 6] - before
+    if smoothing:
+        inner_x[:] = x
+        inner_p[0] = p
     no_noise = np.zeros((spec[ERROR_DIM], spec[ERROR_DIM]))
     for j in range(substeps):
         start = change * ((j - substeps) / substeps + shift)
         end = change * ((j + 1 - substeps) / substeps + shift)
-        status, x, p = predict(spec, weights, x, p, h, start, end, no_noise, True, reference, refresh_m,
-                               moved_to, np.empty((0, 0)))
+        status, x, p = predict_chained(spec, weights, x, p, h, start, end, no_noise, True, reference,
+                                       refresh_m, moved_to, cross, j == 0)
         if status != OK:
             return status, x, p
     return OK, x, symmetrize(p)
@@ -310,7 +299,7 @@ def advance_measurement(spec, weights, noise, x, p, dt, y, r, use_reading, subst
 def advance_input(spec, weights, noise, x, p, dt, y, r, use_reading, substeps, reference, refresh_m,
                   moved_to, cross):
     """``InputModel.advance`` of one filter: ``(status, x, P)``; ``cross`` as :func:`predict`'s,
-    over the sub-steps chained as ``CrossCovarianceFilter`` does: ``C_1 (P^-_1)^-1 C_2 ...``."""
+    over the sub-steps chained (:func:`predict_chained`)."""
     h = dt / substeps
     reading = spec[READING]
     y_start = x[reading:reading + 6].copy()
@@ -320,18 +309,8 @@ def advance_input(spec, weights, noise, x, p, dt, y, r, use_reading, substeps, r
         start = y_start if j == 0 else y_start + (y_end - y_start) * (j / substeps)
         end = y_end if j == substeps - 1 else y_start + (y_end - y_start) * ((j + 1) / substeps)
         q = process_noise(spec, x, q_per_s, density, h, r, dt)
-        if j == 0 or cross.shape[0] == 0:
-            status, x, p = predict(spec, weights, x, p, h, start, end, q, True, reference, refresh_m,
-                                   moved_to, cross)
-        else:
-            p_before, step_cross = p, np.empty_like(cross)
-            status, x, p = predict(spec, weights, x, p, h, start, end, q, True, reference, refresh_m,
-                                   moved_to, step_cross)
-            if status == OK:
-                chained = solve_positive_definite(p_before, step_cross.T.copy())  # ((P^-)^-1 C_j)^T
-                if chained is None:
-                    return CHOLESKY_FAILED, x, p
-                cross[:, :] = cross @ chained.T
+        status, x, p = predict_chained(spec, weights, x, p, h, start, end, q, True, reference, refresh_m,
+                                       moved_to, cross, j == 0)
         if status != OK:
             return status, x, p
     if use_reading:
@@ -342,7 +321,7 @@ def advance_input(spec, weights, noise, x, p, dt, y, r, use_reading, substeps, r
 
 @kernel
 def advance_batch(spec, params, x, p, dt, y, r, use_reading, substeps, gravity, known, x_out, p_out,
-                  moved_to, cross_out):
+                  moved_to, cross_out, inner_x_out, inner_p_out):
     """Every filter of a batch (``x`` ``(B, n_x)``, ``P`` ``(B, m, m)``, ``y`` ``(B, 6)``, ``r``
     ``(B, 6, 6)``) advanced into ``x_out``, ``p_out``.
 
@@ -350,8 +329,10 @@ def advance_batch(spec, params, x, p, dt, y, r, use_reading, substeps, gravity, 
     :func:`advance_measurement` and the ``weights`` of :func:`predict`, flattened (few arguments:
     numba's dispatch checks each one's type at every call). ``gravity`` ``(B, 15)``: each filter's
     reference point, gravity there and gradient (row-major), ``known`` whether there is one.
-    ``cross_out`` ``(B, m, m)``: the input role's cross covariances (:func:`advance_input`), or
-    ``(B, 0, 0)`` for none.
+    ``cross_out`` ``(B, m, m)``: the smoother's cross covariances (:func:`advance_input`,
+    :func:`advance_measurement`), or ``(B, 0, 0)`` for none; ``inner_x_out`` ``(B, n_x)`` and
+    ``inner_p_out`` ``(B, 2, m, m)``: the measurement role's inner node and ``P + Q``
+    (:func:`advance_measurement`; ``(B, 0)``, ``(B, 0, 0, 0)`` with no cross covariance).
 
     Returns :data:`OK`, :data:`NOT_FINITE` (finite input overflowed somewhere: the outputs hold inf
     or NaN), or the first other status met (the outputs then incomplete). For
@@ -370,7 +351,8 @@ def advance_batch(spec, params, x, p, dt, y, r, use_reading, substeps, gravity, 
                                            cross_out[b])
         else:
             status, xb, pb = advance_measurement(spec, weights, noise, x[b].copy(), p[b], dt, y[b], r[b],
-                                                 use_reading, substeps, reference, refresh_m, moved_to[b])
+                                                 use_reading, substeps, reference, refresh_m, moved_to[b],
+                                                 cross_out[b], inner_x_out[b], inner_p_out[b])
         if status == CHOLESKY_FAILED:
             return status
         if status == REFERENCE_MOVED:
