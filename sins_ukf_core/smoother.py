@@ -84,6 +84,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
+from functools import partial
 from itertools import chain
 from pathlib import Path
 
@@ -145,25 +146,28 @@ class Smoothed:
     p: np.ndarray
 
 
-def smooth(filt: SigmaPointFilter, store: TransitionStore, final: Smoothed | None) -> Iterator[Smoothed]:
+def smooth(filt: SigmaPointFilter, store: TransitionStore, final: Smoothed | None,
+           spec: np.ndarray | None = None) -> Iterator[Smoothed]:
     """The smoothed states, newest first: from ``final`` (the filter's last state, at the newest
     transition's end), back through every stored transition (:func:`backward_chunk`). A transition
     that does not end where the later one starts ends a segment, which starts again from its own
-    prediction."""
+    prediction. ``spec``: the model's (:func:`.compiled.make_spec`), for the compiled recursion
+    (None: numpy's, through ``filt``'s ``local`` and ``retract``)."""
     later = None
     if final is not None:
         yield final
         later = _Later(final.t, final.x, np.zeros(final.p.shape[-1]), final.p, final.p)
-    for t, x, p in smooth_chunks(filt, store, later):
+    for t, x, p in smooth_chunks(filt, store, later, spec):
         for k in range(len(t)):
             yield Smoothed(float(t[k]), x[k], p[k])
 
 
-def smooth_chunks(filt: SigmaPointFilter, store: TransitionStore,
-                  later: _Later | None) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+def smooth_chunks(filt: SigmaPointFilter, store: TransitionStore, later: _Later | None,
+                  spec: np.ndarray | None = None) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """:func:`smooth`'s states a chunk at a time, as arrays ``(t, x, p)``, newest first (the final
     state not included)."""
-    run = _compiled_run() or backward_run_numpy
+    kernel = None if spec is None else compiled.load()
+    run = partial(backward_run_numpy, filt) if kernel is None else partial(kernel.backward_run, spec)
     store.widened = 0
     for chunk in store.backward():
         later, arrays, widened = backward_chunk(filt, chunk, later, run)
@@ -183,23 +187,19 @@ class _Later:
     p_filtered: np.ndarray
 
 
-def backward_run_numpy(gains_t: np.ndarray, p: np.ndarray, p_pred: np.ndarray, p_pred_last: np.ndarray,
-                       d_end: np.ndarray, p_end: np.ndarray, dx_out: np.ndarray, p_out: np.ndarray) -> None:
-    """:func:`sins_ukf_core.compiled.step.backward_run` in numpy (the reference, and the fallback
-    without numba)."""
+def backward_run_numpy(filt: SigmaPointFilter, gains_t: np.ndarray, p: np.ndarray, p_pred: np.ndarray,
+                       x: np.ndarray, x_pred: np.ndarray, x_end: np.ndarray, d_end: np.ndarray,
+                       p_end: np.ndarray, dx_out: np.ndarray, p_out: np.ndarray) -> None:
+    """:func:`sins_ukf_core.compiled.step.backward_run` in numpy, through ``filt``'s ``local`` and
+    ``retract`` (the reference, and the fallback without numba or a model)."""
     d, p_next = d_end, p_end
     for k in range(len(gains_t) - 1, -1, -1):
+        x_next = x_end if k == len(gains_t) - 1 else x[k + 1]
+        if not np.array_equal(x_next, x_pred[k]):  # an update at the end: d about the prediction
+            d = filt.local(x_pred[k], filt.retract(x_next, d)[None, :])[0]
         g = gains_t[k].T
-        prior = p_pred_last if k == len(gains_t) - 1 else p_pred[k]
         dx_out[k] = d = g @ d
-        p_out[k] = p_next = symmetrize(p[k] + g @ (p_next - prior) @ gains_t[k])
-
-
-def _compiled_run():
-    """The compiled backward run, or None where the compiled step is unavailable (the numpy one
-    runs)."""
-    kernel = compiled.load()
-    return None if kernel is None else kernel.backward_run
+        p_out[k] = p_next = symmetrize(p[k] + g @ (p_next - p_pred[k]) @ gains_t[k])
 
 
 GROWTH_FLOOR = 1e-12
@@ -228,8 +228,13 @@ def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray,
     after = c["p"][np.minimum(ends + 1, n - 1)]
     if ends[-1] == n - 1:
         after[-1] = later.p_filtered
+    floor = GROWTH_FLOOR * np.abs(before).max(axis=(-2, -1))
+    # Above its prediction beyond the floor where P^- - P + floor I is not positive definite: only
+    # those few get an eigendecomposition (the chunk's batch eigh cost 20 us a reading).
+    suspects = _not_positive_definite(before - after + floor[:, None, None] * np.eye(before.shape[-1]))
+    before, after, floor, ends = before[suspects], after[suspects], floor[suspects], ends[suspects]
     w, v = np.linalg.eigh(after - before)
-    grow = w[:, -1] > GROWTH_FLOOR * np.abs(before).max(axis=(-2, -1))
+    grow = w[:, -1] > floor
     if not grow.any():
         return {}
     v = v[grow]
@@ -237,26 +242,43 @@ def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray,
     return dict(zip(ends[grow].tolist(), widened, strict=True))
 
 
+def _not_positive_definite(a: np.ndarray) -> np.ndarray:
+    """The indices of the symmetric matrices ``a`` ``(k, m, m)`` that have no Cholesky factor: one
+    batch factorisation, halving the batch where it fails (numpy does not say which one did)."""
+    try:
+        np.linalg.cholesky(a)
+        return np.empty(0, dtype=np.intp)
+    except np.linalg.LinAlgError:
+        if len(a) == 1:
+            return np.zeros(1, dtype=np.intp)
+    half = len(a) // 2
+    return np.concatenate((_not_positive_definite(a[:half]), half + _not_positive_definite(a[half:])))
+
+
 def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Later | None,
-                   run=backward_run_numpy) -> tuple[_Later | None, tuple[np.ndarray, ...], int]:
+                   run=None) -> tuple[_Later | None, tuple[np.ndarray, ...], int]:
     """The unscented RTS steps (module docstring) over one chunk of transitions, newest first, from
-    the smoothed state at the chunk's end; ``run``: the recursion over a run of transitions whose
-    ends are their predictions (:func:`backward_run_numpy` or the compiled one), with the gains
+    the smoothed state at the chunk's end; ``run``: the recursion over a segment's transitions
+    (:func:`backward_run_numpy` through ``filt``, or the compiled one; None: numpy's), with the gains
     ``G = C (P^-)^-1`` of the chunk solved at once (LAPACK, as ``G^T``). Where a transition ends
     at another state than its prediction (an update there), the smoothed error about the
     prediction is ``local(x^-, retract(x, dx))`` and its ``P^-`` as :func:`widened_predictions`
     makes it (how many returned too); a transition that does not end where the later one starts
     ends a segment, which starts from its prediction."""
+    run = run or partial(backward_run_numpy, filt)
     # Whether each transition's end (the next one's start) is its prediction, in time and state.
     joined = np.append((c["t_to"][:-1] == c["t_from"][1:])
                        & np.all(c["x"][1:] == c["x_pred"][:-1], axis=-1), False)
     widened = widened_predictions(c, joined, later)
-    gains_t = np.linalg.solve(c["p_pred"], np.swapaxes(c["cross"], -1, -2))  # G^T = (P^-)^-1 C^T
+    p_pred = c["p_pred"]
+    gains_t = np.linalg.solve(p_pred, np.swapaxes(c["cross"], -1, -2))  # G^T = (P^-)^-1 C^T
     if widened:
-        ends, raised = list(widened), np.array(list(widened.values()))
-        gains_t[ends] = np.linalg.solve(raised, np.swapaxes(c["cross"][ends], -1, -2))
+        ends, p_pred = list(widened), p_pred.copy()
+        p_pred[ends] = np.array(list(widened.values()))
+        gains_t[ends] = np.linalg.solve(p_pred[ends], np.swapaxes(c["cross"][ends], -1, -2))
     n, m = c["p"].shape[:2]
     dx, ps, out = np.empty((n, m)), np.empty((n, m, m)), []
+    breaks = np.nonzero(c["t_to"][:-1] != c["t_from"][1:])[0]  # transition k ends where k + 1 does not start
     k_end = n - 1
     while k_end >= 0:
         x_pred = c["x_pred"][k_end]
@@ -264,13 +286,10 @@ def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Lat
             start = c["p_pred"][k_end]
             later = _Later(float(c["t_to"][k_end]), x_pred, np.zeros(m), start, start)
             out.append((later.t, x_pred, later.p))
-        d = (later.dx if np.array_equal(later.x, x_pred) else
-             filt.local(x_pred, filt.retract(later.x, later.dx)[None, :])[0])
-        k0 = k_end
-        while k0 > 0 and joined[k0 - 1]:
-            k0 -= 1
-        run(gains_t[k0:k_end + 1], c["p"][k0:k_end + 1], c["p_pred"][k0:k_end + 1],
-            widened.get(k_end, c["p_pred"][k_end]), np.ascontiguousarray(d), np.ascontiguousarray(later.p),
+        before = breaks[breaks < k_end]
+        k0 = int(before[-1]) + 1 if len(before) else 0
+        run(gains_t[k0:k_end + 1], c["p"][k0:k_end + 1], p_pred[k0:k_end + 1], c["x"][k0:k_end + 1],
+            c["x_pred"][k0:k_end + 1], *(np.ascontiguousarray(a) for a in (later.x, later.dx, later.p)),
             dx[k0:k_end + 1], ps[k0:k_end + 1])
         out.extend(range(k_end, k0 - 1, -1))
         later = _Later(float(c["t_from"][k0]), c["x"][k0], dx[k0], ps[k0], c["p"][k0])
@@ -412,7 +431,7 @@ class SmoothingEstimator(Estimator):
     def smoothed(self) -> Iterator[Smoothed]:
         """The smoothed states, newest first (:func:`smooth`), the last one the filter's own."""
         final = None if self.x is None else Smoothed(float(self.t), self.x, self.p)
-        return smooth(self.filter, self.store, final)
+        return smooth(self.filter, self.store, final, compiled.make_spec(self.model))
 
     def smoothed_in_order(self, memory_chunks: int = 32) -> Iterator[Smoothed]:
         """:meth:`smoothed` oldest first. The backward pass gives its chunks newest first: the last
@@ -424,7 +443,7 @@ class SmoothingEstimator(Estimator):
         final = (None if self.x is None else
                  _Later(float(self.t), self.x, np.zeros(self.p.shape[-1]), self.p, self.p))
         chunks, names = [], []
-        for arrays in smooth_chunks(self.filter, self.store, final):
+        for arrays in smooth_chunks(self.filter, self.store, final, compiled.make_spec(self.model)):
             chunks.append(arrays)
             if len(chunks) > memory_chunks:
                 names.append(self.store.folder / f"smoothed_{len(names):06d}")

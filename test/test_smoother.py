@@ -5,6 +5,8 @@ covariance never above the forward one, NEES inside its interval)."""
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 import pytest
 from test_aiding import config_for, fixes_as_observations, run, simulated
@@ -14,7 +16,7 @@ from sins_ukf_core import quaternion as quat
 from sins_ukf_core.chi2 import chi2_quantile
 from sins_ukf_core.estimator import Estimator
 from sins_ukf_core.linalg import symmetrize
-from sins_ukf_core.mechanization import InputModel
+from sins_ukf_core.mechanization import InputModel, MeasurementModel
 from sins_ukf_core.sim.aiding import GnssReceiver
 from sins_ukf_core.sim.trajectory import Manoeuvring
 from sins_ukf_core.sim.trajectory_aided import GroundVehicle
@@ -26,6 +28,7 @@ from sins_ukf_core.smoother import (
     TransitionStore,
     backward_run_numpy,
     smooth,
+    widened_predictions,
 )
 from sins_ukf_core.transitions import symmetric_from, upper_triangles
 
@@ -150,6 +153,26 @@ def test_a_replay_rewrites_the_transitions_it_re_runs(tmp_path):
         store.add(step(0.05, 0.1))
 
 
+def test_only_the_predictions_an_update_exceeds_are_widened_and_then_cover_it():
+    """Of 39 transitions ending at an update, the two whose filtered covariance exceeds the
+    prediction in some direction though in no variance (a consider update's off-diagonal change)
+    are widened, each to cover the filtered one and its prediction; the others (below it) are not."""
+    n, m = 40, 4
+    before = np.tile(2.0 * np.eye(m), (n, 1, 1))
+    after = before - 0.5 * np.eye(m)
+    consider = np.zeros((m, m))
+    consider[0, 0], consider[0, 1], consider[1, 0] = -0.5, 0.6, 0.6  # no variance grows; an eigenvalue does
+    for k in (3, 17):
+        after[k + 1] = before[k] + consider
+    c = {"t_from": 0.1 * np.arange(n), "t_to": 0.1 * np.arange(1, n + 1), "p_pred": before, "p": after}
+    widened = widened_predictions(c, np.zeros(n, dtype=bool), None)
+    assert sorted(widened) == [3, 17]
+    for k, raised in widened.items():
+        assert np.linalg.eigvalsh(raised - after[k + 1]).min() > -1e-12
+        assert np.linalg.eigvalsh(raised - before[k]).min() > -1e-12
+        assert np.abs(raised - before[k]).max() > 0.1
+
+
 def test_symmetric_covariances_go_to_disk_as_upper_triangles_and_come_back_exactly():
     """A chunk of covariances symmetric to the bit is kept as its upper triangles (231 of 441 entries
     at m = 21) and rebuilt exactly; one a last bit off symmetric keeps the whole chunk as it is."""
@@ -204,22 +227,35 @@ def test_the_compiled_cross_covariance_is_the_numpy_one_to_rounding(states, subs
     assert np.abs(cross).max() > 0.1
 
 
-def test_the_compiled_backward_run_is_the_numpy_one_to_rounding():
+@pytest.mark.parametrize("model", [InputModel(21), MeasurementModel(16, "additive")],
+                         ids=["21", "16-additive"])
+def test_the_compiled_backward_run_is_the_numpy_one_to_rounding(model):
     """The kernel's recursion (``compiled.step.backward_run``) equals :func:`backward_run_numpy` on
-    a run of 50 random 21-state transitions (gains, covariances, a widened last ``P^-``), and both
-    move the state and covariance (a wrong index or transpose would not agree)."""
+    a run of 50 random transitions (gains, covariances; updates at three ends, the last's among
+    them, where the smoothed error is taken about the prediction through ``local`` and ``retract``,
+    the attitude multiplicative and additive), and both move the state and covariance (a wrong
+    index, transpose or manifold step would not agree; the updates move the result)."""
     kernel = compiled.load()
     if kernel is None:
         pytest.skip(f"no compiled step: {compiled.unavailable_reason()}")
     rng = np.random.default_rng(6)
-    n, m = 50, 21
+    n, m = 50, model.error_dim
     a = np.eye(m) + 0.1 * rng.standard_normal((n, m, m))
     p = a @ np.swapaxes(a, -1, -2)
     p_pred = p + 0.1 * np.eye(m)
     gains_t = np.linalg.solve(p_pred, np.swapaxes(0.9 * p @ np.swapaxes(a, -1, -2), -1, -2))
-    args = (gains_t, p, p_pred, p_pred[-1] + 0.2 * np.eye(m), rng.standard_normal(m), 0.5 * p[-1])
+    x = np.zeros((n + 1, model.layout.state_dim))
+    x[:, :3] = earth.geodetic_to_ecef(0.8, 0.2, 100.0) + rng.standard_normal((n + 1, 3))
+    x[:, 10:] = rng.standard_normal((n + 1, x.shape[1] - 10))
+    x[:, 6:10] = [quat.from_rpy(*angles) for angles in rng.uniform(-1.0, 1.0, (n + 1, 3))]
+    x_pred = x[1:].copy()
+    for k in (10, 25, n - 1):  # an update at these ends: the next start is not the prediction
+        x_pred[k] = model.retract(x[k + 1], 0.05 * rng.standard_normal(m))
+    filt = CrossCovarianceFilter(m, model.retract, model.local, project=model.project)
+    args = (gains_t, p, p_pred, x[:n], x_pred, x[n], 0.1 * rng.standard_normal(m), 0.5 * p[-1])
     outputs = []
-    for recursion in (kernel.backward_run, backward_run_numpy):
+    for recursion in (partial(kernel.backward_run, compiled.make_spec(model)),
+                      partial(backward_run_numpy, filt)):
         dx, ps = np.empty((n, m)), np.empty((n, m, m))
         recursion(*args, dx, ps)
         outputs.append((dx, ps))
@@ -228,6 +264,9 @@ def test_the_compiled_backward_run_is_the_numpy_one_to_rounding():
     np.testing.assert_allclose(ps_c, ps_n, rtol=0, atol=1e-12 * np.abs(ps_n).max())
     np.testing.assert_array_equal(ps_c, np.swapaxes(ps_c, -1, -2))
     assert np.abs(ps_n - p).max() > 0.01 and np.abs(dx_n[0]).max() > 0.01
+    no_updates = np.empty((n, m))
+    backward_run_numpy(filt, *args[:4], x[1:], *args[5:], no_updates, np.empty((n, m, m)))
+    assert np.abs(no_updates - dx_n).max() > 0.01
 
 
 def test_smoothed_in_order_through_disk_is_the_smoothed_trajectory_reversed(tmp_path):

@@ -193,8 +193,9 @@ def _warm_up(step) -> None:
     compiled.advance(filt, x, np.eye(model.error_dim), 0.01, np.zeros(6), np.eye(6), True, 2,
                      cross=np.empty((model.error_dim, model.error_dim)))
     # The smoother's backward recursion (sins_ukf_core.smoother), likewise.
-    eye = np.eye(2)[None]
-    step.backward_run(eye, eye, eye, np.eye(2), np.zeros(2), np.eye(2), np.empty((1, 2)), np.empty((1, 2, 2)))
+    m, eye = model.error_dim, np.eye(model.error_dim)[None]
+    step.backward_run(make_spec(model), eye, eye, eye, x[None], x[None], x, np.zeros(m), eye[0],
+                      np.empty((1, m)), np.empty((1, m, m)))
     # The measurement updates' kernels, likewise (the consider and projection arguments given).
     updates = CompiledUpdate(make_spec(model), filt, step)
     p = np.eye(model.error_dim)

@@ -36,6 +36,7 @@ from .cloud import (
     process_noise,
     propagate_cloud,
     qexp,
+    qlog,
     qmul,
     solve_positive_definite,
     vec3,
@@ -218,9 +219,8 @@ def update_unscented(spec, weights, x, p, y, r):
 @kernel
 def predict_chained(spec, weights, x, p, h, start, end, q, about_centre, reference, refresh_m, moved_to,
                     cross, first):
-    """:func:`predict`, its cross covariance (where ``cross`` is not empty) chained onto the earlier
-    sub-steps' in ``cross`` unless ``first``, as ``CrossCovarianceFilter`` does: ``C_1 (P^-_1)^-1
-    C_2 ...`` (``p`` is ``P^-`` of the sub-step before)."""
+    """:func:`predict`, its cross covariance (``cross`` not empty) chained onto ``cross`` unless
+    ``first``, as ``CrossCovarianceFilter`` does: ``C_1 (P^-_1)^-1 C_2 ...`` (``p``: ``P^-_1``)."""
     if first or cross.shape[0] == 0:
         return predict(spec, weights, x, p, h, start, end, q, about_centre, reference, refresh_m, moved_to,
                        cross)
@@ -454,21 +454,47 @@ def correct(spec, x, p, innovation, s, pxz, accept, any_gain, consider, projecti
 # --- The smoother's backward recursion (sins_ukf_core.smoother) --------------------------------
 
 
+@inline
+def local(spec, ref, x, out):
+    """``StrapdownModel.local`` of one state ``x`` about ``ref`` into ``out`` ``(m,)``: the inverse
+    of :func:`retract` (the multiplicative attitude error ``log(q_ref^* q)``, body axes)."""
+    a = 3 if spec[MULTIPLICATIVE] else 4
+    for i in range(6):
+        out[i] = x[i] - ref[i]
+    if a == 3:
+        v = qlog(qmul((ref[6], -ref[7], -ref[8], -ref[9]), vec4(x, 6)))
+        for i in range(3):
+            out[6 + i] = v[i]
+    else:
+        for i in range(4):
+            out[6 + i] = x[6 + i] - ref[6 + i]
+    for j in range(6 + a, spec[ERROR_DIM]):
+        out[j] = x[j + 4 - a] - ref[j + 4 - a]
+
+
 @kernel
-def backward_run(gains_t, p, p_pred, p_pred_last, d_end, p_end, dx_out, p_out):
-    """The Rauch-Tung-Striebel steps over a run of transitions whose ends are their predictions,
-    from the last down to the first: ``dx_k = G_k d``, ``P^s_k = P_k + G_k (P^s - P^-_k) G_k^T``
-    (symmetrized), then ``d = dx_k``, ``P^s = P^s_k``. ``gains_t``: the ``G_k^T`` (LAPACK's batch
-    solve's rows, used as they are); the last transition's ``P^-`` is ``p_pred_last`` (it may be
-    widened); ``d_end``, ``p_end``: the smoothed error about its prediction and the covariance
-    there. Python's loop (~20 us of interpreter a step for ~4 us of arithmetic) is what it saves."""
+def backward_run(spec, gains_t, p, p_pred, x, x_pred, x_end, d_end, p_end, dx_out, p_out):
+    """The Rauch-Tung-Striebel steps over a run of transitions each ending where the next starts
+    (in time), from the last down to the first: where a transition's end state (the next one's
+    start ``x[k + 1]``, the last's ``x_end``) is not its prediction (an update there), the smoothed
+    error ``d`` about it is first taken about the prediction, ``local(x^-_k, retract(x_{k+1}, d))``;
+    then ``dx_k = G_k d``, ``P^s_k = P_k + G_k (P^s - P^-_k) G_k^T`` (symmetrized), ``d = dx_k``,
+    ``P^s = P^s_k``. ``gains_t``: the ``G_k^T`` (LAPACK's batch solve's rows, as they are);
+    ``d_end``, ``p_end``: the smoothed error about ``x_end`` and the covariance there."""
     d = d_end.copy()
     p_next = p_end.copy()
+    point = np.empty(x.shape[1])
     last = gains_t.shape[0] - 1
     for k in range(last, -1, -1):
+        x_next = x_end if k == last else x[k + 1]
+        for i in range(x_next.shape[0]):
+            if x_next[i] != x_pred[k, i]:
+                retract(spec, x_next, d, point)
+                local(spec, x_pred[k], point, d)
+                break
         g_t = gains_t[k]
         g = np.ascontiguousarray(g_t.T)  # contiguous operands: numba's @ calls BLAS on those
         d = g @ d
-        p_next = symmetrize(p[k] + g @ (p_next - (p_pred_last if k == last else p_pred[k])) @ g_t)
+        p_next = symmetrize(p[k] + g @ (p_next - p_pred[k]) @ g_t)
         dx_out[k] = d
         p_out[k] = p_next
