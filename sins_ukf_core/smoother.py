@@ -313,8 +313,7 @@ class SmoothingEstimator(Estimator):
         super().__init__(config)
         self.store = store or TransitionStore(keep_s=max(config.history_s, 0.0) + 1.0)
         self.numpy_predictions = 0
-        """Intervals predicted in numpy (the step's backend is, or the kernel handed it over; in the
-        measurement formulation, every one)."""
+        """Intervals predicted in numpy (the step's backend is, or the kernel handed it over)."""
 
     def reset(self) -> None:
         super().reset()

@@ -133,6 +133,11 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     # the same at 60 s, three repeats for the median (20 s) -> 5 s, once
     ".venv/bin/python bench/bench_smoother.py --duration 60 --rate 200 --repeat 3":
         {"--duration": "5", "--repeat": "1"},
+    # the measurement formulation's, 16 and 28 states (5 and 40 s) -> 5 s, once
+    ".venv/bin/python bench/bench_smoother.py --duration 60 --rate 200 --repeat 3 --imu-role measurement "
+    "--states 16": {"--duration": "5", "--repeat": "1"},
+    ".venv/bin/python bench/bench_smoother.py --duration 60 --rate 200 --repeat 3 --imu-role measurement "
+    "--states 28": {"--duration": "5", "--repeat": "1"},
     # every formulation on the real recordings' windows (two minutes) -> two windows each
     ".venv/bin/python bench/formulations_real_data.py": {"--windows": "2"},
     # the one-hour soak -> 2 s
