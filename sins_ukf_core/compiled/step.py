@@ -220,7 +220,7 @@ def update_unscented(spec, weights, x, p, y, r):
 def predict_chained(spec, weights, x, p, h, start, end, q, about_centre, reference, refresh_m, moved_to,
                     cross, first):
     """:func:`predict`, its cross covariance (``cross`` not empty) chained onto ``cross`` unless
-    ``first``, as ``CrossCovarianceFilter`` does: ``C_1 (P^-_1)^-1 C_2 ...`` (``p``: ``P^-_1``)."""
+    ``first``, as ``CrossCovarianceFilter`` does: ``C_1 (P^-_1)^-1 C_2 ...`` (``p``: the last ``P^-``)."""
     if first or cross.shape[0] == 0:
         return predict(spec, weights, x, p, h, start, end, q, about_centre, reference, refresh_m, moved_to,
                        cross)
