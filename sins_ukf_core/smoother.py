@@ -16,8 +16,9 @@ reading interval ``k -> k+1`` (``t_k`` to ``t_{k+1}``, s) it stores one :class:`
   linearisations).
 
 Where the cross covariance comes from: the compiled step's kernel writes it from the sigma points
-it propagates (:meth:`~sins_ukf_core.compiled.CompiledStep.advance`'s ``cross``; equal to the numpy
-``predict_errors_cross`` to test/test_compiled.py's tolerance, test/test_smoother.py). An interval
+it propagates (:meth:`~sins_ukf_core.compiled.CompiledStep.advance`'s ``cross``, and in the
+measurement formulation its ``inner`` node; equal to the numpy ``predict_errors_cross`` to
+test/test_compiled.py's tolerance, test/test_smoother.py, test/test_compiled_kernels.py). An interval
 the forward step made in one call (no update inside it: most) keeps that call's prediction and
 cross covariance; one with an update inside it is predicted once more from its start, without the
 update (one more compiled call); where the kernel hands a step to numpy (a covariance that needs
@@ -55,14 +56,15 @@ of them, for a replay) and writes the rest to disk in chunks of ``chunk`` transi
 start of one that starts at the previous one's prediction; the backward pass reads them newest
 chunk first, and :meth:`SmoothingEstimator.smoothed_in_order` keeps the last smoothed chunks it
 gets in memory (the oldest states) and writes the ones before to disk, to give them all back
-oldest first. ``Transition.nbytes``
-is the cost of one step in memory (``3 m^2 + 2 n + 2`` doubles: 11.1 kB at 21 states; about 7 kB
-of it on disk). The backward recursion over the intervals without an update is compiled
-(:func:`.compiled.step.backward_run`; :func:`backward_run_numpy` without numba).
+oldest first. ``Transition.nbytes`` is the cost of one step in memory (``3 m^2 + 2 n + 2``
+doubles: 11.1 kB at 21 states; about 5.4 kB of it on disk: the cross covariance, the prediction,
+its covariance's upper triangle). The backward recursion over the intervals without an update is
+compiled (:func:`.compiled.step.backward_run`; :func:`backward_run_numpy` without numba).
 
 The measurement formulation (16 and 28 states, ``imu_role: measurement``) is smoothed over the
-filter's own sequence of predictions and updates, re-run in numpy (the compiled kernel gives no
-cross covariance for it; counted in ``numpy_predictions``). Its ``study`` step predicts, then
+filter's own sequence of predictions and updates, from what the compiled step writes besides its
+result (:func:`.compiled.step.advance_measurement`: the cross covariance, the node its predictions
+start from, ``P + Q``; numpy's step where there is none). Its ``study`` step predicts, then
 updates with the reading at ``t_{k+1}``: one transition, the IMU update at its end as an aiding
 update is. Its ``second_order`` (and ``rk4``) step adds the process noise ``Q``, updates with the
 reading, then propagates position, velocity and attitude without noise: two transitions, ``x_k ->
@@ -82,6 +84,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
+from functools import partial
 from itertools import chain
 from pathlib import Path
 
@@ -144,25 +147,28 @@ class Smoothed:
     p: np.ndarray
 
 
-def smooth(filt: SigmaPointFilter, store: TransitionStore, final: Smoothed | None) -> Iterator[Smoothed]:
+def smooth(filt: SigmaPointFilter, store: TransitionStore, final: Smoothed | None,
+           spec: np.ndarray | None = None) -> Iterator[Smoothed]:
     """The smoothed states, newest first: from ``final`` (the filter's last state, at the newest
     transition's end), back through every stored transition (:func:`backward_chunk`). A transition
     that does not end where the later one starts ends a segment, which starts again from its own
-    prediction."""
+    prediction. ``spec``: the model's (:func:`.compiled.make_spec`), for the compiled recursion
+    (None: numpy's, through ``filt``'s ``local`` and ``retract``)."""
     later = None
     if final is not None:
         yield final
         later = _Later(final.t, final.x, np.zeros(final.p.shape[-1]), final.p, final.p)
-    for t, x, p in smooth_chunks(filt, store, later):
+    for t, x, p in smooth_chunks(filt, store, later, spec):
         for k in range(len(t)):
             yield Smoothed(float(t[k]), x[k], p[k])
 
 
-def smooth_chunks(filt: SigmaPointFilter, store: TransitionStore,
-                  later: _Later | None) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+def smooth_chunks(filt: SigmaPointFilter, store: TransitionStore, later: _Later | None,
+                  spec: np.ndarray | None = None) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """:func:`smooth`'s states a chunk at a time, as arrays ``(t, x, p)``, newest first (the final
     state not included)."""
-    run = _compiled_run() or backward_run_numpy
+    kernel = None if spec is None else compiled.load()
+    run = partial(backward_run_numpy, filt) if kernel is None else partial(kernel.backward_run, spec)
     store.widened = 0
     for chunk in store.backward():
         later, arrays, widened = backward_chunk(filt, chunk, later, run)
@@ -182,23 +188,19 @@ class _Later:
     p_filtered: np.ndarray
 
 
-def backward_run_numpy(gains_t: np.ndarray, p: np.ndarray, p_pred: np.ndarray, p_pred_last: np.ndarray,
-                       d_end: np.ndarray, p_end: np.ndarray, dx_out: np.ndarray, p_out: np.ndarray) -> None:
-    """:func:`sins_ukf_core.compiled.step.backward_run` in numpy (the reference, and the fallback
-    without numba)."""
+def backward_run_numpy(filt: SigmaPointFilter, gains_t: np.ndarray, p: np.ndarray, p_pred: np.ndarray,
+                       x: np.ndarray, x_pred: np.ndarray, x_end: np.ndarray, d_end: np.ndarray,
+                       p_end: np.ndarray, dx_out: np.ndarray, p_out: np.ndarray) -> None:
+    """:func:`sins_ukf_core.compiled.step.backward_run` in numpy, through ``filt``'s ``local`` and
+    ``retract`` (the reference, and the fallback without numba or a model)."""
     d, p_next = d_end, p_end
     for k in range(len(gains_t) - 1, -1, -1):
+        x_next = x_end if k == len(gains_t) - 1 else x[k + 1]
+        if not np.array_equal(x_next, x_pred[k]):  # an update at the end: d about the prediction
+            d = filt.local(x_pred[k], filt.retract(x_next, d)[None, :])[0]
         g = gains_t[k].T
-        prior = p_pred_last if k == len(gains_t) - 1 else p_pred[k]
         dx_out[k] = d = g @ d
-        p_out[k] = p_next = symmetrize(p[k] + g @ (p_next - prior) @ gains_t[k])
-
-
-def _compiled_run():
-    """The compiled backward run, or None where the compiled step is unavailable (the numpy one
-    runs)."""
-    kernel = compiled.load()
-    return None if kernel is None else kernel.backward_run
+        p_out[k] = p_next = symmetrize(p[k] + g @ (p_next - p_pred[k]) @ gains_t[k])
 
 
 GROWTH_FLOOR = 1e-12
@@ -227,8 +229,13 @@ def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray,
     after = c["p"][np.minimum(ends + 1, n - 1)]
     if ends[-1] == n - 1:
         after[-1] = later.p_filtered
+    floor = GROWTH_FLOOR * np.abs(before).max(axis=(-2, -1))
+    # Above its prediction beyond the floor where P^- - P + floor I is not positive definite: only
+    # those few get an eigendecomposition (the chunk's batch eigh cost 20 us a reading).
+    suspects = _not_positive_definite(before - after + floor[:, None, None] * np.eye(before.shape[-1]))
+    before, after, floor, ends = before[suspects], after[suspects], floor[suspects], ends[suspects]
     w, v = np.linalg.eigh(after - before)
-    grow = w[:, -1] > GROWTH_FLOOR * np.abs(before).max(axis=(-2, -1))
+    grow = w[:, -1] > floor
     if not grow.any():
         return {}
     v = v[grow]
@@ -236,26 +243,43 @@ def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray,
     return dict(zip(ends[grow].tolist(), widened, strict=True))
 
 
+def _not_positive_definite(a: np.ndarray) -> np.ndarray:
+    """The indices of the symmetric matrices ``a`` ``(k, m, m)`` that have no Cholesky factor: one
+    batch factorisation, halving the batch where it fails (numpy does not say which one did)."""
+    try:
+        np.linalg.cholesky(a)
+        return np.empty(0, dtype=np.intp)
+    except np.linalg.LinAlgError:
+        if len(a) == 1:
+            return np.zeros(1, dtype=np.intp)
+    half = len(a) // 2
+    return np.concatenate((_not_positive_definite(a[:half]), half + _not_positive_definite(a[half:])))
+
+
 def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Later | None,
-                   run=backward_run_numpy) -> tuple[_Later | None, tuple[np.ndarray, ...], int]:
+                   run=None) -> tuple[_Later | None, tuple[np.ndarray, ...], int]:
     """The unscented RTS steps (module docstring) over one chunk of transitions, newest first, from
-    the smoothed state at the chunk's end; ``run``: the recursion over a run of transitions whose
-    ends are their predictions (:func:`backward_run_numpy` or the compiled one), with the gains
+    the smoothed state at the chunk's end; ``run``: the recursion over a segment's transitions
+    (:func:`backward_run_numpy` through ``filt``, or the compiled one; None: numpy's), with the gains
     ``G = C (P^-)^-1`` of the chunk solved at once (LAPACK, as ``G^T``). Where a transition ends
     at another state than its prediction (an update there), the smoothed error about the
     prediction is ``local(x^-, retract(x, dx))`` and its ``P^-`` as :func:`widened_predictions`
     makes it (how many returned too); a transition that does not end where the later one starts
     ends a segment, which starts from its prediction."""
+    run = run or partial(backward_run_numpy, filt)
     # Whether each transition's end (the next one's start) is its prediction, in time and state.
     joined = np.append((c["t_to"][:-1] == c["t_from"][1:])
                        & np.all(c["x"][1:] == c["x_pred"][:-1], axis=-1), False)
     widened = widened_predictions(c, joined, later)
-    gains_t = np.linalg.solve(c["p_pred"], np.swapaxes(c["cross"], -1, -2))  # G^T = (P^-)^-1 C^T
+    p_pred = c["p_pred"]
+    gains_t = np.linalg.solve(p_pred, np.swapaxes(c["cross"], -1, -2))  # G^T = (P^-)^-1 C^T
     if widened:
-        ends, raised = list(widened), np.array(list(widened.values()))
-        gains_t[ends] = np.linalg.solve(raised, np.swapaxes(c["cross"][ends], -1, -2))
+        ends, p_pred = list(widened), p_pred.copy()
+        p_pred[ends] = np.array(list(widened.values()))
+        gains_t[ends] = np.linalg.solve(p_pred[ends], np.swapaxes(c["cross"][ends], -1, -2))
     n, m = c["p"].shape[:2]
     dx, ps, out = np.empty((n, m)), np.empty((n, m, m)), []
+    breaks = np.nonzero(c["t_to"][:-1] != c["t_from"][1:])[0]  # transition k ends where k + 1 does not start
     k_end = n - 1
     while k_end >= 0:
         x_pred = c["x_pred"][k_end]
@@ -263,13 +287,10 @@ def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Lat
             start = c["p_pred"][k_end]
             later = _Later(float(c["t_to"][k_end]), x_pred, np.zeros(m), start, start)
             out.append((later.t, x_pred, later.p))
-        d = (later.dx if np.array_equal(later.x, x_pred) else
-             filt.local(x_pred, filt.retract(later.x, later.dx)[None, :])[0])
-        k0 = k_end
-        while k0 > 0 and joined[k0 - 1]:
-            k0 -= 1
-        run(gains_t[k0:k_end + 1], c["p"][k0:k_end + 1], c["p_pred"][k0:k_end + 1],
-            widened.get(k_end, c["p_pred"][k_end]), np.ascontiguousarray(d), np.ascontiguousarray(later.p),
+        before = breaks[breaks < k_end]
+        k0 = int(before[-1]) + 1 if len(before) else 0
+        run(gains_t[k0:k_end + 1], c["p"][k0:k_end + 1], p_pred[k0:k_end + 1], c["x"][k0:k_end + 1],
+            c["x_pred"][k0:k_end + 1], *(np.ascontiguousarray(a) for a in (later.x, later.dx, later.p)),
             dx[k0:k_end + 1], ps[k0:k_end + 1])
         out.extend(range(k_end, k0 - 1, -1))
         later = _Later(float(c["t_from"][k0]), c["x"][k0], dx[k0], ps[k0], c["p"][k0])
@@ -294,8 +315,7 @@ class SmoothingEstimator(Estimator):
         super().__init__(config, calibration=calibration)
         self.store = store or TransitionStore(keep_s=max(config.history_s, 0.0) + 1.0)
         self.numpy_predictions = 0
-        """Intervals predicted in numpy (the step's backend is, or the kernel handed it over; in the
-        measurement formulation, every one)."""
+        """Intervals predicted in numpy (the step's backend is, or the kernel handed it over)."""
 
     def reset(self) -> None:
         super().reset()
@@ -327,13 +347,22 @@ class SmoothingEstimator(Estimator):
         """The compiled forward step, its cross covariance kept with its inputs (:meth:`_transition`
         takes it when the call covered the whole interval); where the kernel hands the step over, the
         estimator's own step, as without smoothing."""
-        cross = np.empty((self.model.error_dim,) * 2) if self.model.imu_role == "input" else None
-        advanced = self._cross_step.advance(filt, x, p, dt, y, r, use_reading, substeps, cross)
-        if advanced is None and cross is not None:
+        cross, inner = self._smoothing_outputs()
+        advanced = self._cross_step.advance(filt, x, p, dt, y, r, use_reading, substeps, cross, inner)
+        if advanced is None:
             self._last_advance = None
             return self._forward_advance(filt, x, p, dt, y, r, use_reading, substeps)
-        self._last_advance = x, dt, y, advanced, cross
+        self._last_advance = x, dt, y, advanced, cross, inner
         return advanced
+
+    def _smoothing_outputs(self) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
+        """What the compiled step writes for the smoother besides its result: the cross covariance
+        ``(m, m)``, and in the measurement formulation the inner node and ``P + Q``
+        (:meth:`.compiled.CompiledStep.advance`'s ``inner``)."""
+        m = self.model.error_dim
+        if self.model.imu_role == "input":
+            return np.empty((m, m)), None
+        return np.empty((m, m)), (np.empty(self.model.layout.state_dim), np.empty((2, m, m)))
 
     def _transition(self, t_from: float, x: np.ndarray, p: np.ndarray, t: float, y: np.ndarray,
                     r: np.ndarray, use_reading: bool) -> list[Transition]:
@@ -347,39 +376,46 @@ class SmoothingEstimator(Estimator):
         own = last[3] if last is not None and last[0] is x and last[1] == dt and last[2] is y else None
         gravity = self.model.cloud_gravity
         saved = gravity.saved
-        if self.model.imu_role == "measurement":
-            steps = self._measurement_transitions(float(t_from), x, p, float(t), y, r, use_reading, own)
-            gravity.restore(saved)
-            return steps
         if own is not None:
-            return [Transition(float(t_from), float(t), x, p, own[0], own[1], last[4])]
-        predicted, cross = None, np.empty((self.model.error_dim,) * 2)
-        if self._cross_step is not None:
-            predicted = self._cross_step.advance(self.filter, x, p, dt, y, r, use_reading, self._substeps(dt),
-                                                 cross)
-        if predicted is None:
+            predicted, cross, inner = own, last[4], last[5]
+        else:
+            predicted, (cross, inner) = None, self._smoothing_outputs()
+            if self._cross_step is not None:
+                predicted = self._cross_step.advance(self.filter, x, p, dt, y, r, use_reading,
+                                                     self._substeps(dt), cross, inner)
+        if self.model.imu_role == "measurement":
+            steps = self._measurement_transitions(float(t_from), x, p, float(t), y, r, use_reading,
+                                                  None if predicted is None else (predicted, cross, inner))
+        elif predicted is None:
             filt = self._numpy_prediction(x, p, dt, y, r, use_reading)
-            predicted, cross = filt.predicted, filt.cross
+            steps = [Transition(float(t_from), float(t), x, p, *filt.predicted, filt.cross)]
+        else:
+            steps = [Transition(float(t_from), float(t), x, p, predicted[0], predicted[1], cross)]
         gravity.restore(saved)
-        return [Transition(float(t_from), float(t), x, p, predicted[0], predicted[1], cross)]
+        return steps
 
     def _measurement_transitions(self, t_from: float, x: np.ndarray, p: np.ndarray, t: float, y: np.ndarray,
                                  r: np.ndarray, use_reading: bool,
-                                 own: tuple[np.ndarray, np.ndarray] | None) -> list[Transition]:
-        """The measurement formulation's interval as the filter makes it (module docstring), its
-        step re-run in numpy (the kernel gives no cross covariance for this formulation): ``study``
-        predicts, then updates with the reading at ``t`` (one transition, the update at its end, as
-        an aiding update); ``second_order`` adds the process noise, updates with the reading, then
-        propagates without noise: two transitions, ``(x, P) -> (x, P + Q)`` (cross covariance
-        ``P``) and, from the updated state (an inner node), its propagation to ``t``, the forward
-        step's own result (``own``) where it made the interval in one call."""
+                                 compiled_step: tuple | None) -> list[Transition]:
+        """The measurement formulation's interval as the filter makes it (module docstring):
+        ``study`` predicts, then updates with the reading at ``t`` (one transition, the update at its
+        end, as an aiding update); ``second_order`` adds the process noise, updates with the reading,
+        then propagates without noise: two transitions, ``(x, P) -> (x, P + Q)`` (cross covariance
+        ``P``) and, from the updated state (an inner node), its propagation to ``t``.
+        ``compiled_step``: the compiled step's ``(result, cross, inner)``
+        (:meth:`_smoothing_outputs`); None: the step re-run in numpy."""
+        if compiled_step is not None:
+            predicted, cross, (inner_x, inner_p) = compiled_step
+            if self.model.integrator == "study":
+                return [Transition(t_from, t, x, p, inner_x, inner_p[0], cross)]
+            return [Transition(t_from, t_from, x, p, x, inner_p[1], p),
+                    Transition(t_from, t, inner_x, inner_p[0], *predicted, cross, inner=True)]
         filt = self._numpy_prediction(x, p, t - t_from, y, r, use_reading)
         first = filt.prior or filt.start
         if first[1] is p:
             return [Transition(t_from, t, x, p, *filt.predicted, filt.cross)]
-        predicted = filt.predicted if own is None else own
         return [Transition(t_from, t_from, x, p, first[0], first[1], p),
-                Transition(t_from, t, *filt.start, *predicted, filt.cross, inner=True)]
+                Transition(t_from, t, *filt.start, *filt.predicted, filt.cross, inner=True)]
 
     def _numpy_prediction(self, x: np.ndarray, p: np.ndarray, dt: float, y: np.ndarray, r: np.ndarray,
                           use_reading: bool) -> CrossCovarianceFilter:
@@ -396,7 +432,7 @@ class SmoothingEstimator(Estimator):
     def smoothed(self) -> Iterator[Smoothed]:
         """The smoothed states, newest first (:func:`smooth`), the last one the filter's own."""
         final = None if self.x is None else Smoothed(float(self.t), self.x, self.p)
-        return smooth(self.filter, self.store, final)
+        return smooth(self.filter, self.store, final, compiled.make_spec(self.model))
 
     def smoothed_in_order(self, memory_chunks: int = 32) -> Iterator[Smoothed]:
         """:meth:`smoothed` oldest first. The backward pass gives its chunks newest first: the last
@@ -408,7 +444,7 @@ class SmoothingEstimator(Estimator):
         final = (None if self.x is None else
                  _Later(float(self.t), self.x, np.zeros(self.p.shape[-1]), self.p, self.p))
         chunks, names = [], []
-        for arrays in smooth_chunks(self.filter, self.store, final):
+        for arrays in smooth_chunks(self.filter, self.store, final, compiled.make_spec(self.model)):
             chunks.append(arrays)
             if len(chunks) > memory_chunks:
                 names.append(self.store.folder / f"smoothed_{len(names):06d}")
