@@ -165,17 +165,23 @@ def _speed_msg(stamp_ns: int, speed_m_s: float):
     return msg
 
 
-def test_a_kind_from_outside_the_package_runs_through_process_bag(tmp_path: Path, fake_kind) -> None:
-    """No edit to the package: the kind registered by a module of its own, one instance of it named
-    in the parameter file, its messages fused from the bag and counted under the instance."""
+def _speedometer_bag_processed(tmp_path: Path, kind_name: str) -> tuple:
+    """A still IMU's bag with a speedometer's twists at a tenth of its rate, processed with one
+    instance ``odometer`` of the kind ``kind_name``: the summary and the twists."""
     items = static_imu_items("sqlite3", 300)
     speeds = [(t_ns, _speed_msg(t_ns, 0.0)) for t_ns, _ in items[::10]]
     bag = write_bag(bag_path(tmp_path, "in", "sqlite3"), "sqlite3",
                     {"/imu/data": (IMU, items), "/odometer/speed": (TWIST, speeds)})
     params = tmp_path / "p.yaml"
     params.write_text("estimator:\n  ros__parameters:\n    use_fix: false\n    inputs: 'odometer'\n"
-                      f"    odometer:\n      kind: {fake_kind.name}\n      topic: odometer/speed\n")
-    summary = process(bag, "/imu/data", params, tmp_path / "out", quiet=True)
+                      f"    odometer:\n      kind: {kind_name}\n      topic: odometer/speed\n")
+    return process(bag, "/imu/data", params, tmp_path / "out", quiet=True), speeds
+
+
+def test_a_kind_from_outside_the_package_runs_through_process_bag(tmp_path: Path, fake_kind) -> None:
+    """No edit to the package: the kind registered by a module of its own, one instance of it named
+    in the parameter file, its messages fused from the bag and counted under the instance."""
+    summary, speeds = _speedometer_bag_processed(tmp_path, fake_kind.name)
     assert summary.aiding_topics["odometer"] == "/odometer/speed"
     assert summary.aiding_inputs["odometer"]["received"] == len(speeds)
     core = summary.aiding_sensors["wheel_velocity:odometer"]
@@ -197,14 +203,7 @@ def test_a_kind_from_an_entry_point_runs_through_process_bag(tmp_path: Path, mon
     monkeypatch.setattr(inputs, "_loaded_entry_points", False)  # as in a fresh process
     assert name not in inputs.REGISTRY
     try:
-        items = static_imu_items("sqlite3", 300)
-        speeds = [(t_ns, _speed_msg(t_ns, 0.0)) for t_ns, _ in items[::10]]
-        bag = write_bag(bag_path(tmp_path, "in", "sqlite3"), "sqlite3",
-                        {"/imu/data": (IMU, items), "/odometer/speed": (TWIST, speeds)})
-        params = tmp_path / "p.yaml"
-        params.write_text("estimator:\n  ros__parameters:\n    use_fix: false\n    inputs: 'odometer'\n"
-                          f"    odometer:\n      kind: {name}\n      topic: odometer/speed\n")
-        summary = process(bag, "/imu/data", params, tmp_path / "out", quiet=True)
+        summary, speeds = _speedometer_bag_processed(tmp_path, name)
         assert name in inputs.REGISTRY and sys.modules["speed_kind"].KIND is inputs.kind(name)
         assert summary.aiding_sensors["wheel_velocity:odometer"]["applied"] > 0.9 * len(speeds)
     finally:
