@@ -143,6 +143,15 @@ def to_body(turn: np.ndarray | None, vector: np.ndarray) -> np.ndarray:
     return vector if turn is None else (np.swapaxes(turn, -1, -2) @ vector[..., None])[..., 0]
 
 
+def at_centre(values: np.ndarray, frozen: np.ndarray | None) -> np.ndarray:
+    """``values`` over the sigma points ``(..., k, m)`` with every point's taken from the centre (the
+    first point) where ``frozen`` (the batch's shape; None: nowhere): a state the motion cannot
+    observe there moves nothing, and the points would read it from the estimate's noise."""
+    if frozen is None:
+        return values
+    return np.where(np.reshape(frozen, np.shape(frozen) + (1, 1)), values[..., :1, :], values)
+
+
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``a x b`` of 3-vectors ``(..., 3)`` (broadcast): ``np.cross``'s products and differences in its
     order, so bit for bit its result, without its per-call cost (about 8 us on 43 sigma points,

@@ -25,6 +25,7 @@ from .base import (
     Observation,
     Predict,
     Role,
+    at_centre,
     attitude_eb,
     cross,
     mounting_turn,
@@ -33,7 +34,7 @@ from .base import (
     to_body,
     velocity_e,
 )
-from .velocity import attitude_observable
+from .velocity import at_rest
 
 
 @dataclass(frozen=True)
@@ -84,8 +85,7 @@ class GnssPosition:
             offset_e = offset_e + quat.rotate(attitude_eb(nav, rows), lever_b)
         tau = state_of(nav, rows, self.time_offset_state)
         if tau is not None:
-            if frozen is not None:
-                tau = np.where(np.reshape(frozen, np.shape(frozen) + (1, 1)), tau[..., :1, :], tau)
+            tau = at_centre(tau, frozen)
             v_e = velocity_e(nav, rows)
             if lever_b is not None:
                 v_e = v_e + quat.rotate(attitude_eb(nav, rows), cross(rate_eb_b(nav, rows), lever_b))
@@ -96,9 +96,7 @@ class GnssPosition:
                    c_ne: np.ndarray) -> Predict:
         """The prediction at the estimate ``x`` with covariance ``p``: the time offset frozen where
         the velocity is not known to differ from zero (:attr:`time_offset_state`)."""
-        frozen = ~attitude_observable(nav, x, p)
-        frozen_or_none = frozen if np.count_nonzero(frozen) else None
-        return partial(self.predict, fix_e=fix_e, c_ne=c_ne, frozen=frozen_or_none)
+        return partial(self.predict, fix_e=fix_e, c_ne=c_ne, frozen=at_rest(nav, x, p))
 
 
 def lever_arm(nav: StrapdownModel, rows: np.ndarray, lever_arm_b_m: np.ndarray,

@@ -52,7 +52,16 @@ from ..chi2 import chi2_quantile
 from ..linalg import solve_positive_definite
 from ..mechanization import StrapdownModel
 from ..validation import variance_of_std
-from .base import Observation, Predict, Role, cross, lever_arm_velocity_b, mounting_turn, rate_eb_b
+from .base import (
+    Observation,
+    Predict,
+    Role,
+    at_centre,
+    cross,
+    lever_arm_velocity_b,
+    mounting_turn,
+    rate_eb_b,
+)
 
 _OBSERVABLE_PROBABILITY = 0.9973
 """The velocity counts as known to differ from zero outside its 3-sigma region about zero."""
@@ -112,12 +121,10 @@ class BodyVelocity:
         for name in (scale_state, offset_state, self.mounting_state):
             if name is not None and name in nav.layout:
                 frozen_blocks.append(nav.layout.state[name])
-        if frozen is not None and np.count_nonzero(frozen):
+        if frozen is not None:
             rows = rows.copy()
-            where = np.reshape(frozen, np.shape(frozen) + (1, 1))
             for block in frozen_blocks:
-                centre = np.broadcast_to(rows[..., :1, block], rows[..., block].shape)
-                rows[..., block] = np.where(where, centre, rows[..., block])
+                rows[..., block] = at_centre(rows[..., block], frozen)
         turn = mounting_turn(nav, rows, self.mounting_state)
         v_b = lever_arm_velocity_b(nav, rows, self.lever_arm_b_m, turn)
         tau = state_of(nav, rows, offset_state)
@@ -131,9 +138,8 @@ class BodyVelocity:
                    scale_state: str | None = None, offset_state: str | None = None) -> Predict:
         """The prediction at the estimate ``x`` with covariance ``p``: the attitude frozen where
         :func:`attitude_observable` says the velocity cannot observe it."""
-        frozen = ~attitude_observable(nav, x, p)
-        return partial(self.predict, axes=axes, frozen=frozen if np.count_nonzero(frozen) else None,
-                       scale_state=scale_state, offset_state=offset_state)
+        return partial(self.predict, axes=axes, frozen=at_rest(nav, x, p), scale_state=scale_state,
+                       offset_state=offset_state)
 
 
 def later(nav: StrapdownModel, rows: np.ndarray, turn: np.ndarray | None) -> np.ndarray:
@@ -161,6 +167,13 @@ def attitude_observable(nav: StrapdownModel, x: np.ndarray, p: np.ndarray) -> np
     dv = nav.layout.error.v_e
     d2 = (v_e[..., None, :] @ solve_positive_definite(p[..., dv, dv], v_e[..., :, None]))[..., 0, 0]
     return d2 > _OBSERVABLE_LIMIT
+
+
+def at_rest(nav: StrapdownModel, x: np.ndarray, p: np.ndarray) -> np.ndarray | None:
+    """Where the body may be at rest (not :func:`attitude_observable`): the batch's mask, None
+    where nowhere (the models then hold nothing at the centre)."""
+    rest = ~attitude_observable(nav, x, p)
+    return rest if np.count_nonzero(rest) else None
 
 
 def attitude_considered(nav: StrapdownModel, x: np.ndarray, p: np.ndarray,
