@@ -93,7 +93,7 @@ def reading_refusal(pressure_pa: float, variance_pa2: float, max_variance_pa2: f
     return None
 
 
-def _reference(runner: Any, instance: InputInstance, model: Barometer, pressure_pa: float,
+def _reference(runner: Any, instance: InputInstance, pressure_pa: float,
                stamp_ns: int) -> tuple[PressureReference | None, str | None]:
     """The instance's reference and, where this reading is taken as it or none can be had, why it
     is not fused."""
@@ -106,7 +106,7 @@ def _reference(runner: Any, instance: InputInstance, model: Barometer, pressure_
     taken = runner.input_memory.get(instance.name)
     if taken is not None:
         return taken, None
-    if e.x is None:
+    if not e.initialised:
         return None, "no_reference"
     if stamp_ns == 0:  # refused by the runner: not a reading to refer to
         return None, None
@@ -125,7 +125,7 @@ def process(runner: Any, msg: Any, instance: InputInstance) -> Any:
     refusal = reading_refusal(pressure_pa, variance_pa2, s.max_variance_pa2)
     reference = None
     if refusal is None:
-        reference, refusal = _reference(runner, instance, model, pressure_pa, stamp_ns)
+        reference, refusal = _reference(runner, instance, pressure_pa, stamp_ns)
     if refusal is None and stamp_ns != 0:
         if variance_pa2 == 0.0:
             e.aiding.counters[instance.sensor]["substituted"] += 1
