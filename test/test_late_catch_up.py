@@ -120,17 +120,25 @@ def test_a_later_stamp_first_then_an_earlier_one_behind_the_shadow_merge_into_on
     np.testing.assert_array_equal(p1, p0)
 
 
-def test_a_reset_under_a_catch_up_drops_it_and_counts_the_measurement():
-    """The history the shadow was to join is gone: dropped, ``abandoned``, the fix ``too_old``; the
-    restarted filter is not replaced by the old shadow."""
+def _forked_catch_up(catch_up_steps: int) -> tuple[Estimator, object]:
+    """An estimator 100 readings into a manoeuvring run (the readings returned too) that has just
+    forked a catch-up (``catch_up_steps`` a reading) for a fix 0.6 s late."""
     trajectory = Manoeuvring(duration_s=10.0)
     imu_data, _ = simulated(trajectory, 1.2)
     est = Estimator(config_for(trajectory, imu_data))
-    est.catch_up_steps = 1
+    est.catch_up_steps = catch_up_steps
     for k in range(100):
         est.step(imu_data.t[k], imu_data.accel_b[k], imu_data.gyro_b[k])
     fix = fixes_as_observations(est, GnssReceiver(rate_hz=2.0).fixes(trajectory, 0.6, seed=3))[0]
-    assert est.fuse(fix).status == "catching_up" and est.catching_up
+    assert est.fuse(fix).status == "catching_up"
+    return est, imu_data
+
+
+def test_a_reset_under_a_catch_up_drops_it_and_counts_the_measurement():
+    """The history the shadow was to join is gone: dropped, ``abandoned``, the fix ``too_old``; the
+    restarted filter is not replaced by the old shadow."""
+    est, _ = _forked_catch_up(catch_up_steps=1)
+    assert est.catching_up
     est.reset()
     assert not est.catching_up and est.catch_up(10**6) == 0
     assert est.catch_up_counts["abandoned"] == 1 and est.aiding_counters["gnss_position"]["too_old"] == 1
@@ -178,14 +186,7 @@ def test_the_node_runner_catches_up_a_late_fix_over_the_following_imu_messages()
 def test_a_re_run_step_that_overflows_drops_the_catch_up_and_leaves_the_live_filter():
     """Finite input that overflows in a re-run step (simulated: the step's advance fails): the
     shadow is dropped, ``abandoned``, the fix counted ``numerical``, the live state untouched."""
-    trajectory = Manoeuvring(duration_s=10.0)
-    imu_data, _ = simulated(trajectory, 1.2)
-    est = Estimator(config_for(trajectory, imu_data))
-    est.catch_up_steps = 4
-    for k in range(100):
-        est.step(imu_data.t[k], imu_data.accel_b[k], imu_data.gyro_b[k])
-    fix = fixes_as_observations(est, GnssReceiver(rate_hz=2.0).fixes(trajectory, 0.6, seed=3))[0]
-    assert est.fuse(fix).status == "catching_up"
+    est, imu_data = _forked_catch_up(catch_up_steps=4)
     live = est.x, est.p, est.t, est.timeline.steps
     advance = est._advance
     est._advance = lambda *args: None  # as the step reports an overflow
