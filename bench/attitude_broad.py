@@ -1,7 +1,7 @@
 """Attitude on a handheld IMU with optical truth (BROAD): our filter against Madgwick and gyro integration.
 
     .venv/bin/python bench/attitude_broad.py [--data ../shared/data/broad] [--only 02,16] [--max-s S]
-        [--truth-lag READINGS]
+        [--truth-lag READINGS] [--segments S]
 
 For each trial of ``--data`` (``<trial>.npz``, BROAD's arrays; what they hold and where they come
 from: that folder's README), prints the tilt RMS and heading RMS (deg) of:
@@ -31,6 +31,11 @@ first scored epoch (the earth frames differ by a heading); scored from the end o
 reference is present. The gyro lags the optical reference by about 1.2 readings; not corrected
 (``--truth-lag 1.2`` scores against the reference delayed by it instead: the lag does not cost every
 estimator alike, see :func:`gyro_integration`).
+
+``--segments S`` adds, per trial, where the heading error grows: each estimator's heading RMS and
+mean signed error (deg) over each ``S`` s of the scored epochs, and the gyro bias our default
+filter ends with against the mean gyro reading of the trial's final rest (both less the first rest's
+mean, body axes, mdeg/s): what the readings say the bias did, against what the filter learned.
 
 About 1-2 min for both trials on this 2-core machine (as its load goes).
 """
@@ -92,13 +97,14 @@ def scored_epochs(trial: dict[str, np.ndarray]) -> np.ndarray:
 
 def errors_deg(q_est: np.ndarray, q_true: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Tilt and heading errors (deg) of estimates ``(K, 4)`` (body to ENU) against the truth, after the
-    heading offset of the first epoch is removed."""
+    heading offset of the first epoch is removed; the heading's signed (about the vertical, BROAD's
+    ``2 atan |e_z / e_w|`` its magnitude)."""
     e = quat.multiply(q_est, quat.conjugate(q_true))
     offset = 2.0 * np.arctan2(e[0, 3], e[0, 0])
     turn = quat.from_rpy(0.0, 0.0, -offset)
     e = quat.canonical(quat.multiply(turn, e))
     tilt = 2.0 * np.arccos(np.clip(np.hypot(e[:, 0], e[:, 3]), 0.0, 1.0))
-    heading = 2.0 * np.arctan(np.abs(e[:, 3] / e[:, 0]))
+    heading = 2.0 * np.arctan(e[:, 3] / e[:, 0])
     return tilt / DEG, heading / DEG
 
 
@@ -149,7 +155,7 @@ def ours(trial: dict[str, np.ndarray], epochs: np.ndarray, **overrides) -> dict[
     est = Estimator(config)
     wanted = np.zeros(len(trial["acc"]), bool)
     wanted[epochs] = True
-    q, tilt_sigma, heading_sigma = [], [], []
+    q, tilt_sigma, heading_sigma, b_g = [], [], [], []
     dt = 1.0 / trial["fs"]
     for k, (a, w) in enumerate(zip(trial["acc"], trial["gyr"], strict=True)):
         est.step(k * dt, a, w)
@@ -159,31 +165,62 @@ def ours(trial: dict[str, np.ndarray], epochs: np.ndarray, **overrides) -> dict[
             q.append(sol.q_nb)
             tilt_sigma.append(np.sqrt(theta[0, 0] + theta[1, 1]))
             heading_sigma.append(np.sqrt(theta[2, 2]))
+            b_g.append(sol.sensor_errors[-3:])  # the gyro biases close the sensor errors (rad/s)
     return {"q": np.array(q), "tilt_sigma": np.array(tilt_sigma), "heading_sigma": np.array(heading_sigma),
+            "b_g": np.array(b_g),
             "counts": {sensor: dict(counts) for sensor, counts in est.aiding_counters.items()
                        if sensor in ("gravity_continuous", "zero_velocity", "zero_angular_rate")}}
 
 
-def trial_rows(name: str, trial: dict[str, np.ndarray]) -> list[str]:
+def trial_rows(name: str, trial: dict[str, np.ndarray]) -> tuple[list[str], dict[str, np.ndarray],
+                                                                 np.ndarray]:
+    """The trial's table rows, each estimator's signed heading error (deg) at the scored epochs, and the
+    default filter's gyro biases there ``(K, 3)`` rad/s."""
     epochs = scored_epochs(trial)
     truth = trial["truth"][epochs]
-    rows = []
+    rows, headings, b_g = [], {}, np.empty((0, 3))
     for label, q in (("Madgwick 6-axis, gain 0.033", madgwick(trial)[epochs]),
                      ("gyro integration, rest bias", gyro_integration(trial)[epochs]),
                      ("gyro integration, trapezoid", gyro_integration(trial, "trapezoid")[epochs])):
-        tilt, heading = errors_deg(q, truth)
-        rows.append(f"| {name} | {label} | {_rms(tilt):.2f} | {_rms(heading):.2f} | | | | |")
+        tilt, headings[label] = errors_deg(q, truth)
+        rows.append(f"| {name} | {label} | {_rms(tilt):.2f} | {_rms(headings[label]):.2f} | | | | |")
     for label, overrides in (("ours, unaided", {"gravity_continuous_mode": "never"}),
                              ("ours, default self-aiding", {}),
                              ("ours, + ZUPT and ZARU", {"zupt_enabled": True, "zaru_enabled": True})):
         run = ours(trial, epochs, **overrides)
-        tilt, heading = errors_deg(run["q"], truth)
+        tilt, headings[label] = errors_deg(run["q"], truth)
         ts, hs = run["tilt_sigma"] / DEG, run["heading_sigma"] / DEG
-        rows.append(f"| {name} | {label} | {_rms(tilt):.2f} | {_rms(heading):.2f} | {np.median(ts):.2f} | "
-                    f"{np.median(hs):.2f} | {100 * np.mean(tilt <= 3 * ts):.1f} | "
-                    f"{100 * np.mean(heading <= 3 * hs):.1f} |")
+        rows.append(f"| {name} | {label} | {_rms(tilt):.2f} | {_rms(headings[label]):.2f} | "
+                    f"{np.median(ts):.2f} | {np.median(hs):.2f} | {100 * np.mean(tilt <= 3 * ts):.1f} | "
+                    f"{100 * np.mean(np.abs(headings[label]) <= 3 * hs):.1f} |")
         if run["counts"]:
             print(f"{name} {label}: {run['counts']}", file=sys.stderr)
+        if not overrides:
+            b_g = run["b_g"]
+    return rows, headings, b_g
+
+
+def segment_rows(name: str, trial: dict[str, np.ndarray], headings: dict[str, np.ndarray], b_g: np.ndarray,
+                 segment_s: float) -> list[str]:
+    """``--segments``: the heading RMS / mean signed error (deg) of each estimator over each
+    ``segment_s`` of the scored epochs, then the gyro's final rest (its last ``REST_S``, where BROAD
+    marks no movement) and the default filter's last gyro-bias estimate, each less the first rest's mean
+    gyro reading, body axes, mdeg/s."""
+    t = scored_epochs(trial) / trial["fs"]
+    rows = ["| trial | from, s | " + " | ".join(headings) + " |", "|---|---|" + "---|" * len(headings)]
+    for start in np.arange(t[0], t[-1], segment_s):
+        inside = (t >= start) & (t < start + segment_s)
+        rows.append(f"| {name} | {start:.0f} | " + " | ".join(
+            f"{_rms(h[inside]):.2f} / {np.mean(h[inside]):+.2f}" for h in headings.values()) + " |")
+    n = int(REST_S * trial["fs"])
+    first_rest = trial["gyr"][:n].mean(axis=0)
+    final = trial["gyr"][-n:]
+    still = not trial["movement"][-n:].any()
+    mdeg = 1e3 / DEG
+    rows.append(f"\n{name}: gyro bias less the first rest's mean, mdeg/s (x, y, z): final rest's mean "
+                f"{np.array2string((final.mean(axis=0) - first_rest) * mdeg, precision=1)}"
+                f"{'' if still else ' (movement in it)'}; ours (default) at the last scored epoch "
+                f"{np.array2string((b_g[-1] - first_rest) * mdeg, precision=1)}")
     return rows
 
 
@@ -199,9 +236,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--truth-lag", type=float, default=0.0,
                         help="score against the optical reference delayed by this many readings (the gyro's "
                              "lag, about 1.2; 0: BROAD's metric as it is)")
+    parser.add_argument("--segments", type=float, default=0.0,
+                        help="also each estimator's heading error by segments of this many seconds, and the "
+                             "default filter's final gyro bias against the final rest's readings (0: not)")
     parser.add_argument("--max-s", type=float, default=None,
                         help="only the first this many seconds of each trial (a quick check), s")
     args = parser.parse_args(argv)
+    segments = []
     paths = sorted(args.data.glob("*.npz"))
     if args.only:
         paths = [p for p in paths if p.name.split("_")[0] in args.only.split(",")]
@@ -218,8 +259,14 @@ def main(argv: list[str] | None = None) -> int:
             trial = {key: value[:keep] if np.ndim(value) else value for key, value in trial.items()}
         if args.truth_lag:
             trial["truth"] = delayed(trial["truth"], args.truth_lag)
-        for row in trial_rows(path.stem.split("_")[0], trial):
-            print(row, flush=True)
+        name = path.stem.split("_")[0]
+        rows, headings, b_g = trial_rows(name, trial)
+        print("\n".join(rows), flush=True)
+        if args.segments:
+            segments.append((name, trial, headings, b_g))
+    for name, trial, headings, b_g in segments:
+        print(f"\nheading RMS / mean signed error by {args.segments:g} s, deg\n")
+        print("\n".join(segment_rows(name, trial, headings, b_g, args.segments)), flush=True)
     return 0
 
 

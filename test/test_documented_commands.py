@@ -122,6 +122,7 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     # both BROAD trials (about 1 min) -> the first 15 s of one (10 s levelling, 5 s scored)
     ".venv/bin/python bench/attitude_broad.py": {"--only": "02", "--max-s": "15"},
     ".venv/bin/python bench/attitude_broad.py --truth-lag 1.2": {"--only": "02", "--max-s": "15"},
+    ".venv/bin/python bench/attitude_broad.py --segments 10": {"--only": "02", "--max-s": "15"},
     ".venv/bin/python bench/bench_process_bag.py": SMALL_PROCESS_BAG_BENCH,
     ".venv/bin/python bench/bench_process_bag.py --breakdown 0":
         SMALL_PROCESS_BAG_BENCH | {"--breakdown": "0"},
