@@ -8,6 +8,7 @@ rate is not (a ZARU during a turn tells the gyro bias states the turn is a bias)
 
 from __future__ import annotations
 
+import functools
 import sys
 from pathlib import Path
 
@@ -135,13 +136,16 @@ def test_no_zero_rate_update_while_the_rate_exceeds_what_the_noise_explains():
     assert bias_errors[1.0] > 3.0 * bias_errors[None], bias_errors
 
 
+@functools.cache
 def _slow_turns_zaru(rate_test: bool, seed: int = 3, **overrides) -> tuple[np.ndarray, float, float, float]:
     """Turns of 3 deg in 4 s (0.75 deg/s on average, 1.4 at the peak: below what the noise-sized
     detector sees, about 2.5 of the 200 Hz reading noise's stds) with 0.5 s pauses, levelled over 1 s;
     per reading the true mean rate of each ZARU's window (NaN where none was applied), the bound the
     noise explains (rad/s), the z gyro bias error at the end and its published std (rad/s).
     ``rate_test`` False: the rest rate forgotten after levelling (the old behaviour: no rate test, and
-    each window's ZARU made at once, not ``zaru_confirm_windows`` windows later)."""
+    each window's ZARU made at once, not ``zaru_confirm_windows`` windows later). Cached: the two
+    slow-turns tests both read the default run of seed 3 (a 30 s drive, the filter's whole cost);
+    callers only read what it returns."""
     trajectory = StopAndGo(duration_s=30.0, initial_rest_s=2.0, stance_s=0.5, swing_s=4.0, stride_m=0.0,
                            lift_m=0.0, pitch_deg=0.0, turn_deg_per_stride=3.0)
     imu_data = SimulatedImu(mode="real", seed=seed).generate(trajectory, 30.0, output_rate_hz=RATE_HZ)
@@ -165,7 +169,9 @@ def _slow_turns_zaru(rate_test: bool, seed: int = 3, **overrides) -> tuple[np.nd
     bound = np.sqrt(chi2.ppf(config.stationary_probability, 3)
                     * config.gyro_noise_std_rad_s**2 * (1.0 / w + 1.0 / config.levelling_samples))
     z = est.model.layout.error.b_g.start + 2
-    return (np.where(applied, mean, np.nan), float(bound),
+    window_mean = np.where(applied, mean, np.nan)
+    window_mean.flags.writeable = False  # shared by the cache's callers
+    return (window_mean, float(bound),
             abs(est.solution().sensor_errors[-1] - imu_data.gyro_bias_b[-1, 2]), float(np.sqrt(est.p[z, z])))
 
 
@@ -177,8 +183,8 @@ def test_slow_turns_below_the_detector_get_no_zero_rate_update_the_noise_does_no
     where the true mean rate is 1.5 times the noise's bound (the chi-square quantile of the window
     mean's and the rest mean's noise) and the z bias error is smaller than without the test, which
     (the rest rate not kept: the old code's behaviour) lets dozens in and the bias take the turns."""
-    window_rate, bound, bias_error, _ = _slow_turns_zaru(True)
-    old_rate, _, old_bias_error, _ = _slow_turns_zaru(False)
+    window_rate, bound, bias_error, _ = _slow_turns_zaru(True, 3)
+    old_rate, _, old_bias_error, _ = _slow_turns_zaru(False, 3)
     # Measured: 3 of 132 above the bound (what the noise lets through at its quantile), none above 1.5
     # times it; the old behaviour 94 of 451 and 9; the z bias error 0.0024 against 0.0073 rad/s.
     assert np.count_nonzero(window_rate > bound) <= 6
