@@ -4,11 +4,12 @@ and shown in its header."""
 
 import os
 
+from fuzz_budget import DEFAULT_EXAMPLES
 from hypothesis import settings
 from load_helpers import load_factor
 
 # The normal suite runs the same examples every time (CI must not flake); nightly explores anew.
-settings.register_profile("default", max_examples=1500, derandomize=True)
+settings.register_profile("default", max_examples=DEFAULT_EXAMPLES, derandomize=True)
 settings.register_profile("nightly", max_examples=50_000)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 

@@ -4,13 +4,16 @@ Invariants after every call: no exception escapes; the state is finite; the cova
 symmetric and positive definite; the attitude quaternion has unit norm within 1e-9; every
 refused reading is counted under a reason and leaves the state untouched.
 
-Profiles: the default runs a few thousand examples in the normal suite; ``HYPOTHESIS_PROFILE=nightly``
-runs many more (see test/conftest.py).
+Profiles: the default runs a third of its 1500 examples per test in the normal suite (500 each: each
+example builds its filter and draws up to 25 readings of six floats, and a third of them keeps the module's
+time down); ``HYPOTHESIS_PROFILE=nightly`` runs its full 50 000 each (see test/conftest.py,
+test/fuzz_budget.py).
 """
 
 import math
 
 import numpy as np
+from fuzz_budget import suite_examples
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from param_helpers import FILTERS
@@ -62,7 +65,8 @@ def run_sequence(config: EstimatorConfig, readings, covariances) -> None:
         check_invariants(est)
 
 
-FUZZ_SETTINGS = settings(deadline=None, suppress_health_check=[HealthCheck.too_slow])
+FUZZ_SETTINGS = settings(deadline=None, suppress_health_check=[HealthCheck.too_slow],
+                         max_examples=suite_examples(3))
 
 
 # Every filter: the IMU as the mechanization's input (15, 21 states) or as measurements (16, 28),

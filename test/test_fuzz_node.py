@@ -17,8 +17,10 @@ in any output, output covariances exactly symmetric and PSD, every message eithe
 or rejected with a reason and counted, or held as a suspected clock jump until a later message
 decides (received = processed + rejected + held).
 
-Profiles as the core's fuzz test (test/conftest.py): default 1500 examples per test (the aiding
-one a third of that; the module in ~30 s here), ``HYPOTHESIS_PROFILE=nightly`` 50 000. The configurations keep
+Profiles as the core's fuzz test (test/conftest.py): default 1500 examples per test (the message
+sequences, the odometry fields and set_pose a third of that in the normal suite, 50 000 nightly:
+test/fuzz_budget.py; the orientation and the aiding ones a third in either profile),
+``HYPOTHESIS_PROFILE=nightly`` 50 000. The configurations keep
 ``max_gap_s / max_step_s`` small: a gap just under ``max_gap_s`` is sub-stepped, and the node
 refuses pairs above ``MAX_SUBSTEPS_PER_GAP`` (a 3600 s gap at 0.01 s held one message 64 s).
 """
@@ -30,6 +32,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from fuzz_budget import suite_examples
 from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
 from param_helpers import FILTERS
@@ -190,7 +193,8 @@ def run_messages(config: EstimatorConfig, options: dict, steps, use_rclpy_for_va
     assert c["non_finite_output"] == 0
 
 
-@FAST
+# each example builds a runner and its filter for up to 30 messages: a third of the default's (fuzz_budget)
+@settings(FAST, max_examples=suite_examples(3))
 @given(config=CONFIG, options=OPTIONS, steps=st.lists(STEP, min_size=1, max_size=30))
 def test_runner_survives_any_message_sequence(config, options, steps):
     run_messages(config, options, steps)
@@ -289,7 +293,8 @@ QUATERNION = st.one_of(st.tuples(AXIS, AXIS, AXIS, AXIS).map(np.array),
                        st.just(np.array([1.0, 0.0, 0.0, 0.0])), st.just(np.zeros(4)))
 
 
-@FAST
+# each example draws 166 floats (three covariances, the state): a third of the default's (fuzz_budget)
+@settings(FAST, max_examples=suite_examples(3))
 @given(p=VECTOR3, q=QUATERNION, v=VECTOR3, w=VECTOR3, pose=_matrix(6), twist=_matrix(6),
        full=_matrix(9), frame=st.sampled_from(["enu", "ecef"]))
 @example(p=np.zeros(3), q=np.array([1.0, 0, 0, 0]), v=np.zeros(3), w=np.zeros(3),
@@ -353,7 +358,8 @@ def test_parameter_checks_never_raise_and_refusals_change_nothing(changes):
     assert_sane_output(result.output)
 
 
-@FAST
+# each example builds a runner and its filter: a third of the default's (fuzz_budget)
+@settings(FAST, max_examples=suite_examples(3))
 @given(p=st.tuples(AXIS, AXIS, AXIS), q=st.tuples(AXIS, AXIS, AXIS, AXIS),
        cov=st.one_of(st.none(), st.lists(st.one_of(st.floats(0.0, 10.0), ANY_FLOAT, SPECIAL),
                                          min_size=36, max_size=36)))
