@@ -82,6 +82,21 @@ class Workspace:
         return subprocess.run(shlex.split(command), cwd=self.path, env=self.env, capture_output=True,
                               text=True, timeout=scaled(timeout_s), check=False)
 
+    def run_together(self, *commands: str, timeout_s: float = 30.0) -> list[subprocess.CompletedProcess]:
+        """``commands``, each to its end, started at once: independent queries (``ros2 param get``
+        of two parameters), whose start-ups (an interpreter and a node each, a second or more)
+        need not wait for each other."""
+        started = [subprocess.Popen(shlex.split(command), cwd=self.path, env=self.env, stdout=subprocess.PIPE,
+                                    stderr=subprocess.PIPE, text=True) for command in commands]
+        try:
+            return [subprocess.CompletedProcess(process.args, process.returncode, *outputs)
+                    for process, outputs in ((p, p.communicate(timeout=scaled(timeout_s))) for p in started)]
+        finally:
+            for process in started:
+                if process.poll() is None:
+                    process.kill()
+                    process.wait()
+
     def start(self, command: str) -> subprocess.Popen:
         """``command`` started in a process group of its own (for :func:`_interrupt`)."""
         return subprocess.Popen(shlex.split(command), cwd=self.path, env=self.env, stdout=subprocess.PIPE,
@@ -158,8 +173,9 @@ def _echo_once(ws: Workspace) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope="module")
 def estimator(workspace):
-    """The documented estimator, fed by the replay (``FEED``), both through ``ros2 run``; yields
-    the estimator's process once its odometry flows."""
+    """The documented estimator, fed by the replay (``FEED``), both through ``ros2 run``; yields,
+    once its odometry flows, what ``ros2 topic echo --once`` gave then (the first message a user
+    sees: test_topic_echo_once_... reads it rather than running the command a second time)."""
     node = workspace.start(ESTIMATOR)
     replay = workspace.start(FEED)
     try:
@@ -167,7 +183,7 @@ def estimator(workspace):
         _wait_listed(workspace, "ros2 topic list", "/odometry/filtered", (node, replay))
         echo = _echo_once(workspace)
         assert echo.returncode == 0 and replay.poll() is None, (echo.stdout, echo.stderr, replay.poll())
-        yield node
+        yield echo
     finally:
         replay_log = _interrupt(replay)
         estimator_log = _interrupt(node)
@@ -190,8 +206,8 @@ def test_launch_show_args_lists_the_estimator_s_arguments(workspace):
                       "wheel_odom_topic", "odom_topic", "use_sim_time", "log_level"}
 
 
-def test_topic_echo_once_gives_one_odometry_message_in_the_file_s_frames(workspace, estimator):
-    echo = _echo_once(workspace)
+def test_topic_echo_once_gives_one_odometry_message_in_the_file_s_frames(estimator):
+    echo = estimator  # the fixture's ``ros2 topic echo --once``, run once the odometry flowed
     assert echo.returncode == 0, echo.stderr
     # echo reports the middleware's lost messages (a busy machine) on stdout too: not the message's
     text = re.sub(r"^(A message was lost!!!|\t.*)\n", "", echo.stdout, flags=re.MULTILINE)
@@ -222,11 +238,11 @@ def test_topic_hz_sees_the_imu_rate(workspace, estimator):
 
 
 def test_param_get_gives_the_file_s_values(workspace, estimator):
-    got = workspace.run("ros2 param get /estimator filter_states")
-    assert got.returncode == 0, got.stderr
-    assert got.stdout.strip() == "Integer value is: 21"
-    got = workspace.run("ros2 param get /estimator world_frame")
-    assert got.stdout.strip() == "String value is: odom"
+    states, frame = workspace.run_together("ros2 param get /estimator filter_states",
+                                           "ros2 param get /estimator world_frame")
+    assert states.returncode == 0, states.stderr
+    assert states.stdout.strip() == "Integer value is: 21"
+    assert frame.stdout.strip() == "String value is: odom", frame.stdout + frame.stderr
 
 
 def _divider(workspace) -> str:
@@ -325,8 +341,8 @@ def test_estimator_launch_with_the_robot_s_file_and_topics(workspace, command, n
     try:
         _wait_listed(ws, "ros2 node list", node, (launch,))
         subscribed, published = _node_graph(name, namespace or "/", {imu, fix, odometry}, 30.0)
-        divider = ws.run(f"ros2 param get {node} publish_divider")
-        use_sim_time = ws.run(f"ros2 param get {node} use_sim_time")
+        divider, use_sim_time = ws.run_together(f"ros2 param get {node} publish_divider",
+                                                f"ros2 param get {node} use_sim_time")
     finally:
         output = _interrupt(launch)
     assert launch.returncode == 0, output
