@@ -47,6 +47,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -67,6 +68,7 @@ from sins_ukf_core.state import STATE_SIZES  # noqa: E402
 from sins_ukf_ros import cdr  # noqa: E402
 from sins_ukf_ros.inputs.simulated import AidingItem  # noqa: E402
 from sins_ukf_ros.params import filter_parameters  # noqa: E402
+from sins_ukf_ros.realtime import RealtimeThreads  # noqa: E402
 from sins_ukf_ros.replay_core import Pacer, ReplayItem  # noqa: E402
 from sins_ukf_ros.replay_node import ReplayNode  # noqa: E402
 from sins_ukf_ros.ros_domain import domain_for_run  # noqa: E402
@@ -111,9 +113,12 @@ def _spin_until(executor, condition, timeout_s):
 
 
 def publish(rate_hz: float, duration_s: float, start_stamp_s: float, out: Path, aided: bool,
-            fix_delay_s: float = 0.0) -> None:
+            fix_delay_s: float = 0.0, priority: int = 0) -> None:
     """The publisher process: replay at ``rate_hz`` (with the aiding of ``--aided``, each fix
-    ``fix_delay_s`` after its stamp), paced; saves the Imu messages' stamps and publish times to ``out``."""
+    ``fix_delay_s`` after its stamp), paced, its thread and its middleware's receive threads under
+    ``SCHED_FIFO`` ``priority`` (0: normal); saves the Imu messages' stamps, their publish times
+    (``perf_counter``, for the schedule) and their instants of publication (``time_ns``, the
+    system clock the middleware's reception stamps use) to ``out``."""
     context = Context()
     rclpy.init(context=context)
     values = {"mode": "ideal", "output_rate_hz": float(rate_hz), "duration_s": float(duration_s),
@@ -125,37 +130,66 @@ def publish(rate_hz: float, duration_s: float, start_stamp_s: float, out: Path, 
     assert _spin_until(executor, lambda: replay.imu_pub.get_subscription_count() >= 1, 20.0), \
         "estimator not discovered"
     time.sleep(0.5)  # the subscriber's side of the match (best effort: nothing is resent)
+    realtime = bench_priority(priority, "publisher thread")
     items = delayed_fixes(list(replay.items()), replay.start_stamp_ns, fix_delay_s)
-    gc.freeze()  # as the nodes do (see estimator_node.main): no full collection inside the stream
     imu = sum(isinstance(item, ReplayItem) for item in items)
     stamps = np.empty((imu, 2), dtype=np.int64)
     times = np.empty(imu)
-    pacer = Pacer(1.0)
+    sent_ns = np.zeros(imu, dtype=np.int64)
     k = 0
+
+    def on_send() -> None:  # the message filled, its publish call next
+        sent_ns[k] = time.time_ns()
+
+    # As the nodes do (see estimator_node.main), and no collection at all inside the stream: the
+    # instrument's own pauses are not the node's latency.
+    gc.freeze()
+    gc.disable()
+    pacer = Pacer(1.0)
     for item in items:
         pacer.wait(item.t_s)
         now = time.perf_counter()
-        stamp = replay.publish_item(item)
+        stamp = replay.publish_item(item, on_send)
         if isinstance(item, ReplayItem):  # the aiding messages answer with no odometry
             times[k], stamps[k] = now, stamp
             k += 1
-    np.savez(out, stamps=stamps, times=times)
+    gc.enable()
+    np.savez(out, stamps=stamps, times=times, sent_ns=sent_ns, realtime=realtime.status)
     replay.destroy_node()
     rclpy.try_shutdown(context=context)
 
 
-class Receiver:
-    """Arrival times of ``odometry/filtered`` by stamp, from raw CDR, taken in a thread of its own
-    (the estimator node's :class:`~sins_ukf_ros.subscription_thread.SubscriptionThread`): through
-    rclpy's executor, receiving alone cost half a core at 2 kHz, which this machine's two cores
-    then lacked for the node under test."""
+def bench_priority(priority: int, role: str, tid: int | None = None) -> RealtimeThreads:
+    """This benchmark process's thread ``tid`` (default: the calling one, as ``role``) and its
+    middleware's receive threads under ``SCHED_FIFO`` ``priority`` (0: left alone), as the node's
+    ``realtime_priority`` puts its IMU path (:mod:`sins_ukf_ros.realtime`): at the node's priority
+    the publisher and the receiver are not the ones preempted, so their scheduling is not counted
+    as the node's latency. A refusal is counted in the returned status, never raised."""
+    realtime = RealtimeThreads(priority)
+    realtime.enter(threading.get_native_id() if tid is None else tid, role)
+    realtime.enter_receive_threads()
+    return realtime
 
-    def __init__(self, node) -> None:
-        self.arrivals: dict[tuple[int, int], float] = {}
+
+class Receiver:
+    """Arrival times of ``odometry/filtered`` by stamp (ns of the system clock), from raw CDR, taken
+    in a thread of its own (the estimator node's
+    :class:`~sins_ukf_ros.subscription_thread.SubscriptionThread`): through rclpy's executor,
+    receiving alone cost half a core at 2 kHz, which this machine's two cores then lacked for the
+    node under test. The arrival is the middleware's reception stamp (Fast DDS stamps a sample in
+    its receive thread), not the instant this thread woke to take it: this process's Python is not
+    the node's latency. Where the middleware gives none (0), the instant of the take.
+
+    ``priority``: this thread and the process's receive threads under ``SCHED_FIFO``
+    (:func:`bench_priority`; :attr:`realtime` says what was granted)."""
+
+    def __init__(self, node, priority: int = 0) -> None:
+        self.arrivals: dict[tuple[int, int], int] = {}
         self.thread = SubscriptionThread(node, Odometry, "odometry/filtered",
                                          QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE),
-                                         self._on_raw, 10_000)
+                                         self._on_raw, 10_000, with_info=True)
         self.thread.start()
+        self.realtime = bench_priority(priority, "receiver thread", self.thread.native_id)
         self.diagnostics: dict[str, str] = {}
         """The estimator's last /diagnostics values (through the executor: 1 Hz)."""
         node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
@@ -171,43 +205,50 @@ class Receiver:
         late = "late catch-ups (forked, merged, completed, abandoned)"
         return f"{counts}; {late}: {d.get(late, '?')}"
 
-    def _on_raw(self, messages: list[bytes]) -> None:
-        now = time.perf_counter()
-        for data in messages:
-            self.arrivals[cdr.cdr_stamp(data)] = now
+    def _on_raw(self, messages: list[tuple[bytes, dict]]) -> None:
+        now = time.time_ns()
+        for data, info in messages:
+            self.arrivals[cdr.cdr_stamp(data)] = info.get("received_timestamp") or now
 
 
 def run_rate(executor, receiver: Receiver, reset_client, rate_hz: float, duration_s: float,
-             start_stamp_s: float, env: dict, warmup_s: float, aided: bool, fix_delay_s: float) -> dict:
+             start_stamp_s: float, env: dict, warmup_s: float, aided: bool, fix_delay_s: float,
+             priority: int) -> dict:
+    """One rate: the publisher process, the latencies (each Imu message's instant of publication to
+    its odometry's reception, both ns of the system clock), the drops, the publisher's lateness."""
     future = reset_client.call_async(Trigger.Request())
     assert _spin_until(executor, future.done, 10.0)
     receiver.arrivals.clear()
+    gc.disable()  # the receiver's collections are not the node's latency
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "published.npz"
         publisher = subprocess.Popen([sys.executable, __file__, "--publish", str(rate_hz),
                                       str(warmup_s + duration_s), str(start_stamp_s), str(out),
-                                      *(["--aided"] if aided else []), "--fix-delay", str(fix_delay_s)],
-                                     env=env, cwd=ROOT)
+                                      *(["--aided"] if aided else []), "--fix-delay", str(fix_delay_s),
+                                      "--bench-priority", str(priority)], env=env, cwd=ROOT)
         publisher.wait()
         assert publisher.returncode == 0, f"publisher failed ({publisher.returncode})"
         published = np.load(out)
         counted = slice(round(warmup_s * rate_hz), None)
         stamps = [tuple(s) for s in published["stamps"][counted].tolist()]
-        times = published["times"][counted]
+        sent_ns = published["sent_ns"][counted]
         # How far the publisher itself fell behind its schedule (the pacer's clock starts at the
         # first message): a publisher stall is followed by a burst, which a best-effort queue of
         # depth 50 may not hold however fast the node is.
         scheduled = published["times"][0] + np.arange(len(published["times"])) / rate_hz
         publisher_late_ms = float((published["times"] - scheduled)[counted].max()) * 1e3
+        publisher_realtime = str(published["realtime"])
     _spin_until(executor, lambda: len(receiver.arrivals) >= len(stamps), 2.0)
-    latencies = np.array([receiver.arrivals[s] - t for s, t in zip(stamps, times, strict=True)
-                          if s in receiver.arrivals]) * 1e3
+    gc.enable()
+    latencies = np.array([receiver.arrivals[s] - t for s, t in zip(stamps, sent_ns.tolist(), strict=True)
+                          if s in receiver.arrivals]) / 1e6
     return {"rate_hz": rate_hz, "sent": len(stamps), "received": len(latencies),
             "drops": len(stamps) - len(latencies),
             "p50_ms": float(np.percentile(latencies, 50)) if len(latencies) else float("nan"),
             "p99_ms": float(np.percentile(latencies, 99)) if len(latencies) else float("nan"),
             "max_ms": float(latencies.max()) if len(latencies) else float("nan"),
-            "publisher_late_ms": publisher_late_ms, "load_1min": os.getloadavg()[0]}
+            "publisher_late_ms": publisher_late_ms, "load_1min": os.getloadavg()[0],
+            "publisher_realtime": publisher_realtime}
 
 
 def main() -> None:
@@ -230,12 +271,16 @@ def main() -> None:
                         "reserved for this run: sins_ukf_ros.ros_domain)")
     parser.add_argument("-p", dest="estimator_parameters", action="append", default=[], metavar="NAME:=VALUE",
                         help="an estimator parameter, as ros2 run's -p (repeatable), e.g. imu_thread:=false")
+    parser.add_argument("--bench-priority", type=int, metavar="N",
+                        help="SCHED_FIFO priority of the benchmark's publisher and receiver threads "
+                             "(default: the estimator's realtime_priority given with -p, else 0: normal)")
     parser.add_argument("--publish", nargs=4, metavar=("RATE", "DURATION", "START", "OUT"),
                         help=argparse.SUPPRESS)  # the publisher process's role
     args = parser.parse_args()
     if args.publish:
         rate, duration, start, out = args.publish
-        publish(float(rate), float(duration), float(start), Path(out), args.aided, args.fix_delay)
+        publish(float(rate), float(duration), float(start), Path(out), args.aided, args.fix_delay,
+                args.bench_priority or 0)
         return
     if args.domain is None:
         args.domain = domain_for_run()
@@ -243,8 +288,10 @@ def main() -> None:
                PYTHONPATH=str(ROOT))
     os.environ.update(ROS_DOMAIN_ID=str(args.domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     summary = []
-    realtime = any(value.startswith("realtime_priority:=") and value != "realtime_priority:=0"
-                   for value in args.estimator_parameters)
+    node_priority = next((int(value.split(":=", 1)[1]) for value in reversed(args.estimator_parameters)
+                          if value.startswith("realtime_priority:=")), 0)
+    realtime = node_priority != 0
+    bench_rt = node_priority if args.bench_priority is None else args.bench_priority
     for states in args.states:
         role = filter_parameters(states)["imu_role"]
         estimator = subprocess.Popen(
@@ -259,7 +306,7 @@ def main() -> None:
         executor = SingleThreadedExecutor(context=context)
         listener = rclpy.create_node("bench_listener", context=context)
         executor.add_node(listener)
-        receiver = Receiver(listener)
+        receiver = Receiver(listener, bench_rt)
         gc.freeze()
         reset_client = listener.create_client(Trigger, "reset")
         assert _spin_until(executor, reset_client.service_is_ready, 30.0), "estimator did not start"
@@ -273,7 +320,8 @@ def main() -> None:
         try:
             for index, rate in enumerate(args.rates or DEFAULT_RATES[states]):
                 r = run_rate(executor, receiver, reset_client, rate, args.duration,
-                             1_800_000_000.0 + 1000.0 * index, env, args.warmup, args.aided, args.fix_delay)
+                             1_800_000_000.0 + 1000.0 * index, env, args.warmup, args.aided, args.fix_delay,
+                             bench_rt)
                 print(f"{r['rate_hz']:8.1f} {r['sent']:6d} {r['received']:6d} {r['drops']:6d} "
                       f"{r['p50_ms']:8.2f} {r['p99_ms']:8.2f} {r['max_ms']:8.2f} "
                       f"{r['publisher_late_ms']:11.2f} {r['load_1min']:5.2f}", flush=True)
@@ -283,6 +331,9 @@ def main() -> None:
                     print(f"         {receiver.aiding_counts()}")
                 if realtime:
                     print(f"         realtime priority: {receiver.diagnostics.get('realtime priority', '?')}")
+                if bench_rt:  # the benchmark's own, that a refusal does not pass for a grant
+                    print(f"         benchmark's publisher: {r['publisher_realtime']}; receiver: "
+                          f"{receiver.realtime.status}")
                 summary.append((states, r))
                 if r["drops"] == 0:
                     best = max(best, rate)

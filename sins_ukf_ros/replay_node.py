@@ -24,7 +24,7 @@ import sys
 import threading
 import time
 from collections import Counter
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import rclpy
@@ -163,8 +163,11 @@ class ReplayNode(Node):
             return self.source.items(self.params.loop)
         return self.source.items(self.params.truth_divider)
 
-    def publish_item(self, item: ReplayItem | AidingItem) -> tuple[int, int]:
-        """Publish one item now; returns its stamp ``(sec, nanosec)``."""
+    def publish_item(self, item: ReplayItem | AidingItem,
+                     on_send: Callable[[], None] | None = None) -> tuple[int, int]:
+        """Publish one item now; returns its stamp ``(sec, nanosec)``. ``on_send``: called for an IMU
+        message once it is filled, just before it is published (a benchmark's instant of publication,
+        which then leaves out the filling of the message)."""
         if getattr(item, "stamp_ns", None) is not None:
             stamp_ns = item.stamp_ns
         else:
@@ -177,6 +180,8 @@ class ReplayNode(Node):
             return sec, nanosec
         cv.fill_imu(self._imu_msg, item.accel_b, item.gyro_b, sec, nanosec, item.frame_id or self.frame_id,
                     item.accel_covariance, item.gyro_covariance)
+        if on_send is not None:
+            on_send()
         self.imu_pub.publish(self._imu_msg)
         if item.truth is not None and self.truth_pub is not None:
             cv.fill_odometry(self._truth_msg, item.truth, sec, nanosec, self.world_frame,

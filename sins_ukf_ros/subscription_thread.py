@@ -34,15 +34,17 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
 
-def take_queued(subscription: Any, limit: int) -> Iterator[Any]:
+def take_queued(subscription: Any, limit: int, with_info: bool = False) -> Iterator[Any]:
     """The messages already queued on ``subscription`` (raw bytes for a raw one), at most ``limit``,
-    taken as the executor takes them but without a wait on the whole node for each."""
+    taken as the executor takes them but without a wait on the whole node for each. ``with_info``:
+    each as ``(message, info)``, ``info`` the middleware's message info (rclpy's dict:
+    ``source_timestamp``, ``received_timestamp``, ns of the system clock, ...)."""
     for _ in range(limit):
         with subscription.handle:
             taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
         if taken is None:
             return
-        yield taken[0]
+        yield taken if with_info else taken[0]
 
 
 class NoExecutorGroup(CallbackGroup):
@@ -63,8 +65,8 @@ class NoExecutorGroup(CallbackGroup):
 class SubscriptionThread:
     """A raw subscription of ``node`` to ``topic`` (``msg_type``, ``qos``) whose messages a thread
     takes, waiting on that subscription alone, and hands to ``handle`` as lists of what was
-    queued (CDR bytes), at most ``limit`` at a time; ``event_callbacks`` (rclpy's) for its QoS
-    events, run in this thread.
+    queued (CDR bytes; with ``with_info``, ``(bytes, info)`` pairs as :func:`take_queued` gives them),
+    at most ``limit`` at a time; ``event_callbacks`` (rclpy's) for its QoS events, run in this thread.
 
     The subscription (:attr:`subscription`) is in a :class:`NoExecutorGroup`, so no executor
     takes its messages too. The wait is the one ``rclpy.wait_for_message`` does (the subscription and a
@@ -84,12 +86,14 @@ class SubscriptionThread:
 
     def __init__(self, node: Node, msg_type: Any, topic: str, qos: QoSProfile | int,
                  handle: Callable[[list[bytes]], None], limit: int,
-                 event_callbacks: SubscriptionEventCallbacks | None = None) -> None:
-        # The callback only runs if an executor ignores callback groups: then it still gets there.
-        self.subscription = node.create_subscription(msg_type, topic, lambda data: handle([data]), qos,
-                                                     raw=True, callback_group=NoExecutorGroup(),
+                 event_callbacks: SubscriptionEventCallbacks | None = None, with_info: bool = False) -> None:
+        # The callback only runs if an executor ignores callback groups: then it still gets there
+        # (with no message info: rclpy's callback has none).
+        self.subscription = node.create_subscription(msg_type, topic,
+                                                     lambda data: handle([(data, {}) if with_info else data]),
+                                                     qos, raw=True, callback_group=NoExecutorGroup(),
                                                      event_callbacks=event_callbacks)
-        self._node, self._handle, self._limit = node, handle, limit
+        self._node, self._handle, self._limit, self._with_info = node, handle, limit, with_info
         self._stopping = threading.Event()
         self._failure: BaseException | None = None
         self._events = list(self.subscription.event_handlers)  # in its NoExecutorGroup too
@@ -154,7 +158,7 @@ class SubscriptionThread:
                         taken = event.take_data() if event.is_ready(wait_set) else None
                         if taken:
                             event.callback(taken)
-                taken = list(take_queued(self.subscription, self._limit))
+                taken = list(take_queued(self.subscription, self._limit, self._with_info))
                 if taken:
                     self._handle(taken)
         except Exception as error:  # handed to the spinning thread below

@@ -231,3 +231,26 @@ def test_the_estimator_takes_and_applies_the_replays_aiding(ros):
     errors = np.array(errors)
     assert np.linalg.norm(errors[0] - [0.0, off_north_m, 0.0]) < 0.1  # started 30 m north of the truth
     assert np.linalg.norm(errors[-1]) < 2.0, errors[-1]
+
+
+@pytest.mark.ros
+def test_on_send_marks_each_imu_message_just_before_it_is_published(ros):
+    """``publish_item``'s ``on_send`` (the benchmark's instant of publication): called once per IMU
+    message, the message already filled and not yet published; never for an aiding message."""
+    context, _ = ros
+    replay = ReplayNode(context=context, autostart=False, parameter_overrides=[
+        Parameter(name, value=value) for name, value in {
+            "mode": "ideal", "output_rate_hz": 100.0, "duration_s": 0.2, "publish_fix": True,
+            "fix_rate_hz": 10.0, "trajectory.type": "ground_vehicle"}.items()])
+    seen = []
+    try:
+        for item in replay.items():
+            replay.publish_item(item, lambda item=item: seen.append(
+                (item, replay.published, replay._imu_msg.header.stamp.sec)))
+    finally:
+        replay.destroy_node()
+    imu = [item for item in replay.items() if isinstance(item, ReplayItem)]
+    assert [s[0].t_s for s in seen] == [item.t_s for item in imu]
+    assert [s[1] for s in seen] == list(range(len(imu)))  # before each one is counted as published
+    assert all(sec > 0 for _, _, sec in seen)  # filled: stamped
+    assert replay.aiding_published["fix"] > 0

@@ -77,3 +77,33 @@ def test_the_thread_takes_everything_in_order_in_batches_of_at_most_its_limit(ro
     assert [text for batch in batches for text in batch] == [f"m{k}" for k in range(40)]
     assert max(len(b) for b in batches) <= 4
     assert not thread.alive
+
+
+def test_with_info_each_message_comes_with_its_middleware_stamps(ros):
+    """``with_info`` (the benchmark's receiver): each message with rclpy's message info, whose
+    ``source_timestamp`` (the writer's instant of publication) and ``received_timestamp`` (the
+    reader's reception) are ns of the system clock, in order, between the publish call and the take:
+    what bench_ros_nodes measures a latency between."""
+    context, executor = ros
+    node = rclpy.create_node("stamped", context=context)
+    executor.add_node(node)
+    taken: list[tuple[bytes, dict, int]] = []
+    def take(batch: list[tuple[bytes, dict]]) -> None:
+        taken.extend((raw, info, time.time_ns()) for raw, info in batch)
+
+    thread = SubscriptionThread(node, String, "chatter", RELIABLE, take, 4, with_info=True)
+    publisher = node.create_publisher(String, "chatter", RELIABLE)
+    thread.start()
+    try:
+        assert spin_until(executor, lambda: publisher.get_subscription_count() == 1)
+        before = []
+        for k in range(5):
+            before.append(time.time_ns())
+            publisher.publish(String(data=f"m{k}"))
+            time.sleep(0.01)
+        assert spin_until(executor, lambda: len(taken) == 5, timeout_s=10.0)
+    finally:
+        thread.stop()
+    assert _texts([raw for raw, _, _ in taken]) == [f"m{k}" for k in range(5)]
+    for (_, info, took_ns), published_ns in zip(taken, before, strict=True):
+        assert published_ns <= info["source_timestamp"] <= info["received_timestamp"] <= took_ns
