@@ -4,9 +4,18 @@ Three processes, so that none of them measures another's Python: the estimator, 
 ``ros2 run`` would (``python -m sins_ukf_ros.estimator_node --ros-args ...``) with its default QoS
 (sensor data, best effort, depth 50: a node that cannot keep up drops messages); for each rate a
 publisher process running the replay node (:class:`sins_ukf_ros.replay_node.ReplayNode`, paced
-in real time) that records when it published each message; and this process, which receives the
-odometry and records when each arrived. Both clocks are ``time.perf_counter`` (CLOCK_MONOTONIC,
-one clock for every process on the machine); messages are matched by stamp. The receiver takes
+in real time) that records the instant it published each Imu message (the message filled, its
+publish call next: ``ReplayNode.publish_item``'s ``on_send``); and this process, which receives the
+odometry and takes its arrival from the middleware's reception stamp (``received_timestamp``,
+stamped by Fast DDS's receive thread), not from when its own Python thread woke. Both are ns of the
+system clock (``time.time_ns``, one clock for every process on the machine); messages are matched
+by stamp. The latency is the node's and the middleware's, not the benchmark's: neither the filling
+of a message nor a late wake-up of the receiver's thread is counted, and with a real-time priority
+(``-p realtime_priority:=N``) the publisher's and the receiver's threads and receive threads run at
+the same ``SCHED_FIFO`` priority (``--bench-priority``, default that N), with their garbage
+collector off during a stream, so that a busy process preempting the instrument is not charged to
+the node (docs/performance.md: before, the publisher's publish call and the receiver's wake-up
+made most of the p99 on a loaded machine). The receiver takes
 the odometry as raw CDR in a thread of its own and reads only the stamp, so its own cost stays
 far below the node's (about 13 % of a core at 2 kHz, where through the executor it took half a
 core that the node under test then lacked on this 2-core machine). A
@@ -16,6 +25,7 @@ the estimator a few hundred milliseconds of discovery work, once, which is not i
 
     .venv/bin/python bench/bench_ros_nodes.py [--states 21 15 28 16] [--duration 5] [--rates ...]
                                               [--aided [--fix-delay S]] [-p NAME:=VALUE]
+                                              [--bench-priority N]
 
 ``--aided``: the replay drives a car (``ground_vehicle``) and also publishes GNSS fixes at 10 Hz
 and wheel odometry at 50 Hz among the Imu messages (its ``publish_fix``,
@@ -29,7 +39,8 @@ at its end (the machine's other jobs).
 
 ``-p realtime_priority:=50``: the estimator's IMU path under SCHED_FIFO 50 (docs/performance.md);
 each row is then followed by the node's own account from /diagnostics (the threads it put under
-the priority, or how many were refused), so a run without the privilege does not pass for one with.
+the priority, or how many were refused), so a run without the privilege does not pass for one with,
+and by the benchmark's own (``--bench-priority``: its publisher's and receiver's threads).
 
 Each ``--states`` runs with the ``imu_role`` that count belongs to (15, 21: the readings as the
 mechanization's input, 21 the default; 16, 28: as the filter's measurements). Prints, per states
