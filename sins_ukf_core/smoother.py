@@ -168,7 +168,10 @@ def smooth_chunks(filt: SigmaPointFilter, store: TransitionStore, later: _Later 
     """:func:`smooth`'s states a chunk at a time, as arrays ``(t, x, p)``, newest first (the final
     state not included)."""
     kernel = None if spec is None else compiled.load()
-    run = partial(backward_run_numpy, filt) if kernel is None else partial(kernel.backward_run, spec)
+    run, widen = partial(backward_run_numpy, filt), None
+    if kernel is not None:
+        from .compiled.smoothing import widen  # numba is there: the step's kernels loaded
+        run = partial(kernel.backward_run, spec)
     store.widened = 0
     chunks = store.backward()
     while True:
@@ -176,7 +179,7 @@ def smooth_chunks(filt: SigmaPointFilter, store: TransitionStore, later: _Later 
             chunk = next(chunks, None)
             if chunk is None:
                 return
-            later, arrays, widened = backward_chunk(filt, chunk, later, run)
+            later, arrays, widened = backward_chunk(filt, chunk, later, run, widen)
         store.widened += widened
         yield arrays
 
@@ -213,8 +216,8 @@ GROWTH_FLOOR = 1e-12
 prediction's largest entry (dimensionless): below it nothing is widened (:func:`widened_predictions`)."""
 
 
-def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray,
-                        later: _Later | None) -> dict[int, np.ndarray]:
+def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray, later: _Later | None,
+                        widen=None) -> dict[int, np.ndarray]:
     """The chunk's predicted covariances that the filtered covariance where they end exceeds in
     some direction, each raised by that excess (its positive eigen-part), by transition index.
 
@@ -224,7 +227,8 @@ def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray,
     covariance is not below the prior in the matrix sense, docs/smoother.md), the gate's recovery
     widening. The excess is taken as process noise that entered at the node, which is what it
     is to the filter: with it ``P_{k+1} <= P^-_{k+1}`` holds, and the smoothed covariance is never
-    above the filtered one. Only where the transition does not end at its prediction (an update)."""
+    above the filtered one. Only where the transition does not end at its prediction (an update).
+    ``widen``: :func:`.compiled.smoothing.widen` (None: numpy's batch ``eigh``, the reference)."""
     n = len(c["t_to"])
     follows = np.append(c["t_to"][:-1] == c["t_from"][1:], later is not None and later.t == c["t_to"][-1])
     ends = np.nonzero(~joined & follows)[0]
@@ -235,6 +239,10 @@ def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray,
     if ends[-1] == n - 1:
         after[-1] = later.p_filtered
     floor = GROWTH_FLOOR * np.abs(before).max(axis=(-2, -1))
+    if widen is not None:  # compiled (.compiled.smoothing.widen): the same arithmetic, per matrix
+        raised = np.empty_like(before)
+        grown = widen(before, after, floor, raised)
+        return dict(zip(ends[grown].tolist(), raised[grown], strict=True))
     # Above its prediction beyond the floor where P^- - P + floor I is not positive definite: only
     # those few get an eigendecomposition (the chunk's batch eigh cost 20 us a reading).
     suspects = _not_positive_definite(before - after + floor[:, None, None] * np.eye(before.shape[-1]))
@@ -262,26 +270,26 @@ def _not_positive_definite(a: np.ndarray) -> np.ndarray:
 
 
 def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Later | None,
-                   run=None) -> tuple[_Later | None, tuple[np.ndarray, ...], int]:
+                   run=None, widen=None) -> tuple[_Later | None, tuple[np.ndarray, ...], int]:
     """The unscented RTS steps (module docstring) over one chunk of transitions, newest first, from
     the smoothed state at the chunk's end; ``run``: the recursion over a segment's transitions
     (:func:`backward_run_numpy` through ``filt``, or the compiled one; None: numpy's), with the gains
     ``G = C (P^-)^-1`` of the chunk solved at once (LAPACK, as ``G^T``). Where a transition ends
     at another state than its prediction (an update there), the smoothed error about the
     prediction is ``local(x^-, retract(x, dx))`` and its ``P^-`` as :func:`widened_predictions`
-    makes it (how many returned too); a transition that does not end where the later one starts
-    ends a segment, which starts from its prediction."""
+    makes it (``widen``: its compiled arithmetic; how many returned too); a transition that does
+    not end where the later one starts ends a segment, which starts from its prediction."""
     run = run or partial(backward_run_numpy, filt)
     # Whether each transition's end (the next one's start) is its prediction, in time and state.
     joined = np.append((c["t_to"][:-1] == c["t_from"][1:])
                        & np.all(c["x"][1:] == c["x_pred"][:-1], axis=-1), False)
-    widened = widened_predictions(c, joined, later)
+    widened = widened_predictions(c, joined, later, widen)
     p_pred = c["p_pred"]
-    gains_t = np.linalg.solve(p_pred, np.swapaxes(c["cross"], -1, -2))  # G^T = (P^-)^-1 C^T
     if widened:
         ends, p_pred = list(widened), p_pred.copy()
         p_pred[ends] = np.array(list(widened.values()))
-        gains_t[ends] = np.linalg.solve(p_pred[ends], np.swapaxes(c["cross"][ends], -1, -2))
+    # G^T = (P^-)^-1 C^T, the widened P^- where there is one: one batch solve (LAPACK per matrix)
+    gains_t = np.linalg.solve(p_pred, np.swapaxes(c["cross"], -1, -2))
     n, m = c["p"].shape[:2]
     dx, ps, out = np.empty((n, m)), np.empty((n, m, m)), []
     breaks = np.nonzero(c["t_to"][:-1] != c["t_from"][1:])[0]  # transition k ends where k + 1 does not start

@@ -173,6 +173,42 @@ def test_only_the_predictions_an_update_exceeds_are_widened_and_then_cover_it():
         assert np.abs(raised - before[k]).max() > 0.1
 
 
+def test_the_compiled_widening_is_the_numpy_one_on_consider_updates():
+    """The kernel's widening (``compiled.smoothing.widen``) raises the same predictions as numpy's
+    batch ``eigh``, to rounding: 27 x 27 priors through a Schmidt consider update of 6 readings
+    (the 28-state IMU update's shape: 12 error components considered, gain rows zero) at every
+    other transition, each of which is above its prior in some direction though in no variance,
+    and an optimal update (below its prior: not widened) at the rest."""
+    kernel = compiled.load()
+    if kernel is None:
+        pytest.skip(f"no compiled step: {compiled.unavailable_reason()}")
+    from sins_ukf_core.compiled.smoothing import widen
+    rng = np.random.default_rng(5)
+    n, m, k = 12, 27, 6
+    a = rng.standard_normal((n, m, m))
+    before = symmetrize(a @ np.swapaxes(a, -1, -2) / m + 0.1 * np.eye(m))
+    h = rng.standard_normal((n, k, m))
+    pxz = before @ np.swapaxes(h, -1, -2)
+    s = h @ pxz + np.eye(k)
+    gain = np.swapaxes(np.linalg.solve(s, np.swapaxes(pxz, -1, -2)), -1, -2)
+    optimal = before - gain @ s @ np.swapaxes(gain, -1, -2)
+    gain[::2, 15:] = 0.0  # the consider rows
+    k_pzx = gain @ np.swapaxes(pxz, -1, -2)
+    schmidt = before - k_pzx - np.swapaxes(k_pzx, -1, -2) + gain @ s @ np.swapaxes(gain, -1, -2)
+    after = symmetrize(np.where((np.arange(n) % 2 == 0)[:, None, None], schmidt, optimal))
+    assert (np.diagonal(after - before, axis1=1, axis2=2) < 1e-12).all()
+    # Transition j ends at after[j + 1] (the last at the later state's): shift them by one.
+    c = {"t_from": 0.1 * np.arange(n), "t_to": 0.1 * np.arange(1, n + 1), "p_pred": before,
+         "p": np.concatenate((after[-1:], after[:-1]))}
+    numpy_raised = widened_predictions(c, np.zeros(n, dtype=bool), None)
+    compiled_raised = widened_predictions(c, np.zeros(n, dtype=bool), None, widen)
+    assert sorted(numpy_raised) == sorted(compiled_raised) == list(range(0, n - 1, 2))
+    for j, raised in numpy_raised.items():
+        scale = np.abs(raised).max()
+        np.testing.assert_allclose(compiled_raised[j], raised, rtol=0.0, atol=1e-12 * scale)
+        assert np.abs(raised - before[j]).max() > 1e-3 * scale
+
+
 def test_symmetric_covariances_go_to_disk_as_upper_triangles_and_come_back_exactly():
     """A chunk of covariances symmetric to the bit is kept as its upper triangles (231 of 441 entries
     at m = 21) and rebuilt exactly; one a last bit off symmetric keeps the whole chunk as it is."""

@@ -227,6 +227,9 @@ def _warm_up(step) -> None:
     m, eye = model.error_dim, np.eye(model.error_dim)[None]
     step.backward_run(make_spec(model), eye, eye, eye, x[None], x[None], x, np.zeros(m), eye[0],
                       np.empty((1, m)), np.empty((1, m, m)))
+    # The smoother's widened predictions (sins_ukf_core.smoother.widened_predictions), likewise.
+    from .smoothing import widen
+    widen(eye, eye, np.zeros(1), np.empty((1, m, m)))
     # The measurement updates' kernels, likewise (the consider and projection arguments given).
     updates = CompiledUpdate(make_spec(model), filt, step)
     p = np.eye(model.error_dim)

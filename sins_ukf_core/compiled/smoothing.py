@@ -1,0 +1,57 @@
+"""Compiled (numba) kernels of the smoother's backward pass (:mod:`sins_ukf_core.smoother`) besides
+its recursion (:func:`.step.backward_run`).
+
+Why compiled: the widening of a chunk's predictions (:func:`widen`) is an eigendecomposition of an
+``m x m`` matrix (27 x 27 at 28 states) at every transition that ends at a consider update, which
+at 28 states is every reading (docs/smoother.md, "Where the filter adds uncertainty at an
+update"). numpy's batch ``eigh`` of such small matrices goes through its OpenBLAS with that
+library's threads, and on a machine whose cores are busy their hand-offs cost far more than the
+arithmetic: 1.7-2.4 ms of CPU for one 27 x 27 matrix at load 8 on 2 cores, against 36 us for
+numba's ``eigh`` here (LAPACK's ``syevd`` through scipy, one thread) and 50 us for numpy's with
+``OPENBLAS_NUM_THREADS=1`` (measured on this machine; docs/smoother.md, "Speed"). One pass per
+matrix also replaces the numpy reference's batch Cholesky that halves the batch where it fails
+(about ``2 k`` LAPACK calls from Python when all ``k`` fail, as at 28 states).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .cloud import kernel
+
+
+@kernel
+def widen(before, after, floor, out):
+    """For each ``k``: whether the filtered covariance ``after[k]`` exceeds the prediction
+    ``before[k]`` (``(k, m, m)``, symmetric) in some direction by more than ``floor[k]``, and where
+    it does, ``out[k]`` the prediction raised by that excess (the positive eigen-part of
+    ``after - before``). :func:`sins_ukf_core.smoother.widened_predictions`' arithmetic, in its
+    order, per matrix: the Cholesky test of ``before - after + floor I`` first (LAPACK's, as
+    numpy's; it passes where no eigenvalue of the excess is above the floor), the
+    eigendecomposition only where it fails. Returns the ``(k,)`` bool mask of the raised ones
+    (``out`` is left unwritten elsewhere)."""
+    n, m = before.shape[0], before.shape[1]
+    grown = np.zeros(n, dtype=np.bool_)
+    test = np.empty((m, m))
+    excess = np.empty((m, m))
+    for k in range(n):
+        for i in range(m):
+            for j in range(m):
+                test[i, j] = before[k, i, j] - after[k, i, j]
+                excess[i, j] = after[k, i, j] - before[k, i, j]
+            test[i, i] += floor[k]
+        try:
+            np.linalg.cholesky(test)
+            continue
+        except Exception:  # numba's LinAlgError: P^- - P + floor I not positive definite
+            pass
+        w, v = np.linalg.eigh(excess)
+        if not w[m - 1] > floor[k]:
+            continue
+        grown[k] = True
+        scaled = np.empty((m, m))
+        for i in range(m):
+            for j in range(m):
+                scaled[i, j] = v[i, j] * max(w[j], 0.0)
+        out[k] = before[k] + scaled @ np.ascontiguousarray(v.T)
+    return grown
