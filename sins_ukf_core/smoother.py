@@ -217,32 +217,35 @@ prediction's largest entry (dimensionless): below it nothing is widened (:func:`
 
 
 def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray, later: _Later | None,
-                        widen=None) -> dict[int, np.ndarray]:
-    """The chunk's predicted covariances that the filtered covariance where they end exceeds in
-    some direction, each raised by that excess (its positive eigen-part), by transition index.
+                        widen=None) -> tuple[np.ndarray, int]:
+    """The chunk's predicted covariances ``c["p_pred"]``, those the filtered covariance where they
+    end exceeds in some direction each raised by that excess (its positive eigen-part), and how
+    many were (a copy where any was, else the chunk's own array).
 
     The RTS step assumes ``P_{k+1} <= P^-_{k+1}`` (an update only removes uncertainty); the filter
     breaks that where it adds uncertainty at an update on purpose: a Schmidt consider update
     (``attitude_considered``, the measurement formulation's IMU update of the sensor errors: its
-    covariance is not below the prior in the matrix sense, docs/smoother.md), the gate's recovery
-    widening. The excess is taken as process noise that entered at the node, which is what it
-    is to the filter: with it ``P_{k+1} <= P^-_{k+1}`` holds, and the smoothed covariance is never
-    above the filtered one. Only where the transition does not end at its prediction (an update).
-    ``widen``: :func:`.compiled.smoothing.widen` (None: numpy's batch ``eigh``, the reference)."""
-    n = len(c["t_to"])
+    covariance is not below the prior in the matrix sense, at every such update by construction,
+    docs/smoother.md), the gate's recovery widening. The excess is taken as process noise that
+    entered at the node, which is what it is to the filter: with it ``P_{k+1} <= P^-_{k+1}`` holds,
+    and the smoothed covariance is never above the filtered one. Only where the transition does
+    not end at its prediction (an update). ``widen``: :func:`.compiled.smoothing.widen`, the same
+    arithmetic per matrix (None: numpy's batch ``eigh``, the reference)."""
+    n, p_pred = len(c["t_to"]), c["p_pred"]
     follows = np.append(c["t_to"][:-1] == c["t_from"][1:], later is not None and later.t == c["t_to"][-1])
     ends = np.nonzero(~joined & follows)[0]
     if not len(ends):
-        return {}
-    before = c["p_pred"][ends]
+        return p_pred, 0
+    if widen is not None:
+        raised = p_pred.copy()
+        count = widen(p_pred, c["p"], ends, later.p_filtered if ends[-1] == n - 1 else p_pred[0],
+                      GROWTH_FLOOR, raised)
+        return (raised, count) if count else (p_pred, 0)
+    before = p_pred[ends]
     after = c["p"][np.minimum(ends + 1, n - 1)]
     if ends[-1] == n - 1:
         after[-1] = later.p_filtered
     floor = GROWTH_FLOOR * np.abs(before).max(axis=(-2, -1))
-    if widen is not None:  # compiled (.compiled.smoothing.widen): the same arithmetic, per matrix
-        raised = np.empty_like(before)
-        grown = widen(before, after, floor, raised)
-        return dict(zip(ends[grown].tolist(), raised[grown], strict=True))
     # Above its prediction beyond the floor where P^- - P + floor I is not positive definite: only
     # those few get an eigendecomposition (the chunk's batch eigh cost 20 us a reading).
     suspects = _not_positive_definite(before - after + floor[:, None, None] * np.eye(before.shape[-1]))
@@ -250,10 +253,10 @@ def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray, later: _La
     w, v = np.linalg.eigh(after - before)
     grow = w[:, -1] > floor
     if not grow.any():
-        return {}
-    v = v[grow]
-    widened = before[grow] + (v * np.maximum(w[grow], 0.0)[:, None, :]) @ np.swapaxes(v, -1, -2)
-    return dict(zip(ends[grow].tolist(), widened, strict=True))
+        return p_pred, 0
+    v, raised = v[grow], p_pred.copy()
+    raised[ends[grow]] = before[grow] + (v * np.maximum(w[grow], 0.0)[:, None, :]) @ np.swapaxes(v, -1, -2)
+    return raised, int(grow.sum())
 
 
 def _not_positive_definite(a: np.ndarray) -> np.ndarray:
@@ -283,11 +286,7 @@ def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Lat
     # Whether each transition's end (the next one's start) is its prediction, in time and state.
     joined = np.append((c["t_to"][:-1] == c["t_from"][1:])
                        & np.all(c["x"][1:] == c["x_pred"][:-1], axis=-1), False)
-    widened = widened_predictions(c, joined, later, widen)
-    p_pred = c["p_pred"]
-    if widened:
-        ends, p_pred = list(widened), p_pred.copy()
-        p_pred[ends] = np.array(list(widened.values()))
+    p_pred, widened = widened_predictions(c, joined, later, widen)
     # G^T = (P^-)^-1 C^T, the widened P^- where there is one: one batch solve (LAPACK per matrix)
     gains_t = np.linalg.solve(p_pred, np.swapaxes(c["cross"], -1, -2))
     n, m = c["p"].shape[:2]
@@ -312,10 +311,10 @@ def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Lat
     xs = filt.project(filt.retract(c["x"], dx))
     if len(out) == n:  # no segment ends in the chunk: the rows in reverse, inner nodes left out
         given = slice(None, None, -1) if not c["inner"].any() else np.nonzero(~c["inner"])[0][::-1]
-        return later, (c["t_from"][given], xs[given], ps[given]), len(widened)
+        return later, (c["t_from"][given], xs[given], ps[given]), widened
     rows = [item if isinstance(item, tuple) else (c["t_from"][item], xs[item], ps[item])
             for item in out if isinstance(item, tuple) or not c["inner"][item]]
-    return later, tuple(np.array(column) for column in zip(*rows, strict=True)), len(widened)
+    return later, tuple(np.array(column) for column in zip(*rows, strict=True)), widened
 
 
 class SmoothingEstimator(Estimator):

@@ -165,12 +165,12 @@ def test_only_the_predictions_an_update_exceeds_are_widened_and_then_cover_it():
     for k in (3, 17):
         after[k + 1] = before[k] + consider
     c = {"t_from": 0.1 * np.arange(n), "t_to": 0.1 * np.arange(1, n + 1), "p_pred": before, "p": after}
-    widened = widened_predictions(c, np.zeros(n, dtype=bool), None)
-    assert sorted(widened) == [3, 17]
-    for k, raised in widened.items():
-        assert np.linalg.eigvalsh(raised - after[k + 1]).min() > -1e-12
-        assert np.linalg.eigvalsh(raised - before[k]).min() > -1e-12
-        assert np.abs(raised - before[k]).max() > 0.1
+    raised, count = widened_predictions(c, np.zeros(n, dtype=bool), None)
+    assert count == 2 and list(np.nonzero((raised != before).any(axis=(1, 2)))[0]) == [3, 17]
+    for k in (3, 17):
+        assert np.linalg.eigvalsh(raised[k] - after[k + 1]).min() > -1e-12
+        assert np.linalg.eigvalsh(raised[k] - before[k]).min() > -1e-12
+        assert np.abs(raised[k] - before[k]).max() > 0.1
 
 
 def test_the_compiled_widening_is_the_numpy_one_on_consider_updates():
@@ -178,7 +178,8 @@ def test_the_compiled_widening_is_the_numpy_one_on_consider_updates():
     batch ``eigh``, to rounding: 27 x 27 priors through a Schmidt consider update of 6 readings
     (the 28-state IMU update's shape: 12 error components considered, gain rows zero) at every
     other transition, each of which is above its prior in some direction though in no variance,
-    and an optimal update (below its prior: not widened) at the rest."""
+    and an optimal update (below its prior: not widened) at the rest (the chunk's last transition,
+    which ends at no later state, is not widened either)."""
     kernel = compiled.load()
     if kernel is None:
         pytest.skip(f"no compiled step: {compiled.unavailable_reason()}")
@@ -200,13 +201,15 @@ def test_the_compiled_widening_is_the_numpy_one_on_consider_updates():
     # Transition j ends at after[j + 1] (the last at the later state's): shift them by one.
     c = {"t_from": 0.1 * np.arange(n), "t_to": 0.1 * np.arange(1, n + 1), "p_pred": before,
          "p": np.concatenate((after[-1:], after[:-1]))}
-    numpy_raised = widened_predictions(c, np.zeros(n, dtype=bool), None)
-    compiled_raised = widened_predictions(c, np.zeros(n, dtype=bool), None, widen)
-    assert sorted(numpy_raised) == sorted(compiled_raised) == list(range(0, n - 1, 2))
-    for j, raised in numpy_raised.items():
-        scale = np.abs(raised).max()
-        np.testing.assert_allclose(compiled_raised[j], raised, rtol=0.0, atol=1e-12 * scale)
-        assert np.abs(raised - before[j]).max() > 1e-3 * scale
+    numpy_raised, numpy_count = widened_predictions(c, np.zeros(n, dtype=bool), None)
+    compiled_raised, compiled_count = widened_predictions(c, np.zeros(n, dtype=bool), None, widen)
+    assert numpy_count == compiled_count == n // 2
+    raised = np.nonzero((numpy_raised != before).any(axis=(1, 2)))[0]
+    assert list(raised) == list(np.nonzero((compiled_raised != before).any(axis=(1, 2)))[0]) == \
+        list(range(0, n - 1, 2))
+    scale = np.abs(numpy_raised).max()
+    np.testing.assert_allclose(compiled_raised, numpy_raised, rtol=0.0, atol=1e-12 * scale)
+    assert np.abs(numpy_raised[raised] - before[raised]).max(axis=(1, 2)).min() > 1e-3 * scale
 
 
 def test_symmetric_covariances_go_to_disk_as_upper_triangles_and_come_back_exactly():

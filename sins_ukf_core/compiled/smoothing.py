@@ -21,37 +21,42 @@ from .cloud import kernel
 
 
 @kernel
-def widen(before, after, floor, out):
-    """For each ``k``: whether the filtered covariance ``after[k]`` exceeds the prediction
-    ``before[k]`` (``(k, m, m)``, symmetric) in some direction by more than ``floor[k]``, and where
-    it does, ``out[k]`` the prediction raised by that excess (the positive eigen-part of
-    ``after - before``). :func:`sins_ukf_core.smoother.widened_predictions`' arithmetic, in its
-    order, per matrix: the Cholesky test of ``before - after + floor I`` first (LAPACK's, as
-    numpy's; it passes where no eigenvalue of the excess is above the floor), the
-    eigendecomposition only where it fails. Returns the ``(k,)`` bool mask of the raised ones
-    (``out`` is left unwritten elsewhere)."""
-    n, m = before.shape[0], before.shape[1]
-    grown = np.zeros(n, dtype=np.bool_)
+def widen(p_pred, p, ends, p_last, floor_rel, out):
+    """For each transition ``k`` in ``ends``: whether the filtered covariance where it ends (the
+    next one's start ``p[k + 1]``; for the chunk's last, ``p_last``) exceeds its prediction
+    ``p_pred[k]`` (``(n, m, m)``, symmetric) in some direction by more than the floor
+    (``floor_rel`` times the prediction's largest entry), and where it does, ``out[k]`` the
+    prediction raised by that excess (the positive eigen-part of ``P - P^-``); ``out``'s other
+    rows are left as they are. Returns how many were raised.
+
+    :func:`sins_ukf_core.smoother.widened_predictions`' arithmetic, in its order, per matrix: the
+    Cholesky test of ``P^- - P + floor I`` first (LAPACK's, as numpy's; it passes where no
+    eigenvalue of the excess is above the floor), the eigendecomposition only where it fails."""
+    n, m = p_pred.shape[0], p_pred.shape[1]
     test = np.empty((m, m))
     excess = np.empty((m, m))
-    for k in range(n):
+    scaled = np.empty((m, m))
+    count = 0
+    for k in ends:
+        before = p_pred[k]
+        after = p_last if k == n - 1 else p[k + 1]
+        floor = floor_rel * np.abs(before).max()
         for i in range(m):
             for j in range(m):
-                test[i, j] = before[k, i, j] - after[k, i, j]
-                excess[i, j] = after[k, i, j] - before[k, i, j]
-            test[i, i] += floor[k]
+                test[i, j] = before[i, j] - after[i, j]
+                excess[i, j] = after[i, j] - before[i, j]
+            test[i, i] += floor
         try:
             np.linalg.cholesky(test)
             continue
         except Exception:  # numba's LinAlgError: P^- - P + floor I not positive definite
             pass
         w, v = np.linalg.eigh(excess)
-        if not w[m - 1] > floor[k]:
+        if not w[m - 1] > floor:
             continue
-        grown[k] = True
-        scaled = np.empty((m, m))
+        count += 1
         for i in range(m):
             for j in range(m):
                 scaled[i, j] = v[i, j] * max(w[j], 0.0)
-        out[k] = before[k] + scaled @ np.ascontiguousarray(v.T)
-    return grown
+        out[k] = before + scaled @ np.ascontiguousarray(v.T)
+    return count
