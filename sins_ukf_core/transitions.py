@@ -29,7 +29,9 @@ def small_pages() -> Iterator[None]:
     at 21 states) are written once and read once: huge pages spare them nothing, and where memory
     is fragmented (a machine shared with other jobs) each 2 MB page's first touch waits for the
     kernel to compact memory, in the process's CPU time: 600 s bench, backward pass 2.66 -> 2.16 s
-    (``NUMPY_MADVISE_HUGEPAGE=0``, the same switch, 3 repeats each, load 12-15 on 2 cores)."""
+    (``NUMPY_MADVISE_HUGEPAGE=0``, the same switch, 3 repeats each, load 12-15 on 2 cores). The
+    store's rows likewise: the 28-state smoothing forward pass (20 s drive, three alternations,
+    load 8-11) 109-144 -> 74-81 us a reading."""
     if _set_madvise_hugepage is None:
         yield
         return
@@ -162,8 +164,9 @@ class TransitionStore:
         """Store a transition; one starting before the newest's end (a replay) first drops those it
         re-runs (from its start on)."""
         if not self._rows:
-            self._rows = {f: np.empty((2 * self.chunk,) + np.shape(getattr(step, f)),
-                                      dtype=np.asarray(getattr(step, f)).dtype) for f in _FIELDS}
+            with small_pages():  # rows written once and read once (small_pages): 143 MB at 28 states
+                self._rows = {f: np.empty((2 * self.chunk,) + np.shape(getattr(step, f)),
+                                          dtype=np.asarray(getattr(step, f)).dtype) for f in _FIELDS}
             self._rows["joined"] = np.zeros(2 * self.chunk, dtype=bool)
             self.bytes_per_transition = step.nbytes
         n, rows, last = self.in_memory, self._rows, self._last
@@ -188,7 +191,8 @@ class TransitionStore:
             if rows["t_to"][self.chunk - 1] < step.t_to - self.keep_s:
                 self._write_oldest()
             else:  # a history longer than a chunk: more rows rather than a replay that cannot run
-                self._rows = {f: np.concatenate((a, np.empty_like(a))) for f, a in rows.items()}
+                with small_pages():
+                    self._rows = {f: np.concatenate((a, np.empty_like(a))) for f, a in rows.items()}
 
     def _write_oldest(self) -> None:
         """The oldest chunk to disk: every field, but the start (``x``, ``p``) only of the transitions
