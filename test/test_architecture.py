@@ -49,7 +49,7 @@ ROS_FREE = [p for p in CODE if _under(_module(p), "sins_ukf_core")] + [
     p for p in CODE if _module(p) in ("sins_ukf_ros.params", "sins_ukf_ros.param_manuals",
                                       "sins_ukf_ros.runner", "sins_ukf_ros.runner_aiding",
                                       "sins_ukf_ros.conversions", "sins_ukf_ros.aiding_conversions",
-                                      "sins_ukf_ros.cdr",
+                                      "sins_ukf_ros.cdr", "sins_ukf_ros.cdr_navsatfix",
                                       "sins_ukf_ros.replay_core", "sins_ukf_ros.demo_checks",
                                       "sins_ukf_ros.console", "sins_ukf_ros.tf_mounting",
                                       "sins_ukf_ros.map_frame", "sins_ukf_ros.geo_service",

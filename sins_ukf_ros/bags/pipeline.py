@@ -45,9 +45,10 @@ import numpy as np
 from sins_ukf_core.calibration import described
 from sins_ukf_ros import cdr
 from sins_ukf_ros import conversions as cv
-from sins_ukf_ros.bags.io import ODOMETRY_TYPE, BagError, InputBag, TopicInfo, jazzy_typestore
+from sins_ukf_ros.bags.io import NAVSATFIX_TYPE, ODOMETRY_TYPE, BagError, InputBag, TopicInfo, jazzy_typestore
 from sins_ukf_ros.bags.ordering import StampOrder
 from sins_ukf_ros.bags.setup import NodeSetup
+from sins_ukf_ros.cdr_navsatfix import navsatfix_from_cdr
 from sins_ukf_ros.runner import EstimatorRunner, ProcessResult, Snapshot
 from sins_ukf_ros.runner_aiding import AidingResult
 
@@ -84,13 +85,19 @@ class AidingItem:
         """The message, decoded once (the runner fuses it, the writer then reads its stamp and
         place: an Odometry decodes in about 11 us, measured). An Odometry (a wheel odometer's)
         is read in place where it can be (:func:`~sins_ukf_ros.cdr.odometry_from_cdr`: the same
-        numbers), the rest by rosbags. Only the fields above cross to the stepping process
+        numbers), a NavSatFix likewise (:func:`~sins_ukf_ros.cdr_navsatfix.navsatfix_from_cdr`), the
+        rest by rosbags. Only the fields above cross to the stepping process
         (``_pack_inputs``), never the decoded message."""
         if self._message is None:
-            fast = cdr.odometry_from_cdr(self.data) if self.msgtype == ODOMETRY_TYPE else None
+            reader = _IN_PLACE.get(self.msgtype)
+            fast = reader(self.data) if reader is not None else None
             self._message = (fast if fast is not None
                              else jazzy_typestore().deserialize_cdr(self.data, self.msgtype))
         return self._message
+
+
+_IN_PLACE = {ODOMETRY_TYPE: cdr.odometry_from_cdr, NAVSATFIX_TYPE: navsatfix_from_cdr}
+"""The aiding messages read in place (each reader's None: rosbags reads it)."""
 
 
 @dataclass
