@@ -121,10 +121,13 @@ def _linear_rows(covariance: Any) -> list[list[float]] | None:
     if c.size != 36:
         return None
     values = c.reshape(-1)[:15].tolist()  # rows 0-2 of the first three columns: 0-2, 6-8, 12-14
-    block = [values[6 * i:6 * i + 3] for i in range(3)]
-    if not any(x != 0.0 for row in block for x in row):
+    (a, b, c_), (d, e, f), (g, h, i) = values[0:3], values[6:9], values[12:15]
+    if not (any(values[0:3]) or any(values[6:9]) or any(values[12:15])):  # bool(NaN) is True, of +-0.0 False
         return None
-    return [[0.5 * (block[i][j] + block[j][i]) for j in range(3)] for i in range(3)]
+    # c_ij + c_ji, the operands in that order, written out: the same sums as the loops over i, j
+    return [[0.5 * (a + a), 0.5 * (b + d), 0.5 * (c_ + g)],
+            [0.5 * (d + b), 0.5 * (e + e), 0.5 * (f + h)],
+            [0.5 * (g + c_), 0.5 * (h + f), 0.5 * (i + i)]]
 
 
 def _linear_block(covariance: Any) -> np.ndarray | None:

@@ -92,7 +92,7 @@ def set_stamp(stamp: Any, sec: int, nanosec: int) -> None:
 # --- quaternions ---------------------------------------------------------------------------------
 def quaternion_to_xyzw(q_wxyz: Sequence[float]) -> tuple[float, float, float, float]:
     """ROS order ``(x, y, z, w)`` of a core (Hamilton, scalar-first) quaternion."""
-    w, x, y, z = (float(c) for c in np.asarray(q_wxyz, dtype=float).reshape(4))
+    w, x, y, z = np.asarray(q_wxyz, dtype=float).reshape(4).tolist()  # Python floats, the same values
     return x, y, z, w
 
 

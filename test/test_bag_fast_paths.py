@@ -1,7 +1,8 @@
 """process_bag's per-message fast paths against what they replace (issue 26 item 4): a wheel
 odometer's Odometry read in place (``cdr.odometry_from_cdr``) against rosbags' deserialiser, the
 wheel conversion's selection in plain floats against numpy's formulation of it, the error's
-differences, and the MCAP writer's record against rosbags' own. Each compares every number
+differences, the summary's path length, the truth's interpolation, and the MCAP writer's record
+against rosbags' own. Each compares every number
 bit for bit (``assert_array_equal``, ``==`` on floats), on cases chosen to differ where a fast path
 could go wrong: every string length modulo 8, NaN, signed zeros, an asymmetric block, malformed
 messages."""
@@ -15,11 +16,13 @@ import pytest
 from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_typestore
 
+from sins_ukf_core import quaternion as quat
 from sins_ukf_ros import aiding_conversions as acv
 from sins_ukf_ros import cdr
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.bags.io import ODOMETRY_TYPE, BagError, OutputBag
-from sins_ukf_ros.bags.truth import error_fields
+from sins_ukf_ros.bags.report import Summary
+from sins_ukf_ros.bags.truth import TruthTrack, error_fields
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 ODOMETRY = "nav_msgs/msg/Odometry"
@@ -212,3 +215,48 @@ def test_output_bag_refuses_a_foreign_connection(tmp_path):
         one.write_raw(foreign, 1, b"\x00\x01\x00\x00")
     one.abort()
     other.abort()
+
+
+def test_path_length_equals_numpy_norms():
+    """The summary's path length in Python floats against ``np.linalg.norm`` of each step's
+    difference, summed in order, over positions from 1e-3 to 1e7 m (bit for bit)."""
+    rng = np.random.default_rng(11)
+    positions = rng.standard_normal((3000, 3)) * 10.0 ** rng.integers(-3, 8, (3000, 1))
+    summary = Summary("in", "mcap", "out", "mcap", "/imu")
+    want = 0.0
+    for k, p in enumerate(positions.tolist()):
+        summary.count_published(cv.OdometryFields(position=tuple(p), orientation=(0.0, 0.0, 0.0, 1.0),
+                                                  pose_covariance=(0.0,) * 36, linear=(0.0,) * 3,
+                                                  angular=(0.0,) * 3, twist_covariance=(0.0,) * 36))
+        if k:
+            want += float(np.linalg.norm(positions[k] - positions[k - 1]))
+    assert summary.published == 3000 and summary.path_length_m == want
+
+
+def test_truth_interpolation_takes_the_nearer_quaternion_as_at_each_call():
+    """The truth track's far ends made once (``_after``) against the sign decided at each
+    interpolation, as before: the same samples bit for bit, across intervals whose quaternions
+    flip sign (``q`` and ``-q``) and ones that do not."""
+    rng = np.random.default_rng(12)
+    n = 200
+    q = rng.standard_normal((n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    q[::3] *= -1.0
+    t_ns = np.cumsum(rng.integers(1, 50_000_000, n)).astype(np.int64)
+    track = TruthTrack(t_ns, rng.standard_normal((n, 3)), q, rng.standard_normal((n, 3)),
+                       rng.standard_normal((n, 3)))
+    rows = np.concatenate((track.position, track.q, track.linear, track.angular), axis=-1)
+    flips = 0
+    for t in rng.integers(int(t_ns[0]) + 1, int(t_ns[-1]), 2000).tolist():
+        k = int(np.searchsorted(t_ns, t))
+        if t_ns[k] == t:
+            continue
+        after = rows[k]
+        if np.dot(q[k - 1], q[k]) < 0.0:
+            after, flips = after * np.array([1.0] * 3 + [-1.0] * 4 + [1.0] * 6), flips + 1
+        a = (t - int(t_ns[k - 1])) / (int(t_ns[k]) - int(t_ns[k - 1]))
+        row = (1.0 - a) * rows[k - 1] + a * after
+        got = track.at(t, 10**9)
+        for g, w in zip(got, (row[0:3], quat.normalize(row[3:7]), row[7:10], row[10:13]), strict=True):
+            np.testing.assert_array_equal(g, w)
+    assert 300 < flips < 1700  # both kinds of interval were met

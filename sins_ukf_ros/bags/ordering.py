@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import heapq
 from collections import Counter
-from collections.abc import Iterator
 from typing import Any
 
 
@@ -63,8 +62,9 @@ class StampOrder:
         self._oldest_held = 0
         """The smallest receive index not released yet (all below it are)."""
 
-    def push(self, receive_ns: int, stamp_ns: int, imu: bool, topic: str, item: Any) -> Iterator[Any]:
-        """Take one message (receive order), yield those it lets go (sorted order)."""
+    def push(self, receive_ns: int, stamp_ns: int, imu: bool, topic: str, item: Any) -> list[Any]:
+        """Take one message (receive order); those it lets go (sorted order): a list, not a
+        generator, as most pushes let go one message or none (a generator a message cost more)."""
         if receive_ns - self.window_ns <= stamp_ns <= receive_ns:
             key = stamp_ns
             self._latency[topic] = receive_ns - stamp_ns
@@ -73,14 +73,14 @@ class StampOrder:
         key = self._last_key[topic] = max(key, self._last_key.get(topic, key))
         heapq.heappush(self._heap, (key, 0 if imu else 1, self._received, topic, item))
         self._received += 1
-        yield from self._release(receive_ns - self.window_ns)
+        return self._release(receive_ns - self.window_ns)
 
-    def flush(self) -> Iterator[Any]:
+    def flush(self) -> list[Any]:
         """The messages still held, once the bag has no more."""
-        yield from self._release(None)
+        return self._release(None)
 
-    def _release(self, below: int | None) -> Iterator[Any]:
-        heap = self._heap
+    def _release(self, below: int | None) -> list[Any]:
+        heap, released = self._heap, []
         while heap and (below is None or heap[0][0] < below):
             _, _, index, topic, item = heapq.heappop(heap)
             if index > self._oldest_held:
@@ -89,4 +89,5 @@ class StampOrder:
             while self._oldest_held in self._released:
                 self._released.remove(self._oldest_held)
                 self._oldest_held += 1
-            yield item
+            released.append(item)
+        return released

@@ -139,9 +139,12 @@ class Summary:
     def count_published(self, fields: cv.OdometryFields) -> None:
         """One odometry message published: the latest, and the path from the one before."""
         self.published += 1
-        position = np.array(fields.position)
         if self.final is not None:
-            self.path_length_m += float(np.linalg.norm(position - np.array(self.final.position)))
+            # |p - p_before| in Python floats: the same float as numpy's norm of the difference
+            # (its dot of three products summed in order, then the square root), without two arrays
+            (x, y, z), (x0, y0, z0) = fields.position, self.final.position
+            dx, dy, dz = x - x0, y - y0, z - z0
+            self.path_length_m += math.sqrt(dx * dx + dy * dy + dz * dz)
         self.final = fields
 
     def count_totals(self, rejected: Mapping[str, int], events: Mapping[str, int],

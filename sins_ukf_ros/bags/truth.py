@@ -72,11 +72,8 @@ class TruthTrack:
         if k == 0 or k == len(t) or t[k] - t[k - 1] > max_gap_ns:
             return None
         a = (t_ns - t[k - 1]) / (t[k] - t[k - 1])
-        after = self._rows[k]
-        if np.dot(self.q[k - 1], self.q[k]) < 0.0:
-            after = after * _NEGATED_Q  # the nearer of q and -q: negation and 1.0 are exact
         # Every component's (1 - a) x_0 + a x_1 in one operation, the same numbers as four.
-        row = (1.0 - a) * self._rows[k - 1] + a * after
+        row = (1.0 - a) * self._rows[k - 1] + a * self._after[k]
         return row[0:3], quat.normalize(row[3:7]), row[7:10], row[10:13]
 
     @cached_property
@@ -89,6 +86,17 @@ class TruthTrack:
     def _rows(self) -> np.ndarray:
         """``(n, 13)``: position, ``q``, linear, angular side by side."""
         return np.concatenate((self.position, self.q, self.linear, self.angular), axis=-1)
+
+    @cached_property
+    def _after(self) -> np.ndarray:
+        """:attr:`_rows` with each row's quaternion the nearer of ``q`` and ``-q`` to the one before
+        (an interval's far end, as it is interpolated): decided once per interval, not at every
+        estimate inside it (negation and 1.0 are exact: the same numbers)."""
+        after = self._rows.copy()
+        for k in range(1, len(after)):
+            if np.dot(self.q[k - 1], self.q[k]) < 0.0:
+                after[k] *= _NEGATED_Q
+        return after
 
 
 _NEGATED_Q = np.array([1.0] * 3 + [-1.0] * 4 + [1.0] * 6)
