@@ -39,6 +39,8 @@ decoding and converting the messages, the odometry outputs, the writing, and the
 the bag, the merge, the loop); each part's share of the processing's wall clock applied to its
 CPU time (this thread's: a loaded machine's waits for a core, which fall on each part in
 proportion to its time, not counted).
+``--split-runs N`` makes that split N times (the machine's load moves one run's figures by a third
+here), each run's own work also as a ratio to the filter's, and shows the run of the median total.
 ``--profile`` adds the run's cProfile (in this process, the biggest costs by own time).
 """
 
@@ -173,7 +175,7 @@ def imu_step_cost(bag_path: Path, params: Path, n: int = 3000) -> float:
     return statistics.median(times[100:])  # past the start (initialisation, levelling)
 
 
-def recording_mode(name: str, repeats: int, profile: bool, workdir: Path) -> None:
+def recording_mode(name: str, repeats: int, profile: bool, workdir: Path, split_runs: int = 1) -> None:
     """The real-recording mode of the module docstring."""
     bag_name, params_name, extra = RECORDINGS[name]
     bag, params = DATA / bag_name, ROOT / "params" / params_name
@@ -205,7 +207,7 @@ def recording_mode(name: str, repeats: int, profile: bool, workdir: Path) -> Non
     cpu_overhead = cpu / n - step_s
     print(f"{name}: median CPU time {cpu:.2f} s, start-up included: {1e6 * cpu / n:.0f} us per IMU message, "
           f"overhead {1e6 * cpu_overhead:.0f} us = {cpu_overhead / step_s:.1f}x the step")
-    _print_split(name, *processing_split(bag, params, extra, workdir), step_s)
+    _print_splits(name, [processing_split(bag, params, extra, workdir) for _ in range(split_runs)], step_s)
     if profile:
         profiler = cProfile.Profile()
         profiler.enable()
@@ -301,6 +303,23 @@ def _print_split(name: str, n: int, spent: dict[str, float], step_s: float) -> N
           f"{1e6 * (spent['filter'] / n - step_s):.0f} us = {spent['filter'] / n / step_s - 1:.1f}x")
 
 
+def _print_splits(name: str, splits: list[tuple[int, dict[str, float]]], step_s: float) -> None:
+    """``--split-runs``: each run's CPU time per IMU message, process_bag's own part of it and that
+    part over the filter's (the filter's code unchanged, a ratio a loaded machine's slowdown, which
+    falls on both, moves less than either); then the run of the median total, part by part."""
+    totals = [sum(spent.values()) / n for n, spent in splits]
+    if len(splits) > 1:
+        ratios = []
+        for (n, spent), total in zip(splits, totals, strict=True):
+            own = total - spent["filter"] / n
+            ratios.append(own / (spent["filter"] / n))
+            print(f"  split run: {1e6 * total:.0f} us per IMU message, process_bag's own {1e6 * own:.0f} us "
+                  f"= {ratios[-1]:.3f} of the filter's")
+        print(f"{name}: process_bag's own over the filter's, median of {len(splits)} runs: "
+              f"{statistics.median(ratios):.3f}")
+    _print_split(name, *splits[totals.index(statistics.median_low(totals))], step_s)
+
+
 def _children_cpu_s() -> float:
     """User and system CPU seconds of this process's finished children."""
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -359,11 +378,12 @@ def main() -> int:
                         help="the real-recording mode (module docstring) instead of the simulated bag")
     parser.add_argument("--repeats", type=int, default=3, help="runs of the recording's command")
     parser.add_argument("--profile", action="store_true", help="with --recording: a cProfile run too")
+    parser.add_argument("--split-runs", type=int, default=1, metavar="N", help="with --recording: N splits")
     args = parser.parse_args()
     workdir = args.workdir or Path(tempfile.mkdtemp(prefix="bench_process_bag."))
     workdir.mkdir(parents=True, exist_ok=True)
     if args.recording is not None:
-        recording_mode(args.recording, args.repeats, args.profile, workdir)
+        recording_mode(args.recording, args.repeats, args.profile, workdir, args.split_runs)
         if args.workdir is None:
             shutil.rmtree(workdir, ignore_errors=True)
         return 0
