@@ -219,7 +219,9 @@ def test_output_bag_refuses_a_foreign_connection(tmp_path):
 
 def test_path_length_equals_numpy_norms():
     """The summary's path length in Python floats against ``np.linalg.norm`` of each step's
-    difference, summed in order, over positions from 1e-3 to 1e7 m (bit for bit)."""
+    difference, summed in order, over positions from 1e-3 to 1e7 m. A tolerance, not bit for bit:
+    numpy's norm of a 3-vector is BLAS's dot, whose kernel (chosen by CPU at run time) may fuse a
+    multiply-add and round each step's length 1 ulp otherwise; 3000 such steps stay inside 1e-12."""
     rng = np.random.default_rng(11)
     positions = rng.standard_normal((3000, 3)) * 10.0 ** rng.integers(-3, 8, (3000, 1))
     summary = Summary("in", "mcap", "out", "mcap", "/imu")
@@ -230,7 +232,7 @@ def test_path_length_equals_numpy_norms():
                                                   angular=(0.0,) * 3, twist_covariance=(0.0,) * 36))
         if k:
             want += float(np.linalg.norm(positions[k] - positions[k - 1]))
-    assert summary.published == 3000 and summary.path_length_m == want
+    assert summary.published == 3000 and summary.path_length_m == pytest.approx(want, rel=1e-12, abs=0)
 
 
 def test_truth_interpolation_takes_the_nearer_quaternion_as_at_each_call():

@@ -140,8 +140,8 @@ class Summary:
         """One odometry message published: the latest, and the path from the one before."""
         self.published += 1
         if self.final is not None:
-            # |p - p_before| in Python floats: the same float as numpy's norm of the difference
-            # (its dot of three products summed in order, then the square root), without two arrays
+            # |p - p_before| in Python floats, without two arrays: numpy's norm of the difference
+            # to within its BLAS dot's rounding (a kernel with FMA rounds the products otherwise)
             (x, y, z), (x0, y0, z0) = fields.position, self.final.position
             dx, dy, dz = x - x0, y - y0, z - z0
             self.path_length_m += math.sqrt(dx * dx + dy * dy + dz * dz)
