@@ -17,7 +17,8 @@ numpy reference's (``SigmaPointFilter.innovate`` and ``correct``), all three on 
 The filter timed first after each reading turns in rotation (the first is 3-20 % slower: the
 caches). Figures are medians over ``--repeats`` of each; each ratio is to the compiled filter's step in the
 same run. ``--profile``: cProfile of the compiled filter's fix updates too, the top entries by own
-time.
+time. ``--cpu``: each call timed by the thread's CPU time (``time.thread_time``) instead of the wall
+clock, so that on a loaded machine the waits for a core are not counted.
 """
 
 from __future__ import annotations
@@ -61,7 +62,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=200)
     parser.add_argument("--states", type=int, default=21)
     parser.add_argument("--profile", action="store_true")
+    parser.add_argument("--cpu", action="store_true", help="time by the thread's CPU time")
     args = parser.parse_args()
+    clock = time.thread_time if args.cpu else time.perf_counter
     warm = round(1.0 * RATE_HZ)
     readings = warm + args.repeats * len(KINDS) + 1
     duration = readings / RATE_HZ
@@ -82,21 +85,22 @@ def main() -> None:
         order = list(filters.items())
         shift = k % len(order)  # interleaved, the first rotated: machine noise and the caches hit all alike
         for path, est in order[shift:] + order[:shift]:
-            tic = time.perf_counter()
+            tic = clock()
             est.step(data.t[k], data.accel_b[k], data.gyro_b[k])
-            steps[path].append(time.perf_counter() - tic)
+            steps[path].append(clock() - tic)
             obs = observation(est, data, kind, k)
             if profiler is not None and kind == "fix" and path == "compiled":
                 profiler.enable()
-            tic = time.perf_counter()
+            tic = clock()
             result = est.fuse(obs)
-            updates[path, kind].append(time.perf_counter() - tic)
+            updates[path, kind].append(clock() - tic)
             if profiler is not None:
                 profiler.disable()
             statuses[path, kind][result.status] += 1
     step = np.median(steps["compiled"])
     print(f"{config.imu_role}, {args.states} states, {filters['compiled'].step_backend} step; "
-          f"medians of {args.repeats} (us), the ratio to the step of the same run:")
+          f"{'CPU' if args.cpu else 'wall'} time, medians of {args.repeats} (us), "
+          "the ratio to the step of the same run:")
     print(f"  {'IMU step':12s} {1e6 * step:8.1f}          (numpy updates' filter: "
           f"{1e6 * np.median(steps['numpy']):.1f})")
     print(f"  {'update':12s} {'compiled':>8s} {'ratio':>6s} {'numpy models':>12s} {'ratio':>6s} "

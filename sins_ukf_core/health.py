@@ -42,6 +42,7 @@ import dataclasses
 import itertools
 import math
 from collections import Counter
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -105,12 +106,69 @@ class HealthState(NamedTuple):
     previous_velocity: object = None
     """The GNSS velocity before ``velocity``: their difference is the acceleration a restart in
     motion takes out of the specific force (:meth:`~sins_ukf_core.estimator.Estimator`)."""
-    wheel_speeds: tuple = ()
+    wheel_speeds: Sequence = ()
     """``(t, speed, variance)`` of the wheel's forward speeds of the last ``history_s`` (s, m/s,
-    (m/s)^2): without GNSS velocity, the restart's speed and its change over the kept readings."""
+    (m/s)^2): without GNSS velocity, the restart's speed and its change over the kept readings
+    (:class:`KeptReadings`; a tuple before the first and after a clock shift)."""
 
 
 _WHEEL_SPEEDS = HealthState._fields.index("wheel_speeds")
+
+
+class KeptReadings(Sequence):
+    """Kept ``(t, ...)`` readings in the order they came, read as the tuple they replace: the window
+    ``[start, stop)`` of a list shared with the windows kept before and after it, which is only ever
+    appended to past every window's end and never changed in place, so that a state kept by
+    reference (the history's, :mod:`.timeline`) holds the same readings for ever. :meth:`kept`
+    adds one and drops the old ones in O(1) (amortised) while in stamp order (``ordered``), where a
+    tuple took two copies of all 50-200 kept at every wheel update."""
+
+    __slots__ = ("_log", "_start", "_stop", "ordered")
+
+    def __init__(self, log: list, start: int, stop: int, ordered: bool) -> None:
+        self._log, self._start, self._stop = log, start, stop
+        self.ordered = ordered
+        """Whether the stamps are in non-decreasing order."""
+
+    def __len__(self) -> int:
+        return self._stop - self._start
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return tuple(self._log[self._start:self._stop][index])
+        size = self._stop - self._start
+        if not -size <= index < size:
+            raise IndexError("kept readings index out of range")
+        return self._log[self._start + index % size]
+
+    def __iter__(self):
+        return itertools.islice(self._log, self._start, self._stop)
+
+    def __repr__(self) -> str:
+        return f"KeptReadings({tuple(self)!r})"
+
+
+def kept_readings(readings: Sequence, reading: tuple, oldest: float) -> KeptReadings:
+    """``readings`` (a :class:`KeptReadings` or a tuple) of stamp ``oldest`` or later, in the order they
+    came, and ``reading`` after them. In stamp order (the readings ``ordered``, ``reading`` not older
+    than the last) the old ones are a prefix: cut where the first kept one is, ``reading`` appended
+    to the shared list where these readings end it (else to a copy of them; a copy too once the
+    dropped prefix outgrows the kept ones, so that the list stays within twice them). Otherwise every
+    one is tested, as a tuple's always was (a reading out of order, a clock shift's tuple)."""
+    t = reading[0]
+    if type(readings) is KeptReadings and readings.ordered:
+        log, start, stop = readings._log, readings._start, readings._stop  # not its methods: 3.3 -> 2.1 us
+        if start == stop or log[stop - 1][0] <= t:
+            while start < stop and log[start][0] < oldest:
+                start += 1
+            if stop != len(log) or start > stop - start:
+                log, start, stop = log[start:stop], 0, stop - start
+            log.append(reading)
+            return KeptReadings(log, start, stop + 1, True)
+    kept = [w for w in readings if w[0] >= oldest]
+    ordered = all(a[0] <= b[0] for a, b in itertools.pairwise(kept)) and (not kept or kept[-1][0] <= t)
+    kept.append(reading)
+    return KeptReadings(kept, 0, len(kept), ordered)
 
 
 class HealthMonitor:
@@ -122,8 +180,6 @@ class HealthMonitor:
         """The decisions' operations (:mod:`.masks`: numpy's over a batch, Python's for one filter)."""
         self.counters: Counter[str] = Counter()
         self._bounds: dict[int, float] = {}
-        self._wheel_in_order: tuple | None = None
-        """The wheel speeds' tuple this monitor last kept, if in stamp order (:meth:`_keep_wheel_speed`)."""
         self.reset()
 
     def configure(self, config: EstimatorConfig) -> None:
@@ -262,30 +318,15 @@ class HealthMonitor:
 
     def _keep_wheel_speed(self, obs) -> None:
         """Keep a wheel reading's forward speed (body x, where it measures it) of the last
-        ``history_s``: those older than ``obs.t - history_s`` dropped, the rest in the order they came.
-
-        In stamp order (every reading in time, and the tuple this monitor last made: not one a
-        replay or a clock shift put back) the old ones are a prefix, cut off where the first kept
-        one is; otherwise every entry is tested, as it always was (the whole tuple's filter cost
-        3-6 us an update at 80-200 kept)."""
+        ``history_s``: those older than ``obs.t - history_s`` dropped, the rest in the order they came
+        (:func:`kept_readings`)."""
         axes = obs.predict.keywords.get("axes", ())
         if 0 not in axes:
             return
         i = axes.index(0)
-        state = self.state
-        speeds, t = state.wheel_speeds, obs.t
-        oldest = t - self.history_s
-        if speeds is self._wheel_in_order and (not speeds or speeds[-1][0] <= t):
-            start = 0
-            while start < len(speeds) and speeds[start][0] < oldest:
-                start += 1
-            kept, in_order = speeds[start:], True
-        else:
-            kept = tuple([w for w in speeds if w[0] >= oldest])
-            in_order = all(a[0] <= b[0] for a, b in itertools.pairwise(kept)) and (
-                not kept or kept[-1][0] <= t)
-        kept = kept + ((t, np.asarray(obs.y)[..., i], np.asarray(obs.r)[..., i, i]),)
-        self._wheel_in_order = kept if in_order else None
+        state, t = self.state, obs.t
+        kept = kept_readings(state.wheel_speeds, (t, np.asarray(obs.y)[..., i], np.asarray(obs.r)[..., i, i]),
+                             t - self.history_s)
         # the state with these speeds: _make of its fields (_replace: 1.2 against 0.5 us)
         self.state = state._make(state[:_WHEEL_SPEEDS] + (kept,) + state[_WHEEL_SPEEDS + 1:])
 

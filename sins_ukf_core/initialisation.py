@@ -224,7 +224,8 @@ class Initialisation:
 
     def _health_check(self) -> None:
         """After an update: re-initialise the filters the monitor found in doubt for too long."""
-        if self.x is not None and np.count_nonzero(self.gate.health.state.reinit_due):
+        due = self.gate.health.state.reinit_due  # one filter's a Python bool (:mod:`.masks`)
+        if self.x is not None and (due if type(due) is bool else np.count_nonzero(due)):
             self._reinitialise_by_health()
 
     def _reinitialise_by_health(self) -> None:

@@ -135,13 +135,16 @@ def test_a_compiled_update_runs_the_compiled_models_and_numpy_does_not():
     assert calls == ["fused", "model"] and kernels.refused == 0
 
 
+@pytest.mark.parametrize("at_rest", [False, True])
 @pytest.mark.parametrize("kind", ["wheel speed", "NHC", "full body velocity",
                                   "wheel speed without lever arm"])
-def test_a_fused_innovation_is_the_unfused_compiled_ones_bit_for_bit(kind):
+def test_a_fused_innovation_is_the_unfused_compiled_ones_bit_for_bit(kind, at_rest):
     """The fused kernel (sins_ukf_core/compiled/model_kernels.py ``FUSED``) runs the same compiled
     functions as the unfused compiled path (the model's function between the sigma points' and the
     moments' kernels), so the innovation, ``S``, ``Pxz`` and ``d^2`` are the same to the bit; and
-    within the step's tolerance of the numpy reference's (test_compiled_kernels.py's)."""
+    within the step's tolerance of the numpy reference's (test_compiled_kernels.py's). At rest too
+    (``frozen``: every point takes the centre's attitude, as ``BodyVelocity.predict_at`` asks where
+    the velocity is within its 3 sigma of zero), where the innovation differs from the moving one's."""
     from sins_ukf_core.compiled.update import CompiledUpdate
     from sins_ukf_core.measurements.velocity import BodyVelocity
     est = _filter(imu_role="input", filter_states=21)
@@ -151,8 +154,10 @@ def test_a_fused_innovation_is_the_unfused_compiled_ones_bit_for_bit(kind):
            "full body velocity": BodyVelocity(lever).observation(est.t, np.array([5.0, 0.1, 0.0]),
                                                                 0.01 * np.eye(3)),
            "wheel speed without lever arm": BodyVelocity().forward_speed(est.t, 5.0, 0.1)}[kind]
-    measure = partial(obs.predict, est.model)
-    assert obs.predict.func.__self__.sigma_point_form(est.model, est.x[None], **obs.predict.keywords)
+    frozen = {"frozen": True} if at_rest else {}
+    measure = partial(obs.predict, est.model, **frozen)
+    form_of = obs.predict.func.__self__.sigma_point_form
+    assert form_of(est.model, est.x[None], **(obs.predict.keywords | frozen))
     kernels = type(compiled.models())()
     updates = CompiledUpdate(compiled.make_spec(est.model), est.filter, compiled.load(), kernels)
     fused = updates.innovate(est.x, est.p, obs.y, measure, obs.r)
@@ -164,6 +169,10 @@ def test_a_fused_innovation_is_the_unfused_compiled_ones_bit_for_bit(kind):
     assert fused.mahalanobis_squared() == unfused.mahalanobis_squared() and kernels.refused == 0
     np.testing.assert_allclose(fused.innovation, reference.innovation, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(fused.mahalanobis_squared(), reference.mahalanobis_squared(), rtol=1e-9)
+    if at_rest:  # the points' attitudes held: another prediction than moving
+        moving = est.filter.innovate(est.x, est.p, obs.y, partial(obs.predict, est.model, frozen=None), obs.r)
+        attitude = est.model.layout.error.q_eb
+        assert np.all(np.abs(moving.pxz[attitude] - fused.pxz[attitude]) > 1e-9)
 
 
 def test_a_call_the_compiled_form_refuses_is_numpys_and_counted():

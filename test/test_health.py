@@ -229,3 +229,33 @@ def test_the_kept_wheel_speeds_are_those_of_the_last_history_s_in_arrival_order(
     monitor._keep_wheel_speed(model.forward_speed(t_now + 0.27, 1.0, 0.1))
     expected = tuple(w for w in expected if w[0] >= t_now + 0.27 - 0.5) + ((t_now + 0.27,),)
     assert [w[0] for w in monitor.state.wheel_speeds] == [w[0] for w in expected]
+
+
+@pytest.mark.parametrize("out_of_order", [0.0, 0.2])
+def test_kept_wheel_speeds_once_kept_never_change(out_of_order):
+    """The kept speeds share one list as the window moves (appended to where a window ends it, copied
+    where it does not or once the dropped ones outgrow the kept): every state kept on the way, as
+    the history keeps it, still holds at the end the readings, speeds included, that it held when it
+    was made, and the live one is the definition's, with states put back as a replay does, all in
+    stamp order or a fifth out of it."""
+    from sins_ukf_core.health import HealthMonitor
+    from sins_ukf_core.measurements.velocity import odometer
+
+    monitor = HealthMonitor(())
+    monitor.configure(EstimatorConfig(history_s=0.5))
+    rng = np.random.default_rng(3)
+    model, expected, saved, t_now = odometer(np.zeros(3)), (), [], 0.0
+    for k in range(300):
+        t_now += 0.02
+        t = t_now - (rng.uniform(0.0, 0.8) if rng.uniform() < out_of_order else 0.0)
+        if k % 23 == 22:  # a replay puts back a state kept before: its window no longer ends the list
+            monitor.state, expected = saved[-4]
+        saved.append((monitor.state, expected))
+        monitor._keep_wheel_speed(model.forward_speed(t, 1.0 + 0.01 * k, 0.1))
+        expected = tuple(w for w in expected if w[0] >= t - 0.5) + ((t, 1.0 + 0.01 * k),)
+        assert [w[:2] for w in monitor.state.wheel_speeds] == list(expected), k
+    for state, held in saved:
+        speeds = state.wheel_speeds
+        assert len(speeds) == len(held) and [w[:2] for w in speeds] == list(held)
+        assert [speeds[i][:2] for i in range(-len(held), len(held))] == list(held + held)
+        assert [w[:2] for w in speeds[1:-1]] == list(held[1:-1])

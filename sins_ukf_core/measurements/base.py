@@ -178,8 +178,10 @@ def at_centre(values: np.ndarray, frozen: np.ndarray | None) -> np.ndarray:
     filter frozen, the centre's row ``(..., 1, m)`` alone: every use broadcasts it over the points."""
     if frozen is None:
         return values
-    if np.ndim(frozen) == 0:  # one filter: the centre's row ``(..., 1, m)``, which broadcasts over
-        return values[..., :1, :] if frozen else values  # the points as theirs (np.where: 3 us)
+    # one filter (a Python bool: np.ndim's wrapper, 1.8 us, timeit, load 11): the centre's row
+    # ``(..., 1, m)``, which broadcasts over the points as theirs (np.where: 3 us)
+    if type(frozen) is bool or np.ndim(frozen) == 0:
+        return values[..., :1, :] if frozen else values
     return np.where(np.reshape(frozen, np.shape(frozen) + (1, 1)), values[..., :1, :], values)
 
 

@@ -133,14 +133,7 @@ class BodyVelocity:
         if form is not None:
             function, arrays, components = form
             return points.run(function, *arrays)[..., components]
-        if frozen is not None:
-            frozen_blocks = [nav.layout.state.q_eb]
-            for name in (scale_state, offset_state, self.mounting_state):
-                if name is not None and name in nav.layout:
-                    frozen_blocks.append(nav.layout.state[name])
-            rows = rows.copy()
-            for block in frozen_blocks:
-                rows[..., block] = at_centre(rows[..., block], frozen)
+        rows = self._frozen(nav, rows, frozen, (scale_state, offset_state))
         turn = mounting_turn(nav, rows, self.mounting_state)
         v_b = lever_arm_velocity_b(nav, rows, self.lever_arm_b_m, turn)
         tau = state_of(nav, rows, offset_state)
@@ -156,21 +149,40 @@ class BodyVelocity:
         """:meth:`predict` (the same arguments) where it is one function of :mod:`.points` on the
         sigma points and the components ``axes`` of its result: ``(function, its arguments, axes as
         an int64 array)``, which :meth:`predict` evaluates and a compiled update's fused kernel
-        (:mod:`sins_ukf_core.compiled.update`) runs with the moments in one call. That is where no
-        point is frozen and the layout has none of the calibration states :meth:`predict` reads
-        (mounting, time offset, scale factor); elsewhere None, and :meth:`predict` does the rest
-        itself. The one composition of the model's arithmetic for both."""
-        if frozen is not None:
-            return None
+        (:mod:`sins_ukf_core.compiled.update`) runs with the moments in one call. That is where the
+        layout has none of the calibration states :meth:`predict` reads (mounting, time offset,
+        scale factor), frozen points or not (at rest, the attitude is the one state held: the
+        points' copy with the centre's, as :meth:`predict` made it before it had this form; the
+        bench's wheel speeds are all frozen: 10 us more an update without it); elsewhere None,
+        and :meth:`predict` does the rest itself. The one composition of the model's arithmetic for
+        both."""
         layout = nav.layout
         for name in (self.mounting_state, offset_state, scale_state):  # a loop: any() of a generator, 1 us
             if name is not None and name in layout:
                 return None
+        rows = self._frozen(nav, rows, frozen, ())  # at rest: the attitude, the one state held
         q_eb, v_e = attitude_eb(nav, rows), velocity_e(nav, rows)
         if not np.count_nonzero(self.lever_arm_b_m):
             return points.body_velocity, (q_eb, v_e), _indices(axes)
         return (points.lever_arm_velocity, (q_eb, v_e, nav.inertial_rate(rows), earth.OMEGA_IE_E,
                                             self.lever_arm_b_m), _indices(axes))
+
+    def _frozen(self, nav: StrapdownModel, rows: np.ndarray, frozen: np.ndarray | None,
+                states: tuple[str | None, ...]) -> np.ndarray:
+        """``rows`` (the sigma points ``(..., k, n_x)``) where ``frozen`` (:meth:`predict`) with every
+        point's attitude, and the mounting's and ``states``' where the layout has them, the centre's:
+        a copy (the points are the update's), ``rows`` themselves where nothing is frozen."""
+        if frozen is None:
+            return rows
+        layout = nav.layout
+        frozen_blocks = [layout.state.q_eb]
+        for name in (*states, self.mounting_state):
+            if name is not None and name in layout:
+                frozen_blocks.append(layout.state[name])
+        rows = rows.copy()
+        for block in frozen_blocks:
+            rows[..., block] = at_centre(rows[..., block], frozen)
+        return rows
 
     def predict_at(self, nav: StrapdownModel, x: np.ndarray, p: np.ndarray, axes: list[int],
                    scale_state: str | None = None, offset_state: str | None = None) -> Predict:
