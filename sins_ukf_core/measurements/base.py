@@ -115,7 +115,8 @@ class Observation:
 
     @property
     def size(self) -> int:
-        return int(np.shape(self.y)[-1])
+        y = self.y  # an array's own shape (np.shape's wrapper: 0.27 against 0.07 us, twice an update)
+        return y.shape[-1] if type(y) is np.ndarray else int(np.shape(y)[-1])
 
 
 def position_e(nav: StrapdownModel, rows: np.ndarray) -> np.ndarray:

@@ -242,12 +242,12 @@ def attitude_considered(nav: StrapdownModel, x: np.ndarray, p: np.ndarray,
     rotation term left out). None for a full vector (no other component) and for the constraint
     (the lateral and vertical axes without the forward one): it is applied only while moving
     (:mod:`.schedule`), where its zeros observe the heading through the forward speed."""
-    others = [axis for axis in range(3) if axis not in axes]
-    if not others or 0 in others:
+    others = _others(axes)
+    if others is None:
         return None
     p_v_theta = nav.error_covariance(x, p, size=9)[..., 3:9, 3:9]
     s = nav.layout.state
-    d2 = points.run(points.considered_distance, x[..., s.q_eb], x[..., s.v_e], p_v_theta, _indices(others))
+    d2 = points.run(points.considered_distance, x[..., s.q_eb], x[..., s.v_e], p_v_theta, others)
     limit = _CONSIDER_LIMITS[len(others)]
     if type(d2) is float:  # one filter's compiled d2: compared in Python (np.less_equal, count_nonzero: 1 us)
         return _attitude_mask(nav, p.shape[-1]).copy() if d2 <= limit else None
@@ -257,6 +257,19 @@ def attitude_considered(nav: StrapdownModel, x: np.ndarray, p: np.ndarray,
     mask = np.zeros(np.shape(weak) + (p.shape[-1],), dtype=bool)
     mask[..., nav.layout.error.q_eb] = np.asarray(weak)[..., None]
     return mask
+
+
+_OTHERS: dict[tuple[int, ...], np.ndarray | None] = {}
+
+
+def _others(axes: list[int]) -> np.ndarray | None:
+    """The body-velocity components not in ``axes`` (:func:`_indices`' array), None where there are
+    none or the forward one is among them (:func:`attitude_considered`), found once per ``axes``."""
+    key = tuple(axes)
+    if key not in _OTHERS:
+        others = [axis for axis in range(3) if axis not in axes]
+        _OTHERS[key] = None if not others or 0 in others else _indices(others)
+    return _OTHERS[key]
 
 
 _ATTITUDE_MASKS: dict[tuple[int, int, int], np.ndarray] = {}
