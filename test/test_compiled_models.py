@@ -256,12 +256,19 @@ def test_two_numpy_estimators_update_in_two_threads():
         assert counts["received"] == 1 and counts["applied"] + counts["gated"] == 1, dict(counts)
 
 
-def test_an_estimators_wheel_and_constraint_updates_take_the_fused_kernel():
+@pytest.mark.parametrize("at_rest", [False, True])
+def test_an_estimators_wheel_and_constraint_updates_take_the_fused_kernel(at_rest):
     """Through the estimator's ``fuse`` (the gate, the model at the estimate as the gate makes it,
     the compiled update an estimator makes), a wheel speed with the car's lever arm and the
     constraint each run the fused kernel once, none refused: a change in how the gate builds the
-    measure cannot leave the fused path unused unnoticed."""
+    measure cannot leave the fused path unused unnoticed. Moving and at rest (the velocity within
+    its 3 sigma of zero: the points' attitude held, ``BodyVelocity.predict_at``)."""
+    from sins_ukf_core.measurements.velocity import at_rest as resting
     est = _filter(imu_role="input", filter_states=21, wheel_lever_arm_m=[-1.7, 0.0, -1.0], nhc_enabled=True)
+    if at_rest:
+        est.x = est.x.copy()
+        est.x[est.model.layout.state.v_e] *= 1e-4
+    assert (resting(est.model, est.x, est.p) is not None) == at_rest
     est._updates = _updates(est)  # as Estimator._bind_step makes it where the step is compiled
     kernels = est._updates.models.kernels
     calls, saved = [], dict(kernels.fused)
