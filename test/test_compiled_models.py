@@ -72,12 +72,15 @@ def test_each_compiled_model_function_is_its_numpy_form(function):
 
 
 def test_the_velocity_distance_is_its_definition():
-    """``v^T P^-1 v`` compiled (numba's LU solve) against the inverse written out, and the batch's
-    numpy form (the filters of a batch, one compiled call each) against one filter's."""
+    """``v^T P^-1 v`` compiled (the Cholesky factor and its solves written out) against the inverse
+    written out, and the batch's numpy form (the filters of a batch, one compiled call each)
+    against one filter's; an indefinite ``P`` gives NaN compiled (no distance)."""
     est, _ = _rows()
     v, p_vv = est.x[3:6], est.p[3:6, 3:6]
     expected = v @ np.linalg.inv(p_vv) @ v
-    np.testing.assert_allclose(compiled.models()[points.velocity_distance](v, p_vv), expected, rtol=1e-9)
+    distance = compiled.models()[points.velocity_distance]
+    np.testing.assert_allclose(distance(v, p_vv), expected, rtol=1e-9)
+    assert np.isnan(distance(v, np.diag([1.0, -1.0, 1.0])))
     batch = points.velocity_distance(np.stack((v, 2.0 * v)), np.stack((p_vv, p_vv)))
     np.testing.assert_allclose(batch, [expected, 4.0 * expected], rtol=1e-9)
 

@@ -28,7 +28,7 @@ from ..compilable import register_with_numba
 from ..measurements import points
 from . import step
 
-SOURCES_SHA256 = "55cda4bf65d5196a"
+SOURCES_SHA256 = "f1cc3d9dda2bab94"
 """:func:`sins_ukf_core.compiled.sources_sha256` of :data:`sins_ukf_core.compiled.MODEL_SOURCES`,
 the files whose code and constants the callers here compile in; written by the build (test/test_compiled.py
 fails while it is stale)."""

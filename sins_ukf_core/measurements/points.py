@@ -149,9 +149,37 @@ def solved(s: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 @compiled_form(solved)
 def _solved_compiled(s, b):
-    """:func:`solved` to numba: its LU solver (the same solution to rounding)."""
+    """:func:`solved` to numba: ``S = L L^T`` (Cholesky, as numpy's form) and the two triangular
+    solves written out, the same solution to rounding. Its LAPACK solve (``np.linalg.solve``: the
+    copies, ``dgesv`` through a pointer) cost 1-2 us on the 2 x 2 and 3 x 3 matrices of the two
+    distances at the estimate, most of their time. A matrix that is not positive definite gives
+    NaN (inf at a zero pivot), where numpy's form and numba's LU solve raised LinAlgError."""
     def solve(s, b):
-        return np.linalg.solve(np.ascontiguousarray(s), np.ascontiguousarray(b))
+        p, k = b.shape
+        low = np.zeros((p, p))
+        for j in range(p):
+            diagonal = s[j, j]
+            for i in range(j):
+                diagonal -= low[j, i] * low[j, i]
+            low[j, j] = np.sqrt(diagonal)
+            for row in range(j + 1, p):
+                entry = s[row, j]
+                for i in range(j):
+                    entry -= low[row, i] * low[j, i]
+                low[row, j] = entry / low[j, j]
+        x = np.empty((p, k))
+        for column in range(k):
+            for row in range(p):  # L y = b
+                entry = b[row, column]
+                for i in range(row):
+                    entry -= low[row, i] * x[i, column]
+                x[row, column] = entry / low[row, row]
+            for row in range(p - 1, -1, -1):  # L^T x = y
+                entry = x[row, column]
+                for i in range(row + 1, p):
+                    entry -= low[i, row] * x[i, column]
+                x[row, column] = entry / low[row, row]
+        return x
     return solve
 
 
@@ -179,6 +207,30 @@ def velocity_distance(v_e: np.ndarray, p_vv: np.ndarray) -> float:
     return quadratic(v_e, solved(p_vv, v_e[..., :, None])[..., 0])
 
 
+def multiplied(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a @ b`` of matrices ``(..., p, q)`` and ``(..., q, r)``; to numba one pair only."""
+    return a @ b
+
+
+@compiled_form(multiplied)
+def _multiplied_compiled(a, b):
+    """:func:`multiplied` to numba: each entry's products summed in a loop (numba's ``@`` is BLAS's
+    ``dgemm``, whose copies and call cost more than these 3 x 3 and 2 x 6 products); the same to
+    rounding."""
+    def product(a, b):
+        rows, inner = a.shape
+        columns = b.shape[1]
+        out = np.empty((rows, columns))
+        for i in range(rows):
+            for j in range(columns):
+                total = 0.0
+                for k in range(inner):
+                    total += a[i, k] * b[k, j]
+                out[i, j] = total
+        return out
+    return product
+
+
 def transposed(a: np.ndarray) -> np.ndarray:
     """Matrices ``(..., p, q)`` transposed, ``(..., q, p)``; to numba one matrix only."""
     return np.swapaxes(a, -1, -2)
@@ -199,9 +251,9 @@ def considered_distance(q_eb: np.ndarray, v_e: np.ndarray, p_v_theta: np.ndarray
     the velocity's and the attitude's ``p_v_theta`` ``(..., 6, 6)`` through ``dv_b = C_be dv_e + v_b x
     dtheta_b`` (:func:`~.velocity.attitude_considered`); compiled for one estimate's."""
     c_be = quat.to_dcm(quat.conjugate(q_eb))
-    v_b = (c_be @ v_e[..., :, None])[..., 0]
+    v_b = multiplied(c_be, v_e[..., :, None])[..., 0]
     jacobian = np.concatenate((c_be, quat.skew(v_b)), axis=-1)[..., others, :]
-    cov = jacobian @ p_v_theta @ transposed(jacobian)
+    cov = multiplied(multiplied(jacobian, p_v_theta), transposed(jacobian))
     v = v_b[..., others]
     return quadratic(v, solved(cov, v[..., :, None])[..., 0])
 

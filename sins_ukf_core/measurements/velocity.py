@@ -153,7 +153,8 @@ class BodyVelocity:
         layout has none of the calibration states :meth:`predict` reads (mounting, time offset,
         scale factor), frozen points or not (at rest, the attitude is the one state held: the
         points' copy with the centre's, as :meth:`predict` made it before it had this form; the
-        bench's wheel speeds are all frozen: 10 us more an update without it); elsewhere None,
+        bench's wheel speeds and constraints are all at rest, and took the unfused path: three
+        calls for one, docs/performance.md); elsewhere None,
         and :meth:`predict` does the rest itself. The one composition of the model's arithmetic for
         both."""
         layout = nav.layout
