@@ -19,7 +19,7 @@ its arithmetic on the points and at the estimate, is written once in numba's sub
 :meth:`innovate`, and the gate around the whole update) the models call the compiled forms.
 Where a model's ``predict`` is one such function on the points and some components of it (its
 ``sigma_point_form``, which ``predict`` itself evaluates: a body velocity without calibration
-states or frozen points), one filter's innovation runs it and the moments in one fused kernel
+states, at rest too), one filter's innovation runs it and the moments in one fused kernel
 (:data:`.model_kernels.FUSED`): the same compiled functions, so the same numbers, bit for bit
 (test/test_compiled_models.py); measured, 16.2 against 18.4 us an innovation of a wheel speed with
 the car's lever arm, 11.5 against 13.8 without (medians of 20 000 interleaved calls, load 6.4-7.0:
