@@ -72,12 +72,15 @@ def test_each_compiled_model_function_is_its_numpy_form(function):
 
 
 def test_the_velocity_distance_is_its_definition():
-    """``v^T P^-1 v`` compiled (numba's LU solve) against the inverse written out, and the batch's
-    numpy form (the filters of a batch, one compiled call each) against one filter's."""
+    """``v^T P^-1 v`` compiled (the Cholesky factor and its solves written out) against the inverse
+    written out, and the batch's numpy form (the filters of a batch, one compiled call each)
+    against one filter's; an indefinite ``P`` gives NaN compiled (no distance)."""
     est, _ = _rows()
     v, p_vv = est.x[3:6], est.p[3:6, 3:6]
     expected = v @ np.linalg.inv(p_vv) @ v
-    np.testing.assert_allclose(compiled.models()[points.velocity_distance](v, p_vv), expected, rtol=1e-9)
+    distance = compiled.models()[points.velocity_distance]
+    np.testing.assert_allclose(distance(v, p_vv), expected, rtol=1e-9)
+    assert np.isnan(distance(v, np.diag([1.0, -1.0, 1.0])))
     batch = points.velocity_distance(np.stack((v, 2.0 * v)), np.stack((p_vv, p_vv)))
     np.testing.assert_allclose(batch, [expected, 4.0 * expected], rtol=1e-9)
 
@@ -135,13 +138,16 @@ def test_a_compiled_update_runs_the_compiled_models_and_numpy_does_not():
     assert calls == ["fused", "model"] and kernels.refused == 0
 
 
+@pytest.mark.parametrize("at_rest", [False, True])
 @pytest.mark.parametrize("kind", ["wheel speed", "NHC", "full body velocity",
                                   "wheel speed without lever arm"])
-def test_a_fused_innovation_is_the_unfused_compiled_ones_bit_for_bit(kind):
+def test_a_fused_innovation_is_the_unfused_compiled_ones_bit_for_bit(kind, at_rest):
     """The fused kernel (sins_ukf_core/compiled/model_kernels.py ``FUSED``) runs the same compiled
     functions as the unfused compiled path (the model's function between the sigma points' and the
     moments' kernels), so the innovation, ``S``, ``Pxz`` and ``d^2`` are the same to the bit; and
-    within the step's tolerance of the numpy reference's (test_compiled_kernels.py's)."""
+    within the step's tolerance of the numpy reference's (test_compiled_kernels.py's). At rest too
+    (``frozen``: every point takes the centre's attitude, as ``BodyVelocity.predict_at`` asks where
+    the velocity is within its 3 sigma of zero), where the innovation differs from the moving one's."""
     from sins_ukf_core.compiled.update import CompiledUpdate
     from sins_ukf_core.measurements.velocity import BodyVelocity
     est = _filter(imu_role="input", filter_states=21)
@@ -151,8 +157,10 @@ def test_a_fused_innovation_is_the_unfused_compiled_ones_bit_for_bit(kind):
            "full body velocity": BodyVelocity(lever).observation(est.t, np.array([5.0, 0.1, 0.0]),
                                                                 0.01 * np.eye(3)),
            "wheel speed without lever arm": BodyVelocity().forward_speed(est.t, 5.0, 0.1)}[kind]
-    measure = partial(obs.predict, est.model)
-    assert obs.predict.func.__self__.sigma_point_form(est.model, est.x[None], **obs.predict.keywords)
+    frozen = {"frozen": True} if at_rest else {}
+    measure = partial(obs.predict, est.model, **frozen)
+    form_of = obs.predict.func.__self__.sigma_point_form
+    assert form_of(est.model, est.x[None], **(obs.predict.keywords | frozen))
     kernels = type(compiled.models())()
     updates = CompiledUpdate(compiled.make_spec(est.model), est.filter, compiled.load(), kernels)
     fused = updates.innovate(est.x, est.p, obs.y, measure, obs.r)
@@ -164,6 +172,10 @@ def test_a_fused_innovation_is_the_unfused_compiled_ones_bit_for_bit(kind):
     assert fused.mahalanobis_squared() == unfused.mahalanobis_squared() and kernels.refused == 0
     np.testing.assert_allclose(fused.innovation, reference.innovation, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(fused.mahalanobis_squared(), reference.mahalanobis_squared(), rtol=1e-9)
+    if at_rest:  # the points' attitudes held: another prediction than moving
+        moving = est.filter.innovate(est.x, est.p, obs.y, partial(obs.predict, est.model, frozen=None), obs.r)
+        attitude = est.model.layout.error.q_eb
+        assert np.all(np.abs(moving.pxz[attitude] - fused.pxz[attitude]) > 1e-9)
 
 
 def test_a_call_the_compiled_form_refuses_is_numpys_and_counted():
@@ -247,12 +259,19 @@ def test_two_numpy_estimators_update_in_two_threads():
         assert counts["received"] == 1 and counts["applied"] + counts["gated"] == 1, dict(counts)
 
 
-def test_an_estimators_wheel_and_constraint_updates_take_the_fused_kernel():
+@pytest.mark.parametrize("at_rest", [False, True])
+def test_an_estimators_wheel_and_constraint_updates_take_the_fused_kernel(at_rest):
     """Through the estimator's ``fuse`` (the gate, the model at the estimate as the gate makes it,
     the compiled update an estimator makes), a wheel speed with the car's lever arm and the
     constraint each run the fused kernel once, none refused: a change in how the gate builds the
-    measure cannot leave the fused path unused unnoticed."""
+    measure cannot leave the fused path unused unnoticed. Moving and at rest (the velocity within
+    its 3 sigma of zero: the points' attitude held, ``BodyVelocity.predict_at``)."""
+    from sins_ukf_core.measurements.velocity import at_rest as resting
     est = _filter(imu_role="input", filter_states=21, wheel_lever_arm_m=[-1.7, 0.0, -1.0], nhc_enabled=True)
+    if at_rest:
+        est.x = est.x.copy()
+        est.x[est.model.layout.state.v_e] *= 1e-4
+    assert (resting(est.model, est.x, est.p) is not None) == at_rest
     est._updates = _updates(est)  # as Estimator._bind_step makes it where the step is compiled
     kernels = est._updates.models.kernels
     calls, saved = [], dict(kernels.fused)
