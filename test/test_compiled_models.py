@@ -17,7 +17,7 @@ from test_compiled_kernels import _filter, _observations, _updates
 
 from sins_ukf_core import compiled, earth
 from sins_ukf_core import quaternion as quat
-from sins_ukf_core.measurements import points
+from sins_ukf_core.measurements import points, velocity
 
 pytestmark = pytest.mark.skipif(compiled.load() is None, reason=f"no numba: {compiled.unavailable_reason()}")
 
@@ -100,6 +100,18 @@ def test_the_considered_distance_is_its_definition():
     fast = compiled.models()[points.considered_distance](est.x[6:10], v_e, est.p[3:9, 3:9], np.array([1, 2]))
     np.testing.assert_allclose(fast, expected, rtol=1e-9)
     assert expected > 0.01  # the sideslip shows: 4e-4 without it
+
+
+def test_no_distance_considers_the_attitude(monkeypatch):
+    """A wheel speed's consider test when the compiled distance is NaN (its covariance not positive
+    definite): the attitude is considered, as inside the limit, never updated on no evidence; a
+    distance far outside the limit leaves it free. Both for one filter's float and a batch's."""
+    est, _ = _rows()
+    for d2, considered in ((float("nan"), True), (1e9, False)):
+        for value in (d2, np.array([d2])):
+            monkeypatch.setattr(points, "run", lambda *_, value=value: value)
+            mask = velocity.attitude_considered(est.model, est.x, est.p, [0])
+            assert (mask is not None and bool(np.any(mask))) is considered
 
 
 def test_the_vertical_projection_is_the_gravity_directions():

@@ -250,9 +250,11 @@ def attitude_considered(nav: StrapdownModel, x: np.ndarray, p: np.ndarray,
     s = nav.layout.state
     d2 = points.run(points.considered_distance, x[..., s.q_eb], x[..., s.v_e], p_v_theta, others)
     limit = _CONSIDER_LIMITS[len(others)]
+    # "not above the limit", so that no distance (NaN: the compiled solve of a covariance that is
+    # not positive definite) considers the attitude: the safe side, as a distance inside the limit
     if type(d2) is float:  # one filter's compiled d2: compared in Python (np.less_equal, count_nonzero: 1 us)
-        return _attitude_mask(nav, p.shape[-1]).copy() if d2 <= limit else None
-    weak = np.less_equal(d2, limit)
+        return None if d2 > limit else _attitude_mask(nav, p.shape[-1]).copy()
+    weak = ~np.greater(d2, limit)
     if not np.count_nonzero(weak):
         return None
     mask = np.zeros(np.shape(weak) + (p.shape[-1],), dtype=bool)
