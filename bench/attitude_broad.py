@@ -210,6 +210,8 @@ def segment_rows(name: str, trial: dict[str, np.ndarray], headings: dict[str, np
     rows = ["| trial | from, s | " + " | ".join(headings) + " |", "|---|---|" + "---|" * len(headings)]
     for start in np.arange(t[0], t[-1], segment_s):
         inside = (t >= start) & (t < start + segment_s)
+        if not inside.any():  # a gap in the scored epochs longer than a segment: no row, no NaN
+            continue
         rows.append(f"| {name} | {start:.0f} | " + " | ".join(
             f"{_rms(h[inside]):.2f} / {np.mean(h[inside]):+.2f}" for h in headings.values()) + " |")
     n = int(REST_S * trial["fs"])

@@ -9,8 +9,12 @@ publish call next: ``ReplayNode.publish_item``'s ``on_send``); and this process,
 odometry and takes its arrival from the middleware's reception stamp (``received_timestamp``,
 stamped by Fast DDS's receive thread), not from when its own Python thread woke. Both are ns of the
 system clock (``time.time_ns``, one clock for every process on the machine); messages are matched
-by stamp. The latency is the node's and the middleware's, not the benchmark's: neither the filling
-of a message nor a late wake-up of the receiver's thread is counted, and with a real-time priority
+by stamp (the system clock can be stepped by NTP, which ``perf_counter`` could not: a step inside
+a stream shows as one outlier). The latency is the publisher's publish call (rclpy's serialisation
+and the DDS write, inside the figure: a user's IMU driver makes the same call), the node and the
+middleware: neither the filling of a message nor a late wake-up of the receiver's thread is
+counted (a message without a reception stamp takes its take instant, and is counted:
+``no reception stamp`` in the row), and with a real-time priority
 (``-p realtime_priority:=N``) the publisher's and the receiver's threads and receive threads run at
 the same ``SCHED_FIFO`` priority (``--bench-priority``, default that N), with their garbage
 collector off during a stream, so that a busy process preempting the instrument is not charged to
@@ -189,13 +193,16 @@ class Receiver:
     receiving alone cost half a core at 2 kHz, which this machine's two cores then lacked for the
     node under test. The arrival is the middleware's reception stamp (Fast DDS stamps a sample in
     its receive thread), not the instant this thread woke to take it: this process's Python is not
-    the node's latency. Where the middleware gives none (0), the instant of the take.
+    the node's latency. Where the middleware gives none (0), the instant of the take, counted
+    (:attr:`unstamped`).
 
     ``priority``: this thread and the process's receive threads under ``SCHED_FIFO``
     (:func:`bench_priority`; :attr:`realtime` says what was granted)."""
 
     def __init__(self, node, priority: int = 0) -> None:
         self.arrivals: dict[tuple[int, int], int] = {}
+        self.unstamped: set[tuple[int, int]] = set()
+        """The stamps whose arrival is the take's instant: the middleware gave no reception stamp."""
         self.thread = SubscriptionThread(node, Odometry, "odometry/filtered",
                                          QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE),
                                          self._on_raw, 10_000, with_info=True)
@@ -219,7 +226,10 @@ class Receiver:
     def _on_raw(self, messages: list[tuple[bytes, dict]]) -> None:
         now = time.time_ns()
         for data, info in messages:
-            self.arrivals[cdr.cdr_stamp(data)] = info.get("received_timestamp") or now
+            stamp, received = cdr.cdr_stamp(data), info.get("received_timestamp")
+            if not received:
+                self.unstamped.add(stamp)
+            self.arrivals[stamp] = received or now
 
 
 def run_rate(executor, receiver: Receiver, reset_client, rate_hz: float, duration_s: float,
@@ -230,6 +240,7 @@ def run_rate(executor, receiver: Receiver, reset_client, rate_hz: float, duratio
     future = reset_client.call_async(Trigger.Request())
     assert _spin_until(executor, future.done, 10.0)
     receiver.arrivals.clear()
+    receiver.unstamped.clear()
     gc.disable()  # the receiver's collections are not the node's latency
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "published.npz"
@@ -259,7 +270,8 @@ def run_rate(executor, receiver: Receiver, reset_client, rate_hz: float, duratio
             "p99_ms": float(np.percentile(latencies, 99)) if len(latencies) else float("nan"),
             "max_ms": float(latencies.max()) if len(latencies) else float("nan"),
             "publisher_late_ms": publisher_late_ms, "load_1min": os.getloadavg()[0],
-            "publisher_realtime": publisher_realtime}
+            "publisher_realtime": publisher_realtime,
+            "unstamped": sum(s in receiver.unstamped for s in stamps)}
 
 
 def main() -> None:
@@ -336,6 +348,8 @@ def main() -> None:
                 print(f"{r['rate_hz']:8.1f} {r['sent']:6d} {r['received']:6d} {r['drops']:6d} "
                       f"{r['p50_ms']:8.2f} {r['p99_ms']:8.2f} {r['max_ms']:8.2f} "
                       f"{r['publisher_late_ms']:11.2f} {r['load_1min']:5.2f}", flush=True)
+                if r["unstamped"]:
+                    print(f"         no reception stamp: {r['unstamped']} (their take's instant)")
                 if args.aided or realtime:  # the counts so far (they survive resets), after one more report
                     _spin_until(executor, lambda: False, 1.2)
                 if args.aided:

@@ -5,8 +5,9 @@ every string length modulo 8, NaN, signed zeros and malformed messages).
 Why: rosbags builds a message class with its constants and a nested status for each fix; the
 fields the fix input and the writer read (:func:`~sins_ukf_ros.aiding_conversions.fix_reading_from_msg`,
 :func:`sins_ukf_ros.inputs.fix.world_position`) are a stamp, a frame, one status byte, twelve
-doubles and one covariance type, read here with two ``struct`` calls. Only this layout is known
-here; anything it does not read goes to rosbags (None), which reads it or raises its own error.
+doubles and one covariance type, read here with four ``struct`` unpacks and one ``frombuffer``.
+Only this layout is known here; anything it does not read goes to rosbags (None), which reads it
+or raises its own error.
 """
 
 from __future__ import annotations

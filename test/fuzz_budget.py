@@ -7,14 +7,17 @@ the nightly run is where the exploration is."""
 
 from __future__ import annotations
 
+import os
+
 from hypothesis import settings
 
 DEFAULT_EXAMPLES = 1500
 """The default profile's ``max_examples`` (test/conftest.py)."""
+PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "default")
+"""The hypothesis profile this session loads (test/conftest.py)."""
 
 
 def suite_examples(divisor: int) -> int:
     """``max_examples`` for a costly test: the default profile's divided by ``divisor``, any other
     profile's in full."""
-    current = settings().max_examples
-    return max(current // divisor, 1) if current == DEFAULT_EXAMPLES else current
+    return max(DEFAULT_EXAMPLES // divisor, 1) if PROFILE == "default" else settings().max_examples

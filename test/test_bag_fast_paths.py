@@ -2,10 +2,10 @@
 odometer's Odometry read in place (``cdr.odometry_from_cdr``) against rosbags' deserialiser, the
 wheel conversion's selection in plain floats against numpy's formulation of it, the error's
 differences, the summary's path length, the truth's interpolation, and the MCAP writer's record
-against rosbags' own. Each compares every number
-bit for bit (``assert_array_equal``, ``==`` on floats), on cases chosen to differ where a fast path
-could go wrong: every string length modulo 8, NaN, signed zeros, an asymmetric block, malformed
-messages."""
+against rosbags' own. Each but the path length (to 1e-12: numpy's norm is BLAS's dot, whose
+kernel varies by CPU) compares every number bit for bit (``assert_array_equal``, ``==`` on
+floats), on cases chosen to differ where a fast path could go wrong: every string length
+modulo 8, NaN, signed zeros, an asymmetric block, malformed messages."""
 
 from __future__ import annotations
 

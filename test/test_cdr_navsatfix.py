@@ -1,8 +1,9 @@
 """``cdr_navsatfix.navsatfix_from_cdr`` (the fixes' fast path into process_bag, issue 26 item 4)
 against rosbags' deserialiser: every field bit for bit (``==`` on ints and strings,
 ``assert_array_equal`` and the sign bits on floats), over every frame-id length modulo 8 (which
-moves the doubles' alignment), NaN, infinities, signed zeros, every status and covariance type,
-trailing padding; and each malformed message left to rosbags (None), which refuses it."""
+moves the doubles' alignment), NaN, infinities, signed zeros, the statuses -2, -1, 0, 2 and 127
+and the covariance types 0-3 and 255, trailing padding; and each malformed message left to
+rosbags (None), which refuses it."""
 
 from __future__ import annotations
 

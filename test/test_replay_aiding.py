@@ -242,15 +242,31 @@ def test_on_send_marks_each_imu_message_just_before_it_is_published(ros):
         Parameter(name, value=value) for name, value in {
             "mode": "ideal", "output_rate_hz": 100.0, "duration_s": 0.2, "publish_fix": True,
             "fix_rate_hz": 10.0, "trajectory.type": "ground_vehicle"}.items()])
-    seen = []
+    events = []
+
+    class Recorded:
+        """The IMU publisher, noting each publish call in ``events`` before it goes out."""
+
+        def __init__(self, publisher):
+            self.publisher = publisher
+
+        def publish(self, msg):
+            events.append(("publish", msg.header.stamp.sec, msg.header.stamp.nanosec))
+            self.publisher.publish(msg)
+
+    replay.imu_pub = Recorded(replay.imu_pub)
+    returned = []
     try:
         for item in replay.items():
-            replay.publish_item(item, lambda item=item: seen.append(
-                (item, replay.published, replay._imu_msg.header.stamp.sec)))
+            stamp = replay.publish_item(item, lambda: events.append(
+                ("on_send", replay._imu_msg.header.stamp.sec, replay._imu_msg.header.stamp.nanosec)))
+            if isinstance(item, ReplayItem):
+                returned.append(stamp)
     finally:
         replay.destroy_node()
     imu = [item for item in replay.items() if isinstance(item, ReplayItem)]
-    assert [s[0].t_s for s in seen] == [item.t_s for item in imu]
-    assert [s[1] for s in seen] == list(range(len(imu)))  # before each one is counted as published
-    assert all(sec > 0 for _, _, sec in seen)  # filled: stamped
+    assert len(returned) == len(imu) > 1
+    # per IMU message: on_send with the message already stamped with this item's stamp (filled,
+    # not the previous item's, which the reused message would hold before filling), then publish
+    assert events == [(kind, *stamp) for stamp in returned for kind in ("on_send", "publish")]
     assert replay.aiding_published["fix"] > 0
