@@ -13,6 +13,8 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -57,16 +59,35 @@ def long_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return static_bag(tmp_path_factory.mktemp("long"), "sqlite3", MESSAGES, with_truth=False)
 
 
+@contextmanager
+def _interruptible() -> Iterator[None]:
+    """Processes started inside take Ctrl-C as a terminal's user meets it, whatever this suite's own
+    disposition: a suite started in the background by a shell without job control (``cmd &`` in a
+    script) ignores SIGINT, an ignored signal stays ignored across exec, and Python then installs
+    no KeyboardInterrupt handler, so process_bag would (rightly, as under ``nohup``) run through a
+    SIGINT to its end. The default restored for the start only (the main thread: ``signal`` works
+    there alone; pytest runs its tests there)."""
+    previous = signal.getsignal(signal.SIGINT)
+    if previous is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+    try:
+        yield
+    finally:
+        if previous is signal.SIG_IGN:
+            signal.signal(signal.SIGINT, previous)
+
+
 @pytest.mark.parametrize(("signum", "exit_code", "line"), [
     (signal.SIGTERM, 143, "process_bag: terminated (SIGTERM); no output written"),
     (signal.SIGINT, 130, "process_bag: interrupted; no output written")])
 def test_process_bag_stopped_mid_run_leaves_nothing(long_bag, tmp_path, signum, exit_code, line):
     output = tmp_path / "out"
-    process = subprocess.Popen(
-        [sys.executable, "-m", "sins_ukf_ros.process_bag", str(long_bag), "--params",
-         str(ROOT / "params" / "estimator.yaml"), "--output", str(output), "--csv", str(tmp_path / "out.csv"),
-         "--quiet"], cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(ROOT)), text=True,
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    with _interruptible():
+        process = subprocess.Popen(
+            [sys.executable, "-m", "sins_ukf_ros.process_bag", str(long_bag), "--params",
+             str(ROOT / "params" / "estimator.yaml"), "--output", str(output), "--csv",
+             str(tmp_path / "out.csv"), "--quiet"], cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(ROOT)),
+            text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     # Mid-run: the output bag's temporary directory made and the step worker stepping.
     _wait_for(process, lambda: list(tmp_path.glob(".out.*.partial")) and _children(process.pid))
     workers = _children(process.pid)
