@@ -7,7 +7,8 @@ result as a bag.
                 [--fix-topic T] [--gnss-velocity-topic T] [--wheel-topic T]
                 [--drop TOPIC:START-END ...] [--storage sqlite3|mcap]
                 [--truth-topic T [--truth-local-frame FRAME]] [--csv F] [--plots DIR] [--tum F]
-                [--reorder-window S] [--smooth] [--overwrite] [--quiet]
+                [--reorder-window S] [--start-offset S] [--playback-duration D]
+                [--smooth] [--overwrite] [--quiet]
 
 ``INPUT`` is a ROS 2 bag (directory with ``metadata.yaml``, sqlite3 or mcap; or a bare ``.db3`` /
 ``.mcap`` file) or a ROS 1 ``.bag`` file. Each IMU message goes through the same per-message logic
@@ -24,8 +25,12 @@ them sees them (:mod:`sins_ukf_ros.bags.ordering`; ``--reorder-window 0``: recei
 throughout); the core places each aiding message at its own header stamp (one still late from its
 history, counted as replayed; early ones pending). ``--drop TOPIC:START-END`` withholds
 that topic's messages received from START to END seconds after the bag's first receive time (an
-outage made in a real recording). The output bag ``OUT`` (ROS 2; storage ``--storage``, default the
-input's, sqlite3 for a ROS 1 input) holds, at the input's receive times:
+outage made in a real recording). ``--start-offset S`` and ``--playback-duration D`` (named as
+``ros2 bag play``'s) read only the messages received from S seconds after the bag's first receive
+time, for D seconds (default: from the start, to the end); the others are not read, and the
+summary's ``window:`` line counts them (:mod:`sins_ukf_ros.bags.window`). The output bag ``OUT``
+(ROS 2; storage ``--storage``, default the input's, sqlite3 for a ROS 1 input) holds, at the
+input's receive times:
 
 - the input IMU and aiding topics (copied; a ROS 1 message re-encoded as ROS 2);
 - what the node publishes with the same parameters: ``/odometry/filtered`` (nav_msgs/Odometry),
@@ -78,6 +83,7 @@ from sins_ukf_ros import inputs  # noqa: E402
 from sins_ukf_ros.bags.cli import OneLineParser, reporting_failure  # noqa: E402
 from sins_ukf_ros.bags.io import STORAGES, BagError  # noqa: E402
 from sins_ukf_ros.bags.process import PROG, process  # noqa: E402
+from sins_ukf_ros.bags.window import PlaybackWindow  # noqa: E402
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -111,6 +117,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--reorder-window", type=float, metavar="S",
                         help="take messages stamped up to S s before their receipt in stamp order "
                              "(default: the parameter file's history_s; 0: receive order, as a node)")
+    parser.add_argument("--start-offset", type=float, default=0.0, metavar="S",
+                        help="read only messages received from S s after the bag's first one (default 0), "
+                             "as ros2 bag play --start-offset")
+    parser.add_argument("--playback-duration", type=float, metavar="S",
+                        help="read only messages received within S s of the start offset (default: to the "
+                             "bag's end), as ros2 bag play --playback-duration")
     parser.add_argument("--csv", help="also write one CSV row per IMU message here")
     parser.add_argument("--plots", help="also write PNG plots into this directory")
     parser.add_argument("--tum", help="also write the estimate as a TUM trajectory here, the truth beside it "
@@ -137,6 +149,13 @@ def _drop(text: str) -> tuple[str, float, float]:
     return topic, *values
 
 
+def _window(args: argparse.Namespace) -> PlaybackWindow | None:
+    """The window ``--start-offset`` and ``--playback-duration`` give (None: neither, the whole bag)."""
+    if args.start_offset == 0.0 and args.playback_duration is None:
+        return None
+    return PlaybackWindow(args.start_offset, args.playback_duration)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point; returns the exit code."""
     parser = build_parser()
@@ -153,7 +172,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                           args.truth_topic, args.csv, args.plots, args.overwrite, args.quiet,
                           args.truth_max_gap, topics=topics, drops=args.drop, tum=args.tum,
                           truth_local_frame=args.truth_local_frame, reorder_window_s=args.reorder_window,
-                          command_started=STARTED, smooth=args.smooth)
+                          command_started=STARTED, smooth=args.smooth, window=_window(args))
     if failure.exit_code:
         return failure.exit_code
     if not args.quiet:

@@ -21,6 +21,7 @@ import os
 import shutil
 import struct
 import tempfile
+from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -130,6 +131,9 @@ class InputBag:
         self._is_open = True
         self._raw_ok: dict[int, bool] = {}
         self._migrations: dict[str, object] = {}
+        self._between: tuple[int, int | None] | None = None
+        self.read_counts: Counter[str] = Counter()
+        """With :meth:`read_between`: the messages :meth:`raw_messages` yielded, by topic."""
 
     @property
     def is_ros1(self) -> bool:
@@ -181,11 +185,20 @@ class InputBag:
             raise BagError(f"{self.path}: topic {info.name} ({info.msgtype}) has no messages")
         return info
 
+    def read_between(self, start_ns: int, stop_ns: int | None) -> None:
+        """From now on :meth:`raw_messages` reads only the messages received in ``[start_ns,
+        stop_ns)`` (None: to the end; rosbags skips the others in the storage's index), and counts
+        them in :attr:`read_counts` (:mod:`sins_ukf_ros.bags.window`)."""
+        self._between = (start_ns, stop_ns)
+
     def raw_messages(self, topics: Sequence[TopicInfo]) -> Iterator[tuple[Connection, int, bytes]]:
-        """``(connection, receive time ns, raw bytes)`` in receive-time order; storage errors
-        become :class:`BagError`."""
+        """``(connection, receive time ns, raw bytes)`` in receive-time order (within
+        :meth:`read_between`'s span, if set); storage errors become :class:`BagError`."""
         connections = [c for info in topics for c in info.connections]
-        iterator = self._reader.messages(connections=connections)
+        if self._between is None:
+            iterator = self._reader.messages(connections=connections)
+        else:
+            iterator = _counted(self._reader.messages(connections, *self._between), self.read_counts)
         index = 0
         while True:
             try:
@@ -232,6 +245,13 @@ class InputBag:
             known = self._raw_ok[connection.id] = (not digest or digest == jazzy_typestore().hash_rihs01(
                 connection.msgtype))
         return known
+
+
+def _counted(messages: Iterator[tuple[Connection, int, bytes]], counts: Counter[str]
+             ) -> Iterator[tuple[Connection, int, bytes]]:
+    for item in messages:
+        counts[item[0].topic] += 1
+        yield item
 
 
 def imu_ros2(msg: Any) -> Any:

@@ -63,6 +63,7 @@ from sins_ukf_ros.bags.report import SeriesRecorder, Summary
 from sins_ukf_ros.bags.setup import NodeSetup, load_node_setup
 from sins_ukf_ros.bags.smoothed import SmoothedOutputs, deferring_runner, smoothed_tum_path
 from sins_ukf_ros.bags.truth import TruthTopic, copy_truth_message, error_fields, read_truth
+from sins_ukf_ros.bags.window import PlaybackWindow, opened
 from sins_ukf_ros.runner import EstimatorRunner, Output
 
 PROG = "process_bag"
@@ -84,7 +85,8 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
             truth_max_gap_s: float = 0.5, pipelined: bool = True, *,
             topics: Mapping[str, str] | None = None, drops: Sequence[Drop] = (),
             tum: str | Path | None = None, truth_local_frame: str | None = None, smooth: bool = False,
-            reorder_window_s: float | None = None, command_started: float | None = None) -> Summary:
+            reorder_window_s: float | None = None, command_started: float | None = None,
+            window: PlaybackWindow | None = None) -> Summary:
     """Process a bag (see :mod:`sins_ukf_ros.process_bag`); raises :class:`BagError` / ``ConfigError``.
 
     ``pipelined``: filter steps in a second process while this one reads and writes (for bags of
@@ -94,14 +96,15 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
     ``reorder_window_s``: the stamp merge's window (:mod:`~sins_ukf_ros.bags.ordering`; None: the
     file's ``history_s``, 0: receive order, as a node). ``command_started``: the command's
     ``time.perf_counter()`` at its first line (a start-up counting the imports). ``smooth``: also the
-    forward-backward smoother's ``/odometry/smoothed`` (:mod:`~sins_ukf_ros.bags.smoothed`)."""
+    forward-backward smoother's ``/odometry/smoothed`` (:mod:`~sins_ukf_ros.bags.smoothed`).
+    ``window``: only the messages received in it are read (:mod:`~sins_ukf_ros.bags.window`)."""
     started = time.perf_counter()
     output = Path(output)
     if storage is not None and storage not in STORAGES:
         raise BagError(f"--storage: unknown storage format {storage!r} (supported: {', '.join(STORAGES)})")
     setup = load_node_setup(params)  # before touching any bag: a bad file fails fast
     order = _stamp_order(setup, reorder_window_s)
-    with InputBag(input_path) as bag:
+    with opened(input_path, window) as bag:
         imu_info = bag.topic(imu_topic, (IMU_TYPE,))
         aiding, absent = aiding_topics(bag, setup, topics or {})
         _check_drops(bag, [imu_info, *aiding.values()], drops)
@@ -113,16 +116,14 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
         # Outputs are made here from the steps' snapshots, wherever the steps run.
         runner = deferring_runner(setup.config, setup.options, smooth)
         series = SeriesRecorder(csv is not None or plots is not None or tum is not None)
-        truth = read_truth(bag, truth_info, setup, truth_local_frame) if truth_info is not None else None
-        if truth is not None:
-            summary.truth_messages, summary.truth_kind = len(truth.messages), truth.kind
+        truth = _read_truth(bag, truth_info, setup, truth_local_frame, summary)
         with OutputBag(output, storage, overwrite) as out:
             writer = _AnswerWriter(bag, out, runner, imu_info, aiding, truth, setup, summary, series,
                                    round(truth_max_gap_s * 1e9), smooth)
             count = imu_info.count + sum(info.count for info in aiding.values())
             steps = steps_for(count, setup, runner, pipelined and not smooth)
             items = inputs(bag, imu_info, aiding, setup, _withholder(drops, bag.start_ns, summary), order)
-            with _progress(count, quiet) as bar, steps:
+            with _progress(None if window else count, quiet) as bar, steps:
                 summary.startup_s = (ready := time.perf_counter()) - (started if command_started is None
                                                                        else command_started)
                 for item, answer in answers(items, steps, runner):
@@ -131,12 +132,22 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
                 totals = steps.totals()
             summary.processing_s = (done := time.perf_counter()) - ready
             writer.copy_truth_until(math.inf)  # what was received after the last IMU message
-            _count(summary, order, totals)
+            _count(summary, order, totals, window, bag, [imu_info, *aiding.values(), truth_info])
             writer.finish_smoothing()
             _finish(out, series, csv, plots, tum, f"{Path(input_path).name}: {imu_info.name}",
                     writer.smoothed)
     summary.finishing_s = time.perf_counter() - done
     return summary
+
+
+def _read_truth(bag: InputBag, info: TopicInfo | None, setup: NodeSetup, local_frame: str | None,
+                summary: Summary) -> TruthTopic | None:
+    """The truth topic read whole (None without one), its count and kind into the summary."""
+    if info is None:
+        return None
+    truth = read_truth(bag, info, setup, local_frame)
+    summary.truth_messages, summary.truth_kind = len(truth.messages), truth.kind
+    return truth
 
 
 def _name_inputs(summary: Summary, setup: Any, aiding: Mapping[str, Any], absent: Mapping[str, str],
@@ -149,8 +160,13 @@ def _name_inputs(summary: Summary, setup: Any, aiding: Mapping[str, Any], absent
     summary.aiding_sensor_of = {name: i.sensor for name, i in runner_instances(setup).items()}
 
 
-def _count(summary: Summary, order: StampOrder | None, totals: Totals) -> None:
-    """What the merge and the stepping runner counted, into the summary."""
+def _count(summary: Summary, order: StampOrder | None, totals: Totals, window: PlaybackWindow | None,
+           bag: InputBag, read: Sequence[TopicInfo | None]) -> None:
+    """What the merge, the stepping runner and (with a window) the bag reader counted, into the
+    summary; ``read``: the topics read (None: no truth)."""
+    if window is not None:
+        summary.window_text = window.text({info.name: info.count for info in read if info is not None},
+                                          bag.read_counts)
     summary.count_order(order)
     summary.count_totals(totals.rejected, totals.events, totals.final_lla, totals.aiding_inputs,
                          totals.aiding_sensors, totals.health)
@@ -264,9 +280,11 @@ def tum_paths(tum: str | Path) -> tuple[Path, Path]:
     return path, path.with_name(f"{path.stem}_truth{path.suffix}")
 
 
-def _progress(total: int, quiet: bool) -> Any:
+def _progress(total: int | None, quiet: bool) -> Any:
     """Progress on stderr: a tqdm bar on a terminal; elsewhere (a log, a pipe, CI) a plain line every
-    ``PROGRESS_INTERVAL_S`` and one at the end (:class:`_ProgressLines`); nothing when ``quiet``."""
+    ``PROGRESS_INTERVAL_S`` and one at the end (:class:`_ProgressLines`); nothing when ``quiet``.
+    ``total`` None (a ``--playback-duration`` window: the bag's index counts the whole bag): a count
+    without a share."""
     if quiet or not sys.stderr.isatty():
         return _ProgressLines(total, None if quiet else sys.stderr)
     from tqdm import tqdm
@@ -289,7 +307,7 @@ class _ProgressLines:
     """tqdm's ``update`` and context, as ``process_bag: N of TOTAL messages (P %), R msg/s`` lines
     on ``stream`` (None: silent)."""
 
-    def __init__(self, total: int, stream: Any) -> None:
+    def __init__(self, total: int | None, stream: Any) -> None:
         self._total, self._stream, self._done = total, stream, 0
         self._start = self._last = time.perf_counter()
 
@@ -309,10 +327,13 @@ class _ProgressLines:
         if self._stream is None:
             return
         self._last = now
-        share = 100.0 * self._done / self._total if self._total else 100.0
         rate = self._done / (now - self._start) if now > self._start else 0.0
-        self._stream.write(f"{PROG}: {self._done} of {self._total} messages ({share:.0f} %), "
-                           f"{rate:.0f} msg/s\n")
+        if self._total is None:
+            self._stream.write(f"{PROG}: {self._done} messages, {rate:.0f} msg/s\n")
+        else:
+            share = 100.0 * self._done / self._total if self._total else 100.0
+            self._stream.write(f"{PROG}: {self._done} of {self._total} messages ({share:.0f} %), "
+                               f"{rate:.0f} msg/s\n")
         self._stream.flush()
 
 

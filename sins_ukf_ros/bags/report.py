@@ -106,6 +106,9 @@ class Summary:
     """Messages taken before one received earlier, by topic (:mod:`sins_ukf_ros.bags.ordering`)."""
     smoothed_text: str = ""
     """``--smooth``: the smoother's lines (:meth:`sins_ukf_ros.bags.smoothed.SmoothedOutputs.text`)."""
+    window_text: str = ""
+    """``--start-offset`` / ``--playback-duration``: the window and what was read of the bag, and
+    not (:meth:`sins_ukf_ros.bags.window.PlaybackWindow.text`)."""
 
     def count_error(self, receive_ns: int, error_m: np.ndarray, sigma_m: np.ndarray) -> None:
         """One compared epoch: the position error (world axes, m) and the estimate's sigma."""
@@ -166,6 +169,7 @@ class Summary:
         w = out.write
         w(f"input:      {self.input} ({self.input_format}), IMU topic {self.imu_topic}\n")
         w(f"output:     {self.output} ({self.storage})\n")
+        w(self.window_text)
         duration = ((self.last_stamp_ns - self.first_stamp_ns) * 1e-9
                     if self.first_stamp_ns is not None and self.last_stamp_ns is not None else 0.0)
         rate = self.messages / self.processing_s if self.processing_s > 0 else float("nan")

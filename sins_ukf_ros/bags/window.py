@@ -1,0 +1,63 @@
+"""``--start-offset`` and ``--playback-duration``: the part of a bag ``process_bag`` reads, as
+``ros2 bag play`` takes the same two options.
+
+The window is in the bag's receive time (the log time rosbag2 stores, what ``ros2 bag play``
+seeks by), from the bag's first receive time: ``[start, start + duration)`` s. The bag reader is
+asked for that span only (:meth:`sins_ukf_ros.bags.io.InputBag.read_between`; rosbags skips the
+rest in its storage's index), so a message received outside it is never read, decoded or fused;
+the truth topic is read over the same span. What was not read is counted per topic (its count in
+the bag's index less the messages read) and said in the summary's ``window:`` line. ``--drop``
+windows keep their zero at the bag's first receive time, not at the offset.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+from sins_ukf_ros.bags.io import BagError, InputBag
+
+
+@dataclass(frozen=True)
+class PlaybackWindow:
+    """``--start-offset`` (s after the bag's first receive time) and ``--playback-duration`` (s;
+    None: to the bag's end)."""
+
+    start_offset_s: float = 0.0
+    duration_s: float | None = None
+
+    def apply(self, bag: InputBag) -> None:
+        """Restrict ``bag``'s reading to the window; :class:`BagError` for a negative or non-finite
+        offset, a duration that is not positive, or an offset at or after the bag's last message."""
+        if not (math.isfinite(self.start_offset_s) and self.start_offset_s >= 0):
+            raise BagError(f"--start-offset: {self.start_offset_s!r} must be a number of seconds >= 0")
+        if self.duration_s is not None and not (math.isfinite(self.duration_s) and self.duration_s > 0):
+            raise BagError(f"--playback-duration: {self.duration_s!r} must be a positive number of seconds")
+        length_s = (bag.end_ns - bag.start_ns) * 1e-9
+        if self.start_offset_s >= length_s:
+            raise BagError(f"--start-offset {self.start_offset_s:g}: at or after the bag's last message "
+                           f"({length_s:.3f} s after its first)")
+        start_ns = bag.start_ns + round(self.start_offset_s * 1e9)
+        stop_ns = None if self.duration_s is None else start_ns + round(self.duration_s * 1e9)
+        bag.read_between(start_ns, stop_ns)
+
+    def text(self, stored: Mapping[str, int], read: Mapping[str, int]) -> str:
+        """The summary's line: the window and, per topic read, the messages read of those the bag
+        holds (``stored``: the index's counts; ``read``: what the reader yielded)."""
+        end = "the bag's end" if self.duration_s is None else f"{self.start_offset_s + self.duration_s:g} s"
+        counts = ", ".join(f"{topic} {read.get(topic, 0)} of {count}" for topic, count in stored.items())
+        skipped = sum(stored.values()) - sum(read.get(topic, 0) for topic in stored)
+        return (f"window:     {self.start_offset_s:g} s to {end} from the bag's start (receive time): read "
+                f"{counts}; {skipped} messages outside not read\n")
+
+
+@contextmanager
+def opened(path: str | Path, window: PlaybackWindow | None) -> Iterator[InputBag]:
+    """The bag at ``path`` open for reading within ``window`` (None: the whole bag)."""
+    with InputBag(path) as bag:
+        if window is not None:
+            window.apply(bag)
+        yield bag
