@@ -90,6 +90,16 @@ HELP: dict[str, str | None] = {"--help": None}
 SMALL_FULL_STUDY = {"--experiments": "E1", "--runs": "2", "--duration": "1"}
 SMALL_QUICK_STUDY = {"--runs": "2", "--duration": "1"}
 SMALL_SOAK = {"--duration": "2", "--chunk": "1", "--block": "1"}
+CAR_WINDOW = {"--playback-duration": "10"}
+CAR_GAP_WINDOW = {"--drop": "/fix:6-9", "--playback-duration": "10"}
+
+
+def _car(params: str, output: str, options: str = "") -> str:
+    """A documented process_bag step on the car's recording with the truth, as the docs write it."""
+    return (f".venv/bin/python -m sins_ukf_ros.process_bag ../shared/data/comma2k19_ex1 --params "
+            f"params/{params}.yaml --output {output} --truth-topic /ground_truth/odometry{options}")
+
+
 SMALL_PROCESS_BAG_BENCH = {"--messages": "1000", "--breakdown": "200", "--states": "16"}
 # Documented steps that take minutes as written, and the option values that make them take
 # seconds (None: an option without a value).
@@ -154,6 +164,11 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     # the earlier commit's files need a git clone (the copy here is none): its options only
     ".venv/bin/python bench/truth_coverage.py": {"--only": "jackal"},
     ".venv/bin/python bench/truth_coverage.py --config 78825ca": HELP,
+    # the three foot trials (37 s at load 8-11) -> the first
+    ".venv/bin/python bench/truth_coverage.py --only foot1,foot2,foot3": {"--only": "foot1"},
+    # nine runs of 90 s (six 1 s bursts at 20 or 30 s, three clean runs) -> 40 s: each burst and 9 s
+    # or more after it
+    ".venv/bin/python bench/health_bursts.py": {"--duration": "40"},
     # every filter's GNSS update and late fix, 50 repeats -> 1
     ".venv/bin/python bench/bench_aiding.py": {"--repeats": "1"},
     # each update beside the step, 200 of each (5 s) -> 5
@@ -164,6 +179,21 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     ".venv/bin/python bench/bench_cluster.py": {"--experiments": "E1", "--runs": "2", "--duration": "1"},
     # E7, 50 runs of 180 s for 12 batches (6 min) -> 2 runs of 5 s
     ".venv/bin/python -m sins_ukf_core.study.aided --out docs/study/E7": {"--runs": "2", "--duration": "5"},
+    # the car's 60 s recording (several seconds each, eleven commands) -> its first 10 s
+    # (process_bag --playback-duration), an outage's --drop /fix:20-40 -> 6-9 s inside them
+    _car("car_comma2k19", "car_out"): CAR_WINDOW,
+    _car("car_comma2k19", "car_gap", " --drop /fix:20-40"): CAR_GAP_WINDOW,
+    _car("car_comma2k19", "car_gap_smoothed", " --drop /fix:20-40 --smooth"): CAR_GAP_WINDOW,
+    _car("car_comma2k19", "car_smoothed", " --drop /fix:20-40 --smooth --tum car_smoothed.tum"):
+        CAR_GAP_WINDOW,
+    _car("car_comma2k19", "car_plotted", " --drop /fix:20-40 --plots car_plots --tum car.tum"):
+        CAR_GAP_WINDOW,
+    _car("car_comma2k19_calibrated", "car_cal"): CAR_WINDOW,
+    _car("car_comma2k19_calibrated", "car_cal_gap", " --drop /fix:20-40"): CAR_GAP_WINDOW,
+    _car("car_comma2k19_gnss_error", "car_gm"): CAR_WINDOW,
+    _car("car_comma2k19_gnss_error", "car_gm_gap", " --drop /fix:20-40"): CAR_GAP_WINDOW,
+    _car("car_comma2k19_auto", "car_auto"): CAR_WINDOW,
+    _car("car_comma2k19_auto", "car_auto_gap", " --drop /fix:20-40"): CAR_GAP_WINDOW,
     # several ROS processes for minutes, on a fixed --domain; test/test_ros_faults.py runs the
     # fault scenarios at test sizes
     ".venv/bin/python bench/bench_ros_nodes.py": HELP,
