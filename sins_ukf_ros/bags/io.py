@@ -187,7 +187,7 @@ class InputBag:
 
     def read_between(self, start_ns: int, stop_ns: int | None) -> None:
         """From now on :meth:`raw_messages` reads only the messages received in ``[start_ns,
-        stop_ns)`` (None: to the end; rosbags skips the others in the storage's index), and counts
+        stop_ns)`` (None: to the end; rosbags filters them in its storage's reader), and counts
         them in :attr:`read_counts` (:mod:`sins_ukf_ros.bags.window`)."""
         self._between = (start_ns, stop_ns)
 

@@ -3,11 +3,12 @@
 
 The window is in the bag's receive time (the log time rosbag2 stores, what ``ros2 bag play``
 seeks by), from the bag's first receive time: ``[start, start + duration)`` s. The bag reader is
-asked for that span only (:meth:`sins_ukf_ros.bags.io.InputBag.read_between`; rosbags skips the
-rest in its storage's index), so a message received outside it is never read, decoded or fused;
-the truth topic is read over the same span. What was not read is counted per topic (its count in
-the bag's index less the messages read) and said in the summary's ``window:`` line. ``--drop``
-windows keep their zero at the bag's first receive time, not at the offset.
+asked for that span only (:meth:`sins_ukf_ros.bags.io.InputBag.read_between`; rosbags filters in
+its sqlite3 query, skips mcap chunks outside it), so a message received outside it is never
+decoded, fused or copied; the truth topic is read over the same span. What was not read is
+counted per topic (its count in the bag's index less the messages read) and said in the summary's
+``window:`` line. ``--drop`` windows keep their zero at the bag's first receive time, not at the
+offset.
 """
 
 from __future__ import annotations
