@@ -363,7 +363,7 @@ def _options(extra: list[str]) -> dict[str, object]:
     return options
 
 
-def _at_least_one(text: str) -> int:
+def _runs(text: str) -> int:
     """``--split-runs``' type: a count of runs, 1 or more (a median of none is no figure)."""
     n = int(text)
     if n < 1:
@@ -386,8 +386,7 @@ def main() -> int:
                         help="the real-recording mode (module docstring) instead of the simulated bag")
     parser.add_argument("--repeats", type=int, default=3, help="runs of the recording's command")
     parser.add_argument("--profile", action="store_true", help="with --recording: a cProfile run too")
-    parser.add_argument("--split-runs", type=_at_least_one, default=1, metavar="N",
-                        help="with --recording: N splits")
+    parser.add_argument("--split-runs", type=_runs, default=1, metavar="N", help="with --recording: N splits")
     args = parser.parse_args()
     workdir = args.workdir or Path(tempfile.mkdtemp(prefix="bench_process_bag."))
     workdir.mkdir(parents=True, exist_ok=True)

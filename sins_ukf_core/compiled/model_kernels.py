@@ -24,14 +24,30 @@ import numpy as np
 from numba import types
 from numba.core.errors import NumbaPerformanceWarning
 
-from ..compilable import register_with_numba
+from ..compilable import compiled_form, register_with_numba
 from ..measurements import points
-from . import step
+from . import cloud, step
 
-SOURCES_SHA256 = "f1cc3d9dda2bab94"
+SOURCES_SHA256 = "e435c05ddcd9698b"
 """:func:`sins_ukf_core.compiled.sources_sha256` of :data:`sins_ukf_core.compiled.MODEL_SOURCES`,
 the files whose code and constants the callers here compile in; written by the build (test/test_compiled.py
 fails while it is stale)."""
+
+
+@compiled_form(points.solved)
+def _solved(s, b):
+    """:func:`points.solved` to numba: the step's Cholesky solve of the innovation covariance
+    (:func:`.cloud.solve_positive_definite`, rows in and out), not a second copy; its LAPACK solve
+    (``np.linalg.solve``: the copies, ``dgesv`` through a pointer) cost 1-2 us on the 2 x 2 and
+    3 x 3 matrices of the two distances at the estimate, most of their time. NaN where ``S`` is not
+    positive definite (a pivot not positive or not finite): no distance, which
+    :mod:`..measurements.velocity`'s tests read as the safe side."""
+    def solve(s, b):
+        x_t = cloud.solve_positive_definite(s, np.ascontiguousarray(b.T))
+        if x_t is None:
+            return np.full(b.shape, np.nan)
+        return np.ascontiguousarray(x_t.T)
+    return solve
 
 
 def _body_velocity(q_eb, v_e):

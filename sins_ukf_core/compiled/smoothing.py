@@ -27,7 +27,8 @@ def widen(p_pred, p, ends, p_last, floor_rel, out):
     ``p_pred[k]`` (``(n, m, m)``, symmetric) in some direction by more than the floor
     (``floor_rel`` times the prediction's largest entry), and where it does, ``out[k]`` the
     prediction raised by that excess (the positive eigen-part of ``P - P^-``); ``out``'s other
-    rows are left as they are. Returns how many were raised.
+    rows are left as they are, and so is a prediction whose excess is not finite. Returns how many
+    were raised.
 
     :func:`sins_ukf_core.smoother.widened_predictions`' arithmetic, in its order, per matrix: the
     Cholesky test of ``P^- - P + floor I`` first (LAPACK's, as numpy's; it passes where no
@@ -51,6 +52,8 @@ def widen(p_pred, p, ends, p_last, floor_rel, out):
             continue
         except Exception:  # numba's LinAlgError: P^- - P + floor I not positive definite
             pass
+        if not np.isfinite(excess).all():  # no excess to raise by (eigh would raise): left as it is
+            continue
         w, v = np.linalg.eigh(excess)
         if not w[m - 1] > floor:
             continue

@@ -142,45 +142,11 @@ def vertical_projection(q_eb: np.ndarray, r_e: np.ndarray) -> np.ndarray:
 
 def solved(s: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``S^-1 B`` of symmetric positive definite ``S`` ``(..., p, p)``, ``B`` ``(..., p, k)``:
-    :func:`~sins_ukf_core.linalg.solve_positive_definite` to numpy (one ``S``: LAPACK's Cholesky
-    solver); to numba one ``S`` only."""
+    :func:`~sins_ukf_core.linalg.solve_positive_definite` to numpy (LAPACK's Cholesky solver, an LU
+    solve where ``S`` is not positive definite); to numba one ``S`` only, through the step's own
+    Cholesky solve (:mod:`sins_ukf_core.compiled.model_kernels` registers it), NaN where ``S`` is
+    not positive definite."""
     return solve_positive_definite(s, b)
-
-
-@compiled_form(solved)
-def _solved_compiled(s, b):
-    """:func:`solved` to numba: ``S = L L^T`` (Cholesky, as numpy's form) and the two triangular
-    solves written out, the same solution to rounding. Its LAPACK solve (``np.linalg.solve``: the
-    copies, ``dgesv`` through a pointer) cost 1-2 us on the 2 x 2 and 3 x 3 matrices of the two
-    distances at the estimate, most of their time. A matrix that is not positive definite gives
-    NaN (inf at a zero pivot), where numpy's form and numba's LU solve raised LinAlgError."""
-    def solve(s, b):
-        p, k = b.shape
-        low = np.zeros((p, p))
-        for j in range(p):
-            diagonal = s[j, j]
-            for i in range(j):
-                diagonal -= low[j, i] * low[j, i]
-            low[j, j] = np.sqrt(diagonal)
-            for row in range(j + 1, p):
-                entry = s[row, j]
-                for i in range(j):
-                    entry -= low[row, i] * low[j, i]
-                low[row, j] = entry / low[j, j]
-        x = np.empty((p, k))
-        for column in range(k):
-            for row in range(p):  # L y = b
-                entry = b[row, column]
-                for i in range(row):
-                    entry -= low[row, i] * x[i, column]
-                x[row, column] = entry / low[row, row]
-            for row in range(p - 1, -1, -1):  # L^T x = y
-                entry = x[row, column]
-                for i in range(row + 1, p):
-                    entry -= low[i, row] * x[i, column]
-                x[row, column] = entry / low[row, row]
-        return x
-    return solve
 
 
 def quadratic(v: np.ndarray, w: np.ndarray) -> np.ndarray:
