@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 import pytest
+from cdr_cases import malformed
 from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_typestore
 
@@ -87,19 +88,7 @@ def test_odometry_from_cdr_keeps_nan_and_signed_zero():
 
 def test_odometry_from_cdr_leaves_what_it_does_not_read_to_rosbags():
     data = _odometry_bytes(np.random.default_rng(4), "odom", "base_link")
-    name_at = data.index(b"odom")
-    refused = {
-        "truncated": data[:-8],
-        "big-endian CDR": b"\x00\x00" + data[2:],
-        "bytes left over": data + b"\x00" * 4,
-        "not UTF-8": data[:name_at] + b"\xff\xfe" + data[name_at + 2:],
-        "a string longer than the message": (data[:name_at - 4] + (10_000).to_bytes(4, "little")
-                                             + data[name_at:]),
-        "empty": b"",
-        # the byte the length ends at not the string's NUL (rosbags: "Missing string terminator"):
-        # a corrupt length that still fits the message would move every double read after it
-        "a string without its terminator": data[:name_at + 4] + b"X" + data[name_at + 5:],
-    }
+    refused = {"truncated": data[:-8], **malformed(data, b"odom")}
     for what, bad in refused.items():
         assert cdr.odometry_from_cdr(bad) is None, what
         if what not in ("big-endian CDR",):  # rosbags reads big-endian CDR (as garbage here)

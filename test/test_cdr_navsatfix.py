@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+from cdr_cases import malformed
 from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_typestore
 
@@ -83,19 +84,8 @@ def test_navsatfix_from_cdr_reads_a_memoryview_as_rosbags_reads_the_bytes():
 def test_navsatfix_from_cdr_leaves_what_it_does_not_read_to_rosbags():
     data = _fix_bytes(np.random.default_rng(5), "gnss_link")
     name_at = data.index(b"gnss_link")
-    refused = {
-        "truncated": data[:-1],
-        "truncated in the string": data[:name_at + 3],
-        "big-endian CDR": b"\x00\x00" + data[2:],
-        "bytes left over": data + b"\x00" * 4,
-        "not UTF-8": data[:name_at] + b"\xff\xfe" + data[name_at + 2:],
-        "a string longer than the message": (data[:name_at - 4] + (10_000).to_bytes(4, "little")
-                                             + data[name_at:]),
-        "empty": b"",
-        "only the encapsulation header": data[:4],
-        # the byte the length ends at not the string's NUL (rosbags: "Missing string terminator")
-        "a string without its terminator": data[:name_at + 9] + b"X" + data[name_at + 10:],
-    }
+    refused = {"truncated": data[:-1], "truncated in the string": data[:name_at + 3],
+               **malformed(data, b"gnss_link")}
     for what, bad in refused.items():
         assert navsatfix_from_cdr(bad) is None, what
         if what != "big-endian CDR":  # rosbags reads big-endian CDR (as garbage here)

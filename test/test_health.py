@@ -199,19 +199,25 @@ def test_a_replay_does_not_count_the_ceilings_again():
     assert est.health_counters["ceiling_applied"] > counted  # new steps still count
 
 
+def _wheel_monitor():
+    """A health monitor keeping 0.5 s of wheel speeds, and a forward-speed odometer to feed it."""
+    from sins_ukf_core.health import HealthMonitor
+    from sins_ukf_core.measurements.velocity import odometer
+
+    monitor = HealthMonitor(())
+    monitor.configure(EstimatorConfig(history_s=0.5))
+    return monitor, odometer(np.zeros(3))
+
+
 def test_the_kept_wheel_speeds_are_those_of_the_last_history_s_in_arrival_order():
     """The monitor keeps the wheel's forward speeds of the last ``history_s`` before each reading's
     stamp, in the order they came: in stamp order it cuts the old ones off as a prefix, otherwise
     (a reading out of order, a state put back as a replay does, a clock shift) it tests each. Both
     against the definition written out here, on 400 readings with a fifth out of order, some older
     than the window, and the state put back now and then."""
-    from sins_ukf_core.health import HealthMonitor
-    from sins_ukf_core.measurements.velocity import odometer
-
-    monitor = HealthMonitor(())
-    monitor.configure(EstimatorConfig(history_s=0.5))
+    monitor, model = _wheel_monitor()
     rng = np.random.default_rng(7)
-    model, expected, saved, t_now = odometer(np.zeros(3)), (), [], 0.0
+    expected, saved, t_now = (), [], 0.0
     for k in range(400):
         t_now += 0.02
         t = t_now - (rng.uniform(0.0, 0.8) if rng.uniform() < 0.2 else 0.0)
@@ -238,13 +244,9 @@ def test_kept_wheel_speeds_once_kept_never_change(out_of_order):
     the history keeps it, still holds at the end the readings, speeds included, that it held when it
     was made, and the live one is the definition's, with states put back as a replay does, all in
     stamp order or a fifth out of it."""
-    from sins_ukf_core.health import HealthMonitor
-    from sins_ukf_core.measurements.velocity import odometer
-
-    monitor = HealthMonitor(())
-    monitor.configure(EstimatorConfig(history_s=0.5))
+    monitor, model = _wheel_monitor()
     rng = np.random.default_rng(3)
-    model, expected, saved, t_now = odometer(np.zeros(3)), (), [], 0.0
+    expected, saved, t_now = (), [], 0.0
     for k in range(300):
         t_now += 0.02
         t = t_now - (rng.uniform(0.0, 0.8) if rng.uniform() < out_of_order else 0.0)
