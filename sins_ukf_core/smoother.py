@@ -237,10 +237,8 @@ def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray, later: _La
     if not len(ends):
         return p_pred, 0
     if widen is not None:
-        raised = p_pred.copy()
-        count = widen(p_pred, c["p"], ends, later.p_filtered if ends[-1] == n - 1 else p_pred[0],
-                      GROWTH_FLOOR, raised)
-        return (raised, count) if count else (p_pred, 0)
+        return widen(p_pred, c["p"], ends, later.p_filtered if ends[-1] == n - 1 else p_pred[0],
+                     GROWTH_FLOOR)
     before = p_pred[ends]
     after = c["p"][np.minimum(ends + 1, n - 1)]
     if ends[-1] == n - 1:

@@ -229,7 +229,7 @@ def _warm_up(step) -> None:
                       np.empty((1, m)), np.empty((1, m, m)))
     # The smoother's widened predictions (sins_ukf_core.smoother.widened_predictions), likewise.
     from .smoothing import widen
-    widen(eye, eye, np.zeros(1, dtype=np.intp), eye[0], 1e-12, eye.copy())
+    widen(eye, eye, np.zeros(1, dtype=np.intp), eye[0], 1e-12)
     # The measurement updates' kernels, likewise (the consider and projection arguments given).
     updates = CompiledUpdate(make_spec(model), filt, step)
     p = np.eye(model.error_dim)

@@ -21,14 +21,15 @@ from .cloud import kernel
 
 
 @kernel
-def widen(p_pred, p, ends, p_last, floor_rel, out):
+def widen(p_pred, p, ends, p_last, floor_rel):
     """For each transition ``k`` in ``ends``: whether the filtered covariance where it ends (the
     next one's start ``p[k + 1]``; for the chunk's last, ``p_last``) exceeds its prediction
     ``p_pred[k]`` (``(n, m, m)``, symmetric) in some direction by more than the floor
-    (``floor_rel`` times the prediction's largest entry), and where it does, ``out[k]`` the
-    prediction raised by that excess (the positive eigen-part of ``P - P^-``); ``out``'s other
-    rows are left as they are, and so is a prediction whose excess is not finite. Returns how many
-    were raised.
+    (``floor_rel`` times the prediction's largest entry), and where it does, the prediction raised
+    by that excess (the positive eigen-part of ``P - P^-``); a prediction whose excess is not
+    finite is left as it is. Returns ``(predictions, how many were raised)``: ``p_pred`` itself
+    where none was, else a copy with those raised (made at the first: the chunk's 14-24 MB are
+    not copied where nothing grows, the usual case at 16 and 21 states).
 
     :func:`sins_ukf_core.smoother.widened_predictions`' arithmetic, in its order, per matrix: the
     Cholesky test of ``P^- - P + floor I`` first (LAPACK's, as numpy's; it passes where no
@@ -37,7 +38,7 @@ def widen(p_pred, p, ends, p_last, floor_rel, out):
     test = np.empty((m, m))
     excess = np.empty((m, m))
     scaled = np.empty((m, m))
-    count = 0
+    raised, count = p_pred, 0
     for k in ends:
         before = p_pred[k]
         after = p_last if k == n - 1 else p[k + 1]
@@ -57,9 +58,11 @@ def widen(p_pred, p, ends, p_last, floor_rel, out):
         w, v = np.linalg.eigh(excess)
         if not w[m - 1] > floor:
             continue
+        if count == 0:
+            raised = p_pred.copy()
         count += 1
         for i in range(m):
             for j in range(m):
                 scaled[i, j] = v[i, j] * max(w[j], 0.0)
-        out[k] = before + scaled @ np.ascontiguousarray(v.T)
-    return count
+        raised[k] = before + scaled @ np.ascontiguousarray(v.T)
+    return raised, count
