@@ -147,17 +147,26 @@ def lever_arm_velocity_b(nav: StrapdownModel, rows: np.ndarray, lever_arm_b_m: n
     body axes, m/s: ``C_be v_e + w_eb_b x l``; with a mounting ``turn`` (:func:`mounting_turn`),
     in base_link axes, the lever arm too: ``C(mu) C_be v_e + (C(mu) w_eb_b) x l``. Without a turn
     the arithmetic is :mod:`.points`' (compiled in a compiled update)."""
-    q_eb, v_e, lever = attitude_eb(nav, rows), velocity_e(nav, rows), np.count_nonzero(lever_arm_b_m)
-    if turn is None and not lever:
-        return points.run(points.body_velocity, q_eb, v_e)
     if turn is None:
-        return points.run(points.lever_arm_velocity, q_eb, v_e, nav.inertial_rate(rows), earth.OMEGA_IE_E,
-                          lever_arm_b_m)
+        function, arguments = velocity_b_form(nav, rows, lever_arm_b_m)
+        return points.run(function, *arguments)
+    q_eb, v_e = attitude_eb(nav, rows), velocity_e(nav, rows)
     v_b = (turn @ points.rotated_to_body(q_eb, v_e)[..., None])[..., 0]
-    if not lever:
+    if not np.count_nonzero(lever_arm_b_m):
         return v_b
     w_eb_b = (turn @ rate_eb_b(nav, rows)[..., None])[..., 0]
     return v_b + cross(w_eb_b, lever_arm_b_m)
+
+
+def velocity_b_form(nav: StrapdownModel, rows: np.ndarray, lever_arm_b_m: np.ndarray
+                    ) -> tuple[Callable, tuple]:
+    """:func:`lever_arm_velocity_b` without a mounting turn as one :mod:`.points` function and its
+    arguments (``C_be v_e``, or with a lever arm ``C_be v_e + w_eb_b x l``): what it evaluates, and
+    what a velocity model's ``sigma_point_form`` hands a compiled update's fused kernel."""
+    q_eb, v_e = attitude_eb(nav, rows), velocity_e(nav, rows)
+    if not np.count_nonzero(lever_arm_b_m):
+        return points.body_velocity, (q_eb, v_e)
+    return points.lever_arm_velocity, (q_eb, v_e, nav.inertial_rate(rows), earth.OMEGA_IE_E, lever_arm_b_m)
 
 
 def mounting_turn(nav: StrapdownModel, rows: np.ndarray, state: str | None) -> np.ndarray | None:

@@ -57,12 +57,11 @@ from .base import (
     Predict,
     Role,
     at_centre,
-    attitude_eb,
     cross,
     lever_arm_velocity_b,
     mounting_turn,
     rate_eb_b,
-    velocity_e,
+    velocity_b_form,
 )
 
 _OBSERVABLE_PROBABILITY = 0.9973
@@ -162,11 +161,7 @@ class BodyVelocity:
             if name is not None and name in layout:
                 return None
         rows = self._frozen(nav, rows, frozen, ())  # at rest: the attitude, the one state held
-        q_eb, v_e = attitude_eb(nav, rows), velocity_e(nav, rows)
-        if not np.count_nonzero(self.lever_arm_b_m):
-            return points.body_velocity, (q_eb, v_e), _indices(axes)
-        return (points.lever_arm_velocity, (q_eb, v_e, nav.inertial_rate(rows), earth.OMEGA_IE_E,
-                                            self.lever_arm_b_m), _indices(axes))
+        return (*velocity_b_form(nav, rows, self.lever_arm_b_m), _indices(axes))
 
     def _frozen(self, nav: StrapdownModel, rows: np.ndarray, frozen: np.ndarray | None,
                 states: tuple[str | None, ...]) -> np.ndarray:
@@ -217,9 +212,9 @@ def attitude_observable(nav: StrapdownModel, x: np.ndarray, p: np.ndarray) -> np
     v_e = x[..., nav.layout.state.v_e]
     dv = nav.layout.error.v_e
     d2 = points.run(points.velocity_distance, v_e, p[..., dv, dv])
-    # one filter's compiled distance is a Python float: a Python bool, as the same comparison
-    # (np.greater and the negation after it cost 1.5 us an update on a 0-d array)
-    return d2 > _OBSERVABLE_LIMIT if type(d2) is float else np.greater(d2, _OBSERVABLE_LIMIT)
+    # one filter's compiled distance is a Python float: a Python bool (np.greater and the negation
+    # after it cost 1.5 us an update on a 0-d array); numpy's distances compare as np.greater does
+    return d2 > _OBSERVABLE_LIMIT
 
 
 def at_rest(nav: StrapdownModel, x: np.ndarray, p: np.ndarray) -> np.ndarray | None:
