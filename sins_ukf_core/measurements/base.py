@@ -158,12 +158,14 @@ def lever_arm_velocity_b(nav: StrapdownModel, rows: np.ndarray, lever_arm_b_m: n
     return v_b + cross(w_eb_b, lever_arm_b_m)
 
 
-def velocity_b_form(nav: StrapdownModel, rows: np.ndarray, lever_arm_b_m: np.ndarray
-                    ) -> tuple[Callable, tuple]:
+def velocity_b_form(nav: StrapdownModel, rows: np.ndarray, lever_arm_b_m: np.ndarray,
+                    frozen: np.ndarray | None = None) -> tuple[Callable, tuple]:
     """:func:`lever_arm_velocity_b` without a mounting turn as one :mod:`.points` function and its
     arguments (``C_be v_e``, or with a lever arm ``C_be v_e + w_eb_b x l``): what it evaluates, and
-    what a velocity model's ``sigma_point_form`` hands a compiled update's fused kernel."""
-    q_eb, v_e = attitude_eb(nav, rows), velocity_e(nav, rows)
+    what a velocity model's ``sigma_point_form`` hands a compiled update's fused kernel; the
+    attitude the centre's where ``frozen`` (:func:`at_centre`; the rate ``w_ib_b`` is no function of
+    it)."""
+    q_eb, v_e = at_centre(attitude_eb(nav, rows), frozen), velocity_e(nav, rows)
     if not np.count_nonzero(lever_arm_b_m):
         return points.body_velocity, (q_eb, v_e)
     return points.lever_arm_velocity, (q_eb, v_e, nav.inertial_rate(rows), earth.OMEGA_IE_E, lever_arm_b_m)

@@ -128,7 +128,7 @@ class BodyVelocity:
         offset and mounting: at rest they move no speed either, and the sigma points read them
         from the estimate's velocity noise (measured: 9.5 s still, speeds at 20 Hz, moved the
         scale's estimate from 0 to -2.7 %, its std from 5 % to 4.8 %)."""
-        form = self.sigma_point_form(nav, rows, axes, frozen, scale_state, offset_state)
+        form = self._form(nav, rows, axes, frozen, scale_state, offset_state, copied=True)
         if form is not None:
             function, arrays, components = form
             return points.run(function, *arrays)[..., components]
@@ -147,21 +147,29 @@ class BodyVelocity:
                          offset_state: str | None = None) -> tuple | None:
         """:meth:`predict` (the same arguments) where it is one function of :mod:`.points` on the
         sigma points and the components ``axes`` of its result: ``(function, its arguments, axes as
-        an int64 array)``, which :meth:`predict` evaluates and a compiled update's fused kernel
-        (:mod:`sins_ukf_core.compiled.update`) runs with the moments in one call. That is where the
-        layout has none of the calibration states :meth:`predict` reads (mounting, time offset,
-        scale factor), frozen points or not (at rest, the attitude is the one state held: the
-        points' copy with the centre's, as :meth:`predict` made it before it had this form; the
-        bench's wheel speeds and constraints are all at rest, and took the unfused path: three
-        calls for one, docs/performance.md); elsewhere None,
-        and :meth:`predict` does the rest itself. The one composition of the model's arithmetic for
-        both."""
+        an int64 array)``, which a compiled update's fused kernel (:mod:`sins_ukf_core.compiled.update`)
+        runs with the moments in one call. That is where the layout has none of the calibration
+        states :meth:`predict` reads (mounting, time offset, scale factor), frozen points or not; at
+        rest the attitude is the one state held, and one filter's is the centre's row ``(1, 4)``
+        (:func:`~.base.at_centre`), which the compiled function's elementwise arithmetic broadcasts
+        over the points: the same numbers as on the points' copy with the centre's attitude that
+        :meth:`predict` evaluates (test/test_compiled_models.py, bit for bit), without the copy (2 of
+        a wheel update's 54 us at rest); elsewhere None, and :meth:`predict` does the rest itself."""
+        return self._form(nav, rows, axes, frozen, scale_state, offset_state, copied=False)
+
+    def _form(self, nav: StrapdownModel, rows: np.ndarray, axes: list[int], frozen: np.ndarray | None,
+              scale_state: str | None, offset_state: str | None, copied: bool) -> tuple | None:
+        """:meth:`sigma_point_form`, the attitude held at rest on the points' copy where ``copied``
+        (:meth:`predict`'s: numpy's ``@`` of a broadcast stack of rotations rounds otherwise than of
+        their copies, and the reference stays as it was), as the centre's row otherwise. The one
+        composition of the model's arithmetic for both."""
         layout = nav.layout
         for name in (self.mounting_state, offset_state, scale_state):  # a loop: any() of a generator, 1 us
             if name is not None and name in layout:
                 return None
-        rows = self._frozen(nav, rows, frozen, ())  # at rest: the attitude, the one state held
-        return (*velocity_b_form(nav, rows, self.lever_arm_b_m), _indices(axes))
+        if copied:  # at rest: the attitude, the one state held
+            rows, frozen = self._frozen(nav, rows, frozen, ()), None
+        return (*velocity_b_form(nav, rows, self.lever_arm_b_m, frozen), _indices(axes))
 
     def _frozen(self, nav: StrapdownModel, rows: np.ndarray, frozen: np.ndarray | None,
                 states: tuple[str | None, ...]) -> np.ndarray:
