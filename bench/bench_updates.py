@@ -18,7 +18,9 @@ The filter timed first after each reading turns in rotation (the first is 3-20 %
 caches). Figures are medians over ``--repeats`` of each; each ratio is to the compiled filter's step in the
 same run. ``--profile``: cProfile of the compiled filter's fix updates too, the top entries by own
 time. ``--cpu``: each call timed by the thread's CPU time (``time.thread_time``) instead of the wall
-clock, so that on a loaded machine the waits for a core are not counted.
+clock, so that on a loaded machine the waits for a core are not counted. ``--alone``: the compiled
+filter only, as a user runs it (the three filters interleaved share the caches: each update then
+costs 15-20 us more, docs/performance.md).
 """
 
 from __future__ import annotations
@@ -63,6 +65,7 @@ def main() -> None:
     parser.add_argument("--states", type=int, default=21)
     parser.add_argument("--profile", action="store_true")
     parser.add_argument("--cpu", action="store_true", help="time by the thread's CPU time")
+    parser.add_argument("--alone", action="store_true", help="the compiled filter only, not interleaved")
     args = parser.parse_args()
     clock = time.thread_time if args.cpu else time.perf_counter
     warm = round(1.0 * RATE_HZ)
@@ -73,9 +76,11 @@ def main() -> None:
     config = EstimatorConfig(imu_role=states_role(args.states), filter_states=args.states,
                              accel_noise_std_m_s2=data.accel_noise_std_m_s2,
                              gyro_noise_std_rad_s=data.gyro_noise_std_rad_s)
-    filters = {path: started(config, data, warm) for path in ("compiled", "numpy models", "numpy")}
-    filters["numpy models"]._updates.models = compiled_models(None)  # the models' arithmetic numpy's
-    filters["numpy"]._updates = filters["numpy"].filter  # the reference's updates, the same compiled step
+    paths = ("compiled",) if args.alone else ("compiled", "numpy models", "numpy")
+    filters = {path: started(config, data, warm) for path in paths}
+    if not args.alone:
+        filters["numpy models"]._updates.models = compiled_models(None)  # the models' arithmetic numpy's
+        filters["numpy"]._updates = filters["numpy"].filter  # the reference's updates, the same compiled step
     steps = {path: [] for path in filters}
     updates = {(path, kind): [] for path in filters for kind in KINDS}
     statuses = {key: Counter() for key in updates}
@@ -101,14 +106,16 @@ def main() -> None:
     print(f"{config.imu_role}, {args.states} states, {filters['compiled'].step_backend} step; "
           f"{'CPU' if args.cpu else 'wall'} time, medians of {args.repeats} (us), "
           "the ratio to the step of the same run:")
-    print(f"  {'IMU step':12s} {1e6 * step:8.1f}          (numpy updates' filter: "
-          f"{1e6 * np.median(steps['numpy']):.1f})")
-    print(f"  {'update':12s} {'compiled':>8s} {'ratio':>6s} {'numpy models':>12s} {'ratio':>6s} "
-          f"{'numpy':>8s} {'ratio':>6s}   outcomes")
+    others = "" if args.alone else f"          (numpy updates' filter: {1e6 * np.median(steps['numpy']):.1f})"
+    print(f"  {'IMU step':12s} {1e6 * step:8.1f}{others}")
+    print(f"  {'update':12s} " + " ".join(f"{path:>{max(8, len(path))}s} {'ratio':>6s}" for path in filters)
+          + "   outcomes")
     for kind in KINDS:
-        fast, half, slow = (np.median(updates[path, kind]) for path in filters)
-        print(f"  {kind:12s} {1e6 * fast:8.1f} {fast / step:5.1f}x {1e6 * half:12.1f} {half / step:5.1f}x "
-              f"{1e6 * slow:8.1f} {slow / step:5.1f}x   "
+        cells = []
+        for path in filters:
+            cost = np.median(updates[path, kind])
+            cells.append(f"{1e6 * cost:{max(8, len(path))}.1f} {cost / step:5.2f}x")
+        print(f"  {kind:12s} " + " ".join(cells) + "   "
               + ", ".join(f"{status} {n}" for status, n in sorted(statuses["compiled", kind].items())))
     if profiler is not None:
         pstats.Stats(profiler).sort_stats("tottime").print_stats(25)
