@@ -175,6 +175,7 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     # each update beside the step, 200 of each (5 s) -> 5
     ".venv/bin/python bench/bench_updates.py": {"--repeats": "5"},
     ".venv/bin/python bench/bench_updates.py --cpu": {"--repeats": "5"},
+    ".venv/bin/python bench/bench_updates.py --cpu --alone": {"--repeats": "5"},
     # the study serially and on 1 and 2 workers, 24 batches of 20 runs of 20 s (4 min here) -> E1's
     ".venv/bin/python bench/bench_cluster.py --experiments E1,E2,E3,E5,E6 --runs 20 --duration 20":
         {"--experiments": "E1", "--runs": "2", "--duration": "1"},
