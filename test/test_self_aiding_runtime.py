@@ -65,3 +65,28 @@ def test_a_change_that_leaves_the_detector_alone_keeps_its_state():
     assert changed.aiding_counters == alone.aiding_counters
     np.testing.assert_allclose(changed.x, alone.x, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(changed.p, alone.p, rtol=1e-9, atol=1e-12 * np.abs(alone.p).max())
+
+
+
+def test_a_new_site_rebuilds_the_detector_with_its_gravity():
+    """The detector's ``|a| - g`` is the site's normal gravity where static levelling does not
+    replace it with its measured one (``stationary_sizing`` given, as the foot's): a run-time change
+    of latitude or height (nothing else) rebuilds it with the new site's (it kept the old site's
+    before), and the same settings given again keep the very detector. 9.7803 m/s^2 at the
+    equator at sea level, 9.8322 at a pole; about 3.1 mm/s^2 less 1 km up."""
+    trajectory, imu_data = _turning_in_place(duration_s=4.0)
+    config = _config(trajectory, imu_data, initial_latitude_deg=0.0, initial_height_m=0.0,
+                     stationary_sizing="given")
+    half = len(imu_data.t) // 2
+    at_equator = _run(config, imu_data).self_aiding.stationary.gravity_m_s2
+    at_pole = _run(config, imu_data, half, initial_latitude_deg=90.0).self_aiding.stationary.gravity_m_s2
+    higher = _run(config, imu_data, half, initial_height_m=1000.0).self_aiding.stationary.gravity_m_s2
+    assert abs(at_equator - 9.7803) < 1e-3 and abs(at_pole - 9.8322) < 1e-3, (at_equator, at_pole)
+    assert 2.5e-3 < at_equator - higher < 3.5e-3, at_equator - higher
+    est = Estimator(config)
+    for k, t in enumerate(imu_data.t):
+        if k == half:
+            before = est.self_aiding.stationary
+            est.configure(dataclasses.replace(config, initial_latitude_deg=0.0))
+            assert est.self_aiding.stationary is before
+        est.step(t, imu_data.accel_b[k], imu_data.gyro_b[k])

@@ -67,14 +67,7 @@ class SelfAiding:
         self.sensors = sensors
         c = config
         self.gate = gate
-        # The site's normal gravity (0.03 m/s^2 from 9.80665 at the equator): the detector's |a| - g
-        # and the continuous gravity's |f| - g.
-        gravity_m_s2 = float(earth.normal_gravity_magnitude(c.initial_latitude_deg * DEG, c.initial_height_m))
-        self.stationary = (StationarityDetector(c.stationary_window, *detector_sizing(c), gravity_m_s2)
-                           if c.zupt_enabled or c.zaru_enabled else None)
-        if self.stationary is not None:
-            self.stationary.adapt(c.stationary_adaptive_ratio, c.stationary_adaptive_window,
-                                  c.stationary_threshold_max)
+        self.stationary = _stationary_detector(c)
         # Per zero-motion update: withheld for the rest of the detected interval (per filter), its
         # gate having refused it there (contradicted).
         self._withheld = {sensor: np.zeros(batch_shape, dtype=bool) for sensor in ZERO_MOTION}
@@ -98,13 +91,14 @@ class SelfAiding:
         wanted = c.gravity_continuous_mode == "always" or (c.gravity_continuous_mode == "auto" and ahrs_like)
         self.continuous = (ContinuousGravity(
             c.gravity_continuous_interval_s, c.gravity_continuous_memory_s, c.gravity_continuous_speed_m_s,
-            c.gravity_continuous_floor_std_m_s2, gravity_m_s2) if wanted else None)
+            c.gravity_continuous_floor_std_m_s2, _site_gravity_m_s2(c)) if wanted else None)
         self._levelling: tuple | None = None  # static levelling's window, for :meth:`reconfigured`
         self._set_active()
 
     def reconfigured(self, config: EstimatorConfig, sensors: AidingSensors) -> SelfAiding:
         """The schedule under ``config``, a run-time change (:meth:`Estimator.configure`), keeping
-        what the run has learnt: a detector whose settings did not change keeps its window, its
+        what the run has learnt: a detector whose settings (:func:`_detector_arguments`: the sizing,
+        the site's gravity, ...) did not change keeps its window, its
         still run and its reference of rest; one that did starts afresh (a window of readings
         before its first decision) and takes static levelling's reference again; the update
         times and the continuous gravity (its settings apply at a reset; an absolute aid's
@@ -356,11 +350,39 @@ class SelfAiding:
         return quiet
 
 
+def _site_gravity_m_s2(c: EstimatorConfig) -> float:
+    """The site's normal gravity, m/s^2 (0.03 m/s^2 from 9.80665 at the equator): the stationarity
+    detector's ``|a| - g`` and the continuous gravity's ``|f| - g``."""
+    return float(earth.normal_gravity_magnitude(c.initial_latitude_deg * DEG, c.initial_height_m))
+
+
+def _detector_arguments(c: EstimatorConfig) -> tuple | None:
+    """Everything the stationarity detector is built from (:func:`_stationary_detector`): its
+    window, its sizing (:func:`detector_sizing`: the noise or the given figures), the site's gravity,
+    its adaptive threshold's ratio, window and ceiling; None where neither ZUPT nor ZARU is on."""
+    if not (c.zupt_enabled or c.zaru_enabled):
+        return None
+    return (c.stationary_window, *detector_sizing(c), _site_gravity_m_s2(c), c.stationary_adaptive_ratio,
+            c.stationary_adaptive_window, c.stationary_threshold_max)
+
+
+def _stationary_detector(c: EstimatorConfig) -> StationarityDetector | None:
+    """The zero-motion updates' stationarity detector of a configuration (None: neither ZUPT nor
+    ZARU on), from :func:`_detector_arguments` alone, so a run-time change keeps the detector only
+    where none of them changed (:meth:`SelfAiding.reconfigured`)."""
+    arguments = _detector_arguments(c)
+    if arguments is None:
+        return None
+    detector = StationarityDetector(*arguments[:5])
+    detector.adapt(*arguments[5:])
+    return detector
+
+
 def _detector_settings(c: EstimatorConfig) -> tuple:
-    """What the stationarity detector is built from (:class:`SelfAiding`)."""
-    return (c.zupt_enabled or c.zaru_enabled, c.stationary_window, detector_sizing(c),
-            c.stationary_adaptive_ratio, c.stationary_adaptive_window, c.stationary_threshold_max,
-            c.zaru_confirm_windows)
+    """What the stationarity detector and the still run's state kept with it are built from
+    (:meth:`SelfAiding.reconfigured`): the detector's arguments and the ZARU's confirmation windows
+    (the kept window means' length)."""
+    return _detector_arguments(c), c.zaru_confirm_windows
 
 
 def _tilt_settings(c: EstimatorConfig) -> tuple:
