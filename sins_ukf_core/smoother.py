@@ -96,7 +96,7 @@ from .estimator import Estimator
 from .linalg import solve_positive_definite, symmetrize
 from .measurements import Observation
 from .results import Counting, StepRun
-from .transitions import Transition, TransitionStore, small_pages
+from .transitions import Transition, TransitionStore, buffer, small_pages
 from .ukf import SigmaPointFilter
 
 
@@ -168,18 +168,18 @@ def smooth_chunks(filt: SigmaPointFilter, store: TransitionStore, later: _Later 
     """:func:`smooth`'s states a chunk at a time, as arrays ``(t, x, p)``, newest first (the final
     state not included)."""
     kernel = None if spec is None else compiled.load()
-    run, widen = partial(backward_run_numpy, filt), None
+    run, kernels = partial(backward_run_numpy, filt), None
     if kernel is not None:
-        from .compiled.smoothing import widen  # numba is there: the step's kernels loaded
+        from .compiled import smoothing as kernels  # numba is there: the step's kernels loaded
         run = partial(kernel.backward_run, spec)
     store.widened = 0
-    chunks = store.backward()
+    chunks, buffers = store.backward(), {}
     while True:
         with small_pages():  # the chunk's reading and arrays (not the caller's between the chunks)
             chunk = next(chunks, None)
             if chunk is None:
                 return
-            later, arrays, widened = backward_chunk(filt, chunk, later, run, widen)
+            later, arrays, widened = backward_chunk(filt, chunk, later, run, kernels, buffers)
         store.widened += widened
         yield arrays
 
@@ -217,7 +217,7 @@ prediction's largest entry (dimensionless): below it nothing is widened (:func:`
 
 
 def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray, later: _Later | None,
-                        widen=None) -> tuple[np.ndarray, int]:
+                        widen=None, out: np.ndarray | None = None) -> tuple[np.ndarray, int]:
     """The chunk's predicted covariances ``c["p_pred"]``, those the filtered covariance where they
     end exceeds in some direction each raised by that excess (its positive eigen-part), and how
     many were (a copy where any was, else the chunk's own array).
@@ -230,7 +230,8 @@ def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray, later: _La
     entered at the node, which is what it is to the filter: with it ``P_{k+1} <= P^-_{k+1}`` holds,
     and the smoothed covariance is never above the filtered one. Only where the transition does
     not end at its prediction (an update). ``widen``: :func:`.compiled.smoothing.widen`, the same
-    arithmetic per matrix (None: numpy's batch ``eigh``, the reference)."""
+    arithmetic per matrix, its copy into ``out`` (``p_pred``'s shape; None: a new array) (None:
+    numpy's batch ``eigh``, the reference)."""
     n, p_pred = len(c["t_to"]), c["p_pred"]
     follows = np.append(c["t_to"][:-1] == c["t_from"][1:], later is not None and later.t == c["t_to"][-1])
     ends = np.nonzero(~joined & follows)[0]
@@ -238,7 +239,7 @@ def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray, later: _La
         return p_pred, 0
     if widen is not None:
         return widen(p_pred, c["p"], ends, later.p_filtered if ends[-1] == n - 1 else p_pred[0],
-                     GROWTH_FLOOR)
+                     GROWTH_FLOOR, np.empty_like(p_pred) if out is None else out)
     before = p_pred[ends]
     after = c["p"][np.minimum(ends + 1, n - 1)]
     if ends[-1] == n - 1:
@@ -271,24 +272,38 @@ def _not_positive_definite(a: np.ndarray) -> np.ndarray:
 
 
 def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Later | None,
-                   run=None, widen=None) -> tuple[_Later | None, tuple[np.ndarray, ...], int]:
+                   run=None, kernels=None,
+                   buffers: dict | None = None) -> tuple[_Later | None, tuple[np.ndarray, ...], int]:
     """The unscented RTS steps (module docstring) over one chunk of transitions, newest first, from
     the smoothed state at the chunk's end; ``run``: the recursion over a segment's transitions
     (:func:`backward_run_numpy` through ``filt``, or the compiled one; None: numpy's), with the gains
     ``G = C (P^-)^-1`` of the chunk solved at once (LAPACK, as ``G^T``). Where a transition ends
     at another state than its prediction (an update there), the smoothed error about the
     prediction is ``local(x^-, retract(x, dx))`` and its ``P^-`` as :func:`widened_predictions`
-    makes it (``widen``: its compiled arithmetic; how many returned too); a transition that does
-    not end where the later one starts ends a segment, which starts from its prediction."""
+    makes it (how many returned too); a transition that does not end where the later one starts
+    ends a segment, which starts from its prediction. ``kernels``: :mod:`.compiled.smoothing`, the
+    widening and the gains compiled, into ``buffers``' arrays (:func:`.transitions.buffer`: the
+    same memory chunk after chunk; None: numpy's, into new arrays)."""
     run = run or partial(backward_run_numpy, filt)
     # Whether each transition's end (the next one's start) is its prediction, in time and state.
     joined = np.append((c["t_to"][:-1] == c["t_from"][1:])
                        & np.all(c["x"][1:] == c["x_pred"][:-1], axis=-1), False)
-    p_pred, widened = widened_predictions(c, joined, later, widen)
-    # G^T = (P^-)^-1 C^T, the widened P^- where there is one: one batch solve (LAPACK per matrix)
-    gains_t = np.linalg.solve(p_pred, np.swapaxes(c["cross"], -1, -2))
+    shape = c["p_pred"].shape
+    if kernels is None:
+        p_pred, widened = widened_predictions(c, joined, later)
+        # G^T = (P^-)^-1 C^T, the widened P^- where there is one: one batch solve (LAPACK per matrix)
+        gains_t = np.linalg.solve(p_pred, np.swapaxes(c["cross"], -1, -2))
+    else:
+        buffers = {} if buffers is None else buffers
+        p_pred, widened = widened_predictions(c, joined, later, kernels.widen,
+                                               buffer(buffers, "widened", shape, rows=True))
+        gains_t = kernels.gains(p_pred, c["cross"], buffer(buffers, "gains_t", shape, rows=True))
     n, m = c["p"].shape[:2]
-    dx, ps, out = np.empty((n, m)), np.empty((n, m, m)), []
+    # The smoothed covariances of a chunk with inner nodes are given out as a gather (a new array):
+    # written into reused memory, as the gains are (else given out as they are: new memory).
+    inner = buffers is not None and bool(c["inner"].any())
+    ps = buffer(buffers, "smoothed", shape, rows=True) if inner else np.empty(shape)
+    dx, out = np.empty((n, m)), []
     breaks = np.nonzero(c["t_to"][:-1] != c["t_from"][1:])[0]  # transition k ends where k + 1 does not start
     k_end = n - 1
     while k_end >= 0:
@@ -304,7 +319,7 @@ def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Lat
             dx[k0:k_end + 1], ps[k0:k_end + 1])
         out.extend(range(k_end, k0 - 1, -1))
         # Copies: a chunk read from disk is overwritten by the next one (TransitionStore.backward).
-        later = _Later(float(c["t_from"][k0]), c["x"][k0].copy(), dx[k0], ps[k0], c["p"][k0].copy())
+        later = _Later(float(c["t_from"][k0]), c["x"][k0].copy(), dx[k0], ps[k0].copy(), c["p"][k0].copy())
         k_end = k0 - 1
     xs = filt.project(filt.retract(c["x"], dx))
     if len(out) == n:  # no segment ends in the chunk: the rows in reverse, inner nodes left out

@@ -117,18 +117,23 @@ def _load(path: str, buffers: dict[str, np.ndarray] | None = None, name: str = "
                                  else np.lib.format.read_array_header_2_0(f))
         if fortran or dtype.hasobject:
             raise ValueError(f"smoother: {path} is not a chunk this store wrote")
-        a = _buffer(buffers, name, shape, dtype)
+        a = buffer(buffers, name, shape, dtype)
         if f.readinto(memoryview(a).cast("B")) != a.nbytes:
             raise OSError(f"smoother: {path} is shorter than its header says")
     return a
 
 
-def _buffer(buffers: dict[str, np.ndarray], name: str, shape: tuple, dtype=np.float64) -> np.ndarray:
-    """``buffers``' array for ``name`` where it has that shape and type, else a new one kept there."""
+def buffer(buffers: dict[str, np.ndarray], name: str, shape: tuple, dtype=np.float64,
+           rows: bool = False) -> np.ndarray:
+    """``buffers``' array for ``name`` where it has that shape and type, else a new one kept there;
+    ``rows``: the first ``shape[0]`` rows of one that has at least as many (the chunk in memory,
+    up to two chunks' rows, comes before those from disk)."""
     a = buffers.get(name)
-    if a is None or a.shape != tuple(shape) or a.dtype != dtype:
+    fits = a is not None and a.dtype == dtype and (
+        a.shape[1:] == tuple(shape[1:]) and a.shape[0] >= shape[0] if rows else a.shape == tuple(shape))
+    if not fits:
         a = buffers[name] = np.empty(shape, dtype=dtype)
-    return a
+    return a[:shape[0]] if rows else a
 
 
 class TransitionStore:
@@ -233,12 +238,12 @@ class TransitionStore:
                  for f in (*_FIELDS, "joined")}
         n, m = chunk["cross"].shape[:2]
         chunk["p"] = symmetric_from(chunk["p"], m)  # the starts written: few
-        chunk["p_pred"] = symmetric_from(chunk["p_pred"], m, _buffer(buffers, "p_pred_full", (n, m, m)))
+        chunk["p_pred"] = symmetric_from(chunk["p_pred"], m, buffer(buffers, "p_pred_full", (n, m, m)))
         joined = chunk.pop("joined")
         for start, predicted in (("x", "x_pred"), ("p", "p_pred")):
             # Every start the previous prediction (a slice copy: a gather of the joined rows cost
             # three quarters of reading a chunk back), then the written ones over them.
-            full = _buffer(buffers, f"{start}_full", chunk[predicted].shape)
+            full = buffer(buffers, f"{start}_full", chunk[predicted].shape)
             full[1:] = chunk[predicted][:-1]
             full[~joined] = chunk[start]
             chunk[start] = full

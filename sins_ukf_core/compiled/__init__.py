@@ -228,8 +228,9 @@ def _warm_up(step) -> None:
     step.backward_run(make_spec(model), eye, eye, eye, x[None], x[None], x, np.zeros(m), eye[0],
                       np.empty((1, m)), np.empty((1, m, m)))
     # The smoother's widened predictions (sins_ukf_core.smoother.widened_predictions), likewise.
-    from .smoothing import widen
-    widen(eye, eye, np.zeros(1, dtype=np.intp), eye[0], 1e-12)
+    from .smoothing import gains, widen
+    widen(eye, eye, np.zeros(1, dtype=np.intp), eye[0], 1e-12, np.empty_like(eye))
+    gains(eye, eye, np.empty_like(eye))
     # The measurement updates' kernels, likewise (the consider and projection arguments given).
     updates = CompiledUpdate(make_spec(model), filt, step)
     p = np.eye(model.error_dim)

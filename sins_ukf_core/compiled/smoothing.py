@@ -21,15 +21,17 @@ from .cloud import kernel
 
 
 @kernel
-def widen(p_pred, p, ends, p_last, floor_rel):
+def widen(p_pred, p, ends, p_last, floor_rel, out):
     """For each transition ``k`` in ``ends``: whether the filtered covariance where it ends (the
     next one's start ``p[k + 1]``; for the chunk's last, ``p_last``) exceeds its prediction
     ``p_pred[k]`` (``(n, m, m)``, symmetric) in some direction by more than the floor
     (``floor_rel`` times the prediction's largest entry), and where it does, the prediction raised
     by that excess (the positive eigen-part of ``P - P^-``); a prediction whose excess is not
     finite is left as it is. Returns ``(predictions, how many were raised)``: ``p_pred`` itself
-    where none was, else a copy with those raised (made at the first: the chunk's 14-24 MB are
-    not copied where nothing grows, the usual case at 16 and 21 states).
+    where none was, else ``out`` (``p_pred``'s shape, memory the backward pass reuses chunk after
+    chunk: fresh memory's first touch costs ten times the copy, 2 us a 27 x 27 matrix here), a copy
+    of ``p_pred`` made at the first raise with those raised (the chunk's 14-24 MB are not copied
+    where nothing grows, the usual case at 16 and 21 states).
 
     :func:`sins_ukf_core.smoother.widened_predictions`' arithmetic, in its order, per matrix: the
     Cholesky test of ``P^- - P + floor I`` first (LAPACK's, as numpy's; it passes where no
@@ -59,10 +61,23 @@ def widen(p_pred, p, ends, p_last, floor_rel):
         if not w[m - 1] > floor:
             continue
         if count == 0:
-            raised = p_pred.copy()
+            out[...] = p_pred
+            raised = out
         count += 1
         for i in range(m):
             for j in range(m):
                 scaled[i, j] = v[i, j] * max(w[j], 0.0)
         raised[k] = before + scaled @ np.ascontiguousarray(v.T)
     return raised, count
+
+
+@kernel
+def gains(p_pred, cross, out):
+    """The RTS gains' transposes ``G_k^T = (P^-_k)^-1 C_k^T`` of a chunk into ``out`` (``(n, m, m)``,
+    memory the backward pass reuses chunk after chunk, as :func:`widen`'s), per matrix with
+    LAPACK's ``gesv``, as numpy's batch ``solve`` (the same gains bit for bit on the 28-state
+    bench's chunks; what numpy's adds is a fresh result array a chunk, 2 us a 27 x 27 matrix to
+    first touch)."""
+    for k in range(p_pred.shape[0]):
+        out[k] = np.linalg.solve(p_pred[k], np.ascontiguousarray(cross[k].T))
+    return out
