@@ -98,6 +98,7 @@ from .measurements import Observation
 from .results import Counting, StepRun
 from .transitions import Transition, TransitionStore, buffer, small_pages
 from .ukf import SigmaPointFilter
+from .widening import widened_predictions
 
 
 class CrossCovarianceFilter(SigmaPointFilter):
@@ -209,66 +210,6 @@ def backward_run_numpy(filt: SigmaPointFilter, gains_t: np.ndarray, p: np.ndarra
         g = gains_t[k].T
         dx_out[k] = d = g @ d
         p_out[k] = p_next = symmetrize(p[k] + g @ (p_next - p_pred[k]) @ gains_t[k])
-
-
-GROWTH_FLOOR = 1e-12
-"""Excess of a filtered covariance over its prediction taken as rounding, relative to the
-prediction's largest entry (dimensionless): below it nothing is widened (:func:`widened_predictions`)."""
-
-
-def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray, later: _Later | None,
-                        widen=None, out: np.ndarray | None = None) -> tuple[np.ndarray, int]:
-    """The chunk's predicted covariances ``c["p_pred"]``, those the filtered covariance where they
-    end exceeds in some direction each raised by that excess (its positive eigen-part), and how
-    many were (a copy where any was, else the chunk's own array).
-
-    The RTS step assumes ``P_{k+1} <= P^-_{k+1}`` (an update only removes uncertainty); the filter
-    breaks that where it adds uncertainty at an update on purpose: a Schmidt consider update
-    (``attitude_considered``, the measurement formulation's IMU update of the sensor errors: its
-    covariance is not below the prior in the matrix sense, at every such update by construction,
-    docs/smoother.md), the gate's recovery widening. The excess is taken as process noise that
-    entered at the node, which is what it is to the filter: with it ``P_{k+1} <= P^-_{k+1}`` holds,
-    and the smoothed covariance is never above the filtered one. Only where the transition does
-    not end at its prediction (an update). ``widen``: :func:`.compiled.smoothing.widen`, the same
-    arithmetic per matrix, its copy into ``out`` (``p_pred``'s shape; None: a new array) (None:
-    numpy's batch ``eigh``, the reference)."""
-    n, p_pred = len(c["t_to"]), c["p_pred"]
-    follows = np.append(c["t_to"][:-1] == c["t_from"][1:], later is not None and later.t == c["t_to"][-1])
-    ends = np.nonzero(~joined & follows)[0]
-    if not len(ends):
-        return p_pred, 0
-    if widen is not None:
-        return widen(p_pred, c["p"], ends, later.p_filtered if ends[-1] == n - 1 else p_pred[0],
-                     GROWTH_FLOOR, np.empty_like(p_pred) if out is None else out)
-    before = p_pred[ends]
-    after = c["p"][np.minimum(ends + 1, n - 1)]
-    if ends[-1] == n - 1:
-        after[-1] = later.p_filtered
-    floor = GROWTH_FLOOR * np.abs(before).max(axis=(-2, -1))
-    # Above its prediction beyond the floor where P^- - P + floor I is not positive definite: only
-    # those few get an eigendecomposition (the chunk's batch eigh cost 20 us a reading).
-    suspects = _not_positive_definite(before - after + floor[:, None, None] * np.eye(before.shape[-1]))
-    before, after, floor, ends = before[suspects], after[suspects], floor[suspects], ends[suspects]
-    w, v = np.linalg.eigh(after - before)
-    grow = w[:, -1] > floor
-    if not grow.any():
-        return p_pred, 0
-    v, raised = v[grow], p_pred.copy()
-    raised[ends[grow]] = before[grow] + (v * np.maximum(w[grow], 0.0)[:, None, :]) @ np.swapaxes(v, -1, -2)
-    return raised, int(grow.sum())
-
-
-def _not_positive_definite(a: np.ndarray) -> np.ndarray:
-    """The indices of the symmetric matrices ``a`` ``(k, m, m)`` that have no Cholesky factor: one
-    batch factorisation, halving the batch where it fails (numpy does not say which one did)."""
-    try:
-        np.linalg.cholesky(a)
-        return np.empty(0, dtype=np.intp)
-    except np.linalg.LinAlgError:
-        if len(a) == 1:
-            return np.zeros(1, dtype=np.intp)
-    half = len(a) // 2
-    return np.concatenate((_not_positive_definite(a[:half]), half + _not_positive_definite(a[half:])))
 
 
 def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Later | None,

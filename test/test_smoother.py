@@ -28,9 +28,9 @@ from sins_ukf_core.smoother import (
     TransitionStore,
     backward_run_numpy,
     smooth,
-    widened_predictions,
 )
 from sins_ukf_core.transitions import symmetric_from, upper_triangles
+from sins_ukf_core.widening import schur_cover, widened_predictions
 
 DT_S = 0.1
 
@@ -173,6 +173,46 @@ def test_only_the_predictions_an_update_exceeds_are_widened_and_then_cover_it():
         assert np.abs(raised[k] - before[k]).max() > 0.1
 
 
+def _consider_updates(n: int, m: int = 27, k: int = 6, seed: int = 5):
+    """``n`` random ``m x m`` priors, each updated by ``k`` random linear readings twice: a Schmidt
+    consider update (the gain's rows from 15 on zero: the 28-state IMU update's shape) and the
+    optimal one; returns ``(priors, Schmidt posteriors, optimal posteriors, P_xz, S)``."""
+    rng = np.random.default_rng(seed)
+    a = rng.standard_normal((n, m, m))
+    before = symmetrize(a @ np.swapaxes(a, -1, -2) / m + 0.1 * np.eye(m))
+    h = rng.standard_normal((n, k, m))
+    pxz = before @ np.swapaxes(h, -1, -2)
+    s = h @ pxz + np.eye(k)
+    gain = np.swapaxes(np.linalg.solve(s, np.swapaxes(pxz, -1, -2)), -1, -2)
+    optimal = before - gain @ s @ np.swapaxes(gain, -1, -2)
+    gain[:, 15:] = 0.0  # the consider rows
+    k_pzx = gain @ np.swapaxes(pxz, -1, -2)
+    schmidt = before - k_pzx - np.swapaxes(k_pzx, -1, -2) + gain @ s @ np.swapaxes(gain, -1, -2)
+    return before, symmetrize(schmidt), symmetrize(optimal), pxz, s
+
+
+def test_a_consider_update_is_covered_by_its_schur_widening():
+    """``schur_cover`` of a Schmidt consider update's excess (the considered block of ``P - P^-``
+    exactly zero): positive semidefinite, covering the excess (``P^- + W >= P``), and its
+    considered block what the optimal update would have taken from it, ``P_cz S^-1 P_zc``; it does
+    not apply to an optimal update (no zero block) nor where the estimated block's change is
+    not a reduction."""
+    before, schmidt, optimal, pxz, s = _consider_updates(8)
+    for k in range(8):
+        excess = schmidt[k] - before[k]
+        assert not excess[15:, 15:].any()  # the considered block unchanged, bit for bit
+        cover = schur_cover(excess, before[k])
+        scale = np.abs(before[k]).max()
+        assert np.linalg.eigvalsh(cover).min() > -1e-12 * scale
+        assert np.linalg.eigvalsh(before[k] + cover - (before[k] + excess)).min() > -1e-12 * scale
+        assert np.linalg.eigvalsh(excess).max() > 1e-3 * scale  # there was something to cover
+        reduction = pxz[k, 15:] @ np.linalg.solve(s[k], pxz[k, 15:].T)
+        np.testing.assert_allclose(cover[15:, 15:], reduction, rtol=0.0, atol=1e-8 * scale)
+        np.testing.assert_allclose(np.diagonal(cover)[:15], 1e-12 * np.diagonal(before[k])[:15], rtol=1e-12)
+        assert schur_cover(optimal[k] - before[k], before[k]) is None
+        assert schur_cover(-excess, before[k]) is None
+
+
 def test_the_compiled_widening_is_the_numpy_one_on_consider_updates():
     """The kernel's widening (``compiled.smoothing.widen``) raises the same predictions as numpy's
     batch ``eigh``, to rounding: 27 x 27 priors through a Schmidt consider update of 6 readings
@@ -184,18 +224,8 @@ def test_the_compiled_widening_is_the_numpy_one_on_consider_updates():
     if kernel is None:
         pytest.skip(f"no compiled step: {compiled.unavailable_reason()}")
     from sins_ukf_core.compiled.smoothing import widen
-    rng = np.random.default_rng(5)
-    n, m, k = 12, 27, 6
-    a = rng.standard_normal((n, m, m))
-    before = symmetrize(a @ np.swapaxes(a, -1, -2) / m + 0.1 * np.eye(m))
-    h = rng.standard_normal((n, k, m))
-    pxz = before @ np.swapaxes(h, -1, -2)
-    s = h @ pxz + np.eye(k)
-    gain = np.swapaxes(np.linalg.solve(s, np.swapaxes(pxz, -1, -2)), -1, -2)
-    optimal = before - gain @ s @ np.swapaxes(gain, -1, -2)
-    gain[::2, 15:] = 0.0  # the consider rows
-    k_pzx = gain @ np.swapaxes(pxz, -1, -2)
-    schmidt = before - k_pzx - np.swapaxes(k_pzx, -1, -2) + gain @ s @ np.swapaxes(gain, -1, -2)
+    n = 12
+    before, schmidt, optimal, _, _ = _consider_updates(n)
     after = symmetrize(np.where((np.arange(n) % 2 == 0)[:, None, None], schmidt, optimal))
     assert (np.diagonal(after - before, axis1=1, axis2=2) < 1e-12).all()
     # Transition j ends at after[j + 1] (the last at the later state's): shift them by one.

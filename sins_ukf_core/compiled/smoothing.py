@@ -1,23 +1,26 @@
 """Compiled (numba) kernels of the smoother's backward pass (:mod:`sins_ukf_core.smoother`) besides
 its recursion (:func:`.step.backward_run`).
 
-Why compiled: the widening of a chunk's predictions (:func:`widen`) is an eigendecomposition of an
-``m x m`` matrix (27 x 27 at 28 states) at every transition that ends at a consider update, which
-at 28 states is every reading (docs/smoother.md, "Where the filter adds uncertainty at an
-update"). numpy's batch ``eigh`` of such small matrices goes through its OpenBLAS with that
-library's threads, and on a machine whose cores are busy their hand-offs cost far more than the
-arithmetic: 1.7-2.4 ms of CPU for one 27 x 27 matrix at load 8 on 2 cores, against 36 us for
-numba's ``eigh`` here (LAPACK's ``syevd`` through scipy, one thread) and 50 us for numpy's with
-``OPENBLAS_NUM_THREADS=1`` (measured on this machine; docs/smoother.md, "Speed"). One pass per
-matrix also replaces the numpy reference's batch Cholesky that halves the batch where it fails
-(about ``2 k`` LAPACK calls from Python when all ``k`` fail, as at 28 states).
+Why compiled: the widening of a chunk's predictions (:func:`widen`) is a matrix decomposition at
+every transition that ends at a consider update, which at 28 states is every reading
+(docs/smoother.md, "Where the filter adds uncertainty at an update"): a Cholesky factor of the
+estimated block (15 x 15, :func:`schur_cover`) where the excess vanishes on the considered block,
+as a consider update's does, else an eigendecomposition of the ``m x m`` excess. numpy's batch
+``eigh`` of such small matrices goes through its OpenBLAS with that library's threads, and on a
+machine whose cores are busy their hand-offs cost far more than the arithmetic: 1.7-2.4 ms of CPU
+for one 27 x 27 matrix at load 8 on 2 cores, against 36 us for numba's ``eigh`` here (LAPACK's
+``syevd`` through scipy, one thread) and 50 us for numpy's with ``OPENBLAS_NUM_THREADS=1``
+(measured on this machine; docs/smoother.md, "Speed"). One pass per matrix also replaces the
+numpy reference's batch Cholesky that halves the batch where it fails (about ``2 k`` LAPACK calls
+from Python when all ``k`` fail, as at 28 states).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .cloud import kernel
+from .cloud import kernel, solve_positive_definite
+from .step import symmetrize
 
 
 @kernel
@@ -26,16 +29,18 @@ def widen(p_pred, p, ends, p_last, floor_rel, out):
     next one's start ``p[k + 1]``; for the chunk's last, ``p_last``) exceeds its prediction
     ``p_pred[k]`` (``(n, m, m)``, symmetric) in some direction by more than the floor
     (``floor_rel`` times the prediction's largest entry), and where it does, the prediction raised
-    by that excess (the positive eigen-part of ``P - P^-``); a prediction whose excess is not
-    finite is left as it is. Returns ``(predictions, how many were raised)``: ``p_pred`` itself
+    to cover that excess (:func:`schur_cover` where it applies, else the positive eigen-part of
+    ``P - P^-``); a prediction whose excess is not finite is left as it is. Returns
+    ``(predictions, how many were raised)``: ``p_pred`` itself
     where none was, else ``out`` (``p_pred``'s shape, memory the backward pass reuses chunk after
     chunk: fresh memory's first touch costs ten times the copy, 2 us a 27 x 27 matrix here), a copy
     of ``p_pred`` made at the first raise with those raised (the chunk's 14-24 MB are not copied
     where nothing grows, the usual case at 16 and 21 states).
 
-    :func:`sins_ukf_core.smoother.widened_predictions`' arithmetic, in its order, per matrix: the
+    :func:`sins_ukf_core.widening.widened_predictions`' arithmetic, in its order, per matrix: the
     Cholesky test of ``P^- - P + floor I`` first (LAPACK's, as numpy's; it passes where no
-    eigenvalue of the excess is above the floor), the eigendecomposition only where it fails."""
+    eigenvalue of the excess is above the floor), the cover only where it fails (9 us a 28-state
+    reading with the Schur cover, 40 us with the eigen-part it replaced there; bench drive, 10 s)."""
     n, m = p_pred.shape[0], p_pred.shape[1]
     test = np.empty((m, m))
     excess = np.empty((m, m))
@@ -57,18 +62,56 @@ def widen(p_pred, p, ends, p_last, floor_rel, out):
             pass
         if not np.isfinite(excess).all():  # no excess to raise by (eigh would raise): left as it is
             continue
-        w, v = np.linalg.eigh(excess)
-        if not w[m - 1] > floor:
-            continue
+        if not schur_cover(excess, before, floor_rel, scaled):
+            w, v = np.linalg.eigh(excess)
+            if not w[m - 1] > floor:
+                continue
+            for i in range(m):
+                for j in range(m):
+                    test[i, j] = v[i, j] * max(w[j], 0.0)
+            scaled = test @ np.ascontiguousarray(v.T)
         if count == 0:
             out[...] = p_pred
             raised = out
         count += 1
-        for i in range(m):
-            for j in range(m):
-                scaled[i, j] = v[i, j] * max(w[j], 0.0)
-        raised[k] = before + scaled @ np.ascontiguousarray(v.T)
+        raised[k] = before + scaled
     return raised, count
+
+
+@kernel
+def schur_cover(excess, before, rel, cover):
+    """:func:`sins_ukf_core.widening.schur_cover` into ``cover`` (``(m, m)``); False (``cover``
+    as it was) where it does not apply."""
+    m = excess.shape[0]
+    zero = np.empty(m, dtype=np.bool_)
+    for i in range(m):
+        zero[i] = excess[i, i] == 0.0
+    z, s = np.nonzero(zero)[0], np.nonzero(~zero)[0]
+    if len(z) == 0 or len(s) == 0:
+        return False
+    for a in z:
+        for b in z:
+            if excess[a, b] != 0.0:
+                return False
+    reduced = np.empty((len(s), len(s)))
+    coupling_t = np.empty((len(z), len(s)))
+    for i in range(len(s)):
+        for j in range(len(s)):
+            reduced[i, j] = -excess[s[i], s[j]]
+        reduced[i, i] += rel * before[s[i], s[i]]
+        for a in range(len(z)):
+            coupling_t[a, i] = excess[z[a], s[i]]
+    solved = solve_positive_definite(reduced, coupling_t)  # (M^-1 D_sz)^T
+    if solved is None:
+        return False
+    block = symmetrize(solved @ np.ascontiguousarray(coupling_t.T))
+    cover[...] = 0.0
+    for i in range(len(s)):
+        cover[s[i], s[i]] = rel * before[s[i], s[i]]
+    for a in range(len(z)):
+        for b in range(len(z)):
+            cover[z[a], z[b]] = block[a, b]
+    return True
 
 
 @kernel
