@@ -180,7 +180,10 @@ def smooth_chunks(filt: SigmaPointFilter, store: TransitionStore, later: _Later 
             chunk = next(chunks, None)
             if chunk is None:
                 return
-            later, arrays, widened = backward_chunk(filt, chunk, later, run, kernels, buffers)
+            # Memory reused by the chunks from disk, all of one size (the one in memory, up to two
+            # chunks' rows, in new arrays: buffers of its size held on raised the peak by 25-70 MB).
+            later, arrays, widened = backward_chunk(filt, chunk, later, run, kernels,
+                                                    buffers if len(chunk["t_to"]) == store.chunk else None)
         store.widened += widened
         yield arrays
 
