@@ -35,7 +35,7 @@ def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray, later: _La
     and the smoothed covariance is never above the filtered one. Only where the transition does
     not end at its prediction (an update). ``widen``: :func:`.compiled.smoothing.widen`, the same
     arithmetic per matrix, its copy into ``out`` (``p_pred``'s shape; None: a new array) (None:
-    numpy's batch ``eigh``, the reference)."""
+    numpy's, the reference: :func:`schur_cover` per matrix, the batch ``eigh`` for the rest)."""
     n, p_pred = len(c["t_to"]), c["p_pred"]
     follows = np.append(c["t_to"][:-1] == c["t_from"][1:], later is not None and later.t == c["t_to"][-1])
     ends = np.nonzero(~joined & follows)[0]
@@ -50,7 +50,7 @@ def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray, later: _La
         after[-1] = later.p_filtered
     floor = GROWTH_FLOOR * np.abs(before).max(axis=(-2, -1))
     # Above its prediction beyond the floor where P^- - P + floor I is not positive definite: only
-    # those few get an eigendecomposition (the chunk's batch eigh cost 20 us a reading).
+    # those few get a cover (the chunk's batch eigh cost 20 us a reading at 16 states).
     suspects = _not_positive_definite(before - after + floor[:, None, None] * np.eye(before.shape[-1]))
     before, floor, ends = before[suspects], floor[suspects], ends[suspects]
     excess = after[suspects] - before
