@@ -248,6 +248,10 @@ def test_the_kernels_cache_goes_stale_with_the_files_it_compiles_in():
     from sins_ukf_core.compiled import model_kernels
     assert model_kernels.SOURCES_SHA256 == compiled.sources_sha256(names=compiled.MODEL_SOURCES), (
         "stale: run python -m sins_ukf_core.compiled (scripts/env.sh does) to rewrite it")
+    # And the smoother's (compiled/smoothing.py: cloud.py's Cholesky solve, step.py's symmetrize).
+    from sins_ukf_core.compiled import smoothing
+    assert smoothing.SOURCES_SHA256 == compiled.sources_sha256(names=compiled.SMOOTHING_SOURCES), (
+        "stale: run python -m sins_ukf_core.compiled (scripts/env.sh does) to rewrite it")
 
 
 def test_the_build_rewrites_a_stale_sources_hash(tmp_path):

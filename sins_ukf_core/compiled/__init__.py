@@ -57,6 +57,9 @@ MODEL_SOURCES = ("../measurements/points.py", "../earth.py", "../quaternion.py",
                  "../constants.py", "step.py", "cloud.py")
 """Likewise for :mod:`.model_kernels`' functions (the measurement models' arithmetic, and the
 moments of :mod:`.step` its fused kernels call): its ``SOURCES_SHA256``."""
+SMOOTHING_SOURCES = ("cloud.py", "step.py")
+"""Likewise for :mod:`.smoothing`'s kernels (the Schur widening's Cholesky solve from cloud.py, the
+symmetrization from step.py): its ``SOURCES_SHA256``."""
 _HASH_LINE = re.compile(r'^SOURCES_SHA256 = "[0-9a-f]*"$', re.MULTILINE)
 
 

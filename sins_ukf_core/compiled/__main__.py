@@ -19,7 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from . import MODEL_SOURCES, load, refresh_sources_hash, unavailable_reason
+from . import MODEL_SOURCES, SMOOTHING_SOURCES, load, refresh_sources_hash, unavailable_reason
 
 PR_SET_PDEATHSIG = 1
 """prctl's option: the signal this process gets when its parent dies (linux/prctl.h)."""
@@ -55,6 +55,9 @@ def main() -> int:
         print("step.py: SOURCES_SHA256 brought up to date with the sources it compiles in")
     if refresh_sources_hash(target="model_kernels.py", names=MODEL_SOURCES):
         print("model_kernels.py: SOURCES_SHA256 brought up to date with the sources it compiles in")
+    # After step.py's: smoothing.py's hash is of step.py too.
+    if refresh_sources_hash(target="smoothing.py", names=SMOOTHING_SOURCES):
+        print("smoothing.py: SOURCES_SHA256 brought up to date with the sources it compiles in")
     start = time.perf_counter()
     kernel = load()
     if kernel is None:

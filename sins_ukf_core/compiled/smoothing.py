@@ -22,6 +22,11 @@ import numpy as np
 from .cloud import kernel, solve_positive_definite
 from .step import symmetrize
 
+SOURCES_SHA256 = "a645456f4ebfa7e3"
+""":func:`sins_ukf_core.compiled.sources_sha256` of :data:`sins_ukf_core.compiled.SMOOTHING_SOURCES`,
+the files whose code the kernels here compile in (numba's cache sees only this file); written by
+the build (test/test_compiled.py fails while it is stale)."""
+
 
 @kernel
 def widen(p_pred, p, ends, p_last, floor_rel, out):
