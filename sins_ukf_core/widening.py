@@ -73,8 +73,8 @@ def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray, later: _La
 def schur_cover(excess: np.ndarray, before: np.ndarray, rel: float = GROWTH_FLOOR) -> np.ndarray | None:
     """The widening of a prediction ``before`` (``P^-``, ``(m, m)``) whose excess ``D = P - P^-``
     vanishes on a block: a Schmidt consider update's (the 28-state IMU update's sensor errors,
-    ``attitude_considered``'s attitude); None where ``D`` has no such block, or ``M`` below is not
-    positive definite (:func:`widened_predictions` then takes the eigen-part).
+    ``attitude_considered``'s attitude); None where ``D`` has no such block, is not finite, or ``M``
+    below is not positive definite (:func:`widened_predictions` then takes the eigen-part).
 
     With ``z`` the components where ``D``'s diagonal is zero (the block ``D_zz`` all zero) and ``s``
     the rest, ``D = [[D_ss, D_sz], [D_zs, 0]]`` (for a consider update ``D_ss = -K_s S K_s^T <= 0``
@@ -94,7 +94,7 @@ def schur_cover(excess: np.ndarray, before: np.ndarray, rel: float = GROWTH_FLOO
     of ``M`` (15 x 15 there) instead of an eigendecomposition of ``D`` (27 x 27, 33 us compiled)."""
     zero = np.diagonal(excess) == 0.0
     z, s = np.nonzero(zero)[0], np.nonzero(~zero)[0]
-    if not len(z) or not len(s) or excess[np.ix_(z, z)].any():
+    if not len(z) or not len(s) or excess[np.ix_(z, z)].any() or not np.isfinite(excess).all():
         return None
     reduced = -excess[np.ix_(s, s)] + np.diag(rel * np.diagonal(before)[s])
     try:
