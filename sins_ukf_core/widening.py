@@ -88,9 +88,10 @@ def schur_cover(excess: np.ndarray, before: np.ndarray, rel: float = GROWTH_FLOO
     covariance stays below the filtered one. For a consider update ``D_zs M^-1 D_sz`` is about
     ``P_cz S^-1 P_zc``, what an optimal update would have taken from the considered block, and the
     estimated block gets ``rel`` (1e-12) of its own variances. It is not the eigen-part, but on
-    the 28-state bench drive (10 s, 2000 updates) the two differ by 1e-4 of the eigen-part at the
-    median in the prior's metric (largest 2e-3, against eigen-parts of 3e-6 at the median), the
-    eigen-part itself a few millionths of the considered variances; and it takes a Cholesky factor
+    the 28-state bench drive (10 s, 2000 updates) the two differ by 8e-5 of the eigen-part at the
+    median in the prior's metric (6e-3 of it at most; eigen-parts of 3e-6 at the median), the
+    eigen-part itself a few millionths of the considered variances (the first update, at t = 0,
+    has zero-diagonal components without a zero block: the eigen-part); it takes a Cholesky factor
     of ``M`` (15 x 15 there) instead of an eigendecomposition of ``D`` (27 x 27, 33 us compiled)."""
     zero = np.diagonal(excess) == 0.0
     z, s = np.nonzero(zero)[0], np.nonzero(~zero)[0]
