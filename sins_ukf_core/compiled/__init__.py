@@ -57,6 +57,9 @@ MODEL_SOURCES = ("../measurements/points.py", "../earth.py", "../quaternion.py",
                  "../constants.py", "step.py", "cloud.py")
 """Likewise for :mod:`.model_kernels`' functions (the measurement models' arithmetic, and the
 moments of :mod:`.step` its fused kernels call): its ``SOURCES_SHA256``."""
+SMOOTHING_SOURCES = ("cloud.py", "step.py")
+"""Likewise for :mod:`.smoothing`'s kernels (the Schur widening's Cholesky solve from cloud.py, the
+symmetrization from step.py): its ``SOURCES_SHA256``."""
 _HASH_LINE = re.compile(r'^SOURCES_SHA256 = "[0-9a-f]*"$', re.MULTILINE)
 
 
@@ -228,8 +231,9 @@ def _warm_up(step) -> None:
     step.backward_run(make_spec(model), eye, eye, eye, x[None], x[None], x, np.zeros(m), eye[0],
                       np.empty((1, m)), np.empty((1, m, m)))
     # The smoother's widened predictions (sins_ukf_core.smoother.widened_predictions), likewise.
-    from .smoothing import widen
-    widen(eye, eye, np.zeros(1, dtype=np.intp), eye[0], 1e-12)
+    from .smoothing import gains, widen
+    widen(eye, eye, np.zeros(1, dtype=np.intp), eye[0], 1e-12, np.empty_like(eye))
+    gains(eye, eye, np.empty_like(eye))
     # The measurement updates' kernels, likewise (the consider and projection arguments given).
     updates = CompiledUpdate(make_spec(model), filt, step)
     p = np.eye(model.error_dim)
