@@ -6,6 +6,7 @@ alone, as tasks on Dask distributed (docs/fleet.md).
     sins-ukf-fleet INPUTS... --params P --output DIR [--scheduler tcp://HOST:8786] [--workers N]
                    [--imu-topic T] [--fix-topic T] [--gnss-velocity-topic T] [--wheel-topic T]
                    [--truth-topic T [--truth-local-frame FRAME]] [--reorder-window S]
+                   [--start-offset S] [--playback-duration D]
                    [--storage sqlite3|mcap] [--csv] [--tum] [--bag-timeout S] [--quiet]
 
 ``INPUTS``: bags (a ``.bag``, ``.mcap`` or ``.db3`` file, a ROS 2 bag folder), folders of bags
@@ -51,6 +52,7 @@ from sins_ukf_ros.bags.fleet import (
 )
 from sins_ukf_ros.bags.io import STORAGES, BagError
 from sins_ukf_ros.bags.setup import load_node_setup
+from sins_ukf_ros.bags.window import add_window_arguments, window_from_arguments
 
 PROG = "sins-ukf-fleet"
 
@@ -72,6 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--truth-topic", help="as process_bag --truth-topic")
     parser.add_argument("--truth-local-frame", metavar="FRAME", help="as process_bag --truth-local-frame")
     parser.add_argument("--reorder-window", type=float, metavar="S", help="as process_bag --reorder-window")
+    add_window_arguments(parser)  # process_bag's own, applied to each bag
     parser.add_argument("--storage", choices=STORAGES, help="output storage (default: each input's)")
     parser.add_argument("--csv", action="store_true", help="also DIR/<name>/<name>.csv per bag")
     parser.add_argument("--tum", action="store_true", help="also DIR/<name>/<name>.tum (and _truth) per bag")
@@ -102,12 +105,17 @@ def _seconds(text: str) -> float:
 
 
 def jobs(args: argparse.Namespace, manifest: Manifest) -> list[BagJob]:
-    """One job per bag the inputs name; :class:`BagError` for two bags of one name."""
+    """One job per bag the inputs name; :class:`BagError` for two bags of one name, or for a
+    playback window no bag could have (:meth:`PlaybackWindow.check`; an offset past a bag's end
+    fails that bag alone)."""
     topics = {kind: topic for kind in inputs.kinds() if (topic := getattr(args, f"topic_of_{kind}", None))}
     options = {"imu_topic": args.imu_topic, "storage": args.storage, "truth_topic": args.truth_topic,
                "truth_local_frame": args.truth_local_frame, "reorder_window_s": args.reorder_window,
                "topics": topics}
     out, params = str(Path(args.output).resolve()), str(Path(args.params).resolve())
+    window = window_from_arguments(args)
+    if window is not None:
+        window.check()
     named: dict[str, Path] = {}
     for bag in expand_inputs(args.inputs):
         name = bag_name(bag)
@@ -115,7 +123,7 @@ def jobs(args: argparse.Namespace, manifest: Manifest) -> list[BagJob]:
             raise BagError(f"{bag} and {named[name]}: two bags named {name!r} would share "
                            f"{args.output}/{name}")
         named[name] = bag
-    return [BagJob(name, str(bag), params, out, options, args.csv, args.tum, manifest.recorded(name))
+    return [BagJob(name, str(bag), params, out, options, args.csv, args.tum, manifest.recorded(name), window)
             for name, bag in named.items()]
 
 

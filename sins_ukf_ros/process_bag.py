@@ -83,7 +83,7 @@ from sins_ukf_ros import inputs  # noqa: E402
 from sins_ukf_ros.bags.cli import OneLineParser, reporting_failure  # noqa: E402
 from sins_ukf_ros.bags.io import STORAGES, BagError  # noqa: E402
 from sins_ukf_ros.bags.process import PROG, process  # noqa: E402
-from sins_ukf_ros.bags.window import PlaybackWindow  # noqa: E402
+from sins_ukf_ros.bags.window import add_window_arguments, window_from_arguments  # noqa: E402
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -117,12 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--reorder-window", type=float, metavar="S",
                         help="take messages stamped up to S s before their receipt in stamp order "
                              "(default: the parameter file's history_s; 0: receive order, as a node)")
-    parser.add_argument("--start-offset", type=float, default=0.0, metavar="S",
-                        help="read only messages received from S s after the bag's first one (default 0), "
-                             "as ros2 bag play --start-offset")
-    parser.add_argument("--playback-duration", type=float, metavar="S",
-                        help="read only messages received within S s of the start offset (default: to the "
-                             "bag's end), as ros2 bag play --playback-duration")
+    add_window_arguments(parser)
     parser.add_argument("--csv", help="also write one CSV row per IMU message here")
     parser.add_argument("--plots", help="also write PNG plots into this directory")
     parser.add_argument("--tum", help="also write the estimate as a TUM trajectory here, the truth beside it "
@@ -149,13 +144,6 @@ def _drop(text: str) -> tuple[str, float, float]:
     return topic, *values
 
 
-def _window(args: argparse.Namespace) -> PlaybackWindow | None:
-    """The window ``--start-offset`` and ``--playback-duration`` give (None: neither, the whole bag)."""
-    if args.start_offset == 0.0 and args.playback_duration is None:
-        return None
-    return PlaybackWindow(args.start_offset, args.playback_duration)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point; returns the exit code."""
     parser = build_parser()
@@ -172,7 +160,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                           args.truth_topic, args.csv, args.plots, args.overwrite, args.quiet,
                           args.truth_max_gap, topics=topics, drops=args.drop, tum=args.tum,
                           truth_local_frame=args.truth_local_frame, reorder_window_s=args.reorder_window,
-                          command_started=STARTED, smooth=args.smooth, window=_window(args))
+                          command_started=STARTED, smooth=args.smooth, window=window_from_arguments(args))
     if failure.exit_code:
         return failure.exit_code
     if not args.quiet:

@@ -17,7 +17,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -81,18 +81,22 @@ def fleet_inputs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     return bags, params
 
 
-@pytest.fixture(scope="module")
-def serial(fleet_inputs: tuple[Path, Path], tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """``process_bag`` on each good bag alone, into ``serial/<name>/`` as the fleet lays it out."""
-    bags, params = fleet_inputs
-    out = tmp_path_factory.mktemp("serial")
-    for name in GOOD:
-        (out / name).mkdir()
+def _process_each_alone(bags: Path, params: Path, out: Path, names: Iterable[str], *extra: str) -> Path:
+    """``process_bag`` (with ``extra``) on each of the good bags ``names`` alone, into
+    ``out/<name>/`` as the fleet lays it out."""
+    for name in names:
+        (out / name).mkdir(parents=True)
         bag = bag_path(bags, name, GOOD[name][0])
         assert process_bag.main([str(bag), "--params", str(params), "--output", str(out / name / "bag"),
                                  "--truth-topic", TRUTH, "--csv", str(out / name / f"{name}.csv"),
-                                 "--tum", str(out / name / f"{name}.tum"), "--quiet"]) == 0
+                                 "--tum", str(out / name / f"{name}.tum"), "--quiet", *extra]) == 0
     return out
+
+
+@pytest.fixture(scope="module")
+def serial(fleet_inputs: tuple[Path, Path], tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``process_bag`` on each good bag alone, into ``serial/<name>/`` as the fleet lays it out."""
+    return _process_each_alone(*fleet_inputs, tmp_path_factory.mktemp("serial"), GOOD)
 
 
 @contextmanager
@@ -276,13 +280,69 @@ def test_a_hanging_bag_times_out_and_the_others_go_on(fleet_inputs, serial, tmp_
 
 def test_fleet_on_the_embedded_cluster_equals_serial(fleet_inputs, serial, tmp_path):
     bags, params = fleet_inputs
-    some = tmp_path / "some"
-    some.mkdir()
-    for name in ("a", "c"):
-        source = bag_path(bags, name, GOOD[name][0])
-        (shutil.copytree if source.is_dir() else shutil.copy)(source, some / source.name)
+    some = _good_subset(bags, ("a", "c"), tmp_path / "some")
     assert _fleet(some, params, tmp_path / "out") == 0  # the default: one worker process per core
     _assert_equal_to_serial(tmp_path / "out", serial, ["a", "c"])
+
+
+WINDOWED = ("a", "b", "c")
+"""The bags the window's test runs: one of each format."""
+WINDOW = ("--start-offset", "0.4", "--playback-duration", "0.9")
+"""Messages received 0.4 s to 1.3 s after each bag's first: 90 IMU readings of every good bag."""
+
+
+def _hashes(out: Path) -> dict[str, str]:
+    """The manifest's hash of each bag."""
+    bags = json.loads((out / "manifest.json").read_text())["bags"]
+    return {name: entry["hash"] for name, entry in bags.items()}
+
+
+def _good_subset(bags: Path, names: Iterable[str], folder: Path) -> Path:
+    """A folder of copies of the good bags ``names``."""
+    folder.mkdir()
+    for name in names:
+        source = bag_path(bags, name, GOOD[name][0])
+        (shutil.copytree if source.is_dir() else shutil.copy)(source, folder / source.name)
+    return folder
+
+
+def test_a_playback_window_is_process_bags_on_each_bag_and_in_the_manifests_hash(
+        fleet_inputs, scheduler, tmp_path):
+    """Each bag over ``--start-offset`` / ``--playback-duration`` is what ``process_bag`` with the
+    same window writes for it alone, byte for byte; a re-run over the same window skips, over
+    another window (or none) processes every bag again."""
+    bags, params = fleet_inputs
+    some = _good_subset(bags, WINDOWED, tmp_path / "some")
+    alone = _process_each_alone(bags, params, tmp_path / "alone", WINDOWED, *WINDOW)
+    out = tmp_path / "out"
+    assert _fleet(some, params, out, "--scheduler", scheduler, *WINDOW) == 0
+    _assert_equal_to_serial(out, alone, list(WINDOWED))
+    table = _table(out)
+    assert {name: table[name]["imu_messages"] for name in WINDOWED} == dict.fromkeys(WINDOWED, "90")
+    odometry = {name: _odometry(out / name / "bag") for name in WINDOWED}
+    first = _hashes(out)
+    assert _fleet(some, params, out, "--scheduler", scheduler, *WINDOW) == 0
+    assert {row["status"] for row in _table(out).values()} == {"skipped"}
+    hashes = [first]
+    for window in (("--start-offset", "0.5", "--playback-duration", "0.9"), ()):
+        assert _fleet(some, params, out, "--scheduler", scheduler, *window) == 0
+        table = _table(out)
+        assert {row["status"] for row in table.values()} == {"processed"}, window
+        hashes.append(_hashes(out))
+        assert all(hashes[-1][name] not in {h[name] for h in hashes[:-1]} for name in WINDOWED), window
+        assert all(_odometry(out / name / "bag") != odometry[name] for name in WINDOWED), window
+    assert {name: table[name]["imu_messages"] for name in WINDOWED} == {
+        name: str(GOOD[name][1]) for name in WINDOWED}  # no window: the whole bag
+
+
+def test_a_bad_window_is_refused_before_any_bag(fleet_inputs, tmp_path, capsys):
+    bags, params = fleet_inputs
+    for window, error in (
+            (("--start-offset", "-1"), "--start-offset: -1.0 must be a number of seconds >= 0"),
+            (("--playback-duration", "0"), "--playback-duration: 0.0 must be a positive number of seconds")):
+        assert fleet.main([str(bags), "--params", str(params), "--output", str(tmp_path / "o"), *window]) == 1
+        assert error in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
 
 
 def test_a_changed_input_or_option_is_processed_again(fleet_inputs, tmp_path):

@@ -10,7 +10,8 @@ suffix (``run.bag``, ``run.mcap`` and a folder ``run`` are all ``run``, so two i
 are refused).
 
 The manifest (``DIR/manifest.json``) records each bag that finished with the SHA-256 of its input
-(every file of a bag folder, by relative path), of the parameter file and of the options: a
+(every file of a bag folder, by relative path), of the parameter file and of the options (the
+playback window among them: a bag processed over another window is another result): a
 re-run skips a bag whose hash is unchanged and reprocesses one whose input, parameters or
 options changed, or whose code changed: the hash takes in :func:`code_digest` (the package's
 version, the compiled kernels' ``SOURCES_SHA256`` and every source file of ``sins_ukf_core`` and
@@ -40,6 +41,7 @@ from sins_ukf_core.parameters import ConfigError
 from sins_ukf_ros.bags.io import BagError, atomic_write_bytes
 from sins_ukf_ros.bags.process import process
 from sins_ukf_ros.bags.report import Summary, error_statistics
+from sins_ukf_ros.bags.window import PlaybackWindow
 
 BAG_SUFFIXES = (".bag", ".mcap", ".db3")
 """Files that are bags on their own (a ROS 1 bag, a bare ROS 2 storage file); a folder is a ROS 2
@@ -132,7 +134,8 @@ class BagJob:
     """One bag's task: what :func:`run_bag` needs, picklable (paths absolute: a worker may run
     elsewhere on a shared file system). ``options``: :func:`~sins_ukf_ros.bags.process.process`'s
     keyword options (topics, truth, reorder window, storage); ``recorded``: the manifest's hash
-    for this bag, or None."""
+    for this bag, or None; ``window``: the part of the bag read (``--start-offset``,
+    ``--playback-duration``; None: the whole bag)."""
 
     name: str
     input: str
@@ -142,6 +145,7 @@ class BagJob:
     csv: bool = False
     tum: bool = False
     recorded: str | None = None
+    window: PlaybackWindow | None = None
 
 
 @dataclass
@@ -167,8 +171,9 @@ def run_bag(job: BagJob) -> BagResult:
     tic = time.perf_counter()
     result = BagResult(job.name, job.input, "failed")
     try:
+        # The window by its repr: both fields, floats to the last bit (another offset, another hash).
         options = json.dumps(dict(job.options), sort_keys=True) + f"csv={job.csv} tum={job.tum} " \
-            f"code={code_digest()}"
+            f"window={job.window!r} code={code_digest()}"
         result.hash = content_hash([Path(job.input), Path(job.params)], options)
         if job.recorded == result.hash:
             result.status = "skipped"
@@ -177,7 +182,8 @@ def run_bag(job: BagJob) -> BagResult:
         out.mkdir(parents=True, exist_ok=True)
         summary = process(job.input, params=job.params, output=out / "bag", overwrite=True, quiet=True,
                           pipelined=False, csv=out / f"{job.name}.csv" if job.csv else None,
-                          tum=out / f"{job.name}.tum" if job.tum else None, **job.options)
+                          tum=out / f"{job.name}.tum" if job.tum else None, window=job.window,
+                          **job.options)
         result.row, result.status = summary_row(summary), "processed"
     except (BagError, ConfigError) as error:
         result.error = " ".join(str(error).split())

@@ -13,6 +13,7 @@ offset.
 
 from __future__ import annotations
 
+import argparse
 import math
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
@@ -30,13 +31,18 @@ class PlaybackWindow:
     start_offset_s: float = 0.0
     duration_s: float | None = None
 
-    def apply(self, bag: InputBag) -> None:
-        """Restrict ``bag``'s reading to the window; :class:`BagError` for a negative or non-finite
-        offset, a duration that is not positive, or an offset at or after the bag's last message."""
+    def check(self) -> None:
+        """:class:`BagError` for a negative or non-finite offset or a duration that is not positive:
+        what is wrong with the window whatever the bag (``sins-ukf-fleet`` asks before any task)."""
         if not (math.isfinite(self.start_offset_s) and self.start_offset_s >= 0):
             raise BagError(f"--start-offset: {self.start_offset_s!r} must be a number of seconds >= 0")
         if self.duration_s is not None and not (math.isfinite(self.duration_s) and self.duration_s > 0):
             raise BagError(f"--playback-duration: {self.duration_s!r} must be a positive number of seconds")
+
+    def apply(self, bag: InputBag) -> None:
+        """Restrict ``bag``'s reading to the window; :class:`BagError` for a window :meth:`check`
+        refuses, or an offset at or after the bag's last message."""
+        self.check()
         length_s = (bag.end_ns - bag.start_ns) * 1e-9
         if self.start_offset_s >= length_s:
             raise BagError(f"--start-offset {self.start_offset_s:g}: at or after the bag's last message "
@@ -53,6 +59,24 @@ class PlaybackWindow:
         skipped = sum(stored.values()) - sum(read.get(topic, 0) for topic in stored)
         return (f"window:     {self.start_offset_s:g} s to {end} from the bag's start (receive time): read "
                 f"{counts}; {skipped} messages outside not read\n")
+
+
+def add_window_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--start-offset`` and ``--playback-duration``, as ``process_bag`` and ``sins-ukf-fleet``
+    (for each of its bags) take them; :func:`window_from_arguments` makes the window of them."""
+    parser.add_argument("--start-offset", type=float, default=0.0, metavar="S",
+                        help="read only messages received from S s after the bag's first one (default 0), "
+                             "as ros2 bag play --start-offset")
+    parser.add_argument("--playback-duration", type=float, metavar="S",
+                        help="read only messages received within S s of the start offset (default: to the "
+                             "bag's end), as ros2 bag play --playback-duration")
+
+
+def window_from_arguments(args: argparse.Namespace) -> PlaybackWindow | None:
+    """The window :func:`add_window_arguments`' options give (None: neither given, the whole bag)."""
+    if args.start_offset == 0.0 and args.playback_duration is None:
+        return None
+    return PlaybackWindow(args.start_offset, args.playback_duration)
 
 
 @contextmanager
