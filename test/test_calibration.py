@@ -323,6 +323,29 @@ def test_the_mean_rate_found_by_bisection_is_the_scan_of_the_window():
     assert np.array_equal(timeline.mean_gyro(0.6, 0.1)[0], -before[0])
 
 
+def test_the_kept_mean_rate_is_not_reused_for_new_steps_at_freed_addresses():
+    """The kept answer is for the window's end steps as objects, held by the cache (``is``, not
+    ``id()``): steps freed and replaced by new ones of other readings, which CPython may place at
+    the freed steps' addresses (here it does, for most of them), are never taken for the old ones.
+    Each of the last ten steps, newest first, is popped and dropped before its replacement, with
+    the opposite gyro reading, is recorded; the rotations put each back in its place. A cache keyed
+    on the steps' ``id()`` without holding them fails this (tried: on CPython 3.11 all ten
+    replacements took their old steps' addresses and the old mean came back)."""
+    est, still = _mean_rate_estimator()
+    for k, w in enumerate(np.random.default_rng(5).normal(0.0, 0.2, (60, 3)).clip(-0.9, 0.9), start=1):
+        est.step(0.01 * k, still, w)
+    timeline = est.timeline
+    before = timeline.mean_gyro(0.6, 0.1)
+    for _ in range(10):
+        fields = list(timeline.steps.pop())
+        fields[4] = np.concatenate((fields[4][:3], -fields[4][3:]))
+        timeline.record(*fields, history_s=10.0)
+        timeline.steps.rotate(1)  # the new step to the front: the next pop takes the one before it
+    timeline.steps.rotate(-10)
+    assert [step.t for step in timeline.steps] == pytest.approx(0.01 * np.arange(1, 61))
+    assert np.array_equal(timeline.mean_gyro(0.6, 0.1)[0], -before[0])
+
+
 def test_the_mean_rate_makes_the_lever_arm_with_gnss_velocity_consistent():
     """The lever-arm drive with 0.02 m/s GNSS velocities beside the fixes, the lever arm configured
     right: with the last reading in ``w x dl`` the truth is inside 3 sigma at 26 % of epochs (the
