@@ -251,3 +251,28 @@ def test_truth_interpolation_takes_the_nearer_quaternion_as_at_each_call():
         for g, w in zip(got, (row[0:3], quat.normalize(row[3:7]), row[7:10], row[10:13]), strict=True):
             np.testing.assert_array_equal(g, w)
     assert 300 < flips < 1700  # both kinds of interval were met
+
+
+def test_the_far_ends_are_decided_per_interval_as_np_dot_decides_them():
+    """``_after``'s signs, decided for every interval at once, are the loop's over
+    ``np.dot(q[k-1], q[k]) < 0`` (written out here), bit for bit: random quaternions with every
+    third one negated, pairs at exactly 90 degrees in 4-D (a dot of exactly 0: not flipped) and
+    pairs a rounding from it (products that nearly cancel)."""
+    rng = np.random.default_rng(13)
+    q = rng.standard_normal((3000, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    q[::3] *= -1.0
+    q[1000:1010] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]] * 5  # dots exactly 0
+    tiny = rng.standard_normal((500, 4)) * 1e-17
+    q[2000:3000:2] = q[1999:2999:2] @ np.array([[0, -1, 0, 0], [1, 0, 0, 0], [0, 0, 0, -1], [0, 0, 1, 0]])
+    q[2000:3000:2] += tiny  # orthogonal to the one before, but for a rounding of either sign
+    n = len(q)
+    track = TruthTrack(np.arange(n, dtype=np.int64) * 10_000_000, rng.standard_normal((n, 3)), q,
+                       rng.standard_normal((n, 3)), rng.standard_normal((n, 3)))
+    want = np.concatenate((track.position, q, track.linear, track.angular), axis=-1)
+    for k in range(1, n):
+        if np.dot(q[k - 1], q[k]) < 0.0:
+            want[k] *= np.array([1.0] * 3 + [-1.0] * 4 + [1.0] * 6)
+    np.testing.assert_array_equal(track._after, want)
+    signs = [np.dot(q[k - 1], q[k]) < 0.0 for k in range(2000, 3000, 2)]
+    assert 20 < sum(signs) < 480  # the near-orthogonal pairs fell on both sides (72 negative here)

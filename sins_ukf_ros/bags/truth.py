@@ -91,11 +91,13 @@ class TruthTrack:
     def _after(self) -> np.ndarray:
         """:attr:`_rows` with each row's quaternion the nearer of ``q`` and ``-q`` to the one before
         (an interval's far end, as it is interpolated): decided once per interval, not at every
-        estimate inside it (negation and 1.0 are exact: the same numbers)."""
+        estimate inside it (negation and 1.0 are exact: the same numbers). Every interval's
+        ``q_{k-1} . q_k`` at once: the products summed along each row of 4 in order, as ``np.dot``
+        of two 4-vectors sums them, so the same signs (test_bag_fast_paths.py). Once per bag, but
+        a loop of ``np.dot`` took 2.1 us a sample (13 ms of the car's 6000-sample truth, 0.75 s of
+        an hour's at 100 Hz), this 0.03 us (best of 7, load 4.3)."""
         after = self._rows.copy()
-        for k in range(1, len(after)):
-            if np.dot(self.q[k - 1], self.q[k]) < 0.0:
-                after[k] *= _NEGATED_Q
+        after[1:][np.sum(self.q[:-1] * self.q[1:], axis=-1) < 0.0] *= _NEGATED_Q
         return after
 
 
