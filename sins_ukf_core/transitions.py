@@ -4,42 +4,64 @@ step), the newest in memory, the rest in chunks on disk (:class:`TransitionStore
 
 from __future__ import annotations
 
+import ctypes
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-try:  # numpy's switch for its transparent huge pages (the NUMPY_MADVISE_HUGEPAGE variable's)
-    from numpy._core.multiarray import _set_madvise_hugepage
-except ImportError:  # numpy 1 (ROS Jazzy's)
+_PR_SET_THP_DISABLE, _PR_GET_THP_DISABLE = 41, 42
+"""prctl(2)'s options (<linux/prctl.h>): the process's transparent huge pages off or on, and asked."""
+
+
+def _libc_prctl() -> Callable[..., int] | None:
+    """The C library's ``prctl``, or None off Linux (no such call there)."""
     try:
-        from numpy.core.multiarray import _set_madvise_hugepage
-    except ImportError:  # a numpy without it: its own pages
-        _set_madvise_hugepage = None
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+    prctl.restype = ctypes.c_int
+    prctl.argtypes = [ctypes.c_int] + [ctypes.c_ulong] * 4
+    return prctl
+
+
+_prctl = _libc_prctl()
 
 
 @contextmanager
 def small_pages() -> Iterator[None]:
-    """Inside: numpy's new arrays of 4 MB and more without its huge-page advice (``madvise``),
-    restored after. The smoother's large arrays (a chunk's gains, its smoothed covariances, 14 MB
-    at 21 states) are written once and read once: huge pages spare them nothing, and where memory
-    is fragmented (a machine shared with other jobs) each 2 MB page's first touch waits for the
-    kernel to compact memory, in the process's CPU time: 600 s bench, backward pass 2.66 -> 2.16 s
-    (``NUMPY_MADVISE_HUGEPAGE=0``, the same switch, 3 repeats each, load 12-15 on 2 cores). The
-    store's rows likewise: the 28-state smoothing forward pass (20 s drive, three alternations,
-    load 8-11) 109-144 -> 74-81 us a reading."""
-    if _set_madvise_hugepage is None:
+    """Inside: no transparent huge pages for the process's new pages, as before. The smoother's
+    large arrays (a chunk's gains, its smoothed covariances, 14 MB at 21 states) are written once
+    and read once: huge pages spare them nothing, and where memory is fragmented (a machine shared
+    with other jobs) each 2 MB page's first touch waits for the kernel to compact memory, in the
+    process's CPU time: 600 s bench, backward pass 2.66 -> 2.16 s (``NUMPY_MADVISE_HUGEPAGE=0``,
+    3 repeats each, load 12-15 on 2 cores). The store's rows likewise: the 28-state smoothing
+    forward pass (20 s drive, three alternations, load 8-11) 109-144 -> 74-81 us a reading.
+
+    How: ``prctl(PR_SET_THP_DISABLE)`` (Linux's documented call, prctl(2), through ctypes), the
+    earlier flag restored after (nested uses leave it set). Not numpy's switch of its ``madvise``
+    advice (``_set_madvise_hugepage``): that is numpy's private API (``numpy._core`` in numpy 2,
+    ``numpy.core`` in 1), and numpy's only public control, ``NUMPY_MADVISE_HUGEPAGE``, is read
+    once at import. The same where the system's THP mode is ``madvise`` (Ubuntu's default, this
+    machine's): only advised memory gets huge pages, numpy's arrays of 4 MB and more; a 32 MB
+    array got 30 MB of them outside and none inside with either switch (test_smoother.py). Where
+    it is ``always`` this turns off the rest of the process's huge pages too, the compaction stall
+    avoided either way. Like numpy's, it is the whole process's, every thread's, while inside (and
+    a child forked inside keeps it). A kernel without it (before 3.15) or a system without
+    ``prctl``: a no-op, as a numpy without the switch was."""
+    before = -1 if _prctl is None else _prctl(_PR_GET_THP_DISABLE, 0, 0, 0, 0)
+    if before != 0:  # unknown, or already off
         yield
         return
-    before = _set_madvise_hugepage(False)
+    _prctl(_PR_SET_THP_DISABLE, 1, 0, 0, 0)
     try:
         yield
     finally:
-        _set_madvise_hugepage(before)
+        _prctl(_PR_SET_THP_DISABLE, 0, 0, 0, 0)
 
 
 @dataclass

@@ -5,7 +5,9 @@ covariance never above the forward one, NEES inside its interval)."""
 
 from __future__ import annotations
 
+import ast
 from functools import partial
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -30,7 +32,7 @@ from sins_ukf_core.smoother import (
     smooth,
     widened_predictions,
 )
-from sins_ukf_core.transitions import symmetric_from, upper_triangles
+from sins_ukf_core.transitions import small_pages, symmetric_from, upper_triangles
 
 DT_S = 0.1
 
@@ -496,3 +498,44 @@ def test_starts_that_are_the_previous_prediction_are_not_written_twice(tmp_path)
     assert len(written) == 2  # of 4: the chunk's first, and the one after an update
     assert np.load(f"{stores[0].files[1]}_p_pred.npy").shape == (4, 10)
     assert np.load(f"{stores[0].files[1]}_p.npy").shape == (2, 10)
+
+
+def _anon_huge_pages_kb() -> int:
+    """The process's anonymous memory in transparent huge pages, kB (Linux's smaps_rollup)."""
+    with open("/proc/self/smaps_rollup", encoding="ascii") as rollup:
+        return next(int(line.split()[1]) for line in rollup if line.startswith("AnonHugePages:"))
+
+
+def test_small_pages_gives_numpys_large_arrays_no_huge_pages_inside_only():
+    """A 32 MB array made and written inside ``small_pages`` gets no transparent huge page, one
+    made outside (before and after) gets them (numpy advises its arrays of 4 MB and more); the
+    process's setting is back as it was after, and after a nested use."""
+    thp = Path("/sys/kernel/mm/transparent_hugepage/enabled")
+    if not Path("/proc/self/smaps_rollup").is_file() or not thp.is_file() or "[never]" in thp.read_text():
+        pytest.skip("no transparent huge pages here (Linux with THP madvise or always)")
+    kept = []
+
+    def huge_kb() -> int:
+        before = _anon_huge_pages_kb()
+        kept.append(np.ones(4 << 20))  # 32 MB, every page written
+        return _anon_huge_pages_kb() - before
+
+    outside = huge_kb()
+    if outside == 0:
+        pytest.skip("no huge page free for a 32 MB array even outside (memory fragmented)")
+    with small_pages():
+        with small_pages():
+            assert huge_kb() == 0
+        assert huge_kb() == 0  # the nested one left it off
+    assert huge_kb() > 0
+
+
+def test_the_core_uses_no_private_numpy_module():
+    """numpy's private modules (``numpy._core``, ``numpy.core``: its switch of huge pages among
+    them) change without notice between versions: the core imports none."""
+    core = Path(__file__).resolve().parents[1] / "sins_ukf_core"
+    for path in sorted(core.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            assert not [n for n in names if n.split(".")[:2] in (["numpy", "_core"], ["numpy", "core"])], path
