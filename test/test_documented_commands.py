@@ -17,7 +17,12 @@ fail with that line.
 
 How each is checked: from the root of a fresh copy of the repository (the entries git tracks,
 with their working-tree content; ``.venv`` linked in, ``../shared`` beside it), so whatever a
-command writes (bags, plots, CSV, ``docs/study``) lands in the copy; with ``.venv/bin`` first on
+command writes (bags, plots, CSV, ``docs/study``) lands in the copy. The repository is copied once
+per session; each run's copy is a tree of hard links to that one (its directories its own), but
+for what the run names as its outputs (OUTPUT_OPTIONS), copied: a file a command creates, replaces
+or deletes is its copy's alone, and one it rewrites in place, which would reach every copy through
+the shared file, is found after the run (its size or modification time moved) and fails that
+run. With ``.venv/bin`` first on
 PATH and no PYTHONPATH (the project must be importable through its install in the venv, not
 through pytest's ``pythonpath``); on a ROS domain of this module's own with localhost discovery.
 The runs are made before the tests, two at a time (they are mostly Python start-up and imports,
@@ -48,6 +53,7 @@ the options they use.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import itertools
 import os
 import re
@@ -426,16 +432,15 @@ def _environment(assignments: Mapping[str, str]) -> dict[str, str]:
 
 
 class Runner:
-    """Runs each Run once, in a fresh copy of the repository, and keeps what it did (the demo, the
-    soak, a make recipe's command recur in several documented commands)."""
+    """Runs each Run once, in a fresh copy of the repository (hard links to the session's one copy,
+    the module docstring), and keeps what it did (the demo, the soak, a make recipe's command recur
+    in several documented commands)."""
 
     def __init__(self, base: Path) -> None:
         self._base = base
-        listed = subprocess.run(["git", "-C", str(ROOT), "ls-files", "-z"], capture_output=True, text=True,
-                                check=True).stdout
-        # the checkout as cloned: the entries git tracks (dot files are no command's business)
-        self._top_level = sorted({path.split("/")[0] for path in listed.split("\0")
-                                  if path and not path.startswith(".")})
+        self._pristine = self._copy_of_the_repository(base / "repository")
+        # each file's size and modification time: a run that rewrites one in place moves them
+        self._stamps = _stamps(self._pristine)
         self._ran: dict[Run, Ran] = {}
         # one lock per run, held while it runs: a run wanted by two threads at once (a prepared
         # input that two runs copy) is made once, the second waiting for it
@@ -452,24 +457,38 @@ class Runner:
                 self._ran[run] = self._execute(run)
             return self._ran[run]
 
-    def _workspace(self, inputs: frozenset[str]) -> Path:
-        base = Path(tempfile.mkdtemp(dir=self._base))
-        root = base / ROOT.name
+    @staticmethod
+    def _copy_of_the_repository(root: Path) -> Path:
+        """The session's one copy of the checkout as cloned: the entries git tracks (dot files are
+        no command's business), with their working-tree content."""
+        listed = subprocess.run(["git", "-C", str(ROOT), "ls-files", "-z"], capture_output=True, text=True,
+                                check=True).stdout
         root.mkdir()
-        for name in self._top_level:
+        top_level = {path.split("/")[0] for path in listed.split("\0") if path and not path.startswith(".")}
+        for name in sorted(top_level):
             source = ROOT / name
             if source.is_dir():
                 # numba's cache of the compiled filter step (*.nbi, *.nbc in __pycache__) comes
                 # along, as scripts/env.sh leaves it in a clone: it is valid for a copy whose sources
-                # keep their modification times (copy2), and without it every run would compile.
+                # keep their modification times (copy2, and the links share them), and without it
+                # every run would compile.
                 shutil.copytree(source, root / name, ignore=shutil.ignore_patterns("*.pyc", "*.egg-info"))
             elif source.exists():
                 shutil.copy2(source, root / name)
+        return root
+
+    def _workspace(self, run: Run) -> Path:
+        base = Path(tempfile.mkdtemp(dir=self._base))
+        root = base / ROOT.name
+        shutil.copytree(self._pristine, root, copy_function=_link)
+        for name in _written(list(run.argv)):
+            if not Path(name).is_absolute():  # one outside the copy is nothing of the session's
+                _unshare(root / name)
         (root / ".venv").symlink_to(ROOT / ".venv")
         for sibling in SIBLINGS:
             if (ROOT.parent / sibling).exists():
                 (base / sibling).symlink_to(ROOT.parent / sibling)
-        for name in sorted(inputs):
+        for name in sorted(run.inputs):
             if name == TRUNCATED_BAG:
                 if JACKAL_BAG.exists():  # else the command's test is skipped (needs_shared_data)
                     (root / name).write_bytes(JACKAL_BAG.read_bytes()[:TRUNCATED_BAG_BYTES])
@@ -482,7 +501,18 @@ class Runner:
         return root
 
     def _execute(self, run: Run) -> Ran:
-        workspace = self._workspace(run.inputs)
+        ran = self._run_in(self._workspace(run), run)
+        now = _stamps(self._pristine)
+        changed = sorted(os.path.relpath(name, self._pristine) for name, stamp in now.items()
+                         if self._stamps.get(name) != stamp)
+        if changed and ran.problem is None:
+            return dataclasses.replace(ran, problem=(
+                f"{', '.join(changed)} rewritten in place during this run (or the one beside it: two run "
+                f"at a time), a file every run's copy shares (hard links): name it with an output option "
+                f"(OUTPUT_OPTIONS) so that its copy gets its own"))
+        return ran
+
+    def _run_in(self, workspace: Path, run: Run) -> Ran:
         with self._ros_lock if run.starts_ros_nodes else contextlib.nullcontext():
             try:
                 # its own session, so that what it starts (the demo's estimator process) goes with it
@@ -504,6 +534,33 @@ class Runner:
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(process.pid, signal.SIGKILL)  # anything it left behind
             return Ran(run, workspace, process.returncode, stdout, stderr, wall_s=time.monotonic() - started)
+
+
+def _link(source: str, target: str) -> None:
+    """A file of a run's copy: a hard link to the session's copy (a copy where links cannot be made)."""
+    try:
+        os.link(source, target)
+    except OSError:
+        shutil.copy2(source, target)
+
+
+def _unshare(path: Path) -> None:
+    """The files at ``path`` (a file, or every one below a folder) made the copy's own, not links."""
+    for file in (sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]):
+        if file.is_file() and file.stat().st_nlink > 1:
+            own = file.with_name(file.name + ".own")
+            shutil.copy2(file, own)
+            os.replace(own, file)
+
+
+def _stamps(root: Path) -> dict[str, tuple[int, int]]:
+    """Every file below ``root`` by path: its size and modification time, ns (one stat each)."""
+    stamps = {}
+    for folder, _, files in os.walk(root):
+        for name in files:
+            info = os.stat(os.path.join(folder, name), follow_symlinks=False)
+            stamps[os.path.join(folder, name)] = (info.st_size, info.st_mtime_ns)
+    return stamps
 
 
 @pytest.fixture(scope="module")
@@ -643,3 +700,33 @@ def test_the_readme_is_a_short_users_guide():
     docs are; results, history and deep dives live in docs/ and CHANGELOG.md (issue 25)."""
     size = len((ROOT / "README.md").read_bytes())
     assert size <= README_MAX_BYTES, f"README.md: {size} bytes, at most {README_MAX_BYTES}"
+
+
+def test_the_repository_is_copied_once_and_no_run_sees_anothers_writes(tmp_path, monkeypatch):
+    """The Runner copies the repository once (issue 25: the suite's time): the runs' copies are
+    hard links to it, yet a file one run creates is not in the next one's copy, one a run names as
+    its output (``--out``) and rewrites in place is its own, and one it rewrites in place without
+    naming it is reported as that run's problem rather than reaching the others unseen."""
+    copied = []
+    copytree = shutil.copytree
+    monkeypatch.setattr(shutil, "copytree", lambda source, *a, **k: copied.append(Path(source)) or copytree(
+        source, *a, **k))
+    runner = Runner(tmp_path)
+    from_the_repository = sum(ROOT in (p, *p.parents) for p in copied)
+    assert from_the_repository >= 4  # sins_ukf_core, sins_ukf_ros, docs, test, ...
+    python = str(VENV_BIN / "python")
+
+    def ran(code: str, *arguments: str) -> Ran:
+        return runner.ran(Run((python, "-c", code, *arguments)))
+
+    made = ran("open('docs/made_by_a_run.txt', 'w').write('x')")
+    assert made.returncode == 0 and (made.workspace / "docs" / "made_by_a_run.txt").is_file(), made.report()
+    named = ran("import sys; open(sys.argv[2], 'a').write('appended')", "--out", "docs/fleet.md")
+    assert named.returncode == 0 and named.problem is None, named.report()
+    assert (named.workspace / "docs" / "fleet.md").read_text().endswith("appended")
+    unnamed = ran("import os; assert not os.path.exists('docs/made_by_a_run.txt'); "
+                  "assert not open('docs/fleet.md').read().endswith('appended'); "
+                  "open('README.md', 'a').write('!')")
+    assert unnamed.returncode == 0, unnamed.report()
+    assert unnamed.problem is not None and unnamed.problem.startswith("README.md rewritten in place")
+    assert sum(ROOT in (p, *p.parents) for p in copied) == from_the_repository  # none after the first
