@@ -79,6 +79,8 @@ from std_srvs.srv import Trigger
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+import latency_probe  # noqa: E402  - bench/, this file's own directory
+
 from sins_ukf_core.state import STATE_SIZES  # noqa: E402
 from sins_ukf_ros import cdr  # noqa: E402
 from sins_ukf_ros.inputs.simulated import AidingItem  # noqa: E402
@@ -234,9 +236,11 @@ class Receiver:
 
 def run_rate(executor, receiver: Receiver, reset_client, rate_hz: float, duration_s: float,
              start_stamp_s: float, env: dict, warmup_s: float, aided: bool, fix_delay_s: float,
-             priority: int) -> dict:
+             priority: int, probe: Path | None = None) -> dict:
     """One rate: the publisher process, the latencies (each Imu message's instant of publication to
-    its odometry's reception, both ns of the system clock), the drops, the publisher's lateness."""
+    its odometry's reception, both ns of the system clock), the drops, the publisher's lateness;
+    with ``probe``, the counted messages' stamps, publications and arrivals saved there for
+    :func:`latency_probe.analyse`."""
     future = reset_client.call_async(Trigger.Request())
     assert _spin_until(executor, future.done, 10.0)
     receiver.arrivals.clear()
@@ -262,6 +266,11 @@ def run_rate(executor, receiver: Receiver, reset_client, rate_hz: float, duratio
         publisher_realtime = str(published["realtime"])
     _spin_until(executor, lambda: len(receiver.arrivals) >= len(stamps), 2.0)
     gc.enable()
+    if probe is not None:
+        matched = [(s, t) for s, t in zip(stamps, sent_ns.tolist(), strict=True) if s in receiver.arrivals]
+        np.savez(probe / f"rate_{rate_hz:07.1f}.npz",
+                 stamp_ns=[sec * 1_000_000_000 + nanosec for (sec, nanosec), _ in matched],
+                 sent_ns=[t for _, t in matched], arrival_ns=[receiver.arrivals[s] for s, _ in matched])
     latencies = np.array([receiver.arrivals[s] - t for s, t in zip(stamps, sent_ns.tolist(), strict=True)
                           if s in receiver.arrivals]) / 1e6
     return {"rate_hz": rate_hz, "sent": len(stamps), "received": len(latencies),
@@ -297,6 +306,9 @@ def main() -> None:
     parser.add_argument("--bench-priority", type=int, metavar="N",
                         help="SCHED_FIFO priority of the benchmark's publisher and receiver threads "
                              "(default: the estimator's realtime_priority given with -p, else 0: normal)")
+    parser.add_argument("--probe", type=Path, metavar="DIR",
+                        help="record the node's timeline and the host's stalls into DIR and put each slow "
+                             "message to a cause (bench/latency_probe.py)")
     parser.add_argument("--publish", nargs=4, metavar=("RATE", "DURATION", "START", "OUT"),
                         help=argparse.SUPPRESS)  # the publisher process's role
     args = parser.parse_args()
@@ -317,8 +329,15 @@ def main() -> None:
     bench_rt = node_priority if args.bench_priority is None else args.bench_priority
     for states in args.states:
         role = filter_parameters(states)["imu_role"]
+        probe = args.probe / f"states_{states}" if args.probe else None
+        if probe is not None:
+            probe.mkdir(parents=True, exist_ok=True)
+            stalls = subprocess.Popen([sys.executable, str(ROOT / "bench" / "latency_probe.py"), "stalls",
+                                       str(probe)], env=env, cwd=ROOT)
+        node_command = (["-m", "sins_ukf_ros.estimator_node"] if probe is None else
+                        [str(ROOT / "bench" / "latency_probe.py"), "node", str(probe)])
         estimator = subprocess.Popen(
-            [sys.executable, "-m", "sins_ukf_ros.estimator_node", "--ros-args", "--params-file",
+            [sys.executable, *node_command, "--ros-args", "--params-file",
              str(ROOT / "params" / "estimator.yaml"), "-p", f"imu_role:={role}", "-p",
              f"filter_states:={states}", "-p", "max_gap_s:=500.0",
              *(arg for value in (*(AIDED_ESTIMATOR if args.aided else ()), *args.estimator_parameters)
@@ -344,7 +363,7 @@ def main() -> None:
             for index, rate in enumerate(args.rates or DEFAULT_RATES[states]):
                 r = run_rate(executor, receiver, reset_client, rate, args.duration,
                              1_800_000_000.0 + 1000.0 * index, env, args.warmup, args.aided, args.fix_delay,
-                             bench_rt)
+                             bench_rt, probe)
                 print(f"{r['rate_hz']:8.1f} {r['sent']:6d} {r['received']:6d} {r['drops']:6d} "
                       f"{r['p50_ms']:8.2f} {r['p99_ms']:8.2f} {r['max_ms']:8.2f} "
                       f"{r['publisher_late_ms']:11.2f} {r['load_1min']:5.2f}", flush=True)
@@ -371,6 +390,11 @@ def main() -> None:
             rclpy.try_shutdown(context=context)
             estimator.terminate()
             estimator.wait(timeout=20)
+            if probe is not None:
+                stalls.terminate()
+                stalls.wait(timeout=20)
+        if probe is not None:
+            latency_probe.analyse(probe)
         print(f"highest rate sustained with no drops, {states} states: {best:g} Hz")
     print("\nsummary: states, rate Hz, drops, p50 ms, p99 ms")
     for states, r in summary:

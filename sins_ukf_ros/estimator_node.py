@@ -97,6 +97,7 @@ from . import conversions as cv
 from .console import CHECK_PERIOD_S, WARNING, ConsoleWatch
 from .diagnostics import DiagnosticsReport, Throttle
 from .frames_node import NodeFrames
+from .imu_gap import ImuGap
 from .node_parameters import declare, declare_input_instances, message_class, python_value, qos_profile
 from .params import ESTIMATOR_FAMILIES, NodeOptions, with_parameter_overlays
 from .realtime import RealtimeThreads
@@ -141,6 +142,8 @@ class EstimatorNode(Node):
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # One lock around the runner: the IMU step may run in a thread of its own (imu_thread).
         self._runner_lock = threading.Lock()
+        # The other threads' work under that lock waits for the gap after an IMU batch (imu_gap).
+        self.imu_gap = ImuGap()
         self.imu_thread: SubscriptionThread | None = None
         lost = SubscriptionEventCallbacks(message_lost=self._on_imu_lost)
         if options.imu_thread:
@@ -215,8 +218,16 @@ class EstimatorNode(Node):
                 f"{', '.join(names)}; service {self.resolve_service_name(self.reset_srv.srv_name)}"
                 f"{''.join('; ' + name for name in self.frames.names())}")
 
+    def _gap(self) -> None:
+        # In the executor's thread, before it takes the runner lock: after the IMU thread's next
+        # batch, in the idle part of its period. Not with imu_thread false: the executor is the
+        # IMU thread then, so no batch would end meanwhile.
+        if self.imu_thread is not None:
+            self.imu_gap.wait()
+
     def _console_check(self) -> None:
         # Under the lock: the counters move in the IMU thread.
+        self._gap()
         with self._runner_lock:
             lines = self.console.check()
         logger = self.get_logger()
@@ -263,6 +274,7 @@ class EstimatorNode(Node):
                 self._publish(result)
             # After their odometry is out: a late aiding message's re-run, a bounded part of it.
             self.runner.catch_up(len(messages))
+        self.imu_gap.batch_done()
 
     def _publish(self, result: ProcessResult) -> None:
         if result.rejected:
@@ -297,7 +309,8 @@ class EstimatorNode(Node):
 
     # --- aiding in ------------------------------------------------------------------------
     def _on_aiding(self, name: str, msg: Any) -> None:
-        # In the executor: under the lock the IMU steps take in their thread.
+        # In the executor: under the lock the IMU steps take in their thread, in the gap after one.
+        self._gap()
         with self._runner_lock:
             self._enter_realtime("executor thread")
             result = self.runner.process_input(name, msg)
@@ -334,6 +347,7 @@ class EstimatorNode(Node):
 
     # --- diagnostics ----------------------------------------------------------------------
     def _publish_diagnostics(self) -> None:
+        self._gap()
         with self._runner_lock:
             self._enter_realtime("executor thread")  # within a period of start-up, aiding or not
             level, message, values = self.diagnostics.report()

@@ -1,0 +1,56 @@
+"""The gap after an IMU batch: where the estimator node's other work under the runner lock goes.
+
+An aiding message (a GNSS fix, wheel odometry) or a diagnostics report takes the lock the IMU
+thread steps under for 0.25-0.7 ms (21 states, 819.2 Hz, this 2-core machine). Taken whenever the
+executor's thread gets to it, it begins at a random moment of the IMU period and an Imu message
+arriving meanwhile waits for all of it: with fixes at 10 Hz and wheel odometry at 50 Hz, 2-3 % of
+the Imu messages waited, enough to set the p99 (``bench/latency_probe.py``: of the messages over
+2 ms, 60 % overlapped such work). Begun just after the IMU thread has published a batch's odometry
+(and run its catch-up), the same work falls in the idle part of the period (0.6-0.8 ms of 1.22 at
+819.2 Hz), before the next Imu message arrives: the IMU thread signals the end of each batch
+(:meth:`ImuGap.batch_done`), the other threads wait for the next such end (:meth:`ImuGap.wait`)
+before they take the lock. A stream slower than ``1 / MAX_WAIT_S`` (or none) is not waited for:
+its period has room, and an aiding message must not wait for an IMU stream that stopped.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+MAX_WAIT_S = 0.01
+"""Longest wait for a batch's end, s; also how recent the last one must be for a wait at all: an
+IMU stream below 100 Hz leaves 10 ms periods, in which a collision is rare and waiting would
+delay the aiding for little."""
+
+
+class ImuGap:
+    """The ends of the IMU thread's batches, for the threads that share its lock."""
+
+    def __init__(self) -> None:
+        self._condition = threading.Condition(threading.Lock())
+        self._batches = 0
+        self._last_end_s = -float("inf")
+        self.waits = 0
+        """Waits that ended at a batch's end (the work then ran in the gap)."""
+        self.timeouts = 0
+        """Waits that ended at ``MAX_WAIT_S`` without one (the stream stopped meanwhile)."""
+
+    def batch_done(self) -> None:
+        """The IMU thread: a batch's odometry is published and its lock released."""
+        with self._condition:
+            self._batches += 1
+            self._last_end_s = time.monotonic()
+            self._condition.notify_all()
+
+    def wait(self) -> None:
+        """Another thread, before it takes the lock: until the IMU thread's next batch ends, at most
+        ``MAX_WAIT_S``; at once when no batch ended within that time (a slow or stopped stream)."""
+        with self._condition:
+            if time.monotonic() - self._last_end_s > MAX_WAIT_S:
+                return
+            seen = self._batches
+            if self._condition.wait_for(lambda: self._batches != seen, MAX_WAIT_S):
+                self.waits += 1
+            else:
+                self.timeouts += 1
