@@ -20,6 +20,7 @@ import re
 import selectors
 import shlex
 import signal
+import statistics
 import subprocess
 import time
 from dataclasses import dataclass
@@ -220,13 +221,35 @@ def test_topic_echo_once_gives_one_odometry_message_in_the_file_s_frames(estimat
 
 def _rate(workspace, topic: str) -> float:
     """The last of two ``average rate`` lines ``ros2 topic hz`` prints (one a second), Hz."""
-    hz = workspace.start(f"ros2 topic hz {topic}")
+    return _hz_lines(workspace, f"ros2 topic hz {topic}", 2)[-1]
+
+
+def _hz_lines(workspace, command: str, count: int) -> list[float]:
+    """The rates of the first ``count`` ``average rate`` lines of ``command`` (a ``ros2 topic hz``),
+    Hz."""
+    hz = workspace.start(command)
     try:
-        lines = _lines_until(hz, r"average rate:", 2, 30.0)
+        lines = _lines_until(hz, r"average rate:", count, 30.0 + count)
     finally:
         output = _interrupt(hz)
-    assert len(lines) == 2, output
-    return float(lines[-1].split(":")[1])
+    assert len(lines) == count, output
+    return [float(line.split(":")[1]) for line in lines]
+
+
+def _windowed_rate(workspace, topic: str, window: int, readings: int = 5) -> float:
+    """The median of ``readings`` rates ``ros2 topic hz --window`` gives (each over its last
+    ``window`` messages: about a second's), the first line (hz's own first second) left out, Hz.
+
+    Why not the plain command's second line: that is the mean interval since hz's first message,
+    lowered by every message hz's own subscriber (best effort, depth 5) missed in its first two
+    seconds, or by a stall of the replay in them: 88.6 Hz once on a loaded machine (under a bound
+    of 92.2 from a load factor of 1.01 measured earlier in the session); hz stopped for 0.4 s
+    after its first line (SIGSTOP, a stand-in for a busy machine's stall) read 84.2 Hz there,
+    and 102.4 Hz as this median (75.2 in the window of the stall). A loss lowers one window's
+    rate, a burst after a stall raises one; the median of five is the rate they do not share, and
+    still 91.0 or 117.0 Hz for a divider of 9 or 7."""
+    rates = _hz_lines(workspace, f"ros2 topic hz --window {window} {topic}", readings + 1)[1:]
+    return statistics.median(rates)
 
 
 def test_topic_hz_sees_the_imu_rate(workspace, estimator):
@@ -278,8 +301,9 @@ def test_param_set_takes_effect_and_a_bad_value_is_refused_with_the_reason(works
         assert sorted(spacings_ns)[len(spacings_ns) // 2] in range(spacing_ns - 2, spacing_ns + 3)
         # and ``topic hz`` sees 102.4 Hz; the replay's pacing and hz's subscriber slow down with
         # the machine's load (measured 88 Hz in CI beside two busy processes), so the lower bound
-        # is the load factor's, the exact divider the stamps' above
-        rate_hz = _rate(workspace, "/odometry/filtered")
+        # is the load factor's, the exact divider the stamps' above; hz's rate over windows of a
+        # second, their median (_windowed_rate: what hz lost in its start-up not in it)
+        rate_hz = _windowed_rate(workspace, "/odometry/filtered", round(RATE_HZ / 8))
         assert 0.9 * RATE_HZ / 8 / load_factor() < rate_hz < 1.05 * RATE_HZ / 8
         refused = workspace.run("ros2 param set /estimator publish_divider 0")
         # on stderr, exit status 0 (Jazzy's ros2param); the reason is the parameter's range

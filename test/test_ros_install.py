@@ -23,6 +23,7 @@ from load_helpers import load_factor, scaled
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ros_helpers import domain_id, isolate_environment, ros_context, spin_until
+from sensor_msgs.msg import Imu
 
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.params import load_estimator_file
@@ -146,23 +147,27 @@ def test_replay_into_estimator_as_ros2_run_starts_them(installed, name):
     share = installed[0] / "share" / PACKAGE / "params"
     reliable = ["-p", "qos:=reliable", "-p", "queue_depth:=2000"]
     duration_s = 2.0
+    # The replay waits for two subscribers of imu/data, the estimator and the listener (which
+    # subscribes there only for this), so that it publishes nothing before the listener's
+    # participant is discovered: the truth is reliable, but only towards a matched reader.
     run = _run_as_a_user_does(
         installed, ["--ros-args", "--params-file", str(share / name), *reliable],
         ["--ros-args", "--params-file", str(share / "replay.yaml"), *reliable,
          "-p", f"duration_s:={duration_s}", "-p", f"start_delay_s:={scaled(1.0):.2f}",
-         "-p", "rate_factor:=1.0"])
+         "-p", "rate_factor:=1.0", "-p", "wait_for_subscribers:=2"], hold_replay=True)
     expected = round(819.2 * duration_s) + 1
     assert run["published"] == expected
     # Reliable QoS end to end: every Imu message gave its odometry, stamped as the Imu message
     # (= as the truth), in the frames of estimator.yaml.
     stamps = sorted(run["estimates"])
     assert len(stamps) == expected, run["log"]
-    # The truth reaches the listener from the replay's first message only if their match (which
-    # the replay does not wait for: it waits for the estimator) was made by then (start_delay_s:
-    # 1 s, scaled by the load factor: under load discovery is slower; seen matched only at the
-    # 994th of 1639 messages with 1 s at load factor 1.8); from the first
-    # truth it got, it got every one, to the last (the replay exits only when reliable
-    # subscribers have acknowledged everything).
+    # The truth reaches the listener from the replay's first message only if their match was made
+    # by then: the replay waits for the listener's participant (on imu/data, above), then
+    # start_delay_s for the reader's side of the match (1 s, scaled by the load factor). Before
+    # it waited for the estimator alone the listener was seen matched only at the 994th of 1639
+    # messages (load factor 1.8), and at the 858th (781 of 1639) at load factor 1.0: a
+    # participant's discovery, not the machine's speed. From the first truth it got, it got every
+    # one, to the last (the replay exits only when reliable subscribers have acknowledged everything).
     truth = run["truth"]
     first = next(k for k, stamp in enumerate(stamps) if stamp in truth)
     assert len(truth) >= expected // 2 and all(stamp in truth for stamp in stamps[first:]), (
@@ -178,12 +183,15 @@ def test_replay_into_estimator_as_ros2_run_starts_them(installed, name):
     assert np.linalg.norm(last["position"] - truth[stamps[-1]]) < 10.0
 
 
-def _run_as_a_user_does(installed, estimator_args: list[str], replay_args: list[str]) -> dict:
+def _run_as_a_user_does(installed, estimator_args: list[str], replay_args: list[str],
+                        hold_replay: bool = False) -> dict:
     """Start ``estimator``, then ``replay``, as two ``ros2 run`` processes with these arguments
     (nothing else: the nodes' own QoS, queue depths and waiting), and listen as a third process
-    would; returns what the replay published, the estimator's last diagnostics, the odometry
-    (by stamp, ns) and its frames, the truth positions (by stamp), and the share of paired
-    epochs with the truth inside 3 sigma on every position axis."""
+    would (with ``hold_replay``, also to imu/data, best effort, so that a replay told
+    ``wait_for_subscribers:=2`` waits for this listener too); returns what the replay published,
+    the estimator's last diagnostics, the odometry (by stamp, ns) and its frames, the truth
+    positions (by stamp), and the share of paired epochs with the truth inside 3 sigma on every
+    position axis."""
     prefix, env, workspace = installed
     estimator_cmd = [str(_ros2_run_path(prefix, "estimator")), *estimator_args]
     replay_cmd = [str(_ros2_run_path(prefix, "replay")), *replay_args]
@@ -207,6 +215,8 @@ def _run_as_a_user_does(installed, estimator_args: list[str], replay_args: list[
         qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
         listener.create_subscription(Odometry, "odometry/filtered", on_estimate, qos)
         listener.create_subscription(Odometry, "ground_truth/odometry", on_truth, qos)
+        if hold_replay:  # counted by the replay's wait_for_subscribers; its messages are not needed
+            listener.create_subscription(Imu, "imu/data", lambda data: None, 10, raw=True)
         listener.create_subscription(
             DiagnosticArray, "/diagnostics",
             lambda m: diagnostics.extend({kv.key: kv.value for kv in s.values} for s in m.status), 10)
