@@ -115,6 +115,15 @@ bounded so that the first of a batch waits at most nine more steps (about 1.5 ms
 states, 2.2 ms with 28) for its odometry, and only when ten were already queued."""
 
 
+CATCH_UP_MESSAGES = 2
+"""Most of a batch's messages that count for its catch-up budget (``late_catch_up_steps`` each). A
+batch of several is a node that was held up (a host stall: 4-10 ms of a CPU here, seen by
+``bench/latency_probe.py``), whose next messages are already waiting: eight messages' budget, 64
+re-run steps (2.3-3.1 ms at 21 states), held them up as long again. Two keep the re-run ahead of
+the live filter whatever the batch (16 steps against at most ``IMU_BATCH`` new ones), so it still
+completes, a few messages later after a stall."""
+
+
 class EstimatorNode(Node):
     """The estimator node; ``kwargs`` go to ``Node`` (tests pass a private ``context``)."""
 
@@ -273,7 +282,7 @@ class EstimatorNode(Node):
             for result in results:
                 self._publish(result)
             # After their odometry is out: a late aiding message's re-run, a bounded part of it.
-            self.runner.catch_up(len(messages))
+            self.runner.catch_up(min(len(messages), CATCH_UP_MESSAGES))
         self.imu_gap.batch_done()
 
     def _publish(self, result: ProcessResult) -> None:

@@ -35,7 +35,7 @@ from std_srvs.srv import Trigger
 from sins_ukf_core import quaternion as quat
 from sins_ukf_core.parameters import ConfigError, load_parameter_mapping
 from sins_ukf_ros import conversions as cv
-from sins_ukf_ros.estimator_node import IMU_BATCH, EstimatorNode
+from sins_ukf_ros.estimator_node import CATCH_UP_MESSAGES, IMU_BATCH, EstimatorNode
 from sins_ukf_ros.params import load_estimator_file, load_replay_file, with_parameter_overlays
 from sins_ukf_ros.replay_core import simulated_source
 from sins_ukf_ros.replay_node import ReplayNode
@@ -166,21 +166,26 @@ def test_harness_passes_parameters_named_like_its_own_arguments(ros):
 def test_a_burst_is_answered_in_order_as_one_message_at_a_time(ros, imu_thread, monkeypatch):
     """300 messages published at once reach the node queued, so it steps them in batches and
     makes their odometry together (IMU_BATCH), in its own thread or in the executor: every one
-    answered, in order, with the numbers of the same messages stepped one at a time."""
+    answered, in order, with the numbers of the same messages stepped one at a time; a batch's
+    catch-up budget counts at most CATCH_UP_MESSAGES of its messages."""
     h = Harness(*ros, imu_thread=imu_thread, qos="reliable", queue_depth=1000)
     assert (h.node.imu_thread is not None) == imu_thread
-    batch_sizes = []
-    step_batch = h.node.runner.process_serialized_batch
+    batch_sizes, budgets = [], []
+    step_batch, catch_up = h.node.runner.process_serialized_batch, h.node.runner.catch_up
     def recording(messages, deserialize, *receive_s):
         batch_sizes.append(len(messages))
         return step_batch(messages, deserialize, *receive_s)
     monkeypatch.setattr(h.node.runner, "process_serialized_batch", recording)
+    monkeypatch.setattr(h.node.runner, "catch_up",
+                        lambda messages: budgets.append(messages) or catch_up(messages))
     messages = [_imu(k, accel=(0.3 * math.sin(0.1 * k), 0.0, 9.81), gyro=(0.0, 0.0, 0.02), dt_ns=2_000_000)
                 for k in range(300)]
     for msg in messages:
         h.imu_pub.publish(msg)
     assert spin_until(h.executor, lambda: len(h.odometry) == len(messages), timeout_s=20.0), len(h.odometry)
     assert 1 < max(batch_sizes) <= IMU_BATCH and sum(batch_sizes) == len(messages)
+    assert budgets == [min(size, CATCH_UP_MESSAGES) for size in batch_sizes]
+    assert max(batch_sizes) > CATCH_UP_MESSAGES
     reference = EstimatorRunner(h.node.runner.config, h.node.runner.options)
     expected = [reference.process(msg).output for msg in messages]
     assert [(m.header.stamp.sec, m.header.stamp.nanosec) for m in h.odometry] == \
