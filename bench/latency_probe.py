@@ -25,6 +25,7 @@ Three roles, all started by the benchmark:
 
 from __future__ import annotations
 
+import argparse
 import gc
 import os
 import resource
@@ -312,11 +313,22 @@ def _format_row(row: dict) -> str:
             f"{row['p99 unstalled']:.2f} ms; host stalls: {row['host']}")
 
 
-if __name__ == "__main__":
-    role, directory = sys.argv[1], Path(sys.argv[2])
-    if role == "node":
-        run_node(directory, sys.argv[3:])
-    elif role == "stalls":
-        run_stalls(directory)
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("role", choices=("node", "stalls", "analyse"),
+                        help="node, stalls: the recorders bench_ros_nodes.py --probe starts; analyse: the "
+                             "figures of a probe's recordings again")
+    parser.add_argument("directory", type=Path, help="the recordings' folder (a states_N of --probe DIR)")
+    parser.add_argument("ros_args", nargs=argparse.REMAINDER, help="node: the estimator's --ros-args ...")
+    args = parser.parse_args()
+    if args.role == "node":
+        run_node(args.directory, args.ros_args)
+    elif args.role == "stalls":
+        run_stalls(args.directory)
     else:
-        analyse(directory)
+        analyse(args.directory)
+
+
+if __name__ == "__main__":
+    main()

@@ -210,6 +210,7 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     "--duration 20 -p realtime_priority:=50 --bench-priority 0": HELP,
     ".venv/bin/python bench/bench_ros_nodes.py --states 21 --rates 819.2 1000 --aided --fix-delay 0.1 "
     "--duration 20 -p realtime_priority:=50 --probe probe_run": HELP,
+    ".venv/bin/python bench/latency_probe.py": HELP,
     # a late fix's cost, 10 s of a car at 819.2 Hz twice (10 s) -> 2 s
     ".venv/bin/python bench/bench_late.py": {"--duration": "2"},
     ".venv/bin/python bench/bench_late.py --delay 0 --budgets 0": {"--duration": "2"},
