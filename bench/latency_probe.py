@@ -20,7 +20,8 @@ Three roles, all started by the benchmark:
 - :func:`analyse` (called by the benchmark after the node exits): per rate, the end-to-end p50 /
   p99 and its parts, and each message over ``SLOW_MS`` put to the first cause found in its window
   (publication to odometry): a host stall, a collection in the node, the executor thread's work,
-  a catch-up before it, a page fault, a preemption, else the node's own.
+  a catch-up before it, a page fault, a preemption (an involuntary context switch of the IMU thread
+  in its batch: the stall recorder's own wake-ups count there too), else the node's own.
 """
 
 from __future__ import annotations

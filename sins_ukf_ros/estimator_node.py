@@ -38,7 +38,9 @@ Threads: by default (``imu_thread``) ``imu/data`` is taken in a thread of the no
 waits on that subscription alone; the executor runs everything else. rclpy's executor rebuilds
 its wait set over all of the node's entities (a dozen: parameter services, ``reset``, the
 timer, ...) at every wake-up, in Python. A lock keeps the IMU steps, the aiding messages, the
-parameter callback, ``reset``, ``set_pose`` and the diagnostics from running at once. An aiding
+parameter callback, ``reset``, ``set_pose`` and the diagnostics from running at once; the aiding
+messages, the diagnostics and the console check take it in the gap after an IMU batch
+(:mod:`sins_ukf_ros.imu_gap`), not at a moment an Imu message would wait for them. An aiding
 message applied late does not re-run the IMU steps since its stamp under it: it is caught up over
 the following IMU messages, ``late_catch_up_steps`` re-run steps after each batch's odometry is
 published (:mod:`sins_ukf_core.late`), so the IMU thread never waits for a whole re-run. With
