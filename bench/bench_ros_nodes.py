@@ -29,7 +29,7 @@ the estimator a few hundred milliseconds of discovery work, once, which is not i
 
     .venv/bin/python bench/bench_ros_nodes.py [--states 21 15 28 16] [--duration 5] [--rates ...]
                                               [--aided [--fix-delay S]] [-p NAME:=VALUE]
-                                              [--bench-priority N]
+                                              [--bench-priority N] [--probe DIR]
 
 ``--aided``: the replay drives a car (``ground_vehicle``) and also publishes GNSS fixes at 10 Hz
 and wheel odometry at 50 Hz among the Imu messages (its ``publish_fix``,
@@ -45,6 +45,10 @@ at its end (the machine's other jobs).
 each row is then followed by the node's own account from /diagnostics (the threads it put under
 the priority, or how many were refused), so a run without the privilege does not pass for one with,
 and by the benchmark's own (``--bench-priority``: its publisher's and receiver's threads).
+
+``--probe DIR``: the estimator runs under ``bench/latency_probe.py`` (its own timeline), beside
+a recorder of the host's stalls, and after each state count the slow messages are put to their
+causes (docs/performance.md, "What the tail is made of"); the recordings stay in ``DIR/states_N``.
 
 Each ``--states`` runs with the ``imu_role`` that count belongs to (15, 21: the readings as the
 mechanization's input, 21 the default; 16, 28: as the filter's measurements). Prints, per states
