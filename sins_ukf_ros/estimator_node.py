@@ -38,7 +38,9 @@ Threads: by default (``imu_thread``) ``imu/data`` is taken in a thread of the no
 waits on that subscription alone; the executor runs everything else. rclpy's executor rebuilds
 its wait set over all of the node's entities (a dozen: parameter services, ``reset``, the
 timer, ...) at every wake-up, in Python. A lock keeps the IMU steps, the aiding messages, the
-parameter callback, ``reset``, ``set_pose`` and the diagnostics from running at once. An aiding
+parameter callback, ``reset``, ``set_pose`` and the diagnostics from running at once; the aiding
+messages, the diagnostics and the console check take it in the gap after an IMU batch
+(:mod:`sins_ukf_ros.imu_gap`), not at a moment an Imu message would wait for them. An aiding
 message applied late does not re-run the IMU steps since its stamp under it: it is caught up over
 the following IMU messages, ``late_catch_up_steps`` re-run steps after each batch's odometry is
 published (:mod:`sins_ukf_core.late`), so the IMU thread never waits for a whole re-run. With
@@ -97,6 +99,7 @@ from . import conversions as cv
 from .console import CHECK_PERIOD_S, WARNING, ConsoleWatch
 from .diagnostics import DiagnosticsReport, Throttle
 from .frames_node import NodeFrames
+from .imu_gap import ImuGap
 from .node_parameters import declare, declare_input_instances, message_class, python_value, qos_profile
 from .params import ESTIMATOR_FAMILIES, NodeOptions, with_parameter_overlays
 from .realtime import RealtimeThreads
@@ -112,6 +115,15 @@ batch of ten cost about a quarter of ten made one by one (15 against 60 us a mes
 states, 24 against 108 with the default 21, whose solution maps the covariance once more);
 bounded so that the first of a batch waits at most nine more steps (about 1.5 ms with 16 or 21
 states, 2.2 ms with 28) for its odometry, and only when ten were already queued."""
+
+
+CATCH_UP_MESSAGES = 2
+"""Most of a batch's messages that count for its catch-up budget (``late_catch_up_steps`` each). A
+batch of several is a node that was held up (a host stall: 4-10 ms of a CPU here, seen by
+``bench/latency_probe.py``), whose next messages are already waiting: eight messages' budget, 64
+re-run steps (2.3-3.1 ms at 21 states), held them up as long again. Two keep the re-run ahead of
+the live filter whatever the batch (16 steps against at most ``IMU_BATCH`` new ones), so it still
+completes, a few messages later after a stall."""
 
 
 class EstimatorNode(Node):
@@ -141,6 +153,8 @@ class EstimatorNode(Node):
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # One lock around the runner: the IMU step may run in a thread of its own (imu_thread).
         self._runner_lock = threading.Lock()
+        # The other threads' work under that lock waits for the gap after an IMU batch (imu_gap).
+        self.imu_gap = ImuGap()
         self.imu_thread: SubscriptionThread | None = None
         lost = SubscriptionEventCallbacks(message_lost=self._on_imu_lost)
         if options.imu_thread:
@@ -215,8 +229,16 @@ class EstimatorNode(Node):
                 f"{', '.join(names)}; service {self.resolve_service_name(self.reset_srv.srv_name)}"
                 f"{''.join('; ' + name for name in self.frames.names())}")
 
+    def _gap(self) -> None:
+        # In the executor's thread, before it takes the runner lock: after the IMU thread's next
+        # batch, in the idle part of its period. Not with imu_thread false: the executor is the
+        # IMU thread then, so no batch would end meanwhile.
+        if self.imu_thread is not None:
+            self.imu_gap.wait()
+
     def _console_check(self) -> None:
         # Under the lock: the counters move in the IMU thread.
+        self._gap()
         with self._runner_lock:
             lines = self.console.check()
         logger = self.get_logger()
@@ -262,7 +284,8 @@ class EstimatorNode(Node):
             for result in results:
                 self._publish(result)
             # After their odometry is out: a late aiding message's re-run, a bounded part of it.
-            self.runner.catch_up(len(messages))
+            self.runner.catch_up(min(len(messages), CATCH_UP_MESSAGES))
+        self.imu_gap.batch_done()
 
     def _publish(self, result: ProcessResult) -> None:
         if result.rejected:
@@ -297,7 +320,8 @@ class EstimatorNode(Node):
 
     # --- aiding in ------------------------------------------------------------------------
     def _on_aiding(self, name: str, msg: Any) -> None:
-        # In the executor: under the lock the IMU steps take in their thread.
+        # In the executor: under the lock the IMU steps take in their thread, in the gap after one.
+        self._gap()
         with self._runner_lock:
             self._enter_realtime("executor thread")
             result = self.runner.process_input(name, msg)
@@ -334,6 +358,7 @@ class EstimatorNode(Node):
 
     # --- diagnostics ----------------------------------------------------------------------
     def _publish_diagnostics(self) -> None:
+        self._gap()
         with self._runner_lock:
             self._enter_realtime("executor thread")  # within a period of start-up, aiding or not
             level, message, values = self.diagnostics.report()
