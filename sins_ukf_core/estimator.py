@@ -474,7 +474,8 @@ class Estimator(Initialisation, ClockWatch, LateMeasurements):
             return "non_finite", None
         if r is None:
             return None, None
-        r = np.asarray(r, dtype=float)
+        # A copy: the history keeps the covariance for replays, and a caller may refill its buffer.
+        r = np.array(r, dtype=float)
         if r.shape[-2:] != (6, 6):
             return "bad_covariance", None
         checked = check_covariance(r, IMU_STD_FLOOR, IMU_STD_CEILING, self.config.covariance_policy)

@@ -379,3 +379,41 @@ def test_a_bags_log_time_travels_with_its_reading_to_the_stepping_process():
     from sins_ukf_ros.bags.pipeline import _pack_readings, _unpack_readings
     readings_ = _runner_readings(3, 10**9, 0.0)
     assert [r.receive_s for r in _unpack_readings(_pack_readings(readings_))] == [5.0, 5.01, 5.02]
+
+
+# --- the caller's buffers ----------------------------------------------------------------------
+def _fed_through(est: Estimator, stream, fixes, r: np.ndarray, reuse: bool) -> None:
+    """``stream`` stepped with the reading covariance ``r`` and the late ``fixes`` fused as they
+    come in; ``reuse``: as a driver loop does, every reading and covariance passed in one buffer
+    each, overwritten after the call (here with NaN: whatever the estimator kept by reference would
+    go NaN)."""
+    accel, gyro, cov, i = np.empty(3), np.empty(3), np.empty((6, 6)), 0
+    for t, a, g, s in stream:
+        while i < len(fixes) and fixes[i].t + 0.3 <= s:
+            est.fuse(fixes[i])
+            i += 1
+        if not reuse:
+            est.step(t, a.copy(), g.copy(), r.copy(), arrival_s=s)
+            continue
+        accel[:], gyro[:], cov[:] = a, g, r
+        est.step(t, accel, gyro, cov, arrival_s=s)
+        accel[:], gyro[:], cov[:] = np.nan, np.nan, np.nan
+
+
+def test_the_estimator_keeps_no_reference_to_the_callers_buffers(motion):
+    """A reading, its covariance and the readings held over a clock step (the held path) or kept
+    for the late fixes' replays (history) are the estimator's own: a caller that refills one
+    buffer per reading gets bit for bit what fresh arrays give."""
+    trajectory, imu_data = motion
+    r = np.diag(np.r_[np.full(3, 0.02**2), np.full(3, 0.001**2)])
+    runs = []
+    for reuse in (False, True):
+        est = Estimator(config_for(trajectory, imu_data))
+        fixes = fixes_as_observations(est, GnssReceiver(rate_hz=2.0).fixes(trajectory, DURATION_S, seed=3))
+        _fed_through(est, _jumped(readings(imu_data), -5.0), [f for f in fixes if f.t > 0.0], r, reuse)
+        runs.append(est)
+    fresh, reused = runs
+    assert fresh.counters["clock_rebased"] == 1 and fresh.aiding_counters["gnss_position"]["applied_late"] > 5
+    assert counted(reused) == counted(fresh)
+    np.testing.assert_array_equal(reused.x, fresh.x)
+    np.testing.assert_array_equal(reused.p, fresh.p)
