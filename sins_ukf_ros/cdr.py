@@ -26,6 +26,7 @@ _STAMP = struct.Struct("<iI")
 _LENGTH = struct.Struct("<I")
 _IMU_DOUBLES = 4 + 9 + 3 + 9 + 3 + 9
 """orientation, its covariance, angular_velocity, its covariance, linear_acceleration, its covariance."""
+_IMU_FLOATS = struct.Struct(f"<{_IMU_DOUBLES}d")
 _ODOMETRY_DOUBLES = struct.Struct("<85d")
 """pose.pose (position, orientation x y z w), pose.covariance, twist.twist (linear, angular) and
 twist.covariance."""
@@ -188,7 +189,10 @@ def imu_reading_from_cdr(data: bytes | memoryview, use_message_covariance: bool 
     if layout is None:
         return None
     sec, nanosec, frame_id, start = layout
-    values = np.frombuffer(data, dtype="<f8", count=_IMU_DOUBLES, offset=start)
+    # Python floats where the covariances are only judged (their statuses: the default), an array
+    # where the message's covariance or orientation is used: the same numbers either way.
+    values = (np.frombuffer(data, dtype="<f8", count=_IMU_DOUBLES, offset=start)
+              if use_message_covariance or with_orientation else _IMU_FLOATS.unpack_from(data, start))
     return cv.imu_reading(sec * cv.NANOSECONDS_PER_SECOND + nanosec, frame_id, values[25:28], values[13:16],
                           values[28:37], values[16:25], use_message_covariance, accel_noise_std_m_s2,
                           gyro_noise_std_rad_s, values[0:13].copy() if with_orientation else None)

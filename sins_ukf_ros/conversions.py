@@ -108,15 +108,15 @@ def quaternion_from_msg(q: Any) -> np.ndarray:
 
 # --- covariances ---------------------------------------------------------------------------------
 def covariance_status(covariance: Sequence[float]) -> str:
-    """REP 145 meaning of a 9-element covariance: absent, unknown or given."""
-    c = np.asarray(covariance, dtype=float).reshape(-1)
-    if c.size == 0:
+    """REP 145 meaning of a 9-element covariance: absent, unknown or given. Judged on Python floats
+    (a tuple of them is taken as it is: :func:`sins_ukf_ros.cdr.imu_reading_from_cdr`'s): ``any``
+    is true of a float that is not zero, NaN included, -0.0 not, as ``np.count_nonzero`` counts."""
+    c = covariance if type(covariance) is tuple else np.asarray(covariance, dtype=float).reshape(-1).tolist()
+    if not c:
         return COVARIANCE_UNKNOWN
     if c[0] == -1.0:
         return COVARIANCE_ABSENT
-    if not np.count_nonzero(c):  # not np.any: 9 values, its reduction costs several times the count
-        return COVARIANCE_UNKNOWN
-    return COVARIANCE_GIVEN
+    return COVARIANCE_GIVEN if any(c) else COVARIANCE_UNKNOWN
 
 
 # --- sensor_msgs/Imu in ----------------------------------------------------------------------------

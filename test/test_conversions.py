@@ -320,6 +320,43 @@ def test_imu_read_from_cdr_equals_the_deserialised_message(frame_id):
     np.testing.assert_array_equal(cv.imu_reading_from_msg(bag_msg).accel_b, got.accel_b)
 
 
+COVARIANCE_CASES = {
+    "absent": ([-1.0] + [0.0] * 8, cv.COVARIANCE_ABSENT),
+    "absent with values": ([-1.0] + [0.5] * 8, cv.COVARIANCE_ABSENT),
+    "unknown": ([0.0] * 9, cv.COVARIANCE_UNKNOWN),
+    "unknown, signed zeros": ([-0.0, 0.0, -0.0] * 3, cv.COVARIANCE_UNKNOWN),
+    "given": ([0.0] * 8 + [1e-300], cv.COVARIANCE_GIVEN),
+    "given by a NaN": ([0.0] * 4 + [math.nan] + [0.0] * 4, cv.COVARIANCE_GIVEN),
+    "NaN first": ([math.nan] + [0.0] * 8, cv.COVARIANCE_GIVEN),
+    "given by an infinity": ([-math.inf] + [0.0] * 8, cv.COVARIANCE_GIVEN),
+    "minus one elsewhere": ([0.0, -1.0] + [0.0] * 7, cv.COVARIANCE_GIVEN)}
+"""9 covariance values and their REP 145 status (absent: element 0 at -1; unknown: all zero)."""
+
+
+@pytest.mark.parametrize("accel_case", sorted(COVARIANCE_CASES))
+def test_imu_covariance_statuses_from_cdr_equal_the_message_path(accel_case):
+    """The CDR path judges the covariances on Python floats where they are not used (the default):
+    every status (-1 first, signed zeros, NaN, infinities) as the table says and as the message
+    path's, the absent fields likewise, each accelerometer covariance beside every gyro one."""
+    from rclpy.serialization import serialize_message
+
+    msg = _random_imu(np.random.default_rng(7), "imu_link")
+    accel, accel_status = COVARIANCE_CASES[accel_case]
+    for gyro, gyro_status in COVARIANCE_CASES.values():
+        msg.linear_acceleration_covariance, msg.angular_velocity_covariance = np.array(accel), np.array(gyro)
+        expected = cv.imu_reading_from_msg(msg)
+        got = cdr.imu_reading_from_cdr(serialize_message(msg))
+        absent = tuple(name for name, status in ((cv.ACCEL_FIELD, accel_status), (cv.GYRO_FIELD, gyro_status))
+                       if status == cv.COVARIANCE_ABSENT)
+        for reading in (got, expected):
+            statuses = (reading.accel_covariance_status, reading.gyro_covariance_status)
+            assert statuses == (accel_status, gyro_status)
+            assert reading.absent == absent
+        assert got.r is None and got.orientation is None
+        np.testing.assert_array_equal(got.accel_b, expected.accel_b)
+        np.testing.assert_array_equal(got.gyro_b, expected.gyro_b)
+
+
 def test_imu_from_cdr_leaves_what_it_does_not_read_to_a_library():
     from rclpy.serialization import serialize_message
 
