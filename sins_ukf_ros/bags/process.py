@@ -31,6 +31,7 @@ from rosbags.convert.converter import default_message
 from sins_ukf_ros import cdr
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros import inputs as input_registry
+from sins_ukf_ros.bags.collection import bulk_collection
 from sins_ukf_ros.bags.io import (
     IMU_TYPE,
     NAVSATFIX_TYPE,
@@ -123,7 +124,7 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
             count = imu_info.count + sum(info.count for info in aiding.values())
             steps = steps_for(count, setup, runner, pipelined and not smooth)
             items = inputs(bag, imu_info, aiding, setup, _withholder(drops, bag.start_ns, summary), order)
-            with _progress(None if window else count, quiet) as bar, steps:
+            with _progress(None if window else count, quiet) as bar, steps, bulk_collection():
                 summary.startup_s = (ready := time.perf_counter()) - (started if command_started is None
                                                                        else command_started)
                 for item, answer in answers(items, steps, runner):

@@ -1,0 +1,40 @@
+"""Python's cyclic garbage collector set for process_bag's message loop (:func:`bulk_collection`).
+
+Why: the collector runs every ``700`` container objects allocated net (Python's default threshold),
+and its full collections traverse every object it tracks; a run of process_bag tracks about
+140 000 (numpy, scipy, numba, rosbags, the bag's index, the truth), made before the first message,
+and allocates thousands of small tuples, dataclasses and lists a second. On the car recording
+(docs/performance.md, "the garbage collector") its collections took 0.23 s of a 2.6 s run (338
+young, 30 middle and 2 full ones, 60 ms each). Nothing a run computes depends on when its cyclic
+garbage is freed: the output is the same to the byte.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import gc
+from collections.abc import Iterator
+
+BULK_YOUNG_THRESHOLD = 10_000
+"""Container allocations (net) between two young-generation collections in the loop, instead of
+Python's 700: 14 collections on the car instead of 338, and no full one (its cyclic garbage waits at
+most that many allocations longer, a few hundred kilobytes)."""
+
+
+@contextlib.contextmanager
+def bulk_collection() -> Iterator[None]:
+    """Within: what exists on entry frozen out of the collections (``gc.freeze``: it is set up and
+    stays alive for the run; unless the caller froze objects already, whose freeze is left as it
+    is), and the young generation collected every :data:`BULK_YOUNG_THRESHOLD` allocations. On
+    exit (an exception included) the thresholds are restored and what was frozen here unfrozen."""
+    thresholds = gc.get_threshold()
+    freezing = gc.get_freeze_count() == 0
+    if freezing:
+        gc.freeze()
+    gc.set_threshold(max(BULK_YOUNG_THRESHOLD, thresholds[0]), *thresholds[1:])
+    try:
+        yield
+    finally:
+        gc.set_threshold(*thresholds)
+        if freezing:
+            gc.unfreeze()

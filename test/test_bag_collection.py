@@ -1,0 +1,76 @@
+"""process_bag's garbage-collector setting for its message loop (``sins_ukf_ros.bags.collection``):
+raised while the messages are processed, everything as it was afterwards, an exception included,
+and a caller's own freeze left alone."""
+
+from __future__ import annotations
+
+import gc
+from pathlib import Path
+
+import pytest
+from bag_helpers import IMU, bag_path, imu_msg, write_bag
+
+from sins_ukf_ros.bags import process as process_module
+from sins_ukf_ros.bags.collection import BULK_YOUNG_THRESHOLD, bulk_collection
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def collector():
+    """The collector's state restored after each test, whatever it did."""
+    thresholds, frozen = gc.get_threshold(), gc.get_freeze_count()
+    gc.set_threshold(700, 10, 10)
+    gc.unfreeze()
+    yield
+    gc.unfreeze()
+    gc.set_threshold(*thresholds)
+    if frozen:
+        gc.freeze()
+
+
+def test_bulk_collection_raises_the_threshold_and_freezes_then_restores(collector):
+    kept = [[] for _ in range(100)]  # objects that exist on entry: frozen inside
+    with bulk_collection():
+        assert gc.get_threshold() == (BULK_YOUNG_THRESHOLD, 10, 10)
+        assert gc.get_freeze_count() >= len(kept)
+    assert gc.get_threshold() == (700, 10, 10)
+    assert gc.get_freeze_count() == 0
+
+
+def test_bulk_collection_restores_after_an_exception(collector):
+    with pytest.raises(RuntimeError), bulk_collection():
+        raise RuntimeError("a message that fails the run")
+    assert (gc.get_threshold(), gc.get_freeze_count()) == ((700, 10, 10), 0)
+
+
+def test_bulk_collection_leaves_a_callers_freeze_and_a_higher_threshold(collector):
+    gc.freeze()
+    frozen = gc.get_freeze_count()
+    gc.set_threshold(10 * BULK_YOUNG_THRESHOLD, 5, 7)
+    with bulk_collection():
+        assert gc.get_threshold() == (10 * BULK_YOUNG_THRESHOLD, 5, 7)
+        assert gc.get_freeze_count() == frozen  # not frozen again: it could not be undone alone
+    assert gc.get_threshold() == (10 * BULK_YOUNG_THRESHOLD, 5, 7)
+    assert gc.get_freeze_count() == frozen  # the caller's freeze is the caller's
+
+
+def test_process_bag_runs_its_messages_under_the_bulk_setting(collector, tmp_path, monkeypatch):
+    """Every message is written while the threshold is raised; after the run it is Python's again."""
+    items = [(1_700_000_000 * 10**9 + k * 10_000_000,
+              imu_msg("mcap", 1_700_000_000 * 10**9 + k * 10_000_000, (0.0, 0.0, 9.8), (0.0, 0.0, 0.0)))
+             for k in range(50)]
+    bag = write_bag(bag_path(tmp_path, "still", "mcap"), "mcap", {"/imu/data": (IMU, items)})
+    seen = []
+    write = process_module._AnswerWriter.write
+
+    def recording(self, item, answer):
+        seen.append(gc.get_threshold()[0])
+        return write(self, item, answer)
+
+    monkeypatch.setattr(process_module._AnswerWriter, "write", recording)
+    summary = process_module.process(bag, "/imu/data", ROOT / "params" / "estimator.yaml", tmp_path / "out",
+                                     quiet=True)
+    assert summary.messages == len(items) == len(seen)
+    assert set(seen) == {BULK_YOUNG_THRESHOLD}
+    assert (gc.get_threshold(), gc.get_freeze_count()) == ((700, 10, 10), 0)
