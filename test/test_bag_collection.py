@@ -53,6 +53,10 @@ def test_bulk_collection_leaves_a_callers_freeze_and_a_higher_threshold(collecto
         assert gc.get_freeze_count() == frozen  # not frozen again: it could not be undone alone
     assert gc.get_threshold() == (10 * BULK_YOUNG_THRESHOLD, 5, 7)
     assert gc.get_freeze_count() == frozen  # the caller's freeze is the caller's
+    gc.set_threshold(0, 10, 10)  # automatic collection off: left off
+    with bulk_collection():
+        assert gc.get_threshold() == (0, 10, 10)
+    assert gc.get_threshold() == (0, 10, 10)
 
 
 def test_process_bag_runs_its_messages_under_the_bulk_setting(collector, tmp_path, monkeypatch):

@@ -25,13 +25,15 @@ most that many allocations longer, a few hundred kilobytes)."""
 def bulk_collection() -> Iterator[None]:
     """Within: what exists on entry frozen out of the collections (``gc.freeze``: it is set up and
     stays alive for the run; unless the caller froze objects already, whose freeze is left as it
-    is), and the young generation collected every :data:`BULK_YOUNG_THRESHOLD` allocations. On
+    is), and the young generation collected every :data:`BULK_YOUNG_THRESHOLD` allocations (a
+    caller's higher threshold, or 0: no automatic collection, as it is). On
     exit (an exception included) the thresholds are restored and what was frozen here unfrozen."""
     thresholds = gc.get_threshold()
     freezing = gc.get_freeze_count() == 0
     if freezing:
         gc.freeze()
-    gc.set_threshold(max(BULK_YOUNG_THRESHOLD, thresholds[0]), *thresholds[1:])
+    # a higher threshold of the caller's is kept, and 0 (collection off) too
+    gc.set_threshold(thresholds[0] and max(BULK_YOUNG_THRESHOLD, thresholds[0]), *thresholds[1:])
     try:
         yield
     finally:
