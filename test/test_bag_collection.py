@@ -14,6 +14,14 @@ from sins_ukf_ros.bags import process as process_module
 from sins_ukf_ros.bags.collection import BULK_YOUNG_THRESHOLD, bulk_collection
 
 ROOT = Path(__file__).resolve().parents[1]
+READINGS = 50
+
+
+def _still_bag(tmp_path: Path) -> Path:
+    """An MCAP bag of :data:`READINGS` readings of an IMU at rest at 100 Hz."""
+    t = [1_700_000_000 * 10**9 + k * 10_000_000 for k in range(READINGS)]
+    items = [(t_ns, imu_msg("mcap", t_ns, (0.0, 0.0, 9.8), (0.0, 0.0, 0.0))) for t_ns in t]
+    return write_bag(bag_path(tmp_path, "still", "mcap"), "mcap", {"/imu/data": (IMU, items)})
 
 
 @pytest.fixture
@@ -61,10 +69,7 @@ def test_bulk_collection_leaves_a_callers_freeze_and_a_higher_threshold(collecto
 
 def test_process_bag_runs_its_messages_under_the_bulk_setting(collector, tmp_path, monkeypatch):
     """Every message is written while the threshold is raised; after the run it is Python's again."""
-    items = [(1_700_000_000 * 10**9 + k * 10_000_000,
-              imu_msg("mcap", 1_700_000_000 * 10**9 + k * 10_000_000, (0.0, 0.0, 9.8), (0.0, 0.0, 0.0)))
-             for k in range(50)]
-    bag = write_bag(bag_path(tmp_path, "still", "mcap"), "mcap", {"/imu/data": (IMU, items)})
+    bag = _still_bag(tmp_path)
     seen = []
     write = process_module._AnswerWriter.write
 
@@ -75,6 +80,28 @@ def test_process_bag_runs_its_messages_under_the_bulk_setting(collector, tmp_pat
     monkeypatch.setattr(process_module._AnswerWriter, "write", recording)
     summary = process_module.process(bag, "/imu/data", ROOT / "params" / "estimator.yaml", tmp_path / "out",
                                      quiet=True)
-    assert summary.messages == len(items) == len(seen)
+    assert summary.messages == READINGS == len(seen)
     assert set(seen) == {BULK_YOUNG_THRESHOLD}
     assert (gc.get_threshold(), gc.get_freeze_count()) == ((700, 10, 10), 0)
+
+
+def test_the_step_worker_runs_under_the_bulk_setting(collector, tmp_path, monkeypatch):
+    """A pipelined run's worker process (forked: it inherits this test's wrapper) steps every chunk
+    with the threshold raised and the fork's objects frozen; a chunk stepped otherwise fails the
+    run (the worker reports the wrapper's error as the run's)."""
+    from sins_ukf_ros.bags import pipeline
+
+    bag = _still_bag(tmp_path)
+    step_inputs = pipeline.step_inputs
+
+    def checked(runner, chunk):
+        if gc.get_threshold()[0] != BULK_YOUNG_THRESHOLD or gc.get_freeze_count() == 0:
+            raise RuntimeError(f"stepped with the collector at {gc.get_threshold()}")
+        return step_inputs(runner, chunk)
+
+    monkeypatch.setattr(pipeline, "PIPELINE_MIN_MESSAGES", 0)
+    monkeypatch.setattr(pipeline, "step_inputs", checked)
+    summary = process_module.process(bag, "/imu/data", ROOT / "params" / "estimator.yaml", tmp_path / "out",
+                                     quiet=True, pipelined=True)
+    assert summary.messages == READINGS
+    assert summary.published > 0

@@ -45,6 +45,7 @@ import numpy as np
 from sins_ukf_core.calibration import described
 from sins_ukf_ros import cdr
 from sins_ukf_ros import conversions as cv
+from sins_ukf_ros.bags.collection import bulk_collection
 from sins_ukf_ros.bags.io import NAVSATFIX_TYPE, ODOMETRY_TYPE, BagError, InputBag, TopicInfo, jazzy_typestore
 from sins_ukf_ros.bags.ordering import StampOrder
 from sins_ukf_ros.bags.setup import NodeSetup
@@ -342,8 +343,15 @@ class WorkerProcessSteps:
 
 
 def _step_worker(setup: NodeSetup, tasks: Any, results: Any) -> None:
-    """The worker process: chunks of inputs in, their answers out, ``Totals`` after ``None``."""
+    """The worker process: chunks of inputs in, their answers out, ``Totals`` after ``None``; the
+    collector set as for process_bag's own loop (:func:`~sins_ukf_ros.bags.collection.bulk_collection`)."""
     gc.freeze()  # what the fork inherited stays: full collections need not walk it (see process_bag.main)
+    with bulk_collection():
+        _serve(setup, tasks, results)
+
+
+def _serve(setup: NodeSetup, tasks: Any, results: Any) -> None:
+    """:func:`_step_worker`'s loop."""
     parent = os.getppid()
     try:  # a stop that came while the parent held signals back raises at once, here
         signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
