@@ -396,3 +396,17 @@ def test_zero_velocity_updates_bound_a_walk():
             assert est.self_aiding.stationary.stationary_count > 0.3 * len(imu_data.t)
             assert (est.aiding_counters["zero_velocity"]["contradicted"] > 50) == (gate < 1.0)
     assert final[False] > 50.0, final
+
+
+def test_an_observation_owns_its_values_and_covariance():
+    """What a caller passes to the aiding builders is copied: an observation waits (stamped ahead,
+    pending) or is kept for replays, and a driver may refill its buffers before then."""
+    est = Estimator(EstimatorConfig())
+    v_enu, cov = np.array([1.0, 2.0, 0.0]), 0.01 * np.eye(3)
+    observations = [est.aiding.velocity_enu(1.0, v_enu, 0.8, 0.2, cov),
+                    est.aiding.fix(1.0, 0.8, 0.2, 10.0, cov), est.aiding.wheel_velocity(1.0, v_enu, cov)]
+    kept = [(obs.y.copy(), obs.r.copy()) for obs in observations]
+    v_enu[:], cov[:] = np.nan, np.nan
+    for obs, (y, r) in zip(observations, kept, strict=True):
+        np.testing.assert_array_equal(obs.y, y)
+        np.testing.assert_array_equal(obs.r, r)

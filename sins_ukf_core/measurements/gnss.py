@@ -168,7 +168,7 @@ class GnssVelocity:
         or the estimate's: the axes turn 1.6e-4 rad per km), covariance ``(..., 3, 3)`` (m/s)^2;
         ``rates`` (None: the last reading) gives the mean gyro reading at the update (the class)."""
         c_ne = np.swapaxes(earth.dcm_ecef_from_enu(lat_rad, lon_rad), -1, -2)
-        obs = Observation(self.sensor, float(t), np.asarray(v_enu_m_s, float),
+        obs = Observation(self.sensor, float(t), np.array(v_enu_m_s, float),
                           np.asarray(covariance_enu, float), partial(self.predict, c_ne=c_ne),
                           role=Role.ABSOLUTE | Role.COURSE, std_bounds=VELOCITY_STD_BOUNDS)
         if rates is None or (not np.count_nonzero(self.lever_arm_b_m) and self.lever_arm_state is None):
