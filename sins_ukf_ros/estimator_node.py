@@ -365,6 +365,7 @@ class EstimatorNode(Node):
             if self.tf_broadcaster is not None:
                 values.append(("tf", self.tf_broadcaster.status))
             values.extend(self.frames.diagnostics())
+            values.extend(self.imu_gap.diagnostics())
             values += [("realtime priority", self.realtime.status),
                        ("realtime priority refused (threads)", str(self.realtime.refused))]
             hardware_id = self.runner.frame_id or "imu"

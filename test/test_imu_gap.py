@@ -1,11 +1,21 @@
 """sins_ukf_ros.imu_gap: the estimator node's other threads wait for the end of an IMU batch before
-they take the runner lock, and never for a stream that is slow or stopped."""
+they take the runner lock, and never for a stream that is slow or stopped; the node puts the counts
+of those waits on /diagnostics."""
 
 from __future__ import annotations
 
 import threading
 import time
 
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+from ros_helpers import domain_id, ros_context, spin_until
+from sensor_msgs.msg import Imu
+
+from sins_ukf_ros import conversions as cv
 from sins_ukf_ros import imu_gap
 from sins_ukf_ros.imu_gap import ImuGap
 
@@ -49,3 +59,45 @@ def test_a_wait_gives_up_after_max_wait_s_when_no_batch_ends():
     waited = time.monotonic() - start
     assert imu_gap.MAX_WAIT_S <= waited < imu_gap.MAX_WAIT_S + 0.05
     assert (gap.waits, gap.timeouts) == (0, 1)
+
+
+def test_diagnostics_give_both_counts():
+    gap = ImuGap()
+    gap.waits, gap.timeouts = 7, 3
+    assert gap.diagnostics() == [("IMU gap waits (ended at a batch's end)", "7"),
+                                 ("IMU gap waits timed out (after MAX_WAIT_S)", "3")]
+
+
+@pytest.mark.ros
+def test_the_node_publishes_its_gap_counts_on_diagnostics():
+    """A 250 Hz IMU stream for 1.5 s, diagnostics every 0.2 s: each report during the stream waits
+    for a batch's end (its own wait is in its counts); after the stream, the counts on /diagnostics
+    are the gap's own."""
+    from sins_ukf_ros.estimator_node import EstimatorNode  # rclpy's world: only in this test
+    with ros_context(domain_id()) as (context, executor):
+        node = EstimatorNode(context=context, parameter_overrides=[
+            Parameter("diagnostics_period_s", value=0.2), Parameter("imu_thread", value=True)])
+        peer = rclpy.create_node("peer", context=context)
+        diagnostics = []
+        peer.create_subscription(DiagnosticArray, "/diagnostics", diagnostics.append, 10)
+        imu_pub = peer.create_publisher(Imu, "imu/data", QoSProfile(depth=50))
+        executor.add_node(node)
+        executor.add_node(peer)
+        assert spin_until(executor, lambda: imu_pub.get_subscription_count() == 1)
+
+        def stream() -> None:
+            for k in range(375):
+                imu_pub.publish(cv.fill_imu(Imu(), (0.0, 0.0, 9.81), (0.0, 0.0, 0.0),
+                                            *cv.nanoseconds_to_stamp(1_700_000_000 * 10**9 + k * 4_000_000),
+                                            "imu_link"))
+                time.sleep(0.004)
+        publisher = threading.Thread(target=stream)
+        publisher.start()
+        assert spin_until(executor, lambda: not publisher.is_alive(), timeout_s=10.0)
+        seen = len(diagnostics)  # two reports after the stream: the second waits for nothing
+        assert spin_until(executor, lambda: len(diagnostics) >= seen + 2, timeout_s=3.0)
+        values = {kv.key: kv.value for kv in diagnostics[-1].status[0].values}
+        gap = node.imu_gap
+        assert values["IMU gap waits (ended at a batch's end)"] == str(gap.waits)
+        assert values["IMU gap waits timed out (after MAX_WAIT_S)"] == str(gap.timeouts)
+        assert gap.waits >= 3, (gap.waits, gap.timeouts)  # about seven reports inside the stream
