@@ -428,6 +428,9 @@ def main(args: list[str] | None = None) -> None:
         node = EstimatorNode()
         # Everything allocated so far (rclpy, numpy, scipy, the node) lives as long as the process:
         # out of the collector's sight, a full collection no longer stalls the IMU stream for ~20 ms.
+        # Python's thresholds stay: what the stream leaves unfrozen (~3 500 objects) takes under 1 ms
+        # to collect, and process_bag's raised one did not move the p99 or the max here
+        # (docs/performance.md, "The node's garbage collector in the stream").
         gc.freeze()
         if stop.received is None:  # else a signal came before rclpy's handlers were in place
             rclpy.spin(node)
