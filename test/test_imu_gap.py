@@ -61,10 +61,45 @@ def test_a_wait_gives_up_after_max_wait_s_when_no_batch_ends():
     assert (gap.waits, gap.timeouts) == (0, 1)
 
 
+def _running_at(period_s: float) -> ImuGap:
+    """A gap whose IMU stream has ended two batches ``period_s`` apart, the second just now."""
+    gap = ImuGap()
+    gap.batch_done()
+    time.sleep(period_s)
+    gap.batch_done()
+    return gap
+
+
+def test_work_in_the_young_gap_goes_at_once_several_callbacks_a_batch(monkeypatch):
+    """The executor runs its callbacks one at a time: come within GAP_SHARE of the period after a
+    batch's end, each goes at once, so several run in one gap (one wait each would cap the aiding at
+    the IMU's batch rate: a 200 Hz odometer beside a 125 Hz IMU queued without bound). Slowed down
+    (a 0.2 s period, MAX_WAIT_S 1 s) so that a loaded machine's wake-ups do not decide it."""
+    monkeypatch.setattr(imu_gap, "MAX_WAIT_S", 1.0)
+    gap = _running_at(0.2)
+    start = time.monotonic()
+    for _ in range(5):
+        gap.wait()
+    assert time.monotonic() - start < imu_gap.GAP_SHARE * 0.2
+    assert (gap.at_once, gap.waits, gap.timeouts) == (5, 0, 0)
+
+
+def test_work_late_in_the_period_waits_for_the_next_batch(monkeypatch):
+    monkeypatch.setattr(imu_gap, "MAX_WAIT_S", 1.0)
+    gap = _running_at(0.2)
+    time.sleep(0.6 * 0.2)  # past GAP_SHARE of the period: the next Imu message is near
+    threading.Timer(0.05, gap.batch_done).start()
+    start = time.monotonic()
+    gap.wait()
+    assert time.monotonic() - start >= 0.04
+    assert (gap.at_once, gap.waits, gap.timeouts) == (0, 1, 0)
+
+
 def test_diagnostics_give_both_counts():
     gap = ImuGap()
-    gap.waits, gap.timeouts = 7, 3
-    assert gap.diagnostics() == [("IMU gap waits (ended at a batch's end)", "7"),
+    gap.at_once, gap.waits, gap.timeouts = 11, 7, 3
+    assert gap.diagnostics() == [("IMU gap: went at once (in the gap)", "11"),
+                                 ("IMU gap waits (ended at a batch's end)", "7"),
                                  ("IMU gap waits timed out (after MAX_WAIT_S)", "3")]
 
 
@@ -98,6 +133,8 @@ def test_the_node_publishes_its_gap_counts_on_diagnostics():
         assert spin_until(executor, lambda: len(diagnostics) >= seen + 2, timeout_s=3.0)
         values = {kv.key: kv.value for kv in diagnostics[-1].status[0].values}
         gap = node.imu_gap
+        assert values["IMU gap: went at once (in the gap)"] == str(gap.at_once)
         assert values["IMU gap waits (ended at a batch's end)"] == str(gap.waits)
         assert values["IMU gap waits timed out (after MAX_WAIT_S)"] == str(gap.timeouts)
-        assert gap.waits >= 3, (gap.waits, gap.timeouts)  # about seven reports inside the stream
+        # about seven reports inside the stream, each at once in the gap or after a wait
+        assert gap.at_once + gap.waits >= 3, (gap.at_once, gap.waits, gap.timeouts)
