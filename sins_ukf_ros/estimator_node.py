@@ -121,9 +121,10 @@ CATCH_UP_MESSAGES = 2
 """Most of a batch's messages that count for its catch-up budget (``late_catch_up_steps`` each). A
 batch of several is a node that was held up (a host stall: 4-10 ms of a CPU here, seen by
 ``bench/latency_probe.py``), whose next messages are already waiting: eight messages' budget, 64
-re-run steps (2.3-3.1 ms at 21 states), held them up as long again. Two keep the re-run ahead of
-the live filter whatever the batch (16 steps against at most ``IMU_BATCH`` new ones), so it still
-completes, a few messages later after a stall."""
+re-run steps (2.3-3.1 ms at 21 states), held them up as long again. With the default eight steps
+a message, two keep the re-run ahead of the live filter whatever the batch (16 steps against at
+most ``IMU_BATCH`` new ones); the runner keeps any budget above the batch (:meth:`catch_up`), so
+it completes, a few messages later after a stall."""
 
 
 class EstimatorNode(Node):
@@ -284,7 +285,7 @@ class EstimatorNode(Node):
             for result in results:
                 self._publish(result)
             # After their odometry is out: a late aiding message's re-run, a bounded part of it.
-            self.runner.catch_up(min(len(messages), CATCH_UP_MESSAGES))
+            self.runner.catch_up(len(messages), CATCH_UP_MESSAGES)
         self.imu_gap.batch_done()
 
     def _publish(self, result: ProcessResult) -> None:

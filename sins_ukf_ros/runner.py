@@ -263,11 +263,16 @@ class EstimatorRunner(AidingInputs):
                     output = self._output(e.solution(), reading.stamp_ns)
         return ProcessResult(result.status, result.reason, output, step_time, snapshot)
 
-    def catch_up(self, messages: int) -> int:
+    def catch_up(self, messages: int, counted: int | None = None) -> int:
         """A late aiding message's catch-up in progress (``sins_ukf_core.late``) advanced by its
-        budget for ``messages`` IMU messages just processed; the node runs it once their odometry
-        is published, so that no output waits for a re-run. Returns the steps run."""
-        return self.estimator.catch_up(self.estimator.catch_up_steps * messages)
+        budget for ``messages`` IMU messages just processed, of which at most ``counted`` (None:
+        all) count (``late_catch_up_steps`` each: the node's cap after a stall); the node runs it
+        once their odometry is published, so that no output waits for a re-run. The budget is
+        always more than ``messages``: the live filter queues a step for the re-run with each, so a
+        smaller one (``late_catch_up_steps`` 1, or 2-4 under the cap) never caught up. Returns the
+        steps run."""
+        counted = messages if counted is None else min(messages, counted)
+        return self.estimator.catch_up(max(self.estimator.catch_up_steps * counted, messages + 1))
 
     def _take_mounting(self) -> bool:
         """With ``mounting_source`` tf: the mounting from ``base_link_frame -> frame_id`` once the

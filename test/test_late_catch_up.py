@@ -190,6 +190,32 @@ def test_the_node_runner_catches_up_a_late_fix_over_the_following_imu_messages()
     assert dict(values)["late catch-ups (forked, merged, completed, abandoned)"] == "1, 0, 1, 0"
 
 
+@pytest.mark.parametrize(("steps", "batch", "counted"), [(1, 1, None), (3, 10, 2), (2, 5, 2)])
+def test_the_node_runner_s_catch_up_completes_whatever_its_budget(steps, batch, counted):
+    """Batches of ``batch`` IMU messages, of which at most ``counted`` count for the budget (the
+    node's cap after a stall), ``late_catch_up_steps`` ``steps``: the live filter queues one re-run
+    step a message, so a budget of ``steps x counted`` at or below the batch never caught up (1 x 1,
+    3 x 2 against 10, review); the runner keeps it above the batch, and the fix is applied."""
+    from test_runner_aiding import _fix, _imu
+
+    from sins_ukf_ros.params import NodeOptions
+    from sins_ukf_ros.runner import EstimatorRunner
+
+    runner = EstimatorRunner(EstimatorConfig(), NodeOptions(late_catch_up_steps=steps), catch_up=True)
+    for k in range(50):
+        runner.process(_imu(k))
+    fix = _fix(1000 * 1_000_000_000 + 200_000_000, lat=55.00001)  # at reading 20: 30 to re-run
+    assert runner.process_input("fix", fix).status == "catching_up"
+    k = 50
+    while runner.estimator.catching_up and k < 50 + 40 * batch:
+        for _ in range(batch):
+            runner.process(_imu(k))
+            k += 1
+        runner.catch_up(batch, counted)
+    assert not runner.estimator.catching_up, k
+    assert runner.estimator.aiding_counters["gnss_position"]["applied_late"] == 1
+
+
 def test_a_re_run_step_that_overflows_drops_the_catch_up_and_leaves_the_live_filter():
     """Finite input that overflows in a re-run step (simulated: the step's advance fails): the
     shadow is dropped, ``abandoned``, the fix counted ``numerical``, the live state untouched."""

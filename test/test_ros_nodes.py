@@ -177,14 +177,15 @@ def test_a_burst_is_answered_in_order_as_one_message_at_a_time(ros, imu_thread, 
         return step_batch(messages, deserialize, *receive_s)
     monkeypatch.setattr(h.node.runner, "process_serialized_batch", recording)
     monkeypatch.setattr(h.node.runner, "catch_up",
-                        lambda messages: budgets.append(messages) or catch_up(messages))
+                        lambda messages, counted: budgets.append((messages, counted))
+                        or catch_up(messages, counted))
     messages = [_imu(k, accel=(0.3 * math.sin(0.1 * k), 0.0, 9.81), gyro=(0.0, 0.0, 0.02), dt_ns=2_000_000)
                 for k in range(300)]
     for msg in messages:
         h.imu_pub.publish(msg)
     assert spin_until(h.executor, lambda: len(h.odometry) == len(messages), timeout_s=20.0), len(h.odometry)
     assert 1 < max(batch_sizes) <= IMU_BATCH and sum(batch_sizes) == len(messages)
-    assert budgets == [min(size, CATCH_UP_MESSAGES) for size in batch_sizes]
+    assert budgets == [(size, CATCH_UP_MESSAGES) for size in batch_sizes]
     assert max(batch_sizes) > CATCH_UP_MESSAGES
     reference = EstimatorRunner(h.node.runner.config, h.node.runner.options)
     expected = [reference.process(msg).output for msg in messages]
