@@ -144,9 +144,9 @@ class Instruments:
             stamp_ns = result.output.stamp_sec * 1_000_000_000 + result.output.stamp_nanosec
             self.timeline.add("publish", stamp_ns, time.time_ns(), self.batch)
 
-    def _on_catch_up(self, method, runner, messages):
+    def _on_catch_up(self, method, runner, messages, counted=None):
         start = time.perf_counter_ns()
-        steps = method(runner, messages)
+        steps = method(runner, messages, counted)
         self.catch_up_ns = time.perf_counter_ns() - start
         return steps
 

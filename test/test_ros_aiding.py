@@ -163,8 +163,8 @@ def _count_steps_per_callback(runner) -> dict[str, float]:
         calls["steps"], calls["batch"] = 0, len(messages)
         return batch(messages, *args, **kwargs)
 
-    def after(messages):
-        run = catch_up(messages)
+    def after(messages, counted=None):
+        run = catch_up(messages, counted)
         most["imu"] = max(most["imu"], calls["steps"] / calls["batch"])
         return run
 
