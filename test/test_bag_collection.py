@@ -52,6 +52,19 @@ def test_bulk_collection_restores_after_an_exception(collector):
     assert (gc.get_threshold(), gc.get_freeze_count()) == ((700, 10, 10), 0)
 
 
+def test_overlapping_bulk_collections_restore_at_the_last_exit_in_any_order(collector):
+    """Two bags in two threads of one process (a Dask worker's), the first to start the first to
+    end: the second keeps the bulk setting to its end, and then all is as before (review: the first
+    exit restored the default under the second, and the second's left 10 000 for good)."""
+    first, second = bulk_collection(), bulk_collection()
+    first.__enter__()
+    second.__enter__()
+    first.__exit__(None, None, None)
+    assert gc.get_threshold() == (BULK_YOUNG_THRESHOLD, 10, 10) and gc.get_freeze_count() > 0
+    second.__exit__(None, None, None)
+    assert (gc.get_threshold(), gc.get_freeze_count()) == ((700, 10, 10), 0)
+
+
 def test_bulk_collection_leaves_a_callers_freeze_and_a_higher_threshold(collector):
     gc.freeze()
     frozen = gc.get_freeze_count()

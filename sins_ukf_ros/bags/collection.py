@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import threading
 from collections.abc import Iterator
 
 BULK_YOUNG_THRESHOLD = 10_000
@@ -21,22 +22,40 @@ Python's 700: 14 collections on the car instead of 338, and no full one (its cyc
 most that many allocations longer, a few hundred kilobytes)."""
 
 
+_LOCK = threading.Lock()
+_entered: list = []
+"""While any :func:`bulk_collection` is entered: ``[count, thresholds, freezing]`` of the first
+entry (the collector's settings are the process's: bags processed in threads of one process, a
+Dask worker's, overlap in any order, so the first in sets them and the last out restores them)."""
+
+
 @contextlib.contextmanager
 def bulk_collection() -> Iterator[None]:
     """Within: what exists on entry frozen out of the collections (``gc.freeze``: it is set up and
     stays alive for the run; unless the caller froze objects already, whose freeze is left as it
     is), and the young generation collected every :data:`BULK_YOUNG_THRESHOLD` allocations (a
-    caller's higher threshold, or 0: no automatic collection, as it is). On
-    exit (an exception included) the thresholds are restored and what was frozen here unfrozen."""
-    thresholds = gc.get_threshold()
-    freezing = gc.get_freeze_count() == 0
-    if freezing:
-        gc.freeze()
-    # a higher threshold of the caller's is kept, and 0 (collection off) too
-    gc.set_threshold(thresholds[0] and max(BULK_YOUNG_THRESHOLD, thresholds[0]), *thresholds[1:])
+    caller's higher threshold, or 0: no automatic collection, as it is). On the last exit of
+    overlapping ones (an exception included) the thresholds are restored and what was frozen here
+    unfrozen."""
+    with _LOCK:
+        if _entered:
+            _entered[0] += 1
+        else:
+            thresholds = gc.get_threshold()
+            freezing = gc.get_freeze_count() == 0
+            if freezing:
+                gc.freeze()
+            # a higher threshold of the caller's is kept, and 0 (collection off) too
+            gc.set_threshold(thresholds[0] and max(BULK_YOUNG_THRESHOLD, thresholds[0]), *thresholds[1:])
+            _entered[:] = [1, thresholds, freezing]
     try:
         yield
     finally:
-        gc.set_threshold(*thresholds)
-        if freezing:
-            gc.unfreeze()
+        with _LOCK:
+            _entered[0] -= 1
+            if not _entered[0]:
+                _, thresholds, freezing = _entered
+                _entered.clear()
+                gc.set_threshold(*thresholds)
+                if freezing:
+                    gc.unfreeze()
