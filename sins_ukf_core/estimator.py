@@ -234,7 +234,8 @@ class Estimator(Initialisation, ClockWatch, LateMeasurements):
                 self.counters["clamped"] += 1
         # The stamp: on the timeline (ahead by up to clock_jump_s), or for :mod:`.clock` to decide.
         if self.t is not None and (self._held or not 0.0 < t - self.t <= self.config.clock_jump_s):
-            return self._off_timeline(Held(t, accel_b, gyro_b, y, magnitude, r, arrival_s))
+            # copies: held until the clock is decided, and a caller may refill its buffers meanwhile
+            return self._off_timeline(Held(t, accel_b.copy(), gyro_b.copy(), y, magnitude, r, arrival_s))
         return self._step_on_timeline(t, accel_b, gyro_b, y, magnitude, r, arrival_s)
 
     def _step_on_timeline(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray, y: np.ndarray,

@@ -400,15 +400,19 @@ def _fed_through(est: Estimator, stream, fixes, r: np.ndarray, reuse: bool) -> N
         accel[:], gyro[:], cov[:] = np.nan, np.nan, np.nan
 
 
-def test_the_estimator_keeps_no_reference_to_the_callers_buffers(motion):
-    """A reading, its covariance and the readings held over a clock step (the held path) or kept
-    for the late fixes' replays (history) are the estimator's own: a caller that refills one
-    buffer per reading gets bit for bit what fresh arrays give."""
+@pytest.mark.parametrize("settings", [{}, {"imu_rotation_rpy_deg": [0.0, 0.0, 1e-9]},
+                                      {"zupt_enabled": True, "gravity_continuous_mode": "always"}],
+                         ids=["plain", "mounting", "self-aiding"])
+def test_the_estimator_keeps_no_reference_to_the_callers_buffers(motion, settings):
+    """A reading, its covariance and the readings held over a clock step (the held path, whose
+    readings a mounting turns again at release) or kept for the late fixes' replays (history) or
+    for the self-aiding's windows are the estimator's own: a caller that refills one buffer per
+    reading gets bit for bit what fresh arrays give."""
     trajectory, imu_data = motion
     r = np.diag(np.r_[np.full(3, 0.02**2), np.full(3, 0.001**2)])
     runs = []
     for reuse in (False, True):
-        est = Estimator(config_for(trajectory, imu_data))
+        est = Estimator(dataclasses.replace(config_for(trajectory, imu_data), **settings))
         fixes = fixes_as_observations(est, GnssReceiver(rate_hz=2.0).fixes(trajectory, DURATION_S, seed=3))
         _fed_through(est, _jumped(readings(imu_data), -5.0), [f for f in fixes if f.t > 0.0], r, reuse)
         runs.append(est)
