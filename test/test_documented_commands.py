@@ -506,9 +506,11 @@ class Runner:
 
     def _execute(self, run: Run) -> Ran:
         ran = self._run_in(self._workspace(run), run)
-        now = _stamps(self._pristine)
-        changed = sorted(os.path.relpath(name, self._pristine) for name, stamp in now.items()
-                         if self._stamps.get(name) != stamp)
+        with self._ran_lock:  # the change blamed once: the later runs compare with it
+            now = _stamps(self._pristine)
+            changed = sorted(os.path.relpath(name, self._pristine) for name, stamp in now.items()
+                             if self._stamps.get(name) != stamp)
+            self._stamps = now
         if changed and ran.problem is None:
             return dataclasses.replace(ran, problem=(
                 f"{', '.join(changed)} rewritten in place during this run (or the one beside it: two run "
