@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .linalg import solve_positive_definite, symmetrize
+from .linalg import cholesky_or_none, solve_positive_definite, symmetrize
 
 if TYPE_CHECKING:
     from .smoother import _Later
@@ -98,9 +98,7 @@ def schur_cover(excess: np.ndarray, before: np.ndarray, rel: float = GROWTH_FLOO
     if not len(z) or not len(s) or excess[np.ix_(z, z)].any() or not np.isfinite(excess).all():
         return None
     reduced = -excess[np.ix_(s, s)] + np.diag(rel * np.diagonal(before)[s])
-    try:
-        np.linalg.cholesky(reduced)
-    except np.linalg.LinAlgError:
+    if cholesky_or_none(reduced) is None:
         return None
     cover = np.zeros_like(excess)
     cover[s, s] = rel * np.diagonal(before)[s]

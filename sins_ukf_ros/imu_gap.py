@@ -84,8 +84,9 @@ class ImuGap:
 
     def diagnostics(self) -> list[tuple[str, str]]:
         """The counts for the node's ``/diagnostics`` (since start-up): how often another thread's
-        work waited for a batch's end, and how often that wait ran out at ``MAX_WAIT_S`` (10 ms of
-        delay for an aiding message each: an IMU stream that stopped, or a batch held up that long)."""
+        work went at once in the young gap, how often it waited for a batch's end, and how often
+        that wait ran out at ``MAX_WAIT_S`` (10 ms of delay for an aiding message each: an IMU
+        stream that stopped, or a batch held up that long)."""
         return [("IMU gap: went at once (in the gap)", str(self.at_once)),
                 ("IMU gap waits (ended at a batch's end)", str(self.waits)),
                 ("IMU gap waits timed out (after MAX_WAIT_S)", str(self.timeouts))]

@@ -356,14 +356,15 @@ def _site_gravity_m_s2(c: EstimatorConfig) -> float:
     return float(earth.normal_gravity_magnitude(c.initial_latitude_deg * DEG, c.initial_height_m))
 
 
-def _detector_arguments(c: EstimatorConfig) -> tuple | None:
+def _detector_arguments(c: EstimatorConfig) -> tuple[tuple, tuple] | None:
     """Everything the stationarity detector is built from (:func:`_stationary_detector`): its
-    window, its sizing (:func:`detector_sizing`: the noise or the given figures), the site's gravity,
-    its adaptive threshold's ratio, window and ceiling; None where neither ZUPT nor ZARU is on."""
+    constructor's (its window, its sizing, :func:`detector_sizing`: the noise or the given figures,
+    the site's gravity) and its adaptive threshold's (ratio, window, ceiling); None where neither
+    ZUPT nor ZARU is on."""
     if not (c.zupt_enabled or c.zaru_enabled):
         return None
-    return (c.stationary_window, *detector_sizing(c), _site_gravity_m_s2(c), c.stationary_adaptive_ratio,
-            c.stationary_adaptive_window, c.stationary_threshold_max)
+    return ((c.stationary_window, *detector_sizing(c), _site_gravity_m_s2(c)),
+            (c.stationary_adaptive_ratio, c.stationary_adaptive_window, c.stationary_threshold_max))
 
 
 def _stationary_detector(c: EstimatorConfig) -> StationarityDetector | None:
@@ -373,8 +374,9 @@ def _stationary_detector(c: EstimatorConfig) -> StationarityDetector | None:
     arguments = _detector_arguments(c)
     if arguments is None:
         return None
-    detector = StationarityDetector(*arguments[:5])
-    detector.adapt(*arguments[5:])
+    built, adaptive = arguments
+    detector = StationarityDetector(*built)
+    detector.adapt(*adaptive)
     return detector
 
 
