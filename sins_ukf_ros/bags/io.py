@@ -34,6 +34,8 @@ from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
+from sins_ukf_ros.bags.mcap_read import fast_messages
+
 ROS1 = "ros1"
 STORAGES = ("sqlite3", "mcap")
 """ROS 2 storage plugins rosbags can write."""
@@ -196,7 +198,9 @@ class InputBag:
         :meth:`read_between`'s span, if set); storage errors become :class:`BagError`."""
         connections = [c for info in topics for c in info.connections]
         if self._between is None:
-            iterator = self._reader.messages(connections=connections)
+            # a chunked MCAP bag's records parsed in place, rosbags' messages in rosbags' order
+            iterator = (fast_messages(self._reader, connections)
+                        or self._reader.messages(connections=connections))
         else:
             iterator = _counted(self._reader.messages(connections, *self._between), self.read_counts)
         index = 0
@@ -310,14 +314,21 @@ def _direct_mcap_write(writer: Writer) -> Callable[[Connection, int, bytes | mem
     def write(connection: Connection, timestamp: int, data: bytes | memoryview) -> None:
         cid = connection.id
         writer.counts[cid] += 1
-        writer.min_timestamp = min(timestamp, writer.min_timestamp)
-        writer.max_timestamp = max(timestamp, writer.max_timestamp)
-        storage.message_start_time = min(timestamp, storage.message_start_time)
-        storage.message_end_time = max(timestamp, storage.message_end_time)
+        # rosbags' min and max, as comparisons (six builtin calls a message, 0.4 us)
+        if timestamp < writer.min_timestamp:
+            writer.min_timestamp = timestamp
+        if timestamp > writer.max_timestamp:
+            writer.max_timestamp = timestamp
+        if timestamp < storage.message_start_time:
+            storage.message_start_time = timestamp
+        if timestamp > storage.message_end_time:
+            storage.message_end_time = timestamp
         storage.channel_stats[cid] += 1
         chunk = storage.chunk
-        chunk.message_start_time = min(timestamp, chunk.message_start_time)
-        chunk.message_end_time = max(timestamp, chunk.message_end_time)
+        if timestamp < chunk.message_start_time:
+            chunk.message_start_time = timestamp
+        if timestamp > chunk.message_end_time:
+            chunk.message_end_time = timestamp
         bio = chunk.bio
         chunk.msgs[cid].append((timestamp, bio.tell()))
         bio.write(pack(0x05, 22 + len(data), cid, 0, timestamp, timestamp))
