@@ -125,27 +125,16 @@ def odometry_from_cdr(data: bytes | memoryview) -> Odometry | None:
     """The ``nav_msgs/Odometry`` serialised in ``data`` (little-endian CDR), read in place: the
     numbers rosbags' deserialiser gives (the covariances as read-only float64 arrays, as rosbags' are)
     in 4.3 against its 6.0 us (CPU time, ``timeit`` on a car wheel message: 4974 on the car
-    recording). None for what this does not read or what rosbags would refuse (not little-endian
+    recording; with the last message's strings taken for the same bytes, :func:`_odometry_strings`,
+    4.4-4.8 against 5.4-5.8 us, alternated, load 3). None for what this does not read or what rosbags would refuse (not little-endian
     CDR, a string of length 0 (which rosbags reads), longer than the message, without its NUL
     terminator or not UTF-8, too short, bytes left over beyond the final padding): the caller
     deserialises that with rosbags, which reads it or raises its own error."""
     if len(data) < 16 or bytes(data[:2]) != _CDR_HEADER[:2]:
         return None
-    offset, strings = 8, []
-    for _ in range(2):  # header.frame_id, then child_frame_id
-        offset = _align(offset, 4)
-        if 4 + offset + 4 > len(data):
-            return None
-        (length,) = _LENGTH.unpack_from(data, 4 + offset)
-        end = 4 + offset + 4 + length
-        if length == 0 or end > len(data) or data[end - 1] != 0:  # rosbags refuses no terminator
-            return None
-        try:
-            strings.append(bytes(data[4 + offset + 4:end - 1]).decode())
-        except UnicodeDecodeError:
-            return None
-        offset += 4 + length
-    start = 4 + _align(offset, 8)
+    strings, start = _odometry_strings(data)
+    if start < 0:
+        return None
     end = start + _ODOMETRY_DOUBLES.size
     if not end <= len(data) <= end + 3:  # rosbags refuses more than the padding left over
         return None
@@ -154,6 +143,38 @@ def odometry_from_cdr(data: bytes | memoryview) -> Odometry | None:
     return Odometry(Header(Time(*_STAMP.unpack_from(data, 4)), strings[0]), strings[1],
                     PoseWithCovariance(Pose(Vector3(*v[0:3]), Quaternion(*v[3:7])), covariances[7:43]),
                     TwistWithCovariance(Twist(Vector3(*v[43:46]), Vector3(*v[46:49])), covariances[49:85]))
+
+
+_LAST_STRINGS: list[tuple[bytes, tuple[str, str], int]] = [(b"", ("", ""), -1)]
+"""The last message's bytes from its frame_id's length to its doubles, its two strings and where
+its doubles start: a topic's messages share them, and the same bytes parse to the same strings (one
+entry, replaced whole: a thread reads one message's or another's, never a mix)."""
+
+
+def _odometry_strings(data: bytes | memoryview) -> tuple[tuple[str, str], int]:
+    """An Odometry's ``header.frame_id`` and ``child_frame_id`` and the offset of its doubles
+    (-1: what :func:`odometry_from_cdr` leaves to rosbags); the last message's where the bytes
+    they are read from are the same (a comparison of about 30 bytes instead of the parse: 1 us)."""
+    region, strings, start = _LAST_STRINGS[0]
+    if start > 0 and data[12:start] == region:
+        return strings, start
+    offset, found = 8, []
+    for _ in range(2):  # header.frame_id, then child_frame_id
+        offset = _align(offset, 4)
+        if 4 + offset + 4 > len(data):
+            return ("", ""), -1
+        (length,) = _LENGTH.unpack_from(data, 4 + offset)
+        end = 4 + offset + 4 + length
+        if length == 0 or end > len(data) or data[end - 1] != 0:  # rosbags refuses no terminator
+            return ("", ""), -1
+        try:
+            found.append(bytes(data[4 + offset + 4:end - 1]).decode())
+        except UnicodeDecodeError:
+            return ("", ""), -1
+        offset += 4 + length
+    start = 4 + _align(offset, 8)
+    _LAST_STRINGS[0] = bytes(data[12:start]), (found[0], found[1]), start
+    return (found[0], found[1]), start
 
 
 _COUNT_AND_STAMP = struct.Struct("<IiI")

@@ -75,6 +75,19 @@ def test_odometry_from_cdr_equals_rosbags(frame_id):
         _assert_same_odometry(cdr.odometry_from_cdr(padded), TYPESTORE.deserialize_cdr(padded, ODOMETRY))
 
 
+def test_odometry_from_cdr_strings_in_turn_each_its_own():
+    """Messages whose strings change from one to the next (the same lengths, other letters; other
+    lengths; a memoryview) read as rosbags reads each: the last message's strings are taken only
+    for the same bytes."""
+    rng = np.random.default_rng(7)
+    pairs = [("odom", "base_link"), ("odox", "base_link"), ("odom", "base_lin_"), ("od", "base_link_2"),
+             ("odom", "base_link")]
+    for frame_id, child in pairs * 3:
+        data = _odometry_bytes(rng, frame_id, child)
+        for given in (data, memoryview(data)):
+            _assert_same_odometry(cdr.odometry_from_cdr(given), TYPESTORE.deserialize_cdr(data, ODOMETRY))
+
+
 def test_odometry_from_cdr_keeps_nan_and_signed_zero():
     v = np.zeros(85)
     v[[0, 44, 49]] = math.nan
@@ -90,6 +103,7 @@ def test_odometry_from_cdr_leaves_what_it_does_not_read_to_rosbags():
     data = _odometry_bytes(np.random.default_rng(4), "odom", "base_link")
     refused = {"truncated": data[:-8], **malformed(data, b"odom")}
     for what, bad in refused.items():
+        assert cdr.odometry_from_cdr(data) is not None  # each judged after a good one of its strings
         assert cdr.odometry_from_cdr(bad) is None, what
         if what not in ("big-endian CDR",):  # rosbags reads big-endian CDR (as garbage here)
             with pytest.raises(SerdeError):
