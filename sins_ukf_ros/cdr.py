@@ -126,10 +126,11 @@ def odometry_from_cdr(data: bytes | memoryview) -> Odometry | None:
     numbers rosbags' deserialiser gives (the covariances as read-only float64 arrays, as rosbags' are)
     in 4.3 against its 6.0 us (CPU time, ``timeit`` on a car wheel message: 4974 on the car
     recording; with the last message's strings taken for the same bytes, :func:`_odometry_strings`,
-    4.4-4.8 against 5.4-5.8 us, alternated, load 3). None for what this does not read or what rosbags would refuse (not little-endian
-    CDR, a string of length 0 (which rosbags reads), longer than the message, without its NUL
-    terminator or not UTF-8, too short, bytes left over beyond the final padding): the caller
-    deserialises that with rosbags, which reads it or raises its own error."""
+    4.4-4.8 against 5.4-5.8 us, alternated, load 3). None for what this does not read or what
+    rosbags would refuse (not little-endian CDR, a string of length 0 (which rosbags reads), longer
+    than the message, without its NUL terminator or not UTF-8, too short, bytes left over beyond
+    the final padding): the caller deserialises that with rosbags, which reads it or raises its own
+    error."""
     if len(data) < 16 or bytes(data[:2]) != _CDR_HEADER[:2]:
         return None
     strings, start = _odometry_strings(data)

@@ -184,8 +184,9 @@ def imu_reading(stamp_ns: int, frame_id: str, accel_b: np.ndarray, gyro_b: np.nd
     noise ``r`` as :func:`imu_reading_from_msg` says; ``orientation`` passed on as it is."""
     accel_status = covariance_status(accel_cov)
     gyro_status = covariance_status(gyro_cov)
-    absent = tuple(name for name, status in ((ACCEL_FIELD, accel_status), (GYRO_FIELD, gyro_status))
-                   if status == COVARIANCE_ABSENT)
+    # the fields marked absent, in this order (written out, not a generator: every IMU message)
+    absent = (((ACCEL_FIELD,) if accel_status == COVARIANCE_ABSENT else ())
+              + ((GYRO_FIELD,) if gyro_status == COVARIANCE_ABSENT else ()))
     r = None
     if use_message_covariance and not absent and COVARIANCE_GIVEN in (accel_status, gyro_status):
         blocks = []

@@ -147,6 +147,10 @@ def test_imu_absent_field_reported():
     reading = cv.imu_reading_from_msg(msg, True)
     assert reading.absent == (cv.GYRO_FIELD,)
     assert reading.r is None
+    # each field on its own and both, in the message's order
+    assert cv.imu_reading_from_msg(_bag_imu(accel_cov=[-1.0] + [0.0] * 8)).absent == (cv.ACCEL_FIELD,)
+    both = _bag_imu(accel_cov=[-1.0] + [0.0] * 8, gyro_cov=[-1.0] + [0.0] * 8)
+    assert cv.imu_reading_from_msg(both).absent == (cv.ACCEL_FIELD, cv.GYRO_FIELD)
 
 
 def test_fill_imu_marks_orientation_absent():

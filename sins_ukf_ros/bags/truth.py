@@ -211,9 +211,13 @@ def error_fields(est: cv.OdometryFields, truth: Sample) -> cv.OdometryFields:
 
 
 def _difference(a: tuple[float, ...], b: np.ndarray | None) -> tuple[float, ...]:
-    """``a - b`` (NaN where the truth gives no ``b``), in Python floats: the same IEEE differences
-    as numpy's, without three small arrays for each of them."""
-    return (math.nan,) * 3 if b is None else tuple(float(x) - y for x, y in zip(a, b.tolist(), strict=True))
+    """``a - b`` of 3-vectors (NaN where the truth gives no ``b``), in Python floats: the same IEEE
+    differences as numpy's, without three small arrays for each of them (written out, not a
+    generator: 3 per IMU message)."""
+    if b is None:
+        return (math.nan,) * 3
+    (a0, a1, a2), (b0, b1, b2) = a, b.tolist()
+    return (float(a0) - b0, float(a1) - b1, float(a2) - b2)
 
 
 def copy_truth_message(bag: InputBag, out: OutputBag, connection: Any, message: RawMessage) -> None:
