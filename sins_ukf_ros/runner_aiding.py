@@ -103,6 +103,8 @@ class AidingInputs:
         in their place, counting in the estimator's counters, whose observations carry the
         instance's gating probability (``own_gating``); made again when the estimator's are."""
         e = self.estimator
+        if not instance.overrides:  # the usual instance: no comprehension for every message
+            return e.aiding
         changes = {row: value for row, value in instance.overrides.items() if row in FILTER_ROWS}
         if not changes:
             return e.aiding

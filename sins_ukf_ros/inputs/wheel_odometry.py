@@ -44,7 +44,9 @@ def frames(runner: Any, instance: InputInstance) -> tuple[str, ...]:
     """The ``child_frame_id`` the odometry of ``instance`` may have: its ``wheel_frame_id`` (where
     set) and ``base_link_frame``."""
     own = runner.instance_option(instance, "wheel_frame_id")
-    return tuple(frame for frame in (own, runner.options.base_link_frame) if frame)
+    frames = (own, runner.options.base_link_frame)
+    # both set (the usual case) without a generator: every wheel message asks
+    return frames if own and frames[1] else tuple(frame for frame in frames if frame)
 
 
 def process(runner: Any, msg: Any, instance: InputInstance) -> Any:
