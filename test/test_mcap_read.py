@@ -100,3 +100,26 @@ def test_the_car_recording_reads_as_rosbags_reads_it():
     topics = ["/imu/data", "/wheel/odometry", "/fix", "/ground_truth/odometry"]
     fast, error = _read(CAR, topics, True)
     assert error is None and len(fast) > 10_000 and fast == _read(CAR, topics, False)[0]
+
+
+def test_zstd_chunks_read_as_rosbags_reads_them(tmp_path):
+    """Chunks compressed by the storage (rosbags' ``CompressionMode.STORAGE``: zstd), decompressed
+    through rosbags' ``decompress`` on the fast path too."""
+    from rosbags.rosbag2 import Writer
+    from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
+    from rosbags.typesys import Stores, get_typestore
+
+    rng = np.random.default_rng(5)
+    writer = Writer(tmp_path / "zbag", version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    with writer:
+        typestore = get_typestore(Stores.ROS2_JAZZY)
+        connections = [writer.add_connection(f"/topic{i}", IMU_TYPE, typestore=typestore) for i in range(2)]
+        for t in rng.integers(1, 10**12, 3000):
+            writer.write(connections[int(t) % 2], int(t), bytes(rng.integers(0, 256, 900, np.uint8)))
+    with AnyReader([tmp_path / "zbag"]) as reader:
+        chunks = reader.readers[0].storage.storages[0].chunks
+        assert len(chunks) >= 2 and {c.compression for c in chunks} == {"zstd"}
+    topics = ["/topic0", "/topic1"]
+    fast, error = _read(tmp_path / "zbag", topics, True)
+    assert error is None and len(fast) == 3000 and fast == _read(tmp_path / "zbag", topics, False)[0]
