@@ -92,7 +92,15 @@ def schur_cover(excess: np.ndarray, before: np.ndarray, rel: float = GROWTH_FLOO
     median in the prior's metric (6e-3 of it at most; eigen-parts of 3e-6 at the median), the
     eigen-part itself a few millionths of the considered variances (the first update, at t = 0,
     has zero-diagonal components without a zero block: the eigen-part); it takes a Cholesky factor
-    of ``M`` (15 x 15 there) instead of an eigendecomposition of ``D`` (27 x 27, 33 us compiled)."""
+    of ``M`` (15 x 15 there) instead of an eigendecomposition of ``D`` (27 x 27, 33 us compiled).
+
+    Bounded: accepted only where ``P^-_zz + rel diag(P^-_zz) - W_zz`` is positive definite (``rel``
+    of the diagonal as for ``M``; None else). ``W_zz`` has no bound of its own: where ``D_sz`` is not in the
+    range of ``D_ss``, ``M^-1`` there is of order ``1 / rel`` and so is ``W_zz`` (an artificial
+    excess gave 9901 against an eigen-part of 5e-4). For a consider update it holds:
+    ``W_zz <= P_cz S^-1 P_zc <= P^-_zz`` (what an optimal update takes from the considered block is
+    below that block's prior, its posterior ``>= 0``); where it fails the excess is not one, and
+    the eigen-part covers it as tightly as it can be covered."""
     zero = np.diagonal(excess) == 0.0
     z, s = np.nonzero(zero)[0], np.nonzero(~zero)[0]
     if not len(z) or not len(s) or excess[np.ix_(z, z)].any() or not np.isfinite(excess).all():
@@ -100,10 +108,14 @@ def schur_cover(excess: np.ndarray, before: np.ndarray, rel: float = GROWTH_FLOO
     reduced = -excess[np.ix_(s, s)] + np.diag(rel * np.diagonal(before)[s])
     if cholesky_or_none(reduced) is None:
         return None
+    solved = solve_positive_definite(reduced, excess[np.ix_(s, z)])  # M^-1 D_sz
+    block = symmetrize(excess[np.ix_(z, s)] @ solved)
+    prior = before[np.ix_(z, z)]
+    if cholesky_or_none(prior + np.diag(rel * np.diagonal(prior)) - block) is None:
+        return None  # not below the prior's own block: D_sz not (well) in D_ss's range
     cover = np.zeros_like(excess)
     cover[s, s] = rel * np.diagonal(before)[s]
-    solved = solve_positive_definite(reduced, excess[np.ix_(s, z)])  # M^-1 D_sz
-    cover[np.ix_(z, z)] = symmetrize(excess[np.ix_(z, s)] @ solved)
+    cover[np.ix_(z, z)] = block
     return cover
 
 

@@ -244,6 +244,31 @@ def test_the_compiled_widening_is_the_numpy_one_on_consider_updates():
     assert np.abs(numpy_raised[raised] - before[raised]).max(axis=(1, 2)).min() > 1e-3 * scale
 
 
+def test_a_schur_cover_above_the_considered_prior_is_refused_for_the_eigen_part():
+    """An excess with a zero block whose coupling ``D_sz`` is not in the range of ``D_ss`` (not a
+    consider update's): ``M^-1`` is of order 1e12 there and the Schur cover's considered block
+    2e11 against a prior of 10, so it is refused (``P^-_zz - W_zz`` not positive definite) and the
+    prediction is raised by the excess's positive eigen-part instead, in numpy and compiled."""
+    before = 10.0 * np.eye(3)
+    excess = np.array([[-1.0, -1.0, 1.0], [-1.0, -1.0, -1.0], [1.0, -1.0, 0.0]])  # D_sz = (1, -1)
+    assert np.linalg.eigvalsh(before + excess).min() > 0.0  # a valid filtered covariance
+    assert schur_cover(excess, before) is None
+    w, v = np.linalg.eigh(excess)
+    eigen_part = (v * np.maximum(w, 0.0)) @ v.T
+    assert w[-1] > 0.5
+    c = {"t_from": np.array([0.0, 0.1]), "t_to": np.array([0.1, 0.2]), "p_pred": np.stack((before, before)),
+         "p": np.stack((before, before + excess))}
+    raised, count = widened_predictions(c, np.zeros(2, dtype=bool), None)
+    assert count == 1
+    np.testing.assert_allclose(raised[0] - before, eigen_part, rtol=0.0, atol=1e-12)
+    if compiled.load() is None:
+        pytest.skip(f"no compiled step: {compiled.unavailable_reason()}")
+    from sins_ukf_core.compiled.smoothing import widen
+    compiled_raised, compiled_count = widened_predictions(c, np.zeros(2, dtype=bool), None, widen)
+    assert compiled_count == 1
+    np.testing.assert_allclose(compiled_raised[0] - before, eigen_part, rtol=0.0, atol=1e-12)
+
+
 def test_symmetric_covariances_go_to_disk_as_upper_triangles_and_come_back_exactly():
     """A chunk of covariances symmetric to the bit is kept as its upper triangles (231 of 441 entries
     at m = 21) and rebuilt exactly; one a last bit off symmetric keeps the whole chunk as it is."""

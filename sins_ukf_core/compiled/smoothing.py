@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .cloud import kernel, solve_positive_definite
+from .cloud import cholesky, kernel, solve_positive_definite
 from .step import symmetrize
 
 SOURCES_SHA256 = "a645456f4ebfa7e3"
@@ -86,7 +86,8 @@ def widen(p_pred, p, ends, p_last, floor_rel, out):
 @kernel
 def schur_cover(excess, before, rel, cover):
     """:func:`sins_ukf_core.widening.schur_cover` into ``cover`` (``(m, m)``); False (``cover``
-    as it was) where it does not apply."""
+    as it was) where it does not apply, or its considered block is not below the prior's
+    (``P^-_zz + rel diag(P^-_zz) - W_zz`` not positive definite: the bound)."""
     m = excess.shape[0]
     zero = np.empty(m, dtype=np.bool_)
     for i in range(m):
@@ -110,6 +111,13 @@ def schur_cover(excess, before, rel, cover):
     if solved is None:
         return False
     block = symmetrize(solved @ np.ascontiguousarray(coupling_t.T))
+    bound = np.empty((len(z), len(z)))  # P^-_zz + rel diag(P^-_zz) - W_zz, positive definite
+    for a in range(len(z)):
+        for b in range(len(z)):
+            bound[a, b] = before[z[a], z[b]] - block[a, b]
+        bound[a, a] += rel * before[z[a], z[a]]
+    if not cholesky(bound, np.zeros((len(z), len(z)))):
+        return False
     cover[...] = 0.0
     for i in range(len(s)):
         cover[s[i], s[i]] = rel * before[s[i], s[i]]
