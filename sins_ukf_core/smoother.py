@@ -200,19 +200,19 @@ class _Later:
     p_filtered: np.ndarray
 
 
-def backward_run_numpy(filt: SigmaPointFilter, gains_t: np.ndarray, p: np.ndarray, p_pred: np.ndarray,
+def backward_run_numpy(filt: SigmaPointFilter, gains: np.ndarray, p: np.ndarray, p_pred: np.ndarray,
                        x: np.ndarray, x_pred: np.ndarray, x_end: np.ndarray, d_end: np.ndarray,
                        p_end: np.ndarray, dx_out: np.ndarray, p_out: np.ndarray) -> None:
     """:func:`sins_ukf_core.compiled.step.backward_run` in numpy, through ``filt``'s ``local`` and
     ``retract`` (the reference, and the fallback without numba or a model)."""
     d, p_next = d_end, p_end
-    for k in range(len(gains_t) - 1, -1, -1):
-        x_next = x_end if k == len(gains_t) - 1 else x[k + 1]
+    for k in range(len(gains) - 1, -1, -1):
+        x_next = x_end if k == len(gains) - 1 else x[k + 1]
         if not np.array_equal(x_next, x_pred[k]):  # an update at the end: d about the prediction
             d = filt.local(x_pred[k], filt.retract(x_next, d)[None, :])[0]
-        g = gains_t[k].T
+        g = gains[k]
         dx_out[k] = d = g @ d
-        p_out[k] = p_next = symmetrize(p[k] + g @ (p_next - p_pred[k]) @ gains_t[k])
+        p_out[k] = p_next = symmetrize(p[k] + g @ (p_next - p_pred[k]) @ g.T)
 
 
 def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Later | None,
@@ -221,8 +221,9 @@ def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Lat
     """The unscented RTS steps (module docstring) over one chunk of transitions, newest first, from
     the smoothed state at the chunk's end; ``run``: the recursion over a segment's transitions
     (:func:`backward_run_numpy` through ``filt``, or the compiled one; None: numpy's), with the gains
-    ``G = C (P^-)^-1`` of the chunk solved at once (LAPACK, as ``G^T``). Where a transition ends
-    at another state than its prediction (an update there), the smoothed error about the
+    ``G = C (P^-)^-1`` of the chunk solved at once (LAPACK: numpy's batch LU solve, or compiled,
+    :func:`.compiled.smoothing.gains`, by Cholesky). Where a transition ends at another state
+    than its prediction (an update there), the smoothed error about the
     prediction is ``local(x^-, retract(x, dx))`` and its ``P^-`` as :func:`widened_predictions`
     makes it (how many returned too); a transition that does not end where the later one starts
     ends a segment, which starts from its prediction. ``kernels``: :mod:`.compiled.smoothing`, the
@@ -236,12 +237,12 @@ def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Lat
     if kernels is None:
         p_pred, widened = widened_predictions(c, joined, later)
         # G^T = (P^-)^-1 C^T, the widened P^- where there is one: one batch solve (LAPACK per matrix)
-        gains_t = np.linalg.solve(p_pred, np.swapaxes(c["cross"], -1, -2))
+        gains = np.swapaxes(np.linalg.solve(p_pred, np.swapaxes(c["cross"], -1, -2)), -1, -2)
     else:
         buffers = {} if buffers is None else buffers
         p_pred, widened = widened_predictions(c, joined, later, kernels.widen,
                                                buffer(buffers, "widened", shape, rows=True))
-        gains_t = kernels.gains(p_pred, c["cross"], buffer(buffers, "gains_t", shape, rows=True))
+        gains = kernels.gains(p_pred, c["cross"], buffer(buffers, "gains", shape, rows=True))
     n, m = c["p"].shape[:2]
     # The smoothed covariances of a chunk with inner nodes are given out as a gather (a new array):
     # written into reused memory, as the gains are (else given out as they are: new memory).
@@ -258,7 +259,7 @@ def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Lat
             out.append((later.t, x_pred, later.p))
         before = breaks[breaks < k_end]
         k0 = int(before[-1]) + 1 if len(before) else 0
-        run(gains_t[k0:k_end + 1], c["p"][k0:k_end + 1], p_pred[k0:k_end + 1], c["x"][k0:k_end + 1],
+        run(gains[k0:k_end + 1], c["p"][k0:k_end + 1], p_pred[k0:k_end + 1], c["x"][k0:k_end + 1],
             c["x_pred"][k0:k_end + 1], *(np.ascontiguousarray(a) for a in (later.x, later.dx, later.p)),
             dx[k0:k_end + 1], ps[k0:k_end + 1])
         out.extend(range(k_end, k0 - 1, -1))

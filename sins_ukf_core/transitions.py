@@ -195,6 +195,7 @@ class TransitionStore:
                 self._rows = {f: np.empty((2 * self.chunk,) + np.shape(getattr(step, f)),
                                           dtype=np.asarray(getattr(step, f)).dtype) for f in _FIELDS}
             self._rows["joined"] = np.zeros(2 * self.chunk, dtype=bool)
+            self._rows["own_cross"] = np.zeros(2 * self.chunk, dtype=bool)
             self.bytes_per_transition = step.nbytes
         n, rows, last = self.in_memory, self._rows, self._last
         if n and step.t_from < rows["t_to"][n - 1]:
@@ -204,8 +205,13 @@ class TransitionStore:
                                    f"on disk (keep_s={self.keep_s} s is shorter than the history)")
             self.rewritten += n - keep
             n, last = keep, None
+        # A cross covariance that is the transition's own start (the measurement formulation's
+        # (x, P) -> (x, P + Q), every other transition there) is neither copied nor written: the
+        # start's row gives it back (:meth:`recent`, :meth:`_read`).
+        own = rows["own_cross"][n] = step.cross is step.p
         for f in _FIELDS:
-            rows[f][n] = getattr(step, f)
+            if not (own and f == "cross"):
+                rows[f][n] = getattr(step, f)
         # Its start the previous transition's prediction, the very arrays (no update between): the
         # start need not go to disk (:meth:`_write_oldest`).
         rows["joined"][n] = last is not None and step.x is last.x_pred and step.p is last.p_pred and \
@@ -228,8 +234,10 @@ class TransitionStore:
         prefix, rows, c = self.folder / f"forward_{len(self.files):06d}", self._rows, self.chunk
         joined = rows["joined"][:c].copy()
         joined[0] = False
+        own = rows["own_cross"][:c]
         for f, a in rows.items():
-            kept = a[:c][~joined] if f in ("x", "p") else joined if f == "joined" else a[:c]
+            kept = (a[:c][~joined] if f in ("x", "p") else a[:c][~own] if f == "cross" else
+                    joined if f == "joined" else a[:c])
             np.save(f"{prefix}_{f}.npy", upper_triangles(kept) if f in _SYMMETRIC else kept)
         for a in rows.values():
             a[:len(a) - c] = a[c:]  # numpy buffers the overlap (rows of more than two chunks)
@@ -237,8 +245,12 @@ class TransitionStore:
         self.in_memory -= c
 
     def recent(self) -> dict[str, np.ndarray]:
-        """The transitions in memory, as arrays (views), oldest first."""
-        return {f: self._rows[f][:self.in_memory] for f in _FIELDS}
+        """The transitions in memory, as arrays (views), oldest first (the cross covariances that
+        are their own starts, not copied by :meth:`add`, filled in)."""
+        rows, n = self._rows, self.in_memory
+        own = rows["own_cross"][:n]
+        rows["cross"][:n][own] = rows["p"][:n][own]
+        return {f: rows[f][:n] for f in _FIELDS}
 
     def backward(self) -> Iterator[dict[str, np.ndarray]]:
         """The stored transitions in chunks, newest chunk first, each as arrays (``_FIELDS``, a
@@ -257,8 +269,8 @@ class TransitionStore:
         ``buffers``' arrays: fresh memory's first touch (its page faults) cost more than reading the
         chunk (on this machine, 600 s bench: 0.9 s of the backward pass's 2.5 s CPU)."""
         chunk = {f: _load(f"{prefix}_{f}.npy", buffers if f in _REUSED else None, f)
-                 for f in (*_FIELDS, "joined")}
-        n, m = chunk["cross"].shape[:2]
+                 for f in (*_FIELDS, "joined", "own_cross")}
+        n, m = len(chunk["t_to"]), chunk["cross"].shape[-1]
         chunk["p"] = symmetric_from(chunk["p"], m)  # the starts written: few
         chunk["p_pred"] = symmetric_from(chunk["p_pred"], m, buffer(buffers, "p_pred_full", (n, m, m)))
         joined = chunk.pop("joined")
@@ -269,6 +281,12 @@ class TransitionStore:
             full[1:] = chunk[predicted][:-1]
             full[~joined] = chunk[start]
             chunk[start] = full
+        own = chunk.pop("own_cross")
+        if own.any():  # the cross covariances not written: their transitions' starts
+            full = buffer(buffers, "cross_full", (n, m, m))
+            full[~own] = chunk["cross"]
+            full[own] = chunk["p"][own]
+            chunk["cross"] = full
         return chunk
 
     def disk_bytes(self) -> int:

@@ -269,6 +269,28 @@ def test_a_schur_cover_above_the_considered_prior_is_refused_for_the_eigen_part(
     np.testing.assert_allclose(compiled_raised[0] - before, eigen_part, rtol=0.0, atol=1e-12)
 
 
+def test_the_compiled_gains_are_numpys_to_rounding_and_lu_where_not_positive_definite():
+    """``compiled.smoothing.gains`` (LAPACK's Cholesky solve ``dposv``) gives numpy's batch LU
+    gains ``C (P^-)^-1`` to rounding (1e-12 of the largest gain: two factorisations of the same
+    well-conditioned 27 x 27 matrices differ in their last bits, not more), in C order, not
+    transposed; a ``P^-`` with no Cholesky factor (indefinite) goes through LU, numpy's bit for bit."""
+    kernel = compiled.load()
+    if kernel is None:
+        pytest.skip(f"no compiled step: {compiled.unavailable_reason()}")
+    from sins_ukf_core.compiled.smoothing import gains
+    rng = np.random.default_rng(11)
+    n, m = 20, 27
+    a = rng.standard_normal((n, m, m))
+    p_pred = symmetrize(a @ np.swapaxes(a, -1, -2) / m + 0.1 * np.eye(m))
+    p_pred[7] = symmetrize(a[7] + a[7].T)  # indefinite: LU
+    cross = rng.standard_normal((n, m, m))
+    expected = np.swapaxes(np.linalg.solve(p_pred, np.swapaxes(cross, -1, -2)), -1, -2)
+    got = gains(p_pred, cross, np.empty_like(p_pred))
+    np.testing.assert_allclose(got, expected, rtol=0.0, atol=1e-12 * np.abs(expected).max())
+    np.testing.assert_array_equal(got[7], expected[7])
+    assert np.abs(got - np.swapaxes(got, -1, -2)).max() > 0.1  # the gains, not their transposes
+
+
 def test_symmetric_covariances_go_to_disk_as_upper_triangles_and_come_back_exactly():
     """A chunk of covariances symmetric to the bit is kept as its upper triangles (231 of 441 entries
     at m = 21) and rebuilt exactly; one a last bit off symmetric keeps the whole chunk as it is."""
@@ -348,7 +370,8 @@ def test_the_compiled_backward_run_is_the_numpy_one_to_rounding(model):
     for k in (10, 25, n - 1):  # an update at these ends: the next start is not the prediction
         x_pred[k] = model.retract(x[k + 1], 0.05 * rng.standard_normal(m))
     filt = CrossCovarianceFilter(m, model.retract, model.local, project=model.project)
-    args = (gains_t, p, p_pred, x[:n], x_pred, x[n], 0.1 * rng.standard_normal(m), 0.5 * p[-1])
+    gains = np.ascontiguousarray(np.swapaxes(gains_t, -1, -2))  # G = C (P^-)^-1, C order
+    args = (gains, p, p_pred, x[:n], x_pred, x[n], 0.1 * rng.standard_normal(m), 0.5 * p[-1])
     outputs = []
     for recursion in (partial(kernel.backward_run, compiled.make_spec(model)),
                       partial(backward_run_numpy, filt)):
@@ -553,6 +576,39 @@ def test_starts_that_are_the_previous_prediction_are_not_written_twice(tmp_path)
     assert len(written) == 2  # of 4: the chunk's first, and the one after an update
     assert np.load(f"{stores[0].files[1]}_p_pred.npy").shape == (4, 10)
     assert np.load(f"{stores[0].files[1]}_p.npy").shape == (2, 10)
+
+
+def test_a_cross_covariance_that_is_its_own_start_is_stored_once(tmp_path):
+    """The measurement formulation's ``(x, P) -> (x, P + Q)`` (its cross covariance ``P`` itself, the
+    same array: every other transition) is stored without it, neither copied nor written, and read
+    back from its start: smoothed through chunks of 4 on disk and all in memory, the trajectory is
+    the one whose cross covariances were given as copies (stored as any other), bit for bit; the
+    chunks' cross covariances hold half their rows."""
+    f, q, h = _constant_velocity()
+    filt = CrossCovarianceFilter(4, lambda x, dx: x + dx, lambda ref, x: x - ref[..., None, :], alpha=0.5)
+    stores = (TransitionStore(tmp_path / "disk", chunk=4, keep_s=0.0), TransitionStore(tmp_path / "memory"),
+              TransitionStore(tmp_path / "copies"))
+    rng = np.random.default_rng(8)
+    x, p = np.zeros(4), np.eye(4)
+    for k in range(40):
+        p_q = symmetrize(p + q)
+        filt.begin()
+        x_pred, p_pred = filt.predict_errors(x, p_q, lambda x, o: (f @ x, o @ f.T), np.zeros((4, 4)))
+        p_pred = symmetrize(p_pred)
+        for store in stores:
+            store.add(Transition(k * DT_S, k * DT_S, x, p, x, p_q, p.copy() if store is stores[2] else p))
+            store.add(Transition(k * DT_S, (k + 1) * DT_S, x, p_q, x_pred, p_pred, filt.cross, inner=True))
+        x, p = x_pred, p_pred
+        if k % 5 == 4:  # an update every fifth interval
+            y = h @ x_pred + rng.standard_normal(2)
+            x, p = filt.update_unscented(x_pred, p_pred, y, lambda pts: pts[..., :2], np.eye(2))[:2]
+    disk, memory, copies = (list(smooth(filt, store, Smoothed(4.0, x, p))) for store in stores)
+    assert len(stores[0].files) == 19 and stores[1].files == stores[2].files == []
+    assert len(disk) == 41 and np.abs(disk[20].x - copies[0].x).max() > 0.1
+    for smoothed in (disk, memory):
+        np.testing.assert_array_equal(np.array([s.x for s in smoothed]), np.array([s.x for s in copies]))
+        np.testing.assert_array_equal(np.array([s.p for s in smoothed]), np.array([s.p for s in copies]))
+    assert np.load(f"{stores[0].files[1]}_cross.npy").shape == (2, 4, 4)
 
 
 def _anon_huge_pages_kb() -> int:

@@ -17,12 +17,25 @@ from Python when all ``k`` fail, as at 28 states).
 
 from __future__ import annotations
 
+import llvmlite.binding
 import numpy as np
+from numba import types
+from numba.extending import get_cython_function_address
 
 from .cloud import cholesky, kernel, solve_positive_definite
 from .step import symmetrize
 
-SOURCES_SHA256 = "a645456f4ebfa7e3"
+_INT, _DOUBLE = types.CPointer(types.int32), types.CPointer(types.float64)
+llvmlite.binding.add_symbol("sins_ukf_dposv",
+                            get_cython_function_address("scipy.linalg.cython_lapack", "dposv"))
+_dposv = types.ExternalFunction("sins_ukf_dposv", types.void(types.CPointer(types.uint8), _INT, _INT, _DOUBLE,
+                                                              _INT, _DOUBLE, _INT, _INT))
+"""LAPACK's ``dposv(uplo, n, nrhs, a, lda, b, ldb, info)`` (scipy's OpenBLAS, as numba's own
+``np.linalg`` calls), bound by its symbol's name: numba caches a kernel that calls it (a ctypes
+function pointer would be a "dynamic global" that no cache keeps); the symbol is added at this
+module's import, before any kernel of it is loaded."""
+
+SOURCES_SHA256 = "6c5f93e21daa2768"
 """:func:`sins_ukf_core.compiled.sources_sha256` of :data:`sins_ukf_core.compiled.SMOOTHING_SOURCES`,
 the files whose code the kernels here compile in (numba's cache sees only this file); written by
 the build (test/test_compiled.py fails while it is stale)."""
@@ -129,11 +142,25 @@ def schur_cover(excess, before, rel, cover):
 
 @kernel
 def gains(p_pred, cross, out):
-    """The RTS gains' transposes ``G_k^T = (P^-_k)^-1 C_k^T`` of a chunk into ``out`` (``(n, m, m)``,
-    memory the backward pass reuses chunk after chunk, as :func:`widen`'s), per matrix with
-    LAPACK's ``gesv``, as numpy's batch ``solve`` (the same gains bit for bit on the 28-state
-    bench's chunks; what numpy's adds is a fresh result array a chunk, 2 us a 27 x 27 matrix to
-    first touch)."""
-    for k in range(p_pred.shape[0]):
-        out[k] = np.linalg.solve(p_pred[k], np.ascontiguousarray(cross[k].T))
+    """The RTS gains ``G_k = C_k (P^-_k)^-1`` of a chunk into ``out`` (``(n, m, m)``, C order, memory
+    the backward pass reuses chunk after chunk, as :func:`widen`'s), per matrix through LAPACK's
+    Cholesky solver ``dposv`` called directly (:data:`_dposv`): ``C_k``'s rows, read as LAPACK's
+    columns, are ``C_k^T``, and the solution ``(P^-)^-1 C^T`` written over them in LAPACK's column
+    order is ``G_k`` in C order, no transposed copy either way. 7 against 13 us a 27 x 27 gain
+    through numba's ``np.linalg.solve`` (LU, ``gesv``, with its copies; this machine): two a
+    28-state reading. Where ``P^-_k`` has no Cholesky factor (LAPACK's ``info > 0``), LU as
+    before. Not the numpy reference's bits (:func:`sins_ukf_core.smoother.backward_chunk`'s batch
+    LU solve): the two agree to rounding (test/test_smoother.py)."""
+    n, m = p_pred.shape[0], p_pred.shape[1]
+    factor = np.empty((m, m))
+    sizes = np.array([m, m, m, m, 0], dtype=np.int32)  # n, nrhs, lda, ldb, info
+    lower = np.array([ord("L")], dtype=np.uint8)  # LAPACK's lower triangle: C order's upper one
+    for k in range(n):
+        factor[...] = p_pred[k]
+        out[k] = cross[k]
+        _dposv(lower.ctypes, sizes[0:].ctypes, sizes[1:].ctypes, factor.ctypes, sizes[2:].ctypes,
+               out[k].ctypes, sizes[3:].ctypes, sizes[4:].ctypes)
+        if sizes[4] != 0:  # not positive definite to LAPACK: the general solver
+            out[k] = np.linalg.solve(p_pred[k], np.ascontiguousarray(cross[k].T)).T
+            sizes[4] = 0
     return out
