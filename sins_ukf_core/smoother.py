@@ -96,7 +96,7 @@ from .estimator import Estimator
 from .linalg import solve_positive_definite, symmetrize
 from .measurements import Observation
 from .results import Counting, StepRun
-from .transitions import Transition, TransitionStore, buffer, small_pages
+from .transitions import SCRATCH, Transition, TransitionStore, buffer, small_pages
 from .ukf import SigmaPointFilter
 from .widening import widened_predictions
 
@@ -240,8 +240,9 @@ def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Lat
         gains = np.swapaxes(np.linalg.solve(p_pred, np.swapaxes(c["cross"], -1, -2)), -1, -2)
     else:
         buffers = {} if buffers is None else buffers
-        p_pred, widened = widened_predictions(c, joined, later, kernels.widen,
-                                               buffer(buffers, "widened", shape, rows=True))
+        # A chunk from disk is widened in place (its memory is the store's to overwrite: no copy).
+        into = c["p_pred"] if c.get(SCRATCH) else buffer(buffers, "widened", shape, rows=True)
+        p_pred, widened = widened_predictions(c, joined, later, kernels.widen, into)
         gains = kernels.gains(p_pred, c["cross"], buffer(buffers, "gains", shape, rows=True))
     n, m = c["p"].shape[:2]
     # The smoothed covariances of a chunk with inner nodes are given out as a gather (a new array):

@@ -100,28 +100,52 @@ def _triangle_indices(m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return rows * m + cols, cols * m + rows, place.ravel()
 
 
-def upper_triangles(a: np.ndarray) -> np.ndarray:
+def upper_triangles(a: np.ndarray, kernels=None, out: np.ndarray | None = None) -> np.ndarray:
     """The upper triangles ``(k, m (m + 1) / 2)``, row by row, of matrices ``a`` ``(k, m, m)`` that
     are all symmetric bit for bit (the filter's covariances are: its steps end in ``symmetrize``),
     so that :func:`symmetric_from` gives them back exactly; ``a`` itself where one is not (the
     numpy path's prediction before an update, say): nothing is lost either way, and the
-    covariances take 48 % less disk (m = 21: 231 of 441 entries)."""
+    covariances take 48 % less disk (m = 21: 231 of 441 entries). ``kernels``:
+    :mod:`.compiled.smoothing`, its one-pass copy into ``out`` (``(k, m (m + 1) / 2)``; None: a new
+    array), the same numbers (None: numpy's gathers, the reference)."""
+    if kernels is not None:
+        m = a.shape[-1]
+        out = np.empty((len(a), m * (m + 1) // 2)) if out is None else out
+        return out if kernels.upper_triangles(a, out) else a
     upper, lower, _ = _triangle_indices(a.shape[-1])
     flat = a.reshape(len(a), -1)
     kept = np.take(flat, upper, axis=1)
     return kept if np.array_equal(kept, np.take(flat, lower, axis=1)) else a
 
 
-def symmetric_from(stored: np.ndarray, m: int, out: np.ndarray | None = None) -> np.ndarray:
+def symmetric_from(stored: np.ndarray, m: int, out: np.ndarray | None = None, kernels=None) -> np.ndarray:
     """The ``(k, m, m)`` matrices :func:`upper_triangles` stored (as they are where it kept them
-    whole); ``out``: a contiguous ``(k, m, m)`` array to write them into (None: a new one)."""
+    whole); ``out``: a contiguous ``(k, m, m)`` array to write them into (None: a new one);
+    ``kernels``: :mod:`.compiled.smoothing`, its copy loop, the same numbers (None: numpy's gather)."""
     if stored.ndim == 3:
         return stored
+    if kernels is not None:
+        return kernels.symmetric_from(stored, np.empty((len(stored), m, m)) if out is None else out)
     place = _triangle_indices(m)[2]
     if out is None:
         return np.take(stored, place, axis=1).reshape(len(stored), m, m)
     np.take(stored, place, axis=1, out=out.reshape(len(stored), m * m))
     return out
+
+
+SCRATCH = "scratch"
+"""The key :meth:`TransitionStore.backward` sets in a chunk read from disk: its arrays are the store's
+to overwrite (the next read does), so the backward pass may widen its predictions in place."""
+
+
+def _kernels():
+    """:mod:`.compiled.smoothing` where the compiled step can be had, else None (numpy's arithmetic):
+    the triangles' copies to and from disk (:func:`upper_triangles`, :func:`symmetric_from`)."""
+    from . import compiled
+    if compiled.load() is None:
+        return None
+    from .compiled import smoothing
+    return smoothing
 
 
 _REUSED = ("cross", "p_pred")
@@ -186,6 +210,7 @@ class TransitionStore:
         self.bytes_per_transition = 0
         self.peak_in_memory = 0
         self._last: Transition | None = None
+        self._packed: dict[str, np.ndarray] = {}  # the triangles written, memory reused chunk after chunk
 
     def add(self, step: Transition) -> None:
         """Store a transition; one starting before the newest's end (a replay) first drops those it
@@ -232,13 +257,17 @@ class TransitionStore:
         that do not start at the previous one's prediction (a third less: most intervals have no
         update), the chunk's first always; then the rows moved up."""
         prefix, rows, c = self.folder / f"forward_{len(self.files):06d}", self._rows, self.chunk
+        kernels, m = _kernels(), rows["p"].shape[-1]
         joined = rows["joined"][:c].copy()
         joined[0] = False
         own = rows["own_cross"][:c]
         for f, a in rows.items():
             kept = (a[:c][~joined] if f in ("x", "p") else a[:c][~own] if f == "cross" else
                     joined if f == "joined" else a[:c])
-            np.save(f"{prefix}_{f}.npy", upper_triangles(kept) if f in _SYMMETRIC else kept)
+            if f in _SYMMETRIC:  # into memory reused chunk after chunk (fresh memory's first touch)
+                kept = upper_triangles(kept, kernels, buffer(self._packed, f, (len(kept), m * (m + 1) // 2),
+                                                             rows=True) if kernels is not None else None)
+            np.save(f"{prefix}_{f}.npy", kept)
         for a in rows.values():
             a[:len(a) - c] = a[c:]  # numpy buffers the overlap (rows of more than two chunks)
         self.files.append(prefix)
@@ -271,8 +300,10 @@ class TransitionStore:
         chunk = {f: _load(f"{prefix}_{f}.npy", buffers if f in _REUSED else None, f)
                  for f in (*_FIELDS, "joined", "own_cross")}
         n, m = len(chunk["t_to"]), chunk["cross"].shape[-1]
-        chunk["p"] = symmetric_from(chunk["p"], m)  # the starts written: few
-        chunk["p_pred"] = symmetric_from(chunk["p_pred"], m, buffer(buffers, "p_pred_full", (n, m, m)))
+        kernels = _kernels()
+        chunk["p"] = symmetric_from(chunk["p"], m, None, kernels)  # the starts written: few
+        chunk["p_pred"] = symmetric_from(chunk["p_pred"], m, buffer(buffers, "p_pred_full", (n, m, m)),
+                                         kernels)
         joined = chunk.pop("joined")
         for start, predicted in (("x", "x_pred"), ("p", "p_pred")):
             # Every start the previous prediction (a slice copy: a gather of the joined rows cost
@@ -281,6 +312,7 @@ class TransitionStore:
             full[1:] = chunk[predicted][:-1]
             full[~joined] = chunk[start]
             chunk[start] = full
+        chunk[SCRATCH] = True
         own = chunk.pop("own_cross")
         if own.any():  # the cross covariances not written: their transitions' starts
             full = buffer(buffers, "cross_full", (n, m, m))

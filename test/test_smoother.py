@@ -269,6 +269,27 @@ def test_a_schur_cover_above_the_considered_prior_is_refused_for_the_eigen_part(
     np.testing.assert_allclose(compiled_raised[0] - before, eigen_part, rtol=0.0, atol=1e-12)
 
 
+def test_the_compiled_triangles_are_numpys_bit_for_bit():
+    """``compiled.smoothing.upper_triangles`` and ``symmetric_from`` (the store's copies to and from
+    disk) give numpy's arrays bit for bit (copies: no arithmetic), and the chunk with a matrix a
+    last bit off symmetric is kept whole by both."""
+    if compiled.load() is None:
+        pytest.skip(f"no compiled step: {compiled.unavailable_reason()}")
+    from sins_ukf_core.compiled import smoothing
+    rng = np.random.default_rng(12)
+    a = rng.standard_normal((6, 27, 27))
+    a = symmetrize(a @ np.swapaxes(a, -1, -2))
+    kept = upper_triangles(a)
+    packed = upper_triangles(a, smoothing)
+    assert packed.shape == (6, 378)
+    np.testing.assert_array_equal(packed, kept)
+    np.testing.assert_array_equal(symmetric_from(packed, 27, None, smoothing), a)
+    np.testing.assert_array_equal(symmetric_from(kept, 27, np.empty_like(a), smoothing), symmetric_from(kept, 27))
+    off = a.copy()
+    off[5, 26, 3] = np.nextafter(off[5, 26, 3], np.inf)
+    assert upper_triangles(off, smoothing) is off and upper_triangles(off) is off
+
+
 def test_the_compiled_gains_are_numpys_to_rounding_and_lu_where_not_positive_definite():
     """``compiled.smoothing.gains`` (LAPACK's Cholesky solve ``dposv``) gives numpy's batch LU
     gains ``C (P^-)^-1`` to rounding (1e-12 of the largest gain: two factorisations of the same

@@ -53,7 +53,8 @@ def widen(p_pred, p, ends, p_last, floor_rel, out):
     where none was, else ``out`` (``p_pred``'s shape, memory the backward pass reuses chunk after
     chunk: fresh memory's first touch costs ten times the copy, 2 us a 27 x 27 matrix here), a copy
     of ``p_pred`` made at the first raise with those raised (the chunk's 14-24 MB are not copied
-    where nothing grows, the usual case at 16 and 21 states).
+    where nothing grows, the usual case at 16 and 21 states); ``out`` may be ``p_pred`` itself (a
+    chunk read from disk, whose memory the next read overwrites): raised in place, no copy.
 
     :func:`sins_ukf_core.widening.widened_predictions`' arithmetic, in its order, per matrix: the
     Cholesky test of ``P^- - P + floor I`` first (LAPACK's, as numpy's; it passes where no
@@ -89,7 +90,8 @@ def widen(p_pred, p, ends, p_last, floor_rel, out):
                     test[i, j] = v[i, j] * max(w[j], 0.0)
             scaled = test @ np.ascontiguousarray(v.T)
         if count == 0:
-            out[...] = p_pred
+            if out.ctypes.data != p_pred.ctypes.data:
+                out[...] = p_pred
             raised = out
         count += 1
         raised[k] = before + scaled
@@ -163,4 +165,38 @@ def gains(p_pred, cross, out):
         if sizes[4] != 0:  # not positive definite to LAPACK: the general solver
             out[k] = np.linalg.solve(p_pred[k], np.ascontiguousarray(cross[k].T)).T
             sizes[4] = 0
+    return out
+
+
+@kernel
+def upper_triangles(a, out):
+    """:func:`sins_ukf_core.transitions.upper_triangles` of ``a`` ``(k, m, m)`` into ``out`` ``(k,
+    m (m + 1) / 2)``, row by row: True, or False at the first matrix not symmetric to the bit (then
+    ``out`` is partly written and the store keeps ``a`` whole, as numpy's does). One pass without
+    index arrays or temporaries: 2.7 against 6.4 ms for numpy's two gathers and comparison, a
+    28-state chunk of 4096 (this machine). A copy, so the same numbers bit for bit."""
+    m = a.shape[1]
+    for k in range(a.shape[0]):
+        t = 0
+        for i in range(m):
+            for j in range(i, m):
+                if a[k, i, j] != a[k, j, i]:
+                    return False
+                out[k, t] = a[k, i, j]
+                t += 1
+    return True
+
+
+@kernel
+def symmetric_from(stored, out):
+    """:func:`sins_ukf_core.transitions.symmetric_from`: the ``(k, m, m)`` matrices ``out`` from
+    their upper triangles ``stored`` (:func:`upper_triangles`'), bit for bit; 3.0 against 9.0 ms
+    for numpy's gather, a 28-state chunk of 4096 (this machine)."""
+    m = out.shape[1]
+    for k in range(out.shape[0]):
+        t = 0
+        for i in range(m):
+            for j in range(i, m):
+                out[k, i, j] = out[k, j, i] = stored[k, t]
+                t += 1
     return out
