@@ -172,7 +172,7 @@ def smooth_chunks(filt: SigmaPointFilter, store: TransitionStore, later: _Later 
     run, kernels = partial(backward_run_numpy, filt), None
     if kernel is not None:
         from .compiled import smoothing as kernels  # numba is there: the step's kernels loaded
-        run = partial(kernel.backward_run, spec)
+        run = partial(kernels.backward_run, spec)
     store.widened = 0
     chunks, buffers = store.backward(), {}
     while True:
@@ -203,7 +203,7 @@ class _Later:
 def backward_run_numpy(filt: SigmaPointFilter, gains: np.ndarray, p: np.ndarray, p_pred: np.ndarray,
                        x: np.ndarray, x_pred: np.ndarray, x_end: np.ndarray, d_end: np.ndarray,
                        p_end: np.ndarray, dx_out: np.ndarray, p_out: np.ndarray) -> None:
-    """:func:`sins_ukf_core.compiled.step.backward_run` in numpy, through ``filt``'s ``local`` and
+    """:func:`sins_ukf_core.compiled.smoothing.backward_run` in numpy, through ``filt``'s ``local`` and
     ``retract`` (the reference, and the fallback without numba or a model)."""
     d, p_next = d_end, p_end
     for k in range(len(gains) - 1, -1, -1):

@@ -284,7 +284,8 @@ def test_the_compiled_triangles_are_numpys_bit_for_bit():
     assert packed.shape == (6, 378)
     np.testing.assert_array_equal(packed, kept)
     np.testing.assert_array_equal(symmetric_from(packed, 27, None, smoothing), a)
-    np.testing.assert_array_equal(symmetric_from(kept, 27, np.empty_like(a), smoothing), symmetric_from(kept, 27))
+    np.testing.assert_array_equal(symmetric_from(kept, 27, np.empty_like(a), smoothing),
+                                  symmetric_from(kept, 27))
     off = a.copy()
     off[5, 26, 3] = np.nextafter(off[5, 26, 3], np.inf)
     assert upper_triangles(off, smoothing) is off and upper_triangles(off) is off
@@ -394,7 +395,8 @@ def test_the_compiled_backward_run_is_the_numpy_one_to_rounding(model):
     gains = np.ascontiguousarray(np.swapaxes(gains_t, -1, -2))  # G = C (P^-)^-1, C order
     args = (gains, p, p_pred, x[:n], x_pred, x[n], 0.1 * rng.standard_normal(m), 0.5 * p[-1])
     outputs = []
-    for recursion in (partial(kernel.backward_run, compiled.make_spec(model)),
+    from sins_ukf_core.compiled.smoothing import backward_run
+    for recursion in (partial(backward_run, compiled.make_spec(model)),
                       partial(backward_run_numpy, filt)):
         dx, ps = np.empty((n, m)), np.empty((n, m, m))
         recursion(*args, dx, ps)

@@ -28,7 +28,7 @@ from ..compilable import compiled_form, register_with_numba
 from ..measurements import points
 from . import cloud, step
 
-SOURCES_SHA256 = "a94677aa14e0c2bd"
+SOURCES_SHA256 = "56ced7e6eb027c75"
 """:func:`sins_ukf_core.compiled.sources_sha256` of :data:`sins_ukf_core.compiled.MODEL_SOURCES`,
 the files whose code and constants the callers here compile in; written by the build (test/test_compiled.py
 fails while it is stale)."""

@@ -1,5 +1,5 @@
 """Compiled (numba) kernels of the smoother's backward pass (:mod:`sins_ukf_core.smoother`) besides
-its recursion (:func:`.step.backward_run`).
+its recursion (:func:`backward_run`).
 
 Why compiled: the widening of a chunk's predictions (:func:`widen`) is a matrix decomposition at
 every transition that ends at a consider update, which at 28 states is every reading
@@ -23,7 +23,7 @@ from numba import types
 from numba.extending import get_cython_function_address
 
 from .cloud import cholesky, kernel, solve_positive_definite
-from .step import symmetrize
+from .step import local, retract, symmetrize
 
 _INT, _DOUBLE = types.CPointer(types.int32), types.CPointer(types.float64)
 llvmlite.binding.add_symbol("sins_ukf_dposv",
@@ -35,7 +35,7 @@ _dposv = types.ExternalFunction("sins_ukf_dposv", types.void(types.CPointer(type
 function pointer would be a "dynamic global" that no cache keeps); the symbol is added at this
 module's import, before any kernel of it is loaded."""
 
-SOURCES_SHA256 = "6c5f93e21daa2768"
+SOURCES_SHA256 = "aa48d978e42170db"
 """:func:`sins_ukf_core.compiled.sources_sha256` of :data:`sins_ukf_core.compiled.SMOOTHING_SOURCES`,
 the files whose code the kernels here compile in (numba's cache sees only this file); written by
 the build (test/test_compiled.py fails while it is stale)."""
@@ -200,3 +200,47 @@ def symmetric_from(stored, out):
                 out[k, i, j] = out[k, j, i] = stored[k, t]
                 t += 1
     return out
+
+
+@kernel
+def backward_run(spec, gains, p, p_pred, x, x_pred, x_end, d_end, p_end, dx_out, p_out):
+    """The Rauch-Tung-Striebel steps over a run of transitions each ending where the next starts
+    (in time), from the last down to the first: where a transition's end state (the next one's
+    start ``x[k + 1]``, the last's ``x_end``) is not its prediction (an update there), the smoothed
+    error ``d`` about it is first taken about the prediction, ``local(x^-_k, retract(x_{k+1}, d))``;
+    then ``dx_k = G_k d``, ``P^s_k = P_k + G_k (P^s - P^-_k) G_k^T`` (symmetrized), ``d = dx_k``,
+    ``P^s = P^s_k``. ``gains``: the ``G_k`` (C order, as :func:`.smoothing.gains` writes them: no
+    transposed copy here, ``G_k^T`` is BLAS's transposed operand); ``d_end``, ``p_end``: the
+    smoothed error about ``x_end`` and the covariance there."""
+    m = gains.shape[1]
+    d, d_next = d_end.copy(), np.empty(m)
+    p_next = p_end.copy()
+    # Scratch for the products, and P^s_k written where it goes: no array made a step (six a
+    # step before, 27 x 27 at 28 states); the same products and sums, so the same bits.
+    diff, left, both = np.empty((m, m)), np.empty((m, m)), np.empty((m, m))
+    point = np.empty(x.shape[1])
+    last = gains.shape[0] - 1
+    for k in range(last, -1, -1):
+        x_next = x_end if k == last else x[k + 1]
+        for i in range(x_next.shape[0]):
+            if x_next[i] != x_pred[k, i]:
+                retract(spec, x_next, d, point)
+                local(spec, x_pred[k], point, d)
+                break
+        g = gains[k]
+        np.dot(g, d, d_next)
+        d, d_next = d_next, d
+        start, predicted, out = p[k], p_pred[k], p_out[k]
+        for i in range(m):
+            for j in range(m):
+                diff[i, j] = p_next[i, j] - predicted[i, j]
+        np.dot(g, diff, left)
+        np.dot(left, g.T, both)
+        for i in range(m):  # symmetrize(P_k + G (P^s - P^-) G^T), its sums in its order
+            out[i, i] = start[i, i] + both[i, i]
+            for j in range(i):
+                value = 0.5 * (start[i, j] + both[i, j]) + 0.5 * (start[j, i] + both[j, i])
+                out[i, j] = value
+                out[j, i] = value
+        dx_out[k] = d
+        p_next = out

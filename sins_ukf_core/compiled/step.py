@@ -470,31 +470,3 @@ def local(spec, ref, x, out):
             out[6 + i] = x[6 + i] - ref[6 + i]
     for j in range(6 + a, spec[ERROR_DIM]):
         out[j] = x[j + 4 - a] - ref[j + 4 - a]
-
-
-@kernel
-def backward_run(spec, gains, p, p_pred, x, x_pred, x_end, d_end, p_end, dx_out, p_out):
-    """The Rauch-Tung-Striebel steps over a run of transitions each ending where the next starts
-    (in time), from the last down to the first: where a transition's end state (the next one's
-    start ``x[k + 1]``, the last's ``x_end``) is not its prediction (an update there), the smoothed
-    error ``d`` about it is first taken about the prediction, ``local(x^-_k, retract(x_{k+1}, d))``;
-    then ``dx_k = G_k d``, ``P^s_k = P_k + G_k (P^s - P^-_k) G_k^T`` (symmetrized), ``d = dx_k``,
-    ``P^s = P^s_k``. ``gains``: the ``G_k`` (C order, as :func:`.smoothing.gains` writes them: no
-    transposed copy here, ``G_k^T`` is BLAS's transposed operand); ``d_end``, ``p_end``: the
-    smoothed error about ``x_end`` and the covariance there."""
-    d = d_end.copy()
-    p_next = p_end.copy()
-    point = np.empty(x.shape[1])
-    last = gains.shape[0] - 1
-    for k in range(last, -1, -1):
-        x_next = x_end if k == last else x[k + 1]
-        for i in range(x_next.shape[0]):
-            if x_next[i] != x_pred[k, i]:
-                retract(spec, x_next, d, point)
-                local(spec, x_pred[k], point, d)
-                break
-        g = gains[k]
-        d = g @ d
-        p_next = symmetrize(p[k] + g @ (p_next - p_pred[k]) @ g.T)
-        dx_out[k] = d
-        p_out[k] = p_next
