@@ -1,5 +1,6 @@
-"""Compiled (numba) kernels of the smoother's backward pass (:mod:`sins_ukf_core.smoother`) besides
-its recursion (:func:`backward_run`).
+"""Compiled (numba) kernels of the smoother (:mod:`sins_ukf_core.smoother`): its backward pass's
+widening (:func:`widen`), gains (:func:`gains`) and recursion (:func:`backward_run`), and the
+store's triangles to and from disk (:func:`upper_triangles`, :func:`symmetric_from`).
 
 Why compiled: the widening of a chunk's predictions (:func:`widen`) is a matrix decomposition at
 every transition that ends at a consider update, which at 28 states is every reading
