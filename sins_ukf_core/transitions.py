@@ -230,17 +230,17 @@ class TransitionStore:
                                    f"on disk (keep_s={self.keep_s} s is shorter than the history)")
             self.rewritten += n - keep
             n, last = keep, None
-        # A cross covariance that is the transition's own start (the measurement formulation's
-        # (x, P) -> (x, P + Q), every other transition there) is neither copied nor written: the
-        # start's row gives it back (:meth:`recent`, :meth:`_read`).
+        # Its start the previous transition's prediction, the very arrays (no update between): the
+        # start is neither copied (the rows are memory-bound: 5.8 kB a 28-state matrix into cold
+        # rows) nor written (:meth:`_write_oldest`), but taken from that prediction when needed
+        # (:meth:`recent`, :meth:`_read`). Likewise a cross covariance that is the transition's own
+        # start (the measurement formulation's (x, P) -> (x, P + Q), every other transition there).
+        joined = rows["joined"][n] = last is not None and step.x is last.x_pred and step.p is last.p_pred \
+            and step.t_from == last.t_to
         own = rows["own_cross"][n] = step.cross is step.p
         for f in _FIELDS:
-            if not (own and f == "cross"):
+            if not ((own and f == "cross") or (joined and f in ("x", "p"))):
                 rows[f][n] = getattr(step, f)
-        # Its start the previous transition's prediction, the very arrays (no update between): the
-        # start need not go to disk (:meth:`_write_oldest`).
-        rows["joined"][n] = last is not None and step.x is last.x_pred and step.p is last.p_pred and \
-            step.t_from == last.t_to
         self._last = step
         self.in_memory = n = n + 1
         self.count += 1
@@ -268,15 +268,21 @@ class TransitionStore:
                 kept = upper_triangles(kept, kernels, buffer(self._packed, f, (len(kept), m * (m + 1) // 2),
                                                              rows=True) if kernels is not None else None)
             np.save(f"{prefix}_{f}.npy", kept)
+        if rows["joined"][c]:  # the next chunk's first start is written: taken from its prediction
+            rows["x"][c], rows["p"][c] = rows["x_pred"][c - 1], rows["p_pred"][c - 1]
         for a in rows.values():
             a[:len(a) - c] = a[c:]  # numpy buffers the overlap (rows of more than two chunks)
         self.files.append(prefix)
         self.in_memory -= c
 
     def recent(self) -> dict[str, np.ndarray]:
-        """The transitions in memory, as arrays (views), oldest first (the cross covariances that
-        are their own starts, not copied by :meth:`add`, filled in)."""
+        """The transitions in memory, as arrays (views), oldest first (what :meth:`add` did not
+        copy filled in: the starts that are the previous predictions, then the cross covariances
+        that are their own starts). The first row's start is always there (:meth:`_write_oldest`)."""
         rows, n = self._rows, self.in_memory
+        joined = rows["joined"][1:n]
+        for start, predicted in (("x", "x_pred"), ("p", "p_pred")):
+            rows[start][1:n][joined] = rows[predicted][:n - 1][joined]
         own = rows["own_cross"][:n]
         rows["cross"][:n][own] = rows["p"][:n][own]
         return {f: rows[f][:n] for f in _FIELDS}
