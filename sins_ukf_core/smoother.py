@@ -59,7 +59,7 @@ gets in memory (the oldest states) and writes the ones before to disk, to give t
 oldest first. ``Transition.nbytes`` is the cost of one step in memory (``3 m^2 + 2 n + 2``
 doubles: 11.1 kB at 21 states; about 5.4 kB of it on disk: the cross covariance, the prediction,
 its covariance's upper triangle). The backward recursion over the intervals without an update is
-compiled (:func:`.compiled.step.backward_run`; :func:`backward_run_numpy` without numba).
+compiled (:func:`.compiled.smoothing.backward_run`; :func:`backward_run_numpy` without numba).
 
 The measurement formulation (16 and 28 states, ``imu_role: measurement``) is smoothed over the
 filter's own sequence of predictions and updates, from what the compiled step writes besides its

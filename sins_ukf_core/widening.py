@@ -24,7 +24,8 @@ def widened_predictions(c: dict[str, np.ndarray], joined: np.ndarray, later: _La
     """The chunk's predicted covariances ``c["p_pred"]``, those the filtered covariance where they
     end exceeds in some direction each raised to cover that excess (by :func:`schur_cover` where
     the excess vanishes on a block, as a consider update's does; else by its positive
-    eigen-part), and how many were (a copy where any was, else the chunk's own array).
+    eigen-part), and how many were (where any was: ``out``, or a new array where it is None; else
+    the chunk's own array).
 
     The RTS step assumes ``P_{k+1} <= P^-_{k+1}`` (an update only removes uncertainty); the filter
     breaks that where it adds uncertainty at an update on purpose: a Schmidt consider update

@@ -93,6 +93,10 @@ def test_other_bags_are_left_to_rosbags(tmp_path):
         _written(tmp_path / name, seed=len(name))
     with AnyReader([tmp_path / "one", tmp_path / "two"]) as reader:  # two bags: rosbags merges them
         assert fast_messages(reader, reader.connections) is None
+    with AnyReader([tmp_path / "one"]) as reader:  # no connection asked for: rosbags reads them all
+        assert fast_messages(reader, []) is None and len(list(reader.messages([]))) == 2500
+    with AnyReader([tmp_path / "one" / "one.mcap"]) as reader:  # a bare file: rosbags maps channels by id
+        assert fast_messages(reader, reader.connections) is None
 
 
 @pytest.mark.skipif(not CAR.is_dir(), reason="the shipped car recording is not here")

@@ -370,7 +370,7 @@ def test_the_compiled_cross_covariance_is_the_numpy_one_to_rounding(states, subs
 @pytest.mark.parametrize("model", [InputModel(21), MeasurementModel(16, "additive")],
                          ids=["21", "16-additive"])
 def test_the_compiled_backward_run_is_the_numpy_one_to_rounding(model):
-    """The kernel's recursion (``compiled.step.backward_run``) equals :func:`backward_run_numpy` on
+    """The kernel's recursion (``compiled.smoothing.backward_run``) equals :func:`backward_run_numpy` on
     a run of 50 random transitions (gains, covariances; updates at three ends, the last's among
     them, where the smoothed error is taken about the prediction through ``local`` and ``retract``,
     the attitude multiplicative and additive), and both move the state and covariance (a wrong

@@ -21,8 +21,9 @@ messages (CPU time, three runs, load 3). :func:`fast_messages` yields the same
   reader maps it (topic, type, ``ext``, digest).
 
 None (rosbags' own reader, then) for anything else: a ROS 1 bag, SQLite, an MCAP file without a
-chunk index, per-message compression, several bags at once, or a rosbags whose reader classes do
-not hold these attributes. test/test_mcap_read.py compares the two on bags of several chunks.
+chunk index, a bare ``.mcap`` file, per-message compression, several bags at once, no connection
+asked for, or a rosbags whose reader classes do not hold these attributes. test/test_mcap_read.py
+compares the two on bags of several chunks.
 """
 
 from __future__ import annotations
@@ -35,7 +36,11 @@ from typing import Any
 from rosbags.interfaces import Connection
 from rosbags.rosbag2.reader import DirectoryReader
 from rosbags.rosbag2.reader import Reader as Rosbag2Reader
-from rosbags.rosbag2.storage_mcap import McapReader, ReaderError, decompress, read_exact
+
+try:  # rosbags' own chunk checks and errors; 0.11.8 and later (requirements.txt), older: its reader
+    from rosbags.rosbag2.storage_mcap import McapReader, ReaderError, decompress, read_exact
+except ImportError:  # pragma: no cover (an older rosbags than requirements.txt asks for)
+    McapReader = None
 
 _RECORD = struct.Struct("<BQHIQ")
 """A record's opcode and length, then a Message record's channel id, sequence and log time."""
@@ -47,26 +52,24 @@ _MESSAGE = 0x05
 def fast_messages(reader: Any, connections: Collection[Connection]
                   ) -> Iterator[tuple[Connection, int, bytes]] | None:
     """``reader.messages(connections)`` of an open ``AnyReader`` (the module docstring), or None
-    where it is not such a bag."""
-    storages = _mcap_storages(reader)
+    where it is not such a bag, or where ``connections`` is empty (rosbags' "every connection")."""
+    storages = _mcap_storages(reader) if connections and McapReader is not None else None
     if storages is None:
         return None
     return _chained(storages, list(connections))
 
 
 def _mcap_storages(reader: Any) -> list[McapReader] | None:
-    """The MCAP storages of ``reader``'s one rosbag2 bag, where every one is chunked and indexed."""
+    """The MCAP storages of ``reader``'s one rosbag2 bag directory, where every one is chunked and
+    indexed (a bare ``.mcap`` file: None, rosbags maps its channels by id, not as a directory's)."""
     readers = getattr(reader, "readers", None)
     if not (isinstance(readers, list) and len(readers) == 1 and type(readers[0]) is Rosbag2Reader):
         return None
     bag = readers[0]
     storage = getattr(bag, "storage", None)
-    if type(storage) is DirectoryReader:
-        if getattr(bag, "compression_mode", None) == "message":
-            return None
-        storages = getattr(storage, "storages", None)
-    else:
-        storages = [storage]
+    if type(storage) is not DirectoryReader or getattr(bag, "compression_mode", None) == "message":
+        return None
+    storages = getattr(storage, "storages", None)
     if not (isinstance(storages, list) and storages
             and all(type(s) is McapReader and getattr(s, "bio", None) is not None
                     and getattr(s, "chunks", None) for s in storages)):
