@@ -34,6 +34,9 @@ commands share it. Each ``&&`` step on its own:
 - ``python -m pytest ...`` is collected (``--collect-only``), not run: the suite would run itself.
 - ``make TARGET``: the target must exist (``make -n``), and each command of its recipe is checked
   as a documented one.
+- a console script given the arguments the docs also give ``python -m`` its module (``process_bag
+  sample_bag ...`` beside ``.venv/bin/python -m sins_ukf_ros.process_bag sample_bag ...``): run with
+  ``--help``, every documented option appearing in the help; the ``-m`` run checks the arguments.
 - ``...`` in place of the arguments: run with ``--help``. ``<name>`` in a path is a pattern: it
   must match a file.
 - a step in SHORTENED runs with the options given there, each documented option keeping its
@@ -112,14 +115,13 @@ SMALL_PROCESS_BAG_BENCH = {"--messages": "1000", "--breakdown": "200", "--states
 SHORTENED: dict[str, dict[str, str | None]] = {
     # 20 s of data in real time -> 1 s as fast as possible
     ".venv/bin/python -m sins_ukf_ros.demo": {"--duration": "1", "--rate-factor": "0"},
-    # E1-E5, 50 runs of 100 s (430 s) -> E1, 2 runs of 1 s; the quick study -> 2 runs of 1 s
+    # E1-E5, 50 runs of 100 s (430 s) -> E1, 2 runs of 1 s; the quick study -> 2 runs of 1 s (their
+    # sins-ukf-study twins run with --help: _same_as_a_module_run)
     ".venv/bin/python -m sins_ukf_core.study --config params/study_paper.yaml --out docs/study":
         SMALL_FULL_STUDY,
-    "sins-ukf-study --config params/study_paper.yaml --out docs/study": SMALL_FULL_STUDY,
     ".venv/bin/python -m sins_ukf_core.study --config params/study_paper.yaml": SMALL_FULL_STUDY,
     ".venv/bin/python -m sins_ukf_core.study --experiments E1,E2 --runs 10 --duration 20 --out out/quick":
         SMALL_QUICK_STUDY,
-    "sins-ukf-study --experiments E1,E2 --runs 10 --duration 20 --out out/quick": SMALL_QUICK_STUDY,
     # docs/smoother.md's hour at 200 Hz (90 s, 834 MB) -> 20 s: also the car_hour that process_bag
     # --smooth reads there (4001 readings: seconds)
     ".venv/bin/python -m sins_ukf_ros.record_sim car_hour --params params/replay_car_hour.yaml "
@@ -127,7 +129,6 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     # 10 s of 819.2 Hz data -> 1 s: also the sample_bag the later bag commands read
     ".venv/bin/python -m sins_ukf_ros.record_sim sample_bag --params params/replay.yaml --duration 10":
         {"--duration": "1"},
-    "record_sim sample_bag --params params/replay.yaml --duration 10": {"--duration": "1"},
     # alone, with no estimator to wait for (the replay node waits for a subscriber by default)
     ".venv/bin/python -m sins_ukf_ros.replay_node --ros-args -p bag:=sample_bag -p rate_factor:=4.0":
         {"-p wait_for_subscribers": "0"},
@@ -225,6 +226,10 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     # the car's command three times and its imu step (30 s) -> once; process_bag's start-up, four
     # runs of the car (30 s) -> its options only
     ".venv/bin/python bench/bench_process_bag.py --recording car --repeats 3": {"--repeats": "1"},
+    # the same with its splits, two runs and three splits (21.5 s beside other jobs) -> one run, two
+    # splits: the runs' loop is the same code for one, the splits' ratios and median need two
+    ".venv/bin/python bench/bench_process_bag.py --recording car --repeats 2 --split-runs 3":
+        {"--repeats": "1", "--split-runs": "2"},
     ".venv/bin/python bench/bench_startup.py --only process_bag --repeats 3": HELP,
     ".venv/bin/python bench/faults.py": HELP,
     # the filter's faults table, 18 scenarios of 90 s beside their clean runs (20 s) -> 40 s runs
@@ -403,9 +408,32 @@ def _is_run(argv: list[str]) -> bool:
     return argv != ENV_SCRIPT and argv[0] != "make" and not _patterns(argv)
 
 
+# The module ``python -m`` runs for a console script, where it is not the one of its entry point
+# (the package's __main__.py calls that one's main).
+SCRIPT_AS_MODULE = {"sins-ukf-study": "sins_ukf_core.study"}
+# Every documented step that is not documented to fail, as text.
+WORKING_STEPS = {shlex.join(argv) for command in COMMANDS if command.error is None
+                 for argv in steps(command.text)}
+
+
+def _same_as_a_module_run(argv: list[str], assignments: Mapping[str, str],
+                          documented_error: str | None) -> bool:
+    """Whether ``argv`` is a console script whose arguments the docs also give to ``.venv/bin/python
+    -m`` its module (``process_bag sample_bag ...`` and ``.venv/bin/python -m sins_ukf_ros.process_bag
+    sample_bag ...``): the entry point runs that module's ``main`` as ``-m`` does, so the run of the
+    ``-m`` step checks these arguments, and this step's own is that of ``--help``, which checks the
+    script starts and offers every option given (4 such runs, 11 s beside other jobs, ~1 s each now)."""
+    if argv[0] not in CONSOLE_SCRIPTS or assignments or documented_error is not None:
+        return False
+    module = SCRIPT_AS_MODULE.get(argv[0], CONSOLE_SCRIPTS[argv[0]])
+    return shlex.join([".venv/bin/python", "-m", module, *argv[1:]]) in WORKING_STEPS
+
+
 def _run_for(argv: list[str], assignments: Mapping[str, str], documented_error: str | None) -> Run:
     if argv[-1] == "...":
         argv = [*argv[:-1], "--help"]
+    elif _same_as_a_module_run(argv, assignments, documented_error):
+        return Run((argv[0], "--help"))
     if argv[1:3] == ["-m", "pytest"]:
         argv = [*argv, "--collect-only"]
     shortened = _shortened(argv, SHORTENED.get(shlex.join(argv), {}))
