@@ -221,13 +221,12 @@ def test_topic_echo_once_gives_one_odometry_message_in_the_file_s_frames(estimat
 
 def _rate(workspace, topic: str) -> float:
     """The last of two ``average rate`` lines ``ros2 topic hz`` prints (one a second), Hz."""
-    return _hz_lines(workspace, f"ros2 topic hz {topic}", 2)[-1]
+    return _hz_lines(workspace.start(f"ros2 topic hz {topic}"), 2)[-1]
 
 
-def _hz_lines(workspace, command: str, count: int) -> list[float]:
-    """The rates of the first ``count`` ``average rate`` lines of ``command`` (a ``ros2 topic hz``),
-    Hz."""
-    hz = workspace.start(command)
+def _hz_lines(hz: subprocess.Popen, count: int) -> list[float]:
+    """The rates of the first ``count`` ``average rate`` lines of ``hz`` (a started ``ros2 topic
+    hz``), Hz; ``hz`` is interrupted after."""
     try:
         lines = _lines_until(hz, r"average rate:", count, 30.0 + count)
     finally:
@@ -236,9 +235,10 @@ def _hz_lines(workspace, command: str, count: int) -> list[float]:
     return [float(line.split(":")[1]) for line in lines]
 
 
-def _windowed_rate(workspace, topic: str, window: int, readings: int = 5) -> float:
-    """The median of ``readings`` rates ``ros2 topic hz --window`` gives (each over its last
-    ``window`` messages: about a second's), the first line (hz's own first second) left out, Hz.
+def _windowed_rate(hz: subprocess.Popen, readings: int = 5) -> float:
+    """The median of ``readings`` rates ``hz`` (a started ``ros2 topic hz --window``) gives (each
+    over its last window of messages: about a second's), the first line (hz's own first second)
+    left out, Hz.
 
     Why not the plain command's second line: that is the mean interval since hz's first message,
     lowered by every message hz's own subscriber (best effort, depth 5) missed in its first two
@@ -248,7 +248,7 @@ def _windowed_rate(workspace, topic: str, window: int, readings: int = 5) -> flo
     and 102.4 Hz as this median (75.2 in the window of the stall). A loss lowers one window's
     rate, a burst after a stall raises one; the median of five is the rate they do not share, and
     still 91.0 or 117.0 Hz for a divider of 9 or 7."""
-    rates = _hz_lines(workspace, f"ros2 topic hz --window {window} {topic}", readings + 1)[1:]
+    rates = _hz_lines(hz, readings + 1)[1:]
     return statistics.median(rates)
 
 
@@ -272,10 +272,9 @@ def _divider(workspace) -> str:
     return workspace.run("ros2 param get /estimator publish_divider").stdout.strip()
 
 
-def _stamp_spacings_ns(workspace, topic: str, count: int = 25) -> list[int]:
-    """The differences of ``count`` consecutive messages' header stamps, as
-    ``ros2 topic echo --csv --field header.stamp`` prints them (``sec,nanosec``), ns."""
-    echo = workspace.start(f"ros2 topic echo --csv --field header.stamp {topic}")
+def _stamp_spacings_ns(echo: subprocess.Popen, count: int = 25) -> list[int]:
+    """The differences of ``count`` consecutive messages' header stamps, as ``echo`` (a started
+    ``ros2 topic echo --csv --field header.stamp``) prints them (``sec,nanosec``), ns."""
     try:
         lines = _lines_until(echo, r"^\d+,\d+$", count, 30.0)
     finally:
@@ -287,15 +286,22 @@ def _stamp_spacings_ns(workspace, topic: str, count: int = 25) -> list[int]:
 
 
 def test_param_set_takes_effect_and_a_bad_value_is_refused_with_the_reason(workspace, estimator):
+    echo = hz = None
     try:
         changed = workspace.run("ros2 param set /estimator publish_divider 8")
         assert changed.stdout.strip() == "Set parameter successful", changed.stdout + changed.stderr
+        # Three looks at the node after the change, started at once: the stamps' echo, the value's
+        # get, the rate's hz (below). Independent observers, each its own interpreter and node,
+        # whose start-ups (a second or more each) need not wait for each other: one after the other
+        # the test took 23.9-24.3 s, so 17.3-20.4 s (two runs each, beside other jobs).
+        echo = workspace.start("ros2 topic echo --csv --field header.stamp /odometry/filtered")
+        hz = workspace.start(f"ros2 topic hz --window {round(RATE_HZ / 8)} /odometry/filtered")
         assert _divider(workspace) == "Integer value is: 8"
         # Every 8th reading's odometry: stamps 8 readings apart (9 765 625 ns, the replay's stamps
         # being its start plus k / 819.2 s, rounded to the ns), whatever the machine's load; a
         # message echo's subscriber lost on a busy machine shows as a multiple of it.
         spacing_ns = round(8 / RATE_HZ * 1e9)
-        spacings_ns = _stamp_spacings_ns(workspace, "/odometry/filtered")
+        spacings_ns = _stamp_spacings_ns(echo)
         assert all(abs(gap - round(gap / spacing_ns) * spacing_ns) <= 2 and gap > 0
                    for gap in spacings_ns), spacings_ns
         assert sorted(spacings_ns)[len(spacings_ns) // 2] in range(spacing_ns - 2, spacing_ns + 3)
@@ -303,7 +309,7 @@ def test_param_set_takes_effect_and_a_bad_value_is_refused_with_the_reason(works
         # the machine's load (measured 88 Hz in CI beside two busy processes), so the lower bound
         # is the load factor's, the exact divider the stamps' above; hz's rate over windows of a
         # second, their median (_windowed_rate: what hz lost in its start-up not in it)
-        rate_hz = _windowed_rate(workspace, "/odometry/filtered", round(RATE_HZ / 8))
+        rate_hz = _windowed_rate(hz)
         assert 0.9 * RATE_HZ / 8 / load_factor() < rate_hz < 1.05 * RATE_HZ / 8
         refused = workspace.run("ros2 param set /estimator publish_divider 0")
         # on stderr, exit status 0 (Jazzy's ros2param); the reason is the parameter's range
@@ -311,6 +317,9 @@ def test_param_set_takes_effect_and_a_bad_value_is_refused_with_the_reason(works
                                           "Min: 1, Max: 100000, value: 0"), refused.stdout + refused.stderr
         assert _divider(workspace) == "Integer value is: 8"
     finally:
+        for process in (echo, hz):  # those a failed assertion left running (else already ended)
+            if process is not None and process.poll() is None:
+                _interrupt(process)
         workspace.run("ros2 param set /estimator publish_divider 1")
 
 
