@@ -276,6 +276,11 @@ def backward_chunk(filt: SigmaPointFilter, c: dict[str, np.ndarray], later: _Lat
     return later, tuple(np.array(column) for column in zip(*rows, strict=True)), widened
 
 
+SMOOTHED_IN_MEMORY = 32 * 4096
+"""Transitions' smoothed states :meth:`SmoothingEstimator.smoothed_in_order` keeps in memory by
+default (32 chunks of 4096, the store's chunk before it was 512: the same memory bound)."""
+
+
 class SmoothingEstimator(Estimator):
     """An :class:`Estimator` that stores what the backward pass needs after every reading interval
     (:class:`TransitionStore`), and smooths at the end (:meth:`smoothed`). The forward results are
@@ -411,13 +416,16 @@ class SmoothingEstimator(Estimator):
         final = None if self.x is None else Smoothed(float(self.t), self.x, self.p)
         return smooth(self.filter, self.store, final, compiled.make_spec(self.model))
 
-    def smoothed_in_order(self, memory_chunks: int = 32) -> Iterator[Smoothed]:
+    def smoothed_in_order(self, memory_chunks: int | None = None) -> Iterator[Smoothed]:
         """:meth:`smoothed` oldest first. The backward pass gives its chunks newest first: the last
-        ``memory_chunks`` it gives (the oldest, given out first) are kept in memory, the ones before
-        them written to the store's folder and read back, newest file first, once those are out.
-        Memory: that many smoothed chunks, 3.9 kB a reading at 21 states (500 MB for 32 chunks of
-        4096: ten minutes at 200 Hz never written; an hour's first 50 minutes are); writing and
-        reading them back is a third of the backward pass's time where they do not fit."""
+        ``memory_chunks`` it gives (the oldest, given out first; None: ``SMOOTHED_IN_MEMORY``
+        transitions' worth of the store's chunks) are kept in memory, the ones before them written
+        to the store's folder and read back, newest file first, once those are out. Memory: that
+        many smoothed states, 3.9 kB a reading at 21 states (500 MB: ten minutes at 200 Hz never
+        written; an hour's first 50 minutes are); writing and reading them back is a third of the
+        backward pass's time where they do not fit."""
+        if memory_chunks is None:
+            memory_chunks = max(1, SMOOTHED_IN_MEMORY // self.store.chunk)
         final = (None if self.x is None else
                  _Later(float(self.t), self.x, np.zeros(self.p.shape[-1]), self.p, self.p))
         chunks, names = [], []

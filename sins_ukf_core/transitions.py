@@ -187,11 +187,20 @@ class TransitionStore:
 
     ``folder``: where the chunks go (None: a temporary folder, removed by :meth:`close`);
     ``chunk``: transitions per file; ``keep_s``: how far back (s) a replay may rewrite. In memory
-    the transitions are rows of preallocated arrays (``2 chunk`` of them: the oldest ``chunk`` go to
-    disk, one ``.npy`` file per field, the covariances as their upper triangles
-    (:func:`upper_triangles`), when they ended more than ``keep_s`` before the newest)."""
+    the transitions are rows of preallocated arrays (``2 chunk`` of them, more where ``chunk``
+    rows hold less than ``keep_s``: when they are full, the oldest whole chunks that ended more than
+    ``keep_s`` before the newest go to disk, one ``.npy`` file per field, the covariances as their
+    upper triangles, :func:`upper_triangles`).
 
-    def __init__(self, folder: str | Path | None = None, chunk: int = 4096, keep_s: float = 1.0) -> None:
+    Why 512 transitions a chunk (4096 before): the rows are first touched once (fresh memory's page
+    faults, in the process's CPU time: 28 states, two chunks of 4096 are 143 MB, 45 us a
+    transition more while they fill, a third of a 60 s drive), and the backward pass's chunk
+    (the gains, the widened predictions, 1.5 MB an array at 512 and 28 states) stays in the cache
+    between its kernels: at 1024 its gains, widening and recursion cost twice what they do at 512
+    a transition (cProfile, 60 s drive, 28 states). Results do not depend on it (the disk and
+    memory tests)."""
+
+    def __init__(self, folder: str | Path | None = None, chunk: int = 512, keep_s: float = 1.0) -> None:
         self._own = folder is None
         self.folder = Path(tempfile.mkdtemp(prefix="sins_ukf_smoother_") if folder is None else folder)
         self.folder.mkdir(parents=True, exist_ok=True)
@@ -246,17 +255,31 @@ class TransitionStore:
         self.count += 1
         self.peak_in_memory = max(self.peak_in_memory, n)
         if n == len(rows["t_to"]):
-            if rows["t_to"][self.chunk - 1] < step.t_to - self.keep_s:
-                self._write_oldest()
+            old = 0  # the oldest whole chunks that ended more than keep_s before the newest
+            while old + self.chunk < n and rows["t_to"][old + self.chunk - 1] < step.t_to - self.keep_s:
+                old += self.chunk
+            if old:
+                self._write_oldest(old)
             else:  # a history longer than a chunk: more rows rather than a replay that cannot run
                 with small_pages():
                     self._rows = {f: np.concatenate((a, np.empty_like(a))) for f, a in rows.items()}
 
-    def _write_oldest(self) -> None:
-        """The oldest chunk to disk: every field, but the start (``x``, ``p``) only of the transitions
-        that do not start at the previous one's prediction (a third less: most intervals have no
-        update), the chunk's first always; then the rows moved up."""
-        prefix, rows, c = self.folder / f"forward_{len(self.files):06d}", self._rows, self.chunk
+    def _write_oldest(self, count: int) -> None:
+        """The oldest ``count`` rows (whole chunks) to disk (:meth:`_write_chunk`), then the rest moved
+        up: once, however many chunks went (rows grown for a long history hold several)."""
+        for offset in range(0, count, self.chunk):
+            self._write_chunk(offset)
+        for a in self._rows.values():
+            a[:len(a) - count] = a[count:]  # numpy buffers an overlap (fewer rows kept than written)
+        self.in_memory -= count
+
+    def _write_chunk(self, offset: int) -> None:
+        """The chunk of rows from ``offset`` to disk: every field, but the start (``x``, ``p``) only of
+        the transitions that do not start at the previous one's prediction (a third less: most
+        intervals have no update), the chunk's first always; then the next row's start filled in
+        from its prediction where it was not copied (it is the next chunk's first, always written)."""
+        prefix, c = self.folder / f"forward_{len(self.files):06d}", self.chunk
+        rows = {f: a[offset:] for f, a in self._rows.items()}
         kernels, m = _kernels(), rows["p"].shape[-1]
         joined = rows["joined"][:c].copy()
         joined[0] = False
@@ -268,12 +291,9 @@ class TransitionStore:
                 kept = upper_triangles(kept, kernels, buffer(self._packed, f, (len(kept), m * (m + 1) // 2),
                                                              rows=True) if kernels is not None else None)
             np.save(f"{prefix}_{f}.npy", kept)
-        if rows["joined"][c]:  # the next chunk's first start is written: taken from its prediction
+        if rows["joined"][c]:
             rows["x"][c], rows["p"][c] = rows["x_pred"][c - 1], rows["p_pred"][c - 1]
-        for a in rows.values():
-            a[:len(a) - c] = a[c:]  # numpy buffers the overlap (rows of more than two chunks)
         self.files.append(prefix)
-        self.in_memory -= c
 
     def recent(self) -> dict[str, np.ndarray]:
         """The transitions in memory, as arrays (views), oldest first (what :meth:`add` did not

@@ -634,6 +634,37 @@ def test_a_cross_covariance_that_is_its_own_start_is_stored_once(tmp_path):
     assert np.load(f"{stores[0].files[1]}_cross.npy").shape == (2, 4, 4)
 
 
+def test_rows_grown_for_a_long_history_write_their_old_chunks_at_once(tmp_path):
+    """A ``keep_s`` longer than a chunk's rows grows the rows (four chunks of 2 here); once full,
+    every whole chunk older than ``keep_s`` goes to disk at once (two here, the rest moved up once),
+    the starts that are the previous prediction filled in at each chunk's first row: smoothed, the
+    trajectory is the one smoothed all in memory, bit for bit."""
+    f, q, h = _constant_velocity()
+    filt = CrossCovarianceFilter(4, lambda x, dx: x + dx, lambda ref, x: x - ref[..., None, :], alpha=0.5)
+    stores = (TransitionStore(tmp_path / "disk", chunk=2, keep_s=2.5 * DT_S),
+              TransitionStore(tmp_path / "memory"))
+    rng = np.random.default_rng(5)
+    x, p = np.zeros(4), np.eye(4)
+    files = []
+    for k in range(40):
+        filt.begin()
+        x_pred, p_pred = filt.predict_errors(x, p, lambda x, o: (f @ x, o @ f.T), q)
+        p_pred = symmetrize(p_pred)
+        for store in stores:
+            store.add(Transition(k * DT_S, (k + 1) * DT_S, x, p, x_pred, p_pred, filt.cross))
+        files.append(len(stores[0].files))
+        x, p = x_pred, p_pred
+        if k % 7 == 6:  # an update every seventh interval: most starts are the previous prediction
+            y = h @ x_pred + rng.standard_normal(2)
+            x, p = filt.update_unscented(x_pred, p_pred, y, lambda pts: pts[..., :2], np.eye(2))[:2]
+    # Grown to 8 rows at the 4th; full at the 8th: 2 chunks out (rows 1-4), 4 kept; then every 4th.
+    assert files[:12] == [0] * 7 + [2] * 4 + [4] and stores[0].in_memory == 4
+    disk, memory = (list(smooth(filt, store, Smoothed(4.0, x, p))) for store in stores)
+    assert len(disk) == 41
+    np.testing.assert_array_equal(np.array([s.x for s in disk]), np.array([s.x for s in memory]))
+    np.testing.assert_array_equal(np.array([s.p for s in disk]), np.array([s.p for s in memory]))
+
+
 def _anon_huge_pages_kb() -> int:
     """The process's anonymous memory in transparent huge pages, kB (Linux's smaps_rollup)."""
     with open("/proc/self/smaps_rollup", encoding="ascii") as rollup:
