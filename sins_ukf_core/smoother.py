@@ -390,7 +390,11 @@ class SmoothingEstimator(Estimator):
             predicted, cross, (inner_x, inner_p) = compiled_step
             if self.model.integrator == "study":
                 return [Transition(t_from, t, x, p, inner_x, inner_p[0], cross)]
-            return [Transition(t_from, t_from, x, p, x, inner_p[1], p),
+            # Q diagonal (a multiplicative attitude): P + Q kept as Q's diagonal (the kernel's
+            # ``q dt``, the same product), the store's rows and disk a matrix less a reading.
+            noise = (self._cross_step.process_noise_per_s * (t - t_from) if self.model.multiplicative
+                     else None)
+            return [Transition(t_from, t_from, x, p, x, inner_p[1], p, noise=noise),
                     Transition(t_from, t, inner_x, inner_p[0], *predicted, cross, inner=True)]
         filt = self._numpy_prediction(x, p, t - t_from, y, r, use_reading)
         first = filt.prior or filt.start

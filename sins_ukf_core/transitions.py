@@ -69,7 +69,9 @@ class Transition:
     """One reading interval as the backward pass needs it (:mod:`.smoother`), errors in the
     filter's coordinates (``m``), states ``(n,)``; ``inner``: its start is a node inside a reading
     interval (the measurement formulation's state after its IMU update, :mod:`.smoother`), smoothed
-    through but not given out."""
+    through but not given out; ``noise`` ``(m,)``, where not None: ``p_pred`` is ``p + Q`` with ``Q``
+    this diagonal, bit for bit (the measurement formulation's ``(x, P) -> (x, P + Q)``), and the
+    store keeps the diagonal instead of ``p_pred``."""
 
     t_from: float
     t_to: float
@@ -79,6 +81,7 @@ class Transition:
     p_pred: np.ndarray
     cross: np.ndarray
     inner: bool = False
+    noise: np.ndarray | None = None
 
     @property
     def nbytes(self) -> int:
@@ -131,6 +134,16 @@ def symmetric_from(stored: np.ndarray, m: int, out: np.ndarray | None = None, ke
         return np.take(stored, place, axis=1).reshape(len(stored), m, m)
     np.take(stored, place, axis=1, out=out.reshape(len(stored), m * m))
     return out
+
+
+def noise_added(p: np.ndarray, noise: np.ndarray) -> np.ndarray:
+    """``P + Q`` for covariances ``p`` ``(k, m, m)`` and diagonals ``noise`` ``(k, m)``: the sum with
+    the full ``Q`` (zeros off the diagonal), as the compiled step makes it (its ``p + process_noise``:
+    the same additions, the same bits, a negative zero's sign too)."""
+    q = np.zeros(p.shape)
+    diagonal = np.arange(p.shape[-1])
+    q[:, diagonal, diagonal] = noise
+    return np.add(p, q, out=q)
 
 
 SCRATCH = "scratch"
@@ -230,6 +243,8 @@ class TransitionStore:
                                           dtype=np.asarray(getattr(step, f)).dtype) for f in _FIELDS}
             self._rows["joined"] = np.zeros(2 * self.chunk, dtype=bool)
             self._rows["own_cross"] = np.zeros(2 * self.chunk, dtype=bool)
+            self._rows["noisy"] = np.zeros(2 * self.chunk, dtype=bool)
+            self._rows["noise"] = np.zeros((2 * self.chunk, np.shape(step.p)[-1]))
             self.bytes_per_transition = step.nbytes
         n, rows, last = self.in_memory, self._rows, self._last
         if n and step.t_from < rows["t_to"][n - 1]:
@@ -243,12 +258,16 @@ class TransitionStore:
         # start is neither copied (the rows are memory-bound: 5.8 kB a 28-state matrix into cold
         # rows) nor written (:meth:`_write_oldest`), but taken from that prediction when needed
         # (:meth:`recent`, :meth:`_read`). Likewise a cross covariance that is the transition's own
-        # start (the measurement formulation's (x, P) -> (x, P + Q), every other transition there).
+        # start (the measurement formulation's (x, P) -> (x, P + Q), every other transition there),
+        # whose P + Q is kept as the diagonal of Q (``noise``): never the start of one joined to it.
         joined = rows["joined"][n] = last is not None and step.x is last.x_pred and step.p is last.p_pred \
-            and step.t_from == last.t_to
+            and step.t_from == last.t_to and last.noise is None
         own = rows["own_cross"][n] = step.cross is step.p
+        noisy = rows["noisy"][n] = step.noise is not None
+        if noisy:
+            rows["noise"][n] = step.noise
         for f in _FIELDS:
-            if not ((own and f == "cross") or (joined and f in ("x", "p"))):
+            if not ((own and f == "cross") or (joined and f in ("x", "p")) or (noisy and f == "p_pred")):
                 rows[f][n] = getattr(step, f)
         self._last = step
         self.in_memory = n = n + 1
@@ -283,9 +302,10 @@ class TransitionStore:
         kernels, m = _kernels(), rows["p"].shape[-1]
         joined = rows["joined"][:c].copy()
         joined[0] = False
-        own = rows["own_cross"][:c]
+        own, noisy = rows["own_cross"][:c], rows["noisy"][:c]
         for f, a in rows.items():
             kept = (a[:c][~joined] if f in ("x", "p") else a[:c][~own] if f == "cross" else
+                    a[:c][~noisy] if f == "p_pred" else a[:c][noisy] if f == "noise" else
                     joined if f == "joined" else a[:c])
             if f in _SYMMETRIC:  # into memory reused chunk after chunk (fresh memory's first touch)
                 kept = upper_triangles(kept, kernels, buffer(self._packed, f, (len(kept), m * (m + 1) // 2),
@@ -305,6 +325,8 @@ class TransitionStore:
             rows[start][1:n][joined] = rows[predicted][:n - 1][joined]
         own = rows["own_cross"][:n]
         rows["cross"][:n][own] = rows["p"][:n][own]
+        noisy = rows["noisy"][:n]
+        rows["p_pred"][:n][noisy] = noise_added(rows["p"][:n][noisy], rows["noise"][:n][noisy])
         return {f: rows[f][:n] for f in _FIELDS}
 
     def backward(self) -> Iterator[dict[str, np.ndarray]]:
@@ -324,12 +346,18 @@ class TransitionStore:
         ``buffers``' arrays: fresh memory's first touch (its page faults) cost more than reading the
         chunk (on this machine, 600 s bench: 0.9 s of the backward pass's 2.5 s CPU)."""
         chunk = {f: _load(f"{prefix}_{f}.npy", buffers if f in _REUSED else None, f)
-                 for f in (*_FIELDS, "joined", "own_cross")}
+                 for f in (*_FIELDS, "joined", "own_cross", "noisy", "noise")}
         n, m = len(chunk["t_to"]), chunk["cross"].shape[-1]
         kernels = _kernels()
         chunk["p"] = symmetric_from(chunk["p"], m, None, kernels)  # the starts written: few
-        chunk["p_pred"] = symmetric_from(chunk["p_pred"], m, buffer(buffers, "p_pred_full", (n, m, m)),
-                                         kernels)
+        noisy, noise = chunk.pop("noisy"), chunk.pop("noise")
+        into = buffer(buffers, "p_pred_full", (len(chunk["p_pred"]), m, m), rows=True)
+        written = symmetric_from(chunk["p_pred"], m, into, kernels)
+        if noisy.any():  # the rows P + Q filled in below, once their starts are
+            chunk["p_pred"] = buffer(buffers, "p_pred_all", (n, m, m))
+            chunk["p_pred"][~noisy] = written
+        else:
+            chunk["p_pred"] = written
         joined = chunk.pop("joined")
         for start, predicted in (("x", "x_pred"), ("p", "p_pred")):
             # Every start the previous prediction (a slice copy: a gather of the joined rows cost
@@ -338,6 +366,8 @@ class TransitionStore:
             full[1:] = chunk[predicted][:-1]
             full[~joined] = chunk[start]
             chunk[start] = full
+        if noisy.any():  # no start joined to such a row (add): its P + Q is no one's start
+            chunk["p_pred"][noisy] = noise_added(chunk["p"][noisy], noise)
         chunk[SCRATCH] = True
         own = chunk.pop("own_cross")
         if own.any():  # the cross covariances not written: their transitions' starts

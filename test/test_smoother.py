@@ -6,6 +6,7 @@ covariance never above the forward one, NEES inside its interval)."""
 from __future__ import annotations
 
 import ast
+import dataclasses
 from functools import partial
 from pathlib import Path
 
@@ -31,7 +32,7 @@ from sins_ukf_core.smoother import (
     backward_run_numpy,
     smooth,
 )
-from sins_ukf_core.transitions import small_pages, symmetric_from, upper_triangles
+from sins_ukf_core.transitions import noise_added, small_pages, symmetric_from, upper_triangles
 from sins_ukf_core.widening import schur_cover, widened_predictions
 
 DT_S = 0.1
@@ -663,6 +664,52 @@ def test_rows_grown_for_a_long_history_write_their_old_chunks_at_once(tmp_path):
     assert len(disk) == 41
     np.testing.assert_array_equal(np.array([s.x for s in disk]), np.array([s.x for s in memory]))
     np.testing.assert_array_equal(np.array([s.p for s in disk]), np.array([s.p for s in memory]))
+
+
+@pytest.mark.parametrize("states", [16, 28])
+def test_p_plus_q_kept_as_its_diagonal_is_the_kernels_to_the_bit(tmp_path, states):
+    """The measurement formulation's ``(x, P) -> (x, P + Q)`` from the compiled step (a
+    multiplicative attitude: ``Q`` diagonal) is stored as ``Q``'s diagonal and ``P + Q`` made again
+    from its start: smoothed through chunks of 64 on disk, the trajectory is the one from a store
+    given every ``P + Q`` whole (the same transitions without ``noise``), bit for bit; the chunks
+    hold half the predicted covariances (a wrong ``dt`` or diagonal changes the states)."""
+    if compiled.load() is None:
+        pytest.skip("numba is not installed: the numpy step's transitions keep P + Q whole")
+
+    class Whole(TransitionStore):
+        def add(self, step: Transition) -> None:
+            super().add(dataclasses.replace(step, noise=None))
+    trajectory = Manoeuvring(duration_s=10.0)
+    imu_data, _ = simulated(trajectory, 4.0)
+    fixes = GnssReceiver(rate_hz=2.0).fixes(trajectory, 3.5, seed=3)
+    stores = (TransitionStore(tmp_path / "diagonal", chunk=64, keep_s=0.5),
+              Whole(tmp_path / "whole", chunk=64, keep_s=0.5))
+    smoothed = []
+    for store in stores:
+        config = config_for(trajectory, imu_data, imu_role="measurement", filter_states=states)
+        est = SmoothingEstimator(config, store=store)
+        run(est, imu_data, fixes_as_observations(est, fixes))
+        smoothed.append(list(est.smoothed()))
+    diagonal, whole = (store.files[1] for store in stores)
+    assert np.load(f"{diagonal}_noisy.npy").sum() == 32 and len(np.load(f"{diagonal}_p_pred.npy")) == 32
+    assert np.load(f"{whole}_noisy.npy").sum() == 0 and len(np.load(f"{whole}_p_pred.npy")) == 64
+    assert len(smoothed[0]) > 300
+    for field in ("x", "p"):
+        np.testing.assert_array_equal(np.array([getattr(s, field) for s in smoothed[0]]),
+                                      np.array([getattr(s, field) for s in smoothed[1]]))
+
+
+def test_a_covariance_plus_a_diagonal_is_the_sum_with_the_full_matrix():
+    """:func:`noise_added` is ``P + Q`` with ``Q`` whole (zeros off the diagonal) to the bit, a
+    negative zero off the diagonal made positive as that sum makes it."""
+    rng = np.random.default_rng(2)
+    p = rng.standard_normal((3, 5, 5))
+    p[0, 1, 2] = -0.0
+    noise = rng.random((3, 5))
+    expected = p + np.stack([np.diag(d) for d in noise])
+    got = noise_added(p, noise)
+    assert got.tobytes() == expected.tobytes() and np.signbit(got[0, 1, 2]) == np.signbit(expected[0, 1, 2])
+    assert not np.signbit(got[0, 1, 2])
 
 
 def _anon_huge_pages_kb() -> int:

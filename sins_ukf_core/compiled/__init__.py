@@ -296,6 +296,10 @@ class CompiledStep:
         self._params = np.concatenate(([model.cloud_gravity.refresh_m], model.process_noise_diagonal(),
                                        [model.noise.attitude_rad_per_sqrt_s], np.full_like(w.mean, w.scale),
                                        w.mean, w.cov))
+        self.process_noise_per_s = self._params[1:1 + model.error_dim]
+        """The kernel's per-second process-noise diagonal: the measurement formulation's ``Q`` over
+        ``dt`` s is ``diag(q dt)`` where the attitude is multiplicative (the smoother's, which keeps
+        ``P + Q`` as that diagonal)."""
         self._gravity_model: object = ()  # what _gravity was read from (never the model's own)
         self._gravity: tuple = ()
         self._moved_to = np.empty((0, 3))  # scratch: where the kernel asks the gravity reference to move
