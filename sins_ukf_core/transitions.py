@@ -136,11 +136,13 @@ def symmetric_from(stored: np.ndarray, m: int, out: np.ndarray | None = None, ke
     return out
 
 
-def noise_added(p: np.ndarray, noise: np.ndarray) -> np.ndarray:
+def noise_added(p: np.ndarray, noise: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """``P + Q`` for covariances ``p`` ``(k, m, m)`` and diagonals ``noise`` ``(k, m)``: the sum with
     the full ``Q`` (zeros off the diagonal), as the compiled step makes it (its ``p + process_noise``:
-    the same additions, the same bits, a negative zero's sign too)."""
-    q = np.zeros(p.shape)
+    the same additions, the same bits, a negative zero's sign too); ``out``: an array of ``p``'s
+    shape to make it in (None: a new one; fresh memory's first touch, 2 us a reading at 28 states)."""
+    q = np.zeros(p.shape) if out is None else out
+    q.fill(0.0)
     diagonal = np.arange(p.shape[-1])
     q[:, diagonal, diagonal] = noise
     return np.add(p, q, out=q)
@@ -367,7 +369,8 @@ class TransitionStore:
             full[~joined] = chunk[start]
             chunk[start] = full
         if noisy.any():  # no start joined to such a row (add): its P + Q is no one's start
-            chunk["p_pred"][noisy] = noise_added(chunk["p"][noisy], noise)
+            starts = chunk["p"][noisy]
+            chunk["p_pred"][noisy] = noise_added(starts, noise, buffer(buffers, "noise_added", starts.shape))
         chunk[SCRATCH] = True
         own = chunk.pop("own_cross")
         if own.any():  # the cross covariances not written: their transitions' starts

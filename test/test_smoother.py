@@ -701,7 +701,7 @@ def test_p_plus_q_kept_as_its_diagonal_is_the_kernels_to_the_bit(tmp_path, state
 
 def test_a_covariance_plus_a_diagonal_is_the_sum_with_the_full_matrix():
     """:func:`noise_added` is ``P + Q`` with ``Q`` whole (zeros off the diagonal) to the bit, a
-    negative zero off the diagonal made positive as that sum makes it."""
+    negative zero off the diagonal made positive as that sum makes it, in new memory or reused."""
     rng = np.random.default_rng(2)
     p = rng.standard_normal((3, 5, 5))
     p[0, 1, 2] = -0.0
@@ -710,6 +710,8 @@ def test_a_covariance_plus_a_diagonal_is_the_sum_with_the_full_matrix():
     got = noise_added(p, noise)
     assert got.tobytes() == expected.tobytes() and np.signbit(got[0, 1, 2]) == np.signbit(expected[0, 1, 2])
     assert not np.signbit(got[0, 1, 2])
+    reused = np.full(p.shape, 7.0)  # memory reused chunk after chunk: whatever it held is gone
+    assert noise_added(p, noise, reused) is reused and reused.tobytes() == expected.tobytes()
 
 
 def _anon_huge_pages_kb() -> int:
