@@ -69,7 +69,9 @@ class Transition:
     """One reading interval as the backward pass needs it (:mod:`.smoother`), errors in the
     filter's coordinates (``m``), states ``(n,)``; ``inner``: its start is a node inside a reading
     interval (the measurement formulation's state after its IMU update, :mod:`.smoother`), smoothed
-    through but not given out."""
+    through but not given out; ``noise`` ``(m,)``, where not None: ``p_pred`` is ``p + Q`` with ``Q``
+    this diagonal, bit for bit (the measurement formulation's ``(x, P) -> (x, P + Q)``), and the
+    store keeps the diagonal instead of ``p_pred``."""
 
     t_from: float
     t_to: float
@@ -79,6 +81,7 @@ class Transition:
     p_pred: np.ndarray
     cross: np.ndarray
     inner: bool = False
+    noise: np.ndarray | None = None
 
     @property
     def nbytes(self) -> int:
@@ -131,6 +134,18 @@ def symmetric_from(stored: np.ndarray, m: int, out: np.ndarray | None = None, ke
         return np.take(stored, place, axis=1).reshape(len(stored), m, m)
     np.take(stored, place, axis=1, out=out.reshape(len(stored), m * m))
     return out
+
+
+def noise_added(p: np.ndarray, noise: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """``P + Q`` for covariances ``p`` ``(k, m, m)`` and diagonals ``noise`` ``(k, m)``: the sum with
+    the full ``Q`` (zeros off the diagonal), as the compiled step makes it (its ``p + process_noise``:
+    the same additions, the same bits, a negative zero's sign too); ``out``: an array of ``p``'s
+    shape to make it in (None: a new one; fresh memory's first touch, 2 us a reading at 28 states)."""
+    q = np.zeros(p.shape) if out is None else out
+    q.fill(0.0)
+    diagonal = np.arange(p.shape[-1])
+    q[:, diagonal, diagonal] = noise
+    return np.add(p, q, out=q)
 
 
 SCRATCH = "scratch"
@@ -187,11 +202,20 @@ class TransitionStore:
 
     ``folder``: where the chunks go (None: a temporary folder, removed by :meth:`close`);
     ``chunk``: transitions per file; ``keep_s``: how far back (s) a replay may rewrite. In memory
-    the transitions are rows of preallocated arrays (``2 chunk`` of them: the oldest ``chunk`` go to
-    disk, one ``.npy`` file per field, the covariances as their upper triangles
-    (:func:`upper_triangles`), when they ended more than ``keep_s`` before the newest)."""
+    the transitions are rows of preallocated arrays (``2 chunk`` of them, more where ``chunk``
+    rows hold less than ``keep_s``: when they are full, the oldest whole chunks that ended more than
+    ``keep_s`` before the newest go to disk, one ``.npy`` file per field, the covariances as their
+    upper triangles, :func:`upper_triangles`).
 
-    def __init__(self, folder: str | Path | None = None, chunk: int = 4096, keep_s: float = 1.0) -> None:
+    Why 512 transitions a chunk (4096 before): the rows are first touched once (fresh memory's page
+    faults, in the process's CPU time: 28 states, two chunks of 4096 are 143 MB, 45 us a
+    transition more while they fill, a third of a 60 s drive), and the backward pass's chunk
+    (the gains, the widened predictions, 1.5 MB an array at 512 and 28 states) stays in the cache
+    between its kernels: at 1024 its gains, widening and recursion cost twice what they do at 512
+    a transition (cProfile, 60 s drive, 28 states). Results do not depend on it (the disk and
+    memory tests)."""
+
+    def __init__(self, folder: str | Path | None = None, chunk: int = 512, keep_s: float = 1.0) -> None:
         self._own = folder is None
         self.folder = Path(tempfile.mkdtemp(prefix="sins_ukf_smoother_") if folder is None else folder)
         self.folder.mkdir(parents=True, exist_ok=True)
@@ -221,6 +245,8 @@ class TransitionStore:
                                           dtype=np.asarray(getattr(step, f)).dtype) for f in _FIELDS}
             self._rows["joined"] = np.zeros(2 * self.chunk, dtype=bool)
             self._rows["own_cross"] = np.zeros(2 * self.chunk, dtype=bool)
+            self._rows["noisy"] = np.zeros(2 * self.chunk, dtype=bool)
+            self._rows["noise"] = np.zeros((2 * self.chunk, np.shape(step.p)[-1]))
             self.bytes_per_transition = step.nbytes
         n, rows, last = self.in_memory, self._rows, self._last
         if n and step.t_from < rows["t_to"][n - 1]:
@@ -234,46 +260,62 @@ class TransitionStore:
         # start is neither copied (the rows are memory-bound: 5.8 kB a 28-state matrix into cold
         # rows) nor written (:meth:`_write_oldest`), but taken from that prediction when needed
         # (:meth:`recent`, :meth:`_read`). Likewise a cross covariance that is the transition's own
-        # start (the measurement formulation's (x, P) -> (x, P + Q), every other transition there).
+        # start (the measurement formulation's (x, P) -> (x, P + Q), every other transition there),
+        # whose P + Q is kept as the diagonal of Q (``noise``): never the start of one joined to it.
         joined = rows["joined"][n] = last is not None and step.x is last.x_pred and step.p is last.p_pred \
-            and step.t_from == last.t_to
+            and step.t_from == last.t_to and last.noise is None
         own = rows["own_cross"][n] = step.cross is step.p
+        noisy = rows["noisy"][n] = step.noise is not None
+        if noisy:
+            rows["noise"][n] = step.noise
         for f in _FIELDS:
-            if not ((own and f == "cross") or (joined and f in ("x", "p"))):
+            if not ((own and f == "cross") or (joined and f in ("x", "p")) or (noisy and f == "p_pred")):
                 rows[f][n] = getattr(step, f)
         self._last = step
         self.in_memory = n = n + 1
         self.count += 1
         self.peak_in_memory = max(self.peak_in_memory, n)
         if n == len(rows["t_to"]):
-            if rows["t_to"][self.chunk - 1] < step.t_to - self.keep_s:
-                self._write_oldest()
+            old = 0  # the oldest whole chunks that ended more than keep_s before the newest
+            while old + self.chunk < n and rows["t_to"][old + self.chunk - 1] < step.t_to - self.keep_s:
+                old += self.chunk
+            if old:
+                self._write_oldest(old)
             else:  # a history longer than a chunk: more rows rather than a replay that cannot run
                 with small_pages():
                     self._rows = {f: np.concatenate((a, np.empty_like(a))) for f, a in rows.items()}
 
-    def _write_oldest(self) -> None:
-        """The oldest chunk to disk: every field, but the start (``x``, ``p``) only of the transitions
-        that do not start at the previous one's prediction (a third less: most intervals have no
-        update), the chunk's first always; then the rows moved up."""
-        prefix, rows, c = self.folder / f"forward_{len(self.files):06d}", self._rows, self.chunk
+    def _write_oldest(self, count: int) -> None:
+        """The oldest ``count`` rows (whole chunks) to disk (:meth:`_write_chunk`), then the rest moved
+        up: once, however many chunks went (rows grown for a long history hold several)."""
+        for offset in range(0, count, self.chunk):
+            self._write_chunk(offset)
+        for a in self._rows.values():
+            a[:len(a) - count] = a[count:]  # numpy buffers an overlap (fewer rows kept than written)
+        self.in_memory -= count
+
+    def _write_chunk(self, offset: int) -> None:
+        """The chunk of rows from ``offset`` to disk: every field, but the start (``x``, ``p``) only of
+        the transitions that do not start at the previous one's prediction (a third less: most
+        intervals have no update), the chunk's first always; then the next row's start filled in
+        from its prediction where it was not copied (it is the next chunk's first, always written)."""
+        prefix, c = self.folder / f"forward_{len(self.files):06d}", self.chunk
+        rows = {f: a[offset:] for f, a in self._rows.items()}
         kernels, m = _kernels(), rows["p"].shape[-1]
         joined = rows["joined"][:c].copy()
         joined[0] = False
-        own = rows["own_cross"][:c]
+        own, noisy = rows["own_cross"][:c], rows["noisy"][:c]
         for f, a in rows.items():
             kept = (a[:c][~joined] if f in ("x", "p") else a[:c][~own] if f == "cross" else
+                    a[:c][~noisy] if f == "p_pred" else a[:c][noisy] if f == "noise" else
                     joined if f == "joined" else a[:c])
             if f in _SYMMETRIC:  # into memory reused chunk after chunk (fresh memory's first touch)
                 kept = upper_triangles(kept, kernels, buffer(self._packed, f, (len(kept), m * (m + 1) // 2),
                                                              rows=True) if kernels is not None else None)
             np.save(f"{prefix}_{f}.npy", kept)
-        if rows["joined"][c]:  # the next chunk's first start is written: taken from its prediction
+        if rows["joined"][c]:
             rows["x"][c], rows["p"][c] = rows["x_pred"][c - 1], rows["p_pred"][c - 1]
-        for a in rows.values():
-            a[:len(a) - c] = a[c:]  # numpy buffers the overlap (rows of more than two chunks)
         self.files.append(prefix)
-        self.in_memory -= c
 
     def recent(self) -> dict[str, np.ndarray]:
         """The transitions in memory, as arrays (views), oldest first (what :meth:`add` did not
@@ -285,6 +327,8 @@ class TransitionStore:
             rows[start][1:n][joined] = rows[predicted][:n - 1][joined]
         own = rows["own_cross"][:n]
         rows["cross"][:n][own] = rows["p"][:n][own]
+        noisy = rows["noisy"][:n]
+        rows["p_pred"][:n][noisy] = noise_added(rows["p"][:n][noisy], rows["noise"][:n][noisy])
         return {f: rows[f][:n] for f in _FIELDS}
 
     def backward(self) -> Iterator[dict[str, np.ndarray]]:
@@ -304,12 +348,18 @@ class TransitionStore:
         ``buffers``' arrays: fresh memory's first touch (its page faults) cost more than reading the
         chunk (on this machine, 600 s bench: 0.9 s of the backward pass's 2.5 s CPU)."""
         chunk = {f: _load(f"{prefix}_{f}.npy", buffers if f in _REUSED else None, f)
-                 for f in (*_FIELDS, "joined", "own_cross")}
+                 for f in (*_FIELDS, "joined", "own_cross", "noisy", "noise")}
         n, m = len(chunk["t_to"]), chunk["cross"].shape[-1]
         kernels = _kernels()
         chunk["p"] = symmetric_from(chunk["p"], m, None, kernels)  # the starts written: few
-        chunk["p_pred"] = symmetric_from(chunk["p_pred"], m, buffer(buffers, "p_pred_full", (n, m, m)),
-                                         kernels)
+        noisy, noise = chunk.pop("noisy"), chunk.pop("noise")
+        into = buffer(buffers, "p_pred_full", (len(chunk["p_pred"]), m, m), rows=True)
+        written = symmetric_from(chunk["p_pred"], m, into, kernels)
+        if noisy.any():  # the rows P + Q filled in below, once their starts are
+            chunk["p_pred"] = buffer(buffers, "p_pred_all", (n, m, m))
+            chunk["p_pred"][~noisy] = written
+        else:
+            chunk["p_pred"] = written
         joined = chunk.pop("joined")
         for start, predicted in (("x", "x_pred"), ("p", "p_pred")):
             # Every start the previous prediction (a slice copy: a gather of the joined rows cost
@@ -318,6 +368,9 @@ class TransitionStore:
             full[1:] = chunk[predicted][:-1]
             full[~joined] = chunk[start]
             chunk[start] = full
+        if noisy.any():  # no start joined to such a row (add): its P + Q is no one's start
+            starts = chunk["p"][noisy]
+            chunk["p_pred"][noisy] = noise_added(starts, noise, buffer(buffers, "noise_added", starts.shape))
         chunk[SCRATCH] = True
         own = chunk.pop("own_cross")
         if own.any():  # the cross covariances not written: their transitions' starts

@@ -6,6 +6,7 @@ covariance never above the forward one, NEES inside its interval)."""
 from __future__ import annotations
 
 import ast
+import dataclasses
 from functools import partial
 from pathlib import Path
 
@@ -31,7 +32,7 @@ from sins_ukf_core.smoother import (
     backward_run_numpy,
     smooth,
 )
-from sins_ukf_core.transitions import small_pages, symmetric_from, upper_triangles
+from sins_ukf_core.transitions import noise_added, small_pages, symmetric_from, upper_triangles
 from sins_ukf_core.widening import schur_cover, widened_predictions
 
 DT_S = 0.1
@@ -632,6 +633,85 @@ def test_a_cross_covariance_that_is_its_own_start_is_stored_once(tmp_path):
         np.testing.assert_array_equal(np.array([s.x for s in smoothed]), np.array([s.x for s in copies]))
         np.testing.assert_array_equal(np.array([s.p for s in smoothed]), np.array([s.p for s in copies]))
     assert np.load(f"{stores[0].files[1]}_cross.npy").shape == (2, 4, 4)
+
+
+def test_rows_grown_for_a_long_history_write_their_old_chunks_at_once(tmp_path):
+    """A ``keep_s`` longer than a chunk's rows grows the rows (four chunks of 2 here); once full,
+    every whole chunk older than ``keep_s`` goes to disk at once (two here, the rest moved up once),
+    the starts that are the previous prediction filled in at each chunk's first row: smoothed, the
+    trajectory is the one smoothed all in memory, bit for bit."""
+    f, q, h = _constant_velocity()
+    filt = CrossCovarianceFilter(4, lambda x, dx: x + dx, lambda ref, x: x - ref[..., None, :], alpha=0.5)
+    stores = (TransitionStore(tmp_path / "disk", chunk=2, keep_s=2.5 * DT_S),
+              TransitionStore(tmp_path / "memory"))
+    rng = np.random.default_rng(5)
+    x, p = np.zeros(4), np.eye(4)
+    files = []
+    for k in range(40):
+        filt.begin()
+        x_pred, p_pred = filt.predict_errors(x, p, lambda x, o: (f @ x, o @ f.T), q)
+        p_pred = symmetrize(p_pred)
+        for store in stores:
+            store.add(Transition(k * DT_S, (k + 1) * DT_S, x, p, x_pred, p_pred, filt.cross))
+        files.append(len(stores[0].files))
+        x, p = x_pred, p_pred
+        if k % 7 == 6:  # an update every seventh interval: most starts are the previous prediction
+            y = h @ x_pred + rng.standard_normal(2)
+            x, p = filt.update_unscented(x_pred, p_pred, y, lambda pts: pts[..., :2], np.eye(2))[:2]
+    # Grown to 8 rows at the 4th; full at the 8th: 2 chunks out (rows 1-4), 4 kept; then every 4th.
+    assert files[:12] == [0] * 7 + [2] * 4 + [4] and stores[0].in_memory == 4
+    disk, memory = (list(smooth(filt, store, Smoothed(4.0, x, p))) for store in stores)
+    assert len(disk) == 41
+    np.testing.assert_array_equal(np.array([s.x for s in disk]), np.array([s.x for s in memory]))
+    np.testing.assert_array_equal(np.array([s.p for s in disk]), np.array([s.p for s in memory]))
+
+
+@pytest.mark.parametrize("states", [16, 28])
+def test_p_plus_q_kept_as_its_diagonal_is_the_kernels_to_the_bit(tmp_path, states):
+    """The measurement formulation's ``(x, P) -> (x, P + Q)`` from the compiled step (a
+    multiplicative attitude: ``Q`` diagonal) is stored as ``Q``'s diagonal and ``P + Q`` made again
+    from its start: smoothed through chunks of 64 on disk, the trajectory is the one from a store
+    given every ``P + Q`` whole (the same transitions without ``noise``), bit for bit; the chunks
+    hold half the predicted covariances (a wrong ``dt`` or diagonal changes the states)."""
+    if compiled.load() is None:
+        pytest.skip("numba is not installed: the numpy step's transitions keep P + Q whole")
+
+    class Whole(TransitionStore):
+        def add(self, step: Transition) -> None:
+            super().add(dataclasses.replace(step, noise=None))
+    trajectory = Manoeuvring(duration_s=10.0)
+    imu_data, _ = simulated(trajectory, 4.0)
+    fixes = GnssReceiver(rate_hz=2.0).fixes(trajectory, 3.5, seed=3)
+    stores = (TransitionStore(tmp_path / "diagonal", chunk=64, keep_s=0.5),
+              Whole(tmp_path / "whole", chunk=64, keep_s=0.5))
+    smoothed = []
+    for store in stores:
+        config = config_for(trajectory, imu_data, imu_role="measurement", filter_states=states)
+        est = SmoothingEstimator(config, store=store)
+        run(est, imu_data, fixes_as_observations(est, fixes))
+        smoothed.append(list(est.smoothed()))
+    diagonal, whole = (store.files[1] for store in stores)
+    assert np.load(f"{diagonal}_noisy.npy").sum() == 32 and len(np.load(f"{diagonal}_p_pred.npy")) == 32
+    assert np.load(f"{whole}_noisy.npy").sum() == 0 and len(np.load(f"{whole}_p_pred.npy")) == 64
+    assert len(smoothed[0]) > 300
+    for field in ("x", "p"):
+        np.testing.assert_array_equal(np.array([getattr(s, field) for s in smoothed[0]]),
+                                      np.array([getattr(s, field) for s in smoothed[1]]))
+
+
+def test_a_covariance_plus_a_diagonal_is_the_sum_with_the_full_matrix():
+    """:func:`noise_added` is ``P + Q`` with ``Q`` whole (zeros off the diagonal) to the bit, a
+    negative zero off the diagonal made positive as that sum makes it, in new memory or reused."""
+    rng = np.random.default_rng(2)
+    p = rng.standard_normal((3, 5, 5))
+    p[0, 1, 2] = -0.0
+    noise = rng.random((3, 5))
+    expected = p + np.stack([np.diag(d) for d in noise])
+    got = noise_added(p, noise)
+    assert got.tobytes() == expected.tobytes() and np.signbit(got[0, 1, 2]) == np.signbit(expected[0, 1, 2])
+    assert not np.signbit(got[0, 1, 2])
+    reused = np.full(p.shape, 7.0)  # memory reused chunk after chunk: whatever it held is gone
+    assert noise_added(p, noise, reused) is reused and reused.tobytes() == expected.tobytes()
 
 
 def _anon_huge_pages_kb() -> int:
