@@ -269,7 +269,7 @@ def test_param_get_gives_the_file_s_values(workspace, estimator):
 
 
 def _divider(workspace) -> str:
-    return workspace.run("ros2 param get /estimator publish_divider").stdout.strip()
+    return workspace.run("ros2 param get --timeout 10 /estimator publish_divider").stdout.strip()
 
 
 def _stamp_spacings_ns(echo: subprocess.Popen, count: int = 25) -> list[int]:
@@ -374,8 +374,10 @@ def test_estimator_launch_with_the_robot_s_file_and_topics(workspace, command, n
     try:
         _wait_listed(ws, "ros2 node list", node, (launch,))
         subscribed, published = _node_graph(name, namespace or "/", {imu, fix, odometry}, 30.0)
-        divider, use_sim_time = ws.run_together(f"ros2 param get {node} publish_divider",
-                                                f"ros2 param get {node} use_sim_time")
+        # the test's own looks wait for the node's discovery up to 10 s (the CLI's default 1 s:
+        # "Node not found" beside two busy loops, once, after the node was listed)
+        divider, use_sim_time = ws.run_together(f"ros2 param get --timeout 10 {node} publish_divider",
+                                                f"ros2 param get --timeout 10 {node} use_sim_time")
     finally:
         output = _interrupt(launch)
     assert launch.returncode == 0, output
