@@ -109,7 +109,15 @@ def solve_positive_definite(s: np.ndarray, b: np.ndarray) -> np.ndarray:
     the general LU solver.
     """
     if s.ndim == 2 and b.ndim == 2:
-        _, x, info = lapack.dposv(s, b, lower=1)
-        if info == 0:
+        x = cholesky_solve_or_none(s, b)
+        if x is not None:
             return x
     return np.linalg.solve(s, b)
+
+
+def cholesky_solve_or_none(s: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    """``S^-1 B`` for one symmetric ``S`` ``(p, p)`` and ``B`` ``(p, k)`` through LAPACK's Cholesky
+    solver (only the lower triangle read), or None where LAPACK finds ``S`` not positive definite:
+    the factorisation is the test and the solve at once."""
+    _, x, info = lapack.dposv(s, b, lower=1)
+    return x if info == 0 else None

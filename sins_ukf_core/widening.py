@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .linalg import cholesky_or_none, solve_positive_definite, symmetrize
+from .linalg import cholesky_or_none, cholesky_solve_or_none, symmetrize
 
 if TYPE_CHECKING:
     from .smoother import _Later
@@ -107,9 +107,9 @@ def schur_cover(excess: np.ndarray, before: np.ndarray, rel: float = GROWTH_FLOO
     if not len(z) or not len(s) or excess[np.ix_(z, z)].any() or not np.isfinite(excess).all():
         return None
     reduced = -excess[np.ix_(s, s)] + np.diag(rel * np.diagonal(before)[s])
-    if cholesky_or_none(reduced) is None:
+    solved = cholesky_solve_or_none(reduced, excess[np.ix_(s, z)])  # M^-1 D_sz; None: M not positive definite
+    if solved is None:
         return None
-    solved = solve_positive_definite(reduced, excess[np.ix_(s, z)])  # M^-1 D_sz
     block = symmetrize(excess[np.ix_(z, s)] @ solved)
     prior = before[np.ix_(z, z)]
     if cholesky_or_none(prior + np.diag(rel * np.diagonal(prior)) - block) is None:
