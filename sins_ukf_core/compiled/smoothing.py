@@ -89,7 +89,7 @@ def widen(p_pred, p, ends, p_last, floor_rel, out):
             for i in range(m):
                 for j in range(m):
                     test[i, j] = v[i, j] * max(w[j], 0.0)
-            scaled = test @ np.ascontiguousarray(v.T)
+            np.dot(test, np.ascontiguousarray(v.T), scaled)  # into its memory, as schur_cover writes
         if count == 0:
             if out.ctypes.data != p_pred.ctypes.data:
                 out[...] = p_pred
