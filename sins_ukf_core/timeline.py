@@ -93,7 +93,7 @@ class Timeline:
         holds those two steps (``is``, not ``id()``: a step freed and replaced by one that CPython
         puts at its address is no match) and a step does not change: a tuple, its reading the
         estimator's own array (``step`` concatenates the caller's), written in place by nothing
-        here; its covariance is a caller's ``r`` by reference, as a replay takes it too."""
+        here; its covariance the estimator's copy of the caller's ``r`` (``Estimator._refusal``)."""
         steps = self.steps
         lo = bisect.bisect_right(steps, t - window_s, key=_stamp)
         hi = bisect.bisect_left(steps, t, lo=lo, key=_stamp)
