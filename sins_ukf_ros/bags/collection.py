@@ -15,6 +15,7 @@ import contextlib
 import gc
 import threading
 from collections.abc import Iterator
+from dataclasses import dataclass
 
 BULK_YOUNG_THRESHOLD = 10_000
 """Container allocations (net) between two young-generation collections in the loop, instead of
@@ -23,10 +24,21 @@ most that many allocations longer, a few hundred kilobytes)."""
 
 
 _LOCK = threading.Lock()
-_entered: list = []
-"""While any :func:`bulk_collection` is entered: ``[count, thresholds, freezing]`` of the first
-entry (the collector's settings are the process's: bags processed in threads of one process, a
-Dask worker's, overlap in any order, so the first in sets them and the last out restores them)."""
+
+
+@dataclass
+class _Entered:
+    """While any :func:`bulk_collection` is entered: how many are, and the collector's settings
+    the first found (the collector's settings are the process's: bags processed in threads of one
+    process, a Dask worker's, overlap in any order, so the first in sets them and the last out
+    restores them)."""
+
+    count: int
+    thresholds: tuple[int, int, int]
+    freezing: bool  # the first froze (nothing was frozen before it): the last unfreezes
+
+
+_entered: _Entered | None = None
 
 
 @contextlib.contextmanager
@@ -37,9 +49,10 @@ def bulk_collection() -> Iterator[None]:
     caller's higher threshold, or 0: no automatic collection, as it is). On the last exit of
     overlapping ones (an exception included) the thresholds are restored and what was frozen here
     unfrozen."""
+    global _entered
     with _LOCK:
-        if _entered:
-            _entered[0] += 1
+        if _entered is not None:
+            _entered.count += 1
         else:
             thresholds = gc.get_threshold()
             freezing = gc.get_freeze_count() == 0
@@ -47,15 +60,14 @@ def bulk_collection() -> Iterator[None]:
                 gc.freeze()
             # a higher threshold of the caller's is kept, and 0 (collection off) too
             gc.set_threshold(thresholds[0] and max(BULK_YOUNG_THRESHOLD, thresholds[0]), *thresholds[1:])
-            _entered[:] = [1, thresholds, freezing]
+            _entered = _Entered(1, thresholds, freezing)
     try:
         yield
     finally:
         with _LOCK:
-            _entered[0] -= 1
-            if not _entered[0]:
-                _, thresholds, freezing = _entered
-                _entered.clear()
-                gc.set_threshold(*thresholds)
-                if freezing:
+            _entered.count -= 1
+            if not _entered.count:
+                gc.set_threshold(*_entered.thresholds)
+                if _entered.freezing:
                     gc.unfreeze()
+                _entered = None
