@@ -297,14 +297,18 @@ def test_param_set_takes_effect_and_a_bad_value_is_refused_with_the_reason(works
         echo = workspace.start("ros2 topic echo --csv --field header.stamp /odometry/filtered")
         hz = workspace.start(f"ros2 topic hz --window {round(RATE_HZ / 8)} /odometry/filtered")
         assert _divider(workspace) == "Integer value is: 8"
-        # Every 8th reading's odometry: stamps 8 readings apart (9 765 625 ns, the replay's stamps
-        # being its start plus k / 819.2 s, rounded to the ns), whatever the machine's load; a
-        # message echo's subscriber lost on a busy machine shows as a multiple of it.
-        spacing_ns = round(8 / RATE_HZ * 1e9)
+        # Every 8th solution's odometry: stamps 8 readings apart (9 765 625 ns, the replay's stamps
+        # being its start plus k / 819.2 s, rounded to the ns) in the median, whatever the machine's
+        # load. Each gap is a whole number of readings, at least 8: a message echo's subscriber
+        # lost adds multiples of 8, but readings the estimator's own subscription lost under load
+        # (its history 50 deep, 61 ms of readings; counted as missed readings) shift the count,
+        # so a gap need not be a multiple of 8 (CI beside two busy processes: 218 readings once).
+        reading_ns = 1e9 / RATE_HZ
         spacings_ns = _stamp_spacings_ns(echo)
-        assert all(abs(gap - round(gap / spacing_ns) * spacing_ns) <= 2 and gap > 0
-                   for gap in spacings_ns), spacings_ns
-        assert sorted(spacings_ns)[len(spacings_ns) // 2] in range(spacing_ns - 2, spacing_ns + 3)
+        readings = [round(gap / reading_ns) for gap in spacings_ns]
+        assert all(abs(gap - count * reading_ns) <= 2 and count >= 8
+                   for gap, count in zip(spacings_ns, readings)), spacings_ns
+        assert sorted(readings)[len(readings) // 2] == 8, spacings_ns
         # and ``topic hz`` sees 102.4 Hz; the replay's pacing and hz's subscriber slow down with
         # the machine's load (measured 88 Hz in CI beside two busy processes), so the lower bound
         # is the load factor's, the exact divider the stamps' above; hz's rate over windows of a
