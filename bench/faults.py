@@ -296,6 +296,8 @@ def burst(domain: int, size: int = 10_000, probes: int = 50) -> dict[str, Any]:
             "sent in total (probes + burst)": sent, "received by the node (its diagnostics)": received,
             "dropped before the node (DDS)": sent - received,
             "odometry published (its diagnostics)": int(values.get("odometry published", -1)),
+            "stepped after a hold (its diagnostics)": int(
+                values.get("stepped after a hold (no odometry of their own)", -1)),
             "odometry of the burst received here": burst_odometry,
             "messages rejected by the node": int(values.get("messages rejected", -1)),
             "reinitialisations": int(values.get("reinitialisations", -1)),

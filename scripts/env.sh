@@ -39,3 +39,10 @@ fi
 # The compiled filter step (numba): compiled once here (about 30 s) and cached beside the source,
 # so that no test, benchmark or node start pays for it; a second run only loads it (about 1 s).
 .venv/bin/python -m sins_ukf_core.compiled
+
+# The project's byte code, as pip writes it for an installed package (an editable install's
+# modules are the working tree's, compiled by the first import that may write): with
+# PYTHONDONTWRITEBYTECODE set no import writes it, and every interpreter would compile the
+# modules it imports from source (0.3-0.7 s of CPU per start: the suite starts hundreds). Only
+# what is stale is compiled again (timestamps, as imports check them).
+.venv/bin/python -m compileall -q sins_ukf_core sins_ukf_ros > /dev/null

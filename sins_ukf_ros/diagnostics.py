@@ -113,6 +113,7 @@ class DiagnosticsReport:
             ("clock re-basings", str(events["clock_rebased"])),
             ("missed readings", str(events["missed_readings"])),
             ("held (suspected clock jump)", str(r.estimator.held_readings)),
+            ("stepped after a hold (no odometry of their own)", str(r.counters["released_after_hold"])),
             ("covariance repairs", str(repairs)),
             ("late catch-ups (forked, merged, completed, abandoned)",
              ", ".join(str(late[event]) for event in ("forked", "merged", "completed", "abandoned"))),

@@ -160,7 +160,8 @@ class EstimatorRunner(AidingInputs):
         self.estimator.catch_up_steps = self.options.late_catch_up_steps if catch_up else 0
         self._clock = clock
         self.counters: Counter[str] = Counter()
-        """Node-level counts: received, processed, published, node rejections, resets, output failures."""
+        """Node-level counts: received, processed, published, node rejections, resets, output failures,
+        readings stepped after a hold (``released_after_hold``: processed, no odometry of their own)."""
         self.step_times_s: deque[float] = deque(maxlen=STEP_TIME_WINDOW)
         self.epoch_ns: int | None = None
         self.last_stamp_ns: int | None = None
@@ -248,7 +249,10 @@ class EstimatorRunner(AidingInputs):
             self.process_imu_inputs(reading)
         step_time = self._clock() - start
         self.step_times_s.append(step_time)
+        # Held readings stepped once a later one decided: processed, with no odometry of their own
+        # (the deciding reading's supersedes theirs; docs/reliability.md "Clock faults").
         self.counters["processed"] += result.released
+        self.counters["released_after_hold"] += result.released
         if not result.accepted:
             return ProcessResult(result.status, result.reason, step_time_s=step_time)
         self.counters["processed"] += 1

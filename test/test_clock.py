@@ -363,6 +363,7 @@ def test_the_runner_passes_receive_times_and_counts_a_clock_step_once():
     assert runner.counters["received"] == runner.counters["processed"] == 300
     assert runner.counters["published"] == 300 - N  # the held ones' outputs: superseded by the one after
     assert values["clock re-basings"] == "1" and values["held (suspected clock jump)"] == "0"
+    assert values["stepped after a hold (no odometry of their own)"] == str(N)
 
 
 def test_the_runner_counts_a_refused_outlier_and_missed_readings():

@@ -500,11 +500,12 @@ class Runner:
         for name in sorted(top_level):
             source = ROOT / name
             if source.is_dir():
-                # numba's cache of the compiled filter step (*.nbi, *.nbc in __pycache__) comes
-                # along, as scripts/env.sh leaves it in a clone: it is valid for a copy whose sources
-                # keep their modification times (copy2, and the links share them), and without it
-                # every run would compile.
-                shutil.copytree(source, root / name, ignore=shutil.ignore_patterns("*.pyc", "*.egg-info"))
+                # numba's cache of the compiled filter step (*.nbi, *.nbc in __pycache__) and the
+                # byte code (*.pyc) come along, as scripts/env.sh leaves them in a clone: both are
+                # valid for a copy whose sources keep their modification times (copy2, and the
+                # links share them); without them every run would compile the step, and with
+                # PYTHONDONTWRITEBYTECODE set every start its modules.
+                shutil.copytree(source, root / name, ignore=shutil.ignore_patterns("*.egg-info"))
             elif source.exists():
                 shutil.copy2(source, root / name)
         return root

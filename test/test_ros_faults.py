@@ -55,8 +55,13 @@ def test_a_burst_of_messages_at_once():
     assert out["estimator alive after the burst"]
     received = out["received by the node (its diagnostics)"]
     assert 0 < received <= out["sent in total (probes + burst)"]
-    # everything the node got it processed and published (nothing rejected, nothing non-finite)
-    assert out["odometry published (its diagnostics)"] == received
+    # everything the node got it processed and published (nothing rejected, nothing non-finite),
+    # but for readings held as a suspected clock jump and stepped once the next ones decided: they
+    # publish none of their own (docs/reliability.md; beside two busy processes DDS dropped the
+    # burst's messages so that 3 of 344 were)
+    held = out["stepped after a hold (its diagnostics)"]
+    assert 0 <= held < 10
+    assert out["odometry published (its diagnostics)"] + held == received
     assert out["messages rejected by the node"] == 0
     # what DDS dropped shows in the node's own count: every dropped message lies between two it got
     # (the probes before and after the burst all reach it), at the stamps' nominal period
