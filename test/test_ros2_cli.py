@@ -307,7 +307,7 @@ def test_param_set_takes_effect_and_a_bad_value_is_refused_with_the_reason(works
         spacings_ns = _stamp_spacings_ns(echo)
         readings = [round(gap / reading_ns) for gap in spacings_ns]
         assert all(abs(gap - count * reading_ns) <= 2 and count >= 8
-                   for gap, count in zip(spacings_ns, readings)), spacings_ns
+                   for gap, count in zip(spacings_ns, readings, strict=True)), spacings_ns
         assert sorted(readings)[len(readings) // 2] == 8, spacings_ns
         # and ``topic hz`` sees 102.4 Hz; the replay's pacing and hz's subscriber slow down with
         # the machine's load (measured 88 Hz in CI beside two busy processes), so the lower bound
