@@ -248,7 +248,8 @@ def _counts(replay: ReplayNode, scorer: Scorer, paired: int, flow: FlowControl,
                 if key.startswith("rejected: ") and value != "0"}
     return PartCounts(replay.published, count("messages received"), count("odometry published"),
                       count("messages rejected"), len(scorer.estimates), len(scorer.truth), paired,
-                      estimator_exit, rejected, flow.gave_up)
+                      estimator_exit, rejected, flow.gave_up,
+                      count("stepped after a hold (no odometry of their own)") or 0)
 
 
 def report(part: Part, replay: ReplayNode, scorer: Scorer, wall_s: float, flow: FlowControl,

@@ -96,6 +96,8 @@ class PartCounts:
     """The estimator process's exit code if it ended before the part did, else None."""
     rejected_by_reason: dict[str, str] = field(default_factory=dict)
     flow_gave_up: bool = False
+    estimator_released_after_hold: int = 0
+    """Readings held as a suspected clock jump and stepped later: no odometry of their own."""
 
 
 def shortfalls(c: PartCounts, queue_depth: int) -> list[str]:
@@ -116,7 +118,8 @@ def shortfalls(c: PartCounts, queue_depth: int) -> list[str]:
         if c.estimator_rejected:
             problems.append(f"the estimator rejected {c.estimator_rejected} IMU messages "
                             f"{c.rejected_by_reason or ''}".rstrip())
-        unanswered = c.estimator_received - (c.estimator_rejected or 0) - (c.estimator_published or 0)
+        unanswered = (c.estimator_received - (c.estimator_rejected or 0) - (c.estimator_published or 0)
+                      - c.estimator_released_after_hold)
         if unanswered > 0:
             problems.append(f"{unanswered} IMU messages processed without odometry published (not "
                             "initialised yet, or a non-finite solution: see the estimator's counts)")
