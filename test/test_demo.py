@@ -93,9 +93,10 @@ def test_nothing_short_nothing_said():
      ["the estimator rejected 3 IMU messages {'stale_stamp': '3'}"]),
     ({"estimator_published": 990, "odometry_received": 990, "paired": 990},
      ["10 IMU messages processed without odometry published"]),
-    # held as a suspected clock jump, stepped later: no odometry of their own, and not a shortfall
+    # held as a suspected clock jump, stepped later: no odometry of their own, not "processed
+    # without odometry" (the estimator's failing), only the unpaired IMU messages
     ({"estimator_published": 990, "odometry_received": 990, "paired": 990,
-      "estimator_released_after_hold": 10}, []),
+      "estimator_released_after_hold": 10}, ["10 IMU messages have no odometry paired with truth"]),
     ({"odometry_received": 700, "paired": 700},
      ["300 of 1000 odometry messages published never reached the scorer"]),
     ({"truth_received": 600, "paired": 600}, ["400 of 1000 truth messages never reached the scorer"]),
