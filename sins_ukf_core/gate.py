@@ -161,8 +161,9 @@ class Gate:
         # The model at this estimate where it has one, for the gate, the recovery and the update
         # alike (not a copy of obs with it: dataclasses.replace took 5.4 us, timeit).
         measure = partial(obs.predict if obs.predict_at is None else obs.predict_at(model, x, p), model)
+        consider, projection = _gain_limits(model, obs, x, p)  # the correction's, for one formed at once
         try:
-            nu = filt.innovate(x, p, obs.y, measure, obs.r)
+            nu = filt.innovate(x, p, obs.y, measure, obs.r, consider=consider, projection=projection)
             d2 = ops.number(nu.mahalanobis_squared())
         except (np.linalg.LinAlgError, ValueError):
             d2 = None
@@ -182,11 +183,12 @@ class Gate:
         # acceptance on the way) take a few more.
         zero_motion = self._zero_motion(obs, gated, counting)  # never recovered: withheld instead
         recover = gated & (recovering | (t - since >= self.recovery_s)) & (not zero_motion)
-        suspect, refusals, recover, p, nu = self._forced(filt, model, obs, measure, x, p, nu, gated, recover,
-                                                         counting)
+        suspect, refusals, recover, p_forced, nu = self._forced(filt, model, obs, measure, x, p, nu, gated,
+                                                                recover, counting)
         accept, gated = accept | recover, gated & ops.negated(recover)
-        consider = None if obs.consider_at is None else obs.consider_at(model, x, p)
-        projection = None if obs.projection_at is None else obs.projection_at(model, x, p)
+        if p_forced is not p:  # inflated or widened: the consider states and projection at that P
+            p = p_forced
+            consider, projection = _gain_limits(model, obs, x, p)
         x_new, p_new = filt.correct(x, p, nu, accept, consider, projection)
         if not (math.isfinite(_sum(x_new, None)) and math.isfinite(_sum(p_new, None))):
             return self._numerical(counts, x, p, counting)
@@ -266,6 +268,17 @@ class Gate:
             nothing = self._ops.none(recover)
             return nothing, refusals, nothing, p_in, nu_in
         return suspect, refusals, recover, *widened
+
+
+def _gain_limits(model: StrapdownModel, obs: Observation, x: np.ndarray,
+                 p: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """``obs``'s consider states and projection at ``(x, P)`` (None: none), for
+    :meth:`~sins_ukf_core.ukf.SigmaPointFilter.correct`; functions of the estimate alone, so the
+    innovation may be formed with them (the compiled update's fused kernels correct in the same
+    call) and they are formed again only where the gate changed ``P`` before its update."""
+    consider = None if obs.consider_at is None else obs.consider_at(model, x, p)
+    projection = None if obs.projection_at is None else obs.projection_at(model, x, p)
+    return consider, projection
 
 
 def _count(ops, counts: Counter[str], accept: np.ndarray, recover: np.ndarray, gated: np.ndarray,

@@ -154,10 +154,13 @@ class SigmaPointFilter:
         return self.project(self.retract(x, dx)), symmetrize(p_new), s
 
     def innovate(self, x: np.ndarray, p: np.ndarray, y: np.ndarray,
-                 measure: Callable[[np.ndarray], np.ndarray], r: np.ndarray) -> Innovation:
+                 measure: Callable[[np.ndarray], np.ndarray], r: np.ndarray, *,
+                 consider: np.ndarray | None = None, projection: np.ndarray | None = None) -> Innovation:
         """The unscented transform of a measurement ``y = measure(x) + v``, ``v ~ N(0, R)``, before
         any gain: the innovation, its covariance and the cross covariance (:class:`Innovation`).
-        ``measure`` acts on sigma points ``(..., k, n_x)`` and returns ``(..., k, p)``."""
+        ``measure`` acts on sigma points ``(..., k, n_x)`` and returns ``(..., k, p)``. ``consider``
+        and ``projection``: the :meth:`correct` to come's, for a filter that forms the correction
+        with the innovation (the compiled update's fused kernels); this one forms none before it."""
         offsets = self.sigma_offsets(p)
         z = measure(self.retract(x, offsets))
         z_mean = self.weights.mean @ z

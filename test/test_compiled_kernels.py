@@ -181,14 +181,17 @@ def _observations(est: Estimator) -> dict:
     wheel = sensors.wheel_speed(t, float(np.linalg.norm(est.x[3:6])) + 0.3, 0.05)
     nhc = sensors.non_holonomic(t)
     v_enu = est.c_en.T @ est.x[3:6] + np.array([0.3, -0.2, 0.1])
-    observations = {"fix": sensors.fix(t, *earth.ecef_to_geodetic(est.x[:3] + 1.0), np.diag([1.0, 2.0, 4.0])),
+    fix = earth.ecef_to_geodetic(est.x[:3] + 1.0)
+    observations = {"fix": sensors.fix(t, *fix, np.diag([1.0, 2.0, 4.0])),
+                    # at the IMU's point: GnssPosition.sigma_point_form's, a fused kernel's
+                    "fix without lever arm": AidingSensors(est.config).fix(t, *fix, np.diag([1.0, 2.0, 4.0])),
                     "gnss velocity": sensors.velocity_enu(t, v_enu, 0.1, 0.2, np.eye(3) * 0.01),
                     "wheel speed": wheel, "NHC": nhc, "ZUPT": zero_velocity(t, 5.0)}
     return {kind: dataclasses.replace(obs, predict=obs.predict_at(est.model, est.x, est.p), predict_at=None)
             if obs.predict_at is not None else obs for kind, obs in observations.items()}
 
 
-KINDS = ("fix", "gnss velocity", "wheel speed", "NHC", "ZUPT")
+KINDS = ("fix", "fix without lever arm", "gnss velocity", "wheel speed", "NHC", "ZUPT")
 
 
 @pytest.mark.parametrize("kind", KINDS)

@@ -56,6 +56,9 @@ def test_each_compiled_model_function_is_its_numpy_form(function):
     arguments = {points.body_velocity: (rows[:, 6:10], rows[:, 3:6]),
                  points.lever_arm_velocity: (rows[:, 6:10], rows[:, 3:6], w_ib_b, earth.OMEGA_IE_E,
                                              np.array([-1.7, 0.3, -1.0])),
+                 # a fix 1 m off on each ECEF axis, C_ne as GnssPosition makes it (C_en transposed)
+                 points.fix_offset: (rows[:, 0:3], est.x[None, 0:3] + 1.0,
+                                     np.swapaxes(earth.dcm_ecef_from_enu(0.66, -2.13), -1, -2)),
                  # the projection at the points' estimates, as at a batch's (rows r_e, q_eb)
                  points.vertical_projection: (rows[:, 6:10], rows[:, 0:3]),
                  # one estimate's (the velocity's block of its covariance, made fully correlated)
@@ -152,7 +155,7 @@ def test_a_compiled_update_runs_the_compiled_models_and_numpy_does_not():
 
 @pytest.mark.parametrize("at_rest", [False, True])
 @pytest.mark.parametrize("kind", ["wheel speed", "NHC", "full body velocity",
-                                  "wheel speed without lever arm"])
+                                  "wheel speed without lever arm", "fix without lever arm"])
 def test_a_fused_innovation_is_the_unfused_compiled_ones_bit_for_bit(kind, at_rest):
     """The fused kernel (sins_ukf_core/compiled/model_kernels.py ``FUSED``) runs the same compiled
     functions as the unfused compiled path (the model's function between the sigma points' and the
@@ -168,7 +171,8 @@ def test_a_fused_innovation_is_the_unfused_compiled_ones_bit_for_bit(kind, at_re
     obs = {"wheel speed": observations["wheel speed"], "NHC": est.aiding.non_holonomic(est.t),
            "full body velocity": BodyVelocity(lever).observation(est.t, np.array([5.0, 0.1, 0.0]),
                                                                 0.01 * np.eye(3)),
-           "wheel speed without lever arm": BodyVelocity().forward_speed(est.t, 5.0, 0.1)}[kind]
+           "wheel speed without lever arm": BodyVelocity().forward_speed(est.t, 5.0, 0.1),
+           "fix without lever arm": observations["fix without lever arm"]}[kind]
     frozen = {"frozen": True} if at_rest else {}
     measure = partial(obs.predict, est.model, **frozen)
     form_of = obs.predict.func.__self__.sigma_point_form
@@ -184,7 +188,9 @@ def test_a_fused_innovation_is_the_unfused_compiled_ones_bit_for_bit(kind, at_re
     assert fused.mahalanobis_squared() == unfused.mahalanobis_squared() and kernels.refused == 0
     np.testing.assert_allclose(fused.innovation, reference.innovation, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(fused.mahalanobis_squared(), reference.mahalanobis_squared(), rtol=1e-9)
-    if at_rest:  # the points' attitudes held: another prediction than moving
+    # the points' attitudes held: another prediction than moving (a fix without a time offset
+    # state holds nothing at rest: the same prediction)
+    if at_rest and kind != "fix without lever arm":
         moving = est.filter.innovate(est.x, est.p, obs.y, partial(obs.predict, est.model, frozen=None), obs.r)
         attitude = est.model.layout.error.q_eb
         assert np.all(np.abs(moving.pxz[attitude] - fused.pxz[attitude]) > 1e-9)
@@ -238,12 +244,12 @@ def test_two_numpy_estimators_update_in_two_threads():
         def __getattr__(self, name):
             return getattr(self._filt, name)
 
-        def innovate(self, *args):
+        def innovate(self, *args, **keywords):
             if self._entered is not None:
                 self._entered.set()
             if self._wait_for is not None:
                 assert self._wait_for.wait(10.0)
-            return self._filt.innovate(*args)
+            return self._filt.innovate(*args, **keywords)
 
     first, second = estimators
     first._updates = Waiting(first.filter, wait_for=inside)  # leaves its block once the second is in its
@@ -274,10 +280,10 @@ def test_two_numpy_estimators_update_in_two_threads():
 @pytest.mark.parametrize("at_rest", [False, True])
 def test_an_estimators_wheel_and_constraint_updates_take_the_fused_kernel(at_rest):
     """Through the estimator's ``fuse`` (the gate, the model at the estimate as the gate makes it,
-    the compiled update an estimator makes), a wheel speed with the car's lever arm and the
-    constraint each run the fused kernel once, none refused: a change in how the gate builds the
-    measure cannot leave the fused path unused unnoticed. Moving and at rest (the velocity within
-    its 3 sigma of zero: the points' attitude held, ``BodyVelocity.predict_at``)."""
+    the compiled update an estimator makes), a wheel speed with the car's lever arm, the
+    constraint and a fix at the IMU's point each run the fused kernel once, none refused: a change
+    in how the gate builds the measure cannot leave the fused path unused unnoticed. Moving and at
+    rest (the velocity within its 3 sigma of zero: the points' attitude held, ``BodyVelocity.predict_at``)."""
     from sins_ukf_core.measurements.velocity import at_rest as resting
     est = _filter(imu_role="input", filter_states=21, wheel_lever_arm_m=[-1.7, 0.0, -1.0], nhc_enabled=True)
     if at_rest:
@@ -297,6 +303,8 @@ def test_an_estimators_wheel_and_constraint_updates_take_the_fused_kernel(at_res
         speed = float(np.linalg.norm(est.x[3:6]))
         assert est.fuse(est.aiding.wheel_speed(est.t, speed + 0.05, 0.05)).status == "applied"
         assert est.fuse(est.aiding.non_holonomic(est.t)).status in ("applied", "gated")
+        fix = earth.ecef_to_geodetic(est.x[:3] + 0.5)  # the antenna at the IMU (the car's: no lever arm)
+        assert est.fuse(est.aiding.fix(est.t, *fix, np.eye(3))).status == "applied"
     finally:
         kernels.fused.update(saved)
-    assert len(calls) == 2 and kernels.refused == 0
+    assert len(calls) == 3 and kernels.refused == 0

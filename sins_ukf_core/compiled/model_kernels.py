@@ -10,9 +10,10 @@ fingerprints the files whose code the callers compile in
 :func:`sins_ukf_core.compiled.load` reads them where ``python -m sins_ukf_core.compiled``
 (``scripts/env.sh``) has compiled them once. No other signature is ever compiled mid-run
 (``disable_compile``): a call of another runs numpy's form, counted in :attr:`CompiledModels.refused`.
-:data:`FUSED` adds, for the body velocity's two functions, a caller that also takes the components
-and runs :func:`.step.moments` on them (:class:`.update.CompiledUpdate`'s fused innovation), so
-step.py and cloud.py are among the hashed sources too.
+:data:`FUSED` adds, for the body velocity's two functions and the fix's, a caller that also takes the
+components and runs :func:`.step.moments` on them and :func:`.step.correct` after them
+(:class:`.update.CompiledUpdate`'s fused innovation and its correction), so step.py and cloud.py
+are among the hashed sources too.
 """
 
 from __future__ import annotations
@@ -23,12 +24,13 @@ import numba
 import numpy as np
 from numba import types
 from numba.core.errors import NumbaPerformanceWarning
+from numba.extending import register_jitable
 
 from ..compilable import compiled_form, register_with_numba
 from ..measurements import points
 from . import cloud, step
 
-SOURCES_SHA256 = "56ced7e6eb027c75"
+SOURCES_SHA256 = "722651119d09a8a3"
 """:func:`sins_ukf_core.compiled.sources_sha256` of :data:`sins_ukf_core.compiled.MODEL_SOURCES`,
 the files whose code and constants the callers here compile in; written by the build (test/test_compiled.py
 fails while it is stale)."""
@@ -58,6 +60,10 @@ def _lever_arm_velocity(q_eb, v_e, w_ib_b, omega_ie_e, lever_arm_b_m):
     return points.lever_arm_velocity(q_eb, v_e, w_ib_b, omega_ie_e, lever_arm_b_m)
 
 
+def _fix_offset(r_e, fix_e, c_ne):
+    return points.fix_offset(r_e, fix_e, c_ne)
+
+
 def _vertical_projection(q_eb, r_e):
     return points.vertical_projection(q_eb, r_e)
 
@@ -70,38 +76,78 @@ def _considered_distance(q_eb, v_e, p_v_theta, others):
     return points.considered_distance(q_eb, v_e, p_v_theta, others)
 
 
-def _body_velocity_moments(q_eb, v_e, axes, weights, offsets, y, r, innovation, s, pxz, d2):
+MOMENTS_FAILED, INNOVATED, CORRECTED = 0, 1, 2
+"""A fused kernel's outcome: an ``S`` not numerically positive definite (the numpy reference's to
+repair); the innovation formed, not its correction (an updated ``P`` not numerically positive
+definite: :meth:`.update.CompiledUpdate.correct` runs the step's kernel, and the reference after it,
+as for any innovation); both formed."""
+
+
+@register_jitable
+def _corrected(formed, spec, x, p, innovation, s, pxz, accept, any_gain, consider, projection, x_out, p_out):
+    """The fused kernels' last part: where the moments were ``formed``, the correction the gate will
+    take if it accepts the update, :func:`.step.correct` itself (the same call the compiled update
+    makes otherwise, so the same numbers), in the same compiled call."""
+    if not formed:
+        return MOMENTS_FAILED
+    status = step.correct(spec, x, p, innovation, s, pxz, accept, any_gain, consider, projection,
+                          x_out, p_out)
+    return CORRECTED if status == step.OK else INNOVATED
+
+
+def _body_velocity_moments(q_eb, v_e, axes, weights, offsets, y, r, innovation, s, pxz, d2,
+                           spec, x, p, accept, any_gain, consider, projection, x_out, p_out):
     z = np.ascontiguousarray(points.body_velocity(q_eb, v_e)[:, axes])
-    return step.moments(weights, offsets, z.reshape((1,) + z.shape), y, r, innovation, s, pxz, d2)
+    formed = step.moments(weights, offsets, z.reshape((1,) + z.shape), y, r, innovation, s, pxz, d2)
+    return _corrected(formed, spec, x, p, innovation, s, pxz, accept, any_gain, consider, projection,
+                      x_out, p_out)
 
 
 def _lever_arm_velocity_moments(q_eb, v_e, w_ib_b, omega_ie_e, lever_arm_b_m, axes, weights, offsets, y, r,
-                                innovation, s, pxz, d2):
+                                innovation, s, pxz, d2, spec, x, p, accept, any_gain, consider, projection,
+                                x_out, p_out):
     z = np.ascontiguousarray(points.lever_arm_velocity(q_eb, v_e, w_ib_b, omega_ie_e, lever_arm_b_m)[:, axes])
-    return step.moments(weights, offsets, z.reshape((1,) + z.shape), y, r, innovation, s, pxz, d2)
+    formed = step.moments(weights, offsets, z.reshape((1,) + z.shape), y, r, innovation, s, pxz, d2)
+    return _corrected(formed, spec, x, p, innovation, s, pxz, accept, any_gain, consider, projection,
+                      x_out, p_out)
 
 
-FUSED = {points.body_velocity: _body_velocity_moments, points.lever_arm_velocity: _lever_arm_velocity_moments}
+def _fix_offset_moments(r_e, fix_e, c_ne, axes, weights, offsets, y, r, innovation, s, pxz, d2,
+                        spec, x, p, accept, any_gain, consider, projection, x_out, p_out):
+    z = np.ascontiguousarray(points.fix_offset(r_e, fix_e, c_ne)[:, axes])
+    formed = step.moments(weights, offsets, z.reshape((1,) + z.shape), y, r, innovation, s, pxz, d2)
+    return _corrected(formed, spec, x, p, innovation, s, pxz, accept, any_gain, consider, projection,
+                      x_out, p_out)
+
+
+FUSED = {points.body_velocity: _body_velocity_moments, points.lever_arm_velocity: _lever_arm_velocity_moments,
+         points.fix_offset: _fix_offset_moments}
 """A model function of ``points.COMPILED`` that a model's ``sigma_point_form`` may name -> its
-fused caller: the function on one filter's sigma points, the components taken, and
-:func:`.step.moments` on them, one compiled call for what :class:`.update.CompiledUpdate` otherwise
-does in three (the model's Python, the function's kernel, the moments' kernel); the same compiled
-functions, so the same numbers."""
+fused caller: the function on one filter's sigma points, the components taken,
+:func:`.step.moments` on them and :func:`.step.correct` after them (the correction an accepted
+update takes, :func:`_corrected`), one compiled call for what :class:`.update.CompiledUpdate`
+otherwise does in four (the model's Python, the function's kernel, the moments' kernel, the
+correction's); the same compiled functions, so the same numbers."""
 
 KERNELS = {points.body_velocity: _body_velocity, points.lever_arm_velocity: _lever_arm_velocity,
-           points.vertical_projection: _vertical_projection, points.velocity_distance: _velocity_distance,
+           points.fix_offset: _fix_offset, points.vertical_projection: _vertical_projection,
+           points.velocity_distance: _velocity_distance,
            points.considered_distance: _considered_distance}
 """Each of ``points.COMPILED`` -> the caller numba compiles it through (in this file, for the cache)."""
 _ROWS = types.Array(types.float64, 2, "A")
 _CONTIGUOUS_ROWS = types.Array(types.float64, 2, "C")
 _VECTOR = types.Array(types.float64, 1, "C")
 _BLOCK = types.Array(types.float64, 2, "A")
+_ROTATIONS = (types.Array(types.float64, 2, "F"), _CONTIGUOUS_ROWS)
 SIGNATURES = {
     # the points' slices (strided); the lever arm's rate made by the model (input role: contiguous)
     # or sliced from the points (measurement role), the Earth's rate and the lever arm constants
     points.body_velocity: [_ROWS(_ROWS, _ROWS)],
     points.lever_arm_velocity: [_ROWS(_ROWS, _ROWS, rate, _VECTOR, _VECTOR)
                                 for rate in (_CONTIGUOUS_ROWS, _ROWS)],
+    # the points' positions (strided), the fix as a row (contiguous), its C_ne as GnssPosition makes
+    # it (C_en's transpose: Fortran-ordered) or contiguous
+    points.fix_offset: [_CONTIGUOUS_ROWS(_ROWS, _CONTIGUOUS_ROWS, c_ne) for c_ne in _ROTATIONS],
     # one filter's estimate as a row (contiguous), a batch's (strided)
     points.vertical_projection: [types.Array(types.float64, 3, "C")(rows, rows)
                                  for rows in (_CONTIGUOUS_ROWS, _ROWS)],
@@ -116,13 +162,20 @@ _MOMENTS = (_C2, _C3, _C2, _C3, _C2, _C3, _C3, _C1)
 """:func:`.step.moments`' arguments but the predictions: the weights, the offsets, ``y``, ``R`` and
 its four outputs, as :class:`.update.CompiledUpdate` makes them (one filter: a first axis of 1)."""
 _AXES = types.Array(types.int64, 1, "C")
+_CORRECTION = (types.Array(types.int64, 1, "C"), _C2, _C3, types.Array(types.boolean, 1, "C"), types.boolean,
+               types.Array(types.boolean, 2, "C"), _C3, _C2, _C3)
+""":func:`.step.correct`'s arguments but the innovation's: the spec, ``x``, ``P``, ``accept``,
+``any_gain``, the consider mask, the projection (an empty first axis: none) and the two outputs,
+as :class:`.update.CompiledUpdate` makes them for one filter."""
 FUSED_SIGNATURES = {
-    points.body_velocity: [types.boolean(_ROWS, _ROWS, _AXES, *_MOMENTS)],
-    points.lever_arm_velocity: [types.boolean(_ROWS, _ROWS, rate, _VECTOR, _VECTOR, _AXES, *_MOMENTS)
-                                for rate in (_CONTIGUOUS_ROWS, _ROWS)],
+    points.body_velocity: [types.int64(_ROWS, _ROWS, _AXES, *_MOMENTS, *_CORRECTION)],
+    points.lever_arm_velocity: [types.int64(_ROWS, _ROWS, rate, _VECTOR, _VECTOR, _AXES, *_MOMENTS,
+                                            *_CORRECTION) for rate in (_CONTIGUOUS_ROWS, _ROWS)],
+    points.fix_offset: [types.int64(_ROWS, _CONTIGUOUS_ROWS, c_ne, _AXES, *_MOMENTS, *_CORRECTION)
+                        for c_ne in _ROTATIONS],
 }
 """:data:`FUSED`'s signatures: the model function's arguments as in :data:`SIGNATURES`, then the
-components and the moments' arguments."""
+components, the moments' arguments and the correction's."""
 
 
 def lazy_dispatchers() -> list:
@@ -134,6 +187,9 @@ def lazy_dispatchers() -> list:
 class CompiledModels(dict):
     """Each of ``points.COMPILED`` -> its compiled form (what :func:`points.run` looks up), and
     :attr:`refused`: the calls a compiled form refused, run by numpy instead."""
+
+    MOMENTS_FAILED, INNOVATED, CORRECTED = MOMENTS_FAILED, INNOVATED, CORRECTED
+    """The fused kernels' outcomes, for their caller (:mod:`.update`, which imports no numba)."""
 
     def __init__(self) -> None:
         super().__init__()

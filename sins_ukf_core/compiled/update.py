@@ -48,12 +48,15 @@ from ..ukf import Innovation, SigmaPointFilter
 
 class CompiledInnovation(Innovation):
     """An :class:`~sins_ukf_core.ukf.Innovation` the kernels formed, with its ``d^2`` already
-    computed (from ``S``'s Cholesky factor, as the numpy ``mahalanobis_squared`` does)."""
+    computed (from ``S``'s Cholesky factor, as the numpy ``mahalanobis_squared`` does), and, where
+    a fused kernel formed it, the correction an acceptance takes: ``corrected``, ``(x, P, consider,
+    projection, x_new, P_new)`` (the estimate and covariance it was formed at, the masks it was
+    formed with, the result), None where there is none."""
 
     def __init__(self, innovation: np.ndarray, s: np.ndarray, pxz: np.ndarray, r: np.ndarray,
-                 d2: np.ndarray, flat: tuple[np.ndarray, ...]) -> None:
+                 d2: np.ndarray, flat: tuple[np.ndarray, ...], corrected: tuple | None = None) -> None:
         # The frozen dataclass's fields set in one call, not six object.__setattr__ (1.8 -> 0.6 us)
-        self.__dict__.update(innovation=innovation, s=s, pxz=pxz, r=r, _d2=d2, flat=flat)
+        self.__dict__.update(innovation=innovation, s=s, pxz=pxz, r=r, _d2=d2, flat=flat, corrected=corrected)
 
     def mahalanobis_squared(self) -> np.ndarray:
         return self._d2
@@ -105,8 +108,11 @@ class CompiledUpdate:
         self.numpy_updates = 0
         """Innovations and corrections handed to the numpy reference (a repair needed)."""
 
-    def innovate(self, x: np.ndarray, p: np.ndarray, y: np.ndarray, measure, r: np.ndarray) -> Innovation:
-        """``SigmaPointFilter.innovate``: the sigma points and the moments compiled, ``measure`` as it is."""
+    def innovate(self, x: np.ndarray, p: np.ndarray, y: np.ndarray, measure, r: np.ndarray, *,
+                 consider: np.ndarray | None = None, projection: np.ndarray | None = None) -> Innovation:
+        """``SigmaPointFilter.innovate``: the sigma points and the moments compiled, ``measure`` as it
+        is; where a fused kernel forms it (:meth:`_fused`), the correction with ``consider`` and
+        ``projection`` (:meth:`correct`'s to come) in the same call."""
         batch, n, m = x.shape[:-1], x.shape[-1], p.shape[-1]
         count, k = math.prod(batch), 2 * m + 1
         offsets, points = np.empty((count, k, m)), np.empty((count, k, n))
@@ -114,7 +120,7 @@ class CompiledUpdate:
                                          _rows(p, batch, count, (m, m)), offsets, points):
             return self._numpy_innovate(x, p, y, measure, r)
         if not batch:
-            fused = self._fused(measure, points[0], offsets, y, r)
+            fused = self._fused(measure, x, p, points[0], offsets, y, r, consider, projection)
             if fused is not None:
                 return fused if fused is not False else self._numpy_innovate(x, p, y, measure, r)
         with self.models:
@@ -137,11 +143,15 @@ class CompiledUpdate:
         """``SigmaPointFilter.correct``, compiled for an innovation :meth:`innovate` formed."""
         if not isinstance(nu, CompiledInnovation):
             return self.filter.correct(x, p, nu, accept, consider, projection)
+        formed = nu.corrected
+        if (formed is not None and formed[0] is x and formed[1] is p and formed[2] is consider
+                and formed[3] is projection and type(accept) is bool):
+            # formed with the innovation by the same kernel, from the same estimate and masks
+            return (formed[4], formed[5]) if accept else (x, p)
         batch, n, m = x.shape[:-1], x.shape[-1], p.shape[-1]
         count = math.prod(batch)
-        considered = (self._no_consider(count) if consider is None
-                      else _rows(consider, batch, count, (m,), np.bool_))
-        projected = self._no_projection if projection is None else _rows(projection, batch, count, (m, m))
+        considered = self._considered(consider, count, batch)
+        projected = self._projected(projection, count, batch)
         x_out, p_out = np.empty((count, n)), np.empty((count, m, m))
         xs, ps = _rows(x, batch, count, (n,)), _rows(p, batch, count, (m, m))
         accepted = (_ONE_FILTER_ACCEPT[accept] if not batch and type(accept) is bool
@@ -154,12 +164,14 @@ class CompiledUpdate:
             return self.filter.correct(x, p, nu, accept, consider, projection)
         return (x_out[0], p_out[0]) if not batch else (x_out.reshape(x.shape), p_out.reshape(p.shape))
 
-    def _fused(self, measure, points: np.ndarray, offsets: np.ndarray, y: np.ndarray,
-               r: np.ndarray) -> Innovation | bool | None:
+    def _fused(self, measure, x: np.ndarray, p: np.ndarray, points: np.ndarray, offsets: np.ndarray,
+               y: np.ndarray, r: np.ndarray, consider: np.ndarray | None,
+               projection: np.ndarray | None) -> Innovation | bool | None:
         """One filter's innovation by a fused kernel (:data:`.model_kernels.FUSED`) where the
         model's ``predict`` has a ``sigma_point_form`` (the same arguments; ``measure`` is its
-        partial, the model first) naming a function that has one; False where its ``S`` is not
-        positive definite (the numpy reference's to repair), None where there is none or its
+        partial, the model first) naming a function that has one, with the correction of ``(x, P)``
+        an acceptance takes (``consider``, ``projection``: :meth:`correct`'s); False where its ``S``
+        is not positive definite (the numpy reference's to repair), None where there is none or its
         arguments are not of a compiled signature (counted in ``CompiledModels.refused``)."""
         models = self.models.kernels
         fused = getattr(models, "fused", None)  # the compiled models' (none: numpy's models)
@@ -171,22 +183,39 @@ class CompiledUpdate:
         kernel = None if form is None else fused.get(form[0])
         if kernel is None:
             return None
-        size, m = len(form[2]), offsets.shape[-1]
+        size, n, m = len(form[2]), x.shape[-1], offsets.shape[-1]
         nu, s, pxz, d2 = np.empty((1, size)), np.empty((1, size, size)), np.empty((1, m, size)), np.empty(1)
+        x_out, p_out = np.empty((1, n)), np.empty((1, m, m))
         try:
-            ok = kernel(*form[1], form[2], self._weights, offsets, _rows(y, (), 1, (size,)),
-                        _rows(r, (), 1, (size, size)), nu, s, pxz, d2)
+            status = kernel(*form[1], form[2], self._weights, offsets, _rows(y, (), 1, (size,)),
+                            _rows(r, (), 1, (size, size)), nu, s, pxz, d2, self._spec,
+                            _rows(x, (), 1, (n,)), _rows(p, (), 1, (m, m)), _ONE_FILTER_ACCEPT[True],
+                            consider is not None or projection is not None, self._considered(consider, 1),
+                            self._projected(projection, 1), x_out, p_out)
         except TypeError:
             models.refused += 1
             return None
-        if not ok:
+        if status == models.MOMENTS_FAILED:
             return False
-        return CompiledInnovation(nu[0], s[0], pxz[0], r, d2[0], (nu, s, pxz))
+        corrected = (x, p, consider, projection, x_out[0], p_out[0]) if status == models.CORRECTED else None
+        return CompiledInnovation(nu[0], s[0], pxz[0], r, d2[0], (nu, s, pxz), corrected)
 
-    def _no_consider(self, count: int) -> np.ndarray:
+    def _considered(self, consider: np.ndarray | None, count: int,
+                    batch: tuple[int, ...] = ()) -> np.ndarray:
+        """``consider`` as the kernels take it, ``(count, m)`` (None: nothing considered)."""
+        if consider is not None:
+            return _rows(consider, batch, count, (self.filter.error_dim,), np.bool_)
         if self._nothing_considered.shape[0] != count:
             self._nothing_considered = np.zeros((count, self.filter.error_dim), dtype=np.bool_)
         return self._nothing_considered
+
+    def _projected(self, projection: np.ndarray | None, count: int,
+                   batch: tuple[int, ...] = ()) -> np.ndarray:
+        """``projection`` as the kernels take it, ``(count, m, m)`` (None: an empty first axis)."""
+        if projection is None:
+            return self._no_projection
+        m = self.filter.error_dim
+        return _rows(projection, batch, count, (m, m))
 
     def _numpy_innovate(self, x, p, y, measure, r) -> Innovation:
         self.numpy_updates += 1

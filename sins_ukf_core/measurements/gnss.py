@@ -23,6 +23,7 @@ from .. import quaternion as quat
 from ..calibration import state_of
 from ..mechanization import StrapdownModel
 from ..validation import geodetic_refusal, std_range
+from . import points
 from .base import (
     Observation,
     Predict,
@@ -37,6 +38,10 @@ from .base import (
     velocity_e,
 )
 from .velocity import at_rest
+
+_ENU_AXES = np.array([0, 1, 2], dtype=np.int64)
+"""A fix's components as a fused kernel takes them (:meth:`GnssPosition.sigma_point_form`): all
+three, made once, never written."""
 
 POSITION_STD_BOUNDS = std_range("gnss_default_std_m")
 """The stds a fix's covariance may state, m (1e-3 to 1e4: ``gnss_default_std_m``'s range)."""
@@ -89,6 +94,10 @@ class GnssPosition:
                 c_ne: np.ndarray, frozen: np.ndarray | None = None) -> np.ndarray:
         """``(..., k, 3)`` the antenna's offset from the fix, ENU at the fix, m; ``frozen`` (the
         batch's shape, or None: nowhere) where every point takes the centre's time offset."""
+        form = self.sigma_point_form(nav, rows, fix_e, c_ne, frozen)
+        if form is not None:
+            function, arrays, _ = form
+            return points.run(function, *arrays)
         offset_e = position_e(nav, rows) - fix_e
         lever_b = lever_arm(nav, rows, self.lever_arm_b_m, self.lever_arm_state)
         if lever_b is not None:
@@ -101,9 +110,25 @@ class GnssPosition:
             if lever_b is not None:
                 v_e = v_e + quat.rotate(attitude_eb(nav, rows), cross(rate_eb_b(nav, rows), lever_b))
             offset_e = offset_e + tau * v_e
-        offset_n = offset_e @ np.swapaxes(c_ne, -1, -2)
+        offset_n = points.to_enu(offset_e, c_ne)
         error_n = state_of(nav, rows, self.position_error_state)
         return offset_n if error_n is None else offset_n + error_n
+
+    def sigma_point_form(self, nav: StrapdownModel, rows: np.ndarray, fix_e: np.ndarray, c_ne: np.ndarray,
+                         frozen: np.ndarray | None = None) -> tuple | None:
+        """:meth:`predict` (the same arguments) where it is one function of :mod:`.points` on the
+        sigma points, :func:`~.points.fix_offset` of their positions (every component): where the
+        antenna is the IMU's point (a zero lever arm) and the layout has none of the lever-arm,
+        time-offset and position-error states; ``(function, its arguments, the components)``, which
+        a compiled update's fused kernel runs with the moments in one call
+        (:mod:`sins_ukf_core.compiled.update`), as :meth:`predict` itself runs it; elsewhere None."""
+        layout = nav.layout
+        for name in (self.lever_arm_state, self.time_offset_state, self.position_error_state):
+            if name is not None and name in layout:
+                return None
+        if np.count_nonzero(self.lever_arm_b_m):
+            return None
+        return points.fix_offset, (position_e(nav, rows), fix_e, c_ne), _ENU_AXES
 
     def predict_at(self, nav: StrapdownModel, x: np.ndarray, p: np.ndarray, fix_e: np.ndarray,
                    c_ne: np.ndarray) -> Predict:

@@ -127,6 +127,33 @@ def lever_arm_velocity(q_eb: np.ndarray, v_e: np.ndarray, w_ib_b: np.ndarray, om
     return rotated_to_body(q_eb, v_e) + cross(w_eb_b, lever_arm_b_m)
 
 
+def to_enu(offset_e: np.ndarray, c_ne: np.ndarray) -> np.ndarray:
+    """``C_ne d_e`` ``(..., k, 3)``: ECEF-axes vectors ``offset_e`` ``(..., k, 3)`` (m) in the ENU
+    axes of ``C_ne`` ``(..., 3, 3)`` (ECEF to ENU), as rows times its transpose (numpy's ``@``:
+    BLAS's ``dgemm``); to numba one filter's rows ``(k, 3)`` and one ``C_ne``."""
+    return offset_e @ np.swapaxes(c_ne, -1, -2)
+
+
+@compiled_form(to_enu)
+def _to_enu_compiled(offset_e, c_ne):
+    """:func:`to_enu` to numba: its ``@`` of 2-d arrays is BLAS's ``dgemm`` too (numba's, through
+    scipy's BLAS), for rows and a 3 x 3 the same products in the same order as numpy's (measured
+    here: the same bits on 2000 random cases and the fixes of test/test_compiled_models.py; the
+    test holds them to the step's rounding tolerance, as every compiled model)."""
+    def rotated(offset_e, c_ne):
+        return offset_e @ c_ne.T
+    return rotated
+
+
+@compilable
+def fix_offset(r_e: np.ndarray, fix_e: np.ndarray, c_ne: np.ndarray) -> np.ndarray:
+    """``C_ne (r_e - r_fix_e)`` ``(..., k, 3)``, m: points' ECEF positions ``r_e`` ``(..., k, 3)``
+    from a fix's ``fix_e`` ``(..., 1, 3)`` (ECEF, m; subtracted first, so the coordinates' 6e6 m
+    never meet the centimetres), in ENU at the fix (:class:`~.gnss.GnssPosition` without a lever
+    arm or calibration states)."""
+    return to_enu(r_e - fix_e, c_ne)
+
+
 @compilable
 def vertical_projection(q_eb: np.ndarray, r_e: np.ndarray) -> np.ndarray:
     """``I - u u^T`` ``(..., 3, 3)``: the projection off the vertical ``u`` in body axes, gravity's
@@ -224,6 +251,7 @@ def considered_distance(q_eb: np.ndarray, v_e: np.ndarray, p_v_theta: np.ndarray
     return quadratic(v, solved(cov, v[..., :, None])[..., 0])
 
 
-COMPILED = (body_velocity, lever_arm_velocity, vertical_projection, velocity_distance, considered_distance)
+COMPILED = (body_velocity, lever_arm_velocity, fix_offset, vertical_projection, velocity_distance,
+            considered_distance)
 """What :mod:`sins_ukf_core.compiled.model_kernels` compiles, one filter's ``(k, 3)`` rows each
 (:data:`~sins_ukf_core.compiled.model_kernels.SIGNATURES`)."""
