@@ -21,9 +21,13 @@ Where a model's ``predict`` is one such function on the points and some componen
 ``sigma_point_form``, which ``predict`` itself evaluates: a body velocity without calibration
 states, at rest too), one filter's innovation runs it and the moments in one fused kernel
 (:data:`.model_kernels.FUSED`): the same compiled functions, so the same numbers, bit for bit
-(test/test_compiled_models.py); measured, 16.2 against 18.4 us an innovation of a wheel speed with
-the car's lever arm, 11.5 against 13.8 without (medians of 20 000 interleaved calls, load 6.4-7.0:
-the dispatch of a compiled call is 1-2 us; what an update costs beyond it is Python).
+(test/test_compiled_models.py). That kernel also forms the correction an acceptance takes (the
+step's ``correct``, with the consider states and projection the gate knows before it innovates),
+which :meth:`CompiledUpdate.correct` then returns without another call: the wheel speeds, the
+constraint and a fix at the IMU's point are one compiled call after the sigma points'. Measured
+(the fusion of the moments alone), 16.2 against 18.4 us an innovation of a wheel speed with the
+car's lever arm, 11.5 against 13.8 without (medians of 20 000 interleaved calls, load 6.4-7.0: the
+dispatch of a compiled call is 1-2 us; what an update costs beyond it is Python).
 
 Measured (``bench/bench_updates.py``, docs/performance.md; 21 states, a loaded 2-core machine): the
 kernels take 7-9 us each; ``innovate`` of a fix about 16 us against numpy's 120, ``correct`` 6-7 us
@@ -116,11 +120,11 @@ class CompiledUpdate:
         batch, n, m = x.shape[:-1], x.shape[-1], p.shape[-1]
         count, k = math.prod(batch), 2 * m + 1
         offsets, points = np.empty((count, k, m)), np.empty((count, k, n))
-        if not self._kernel.sigma_points(self._spec, self._scale, _rows(x, batch, count, (n,)),
-                                         _rows(p, batch, count, (m, m)), offsets, points):
+        xs, ps = _rows(x, batch, count, (n,)), _rows(p, batch, count, (m, m))
+        if not self._kernel.sigma_points(self._spec, self._scale, xs, ps, offsets, points):
             return self._numpy_innovate(x, p, y, measure, r)
         if not batch:
-            fused = self._fused(measure, x, p, points[0], offsets, y, r, consider, projection)
+            fused = self._fused(measure, (x, p, xs, ps), points[0], offsets, y, r, consider, projection)
             if fused is not None:
                 return fused if fused is not False else self._numpy_innovate(x, p, y, measure, r)
         with self.models:
@@ -164,13 +168,14 @@ class CompiledUpdate:
             return self.filter.correct(x, p, nu, accept, consider, projection)
         return (x_out[0], p_out[0]) if not batch else (x_out.reshape(x.shape), p_out.reshape(p.shape))
 
-    def _fused(self, measure, x: np.ndarray, p: np.ndarray, points: np.ndarray, offsets: np.ndarray,
+    def _fused(self, measure, estimate: tuple, points: np.ndarray, offsets: np.ndarray,
                y: np.ndarray, r: np.ndarray, consider: np.ndarray | None,
                projection: np.ndarray | None) -> Innovation | bool | None:
         """One filter's innovation by a fused kernel (:data:`.model_kernels.FUSED`) where the
         model's ``predict`` has a ``sigma_point_form`` (the same arguments; ``measure`` is its
         partial, the model first) naming a function that has one, with the correction of ``(x, P)``
-        an acceptance takes (``consider``, ``projection``: :meth:`correct`'s); False where its ``S``
+        an acceptance takes (``estimate``: ``x``, ``P`` and their rows as the kernels take them;
+        ``consider``, ``projection``: :meth:`correct`'s); False where its ``S``
         is not positive definite (the numpy reference's to repair), None where there is none or its
         arguments are not of a compiled signature (counted in ``CompiledModels.refused``)."""
         models = self.models.kernels
@@ -183,13 +188,14 @@ class CompiledUpdate:
         kernel = None if form is None else fused.get(form[0])
         if kernel is None:
             return None
+        x, p, xs, ps = estimate
         size, n, m = len(form[2]), x.shape[-1], offsets.shape[-1]
         nu, s, pxz, d2 = np.empty((1, size)), np.empty((1, size, size)), np.empty((1, m, size)), np.empty(1)
         x_out, p_out = np.empty((1, n)), np.empty((1, m, m))
         try:
             status = kernel(*form[1], form[2], self._weights, offsets, _rows(y, (), 1, (size,)),
-                            _rows(r, (), 1, (size, size)), nu, s, pxz, d2, self._spec,
-                            _rows(x, (), 1, (n,)), _rows(p, (), 1, (m, m)), _ONE_FILTER_ACCEPT[True],
+                            _rows(r, (), 1, (size, size)), nu, s, pxz, d2, self._spec, xs, ps,
+                            _ONE_FILTER_ACCEPT[True],
                             consider is not None or projection is not None, self._considered(consider, 1),
                             self._projected(projection, 1), x_out, p_out)
         except TypeError:
