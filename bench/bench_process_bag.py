@@ -226,12 +226,16 @@ SPLIT = {
                                  ("sins_ukf_ros.bags.pipeline", "AidingItem", "message"),
                                  ("sins_ukf_ros.aiding_conversions", None, "fix_reading_from_msg"),
                                  ("sins_ukf_ros.aiding_conversions", None, "wheel_reading_from_msg")),
-    "odometry outputs": (("sins_ukf_ros.runner", "EstimatorRunner", "outputs_of"),),
+    "odometry outputs": (("sins_ukf_ros.bags.outputs", None, "chunk_outputs"),),
     "writing (the outputs' encoding, the error, the copies)": (
         ("sins_ukf_ros.bags.process", "_AnswerWriter", "write"),),
 }
 """:func:`processing_split`'s parts: the functions (module, class or None, name) whose CPU time
-each is; none of them calls another part's."""
+each is; none of them calls another part's. A tree without ``sins_ukf_ros.bags.outputs`` (before
+the chunks' tables: a comparison's "before" run) times ``EstimatorRunner.outputs_of`` instead
+(:data:`SPLIT_BEFORE_TABLES`)."""
+SPLIT_BEFORE_TABLES = {("sins_ukf_ros.bags.outputs", None, "chunk_outputs"):
+                       ("sins_ukf_ros.runner", "EstimatorRunner", "outputs_of")}
 
 
 def processing_split(bag: Path, params: Path, extra: list[str],
@@ -243,6 +247,7 @@ def processing_split(bag: Path, params: Path, extra: list[str],
     1.7 us a call here, a system call) times that CPU time."""
     import contextlib
     import importlib
+    import importlib.util
 
     from sins_ukf_ros.bags import process as process_module
 
@@ -260,7 +265,10 @@ def processing_split(bag: Path, params: Path, extra: list[str],
         return wrapper
 
     for part, functions in SPLIT.items():
-        for module, cls, name in functions:
+        for function in functions:
+            if importlib.util.find_spec(function[0]) is None:
+                function = SPLIT_BEFORE_TABLES[function]
+            module, cls, name = function
             owner = importlib.import_module(module)
             owner = owner if cls is None else getattr(owner, cls)
             patched.append((owner, name, getattr(owner, name)))
@@ -333,7 +341,7 @@ PROFILE_GROUPS = {
     "aiding messages (runner's process_<input>, updates inside)": ("pipeline.py", "fuse_aiding"),
     "bag read (InputBag.raw_messages)": ("bags/io.py", "raw_messages"),
     "IMU decode (imu_reading_from_cdr)": ("cdr.py", "imu_reading_from_cdr"),
-    "odometry fields (runner.outputs_of)": ("runner.py", "outputs_of"),
+    "odometry fields (outputs.chunk_outputs)": ("bags/outputs.py", "chunk_outputs"),
     "output write (_AnswerWriter.write, encode and write)": ("bags/process.py", "write"),
     "stamp merge (StampOrder.push)": ("ordering.py", "push"),
 }

@@ -13,6 +13,7 @@ from __future__ import annotations
 import functools
 import struct
 from collections import namedtuple
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -83,6 +84,23 @@ def odometry_cdr(fields: cv.OdometryFields, stamp_sec: int, stamp_nanosec: int, 
                      _two_strings(8, str(frame_id), str(child_frame_id)),
                      _ODOMETRY_DOUBLES.pack(*fields.position, *fields.orientation, *fields.pose_covariance,
                                             *fields.linear, *fields.angular, *fields.twist_covariance)))
+
+
+def odometry_cdr_rows(table: np.ndarray, stamp_sec: Sequence[int], stamp_nanosec: Sequence[int],
+                      frame_id: str, child_frame_id: str) -> list[bytes]:
+    """:func:`odometry_cdr` of each row of ``table`` ``(B, 85)`` (a ``nav_msgs/Odometry``'s doubles
+    in its order: :mod:`sins_ukf_ros.odometry_table`) with its stamp, the same bytes: the messages
+    laid out side by side in one structured array (the header, stamp and strings, then the 85
+    doubles little-endian, which the strings' padding leaves 8-aligned) and cut apart, instead of
+    85 Python floats packed per message."""
+    strings = _two_strings(8, str(frame_id), str(child_frame_id))
+    layout = np.dtype([("head", "V4"), ("sec", "<i4"), ("nanosec", "<u4"), ("strings", f"V{len(strings)}"),
+                       ("doubles", "<f8", (_ODOMETRY_DOUBLES.size // 8,))])
+    records = np.empty(len(table), dtype=layout)
+    records["head"], records["strings"] = np.void(_CDR_HEADER), np.void(strings)
+    records["sec"], records["nanosec"], records["doubles"] = stamp_sec, stamp_nanosec, table
+    data, size = records.tobytes(), layout.itemsize
+    return [data[i:i + size] for i in range(0, len(data), size)]
 
 
 def odometry_position_from_cdr(data: bytes | memoryview) -> tuple[int, tuple[float, ...],

@@ -32,7 +32,8 @@ import numpy as np
 
 from sins_ukf_core import earth
 from sins_ukf_core import quaternion as quat
-from sins_ukf_core.linalg import cholesky_or_none, nearest_positive_semidefinite, symmetrize
+from sins_ukf_core.linalg import nearest_positive_semidefinite
+from sins_ukf_ros.odometry_table import odometry_flat
 
 NANOSECONDS_PER_SECOND = 1_000_000_000
 
@@ -384,15 +385,7 @@ def _odometry_rows(p_n: np.ndarray, v_b: np.ndarray, w_eb_b: np.ndarray, q_nb: n
     """Rows ``(B, ...)`` of ENU odometry numbers as :class:`OdometryFields`: covariances
     symmetrised, a row whose covariance is not positive definite, whose numbers are not finite or
     whose quaternion is zero None (the checked path makes those)."""
-    count = pose.shape[0]
-    flat = np.concatenate((p_n, v_b, w_eb_b, q_nb, symmetrize(pose).reshape(count, 36),
-                           symmetrize(twist).reshape(count, 36)), axis=1)
-    ok = np.isfinite(flat).all(axis=1)
-    if ok.all():  # one factorisation of each stack; a failure sends the whole batch to the checks
-        for block in (flat[:, 13:49], flat[:, 49:85]):
-            matrices = block.reshape(count, 6, 6)
-            factor = cholesky_or_none(matrices[0] if count == 1 else matrices)
-            ok &= factor is not None and bool(np.isfinite(factor).all())
+    flat, ok = odometry_flat(p_n, v_b, w_eb_b, q_nb, pose, twist)
     out: list[OdometryFields | None] = []
     for good, v in zip(ok.tolist(), flat.tolist(), strict=True):
         unit = _unit_or_none(v[9:13]) if good else None
@@ -401,6 +394,13 @@ def _odometry_rows(p_n: np.ndarray, v_b: np.ndarray, w_eb_b: np.ndarray, q_nb: n
             pose_covariance=tuple(v[13:49]), linear=(v[3], v[4], v[5]), angular=(v[6], v[7], v[8]),
             twist_covariance=tuple(v[49:85])))
     return out
+
+
+def odometry_fields_of_row(v: list[float]) -> OdometryFields:
+    """The :class:`OdometryFields` of a row of :func:`sins_ukf_ros.odometry_table.odometry_table`."""
+    return OdometryFields(position=(v[0], v[1], v[2]), orientation=(v[3], v[4], v[5], v[6]),
+                          pose_covariance=tuple(v[7:43]), linear=(v[43], v[44], v[45]),
+                          angular=(v[46], v[47], v[48]), twist_covariance=tuple(v[49:85]))
 
 
 def fill_odometry(msg: Any, fields: OdometryFields, stamp_sec: int, stamp_nanosec: int, frame_id: str,

@@ -58,6 +58,7 @@ from sins_ukf_core.validation import checked_pose_variances
 
 from . import cdr, inputs
 from . import conversions as cv
+from .odometry_table import odometry_table
 from .params import NodeOptions
 from .runner_aiding import AidingInputs
 from .tf_mounting import TfMounting
@@ -305,19 +306,39 @@ class EstimatorRunner(AidingInputs):
         """:meth:`output_of` of many snapshots at once: the ENU odometry of all of them from one
         batched solution (vectorised, the same numbers); any that fails a check, and the ECEF
         odometry and NavSatFix when asked for, go through :meth:`output_of` itself."""
-        if len(snapshots) < 2 or self.options.publish_ecef_odometry or self.options.publish_navsatfix:
+        if not self._batchable(snapshots):
             return [self.output_of(snapshot) for snapshot in snapshots]
-        e = self.estimator
-        xs, ps = np.array([s.x for s in snapshots]), np.array([s.p for s in snapshots])
-        batch = e.solution_of(0.0, xs, ps)
         outputs: list[Output | None] = []
-        for snapshot, fields in zip(snapshots, cv.odometry_fields_batch(batch), strict=True):
+        batch = cv.odometry_fields_batch(self._solutions_of(snapshots))
+        for snapshot, fields in zip(snapshots, batch, strict=True):
             if fields is None:
                 outputs.append(self.output_of(snapshot))
                 continue
             self.counters["published"] += 1
             outputs.append(Output(*cv.nanoseconds_to_stamp(snapshot.stamp_ns), fields))
         return outputs
+
+    def odometry_table_of(self, snapshots: Sequence[Snapshot]) -> np.ndarray | None:
+        """The ENU odometry of ``snapshots`` as one table (rows of
+        :func:`~sins_ukf_ros.odometry_table.odometry_table`, the numbers of :meth:`outputs_of`),
+        counted as published, where :meth:`outputs_of` would make every one from its batch; None
+        where it would not (one snapshot, the ECEF odometry or NavSatFix asked for, a row that
+        fails a check): then :meth:`outputs_of`."""
+        if not self._batchable(snapshots):
+            return None
+        table, ok = odometry_table(self._solutions_of(snapshots))
+        if not ok.all():
+            return None
+        self.counters["published"] += len(snapshots)
+        return table
+
+    def _batchable(self, snapshots: Sequence[Snapshot]) -> bool:
+        options = self.options
+        return len(snapshots) >= 2 and not (options.publish_ecef_odometry or options.publish_navsatfix)
+
+    def _solutions_of(self, snapshots: Sequence[Snapshot]) -> NavSolution:
+        xs, ps = np.array([s.x for s in snapshots]), np.array([s.p for s in snapshots])
+        return self.estimator.solution_of(0.0, xs, ps)
 
     def _output(self, solution: NavSolution, stamp_ns: int) -> Output | None:
         sec, nanosec = cv.nanoseconds_to_stamp(stamp_ns)

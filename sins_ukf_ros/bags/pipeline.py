@@ -8,9 +8,10 @@ than it saves (:func:`steps_for` chooses).
 
 There is one stepping loop, :func:`answers`: it cuts the readings into chunks of
 ``PIPELINE_CHUNK``, keeps up to ``steps.ahead`` chunks submitted, and makes the odometry outputs of
-each chunk at once, in this process, from the snapshots the steps return (the runner's batched
-``outputs_of``). Where ``runner.process_reading`` runs is the only thing that differs, behind the
-same three calls (``submit`` a chunk, the ``results`` of the oldest one, the ``totals`` at the end):
+each chunk at once, in this process, from the snapshots the steps return (as one table,
+:mod:`sins_ukf_ros.bags.outputs`, or the runner's batched ``outputs_of``). Where
+``runner.process_reading`` runs is the only thing that differs, behind the same three calls
+(``submit`` a chunk, the ``results`` of the oldest one, the ``totals`` at the end):
 
 - :class:`InProcessSteps`: here, one chunk at a time;
 - :class:`WorkerProcessSteps`: in a worker process, ``PIPELINE_AHEAD`` chunks queued ahead, so the
@@ -48,6 +49,7 @@ from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.bags.collection import bulk_collection
 from sins_ukf_ros.bags.io import NAVSATFIX_TYPE, ODOMETRY_TYPE, BagError, InputBag, TopicInfo, jazzy_typestore
 from sins_ukf_ros.bags.ordering import StampOrder
+from sins_ukf_ros.bags.outputs import chunk_outputs
 from sins_ukf_ros.bags.setup import NodeSetup
 from sins_ukf_ros.cdr_navsatfix import navsatfix_from_cdr
 from sins_ukf_ros.runner import EstimatorRunner, ProcessResult, Snapshot
@@ -235,8 +237,9 @@ def answers(items: Iterator[Input], steps: Steps,
                 # the datum of the first fix, set before the filter initialises: no snapshot of
                 # this chunk is older than it
                 runner.estimator.set_origin(*answer.origin_lla)
-        snapshots = [r.snapshot for r in results if isinstance(r, ProcessResult) and r.snapshot is not None]
-        outputs = iter(runner.outputs_of(snapshots))
+        stepped = [(item[0], r.snapshot) for item, r in zip(chunk, results, strict=True)  # type: ignore[index]
+                   if isinstance(r, ProcessResult) and r.snapshot is not None]
+        outputs = iter(chunk_outputs(runner, [s for _, s in stepped], [t_ns for t_ns, _ in stepped]))
         for item, result in zip(chunk, results, strict=True):
             if isinstance(result, ProcessResult) and result.snapshot is not None:
                 result.output = next(outputs)

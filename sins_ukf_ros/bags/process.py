@@ -49,6 +49,7 @@ from sins_ukf_ros.bags.io import (
     jazzy_typestore,
 )
 from sins_ukf_ros.bags.ordering import StampOrder
+from sins_ukf_ros.bags.outputs import RowOutput, prepare
 from sins_ukf_ros.bags.pipeline import (
     AidingAnswer,
     AidingItem,
@@ -65,7 +66,7 @@ from sins_ukf_ros.bags.setup import NodeSetup, load_node_setup
 from sins_ukf_ros.bags.smoothed import SmoothedOutputs, deferring_runner, smoothed_tum_path
 from sins_ukf_ros.bags.truth import TruthTopic, copy_truth_message, error_fields, read_truth
 from sins_ukf_ros.bags.window import PlaybackWindow, opened
-from sins_ukf_ros.runner import EstimatorRunner, Output
+from sins_ukf_ros.runner import EstimatorRunner, Output, ProcessResult
 
 PROG = "process_bag"
 """The command's name: its error lines' prefix and the progress bar's label."""
@@ -412,6 +413,9 @@ class _AnswerWriter:
         else:
             self._out.write(self._imu_topic, t_ns, imu_ros2(msg))
         self._summary.count_answer(answer.status, answer.rejected, reading.stamp_ns)
+        if isinstance(answer.output, RowOutput):
+            self._write_row(t_ns, reading.stamp_ns, answer, answer.output)
+            return
         fields = answer.output.odometry if answer.output is not None else None
         if fields is not None and self.smoothed is not None:
             self.smoothed.note(self._runner, t_ns, reading.stamp_ns)
@@ -420,6 +424,31 @@ class _AnswerWriter:
             sigma, truth, err = self._write_outputs(t_ns, reading.stamp_ns, answer.output, fields)
         self._series.add(reading.stamp_ns, answer.status, answer.reason, fields, sigma,
                          None if truth is None else truth[0], err, None if truth is None else truth[1])
+
+    def _write_row(self, t_ns: int, stamp_ns: int, answer: ProcessResult, output: RowOutput) -> None:
+        """:meth:`write`'s outputs of a reading whose chunk's outputs are one table
+        (:mod:`~sins_ukf_ros.bags.outputs`): what :meth:`_write_outputs` writes, made for the chunk."""
+        rows, i = output.rows, output.index
+        if rows.prepared is None:
+            truth = self._truth if self._error_topic is not None else None
+            rows.prepared = prepare(rows, self._frames, truth, self._max_gap_ns, self._runner.estimator,
+                                    self._summary)
+        prepared = rows.prepared
+        if self.smoothed is not None:
+            self.smoothed.note(self._runner, t_ns, stamp_ns)
+        self._out.write_raw(self._odometry_topic, t_ns, prepared.odometry_cdr[i])
+        fields = output.odometry if self._tf_topic is not None or self._series.enabled else None
+        if self._tf_topic is not None and fields is not None:
+            self._out.write_raw(self._tf_topic, t_ns, cdr.tf_message_cdr(fields, output.stamp_sec,
+                                                                         output.stamp_nanosec, *self._frames))
+        j, truth = prepared.error_index[i], prepared.truth
+        if j >= 0 and prepared.error_cdr is not None:
+            self._out.write_raw(self._error_topic, t_ns, prepared.error_cdr[j])  # type: ignore[arg-type]
+        if self._series.enabled:
+            compared = j >= 0 and truth is not None and prepared.error_m is not None
+            self._series.add(stamp_ns, answer.status, answer.reason, fields, prepared.sigma[i],
+                             truth.p[j] if compared else None, prepared.error_m[j] if compared else None,  # type: ignore[union-attr,index]
+                             truth.q[j] if compared and truth.q is not None else None)  # type: ignore[union-attr]
 
     def _write_aiding(self, item: AidingItem, answer: AidingAnswer) -> None:
         """The aiding message copied at its receive time; its innovation and (a fix) its place kept."""

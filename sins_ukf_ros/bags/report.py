@@ -14,7 +14,7 @@ import io
 import math
 from array import array
 from collections import Counter
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -39,6 +39,13 @@ class Rows:
             self._rows = np.concatenate((self._rows, np.empty_like(self._rows)))
         self._rows[self._count] = row
         self._count += 1
+
+    def extend(self, rows: np.ndarray) -> None:
+        """Rows ``(k, width)`` appended in order."""
+        while self._count + len(rows) > len(self._rows):
+            self._rows = np.concatenate((self._rows, np.empty_like(self._rows)))
+        self._rows[self._count:self._count + len(rows)] = rows
+        self._count += len(rows)
 
     def __len__(self) -> int:
         return self._count
@@ -112,9 +119,13 @@ class Summary:
 
     def count_error(self, receive_ns: int, error_m: np.ndarray, sigma_m: np.ndarray) -> None:
         """One compared epoch: the position error (world axes, m) and the estimate's sigma."""
-        self.errors_m.append(error_m)
-        self.sigmas_m.append(sigma_m)
-        self.error_receive_ns.append(receive_ns)
+        self.count_errors([receive_ns], np.asarray(error_m)[None], np.asarray(sigma_m)[None])
+
+    def count_errors(self, receive_ns: Sequence[int], errors_m: np.ndarray, sigmas_m: np.ndarray) -> None:
+        """:meth:`count_error` of each epoch in turn: ``errors_m``, ``sigmas_m`` ``(k, 3)``."""
+        self.errors_m.extend(errors_m)
+        self.sigmas_m.extend(sigmas_m)
+        self.error_receive_ns.extend(receive_ns)
 
     def count_order(self, order: Any) -> None:
         """The stamp merge's window and what it reordered (``order`` None: receive order)."""
@@ -141,14 +152,23 @@ class Summary:
 
     def count_published(self, fields: cv.OdometryFields) -> None:
         """One odometry message published: the latest, and the path from the one before."""
-        self.published += 1
-        if self.final is not None:
-            # |p - p_before| in Python floats, without two arrays: numpy's norm of the difference
-            # to within its BLAS dot's rounding (a kernel with FMA rounds the products otherwise)
-            (x, y, z), (x0, y0, z0) = fields.position, self.final.position
-            dx, dy, dz = x - x0, y - y0, z - z0
-            self.path_length_m += math.sqrt(dx * dx + dy * dy + dz * dz)
-        self.final = fields
+        self.count_published_positions([fields.position], fields)
+
+    def count_published_positions(self, positions: Sequence[Sequence[float]],
+                                  final: cv.OdometryFields) -> None:
+        """Odometry messages published at ``positions`` (m, in order), ``final`` the last one's
+        numbers: the path from each to the next."""
+        before = None if self.final is None else self.final.position
+        for position in positions:
+            self.published += 1
+            if before is not None:
+                # |p - p_before| in Python floats, without two arrays: numpy's norm of the difference
+                # to within its BLAS dot's rounding (a kernel with FMA rounds the products otherwise)
+                (x, y, z), (x0, y0, z0) = position, before
+                dx, dy, dz = x - x0, y - y0, z - z0
+                self.path_length_m += math.sqrt(dx * dx + dy * dy + dz * dz)
+            before = position
+        self.final = final
 
     def count_totals(self, rejected: Mapping[str, int], events: Mapping[str, int],
                      final_lla: tuple[float, float, float] | None,

@@ -24,7 +24,6 @@ it from the first fix).
 
 from __future__ import annotations
 
-import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -39,6 +38,7 @@ from sins_ukf_core.estimator import Estimator
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.bags.io import NAVSATFIX_TYPE, BagError, InputBag, OutputBag, TopicInfo
 from sins_ukf_ros.bags.setup import NodeSetup
+from sins_ukf_ros.odometry_table import ANGULAR, LINEAR, ORIENTATION, POSITION
 
 RawMessage = tuple[Any, int, bytes]
 """``(connection, receive time ns, raw bytes)`` of a message as the bag holds it."""
@@ -64,23 +64,38 @@ class TruthTrack:
     angular: np.ndarray
 
     def at(self, t_ns: int, max_gap_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-        """Truth interpolated to ``t_ns``; None outside the span or inside a long gap."""
-        t = self._stamps
-        k = bisect.bisect_left(t, t_ns)  # numpy's searchsorted, without its call into numpy
-        if k < len(t) and t[k] == t_ns:
-            return self.position[k], self.q[k], self.linear[k], self.angular[k]
-        if k == 0 or k == len(t) or t[k] - t[k - 1] > max_gap_ns:
+        """Truth interpolated to ``t_ns``; None outside the span or inside a long gap (the one-row
+        case of :meth:`at_rows`)."""
+        valid, rows = self.at_rows([t_ns], max_gap_ns)
+        if not valid[0]:
             return None
-        a = (t_ns - t[k - 1]) / (t[k] - t[k - 1])
-        # Every component's (1 - a) x_0 + a x_1 in one operation, the same numbers as four.
-        row = (1.0 - a) * self._rows[k - 1] + a * self._after[k]
-        return row[0:3], quat.normalize(row[3:7]), row[7:10], row[10:13]
+        row = rows[0]
+        return row[0:3], row[3:7], row[7:10], row[10:13]
 
-    @cached_property
-    def _stamps(self) -> list[int]:
-        """``t_ns`` as Python ints: the interpolation's weight is then one Python division, the
-        same float as numpy's (the stamps' differences are exact integers below 2^53)."""
-        return [int(t) for t in self.t_ns]
+    def at_rows(self, t_ns: Sequence[int], max_gap_ns: int) -> tuple[np.ndarray, np.ndarray]:
+        """The truth at each of the stamps ``t_ns`` as rows ``(B, 13)`` (position, ``q``, linear,
+        angular), and which rows hold one (the others: outside the span or inside a gap longer than
+        ``max_gap_ns``; their numbers are not to be used). A stamp of a sample is that sample; any
+        other is interpolated, every component ``(1 - a) x_0 + a x_1`` with the quaternion's far
+        end the nearer sign (:attr:`_after`) and then normalised (``q / sqrt(q . q)``, the sum in
+        ``np.dot``'s order for four numbers, written out: the same bits as one row at a time)."""
+        t = self.t_ns
+        stamps = np.array(t_ns, dtype=np.int64)
+        if len(t) == 0:
+            return np.zeros(len(stamps), dtype=bool), np.zeros((len(stamps), 13))
+        k = np.searchsorted(t, stamps, side="left")
+        inside = (k > 0) & (k < len(t))
+        k1, k0 = np.minimum(k, len(t) - 1), np.maximum(k - 1, 0)
+        exact = (k < len(t)) & (t[k1] == stamps)
+        span = t[k1] - t[k0]
+        valid = exact | (inside & (span <= max_gap_ns))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            # int64 differences as floats (exact below 2^53), one division: Python's int division's float
+            a = ((stamps - t[k0]) / span)[:, None]
+            rows = (1.0 - a) * self._rows[k0] + a * self._after[k1]
+        rows[:, 3:7] = _normalised(rows[:, 3:7])
+        rows[exact] = self._rows[k1[exact]]
+        return valid, rows
 
     @cached_property
     def _rows(self) -> np.ndarray:
@@ -122,22 +137,69 @@ class TruthTopic:
     def at(self, t_ns: int, max_gap_ns: int, e: Estimator, p_est: Sequence[float]) -> Sample | None:
         """The truth at stamp ``t_ns`` in the estimate's world frame (``e``'s origin), or None
         where it does not span ``t_ns``; ``p_est`` the estimate there, m (a ``local`` truth's
-        origin is aligned to the first; made an array only then)."""
-        sample = self.track.at(t_ns, max_gap_ns)
-        if sample is None:
+        origin is aligned to the first): the one-row case of :meth:`at_rows`."""
+        found = self.at_rows([t_ns], max_gap_ns, e, np.asarray(p_est, dtype=float)[None])
+        if not found.valid[0]:
             return None
-        p, q, v, w = sample
+        return tuple(None if a is None else a[0] for a in (found.p, found.q, found.v, found.w))  # type: ignore[return-value]
+
+    def at_rows(self, t_ns: Sequence[int], max_gap_ns: int, e: Estimator, p_est: np.ndarray) -> TruthRows:
+        """The truth at each of the stamps ``t_ns`` in the estimate's world frame (``e``'s origin,
+        the same for all), ``p_est`` ``(B, 3)`` the estimates there, m (a ``local`` truth's origin
+        is aligned to the first row that holds a truth)."""
+        valid, rows = self.track.at_rows(t_ns, max_gap_ns)
+        p, q, v, w = rows[:, 0:3], rows[:, 3:7], rows[:, 7:10], rows[:, 10:13]
         if self.kind == "world":
-            return p, q, v, w
+            return TruthRows(valid, p, q, v, w)
         if self.kind == "local":
-            if self.local_offset_m is None:
-                self.local_offset_m = np.asarray(p_est, dtype=float) - p
-            return p + self.local_offset_m, None, None, None
+            if self.local_offset_m is None and valid.any():
+                first = int(np.argmax(valid))
+                self.local_offset_m = p_est[first] - p[first]
+            return TruthRows(valid, p + self.local_offset_m if self.local_offset_m is not None else p)
         world = e.world
-        p_n = world.position_of(p)
+        p_n = _enu_of(world, p)
         if self.kind == "geodetic":
-            return p_n, None, None, None
-        return p_n, quat.normalize(world.attitude_of(q)), v, w
+            return TruthRows(valid, p_n)
+        return TruthRows(valid, p_n, _normalised(_products(quat.conjugate(world.q_en), q)), v, w)
+
+
+@dataclass
+class TruthRows:
+    """:meth:`TruthTopic.at_rows`: which rows hold a truth (``valid``, ``(B,)``) and, in the world
+    frame, its position (m), ``q_nb`` (scalar first), body velocity (m/s) and rate (rad/s), each
+    ``(B, ...)`` or None where the truth's kind does not compare it."""
+
+    valid: np.ndarray
+    p: np.ndarray
+    q: np.ndarray | None = None
+    v: np.ndarray | None = None
+    w: np.ndarray | None = None
+
+
+def _enu_of(world: Any, r_e: np.ndarray) -> np.ndarray:
+    """:meth:`~sins_ukf_core.world.WorldFrame.position_of` of each row of ``r_e`` ``(B, 3)``
+    (ECEF, m): ``C_ne (r_e - r0_e)``, each component's three products summed in order, as the
+    one-point matrix-vector product sums them (a matrix-matrix kernel may not: the same bits)."""
+    c, d = world.c_en, r_e - world.origin_r_e
+    return c[0] * d[:, 0:1] + c[1] * d[:, 1:2] + c[2] * d[:, 2:3]
+
+
+def _products(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton products ``p o q`` of ``(4,)`` or ``(B, 4)`` by ``(B, 4)``, by
+    :func:`sins_ukf_core.quaternion.multiply`'s one-quaternion formula element by element (its
+    batched path is a matrix product, whose sums may round otherwise)."""
+    a0, a1, a2, a3 = p.T
+    b0, b1, b2, b3 = q.T
+    return np.stack((a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3, a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+                     a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1, a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0), axis=-1)
+
+
+def _normalised(q: np.ndarray) -> np.ndarray:
+    """:func:`sins_ukf_core.quaternion.normalize` of each row of ``q`` ``(B, 4)``: divided by the
+    square root of its squares summed in order (``np.dot``'s order for four numbers)."""
+    q0, q1, q2, q3 = q.T
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return q / np.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)[:, None]
 
 
 def truth_kind(info: TopicInfo, frames: set[str], setup: NodeSetup, local_frame: str | None) -> str:
@@ -192,32 +254,38 @@ def read_truth(bag: InputBag, info: TopicInfo, setup: NodeSetup,
 
 
 def error_fields(est: cv.OdometryFields, truth: Sample) -> cv.OdometryFields:
-    """Estimate minus truth, as Odometry numbers (see :mod:`sins_ukf_ros.process_bag`): position in
-    world axes, orientation ``q_est * conj(q_truth)``, twist in body axes; NaN where the truth does
-    not compare them; the covariances are the estimate's, so the error travels with its own sigma."""
-    p_truth, q_truth, v_truth, w_truth = truth
-    orientation: tuple[float, ...] = (math.nan,) * 4
-    if q_truth is not None:
-        dq = quat.normalize(quat.multiply(cv.quaternion_from_xyzw(*est.orientation), quat.conjugate(q_truth)))
-        orientation = cv.quaternion_to_xyzw(-dq if dq[0] < 0.0 else dq)
-    return cv.OdometryFields(
-        position=_difference(est.position, p_truth),  # type: ignore[arg-type]
-        orientation=orientation,  # type: ignore[arg-type]
-        pose_covariance=est.pose_covariance,
-        linear=_difference(est.linear, v_truth),  # type: ignore[arg-type]
-        angular=_difference(est.angular, w_truth),  # type: ignore[arg-type]
-        twist_covariance=est.twist_covariance,
-    )
+    """Estimate minus truth, as Odometry numbers (see :mod:`sins_ukf_ros.process_bag`): the
+    one-row case of :func:`error_table`."""
+    row = np.array([*est.position, *est.orientation, *est.pose_covariance, *est.linear, *est.angular,
+                    *est.twist_covariance])[None]
+    p, q, v, w = truth
+    rows = TruthRows(np.ones(1, dtype=bool), *(None if a is None else np.asarray(a, dtype=float)[None]
+                                               for a in (p, q, v, w)))  # type: ignore[arg-type]
+    return cv.odometry_fields_of_row(error_table(row, rows)[0].tolist())
 
 
-def _difference(a: tuple[float, ...], b: np.ndarray | None) -> tuple[float, ...]:
-    """``a - b`` of 3-vectors (NaN where the truth gives no ``b``), in Python floats: the same IEEE
-    differences as numpy's, without three small arrays for each of them (written out, not a
-    generator: 3 per IMU message)."""
-    if b is None:
-        return (math.nan,) * 3
-    (a0, a1, a2), (b0, b1, b2) = a, b.tolist()
-    return (float(a0) - b0, float(a1) - b1, float(a2) - b2)
+def error_table(est: np.ndarray, truth: TruthRows) -> np.ndarray:
+    """Estimate minus truth for each row of ``est`` (``(B, 85)``, an odometry table:
+    :mod:`sins_ukf_ros.odometry_table`), as such a table: position in world axes, orientation
+    ``q_est * conj(q_truth)`` (normalised, its scalar part made non-negative), twist in body axes;
+    NaN where the truth does not compare them; the covariances are the estimate's, so the error
+    travels with its own sigma."""
+    out = est.copy()
+    out[:, POSITION] -= truth.p
+    if truth.q is None:
+        out[:, ORIENTATION] = math.nan
+    else:
+        q_est = est[:, (6, 3, 4, 5)]  # the message's x, y, z, w as the core's w, x, y, z
+        dq = _normalised(_products(q_est, quat.conjugate(truth.q)))
+        flip = dq[:, 0] < 0.0
+        dq[flip] = -dq[flip]
+        out[:, 3:6], out[:, 6] = dq[:, 1:4], dq[:, 0]
+    for block, truth_block in ((LINEAR, truth.v), (ANGULAR, truth.w)):
+        if truth_block is None:
+            out[:, block] = math.nan
+        else:
+            out[:, block] -= truth_block
+    return out
 
 
 def copy_truth_message(bag: InputBag, out: OutputBag, connection: Any, message: RawMessage) -> None:
