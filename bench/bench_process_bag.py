@@ -226,15 +226,15 @@ SPLIT = {
                                  ("sins_ukf_ros.bags.pipeline", "AidingItem", "message"),
                                  ("sins_ukf_ros.aiding_conversions", None, "fix_reading_from_msg"),
                                  ("sins_ukf_ros.aiding_conversions", None, "wheel_reading_from_msg")),
-    "odometry outputs": (("sins_ukf_ros.bags.outputs", None, "chunk_outputs"),),
+    "odometry outputs": (("sins_ukf_ros.bags.pipeline", None, "chunk_outputs"),),
     "writing (the outputs' encoding, the error, the copies)": (
         ("sins_ukf_ros.bags.process", "_AnswerWriter", "write"),),
 }
 """:func:`processing_split`'s parts: the functions (module, class or None, name) whose CPU time
-each is; none of them calls another part's. A tree without ``sins_ukf_ros.bags.outputs`` (before
-the chunks' tables: a comparison's "before" run) times ``EstimatorRunner.outputs_of`` instead
-(:data:`SPLIT_BEFORE_TABLES`)."""
-SPLIT_BEFORE_TABLES = {("sins_ukf_ros.bags.outputs", None, "chunk_outputs"):
+each is; none of them calls another part's. A tree whose stepping loop has no ``chunk_outputs``
+(before the chunks' tables, :mod:`sins_ukf_ros.bags.outputs`: a comparison's "before" run) times
+``EstimatorRunner.outputs_of`` instead (:data:`SPLIT_BEFORE_TABLES`)."""
+SPLIT_BEFORE_TABLES = {("sins_ukf_ros.bags.pipeline", None, "chunk_outputs"):
                        ("sins_ukf_ros.runner", "EstimatorRunner", "outputs_of")}
 
 
@@ -247,7 +247,6 @@ def processing_split(bag: Path, params: Path, extra: list[str],
     1.7 us a call here, a system call) times that CPU time."""
     import contextlib
     import importlib
-    import importlib.util
 
     from sins_ukf_ros.bags import process as process_module
 
@@ -266,11 +265,12 @@ def processing_split(bag: Path, params: Path, extra: list[str],
 
     for part, functions in SPLIT.items():
         for function in functions:
-            if importlib.util.find_spec(function[0]) is None:
-                function = SPLIT_BEFORE_TABLES[function]
             module, cls, name = function
             owner = importlib.import_module(module)
             owner = owner if cls is None else getattr(owner, cls)
+            if not hasattr(owner, name):
+                module, cls, name = SPLIT_BEFORE_TABLES[function]
+                owner = getattr(importlib.import_module(module), cls)
             patched.append((owner, name, getattr(owner, name)))
             setattr(owner, name, timed(getattr(owner, name), part))
     progress = process_module._progress

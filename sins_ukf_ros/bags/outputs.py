@@ -40,6 +40,11 @@ class OutputRows:
     receive_ns: list[int]
     prepared: Prepared | None = None
 
+    @classmethod
+    def of(cls, table: np.ndarray, stamp_ns: list[int], receive_ns: list[int]) -> OutputRows:
+        sec, nanosec = zip(*map(cv.nanoseconds_to_stamp, stamp_ns), strict=True)
+        return cls(table, stamp_ns, list(sec), list(nanosec), receive_ns)
+
 
 class RowOutput:
     """One row of :class:`OutputRows`, as a :class:`~sins_ukf_ros.runner.Output` reads (its
@@ -79,20 +84,16 @@ def chunk_outputs(runner: Any, snapshots: Sequence[Any], receive_ns: Sequence[in
     table = runner.odometry_table_of(snapshots)
     if table is None:
         return runner.outputs_of(snapshots)  # type: ignore[no-any-return]
-    stamps = [s.stamp_ns for s in snapshots]
-    sec, nanosec = zip(*map(cv.nanoseconds_to_stamp, stamps), strict=True)
-    rows = OutputRows(table, stamps, list(sec), list(nanosec), list(receive_ns))
-    return [RowOutput(rows, i) for i in range(len(stamps))]
+    rows = OutputRows.of(table, [s.stamp_ns for s in snapshots], list(receive_ns))
+    return [RowOutput(rows, i) for i in range(len(snapshots))]
 
 
 def prepare(rows: OutputRows, frames: tuple[str, str], truth: TruthTopic | None, max_gap_ns: int,
-            estimator: Any, summary: Summary) -> Prepared:
+            estimator: Any) -> Prepared:
     """The CDR, sigmas, truth and errors of every row of ``rows`` (the truth in ``estimator``'s
-    world frame, the same for the chunk), counted into ``summary`` as published and compared, in
-    order, as the rows' messages one by one would be."""
+    world frame, the same for the chunk)."""
     table = rows.table
     positions = table[:, POSITION]
-    summary.count_published_positions(positions.tolist(), cv.odometry_fields_of_row(table[-1].tolist()))
     prepared = Prepared(cdr.odometry_cdr_rows(table, rows.sec, rows.nanosec, *frames),
                         np.sqrt(table[:, (7, 14, 21)]),  # the pose covariance's diagonal: x, y, z
                         [-1] * len(table))
@@ -109,5 +110,23 @@ def prepare(rows: OutputRows, frames: tuple[str, str], truth: TruthTopic | None,
     prepared.error_m = errors[:, POSITION]
     prepared.error_cdr = cdr.odometry_cdr_rows(errors, [rows.sec[i] for i in at],
                                                [rows.nanosec[i] for i in at], *frames)
-    summary.count_errors([rows.receive_ns[i] for i in at], prepared.error_m, prepared.sigma[compared])
     return prepared
+
+
+def count(summary: Summary, rows: OutputRows, prepared: Prepared) -> None:
+    """``rows``' outputs counted into ``summary`` as published and compared, in order, as their
+    messages one by one would be."""
+    table = rows.table
+    final = cv.odometry_fields_of_row(table[-1].tolist())
+    summary.count_published_positions(table[:, POSITION].tolist(), final)
+    if prepared.truth is not None and prepared.error_m is not None:
+        at = np.flatnonzero(prepared.truth.valid)
+        summary.count_errors([rows.receive_ns[i] for i in at.tolist()], prepared.error_m, prepared.sigma[at])
+
+
+def compared(prepared: Prepared, i: int) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None]:
+    """Row ``i``'s truth position, position error and truth ``q_nb`` (None where it has none)."""
+    j, truth = prepared.error_index[i], prepared.truth
+    if j < 0 or truth is None or prepared.error_m is None:
+        return None, None, None
+    return truth.p[j], prepared.error_m[j], None if truth.q is None else truth.q[j]

@@ -49,7 +49,7 @@ from sins_ukf_ros.bags.io import (
     jazzy_typestore,
 )
 from sins_ukf_ros.bags.ordering import StampOrder
-from sins_ukf_ros.bags.outputs import RowOutput, prepare
+from sins_ukf_ros.bags.outputs import RowOutput, compared, count, prepare
 from sins_ukf_ros.bags.pipeline import (
     AidingAnswer,
     AidingItem,
@@ -431,8 +431,8 @@ class _AnswerWriter:
         rows, i = output.rows, output.index
         if rows.prepared is None:
             truth = self._truth if self._error_topic is not None else None
-            rows.prepared = prepare(rows, self._frames, truth, self._max_gap_ns, self._runner.estimator,
-                                    self._summary)
+            rows.prepared = prepare(rows, self._frames, truth, self._max_gap_ns, self._runner.estimator)
+            count(self._summary, rows, rows.prepared)
         prepared = rows.prepared
         if self.smoothed is not None:
             self.smoothed.note(self._runner, t_ns, stamp_ns)
@@ -441,14 +441,13 @@ class _AnswerWriter:
         if self._tf_topic is not None and fields is not None:
             self._out.write_raw(self._tf_topic, t_ns, cdr.tf_message_cdr(fields, output.stamp_sec,
                                                                          output.stamp_nanosec, *self._frames))
-        j, truth = prepared.error_index[i], prepared.truth
+        j = prepared.error_index[i]
         if j >= 0 and prepared.error_cdr is not None:
             self._out.write_raw(self._error_topic, t_ns, prepared.error_cdr[j])  # type: ignore[arg-type]
         if self._series.enabled:
-            compared = j >= 0 and truth is not None and prepared.error_m is not None
-            self._series.add(stamp_ns, answer.status, answer.reason, fields, prepared.sigma[i],
-                             truth.p[j] if compared else None, prepared.error_m[j] if compared else None,  # type: ignore[union-attr,index]
-                             truth.q[j] if compared and truth.q is not None else None)  # type: ignore[union-attr]
+            truth_p, err, truth_q = compared(prepared, i)
+            self._series.add(stamp_ns, answer.status, answer.reason, fields, prepared.sigma[i], truth_p, err,
+                             truth_q)
 
     def _write_aiding(self, item: AidingItem, answer: AidingAnswer) -> None:
         """The aiding message copied at its receive time; its innovation and (a fix) its place kept."""

@@ -22,8 +22,10 @@ import numpy as np
 from sins_ukf_core.smoother import Smoothed, SmoothingEstimator
 from sins_ukf_ros import cdr
 from sins_ukf_ros import conversions as cv
+from sins_ukf_ros.bags.outputs import OutputRows, RowOutput, compared, prepare
 from sins_ukf_ros.bags.report import Rows, SeriesRecorder, error_statistics
 from sins_ukf_ros.bags.truth import TruthTopic, error_fields
+from sins_ukf_ros.odometry_table import odometry_table
 from sins_ukf_ros.runner import EstimatorRunner
 
 SMOOTHED_TOPIC = "/odometry/smoothed"
@@ -86,6 +88,10 @@ class SmoothedOutputs:
         if not kept:
             return
         solution = estimator.solution_of(0.0, np.array([s.x for s in kept]), np.array([s.p for s in kept]))
+        table, ok = odometry_table(solution)
+        if ok.all():  # the forward outputs' way (bags.outputs), the same numbers
+            self._write_rows(estimator, table, [self._published[s.t] for s in kept])
+            return
         for s, fields in zip(kept, cv.odometry_fields_batch(solution), strict=True):
             if fields is None:
                 try:
@@ -94,6 +100,26 @@ class SmoothedOutputs:
                     self.non_finite += 1
                     continue
             self._write_one(estimator, *self._published[s.t], fields)
+
+    def _write_rows(self, estimator: SmoothingEstimator, table: np.ndarray, published: list[tuple[int, int]]
+                    ) -> None:
+        """:meth:`_write_one` of each row of an odometry table, the readings' ``(receive time,
+        stamp)`` (ns) ``published``, made as the forward outputs' chunks are
+        (:mod:`sins_ukf_ros.bags.outputs`)."""
+        receive, stamps = (list(column) for column in zip(*published, strict=True))
+        rows = OutputRows.of(table, stamps, receive)
+        prepared = prepare(rows, self._frames, self._truth, self._max_gap_ns, estimator)
+        for i, (t_ns, stamp_ns) in enumerate(published):
+            self._out.write_raw(self._topic, t_ns, prepared.odometry_cdr[i])
+            self.written += 1
+            truth_p, err, truth_q = compared(prepared, i)
+            if err is not None:
+                self.errors_m.append(err)
+                self.sigmas_m.append(prepared.sigma[i])
+                self.receive_ns.append(t_ns)
+            if self.series.enabled:
+                fields = RowOutput(rows, i).odometry
+                self.series.add(stamp_ns, "smoothed", None, fields, prepared.sigma[i], truth_p, err, truth_q)
 
     def _write_one(self, estimator: SmoothingEstimator, t_ns: int, stamp_ns: int,
                    fields: cv.OdometryFields) -> None:
