@@ -33,6 +33,9 @@ _ODOMETRY_DOUBLES = struct.Struct("<85d")
 twist.covariance."""
 _POSE_DOUBLES = struct.Struct("<43d")
 """pose.pose and pose.covariance: the first 43 of :data:`_ODOMETRY_DOUBLES`."""
+_SEVEN_DOUBLES, _SIX_DOUBLES = struct.Struct("<7d"), struct.Struct("<6d")
+"""pose.pose (position, orientation) and twist.twist (linear, angular): of :data:`_ODOMETRY_DOUBLES`,
+from 0 and from 43."""
 
 
 def _align(offset: int, size: int) -> int:
@@ -157,11 +160,13 @@ def odometry_from_cdr(data: bytes | memoryview) -> Odometry | None:
     end = start + _ODOMETRY_DOUBLES.size
     if not end <= len(data) <= end + 3:  # rosbags refuses more than the padding left over
         return None
-    v = _ODOMETRY_DOUBLES.unpack_from(data, start)
+    # the pose's and the twist's seven and six doubles as floats, the covariances as arrays (85
+    # floats made and 72 dropped cost 3.0 against 0.8 us, timeit)
+    p, t = _SEVEN_DOUBLES.unpack_from(data, start), _SIX_DOUBLES.unpack_from(data, start + 43 * 8)
     covariances = np.frombuffer(data, dtype="<f8", count=85, offset=start)
     return Odometry(Header(Time(*_STAMP.unpack_from(data, 4)), strings[0]), strings[1],
-                    PoseWithCovariance(Pose(Vector3(*v[0:3]), Quaternion(*v[3:7])), covariances[7:43]),
-                    TwistWithCovariance(Twist(Vector3(*v[43:46]), Vector3(*v[46:49])), covariances[49:85]))
+                    PoseWithCovariance(Pose(Vector3(*p[0:3]), Quaternion(*p[3:7])), covariances[7:43]),
+                    TwistWithCovariance(Twist(Vector3(*t[0:3]), Vector3(*t[3:6])), covariances[49:85]))
 
 
 _LAST_STRINGS: list[tuple[bytes, tuple[str, str], int]] = [(b"", ("", ""), -1)]

@@ -40,9 +40,13 @@ def test_a_truth_message_is_let_go_once_copied(monkeypatch: pytest.MonkeyPatch) 
                         lambda bag, out, topic, message: copied.append(message))
     messages = [("conn", t_ns, b"raw%d" % t_ns) for t_ns in (10, 20, 30, 40)]
     writer = SimpleNamespace(_truth=SimpleNamespace(messages=list(messages)), _truth_copied=0,
-                             _bag=None, _out=None, _truth_topic="topic")
+                             _next_truth_ns=-float("inf"), _bag=None, _out=None, _truth_topic="topic")
     process_module._AnswerWriter.copy_truth_until(writer, 25)
     assert copied == messages[:2]
     assert writer._truth.messages == [None, None, *messages[2:]]
+    process_module._AnswerWriter.copy_truth_until(writer, 29)  # before the next one: nothing
+    assert copied == messages[:2]
+    process_module._AnswerWriter.copy_truth_until(writer, 30)  # received at 30: copied at 30
+    assert copied == messages[:3]
     process_module._AnswerWriter.copy_truth_until(writer, float("inf"))
     assert copied == messages and writer._truth.messages == [None] * 4

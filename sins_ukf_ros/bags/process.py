@@ -368,6 +368,8 @@ class _AnswerWriter:
         self._max_gap_ns = truth_max_gap_ns
         self._truth = truth
         self._truth_copied = 0
+        self._next_truth_ns: float = -math.inf
+        """The receive time of the first truth message not copied yet (ns; inf: none left)."""
         self.smoothed = (SmoothedOutputs(out, ODOMETRY_TYPE, self._frames, truth, truth_max_gap_ns,
                                          series.enabled) if smooth else None)
         """``--smooth``: where the published readings are noted for the smoothed outputs."""
@@ -394,11 +396,15 @@ class _AnswerWriter:
     def copy_truth_until(self, t_ns: float) -> None:
         """The truth messages received up to ``t_ns`` not copied yet, in receive order; each one let go
         once copied (the output bag has it): a truth at 200 Hz is 0.6 GB of raw messages an hour."""
+        if t_ns < self._next_truth_ns:  # the usual answer, without the loop's look-ups (every message)
+            return
         messages = self._truth.messages if self._truth is not None else []
         while self._truth_copied < len(messages) and messages[self._truth_copied][1] <= t_ns:
             copy_truth_message(self._bag, self._out, self._truth_topic, messages[self._truth_copied])
             messages[self._truth_copied] = None
             self._truth_copied += 1
+        self._next_truth_ns = (messages[self._truth_copied][1] if self._truth_copied < len(messages)  # type: ignore[index]
+                               else math.inf)
 
     def write(self, item: Input, answer: Answer) -> None:
         if isinstance(item, AidingItem):
