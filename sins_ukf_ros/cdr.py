@@ -13,6 +13,7 @@ from __future__ import annotations
 import functools
 import struct
 from collections import namedtuple
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -32,6 +33,9 @@ _ODOMETRY_DOUBLES = struct.Struct("<85d")
 twist.covariance."""
 _POSE_DOUBLES = struct.Struct("<43d")
 """pose.pose and pose.covariance: the first 43 of :data:`_ODOMETRY_DOUBLES`."""
+_SEVEN_DOUBLES, _SIX_DOUBLES = struct.Struct("<7d"), struct.Struct("<6d")
+"""pose.pose (position, orientation) and twist.twist (linear, angular): of :data:`_ODOMETRY_DOUBLES`,
+from 0 and from 43."""
 
 
 def _align(offset: int, size: int) -> int:
@@ -83,6 +87,23 @@ def odometry_cdr(fields: cv.OdometryFields, stamp_sec: int, stamp_nanosec: int, 
                      _two_strings(8, str(frame_id), str(child_frame_id)),
                      _ODOMETRY_DOUBLES.pack(*fields.position, *fields.orientation, *fields.pose_covariance,
                                             *fields.linear, *fields.angular, *fields.twist_covariance)))
+
+
+def odometry_cdr_rows(table: np.ndarray, stamp_sec: Sequence[int], stamp_nanosec: Sequence[int],
+                      frame_id: str, child_frame_id: str) -> list[bytes]:
+    """:func:`odometry_cdr` of each row of ``table`` ``(B, 85)`` (a ``nav_msgs/Odometry``'s doubles
+    in its order: :mod:`sins_ukf_ros.odometry_table`) with its stamp, the same bytes: the messages
+    laid out side by side in one structured array (the header, stamp and strings, then the 85
+    doubles little-endian, which the strings' padding leaves 8-aligned) and cut apart, instead of
+    85 Python floats packed per message."""
+    strings = _two_strings(8, str(frame_id), str(child_frame_id))
+    layout = np.dtype([("head", "V4"), ("sec", "<i4"), ("nanosec", "<u4"), ("strings", f"V{len(strings)}"),
+                       ("doubles", "<f8", (_ODOMETRY_DOUBLES.size // 8,))])
+    records = np.empty(len(table), dtype=layout)
+    records["head"], records["strings"] = np.void(_CDR_HEADER), np.void(strings)
+    records["sec"], records["nanosec"], records["doubles"] = stamp_sec, stamp_nanosec, table
+    data, size = records.tobytes(), layout.itemsize
+    return [data[i:i + size] for i in range(0, len(data), size)]
 
 
 def odometry_position_from_cdr(data: bytes | memoryview) -> tuple[int, tuple[float, ...],
@@ -139,11 +160,13 @@ def odometry_from_cdr(data: bytes | memoryview) -> Odometry | None:
     end = start + _ODOMETRY_DOUBLES.size
     if not end <= len(data) <= end + 3:  # rosbags refuses more than the padding left over
         return None
-    v = _ODOMETRY_DOUBLES.unpack_from(data, start)
+    # the pose's and the twist's seven and six doubles as floats, the covariances as arrays (85
+    # floats made and 72 dropped cost 3.0 against 0.8 us, timeit)
+    p, t = _SEVEN_DOUBLES.unpack_from(data, start), _SIX_DOUBLES.unpack_from(data, start + 43 * 8)
     covariances = np.frombuffer(data, dtype="<f8", count=85, offset=start)
     return Odometry(Header(Time(*_STAMP.unpack_from(data, 4)), strings[0]), strings[1],
-                    PoseWithCovariance(Pose(Vector3(*v[0:3]), Quaternion(*v[3:7])), covariances[7:43]),
-                    TwistWithCovariance(Twist(Vector3(*v[43:46]), Vector3(*v[46:49])), covariances[49:85]))
+                    PoseWithCovariance(Pose(Vector3(*p[0:3]), Quaternion(*p[3:7])), covariances[7:43]),
+                    TwistWithCovariance(Twist(Vector3(*t[0:3]), Vector3(*t[3:6])), covariances[49:85]))
 
 
 _LAST_STRINGS: list[tuple[bytes, tuple[str, str], int]] = [(b"", ("", ""), -1)]
