@@ -250,8 +250,6 @@ class EstimatorRunner(AidingInputs):
             self.process_imu_inputs(reading)
         step_time = self._clock() - start
         self.step_times_s.append(step_time)
-        # Held readings stepped once a later one decided: processed, with no odometry of their own
-        # (the deciding reading's supersedes theirs; docs/reliability.md "Clock faults").
         self.counters["processed"] += result.released
         self.counters["released_after_hold"] += result.released
         if not result.accepted:
@@ -323,11 +321,9 @@ class EstimatorRunner(AidingInputs):
         return outputs
 
     def odometry_table_of(self, snapshots: Sequence[Snapshot]) -> np.ndarray | None:
-        """The ENU odometry of ``snapshots`` as one table (rows of
-        :func:`~sins_ukf_ros.odometry_table.odometry_table`, the numbers of :meth:`outputs_of`),
-        counted as published, where :meth:`outputs_of` would make every one from its batch; None
-        where it would not (one snapshot, the ECEF odometry or NavSatFix asked for, a row that
-        fails a check): then :meth:`outputs_of`."""
+        """The ENU odometry of ``snapshots`` as one table (:func:`~.odometry_table.odometry_table`,
+        the numbers of :meth:`outputs_of`), counted as published; None where :meth:`outputs_of`
+        would not batch every one (one snapshot, ECEF odometry or NavSatFix, a row failing a check)."""
         if not self._batchable(snapshots):
             return None
         table, ok = odometry_table(self._solutions_of(snapshots))
