@@ -166,21 +166,23 @@ def _kernels():
 _REUSED = ("cross", "p_pred")
 """The large fields :meth:`TransitionStore.backward` reads into the same memory chunk after chunk."""
 
+_ON_DISK = (*_FIELDS, "joined", "own_cross", "noisy", "noise")
+"""What a chunk's file holds, in this order: one ``.npy`` array after the other
+(:meth:`TransitionStore.stored`)."""
 
-def _load(path: str, buffers: dict[str, np.ndarray] | None = None, name: str = "") -> np.ndarray:
-    """The array of the ``.npy`` file ``path`` (as :mod:`_write_oldest <TransitionStore>` writes
-    them: C order, numbers), read into :func:`_buffer`'s array for ``name`` (None: a new array)."""
-    if buffers is None:
-        return np.load(path)
-    with open(path, "rb") as f:
-        version = np.lib.format.read_magic(f)
-        shape, fortran, dtype = (np.lib.format.read_array_header_1_0(f) if version == (1, 0)
-                                 else np.lib.format.read_array_header_2_0(f))
-        if fortran or dtype.hasobject:
-            raise ValueError(f"smoother: {path} is not a chunk this store wrote")
-        a = buffer(buffers, name, shape, dtype)
-        if f.readinto(memoryview(a).cast("B")) != a.nbytes:
-            raise OSError(f"smoother: {path} is shorter than its header says")
+
+def _load(f, path: Path, buffers: dict[str, np.ndarray] | None = None, name: str = "") -> np.ndarray:
+    """The next array of the open chunk file ``f`` (``path``'s; as :meth:`TransitionStore._write_chunk`
+    writes them: ``.npy`` arrays one after the other, C order, numbers), read into :func:`buffer`'s
+    array for ``name`` (None: a new array)."""
+    version = np.lib.format.read_magic(f)
+    shape, fortran, dtype = (np.lib.format.read_array_header_1_0(f) if version == (1, 0)
+                             else np.lib.format.read_array_header_2_0(f))
+    if fortran or dtype.hasobject:
+        raise ValueError(f"smoother: {path} is not a chunk this store wrote")
+    a = np.empty(shape, dtype=dtype) if buffers is None else buffer(buffers, name, shape, dtype)
+    if a.nbytes and f.readinto(memoryview(a).cast("B")) != a.nbytes:
+        raise OSError(f"smoother: {path} is shorter than its header says")
     return a
 
 
@@ -197,6 +199,41 @@ def buffer(buffers: dict[str, np.ndarray], name: str, shape: tuple, dtype=np.flo
     return a[:shape[0]] if rows else a
 
 
+def _made_whole(chunk: dict[str, np.ndarray], buffers: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """:meth:`TransitionStore._read`'s chunk made whole in numpy, the reference of
+    :func:`.compiled.smoothing.chunk_from_disk`: the starts, the ``P + Q`` and the cross
+    covariances the store did not write filled in, into ``buffers``' arrays."""
+    n, m, kernels = len(chunk["t_to"]), chunk["cross"].shape[-1], None
+    chunk["p"] = symmetric_from(chunk["p"], m, None, kernels)  # the starts written: few
+    noisy, noise = chunk.pop("noisy"), chunk.pop("noise")
+    into = buffer(buffers, "p_pred_full", (len(chunk["p_pred"]), m, m), rows=True)
+    written = symmetric_from(chunk["p_pred"], m, into, kernels)
+    if noisy.any():  # the rows P + Q filled in below, once their starts are
+        chunk["p_pred"] = buffer(buffers, "p_pred_all", (n, m, m))
+        chunk["p_pred"][~noisy] = written
+    else:
+        chunk["p_pred"] = written
+    joined = chunk.pop("joined")
+    for start, predicted in (("x", "x_pred"), ("p", "p_pred")):
+        # Every start the previous prediction (a slice copy: a gather of the joined rows cost
+        # three quarters of reading a chunk back), then the written ones over them.
+        full = buffer(buffers, f"{start}_full", chunk[predicted].shape)
+        full[1:] = chunk[predicted][:-1]
+        full[~joined] = chunk[start]
+        chunk[start] = full
+    if noisy.any():  # no start joined to such a row (add): its P + Q is no one's start
+        starts = chunk["p"][noisy]
+        chunk["p_pred"][noisy] = noise_added(starts, noise, buffer(buffers, "noise_added", starts.shape))
+    chunk[SCRATCH] = True
+    own = chunk.pop("own_cross")
+    if own.any():  # the cross covariances not written: their transitions' starts
+        full = buffer(buffers, "cross_full", (n, m, m))
+        full[~own] = chunk["cross"]
+        full[own] = chunk["p"][own]
+        chunk["cross"] = full
+    return chunk
+
+
 class TransitionStore:
     """The transitions of a forward pass, newest in memory, the rest on disk (:mod:`.smoother`).
 
@@ -204,8 +241,9 @@ class TransitionStore:
     ``chunk``: transitions per file; ``keep_s``: how far back (s) a replay may rewrite. In memory
     the transitions are rows of preallocated arrays (``2 chunk`` of them, more where ``chunk``
     rows hold less than ``keep_s``: when they are full, the oldest whole chunks that ended more than
-    ``keep_s`` before the newest go to disk, one ``.npy`` file per field, the covariances as their
-    upper triangles, :func:`upper_triangles`).
+    ``keep_s`` before the newest go to disk, one file a chunk (its fields' ``.npy`` arrays one
+    after the other: twelve files a chunk before, 17 000 an hour at 28 states), the covariances
+    as their upper triangles, :func:`upper_triangles`).
 
     Why 512 transitions a chunk (4096 before): the rows are first touched once (fresh memory's page
     faults, in the process's CPU time: 28 states, two chunks of 4096 are 143 MB, 45 us a
@@ -224,7 +262,7 @@ class TransitionStore:
         self.in_memory = 0
         """Rows of the arrays in use (the newest transitions, oldest first)."""
         self.files: list[Path] = []
-        """Each chunk on disk, as the prefix of its files (``prefix_FIELD.npy``), oldest first."""
+        """Each chunk on disk, its file (:meth:`stored`), oldest first."""
         self.count = 0
         """Transitions stored (a replay's rewritten ones once)."""
         self.rewritten = 0
@@ -299,23 +337,26 @@ class TransitionStore:
         the transitions that do not start at the previous one's prediction (a third less: most
         intervals have no update), the chunk's first always; then the next row's start filled in
         from its prediction where it was not copied (it is the next chunk's first, always written)."""
-        prefix, c = self.folder / f"forward_{len(self.files):06d}", self.chunk
+        path, c = self.folder / f"forward_{len(self.files):06d}.chunk", self.chunk
         rows = {f: a[offset:] for f, a in self._rows.items()}
         kernels, m = _kernels(), rows["p"].shape[-1]
         joined = rows["joined"][:c].copy()
         joined[0] = False
         own, noisy = rows["own_cross"][:c], rows["noisy"][:c]
-        for f, a in rows.items():
-            kept = (a[:c][~joined] if f in ("x", "p") else a[:c][~own] if f == "cross" else
-                    a[:c][~noisy] if f == "p_pred" else a[:c][noisy] if f == "noise" else
-                    joined if f == "joined" else a[:c])
-            if f in _SYMMETRIC:  # into memory reused chunk after chunk (fresh memory's first touch)
-                kept = upper_triangles(kept, kernels, buffer(self._packed, f, (len(kept), m * (m + 1) // 2),
-                                                             rows=True) if kernels is not None else None)
-            np.save(f"{prefix}_{f}.npy", kept)
+        with open(path, "wb") as out:  # one file, its arrays in _ON_DISK's order (12 files before)
+            for f in _ON_DISK:
+                a = rows[f]
+                kept = (a[:c][~joined] if f in ("x", "p") else a[:c][~own] if f == "cross" else
+                        a[:c][~noisy] if f == "p_pred" else a[:c][noisy] if f == "noise" else
+                        joined if f == "joined" else a[:c])
+                if f in _SYMMETRIC:  # into memory reused chunk after chunk (fresh memory's first touch)
+                    into = None if kernels is None else buffer(self._packed, f, (len(kept), m * (m + 1) // 2),
+                                                               rows=True)
+                    kept = upper_triangles(kept, kernels, into)
+                np.save(out, kept)
         if rows["joined"][c]:
             rows["x"][c], rows["p"][c] = rows["x_pred"][c - 1], rows["p_pred"][c - 1]
-        self.files.append(prefix)
+        self.files.append(path)
 
     def recent(self) -> dict[str, np.ndarray]:
         """The transitions in memory, as arrays (views), oldest first (what :meth:`add` did not
@@ -339,55 +380,52 @@ class TransitionStore:
         if self.in_memory:
             yield self.recent()
         buffers: dict[str, np.ndarray] = {}
-        for prefix in reversed(self.files):
-            yield self._read(prefix, buffers)
+        for path in reversed(self.files):
+            yield self._read(path, buffers)
 
     @staticmethod
-    def _read(prefix: Path, buffers: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """The chunk ``prefix`` from disk, its covariances, cross covariances and starts in
+    def stored(path: Path, buffers: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+        """The arrays of the chunk file ``path`` as written (:data:`_ON_DISK`; the covariances as
+        :func:`upper_triangles` left them); ``buffers``: the large ones (``_REUSED``) read into
+        its arrays (:func:`buffer`; None: new arrays)."""
+        with open(path, "rb") as f:
+            return {name: _load(f, path, buffers if buffers is not None and name in _REUSED else None, name)
+                    for name in _ON_DISK}
+
+    @staticmethod
+    def _read(path: Path, buffers: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The chunk ``path`` from disk, its covariances, cross covariances and starts in
         ``buffers``' arrays: fresh memory's first touch (its page faults) cost more than reading the
-        chunk (on this machine, 600 s bench: 0.9 s of the backward pass's 2.5 s CPU)."""
-        chunk = {f: _load(f"{prefix}_{f}.npy", buffers if f in _REUSED else None, f)
-                 for f in (*_FIELDS, "joined", "own_cross", "noisy", "noise")}
+        chunk (on this machine, 600 s bench: 0.9 s of the backward pass's 2.5 s CPU). Made whole
+        by :func:`.compiled.smoothing.chunk_from_disk` (each matrix written once) where it can be
+        had, else by :func:`_made_whole` (numpy's, the reference: the same bits)."""
+        chunk, kernels = TransitionStore.stored(path, buffers), _kernels()
+        if kernels is None:
+            return _made_whole(chunk, buffers)
         n, m = len(chunk["t_to"]), chunk["cross"].shape[-1]
-        kernels = _kernels()
-        chunk["p"] = symmetric_from(chunk["p"], m, None, kernels)  # the starts written: few
-        noisy, noise = chunk.pop("noisy"), chunk.pop("noise")
-        into = buffer(buffers, "p_pred_full", (len(chunk["p_pred"]), m, m), rows=True)
-        written = symmetric_from(chunk["p_pred"], m, into, kernels)
-        if noisy.any():  # the rows P + Q filled in below, once their starts are
-            chunk["p_pred"] = buffer(buffers, "p_pred_all", (n, m, m))
-            chunk["p_pred"][~noisy] = written
-        else:
-            chunk["p_pred"] = written
-        joined = chunk.pop("joined")
-        for start, predicted in (("x", "x_pred"), ("p", "p_pred")):
-            # Every start the previous prediction (a slice copy: a gather of the joined rows cost
-            # three quarters of reading a chunk back), then the written ones over them.
-            full = buffer(buffers, f"{start}_full", chunk[predicted].shape)
-            full[1:] = chunk[predicted][:-1]
-            full[~joined] = chunk[start]
-            chunk[start] = full
-        if noisy.any():  # no start joined to such a row (add): its P + Q is no one's start
-            starts = chunk["p"][noisy]
-            chunk["p_pred"][noisy] = noise_added(starts, noise, buffer(buffers, "noise_added", starts.shape))
+        full = {f: buffer(buffers, f"{f}_full", (n, m, m)) for f in ("p", "p_pred", "cross")}
+        full["x"] = buffer(buffers, "x_full", chunk["x_pred"].shape)
+        forms = {f: (chunk[f], np.empty((0, m, m))) if chunk[f].ndim == 2 else (np.empty((0, 1)), chunk[f])
+                 for f in _SYMMETRIC}
+        kernels.chunk_from_disk(chunk["x"], chunk["x_pred"], forms["p"], forms["p_pred"], chunk["cross"],
+                                chunk["noise"], chunk["joined"], chunk["own_cross"], chunk["noisy"],
+                                full["x"], full["p"], full["p_pred"], full["cross"])
+        for f in ("joined", "own_cross", "noisy", "noise"):
+            del chunk[f]
+        chunk.update(full)
         chunk[SCRATCH] = True
-        own = chunk.pop("own_cross")
-        if own.any():  # the cross covariances not written: their transitions' starts
-            full = buffer(buffers, "cross_full", (n, m, m))
-            full[~own] = chunk["cross"]
-            full[own] = chunk["p"][own]
-            chunk["cross"] = full
         return chunk
 
     def disk_bytes(self) -> int:
         """What the store's folder holds on disk (the chunks, and smoothed chunks being read back)."""
-        return sum(path.stat().st_size for path in self.folder.glob("*.npy"))
+        return sum(path.stat().st_size for pattern in ("*.chunk", "*.npy")
+                   for path in self.folder.glob(pattern))
 
     def close(self) -> None:
         """Remove the chunks (and the folder, when it was made here)."""
         if self._own:
             shutil.rmtree(self.folder, ignore_errors=True)
         else:
-            for path in self.folder.glob("*.npy"):
-                path.unlink()
+            for pattern in ("*.chunk", "*.npy"):
+                for path in self.folder.glob(pattern):
+                    path.unlink()

@@ -32,7 +32,7 @@ from sins_ukf_core.smoother import (
     backward_run_numpy,
     smooth,
 )
-from sins_ukf_core.transitions import noise_added, small_pages, symmetric_from, upper_triangles
+from sins_ukf_core.transitions import SCRATCH, noise_added, small_pages, symmetric_from, upper_triangles
 from sins_ukf_core.widening import schur_cover, widened_predictions
 
 DT_S = 0.1
@@ -424,7 +424,7 @@ def test_smoothed_in_order_through_disk_is_the_smoothed_trajectory_reversed(tmp_
     run(est, imu_data, fixes_as_observations(est, fixes))
     assert len(est.store.files) >= 4
     m = est.p.shape[-1]  # the predicted covariances on disk as their upper triangles
-    assert np.load(f"{est.store.files[0]}_p_pred.npy").shape == (64, m * (m + 1) // 2)
+    assert TransitionStore.stored(est.store.files[0])["p_pred"].shape == (64, m * (m + 1) // 2)
     newest_first = list(est.smoothed())
     in_order = list(est.smoothed_in_order(memory_chunks=1))
     assert not list(tmp_path.glob("smoothed_*"))
@@ -596,10 +596,10 @@ def test_starts_that_are_the_previous_prediction_are_not_written_twice(tmp_path)
     assert len(stores[0].files) == 9 and stores[1].files == []
     np.testing.assert_array_equal(np.array([s.x for s in disk]), np.array([s.x for s in memory]))
     np.testing.assert_array_equal(np.array([s.p for s in disk]), np.array([s.p for s in memory]))
-    written = np.load(f"{stores[0].files[1]}_x.npy")
+    written = TransitionStore.stored(stores[0].files[1])["x"]
     assert len(written) == 2  # of 4: the chunk's first, and the one after an update
-    assert np.load(f"{stores[0].files[1]}_p_pred.npy").shape == (4, 10)
-    assert np.load(f"{stores[0].files[1]}_p.npy").shape == (2, 10)
+    assert TransitionStore.stored(stores[0].files[1])["p_pred"].shape == (4, 10)
+    assert TransitionStore.stored(stores[0].files[1])["p"].shape == (2, 10)
 
 
 def test_a_cross_covariance_that_is_its_own_start_is_stored_once(tmp_path):
@@ -632,7 +632,7 @@ def test_a_cross_covariance_that_is_its_own_start_is_stored_once(tmp_path):
     for smoothed in (disk, memory):
         np.testing.assert_array_equal(np.array([s.x for s in smoothed]), np.array([s.x for s in copies]))
         np.testing.assert_array_equal(np.array([s.p for s in smoothed]), np.array([s.p for s in copies]))
-    assert np.load(f"{stores[0].files[1]}_cross.npy").shape == (2, 4, 4)
+    assert TransitionStore.stored(stores[0].files[1])["cross"].shape == (2, 4, 4)
 
 
 def test_rows_grown_for_a_long_history_write_their_old_chunks_at_once(tmp_path):
@@ -691,8 +691,9 @@ def test_p_plus_q_kept_as_its_diagonal_is_the_kernels_to_the_bit(tmp_path, state
         run(est, imu_data, fixes_as_observations(est, fixes))
         smoothed.append(list(est.smoothed()))
     diagonal, whole = (store.files[1] for store in stores)
-    assert np.load(f"{diagonal}_noisy.npy").sum() == 32 and len(np.load(f"{diagonal}_p_pred.npy")) == 32
-    assert np.load(f"{whole}_noisy.npy").sum() == 0 and len(np.load(f"{whole}_p_pred.npy")) == 64
+    diagonal, whole = TransitionStore.stored(diagonal), TransitionStore.stored(whole)
+    assert diagonal["noisy"].sum() == 32 and len(diagonal["p_pred"]) == 32
+    assert whole["noisy"].sum() == 0 and len(whole["p_pred"]) == 64
     assert len(smoothed[0]) > 300
     for field in ("x", "p"):
         np.testing.assert_array_equal(np.array([getattr(s, field) for s in smoothed[0]]),
@@ -753,3 +754,46 @@ def test_the_core_uses_no_private_numpy_module():
             names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
                 [node.module or ""] if isinstance(node, ast.ImportFrom) else []
             assert not [n for n in names if n.split(".")[:2] in (["numpy", "_core"], ["numpy", "core"])], path
+
+
+def test_a_chunk_made_whole_compiled_is_numpys_to_the_bit(tmp_path):
+    """``compiled.smoothing.chunk_from_disk`` (the chunk read back in one pass) gives what the numpy
+    reference (``transitions._made_whole``) gives, bit for bit, for chunks with every kind of row:
+    starts joined to the previous prediction and written, cross covariances that are their starts,
+    ``P + Q`` kept as ``Q``'s diagonal over starts with negative zeros (``p + 0.0`` makes them
+    positive), and a chunk whose predictions are not all symmetric (written whole)."""
+    if compiled.load() is None:
+        pytest.skip("numba is not installed")
+    from sins_ukf_core.compiled import smoothing
+    from sins_ukf_core.transitions import _kernels, _made_whole
+    assert _kernels() is smoothing  # the store reads its chunks back through the kernel
+    rng = np.random.default_rng(11)
+    m, n_x = 5, 6
+    store = TransitionStore(tmp_path, chunk=8, keep_s=0.0)
+    x, p = rng.standard_normal(n_x), np.eye(m)
+    p[0, 1] = p[1, 0] = -0.0
+    for k in range(40):
+        noise = rng.random(m)
+        store.add(Transition(k * DT_S, k * DT_S, x, p, x, p + np.diag(noise), p, noise=noise))
+        a = rng.standard_normal((m, m))
+        x_inner, p_inner = rng.standard_normal(n_x), a @ a.T
+        b = rng.standard_normal((m, m))
+        p_pred = b @ b.T + (1e-3 * a if k == 13 else 0.0)  # not symmetric: its chunk written whole
+        x_pred = rng.standard_normal(n_x)
+        store.add(Transition(k * DT_S, (k + 1) * DT_S, x_inner, p_inner, x_pred, p_pred,
+                             rng.standard_normal((m, m)), inner=True))
+        x, p = (x_pred, p_pred) if k % 3 else (rng.standard_normal(n_x), p_inner.copy())  # an update
+    assert len(store.files) >= 8
+    shapes = {TransitionStore.stored(path)["p_pred"].ndim for path in store.files}
+    assert shapes == {2, 3}  # triangles, and the chunk written whole
+    chunks = store.backward()
+    next(chunks)  # the one in memory
+    signs = []
+    for path, chunk in zip(reversed(store.files), chunks, strict=True):  # each valid until the next
+        reference = _made_whole(TransitionStore.stored(path), {})
+        assert chunk[SCRATCH] and reference[SCRATCH]
+        for field in ("x", "p", "x_pred", "p_pred", "cross", "t_from", "t_to", "inner"):
+            assert chunk[field].shape == reference[field].shape
+            assert chunk[field].tobytes() == reference[field].tobytes(), field
+        signs.append((np.signbit(chunk["p"][0, 0, 1]), np.signbit(chunk["p_pred"][0, 0, 1])))
+    assert signs[-1] == (True, False)  # the first start's negative zero kept, its P + Q's made positive

@@ -228,7 +228,7 @@ def _warm_up(step) -> None:
                      cross=np.empty((model.error_dim, model.error_dim)))
     # The smoother's backward recursion (sins_ukf_core.smoother), likewise.
     m, eye = model.error_dim, np.eye(model.error_dim)[None]
-    from .smoothing import backward_run, gains, symmetric_from, upper_triangles, widen
+    from .smoothing import backward_run, chunk_from_disk, gains, symmetric_from, upper_triangles, widen
     backward_run(make_spec(model), eye, eye, eye, x[None], x[None], x, np.zeros(m), eye[0],
                  np.empty((1, m)), np.empty((1, m, m)))
     # The smoother's widened predictions (sins_ukf_core.smoother.widened_predictions), likewise.
@@ -238,6 +238,10 @@ def _warm_up(step) -> None:
     triangles = np.empty((1, m * (m + 1) // 2))
     upper_triangles(eye, triangles)
     symmetric_from(triangles, np.empty_like(eye))
+    flags = np.zeros(1, dtype=np.bool_)
+    chunk_from_disk(x[None], x[None], (triangles, np.empty((0, m, m))), (triangles, np.empty((0, m, m))), eye,
+                    np.empty((0, m)), flags, flags, flags, np.empty((1, len(x))), np.empty_like(eye),
+                    np.empty_like(eye), np.empty_like(eye))
     # The measurement updates' kernels, likewise (the consider and projection arguments given).
     updates = CompiledUpdate(make_spec(model), filt, step)
     p = np.eye(model.error_dim)

@@ -245,3 +245,60 @@ def backward_run(spec, gains, p, p_pred, x, x_pred, x_end, d_end, p_end, dx_out,
                 out[j, i] = value
         dx_out[k] = d
         p_next = out
+
+
+
+@kernel
+def chunk_from_disk(x_written, x_pred, p_written, p_pred_written, cross_written, noise, joined, own, noisy,
+                    x_out, p_out, p_pred_out, cross_out):
+    """A chunk of transitions as :meth:`sins_ukf_core.transitions.TransitionStore._read` gives it,
+    from what the store wrote: ``x_out`` ``(n, n_x)``, ``p_out``, ``p_pred_out``, ``cross_out``
+    ``(n, m, m)``, row by row in one pass: the start the previous row's prediction where ``joined``
+    (never a row whose prediction is ``P + Q``: the store joins none to it), else the next one
+    written; the prediction ``P + Q`` from the start and ``noise`` (``Q``'s diagonal) where
+    ``noisy``, else the next one written; the cross covariance the start where ``own``, else the
+    next one written. ``p_written``, ``p_pred_written``: each a pair, the covariances written as
+    upper triangles ``(k, m (m + 1) / 2)`` and whole ``(k, m, m)``, one of them empty (whole
+    where the store found one not symmetric to the bit). The numpy reference's copies and sums
+    (its gathers, slice copies and :func:`~sins_ukf_core.transitions.noise_added`, whose ``p + 0.0``
+    off the diagonal keeps a negative zero's sign as here), bit for bit, without its intermediate
+    arrays: each matrix written once."""
+    n, m = p_out.shape[0], p_out.shape[1]
+    written = predicted = crossed = noised = 0
+    for k in range(n):
+        start, out = p_out[k], p_pred_out[k]
+        if joined[k]:
+            x_out[k] = x_pred[k - 1]
+            start[...] = p_pred_out[k - 1]
+        else:
+            x_out[k] = x_written[written]
+            _unpacked(p_written[0], p_written[1], written, start)
+            written += 1
+        if noisy[k]:
+            for i in range(m):
+                for j in range(m):
+                    out[i, j] = start[i, j] + 0.0
+                out[i, i] = start[i, i] + noise[noised, i]
+            noised += 1
+        else:
+            _unpacked(p_pred_written[0], p_pred_written[1], predicted, out)
+            predicted += 1
+        if own[k]:
+            cross_out[k] = start
+        else:
+            cross_out[k] = cross_written[crossed]
+            crossed += 1
+
+
+@kernel
+def _unpacked(triangles, whole, row, out):
+    """Matrix ``row`` into ``out`` ``(m, m)``: copied from ``whole`` where it has rows, else from
+    its upper triangle in ``triangles`` (:func:`symmetric_from`'s order)."""
+    if whole.shape[0] > 0:
+        out[...] = whole[row]
+        return
+    m, t = out.shape[0], 0
+    for i in range(m):
+        for j in range(i, m):
+            out[i, j] = out[j, i] = triangles[row, t]
+            t += 1
