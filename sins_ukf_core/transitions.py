@@ -89,6 +89,11 @@ class Transition:
 
 
 _FIELDS = ("t_from", "t_to", "x", "p", "x_pred", "p_pred", "cross", "inner")
+_COPIED = {(own, joined, noisy): tuple(f for f in _FIELDS if not (
+    (own and f == "cross") or (joined and f in ("x", "p")) or (noisy and f == "p_pred")))
+    for own in (False, True) for joined in (False, True) for noisy in (False, True)}
+"""The fields :meth:`TransitionStore.add` copies into its rows, by whether the cross covariance is
+the start, the start the previous prediction, ``P + Q`` kept as ``Q``'s diagonal."""
 _SYMMETRIC = ("p", "p_pred")
 """The fields that are covariances: on disk as their upper triangles where symmetric to the bit."""
 
@@ -272,97 +277,124 @@ class TransitionStore:
         self.bytes_per_transition = 0
         self.peak_in_memory = 0
         self._last: Transition | None = None
+        self._order: list[int] = []
+        """The chunk of rows (rows ``k chunk`` to ``(k + 1) chunk``) of each ``chunk`` transitions in
+        memory, oldest first; ``_free``: those not in use."""
+        self._free: list[int] = []
         self._packed: dict[str, np.ndarray] = {}  # the triangles written, memory reused chunk after chunk
+
+    def _row(self, k: int) -> int:
+        """Where the ``k``-th transition in memory (oldest first) is in the rows: in the chunk of rows
+        ``_order[k // chunk]``."""
+        return self._order[k // self.chunk] * self.chunk + k % self.chunk
 
     def add(self, step: Transition) -> None:
         """Store a transition; one starting before the newest's end (a replay) first drops those it
         re-runs (from its start on)."""
+        c = self.chunk
         if not self._rows:
             with small_pages():  # rows written once and read once (small_pages): 143 MB at 28 states
-                self._rows = {f: np.empty((2 * self.chunk,) + np.shape(getattr(step, f)),
+                self._rows = {f: np.empty((2 * c,) + np.shape(getattr(step, f)),
                                           dtype=np.asarray(getattr(step, f)).dtype) for f in _FIELDS}
-            self._rows["joined"] = np.zeros(2 * self.chunk, dtype=bool)
-            self._rows["own_cross"] = np.zeros(2 * self.chunk, dtype=bool)
-            self._rows["noisy"] = np.zeros(2 * self.chunk, dtype=bool)
-            self._rows["noise"] = np.zeros((2 * self.chunk, np.shape(step.p)[-1]))
+            self._rows["joined"] = np.zeros(2 * c, dtype=bool)
+            self._rows["own_cross"] = np.zeros(2 * c, dtype=bool)
+            self._rows["noisy"] = np.zeros(2 * c, dtype=bool)
+            self._rows["noise"] = np.zeros((2 * c, np.shape(step.p)[-1]))
+            self._order, self._free = [], [0, 1]
             self.bytes_per_transition = step.nbytes
         n, rows, last = self.in_memory, self._rows, self._last
-        if n and step.t_from < rows["t_to"][n - 1]:
-            keep = int(np.searchsorted(rows["t_from"][:n], step.t_from, side="left"))
+        if n and step.t_from < rows["t_to"][self._row(n - 1)]:
+            keep = int(np.searchsorted(self._recent_column("t_from"), step.t_from, side="left"))
             if keep == 0 and self.files:
                 raise RuntimeError(f"smoother: a replay from t={step.t_from} s reaches transitions already "
                                    f"on disk (keep_s={self.keep_s} s is shorter than the history)")
             self.rewritten += n - keep
             n, last = keep, None
+            self._free.extend(self._order[-(-n // c):])  # the chunks of rows no longer in use
+            del self._order[-(-n // c):]
+        if n % c == 0:
+            self._order.append(self._free.pop(0))
+        row = self._row(n)
         # Its start the previous transition's prediction, the very arrays (no update between): the
         # start is neither copied (the rows are memory-bound: 5.8 kB a 28-state matrix into cold
         # rows) nor written (:meth:`_write_oldest`), but taken from that prediction when needed
         # (:meth:`recent`, :meth:`_read`). Likewise a cross covariance that is the transition's own
         # start (the measurement formulation's (x, P) -> (x, P + Q), every other transition there),
         # whose P + Q is kept as the diagonal of Q (``noise``): never the start of one joined to it.
-        joined = rows["joined"][n] = last is not None and step.x is last.x_pred and step.p is last.p_pred \
+        joined = rows["joined"][row] = last is not None and step.x is last.x_pred and step.p is last.p_pred \
             and step.t_from == last.t_to and last.noise is None
-        own = rows["own_cross"][n] = step.cross is step.p
-        noisy = rows["noisy"][n] = step.noise is not None
+        own = rows["own_cross"][row] = step.cross is step.p
+        noisy = rows["noisy"][row] = step.noise is not None
         if noisy:
-            rows["noise"][n] = step.noise
-        for f in _FIELDS:
-            if not ((own and f == "cross") or (joined and f in ("x", "p")) or (noisy and f == "p_pred")):
-                rows[f][n] = getattr(step, f)
+            rows["noise"][row] = step.noise
+        for f in _COPIED[own, bool(joined), noisy]:
+            rows[f][row] = getattr(step, f)
         self._last = step
         self.in_memory = n = n + 1
         self.count += 1
         self.peak_in_memory = max(self.peak_in_memory, n)
         if n == len(rows["t_to"]):
             old = 0  # the oldest whole chunks that ended more than keep_s before the newest
-            while old + self.chunk < n and rows["t_to"][old + self.chunk - 1] < step.t_to - self.keep_s:
-                old += self.chunk
+            while old + c < n and rows["t_to"][self._row(old + c - 1)] < step.t_to - self.keep_s:
+                old += c
             if old:
                 self._write_oldest(old)
             else:  # a history longer than a chunk: more rows rather than a replay that cannot run
                 with small_pages():
                     self._rows = {f: np.concatenate((a, np.empty_like(a))) for f, a in rows.items()}
+                self._free.extend(range(n // c, 2 * n // c))
 
     def _write_oldest(self, count: int) -> None:
-        """The oldest ``count`` rows (whole chunks) to disk (:meth:`_write_chunk`), then the rest moved
-        up: once, however many chunks went (rows grown for a long history hold several)."""
-        for offset in range(0, count, self.chunk):
-            self._write_chunk(offset)
-        for a in self._rows.values():
-            a[:len(a) - count] = a[count:]  # numpy buffers an overlap (fewer rows kept than written)
+        """The oldest ``count`` transitions (whole chunks) to disk (:meth:`_write_chunk`), their rows
+        then free for the newest: no row moves (the newer rows' move up, a copy of every field a
+        transition, was 5-7 us a 28-state reading)."""
+        rows, c = self._rows, self.chunk
+        for _ in range(count // c):
+            done = self._order.pop(0)
+            self._write_chunk(done * c)
+            first, before = self._order[0] * c, done * c + c - 1  # the next chunk's first row
+            if rows["joined"][first]:  # its start, not copied, now taken from that prediction
+                rows["x"][first], rows["p"][first] = rows["x_pred"][before], rows["p_pred"][before]
+            self._free.append(done)
         self.in_memory -= count
 
     def _write_chunk(self, offset: int) -> None:
         """The chunk of rows from ``offset`` to disk: every field, but the start (``x``, ``p``) only of
         the transitions that do not start at the previous one's prediction (a third less: most
-        intervals have no update), the chunk's first always; then the next row's start filled in
-        from its prediction where it was not copied (it is the next chunk's first, always written)."""
+        intervals have no update), the chunk's first always (:meth:`_write_oldest` fills it in)."""
         path, c = self.folder / f"forward_{len(self.files):06d}.chunk", self.chunk
-        rows = {f: a[offset:] for f, a in self._rows.items()}
+        rows = {f: a[offset:offset + c] for f, a in self._rows.items()}
         kernels, m = _kernels(), rows["p"].shape[-1]
-        joined = rows["joined"][:c].copy()
+        joined = rows["joined"].copy()
         joined[0] = False
-        own, noisy = rows["own_cross"][:c], rows["noisy"][:c]
+        own, noisy = rows["own_cross"], rows["noisy"]
         with open(path, "wb") as out:  # one file, its arrays in _ON_DISK's order (12 files before)
             for f in _ON_DISK:
                 a = rows[f]
-                kept = (a[:c][~joined] if f in ("x", "p") else a[:c][~own] if f == "cross" else
-                        a[:c][~noisy] if f == "p_pred" else a[:c][noisy] if f == "noise" else
-                        joined if f == "joined" else a[:c])
+                kept = (a[~joined] if f in ("x", "p") else a[~own] if f == "cross" else
+                        a[~noisy] if f == "p_pred" else a[noisy] if f == "noise" else
+                        joined if f == "joined" else a)
                 if f in _SYMMETRIC:  # into memory reused chunk after chunk (fresh memory's first touch)
                     into = None if kernels is None else buffer(self._packed, f, (len(kept), m * (m + 1) // 2),
                                                                rows=True)
                     kept = upper_triangles(kept, kernels, into)
                 np.save(out, kept)
-        if rows["joined"][c]:
-            rows["x"][c], rows["p"][c] = rows["x_pred"][c - 1], rows["p_pred"][c - 1]
         self.files.append(path)
 
+    def _recent_column(self, f: str) -> np.ndarray:
+        """Field ``f`` of the transitions in memory, oldest first (a new array: their chunks of rows
+        in order)."""
+        c, n = self.chunk, self.in_memory
+        a = self._rows[f]
+        return np.concatenate([a[slot * c:slot * c + c] for slot in self._order])[:n] if n else a[:0].copy()
+
     def recent(self) -> dict[str, np.ndarray]:
-        """The transitions in memory, as arrays (views), oldest first (what :meth:`add` did not
+        """The transitions in memory, as arrays (new ones), oldest first (what :meth:`add` did not
         copy filled in: the starts that are the previous predictions, then the cross covariances
-        that are their own starts). The first row's start is always there (:meth:`_write_oldest`)."""
-        rows, n = self._rows, self.in_memory
+        that are their own starts, and ``P + Q``). The first row's start is always there
+        (:meth:`_write_oldest`)."""
+        n = self.in_memory
+        rows = {f: self._recent_column(f) for f in self._rows}
         joined = rows["joined"][1:n]
         for start, predicted in (("x", "x_pred"), ("p", "p_pred")):
             rows[start][1:n][joined] = rows[predicted][:n - 1][joined]
