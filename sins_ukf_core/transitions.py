@@ -368,12 +368,17 @@ class TransitionStore:
         joined = rows["joined"].copy()
         joined[0] = False
         own, noisy = rows["own_cross"], rows["noisy"]
+        # The rows written, gathered into memory reused chunk after chunk (a new array each, 1.5 MB
+        # a 28-state field, was first touched every chunk).
+        choices = {"x": ~joined, "p": ~joined, "cross": ~own, "p_pred": ~noisy, "noise": noisy}
         with open(path, "wb") as out:  # one file, its arrays in _ON_DISK's order (12 files before)
             for f in _ON_DISK:
-                a = rows[f]
-                kept = (a[~joined] if f in ("x", "p") else a[~own] if f == "cross" else
-                        a[~noisy] if f == "p_pred" else a[noisy] if f == "noise" else
-                        joined if f == "joined" else a)
+                a, chosen = rows[f], choices.get(f)
+                kept = joined if f == "joined" else a
+                if chosen is not None:
+                    shape = (int(chosen.sum()),) + a.shape[1:]
+                    into = buffer(self._packed, f"{f}_kept", shape, a.dtype, rows=True)
+                    kept = np.compress(chosen, a, axis=0, out=into)
                 if f in _SYMMETRIC:  # into memory reused chunk after chunk (fresh memory's first touch)
                     into = None if kernels is None else buffer(self._packed, f, (len(kept), m * (m + 1) // 2),
                                                                rows=True)
