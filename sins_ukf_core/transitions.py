@@ -247,7 +247,7 @@ class TransitionStore:
     the transitions are rows of preallocated arrays (``2 chunk`` of them, more where ``chunk``
     rows hold less than ``keep_s``: when they are full, the oldest whole chunks that ended more than
     ``keep_s`` before the newest go to disk, one file a chunk (its fields' ``.npy`` arrays one
-    after the other: twelve files a chunk before, 17 000 an hour at 28 states), the covariances
+    after the other: twelve files a chunk before, 16 900 an hour at 21 states and 200 Hz), the covariances
     as their upper triangles, :func:`upper_triangles`).
 
     Why 512 transitions a chunk (4096 before): the rows are first touched once (fresh memory's page
@@ -346,8 +346,8 @@ class TransitionStore:
 
     def _write_oldest(self, count: int) -> None:
         """The oldest ``count`` transitions (whole chunks) to disk (:meth:`_write_chunk`), their rows
-        then free for the newest: no row moves (the newer rows' move up, a copy of every field a
-        transition, was 5-7 us a 28-state reading)."""
+        then free for the newest: no row moves (before, the newer rows moved up after each write: a
+        copy of every field of every row kept, three 27 x 27 matrices a transition at 28 states)."""
         rows, c = self._rows, self.chunk
         for _ in range(count // c):
             done = self._order.pop(0)
