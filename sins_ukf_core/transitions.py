@@ -387,14 +387,18 @@ class TransitionStore:
         self.files.append(path)
 
     def _recent_column(self, f: str) -> np.ndarray:
-        """Field ``f`` of the transitions in memory, oldest first (a new array: their chunks of rows
-        in order)."""
-        c, n = self.chunk, self.in_memory
+        """Field ``f`` of the transitions in memory, oldest first: a view of the rows where their
+        chunks of rows follow each other in order, else a new array (their rows in use, in order)."""
+        c, n, order = self.chunk, self.in_memory, self._order
         a = self._rows[f]
-        return np.concatenate([a[slot * c:slot * c + c] for slot in self._order])[:n] if n else a[:0].copy()
+        if not n or order == list(range(order[0], order[0] + len(order))):
+            start = order[0] * c if n else 0
+            return a[start:start + n]
+        return np.concatenate([a[slot * c:slot * c + min(c, n - i * c)] for i, slot in enumerate(order)])
 
     def recent(self) -> dict[str, np.ndarray]:
-        """The transitions in memory, as arrays (new ones), oldest first (what :meth:`add` did not
+        """The transitions in memory, as arrays (views of the rows, or copies where their chunks of
+        rows are not in order: :meth:`_recent_column`), oldest first (what :meth:`add` did not
         copy filled in: the starts that are the previous predictions, then the cross covariances
         that are their own starts, and ``P + Q``). The first row's start is always there
         (:meth:`_write_oldest`)."""
