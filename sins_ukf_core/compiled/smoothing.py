@@ -261,8 +261,8 @@ def chunk_from_disk(x_written, x_pred, p_written, p_pred_written, cross_written,
     upper triangles ``(k, m (m + 1) / 2)`` and whole ``(k, m, m)``, one of them empty (whole
     where the store found one not symmetric to the bit). The numpy reference's copies and sums
     (its gathers, slice copies and :func:`~sins_ukf_core.transitions.noise_added`, whose ``p + 0.0``
-    off the diagonal keeps a negative zero's sign as here), bit for bit, without its intermediate
-    arrays: each matrix written once."""
+    off the diagonal turns a negative zero positive, as here), bit for bit, without its
+    intermediate arrays: each matrix written once."""
     n, m = p_out.shape[0], p_out.shape[1]
     written = predicted = crossed = noised = 0
     for k in range(n):
