@@ -89,6 +89,11 @@ class Transition:
 
 
 _FIELDS = ("t_from", "t_to", "x", "p", "x_pred", "p_pred", "cross", "inner")
+_COPIED = {(own, joined, noisy): tuple(f for f in _FIELDS if not (
+    (own and f == "cross") or (joined and f in ("x", "p")) or (noisy and f == "p_pred")))
+    for own in (False, True) for joined in (False, True) for noisy in (False, True)}
+"""The fields :meth:`TransitionStore.add` copies into its rows, by whether the cross covariance is
+the start, the start the previous prediction, ``P + Q`` kept as ``Q``'s diagonal."""
 _SYMMETRIC = ("p", "p_pred")
 """The fields that are covariances: on disk as their upper triangles where symmetric to the bit."""
 
@@ -166,21 +171,23 @@ def _kernels():
 _REUSED = ("cross", "p_pred")
 """The large fields :meth:`TransitionStore.backward` reads into the same memory chunk after chunk."""
 
+_ON_DISK = (*_FIELDS, "joined", "own_cross", "noisy", "noise")
+"""What a chunk's file holds, in this order: one ``.npy`` array after the other
+(:meth:`TransitionStore.stored`)."""
 
-def _load(path: str, buffers: dict[str, np.ndarray] | None = None, name: str = "") -> np.ndarray:
-    """The array of the ``.npy`` file ``path`` (as :mod:`_write_oldest <TransitionStore>` writes
-    them: C order, numbers), read into :func:`_buffer`'s array for ``name`` (None: a new array)."""
-    if buffers is None:
-        return np.load(path)
-    with open(path, "rb") as f:
-        version = np.lib.format.read_magic(f)
-        shape, fortran, dtype = (np.lib.format.read_array_header_1_0(f) if version == (1, 0)
-                                 else np.lib.format.read_array_header_2_0(f))
-        if fortran or dtype.hasobject:
-            raise ValueError(f"smoother: {path} is not a chunk this store wrote")
-        a = buffer(buffers, name, shape, dtype)
-        if f.readinto(memoryview(a).cast("B")) != a.nbytes:
-            raise OSError(f"smoother: {path} is shorter than its header says")
+
+def _load(f, path: Path, buffers: dict[str, np.ndarray] | None = None, name: str = "") -> np.ndarray:
+    """The next array of the open chunk file ``f`` (``path``'s; as :meth:`TransitionStore._write_chunk`
+    writes them: ``.npy`` arrays one after the other, C order, numbers), read into :func:`buffer`'s
+    array for ``name`` (None: a new array)."""
+    version = np.lib.format.read_magic(f)
+    shape, fortran, dtype = (np.lib.format.read_array_header_1_0(f) if version == (1, 0)
+                             else np.lib.format.read_array_header_2_0(f))
+    if fortran or dtype.hasobject:
+        raise ValueError(f"smoother: {path} is not a chunk this store wrote")
+    a = np.empty(shape, dtype=dtype) if buffers is None else buffer(buffers, name, shape, dtype)
+    if a.nbytes and f.readinto(memoryview(a).cast("B")) != a.nbytes:
+        raise OSError(f"smoother: {path} is shorter than its header says")
     return a
 
 
@@ -197,6 +204,41 @@ def buffer(buffers: dict[str, np.ndarray], name: str, shape: tuple, dtype=np.flo
     return a[:shape[0]] if rows else a
 
 
+def _made_whole(chunk: dict[str, np.ndarray], buffers: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """:meth:`TransitionStore._read`'s chunk made whole in numpy, the reference of
+    :func:`.compiled.smoothing.chunk_from_disk`: the starts, the ``P + Q`` and the cross
+    covariances the store did not write filled in, into ``buffers``' arrays."""
+    n, m, kernels = len(chunk["t_to"]), chunk["cross"].shape[-1], None
+    chunk["p"] = symmetric_from(chunk["p"], m, None, kernels)  # the starts written: few
+    noisy, noise = chunk.pop("noisy"), chunk.pop("noise")
+    into = buffer(buffers, "p_pred_full", (len(chunk["p_pred"]), m, m), rows=True)
+    written = symmetric_from(chunk["p_pred"], m, into, kernels)
+    if noisy.any():  # the rows P + Q filled in below, once their starts are
+        chunk["p_pred"] = buffer(buffers, "p_pred_all", (n, m, m))
+        chunk["p_pred"][~noisy] = written
+    else:
+        chunk["p_pred"] = written
+    joined = chunk.pop("joined")
+    for start, predicted in (("x", "x_pred"), ("p", "p_pred")):
+        # Every start the previous prediction (a slice copy: a gather of the joined rows cost
+        # three quarters of reading a chunk back), then the written ones over them.
+        full = buffer(buffers, f"{start}_full", chunk[predicted].shape)
+        full[1:] = chunk[predicted][:-1]
+        full[~joined] = chunk[start]
+        chunk[start] = full
+    if noisy.any():  # no start joined to such a row (add): its P + Q is no one's start
+        starts = chunk["p"][noisy]
+        chunk["p_pred"][noisy] = noise_added(starts, noise, buffer(buffers, "noise_added", starts.shape))
+    chunk[SCRATCH] = True
+    own = chunk.pop("own_cross")
+    if own.any():  # the cross covariances not written: their transitions' starts
+        full = buffer(buffers, "cross_full", (n, m, m))
+        full[~own] = chunk["cross"]
+        full[own] = chunk["p"][own]
+        chunk["cross"] = full
+    return chunk
+
+
 class TransitionStore:
     """The transitions of a forward pass, newest in memory, the rest on disk (:mod:`.smoother`).
 
@@ -204,8 +246,9 @@ class TransitionStore:
     ``chunk``: transitions per file; ``keep_s``: how far back (s) a replay may rewrite. In memory
     the transitions are rows of preallocated arrays (``2 chunk`` of them, more where ``chunk``
     rows hold less than ``keep_s``: when they are full, the oldest whole chunks that ended more than
-    ``keep_s`` before the newest go to disk, one ``.npy`` file per field, the covariances as their
-    upper triangles, :func:`upper_triangles`).
+    ``keep_s`` before the newest go to disk, one file a chunk (its fields' ``.npy`` arrays one
+    after the other: twelve files a chunk before, 16 900 an hour at 21 states and 200 Hz), the covariances
+    as their upper triangles, :func:`upper_triangles`).
 
     Why 512 transitions a chunk (4096 before): the rows are first touched once (fresh memory's page
     faults, in the process's CPU time: 28 states, two chunks of 4096 are 143 MB, 45 us a
@@ -224,7 +267,7 @@ class TransitionStore:
         self.in_memory = 0
         """Rows of the arrays in use (the newest transitions, oldest first)."""
         self.files: list[Path] = []
-        """Each chunk on disk, as the prefix of its files (``prefix_FIELD.npy``), oldest first."""
+        """Each chunk on disk, its file (:meth:`stored`), oldest first."""
         self.count = 0
         """Transitions stored (a replay's rewritten ones once)."""
         self.rewritten = 0
@@ -234,94 +277,133 @@ class TransitionStore:
         self.bytes_per_transition = 0
         self.peak_in_memory = 0
         self._last: Transition | None = None
+        self._order: list[int] = []
+        """The chunk of rows (rows ``k chunk`` to ``(k + 1) chunk``) of each ``chunk`` transitions in
+        memory, oldest first; ``_free``: those not in use."""
+        self._free: list[int] = []
         self._packed: dict[str, np.ndarray] = {}  # the triangles written, memory reused chunk after chunk
+
+    def _row(self, k: int) -> int:
+        """Where the ``k``-th transition in memory (oldest first) is in the rows: in the chunk of rows
+        ``_order[k // chunk]``."""
+        return self._order[k // self.chunk] * self.chunk + k % self.chunk
 
     def add(self, step: Transition) -> None:
         """Store a transition; one starting before the newest's end (a replay) first drops those it
         re-runs (from its start on)."""
+        c = self.chunk
         if not self._rows:
             with small_pages():  # rows written once and read once (small_pages): 143 MB at 28 states
-                self._rows = {f: np.empty((2 * self.chunk,) + np.shape(getattr(step, f)),
+                self._rows = {f: np.empty((2 * c,) + np.shape(getattr(step, f)),
                                           dtype=np.asarray(getattr(step, f)).dtype) for f in _FIELDS}
-            self._rows["joined"] = np.zeros(2 * self.chunk, dtype=bool)
-            self._rows["own_cross"] = np.zeros(2 * self.chunk, dtype=bool)
-            self._rows["noisy"] = np.zeros(2 * self.chunk, dtype=bool)
-            self._rows["noise"] = np.zeros((2 * self.chunk, np.shape(step.p)[-1]))
+            self._rows["joined"] = np.zeros(2 * c, dtype=bool)
+            self._rows["own_cross"] = np.zeros(2 * c, dtype=bool)
+            self._rows["noisy"] = np.zeros(2 * c, dtype=bool)
+            self._rows["noise"] = np.zeros((2 * c, np.shape(step.p)[-1]))
+            self._order, self._free = [], [0, 1]
             self.bytes_per_transition = step.nbytes
         n, rows, last = self.in_memory, self._rows, self._last
-        if n and step.t_from < rows["t_to"][n - 1]:
-            keep = int(np.searchsorted(rows["t_from"][:n], step.t_from, side="left"))
+        if n and step.t_from < rows["t_to"][self._row(n - 1)]:
+            keep = int(np.searchsorted(self._recent_column("t_from"), step.t_from, side="left"))
             if keep == 0 and self.files:
                 raise RuntimeError(f"smoother: a replay from t={step.t_from} s reaches transitions already "
                                    f"on disk (keep_s={self.keep_s} s is shorter than the history)")
             self.rewritten += n - keep
             n, last = keep, None
+            self._free.extend(self._order[-(-n // c):])  # the chunks of rows no longer in use
+            del self._order[-(-n // c):]
+        if n % c == 0:
+            self._order.append(self._free.pop(0))
+        row = self._row(n)
         # Its start the previous transition's prediction, the very arrays (no update between): the
         # start is neither copied (the rows are memory-bound: 5.8 kB a 28-state matrix into cold
         # rows) nor written (:meth:`_write_oldest`), but taken from that prediction when needed
         # (:meth:`recent`, :meth:`_read`). Likewise a cross covariance that is the transition's own
         # start (the measurement formulation's (x, P) -> (x, P + Q), every other transition there),
         # whose P + Q is kept as the diagonal of Q (``noise``): never the start of one joined to it.
-        joined = rows["joined"][n] = last is not None and step.x is last.x_pred and step.p is last.p_pred \
+        joined = rows["joined"][row] = last is not None and step.x is last.x_pred and step.p is last.p_pred \
             and step.t_from == last.t_to and last.noise is None
-        own = rows["own_cross"][n] = step.cross is step.p
-        noisy = rows["noisy"][n] = step.noise is not None
+        own = rows["own_cross"][row] = step.cross is step.p
+        noisy = rows["noisy"][row] = step.noise is not None
         if noisy:
-            rows["noise"][n] = step.noise
-        for f in _FIELDS:
-            if not ((own and f == "cross") or (joined and f in ("x", "p")) or (noisy and f == "p_pred")):
-                rows[f][n] = getattr(step, f)
+            rows["noise"][row] = step.noise
+        for f in _COPIED[own, bool(joined), noisy]:
+            rows[f][row] = getattr(step, f)
         self._last = step
         self.in_memory = n = n + 1
         self.count += 1
         self.peak_in_memory = max(self.peak_in_memory, n)
         if n == len(rows["t_to"]):
             old = 0  # the oldest whole chunks that ended more than keep_s before the newest
-            while old + self.chunk < n and rows["t_to"][old + self.chunk - 1] < step.t_to - self.keep_s:
-                old += self.chunk
+            while old + c < n and rows["t_to"][self._row(old + c - 1)] < step.t_to - self.keep_s:
+                old += c
             if old:
                 self._write_oldest(old)
             else:  # a history longer than a chunk: more rows rather than a replay that cannot run
                 with small_pages():
                     self._rows = {f: np.concatenate((a, np.empty_like(a))) for f, a in rows.items()}
+                self._free.extend(range(n // c, 2 * n // c))
 
     def _write_oldest(self, count: int) -> None:
-        """The oldest ``count`` rows (whole chunks) to disk (:meth:`_write_chunk`), then the rest moved
-        up: once, however many chunks went (rows grown for a long history hold several)."""
-        for offset in range(0, count, self.chunk):
-            self._write_chunk(offset)
-        for a in self._rows.values():
-            a[:len(a) - count] = a[count:]  # numpy buffers an overlap (fewer rows kept than written)
+        """The oldest ``count`` transitions (whole chunks) to disk (:meth:`_write_chunk`), their rows
+        then free for the newest: no row moves (before, the newer rows moved up after each write: a
+        copy of every field of every row kept, three 27 x 27 matrices a transition at 28 states)."""
+        rows, c = self._rows, self.chunk
+        for _ in range(count // c):
+            done = self._order.pop(0)
+            self._write_chunk(done * c)
+            first, before = self._order[0] * c, done * c + c - 1  # the next chunk's first row
+            if rows["joined"][first]:  # its start, not copied, now taken from that prediction
+                rows["x"][first], rows["p"][first] = rows["x_pred"][before], rows["p_pred"][before]
+            self._free.append(done)
         self.in_memory -= count
 
     def _write_chunk(self, offset: int) -> None:
         """The chunk of rows from ``offset`` to disk: every field, but the start (``x``, ``p``) only of
         the transitions that do not start at the previous one's prediction (a third less: most
-        intervals have no update), the chunk's first always; then the next row's start filled in
-        from its prediction where it was not copied (it is the next chunk's first, always written)."""
-        prefix, c = self.folder / f"forward_{len(self.files):06d}", self.chunk
-        rows = {f: a[offset:] for f, a in self._rows.items()}
+        intervals have no update), the chunk's first always (:meth:`_write_oldest` fills it in)."""
+        path, c = self.folder / f"forward_{len(self.files):06d}.chunk", self.chunk
+        rows = {f: a[offset:offset + c] for f, a in self._rows.items()}
         kernels, m = _kernels(), rows["p"].shape[-1]
-        joined = rows["joined"][:c].copy()
+        joined = rows["joined"].copy()
         joined[0] = False
-        own, noisy = rows["own_cross"][:c], rows["noisy"][:c]
-        for f, a in rows.items():
-            kept = (a[:c][~joined] if f in ("x", "p") else a[:c][~own] if f == "cross" else
-                    a[:c][~noisy] if f == "p_pred" else a[:c][noisy] if f == "noise" else
-                    joined if f == "joined" else a[:c])
-            if f in _SYMMETRIC:  # into memory reused chunk after chunk (fresh memory's first touch)
-                kept = upper_triangles(kept, kernels, buffer(self._packed, f, (len(kept), m * (m + 1) // 2),
-                                                             rows=True) if kernels is not None else None)
-            np.save(f"{prefix}_{f}.npy", kept)
-        if rows["joined"][c]:
-            rows["x"][c], rows["p"][c] = rows["x_pred"][c - 1], rows["p_pred"][c - 1]
-        self.files.append(prefix)
+        own, noisy = rows["own_cross"], rows["noisy"]
+        # The rows written, gathered into memory reused chunk after chunk (a new array each, 1.5 MB
+        # a 28-state field, was first touched every chunk).
+        choices = {"x": ~joined, "p": ~joined, "cross": ~own, "p_pred": ~noisy, "noise": noisy}
+        with open(path, "wb") as out:  # one file, its arrays in _ON_DISK's order (12 files before)
+            for f in _ON_DISK:
+                a, chosen = rows[f], choices.get(f)
+                kept = joined if f == "joined" else a
+                if chosen is not None:
+                    shape = (int(chosen.sum()),) + a.shape[1:]
+                    into = buffer(self._packed, f"{f}_kept", shape, a.dtype, rows=True)
+                    kept = np.compress(chosen, a, axis=0, out=into)
+                if f in _SYMMETRIC:  # into memory reused chunk after chunk (fresh memory's first touch)
+                    into = None if kernels is None else buffer(self._packed, f, (len(kept), m * (m + 1) // 2),
+                                                               rows=True)
+                    kept = upper_triangles(kept, kernels, into)
+                np.save(out, kept)
+        self.files.append(path)
+
+    def _recent_column(self, f: str) -> np.ndarray:
+        """Field ``f`` of the transitions in memory, oldest first: a view of the rows where their
+        chunks of rows follow each other in order, else a new array (their rows in use, in order)."""
+        c, n, order = self.chunk, self.in_memory, self._order
+        a = self._rows[f]
+        if not n or order == list(range(order[0], order[0] + len(order))):
+            start = order[0] * c if n else 0
+            return a[start:start + n]
+        return np.concatenate([a[slot * c:slot * c + min(c, n - i * c)] for i, slot in enumerate(order)])
 
     def recent(self) -> dict[str, np.ndarray]:
-        """The transitions in memory, as arrays (views), oldest first (what :meth:`add` did not
+        """The transitions in memory, as arrays (views of the rows, or copies where their chunks of
+        rows are not in order: :meth:`_recent_column`), oldest first (what :meth:`add` did not
         copy filled in: the starts that are the previous predictions, then the cross covariances
-        that are their own starts). The first row's start is always there (:meth:`_write_oldest`)."""
-        rows, n = self._rows, self.in_memory
+        that are their own starts, and ``P + Q``). The first row's start is always there
+        (:meth:`_write_oldest`)."""
+        n = self.in_memory
+        rows = {f: self._recent_column(f) for f in self._rows}
         joined = rows["joined"][1:n]
         for start, predicted in (("x", "x_pred"), ("p", "p_pred")):
             rows[start][1:n][joined] = rows[predicted][:n - 1][joined]
@@ -339,55 +421,52 @@ class TransitionStore:
         if self.in_memory:
             yield self.recent()
         buffers: dict[str, np.ndarray] = {}
-        for prefix in reversed(self.files):
-            yield self._read(prefix, buffers)
+        for path in reversed(self.files):
+            yield self._read(path, buffers)
 
     @staticmethod
-    def _read(prefix: Path, buffers: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """The chunk ``prefix`` from disk, its covariances, cross covariances and starts in
+    def stored(path: Path, buffers: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+        """The arrays of the chunk file ``path`` as written (:data:`_ON_DISK`; the covariances as
+        :func:`upper_triangles` left them); ``buffers``: the large ones (``_REUSED``) read into
+        its arrays (:func:`buffer`; None: new arrays)."""
+        with open(path, "rb") as f:
+            return {name: _load(f, path, buffers if buffers is not None and name in _REUSED else None, name)
+                    for name in _ON_DISK}
+
+    @staticmethod
+    def _read(path: Path, buffers: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The chunk ``path`` from disk, its covariances, cross covariances and starts in
         ``buffers``' arrays: fresh memory's first touch (its page faults) cost more than reading the
-        chunk (on this machine, 600 s bench: 0.9 s of the backward pass's 2.5 s CPU)."""
-        chunk = {f: _load(f"{prefix}_{f}.npy", buffers if f in _REUSED else None, f)
-                 for f in (*_FIELDS, "joined", "own_cross", "noisy", "noise")}
+        chunk (on this machine, 600 s bench: 0.9 s of the backward pass's 2.5 s CPU). Made whole
+        by :func:`.compiled.smoothing.chunk_from_disk` (each matrix written once) where it can be
+        had, else by :func:`_made_whole` (numpy's, the reference: the same bits)."""
+        chunk, kernels = TransitionStore.stored(path, buffers), _kernels()
+        if kernels is None:
+            return _made_whole(chunk, buffers)
         n, m = len(chunk["t_to"]), chunk["cross"].shape[-1]
-        kernels = _kernels()
-        chunk["p"] = symmetric_from(chunk["p"], m, None, kernels)  # the starts written: few
-        noisy, noise = chunk.pop("noisy"), chunk.pop("noise")
-        into = buffer(buffers, "p_pred_full", (len(chunk["p_pred"]), m, m), rows=True)
-        written = symmetric_from(chunk["p_pred"], m, into, kernels)
-        if noisy.any():  # the rows P + Q filled in below, once their starts are
-            chunk["p_pred"] = buffer(buffers, "p_pred_all", (n, m, m))
-            chunk["p_pred"][~noisy] = written
-        else:
-            chunk["p_pred"] = written
-        joined = chunk.pop("joined")
-        for start, predicted in (("x", "x_pred"), ("p", "p_pred")):
-            # Every start the previous prediction (a slice copy: a gather of the joined rows cost
-            # three quarters of reading a chunk back), then the written ones over them.
-            full = buffer(buffers, f"{start}_full", chunk[predicted].shape)
-            full[1:] = chunk[predicted][:-1]
-            full[~joined] = chunk[start]
-            chunk[start] = full
-        if noisy.any():  # no start joined to such a row (add): its P + Q is no one's start
-            starts = chunk["p"][noisy]
-            chunk["p_pred"][noisy] = noise_added(starts, noise, buffer(buffers, "noise_added", starts.shape))
+        full = {f: buffer(buffers, f"{f}_full", (n, m, m)) for f in ("p", "p_pred", "cross")}
+        full["x"] = buffer(buffers, "x_full", chunk["x_pred"].shape)
+        forms = {f: (chunk[f], np.empty((0, m, m))) if chunk[f].ndim == 2 else (np.empty((0, 1)), chunk[f])
+                 for f in _SYMMETRIC}
+        kernels.chunk_from_disk(chunk["x"], chunk["x_pred"], forms["p"], forms["p_pred"], chunk["cross"],
+                                chunk["noise"], chunk["joined"], chunk["own_cross"], chunk["noisy"],
+                                full["x"], full["p"], full["p_pred"], full["cross"])
+        for f in ("joined", "own_cross", "noisy", "noise"):
+            del chunk[f]
+        chunk.update(full)
         chunk[SCRATCH] = True
-        own = chunk.pop("own_cross")
-        if own.any():  # the cross covariances not written: their transitions' starts
-            full = buffer(buffers, "cross_full", (n, m, m))
-            full[~own] = chunk["cross"]
-            full[own] = chunk["p"][own]
-            chunk["cross"] = full
         return chunk
 
     def disk_bytes(self) -> int:
         """What the store's folder holds on disk (the chunks, and smoothed chunks being read back)."""
-        return sum(path.stat().st_size for path in self.folder.glob("*.npy"))
+        return sum(path.stat().st_size for pattern in ("*.chunk", "*.npy")
+                   for path in self.folder.glob(pattern))
 
     def close(self) -> None:
         """Remove the chunks (and the folder, when it was made here)."""
         if self._own:
             shutil.rmtree(self.folder, ignore_errors=True)
         else:
-            for path in self.folder.glob("*.npy"):
-                path.unlink()
+            for pattern in ("*.chunk", "*.npy"):
+                for path in self.folder.glob(pattern):
+                    path.unlink()
