@@ -27,16 +27,21 @@ def odometry_flat(p_n: np.ndarray, v_b: np.ndarray, w_eb_b: np.ndarray, q_nb: np
     """Rows ``(B, ...)`` of ENU odometry numbers side by side, ``(B, 85)``: ``p_n``, ``v_b``,
     ``w_eb_b``, ``q_nb`` (scalar first, not normalised), the covariances symmetrised; and which
     rows are fit to publish as they are, ``(B,)``: finite, both covariances positive definite (one
-    factorisation of each stack; a failure sends the whole batch to the checked path)."""
+    factorisation of each stack of the finite rows; a failure sends the whole batch to the checked
+    path, a row that is not finite only itself: its neighbours' covariances are checked still)."""
     count = pose.shape[0]
     flat = np.concatenate((p_n, v_b, w_eb_b, q_nb, symmetrize(pose).reshape(count, 36),
                            symmetrize(twist).reshape(count, 36)), axis=1)
     ok = np.isfinite(flat).all(axis=1)
-    if ok.all():
-        for block in (flat[:, 13:49], flat[:, 49:85]):
-            matrices = block.reshape(count, 6, 6)
-            factor = cholesky_or_none(matrices[0] if count == 1 else matrices)
-            ok &= factor is not None and bool(np.isfinite(factor).all())
+    finite = flat if ok.all() else flat[ok]
+    for block in (finite[:, 13:49], finite[:, 49:85]):
+        if not len(block):
+            break
+        matrices = block.reshape(-1, 6, 6)
+        factor = cholesky_or_none(matrices[0] if len(matrices) == 1 else matrices)
+        if factor is None or not np.isfinite(factor).all():
+            ok[:] = False
+            break
     return flat, ok
 
 

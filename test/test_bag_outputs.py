@@ -61,10 +61,17 @@ def test_odometry_table_rows_are_the_fields_batch() -> None:
     for row, f in zip(table.tolist(), fields, strict=True):
         assert cv.odometry_fields_of_row(row) == f  # every float equal, none NaN
     solution.q_nb[17] = 0.0  # no rotation: the checked path's
-    solution.v_b[40, 1] = math.nan  # not finite: the whole batch to the checked path
+    solution.v_b[40, 1] = math.nan  # not finite: that row to the checked path
     _, ok = odometry_table(solution)
     assert [f is None for f in cv.odometry_fields_batch(solution)] == (~ok).tolist()
-    assert not ok[17] and not ok[40]
+    assert not ok[17] and not ok[40] and ok.sum() == 498
+    # a covariance not positive definite beside a row that is not finite: still found (it was not
+    # checked once any row was not finite, and went out unrepaired: review), so the whole batch
+    # goes to the checked path
+    solution.cov_pose_n[300, 2, 2] = -5.0
+    _, ok = odometry_table(solution)
+    assert not ok.any()
+    assert all(f is None for f in cv.odometry_fields_batch(solution))
 
 
 def _earth_track(rng: np.random.Generator, n: int) -> TruthTrack:
@@ -137,8 +144,10 @@ def test_error_table_rows_are_the_per_output_error() -> None:
 
 def test_a_run_by_chunk_tables_is_the_per_output_run_byte_for_byte(tmp_path: Path, monkeypatch) -> None:
     """A simulated bag with its truth, fixes and wheel odometry (five chunks, the last partial)
-    processed with the outputs made as tables and, with the tables refused, one by one
-    (``outputs_of``): the same messages in the output bag, the same CSV and TUM files."""
+    processed, with the smoother, with the outputs (forward and smoothed) made as tables and, with
+    the tables refused, one by one (``outputs_of``, ``_write_one``): the same messages in the
+    output bag, the same CSV and TUM files (the smoothed TUM among them)."""
+    from sins_ukf_ros.bags import smoothed
     from sins_ukf_ros.bags.process import process
     from sins_ukf_ros.bags.record import record
 
@@ -152,11 +161,15 @@ def test_a_run_by_chunk_tables_is_the_per_output_run_byte_for_byte(tmp_path: Pat
     for name in ("tables", "one_by_one"):
         if name == "one_by_one":
             monkeypatch.setattr(EstimatorRunner, "odometry_table_of", lambda self, snapshots: None)
+            monkeypatch.setattr(smoothed, "odometry_table", lambda solution, table=smoothed.odometry_table: (
+                table(solution)[0], np.zeros(len(solution.p_n), dtype=bool)))
         summary = process(bag, "/imu/data", params, tmp_path / name, truth_topic="/ground_truth/odometry",
-                          csv=tmp_path / f"{name}.csv", tum=tmp_path / f"{name}.tum", quiet=True)
+                          csv=tmp_path / f"{name}.csv", tum=tmp_path / f"{name}.tum", quiet=True,
+                          smooth=True)
         with AnyReader([tmp_path / name]) as reader:
             messages = [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()]
-        files = [(tmp_path / f"{name}{suffix}").read_bytes() for suffix in (".csv", ".tum", "_truth.tum")]
+        files = [(tmp_path / f"{name}{suffix}").read_bytes()
+                 for suffix in (".csv", ".tum", "_truth.tum", "_smoothed.tum")]
         runs[name] = (summary, messages, files)
     (a, messages_a, files_a), (b, messages_b, files_b) = runs["tables"], runs["one_by_one"]
     assert messages_a == messages_b and files_a == files_b
