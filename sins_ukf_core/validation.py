@@ -39,6 +39,7 @@ become the datum or the start position; a refused first fix leaves both untouche
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import TYPE_CHECKING
 
@@ -63,10 +64,13 @@ update says nothing of the tilt; the adaptive std is capped here, so a violent s
 harmless update instead of a refused one)."""
 
 
+@functools.cache
 def std_range(name: str, unit: float = 1.0) -> tuple[float, float]:
     """The range ``(low, high)`` the configuration allows the std parameter ``name``, times ``unit``:
     the bounds a model declares for the stds its observations' covariances may state
-    (``Observation.std_bounds``: a GNSS fix's ``gnss_default_std_m``'s, 1e-3 to 1e4 m)."""
+    (``Observation.std_bounds``: a GNSS fix's ``gnss_default_std_m``'s, 1e-3 to 1e4 m). Cached: a
+    ZUPT's, ZARU's and gravity update's observation asks for it at every update, and the
+    configuration's specs are built anew at each call (10.7 us, a quarter of an IMU step)."""
     spec = EstimatorConfig.specs()[name]
     return float(spec.low) * unit, float(spec.high) * unit
 
