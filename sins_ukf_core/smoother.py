@@ -168,11 +168,8 @@ def smooth_chunks(filt: SigmaPointFilter, store: TransitionStore, later: _Later 
                   spec: np.ndarray | None = None) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """:func:`smooth`'s states a chunk at a time, as arrays ``(t, x, p)``, newest first (the final
     state not included)."""
-    kernel = None if spec is None else compiled.load()
-    run, kernels = partial(backward_run_numpy, filt), None
-    if kernel is not None:
-        from .compiled import smoothing as kernels  # numba is there: the step's kernels loaded
-        run = partial(kernels.backward_run, spec)
+    kernels = None if spec is None else compiled.load_smoothing()
+    run = partial(backward_run_numpy, filt) if kernels is None else partial(kernels.backward_run, spec)
     store.widened = 0
     chunks, buffers = store.backward(), {}
     while True:
@@ -321,6 +318,7 @@ class SmoothingEstimator(Estimator):
         self._cross_step, self._last_advance = None, None
         if self.step_backend == "compiled":
             self._cross_step = compiled.CompiledStep(self.model, self.filter, compiled.load())
+            compiled.load_smoothing()  # its kernels now, not at the store's first chunk
             self._forward_advance, self._advance = self._advance, self._advance_keeping
 
     def _advance_keeping(self, filt: SigmaPointFilter, x: np.ndarray, p: np.ndarray, dt: float,

@@ -162,10 +162,7 @@ def _kernels():
     """:mod:`.compiled.smoothing` where the compiled step can be had, else None (numpy's arithmetic):
     the triangles' copies to and from disk (:func:`upper_triangles`, :func:`symmetric_from`)."""
     from . import compiled
-    if compiled.load() is None:
-        return None
-    from .compiled import smoothing
-    return smoothing
+    return compiled.load_smoothing()
 
 
 _REUSED = ("cross", "p_pred")

@@ -93,6 +93,7 @@ _lock = threading.Lock()
 _elsewhere_lock = threading.Lock()
 _kernel = None
 _models = None
+_smoothing = None
 _unavailable: str | None = None
 _child: subprocess.Popen | None = None
 
@@ -117,6 +118,22 @@ def load():
                 _unavailable = f"{type(error).__name__}: {error}"
                 _LOG.warning("compiled filter step unavailable, using numpy: %s", _unavailable)
         return _kernel
+
+
+def load_smoothing():
+    """The smoother's kernels (:mod:`.smoothing`), read from numba's cache (or compiled) on the
+    first call, for a process that smooths: at its smoother's start, not inside its run; a process
+    that never smooths does without them (0.13 s of every start, quiet). None where the compiled
+    step cannot be had (the smoother's numpy arithmetic then)."""
+    global _smoothing
+    if load() is None:
+        return None
+    with _lock:
+        if _smoothing is None:
+            from . import smoothing
+            _warm_up_smoothing(*_tiny_problem())
+            _smoothing = smoothing
+        return _smoothing
 
 
 def _compiled_models():
@@ -212,21 +229,36 @@ def unavailable_reason() -> str | None:
     return _unavailable
 
 
-def _warm_up(step) -> None:
-    """Compile (or load from the cache) the one signature every model uses, on a tiny problem."""
+def _tiny_problem():
+    """The warm-ups' filter (15 states, input formulation) and its state at rest on the equator."""
     from ..mechanization import InputModel
 
     model = InputModel(15)
     filt = SigmaPointFilter(model.error_dim, model.retract, model.local)
-    compiled = CompiledStep(model, filt, step)
     x = np.zeros(model.layout.state_dim)
     x[model.layout.state.r_e] = (6378137.0, 0.0, 0.0)
     x[model.layout.state.q_eb] = (1.0, 0.0, 0.0, 0.0)
+    return model, filt, x
+
+
+def _warm_up(step) -> None:
+    """Compile (or load from the cache) the one signature every model uses, on a tiny problem."""
+    model, filt, x = _tiny_problem()
+    compiled = CompiledStep(model, filt, step)
     compiled.advance(filt, x, np.eye(model.error_dim), 0.01, np.zeros(6), np.eye(6), True, 1)
     # The smoother's cross-covariance output, likewise.
     compiled.advance(filt, x, np.eye(model.error_dim), 0.01, np.zeros(6), np.eye(6), True, 2,
                      cross=np.empty((model.error_dim, model.error_dim)))
-    # The smoother's backward recursion (sins_ukf_core.smoother), likewise.
+    # The measurement updates' kernels, likewise (the consider and projection arguments given).
+    updates = CompiledUpdate(make_spec(model), filt, step)
+    p = np.eye(model.error_dim)
+    nu = updates.innovate(x, p, np.zeros(3), lambda rows: rows[..., :3], np.eye(3))
+    updates.correct(x, p, nu, True, np.zeros(model.error_dim, dtype=bool), np.eye(model.error_dim))
+
+
+def _warm_up_smoothing(model, filt, x) -> None:
+    """:func:`_warm_up` for the smoother's kernels (:func:`load_smoothing`)."""
+    # The backward recursion (sins_ukf_core.smoother).
     m, eye = model.error_dim, np.eye(model.error_dim)[None]
     from .smoothing import backward_run, chunk_from_disk, gains, symmetric_from, upper_triangles, widen
     backward_run(make_spec(model), eye, eye, eye, x[None], x[None], x, np.zeros(m), eye[0],
@@ -242,11 +274,6 @@ def _warm_up(step) -> None:
     chunk_from_disk(x[None], x[None], (triangles, np.empty((0, m, m))), (triangles, np.empty((0, m, m))), eye,
                     np.empty((0, m)), flags, flags, flags, np.empty((1, len(x))), np.empty_like(eye),
                     np.empty_like(eye), np.empty_like(eye))
-    # The measurement updates' kernels, likewise (the consider and projection arguments given).
-    updates = CompiledUpdate(make_spec(model), filt, step)
-    p = np.eye(model.error_dim)
-    nu = updates.innovate(x, p, np.zeros(3), lambda rows: rows[..., :3], np.eye(3))
-    updates.correct(x, p, nu, True, np.zeros(model.error_dim, dtype=bool), np.eye(model.error_dim))
 
 
 def coverage_gap(model: StrapdownModel) -> str | None:
