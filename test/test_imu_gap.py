@@ -10,6 +10,7 @@ import time
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from load_helpers import scaled
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from ros_helpers import domain_id, ros_context, spin_until
@@ -20,15 +21,22 @@ from sins_ukf_ros import imu_gap
 from sins_ukf_ros.imu_gap import ImuGap
 
 
-def test_no_wait_before_any_batch_or_after_the_stream_stopped():
+def test_no_wait_before_any_batch_or_after_the_stream_stopped(monkeypatch):
+    """Neither wait waits: each ends well inside MAX_WAIT_S (a wait that waited would last it out,
+    no batch ending meanwhile) and none is counted. MAX_WAIT_S 0.2 s, not 10 ms: a loaded machine's
+    scheduling delays (25 ms once in CI beside two busy processes) must not decide it."""
+    monkeypatch.setattr(imu_gap, "MAX_WAIT_S", 0.2)
     gap = ImuGap()
     start = time.monotonic()
     gap.wait()  # no batch ever: an aiding message before the first Imu message
+    before_any_s = time.monotonic() - start
     gap.batch_done()
     time.sleep(2 * imu_gap.MAX_WAIT_S)  # the stream stopped
+    start = time.monotonic()
     gap.wait()
-    assert time.monotonic() - start < 2 * imu_gap.MAX_WAIT_S + 0.5 * imu_gap.MAX_WAIT_S
-    assert (gap.waits, gap.timeouts) == (0, 0)
+    after_the_stream_s = time.monotonic() - start
+    assert before_any_s < 0.5 * imu_gap.MAX_WAIT_S and after_the_stream_s < 0.5 * imu_gap.MAX_WAIT_S
+    assert (gap.at_once, gap.waits, gap.timeouts) == (0, 0, 0)
 
 
 def test_a_wait_ends_at_the_next_batch_s_end_not_before():
@@ -57,7 +65,8 @@ def test_a_wait_gives_up_after_max_wait_s_when_no_batch_ends():
     start = time.monotonic()
     gap.wait()  # the stream stops just now: counted, bounded
     waited = time.monotonic() - start
-    assert imu_gap.MAX_WAIT_S <= waited < imu_gap.MAX_WAIT_S + 0.05
+    # at least MAX_WAIT_S; the upper bound is the condition's wake-up, which a loaded machine delays
+    assert imu_gap.MAX_WAIT_S <= waited < imu_gap.MAX_WAIT_S + scaled(0.05)
     assert (gap.waits, gap.timeouts) == (0, 1)
 
 
