@@ -245,6 +245,12 @@ def _run_as_a_user_does(installed, estimator_args: list[str], replay_args: list[
                 timeout for it (10 s times the load factor) changes nothing asserted."""
                 if not diagnostics or len(estimates) < int(diagnostics[-1]["odometry published"]):
                     return False
+                # The truth, reliable and in order, up to the last estimate's reading: DDS has
+                # acknowledged what waits in the listener's queue, so the replay may have exited
+                # while the executor had not taken it yet (a fresh clone's CI beside two busy
+                # processes: 1638 of 1639 heard when the spin stopped at the estimates alone).
+                if truth and estimates and max(estimates) not in truth:
+                    return False
                 received = [d["messages received"] for d in diagnostics[ended:]]
                 idle = len(received) >= 3 and received[-1] == received[-2] == received[-3]
                 return idle or int(diagnostics[-1]["messages received"]) >= published
