@@ -193,14 +193,19 @@ def symmetric_from(stored, out):
     """:func:`sins_ukf_core.transitions.symmetric_from`: the ``(k, m, m)`` matrices ``out`` from
     their upper triangles ``stored`` (:func:`upper_triangles`'), bit for bit; 3.0 against 9.0 ms
     for numpy's gather, a 28-state chunk of 4096 (this machine)."""
-    m = out.shape[1]
     for k in range(out.shape[0]):
-        t = 0
-        for i in range(m):
-            for j in range(i, m):
-                out[k, i, j] = out[k, j, i] = stored[k, t]
-                t += 1
+        _from_triangle(stored, k, out[k])
     return out
+
+
+@kernel
+def _from_triangle(triangles, row, out):
+    """Matrix ``row`` of ``triangles`` (:func:`upper_triangles`' order) into ``out`` ``(m, m)``."""
+    m, t = out.shape[0], 0
+    for i in range(m):
+        for j in range(i, m):
+            out[i, j] = out[j, i] = triangles[row, t]
+            t += 1
 
 
 @kernel
@@ -245,7 +250,6 @@ def backward_run(spec, gains, p, p_pred, x, x_pred, x_end, d_end, p_end, dx_out,
                 out[j, i] = value
         dx_out[k] = d
         p_next = out
-
 
 
 @kernel
@@ -296,9 +300,5 @@ def _unpacked(triangles, whole, row, out):
     its upper triangle in ``triangles`` (:func:`symmetric_from`'s order)."""
     if whole.shape[0] > 0:
         out[...] = whole[row]
-        return
-    m, t = out.shape[0], 0
-    for i in range(m):
-        for j in range(i, m):
-            out[i, j] = out[j, i] = triangles[row, t]
-            t += 1
+    else:
+        _from_triangle(triangles, row, out)
