@@ -38,9 +38,13 @@ filter (the estimator's steps, with the updates of the measurements due in them,
 decoding and converting the messages, the odometry outputs, the writing, and the rest (reading
 the bag, the merge, the loop); each part's share of the processing's wall clock applied to its
 CPU time (this thread's: a loaded machine's waits for a core, which fall on each part in
-proportion to its time, not counted).
+proportion to its time, not counted); and the parts over that run's own IMU step (the median of its
+steps that applied nothing), which sees the machine at the same moments as the overhead: the
+separate step above is timed after the runs, and this machine's speed moves by half between
+minutes.
 ``--split-runs N`` makes that split N times (the machine's load moves one run's figures by a third
-here), each run's own work also as a ratio to the filter's, and shows the run of the median total.
+here), each run's own work also as a ratio to the filter's and its overhead over its own step, and
+shows the run of the median total.
 ``--profile`` adds the run's cProfile (in this process, the biggest costs by own time).
 """
 
@@ -207,7 +211,7 @@ def recording_mode(name: str, repeats: int, profile: bool, workdir: Path, split_
     cpu_overhead = cpu / n - step_s
     print(f"{name}: median CPU time {cpu:.2f} s, start-up included: {1e6 * cpu / n:.0f} us per IMU message, "
           f"overhead {1e6 * cpu_overhead:.0f} us = {cpu_overhead / step_s:.1f}x the step")
-    _print_splits(name, [processing_split(bag, params, extra, workdir) for _ in range(split_runs)], step_s)
+    _print_splits(name, [processing_split(bag, params, extra, workdir) for _ in range(split_runs)])
     if profile:
         profiler = cProfile.Profile()
         profiler.enable()
@@ -239,20 +243,49 @@ SPLIT_BEFORE_TABLES = {("sins_ukf_ros.bags.pipeline", None, "chunk_outputs"):
 
 
 def processing_split(bag: Path, params: Path, extra: list[str],
-                     workdir: Path) -> tuple[int, dict[str, float]]:
-    """One run of the recording in this process: its IMU messages and the CPU seconds of its
+                     workdir: Path) -> tuple[int, dict[str, float], float]:
+    """One run of the recording in this process: its IMU messages, the CPU seconds of its
     processing (the summary's ``processing``, this thread's CPU time) by the parts of
     :data:`SPLIT` and ``the rest``: each part's share of the processing's wall clock (each function
     timed by a ``time.perf_counter`` wrapper, well under a microsecond a call; ``thread_time`` costs
-    1.7 us a call here, a system call) times that CPU time."""
+    1.7 us a call here, a system call) times that CPU time; and the IMU step of the same run, in the
+    same unit: the median wall time of the run's plain steps (an ``Estimator.step`` whose interval
+    had no measurement to apply, none split: ``_run_step`` given no aids) times the same CPU over
+    wall. Measured among the run's own steps, reading by reading, the step and the overhead see the
+    machine at the same moments; this machine's speed moves by half from one minute to the next."""
     import contextlib
     import importlib
 
+    from sins_ukf_core.estimator import Estimator
     from sins_ukf_ros.bags import process as process_module
 
     clock, spent = time.perf_counter, dict.fromkeys([*SPLIT, "processing"], 0.0)
     cpu = [0.0]
     patched = []
+    plain_steps = []
+    runs = {"plain": 0, "aided": 0}  # the current step's _run_step calls, without and with aids
+
+    def step_timed(step: Any) -> Any:
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            runs["plain"] = runs["aided"] = 0
+            start = clock()
+            result = step(*args, **kwargs)
+            if runs["plain"] == 1 and not runs["aided"]:  # not a refusal, a held reading, a restart
+                plain_steps.append(clock() - start)
+            return result
+        return wrapper
+
+    def run_step_seen(run_step: Any) -> Any:
+        def wrapper(self: Any, t: float, y: Any, r: Any, use_reading: bool, aids: list, *args: Any,
+                    **kwargs: Any) -> Any:
+            runs["aided" if aids else "plain"] += 1
+            return run_step(self, t, y, r, use_reading, aids, *args, **kwargs)
+        return wrapper
+
+    # patched first, inside the filter part's timing wrapper: their own time is the filter's
+    for owner, name, wrap in ((Estimator, "step", step_timed), (Estimator, "_run_step", run_step_seen)):
+        patched.append((owner, name, getattr(owner, name)))
+        setattr(owner, name, wrap(getattr(owner, name)))
 
     def timed(function: Any, part: str) -> Any:
         def wrapper(*args: Any, **kwargs: Any) -> Any:
@@ -293,39 +326,45 @@ def processing_split(bag: Path, params: Path, extra: list[str],
             setattr(owner, name, original)
     wall = spent.pop("processing")
     spent["the rest (reading, the merge, the loop)"] = wall - sum(spent.values())
-    return summary.messages, {part: cpu[0] * seconds / wall for part, seconds in spent.items()}
+    return (summary.messages, {part: cpu[0] * seconds / wall for part, seconds in spent.items()},
+            cpu[0] * statistics.median(plain_steps) / wall)
 
 
 def _print_split(name: str, n: int, spent: dict[str, float], step_s: float) -> None:
-    """:func:`processing_split`'s parts per IMU message and as multiples of the step."""
+    """:func:`processing_split`'s parts per IMU message and as multiples of its run's step."""
     total = sum(spent.values())
     print(f"{name}: processing in this process, CPU time {total:.2f} s = {1e6 * total / n:.0f} us per IMU "
-          f"message, split by each part's share of the wall clock:")
+          f"message, split by each part's share of the wall clock; the IMU step of the same run "
+          f"{1e6 * step_s:.0f} us (its plain steps' median):")
     for part, seconds in spent.items():
         print(f"  {part}: {1e6 * seconds / n:.0f} us per IMU message ({seconds / n / step_s:.1f}x the step)")
-    own = total - spent["filter"]
+    own, beyond = total - spent["filter"], spent["filter"] / n - step_s
     overhead = total / n - step_s
     print(f"{name}: overhead per IMU message by CPU time {1e6 * overhead:.0f} us = {overhead / step_s:.1f}x "
-          f"the step (target <= 5x), of which process_bag's own (all but the filter) {1e6 * own / n:.0f} us "
-          f"= {own / n / step_s:.1f}x and the filter's updates and splits of the step beyond it "
-          f"{1e6 * (spent['filter'] / n - step_s):.0f} us = {spent['filter'] / n / step_s - 1:.1f}x")
+          f"the step of the same run (target <= 5x), of which process_bag's own (all but the filter) "
+          f"{1e6 * own / n:.0f} us = {own / n / step_s:.1f}x and the filter's updates and splits of the "
+          f"step beyond it {1e6 * beyond:.0f} us = {beyond / step_s:.1f}x")
 
 
-def _print_splits(name: str, splits: list[tuple[int, dict[str, float]]], step_s: float) -> None:
+def _print_splits(name: str, splits: list[tuple[int, dict[str, float], float]]) -> None:
     """``--split-runs``: each run's CPU time per IMU message, process_bag's own part of it and that
     part over the filter's (the filter's code unchanged, a ratio a loaded machine's slowdown, which
-    falls on both, moves less than either); then the run of the median total, part by part."""
-    totals = [sum(spent.values()) / n for n, spent in splits]
+    falls on both, moves less than either), and the overhead over the run's own step; then the run of
+    the median total, part by part."""
+    totals = [sum(spent.values()) / n for n, spent, _ in splits]
     if len(splits) > 1:
-        ratios = []
-        for (n, spent), total in zip(splits, totals, strict=True):
+        ratios, overheads = [], []
+        for (n, spent, step_s), total in zip(splits, totals, strict=True):
             own = total - spent["filter"] / n
             ratios.append(own / (spent["filter"] / n))
+            overheads.append((total - step_s) / step_s)
             print(f"  split run: {1e6 * total:.0f} us per IMU message, process_bag's own {1e6 * own:.0f} us "
-                  f"= {ratios[-1]:.3f} of the filter's")
+                  f"= {ratios[-1]:.3f} of the filter's; the step {1e6 * step_s:.0f} us, the overhead "
+                  f"{overheads[-1]:.1f}x it")
         print(f"{name}: process_bag's own over the filter's, median of {len(splits)} runs: "
-              f"{statistics.median(ratios):.3f}")
-    _print_split(name, *splits[totals.index(statistics.median_low(totals))], step_s)
+              f"{statistics.median(ratios):.3f}; the overhead over the same run's step: "
+              f"{', '.join(f'{o:.1f}' for o in overheads)} (median {statistics.median(overheads):.1f}x)")
+    _print_split(name, *splits[totals.index(statistics.median_low(totals))])
 
 
 def _children_cpu_s() -> float:

@@ -51,7 +51,7 @@ def main() -> None:
     fixes = GnssReceiver().fixes(trajectory, args.duration, seed=7)
     config = start_config(trajectory, imu_data, specific_force_random_walk_m_s2_per_sqrt_s=5.0,
                           angular_rate_random_walk_rad_s_per_sqrt_s=1.0, imu_role=args.imu_role,
-                          states=args.states, integrator=args.integrator)
+                          filter_states=args.states, integrator=args.integrator)
 
     def observations_of(est):
         return [est.aiding.fix(t, *lla, cov) for t, lla, cov in
