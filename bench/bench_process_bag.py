@@ -211,7 +211,7 @@ def recording_mode(name: str, repeats: int, profile: bool, workdir: Path, split_
     cpu_overhead = cpu / n - step_s
     print(f"{name}: median CPU time {cpu:.2f} s, start-up included: {1e6 * cpu / n:.0f} us per IMU message, "
           f"overhead {1e6 * cpu_overhead:.0f} us = {cpu_overhead / step_s:.1f}x the step")
-    _print_splits(name, [processing_split(bag, params, extra, workdir) for _ in range(split_runs)])
+    _print_splits(name, [processing_split(bag, params, extra, workdir) for _ in range(split_runs)], step_s)
     if profile:
         profiler = cProfile.Profile()
         profiler.enable()
@@ -243,7 +243,7 @@ SPLIT_BEFORE_TABLES = {("sins_ukf_ros.bags.pipeline", None, "chunk_outputs"):
 
 
 def processing_split(bag: Path, params: Path, extra: list[str],
-                     workdir: Path) -> tuple[int, dict[str, float], float]:
+                     workdir: Path) -> tuple[int, dict[str, float], float | None]:
     """One run of the recording in this process: its IMU messages, the CPU seconds of its
     processing (the summary's ``processing``, this thread's CPU time) by the parts of
     :data:`SPLIT` and ``the rest``: each part's share of the processing's wall clock (each function
@@ -251,8 +251,10 @@ def processing_split(bag: Path, params: Path, extra: list[str],
     1.7 us a call here, a system call) times that CPU time; and the IMU step of the same run, in the
     same unit: the median wall time of the run's plain steps (an ``Estimator.step`` whose interval
     had no measurement to apply, none split: ``_run_step`` given no aids) times the same CPU over
-    wall. Measured among the run's own steps, reading by reading, the step and the overhead see the
-    machine at the same moments; this machine's speed moves by half from one minute to the next."""
+    wall (None where no step of the run was plain: a recording whose every interval holds an
+    update). Measured among the run's own steps, reading by reading, the step and the overhead see
+    the machine at the same moments; this machine's speed moves by half from one minute to the
+    next."""
     import contextlib
     import importlib
 
@@ -327,34 +329,39 @@ def processing_split(bag: Path, params: Path, extra: list[str],
     wall = spent.pop("processing")
     spent["the rest (reading, the merge, the loop)"] = wall - sum(spent.values())
     return (summary.messages, {part: cpu[0] * seconds / wall for part, seconds in spent.items()},
-            cpu[0] * statistics.median(plain_steps) / wall)
+            cpu[0] * statistics.median(plain_steps) / wall if plain_steps else None)
 
 
-def _print_split(name: str, n: int, spent: dict[str, float], step_s: float) -> None:
-    """:func:`processing_split`'s parts per IMU message and as multiples of its run's step."""
+def _print_split(name: str, n: int, spent: dict[str, float], step_s: float, whose: str) -> None:
+    """:func:`processing_split`'s parts per IMU message and as multiples of the step, ``whose``."""
     total = sum(spent.values())
     print(f"{name}: processing in this process, CPU time {total:.2f} s = {1e6 * total / n:.0f} us per IMU "
-          f"message, split by each part's share of the wall clock; the IMU step of the same run "
-          f"{1e6 * step_s:.0f} us (its plain steps' median):")
+          f"message, split by each part's share of the wall clock; the IMU step {1e6 * step_s:.0f} us "
+          f"({whose}):")
     for part, seconds in spent.items():
         print(f"  {part}: {1e6 * seconds / n:.0f} us per IMU message ({seconds / n / step_s:.1f}x the step)")
     own, beyond = total - spent["filter"], spent["filter"] / n - step_s
     overhead = total / n - step_s
     print(f"{name}: overhead per IMU message by CPU time {1e6 * overhead:.0f} us = {overhead / step_s:.1f}x "
-          f"the step of the same run (target <= 5x), of which process_bag's own (all but the filter) "
+          f"the step (target <= 5x), of which process_bag's own (all but the filter) "
           f"{1e6 * own / n:.0f} us = {own / n / step_s:.1f}x and the filter's updates and splits of the "
           f"step beyond it {1e6 * beyond:.0f} us = {beyond / step_s:.1f}x")
 
 
-def _print_splits(name: str, splits: list[tuple[int, dict[str, float], float]]) -> None:
+def _print_splits(name: str, splits: list[tuple[int, dict[str, float], float | None]],
+                  separate_step_s: float) -> None:
     """``--split-runs``: each run's CPU time per IMU message, process_bag's own part of it and that
     part over the filter's (the filter's code unchanged, a ratio a loaded machine's slowdown, which
-    falls on both, moves less than either), and the overhead over the run's own step; then the run of
-    the median total, part by part."""
-    totals = [sum(spent.values()) / n for n, spent, _ in splits]
+    falls on both, moves less than either), and the overhead over the run's own step (the separate
+    ``separate_step_s`` where the run had no plain step); then the run of the median total, part by
+    part."""
+    alone = "timed on its own: no step of the run was plain, every interval held an update"
+    splits = [(n, spent, separate_step_s, alone) if step_s is None
+              else (n, spent, step_s, "the same run's plain steps' median") for n, spent, step_s in splits]
+    totals = [sum(spent.values()) / n for n, spent, _, _ in splits]
     if len(splits) > 1:
         ratios, overheads = [], []
-        for (n, spent, step_s), total in zip(splits, totals, strict=True):
+        for (n, spent, step_s, _), total in zip(splits, totals, strict=True):
             own = total - spent["filter"] / n
             ratios.append(own / (spent["filter"] / n))
             overheads.append((total - step_s) / step_s)
@@ -362,7 +369,7 @@ def _print_splits(name: str, splits: list[tuple[int, dict[str, float], float]]) 
                   f"= {ratios[-1]:.3f} of the filter's; the step {1e6 * step_s:.0f} us, the overhead "
                   f"{overheads[-1]:.1f}x it")
         print(f"{name}: process_bag's own over the filter's, median of {len(splits)} runs: "
-              f"{statistics.median(ratios):.3f}; the overhead over the same run's step: "
+              f"{statistics.median(ratios):.3f}; the overhead over the step: "
               f"{', '.join(f'{o:.1f}' for o in overheads)} (median {statistics.median(overheads):.1f}x)")
     _print_split(name, *splits[totals.index(statistics.median_low(totals))])
 
