@@ -249,45 +249,17 @@ def processing_split(bag: Path, params: Path, extra: list[str],
     :data:`SPLIT` and ``the rest``: each part's share of the processing's wall clock (each function
     timed by a ``time.perf_counter`` wrapper, well under a microsecond a call; ``thread_time`` costs
     1.7 us a call here, a system call) times that CPU time; and the IMU step of the same run, in the
-    same unit: the median wall time of the run's plain steps (an ``Estimator.step`` whose interval
-    had no measurement to apply, none split: ``_run_step`` given no aids) times the same CPU over
-    wall (None where no step of the run was plain: a recording whose every interval holds an
-    update). Measured among the run's own steps, reading by reading, the step and the overhead see
-    the machine at the same moments; this machine's speed moves by half from one minute to the
-    next."""
+    same unit: its plain steps' median wall time (:func:`_time_plain_steps`) times the CPU over the
+    wall (None where no step was plain), so the step and the overhead see the machine at the same
+    moments (its speed here moves by half from one minute to the next)."""
     import contextlib
     import importlib
 
-    from sins_ukf_core.estimator import Estimator
     from sins_ukf_ros.bags import process as process_module
 
     clock, spent = time.perf_counter, dict.fromkeys([*SPLIT, "processing"], 0.0)
-    cpu = [0.0]
-    patched = []
-    plain_steps = []
-    runs = {"plain": 0, "aided": 0}  # the current step's _run_step calls, without and with aids
-
-    def step_timed(step: Any) -> Any:
-        def wrapper(*args: Any, **kwargs: Any) -> Any:
-            runs["plain"] = runs["aided"] = 0
-            start = clock()
-            result = step(*args, **kwargs)
-            if runs["plain"] == 1 and not runs["aided"]:  # not a refusal, a held reading, a restart
-                plain_steps.append(clock() - start)
-            return result
-        return wrapper
-
-    def run_step_seen(run_step: Any) -> Any:
-        def wrapper(self: Any, t: float, y: Any, r: Any, use_reading: bool, aids: list, *args: Any,
-                    **kwargs: Any) -> Any:
-            runs["aided" if aids else "plain"] += 1
-            return run_step(self, t, y, r, use_reading, aids, *args, **kwargs)
-        return wrapper
-
-    # patched first, inside the filter part's timing wrapper: their own time is the filter's
-    for owner, name, wrap in ((Estimator, "step", step_timed), (Estimator, "_run_step", run_step_seen)):
-        patched.append((owner, name, getattr(owner, name)))
-        setattr(owner, name, wrap(getattr(owner, name)))
+    cpu, patched = [0.0], []
+    plain_steps = _time_plain_steps(clock, patched)  # first: inside the filter part's timing wrapper
 
     def timed(function: Any, part: str) -> Any:
         def wrapper(*args: Any, **kwargs: Any) -> Any:
@@ -330,6 +302,39 @@ def processing_split(bag: Path, params: Path, extra: list[str],
     spent["the rest (reading, the merge, the loop)"] = wall - sum(spent.values())
     return (summary.messages, {part: cpu[0] * seconds / wall for part, seconds in spent.items()},
             cpu[0] * statistics.median(plain_steps) / wall if plain_steps else None)
+
+
+def _time_plain_steps(clock: Any, patched: list) -> list[float]:
+    """The list that the wall times (``clock``) of the plain ``Estimator.step`` calls fill while
+    ``Estimator`` is patched (the originals appended to ``patched``, for the caller to restore): a
+    step is plain where it made one ``_run_step`` and that one was given no aids (not a refusal, a
+    held reading, a restart, a split interval)."""
+    from sins_ukf_core.estimator import Estimator
+
+    plain_steps = []
+    runs = {"plain": 0, "aided": 0}  # the current step's _run_step calls, without and with aids
+
+    def step_timed(step: Any) -> Any:
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            runs["plain"] = runs["aided"] = 0
+            start = clock()
+            result = step(*args, **kwargs)
+            if runs["plain"] == 1 and not runs["aided"]:
+                plain_steps.append(clock() - start)
+            return result
+        return wrapper
+
+    def run_step_seen(run_step: Any) -> Any:
+        def wrapper(self: Any, t: float, y: Any, r: Any, use_reading: bool, aids: list, *args: Any,
+                    **kwargs: Any) -> Any:
+            runs["aided" if aids else "plain"] += 1
+            return run_step(self, t, y, r, use_reading, aids, *args, **kwargs)
+        return wrapper
+
+    for owner, name, wrap in ((Estimator, "step", step_timed), (Estimator, "_run_step", run_step_seen)):
+        patched.append((owner, name, getattr(owner, name)))
+        setattr(owner, name, wrap(getattr(owner, name)))
+    return plain_steps
 
 
 def _print_split(name: str, n: int, spent: dict[str, float], step_s: float, whose: str) -> None:
