@@ -26,8 +26,8 @@ Real-recording mode (``--recording car|jackal|foot``, issue 26 item 4): the docu
 that recording of ``../shared/data`` with its parameter file (:data:`RECORDINGS`), run ``--repeats``
 times as a user runs it (``python -m sins_ukf_ros.process_bag``, a fresh interpreter); printed per
 run the summary's start-up, processing and finishing; then, in this process on the same
-recording's IMU messages, the IMU step's own cost (the median of the runner's per-reading step
-time with no aiding input on: :func:`imu_step_cost`), and the per-IMU-message overhead of the run:
+recording's IMU messages, the IMU step's own cost (the median of the runner's plain steps with no
+aiding input on: :func:`imu_step_cost`), and the per-IMU-message overhead of the run:
 processing time per IMU message less that step (reading, decoding, the aiding messages' decode and
 updates, the merge, the outputs' encoding and writing), as a multiple of the step (target <= 5x);
 and the same from the command's CPU time (user and system, start-up included), which a loaded
@@ -38,13 +38,10 @@ filter (the estimator's steps, with the updates of the measurements due in them,
 decoding and converting the messages, the odometry outputs, the writing, and the rest (reading
 the bag, the merge, the loop); each part's share of the processing's wall clock applied to its
 CPU time (this thread's: a loaded machine's waits for a core, which fall on each part in
-proportion to its time, not counted); and the parts over that run's own IMU step (the median of its
-steps that applied nothing), which sees the machine at the same moments as the overhead: the
-separate step above is timed after the runs, and this machine's speed moves by half between
-minutes.
-``--split-runs N`` makes that split N times (the machine's load moves one run's figures by a third
-here), each run's own work also as a ratio to the filter's and its overhead over its own step, and
-shows the run of the median total.
+proportion to its time, not counted), each over that run's own IMU step (its plain steps' median;
+the separate step above is timed after the runs, in another minute of a machine whose speed moves).
+``--split-runs N`` makes that split N times (the load moves one run's figures by a third here), each
+run's own work also over the filter's and its overhead over its step; shows the run of the median.
 ``--profile`` adds the run's cProfile (in this process, the biggest costs by own time).
 """
 
@@ -159,24 +156,27 @@ the README and docs/results.md run them)."""
 
 
 def imu_step_cost(bag_path: Path, params: Path, n: int = 3000) -> float:
-    """The median seconds of the runner's step over the recording's first ``n`` IMU readings, with
-    the parameter file's filter and no aiding input (the fixes' and wheels' updates are the run's
-    aiding cost, not the step's)."""
+    """The median seconds of the runner's plain steps (:func:`_time_plain_steps`; of all its steps
+    where none is) over the recording's first ``n`` IMU readings, with the parameter file's filter
+    and no aiding input (the fixes' and wheels' updates are the run's aiding cost, not the step's;
+    the self-aiding's, a foot's ZUPTs, are not a plain step's either)."""
     from sins_ukf_ros import inputs as input_registry
     from sins_ukf_ros.bags.pipeline import inputs
 
     setup = load_node_setup(params)
     options = setup.options.replace(**{f"use_{kind}": False for kind in input_registry.kinds()
                                        if hasattr(setup.options, f"use_{kind}")})
-    runner = EstimatorRunner(setup.config, options)
-    with InputBag(bag_path) as bag:
-        info = bag.topic("/imu/data", (IMU_TYPE,))
-        times = []
-        for item in inputs(bag, info, {}, setup):
-            times.append(runner.process_reading(item[3]).step_time_s)
-            if len(times) >= n:
-                break
-    return statistics.median(times[100:])  # past the start (initialisation, levelling)
+    runner, times, patched = EstimatorRunner(setup.config, options), [], []
+    plain_steps = _time_plain_steps(time.perf_counter, patched)
+    try:
+        with InputBag(bag_path) as bag:
+            for item in inputs(bag, bag.topic("/imu/data", (IMU_TYPE,)), {}, setup):
+                times.append(runner.process_reading(item[3]).step_time_s)
+                if len(times) >= n:
+                    break
+    finally:
+        _restore(patched)
+    return statistics.median((plain_steps or times)[100:])  # past the start (initialisation, levelling)
 
 
 def recording_mode(name: str, repeats: int, profile: bool, workdir: Path, split_runs: int = 1) -> None:
@@ -296,8 +296,7 @@ def processing_split(bag: Path, params: Path, extra: list[str],
         summary = process(bag, "/imu/data", params, workdir / "split", overwrite=True, quiet=True,
                           **_options(extra))
     finally:
-        for owner, name, original in reversed(patched):
-            setattr(owner, name, original)
+        _restore(patched)
     wall = spent.pop("processing")
     spent["the rest (reading, the merge, the loop)"] = wall - sum(spent.values())
     return (summary.messages, {part: cpu[0] * seconds / wall for part, seconds in spent.items()},
@@ -306,9 +305,8 @@ def processing_split(bag: Path, params: Path, extra: list[str],
 
 def _time_plain_steps(clock: Any, patched: list) -> list[float]:
     """The list that the wall times (``clock``) of the plain ``Estimator.step`` calls fill while
-    ``Estimator`` is patched (the originals appended to ``patched``, for the caller to restore): a
-    step is plain where it made one ``_run_step`` and that one was given no aids (not a refusal, a
-    held reading, a restart, a split interval)."""
+    ``Estimator`` is patched (the originals appended to ``patched``: :func:`_restore`): plain, one
+    ``_run_step`` given no aids (not a refusal, a held reading, a restart, a split interval)."""
     from sins_ukf_core.estimator import Estimator
 
     plain_steps = []
@@ -335,6 +333,12 @@ def _time_plain_steps(clock: Any, patched: list) -> list[float]:
         patched.append((owner, name, getattr(owner, name)))
         setattr(owner, name, wrap(getattr(owner, name)))
     return plain_steps
+
+
+def _restore(patched: list) -> None:
+    """Each ``(owner, name, original)`` of ``patched`` put back, the last patched first."""
+    for owner, name, original in reversed(patched):
+        setattr(owner, name, original)
 
 
 def _print_split(name: str, n: int, spent: dict[str, float], step_s: float, whose: str) -> None:
