@@ -4,14 +4,29 @@
 # stamps, so an unchanged venv costs no pip call). Safe to run again.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-python=${PYTHON:-python3}
+
+# The interpreter the venv is made with (scripts/venv_python.sh says which and why), by its real
+# path: the venv's own base interpreter is compared with it below.
+base_interpreter() {  # the real path of the interpreter behind $1 (through a venv or pyenv's shim)
+  "$1" -c 'import os, sys; print(os.path.realpath(getattr(sys, "_base_executable", sys.executable)))'
+}
+python=$(bash scripts/venv_python.sh)
+interpreter=$(base_interpreter "$python")
 
 requirements_stamp=.venv/.requirements.sha256
 project_stamp=.venv/.project.sha256
 
-wanted_requirements=$(cat requirements.txt requirements-ros.txt requirements-dev.txt | sha256sum | cut -d' ' -f1)
+# The interpreter is part of the stamp: another choice of it makes the venv anew (--clear: a venv
+# keeps the interpreter it was made with).
+wanted_requirements=$( (cat requirements.txt requirements-ros.txt requirements-dev.txt; echo "$interpreter") |
+                      sha256sum | cut -d' ' -f1)
 if ! [ -x .venv/bin/python ] || [ "$(cat "$requirements_stamp" 2>/dev/null)" != "$wanted_requirements" ]; then
-  "$python" -m venv .venv
+  echo "scripts/env.sh: making .venv with $interpreter (PYTHON=... picks another: scripts/venv_python.sh)" >&2
+  if [ -x .venv/bin/python ] && [ "$(base_interpreter .venv/bin/python)" != "$interpreter" ]; then
+    "$python" -m venv --clear .venv
+  else
+    "$python" -m venv .venv
+  fi
   .venv/bin/python -m pip install --quiet --upgrade pip
   .venv/bin/python -m pip install --quiet -r requirements-dev.txt
   echo "$wanted_requirements" > "$requirements_stamp"
