@@ -10,17 +10,22 @@ finishing) and the command's wall time. The children run without ``PYTHONDONTWRI
 (a user's interpreter writes its bytecode once; with it set every module is compiled from source
 at every start, about 0.7 s more here).
 
-The estimator starts as ``ros2 run`` would (``python -m sins_ukf_ros.estimator_node``, the
-default filter, 21 states) while this process publishes IMU readings at ``--rate`` from the same
-instant, the IMU at rest; it records when the first odometry arrives and which filter step the
-node's first diagnostics report. Warm: the cache that ``scripts/env.sh`` filled (the node loads
-the compiled step before it subscribes). Cold: ``NUMBA_CACHE_DIR`` set to an empty folder, as at
-the first start after an install: the node runs the numpy step and a child process compiles the
-compiled one for the next start; the benchmark waits for that child and reports how long it took.
-Readings published before the node's subscription exists reach nobody.
+The estimator starts as ``ros2 run`` would (``python -m sins_ukf_ros.estimator_node``, the default
+filter, 21 states) while this process publishes IMU readings at ``--rate``, the IMU at rest; it
+records when the node's IMU subscription matched, when the first odometry arrives and which filter
+step the node's first diagnostics report. This process's participant is up ``DRIVER_LEAD_S`` before
+the node starts, as a driver that runs already; with ``--together`` both start at the same instant
+(a launch file's start), where the first odometry came either at about the node's own start-up or
+about 3.6 s after the start (4 of 8 starts here): the two participants' first announcements missed
+each other and discovery waited for this one's next periodic announcement (Fast DDS's default
+period, 3 s), the middleware's time, not the node's. Warm: the cache that ``scripts/env.sh`` filled
+(the node loads the compiled step before it subscribes). Cold: ``NUMBA_CACHE_DIR`` set to an empty
+folder, as at the first start after an install: the node runs the numpy step and a child process
+compiles the compiled one for the next start; the benchmark waits for that child and reports how
+long it took. Readings published before the node's subscription exists reach nobody.
 
     .venv/bin/python bench/bench_startup.py [--repeats 3] [--rate 819.2] [--timeout 90]
-        [--only node|process_bag] [--bag BAG --params YAML]
+        [--only node|process_bag] [--bag BAG --params YAML] [--together]
 
 Target (the compiled-step issue, issue 26 item 3): the first answer within 2 s of the start; the
 same for process_bag's start-up.
@@ -50,6 +55,9 @@ from sins_ukf_ros.ros_domain import domain_for_run
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_S = 2.0
+DRIVER_LEAD_S = 4.0
+"""How long this process's participant is up before the node starts, s: past Fast DDS's initial
+announcements (five, 0.1 s apart by default), as a driver that has been running."""
 
 
 def _compiling_children() -> list[int]:
@@ -65,9 +73,11 @@ def _compiling_children() -> list[int]:
     return pids
 
 
-def start_once(rate_hz: float, timeout_s: float, cache_dir: str | None, domain: int) -> tuple[float, str]:
-    """Seconds from the estimator's start to its first odometry (nan if not within ``timeout_s``)
-    and the filter step its first diagnostics report."""
+def start_once(rate_hz: float, timeout_s: float, cache_dir: str | None, domain: int,
+               lead_s: float) -> tuple[float, float, str]:
+    """Seconds from the estimator's start to its IMU subscription's match and to its first odometry
+    (nan if not within ``timeout_s``), and the filter step its first diagnostics report; this
+    process's participant up ``lead_s`` before the start."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}  # as process_bag's
     env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     if cache_dir is not None:
@@ -94,12 +104,17 @@ def start_once(rate_hz: float, timeout_s: float, cache_dir: str | None, domain: 
     msg = Imu()
     msg.header.frame_id = "imu_link"
     msg.linear_acceleration.z = 9.81
+    lead_end = time.perf_counter() + lead_s
+    while time.perf_counter() < lead_end:
+        executor.spin_once(timeout_sec=0.05)
     start = time.perf_counter()
     estimator = subprocess.Popen([sys.executable, "-m", "sins_ukf_ros.estimator_node", "--ros-args",
                                   "--log-level", "warn"], env=env, cwd=ROOT)
     try:
         k = 0
         while time.perf_counter() - start < timeout_s and not {"odometry", "step"} <= seen.keys():
+            if "matched" not in seen and publisher.get_subscription_count():
+                seen["matched"] = time.perf_counter() - start
             stamp_ns = 1_700_000_000_000_000_000 + round(k * 1e9 / rate_hz)
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
             publisher.publish(msg)
@@ -112,7 +127,8 @@ def start_once(rate_hz: float, timeout_s: float, cache_dir: str | None, domain: 
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-    return float(seen.get("odometry", float("nan"))), str(seen.get("step", "(no diagnostics)"))
+    return (float(seen.get("matched", float("nan"))), float(seen.get("odometry", float("nan"))),
+            str(seen.get("step", "(no diagnostics)")))
 
 
 CAR = ROOT.parent / "shared" / "data" / "comma2k19_ex1"
@@ -159,6 +175,8 @@ def main() -> int:
                         help="the node's starts to time (default both; cold waits for a compilation)")
     parser.add_argument("--bag", type=Path, help="process_bag's input (default: the car recording)")
     parser.add_argument("--params", type=Path, help="its parameter file (with --bag)")
+    parser.add_argument("--together", action="store_true",
+                        help="start this process's IMU publisher with the node, not DRIVER_LEAD_S before")
     args = parser.parse_args()
     met = True
     if args.only != "node":
@@ -174,16 +192,16 @@ def main() -> int:
         answers = []
         for _ in range(args.repeats):
             with tempfile.TemporaryDirectory() as empty:
-                first, step = start_once(args.rate, args.timeout, empty if cache == "cold" else None,
-                                         args.domain)
+                matched, first, step = start_once(args.rate, args.timeout, empty if cache == "cold" else None,
+                                                  args.domain, 0.0 if args.together else DRIVER_LEAD_S)
                 waited = time.perf_counter()
                 while _compiling_children() and time.perf_counter() - waited < 300.0:
                     time.sleep(0.5)
                 child = (f", its child compiled for {time.perf_counter() - waited:.0f} s more"
                          if cache == "cold" else "")
             answers.append(first)
-            print(f"{cache} cache: first odometry {first:.2f} s after the start, filter step {step}{child}",
-                  flush=True)
+            print(f"{cache} cache: IMU subscription matched {matched:.2f} s, first odometry {first:.2f} s "
+                  f"after the start, filter step {step}{child}", flush=True)
         first = statistics.median(answers)
         met = met and first <= TARGET_S
         print(f"{cache} cache, {args.repeats} starts: median first odometry {first:.2f} s after the start "
