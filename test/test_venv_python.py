@@ -21,7 +21,6 @@ def _chosen(env: dict[str, str]) -> str:
 
 def _path_with(tmp_path: Path, *names: str) -> str:
     """A PATH of one folder holding a stub for each of ``names`` (each fails if run)."""
-    tmp_path.mkdir(exist_ok=True)
     for name in names:
         stub = tmp_path / name
         stub.write_text("#!/bin/sh\nexit 3\n")
