@@ -7,9 +7,9 @@ into a cached test prefix (:mod:`ros2cli_build`), and the package is laid out as
 (``<workspace>/install/sins_ukf_ros``, from setup.py's data_files and console scripts), so the
 commands run from the workspace as a user types them. Where ``../shared`` is absent (a user's
 clone) the module skips and says why. One started estimator (fed by the replay) serves the
-param and topic tests; the launch tests start their own. Each command is run as typed (split as the
-shell splits it), and stopped, where it runs until stopped, with SIGINT to its process group: a
-Ctrl-C.
+param and topic tests, the module's last; the launch tests, first, start their own. Each command
+is run as typed (split as the shell splits it), and stopped, where it runs until stopped, with
+SIGINT to its process group: a Ctrl-C.
 """
 
 from __future__ import annotations
@@ -172,26 +172,6 @@ def _echo_once(ws: Workspace) -> subprocess.CompletedProcess:
         time.sleep(0.5)
 
 
-@pytest.fixture(scope="module")
-def estimator(workspace):
-    """The documented estimator, fed by the replay (``FEED``), both through ``ros2 run``; yields,
-    once its odometry flows, what ``ros2 topic echo --once`` gave then (the first message a user
-    sees: test_topic_echo_once_... reads it rather than running the command a second time)."""
-    node = workspace.start(ESTIMATOR)
-    replay = workspace.start(FEED)
-    try:
-        # ``topic echo`` of a topic not seen yet ends at once ("Could not determine the type")
-        _wait_listed(workspace, "ros2 topic list", "/odometry/filtered", (node, replay))
-        echo = _echo_once(workspace)
-        assert echo.returncode == 0 and replay.poll() is None, (echo.stdout, echo.stderr, replay.poll())
-        yield echo
-    finally:
-        replay_log = _interrupt(replay)
-        estimator_log = _interrupt(node)
-    assert node.returncode == 0, estimator_log
-    assert replay.returncode == 0, replay_log
-
-
 def test_ros2_run_finds_the_package_s_executables(workspace):
     listed = workspace.run("ros2 pkg executables sins_ukf_ros")
     assert listed.returncode == 0, listed.stderr
@@ -205,6 +185,143 @@ def test_launch_show_args_lists_the_estimator_s_arguments(workspace):
     listed = set(re.findall(r"^    '(\w+)':", shown.stdout, re.MULTILINE))
     assert listed == {"params_file", "namespace", "imu_topic", "fix_topic", "gnss_vel_topic",
                       "wheel_odom_topic", "odom_topic", "use_sim_time", "log_level"}
+
+
+def _node_graph(name: str, namespace: str, expected: set[str], timeout_s: float) -> tuple[dict, dict]:
+    """(subscribed topics, published topics) of the node in the launch tests' domain, each name ->
+    types, as the graph shows them to a third process, once the ``expected`` topics are among them
+    (or the timeout)."""
+    with ros_context(LAUNCH_DOMAIN) as (context, executor):
+        probe = rclpy.create_node("probe", context=context)
+        executor.add_node(probe)
+
+        def graph() -> tuple[dict, dict]:
+            if (name, namespace) not in probe.get_node_names_and_namespaces():
+                return {}, {}
+            return (dict(probe.get_subscriber_names_and_types_by_node(name, namespace)),
+                    dict(probe.get_publisher_names_and_types_by_node(name, namespace)))
+
+        spin_until(executor, lambda: expected <= set().union(*graph()), timeout_s=timeout_s)
+        return graph()
+
+
+@pytest.mark.parametrize(("command", "node", "topics", "sim_time", "info_logged"), [
+    # absolute topic names, taken as given
+    (QUICK_START, "/estimator", ("/imu/data_raw", "/gps/fix", "/odometry/filtered"), "False", True),
+    # in a namespace: a relative name resolves in it, an absolute one does not; /clock's time;
+    # log_level:=warn, so none of the node's INFO lines (its start-up lines)
+    (NAMESPACED, "/robot1/estimator", ("/robot1/imu_raw", "/gnss/fix", "/robot1/odometry/filtered"),
+     "True", False),
+], ids=["quick_start", "namespaced"])
+def test_estimator_launch_with_the_robot_s_file_and_topics(workspace, command, node, topics, sim_time,
+                                                           info_logged):
+    """The quick start for a robot: its own copy of the parameter file (edited: the edit is seen
+    in the node), the launch with its topics; the node subscribes to them and to nothing else."""
+    ws = workspace.in_domain(LAUNCH_DOMAIN)
+    assert ws.run(COPY_PARAMS).returncode == 0
+    robot_file = ws.path / "my_robot.yaml"
+    robot_file.write_text(robot_file.read_text(encoding="utf-8").replace(*ROBOT_EDIT), encoding="utf-8")
+    imu, fix, odometry = topics
+    namespace, _, name = node.rpartition("/")
+    launch = ws.start(command)
+    try:
+        _wait_listed(ws, "ros2 node list", node, (launch,))
+        subscribed, published = _node_graph(name, namespace or "/", {imu, fix, odometry}, 30.0)
+        # the test's own looks wait for the node's discovery up to 10 s (the CLI's default 1 s:
+        # "Node not found" beside two busy loops, once, after the node was listed)
+        divider, use_sim_time = ws.run_together(f"ros2 param get --timeout 10 {node} publish_divider",
+                                                f"ros2 param get --timeout 10 {node} use_sim_time")
+    finally:
+        output = _interrupt(launch)
+    assert launch.returncode == 0, output
+    assert subscribed.get(imu) == ["sensor_msgs/msg/Imu"], (subscribed, published)
+    assert subscribed.get(fix) == ["sensor_msgs/msg/NavSatFix"], subscribed
+    assert not {f"{namespace}/imu/data", f"{namespace}/fix"} & set(subscribed), subscribed
+    assert published.get(odometry) == ["nav_msgs/msg/Odometry"], published
+    assert divider.stdout.strip() == "Integer value is: 2", divider.stdout + divider.stderr
+    assert use_sim_time.stdout.strip() == f"Boolean value is: {sim_time}"
+    assert ("[estimator-1] [INFO]" in output) == info_logged and "process started" in output, output
+
+
+def test_replay_demo_launch_publishes_the_estimate_while_the_replay_runs(workspace):
+    """The demo's launch: the estimator answers the replay's readings on /odometry/filtered, and
+    the launch ends by itself once the replay is done."""
+    with ros_context(LAUNCH_DOMAIN) as (context, executor):
+        listener = rclpy.create_node("listener", context=context)
+        executor.add_node(listener)
+        estimates: dict[int, dict] = {}
+        truth: dict[int, object] = {}
+        qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+        listener.create_subscription(Odometry, "/odometry/filtered", lambda m: estimates.setdefault(
+            cv.odometry_from_msg(m)["stamp_ns"], cv.odometry_from_msg(m)), qos)
+        listener.create_subscription(Odometry, "/ground_truth/odometry", lambda m: truth.setdefault(
+            cv.odometry_from_msg(m)["stamp_ns"], cv.odometry_from_msg(m)["position"]), qos)
+        launch = workspace.in_domain(LAUNCH_DOMAIN).start(DEMO_LAUNCH + SHORTER)
+        deadline = time.monotonic() + scaled(60.0)
+        while launch.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        spin_until(executor, lambda: False, timeout_s=0.5)  # what is still on the way
+        output = _interrupt(launch)
+    assert launch.returncode == 0, output
+    published = int(re.search(r"published (\d+) Imu messages", output).group(1))
+    assert published == round(RATE_HZ * 5.0) + 1
+    received, answered = map(int, re.search(r"(\d+) IMU messages received, (\d+) odometry published",
+                                            output).groups())
+    # The wiring: the estimator got the replay's readings and answered each. How many a busy
+    # machine loses on the way (sensor-data QoS, best effort) is not this test's subject but
+    # test_ros_install's and test_ros_losses': 3963 of 4097 arrived here at a load average of 16 on
+    # 2 cores, every one of 4097 on a quieter one.
+    assert received >= 0.5 * published and answered == received, output
+    assert "[estimator-1] [INFO]" in output  # the default log level: its start-up lines
+    # The listener matches the estimator a moment after it starts (a participant's discovery,
+    # which a loaded machine delays: a fresh clone's CI beside two busy processes heard 1139 of
+    # 4097, its first after 72 % of the replay): from its first estimate to its last, most of the
+    # readings' (stamps 1 / RATE_HZ apart), over a tenth of the replay at least.
+    heard = sorted(estimates)
+    assert heard, output
+    from_first = round((heard[-1] - heard[0]) * RATE_HZ / 1e9) + 1
+    assert len(heard) >= 0.5 * from_first and from_first >= 0.1 * published, (len(heard), from_first)
+    last = max(set(estimates) & set(truth))
+    error_m = sum((a - b) ** 2 for a, b in zip(estimates[last]["position"], truth[last], strict=True)) ** 0.5
+    assert error_m < 10.0  # 5 s of 20 m/s^2 (250 m travelled), as test_ros_install's bound
+
+
+def test_the_docs_ros2_commands_are_the_ones_run_here():
+    """Each ``ros2`` / ``cp`` command docs/ros.md gives is one these tests run (the demo with
+    ``SHORTER`` added, as said there)."""
+    run_here = {ESTIMATOR, COPY_PARAMS, QUICK_START, NAMESPACED, DEMO_LAUNCH,
+                "ros2 pkg executables sins_ukf_ros",
+                "ros2 launch sins_ukf_ros estimator.launch.py --show-args",
+                "ros2 topic echo --once /odometry/filtered", "ros2 topic hz /odometry/filtered",
+                "ros2 param get /estimator filter_states", "ros2 param set /estimator publish_divider 8",
+                "ros2 param dump /estimator"}
+    documented = {c.text for c in DOCUMENTED if c.where.startswith("docs/ros.md")
+                  and c.text.startswith(("ros2 ", "cp "))}
+    assert documented and documented <= run_here, documented - run_here
+
+
+@pytest.fixture(scope="module")
+def estimator(workspace):
+    """The documented estimator, fed by the replay (``FEED``), both through ``ros2 run``; yields,
+    once its odometry flows, what ``ros2 topic echo --once`` gave then (the first message a user
+    sees: test_topic_echo_once_... reads it rather than running the command a second time).
+
+    The tests that use it are this module's last: a module's fixture lives until the module's end,
+    and the node with its 819.2 Hz replay takes over half a core (measured: 41 s of CPU while the
+    launch tests, which need neither, ran after them for 38 s)."""
+    node = workspace.start(ESTIMATOR)
+    replay = workspace.start(FEED)
+    try:
+        # ``topic echo`` of a topic not seen yet ends at once ("Could not determine the type")
+        _wait_listed(workspace, "ros2 topic list", "/odometry/filtered", (node, replay))
+        echo = _echo_once(workspace)
+        assert echo.returncode == 0 and replay.poll() is None, (echo.stdout, echo.stderr, replay.poll())
+        yield echo
+    finally:
+        replay_log = _interrupt(replay)
+        estimator_log = _interrupt(node)
+    assert node.returncode == 0, estimator_log
+    assert replay.returncode == 0, replay_log
 
 
 def test_topic_echo_once_gives_one_odometry_message_in_the_file_s_frames(estimator):
@@ -337,115 +454,3 @@ def test_param_dump_gives_back_every_value_of_the_file(workspace, estimator):
     assert {name: values.get(name) for name in given} == given
     assert values["use_sim_time"] is False
 
-
-def _node_graph(name: str, namespace: str, expected: set[str], timeout_s: float) -> tuple[dict, dict]:
-    """(subscribed topics, published topics) of the node in the launch tests' domain, each name ->
-    types, as the graph shows them to a third process, once the ``expected`` topics are among them
-    (or the timeout)."""
-    with ros_context(LAUNCH_DOMAIN) as (context, executor):
-        probe = rclpy.create_node("probe", context=context)
-        executor.add_node(probe)
-
-        def graph() -> tuple[dict, dict]:
-            if (name, namespace) not in probe.get_node_names_and_namespaces():
-                return {}, {}
-            return (dict(probe.get_subscriber_names_and_types_by_node(name, namespace)),
-                    dict(probe.get_publisher_names_and_types_by_node(name, namespace)))
-
-        spin_until(executor, lambda: expected <= set().union(*graph()), timeout_s=timeout_s)
-        return graph()
-
-
-@pytest.mark.parametrize(("command", "node", "topics", "sim_time", "info_logged"), [
-    # absolute topic names, taken as given
-    (QUICK_START, "/estimator", ("/imu/data_raw", "/gps/fix", "/odometry/filtered"), "False", True),
-    # in a namespace: a relative name resolves in it, an absolute one does not; /clock's time;
-    # log_level:=warn, so none of the node's INFO lines (its start-up lines)
-    (NAMESPACED, "/robot1/estimator", ("/robot1/imu_raw", "/gnss/fix", "/robot1/odometry/filtered"),
-     "True", False),
-], ids=["quick_start", "namespaced"])
-def test_estimator_launch_with_the_robot_s_file_and_topics(workspace, command, node, topics, sim_time,
-                                                           info_logged):
-    """The quick start for a robot: its own copy of the parameter file (edited: the edit is seen
-    in the node), the launch with its topics; the node subscribes to them and to nothing else."""
-    ws = workspace.in_domain(LAUNCH_DOMAIN)
-    assert ws.run(COPY_PARAMS).returncode == 0
-    robot_file = ws.path / "my_robot.yaml"
-    robot_file.write_text(robot_file.read_text(encoding="utf-8").replace(*ROBOT_EDIT), encoding="utf-8")
-    imu, fix, odometry = topics
-    namespace, _, name = node.rpartition("/")
-    launch = ws.start(command)
-    try:
-        _wait_listed(ws, "ros2 node list", node, (launch,))
-        subscribed, published = _node_graph(name, namespace or "/", {imu, fix, odometry}, 30.0)
-        # the test's own looks wait for the node's discovery up to 10 s (the CLI's default 1 s:
-        # "Node not found" beside two busy loops, once, after the node was listed)
-        divider, use_sim_time = ws.run_together(f"ros2 param get --timeout 10 {node} publish_divider",
-                                                f"ros2 param get --timeout 10 {node} use_sim_time")
-    finally:
-        output = _interrupt(launch)
-    assert launch.returncode == 0, output
-    assert subscribed.get(imu) == ["sensor_msgs/msg/Imu"], (subscribed, published)
-    assert subscribed.get(fix) == ["sensor_msgs/msg/NavSatFix"], subscribed
-    assert not {f"{namespace}/imu/data", f"{namespace}/fix"} & set(subscribed), subscribed
-    assert published.get(odometry) == ["nav_msgs/msg/Odometry"], published
-    assert divider.stdout.strip() == "Integer value is: 2", divider.stdout + divider.stderr
-    assert use_sim_time.stdout.strip() == f"Boolean value is: {sim_time}"
-    assert ("[estimator-1] [INFO]" in output) == info_logged and "process started" in output, output
-
-
-def test_replay_demo_launch_publishes_the_estimate_while_the_replay_runs(workspace):
-    """The demo's launch: the estimator answers the replay's readings on /odometry/filtered, and
-    the launch ends by itself once the replay is done."""
-    with ros_context(LAUNCH_DOMAIN) as (context, executor):
-        listener = rclpy.create_node("listener", context=context)
-        executor.add_node(listener)
-        estimates: dict[int, dict] = {}
-        truth: dict[int, object] = {}
-        qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
-        listener.create_subscription(Odometry, "/odometry/filtered", lambda m: estimates.setdefault(
-            cv.odometry_from_msg(m)["stamp_ns"], cv.odometry_from_msg(m)), qos)
-        listener.create_subscription(Odometry, "/ground_truth/odometry", lambda m: truth.setdefault(
-            cv.odometry_from_msg(m)["stamp_ns"], cv.odometry_from_msg(m)["position"]), qos)
-        launch = workspace.in_domain(LAUNCH_DOMAIN).start(DEMO_LAUNCH + SHORTER)
-        deadline = time.monotonic() + scaled(60.0)
-        while launch.poll() is None and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
-        spin_until(executor, lambda: False, timeout_s=0.5)  # what is still on the way
-        output = _interrupt(launch)
-    assert launch.returncode == 0, output
-    published = int(re.search(r"published (\d+) Imu messages", output).group(1))
-    assert published == round(RATE_HZ * 5.0) + 1
-    received, answered = map(int, re.search(r"(\d+) IMU messages received, (\d+) odometry published",
-                                            output).groups())
-    # The wiring: the estimator got the replay's readings and answered each. How many a busy
-    # machine loses on the way (sensor-data QoS, best effort) is not this test's subject but
-    # test_ros_install's and test_ros_losses': 3963 of 4097 arrived here at a load average of 16 on
-    # 2 cores, every one of 4097 on a quieter one.
-    assert received >= 0.5 * published and answered == received, output
-    assert "[estimator-1] [INFO]" in output  # the default log level: its start-up lines
-    # The listener matches the estimator a moment after it starts (a participant's discovery,
-    # which a loaded machine delays: a fresh clone's CI beside two busy processes heard 1139 of
-    # 4097, its first after 72 % of the replay): from its first estimate to its last, most of the
-    # readings' (stamps 1 / RATE_HZ apart), over a tenth of the replay at least.
-    heard = sorted(estimates)
-    assert heard, output
-    from_first = round((heard[-1] - heard[0]) * RATE_HZ / 1e9) + 1
-    assert len(heard) >= 0.5 * from_first and from_first >= 0.1 * published, (len(heard), from_first)
-    last = max(set(estimates) & set(truth))
-    error_m = sum((a - b) ** 2 for a, b in zip(estimates[last]["position"], truth[last], strict=True)) ** 0.5
-    assert error_m < 10.0  # 5 s of 20 m/s^2 (250 m travelled), as test_ros_install's bound
-
-
-def test_the_docs_ros2_commands_are_the_ones_run_here():
-    """Each ``ros2`` / ``cp`` command docs/ros.md gives is one these tests run (the demo with
-    ``SHORTER`` added, as said there)."""
-    run_here = {ESTIMATOR, COPY_PARAMS, QUICK_START, NAMESPACED, DEMO_LAUNCH,
-                "ros2 pkg executables sins_ukf_ros",
-                "ros2 launch sins_ukf_ros estimator.launch.py --show-args",
-                "ros2 topic echo --once /odometry/filtered", "ros2 topic hz /odometry/filtered",
-                "ros2 param get /estimator filter_states", "ros2 param set /estimator publish_divider 8",
-                "ros2 param dump /estimator"}
-    documented = {c.text for c in DOCUMENTED if c.where.startswith("docs/ros.md")
-                  and c.text.startswith(("ros2 ", "cp "))}
-    assert documented and documented <= run_here, documented - run_here
