@@ -135,28 +135,22 @@ class EstimatorNode(Node):
         settings = declare_input_instances(self, "estimator")
         options, config = declare(self, "estimator", ESTIMATOR_FAMILIES)
         options = options.with_input_settings(settings)
-        if config.step_backend == "auto":
-            # The first IMU message must not wait for a first compilation: it is done elsewhere.
-            compiled.compile_elsewhere()
-        self.runner = EstimatorRunner(config, options, catch_up=True)
-        self.diagnostics = DiagnosticsReport(self.runner)
-        self.world_frame, self.base_link_frame = options.world_frame, options.base_link_frame
-        self.earth_frame = options.earth_frame
-        self._throttle = Throttle(options.log_throttle_s)
+        # The IMU's subscription and the odometry's publisher first, before the compiled kernels
+        # load (0.7 s): the middleware's discovery of them then runs meanwhile, in its own threads.
+        # Made after the load, a driver already running matched them 1.3 s later than that in two
+        # starts of three (its participant's next announcement): the first odometry 2.6 s after
+        # the start against 1.3 s (docs/ros.md). The messages that arrive meanwhile wait in the
+        # subscription's history (its depth's newest) until the node spins.
         depth = options.queue_depth
-        imu_qos = qos_profile(options.qos, depth)
         self._depth = depth
         self.odometry_pub = self.create_publisher(Odometry, "odometry/filtered", depth)
-        self.ecef_pub = None
-        self.fix_pub = None
-        self.tf_broadcaster: TfBroadcaster | None = None
-        self._ensure_optional_publishers()
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # One lock around the runner: the IMU step may run in a thread of its own (imu_thread).
         self._runner_lock = threading.Lock()
         # The other threads' work under that lock waits for the gap after an IMU batch (imu_gap).
         self.imu_gap = ImuGap()
         self.imu_thread: SubscriptionThread | None = None
+        imu_qos = qos_profile(options.qos, depth)
         lost = SubscriptionEventCallbacks(message_lost=self._on_imu_lost)
         if options.imu_thread:
             self.imu_thread = SubscriptionThread(self, Imu, "imu/data", imu_qos, self._process_imu_batch,
@@ -167,6 +161,18 @@ class EstimatorNode(Node):
                                                     event_callbacks=lost)
         self.set_pose_sub = self.create_subscription(PoseWithCovarianceStamped, "set_pose",
                                                      self._on_set_pose, 10)
+        if config.step_backend == "auto":
+            # The first IMU message must not wait for a first compilation: it is done elsewhere.
+            compiled.compile_elsewhere()
+        self.runner = EstimatorRunner(config, options, catch_up=True)
+        self.diagnostics = DiagnosticsReport(self.runner)
+        self.world_frame, self.base_link_frame = options.world_frame, options.base_link_frame
+        self.earth_frame = options.earth_frame
+        self._throttle = Throttle(options.log_throttle_s)
+        self.ecef_pub = None
+        self.fix_pub = None
+        self.tf_broadcaster: TfBroadcaster | None = None
+        self._ensure_optional_publishers()
         aiding = self._subscribe_aiding(options)
         self.frames = NodeFrames(self, self.runner, self._runner_lock, options)
         self.reset_srv = self.create_service(Trigger, "reset", self._on_reset)

@@ -2,7 +2,8 @@
 the filter's first step) imports no simulator, no study module, no scipy.signal / scipy.stats,
 and loads the compiled step but not the smoother's kernels, which a smoothing estimator loads
 as it starts; and the chi-square quantiles taken from scipy.special instead of scipy.stats are
-scipy.stats'. A check of sys.modules in a fresh interpreter, not a timing."""
+scipy.stats'. A check of sys.modules in a fresh interpreter, not a timing. And the node
+subscribes to its IMU before it loads the compiled filter: the discovery runs meanwhile."""
 
 from __future__ import annotations
 
@@ -78,3 +79,49 @@ def test_chi2_quantile_is_scipy_stats_ppf() -> None:
         for p in (0.0, 1e-9, 0.5, 0.9, 0.95, 0.99, 0.997, 0.9999, 1 - 1e-12):
             assert chi2_quantile(p, dof) == float(chi2.ppf(p, dof)), (p, dof)
         assert chi2_quantile(1.0, dof) == float("inf") == chi2.ppf(1.0, dof)
+
+
+@pytest.mark.ros
+def test_the_node_subscribes_to_its_imu_before_it_loads_the_filter(monkeypatch) -> None:
+    """The node's IMU subscription and odometry publisher exist before the compiled kernels load
+    (0.6-0.7 s), so the middleware's discovery of them runs meanwhile (docs/performance.md, "The
+    node's start"), and readings published in that time are in the subscription's queue: stepped,
+    once the node spins. The load is stood for by the runner's construction, during which a peer
+    waits for the subscription's match and publishes ten readings."""
+    pytest.importorskip("rclpy")
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import QoSProfile
+    from ros_helpers import domain_id, ros_context, spin_until
+    from sensor_msgs.msg import Imu
+
+    from sins_ukf_ros import conversions as cv
+    from sins_ukf_ros import estimator_node
+
+    with ros_context(domain_id()) as (context, executor):
+        peer = rclpy.create_node("peer", context=context)
+        imu_pub = peer.create_publisher(Imu, "imu/data", QoSProfile(depth=50))
+        odometry = []
+        peer.create_subscription(Odometry, "odometry/filtered", odometry.append, 50)
+        seen_at_load: dict[str, int] = {}
+        runner_class = estimator_node.EstimatorRunner
+
+        def loading_runner(*args, **kwargs):
+            # As compile_elsewhere's load, before the runner: the node's subscription is there to match.
+            matched = spin_until(executor, lambda: imu_pub.get_subscription_count() == 1, timeout_s=10.0)
+            seen_at_load["imu subscriptions"] = imu_pub.get_subscription_count() if matched else 0
+            seen_at_load["odometry publishers"] = peer.count_publishers("/odometry/filtered")
+            for k in range(10):
+                imu_pub.publish(cv.fill_imu(Imu(), (0.0, 0.0, 9.81), (0.0, 0.0, 0.0),
+                                            *cv.nanoseconds_to_stamp(1_700_000_000 * 10**9 + k * 10_000_000),
+                                            "imu_link"))
+            return runner_class(*args, **kwargs)
+
+        monkeypatch.setattr(estimator_node, "EstimatorRunner", loading_runner)
+        executor.add_node(peer)
+        node = estimator_node.EstimatorNode(context=context)
+        executor.add_node(node)
+        assert seen_at_load == {"imu subscriptions": 1, "odometry publishers": 1}
+        assert spin_until(executor, lambda: node.runner.counters["received"] == 10, timeout_s=10.0), \
+            node.runner.counters
+        assert spin_until(executor, lambda: len(odometry) == 10, timeout_s=10.0), len(odometry)
