@@ -135,32 +135,7 @@ class EstimatorNode(Node):
         settings = declare_input_instances(self, "estimator")
         options, config = declare(self, "estimator", ESTIMATOR_FAMILIES)
         options = options.with_input_settings(settings)
-        # The IMU's subscription and the odometry's publisher first, before the compiled kernels
-        # load (0.7 s): the middleware's discovery of them then runs meanwhile, in its own threads.
-        # Made after the load, a driver already running matched them 1.3 s later than that in two
-        # starts of three (its participant's next announcement): the first odometry 2.6 s after
-        # the start against 1.3 s (docs/ros.md). The messages that arrive meanwhile wait in the
-        # subscription's history (its depth's newest) until the node spins.
-        depth = options.queue_depth
-        self._depth = depth
-        self.odometry_pub = self.create_publisher(Odometry, "odometry/filtered", depth)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        # One lock around the runner: the IMU step may run in a thread of its own (imu_thread).
-        self._runner_lock = threading.Lock()
-        # The other threads' work under that lock waits for the gap after an IMU batch (imu_gap).
-        self.imu_gap = ImuGap()
-        self.imu_thread: SubscriptionThread | None = None
-        imu_qos = qos_profile(options.qos, depth)
-        lost = SubscriptionEventCallbacks(message_lost=self._on_imu_lost)
-        if options.imu_thread:
-            self.imu_thread = SubscriptionThread(self, Imu, "imu/data", imu_qos, self._process_imu_batch,
-                                                 IMU_BATCH, lost)
-            self.imu_sub = self.imu_thread.subscription
-        else:
-            self.imu_sub = self.create_subscription(Imu, "imu/data", self._on_imu, imu_qos, raw=True,
-                                                    event_callbacks=lost)
-        self.set_pose_sub = self.create_subscription(PoseWithCovarianceStamped, "set_pose",
-                                                     self._on_set_pose, 10)
+        self._open_imu_and_odometry(options)
         if config.step_backend == "auto":
             # The first IMU message must not wait for a first compilation: it is done elsewhere.
             compiled.compile_elsewhere()
@@ -192,6 +167,34 @@ class EstimatorNode(Node):
                                    "first message")
         if self.imu_thread is not None:
             self.imu_thread.start()
+
+    def _open_imu_and_odometry(self, options: NodeOptions) -> None:
+        """The IMU's subscription, the odometry's and the diagnostics' publishers and set_pose's
+        subscription, made before the compiled kernels load (0.6-0.7 s): the middleware's discovery
+        of them then runs meanwhile, in its own threads. Made after the load, with a driver running,
+        the first odometry came a median 2.88 s after the start, against 1.33 s (twelve starts each:
+        docs/performance.md, "The node's start"). The messages that arrive meanwhile wait in the
+        subscription's history (its depth's newest) until the node spins."""
+        depth = options.queue_depth
+        self._depth = depth
+        self.odometry_pub = self.create_publisher(Odometry, "odometry/filtered", depth)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        # One lock around the runner: the IMU step may run in a thread of its own (imu_thread).
+        self._runner_lock = threading.Lock()
+        # The other threads' work under that lock waits for the gap after an IMU batch (imu_gap).
+        self.imu_gap = ImuGap()
+        self.imu_thread: SubscriptionThread | None = None
+        imu_qos = qos_profile(options.qos, depth)
+        lost = SubscriptionEventCallbacks(message_lost=self._on_imu_lost)
+        if options.imu_thread:
+            self.imu_thread = SubscriptionThread(self, Imu, "imu/data", imu_qos, self._process_imu_batch,
+                                                 IMU_BATCH, lost)
+            self.imu_sub = self.imu_thread.subscription
+        else:
+            self.imu_sub = self.create_subscription(Imu, "imu/data", self._on_imu, imu_qos, raw=True,
+                                                    event_callbacks=lost)
+        self.set_pose_sub = self.create_subscription(PoseWithCovarianceStamped, "set_pose",
+                                                     self._on_set_pose, 10)
 
     def _subscribe_aiding(self, options: NodeOptions) -> str:
         """Subscribe to the topic of each input instance the parameters turn on
