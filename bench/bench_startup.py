@@ -34,6 +34,7 @@ same for process_bag's start-up.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import re
 import statistics
@@ -45,11 +46,13 @@ from pathlib import Path
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3
 from nav_msgs.msg import Odometry
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Imu
+from std_msgs.msg import Header
 
 from sins_ukf_ros.ros_domain import domain_for_run
 
@@ -89,21 +92,21 @@ def start_once(rate_hz: float, timeout_s: float, cache_dir: str | None, domain: 
     executor.add_node(node)
     publisher = node.create_publisher(Imu, "imu/data", qos_profile_sensor_data)
     seen: dict[str, float | str] = {}
+    start = math.inf  # what comes before is another node's (one came in the documented commands' test)
 
     def on_odometry(_msg: Odometry) -> None:
-        seen.setdefault("odometry", time.perf_counter() - start)
+        if time.perf_counter() >= start:
+            seen.setdefault("odometry", time.perf_counter() - start)
 
     def on_diagnostics(msg: DiagnosticArray) -> None:
         for status in msg.status:
             for pair in status.values:
-                if pair.key == "filter step":
+                if pair.key == "filter step" and time.perf_counter() >= start:
                     seen.setdefault("step", pair.value)
 
     node.create_subscription(Odometry, "odometry/filtered", on_odometry, 10)
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 10)
-    msg = Imu()
-    msg.header.frame_id = "imu_link"
-    msg.linear_acceleration.z = 9.81
+    msg = Imu(header=Header(frame_id="imu_link"), linear_acceleration=Vector3(z=9.81))
     lead_end = time.perf_counter() + lead_s
     while time.perf_counter() < lead_end:
         executor.spin_once(timeout_sec=0.05)
