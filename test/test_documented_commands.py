@@ -113,6 +113,9 @@ SMALL_PROCESS_BAG_BENCH = {"--messages": "1000", "--breakdown": "200", "--states
 # Documented steps that take minutes as written, and the option values that make them take
 # seconds (None: an option without a value).
 SHORTENED: dict[str, dict[str, str | None]] = {
+    # the README's suite, collected: three workers each collect all of it (10 s of CPU) -> one worker,
+    # the same options and collection
+    ".venv/bin/python -m pytest -q -n 3 --dist loadfile": {"-n": "1"},
     # 20 s of data in real time -> 1 s as fast as possible
     ".venv/bin/python -m sins_ukf_ros.demo": {"--duration": "1", "--rate-factor": "0"},
     # E1-E5, 50 runs of 100 s (430 s) -> E1, 2 runs of 1 s; the quick study -> 2 runs of 1 s (their
@@ -434,9 +437,10 @@ def _run_for(argv: list[str], assignments: Mapping[str, str], documented_error: 
         argv = [*argv[:-1], "--help"]
     elif _same_as_a_module_run(argv, assignments, documented_error):
         return Run((argv[0], "--help"))
+    overrides = SHORTENED.get(shlex.join(argv), {})
     if argv[1:3] == ["-m", "pytest"]:
         argv = [*argv, "--collect-only"]
-    shortened = _shortened(argv, SHORTENED.get(shlex.join(argv), {}))
+    shortened = _shortened(argv, overrides)
     return Run(tuple(shortened), tuple(sorted(assignments.items())), _inputs(argv, documented_error))
 
 
