@@ -39,22 +39,30 @@ def test_no_wait_before_any_batch_or_after_the_stream_stopped(monkeypatch):
     assert (gap.at_once, gap.waits, gap.timeouts) == (0, 0, 0)
 
 
-def test_a_wait_ends_at_the_next_batch_s_end_not_before():
+def test_a_wait_ends_at_the_next_batch_s_end_not_before(monkeypatch):
+    """The batch that ended just before a wait does not end it; the next one does. MAX_WAIT_S 0.5
+    s, not 10 ms, and that batch ended in the waiter's thread right before its wait: started from
+    here 10 ms after it (a fresh clone's CI beside two busy processes), the wait found the stream
+    stopped and went at once. The next batch ends 0.1 s later, once the waiter is in its wait."""
+    monkeypatch.setattr(imu_gap, "MAX_WAIT_S", 0.5)
     gap = ImuGap()
-    gap.batch_done()  # a stream running: the last batch just ended
-    ended = []
+    ended, waiting = [], threading.Event()
+    started_s, joined_s = scaled(5.0), scaled(2.0)  # the load factor measured now, not in the wait
 
     def waiter() -> None:
+        gap.batch_done()  # a stream running: the last batch just ended (the IMU thread's call)
+        waiting.set()
         gap.wait()
         ended.append(time.monotonic())
 
     thread = threading.Thread(target=waiter)
     thread.start()
-    time.sleep(0.002)
+    assert waiting.wait(started_s)
+    time.sleep(0.1)
     assert not ended  # the batch that ended before the wait does not count
     done_at = time.monotonic()
     gap.batch_done()
-    thread.join(1.0)
+    thread.join(joined_s)
     assert ended and ended[0] >= done_at
     assert (gap.waits, gap.timeouts) == (1, 0)
 
