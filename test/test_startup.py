@@ -108,8 +108,8 @@ def test_the_node_subscribes_to_its_imu_before_it_loads_the_filter(monkeypatch) 
 
         def loading_runner(*args, **kwargs):
             # As compile_elsewhere's load, before the runner: the node's subscription is there to match.
-            matched = spin_until(executor, lambda: imu_pub.get_subscription_count() == 1, timeout_s=10.0)
-            seen_at_load["imu subscriptions"] = imu_pub.get_subscription_count() if matched else 0
+            spin_until(executor, lambda: imu_pub.get_subscription_count() == 1, timeout_s=10.0)
+            seen_at_load["imu subscriptions"] = imu_pub.get_subscription_count()
             seen_at_load["odometry publishers"] = peer.count_publishers("/odometry/filtered")
             for k in range(10):
                 imu_pub.publish(cv.fill_imu(Imu(), (0.0, 0.0, 9.81), (0.0, 0.0, 0.0),
