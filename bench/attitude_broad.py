@@ -37,6 +37,9 @@ mean signed error (deg) over each ``S`` s of the scored epochs, and the gyro bia
 filter ends with against the mean gyro reading of the trial's final rest (both less the first rest's
 mean, body axes, mdeg/s): what the readings say the bias did, against what the filter learned.
 
+On stderr, for each of our runs: its CPU per reading (the whole run, scoring included, through
+``Estimator.step`` one reading at a time, as a node steps it) and its self-aiding counters.
+
 About 1-2 min for both trials on this 2-core machine (as its load goes).
 """
 
@@ -44,6 +47,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -187,14 +191,16 @@ def trial_rows(name: str, trial: dict[str, np.ndarray]) -> tuple[list[str], dict
     for label, overrides in (("ours, unaided", {"gravity_continuous_mode": "never"}),
                              ("ours, default self-aiding", {}),
                              ("ours, + ZUPT and ZARU", {"zupt_enabled": True, "zaru_enabled": True})):
+        cpu_s = time.process_time()
         run = ours(trial, epochs, **overrides)
+        per_reading_us = 1e6 * (time.process_time() - cpu_s) / len(trial["acc"])
         tilt, headings[label] = errors_deg(run["q"], truth)
         ts, hs = run["tilt_sigma"] / DEG, run["heading_sigma"] / DEG
         rows.append(f"| {name} | {label} | {_rms(tilt):.2f} | {_rms(headings[label]):.2f} | "
                     f"{np.median(ts):.2f} | {np.median(hs):.2f} | {100 * np.mean(tilt <= 3 * ts):.1f} | "
                     f"{100 * np.mean(np.abs(headings[label]) <= 3 * hs):.1f} |")
-        if run["counts"]:
-            print(f"{name} {label}: {run['counts']}", file=sys.stderr)
+        print(f"{name} {label}: {per_reading_us:.0f} us of CPU a reading; {run['counts'] or ''}",
+              file=sys.stderr)
         if not overrides:
             b_g = run["b_g"]
     return rows, headings, b_g

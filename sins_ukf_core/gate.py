@@ -243,8 +243,7 @@ class Gate:
 
     def take_refused(self, sensor: str) -> np.ndarray:
         """The filters (batch shape, bool) whose ``sensor`` update was refused since the last call."""
-        refused = self._refused.pop(sensor, False)
-        return np.broadcast_to(refused, self.batch_shape).copy()
+        return self._ops.over(self._refused.pop(sensor, False), self.batch_shape)
 
     def _forced(self, filt: SigmaPointFilter, model: StrapdownModel, obs: Observation, measure,
                 x: np.ndarray, p: np.ndarray, nu: Innovation, refused: np.ndarray, recover: np.ndarray,

@@ -1,8 +1,10 @@
-"""The gate's and the health monitor's per-filter decisions in one of two representations: numpy
-arrays over a batch of filters, or plain Python bools and floats for one filter.
+"""The gate's, the health monitor's and the self-aiding schedule's per-filter decisions in one of two
+representations: numpy arrays over a batch of filters, or plain Python bools, ints and floats for
+one filter.
 
-The decisions (:meth:`~sins_ukf_core.gate.Gate.apply`, :class:`~sins_ukf_core.health.HealthMonitor`)
-are a dozen masks and selections per update, written once against the few operations here
+The decisions (:meth:`~sins_ukf_core.gate.Gate.apply`, :class:`~sins_ukf_core.health.HealthMonitor`,
+:class:`~sins_ukf_core.measurements.schedule.SelfAiding`: a dozen masks and selections per update, and
+the zero-motion updates' at every reading) are written once against the few operations here
 (``where``, ``negated``, ``isnan``, ``count`` and ``&``, ``|``, comparisons, which Python's bools
 and floats have as numpy's arrays do). For a batch they are numpy's (:data:`ARRAYS`). For one
 filter the same masks are 0-d, where each numpy call costs 0.5-2 us of dispatch for one
@@ -63,6 +65,29 @@ class ArrayDecisions:
         """A mask of ``like``'s shape that holds no filter."""
         return np.zeros(np.shape(like), dtype=bool)
 
+    @staticmethod
+    def every(mask) -> bool:
+        """Whether ``mask`` holds every filter."""
+        return bool(np.all(mask))
+
+    @staticmethod
+    def mask(value) -> np.ndarray:
+        """A detector's decision (a bool before its first full window, else per filter) as a mask."""
+        return np.asarray(value)
+
+    @staticmethod
+    def over(value, batch_shape: tuple[int, ...]) -> np.ndarray:
+        """``value`` (a bool or an int, or one per filter) over the batch, an array of its own."""
+        return np.broadcast_to(value, batch_shape).copy()
+
+    @staticmethod
+    def total(counts) -> int:
+        """The sum over the batch of per-filter ``counts`` (ints)."""
+        return int(np.sum(counts))
+
+    minimum = staticmethod(np.minimum)
+    """Per filter, the smaller of two counts."""
+
 
 class ScalarDecisions:
     """The same operations for one filter, in Python (any 0-d value: a bool, a float, a numpy
@@ -104,6 +129,26 @@ class ScalarDecisions:
     @staticmethod
     def none(like) -> bool:
         return False
+
+    @staticmethod
+    def every(mask) -> bool:
+        return bool(mask)
+
+    @staticmethod
+    def mask(value) -> bool:
+        return bool(value)
+
+    @staticmethod
+    def over(value, batch_shape: tuple[int, ...]):
+        return value
+
+    @staticmethod
+    def total(counts) -> int:
+        return int(counts)
+
+    @staticmethod
+    def minimum(a, b):
+        return min(a, b)
 
 
 ARRAYS = ArrayDecisions()

@@ -61,6 +61,8 @@ def test_each_compiled_model_function_is_its_numpy_form(function):
                                      np.swapaxes(earth.dcm_ecef_from_enu(0.66, -2.13), -1, -2)),
                  # the projection at the points' estimates, as at a batch's (rows r_e, q_eb)
                  points.vertical_projection: (rows[:, 6:10], rows[:, 0:3]),
+                 # what a still accelerometer reads at each point's attitude and position
+                 points.accel_at_rest: (rows[:, 6:10], rows[:, 0:3]),
                  # one estimate's (the velocity's block of its covariance, made fully correlated)
                  points.velocity_distance: (est.x[3:6], est.p[3:6, 3:6]),
                  # a wheel speed's other components, lateral and vertical

@@ -80,6 +80,28 @@ def test_the_mean_of_a_turning_device_is_taken_in_its_newest_axes():
     assert angle_deg(mean) < 0.1
 
 
+
+def test_one_filter_sums_its_readings_as_a_batch_does_bit_for_bit():
+    """One filter's readings go into the interval's sums as Python floats (``_add_one``), a batch's as
+    numpy arrays: the same IEEE operations in the same order, so every update's mean and variance
+    are the same bits. The readings turn fast, vary in size, and stop for a gap longer than the
+    memory (a reset); the second filter of the batch reads other values, which must not leak."""
+    rng = np.random.default_rng(7)
+    one = ContinuousGravity(0.02, 0.2, 0.3, 0.05)
+    batch = ContinuousGravity(0.02, 0.2, 0.3, 0.05)
+    stamps = np.concatenate((np.arange(300) / 285.7, 2.0 + np.arange(300) / 285.7))
+    updates = 0
+    for t in stamps:
+        f_b = rng.normal(0.0, 3.0, 3) + [0.0, 0.0, G]
+        w_b = rng.normal(0.0, 2.0, 3)
+        single = one.update(t, f_b, w_b)
+        both = batch.update(t, np.stack((f_b, 2.0 * f_b[::-1])), np.stack((w_b, -w_b)))
+        assert (single is None) == (both is None)
+        if single is not None:
+            updates += 1
+            for got, wanted in zip(single, both, strict=True):
+                assert np.array_equal(got, wanted[0]), (t, got, wanted[0])
+    assert updates > 40
 LEVELLING = {"init_mode": "static_levelling", "levelling_samples": 10}
 
 

@@ -42,8 +42,20 @@ def test_mask_operations_agree(mask):
     assert SCALARS.none(mask) == ARRAYS.none(mask) and ARRAYS.none(mask).shape == ()
     for a, b in itertools.product(NUMBERS, repeat=2):
         assert _same(SCALARS.where(mask, a, b), ARRAYS.where(mask, a, b)), (mask, a, b)
+    assert SCALARS.every(mask) == ARRAYS.every(mask)
+    assert SCALARS.mask(mask) == bool(ARRAYS.mask(mask)) and type(SCALARS.mask(mask)) is bool
     innovation, first = np.arange(3.0), -np.arange(3.0)
     assert _same(SCALARS.select(mask, innovation, first, 1), ARRAYS.select(mask, innovation, first, 1))
+
+
+@pytest.mark.parametrize("count", (0, 1, 7))
+def test_count_operations_agree(count):
+    """The schedule's per-filter counts (readings of a still run, quiet windows): ints either way."""
+    for bound in (0, 3, 8):
+        assert SCALARS.minimum(count, bound) == ARRAYS.minimum(count, bound)
+    assert SCALARS.total(count) == ARRAYS.total(count) and type(SCALARS.total(count)) is int
+    assert SCALARS.over(count, ()) == ARRAYS.over(count, ()) and type(SCALARS.over(count, ())) is int
+    assert np.array_equal(ARRAYS.over(count, (2,)), [count, count])
 
 
 @pytest.mark.parametrize("value", NUMBERS)
@@ -58,7 +70,7 @@ def test_number_operations_agree(value):
 
 def _run(monkeypatch, decisions, motion: str, aid: str, fault: Fault, overrides: dict):
     with monkeypatch.context() as patch:
-        for module in ("sins_ukf_core.gate", "sins_ukf_core.health"):
+        for module in ("sins_ukf_core.gate", "sins_ukf_core.health", "sins_ukf_core.measurements.schedule"):
             patch.setattr(f"{module}.decisions_for", lambda batch_shape: decisions)
         return fault_run(fault, motion, 40.0, seed=1, aid=aid, **overrides)
 
@@ -69,6 +81,11 @@ def _run(monkeypatch, decisions, motion: str, aid: str, fault: Fault, overrides:
     # consistency again (inconsistent 2, inflated 2, consistent_again 1; 1, 1, 0 with it off)
     ("still", "gnss_velocity", Fault("gyro_burst", 20.0, 1.0, 3.0), {"health_probability": 0.5}),
     ("driving", "wheel", Fault("accel_burst", 20.0, 1.0, 150.0), {}),
+    # the self-aiding schedule's zero-motion decisions: levelled at rest, ZUPT and ZARU, the burst
+    # contradicting a ZUPT (withheld for the rest of the interval), ZARUs refused as turning and
+    # left unconfirmed, the continuous gravity until the first GNSS velocity
+    ("still", "gnss_velocity", Fault("gyro_burst", 20.0, 1.0, 3.0),
+     {"init_mode": "static_levelling", "zupt_enabled": True, "zaru_enabled": True}),
 ])
 def test_faulted_runs_are_the_same_with_either(monkeypatch, motion, aid, fault, overrides):
     fast, reference = (_run(monkeypatch, decisions, motion, aid, fault, overrides)
@@ -88,5 +105,12 @@ def test_faulted_runs_are_the_same_with_either(monkeypatch, motion, aid, fault, 
     counters = fast.estimator.aiding_counters
     assert sum(c["gated"] for c in counters.values()) >= 1
     assert fast.estimator.health_counters["inconsistent"] >= 1
-    if overrides:
+    if "health_probability" in overrides:
         assert fast.estimator.health_counters["consistent_again"] >= 1
+    if "zupt_enabled" in overrides:
+        assert fast.estimator.self_aiding._ops is SCALARS and reference.estimator.self_aiding._ops is ARRAYS
+        zupt, zaru = counters["zero_velocity"], counters["zero_angular_rate"]
+        assert zupt["contradicted"] >= 1 and zupt["withheld"] >= 1 and zupt["applied"] >= 1, zupt
+        assert zaru["turning"] >= 1 and zaru["unconfirmed"] >= 1 and zaru["applied"] >= 1, zaru
+        assert counters["gravity_continuous"]["applied"] >= 1
+        assert type(fast.estimator.self_aiding._still_run) is int

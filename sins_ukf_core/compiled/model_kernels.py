@@ -30,7 +30,7 @@ from ..compilable import compiled_form, register_with_numba
 from ..measurements import points
 from . import cloud, step
 
-SOURCES_SHA256 = "722651119d09a8a3"
+SOURCES_SHA256 = "cbe9282ea3d42de0"
 """:func:`sins_ukf_core.compiled.sources_sha256` of :data:`sins_ukf_core.compiled.MODEL_SOURCES`,
 the files whose code and constants the callers here compile in; written by the build (test/test_compiled.py
 fails while it is stale)."""
@@ -66,6 +66,10 @@ def _fix_offset(r_e, fix_e, c_ne):
 
 def _vertical_projection(q_eb, r_e):
     return points.vertical_projection(q_eb, r_e)
+
+
+def _accel_at_rest(q_eb, r_e):
+    return points.accel_at_rest(q_eb, r_e)
 
 
 def _velocity_distance(v_e, p_vv):
@@ -131,6 +135,7 @@ correction's); the same compiled functions, so the same numbers."""
 
 KERNELS = {points.body_velocity: _body_velocity, points.lever_arm_velocity: _lever_arm_velocity,
            points.fix_offset: _fix_offset, points.vertical_projection: _vertical_projection,
+           points.accel_at_rest: _accel_at_rest,
            points.velocity_distance: _velocity_distance,
            points.considered_distance: _considered_distance}
 """Each of ``points.COMPILED`` -> the caller numba compiles it through (in this file, for the cache)."""
@@ -151,6 +156,8 @@ SIGNATURES = {
     # one filter's estimate as a row (contiguous), a batch's (strided)
     points.vertical_projection: [types.Array(types.float64, 3, "C")(rows, rows)
                                  for rows in (_CONTIGUOUS_ROWS, _ROWS)],
+    # the points' attitudes and positions (strided)
+    points.accel_at_rest: [_ROWS(_ROWS, _ROWS)],
     # one estimate's slices: its velocity and attitude (contiguous), blocks of its covariance (strided)
     points.velocity_distance: [types.float64(_VECTOR, _BLOCK)],
     points.considered_distance: [types.float64(_VECTOR, _VECTOR, _BLOCK, types.Array(types.int64, 1, "C"))],

@@ -14,11 +14,10 @@ noise averaged over the window plus ``std`` for the accelerations the detector l
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
-from .. import earth
-from .. import quaternion as quat
 from ..constants import STANDARD_GRAVITY_M_S2
 from ..mechanization import StrapdownModel
 from ..validation import GRAVITY_CONTINUOUS_MAX_STD_M_S2, std_range
@@ -38,7 +37,7 @@ def gravity_tilt(t: float, mean_accel_b: np.ndarray, variance_m2_s4: np.ndarray)
 
 
 def _predict_accel_at_rest(nav: StrapdownModel, rows: np.ndarray) -> np.ndarray:
-    f_b = -quat.rotate(quat.conjugate(attitude_eb(nav, rows)), earth.gravity_ecef(position_e(nav, rows)))
+    f_b = points.run(points.accel_at_rest, attitude_eb(nav, rows), position_e(nav, rows))
     return nav.reading_of(rows, f_b, np.zeros_like(f_b))[..., :3]
 
 
@@ -77,15 +76,24 @@ def off_the_vertical(nav: StrapdownModel, x: np.ndarray, p: np.ndarray,
     rows = x if x.ndim > 1 else x[None]  # the compiled form's rows (points.run): one filter's a row
     off = points.run(points.vertical_projection, attitude_eb(nav, rows), position_e(nav, rows))
     off = off if x.ndim > 1 else off[0]
-    # one filter's identity without np.broadcast_to's copy (4-5 us, a ZUPT's every update)
-    identity = np.eye(p.shape[-1])
-    projection = identity if p.ndim == 2 else np.array(np.broadcast_to(identity, p.shape))
+    # one filter's identity without np.broadcast_to's copy (4-5 us, a ZUPT's every update); a copy
+    # of a kept one, not np.eye's making (2 us)
+    identity = _identity(p.shape[-1])
+    projection = identity.copy() if p.ndim == 2 else np.array(np.broadcast_to(identity, p.shape))
     for name in blocks:
         if name in nav.layout.error:
             block = nav.layout.error[name]
             if block.stop - block.start == 3:
                 projection[..., block, block] = off
     return projection
+
+
+@functools.lru_cache(maxsize=8)
+def _identity(size: int) -> np.ndarray:
+    """The ``size`` x ``size`` identity, read-only (:func:`off_the_vertical` copies it)."""
+    identity = np.eye(size)
+    identity.flags.writeable = False
+    return identity
 
 
 class ContinuousGravity:
@@ -178,20 +186,36 @@ class ContinuousGravity:
             # After a gap (or a saturated stretch, which the filter predicts through): start over.
             self.reset()
             self._t_last, dt = t, 0.0
-        if self._count == 0:
-            self._sum = np.zeros_like(f_b)
-        # points.cross: np.cross's bits at half its per-call cost (7 against 15 us, every reading)
-        self._sum = self._sum - points.cross(dt * w_b, self._sum) + f_b
-        self._square = self._square + np.einsum("...i,...i->...", f_b, f_b)
+        if f_b.ndim == 1:
+            self._add_one(dt, f_b.tolist(), w_b.tolist())
+        else:
+            if self._count == 0:
+                self._sum = np.zeros_like(f_b)
+            # points.cross: np.cross's bits at half its per-call cost (7 against 15 us)
+            self._sum = self._sum - points.cross(dt * w_b, self._sum) + f_b
+            self._square = self._square + (f_b[..., 0] * f_b[..., 0] + f_b[..., 1] * f_b[..., 1]
+                                           + f_b[..., 2] * f_b[..., 2])
         self._count += 1
         # Relative slack: stamps k / rate differ by a rounding from the interval's multiple of 1 / rate.
         if t - self._t_update < self.interval_s * (1.0 - 1e-9):
             return None
         return self._close(t, w_b)
 
+    def _add_one(self, dt: float, f_b: list, w_b: list) -> None:
+        """One filter's reading into the sums: :meth:`update`'s arithmetic on Python floats, the
+        same IEEE operations in the same order as the batch's numpy (:func:`points.cross`'s
+        products and differences), so the same bits, at a fifth of the cost (numpy's calls on
+        3-vectors, 20-25 us a reading)."""
+        sx, sy, sz = (0.0, 0.0, 0.0) if self._count == 0 else self._sum
+        ax, ay, az = dt * w_b[0], dt * w_b[1], dt * w_b[2]
+        fx, fy, fz = f_b
+        self._sum = ((sx - (ay * sz - az * sy)) + fx, (sy - (az * sx - ax * sz)) + fy,
+                     (sz - (ax * sy - ay * sx)) + fz)
+        self._square = self._square + (fx * fx + fy * fy + fz * fz)
+
     def _close(self, t: float, w_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n = self._count
-        mean = self._sum / n
+        mean = np.asarray(self._sum) / n
         # Turning keeps norms, so sum |f|^2 - n |mean|^2 is the turned readings' scatter; a third per axis.
         spread = np.maximum(self._square / n - np.einsum("...i,...i->...", mean, mean), 0.0)
         scatter = spread / (3 * max(n - 1, 1))

@@ -167,6 +167,16 @@ def vertical_projection(q_eb: np.ndarray, r_e: np.ndarray) -> np.ndarray:
     return np.eye(3) - u[..., :, None] * u[..., None, :]
 
 
+@compilable
+def accel_at_rest(q_eb: np.ndarray, r_e: np.ndarray) -> np.ndarray:
+    """``-C_be g_e(r_e)`` ``(..., 3)``, m/s^2, body axes: what an accelerometer at rest reads, the
+    reaction to gravity at ``r_e`` (m, ECEF; :func:`~sins_ukf_core.earth.gravity_ecef`) for attitudes
+    ``q_eb`` ``(..., 4)`` (:func:`~.gravity.gravity_tilt`'s model before the sensor errors). Compiled:
+    numpy's geodetic conversion on a filter's 43 sigma points took 100 of the continuous gravity
+    update's 330 us."""
+    return -rotated_to_body(q_eb, earth.gravity_ecef(r_e))
+
+
 def solved(s: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``S^-1 B`` of symmetric positive definite ``S`` ``(..., p, p)``, ``B`` ``(..., p, k)``:
     :func:`~sins_ukf_core.linalg.solve_positive_definite` to numpy (LAPACK's Cholesky solver, an LU
@@ -251,7 +261,7 @@ def considered_distance(q_eb: np.ndarray, v_e: np.ndarray, p_v_theta: np.ndarray
     return quadratic(v, solved(cov, v[..., :, None])[..., 0])
 
 
-COMPILED = (body_velocity, lever_arm_velocity, fix_offset, vertical_projection, velocity_distance,
-            considered_distance)
+COMPILED = (body_velocity, lever_arm_velocity, fix_offset, vertical_projection, accel_at_rest,
+            velocity_distance, considered_distance)
 """What :mod:`sins_ukf_core.compiled.model_kernels` compiles, one filter's ``(k, 3)`` rows each
 (:data:`~sins_ukf_core.compiled.model_kernels.SIGNATURES`)."""

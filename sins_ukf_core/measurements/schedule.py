@@ -38,6 +38,7 @@ from ..chi2 import chi2_quantile
 from ..config import EstimatorConfig
 from ..constants import DEG
 from ..detectors import QuasiStaticDetector, StationarityDetector
+from ..masks import decisions_for
 from .base import Observation
 from .gravity import ContinuousGravity, gravity_continuous, gravity_tilt
 from .zero_motion import zero_angular_rate, zero_velocity
@@ -67,16 +68,20 @@ class SelfAiding:
         self.sensors = sensors
         c = config
         self.gate = gate
+        # The per-filter decisions below, Python's for one filter (:mod:`sins_ukf_core.masks`: the
+        # zero-motion updates' masks at every reading, 1-5 us each as numpy's 0-d arrays).
+        self._ops = ops = decisions_for(batch_shape)
         self.stationary = _stationary_detector(c)
         # Per zero-motion update: withheld for the rest of the detected interval (per filter), its
         # gate having refused it there (contradicted).
-        self._withheld = {sensor: np.zeros(batch_shape, dtype=bool) for sensor in ZERO_MOTION}
-        self._still_run = np.zeros(batch_shape, dtype=int)
-        self._still_sum = np.zeros(batch_shape + (3,))  # the still run's rate readings summed, rad/s
+        self._withheld = {sensor: ops.over(False, batch_shape) for sensor in ZERO_MOTION}
+        self._still_run = ops.over(0, batch_shape)  # readings, an int per filter
+        self._no_rates = np.zeros(batch_shape + (3,))
+        self._still_sum = self._no_rates  # the still run's rate readings summed, rad/s (never in place)
         # The still run's last SCALES_WINDOWS window means (rad/s), newest first: the rate test's
         # trailing scales (:meth:`_trailing_quiet`).
         self._window_means = np.zeros(batch_shape + (max(SCALES_WINDOWS, c.zaru_confirm_windows + 1), 3))
-        self._confirmed = np.zeros(batch_shape, dtype=int)  # quiet windows in a row in the still run
+        self._confirmed = ops.over(0, batch_shape)  # quiet windows in a row in the still run
         # Static levelling's rest rate (body axes, rad/s), its variance per axis (rad^2/s^2) and stamp (s):
         # the zero-rate update's rate test refers to it (:meth:`_quiet`); None before (or without) it.
         self._rest_rate: tuple[np.ndarray, float, float] | None = None
@@ -138,13 +143,13 @@ class SelfAiding:
 
     def observations(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray) -> list[Observation]:
         """What is due at the reading stamped ``t`` (s), ``accel_b`` (m/s^2), ``gyro_b`` (rad/s)."""
-        c, out = self.config, []
+        c, out, ops = self.config, [], self._ops
         if self.stationary is not None:
-            still = np.asarray(self.stationary.update(accel_b, gyro_b))
+            still = ops.mask(self.stationary.update(accel_b, gyro_b))
             if c.zupt_enabled and (where := self._allowed("zero_velocity", still)) is not False:
                 out.append(_for(zero_velocity(t, c.zupt_std_m_s, self.batch_shape), where))
             # Readings called still in a row (per filter): a ZARU at every W-th, on disjoint windows.
-            self._still_run = np.where(still, self._still_run + 1, 0)
+            self._still_run = ops.where(still, self._still_run + 1, 0)
             if c.zaru_enabled:
                 out += self._zero_rate(t, still, gyro_b)
         if self.continuous is not None:
@@ -152,12 +157,12 @@ class SelfAiding:
             if due is not None:
                 out.append(gravity_continuous(t, *due))
         elif self.quasi_static is not None:
-            level = np.asarray(self.quasi_static.update(accel_b, gyro_b))
-            if level.any() and t - self._last_tilt_s >= c.gravity_tilt_interval_s:
+            level = ops.mask(self.quasi_static.update(accel_b, gyro_b))
+            if ops.count(level) and t - self._last_tilt_s >= c.gravity_tilt_interval_s:
                 self._last_tilt_s = t
                 variance = c.accel_noise_std_m_s2**2 / self.quasi_static.window + c.gravity_tilt_std_m_s2**2
                 out.append(_for(gravity_tilt(t, self.quasi_static.mean_accel_b, variance),
-                                None if level.all() else level))
+                                None if ops.every(level) else level))
         if c.nhc_enabled and t - self._last_nhc_s >= c.nhc_interval_s:
             self._last_nhc_s = t
             out.append(self.sensors.non_holonomic(t, self.batch_shape))
@@ -185,17 +190,16 @@ class SelfAiding:
         less the filters whose interval it was refused in (the gate's refusals since the last
         reading, each counted ``contradicted``, start a withholding; a reading called moving ends it;
         each update withheld is counted ``withheld``). None: every filter; False: none."""
-        counts = self.sensors.counters[sensor]
-        refused = (np.zeros(self.batch_shape, dtype=bool) if self.gate is None
-                   else self.gate.take_refused(sensor))
-        counts["contradicted"] += int(np.count_nonzero(refused))
+        counts, ops = self.sensors.counters[sensor], self._ops
+        refused = ops.over(False, self.batch_shape) if self.gate is None else self.gate.take_refused(sensor)
+        counts["contradicted"] += ops.count(refused)
         self._withheld[sensor] = withheld = (self._withheld[sensor] | refused) & still
         made = still if due is None else still & due
-        counts["withheld"] += int(np.count_nonzero(withheld & made))
-        allowed = made & ~withheld
-        if not allowed.any():
+        counts["withheld"] += ops.count(withheld & made)
+        allowed = made & ops.negated(withheld)
+        if not ops.count(allowed):
             return False
-        return None if allowed.all() else allowed
+        return None if ops.every(allowed) else allowed
 
     def _zero_rate(self, t: float, still: np.ndarray, gyro_b: np.ndarray) -> list[Observation]:
         """The zero-rate update due at the reading stamped ``t`` (s), ``gyro_b`` (rad/s), called
@@ -203,7 +207,7 @@ class SelfAiding:
         c = self.config
         window_end = self._window_end()  # the reading's place in its still run, for all that follows
         if self._rest_rate is not None:  # the rate test's run mean (:meth:`_quiet`)
-            self._still_sum = np.where(still[..., None], self._still_sum + gyro_b, 0.0)
+            self._still_sum = self._ops.select(still, self._still_sum + gyro_b, self._no_rates, 1)
             self._keep_window_mean(window_end)
         where = self._allowed("zero_angular_rate", still, self._zaru_due(t, window_end))
         if where is False:
@@ -236,15 +240,15 @@ class SelfAiding:
         window ends: everything it decides is at a window's end (between them a ZARU is never due and
         a run is confirmed or dropped only at its end or a refused window), and it is most of the
         schedule's cost (the trailing scales' sums), so the readings between skip it."""
-        due = window_end.copy()
+        ops, due = self._ops, window_end
         if self.config.zaru_held_readings:
-            due &= self._still_run >= self.config.zaru_held_readings
+            due = due & (self._still_run >= self.config.zaru_held_readings)
         if self.config.zaru_held_readings or self._rest_rate is not None:
-            quiet = self._quiet(t) if window_end.any() else np.ones(self.batch_shape, dtype=bool)
-            self.sensors.counters["zero_angular_rate"]["turning"] += int(np.count_nonzero(due & ~quiet))
+            quiet = ops.mask(self._quiet(t)) if ops.count(window_end) else ops.over(True, self.batch_shape)
+            self.sensors.counters["zero_angular_rate"]["turning"] += ops.count(due & ops.negated(quiet))
             if self._rest_rate is not None:
                 return due & self._confirm(quiet, window_end)
-            due &= quiet
+            due = due & quiet
         return due
 
     def _window_end(self) -> np.ndarray:
@@ -266,11 +270,12 @@ class SelfAiding:
         the z bias error over its std, RMS, 8.3 made at once (5.9 with the trailing scales,
         :meth:`_trailing_quiet`), 1.47 four windows later, 0.94 at the default eight. ``boundary``:
         :meth:`_window_end` at this reading."""
-        ended = (self._still_run == 0) | (boundary & ~quiet)
+        ops = self._ops
+        ended = (self._still_run == 0) | (boundary & ops.negated(quiet))
         confirm = self.config.zaru_confirm_windows
-        dropped = np.where(ended, np.minimum(self._confirmed, confirm), 0)
-        self.sensors.counters["zero_angular_rate"]["unconfirmed"] += int(np.sum(dropped))
-        self._confirmed = np.where(ended, 0, self._confirmed + boundary)
+        dropped = ops.where(ended, ops.minimum(self._confirmed, confirm), 0)
+        self.sensors.counters["zero_angular_rate"]["unconfirmed"] += ops.total(dropped)
+        self._confirmed = ops.where(ended, 0, self._confirmed + boundary)
         return self._confirmed > confirm
 
     def _quiet(self, t: float) -> np.ndarray:
@@ -316,7 +321,7 @@ class SelfAiding:
         quiet = np.einsum("...i,...i->...", offset, offset) <= bound
         if self._rest_rate is None:
             return quiet
-        run = np.maximum(self._still_run, 1)
+        run = np.maximum(np.asarray(self._still_run), 1)
         offset = self._still_sum / run[..., None] - reference
         quiet &= np.einsum("...i,...i->...", offset, offset) <= quantile * (noise / run + variance)
         return quiet & self._trailing_quiet(reference, quantile * noise, quantile * variance)
@@ -324,10 +329,10 @@ class SelfAiding:
     def _keep_window_mean(self, kept: np.ndarray) -> None:
         """At a still run's every W-th reading (``kept``, :meth:`_window_end`: the window then wholly
         in the run), its window mean (rad/s) goes first in the run's kept window means."""
-        if kept.any():
+        if self._ops.count(kept):
             mean = np.broadcast_to(self.stationary.mean_gyro_b, self.batch_shape + (3,))
             shifted = np.concatenate((mean[..., None, :], self._window_means[..., :-1, :]), axis=-2)
-            self._window_means = np.where(kept[..., None, None], shifted, self._window_means)
+            self._window_means = self._ops.select(kept, shifted, self._window_means, 2)
 
     def _trailing_quiet(self, reference: np.ndarray, noise_bound: float,
                         reference_bound: float) -> np.ndarray:

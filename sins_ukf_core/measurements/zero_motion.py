@@ -14,6 +14,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .. import earth
@@ -46,10 +48,19 @@ def zero_velocity(t: float, std_m_s: float, batch_shape: tuple[int, ...] = ()) -
     vertical is given up (a foot's swing pitches it): measured on the three pyshoe trials with
     params/foot_pyshoe.yaml, 0.027 / 0.069 / 0.066 -> 0.028 / 0.056 / 0.089 m (projecting only a
     stance's held ZUPTs, not its first, gave 0.027 / 0.100 / 0.070 m)."""
-    r = np.broadcast_to(std_m_s**2 * np.eye(3), batch_shape + (3, 3))
-    return Observation("zero_velocity", float(t), np.zeros(batch_shape + (3,)), r, _predict_velocity,
+    y, r = _zero_velocity_arrays(float(std_m_s), batch_shape)
+    return Observation("zero_velocity", float(t), y, r, _predict_velocity,
                        projection_at=_gyro_bias_off_the_vertical, std_bounds=std_range("zupt_std_m_s"),
                        **_ZERO_MOTION)
+
+
+@functools.lru_cache(maxsize=16)
+def _zero_velocity_arrays(std_m_s: float, batch_shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """A ZUPT's ``y`` and ``R``, read-only and shared by every ZUPT of that std and batch (made at
+    every still reading: 5-8 us of numpy calls each time otherwise)."""
+    y = np.zeros(batch_shape + (3,))
+    y.flags.writeable = False
+    return y, np.broadcast_to(std_m_s**2 * np.eye(3), batch_shape + (3, 3))
 
 
 def _gyro_bias_off_the_vertical(nav: StrapdownModel, x: np.ndarray, p: np.ndarray) -> np.ndarray:
