@@ -794,9 +794,9 @@
 
     # A reading at or beyond accel_range_m_s2 or gyro_range_rad_s (counted saturated): hold predicts
     # with the last good reading and makes no self-aiding update at it; inflate uses it with each
-    # clipped axis's variance raised by its range squared (the excess is unknown, the rest of the
-    # reading good: a foot's heel strike clips one axis for a reading or two). One of: hold,
-    # inflate. Changes at run time. Default hold.
+    # clipped axis at its range, its variance raised by the range squared (a foot's heel strike
+    # clips one axis for a reading or two); neither levels the filter on it. One of: hold, inflate.
+    # Changes at run time. Default hold.
     saturation_policy: hold
 
     # --- Calibration states (docs/calibration.md) -----------------------------------------------------

@@ -450,8 +450,8 @@ class EstimatorConfig(SelfAidingParameters):
     saturation_policy: str = parameter("hold",
         "a reading at or beyond accel_range_m_s2 or gyro_range_rad_s (counted saturated): hold "
         "predicts with the last good reading and makes no self-aiding update at it; inflate uses it "
-        "with each clipped axis's variance raised by its range squared (the excess is unknown, "
-        "the rest of the reading good: a foot's heel strike clips one axis for a reading or two)",
+        "with each clipped axis at its range, its variance raised by the range squared (a foot's "
+        "heel strike clips one axis for a reading or two); neither levels the filter on it",
         choices=SATURATION_POLICIES, when="runtime")
     levelling_gyro_bias: bool = parameter(True,
         "static levelling starts the gyro bias states at the window's mean rate (less the Earth's); "

@@ -54,10 +54,10 @@ from .world import WorldFrame
 REJECTION_REASONS = ("non_finite", "stale_stamp", "duplicate_stamp", "bad_covariance", "numerical",
                      "clock_jump")
 """Reasons a reading is refused (state and stamp untouched; ``clock_jump``: :mod:`.clock`)."""
-EVENTS = ("saturated", "sub_stepped", "reinitialised", "clamped", "clock_rebased", "missed_readings")
-"""Things that happen to accepted readings and are counted too (``clamped``: its own covariance's
-stds clamped into their bounds, ``covariance_policy: clamp``, :mod:`.validation`; the last two:
-:mod:`.clock`)."""
+EVENTS = ("saturated", "sub_stepped", "reinitialised", "clamped", "clock_rebased", "missed_readings",
+          "levelled_in_motion", "levelling_restarted")
+"""Things that happen to accepted readings and are counted too (``clamped``: :mod:`.validation`;
+``clock_rebased``, ``missed_readings``: :mod:`.clock`; the levelling window's: :mod:`.levelling`)."""
 _UPDATED, _PREDICTED = StepResult("updated"), StepResult("predicted")
 """The two results of an accepted step (frozen: one of each serves every step)."""
 _FIRST_RUN, _OVERFLOWED, _ADVANCED = Counting(), StepRun(False), StepRun(True)
@@ -242,10 +242,13 @@ class Estimator(Initialisation, ClockWatch, LateMeasurements):
                           magnitude: float, r: np.ndarray | None, arrival_s: float | None) -> StepResult:
         self._on_timeline(t, arrival_s)
         # Saturation is the sensor's, per axis of the sensor: checked before the mounting rotation.
-        saturated = magnitude >= self._smallest_range and bool(np.any(np.abs(y) >= self._ranges))
-        if saturated and self.config.saturation_policy == "inflate":
+        clipped = magnitude >= self._smallest_range and bool(np.any(np.abs(y) >= self._ranges))
+        saturated = clipped and self.config.saturation_policy != "inflate"  # predicted through
+        if clipped:
             self.counters["saturated"] += 1
-            r, saturated = self._inflated(y, r), False
+            if not saturated:
+                r, y = self._inflated(y, r), np.clip(y, -self._ranges, self._ranges)
+                accel_b, gyro_b = y[..., :3], y[..., 3:]
         if self._c_bi is not None:
             accel_b, gyro_b = self.base_link_axes(accel_b, gyro_b)
             y = np.concatenate((accel_b, gyro_b), axis=-1)
@@ -262,12 +265,10 @@ class Estimator(Initialisation, ClockWatch, LateMeasurements):
             # Waiting for the first fix (only ever before the first start), or starting.
             if self.startup.awaiting_fix:
                 return StepResult("initialising")
-            return self._start(t, accel_b, gyro_b, saturated)
+            return self._start(t, accel_b, gyro_b, clipped)
         substeps = self._substeps(t - self.t)
         if substeps > 1:
             self.counters["sub_stepped"] += 1
-        if saturated:
-            self.counters["saturated"] += 1
         aids = self.timeline.due(t)
         waited = len(aids)
         if self.self_aiding.active and not saturated:
@@ -283,9 +284,9 @@ class Estimator(Initialisation, ClockWatch, LateMeasurements):
         return _PREDICTED if saturated else _UPDATED
 
     def _inflated(self, y: np.ndarray, r: np.ndarray | None) -> np.ndarray:
-        """``saturation_policy`` inflate: the reading's covariance (sensor axes) with each clipped
-        axis's variance raised by its range squared: the true value lies beyond the range by an
-        unknown amount, taken as up to the range again (a heel strike past a 63.6 m/s^2 accelerometer)."""
+        """``saturation_policy`` inflate: the reading's covariance (sensor axes), each clipped axis's
+        variance raised by its range squared (a heel strike past a 63.6 m/s^2 accelerometer); its value
+        the range (the caller's clip: a garbled 1e30 as it came left the position 1e259 m off)."""
         base = self._r_default if r is None else np.asarray(r, dtype=float)
         clipped = np.abs(y) >= self._ranges
         return base + (clipped * self._ranges**2)[..., None] * np.eye(6)

@@ -12,6 +12,7 @@ import numpy as np
 from . import earth
 from . import quaternion as quat
 from .constants import DEG, STANDARD_GRAVITY_M_S2
+from .levelling import window_motion
 from .linalg import symmetrize
 from .measurements import Observation
 from .measurements.gnss import fix_of
@@ -147,14 +148,26 @@ class Initialisation:
         pitch = np.arctan2(-accel[..., 0], np.hypot(accel[..., 1], accel[..., 2]))
         yaw = np.broadcast_to(self.config.initial_rpy_deg[2] * DEG, roll.shape)
         rpy = np.stack((roll, pitch, yaw), axis=-1)
+        still, tilt_std = window_motion(self.config, accel, gyro, samples, t - self._levelling_start_s)
         self._initialize_from_readings(t, r_e, accel, gyro, np.zeros(3), rpy)
-        self.self_aiding.levelled(t, accel, gyro, samples)
         state, error = self.model.layout.state, self.model.layout.error
+        if not np.all(still):
+            self.counters["levelled_in_motion"] += int(np.count_nonzero(~still))
+            layout = self.model.multiplicative_layout
+            std = np.broadcast_to(self.default_std(), self.batch_shape + (layout.error_dim,)).copy()
+            std[..., layout.error.q_eb] = np.hypot(std[..., layout.error.q_eb], tilt_std[..., None])
+            self.p = self.model.filter_covariance(self.x, std[..., :, None] * np.eye(layout.error_dim)
+                                                  * std[..., None, :])
+        else:  # a window in motion is no reference of rest for the zero-motion updates
+            self.self_aiding.levelled(t, accel, gyro, samples)
         if "b_g" in state and not self.config.levelling_gyro_bias:
             self.x[..., state.b_g] = 0.0  # its prior (initial_gyro_bias_std_rad_s) is already in P
         elif "b_g" in state:
             earth_rate_b = quat.rotate(quat.conjugate(self.x[..., state.q_eb]), earth.OMEGA_IE_E)
-            self.x[..., state.b_g] = gyro - earth_rate_b
+            measured = gyro - earth_rate_b
+            # a window in motion: its mean is the turn or the bias, which the gyro cannot tell
+            # apart; zero, with a std that covers either (the prior's, or the mean itself)
+            self.x[..., state.b_g] = np.where(still[..., None], measured, 0.0)
             if "w_ib_b" in state:
                 self.x[..., state.w_ib_b] = earth_rate_b
             # The window averages the white noise down and the bias drifts little across it; what
@@ -164,14 +177,17 @@ class Initialisation:
             variance = max(c.gyro_noise_std_rad_s**2 / samples
                            + c.gyro_bias_random_walk_rad_s_per_sqrt_s**2 * window_s,
                            c.initial_gyro_bias_std_rad_s**2)
+            variance = np.where(still[..., None], variance,
+                                np.maximum(measured**2, c.initial_gyro_bias_std_rad_s**2))
             self.p[..., error.b_g, :] = 0.0
             self.p[..., :, error.b_g] = 0.0
-            self.p[..., error.b_g, error.b_g] = variance * np.eye(3)
+            self.p[..., error.b_g, error.b_g] = variance[..., :, None] * np.eye(3)
 
     def _start(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray, saturated: bool) -> StepResult:
         if saturated:
-            # A clipped reading says nothing reliable about the attitude or the rates.
-            self.counters["saturated"] += 1
+            # A clipped reading says nothing reliable about the attitude or the rates (counted by
+            # the caller): not levelled on, whatever the saturation policy (inflate's clipped
+            # reading averaged in tilted a still foot's levelling by 27 deg at a 0.5 deg std).
             self.t = float(t)
             return StepResult("initialising")
         if self._restart_from is not None:
@@ -181,6 +197,10 @@ class Initialisation:
         if self.config.init_mode == "explicit":
             self._initialize_from_config(t, self.startup.r_e, accel_b, gyro_b)
             return StepResult("initialised")
+        if self._levelling and t - self.t > self.config.max_gap_s:
+            # A gap inside the window: the readings before it say nothing of the attitude after it.
+            self._levelling = []
+            self.counters["levelling_restarted"] += 1
         self._levelling.append((accel_b, gyro_b))
         if len(self._levelling) == 1:
             self._levelling_start_s = float(t)

@@ -251,13 +251,14 @@ def test_static_levelling_finds_roll_and_pitch():
     assert found[2] == pytest.approx(30.0, abs=1e-9)
 
 
-@pytest.mark.parametrize(("states", "explicit"), [(15, 0.05), (21, None), (28, 0.002)])
+@pytest.mark.parametrize(("states", "explicit"), [(15, 0.05), (21, None), (28, 0.02)])
 def test_static_levelling_leaves_the_gyro_bias_no_surer_than_its_prior(states, explicit):
     """A still window measures the gyro bias at rest (its mean starts the estimate) but not what
     changes it once moving (g-sensitivity, temperature, a slow rotation): the bias's std after
     levelling is the window's (noise / sqrt(n): 2.5e-4 rad/s here) floored at
     initial_gyro_bias_std_rad_s, the profile's turn-on bias unless set (a Jackal's 21-state run
-    gated 200 true headings with the window's std alone)."""
+    gated 200 true headings with the window's std alone). The floors are the profile's or above:
+    this seed's bias (0.015 rad/s on y) is past a 0.002 prior, which the next test takes."""
     rate, samples = 100.0, 1000
     profile = ImuProfile()
     data = SimulatedImu(profile, mode="real", seed=4).generate(
@@ -277,6 +278,28 @@ def test_static_levelling_leaves_the_gyro_bias_no_surer_than_its_prior(states, e
     # the estimate is still the window's mean, to its own accuracy
     bias_error = est.x[est.model.layout.state.b_g] - data.gyro_bias_b[samples - 1]
     assert np.all(np.abs(bias_error) < 4 * profile.gyro_noise_std_rad_s(rate) / np.sqrt(samples))
+
+
+def test_a_levelled_bias_past_its_prior_is_not_taken_for_rest():
+    """The same still window with a gyro prior of 0.002 rad/s, a seventh of this seed's bias: a
+    mean rate the prior does not explain is a turn or a wrong prior, which the gyro cannot tell
+    apart; counted ``levelled_in_motion``, the bias starts at zero with a std per axis of the
+    window's mean (each axis's error within 3 of it), not at the mean with the 0.002 std."""
+    rate, samples = 100.0, 1000
+    profile = ImuProfile()
+    data = SimulatedImu(profile, mode="real", seed=4).generate(
+        stationary(LAT_DEG, LON_DEG, H_M, duration_s=samples / rate + 1.0), samples / rate + 1.0,
+        output_rate_hz=rate)
+    est = Estimator(profile_config(profile, rate, init_mode="static_levelling", levelling_samples=samples,
+                                   initial_gyro_bias_std_rad_s=0.002))
+    for k in range(samples):
+        est.step(data.t[k], data.accel_b[k], data.gyro_b[k])
+    assert est.counters["levelled_in_motion"] == 1
+    b_g = est.model.layout.error.b_g
+    sigma = np.sqrt(np.diag(est.p)[b_g])
+    assert np.all(est.x[est.model.layout.state.b_g] == 0.0)
+    assert np.all(np.abs(data.gyro_bias_b[samples - 1]) <= 3.0 * sigma) and np.all(sigma >= 0.002)
+    assert np.abs(data.gyro_bias_b[samples - 1]).max() > 5 * 0.002  # the case: a bias past its prior
 
 
 def level_imu():

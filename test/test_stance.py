@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
+from sins_ukf_core import earth
 from sins_ukf_core import quaternion as quat
 from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_core.detectors import StationarityDetector
@@ -24,6 +25,7 @@ from sins_ukf_core.imu_grades import IMU_GRADES
 from sins_ukf_core.measurements.schedule import detector_sizing
 from sins_ukf_core.sim.faults import start_config
 from sins_ukf_core.sim.imu import SimulatedImu
+from sins_ukf_core.sim.trajectory import stationary
 from sins_ukf_core.sim.trajectory_aided import StopAndGo
 
 RATE_HZ = 200.0
@@ -370,6 +372,97 @@ def test_a_clipped_reading_is_counted_and_inflates_its_step():
         assert est.counters["saturated"] == 1
     assert grown["inflate"] == pytest.approx((63.6 * 0.005) ** 2, rel=0.2)
     assert grown["hold"] < 1e-3 * grown["inflate"]
+
+
+@pytest.mark.parametrize("glitch", [1e8, 1e30])
+def test_a_clipped_reading_far_past_the_range_is_taken_at_the_range(glitch):
+    """``inflate`` takes a clipped axis at its range: a garbled value far past it (a 1e30 used as it
+    came left the position 1e259 m off at a 0.01 m std and every later reading refused) moves the
+    velocity by at most the range for one reading, inside the inflated variance, and the filter
+    goes on stepping."""
+    est = _levelled(accel_range_m_s2=63.6, saturation_policy="inflate")
+    est.step(0.105, np.array([glitch, 0.0, 9.81]), np.zeros(3))
+    v = est.model.layout.error.v_e
+    speed, std = np.linalg.norm(est.x[est.model.layout.state.v_e]), np.sqrt(np.trace(est.p[v, v]))
+    assert speed <= 63.6 * 0.005 * 1.01 and speed <= 3.0 * std, (speed, std)
+    for k in range(22, 60):
+        assert est.step(0.005 * k, np.array([0.0, 0.0, 9.81]), np.zeros(3)).status == "updated"
+    assert est.counters["saturated"] == 1 and np.isfinite(est.p).all()
+
+
+@pytest.mark.parametrize("policy", ["hold", "inflate"])
+def test_a_clipped_reading_is_left_out_of_static_levelling(policy):
+    """A still, level IMU whose levelling window holds one clipped reading (100 m/s^2 on x past a
+    63.6 range): levelled level either way (averaged in, inflate's tilted the window by 27 deg at a
+    0.5 deg std), the reading counted ``saturated``."""
+    config = EstimatorConfig(init_mode="static_levelling", levelling_samples=20, accel_range_m_s2=63.6,
+                             saturation_policy=policy)
+    est = Estimator(config)
+    k = 0
+    while est.x is None:
+        est.step(0.005 * k, np.array([100.0 if k == 3 else 0.0, 0.0, 9.81]), np.zeros(3))
+        k += 1
+    assert k == 21 and est.counters["saturated"] == 1
+    roll, pitch, _ = quat.to_rpy(est.solution().q_nb)
+    assert abs(roll) < 1e-9 and abs(pitch) < 1e-9
+
+
+def _rolled_reading(roll_rad: float) -> np.ndarray:
+    """A still IMU's specific force, rolled by ``roll_rad`` about x, at the default site's gravity."""
+    return G_SITE * np.array([0.0, np.sin(roll_rad), np.cos(roll_rad)])
+
+
+G_SITE = float(earth.normal_gravity_magnitude(np.radians(55.0), 0.0))  # the default site's, m/s^2
+HANDHELD = {"init_mode": "static_levelling", "levelling_samples": 100, "zupt_enabled": True,
+            "zaru_enabled": True}
+
+
+def test_a_window_that_turns_while_it_levels_is_counted_and_the_rest_after_it_is_found():
+    """Turning about x at a varying 0.5-1.5 rad/s through the 0.5 s window, then still for 10 s: the
+    window is counted ``levelled_in_motion``, its roll published with a std that covers the turn,
+    the gyro bias not taken from its 1 rad/s mean, and the rest after it detected (taken as the
+    reference of rest, it made no ZUPT in 60 s and left the roll 7.8 deg off at a 0.4 deg std)."""
+    est, dt, roll = Estimator(EstimatorConfig(**HANDHELD)), 0.005, 0.0
+    for k in range(100):
+        rate = 1.0 + 0.5 * np.sin(2.0 * np.pi * k * dt)
+        est.step(k * dt, _rolled_reading(roll), np.array([rate, 0.0, 0.0]))
+        roll += rate * dt if k < 99 else 0.0
+    assert est.counters["levelled_in_motion"] == 1
+    error = quat.to_rpy(est.solution().q_nb)[0] - roll
+    assert abs(error) > np.radians(5.0) and abs(error) < 3.0 * np.sqrt(est.solution().cov_pose_n[3, 3])
+    assert np.all(est.x[est.model.layout.state.b_g] == 0.0)
+    for k in range(100, 2100):
+        est.step(k * dt, _rolled_reading(roll), np.zeros(3))
+    assert est.aiding_counters["zero_velocity"]["applied"] > 1000
+    assert abs(quat.to_rpy(est.solution().q_nb)[0] - roll) < np.radians(0.5)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_still_noisy_window_with_turn_on_biases_levels_as_still(seed):
+    """The stillness test's false alarms: a simulated ADIS16354 at rest (its white noise and turn-on
+    biases drawn from the profile the test is sized by), four seeds, none called moving."""
+    data = SimulatedImu(mode="real", seed=seed).generate(stationary(duration_s=1.0), 1.0,
+                                                         output_rate_hz=200.0)
+    est = Estimator(EstimatorConfig(**HANDHELD, accel_noise_std_m_s2=data.accel_noise_std_m_s2,
+                                    gyro_noise_std_rad_s=data.gyro_noise_std_rad_s))
+    for t, a, w in zip(data.t[:101], data.accel_b, data.gyro_b, strict=False):
+        est.step(t, a, w)
+    assert est.initialised and est.counters["levelled_in_motion"] == 0
+
+
+def test_a_gap_inside_the_levelling_window_starts_it_again():
+    """Half a window level, a gap longer than ``max_gap_s``, then the IMU set down rolled by 30 deg:
+    the window starts again after the gap (counted ``levelling_restarted``), so the roll is 30 deg
+    (averaged across the gap it was 15 deg, at 15 of its stds)."""
+    est = Estimator(EstimatorConfig(**HANDHELD))
+    for k in range(50):
+        est.step(0.005 * k, _rolled_reading(0.0), np.zeros(3))
+    k = 0
+    while not est.initialised:
+        est.step(300.0 + 0.005 * k, _rolled_reading(np.radians(30.0)), np.zeros(3))
+        k += 1
+    assert k == 100 and est.counters["levelling_restarted"] == 1
+    assert np.degrees(quat.to_rpy(est.solution().q_nb)[0]) == pytest.approx(30.0, abs=1e-6)
 
 
 def _zaru_in_a_rolling_then_held_stance(held: int) -> tuple[np.ndarray, np.ndarray]:

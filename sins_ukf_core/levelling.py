@@ -1,0 +1,45 @@
+"""Static levelling's window judged: whether its readings are what a still IMU reads, and what its
+motion leaves of the tilt (:meth:`~sins_ukf_core.initialisation.Initialisation._level`); a gap
+inside the window starts it again (``levelling_restarted``, ``Initialisation._start``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import earth
+from .chi2 import chi2_quantile
+from .config import EstimatorConfig
+from .constants import DEG
+
+
+def window_motion(config: EstimatorConfig, accel: np.ndarray, gyro: np.ndarray, samples: int,
+                  window_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per filter, whether static levelling's window was still, and the tilt std (rad) its
+    motion leaves: the window's means (``accel`` m/s^2, ``gyro`` rad/s, body axes) over
+    ``samples`` readings spanning ``window_s`` (s).
+
+    Still: ``|f| - g`` within what the accelerometer's noise and turn-on bias explain along
+    gravity, and the mean rate within what the gyro's noise, turn-on bias and the Earth's rate
+    explain (chi-square with 1 and 3 dof at ``stationary_probability``), the tests of
+    :func:`~sins_ukf_core.measurements.schedule.detector_sizing`. A turn or an acceleration
+    during the window leaves a mean that is neither gravity's direction nor the gyro bias: taken
+    as they were (an IMU turning at 1 rad/s while it levelled, then still), the roll stayed 7.8 deg
+    off at a 0.4 deg std, the 1 rad/s taken as the bias, and the zero-motion detector, referred
+    to that window as its rest, called the rest that followed moving (no ZUPT in 60 s). Not
+    still (counted ``levelled_in_motion``: in motion, or a turn-on bias past its configured
+    std, which a gyro cannot tell from a steady turn): the tilt std grows by the turn across the
+    window (the mean rate times the window) and the angle ``|f| - g`` makes with gravity; the
+    gyro bias starts at zero with a std per axis of the larger of its prior's and the window's
+    mean rate (either explanation inside it); the detector keeps its configured sizing."""
+    c, p = config, config.stationary_probability
+    g = earth.normal_gravity_magnitude(c.initial_latitude_deg * DEG, c.initial_height_m)
+    off_g = np.linalg.norm(accel, axis=-1) - g
+    rate = np.linalg.norm(gyro, axis=-1)
+    accel_variance = c.accel_noise_std_m_s2**2 / samples + c.initial_accel_bias_std_m_s2**2
+    gyro_variance = (c.gyro_noise_std_rad_s**2 / samples + c.initial_gyro_bias_std_rad_s**2
+                     + earth.OMEGA_IE_RAD_S**2)
+    still = ((off_g**2 <= chi2_quantile(p, 1) * accel_variance)
+             & (rate**2 <= chi2_quantile(p, 3) * gyro_variance))
+    tilt_off_g = np.arcsin(np.minimum(np.abs(off_g) / g, 1.0))
+    tilt_std = np.minimum(np.hypot(rate * window_s, tilt_off_g), np.pi / 2)
+    return np.asarray(still), np.where(still, 0.0, tilt_std)
