@@ -33,7 +33,8 @@ std a NaN variance, refused as ``bad_covariance``.
 A geodetic fix (:func:`geodetic_refusal`): ``|latitude| <= 90 deg``, ``|longitude| <= 180 deg``,
 the ellipsoidal height within ``fix_height_range_m``; otherwise ``out_of_range`` (a wrong unit or a
 garbled message would wrap onto another place on Earth). It is checked before the fix may be fused,
-become the datum or the start position; a refused first fix leaves both untouched.
+become the datum or the start position; a refused first fix leaves both untouched. A wheel
+odometer's velocity likewise (:data:`WHEEL_SPEED_MAX_M_S`).
 """
 
 from __future__ import annotations
@@ -54,6 +55,11 @@ if TYPE_CHECKING:
 
 __all__ = ["COVARIANCE_POLICIES", "Checked", "check_covariance", "checked_observation",
            "checked_pose_variances", "geodetic_refusal", "largest_magnitude", "variance_of_std"]
+WHEEL_SPEED_MAX_M_S = 150.0
+"""The fastest a wheel odometer's velocity component may read (m/s, 540 km/h: past every road car and
+wheeled robot); beyond, ``out_of_range``. Believed as it came, a garbled 1e6 m/s was gated for
+``gate_recovery_s`` and then recovered as a sensor the estimate disagreed with, the filter 3e7 m
+away 40 s later at a velocity std of 7-78 m/s."""
 SYMMETRY_TOLERANCE = 1e-9
 """A covariance is symmetric when ``|R - R^T| <= SYMMETRY_TOLERANCE * max|R|`` entrywise."""
 

@@ -50,7 +50,7 @@ from .. import quaternion as quat
 from ..calibration import state_of
 from ..chi2 import chi2_quantile
 from ..mechanization import StrapdownModel
-from ..validation import std_range, variance_of_std
+from ..validation import WHEEL_SPEED_MAX_M_S, std_range, variance_of_std
 from . import points
 from .base import (
     Observation,
@@ -86,6 +86,8 @@ class BodyVelocity:
     """Its observations' gating probability (``Observation.gating``)."""
     std_bounds: tuple[float, float | None] = (0.0, None)
     """The stds its observations may state (``Observation.std_bounds``)."""
+    speed_limit_m_s: float | None = None
+    """The largest component its observations may read, m/s (None: none); past it ``out_of_range``."""
 
     def observation(self, t: float, v_b_m_s: np.ndarray, covariance: np.ndarray,
                     axes: tuple[int, ...] = (0, 1, 2), scale_state: str | None = None,
@@ -98,11 +100,15 @@ class BodyVelocity:
         if v.shape[-1:] != (len(axes),):
             raise ValueError(f"wheel velocity: components {v.shape[-1:] or 'none'} for axes {tuple(axes)}")
         states = {"scale_state": scale_state, "offset_state": offset_state}
+        # one filter's few components in Python (numpy's reduction: 2-3 us of a wheel message's 30)
+        fastest = (max(map(abs, v.tolist())) if v.ndim == 1 else float(np.max(np.abs(v)))) if v.size else 0.0
+        refused = self.speed_limit_m_s is not None and fastest > self.speed_limit_m_s
         return Observation(self.sensor, float(t), v, np.asarray(covariance, float),
                            partial(self.predict, axes=list(axes), **states),
                            predict_at=partial(self.predict_at, axes=list(axes), **states),
                            consider_at=partial(attitude_considered, axes=list(axes)), role=self.role,
-                           gating=self.gating, std_bounds=self.std_bounds)
+                           gating=self.gating, std_bounds=self.std_bounds,
+                           refusal="out_of_range" if refused else None)
 
     def forward_speed(self, t: float, speed_m_s: np.ndarray, std_m_s: float,
                       scale_state: str | None = None, offset_state: str | None = None) -> Observation:
@@ -312,10 +318,12 @@ def odometer(lever_arm_b_m: np.ndarray, mounting_state: str | None = None) -> Bo
     """Wheel odometry's model at ``lever_arm_b_m`` (from the IMU, body axes, m): an absolute aiding
     and the vehicle's own velocity (a health restart may take its speed), not health-monitored
     (slips and spins are its outliers), on ``wheel_gating_probability``, its stds within
-    ``wheel_default_std_m_s``'s range (1e-4 to 1e3 m/s)."""
+    ``wheel_default_std_m_s``'s range (1e-4 to 1e3 m/s), no component past
+    :data:`~sins_ukf_core.validation.WHEEL_SPEED_MAX_M_S`."""
     return BodyVelocity(lever_arm_b_m, mounting_state=mounting_state,
                         role=Role.ABSOLUTE | Role.ODOMETER | Role.UNMONITORED,
-                        gating="wheel_gating_probability", std_bounds=std_range("wheel_default_std_m_s"))
+                        gating="wheel_gating_probability", std_bounds=std_range("wheel_default_std_m_s"),
+                        speed_limit_m_s=WHEEL_SPEED_MAX_M_S)
 
 
 def vehicle_constraint(lever_arm_b_m: np.ndarray, mounting_state: str | None = None) -> BodyVelocity:
