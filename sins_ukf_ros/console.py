@@ -16,7 +16,8 @@ not only on ``/diagnostics``:
   change is one warning;
 - each decision of the health monitor (:data:`~sins_ukf_core.health.HEALTH_EVENTS`: inconsistent, its
   covariance inflated, re-initialised by it, consistent again, a covariance ceiling applied) and each
-  re-initialisation across a gap, as counted since the last check;
+  re-initialisation across a gap, as counted since the last check, and a static levelling whose
+  window was not still (``levelled_in_motion``, :mod:`sins_ukf_core.levelling`);
 - every ``status_period_s`` (0: never) one line: the rate, what was received and rejected, the health,
   and the published covariance's position and attitude standard deviations.
 """
@@ -160,8 +161,10 @@ class ConsoleWatch:
     # --- decisions -------------------------------------------------------------------------------
     def _event_counts(self) -> dict[str, int]:
         counts = dict(self.runner.estimator.health_counters)
-        counts["reinitialised"] = self.runner.estimator.counters["reinitialised"]
-        return {key: int(counts.get(key, 0)) for key in (*HEALTH_EVENTS, "reinitialised")}
+        core = self.runner.estimator.counters
+        starts = ("reinitialised", "levelled_in_motion")
+        counts |= {key: core[key] for key in starts}
+        return {key: int(counts.get(key, 0)) for key in (*HEALTH_EVENTS, *starts)}
 
     def _decisions(self) -> list[tuple[str, str]]:
         counts, before = self._event_counts(), self._events
@@ -176,6 +179,11 @@ class ConsoleWatch:
         if new > 0:
             lines.append((WARNING, f"re-initialised across a gap in the IMU stamps longer than max_gap_s "
                                    f"({self.runner.config.max_gap_s:g} s) ({new} time(s))"))
+        if counts["levelled_in_motion"] > before["levelled_in_motion"]:
+            lines.append((WARNING, "static levelling: the IMU was not still (its mean rate or |f| - g past "
+                                   "the noise and the turn-on biases: a turn or a push while it levelled, "
+                                   "initial_gyro_bias_std_rad_s too small, or readings not in m/s^2 and "
+                                   "rad/s); levelled with its tilt's std widened"))
         return lines
 
     # --- status ----------------------------------------------------------------------------------

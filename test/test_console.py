@@ -31,9 +31,11 @@ class Feed:
     """A runner, a watch on it, and IMU messages at a chosen rate (stamps) checked every
     CHECK_PERIOD_S of the fake wall clock, as the node's timer does."""
 
-    def __init__(self, imu_timeout_s=5.0, tolerance=0.2, status_period_s=0.0) -> None:
+    def __init__(self, imu_timeout_s=5.0, tolerance=0.2, status_period_s=0.0, config=None,
+                 accel_b=(0.0, 0.0, G)) -> None:
         self.clock = Clock()
-        self.runner = EstimatorRunner(EstimatorConfig(), NodeOptions())
+        self.runner = EstimatorRunner(config or EstimatorConfig(), NodeOptions())
+        self.accel_b = accel_b
         self.watch = ConsoleWatch(self.runner, TOPIC, imu_timeout_s, tolerance, status_period_s, self.clock)
         self.stamp_ns = 1_000 * 10**9
         self.said: list[tuple[float, str, str]] = []
@@ -46,7 +48,7 @@ class Feed:
             if rate_hz:
                 for _ in range(round(rate_hz * CHECK_PERIOD_S)):
                     self.stamp_ns += round(1e9 / rate_hz)
-                    msg = cv.fill_imu(Imu(), (0.0, 0.0, G), (0.0, 0.0, 0.0),
+                    msg = cv.fill_imu(Imu(), self.accel_b, (0.0, 0.0, 0.0),
                                       *cv.nanoseconds_to_stamp(self.stamp_ns), "imu_link")
                     self.runner.process(msg)
             self.clock.now += CHECK_PERIOD_S
@@ -127,6 +129,20 @@ def test_each_health_decision_and_gap_reinitialisation_is_said():
     said = feed.run(CHECK_PERIOD_S, 100.0)
     assert any(level == WARNING and text.startswith("re-initialised across a gap") for level, text in said)
     assert feed.run(1.0, 100.0) == []  # each decision once
+
+
+@pytest.mark.parametrize("accel_b", [(0.0, 0.0, 1.0), (0.0, 0.0, G)])
+def test_a_levelling_window_that_was_not_still_is_said_once(accel_b):
+    """An accelerometer that reads in g (|f| 1 against 9.8 m/s^2) levels with its tilt's std widened,
+    counted ``levelled_in_motion``, and the console says so once, naming what to check; a still
+    IMU in m/s^2 says nothing."""
+    feed = Feed(config=EstimatorConfig(init_mode="static_levelling", levelling_samples=20), accel_b=accel_b)
+    said = feed.run(2.0, 100.0)
+    warned = [text for level, text in said if level == WARNING and text.startswith("static levelling")]
+    assert feed.runner.estimator.initialised
+    assert len(warned) == (1 if accel_b[2] == 1.0 else 0), said
+    assert feed.runner.estimator.counters["levelled_in_motion"] == len(warned)
+    assert all("not in m/s^2" in text for text in warned)
 
 
 def test_the_status_line_every_period_and_never_at_zero():
