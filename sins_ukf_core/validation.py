@@ -55,11 +55,12 @@ if TYPE_CHECKING:
 
 __all__ = ["COVARIANCE_POLICIES", "Checked", "check_covariance", "checked_observation",
            "checked_pose_variances", "geodetic_refusal", "largest_magnitude", "variance_of_std"]
-WHEEL_SPEED_MAX_M_S = 150.0
-"""The fastest a wheel odometer's velocity component may read (m/s, 540 km/h: past every road car and
-wheeled robot); beyond, ``out_of_range``. Believed as it came, a garbled 1e6 m/s was gated for
-``gate_recovery_s`` and then recovered as a sensor the estimate disagreed with, the filter 3e7 m
-away 40 s later at a velocity std of 7-78 m/s."""
+WHEEL_SPEED_MAX_M_S = 3000.0
+"""The fastest a wheel odometer's velocity component may read (m/s); beyond, ``out_of_range``: no
+wheel turns that fast (a rocket sled's record on rails is 2 885 m/s), and the project's own
+simulated odometer on the paper's 20 m/s^2 scenario reaches 1 200 m/s in its 60 s. Believed as it
+came, a garbled 1e6 m/s was gated for ``gate_recovery_s`` and then recovered as a sensor the
+estimate disagreed with, the filter 3e7 m away 40 s later at a velocity std of 7-78 m/s."""
 SYMMETRY_TOLERANCE = 1e-9
 """A covariance is symmetric when ``|R - R^T| <= SYMMETRY_TOLERANCE * max|R|`` entrywise."""
 

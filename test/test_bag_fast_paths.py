@@ -173,6 +173,18 @@ def test_wheel_reading_of_a_malformed_covariance_measures_every_axis():
     assert got.axes == (0, 1, 2) and got.covariance is None and got.refusal is None
 
 
+@pytest.mark.parametrize(("covariance", "speed", "refusal"), [
+    (np.zeros(36), 1e6, "out_of_range"), (np.eye(6).ravel(), -3001.0, "out_of_range"),
+    (np.eye(6).ravel(), 2999.0, None), (np.eye(6).ravel(), math.nan, None)])
+def test_wheel_reading_past_any_wheels_speed_is_refused_before_the_core(covariance, speed, refusal):
+    """A twist component past WHEEL_SPEED_MAX_M_S is ``out_of_range`` here, as the core judges it, so
+    the core never counts it; a NaN is the core's to refuse (``non_finite``)."""
+    msg = TYPESTORE.deserialize_cdr(_odometry_bytes(np.random.default_rng(8), "odom", "base_link"), ODOMETRY)
+    msg.twist.covariance = covariance
+    msg.twist.twist.linear.y = speed
+    assert acv.wheel_reading_from_msg(msg, 1000.0).refusal == refusal
+
+
 def test_error_differences_equal_numpy():
     rng = np.random.default_rng(9)
     v = rng.standard_normal(85) * 10.0 ** rng.integers(-300, 300, 85)

@@ -185,11 +185,11 @@ def test_a_fix_beyond_the_earth_is_refused_once_running():
     _assert_untouched(est, before)
 
 
-@pytest.mark.parametrize("speed", [1e6, -151.0, math.inf])
+@pytest.mark.parametrize("speed", [1e6, -3001.0, math.inf])
 def test_a_wheel_speed_past_any_vehicles_is_refused_and_one_below_is_not(speed):
-    """A wheel speed (or a velocity component) past WHEEL_SPEED_MAX_M_S, 150 m/s, is refused
+    """A wheel speed (or a velocity component) past WHEEL_SPEED_MAX_M_S, 3000 m/s, is refused
     ``out_of_range`` (``non_finite`` for an infinite one), never gated and then recovered as a
-    sensor the estimate disagrees with (a 1e6 m/s stream took the filter 3e7 m away); 149 m/s is
+    sensor the estimate disagrees with (a 1e6 m/s stream took the filter 3e7 m away); 2999 m/s is
     judged by the gate as any other."""
     est = _moving()
     before = _snapshot(est)
@@ -198,7 +198,7 @@ def test_a_wheel_speed_past_any_vehicles_is_refused_and_one_below_is_not(speed):
     assert est.fuse(est.aiding.wheel_velocity(est.t, np.array([1.0, speed, 0.0]), np.eye(3))).reason == wanted
     assert est.aiding_counters["wheel_velocity"][wanted] == 2
     _assert_untouched(est, before)
-    assert est.fuse(est.aiding.wheel_speed(est.t, 149.0, 0.1)).reason not in ("out_of_range", "non_finite")
+    assert est.fuse(est.aiding.wheel_speed(est.t, 2999.0, 0.1)).reason not in ("out_of_range", "non_finite")
 
 
 def test_a_first_fix_of_covariance_1e16_starts_nothing_or_starts_positive_definite():
