@@ -360,6 +360,29 @@ def test_a_changed_input_or_option_is_processed_again(fleet_inputs, tmp_path):
     assert content_hash([bag, changed]) != content_hash([bag, params])
 
 
+def test_a_changed_base_file_or_removed_outputs_process_the_bag_again(fleet_inputs, tmp_path):
+    """The hash takes in an overlay's whole chain: its ``base_file`` changed (the overlay itself
+    not), a re-run processes the bag again (it skipped, and reported the old figures as current);
+    and a recorded bag whose outputs were removed is processed again, not reported done."""
+    bags, params = fleet_inputs
+    bag = bag_path(bags, "a", GOOD["a"][0])
+    base = tmp_path / "base.yaml"
+    base.write_text(params.read_text())
+    overlay = tmp_path / "overlay.yaml"
+    overlay.write_text("/**:\n  ros__parameters:\n    base_file: base.yaml\n")
+    job = BagJob("a", str(bag), str(overlay), str(tmp_path / "out"), {"imu_topic": "/imu/data"}, csv=True)
+    first = run_bag(job)
+    assert first.status == "processed"
+    again = BagJob(**{**job.__dict__, "recorded": first.hash})
+    assert run_bag(again).status == "skipped"
+    base.write_text(params.read_text().replace("0.02", "0.03"))
+    assert run_bag(again).status == "processed"
+    second = run_bag(BagJob(**{**job.__dict__}))
+    (tmp_path / "out" / "a" / "a.csv").unlink()
+    assert run_bag(BagJob(**{**job.__dict__, "recorded": second.hash})).status == "processed"
+    assert (tmp_path / "out" / "a" / "a.csv").exists()
+
+
 def test_a_code_change_processes_the_bag_again(fleet_inputs, tmp_path, monkeypatch):
     """Gap 2: the manifest's hash takes in the code: after a filter update a re-run must not skip."""
     bags, params = fleet_inputs

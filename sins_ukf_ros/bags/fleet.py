@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from sins_ukf_core.parameters import ConfigError
+from sins_ukf_core.parameters import ConfigError, parameter_file_chain
 from sins_ukf_ros.bags.io import BagError, atomic_write_bytes
 from sins_ukf_ros.bags.process import process
 from sins_ukf_ros.bags.report import Summary, error_statistics
@@ -174,11 +174,12 @@ def run_bag(job: BagJob) -> BagResult:
         # The window by its repr: both fields, floats to the last bit (another offset, another hash).
         options = json.dumps(dict(job.options), sort_keys=True) + f"csv={job.csv} tum={job.tum} " \
             f"window={job.window!r} code={code_digest()}"
-        result.hash = content_hash([Path(job.input), Path(job.params)], options)
-        if job.recorded == result.hash:
+        # every file of an overlay's chain (its base_file's and theirs): the parameters it processes with
+        result.hash = content_hash([Path(job.input), *parameter_file_chain(job.params)], options)
+        out = Path(job.out_dir) / job.name
+        if job.recorded == result.hash and _outputs_present(job, out):
             result.status = "skipped"
             return result
-        out = Path(job.out_dir) / job.name
         out.mkdir(parents=True, exist_ok=True)
         summary = process(job.input, params=job.params, output=out / "bag", overwrite=True, quiet=True,
                           pipelined=False, csv=out / f"{job.name}.csv" if job.csv else None,
@@ -191,6 +192,14 @@ def run_bag(job: BagJob) -> BagResult:
         result.error = f"{error.filename or ''}: {error.strerror or error}"
     result.wall_s = time.perf_counter() - tic
     return result
+
+
+def _outputs_present(job: BagJob, out: Path) -> bool:
+    """Whether the outputs of ``job`` a finished run leaves under ``out`` are all there: a recorded
+    bag whose outputs were removed since is processed again, not reported done."""
+    wanted = [out / "bag"] + [out / f"{job.name}.{kind}" for kind, on in (("csv", job.csv), ("tum", job.tum))
+                              if on]
+    return all(path.exists() for path in wanted)
 
 
 def summary_row(summary: Summary) -> dict[str, Any]:
