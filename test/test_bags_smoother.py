@@ -5,6 +5,7 @@ plots, the summary's lines; the measurement formulation (paper_16.yaml) likewise
 from __future__ import annotations
 
 import re
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +13,7 @@ import pytest
 from bag_helpers import read_bag
 from param_helpers import estimator_params_with
 
+import sins_ukf_ros.bags.process as process_module
 from sins_ukf_ros.bags.process import process
 from sins_ukf_ros.bags.record import record
 from sins_ukf_ros.bags.smoothed import SMOOTHED_TOPIC, smoothed_tum_path
@@ -91,3 +93,24 @@ def test_the_measurement_formulation_smoothed_end_to_end(runs) -> None:
     t = (np.array([t for t, _ in forward]) - forward[0][0]) * 1e-9
     middle = np.argmin(np.abs(t - 10.0))
     assert var_s[middle, 0] < 0.5 * var_f[middle, 0], (var_s[middle], var_f[middle])
+
+
+def test_a_run_that_fails_part_way_leaves_no_smoother_store(runs, tmp_path, monkeypatch) -> None:
+    """The smoother's chunks live in a temporary folder of their own; a run that ends part way (here
+    a KeyboardInterrupt after 500 answers, as Ctrl-C or process_bag's SIGTERM handler raises) removes
+    it as a finished one does (4-81 MB were left in /tmp a run), and writes no output."""
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    real_write, written = process_module._AnswerWriter.write, [0]
+
+    def interrupted(self, item, answer):
+        written[0] += 1
+        if written[0] == 500:
+            raise KeyboardInterrupt
+        return real_write(self, item, answer)
+
+    monkeypatch.setattr(process_module._AnswerWriter, "write", interrupted)
+    params = estimator_params_with(tmp_path, "fix.yaml")
+    with pytest.raises(KeyboardInterrupt):
+        process(runs["bag"], "/imu/data", params, tmp_path / "out", smooth=True, quiet=True)
+    assert written[0] == 500
+    assert not list(tmp_path.glob("sins_ukf_smoother_*")) and not (tmp_path / "out").exists()

@@ -63,7 +63,7 @@ from sins_ukf_ros.bags.pipeline import (
 from sins_ukf_ros.bags.plots import write_plots
 from sins_ukf_ros.bags.report import SeriesRecorder, Summary
 from sins_ukf_ros.bags.setup import NodeSetup, load_node_setup
-from sins_ukf_ros.bags.smoothed import SmoothedOutputs, deferring_runner, smoothed_tum_path
+from sins_ukf_ros.bags.smoothed import SmoothedOutputs, deferring_runner, smoothed_tum_path, store_removed
 from sins_ukf_ros.bags.truth import TruthTopic, copy_truth_message, error_fields, read_truth
 from sins_ukf_ros.bags.window import PlaybackWindow, opened
 from sins_ukf_ros.runner import EstimatorRunner, Output, ProcessResult
@@ -119,7 +119,7 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
         runner = deferring_runner(setup.config, setup.options, smooth)
         series = SeriesRecorder(csv is not None or plots is not None or tum is not None)
         truth = _read_truth(bag, truth_info, setup, truth_local_frame, summary)
-        with OutputBag(output, storage, overwrite) as out:
+        with OutputBag(output, storage, overwrite) as out, store_removed(runner):
             writer = _AnswerWriter(bag, out, runner, imu_info, aiding, truth, setup, summary, series,
                                    round(truth_max_gap_s * 1e9), smooth)
             count = imu_info.count + sum(info.count for info in aiding.values())

@@ -12,8 +12,10 @@ smoothed TUM file (``--tum F``: ``F``'s stem with ``_smoothed``) and the plots.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from array import array
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +41,19 @@ def deferring_runner(config: Any, options: Any, smooth: bool) -> EstimatorRunner
     runner = EstimatorRunner(config, options, defer_output=True)
     runner.estimator = SmoothingEstimator(config, calibration=runner.estimator.input_calibration)
     return runner
+
+
+@contextlib.contextmanager
+def store_removed(runner: EstimatorRunner) -> Iterator[None]:
+    """The smoother's transition store (chunks on disk, in its own temporary folder) removed when the
+    run ends, finished or not: only a finished run's backward pass removed it, and Ctrl-C, SIGTERM
+    or a bag found corrupt part-way left 4-81 MB in /tmp a run (an hour would leave gigabytes)."""
+    try:
+        yield
+    finally:
+        store = getattr(runner.estimator, "store", None)
+        if store is not None:
+            store.close()
 
 
 def smoothed_tum_path(tum: str | Path) -> Path:
