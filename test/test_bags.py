@@ -395,6 +395,19 @@ def test_bad_options(tmp_path: Path, params: Path, good_bags: dict[str, Path]) -
     assert result.returncode == 2 and "the following arguments are required: --params" in result.stderr
 
 
+@pytest.mark.parametrize("fmt", ["mcap", "sqlite3"])
+def test_an_output_that_would_replace_its_input_is_refused(tmp_path: Path, params: Path, fmt: str) -> None:
+    """Processed onto itself with overwrite (or into the folder holding it), a bag lost its other
+    topics for good (the output holds only what the run writes): refused before any work, the
+    input untouched."""
+    src = static_bag(tmp_path, fmt, 40, name="in")
+    before = sorted((p.name, p.read_bytes()) for p in ([src] if src.is_file() else src.rglob("*")))
+    for output in (src, src.parent):
+        with pytest.raises(BagError, match="would replace the input"):
+            process(src, "/imu/data", params, output, overwrite=True, quiet=True)
+    assert sorted((p.name, p.read_bytes()) for p in ([src] if src.is_file() else src.rglob("*"))) == before
+
+
 def test_a_truth_in_another_frame_is_refused(tmp_path: Path, params: Path) -> None:
     """A truth topic whose poses are in another frame than the estimator's world frame (a robot's
     wheel odometry in its own odom frame, a map) would give an "error" that measures nothing."""

@@ -112,7 +112,7 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
         _check_drops(bag, [imu_info, *aiding.values()], drops)
         truth_info = _truth_topic(bag, truth_topic, aiding)
         storage = storage or ("sqlite3" if bag.format == ROS1 else bag.format)
-        _check_output_paths(output, overwrite, csv, plots, tum)
+        _check_output_paths(output, overwrite, csv, plots, tum, input_path=input_path)
         summary = _new_summary(input_path, bag, output, storage, imu_info, truth_info, drops)
         _name_inputs(summary, setup, aiding, absent, imu_info)
         # Outputs are made here from the steps' snapshots, wherever the steps run.
@@ -267,8 +267,14 @@ def _withholder(drops: Sequence[Drop], start_ns: int, summary: Summary) -> Any:
     return withheld
 
 
-def _check_output_paths(output: Path, overwrite: bool, *extras: str | Path | None) -> None:
-    """:class:`BagError` now, before any work, if an output cannot be written where asked."""
+def _check_output_paths(output: Path, overwrite: bool, *extras: str | Path | None,
+                        input_path: str | Path = "") -> None:
+    """:class:`BagError` now, before any work, if an output cannot be written where asked, or would
+    replace the input or a folder holding it (processed onto itself with ``--overwrite``, a bag lost
+    its truth topic for good: the output holds only what the run writes)."""
+    source, target = Path(input_path).resolve(), output.resolve()
+    if input_path and (source == target or target in source.parents):
+        raise BagError(f"{output}: the output would replace the input {input_path}")
     check_output_path(output, overwrite)
     for extra in extras:
         if extra is not None and not Path(extra).parent.is_dir():
