@@ -147,7 +147,7 @@ class Estimator(Initialisation, ClockWatch, LateMeasurements):
         self.p: np.ndarray | None = None
         self.t: float | None = None
         self._levelling: list[tuple[np.ndarray, np.ndarray]] = []
-        self._restart_from: tuple[np.ndarray, np.ndarray] | None = None
+        self._restart_from: tuple[np.ndarray, np.ndarray, float] | None = None
         c = self.config
         self.set_origin(c.initial_latitude_deg * DEG, c.initial_longitude_deg * DEG, c.initial_height_m)
         self.startup = Startup.of(c, self.origin_r_e)
@@ -258,8 +258,8 @@ class Estimator(Initialisation, ClockWatch, LateMeasurements):
         if self.x is not None and t - self.t > self.config.max_gap_s:
             # Keep what the restart needs; it happens at the first unsaturated reading.
             # Position leads both error coordinates: its covariance is the leading block.
-            position_size = self.model.multiplicative_layout.error.r_e.stop
-            self._restart_from = self.x, self.model.error_covariance(self.x, self.p, size=position_size)
+            size = self.model.multiplicative_layout.error.r_e.stop
+            self._restart_from = self.x, self.model.error_covariance(self.x, self.p, size=size), t - self.t
             self.x = self.p = None
         if self.x is None:
             # Waiting for the first fix (only ever before the first start), or starting.

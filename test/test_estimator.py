@@ -370,6 +370,27 @@ def test_gaps_are_sub_stepped_and_long_ones_reinitialise_at_the_last_position():
     assert est.step(5.01, f_b, w_b).status == "updated"
 
 
+def test_a_restart_after_a_gap_admits_the_speed_it_had():
+    """Driving at the uniform acceleration's 20 m/s^2 (40 m/s at 2 s), then 3 s without readings
+    (past max_gap_s): the restart's velocity is the config's (at rest), its std the last speed's
+    (the vehicle stopped, or drove on), the position's the distance that speed covers; the truth
+    inside 3 sigma on every axis of both (restarted with the initial 0.1 m/s std, a car at 116 m/s
+    was 43 sigma off)."""
+    trajectory = UniformAcceleration(duration_s=6.0)
+    data = SimulatedImu(mode="ideal").generate(trajectory, 6.0, output_rate_hz=100.0)
+    est = Estimator(EstimatorConfig(**START, max_gap_s=1.0, clock_jump_s=10.0))
+    truth = data.truth
+    est.initialize(data.t[0], truth.r_e[0], truth.v_e[0], truth.q_eb[0], data.accel_b[0], data.gyro_b[0])
+    for k in range(1, 200):
+        est.step(data.t[k], data.accel_b[k], data.gyro_b[k])
+    assert est.step(data.t[500], data.accel_b[500], data.gyro_b[500]).status == "reinitialised"
+    sol = est.solution()
+    for got, wanted, cov in ((sol.v_e, truth.v_e[500], sol.cov_v_e), (sol.r_e, truth.r_e[500], sol.cov_r_e)):
+        error, std = got - wanted, np.sqrt(np.diag(cov))
+        assert np.all(np.abs(error) <= 3.0 * std), (error, std)
+    assert np.linalg.norm(truth.v_e[199]) > 30.0
+
+
 def test_covariances_symmetric_positive_definite_and_frames_consistent():
     est, f_b, w_b = started_estimator()
     for k in range(200):
