@@ -74,7 +74,6 @@ STARTED = time.perf_counter()
 
 import argparse  # noqa: E402
 import gc  # noqa: E402
-import math  # noqa: E402
 import sys  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 
@@ -83,7 +82,12 @@ from sins_ukf_ros import inputs  # noqa: E402
 from sins_ukf_ros.bags.cli import OneLineParser, reporting_failure  # noqa: E402
 from sins_ukf_ros.bags.io import STORAGES, BagError  # noqa: E402
 from sins_ukf_ros.bags.process import PROG, process  # noqa: E402
-from sins_ukf_ros.bags.window import add_window_arguments, window_from_arguments  # noqa: E402
+from sins_ukf_ros.bags.window import (  # noqa: E402
+    MAX_SECONDS,
+    add_window_arguments,
+    seconds,
+    window_from_arguments,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -152,8 +156,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     # collector's full collections no longer walk them, which cost a third of the run time.
     gc.freeze()
     with reporting_failure(PROG, (BagError, ConfigError), one_line=False) as failure:
-        if not (math.isfinite(args.truth_max_gap) and args.truth_max_gap > 0):
-            raise BagError(f"--truth-max-gap: {args.truth_max_gap!r} must be a positive number of seconds")
+        if not seconds(args.truth_max_gap, positive=True):
+            raise BagError(f"--truth-max-gap: {args.truth_max_gap!r} must be a positive number of seconds "
+                           f"(at most {MAX_SECONDS:g})")
         topics = {kind: topic for kind in inputs.kinds()
                   if (topic := getattr(args, f"topic_of_{kind}", None))}
         summary = process(args.input, args.imu_topic, args.params, args.output, args.storage,

@@ -373,6 +373,21 @@ def test_bad_input(tmp_path: Path, params: Path, good_bags: dict[str, Path], cas
     assert not (tmp_path / "out.csv").exists()
 
 
+@pytest.mark.parametrize(("option", "value"), [
+    ("--playback-duration", "1e300"), ("--playback-duration", "1e11"), ("--start-offset", "1e300"),
+    ("--drop", "/imu/data:0-1e300"), ("--truth-max-gap", "1e300"), ("--reorder-window", "1e300")])
+def test_a_span_past_any_bags_is_a_one_line_error(tmp_path: Path, params: Path, good_bags: dict[str, Path],
+                                                  capsys: pytest.CaptureFixture[str], option: str,
+                                                  value: str) -> None:
+    """Seconds past MAX_SECONDS (1e9) are refused naming the option, not rounded into nanoseconds
+    (1e300 overflowed there, a traceback; 1e11 made the good bag read as corrupt); nothing written."""
+    out = tmp_path / "out"
+    assert main([str(good_bags["mcap"]), "--params", str(params), "--output", str(out), option, value]) == 1
+    err = capsys.readouterr().err
+    assert f"{option}" in err and "at most 1e+09" in err and "Traceback" not in err, err
+    assert not out.exists()
+
+
 def test_bad_options(tmp_path: Path, params: Path, good_bags: dict[str, Path]) -> None:
     out = tmp_path / "out"
     bad_params = tmp_path / "bad.yaml"

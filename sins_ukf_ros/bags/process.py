@@ -65,7 +65,7 @@ from sins_ukf_ros.bags.report import SeriesRecorder, Summary
 from sins_ukf_ros.bags.setup import NodeSetup, load_node_setup
 from sins_ukf_ros.bags.smoothed import SmoothedOutputs, deferring_runner, smoothed_tum_path, store_removed
 from sins_ukf_ros.bags.truth import TruthTopic, copy_truth_message, error_fields, read_truth
-from sins_ukf_ros.bags.window import PlaybackWindow, opened
+from sins_ukf_ros.bags.window import MAX_SECONDS, PlaybackWindow, opened, seconds
 from sins_ukf_ros.runner import EstimatorRunner, Output, ProcessResult
 
 PROG = "process_bag"
@@ -189,8 +189,9 @@ def _stamp_order(setup: NodeSetup, window_s: float | None) -> StampOrder | None:
     late from its history is taken in order, what it would refuse as too old stays in receive order
     and is refused the same; 0: none, receive order)."""
     window_s = setup.config.history_s if window_s is None else window_s
-    if not (math.isfinite(window_s) and window_s >= 0):
-        raise BagError(f"--reorder-window: {window_s!r} must be a number of seconds >= 0")
+    if not seconds(window_s, positive=False):
+        raise BagError(f"--reorder-window: {window_s!r} must be a number of seconds >= 0 "
+                       f"(at most {MAX_SECONDS:g})")
     return StampOrder(round(window_s * 1e9)) if window_s > 0 else None
 
 
@@ -245,9 +246,9 @@ def _check_drops(bag: InputBag, fused: list[TopicInfo], drops: Sequence[Drop]) -
         if topic not in names:
             raise BagError(f"--drop {topic}:{start:g}-{end:g}: {topic} is not a topic being fused "
                            f"({', '.join(names)})")
-        if not (math.isfinite(start) and math.isfinite(end) and 0.0 <= start < end):
+        if not (seconds(start, positive=False) and seconds(end, positive=True) and start < end):
             raise BagError(f"--drop {topic}:{start:g}-{end:g}: the window must be START-END with "
-                           f"0 <= START < END")
+                           f"0 <= START < END (at most {MAX_SECONDS:g})")
 
 
 def _withholder(drops: Sequence[Drop], start_ns: int, summary: Summary) -> Any:

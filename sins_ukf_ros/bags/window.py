@@ -22,6 +22,17 @@ from pathlib import Path
 
 from sins_ukf_ros.bags.io import BagError, InputBag
 
+MAX_SECONDS = 1e9
+"""The longest span in seconds the bag tools take (31 years; a bag's stamps are int64 nanoseconds,
+9.2e18): past it a window, gap or reorder option is refused, not rounded into nanoseconds (1e300
+overflowed there, a traceback; 1e11 made a good bag read as corrupt)."""
+
+
+def seconds(value: float, positive: bool) -> bool:
+    """Whether ``value`` is a span the tools take: finite, ``> 0`` (``positive``) or ``>= 0``, at most
+    :data:`MAX_SECONDS`."""
+    return math.isfinite(value) and (value > 0 if positive else value >= 0) and value <= MAX_SECONDS
+
 
 @dataclass(frozen=True)
 class PlaybackWindow:
@@ -34,10 +45,12 @@ class PlaybackWindow:
     def check(self) -> None:
         """:class:`BagError` for a negative or non-finite offset or a duration that is not positive:
         what is wrong with the window whatever the bag (``sins-ukf-fleet`` asks before any task)."""
-        if not (math.isfinite(self.start_offset_s) and self.start_offset_s >= 0):
-            raise BagError(f"--start-offset: {self.start_offset_s!r} must be a number of seconds >= 0")
-        if self.duration_s is not None and not (math.isfinite(self.duration_s) and self.duration_s > 0):
-            raise BagError(f"--playback-duration: {self.duration_s!r} must be a positive number of seconds")
+        if not seconds(self.start_offset_s, positive=False):
+            raise BagError(f"--start-offset: {self.start_offset_s!r} must be a number of seconds >= 0 "
+                           f"(at most {MAX_SECONDS:g})")
+        if self.duration_s is not None and not seconds(self.duration_s, positive=True):
+            raise BagError(f"--playback-duration: {self.duration_s!r} must be a positive number of seconds "
+                           f"(at most {MAX_SECONDS:g})")
 
     def apply(self, bag: InputBag) -> None:
         """Restrict ``bag``'s reading to the window; :class:`BagError` for a window :meth:`check`
