@@ -31,6 +31,7 @@ from odometry_helpers import assert_same_odometry_to_rounding
 from param_helpers import FILTERS
 from rosbags.highlevel import AnyReader
 
+import sins_ukf_ros.bags.process as process_module
 from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.bags.io import BagError, InputBag, detect_format
@@ -385,6 +386,30 @@ def test_a_span_past_any_bags_is_a_one_line_error(tmp_path: Path, params: Path, 
     assert main([str(good_bags["mcap"]), "--params", str(params), "--output", str(out), option, value]) == 1
     err = capsys.readouterr().err
     assert f"{option}" in err and "at most 1e+09" in err and "Traceback" not in err, err
+    assert not out.exists()
+
+
+def test_a_run_that_fails_at_its_last_output_writes_none(tmp_path: Path, params: Path,
+                                                       good_bags: dict[str, Path], monkeypatch) -> None:
+    """The CSV and TUM files appear with the bag or not at all: the plots failing (a full disk)
+    after them left the run's CSV and TUM files beside no bag; and a --tum that is a folder or a
+    --plots that is a file is refused before any work, naming the option (the rename's error
+    named a temporary file)."""
+    def full_disk(*_args):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(process_module, "write_plots", full_disk)
+    out, csv, tum = tmp_path / "out", tmp_path / "a.csv", tmp_path / "a.tum"
+    with pytest.raises(OSError, match="No space left"):
+        process(good_bags["mcap"], "/imu/data", params, out, csv=csv, tum=tum, plots=tmp_path / "plots",
+                quiet=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+    (tmp_path / "folder.tum").mkdir()
+    (tmp_path / "file").write_text("")
+    for kwargs, error in (({"tum": tmp_path / "folder.tum"}, "--tum"),
+                          ({"plots": tmp_path / "file"}, "--plots")):
+        with pytest.raises(BagError, match=error):
+            process(good_bags["mcap"], "/imu/data", params, out, quiet=True, **kwargs)
     assert not out.exists()
 
 

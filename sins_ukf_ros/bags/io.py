@@ -438,8 +438,10 @@ def check_output_path(path: Path, overwrite: bool) -> None:
         raise BagError(f"{path}: parent directory {path.parent} does not exist")
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary sibling and a rename."""
+def staged_bytes(path: Path, data: bytes) -> Path:
+    """``data`` written to a temporary sibling of ``path``, returned for the caller to rename into
+    place (``os.replace``) or remove: several files staged so, then renamed together, appear all or
+    none (:func:`atomic_write_bytes` for one)."""
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
     try:
         umask = os.umask(0)
@@ -447,7 +449,17 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         os.fchmod(fd, 0o666 & ~umask)  # as open() would create it, not mkstemp's 0600
         with os.fdopen(fd, "wb") as stream:
             stream.write(data)
-        os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
+        raise
+    return Path(tmp)
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary sibling and a rename."""
+    tmp = staged_bytes(path, data)
+    try:
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
         raise

@@ -43,10 +43,10 @@ from sins_ukf_ros.bags.io import (
     InputBag,
     OutputBag,
     TopicInfo,
-    atomic_write_bytes,
     check_output_path,
     imu_ros2,
     jazzy_typestore,
+    staged_bytes,
 )
 from sins_ukf_ros.bags.ordering import StampOrder
 from sins_ukf_ros.bags.outputs import RowOutput, compared, count, prepare
@@ -268,8 +268,8 @@ def _withholder(drops: Sequence[Drop], start_ns: int, summary: Summary) -> Any:
     return withheld
 
 
-def _check_output_paths(output: Path, overwrite: bool, *extras: str | Path | None,
-                        input_path: str | Path = "") -> None:
+def _check_output_paths(output: Path, overwrite: bool, csv: str | Path | None, plots: str | Path | None,
+                        tum: str | Path | None, input_path: str | Path = "") -> None:
     """:class:`BagError` now, before any work, if an output cannot be written where asked, or would
     replace the input or a folder holding it (processed onto itself with ``--overwrite``, a bag lost
     its truth topic for good: the output holds only what the run writes)."""
@@ -277,9 +277,14 @@ def _check_output_paths(output: Path, overwrite: bool, *extras: str | Path | Non
     if input_path and (source == target or target in source.parents):
         raise BagError(f"{output}: the output would replace the input {input_path}")
     check_output_path(output, overwrite)
-    for extra in extras:
+    for extra in (csv, plots, tum):
         if extra is not None and not Path(extra).parent.is_dir():
             raise BagError(f"{extra}: parent directory {Path(extra).parent} does not exist")
+    for name, path in (("--csv", csv), ("--tum", tum)):
+        if path is not None and Path(path).is_dir():
+            raise BagError(f"{name} {path}: is a folder, not a file")
+    if plots is not None and Path(plots).exists() and not Path(plots).is_dir():
+        raise BagError(f"--plots {plots}: exists and is not a folder")
 
 
 def tum_paths(tum: str | Path) -> tuple[Path, Path]:
@@ -348,17 +353,26 @@ class _ProgressLines:
 
 def _finish(out: OutputBag, series: SeriesRecorder, csv: str | Path | None, plots: str | Path | None,
             tum: str | Path | None, title: str, smoothed: SmoothedOutputs | None = None) -> None:
-    """The CSV, TUM files and plots, then the bag: renamed into place last, only if all else succeeded."""
-    if csv is not None:
-        atomic_write_bytes(Path(csv), series.csv_bytes())
+    """The CSV and TUM files staged beside their places, the plots, the bag renamed into place, and
+    only then the files: a failure on the way leaves none of them (a ``--plots`` that could not be
+    written left the run's CSV and TUM files behind, beside no bag)."""
+    files = [] if csv is None else [(Path(csv), series.csv_bytes())]
     if tum is not None:
-        for path, data in zip(tum_paths(tum), series.tum_bytes(), strict=True):
-            atomic_write_bytes(path, data)
+        files += list(zip(tum_paths(tum), series.tum_bytes(), strict=True))
         if smoothed is not None:
-            atomic_write_bytes(smoothed_tum_path(tum), smoothed.series.tum_bytes()[0])
-    if plots is not None and series.t:
-        write_plots(series, Path(plots), title, None if smoothed is None else smoothed.series)
-    out.commit()
+            files.append((smoothed_tum_path(tum), smoothed.series.tum_bytes()[0]))
+    staged: list[tuple[Path, Path]] = []
+    try:
+        staged = [(staged_bytes(path, data), path) for path, data in files]
+        if plots is not None and series.t:
+            write_plots(series, Path(plots), title, None if smoothed is None else smoothed.series)
+        out.commit()
+    except BaseException:
+        for tmp, _ in staged:
+            tmp.unlink(missing_ok=True)
+        raise
+    for tmp, path in staged:
+        os.replace(tmp, path)
 
 
 class _AnswerWriter:
