@@ -31,7 +31,7 @@ from odometry_helpers import assert_same_odometry_to_rounding
 from param_helpers import FILTERS
 from rosbags.highlevel import AnyReader
 
-import sins_ukf_ros.bags.process as process_module
+import sins_ukf_ros.bags.files as files_module
 from sins_ukf_core.config import EstimatorConfig
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.bags.io import BagError, InputBag, detect_format
@@ -398,7 +398,7 @@ def test_a_run_that_fails_at_its_last_output_writes_none(tmp_path: Path, params:
     def full_disk(*_args):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(process_module, "write_plots", full_disk)
+    monkeypatch.setattr(files_module, "write_plots", full_disk)
     out, csv, tum = tmp_path / "out", tmp_path / "a.csv", tmp_path / "a.tum"
     with pytest.raises(OSError, match="No space left"):
         process(good_bags["mcap"], "/imu/data", params, out, csv=csv, tum=tum, plots=tmp_path / "plots",

@@ -18,8 +18,9 @@ from rosbags.highlevel import AnyReader
 from sins_ukf_core import earth
 from sins_ukf_core import quaternion as quat
 from sins_ukf_ros import conversions as cv
+from sins_ukf_ros.bags.files import tum_paths
 from sins_ukf_ros.bags.io import NAVSATFIX_TYPE, TF_TYPE, BagError
-from sins_ukf_ros.bags.process import process, tum_paths
+from sins_ukf_ros.bags.process import process
 from sins_ukf_ros.bags.record import record
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -5,14 +5,14 @@ The order of the work, each step failing before anything is written where it can
 
 1. the options and the parameter file, before any bag is opened (a bad file fails fast);
 2. the input's topics (:func:`aiding_topics`, :func:`_check_drops`) and the outputs' paths
-   (:func:`_check_output_paths`);
+   (:func:`~sins_ukf_ros.bags.files.check_output_paths`);
 3. the truth topic, read whole (:func:`~sins_ukf_ros.bags.truth.read_truth`);
 4. the IMU readings and the aiding messages, in the bag's receive order, through the filter
    (:func:`~sins_ukf_ros.bags.pipeline.answers`), each answer written as it comes
    (:class:`_AnswerWriter`): the truth received up to then, the input message, the node's outputs,
    the error; counted in the :class:`~sins_ukf_ros.bags.report.Summary`;
-5. the CSV, the TUM files and the plots, then the bag renamed into place last (:func:`_finish`):
-   only a run that succeeded leaves outputs.
+5. the CSV and TUM files staged, the plots, the bag renamed into place, then the files
+   (:func:`~sins_ukf_ros.bags.files.finish_outputs`): only a run that succeeded leaves outputs.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ from sins_ukf_ros import cdr
 from sins_ukf_ros import conversions as cv
 from sins_ukf_ros import inputs as input_registry
 from sins_ukf_ros.bags.collection import bulk_collection
+from sins_ukf_ros.bags.files import check_output_paths, finish_outputs
 from sins_ukf_ros.bags.io import (
     IMU_TYPE,
     NAVSATFIX_TYPE,
@@ -43,10 +44,8 @@ from sins_ukf_ros.bags.io import (
     InputBag,
     OutputBag,
     TopicInfo,
-    check_output_path,
     imu_ros2,
     jazzy_typestore,
-    staged_bytes,
 )
 from sins_ukf_ros.bags.ordering import StampOrder
 from sins_ukf_ros.bags.outputs import RowOutput, compared, count, prepare
@@ -60,10 +59,9 @@ from sins_ukf_ros.bags.pipeline import (
     inputs,
     steps_for,
 )
-from sins_ukf_ros.bags.plots import write_plots
 from sins_ukf_ros.bags.report import SeriesRecorder, Summary
 from sins_ukf_ros.bags.setup import NodeSetup, load_node_setup
-from sins_ukf_ros.bags.smoothed import SmoothedOutputs, deferring_runner, smoothed_tum_path, store_removed
+from sins_ukf_ros.bags.smoothed import SmoothedOutputs, deferring_runner, store_removed
 from sins_ukf_ros.bags.truth import TruthTopic, copy_truth_message, error_fields, read_truth
 from sins_ukf_ros.bags.window import MAX_SECONDS, PlaybackWindow, opened, seconds
 from sins_ukf_ros.runner import EstimatorRunner, Output, ProcessResult
@@ -112,7 +110,7 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
         _check_drops(bag, [imu_info, *aiding.values()], drops)
         truth_info = _truth_topic(bag, truth_topic, aiding)
         storage = storage or ("sqlite3" if bag.format == ROS1 else bag.format)
-        _check_output_paths(output, overwrite, csv, plots, tum, input_path=input_path)
+        check_output_paths(output, overwrite, csv, plots, tum, input_path=input_path)
         summary = _new_summary(input_path, bag, output, storage, imu_info, truth_info, drops)
         _name_inputs(summary, setup, aiding, absent, imu_info)
         # Outputs are made here from the steps' snapshots, wherever the steps run.
@@ -136,8 +134,8 @@ def process(input_path: str | Path, imu_topic: str, params: str | Path, output: 
             writer.copy_truth_until(math.inf)  # what was received after the last IMU message
             _count(summary, order, totals, window, bag, [imu_info, *aiding.values(), truth_info])
             writer.finish_smoothing()
-            _finish(out, series, csv, plots, tum, f"{Path(input_path).name}: {imu_info.name}",
-                    writer.smoothed)
+            finish_outputs(out, series, csv, plots, tum, f"{Path(input_path).name}: {imu_info.name}",
+                           writer.smoothed)
     summary.finishing_s = time.perf_counter() - done
     return summary
 
@@ -268,32 +266,6 @@ def _withholder(drops: Sequence[Drop], start_ns: int, summary: Summary) -> Any:
     return withheld
 
 
-def _check_output_paths(output: Path, overwrite: bool, csv: str | Path | None, plots: str | Path | None,
-                        tum: str | Path | None, input_path: str | Path = "") -> None:
-    """:class:`BagError` now, before any work, if an output cannot be written where asked, or would
-    replace the input or a folder holding it (processed onto itself with ``--overwrite``, a bag lost
-    its truth topic for good: the output holds only what the run writes)."""
-    source, target = Path(input_path).resolve(), output.resolve()
-    if input_path and (source == target or target in source.parents):
-        raise BagError(f"{output}: the output would replace the input {input_path}")
-    check_output_path(output, overwrite)
-    for extra in (csv, plots, tum):
-        if extra is not None and not Path(extra).parent.is_dir():
-            raise BagError(f"{extra}: parent directory {Path(extra).parent} does not exist")
-    for name, path in (("--csv", csv), ("--tum", tum)):
-        if path is not None and Path(path).is_dir():
-            raise BagError(f"{name} {path}: is a folder, not a file")
-    if plots is not None and Path(plots).exists() and not Path(plots).is_dir():
-        raise BagError(f"--plots {plots}: exists and is not a folder")
-
-
-def tum_paths(tum: str | Path) -> tuple[Path, Path]:
-    """``--tum FILE``: the estimate's file, FILE, and the truth's, FILE's stem with ``_truth``
-    (``run.tum``: ``run.tum`` and ``run_truth.tum``)."""
-    path = Path(tum)
-    return path, path.with_name(f"{path.stem}_truth{path.suffix}")
-
-
 def _progress(total: int | None, quiet: bool) -> Any:
     """Progress on stderr: a tqdm bar on a terminal; elsewhere (a log, a pipe, CI) a plain line every
     ``PROGRESS_INTERVAL_S`` and one at the end (:class:`_ProgressLines`); nothing when ``quiet``.
@@ -349,30 +321,6 @@ class _ProgressLines:
             self._stream.write(f"{PROG}: {self._done} of {self._total} messages ({share:.0f} %), "
                                f"{rate:.0f} msg/s\n")
         self._stream.flush()
-
-
-def _finish(out: OutputBag, series: SeriesRecorder, csv: str | Path | None, plots: str | Path | None,
-            tum: str | Path | None, title: str, smoothed: SmoothedOutputs | None = None) -> None:
-    """The CSV and TUM files staged beside their places, the plots, the bag renamed into place, and
-    only then the files: a failure on the way leaves none of them (a ``--plots`` that could not be
-    written left the run's CSV and TUM files behind, beside no bag)."""
-    files = [] if csv is None else [(Path(csv), series.csv_bytes())]
-    if tum is not None:
-        files += list(zip(tum_paths(tum), series.tum_bytes(), strict=True))
-        if smoothed is not None:
-            files.append((smoothed_tum_path(tum), smoothed.series.tum_bytes()[0]))
-    staged: list[tuple[Path, Path]] = []
-    try:
-        staged = [(staged_bytes(path, data), path) for path, data in files]
-        if plots is not None and series.t:
-            write_plots(series, Path(plots), title, None if smoothed is None else smoothed.series)
-        out.commit()
-    except BaseException:
-        for tmp, _ in staged:
-            tmp.unlink(missing_ok=True)
-        raise
-    for tmp, path in staged:
-        os.replace(tmp, path)
 
 
 class _AnswerWriter:
