@@ -19,6 +19,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
+from .parameters import ConfigError
+
 
 def default_workers() -> int:
     """One worker per core this process may run on."""
@@ -35,7 +37,11 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
-        with Client(scheduler) as client:
+        try:
+            client = Client(scheduler)
+        except (ValueError, OSError) as error:  # no port, an unknown scheme; nothing answering there
+            raise ConfigError(f"--scheduler {scheduler}: {error}") from None
+        with client:
             yield client
         return
     n = workers if workers is not None else default_workers()

@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import importlib.metadata
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -442,6 +443,33 @@ def test_a_sigterm_mid_write_leaves_a_valid_manifest(tmp_path, delay_s):
     bags = Manifest(tmp_path).bags  # a BagError on a partial or empty file
     assert len(bags) >= 4001 and "first" in bags
     assert all(entry["row"]["column_39"] == 39.5 for entry in bags.values())
+
+
+@pytest.mark.parametrize("entry", [5, {"input": "/in", "hash": "1", "row": [1, 2]},
+                                   {"input": "/in", "row": {}},
+                                   {"input": "/in", "hash": "1", "row": {"a": {}}}])
+def test_a_hand_edited_manifest_entry_is_refused_naming_the_bag(tmp_path, entry):
+    """An entry that is not what a run records (a number, a row made a list, no hash, a nested
+    value) is a BagError naming the bag (it was an AttributeError's traceback mid-run); a
+    recorded row's NaN, which json reads back, is kept."""
+    (tmp_path / "manifest.json").write_text(json.dumps({"bags": {"s2": entry}}))
+    with pytest.raises(BagError, match="bag 's2': not an entry of a fleet manifest"):
+        Manifest(tmp_path)
+    (tmp_path / "manifest.json").write_text(json.dumps(
+        {"bags": {"s2": {"input": "/in", "hash": "1", "row": {"rmse_m": math.nan, "health": None}}}}))
+    assert math.isnan(Manifest(tmp_path).bags["s2"]["row"]["rmse_m"])
+
+
+@pytest.mark.parametrize(("address", "said"), [("notaurl", "missing port number"),
+                                               ("http://127.0.0.1:1", "unknown address scheme")])
+def test_a_malformed_scheduler_address_is_a_one_line_error(fleet_inputs, tmp_path, capsys, address, said):
+    """An address Dask cannot parse is named in one line (it was a ValueError's traceback), before
+    any bag, with the fleet's exit status of an error."""
+    bags, params = fleet_inputs
+    assert fleet.main([str(bags), "--params", str(params), "--output", str(tmp_path / "o"),
+                       "--scheduler", address, "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert f"--scheduler {address}: " in err and said in err and "Traceback" not in err, err
 
 
 def test_inputs_files_folders_and_globs(fleet_inputs, tmp_path, capsys):

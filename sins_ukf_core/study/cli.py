@@ -11,6 +11,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from ..parameters import ConfigError
 from .config import StudyConfig, StudyConfigError, default_config_path
 from .report import Reporter
 from .runner import Study
@@ -65,7 +66,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     tic = time.perf_counter()
     study = Study(config, progress=not args.no_progress)
     if args.scheduler is not None or args.workers is not None:
-        _run_on_cluster(study, names, args.scheduler, args.workers)
+        try:
+            _run_on_cluster(study, names, args.scheduler, args.workers)
+        except ConfigError as error:  # the scheduler's address, or nothing answering there
+            print(f"sins-ukf-study: {error}", file=sys.stderr)
+            return 2
     results = study.run(names)
     wall = time.perf_counter() - tic
     command = shlex.join(["sins-ukf-study", *argv])

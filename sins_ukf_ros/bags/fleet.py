@@ -241,9 +241,14 @@ class Manifest:
         if self.path.is_file():
             try:
                 self.bags = dict(json.loads(self.path.read_text(encoding="utf-8"))["bags"])
+                # each entry as record() writes it (a hand-edited one crashed the run)
+                bad = next((name for name, entry in self.bags.items() if not _entry(entry)), None)
             except (ValueError, KeyError, TypeError) as error:
                 raise BagError(f"{self.path}: not a fleet manifest ({error}); move it away to start afresh") \
                     from None
+            if bad is not None:
+                raise BagError(f"{self.path}: bag {bad!r}: not an entry of a fleet manifest; move it away "
+                               "to start afresh")
 
     def recorded(self, name: str) -> str | None:
         return self.bags.get(name, {}).get("hash")
@@ -251,6 +256,14 @@ class Manifest:
     def record(self, result: BagResult) -> None:
         self.bags[result.name] = {"input": result.input, "hash": result.hash, "row": result.row}
         atomic_write_bytes(self.path, json.dumps({"bags": self.bags}, indent=1, sort_keys=True).encode())
+
+
+def _entry(entry: Any) -> bool:
+    """Whether ``entry`` is a manifest's record of a bag: its input and hash strings, its row of
+    the scalars :func:`summary_row` makes (:meth:`Manifest.record`)."""
+    return (isinstance(entry, dict) and isinstance(entry.get("input"), str)
+            and isinstance(entry.get("hash"), str) and isinstance(entry.get("row"), dict)
+            and all(v is None or isinstance(v, (str, int, float)) for v in entry["row"].values()))
 
 
 FIRST_COLUMNS = ("bag", "input", "status", "error", "duration_s", "imu_messages", "published", "rejected")
