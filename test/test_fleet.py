@@ -491,6 +491,18 @@ def test_inputs_files_folders_and_globs(fleet_inputs, tmp_path, capsys):
     assert "expected a time in seconds, more than 0" in capsys.readouterr().err
 
 
+def test_a_folder_of_links_to_bags_finds_every_bag_once(fleet_inputs, tmp_path):
+    """Links to bag folders and files are bags too (only the linked files were found); a link back up
+    the tree is walked once, not forever."""
+    bags, _ = fleet_inputs
+    links = tmp_path / "links"
+    links.mkdir()
+    for name in ("a", "c.bag", "d"):
+        (links / name).symlink_to(bags / name)
+    (links / "loop").symlink_to(links)
+    assert [p.name for p in expand_inputs([str(links)])] == ["a", "c.bag", "d"]
+
+
 def test_study_batches_on_a_real_scheduler_give_the_serial_figures(scheduler, tmp_path, capsys):
     """Issue 29 item 4: the Monte Carlo batches of E1 and E5 (which runs E1, E2, E3 and
     E3_uncalibrated with both attitude treatments, E1's additive one shared) as tasks: every CSV

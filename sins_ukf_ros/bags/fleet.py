@@ -74,8 +74,14 @@ def _bags_at(path: Path) -> list[Path]:
         return []
     if (path / "metadata.yaml").is_file():
         return [path]
-    bags = []
-    for root, dirs, files in os.walk(path):
+    bags, seen = [], set()
+    # Linked folders followed (a folder of links to bags found only the linked files), each real
+    # folder once (a link back up would loop).
+    for root, dirs, files in os.walk(path, followlinks=True):
+        if os.path.realpath(root) in seen:
+            dirs.clear()
+            continue
+        seen.add(os.path.realpath(root))
         if "metadata.yaml" in files:
             bags.append(Path(root))
             dirs.clear()
