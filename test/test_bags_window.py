@@ -4,6 +4,7 @@ run of a bag that holds only the window's messages, byte for byte; bad windows a
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -100,16 +101,18 @@ def test_the_window_in_each_storage(fmt: str, tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(("window", "error"), [
-    (PlaybackWindow(-1.0), "--start-offset: -1.0 must be a number of seconds >= 0"),
-    (PlaybackWindow(float("nan")), "--start-offset: nan must be a number of seconds >= 0"),
-    (PlaybackWindow(0.0, 0.0), "--playback-duration: 0.0 must be a positive number of seconds"),
-    (PlaybackWindow(1.0, float("inf")), "--playback-duration: inf must be a positive number of seconds"),
+    (PlaybackWindow(-1.0), "--start-offset: -1.0 must be a number of seconds >= 0 (at most 1e+09)"),
+    (PlaybackWindow(float("nan")), "--start-offset: nan must be a number of seconds >= 0 (at most 1e+09)"),
+    (PlaybackWindow(0.0, 0.0),
+     "--playback-duration: 0.0 must be a positive number of seconds (at most 1e+09)"),
+    (PlaybackWindow(1.0, float("inf")),
+     "--playback-duration: inf must be a positive number of seconds (at most 1e+09)"),
     (PlaybackWindow(2.0), "--start-offset 2: at or after the bag's last message (1.490 s after its first)"),
 ])
 def test_a_bad_window_is_refused_before_anything_is_written(window: PlaybackWindow, error: str,
                                                             tmp_path: Path) -> None:
     bag = static_bag(tmp_path, "sqlite3")
-    with pytest.raises(BagError, match=f"^{error.replace('(', '[(]').replace(')', '[)]')}$"):
+    with pytest.raises(BagError, match=f"^{re.escape(error)}$"):
         process(bag, "/imu/data", ESTIMATOR, tmp_path / "out", quiet=True, window=window)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in"]
 
@@ -125,6 +128,6 @@ def test_the_command_line_options(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert main([str(bag), "--params", str(ESTIMATOR), "--output", str(tmp_path / "o2"),
                  "--playback-duration", "-3"]) == 1
     assert capsys.readouterr().err.strip() == (
-        "process_bag: error: --playback-duration: -3.0 must be a positive number of seconds")
+        "process_bag: error: --playback-duration: -3.0 must be a positive number of seconds (at most 1e+09)")
     assert main([str(bag), "--params", str(ESTIMATOR), "--output", str(tmp_path / "whole")]) == 0
     assert "window:" not in capsys.readouterr().out  # no window: the whole bag, no line
