@@ -9,7 +9,7 @@ import numpy as np
 from . import earth
 from .chi2 import chi2_quantile
 from .config import EstimatorConfig
-from .constants import DEG
+from .measurements.schedule import site_gravity_m_s2
 
 
 def window_motion(config: EstimatorConfig, accel: np.ndarray, gyro: np.ndarray, samples: int,
@@ -32,7 +32,7 @@ def window_motion(config: EstimatorConfig, accel: np.ndarray, gyro: np.ndarray, 
     gyro bias starts at zero with a std per axis of the larger of its prior's and the window's
     mean rate (either explanation inside it); the detector keeps its configured sizing."""
     c, p = config, config.stationary_probability
-    g = earth.normal_gravity_magnitude(c.initial_latitude_deg * DEG, c.initial_height_m)
+    g = site_gravity_m_s2(c)
     off_g = np.linalg.norm(accel, axis=-1) - g
     rate = np.linalg.norm(gyro, axis=-1)
     accel_variance = c.accel_noise_std_m_s2**2 / samples + c.initial_accel_bias_std_m_s2**2

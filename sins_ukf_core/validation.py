@@ -42,6 +42,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -61,6 +62,15 @@ wheel turns that fast (a rocket sled's record on rails is 2 885 m/s), and the pr
 simulated odometer on the paper's 20 m/s^2 scenario reaches 1 200 m/s in its 60 s. Believed as it
 came, a garbled 1e6 m/s was gated for ``gate_recovery_s`` and then recovered as a sensor the
 estimate disagreed with, the filter 3e7 m away 40 s later at a velocity std of 7-78 m/s."""
+
+
+def speed_refusal(components: Iterable[float], limit_m_s: float = WHEEL_SPEED_MAX_M_S) -> str | None:
+    """``out_of_range`` where a finite velocity component (m/s, Python floats) is past ``limit_m_s``,
+    else None (one that is not finite is refused ``non_finite`` where the numbers are checked)."""
+    fast = any(math.isfinite(c) and abs(c) > limit_m_s for c in components)
+    return "out_of_range" if fast else None
+
+
 SYMMETRY_TOLERANCE = 1e-9
 """A covariance is symmetric when ``|R - R^T| <= SYMMETRY_TOLERANCE * max|R|`` entrywise."""
 

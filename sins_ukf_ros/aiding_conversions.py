@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from sins_ukf_core.validation import WHEEL_SPEED_MAX_M_S, geodetic_refusal
+from sins_ukf_core.validation import geodetic_refusal, speed_refusal
 
 from .conversions import COVARIANCE_ABSENT, covariance_status, quaternion_from_xyzw, stamp_to_nanoseconds
 
@@ -180,13 +180,14 @@ def wheel_reading_from_msg(msg: Any, unmeasured_variance_m2_s2: float) -> Veloci
     or every one where the covariance is unknown (all zeros); ``unmeasured`` where none is left.
     A variance that is NaN or negative counts as measured: the core refuses it as a bad covariance
     rather than this hiding it. A finite component past ``WHEEL_SPEED_MAX_M_S`` is ``out_of_range``,
-    as the core judges it (:mod:`sins_ukf_core.validation`). ``frame_id`` is the ``child_frame_id``."""
+    by the core's own test (:func:`~sins_ukf_core.validation.speed_refusal`). ``frame_id`` is the
+    ``child_frame_id``."""
     linear = msg.twist.twist.linear
     rows = _linear_rows(msg.twist.covariance)
     stamp_ns, frame_id = stamp_to_nanoseconds(msg.header.stamp), str(msg.child_frame_id)
     if rows is None:
         v = _vector3(linear)
-        return VelocityReading(stamp_ns, frame_id, v, None, refusal=_speed_refusal(v.tolist()))
+        return VelocityReading(stamp_ns, frame_id, v, None, refusal=speed_refusal(v.tolist()))
     # The selection in Python on the block's nine floats and the three components: the
     # conversion in 4.6 against numpy's 10.5 us (CPU time, timeit), for a wheel message at 100 Hz
     # beside a 30 us filter step.
@@ -194,14 +195,7 @@ def wheel_reading_from_msg(msg: Any, unmeasured_variance_m2_s2: float) -> Veloci
     v = (linear.x, linear.y, linear.z)
     selected = np.array([[rows[i][j] for j in axes] for i in axes], dtype=float).reshape(len(axes), len(axes))
     return VelocityReading(stamp_ns, frame_id, np.array([v[i] for i in axes], dtype=float), selected, axes,
-                           _speed_refusal([v[i] for i in axes]) if axes else "unmeasured")
-
-
-def _speed_refusal(components: list[float]) -> str | None:
-    """``out_of_range`` where a finite velocity component is past ``WHEEL_SPEED_MAX_M_S``, else None
-    (one that is not finite is left to the core, which counts it ``non_finite``)."""
-    fast = any(math.isfinite(c) and abs(c) > WHEEL_SPEED_MAX_M_S for c in components)
-    return "out_of_range" if fast else None
+                           speed_refusal([v[i] for i in axes]) if axes else "unmeasured")
 
 
 @dataclass

@@ -96,7 +96,7 @@ class SelfAiding:
         wanted = c.gravity_continuous_mode == "always" or (c.gravity_continuous_mode == "auto" and ahrs_like)
         self.continuous = (ContinuousGravity(
             c.gravity_continuous_interval_s, c.gravity_continuous_memory_s, c.gravity_continuous_speed_m_s,
-            c.gravity_continuous_floor_std_m_s2, _site_gravity_m_s2(c)) if wanted else None)
+            c.gravity_continuous_floor_std_m_s2, site_gravity_m_s2(c)) if wanted else None)
         self._levelling: tuple | None = None  # static levelling's window, for :meth:`reconfigured`
         self._set_active()
 
@@ -355,7 +355,7 @@ class SelfAiding:
         return quiet
 
 
-def _site_gravity_m_s2(c: EstimatorConfig) -> float:
+def site_gravity_m_s2(c: EstimatorConfig) -> float:
     """The site's normal gravity, m/s^2 (0.03 m/s^2 from 9.80665 at the equator): the stationarity
     detector's ``|a| - g`` and the continuous gravity's ``|f| - g``."""
     return float(earth.normal_gravity_magnitude(c.initial_latitude_deg * DEG, c.initial_height_m))
@@ -368,7 +368,7 @@ def _detector_arguments(c: EstimatorConfig) -> tuple[tuple, tuple] | None:
     ZUPT nor ZARU is on."""
     if not (c.zupt_enabled or c.zaru_enabled):
         return None
-    return ((c.stationary_window, *detector_sizing(c), _site_gravity_m_s2(c)),
+    return ((c.stationary_window, *detector_sizing(c), site_gravity_m_s2(c)),
             (c.stationary_adaptive_ratio, c.stationary_adaptive_window, c.stationary_threshold_max))
 
 

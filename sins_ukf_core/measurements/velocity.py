@@ -50,7 +50,7 @@ from .. import quaternion as quat
 from ..calibration import state_of
 from ..chi2 import chi2_quantile
 from ..mechanization import StrapdownModel
-from ..validation import WHEEL_SPEED_MAX_M_S, std_range, variance_of_std
+from ..validation import WHEEL_SPEED_MAX_M_S, speed_refusal, std_range, variance_of_std
 from . import points
 from .base import (
     Observation,
@@ -100,15 +100,15 @@ class BodyVelocity:
         if v.shape[-1:] != (len(axes),):
             raise ValueError(f"wheel velocity: components {v.shape[-1:] or 'none'} for axes {tuple(axes)}")
         states = {"scale_state": scale_state, "offset_state": offset_state}
-        # one filter's few components in Python (numpy's reduction: 2-3 us of a wheel message's 30)
-        fastest = (max(map(abs, v.tolist())) if v.ndim == 1 else float(np.max(np.abs(v)))) if v.size else 0.0
-        refused = self.speed_limit_m_s is not None and fastest > self.speed_limit_m_s
+        # the components as Python floats (numpy's reduction: 2-3 us of a wheel message's 30)
+        limit = self.speed_limit_m_s
+        refusal = None if limit is None else speed_refusal(v.ravel().tolist(), limit)
         return Observation(self.sensor, float(t), v, np.asarray(covariance, float),
                            partial(self.predict, axes=list(axes), **states),
                            predict_at=partial(self.predict_at, axes=list(axes), **states),
                            consider_at=partial(attitude_considered, axes=list(axes)), role=self.role,
                            gating=self.gating, std_bounds=self.std_bounds,
-                           refusal="out_of_range" if refused else None)
+                           refusal=refusal)
 
     def forward_speed(self, t: float, speed_m_s: np.ndarray, std_m_s: float,
                       scale_state: str | None = None, offset_state: str | None = None) -> Observation:
