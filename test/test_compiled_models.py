@@ -9,6 +9,8 @@ zero; measured: at most 4e-16 m/s here, where a sign error in any product moves 
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from functools import partial
 
 import numpy as np
@@ -17,6 +19,7 @@ from test_compiled_kernels import _filter, _observations, _updates
 
 from sins_ukf_core import compiled, earth
 from sins_ukf_core import quaternion as quat
+from sins_ukf_core.compiled import model_kernels
 from sins_ukf_core.measurements import points, velocity
 
 pytestmark = pytest.mark.skipif(compiled.load() is None, reason=f"no numba: {compiled.unavailable_reason()}")
@@ -294,7 +297,7 @@ def test_an_estimators_wheel_and_constraint_updates_take_the_fused_kernel(at_res
     assert (resting(est.model, est.x, est.p) is not None) == at_rest
     est._updates = _updates(est)  # as Estimator._bind_step makes it where the step is compiled
     kernels = est._updates.models.kernels
-    calls, saved = [], dict(kernels.fused)
+    calls, saved = [], {function: kernels.fused[function] for function in model_kernels.FUSED}
 
     def counted(kernel):
         return lambda *a: calls.append(1) or kernel(*a)
@@ -310,3 +313,36 @@ def test_an_estimators_wheel_and_constraint_updates_take_the_fused_kernel(at_res
     finally:
         kernels.fused.update(saved)
     assert len(calls) == 3 and kernels.refused == 0
+
+
+LOADED = ("from sins_ukf_core import compiled; {call}; models = compiled.models(); "
+          "print(len(dict(models)), len(dict(models.fused)))")
+
+
+@pytest.mark.parametrize(("call", "loaded"), [
+    ("compiled.load()", (0, 0)),
+    ("compiled.compile_elsewhere()", (len(points.COMPILED), len(model_kernels.FUSED)))])
+def test_a_process_loads_the_model_kernels_at_their_first_use_and_a_node_at_its_start(call, loaded):
+    """The step's start reads none of the models' kernels (0.25-0.35 s of every start, for
+    kernels an unaided run never calls); a node's (``compile_elsewhere``) reads them all, so that
+    no first update of a kind waits 5-80 ms for its kernel in real time. A fresh process each:
+    the registry is the process's."""
+    done = subprocess.run([sys.executable, "-c", LOADED.format(call=call)], capture_output=True, text=True,
+                          timeout=120, check=True)
+    assert tuple(int(n) for n in done.stdout.split()) == loaded, done.stderr
+
+
+def test_a_kernel_is_loaded_once_at_its_first_look_up_and_cleared_none_is():
+    """A fresh registry holds nothing until a look-up; each look-up after the first returns the same
+    compiled function (numba's dispatcher, its signatures fixed); a function with no kernel is
+    None, never loaded; after ``clear`` nothing is loaded again (the tests' way to run the unfused
+    path)."""
+    kernels = type(compiled.models())()
+    assert dict(kernels) == {} and dict(kernels.fused) == {}
+    first = kernels.get(points.fix_offset)
+    assert first is not None and kernels.get(points.fix_offset) is first
+    assert kernels[points.fix_offset] is first
+    assert list(dict(kernels)) == [points.fix_offset] and dict(kernels.fused) == {}
+    assert kernels.get(points.rotated_to_body) is None and points.rotated_to_body not in dict(kernels)
+    kernels.fused.clear()
+    assert kernels.fused.get(points.fix_offset) is None and dict(kernels.fused) == {}

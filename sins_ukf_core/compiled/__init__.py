@@ -137,8 +137,9 @@ def load_smoothing():
 
 
 def _compiled_models():
-    """The models' kernels, compiled (or read from the cache) on construction; None, logged, where
-    they cannot be had: the models then run numpy's arithmetic on the compiled step's updates."""
+    """The models' kernels, each compiled (or read from the cache) at its first use
+    (:class:`.model_kernels.Kernels`); None, logged, where numba's part of them cannot be had: the
+    models then run numpy's arithmetic on the compiled step's updates."""
     try:
         from .model_kernels import CompiledModels
         return CompiledModels()
@@ -149,8 +150,9 @@ def _compiled_models():
 
 
 def models():
-    """The measurement models' compiled arithmetic (:class:`.model_kernels.CompiledModels`) that :func:`load`
-    loaded with the step, for :class:`CompiledUpdate`; None before it, or without it."""
+    """The measurement models' compiled arithmetic (:class:`.model_kernels.CompiledModels`, each
+    kernel loaded at its first use) that :func:`load` made with the step, for :class:`CompiledUpdate`;
+    None before it, or without it."""
     return _models
 
 
@@ -192,7 +194,8 @@ start it from their main thread). An unfinished compilation starts again at the 
             load()  # which records why
             return
         if _kernel is not None or _unavailable is not None or cached():
-            load()
+            if load() is not None and _models is not None:
+                _models.load_all()  # now, not at the first update of each kind (5-80 ms each)
             return
         # Its own session: a Ctrl-C on the node's terminal reaches the node, which stops the child.
         _child = subprocess.Popen([sys.executable, "-m", "sins_ukf_core.compiled", "--nice", "--parent",

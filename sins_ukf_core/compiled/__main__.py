@@ -19,7 +19,15 @@ import tempfile
 import time
 from pathlib import Path
 
-from . import MODEL_SOURCES, SMOOTHING_SOURCES, load, load_smoothing, refresh_sources_hash, unavailable_reason
+from . import (
+    MODEL_SOURCES,
+    SMOOTHING_SOURCES,
+    load,
+    load_smoothing,
+    models,
+    refresh_sources_hash,
+    unavailable_reason,
+)
 
 PR_SET_PDEATHSIG = 1
 """prctl's option: the signal this process gets when its parent dies (linux/prctl.h)."""
@@ -63,6 +71,8 @@ def main() -> int:
     if kernel is None:
         print(f"compiled filter step unavailable, the numpy one will run: {unavailable_reason()}")
         return 0
+    if models() is not None:
+        models().load_all()  # which a process loads as its updates first need them
     load_smoothing()  # which no estimator loads but a smoother
     print(f"compiled filter step ready in {time.perf_counter() - start:.1f} s")
     return 0

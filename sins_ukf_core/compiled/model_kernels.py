@@ -3,9 +3,9 @@
 
 Each is compiled through a one-line caller here (:data:`KERNELS`), for the signatures its callers
 use (:data:`SIGNATURES`: one filter's sigma points' ``(k, 3)`` rows, strided views of the points;
-one estimate's vectors and blocks; a batch's estimates; ``(3,)`` constants), eagerly, and cached
-on disk like the step: numba's cache follows this file only, so :data:`SOURCES_SHA256`
-fingerprints the files whose code the callers compile in
+one estimate's vectors and blocks; a batch's estimates; ``(3,)`` constants), each at its first use
+(:class:`Kernels`), and cached on disk like the step: numba's cache follows this file only, so
+:data:`SOURCES_SHA256` fingerprints the files whose code the callers compile in
 (:data:`sins_ukf_core.compiled.MODEL_SOURCES`; the build rewrites it, as step.py's), and
 :func:`sins_ukf_core.compiled.load` reads them where ``python -m sins_ukf_core.compiled``
 (``scripts/env.sh``) has compiled them once. No other signature is ever compiled mid-run
@@ -18,6 +18,8 @@ are among the hashed sources too.
 
 from __future__ import annotations
 
+import logging
+import threading
 import warnings
 
 import numba
@@ -29,6 +31,8 @@ from numba.extending import register_jitable
 from ..compilable import compiled_form, register_with_numba
 from ..measurements import points
 from . import cloud, step
+
+_LOG = logging.getLogger(__name__)
 
 SOURCES_SHA256 = "cbe9282ea3d42de0"
 """:func:`sins_ukf_core.compiled.sources_sha256` of :data:`sins_ukf_core.compiled.MODEL_SOURCES`,
@@ -191,23 +195,72 @@ def lazy_dispatchers() -> list:
             + [numba.njit(cache=True)(FUSED[function]) for function in FUSED])
 
 
-class CompiledModels(dict):
-    """Each of ``points.COMPILED`` -> its compiled form (what :func:`points.run` looks up), and
-    :attr:`refused`: the calls a compiled form refused, run by numpy instead."""
+class Kernels(dict):
+    """A model function -> its compiled form, read from numba's cache (or compiled) at its first
+    look-up, not before: a process loads only the kernels its inputs use (all of them at once cost
+    0.25-0.35 s of every start, quiet: an unaided run uses none, the car's three of ten). A first
+    use costs 5-80 ms once (numba's reading of the cached code), which a node, answering in real
+    time, pays at its start instead (:func:`sins_ukf_core.compiled.compile_elsewhere` loads them all).
+    One that cannot be had is None (numpy's form), logged once. :meth:`clear` leaves none to load
+    (a test's way to disable them)."""
+
+    def __init__(self, callers: dict, signatures: dict) -> None:
+        super().__init__()
+        self._waiting = {function: (callers[function], signatures[function]) for function in callers}
+        self._lock = threading.Lock()
+
+    def __missing__(self, function):
+        if function not in self._waiting:
+            raise KeyError(function)
+        with self._lock:  # two threads' first look-ups load it once
+            if function in self._waiting:
+                caller, signatures = self._waiting[function]
+                try:
+                    kernel = _compiled(caller, signatures)
+                except Exception as error:  # numba's: numpy's form for this function from now on
+                    _LOG.warning("compiled %s unavailable, using numpy's: %s: %s", function.__name__,
+                                 type(error).__name__, error)
+                    kernel = None
+                dict.__setitem__(self, function, kernel)
+                del self._waiting[function]
+        return dict.__getitem__(self, function)
+
+    def get(self, function, default=None):
+        kernel = dict.get(self, function)
+        if kernel is None and function in self._waiting:
+            kernel = self[function]
+        return default if kernel is None else kernel
+
+    def clear(self) -> None:
+        super().clear()
+        self._waiting.clear()
+
+    def load_all(self) -> None:
+        """Every kernel loaded (or compiled) now: the build's (``python -m sins_ukf_core.compiled``)."""
+        for function in list(self._waiting):
+            self.get(function)
+
+
+class CompiledModels(Kernels):
+    """Each of ``points.COMPILED`` -> its compiled form (what :func:`points.run` looks up; loaded
+    at first use, :class:`Kernels`), :attr:`fused`, and :attr:`refused`: the calls a compiled form
+    refused, run by numpy instead."""
 
     MOMENTS_FAILED, INNOVATED, CORRECTED = MOMENTS_FAILED, INNOVATED, CORRECTED
     """The fused kernels' outcomes, for their caller (:mod:`.update`, which imports no numba)."""
 
     def __init__(self) -> None:
-        super().__init__()
         register_with_numba()
-        for function in points.COMPILED:
-            self[function] = _compiled(KERNELS[function], SIGNATURES[function])
-        self.fused = {function: _compiled(FUSED[function], FUSED_SIGNATURES[function]) for function in FUSED}
-        """:data:`FUSED`, compiled: a model function -> its fused update kernel."""
+        super().__init__({function: KERNELS[function] for function in points.COMPILED}, SIGNATURES)
+        self.fused = Kernels(FUSED, FUSED_SIGNATURES)
+        """:data:`FUSED`, compiled at first use: a model function -> its fused update kernel."""
         self.first_ndim = {function: SIGNATURES[function][0].args[0].ndim for function in points.COMPILED}
         """Each one's first argument's dimensions: :func:`points.run` hands it only those."""
         self.refused = 0
+
+    def load_all(self) -> None:
+        super().load_all()
+        self.fused.load_all()
 
 
 def _compiled(caller, signatures: list):
