@@ -226,13 +226,15 @@ SHORTENED: dict[str, dict[str, str | None]] = {
     ".venv/bin/python bench/bench_late.py": {"--duration": "2"},
     ".venv/bin/python bench/bench_late.py --delay 0 --budgets 0": {"--duration": "2"},
     ".venv/bin/python bench/bench_startup.py": HELP,
-    # the car's command three times and its imu step (30 s) -> once; process_bag's start-up, four
-    # runs of the car (30 s) -> its options only
-    ".venv/bin/python bench/bench_process_bag.py --recording car --repeats 3": {"--repeats": "1"},
+    # the car's command three times and its imu step (30 s) -> once, on the recording's first 10 s
+    # (14 s of CPU -> 6); process_bag's start-up, four runs of the car (30 s) -> its options only
+    ".venv/bin/python bench/bench_process_bag.py --recording car --repeats 3":
+        {"--repeats": "1"} | CAR_WINDOW,
     # the same with its splits, two runs and three splits (21.5 s beside other jobs) -> one run, two
-    # splits: the runs' loop is the same code for one, the splits' ratios and median need two
+    # splits, the first 10 s: the runs' loop is the same code for one, the splits' ratios and
+    # median need two
     ".venv/bin/python bench/bench_process_bag.py --recording car --repeats 2 --split-runs 3":
-        {"--repeats": "1", "--split-runs": "2"},
+        {"--repeats": "1", "--split-runs": "2"} | CAR_WINDOW,
     ".venv/bin/python bench/bench_startup.py --only process_bag --repeats 3": HELP,
     ".venv/bin/python bench/faults.py": HELP,
     # the filter's faults table, 18 scenarios of 90 s beside their clean runs (20 s) -> 40 s runs
