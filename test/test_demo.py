@@ -138,16 +138,18 @@ def busy_processes(count: int = 2) -> Iterator[None]:
 @pytest.mark.ros
 @pytest.mark.slow
 def test_the_demo_succeeds_beside_two_busy_processes():
-    # Real time, both parts, 6 s of data each (the aided part's outage 2-4 s, inside it): about 20 s
-    # on the quiet machine; every IMU message answered and scored, or a non-zero exit saying why.
+    # Real time, both parts, 3 s of data each (the aided part's outage 1-2 s, inside it): about 14 s
+    # on the quiet machine, the two busy processes taking both cores all the while (6 s of data
+    # doubled the suite's busy CPU for nothing a loss at this rate would not show in 3); every IMU
+    # message answered and scored, or a non-zero exit saying why.
     with busy_processes():
-        done = _demo("--duration", "6", "--outage", "2", "4", timeout_s=scaled(90.0))
+        done = _demo("--duration", "3", "--outage", "1", "2", timeout_s=scaled(90.0))
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     for part in ("unaided", "aided"):
         assert f"{part}: replay -> estimator:" in done.stdout
     published = [int(line.split("),")[1].split()[0]) for line in done.stdout.splitlines()
                  if "replay -> estimator" in line]
-    assert published == [4916, 4916]  # 6 s at 819.2 Hz, the first reading at 0
+    assert published == [2458, 2458]  # 3 s at 819.2 Hz, the first reading at 0
     for n in published:
         assert f"estimator received {n}, published {n}, rejected 0" in done.stdout
         assert f"scorer received {n} odometry, {n} truth; paired {n}" in done.stdout
