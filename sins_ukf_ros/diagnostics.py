@@ -125,6 +125,7 @@ class DiagnosticsReport:
             ("imu_role", r.estimator.imu_role),
             ("filter step", f"{r.estimator.step_backend} ({r.estimator.step_backend_reason})"),
             ("imu frame_id", r.frame_id or ""),
+            ("imu frame re-latched", str(r.counters["imu_frame_relatched"])),
             ("pending reset for", ", ".join(sorted(r.deferred))),
         ]
         values += _health_values(r.estimator)

@@ -36,6 +36,7 @@ from sins_ukf_core.parameters import (
 )
 from sins_ukf_core.state import imu_role_of
 
+from .imu_frame import RELATCH_MESSAGES
 from .param_manuals import rewrite_manual
 
 QOS_CHOICES = ("sensor_data", "reliable")
@@ -56,8 +57,10 @@ class NodeOptions(ParameterSet):
                                      when="startup")
     earth_frame: str = parameter("earth", "frame_id of the ECEF odometry (REP 105)", when="startup")
     imu_frame_id: str = parameter(
-        "", "expected header.frame_id of the IMU; empty: the first message's, latched until reset; "
-        "messages from another frame are rejected (frame_id_changed)", when="startup")
+        "", "expected header.frame_id of the IMU; empty: the first message's, latched until reset, or "
+        f"until {RELATCH_MESSAGES} messages in a row come in one other frame (a stray first message: "
+        "re-latched, the filter started again, counted imu_frame_relatched); messages from another "
+        "frame are rejected (frame_id_changed)", when="startup")
     qos: str = parameter("sensor_data", "QoS of imu/data: sensor_data (best effort) or reliable",
                          choices=QOS_CHOICES, when="startup")
     queue_depth: int = parameter(50, "history depth of the imu/data subscription, the aiding subscriptions "

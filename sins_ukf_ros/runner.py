@@ -6,7 +6,7 @@ the node does per message, so all of it is testable without rclpy:
 
 - converts the message (:mod:`sins_ukf_ros.conversions`, REP 145; a serialised one is read in
   place), refuses what the core cannot judge itself (a message that does not deserialise,
-  zero stamp, absent field, a changed ``frame_id``) and passes the
+  zero stamp, absent field, a changed ``frame_id``: :mod:`sins_ukf_ros.imu_frame`) and passes the
   rest to ``Estimator.step``, which refuses NaN, stale and duplicate stamps, bad
   covariances and numerical failures, predicts through saturated readings,
   re-initialises across long gaps and holds a stamp off the timeline as a suspected clock jump
@@ -20,7 +20,8 @@ the node does per message, so all of it is testable without rclpy:
 - validates parameter changes (:meth:`EstimatorRunner.check_changes`) and applies them
   (:meth:`apply_changes`): run-time fields at once, structural ones at the next
   :meth:`reset`;
-- holds a pending initial pose (:meth:`set_pose`) used at the next initialisation;
+- holds a pending initial pose (:meth:`set_pose`, :mod:`sins_ukf_ros.runner_pose`) used at the next
+  initialisation;
 - takes the aiding messages (:meth:`process_input` of an input instance, and those without a topic
   of their own, the IMU messages' own orientation, from each reading stepped, in
   :mod:`sins_ukf_ros.runner_aiding`; each kind declared in :mod:`sins_ukf_ros.inputs`),
@@ -37,7 +38,6 @@ time.
 
 from __future__ import annotations
 
-import math
 import statistics
 import time
 from collections import Counter, deque
@@ -47,26 +47,27 @@ from typing import Any
 
 import numpy as np
 
-from sins_ukf_core import quaternion as quat
 from sins_ukf_core.config import EstimatorConfig
-from sins_ukf_core.constants import DEG
-from sins_ukf_core.estimator import EVENTS, REJECTION_REASONS, Estimator, StepResult
+from sins_ukf_core.estimator import EVENTS, REJECTION_REASONS, Estimator
 from sins_ukf_core.parameters import ConfigError, current_names
 from sins_ukf_core.solution import NavSolution
 from sins_ukf_core.state import IMU_ROLES, STATE_SIZES, STATES_BY_IMU_ROLE
-from sins_ukf_core.validation import checked_pose_variances
 
 from . import cdr, inputs
 from . import conversions as cv
+from .imu_frame import FrameLatch, Verdict
 from .odometry_table import odometry_table
 from .params import NodeOptions
 from .runner_aiding import AidingInputs
+from .runner_pose import PendingPose, PoseInput
 from .tf_mounting import TfMounting
 
 NODE_REJECTION_REASONS = ("malformed", "zero_stamp", "absent_field", "frame_id_changed")
 """Refusals decided before the core (the message is dropped, nothing changes)."""
 ALL_REJECTION_REASONS = NODE_REJECTION_REASONS + REJECTION_REASONS
 FORMULATION_PARAMETERS = frozenset({"imu_role", "filter_states"})
+RUNNER_EVENTS = ("imu_frame_relatched",)
+"""What the runner does on its own that the summaries count beside the core's events."""
 """The parameters that select the filter together (each count belongs to one ``imu_role``)."""
 OUTPUT_FAILURES = ("non_finite_output",)
 """A step whose solution was not finite: not published (never seen so far; counted if it happens)."""
@@ -111,17 +112,6 @@ class ProcessResult:
 
 
 @dataclass
-class PendingPose:
-    """An initial pose for the next initialisation: ENU position (m) and ``q_nb`` (scalar first),
-    with optional position and attitude stds (None: from the config)."""
-
-    p_n: np.ndarray
-    q_nb: np.ndarray
-    position_std_m: np.ndarray | None = None
-    attitude_std_rad: np.ndarray | None = None
-
-
-@dataclass
 class ParameterCheck:
     """Outcome of validating parameter changes: ``ok``, a ``reason`` (also on success: what
     happens when), the new config and node options, and the names that wait for a reset."""
@@ -136,12 +126,7 @@ class ParameterCheck:
 STEP_TIME_WINDOW = 2000
 """Step times kept for the median in the diagnostics (about 2.4 s at 819.2 Hz)."""
 
-MAX_POSE_OFFSET_M = 1e8
-"""Largest ``set_pose`` position component (ENU, m): far beyond anything Earth-bound (the Earth's
-radius is 6.4e6 m), small enough that the ECEF state stays finite."""
-
-
-class EstimatorRunner(AidingInputs):
+class EstimatorRunner(AidingInputs, PoseInput):
     """Per-message logic of the estimator node (see the module docstring; the aiding messages'
     part is :class:`~sins_ukf_ros.runner_aiding.AidingInputs`)."""
 
@@ -167,7 +152,7 @@ class EstimatorRunner(AidingInputs):
         self.epoch_ns: int | None = None
         self.last_stamp_ns: int | None = None
         """The stamp of the last IMU message received with one (ns; not reset: the console's rate)."""
-        self.frame_id: str | None = self.options.imu_frame_id or None
+        self._frame = FrameLatch(self.options.imu_frame_id)
         self.pending_pose: PendingPose | None = None
         self.deferred: set[str] = set()
         self._solutions = 0
@@ -175,6 +160,11 @@ class EstimatorRunner(AidingInputs):
                          else None)
         """With ``mounting_source`` tf: the transform from /tf_static, awaited before the first step."""
         self._start_aiding()
+
+    @property
+    def frame_id(self) -> str | None:
+        """The IMU messages' frame: configured, or latched (:mod:`sins_ukf_ros.imu_frame`)."""
+        return self._frame.frame_id
 
     @property
     def config(self) -> EstimatorConfig:
@@ -230,10 +220,11 @@ class EstimatorRunner(AidingInputs):
         self.last_stamp_ns = reading.stamp_ns
         if reading.absent:
             return self._reject("absent_field")
-        if self.frame_id is None:
-            self.frame_id = reading.frame_id
-        elif reading.frame_id != self.frame_id:
+        verdict = self._frame.admit(reading.frame_id)
+        if verdict is Verdict.OTHER:
             return self._reject("frame_id_changed")
+        if verdict is Verdict.RELATCHED:
+            self._relatch(reading.frame_id)
         if self.mounting is not None and self.mounting.resolved is None and not self._take_mounting():
             self.counters["waiting_for_mounting"] += 1
             return ProcessResult("waiting_for_mounting")
@@ -354,57 +345,6 @@ class EstimatorRunner(AidingInputs):
         self.counters["published"] += 1
         return out
 
-    # --- initial pose ------------------------------------------------------------------
-    def set_pose(self, p_n: Sequence[float], q_nb: Sequence[float],
-                 covariance: Sequence[float] | None = None) -> str:
-        """Re-initialise at the next message at ENU position ``p_n`` (m, world frame) with attitude
-        ``q_nb`` (scalar first); ``covariance`` a REP 103 6x6 (36 values; zeros or None: the
-        configured initial stds). The velocity restarts from ``initial_velocity_enu_m_s``.
-        Raises ``ValueError`` for a non-finite or degenerate pose, a position beyond
-        :data:`MAX_POSE_OFFSET_M` or variances beyond the initial stds the parameters allow.
-        Returns a description."""
-        p = np.asarray(p_n, dtype=float).reshape(3)
-        q = np.asarray(q_nb, dtype=float).reshape(4)
-        norm = math.hypot(*q.tolist())  # np.linalg.norm overflows to inf for components above 1.3e154
-        if not (np.isfinite(p).all() and np.isfinite(q).all() and math.isfinite(norm) and norm > 1e-6):
-            raise ValueError("set_pose: position and orientation must be finite and the quaternion non-zero")
-        if np.abs(p).max() > MAX_POSE_OFFSET_M:
-            # regression (fuzz): a position of 1.3e308 m overflowed the ECEF state
-            raise ValueError(f"set_pose: position beyond {MAX_POSE_OFFSET_M:g} m of the origin")
-        pose = PendingPose(p, q / norm)
-        if covariance is not None:
-            # no more than the initial stds the parameters may state (or clamped to them)
-            diag = checked_pose_variances(np.diag(np.asarray(covariance, dtype=float).reshape(6, 6)),
-                                          self.config.covariance_policy)
-            if np.any(diag[:3] > 0):
-                default_var = self.config.initial_position_std_m**2
-                pose.position_std_m = np.sqrt(np.where(diag[:3] > 0, diag[:3], default_var))
-            if np.any(diag[3:] > 0):
-                # Rotation about the world axes; the core takes body axes: the same stds for a
-                # diagonal, isotropic enough for an initial guess.
-                default = np.asarray(self.config.initial_attitude_std_deg) * DEG
-                pose.attitude_std_rad = np.where(diag[3:] > 0, np.sqrt(diag[3:]), default)
-        self.pending_pose = pose
-        applied = self._reset_estimator()
-        rpy = np.degrees(quat.to_rpy(pose.q_nb))
-        return (f"pose set: position {np.round(p, 3).tolist()} m, roll/pitch/yaw "
-                f"{np.round(rpy, 2).tolist()} deg; the filter re-initialises at the next IMU "
-                f"message{applied}")
-
-    def _initialise_from_pose(self, t: float, reading: cv.ImuReading) -> StepResult:
-        accel, gyro = np.asarray(reading.accel_b, float), np.asarray(reading.gyro_b, float)
-        if not (math.isfinite(t) and np.isfinite(accel).all() and np.isfinite(gyro).all()):
-            return self.estimator.step(t, accel, gyro)  # counted as non_finite by the core
-        e = self.estimator
-        accel, gyro = e.base_link_axes(accel, gyro)
-        pose = self.pending_pose
-        assert pose is not None
-        v_n = np.asarray(self.config.initial_velocity_enu_m_s, dtype=float)
-        e.initialize_at_pose(t, pose.p_n, pose.q_nb, v_n, accel, gyro, pose.position_std_m,
-                             pose.attitude_std_rad)
-        self.pending_pose = None
-        return StepResult("initialised")
-
     # --- parameters ---------------------------------------------------------------------
     def check_changes(self, changes: Mapping[str, Any]) -> ParameterCheck:
         """Validate parameter changes (estimator fields and node options) without applying them.
@@ -468,13 +408,22 @@ class EstimatorRunner(AidingInputs):
         self.pending_pose = None
         applied = self._reset_estimator()
         self.epoch_ns = None
-        self.frame_id = self.options.imu_frame_id or None
+        self._frame = FrameLatch(self.options.imu_frame_id)
         self._solutions = 0
         self._reset_aiding()
         c = self.config
         return (f"reset: {c.filter_states} states, imu_role {c.imu_role}, origin "
                 f"{c.initial_latitude_deg:.7f} deg, {c.initial_longitude_deg:.7f} deg, "
                 f"{c.initial_height_m:.3f} m; initialises at the next IMU message ({c.init_mode}){applied}")
+
+    def _relatch(self, frame_id: str) -> None:
+        """The first messages' frame was a stray's (:mod:`sins_ukf_ros.imu_frame`): the filter
+        started again from this message, in ``frame_id`` (its mounting looked up again)."""
+        self.counters["imu_frame_relatched"] += 1
+        self.reset()
+        self._frame.admit(frame_id)
+        if self.mounting is not None:
+            self.mounting.resolved = None
 
     def _reset_estimator(self) -> str:
         """``Estimator.reset``, which applies the structural changes that waited for it (``reset`` and
@@ -493,8 +442,10 @@ class EstimatorRunner(AidingInputs):
         return {reason: int(self.counters[reason] + core[reason]) for reason in ALL_REJECTION_REASONS}
 
     def event_counts(self) -> dict[str, int]:
+        """The core's events, and the runner's own (:data:`RUNNER_EVENTS`)."""
         core = self.estimator.counters
-        return {event: int(core[event]) for event in EVENTS}
+        return {event: int(core[event]) for event in EVENTS} | {
+            event: self.counters[event] for event in RUNNER_EVENTS}
 
     def median_step_time_s(self) -> float:
         return statistics.median(self.step_times_s) if self.step_times_s else 0.0
