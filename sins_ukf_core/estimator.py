@@ -55,7 +55,7 @@ REJECTION_REASONS = ("non_finite", "stale_stamp", "duplicate_stamp", "bad_covari
                      "clock_jump")
 """Reasons a reading is refused (state and stamp untouched; ``clock_jump``: :mod:`.clock`)."""
 EVENTS = ("saturated", "sub_stepped", "reinitialised", "clamped", "clock_rebased", "missed_readings",
-          "levelled_in_motion", "levelling_restarted")
+          "levelled_in_motion", "levelling_restarted", "levelling_refused")
 """Things that happen to accepted readings and are counted too (``clamped``: :mod:`.validation`;
 ``clock_rebased``, ``missed_readings``: :mod:`.clock`; the levelling window's: :mod:`.levelling`)."""
 _UPDATED, _PREDICTED = StepResult("updated"), StepResult("predicted")

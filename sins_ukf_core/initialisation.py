@@ -12,7 +12,7 @@ import numpy as np
 from . import earth
 from . import quaternion as quat
 from .constants import DEG, STANDARD_GRAVITY_M_S2
-from .levelling import window_motion
+from .levelling import implausible_gravity, window_motion
 from .linalg import symmetrize
 from .measurements import Observation
 from .measurements.gnss import fix_of
@@ -206,6 +206,10 @@ class Initialisation:
             self._levelling_start_s = float(t)
         self.t = float(t)
         if len(self._levelling) < self.config.levelling_samples:
+            return StepResult("initialising")
+        if implausible_gravity(self.config, np.mean([a for a, _ in self._levelling], axis=0)) is not None:
+            self._levelling = []  # not levelled on; the next window is judged again
+            self.counters["levelling_refused"] += 1
             return StepResult("initialising")
         self._level(t, self.startup.r_e)
         return StepResult("initialised")

@@ -1,6 +1,8 @@
 """Static levelling's window judged: whether its readings are what a still IMU reads, and what its
 motion leaves of the tilt (:meth:`~sins_ukf_core.initialisation.Initialisation._level`); a gap
-inside the window starts it again (``levelling_restarted``, ``Initialisation._start``)."""
+inside the window starts it again (``levelling_restarted``, ``Initialisation._start``), and so
+does a window whose specific force no IMU on the Earth's surface reads (:func:`implausible_gravity`,
+``levelling_refused``)."""
 
 from __future__ import annotations
 
@@ -43,3 +45,20 @@ def window_motion(config: EstimatorConfig, accel: np.ndarray, gyro: np.ndarray, 
     tilt_off_g = np.arcsin(np.minimum(np.abs(off_g) / g, 1.0))
     tilt_std = np.minimum(np.hypot(rate * window_s, tilt_off_g), np.pi / 2)
     return np.asarray(still), np.where(still, 0.0, tilt_std)
+
+
+GRAVITY_BOUNDS = (0.5, 2.0)
+"""The window's mean ``|f|`` over the site's gravity outside which static levelling refuses it: a
+vehicle braking or turning at 0.5 g reads 1.12 g, a bump's mean over the window less; below half
+or beyond twice is an accelerometer in other units (g: 0.10; ft/s^2: 3.28), a broken one, or a fall."""
+
+
+def implausible_gravity(config: EstimatorConfig, accel: np.ndarray) -> float | None:
+    """The window's mean ``|f|`` (m/s^2; ``accel`` its mean reading, body axes, ``(..., 3)``) where
+    it is outside :data:`GRAVITY_BOUNDS` times the site's gravity (in a batch: the first filter's
+    that is), else None. Levelled on, an accelerometer in g left a still IMU falling 397 m in 10 s
+    at 88 sigma: the filter cannot know the unit is wrong, so it must not start on it."""
+    g = site_gravity_m_s2(config)
+    magnitude = np.atleast_1d(np.linalg.norm(accel, axis=-1))
+    outside = (magnitude < GRAVITY_BOUNDS[0] * g) | (magnitude > GRAVITY_BOUNDS[1] * g)
+    return float(magnitude[outside][0]) if np.any(outside) else None

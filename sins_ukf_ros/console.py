@@ -16,8 +16,9 @@ not only on ``/diagnostics``:
   change is one warning;
 - each decision of the health monitor (:data:`~sins_ukf_core.health.HEALTH_EVENTS`: inconsistent, its
   covariance inflated, re-initialised by it, consistent again, a covariance ceiling applied) and each
-  re-initialisation across a gap, as counted since the last check, and a static levelling whose
-  window was not still (``levelled_in_motion``, :mod:`sins_ukf_core.levelling`);
+  re-initialisation across a gap, as counted since the last check, a static levelling whose
+  window was not still (``levelled_in_motion``, :mod:`sins_ukf_core.levelling`) and one refused
+  (``levelling_refused``: no gravity an IMU reads, an error);
 - every ``status_period_s`` (0: never) one line: the rate, what was received and rejected, the health,
   and the published covariance's position and attitude standard deviations.
 """
@@ -31,6 +32,7 @@ from collections.abc import Callable
 import numpy as np
 
 from sins_ukf_core.health import HEALTH_EVENTS
+from sins_ukf_core.levelling import GRAVITY_BOUNDS
 
 from . import conversions as cv
 from .runner import EstimatorRunner
@@ -162,7 +164,7 @@ class ConsoleWatch:
     def _event_counts(self) -> dict[str, int]:
         counts = dict(self.runner.estimator.health_counters)
         core = self.runner.estimator.counters
-        starts = ("reinitialised", "levelled_in_motion")
+        starts = ("reinitialised", "levelled_in_motion", "levelling_refused")
         counts |= {key: core[key] for key in starts}
         return {key: int(counts.get(key, 0)) for key in (*HEALTH_EVENTS, *starts)}
 
@@ -184,6 +186,12 @@ class ConsoleWatch:
                                    "the noise and the turn-on biases: a turn or a push while it levelled, "
                                    "initial_gyro_bias_std_rad_s too small, or readings not in m/s^2 and "
                                    "rad/s); levelled with its tilt's std widened"))
+        if counts["levelling_refused"] > 0 == before["levelling_refused"]:  # once: each window is refused
+            low, high = GRAVITY_BOUNDS
+            lines.append((WARNING, f"static levelling refused: the IMU's mean |f| is outside "
+                                   f"{low:g}-{high:g} g, no gravity an IMU on the Earth reads (an "
+                                   "accelerometer not in m/s^2, in g?, a broken one, or a fall); refused at "
+                                   "each window (levelling_refused), nothing published, until one is"))
         return lines
 
     # --- status ----------------------------------------------------------------------------------

@@ -131,18 +131,28 @@ def test_each_health_decision_and_gap_reinitialisation_is_said():
     assert feed.run(1.0, 100.0) == []  # each decision once
 
 
-@pytest.mark.parametrize("accel_b", [(0.0, 0.0, 1.0), (0.0, 0.0, G)])
-def test_a_levelling_window_that_was_not_still_is_said_once(accel_b):
-    """An accelerometer that reads in g (|f| 1 against 9.8 m/s^2) levels with its tilt's std widened,
-    counted ``levelled_in_motion``, and the console says so once, naming what to check; a still
-    IMU in m/s^2 says nothing."""
+@pytest.mark.parametrize(("accel_b", "said_once"), [
+    ((0.0, 0.0, 1.0), "static levelling refused"),
+    ((0.0, 0.0, G - 0.5), "static levelling: the IMU was not still"),
+    ((0.0, 0.0, G), None)])
+def test_a_levelling_window_that_was_not_still_or_no_gravity_is_said_once(accel_b, said_once):
+    """An accelerometer that reads in g (|f| 1 against 9.8 m/s^2) is refused at every window,
+    counted ``levelling_refused``, never initialised, said once; one 0.5 m/s^2 off gravity (a push
+    while it levels, or its bias) levels with its tilt's std widened, counted
+    ``levelled_in_motion``, said once; a still IMU in m/s^2 says nothing."""
     feed = Feed(config=EstimatorConfig(init_mode="static_levelling", levelling_samples=20), accel_b=accel_b)
     said = feed.run(2.0, 100.0)
     warned = [text for level, text in said if level == WARNING and text.startswith("static levelling")]
-    assert feed.runner.estimator.initialised
-    assert len(warned) == (1 if accel_b[2] == 1.0 else 0), said
-    assert feed.runner.estimator.counters["levelled_in_motion"] == len(warned)
+    counters = feed.runner.estimator.counters
+    assert [text.split(":")[0] for text in warned] == ([said_once.split(":")[0]] if said_once else []), said
     assert all("not in m/s^2" in text for text in warned)
+    if said_once == "static levelling refused":
+        # 200 readings, 20 a window: every window refused, nothing published
+        assert not feed.runner.estimator.initialised and counters["levelling_refused"] == 10
+        assert feed.runner.counters["published"] == 0 and "in g?" in warned[0]
+    else:
+        assert feed.runner.estimator.initialised and counters["levelling_refused"] == 0
+        assert counters["levelled_in_motion"] == len(warned)
 
 
 def test_the_status_line_every_period_and_never_at_zero():

@@ -580,3 +580,30 @@ def test_each_block_goes_in_and_comes_out_where_the_layout_says_with_the_imu_as_
     np.testing.assert_allclose(np.diag(s.cov_r_e), 4.0, rtol=1e-12)
     np.testing.assert_allclose(np.trace(s.cov_theta_e), np.sum(expected["q_eb"]), rtol=1e-12)
     np.testing.assert_allclose(np.diag(s.cov_twist_b)[3:], expected["w_ib_b"], rtol=1e-6)
+
+
+@pytest.mark.parametrize(("unit", "scale", "refused"), [
+    ("g", 1.0 / 9.80665, True), ("ft/s^2", 1.0 / 0.3048, True), ("m/s^2", 1.0, False)])
+def test_a_levelling_window_reading_no_gravity_is_refused_and_a_right_one_then_levels(unit, scale, refused):
+    """A still IMU whose accelerometer reads in g (|f| 1.0) or ft/s^2 (32.2): each levelling window
+    refused (``levelling_refused``), nothing started (levelled on, the g one fell 397 m in 10 s at
+    88 sigma), until the readings are in m/s^2: then the next window levels. A still IMU in m/s^2,
+    and one under a hard brake's 0.5 g along x while it levels (|f| 1.12 g), level at once."""
+    rate, samples = 100.0, 100
+    profile = ImuProfile()
+    data = SimulatedImu(profile, mode="real", seed=4).generate(
+        stationary(LAT_DEG, LON_DEG, H_M, duration_s=8.0), 8.0, output_rate_hz=rate)
+    config = profile_config(profile, rate, init_mode="static_levelling", levelling_samples=samples)
+    est = Estimator(config)
+    statuses = [est.step(data.t[k], data.accel_b[k] * scale, data.gyro_b[k]).status
+                for k in range(5 * samples)]
+    assert est.counters["levelling_refused"] == (5 if refused else 0)
+    assert est.initialised != refused and ("initialised" in statuses) != refused
+    for k in range(5 * samples, 6 * samples + 1):  # the unit put right: one window and it levels
+        est.step(data.t[k], data.accel_b[k], data.gyro_b[k])
+    assert est.initialised
+    braking = Estimator(config)
+    for k in range(samples):
+        braking.step(data.t[k], data.accel_b[k] + (0.5 * 9.80665, 0.0, 0.0), data.gyro_b[k])
+    assert braking.initialised and braking.counters["levelling_refused"] == 0
+    assert braking.counters["levelled_in_motion"] == 1
