@@ -346,3 +346,18 @@ def test_a_kernel_is_loaded_once_at_its_first_look_up_and_cleared_none_is():
     assert kernels.get(points.rotated_to_body) is None and points.rotated_to_body not in dict(kernels)
     kernels.fused.clear()
     assert kernels.fused.get(points.fix_offset) is None and dict(kernels.fused) == {}
+
+
+def test_a_fresh_registrys_first_wheel_update_loads_and_takes_its_fused_kernel():
+    """The fused path at a kernel's first use, not only where every kernel was loaded before (the
+    node's start): a fresh registry's wheel-speed innovation loads the lever-arm velocity's fused
+    kernel and forms the correction in it. An empty registry read as "no fused kernels" took the
+    unfused path in every process but the node's."""
+    from sins_ukf_core.compiled.update import CompiledUpdate
+    est = _filter(imu_role="input", filter_states=21)
+    obs = _observations(est)["wheel speed"]
+    kernels = type(compiled.models())()
+    updates = CompiledUpdate(compiled.make_spec(est.model), est.filter, compiled.load(), kernels)
+    innovation = updates.innovate(est.x, est.p, obs.y, partial(obs.predict, est.model), obs.r)
+    assert list(dict(kernels.fused)) == [points.lever_arm_velocity]
+    assert innovation.corrected is not None  # formed by the fused kernel

@@ -198,7 +198,7 @@ def lazy_dispatchers() -> list:
 class Kernels(dict):
     """A model function -> its compiled form, read from numba's cache (or compiled) at its first
     look-up, not before: a process loads only the kernels its inputs use (all of them at once cost
-    0.25-0.35 s of every start, quiet: an unaided run uses none, the car's three of ten). A first
+    0.25-0.35 s of every start, quiet: an unaided run uses none, the car a few of ten). A first
     use costs 5-80 ms once (numba's reading of the cached code), which a node, answering in real
     time, pays at its start instead (:func:`sins_ukf_core.compiled.compile_elsewhere` loads them all).
     One that cannot be had is None (numpy's form), logged once. :meth:`clear` leaves none to load
@@ -210,9 +210,11 @@ class Kernels(dict):
         self._lock = threading.Lock()
 
     def __missing__(self, function):
-        if function not in self._waiting:
-            raise KeyError(function)
         with self._lock:  # two threads' first look-ups load it once
+            if dict.__contains__(self, function):  # loaded by the other meanwhile
+                return dict.__getitem__(self, function)
+            if function not in self._waiting:
+                raise KeyError(function)
             if function in self._waiting:
                 caller, signatures = self._waiting[function]
                 try:

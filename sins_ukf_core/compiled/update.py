@@ -182,7 +182,7 @@ class CompiledUpdate:
         fused = getattr(models, "fused", None)  # the compiled models' (none: numpy's models)
         predict = getattr(measure, "func", None)
         form_of = getattr(getattr(predict, "__self__", None), "sigma_point_form", None)
-        if form_of is None or not fused or predict.__name__ != "predict":
+        if form_of is None or fused is None or predict.__name__ != "predict":
             return None
         form = form_of(*measure.args, points, **measure.keywords)
         kernel = None if form is None else fused.get(form[0])
