@@ -39,10 +39,10 @@
     # frame_id of the ECEF odometry (REP 105). Read-only (start-up only). Default earth.
     earth_frame: earth
 
-    # Expected header.frame_id of the IMU; empty: the first message's, latched until reset, or until
-    # 100 messages in a row come in one other frame (a stray first message: re-latched, the filter
-    # started again, counted imu_frame_relatched); messages from another frame are rejected
-    # (frame_id_changed). Read-only (start-up only). Default "".
+    # Expected header.frame_id of the IMU; empty: the first message's, latched until reset, or while
+    # it has had fewer than 100 messages, until that many in a row come in one other frame (a stray
+    # first message: re-latched, the filter started again, counted imu_frame_relatched); messages
+    # from another frame are rejected (frame_id_changed). Read-only (start-up only). Default "".
     imu_frame_id: ""
 
     # QoS of imu/data: sensor_data (best effort) or reliable. One of: sensor_data, reliable.

@@ -110,6 +110,7 @@ class DiagnosticsReport:
             ("saturated readings", str(events["saturated"])),
             ("sub-stepped intervals", str(events["sub_stepped"])),
             ("reinitialisations", str(events["reinitialised"])),
+            ("levelling windows refused (no gravity read)", str(events["levelling_refused"])),
             ("clock re-basings", str(events["clock_rebased"])),
             ("missed readings", str(events["missed_readings"])),
             ("held (suspected clock jump)", str(r.estimator.held_readings)),

@@ -58,9 +58,9 @@ class NodeOptions(ParameterSet):
     earth_frame: str = parameter("earth", "frame_id of the ECEF odometry (REP 105)", when="startup")
     imu_frame_id: str = parameter(
         "", "expected header.frame_id of the IMU; empty: the first message's, latched until reset, or "
-        f"until {RELATCH_MESSAGES} messages in a row come in one other frame (a stray first message: "
-        "re-latched, the filter started again, counted imu_frame_relatched); messages from another "
-        "frame are rejected (frame_id_changed)", when="startup")
+        f"while it has had fewer than {RELATCH_MESSAGES} messages, until that many in a row come in one "
+        "other frame (a stray first message: re-latched, the filter started again, counted "
+        "imu_frame_relatched); messages from another frame are rejected (frame_id_changed)", when="startup")
     qos: str = parameter("sensor_data", "QoS of imu/data: sensor_data (best effort) or reliable",
                          choices=QOS_CHOICES, when="startup")
     queue_depth: int = parameter(50, "history depth of the imu/data subscription, the aiding subscriptions "

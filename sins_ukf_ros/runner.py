@@ -66,9 +66,9 @@ NODE_REJECTION_REASONS = ("malformed", "zero_stamp", "absent_field", "frame_id_c
 """Refusals decided before the core (the message is dropped, nothing changes)."""
 ALL_REJECTION_REASONS = NODE_REJECTION_REASONS + REJECTION_REASONS
 FORMULATION_PARAMETERS = frozenset({"imu_role", "filter_states"})
+"""The parameters that select the filter together (each count belongs to one ``imu_role``)."""
 RUNNER_EVENTS = ("imu_frame_relatched",)
 """What the runner does on its own that the summaries count beside the core's events."""
-"""The parameters that select the filter together (each count belongs to one ``imu_role``)."""
 OUTPUT_FAILURES = ("non_finite_output",)
 """A step whose solution was not finite: not published (never seen so far; counted if it happens)."""
 
@@ -224,7 +224,7 @@ class EstimatorRunner(AidingInputs, PoseInput):
         if verdict is Verdict.OTHER:
             return self._reject("frame_id_changed")
         if verdict is Verdict.RELATCHED:
-            self._relatch(reading.frame_id)
+            self._relatch()
         if self.mounting is not None and self.mounting.resolved is None and not self._take_mounting():
             self.counters["waiting_for_mounting"] += 1
             return ProcessResult("waiting_for_mounting")
@@ -416,14 +416,17 @@ class EstimatorRunner(AidingInputs, PoseInput):
                 f"{c.initial_latitude_deg:.7f} deg, {c.initial_longitude_deg:.7f} deg, "
                 f"{c.initial_height_m:.3f} m; initialises at the next IMU message ({c.init_mode}){applied}")
 
-    def _relatch(self, frame_id: str) -> None:
+    def _relatch(self) -> None:
         """The first messages' frame was a stray's (:mod:`sins_ukf_ros.imu_frame`): the filter
-        started again from this message, in ``frame_id`` (its mounting looked up again)."""
+        started again from this message, in the frame now latched, as :meth:`reset` starts it
+        (counted ``resets`` too; the structural changes waiting for a reset applied), but the latch
+        and a pose set to start from are kept, and the mounting is looked up again for this frame."""
         self.counters["imu_frame_relatched"] += 1
+        pose, frame = self.pending_pose, self._frame
         self.reset()
-        self._frame.admit(frame_id)
+        self.pending_pose, self._frame = pose, frame
         if self.mounting is not None:
-            self.mounting.resolved = None
+            self.mounting.resolved = self.mounting.refused = None
 
     def _reset_estimator(self) -> str:
         """``Estimator.reset``, which applies the structural changes that waited for it (``reset`` and

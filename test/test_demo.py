@@ -138,7 +138,7 @@ def busy_processes(count: int = 2) -> Iterator[None]:
 @pytest.mark.ros
 @pytest.mark.slow
 def test_the_demo_succeeds_beside_two_busy_processes():
-    # Real time, both parts, 3 s of data each (the aided part's outage 1-2 s, inside it): about 14 s
+    # Real time, both parts, 3 s of data each (the aided part's outage 1-2 s, inside it): about 20 s
     # on the quiet machine, the two busy processes taking both cores all the while (6 s of data
     # doubled the suite's busy CPU for nothing a loss at this rate would not show in 3); every IMU
     # message answered and scored, or a non-zero exit saying why.

@@ -55,3 +55,27 @@ def test_a_short_burst_in_another_frame_is_refused_and_the_latched_frame_goes_on
     assert [latch.admit("b") for _ in range(RELATCH_MESSAGES - 1)] == [Verdict.OTHER] * (RELATCH_MESSAGES - 1)
     assert latch.admit("a") is Verdict.SAME  # the run broken: counted again from nothing
     assert latch.admit("b") is Verdict.OTHER and latch.frame_id == "a"
+
+
+def test_a_frame_with_a_streams_worth_of_messages_is_never_relatched():
+    """The real IMU fallen silent and another publisher speaking on its topic: a converged filter is
+    not reset; every message of the other frame refused, however many."""
+    latch = FrameLatch()
+    assert all(latch.admit("imu_link") is Verdict.SAME for _ in range(RELATCH_MESSAGES))
+    assert all(latch.admit("other_link") is Verdict.OTHER for _ in range(3 * RELATCH_MESSAGES))
+    assert latch.frame_id == "imu_link"
+
+
+def test_a_relatch_keeps_a_pose_set_after_the_stray_and_the_new_frame_then_holds():
+    runner = EstimatorRunner(EstimatorConfig(), NodeOptions())
+    runner.process(_imu(0, "stray_link"))
+    runner.set_pose([100.0, 200.0, 3.0], [1.0, 0.0, 0.0, 0.0])
+    for k in range(1, 1 + RELATCH_MESSAGES):
+        runner.process(_imu(k, "imu_link"))
+    assert runner.counters["imu_frame_relatched"] == 1 and runner.estimator.initialised
+    solution = runner.estimator.solution()
+    assert abs(solution.p_n[0] - 100.0) < 1e-6 and abs(solution.p_n[1] - 200.0) < 1e-6, solution.p_n
+    # the new frame is a stream's now: a stray run after it is refused, never re-latched
+    later = range(1 + RELATCH_MESSAGES, 1 + 3 * RELATCH_MESSAGES)
+    assert all(runner.process(_imu(k, "stray_link")).reason == "frame_id_changed" for k in later)
+    assert runner.counters["imu_frame_relatched"] == 1
