@@ -110,6 +110,8 @@ class DiagnosticsReport:
             ("saturated readings", str(events["saturated"])),
             ("sub-stepped intervals", str(events["sub_stepped"])),
             ("reinitialisations", str(events["reinitialised"])),
+            ("levelled in motion", str(events["levelled_in_motion"])),
+            ("levelling restarted after a gap", str(events["levelling_restarted"])),
             ("levelling windows refused (no gravity read)", str(events["levelling_refused"])),
             ("clock re-basings", str(events["clock_rebased"])),
             ("missed readings", str(events["missed_readings"])),

@@ -408,6 +408,19 @@ def test_diagnostics_report():
     assert report.report()[0] == DiagnosticsReport.OK
 
 
+def test_diagnostics_count_static_levellings_decisions():
+    """An accelerometer in g under static levelling: each window refused, and the diagnostics say how
+    many (the node publishes nothing meanwhile, and "not initialised" alone would not say why)."""
+    config = EstimatorConfig(init_mode="static_levelling", levelling_samples=20)
+    runner = EstimatorRunner(config, NodeOptions())
+    for k in range(60):
+        runner.process(_imu(k, accel=(0.0, 0.0, 1.0)))
+    values = dict(DiagnosticsReport(runner, clock=lambda: 0.0).report()[2])
+    assert values["levelling windows refused (no gravity read)"] == "3"
+    assert (values["levelled in motion"], values["levelling restarted after a gap"]) == ("0", "0")
+    assert values["initialised"] == "false" and values["imu frame re-latched"] == "0"
+
+
 def test_diagnostics_report_the_health_monitor():
     """The monitor's state and every decision's count are on the diagnostics (health: <event>); a
     filter in doubt makes a running filter's status WARN and says so. The monitor is put in doubt
