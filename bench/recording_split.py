@@ -94,7 +94,7 @@ def processing_split(bag: Path, params: Path, extra: list[str],
 
 def time_plain_steps(clock: Any, patched: list) -> list[float]:
     """The list that the wall times (``clock``) of the plain ``Estimator.step`` calls fill while
-    ``Estimator`` is patched (the originals appended to ``patched``: :func:`_restore`): plain, one
+    ``Estimator`` is patched (the originals appended to ``patched``: :func:`restore`): plain, one
     ``_run_step`` given no aids (not a refusal, a held reading, a restart, a split interval)."""
     from sins_ukf_core.estimator import Estimator
 
@@ -147,7 +147,7 @@ def _print_split(name: str, n: int, spent: dict[str, float], step_s: float, whos
 
 
 def print_splits(name: str, splits: list[tuple[int, dict[str, float], float | None]],
-                  separate_step_s: float) -> None:
+                 separate_step_s: float) -> None:
     """``--split-runs``: each run's CPU time per IMU message, process_bag's own part of it and that
     part over the filter's (the filter's code unchanged, a ratio a loaded machine's slowdown, which
     falls on both, moves less than either), and the overhead over the run's own step (the separate

@@ -129,8 +129,10 @@ class Initialisation:
         self._initialize_from_readings(t, r_e, accel_b, gyro_b, np.asarray(c.initial_velocity_enu_m_s),
                                        np.asarray(c.initial_rpy_deg) * DEG)
 
-    def _level(self, t: float, r_e: np.ndarray) -> None:
-        """Static levelling: roll and pitch from the mean specific force, yaw from the config.
+    def _level(self, t: float, r_e: np.ndarray) -> bool:
+        """Static levelling: roll and pitch from the mean specific force, yaw from the config; False,
+        the window refused and started again, where that force is no gravity an IMU reads
+        (:func:`.levelling.implausible_gravity`, counted ``levelling_refused``).
 
         The Earth rate (15 deg/h) is far below a MEMS gyro's bias, so no gyrocompassing:
         yaw must come from outside. With a gyro-bias state (15, 21 and 28 states) the mean gyro
@@ -144,6 +146,10 @@ class Initialisation:
         samples = len(self._levelling)
         accel = np.mean([a for a, _ in self._levelling], axis=0)
         gyro = np.mean([g for _, g in self._levelling], axis=0)
+        if implausible_gravity(self.config, accel) is not None:
+            self._levelling = []  # not levelled on; the next window is judged again
+            self.counters["levelling_refused"] += 1
+            return False
         roll = np.arctan2(accel[..., 1], accel[..., 2])
         pitch = np.arctan2(-accel[..., 0], np.hypot(accel[..., 1], accel[..., 2]))
         yaw = np.broadcast_to(self.config.initial_rpy_deg[2] * DEG, roll.shape)
@@ -182,6 +188,7 @@ class Initialisation:
             self.p[..., error.b_g, :] = 0.0
             self.p[..., :, error.b_g] = 0.0
             self.p[..., error.b_g, error.b_g] = variance[..., :, None] * np.eye(3)
+        return True
 
     def _start(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray, saturated: bool) -> StepResult:
         if saturated:
@@ -207,12 +214,7 @@ class Initialisation:
         self.t = float(t)
         if len(self._levelling) < self.config.levelling_samples:
             return StepResult("initialising")
-        if implausible_gravity(self.config, np.mean([a for a, _ in self._levelling], axis=0)) is not None:
-            self._levelling = []  # not levelled on; the next window is judged again
-            self.counters["levelling_refused"] += 1
-            return StepResult("initialising")
-        self._level(t, self.startup.r_e)
-        return StepResult("initialised")
+        return StepResult("initialised" if self._level(t, self.startup.r_e) else "initialising")
 
     def _reinitialise(self, t: float, accel_b: np.ndarray, gyro_b: np.ndarray) -> None:
         """Restart after a gap longer than ``max_gap_s``, at the last position and attitude.

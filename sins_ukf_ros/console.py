@@ -186,7 +186,7 @@ class ConsoleWatch:
                                    "the noise and the turn-on biases: a turn or a push while it levelled, "
                                    "initial_gyro_bias_std_rad_s too small, or readings not in m/s^2 and "
                                    "rad/s); levelled with its tilt's std widened"))
-        if counts["levelling_refused"] > 0 == before["levelling_refused"]:  # once: each window is refused
+        if counts["levelling_refused"] and not before["levelling_refused"]:  # once: each window is refused
             low, high = GRAVITY_BOUNDS
             lines.append((WARNING, f"static levelling refused: the IMU's mean |f| is outside "
                                    f"{low:g}-{high:g} g, no gravity an IMU on the Earth reads (an "

@@ -4,26 +4,18 @@ the frame is configured, never for two IMUs interleaved on one topic."""
 
 from __future__ import annotations
 
-from sensor_msgs.msg import Imu
+from test_runner import _imu  # the runner's tests' IMU message: at rest, 100 Hz, a frame of choice
 
 from sins_ukf_core.config import EstimatorConfig
-from sins_ukf_ros import conversions as cv
 from sins_ukf_ros.imu_frame import RELATCH_MESSAGES, FrameLatch, Verdict
 from sins_ukf_ros.params import NodeOptions
 from sins_ukf_ros.runner import EstimatorRunner
 
-G = 9.81
-
-
-def _imu(k: int, frame: str) -> Imu:
-    stamp = cv.nanoseconds_to_stamp(10**12 + k * 5_000_000)  # 200 Hz
-    return cv.fill_imu(Imu(), (0.0, 0.0, G), (0.0, 0.0, 0.0), *stamp, frame)
-
 
 def test_a_stray_first_message_is_relatched_past_and_the_filter_starts_again_in_the_imus_frame():
     runner = EstimatorRunner(EstimatorConfig(), NodeOptions())
-    assert runner.process(_imu(0, "stray_link")).status == "initialised"
-    results = [runner.process(_imu(k, "imu_link")) for k in range(1, 1 + RELATCH_MESSAGES + 20)]
+    assert runner.process(_imu(0, frame="stray_link")).status == "initialised"
+    results = [runner.process(_imu(k, frame="imu_link")) for k in range(1, 1 + RELATCH_MESSAGES + 20)]
     refused = RELATCH_MESSAGES - 1
     assert [r.reason for r in results[:refused]] == ["frame_id_changed"] * refused
     # the run's last message re-latches: the filter, reset, starts from it; every later one is stepped
@@ -32,12 +24,12 @@ def test_a_stray_first_message_is_relatched_past_and_the_filter_starts_again_in_
     assert runner.counters["imu_frame_relatched"] == 1 and runner.counters["frame_id_changed"] == refused
     assert runner.event_counts()["imu_frame_relatched"] == 1  # process_bag's summary, the fleet's table
     # the stray frame now refused as any other
-    assert runner.process(_imu(1 + RELATCH_MESSAGES + 20, "stray_link")).reason == "frame_id_changed"
+    assert runner.process(_imu(1 + RELATCH_MESSAGES + 20, frame="stray_link")).reason == "frame_id_changed"
 
 
 def test_a_configured_frame_is_never_relatched():
     runner = EstimatorRunner(EstimatorConfig(), NodeOptions(imu_frame_id="imu_link"))
-    results = [runner.process(_imu(k, "other_link")) for k in range(3 * RELATCH_MESSAGES)]
+    results = [runner.process(_imu(k, frame="other_link")) for k in range(3 * RELATCH_MESSAGES)]
     assert all(r.reason == "frame_id_changed" for r in results)
     assert runner.frame_id == "imu_link" and runner.counters["imu_frame_relatched"] == 0
 
@@ -68,14 +60,14 @@ def test_a_frame_with_a_streams_worth_of_messages_is_never_relatched():
 
 def test_a_relatch_keeps_a_pose_set_after_the_stray_and_the_new_frame_then_holds():
     runner = EstimatorRunner(EstimatorConfig(), NodeOptions())
-    runner.process(_imu(0, "stray_link"))
+    runner.process(_imu(0, frame="stray_link"))
     runner.set_pose([100.0, 200.0, 3.0], [1.0, 0.0, 0.0, 0.0])
     for k in range(1, 1 + RELATCH_MESSAGES):
-        runner.process(_imu(k, "imu_link"))
+        runner.process(_imu(k, frame="imu_link"))
     assert runner.counters["imu_frame_relatched"] == 1 and runner.estimator.initialised
     solution = runner.estimator.solution()
     assert abs(solution.p_n[0] - 100.0) < 1e-6 and abs(solution.p_n[1] - 200.0) < 1e-6, solution.p_n
     # the new frame is a stream's now: a stray run after it is refused, never re-latched
     later = range(1 + RELATCH_MESSAGES, 1 + 3 * RELATCH_MESSAGES)
-    assert all(runner.process(_imu(k, "stray_link")).reason == "frame_id_changed" for k in later)
+    assert all(runner.process(_imu(k, frame="stray_link")).reason == "frame_id_changed" for k in later)
     assert runner.counters["imu_frame_relatched"] == 1

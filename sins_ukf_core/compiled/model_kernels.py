@@ -215,22 +215,21 @@ class Kernels(dict):
                 return dict.__getitem__(self, function)
             if function not in self._waiting:
                 raise KeyError(function)
-            if function in self._waiting:
-                caller, signatures = self._waiting[function]
-                try:
-                    kernel = _compiled(caller, signatures)
-                except Exception as error:  # numba's: numpy's form for this function from now on
-                    _LOG.warning("compiled %s unavailable, using numpy's: %s: %s", function.__name__,
-                                 type(error).__name__, error)
-                    kernel = None
-                dict.__setitem__(self, function, kernel)
-                del self._waiting[function]
+            caller, signatures = self._waiting[function]
+            try:
+                kernel = _compiled(caller, signatures)
+            except Exception as error:  # numba's: numpy's form for this function from now on
+                _LOG.warning("compiled %s unavailable, using numpy's: %s: %s", function.__name__,
+                             type(error).__name__, error)
+                kernel = None
+            dict.__setitem__(self, function, kernel)
+            del self._waiting[function]  # after the kernel is in: a look-up that misses it waits above
         return dict.__getitem__(self, function)
 
     def get(self, function, default=None):
+        if function in self._waiting:
+            self[function]  # loaded now (or by another thread meanwhile)
         kernel = dict.get(self, function)
-        if kernel is None and function in self._waiting:
-            kernel = self[function]
         return default if kernel is None else kernel
 
     def clear(self) -> None:
@@ -238,7 +237,8 @@ class Kernels(dict):
         self._waiting.clear()
 
     def load_all(self) -> None:
-        """Every kernel loaded (or compiled) now: the build's (``python -m sins_ukf_core.compiled``)."""
+        """Every kernel loaded (or compiled) now: the build's (``python -m sins_ukf_core.compiled``) and
+        a node's at its start (:func:`sins_ukf_core.compiled.compile_elsewhere`)."""
         for function in list(self._waiting):
             self.get(function)
 
